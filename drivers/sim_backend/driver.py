@@ -1,0 +1,115 @@
+"""The simulated plant as a hal driver.
+
+Clock policies:
+
+- ``lockstep``: simulated time. ``write()`` holds the command for one control period and advances the
+  plant by exactly that period; ``read()`` measures. Runs as fast as the CPU allows and is bit-for-bit
+  repeatable.
+- ``wall``: the plant follows the monotonic clock. ``read()`` first advances the plant, with the last
+  command held, to the current wall time (whole control periods), then measures; ``write()`` only
+  latches the command. Use under the real-time scheduler.
+
+``JointState.ddq`` is the difference of successive measured velocities over the elapsed time
+(unfiltered, as a drive would give it). Real-time safe: no allocation beyond small numpy temporaries.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import ClassVar, Literal
+
+import numpy as np
+
+from drivers.sim_backend.plant import Plant
+from hal.interface import JointInterface
+from hal.types import CommandMode, FloatArray, JointCommand, JointState, JointStatus, WriteStatus
+
+Clock = Literal["lockstep", "wall"]
+
+
+class SimJointInterface(JointInterface):
+    """n simulated joints backed by ``Plant``.
+
+    Args:
+        plant: the plant to drive.
+        joint_names: names in the plant's joint order.
+        period_s: the control period [s]; the plant advances in whole periods.
+        clock: ``"lockstep"`` or ``"wall"`` (see the module docstring).
+        q0, dq0: initial state set at ``configure()`` [rad], [rad/s] (default: zeros).
+    """
+
+    supported_modes: ClassVar[frozenset[CommandMode]] = frozenset({CommandMode.TORQUE})
+
+    def __init__(
+        self,
+        plant: Plant,
+        joint_names: list[str],
+        *,
+        period_s: float,
+        clock: Clock = "lockstep",
+        q0: FloatArray | None = None,
+        dq0: FloatArray | None = None,
+    ) -> None:
+        super().__init__(joint_names)
+        if plant.n != self.n:
+            raise ValueError(f"plant has {plant.n} joints, {self.n} names given")
+        if clock not in ("lockstep", "wall"):
+            raise ValueError(f"clock must be 'lockstep' or 'wall', not {clock!r}")
+        self.plant = plant
+        self.period_s = float(period_s)
+        self.clock: Clock = clock
+        self.q0 = np.zeros(self.n) if q0 is None else np.asarray(q0, dtype=float)
+        self.dq0 = np.zeros(self.n) if dq0 is None else np.asarray(dq0, dtype=float)
+        self._tau = np.zeros(self.n)
+        self._status = np.zeros(self.n, dtype=np.uint32)
+        self._last_dq = np.zeros(self.n)
+        self._last_t = 0.0
+        self._wall_origin_ns = 0
+        self._periods = 0
+        self.state = JointState.zeros(self.n)
+
+    def _configure(self) -> None:
+        self.plant.reset(self.q0, self.dq0)
+        self.plant.set_brakes(True)
+        self._status[:] = JointStatus.BRAKE_ENGAGED
+        self._last_dq = self.dq0.copy()
+        self._last_t = 0.0
+        self._periods = 0
+
+    def _activate(self) -> None:
+        self.plant.set_brakes(False)
+        self._status[:] = JointStatus.OK
+        self._wall_origin_ns = time.monotonic_ns() - round(self.plant.t * 1e9)
+
+    def _deactivate(self) -> None:
+        self._write(self._torque_off)
+
+    def _read(self) -> JointState:
+        if self.clock == "wall" and self.lifecycle.value == "active":
+            due = (time.monotonic_ns() - self._wall_origin_ns) // round(self.period_s * 1e9)
+            if due > self._periods:
+                self.plant.step(self._tau, (due - self._periods) * self.period_s)
+                self._periods = int(due)
+        q, dq = self.plant.measure()
+        t = self.plant.t
+        elapsed = t - self._last_t
+        ddq = (dq - self._last_dq) / elapsed if elapsed > 0 else self.state.ddq
+        self._last_dq = dq
+        self._last_t = t
+        self.state = JointState(q, dq, ddq, self.plant.tau_applied.copy(), round(t * 1e9), self._status.copy())
+        return self.state
+
+    def _write(self, command: JointCommand) -> WriteStatus:
+        if command.brake:
+            self.plant.set_brakes(True)
+            self._tau = np.zeros(self.n)
+            self._status[:] = JointStatus.BRAKE_ENGAGED
+        else:
+            if self.plant.brakes.any():
+                self.plant.set_brakes(False)
+                self._status[:] = JointStatus.OK
+            self._tau = np.array(command.values, dtype=float)
+        if self.clock == "lockstep":
+            self.plant.step(self._tau, self.period_s)
+            self._periods += 1
+        return WriteStatus.OK

@@ -1,0 +1,173 @@
+"""The simulated exoskeleton: Pinocchio forward dynamics integrated at a fixed step.
+
+Model::
+
+    M(q) q̈ + C(q, q̇) q̇ + g(q) = sat(τ) + τ_ext(t) + Jᵀ(q) F_hand(t) − τ_friction(q̇)
+    τ_friction = b ⊙ q̇ + τ_c ⊙ tanh(q̇ / v_c)            (viscous + smoothed Coulomb)
+
+- ``sat`` clips the command to ±``torque_limit`` (actuator saturation).
+- Integration: semi-implicit (symplectic) Euler at ``rate_hz`` (default 5 kHz): q̇ ← q̇ + h q̈(q, q̇);
+  q ← q + h q̇. Symplectic, so the energy error stays bounded instead of drifting.
+- The command is held constant between control ticks (zero-order hold); ``step(tau, duration)`` runs
+  ``round(duration · rate_hz)`` sub-steps.
+- Brakes: a braked joint is locked (q̇ᵢ = q̈ᵢ = 0); the free joints follow the reduced dynamics
+  M_FF q̈_F = τ_F − h_F. The holding torque the locked joints need is kept in ``brake_load``.
+- Sensors: optional Gaussian noise on q and q̇ from a seeded generator, and encoder quantisation of q.
+- Mechanical joint limits are *not* enforced here: the paper's scenario 2 leaves them on purpose, and
+  the safety monitors, not the plant, guard the range of motion.
+- Deterministic: the same inputs and seed give the same trajectory bit for bit. Time is an integer
+  sub-step count, so it does not drift.
+
+Cost per sub-step: one ``pinocchio.aba`` plus a few small numpy operations (see ``bench/``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from hal.types import FloatArray
+
+TimeFunction = Callable[[float], FloatArray]
+
+
+class Plant:
+    """The simulated arm. Units: rad, rad/s, N·m, N, s.
+
+    Args:
+        model: the plant's Pinocchio model (armature in ``model.armature``).
+        viscous, coulomb: friction per joint [N·m·s/rad], [N·m].
+        torque_limit: actuator saturation per joint [N·m].
+        hand_frame_id: frame where ``hand_force`` acts.
+        rate_hz: integration rate [Hz] (≥ 5 kHz under a 1 kHz controller).
+        coulomb_velocity: v_c of the smoothed Coulomb term [rad/s].
+        joint_torque: τ_ext(t) [N·m], added to the actuator torque (None: none).
+        hand_force: F_hand(t) [N] in the world frame at the hand (None: none).
+        noise_q, noise_dq: standard deviation of the measurement noise [rad], [rad/s] (0: none).
+        encoder_resolution: joint-side position quantum [rad] (None: none).
+        seed: seed of the noise generator.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        viscous: FloatArray,
+        coulomb: FloatArray,
+        torque_limit: FloatArray,
+        hand_frame_id: int,
+        rate_hz: float = 5000.0,
+        coulomb_velocity: float = 0.01,
+        joint_torque: TimeFunction | None = None,
+        hand_force: TimeFunction | None = None,
+        noise_q: float = 0.0,
+        noise_dq: float = 0.0,
+        encoder_resolution: float | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.n = model.nv
+        self.viscous = np.asarray(viscous, dtype=float)
+        self.coulomb = np.asarray(coulomb, dtype=float)
+        self.torque_limit = np.asarray(torque_limit, dtype=float)
+        self.hand_frame_id = hand_frame_id
+        self.rate_hz = float(rate_hz)
+        self.h = 1.0 / self.rate_hz
+        self.coulomb_velocity = coulomb_velocity
+        self.joint_torque = joint_torque
+        self.hand_force = hand_force
+        self.noise_q = noise_q
+        self.noise_dq = noise_dq
+        self.encoder_resolution = encoder_resolution
+        self.seed = seed
+        self.brakes = np.zeros(self.n, dtype=bool)
+        self.reset(np.zeros(self.n), np.zeros(self.n))
+
+    # ---- state ---------------------------------------------------------------------------------------
+    def reset(self, q0: FloatArray, dq0: FloatArray) -> None:
+        """Set the state, zero the clock and reseed the noise generator."""
+        self.q = np.array(q0, dtype=float)
+        self.dq = np.array(dq0, dtype=float)
+        self.ddq = np.zeros(self.n)
+        self.tau_applied = np.zeros(self.n)
+        self.brake_load = np.zeros(self.n)
+        self.ticks = 0
+        self.rng = np.random.default_rng(self.seed)
+
+    @property
+    def t(self) -> float:
+        """Simulated time [s]."""
+        return self.ticks * self.h
+
+    def set_brakes(self, engaged: FloatArray | bool) -> None:
+        """Engage (True) or release (False) the holding brakes, all joints or per joint."""
+        self.brakes = np.broadcast_to(np.asarray(engaged, dtype=bool), (self.n,)).copy()
+        self.dq[self.brakes] = 0.0
+
+    # ---- dynamics ------------------------------------------------------------------------------------
+    def external_torque(self, t: float, q: FloatArray) -> FloatArray:
+        """τ_ext(t) + Jᵀ F_hand(t) [N·m] at time t and pose q."""
+        tau = np.zeros(self.n) if self.joint_torque is None else np.asarray(self.joint_torque(t), dtype=float)
+        if self.hand_force is not None:
+            J = pin.computeFrameJacobian(
+                self.model, self.data, q, self.hand_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )
+            tau = tau + J[:3].T @ np.asarray(self.hand_force(t), dtype=float)
+        return tau
+
+    def acceleration(self, q: FloatArray, dq: FloatArray, tau_motor: FloatArray, t: float) -> FloatArray:
+        """q̈ for the saturated motor torque, external loads and friction (brakes honoured)."""
+        tau = (
+            tau_motor
+            + self.external_torque(t, q)
+            - self.viscous * dq
+            - self.coulomb * np.tanh(dq / self.coulomb_velocity)
+        )
+        if not self.brakes.any():
+            return np.asarray(pin.aba(self.model, self.data, q, dq, tau))
+        free = ~self.brakes
+        M = pin.crba(self.model, self.data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        nle = pin.nonLinearEffects(self.model, self.data, q, dq)
+        ddq = np.zeros(self.n)
+        if free.any():
+            ddq[free] = np.linalg.solve(M[np.ix_(free, free)], (tau - nle)[free])
+        self.brake_load = np.where(self.brakes, M @ ddq + nle - tau, 0.0)
+        return ddq
+
+    def step(self, tau: FloatArray, duration: float) -> None:
+        """Hold ``tau`` [N·m] for ``duration`` [s] (rounded to whole sub-steps)."""
+        steps = max(1, round(duration * self.rate_hz))
+        tau_motor = np.clip(tau, -self.torque_limit, self.torque_limit)
+        self.tau_applied = tau_motor
+        h = self.h
+        for _ in range(steps):
+            self.ddq = self.acceleration(self.q, self.dq, tau_motor, self.t)
+            self.dq = self.dq + h * self.ddq
+            self.q = self.q + h * self.dq
+            self.ticks += 1
+
+    # ---- sensors -------------------------------------------------------------------------------------
+    def measure(self) -> tuple[FloatArray, FloatArray]:
+        """Measured (q, q̇): the true state with noise and quantisation applied. Advances the noise RNG."""
+        q = self.q
+        dq = self.dq
+        if self.noise_q > 0:
+            q = q + self.rng.normal(0.0, self.noise_q, self.n)
+        if self.noise_dq > 0:
+            dq = dq + self.rng.normal(0.0, self.noise_dq, self.n)
+        if self.encoder_resolution:
+            q = np.round(q / self.encoder_resolution) * self.encoder_resolution
+        return np.array(q), np.array(dq)
+
+    def energy(self) -> float:
+        """Kinetic + potential energy [J] of the true state (armature included in the kinetic part)."""
+        kinetic = 0.5 * float(self.dq @ self._mass(self.q) @ self.dq)
+        return kinetic + float(pin.computePotentialEnergy(self.model, self.data, self.q))
+
+    def _mass(self, q: FloatArray) -> FloatArray:
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T

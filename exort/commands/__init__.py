@@ -1,0 +1,1 @@
+"""Subcommands of the ``exort`` CLI, one module each (see ``exort.cli``)."""

@@ -1,0 +1,136 @@
+"""Reading YAML configuration with errors that name the file and the key.
+
+Every config loader in exort goes through ``read_yaml`` and ``Section`` so that a typo in a key, a wrong
+type or a missing value is reported as one line: ``configs/x.yaml: exercises[2].joints: unknown key 'elbw'``.
+Start-up only; never called from the control cycle.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+import yaml
+
+from hal.errors import ConfigError
+
+T = TypeVar("T")
+
+_MISSING: Any = object()
+
+
+def read_yaml(path: str | Path) -> dict[str, Any]:
+    """Parse a YAML mapping from ``path``; a missing file, bad YAML or a non-mapping is a ConfigError."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError("no such file", file=str(p))
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else "YAML"
+        raise ConfigError(f"{where}: {getattr(exc, 'problem', exc)}", file=str(p)) from None
+    if not isinstance(data, dict):
+        raise ConfigError("expected a mapping at the top level", file=str(p))
+    return data
+
+
+class Section:
+    """A view of one mapping in a config file that remembers where it came from.
+
+    ``take`` pulls a typed value and records the key; ``done()`` refuses any key nobody took, so a typo
+    is never silently ignored.
+    """
+
+    def __init__(self, data: Mapping[str, Any], file: str, path: str = "") -> None:
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"expected a mapping, got {type(data).__name__}", file=file, key=path or None)
+        self.data = data
+        self.file = file
+        self.path = path
+        self._taken: set[str] = set()
+
+    def key(self, name: str) -> str:
+        """The dotted path of ``name`` within the file."""
+        return f"{self.path}.{name}" if self.path else name
+
+    def error(self, name: str, message: str) -> ConfigError:
+        """A ConfigError about key ``name`` of this section."""
+        return ConfigError(message, file=self.file, key=self.key(name))
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def take(self, name: str, kind: type[T] | tuple[type, ...], default: Any = _MISSING) -> Any:
+        """The value of ``name``, checked to be of ``kind`` (int is accepted where float is asked)."""
+        self._taken.add(name)
+        if name not in self.data:
+            if default is _MISSING:
+                raise self.error(name, "missing required key")
+            return default
+        value = self.data[name]
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        if float in kinds and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if bool not in kinds and isinstance(value, bool) and (int in kinds or float in kinds):
+            raise self.error(name, f"expected {_names(kinds)}, got a boolean")
+        if not isinstance(value, kinds):
+            raise self.error(name, f"expected {_names(kinds)}, got {type(value).__name__} {value!r}")
+        return value
+
+    def number(self, name: str, default: Any = _MISSING, *, lo: float = -np.inf, hi: float = np.inf) -> float:
+        """A float in [lo, hi]."""
+        v = self.take(name, float, default)
+        if v is None:
+            return v  # type: ignore[no-any-return]
+        if not (lo <= v <= hi) or not np.isfinite(v):
+            raise self.error(name, f"value {v} is outside [{lo}, {hi}]")
+        return float(v)
+
+    def vector(self, name: str, n: int, default: Any = _MISSING) -> np.ndarray:
+        """A float vector of length n; a scalar is broadcast to all n entries."""
+        v = self.take(name, (list, float), default)
+        if v is default and default is not _MISSING:
+            return v  # type: ignore[no-any-return]
+        arr = np.full(n, v, dtype=float) if isinstance(v, float) else np.asarray(v, dtype=float)
+        if arr.shape != (n,):
+            raise self.error(name, f"expected {n} numbers, got {len(v)}")
+        if not np.isfinite(arr).all():
+            raise self.error(name, "values must be finite")
+        return arr
+
+    def section(self, name: str, default: Any = _MISSING) -> Section:
+        """A nested mapping as its own Section."""
+        v = self.take(name, dict, default)
+        return Section(v if v is not None else {}, self.file, self.key(name))
+
+    def sections(self, name: str) -> list[Section]:
+        """A list of mappings, each as a Section (``name[i]``)."""
+        items = self.take(name, list)
+        return [Section(item, self.file, f"{self.key(name)}[{i}]") for i, item in enumerate(items)]
+
+    def choice(self, name: str, options: Iterable[str], default: Any = _MISSING) -> str:
+        """A string among ``options``."""
+        opts = list(options)
+        v = self.take(name, str, default)
+        if v not in opts:
+            raise self.error(name, f"{v!r} is not one of {', '.join(opts)}")
+        return str(v)
+
+    def done(self) -> None:
+        """Refuse any key that was not taken (typos, stale keys)."""
+        unknown = [k for k in self.data if k not in self._taken]
+        if unknown:
+            import difflib
+
+            k = unknown[0]
+            close = difflib.get_close_matches(str(k), [str(t) for t in self._taken], n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise self.error(str(k), f"unknown key{hint}")
+
+
+def _names(kinds: tuple[type, ...]) -> str:
+    return " or ".join({float: "a number", int: "an integer", str: "a string", list: "a list",
+                        dict: "a mapping", bool: "true/false"}.get(k, k.__name__) for k in kinds)
