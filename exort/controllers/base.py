@@ -1,0 +1,30 @@
+"""The controller protocol every control law implements, and the shared configuration loader.
+
+Controllers hold a *nominal* model (``exort.model.RobotModel``), built from the robot config; the plant
+may differ from it. They never import a driver.
+
+- ``reset(state, ref)``: clear internal state (integrators, filters, adaptive weights) before a run.
+- ``update(t, state, ref, dt) -> tau``: one control step, t and dt in s, tau in N·m, shape (n,).
+  Real-time safe: no allocation beyond small numpy temporaries, no I/O, no exceptions for control flow.
+- ``diagnostics() -> dict[str, ndarray]``: internal signals of the last step (sliding surfaces s, σ,
+  adaptive gains, ...), each of shape (n,), for telemetry and figures. Keys are stable for a controller.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from exort.trajectory.reference import Reference
+from hal.types import FloatArray, JointState
+
+
+class Controller(Protocol):
+    """A joint-torque control law. See the module docstring."""
+
+    name: str
+
+    def reset(self, state: JointState, ref: Reference) -> None: ...
+
+    def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray: ...
+
+    def diagnostics(self) -> dict[str, FloatArray]: ...

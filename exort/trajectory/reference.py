@@ -1,0 +1,46 @@
+"""The reference a controller tracks, and the protocol of anything that produces one."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from hal.types import FloatArray
+
+
+@dataclass(slots=True)
+class Reference:
+    """Desired joint motion at one instant: q_d [rad], q̇_d [rad/s], q̈_d [rad/s²], q⃛_d [rad/s³].
+
+    The dynamic sliding-mode controllers need the jerk ``dddq``.
+    """
+
+    q: FloatArray
+    dq: FloatArray
+    ddq: FloatArray
+    dddq: FloatArray
+
+    @classmethod
+    def hold(cls, q: FloatArray) -> Reference:
+        """Stand still at q."""
+        z = np.zeros_like(q, dtype=float)
+        return cls(np.array(q, dtype=float), z, z.copy(), z.copy())
+
+
+class ReferenceSource(Protocol):
+    """Produces one Reference per control cycle.
+
+    ``start(q, dq)`` is called once before the first cycle with the measured state (a session starts
+    with a smooth move from wherever the arm is). ``next(dt)`` advances by dt [s] and returns the
+    reference for the new time; it is called in the control cycle, so it must be real-time safe.
+    ``done`` is True once the reference has nothing more to do.
+    """
+
+    def start(self, q: FloatArray, dq: FloatArray) -> Reference: ...
+
+    def next(self, dt: float) -> Reference: ...
+
+    @property
+    def done(self) -> bool: ...
