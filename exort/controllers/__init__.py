@@ -1,0 +1,65 @@
+"""Control laws, found by name.
+
+A controller is configured by ``configs/controllers/<name>.yaml``::
+
+    type: <kind>          # a key of KINDS below
+    description: ...      # one line, shown in tables
+    params: {...}         # the kind's parameters (validated by the kind's from_config)
+
+``KINDS`` maps a kind to ``"module:factory"``; the factory is ``factory(robot, params: Section, name)``
+and is imported lazily. ``make_controller(name_or_path, robot)`` builds one.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Any
+
+from exort.config import Section, read_yaml
+from exort.controllers.base import Controller
+from exort.model import RobotModel
+from exort.paths import CONFIG_DIR, resolve
+from hal.errors import ConfigError
+
+CONTROLLER_DIR = CONFIG_DIR / "controllers"
+
+#: controller kind -> "module:factory(robot, params, name) -> Controller"
+KINDS: dict[str, str] = {
+    "pd_gravity": "exort.controllers.baselines:PDGravity.from_config",
+    "computed_torque": "exort.controllers.baselines:ComputedTorque.from_config",
+}
+
+
+def controller_names() -> list[str]:
+    """Names of the shipped controller configs."""
+    return sorted(p.stem for p in CONTROLLER_DIR.glob("*.yaml"))
+
+
+def controller_config_path(name_or_path: str | Path) -> Path:
+    """The YAML file for a controller name or path."""
+    p = resolve(name_or_path, "controllers")
+    if not p.is_file():
+        raise ConfigError(f"unknown controller {str(name_or_path)!r}; shipped: {', '.join(controller_names())}")
+    return p
+
+
+def make_controller(name_or_path: str | Path, robot: RobotModel, overrides: dict[str, Any] | None = None) -> Controller:
+    """Build the controller configured by ``configs/controllers/<name>.yaml`` (or a path) on ``robot``.
+
+    ``overrides`` replaces entries of ``params`` (used by tuning). Raises ConfigError naming the file and key.
+    """
+    path = controller_config_path(name_or_path)
+    sec = Section(read_yaml(path), str(path))
+    kind = sec.choice("type", KINDS)
+    sec.take("description", str, "")
+    params = dict(sec.take("params", dict, {}))
+    sec.done()
+    if overrides:
+        params.update(overrides)
+    module_name, _, attr = KINDS[kind].partition(":")
+    factory: Any = importlib.import_module(module_name)
+    for part in attr.split("."):
+        factory = getattr(factory, part)
+    controller: Controller = factory(robot, Section(params, str(path), "params"), path.stem)
+    return controller
