@@ -43,6 +43,7 @@ class RobotModel:
     coulomb_friction: FloatArray
     brake_torque: FloatArray
     hand_frame: str
+    coulomb_velocity: float = 0.01
     description: str = "nominal"
     _data: pin.Data | None = field(default=None, repr=False)
 
@@ -73,6 +74,10 @@ class RobotModel:
         """M(q) including armature [kg·m²], symmetric."""
         M = np.array(pin.crba(self.model, self.data, q))
         return np.triu(M) + np.triu(M, 1).T
+
+    def friction(self, dq: FloatArray) -> FloatArray:
+        """Joint friction torque [N·m] at velocity dq: viscous plus tanh-smoothed Coulomb (as the plant)."""
+        return self.viscous_friction * dq + self.coulomb_friction * np.tanh(dq / self.coulomb_velocity)
 
     def hand_position(self, q: FloatArray) -> FloatArray:
         """Position of the hand frame in the base frame [m]."""
@@ -135,6 +140,7 @@ def load_robot(path: str | Path = DEFAULT_ROBOT) -> RobotModel:
     urdf = path.parent / sec.take("urdf", str)
     hand_frame = sec.take("hand_frame", str)
     gravity = sec.vector("gravity", 3)
+    coulomb_velocity = sec.number("coulomb_velocity", 0.01, lo=1e-6)
     joints = sec.sections("joints")
     sec.done()
     if not urdf.is_file():
@@ -191,5 +197,6 @@ def load_robot(path: str | Path = DEFAULT_ROBOT) -> RobotModel:
         joint_names=names,
         position_limits=pos,
         hand_frame=hand_frame,
+        coulomb_velocity=coulomb_velocity,
         **arrays,
     )

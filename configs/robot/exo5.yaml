@@ -6,6 +6,7 @@
 urdf: exo5.urdf
 hand_frame: hand
 gravity: [0.0, 0.0, -9.81]
+coulomb_velocity: 0.01           # rad/s: Coulomb friction is tau_c * tanh(dq / coulomb_velocity)
 joints:
   - name: shoulder_flexion
     position_limits: [-0.87, 2.97]    # -50° .. 170°
