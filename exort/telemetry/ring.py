@@ -1,0 +1,333 @@
+"""The telemetry ring buffer: one preallocated float64 table, one producer, any number of consumers.
+
+The control loop is the only producer. Each cycle it fills one *staging row* (a plain ``(width,)``
+float64 array laid out by a ``SampleLayout``) and calls ``ring.push(row)``, which copies the row into
+the next slot. ``push`` never blocks, never allocates and never raises for a full buffer: when the
+buffer is full the oldest row is overwritten. It is real-time safe.
+
+Consumers (the session-record writer, the Rerun writer, the flight recorder, a live display) each own a
+``RingReader`` with its own cursor::
+
+    ring = Ring(layout, capacity=8192)            # start-up: allocates capacity × layout.width floats
+    reader = ring.reader("rerun")                 # consumers register before or while the loop runs
+    ...
+    rows, dropped = reader.drain(max_rows=1000)   # in the consumer's thread: a copy (k, width), oldest first
+    q = layout.view(rows, "q")                    # (k, n) view of the channel "q"
+
+A consumer that falls behind by more than ``capacity`` rows loses the oldest rows it had not read; the
+number is returned by ``drain`` and accumulated in ``reader.dropped``. Readers never slow the producer
+and never see each other.
+
+Concurrency (Python threads, GIL): ``push`` announces the row in ``ring.started``, writes the slot, and
+then publishes it in ``ring.written`` (single int stores). ``drain`` reads ``written``, copies the rows,
+and then reads ``started``; any row the producer may have overwritten during the copy (a seqlock check)
+is discarded and counted as dropped. So a consumer never returns a half-written row. Only one thread may
+push; each reader must be drained from one thread at a time.
+
+Every value is float64. Integers (cycle counter, state codes, indices) are exact up to 2**53.
+
+The standard layout of the control loop is ``loop_layout`` (below); its channel names are the
+contract between the runtime (``exort.runtime``) and the telemetry consumers (``exort.record``, the
+Rerun writer, the flight recorder).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: The timed phases of one control cycle, in loop order (DESIGN.md); ``time.<phase>`` channels [s].
+PHASES: tuple[str, ...] = ("read", "safety", "reference", "control", "write", "telemetry")
+
+#: Codes of the run states (the ``run_state`` channel). ``run_state_code`` maps a name; -1 is unknown.
+RUN_STATES: tuple[str, ...] = (
+    "IDLE", "ARMING", "HOLD", "RUNNING", "PAUSED", "STOPPING", "SAFE_OFF", "ESTOP", "FAULT",
+)
+_RUN_STATE_CODES = {name: float(i) for i, name in enumerate(RUN_STATES)}
+
+#: Codes of the supervisor's action (the ``action`` channel), in ``safety.Action`` order.
+ACTIONS: tuple[str, ...] = ("control", "stop", "torque_off")
+
+#: Codes of ``hal.WriteStatus`` (the ``write_status`` channel).
+WRITE_STATUSES: tuple[str, ...] = ("ok", "rejected_nonfinite", "driver_error")
+
+
+def run_state_code(name: str) -> float:
+    """The code of a run state name (``RUN_STATES`` index), -1.0 when unknown. Real-time safe."""
+    return _RUN_STATE_CODES.get(name, -1.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Channel:
+    """One named group of columns in a sample row.
+
+    Attributes:
+        name: the channel name (``"q"``, ``"diag.sigma"``, ``"time.control"``).
+        width: number of columns (n for per-joint channels, 1 for scalars).
+        offset: index of the first column in the row.
+        unit: SI unit, for documentation and record headers ("" when dimensionless).
+        per_joint: True when the columns are the joints in robot order.
+    """
+
+    name: str
+    width: int
+    offset: int
+    unit: str = ""
+    per_joint: bool = False
+
+    @property
+    def columns(self) -> slice:
+        """The slice of this channel in a row."""
+        return slice(self.offset, self.offset + self.width)
+
+
+class SampleLayout:
+    """Named channels of a sample row, in order.
+
+    Args:
+        channels: ``(name, width, unit, per_joint)`` tuples in row order; names must be unique.
+        joint_names: the robot's joint names (used for column labels of per-joint channels).
+    """
+
+    def __init__(
+        self, channels: Iterable[tuple[str, int, str, bool]], joint_names: Sequence[str] = ()
+    ) -> None:
+        self.joint_names = tuple(joint_names)
+        self.channels: dict[str, Channel] = {}
+        offset = 0
+        for name, width, unit, per_joint in channels:
+            if name in self.channels:
+                raise ValueError(f"duplicate telemetry channel {name!r}")
+            if width < 1:
+                raise ValueError(f"telemetry channel {name!r} has width {width}; it must be >= 1")
+            if per_joint and width != len(self.joint_names):
+                raise ValueError(
+                    f"per-joint channel {name!r} has width {width}, "
+                    f"but there are {len(self.joint_names)} joints"
+                )
+            self.channels[name] = Channel(name, width, offset, unit, per_joint)
+            offset += width
+        self.width = offset
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.channels
+
+    def channel(self, name: str) -> Channel:
+        """The channel called ``name``; KeyError naming the known channels otherwise."""
+        try:
+            return self.channels[name]
+        except KeyError:
+            raise KeyError(f"no telemetry channel {name!r}; channels: {', '.join(self.channels)}") from None
+
+    def slice(self, name: str) -> slice:
+        """The column slice of channel ``name``."""
+        return self.channel(name).columns
+
+    def view(self, rows: FloatArray, name: str) -> FloatArray:
+        """Channel ``name`` of ``rows``: shape (k, width) for a (k, W) table, (width,) for one row.
+
+        A view, not a copy: writing into the view of a staging row fills that row (this is how the loop
+        fills its row without allocating).
+        """
+        return rows[..., self.slice(name)]
+
+    def row(self) -> FloatArray:
+        """A new zeroed staging row (start-up only)."""
+        return np.zeros(self.width)
+
+    def labels(self) -> list[str]:
+        """One label per column: ``q.elbow_flexion`` for per-joint channels, ``name[i]`` for other vectors,
+        ``name`` for scalars. Used as the record's CSV header."""
+        out: list[str] = []
+        for ch in self.channels.values():
+            if ch.per_joint:
+                out.extend(f"{ch.name}.{j}" for j in self.joint_names)
+            elif ch.width == 1:
+                out.append(ch.name)
+            else:
+                out.extend(f"{ch.name}[{i}]" for i in range(ch.width))
+        return out
+
+    def columns(self, rows: FloatArray) -> dict[str, FloatArray]:
+        """Every channel of a (k, W) table as a dict of (k, width) views."""
+        return {name: rows[:, ch.columns] for name, ch in self.channels.items()}
+
+
+def loop_layout(joint_names: Sequence[str], diagnostics: dict[str, int] | None = None) -> SampleLayout:
+    """The control loop's standard sample layout (the channels ``exort.runtime.ControlLoop`` fills).
+
+    Scalars: ``cycle`` (count from 0), ``t`` [s] (loop time: cycle × period under lockstep, monotonic
+    time since start under realtime), ``stamp`` [s] (the state's ``stamp_ns`` / 1e9), ``run_state``
+    (``RUN_STATES`` code), ``action`` (``ACTIONS`` code), ``write_status`` (``WRITE_STATUSES`` code),
+    ``exercise`` (index in the session, -1 before the first exercise: the approach move), ``repetition``
+    (index within the exercise, from 0), ``segment`` (a counter that increments at every new target),
+    ``overruns`` (total so far), ``lateness`` [s] (how late this cycle woke up against its deadline),
+    ``time.<phase>`` [s] (compute time of each ``PHASES`` entry of the *previous* cycle for ``telemetry``
+    and of this cycle for the others).
+
+    Per joint (n columns, robot order): ``q``, ``dq``, ``ddq`` (measured estimate), ``q_d``, ``dq_d``,
+    ``ddq_d``, ``dddq_d`` (the reference), ``e`` = q − q_d, ``de`` = q̇ − q̇_d, ``tau_ctrl`` (the
+    controller's or stop law's output before limiting), ``tau`` (the command written), ``tau_limit``
+    (the per-joint clamp in force), ``tau_meas`` (the driver's measured/applied torque), ``status``
+    (``hal.JointStatus`` flags), and one ``diag.<key>`` per controller diagnostic (width from
+    ``diagnostics``: key -> width).
+    """
+    n = len(joint_names)
+    chans: list[tuple[str, int, str, bool]] = [
+        ("cycle", 1, "", False),
+        ("t", 1, "s", False),
+        ("stamp", 1, "s", False),
+        ("run_state", 1, "", False),
+        ("action", 1, "", False),
+        ("write_status", 1, "", False),
+        ("exercise", 1, "", False),
+        ("repetition", 1, "", False),
+        ("segment", 1, "", False),
+        ("overruns", 1, "", False),
+        ("lateness", 1, "s", False),
+    ]
+    chans += [(f"time.{p}", 1, "s", False) for p in PHASES]
+    for name, unit in (
+        ("q", "rad"), ("dq", "rad/s"), ("ddq", "rad/s^2"),
+        ("q_d", "rad"), ("dq_d", "rad/s"), ("ddq_d", "rad/s^2"), ("dddq_d", "rad/s^3"),
+        ("e", "rad"), ("de", "rad/s"),
+        ("tau_ctrl", "N*m"), ("tau", "N*m"), ("tau_limit", "N*m"), ("tau_meas", "N*m"),
+        ("status", "", ),
+    ):
+        chans.append((name, n, unit, True))
+    for key, width in (diagnostics or {}).items():
+        chans.append((f"diag.{key}", width, "", width == n))
+    return SampleLayout(chans, joint_names)
+
+
+class Ring:
+    """A preallocated ring of ``capacity`` sample rows (see the module docstring).
+
+    Args:
+        layout: the row layout.
+        capacity: number of rows kept [rows]; at 1 kHz, 8192 rows are about 8 s.
+
+    Attributes:
+        written: rows pushed since creation (the next row's sequence number). Monotonic.
+        started: pushes begun (``written`` + 1 while a push is copying, else ``written``).
+    """
+
+    def __init__(self, layout: SampleLayout, capacity: int) -> None:
+        if capacity < 1:
+            raise ValueError(f"ring capacity must be >= 1, not {capacity}")
+        self.layout = layout
+        self.capacity = int(capacity)
+        self.buffer = np.zeros((self.capacity, layout.width))
+        self.written = 0
+        self.started = 0
+        self._readers: dict[str, RingReader] = {}
+        self._lock = threading.Lock()  # guards the reader table only; push never takes it
+
+    def push(self, row: FloatArray) -> None:
+        """Copy one row (shape (width,)) into the next slot, overwriting the oldest when full.
+
+        Real-time safe: no allocation, no lock, never blocks. The caller guarantees the shape (the loop's
+        staging row comes from ``layout.row()``).
+        """
+        w = self.written
+        self.started = w + 1  # announce: the slot of row w - capacity is being overwritten
+        self.buffer[w % self.capacity] = row
+        self.written = w + 1
+
+    def reader(self, name: str, *, start: str = "oldest") -> RingReader:
+        """Register a consumer called ``name``.
+
+        Args:
+            start: ``"oldest"`` to begin at the oldest row still held, ``"now"`` to see only rows
+                pushed from now on.
+
+        Raises:
+            ValueError: the name is taken or ``start`` is unknown.
+        """
+        if start not in ("oldest", "now"):
+            raise ValueError(f"start must be 'oldest' or 'now', not {start!r}")
+        with self._lock:
+            if name in self._readers:
+                raise ValueError(f"a ring reader called {name!r} exists already")
+            w = self.written
+            cursor = max(0, w - self.capacity) if start == "oldest" else w
+            r = RingReader(self, name, cursor)
+            self._readers[name] = r
+            return r
+
+    def readers(self) -> list[RingReader]:
+        """The registered readers."""
+        with self._lock:
+            return list(self._readers.values())
+
+    def remove(self, reader: RingReader) -> None:
+        """Unregister a reader (its name may then be reused)."""
+        with self._lock:
+            self._readers.pop(reader.name, None)
+
+    def latest(self, max_rows: int) -> FloatArray:
+        """A copy of the newest ``max_rows`` rows (fewer if fewer were pushed), oldest first.
+
+        For the flight recorder's snapshot; rows that the producer overwrote during the copy are left
+        out, so the result may be shorter than asked. Not for the real-time thread (allocates).
+        """
+        w = self.written
+        begin = max(0, w - min(max_rows, self.capacity))
+        rows, _ = self._copy(begin, w)
+        return rows
+
+    def _copy(self, begin: int, end: int) -> tuple[FloatArray, int]:
+        """Rows [begin, end) as a copy, and how many at the start were lost to overwriting (seqlock)."""
+        cap = self.capacity
+        if end <= begin:
+            return np.empty((0, self.layout.width)), 0
+        rows = self.buffer[np.arange(begin, end) % cap]  # fancy indexing: a copy, wrap-around handled
+        # Row k is overwritten by the push of row k + cap, which has started once started > k + cap.
+        first_valid = self.started - cap
+        lost = max(0, min(end, first_valid) - begin)
+        return rows[lost:], lost
+
+
+class RingReader:
+    """One consumer's cursor into a ``Ring``. Create it with ``Ring.reader``.
+
+    Attributes:
+        name: the consumer's name.
+        cursor: sequence number of the next row this reader will return.
+        dropped: rows this reader lost by falling behind, in total.
+    """
+
+    def __init__(self, ring: Ring, name: str, cursor: int) -> None:
+        self.ring = ring
+        self.name = name
+        self.cursor = cursor
+        self.dropped = 0
+
+    @property
+    def lag(self) -> int:
+        """Rows pushed but not yet drained by this reader (may exceed the capacity)."""
+        return self.ring.written - self.cursor
+
+    def drain(self, max_rows: int | None = None) -> tuple[FloatArray, int]:
+        """The unread rows (at most ``max_rows``, oldest first) as a (k, width) copy, and how many rows
+        were dropped since the previous call because this reader fell more than ``capacity`` behind.
+
+        Never blocks the producer. Allocates: call it from the consumer's thread, not the loop.
+        """
+        ring = self.ring
+        end = ring.written
+        begin = max(self.cursor, end - ring.capacity)
+        dropped = begin - self.cursor
+        if max_rows is not None:
+            end = min(end, begin + max(0, max_rows))
+        rows, lost = ring._copy(begin, end)
+        dropped += lost
+        self.cursor = end
+        self.dropped += dropped
+        return rows, dropped

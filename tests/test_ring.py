@@ -1,0 +1,105 @@
+"""The telemetry ring: ordering, independent cursors, drop accounting, a concurrent consumer."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from exort.telemetry.ring import Ring, SampleLayout, loop_layout, run_state_code
+
+JOINTS = ["a", "b", "c"]
+
+
+def scalar_layout() -> SampleLayout:
+    return SampleLayout([("seq", 1, "", False), ("x", 3, "", True)], JOINTS)
+
+
+def push_seq(ring: Ring, start: int, count: int) -> None:
+    row = ring.layout.row()
+    for k in range(start, start + count):
+        row[0] = k
+        row[1:] = k * 10.0
+        ring.push(row)
+
+
+def test_layout_offsets_labels_and_views() -> None:
+    lay = loop_layout(JOINTS, {"sigma": 3, "gain": 1})
+    assert lay.width == sum(ch.width for ch in lay.channels.values())
+    assert len(lay.labels()) == lay.width
+    assert "q.b" in lay.labels() and "diag.gain" in lay.labels()
+    row = lay.row()
+    lay.view(row, "q")[:] = [1.0, 2.0, 3.0]
+    assert row[lay.slice("q")].tolist() == [1.0, 2.0, 3.0]
+    with pytest.raises(KeyError, match="no telemetry channel 'qq'"):
+        lay.channel("qq")
+    with pytest.raises(ValueError, match="duplicate"):
+        SampleLayout([("q", 1, "", False), ("q", 1, "", False)])
+    with pytest.raises(ValueError, match="per-joint channel"):
+        SampleLayout([("q", 2, "", True)], JOINTS)
+    assert run_state_code("RUNNING") >= 0 and run_state_code("nonsense") == -1.0
+
+
+def test_readers_have_independent_cursors_and_see_rows_in_order() -> None:
+    ring = Ring(scalar_layout(), capacity=16)
+    a = ring.reader("a")
+    push_seq(ring, 0, 5)
+    b = ring.reader("b", start="now")
+    push_seq(ring, 5, 5)
+    rows_a, drop_a = a.drain()
+    rows_b, drop_b = b.drain()
+    assert rows_a[:, 0].tolist() == list(range(10)) and drop_a == 0
+    assert rows_b[:, 0].tolist() == list(range(5, 10)) and drop_b == 0
+    assert a.drain()[0].shape == (0, ring.layout.width)
+    with pytest.raises(ValueError, match="exists already"):
+        ring.reader("a")
+
+
+def test_max_rows_and_wrap_around() -> None:
+    ring = Ring(scalar_layout(), capacity=8)
+    r = ring.reader("r")
+    push_seq(ring, 0, 6)
+    first, _ = r.drain(max_rows=4)
+    push_seq(ring, 6, 5)  # wraps the buffer
+    rest, dropped = r.drain()
+    assert first[:, 0].tolist() == [0, 1, 2, 3]
+    assert rest[:, 0].tolist() == list(range(4, 11)) and dropped == 0
+    assert (rest[:, 1] == rest[:, 0] * 10).all()
+
+
+def test_a_slow_reader_loses_the_oldest_rows_and_counts_them() -> None:
+    ring = Ring(scalar_layout(), capacity=8)
+    r = ring.reader("slow")
+    push_seq(ring, 0, 30)
+    rows, dropped = r.drain()
+    assert dropped == 30 - 8 and r.dropped == dropped
+    assert rows[:, 0].tolist() == list(range(22, 30))
+    assert ring.latest(3)[:, 0].tolist() == [27, 28, 29]
+
+
+def test_concurrent_consumer_never_sees_a_torn_or_missing_row() -> None:
+    """Every row is either delivered intact, in order, or counted as dropped."""
+    ring = Ring(scalar_layout(), capacity=64)
+    r = ring.reader("c")
+    total = 50_000
+    got: list[np.ndarray] = []
+    dropped = 0
+    done = threading.Event()
+
+    def consume() -> None:
+        nonlocal dropped
+        while not done.is_set() or r.lag:
+            rows, d = r.drain(max_rows=37)
+            got.append(rows)
+            dropped += d
+
+    t = threading.Thread(target=consume)
+    t.start()
+    push_seq(ring, 0, total)
+    done.set()
+    t.join()
+    rows = np.concatenate(got)
+    assert len(rows) + dropped == total
+    assert np.all(np.diff(rows[:, 0]) > 0)
+    assert (rows[:, 1:] == rows[:, :1] * 10).all()  # no torn rows
