@@ -1,0 +1,42 @@
+"""``exort compare SCENARIO [--controllers a,b,...] [--out DIR] [--json FILE]``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario YAML (path or name in configs/scenarios)")
+    p.add_argument("--controllers", default=None,
+                   help="comma-separated controller names or YAML paths (default: the paper's six rows "
+                        "and the two baselines)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder for table.md, table.csv and the PNG figures (default: out/<scenario>)")
+    p.add_argument("--json", type=Path, default=None, help="write the summary JSON here")
+
+
+def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_path: Path | None) -> int:
+    """Run, print the table, write the outputs. Shared by ``simulate`` and ``compare``."""
+    from exort.compare import run_comparison, write_outputs
+    from exort.controllers import controller_config_path
+    from exort.scenario import load_scenario
+
+    scenario = load_scenario(scenario_arg)
+    for c in controllers:
+        controller_config_path(c)  # fail fast, before any simulation, on an unknown name
+    cmp = run_comparison(scenario, controllers)
+    print(f"\n{scenario.name}: {scenario.description}\n")
+    print(cmp.markdown())
+    out_dir = out if out is not None else Path("out") / scenario.name
+    for path in write_outputs(cmp, out_dir, json_path):
+        print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    from exort.compare import default_controllers
+
+    names = [c.strip() for c in args.controllers.split(",") if c.strip()] if args.controllers else default_controllers()
+    return execute(args.scenario, names, args.out, args.json)

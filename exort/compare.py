@@ -1,0 +1,103 @@
+"""Compare controllers on one scenario: the paper's table (ISE, ITSE, CE, ACM) plus the chattering
+columns, as Markdown, CSV and JSON, and the paper's figures. Offline work, lockstep.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from exort.controllers import controller_names
+from exort.metrics import INDEX_NAMES, tracking_indices
+from exort.model import RobotModel, load_robot
+from exort.scenario import Scenario
+from exort.simulate import SimResult, simulate
+
+#: the paper's six rows, in its order, then the practitioners' baselines
+PAPER_ROWS = ("smc", "dsmc", "dsmc_exp", "dtsmc_exp", "adtsmc_exp", "asmc_fnn")
+BASELINES = ("pd_gravity", "computed_torque")
+
+#: diagnostics plotted when present (sliding surfaces and adaptive gains)
+DIAGNOSTIC_FIGURES = ("s", "sigma", "K1", "K2")
+
+
+def default_controllers() -> list[str]:
+    """The paper's rows and the baselines that have a shipped config."""
+    shipped = set(controller_names())
+    return [c for c in (*PAPER_ROWS, *BASELINES) if c in shipped]
+
+
+@dataclass
+class Comparison:
+    """Results and indices of every controller on one scenario."""
+
+    scenario: Scenario
+    results: list[SimResult]
+    indices: dict[str, dict[str, float]]
+
+    def to_json(self) -> dict[str, Any]:
+        """``{"scenario": .., "controllers": {NAME: {ISE, ITSE, CE, ACM, TV, ..., "diverged"}}}``.
+
+        A diverged run's indices are null: a truncated run's integrals would flatter it.
+        """
+        rows: dict[str, Any] = {}
+        for r in self.results:
+            vals = self.indices[r.controller]
+            row: dict[str, Any] = {k: (None if r.diverged or not math.isfinite(v) else v) for k, v in vals.items()}
+            row["diverged"] = r.diverged
+            row["wall_s"] = r.wall_s
+            rows[r.controller] = row
+        return {"scenario": self.scenario.name, "source": self.scenario.source, "controllers": rows}
+
+    def markdown(self) -> str:
+        head = "| Controller | " + " | ".join(INDEX_NAMES) + " | diverged |"
+        lines = [head, "|" + "---|" * (len(INDEX_NAMES) + 2)]
+        for r in self.results:
+            vals = self.indices[r.controller]
+            cells = ["—" if r.diverged else _fmt(vals[k]) for k in INDEX_NAMES]
+            lines.append(f"| {r.controller} | " + " | ".join(cells) + f" | {'yes' if r.diverged else 'no'} |")
+        return "\n".join(lines) + "\n"
+
+
+def _fmt(v: float) -> str:
+    if not math.isfinite(v):
+        return "n/a"
+    return f"{v:.4g}" if abs(v) < 1e5 else f"{v:.4e}"
+
+
+def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel | None = None,
+                   progress: bool = True) -> Comparison:
+    """Simulate each controller on the scenario and compute the indices."""
+    robot = robot or load_robot()
+    results = [simulate(scenario, name, robot, progress=progress) for name in controllers]
+    indices = {r.controller: tracking_indices(r.t, r.q, r.q_d, r.tau) for r in results}
+    return Comparison(scenario, results, indices)
+
+
+def write_outputs(cmp: Comparison, out_dir: Path | None, json_path: Path | None) -> list[Path]:
+    """Write table.md, table.csv and the figures into ``out_dir``, and the JSON summary."""
+    from exort.figures import plot_diagnostics, plot_tracking
+
+    written: list[Path] = []
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        md = out_dir / "table.md"
+        md.write_text(f"# {cmp.scenario.name}: {cmp.scenario.description}\n\n" + cmp.markdown())
+        csv_path = out_dir / "table.csv"
+        with csv_path.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["controller", *INDEX_NAMES, "diverged"])
+            for r in cmp.results:
+                w.writerow([r.controller, *(cmp.indices[r.controller][k] for k in INDEX_NAMES), r.diverged])
+        written += [md, csv_path]
+        written += plot_tracking(cmp.results, out_dir)
+        written += plot_diagnostics(cmp.results, out_dir, DIAGNOSTIC_FIGURES)
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(cmp.to_json(), indent=2) + "\n")
+        written.append(json_path)
+    return written

@@ -1,0 +1,209 @@
+"""Simulation scenarios (``configs/scenarios/*.yaml``): analytic references, initial state, plant error,
+disturbance and sensor model. These are research cases run in lockstep by ``exort simulate``/``compare``;
+therapy sessions for patients are ``exort.trajectory.session``.
+
+Reference: q_d(t) = offset + A · sin(ω t + φ), with analytic q̇_d, q̈_d and the jerk q⃛_d.
+Disturbance: the paper's f(t) = a · sin(ω_f t + φ_f) · step(t − t₀), entering as M q̈ + h + f = τ, so
+the plant's external torque is −scale · f(t). Optional constant hand force F [N] from ``start``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drivers.sim_backend.plant import Plant
+from exort.config import Section, read_yaml
+from exort.model import RobotModel
+from exort.paths import resolve
+from exort.plant import make_plant
+from exort.trajectory.reference import Reference
+from hal.errors import ConfigError
+from hal.types import FloatArray
+
+
+@dataclass
+class Sinusoid:
+    """offset + amplitude · sin(omega · t + phase), per joint. Units of the signal (rad or N·m); ω in rad/s."""
+
+    amplitude: FloatArray
+    omega: float
+    phase: FloatArray
+    offset: FloatArray
+
+    def value(self, t: float) -> FloatArray:
+        return self.offset + self.amplitude * np.sin(self.omega * t + self.phase)
+
+
+class AnalyticReference:
+    """The sinusoidal reference with its first three derivatives; a ``ReferenceSource`` too.
+
+    ``sample(t)`` is real-time safe (a few small numpy operations).
+    """
+
+    def __init__(self, wave: Sinusoid) -> None:
+        self.wave = wave
+        self.t = 0.0
+
+    def sample(self, t: float) -> Reference:
+        w = self.wave
+        arg = w.omega * t + w.phase
+        s, c = np.sin(arg), np.cos(arg)
+        a = w.amplitude
+        return Reference(w.offset + a * s, a * w.omega * c, -a * w.omega**2 * s, -a * w.omega**3 * c)
+
+    def start(self, q: FloatArray, dq: FloatArray) -> Reference:
+        self.t = 0.0
+        return self.sample(0.0)
+
+    def next(self, dt: float) -> Reference:
+        self.t += dt
+        return self.sample(self.t)
+
+    @property
+    def done(self) -> bool:
+        return False
+
+
+@dataclass
+class Scenario:
+    """One simulation case. Times in s, rates in Hz, angles in rad, torques in N·m, forces in N."""
+
+    name: str
+    source: str
+    description: str
+    duration: float
+    rate_hz: float
+    plant_rate_hz: float
+    q0: FloatArray
+    dq0: FloatArray
+    reference_wave: Sinusoid
+    disturbance: Sinusoid | None = None
+    disturbance_start: float = 0.0
+    disturbance_scale: float = 1.0
+    hand_force: FloatArray | None = None
+    hand_force_start: float = 0.0
+    length_scale: float = 1.0
+    mass_scale: float = 1.0
+    com_scale: float | None = None
+    payload: float = 0.0
+    noise_q: float = 0.0
+    noise_dq: float = 0.0
+    encoder_resolution: float | None = None
+    seed: int = 0
+
+    @property
+    def reference(self) -> AnalyticReference:
+        """A fresh reference source for this scenario."""
+        return AnalyticReference(self.reference_wave)
+
+    @property
+    def cycles(self) -> int:
+        """Number of control cycles in the scenario."""
+        return round(self.duration * self.rate_hz)
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with some fields changed (for sweeps and tuning)."""
+        return replace(self, **changes)
+
+    def disturbance_torque(self, t: float) -> FloatArray:
+        """The plant's external joint torque at t: −scale · f(t) after the start time [N·m]."""
+        n = self.q0.shape[0]
+        if self.disturbance is None or t < self.disturbance_start:
+            return np.zeros(n)
+        return -self.disturbance_scale * self.disturbance.value(t)
+
+    def hand_force_at(self, t: float) -> FloatArray:
+        """The hand force at t [N] (world frame)."""
+        if self.hand_force is None or t < self.hand_force_start:
+            return np.zeros(3)
+        return self.hand_force
+
+
+def build_plant(scenario: Scenario, robot: RobotModel) -> Plant:
+    """The scenario's plant: ``robot`` with the scenario's model error, disturbance and sensor model."""
+    plant_robot = robot.perturbed(
+        length_scale=scenario.length_scale,
+        mass_scale=scenario.mass_scale,
+        com_scale=scenario.com_scale,
+        payload=scenario.payload,
+    )
+    return make_plant(
+        plant_robot,
+        rate_hz=scenario.plant_rate_hz,
+        joint_torque=scenario.disturbance_torque if scenario.disturbance is not None else None,
+        hand_force=scenario.hand_force_at if scenario.hand_force is not None else None,
+        noise_q=scenario.noise_q,
+        noise_dq=scenario.noise_dq,
+        encoder_resolution=scenario.encoder_resolution,
+        seed=scenario.seed,
+    )
+
+
+def _sinusoid(sec: Section, n: int) -> Sinusoid:
+    return Sinusoid(
+        amplitude=sec.vector("amplitude", n),
+        omega=sec.number("omega", lo=0.0),
+        phase=sec.vector("phase_pi", n, np.zeros(n)) * math.pi,
+        offset=sec.vector("offset", n, np.zeros(n)),
+    )
+
+
+def load_scenario(path_or_name: str | Path, n_joints: int = 5) -> Scenario:
+    """Load ``configs/scenarios/<name>.yaml`` or a path. Errors name the file and the key."""
+    path = resolve(path_or_name, "scenarios")
+    sec = Section(read_yaml(path), str(path))
+    name = sec.take("name", str, path.stem)
+    description = sec.take("description", str, "")
+    duration = sec.number("duration", lo=1e-3)
+    rate = sec.number("rate_hz", 1000.0, lo=1.0)
+    plant_rate = sec.number("plant_rate_hz", 5000.0, lo=1.0)
+    if plant_rate < rate or abs(plant_rate / rate - round(plant_rate / rate)) > 1e-9:
+        raise sec.error("plant_rate_hz", f"{plant_rate} must be a whole multiple of rate_hz {rate}")
+    init = sec.section("initial", {})
+    q0 = init.vector("q", n_joints, np.zeros(n_joints))
+    dq0 = init.vector("dq", n_joints, np.zeros(n_joints))
+    init.done()
+    ref_sec = sec.section("reference")
+    wave = _sinusoid(ref_sec, n_joints)
+    ref_sec.done()
+    disturbance: Sinusoid | None = None
+    d_start = 0.0
+    if sec.has("disturbance"):
+        d = sec.section("disturbance")
+        disturbance = _sinusoid(d, n_joints)
+        d_start = d.number("start", 0.0, lo=0.0)
+        d.done()
+    hand_force = None
+    hf_start = 0.0
+    if sec.has("hand_force"):
+        hf = sec.section("hand_force")
+        hand_force = hf.vector("force", 3)
+        hf_start = hf.number("start", 0.0, lo=0.0)
+        hf.done()
+    plant = sec.section("plant", {})
+    length_scale = plant.number("length_scale", 1.0, lo=0.1, hi=10.0)
+    mass_scale = plant.number("mass_scale", 1.0, lo=0.1, hi=10.0)
+    com_scale = plant.number("com_scale", None, lo=0.1, hi=10.0)
+    payload = plant.number("payload", 0.0, lo=0.0, hi=20.0)
+    plant.done()
+    sensors = sec.section("sensors", {})
+    noise_q = sensors.number("noise_q", 0.0, lo=0.0)
+    noise_dq = sensors.number("noise_dq", 0.0, lo=0.0)
+    enc = sensors.number("encoder_resolution", None, lo=0.0)
+    seed = sensors.take("seed", int, 0)
+    sensors.done()
+    sec.done()
+    if not np.isfinite(wave.value(0.0)).all():
+        raise ConfigError("reference is not finite", file=str(path), key="reference")
+    return Scenario(
+        name=name, source=str(path), description=description, duration=duration, rate_hz=rate,
+        plant_rate_hz=plant_rate, q0=q0, dq0=dq0, reference_wave=wave, disturbance=disturbance,
+        disturbance_start=d_start, hand_force=hand_force, hand_force_start=hf_start,
+        length_scale=length_scale, mass_scale=mass_scale, com_scale=com_scale, payload=payload,
+        noise_q=noise_q, noise_dq=noise_dq, encoder_resolution=enc, seed=seed,
+    )
