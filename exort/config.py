@@ -7,6 +7,7 @@ Start-up only; never called from the control cycle.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
@@ -68,7 +69,9 @@ class Section:
         self._taken.add(name)
         if name not in self.data:
             if default is _MISSING:
-                raise self.error(name, "missing required key")
+                close = difflib.get_close_matches(name, [str(k) for k in self.data], n=1)
+                hint = f" (is {close[0]!r} a typo of it?)" if close else ""
+                raise self.error(name, f"missing required key{hint}")
             return default
         value = self.data[name]
         kinds = kind if isinstance(kind, tuple) else (kind,)
@@ -80,11 +83,11 @@ class Section:
             raise self.error(name, f"expected {_names(kinds)}, got {type(value).__name__} {value!r}")
         return value
 
-    def number(self, name: str, default: Any = _MISSING, *, lo: float = -np.inf, hi: float = np.inf) -> float:
-        """A float in [lo, hi]."""
+    def number(self, name: str, default: Any = _MISSING, *, lo: float = -np.inf, hi: float = np.inf) -> Any:
+        """A float in [lo, hi] (or the default, which may be None, when the key is absent)."""
         v = self.take(name, float, default)
         if v is None:
-            return v  # type: ignore[no-any-return]
+            return None
         if not (lo <= v <= hi) or not np.isfinite(v):
             raise self.error(name, f"value {v} is outside [{lo}, {hi}]")
         return float(v)
@@ -93,7 +96,7 @@ class Section:
         """A float vector of length n; a scalar is broadcast to all n entries."""
         v = self.take(name, (list, float), default)
         if v is default and default is not _MISSING:
-            return v  # type: ignore[no-any-return]
+            return np.asarray(v, dtype=float)
         arr = np.full(n, v, dtype=float) if isinstance(v, float) else np.asarray(v, dtype=float)
         if arr.shape != (n,):
             raise self.error(name, f"expected {n} numbers, got {len(v)}")
@@ -123,8 +126,6 @@ class Section:
         """Refuse any key that was not taken (typos, stale keys)."""
         unknown = [k for k in self.data if k not in self._taken]
         if unknown:
-            import difflib
-
             k = unknown[0]
             close = difflib.get_close_matches(str(k), [str(t) for t in self._taken], n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""

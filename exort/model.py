@@ -198,5 +198,5 @@ def load_robot(path: str | Path = DEFAULT_ROBOT) -> RobotModel:
         position_limits=pos,
         hand_frame=hand_frame,
         coulomb_velocity=coulomb_velocity,
-        **arrays,
+        **arrays,  # type: ignore[arg-type]
     )

@@ -42,5 +42,5 @@ class Progress:
             return
         elapsed = time.perf_counter() - self._t0
         end = f"\r{self.label:<18} done in {elapsed:6.2f} s {note}"
-        self.stream.write(end + ("\n" if self.tty else "\n"))
+        self.stream.write(end + "\n")
         self.stream.flush()

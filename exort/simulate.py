@@ -73,7 +73,7 @@ def simulate(
     )
     supervisor = PassThroughSupervisor(robot.torque_peak)
     reference = scenario.reference
-    t = np.arange(n_cycles) * dt
+    t = np.arange(n_cycles, dtype=np.float64) * dt
     q, dq, q_d, dq_d, tau = (np.full((n_cycles, n), np.nan) for _ in range(5))
     diag: dict[str, FloatArray] = {}
     bar = Progress(scenario.duration, f"{ctl.name}", unit=" s", enabled=progress)

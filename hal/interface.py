@@ -131,14 +131,14 @@ class JointInterface(ABC):
     @abstractmethod
     def _configure(self) -> None: ...
 
-    def _activate(self) -> None:
+    def _activate(self) -> None:  # noqa: B027 - optional hook
         """Release brakes and enable the actuators (default: nothing to do)."""
 
     def _deactivate(self) -> None:
         """Torque off with brakes (default: send the torque-off command)."""
         self._write(self._torque_off)
 
-    def _shutdown(self) -> None:
+    def _shutdown(self) -> None:  # noqa: B027 - optional hook
         """Release resources (default: nothing to do)."""
 
     @abstractmethod

@@ -83,7 +83,10 @@ class Plant:
         self.noise_dq = noise_dq
         self.encoder_resolution = encoder_resolution
         self.seed = seed
+        self._inv_vc = 1.0 / coulomb_velocity
+        self._has_external = joint_torque is not None or hand_force is not None
         self.brakes = np.zeros(self.n, dtype=bool)
+        self._any_brake = False
         self.reset(np.zeros(self.n), np.zeros(self.n))
 
     # ---- state ---------------------------------------------------------------------------------------
@@ -105,6 +108,7 @@ class Plant:
     def set_brakes(self, engaged: FloatArray | bool) -> None:
         """Engage (True) or release (False) the holding brakes, all joints or per joint."""
         self.brakes = np.broadcast_to(np.asarray(engaged, dtype=bool), (self.n,)).copy()
+        self._any_brake = bool(self.brakes.any())
         self.dq[self.brakes] = 0.0
 
     # ---- dynamics ------------------------------------------------------------------------------------
@@ -120,13 +124,10 @@ class Plant:
 
     def acceleration(self, q: FloatArray, dq: FloatArray, tau_motor: FloatArray, t: float) -> FloatArray:
         """q̈ for the saturated motor torque, external loads and friction (brakes honoured)."""
-        tau = (
-            tau_motor
-            + self.external_torque(t, q)
-            - self.viscous * dq
-            - self.coulomb * np.tanh(dq / self.coulomb_velocity)
-        )
-        if not self.brakes.any():
+        tau = tau_motor - self.viscous * dq - self.coulomb * np.tanh(dq * self._inv_vc)
+        if self._has_external:
+            tau = tau + self.external_torque(t, q)
+        if not self._any_brake:
             return np.asarray(pin.aba(self.model, self.data, q, dq, tau))
         free = ~self.brakes
         M = pin.crba(self.model, self.data, q)
@@ -144,11 +145,14 @@ class Plant:
         tau_motor = np.clip(tau, -self.torque_limit, self.torque_limit)
         self.tau_applied = tau_motor
         h = self.h
+        q, dq, ddq = self.q, self.dq, self.ddq
+        accel = self.acceleration
         for _ in range(steps):
-            self.ddq = self.acceleration(self.q, self.dq, tau_motor, self.t)
-            self.dq = self.dq + h * self.ddq
-            self.q = self.q + h * self.dq
+            ddq = accel(q, dq, tau_motor, self.ticks * h)
+            dq = dq + h * ddq
+            q = q + h * dq
             self.ticks += 1
+        self.q, self.dq, self.ddq = q, dq, ddq
 
     # ---- sensors -------------------------------------------------------------------------------------
     def measure(self) -> tuple[FloatArray, FloatArray]:
