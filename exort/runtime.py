@@ -1,0 +1,379 @@
+"""The supervised control loop: joints, safety supervisor, reference, controller and telemetry, per cycle.
+
+One cycle (``ControlLoop.step``), in DESIGN.md's order (see ``safety.verdict``)::
+
+    state   = joints.read()                                   phase "read"
+    verdict = supervisor.check(cycle, state)                  phase "safety"
+    ref     = reference.next(dt)   | self.stop_reference(...)   phase "reference"
+    tau     = controller.update(...) | self.stop_law(...)       phase "control"
+    cmd     = supervisor.limit(tau); joints.write(cmd)        phase "write"
+    ring.push(row)                                            phase "telemetry"
+
+The safety hook is any object with the ``safety.verdict.Supervisor`` protocol (``check`` / ``limit``).
+Until the safety issue lands, ``exort run`` passes a ``PassThroughSupervisor`` (always CONTROL, peak
+torque clamp). The real supervisor plugs in at the same two calls; nothing else in the cycle changes.
+
+When the action is not CONTROL, the loop does not call the controller:
+
+- ``Action.STOP``: ``stop_reference`` and ``stop_law`` (see their docstrings). Today: hold the last
+  reference position with gravity compensation and a PD term. The full category-2 stop (decelerate
+  with Ruckig first) belongs to the safety issue, which replaces these two methods.
+- ``Action.TORQUE_OFF``: the brake command (``JointCommand.torque_off``) is written; ``limit`` is not
+  called because there is no torque to limit.
+
+On the way back to CONTROL the controller is ``reset`` (its integrators saw none of the stop).
+
+Local stop requests: ``request_stop(cause)`` (Ctrl-C in ``exort run``) and a stored exception of a
+watched background thread (the record writer: anything with an ``error`` attribute) turn every later
+cycle's action into STOP (never weaken a TORQUE_OFF); after ``hold_s`` of holding the run ends.
+When the safety issue's supervisor lands, these causes should be forwarded to it instead.
+
+Real-time: ``step`` allocates only small numpy temporaries (the state, e, τ), does no I/O and raises
+nothing for bad values: a NaN torque becomes a torque-off write (``WriteStatus.REJECTED_NONFINITE``).
+Telemetry and the end-of-run totals are filled into preallocated arrays.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from exort.controllers.base import Controller
+from exort.model import RobotModel
+from exort.scheduler import Scheduler
+from exort.telemetry.ring import ACTIONS, PHASES, WRITE_STATUSES, Ring, loop_layout, run_state_code
+from exort.trajectory.reference import Reference, ReferenceSource
+from hal.interface import JointInterface, Lifecycle
+from hal.types import FloatArray, JointCommand, JointState, WriteStatus
+from safety.verdict import Action, Supervisor, Verdict
+
+_ACTION_CODE = {a: float(ACTIONS.index(a.value)) for a in Action}
+_WRITE_CODE = {w: float(WRITE_STATUSES.index(w.value)) for w in WriteStatus}
+
+
+class Watched(Protocol):
+    """A background worker whose stored exception the loop checks every cycle."""
+
+    error: BaseException | None
+
+
+@dataclass
+class RunTotals:
+    """Accumulated over a run (preallocated; updated every cycle without allocation).
+
+    Tracking error statistics count CONTROL cycles only; torque peaks count every cycle.
+    """
+
+    n: int
+    cycles: int = 0
+    control_cycles: int = 0
+    sum_e2: FloatArray = field(init=False)
+    peak_e: FloatArray = field(init=False)
+    peak_tau: FloatArray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.sum_e2 = np.zeros(self.n)
+        self.peak_e = np.zeros(self.n)
+        self.peak_tau = np.zeros(self.n)
+
+    @property
+    def rms_e(self) -> FloatArray:
+        """RMS tracking error per joint over CONTROL cycles [rad]."""
+        return np.sqrt(self.sum_e2 / max(self.control_cycles, 1))
+
+
+@dataclass
+class HoldGains:
+    """PD gains of the hold law, per joint: kp [N·m/rad], kd [N·m·s/rad].
+
+    ``for_pose`` sets them from the diagonal of M(q) for a critically damped joint at ``omega`` [rad/s].
+    """
+
+    kp: FloatArray
+    kd: FloatArray
+
+    @classmethod
+    def for_pose(cls, robot: RobotModel, q: FloatArray, omega: float = 20.0) -> HoldGains:
+        m = np.diag(robot.mass_matrix(q))
+        return cls(m * omega**2, 2.0 * m * omega)
+
+
+class ControlLoop:
+    """The cycle of the module docstring, paced by a ``Scheduler``.
+
+    Args:
+        joints: the joint interface, configured (INACTIVE) or active; ``run`` activates it.
+        controller: the control law (``reset`` is called here with the initial state).
+        reference: the reference source (``start`` is called here with the measured state). If it has
+            integer attributes ``exercise``, ``repetition`` and ``segment`` they go into telemetry.
+        supervisor: the safety hook (``safety.verdict.Supervisor``).
+        robot: the nominal model (gravity compensation of the hold law).
+        scheduler: the pacing policy; its period is the control period.
+        ring_capacity: rows of the telemetry ring [rows].
+        hold_s: how long a requested stop holds before the run ends [s].
+        torque_limit: per-joint clamp recorded in the ``tau_limit`` channel (default: the
+            supervisor's ``torque_peak`` if it has one, else the robot's peak torque) [N·m].
+
+    Attributes:
+        ring: the telemetry ring; consumers call ``ring.reader(name)`` before ``run``.
+        totals: ``RunTotals`` of the run so far.
+        cause: why the run stopped or is stopping ("" while running normally).
+    """
+
+    def __init__(
+        self,
+        joints: JointInterface,
+        controller: Controller,
+        reference: ReferenceSource,
+        supervisor: Supervisor,
+        robot: RobotModel,
+        scheduler: Scheduler,
+        *,
+        ring_capacity: int = 8192,
+        hold_s: float = 1.0,
+        torque_limit: FloatArray | None = None,
+    ) -> None:
+        if joints.lifecycle not in (Lifecycle.INACTIVE, Lifecycle.ACTIVE):
+            raise ValueError(f"joints must be configured before building the loop; they are {joints.lifecycle.value}")
+        self.joints = joints
+        self.controller = controller
+        self.reference = reference
+        self.supervisor = supervisor
+        self.robot = robot
+        self.scheduler = scheduler
+        self.n = joints.n
+        self.period_s = scheduler.period_ns / 1e9
+        self.hold_s = hold_s
+        self.watched: list[Watched] = []
+        self.cycle = 0
+        self.periods = 0
+        self.t = 0.0
+        self.cause = ""
+        self.totals = RunTotals(self.n)
+        self._stop_requested = False
+        self._stop_cycles_left = -1
+        self._action = Action.CONTROL
+        self._torque_off = JointCommand.torque_off(self.n)
+        self._phase_ns = np.zeros(len(PHASES), dtype=np.int64)
+        self._has_progress = all(hasattr(reference, a) for a in ("exercise", "repetition", "segment"))
+
+        state = joints.read()
+        self.ref = reference.start(state.q, state.dq)
+        controller.reset(state, self.ref)
+        self.state = state
+        self._hold_ref = Reference.hold(self.ref.q)
+        self._hold_gains = HoldGains.for_pose(robot, self.ref.q)
+
+        limit = torque_limit if torque_limit is not None else getattr(supervisor, "torque_peak", robot.torque_peak)
+        diag = {k: int(np.size(v)) for k, v in controller.diagnostics().items()}
+        self.layout = loop_layout(joints.joint_names, diag)
+        self.ring = Ring(self.layout, ring_capacity)
+        self.row = self.layout.row()
+        self._v = {name: self.layout.view(self.row, name) for name in self.layout.channels}
+        self._v["tau_limit"][:] = limit
+        self._diag_views = [(k, self._v[f"diag.{k}"]) for k in diag]
+
+    # ---- control of the run ------------------------------------------------------------------------
+    def watch(self, worker: Watched) -> None:
+        """Check ``worker.error`` every cycle; a stored exception stops the run (hold, then end)."""
+        self.watched.append(worker)
+
+    def request_stop(self, cause: str) -> None:
+        """Ask for a controlled stop: STOP from the next cycle, hold ``hold_s``, then end the run.
+
+        Safe to call from a signal handler (sets two attributes).
+        """
+        if not self._stop_requested:
+            self.cause = cause
+            self._stop_requested = True
+
+    @property
+    def finished(self) -> bool:
+        """True once the reference is done (normal end) or a requested stop has held for ``hold_s``."""
+        if self._stop_requested:
+            return self._stop_cycles_left == 0
+        return self.reference.done
+
+    # ---- the cycle ---------------------------------------------------------------------------------
+    def step(self, periods: int = 1) -> Verdict:
+        """Run one cycle, ``periods`` control periods after the previous one. Returns the verdict.
+
+        Cycle 0 runs at t = 0 with the reference returned by ``reference.start``; cycle k > 0 advances
+        the loop time and the reference by ``periods`` × the control period, so the reference of a cycle
+        is for the instant its state was measured (lockstep: t_k = k · period).
+        """
+        clock = time.perf_counter_ns
+        ph = self._phase_ns
+        first = self.cycle == 0
+        dt = periods * self.period_s
+        if not first:
+            self.periods += periods
+            self.t = self.periods * self.period_s  # from an integer count: no drift
+        t0 = clock()
+        state = self.joints.read()
+        t1 = clock()
+        verdict = self.supervisor.check(self.cycle, state)
+        action = self._local_action(verdict.action)
+        t2 = clock()
+        if action is Action.CONTROL:
+            if self._action is not Action.CONTROL:
+                self.controller.reset(state, self.ref)
+            ref = self.ref if first else self.reference.next(dt)
+        else:
+            ref = self.stop_reference(action, state)
+        t3 = clock()
+        if action is Action.CONTROL:
+            tau = self.controller.update(self.t, state, ref, dt)
+        else:
+            tau = self.stop_law(action, state, ref)
+        t4 = clock()
+        cmd = self.supervisor.limit(tau) if action is not Action.TORQUE_OFF else self._torque_off
+        status = self.joints.write(cmd)
+        t5 = clock()
+        self._action = action
+        self.ref = ref
+        self.state = state
+        self._sample(state, verdict, action, ref, tau, cmd, status)
+        t6 = clock()
+        ph[0], ph[1], ph[2], ph[3], ph[4] = t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4
+        ph[5] = t6 - t5
+        self.cycle += 1
+        if self._stop_cycles_left > 0:
+            self._stop_cycles_left -= 1
+        return verdict
+
+    def _local_action(self, action: Action) -> Action:
+        """Combine the supervisor's action with local stop causes (stop request, background error)."""
+        if not self._stop_requested:
+            for w in self.watched:
+                if w.error is not None:
+                    self.request_stop(f"background worker failed: {w.error!r}")
+                    break
+        if not self._stop_requested:
+            return action
+        if self._stop_cycles_left < 0:
+            self._stop_cycles_left = max(1, round(self.hold_s / self.period_s))
+        return Action.TORQUE_OFF if action is Action.TORQUE_OFF else Action.STOP
+
+    def stop_reference(self, action: Action, state: JointState) -> Reference:
+        """The reference while not in CONTROL: today the last control reference's position, at rest.
+
+        On entering the stop it also sets the hold gains for that pose. The safety issue replaces this
+        with a Ruckig deceleration to rest, then the hold.
+        """
+        if self._action is Action.CONTROL:
+            self._hold_ref = Reference.hold(self.ref.q)
+            self._hold_gains = HoldGains.for_pose(self.robot, self.ref.q)
+        return self._hold_ref
+
+    def stop_law(self, action: Action, state: JointState, ref: Reference) -> FloatArray:
+        """The torque while not in CONTROL [N·m]: gravity compensation plus PD towards ``ref`` (hold).
+
+        τ = g(q) − k_p (q − q_ref) − k_d q̇, with ``HoldGains.for_pose``. For TORQUE_OFF the value is
+        only recorded (the brake command is written). Real-time safe (one RNEA gravity pass).
+        """
+        if action is Action.TORQUE_OFF:
+            return np.zeros(self.n)
+        g = self._hold_gains
+        return self.robot.gravity(state.q) - g.kp * (state.q - ref.q) - g.kd * state.dq
+
+    def _sample(
+        self, state: JointState, verdict: Verdict, action: Action, ref: Reference, tau: FloatArray,
+        cmd: JointCommand, status: WriteStatus,
+    ) -> None:
+        """Fill the staging row, push it, and update the totals. No allocation beyond temporaries."""
+        v = self._v
+        v["cycle"][0] = self.cycle
+        v["t"][0] = self.t
+        v["stamp"][0] = state.stamp_ns * 1e-9
+        v["run_state"][0] = run_state_code(verdict.run_state)
+        v["action"][0] = _ACTION_CODE[action]
+        v["write_status"][0] = _WRITE_CODE[status]
+        if self._has_progress:
+            r: Any = self.reference
+            v["exercise"][0] = r.exercise
+            v["repetition"][0] = r.repetition
+            v["segment"][0] = r.segment
+        v["overruns"][0] = self.scheduler.stats.overruns
+        v["lateness"][0] = self.scheduler.lateness_s
+        v["time.read"][0] = self._phase_ns[0] * 1e-9  # phases of the previous cycle (module docstring)
+        v["time.safety"][0] = self._phase_ns[1] * 1e-9
+        v["time.reference"][0] = self._phase_ns[2] * 1e-9
+        v["time.control"][0] = self._phase_ns[3] * 1e-9
+        v["time.write"][0] = self._phase_ns[4] * 1e-9
+        v["time.telemetry"][0] = self._phase_ns[5] * 1e-9
+        v["q"][:] = state.q
+        v["dq"][:] = state.dq
+        v["ddq"][:] = state.ddq
+        v["q_d"][:] = ref.q
+        v["dq_d"][:] = ref.dq
+        v["ddq_d"][:] = ref.ddq
+        v["dddq_d"][:] = ref.dddq
+        e = v["e"]
+        np.subtract(state.q, ref.q, out=e)
+        np.subtract(state.dq, ref.dq, out=v["de"])
+        v["tau_ctrl"][:] = tau
+        v["tau"][:] = 0.0 if cmd.brake else cmd.values
+        v["tau_meas"][:] = state.tau
+        v["status"][:] = state.status
+        if self._diag_views:
+            diag = self.controller.diagnostics() if action is Action.CONTROL else {}
+            for key, view in self._diag_views:
+                value = diag.get(key)
+                view[:] = value if value is not None else np.nan
+        self.ring.push(self.row)
+        tot = self.totals
+        tot.cycles += 1
+        if action is Action.CONTROL:
+            tot.control_cycles += 1
+            tot.sum_e2 += e * e
+            np.maximum(tot.peak_e, np.abs(e), out=tot.peak_e)
+        np.maximum(tot.peak_tau, np.abs(v["tau"]), out=tot.peak_tau)
+
+    # ---- running -----------------------------------------------------------------------------------
+    def run(
+        self,
+        *,
+        max_cycles: int | None = None,
+        on_cycle: Callable[[ControlLoop], None] | None = None,
+        every: int = 100,
+    ) -> str:
+        """Activate the joints, start the scheduler and cycle until ``finished`` (or ``max_cycles``).
+
+        ``on_cycle(loop)`` is called every ``every`` cycles, outside the timed phases (the live display;
+        it must be quick). Returns how the run ended: ``"completed"``, ``"stopped: <cause>"`` or
+        ``"max_cycles"``. The joints are left active (holding); the caller shuts them down.
+        """
+        if self.joints.lifecycle is Lifecycle.INACTIVE:
+            self.joints.activate()
+        sched = self.scheduler
+        sched.start()
+        wait, step, record, ph = sched.wait, self.step, sched.record, self._phase_ns
+        while not self.finished:
+            if max_cycles is not None and self.cycle >= max_cycles:
+                return "max_cycles"
+            step(wait())
+            record(ph)
+            if on_cycle is not None and self.cycle % every == 0:
+                on_cycle(self)
+        return f"stopped: {self.cause}" if self._stop_requested else "completed"
+
+    def summary(self, joint_names: Sequence[str] | None = None) -> dict[str, Any]:
+        """End-of-run figures (JSON-ready): duration, cycles, RMS / peak error and peak torque per joint,
+        and the scheduler's statistics."""
+        names = list(joint_names or self.joints.joint_names)
+        tot = self.totals
+        return {
+            "duration_s": self.t,
+            "cycles": tot.cycles,
+            "control_cycles": tot.control_cycles,
+            "rms_error_rad": dict(zip(names, tot.rms_e.tolist(), strict=True)),
+            "peak_error_rad": dict(zip(names, tot.peak_e.tolist(), strict=True)),
+            "peak_torque_nm": dict(zip(names, tot.peak_tau.tolist(), strict=True)),
+            "telemetry_rows": self.ring.written,
+            "scheduler": self.scheduler.stats.summary(),
+        }

@@ -1,0 +1,353 @@
+"""The fixed-rate cycle scheduler: ``realtime`` and ``lockstep`` sleep policies, and cycle statistics.
+
+Use::
+
+    sched = Scheduler(SchedulerConfig(rate_hz=1000.0, policy="realtime"))
+    sched.start()                   # applies SCHED_FIFO / mlockall / affinity if asked; first deadline
+    while running:
+        periods = sched.wait()      # sleep to the next release; periods elapsed since the last one
+        ...one cycle, timing its phases into a (len(PHASES),) int64 array of ns...
+        sched.record(phase_ns)      # statistics; allocation-free
+    sched.stats.summary()           # jitter, lateness, compute per phase, overruns
+
+Policies:
+
+- ``realtime``: cycle k is released at the absolute deadline D_k = D_0 + k·P on the monotonic clock.
+  ``wait`` sleeps (``clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)``) until ``busy_wait_s`` before
+  the deadline and spins the rest, which removes the kernel's timer slack (50 µs by default for a
+  normal thread). If, when ``wait`` is called, the next deadline has already passed, the previous
+  cycle *overran*: it is counted once, and the scheduler skips ahead to the first deadline still in
+  the future (the skipped releases are counted in ``skipped``) instead of running late cycles back to
+  back. ``wait`` returns how many periods have passed since the previous release (1, or more after a
+  skip) so the loop can advance its reference by the time really elapsed.
+- ``lockstep``: simulated time; ``wait`` returns 1 at once. Time comes from the cycle count, so a run
+  is bit-for-bit repeatable. Lateness, jitter and overruns are zero by definition; compute times are
+  still measured.
+
+Statistics are fixed-size histograms with 1 µs bins up to 50 ms (exact maxima beyond), so recording a
+cycle never allocates and a session of any length costs the same memory. Percentiles are exact to the
+bin (1 µs).
+
+Real-time settings (``fifo_priority``, ``lock_memory``, ``cpus``) are applied by ``start`` only when the
+config asks. Anything the OS refuses is collected into ONE ``RealtimeWarning`` that says what to grant
+(rtprio limit or CAP_SYS_NICE, memlock limit or CAP_IPC_LOCK, a valid CPU list); it never crashes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from exort.config import Section
+from exort.telemetry.ring import PHASES
+
+Policy = Literal["realtime", "lockstep"]
+Clock = Callable[[], int]
+SleepUntil = Callable[[int], None]
+
+
+class RealtimeWarning(UserWarning):
+    """Real-time settings were asked for but the OS did not grant them."""
+
+
+# ---- sleeping ---------------------------------------------------------------------------------------
+class _Timespec(ctypes.Structure):
+    _fields_ = [("tv_sec", ctypes.c_long), ("tv_nsec", ctypes.c_long)]
+
+
+def _load_libc() -> Any:
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name or "libc.so.6", use_errno=True)
+        libc.clock_nanosleep  # noqa: B018  (probe: absent on some platforms)
+    except (OSError, AttributeError):
+        return None
+    return libc
+
+
+_LIBC = _load_libc()
+_CLOCK_MONOTONIC = getattr(time, "CLOCK_MONOTONIC", 1)
+_TIMER_ABSTIME = 1
+
+
+def sleep_until(deadline_ns: int) -> None:
+    """Sleep until ``time.monotonic_ns()`` reaches ``deadline_ns`` (absolute; no drift).
+
+    Uses ``clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`` through ctypes (the GIL is released while
+    sleeping); falls back to ``time.sleep`` of the remaining interval where that is unavailable.
+    """
+    if _LIBC is not None:
+        ts = _Timespec(deadline_ns // 1_000_000_000, deadline_ns % 1_000_000_000)
+        while _LIBC.clock_nanosleep(_CLOCK_MONOTONIC, _TIMER_ABSTIME, ctypes.byref(ts), None) == 4:
+            pass  # EINTR: a signal arrived; sleep on to the same absolute deadline
+        return
+    remaining = deadline_ns - time.monotonic_ns()
+    if remaining > 0:
+        time.sleep(remaining / 1e9)
+
+
+# ---- configuration ----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SchedulerConfig:
+    """How the loop is paced.
+
+    Attributes:
+        rate_hz: cycle rate [Hz].
+        policy: ``"realtime"`` or ``"lockstep"`` (see the module docstring).
+        busy_wait_s: spin this long before each deadline instead of sleeping [s] (realtime only).
+        fifo_priority: SCHED_FIFO priority 1..99 to request, or None to leave the policy alone.
+        lock_memory: call ``mlockall(MCL_CURRENT | MCL_FUTURE)`` so the loop never page-faults.
+        cpus: pin the process to these CPU indices, or None.
+    """
+
+    rate_hz: float = 1000.0
+    policy: Policy = "realtime"
+    busy_wait_s: float = 100e-6
+    fifo_priority: int | None = None
+    lock_memory: bool = False
+    cpus: tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if not (self.rate_hz > 0 and np.isfinite(self.rate_hz)):
+            raise ValueError(f"rate_hz must be a positive number, not {self.rate_hz}")
+        if self.policy not in ("realtime", "lockstep"):
+            raise ValueError(f"policy must be 'realtime' or 'lockstep', not {self.policy!r}")
+        if not 0.0 <= self.busy_wait_s < 1.0 / self.rate_hz:
+            raise ValueError(f"busy_wait_s {self.busy_wait_s} must be in [0, one period {1.0 / self.rate_hz})")
+        if self.fifo_priority is not None and not 1 <= self.fifo_priority <= 99:
+            raise ValueError(f"fifo_priority {self.fifo_priority} must be in 1..99")
+
+    @property
+    def period_ns(self) -> int:
+        return round(1e9 / self.rate_hz)
+
+    @classmethod
+    def from_section(cls, sec: Section) -> SchedulerConfig:
+        """Read a ``scheduler:`` section (keys: rate_hz, policy, busy_wait_us, fifo_priority,
+        lock_memory, cpus). Errors name the file and the key."""
+        rate = sec.number("rate_hz", 1000.0, lo=1.0, hi=100_000.0)
+        policy = sec.choice("policy", ("realtime", "lockstep"), "realtime")
+        busy_us = sec.number("busy_wait_us", 100.0, lo=0.0, hi=1e6 / rate - 1.0)
+        prio = sec.take("fifo_priority", (int, type(None)), None)
+        if prio is not None and not 1 <= prio <= 99:
+            raise sec.error("fifo_priority", f"{prio} is not in 1..99")
+        lock = sec.take("lock_memory", bool, False)
+        cpus = sec.take("cpus", (list, type(None)), None)
+        if cpus is not None and not all(isinstance(c, int) and c >= 0 for c in cpus):
+            raise sec.error("cpus", f"expected a list of CPU indices, got {cpus!r}")
+        sec.done()
+        return cls(rate, policy, busy_us * 1e-6, prio, lock, tuple(cpus) if cpus is not None else None)  # type: ignore[arg-type]
+
+
+def apply_realtime(config: SchedulerConfig) -> tuple[list[str], str | None]:
+    """Apply the real-time settings the config asks for.
+
+    Returns:
+        (what was applied, one warning message naming everything refused and what to grant, or None).
+    """
+    applied: list[str] = []
+    refused: list[str] = []
+    if config.cpus is not None:
+        try:
+            os.sched_setaffinity(0, config.cpus)
+            applied.append(f"affinity {list(config.cpus)}")
+        except (OSError, ValueError, AttributeError) as exc:
+            refused.append(f"CPU affinity {list(config.cpus)} ({exc}; use CPUs from 0..{(os.cpu_count() or 1) - 1})")
+    if config.lock_memory:
+        libc = _LIBC
+        if libc is None or not hasattr(libc, "mlockall"):
+            refused.append("mlockall (not available on this platform)")
+        elif libc.mlockall(1 | 2) != 0:  # MCL_CURRENT | MCL_FUTURE
+            err = ctypes.get_errno()
+            refused.append(
+                f"mlockall ({os.strerror(err)}; raise the memlock limit, e.g. 'memlock unlimited' in "
+                f"/etc/security/limits.d/, or grant CAP_IPC_LOCK)"
+            )
+        else:
+            applied.append("mlockall")
+    if config.fifo_priority is not None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(config.fifo_priority))
+            applied.append(f"SCHED_FIFO {config.fifo_priority}")
+        except (OSError, AttributeError) as exc:
+            refused.append(
+                f"SCHED_FIFO priority {config.fifo_priority} ({exc}; grant an rtprio limit >= "
+                f"{config.fifo_priority}, e.g. '@realtime - rtprio 99' in /etc/security/limits.d/, "
+                f"or CAP_SYS_NICE: sudo setcap cap_sys_nice+ep <python>)"
+            )
+    if not refused:
+        return applied, None
+    return applied, "real-time settings not granted, running without them: " + "; ".join(refused)
+
+
+# ---- statistics -------------------------------------------------------------------------------------
+class Histogram:
+    """Counts of non-negative durations in 1 µs bins up to ``max_ns``, with the exact maximum and sum.
+
+    ``add`` is allocation-free (real-time safe). Values above ``max_ns`` land in the last bin.
+    """
+
+    def __init__(self, max_ns: int = 50_000_000, bin_ns: int = 1000) -> None:
+        self.bin_ns = bin_ns
+        self.counts: NDArray[np.int64] = np.zeros(max_ns // bin_ns + 1, dtype=np.int64)
+        self._last = len(self.counts) - 1
+        self.count = 0
+        self.total_ns = 0
+        self.max_ns = 0
+
+    def add(self, value_ns: int) -> None:
+        v = value_ns if value_ns > 0 else 0
+        b = v // self.bin_ns
+        self.counts[b if b < self._last else self._last] += 1
+        self.count += 1
+        self.total_ns += v
+        if v > self.max_ns:
+            self.max_ns = v
+
+    def percentile(self, p: float) -> float:
+        """The p-th percentile [s] (upper edge of its bin, capped at the exact maximum); 0 when empty."""
+        if self.count == 0:
+            return 0.0
+        rank = max(1, int(np.ceil(p / 100.0 * self.count)))
+        b = int(np.searchsorted(np.cumsum(self.counts), rank))
+        return min((b + 1) * self.bin_ns, self.max_ns) / 1e9
+
+    def summary(self) -> dict[str, float]:
+        """p50, p99, max and mean [s]."""
+        mean = self.total_ns / self.count / 1e9 if self.count else 0.0
+        return {"p50": self.percentile(50), "p99": self.percentile(99), "max": self.max_ns / 1e9, "mean": mean}
+
+
+class CycleStats:
+    """Statistics of one run: period jitter, lateness, compute per phase and in total, overruns.
+
+    Attributes:
+        cycles: cycles recorded.
+        overruns: cycles whose work (plus sleep) ran past the next release.
+        skipped: releases skipped by skip-ahead after overruns.
+        jitter: |actual period − nominal period| of successive wake-ups.
+        lateness: wake-up time − deadline.
+        compute: wake-up to ``record`` (the cycle's work).
+        phases: one histogram per ``PHASES`` entry.
+    """
+
+    def __init__(self, period_ns: int) -> None:
+        self.period_ns = period_ns
+        self.cycles = 0
+        self.overruns = 0
+        self.skipped = 0
+        self.jitter = Histogram()
+        self.lateness = Histogram()
+        self.compute = Histogram()
+        self.phases = {p: Histogram() for p in PHASES}
+        self._phase_list = [self.phases[p] for p in PHASES]
+
+    def summary(self) -> dict[str, Any]:
+        """A plain dict (JSON-ready, seconds) of everything above."""
+        return {
+            "cycles": self.cycles,
+            "overruns": self.overruns,
+            "skipped": self.skipped,
+            "period_s": self.period_ns / 1e9,
+            "jitter_s": self.jitter.summary(),
+            "lateness_s": self.lateness.summary(),
+            "compute_s": self.compute.summary(),
+            "phases_s": {p: h.summary() for p, h in self.phases.items()},
+        }
+
+
+# ---- the scheduler ----------------------------------------------------------------------------------
+class Scheduler:
+    """Paces a loop at ``config.rate_hz`` with the config's policy (see the module docstring).
+
+    Args:
+        config: rate, policy and real-time settings.
+        clock: monotonic clock in ns (injectable for tests; default ``time.monotonic_ns``).
+        sleep: absolute sleep to a clock value in ns (default ``sleep_until``).
+    """
+
+    def __init__(
+        self, config: SchedulerConfig, *, clock: Clock = time.monotonic_ns, sleep: SleepUntil = sleep_until
+    ) -> None:
+        self.config = config
+        self.period_ns = config.period_ns
+        self.busy_ns = round(config.busy_wait_s * 1e9)
+        self.lockstep = config.policy == "lockstep"
+        self.clock = clock
+        self.sleep = sleep
+        self.stats = CycleStats(self.period_ns)
+        self.applied: list[str] = []
+        self.realtime_warning: str | None = None
+        self.deadline_ns = 0
+        self.wake_ns = 0
+        self._prev_wake_ns = -1
+        self.started = False
+
+    def start(self) -> None:
+        """Apply the real-time settings (realtime policy; one ``RealtimeWarning`` if refused) and set the
+        first deadline one period from now."""
+        if not self.lockstep and (
+            self.config.fifo_priority is not None or self.config.lock_memory or self.config.cpus is not None
+        ):
+            self.applied, self.realtime_warning = apply_realtime(self.config)
+            if self.realtime_warning:
+                warnings.warn(self.realtime_warning, RealtimeWarning, stacklevel=2)
+        self.deadline_ns = self.clock()
+        self._prev_wake_ns = -1
+        self.started = True
+
+    def wait(self) -> int:
+        """Block until the next release; return the number of periods since the previous release.
+
+        Real-time safe: integer arithmetic and one sleep call; no allocation.
+        """
+        if self.lockstep:
+            return 1
+        period = self.period_ns
+        deadline = self.deadline_ns + period
+        now = self.clock()
+        periods = 1
+        if now > deadline:  # the previous cycle overran: skip ahead to the next future release
+            missed = -(-(now - deadline) // period)
+            deadline += missed * period
+            periods += missed
+            self.stats.overruns += 1
+            self.stats.skipped += missed
+        if deadline - now > self.busy_ns:
+            self.sleep(deadline - self.busy_ns)
+        now = self.clock()
+        while now < deadline:
+            now = self.clock()
+        self.deadline_ns = deadline
+        self.wake_ns = now
+        self.stats.lateness.add(now - deadline)
+        if self._prev_wake_ns >= 0:
+            jitter = now - self._prev_wake_ns - periods * period
+            self.stats.jitter.add(jitter if jitter >= 0 else -jitter)
+        self._prev_wake_ns = now
+        return periods
+
+    def record(self, phase_ns: NDArray[np.int64]) -> None:
+        """Record one cycle: its per-phase compute times [ns] (in ``PHASES`` order) and, under realtime,
+        the time from wake-up to now. Allocation-free."""
+        stats = self.stats
+        stats.cycles += 1
+        total = 0
+        for h, v in zip(stats._phase_list, phase_ns.tolist(), strict=True):
+            h.add(v)
+            total += v
+        stats.compute.add(self.clock() - self.wake_ns if not self.lockstep else total)
+
+    @property
+    def lateness_s(self) -> float:
+        """How late the current cycle woke up [s] (0 under lockstep)."""
+        return 0.0 if self.lockstep else (self.wake_ns - self.deadline_ns) / 1e9
