@@ -1,0 +1,142 @@
+"""Where each telemetry channel goes in a Rerun recording: entity paths and signal groups.
+
+One entity per *signal group* (never one per scalar: each ``send_columns`` call costs on the order of
+100 µs, so the number of entities, not the number of scalars, sets the writer's cost). The plan is
+derived from a ``SampleLayout`` (``exort.telemetry.ring``), so the live writer, the flight recorder and
+``exort replay`` produce the same paths, and the blueprint shows exactly the groups that exist.
+
+Entity tree (``<j>`` is a joint name, ``<key>`` a controller diagnostic)::
+
+    joints/<j>/position    q, q_d            [rad]
+    joints/<j>/velocity    dq, dq_d          [rad/s]
+    joints/<j>/error       e = q - q_d       [rad]
+    joints/<j>/torque      tau, tau_ctrl, tau_meas, -limit, +limit   [N·m]
+    controller/<key>       diag.<key>, one series per joint (s, σ, K̂₁, K̂₂, ...)
+    timing/cycle           period, lateness  [µs]
+    timing/compute         compute time per phase [µs]
+    timing/overruns        overruns so far
+    session/progress       exercise index, repetition index
+    can/stats              every ``can.*`` channel (present only on the CAN backend)
+    log/state              run-state changes (TextLog with levels)
+    log/events             safety events (TextLog with levels)
+    log/session            exercise / repetition changes (TextLog)
+    log/joints             per-joint status-flag changes (TextLog)
+    robot_measured, robot_desired   the 3D view (see ``robot_view``; the URDF loader takes a
+                           single path part as prefix)
+
+Timelines: ``time`` (the loop's ``t`` channel, a duration in s) and ``cycle`` (a sequence).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from exort.telemetry.ring import PHASES, SampleLayout
+
+TIME = "time"
+CYCLE = "cycle"
+
+LOG_STATE = "log/state"
+LOG_EVENTS = "log/events"
+LOG_SESSION = "log/session"
+LOG_JOINTS = "log/joints"
+ROBOT_MEASURED = "robot_measured"
+ROBOT_DESIRED = "robot_desired"
+
+#: scale applied to the channels of a group before logging (timing in µs reads better than in s)
+MICRO = 1e6
+
+
+@dataclass(frozen=True, slots=True)
+class Series:
+    """One scalar series of a group: a column of a channel, times ``scale`` (``sign`` for mirrored limits).
+
+    Attributes:
+        channel: the layout channel name.
+        column: column index inside the channel (the joint index for per-joint channels).
+        name: the series label shown in the viewer.
+        scale: factor applied before logging (−1 for the lower torque limit, 1e6 for s → µs).
+    """
+
+    channel: str
+    column: int
+    name: str
+    scale: float = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class Group:
+    """One entity of scalars, logged with one ``send_columns`` call per batch.
+
+    Attributes:
+        entity: the entity path.
+        series: the scalars of the entity, in instance order.
+        kind: what the blueprint does with it (``tracking``, ``torque``, ``controller``, ``timing``,
+            ``session``, ``can``).
+        joint: the joint name for per-joint groups, "" otherwise.
+        derived: "period" when the first series is the cycle period computed from ``t`` differences.
+    """
+
+    entity: str
+    series: tuple[Series, ...]
+    kind: str
+    joint: str = ""
+    derived: str = ""
+
+    @property
+    def names(self) -> list[str]:
+        return [s.name for s in self.series]
+
+
+def joint_entity(joint: str, signal: str) -> str:
+    """``joints/<joint>/<signal>``."""
+    return f"joints/{joint}/{signal}"
+
+
+def plan_groups(layout: SampleLayout) -> list[Group]:
+    """The signal groups of ``layout``: only groups whose channels are present, in display order."""
+    has = layout.__contains__
+    groups: list[Group] = []
+    for i, j in enumerate(layout.joint_names):
+        for signal, pairs in (
+            ("position", (("q", "q"), ("q_d", "q_d"))),
+            ("velocity", (("dq", "dq"), ("dq_d", "dq_d"))),
+            ("error", (("e", "e"),)),
+        ):
+            series = tuple(Series(ch, i, label) for ch, label in pairs if has(ch))
+            if series:
+                groups.append(Group(joint_entity(j, signal), series, "tracking", joint=j))
+        torque = [Series(ch, i, ch) for ch in ("tau", "tau_ctrl", "tau_meas") if has(ch)]
+        if has("tau_limit"):
+            torque += [Series("tau_limit", i, "-limit", -1.0), Series("tau_limit", i, "+limit")]
+        if torque:
+            groups.append(Group(joint_entity(j, "torque"), tuple(torque), "torque", joint=j))
+    for name, ch in layout.channels.items():
+        if name.startswith("diag."):
+            key = name.removeprefix("diag.")
+            labels = layout.joint_names if ch.per_joint else tuple(f"{key}[{k}]" for k in range(ch.width))
+            groups.append(
+                Group(f"controller/{key}", tuple(Series(name, k, lab) for k, lab in enumerate(labels)), "controller")
+            )
+    if has("t"):
+        cycle = [Series("t", 0, "period", MICRO)]
+        if has("lateness"):
+            cycle.append(Series("lateness", 0, "lateness", MICRO))
+        groups.append(Group("timing/cycle", tuple(cycle), "timing", derived="period"))
+    compute = tuple(Series(f"time.{p}", 0, p, MICRO) for p in PHASES if has(f"time.{p}"))
+    if compute:
+        groups.append(Group("timing/compute", compute, "timing"))
+    if has("overruns"):
+        groups.append(Group("timing/overruns", (Series("overruns", 0, "overruns"),), "timing"))
+    progress = tuple(Series(ch, 0, ch) for ch in ("exercise", "repetition") if has(ch))
+    if progress:
+        groups.append(Group("session/progress", progress, "session"))
+    can = tuple(
+        Series(name, k, name.removeprefix("can.") + (f"[{k}]" if ch.width > 1 else ""))
+        for name, ch in layout.channels.items()
+        if name.startswith("can.")
+        for k in range(ch.width)
+    )
+    if can:
+        groups.append(Group("can/stats", can, "can"))
+    return groups

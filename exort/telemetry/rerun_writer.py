@@ -1,0 +1,295 @@
+"""The Rerun writer: blocks of sample rows -> ``send_columns``, one call per signal group and batch.
+
+``RerunLogger`` converts a (k, width) block of ``SampleLayout`` rows into Rerun data: the scalar groups
+of ``entities.plan_groups`` (``rr.Scalars`` columns on the ``time`` and ``cycle`` timelines), the run
+state, exercise/repetition and joint-status *changes* as ``rr.TextLog`` rows with levels, the safety
+events posted with ``post_event``, and the 3D arms (``robot_view``) at a reduced rate. It is used live
+(``RerunWriter``: a background thread draining the ring at 10-20 Hz), by the flight recorder's dump and
+by ``exort replay`` — so all three produce the same entities.
+
+Real-time: nothing here runs in the control loop. The loop's only telemetry work is ``Ring.push``.
+If the writer falls behind, the ring drops the oldest rows; the count is in ``RerunWriter.summary()``.
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import rerun as rr
+
+from exort.telemetry.drain import DrainThread
+from exort.telemetry.entities import (
+    CYCLE,
+    LOG_EVENTS,
+    LOG_JOINTS,
+    LOG_SESSION,
+    LOG_STATE,
+    TIME,
+    Group,
+    plan_groups,
+)
+from exort.telemetry.ring import RUN_STATES, FloatArray, RingReader, SampleLayout
+from exort.telemetry.robot_view import RobotView
+from hal.types import JointStatus
+
+#: TextLog level of entering each run state
+STATE_LEVELS: dict[str, str] = {
+    "IDLE": "INFO", "ARMING": "INFO", "HOLD": "INFO", "RUNNING": "INFO", "PAUSED": "INFO",
+    "STOPPING": "WARN", "SAFE_OFF": "WARN", "ESTOP": "CRITICAL", "FAULT": "ERROR",
+}
+LEVELS = ("TRACE", "DEBUG", "INFO", "WARN", "ERROR", "CRITICAL")
+
+
+def state_name(code: float) -> str:
+    """The run-state name of a ``run_state`` code (``UNKNOWN(<code>)`` when out of range)."""
+    i = int(code) if np.isfinite(code) else -1
+    return RUN_STATES[i] if 0 <= i < len(RUN_STATES) and i == code else f"UNKNOWN({code:g})"
+
+
+def status_text(flags: int) -> str:
+    """``hal.JointStatus`` flags as ``COMM_LOST|STALE`` (``OK`` for 0)."""
+    if flags == 0:
+        return "OK"
+    names = [f.name for f in JointStatus if f.value and flags & f.value and f.name]
+    return "|".join(names) or f"0x{flags:x}"
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """A text event for ``log/events`` (a safety event) at loop time ``t`` [s] with a TextLog level."""
+
+    t: float
+    level: str
+    text: str
+
+
+@dataclass(slots=True)
+class _PreparedGroup:
+    group: Group
+    columns: np.ndarray  # absolute row indices, one per series
+    scale: np.ndarray
+
+
+class RerunLogger:
+    """Logs sample blocks of one layout into one recording stream (see the module docstring).
+
+    Args:
+        rec: the recording stream (its sinks already set).
+        layout: the layout of the rows.
+        robot: the 3D view, or None for no 3D content.
+        pose_rate_hz: rate of the 3D arms [Hz]; the scalars are logged at full rate.
+        exercise_names: names of the session's exercises by index (for ``log/session``).
+    """
+
+    def __init__(
+        self,
+        rec: rr.RecordingStream,
+        layout: SampleLayout,
+        *,
+        robot: RobotView | None = None,
+        pose_rate_hz: float = 30.0,
+        exercise_names: Sequence[str] = (),
+    ) -> None:
+        self.rec = rec
+        self.layout = layout
+        self.robot = robot
+        self.pose_period = 1.0 / pose_rate_hz if pose_rate_hz > 0 else float("inf")
+        self.exercise_names = tuple(exercise_names)
+        self.groups = plan_groups(layout)
+        self._prepared = [
+            _PreparedGroup(
+                g,
+                np.array([layout.channel(s.channel).offset + s.column for s in g.series]),
+                np.array([s.scale for s in g.series]),
+            )
+            for g in self.groups
+        ]
+        self._col = {name: layout.channel(name).offset for name in ("t", "cycle") if name in layout}
+        self._last_t = float("nan")
+        self._last_pose_slot = -np.inf
+        self._last_state = float("nan")
+        self._last_progress: tuple[float, float] | None = None
+        self._last_status: np.ndarray | None = None
+        self.rows_logged = 0
+
+    @property
+    def entities(self) -> list[str]:
+        """Every scalar entity this logger writes (for the blueprint and tests)."""
+        return [g.entity for g in self.groups]
+
+    def log_static(self) -> None:
+        """Series names of every group, and the robot's static 3D content."""
+        for g in self.groups:
+            self.rec.log(g.entity, rr.SeriesLines(names=g.names), static=True)
+        if self.robot is not None:
+            self.robot.log_static(self.rec)
+
+    # ---- per block ---------------------------------------------------------------------------------
+    def consume(self, rows: FloatArray, dropped: int = 0) -> None:
+        """Log one block of rows (oldest first). ``dropped`` rows were lost before it (logged as a warning)."""
+        k = rows.shape[0]
+        if k == 0:
+            return
+        t = rows[:, self._col["t"]] if "t" in self._col else np.arange(k, dtype=float)
+        cycle = rows[:, self._col["cycle"]] if "cycle" in self._col else np.arange(k, dtype=float)
+        if dropped:
+            self.log_texts(LOG_STATE, t[:1], [f"telemetry writer fell behind: {dropped} rows dropped"], ["WARN"])
+        indexes = [rr.TimeColumn(TIME, duration=t), rr.TimeColumn(CYCLE, sequence=cycle.astype(np.int64))]
+        for p in self._prepared:
+            values = rows[:, p.columns] * p.scale
+            if p.group.derived == "period":
+                prev = np.concatenate(([self._last_t], t[:-1]))
+                values[:, 0] = (t - prev) * p.scale[0]
+            self.rec.send_columns(p.group.entity, indexes=indexes, columns=rr.Scalars.columns(scalars=values))
+        self._log_changes(rows, t)
+        if self.robot is not None and "q" in self.layout:
+            self._log_poses(rows, t, cycle)
+        self._last_t = float(t[-1])
+        self.rows_logged += k
+
+    def _log_poses(self, rows: FloatArray, t: FloatArray, cycle: FloatArray) -> None:
+        slots = np.floor(t / self.pose_period)
+        prev = np.concatenate(([self._last_pose_slot], slots[:-1]))
+        pick = np.flatnonzero(slots != prev)
+        if pick.size == 0 or self.robot is None:
+            return
+        self._last_pose_slot = float(slots[-1])
+        q = self.layout.view(rows[pick], "q")
+        q_d = self.layout.view(rows[pick], "q_d") if "q_d" in self.layout else None
+        self.robot.log_poses(self.rec, t[pick], cycle[pick], q, q_d)
+
+    def _log_changes(self, rows: FloatArray, t: FloatArray) -> None:
+        lay = self.layout
+        if "run_state" in lay:
+            codes = lay.view(rows, "run_state")[:, 0]
+            prev = np.concatenate(([self._last_state], codes[:-1]))
+            idx = np.flatnonzero(codes != prev)
+            if idx.size:
+                texts, levels = [], []
+                for i in idx:
+                    new = state_name(codes[i])
+                    before = "" if np.isnan(prev[i]) else f"{state_name(prev[i])} → "
+                    texts.append(f"run state {before}{new}")
+                    levels.append(STATE_LEVELS.get(new, "WARN"))
+                self.log_texts(LOG_STATE, t[idx], texts, levels)
+            self._last_state = float(codes[-1])
+        if "exercise" in lay and "repetition" in lay:
+            ex = lay.view(rows, "exercise")[:, 0]
+            rep = lay.view(rows, "repetition")[:, 0]
+            last = self._last_progress or (np.nan, np.nan)
+            changed = (ex != np.concatenate(([last[0]], ex[:-1]))) | (rep != np.concatenate(([last[1]], rep[:-1])))
+            idx = np.flatnonzero(changed)
+            texts = [self._progress_text(ex[i], rep[i]) for i in idx]
+            self.log_texts(LOG_SESSION, t[idx], texts, ["INFO"] * len(texts))
+            self._last_progress = (float(ex[-1]), float(rep[-1]))
+        if "status" in lay:
+            st = lay.view(rows, "status").astype(np.int64)
+            first = self._last_status if self._last_status is not None else np.zeros((1, st.shape[1]), np.int64)
+            prev_rows = np.vstack((first, st[:-1]))
+            texts, levels, times = [], [], []
+            for i, c in zip(*np.nonzero(st != prev_rows), strict=True):
+                flags = int(st[i, c])
+                texts.append(f"{lay.joint_names[c]}: {status_text(flags)}")
+                levels.append("INFO" if flags & ~int(JointStatus.BRAKE_ENGAGED) == 0 else "WARN")
+                times.append(t[i])
+            if texts:
+                self.log_texts(LOG_JOINTS, np.array(times), texts, levels)
+            self._last_status = st[-1:].copy()
+
+    def _progress_text(self, ex: float, rep: float) -> str:
+        if ex < 0:
+            return "approach move to the first posture"
+        i = int(ex)
+        name = f" {self.exercise_names[i]}" if i < len(self.exercise_names) else ""
+        return f"exercise {i + 1}{name}, repetition {int(rep) + 1}"
+
+    def log_texts(self, entity: str, t: FloatArray, texts: list[str], levels: list[str]) -> None:
+        """TextLog rows at times ``t`` [s] (one ``send_columns`` call)."""
+        if not texts:
+            return
+        self.rec.send_columns(
+            entity,
+            indexes=[rr.TimeColumn(TIME, duration=np.asarray(t, dtype=float))],
+            columns=rr.TextLog.columns(text=texts, level=levels),
+        )
+
+    def log_events(self, events: Sequence[Event]) -> None:
+        """Safety events as TextLog rows on ``log/events``."""
+        if events:
+            self.log_texts(LOG_EVENTS, np.array([e.t for e in events]), [e.text for e in events],
+                           [e.level if e.level in LEVELS else "WARN" for e in events])
+
+    def finish(self) -> None:
+        """Flush the stream (blocks until the sinks have the data)."""
+        self.rec.flush()
+
+
+class _LiveConsumer:
+    """The writer thread's consumer: pending events first, then the block."""
+
+    def __init__(self, logger: RerunLogger, events: collections.deque[Event]) -> None:
+        self.logger = logger
+        self.events = events
+
+    def consume(self, rows: FloatArray, dropped: int) -> None:
+        self._events()
+        self.logger.consume(rows, dropped)
+
+    def _events(self) -> None:
+        batch = []
+        while self.events:
+            batch.append(self.events.popleft())
+        self.logger.log_events(batch)
+
+    def finish(self) -> None:
+        self._events()
+        self.logger.finish()
+
+
+class RerunWriter:
+    """The live writer: a background thread drains ``reader`` at ``rate_hz`` into a ``RerunLogger``.
+
+    ``post_event`` may be called from any thread (a deque append). ``close`` drains the rest, flushes and
+    disconnects the stream. The control loop never waits for this object.
+    """
+
+    def __init__(self, reader: RingReader, logger: RerunLogger, *, rate_hz: float = 20.0) -> None:
+        self.logger = logger
+        self._events: collections.deque[Event] = collections.deque()
+        self._lock = threading.Lock()
+        self.thread = DrainThread(reader, _LiveConsumer(logger, self._events), rate_hz=rate_hz, name="rerun-writer")
+        self._closed = False
+
+    def start(self) -> None:
+        """Log the static content and start the thread."""
+        self.logger.log_static()
+        self.thread.start()
+
+    def post_event(self, t: float, level: str, text: str) -> None:
+        """Queue a safety event for ``log/events`` at loop time t [s]. Thread-safe, never blocks long."""
+        self._events.append(Event(t, level, text))
+
+    @property
+    def error(self) -> BaseException | None:
+        """The writer thread's exception, if it died (the loop treats it as a fault)."""
+        return self.thread.error
+
+    def close(self) -> None:
+        """Drain the remaining rows, flush and disconnect. Idempotent."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+        self.thread.close()
+        self.logger.rec.disconnect()
+
+    def summary(self) -> dict[str, float | int | str]:
+        """Counters for the session summary: rows written, rows dropped, ticks, busy time, error."""
+        out: dict[str, float | int | str] = dict(self.thread.stats.as_dict())
+        if self.thread.error is not None:
+            out["error"] = repr(self.thread.error)
+        return out

@@ -1,0 +1,114 @@
+"""The Rerun writer: an .rrd written through the live writer thread reads back with the Rerun SDK."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+from rerun.chunk import RrdReader
+from telemetry_samples import JOINTS, layout, push_rows, rows
+
+from exort.paths import DEFAULT_ROBOT
+from exort.telemetry.blueprint import default_blueprint
+from exort.telemetry.entities import LOG_EVENTS, LOG_STATE, ROBOT_DESIRED, ROBOT_MEASURED, plan_groups
+from exort.telemetry.rerun_writer import RerunLogger, RerunWriter
+from exort.telemetry.ring import Ring
+from exort.telemetry.robot_view import RobotView
+from exort.telemetry.sinks import SinkSpec, open_recording
+
+URDF = DEFAULT_ROBOT.parent / "exo5.urdf"
+
+
+def row_counts(path: Path) -> dict[str, int]:
+    """Temporal rows per entity in an .rrd file."""
+    counts: dict[str, int] = {}
+    for chunk in RrdReader(path).stream():
+        if not chunk.is_static:
+            counts[chunk.entity_path] = counts.get(chunk.entity_path, 0) + chunk.num_rows
+    return counts
+
+
+def scalar_column(path: Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
+    """(time [s], scalars (k, m)) of a scalar entity, sorted by time."""
+    times, values = [], []
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path != entity or chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        t = batch.column("time").cast(pa.int64()).to_numpy() * 1e-9
+        v = np.array(batch.column("Scalars:scalars").to_pylist(), dtype=float)
+        times.append(t)
+        values.append(v)
+    t = np.concatenate(times)
+    order = np.argsort(t, kind="stable")
+    return t[order], np.concatenate(values)[order]
+
+
+def write_session(path: Path, cycles: int, *, fault_at: int | None = None) -> RerunWriter:
+    """Push ``cycles`` synthetic rows through a live writer thread (20 Hz) into ``path``."""
+    lay = layout()
+    ring = Ring(lay, 4096)
+    reader = ring.reader("rerun")
+    rec = open_recording([SinkSpec("save", str(path))], blueprint=default_blueprint(plan_groups(lay)),
+                         recording_id="test")
+    assert rec is not None
+    writer = RerunWriter(reader, RerunLogger(rec, lay, robot=RobotView(URDF, JOINTS)), rate_hz=20)
+    writer.start()
+    step = 500
+    for start in range(0, cycles, step):
+        count = min(step, cycles - start)
+        block = rows(lay, start, count)
+        if fault_at is not None and start + count > fault_at:
+            lay.view(block, "run_state")[max(0, fault_at - start):] = 8.0  # FAULT
+        push_rows(ring, block)
+        time.sleep(0.02)  # the writer drains while the "loop" runs
+    writer.post_event(0.5, "ERROR", "injected: torque limit exceeded on elbow_flexion")
+    writer.close()
+    return writer
+
+
+def test_rrd_has_every_group_with_one_row_per_cycle(tmp_path: Path) -> None:
+    path = tmp_path / "run.rrd"
+    cycles = 3217  # not a multiple of the batch size
+    writer = write_session(path, cycles, fault_at=2000)
+    assert writer.error is None
+    assert writer.summary()["dropped"] == 0
+    assert writer.summary()["rows"] == cycles
+    counts = row_counts(path)
+    groups = plan_groups(layout())
+    for j in JOINTS:
+        for signal in ("position", "velocity", "error", "torque"):
+            assert counts[f"/joints/{j}/{signal}"] == cycles
+    for g in groups:
+        assert counts[f"/{g.entity}"] == cycles, g.entity
+    for key in ("s", "sigma", "K1", "K2"):
+        assert f"/controller/{key}" in counts
+    assert {"/timing/cycle", "/timing/compute", "/session/progress"} <= counts.keys()
+    # run state: the initial RUNNING and the change to FAULT; the posted safety event
+    assert counts[f"/{LOG_STATE}"] == 2
+    assert counts[f"/{LOG_EVENTS}"] == 1
+    # 3D arms at the reduced pose rate (30 Hz over 3.2 s), one row per revolute joint
+    n_pose = counts[f"/{ROBOT_MEASURED}/joint_transforms"]
+    assert n_pose % len(JOINTS) == 0 and 90 <= n_pose // len(JOINTS) <= 100
+    assert counts[f"/{ROBOT_DESIRED}/joint_transforms"] == n_pose
+    # the blueprint ships inside the file
+    assert len(RrdReader(path).blueprints()) == 1
+
+
+def test_rrd_values_round_trip(tmp_path: Path) -> None:
+    path = tmp_path / "run.rrd"
+    cycles = 1500
+    write_session(path, cycles)
+    lay = layout()
+    expected = rows(lay, 0, cycles)
+    t, v = scalar_column(path, "/joints/elbow_flexion/position")
+    i = JOINTS.index("elbow_flexion")
+    np.testing.assert_allclose(t, expected[:, lay.slice("t")][:, 0], atol=1e-9)
+    np.testing.assert_allclose(v[:, 0], lay.view(expected, "q")[:, i])
+    np.testing.assert_allclose(v[:, 1], lay.view(expected, "q_d")[:, i])
+    _, tq = scalar_column(path, "/joints/elbow_flexion/torque")
+    np.testing.assert_allclose(tq[:, -2:], np.tile([-10.0, 10.0], (cycles, 1)))  # the limits, mirrored
+    _, timing = scalar_column(path, "/timing/cycle")
+    np.testing.assert_allclose(timing[1:, 0], 1000.0, rtol=1e-6)  # period 1 ms in µs, from t differences
