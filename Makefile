@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/exort run $(ARGS)
+	$(BIN)/exort compare configs/scenarios/paper_s1.yaml $(ARGS)
 
 test: $(STAMP)
 	$(BIN)/ruff check .

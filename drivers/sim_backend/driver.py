@@ -105,7 +105,7 @@ class SimJointInterface(JointInterface):
             self._tau = np.zeros(self.n)
             self._status[:] = JointStatus.BRAKE_ENGAGED
         else:
-            if self.plant.brakes.any():
+            if self.plant.any_brake_engaged:
                 self.plant.set_brakes(False)
                 self._status[:] = JointStatus.OK
             self._tau = np.array(command.values, dtype=float)

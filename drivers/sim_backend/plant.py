@@ -105,6 +105,11 @@ class Plant:
         """Simulated time [s]."""
         return self.ticks * self.h
 
+    @property
+    def any_brake_engaged(self) -> bool:
+        """True when at least one joint's brake is engaged."""
+        return self._any_brake
+
     def set_brakes(self, engaged: FloatArray | bool) -> None:
         """Engage (True) or release (False) the holding brakes, all joints or per joint."""
         self.brakes = np.broadcast_to(np.asarray(engaged, dtype=bool), (self.n,)).copy()
@@ -146,13 +151,21 @@ class Plant:
         self.tau_applied = tau_motor
         h = self.h
         q, dq, ddq = self.q, self.dq, self.ddq
-        accel = self.acceleration
-        for _ in range(steps):
-            ddq = accel(q, dq, tau_motor, self.ticks * h)
-            dq = dq + h * ddq
-            q = q + h * dq
-            self.ticks += 1
-        self.q, self.dq, self.ddq = q, dq, ddq
+        if self._has_external or self._any_brake:
+            for _ in range(steps):
+                ddq = self.acceleration(q, dq, tau_motor, self.ticks * h)
+                dq = dq + h * ddq
+                q = q + h * dq
+                self.ticks += 1
+        else:  # the common case, inlined: friction + one ABA per sub-step
+            model, data, aba, tanh = self.model, self.data, pin.aba, np.tanh
+            viscous, coulomb, inv_vc = self.viscous, self.coulomb, self._inv_vc
+            for _ in range(steps):
+                ddq = aba(model, data, q, dq, tau_motor - viscous * dq - coulomb * tanh(dq * inv_vc))
+                dq = dq + h * ddq
+                q = q + h * dq
+            self.ticks += steps
+        self.q, self.dq, self.ddq = q, dq, np.asarray(ddq)
 
     # ---- sensors -------------------------------------------------------------------------------------
     def measure(self) -> tuple[FloatArray, FloatArray]:
