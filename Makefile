@@ -7,11 +7,8 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test setup lint bench clean
 
-$(STAMP): pyproject.toml
-	$(PY) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
-	touch $(STAMP)
+$(STAMP): pyproject.toml scripts/bootstrap.sh
+	PY=$(PY) scripts/bootstrap.sh
 
 setup: $(STAMP)
 
