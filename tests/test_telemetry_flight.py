@@ -1,0 +1,79 @@
+"""The flight recorder dumps the seconds before an injected fault, as .rrd and table, into the session folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from telemetry_samples import DT, layout, push_rows, rows
+from test_telemetry_rrd import row_counts
+
+from exort.telemetry.flight_recorder import FlightRecorder
+from exort.telemetry.ring import Ring, SampleLayout, run_state_code
+
+RATE = 1.0 / DT
+
+
+def run(tmp_path: Path, *, fault_cycle: int | None, total: int, state: str = "FAULT") -> FlightRecorder:
+    """Push ``total`` cycles (``state`` from ``fault_cycle`` on) through a recorder drained every 200 rows."""
+    lay = layout()
+    ring = Ring(lay, 1024)
+    rec = FlightRecorder(ring.reader("flight"), lay, tmp_path, rate_hz=RATE, seconds=2.0, post_s=0.5)
+    for start in range(0, total, 200):
+        block = rows(lay, start, 200)
+        if fault_cycle is not None and start + 200 > fault_cycle:
+            lay.view(block, "run_state")[max(0, fault_cycle - start):] = run_state_code(state)
+        push_rows(ring, block)
+        rec.thread.drain_once()  # what the recorder's thread does at 10 Hz
+    rec.close()
+    assert rec.error is None
+    return rec
+
+
+def test_dump_on_fault_holds_the_seconds_before(tmp_path: Path) -> None:
+    fault = 6000  # t = 6.0 s, after more than the 2 s history has wrapped the recorder's buffer twice
+    rec = run(tmp_path, fault_cycle=fault, total=8000)
+    assert len(rec.dumps) == 1
+    d = rec.dumps[0]
+    assert d.cause == "FAULT" and d.cycle == fault
+    assert d.rrd.parent == tmp_path and d.rrd.exists() and d.table.exists()
+    table = np.loadtxt(d.table, delimiter=",", skiprows=1)
+    lay = layout()
+    header = d.table.read_text().splitlines()[0].split(",")
+    assert header == lay.labels()
+    cycles = table[:, lay.slice("cycle")][:, 0]
+    # every cycle from 2 s before the fault to 0.5 s after, in order, none missing
+    np.testing.assert_array_equal(cycles, np.arange(fault - 2000, fault + 501))
+    # the table holds the very samples the loop pushed (values, not just cycle numbers)
+    np.testing.assert_array_equal(table, rows_with_fault(lay, fault - 2000, 2501, fault))
+    states = table[:, lay.slice("run_state")][:, 0]
+    assert np.all(states[cycles < fault] == run_state_code("RUNNING"))
+    assert np.all(states[cycles >= fault] == run_state_code("FAULT"))
+    counts = row_counts(d.rrd)
+    assert counts["/joints/elbow_flexion/position"] == 2501
+    assert counts["/log/events"] == 1  # the dump's cause
+
+
+def rows_with_fault(lay: SampleLayout, start: int, count: int, fault: int) -> np.ndarray:
+    block = rows(lay, start, count)
+    lay.view(block, "run_state")[fault - start:] = run_state_code("FAULT")
+    return block
+
+
+def test_estop_dumps_and_a_fault_free_run_does_not(tmp_path: Path) -> None:
+    clean = run(tmp_path / "clean", fault_cycle=None, total=3000)
+    assert clean.dumps == [] and not (tmp_path / "clean").exists()
+    estop = run(tmp_path / "estop", fault_cycle=1000, total=1200, state="ESTOP")  # ends 0.2 s after it
+    assert [d.cause for d in estop.dumps] == ["ESTOP"]
+    assert estop.dumps[0].rows == 1200  # the pending dump is written at the end with what there is
+
+
+def test_manual_trigger(tmp_path: Path) -> None:
+    lay = layout()
+    ring = Ring(lay, 1024)
+    rec = FlightRecorder(ring.reader("flight"), lay, tmp_path, rate_hz=RATE, seconds=1.0, post_s=0.0)
+    push_rows(ring, rows(lay, 0, 500))
+    rec.trigger("loop exception: ZeroDivisionError")
+    rec.close()
+    assert len(rec.dumps) == 1
+    assert rec.dumps[0].rows == 500 and rec.dumps[0].rrd.name.startswith("flight_1_loop_exception")

@@ -1,0 +1,36 @@
+"""A writer that falls behind loses the oldest rows, counts them, and never holds up the producer."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from telemetry_samples import layout, push_rows, rows
+from test_telemetry_rrd import row_counts, scalar_column
+
+from exort.telemetry.rerun_writer import RerunLogger, RerunWriter
+from exort.telemetry.ring import Ring
+from exort.telemetry.sinks import SinkSpec, open_recording
+
+
+def test_overflow_drops_oldest_and_counts(tmp_path: Path) -> None:
+    lay = layout()
+    ring = Ring(lay, 100)
+    path = tmp_path / "overflow.rrd"
+    rec = open_recording([SinkSpec("save", str(path))], blueprint=None, recording_id="overflow")
+    assert rec is not None
+    writer = RerunWriter(ring.reader("rerun"), RerunLogger(rec, lay), rate_hz=20)
+    # the writer's thread is not started: it is "stuck" while the producer pushes 250 rows
+    t0 = time.perf_counter()
+    push_rows(ring, rows(lay, 0, 250))
+    push_s = time.perf_counter() - t0
+    writer.close()  # drains once: only the newest 100 rows are left
+    summary = writer.summary()
+    assert summary["dropped"] == 150 and summary["rows"] == 100
+    counts = row_counts(path)
+    assert counts["/joints/elbow_flexion/position"] == 100
+    t, _ = scalar_column(path, "/joints/elbow_flexion/position")
+    np.testing.assert_allclose(t, np.arange(150, 250) * 1e-3, atol=1e-9)  # the oldest went, in order
+    assert counts["/log/state"] == 2  # the first run state and the warning about the dropped rows
+    assert push_s < 0.1  # the producer never waited for the reader (250 pushes, no sleeping)
