@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 from telemetry_samples import DT, layout, push_rows, rows
-from test_telemetry_rrd import row_counts
+from test_telemetry_rrd import FakeEventLog, FakeRecord, row_counts
 
 from exort.telemetry.flight_recorder import FlightRecorder
 from exort.telemetry.ring import Ring, SampleLayout, run_state_code
@@ -18,11 +18,14 @@ def run(tmp_path: Path, *, fault_cycle: int | None, total: int, state: str = "FA
     """Push ``total`` cycles (``state`` from ``fault_cycle`` on) through a recorder drained every 200 rows."""
     lay = layout()
     ring = Ring(lay, 1024)
-    rec = FlightRecorder(ring.reader("flight"), lay, tmp_path, rate_hz=RATE, seconds=2.0, post_s=0.5)
+    log = FakeEventLog()
+    rec = FlightRecorder(ring.reader("flight"), lay, tmp_path, rate_hz=RATE, seconds=2.0, post_s=0.5, events=log)
     for start in range(0, total, 200):
         block = rows(lay, start, 200)
         if fault_cycle is not None and start + 200 > fault_cycle:
             lay.view(block, "run_state")[max(0, fault_cycle - start):] = run_state_code(state)
+            if start <= fault_cycle:
+                log.records.append(FakeRecord("fault", fault_cycle, "torque_limit"))
         push_rows(ring, block)
         rec.thread.drain_once()  # what the recorder's thread does at 10 Hz
     rec.close()
@@ -35,7 +38,7 @@ def test_dump_on_fault_holds_the_seconds_before(tmp_path: Path) -> None:
     rec = run(tmp_path, fault_cycle=fault, total=8000)
     assert len(rec.dumps) == 1
     d = rec.dumps[0]
-    assert d.cause == "FAULT" and d.cycle == fault
+    assert d.cause == "FAULT: fault torque_limit on elbow_flexion" and d.cycle == fault
     assert d.rrd.parent == tmp_path and d.rrd.exists() and d.table.exists()
     table = np.loadtxt(d.table, delimiter=",", skiprows=1)
     lay = layout()
@@ -51,7 +54,7 @@ def test_dump_on_fault_holds_the_seconds_before(tmp_path: Path) -> None:
     assert np.all(states[cycles >= fault] == run_state_code("FAULT"))
     counts = row_counts(d.rrd)
     assert counts["/joints/elbow_flexion/position"] == 2501
-    assert counts["/log/events"] == 1  # the dump's cause
+    assert counts["/log/events"] == 2  # the safety record in the window and the dump's cause
 
 
 def rows_with_fault(lay: SampleLayout, start: int, count: int, fault: int) -> np.ndarray:
@@ -64,7 +67,7 @@ def test_estop_dumps_and_a_fault_free_run_does_not(tmp_path: Path) -> None:
     clean = run(tmp_path / "clean", fault_cycle=None, total=3000)
     assert clean.dumps == [] and not (tmp_path / "clean").exists()
     estop = run(tmp_path / "estop", fault_cycle=1000, total=1200, state="ESTOP")  # ends 0.2 s after it
-    assert [d.cause for d in estop.dumps] == ["ESTOP"]
+    assert [d.cause.split(":")[0] for d in estop.dumps] == ["ESTOP"]
     assert estop.dumps[0].rows == 1200  # the pending dump is written at the end with what there is
 
 

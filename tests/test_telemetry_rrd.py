@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -46,6 +47,24 @@ def scalar_column(path: Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
     return t[order], np.concatenate(values)[order]
 
 
+@dataclass
+class FakeRecord:
+    """The part of ``safety.events.EventRecord`` that the writer reads."""
+
+    kind: str
+    cycle: int
+    cause: str
+
+    def message(self, joint_names: list[str]) -> str:
+        return f"{self.kind} {self.cause} on {joint_names[3]}"
+
+
+@dataclass
+class FakeEventLog:
+    records: list[FakeRecord] = field(default_factory=list)
+    joint_names: list[str] = field(default_factory=lambda: list(JOINTS))
+
+
 def write_session(path: Path, cycles: int, *, fault_at: int | None = None) -> RerunWriter:
     """Push ``cycles`` synthetic rows through a live writer thread (20 Hz) into ``path``."""
     lay = layout()
@@ -54,7 +73,8 @@ def write_session(path: Path, cycles: int, *, fault_at: int | None = None) -> Re
     rec = open_recording([SinkSpec("save", str(path))], blueprint=default_blueprint(plan_groups(lay)),
                          recording_id="test")
     assert rec is not None
-    writer = RerunWriter(reader, RerunLogger(rec, lay, robot=RobotView(URDF, JOINTS)), rate_hz=20)
+    events = FakeEventLog()
+    writer = RerunWriter(reader, RerunLogger(rec, lay, robot=RobotView(URDF, JOINTS)), events=events, rate_hz=20)
     writer.start()
     step = 500
     for start in range(0, cycles, step):
@@ -62,9 +82,11 @@ def write_session(path: Path, cycles: int, *, fault_at: int | None = None) -> Re
         block = rows(lay, start, count)
         if fault_at is not None and start + count > fault_at:
             lay.view(block, "run_state")[max(0, fault_at - start):] = 8.0  # FAULT
+            if start <= fault_at:
+                events.records.append(FakeRecord("fault", fault_at, "torque_limit"))
         push_rows(ring, block)
         time.sleep(0.02)  # the writer drains while the "loop" runs
-    writer.post_event(0.5, "ERROR", "injected: torque limit exceeded on elbow_flexion")
+    events.records.append(FakeRecord("transition", cycles - 1, "stop"))  # after the last drained row
     writer.close()
     return writer
 
@@ -88,7 +110,10 @@ def test_rrd_has_every_group_with_one_row_per_cycle(tmp_path: Path) -> None:
     assert {"/timing/cycle", "/timing/compute", "/session/progress"} <= counts.keys()
     # run state: the initial RUNNING and the change to FAULT; the posted safety event
     assert counts[f"/{LOG_STATE}"] == 2
-    assert counts[f"/{LOG_EVENTS}"] == 1
+    assert counts[f"/{LOG_EVENTS}"] == 2  # the fault record and the final transition
+    t_events = sorted(t for chunk in RrdReader(path).stream() if chunk.entity_path == f"/{LOG_EVENTS}"
+                      for t in chunk.to_record_batch().column("time").cast(pa.int64()).to_numpy() * 1e-9)
+    np.testing.assert_allclose(t_events, [2.0, (cycles - 1) * 1e-3], atol=1e-9)  # at their cycles' times
     # 3D arms at the reduced pose rate (30 Hz over 3.2 s), one row per revolute joint
     n_pose = counts[f"/{ROBOT_MEASURED}/joint_transforms"]
     assert n_pose % len(JOINTS) == 0 and 90 <= n_pose // len(JOINTS) <= 100

@@ -26,7 +26,8 @@ import rerun as rr
 from exort.telemetry.blueprint import default_blueprint
 from exort.telemetry.drain import DrainThread
 from exort.telemetry.entities import plan_groups
-from exort.telemetry.rerun_writer import Event, RerunLogger, state_name
+from exort.telemetry.events import Event, EventSource, level_of
+from exort.telemetry.rerun_writer import RerunLogger, state_name
 from exort.telemetry.ring import FloatArray, RingReader, SampleLayout, run_state_code
 from exort.telemetry.robot_view import RobotView
 
@@ -59,18 +60,22 @@ def write_rrd(
     recording_id: str,
     robot: RobotView | None = None,
     exercise_names: tuple[str, ...] = (),
-    events: list[tuple[float, str, str]] | None = None,
+    events: list[Event] | None = None,
 ) -> None:
-    """Rows (and optional ``(t, level, text)`` events) as an .rrd with the default blueprint."""
+    """Rows (and optional events) as an .rrd with the default blueprint."""
     rec = rr.RecordingStream("exort", recording_id=recording_id)
     rec.set_sinks(rr.FileSink(str(path)), default_blueprint=default_blueprint(plan_groups(layout),
                                                                               robot=robot is not None))
     logger = RerunLogger(rec, layout, robot=robot, exercise_names=exercise_names)
     logger.log_static()
-    logger.log_events([Event(t, level, text) for t, level, text in events or []])
+    pending = sorted(events or [], key=lambda e: e.cycle)
     step = 4096
     for i in range(0, rows.shape[0], step):
         logger.consume(rows[i : i + step])
+        done = [e for e in pending if e.cycle <= logger.last_cycle]
+        logger.log_events(done)
+        pending = pending[len(done):]
+    logger.log_events(pending)
     rec.flush()
     rec.disconnect()
 
@@ -87,6 +92,9 @@ class FlightRecorder:
         post_s: samples kept after the event before dumping [s].
         robot: the 3D view for the dump's .rrd, or None.
         recording_id: prefix of the dumps' recording ids.
+        exercise_names: the session's exercise names by index.
+        events: the safety event log (``records`` and ``joint_names``); its records inside the window go
+            into the dump's .rrd, and the fault that caused the dump names it.
     """
 
     def __init__(
@@ -101,6 +109,7 @@ class FlightRecorder:
         robot: RobotView | None = None,
         recording_id: str = "session",
         exercise_names: tuple[str, ...] = (),
+        events: EventSource | None = None,
     ) -> None:
         for name in ("t", "cycle", "run_state"):
             layout.channel(name)
@@ -114,6 +123,7 @@ class FlightRecorder:
         self.robot = robot
         self.recording_id = recording_id
         self.exercise_names = exercise_names
+        self.events = events
         # the window, plus one drain's worth of rows that may arrive after the window's end
         self.capacity = int(np.ceil((seconds + post_s) * rate_hz)) + 1 + reader.ring.capacity
         self._half_period = 0.5 / rate_hz
@@ -205,11 +215,24 @@ class FlightRecorder:
         stem = self.out_dir / f"flight_{k}_{tag}_cycle{cycle}"
         table = stem.with_suffix(".csv")
         rrd = stem.with_suffix(".rrd")
+        events = self._events_between(rows[0, self._c], rows[-1, self._c]) if len(rows) else []
+        faults = [e for e in events if e.level in ("ERROR", "CRITICAL") and e.cycle <= cycle]
+        if faults:
+            cause = f"{cause}: {faults[-1].text}"
+        events.append(Event(cycle, "ERROR", f"flight recorder: {cause}"))
         write_table(table, self.layout, rows)
         write_rrd(rrd, self.layout, rows, recording_id=f"{self.recording_id}-flight-{k}", robot=self.robot,
-                  exercise_names=self.exercise_names, events=[(t_event, "ERROR", f"flight recorder: {cause}")])
-        self.dumps.append(Dump(cause, t_event, cycle, int(rows.shape[0]), float(rows[0, self._t]) if len(rows)
-                               else t_event, rrd, table))
+                  exercise_names=self.exercise_names, events=events)
+        t_first = float(rows[0, self._t]) if len(rows) else t_event
+        self.dumps.append(Dump(cause, t_event, cycle, int(rows.shape[0]), t_first, rrd, table))
+
+    def _events_between(self, first: float, last: float) -> list[Event]:
+        """The event log's records of cycles [first, last] as events."""
+        if self.events is None:
+            return []
+        names = self.events.joint_names
+        return [Event(int(r.cycle), level_of(r.kind, r.cause), r.message(names))
+                for r in list(self.events.records) if first <= r.cycle <= last]
 
     def summary(self) -> dict[str, object]:
         """For the session summary: the dumps (cause, time, files) and the drain counters."""

@@ -3,7 +3,7 @@
 ``RerunLogger`` converts a (k, width) block of ``SampleLayout`` rows into Rerun data: the scalar groups
 of ``entities.plan_groups`` (``rr.Scalars`` columns on the ``time`` and ``cycle`` timelines), the run
 state, exercise/repetition and joint-status *changes* as ``rr.TextLog`` rows with levels, the safety
-events posted with ``post_event``, and the 3D arms (``robot_view``) at a reduced rate. It is used live
+events of the event log (``events.EventFeed``), and the 3D arms (``robot_view``) at a reduced rate. It is used live
 (``RerunWriter``: a background thread draining the ring at 10-20 Hz), by the flight recorder's dump and
 by ``exort replay`` — so all three produce the same entities.
 
@@ -13,7 +13,6 @@ If the writer falls behind, the ring drops the oldest rows; the count is in ``Re
 
 from __future__ import annotations
 
-import collections
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -32,6 +31,7 @@ from exort.telemetry.entities import (
     Group,
     plan_groups,
 )
+from exort.telemetry.events import Event, EventFeed, EventSource
 from exort.telemetry.ring import RUN_STATES, FloatArray, RingReader, SampleLayout
 from exort.telemetry.robot_view import RobotView
 from hal.types import JointStatus
@@ -56,15 +56,6 @@ def status_text(flags: int) -> str:
         return "OK"
     names = [f.name for f in JointStatus if f.value and flags & f.value and f.name]
     return "|".join(names) or f"0x{flags:x}"
-
-
-@dataclass(frozen=True, slots=True)
-class Event:
-    """A text event for ``log/events`` (a safety event) at loop time ``t`` [s] with a TextLog level."""
-
-    t: float
-    level: str
-    text: str
 
 
 @dataclass(slots=True)
@@ -110,6 +101,9 @@ class RerunLogger:
         ]
         self._col = {name: layout.channel(name).offset for name in ("t", "cycle") if name in layout}
         self._last_t = float("nan")
+        self._block_cycle = np.empty(0)
+        self._block_t = np.empty(0)
+        self._period = float("nan")
         self._last_pose_slot = -np.inf
         self._last_state = float("nan")
         self._last_progress: tuple[float, float] | None = None
@@ -149,6 +143,9 @@ class RerunLogger:
         if self.robot is not None and "q" in self.layout:
             self._log_poses(rows, t, cycle)
         self._last_t = float(t[-1])
+        self._block_cycle, self._block_t = cycle, t
+        if k > 1 and cycle[-1] > cycle[0]:
+            self._period = float((t[-1] - t[0]) / (cycle[-1] - cycle[0]))
         self.rows_logged += k
 
     def _log_poses(self, rows: FloatArray, t: FloatArray, cycle: FloatArray) -> None:
@@ -217,11 +214,33 @@ class RerunLogger:
             columns=rr.TextLog.columns(text=texts, level=levels),
         )
 
+    @property
+    def last_cycle(self) -> float:
+        """The newest cycle logged (-inf before the first block)."""
+        return float(self._block_cycle[-1]) if self._block_cycle.size else -np.inf
+
+    def time_of(self, cycles: FloatArray) -> FloatArray:
+        """Loop time [s] of cycle numbers: exact within the last block, else extrapolated with its period."""
+        c, t = self._block_cycle, self._block_t
+        if c.size == 0:
+            return np.full(len(cycles), np.nan)
+        i = np.clip(np.searchsorted(c, cycles), 0, c.size - 1)
+        exact = c[i] == cycles
+        period = self._period if np.isfinite(self._period) else 0.0
+        return np.where(exact, t[i], t[-1] + (cycles - c[-1]) * period)
+
     def log_events(self, events: Sequence[Event]) -> None:
-        """Safety events as TextLog rows on ``log/events``."""
-        if events:
-            self.log_texts(LOG_EVENTS, np.array([e.t for e in events]), [e.text for e in events],
-                           [e.level if e.level in LEVELS else "WARN" for e in events])
+        """Safety events as TextLog rows on ``log/events`` (time from their cycle, see ``time_of``)."""
+        if not events:
+            return
+        cycles = np.array([e.cycle for e in events], dtype=float)
+        self.rec.send_columns(
+            LOG_EVENTS,
+            indexes=[rr.TimeColumn(TIME, duration=self.time_of(cycles)),
+                     rr.TimeColumn(CYCLE, sequence=cycles.astype(np.int64))],
+            columns=rr.TextLog.columns(text=[e.text for e in events],
+                                       level=[e.level if e.level in LEVELS else "WARN" for e in events]),
+        )
 
     def finish(self) -> None:
         """Flush the stream (blocks until the sinks have the data)."""
@@ -229,49 +248,48 @@ class RerunLogger:
 
 
 class _LiveConsumer:
-    """The writer thread's consumer: pending events first, then the block."""
+    """The writer thread's consumer: the block, then the safety events up to its last cycle."""
 
-    def __init__(self, logger: RerunLogger, events: collections.deque[Event]) -> None:
+    def __init__(self, logger: RerunLogger, feed: EventFeed | None) -> None:
         self.logger = logger
-        self.events = events
+        self.feed = feed
 
     def consume(self, rows: FloatArray, dropped: int) -> None:
-        self._events()
         self.logger.consume(rows, dropped)
-
-    def _events(self) -> None:
-        batch = []
-        while self.events:
-            batch.append(self.events.popleft())
-        self.logger.log_events(batch)
+        if self.feed is not None:
+            self.logger.log_events(self.feed.take(self.logger.last_cycle))
 
     def finish(self) -> None:
-        self._events()
+        if self.feed is not None:
+            self.logger.log_events(self.feed.take())
         self.logger.finish()
 
 
 class RerunWriter:
     """The live writer: a background thread drains ``reader`` at ``rate_hz`` into a ``RerunLogger``.
 
-    ``post_event`` may be called from any thread (a deque append). ``close`` drains the rest, flushes and
-    disconnects the stream. The control loop never waits for this object.
+    Args:
+        reader: the writer's ring reader.
+        logger: the logger of the live recording stream.
+        events: the safety event log (anything with ``records`` and ``joint_names``), or None.
+        rate_hz: drain rate [Hz].
+
+    ``close`` drains the rest, flushes and disconnects the stream. The control loop never waits for it.
     """
 
-    def __init__(self, reader: RingReader, logger: RerunLogger, *, rate_hz: float = 20.0) -> None:
+    def __init__(
+        self, reader: RingReader, logger: RerunLogger, *, events: EventSource | None = None, rate_hz: float = 20.0
+    ) -> None:
         self.logger = logger
-        self._events: collections.deque[Event] = collections.deque()
         self._lock = threading.Lock()
-        self.thread = DrainThread(reader, _LiveConsumer(logger, self._events), rate_hz=rate_hz, name="rerun-writer")
+        feed = EventFeed(events) if events is not None else None
+        self.thread = DrainThread(reader, _LiveConsumer(logger, feed), rate_hz=rate_hz, name="rerun-writer")
         self._closed = False
 
     def start(self) -> None:
         """Log the static content and start the thread."""
         self.logger.log_static()
         self.thread.start()
-
-    def post_event(self, t: float, level: str, text: str) -> None:
-        """Queue a safety event for ``log/events`` at loop time t [s]. Thread-safe, never blocks long."""
-        self._events.append(Event(t, level, text))
 
     @property
     def error(self) -> BaseException | None:
