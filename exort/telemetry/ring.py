@@ -165,8 +165,9 @@ def loop_layout(joint_names: Sequence[str], diagnostics: dict[str, int] | None =
     Scalars: ``cycle`` (count from 0), ``t`` [s] (loop time: cycle × period under lockstep, monotonic
     time since start under realtime), ``stamp`` [s] (the state's ``stamp_ns`` / 1e9), ``run_state``
     (``RUN_STATES`` code), ``action`` (``ACTIONS`` code), ``write_status`` (``WRITE_STATUSES`` code),
-    ``exercise`` (index in the session, -1 before the first exercise: the approach move), ``repetition``
-    (index within the exercise, from 0), ``segment`` (a counter that increments at every new target),
+    ``exercise`` (index in the session, from 0), ``repetition`` (index within the exercise from 0; -1
+    during the move to the exercise's start posture, which for exercise 0 is the approach from wherever
+    the arm was), ``segment`` (index of the session step, i.e. of the current smoothed target),
     ``overruns`` (total so far), ``lateness`` [s] (how late this cycle woke up against its deadline),
     ``time.<phase>`` [s] (compute time of each ``PHASES`` entry of the *previous* cycle for ``telemetry``
     and of this cycle for the others).

@@ -1,0 +1,162 @@
+"""Patient profiles: per-joint range of motion and movement limits, from YAML.
+
+A profile (``configs/patients/<name>.yaml``)::
+
+    name: default
+    description: "..."
+    units: deg                 # angles in deg (deg/s, deg/s², deg/s³) or rad (the default: SI)
+    speed_scale: 0.6           # 0 < s <= 1: every session plays s times slower than the limits allow
+    rest: {shoulder_flexion: 10, ...}     # resting posture, every joint (the simulator starts here)
+    joints:
+      shoulder_flexion: {range: [-20, 140], max_velocity: 60, max_acceleration: 150, max_jerk: 1000}
+      ...                      # every robot joint, by name
+
+The range of motion must lie within the robot's mechanical limits and the velocity limit may not exceed
+the actuator's. ``speed_scale`` s scales the limits as a slower playback of the same motion
+(v·s, a·s², j·s³). Errors name the file, the key (joint) and the value. Start-up only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from exort.config import Section, read_yaml
+from exort.model import RobotModel
+from exort.paths import CONFIG_DIR, resolve
+from exort.trajectory.smoothing import Limits
+from hal.errors import ConfigError
+from hal.types import FloatArray
+
+DEFAULT_PATIENT = CONFIG_DIR / "patients" / "default.yaml"
+
+
+def angle_scale(sec: Section) -> tuple[float, str]:
+    """Read the ``units`` key (``deg`` or ``rad``): the factor to rad and the unit name."""
+    unit = sec.choice("units", ("rad", "deg"), "rad")
+    return (math.pi / 180.0 if unit == "deg" else 1.0), unit
+
+
+def read_posture(
+    sec: Section, name: str, joint_names: list[str], scale: float, base: FloatArray | None
+) -> FloatArray:
+    """A posture: a mapping joint name -> angle (file units). Joints not named keep ``base`` (every joint
+    must be named when ``base`` is None). Returns rad."""
+    p = sec.section(name)
+    out = np.full(len(joint_names), np.nan) if base is None else np.array(base, dtype=float)
+    for i, j in enumerate(joint_names):
+        if p.has(j):
+            out[i] = p.number(j) * scale
+    if base is None:
+        missing = [j for i, j in enumerate(joint_names) if not np.isfinite(out[i])]
+        if missing:
+            raise sec.error(name, f"missing joint(s) {', '.join(missing)}; every joint needs a value here")
+    p.done()
+    return out
+
+
+@dataclass(frozen=True)
+class PatientProfile:
+    """A patient's movement envelope, in rad, rad/s, rad/s², rad/s³ and robot joint order.
+
+    Attributes:
+        range_of_motion: (n, 2) lower and upper angle per joint [rad].
+        base_limits: velocity, acceleration and jerk limits before ``speed_scale``.
+        speed_scale: playback scale s in (0, 1].
+        rest: the resting posture [rad].
+        unit / unit_scale: the file's angle unit and its factor to rad (for messages in that unit).
+    """
+
+    name: str
+    source: str
+    description: str
+    joint_names: list[str]
+    range_of_motion: FloatArray
+    base_limits: Limits
+    speed_scale: float
+    rest: FloatArray
+    unit: str = "rad"
+    unit_scale: float = 1.0
+
+    @property
+    def limits(self) -> Limits:
+        """The limits every session move respects: ``base_limits`` scaled by ``speed_scale``."""
+        return self.base_limits.scaled(self.speed_scale)
+
+    def fmt(self, value_rad: float) -> str:
+        """An angle in this profile's unit, for messages."""
+        return f"{value_rad / self.unit_scale:.4g} {self.unit}"
+
+    def outside(self, q: FloatArray, tol: float = 1e-9) -> int:
+        """Index of the first joint of ``q`` outside the range of motion, or -1."""
+        lo, hi = self.range_of_motion[:, 0], self.range_of_motion[:, 1]
+        bad = np.flatnonzero((q < lo - tol) | (q > hi + tol))
+        return int(bad[0]) if bad.size else -1
+
+
+def load_patient(path: str | Path, robot: RobotModel) -> PatientProfile:
+    """Load and check a patient profile against ``robot``'s joints and limits.
+
+    Raises:
+        ConfigError: naming the file, the key (joint) and the value at fault.
+    """
+    p = resolve(path, "patients")
+    sec = Section(read_yaml(p), str(p))
+    name = sec.take("name", str, p.stem)
+    description = sec.take("description", str, "")
+    scale, unit = angle_scale(sec)
+    speed = sec.number("speed_scale", 1.0, lo=0.0, hi=1.0)
+    if speed <= 0.0:
+        raise sec.error("speed_scale", "must be > 0")
+    joints = sec.section("joints")
+    rom = np.zeros((robot.n, 2))
+    vel, acc, jerk = np.zeros(robot.n), np.zeros(robot.n), np.zeros(robot.n)
+    for i, jname in enumerate(robot.joint_names):
+        if not joints.has(jname):
+            continue
+        j = joints.section(jname)
+        r = j.vector("range", 2) * scale
+        mech = robot.position_limits[i]
+        if not r[0] < r[1]:
+            raise j.error("range", f"lower {r[0] / scale:g} is not below upper {r[1] / scale:g} {unit}")
+        if r[0] < mech[0] - 1e-9 or r[1] > mech[1] + 1e-9:
+            raise j.error(
+                "range",
+                f"[{r[0] / scale:g}, {r[1] / scale:g}] {unit} leaves the robot's mechanical limits "
+                f"[{mech[0] / scale:.4g}, {mech[1] / scale:.4g}] {unit}",
+            )
+        rom[i] = r
+        vel[i] = j.number("max_velocity", lo=0.0) * scale
+        acc[i] = j.number("max_acceleration", lo=0.0) * scale
+        jerk[i] = j.number("max_jerk", lo=0.0) * scale
+        for key, value in (("max_velocity", vel[i]), ("max_acceleration", acc[i]), ("max_jerk", jerk[i])):
+            if value <= 0:
+                raise j.error(key, "must be > 0")
+        if vel[i] > robot.velocity_limit[i] + 1e-9:
+            raise j.error(
+                "max_velocity",
+                f"{vel[i] / scale:g} {unit}/s exceeds the actuator's limit "
+                f"{robot.velocity_limit[i] / scale:.4g} {unit}/s",
+            )
+        j.done()
+    joints.done()  # unknown joint names (typos) first, with a suggestion
+    missing = [jn for jn in robot.joint_names if not joints.has(jn)]
+    if missing:
+        raise sec.error("joints", f"missing joint(s) {', '.join(missing)}: every robot joint needs a range and limits")
+    rest = read_posture(sec, "rest", robot.joint_names, scale, None)
+    sec.done()
+    profile = PatientProfile(
+        name, str(p), description, list(robot.joint_names), rom, Limits(vel, acc, jerk), speed, rest, unit, scale
+    )
+    bad = profile.outside(rest)
+    if bad >= 0:
+        jn = robot.joint_names[bad]
+        raise ConfigError(
+            f"{profile.fmt(rest[bad])} is outside the patient's range of motion "
+            f"[{profile.fmt(rom[bad, 0])}, {profile.fmt(rom[bad, 1])}]",
+            file=str(p), key=f"rest.{jn}",
+        )
+    return profile

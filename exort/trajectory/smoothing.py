@@ -1,0 +1,189 @@
+"""Jerk-limited smoothing of joint targets with Ruckig (state-to-state, time-optimal, synchronised).
+
+Every move of a therapy session goes through Ruckig with the patient's velocity, acceleration and jerk
+limits, so q_d, q̇_d and q̈_d are continuous and the jerk q⃛_d is bounded (Ruckig's profiles have a
+piecewise-constant jerk within ±j_max).
+
+- ``OnlineSmoother`` is the real-time one: ``Ruckig(n, period)`` in its online mode. ``set_target``
+  latches a new target (the next ``step`` computes a new trajectory from the *current* smoothed state,
+  so a change of target mid-move stays smooth); ``step`` advances one control period and samples the
+  trajectory. After a new target the first ``step`` costs one Ruckig calculation (tens of µs); the
+  others only sample (about 1 µs plus the conversion to numpy).
+- ``plan_move`` computes the same trajectory offline (``Ruckig.calculate``) for load-time validation:
+  duration and exact position extrema.
+
+Durations are discretised to whole control periods (``DurationDiscretization.Discrete``), so a move
+takes an integer number of cycles and the offline plan and the online run agree on timing.
+
+Two Ruckig features are deliberately not used: intermediate waypoints (in the community edition they
+are computed by a cloud service, which fails offline and must never run in the loop: a session sequences
+its waypoints as successive targets instead) and position limits (Ruckig does not enforce them; the
+session loader checks the range of motion itself with the trajectories' position extrema).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from ruckig import DurationDiscretization, InputParameter, OutputParameter, Result, Ruckig, Trajectory
+
+from exort.trajectory.reference import Reference
+from hal.types import FloatArray
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Per-joint kinematic limits: velocity [rad/s], acceleration [rad/s²], jerk [rad/s³], all > 0."""
+
+    velocity: FloatArray
+    acceleration: FloatArray
+    jerk: FloatArray
+
+    def scaled(self, speed: float) -> Limits:
+        """The limits of the same motion played ``speed`` times faster: v·s, a·s², j·s³ (0 < s ≤ 1 slows)."""
+        return Limits(self.velocity * speed, self.acceleration * speed**2, self.jerk * speed**3)
+
+
+@dataclass(frozen=True)
+class MoveCheck:
+    """An offline plan of one move: duration [s], per-joint extrema [rad] and per-joint minimum
+    durations [s] (how long each joint alone would need under its limits)."""
+
+    duration: float
+    q_min: FloatArray
+    q_max: FloatArray
+    joint_durations: FloatArray
+    trajectory: Trajectory
+
+
+def _input(
+    n: int, q: FloatArray, dq: FloatArray, ddq: FloatArray, target: FloatArray, limits: Limits, min_duration: float
+) -> InputParameter:
+    inp = InputParameter(n)
+    inp.current_position = q.tolist()
+    inp.current_velocity = dq.tolist()
+    inp.current_acceleration = ddq.tolist()
+    inp.target_position = np.asarray(target, dtype=float).tolist()
+    inp.target_velocity = [0.0] * n
+    inp.target_acceleration = [0.0] * n
+    inp.max_velocity = limits.velocity.tolist()
+    inp.max_acceleration = limits.acceleration.tolist()
+    inp.max_jerk = limits.jerk.tolist()
+    inp.duration_discretization = DurationDiscretization.Discrete
+    if min_duration > 0:
+        inp.minimum_duration = float(min_duration)
+    return inp
+
+
+def plan_move(
+    q: FloatArray,
+    dq: FloatArray,
+    ddq: FloatArray,
+    target: FloatArray,
+    limits: Limits,
+    *,
+    period: float,
+    min_duration: float = 0.0,
+) -> MoveCheck:
+    """Plan the move from (q, q̇, q̈) to rest at ``target`` offline, as ``OnlineSmoother`` will run it.
+
+    Raises:
+        ValueError: Ruckig refused the input (the message is Ruckig's, naming the DoF).
+    """
+    n = len(q)
+    inp = _input(n, q, dq, ddq, target, limits, min_duration)
+    otg = Ruckig(n, period)
+    traj = Trajectory(n)
+    try:
+        result = otg.calculate(inp, traj)
+    except RuntimeError as exc:  # ruckig.RuckigError
+        raise ValueError(str(exc).strip()) from None
+    if result not in (Result.Working, Result.Finished):
+        raise ValueError(f"Ruckig could not plan the move: {result}")
+    ext = traj.position_extrema
+    return MoveCheck(
+        duration=float(traj.duration),
+        q_min=np.array([e.min for e in ext]),
+        q_max=np.array([e.max for e in ext]),
+        joint_durations=np.array(traj.independent_min_durations, dtype=float),
+        trajectory=traj,
+    )
+
+
+class OnlineSmoother:
+    """Ruckig in online mode, one ``step`` per control period. Real-time safe after ``reset``.
+
+    Args:
+        n: number of joints.
+        period: the control period [s].
+    """
+
+    def __init__(self, n: int, period: float) -> None:
+        self.n = n
+        self.period = period
+        self._otg = Ruckig(n, period)
+        self._inp = InputParameter(n)
+        self._out = OutputParameter(n)
+        self._inp.duration_discretization = DurationDiscretization.Discrete
+        self._inp.target_velocity = [0.0] * n
+        self._inp.target_acceleration = [0.0] * n
+        self.ref = Reference.hold(np.zeros(n))
+        self.finished = True
+
+    def reset(self, q: FloatArray, dq: FloatArray, ddq: FloatArray | None = None) -> Reference:
+        """Start from the state (q, q̇, q̈), at rest on it until a target is set."""
+        z = np.zeros(self.n)
+        ddq = z if ddq is None else ddq
+        inp = self._inp
+        inp.current_position = np.asarray(q, dtype=float).tolist()
+        inp.current_velocity = np.asarray(dq, dtype=float).tolist()
+        inp.current_acceleration = np.asarray(ddq, dtype=float).tolist()
+        self.ref = Reference(np.array(q, dtype=float), np.array(dq, dtype=float), np.array(ddq, dtype=float), z)
+        self.finished = True
+        return self.ref
+
+    def set_target(self, target: FloatArray, limits: Limits, min_duration: float = 0.0) -> None:
+        """Aim at rest at ``target`` [rad] with ``limits``, taking at least ``min_duration`` [s].
+
+        The new trajectory starts from the current smoothed state at the next ``step``.
+        """
+        inp = self._inp
+        inp.target_position = target.tolist()
+        inp.max_velocity = limits.velocity.tolist()
+        inp.max_acceleration = limits.acceleration.tolist()
+        inp.max_jerk = limits.jerk.tolist()
+        inp.minimum_duration = float(min_duration) if min_duration > 0 else None
+        self.finished = False
+
+    def step(self) -> Reference:
+        """Advance one period along the trajectory and return the new reference.
+
+        Once the target is reached, ``finished`` is True and the reference rests on the target. A
+        Ruckig error (which validated inputs cannot produce) also ends the move, holding the last state.
+        """
+        if self.finished:
+            return self.ref
+        out = self._out
+        result = self._otg.update(self._inp, out)
+        if result == Result.Working:
+            self.ref = Reference(
+                np.array(out.new_position), np.array(out.new_velocity),
+                np.array(out.new_acceleration), np.array(out.new_jerk),
+            )
+            out.pass_to_input(self._inp)
+            return self.ref
+        if result == Result.Finished:  # at rest on the target from now on
+            self.ref = Reference.hold(np.array(out.new_position))
+            out.pass_to_input(self._inp)
+        else:  # an error: hold the last position at rest
+            self.reset(self.ref.q, np.zeros(self.n))
+        self.finished = True
+        return self.ref
+
+    @property
+    def remaining_s(self) -> float:
+        """Time left in the current move [s] (0 when finished)."""
+        if self.finished:
+            return 0.0
+        return max(0.0, float(self._out.trajectory.duration) - float(self._out.time))
