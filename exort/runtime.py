@@ -52,6 +52,12 @@ from hal.types import FloatArray, JointCommand, JointState, WriteStatus
 from safety.verdict import Action, Supervisor, Verdict
 
 _ACTION_CODE = {a: float(ACTIONS.index(a.value)) for a in Action}
+#: the scalar channels of loop_layout before the phase times, in order
+_SCALARS = ("cycle", "t", "stamp", "run_state", "action", "write_status", "exercise", "repetition", "segment",
+            "overruns", "lateness")
+#: the per-joint channels of loop_layout, in order
+_JOINT_BLOCK = ("q", "dq", "ddq", "q_d", "dq_d", "ddq_d", "dddq_d", "e", "de", "tau_ctrl", "tau", "tau_limit",
+                "tau_meas", "status")
 _WRITE_CODE = {w: float(WRITE_STATUSES.index(w.value)) for w in WriteStatus}
 
 
@@ -158,6 +164,7 @@ class ControlLoop:
         self._stop_cycles_left = -1
         self._action = Action.CONTROL
         self._torque_off = JointCommand.torque_off(self.n)
+        self._zeros = np.zeros(self.n)
         self._phase_ns = np.zeros(len(PHASES), dtype=np.int64)
         self._has_progress = all(hasattr(reference, a) for a in ("exercise", "repetition", "segment"))
 
@@ -173,9 +180,18 @@ class ControlLoop:
         self.layout = loop_layout(joints.joint_names, diag)
         self.ring = Ring(self.layout, ring_capacity)
         self.row = self.layout.row()
-        self._v = {name: self.layout.view(self.row, name) for name in self.layout.channels}
-        self._v["tau_limit"][:] = limit
-        self._diag_views = [(k, self._v[f"diag.{k}"]) for k in diag]
+        lay = self.layout
+        self._limit = np.broadcast_to(np.asarray(limit, dtype=float), (self.n,)).copy()
+        # The loop fills the row in three blocks (one copy each): the scalars up to the phase times,
+        # the phase times, and the per-joint channels, which loop_layout keeps contiguous in _JOINT_BLOCK order.
+        self._scalars = self.row[: lay.channel("time.read").offset]
+        self._times = self.row[lay.slice("time.read").start: lay.slice("time.telemetry").stop]
+        first, last = lay.channel(_JOINT_BLOCK[0]), lay.channel(_JOINT_BLOCK[-1])
+        offsets = [lay.channel(c).offset for c in _JOINT_BLOCK]
+        if offsets != list(range(first.offset, last.offset + 1, self.n)) or len(self._scalars) != len(_SCALARS):
+            raise RuntimeError("loop_layout and ControlLoop disagree on the channel order")
+        self._joint_block = self.row[first.offset: last.offset + self.n]
+        self._diag_views = [(k, lay.view(self.row, f"diag.{k}")) for k in diag]
 
     # ---- control of the run ------------------------------------------------------------------------
     def watch(self, worker: Watched) -> None:
@@ -286,40 +302,20 @@ class ControlLoop:
         cmd: JointCommand, status: WriteStatus,
     ) -> None:
         """Fill the staging row, push it, and update the totals. No allocation beyond temporaries."""
-        v = self._v
-        v["cycle"][0] = self.cycle
-        v["t"][0] = self.t
-        v["stamp"][0] = state.stamp_ns * 1e-9
-        v["run_state"][0] = run_state_code(verdict.run_state)
-        v["action"][0] = _ACTION_CODE[action]
-        v["write_status"][0] = _WRITE_CODE[status]
-        if self._has_progress:
-            r: Any = self.reference
-            v["exercise"][0] = r.exercise
-            v["repetition"][0] = r.repetition
-            v["segment"][0] = r.segment
-        v["overruns"][0] = self.scheduler.stats.overruns
-        v["lateness"][0] = self.scheduler.lateness_s
-        v["time.read"][0] = self._phase_ns[0] * 1e-9  # phases of the previous cycle (module docstring)
-        v["time.safety"][0] = self._phase_ns[1] * 1e-9
-        v["time.reference"][0] = self._phase_ns[2] * 1e-9
-        v["time.control"][0] = self._phase_ns[3] * 1e-9
-        v["time.write"][0] = self._phase_ns[4] * 1e-9
-        v["time.telemetry"][0] = self._phase_ns[5] * 1e-9
-        v["q"][:] = state.q
-        v["dq"][:] = state.dq
-        v["ddq"][:] = state.ddq
-        v["q_d"][:] = ref.q
-        v["dq_d"][:] = ref.dq
-        v["ddq_d"][:] = ref.ddq
-        v["dddq_d"][:] = ref.dddq
-        e = v["e"]
-        np.subtract(state.q, ref.q, out=e)
-        np.subtract(state.dq, ref.dq, out=v["de"])
-        v["tau_ctrl"][:] = tau
-        v["tau"][:] = 0.0 if cmd.brake else cmd.values
-        v["tau_meas"][:] = state.tau
-        v["status"][:] = state.status
+        r: Any = self.reference
+        progress = (r.exercise, r.repetition, r.segment) if self._has_progress else (-1, -1, -1)
+        self._scalars[:] = (
+            self.cycle, self.t, state.stamp_ns * 1e-9, run_state_code(verdict.run_state), _ACTION_CODE[action],
+            _WRITE_CODE[status], *progress, self.scheduler.stats.overruns, self.scheduler.lateness_s,
+        )
+        np.multiply(self._phase_ns, 1e-9, out=self._times)  # the previous cycle's phases (module docstring)
+        e = state.q - ref.q
+        written = self._zeros if cmd.brake else cmd.values
+        np.concatenate(
+            (state.q, state.dq, state.ddq, ref.q, ref.dq, ref.ddq, ref.dddq, e, state.dq - ref.dq, tau, written,
+             self._limit, state.tau, state.status),
+            out=self._joint_block, casting="unsafe",
+        )
         if self._diag_views:
             diag = self.controller.diagnostics() if action is Action.CONTROL else {}
             for key, view in self._diag_views:
@@ -332,7 +328,7 @@ class ControlLoop:
             tot.control_cycles += 1
             tot.sum_e2 += e * e
             np.maximum(tot.peak_e, np.abs(e), out=tot.peak_e)
-        np.maximum(tot.peak_tau, np.abs(v["tau"]), out=tot.peak_tau)
+        np.maximum(tot.peak_tau, np.abs(written), out=tot.peak_tau)
 
     # ---- running -----------------------------------------------------------------------------------
     def run(

@@ -1,0 +1,14 @@
+# Deployment of the simulated exoskeleton (exort run --backend sim): loop pacing and the plant.
+scheduler:
+  rate_hz: 1000          # control rate [Hz]
+  policy: realtime       # realtime (wall clock, absolute deadlines) | lockstep (exort run --fast)
+  busy_wait_us: 100      # spin this long before each deadline instead of sleeping (timer slack)
+  fifo_priority: null    # e.g. 80 to ask for SCHED_FIFO (needs rtprio / CAP_SYS_NICE)
+  lock_memory: false     # mlockall (needs a memlock limit / CAP_IPC_LOCK)
+  cpus: null             # e.g. [1] to pin the loop to CPU 1
+plant:
+  rate_hz: 5000          # integration rate [Hz]
+  noise_q: 0.0           # measurement noise, standard deviation [rad]
+  noise_dq: 0.0          # [rad/s]
+  encoder_resolution: null   # joint-side position quantum [rad]
+  seed: 0

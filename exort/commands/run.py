@@ -1,0 +1,303 @@
+"""``exort run``: run a therapy session on the exoskeleton (default: the default session, simulator, real time).
+
+Examples::
+
+    exort run                                    # default session and patient, simulator, real time
+    exort run --fast --json s.json               # lockstep (as fast as the CPU allows), summary to s.json
+    exort run --session reach_to_mouth --patient configs/patients/default.yaml --controller pd_gravity
+
+Ctrl-C asks for a controlled stop: the arm holds its last reference with gravity compensation for
+``hold`` seconds, then the joints are deactivated (brakes) and the summary is printed; a second Ctrl-C
+deactivates at once. Every run leaves a record directory (``--out``, default ``runs/<session>-<time>``)
+with ``meta.json``, ``cycles.csv`` (written while running) and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any, TextIO
+
+from exort.paths import CONFIG_DIR, ROOT
+
+DEFAULT_DEPLOY = CONFIG_DIR / "deploy" / "sim.yaml"
+PREFERRED_CONTROLLERS = ("adtsmc_exp", "computed_torque")
+
+
+def default_controller() -> str:
+    """``adtsmc_exp`` when its config exists, else the best available baseline."""
+    for name in PREFERRED_CONTROLLERS:
+        if (CONFIG_DIR / "controllers" / f"{name}.yaml").is_file():
+            return name
+    return "pd_gravity"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--session", default="shoulder_flexion", help="session YAML (path or name in configs/sessions)")
+    p.add_argument("--patient", default="default", help="patient profile YAML (path or name in configs/patients)")
+    p.add_argument("--controller", default=None, help=f"controller name or YAML (default: {default_controller()})")
+    p.add_argument("--backend", choices=("sim", "can_motor"), default="sim", help="joint backend (default: sim)")
+    p.add_argument("--deploy", default=None, help="deploy config (default: configs/deploy/sim.yaml)")
+    p.add_argument("--rate", type=float, default=None, help="control rate [Hz] (default: the deploy config's)")
+    p.add_argument("--fast", action="store_true", help="lockstep: simulated time, as fast as the CPU allows")
+    p.add_argument("--json", type=Path, default=None, help="also write the summary to this JSON file")
+    p.add_argument("--out", type=Path, default=None, help="record directory (default: runs/<session>-<time>)")
+    p.add_argument("--hold", type=float, default=1.0, help="seconds to hold after Ctrl-C before stopping")
+    p.add_argument("--quiet", action="store_true", help="no live display")
+
+
+@dataclass
+class Assembled:
+    """Everything a run needs, built and validated, joints configured (not yet active)."""
+
+    loop: Any  # ControlLoop
+    session: Any  # Session
+    reference: Any  # SessionReference
+    controller_name: str
+    backend: str
+    rate_hz: float
+    policy: str
+
+
+def assemble(
+    *,
+    session: str = "shoulder_flexion",
+    patient: str = "default",
+    controller: str | None = None,
+    backend: str = "sim",
+    deploy: str | None = None,
+    rate: float | None = None,
+    fast: bool = False,
+    hold_s: float = 1.0,
+) -> Assembled:
+    """Load and check every config, build the joints, controller, session reference and loop.
+
+    Raises:
+        ConfigError: any config problem (names the file and the key).
+    """
+    from exort.config import Section, read_yaml
+    from exort.controllers import make_controller
+    from exort.model import load_robot
+    from exort.plant import make_plant
+    from exort.runtime import ControlLoop
+    from exort.scheduler import Scheduler, SchedulerConfig
+    from exort.trajectory.patient import load_patient
+    from exort.trajectory.session import SessionReference, load_session
+    from hal.errors import ConfigError
+    from hal.registry import get_driver_class
+    from safety.verdict import PassThroughSupervisor
+
+    robot = load_robot()
+    deploy_path = Path(deploy) if deploy else DEFAULT_DEPLOY
+    dsec = Section(read_yaml(deploy_path), str(deploy_path))
+    sched_cfg = SchedulerConfig.from_section(dsec.section("scheduler", {}))
+    if rate is not None:
+        if not 1.0 <= rate <= 100_000.0:
+            raise ConfigError(f"--rate {rate:g} Hz is outside [1, 100000]")
+        sched_cfg = SchedulerConfig(rate, sched_cfg.policy, min(sched_cfg.busy_wait_s, 0.5 / rate),
+                                    sched_cfg.fifo_priority, sched_cfg.lock_memory, sched_cfg.cpus)
+    if fast:
+        sched_cfg = SchedulerConfig(sched_cfg.rate_hz, "lockstep", sched_cfg.busy_wait_s)
+    prof = load_patient(patient, robot)
+    sess = load_session(session, prof, rate_hz=sched_cfg.rate_hz)
+    ctl_name = controller or default_controller()
+    ctl = make_controller(ctl_name, robot)
+    period = 1.0 / sched_cfg.rate_hz
+    if backend == "sim":
+        psec = dsec.section("plant", {})
+        plant = make_plant(
+            robot,
+            rate_hz=psec.number("rate_hz", 5000.0, lo=sched_cfg.rate_hz),
+            noise_q=psec.number("noise_q", 0.0, lo=0.0),
+            noise_dq=psec.number("noise_dq", 0.0, lo=0.0),
+            encoder_resolution=psec.take("encoder_resolution", (float, type(None)), None),
+            seed=psec.take("seed", int, 0),
+        )
+        psec.done()
+        dsec.done()
+        sim_cls: Any = get_driver_class("sim")
+        joints = sim_cls(
+            plant, robot.joint_names, period_s=period, clock="lockstep" if fast else "wall", q0=prof.rest
+        )
+    else:
+        if fast:
+            raise ConfigError("--fast (lockstep) needs the simulator; the can_motor backend runs in real time")
+        cls = get_driver_class("can_motor")
+        factory = getattr(cls, "from_deploy", None)
+        if factory is None:
+            raise ConfigError(
+                f"the can_motor driver ({cls.__module__}.{cls.__name__}) has no from_deploy(path, robot) "
+                "constructor yet; run with --backend sim", file=str(deploy_path),
+            )
+        joints = factory(deploy_path, robot)
+    joints.configure()
+    reference = SessionReference(sess)
+    loop = ControlLoop(
+        joints, ctl, reference, PassThroughSupervisor(robot.torque_peak), robot, Scheduler(sched_cfg),
+        hold_s=hold_s,
+    )
+    return Assembled(loop, sess, reference, ctl_name, backend, sched_cfg.rate_hz, sched_cfg.policy)
+
+
+class LiveDisplay:
+    """One status line, redrawn on a terminal (every ``interval_s``) or printed every 5 s otherwise."""
+
+    def __init__(self, run: Assembled, stream: TextIO = sys.stderr, interval_s: float = 0.2) -> None:
+        self.run = run
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.interval = interval_s if self.tty else 5.0
+        self._last = 0.0
+
+    def line(self) -> str:
+        import numpy as np
+
+        loop, ref, sess = self.run.loop, self.run.reference, self.run.session
+        ex = sess.exercises[ref.exercise]
+        rep = "moving to start" if ref.repetition < 0 else f"rep {ref.repetition + 1}/{ex.repetitions}"
+        rms = float(np.degrees(loop.totals.rms_e.max()))
+        state = f" | {loop.cause}" if loop.cause else ""
+        return (
+            f"[{ref.exercise + 1}/{len(sess.exercises)}] {ex.name} — {rep} | "
+            f"{loop.t:6.1f} s, {ref.remaining_s:6.1f} s left | RMS err {rms:5.2f}° (worst joint) | "
+            f"overruns {loop.scheduler.stats.overruns}{state}"
+        )
+
+    def __call__(self, loop: Any) -> None:
+        now = time.monotonic()
+        if now - self._last < self.interval:
+            return
+        self._last = now
+        if self.tty:
+            self.stream.write("\r\033[K" + self.line())
+        else:
+            self.stream.write(self.line() + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def summarise(run: Assembled, outcome: str, wall_s: float) -> dict[str, Any]:
+    """The end-of-session summary (JSON-ready)."""
+    loop, ref, sess = run.loop, run.reference, run.session
+    base = loop.summary()
+    sched = base.pop("scheduler")
+    return {
+        "session": sess.name,
+        "session_file": sess.source,
+        "patient": sess.patient.name,
+        "controller": run.controller_name,
+        "backend": run.backend,
+        "policy": run.policy,
+        "rate_hz": run.rate_hz,
+        "outcome": outcome,
+        "wall_s": wall_s,
+        "repetitions_done": ref.repetitions_done,
+        "repetitions_planned": sess.repetitions,
+        **base,
+        "overruns": sched["overruns"],
+        "skipped_cycles": sched["skipped"],
+        "jitter_s": sched["jitter_s"],
+        "lateness_s": sched["lateness_s"],
+        "compute_s": sched["compute_s"],
+        "phases_s": sched["phases_s"],
+        "realtime": {"applied": loop.scheduler.applied, "warning": loop.scheduler.realtime_warning},
+    }
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    """The summary as a small text table."""
+    import math
+
+    lines = [
+        f"session {s['session']} ({s['outcome']}): {s['duration_s']:.1f} s simulated/run in {s['wall_s']:.1f} s wall, "
+        f"{s['repetitions_done']}/{s['repetitions_planned']} repetitions, controller {s['controller']}, "
+        f"{s['policy']} at {s['rate_hz']:g} Hz",
+        f"{'joint':<20}{'RMS err [°]':>12}{'peak err [°]':>13}{'peak τ [N·m]':>14}",
+    ]
+    for j in s["rms_error_rad"]:
+        lines.append(
+            f"{j:<20}{math.degrees(s['rms_error_rad'][j]):>12.3f}{math.degrees(s['peak_error_rad'][j]):>13.3f}"
+            f"{s['peak_torque_nm'][j]:>14.2f}"
+        )
+    jit = s["jitter_s"]
+    lines.append(
+        f"overruns {s['overruns']} (skipped {s['skipped_cycles']}), jitter p50/p99/max "
+        f"{jit['p50'] * 1e6:.0f}/{jit['p99'] * 1e6:.0f}/{jit['max'] * 1e6:.0f} µs, "
+        f"compute p50 {s['compute_s']['p50'] * 1e6:.0f} µs"
+    )
+    return "\n".join(lines)
+
+
+def _print_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                   file: TextIO | None = None, line: str | None = None) -> None:
+    print(f"exort run: warning: {message}", file=sys.stderr)
+
+
+def run(args: argparse.Namespace) -> int:
+    import warnings
+
+    from exort.record import SessionRecord
+    from exort.scheduler import RealtimeWarning
+
+    started = time.strftime("%Y%m%d-%H%M%S")
+    run_ = assemble(
+        session=args.session, patient=args.patient, controller=args.controller, backend=args.backend,
+        deploy=args.deploy, rate=args.rate, fast=args.fast, hold_s=args.hold,
+    )
+    loop = run_.loop
+    out = args.out or ROOT / "runs" / f"{run_.session.name}-{started}"
+    record = SessionRecord(loop.ring, out)
+    record.start({
+        "session": run_.session.name, "session_file": run_.session.source, "patient": run_.session.patient.source,
+        "controller": run_.controller_name, "backend": run_.backend, "policy": run_.policy,
+        "rate_hz": run_.rate_hz, "started": started, "joints": loop.joints.joint_names,
+    })
+    loop.watch(record)
+    display = None if args.quiet else LiveDisplay(run_)
+    interrupts = 0
+
+    def on_sigint(signum: int, frame: FrameType | None) -> None:
+        nonlocal interrupts
+        interrupts += 1
+        if interrupts > 1:
+            raise KeyboardInterrupt
+        loop.request_stop("operator stop (Ctrl-C)")
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    print(
+        f"exort run: {run_.session.name} ({len(run_.session.exercises)} exercises, "
+        f"{run_.session.duration:.0f} s planned), patient {run_.session.patient.name}, controller "
+        f"{run_.controller_name}, {run_.backend} {run_.policy} at {run_.rate_hz:g} Hz; record {out}",
+        file=sys.stderr,
+    )
+    wall0 = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", RealtimeWarning)
+            warnings.showwarning = _print_warning
+            outcome = loop.run(on_cycle=display, every=max(1, round(run_.rate_hz / 50)))
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        loop.joints.shutdown()
+        record.close()
+        if display is not None:
+            display.close()
+    if record.error is not None:
+        outcome = f"stopped: record writer failed: {record.error!r}"
+    summary = summarise(run_, outcome, time.perf_counter() - wall0)
+    summary["record"] = str(out)
+    record.write_summary(summary)
+    if args.json:
+        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+    print(format_summary(summary))
+    return 0 if outcome == "completed" or outcome.startswith("stopped: operator") else 1
