@@ -1,0 +1,119 @@
+"""The command limiter: the last thing between any torque law and the actuators.
+
+Every cycle, whatever produced ``tau`` (the controller or the stop law), the limiter writes
+
+    τ_w = clamp(τ, max(τ_prev − ṙ·dt, −c), min(τ_prev + ṙ·dt, c))
+
+so that |τ_w| ≤ c ≤ τ_peak and |τ_w − τ_prev| ≤ ṙ·dt per joint, where ṙ is the torque-rate limit and c the
+torque ceiling. A non-finite entry anywhere turns the whole command into torque off with the brakes
+engaged (and the next command ramps up from zero again). It is independent of the controller: it keeps
+its own copy of the last written torque.
+
+Thermal fold-back (i²t, as a drive does): A_i ← max(0, A_i + (τ_w,i² − τ_c,i²)·dt). When A_i reaches the
+joint's budget ((τ_peak² − τ_c²)·t_peak) the ceiling of joint i folds back to τ_c until A_i has fallen to
+half the budget. The ceiling itself moves at most ṙ·dt per cycle, so a fold-back never breaks the
+torque-rate bound.
+
+A brake command (``JointCommand.brake``) is torque off: its values are zeros and the rate bound does not
+apply to the switch-off itself (that is what stop categories 0 and 1 are).
+
+Real-time safe: preallocated buffers, a fixed handful of numpy ufuncs with ``out=``, no exceptions. The
+returned ``JointCommand`` objects are reused: they are valid until the next call.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hal.types import FloatArray, JointCommand
+from safety.limits import LimitSet
+
+
+class CommandLimiter:
+    """Hard clamp of torque and torque rate, with i²t fold-back. See the module docstring.
+
+    Args:
+        limits: the joints' limits.
+        period_s: the control period dt [s].
+    """
+
+    def __init__(self, limits: LimitSet, period_s: float) -> None:
+        n = limits.n
+        self.n = n
+        self.dt = float(period_s)
+        self.peak = limits.torque_peak.copy()
+        self.continuous = limits.torque_continuous.copy()
+        self.rate_step = limits.torque_rate_max * self.dt  # ṙ·dt [N·m per cycle]
+        self.budget = limits.thermal_budget.copy()
+        self._cont_sq_dt = self.continuous**2 * self.dt
+        self.ceiling = self.peak.copy()
+        self._ceiling_target = self.peak.copy()
+        self._ceiling_moving = False
+        self.thermal = np.zeros(n)  # the i²t accumulators A [N²·m²·s]
+        self.folded = np.zeros(n, dtype=bool)
+        self.fold_onset = False  # True in the cycle a joint's fold-back engaged
+        self.last = np.zeros(n)  # the last torque written [N·m] (zero after a brake command)
+        self._lo = np.zeros(n)
+        self._hi = np.zeros(n)
+        self._tmp = np.zeros(n)
+        self._finite = np.zeros(n, dtype=bool)
+        self.command = JointCommand(np.zeros(n))
+        self.brake_command = JointCommand.torque_off(n)
+
+    def reset(self) -> None:
+        """Forget the last command (next ramps from zero) and cool the thermal model. Start-up only."""
+        self.last[:] = 0.0
+        self.thermal[:] = 0.0
+        self.folded[:] = False
+        self.ceiling[:] = self.peak
+        self._ceiling_target[:] = self.peak
+        self._ceiling_moving = False
+
+    def brake(self) -> JointCommand:
+        """Torque off with the brakes engaged. The next torque command ramps up from zero."""
+        self.last[:] = 0.0
+        self._thermal_update(self.last)
+        return self.brake_command
+
+    def limit(self, tau: FloatArray) -> JointCommand:
+        """The command to write for the requested ``tau`` [N·m]: clamped, rate-limited, NaN -> brake."""
+        if not np.isfinite(tau, out=self._finite).all():
+            return self.brake()
+        if self._ceiling_moving:
+            self._move_ceiling()
+        lo, hi, out = self._lo, self._hi, self.command.values
+        np.subtract(self.last, self.rate_step, out=lo)
+        np.maximum(lo, -self.ceiling, out=lo)
+        np.add(self.last, self.rate_step, out=hi)
+        np.minimum(hi, self.ceiling, out=hi)
+        np.maximum(tau, lo, out=out)
+        np.minimum(out, hi, out=out)
+        self.last[:] = out
+        self._thermal_update(out)
+        return self.command
+
+    # ---- internals -------------------------------------------------------------------------------------
+    def _thermal_update(self, written: FloatArray) -> None:
+        t = self._tmp
+        np.multiply(written, written, out=t)
+        t *= self.dt
+        t -= self._cont_sq_dt
+        self.thermal += t
+        np.maximum(self.thermal, 0.0, out=self.thermal)
+        self.fold_onset = False
+        hot = self.thermal >= self.budget
+        if hot.any() or self.folded.any():
+            onset = hot & ~self.folded
+            cooled = self.folded & (self.thermal <= 0.5 * self.budget)
+            if onset.any() or cooled.any():
+                self.fold_onset = bool(onset.any())
+                self.folded |= onset
+                self.folded &= ~cooled
+                np.copyto(self._ceiling_target, np.where(self.folded, self.continuous, self.peak))
+                self._ceiling_moving = True
+
+    def _move_ceiling(self) -> None:
+        """Move the ceiling toward its target by at most ṙ·dt (keeps the clamp interval non-empty)."""
+        np.clip(self._ceiling_target, self.ceiling - self.rate_step, self.ceiling + self.rate_step,
+                out=self.ceiling)
+        self._ceiling_moving = not np.array_equal(self.ceiling, self._ceiling_target)

@@ -1,0 +1,274 @@
+"""The limit monitors and watchdogs, checked every cycle.
+
+Two checks per cycle, both vectorised over the joints:
+
+- ``check_state(state, overrun)`` on the measured state: non-finite q/q̇; position outside the mechanical
+  limits; outside the patient's range of motion (+ soft margin) *and moving further out* (so an arm that
+  came to rest just outside may be brought back); over-speed; drive flags (DRIVE_FAULT, COMM_LOST); a
+  stale state (the same stamp, the STALE flag, or a frozen sensor: q bit-identical while q̇ says it
+  moves) for ``stale_cycles`` cycles in a row; ``overrun_streak`` late cycles in a row; an exception
+  stored by a background thread (``BackgroundFaults``).
+- ``check_command(tau, last, q, q_ref)`` on the controller's torque before it is limited: non-finite;
+  |τ| ≥ peak for ``saturation_cycles`` cycles in a row; a jump |τ − τ_last| above ``torque_rate_jump``
+  per cycle; |q − q_d| above the tracking-error bound (only when a reference is given).
+
+Detection happens in the cycle whose data first shows the fault (for the count-based monitors: the
+cycle in which the count is reached). The fast path, when nothing is wrong, packs the values into one
+preallocated buffer and makes a single comparison against a threshold vector; only when something
+exceeds does the slow path work out which joint and which monitor, and allocate the ``Hit`` records.
+
+``present`` holds the causes whose condition is true in the latest cycle: a latched cause that is
+still present refuses a reset.
+
+Real-time safe: no I/O, no exceptions; allocation only on the slow path (small records).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from hal.types import FloatArray, JointState, JointStatus
+from safety.limits import Check, LimitSet
+from safety.reactions import Cause
+
+_FAULT_FLAGS = np.uint32(JointStatus.DRIVE_FAULT | JointStatus.COMM_LOST)
+_STALE_FLAG = np.uint32(JointStatus.STALE)
+
+
+@dataclass(slots=True)
+class Hit:
+    """One monitor trip: the cause, the joint index (-1: not joint-specific), the value and the limit."""
+
+    cause: Cause
+    joint: int = -1
+    value: float = math.nan
+    limit: float = math.nan
+    check: Check | None = None  # the limit comparison, for the message
+    detail: str = ""  # extra text (an exception's repr), set off the fast path
+
+
+@dataclass(frozen=True, slots=True)
+class MonitorSettings:
+    """Thresholds of the monitors that are not per-joint limits.
+
+    Attributes:
+        rom_outward_velocity: |q̇| [rad/s] beyond which a joint outside its range counts as moving out.
+        tracking_error: |q − q_d| bound [rad], per joint or one for all.
+        saturation_time: how long [s] |τ| ≥ peak may last.
+        torque_rate_jump_factor: a requested |Δτ| per cycle above factor × ṙ·dt is a jump.
+        stale_cycles: consecutive repeated/frozen samples that make a stale state.
+        frozen_velocity: |q̇| [rad/s] above which an unchanged q is a frozen sensor.
+        overrun_streak: consecutive late cycles that make a fault.
+    """
+
+    rom_outward_velocity: float = 0.02
+    tracking_error: float | tuple[float, ...] = 0.2
+    saturation_time: float = 0.2
+    torque_rate_jump_factor: float = 2.0
+    stale_cycles: int = 3
+    frozen_velocity: float = 0.05
+    overrun_streak: int = 10
+
+
+class BackgroundFaults:
+    """Exceptions stored by background threads (CAN receive, telemetry and event-log writers).
+
+    ``store`` may be called from any thread; the loop reads ``first`` every cycle (one attribute read).
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.first: tuple[str, BaseException] | None = None
+        self.all: list[tuple[str, BaseException]] = []
+
+    def store(self, source: str, exc: BaseException) -> None:
+        """Record that thread ``source`` failed with ``exc``."""
+        with self._lock:
+            self.all.append((source, exc))
+            if self.first is None:
+                self.first = (source, exc)
+
+
+class Monitors:
+    """The per-cycle monitors for n joints. See the module docstring.
+
+    Args:
+        limits: the joints' limits.
+        settings: the other thresholds.
+        period_s: the control period [s].
+        background: the exception slot the background threads store into.
+    """
+
+    def __init__(
+        self, limits: LimitSet, settings: MonitorSettings, period_s: float, background: BackgroundFaults
+    ) -> None:
+        n = limits.n
+        self.n = n
+        self.limits = limits
+        self.settings = settings
+        self.dt = float(period_s)
+        self.background = background
+        self.saturation_cycles = max(1, round(settings.saturation_time / self.dt))
+        self.tracking_bound = np.broadcast_to(np.asarray(settings.tracking_error, dtype=float), (n,)).copy()
+        self.rate_jump = limits.torque_rate_max * self.dt * settings.torque_rate_jump_factor
+        # state buffer [q, -q, |dq|] against [rom_hi, -rom_lo, v_max]
+        self._sbuf = np.zeros(3 * n)
+        self._sthr = np.concatenate([limits.rom_hi, -limits.rom_lo, limits.velocity_max])
+        self._sflags = np.zeros(3 * n, dtype=bool)
+        self._sfinite = np.zeros(3 * n, dtype=bool)
+        self._cfinite = np.zeros(n, dtype=bool)
+        # command buffer [|tau|, |tau - last|, |q - q_ref|] against [peak, jump, tracking]
+        self._cbuf = np.zeros(3 * n)
+        self._cthr = np.concatenate([limits.torque_peak, self.rate_jump, self.tracking_bound])
+        self._cflags = np.zeros(3 * n, dtype=bool)
+        self._changed = np.zeros(n, dtype=bool)
+        self._last_q = np.full(n, np.nan)
+        self._last_stamp = -1
+        self.sat_count = np.zeros(n, dtype=np.int64)
+        self.stale_count = 0
+        self.overrun_count = 0
+        self.hits: list[Hit] = []  # the trips of the latest check (new list only on a trip)
+        self.present: set[Cause] = set()  # causes whose condition held in the latest cycle
+        self._pairs: set[tuple[Cause, int]] = set()  # (cause, joint) conditions of the latest cycle
+        self._no_hits: list[Hit] = []
+
+    def reset(self) -> None:
+        """Clear the counters (start-up, or after an accepted reset)."""
+        self.sat_count[:] = 0
+        self.stale_count = 0
+        self.overrun_count = 0
+        self._last_stamp = -1
+        self._last_q[:] = np.nan
+        self._pairs = set()
+        self.present = set()
+
+    # ---- measured state -------------------------------------------------------------------------------
+    def check_state(self, state: JointState, overrun: bool = False) -> bool:
+        """Check one measured state; True when a monitor tripped (``hits`` lists them)."""
+        n = self.n
+        q, dq, b = state.q, state.dq, self._sbuf
+        b[:n] = q
+        np.negative(q, out=b[n : 2 * n])
+        np.abs(dq, out=b[2 * n :])
+        finite = bool(np.isfinite(b, out=self._sfinite).all())
+        exceeded = (not finite) or bool(np.greater(b, self._sthr, out=self._sflags).any())
+        # stale: same stamp, STALE flag, or frozen q while q̇ says it moves
+        same_stamp = state.stamp_ns == self._last_stamp
+        frozen_q = not np.not_equal(q, self._last_q, out=self._changed).any()
+        self._last_q[:] = q
+        self._last_stamp = state.stamp_ns
+        status_bad = bool(state.status.any())
+        if same_stamp or frozen_q or status_bad:
+            stale = (
+                same_stamp
+                or (status_bad and bool((state.status & _STALE_FLAG).any()))
+                or (frozen_q and finite and float(b[2 * n :].max()) > self.settings.frozen_velocity)
+            )
+            self.stale_count = self.stale_count + 1 if stale else 0
+        elif self.stale_count:
+            self.stale_count = 0
+        self.overrun_count = self.overrun_count + 1 if overrun else 0
+        if not (
+            exceeded
+            or status_bad
+            or self.stale_count
+            or self.overrun_count >= self.settings.overrun_streak
+            or self.background.first is not None
+            or self.present
+        ):
+            self.hits = self._no_hits
+            return False
+        return self._state_slow_path(state, finite, status_bad)
+
+    # ---- command --------------------------------------------------------------------------------------
+    def check_command(self, tau: FloatArray, last: FloatArray, q: FloatArray, q_ref: FloatArray | None) -> bool:
+        """Check the controller's torque (and tracking error when ``q_ref`` is given); True on a trip."""
+        n = self.n
+        c = self._cbuf
+        if not np.isfinite(tau, out=self._cfinite).all():
+            self.hits = [
+                Hit(Cause.NONFINITE_COMMAND, int(j), float(tau[j])) for j in np.flatnonzero(~np.isfinite(tau))
+            ]
+            self.sat_count[:] = 0
+            return True
+        np.abs(tau, out=c[:n])
+        np.subtract(tau, last, out=c[n : 2 * n])
+        np.abs(c[n : 2 * n], out=c[n : 2 * n])
+        if q_ref is None:
+            c[2 * n :] = 0.0
+        else:
+            np.subtract(q, q_ref, out=c[2 * n :])
+            np.abs(c[2 * n :], out=c[2 * n :])
+        flags = np.greater_equal(c, self._cthr, out=self._cflags)
+        if not flags.any():
+            if self.sat_count.any():
+                self.sat_count[:] = 0
+            self.hits = self._no_hits
+            return False
+        sat = flags[:n]
+        self.sat_count += 1
+        self.sat_count *= sat
+        hits: list[Hit] = []
+        for j in np.flatnonzero(self.sat_count >= self.saturation_cycles):
+            hits.append(Hit(Cause.TORQUE_SATURATION, int(j), float(tau[j]), float(self._cthr[j]), Check.SATURATION))
+        for j in np.flatnonzero(flags[n : 2 * n] & (c[n : 2 * n] > self.rate_jump)):
+            hits.append(Hit(Cause.TORQUE_RATE, int(j), float(c[n + j]) / self.dt, float(self.rate_jump[j]) / self.dt,
+                            Check.TORQUE_RATE))
+        for j in np.flatnonzero(flags[2 * n :] & (c[2 * n :] > self.tracking_bound)):
+            hits.append(Hit(Cause.TRACKING_ERROR, int(j), float(q[j] - q_ref[j]) if q_ref is not None else math.nan,
+                            float(self.tracking_bound[j]), Check.TRACKING))
+        self.hits = hits
+        return bool(hits)
+
+    # ---- slow path ------------------------------------------------------------------------------------
+    def _state_slow_path(self, state: JointState, finite: bool, status_bad: bool) -> bool:
+        lim = self.limits
+        q, dq = state.q, state.dq
+        found: list[Hit] = []
+        if not finite:
+            bad = ~(np.isfinite(q) & np.isfinite(dq))
+            for j in np.flatnonzero(bad):
+                value = float(q[j]) if not math.isfinite(float(q[j])) else float(dq[j])
+                found.append(Hit(Cause.NONFINITE_STATE, int(j), value))
+        else:
+            for j in np.flatnonzero((q > lim.position_max) | (q < lim.position_min)):
+                bound = lim.position_max[j] if q[j] > lim.position_max[j] else lim.position_min[j]
+                found.append(Hit(Cause.POSITION_LIMIT, int(j), float(q[j]), float(bound), Check.HARD_LIMIT))
+            v_out = self.settings.rom_outward_velocity
+            out_hi = (q > lim.rom_hi) & (dq > v_out)
+            out_lo = (q < lim.rom_lo) & (dq < -v_out)
+            for j in np.flatnonzero(out_hi | out_lo):
+                bound = lim.rom_hi[j] if out_hi[j] else lim.rom_lo[j]
+                found.append(Hit(Cause.POSITION_ROM, int(j), float(q[j]), float(bound), Check.ROM))
+            for j in np.flatnonzero(np.abs(dq) > lim.velocity_max):
+                found.append(Hit(Cause.OVERSPEED, int(j), float(dq[j]), float(lim.velocity_max[j]), Check.OVERSPEED))
+        if status_bad:
+            for j in np.flatnonzero(state.status & _FAULT_FLAGS):
+                flags = JointStatus(int(state.status[j]))
+                found.append(Hit(Cause.DRIVE_FAULT, int(j), float(int(state.status[j])), detail=str(flags)))
+        # joint-wise conditions: a hit on onset only (a (cause, joint) pair absent in the previous cycle)
+        pairs = {(h.cause, h.joint) for h in found}
+        hits = [h for h in found if (h.cause, h.joint) not in self._pairs]
+        self._pairs = pairs
+        present = {c for c, _ in pairs}
+        if self.stale_count:
+            present.add(Cause.STALE_STATE)
+            if self.stale_count == self.settings.stale_cycles:
+                hits.append(Hit(Cause.STALE_STATE, -1, float(self.stale_count), float(self.settings.stale_cycles)))
+        if self.overrun_count:
+            present.add(Cause.OVERRUN_STREAK)
+            if self.overrun_count == self.settings.overrun_streak:
+                hits.append(Hit(Cause.OVERRUN_STREAK, -1, float(self.overrun_count),
+                                float(self.settings.overrun_streak)))
+        bg = self.background.first
+        if bg is not None:
+            present.add(Cause.BACKGROUND_EXCEPTION)
+            if Cause.BACKGROUND_EXCEPTION not in self.present:
+                hits.append(Hit(Cause.BACKGROUND_EXCEPTION, detail=f"{bg[0]}: {bg[1]!r}"))
+        self.present = present
+        self.hits = hits if hits else self._no_hits
+        return bool(hits)

@@ -1,0 +1,425 @@
+"""The safety supervisor: monitors -> run state machine -> action, the stop law, and the command limiter.
+
+Per cycle (see ``safety.verdict`` for the loop)::
+
+    check(cycle, state, overrun)   operator requests queued since the last cycle are applied; the state
+                                   monitors run; a trip fires FAULT (ESTOP for an e-stop) with the
+                                   cause's configured reaction; progress events (ARMED, STOPPED,
+                                   BRAKED) fire; the verdict says CONTROL, STOP or TORQUE_OFF.
+    limit(tau, q_ref)              in CONTROL: the command monitors on the controller's torque (and the
+                                   tracking error); a trip switches to the reaction *in this cycle*.
+                                   Otherwise the stop law's torque. Always through the limiter.
+
+What each state commands:
+
+==========  =====================================================================================
+IDLE        torque off, brakes
+ARMING      stop law started at entry (category 2 from the measured state: a hold); after
+            ``arming_cycles`` healthy cycles with the brakes released: ARMED -> HOLD
+HOLD        the stop law keeps holding
+RUNNING     the controller
+PAUSED      stop law, category 2, started at entry
+STOPPING    stop law with the ``stop`` reaction's category; at rest: STOPPED -> HOLD (category 2) or
+            BRAKED -> SAFE_OFF (category 1)
+SAFE_OFF    torque off, brakes
+ESTOP/FAULT the cause's reaction: category 0 brakes at once; 1 and 2 run the stop law (a stop already
+            running is escalated, never weakened; brakes already engaged are never released)
+==========  =====================================================================================
+
+Operator requests (``request``) may come from any thread (socket, keyboard, signal handler): they are
+queued and applied by the loop's thread at the start of the next ``check``, and the caller may wait for
+the ``Transition``. ``fire`` applies an event at once and is for the loop's own thread (runtime: ARM,
+START, STOP at the end of a session, DISABLE at exit).
+
+A reset is refused while a cause persists: a monitor condition still present (out of the mechanical
+limits, moving out of range, over-speed, a stale state, a drive fault, a background exception, an i²t
+fold-back), the e-stop input still pressed, or a stop still decelerating. The refusal names them.
+
+Every accepted or refused event and every trip is an ``EventRecord`` in the ``EventLog``.
+"""
+
+from __future__ import annotations
+
+import collections
+import enum
+import threading
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hal.types import FloatArray, JointCommand, JointState
+from safety.events import FAULT, REFUSED, TRANSITION, WARNING, EventLog, EventRecord
+from safety.limiter import CommandLimiter
+from safety.limits import Check, LimitSet
+from safety.monitors import BackgroundFaults, Hit, Monitors, MonitorSettings
+from safety.reactions import Cause, Reaction, check_reactions
+from safety.state import Event, RunState, RunStateMachine, Transition
+from safety.verdict import Action, StopLaw, Verdict
+
+
+class _Mode(enum.Enum):
+    CONTROL = "control"
+    STOP_LAW = "stop_law"
+    BRAKE = "brake"
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    """Everything about the supervisor that is not a joint limit.
+
+    Attributes:
+        monitors: the monitor thresholds.
+        reactions: the reaction per cause (missing causes take the safe defaults).
+        arming_cycles: healthy cycles (brakes released, no flags, no trip) that ARMING needs.
+    """
+
+    monitors: MonitorSettings = field(default_factory=MonitorSettings)
+    reactions: dict[Cause, Reaction] = field(default_factory=dict)
+    arming_cycles: int = 20
+
+
+class Request:
+    """An operator request waiting for the loop. ``wait`` returns the Transition (None on timeout)."""
+
+    __slots__ = ("_done", "cause", "event", "result", "source")
+
+    def __init__(self, event: Event, source: str, cause: str) -> None:
+        self.event = event
+        self.source = source
+        self.cause = cause
+        self.result: Transition | None = None
+        self._done = threading.Event()
+
+    def wait(self, timeout: float) -> Transition | None:
+        self._done.wait(timeout)
+        return self.result
+
+    def finish(self, result: Transition) -> None:
+        self.result = result
+        self._done.set()
+
+
+class SafetySupervisor:
+    """The real supervisor (``safety.verdict.Supervisor`` protocol). See the module docstring.
+
+    Args:
+        limits: the joints' limits.
+        period_s: the control period [s].
+        stop_law: the deceleration / hold law (``exort.stop_law.StopLaw``).
+        config: thresholds, reactions, arming.
+        log: the event log (default: in memory only).
+        background: the exception slot of the background threads (default: a new one).
+    """
+
+    def __init__(
+        self,
+        limits: LimitSet,
+        period_s: float,
+        stop_law: StopLaw,
+        *,
+        config: SupervisorConfig | None = None,
+        log: EventLog | None = None,
+        background: BackgroundFaults | None = None,
+    ) -> None:
+        self.config = config or SupervisorConfig()
+        self.limits = limits
+        self.n = limits.n
+        self.period_s = float(period_s)
+        self.reactions = check_reactions(self.config.reactions)
+        self.background = background or BackgroundFaults()
+        self.monitors = Monitors(limits, self.config.monitors, self.period_s, self.background)
+        self.limiter = CommandLimiter(limits, self.period_s)
+        self.stop_law = stop_law
+        self.log = log or EventLog(limits.names)
+        self.machine = RunStateMachine()
+        self.torque_peak = limits.torque_peak
+        self.verdict = Verdict(Action.TORQUE_OFF, self.machine.state)
+        self.cycle = 0
+        self.category = -1  # the active stop category (-1: none)
+        self.estop_input = False  # level of an external e-stop input (the CAN issue sets it)
+        self._mode = _Mode.BRAKE
+        self._state: JointState | None = None
+        self._requests: collections.deque[Request] = collections.deque()
+        self._controller_exc: BaseException | None = None
+        self._arming_count = 0
+        self._resume_after_arming = False
+        self._warning: set[Cause] = set()  # command-monitor causes currently warned (logged on onset only)
+        self._pending_reaction = Reaction.STOP0
+        self._begin_pending = False
+        self._changed = False
+
+    # ---- properties ------------------------------------------------------------------------------------
+    @property
+    def state(self) -> RunState:
+        """The run state."""
+        return self.machine.state
+
+    @property
+    def torque_limit(self) -> FloatArray:
+        """The limiter's current torque ceiling per joint [N·m]."""
+        return self.limiter.ceiling
+
+    # ---- inputs from other threads -----------------------------------------------------------------
+    def request(self, event: Event | str, source: str = "operator", cause: str = "") -> Request:
+        """Queue ``event`` for the loop (any thread; a signal handler too). Returns the pending Request."""
+        req = Request(Event(event), source, cause)
+        self._requests.append(req)
+        return req
+
+    def set_estop_input(self, pressed: bool, source: str = "estop input") -> None:
+        """Level of an external e-stop input: pressing queues ESTOP; while pressed a reset is refused."""
+        if pressed and not self.estop_input:
+            self.request(Event.ESTOP, source, "e-stop input pressed")
+        self.estop_input = pressed
+
+    def controller_failed(self, exc: BaseException) -> None:
+        """The controller raised in this cycle (loop thread): ``limit`` reacts in this same cycle."""
+        self._controller_exc = exc
+
+    # ---- the cycle -------------------------------------------------------------------------------------
+    def check(self, cycle: int, state: JointState, *, overrun: bool = False) -> Verdict:
+        """Requests, state monitors, progress events; returns the verdict for this cycle. Real-time safe."""
+        self.cycle = cycle
+        self._state = state
+        self._changed = False
+        if self._begin_pending:
+            self._begin(state, self.category)
+        while self._requests:
+            req = self._requests.popleft()
+            req.finish(self.fire(req.event, req.source, req.cause))
+        mon = self.monitors
+        if mon.check_state(state, overrun):
+            self._react(mon.hits)
+        if self.limiter.fold_onset:
+            self._react([self._thermal_hit()])
+        self._progress(state)
+        return self._publish()
+
+    def limit(self, tau: FloatArray | None, q_ref: FloatArray | None = None) -> JointCommand:
+        """The command to write this cycle. Real-time safe; never exceeds the torque or rate limits."""
+        state = self._state
+        if state is None:  # limit before any check: nothing is known, so nothing is powered
+            return self.limiter.brake()
+        if self._mode is _Mode.CONTROL:
+            if self._controller_exc is not None or tau is None:
+                exc = self._controller_exc
+                self._controller_exc = None
+                detail = repr(exc) if exc is not None else "no torque was given in CONTROL"
+                self._react([Hit(Cause.CONTROLLER_EXCEPTION, detail=detail)])
+            elif self.monitors.check_command(tau, self.limiter.last, state.q, q_ref):
+                self._react(self.monitors.hits, command=True)
+            elif self._warning:
+                self._warning.clear()
+            if self._mode is _Mode.CONTROL:
+                return self.limiter.limit(tau)  # type: ignore[arg-type]  # tau is not None here
+            self._publish()
+        if self._mode is _Mode.STOP_LAW:
+            tau_stop = self.stop_law.update(state)
+            if self.stop_law.braking:
+                return self.limiter.brake()
+            return self.limiter.limit(tau_stop)
+        return self.limiter.brake()
+
+    # ---- events ----------------------------------------------------------------------------------------
+    def fire(self, event: Event, source: str = "runtime", cause: str = "") -> Transition:
+        """Apply ``event`` now (loop thread only), log it, and set what the new state commands."""
+        persisting = tuple(self.persisting()) if event is Event.RESET else ()
+        before = self.machine.state
+        result = self.machine.fire(event, cause, persisting)
+        mono, wall = EventLog.stamp()
+        if event is Event.ESTOP and result.accepted:
+            state = self._state
+            self.log.record(EventRecord(
+                FAULT, self.cycle, mono, wall, before, result.after, cause=Cause.ESTOP.value, source=source,
+                event=event.value, reaction=self.reactions[Cause.ESTOP].value, detail=cause,
+                q=None if state is None else state.q.copy(), dq=None if state is None else state.dq.copy(),
+            ))
+        self.log.record(EventRecord(
+            TRANSITION if result.accepted else REFUSED, self.cycle, mono, wall, result.before, result.after,
+            cause=cause, source=source, event=event.value, detail=result.reason,
+        ))
+        if result.accepted:
+            self._enter(result, cause)
+        return result
+
+    def persisting(self) -> list[str]:
+        """The causes that still hold now (each named), which refuse a reset."""
+        names = self.limits.names
+        out: list[str] = []
+        mon = self.monitors
+        state = self._state
+        for cause in sorted(mon.present):
+            out.append(self._describe_present(cause, state, names))
+        if self.limiter.folded.any():
+            joints = [names[j] for j in np.flatnonzero(self.limiter.folded)]
+            out.append(f"thermal: i²t fold-back still active on {', '.join(joints)} (wait for it to cool)")
+        if self.estop_input:
+            out.append("estop: the e-stop input is still pressed")
+        if self._mode is _Mode.STOP_LAW and not self.stop_law.settled:
+            out.append("the stop is still decelerating")
+        return out
+
+    def _describe_present(self, cause: Cause, state: JointState | None, names: list[str]) -> str:
+        lim = self.limits
+        if state is None:
+            return cause.value
+        q, dq = state.q, state.dq
+        if cause is Cause.POSITION_LIMIT:
+            bad = np.flatnonzero((q > lim.position_max) | (q < lim.position_min))
+            return "; ".join(
+                f"position_limit: {names[j]} at {q[j]:.4g} rad is outside its mechanical limits "
+                f"[{lim.position_min[j]:.4g}, {lim.position_max[j]:.4g}] rad (check the encoder and homing)"
+                for j in bad
+            ) or cause.value
+        if cause is Cause.POSITION_ROM:
+            bad = np.flatnonzero((q > lim.rom_hi) | (q < lim.rom_lo))
+            return "; ".join(
+                f"position_rom: {names[j]} at {q[j]:.4g} rad is still moving out of its range of motion "
+                f"[{lim.rom_min[j]:.4g}, {lim.rom_max[j]:.4g}] rad" for j in bad
+            ) or cause.value
+        if cause is Cause.OVERSPEED:
+            bad = np.flatnonzero(np.abs(dq) > lim.velocity_max)
+            return "; ".join(
+                f"overspeed: {names[j]} still at {dq[j]:.4g} rad/s (limit {lim.velocity_max[j]:.4g} rad/s)" for j in bad
+            ) or cause.value
+        if cause is Cause.STALE_STATE:
+            return f"stale_state: the joint state has repeated for {self.monitors.stale_count} cycles"
+        if cause is Cause.BACKGROUND_EXCEPTION and self.background.first is not None:
+            src, exc = self.background.first
+            return f"background_exception: {src} failed with {exc!r} (restart the session)"
+        if cause is Cause.DRIVE_FAULT:
+            return "drive_fault: a drive still reports a fault or lost communication"
+        if cause is Cause.NONFINITE_STATE:
+            return "nonfinite_state: the measured state is still not finite"
+        if cause is Cause.OVERRUN_STREAK:
+            return f"overrun_streak: {self.monitors.overrun_count} late cycles in a row"
+        return cause.value
+
+    # ---- internals -------------------------------------------------------------------------------------
+    def _react(self, hits: list[Hit], *, command: bool = False) -> None:
+        """Log each trip and fire FAULT with the most severe reaction among them.
+
+        Command-monitor trips whose reaction is ``warn`` repeat every cycle while the condition lasts:
+        they are logged on onset only (``_warning``). State-monitor trips are onsets already.
+        """
+        state = self._state
+        worst: Reaction | None = None
+        worst_cause = ""
+        warnings: set[Cause] = set()
+        mono, wall = EventLog.stamp()
+        for hit in hits:
+            reaction = self.reactions[hit.cause]
+            if reaction is Reaction.WARN and command:
+                warnings.add(hit.cause)
+                if hit.cause in self._warning:
+                    continue
+            self.log.record(EventRecord(
+                WARNING if reaction is Reaction.WARN else FAULT, self.cycle, mono, wall,
+                self.machine.state, self.machine.state, cause=hit.cause.value, source="monitor",
+                reaction=reaction.value, joint=hit.joint, value=hit.value, limit=hit.limit, check=hit.check,
+                detail=hit.detail,
+                q=None if state is None else state.q.copy(), dq=None if state is None else state.dq.copy(),
+            ))
+            if reaction is not Reaction.WARN and (worst is None or reaction.category < worst.category):
+                worst, worst_cause = reaction, hit.cause.value
+        if command:
+            self._warning = warnings
+        if worst is not None:
+            self._pending_reaction = worst
+            self.fire(Event.FAULT, "monitor", worst_cause)
+
+    def _thermal_hit(self) -> Hit:
+        lim = self.limiter
+        j = int(np.argmax(lim.thermal / lim.budget))
+        return Hit(Cause.THERMAL, j, float(lim.thermal[j]), float(lim.budget[j]), Check.THERMAL)
+
+    def _enter(self, tr: Transition, cause: str) -> None:
+        """Set the mode for the state just entered (``tr.after``)."""
+        after, event = tr.after, tr.event
+        self._changed = self._changed or tr.before is not after
+        state = self._state
+        if after is RunState.IDLE or after is RunState.SAFE_OFF:
+            self._mode, self.category = _Mode.BRAKE, -1
+            self._resume_after_arming = False
+        elif after is RunState.RUNNING:
+            self._mode, self.category = _Mode.CONTROL, -1
+        elif after is RunState.ARMING:
+            self._arming_count = 0
+            self._resume_after_arming = event is Event.RESUME
+            self._begin(state, 2)
+        elif after is RunState.PAUSED:
+            self._begin(state, 2)
+        elif after is RunState.STOPPING:
+            self._begin(state, self.reactions[Cause.STOP].category)
+        elif after is RunState.HOLD:
+            if self._mode is not _Mode.STOP_LAW:
+                self._begin(state, 2)
+            if self._resume_after_arming:
+                self._resume_after_arming = False
+                self.fire(Event.START, "supervisor", "resume after arming")
+        elif event is Event.ESTOP or event is Event.FAULT:
+            reaction = self.reactions[Cause.ESTOP] if event is Event.ESTOP else self._pending_reaction
+            self.verdict.cause = cause
+            self._apply_stop(state, reaction.category)
+
+    def _apply_stop(self, state: JointState | None, category: int) -> None:
+        if self._mode is _Mode.BRAKE:
+            return  # brakes engaged already: a fault never releases them
+        if category == 0:
+            self._mode, self.category = _Mode.BRAKE, 0
+        elif self._mode is _Mode.STOP_LAW:
+            if category < self.category:
+                self.stop_law.escalate(category)
+                self.category = category
+        else:
+            self._begin(state, category)
+
+    def _begin(self, state: JointState | None, category: int) -> None:
+        if category == 0:
+            self._mode, self.category = _Mode.BRAKE, 0
+            return
+        self._mode, self.category = _Mode.STOP_LAW, category
+        if state is None:  # fired before the first check: begin with the first measured state
+            self._begin_pending = True
+            return
+        self.stop_law.begin(state, category)
+        self._begin_pending = False
+
+    def _progress(self, state: JointState) -> None:
+        s = self.machine.state
+        if s is RunState.ARMING:
+            healthy = not state.status.any() and not self.monitors.hits and self.stop_law.settled
+            self._arming_count = self._arming_count + 1 if healthy else 0
+            if self._arming_count >= self.config.arming_cycles:
+                self.fire(Event.ARMED, "supervisor", "start-up checks passed")
+        elif s is RunState.STOPPING and self.stop_law.settled:
+            self.fire(Event.BRAKED if self.stop_law.braking else Event.STOPPED, "supervisor", "at rest")
+
+    def _publish(self) -> Verdict:
+        v = self.verdict
+        mode = self._mode
+        if mode is _Mode.CONTROL:
+            v.action = Action.CONTROL
+        elif mode is _Mode.STOP_LAW and not self.stop_law.braking:
+            v.action = Action.STOP
+        else:
+            v.action = Action.TORQUE_OFF
+        v.run_state = self.machine.state
+        v.entered = self._changed
+        v.category = self.category
+        return v
+
+    # ---- reporting (off the cycle) ------------------------------------------------------------------
+    def status(self) -> dict[str, object]:
+        """A JSON-ready snapshot (any thread; values may be one cycle apart)."""
+        return {
+            "state": str(self.machine.state),
+            "cycle": self.cycle,
+            "action": self.verdict.action.value,
+            "category": self.category,
+            "latched_causes": list(self.machine.causes),
+            "persisting": self.persisting(),
+            "estop_input": self.estop_input,
+            "thermal_fraction": [float(x) for x in self.limiter.thermal / self.limiter.budget],
+            "events": len(self.log.records),
+        }

@@ -1,0 +1,159 @@
+"""A lockstep test rig for the safety supervisor: Plant + SimJointInterface + SafetySupervisor + StopLaw.
+
+Not a test module. Each ``step`` runs one cycle in the loop's order (``safety.verdict``) and keeps a
+per-cycle record so that tests can find the first cycle whose data shows a fault and compare it with
+the supervisor's detection cycle.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drivers.sim_backend import SimJointInterface
+from exort.model import RobotModel
+from exort.plant import make_plant
+from exort.stop_law import StopLaw, StopSettings
+from hal.types import FloatArray, JointCommand, JointState
+from safety.events import EventLog, EventRecord
+from safety.limits import LimitSet
+from safety.monitors import MonitorSettings
+from safety.reactions import Cause, Reaction
+from safety.state import Event, RunState
+from safety.supervisor import SafetySupervisor, SupervisorConfig
+from safety.verdict import Action
+
+PERIOD = 0.001
+Q0 = np.array([0.4, 0.3, 0.1, 1.0, 0.0])
+ROM = np.array([[-0.2, 1.6], [-0.1, 1.4], [-0.8, 0.8], [0.2, 2.2], [-1.0, 1.0]])
+
+Controller = Callable[[float, JointState], FloatArray | None]
+
+
+def make_limits(
+    robot: RobotModel, rom: FloatArray = ROM, rom_margin: float = 0.05, thermal_time: float = 2.0
+) -> LimitSet:
+    return LimitSet.from_arrays(
+        robot.joint_names,
+        position_limits=robot.position_limits,
+        rom=rom,
+        rom_margin=rom_margin,
+        velocity_max=robot.velocity_limit,
+        torque_peak=robot.torque_peak,
+        torque_continuous=robot.torque_continuous,
+        thermal_time_at_peak=thermal_time,
+        torque_rate_max=robot.torque_rate_limit,
+    )
+
+
+@dataclass
+class Cycle:
+    """What one cycle measured, decided and wrote."""
+
+    cycle: int
+    t: float
+    q: FloatArray
+    dq: FloatArray
+    state: RunState
+    action: Action
+    command: FloatArray
+    brake: bool
+    tau_ctrl: FloatArray | None
+
+
+@dataclass
+class Rig:
+    """The loop of ``safety.verdict`` on the simulator, one ``step`` per cycle."""
+
+    robot: RobotModel
+    q0: FloatArray = field(default_factory=lambda: Q0.copy())
+    reactions: dict[Cause, Reaction] = field(default_factory=dict)
+    settings: MonitorSettings = field(default_factory=MonitorSettings)
+    joint_torque: Callable[[float], FloatArray] | None = None
+    stop: StopSettings = field(default_factory=StopSettings)
+    arm: bool = True
+    rom: FloatArray = field(default_factory=lambda: ROM.copy())
+    thermal_time: float = 2.0
+
+    def __post_init__(self) -> None:
+        self.plant = make_plant(self.robot, joint_torque=self.joint_torque)
+        self.joints = SimJointInterface(self.plant, self.robot.joint_names, period_s=PERIOD, q0=self.q0)
+        self.joints.configure()
+        self.joints.activate()
+        self.limits = make_limits(self.robot, self.rom, thermal_time=self.thermal_time)
+        self.law = StopLaw(self.robot, PERIOD, self.stop)
+        self.log = EventLog(self.robot.joint_names)
+        self.sup = SafetySupervisor(
+            self.limits, PERIOD, self.law,
+            config=SupervisorConfig(monitors=self.settings, reactions=self.reactions), log=self.log,
+        )
+        self.k = 0
+        self.history: list[Cycle] = []
+        self.q_hold = self.q0.copy()
+        self.read_hook: Callable[[JointState], JointState] | None = None
+        self.overrun: Callable[[int], bool] = lambda k: False
+        if self.arm:
+            self.sup.fire(Event.ARM, "test")
+            self.run_until(lambda: self.sup.state is RunState.HOLD, 1000)
+            self.sup.fire(Event.START, "test")
+
+    def pd_gravity(self, q_ref: FloatArray) -> Controller:
+        """A PD + gravity controller to a fixed pose (the controller under supervision)."""
+        kp = np.array([200.0, 200.0, 60.0, 80.0, 10.0])
+        kd = 0.1 * kp
+
+        def control(t: float, s: JointState) -> FloatArray:
+            return np.asarray(self.robot.gravity(s.q) - kp * (s.q - q_ref) - kd * s.dq)
+
+        return control
+
+    def resist(self, joint: int, stiffness: float = 5000.0, damping: float = 300.0) -> FloatArray:
+        """A patient holding ``joint`` at Q0: a stiff damped spring (pass as the plant's joint_torque)."""
+        tau = np.zeros(self.robot.n)
+        tau[joint] = -stiffness * (self.plant.q[joint] - Q0[joint]) - damping * self.plant.dq[joint]
+        return tau
+
+    def step(self, controller: Controller | None = None, q_ref: FloatArray | None = None) -> Cycle:
+        state = self.joints.read()
+        if self.read_hook is not None:
+            state = self.read_hook(state)
+        verdict = self.sup.check(self.k, state, overrun=self.overrun(self.k))
+        tau: FloatArray | None = None
+        if verdict.action is Action.CONTROL:
+            control = controller or self.pd_gravity(self.q_hold)
+            try:
+                tau = control(self.k * PERIOD, state)
+            except Exception as exc:  # the drill: the controller raises
+                self.sup.controller_failed(exc)
+                tau = None
+            cmd = self.sup.limit(tau, q_ref)
+        else:
+            cmd = self.sup.limit(None)
+        values = np.zeros(self.joints.n) if cmd.brake else cmd.values.copy()
+        self.joints.write(JointCommand(cmd.values.copy(), brake=cmd.brake))
+        rec = Cycle(self.k, self.k * PERIOD, state.q.copy(), state.dq.copy(), self.sup.state,
+                    self.sup.verdict.action, values, cmd.brake, None if tau is None else np.array(tau))
+        self.history.append(rec)
+        self.k += 1
+        return rec
+
+    def run(self, cycles: int, controller: Controller | None = None, q_ref: FloatArray | None = None) -> None:
+        for _ in range(cycles):
+            self.step(controller, q_ref)
+
+    def run_until(self, done: Callable[[], bool], max_cycles: int, controller: Controller | None = None) -> int:
+        for _ in range(max_cycles):
+            if done():
+                return self.k
+            self.step(controller)
+        raise AssertionError(f"condition not reached in {max_cycles} cycles; state {self.sup.state}")
+
+    def faults(self, cause: Cause | None = None) -> list[EventRecord]:
+        return [r for r in self.log.records if r.kind == "fault" and (cause is None or r.cause == cause.value)]
+
+    def first_fault(self, cause: Cause) -> EventRecord:
+        found = self.faults(cause)
+        assert found, f"no {cause.value} fault; events: {[r.message(self.robot.joint_names) for r in self.log.records]}"
+        return found[0]

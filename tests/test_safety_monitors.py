@@ -1,0 +1,344 @@
+"""One test per monitor: the fault is detected in the cycle whose data first shows it, the reaction's
+command is written in that same cycle, and the final state and the event log are right.
+
+Each test runs the supervisor in the loop of ``safety.verdict`` on the lockstep simulator
+(``safety_rig.Rig``), keeps the measured data of every cycle, and finds the first faulty cycle from that
+data independently of the monitors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from safety_rig import PERIOD, Q0, Controller, Rig
+
+from exort.model import RobotModel
+from hal.types import JointState, JointStatus
+from safety.events import EventRecord
+from safety.monitors import MonitorSettings
+from safety.reactions import Cause, Reaction
+from safety.state import Event, RunState
+from safety.verdict import Action
+
+K = 50  # the cycle (after start) at which each fault is injected
+
+
+def check_reaction(rig: Rig, rec: EventRecord, expected_cycle: int, reaction: Reaction) -> None:
+    """Detected in ``expected_cycle``; that cycle's command is the reaction's; the log says so."""
+    assert rec.cycle == expected_cycle, f"detected in {rec.cycle}, first shown in {expected_cycle}"
+    assert rec.reaction == reaction.value
+    c = rig.history[expected_cycle]
+    if reaction is Reaction.STOP0:
+        assert c.brake and c.action is Action.TORQUE_OFF and (c.command == 0).all()
+    else:
+        assert not c.brake and c.action is Action.STOP
+    assert c.state is RunState.FAULT
+    transitions = [r for r in rig.log.records if r.kind == "transition" and r.cycle == expected_cycle]
+    assert any(r.event == "fault" and r.after == "FAULT" for r in transitions)
+    msg = rec.message(rig.robot.joint_names)
+    assert msg and rec.to_dict(rig.robot.joint_names)["message"] == msg
+
+
+def first(cycles: list[int]) -> int:
+    assert cycles, "the fault never showed in the data"
+    return cycles[0]
+
+
+def test_position_outside_range_of_motion_moving_out(robot: RobotModel) -> None:
+    q0 = Q0.copy()
+    q0[3] = 2.1  # elbow, 0.15 rad inside its upper trip point 2.2 + 0.05
+    push = np.zeros(5)
+    push[3] = 3.0
+    rig = Rig(robot, q0=q0, joint_torque=lambda t: push if 0.05 <= t < 0.35 else np.zeros(5))
+    kp = np.array([200.0, 200, 60, 5, 10])  # the elbow compliant (kp 5): the push moves it
+
+    def weak(t: float, s: JointState) -> np.ndarray:
+        return np.asarray(robot.gravity(s.q) - kp * (s.q - q0) - 0.1 * kp * s.dq)
+
+    rig.run(600, weak)
+    hi = rig.limits.rom_hi[3]
+    shown = first([c.cycle for c in rig.history if c.q[3] > hi and c.dq[3] > 0.02])
+    rec = rig.first_fault(Cause.POSITION_ROM)
+    check_reaction(rig, rec, shown, Reaction.STOP2)
+    assert rig.robot.joint_names[rec.joint] == "elbow_flexion" and rec.value > rec.limit == pytest.approx(hi)
+    assert "range of motion" in rec.message(robot.joint_names)
+    # category 2: at rest and held (not dropped) at the end, still FAULT
+    assert rig.sup.state is RunState.FAULT and abs(rig.history[-1].dq[3]) < 0.01
+    assert not rig.history[-1].brake
+
+
+def test_position_outside_mechanical_limits_encoder_offset(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    offset = np.zeros(5)
+    start = rig.k + K
+
+    def encoder(s: JointState) -> JointState:
+        if rig.k >= start:
+            s = s.copy()
+            s.q += offset
+        return s
+
+    offset[3] = 2.0  # elbow reads 3.0 rad, its mechanical limit is 2.53
+    rig.read_hook = encoder
+    rig.run(K + 400)
+    rec = rig.first_fault(Cause.POSITION_LIMIT)
+    check_reaction(rig, rec, start, Reaction.STOP1)
+    assert rec.limit == pytest.approx(robot.position_limits[3, 1])
+    # category 1: after the deceleration the brakes are on and the torque is zero
+    assert rig.history[-1].brake and (rig.history[-1].command == 0).all()
+    # the cause persists (still outside): reset refused, naming it; once the reading is right: accepted
+    refused = rig.sup.fire(Event.RESET, "test")
+    assert not refused.accepted and "elbow_flexion" in refused.reason and "mechanical" in refused.reason
+    offset[:] = 0.0
+    rig.run(2)
+    assert rig.sup.fire(Event.RESET, "test").accepted and rig.sup.state is RunState.SAFE_OFF
+
+
+def test_overspeed(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    hold = rig.pd_gravity(Q0)
+    start = rig.k + K
+
+    def runaway(t: float, s: JointState) -> np.ndarray:
+        tau = hold(t, s)
+        if rig.k >= start:  # forearm torque ramping up (below the jump threshold): a runaway
+            tau[4] = min(0.5 * (rig.k - start + 1), 8.0)
+        return tau
+
+    rig.run(K + 400, runaway)
+    vmax = robot.velocity_limit[4]
+    shown = first([c.cycle for c in rig.history if abs(c.dq[4]) > vmax])
+    rec = rig.first_fault(Cause.OVERSPEED)
+    check_reaction(rig, rec, shown, Reaction.STOP1)
+    assert rec.value > vmax and rec.limit == vmax
+    assert rig.history[-1].brake and abs(rig.history[-1].dq[4]) == 0.0
+
+
+def resisted(robot: RobotModel, joint: int, **kw: object) -> tuple[Rig, Controller]:
+    """A rig whose ``joint`` is held by the patient, and a stiff controller pulling it 0.1 rad away."""
+    holder: list[Rig] = []
+    rig = Rig(robot, joint_torque=lambda t: holder[0].resist(joint) if holder else np.zeros(5),
+              reactions={Cause.TORQUE_RATE: Reaction.WARN}, **kw)  # type: ignore[arg-type]
+    holder.append(rig)
+    kp = np.array([200.0, 200, 60, 80, 10])
+    kp[joint] = 2000.0
+    kd = 0.1 * kp
+    kd[joint] = 5.0
+    start = rig.k
+
+    def stiff(t: float, s: JointState) -> np.ndarray:
+        target = Q0.copy()
+        target[joint] += min(0.5 * (rig.k - start) * PERIOD, 0.1)
+        return np.asarray(robot.gravity(s.q) - kp * (s.q - target) - kd * s.dq)
+
+    return rig, stiff
+
+
+def test_torque_saturation_sustained_against_a_resisting_patient(robot: RobotModel) -> None:
+    rig, stiff = resisted(robot, 0)
+    rig.run(600, stiff)
+    peak = robot.torque_peak[0]
+    sat = [c.cycle for c in rig.history if c.tau_ctrl is not None and abs(c.tau_ctrl[0]) >= peak]
+    n = rig.sup.monitors.saturation_cycles
+    assert n == round(0.2 / PERIOD)
+    assert sat[n - 1] - sat[0] == n - 1  # consecutive
+    rec = rig.first_fault(Cause.TORQUE_SATURATION)
+    check_reaction(rig, rec, sat[0] + n - 1, Reaction.STOP2)
+    assert "patient resisting" in rec.message(robot.joint_names)
+
+
+def test_torque_rate_jump(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    hold = rig.pd_gravity(Q0)
+    start = rig.k + K
+
+    def step(t: float, s: JointState) -> np.ndarray:
+        tau = hold(t, s)
+        if rig.k >= start:
+            tau[1] += 20.0  # 20 N·m in one cycle = 20000 N·m/s against a 2000 N·m/s limit
+        return tau
+
+    rig.run(K + 100, step)
+    rec = rig.first_fault(Cause.TORQUE_RATE)
+    check_reaction(rig, rec, start, Reaction.STOP2)
+    assert rec.value > 2 * robot.torque_rate_limit[1] and rec.limit == pytest.approx(2 * robot.torque_rate_limit[1])
+
+
+def test_nonfinite_state(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    start = rig.k + K
+
+    def broken(s: JointState) -> JointState:
+        if rig.k >= start:
+            s = s.copy()
+            s.dq[2] = np.nan
+        return s
+
+    rig.read_hook = broken
+    rig.run(K + 10)
+    rec = rig.first_fault(Cause.NONFINITE_STATE)
+    check_reaction(rig, rec, start, Reaction.STOP0)
+    assert robot.joint_names[rec.joint] == "shoulder_rotation"
+    assert all(c.brake for c in rig.history[start:])
+
+
+def test_nonfinite_command(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    hold = rig.pd_gravity(Q0)
+    start = rig.k + K
+
+    def nan_after(t: float, s: JointState) -> np.ndarray:
+        tau = hold(t, s)
+        if rig.k >= start:
+            tau[0] = np.nan
+        return tau
+
+    rig.run(K + 1000, nan_after)
+    rec = rig.first_fault(Cause.NONFINITE_COMMAND)
+    check_reaction(rig, rec, start, Reaction.STOP2)
+    assert np.isfinite(rig.history[start].command).all()
+    # held, not dropped: the arm stays where it was
+    assert np.abs(rig.history[-1].q - rig.history[start].q).max() < 0.01
+
+
+def test_tracking_error(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    start = rig.k + K
+    q_ref = Q0.copy()
+    for _ in range(K + 100):
+        if rig.k == start:
+            q_ref[2] += 0.3  # the reference runs away from the arm (the controller follows Q0)
+        rig.step(None, q_ref)
+    rec = rig.first_fault(Cause.TRACKING_ERROR)
+    check_reaction(rig, rec, start, Reaction.STOP2)
+    assert rec.value == pytest.approx(rig.history[start].q[2] - q_ref[2]) and rec.limit == 0.2
+
+
+def test_stale_state_repeated_stamp(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    start = rig.k + K
+    frozen: list[JointState] = []
+
+    def freeze(s: JointState) -> JointState:
+        if rig.k >= start - 1:
+            if not frozen:
+                frozen.append(s.copy())
+            return frozen[0]
+        return s
+
+    rig.read_hook = freeze
+    rig.run(K + 20)
+    n = MonitorSettings().stale_cycles
+    rec = rig.first_fault(Cause.STALE_STATE)
+    check_reaction(rig, rec, start + n - 1, Reaction.STOP0)
+
+
+def test_stale_state_frozen_sensor_while_moving(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    start = rig.k + K
+    begun = rig.k
+
+    def move(t: float, s: JointState) -> np.ndarray:  # a ramp on the elbow, so the joints have velocity
+        target = Q0.copy()
+        target[3] += 1.0 * (rig.k - begun) * PERIOD
+        return rig.pd_gravity(target)(t, s)
+
+    last: list[JointState] = []
+
+    def freeze(s: JointState) -> JointState:  # the encoder repeats q, q̇ while the stamp advances
+        if rig.k >= start and last:
+            frozen = last[0].copy()
+            frozen.stamp_ns = s.stamp_ns
+            return frozen
+        last[:] = [s.copy()]
+        return s
+
+    rig.read_hook = freeze
+    rig.run(K + 20, move)
+    assert abs(rig.history[start].dq[3]) > 0.05
+    rec = rig.first_fault(Cause.STALE_STATE)
+    check_reaction(rig, rec, start + MonitorSettings().stale_cycles - 1, Reaction.STOP0)
+
+
+def test_overrun_streak(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    start = rig.k + K
+    rig.overrun = lambda k: k >= start or k == start - 5  # one isolated late cycle, then a streak
+    rig.run(K + 400)
+    n = MonitorSettings().overrun_streak
+    rec = rig.first_fault(Cause.OVERRUN_STREAK)
+    check_reaction(rig, rec, start + n - 1, Reaction.STOP1)
+
+
+def test_background_thread_exception(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    rig.run(K)
+    stored_at = rig.k  # stored between cycles: the next check shows it
+    rig.sup.background.store("telemetry writer", OSError("disk full"))
+    rig.run(300)
+    rec = rig.first_fault(Cause.BACKGROUND_EXCEPTION)
+    check_reaction(rig, rec, stored_at, Reaction.STOP2)
+    assert "disk full" in rec.message(robot.joint_names)
+    refused = rig.sup.fire(Event.RESET, "test")
+    assert not refused.accepted and "telemetry writer" in refused.reason
+
+
+def test_controller_exception(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    hold = rig.pd_gravity(Q0)
+    start = rig.k + K
+
+    def raising(t: float, s: JointState) -> np.ndarray:
+        if rig.k >= start:
+            raise ZeroDivisionError("float division by zero")
+        return hold(t, s)
+
+    rig.run(K + 10, raising)
+    rec = rig.first_fault(Cause.CONTROLLER_EXCEPTION)
+    check_reaction(rig, rec, start, Reaction.STOP2)
+    assert "ZeroDivisionError" in rec.message(robot.joint_names)
+
+
+def test_drive_fault_flag(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    start = rig.k + K
+
+    def fault(s: JointState) -> JointState:
+        if rig.k >= start:
+            s = s.copy()
+            s.status[1] |= JointStatus.DRIVE_FAULT
+        return s
+
+    rig.read_hook = fault
+    rig.run(K + 5)
+    rec = rig.first_fault(Cause.DRIVE_FAULT)
+    check_reaction(rig, rec, start, Reaction.STOP0)
+    assert robot.joint_names[rec.joint] == "shoulder_abduction"
+
+
+def test_thermal_budget(robot: RobotModel) -> None:
+    # 30 ms at peak from cold: the i²t fold-back comes long before the 0.2 s saturation monitor
+    rig, heavy = resisted(robot, 1, thermal_time=0.03)
+    lim = rig.sup.limiter
+    rig.run(400, heavy)
+    # the i²t of the written commands, recomputed here
+    a = np.zeros(5)
+    crossed = None
+    for c in rig.history:
+        a = np.maximum(a + (c.command**2 - robot.torque_continuous**2) * PERIOD, 0.0)
+        if crossed is None and (a >= lim.budget).any():
+            crossed = c.cycle
+    assert crossed is not None
+    rec = rig.first_fault(Cause.THERMAL)
+    check_reaction(rig, rec, crossed + 1, Reaction.STOP2)  # found by the check after that write
+    assert robot.joint_names[rec.joint] == "shoulder_abduction"
+
+
+def test_estop_request(robot: RobotModel) -> None:
+    rig = Rig(robot)
+    rig.run(K)
+    at = rig.k
+    rig.sup.request("estop", "test")
+    rig.run(10)
+    rec = rig.first_fault(Cause.ESTOP)
+    assert rec.cycle == at and rig.history[at].brake and rig.sup.state is RunState.ESTOP
