@@ -7,7 +7,7 @@ Use::
     while running:
         periods = sched.wait()      # sleep to the next release; periods elapsed since the last one
         ...one cycle, timing its phases into a (len(PHASES),) int64 array of ns...
-        sched.record(phase_ns)      # statistics; allocation-free
+        sched.record(phase_ns)      # statistics; real-time safe
     sched.stats.summary()           # jitter, lateness, compute per phase, overruns
 
 Policies:
@@ -214,11 +214,14 @@ class Histogram:
             self.max_ns = v
 
     def percentile(self, p: float) -> float:
-        """The p-th percentile [s] (upper edge of its bin, capped at the exact maximum); 0 when empty."""
+        """The p-th percentile [s]: the upper edge of its bin, capped at the exact maximum (and the maximum
+        when it falls in the overflow bin); 0 when empty."""
         if self.count == 0:
             return 0.0
         rank = max(1, int(np.ceil(p / 100.0 * self.count)))
         b = int(np.searchsorted(np.cumsum(self.counts), rank))
+        if b >= self._last:  # the overflow bin: all we know is the exact maximum
+            return self.max_ns / 1e9
         return min((b + 1) * self.bin_ns, self.max_ns) / 1e9
 
     def summary(self) -> dict[str, float]:
@@ -338,7 +341,7 @@ class Scheduler:
 
     def record(self, phase_ns: NDArray[np.int64]) -> None:
         """Record one cycle: its per-phase compute times [ns] (in ``PHASES`` order) and, under realtime,
-        the time from wake-up to now. Allocation-free."""
+        the time from wake-up to now. Real-time safe (a 6-element list is the only temporary)."""
         stats = self.stats
         stats.cycles += 1
         total = 0
