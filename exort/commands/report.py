@@ -1,0 +1,20 @@
+"""``exort report SESSION_DIR``: the clinician's one-page session report (PNG or PDF)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("session", type=Path, help="the session folder (written by exort run)")
+    p.add_argument("-o", "--out", type=Path, default=None,
+                   help="output file, .png or .pdf (default: SESSION_DIR/report.png)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from exort.report import write_report
+
+    path = write_report(args.session, args.out)
+    print(f"wrote {path}")
+    return 0

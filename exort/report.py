@@ -1,0 +1,305 @@
+"""The clinician's one-page session report (``exort report SESSION_DIR``): PNG or PDF, with matplotlib.
+
+Per exercise, from the per-cycle record (``exort.replay.load_session``):
+
+- range of motion per joint: the range the exercise asked for (min..max of q_d) against the range the
+  arm achieved (min..max of q), in degrees; joints the exercise holds still are listed, not drawn.
+  Statistics cover the repetitions (``repetition`` ≥ 0), not the move to the exercise's start;
+- repetitions done (and planned, when the summary lists the session's exercises);
+- tracking error: RMS of e = q − q_d over the cycles under control, in degrees;
+- effort: RMS of the commanded joint torque, in N·m;
+- every stop (run state entering PAUSED, STOPPING, SAFE_OFF, ESTOP or FAULT) with its cause, taken from
+  the safety event log when there is one.
+
+Angles in the report are degrees (clinical convention); everything else is SI.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exort.replay import SessionRecord, load_session
+from exort.telemetry.events import Event
+from exort.telemetry.rerun_writer import state_name
+from exort.telemetry.ring import ACTIONS
+from hal.errors import ConfigError
+
+PAGE_PX = (1754, 1240)  # A4 landscape (297 × 210 mm) at DPI [pixels]
+DPI = 150
+STOP_STATES = ("PAUSED", "STOPPING", "SAFE_OFF", "ESTOP", "FAULT")
+MOVED_DEG = 2.0  # a joint whose target range is below this is "held" in that exercise [deg]
+REPORT_PNG = "report.png"
+
+
+@dataclass
+class JointStats:
+    """One joint in one exercise: ranges [deg], RMS tracking error [deg], RMS torque [N·m]."""
+
+    name: str
+    target: tuple[float, float]
+    achieved: tuple[float, float]
+    rms_error_deg: float
+    torque_rms: float
+
+    @property
+    def moved(self) -> bool:
+        return self.target[1] - self.target[0] >= MOVED_DEG
+
+    @property
+    def coverage(self) -> float:
+        """Achieved range / target range (1 = the full range was reached)."""
+        span = self.target[1] - self.target[0]
+        return (self.achieved[1] - self.achieved[0]) / span if span > 0 else float("nan")
+
+
+@dataclass
+class Stop:
+    """A stop: when [s], the state entered, in which exercise (-1: approach), and why."""
+
+    t: float
+    state: str
+    exercise: int
+    cause: str
+
+
+@dataclass
+class ExerciseStats:
+    """One exercise of the session."""
+
+    index: int
+    name: str
+    repetitions: int
+    planned: int | None
+    interrupted: bool
+    duration_s: float
+    joints: list[JointStats]
+    stops: list[Stop] = field(default_factory=list)
+
+
+@dataclass
+class SessionReport:
+    """Everything on the page."""
+
+    title: str
+    details: list[str]
+    exercises: list[ExerciseStats]
+    stops: list[Stop]
+    footer: str
+
+
+def _planned(summary: dict[str, Any], index: int) -> int | None:
+    exercises = summary.get("exercises", [])
+    if index < len(exercises) and isinstance(exercises[index], dict):
+        reps = exercises[index].get("repetitions")
+        return int(reps) if isinstance(reps, int | float) else None
+    return None
+
+
+def _stops(rec: SessionRecord) -> list[Stop]:
+    lay, rows = rec.layout, rec.rows
+    if "run_state" not in lay or rows.shape[0] == 0:
+        return []
+    codes = lay.view(rows, "run_state")[:, 0]
+    cycles = lay.view(rows, "cycle")[:, 0]
+    t = lay.view(rows, "t")[:, 0]
+    ex = lay.view(rows, "exercise")[:, 0] if "exercise" in lay else np.full(len(t), -1.0)
+    change = np.flatnonzero(np.concatenate(([False], codes[1:] != codes[:-1])))
+    causes: list[Event] = [e for e in rec.events if e.level in ("WARN", "ERROR", "CRITICAL")]
+    out = []
+    for i in change:
+        state = state_name(codes[i])
+        if state not in STOP_STATES:
+            continue
+        before = [e for e in causes if e.cycle <= cycles[i]]
+        cause = before[-1].text if before else ""
+        if not cause and state == "PAUSED":
+            cause = "paused"
+        out.append(Stop(float(t[i]), state, int(ex[i]), cause or "no cause recorded"))
+    return out
+
+
+def _joint_stats(rec: SessionRecord, sel: np.ndarray) -> list[JointStats]:
+    lay, rows = rec.layout, rec.rows[sel]
+    deg = np.degrees
+    q, q_d = deg(lay.view(rows, "q")), deg(lay.view(rows, "q_d"))
+    e = deg(lay.view(rows, "e")) if "e" in lay else q - q_d
+    if "action" in lay:
+        control = lay.view(rows, "action")[:, 0] == ACTIONS.index("control")
+        e = e[control] if control.any() else e[:0]
+    tau = lay.view(rows, "tau") if "tau" in lay else np.full_like(q, np.nan)
+    out = []
+    for j, name in enumerate(lay.joint_names):
+        rms_e = float(np.sqrt(np.mean(e[:, j] ** 2))) if e.shape[0] else float("nan")
+        out.append(JointStats(name, (float(q_d[:, j].min()), float(q_d[:, j].max())),
+                              (float(q[:, j].min()), float(q[:, j].max())), rms_e,
+                              float(np.sqrt(np.mean(tau[:, j] ** 2)))))
+    return out
+
+
+def build_report(rec: SessionRecord) -> SessionReport:
+    """The report's content from a loaded session.
+
+    Raises:
+        ConfigError: the record has no rows or lacks the channels the report needs.
+    """
+    lay, rows = rec.layout, rec.rows
+    for name in ("t", "q", "q_d"):
+        if name not in lay:
+            raise ConfigError(f"the session record has no {name!r} column; cannot report", file=str(rec.table))
+    if rows.shape[0] == 0:
+        raise ConfigError("the session record has no cycles", file=str(rec.table))
+    t = lay.view(rows, "t")[:, 0]
+    ex = lay.view(rows, "exercise")[:, 0] if "exercise" in lay else np.zeros(len(t))
+    rep = lay.view(rows, "repetition")[:, 0] if "repetition" in lay else np.zeros(len(t))
+    stops = _stops(rec)
+    names = rec.exercise_names
+    exercises = []
+    for k in sorted(int(v) for v in np.unique(ex) if v >= 0):
+        sel = (ex == k) & (rep >= 0)  # repetition -1 is the move to the exercise's start posture
+        if not sel.any():
+            continue
+        ts, reps = t[sel], rep[sel]
+        own_stops = [s for s in stops if s.exercise == k]
+        last_rep_start = float(ts[np.argmax(reps == reps.max())])
+        interrupted = any(s.t >= last_rep_start for s in own_stops)  # a stop during the last repetition
+        exercises.append(ExerciseStats(
+            index=k,
+            name=names[k] if k < len(names) else f"exercise {k + 1}",
+            repetitions=int(np.unique(reps).size) - int(interrupted),
+            planned=_planned(rec.summary, k),
+            interrupted=interrupted,
+            duration_s=float(ts[-1] - ts[0]) if ts.size > 1 else 0.0,
+            joints=_joint_stats(rec, sel),
+            stops=own_stops,
+        ))
+    s = rec.summary
+    session = s.get("session") or s.get("session_name") or rec.folder.name
+    title = f"Session report: {session}"
+    details = [f"{label}: {s[key]}" for key, label in (("patient", "patient"), ("controller", "controller"),
+                                                       ("started", "started"), ("outcome", "outcome"))
+               if s.get(key)]
+    details.insert(0, f"duration {t[-1] - t[0]:.1f} s, {len(exercises)} exercise(s), {len(stops)} stop(s)")
+    sched = s.get("scheduler", {}) if isinstance(s.get("scheduler"), dict) else {}
+    bits = [f"{rows.shape[0]} cycles"]
+    if "overruns" in sched:
+        bits.append(f"{sched['overruns']} overruns")
+    if "overruns" in lay and "overruns" not in sched:
+        bits.append(f"{int(lay.view(rows, 'overruns')[-1, 0])} overruns")
+    bits.append(f"record: {rec.folder}")
+    return SessionReport(title, details, exercises, stops, " · ".join(bits))
+
+
+def render(report: SessionReport, path: str | Path) -> Path:
+    """Draw the one-page report to ``path`` (.png or .pdf). Returns the path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.gridspec import GridSpec
+
+    path = Path(path)
+    if path.suffix.lower() not in (".png", ".pdf"):
+        raise ConfigError(f"{path}: the report is written as .png or .pdf")
+    n_ex = max(1, len(report.exercises))
+    fig = plt.figure(figsize=(PAGE_PX[0] / DPI, PAGE_PX[1] / DPI), dpi=DPI)
+    fig.text(0.02, 0.975, report.title, fontsize=15, weight="bold", va="top")
+    fig.text(0.02, 0.945, "   ·   ".join(report.details), fontsize=8.5, va="top", color="0.25")
+    fig.text(0.02, 0.012, report.footer, fontsize=7, color="0.45")
+    gs = GridSpec(n_ex, 1, figure=fig, left=0.14, right=0.57, top=0.885, bottom=0.08, hspace=0.75)
+    for row, ex in enumerate(report.exercises):
+        _rom_axes(fig.add_subplot(gs[row, 0]), ex, legend=row == 0)
+    right = GridSpec(3, 1, figure=fig, left=0.64, right=0.97, top=0.87, bottom=0.08, hspace=0.6,
+                     height_ratios=[1, 1, 0.9])
+    ax = fig.add_subplot(right[0])
+    _bars(ax, report.exercises, "rms_error_deg", "tracking error, RMS [deg]")
+    if report.exercises:
+        fig.legend(*ax.get_legend_handles_labels(), loc="upper left", bbox_to_anchor=(0.635, 0.92), fontsize=7,
+                   frameon=False, ncols=min(3, len(report.exercises)))
+    _bars(fig.add_subplot(right[1]), report.exercises, "torque_rms", "effort: torque RMS [N·m]")
+    _stops_axes(fig.add_subplot(right[2]), report.stops)
+    if not report.exercises:
+        fig.text(0.3, 0.5, "no exercise was reached in this session", ha="center", fontsize=12)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _rom_axes(ax: Any, ex: ExerciseStats, *, legend: bool) -> None:
+    moved = [j for j in ex.joints if j.moved]
+    held = [j.name for j in ex.joints if not j.moved]
+    reps = f"{ex.repetitions}/{ex.planned}" if ex.planned is not None else f"{ex.repetitions}"
+    if ex.interrupted:
+        reps += " (+1 interrupted)"
+    stops = f" · {len(ex.stops)} stop(s)" if ex.stops else ""
+    ax.set_title(f"{ex.index + 1}. {ex.name}: {reps} repetitions, {ex.duration_s:.0f} s{stops}",
+                 fontsize=8.5, loc="left", weight="bold")
+    ys = np.arange(len(moved))
+    for y, j in zip(ys, moved, strict=True):
+        ax.barh(y, j.target[1] - j.target[0], left=j.target[0], height=0.7, color="none", edgecolor="tab:orange",
+                linewidth=1.4, hatch="///", label="target" if y == 0 else None)
+        ax.barh(y, j.achieved[1] - j.achieved[0], left=j.achieved[0], height=0.38, color="tab:blue",
+                label="achieved" if y == 0 else None)
+        ax.text(max(j.target[1], j.achieved[1]) + 2, y,
+                f"{_deg(j.achieved[0])}..{_deg(j.achieved[1])}° of {_deg(j.target[0])}..{_deg(j.target[1])}° "
+                f"({100 * j.coverage:.0f} %)", va="center", fontsize=7)
+    ax.set_yticks(ys, [j.name.replace("_", " ") for j in moved], fontsize=8)
+    ax.set_ylim(max(len(moved), 2) - 0.5, -0.5)  # same bar thickness whatever the number of joints
+    ax.tick_params(axis="x", labelsize=7)
+    label = "joint angle [deg]"
+    if held:
+        label += "      held still: " + ", ".join(h.replace("_", " ") for h in held)
+    ax.set_xlabel(label, fontsize=7)
+    lo = min([min(j.target[0], j.achieved[0]) for j in moved], default=0.0)
+    hi = max([max(j.target[1], j.achieved[1]) for j in moved], default=10.0)
+    ax.set_xlim(lo - 5, hi + 0.6 * (hi - lo) + 10)
+    ax.grid(axis="x", alpha=0.3)
+    if moved and legend:
+        ax.legend(fontsize=7, loc="lower right", frameon=False)
+
+
+def _deg(x: float) -> str:
+    """An angle to the degree, without a "-0"."""
+    return f"{x:.0f}" if round(x) != 0 else "0"
+
+
+def _bars(ax: Any, exercises: list[ExerciseStats], attr: str, title: str) -> None:
+    ax.set_title(title, fontsize=9, loc="left", weight="bold")
+    if not exercises:
+        return
+    names = [j.name for j in exercises[0].joints]
+    width = 0.8 / len(exercises)
+    x = np.arange(len(names))
+    for k, ex in enumerate(exercises):
+        values = [getattr(j, attr) for j in ex.joints]
+        ax.bar(x + (k - (len(exercises) - 1) / 2) * width, values, width, label=f"{ex.index + 1}. {ex.name}")
+    ax.set_xticks(x, [n.replace("_", "\n") for n in names], fontsize=6.5)
+    ax.tick_params(axis="y", labelsize=7)
+    ax.grid(axis="y", alpha=0.3)
+
+
+def _stops_axes(ax: Any, stops: list[Stop]) -> None:
+    ax.set_title("stops and their causes", fontsize=9, loc="left", weight="bold")
+    ax.axis("off")
+    if not stops:
+        ax.text(0.0, 0.85, "No stops: the session ran without interruption.", fontsize=8, transform=ax.transAxes)
+        return
+    lines = []
+    for s in stops[:5]:
+        where = f"exercise {s.exercise + 1}" if s.exercise >= 0 else "approach"
+        lines.append(f"t = {s.t:.2f} s: {s.state} ({where})")
+        lines += textwrap.wrap(s.cause, 62, initial_indent="    ", subsequent_indent="    ", max_lines=3)
+    if len(stops) > 5:
+        lines.append(f"... and {len(stops) - 5} more (see the event log)")
+    ax.text(0.0, 1.0, "\n".join(lines), fontsize=7, family="monospace", va="top", transform=ax.transAxes)
+
+
+def write_report(folder: str | Path, out: str | Path | None = None) -> Path:
+    """Load the session in ``folder``, build and render its report (default ``<folder>/report.png``)."""
+    rec = load_session(folder)
+    path = Path(out) if out is not None else rec.folder / REPORT_PNG
+    return render(build_report(rec), path)

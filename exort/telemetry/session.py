@@ -1,0 +1,103 @@
+"""Telemetry for one run: the Rerun writer on the chosen sinks and the flight recorder, wired to a loop.
+
+``exort run`` builds one ``SessionTelemetry`` after the ``ControlLoop`` and before ``loop.run``::
+
+    tel = SessionTelemetry(loop.ring, out_dir, sinks, rate_hz=..., recording_id=..., exercise_names=...)
+    for worker in tel.workers: loop.watch(worker)      # a dead writer thread is a fault for the loop
+    tel.start()
+    ... loop.run() ...
+    tel.close()                                         # drain, flush, dump a pending flight record
+    summary["telemetry"] = tel.summary()                # rows written / dropped, dumps
+
+Both consumers register their own ring reader (from the oldest row), run in their own thread at
+10-20 Hz and never make the loop wait. With no sink (``--rerun off``) only the flight recorder runs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from exort.paths import DEFAULT_ROBOT
+from exort.telemetry.blueprint import default_blueprint
+from exort.telemetry.drain import DrainThread
+from exort.telemetry.entities import plan_groups
+from exort.telemetry.events import EventSource
+from exort.telemetry.flight_recorder import FlightRecorder
+from exort.telemetry.rerun_writer import RerunLogger, RerunWriter
+from exort.telemetry.ring import Ring
+from exort.telemetry.robot_view import RobotView
+from exort.telemetry.sinks import DEFAULT_BIND, SinkSpec, open_recording
+
+
+class SessionTelemetry:
+    """The live Rerun writer (when ``sinks`` is not empty) and the flight recorder of one run.
+
+    Args:
+        ring: the loop's telemetry ring.
+        out_dir: the session folder (flight-recorder dumps go there).
+        sinks: the Rerun sinks (``sinks.parse_sinks`` / ``sinks.default_sinks``); [] for none.
+        rate_hz: the control rate [Hz].
+        recording_id: the Rerun recording id (the session folder's name is a good one).
+        bind: the address ``serve`` listens on.
+        exercise_names: the session's exercise names, by index.
+        events: the safety event log, or None.
+        urdf: the robot's URDF for the 3D view (None: none).
+        flight_seconds: seconds kept by the flight recorder.
+    """
+
+    def __init__(
+        self,
+        ring: Ring,
+        out_dir: str | Path,
+        sinks: list[SinkSpec],
+        *,
+        rate_hz: float,
+        recording_id: str,
+        bind: str = DEFAULT_BIND,
+        exercise_names: tuple[str, ...] = (),
+        events: EventSource | None = None,
+        urdf: str | Path | None = DEFAULT_ROBOT.parent / "exo5.urdf",
+        flight_seconds: float = 10.0,
+    ) -> None:
+        layout = ring.layout
+        robot = RobotView(urdf, layout.joint_names) if urdf is not None else None
+        self.sinks = list(sinks)
+        self.writer: RerunWriter | None = None
+        rec = open_recording(self.sinks, blueprint=default_blueprint(plan_groups(layout), robot=robot is not None),
+                             recording_id=recording_id, bind=bind)
+        if rec is not None:
+            logger = RerunLogger(rec, layout, robot=robot, exercise_names=exercise_names)
+            self.writer = RerunWriter(ring.reader("rerun"), logger, events=events)
+        self.flight = FlightRecorder(
+            ring.reader("flight"), layout, out_dir, rate_hz=rate_hz, seconds=flight_seconds, robot=robot,
+            recording_id=recording_id, exercise_names=exercise_names, events=events,
+        )
+
+    @property
+    def workers(self) -> list[DrainThread]:
+        """The background threads, for ``ControlLoop.watch`` (each has ``error``)."""
+        threads = [self.flight.thread]
+        if self.writer is not None:
+            threads.append(self.writer.thread)
+        return threads
+
+    def start(self) -> None:
+        if self.writer is not None:
+            self.writer.start()
+        self.flight.start()
+
+    def close(self) -> None:
+        """Drain both, flush the recording, write a pending flight dump. Idempotent."""
+        try:
+            if self.writer is not None:
+                self.writer.close()
+        finally:
+            self.flight.close()
+
+    def summary(self) -> dict[str, Any]:
+        """For the session summary: the sinks, the writer's rows written / dropped, the flight dumps."""
+        out: dict[str, Any] = {"sinks": [str(s) for s in self.sinks], "flight_recorder": self.flight.summary()}
+        if self.writer is not None:
+            out["rerun"] = self.writer.summary()
+        return out
