@@ -1,0 +1,602 @@
+"""One emulated CiA-402 servo drive: object dictionary, NMT slave, PDOs, power state machine, modes.
+
+The drive is a passive object driven by ``drivers.can_motor.emulator.DriveEmulator``, which owns the bus,
+the thread and the shared ``Plant``; every method here runs on the emulator's thread.
+
+- Object dictionary: from the shipped EDS (``canopen.import_od``), values kept decoded in ``values``;
+  SDO transfers (expedited and segmented) by ``canopen.sdo.SdoServer`` calling ``get_data``/``set_data``,
+  which check access, length and value ranges and give CiA 301 abort codes.
+- PDOs: mapping per CiA 301 (change only while the PDO is invalid and sub 0 is 0; entries must exist and
+  be mappable; at most 64 bits); RPDOs with transmission type 0-240 take effect at the next SYNC, 255 at
+  once; TPDOs with type 1-240 go out every n-th SYNC.
+- NMT: boot-up message, PRE-OPERATIONAL / OPERATIONAL / STOPPED, reset node / communication, heartbeat
+  producer (0x1017) and consumer of the master (0x1016) with the 0x6007 abort connection reaction.
+- Power state machine from ``cia402`` tables, with quick stop (0x605A options 0-2, 5-6) and fault reaction
+  (0x605E options 0-2) as ramps on the quick stop deceleration 0x6085; a holding brake that is engaged
+  whenever the power stage is off.
+- Modes CST (target torque), CSV (internal PI velocity loop) and CSP (P position loop over the velocity
+  loop, velocity feed-forward from successive targets); the torque limit 0x6072 and the statusword's
+  internal-limit bit.
+- Faults: over-current, following error (CSP, 0x6065 window), encoder fault (position frozen), each with an
+  EMCY frame; dropped or delayed TPDOs, silence and bus-off are handled by the emulator's send path.
+"""
+
+from __future__ import annotations
+
+import enum
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol, cast
+
+import canopen
+from canopen.objectdictionary import ODArray, ODRecord, ODVariable
+from canopen.objectdictionary.datatypes import NUMBER_TYPES, SIGNED_TYPES
+from canopen.sdo import SdoAbortedError
+
+from drivers.can_motor import cia402, emcy
+from drivers.can_motor import objects as ob
+from drivers.can_motor.cia402 import State
+from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
+from drivers.can_motor.pdo import decode_mapping
+from drivers.can_motor.units import JointScaling
+
+ABORT_UNSUPPORTED_ACCESS = 0x06010000
+ABORT_READ_ONLY = 0x06010002
+ABORT_NOT_IN_OD = 0x06020000
+ABORT_NOT_MAPPABLE = 0x06040041
+ABORT_PDO_LENGTH = 0x06040042
+ABORT_LENGTH = 0x06070010
+ABORT_VALUE_RANGE = 0x06090030
+ABORT_VALUE_HIGH = 0x06090031
+ABORT_DEVICE_STATE = 0x08000022
+
+PDO_TYPE_BITS = {2: 8, 3: 16, 4: 32, 5: 8, 6: 16, 7: 32}  # dummy mapping objects 0x0002..0x0007
+
+
+class Fault(enum.Enum):
+    """Injectable faults."""
+
+    OVER_CURRENT = "overcurrent"
+    FOLLOWING_ERROR = "following_error"
+    ENCODER = "encoder"
+    DROP_TPDO = "drop_tpdo"
+    DELAY_TPDO = "delay_tpdo"
+    SILENT = "silent"
+    BUS_OFF = "bus_off"
+
+
+FAULT_EMCY = {
+    Fault.OVER_CURRENT: (emcy.CONTINUOUS_OVER_CURRENT, emcy.REG_GENERIC | emcy.REG_CURRENT),
+    Fault.FOLLOWING_ERROR: (emcy.FOLLOWING_ERROR, emcy.REG_GENERIC | emcy.REG_PROFILE),
+    Fault.ENCODER: (emcy.INCREMENTAL_SENSOR_FAULT, emcy.REG_GENERIC | emcy.REG_MANUFACTURER),
+}
+
+
+@dataclass(slots=True)
+class DriveTuning:
+    """The drive's internal loops, joint side: velocity PI [N·m·s/rad], [N·m/rad]; position P [1/s]."""
+
+    kv: float
+    ki: float
+    kp: float
+
+    @classmethod
+    def for_inertia(cls, inertia: float, bandwidth_hz: float = 25.0) -> DriveTuning:
+        """A velocity loop of the given bandwidth on inertia [kg·m²], position loop 4× slower."""
+        w = 2.0 * 3.141592653589793 * bandwidth_hz
+        return cls(kv=inertia * w, ki=inertia * w * w / 4.0, kp=w / 4.0)
+
+
+@dataclass(slots=True)
+class _Pdo:
+    cob_id: int
+    valid: bool
+    transmission_type: int
+    codec: struct.Struct | None
+    keys: tuple[tuple[int, int], ...]  # (index, sub) per entry; (0, 0) for a dummy entry
+
+
+class Transmit(Protocol):
+    """Where a drive's SDO server sends its responses (the emulator)."""
+
+    def send_message(self, can_id: int, data: bytes | bytearray) -> None: ...
+
+
+class EmulatedDrive:
+    """One drive on joint ``joint_index`` of the emulator's plant.
+
+    Args:
+        node_id: CANopen node id (1-127).
+        joint_index: the plant joint this drive moves.
+        scaling: counts/‰ ↔ SI of this joint (the drive's own parameters).
+        tuning: gains of the drive's internal loops.
+        eds: the EDS file of the object dictionary.
+        tx: the emulator's transmit function holder.
+    """
+
+    def __init__(self, node_id: int, joint_index: int, scaling: JointScaling, tuning: DriveTuning,
+                 eds: Path, tx: Transmit) -> None:
+        self.id = node_id
+        self.joint = joint_index
+        self.scaling = scaling
+        self.tuning = tuning
+        self.object_dictionary = canopen.import_od(str(eds), node_id)
+        self.network = tx  # canopen's SdoServer sends through ``self.network.send_message``
+        self.sdo = canopen.sdo.SdoServer(ob.sdo_rx_cob(node_id), ob.sdo_tx_cob(node_id), self)
+        self.sdo.network = cast(canopen.Network, tx)
+        self.values: dict[tuple[int, int], Any] = {}
+        self.injected: dict[Fault, float] = {}  # fault → parameter (count, delay [s]; 0 = persistent)
+        self.events: list[str] = []  # a log of what the drive did, for tests and `exort emulate`
+        self.pending_frames: list[tuple[int, bytes]] = []  # frames produced inside a state change
+        self.q = 0.0  # the joint's state as last given by the emulator [rad], [rad/s]
+        self.dq = 0.0
+        self.power_on_reset()
+
+    # ---- object dictionary ------------------------------------------------------------------------------
+    def _variables(self) -> list[ODVariable]:
+        out: list[ODVariable] = []
+        for obj in self.object_dictionary.values():
+            if isinstance(obj, ODRecord | ODArray):
+                out.extend(obj.values())
+            else:
+                out.append(obj)
+        return out
+
+    def _load_defaults(self, lo: int, hi: int) -> None:
+        for var in self._variables():
+            if lo <= var.index <= hi:
+                default = var.default if var.default is not None else (0 if var.data_type in NUMBER_TYPES else b"")
+                self.values[(var.index, var.subindex)] = default
+        # the 0x1016 array's sub 0 from the EDS may be missing on a compact array: keep one entry
+        self.values.setdefault((ob.CONSUMER_HEARTBEAT, 0), 1)
+
+    def _find(self, index: int, subindex: int) -> ODVariable:
+        if index not in self.object_dictionary:
+            raise SdoAbortedError(ABORT_NOT_IN_OD)
+        obj = self.object_dictionary[index]
+        if isinstance(obj, ODVariable):
+            return obj
+        if subindex not in obj:
+            raise SdoAbortedError(0x06090011)
+        return obj[subindex]
+
+    def get_data(self, index: int, subindex: int, check_readable: bool = False) -> bytes:
+        """SDO upload: the encoded value. Raises ``SdoAbortedError`` with the CiA 301 abort code."""
+        var = self._find(index, subindex)
+        if check_readable and not var.readable:
+            raise SdoAbortedError(0x06010001)
+        value = self.read_value(index, subindex)
+        return var.encode_raw(value)
+
+    def set_data(self, index: int, subindex: int, data: bytes, check_writable: bool = False) -> None:
+        """SDO download: check access, length and range, then apply the write's effect."""
+        var = self._find(index, subindex)
+        if check_writable and not var.writable:
+            raise SdoAbortedError(ABORT_READ_ONLY)
+        if var.data_type in NUMBER_TYPES and 8 * len(data) != len(var):
+            raise SdoAbortedError(ABORT_LENGTH)
+        value = var.decode_raw(bytes(data))
+        self.write_value(index, subindex, value)
+
+    def read_value(self, index: int, subindex: int) -> Any:
+        if index == ob.STATUSWORD:
+            return self.statusword()
+        return self.values[(index, subindex)]
+
+    def write_value(self, index: int, subindex: int, value: Any) -> None:
+        """Store a value, enforcing the rules of PDO configuration and the 402 objects."""
+        if ob.RPDO_COMM <= index <= ob.RPDO_COMM + 3 or ob.TPDO_COMM <= index <= ob.TPDO_COMM + 3:
+            self._check_pdo_comm(index, subindex, int(value))
+        elif ob.RPDO_MAP <= index <= ob.RPDO_MAP + 3 or ob.TPDO_MAP <= index <= ob.TPDO_MAP + 3:
+            self._check_pdo_map(index, subindex, int(value))
+        elif index == ob.MODES_OF_OPERATION and value not in tuple(OperatingMode):
+            raise SdoAbortedError(ABORT_VALUE_RANGE)
+        elif index == ob.CONTROLWORD:
+            self.values[(index, 0)] = value
+            self.on_controlword(int(value))
+            return
+        self.values[(index, subindex)] = value
+        if index == ob.MODES_OF_OPERATION:
+            self.values[(ob.MODES_DISPLAY, 0)] = value
+        if index in (ob.CONSUMER_HEARTBEAT, ob.PRODUCER_HEARTBEAT) or 0x1400 <= index <= 0x1BFF:
+            self.comm_changed = True
+
+    def _check_pdo_comm(self, index: int, subindex: int, value: int) -> None:
+        if subindex == 1:
+            old = int(self.values[(index, 1)])
+            was_valid, now_valid = not old & ob.PDO_INVALID, not value & ob.PDO_INVALID
+            if was_valid and now_valid and (old & 0x7FF) != (value & 0x7FF):
+                raise SdoAbortedError(ABORT_VALUE_RANGE)  # COB-ID change on a valid PDO
+            if value & (1 << 29) or not 0 < value & 0x7FF <= 0x7FF:
+                raise SdoAbortedError(ABORT_VALUE_RANGE)  # no 29-bit ids; 0 is NMT
+        elif subindex == 2 and 240 < value < 254:
+            raise SdoAbortedError(ABORT_VALUE_RANGE)
+
+    def _check_pdo_map(self, index: int, subindex: int, value: int) -> None:
+        comm = index - 0x200
+        if not int(self.values[(comm, 1)]) & ob.PDO_INVALID:
+            raise SdoAbortedError(ABORT_DEVICE_STATE)  # mapping only while the PDO is invalid
+        if subindex == 0:
+            if value > 8:
+                raise SdoAbortedError(ABORT_VALUE_HIGH)
+            total = 0
+            for s in range(1, value + 1):
+                total += int(self.values[(index, s)]) & 0xFF
+            if total > 64:
+                raise SdoAbortedError(ABORT_PDO_LENGTH)
+            return
+        if int(self.values[(index, 0)]) != 0:
+            raise SdoAbortedError(ABORT_DEVICE_STATE)  # entries only while sub 0 is 0
+        if value == 0:
+            return
+        m_index, m_sub, bits = value >> 16, (value >> 8) & 0xFF, value & 0xFF
+        if m_index in PDO_TYPE_BITS:
+            if PDO_TYPE_BITS[m_index] != bits:
+                raise SdoAbortedError(ABORT_NOT_MAPPABLE)
+            return
+        var = self._find(m_index, m_sub)
+        receive = index < ob.TPDO_MAP
+        if not var.pdo_mappable or len(var) != bits or (receive and not var.writable) or (
+                not receive and not var.readable):
+            raise SdoAbortedError(ABORT_NOT_MAPPABLE)
+
+    # ---- PDO tables (rebuilt when the master changed the configuration) -------------------------------
+    def build_pdos(self) -> None:
+        self.rpdos = [self._pdo(ob.RPDO_COMM + k, ob.RPDO_MAP + k) for k in range(4)]
+        self.tpdos = [self._pdo(ob.TPDO_COMM + k, ob.TPDO_MAP + k) for k in range(4)]
+        self.heartbeat_period = int(self.values[(ob.PRODUCER_HEARTBEAT, 0)]) / 1000.0
+        word = int(self.values.get((ob.CONSUMER_HEARTBEAT, 1), 0))
+        self.consumer_node = (word >> 16) & 0x7F
+        self.consumer_time = (word & 0xFFFF) / 1000.0
+        self.comm_changed = False
+
+    def _pdo(self, comm: int, mapping: int) -> _Pdo:
+        cob = int(self.values[(comm, 1)])
+        n = int(self.values[(mapping, 0)])
+        fmt = "<"
+        keys: list[tuple[int, int]] = []
+        for s in range(1, n + 1):
+            word = int(self.values[(mapping, s)])
+            bits = word & 0xFF
+            obj = decode_mapping(word)
+            if obj is None:
+                var = None if (word >> 16) in PDO_TYPE_BITS else self._find(word >> 16, (word >> 8) & 0xFF)
+                signed = var is not None and var.data_type in SIGNED_TYPES
+                fmt += {8: "b", 16: "h", 32: "i"}[bits] if signed else {8: "B", 16: "H", 32: "I"}[bits]
+                keys.append((0, 0) if var is None else (var.index, var.subindex))
+            else:
+                fmt += obj.fmt
+                keys.append((obj.index, obj.subindex))
+        valid = not cob & ob.PDO_INVALID and n > 0
+        return _Pdo(cob & 0x7FF, valid, int(self.values[(comm, 2)]), struct.Struct(fmt) if n else None, tuple(keys))
+
+    # ---- NMT ---------------------------------------------------------------------------------------------
+    def power_on_reset(self) -> None:
+        """Power on: load every default, boot up (sends the boot-up message when attached)."""
+        self._load_defaults(0x0000, 0xFFFF)
+        self.values[(ob.RATED_TORQUE, 0)] = self.scaling.rated_torque_mnm
+        self.values[(ob.RATED_CURRENT, 0)] = self.scaling.rated_current_ma
+        self._reset_application_state()
+        self.nmt = NmtState.BOOT_UP
+        self.build_pdos()
+
+    def _reset_application_state(self) -> None:
+        self.state = State.SWITCH_ON_DISABLED  # transitions 0 and 1 happen at power on
+        self.controlword = 0
+        self.fault_code = 0
+        self.limit_active = False
+        self.ramp_velocity = 0.0  # quick stop / fault reaction ramp reference [rad/s]
+        self.integral = 0.0
+        self.target_applied = {ob.TARGET_TORQUE: 0, ob.TARGET_VELOCITY: 0, ob.TARGET_POSITION: 0}
+        self.target_pending: dict[int, int] = {}
+        self.last_target_position: float | None = None
+        self.position_ff = 0.0
+        self.tau = 0.0
+        self.master_seen = 0.0  # time of the master's last heartbeat; 0 = monitoring not started
+        self.sync_count = 0
+
+    def on_nmt(self, command: int, now: float) -> list[tuple[int, bytes]]:
+        """Handle an NMT command addressed to this node; returns frames to send."""
+        out: list[tuple[int, bytes]] = []
+        if command == NmtCommand.START:
+            self.nmt = NmtState.OPERATIONAL
+        elif command == NmtCommand.STOP:
+            self._leave_operational()
+            self.nmt = NmtState.STOPPED
+        elif command == NmtCommand.ENTER_PRE_OPERATIONAL:
+            self._leave_operational()
+            self.nmt = NmtState.PRE_OPERATIONAL
+        elif command in (NmtCommand.RESET_NODE, NmtCommand.RESET_COMMUNICATION):
+            self._leave_operational()
+            if command == NmtCommand.RESET_NODE:
+                self._load_defaults(0x2000, 0xFFFF)
+                self.values[(ob.RATED_TORQUE, 0)] = self.scaling.rated_torque_mnm
+                self.values[(ob.RATED_CURRENT, 0)] = self.scaling.rated_current_ma
+                self._reset_application_state()
+            self._load_defaults(0x1000, 0x1FFF)
+            self.build_pdos()
+            self.master_seen = 0.0
+            out.append(self.boot_up())
+        self.events.append(f"NMT {NmtCommand(command).name} -> {self.nmt.name}")
+        return out
+
+    def boot_up(self) -> tuple[int, bytes]:
+        """Enter PRE-OPERATIONAL; the boot-up frame."""
+        self.nmt = NmtState.PRE_OPERATIONAL
+        return ob.heartbeat_cob(self.id), b"\x00"
+
+    def heartbeat(self) -> tuple[int, bytes]:
+        return ob.heartbeat_cob(self.id), bytes((int(self.nmt),))
+
+    def _leave_operational(self) -> None:
+        if self.nmt is NmtState.OPERATIONAL and self.power_on:
+            self.apply_command(cia402.Command.QUICK_STOP)
+
+    def on_master_heartbeat(self, now: float) -> None:
+        self.master_seen = now
+
+    def check_master(self, now: float) -> list[tuple[int, bytes]]:
+        """Heartbeat consumer: after a timeout, EMCY 0x8130 and the 0x6007 reaction (once per loss)."""
+        if not self.consumer_time or not self.master_seen or now - self.master_seen <= self.consumer_time:
+            return []
+        self.master_seen = 0.0  # monitoring restarts with the next heartbeat
+        option = int(self.values[(ob.ABORT_CONNECTION_OPTION, 0)])
+        self.events.append(f"lost the master's heartbeat; 0x6007 option {option}")
+        out = [self.emcy_frame(emcy.HEARTBEAT_ERROR, emcy.REG_GENERIC | emcy.REG_COMMUNICATION)]
+        if option == 1:
+            out += self.fault(emcy.HEARTBEAT_ERROR, emit=False)
+        elif option == 2:
+            self.apply_command(cia402.Command.DISABLE_VOLTAGE)
+        elif option == 3:
+            self.apply_command(cia402.Command.QUICK_STOP)
+        return out
+
+    # ---- CiA 402 power state machine --------------------------------------------------------------------
+    @property
+    def power_on(self) -> bool:
+        """The power stage is on (brake released)."""
+        return self.state in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
+
+    def statusword(self) -> int:
+        sw = cia402.STATE_BITS[self.state]
+        if self.state in (State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.OPERATION_ENABLED):
+            sw |= cia402.SW_VOLTAGE_ENABLED
+        if self.state is State.OPERATION_ENABLED:
+            sw |= cia402.SW_DRIVE_FOLLOWS
+        if self.limit_active:
+            sw |= cia402.SW_INTERNAL_LIMIT
+        if self.fault_code == emcy.FOLLOWING_ERROR:
+            sw |= cia402.SW_FOLLOWING_ERROR
+        return sw | cia402.SW_REMOTE
+
+    def on_controlword(self, controlword: int) -> None:
+        previous, self.controlword = self.controlword, controlword
+        for _ in range(3):  # 0x0F from READY TO SWITCH ON is transition 3, then 4
+            t = cia402.device_transition(self.state, controlword, previous)
+            if t is None or (t.number == 16 and int(self.values[(ob.QUICK_STOP_OPTION, 0)]) < 5):
+                return
+            self._enter(t)
+            previous = controlword
+            if t.number == 15:
+                return
+
+    def apply_command(self, command: cia402.Command) -> None:
+        """Act as if ``command`` had been received (0x6007 reactions, NMT leaving OPERATIONAL)."""
+        t = cia402.device_transition(self.state, command.word, 0)
+        if t is not None:
+            self._enter(t)
+
+    def _enter(self, t: cia402.Transition) -> None:
+        if t.number == 11:  # quick stop
+            option = int(self.values[(ob.QUICK_STOP_OPTION, 0)])
+            self.state = State.QUICK_STOP_ACTIVE
+            self.ramp_velocity = self.velocity_now
+            if option == 0:
+                self._switch_on_disabled()
+            self.events.append(f"transition 11: QUICK STOP ACTIVE (0x605A option {option})")
+            return
+        if t.number == 15:  # fault reset: the cause must be gone
+            if self.fault_code and self.fault_persists():
+                return
+            self.fault_code = 0
+            self.values[(ob.ERROR_CODE, 0)] = 0
+            self.values[(ob.ERROR_REGISTER, 0)] = 0
+            self.pending_frames.append(self.emcy_frame(emcy.NO_ERROR, 0))
+        if t.target is State.OPERATION_ENABLED:
+            self.integral = 0.0
+            self.last_target_position = None
+            self.target_applied[ob.TARGET_POSITION] = self.position_counts_now
+        self.state = t.target
+        self.events.append(f"transition {t.number}: {t.target.label}")
+
+    def _switch_on_disabled(self) -> None:
+        self.state = State.SWITCH_ON_DISABLED
+        self.events.append(f"transition 12: {self.state.label}")
+
+    def fault(self, code: int, emit: bool = True, register: int = emcy.REG_GENERIC) -> list[tuple[int, bytes]]:
+        """Transition 13 to FAULT REACTION ACTIVE (or straight to FAULT when the power stage is off)."""
+        if self.state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
+            return []
+        self.fault_code = code
+        self.values[(ob.ERROR_CODE, 0)] = code
+        self.values[(ob.ERROR_REGISTER, 0)] = register
+        option = int(self.values[(ob.FAULT_REACTION_OPTION, 0)])
+        if self.power_on and option in (1, 2):
+            self.state = State.FAULT_REACTION_ACTIVE
+            self.ramp_velocity = self.velocity_now
+        else:
+            self.state = State.FAULT
+        self.events.append(f"transition 13: fault 0x{code:04X} -> {self.state.label}")
+        return [self.emcy_frame(code, register)] if emit else []
+
+    def fault_persists(self) -> bool:
+        return Fault.ENCODER in self.injected and self.fault_code == emcy.INCREMENTAL_SENSOR_FAULT
+
+    def emcy_frame(self, code: int, register: int) -> tuple[int, bytes]:
+        return ob.emcy_cob(self.id), emcy.encode_emcy(code, register, b"")
+
+    # ---- cyclic -----------------------------------------------------------------------------------------
+    def set_measurement(self, q: float, dq: float) -> None:
+        """The plant's state at this drive's joint (called by the emulator before loops and TPDOs)."""
+        self.q = q
+        self.dq = dq
+
+    @property
+    def velocity_now(self) -> float:
+        return self.dq
+
+    @property
+    def position_counts_now(self) -> int:
+        s = self.scaling
+        return round((self.q - s.zero_offset) / s.rad_per_count)
+
+    def on_rpdo(self, pdo: _Pdo, data: bytes | bytearray) -> bool:
+        """Store an RPDO's values; False for a wrong length (ignored, counted by the emulator)."""
+        if self.nmt is not NmtState.OPERATIONAL or pdo.codec is None:
+            return True
+        if len(data) < pdo.codec.size:
+            return False
+        values = pdo.codec.unpack_from(data)
+        synchronous = pdo.transmission_type <= 240
+        for key, value in zip(pdo.keys, values, strict=True):
+            if key == (ob.CONTROLWORD, 0):
+                self.values[key] = value
+                self.on_controlword(value)
+            elif key[0] in self.target_applied:
+                if synchronous:
+                    self.target_pending[key[0]] = value
+                else:
+                    self.target_applied[key[0]] = value
+            elif key != (0, 0):
+                self.values[key] = value
+        return True
+
+    def on_sync(self) -> list[tuple[int, bytes]]:
+        """A SYNC: the TPDOs due now (sampled now); then synchronous RPDO data takes effect."""
+        self.sync_count += 1
+        frames = self._tpdo_frames()
+        if self.target_pending:
+            self.target_applied.update(self.target_pending)
+            self.target_pending.clear()
+        return frames
+
+    def _tpdo_frames(self) -> list[tuple[int, bytes]]:
+        out = []
+        for pdo in self.tpdos:
+            if not pdo.valid or pdo.codec is None:
+                continue
+            tt = pdo.transmission_type
+            if tt == 0 or tt > 240 or self.sync_count % tt:
+                continue
+            out.append((pdo.cob_id, pdo.codec.pack(*(self._sample(k) for k in pdo.keys))))
+        return out
+
+    def _sample(self, key: tuple[int, int]) -> int:
+        index = key[0]
+        s = self.scaling
+        if index == ob.STATUSWORD:
+            return self.statusword()
+        if index == ob.POSITION_ACTUAL:
+            if self.fault_code == emcy.INCREMENTAL_SENSOR_FAULT:
+                return int(self.values[(ob.POSITION_ACTUAL, 0)])
+            counts = self.position_counts_now
+            self.values[(ob.POSITION_ACTUAL, 0)] = counts
+            return counts
+        if index == ob.VELOCITY_ACTUAL:
+            return round(self.velocity_now / s.rad_per_count)
+        if index == ob.TORQUE_ACTUAL:
+            return round(self.tau / s.nm_per_permille)
+        if index == ob.CURRENT_ACTUAL:
+            return round(self.tau / s.gear_ratio / s.torque_constant * 1e6 / s.rated_current_ma * s.direction)
+        if index == ob.MODES_DISPLAY:
+            return int(self.values[(ob.MODES_DISPLAY, 0)])
+        return 0 if key == (0, 0) else int(self.values[key])
+
+    def motor_torque(self, q: float, dq: float, dt: float) -> float:
+        """The joint torque [N·m] this drive applies over the next ``dt`` [s] (0 with the power off).
+
+        Runs the drive's internal loops and ramps; may change state (ramp finished, following error).
+        """
+        self.q, self.dq = q, dq
+        s = self.scaling
+        limit = int(self.values[(ob.MAX_TORQUE, 0)]) * abs(s.nm_per_permille)
+        tau = 0.0
+        if self.state is State.OPERATION_ENABLED:
+            mode = int(self.values[(ob.MODES_OF_OPERATION, 0)])
+            if mode == OperatingMode.CST:
+                tau = self.target_applied[ob.TARGET_TORQUE] * s.nm_per_permille
+            elif mode == OperatingMode.CSV:
+                tau = self._velocity_loop(self.target_applied[ob.TARGET_VELOCITY] * s.rad_per_count, dt, limit)
+            elif mode == OperatingMode.CSP:
+                tau = self._position_loop(dt, limit)
+        elif self.state in (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE):
+            tau = self._ramp(dt, limit)
+        self.limit_active = abs(tau) > limit
+        self.tau = max(-limit, min(limit, tau)) if self.power_on else 0.0
+        return self.tau
+
+    def _velocity_loop(self, v_ref: float, dt: float, limit: float) -> float:
+        error = v_ref - self.dq
+        tau = self.tuning.kv * error + self.integral
+        if abs(tau) < limit:  # anti-windup: integrate only while unsaturated
+            self.integral += self.tuning.ki * error * dt
+        return tau
+
+    def _position_loop(self, dt: float, limit: float) -> float:
+        s = self.scaling
+        target = s.zero_offset + self.target_applied[ob.TARGET_POSITION] * s.rad_per_count
+        if self.last_target_position is not None and self.sync_period > 0:
+            if target != self.last_target_position:
+                self.position_ff = (target - self.last_target_position) / self.sync_period
+                self.last_target_position = target
+        else:
+            self.last_target_position = target
+        error = target - self.q
+        window = int(self.values[(ob.FOLLOWING_ERROR_WINDOW, 0)])
+        if window != 0xFFFFFFFF and abs(error) > window * abs(s.rad_per_count):
+            self.pending_frames.extend(self.fault(emcy.FOLLOWING_ERROR, register=emcy.REG_GENERIC | emcy.REG_PROFILE))
+            return 0.0
+        return self._velocity_loop(self.tuning.kp * error + self.position_ff, dt, limit)
+
+    def _ramp(self, dt: float, limit: float) -> float:
+        decel = int(self.values[(ob.QUICK_STOP_DECELERATION, 0)]) * abs(self.scaling.rad_per_count)
+        step = decel * dt
+        v = self.ramp_velocity
+        self.ramp_velocity = 0.0 if abs(v) <= step else v - step * (1 if v > 0 else -1)
+        tau = self.tuning.kv * (self.ramp_velocity - self.dq)
+        if self.ramp_velocity == 0.0 and abs(self.dq) < max(step, 1e-3):
+            if self.state is State.FAULT_REACTION_ACTIVE:
+                self.state = State.FAULT
+                self.events.append("transition 14: FAULT")
+            elif int(self.values[(ob.QUICK_STOP_OPTION, 0)]) < 5:
+                self._switch_on_disabled()
+        return tau
+
+    @property
+    def sync_period(self) -> float:
+        return int(self.values[(ob.COMM_CYCLE_PERIOD, 0)]) / 1e6
+
+    # ---- faults -----------------------------------------------------------------------------------------
+    def inject(self, fault: Fault, parameter: float = 0.0) -> list[tuple[int, bytes]]:
+        """Inject a fault; returns the EMCY frame for the drive faults."""
+        self.injected[fault] = parameter
+        self.events.append(f"injected {fault.value}")
+        if fault in FAULT_EMCY:
+            code, register = FAULT_EMCY[fault]
+            return self.fault(code, register=register)
+        return []
+
+    def clear(self, fault: Fault | None = None) -> None:
+        """Remove one injected fault (all when None). A latched drive fault still needs a fault reset."""
+        if fault is None:
+            self.injected.clear()
+        else:
+            self.injected.pop(fault, None)
+
+    comm_changed: bool
+    rpdos: list[_Pdo]
+    tpdos: list[_Pdo]
+    heartbeat_period: float
+    consumer_node: int
+    consumer_time: float

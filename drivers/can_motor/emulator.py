@@ -1,0 +1,435 @@
+"""N emulated CiA-402 drives on one python-can bus, moving the simulated plant of ``drivers.sim_backend``.
+
+One thread receives every frame, dispatches it to the drives (NMT, SYNC, RPDOs, SDO requests, the
+master's heartbeat), runs the timers (heartbeat producers and consumers, delayed TPDOs) and advances the
+plant. Clock policies:
+
+- ``sync``: the plant advances by one cycle period (0x1006, or ``period_s``) at every SYNC, so a run is
+  repeatable and as fast as the master goes (lockstep);
+- ``wall``: the plant follows the monotonic clock, also while the master is silent (so a drive that
+  stops itself by 0x6007 really decelerates the arm).
+
+At a SYNC: the plant advances with the torques in force, each drive samples and sends its TPDOs, then
+synchronous RPDO targets take effect for the next period. Event-driven RPDOs (type 255) take effect on
+receipt. Frames that do not parse (wrong DLC, unknown COB-ID, NMT commands with bad specifiers) are
+counted in ``counters`` and ignored. An exception in the thread is stored in ``error`` and stops it.
+"""
+
+from __future__ import annotations
+
+import heapq
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import can
+import numpy as np
+import pinocchio as pin
+
+from drivers.can_motor import objects as ob
+from drivers.can_motor.config import BusConfig, DeployConfig
+from drivers.can_motor.emulated_drive import DriveTuning, EmulatedDrive, Fault
+from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
+from drivers.sim_backend.plant import Plant
+from hal.types import FloatArray
+
+EmulatorClock = Literal["sync", "wall"]
+
+
+@dataclass
+class Counters:
+    """Frames seen by the emulator."""
+
+    received: int = 0
+    sent: int = 0
+    syncs: int = 0
+    malformed: int = 0  # wrong DLC or content
+    unknown: int = 0  # a COB-ID no emulated node listens to
+    dropped_tpdos: int = 0
+    delayed_tpdos: int = 0
+    send_failures: int = 0
+
+
+@dataclass(order=True)
+class _Delayed:
+    due: float
+    cob_id: int = field(compare=False)
+    data: bytes = field(compare=False)
+
+
+class DriveEmulator:
+    """Emulated drives on a bus.
+
+    Args:
+        bus_config: where to connect (``can.Bus(interface, channel, bitrate)``).
+        drives: the drives, drive i moving plant joint ``drive.joint``.
+        plant: the simulated arm (shared by all drives).
+        period_s: the cycle period [s] used by the ``sync`` clock until the master writes 0x1006.
+        clock: ``"sync"`` or ``"wall"`` (see the module docstring).
+        q0, dq0: the plant's initial state [rad], [rad/s].
+    """
+
+    def __init__(self, bus_config: BusConfig, drives: list[EmulatedDrive], plant: Plant, *, period_s: float,
+                 clock: EmulatorClock = "sync", q0: FloatArray | None = None,
+                 dq0: FloatArray | None = None) -> None:
+        if clock not in ("sync", "wall"):
+            raise ValueError(f"clock must be 'sync' or 'wall', not {clock!r}")
+        self.bus_config = bus_config
+        self.drives = drives
+        self.by_id = {d.id: d for d in drives}
+        self.plant = plant
+        self.period_s = period_s
+        self.clock: EmulatorClock = clock
+        self.counters = Counters()
+        self.error: BaseException | None = None
+        self.bus: can.BusABC | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._calls: queue.Queue[tuple[Callable[[], None], threading.Event]] = queue.Queue()
+        self._delayed: list[_Delayed] = []
+        self._rpdo_map: dict[int, tuple[EmulatedDrive, object]] = {}
+        self._next_heartbeat: dict[int, float] = {}
+        self._wall_origin = 0.0
+        self._brakes = np.ones(plant.n, dtype=bool)
+        self._tau = np.zeros(plant.n)
+        self._first_sync: float | None = None
+        plant.reset(np.zeros(plant.n) if q0 is None else q0, np.zeros(plant.n) if dq0 is None else dq0)
+        plant.set_brakes(True)
+        self._measure()
+
+    # ---- lifecycle ----------------------------------------------------------------------------------------
+    def start(self) -> DriveEmulator:
+        """Connect, send every drive's boot-up message and start the thread."""
+        if self._thread is not None:
+            return self
+        cfg = self.bus_config
+        self.bus = can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate)
+        self._wall_origin = time.monotonic() - self.plant.t
+        now = time.monotonic()
+        for d in self.drives:
+            self._send_all(d, [d.boot_up()])
+            self._next_heartbeat[d.id] = now
+        self._rebuild_rpdo_map()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="exort-drive-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop the thread and disconnect. Idempotent."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        if self.bus is not None:
+            self.bus.shutdown()
+            self.bus = None
+
+    def __enter__(self) -> DriveEmulator:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    # ---- control from other threads ---------------------------------------------------------------------
+    def call(self, fn: Callable[[], None], timeout: float = 2.0) -> None:
+        """Run ``fn`` on the emulator's thread and wait for it (state changes stay single-threaded)."""
+        if self._thread is None:
+            fn()
+            return
+        done = threading.Event()
+        self._calls.put((fn, done))
+        if not done.wait(timeout):
+            raise TimeoutError("the drive emulator's thread did not run the call in time")
+        if self.error is not None:
+            raise RuntimeError("the drive emulator stopped") from self.error
+
+    def inject(self, node: int, fault: Fault | str, parameter: float = 0.0) -> None:
+        """Inject ``fault`` into drive ``node`` (see ``Fault``); ``parameter`` is the number of SYNCs for
+        ``drop_tpdo`` (0: for ever) and the delay [s] for ``delay_tpdo``."""
+        f = Fault(fault)
+        drive = self.by_id[node]
+
+        def act() -> None:
+            self._send_all(drive, drive.inject(f, parameter), force=True)
+
+        self.call(act)
+
+    def clear(self, node: int, fault: Fault | str | None = None) -> None:
+        """Remove an injected fault; a node coming back from bus-off sends EMCY 0x8140."""
+        drive = self.by_id[node]
+        f = None if fault is None else Fault(fault)
+
+        def act() -> None:
+            was_off = Fault.BUS_OFF in drive.injected
+            drive.clear(f)
+            if was_off and Fault.BUS_OFF not in drive.injected:
+                from drivers.can_motor import emcy
+
+                self._send_all(drive, [drive.emcy_frame(emcy.RECOVERED_FROM_BUS_OFF, emcy.REG_COMMUNICATION)])
+
+        self.call(act)
+
+    def power_cycle(self, node: int) -> None:
+        """Switch drive ``node`` off and on: defaults reloaded, boot-up sent."""
+        drive = self.by_id[node]
+
+        def act() -> None:
+            drive.power_on_reset()
+            self._send_all(drive, [drive.boot_up()])
+            self._rebuild_rpdo_map()
+
+        self.call(act)
+
+    @property
+    def seconds_since_first_sync(self) -> float:
+        return 0.0 if self._first_sync is None else time.monotonic() - self._first_sync
+
+    # ---- the thread ---------------------------------------------------------------------------------------
+    def _run(self) -> None:
+        assert self.bus is not None
+        bus = self.bus
+        try:
+            while not self._stop.is_set():
+                now = time.monotonic()
+                timeout = min(self._next_timer(now) - now, 0.005)
+                msg = bus.recv(timeout=max(timeout, 0.0))
+                now = time.monotonic()
+                if msg is not None:
+                    self.counters.received += 1
+                    self._dispatch(msg, now)
+                self._timers(now)
+                while not self._calls.empty():
+                    fn, done = self._calls.get_nowait()
+                    try:
+                        fn()
+                    finally:
+                        done.set()
+        except BaseException as exc:  # stored for the owner: a stopped emulator is a test failure
+            self.error = exc
+            while not self._calls.empty():
+                self._calls.get_nowait()[1].set()
+
+    def _next_timer(self, now: float) -> float:
+        due = now + 0.005
+        if self._delayed:
+            due = min(due, self._delayed[0].due)
+        for d in self.drives:
+            if d.heartbeat_period > 0:
+                due = min(due, self._next_heartbeat.get(d.id, now))
+        if self.clock == "wall":
+            due = min(due, now + self.period_s)
+        return due
+
+    def _timers(self, now: float) -> None:
+        if self.clock == "wall":
+            self._advance_to(now)
+        while self._delayed and self._delayed[0].due <= now:
+            item = heapq.heappop(self._delayed)
+            self._raw_send(item.cob_id, item.data)
+        for d in self.drives:
+            if self._offline(d):
+                continue
+            if d.heartbeat_period > 0 and now >= self._next_heartbeat.get(d.id, now):
+                self._next_heartbeat[d.id] = now + d.heartbeat_period
+                if d.nmt is not NmtState.BOOT_UP:
+                    self._send_all(d, [d.heartbeat()])
+            self._send_all(d, d.check_master(now))
+            self._flush(d)
+
+    def _dispatch(self, msg: can.Message, now: float) -> None:
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+            self.counters.unknown += 1
+            return
+        cob = msg.arbitration_id
+        data = msg.data
+        if cob == ob.NMT_COB:
+            self._on_nmt(data, now)
+        elif cob == ob.SYNC_COB:
+            if len(data) > 1:
+                self.counters.malformed += 1
+            else:
+                self._on_sync(now)
+        elif cob in self._rpdo_map:
+            drive, pdo = self._rpdo_map[cob]
+            if self._offline(drive):
+                return
+            if not drive.on_rpdo(pdo, data):  # type: ignore[arg-type]
+                self.counters.malformed += 1
+            if self.clock == "wall":
+                self._advance_to(now)
+            self._flush(drive)
+        elif 0x601 <= cob <= 0x67F and cob - 0x600 in self.by_id:
+            self._on_sdo(self.by_id[cob - 0x600], msg)
+        elif 0x701 <= cob <= 0x77F:
+            node = cob - 0x700
+            for d in self.drives:
+                if d.consumer_node == node and not self._offline(d):
+                    d.on_master_heartbeat(now)
+        else:
+            self.counters.unknown += 1
+
+    def _on_nmt(self, data: bytearray, now: float) -> None:
+        if len(data) != 2 or data[0] not in tuple(NmtCommand):
+            self.counters.malformed += 1
+            return
+        command, node = data[0], data[1]
+        for d in self.drives:
+            if node in (0, d.id) and not self._offline(d):
+                self._send_all(d, d.on_nmt(command, now))
+                if command in (NmtCommand.RESET_NODE, NmtCommand.RESET_COMMUNICATION):
+                    self._next_heartbeat[d.id] = now + d.heartbeat_period
+        self._rebuild_rpdo_map()
+
+    def _on_sdo(self, drive: EmulatedDrive, msg: can.Message) -> None:
+        if self._offline(drive) or drive.nmt is NmtState.STOPPED:
+            return
+        if len(msg.data) != 8:
+            self.counters.malformed += 1
+            return
+        try:
+            drive.sdo.on_request(msg.arbitration_id, msg.data, msg.timestamp)
+        except Exception:  # canopen's server raises while aborting a request it could not parse
+            self.counters.malformed += 1
+        if drive.comm_changed:
+            drive.build_pdos()
+            self._rebuild_rpdo_map()
+        self._flush(drive)
+
+    def _on_sync(self, now: float) -> None:
+        self.counters.syncs += 1
+        if self._first_sync is None:
+            self._first_sync = now
+        if self.clock == "sync":
+            self._advance(self._period())
+        else:
+            self._advance_to(now)
+        self._measure()
+        for d in self.drives:
+            if self._offline(d) or d.nmt is not NmtState.OPERATIONAL:
+                continue
+            frames = d.on_sync()
+            self._send_tpdos(d, frames, now)
+            self._flush(d)
+
+    def _period(self) -> float:
+        for d in self.drives:
+            if d.sync_period > 0:
+                return d.sync_period
+        return self.period_s
+
+    # ---- plant -----------------------------------------------------------------------------------------
+    def _measure(self) -> None:
+        q, dq = self.plant.measure()
+        for d in self.drives:
+            d.set_measurement(float(q[d.joint]), float(dq[d.joint]))
+
+    def _advance_to(self, now: float) -> None:
+        due = int((now - self._wall_origin) * self.plant.rate_hz)
+        steps = min(due - self.plant.ticks, int(self.plant.rate_hz))  # never catch up more than 1 s
+        if steps > 0:
+            self._advance(steps / self.plant.rate_hz)
+        if due - self.plant.ticks > 0:  # behind by more than the cap: skip ahead
+            self._wall_origin = now - self.plant.t
+
+    def _advance(self, duration: float) -> None:
+        """Advance the plant with the drives' torques: one hold for CST, the plant rate for loops."""
+        plant = self.plant
+        steps = max(1, round(duration * plant.rate_hz))
+        static = all(
+            not d.power_on
+            or (d.state.name == "OPERATION_ENABLED"
+                and int(d.values[(ob.MODES_OF_OPERATION, 0)]) == OperatingMode.CST)
+            for d in self.drives
+        )
+        chunk = steps if static else 1
+        done = 0
+        while done < steps:
+            h = chunk / plant.rate_hz
+            for d in self.drives:
+                j = d.joint
+                self._tau[j] = d.motor_torque(float(plant.q[j]), float(plant.dq[j]), h)
+                self._brakes[j] = not d.power_on
+            if not np.array_equal(self._brakes, plant.brakes):
+                plant.set_brakes(self._brakes)
+            plant.step(self._tau, h)
+            done += chunk
+        for d in self.drives:
+            self._flush(d)
+
+    # ---- sending ----------------------------------------------------------------------------------------
+    def _offline(self, drive: EmulatedDrive) -> bool:
+        return Fault.SILENT in drive.injected or Fault.BUS_OFF in drive.injected
+
+    def _send_tpdos(self, drive: EmulatedDrive, frames: list[tuple[int, bytes]], now: float) -> None:
+        if Fault.DROP_TPDO in drive.injected:
+            left = drive.injected[Fault.DROP_TPDO]
+            self.counters.dropped_tpdos += len(frames)
+            if left == 1:
+                drive.clear(Fault.DROP_TPDO)
+            elif left > 1:
+                drive.injected[Fault.DROP_TPDO] = left - 1
+            return
+        if Fault.DELAY_TPDO in drive.injected:
+            for cob, data in frames:
+                heapq.heappush(self._delayed, _Delayed(now + drive.injected[Fault.DELAY_TPDO], cob, data))
+            self.counters.delayed_tpdos += len(frames)
+            return
+        self._send_all(drive, frames)
+
+    def _flush(self, drive: EmulatedDrive) -> None:
+        if drive.pending_frames:
+            frames, drive.pending_frames = drive.pending_frames, []
+            self._send_all(drive, frames)
+
+    def _send_all(self, drive: EmulatedDrive, frames: list[tuple[int, bytes]], force: bool = False) -> None:
+        if self._offline(drive) and not force:
+            return
+        for cob, data in frames:
+            self._raw_send(cob, data)
+
+    def send_message(self, can_id: int, data: bytes | bytearray) -> None:
+        """The SDO servers' transmit path (canopen calls ``network.send_message``)."""
+        drive = self.by_id.get(can_id - 0x580)
+        if drive is None or not self._offline(drive):
+            self._raw_send(can_id, bytes(data))
+
+    def _raw_send(self, cob_id: int, data: bytes) -> None:
+        if self.bus is None:
+            return
+        try:
+            self.bus.send(can.Message(arbitration_id=cob_id, data=data, is_extended_id=False))
+            self.counters.sent += 1
+        except can.CanError:  # a full transmit queue drops the frame, as a real controller would
+            self.counters.send_failures += 1
+
+    def _rebuild_rpdo_map(self) -> None:
+        table: dict[int, tuple[EmulatedDrive, object]] = {}
+        for d in self.drives:
+            for pdo in d.rpdos:
+                if pdo.valid:
+                    table[pdo.cob_id] = (d, pdo)
+        self._rpdo_map = table
+
+
+def build_emulator(config: DeployConfig, plant: Plant, *, clock: EmulatorClock = "sync",
+                   q0: FloatArray | None = None, bus_config: BusConfig | None = None,
+                   bandwidth_hz: float = 25.0) -> DriveEmulator:
+    """Emulated drives for every drive of a deploy config (same node ids, scalings and EDS files).
+
+    The drives' internal velocity loops are tuned to ``bandwidth_hz`` on the plant's joint inertia at q0.
+    """
+    q = np.zeros(plant.n) if q0 is None else np.asarray(q0, dtype=float)
+    plant.reset(q, np.zeros(plant.n))
+    inertia = np.diag(pin.crba(plant.model, plant.data, q))
+    drives: list[EmulatedDrive] = []
+    emulator = DriveEmulator(bus_config or config.bus, drives, plant, period_s=config.period_s, clock=clock, q0=q)
+    for j, d in enumerate(config.drives):
+        drives.append(EmulatedDrive(d.node_id, j, d.scaling, DriveTuning.for_inertia(float(inertia[j]), bandwidth_hz),
+                                    d.eds, emulator))
+    emulator.by_id = {d.id: d for d in drives}
+    emulator._measure()
+    return emulator

@@ -1,0 +1,736 @@
+"""``CanMotorInterface``: N CiA-402 drives on one python-can bus behind the hal joint interface.
+
+Bring-up (``configure()``), each step with its own timeout and an error naming the node and the step:
+
+1. NMT reset communication, then wait for every drive's boot-up message;
+2. SDO configuration: device type check (0x1000), PDO communication and mapping (0x1400/0x1600/0x1800/
+   0x1A00), heartbeat producer 0x1017 and consumer 0x1016 (the drive watches the master), cycle period
+   0x1006, rated torque 0x6076 and current 0x6075, mode 0x6060, max torque 0x6072, quick stop option
+   0x605A and deceleration 0x6085, abort connection option 0x6007, following error window 0x6065;
+3. NMT start, then wait for every drive's OPERATIONAL heartbeat;
+4. (``activate()``) the CiA-402 enable sequence, shutdown → switch on → enable operation, one transition
+   per cycle through the cyclic exchange, checking the statusword after each;
+5. the cyclic exchange: ``read()`` sends SYNC and collects every drive's TPDOs until all are in or the
+   deadline passes; ``write()`` sends the RPDOs (controlword and target).
+
+SDO and NMT go through the ``canopen`` library (its ``RemoteNode`` SDO client and NMT master) with a
+``can.Notifier`` thread during bring-up only. The cyclic path is single-threaded: the control thread
+receives directly from the bus, so there is no thread hand-off per cycle; it unpacks with precompiled
+``struct`` formats into preallocated arrays. Frames that arrive between cycles (heartbeats, EMCY, error
+frames) are handled at the next ``read()``.
+
+Monitoring, reported per joint in ``JointState.status`` for the safety supervisor:
+
+- ``STALE``: a TPDO missing at the deadline (or arriving late, after the next SYNC was sent);
+- ``COMM_LOST``: no drive heartbeat for ``heartbeat_timeout_ms``, the drive not OPERATIONAL (rebooted),
+  or the controller bus-off;
+- ``DRIVE_FAULT``: statusword FAULT / FAULT REACTION ACTIVE, or an EMCY not yet reset (code 0x0000);
+- ``NOT_ENABLED``, ``BRAKE_ENGAGED`` (power stage off: the drive's brake holds), ``LIMIT`` (statusword bit 11).
+
+The master's own heartbeat (the drives consume it, 0x1016, and react by 0x6007 when it stops) is sent by
+a small keeper thread while the interface is not active, and by ``read()`` itself while active, so that a
+hung control loop stops the heartbeat and the drives stop themselves.
+
+``JointCommand(brake=True)`` (stop categories 0 and 1) sends the configured ``brake_command`` (quick stop,
+disable operation or disable voltage) to every drive; the drives' brakes engage when their power stage
+is off. A later command without ``brake`` re-enables them one transition per cycle. A drive in FAULT is
+re-enabled only after ``reset_faults()`` (a rising edge of controlword bit 7).
+"""
+
+from __future__ import annotations
+
+import struct
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import ClassVar, Literal
+
+import can
+import canopen
+import numpy as np
+from canopen.sdo import SdoAbortedError, SdoCommunicationError
+
+from drivers.can_motor import cia402, emcy
+from drivers.can_motor import objects as ob
+from drivers.can_motor.bus_state import BusMonitor, BusState
+from drivers.can_motor.cia402 import State
+from drivers.can_motor.config import DeployConfig, DriveConfig
+from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
+from drivers.can_motor.pdo import PdoLayout
+from drivers.can_motor.units import UnitTable, nm_to_permille, rad_s_to_cps, rad_to_counts
+from hal.errors import CommTimeoutError, CommunicationError, ConfigError
+from hal.interface import JointInterface
+from hal.types import CommandMode, JointCommand, JointState, JointStatus, WriteStatus
+
+Clock = Literal["wall", "lockstep"]
+
+_BRAKE_WORD = {
+    "quick_stop": cia402.Command.QUICK_STOP.word,
+    "disable_operation": cia402.Command.DISABLE_OPERATION.word,
+    "disable_voltage": cia402.Command.DISABLE_VOLTAGE.word,
+}
+_POWERED = (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
+
+
+@dataclass(frozen=True, slots=True)
+class DriveEvent:
+    """Something a drive or the bus did (EMCY, heartbeat lost or back, reboot, bus state)."""
+
+    t: float  # time.monotonic() [s]
+    node: int  # 0: the bus
+    kind: str  # "emcy", "emcy_reset", "heartbeat_lost", "heartbeat_back", "rebooted", "bus", "estop"
+    text: str
+
+
+@dataclass
+class CycleStats:
+    """Counters of the cyclic path."""
+
+    cycles: int = 0
+    missed_tpdos: int = 0  # TPDOs absent at the deadline
+    missed_cycles: int = 0  # cycles with at least one TPDO absent
+    late_tpdos: int = 0  # TPDOs that arrived after the next SYNC (discarded)
+    malformed: int = 0  # wrong DLC
+    unknown: int = 0  # a COB-ID nobody listens to
+    error_frames: int = 0
+    send_failures: int = 0
+    max_wait_s: float = 0.0  # longest SYNC → last TPDO
+
+
+@dataclass
+class _Tpdo:
+    codec: struct.Struct
+    size: int
+    bit: int
+    slots: tuple[tuple[np.ndarray, int], ...]
+
+
+@dataclass
+class _Rpdo:
+    message: can.Message
+    codec: struct.Struct
+    plan: tuple[int, ...]  # per entry: 0 controlword, 1 target, 2 zero
+    drive: int
+
+
+@dataclass
+class _NodeWatch:
+    last_heartbeat: float = 0.0
+    nmt: int = -1
+    lost: bool = False
+    rebooted: bool = False
+    emcy_active: int = 0  # the last non-reset EMCY code, 0 when reset
+    booted: threading.Event = field(default_factory=threading.Event)
+
+
+class CanMotorInterface(JointInterface):
+    """CiA-402 drives on one bus; one drive per joint, in the config's (= the robot's) joint order.
+
+    Args:
+        config: the deploy configuration (``exort.deploy_config.load_deploy``).
+        joint_names: the robot's joint names; must equal the config's (default: the config's).
+        clock: ``"wall"`` (stamps from the monotonic clock) or ``"lockstep"`` (stamps = cycles × period,
+            for an emulator on the ``sync`` clock).
+        bus: an open python-can bus to use (default: opened from ``config.bus``; closed at shutdown).
+        deadline_s: override of the TPDO deadline after SYNC [s].
+        on_estop: called with True/False when the configured CAN e-stop frame says pressed/released.
+    """
+
+    supported_modes: ClassVar[frozenset[CommandMode]] = frozenset(CommandMode)
+
+    def __init__(self, config: DeployConfig, joint_names: list[str] | None = None, *, clock: Clock = "wall",
+                 bus: can.BusABC | None = None, deadline_s: float | None = None,
+                 on_estop: Callable[[bool], None] | None = None) -> None:
+        names = config.joint_names if joint_names is None else list(joint_names)
+        if names != config.joint_names:
+            raise ConfigError(f"the deploy config's joints {config.joint_names} differ from the robot's {names}",
+                              file=config.source or None, key="drives")
+        if clock not in ("wall", "lockstep"):
+            raise ValueError(f"clock must be 'wall' or 'lockstep', not {clock!r}")
+        super().__init__(names)
+        self.config = config
+        self.clock: Clock = clock
+        self.mode: OperatingMode = config.mode
+        self.command_mode = self.mode.command_mode
+        self.period_s = config.period_s
+        self.deadline_s = config.timeouts.tpdo_deadline * self.period_s if deadline_s is None else deadline_s
+        self.on_estop = on_estop
+        self._own_bus = bus is None
+        self.bus: can.BusABC | None = bus
+        self.units = UnitTable.of([d.scaling for d in config.drives])
+        self.stats = CycleStats()
+        self.bus_monitor = BusMonitor()
+        self.events: deque[DriveEvent] = deque(maxlen=512)
+        self.estop_pressed = False
+        self._watch = [_NodeWatch() for _ in config.drives]
+        self._index = {d.node_id: i for i, d in enumerate(config.drives)}
+        n = self.n
+        # cyclic buffers (drive units), written by the TPDO slots
+        self._statusword = np.zeros(n)
+        self._position = np.zeros(n)
+        self._velocity = np.zeros(n)
+        self._torque = np.zeros(n)
+        self._current = np.zeros(n)
+        self._mode_display = np.zeros(n)
+        self._has_velocity = all(any("velocity" in p.names for p in d.tpdos) for d in config.drives)
+        self._has_torque = all(any("torque" in p.names for p in d.tpdos) for d in config.drives)
+        self._tpdos: dict[int, _Tpdo] = {}
+        self._rpdos: list[_Rpdo] = []
+        self._all_bits = 0
+        self._build_cyclic()
+        self._controlword = np.zeros(n, dtype=np.int64)
+        self._prev_controlword = np.zeros(n, dtype=np.int64)
+        self._states: list[State | None] = [None] * n
+        self._fault_reset = [False] * n
+        self._sync = can.Message(arbitration_id=ob.SYNC_COB, data=b"", is_extended_id=False)
+        self._heartbeat = can.Message(arbitration_id=ob.heartbeat_cob(config.master.node_id),
+                                      data=bytearray((int(NmtState.OPERATIONAL),)), is_extended_id=False)
+        self._heartbeat_period = config.master.heartbeat_ms / 1000.0
+        self._next_heartbeat = 0.0
+        self._keeper: threading.Thread | None = None
+        self._keeper_stop = threading.Event()
+        self._network: canopen.Network | None = None
+        self._sync_wall = 0.0
+        self._last_q = np.zeros(n)
+        self._last_dq = np.zeros(n)
+        self._last_stamp_ns = 0
+        self._have_sample = False
+        self.state = JointState.zeros(n)
+        self._targets = np.zeros(n)
+
+    # ---- set-up of the cyclic tables ----------------------------------------------------------------------
+    def _build_cyclic(self) -> None:
+        buffers = {
+            "statusword": self._statusword, "position": self._position, "velocity": self._velocity,
+            "torque": self._torque, "current": self._current, "mode_display": self._mode_display,
+        }
+        bit = 1
+        for i, d in enumerate(self.config.drives):
+            for p in d.tpdos:
+                slots = tuple((buffers[name], i) for name in p.names)
+                self._tpdos[p.cob_id] = _Tpdo(p.codec, p.size, bit, slots)
+                self._all_bits |= bit
+                bit <<= 1
+            for p in d.rpdos:
+                plan = tuple(0 if e.name == "controlword" else 1 if e.name.startswith("target") else 2
+                             for e in p.entries)
+                msg = can.Message(arbitration_id=p.cob_id, data=bytearray(p.size), is_extended_id=False)
+                self._rpdos.append(_Rpdo(msg, p.codec, plan, i))
+        self._service: dict[int, Callable[[can.Message, float], None]] = {}
+        for i, d in enumerate(self.config.drives):
+            self._service[ob.heartbeat_cob(d.node_id)] = self._heartbeat_handler(i)
+            self._service[ob.emcy_cob(d.node_id)] = self._emcy_handler(i)
+            self._service[ob.sdo_tx_cob(d.node_id)] = self._ignore
+        self._service[ob.NMT_COB] = self._ignore
+        self._service[ob.SYNC_COB] = self._ignore
+        self._service[ob.heartbeat_cob(self.config.master.node_id)] = self._ignore
+        if self.config.estop is not None:
+            self._service[self.config.estop.cob_id] = self._estop_handler
+
+    # ---- frame handlers (cyclic path and bring-up) --------------------------------------------------------
+    def _ignore(self, msg: can.Message, now: float) -> None:
+        return None
+
+    def _heartbeat_handler(self, i: int) -> Callable[[can.Message, float], None]:
+        watch = self._watch[i]
+        node = self.config.drives[i].node_id
+
+        def on_heartbeat(msg: can.Message, now: float) -> None:
+            if len(msg.data) != 1:
+                self.stats.malformed += 1
+                return
+            state = msg.data[0] & 0x7F
+            if state == NmtState.BOOT_UP:
+                if watch.nmt == NmtState.OPERATIONAL:
+                    watch.rebooted = True
+                    self.events.append(DriveEvent(now, node, "rebooted", f"node {node} sent a boot-up message"))
+                watch.booted.set()
+            if watch.lost:
+                watch.lost = False
+                self.events.append(DriveEvent(now, node, "heartbeat_back", f"node {node}: heartbeat back"))
+            watch.nmt = state
+            watch.last_heartbeat = now
+
+        return on_heartbeat
+
+    def _emcy_handler(self, i: int) -> Callable[[can.Message, float], None]:
+        watch = self._watch[i]
+        node = self.config.drives[i].node_id
+
+        def on_emcy(msg: can.Message, now: float) -> None:
+            event = emcy.decode_emcy(node, msg.data, msg.timestamp)
+            if event is None:
+                self.stats.malformed += 1
+                return
+            if event.is_reset:
+                watch.emcy_active = 0
+                self.events.append(DriveEvent(now, node, "emcy_reset", str(event)))
+            else:
+                watch.emcy_active = event.code
+                self.events.append(DriveEvent(now, node, "emcy", str(event)))
+
+        return on_emcy
+
+    def _estop_handler(self, msg: can.Message, now: float) -> None:
+        assert self.config.estop is not None
+        pressed = bytes(msg.data) == self.config.estop.payload
+        if pressed != self.estop_pressed:
+            self.estop_pressed = pressed
+            self.events.append(DriveEvent(now, 0, "estop", "CAN e-stop " + ("pressed" if pressed else "released")))
+            if self.on_estop is not None:
+                self.on_estop(pressed)
+
+    def _on_frame(self, msg: can.Message, now: float) -> int:
+        """Handle one received frame; returns the TPDO's bit when it is a fresh TPDO, else 0."""
+        if msg.is_error_frame:
+            self.stats.error_frames += 1
+            before = self.bus_monitor.state
+            after = self.bus_monitor.on_error_frame(msg.arbitration_id, msg.data)
+            if after is not before:
+                self.events.append(DriveEvent(now, 0, "bus", f"CAN controller {before.name} -> {after.name}"))
+            return 0
+        tpdo = self._tpdos.get(msg.arbitration_id)
+        if tpdo is not None:
+            if len(msg.data) != tpdo.size:
+                self.stats.malformed += 1
+                return 0
+            if msg.timestamp < self._sync_wall:
+                self.stats.late_tpdos += 1
+                return 0
+            for (buffer, i), value in zip(tpdo.slots, tpdo.codec.unpack_from(msg.data), strict=True):
+                buffer[i] = value
+            return tpdo.bit
+        handler = self._service.get(msg.arbitration_id)
+        if handler is None or msg.is_remote_frame:
+            self.stats.unknown += 1
+        else:
+            handler(msg, now)
+        return 0
+
+    def _send(self, msg: can.Message) -> bool:
+        assert self.bus is not None
+        try:
+            self.bus.send(msg)
+        except can.CanError:
+            self.stats.send_failures += 1
+            before = self.bus_monitor.state
+            self.bus_monitor.on_send(False)
+            if self.bus_monitor.state is not before:
+                self.events.append(DriveEvent(time.monotonic(), 0, "bus", "CAN sends failing: BUS_OFF"))
+            return False
+        self.bus_monitor.on_send(True)
+        return True
+
+    # ---- bring-up ---------------------------------------------------------------------------------------
+    def _fail(self, drive: DriveConfig, step: str, what: str, timeout: bool = False) -> CommunicationError:
+        where = f"{self.config.source}: " if self.config.source else ""
+        message = f"{where}{drive.label}: bring-up step {step}: {what}"
+        return CommTimeoutError(message) if timeout else CommunicationError(message)
+
+    def _configure(self) -> None:
+        cfg = self.config
+        if self.bus is None:
+            try:
+                self.bus = can.Bus(interface=cfg.bus.interface, channel=cfg.bus.channel, bitrate=cfg.bus.bitrate)
+            except (can.CanError, OSError, ValueError) as exc:
+                raise CommunicationError(
+                    f"{cfg.source or 'deploy config'}: cannot open CAN bus {cfg.bus.interface}/{cfg.bus.channel}: {exc}"
+                ) from None
+        network = canopen.Network(self.bus)
+        nodes = []
+        for d in cfg.drives:
+            node = canopen.RemoteNode(d.node_id, str(d.eds))
+            node.sdo.RESPONSE_TIMEOUT = cfg.timeouts.sdo
+            node.sdo.MAX_RETRIES = 1
+            network.add_node(node)
+            nodes.append(node)
+        self._network = network
+        notifier = can.Notifier(self.bus, [_Forward(self, network)], timeout=0.01)
+        try:
+            self._reset_and_boot()
+            self._start_keeper()
+            for d, node in zip(cfg.drives, nodes, strict=True):
+                self._configure_drive(d, node)
+            self._start_nodes()
+        except BaseException:
+            self._stop_keeper()
+            raise
+        finally:
+            notifier.stop(timeout=1.0)
+        self._read_states_after_start()
+
+    def _reset_and_boot(self) -> None:
+        cfg = self.config
+        for w in self._watch:
+            w.booted.clear()
+        for d in cfg.drives:
+            self._send(can.Message(arbitration_id=ob.NMT_COB, data=bytes((NmtCommand.RESET_COMMUNICATION, d.node_id)),
+                                   is_extended_id=False))
+        deadline = time.monotonic() + cfg.timeouts.boot
+        for d, w in zip(cfg.drives, self._watch, strict=True):
+            if not w.booted.wait(max(0.0, deadline - time.monotonic())):
+                raise self._fail(d, "1 (NMT reset communication)",
+                                 f"no boot-up message within {cfg.timeouts.boot:g} s (is the drive powered, "
+                                 f"its node id {d.node_id} and the bitrate {cfg.bus.bitrate} right?)", timeout=True)
+
+    def _configure_drive(self, d: DriveConfig, node: canopen.RemoteNode) -> None:
+        step = "2 (SDO configuration)"
+
+        def write(index: int, sub: int, fmt: str, value: int, what: str) -> None:
+            try:
+                node.sdo.download(index, sub, struct.pack("<" + fmt, value))
+            except SdoAbortedError as exc:
+                raise self._fail(d, step, f"writing 0x{index:04X}:{sub:02X} ({what}) = 0x{value & 0xFFFFFFFF:X} "
+                                          f"was refused: SDO abort {exc}") from None
+            except SdoCommunicationError:
+                raise self._fail(d, step, f"writing 0x{index:04X}:{sub:02X} ({what}): no SDO response within "
+                                          f"{self.config.timeouts.sdo:g} s", timeout=True) from None
+
+        try:
+            device_type = struct.unpack("<I", node.sdo.upload(ob.DEVICE_TYPE, 0)[:4].ljust(4, b"\0"))[0]
+        except SdoAbortedError as exc:
+            raise self._fail(d, step, f"reading 0x1000 (device type) was refused: SDO abort {exc}") from None
+        except SdoCommunicationError:
+            raise self._fail(d, step, f"reading 0x1000 (device type): no SDO response within "
+                                      f"{self.config.timeouts.sdo:g} s", timeout=True) from None
+        if device_type & 0xFFFF != ob.PROFILE_402:
+            raise self._fail(d, step, f"0x1000 device type 0x{device_type:08X} is not a CiA 402 drive")
+        for comm, mapping, layouts in ((ob.RPDO_COMM, ob.RPDO_MAP, d.rpdos), (ob.TPDO_COMM, ob.TPDO_MAP, d.tpdos)):
+            kind = "RPDO" if comm == ob.RPDO_COMM else "TPDO"
+            for k in range(4):
+                default_cob = (ob.rpdo_cob if comm == ob.RPDO_COMM else ob.tpdo_cob)(d.node_id, k)
+                p: PdoLayout | None = layouts[k] if k < len(layouts) else None
+                cob = p.cob_id if p is not None else default_cob
+                write(comm + k, 1, "I", cob | ob.PDO_INVALID, f"{kind}{k + 1} COB-ID, invalid")
+                if p is None:
+                    continue
+                write(mapping + k, 0, "B", 0, f"{kind}{k + 1} mapping count")
+                for sub, entry in enumerate(p.entries, start=1):
+                    write(mapping + k, sub, "I", entry.mapping, f"{kind}{k + 1} mapping entry {sub}: {entry.name}")
+                write(mapping + k, 0, "B", len(p.entries), f"{kind}{k + 1} mapping count")
+                write(comm + k, 2, "B", p.transmission_type, f"{kind}{k + 1} transmission type")
+                write(comm + k, 1, "I", cob, f"{kind}{k + 1} COB-ID")
+        s = d.scaling
+        master = self.config.master
+        write(ob.PRODUCER_HEARTBEAT, 0, "H", d.heartbeat_ms, "producer heartbeat time [ms]")
+        write(ob.CONSUMER_HEARTBEAT, 1, "I", master.node_id << 16 | master.drive_consumer_ms,
+              f"consumer heartbeat: master node {master.node_id}, {master.drive_consumer_ms} ms")
+        write(ob.COMM_CYCLE_PERIOD, 0, "I", round(self.period_s * 1e6), "communication cycle period [µs]")
+        write(ob.RATED_TORQUE, 0, "I", s.rated_torque_mnm, "motor rated torque [mN·m]")
+        write(ob.RATED_CURRENT, 0, "I", s.rated_current_ma, "motor rated current [mA]")
+        write(ob.MODES_OF_OPERATION, 0, "b", int(d.mode), f"modes of operation ({d.mode.name})")
+        write(ob.MAX_TORQUE, 0, "H", d.max_torque_permille, "max torque [‰]")
+        write(ob.QUICK_STOP_OPTION, 0, "h", d.quick_stop_option, "quick stop option code")
+        write(ob.QUICK_STOP_DECELERATION, 0, "I", round(d.quick_stop_deceleration / abs(s.rad_per_count)),
+              "quick stop deceleration [counts/s²]")
+        write(ob.ABORT_CONNECTION_OPTION, 0, "h", d.abort_connection_option, "abort connection option code")
+        write(ob.FOLLOWING_ERROR_WINDOW, 0, "I", round(d.following_error_window / abs(s.rad_per_count)),
+              "following error window [counts]")
+
+    def _start_nodes(self) -> None:
+        cfg = self.config
+        for w in self._watch:
+            w.nmt = -1
+        for d in cfg.drives:
+            self._send(can.Message(arbitration_id=ob.NMT_COB, data=bytes((NmtCommand.START, d.node_id)),
+                                   is_extended_id=False))
+        deadline = time.monotonic() + cfg.timeouts.nmt_start
+        for d, w in zip(cfg.drives, self._watch, strict=True):
+            while w.nmt != NmtState.OPERATIONAL:
+                if time.monotonic() > deadline:
+                    raise self._fail(d, "3 (NMT start)", f"no OPERATIONAL heartbeat within "
+                                     f"{cfg.timeouts.nmt_start:g} s (last NMT state {w.nmt:#x})", timeout=True)
+                time.sleep(0.001)
+        now = time.monotonic()
+        for w in self._watch:
+            w.last_heartbeat = now
+            w.rebooted = False
+            w.lost = False
+
+    def _read_states_after_start(self) -> None:
+        self._exchange()
+        self._have_sample = False
+        self._read()
+
+    # ---- master heartbeat -------------------------------------------------------------------------------------
+    def _start_keeper(self) -> None:
+        if self._keeper is not None or self._heartbeat_period <= 0:
+            return
+        self._keeper_stop.clear()
+
+        def keep() -> None:
+            while not self._keeper_stop.wait(self._heartbeat_period):
+                self._send(self._heartbeat)
+
+        self._send(self._heartbeat)
+        self._keeper = threading.Thread(target=keep, name="exort-can-heartbeat", daemon=True)
+        self._keeper.start()
+
+    def _stop_keeper(self) -> None:
+        if self._keeper is not None:
+            self._keeper_stop.set()
+            self._keeper.join(timeout=1.0)
+            self._keeper = None
+
+    # ---- cyclic exchange --------------------------------------------------------------------------------
+    def _exchange(self) -> int:
+        """SYNC, then receive until every TPDO is in or the deadline passes; returns the bits received."""
+        assert self.bus is not None
+        bus = self.bus
+        t0 = time.monotonic()
+        if self._keeper is None and self._heartbeat_period > 0 and t0 >= self._next_heartbeat:
+            self._send(self._heartbeat)
+            self._next_heartbeat = t0 + self._heartbeat_period
+        self._sync_wall = time.time()
+        self._send(self._sync)
+        deadline = t0 + self.deadline_s
+        got = 0
+        last = t0
+        while got != self._all_bits:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            msg = bus.recv(remaining)
+            if msg is None:
+                break
+            last = time.monotonic()
+            got |= self._on_frame(msg, last)
+        if got == self._all_bits:  # take what else is queued (heartbeats, EMCY) without waiting
+            while True:
+                msg = bus.recv(0.0)
+                if msg is None:
+                    break
+                got |= self._on_frame(msg, time.monotonic())
+        self.stats.max_wait_s = max(self.stats.max_wait_s, last - t0)
+        return got
+
+    def _read(self) -> JointState:
+        got = self._exchange()
+        now = time.monotonic()
+        stats = self.stats
+        stats.cycles += 1
+        n = self.n
+        status = np.zeros(n, dtype=np.uint32)
+        missing = self._all_bits & ~got
+        if missing:
+            stats.missed_cycles += 1
+            stats.missed_tpdos += bin(missing).count("1")
+            for tpdo in self._tpdos.values():
+                if missing & tpdo.bit:
+                    status[tpdo.slots[0][1]] |= JointStatus.STALE
+        bus_off = self.bus_monitor.state is BusState.BUS_OFF
+        hb_timeout = [d.heartbeat_timeout_ms / 1000.0 for d in self.config.drives]
+        for i, w in enumerate(self._watch):
+            if w.last_heartbeat and now - w.last_heartbeat > hb_timeout[i] and not w.lost:
+                w.lost = True
+                node = self.config.drives[i].node_id
+                self.events.append(DriveEvent(now, node, "heartbeat_lost",
+                                              f"node {node}: no heartbeat for {hb_timeout[i] * 1000:.0f} ms"))
+            if w.lost or bus_off or w.rebooted or w.nmt != NmtState.OPERATIONAL:
+                status[i] |= JointStatus.COMM_LOST
+            if w.emcy_active:
+                status[i] |= JointStatus.DRIVE_FAULT
+            sw = int(self._statusword[i])
+            state = cia402.decode_statusword(sw)
+            self._states[i] = state
+            if state is State.FAULT or state is State.FAULT_REACTION_ACTIVE:
+                status[i] |= JointStatus.DRIVE_FAULT
+            if state is not State.OPERATION_ENABLED:
+                status[i] |= JointStatus.NOT_ENABLED
+            if state not in _POWERED:
+                status[i] |= JointStatus.BRAKE_ENGAGED
+            if sw & cia402.SW_INTERNAL_LIMIT:
+                status[i] |= JointStatus.LIMIT
+            if state is not State.FAULT:
+                self._fault_reset[i] = False
+        u = self.units
+        q = u.zero_offset + self._position * u.rad_per_count
+        stamp = (stats.cycles * round(self.period_s * 1e9) if self.clock == "lockstep"
+                 else time.monotonic_ns())
+        dt = (stamp - self._last_stamp_ns) / 1e9 if self._have_sample else self.period_s
+        if self._has_velocity:
+            dq = self._velocity * u.rad_per_count
+        elif self._have_sample and dt > 0:
+            dq = (q - self._last_q) / dt
+        else:
+            dq = np.zeros(n)
+        ddq = (dq - self._last_dq) / dt if self._have_sample and dt > 0 else np.zeros(n)
+        tau = self._torque * u.nm_per_permille if self._has_torque else np.zeros(n)
+        self._last_q, self._last_dq, self._last_stamp_ns, self._have_sample = q, dq, stamp, True
+        self.state = JointState(q, dq, ddq, tau, stamp, status)
+        return self.state
+
+    def _write(self, command: JointCommand) -> WriteStatus:
+        n = self.n
+        cw = self._controlword
+        if command.brake:
+            cw[:] = _BRAKE_WORD[self.config.brake_command]
+            targets = self._hold_targets()
+        else:
+            if command.mode is not self.command_mode:
+                raise ValueError(f"this interface drives its joints in {self.mode.name} "
+                                 f"({self.command_mode.value} commands), not {command.mode.value}")
+            for i in range(n):
+                cw[i] = self._enable_word(i)
+            targets = self._targets_from(command.values)
+        ok = self._send_rpdos(targets)
+        return WriteStatus.OK if ok else WriteStatus.DRIVER_ERROR
+
+    def _enable_word(self, i: int) -> int:
+        """The controlword that moves drive i one transition towards OPERATION ENABLED."""
+        state = self._states[i]
+        if state is None or state is State.OPERATION_ENABLED:
+            return cia402.Command.ENABLE_OPERATION.word
+        if state is State.FAULT:
+            if not self._fault_reset[i]:
+                return cia402.Command.DISABLE_VOLTAGE.word
+            return 0 if self._prev_controlword[i] & cia402.CW_FAULT_RESET else cia402.Command.FAULT_RESET.word
+        t = cia402.next_transition(state, State.OPERATION_ENABLED)
+        return cia402.Command.DISABLE_VOLTAGE.word if t is None or t.command is None else t.command.word
+
+    def _targets_from(self, values: np.ndarray) -> np.ndarray:
+        u = self.units
+        if self.mode is OperatingMode.CST:
+            return nm_to_permille(values, u.nm_per_permille)
+        if self.mode is OperatingMode.CSV:
+            return rad_s_to_cps(values, u.rad_per_count)
+        return rad_to_counts(values, u.rad_per_count, u.zero_offset)
+
+    def _hold_targets(self) -> np.ndarray:
+        """Targets that do nothing: zero torque or velocity, the measured position (CSP)."""
+        if self.mode is OperatingMode.CSP:
+            return self._position.copy()
+        return np.zeros(self.n)
+
+    def _send_rpdos(self, targets: np.ndarray) -> bool:
+        ok = True
+        cw = self._controlword
+        for r in self._rpdos:
+            i = r.drive
+            values = [int(cw[i]) if kind == 0 else int(targets[i]) if kind == 1 else 0 for kind in r.plan]
+            r.codec.pack_into(r.message.data, 0, *values)
+            ok = self._send(r.message) and ok
+        self._prev_controlword[:] = cw
+        return ok
+
+    # ---- lifecycle ----------------------------------------------------------------------------------------
+    def _activate(self) -> None:
+        """The enable sequence: one transition per cycle, each checked in the statusword within its timeout."""
+        timeout = self.config.timeouts.enable_step
+        since = [time.monotonic()] * self.n
+        last: list[State | None] = list(self._states)
+        next_cycle = time.monotonic()
+        while True:
+            self._read()
+            now = time.monotonic()
+            pending = False
+            for i, d in enumerate(self.config.drives):
+                state = self._states[i]
+                if state is not last[i]:
+                    since[i], last[i] = now, state
+                if state is State.OPERATION_ENABLED:
+                    continue
+                pending = True
+                if state is State.FAULT:
+                    self._fault_reset[i] = True
+                if now - since[i] > timeout:
+                    raise CommTimeoutError(self._enable_failure(i, d, state, timeout))
+            if not pending:
+                break
+            for i in range(self.n):
+                self._controlword[i] = self._enable_word(i)
+            self._send_rpdos(self._hold_targets())
+            next_cycle += self.period_s
+            time.sleep(max(0.0, next_cycle - time.monotonic()))
+        self._stop_keeper()
+        self._next_heartbeat = 0.0
+
+    def _enable_failure(self, i: int, d: DriveConfig, state: State | None, timeout: float) -> str:
+        where = f"{self.config.source}: " if self.config.source else ""
+        if state is None:
+            return f"{where}{d.label}: bring-up step 4 (enable): no TPDO with a valid statusword for {timeout:g} s"
+        t = cia402.next_transition(state, State.OPERATION_ENABLED)
+        step = f"transition {t.number} ({t.command.name.lower().replace('_', ' ')})" if t and t.command else "enable"
+        text = f"{where}{d.label}: bring-up step 4 (enable), {step}: statusword 0x{int(self._statusword[i]):04X} "
+        text += f"still {state.label} after {timeout:g} s"
+        if self._watch[i].emcy_active:
+            text += f"; last EMCY 0x{self._watch[i].emcy_active:04X}"
+            for e in reversed(self.events):
+                if e.node == d.node_id and e.kind == "emcy":
+                    text += f" ({e.text})"
+                    break
+        return text
+
+    def _deactivate(self) -> None:
+        """Torque off with brakes: the brake command to every drive until none has its power stage on."""
+        self._start_keeper()
+        deadline = time.monotonic() + max(self.config.timeouts.enable_step, 2.0)
+        while True:
+            self._controlword[:] = _BRAKE_WORD[self.config.brake_command]
+            self._send_rpdos(self._hold_targets())
+            self._read()
+            if all(s not in _POWERED for s in self._states) or time.monotonic() > deadline:
+                break
+            time.sleep(self.period_s)
+
+    def _shutdown(self) -> None:
+        self._stop_keeper()
+        if self.bus is not None:
+            if self.lifecycle.value != "unconfigured":
+                for d in self.config.drives:
+                    self._send(can.Message(arbitration_id=ob.NMT_COB,
+                                           data=bytes((NmtCommand.ENTER_PRE_OPERATIONAL, d.node_id)),
+                                           is_extended_id=False))
+            if self._own_bus:
+                self.bus.shutdown()
+            self.bus = None
+
+    # ---- operator actions (not real-time) --------------------------------------------------------------------
+    def reset_faults(self) -> None:
+        """Ask every drive in FAULT for a fault reset (rising edge of controlword bit 7) at the next writes."""
+        for i, s in enumerate(self._states):
+            if s is State.FAULT:
+                self._fault_reset[i] = True
+        for w in self._watch:
+            w.rebooted = False
+
+    def drive_states(self) -> dict[str, str]:
+        """Joint → CiA-402 state name, as last read."""
+        return {name: (s.label if s is not None else "unknown") for name, s in zip(self.joint_names, self._states,
+                                                                                  strict=True)}
+
+    def summary(self) -> dict[str, object]:
+        """Counters and recent events for a session summary."""
+        s = self.stats
+        return {
+            "cycles": s.cycles, "missed_tpdos": s.missed_tpdos, "missed_cycles": s.missed_cycles,
+            "late_tpdos": s.late_tpdos, "malformed_frames": s.malformed, "unknown_frames": s.unknown,
+            "error_frames": s.error_frames, "send_failures": s.send_failures,
+            "max_tpdo_wait_ms": round(s.max_wait_s * 1e3, 3), "bus_state": self.bus_monitor.state.name,
+            "worst_bus_state": self.bus_monitor.worst.name, "drive_states": self.drive_states(),
+            "events": [f"{e.kind}: {e.text}" for e in self.events],
+        }
+
+
+class _Forward(can.Listener):
+    """Bring-up only: frames to the driver's handlers and to canopen (SDO responses, heartbeats)."""
+
+    def __init__(self, driver: CanMotorInterface, network: canopen.Network) -> None:
+        self.driver = driver
+        self.network = network
+
+    def on_message_received(self, msg: can.Message) -> None:
+        now = time.monotonic()
+        if msg.is_error_frame:
+            self.driver._on_frame(msg, now)
+            return
+        handler = self.driver._service.get(msg.arbitration_id)
+        if handler is not None:
+            handler(msg, now)
+        if not msg.is_remote_frame:
+            self.network.notify(msg.arbitration_id, msg.data, msg.timestamp)
+
+    def stop(self) -> None:
+        return None

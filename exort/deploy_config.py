@@ -1,0 +1,233 @@
+"""Loading ``configs/deploy/*.yaml`` into ``drivers.can_motor.config.DeployConfig``.
+
+Every key goes through ``exort.config.Section``: a typo, a wrong type or a bad value is one line naming
+the file and the key. ``drive_defaults`` holds keys that every entry of ``drives`` may override. The
+loader also checks what the driver cannot: unique node ids, heartbeat timeouts longer than the
+heartbeat periods, one operating mode for all drives, PDO layouts that fit a frame, and (unless told
+not to) that the bus load fits the configured share. Start-up only.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from drivers.can_motor.config import (
+    COMPACT_RPDO,
+    COMPACT_TPDO,
+    EDS_DIR,
+    BusConfig,
+    DeployConfig,
+    DriveConfig,
+    EStopConfig,
+    MasterConfig,
+    Timeouts,
+    pdo_layouts,
+)
+from drivers.can_motor.objects import OperatingMode
+from drivers.can_motor.units import JointScaling
+from exort.config import Section, read_yaml
+from exort.paths import resolve
+from hal.errors import ConfigError
+
+BITRATES = (125_000, 250_000, 500_000, 800_000, 1_000_000)
+_T = Timeouts()  # the defaults
+INTERFACES = ("socketcan", "virtual", "pcan", "kvaser", "slcan", "ixxat", "vector", "gs_usb")
+
+
+def load_deploy(path: str | Path, *, enforce_bus_load: bool = True,
+                joint_names: list[str] | None = None) -> DeployConfig:
+    """Load a deploy config (a path, or a name in ``configs/deploy/``).
+
+    Args:
+        enforce_bus_load: refuse a config whose bus load at its rate exceeds ``bus.max_load``.
+        joint_names: the robot's joints; the drives must name exactly these, in this order.
+
+    Raises:
+        ConfigError: naming the file and the key.
+    """
+    p = resolve(path, "deploy")
+    file = str(p)
+    top = Section(read_yaml(p), file)
+    name = top.take("name", str, p.stem)
+    top.take("description", str, "")
+    bus = _bus(top.section("bus"))
+    rate = top.number("rate_hz", lo=1.0, hi=10_000.0)
+    brake = top.choice("brake_command", ("quick_stop", "disable_operation", "disable_voltage"), "quick_stop")
+    master = _master(top.section("master", {}))
+    timeouts = _timeouts(top.section("timeouts", {}))
+    estop = _estop(top.section("estop")) if top.has("estop") else None
+    defaults = top.section("drive_defaults", {})
+    drive_secs = top.sections("drives")
+    top.done()
+    if not drive_secs:
+        raise ConfigError("at least one drive is needed", file=file, key="drives")
+    drives = tuple(_drive(sec, defaults, p.parent) for sec in drive_secs)
+    defaults.done()
+    _check(file, drives, master)
+    config = DeployConfig(name=name, bus=bus, rate_hz=rate, drives=drives, master=master, timeouts=timeouts,
+                          brake_command=brake, estop=estop, source=file)  # type: ignore[arg-type]
+    if joint_names is not None and config.joint_names != list(joint_names):
+        raise ConfigError(f"drives name joints {config.joint_names}; the robot's are {list(joint_names)} "
+                          "(same names, same order)", file=file, key="drives")
+    if enforce_bus_load:
+        from exort.busload import plan_bus_load
+
+        plan = plan_bus_load(config)
+        if not plan.fits:
+            raise ConfigError(plan.refusal() + " (see `exort check`)", file=file, key="rate_hz")
+    return config
+
+
+def _bus(sec: Section) -> BusConfig:
+    interface = sec.choice("interface", INTERFACES)
+    channel = sec.take("channel", (str, int))
+    bitrate = sec.take("bitrate", int, 1_000_000)
+    if bitrate not in BITRATES:
+        raise sec.error("bitrate", f"{bitrate} is not a CANopen bitrate ({', '.join(map(str, BITRATES))})")
+    max_load = sec.number("max_load", 0.70, lo=0.05, hi=1.0)
+    sec.done()
+    return BusConfig(interface=interface, channel=str(channel), bitrate=bitrate, max_load=max_load)
+
+
+def _master(sec: Section) -> MasterConfig:
+    node_id = sec.take("node_id", int, 0x7F)
+    if not 1 <= node_id <= 127:
+        raise sec.error("node_id", f"{node_id} is not a node id (1-127)")
+    hb = sec.take("heartbeat_ms", int, 20)
+    consumer = sec.take("drive_consumer_ms", int, 100)
+    if not 1 <= hb <= 65535:
+        raise sec.error("heartbeat_ms", f"{hb} ms is outside 1-65535")
+    if not hb < consumer <= 65535:
+        raise sec.error("drive_consumer_ms", f"{consumer} ms must exceed the master's heartbeat_ms ({hb}) "
+                                             "or every drive would declare the master lost")
+    sec.done()
+    return MasterConfig(node_id=node_id, heartbeat_ms=hb, drive_consumer_ms=consumer)
+
+
+def _timeouts(sec: Section) -> Timeouts:
+    t = Timeouts(
+        boot=sec.number("boot", _T.boot, lo=0.01, hi=60.0),
+        sdo=sec.number("sdo", _T.sdo, lo=0.001, hi=10.0),
+        nmt_start=sec.number("nmt_start", _T.nmt_start, lo=0.01, hi=60.0),
+        enable_step=sec.number("enable_step", _T.enable_step, lo=0.001, hi=10.0),
+        tpdo_deadline=sec.number("tpdo_deadline", _T.tpdo_deadline, lo=0.05, hi=1.0),
+    )
+    sec.done()
+    return t
+
+
+def _estop(sec: Section) -> EStopConfig:
+    cob = sec.take("cob_id", int)
+    payload = sec.take("payload", list)
+    sec.done()
+    if not 0 < cob <= 0x7FF:
+        raise sec.error("cob_id", f"0x{cob:X} is not an 11-bit COB-ID")
+    if len(payload) > 8 or not all(isinstance(b, int) and 0 <= b <= 255 for b in payload):
+        raise sec.error("payload", "expected up to 8 bytes (integers 0-255)")
+    return EStopConfig(cob_id=cob, payload=bytes(payload))
+
+
+class _Merged:
+    """A drive's key from its own section, else from ``drive_defaults``."""
+
+    def __init__(self, own: Section, defaults: Section) -> None:
+        self.own = own
+        self.defaults = defaults
+
+    def pick(self, name: str) -> Section:
+        if self.own.has(name):
+            if self.defaults.has(name):
+                self.defaults.take(name, object)  # overridden here: not an unknown key of the defaults
+            return self.own
+        return self.defaults if self.defaults.has(name) else self.own
+
+    def take(self, name: str, kind: Any, *default: Any) -> Any:
+        return self.pick(name).take(name, kind, *default)
+
+    def number(self, name: str, *default: Any, lo: float = float("-inf"), hi: float = float("inf")) -> float:
+        return self.pick(name).number(name, *default, lo=lo, hi=hi)
+
+    def error(self, name: str, message: str) -> ConfigError:
+        return self.pick(name).error(name, message)
+
+
+def _drive(sec: Section, defaults: Section, base: Path) -> DriveConfig:
+    m = _Merged(sec, defaults)
+    joint = sec.take("joint", str)
+    node_id = sec.take("node_id", int)
+    if not 1 <= node_id <= 127:
+        raise sec.error("node_id", f"{node_id} is not a node id (1-127)")
+    mode_name = m.take("mode", str, "CST")
+    if mode_name not in OperatingMode.__members__:
+        raise m.error("mode", f"{mode_name!r} is not one of {', '.join(OperatingMode.__members__)}")
+    mode = OperatingMode[mode_name]
+    eds_name = m.take("eds", str, "exort_cia402_drive.eds")
+    eds = next((c for c in (base / eds_name, EDS_DIR / eds_name) if c.is_file()), None)
+    if eds is None:
+        raise m.error("eds", f"EDS file {eds_name!r} not found beside the config or in {EDS_DIR}")
+    try:
+        scaling = JointScaling(
+            counts_per_rev=m.take("counts_per_rev", int, 16384),
+            gear_ratio=m.number("gear_ratio", lo=1e-3),
+            direction=m.take("direction", int, 1),
+            zero_offset=m.number("zero_offset", 0.0),
+            rated_torque=m.number("rated_torque", lo=1e-6),
+            torque_constant=m.number("torque_constant", lo=1e-6),
+        )
+    except ValueError as exc:
+        raise sec.error("direction", str(exc)) from None
+    hb = m.take("heartbeat_ms", int, 20)
+    hb_timeout = m.take("heartbeat_timeout_ms", int, 60)
+    if not 1 <= hb <= 65535:
+        raise m.error("heartbeat_ms", f"{hb} ms is outside 1-65535")
+    if hb_timeout <= hb:
+        raise m.error("heartbeat_timeout_ms", f"{hb_timeout} ms must exceed the drive's heartbeat_ms ({hb})")
+    max_torque = m.take("max_torque_permille", int, 3000)
+    if not 0 < max_torque <= 32767:
+        raise m.error("max_torque_permille", f"{max_torque} is outside 1-32767 ‰")
+    qs = m.take("quick_stop_option", int, 2)
+    if qs not in (0, 1, 2, 5, 6):
+        raise m.error("quick_stop_option", f"0x605A option {qs} is not one the emulator and driver support "
+                                           "(0, 1, 2, 5, 6)")
+    abort = m.take("abort_connection_option", int, 3)
+    if abort not in (0, 1, 2, 3):
+        raise m.error("abort_connection_option", f"0x6007 option {abort} is not 0-3")
+    rpdo_tt = m.take("rpdo_transmission", str, "sync")
+    if rpdo_tt not in ("sync", "event"):
+        raise m.error("rpdo_transmission", f"{rpdo_tt!r} is not 'sync' or 'event'")
+    pdo_sec = m.pick("pdo").section("pdo", {})
+    rpdos = pdo_sec.take("rpdo", list, [list(COMPACT_RPDO)])
+    tpdos = pdo_sec.take("tpdo", list, [list(COMPACT_TPDO)])
+    pdo_sec.done()
+    try:
+        rx, tx = pdo_layouts(node_id, mode, rpdos, tpdos, rpdo_event_driven=rpdo_tt == "event")
+    except (ValueError, TypeError) as exc:
+        raise pdo_sec.error("rpdo/tpdo", str(exc)) from None
+    drive = DriveConfig(
+        joint=joint, node_id=node_id, mode=mode, scaling=scaling, eds=eds, rpdos=rx, tpdos=tx,
+        heartbeat_ms=hb, heartbeat_timeout_ms=hb_timeout, max_torque_permille=max_torque,
+        quick_stop_option=qs, abort_connection_option=abort,
+        quick_stop_deceleration=m.number("quick_stop_deceleration", 20.0, lo=1e-3),
+        following_error_window=m.number("following_error_window", 0.05, lo=1e-6),
+    )
+    sec.done()
+    return drive
+
+
+def _check(file: str, drives: tuple[DriveConfig, ...], master: MasterConfig) -> None:
+    seen: dict[int, str] = {}
+    joints: set[str] = set()
+    for i, d in enumerate(drives):
+        key = f"drives[{i}]"
+        if d.node_id in seen:
+            raise ConfigError(f"node id {d.node_id} is used by {seen[d.node_id]} and {d.joint}", file=file, key=key)
+        if d.node_id == master.node_id:
+            raise ConfigError(f"node id {d.node_id} is the master's (master.node_id)", file=file, key=key)
+        if d.joint in joints:
+            raise ConfigError(f"joint {d.joint!r} has two drives", file=file, key=key)
+        if d.mode is not drives[0].mode:
+            raise ConfigError(f"{d.joint} runs {d.mode.name} but {drives[0].joint} runs {drives[0].mode.name}; "
+                              "a JointCommand carries one mode, so all drives must share it", file=file, key=key)
+        seen[d.node_id] = d.joint
+        joints.add(d.joint)
