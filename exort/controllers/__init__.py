@@ -28,6 +28,8 @@ CONTROLLER_DIR = CONFIG_DIR / "controllers"
 KINDS: dict[str, str] = {
     "pd_gravity": "exort.controllers.baselines:PDGravity.from_config",
     "computed_torque": "exort.controllers.baselines:ComputedTorque.from_config",
+    "sliding_mode": "exort.controllers.sliding_mode:SlidingMode.from_config",
+    "fnn": "exort.controllers.fnn:AsmcFnn.from_config",
 }
 
 

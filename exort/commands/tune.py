@@ -1,0 +1,45 @@
+"""``exort tune SCENARIO... --controller NAME [--out FILE] [--population P] [--generations G]``.
+
+Searches the controller's gains with differential evolution on the given scenarios, validates on a
+held-out scenario (``--validate``, default: a perturbed variant of the first scenario, see
+``exort.tuning.holdout_scenario``) and writes the tuned controller YAML.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenarios", nargs="+", help="training scenario YAMLs (paths or names in configs/scenarios)")
+    p.add_argument("--controller", required=True, help="controller config name or YAML path")
+    p.add_argument("--validate", default=None, help="held-out validation scenario (default: derived, see docs)")
+    p.add_argument("--out", type=Path, default=None, help="tuned YAML (default: out/tune/<controller>.yaml)")
+    p.add_argument("--population", type=int, default=12, help="candidates per generation (default 12)")
+    p.add_argument("--generations", type=int, default=6, help="generations (default 6)")
+    p.add_argument("--seed", type=int, default=0, help="optimiser seed (default 0)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel simulations (default: all cores)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from exort.controllers import controller_config_path
+    from exort.scenario import load_scenario
+    from exort.tuning import tune, write_tuned_yaml
+
+    source = controller_config_path(args.controller)
+    scenarios = [load_scenario(s) for s in args.scenarios]
+    validation = load_scenario(args.validate) if args.validate else None
+    if args.population < 4 or args.generations < 1:
+        from hal.errors import ConfigError
+
+        raise ConfigError("--population must be >= 4 and --generations >= 1")
+    result = tune(
+        args.controller, scenarios, validation, population=args.population, generations=args.generations,
+        seed=args.seed, workers=args.workers, report=lambda line: print(line, file=sys.stderr, flush=True),
+    )
+    out = args.out or Path("out") / "tune" / f"{source.stem}.yaml"
+    print(f"wrote {write_tuned_yaml(result, source, out)}")
+    return 0

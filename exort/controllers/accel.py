@@ -1,0 +1,92 @@
+"""Measured joint acceleration for the dynamic sliding-mode laws: a model-assisted observer.
+
+The dynamic laws need q̈ in σ = ṡ + α₂|s|^γ sign(s) (ṡ = ë + α₁ė). Taking q̈ from the *nominal model*
+alone would make σ the model's opinion of itself and remove all robustness to model error
+(paper-notes, decision 1), so q̈ is *measured*: from the backward difference of successive measured
+velocities. A plain low-pass filtered difference, however, puts the filter's lag inside the
+σ → u̇ → q̈ loop; with the gains the paper's scenario 2 needs, that lag sustains a bang-bang limit cycle
+of u̇ (seen in development on the forearm joint: ±0.8 N·m at 50 Hz with a 40 Hz filter). So the
+estimate is split (a complementary filter, i.e. a disturbance observer)::
+
+    â_k = m_k + r̂_k                                  m_k: the nominal model's q̈ at the current state and
+                                                      torque (``model_now``), known without delay
+    r̂_k = r̂_{k−1} + β (Δq̇/Δt − m̄_k − r̂_{k−1})       the *measured* residual, low-pass filtered
+    m̄_k = ½ (m⁺_{k−1} + m_k)                          the model's mean q̈ over the last period, where
+                                                      m⁺_{k−1} is its q̈ at the start of that period with
+                                                      the torque then applied (``expect``)
+    β = 1 − exp(−2π f_c Δt)
+
+On the nominal plant r̂ ≈ 0 and â is the model's q̈ with no lag. Under model error and disturbance r̂
+carries the lumped uncertainty (it converges to the measured acceleration minus the model's), so σ
+sees the real plant at frequencies below f_c. Without a model (``model_now`` omitted, m ≡ 0) this is
+the plain filtered difference â = LPF(Δq̇/Δt).
+
+Bandwidth (default f_c = 40 Hz, ``accel_cutoff_hz`` in the controller YAML): f_c only has to pass the
+lumped uncertainty, which is slow: the paper's disturbance is at 3 rad/s (0.5 Hz) and the model error
+changes with the reference at 0.8-1 rad/s (0.16 Hz); a first-order filter at 40 Hz tracks these with
+a lag of 1/(2π f_c) = 4 ms (a step in the disturbance is 95 % through in 12 ms). Going higher lets
+sensor noise in: the difference turns white velocity noise σ_v into √2 σ_v/Δt (1.4·10³ σ_v at 1 kHz)
+and the filter's noise-power gain is β/(2 − β) (0.11 at 40 Hz, 1 kHz), so r̂ carries ≈ 0.47·10³ σ_v;
+40 Hz is also 1/12 of the 500 Hz Nyquist frequency, which keeps encoder-quantisation steps out of â.
+
+Real-time safe: a handful of small numpy operations per update, no allocation beyond temporaries.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hal.types import FloatArray
+
+
+class AccelerationEstimator:
+    """Model-assisted filtered difference of measured joint velocity [rad/s²] (see the module docstring).
+
+    Args:
+        n: number of joints.
+        cutoff_hz: the residual filter's corner frequency f_c [Hz] (> 0).
+    """
+
+    def __init__(self, n: int, cutoff_hz: float = 40.0) -> None:
+        if not cutoff_hz > 0:
+            raise ValueError(f"cutoff_hz must be > 0, got {cutoff_hz}")
+        self.cutoff_hz = float(cutoff_hz)
+        self.n = n
+        self.value = np.zeros(n)
+        self.residual = np.zeros(n)
+        self._expected = np.zeros(n)
+        self._last_dq = np.zeros(n)
+        self._dt = -1.0
+        self._beta = 0.0
+
+    def reset(self, dq: FloatArray, ddq0: FloatArray | None = None) -> None:
+        """Start from measured velocity ``dq`` with the model's q̈ ``ddq0`` (default zero), residual zero."""
+        self._last_dq = np.array(dq, dtype=float)
+        self.value = np.zeros(self.n) if ddq0 is None else np.array(ddq0, dtype=float)
+        self._expected = self.value.copy()
+        self.residual = np.zeros(self.n)
+
+    def update(self, dq: FloatArray, dt: float, model_now: FloatArray | None = None) -> FloatArray:
+        """Feed the velocity measured ``dt`` [s] after the previous one and the model's q̈ now
+        (before the new command); returns â (a new array). A non-positive dt leaves â unchanged."""
+        if dt <= 0.0:
+            return self.value
+        if dt != self._dt:  # β depends on dt only; recompute when the period changes
+            self._dt = dt
+            self._beta = 1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * dt)
+        raw = (dq - self._last_dq) / dt
+        self._last_dq = dq.copy()
+        if model_now is None:
+            self.residual = self.residual + self._beta * (raw - self.residual)
+            self.value = self.residual
+        else:
+            mean = 0.5 * (self._expected + model_now)
+            self.residual = self.residual + self._beta * (raw - mean - self.residual)
+            self.value = model_now + self.residual
+        return self.value
+
+    def expect(self, model_start: FloatArray) -> None:
+        """The model's q̈ at the start of the coming period, with the torque just commanded."""
+        self._expected = model_start

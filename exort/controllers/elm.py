@@ -1,0 +1,162 @@
+"""The Extreme Learning Machine that adapts the reaching gains K̂₁, K̂₂ of ``adtsmc_exp`` (paper §2.3-2.4).
+
+Network (eq. 25-26): one hidden layer of ``neurons`` ReLU units with fixed random input weights and
+biases (drawn once from ``seed``), inputs the normalised state x = (q, q̇), tracking error x̃ = (e, ė)
+and secondary surface σ::
+
+    z = (q/q_scale, q̇/dq_scale, e/e_scale, ė/de_scale, σ/sigma_scale)      (5n inputs)
+    H = ReLU(W_in z + b_in)                                                (neurons,)
+    K̂₁ = clip(Ŵ₁ᵀ H + B̂₁, K₁_min, K₁_max),  K̂₂ = clip(Ŵ₂ᵀ H + B̂₂, K₂_min, K₂_max)     per joint
+
+Adaptation of the output layer (deviation from the printed eq. 34-37, paper-notes decision 4: the
+printed minus sign makes the gains *fall* as |σ| grows, the Lyapunov argument needs them to grow)::
+
+    Ŵ̇₁ = (η/2) H |σ|ᵀ,       Ḃ₁ = (η/2) |σ|
+    Ŵ̇₂ = (η/2) H |σ|^1.5ᵀ,   Ḃ₂ = (η/2) |σ|^1.5          (|σ| capped at sigma_cap)
+    − λ (Ŵ − Ŵ(0)), − λ (B̂ − B̂(0))                       (optional leakage, λ = ``leakage`` [1/s])
+
+with, per joint i:
+
+- a dead zone: no growth while |σᵢ| < ``dead_zone`` (noise alone must not pump the gains up);
+- projection: no growth while K̂ᵢ is at its upper bound, and the output is clipped into
+  [K_min, K_max], so the gains stay inside their bounds whatever the weights do;
+- no growth while the caller reports joint i saturated (``frozen``): a saturated actuator cannot act
+  on σ, so growing the gain there is adaptation wind-up.
+
+Since H ≥ 0 (ReLU) and the growth terms are ≥ 0, Ŵ and B̂ only grow (up to the projection) unless
+leakage pulls them back to their initial values; Ŵ(0) = 0 and B̂(0) = (K₁, K₂) of the YAML, so the
+adaptive controller starts exactly as the constant-gain one. Units: K̂₁, K̂₂ as the reaching gains
+(rad/s³ in the dynamic law), σ in rad/s², η in 1/(s·(rad/s²)) resp. 1/(s·(rad/s²)^1.5) (one η, as the
+paper).
+
+Deterministic: the same seed gives the same W_in, b_in and therefore the same run.
+Real-time safe: about a dozen small numpy operations per step; no allocation beyond temporaries.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from exort.config import Section
+from hal.types import FloatArray
+
+
+@dataclass(frozen=True)
+class ElmConfig:
+    """ELM parameters (see the module docstring). Gains per joint, shape (n,)."""
+
+    neurons: int
+    seed: int
+    eta: float
+    dead_zone: float
+    leakage: float
+    sigma_cap: float
+    k1_min: FloatArray
+    k1_max: FloatArray
+    k2_min: FloatArray
+    k2_max: FloatArray
+    q_scale: float
+    dq_scale: float
+    e_scale: float
+    de_scale: float
+    sigma_scale: float
+
+    @classmethod
+    def from_section(cls, sec: Section, n: int) -> ElmConfig:
+        """Read the ``elm:`` mapping of a controller YAML."""
+        cfg = cls(
+            neurons=int(sec.number("neurons", 10.0, lo=1, hi=1000)),
+            seed=int(sec.number("seed", 0.0, lo=0)),
+            eta=sec.number("eta", lo=0.0),
+            dead_zone=sec.number("dead_zone", 0.0, lo=0.0),
+            leakage=sec.number("leakage", 0.0, lo=0.0),
+            sigma_cap=sec.number("sigma_cap", 50.0, lo=1e-9),
+            k1_min=sec.vector("k1_min", n),
+            k1_max=sec.vector("k1_max", n),
+            k2_min=sec.vector("k2_min", n),
+            k2_max=sec.vector("k2_max", n),
+            q_scale=sec.number("q_scale", np.pi, lo=1e-9),
+            dq_scale=sec.number("dq_scale", 3.0, lo=1e-9),
+            e_scale=sec.number("e_scale", 1.0, lo=1e-9),
+            de_scale=sec.number("de_scale", 3.0, lo=1e-9),
+            sigma_scale=sec.number("sigma_scale", 10.0, lo=1e-9),
+        )
+        sec.done()
+        for name, lo, hi in (("k1", cfg.k1_min, cfg.k1_max), ("k2", cfg.k2_min, cfg.k2_max)):
+            if np.any(lo < 0) or np.any(lo > hi):
+                raise sec.error(f"{name}_min", f"need 0 <= {name}_min <= {name}_max per joint")
+        return cfg
+
+
+class ElmGains:
+    """Online ELM estimate of the reaching gains K̂₁, K̂₂ for n joints.
+
+    Args:
+        cfg: the network and adaptation parameters.
+        n: number of joints.
+        k1_0, k2_0: initial gains (B̂(0)), per joint; clipped into the projection bounds.
+    """
+
+    def __init__(self, cfg: ElmConfig, n: int, k1_0: FloatArray, k2_0: FloatArray) -> None:
+        self.cfg = cfg
+        self.n = n
+        rng = np.random.default_rng(cfg.seed)
+        inputs = 5 * n
+        # Uniform in ±1/√inputs keeps W_in z of order one for |z| ≲ 1 (the inputs are normalised).
+        self.w_in = rng.uniform(-1.0, 1.0, (cfg.neurons, inputs)) / np.sqrt(inputs)
+        self.b_in = rng.uniform(-0.5, 0.5, cfg.neurons)
+        self._scale = np.repeat(
+            1.0 / np.array([cfg.q_scale, cfg.dq_scale, cfg.e_scale, cfg.de_scale, cfg.sigma_scale]), n
+        )
+        self._b0 = np.stack([np.clip(k1_0, cfg.k1_min, cfg.k1_max), np.clip(k2_0, cfg.k2_min, cfg.k2_max)])
+        self._kmin = np.stack([cfg.k1_min, cfg.k2_min])
+        self._kmax = np.stack([cfg.k1_max, cfg.k2_max])
+        self._w_in_scaled = self.w_in * self._scale  # W_in z with z normalised, in one product
+        self.reset()
+
+    def reset(self) -> None:
+        """Output weights back to Ŵ = 0, B̂ = (K₁, K₂): the gains restart at their configured values."""
+        self.w = np.zeros((2, self.cfg.neurons, self.n))  # Ŵ₁, Ŵ₂ stacked
+        self.b = self._b0.copy()  # B̂₁, B̂₂ stacked, shape (2, n)
+        self.hidden = np.zeros(self.cfg.neurons)
+        self.gains = self._b0.copy()  # K̂₁, K̂₂, shape (2, n)
+
+    def update(
+        self,
+        q: FloatArray,
+        dq: FloatArray,
+        e: FloatArray,
+        de: FloatArray,
+        sigma: FloatArray,
+        dt: float,
+        frozen: NDArray[np.bool_] | None = None,
+    ) -> FloatArray:
+        """The gains for this step, then one adaptation step of ``dt`` [s].
+
+        Returns (2, n): K̂₁, K̂₂ (a new array each call). ``frozen`` (bool, n) stops growth on joints
+        whose actuator is saturated.
+        """
+        h = self._w_in_scaled @ np.concatenate((q, dq, e, de, sigma)) + self.b_in
+        np.maximum(h, 0.0, out=h)
+        self.hidden = h
+        raw = h @ self.w + self.b  # (2, n)
+        gains = np.minimum(np.maximum(raw, self._kmin), self._kmax)
+        self.gains = gains
+
+        cfg = self.cfg
+        a = np.minimum(np.abs(sigma), cfg.sigma_cap)
+        grow = (a >= cfg.dead_zone) & (raw < self._kmax)  # (2, n): dead zone and projection
+        if frozen is not None:
+            grow &= ~frozen
+        rate = np.array((a, a * np.sqrt(a))) * grow
+        step = (0.5 * cfg.eta * dt) * rate
+        self.w += h[None, :, None] * step[:, None, :]
+        self.b += step
+        if cfg.leakage > 0.0:
+            keep = 1.0 - cfg.leakage * dt
+            self.w *= keep
+            self.b -= (cfg.leakage * dt) * (self.b - self._b0)
+        return gains

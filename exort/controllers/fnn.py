@@ -1,0 +1,147 @@
+"""``asmc_fnn``: adaptive sliding-mode control with a fuzzy neural network, the paper's comparison row.
+
+Source of the idea: T. Mushage, J. C. Chedjou, K. Kyamakya, "Fuzzy neural network and observer-based
+fault-tolerant adaptive nonlinear control of uncertain 5-DOF upper-limb exoskeleton robot under
+tremor and fault", Nonlinear Dynamics (2017) — the paper's reference [27]. The paper gives no details
+of it, so this is our own design in that spirit: a sliding-mode law on the nominal model whose lumped
+uncertainty is approximated online by a fuzzy neural network with Gaussian memberships, a product rule
+layer and adaptive consequent weights. (The source's fault and tremor observers are not part of it.)
+
+Law, per joint i, with s = ė + α₁e (α₁ shared with the paper's family) and the nominal model M, h, f::
+
+    u = M (q̈_d − α₁ ė − f̂ − k_s s − k_r tanh(s/φ)) + h(q, q̇) + f(q̇)
+
+so that on the real plant ṡ = d − f̂ − k_s s − k_r tanh(s/φ), d being the lumped uncertainty (model
+error and disturbance) in acceleration units [rad/s²].
+
+FNN, one per joint (inputs z = (eᵢ/e_scale, ėᵢ/de_scale))::
+
+    layer 1  Gaussian memberships μ_j(z_m) = exp(−((z_m − c_j)/b)²), centres c = (−1, 0, 1), width b
+    layer 2  rules: products μ_j(z₁) μ_k(z₂), 9 rules; normalised firing strengths ξ = w / Σw
+    layer 3  f̂ᵢ = θᵢᵀ ξᵢ, θ adaptive
+
+Adaptation (from V = ½ s² + θ̃ᵀθ̃/(2Γ) with θ̃ = θ* − θ̂, giving V̇ = s(ε − k_s s − k_r tanh(s/φ)))::
+
+    θ̇ᵢ = Γᵢ ξᵢ sᵢ − λ θᵢ,     |θᵢⱼ| ≤ θ_max,ᵢ (projection by clipping), λ the leakage [1/s]
+
+The boundary layer φ keeps u continuous near s = 0 (a sign function would chatter like SMC).
+Units: k_s 1/s; k_r, θ, f̂ rad/s²; Γ (rad/s²)/(rad/s)/s; φ rad/s.
+Real-time safe: one RNEA pass and about fifteen small numpy operations; no allocation beyond temporaries.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from exort.config import Section
+from exort.model import RobotModel
+from exort.trajectory.reference import Reference
+from hal.types import FloatArray, JointState
+
+#: membership centres (normalised units)
+CENTRES = np.array([-1.0, 0.0, 1.0])
+
+
+class AsmcFnn:
+    """Adaptive SMC with a per-joint fuzzy neural network (see the module docstring)."""
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        name: str,
+        *,
+        alpha1: FloatArray,
+        k_s: FloatArray,
+        k_r: FloatArray,
+        phi: float,
+        gamma_w: FloatArray,
+        leakage: float,
+        theta_max: FloatArray,
+        e_scale: float,
+        de_scale: float,
+        width: float,
+        friction_compensation: bool = True,
+    ) -> None:
+        n = robot.n
+        self.name = name
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.n = n
+
+        def vec(v: FloatArray) -> FloatArray:
+            return np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
+
+        self.alpha1 = vec(alpha1)
+        self.k_s = vec(k_s)
+        self.k_r = vec(k_r)
+        self.phi = float(phi)
+        self.gamma_w = vec(gamma_w)
+        self.leakage = float(leakage)
+        self.theta_max = vec(theta_max)
+        self._inv_scale = np.array([1.0 / e_scale, 1.0 / de_scale])
+        self._inv_width = 1.0 / width
+        self.friction_compensation = friction_compensation
+        self.torque_limit = np.asarray(robot.torque_peak, dtype=float)
+        self.theta = np.zeros((n, CENTRES.size**2))
+        self._diag: dict[str, FloatArray] = {}
+
+    def firing(self, e: FloatArray, de: FloatArray) -> FloatArray:
+        """Normalised rule firing strengths ξ, shape (n, 9)."""
+        z = np.stack([e, de], axis=1) * self._inv_scale  # (n, 2)
+        mu = np.exp(-np.square((z[:, :, None] - CENTRES) * self._inv_width))  # (n, 2, 3)
+        w = (mu[:, 0, :, None] * mu[:, 1, None, :]).reshape(self.n, -1)  # product rule layer (n, 9)
+        return np.asarray(w / (w.sum(axis=1, keepdims=True) + 1e-300))
+
+    def reset(self, state: JointState, ref: Reference) -> None:
+        """Consequent weights back to zero (no learned uncertainty)."""
+        self.theta = np.zeros_like(self.theta)
+        self._diag = {"s": state.dq - ref.dq + self.alpha1 * (state.q - ref.q), "f_hat": np.zeros(self.n)}
+
+    def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
+        """One control step; returns the torque command [N·m] (within ±peak torque)."""
+        q, dq = state.q, state.dq
+        e = q - ref.q
+        de = dq - ref.dq
+        s = de + self.alpha1 * e
+        xi = self.firing(e, de)
+        f_hat = np.einsum("ij,ij->i", self.theta, xi)
+        a = ref.ddq - self.alpha1 * de - f_hat - self.k_s * s - self.k_r * np.tanh(s / self.phi)
+        tau = pin.rnea(self.model, self.data, q, dq, a)
+        if self.friction_compensation:
+            tau = tau + self.robot.friction(dq)
+        theta = self.theta + dt * ((self.gamma_w * s)[:, None] * xi - self.leakage * self.theta)
+        self.theta = np.clip(theta, -self.theta_max[:, None], self.theta_max[:, None])
+        self._diag = {"s": s, "f_hat": f_hat}
+        return np.clip(tau, -self.torque_limit, self.torque_limit)
+
+    def diagnostics(self) -> dict[str, FloatArray]:
+        """``s`` [rad/s] and the FNN's uncertainty estimate ``f_hat`` [rad/s²] of the last step."""
+        return self._diag
+
+    @classmethod
+    def from_config(cls, robot: RobotModel, params: Section, name: str) -> AsmcFnn:
+        """Build from the ``params`` of a ``type: fnn`` controller YAML (keys as the __init__ args)."""
+        n = robot.n
+        ctl = cls(
+            robot,
+            name,
+            alpha1=params.vector("alpha1", n),
+            k_s=params.vector("k_s", n),
+            k_r=params.vector("k_r", n),
+            phi=params.number("phi", 0.05, lo=1e-6),
+            gamma_w=params.vector("gamma_w", n),
+            leakage=params.number("leakage", 0.0, lo=0.0),
+            theta_max=params.vector("theta_max", n),
+            e_scale=params.number("e_scale", 0.5, lo=1e-9),
+            de_scale=params.number("de_scale", 1.0, lo=1e-9),
+            width=params.number("width", 0.6, lo=1e-6),
+            friction_compensation=params.take("friction_compensation", bool, True),
+        )
+        params.done()
+        for key, arr in (("alpha1", ctl.alpha1), ("k_s", ctl.k_s), ("k_r", ctl.k_r), ("gamma_w", ctl.gamma_w),
+                         ("theta_max", ctl.theta_max)):
+            if np.any(arr < 0) or (key == "alpha1" and np.any(arr <= 0)):
+                raise params.error(key, "must be > 0" if key == "alpha1" else "must be >= 0")
+        return ctl

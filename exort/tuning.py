@@ -1,0 +1,291 @@
+"""Gain tuning with SciPy's differential evolution (``exort tune``). Offline work, lockstep.
+
+The paper tuned its gains by trial and error on its own model. Here every row is tuned by the same
+optimiser, objective and budget; only the reaching/feedback gains are searched. α₁, α₂ and γ stay at
+the paper's values (1.5, 0.75, 1.3) for every row that has them (fairness rule of issue 3).
+
+Objective (lower is better), over the training scenarios S::
+
+    J = (1/|S|) Σ_s [ ISE_s/ISE⁰_s + W_TV · TV_s/TV⁰_s + W_CE · CE_s/CE⁰_s ]       W_TV = W_CE = 0.02
+
+where ⁰ are the indices of the shipped computed-torque baseline on the same scenario (a fixed yardstick,
+computed once), TV is the total variation of u per second (the chattering index) and CE = ∫uᵀu dt. A
+diverged run scores ``DIVERGED_PENALTY``. So a 1 % lower ISE is worth a 50 % higher TV or CE relative
+to computed torque: tracking first, chattering and effort as tie-breakers that still rule out SMC's
+brute-force switching.
+
+Search space (``search_space``): each knob is a scalar x searched on a log scale; a per-joint gain is
+``x · profile``, where the profile is fixed by the nominal model at q = 0 so that one scalar sets all
+five joints sensibly: ``accel`` gains (rad/s², rad/s³: sliding-mode and FNN gains) use
+M₁₁/M_ii (the same torque authority on every joint), ``torque`` gains (N·m/rad) use M_ii/M₁₁.
+
+Budget: ``population`` candidates per generation whatever the number of knobs (scipy's popsize is
+set to ceil(population / knobs)), ``generations`` generations, Latin-hypercube initialisation with the
+current config as one member, no polishing. Validation: the tuned and the initial gains are both scored
+on a held-out scenario that tuning never sees (by default ``holdout_scenario(first training scenario)``).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from exort.config import read_yaml
+from exort.controllers import controller_config_path, make_controller
+from exort.metrics import tracking_indices
+from exort.model import RobotModel, load_robot
+from exort.scenario import Scenario
+from exort.simulate import simulate
+from hal.errors import ConfigError
+
+W_TV = 0.02
+W_CE = 0.02
+DIVERGED_PENALTY = 1000.0
+YARDSTICK = "computed_torque"
+
+
+@dataclass(frozen=True)
+class Knob:
+    """One searched scalar: params[key] = x (scalar) or x · profile (per joint); x in [lo, hi], log scale."""
+
+    key: str
+    lo: float
+    hi: float
+    profile: str | None = None  # None | "accel" | "torque"
+
+
+def search_space(params: dict[str, Any], kind: str) -> list[Knob]:
+    """The knobs tuned for a controller of ``kind`` with ``params`` (see the module docstring)."""
+    if kind == "sliding_mode":
+        dynamic = params.get("law") == "dynamic"
+        knobs = [Knob("k1", 0.5, 3000.0, "accel"), Knob("k2", 0.05, 300.0 if dynamic else 3000.0, "accel")]
+        if params.get("exponential", False):
+            knobs.append(Knob("k3", 1.01, 3.0))
+        if params.get("gains") == "elm":
+            knobs += [Knob("elm.eta", 1e-3, 1e3), Knob("elm.max_ratio", 1.0, 30.0)]
+        return knobs
+    if kind == "fnn":
+        return [Knob("k_s", 0.1, 300.0), Knob("k_r", 0.05, 3000.0, "accel"), Knob("gamma_w", 1e-2, 1e4, "accel")]
+    if kind == "pd_gravity":
+        return [Knob("kp", 5.0, 5000.0, "torque"), Knob("kd", 0.5, 500.0, "torque")]
+    if kind == "computed_torque":
+        return [Knob("kp", 1.0, 5000.0), Knob("kd", 0.5, 300.0)]
+    raise ConfigError(f"no search space for controller type {kind!r}")
+
+
+def joint_profiles(robot: RobotModel) -> dict[str, np.ndarray]:
+    """The per-joint profiles of the nominal model at q = 0 (``accel``: M₁₁/M_ii, ``torque``: M_ii/M₁₁)."""
+    d = np.diag(robot.mass_matrix(np.zeros(robot.n)))
+    return {"accel": d[0] / d, "torque": d / d[0]}
+
+
+def _round(v: float) -> float:
+    return float(f"{v:.4g}")
+
+
+def apply_knobs(params: dict[str, Any], knobs: Sequence[Knob], x: Sequence[float],
+                profiles: dict[str, np.ndarray]) -> dict[str, Any]:
+    """A copy of ``params`` with the knob values set (vectors rounded to 4 significant digits).
+
+    ``elm.max_ratio`` is not a YAML key: it sets the ELM's bounds to [K, ratio · K] around the (tuned)
+    k1, k2, so the adaptive gains start at the constant gains and may grow by at most that ratio.
+    """
+    out = copy.deepcopy(params)
+    ratio = None
+    for knob, value in zip(knobs, x, strict=True):
+        val: Any = _round(value) if knob.profile is None else [_round(value * w) for w in profiles[knob.profile]]
+        if knob.key == "elm.max_ratio":
+            ratio = float(value)
+            continue
+        if knob.key.startswith("elm."):
+            out.setdefault("elm", {})[knob.key[4:]] = val
+        else:
+            out[knob.key] = val
+    if ratio is not None:
+        elm = out.setdefault("elm", {})
+        for k in ("k1", "k2"):
+            base = np.broadcast_to(np.asarray(out[k], dtype=float), (len(profiles["accel"]),))
+            elm[f"{k}_min"] = [_round(b) for b in base]
+            elm[f"{k}_max"] = [_round(b * ratio) for b in base]
+    return out
+
+
+def initial_point(params: dict[str, Any], knobs: Sequence[Knob], profiles: dict[str, np.ndarray]) -> list[float]:
+    """The knob values that reproduce the current config (first joint's value for per-joint gains)."""
+    x = []
+    for knob in knobs:
+        if knob.key == "elm.max_ratio":
+            elm = params.get("elm", {})
+            kmax = np.atleast_1d(np.asarray(elm.get("k1_max", params["k1"]), dtype=float))
+            v = float(kmax[0] / np.atleast_1d(np.asarray(params["k1"], dtype=float))[0])
+        else:
+            raw = params.get("elm", {}).get(knob.key[4:]) if knob.key.startswith("elm.") else params.get(knob.key)
+            v = float(np.atleast_1d(np.asarray(raw, dtype=float))[0]) if raw is not None else knob.lo
+        x.append(min(max(v, knob.lo), knob.hi))
+    return x
+
+
+@dataclass
+class Objective:
+    """J(params) over the training scenarios (picklable, for scipy's worker pool). See the module docstring."""
+
+    name: str
+    params: dict[str, Any]
+    knobs: list[Knob]
+    scenarios: list[Scenario]
+    yardstick: list[dict[str, float]]
+    profiles: dict[str, np.ndarray]
+    robot: RobotModel = field(default_factory=load_robot)
+
+    def score(self, params: dict[str, Any], scenarios: Sequence[Scenario] | None = None,
+              yardstick: Sequence[dict[str, float]] | None = None) -> float:
+        """J of a full parameter set on ``scenarios`` (default: the training ones)."""
+        scenarios = self.scenarios if scenarios is None else scenarios
+        yardstick = self.yardstick if yardstick is None else yardstick
+        total = 0.0
+        for sc, ref in zip(scenarios, yardstick, strict=True):
+            ctl = make_controller(self.name, self.robot, params)
+            r = simulate(sc, ctl, self.robot)
+            if r.diverged:
+                return DIVERGED_PENALTY
+            ix = tracking_indices(r.t, r.q, r.q_d, r.tau)
+            j = ix["ISE"] / ref["ISE"] + W_TV * ix["TV"] / ref["TV"] + W_CE * ix["CE"] / ref["CE"]
+            total += j if math.isfinite(j) else DIVERGED_PENALTY
+        return total / len(scenarios)
+
+    def __call__(self, log_x: np.ndarray) -> float:
+        return self.score(apply_knobs(self.params, self.knobs, np.exp(log_x), self.profiles))
+
+
+def yardstick_indices(scenarios: Sequence[Scenario], robot: RobotModel) -> list[dict[str, float]]:
+    """The computed-torque baseline's indices on each scenario (the objective's normalisation)."""
+    out = []
+    for sc in scenarios:
+        r = simulate(sc, YARDSTICK, robot)
+        out.append(tracking_indices(r.t, r.q, r.q_d, r.tau))
+    return out
+
+
+def holdout_scenario(base: Scenario) -> Scenario:
+    """A validation case tuning never sees: ``base`` with a faster, phase-shifted, smaller reference,
+    a heavier plant (mass ×1.15, length ×1.1, 0.5 kg hand payload), the disturbance ×1.5 and sensor
+    noise (0.1 mrad, 2 mrad/s)."""
+    wave = copy.deepcopy(base.reference_wave)
+    wave.omega = base.reference_wave.omega * 1.3
+    wave.amplitude = base.reference_wave.amplitude * 0.8
+    wave.phase = base.reference_wave.phase + 0.3
+    return base.replace(
+        name=f"{base.name}_holdout", reference_wave=wave, mass_scale=1.15, length_scale=1.1, payload=0.5,
+        disturbance_scale=1.5 * base.disturbance_scale, noise_q=1e-4, noise_dq=2e-3, seed=base.seed + 101,
+    )
+
+
+@dataclass
+class TuneResult:
+    """What a tuning run found."""
+
+    name: str
+    params: dict[str, Any]
+    initial_params: dict[str, Any]
+    train_score: float
+    initial_train_score: float
+    validation_score: float
+    initial_validation_score: float
+    evaluations: int
+    wall_s: float
+    knobs: list[Knob]
+    scenarios: list[str]
+    validation: str
+    population: int
+    generations: int
+    seed: int
+
+
+def tune(
+    name: str,
+    scenarios: Sequence[Scenario],
+    validation: Scenario | None = None,
+    *,
+    population: int = 12,
+    generations: int = 6,
+    seed: int = 0,
+    workers: int = 1,
+    report: Callable[[str], None] = print,
+) -> TuneResult:
+    """Tune controller ``name`` (a config name or path) on ``scenarios``; validate on ``validation``."""
+    from scipy.optimize import differential_evolution
+
+    path = controller_config_path(name)
+    cfg = read_yaml(path)
+    params = dict(cfg.get("params", {}))
+    knobs = search_space(params, str(cfg.get("type")))
+    robot = load_robot()
+    profiles = joint_profiles(robot)
+    validation = validation or holdout_scenario(scenarios[0])
+    report(f"{name}: yardstick ({YARDSTICK}) on {', '.join(s.name for s in scenarios)} and {validation.name}")
+    train_ref = yardstick_indices(scenarios, robot)
+    val_ref = yardstick_indices([validation], robot)
+    obj = Objective(str(path), params, knobs, list(scenarios), train_ref, profiles, robot)
+    bounds = [(math.log(k.lo), math.log(k.hi)) for k in knobs]
+    x0 = np.log(initial_point(params, knobs, profiles))
+    popsize = max(1, math.ceil(population / len(knobs)))
+    t0 = time.perf_counter()
+    generation = [0]
+
+    def progress(intermediate_result: Any) -> None:
+        generation[0] += 1
+        values = np.exp(intermediate_result.x)
+        shown = ", ".join(f"{k.key}={_round(float(v))}" for k, v in zip(knobs, values, strict=True))
+        report(f"  generation {generation[0]}/{generations}: best J = {intermediate_result.fun:.4f} ({shown}) "
+               f"[{time.perf_counter() - t0:.0f} s]")
+
+    report(f"{name}: {len(knobs)} knobs ({', '.join(k.key for k in knobs)}), population {popsize * len(knobs)}, "
+           f"{generations} generations, {workers} worker(s)")
+    res = differential_evolution(
+        obj, bounds, x0=x0, popsize=popsize, maxiter=generations, seed=seed, polish=False, tol=0.0,
+        init="latinhypercube", updating="deferred" if workers > 1 else "immediate", workers=workers,
+        callback=progress,
+    )
+    tuned = apply_knobs(params, knobs, np.exp(res.x), profiles)
+    initial_train = obj.score(params)
+    result = TuneResult(
+        name=path.stem, params=tuned, initial_params=params, train_score=float(res.fun),
+        initial_train_score=initial_train,
+        validation_score=obj.score(tuned, [validation], val_ref),
+        initial_validation_score=obj.score(params, [validation], val_ref),
+        evaluations=int(res.nfev), wall_s=time.perf_counter() - t0, knobs=knobs,
+        scenarios=[s.name for s in scenarios], validation=validation.name, population=popsize * len(knobs),
+        generations=generations, seed=seed,
+    )
+    report(f"{name}: J train {result.initial_train_score:.4f} -> {result.train_score:.4f}, "
+           f"held-out {result.validation:s} {result.initial_validation_score:.4f} -> {result.validation_score:.4f} "
+           f"({result.evaluations} evaluations, {result.wall_s:.0f} s)")
+    return result
+
+
+def write_tuned_yaml(result: TuneResult, source: Path, out: Path) -> Path:
+    """Write the tuned controller YAML: the source config with the tuned params and a provenance header."""
+    cfg = read_yaml(source)
+    cfg["params"] = result.params
+    comments = [line for line in source.read_text().splitlines() if line.startswith("#")]
+    header = [*(c for c in comments if not c.startswith("# Tuned by") and not c.startswith("# Objective J")
+                and not c.startswith("# Held-out") and not c.startswith("# Knobs:")),
+        f"# Tuned by `exort tune` (exort.tuning): differential evolution, seed {result.seed}, population "
+        f"{result.population}, {result.generations} generations, {result.evaluations} evaluations.",
+        f"# Objective J (exort.tuning docstring) on {', '.join(result.scenarios)}: "
+        f"{result.initial_train_score:.4g} (initial gains) -> {result.train_score:.4g}.",
+        f"# Held-out {result.validation}: {result.initial_validation_score:.4g} -> {result.validation_score:.4g}.",
+        f"# Knobs: {', '.join(k.key for k in result.knobs)}; all other params as in {source.name}.",
+    ]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    body = yaml.safe_dump(cfg, sort_keys=False, allow_unicode=True, default_flow_style=None)
+    out.write_text("\n".join(header) + "\n" + body)
+    return out
