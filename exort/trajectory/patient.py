@@ -48,8 +48,9 @@ def read_posture(
     p = sec.section(name)
     out = np.full(len(joint_names), np.nan) if base is None else np.array(base, dtype=float)
     for i, j in enumerate(joint_names):
-        if p.has(j):
-            out[i] = p.number(j) * scale
+        value = p.number(j, None)  # every joint name is taken, so a typo gets a suggestion
+        if value is not None:
+            out[i] = value * scale
     if base is None:
         missing = [j for i, j in enumerate(joint_names) if not np.isfinite(out[i])]
         if missing:
