@@ -25,6 +25,7 @@ from types import FrameType
 from typing import Any, TextIO
 
 from exort.paths import CONFIG_DIR, ROOT
+from exort.telemetry.sinks import add_arguments as add_rerun_arguments
 
 DEFAULT_DEPLOY = CONFIG_DIR / "deploy" / "sim.yaml"
 PREFERRED_CONTROLLERS = ("adtsmc_exp", "computed_torque")
@@ -50,6 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None, help="record directory (default: runs/<session>-<time>)")
     p.add_argument("--hold", type=float, default=1.0, help="seconds to hold after Ctrl-C before stopping")
     p.add_argument("--quiet", action="store_true", help="no live display")
+    add_rerun_arguments(p)
 
 
 @dataclass
@@ -248,6 +250,8 @@ def run(args: argparse.Namespace) -> int:
 
     from exort.record import SessionRecord
     from exort.scheduler import RealtimeWarning
+    from exort.telemetry.session import SessionTelemetry, format_telemetry
+    from exort.telemetry.sinks import default_sinks, parse_sinks
 
     started = time.strftime("%Y%m%d-%H%M%S")
     run_ = assemble(
@@ -261,8 +265,17 @@ def run(args: argparse.Namespace) -> int:
         "session": run_.session.name, "session_file": run_.session.source, "patient": run_.session.patient.source,
         "controller": run_.controller_name, "backend": run_.backend, "policy": run_.policy,
         "rate_hz": run_.rate_hz, "started": started, "joints": loop.joints.joint_names,
+        "exercises": [{"name": e.name, "repetitions": e.repetitions} for e in run_.session.exercises],
     })
     loop.watch(record)
+    sinks = parse_sinks(args.rerun)
+    telemetry = SessionTelemetry(
+        loop.ring, out, default_sinks(out) if sinks is None else sinks, rate_hz=run_.rate_hz,
+        recording_id=out.name, bind=args.rerun_bind, exercise_names=tuple(e.name for e in run_.session.exercises),
+    )
+    for worker in telemetry.workers:
+        loop.watch(worker)
+    telemetry.start()
     display = None if args.quiet else LiveDisplay(run_)
     interrupts = 0
 
@@ -290,14 +303,17 @@ def run(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGINT, previous)
         loop.joints.shutdown()
         record.close()
+        telemetry.close()
         if display is not None:
             display.close()
     if record.error is not None:
         outcome = f"stopped: record writer failed: {record.error!r}"
     summary = summarise(run_, outcome, time.perf_counter() - wall0)
     summary["record"] = str(out)
+    summary["telemetry"] = telemetry.summary()
     record.write_summary(summary)
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2) + "\n")
     print(format_summary(summary))
+    print(format_telemetry(summary["telemetry"]))
     return 0 if outcome == "completed" or outcome.startswith("stopped: operator") else 1

@@ -101,3 +101,18 @@ class SessionTelemetry:
         if self.writer is not None:
             out["rerun"] = self.writer.summary()
         return out
+
+
+def format_telemetry(summary: dict[str, Any]) -> str:
+    """One line for the end-of-session printout: sinks, rows written and dropped, flight dumps."""
+    sinks = ", ".join(summary["sinks"]) or "off"
+    text = f"telemetry: {sinks}"
+    if "rerun" in summary:
+        r = summary["rerun"]
+        text += f"; {r['rows']} rows written, {r['dropped']} dropped"
+        if "error" in r:
+            text += f", writer failed: {r['error']}"
+    dumps = summary["flight_recorder"]["dumps"]
+    if dumps:
+        text += "; flight recorder: " + ", ".join(f"{d['rrd']} ({d['cause']})" for d in dumps)
+    return text

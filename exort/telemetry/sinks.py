@@ -11,6 +11,8 @@
 Rerun's own server binds 0.0.0.0 by default; exort never inherits that: ``serve`` binds ``--rerun-bind``,
 whose default is the loopback address. Without ``--rerun``, ``exort run`` saves ``telemetry.rrd`` in the
 session folder and also spawns a viewer when a display is available (``default_sinks``).
+
+Rerun is imported only by ``open_recording``, so adding the options to a parser stays cheap.
 """
 
 from __future__ import annotations
@@ -20,11 +22,13 @@ import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
-
-import rerun as rr
-import rerun.blueprint as rrb
+from typing import TYPE_CHECKING
 
 from hal.errors import ConfigError
+
+if TYPE_CHECKING:
+    import rerun as rr
+    import rerun.blueprint as rrb
 
 KINDS = ("spawn", "connect", "serve", "save", "off")
 DEFAULT_BIND = "127.0.0.1"
@@ -120,6 +124,8 @@ def open_recording(
     """
     if not specs:
         return None
+    import rerun as rr
+
     rec = rr.RecordingStream(application_id, recording_id=recording_id)
     sinks: list[rr.GrpcSink | rr.GrpcServerSink | rr.FileSink] = []
     urls: set[str] = set()  # spawn and connect to the same viewer are one sink
