@@ -1,0 +1,154 @@
+"""The CiA 402 power state machine tables, PDO layouts and EMCY decoding against the specifications."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from drivers.can_motor import cia402, emcy
+from drivers.can_motor.cia402 import ROUTE, STATUSWORD_STATES, TRANSITIONS, Command, State
+from drivers.can_motor.pdo import OBJECTS, decode_mapping, layout
+
+S = State
+
+# (statusword as a drive sends it, with other bits set) → state, per CiA 402-2 table "State coding"
+STATUSWORDS = [
+    (0x0000, S.NOT_READY_TO_SWITCH_ON),
+    (0x0250, S.SWITCH_ON_DISABLED),  # + voltage enabled, remote
+    (0x0270, S.SWITCH_ON_DISABLED),  # quick stop bit is don't care here
+    (0x0231, S.READY_TO_SWITCH_ON),
+    (0x0233, S.SWITCHED_ON),
+    (0x1237, S.OPERATION_ENABLED),  # + drive follows the command value (bit 12)
+    (0x0A37, S.OPERATION_ENABLED),  # + internal limit active
+    (0x0217, S.QUICK_STOP_ACTIVE),
+    (0x021F, S.FAULT_REACTION_ACTIVE),
+    (0x0218, S.FAULT),
+    (0x0238, S.FAULT),
+]
+
+
+@pytest.mark.parametrize(("word", "state"), STATUSWORDS)
+def test_statusword_decoding(word: int, state: State) -> None:
+    assert cia402.decode_statusword(word) is state
+
+
+def test_statusword_patterns_are_disjoint_and_unknown_ones_decode_to_none() -> None:
+    for bits in itertools.product((0, 1), repeat=7):  # bits 0, 1, 2, 3, 5, 6 (and 4, which never matters)
+        word = sum(b << k for b, k in zip(bits, (0, 1, 2, 3, 4, 5, 6), strict=True))
+        matches = [s for mask, value, s in STATUSWORD_STATES if word & mask == value]
+        assert len(matches) <= 1, f"0x{word:04X} matches {matches}"
+    assert cia402.decode_statusword(0x0001) is None  # ready to switch on without bit 5: no state
+
+
+def test_state_bits_decode_back() -> None:
+    for state, bits in cia402.STATE_BITS.items():
+        assert cia402.decode_statusword(bits) is state
+
+
+# (state, controlword, previous controlword) → transition number, per CiA 402-2 "Device control commands"
+DEVICE_CASES = [
+    (S.SWITCH_ON_DISABLED, 0x0006, 0, 2),
+    (S.READY_TO_SWITCH_ON, 0x0007, 0, 3),
+    (S.READY_TO_SWITCH_ON, 0x000F, 0, 3),  # switch on + enable operation: 3, then 4
+    (S.SWITCHED_ON, 0x000F, 0, 4),
+    (S.OPERATION_ENABLED, 0x0007, 0, 5),
+    (S.SWITCHED_ON, 0x0006, 0, 6),
+    (S.READY_TO_SWITCH_ON, 0x0000, 0, 7),
+    (S.READY_TO_SWITCH_ON, 0x0002, 0, 7),  # quick stop also leaves READY TO SWITCH ON
+    (S.OPERATION_ENABLED, 0x0006, 0, 8),
+    (S.OPERATION_ENABLED, 0x0000, 0, 9),
+    (S.OPERATION_ENABLED, 0x0004, 0, 9),  # bit 1 clear is disable voltage whatever bit 2 says
+    (S.SWITCHED_ON, 0x0000, 0, 10),
+    (S.SWITCHED_ON, 0x0002, 0, 10),
+    (S.OPERATION_ENABLED, 0x0002, 0, 11),
+    (S.OPERATION_ENABLED, 0x0003, 0, 11),
+    (S.QUICK_STOP_ACTIVE, 0x0000, 0, 12),
+    (S.FAULT, 0x0080, 0x0000, 15),  # rising edge of bit 7
+    (S.QUICK_STOP_ACTIVE, 0x000F, 0, 16),
+]
+
+
+@pytest.mark.parametrize(("state", "word", "previous", "number"), DEVICE_CASES)
+def test_every_commanded_transition(state: State, word: int, previous: int, number: int) -> None:
+    t = cia402.device_transition(state, word, previous)
+    assert t is not None and t.number == number and t.source is state
+
+
+def test_no_transition_where_the_spec_has_none() -> None:
+    assert cia402.device_transition(S.FAULT, 0x0080, 0x0080) is None  # bit 7 held: no new edge
+    assert cia402.device_transition(S.FAULT, 0x000F, 0x0000) is None  # enable does not leave FAULT
+    assert cia402.device_transition(S.OPERATION_ENABLED, 0x000F, 0) is None  # stays
+    assert cia402.device_transition(S.SWITCH_ON_DISABLED, 0x000F, 0) is None  # needs shutdown first
+    assert cia402.device_transition(S.OPERATION_ENABLED, 0x0086, 0) is None  # bit 7 set: fault reset only
+
+
+def test_transition_table_has_the_spec_numbers() -> None:
+    numbers = sorted(t.number for t in TRANSITIONS.values())
+    assert numbers == [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 14, 15, 16]  # 0 and 13 have no single source
+    for (source, target), t in TRANSITIONS.items():
+        assert (t.source, t.target) == (source, target)
+
+
+@pytest.mark.parametrize("start", [s for s in State if s not in (S.NOT_READY_TO_SWITCH_ON, S.FAULT_REACTION_ACTIVE)])
+def test_route_reaches_operation_enabled_by_commands(start: State) -> None:
+    state, path = start, []
+    while state is not S.OPERATION_ENABLED:
+        t = ROUTE[(state, S.OPERATION_ENABLED)]
+        assert t.source is state and t.command is not None
+        # the drive agrees: the command's word causes exactly this transition
+        previous = 0
+        device = cia402.device_transition(state, t.command.word, previous)
+        assert device is t
+        path.append(t.number)
+        state = t.target
+        assert len(path) <= 4
+    expected = {S.SWITCH_ON_DISABLED: [2, 3, 4], S.FAULT: [15, 2, 3, 4], S.QUICK_STOP_ACTIVE: [16],
+                S.READY_TO_SWITCH_ON: [3, 4], S.SWITCHED_ON: [4], S.OPERATION_ENABLED: []}
+    assert path == expected[start]
+
+
+def test_command_words_are_the_canonical_ones() -> None:
+    assert Command.SHUTDOWN.word == 0x06
+    assert Command.SWITCH_ON.word == 0x07
+    assert Command.ENABLE_OPERATION.word == 0x0F
+    assert Command.DISABLE_VOLTAGE.word == 0x00
+    assert Command.QUICK_STOP.word == 0x02
+    assert Command.FAULT_RESET.word == 0x80
+
+
+def test_pdo_layout_packs_little_endian_back_to_back() -> None:
+    tpdo = layout(0x181, ["statusword", "position", "torque"])
+    assert tpdo.size == 8
+    assert tpdo.mapping_words() == [0x60410010, 0x60640020, 0x60770010]
+    assert tpdo.codec.pack(0x1237, 123456, -250) == bytes([0x37, 0x12, 0x40, 0xE2, 0x01, 0x00, 0x06, 0xFF])
+    rpdo = layout(0x201, ["controlword", "target_torque"])
+    assert rpdo.mapping_words() == [0x60400010, 0x60710010]
+    assert rpdo.codec.pack(0x000F, 400) == bytes([0x0F, 0x00, 0x90, 0x01])
+    csp = layout(0x201, ["controlword", "target_position"])
+    assert csp.codec.pack(0x001F, -2) == bytes([0x1F, 0x00, 0xFE, 0xFF, 0xFF, 0xFF])
+
+
+def test_pdo_layout_refuses_more_than_a_frame_and_unknown_objects() -> None:
+    with pytest.raises(ValueError, match="10 bytes"):
+        layout(0x181, ["statusword", "position", "velocity"])
+    with pytest.raises(ValueError, match="unknown PDO object 'speed'"):
+        layout(0x181, ["statusword", "speed"])
+
+
+def test_mapping_words_decode_back() -> None:
+    for obj in OBJECTS.values():
+        assert decode_mapping(obj.mapping) is obj
+    assert decode_mapping(0x60410008) is None  # wrong length
+
+
+def test_emcy_decoding() -> None:
+    frame = bytes([0x10, 0x23, 0x03, 0x00, 0x00, 0x00, 0x00, 0x00])  # 0x2310, register 0x03
+    event = emcy.decode_emcy(3, frame, 0.0)
+    assert event is not None and event.code == 0x2310 and event.register == 0x03 and not event.is_reset
+    assert event.text == "Current: continuous over-current"
+    assert "node 3: EMCY 0x2310" in str(event)
+    assert emcy.encode_emcy(0x2310, 0x03) == frame
+    reset = emcy.decode_emcy(3, bytes(8), 0.0)
+    assert reset is not None and reset.is_reset
+    assert emcy.decode_emcy(3, frame[:7], 0.0) is None  # wrong DLC: malformed
