@@ -1,36 +1,39 @@
 """The supervised control loop: joints, safety supervisor, reference, controller and telemetry, per cycle.
 
-One cycle (``ControlLoop.step``), in DESIGN.md's order (see ``safety.verdict``)::
+One cycle (``ControlLoop.step``), in DESIGN.md's order (the protocol is in ``safety.verdict``)::
 
-    state   = joints.read()                                   phase "read"
-    verdict = supervisor.check(cycle, state)                  phase "safety"
-    ref     = reference.next(dt)   | self.stop_reference(...)   phase "reference"
-    tau     = controller.update(...) | self.stop_law(...)       phase "control"
-    cmd     = supervisor.limit(tau); joints.write(cmd)        phase "write"
-    ring.push(row)                                            phase "telemetry"
+    state   = joints.read()                                        phase "read"
+    verdict = supervisor.check(cycle, state, overrun=skipped)      phase "safety"
+    CONTROL:      ref = reference.next(dt)                         phase "reference"
+                  tau = controller.update(t, state, ref, dt)       phase "control"
+                  cmd = supervisor.limit(tau, ref.q)               phase "write" (with the write)
+    STOP / TORQUE_OFF (the supervisor's):
+                  cmd = supervisor.limit(None)                     its stop law or brakes, its limiter
+    local stop (see below, while the supervisor says CONTROL):
+                  ref = stop_reference(state); tau = stop_law(state, ref); cmd = supervisor.limit(tau, ref.q)
+    joints.write(cmd)
+    ring.push(row)                                                 phase "telemetry"
 
-The safety hook is any object with the ``safety.verdict.Supervisor`` protocol (``check`` / ``limit``).
-Until the safety issue lands, ``exort run`` passes a ``PassThroughSupervisor`` (always CONTROL, peak
-torque clamp). The real supervisor plugs in at the same two calls; nothing else in the cycle changes.
+The safety hook is any object with the ``safety.verdict.Supervisor`` protocol (``check``, ``limit``,
+``controller_failed``). Until the safety issue's ``SafetySupervisor`` is wired in, ``exort run``
+passes a ``PassThroughSupervisor`` (always CONTROL, peak-torque clamp, NaN -> torque off). The real
+supervisor plugs in at the same three calls; its run-state events (arm, start, stop at the end of a
+session, re-planning the reference on ``verdict.entered``) are the safety issue's to add here.
 
-When the action is not CONTROL, the loop does not call the controller:
+A controller that raises is reported with ``supervisor.controller_failed(exc)`` and ``limit(None)`` is
+written in the same cycle; the loop never crashes on it. On the way back to CONTROL after any stop,
+the controller is ``reset`` (its integrators saw none of the stop).
 
-- ``Action.STOP``: ``stop_reference`` and ``stop_law`` (see their docstrings). Today: hold the last
-  reference position with gravity compensation and a PD term. The full category-2 stop (decelerate
-  with Ruckig first) belongs to the safety issue, which replaces these two methods.
-- ``Action.TORQUE_OFF``: the brake command (``JointCommand.torque_off``) is written; ``limit`` is not
-  called because there is no torque to limit.
-
-On the way back to CONTROL the controller is ``reset`` (its integrators saw none of the stop).
-
-Local stop requests: ``request_stop(cause)`` (Ctrl-C in ``exort run``) and a stored exception of a
-watched background thread (the record writer: anything with an ``error`` attribute) turn every later
-cycle's action into STOP (never weaken a TORQUE_OFF); after ``hold_s`` of holding the run ends.
-When the safety issue's supervisor lands, these causes should be forwarded to it instead.
+Local stop causes: ``request_stop(cause)`` (Ctrl-C in ``exort run``) and a stored exception of a
+watched background thread (the record writer: anything with an ``error`` attribute). While the
+supervisor says CONTROL they switch the loop to the local hold law (``stop_reference`` / ``stop_law``:
+the last reference position, at rest, held with gravity compensation and PD); after ``hold_s`` the run
+ends. A supervisor's STOP or TORQUE_OFF always wins over them. When the SafetySupervisor lands, these
+causes should become its operator-stop and background-fault events.
 
 Real-time: ``step`` allocates only small numpy temporaries (the state, e, τ), does no I/O and raises
-nothing for bad values: a NaN torque becomes a torque-off write (``WriteStatus.REJECTED_NONFINITE``).
-Telemetry and the end-of-run totals are filled into preallocated arrays.
+nothing for bad values: a NaN torque becomes torque off (``PassThroughSupervisor.limit``, and
+``JointInterface.write`` refuses it anyway). Telemetry and the run totals go into preallocated arrays.
 """
 
 from __future__ import annotations
@@ -163,7 +166,6 @@ class ControlLoop:
         self._stop_requested = False
         self._stop_cycles_left = -1
         self._action = Action.CONTROL
-        self._torque_off = JointCommand.torque_off(self.n)
         self._zeros = np.zeros(self.n)
         self._phase_ns = np.zeros(len(PHASES), dtype=np.int64)
         self._has_progress = all(hasattr(reference, a) for a in ("exercise", "repetition", "segment"))
@@ -182,6 +184,8 @@ class ControlLoop:
         self.row = self.layout.row()
         lay = self.layout
         self._limit = np.broadcast_to(np.asarray(limit, dtype=float), (self.n,)).copy()
+        # a supervisor with a live ``torque_limit`` (i²t fold-back) is read every cycle
+        self._limit_source: Any = supervisor if hasattr(type(supervisor), "torque_limit") else None
         # The loop fills the row in three blocks (one copy each): the scalars up to the phase times,
         # the phase times, and the per-joint channels, which loop_layout keeps contiguous in _JOINT_BLOCK order.
         self._scalars = self.row[: lay.channel("time.read").offset]
@@ -232,22 +236,36 @@ class ControlLoop:
         t0 = clock()
         state = self.joints.read()
         t1 = clock()
-        verdict = self.supervisor.check(self.cycle, state)
-        action = self._local_action(verdict.action)
+        verdict = self.supervisor.check(self.cycle, state, overrun=periods > 1)
+        action = verdict.action
+        local_stop = action is Action.CONTROL and self._local_stop()
         t2 = clock()
-        if action is Action.CONTROL:
+        tau: FloatArray | None
+        if local_stop:  # our hold law, through the supervisor's limiter
+            action = Action.STOP
+            ref = self.stop_reference(state)
+            t3 = clock()
+            tau = self.stop_law(state, ref)
+            t4 = clock()
+            cmd = self.supervisor.limit(tau, ref.q)
+        elif action is Action.CONTROL:
             if self._action is not Action.CONTROL:
                 self.controller.reset(state, self.ref)
             ref = self.ref if first else self.reference.next(dt)
-        else:
-            ref = self.stop_reference(action, state)
-        t3 = clock()
-        if action is Action.CONTROL:
-            tau = self.controller.update(self.t, state, ref, dt)
-        else:
-            tau = self.stop_law(action, state, ref)
-        t4 = clock()
-        cmd = self.supervisor.limit(tau) if action is not Action.TORQUE_OFF else self._torque_off
+            t3 = clock()
+            try:
+                tau = self.controller.update(self.t, state, ref, dt)
+            except Exception as exc:  # a failing controller is a fault, never a crash of the loop
+                self.supervisor.controller_failed(exc)
+                tau = None
+            t4 = clock()
+            cmd = self.supervisor.limit(tau, ref.q)
+        else:  # the supervisor's stop or torque off: its stop law (or brakes), its limiter
+            ref = self.stop_reference(state)
+            t3 = clock()
+            tau = None
+            t4 = clock()
+            cmd = self.supervisor.limit(None)
         status = self.joints.write(cmd)
         t5 = clock()
         self._action = action
@@ -262,43 +280,41 @@ class ControlLoop:
             self._stop_cycles_left -= 1
         return verdict
 
-    def _local_action(self, action: Action) -> Action:
-        """Combine the supervisor's action with local stop causes (stop request, background error)."""
+    def _local_stop(self) -> bool:
+        """True while a local stop cause holds (stop request, stored background exception)."""
         if not self._stop_requested:
             for w in self.watched:
                 if w.error is not None:
                     self.request_stop(f"background worker failed: {w.error!r}")
                     break
         if not self._stop_requested:
-            return action
+            return False
         if self._stop_cycles_left < 0:
             self._stop_cycles_left = max(1, round(self.hold_s / self.period_s))
-        return Action.TORQUE_OFF if action is Action.TORQUE_OFF else Action.STOP
+        return True
 
-    def stop_reference(self, action: Action, state: JointState) -> Reference:
-        """The reference while not in CONTROL: today the last control reference's position, at rest.
+    def stop_reference(self, state: JointState) -> Reference:
+        """The reference while not in CONTROL: the last control reference's position, at rest.
 
-        On entering the stop it also sets the hold gains for that pose. The safety issue replaces this
-        with a Ruckig deceleration to rest, then the hold.
+        On leaving CONTROL it also sets the hold gains for that pose. (The supervisor's own stop law
+        decelerates with Ruckig first; this local one holds at once.)
         """
         if self._action is Action.CONTROL:
             self._hold_ref = Reference.hold(self.ref.q)
             self._hold_gains = HoldGains.for_pose(self.robot, self.ref.q)
         return self._hold_ref
 
-    def stop_law(self, action: Action, state: JointState, ref: Reference) -> FloatArray:
-        """The torque while not in CONTROL [N·m]: gravity compensation plus PD towards ``ref`` (hold).
+    def stop_law(self, state: JointState, ref: Reference) -> FloatArray:
+        """The local hold law [N·m]: gravity compensation plus PD towards ``ref``.
 
-        τ = g(q) − k_p (q − q_ref) − k_d q̇, with ``HoldGains.for_pose``. For TORQUE_OFF the value is
-        only recorded (the brake command is written). Real-time safe (one RNEA gravity pass).
+        τ = g(q) − k_p (q − q_ref) − k_d q̇, with ``HoldGains.for_pose``. Real-time safe (one RNEA
+        gravity pass).
         """
-        if action is Action.TORQUE_OFF:
-            return np.zeros(self.n)
         g = self._hold_gains
         return self.robot.gravity(state.q) - g.kp * (state.q - ref.q) - g.kd * state.dq
 
     def _sample(
-        self, state: JointState, verdict: Verdict, action: Action, ref: Reference, tau: FloatArray,
+        self, state: JointState, verdict: Verdict, action: Action, ref: Reference, tau: FloatArray | None,
         cmd: JointCommand, status: WriteStatus,
     ) -> None:
         """Fill the staging row, push it, and update the totals. No allocation beyond temporaries."""
@@ -311,9 +327,11 @@ class ControlLoop:
         np.multiply(self._phase_ns, 1e-9, out=self._times)  # the previous cycle's phases (module docstring)
         e = state.q - ref.q
         written = self._zeros if cmd.brake else cmd.values
+        if self._limit_source is not None:
+            self._limit[:] = self._limit_source.torque_limit
         np.concatenate(
-            (state.q, state.dq, state.ddq, ref.q, ref.dq, ref.ddq, ref.dddq, e, state.dq - ref.dq, tau, written,
-             self._limit, state.tau, state.status),
+            (state.q, state.dq, state.ddq, ref.q, ref.dq, ref.ddq, ref.dddq, e, state.dq - ref.dq,
+             written if tau is None else tau, written, self._limit, state.tau, state.status),
             out=self._joint_block, casting="unsafe",
         )
         if self._diag_views:

@@ -138,7 +138,7 @@ def test_malformed_yaml_and_missing_files(tmp_path: Path) -> None:
     bad.write_text("name: x\nexercises: [\n")
     with pytest.raises(ConfigError, match=r"bad.yaml: line \d+"):
         load_session(bad, PATIENT)
-    with pytest.raises(ConfigError, match="no such file"):
+    with pytest.raises(ConfigError, match="no such session file; shipped sessions: elbow_forearm"):
         load_session(tmp_path / "nope.yaml", PATIENT)
     with pytest.raises(ConfigError, match="needs at least one exercise"):
         load_session(write(tmp_path, {"name": "x", "exercises": []}), PATIENT)

@@ -105,6 +105,9 @@ def load_patient(path: str | Path, robot: RobotModel) -> PatientProfile:
         ConfigError: naming the file, the key (joint) and the value at fault.
     """
     p = resolve(path, "patients")
+    if not p.is_file():
+        shipped = ", ".join(sorted(f.stem for f in (CONFIG_DIR / "patients").glob("*.yaml")))
+        raise ConfigError(f"no such patient profile; shipped profiles: {shipped}", file=str(path))
     sec = Section(read_yaml(p), str(p))
     name = sec.take("name", str, p.stem)
     description = sec.take("description", str, "")

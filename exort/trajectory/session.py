@@ -157,6 +157,9 @@ def load_session(path: str | Path, patient: PatientProfile, *, rate_hz: float = 
             and the value.
     """
     p = resolve(path, "sessions")
+    if not p.is_file():
+        shipped = ", ".join(sorted(f.stem for f in (CONFIG_DIR / "sessions").glob("*.yaml")))
+        raise ConfigError(f"no such session file; shipped sessions: {shipped}", file=str(path))
     sec = Section(read_yaml(p), str(p))
     name = sec.take("name", str, p.stem)
     description = sec.take("description", str, "")
