@@ -290,7 +290,6 @@ class EmulatedDrive:
         self.integral = 0.0
         self.target_applied = {ob.TARGET_TORQUE: 0, ob.TARGET_VELOCITY: 0, ob.TARGET_POSITION: 0}
         self.target_pending: dict[int, int] = {}
-        self.last_target_position: float | None = None
         self.position_ff = 0.0
         self.tau = 0.0
         self.master_seen = 0.0  # time of the master's last heartbeat; 0 = monitoring not started
@@ -392,6 +391,7 @@ class EmulatedDrive:
             option = int(self.values[(ob.QUICK_STOP_OPTION, 0)])
             self.state = State.QUICK_STOP_ACTIVE
             self.ramp_velocity = self.velocity_now
+            self.integral = self.tau  # bumpless: the velocity loop starts from the torque in force
             if option == 0:
                 self._switch_on_disabled()
             self.events.append(f"transition 11: QUICK STOP ACTIVE (0x605A option {option})")
@@ -405,7 +405,7 @@ class EmulatedDrive:
             self.pending_frames.append(self.emcy_frame(emcy.NO_ERROR, 0))
         if t.target is State.OPERATION_ENABLED:
             self.integral = 0.0
-            self.last_target_position = None
+            self.position_ff = 0.0
             self.target_applied[ob.TARGET_POSITION] = self.position_counts_now
         self.state = t.target
         self.events.append(f"transition {t.number}: {t.target.label}")
@@ -425,6 +425,7 @@ class EmulatedDrive:
         if self.power_on and option in (1, 2):
             self.state = State.FAULT_REACTION_ACTIVE
             self.ramp_velocity = self.velocity_now
+            self.integral = self.tau
         else:
             self.state = State.FAULT
         self.events.append(f"transition 13: fault 0x{code:04X} -> {self.state.label}")
@@ -466,6 +467,8 @@ class EmulatedDrive:
             elif key[0] in self.target_applied:
                 if synchronous:
                     self.target_pending[key[0]] = value
+                elif key[0] == ob.TARGET_POSITION:
+                    self._new_position_target(value)
                 else:
                     self.target_applied[key[0]] = value
             elif key != (0, 0):
@@ -477,8 +480,11 @@ class EmulatedDrive:
         self.sync_count += 1
         frames = self._tpdo_frames()
         if self.target_pending:
+            position = self.target_pending.pop(ob.TARGET_POSITION, None)
             self.target_applied.update(self.target_pending)
             self.target_pending.clear()
+            if position is not None:
+                self._new_position_target(position)
         return frames
 
     def _tpdo_frames(self) -> list[tuple[int, bytes]]:
@@ -546,12 +552,6 @@ class EmulatedDrive:
     def _position_loop(self, dt: float, limit: float) -> float:
         s = self.scaling
         target = s.zero_offset + self.target_applied[ob.TARGET_POSITION] * s.rad_per_count
-        if self.last_target_position is not None and self.sync_period > 0:
-            if target != self.last_target_position:
-                self.position_ff = (target - self.last_target_position) / self.sync_period
-                self.last_target_position = target
-        else:
-            self.last_target_position = target
         error = target - self.q
         window = int(self.values[(ob.FOLLOWING_ERROR_WINDOW, 0)])
         if window != 0xFFFFFFFF and abs(error) > window * abs(s.rad_per_count):
@@ -559,12 +559,19 @@ class EmulatedDrive:
             return 0.0
         return self._velocity_loop(self.tuning.kp * error + self.position_ff, dt, limit)
 
+    def _new_position_target(self, counts: int) -> None:
+        """Velocity feed-forward: the target's change over one cycle period."""
+        period = self.sync_period
+        old = self.target_applied[ob.TARGET_POSITION]
+        self.position_ff = (counts - old) * self.scaling.rad_per_count / period if period > 0 else 0.0
+        self.target_applied[ob.TARGET_POSITION] = counts
+
     def _ramp(self, dt: float, limit: float) -> float:
         decel = int(self.values[(ob.QUICK_STOP_DECELERATION, 0)]) * abs(self.scaling.rad_per_count)
         step = decel * dt
         v = self.ramp_velocity
         self.ramp_velocity = 0.0 if abs(v) <= step else v - step * (1 if v > 0 else -1)
-        tau = self.tuning.kv * (self.ramp_velocity - self.dq)
+        tau = self._velocity_loop(self.ramp_velocity, dt, limit)
         if self.ramp_velocity == 0.0 and abs(self.dq) < max(step, 1e-3):
             if self.state is State.FAULT_REACTION_ACTIVE:
                 self.state = State.FAULT

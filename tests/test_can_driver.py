@@ -1,0 +1,307 @@
+"""CanMotorInterface against emulated drives on python-can's virtual bus: bring-up, modes, faults, monitoring."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+from can_rig import Q0, rig, virtual_config
+
+from drivers.can_motor.cia402 import State
+from drivers.can_motor.config import EStopConfig
+from drivers.can_motor.emulated_drive import Fault
+from drivers.can_motor.master import CanMotorInterface
+from exort.deploy_config import load_deploy
+from exort.model import RobotModel
+from hal.errors import CommTimeoutError, CommunicationError, ConfigError
+from hal.types import CommandMode, JointCommand, JointStatus
+
+STALE, COMM_LOST, DRIVE_FAULT = JointStatus.STALE, JointStatus.COMM_LOST, JointStatus.DRIVE_FAULT
+NOT_ENABLED, BRAKE = JointStatus.NOT_ENABLED, JointStatus.BRAKE_ENGAGED
+VIRTUAL = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_virtual.yaml"
+
+
+def config_with(tmp_path: Path, **edits: str) -> Path:
+    """The virtual deploy config with text replaced (``old=new`` pairs)."""
+    text = VIRTUAL.read_text()
+    for old, new in edits.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "deploy.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_bring_up_reaches_operation_enabled_and_holds(robot: RobotModel) -> None:
+    with rig(robot) as r:
+        assert set(r.drv.drive_states().values()) == {"OPERATION ENABLED"}
+        state = r.run(100)  # gravity compensation through the CST torque path
+        assert (state.status == 0).all()
+        assert np.abs(state.q - Q0).max() < 0.02  # held (torque quantum 0.025 N·m, one-cycle delay)
+        assert r.drv.stats.missed_tpdos == 0
+        for d in r.emu.drives:
+            assert d.state is State.OPERATION_ENABLED
+            assert [e for e in d.events if e.startswith("transition")][:3] == [
+                "transition 2: READY TO SWITCH ON", "transition 3: SWITCHED ON", "transition 4: OPERATION ENABLED"]
+
+
+def test_inactive_drives_are_braked_and_flagged(robot: RobotModel) -> None:
+    with rig(robot, activate=False) as r:
+        state = r.drv.read()
+        assert (state.status == NOT_ENABLED | BRAKE).all()
+        with pytest.raises(Exception, match="activate"):
+            r.drv.write(JointCommand(np.zeros(5)))
+
+
+@pytest.mark.parametrize("mode", ["CSV", "CSP"])
+def test_velocity_and_position_modes_use_the_drive_loops(robot: RobotModel, tmp_path: Path, mode: str) -> None:
+    cfg = load_deploy(config_with(tmp_path, **{"mode: CST": f"mode: {mode}"})).replace_bus(
+        channel=f"modes-{mode}")
+    with rig(robot, cfg) as r:
+        assert r.drv.command_mode is (CommandMode.VELOCITY if mode == "CSV" else CommandMode.POSITION)
+        with pytest.raises(ValueError, match="torque"):
+            r.drv.write(JointCommand(np.zeros(5)))
+        if mode == "CSV":
+            target = np.array([0.0, 0.0, 0.0, 0.3, 0.0])  # elbow at 0.3 rad/s, the others still
+            state = r.run(150, JointCommand(target, CommandMode.VELOCITY))
+            assert state.dq[3] == pytest.approx(0.3, abs=0.03)
+            assert np.abs(state.dq[[0, 1, 2, 4]]).max() < 0.03  # the integrators hold gravity
+        else:
+            q = Q0.copy()
+            for k in range(250):  # a 0.2 rad ramp on the elbow over 0.5 s, then hold
+                q[3] = Q0[3] + 0.2 * min(1.0, k / 200)
+                state = r.cycle(JointCommand(q.copy(), CommandMode.POSITION))
+            state = r.run(150, JointCommand(q.copy(), CommandMode.POSITION))
+            assert state.q[3] == pytest.approx(Q0[3] + 0.2, abs=0.01)
+            assert np.abs(state.q - q).max() < 0.01
+
+
+def test_heartbeat_loss_is_comm_lost_within_the_timeout(robot: RobotModel) -> None:
+    cfg = virtual_config()
+    timeout = cfg.drives[2].heartbeat_timeout_ms / 1000.0
+    with rig(robot, cfg, emulator_clock="wall", driver_clock="wall", deadline_s=None) as r:
+        r.run(20, paced=True)
+        r.emu.inject(3, "silent")
+        silent_from = time.monotonic()
+        flagged = False
+        for _ in range(100):
+            state = r.cycle()
+            if state.status[2] & COMM_LOST:
+                flagged = True
+                break
+            time.sleep(cfg.period_s)
+        assert flagged, "heartbeat loss never flagged"
+        last_hb = r.drv._watch[2].last_heartbeat  # the last heartbeat node 3 sent before falling silent
+        lost = [e for e in r.drv.events if e.kind == "heartbeat_lost" and e.node == 3]
+        assert len(lost) == 1
+        # not before the timeout, and at the first cycle after it (one 2 ms cycle + scheduling slack)
+        assert timeout < lost[0].t - last_hb <= timeout + 0.025
+        assert lost[0].t - silent_from <= timeout + 0.025
+        assert state.status[2] & STALE  # and its TPDOs are missing
+        assert not (state.status[[0, 1, 3, 4]] & COMM_LOST).any()
+        assert any(e.kind == "heartbeat_lost" and e.node == 3 for e in r.drv.events)
+
+
+@pytest.mark.parametrize(("brake_command", "final"), [("quick_stop", State.SWITCH_ON_DISABLED),
+                                                       ("disable_voltage", State.SWITCH_ON_DISABLED),
+                                                       ("disable_operation", State.SWITCHED_ON)])
+def test_emcy_drive_fault_then_the_configured_stop(robot: RobotModel, brake_command: str, final: State) -> None:
+    cfg = replace(virtual_config(), brake_command=brake_command)
+    with rig(robot, cfg) as r:
+        r.run(10)
+        r.emu.inject(4, "overcurrent")
+        state = r.run(2)
+        assert state.status[3] & DRIVE_FAULT and state.status[3] & BRAKE  # node 4 faulted, braked
+        assert any(e.kind == "emcy" and "0x2310" in e.text for e in r.drv.events)
+        # the supervisor's reaction to DRIVE_FAULT (stop category 0/1): JointCommand(brake=True)
+        cycles = 0
+        while not (r.cycle(JointCommand.torque_off(5)).status & BRAKE).all():
+            cycles += 1
+            assert cycles < 100, f"drives not braked: {r.drv.drive_states()}"
+        others = [d for d in r.emu.drives if d.id != 4]
+        assert all(d.state is final for d in others)
+        assert r.emu.drives[3].state is State.FAULT
+        if brake_command == "quick_stop":
+            assert all("transition 11: QUICK STOP ACTIVE (0x605A option 2)" in d.events for d in others)
+
+
+def test_master_silent_makes_the_drives_quick_stop_by_0x6007(robot: RobotModel) -> None:
+    cfg = virtual_config()
+    consumer = cfg.master.drive_consumer_ms / 1000.0
+    with rig(robot, cfg, emulator_clock="wall", driver_clock="wall", deadline_s=None) as r:
+        r.run(25, paced=True)
+        last = time.monotonic()  # the control loop "dies": no SYNC, no heartbeat from here on
+        time.sleep(consumer + 0.15)
+        for d in r.emu.drives:
+            assert "lost the master's heartbeat; 0x6007 option 3" in d.events
+            assert "transition 11: QUICK STOP ACTIVE (0x605A option 2)" in d.events
+            assert d.state in (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED)
+        # every drive sent EMCY 0x8130 (heartbeat error); the driver sees them at its next read
+        state = r.drv.read()
+        assert (state.status & DRIVE_FAULT).all()
+        assert sum("0x8130" in e.text for e in r.drv.events) == 5
+        time.sleep(0.3)
+        assert all(d.state is State.SWITCH_ON_DISABLED for d in r.emu.drives)  # stopped, brakes on
+        assert r.emu.plant.brakes.all()
+        assert time.monotonic() - last > consumer
+
+
+def test_sdo_abort_is_a_clear_error(robot: RobotModel) -> None:
+    with rig(robot, configure=False) as r:
+        r.emu.drives[2].object_dictionary[0x6072].access_type = "ro"  # node 3 refuses max torque
+        with pytest.raises(CommunicationError) as info:
+            r.drv.configure()
+        text = str(info.value)
+        assert "node 3 (shoulder_rotation): bring-up step 2 (SDO configuration)" in text
+        assert "0x6072:00 (max torque [‰])" in text
+        assert "0x06010002" in text and "read only" in text
+
+
+def test_missing_drive_is_a_timeout_naming_node_and_step(robot: RobotModel) -> None:
+    cfg = virtual_config()
+    drv = CanMotorInterface(replace(cfg, timeouts=replace(cfg.timeouts, boot=0.1)))
+    with pytest.raises(CommTimeoutError, match=r"node 1 \(shoulder_flexion\): bring-up step 1 \(NMT reset "
+                                               r"communication\): no boot-up message within 0.1 s"):
+        drv.configure()
+    drv.shutdown()
+
+
+def test_joint_names_must_match_the_robot() -> None:
+    with pytest.raises(ConfigError, match="differ"):
+        CanMotorInterface(virtual_config(), ["a", "b", "c", "d", "e"])
+
+
+def test_malformed_and_unknown_frames_are_counted_and_ignored(robot: RobotModel) -> None:
+    with rig(robot) as r:
+        r.run(5)
+        other = can.Bus(interface="virtual", channel=r.cfg.bus.channel)
+        junk = [
+            can.Message(arbitration_id=0x181, data=b"\x01\x02\x03", is_extended_id=False),  # TPDO, wrong DLC
+            can.Message(arbitration_id=0x083, data=b"\x10\x23\x03", is_extended_id=False),  # EMCY, wrong DLC
+            can.Message(arbitration_id=0x701, data=b"", is_extended_id=False),  # heartbeat, DLC 0
+            can.Message(arbitration_id=0x123, data=b"\xff", is_extended_id=False),  # unknown COB-ID
+            can.Message(arbitration_id=0x000, data=b"\x01", is_extended_id=False),  # NMT, DLC 1
+            can.Message(arbitration_id=0x000, data=b"\x55\x00", is_extended_id=False),  # NMT, bad command
+            can.Message(arbitration_id=0x602, data=b"\x40\x00", is_extended_id=False),  # SDO, DLC 2
+            can.Message(arbitration_id=0x202, data=b"\x0f", is_extended_id=False),  # RPDO, too short
+            can.Message(arbitration_id=0x080, data=b"\x01\x02", is_extended_id=False),  # SYNC, DLC 2
+            can.Message(arbitration_id=0x18FF1234, data=b"\x00", is_extended_id=True),  # 29-bit
+        ]
+        for m in junk:
+            other.send(m)
+        other.shutdown()
+        state = r.run(10)
+        assert (state.status == 0).all()  # nothing changed: node 2's RPDO junk ignored, no fault
+        assert r.drv.stats.malformed == 3 and r.drv.stats.unknown >= 2
+        assert r.emu.counters.malformed == 5 and r.emu.counters.unknown >= 2
+        assert all(d.state is State.OPERATION_ENABLED for d in r.emu.drives)
+
+
+def test_dropped_tpdos_mark_stale_for_exactly_those_cycles(robot: RobotModel) -> None:
+    with rig(robot, deadline_s=0.01) as r:
+        r.run(5)
+        r.emu.inject(5, "drop_tpdo", 3)
+        flags = [int(r.cycle().status[4] & STALE) for _ in range(6)]
+        assert flags == [STALE, STALE, STALE, 0, 0, 0]
+        assert r.drv.stats.missed_tpdos == 3
+        assert r.emu.counters.dropped_tpdos == 3
+
+
+def test_delayed_tpdos_are_late_and_discarded(robot: RobotModel) -> None:
+    # deadline < delay < period, with a 10 ms cycle so that scheduling jitter on a loaded machine does not
+    # move a frame across the deadline
+    period, deadline, delay = 0.010, 0.006, 0.009
+    with rig(robot, emulator_clock="wall", driver_clock="wall", deadline_s=deadline) as r:
+        r.run(10, paced=True)
+        r.emu.inject(1, "delay_tpdo", delay)
+        states = []
+        for _ in range(15):
+            states.append(r.cycle())
+            time.sleep(period)
+        assert all(s.status[0] & STALE for s in states[1:])  # never fresh: late ones are discarded
+        assert r.drv.stats.late_tpdos >= 10
+        assert not any(s.status[1] & STALE for s in states[1:])
+        r.emu.clear(1, "delay_tpdo")
+        time.sleep(period)
+        r.cycle()
+        assert not r.cycle().status[0] & STALE
+
+
+def test_bus_off_error_frame_is_comm_lost_on_every_joint(robot: RobotModel) -> None:
+    with rig(robot) as r:
+        r.run(5)
+        other = can.Bus(interface="virtual", channel=r.cfg.bus.channel)
+        other.send(can.Message(arbitration_id=0x004, data=bytes([0, 0x20, 0, 0, 0, 0, 0, 0]), is_error_frame=True))
+        state = r.run(1)
+        assert r.drv.bus_monitor.state.name == "PASSIVE"
+        assert not (r.drv.read().status & COMM_LOST).any()
+        other.send(can.Message(arbitration_id=0x040, data=bytes(8), is_error_frame=True))  # CAN_ERR_BUSOFF
+        r.drv.write(JointCommand(robot.gravity(state.q)))
+        state = r.cycle()
+        assert (state.status & COMM_LOST).all()
+        assert r.drv.summary()["worst_bus_state"] == "BUS_OFF"
+        other.send(can.Message(arbitration_id=0x100, data=bytes(8), is_error_frame=True))  # CAN_ERR_RESTARTED
+        other.shutdown()
+        assert not (r.cycle().status & COMM_LOST).any()
+
+
+def test_drive_bus_off_goes_silent_then_reports_recovery(robot: RobotModel) -> None:
+    with rig(robot, deadline_s=0.01) as r:
+        r.run(5)
+        r.emu.inject(2, Fault.BUS_OFF)
+        assert r.cycle().status[1] & STALE
+        r.emu.clear(2, Fault.BUS_OFF)
+        r.run(3)
+        assert any("0x8140" in e.text for e in r.drv.events)  # EMCY recovered from bus-off
+
+
+def test_fault_reset_needs_the_cause_gone(robot: RobotModel) -> None:
+    with rig(robot) as r:
+        r.run(5)
+        r.emu.inject(1, "encoder")
+        state = r.run(3)
+        assert state.status[0] & DRIVE_FAULT
+        r.run(10)  # no reset requested: the driver does not re-enable a faulted drive
+        assert r.emu.drives[0].state is State.FAULT
+        r.drv.reset_faults()
+        r.run(10)
+        assert r.emu.drives[0].state is State.FAULT  # encoder still broken: reset refused
+        r.emu.clear(1, "encoder")
+        r.drv.reset_faults()
+        state = r.run(10)
+        assert r.emu.drives[0].state is State.OPERATION_ENABLED
+        assert state.status[0] == 0  # EMCY reset (0x0000) received, enabled again
+        assert "transition 15: SWITCH ON DISABLED" in r.emu.drives[0].events
+
+
+def test_following_error_in_csp(robot: RobotModel, tmp_path: Path) -> None:
+    cfg = load_deploy(config_with(tmp_path, **{"mode: CST": "mode: CSP"})).replace_bus(channel="follow")
+    with rig(robot, cfg) as r:
+        q = r.drv.read().q.copy()
+        r.drv.write(JointCommand(q, CommandMode.POSITION))
+        r.run(5, JointCommand(q, CommandMode.POSITION))
+        far = q.copy()
+        far[1] += 0.5  # beyond the 0.05 rad following error window
+        state = r.run(3, JointCommand(far, CommandMode.POSITION))
+        assert state.status[1] & DRIVE_FAULT
+        assert any("0x8611" in e.text for e in r.drv.events)
+
+
+def test_can_estop_input(robot: RobotModel) -> None:
+    presses: list[bool] = []
+    cfg = replace(virtual_config(), estop=EStopConfig(cob_id=0x010, payload=b"\x01"))
+    with rig(robot, cfg, configure=False) as r:
+        r.drv.on_estop = presses.append
+        r.drv.configure()
+        other = can.Bus(interface="virtual", channel=cfg.bus.channel)
+        other.send(can.Message(arbitration_id=0x010, data=b"\x01", is_extended_id=False))
+        r.drv.read()
+        assert r.drv.estop_pressed and presses == [True]
+        other.send(can.Message(arbitration_id=0x010, data=b"\x00", is_extended_id=False))
+        other.shutdown()
+        r.drv.read()
+        assert not r.drv.estop_pressed and presses == [True, False]
