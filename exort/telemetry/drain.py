@@ -33,7 +33,8 @@ class DrainStats:
         rows: rows handed to the consumer.
         dropped: rows lost because the consumer fell more than the ring's capacity behind.
         ticks: wake-ups that found rows.
-        busy_s: time spent in the consumer [s].
+        busy_s: wall time spent in the consumer [s] (includes waiting for the GIL and the CPU).
+        cpu_s: CPU time of this thread in the consumer [s].
         max_tick_s: the longest single consume call [s].
     """
 
@@ -41,12 +42,13 @@ class DrainStats:
     dropped: int = 0
     ticks: int = 0
     busy_s: float = 0.0
+    cpu_s: float = 0.0
     max_tick_s: float = 0.0
 
     def as_dict(self) -> dict[str, float | int]:
         return {
             "rows": self.rows, "dropped": self.dropped, "ticks": self.ticks,
-            "busy_s": round(self.busy_s, 6), "max_tick_s": round(self.max_tick_s, 6),
+            "busy_s": round(self.busy_s, 6), "cpu_s": round(self.cpu_s, 6), "max_tick_s": round(self.max_tick_s, 6),
         }
 
 
@@ -86,9 +88,10 @@ class DrainThread:
         self.stats.dropped += dropped
         if rows.shape[0] == 0 and dropped == 0:
             return 0
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         self.consumer.consume(rows, dropped)
         dt = time.perf_counter() - t0
+        self.stats.cpu_s += time.thread_time() - c0
         self.stats.busy_s += dt
         self.stats.max_tick_s = max(self.stats.max_tick_s, dt)
         self.stats.rows += rows.shape[0]

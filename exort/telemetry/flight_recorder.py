@@ -17,6 +17,7 @@ never in the control loop; ``dumps`` lists the files written.
 from __future__ import annotations
 
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,9 +48,19 @@ class Dump:
     table: Path
 
 
-def write_table(path: Path, layout: SampleLayout, rows: FloatArray) -> None:
-    """Rows as CSV with the layout's labels as header (``%.17g``: float64 round-trips exactly)."""
-    np.savetxt(path, rows, delimiter=",", header=",".join(layout.labels()), comments="", fmt="%.17g")
+def write_table(path: Path, layout: SampleLayout, rows: FloatArray, *, chunk_rows: int = 64) -> None:
+    """Rows as CSV with the layout's labels as header (``%.17g``: float64 round-trips exactly).
+
+    Formatting holds the GIL: it goes in chunks of ``chunk_rows`` with the GIL released in between, so a
+    dump during a stop does not delay the control loop.
+    """
+    line = ",".join(["%.17g"] * layout.width) + "\n"
+    with path.open("w") as f:
+        f.write(",".join(layout.labels()) + "\n")
+        for i in range(0, rows.shape[0], chunk_rows):
+            block = rows[i : i + chunk_rows]
+            f.write((line * block.shape[0]) % tuple(block.ravel().tolist()))
+            time.sleep(0)
 
 
 def write_rrd(

@@ -9,11 +9,15 @@ by ``exort replay`` — so all three produce the same entities.
 
 Real-time: nothing here runs in the control loop. The loop's only telemetry work is ``Ring.push``.
 If the writer falls behind, the ring drops the oldest rows; the count is in ``RerunWriter.summary()``.
+The loop shares the GIL with this thread, and CPython lets a running thread keep it for up to the switch
+interval (5 ms) when another wants it: the logger therefore releases it (``time.sleep(0)``) after every
+``send_columns`` call (each about 0.1 ms), so the loop never waits longer than one call for it.
 """
 
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -58,11 +62,18 @@ def status_text(flags: int) -> str:
     return "|".join(names) or f"0x{flags:x}"
 
 
+_SCALARS = rr.Scalars.descriptor_scalars()
+
+
 @dataclass(slots=True)
 class _PreparedGroup:
     group: Group
     columns: np.ndarray  # absolute row indices, one per series
     scale: np.ndarray
+
+    def lengths(self, k: int) -> np.ndarray:
+        """k rows of len(series) scalars each (the partition of the flattened values)."""
+        return np.full(k, self.columns.size)
 
 
 class RerunLogger:
@@ -138,7 +149,9 @@ class RerunLogger:
             if p.group.derived == "period":
                 prev = np.concatenate(([self._last_t], t[:-1]))
                 values[:, 0] = (t - prev) * p.scale[0]
-            self.rec.send_columns(p.group.entity, indexes=indexes, columns=rr.Scalars.columns(scalars=values))
+            column = rr.ComponentColumn(_SCALARS, rr.components.ScalarBatch(values.ravel()), lengths=p.lengths(k))
+            self.rec.send_columns(p.group.entity, indexes=indexes, columns=[column])
+            time.sleep(0)  # hand the GIL to the control loop if it is waiting (module docstring)
         self._log_changes(rows, t)
         if self.robot is not None and "q" in self.layout:
             self._log_poses(rows, t, cycle)
@@ -278,7 +291,7 @@ class RerunWriter:
     """
 
     def __init__(
-        self, reader: RingReader, logger: RerunLogger, *, events: EventSource | None = None, rate_hz: float = 20.0
+        self, reader: RingReader, logger: RerunLogger, *, events: EventSource | None = None, rate_hz: float = 10.0
     ) -> None:
         self.logger = logger
         self._lock = threading.Lock()

@@ -15,6 +15,7 @@ Runs in the telemetry writer's thread, never in the control loop.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -175,6 +176,7 @@ class RobotView:
             if angles is None:
                 continue
             trans, quat = self.transforms(angles)
+            time.sleep(0)  # let the control loop take the GIL (see rerun_writer)
             rec.send_columns(
                 f"{root}/joint_transforms",
                 indexes=indexes,
