@@ -52,13 +52,16 @@ class FaultAt:
     inner: Any
     cycle: int
 
-    def check(self, cycle: int, state: JointState) -> Verdict:
+    def check(self, cycle: int, state: JointState, *, overrun: bool = False) -> Verdict:
         if cycle >= self.cycle:
-            return Verdict(Action.TORQUE_OFF, "FAULT", "injected fault")
-        return self.inner.check(cycle, state)
+            return Verdict(Action.TORQUE_OFF, "FAULT", "injected fault", entered=cycle == self.cycle, category=0)
+        return self.inner.check(cycle, state, overrun=overrun)  # type: ignore[no-any-return]
 
-    def limit(self, tau: FloatArray) -> JointCommand:
-        return self.inner.limit(tau)  # type: ignore[no-any-return]
+    def limit(self, tau: FloatArray | None, q_ref: FloatArray | None = None) -> JointCommand:
+        return self.inner.limit(tau, q_ref)  # type: ignore[no-any-return]
+
+    def controller_failed(self, exc: BaseException) -> None:
+        self.inner.controller_failed(exc)
 
 
 @pytest.fixture(scope="module")
