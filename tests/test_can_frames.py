@@ -106,7 +106,7 @@ def test_sync_rpdo_and_tpdo_frames(capture: tuple[list[can.Message], dict[str, o
     tpdo = data(frames, 0x184)  # elbow: statusword, position, torque
     assert all(len(d) == 8 for d in tpdo)
     sw, pos, tq = struct.unpack("<Hih", tpdo[0])
-    assert sw & 0x4F == 0x40  # SWITCH ON DISABLED at the first SYNC
+    assert sw & 0x4F == 0x40 and tq == 0  # SWITCH ON DISABLED at the first SYNC, no torque
     cfg = info["cfg"]
     scaling = cfg.drives[3].scaling  # type: ignore[attr-defined]
     assert abs(pos - rad_to_counts(Q0[3], scaling.rad_per_count, scaling.zero_offset)) <= 1
