@@ -300,6 +300,9 @@ def run(args: argparse.Namespace) -> int:
             warnings.simplefilter("always", RealtimeWarning)
             warnings.showwarning = _print_warning
             outcome = loop.run(on_cycle=display, every=max(1, round(run_.rate_hz / 50)))
+    except BaseException as exc:
+        telemetry.flight.trigger(f"run aborted: {exc!r}")  # keep the seconds before the crash
+        raise
     finally:
         signal.signal(signal.SIGINT, previous)
         loop.joints.shutdown()
