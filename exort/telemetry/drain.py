@@ -77,10 +77,6 @@ class DrainThread:
     def start(self) -> None:
         self._thread.start()
 
-    @property
-    def alive(self) -> bool:
-        return self._thread.is_alive()
-
     def drain_once(self) -> int:
         """Drain what is there now into the consumer; returns the number of rows. (Thread-internal, and
         for tests that run without the thread.)"""

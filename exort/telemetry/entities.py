@@ -17,7 +17,7 @@ Entity tree (``<j>`` is a joint name, ``<key>`` a controller diagnostic)::
     timing/overruns        overruns so far
     session/progress       exercise index, repetition index
     can/stats              every ``can.*`` channel (present only on the CAN backend)
-    log/state              run-state changes (TextLog with levels)
+    log/state              run-state changes, and rows the writer dropped (TextLog with levels)
     log/events             safety events (TextLog with levels)
     log/session            exercise / repetition changes (TextLog)
     log/joints             per-joint status-flag changes (TextLog)

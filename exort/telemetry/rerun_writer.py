@@ -119,12 +119,6 @@ class RerunLogger:
         self._last_state = float("nan")
         self._last_progress: tuple[float, float] | None = None
         self._last_status: np.ndarray | None = None
-        self.rows_logged = 0
-
-    @property
-    def entities(self) -> list[str]:
-        """Every scalar entity this logger writes (for the blueprint and tests)."""
-        return [g.entity for g in self.groups]
 
     def log_static(self) -> None:
         """Series names of every group, and the robot's static 3D content."""
@@ -159,7 +153,6 @@ class RerunLogger:
         self._block_cycle, self._block_t = cycle, t
         if k > 1 and cycle[-1] > cycle[0]:
             self._period = float((t[-1] - t[0]) / (cycle[-1] - cycle[0]))
-        self.rows_logged += k
 
     def _log_poses(self, rows: FloatArray, t: FloatArray, cycle: FloatArray) -> None:
         slots = np.floor(t / self.pose_period)
