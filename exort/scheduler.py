@@ -25,7 +25,7 @@ Policies:
   still measured.
 
 Statistics are fixed-size histograms with 1 µs bins up to 50 ms (exact maxima beyond), so recording a
-cycle never allocates and a session of any length costs the same memory. Percentiles are exact to the
+cycle is a few integer operations and a session of any length costs the same memory. Percentiles are exact to the
 bin (1 µs).
 
 Real-time settings (``fifo_priority``, ``lock_memory``, ``cpus``) are applied by ``start`` only when the
@@ -193,12 +193,12 @@ def apply_realtime(config: SchedulerConfig) -> tuple[list[str], str | None]:
 class Histogram:
     """Counts of non-negative durations in 1 µs bins up to ``max_ns``, with the exact maximum and sum.
 
-    ``add`` is allocation-free (real-time safe). Values above ``max_ns`` land in the last bin.
+    ``add`` is real-time safe (a few integer operations). Values above ``max_ns`` land in the last bin.
     """
 
     def __init__(self, max_ns: int = 50_000_000, bin_ns: int = 1000) -> None:
         self.bin_ns = bin_ns
-        self.counts: NDArray[np.int64] = np.zeros(max_ns // bin_ns + 1, dtype=np.int64)
+        self.counts: list[int] = [0] * (max_ns // bin_ns + 1)  # a list: += 1 on it is ~10x cheaper than numpy's
         self._last = len(self.counts) - 1
         self.count = 0
         self.total_ns = 0

@@ -1,0 +1,87 @@
+"""Cost of one control cycle on the simulator, per phase, and lockstep speed of a whole session.
+
+1. Per-phase compute of ``ControlLoop.step`` (read, safety, reference, control, write, telemetry) in
+   lockstep over a real session, median and p99 [µs]. Under lockstep the plant integration (5 sub-steps
+   of Pinocchio ABA per 1 ms cycle) runs inside ``write``; it is the simulator's cost, not the
+   runtime's, so the plant step alone is timed in the same run and the cycle is also given without it.
+   Target: the whole cycle with ``adtsmc_exp`` at most 150 µs median.
+2. Lockstep speed: the ~60 s ``reach_to_mouth`` session at 1 kHz, as ``exort run --fast`` runs it (with
+   the CSV session record), and the loop alone. Target: at most 6 s.
+
+Run: ``.venv/bin/python bench/bench_cycle.py [--controller adtsmc_exp] [--session reach_to_mouth]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _timing import median_us
+
+from exort.commands.run import assemble, default_controller
+from exort.record import SessionRecord
+from exort.telemetry.ring import PHASES
+
+
+def run_session(
+    session: str, controller: str, record: bool
+) -> tuple[float, float, float, dict[str, dict[str, float]]]:
+    """(wall s, process CPU s, simulated s, per-phase summary) of one full lockstep session."""
+    run = assemble(session=session, controller=controller, fast=True)
+    rec = None
+    if record:
+        rec = SessionRecord(run.loop.ring, Path(tempfile.mkdtemp(prefix="exort-bench-")))
+        rec.start({"bench": True})
+        run.loop.watch(rec)
+    t0, c0 = time.perf_counter(), time.process_time()
+    outcome = run.loop.run()
+    if rec is not None:
+        rec.close()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    run.loop.joints.shutdown()
+    assert outcome == "completed", outcome
+    stats = run.loop.scheduler.stats.summary()
+    return wall, cpu, run.loop.t, {"total": stats["compute_s"], **stats["phases_s"]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--controller", default=default_controller())
+    ap.add_argument("--session", default="reach_to_mouth")
+    args = ap.parse_args()
+
+    run = assemble(session=args.session, controller=args.controller, fast=True)
+    plant = run.loop.joints.plant  # type: ignore[attr-defined]
+    plant.set_brakes(False)  # as while running (a braked plant takes the slower reduced-dynamics path)
+    tau = run.loop.robot.gravity(plant.q)  # roughly holds the arm where it is
+    plant_us = median_us(lambda: plant.step(tau, 1e-3), repeats=3000)
+    run.loop.joints.shutdown()
+
+    wall_loop, cpu_loop, sim_s, phases = run_session(args.session, args.controller, record=False)
+    wall_rec, cpu_rec, _, _ = run_session(args.session, args.controller, record=True)
+
+    print(f"one cycle, {args.controller} on the simulator, lockstep, session {args.session} ({sim_s:.1f} s):")
+    for name in ("total", *PHASES):
+        p = phases[name]
+        print(f"  {name:<12} median {p['p50'] * 1e6:7.1f} µs   p99 {p['p99'] * 1e6:7.1f} µs")
+    total = phases["total"]["p50"] * 1e6
+    print(f"  plant step alone (5 sub-steps of ABA, inside 'write'): median {plant_us:.1f} µs (same run)")
+    print(f"  whole cycle median {total:.1f} µs ({'within' if total <= 150 else 'OVER'} the 150 µs target); "
+          f"without the plant ≈ {total - plant_us:.1f} µs")
+    print(f"lockstep session of {sim_s:.1f} s at 1 kHz:")
+    for label, wall, cpu in (("as exort run --fast (with CSV record)", wall_rec, cpu_rec),
+                             ("loop alone", wall_loop, cpu_loop)):
+        per60 = wall * 60.0 / sim_s
+        print(f"  {label:<40} {wall:6.2f} s wall = {sim_s / wall:5.1f}× real time "
+              f"({per60:.2f} s per 60 s; {'within' if per60 <= 6.0 else 'OVER'} the 6 s target); "
+              f"{cpu:6.2f} s of process CPU")
+    print("  (wall time includes preemption by other processes on a shared machine; CPU time does not)")
+
+
+if __name__ == "__main__":
+    main()
