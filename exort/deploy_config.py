@@ -53,6 +53,7 @@ def load_deploy(path: str | Path, *, enforce_bus_load: bool = True,
     top.take("description", str, "")
     bus = _bus(top.section("bus"))
     rate = top.number("rate_hz", lo=1.0, hi=10_000.0)
+    _scheduler_rate_agrees(top, rate)
     brake = top.choice("brake_command", ("quick_stop", "disable_operation", "disable_voltage"), "quick_stop")
     master = _master(top.section("master", {}))
     timeouts = _timeouts(top.section("timeouts", {}))
@@ -77,6 +78,28 @@ def load_deploy(path: str | Path, *, enforce_bus_load: bool = True,
         if not plan.fits:
             raise ConfigError(plan.refusal() + " (see `exort check`)", file=file, key="rate_hz")
     return config
+
+
+def _scheduler_rate_agrees(top: Section, rate: float) -> None:
+    """``scheduler`` belongs to ``exort run`` (pacing); its rate, when given, must be the SYNC rate."""
+    if not top.has("scheduler"):
+        return
+    sched = top.take("scheduler", dict)
+    if "rate_hz" in sched and float(sched["rate_hz"]) != rate:
+        raise top.error("scheduler", f"scheduler.rate_hz {sched['rate_hz']} differs from rate_hz {rate:g}: the "
+                                     "control loop must run at the SYNC rate")
+
+
+def can_joints(path: str | Path, joint_names: list[str], *, can_log: str | Path | None = None,
+               clock: str = "wall") -> Any:
+    """The ``CanMotorInterface`` of a deploy config, for ``exort run --backend can_motor``.
+
+    ``can_log``: capture every frame to this .asc/.blf/.log file while the interface is configured.
+    """
+    from drivers.can_motor.master import CanMotorInterface
+
+    config = load_deploy(path, joint_names=joint_names)
+    return CanMotorInterface(config, joint_names, clock=clock, can_log=can_log)  # type: ignore[arg-type]
 
 
 def _bus(sec: Section) -> BusConfig:

@@ -202,7 +202,7 @@ def test_malformed_and_unknown_frames_are_counted_and_ignored(robot: RobotModel)
 
 
 def test_dropped_tpdos_mark_stale_for_exactly_those_cycles(robot: RobotModel) -> None:
-    with rig(robot, deadline_s=0.01) as r:
+    with rig(robot, deadline_s=0.05) as r:  # lockstep: a generous wall-clock deadline, so load cannot add misses
         r.run(5)
         r.emu.inject(5, "drop_tpdo", 3)
         flags = [int(r.cycle().status[4] & STALE) for _ in range(6)]

@@ -12,6 +12,10 @@ bus:
   bitrate: 1000000
   max_load: 0.70
 rate_hz: 500
+scheduler:                       # read by `exort run`: pacing of the control loop at the SYNC rate
+  rate_hz: 500
+  policy: realtime
+  busy_wait_us: 100
 brake_command: quick_stop        # JointCommand(brake=True): quick stop (0x605A), brakes when stopped
 master:
   node_id: 127                   # the master's heartbeat goes out as 0x77F

@@ -45,6 +45,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import ClassVar, Literal
 
 import can
@@ -55,6 +56,7 @@ from canopen.sdo import SdoAbortedError, SdoCommunicationError
 from drivers.can_motor import cia402, emcy
 from drivers.can_motor import objects as ob
 from drivers.can_motor.bus_state import BusMonitor, BusState
+from drivers.can_motor.capture import CanCapture
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.config import DeployConfig, DriveConfig
 from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
@@ -136,13 +138,15 @@ class CanMotorInterface(JointInterface):
         bus: an open python-can bus to use (default: opened from ``config.bus``; closed at shutdown).
         deadline_s: override of the TPDO deadline after SYNC [s].
         on_estop: called with True/False when the configured CAN e-stop frame says pressed/released.
+        can_log: capture every frame on the bus to this .asc/.blf/.log file (``CanCapture``: a separate
+            listener, no file I/O in the cycle), from ``configure()`` to ``shutdown()``.
     """
 
     supported_modes: ClassVar[frozenset[CommandMode]] = frozenset(CommandMode)
 
     def __init__(self, config: DeployConfig, joint_names: list[str] | None = None, *, clock: Clock = "wall",
                  bus: can.BusABC | None = None, deadline_s: float | None = None,
-                 on_estop: Callable[[bool], None] | None = None) -> None:
+                 on_estop: Callable[[bool], None] | None = None, can_log: str | Path | None = None) -> None:
         names = config.joint_names if joint_names is None else list(joint_names)
         if names != config.joint_names:
             raise ConfigError(f"the deploy config's joints {config.joint_names} differ from the robot's {names}",
@@ -157,6 +161,8 @@ class CanMotorInterface(JointInterface):
         self.period_s = config.period_s
         self.deadline_s = config.timeouts.tpdo_deadline * self.period_s if deadline_s is None else deadline_s
         self.on_estop = on_estop
+        self.can_log = can_log
+        self.capture: CanCapture | None = None
         self._own_bus = bus is None
         self.bus: can.BusABC | None = bus
         self.units = UnitTable.of([d.scaling for d in config.drives])
@@ -338,6 +344,8 @@ class CanMotorInterface(JointInterface):
                 raise CommunicationError(
                     f"{cfg.source or 'deploy config'}: cannot open CAN bus {cfg.bus.interface}/{cfg.bus.channel}: {exc}"
                 ) from None
+        if self.can_log is not None:
+            self.capture = CanCapture(cfg.bus, self.can_log)
         network = canopen.Network(self.bus)
         nodes = []
         for d in cfg.drives:
@@ -677,6 +685,8 @@ class CanMotorInterface(JointInterface):
 
     def _shutdown(self) -> None:
         self._stop_keeper()
+        if self.capture is not None:
+            self.capture.stop()
         if self.bus is not None:
             if self.lifecycle.value != "unconfigured":
                 for d in self.config.drives:

@@ -1,0 +1,51 @@
+"""``exort check CONFIG...``: validate deploy configs and print their CAN bus-load plans.
+
+Exit status 0 when every config is valid and fits its bus share, 1 when a bus load is refused, 2 for an
+invalid config (the one-line error names the file and the key). A deploy config without a ``bus``
+section (the simulator's ``sim.yaml``) has nothing to plan and is reported as such.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("configs", nargs="+", help="deploy YAML files (paths or names in configs/deploy)")
+    p.add_argument("--json", action="store_true", help="print one JSON object per config instead of tables")
+
+
+def run(args: argparse.Namespace) -> int:
+    from exort.busload import format_plan, plan_bus_load
+    from exort.config import read_yaml
+    from exort.deploy_config import load_deploy
+    from exort.model import load_robot
+    from exort.paths import resolve
+
+    joints = load_robot().joint_names
+    status = 0
+    for i, path in enumerate(args.configs):
+        if "bus" not in read_yaml(resolve(path, "deploy")):
+            print(f"{'' if not i else chr(10)}{path}: no CAN bus in this deploy config (a simulator deployment): "
+                  "nothing to plan")
+            continue
+        config = load_deploy(path, enforce_bus_load=False, joint_names=joints)
+        plan = plan_bus_load(config)
+        if args.json:
+            print(json.dumps({
+                "config": config.source, "rate_hz": plan.rate_hz, "bitrate": plan.bitrate,
+                "bits_per_cycle": plan.bits_per_cycle, "load": round(plan.load, 4), "max_load": plan.max_load,
+                "max_rate_hz": round(plan.max_rate_hz, 1), "fits": plan.fits,
+                "frames": [{"name": f.name, "cob_id": f.cob_id, "dlc": f.dlc, "bits": f.bits,
+                            "per_cycle": f.per_cycle} for f in plan.cyclic],
+            }))
+        else:
+            if i:
+                print()
+            print(f"{config.source}: valid ({len(config.drives)} drives, {config.mode.name}, "
+                  f"{config.bus.interface}/{config.bus.channel})")
+            print(format_plan(plan))
+        if not plan.fits:
+            status = 1
+    return status
