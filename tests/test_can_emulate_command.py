@@ -1,0 +1,67 @@
+"""``exort emulate`` (in a thread, on a virtual channel) driven by the CAN driver, with a scheduled fault
+and a ``--can-log`` capture that python-can's readers read back."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import can
+import pytest
+from can_rig import virtual_config
+
+from drivers.can_motor.master import CanMotorInterface
+from exort.cli import main
+from exort.commands.emulate import parse_fault
+from exort.model import RobotModel
+from hal.errors import ConfigError
+from hal.types import JointCommand, JointStatus
+
+DEPLOY = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_virtual.yaml"
+
+
+@pytest.mark.parametrize("suffix", [".asc", ".log"])
+def test_emulate_with_a_fault_and_a_capture(robot: RobotModel, tmp_path: Path, suffix: str,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = virtual_config()
+    log = tmp_path / f"bus{suffix}"
+    args = ["emulate", str(DEPLOY), "--channel", cfg.bus.channel, "--duration", "2.5",
+            "--fault", "3:overcurrent@0.3", "--can-log", str(log)]
+    result: list[int] = []
+    thread = threading.Thread(target=lambda: result.append(main(args)))
+    thread.start()
+    time.sleep(0.5)  # the emulator has booted its drives
+    drv = CanMotorInterface(cfg)
+    faulted_at = None
+    try:
+        drv.configure()
+        drv.activate()
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 1.0:
+            state = drv.read()
+            drv.write(JointCommand(robot.gravity(state.q)))
+            if faulted_at is None and state.status[2] & JointStatus.DRIVE_FAULT:
+                faulted_at = time.monotonic() - t0
+            time.sleep(cfg.period_s)
+    finally:
+        drv.shutdown()
+    thread.join()
+    assert result == [0]
+    assert faulted_at is not None and 0.25 < faulted_at < 0.6  # 0.3 s after the first cyclic SYNC
+    out = capsys.readouterr().out
+    assert "injected overcurrent into node 3" in out and "node 3: transition 13: fault 0x2310" in out
+    frames = list(can.LogReader(str(log)))
+    ids = {m.arbitration_id for m in frames}
+    assert {0x000, 0x080, 0x603, 0x583, 0x183, 0x203, 0x703, 0x083, 0x77F} <= ids  # both directions
+    emcy = [bytes(m.data) for m in frames if m.arbitration_id == 0x083]
+    assert bytes([0x10, 0x23, 0x03, 0, 0, 0, 0, 0]) in emcy
+
+
+def test_fault_option_parsing() -> None:
+    f = parse_fault("2:delay_tpdo=0.004@1.5")
+    assert (f.node, f.kind, f.parameter, f.at_s) == (2, "delay_tpdo", 0.004, 1.5)
+    with pytest.raises(ConfigError, match="unknown fault 'meltdown'"):
+        parse_fault("2:meltdown@1")
+    with pytest.raises(ConfigError, match="expected NODE:KIND"):
+        parse_fault("overcurrent")
