@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml scripts/bootstrap.sh
 setup: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/exort compare configs/scenarios/paper_s1.yaml $(ARGS)
+	$(BIN)/exort run $(ARGS)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
