@@ -273,6 +273,7 @@ def run(args: argparse.Namespace) -> int:
         loop.ring, out, default_sinks(out) if sinks is None else sinks, rate_hz=run_.rate_hz,
         recording_id=out.name, bind=args.rerun_bind, exercise_names=tuple(e.name for e in run_.session.exercises),
         events=getattr(loop.supervisor, "log", None),  # the safety event log (SafetySupervisor.log), if any
+        yield_gil=run_.policy == "realtime",
     )
     for worker in telemetry.workers:
         loop.watch(worker)

@@ -10,8 +10,10 @@ by ``exort replay`` — so all three produce the same entities.
 Real-time: nothing here runs in the control loop. The loop's only telemetry work is ``Ring.push``.
 If the writer falls behind, the ring drops the oldest rows; the count is in ``RerunWriter.summary()``.
 The loop shares the GIL with this thread, and CPython lets a running thread keep it for up to the switch
-interval (5 ms) when another wants it: the logger therefore releases it (``time.sleep(0)``) after every
-``send_columns`` call (each about 0.1 ms), so the loop never waits longer than one call for it.
+interval (5 ms) when another wants it: under a real-time loop the logger therefore releases it
+(``time.sleep(0)``) after every ``send_columns`` call (each about 0.1 ms), so the loop never waits longer
+than one call for it. Under lockstep (no deadlines) it does not, or a loop that never sleeps would make
+every call wait a whole switch interval.
 """
 
 from __future__ import annotations
@@ -65,6 +67,10 @@ def status_text(flags: int) -> str:
 _SCALARS = rr.Scalars.descriptor_scalars()
 
 
+def _no_pause(_: float) -> None:
+    """Keep the GIL (lockstep)."""
+
+
 @dataclass(slots=True)
 class _PreparedGroup:
     group: Group
@@ -85,6 +91,7 @@ class RerunLogger:
         robot: the 3D view, or None for no 3D content.
         pose_rate_hz: rate of the 3D arms [Hz]; the scalars are logged at full rate.
         exercise_names: names of the session's exercises by index (for ``log/session``).
+        yield_gil: release the GIL after every call (for a real-time loop; see the module docstring).
     """
 
     def __init__(
@@ -95,8 +102,10 @@ class RerunLogger:
         robot: RobotView | None = None,
         pose_rate_hz: float = 30.0,
         exercise_names: Sequence[str] = (),
+        yield_gil: bool = True,
     ) -> None:
         self.rec = rec
+        self.pause = time.sleep if yield_gil else _no_pause
         self.layout = layout
         self.robot = robot
         self.pose_period = 1.0 / pose_rate_hz if pose_rate_hz > 0 else float("inf")
@@ -145,7 +154,7 @@ class RerunLogger:
                 values[:, 0] = (t - prev) * p.scale[0]
             column = rr.ComponentColumn(_SCALARS, rr.components.ScalarBatch(values.ravel()), lengths=p.lengths(k))
             self.rec.send_columns(p.group.entity, indexes=indexes, columns=[column])
-            time.sleep(0)  # hand the GIL to the control loop if it is waiting (module docstring)
+            self.pause(0)  # hand the GIL to the control loop if it is waiting (module docstring)
         self._log_changes(rows, t)
         if self.robot is not None and "q" in self.layout:
             self._log_poses(rows, t, cycle)
@@ -163,7 +172,7 @@ class RerunLogger:
         self._last_pose_slot = float(slots[-1])
         q = self.layout.view(rows[pick], "q")
         q_d = self.layout.view(rows[pick], "q_d") if "q_d" in self.layout else None
-        self.robot.log_poses(self.rec, t[pick], cycle[pick], q, q_d)
+        self.robot.log_poses(self.rec, t[pick], cycle[pick], q, q_d, pause=self.pause)
 
     def _log_changes(self, rows: FloatArray, t: FloatArray) -> None:
         lay = self.layout

@@ -44,6 +44,8 @@ class SessionTelemetry:
         events: the safety event log, or None.
         urdf: the robot's URDF for the 3D view (None: none).
         flight_seconds: seconds kept by the flight recorder.
+        yield_gil: the writer hands the GIL to the loop after every call (True for a real-time loop,
+            False under lockstep; see ``rerun_writer``).
     """
 
     def __init__(
@@ -59,6 +61,7 @@ class SessionTelemetry:
         events: EventSource | None = None,
         urdf: str | Path | None = DEFAULT_ROBOT.parent / "exo5.urdf",
         flight_seconds: float = 10.0,
+        yield_gil: bool = True,
     ) -> None:
         layout = ring.layout
         robot = RobotView(urdf, layout.joint_names) if urdf is not None else None
@@ -67,7 +70,7 @@ class SessionTelemetry:
         rec = open_recording(self.sinks, blueprint=default_blueprint(plan_groups(layout), robot=robot is not None),
                              recording_id=recording_id, bind=bind)
         if rec is not None:
-            logger = RerunLogger(rec, layout, robot=robot, exercise_names=exercise_names)
+            logger = RerunLogger(rec, layout, robot=robot, exercise_names=exercise_names, yield_gil=yield_gil)
             self.writer = RerunWriter(ring.reader("rerun"), logger, events=events)
         self.flight = FlightRecorder(
             ring.reader("flight"), layout, out_dir, rate_hz=rate_hz, seconds=flight_seconds, robot=robot,
