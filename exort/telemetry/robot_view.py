@@ -1,7 +1,9 @@
 """The 3D view: the robot's URDF twice, the measured arm solid and the desired pose translucent.
 
 Both arms are loaded with Rerun's URDF loader (``rerun.urdf.UrdfTree``: static joint origins and the
-frames of every link); the desired arm's frames carry the prefix ``desired/``. exo5's URDF has no visual
+frames of every link); the desired arm's frames carry the prefix ``desired/``. Each arm's root link is
+attached with an identity transform to its entity's implicit frame (``tf#/robot_measured``), so both
+trees hang from the view's root. exo5's URDF has no visual
 meshes (it is a dynamics model), so each link also gets simple geometry attached to its frame: a capsule
 along every segment to a child joint and a sphere at every revolute joint.
 
@@ -108,6 +110,7 @@ class RobotView:
             if np.linalg.norm(j.origin_xyz) > 1e-6
         ]
         self._revolute_children = [j.child_link for j in tree.joints() if j.joint_type in ("revolute", "continuous")]
+        self._root = tree.root_link().name
 
     def transforms(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Joint transforms for a (k, n) block of joint angles: translations (k·m, 3) and quaternions
@@ -136,6 +139,12 @@ class RobotView:
             )
             tree.log_urdf_to_recording(rec)
             p = prefix or ""
+            # hang the URDF's root link under the entity tree (its frame tree is otherwise a separate root)
+            rec.log(
+                f"{root}/root_link",
+                rr.Transform3D(translation=[0.0, 0.0, 0.0], parent_frame=f"tf#/{root}", child_frame=p + self._root),
+                static=True,
+            )
             for link, end in self._segments:
                 length = float(np.linalg.norm(end))
                 rec.log(
