@@ -24,6 +24,9 @@ BASELINES = ("pd_gravity", "computed_torque")
 #: diagnostics plotted when present (sliding surfaces and adaptive gains)
 DIAGNOSTIC_FIGURES = ("s", "sigma", "K1", "K2")
 
+#: the paper's figures 7-8 and 16-17 show s and σ of the three dynamic rows with the exponential term
+SURFACE_ROWS = ("dsmc_exp", "dtsmc_exp", "adtsmc_exp")
+
 
 def default_controllers() -> list[str]:
     """The paper's rows and the baselines that have a shipped config."""
@@ -95,7 +98,9 @@ def write_outputs(cmp: Comparison, out_dir: Path | None, json_path: Path | None)
                 w.writerow([r.controller, *(cmp.indices[r.controller][k] for k in INDEX_NAMES), r.diverged])
         written += [md, csv_path]
         written += plot_tracking(cmp.results, out_dir)
-        written += plot_diagnostics(cmp.results, out_dir, DIAGNOSTIC_FIGURES)
+        surface = [r for r in cmp.results if r.controller in SURFACE_ROWS] or cmp.results
+        written += plot_diagnostics(surface, out_dir, [k for k in DIAGNOSTIC_FIGURES if k in ("s", "sigma")])
+        written += plot_diagnostics(cmp.results, out_dir, [k for k in DIAGNOSTIC_FIGURES if k not in ("s", "sigma")])
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(cmp.to_json(), indent=2) + "\n")

@@ -1,0 +1,88 @@
+"""Speed of the paper's controller family, beside ``pinocchio.computeABADerivatives`` and ``pinocchio.aba``
+timed in the same run.
+
+For each row: the median and 90th percentile of ``update`` [µs], each call timed on its own *inside a
+real closed-loop run* of paper scenario 2 (so the ELM adapts, u saturates, σ is large — the states the
+controller really sees), and the whole 20 s scenario at 1 kHz (plant at 5 kHz) as × real time, for
+both paper scenarios. The plant-only cost of the same 20 s (the plant stepped with a constant torque)
+is printed too, because it bounds what any controller can reach.
+
+Run: ``.venv/bin/python bench/bench_controllers.py [names...]``
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _timing import median_us, row  # noqa: E402
+
+from exort.controllers import make_controller  # noqa: E402
+from exort.controllers.base import Controller  # noqa: E402
+from exort.model import load_robot  # noqa: E402
+from exort.scenario import build_plant, load_scenario  # noqa: E402
+from exort.simulate import simulate  # noqa: E402
+
+ROWS = ("smc", "dsmc", "dsmc_exp", "dtsmc_exp", "adtsmc_exp", "asmc_fnn")
+
+
+def timed_updates(ctl: Controller) -> list[int]:
+    """Wrap ``ctl.update`` so that every call's duration [ns] is recorded."""
+    samples: list[int] = []
+    inner = ctl.update
+    clock = time.perf_counter_ns
+
+    def update(*args, **kwargs):  # type: ignore[no-untyped-def]
+        t0 = clock()
+        out = inner(*args, **kwargs)
+        samples.append(clock() - t0)
+        return out
+
+    ctl.update = update  # type: ignore[method-assign]
+    return samples
+
+
+def main(names: list[str]) -> None:
+    robot = load_robot()
+    q = np.array([0.5, 0.3, 0.2, 1.0, 0.1])
+    v = np.full(5, 0.2)
+    tau = np.ones(5)
+    data = robot.model.createData()
+    aba = median_us(lambda: pin.aba(robot.model, data, q, v, tau), 20000)
+    derivs = median_us(lambda: pin.computeABADerivatives(robot.model, data, q, v, tau), 20000)
+    print("baseline (same run)")
+    print(row("pinocchio.aba", aba, "µs"))
+    print(row("pinocchio.computeABADerivatives", derivs, "µs"))
+
+    s1, s2 = load_scenario("paper_s1"), load_scenario("paper_s2")
+    plant = build_plant(s2, robot)
+    plant.reset(s2.q0, s2.dq0)
+    plant.set_brakes(False)
+    t0 = time.perf_counter()
+    for _ in range(s2.cycles):
+        plant.step(tau, 1.0 / s2.rate_hz)
+    plant_s = time.perf_counter() - t0
+    print(row("plant only, 20 s of paper_s2", plant_s, "s", f"= {s2.duration / plant_s:.1f}× real time (upper bound)"))
+
+    print("controllers: update inside a paper_s2 run (median, p90); whole 20 s runs (× real time)")
+    for name in names:
+        ctl = make_controller(name, robot)
+        samples = timed_updates(ctl)
+        r2 = simulate(s2, ctl, robot)
+        med = statistics.median(samples) / 1e3
+        p90 = float(np.percentile(samples, 90)) / 1e3
+        r1 = simulate(s1, name, robot)
+        r2_plain = simulate(s2, name, robot)
+        note = (f"p90 {p90:6.1f} µs = {med / derivs:4.1f}× ABA-derivatives; 20 s: s1 {s1.duration / r1.wall_s:5.1f}×, "
+                f"s2 {s2.duration / r2_plain.wall_s:5.1f}× real time" + (" (s2 diverged)" if r2.diverged else ""))
+        print(row(f"{name}.update", med, "µs", note))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:] or list(ROWS))

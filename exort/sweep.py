@@ -1,0 +1,184 @@
+"""Monte-Carlo robustness sweep (``exort sweep``): model errors, disturbance and sensor noise.
+
+Each sample draws, from one seeded generator (so a sweep is repeatable and every controller sees the
+same samples)::
+
+    length_scale  ~ U(0.8, 1.2)        link lengths ±20 % (replaces the scenario's own value)
+    mass_scale    ~ U(0.7, 1.3)        link masses ±30 %
+    payload       ~ U(0, 1) kg         at the hand
+    disturbance   × U(0, 2)            the scenario's disturbance amplitude
+    sensor noise  on with p = ½        σ_q = 0.1 mrad, σ_q̇ = 2 mrad/s (a 17-bit encoder and its
+                                       differentiated velocity), with a per-sample seed
+
+The runs (samples × controllers) are spread over all cores with ``multiprocessing``. The summary per
+controller is the median and 95th percentile of ISE and CE over the runs that did not diverge, and the
+number that diverged. Offline work, never in a real-time cycle.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import multiprocessing as mp
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from exort.metrics import tracking_indices
+from exort.scenario import Scenario
+
+NOISE_Q = 1e-4  # rad
+NOISE_DQ = 2e-3  # rad/s
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One draw of the model error, disturbance and sensor model."""
+
+    index: int
+    length_scale: float
+    mass_scale: float
+    payload: float
+    disturbance_scale: float
+    noise: bool
+    seed: int
+
+    def apply(self, scenario: Scenario) -> Scenario:
+        return scenario.replace(
+            name=f"{scenario.name}#{self.index}", length_scale=self.length_scale, mass_scale=self.mass_scale,
+            payload=self.payload, disturbance_scale=scenario.disturbance_scale * self.disturbance_scale,
+            noise_q=NOISE_Q if self.noise else 0.0, noise_dq=NOISE_DQ if self.noise else 0.0, seed=self.seed,
+        )
+
+
+def draw_samples(n: int, seed: int) -> list[Sample]:
+    """``n`` samples from ``seed`` (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    return [
+        Sample(i, float(rng.uniform(0.8, 1.2)), float(rng.uniform(0.7, 1.3)), float(rng.uniform(0.0, 1.0)),
+               float(rng.uniform(0.0, 2.0)), bool(rng.random() < 0.5), int(rng.integers(2**31)))
+        for i in range(n)
+    ]
+
+
+@dataclass(frozen=True)
+class Run:
+    """The outcome of one controller on one sample."""
+
+    controller: str
+    sample: int
+    ise: float
+    ce: float
+    diverged: bool
+
+
+def _run_one(task: tuple[Scenario, str, Sample]) -> Run:
+    from exort.simulate import simulate
+
+    scenario, controller, sample = task
+    r = simulate(sample.apply(scenario), controller)
+    if r.diverged:
+        return Run(controller, sample.index, math.nan, math.nan, True)
+    ix = tracking_indices(r.t, r.q, r.q_d, r.tau)
+    return Run(controller, sample.index, ix["ISE"], ix["CE"], False)
+
+
+def run_sweep(scenario: Scenario, controllers: Sequence[str], samples: Sequence[Sample],
+              workers: int | None = None, report: Callable[[int, int, float], None] | None = None) -> list[Run]:
+    """Every controller on every sample, in parallel; ``report(done, total, elapsed_s)`` as runs finish."""
+    tasks = [(scenario, c, s) for s in samples for c in controllers]
+    workers = workers or os.cpu_count() or 1
+    runs: list[Run] = []
+    t0 = time.perf_counter()
+    if workers == 1:
+        for task in tasks:
+            runs.append(_run_one(task))
+            if report:
+                report(len(runs), len(tasks), time.perf_counter() - t0)
+    else:
+        with mp.get_context("fork").Pool(workers) as pool:
+            for run in pool.imap_unordered(_run_one, tasks):
+                runs.append(run)
+                if report:
+                    report(len(runs), len(tasks), time.perf_counter() - t0)
+    order = {c: i for i, c in enumerate(controllers)}
+    return sorted(runs, key=lambda r: (order[r.controller], r.sample))
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Per-controller statistics over the non-diverged runs."""
+
+    controller: str
+    runs: int
+    diverged: int
+    ise_median: float
+    ise_p95: float
+    ce_median: float
+    ce_p95: float
+
+
+def summarise(runs: Sequence[Run], controllers: Sequence[str]) -> list[Summary]:
+    out = []
+    for c in controllers:
+        mine = [r for r in runs if r.controller == c]
+        ok = [r for r in mine if not r.diverged]
+        ise = np.array([r.ise for r in ok])
+        ce = np.array([r.ce for r in ok])
+
+        def stat(a: np.ndarray, p: float) -> float:
+            return float(np.percentile(a, p)) if a.size else math.nan
+
+        out.append(Summary(c, len(mine), len(mine) - len(ok), stat(ise, 50), stat(ise, 95), stat(ce, 50), stat(ce, 95)))
+    return out
+
+
+def markdown(summaries: Sequence[Summary], title: str) -> str:
+    lines = [f"# {title}", "", "| Controller | runs | diverged | ISE median | ISE p95 | CE median | CE p95 |",
+             "|---|---|---|---|---|---|---|"]
+    for s in summaries:
+        lines.append(f"| {s.controller} | {s.runs} | {s.diverged} | {s.ise_median:.4g} | {s.ise_p95:.4g} | "
+                     f"{s.ce_median:.4g} | {s.ce_p95:.4g} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(runs: Sequence[Run], summaries: Sequence[Summary], samples: Sequence[Sample],
+                  out_dir: Path, title: str) -> list[Path]:
+    """table.md, runs.csv (every run with its sample) and boxplot.png (ISE and CE per controller)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    md = out_dir / "table.md"
+    md.write_text(markdown(summaries, title))
+    by_index = {s.index: s for s in samples}
+    csv_path = out_dir / "runs.csv"
+    with csv_path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["controller", "sample", "length_scale", "mass_scale", "payload", "disturbance_scale", "noise",
+                    "ISE", "CE", "diverged"])
+        for r in runs:
+            s = by_index[r.sample]
+            w.writerow([r.controller, r.sample, s.length_scale, s.mass_scale, s.payload, s.disturbance_scale,
+                        s.noise, r.ise, r.ce, r.diverged])
+    names = [s.controller for s in summaries]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for ax, key, label in ((axes[0], "ise", "ISE [rad² s]"), (axes[1], "ce", "CE [(N·m)² s]")):
+        data = [[getattr(r, key) for r in runs if r.controller == c and not r.diverged] or [math.nan] for c in names]
+        ax.boxplot(data, whis=(5, 95), showfliers=True)
+        ax.set_xticks(range(1, len(names) + 1), names, rotation=30, ha="right")
+        ax.set_yscale("log")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_title(f"{title}: whiskers 5-95 %; diverged runs excluded")
+    fig.tight_layout()
+    png = out_dir / "boxplot.png"
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    return [md, csv_path, png]

@@ -1,0 +1,95 @@
+"""exort tune (search space, knob mapping, a tiny DE run writing a loadable YAML) and exort sweep."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from exort.config import read_yaml
+from exort.controllers import controller_config_path, controller_names, make_controller
+from exort.model import RobotModel
+from exort.scenario import load_scenario
+from exort.sweep import draw_samples, run_sweep, summarise, write_outputs
+from exort.tuning import (
+    apply_knobs,
+    holdout_scenario,
+    initial_point,
+    joint_profiles,
+    search_space,
+    tune,
+    write_tuned_yaml,
+)
+
+
+def test_every_shipped_controller_has_a_search_space_over_real_keys(robot: RobotModel) -> None:
+    profiles = joint_profiles(robot)
+    assert profiles["accel"][0] == 1.0 and profiles["torque"][0] == 1.0
+    for name in controller_names():
+        cfg = read_yaml(controller_config_path(name))
+        params = dict(cfg["params"])
+        knobs = search_space(params, cfg["type"])
+        x = [np.sqrt(k.lo * k.hi) for k in knobs]
+        tuned = apply_knobs(params, knobs, x, profiles)
+        make_controller(name, robot, tuned)  # every knob maps onto a key the controller accepts
+        for knob, value in zip(knobs, x, strict=True):
+            if knob.key == "elm.max_ratio":
+                assert np.allclose(np.asarray(tuned["elm"]["k1_max"]) / np.asarray(tuned["k1"]), value, rtol=1e-3)
+                continue
+            got = tuned["elm"][knob.key[4:]] if knob.key.startswith("elm.") else tuned[knob.key]
+            expect = value * (profiles[knob.profile] if knob.profile else 1.0)
+            assert np.allclose(got, expect, rtol=1e-3)
+        # the inverse map recovers the searched values (first joint for per-joint gains)
+        assert np.allclose(initial_point(tuned, knobs, profiles), x, rtol=1e-3)
+
+
+def test_holdout_differs_from_its_base() -> None:
+    base = load_scenario("paper_s2")
+    h = holdout_scenario(base)
+    assert h.name != base.name
+    assert h.reference_wave.omega != base.reference_wave.omega
+    assert (h.mass_scale, h.payload, h.noise_dq) != (base.mass_scale, base.payload, base.noise_dq)
+
+
+def test_a_tiny_tuning_run_writes_a_loadable_config(robot: RobotModel, tmp_path: Path) -> None:
+    train = load_scenario("paper_s1").replace(duration=0.3)
+    lines: list[str] = []
+    result = tune("dsmc", [train], holdout_scenario(train), population=4, generations=1, seed=1,
+                  report=lines.append)
+    assert result.evaluations >= 4 and np.isfinite(result.train_score) and np.isfinite(result.validation_score)
+    assert any("generation 1/1" in line for line in lines)  # progress is reported
+    out = write_tuned_yaml(result, controller_config_path("dsmc"), tmp_path / "dsmc_tuned.yaml")
+    text = out.read_text()
+    assert "differential evolution" in text and "Held-out" in text
+    ctl = make_controller(out, robot)
+    assert np.allclose(ctl.k1, result.params["k1"])  # type: ignore[attr-defined]
+    # only the knobs changed
+    original = read_yaml(controller_config_path("dsmc"))["params"]
+    assert {k for k in original if original[k] != result.params[k]} <= {"k1", "k2"}
+
+
+def test_samples_are_seeded_and_inside_their_ranges() -> None:
+    a, b = draw_samples(50, 4), draw_samples(50, 4)
+    assert a == b and a != draw_samples(50, 5)
+    for s in a:
+        assert 0.8 <= s.length_scale <= 1.2 and 0.7 <= s.mass_scale <= 1.3
+        assert 0.0 <= s.payload <= 1.0 and 0.0 <= s.disturbance_scale <= 2.0
+    assert 0 < sum(s.noise for s in a) < 50
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_sweep_runs_in_parallel_and_writes_table_and_boxplot(workers: int, tmp_path: Path) -> None:
+    sc = load_scenario("paper_s2").replace(duration=0.3)
+    samples = draw_samples(2, 0)
+    names = ["pd_gravity", "dsmc"]
+    runs = run_sweep(sc, names, samples, workers=workers)
+    assert [(r.controller, r.sample) for r in runs] == [(c, s.index) for c in names for s in samples]
+    summaries = summarise(runs, names)
+    assert [s.runs for s in summaries] == [2, 2]
+    paths = write_outputs(runs, summaries, samples, tmp_path, "test")
+    assert all(p.is_file() and p.stat().st_size > 0 for p in paths)
+    assert (tmp_path / "boxplot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    if workers == 2:  # the same samples give the same numbers in parallel and serially
+        serial = run_sweep(sc, names, samples, workers=1)
+        assert [(r.ise, r.ce) for r in serial] == [(r.ise, r.ce) for r in runs]
