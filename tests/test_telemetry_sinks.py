@@ -70,3 +70,10 @@ def test_default_sinks(tmp_path: Path) -> None:
 def test_save_into_missing_folder_is_a_config_error(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="does not exist"):
         open_recording([SinkSpec("save", str(tmp_path / "nope" / "x.rrd"))], blueprint=None, recording_id="x")
+
+
+def test_spawn_without_display_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(ConfigError, match="no display"):
+        open_recording([SinkSpec("spawn")], blueprint=None, recording_id="x")

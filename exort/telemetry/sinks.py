@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -93,10 +94,22 @@ def parse_sinks(values: list[list[str]] | None) -> list[SinkSpec] | None:
     return [s for s in specs if s.kind != "off"]
 
 
+def viewer_executable() -> str | None:
+    """The ``rerun`` viewer executable: beside this Python (the venv's), else on PATH; None if neither."""
+    beside = Path(sys.executable).parent / "rerun"
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return str(beside)
+    return shutil.which("rerun")
+
+
+def has_display() -> bool:
+    """True when an X11 or Wayland display is set."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
 def display_available() -> bool:
-    """True when a viewer could open a window here (X11/Wayland display and the ``rerun`` executable)."""
-    has_display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-    return has_display and shutil.which("rerun") is not None
+    """True when a viewer could open a window here (a display and the ``rerun`` executable)."""
+    return has_display() and viewer_executable() is not None
 
 
 def default_sinks(session_dir: Path, *, display: bool | None = None) -> list[SinkSpec]:
@@ -120,7 +133,7 @@ def open_recording(
     The blueprint is the default blueprint of every sink (it is stored in saved files too).
 
     Raises:
-        ConfigError: a save directory that does not exist.
+        ConfigError: a save directory that does not exist; spawn without a display or viewer.
     """
     if not specs:
         return None
@@ -141,7 +154,12 @@ def open_recording(
         elif s.kind == "serve":
             sinks.append(rr.GrpcServerSink(bind_ip=bind, port=int(s.arg or DEFAULT_PORT)))
         elif s.kind == "spawn":
-            rec.spawn(connect=False, port=DEFAULT_PORT)
+            exe = viewer_executable()
+            if not has_display() or exe is None:
+                raise ConfigError("--rerun spawn: " + ("no display (DISPLAY and WAYLAND_DISPLAY are unset)"
+                                  if not has_display() else "the rerun viewer executable is not installed")
+                                  + "; use --rerun serve (then connect a viewer to it) or --rerun save FILE.rrd")
+            rr.spawn(port=DEFAULT_PORT, connect=False, executable_path=exe, recording=rec)
             if DEFAULT_URL not in urls:
                 urls.add(DEFAULT_URL)
                 sinks.append(rr.GrpcSink(DEFAULT_URL))
