@@ -219,7 +219,7 @@ def render(report: SessionReport, path: str | Path) -> Path:
     _bars(ax, report.exercises, "rms_error_deg", "tracking error, RMS [deg]")
     if report.exercises:
         fig.legend(*ax.get_legend_handles_labels(), loc="upper left", bbox_to_anchor=(0.635, 0.92), fontsize=7,
-                   frameon=False, ncols=min(3, len(report.exercises)))
+                   frameon=False, ncols=min(5, len(report.exercises)))
     _bars(fig.add_subplot(right[1]), report.exercises, "torque_rms", "effort: torque RMS [N·m]")
     _stops_axes(fig.add_subplot(right[2]), report.stops)
     if not report.exercises:
@@ -276,7 +276,7 @@ def _bars(ax: Any, exercises: list[ExerciseStats], attr: str, title: str) -> Non
     x = np.arange(len(names))
     for k, ex in enumerate(exercises):
         values = [getattr(j, attr) for j in ex.joints]
-        ax.bar(x + (k - (len(exercises) - 1) / 2) * width, values, width, label=f"{ex.index + 1}. {ex.name}")
+        ax.bar(x + (k - (len(exercises) - 1) / 2) * width, values, width, label=f"exercise {ex.index + 1}")
     ax.set_xticks(x, [n.replace("_", "\n") for n in names], fontsize=6.5)
     ax.tick_params(axis="y", labelsize=7)
     ax.grid(axis="y", alpha=0.3)
