@@ -4,8 +4,8 @@
 # The host kernel here has no SocketCAN, so this boots Debian's stock kernel under qemu (TCG; KVM hangs
 # on these machines) with a busybox initramfs that loads the virtio/9p/CAN modules, mounts the host's
 # root read-only over 9p, chroots into it, brings up vcan0 and runs
-#   .venv/bin/pytest -m socketcan tests/
-# from this checkout. The result code comes back through a second, writable 9p share. Exit status = the
+#   .venv/bin/pytest -m socketcan tests/test_*socketcan*.py
+# from this checkout (only those files: collecting the whole suite under TCG takes minutes). The result code comes back through a second, writable 9p share. Exit status = the
 # tests' exit status (pytest's 5, "no tests collected", is reported as a failure: these tests must run).
 #
 # First use installs the Debian packages qemu-system-x86, busybox-static, cpio and kmod with apt-get and
@@ -102,13 +102,15 @@ main() {
     OUT=$(mktemp -d "$VM/run.XXXXXX")
     trap 'rm -rf "$OUT"' EXIT
     local out="$OUT"
+    TESTS=$(cd "$ROOT" && ls tests/test_*socketcan*.py 2>/dev/null | tr '\n' ' ')
+    [ -n "$TESTS" ] || { log "no tests/test_*socketcan*.py"; return 1; }
     # The test command, run inside the chroot (the host's root, read-only; /tmp is a tmpfs).
     cat > "$out/run.sh" <<EOF
 ip link add dev vcan0 type vcan && ip link set up vcan0 || echo "vcan VM: cannot create vcan0"
 cd "$ROOT"
 export PYTHONDONTWRITEBYTECODE=1 HOME=/tmp MPLCONFIGDIR=/tmp HYPOTHESIS_STORAGE_DIRECTORY=/tmp/hypothesis
 export EXORT_VCAN=vcan0
-"$ROOT/.venv/bin/pytest" -m socketcan -p no:cacheprovider -q -o addopts="-ra" tests/ $*
+"$ROOT/.venv/bin/pytest" -m socketcan -p no:cacheprovider -q -o addopts="-ra" $TESTS $*
 echo \$? > /tmp/out/rc
 EOF
     log "booting (TCG)"

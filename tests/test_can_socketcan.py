@@ -1,0 +1,103 @@
+"""The protocol over real SocketCAN: ``exort emulate`` as a separate process on vcan0, the driver here.
+
+Marked ``socketcan``: run inside the throwaway VM by ``scripts/vcan_vm.sh`` (these machines' kernel has
+no SocketCAN). Skipped where there is no vcan0. No timing assertions: under the VM's TCG emulation a
+round trip takes about 0.5 ms, so the emulator runs on the SYNC clock and the deadline is generous.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivers.can_motor.cia402 import State
+from drivers.can_motor.master import CanMotorInterface
+from exort.deploy_config import load_deploy
+from exort.model import RobotModel
+from hal.types import JointCommand, JointStatus
+
+CHANNEL = os.environ.get("EXORT_VCAN", "vcan0")
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "configs" / "deploy" / "exo5_vcan_500hz.yaml"
+
+pytestmark = [
+    pytest.mark.socketcan,
+    pytest.mark.skipif(not Path(f"/sys/class/net/{CHANNEL}").exists(),
+                       reason=f"no SocketCAN interface {CHANNEL} here (run scripts/vcan_vm.sh)"),
+]
+
+
+@pytest.fixture
+def emulate() -> Iterator[subprocess.Popen[str]]:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "exort", "emulate", str(CONFIG), "--channel", CHANNEL, "--clock", "sync",
+         "--fault", "4:overcurrent@2.0"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
+    )
+    assert proc.stdout is not None
+    banner = proc.stdout.readline()  # printed once the drives have booted
+    assert "CiA-402 drives" in banner, banner
+    try:
+        yield proc
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def test_bring_up_cyclic_fault_and_stop_over_vcan(emulate: subprocess.Popen[str], robot: RobotModel) -> None:
+    import can
+
+    cfg = load_deploy(CONFIG).replace_bus(channel=CHANNEL)
+    # TCG is slow: generous bring-up timeouts and heartbeat supervision (2 s / 3 s) on both sides
+    cfg = replace(cfg, timeouts=replace(cfg.timeouts, sdo=1.0, boot=10.0, nmt_start=5.0, enable_step=2.0),
+                  master=replace(cfg.master, drive_consumer_ms=2000),
+                  drives=tuple(replace(d, heartbeat_timeout_ms=3000) for d in cfg.drives))
+    sniffer = can.Bus(interface="socketcan", channel=CHANNEL)
+    reader = can.BufferedReader()
+    notifier = can.Notifier(sniffer, [reader], timeout=0.05)
+    drv = CanMotorInterface(cfg, clock="lockstep", deadline_s=0.5)
+    try:
+        drv.configure()
+        drv.activate()
+        assert set(drv.drive_states().values()) == {"OPERATION ENABLED"}
+        faulted = False
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 20 and not faulted:  # the emulator faults node 4 2 s after the first SYNC
+            state = drv.read()
+            drv.write(JointCommand(robot.gravity(state.q)))
+            faulted = bool(state.status[3] & JointStatus.DRIVE_FAULT)
+        assert faulted, drv.summary()
+        assert any("0x2310" in e.text for e in drv.events), drv.summary()
+        for _ in range(200):
+            state = drv.read()
+            drv.write(JointCommand.torque_off(5))
+            if (state.status & JointStatus.BRAKE_ENGAGED).all():
+                break
+        assert (state.status & JointStatus.BRAKE_ENGAGED).all()
+        assert drv._states[3] is State.FAULT
+        assert np.isfinite(state.q).all()
+    finally:
+        drv.shutdown()
+    time.sleep(0.2)
+    notifier.stop()
+    sniffer.shutdown()
+    frames = []
+    while (m := reader.get_message(0.0)) is not None:
+        frames.append(m)
+    by_id: dict[int, list[bytes]] = {}
+    for m in frames:
+        by_id.setdefault(m.arbitration_id, []).append(bytes(m.data))
+    # the same bytes as on the virtual bus: quick stop on RPDO1, EMCY 0x2310, 8-byte TPDOs
+    assert by_id[0x201][-1] == bytes([0x02, 0x00, 0x00, 0x00])
+    assert bytes([0x10, 0x23, 0x03, 0, 0, 0, 0, 0]) in by_id[0x084]
+    assert all(len(d) == 8 for d in by_id[0x181])
+    assert struct.unpack("<H", by_id[0x184][-1][:2])[0] & 0x4F == 0x08  # FAULT
