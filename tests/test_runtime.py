@@ -285,3 +285,19 @@ def test_the_loop_needs_configured_joints(tmp_path: Path) -> None:
         ControlLoop(joints, make_controller("pd_gravity", ROBOT), SessionReference(load_session(
             "elbow_forearm", PATIENT)), PassThroughSupervisor(ROBOT.torque_peak), ROBOT,
             Scheduler(SchedulerConfig(1000.0, "lockstep")))
+
+
+def test_exort_run_refuses_bad_sessions_with_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from exort.cli import main
+
+    bad = tmp_path / "bad.yaml"
+    data = yaml.safe_load((Path(__file__).parent.parent / "configs/sessions/shoulder_flexion.yaml").read_text())
+    data["exercises"][1]["targets"][0]["posture"]["shoulder_flexion"] = 150
+    bad.write_text(yaml.safe_dump(data))
+    assert main(["run", "--fast", "--session", str(bad), "--out", str(tmp_path / "rec")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith("exort run: error: ")
+    assert "shoulder_flexion: 150 deg is outside the patient's range of motion" in err
+    assert main(["run", "--backend", "can_motor"]) == 2
+    assert "--backend can_motor needs --deploy CONFIG" in capsys.readouterr().err
+

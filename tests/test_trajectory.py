@@ -161,3 +161,18 @@ def test_offline_plan_and_online_run_agree() -> None:
     np.testing.assert_allclose(qs_arr.max(0), mv.q_max, atol=1e-9)
     pos, _, _ = mv.trajectory.at_time(0.5)
     np.testing.assert_allclose(qs_arr[499], pos, atol=1e-9)
+
+
+def test_a_ruckig_failure_in_the_loop_holds_instead_of_raising() -> None:
+    lim = Limits(np.full(2, 1.0), np.full(2, 4.0), np.full(2, 40.0))
+    sm = OnlineSmoother(2, DT)
+    sm.reset(np.array([0.1, 0.2]), np.zeros(2))
+    sm.set_target(np.array([0.5, 0.5]), lim)
+    for _ in range(100):
+        sm.step()
+    q_then = sm.ref.q.copy()
+    sm.set_target(np.array([np.nan, 0.0]), lim)  # Ruckig refuses this input
+    ref = sm.step()
+    assert sm.finished and sm.error
+    np.testing.assert_array_equal(ref.q, q_then)
+    assert np.all(ref.dq == 0.0) and np.all(ref.ddq == 0.0)

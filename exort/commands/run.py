@@ -86,6 +86,7 @@ def assemble(
     from exort.config import Section, read_yaml
     from exort.controllers import make_controller
     from exort.model import load_robot
+    from exort.paths import resolve
     from exort.plant import make_plant
     from exort.runtime import ControlLoop
     from exort.scheduler import Scheduler, SchedulerConfig
@@ -96,15 +97,31 @@ def assemble(
     from safety.verdict import PassThroughSupervisor
 
     robot = load_robot()
-    deploy_path = Path(deploy) if deploy else DEFAULT_DEPLOY
+    if backend == "can_motor" and deploy is None:
+        raise ConfigError(
+            "--backend can_motor needs --deploy CONFIG (a CAN deploy config in configs/deploy, e.g. "
+            "exo5_vcan_500hz; for emulated drives start `exort emulate CONFIG` first)"
+        )
+    deploy_path = resolve(deploy, "deploy") if deploy else DEFAULT_DEPLOY
     dsec = Section(read_yaml(deploy_path), str(deploy_path))
     sched_cfg = SchedulerConfig.from_section(dsec.section("scheduler", {}))
-    if rate is not None:
+    can_config = None
+    if backend == "can_motor":  # the bus sets the rate: the loop runs at the deploy config's SYNC rate
+        from exort.deploy_config import load_deploy
+
+        can_config = load_deploy(deploy_path, joint_names=robot.joint_names)
+        if rate is not None and rate != can_config.rate_hz:
+            raise ConfigError(f"--rate {rate:g} Hz differs from the CAN config's rate_hz {can_config.rate_hz:g}; "
+                              "change the config (its bus load is checked there)", file=str(deploy_path))
+        rate = can_config.rate_hz
+    if rate is not None and rate != sched_cfg.rate_hz:
         if not 1.0 <= rate <= 100_000.0:
             raise ConfigError(f"--rate {rate:g} Hz is outside [1, 100000]")
         sched_cfg = SchedulerConfig(rate, sched_cfg.policy, min(sched_cfg.busy_wait_s, 0.5 / rate),
                                     sched_cfg.fifo_priority, sched_cfg.lock_memory, sched_cfg.cpus)
     if fast:
+        if backend != "sim":
+            raise ConfigError("--fast (lockstep) needs the simulator; the can_motor backend runs in real time")
         sched_cfg = SchedulerConfig(sched_cfg.rate_hz, "lockstep", sched_cfg.busy_wait_s)
     prof = load_patient(patient, robot)
     sess = load_session(session, prof, rate_hz=sched_cfg.rate_hz)
@@ -128,22 +145,18 @@ def assemble(
             plant, robot.joint_names, period_s=period, clock="lockstep" if fast else "wall", q0=prof.rest
         )
     else:
-        if fast:
-            raise ConfigError("--fast (lockstep) needs the simulator; the can_motor backend runs in real time")
-        cls = get_driver_class("can_motor")
-        factory = getattr(cls, "from_deploy", None)
-        if factory is None:
-            raise ConfigError(
-                f"the can_motor driver ({cls.__module__}.{cls.__name__}) has no from_deploy(path, robot) "
-                "constructor yet; run with --backend sim", file=str(deploy_path),
-            )
-        joints = factory(deploy_path, robot)
+        can_cls: Any = get_driver_class("can_motor")
+        joints = can_cls(can_config, robot.joint_names, clock="wall")
     joints.configure()
     reference = SessionReference(sess)
-    loop = ControlLoop(
-        joints, ctl, reference, PassThroughSupervisor(robot.torque_peak), robot, Scheduler(sched_cfg),
-        hold_s=hold_s,
-    )
+    try:
+        loop = ControlLoop(
+            joints, ctl, reference, PassThroughSupervisor(robot.torque_peak), robot, Scheduler(sched_cfg),
+            hold_s=hold_s,
+        )
+    except BaseException:
+        joints.shutdown()
+        raise
     return Assembled(loop, sess, reference, ctl_name, backend, sched_cfg.rate_hz, sched_cfg.policy)
 
 

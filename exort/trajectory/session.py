@@ -366,7 +366,8 @@ class SessionReference:
         return self._smoother.remaining_s + (self._holding + self._later_cycles[self.segment]) * self.period
 
     def start(self, q: FloatArray, dq: FloatArray) -> Reference:
-        """Begin at the measured state with a Ruckig move to the first posture.
+        """Begin at the measured state with a Ruckig move to the first posture (the measured velocity
+        clipped to the limits).
 
         Raises:
             ConfigError: that approach would go further outside the range of motion than the arm already
@@ -375,8 +376,14 @@ class SessionReference:
         s = self.session
         st = self._steps[0]
         patient = s.patient
-        mv = plan_move(np.asarray(q, float), np.asarray(dq, float), np.zeros(len(q)), st.target, st.limits,
-                       period=self.period)
+        q = np.asarray(q, dtype=float)
+        # a measured velocity beyond the limits (a first velocity estimate can be garbage) is not adopted
+        dq = np.clip(np.nan_to_num(np.asarray(dq, dtype=float)), -st.limits.velocity, st.limits.velocity)
+        try:
+            mv = plan_move(q, dq, np.zeros(len(q)), st.target, st.limits, period=self.period)
+        except ValueError as exc:
+            raise ConfigError(f"cannot plan the move from the arm's position to the first posture: {exc}",
+                              file=s.source) from None
         lo = np.minimum(patient.range_of_motion[:, 0], q) - 1e-6
         hi = np.maximum(patient.range_of_motion[:, 1], q) + 1e-6
         bad = np.flatnonzero((mv.q_min < lo) | (mv.q_max > hi))

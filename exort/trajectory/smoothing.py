@@ -26,7 +26,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from ruckig import DurationDiscretization, InputParameter, OutputParameter, Result, Ruckig, Trajectory
+from ruckig import (
+    DurationDiscretization,
+    InputParameter,
+    OutputParameter,
+    Result,
+    Ruckig,
+    RuckigError,
+    Trajectory,
+)
 
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray
@@ -97,7 +105,7 @@ def plan_move(
     traj = Trajectory(n)
     try:
         result = otg.calculate(inp, traj)
-    except RuntimeError as exc:  # ruckig.RuckigError
+    except (RuckigError, ValueError) as exc:  # ValueError: a result code the binding has no name for
         raise ValueError(str(exc).strip()) from None
     if result not in (Result.Working, Result.Finished):
         raise ValueError(f"Ruckig could not plan the move: {result}")
@@ -130,6 +138,7 @@ class OnlineSmoother:
         self._inp.target_acceleration = [0.0] * n
         self.ref = Reference.hold(np.zeros(n))
         self.finished = True
+        self.error = ""
 
     def reset(self, q: FloatArray, dq: FloatArray, ddq: FloatArray | None = None) -> Reference:
         """Start from the state (q, q̇, q̈), at rest on it until a target is set."""
@@ -160,12 +169,17 @@ class OnlineSmoother:
         """Advance one period along the trajectory and return the new reference.
 
         Once the target is reached, ``finished`` is True and the reference rests on the target. A
-        Ruckig error (which validated inputs cannot produce) also ends the move, holding the last state.
+        Ruckig error (which validated inputs should not produce) also ends the move: the reference holds
+        the last position at rest and ``error`` keeps Ruckig's message. Never raises.
         """
         if self.finished:
             return self.ref
         out = self._out
-        result = self._otg.update(self._inp, out)
+        try:
+            result = self._otg.update(self._inp, out)
+        except (RuckigError, ValueError) as exc:  # ValueError: a result code the binding cannot name
+            result = Result.Error
+            self.error = str(exc).strip() or type(exc).__name__
         if result == Result.Working:
             self.ref = Reference(
                 np.array(out.new_position), np.array(out.new_velocity),
@@ -177,6 +191,7 @@ class OnlineSmoother:
             self.ref = Reference.hold(np.array(out.new_position))
             out.pass_to_input(self._inp)
         else:  # an error: hold the last position at rest
+            self.error = self.error or str(result)
             self.reset(self.ref.q, np.zeros(self.n))
         self.finished = True
         return self.ref
