@@ -74,6 +74,10 @@ _BRAKE_WORD = {
     "disable_voltage": cia402.Command.DISABLE_VOLTAGE.word,
 }
 _POWERED = (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
+_STALE, _COMM_LOST, _DRIVE_FAULT = int(JointStatus.STALE), int(JointStatus.COMM_LOST), int(JointStatus.DRIVE_FAULT)
+_NOT_ENABLED, _BRAKE_ENGAGED = int(JointStatus.NOT_ENABLED), int(JointStatus.BRAKE_ENGAGED)
+_LIMIT = int(JointStatus.LIMIT)
+_ENABLE_OPERATION = cia402.Command.ENABLE_OPERATION.word
 
 
 @dataclass(frozen=True, slots=True)
@@ -204,7 +208,8 @@ class CanMotorInterface(JointInterface):
         self._last_stamp_ns = 0
         self._have_sample = False
         self.state = JointState.zeros(n)
-        self._targets = np.zeros(n)
+        self._hb_timeout = [d.heartbeat_timeout_ms / 1000.0 for d in config.drives]
+        self._period_ns = round(self.period_s * 1e9)
 
     # ---- set-up of the cyclic tables ----------------------------------------------------------------------
     def _build_cyclic(self) -> None:
@@ -505,12 +510,6 @@ class CanMotorInterface(JointInterface):
                 break
             last = time.monotonic()
             got |= self._on_frame(msg, last)
-        if got == self._all_bits:  # take what else is queued (heartbeats, EMCY) without waiting
-            while True:
-                msg = bus.recv(0.0)
-                if msg is None:
-                    break
-                got |= self._on_frame(msg, time.monotonic())
         self.stats.max_wait_s = max(self.stats.max_wait_s, last - t0)
         return got
 
@@ -519,55 +518,55 @@ class CanMotorInterface(JointInterface):
         now = time.monotonic()
         stats = self.stats
         stats.cycles += 1
-        n = self.n
-        status = np.zeros(n, dtype=np.uint32)
+        flags = [0] * self.n  # per-joint JointStatus bits, as Python ints (cheaper than numpy scalars)
         missing = self._all_bits & ~got
         if missing:
             stats.missed_cycles += 1
-            stats.missed_tpdos += bin(missing).count("1")
             for tpdo in self._tpdos.values():
                 if missing & tpdo.bit:
-                    status[tpdo.slots[0][1]] |= JointStatus.STALE
+                    stats.missed_tpdos += 1
+                    flags[tpdo.slots[0][1]] |= _STALE
         bus_off = self.bus_monitor.state is BusState.BUS_OFF
-        hb_timeout = [d.heartbeat_timeout_ms / 1000.0 for d in self.config.drives]
+        statuswords = self._statusword.tolist()
         for i, w in enumerate(self._watch):
-            if w.last_heartbeat and now - w.last_heartbeat > hb_timeout[i] and not w.lost:
+            f = flags[i]
+            if w.last_heartbeat and not w.lost and now - w.last_heartbeat > self._hb_timeout[i]:
                 w.lost = True
                 node = self.config.drives[i].node_id
                 self.events.append(DriveEvent(now, node, "heartbeat_lost",
-                                              f"node {node}: no heartbeat for {hb_timeout[i] * 1000:.0f} ms"))
+                                              f"node {node}: no heartbeat for {self._hb_timeout[i] * 1000:.0f} ms"))
             if w.lost or bus_off or w.rebooted or w.nmt != NmtState.OPERATIONAL:
-                status[i] |= JointStatus.COMM_LOST
+                f |= _COMM_LOST
             if w.emcy_active:
-                status[i] |= JointStatus.DRIVE_FAULT
-            sw = int(self._statusword[i])
+                f |= _DRIVE_FAULT
+            sw = int(statuswords[i])
             state = cia402.decode_statusword(sw)
             self._states[i] = state
-            if state is State.FAULT or state is State.FAULT_REACTION_ACTIVE:
-                status[i] |= JointStatus.DRIVE_FAULT
             if state is not State.OPERATION_ENABLED:
-                status[i] |= JointStatus.NOT_ENABLED
-            if state not in _POWERED:
-                status[i] |= JointStatus.BRAKE_ENGAGED
+                f |= _NOT_ENABLED
+                if state is State.FAULT or state is State.FAULT_REACTION_ACTIVE:
+                    f |= _DRIVE_FAULT
+                if state not in _POWERED:
+                    f |= _BRAKE_ENGAGED
+                if state is not State.FAULT:
+                    self._fault_reset[i] = False
             if sw & cia402.SW_INTERNAL_LIMIT:
-                status[i] |= JointStatus.LIMIT
-            if state is not State.FAULT:
-                self._fault_reset[i] = False
+                f |= _LIMIT
+            flags[i] = f
         u = self.units
         q = u.zero_offset + self._position * u.rad_per_count
-        stamp = (stats.cycles * round(self.period_s * 1e9) if self.clock == "lockstep"
-                 else time.monotonic_ns())
-        dt = (stamp - self._last_stamp_ns) / 1e9 if self._have_sample else self.period_s
+        stamp = stats.cycles * self._period_ns if self.clock == "lockstep" else time.monotonic_ns()
+        dt = (stamp - self._last_stamp_ns) / 1e9 if self._have_sample else 0.0
         if self._has_velocity:
             dq = self._velocity * u.rad_per_count
-        elif self._have_sample and dt > 0:
+        elif dt > 0:
             dq = (q - self._last_q) / dt
         else:
-            dq = np.zeros(n)
-        ddq = (dq - self._last_dq) / dt if self._have_sample and dt > 0 else np.zeros(n)
-        tau = self._torque * u.nm_per_permille if self._has_torque else np.zeros(n)
+            dq = np.zeros(self.n)
+        ddq = (dq - self._last_dq) / dt if dt > 0 else np.zeros(self.n)
+        tau = self._torque * u.nm_per_permille if self._has_torque else np.zeros(self.n)
         self._last_q, self._last_dq, self._last_stamp_ns, self._have_sample = q, dq, stamp, True
-        self.state = JointState(q, dq, ddq, tau, stamp, status)
+        self.state = JointState(q, dq, ddq, tau, stamp, np.array(flags, dtype=np.uint32))
         return self.state
 
     def _write(self, command: JointCommand) -> WriteStatus:
@@ -581,7 +580,7 @@ class CanMotorInterface(JointInterface):
                 raise ValueError(f"this interface drives its joints in {self.mode.name} "
                                  f"({self.command_mode.value} commands), not {command.mode.value}")
             for i in range(n):
-                cw[i] = self._enable_word(i)
+                cw[i] = _ENABLE_OPERATION if self._states[i] is State.OPERATION_ENABLED else self._enable_word(i)
             targets = self._targets_from(command.values)
         ok = self._send_rpdos(targets)
         return WriteStatus.OK if ok else WriteStatus.DRIVER_ERROR
@@ -614,13 +613,14 @@ class CanMotorInterface(JointInterface):
 
     def _send_rpdos(self, targets: np.ndarray) -> bool:
         ok = True
-        cw = self._controlword
+        cw = self._controlword.tolist()
+        target = targets.astype(np.int64).tolist()
         for r in self._rpdos:
             i = r.drive
-            values = [int(cw[i]) if kind == 0 else int(targets[i]) if kind == 1 else 0 for kind in r.plan]
+            values = [cw[i] if kind == 0 else target[i] if kind == 1 else 0 for kind in r.plan]
             r.codec.pack_into(r.message.data, 0, *values)
             ok = self._send(r.message) and ok
-        self._prev_controlword[:] = cw
+        self._prev_controlword[:] = self._controlword
         return ok
 
     # ---- lifecycle ----------------------------------------------------------------------------------------

@@ -1,0 +1,149 @@
+"""CAN driver benchmark on python-can's in-process ``virtual`` bus with 5 emulated drives.
+
+Prints:
+1. bring-up: NMT reset → OPERATION ENABLED for 5 drives (configure + activate), median of 5;
+2. per-cycle cost of the driver's read() + write() on the control thread, as thread CPU time (so the wait
+   for the emulator's TPDOs is not counted), beside python-can's own cost for the same frames (1 SYNC +
+   5 RPDOs sent, 5 TPDOs received) measured in the same run;
+3. missed TPDO deadlines over N seconds of simulated time at 500 Hz (emulator on the SYNC clock,
+   driver deadline as configured: 0.6 × 2 ms).
+
+Usage: .venv/bin/python bench/bench_can.py [--seconds 60]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import can
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from drivers.can_motor.emulator import build_emulator  # noqa: E402
+from drivers.can_motor.master import CanMotorInterface  # noqa: E402
+from drivers.sim_backend.plant import Plant  # noqa: E402
+from exort.deploy_config import load_deploy  # noqa: E402
+from exort.model import load_robot  # noqa: E402
+from hal.types import JointCommand  # noqa: E402
+
+Q0 = np.array([0.3, 0.3, 0.0, 1.0, 0.0])
+
+
+def plant() -> Plant:
+    robot = load_robot()
+    return Plant(robot.model, viscous=robot.viscous_friction, coulomb=robot.coulomb_friction,
+                 torque_limit=robot.torque_peak, hand_frame_id=robot.hand_frame_id)
+
+
+def bring_up(k: int) -> float:
+    cfg = load_deploy("exo5_virtual").replace_bus(channel=f"bench-up-{k}")
+    emu = build_emulator(cfg, plant(), clock="sync", q0=Q0).start()
+    drv = CanMotorInterface(cfg, clock="lockstep")
+    try:
+        t = time.perf_counter()
+        drv.configure()
+        drv.activate()
+        return time.perf_counter() - t
+    finally:
+        drv.shutdown()
+        emu.stop()
+
+
+def cycle_cost(cycles: int) -> tuple[list[float], list[float], list[float]]:
+    """Driver read+write CPU [µs], driver wall [µs], python-can raw-frame CPU [µs]."""
+    robot = load_robot()
+    cfg = load_deploy("exo5_virtual").replace_bus(channel="bench-cost")
+    emu = build_emulator(cfg, plant(), clock="sync", q0=Q0).start()
+    drv = CanMotorInterface(cfg, clock="lockstep", deadline_s=0.05)
+    cpu, wall, raw = [], [], []
+    try:
+        drv.configure()
+        drv.activate()
+        tau = robot.gravity(Q0)
+        command = JointCommand(tau)
+        for _ in range(cycles):
+            w0, c0 = time.perf_counter_ns(), time.thread_time_ns()
+            drv.read()
+            drv.write(command)
+            c1, w1 = time.thread_time_ns(), time.perf_counter_ns()
+            cpu.append((c1 - c0) / 1e3)
+            wall.append((w1 - w0) / 1e3)
+        # python-can alone: the same frames through the driver's own bus object
+        bus = drv.bus
+        assert bus is not None
+        sync = can.Message(arbitration_id=0x080, data=b"", is_extended_id=False)
+        rpdos = [can.Message(arbitration_id=0x200 + n, data=bytearray(4), is_extended_id=False) for n in range(1, 6)]
+        for _ in range(cycles):
+            c0 = time.thread_time_ns()
+            bus.send(sync)
+            got = 0
+            while got < 5:
+                msg = bus.recv(0.05)
+                if msg is None:
+                    break
+                got += 0x181 <= msg.arbitration_id <= 0x185
+            for m in rpdos:
+                m.data[0:2] = b"\x0f\x00"
+                bus.send(m)
+            raw.append((time.thread_time_ns() - c0) / 1e3)
+    finally:
+        drv.shutdown()
+        emu.stop()
+    return cpu, wall, raw
+
+
+def deadlines(seconds: float) -> tuple[int, int, int, float, float]:
+    robot = load_robot()
+    cfg = load_deploy("exo5_virtual").replace_bus(channel="bench-deadline")
+    emu = build_emulator(cfg, plant(), clock="sync", q0=Q0).start()
+    drv = CanMotorInterface(cfg, clock="lockstep")  # the configured deadline: 0.6 × 2 ms
+    n = round(seconds * cfg.rate_hz)
+    try:
+        drv.configure()
+        drv.activate()
+        drv.stats.missed_tpdos = drv.stats.missed_cycles = 0
+        drv.stats.max_wait_s = 0.0
+        t = time.perf_counter()
+        for k in range(n):
+            state = drv.read()
+            drv.write(JointCommand(robot.gravity(state.q)))
+            if k % 5000 == 0:
+                print(f"    {k}/{n} cycles", file=sys.stderr, flush=True)
+        elapsed = time.perf_counter() - t
+        return n, drv.stats.missed_tpdos, drv.stats.missed_cycles, drv.stats.max_wait_s, elapsed
+    finally:
+        drv.shutdown()
+        emu.stop()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds at 500 Hz (default 60)")
+    ap.add_argument("--cycles", type=int, default=3000, help="cycles for the per-cycle cost (default 3000)")
+    args = ap.parse_args()
+    # The emulator's thread shares the GIL and the CPU with the control thread here, and the machine may be
+    # shared: print the load so that deadline misses can be read against it.
+    print(f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; emulator in the same process)")
+    ups = [bring_up(k) for k in range(5)]
+    print(f"bring-up, 5 drives, NMT reset -> OPERATION ENABLED: median {statistics.median(ups) * 1e3:.0f} ms "
+          f"(min {min(ups) * 1e3:.0f}, max {max(ups) * 1e3:.0f}; target < 1000 ms)")
+    cpu, wall, raw = cycle_cost(args.cycles)
+    med_cpu, med_raw = statistics.median(cpu), statistics.median(raw)
+    print(f"per cycle, 5 drives: driver read()+write() CPU median {med_cpu:.0f} µs (p99 "
+          f"{np.percentile(cpu, 99):.0f}), wall median {statistics.median(wall):.0f} µs incl. waiting for the drives")
+    print(f"  python-can alone, same frames (1 SYNC + 5 RPDO sent, 5 TPDO received): CPU median {med_raw:.0f} µs")
+    print(f"  driver's own share: {med_cpu - med_raw:.0f} µs (target: read+write <= 80 µs median)")
+    n, missed, missed_cycles, max_wait, elapsed = deadlines(args.seconds)
+    print(f"deadlines: {n} cycles ({args.seconds:g} s at 500 Hz, lockstep, deadline 1.2 ms): {missed} TPDOs missed "
+          f"in {missed_cycles} cycles; longest SYNC->last TPDO {max_wait * 1e3:.2f} ms; ran in {elapsed:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
