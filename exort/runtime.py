@@ -271,9 +271,9 @@ class ControlLoop:
         self._action = action
         self.ref = ref
         self.state = state
-        self._sample(state, verdict, action, ref, tau, cmd, status)
-        t6 = clock()
         ph[0], ph[1], ph[2], ph[3], ph[4] = t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4
+        self._sample(state, verdict, action, ref, tau, cmd, status)  # records ph: telemetry's is last cycle's
+        t6 = clock()
         ph[5] = t6 - t5
         self.cycle += 1
         if self._stop_cycles_left > 0:
@@ -324,7 +324,7 @@ class ControlLoop:
             self.cycle, self.t, state.stamp_ns * 1e-9, run_state_code(verdict.run_state), _ACTION_CODE[action],
             _WRITE_CODE[status], *progress, self.scheduler.stats.overruns, self.scheduler.lateness_s,
         )
-        np.multiply(self._phase_ns, 1e-9, out=self._times)  # the previous cycle's phases (module docstring)
+        np.multiply(self._phase_ns, 1e-9, out=self._times)  # telemetry's own time is the previous cycle's
         e = state.q - ref.q
         written = self._zeros if cmd.brake else cmd.values
         if self._limit_source is not None:

@@ -162,21 +162,22 @@ class SampleLayout:
 def loop_layout(joint_names: Sequence[str], diagnostics: dict[str, int] | None = None) -> SampleLayout:
     """The control loop's standard sample layout (the channels ``exort.runtime.ControlLoop`` fills).
 
-    Scalars: ``cycle`` (count from 0), ``t`` [s] (loop time: cycle × period under lockstep, monotonic
-    time since start under realtime), ``stamp`` [s] (the state's ``stamp_ns`` / 1e9), ``run_state``
-    (``RUN_STATES`` code), ``action`` (``ACTIONS`` code), ``write_status`` (``WRITE_STATUSES`` code),
-    ``exercise`` (index in the session, from 0), ``repetition`` (index within the exercise from 0; -1
-    during the move to the exercise's start posture, which for exercise 0 is the approach from wherever
-    the arm was), ``segment`` (index of the session step, i.e. of the current smoothed target),
-    ``overruns`` (total so far), ``lateness`` [s] (how late this cycle woke up against its deadline),
-    ``time.<phase>`` [s] (compute time of each ``PHASES`` entry of the *previous* cycle for ``telemetry``
-    and of this cycle for the others).
+    Scalars: ``cycle`` (count from 0); ``t`` [s] (loop time: control periods elapsed since cycle 0 × period;
+    under realtime, periods skipped after an overrun count, so t follows the wall clock); ``stamp`` [s] (the
+    state's ``stamp_ns`` / 1e9); ``run_state`` (``RUN_STATES`` code); ``action`` (``ACTIONS`` code);
+    ``write_status`` (``WRITE_STATUSES`` code); ``exercise`` (index in the session, from 0); ``repetition``
+    (index within the exercise from 0; -1 during the move to the exercise's start posture, which for exercise
+    0 is the approach from wherever the arm was); ``segment`` (index of the session step, i.e. of the current
+    smoothed target); ``overruns`` (total so far); ``lateness`` [s] (how late this cycle woke up against its
+    deadline); ``time.<phase>`` [s] (compute time of each ``PHASES`` entry in this cycle, except
+    ``time.telemetry``, which is the previous cycle's).
 
     Per joint (n columns, robot order): ``q``, ``dq``, ``ddq`` (measured estimate), ``q_d``, ``dq_d``,
     ``ddq_d``, ``dddq_d`` (the reference), ``e`` = q − q_d, ``de`` = q̇ − q̇_d, ``tau_ctrl`` (the
-    controller's or stop law's output before limiting), ``tau`` (the command written), ``tau_limit``
+    controller's or the local hold law's output before limiting; the written command when the supervisor's
+    own stop law is in charge), ``tau`` (the command written), ``tau_limit``
     (the per-joint clamp in force), ``tau_meas`` (the driver's measured/applied torque), ``status``
-    (``hal.JointStatus`` flags), and one ``diag.<key>`` per controller diagnostic (width from
+    (``hal.JointStatus`` flags), and one ``diag.<key>`` per controller diagnostic (NaN while not in CONTROL; width from
     ``diagnostics``: key -> width).
     """
     n = len(joint_names)
