@@ -21,16 +21,22 @@ def test_overflow_drops_oldest_and_counts(tmp_path: Path) -> None:
     rec = open_recording([SinkSpec("save", str(path))], blueprint=None, recording_id="overflow")
     assert rec is not None
     writer = RerunWriter(ring.reader("rerun"), RerunLogger(rec, lay), rate_hz=20)
-    # the writer's thread is not started: it is "stuck" while the producer pushes 250 rows
+    # the writer's thread is not started: we drain by hand, once in time, then once too late
+    push_rows(ring, rows(lay, 0, 50))
+    writer.thread.drain_once()
     t0 = time.perf_counter()
-    push_rows(ring, rows(lay, 0, 250))
+    push_rows(ring, rows(lay, 50, 250))  # 250 rows into a ring of 100 while the writer is "stuck"
     push_s = time.perf_counter() - t0
-    writer.close()  # drains once: only the newest 100 rows are left
+    writer.close()  # drains what is left: the newest 100 rows
     summary = writer.summary()
-    assert summary["dropped"] == 150 and summary["rows"] == 100
+    assert summary["dropped"] == 150 and summary["rows"] == 150
     counts = row_counts(path)
-    assert counts["/joints/elbow_flexion/position"] == 100
+    assert counts["/joints/elbow_flexion/position"] == 150
     t, _ = scalar_column(path, "/joints/elbow_flexion/position")
-    np.testing.assert_allclose(t, np.arange(150, 250) * 1e-3, atol=1e-9)  # the oldest went, in order
+    expected = np.concatenate((np.arange(0, 50), np.arange(200, 300))) * 1e-3  # the oldest went, in order
+    np.testing.assert_allclose(t, expected, atol=1e-9)
     assert counts["/log/state"] == 2  # the first run state and the warning about the dropped rows
+    _, timing = scalar_column(path, "/timing/cycle")
+    assert np.isnan(timing[50, 0])  # no "period" across the gap
+    np.testing.assert_allclose(np.delete(timing[1:, 0], 49), 1000.0, rtol=1e-6)
     assert push_s < 0.1  # the producer never waited for the reader (250 pushes, no sleeping)

@@ -146,6 +146,7 @@ class RerunLogger:
         cycle = rows[:, self._col["cycle"]] if "cycle" in self._col else np.arange(k, dtype=float)
         if dropped:
             self.log_texts(LOG_STATE, t[:1], [f"telemetry writer fell behind: {dropped} rows dropped"], ["WARN"])
+            self._last_t = float("nan")  # no period across the gap: it is not the loop's
         indexes = [rr.TimeColumn(TIME, duration=t), rr.TimeColumn(CYCLE, sequence=cycle.astype(np.int64))]
         for p in self._prepared:
             values = rows[:, p.columns] * p.scale
