@@ -47,14 +47,17 @@ class CommandLimiter:
         self.budget = limits.thermal_budget.copy()
         self._cont_sq_dt = self.continuous**2 * self.dt
         self.ceiling = self.peak.copy()
+        self._neg_ceiling = -self.peak
+        self._neg_rate_step = -self.rate_step
+        self._max_rise = (self.peak**2 - self.continuous**2) * self.dt
+        self._check_in = 0
+        self._any_folded = False
         self._ceiling_target = self.peak.copy()
         self._ceiling_moving = False
         self.thermal = np.zeros(n)  # the i²t accumulators A [N²·m²·s]
         self.folded = np.zeros(n, dtype=bool)
         self.fold_onset = False  # True in the cycle a joint's fold-back engaged
         self.last = np.zeros(n)  # the last torque written [N·m] (zero after a brake command)
-        self._lo = np.zeros(n)
-        self._hi = np.zeros(n)
         self._tmp = np.zeros(n)
         self._finite = np.zeros(n, dtype=bool)
         self.command = JointCommand(np.zeros(n))
@@ -65,7 +68,10 @@ class CommandLimiter:
         self.last[:] = 0.0
         self.thermal[:] = 0.0
         self.folded[:] = False
+        self._any_folded = False
+        self._check_in = 0
         self.ceiling[:] = self.peak
+        self._neg_ceiling[:] = -self.peak
         self._ceiling_target[:] = self.peak
         self._ceiling_moving = False
 
@@ -81,19 +87,25 @@ class CommandLimiter:
             return self.brake()
         if self._ceiling_moving:
             self._move_ceiling()
-        lo, hi, out = self._lo, self._hi, self.command.values
-        np.subtract(self.last, self.rate_step, out=lo)
-        np.maximum(lo, -self.ceiling, out=lo)
-        np.add(self.last, self.rate_step, out=hi)
-        np.minimum(hi, self.ceiling, out=hi)
-        np.maximum(tau, lo, out=out)
-        np.minimum(out, hi, out=out)
-        self.last[:] = out
+        d, out, last = self._tmp, self.command.values, self.last
+        np.subtract(tau, last, out=d)  # τ_w = clamp(τ_prev + clamp(τ − τ_prev, ±ṙ·dt), ±c)
+        np.minimum(d, self.rate_step, out=d)
+        np.maximum(d, self._neg_rate_step, out=d)
+        np.add(last, d, out=out)
+        np.minimum(out, self.ceiling, out=out)
+        np.maximum(out, self._neg_ceiling, out=out)
+        last[:] = out
         self._thermal_update(out)
         return self.command
 
     # ---- internals -------------------------------------------------------------------------------------
     def _thermal_update(self, written: FloatArray) -> None:
+        """A ← max(0, A + (τ_w² − τ_c²)·dt); the budget comparison only when a crossing is possible.
+
+        Every cycle A_i rises by at most (τ_peak,i² − τ_c,i²)·dt, so after a check with headroom H_i no
+        joint can reach its budget for ⌊min_i H_i / rise_i⌋ − 1 cycles: the comparison is skipped for
+        those (exact, not approximate).
+        """
         t = self._tmp
         np.multiply(written, written, out=t)
         t *= self.dt
@@ -101,19 +113,25 @@ class CommandLimiter:
         self.thermal += t
         np.maximum(self.thermal, 0.0, out=self.thermal)
         self.fold_onset = False
+        if self._check_in > 0 and not self._any_folded:
+            self._check_in -= 1
+            return
         hot = self.thermal >= self.budget
-        if hot.any() or self.folded.any():
-            onset = hot & ~self.folded
-            cooled = self.folded & (self.thermal <= 0.5 * self.budget)
-            if onset.any() or cooled.any():
-                self.fold_onset = bool(onset.any())
-                self.folded |= onset
-                self.folded &= ~cooled
-                np.copyto(self._ceiling_target, np.where(self.folded, self.continuous, self.peak))
-                self._ceiling_moving = True
+        onset = hot & ~self.folded
+        cooled = self.folded & (self.thermal <= 0.5 * self.budget)
+        if onset.any() or cooled.any():
+            self.fold_onset = bool(onset.any())
+            self.folded |= onset
+            self.folded &= ~cooled
+            self._any_folded = bool(self.folded.any())
+            np.copyto(self._ceiling_target, np.where(self.folded, self.continuous, self.peak))
+            self._ceiling_moving = True
+        headroom = float(np.min((self.budget - self.thermal) / self._max_rise))
+        self._check_in = max(0, int(headroom) - 1)
 
     def _move_ceiling(self) -> None:
         """Move the ceiling toward its target by at most ṙ·dt (keeps the clamp interval non-empty)."""
         np.clip(self._ceiling_target, self.ceiling - self.rate_step, self.ceiling + self.rate_step,
                 out=self.ceiling)
+        np.negative(self.ceiling, out=self._neg_ceiling)
         self._ceiling_moving = not np.array_equal(self.ceiling, self._ceiling_target)

@@ -64,7 +64,7 @@ class JointLimits:
             ),
             (self.rom_margin >= 0, "rom_margin must be >= 0"),
             (self.velocity_max > 0, "velocity_max must be > 0"),
-            (0 < self.torque_continuous <= self.torque_peak, "need 0 < torque_continuous <= torque_peak"),
+            (0 < self.torque_continuous < self.torque_peak, "need 0 < torque_continuous < torque_peak (i²t)"),
             (self.thermal_time_at_peak > 0, "thermal_time_at_peak must be > 0"),
             (self.torque_rate_max > 0, "torque_rate_max must be > 0"),
         ]

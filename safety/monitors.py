@@ -115,18 +115,19 @@ class Monitors:
         self.saturation_cycles = max(1, round(settings.saturation_time / self.dt))
         self.tracking_bound = np.broadcast_to(np.asarray(settings.tracking_error, dtype=float), (n,)).copy()
         self.rate_jump = limits.torque_rate_max * self.dt * settings.torque_rate_jump_factor
-        # state buffer [q, -q, |dq|] against [rom_hi, -rom_lo, v_max]
-        self._sbuf = np.zeros(3 * n)
-        self._sthr = np.concatenate([limits.rom_hi, -limits.rom_lo, limits.velocity_max])
-        self._sflags = np.zeros(3 * n, dtype=bool)
-        self._sfinite = np.zeros(3 * n, dtype=bool)
-        self._cfinite = np.zeros(n, dtype=bool)
+        # state buffer [q, -q, |dq|, status] against [rom_hi, -rom_lo, v_max, 0.5]: margin = thr - value
+        self._sbuf = np.zeros(4 * n)
+        self._sb_q, self._sb_negq = self._sbuf[:n], self._sbuf[n : 2 * n]
+        self._sb_dq, self._sb_status = self._sbuf[2 * n : 3 * n], self._sbuf[3 * n :]
+        self._sthr = np.concatenate([limits.rom_hi, -limits.rom_lo, limits.velocity_max, np.full(n, 0.5)])
+        self._smargin = np.zeros(4 * n)
         # command buffer [|tau|, |tau - last|, |q - q_ref|] against [peak, jump, tracking]
         self._cbuf = np.zeros(3 * n)
+        self._cb_tau, self._cb_dtau, self._cb_e = self._cbuf[:n], self._cbuf[n : 2 * n], self._cbuf[2 * n :]
         self._cthr = np.concatenate([limits.torque_peak, self.rate_jump, self.tracking_bound])
-        self._cflags = np.zeros(3 * n, dtype=bool)
-        self._changed = np.zeros(n, dtype=bool)
-        self._last_q = np.full(n, np.nan)
+        self._cmargin = np.zeros(3 * n)
+        self._saturating = False
+        self._last_q_bytes = b""
         self._last_stamp = -1
         self.sat_count = np.zeros(n, dtype=np.int64)
         self.stale_count = 0
@@ -142,43 +143,47 @@ class Monitors:
         self.stale_count = 0
         self.overrun_count = 0
         self._last_stamp = -1
-        self._last_q[:] = np.nan
+        self._last_q_bytes = b""
+        self._saturating = False
         self._pairs = set()
         self.present = set()
 
     # ---- measured state -------------------------------------------------------------------------------
     def check_state(self, state: JointState, overrun: bool = False) -> bool:
         """Check one measured state; True when a monitor tripped (``hits`` lists them)."""
-        n = self.n
-        q, dq, b = state.q, state.dq, self._sbuf
-        b[:n] = q
-        np.negative(q, out=b[n : 2 * n])
-        np.abs(dq, out=b[2 * n :])
-        finite = bool(np.isfinite(b, out=self._sfinite).all())
-        exceeded = (not finite) or bool(np.greater(b, self._sthr, out=self._sflags).any())
-        # stale: same stamp, STALE flag, or frozen q while q̇ says it moves
-        same_stamp = state.stamp_ns == self._last_stamp
-        frozen_q = not np.not_equal(q, self._last_q, out=self._changed).any()
-        self._last_q[:] = q
-        self._last_stamp = state.stamp_ns
-        status_bad = bool(state.status.any())
-        if same_stamp or frozen_q or status_bad:
+        q = state.q
+        self._sb_q[:] = q
+        np.negative(q, out=self._sb_negq)
+        np.absolute(state.dq, out=self._sb_dq)
+        self._sb_status[:] = state.status
+        np.subtract(self._sthr, self._sbuf, out=self._smargin)
+        clear = float(self._smargin.min()) > 0.0  # False on NaN/inf, any exceedance or any status flag
+        # stale: same stamp, STALE flag, or a bit-identical q while q̇ says it moves
+        stamp = state.stamp_ns
+        same_stamp = stamp == self._last_stamp
+        q_bytes = q.tobytes()
+        frozen_q = q_bytes == self._last_q_bytes
+        self._last_q_bytes = q_bytes
+        self._last_stamp = stamp
+        finite, status_bad = True, False
+        if same_stamp or frozen_q or not clear:
+            finite = bool(np.isfinite(self._sbuf).all())
+            status_bad = bool(state.status.any())
             stale = (
                 same_stamp
                 or (status_bad and bool((state.status & _STALE_FLAG).any()))
-                or (frozen_q and finite and float(b[2 * n :].max()) > self.settings.frozen_velocity)
+                or (frozen_q and finite and float(self._sb_dq.max()) > self.settings.frozen_velocity)
             )
             self.stale_count = self.stale_count + 1 if stale else 0
         elif self.stale_count:
             self.stale_count = 0
         self.overrun_count = self.overrun_count + 1 if overrun else 0
-        if not (
-            exceeded
-            or status_bad
-            or self.stale_count
-            or self.overrun_count >= self.settings.overrun_streak
-            or self.background.first is not None
-            or self.present
+        if (
+            clear
+            and not self.stale_count
+            and self.overrun_count < self.settings.overrun_streak
+            and self.background.first is None
+            and not self.present
         ):
             self.hits = self._no_hits
             return False
@@ -189,27 +194,31 @@ class Monitors:
         """Check the controller's torque (and tracking error when ``q_ref`` is given); True on a trip."""
         n = self.n
         c = self._cbuf
-        if not np.isfinite(tau, out=self._cfinite).all():
+        np.absolute(tau, out=self._cb_tau)
+        np.subtract(tau, last, out=self._cb_dtau)
+        np.absolute(self._cb_dtau, out=self._cb_dtau)
+        if q_ref is None:
+            self._cb_e.fill(0.0)
+        else:
+            np.subtract(q, q_ref, out=self._cb_e)
+            np.absolute(self._cb_e, out=self._cb_e)
+        np.subtract(self._cthr, c, out=self._cmargin)
+        if float(self._cmargin.min()) > 0.0:  # False on NaN/inf or any threshold reached
+            if self._saturating:
+                self.sat_count[:] = 0
+                self._saturating = False
+            self.hits = self._no_hits
+            return False
+        if not np.isfinite(tau).all():
             self.hits = [
                 Hit(Cause.NONFINITE_COMMAND, int(j), float(tau[j])) for j in np.flatnonzero(~np.isfinite(tau))
             ]
             self.sat_count[:] = 0
             return True
-        np.abs(tau, out=c[:n])
-        np.subtract(tau, last, out=c[n : 2 * n])
-        np.abs(c[n : 2 * n], out=c[n : 2 * n])
-        if q_ref is None:
-            c[2 * n :] = 0.0
-        else:
-            np.subtract(q, q_ref, out=c[2 * n :])
-            np.abs(c[2 * n :], out=c[2 * n :])
-        flags = np.greater_equal(c, self._cthr, out=self._cflags)
-        if not flags.any():
-            if self.sat_count.any():
-                self.sat_count[:] = 0
-            self.hits = self._no_hits
-            return False
+        flags = c >= self._cthr
+        flags[2 * n :] |= ~np.isfinite(c[2 * n :])  # a non-finite reference: the tracking error is unknown
         sat = flags[:n]
+        self._saturating = bool(sat.any())
         self.sat_count += 1
         self.sat_count *= sat
         hits: list[Hit] = []
@@ -218,7 +227,7 @@ class Monitors:
         for j in np.flatnonzero(flags[n : 2 * n] & (c[n : 2 * n] > self.rate_jump)):
             hits.append(Hit(Cause.TORQUE_RATE, int(j), float(c[n + j]) / self.dt, float(self.rate_jump[j]) / self.dt,
                             Check.TORQUE_RATE))
-        for j in np.flatnonzero(flags[2 * n :] & (c[2 * n :] > self.tracking_bound)):
+        for j in np.flatnonzero(flags[2 * n :] & ~(c[2 * n :] <= self.tracking_bound)):
             hits.append(Hit(Cause.TRACKING_ERROR, int(j), float(q[j] - q_ref[j]) if q_ref is not None else math.nan,
                             float(self.tracking_bound[j]), Check.TRACKING))
         self.hits = hits

@@ -155,6 +155,11 @@ class SafetySupervisor:
         return self.machine.state
 
     @property
+    def settled(self) -> bool:
+        """Nothing is decelerating: the brakes are on, or the stop law holds (or the controller runs)."""
+        return self._mode is not _Mode.STOP_LAW or self.stop_law.settled
+
+    @property
     def torque_limit(self) -> FloatArray:
         """The limiter's current torque ceiling per joint [N·m]."""
         return self.limiter.ceiling
@@ -192,8 +197,12 @@ class SafetySupervisor:
             self._react(mon.hits)
         if self.limiter.fold_onset:
             self._react([self._thermal_hit()])
-        self._progress(state)
-        return self._publish()
+        s = self.machine.state
+        if s is RunState.ARMING or s is RunState.STOPPING:
+            self._progress(state)
+        if self._changed or self.verdict.entered or self._mode is _Mode.STOP_LAW:
+            return self._publish()
+        return self.verdict  # nothing changed since it was last published
 
     def limit(self, tau: FloatArray | None, q_ref: FloatArray | None = None) -> JointCommand:
         """The command to write this cycle. Real-time safe; never exceeds the torque or rate limits."""
@@ -240,6 +249,7 @@ class SafetySupervisor:
         ))
         if result.accepted:
             self._enter(result, cause)
+            self._publish()
         return result
 
     def persisting(self) -> list[str]:

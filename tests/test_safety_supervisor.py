@@ -16,7 +16,6 @@ from safety_rig import PERIOD, Q0, Rig
 
 from exort.model import RobotModel
 from hal.types import JointState
-from safety.events import EventLog
 from safety.reactions import Cause, Reaction
 from safety.state import Event, RunState
 from safety.verdict import Action
@@ -36,7 +35,7 @@ def test_pause_resume_stop_flow(robot: RobotModel) -> None:
     rig.run(400)
     assert req.result is not None and req.result.after is RunState.STOPPING
     assert rig.sup.state is RunState.HOLD  # category 2 (default): at rest, then held
-    assert [r.event for r in rig.log.records if r.kind == "transition"][-4:] == ["pause", "resume", "stop", "stopped"][-4:]
+    assert [r.event for r in rig.log.records if r.kind == "transition"][-4:] == ["pause", "resume", "stop", "stopped"]
 
 
 def test_category1_operator_stop_ends_in_safe_off(robot: RobotModel) -> None:

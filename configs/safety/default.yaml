@@ -1,0 +1,44 @@
+# Safety supervisor: monitor thresholds, reactions per cause, stop laws. Units: rad, rad/s, N·m, s.
+# Per-joint limits come from the robot (configs/robot/exo5.yaml: mechanical limits, velocity, peak and
+# continuous torque, torque rate) and the patient profile (range of motion, velocity); this file adds
+# the margins and how to react. Loaded by exort/safety_config.py; unknown keys are refused.
+limits:
+  rom_margin: 0.05            # rad beyond the patient's range before position_rom trips (overshoot, noise)
+  patient_velocity_factor: 1.5  # over-speed at min(robot velocity limit, factor x patient max velocity)
+  thermal_time_at_peak: 2.0   # s at peak torque from cold before the i²t fold-back to continuous torque
+monitors:
+  rom_outward_velocity: 0.02  # rad/s: outside the range and moving further out faster than this trips
+  tracking_error: 0.2         # rad (11°): |q − q_d| bound while the controller runs
+  saturation_time: 0.2        # s of |τ| ≥ peak in a row
+  torque_rate_jump_factor: 2.0  # a requested |Δτ| per cycle above 2 × the rate limit is a jump
+  stale_cycles: 3             # repeated / frozen samples in a row
+  frozen_velocity: 0.05       # rad/s: an unchanged q while |q̇| is above this is a frozen sensor
+  overrun_streak: 10          # late cycles in a row
+arming_cycles: 20             # healthy cycles with the brakes released before HOLD
+stop:
+  stop_time: 0.3              # s: category 1/2 decelerations reach zero velocity within this
+  plan_fraction: 0.8          # the Ruckig profile ends by 0.8 × stop_time; the rest lets the hold settle
+  max_acceleration: 10.0      # rad/s² (per joint list or one value; scaled up if the stop time needs it)
+  max_jerk: 200.0             # rad/s³
+  hold_bandwidth_hz: 8.0      # hold PD bandwidth
+  damping_ratio: 1.0
+# stop2: decelerate, hold with gravity compensation (the arm never drops)
+# stop1: decelerate, then torque off with brakes;  stop0: torque off with brakes at once
+# warn: log and carry on (only for causes the limiter already contains). Unsafe choices are refused.
+reactions:
+  position_rom: stop2
+  position_limit: stop1
+  overspeed: stop1
+  torque_saturation: stop2
+  torque_rate: stop2
+  nonfinite_state: stop0      # only stop0: a deceleration needs a trustworthy state
+  nonfinite_command: stop2
+  tracking_error: stop2
+  stale_state: stop0          # only stop0
+  overrun_streak: stop1
+  background_exception: stop2
+  controller_exception: stop2
+  drive_fault: stop0          # only stop0 (drive fault, lost communication)
+  thermal: stop2
+  estop: stop0                # stop0 or stop1
+  stop: stop2                 # operator stop, Ctrl-C / SIGTERM, end of session: stop2 or stop1

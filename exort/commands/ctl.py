@@ -1,0 +1,44 @@
+"""``exort ctl pause|resume|stop|estop|reset|status``: command a running session from another terminal.
+
+It talks to the session's Unix domain socket (owner-only; see ``exort.control_socket``). Exit status:
+0 when the request was accepted, 1 when the session refused it (the reason is printed, e.g. a reset
+while a cause persists), 2 when no session answers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+COMMANDS = ("pause", "resume", "stop", "estop", "reset", "status")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("command", choices=COMMANDS, help="what to ask the running session")
+    p.add_argument("--socket", type=Path, default=None,
+                   help="control socket (default: $XDG_RUNTIME_DIR/exort/ctl.sock or /tmp/exort-<uid>/ctl.sock)")
+    p.add_argument("--json", action="store_true", help="print the raw JSON reply")
+
+
+def run(args: argparse.Namespace) -> int:
+    from exort.control_socket import send_command
+
+    reply = send_command(args.command, args.socket)
+    if args.json:
+        print(json.dumps(reply, indent=2))
+    elif args.command == "status" and reply.get("ok"):
+        status = reply["status"]
+        print(f"state {status['state']} (cycle {status['cycle']}, action {status['action']})")
+        for key in ("latched_causes", "persisting"):
+            if status.get(key):
+                print(f"{key.replace('_', ' ')}: " + "; ".join(status[key]))
+        extra = {k: v for k, v in status.items() if k not in {"state", "cycle", "action", "latched_causes",
+                                                              "persisting", "thermal_fraction"}}
+        if extra:
+            print(", ".join(f"{k} {v}" for k, v in extra.items()))
+    elif reply.get("ok"):
+        print(f"{args.command}: {reply.get('before')} -> {reply.get('after')}")
+    else:
+        print(f"{args.command} refused: {reply.get('reason')}")
+    return 0 if reply.get("ok") else 1

@@ -1,0 +1,252 @@
+"""Fault-injection drills for ``exort run --inject KIND@TIME[:JOINT]`` (simulator only).
+
+Kinds (TIME in seconds of session time, JOINT a name or an index; default joint 0):
+
+================== ===================================================================================
+nan                from TIME the controller's output on JOINT is NaN
+push               from TIME a hand pushes JOINT out of the patient's range: a stiff spring
+                   (3000 N·m/rad, 60 N·m·s/rad) to a hand moving at 0.5 rad/s toward the nearer range
+                   limit, which lets go 0.1 rad beyond the trip point
+freeze             from TIME for 0.5 s the joint interface repeats its last sample (same values, same
+                   stamp), as a stalled driver would
+overrun            from TIME for 0.2 s every cycle sleeps 1.5 control periods. Under the real-time
+                   scheduler the scheduler itself sees the overruns; under lockstep (no deadlines) the
+                   drill reports those cycles as late
+controller_exception  from TIME the controller raises
+estop              at TIME an e-stop request (as from ``exort ctl estop``)
+saturate           from TIME for 1 s the patient holds JOINT where it is (a spasm: a stiff spring,
+                   5000 N·m/rad) and the controller's output on JOINT ramps (at the torque-rate limit, so
+                   no torque-rate jump) to 2.5 × its peak torque: a sustained saturation
+================== ===================================================================================
+
+``FaultDrill.report`` lists each injection with the cycle it took effect, the cycle and monitor that
+detected it, the reaction, and the final run state; these go into the summary JSON. Hooks used by the
+loop: ``tick`` (every cycle, first), ``sensor`` (after the read), ``late`` (overrun), the wrapped
+controller (``wrap_controller``) and ``external_torque`` (the plant's ``joint_torque``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from exort.controllers.base import Controller
+from exort.trajectory.reference import Reference
+from hal.errors import ConfigError
+from hal.types import FloatArray, JointState
+from safety.limits import LimitSet
+from safety.reactions import Cause
+from safety.state import Event
+from safety.supervisor import SafetySupervisor
+
+KINDS = ("nan", "push", "freeze", "overrun", "controller_exception", "estop", "saturate")
+
+#: the monitors whose trip counts as detecting each kind
+EXPECTED: dict[str, frozenset[Cause]] = {
+    "nan": frozenset({Cause.NONFINITE_COMMAND}),
+    "push": frozenset({Cause.POSITION_ROM, Cause.POSITION_LIMIT, Cause.OVERSPEED}),
+    "freeze": frozenset({Cause.STALE_STATE}),
+    "overrun": frozenset({Cause.OVERRUN_STREAK}),
+    "controller_exception": frozenset({Cause.CONTROLLER_EXCEPTION}),
+    "estop": frozenset({Cause.ESTOP}),
+    "saturate": frozenset({Cause.TORQUE_SATURATION}),
+}
+
+PUSH_STIFFNESS, PUSH_DAMPING, PUSH_SPEED, PUSH_BEYOND = 3000.0, 60.0, 0.5, 0.1
+HOLD_STIFFNESS, HOLD_DAMPING, SATURATE_S, SATURATE_FACTOR = 5000.0, 300.0, 1.0, 2.5
+FREEZE_S, OVERRUN_S, OVERRUN_FACTOR = 0.5, 0.2, 1.5
+
+
+@dataclass
+class Injection:
+    """One ``KIND@TIME[:JOINT]``."""
+
+    spec: str
+    kind: str
+    time: float
+    joint: int
+    cycle: int | None = None  # the cycle it took effect in
+
+
+def parse_inject(spec: str, joint_names: list[str]) -> Injection:
+    """Parse ``KIND@TIME[:JOINT]``; ConfigError names the spec and what is wrong."""
+    kind, sep, rest = spec.partition("@")
+    if not sep:
+        raise ConfigError(f"--inject {spec!r}: expected KIND@TIME[:JOINT], e.g. nan@2.5:elbow_flexion")
+    if kind not in KINDS:
+        raise ConfigError(f"--inject {spec!r}: unknown kind {kind!r}; kinds: {', '.join(KINDS)}")
+    t_text, _, joint_text = rest.partition(":")
+    try:
+        t = float(t_text)
+    except ValueError:
+        raise ConfigError(f"--inject {spec!r}: TIME {t_text!r} is not a number of seconds") from None
+    if not (np.isfinite(t) and t >= 0):
+        raise ConfigError(f"--inject {spec!r}: TIME must be >= 0 s")
+    joint = 0
+    if joint_text:
+        if joint_text in joint_names:
+            joint = joint_names.index(joint_text)
+        elif joint_text.isdigit() and int(joint_text) < len(joint_names):
+            joint = int(joint_text)
+        else:
+            raise ConfigError(f"--inject {spec!r}: unknown joint {joint_text!r}; joints: {', '.join(joint_names)}")
+    return Injection(spec, kind, t, joint)
+
+
+class DrillError(RuntimeError):
+    """The exception the ``controller_exception`` drill raises inside the controller."""
+
+
+class FaultDrill:
+    """The injections of one run. See the module docstring.
+
+    Args:
+        injections: parsed ``--inject`` specs.
+        limits: the supervisor's limits (push direction and target, peak torque, rate limit).
+        period_s: the control period [s].
+        lockstep: True under the lockstep scheduler (``overrun`` then reports the late cycles itself).
+    """
+
+    def __init__(self, injections: list[Injection], limits: LimitSet, period_s: float, lockstep: bool) -> None:
+        self.injections = injections
+        self.limits = limits
+        self.period_s = period_s
+        self.lockstep = lockstep
+        self.t = 0.0
+        self.cycle = 0
+        self.plant: Any = None  # set by ``attach_plant`` (push and saturate act through it)
+        self._last_state: JointState | None = None
+        self._frozen: JointState | None = None
+        self._push: dict[int, tuple[float, float, float]] = {}  # injection index -> (q0, direction, target)
+        self._hold: dict[int, float] = {}  # injection index -> the pose the spasm holds
+        self._zeros = np.zeros(limits.n)
+
+    def attach_plant(self, plant: Any) -> None:
+        """The simulated plant whose joint torque ``external_torque`` is (read for q, q̇)."""
+        self.plant = plant
+
+    def _active(self, kind: str, duration: float = float("inf")) -> list[tuple[int, Injection]]:
+        return [(i, inj) for i, inj in enumerate(self.injections)
+                if inj.kind == kind and inj.time <= self.t < inj.time + duration]
+
+    # ---- loop hooks ---------------------------------------------------------------------------------------
+    def tick(self, cycle: int, t: float, supervisor: SafetySupervisor) -> None:
+        """Start of every cycle: note the cycles injections take effect; send the e-stop drills."""
+        self.cycle, self.t = cycle, t
+        for inj in self.injections:
+            if inj.cycle is None and t >= inj.time:
+                inj.cycle = cycle
+                if inj.kind == "estop":
+                    supervisor.request(Event.ESTOP, "inject", f"drill {inj.spec}")
+
+    def sensor(self, state: JointState) -> JointState:
+        """After the read: ``freeze`` repeats the last sample before it began."""
+        if self._active("freeze", FREEZE_S):
+            if self._frozen is None:
+                self._frozen = self._last_state if self._last_state is not None else state
+            return self._frozen
+        self._frozen = None
+        self._last_state = state
+        return state
+
+    def late(self) -> bool:
+        """``overrun``: make this cycle slow; True when the drill must report it late (lockstep)."""
+        if not self._active("overrun", OVERRUN_S):
+            return False
+        time.sleep(OVERRUN_FACTOR * self.period_s)
+        return self.lockstep
+
+    def external_torque(self, t: float) -> FloatArray:
+        """The plant's external joint torque [N·m] (``push`` and the ``saturate`` spasm)."""
+        plant = self.plant
+        if plant is None:
+            return self._zeros
+        tau = np.zeros(self.limits.n)
+        for i, inj in self._active("push"):
+            j = inj.joint
+            if i not in self._push:
+                q0 = float(plant.q[j])
+                up = self.limits.rom_hi[j] - q0 <= q0 - self.limits.rom_lo[j]
+                direction = 1.0 if up else -1.0
+                target = (self.limits.rom_hi[j] if up else self.limits.rom_lo[j]) + direction * PUSH_BEYOND
+                self._push[i] = (q0, direction, target)
+            q0, direction, target = self._push[i]
+            hand = q0 + direction * PUSH_SPEED * (self.t - inj.time)
+            if direction * (hand - target) < 0:  # still pushing; past the target the hand lets go
+                tau[j] += PUSH_STIFFNESS * (hand - plant.q[j]) + PUSH_DAMPING * (direction * PUSH_SPEED - plant.dq[j])
+        for i, inj in self._active("saturate", SATURATE_S):
+            j = inj.joint
+            q_hold = self._hold.setdefault(i, float(plant.q[j]))
+            tau[j] += -HOLD_STIFFNESS * (plant.q[j] - q_hold) - HOLD_DAMPING * plant.dq[j]
+        return tau
+
+    def wrap_controller(self, controller: Controller) -> Controller:
+        """The controller with the ``nan``, ``controller_exception`` and ``saturate`` drills applied."""
+        return _DrilledController(controller, self)
+
+    # ---- report ---------------------------------------------------------------------------------------------
+    def report(self, supervisor: SafetySupervisor) -> list[dict[str, Any]]:
+        """Each injection: when it took effect, when and by what it was detected, the reaction, the state."""
+        names = supervisor.limits.names
+        faults = [r for r in supervisor.log.records if r.kind == "fault"]
+        out = []
+        for inj in self.injections:
+            found = None
+            if inj.cycle is not None:
+                after = [r for r in faults if r.cycle >= inj.cycle]
+                expected = [r for r in after if r.cause in {c.value for c in EXPECTED[inj.kind]}]
+                found = expected[0] if expected else (after[0] if after else None)
+            out.append({
+                "inject": inj.spec,
+                "kind": inj.kind,
+                "time_s": inj.time,
+                "joint": names[inj.joint],
+                "inject_cycle": inj.cycle,
+                "detected_cycle": None if found is None else found.cycle,
+                "latency_cycles": None if found is None or inj.cycle is None else found.cycle - inj.cycle,
+                "detected_by": None if found is None else found.cause,
+                "expected_monitor": found is not None and found.cause in {c.value for c in EXPECTED[inj.kind]},
+                "reaction": None if found is None else found.reaction,
+                "state_after": None if found is None else found.after,
+                "final_state": str(supervisor.state),
+                "message": None if found is None else found.message(names),
+            })
+        return out
+
+
+class _DrilledController:
+    """A controller with drills applied to its output (the ``Controller`` protocol)."""
+
+    def __init__(self, inner: Controller, drill: FaultDrill) -> None:
+        self.inner = inner
+        self.drill = drill
+        self.name = inner.name
+        self._ramp_start: dict[int, float] = {}
+
+    def reset(self, state: JointState, ref: Reference) -> None:
+        self.inner.reset(state, ref)
+
+    def diagnostics(self) -> dict[str, FloatArray]:
+        return self.inner.diagnostics()
+
+    def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
+        d = self.drill
+        if d._active("controller_exception"):
+            raise DrillError("injected controller exception (drill)")
+        tau = self.inner.update(t, state, ref, dt)
+        nan = d._active("nan")
+        sat = d._active("saturate", SATURATE_S)
+        if not (nan or sat):
+            return tau
+        tau = np.array(tau, dtype=float)
+        for i, inj in sat:
+            j = inj.joint
+            start = self._ramp_start.setdefault(i, float(tau[j]))
+            peak = d.limits.torque_peak[j]
+            tau[j] = min(start + d.limits.torque_rate_max[j] * (d.t - inj.time), SATURATE_FACTOR * peak)
+        for _, inj in nan:
+            tau[inj.joint] = np.nan
+        return tau

@@ -1,0 +1,138 @@
+"""Loading ``configs/safety/*.yaml`` and building the safety supervisor for a robot and a patient.
+
+The per-joint limits combine the robot (mechanical limits, velocity, peak / continuous torque, torque
+rate) and the patient profile (range of motion, maximum velocity); the YAML adds the margins, the
+monitor thresholds, the reaction per cause and the stop-law parameters. Every error names the file and
+the key (``exort.config.Section``). Start-up only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from exort.config import Section, read_yaml
+from exort.model import RobotModel
+from exort.paths import CONFIG_DIR, resolve
+from exort.stop_law import StopLaw, StopSettings
+from hal.errors import ConfigError
+from hal.types import FloatArray
+from safety.events import EventLog
+from safety.limits import LimitSet
+from safety.monitors import BackgroundFaults, MonitorSettings
+from safety.reactions import Cause, Reaction, check_reactions
+from safety.supervisor import SafetySupervisor, SupervisorConfig
+
+DEFAULT_SAFETY = CONFIG_DIR / "safety" / "default.yaml"
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """A parsed safety config (independent of robot and patient)."""
+
+    source: str
+    rom_margin: float
+    patient_velocity_factor: float
+    thermal_time_at_peak: float
+    supervisor: SupervisorConfig
+    stop: StopSettings
+
+
+def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
+    """Parse a safety YAML. Raises ConfigError naming the file and key."""
+    p = resolve(path, "safety")
+    sec = Section(read_yaml(p), str(p))
+    lim = sec.section("limits", {})
+    rom_margin = lim.number("rom_margin", 0.05, lo=0.0, hi=0.5)
+    vel_factor = lim.number("patient_velocity_factor", 1.5, lo=1.0, hi=10.0)
+    thermal = lim.number("thermal_time_at_peak", 2.0, lo=1e-3)
+    lim.done()
+    mon = sec.section("monitors", {})
+    d = MonitorSettings()
+    monitors = MonitorSettings(
+        rom_outward_velocity=mon.number("rom_outward_velocity", d.rom_outward_velocity, lo=0.0),
+        tracking_error=mon.number("tracking_error", 0.2, lo=1e-3),
+        saturation_time=mon.number("saturation_time", d.saturation_time, lo=0.0),
+        torque_rate_jump_factor=mon.number("torque_rate_jump_factor", d.torque_rate_jump_factor, lo=1.0),
+        stale_cycles=int(mon.number("stale_cycles", d.stale_cycles, lo=1, hi=1000)),
+        frozen_velocity=mon.number("frozen_velocity", d.frozen_velocity, lo=0.0),
+        overrun_streak=int(mon.number("overrun_streak", d.overrun_streak, lo=1, hi=100000)),
+    )
+    mon.done()
+    arming = int(sec.number("arming_cycles", 20, lo=1, hi=100000))
+    st = sec.section("stop", {})
+    try:
+        stop = StopSettings(
+            stop_time=st.number("stop_time", 0.3, lo=1e-3, hi=5.0),
+            plan_fraction=st.number("plan_fraction", 0.8, lo=0.05, hi=1.0),
+            max_acceleration=_scalar_or_list(st, "max_acceleration", 10.0),
+            max_jerk=_scalar_or_list(st, "max_jerk", 200.0),
+            hold_bandwidth_hz=st.number("hold_bandwidth_hz", 8.0, lo=0.1, hi=100.0),
+            damping_ratio=st.number("damping_ratio", 1.0, lo=0.1, hi=10.0),
+        )
+    except ValueError as exc:
+        raise ConfigError(str(exc), file=str(p), key="stop") from None
+    st.done()
+    rsec = sec.section("reactions", {})
+    reactions: dict[Cause, Reaction] = {}
+    causes = {c.value for c in Cause}
+    for key in list(rsec.data):
+        if key not in causes:
+            raise rsec.error(str(key), f"unknown cause; causes: {', '.join(sorted(causes))}")
+        reactions[Cause(key)] = Reaction(rsec.choice(key, [r.value for r in Reaction]))
+    rsec.done()
+    sec.done()
+    try:
+        check_reactions(reactions)
+    except ValueError as exc:
+        raise ConfigError(str(exc), file=str(p), key="reactions") from None
+    return SafetyConfig(
+        str(p), rom_margin, vel_factor, thermal,
+        SupervisorConfig(monitors=monitors, reactions=reactions, arming_cycles=arming), stop,
+    )
+
+
+def _scalar_or_list(sec: Section, key: str, default: float) -> float | tuple[float, ...]:
+    value = sec.take(key, (float, list), default)
+    if isinstance(value, float):
+        if not value > 0:
+            raise sec.error(key, f"must be > 0, got {value}")
+        return value
+    arr = np.asarray(value, dtype=float)
+    if not (np.isfinite(arr).all() and (arr > 0).all()):
+        raise sec.error(key, "every value must be finite and > 0")
+    return tuple(float(x) for x in arr)
+
+
+def joint_limits(cfg: SafetyConfig, robot: RobotModel, rom: FloatArray | None,
+                 patient_velocity: FloatArray | None) -> LimitSet:
+    """The per-joint limits for ``robot`` and a patient's range of motion (n, 2) and maximum velocity."""
+    velocity = robot.velocity_limit.copy()
+    if patient_velocity is not None:
+        velocity = np.minimum(velocity, cfg.patient_velocity_factor * np.asarray(patient_velocity, dtype=float))
+    try:
+        return LimitSet.from_arrays(
+            robot.joint_names, position_limits=robot.position_limits, rom=rom, rom_margin=cfg.rom_margin,
+            velocity_max=velocity, torque_peak=robot.torque_peak, torque_continuous=robot.torque_continuous,
+            thermal_time_at_peak=cfg.thermal_time_at_peak, torque_rate_max=robot.torque_rate_limit,
+        )
+    except ConfigError as exc:
+        raise ConfigError(str(exc), file=cfg.source) from None
+
+
+def build_supervisor(
+    cfg: SafetyConfig,
+    robot: RobotModel,
+    period_s: float,
+    *,
+    rom: FloatArray | None = None,
+    patient_velocity: FloatArray | None = None,
+    log: EventLog | None = None,
+    background: BackgroundFaults | None = None,
+) -> SafetySupervisor:
+    """The supervisor with its stop law and limiter for ``robot`` at ``period_s``."""
+    limits = joint_limits(cfg, robot, rom, patient_velocity)
+    law = StopLaw(robot, period_s, cfg.stop)
+    return SafetySupervisor(limits, period_s, law, config=cfg.supervisor, log=log, background=background)

@@ -1,0 +1,93 @@
+"""The command socket: owner-only permissions, no TCP, commands reach the supervisor, refusals named."""
+
+from __future__ import annotations
+
+import os
+import socket
+import stat
+import threading
+from pathlib import Path
+
+import pytest
+from safety_rig import Rig
+
+from exort.control_socket import ControlServer, send_command
+from exort.model import RobotModel
+from hal.errors import ExortError
+from safety.state import RunState
+
+
+@pytest.fixture
+def served(robot: RobotModel, tmp_path: Path):  # type: ignore[no-untyped-def]
+    """A running rig (loop thread cycling) with its control server on a socket under tmp_path."""
+    rig = Rig(robot)
+    directory = tmp_path / "exort"
+    server = ControlServer(rig.sup, directory / "ctl.sock", status=lambda: {"t": rig.k * 0.001})
+    server.start()
+    stop = threading.Event()
+
+    def loop() -> None:
+        while not stop.is_set():
+            rig.step()
+
+    thread = threading.Thread(target=loop, daemon=True)
+    thread.start()
+    yield rig, server
+    stop.set()
+    thread.join()
+    server.close()
+
+
+def test_socket_and_directory_are_owner_only(served) -> None:  # type: ignore[no-untyped-def]
+    _, server = served
+    st_dir = server.path.parent.stat()
+    st_sock = server.path.stat()
+    assert stat.S_ISSOCK(st_sock.st_mode)
+    assert stat.S_IMODE(st_dir.st_mode) == 0o700 and st_dir.st_uid == os.getuid()
+    assert stat.S_IMODE(st_sock.st_mode) == 0o600 and st_sock.st_uid == os.getuid()
+    assert server._sock is not None and server._sock.family is socket.AF_UNIX
+
+
+def test_commands_drive_the_state_machine(served) -> None:  # type: ignore[no-untyped-def]
+    rig, server = served
+    assert send_command("pause", server.path)["after"] == "PAUSED"
+    assert send_command("resume", server.path)["after"] == "RUNNING"
+    reply = send_command("estop", server.path)
+    assert reply["ok"] and reply["before"] == "RUNNING" and reply["after"] == "ESTOP"
+    assert rig.sup.state is RunState.ESTOP
+    refused = send_command("pause", server.path)
+    assert not refused["ok"] and "not allowed in ESTOP" in refused["reason"]
+    status = send_command("status", server.path)["status"]
+    assert status["state"] == "ESTOP" and status["latched_causes"] == ["exort ctl"] and status["t"] > 0
+    assert send_command("reset", server.path)["after"] == "SAFE_OFF"
+    assert any(r.source == "ctl" and r.cause == "estop" for r in rig.log.records if r.kind == "fault")
+
+
+def test_reset_refusal_names_the_cause(served) -> None:  # type: ignore[no-untyped-def]
+    rig, server = served
+    rig.sup.set_estop_input(True)
+    reply = send_command("reset", server.path)
+    assert not reply["ok"] and "e-stop input is still pressed" in reply["reason"]
+    rig.sup.set_estop_input(False)
+    assert send_command("reset", server.path)["ok"]
+
+
+def test_unknown_command_and_second_server_are_refused(served) -> None:  # type: ignore[no-untyped-def]
+    rig, server = served
+    assert "unknown command" in send_command("launch", server.path)["reason"]
+    with pytest.raises(ExortError, match="already serving"):
+        ControlServer(rig.sup, server.path).start()
+
+
+def test_open_directory_is_refused(robot: RobotModel, tmp_path: Path) -> None:
+    rig = Rig(robot, arm=False)
+    open_dir = tmp_path / "open"
+    open_dir.mkdir(mode=0o755)
+    open_dir.chmod(0o755)
+    with pytest.raises(ExortError, match="must be 0700"):
+        ControlServer(rig.sup, open_dir / "ctl.sock").start()
+
+
+def test_no_session_is_a_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(ExortError, match="no running exort session"):
+        send_command("status", tmp_path / "none.sock")
