@@ -38,6 +38,7 @@ nothing for bad values: a NaN torque becomes torque off (``PassThroughSupervisor
 
 from __future__ import annotations
 
+import gc
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -364,16 +365,22 @@ class ControlLoop:
         """
         if self.joints.lifecycle is Lifecycle.INACTIVE:
             self.joints.activate()
+        # start-up objects move out of the collector's generations, so its passes in the cycle stay short
+        gc.collect()
+        gc.freeze()
         sched = self.scheduler
         sched.start()
         wait, step, record, ph = sched.wait, self.step, sched.record, self._phase_ns
-        while not self.finished:
-            if max_cycles is not None and self.cycle >= max_cycles:
-                return "max_cycles"
-            step(wait())
-            record(ph)
-            if on_cycle is not None and self.cycle % every == 0:
-                on_cycle(self)
+        try:
+            while not self.finished:
+                if max_cycles is not None and self.cycle >= max_cycles:
+                    return "max_cycles"
+                step(wait())
+                record(ph)
+                if on_cycle is not None and self.cycle % every == 0:
+                    on_cycle(self)
+        finally:
+            gc.unfreeze()
         return f"stopped: {self.cause}" if self._stop_requested else "completed"
 
     def summary(self, joint_names: Sequence[str] | None = None) -> dict[str, Any]:
