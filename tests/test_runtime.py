@@ -301,3 +301,25 @@ def test_exort_run_refuses_bad_sessions_with_one_line(tmp_path: Path, capsys: py
     assert main(["run", "--backend", "can_motor"]) == 2
     assert "--backend can_motor needs --deploy CONFIG" in capsys.readouterr().err
 
+
+
+def test_exort_run_fast_writes_the_summary(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from exort.cli import main
+
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(SESSION))
+    out, js = tmp_path / "rec", tmp_path / "s.json"
+    assert main(["run", "--fast", "--quiet", "--session", str(path), "--controller", "computed_torque",
+                 "--json", str(js), "--out", str(out), "--rerun", "off"]) == 0
+    s = json.loads(js.read_text())
+    assert s["outcome"] == "completed" and s["policy"] == "lockstep"
+    assert s["repetitions_done"] == s["repetitions_planned"] == 2
+    assert s["duration_s"] == pytest.approx(s["cycles"] * DT - DT)
+    assert set(s["rms_error_rad"]) == set(ROBOT.joint_names) == set(s["peak_torque_nm"])
+    assert all(s["peak_error_rad"][j] >= s["rms_error_rad"][j] for j in ROBOT.joint_names)
+    assert s["overruns"] == 0 and set(s["jitter_s"]) >= {"p50", "p99", "max"}
+    assert json.loads((out / "summary.json").read_text())["record_rows"] == s["cycles"]
+    printed = capsys.readouterr().out
+    assert "2/2 repetitions" in printed and "elbow_flexion" in printed
