@@ -363,11 +363,12 @@ class ControlLoop:
         it must be quick). Returns how the run ended: ``"completed"``, ``"stopped: <cause>"`` or
         ``"max_cycles"``. The joints are left active (holding); the caller shuts them down.
         """
-        if self.joints.lifecycle is Lifecycle.INACTIVE:
-            self.joints.activate()
         # start-up objects move out of the collector's generations, so its passes in the cycle stay short
+        # (before activating: once the brakes are released the first command must follow at once)
         gc.collect()
         gc.freeze()
+        if self.joints.lifecycle is Lifecycle.INACTIVE:
+            self.joints.activate()
         sched = self.scheduler
         sched.start()
         wait, step, record, ph = sched.wait, self.step, sched.record, self._phase_ns
