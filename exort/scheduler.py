@@ -293,11 +293,12 @@ class Scheduler:
         self.deadline_ns = 0
         self.wake_ns = 0
         self._prev_wake_ns = -1
+        self._first = True
         self.started = False
 
     def start(self) -> None:
-        """Apply the real-time settings (realtime policy; one ``RealtimeWarning`` if refused) and set the
-        first deadline one period from now."""
+        """Apply the real-time settings (realtime policy; one ``RealtimeWarning`` if refused). The first
+        ``wait`` then returns at once and sets D_0; the deadlines follow from it."""
         if not self.lockstep and (
             self.config.fifo_priority is not None or self.config.lock_memory or self.config.cpus is not None
         ):
@@ -306,6 +307,7 @@ class Scheduler:
                 warnings.warn(self.realtime_warning, RealtimeWarning, stacklevel=2)
         self.deadline_ns = self.clock()
         self._prev_wake_ns = -1
+        self._first = True
         self.started = True
 
     def wait(self) -> int:
@@ -314,6 +316,11 @@ class Scheduler:
         Real-time safe: integer arithmetic and one sleep call; no allocation.
         """
         if self.lockstep:
+            return 1
+        if self._first:  # the first cycle is released at once (right after the joints were activated)
+            self._first = False
+            self.deadline_ns = self.wake_ns = self._prev_wake_ns = self.clock()
+            self.stats.lateness.add(0)
             return 1
         period = self.period_ns
         deadline = self.deadline_ns + period

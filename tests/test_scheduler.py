@@ -84,6 +84,17 @@ def test_an_overrun_shorter_than_a_period_still_skips_the_missed_release() -> No
     assert sched.stats.overruns == 1
 
 
+def test_the_first_cycle_is_released_at_once_and_the_next_one_period_later() -> None:
+    sched, clock = fake_scheduler()
+    before = clock.now
+    assert sched.wait() == 1
+    assert clock.now - before < 1000  # no sleep: the first command follows the activation at once
+    first = sched.deadline_ns
+    sched.record(np.zeros(len(PHASES), dtype=np.int64))
+    sched.wait()
+    assert sched.deadline_ns - first == PERIOD_NS and clock.now >= sched.deadline_ns
+
+
 def test_real_clock_overrun_under_an_injected_slow_cycle() -> None:
     """On the real clock, stalls of the VM can only add overruns; the injected one must be seen."""
     sched = Scheduler(SchedulerConfig(200.0, "realtime", 100e-6))  # 5 ms period
