@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -137,3 +138,26 @@ def test_rrd_values_round_trip(tmp_path: Path) -> None:
     np.testing.assert_allclose(tq[:, -2:], np.tile([-10.0, 10.0], (cycles, 1)))  # the limits, mirrored
     _, timing = scalar_column(path, "/timing/cycle")
     np.testing.assert_allclose(timing[1:, 0], 1000.0, rtol=1e-6)  # period 1 ms in µs, from t differences
+
+
+def test_can_counters_once_per_block(tmp_path: Path) -> None:
+    from drivers.can_motor.master import CycleStats
+
+    lay = layout()
+    path = tmp_path / "can.rrd"
+    rec = open_recording([SinkSpec("save", str(path))], blueprint=None, recording_id="can")
+    assert rec is not None
+    stats = CycleStats()
+    logger = RerunLogger(rec, lay, bus_stats=stats)
+    logger.log_static()
+    for k in range(3):
+        stats.cycles += 100
+        stats.missed_tpdos = k
+        logger.consume(rows(lay, 100 * k, 100))
+    rec.flush()
+    rec.disconnect()
+    t, v = scalar_column(path, "/can/stats")
+    np.testing.assert_allclose(t, [0.099, 0.199, 0.299], atol=1e-9)  # each block's last row
+    names = [f.name for f in dataclasses.fields(CycleStats)]  # every counter is numeric
+    np.testing.assert_allclose(v[:, names.index("cycles")], [100, 200, 300])
+    np.testing.assert_allclose(v[:, names.index("missed_tpdos")], [0, 1, 2])

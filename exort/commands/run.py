@@ -287,6 +287,7 @@ def run(args: argparse.Namespace) -> int:
         recording_id=out.name, bind=args.rerun_bind, exercise_names=tuple(e.name for e in run_.session.exercises),
         events=getattr(loop.supervisor, "log", None),  # the safety event log (SafetySupervisor.log), if any
         yield_gil=run_.policy == "realtime",
+        bus_stats=getattr(loop.joints, "stats", None),  # the CAN driver's cycle counters, if on CAN
     )
     for worker in telemetry.workers:
         loop.watch(worker)

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import rerun.blueprint as rrb
 
 from exort.telemetry.entities import (
+    CAN_STATS,
     LOG_EVENTS,
     LOG_JOINTS,
     LOG_SESSION,
@@ -24,8 +25,9 @@ from exort.telemetry.entities import (
 )
 
 
-def default_blueprint(groups: Sequence[Group], *, robot: bool = True) -> rrb.Blueprint:
-    """The layout for the signal ``groups`` of a recording (``entities.plan_groups``)."""
+def default_blueprint(groups: Sequence[Group], *, robot: bool = True, bus: bool = False) -> rrb.Blueprint:
+    """The layout for the signal ``groups`` of a recording (``entities.plan_groups``); ``bus`` adds the
+    CAN statistics panel."""
     present = {g.entity for g in groups}
     joints = list(dict.fromkeys(g.joint for g in groups if g.joint))
 
@@ -50,7 +52,9 @@ def default_blueprint(groups: Sequence[Group], *, robot: bool = True) -> rrb.Blu
     controller = [plot(g.entity, g.entity.removeprefix("controller/")) for g in groups if g.kind == "controller"]
     if controller:
         tabs.append(rrb.Grid(*controller, name="Surfaces & gains"))
-    timing = [plot(g.entity, g.entity) for g in groups if g.kind in ("timing", "session", "can")]
+    timing = [plot(g.entity, g.entity) for g in groups if g.kind in ("timing", "session")]
+    if bus:
+        timing.append(plot(CAN_STATS, "CAN bus"))
     if timing:
         tabs.append(rrb.Vertical(*timing, name="Timing"))
 

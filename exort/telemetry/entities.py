@@ -16,7 +16,7 @@ Entity tree (``<j>`` is a joint name, ``<key>`` a controller diagnostic)::
     timing/compute         compute time per phase [µs]
     timing/overruns        overruns so far
     session/progress       exercise index, repetition index
-    can/stats              every ``can.*`` channel (present only on the CAN backend)
+    can/stats              the CAN driver's cycle counters, polled once per writer tick (CAN only)
     log/state              run-state changes, and rows the writer dropped (TextLog with levels)
     log/events             safety events (TextLog with levels)
     log/session            exercise / repetition changes (TextLog)
@@ -40,6 +40,7 @@ LOG_STATE = "log/state"
 LOG_EVENTS = "log/events"
 LOG_SESSION = "log/session"
 LOG_JOINTS = "log/joints"
+CAN_STATS = "can/stats"
 ROBOT_MEASURED = "robot_measured"
 ROBOT_DESIRED = "robot_desired"
 
@@ -72,7 +73,7 @@ class Group:
         entity: the entity path.
         series: the scalars of the entity, in instance order.
         kind: what the blueprint does with it (``tracking``, ``torque``, ``controller``, ``timing``,
-            ``session``, ``can``).
+            ``session``).
         joint: the joint name for per-joint groups, "" otherwise.
         derived: "period" when the first series is the cycle period computed from ``t`` differences.
     """
@@ -131,12 +132,4 @@ def plan_groups(layout: SampleLayout) -> list[Group]:
     progress = tuple(Series(ch, 0, ch) for ch in ("exercise", "repetition") if has(ch))
     if progress:
         groups.append(Group("session/progress", progress, "session"))
-    can = tuple(
-        Series(name, k, name.removeprefix("can.") + (f"[{k}]" if ch.width > 1 else ""))
-        for name, ch in layout.channels.items()
-        if name.startswith("can.")
-        for k in range(ch.width)
-    )
-    if can:
-        groups.append(Group("can/stats", can, "can"))
     return groups

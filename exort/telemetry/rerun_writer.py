@@ -3,7 +3,8 @@
 ``RerunLogger`` converts a (k, width) block of ``SampleLayout`` rows into Rerun data: the scalar groups
 of ``entities.plan_groups`` (``rr.Scalars`` columns on the ``time`` and ``cycle`` timelines), the run
 state, exercise/repetition and joint-status *changes* as ``rr.TextLog`` rows with levels, the safety
-events of the event log (``events.EventFeed``), and the 3D arms (``robot_view``) at a reduced rate. It is used live
+events of the event log (``events.EventFeed``), the CAN driver's counters (read once per block), and the
+3D arms (``robot_view``) at a reduced rate. It is used live
 (``RerunWriter``: a background thread draining the ring at 10-20 Hz), by the flight recorder's dump and
 by ``exort replay`` — so all three produce the same entities.
 
@@ -18,6 +19,7 @@ every call wait a whole switch interval.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 from collections.abc import Sequence
@@ -28,6 +30,7 @@ import rerun as rr
 
 from exort.telemetry.drain import DrainThread
 from exort.telemetry.entities import (
+    CAN_STATS,
     CYCLE,
     LOG_EVENTS,
     LOG_JOINTS,
@@ -67,6 +70,13 @@ def status_text(flags: int) -> str:
 _SCALARS = rr.Scalars.descriptor_scalars()
 
 
+def _numeric_fields(obj: object | None) -> list[str]:
+    """The int/float fields of a dataclass instance ([] for None or anything else)."""
+    if obj is None or not dataclasses.is_dataclass(obj):
+        return []
+    return [f.name for f in dataclasses.fields(obj) if isinstance(getattr(obj, f.name), int | float)]
+
+
 def _no_pause(_: float) -> None:
     """Keep the GIL (lockstep)."""
 
@@ -92,6 +102,8 @@ class RerunLogger:
         pose_rate_hz: rate of the 3D arms [Hz]; the scalars are logged at full rate.
         exercise_names: names of the session's exercises by index (for ``log/session``).
         yield_gil: release the GIL after every call (for a real-time loop; see the module docstring).
+        bus_stats: the CAN driver's counters (a dataclass of numbers, e.g. ``CanMotorInterface.stats``),
+            logged on ``can/stats`` at the time of each block's last row; None off CAN.
     """
 
     def __init__(
@@ -103,6 +115,7 @@ class RerunLogger:
         pose_rate_hz: float = 30.0,
         exercise_names: Sequence[str] = (),
         yield_gil: bool = True,
+        bus_stats: object | None = None,
     ) -> None:
         self.rec = rec
         self.pause = time.sleep if yield_gil else _no_pause
@@ -111,6 +124,8 @@ class RerunLogger:
         self.pose_period = 1.0 / pose_rate_hz if pose_rate_hz > 0 else float("inf")
         self.exercise_names = tuple(exercise_names)
         self.groups = plan_groups(layout)
+        self.bus_stats = bus_stats
+        self._bus_fields = _numeric_fields(bus_stats)
         self._prepared = [
             _PreparedGroup(
                 g,
@@ -133,6 +148,8 @@ class RerunLogger:
         """Series names of every group, and the robot's static 3D content."""
         for g in self.groups:
             self.rec.log(g.entity, rr.SeriesLines(names=g.names), static=True)
+        if self._bus_fields:
+            self.rec.log(CAN_STATS, rr.SeriesLines(names=self._bus_fields), static=True)
         if self.robot is not None:
             self.robot.log_static(self.rec)
 
@@ -157,6 +174,11 @@ class RerunLogger:
             self.rec.send_columns(p.group.entity, indexes=indexes, columns=[column])
             self.pause(0)  # hand the GIL to the control loop if it is waiting (module docstring)
         self._log_changes(rows, t)
+        if self._bus_fields:
+            values = np.array([float(getattr(self.bus_stats, f)) for f in self._bus_fields])
+            self.rec.send_columns(CAN_STATS, indexes=[rr.TimeColumn(TIME, duration=t[-1:])],
+                                  columns=[rr.ComponentColumn(_SCALARS, rr.components.ScalarBatch(values),
+                                                              lengths=[values.size])])
         if self.robot is not None and "q" in self.layout:
             self._log_poses(rows, t, cycle)
         self._last_t = float(t[-1])

@@ -46,6 +46,7 @@ class SessionTelemetry:
         flight_seconds: seconds kept by the flight recorder.
         yield_gil: the writer hands the GIL to the loop after every call (True for a real-time loop,
             False under lockstep; see ``rerun_writer``).
+        bus_stats: the CAN driver's counters (``CanMotorInterface.stats``), or None off CAN.
     """
 
     def __init__(
@@ -62,15 +63,17 @@ class SessionTelemetry:
         urdf: str | Path | None = DEFAULT_ROBOT.parent / "exo5.urdf",
         flight_seconds: float = 10.0,
         yield_gil: bool = True,
+        bus_stats: object | None = None,
     ) -> None:
         layout = ring.layout
         robot = RobotView(urdf, layout.joint_names) if urdf is not None else None
         self.sinks = list(sinks)
         self.writer: RerunWriter | None = None
-        rec = open_recording(self.sinks, blueprint=default_blueprint(plan_groups(layout), robot=robot is not None),
-                             recording_id=recording_id, bind=bind)
+        blueprint = default_blueprint(plan_groups(layout), robot=robot is not None, bus=bus_stats is not None)
+        rec = open_recording(self.sinks, blueprint=blueprint, recording_id=recording_id, bind=bind)
         if rec is not None:
-            logger = RerunLogger(rec, layout, robot=robot, exercise_names=exercise_names, yield_gil=yield_gil)
+            logger = RerunLogger(rec, layout, robot=robot, exercise_names=exercise_names, yield_gil=yield_gil,
+                                 bus_stats=bus_stats)
             self.writer = RerunWriter(ring.reader("rerun"), logger, events=events)
         self.flight = FlightRecorder(
             ring.reader("flight"), layout, out_dir, rate_hz=rate_hz, seconds=flight_seconds, robot=robot,
