@@ -129,6 +129,8 @@ def assemble(
     ctl = make_controller(ctl_name, robot)
     period = 1.0 / sched_cfg.rate_hz
     if backend == "sim":
+        if dsec.has("drives") or dsec.has("bus"):
+            raise ConfigError("this is a CAN deploy config; run it with --backend can_motor", file=str(deploy_path))
         psec = dsec.section("plant", {})
         plant = make_plant(
             robot,
