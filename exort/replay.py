@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from exort.paths import DEFAULT_ROBOT
+from exort.progress import Progress
 from exort.telemetry.events import Event, from_json
 from exort.telemetry.ring import FloatArray, SampleLayout
 from hal.errors import ConfigError
@@ -141,7 +142,7 @@ def load_session(folder: str | Path) -> SessionRecord:
 def replay(folder: str | Path, out: str | Path | None = None, *, robot_urdf: str | Path | None = None,
            with_robot: bool = True) -> Path:
     """Write the session in ``folder`` as an .rrd (default ``<folder>/replay.rrd``); returns its path."""
-    from exort.telemetry.flight_recorder import write_rrd
+    from exort.telemetry.rerun_writer import write_rrd
     from exort.telemetry.robot_view import RobotView
 
     rec = load_session(folder)
@@ -152,6 +153,8 @@ def replay(folder: str | Path, out: str | Path | None = None, *, robot_urdf: str
     if with_robot:
         urdf = Path(robot_urdf) if robot_urdf is not None else DEFAULT_ROBOT.parent / "exo5.urdf"
         robot = RobotView(urdf, rec.layout.joint_names)
+    bar = Progress(rec.rows.shape[0], "replay", unit=" rows")
     write_rrd(path, rec.layout, rec.rows, recording_id=f"replay-{rec.folder.name}", robot=robot,
-              exercise_names=rec.exercise_names, events=rec.events)
+              exercise_names=rec.exercise_names, events=rec.events, progress=bar.update)
+    bar.close()
     return path

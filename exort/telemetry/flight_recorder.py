@@ -22,13 +22,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import rerun as rr
 
-from exort.telemetry.blueprint import default_blueprint
 from exort.telemetry.drain import DrainThread
-from exort.telemetry.entities import plan_groups
 from exort.telemetry.events import Event, EventSource, level_of
-from exort.telemetry.rerun_writer import RerunLogger, state_name
+from exort.telemetry.rerun_writer import state_name, write_rrd
 from exort.telemetry.ring import FloatArray, RingReader, SampleLayout, run_state_code
 from exort.telemetry.robot_view import RobotView
 
@@ -61,34 +58,6 @@ def write_table(path: Path, layout: SampleLayout, rows: FloatArray, *, chunk_row
             block = rows[i : i + chunk_rows]
             f.write((line * block.shape[0]) % tuple(block.ravel().tolist()))
             time.sleep(0)
-
-
-def write_rrd(
-    path: Path,
-    layout: SampleLayout,
-    rows: FloatArray,
-    *,
-    recording_id: str,
-    robot: RobotView | None = None,
-    exercise_names: tuple[str, ...] = (),
-    events: list[Event] | None = None,
-) -> None:
-    """Rows (and optional events) as an .rrd with the default blueprint."""
-    rec = rr.RecordingStream("exort", recording_id=recording_id)
-    rec.set_sinks(rr.FileSink(str(path)), default_blueprint=default_blueprint(plan_groups(layout),
-                                                                              robot=robot is not None))
-    logger = RerunLogger(rec, layout, robot=robot, exercise_names=exercise_names)
-    logger.log_static()
-    pending = sorted(events or [], key=lambda e: e.cycle)
-    step = 4096
-    for i in range(0, rows.shape[0], step):
-        logger.consume(rows[i : i + step])
-        done = [e for e in pending if e.cycle <= logger.last_cycle]
-        logger.log_events(done)
-        pending = pending[len(done):]
-    logger.log_events(pending)
-    rec.flush()
-    rec.disconnect()
 
 
 class FlightRecorder:

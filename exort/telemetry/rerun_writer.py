@@ -22,12 +22,14 @@ from __future__ import annotations
 import dataclasses
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import rerun as rr
 
+from exort.telemetry.blueprint import default_blueprint
 from exort.telemetry.drain import DrainThread
 from exort.telemetry.entities import (
     CAN_STATS,
@@ -349,3 +351,35 @@ class RerunWriter:
         if self.thread.error is not None:
             out["error"] = repr(self.thread.error)
         return out
+
+
+def write_rrd(
+    path: Path,
+    layout: SampleLayout,
+    rows: FloatArray,
+    *,
+    recording_id: str,
+    robot: RobotView | None = None,
+    exercise_names: tuple[str, ...] = (),
+    events: list[Event] | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> None:
+    """Rows (and optional events) as an .rrd with the default blueprint; ``progress(rows_done)`` after
+    each block."""
+    rec = rr.RecordingStream("exort", recording_id=recording_id)
+    rec.set_sinks(rr.FileSink(str(path)), default_blueprint=default_blueprint(plan_groups(layout),
+                                                                              robot=robot is not None))
+    logger = RerunLogger(rec, layout, robot=robot, exercise_names=exercise_names)
+    logger.log_static()
+    pending = sorted(events or [], key=lambda e: e.cycle)
+    step = 4096
+    for i in range(0, rows.shape[0], step):
+        logger.consume(rows[i : i + step])
+        done = [e for e in pending if e.cycle <= logger.last_cycle]
+        logger.log_events(done)
+        pending = pending[len(done):]
+        if progress is not None:
+            progress(min(i + step, rows.shape[0]))
+    logger.log_events(pending)
+    rec.flush()
+    rec.disconnect()
