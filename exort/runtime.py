@@ -15,10 +15,18 @@ One cycle (``ControlLoop.step``), in DESIGN.md's order (the protocol is in ``saf
     ring.push(row)                                                 phase "telemetry"
 
 The safety hook is any object with the ``safety.verdict.Supervisor`` protocol (``check``, ``limit``,
-``controller_failed``). Until the safety issue's ``SafetySupervisor`` is wired in, ``exort run``
-passes a ``PassThroughSupervisor`` (always CONTROL, peak-torque clamp, NaN -> torque off). The real
-supervisor plugs in at the same three calls; its run-state events (arm, start, stop at the end of a
-session, re-planning the reference on ``verdict.entered``) are the safety issue's to add here.
+``controller_failed``). ``exort run`` passes the ``safety.supervisor.SafetySupervisor``; research
+simulation may pass a ``PassThroughSupervisor`` (always CONTROL, peak-torque clamp, NaN -> torque off).
+
+With a ``SafetySupervisor`` the loop also drives its run states: ``run`` fires ARM (ARMING -> HOLD after
+the start-up checks), then START once in HOLD; the reference is (re)planned from the measured state
+whenever RUNNING is entered again (``verdict.entered``: after a pause or a re-arm), with the reference's
+``resume(q, dq)`` when it has one (else ``start``); a finished reference fires STOP (category 2: at rest,
+held) and the run ends in HOLD; ``request_stop`` (Ctrl-C, SIGTERM) queues STOP and the run ends once
+at rest; a stored exception of a watched worker goes to the supervisor's ``BackgroundFaults`` (a
+fault). A latched ESTOP / FAULT waits for an operator reset under the real-time policy; under
+lockstep (nobody to reset it) the run ends once the stop is settled. ``hold_s`` is held at the end.
+A fault drill (``exort.inject.FaultDrill``) hooks in at ``tick`` / ``sensor`` / ``late``.
 
 A controller that raises is reported with ``supervisor.controller_failed(exc)`` and ``limit(None)`` is
 written in the same cycle; the loop never crashes on it. On the way back to CONTROL after any stop,
@@ -28,8 +36,8 @@ Local stop causes: ``request_stop(cause)`` (Ctrl-C in ``exort run``) and a store
 watched background thread (the record writer: anything with an ``error`` attribute). While the
 supervisor says CONTROL they switch the loop to the local hold law (``stop_reference`` / ``stop_law``:
 the last reference position, at rest, held with gravity compensation and PD); after ``hold_s`` the run
-ends. A supervisor's STOP or TORQUE_OFF always wins over them. When the SafetySupervisor lands, these
-causes should become its operator-stop and background-fault events.
+ends. A supervisor's STOP or TORQUE_OFF always wins over them. (With a SafetySupervisor they are its
+STOP request and background faults instead, as above.)
 
 Real-time: ``step`` allocates only small numpy temporaries (the state, e, τ), does no I/O and raises
 nothing for bad values: a NaN torque becomes torque off (``PassThroughSupervisor.limit``, and
@@ -53,6 +61,8 @@ from exort.telemetry.ring import ACTIONS, PHASES, WRITE_STATUSES, Ring, loop_lay
 from exort.trajectory.reference import Reference, ReferenceSource
 from hal.interface import JointInterface, Lifecycle
 from hal.types import FloatArray, JointCommand, JointState, WriteStatus
+from safety.state import LATCHED, Event, RunState
+from safety.supervisor import SafetySupervisor
 from safety.verdict import Action, Supervisor, Verdict
 
 _ACTION_CODE = {a: float(ACTIONS.index(a.value)) for a in Action}
@@ -69,6 +79,16 @@ class Watched(Protocol):
     """A background worker whose stored exception the loop checks every cycle."""
 
     error: BaseException | None
+
+
+class Drill(Protocol):
+    """Fault-injection hooks (``exort.inject.FaultDrill``); each is called once per cycle."""
+
+    def tick(self, cycle: int, t: float, supervisor: SafetySupervisor) -> None: ...
+
+    def sensor(self, state: JointState) -> JointState: ...
+
+    def late(self) -> bool: ...
 
 
 @dataclass
@@ -127,6 +147,7 @@ class ControlLoop:
         hold_s: how long a requested stop holds before the run ends [s].
         torque_limit: per-joint clamp recorded in the ``tau_limit`` channel (default: the
             supervisor's ``torque_peak`` if it has one, else the robot's peak torque) [N·m].
+        drill: fault-injection hooks (needs a ``SafetySupervisor``), or None.
 
     Attributes:
         ring: the telemetry ring; consumers call ``ring.reader(name)`` before ``run``.
@@ -146,6 +167,7 @@ class ControlLoop:
         ring_capacity: int = 8192,
         hold_s: float = 1.0,
         torque_limit: FloatArray | None = None,
+        drill: Drill | None = None,
     ) -> None:
         if joints.lifecycle not in (Lifecycle.INACTIVE, Lifecycle.ACTIVE):
             raise ValueError(f"joints must be configured before building the loop; they are {joints.lifecycle.value}")
@@ -170,6 +192,15 @@ class ControlLoop:
         self._zeros = np.zeros(self.n)
         self._phase_ns = np.zeros(len(PHASES), dtype=np.int64)
         self._has_progress = all(hasattr(reference, a) for a in ("exercise", "repetition", "segment"))
+        self.safety = supervisor if isinstance(supervisor, SafetySupervisor) else None
+        if drill is not None and self.safety is None:
+            raise ValueError("fault drills need the SafetySupervisor")
+        self.drill = drill
+        self._exit_requested = False  # SafetySupervisor: end the run once at rest
+        self._completed = False
+        self._started = False
+        self._fresh_ref = False
+        self._reported: set[int] = set()  # watched workers whose error went to the supervisor
 
         state = joints.read()
         self.ref = reference.start(state.q, state.dq)
@@ -206,8 +237,15 @@ class ControlLoop:
     def request_stop(self, cause: str) -> None:
         """Ask for a controlled stop: STOP from the next cycle, hold ``hold_s``, then end the run.
 
-        Safe to call from a signal handler (sets two attributes).
+        Safe to call from a signal handler (sets attributes; with a SafetySupervisor also queues its STOP
+        request, which the loop applies at the next cycle: category 2 by default, then the run ends).
         """
+        if self.safety is not None:
+            if not self._exit_requested:
+                self.cause = cause
+                self._exit_requested = True
+                self.safety.request(Event.STOP, "operator", cause)
+            return
         if not self._stop_requested:
             self.cause = cause
             self._stop_requested = True
@@ -215,6 +253,8 @@ class ControlLoop:
     @property
     def finished(self) -> bool:
         """True once the reference is done (normal end) or a requested stop has held for ``hold_s``."""
+        if self.safety is not None:
+            return self._stop_cycles_left == 0
         if self._stop_requested:
             return self._stop_cycles_left == 0
         return self.reference.done
@@ -235,11 +275,21 @@ class ControlLoop:
             self.periods += periods
             self.t = self.periods * self.period_s  # from an integer count: no drift
         t0 = clock()
+        drill, safety = self.drill, self.safety
+        if drill is not None and safety is not None:
+            drill.tick(self.cycle, self.t, safety)
         state = self.joints.read()
+        if drill is not None:
+            state = drill.sensor(state)
         t1 = clock()
-        verdict = self.supervisor.check(self.cycle, state, overrun=periods > 1)
+        late = periods > 1 or (drill is not None and drill.late())
+        verdict = self.supervisor.check(self.cycle, state, overrun=late)
+        if safety is not None:
+            self._follow(safety, state)
+            local_stop = False
+        else:
+            local_stop = verdict.action is Action.CONTROL and self._local_stop()
         action = verdict.action
-        local_stop = action is Action.CONTROL and self._local_stop()
         t2 = clock()
         tau: FloatArray | None
         if local_stop:  # our hold law, through the supervisor's limiter
@@ -250,9 +300,10 @@ class ControlLoop:
             t4 = clock()
             cmd = self.supervisor.limit(tau, ref.q)
         elif action is Action.CONTROL:
-            if self._action is not Action.CONTROL:
+            if self._action is not Action.CONTROL and safety is None:
                 self.controller.reset(state, self.ref)
-            ref = self.ref if first else self.reference.next(dt)
+            ref = self.ref if first or self._fresh_ref else self.reference.next(dt)
+            self._fresh_ref = False
             t3 = clock()
             try:
                 tau = self.controller.update(self.t, state, ref, dt)
@@ -261,6 +312,7 @@ class ControlLoop:
                 tau = None
             t4 = clock()
             cmd = self.supervisor.limit(tau, ref.q)
+            action = verdict.action  # a command monitor may have switched to its reaction in this cycle
         else:  # the supervisor's stop or torque off: its stop law (or brakes), its limiter
             ref = self.stop_reference(state)
             t3 = clock()
@@ -281,6 +333,37 @@ class ControlLoop:
             self._stop_cycles_left -= 1
         return verdict
 
+    def _follow(self, safety: SafetySupervisor, state: JointState) -> None:
+        """Drive the run states around the session (SafetySupervisor only): start, re-plan, end.
+
+        Real-time safe except on the (rare) cycles that fire an event or re-plan the reference.
+        """
+        for w in self.watched:
+            if w.error is not None and id(w) not in self._reported:
+                self._reported.add(id(w))
+                safety.background.store(type(w).__name__, w.error)
+        s = safety.state
+        if s is RunState.HOLD and not self._started and not self._exit_requested:
+            safety.fire(Event.START, "runtime", "session start")
+            s = safety.state
+        if safety.verdict.entered and s is RunState.RUNNING:
+            if self._started:  # back from a pause or a re-arm: from where the arm is now
+                resume = getattr(self.reference, "resume", None)
+                self.ref = resume(state.q, state.dq) if resume is not None else self.reference.start(state.q, state.dq)
+            self._started = True
+            self.controller.reset(state, self.ref)
+            self._fresh_ref = True
+        if s is RunState.RUNNING and self.reference.done and not self._exit_requested:
+            self._completed = True
+            self._exit_requested = True
+            safety.fire(Event.STOP, "runtime", "session complete")
+            s = safety.state
+        if self._stop_cycles_left < 0 and safety.settled and (
+            (self._exit_requested and s in (RunState.HOLD, RunState.SAFE_OFF, RunState.IDLE))
+            or ((s in LATCHED or s is RunState.SAFE_OFF) and (self._exit_requested or self.scheduler.lockstep))
+        ):
+            self._stop_cycles_left = max(1, round(self.hold_s / self.period_s))
+
     def _local_stop(self) -> bool:
         """True while a local stop cause holds (stop request, stored background exception)."""
         if not self._stop_requested:
@@ -298,8 +381,14 @@ class ControlLoop:
         """The reference while not in CONTROL: the last control reference's position, at rest.
 
         On leaving CONTROL it also sets the hold gains for that pose. (The supervisor's own stop law
-        decelerates with Ruckig first; this local one holds at once.)
+        decelerates with Ruckig first; this local one holds at once.) With a SafetySupervisor it is the
+        stop law's stop pose, for telemetry.
         """
+        if self.safety is not None:
+            pose = getattr(self.safety.stop_law, "stop_pose", None)
+            if pose is not None and (self._action is Action.CONTROL or self.safety.verdict.entered):
+                self._hold_ref = Reference.hold(pose)
+            return self._hold_ref
         if self._action is Action.CONTROL:
             self._hold_ref = Reference.hold(self.ref.q)
             self._hold_gains = HoldGains.for_pose(self.robot, self.ref.q)
@@ -369,6 +458,8 @@ class ControlLoop:
         gc.freeze()
         if self.joints.lifecycle is Lifecycle.INACTIVE:
             self.joints.activate()
+        if self.safety is not None and self.safety.state is RunState.IDLE:
+            self.safety.fire(Event.ARM, "runtime", "session start")
         sched = self.scheduler
         sched.start()
         wait, step, record, ph = sched.wait, self.step, sched.record, self._phase_ns
@@ -382,7 +473,20 @@ class ControlLoop:
                     on_cycle(self)
         finally:
             gc.unfreeze()
+        if self.safety is not None:
+            return self._safety_outcome(self.safety)
         return f"stopped: {self.cause}" if self._stop_requested else "completed"
+
+    def _safety_outcome(self, safety: SafetySupervisor) -> str:
+        """How a supervised run ended; from HOLD the joints are then disabled (SAFE_OFF, brakes)."""
+        s = safety.state
+        if s in LATCHED:
+            return f"{s.value.lower()}: {'; '.join(safety.machine.causes)}"
+        if s is RunState.HOLD:
+            safety.fire(Event.DISABLE, "runtime", "end of run")
+        if self._completed:
+            return "completed"
+        return f"stopped: {self.cause}" if self.cause else f"stopped in {s.value}"
 
     def summary(self, joint_names: Sequence[str] | None = None) -> dict[str, Any]:
         """End-of-run figures (JSON-ready): duration, cycles, RMS / peak error and peak torque per joint,
@@ -398,4 +502,15 @@ class ControlLoop:
             "peak_torque_nm": dict(zip(names, tot.peak_tau.tolist(), strict=True)),
             "telemetry_rows": self.ring.written,
             "scheduler": self.scheduler.stats.summary(),
+            **({"safety": self.safety_summary(self.safety)} if self.safety is not None else {}),
+        }
+
+    @staticmethod
+    def safety_summary(safety: SafetySupervisor) -> dict[str, Any]:
+        """The supervisor's final state, latched causes and its whole event log (JSON-ready)."""
+        return {
+            "final_state": str(safety.state),
+            "latched_causes": list(safety.machine.causes),
+            "persisting": safety.persisting(),
+            "events": safety.log.dicts(),
         }
