@@ -38,8 +38,11 @@ def config_with(tmp_path: Path, **edits: str) -> Path:
 
 def test_bring_up_reaches_operation_enabled_and_holds(robot: RobotModel) -> None:
     with rig(robot) as r:
-        assert set(r.drv.drive_states().values()) == {"OPERATION ENABLED"}
+        # activate() stops at SWITCHED ON: enable operation goes out with the first torque command
+        assert set(r.drv.drive_states().values()) == {"SWITCHED ON"}
+        assert r.emu.plant.brakes.all()
         state = r.run(100)  # gravity compensation through the CST torque path
+        assert set(r.drv.drive_states().values()) == {"OPERATION ENABLED"}
         assert (state.status == 0).all()
         assert np.abs(state.q - Q0).max() < 0.02  # held (torque quantum 0.025 N·m, one-cycle delay)
         assert r.drv.stats.missed_tpdos == 0
@@ -143,7 +146,7 @@ def test_master_silent_makes_the_drives_quick_stop_by_0x6007(robot: RobotModel) 
         # every drive sent EMCY 0x8130 (heartbeat error); the driver sees them at its next read
         state = r.drv.read()
         assert (state.status & DRIVE_FAULT).all()
-        assert sum("0x8130" in e.text for e in r.drv.events) == 5
+        assert {e.node for e in r.drv.events if "0x8130" in e.text} == {1, 2, 3, 4, 5}
         time.sleep(0.3)
         assert all(d.state is State.SWITCH_ON_DISABLED for d in r.emu.drives)  # stopped, brakes on
         assert r.emu.plant.brakes.all()

@@ -68,7 +68,7 @@ def test_bring_up_cyclic_fault_and_stop_over_vcan(emulate: subprocess.Popen[str]
     try:
         drv.configure()
         drv.activate()
-        assert set(drv.drive_states().values()) == {"OPERATION ENABLED"}
+        assert set(drv.drive_states().values()) == {"SWITCHED ON"}
         faulted = False
         t0 = time.monotonic()
         while time.monotonic() - t0 < 20 and not faulted:  # the emulator faults node 4 2 s after the first SYNC

@@ -33,7 +33,8 @@ drive_defaults:
   quick_stop_option: 2           # slow down on the quick stop ramp, then SWITCH ON DISABLED (brake)
   abort_connection_option: 3     # quick stop when the master is lost
   quick_stop_deceleration: 20.0  # rad/s² at the joint
-  rpdo_transmission: sync        # targets take effect at the next SYNC (cyclic synchronous)
+  rpdo_transmission: event       # targets take effect on receipt (255), not at the next SYNC: the one-cycle
+                                 # actuation delay of synchronous RPDOs destabilises the ADTSMC (docs/deploy.md)
   pdo:
     rpdo: [[controlword, target]]
     tpdo: [[statusword, position], [velocity, torque]]

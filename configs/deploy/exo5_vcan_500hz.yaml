@@ -2,8 +2,9 @@
 # Use `vcan0` with `exort emulate` for testing, `can0` on the exoskeleton (see docs/deploy.md).
 # Bus load (`exort check`): one RPDO (controlword + target torque, 4 bytes) and one TPDO (statusword +
 # position + torque, 8 bytes) per drive: 1205 bits per cycle with worst-case stuffing, 62 % at 500 Hz
-# Joint velocity is then the driver's difference of positions; mapping the drive's velocity 0x606C as
-# well needs a second TPDO per drive, which fits only up to ~410 Hz (see exo5_can0_full_400hz.yaml).
+# Joint velocity is then the driver's difference of positions, good enough for PD / computed torque; the
+# ADTSMC wants the drive's own velocity 0x606C, which needs a second TPDO per drive and fits only up to
+# ~405 Hz (exo5_vcan_400hz_full.yaml, exo5_can0_full_400hz.yaml).
 name: exo5_vcan_500hz
 description: five CST drives on vcan0 at 500 Hz
 bus:
@@ -36,7 +37,8 @@ drive_defaults:
   quick_stop_option: 2           # slow down on the quick stop ramp, then SWITCH ON DISABLED (brake)
   abort_connection_option: 3     # quick stop when the master is lost
   quick_stop_deceleration: 20.0  # rad/s² at the joint
-  rpdo_transmission: sync        # targets take effect at the next SYNC (cyclic synchronous)
+  rpdo_transmission: event       # targets take effect on receipt (255), not at the next SYNC: the one-cycle
+                                 # actuation delay of synchronous RPDOs destabilises the ADTSMC (docs/deploy.md)
   pdo:
     rpdo: [[controlword, target]]
     tpdo: [[statusword, position, torque]]

@@ -8,8 +8,10 @@ Bring-up (``configure()``), each step with its own timeout and an error naming t
    0x1006, rated torque 0x6076 and current 0x6075, mode 0x6060, max torque 0x6072, quick stop option
    0x605A and deceleration 0x6085, abort connection option 0x6007, following error window 0x6065;
 3. NMT start, then wait for every drive's OPERATIONAL heartbeat;
-4. (``activate()``) the CiA-402 enable sequence, shutdown → switch on → enable operation, one transition
-   per cycle through the cyclic exchange, checking the statusword after each;
+4. (``activate()``) the CiA-402 enable sequence, shutdown → switch on, one transition per cycle through
+   the cyclic exchange, checking the statusword after each; enable operation goes out with the first
+   command (so the brake is released with a real torque, not a zero target) and a drive that does not
+   reach OPERATION ENABLED within ``enable_step`` is flagged DRIVE_FAULT with an "enable_failed" event;
 5. the cyclic exchange: ``read()`` sends SYNC and collects every drive's TPDOs until all are in or the
    deadline passes; ``write()`` sends the RPDOs (controlword and target).
 
@@ -209,6 +211,8 @@ class CanMotorInterface(JointInterface):
         self._have_sample = False
         self.state = JointState.zeros(n)
         self._hb_timeout = [d.heartbeat_timeout_ms / 1000.0 for d in config.drives]
+        self._enabling = [0] * n  # cycles a drive has been commanded towards OPERATION ENABLED in vain
+        self._enable_cycles = max(2, round(config.timeouts.enable_step / self.period_s))
         self._period_ns = round(self.period_s * 1e9)
 
     # ---- set-up of the cyclic tables ----------------------------------------------------------------------
@@ -552,6 +556,13 @@ class CanMotorInterface(JointInterface):
                     self._fault_reset[i] = False
             if sw & cia402.SW_INTERNAL_LIMIT:
                 f |= _LIMIT
+            if self._enabling[i] > self._enable_cycles:
+                f |= _DRIVE_FAULT
+                if self._enabling[i] == self._enable_cycles + 1:
+                    self._enabling[i] += 1
+                    self.events.append(DriveEvent(now, self.config.drives[i].node_id, "enable_failed",
+                                                  self._enable_failure(i, self.config.drives[i], state,
+                                                                       self.config.timeouts.enable_step)))
             flags[i] = f
         u = self.units
         q = u.zero_offset + self._position * u.rad_per_count
@@ -574,13 +585,20 @@ class CanMotorInterface(JointInterface):
         cw = self._controlword
         if command.brake:
             cw[:] = _BRAKE_WORD[self.config.brake_command]
+            self._enabling = [0] * n
             targets = self._hold_targets()
         else:
             if command.mode is not self.command_mode:
                 raise ValueError(f"this interface drives its joints in {self.mode.name} "
                                  f"({self.command_mode.value} commands), not {command.mode.value}")
             for i in range(n):
-                cw[i] = _ENABLE_OPERATION if self._states[i] is State.OPERATION_ENABLED else self._enable_word(i)
+                if self._states[i] is State.OPERATION_ENABLED:
+                    cw[i] = _ENABLE_OPERATION
+                    self._enabling[i] = 0
+                else:
+                    cw[i] = self._enable_word(i)
+                    if self._states[i] is not State.FAULT and self._enabling[i] <= self._enable_cycles:
+                        self._enabling[i] += 1
             targets = self._targets_from(command.values)
         ok = self._send_rpdos(targets)
         return WriteStatus.OK if ok else WriteStatus.DRIVER_ERROR
@@ -625,7 +643,9 @@ class CanMotorInterface(JointInterface):
 
     # ---- lifecycle ----------------------------------------------------------------------------------------
     def _activate(self) -> None:
-        """The enable sequence: one transition per cycle, each checked in the statusword within its timeout."""
+        """The enable sequence up to SWITCHED ON: one transition per cycle, each checked in the statusword
+        within its timeout. The last one, enable operation (4), goes out with the first command, so that a
+        drive releases its brake together with the first real torque, never with a zero target."""
         timeout = self.config.timeouts.enable_step
         since = [time.monotonic()] * self.n
         last: list[State | None] = list(self._states)
@@ -638,7 +658,7 @@ class CanMotorInterface(JointInterface):
                 state = self._states[i]
                 if state is not last[i]:
                     since[i], last[i] = now, state
-                if state is State.OPERATION_ENABLED:
+                if state is State.SWITCHED_ON or state is State.OPERATION_ENABLED:
                     continue
                 pending = True
                 if state is State.FAULT:
@@ -648,12 +668,15 @@ class CanMotorInterface(JointInterface):
             if not pending:
                 break
             for i in range(self.n):
-                self._controlword[i] = self._enable_word(i)
+                st = self._states[i]
+                self._controlword[i] = (cia402.Command.SWITCH_ON.word if st is State.SWITCHED_ON
+                                        else self._enable_word(i))
             self._send_rpdos(self._hold_targets())
             next_cycle += self.period_s
             time.sleep(max(0.0, next_cycle - time.monotonic()))
         self._stop_keeper()
         self._next_heartbeat = 0.0
+        self._enabling = [0] * self.n
 
     def _enable_failure(self, i: int, d: DriveConfig, state: State | None, timeout: float) -> str:
         where = f"{self.config.source}: " if self.config.source else ""

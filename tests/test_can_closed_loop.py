@@ -1,0 +1,82 @@
+"""Closed loop over CAN: the default therapy session with ADTSMC in CST on emulated drives, against the
+direct simulator backend at the same rate (both lockstep, same plant, same start).
+
+The CAN side runs the full process image at 400 Hz (``exo5_vcan_400hz_full``: the drive's own velocity,
+event-driven RPDOs) on python-can's virtual bus with the emulator on the SYNC clock. Criterion (issue 6):
+the RMS tracking error over the run, of the worst joint, within 1.5× the simulator's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from can_rig import make_plant
+
+from drivers.can_motor.emulator import build_emulator
+from drivers.can_motor.master import CanMotorInterface
+from drivers.sim_backend.driver import SimJointInterface
+from exort.controllers import make_controller
+from exort.deploy_config import load_deploy
+from exort.model import RobotModel
+from exort.runtime import ControlLoop
+from exort.scheduler import Scheduler, SchedulerConfig
+from exort.trajectory.patient import load_patient
+from exort.trajectory.session import SessionReference, load_session
+from hal.interface import JointInterface
+from safety.verdict import PassThroughSupervisor
+
+CONFIG = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_vcan_400hz_full.yaml"
+
+
+def run_session(robot: RobotModel, joints: JointInterface, rate: float, cycles: int | None) -> tuple[str, np.ndarray]:
+    session = load_session("shoulder_flexion", load_patient("default", robot), rate_hz=rate)
+    loop = ControlLoop(joints, make_controller("adtsmc_exp", robot), SessionReference(session),
+                       PassThroughSupervisor(robot.torque_peak), robot, Scheduler(SchedulerConfig(rate, "lockstep", 0.0)))
+    outcome = loop.run(max_cycles=cycles)
+    return outcome, loop.totals.rms_e.copy()
+
+
+def compare(robot: RobotModel, cycles: int | None, channel: str) -> tuple[np.ndarray, np.ndarray, dict[str, object]]:
+    cfg = load_deploy(CONFIG, joint_names=robot.joint_names).replace_bus(interface="virtual", channel=channel)
+    # lockstep on a shared machine: heartbeat supervision on wall time is not what this test is about (it
+    # has its own tests), so give it seconds; any lost heartbeat or missed TPDO still fails the test below
+    cfg = replace(cfg, master=replace(cfg.master, drive_consumer_ms=5000),
+                  drives=tuple(replace(d, heartbeat_timeout_ms=5000) for d in cfg.drives))
+    rest = load_patient("default", robot).rest
+    sim = SimJointInterface(make_plant(robot), robot.joint_names, period_s=cfg.period_s, clock="lockstep", q0=rest)
+    sim.configure()
+    out_sim, rms_sim = run_session(robot, sim, cfg.rate_hz, cycles)
+    sim.shutdown()
+    emu = build_emulator(cfg, make_plant(robot), clock="sync", q0=rest).start()
+    can_joints = CanMotorInterface(cfg, robot.joint_names, clock="lockstep", deadline_s=0.5)
+    try:
+        can_joints.configure()
+        out_can, rms_can = run_session(robot, can_joints, cfg.rate_hz, cycles)
+        summary = can_joints.summary()
+    finally:
+        can_joints.shutdown()
+        emu.stop()
+    assert emu.error is None
+    assert out_sim == out_can, (out_sim, out_can)
+    return rms_sim, rms_can, summary
+
+
+def check(rms_sim: np.ndarray, rms_can: np.ndarray, summary: dict[str, object]) -> None:
+    assert np.isfinite(rms_can).all()
+    assert rms_can.max() <= 1.5 * rms_sim.max(), (np.degrees(rms_sim), np.degrees(rms_can))
+    assert summary["malformed_frames"] == 0 and summary["bus_state"] == "ACTIVE"
+    assert summary["missed_tpdos"] == 0 and summary["events"] == [], summary
+
+
+def test_adtsmc_over_can_tracks_like_the_simulator(robot: RobotModel) -> None:
+    rms_sim, rms_can, summary = compare(robot, 4800, "closed-loop")  # the first 12 s of the session
+    check(rms_sim, rms_can, summary)
+
+
+@pytest.mark.slow
+def test_adtsmc_over_can_whole_default_session(robot: RobotModel) -> None:
+    rms_sim, rms_can, summary = compare(robot, None, "closed-loop-full")
+    check(rms_sim, rms_can, summary)
