@@ -33,8 +33,9 @@ CONFIG = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_v
 
 def run_session(robot: RobotModel, joints: JointInterface, rate: float, cycles: int | None) -> tuple[str, np.ndarray]:
     session = load_session("shoulder_flexion", load_patient("default", robot), rate_hz=rate)
+    scheduler = Scheduler(SchedulerConfig(rate, "lockstep", 0.0))
     loop = ControlLoop(joints, make_controller("adtsmc_exp", robot), SessionReference(session),
-                       PassThroughSupervisor(robot.torque_peak), robot, Scheduler(SchedulerConfig(rate, "lockstep", 0.0)))
+                       PassThroughSupervisor(robot.torque_peak), robot, scheduler)
     outcome = loop.run(max_cycles=cycles)
     return outcome, loop.totals.rms_e.copy()
 
