@@ -19,10 +19,11 @@ Search space (``search_space``): each knob is a scalar x searched on a log scale
 five joints sensibly: ``accel`` gains (rad/s², rad/s³: sliding-mode and FNN gains) use
 M₁₁/M_ii (the same torque authority on every joint), ``torque`` gains (N·m/rad) use M_ii/M₁₁.
 
-Budget: ``population`` candidates per generation whatever the number of knobs (scipy's popsize is
-set to ceil(population / knobs)), ``generations`` generations, Latin-hypercube initialisation with the
-current config as one member, no polishing. Validation: the tuned and the initial gains are both scored
-on a held-out scenario that tuning never sees (by default ``holdout_scenario(first training scenario)``).
+Budget: ``population`` candidates per generation whatever the number of knobs (an explicit initial
+population: a seeded Latin hypercube with the current config as one member), ``generations``
+generations, no polishing: (generations + 1) · population simulations of each training scenario.
+Validation: the tuned and the initial gains are both scored on a held-out scenario that tuning never
+sees (by default ``holdout_scenario(first training scenario)``).
 """
 
 from __future__ import annotations
@@ -165,6 +166,22 @@ class Objective:
         return self.score(apply_knobs(self.params, self.knobs, np.exp(log_x), self.profiles))
 
 
+def initial_population(bounds: Sequence[tuple[float, float]], x0: np.ndarray, population: int,
+                       seed: int) -> np.ndarray:
+    """``population`` members: ``x0`` (the current config) and a seeded Latin hypercube over ``bounds``.
+
+    Every row gets the same number of candidates whatever its number of knobs (equal budgets).
+    """
+    from scipy.stats import qmc
+
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+    cube = qmc.LatinHypercube(d=len(bounds), seed=seed).random(population)
+    pop = lo + cube * (hi - lo)
+    pop[0] = np.clip(x0, lo, hi)
+    return pop
+
+
 def yardstick_indices(scenarios: Sequence[Scenario], robot: RobotModel) -> list[dict[str, float]]:
     """The computed-torque baseline's indices on each scenario (the objective's normalisation)."""
     out = []
@@ -235,8 +252,7 @@ def tune(
     val_ref = yardstick_indices([validation], robot)
     obj = Objective(str(path), params, knobs, list(scenarios), train_ref, profiles, robot)
     bounds = [(math.log(k.lo), math.log(k.hi)) for k in knobs]
-    x0 = np.log(initial_point(params, knobs, profiles))
-    popsize = max(1, math.ceil(population / len(knobs)))
+    init = initial_population(bounds, np.log(initial_point(params, knobs, profiles)), population, seed)
     t0 = time.perf_counter()
     generation = [0]
 
@@ -247,11 +263,11 @@ def tune(
         report(f"  generation {generation[0]}/{generations}: best J = {intermediate_result.fun:.4f} ({shown}) "
                f"[{time.perf_counter() - t0:.0f} s]")
 
-    report(f"{name}: {len(knobs)} knobs ({', '.join(k.key for k in knobs)}), population {popsize * len(knobs)}, "
+    report(f"{name}: {len(knobs)} knobs ({', '.join(k.key for k in knobs)}), population {population}, "
            f"{generations} generations, {workers} worker(s)")
     res = differential_evolution(
-        obj, bounds, x0=x0, popsize=popsize, maxiter=generations, seed=seed, polish=False, tol=0.0,
-        init="latinhypercube", updating="deferred" if workers > 1 else "immediate", workers=workers,
+        obj, bounds, init=init, maxiter=generations, seed=seed, polish=False, tol=0.0,
+        updating="deferred" if workers > 1 else "immediate", workers=workers,
         callback=progress,
     )
     tuned = apply_knobs(params, knobs, np.exp(res.x), profiles)
@@ -262,7 +278,7 @@ def tune(
         validation_score=obj.score(tuned, [validation], val_ref),
         initial_validation_score=obj.score(params, [validation], val_ref),
         evaluations=int(res.nfev), wall_s=time.perf_counter() - t0, knobs=knobs,
-        scenarios=[s.name for s in scenarios], validation=validation.name, population=popsize * len(knobs),
+        scenarios=[s.name for s in scenarios], validation=validation.name, population=population,
         generations=generations, seed=seed,
     )
     report(f"{name}: J train {result.initial_train_score:.4f} -> {result.train_score:.4f}, "

@@ -55,9 +55,9 @@ def test_holdout_differs_from_its_base() -> None:
 def test_a_tiny_tuning_run_writes_a_loadable_config(robot: RobotModel, tmp_path: Path) -> None:
     train = load_scenario("paper_s1").replace(duration=0.3)
     lines: list[str] = []
-    result = tune("dsmc", [train], holdout_scenario(train), population=4, generations=1, seed=1,
+    result = tune("dsmc", [train], holdout_scenario(train), population=5, generations=1, seed=1,
                   report=lines.append)
-    assert result.evaluations >= 4 and np.isfinite(result.train_score) and np.isfinite(result.validation_score)
+    assert result.evaluations >= 5 and np.isfinite(result.train_score) and np.isfinite(result.validation_score)
     assert any("generation 1/1" in line for line in lines)  # progress is reported
     out = write_tuned_yaml(result, controller_config_path("dsmc"), tmp_path / "dsmc_tuned.yaml")
     text = out.read_text()

@@ -32,10 +32,10 @@ def run(args: argparse.Namespace) -> int:
     source = controller_config_path(args.controller)
     scenarios = [load_scenario(s) for s in args.scenarios]
     validation = load_scenario(args.validate) if args.validate else None
-    if args.population < 4 or args.generations < 1:
+    if args.population < 5 or args.generations < 1:
         from hal.errors import ConfigError
 
-        raise ConfigError("--population must be >= 4 and --generations >= 1")
+        raise ConfigError("--population must be >= 5 (differential evolution) and --generations >= 1")
     result = tune(
         args.controller, scenarios, validation, population=args.population, generations=args.generations,
         seed=args.seed, workers=args.workers, report=lambda line: print(line, file=sys.stderr, flush=True),
