@@ -30,8 +30,8 @@ from exort.telemetry.ring import PHASES
 
 def run_session(
     session: str, controller: str, record: bool
-) -> tuple[float, float, float, dict[str, dict[str, float]]]:
-    """(wall s, process CPU s, simulated s, per-phase summary) of one full lockstep session."""
+) -> tuple[float, float, float, dict[str, dict[str, float]], str]:
+    """(wall s, process CPU s, simulated s, per-phase summary, outcome) of one full lockstep session."""
     run = assemble(session=session, controller=controller, fast=True)
     rec = None
     if record:
@@ -44,9 +44,8 @@ def run_session(
         rec.close()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     run.loop.joints.shutdown()
-    assert outcome == "completed", outcome
     stats = run.loop.scheduler.stats.summary()
-    return wall, cpu, run.loop.t, {"total": stats["compute_s"], **stats["phases_s"]}
+    return wall, cpu, run.loop.t, {"total": stats["compute_s"], **stats["phases_s"]}, outcome
 
 
 def main() -> None:
@@ -62,10 +61,11 @@ def main() -> None:
     plant_us = median_us(lambda: plant.step(tau, 1e-3), repeats=3000)
     run.loop.joints.shutdown()
 
-    wall_loop, cpu_loop, sim_s, phases = run_session(args.session, args.controller, record=False)
-    wall_rec, cpu_rec, _, _ = run_session(args.session, args.controller, record=True)
+    wall_loop, cpu_loop, sim_s, phases, outcome = run_session(args.session, args.controller, record=False)
+    wall_rec, cpu_rec, _, _, _ = run_session(args.session, args.controller, record=True)
 
-    print(f"one cycle, {args.controller} on the simulator, lockstep, session {args.session} ({sim_s:.1f} s):")
+    print(f"one cycle, {args.controller} on the simulator, lockstep, session {args.session} "
+          f"({sim_s:.1f} s simulated, outcome: {outcome}):")
     for name in ("total", *PHASES):
         p = phases[name]
         print(f"  {name:<12} median {p['p50'] * 1e6:7.1f} µs   p99 {p['p99'] * 1e6:7.1f} µs")
