@@ -36,21 +36,58 @@ pytestmark = [
 ]
 
 
-@pytest.fixture
-def emulate() -> Iterator[subprocess.Popen[str]]:
+def start_emulate(config: Path, *extra: str) -> subprocess.Popen[str]:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "exort", "emulate", str(CONFIG), "--channel", CHANNEL, "--clock", "sync",
-         "--fault", "4:overcurrent@2.0"],
+        [sys.executable, "-m", "exort", "emulate", str(config), "--channel", CHANNEL, "--clock", "sync", *extra],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
     )
     assert proc.stdout is not None
     banner = proc.stdout.readline()  # printed once the drives have booted
     assert "CiA-402 drives" in banner, banner
+    return proc
+
+
+@pytest.fixture
+def emulate() -> Iterator[subprocess.Popen[str]]:
+    proc = start_emulate(CONFIG, "--fault", "4:overcurrent@2.0")
     try:
         yield proc
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_closed_loop_over_vcan(robot: RobotModel) -> None:
+    """The closed-loop comparison of test_can_closed_loop.py, with the drives in another process."""
+    from test_can_closed_loop import CONFIG as FULL
+    from test_can_closed_loop import run_session
+
+    from drivers.sim_backend.driver import SimJointInterface
+    from exort.plant import make_plant
+    from exort.trajectory.patient import load_patient
+
+    cycles = 1200  # 3 s of the session: TCG is slow
+    cfg = load_deploy(FULL, joint_names=robot.joint_names)
+    cfg = replace(cfg.replace_bus(channel=CHANNEL),
+                  timeouts=replace(cfg.timeouts, sdo=1.0, boot=10.0, nmt_start=5.0, enable_step=2.0),
+                  master=replace(cfg.master, drive_consumer_ms=5000),
+                  drives=tuple(replace(d, heartbeat_timeout_ms=5000) for d in cfg.drives))
+    rest = load_patient("default", robot).rest
+    sim = SimJointInterface(make_plant(robot), robot.joint_names, period_s=cfg.period_s, clock="lockstep", q0=rest)
+    sim.configure()
+    _, rms_sim = run_session(robot, sim, cfg.rate_hz, cycles)
+    proc = start_emulate(FULL)
+    drv = CanMotorInterface(cfg, robot.joint_names, clock="lockstep", deadline_s=0.5)
+    try:
+        drv.configure()
+        _, rms_can = run_session(robot, drv, cfg.rate_hz, cycles)
+        summary = drv.summary()
+    finally:
+        drv.shutdown()
+        proc.terminate()
+        proc.wait(timeout=30)
+    assert summary["missed_tpdos"] == 0 and summary["events"] == [], summary
+    assert rms_can.max() <= 1.5 * rms_sim.max(), (np.degrees(rms_sim), np.degrees(rms_can))
 
 
 def test_bring_up_cyclic_fault_and_stop_over_vcan(emulate: subprocess.Popen[str], robot: RobotModel) -> None:
