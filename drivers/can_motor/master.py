@@ -711,7 +711,7 @@ class CanMotorInterface(JointInterface):
         if self.capture is not None:
             self.capture.stop()
         if self.bus is not None:
-            if self.lifecycle.value != "unconfigured":
+            if self._network is not None:  # bring-up began: leave the drives PRE-OPERATIONAL (no PDOs)
                 for d in self.config.drives:
                     self._send(can.Message(arbitration_id=ob.NMT_COB,
                                            data=bytes((NmtCommand.ENTER_PRE_OPERATIONAL, d.node_id)),
