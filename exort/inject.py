@@ -5,7 +5,7 @@ Kinds (TIME in seconds of session time, JOINT a name or an index; default joint 
 ================== ===================================================================================
 nan                from TIME the controller's output on JOINT is NaN
 push               from TIME a hand pushes JOINT out of the patient's range: a stiff spring
-                   (3000 N·m/rad, 60 N·m·s/rad) to a hand moving at 0.5 rad/s toward the nearer range
+                   (3000 N·m/rad, 30 N·m·s/rad) to a hand moving at 0.5 rad/s toward the nearer range
                    limit, which lets go 0.1 rad beyond the trip point
 freeze             from TIME for 0.5 s the joint interface repeats its last sample (same values, same
                    stamp), as a stalled driver would
@@ -15,12 +15,14 @@ overrun            from TIME for 0.2 s every cycle sleeps 1.5 control periods. U
 controller_exception  from TIME the controller raises
 estop              at TIME an e-stop request (as from ``exort ctl estop``)
 saturate           from TIME for 1 s the patient holds JOINT where it is (a spasm: a stiff spring,
-                   5000 N·m/rad) and the controller's output on JOINT ramps (at the torque-rate limit, so
+                   2000 N·m/rad, 30 N·m·s/rad) and the controller's output on JOINT ramps (at the torque-rate limit, so
                    no torque-rate jump) to 2.5 × its peak torque: a sustained saturation
 ================== ===================================================================================
 
-``FaultDrill.report`` lists each injection with the cycle it took effect, the cycle and monitor that
-detected it, the reaction, and the final run state; these go into the summary JSON. Hooks used by the
+``FaultDrill.report`` lists each injection with the cycle it took effect, the first fault after it (cycle,
+cause, reaction: whichever monitor saw it first), the first trip of the monitor made for that kind
+(``monitor_cycle``; a push may trip the tracking-error bound before it leaves the range of motion), and
+the final run state; these go into the summary JSON. Hooks used by the
 loop: ``tick`` (every cycle, first), ``sensor`` (after the read), ``late`` (overrun), the wrapped
 controller (``wrap_controller``) and ``external_torque`` (the plant's ``joint_torque``).
 """
@@ -55,8 +57,8 @@ EXPECTED: dict[str, frozenset[Cause]] = {
     "saturate": frozenset({Cause.TORQUE_SATURATION}),
 }
 
-PUSH_STIFFNESS, PUSH_DAMPING, PUSH_SPEED, PUSH_BEYOND = 3000.0, 60.0, 0.5, 0.1
-HOLD_STIFFNESS, HOLD_DAMPING, SATURATE_S, SATURATE_FACTOR = 5000.0, 300.0, 1.0, 2.5
+PUSH_STIFFNESS, PUSH_DAMPING, PUSH_SPEED, PUSH_BEYOND = 3000.0, 30.0, 0.5, 0.1
+HOLD_STIFFNESS, HOLD_DAMPING, SATURATE_S, SATURATE_FACTOR = 2000.0, 30.0, 1.0, 2.5
 FREEZE_S, OVERRUN_S, OVERRUN_FACTOR = 0.5, 0.2, 1.5
 
 
@@ -193,26 +195,29 @@ class FaultDrill:
         names = supervisor.limits.names
         faults = [r for r in supervisor.log.records if r.kind == "fault"]
         out = []
+        expected_causes = {k: {c.value for c in v} for k, v in EXPECTED.items()}
         for inj in self.injections:
-            found = None
+            first = by_monitor = None
             if inj.cycle is not None:
                 after = [r for r in faults if r.cycle >= inj.cycle]
-                expected = [r for r in after if r.cause in {c.value for c in EXPECTED[inj.kind]}]
-                found = expected[0] if expected else (after[0] if after else None)
+                first = after[0] if after else None
+                by_monitor = next((r for r in after if r.cause in expected_causes[inj.kind]), None)
             out.append({
                 "inject": inj.spec,
                 "kind": inj.kind,
                 "time_s": inj.time,
                 "joint": names[inj.joint],
                 "inject_cycle": inj.cycle,
-                "detected_cycle": None if found is None else found.cycle,
-                "latency_cycles": None if found is None or inj.cycle is None else found.cycle - inj.cycle,
-                "detected_by": None if found is None else found.cause,
-                "expected_monitor": found is not None and found.cause in {c.value for c in EXPECTED[inj.kind]},
-                "reaction": None if found is None else found.reaction,
-                "state_after": None if found is None else found.after,
+                "detected_cycle": None if first is None else first.cycle,
+                "latency_cycles": None if first is None or inj.cycle is None else first.cycle - inj.cycle,
+                "detected_by": None if first is None else first.cause,
+                "reaction": None if first is None else first.reaction,
+                "state_after": None if first is None else first.after,
+                "message": None if first is None else first.message(names),
+                "monitor": sorted(expected_causes[inj.kind]),
+                "monitor_cycle": None if by_monitor is None else by_monitor.cycle,
+                "monitor_cause": None if by_monitor is None else by_monitor.cause,
                 "final_state": str(supervisor.state),
-                "message": None if found is None else found.message(names),
             })
         return out
 

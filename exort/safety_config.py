@@ -71,6 +71,7 @@ def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
             max_jerk=_scalar_or_list(st, "max_jerk", 200.0),
             hold_bandwidth_hz=st.number("hold_bandwidth_hz", 8.0, lo=0.1, hi=100.0),
             damping_ratio=st.number("damping_ratio", 1.0, lo=0.1, hi=10.0),
+            yield_fraction=st.number("yield_fraction", 0.25, lo=0.01, hi=1.0),
         )
     except ValueError as exc:
         raise ConfigError(str(exc), file=str(p), key="stop") from None

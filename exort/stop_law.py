@@ -17,6 +17,12 @@ K_p = M_ii ω², K_d = 2 ζ ω M_ii for a joint of bandwidth ω = 2π ``hold_ban
 ζ. With the nominal model equal to the plant the hold has no steady error; a model error Δg leaves a
 constant offset Δg / K_p, not a drift.
 
+The hold yields: the position error of the PD is clipped to ±e_max with K_p e_max = ``yield_fraction``
+× the joint's peak torque, and once the arm is pushed further than that from the stop pose, the stop
+pose follows it (re-anchored at e_max). So a patient or therapist can move a held arm against a bounded
+resistance (gravity stays compensated), and on release it returns by at most e_max instead of snapping
+back at full torque.
+
 If the decelerating profile cannot be met with the configured acceleration and jerk, both are scaled up
 (acceleration by k, jerk by k², which shortens a pure deceleration by 1/k) until it fits; the limiter
 downstream still caps the torque. If Ruckig refuses the input, the law holds the current pose with the
@@ -48,6 +54,7 @@ class StopSettings:
         max_jerk: jerk limit per joint [rad/s³].
         hold_bandwidth_hz: bandwidth of the hold PD [Hz].
         damping_ratio: damping ratio of the hold PD.
+        yield_fraction: the hold's restoring PD torque is bounded by this fraction of the peak torque.
     """
 
     stop_time: float = 0.3
@@ -56,6 +63,7 @@ class StopSettings:
     max_jerk: tuple[float, ...] | float = 200.0
     hold_bandwidth_hz: float = 8.0
     damping_ratio: float = 1.0
+    yield_fraction: float = 0.25
 
     def __post_init__(self) -> None:
         if not self.stop_time > 0:
@@ -64,6 +72,8 @@ class StopSettings:
             raise ValueError(f"plan_fraction must be in (0, 1], got {self.plan_fraction}")
         if not (self.hold_bandwidth_hz > 0 and self.damping_ratio > 0):
             raise ValueError("hold_bandwidth_hz and damping_ratio must be > 0")
+        if not 0 < self.yield_fraction <= 1:
+            raise ValueError(f"yield_fraction must be in (0, 1], got {self.yield_fraction}")
 
 
 class StopLaw:
@@ -108,6 +118,8 @@ class StopLaw:
         self._M0 = np.eye(n)
         self._kp = np.zeros(n)
         self._kd = np.zeros(n)
+        self._e_max = np.zeros(n)
+        self._err = np.zeros(n)
         self._zeros = np.zeros(n)
 
     # ---- protocol ----------------------------------------------------------------------------------------
@@ -136,6 +148,7 @@ class StopLaw:
         m = np.diag(self._M0)
         self._kp = m * self._omega**2
         self._kd = 2.0 * self.settings.damping_ratio * self._omega * m
+        self._e_max = self.settings.yield_fraction * self.robot.torque_peak / self._kp
         self._plan(q, np.array(state.dq, dtype=float))
 
     def escalate(self, category: int) -> None:
@@ -163,11 +176,15 @@ class StopLaw:
                     return self._zeros
         self._t = t + self.dt
         q, dq = state.q, state.dq
+        err = self._err
+        np.subtract(q_r, q, out=err)
+        if (np.absolute(err) > self._e_max).any():  # pushed away: bounded resistance, the pose follows
+            np.clip(err, -self._e_max, self._e_max, out=err)
+            if self._settled:
+                np.add(q, err, out=self.stop_pose)
         r = self.robot
         friction = r.viscous_friction * dq_r + r.coulomb_friction * np.tanh(dq_r / r.coulomb_velocity)
-        return np.asarray(
-            r.gravity(q) + self._M0 @ ddq_r + friction + self._kp * (q_r - q) + self._kd * (dq_r - dq)
-        )
+        return np.asarray(r.gravity(q) + self._M0 @ ddq_r + friction + self._kp * err + self._kd * (dq_r - dq))
 
     # ---- planning ------------------------------------------------------------------------------------------
     def _plan(self, q: FloatArray, dq: FloatArray) -> None:

@@ -8,9 +8,12 @@ Two checks per cycle, both vectorised over the joints:
   stale state (the same stamp, the STALE flag, or a frozen sensor: q bit-identical while q̇ says it
   moves) for ``stale_cycles`` cycles in a row; ``overrun_streak`` late cycles in a row; an exception
   stored by a background thread (``BackgroundFaults``).
-- ``check_command(tau, last, q, q_ref)`` on the controller's torque before it is limited: non-finite;
-  |τ| ≥ peak for ``saturation_cycles`` cycles in a row; a jump |τ − τ_last| above ``torque_rate_jump``
-  per cycle; |q − q_d| above the tracking-error bound (only when a reference is given).
+- ``check_command(cycle, tau, written, q, q_ref)`` on the controller's torque before it is limited:
+  non-finite; |τ| ≥ peak for ``saturation_cycles`` cycles in a row; a jump |τ_k − τ_k−1| of the
+  controller's output above factor × ṙ·dt (against the last *written* torque on the first controller
+  cycle after a stop, so a controller that resumes far from the hold torque is caught too); |q − q_d|
+  above the tracking-error bound (only when a reference is given). A request beyond the peak that
+  grows smoothly is saturation, not a jump.
 
 Detection happens in the cycle whose data first shows the fault (for the count-based monitors: the
 cycle in which the count is reached). The fast path, when nothing is wrong, packs the values into one
@@ -127,6 +130,8 @@ class Monitors:
         self._cthr = np.concatenate([limits.torque_peak, self.rate_jump, self.tracking_bound])
         self._cmargin = np.zeros(3 * n)
         self._saturating = False
+        self._prev_request = np.zeros(n)  # the controller's previous output (torque-rate jumps)
+        self._prev_request_cycle = -2
         self._last_q_bytes = b""
         self._last_stamp = -1
         self.sat_count = np.zeros(n, dtype=np.int64)
@@ -190,12 +195,17 @@ class Monitors:
         return self._state_slow_path(state, finite, status_bad)
 
     # ---- command --------------------------------------------------------------------------------------
-    def check_command(self, tau: FloatArray, last: FloatArray, q: FloatArray, q_ref: FloatArray | None) -> bool:
+    def check_command(
+        self, cycle: int, tau: FloatArray, written: FloatArray, q: FloatArray, q_ref: FloatArray | None
+    ) -> bool:
         """Check the controller's torque (and tracking error when ``q_ref`` is given); True on a trip."""
         n = self.n
         c = self._cbuf
         np.absolute(tau, out=self._cb_tau)
-        np.subtract(tau, last, out=self._cb_dtau)
+        previous = self._prev_request if cycle == self._prev_request_cycle + 1 else written
+        np.subtract(tau, previous, out=self._cb_dtau)
+        self._prev_request[:] = tau
+        self._prev_request_cycle = cycle
         np.absolute(self._cb_dtau, out=self._cb_dtau)
         if q_ref is None:
             self._cb_e.fill(0.0)

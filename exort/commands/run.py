@@ -50,7 +50,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", type=Path, default=None, help="also write the summary to this JSON file")
     p.add_argument("--out", type=Path, default=None, help="record directory (default: runs/<session>-<time>)")
     p.add_argument("--hold", type=float, default=1.0, help="seconds to hold after Ctrl-C before stopping")
-    p.add_argument("--quiet", action="store_true", help="no live display")
+    p.add_argument("--quiet", action="store_true", help="no live display (and no operator keys)")
+    p.add_argument("--safety", default=None,
+                   help="safety config: thresholds, reactions, stop laws (default: configs/safety/default.yaml)")
+    p.add_argument("--inject", action="append", default=[], metavar="KIND@TIME[:JOINT]",
+                   help="fault drill on the simulator (repeatable): nan, push, freeze, overrun, "
+                        "controller_exception, estop, saturate; e.g. push@3.0:elbow_flexion")
+    p.add_argument("--socket", default=None, metavar="PATH|off",
+                   help="control socket for `exort ctl` (default: served in real time at "
+                        "$XDG_RUNTIME_DIR/exort/ctl.sock or /tmp/exort-<uid>/ctl.sock; not under --fast unless given)")
     add_rerun_arguments(p)
 
 
@@ -59,6 +67,8 @@ class Assembled:
     """Everything a run needs, built and validated, joints configured (not yet active)."""
 
     loop: Any  # ControlLoop
+    supervisor: Any  # SafetySupervisor
+    drill: Any  # FaultDrill or None
     session: Any  # Session
     reference: Any  # SessionReference
     controller_name: str
@@ -77,6 +87,8 @@ def assemble(
     rate: float | None = None,
     fast: bool = False,
     hold_s: float = 1.0,
+    safety: str | None = None,
+    inject: list[str] | None = None,
 ) -> Assembled:
     """Load and check every config, build the joints, controller, session reference and loop.
 
@@ -85,16 +97,19 @@ def assemble(
     """
     from exort.config import Section, read_yaml
     from exort.controllers import make_controller
+    from exort.inject import FaultDrill, parse_inject
     from exort.model import load_robot
     from exort.paths import resolve
     from exort.plant import make_plant
     from exort.runtime import ControlLoop
+    from exort.safety_config import DEFAULT_SAFETY, build_supervisor, load_safety
     from exort.scheduler import Scheduler, SchedulerConfig
     from exort.trajectory.patient import load_patient
     from exort.trajectory.session import SessionReference, load_session
     from hal.errors import ConfigError
     from hal.registry import get_driver_class
-    from safety.verdict import PassThroughSupervisor
+    from safety.events import EventLog
+    from safety.monitors import BackgroundFaults
 
     robot = load_robot()
     if backend == "can_motor" and deploy is None:
@@ -128,6 +143,19 @@ def assemble(
     ctl_name = controller or default_controller()
     ctl = make_controller(ctl_name, robot)
     period = 1.0 / sched_cfg.rate_hz
+    background = BackgroundFaults()
+    supervisor = build_supervisor(
+        load_safety(safety or DEFAULT_SAFETY), robot, period, rom=prof.range_of_motion,
+        patient_velocity=prof.base_limits.velocity, log=EventLog(robot.joint_names, background=background),
+        background=background,
+    )
+    drill = None
+    if inject:
+        if backend != "sim":
+            raise ConfigError("--inject drills run on the simulator only (--backend sim)")
+        drill = FaultDrill([parse_inject(spec, robot.joint_names) for spec in inject], supervisor.limits, period,
+                           lockstep=fast)
+        ctl = drill.wrap_controller(ctl)
     if backend == "sim":
         if dsec.has("drives") or dsec.has("bus"):
             raise ConfigError("this is a CAN deploy config; run it with --backend can_motor", file=str(deploy_path))
@@ -139,7 +167,10 @@ def assemble(
             noise_dq=psec.number("noise_dq", 0.0, lo=0.0),
             encoder_resolution=psec.take("encoder_resolution", (float, type(None)), None),
             seed=psec.take("seed", int, 0),
+            joint_torque=drill.external_torque if drill is not None else None,
         )
+        if drill is not None:
+            drill.attach_plant(plant)
         psec.done()
         dsec.done()
         sim_cls: Any = get_driver_class("sim")
@@ -153,13 +184,13 @@ def assemble(
     reference = SessionReference(sess)
     try:
         loop = ControlLoop(
-            joints, ctl, reference, PassThroughSupervisor(robot.torque_peak), robot, Scheduler(sched_cfg),
-            hold_s=hold_s,
+            joints, ctl, reference, supervisor, robot, Scheduler(sched_cfg), hold_s=hold_s, drill=drill,
         )
     except BaseException:
         joints.shutdown()
         raise
-    return Assembled(loop, sess, reference, ctl_name, backend, sched_cfg.rate_hz, sched_cfg.policy)
+    return Assembled(loop, supervisor, drill, sess, reference, ctl_name, backend, sched_cfg.rate_hz,
+                     sched_cfg.policy)
 
 
 class LiveDisplay:
@@ -179,7 +210,7 @@ class LiveDisplay:
         ex = sess.exercises[ref.exercise]
         rep = "moving to start" if ref.repetition < 0 else f"rep {ref.repetition + 1}/{ex.repetitions}"
         rms = float(np.degrees(loop.totals.rms_e.max()))
-        state = f" | {loop.cause}" if loop.cause else ""
+        state = f" | {self.run.supervisor.state}" + (f" ({loop.cause})" if loop.cause else "")
         return (
             f"[{ref.exercise + 1}/{len(sess.exercises)}] {ex.name} — {rep} | "
             f"{loop.t:6.1f} s, {ref.remaining_s:6.1f} s left | RMS err {rms:5.2f}° (worst joint) | "
@@ -255,6 +286,20 @@ def format_summary(s: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def format_safety(s: dict[str, Any]) -> str:
+    """The safety lines of the summary: final state, faults, drills."""
+    safety = s.get("safety", {})
+    faults = [e for e in safety.get("events", []) if e["kind"] == "fault"]
+    lines = [f"safety: final state {safety.get('final_state')}, {len(faults)} fault(s)"
+             + (f"; latched: {'; '.join(safety['latched_causes'])}" if safety.get("latched_causes") else "")]
+    lines += [f"  cycle {e['cycle']}: {e['message']} -> {e['reaction']}" for e in faults[:10]]
+    for d in s.get("faults_injected", []):
+        found = (f"detected in cycle {d['detected_cycle']} ({d['latency_cycles']} after) by {d['detected_by']}, "
+                 f"{d['reaction']}" if d["detected_cycle"] is not None else "NOT detected")
+        lines.append(f"  drill {d['inject']}: injected in cycle {d['inject_cycle']}, {found}; final {d['final_state']}")
+    return "\n".join(lines)
+
+
 def _print_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
                    file: TextIO | None = None, line: str | None = None) -> None:
     print(f"exort run: warning: {message}", file=sys.stderr)
@@ -269,11 +314,16 @@ def run(args: argparse.Namespace) -> int:
     from exort.telemetry.sinks import default_sinks, parse_sinks
 
     started = time.strftime("%Y%m%d-%H%M%S")
+    from exort.control_socket import ControlServer, default_socket_path
+    from exort.keyboard import KEYS_HELP, KeyboardControl
+
     run_ = assemble(
         session=args.session, patient=args.patient, controller=args.controller, backend=args.backend,
-        deploy=args.deploy, rate=args.rate, fast=args.fast, hold_s=args.hold,
+        deploy=args.deploy, rate=args.rate, fast=args.fast, hold_s=args.hold, safety=args.safety,
+        inject=args.inject,
     )
     loop = run_.loop
+    sup = run_.supervisor
     out = args.out or ROOT / "runs" / f"{run_.session.name}-{started}"
     record = SessionRecord(loop.ring, out)
     record.start({
@@ -288,12 +338,18 @@ def run(args: argparse.Namespace) -> int:
         loop.ring, out, default_sinks(out) if sinks is None else sinks, rate_hz=run_.rate_hz,
         recording_id=out.name, bind=args.rerun_bind, exercise_names=tuple(e.name for e in run_.session.exercises),
         events=getattr(loop.supervisor, "log", None),  # the safety event log (SafetySupervisor.log), if any
-        yield_gil=run_.policy == "realtime",
         bus_stats=getattr(loop.joints, "stats", None),  # the CAN driver's cycle counters, if on CAN
     )
     for worker in telemetry.workers:
         loop.watch(worker)
     telemetry.start()
+    sup.log.path = out / "events.jsonl"  # the safety event log, in the session record
+    sup.log.start()
+    socket_path = None if args.socket == "off" else (
+        Path(args.socket) if args.socket else (None if args.fast else default_socket_path()))
+    server = ControlServer(sup, socket_path, status=lambda: {"t": round(loop.t, 3), "record": str(out)}) \
+        if socket_path is not None else None
+    keys = KeyboardControl(sup) if not (args.quiet or args.fast) else None
     display = None if args.quiet else LiveDisplay(run_)
     interrupts = 0
 
@@ -304,7 +360,11 @@ def run(args: argparse.Namespace) -> int:
             raise KeyboardInterrupt
         loop.request_stop("operator stop (Ctrl-C)")
 
+    def on_sigterm(signum: int, frame: FrameType | None) -> None:
+        loop.request_stop("operator stop (SIGTERM)")
+
     previous = signal.signal(signal.SIGINT, on_sigint)
+    previous_term = signal.signal(signal.SIGTERM, on_sigterm)
     print(
         f"exort run: {run_.session.name} ({len(run_.session.exercises)} exercises, "
         f"{run_.session.duration:.0f} s planned), patient {run_.session.patient.name}, controller "
@@ -313,6 +373,12 @@ def run(args: argparse.Namespace) -> int:
     )
     wall0 = time.perf_counter()
     try:
+        if server is not None:
+            server.start()
+            print(f"exort run: control socket {server.path} (exort ctl pause|resume|stop|estop|reset|status)",
+                  file=sys.stderr)
+        if keys is not None and keys.start():
+            print(f"exort run: {KEYS_HELP}", file=sys.stderr)
         with warnings.catch_warnings():
             warnings.simplefilter("always", RealtimeWarning)
             warnings.showwarning = _print_warning
@@ -322,7 +388,13 @@ def run(args: argparse.Namespace) -> int:
         raise
     finally:
         signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGTERM, previous_term)
+        if keys is not None:
+            keys.close()
+        if server is not None:
+            server.close()
         loop.joints.shutdown()
+        sup.log.close()
         record.close()
         telemetry.close()
         if display is not None:
@@ -332,9 +404,15 @@ def run(args: argparse.Namespace) -> int:
     summary = summarise(run_, outcome, time.perf_counter() - wall0)
     summary["record"] = str(out)
     summary["telemetry"] = telemetry.summary()
+    summary["safety"]["event_log"] = str(sup.log.path)
+    if run_.drill is not None:
+        summary["faults_injected"] = run_.drill.report(sup)
     record.write_summary(summary)
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2) + "\n")
     print(format_summary(summary))
     print(format_telemetry(summary["telemetry"]))
+    print(format_safety(summary))
+    if run_.drill is not None:  # a drill passes when every injected fault was detected
+        return 0 if all(d["detected_cycle"] is not None for d in summary["faults_injected"]) else 1
     return 0 if outcome == "completed" or outcome.startswith("stopped: operator") else 1

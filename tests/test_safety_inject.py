@@ -1,0 +1,124 @@
+"""One test per injected fault kind, through ``exort run --fast --inject KIND@TIME[:JOINT]``.
+
+Each checks, from the summary JSON and the session record (cycles.csv, events.jsonl): the cycle the
+fault was detected in against the cycle the recorded data first shows it, the reaction and its
+command in that cycle, the final run state, and the event log on disk.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from exort.cli import main
+from exort.model import RobotModel
+from exort.record import read_record
+from exort.telemetry.ring import ACTIONS, RUN_STATES
+from safety.monitors import MonitorSettings
+
+T = 2.0  # injection time [s]: the session is moving to its first posture
+CONTROL, STOP, TORQUE_OFF = (float(ACTIONS.index(a)) for a in ("control", "stop", "torque_off"))
+
+
+class Run:
+    """One drill run and its record."""
+
+    def __init__(self, tmp: Path, spec: str) -> None:
+        out = tmp / "rec"
+        code = main(["run", "--fast", "--quiet", "--rerun", "off", "--session", "shoulder_flexion",
+                     "--json", str(tmp / "s.json"), "--out", str(out), "--inject", spec])
+        self.code = code
+        self.summary: dict[str, Any] = json.loads((tmp / "s.json").read_text())
+        self.drill: dict[str, Any] = self.summary["faults_injected"][0]
+        labels, table = read_record(out / "cycles.csv")
+        self.col = {name: table[:, i] for i, name in enumerate(labels)}
+        self.cycle = self.col["cycle"].astype(int)
+        self.events = [json.loads(x) for x in (out / "events.jsonl").read_text().splitlines()]
+
+    def at(self, name: str, cycle: int) -> float:
+        return float(self.col[name][np.searchsorted(self.cycle, cycle)])
+
+    def check(self, detected: int, reaction: str, final: str) -> None:
+        d = self.drill
+        assert self.code == 0  # every injected fault was detected
+        assert d["detected_cycle"] == detected, d
+        assert d["reaction"] == reaction and d["final_state"] == final == self.summary["safety"]["final_state"]
+        action = self.at("action", detected)
+        assert action == (TORQUE_OFF if reaction == "stop0" else STOP), "the reaction is written in that cycle"
+        assert RUN_STATES[int(self.at("run_state", detected))] in ("FAULT", "ESTOP")
+        on_disk = [e for e in self.events if e["kind"] == "fault" and e["cycle"] == detected]
+        assert on_disk and on_disk[0]["reaction"] == reaction and on_disk[0]["message"]
+        assert self.summary["safety"]["events"] == self.events
+
+
+@pytest.fixture
+def drill(tmp_path: Path):  # type: ignore[no-untyped-def]
+    return lambda spec: Run(tmp_path, spec)
+
+
+def test_inject_nan(drill) -> None:  # type: ignore[no-untyped-def]
+    r = drill(f"nan@{T}:elbow_flexion")
+    k = r.drill["inject_cycle"]
+    assert r.drill["detected_by"] == "nonfinite_command"
+    r.check(k, "stop2", "FAULT")
+    assert np.isfinite(r.at("tau.elbow_flexion", k))
+
+
+def test_inject_push(drill, robot: RobotModel) -> None:  # type: ignore[no-untyped-def]
+    r = drill(f"push@{T}:elbow_flexion")
+    q, dq = r.col["q.elbow_flexion"], r.col["dq.elbow_flexion"]
+    from exort.trajectory.patient import load_patient
+
+    lo, hi = load_patient("default", robot).range_of_motion[3] + np.array([-0.05, 0.05])
+    out = r.cycle[((q > hi) & (dq > 0.02)) | ((q < lo) & (dq < -0.02))]
+    assert out.size, "the push never drove the elbow out of its range"
+    assert r.drill["monitor_cycle"] == out[0]  # the range-of-motion monitor: the first cycle out, moving out
+    first = r.drill["detected_cycle"]
+    assert first <= out[0]  # possibly the tracking-error bound first (the arm deviates before it leaves)
+    r.check(first, "stop2", "FAULT")
+    assert abs(dq[-1]) < 0.05 and r.col["action"][-1] == STOP  # held at the end, not dropped
+
+
+def test_inject_freeze(drill) -> None:  # type: ignore[no-untyped-def]
+    r = drill(f"freeze@{T}")
+    k = r.drill["inject_cycle"]
+    assert r.drill["detected_by"] == "stale_state"
+    r.check(k + MonitorSettings().stale_cycles - 1, "stop0", "FAULT")
+    assert (r.col["tau.shoulder_flexion"][r.cycle >= r.drill["detected_cycle"]] == 0).all()
+
+
+def test_inject_overrun(drill) -> None:  # type: ignore[no-untyped-def]
+    r = drill(f"overrun@{T}")
+    k = r.drill["inject_cycle"]
+    assert r.drill["detected_by"] == "overrun_streak"
+    r.check(k + MonitorSettings().overrun_streak - 1, "stop1", "FAULT")
+    assert r.col["action"][-1] == TORQUE_OFF  # category 1: decelerated, then brakes
+
+
+def test_inject_controller_exception(drill) -> None:  # type: ignore[no-untyped-def]
+    r = drill(f"controller_exception@{T}")
+    assert r.drill["detected_by"] == "controller_exception" and "DrillError" in r.drill["message"]
+    r.check(r.drill["inject_cycle"], "stop2", "FAULT")
+
+
+def test_inject_estop(drill) -> None:  # type: ignore[no-untyped-def]
+    r = drill(f"estop@{T}")
+    k = r.drill["inject_cycle"]
+    assert r.drill["detected_by"] == "estop"
+    r.check(k, "stop0", "ESTOP")
+    after = r.cycle >= k
+    assert (r.col["action"][after] == TORQUE_OFF).all()
+    assert (r.col["tau.elbow_flexion"][after] == 0).all() and (r.col["dq.elbow_flexion"][r.cycle > k] == 0).all()
+
+
+def test_inject_saturate(drill, robot: RobotModel) -> None:  # type: ignore[no-untyped-def]
+    r = drill(f"saturate@{T}:elbow_flexion")
+    assert r.drill["detected_by"] == "torque_saturation"
+    sat = r.cycle[np.abs(r.col["tau_ctrl.elbow_flexion"]) >= robot.torque_peak[3]]
+    n = round(MonitorSettings().saturation_time * 1000)
+    assert sat[n - 1] - sat[0] == n - 1
+    r.check(int(sat[0]) + n - 1, "stop2", "FAULT")
