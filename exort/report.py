@@ -4,12 +4,13 @@ Per exercise, from the per-cycle record (``exort.replay.load_session``):
 
 - range of motion per joint: the range the exercise asked for (min..max of q_d) against the range the
   arm achieved (min..max of q), in degrees; joints the exercise holds still are listed, not drawn.
-  Statistics cover the repetitions (``repetition`` ≥ 0), not the move to the exercise's start;
+  Statistics cover the repetitions (``repetition`` ≥ 0) under control: not the move to the exercise's
+  start, nor stops and holds (whose reference is the stop law's);
 - repetitions done (and planned, when the summary lists the session's exercises);
 - tracking error: RMS of e = q − q_d over the cycles under control, in degrees;
 - effort: RMS of the commanded joint torque, in N·m;
 - every stop (run state entering PAUSED, STOPPING, SAFE_OFF, ESTOP or FAULT) with its cause, taken from
-  the safety event log when there is one.
+  the safety event log when there is one; the normal end of a completed session is not a stop.
 
 Angles in the report are degrees (clinical convention); everything else is SI.
 """
@@ -24,15 +25,15 @@ from typing import Any
 import numpy as np
 
 from exort.replay import SessionRecord, load_session
-from exort.telemetry.events import Event
 from exort.telemetry.rerun_writer import state_name
-from exort.telemetry.ring import ACTIONS
+from exort.telemetry.ring import ACTIONS, run_state_code
 from hal.errors import ConfigError
 
 PAGE_PX = (1754, 1240)  # A4 landscape (297 × 210 mm) at DPI [pixels]
 DPI = 150
 STOP_STATES = ("PAUSED", "STOPPING", "SAFE_OFF", "ESTOP", "FAULT")
 MOVED_DEG = 2.0  # a joint whose target range is below this is "held" in that exercise [deg]
+CAUSE_WINDOW_S = 0.5  # a warning or fault this long before a stop is its cause [s]
 REPORT_PNG = "report.png"
 
 
@@ -101,6 +102,9 @@ def _planned(summary: dict[str, Any], index: int) -> int | None:
 
 
 def _stops(rec: SessionRecord) -> list[Stop]:
+    """Run-state changes into a stop state, except the normal end of a completed session (a stop after
+    which the session never ran again). The cause is the latest warning/fault of the event log in the
+    ``CAUSE_WINDOW_S`` before the stop, else the event log's record of the stop itself."""
     lay, rows = rec.layout, rec.rows
     if "run_state" not in lay or rows.shape[0] == 0:
         return []
@@ -108,18 +112,21 @@ def _stops(rec: SessionRecord) -> list[Stop]:
     cycles = lay.view(rows, "cycle")[:, 0]
     t = lay.view(rows, "t")[:, 0]
     ex = lay.view(rows, "exercise")[:, 0] if "exercise" in lay else np.full(len(t), -1.0)
+    running = np.flatnonzero(codes == run_state_code("RUNNING"))
+    last_running = cycles[running[-1]] if running.size else -np.inf
+    completed = rec.summary.get("outcome") == "completed"
+    per_cycle = (cycles[-1] - cycles[0]) / (t[-1] - t[0]) if t[-1] > t[0] else 1.0
+    window = CAUSE_WINDOW_S * per_cycle
     change = np.flatnonzero(np.concatenate(([False], codes[1:] != codes[:-1])))
-    causes: list[Event] = [e for e in rec.events if e.level in ("WARN", "ERROR", "CRITICAL")]
     out = []
     for i in change:
-        state = state_name(codes[i])
-        if state not in STOP_STATES:
+        state, c = state_name(codes[i]), cycles[i]
+        if state not in STOP_STATES or (completed and c > last_running):
             continue
-        before = [e for e in causes if e.cycle <= cycles[i]]
-        cause = before[-1].text if before else ""
-        if not cause and state == "PAUSED":
-            cause = "paused"
-        out.append(Stop(float(t[i]), state, int(ex[i]), cause or "no cause recorded"))
+        warned = [e for e in rec.events if e.level in ("WARN", "ERROR", "CRITICAL") and c - window <= e.cycle <= c]
+        same = [e for e in rec.events if e.cycle == c]
+        cause = warned[-1].text if warned else same[-1].text if same else "no cause recorded"
+        out.append(Stop(float(t[i]), state, int(ex[i]), cause))
     return out
 
 
@@ -128,9 +135,6 @@ def _joint_stats(rec: SessionRecord, sel: np.ndarray) -> list[JointStats]:
     deg = np.degrees
     q, q_d = deg(lay.view(rows, "q")), deg(lay.view(rows, "q_d"))
     e = deg(lay.view(rows, "e")) if "e" in lay else q - q_d
-    if "action" in lay:
-        control = lay.view(rows, "action")[:, 0] == ACTIONS.index("control")
-        e = e[control] if control.any() else e[:0]
     tau = lay.view(rows, "tau") if "tau" in lay else np.full_like(q, np.nan)
     out = []
     for j, name in enumerate(lay.joint_names):
@@ -158,9 +162,11 @@ def build_report(rec: SessionRecord) -> SessionReport:
     rep = lay.view(rows, "repetition")[:, 0] if "repetition" in lay else np.zeros(len(t))
     stops = _stops(rec)
     names = rec.exercise_names
+    # the session's reference is in force only under control (a stop's reference is the stop law's)
+    control = (lay.view(rows, "action")[:, 0] == ACTIONS.index("control")) if "action" in lay else np.full(len(t), True)
     exercises = []
     for k in sorted(int(v) for v in np.unique(ex) if v >= 0):
-        sel = (ex == k) & (rep >= 0)  # repetition -1 is the move to the exercise's start posture
+        sel = (ex == k) & (rep >= 0) & control  # repetition -1 is the move to the exercise's start posture
         if not sel.any():
             continue
         ts, reps = t[sel], rep[sel]

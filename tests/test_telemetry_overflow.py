@@ -9,19 +9,17 @@ import numpy as np
 from telemetry_samples import layout, push_rows, rows
 from test_telemetry_rrd import row_counts, scalar_column
 
-from exort.telemetry.rerun_writer import RerunLogger, RerunWriter
+from exort.telemetry.live_writer import LiveSpec, RerunWriter
 from exort.telemetry.ring import Ring
-from exort.telemetry.sinks import SinkSpec, open_recording
+from exort.telemetry.sinks import SinkSpec
 
 
 def test_overflow_drops_oldest_and_counts(tmp_path: Path) -> None:
     lay = layout()
     ring = Ring(lay, 100)
     path = tmp_path / "overflow.rrd"
-    rec = open_recording([SinkSpec("save", str(path))], blueprint=None, recording_id="overflow")
-    assert rec is not None
-    writer = RerunWriter(ring.reader("rerun"), RerunLogger(rec, lay), rate_hz=20)
-    # the writer's thread is not started: we drain by hand, once in time, then once too late
+    writer = RerunWriter(ring.reader("rerun"), LiveSpec(lay, [SinkSpec("save", str(path))], "overflow"))
+    writer.open()  # the child only: the drain thread is not started, we drain by hand, in time then too late
     push_rows(ring, rows(lay, 0, 50))
     writer.thread.drain_once()
     t0 = time.perf_counter()

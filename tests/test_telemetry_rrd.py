@@ -13,12 +13,11 @@ from rerun.chunk import RrdReader
 from telemetry_samples import JOINTS, layout, push_rows, rows
 
 from exort.paths import DEFAULT_ROBOT
-from exort.telemetry.blueprint import default_blueprint
 from exort.telemetry.entities import LOG_EVENTS, LOG_STATE, ROBOT_DESIRED, ROBOT_MEASURED, plan_groups
-from exort.telemetry.rerun_writer import RerunLogger, RerunWriter
+from exort.telemetry.live_writer import LiveSpec, RerunWriter
+from exort.telemetry.rerun_writer import numeric_fields
 from exort.telemetry.ring import Ring
-from exort.telemetry.robot_view import RobotView
-from exort.telemetry.sinks import SinkSpec, open_recording
+from exort.telemetry.sinks import SinkSpec
 
 URDF = DEFAULT_ROBOT.parent / "exo5.urdf"
 
@@ -71,11 +70,9 @@ def write_session(path: Path, cycles: int, *, fault_at: int | None = None) -> Re
     lay = layout()
     ring = Ring(lay, 4096)
     reader = ring.reader("rerun")
-    rec = open_recording([SinkSpec("save", str(path))], blueprint=default_blueprint(plan_groups(lay)),
-                         recording_id="test")
-    assert rec is not None
     events = FakeEventLog()
-    writer = RerunWriter(reader, RerunLogger(rec, lay, robot=RobotView(URDF, JOINTS)), events=events, rate_hz=20)
+    spec = LiveSpec(lay, [SinkSpec("save", str(path))], "test", urdf=str(URDF))
+    writer = RerunWriter(reader, spec, events=events, rate_hz=20)
     writer.start()
     step = 500
     for start in range(0, cycles, step):
@@ -144,20 +141,22 @@ def test_can_counters_once_per_block(tmp_path: Path) -> None:
     from drivers.can_motor.master import CycleStats
 
     lay = layout()
+    ring = Ring(lay, 1024)
     path = tmp_path / "can.rrd"
-    rec = open_recording([SinkSpec("save", str(path))], blueprint=None, recording_id="can")
-    assert rec is not None
     stats = CycleStats()
-    logger = RerunLogger(rec, lay, bus_stats=stats)
-    logger.log_static()
+    spec = LiveSpec(lay, [SinkSpec("save", str(path))], "can", bus_fields=numeric_fields(stats))
+    writer = RerunWriter(ring.reader("rerun"), spec, bus_stats=stats)
+    writer.open()  # the child only: the test drains by hand, one block per counter update
     for k in range(3):
         stats.cycles += 100
         stats.missed_tpdos = k
-        logger.consume(rows(lay, 100 * k, 100))
-    rec.flush()
-    rec.disconnect()
+        push_rows(ring, rows(lay, 100 * k, 100))
+        writer.thread.drain_once()
+    writer.close()
+    assert writer.error is None
     t, v = scalar_column(path, "/can/stats")
     np.testing.assert_allclose(t, [0.099, 0.199, 0.299], atol=1e-9)  # each block's last row
     names = [f.name for f in dataclasses.fields(CycleStats)]  # every counter is numeric
+    assert list(spec.bus_fields) == names
     np.testing.assert_allclose(v[:, names.index("cycles")], [100, 200, 300])
     np.testing.assert_allclose(v[:, names.index("missed_tpdos")], [0, 1, 2])

@@ -52,12 +52,17 @@ class FaultAt:
     inner: Any
     cycle: int
 
+    faulted: bool = False
+
     def check(self, cycle: int, state: JointState, *, overrun: bool = False) -> Verdict:
         if cycle >= self.cycle:
+            self.faulted = True
             return Verdict(Action.TORQUE_OFF, "FAULT", "injected fault", entered=cycle == self.cycle, category=0)
         return self.inner.check(cycle, state, overrun=overrun)  # type: ignore[no-any-return]
 
     def limit(self, tau: FloatArray | None, q_ref: FloatArray | None = None) -> JointCommand:
+        if self.faulted:
+            return JointCommand.torque_off(5)  # category 0: torque off, brakes
         return self.inner.limit(tau, q_ref)  # type: ignore[no-any-return]
 
     def controller_failed(self, exc: BaseException) -> None:

@@ -1,26 +1,21 @@
-"""The Rerun writer: blocks of sample rows -> ``send_columns``, one call per signal group and batch.
+"""Rows -> Rerun: ``send_columns``, one call per signal group and batch (``RerunLogger``, ``write_rrd``).
 
 ``RerunLogger`` converts a (k, width) block of ``SampleLayout`` rows into Rerun data: the scalar groups
 of ``entities.plan_groups`` (``rr.Scalars`` columns on the ``time`` and ``cycle`` timelines), the run
-state, exercise/repetition and joint-status *changes* as ``rr.TextLog`` rows with levels, the safety
-events of the event log (``events.EventFeed``), the CAN driver's counters (read once per block), and the
-3D arms (``robot_view``) at a reduced rate. It is used live
-(``RerunWriter``: a background thread draining the ring at 10-20 Hz), by the flight recorder's dump and
-by ``exort replay`` — so all three produce the same entities.
+state, exercise/repetition and joint-status *changes* as ``rr.TextLog`` rows with levels, safety events
+(``events.Event``), the CAN driver's counters (one row per block), and the 3D arms (``robot_view``) at a
+reduced rate. The live writer's process (``live_writer``), the flight recorder's dump and ``exort
+replay`` (both through ``write_rrd``) all use it, so they produce the same entities.
 
-Real-time: nothing here runs in the control loop. The loop's only telemetry work is ``Ring.push``.
-If the writer falls behind, the ring drops the oldest rows; the count is in ``RerunWriter.summary()``.
-The loop shares the GIL with this thread, and CPython lets a running thread keep it for up to the switch
-interval (5 ms) when another wants it: under a real-time loop the logger therefore releases it
-(``time.sleep(0)``) after every ``send_columns`` call (each about 0.1 ms), so the loop never waits longer
-than one call for it. Under lockstep (no deadlines) it does not, or a loop that never sleeps would make
-every call wait a whole switch interval.
+Nothing here runs in the control loop. When it runs in the loop's process (a flight-recorder dump) it
+shares the GIL with the loop, and CPython lets a running thread keep it for up to the switch interval
+(5 ms) when another wants it: with ``yield_gil`` the logger releases it (``time.sleep(0)``) after every
+``send_columns`` call (each about 0.1 ms), so the loop never waits longer than one call for it.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -30,7 +25,6 @@ import numpy as np
 import rerun as rr
 
 from exort.telemetry.blueprint import default_blueprint
-from exort.telemetry.drain import DrainThread
 from exort.telemetry.entities import (
     CAN_STATS,
     CYCLE,
@@ -42,8 +36,8 @@ from exort.telemetry.entities import (
     Group,
     plan_groups,
 )
-from exort.telemetry.events import Event, EventFeed, EventSource
-from exort.telemetry.ring import RUN_STATES, FloatArray, RingReader, SampleLayout
+from exort.telemetry.events import Event
+from exort.telemetry.ring import RUN_STATES, FloatArray, SampleLayout
 from exort.telemetry.robot_view import RobotView
 from hal.types import JointStatus
 
@@ -72,11 +66,11 @@ def status_text(flags: int) -> str:
 _SCALARS = rr.Scalars.descriptor_scalars()
 
 
-def _numeric_fields(obj: object | None) -> list[str]:
+def numeric_fields(obj: object | None) -> tuple[str, ...]:
     """The int/float fields of a dataclass instance ([] for None or anything else)."""
     if obj is None or not dataclasses.is_dataclass(obj):
-        return []
-    return [f.name for f in dataclasses.fields(obj) if isinstance(getattr(obj, f.name), int | float)]
+        return ()
+    return tuple(f.name for f in dataclasses.fields(obj) if isinstance(getattr(obj, f.name), int | float))
 
 
 def _no_pause(_: float) -> None:
@@ -103,9 +97,9 @@ class RerunLogger:
         robot: the 3D view, or None for no 3D content.
         pose_rate_hz: rate of the 3D arms [Hz]; the scalars are logged at full rate.
         exercise_names: names of the session's exercises by index (for ``log/session``).
-        yield_gil: release the GIL after every call (for a real-time loop; see the module docstring).
-        bus_stats: the CAN driver's counters (a dataclass of numbers, e.g. ``CanMotorInterface.stats``),
-            logged on ``can/stats`` at the time of each block's last row; None off CAN.
+        yield_gil: release the GIL after every call (in the loop's process; see the module docstring).
+        bus_fields: names of the CAN counters passed to ``consume`` (``numeric_fields`` of the driver's
+            ``stats``), logged on ``can/stats`` at the time of each block's last row; () off CAN.
     """
 
     def __init__(
@@ -117,7 +111,7 @@ class RerunLogger:
         pose_rate_hz: float = 30.0,
         exercise_names: Sequence[str] = (),
         yield_gil: bool = True,
-        bus_stats: object | None = None,
+        bus_fields: Sequence[str] = (),
     ) -> None:
         self.rec = rec
         self.pause = time.sleep if yield_gil else _no_pause
@@ -126,8 +120,7 @@ class RerunLogger:
         self.pose_period = 1.0 / pose_rate_hz if pose_rate_hz > 0 else float("inf")
         self.exercise_names = tuple(exercise_names)
         self.groups = plan_groups(layout)
-        self.bus_stats = bus_stats
-        self._bus_fields = _numeric_fields(bus_stats)
+        self._bus_fields = list(bus_fields)
         self._prepared = [
             _PreparedGroup(
                 g,
@@ -156,8 +149,9 @@ class RerunLogger:
             self.robot.log_static(self.rec)
 
     # ---- per block ---------------------------------------------------------------------------------
-    def consume(self, rows: FloatArray, dropped: int = 0) -> None:
-        """Log one block of rows (oldest first). ``dropped`` rows were lost before it (logged as a warning)."""
+    def consume(self, rows: FloatArray, dropped: int = 0, bus: Sequence[float] | None = None) -> None:
+        """Log one block of rows (oldest first). ``dropped`` rows were lost before it (logged as a warning);
+        ``bus`` are the CAN counters (``bus_fields`` order) at the end of the block."""
         k = rows.shape[0]
         if k == 0:
             return
@@ -176,8 +170,8 @@ class RerunLogger:
             self.rec.send_columns(p.group.entity, indexes=indexes, columns=[column])
             self.pause(0)  # hand the GIL to the control loop if it is waiting (module docstring)
         self._log_changes(rows, t)
-        if self._bus_fields:
-            values = np.array([float(getattr(self.bus_stats, f)) for f in self._bus_fields])
+        if self._bus_fields and bus is not None:
+            values = np.asarray(bus, dtype=float)
             self.rec.send_columns(CAN_STATS, indexes=[rr.TimeColumn(TIME, duration=t[-1:])],
                                   columns=[rr.ComponentColumn(_SCALARS, rr.components.ScalarBatch(values),
                                                               lengths=[values.size])])
@@ -285,72 +279,6 @@ class RerunLogger:
     def finish(self) -> None:
         """Flush the stream (blocks until the sinks have the data)."""
         self.rec.flush()
-
-
-class _LiveConsumer:
-    """The writer thread's consumer: the block, then the safety events up to its last cycle."""
-
-    def __init__(self, logger: RerunLogger, feed: EventFeed | None) -> None:
-        self.logger = logger
-        self.feed = feed
-
-    def consume(self, rows: FloatArray, dropped: int) -> None:
-        self.logger.consume(rows, dropped)
-        if self.feed is not None:
-            self.logger.log_events(self.feed.take(self.logger.last_cycle))
-
-    def finish(self) -> None:
-        if self.feed is not None:
-            self.logger.log_events(self.feed.take())
-        self.logger.finish()
-
-
-class RerunWriter:
-    """The live writer: a background thread drains ``reader`` at ``rate_hz`` into a ``RerunLogger``.
-
-    Args:
-        reader: the writer's ring reader.
-        logger: the logger of the live recording stream.
-        events: the safety event log (anything with ``records`` and ``joint_names``), or None.
-        rate_hz: drain rate [Hz].
-
-    ``close`` drains the rest, flushes and disconnects the stream. The control loop never waits for it.
-    """
-
-    def __init__(
-        self, reader: RingReader, logger: RerunLogger, *, events: EventSource | None = None, rate_hz: float = 10.0
-    ) -> None:
-        self.logger = logger
-        self._lock = threading.Lock()
-        feed = EventFeed(events) if events is not None else None
-        self.thread = DrainThread(reader, _LiveConsumer(logger, feed), rate_hz=rate_hz, name="rerun-writer")
-        self._closed = False
-
-    def start(self) -> None:
-        """Log the static content and start the thread."""
-        self.logger.log_static()
-        self.thread.start()
-
-    @property
-    def error(self) -> BaseException | None:
-        """The writer thread's exception, if it died (the loop treats it as a fault)."""
-        return self.thread.error
-
-    def close(self) -> None:
-        """Drain the remaining rows, flush and disconnect. Idempotent."""
-        with self._lock:
-            if self._closed:
-                return
-            self._closed = True
-        self.thread.close()
-        self.logger.rec.disconnect()
-
-    def summary(self) -> dict[str, float | int | str]:
-        """Counters for the session summary: rows written, rows dropped, ticks, busy time, error."""
-        out: dict[str, float | int | str] = dict(self.thread.stats.as_dict())
-        if self.thread.error is not None:
-            out["error"] = repr(self.thread.error)
-        return out
 
 
 def write_rrd(

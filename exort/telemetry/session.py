@@ -10,7 +10,8 @@
     summary["telemetry"] = tel.summary()                # rows written / dropped, dumps
 
 Both consumers register their own ring reader (from the oldest row), run in their own thread at
-10-20 Hz and never make the loop wait. With no sink (``--rerun off``) only the flight recorder runs.
+10 Hz and never make the loop wait; the Rerun work itself runs in a writer process (``live_writer``).
+With no sink (``--rerun off``) only the flight recorder runs.
 """
 
 from __future__ import annotations
@@ -19,15 +20,14 @@ from pathlib import Path
 from typing import Any
 
 from exort.paths import DEFAULT_ROBOT
-from exort.telemetry.blueprint import default_blueprint
 from exort.telemetry.drain import DrainThread
-from exort.telemetry.entities import plan_groups
 from exort.telemetry.events import EventSource
 from exort.telemetry.flight_recorder import FlightRecorder
-from exort.telemetry.rerun_writer import RerunLogger, RerunWriter
+from exort.telemetry.live_writer import LiveSpec, RerunWriter
+from exort.telemetry.rerun_writer import numeric_fields
 from exort.telemetry.ring import Ring
 from exort.telemetry.robot_view import RobotView
-from exort.telemetry.sinks import DEFAULT_BIND, SinkSpec, open_recording
+from exort.telemetry.sinks import DEFAULT_BIND, SinkSpec
 
 
 class SessionTelemetry:
@@ -44,8 +44,6 @@ class SessionTelemetry:
         events: the safety event log, or None.
         urdf: the robot's URDF for the 3D view (None: none).
         flight_seconds: seconds kept by the flight recorder.
-        yield_gil: the writer hands the GIL to the loop after every call (True for a real-time loop,
-            False under lockstep; see ``rerun_writer``).
         bus_stats: the CAN driver's counters (``CanMotorInterface.stats``), or None off CAN.
     """
 
@@ -62,19 +60,16 @@ class SessionTelemetry:
         events: EventSource | None = None,
         urdf: str | Path | None = DEFAULT_ROBOT.parent / "exo5.urdf",
         flight_seconds: float = 10.0,
-        yield_gil: bool = True,
         bus_stats: object | None = None,
     ) -> None:
         layout = ring.layout
         robot = RobotView(urdf, layout.joint_names) if urdf is not None else None
         self.sinks = list(sinks)
         self.writer: RerunWriter | None = None
-        blueprint = default_blueprint(plan_groups(layout), robot=robot is not None, bus=bus_stats is not None)
-        rec = open_recording(self.sinks, blueprint=blueprint, recording_id=recording_id, bind=bind)
-        if rec is not None:
-            logger = RerunLogger(rec, layout, robot=robot, exercise_names=exercise_names, yield_gil=yield_gil,
-                                 bus_stats=bus_stats)
-            self.writer = RerunWriter(ring.reader("rerun"), logger, events=events)
+        if self.sinks:
+            spec = LiveSpec(layout, self.sinks, recording_id, bind, tuple(exercise_names),
+                            None if urdf is None else str(urdf), numeric_fields(bus_stats))
+            self.writer = RerunWriter(ring.reader("rerun"), spec, events=events, bus_stats=bus_stats)
         self.flight = FlightRecorder(
             ring.reader("flight"), layout, out_dir, rate_hz=rate_hz, seconds=flight_seconds, robot=robot,
             recording_id=recording_id, exercise_names=exercise_names, events=events,
@@ -89,6 +84,7 @@ class SessionTelemetry:
         return threads
 
     def start(self) -> None:
+        """Start the writer process (raises ConfigError if a sink cannot be opened) and both threads."""
         if self.writer is not None:
             self.writer.start()
         self.flight.start()
