@@ -8,12 +8,13 @@ Two checks per cycle, both vectorised over the joints:
   stale state (the same stamp, the STALE flag, or a frozen sensor: q bit-identical while q̇ says it
   moves) for ``stale_cycles`` cycles in a row; ``overrun_streak`` late cycles in a row; an exception
   stored by a background thread (``BackgroundFaults``).
-- ``check_command(cycle, tau, written, q, q_ref)`` on the controller's torque before it is limited:
-  non-finite; |τ| ≥ peak for ``saturation_cycles`` cycles in a row; a jump |τ_k − τ_k−1| of the
-  controller's output above factor × ṙ·dt (against the last *written* torque on the first controller
-  cycle after a stop, so a controller that resumes far from the hold torque is caught too); |q − q_d|
-  above the tracking-error bound (only when a reference is given). A request beyond the peak that
-  grows smoothly is saturation, not a jump.
+- ``check_command(cycle, tau, q, q_ref)`` on the controller's torque before it is limited: non-finite;
+  |τ| ≥ peak for ``saturation_cycles`` cycles in a row; a jump |τ_k − τ_k−1| of the controller's own
+  output above factor × ṙ × the time between the two samples (from the state stamps, so a cycle after
+  a skip-ahead is judged over the time that really passed); |q − q_d| above the tracking-error bound
+  (only when a reference is given). A request beyond the peak that grows smoothly is saturation, not a
+  jump. The first controller cycle after a stop has no previous output to compare: the hand-over from
+  the hold torque is left to the limiter's rate clamp.
 
 Detection happens in the cycle whose data first shows the fault (for the count-based monitors: the
 cycle in which the count is reached). The fast path, when nothing is wrong, packs the values into one
@@ -132,6 +133,8 @@ class Monitors:
         self._saturating = False
         self._prev_request = np.zeros(n)  # the controller's previous output (torque-rate jumps)
         self._prev_request_cycle = -2
+        self._period_ns = self.dt * 1e9
+        self.elapsed_periods = 1.0  # control periods between the last two state stamps (≥ 1)
         self._last_q_bytes = b""
         self._last_stamp = -1
         self.sat_count = np.zeros(n, dtype=np.int64)
@@ -166,6 +169,8 @@ class Monitors:
         # stale: same stamp, STALE flag, or a bit-identical q while q̇ says it moves
         stamp = state.stamp_ns
         same_stamp = stamp == self._last_stamp
+        gap = stamp - self._last_stamp
+        self.elapsed_periods = gap / self._period_ns if self._last_stamp >= 0 and gap > self._period_ns else 1.0
         q_bytes = q.tobytes()
         frozen_q = q_bytes == self._last_q_bytes
         self._last_q_bytes = q_bytes
@@ -195,18 +200,18 @@ class Monitors:
         return self._state_slow_path(state, finite, status_bad)
 
     # ---- command --------------------------------------------------------------------------------------
-    def check_command(
-        self, cycle: int, tau: FloatArray, written: FloatArray, q: FloatArray, q_ref: FloatArray | None
-    ) -> bool:
+    def check_command(self, cycle: int, tau: FloatArray, q: FloatArray, q_ref: FloatArray | None) -> bool:
         """Check the controller's torque (and tracking error when ``q_ref`` is given); True on a trip."""
         n = self.n
         c = self._cbuf
         np.absolute(tau, out=self._cb_tau)
-        previous = self._prev_request if cycle == self._prev_request_cycle + 1 else written
-        np.subtract(tau, previous, out=self._cb_dtau)
+        if cycle == self._prev_request_cycle + 1:
+            np.subtract(tau, self._prev_request, out=self._cb_dtau)
+            np.absolute(self._cb_dtau, out=self._cb_dtau)
+        else:  # the first controller cycle after a stop
+            self._cb_dtau.fill(0.0)
         self._prev_request[:] = tau
         self._prev_request_cycle = cycle
-        np.absolute(self._cb_dtau, out=self._cb_dtau)
         if q_ref is None:
             self._cb_e.fill(0.0)
         else:
@@ -234,8 +239,9 @@ class Monitors:
         hits: list[Hit] = []
         for j in np.flatnonzero(self.sat_count >= self.saturation_cycles):
             hits.append(Hit(Cause.TORQUE_SATURATION, int(j), float(tau[j]), float(self._cthr[j]), Check.SATURATION))
-        for j in np.flatnonzero(flags[n : 2 * n] & (c[n : 2 * n] > self.rate_jump)):
-            hits.append(Hit(Cause.TORQUE_RATE, int(j), float(c[n + j]) / self.dt, float(self.rate_jump[j]) / self.dt,
+        elapsed = self.elapsed_periods * self.dt
+        for j in np.flatnonzero(flags[n : 2 * n] & (c[n : 2 * n] > self.rate_jump * self.elapsed_periods)):
+            hits.append(Hit(Cause.TORQUE_RATE, int(j), float(c[n + j]) / elapsed, float(self.rate_jump[j]) / self.dt,
                             Check.TORQUE_RATE))
         for j in np.flatnonzero(flags[2 * n :] & ~(c[2 * n :] <= self.tracking_bound)):
             hits.append(Hit(Cause.TRACKING_ERROR, int(j), float(q[j] - q_ref[j]) if q_ref is not None else math.nan,

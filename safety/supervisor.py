@@ -215,7 +215,7 @@ class SafetySupervisor:
                 self._controller_exc = None
                 detail = repr(exc) if exc is not None else "no torque was given in CONTROL"
                 self._react([Hit(Cause.CONTROLLER_EXCEPTION, detail=detail)])
-            elif self.monitors.check_command(self.cycle, tau, self.limiter.last, state.q, q_ref):
+            elif self.monitors.check_command(self.cycle, tau, state.q, q_ref):
                 self._react(self.monitors.hits, command=True)
             elif self._warning:
                 self._warning.clear()

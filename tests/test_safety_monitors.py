@@ -342,3 +342,26 @@ def test_estop_request(robot: RobotModel) -> None:
     rig.run(10)
     rec = rig.first_fault(Cause.ESTOP)
     assert rec.cycle == at and rig.history[at].brake and rig.sup.state is RunState.ESTOP
+
+
+def test_torque_rate_is_judged_over_the_time_between_samples(robot: RobotModel) -> None:
+    from safety.monitors import BackgroundFaults, Monitors
+
+    rig = Rig(robot, arm=False)
+    mon = Monitors(rig.limits, MonitorSettings(), PERIOD, BackgroundFaults())
+    jump = mon.rate_jump[0]  # per control period
+    s = rig.joints.read().copy()
+    tau = np.zeros(5)
+
+    def cycle(k: int, stamp_periods: int, step: float) -> bool:
+        s.stamp_ns = round(stamp_periods * PERIOD * 1e9)
+        s.q = s.q + 1e-6  # a live sensor
+        mon.check_state(s)
+        tau[0] += step
+        return mon.check_command(k, tau, s.q, None)
+
+    assert not cycle(0, 0, 100.0)  # the first controller cycle: no previous output, nothing to judge
+    assert not cycle(1, 1, 0.9 * jump)
+    assert cycle(2, 2, 1.1 * jump) and mon.hits[0].cause is Cause.TORQUE_RATE
+    assert not cycle(3, 6, 3.9 * jump)  # after a skip-ahead of 4 periods the same change is no jump
+    assert cycle(4, 7, 1.1 * jump)

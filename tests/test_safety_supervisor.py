@@ -97,8 +97,10 @@ def test_reset_refused_while_estop_input_pressed_then_accepted(robot: RobotModel
 def test_reset_refused_while_the_stop_decelerates(robot: RobotModel) -> None:
     rig = Rig(robot)
     rig.plant.dq[3] = 2.0  # moving fast
-    rig.step()
-    rig.sup.fire(Event.FAULT, "test", "drill")  # a category-2 fault stop (the pending reaction)
+    q_ref = Q0.copy()
+    q_ref[0] += 0.5
+    rig.step(None, q_ref)  # a tracking-error trip: category 2, decelerating from 2 rad/s
+    assert rig.sup.state is RunState.FAULT and rig.sup.category == 2
     rig.step()
     refused = rig.sup.fire(Event.RESET, "test")
     assert not refused.accepted and "decelerating" in refused.reason
