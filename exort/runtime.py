@@ -20,8 +20,9 @@ simulation may pass a ``PassThroughSupervisor`` (always CONTROL, peak-torque cla
 
 With a ``SafetySupervisor`` the loop also drives its run states: ``run`` fires ARM (ARMING -> HOLD after
 the start-up checks), then START once in HOLD; the reference is (re)planned from the measured state
-whenever RUNNING is entered again (``verdict.entered``: after a pause or a re-arm), with the reference's
-``resume(q, dq)`` when it has one (else ``start``); a finished reference fires STOP (category 2: at rest,
+whenever RUNNING is entered again (``verdict.entered``: after a pause or a re-arm) the loop first plays
+an ``exort.resume.CatchUp`` move from the measured state onto the reference's frozen state (patient
+limits), then the reference continues where it was; a finished reference fires STOP (category 2: at rest,
 held) and the run ends in HOLD; ``request_stop`` (Ctrl-C, SIGTERM) queues STOP and the run ends once
 at rest; a stored exception of a watched worker goes to the supervisor's ``BackgroundFaults`` (a
 fault). A latched ESTOP / FAULT waits for an operator reset under the real-time policy; under
@@ -56,6 +57,7 @@ import numpy as np
 
 from exort.controllers.base import Controller
 from exort.model import RobotModel
+from exort.resume import CatchUp
 from exort.scheduler import Scheduler
 from exort.telemetry.ring import ACTIONS, PHASES, WRITE_STATUSES, Ring, loop_layout, run_state_code
 from exort.trajectory.reference import Reference, ReferenceSource
@@ -201,9 +203,16 @@ class ControlLoop:
         self._started = False
         self._fresh_ref = False
         self._reported: set[int] = set()  # watched workers whose error went to the supervisor
+        patient = getattr(getattr(reference, "session", None), "patient", None)
+        lim = getattr(patient, "limits", None)
+        self._catchup = CatchUp(self.n, *(
+            (lim.velocity, lim.acceleration, lim.jerk) if lim is not None
+            else (0.3 * robot.velocity_limit, np.full(self.n, 2.0), np.full(self.n, 20.0))
+        ))
 
         state = joints.read()
         self.ref = reference.start(state.q, state.dq)
+        self._control_ref = self.ref  # the last reference the controller tracked (frozen while stopped)
         controller.reset(state, self.ref)
         self.state = state
         self._hold_ref = Reference.hold(self.ref.q)
@@ -302,7 +311,11 @@ class ControlLoop:
         elif action is Action.CONTROL:
             if self._action is not Action.CONTROL and safety is None:
                 self.controller.reset(state, self.ref)
-            ref = self.ref if first or self._fresh_ref else self.reference.next(dt)
+            if self._catchup.done:
+                ref = self.ref if first or self._fresh_ref else self.reference.next(dt)
+                self._control_ref = ref
+            else:  # back onto the frozen reference first
+                ref = self._catchup.next(dt)
             self._fresh_ref = False
             t3 = clock()
             try:
@@ -347,9 +360,11 @@ class ControlLoop:
             safety.fire(Event.START, "runtime", "session start")
             s = safety.state
         if safety.verdict.entered and s is RunState.RUNNING:
-            if self._started:  # back from a pause or a re-arm: from where the arm is now
-                resume = getattr(self.reference, "resume", None)
-                self.ref = resume(state.q, state.dq) if resume is not None else self.reference.start(state.q, state.dq)
+            if self._started:  # back from a pause or a re-arm: from where the arm is now onto the reference
+                if self._catchup.begin(state.q, state.dq, self._control_ref):
+                    self.ref = self._catchup.next(0.0)
+                else:  # Ruckig refused: start the session over from here
+                    self.ref = self.reference.start(state.q, state.dq)
             self._started = True
             self.controller.reset(state, self.ref)
             self._fresh_ref = True

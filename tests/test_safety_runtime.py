@@ -1,0 +1,82 @@
+"""The supervisor in the real loop (``exort run``'s assembly, lockstep): pause and resume continue the
+session smoothly, a stop request (Ctrl-C / SIGTERM) is a category-2 stop and then a clean exit."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from exort.commands.run import assemble
+from safety.state import RunState
+
+PERIOD = 0.001
+
+
+def test_pause_and_resume_continue_the_session() -> None:
+    run = assemble(fast=True)
+    loop, sup = run.loop, run.supervisor
+    loop.joints.activate()
+    loop.run(max_cycles=1500)  # arm, start, move towards the first posture
+    assert sup.state is RunState.RUNNING
+    sup.request("pause", "test")
+    q_d, e = [], []
+    for _ in range(600):
+        loop.step()
+    assert sup.state is RunState.PAUSED and np.abs(loop.state.dq).max() < 0.02  # decelerated and held
+    sup.request("resume", "test")
+    for _ in range(4000):
+        loop.step()
+        q_d.append(loop.ref.q.copy())
+        e.append(loop.state.q - loop.ref.q)
+    assert sup.state is RunState.RUNNING, [r.message(sup.limits.names) for r in sup.log.records[-3:]]
+    assert not [r for r in sup.log.records if r.kind == "fault"]
+    steps = np.abs(np.diff(np.array(q_d), axis=0)).max()
+    assert steps < sup.limits.velocity_max.max() * PERIOD  # the reference is continuous across the resume
+    assert np.abs(np.array(e)).max() < 0.5 * 0.2  # tracked well inside the tracking-error bound
+    loop.joints.shutdown()
+
+
+def test_stop_request_is_a_category2_stop_then_exit() -> None:
+    run = assemble(fast=True, hold_s=0.2)
+    loop, sup = run.loop, run.supervisor
+    asked = []
+
+    def ctrl_c(lp: object) -> None:
+        if loop.cycle >= 2500 and not asked:
+            asked.append(loop.cycle)
+            loop.request_stop("operator stop (test)")
+
+    outcome = loop.run(on_cycle=ctrl_c, every=1)
+    loop.joints.shutdown()
+    assert outcome == "stopped: operator stop (test)"
+    events = [(r.event, r.after) for r in sup.log.records if r.kind == "transition"]
+    assert ("stop", "STOPPING") in events and ("stopped", "HOLD") in events and events[-1] == ("disable", "SAFE_OFF")
+    stop_cycle = next(r.cycle for r in sup.log.records if r.event == "stopped")
+    assert (stop_cycle - asked[0]) * PERIOD <= 0.3 + 0.01  # at rest within the stop time
+
+
+def test_sigterm_stops_and_exits_cleanly(tmp_path: Path) -> None:
+    summary = tmp_path / "s.json"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "exort", "run", "--fast", "--quiet", "--rerun", "off", "--hold", "0.2",
+         "--json", str(summary), "--out", str(tmp_path / "rec")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    deadline = time.monotonic() + 60
+    while not (tmp_path / "rec" / "events.jsonl").exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    _out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    s = json.loads(summary.read_text())
+    assert s["outcome"] == "stopped: operator stop (SIGTERM)"
+    assert s["safety"]["final_state"] == "SAFE_OFF"
+    kinds = [(e["event"], e["after"]) for e in s["safety"]["events"] if e["kind"] == "transition"]
+    assert ("stop", "STOPPING") in kinds and ("stopped", "HOLD") in kinds
