@@ -6,10 +6,19 @@ Examples::
     exort run --fast --json s.json               # lockstep (as fast as the CPU allows), summary to s.json
     exort run --session reach_to_mouth --patient configs/patients/default.yaml --controller pd_gravity
 
-Ctrl-C asks for a controlled stop: the arm holds its last reference with gravity compensation for
-``hold`` seconds, then the joints are deactivated (brakes) and the summary is printed; a second Ctrl-C
-deactivates at once. Every run leaves a record directory (``--out``, default ``runs/<session>-<time>``)
-with ``meta.json``, ``cycles.csv`` (written while running) and ``summary.json``.
+    exort run --fast --inject push@3.0:elbow_flexion --json s.json   # a fault drill (see exort.inject)
+
+The safety supervisor (``safety.supervisor``, configured by ``--safety``, default
+``configs/safety/default.yaml``) guards every cycle. Ctrl-C or SIGTERM is a category-2 stop (Ruckig
+deceleration within the stop time, then a gravity-compensated hold), held ``hold`` seconds, then the
+joints are disabled (brakes) and the summary is printed; a second Ctrl-C deactivates at once. On a
+terminal the keys p (pause/resume), s (stop), e or space (e-stop) and r (reset) act on the run; under
+the real-time policy ``exort ctl pause|resume|stop|estop|reset|status`` does the same from another
+terminal through an owner-only Unix socket (``--socket``). A latched ESTOP / FAULT waits for a reset
+in real time; under ``--fast`` the run ends once the stop has settled. Every run leaves a record
+directory (``--out``, default ``runs/<session>-<time>``) with ``meta.json``, ``cycles.csv`` (written
+while running), ``events.jsonl`` (the safety event log, fsynced on every fault) and ``summary.json``
+(which includes the event log and, for drills, ``faults_injected``).
 """
 
 from __future__ import annotations
