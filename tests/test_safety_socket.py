@@ -91,3 +91,15 @@ def test_open_directory_is_refused(robot: RobotModel, tmp_path: Path) -> None:
 def test_no_session_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(ExortError, match="no running exort session"):
         send_command("status", tmp_path / "none.sock")
+
+
+def test_exort_ctl_exit_codes(served, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
+    from exort.cli import main
+
+    _, server = served
+    assert main(["ctl", "estop", "--socket", str(server.path)]) == 0
+    assert "RUNNING -> ESTOP" in capsys.readouterr().out
+    assert main(["ctl", "resume", "--socket", str(server.path)]) == 1  # refused while latched
+    assert "not allowed in ESTOP" in capsys.readouterr().out
+    assert main(["ctl", "status", "--socket", str(tmp_path / "nothing.sock")]) == 2
+    assert "exort ctl: error: no running exort session" in capsys.readouterr().err

@@ -15,7 +15,7 @@ COMMANDS = ("pause", "resume", "stop", "estop", "reset", "status")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("command", choices=COMMANDS, help="what to ask the running session")
+    p.add_argument("request", choices=COMMANDS, help="what to ask the running session")
     p.add_argument("--socket", type=Path, default=None,
                    help="control socket (default: $XDG_RUNTIME_DIR/exort/ctl.sock or /tmp/exort-<uid>/ctl.sock)")
     p.add_argument("--json", action="store_true", help="print the raw JSON reply")
@@ -24,10 +24,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from exort.control_socket import send_command
 
-    reply = send_command(args.command, args.socket)
+    reply = send_command(args.request, args.socket)
     if args.json:
         print(json.dumps(reply, indent=2))
-    elif args.command == "status" and reply.get("ok"):
+    elif args.request == "status" and reply.get("ok"):
         status = reply["status"]
         print(f"state {status['state']} (cycle {status['cycle']}, action {status['action']})")
         for key in ("latched_causes", "persisting"):
@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
         if extra:
             print(", ".join(f"{k} {v}" for k, v in extra.items()))
     elif reply.get("ok"):
-        print(f"{args.command}: {reply.get('before')} -> {reply.get('after')}")
+        print(f"{args.request}: {reply.get('before')} -> {reply.get('after')}")
     else:
-        print(f"{args.command} refused: {reply.get('reason')}")
+        print(f"{args.request} refused: {reply.get('reason')}")
     return 0 if reply.get("ok") else 1
