@@ -1,16 +1,20 @@
 """What live telemetry costs the control loop: the same session at 1 kHz, real time, telemetry off and on.
 
 "off": the loop with its session record only (``exort run --rerun off``, minus the flight recorder).
+Both use the default safety config with the overrun-streak monitor disabled (a loaded machine would
+stop some runs and not others).
 "on": the same plus the Rerun writer saving an .rrd and the flight recorder (the default of ``exort run``
 on a headless machine). The modes alternate (off, on, off, on, ...) in one process, so both see the same
 machine. Per mode it prints:
 
-- the cycle's compute time (all phases, from the loop's own per-cycle ``time.*`` channels), median and
-  p99 [µs], and the difference on − off of the medians (target: at most 5 µs);
+- the cycle's compute time (all phases, from the loop's own per-cycle ``time.*`` channels, cycles under
+  control only), median and p99 [µs], and the difference on − off of the medians (target: at most 5 µs);
 - the ``telemetry`` phase alone (the loop's sample + ring push), median [µs];
 - the period jitter p99 [µs] from the scheduler (target: on at most 10 % above off) and the overruns;
-- for "on": rows written and dropped by the Rerun writer (target: 0 dropped at 1 kHz), its CPU share
-  of one core, and its capacity in rows per CPU second (≥ 1000 needed).
+- for "on": rows written and dropped by the Rerun writer (target: 0 dropped at 1 kHz), the CPU share of
+  its forwarding thread in the loop's process and of its writer process, and the writer process's
+  capacity in rows per CPU second (≥ 1000 needed);
+- the median of every phase, to tell telemetry work from CPU contention (which slows every phase).
 
 Run: ``.venv/bin/python bench/bench_telemetry.py [--seconds 10] [--rounds 2]`` (about rounds × 2 ×
 seconds of wall time). The numbers depend on the load the other users of these 2 cores put on them:
@@ -20,6 +24,7 @@ compare the modes of one run, not runs.
 from __future__ import annotations
 
 import argparse
+import re
 import statistics
 import sys
 import tempfile
@@ -34,14 +39,27 @@ from _timing import row
 
 from exort.commands.run import assemble
 from exort.record import SessionRecord
+from exort.safety_config import DEFAULT_SAFETY
 from exort.telemetry.ring import PHASES
 from exort.telemetry.session import SessionTelemetry
 from exort.telemetry.sinks import SinkSpec
 
 
-def one_run(seconds: float, telemetry: bool, folder: Path) -> dict[str, Any]:
+def bench_safety(folder: Path) -> Path:
+    """The default safety config with the overrun-streak monitor out of reach: on a loaded machine it
+    would stop some runs and not others, and a stopped loop does different work."""
+    text = DEFAULT_SAFETY.read_text()
+    text, n = re.subn(r"^(\s+overrun_streak:\s*)\d+", r"\g<1>100000", text, count=1, flags=re.M)
+    if n != 1:
+        raise SystemExit(f"bench: no overrun_streak threshold in {DEFAULT_SAFETY}")
+    path = folder / "bench_safety.yaml"
+    path.write_text(text)
+    return path
+
+
+def one_run(seconds: float, telemetry: bool, folder: Path, safety: Path) -> dict[str, Any]:
     """One real-time run of the default session for ``seconds``; the loop's figures and the writer's."""
-    run = assemble(fast=False)
+    run = assemble(fast=False, safety=str(safety))
     loop = run.loop
     bench = loop.ring.reader("bench")  # the loop's own per-cycle phase times, drained as we go
     record = SessionRecord(loop.ring, folder / "record")
@@ -58,19 +76,24 @@ def one_run(seconds: float, telemetry: bool, folder: Path) -> dict[str, Any]:
     lay = loop.layout
     cols = [lay.channel(f"time.{p}").offset for p in PHASES]
     tel_col = lay.channel("time.telemetry").offset
+    act_col = lay.channel("action").offset
     compute: list[np.ndarray] = []
     tel_phase: list[np.ndarray] = []
+    phases: list[np.ndarray] = []
 
     def collect(_: object) -> None:
         rows, _dropped = bench.drain()
         if len(rows) > 1:
-            # time.telemetry of row k is the previous cycle's: pair it with the previous row's other phases
-            compute.append(rows[:-1, cols[:-1]].sum(axis=1) + rows[1:, tel_col])
-            tel_phase.append(rows[1:, tel_col])
+            # time.telemetry of row k is the previous cycle's: pair it with the previous row's other phases;
+            # only cycles under control (a stopped loop does less work and would skew the comparison)
+            ctl = rows[:-1, act_col] == 0.0
+            compute.append((rows[:-1, cols[:-1]].sum(axis=1) + rows[1:, tel_col])[ctl])
+            tel_phase.append(rows[1:, tel_col][ctl])
+            phases.append(rows[:-1, cols][ctl])
 
     cycles = round(seconds * run.rate_hz)
     try:
-        loop.run(max_cycles=cycles, on_cycle=collect, every=200)
+        outcome = loop.run(max_cycles=cycles, on_cycle=collect, every=200)
     finally:
         loop.joints.shutdown()
         record.close()
@@ -79,8 +102,11 @@ def one_run(seconds: float, telemetry: bool, folder: Path) -> dict[str, Any]:
     stats = loop.scheduler.stats.summary()
     c = np.concatenate(compute)[100:] * 1e6  # skip the start-up cycles
     out: dict[str, Any] = {
+        "outcome": outcome,
+        "control_cycles": int(c.size),
         "compute_us": c,
         "telemetry_us": np.concatenate(tel_phase)[100:] * 1e6,
+        "phases_us": np.concatenate(phases)[100:] * 1e6,
         "jitter_p99_us": stats["jitter_s"]["p99"] * 1e6,
         "overruns": stats["overruns"],
         "cycles": stats["cycles"],
@@ -99,15 +125,17 @@ def main() -> None:
     args = ap.parse_args()
     results: dict[bool, list[dict[str, Any]]] = {False: [], True: []}
     with tempfile.TemporaryDirectory() as tmp:
+        safety = bench_safety(Path(tmp))
         for r in range(args.rounds):
             for mode in (False, True):
                 folder = Path(tmp) / f"r{r}-{'on' if mode else 'off'}"
                 folder.mkdir()
                 t0 = time.perf_counter()
-                res = one_run(args.seconds, mode, folder)
-                print(f"  round {r + 1}, telemetry {'on ' if mode else 'off'}: {res['cycles']} cycles in "
-                      f"{time.perf_counter() - t0:.1f} s, jitter p99 {res['jitter_p99_us']:.1f} µs, "
-                      f"overruns {res['overruns']}", file=sys.stderr)
+                res = one_run(args.seconds, mode, folder, safety)
+                print(f"  round {r + 1}, telemetry {'on ' if mode else 'off'}: {res['cycles']} cycles "
+                      f"({res['control_cycles']} under control) in {time.perf_counter() - t0:.1f} s, "
+                      f"jitter p99 {res['jitter_p99_us']:.1f} µs, overruns {res['overruns']}, {res['outcome']}",
+                      file=sys.stderr)
                 results[mode].append(res)
     med: dict[bool, float] = {}
     jit: dict[bool, float] = {}
@@ -123,6 +151,8 @@ def main() -> None:
         print(row("cycle compute, p99", float(np.percentile(c, 99)), "µs"))
         print(row("telemetry phase (sample + push), median", float(np.median(
             np.concatenate([x["telemetry_us"] for x in rs]))), "µs"))
+        per_phase = np.median(np.concatenate([x["phases_us"] for x in rs]), axis=0)
+        print("  phase medians [µs]: " + ", ".join(f"{p} {v:.1f}" for p, v in zip(PHASES, per_phase, strict=True)))
         print(row("period jitter p99 (median of runs)", jit[mode], "µs"))
         print(row("overruns (total)", float(sum(x["overruns"] for x in rs)), ""))
         if mode:
@@ -133,9 +163,11 @@ def main() -> None:
             wall = sum(x["wall_s"] for x in rs)
             print(row("Rerun writer rows written", float(rows), ""))
             print(row("Rerun writer rows dropped", float(dropped), "", "target 0"))
-            print(row("Rerun writer CPU share of one core", 100 * cpu / wall, "%"))
-            print(row("Rerun writer wall share (incl. GIL waits)", 100 * busy / wall, "%"))
-            print(row("Rerun writer capacity", rows / cpu if cpu else float("nan"), "rows/s",
+            child = sum(float(x["writer"].get("child_cpu_s", 0.0)) for x in rs)
+            print(row("forwarder thread CPU share of one core", 100 * cpu / wall, "%", "(in the loop's process)"))
+            print(row("forwarder wall share (incl. GIL waits)", 100 * busy / wall, "%"))
+            print(row("writer process CPU share of one core", 100 * child / wall, "%", "(incl. start-up)"))
+            print(row("writer process capacity", rows / child if child else float("nan"), "rows/s",
                       "per CPU second (1000 needed)"))
     print("on − off")
     print(row("cycle compute median added", med[True] - med[False], "µs", "target ≤ 5"))

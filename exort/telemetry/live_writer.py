@@ -5,8 +5,9 @@ loop's process that work would hold the GIL the loop needs to wake up on time; i
 does not. So the loop's process only does, at 10 Hz, in a background thread: ``RingReader.drain`` (a
 copy), the new safety events (``events.EventFeed``), the CAN counters, and one ``Connection.send`` of
 the block (pickled numpy, a memory copy; the write releases the GIL). The child (``multiprocessing``
-"spawn") opens the sinks (``sinks.open_recording``: spawn / connect / serve / save), logs the static
-content and feeds every block to a ``RerunLogger``.
+"spawn", at nice +10 so that it gives way to the loop when both want a CPU) opens the sinks
+(``sinks.open_recording``: spawn / connect / serve / save), logs the static content and feeds every block
+to a ``RerunLogger``.
 
 Nothing blocks the loop. If the child falls behind, the pipe fills, the drain thread waits in ``send``,
 the ring overwrites the oldest rows and ``drain`` counts them (``summary()["dropped"]``). If the child
@@ -19,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import multiprocessing.connection
+import os
 import threading
 import time
 from dataclasses import dataclass, field
@@ -34,6 +36,7 @@ from hal.errors import ConfigError, ExortError
 
 START_TIMEOUT_S = 60.0  # importing Rerun in the child takes about 1 s, much more on a loaded machine
 CLOSE_TIMEOUT_S = 60.0
+WRITER_NICE = 10  # the writer process yields the CPU to the control loop when both want it
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,7 @@ class LiveSpec:
 def _child_main(conn: multiprocessing.connection.Connection, spec: LiveSpec) -> None:
     """The writer process: open the sinks, then log every block until "close"."""
     try:
+        os.nice(WRITER_NICE)
         from exort.telemetry.blueprint import default_blueprint
         from exort.telemetry.entities import plan_groups
         from exort.telemetry.rerun_writer import RerunLogger
