@@ -90,16 +90,17 @@ def _scheduler_rate_agrees(top: Section, rate: float) -> None:
                                      "control loop must run at the SYNC rate")
 
 
-def can_joints(path: str | Path, joint_names: list[str], *, can_log: str | Path | None = None,
-               clock: str = "wall") -> Any:
-    """The ``CanMotorInterface`` of a deploy config, for ``exort run --backend can_motor``.
+def can_joints(path: str | Path, robot: Any, *, can_log: str | Path | None = None, clock: str = "wall") -> Any:
+    """The ``CanMotorInterface`` of a deploy config for ``robot`` (anything with ``joint_names``), for
+    ``exort run --backend can_motor``. Refuses a config whose bus load does not fit.
 
     ``can_log``: capture every frame to this .asc/.blf/.log file while the interface is configured.
     """
     from drivers.can_motor.master import CanMotorInterface
 
-    config = load_deploy(path, joint_names=joint_names)
-    return CanMotorInterface(config, joint_names, clock=clock, can_log=can_log)  # type: ignore[arg-type]
+    names = list(robot.joint_names)
+    config = load_deploy(path, joint_names=names)
+    return CanMotorInterface(config, names, clock=clock, can_log=can_log)  # type: ignore[arg-type]
 
 
 def _bus(sec: Section) -> BusConfig:

@@ -84,3 +84,13 @@ def test_joint_order_must_match_the_robot(robot: object) -> None:
     names = ["shoulder_abduction", "shoulder_flexion", "shoulder_rotation", "elbow_flexion", "forearm_pronation"]
     with pytest.raises(ConfigError, match="same names, same order"):
         load_deploy(DEPLOY / "exo5_virtual.yaml", joint_names=names)
+
+
+def test_can_joints_builds_the_driver_and_refuses_an_overloaded_bus(robot: object) -> None:
+    from exort.deploy_config import can_joints
+
+    joints = can_joints(DEPLOY / "exo5_virtual.yaml", robot)
+    assert joints.joint_names == robot.joint_names and joints.period_s == pytest.approx(0.002)  # type: ignore[attr-defined]
+    joints.shutdown()
+    with pytest.raises(ConfigError, match="exceeds the allowed 70%"):
+        can_joints(DEPLOY / "exo5_vcan_1khz.yaml", robot)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import can
@@ -32,7 +33,9 @@ def test_emulate_with_a_fault_and_a_capture(robot: RobotModel, tmp_path: Path, s
     thread = threading.Thread(target=lambda: result.append(main(args)))
     thread.start()
     time.sleep(0.5)  # the emulator has booted its drives
-    drv = CanMotorInterface(cfg)
+    # heartbeat timing has its own tests; on a loaded machine a 100 ms stall must not quick-stop the drives
+    drv = CanMotorInterface(replace(cfg, master=replace(cfg.master, drive_consumer_ms=2000),
+                                    drives=tuple(replace(d, heartbeat_timeout_ms=2000) for d in cfg.drives)))
     faulted_at = None
     try:
         drv.configure()
