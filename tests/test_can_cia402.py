@@ -152,3 +152,7 @@ def test_emcy_decoding() -> None:
     reset = emcy.decode_emcy(3, bytes(8), 0.0)
     assert reset is not None and reset.is_reset
     assert emcy.decode_emcy(3, frame[:7], 0.0) is None  # wrong DLC: malformed
+
+
+def test_lookup_table_agrees_with_the_mask_table_for_every_statusword() -> None:
+    assert all(cia402.decode_statusword(w) is cia402._decode_by_masks(w) for w in range(0x10000))

@@ -78,12 +78,20 @@ CW_FAULT_RESET: Final = 1 << 7
 CW_HALT: Final = 1 << 8
 
 
-def decode_statusword(statusword: int) -> State | None:
-    """The state that a statusword reports, or None for a bit pattern no state has."""
+def _decode_by_masks(statusword: int) -> State | None:
     for mask, value, state in STATUSWORD_STATES:
         if statusword & mask == value:
             return state
     return None
+
+
+#: the (mask, value) table evaluated once for every combination of the state bits 0-6
+_DECODED: Final[tuple[State | None, ...]] = tuple(_decode_by_masks(bits) for bits in range(0x80))
+
+
+def decode_statusword(statusword: int) -> State | None:
+    """The state that a statusword reports, or None for a bit pattern no state has (one table look-up)."""
+    return _DECODED[statusword & 0x7F]
 
 
 class Command(enum.Enum):
