@@ -9,7 +9,8 @@ push               from TIME a hand pushes JOINT out of the patient's range: a s
                    limit, which lets go 0.1 rad beyond the trip point
 freeze             from TIME for 0.5 s the joint interface repeats its last sample (same values, same
                    stamp), as a stalled driver would
-overrun            from TIME for 0.2 s every cycle sleeps 1.5 control periods. Under the real-time
+overrun            from TIME for 0.2 s every cycle sleeps 2.5 control periods (more than 2, so each
+                   one runs past the next release even after a skip-ahead). Under the real-time
                    scheduler the scheduler itself sees the overruns; under lockstep (no deadlines) the
                    drill reports those cycles as late
 controller_exception  from TIME the controller raises
@@ -59,7 +60,7 @@ EXPECTED: dict[str, frozenset[Cause]] = {
 
 PUSH_STIFFNESS, PUSH_DAMPING, PUSH_SPEED, PUSH_BEYOND = 3000.0, 30.0, 0.5, 0.1
 HOLD_STIFFNESS, HOLD_DAMPING, SATURATE_S, SATURATE_FACTOR = 2000.0, 30.0, 1.0, 2.5
-FREEZE_S, OVERRUN_S, OVERRUN_FACTOR = 0.5, 0.2, 1.5
+FREEZE_S, OVERRUN_S, OVERRUN_FACTOR = 0.5, 0.2, 2.5
 
 
 @dataclass

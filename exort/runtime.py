@@ -26,7 +26,8 @@ limits), then the reference continues where it was; a finished reference fires S
 held) and the run ends in HOLD; ``request_stop`` (Ctrl-C, SIGTERM) queues STOP and the run ends once
 at rest; a stored exception of a watched worker goes to the supervisor's ``BackgroundFaults`` (a
 fault). A latched ESTOP / FAULT waits for an operator reset under the real-time policy; under
-lockstep (nobody to reset it) the run ends once the stop is settled. ``hold_s`` is held at the end.
+lockstep (nobody to reset it) and in a fault drill the run ends once the stop is settled. ``hold_s`` is
+held at the end.
 A fault drill (``exort.inject.FaultDrill``) hooks in at ``tick`` / ``sensor`` / ``late``.
 
 A controller that raises is reported with ``supervisor.controller_failed(exc)`` and ``limit(None)`` is
@@ -291,7 +292,7 @@ class ControlLoop:
         if drill is not None:
             state = drill.sensor(state)
         t1 = clock()
-        late = periods > 1 or (drill is not None and drill.late())
+        late = (drill is not None and drill.late()) or periods > 1  # the drill's slow cycle runs every time
         verdict = self.supervisor.check(self.cycle, state, overrun=late)
         if safety is not None:
             self._follow(safety, state)
@@ -375,7 +376,8 @@ class ControlLoop:
             s = safety.state
         if self._stop_cycles_left < 0 and safety.settled and (
             (self._exit_requested and s in (RunState.HOLD, RunState.SAFE_OFF, RunState.IDLE))
-            or ((s in LATCHED or s is RunState.SAFE_OFF) and (self._exit_requested or self.scheduler.lockstep))
+            or ((s in LATCHED or s is RunState.SAFE_OFF)
+                and (self._exit_requested or self.scheduler.lockstep or self.drill is not None))
         ):
             self._stop_cycles_left = max(1, round(self.hold_s / self.period_s))
 

@@ -53,7 +53,7 @@ from safety.limiter import CommandLimiter
 from safety.limits import Check, LimitSet
 from safety.monitors import BackgroundFaults, Hit, Monitors, MonitorSettings
 from safety.reactions import Cause, Reaction, check_reactions
-from safety.state import Event, RunState, RunStateMachine, Transition
+from safety.state import TRANSITIONS, Event, RunState, RunStateMachine, Transition
 from safety.verdict import Action, StopLaw, Verdict
 
 
@@ -317,6 +317,8 @@ class SafetySupervisor:
         worst_cause = ""
         warnings: set[Cause] = set()
         mono, wall = EventLog.stamp()
+        before = self.machine.state
+        fault_after = TRANSITIONS.get((before, Event.FAULT), before)
         for hit in hits:
             reaction = self.reactions[hit.cause]
             if reaction is Reaction.WARN and command:
@@ -325,7 +327,7 @@ class SafetySupervisor:
                     continue
             self.log.record(EventRecord(
                 WARNING if reaction is Reaction.WARN else FAULT, self.cycle, mono, wall,
-                self.machine.state, self.machine.state, cause=hit.cause.value, source="monitor",
+                before, before if reaction is Reaction.WARN else fault_after, cause=hit.cause.value, source="monitor",
                 reaction=reaction.value, joint=hit.joint, value=hit.value, limit=hit.limit, check=hit.check,
                 detail=hit.detail,
                 q=None if state is None else state.q.copy(), dq=None if state is None else state.dq.copy(),
