@@ -1,8 +1,7 @@
 """What live telemetry costs the control loop: the same session at 1 kHz, real time, telemetry off and on.
 
 "off": the loop with its session record only (``exort run --rerun off``, minus the flight recorder).
-Both use the default safety config with the overrun-streak monitor disabled (a loaded machine would
-stop some runs and not others).
+Both run the loop with a pass-through supervisor (``one_run``), so every cycle is under control.
 "on": the same plus the Rerun writer saving an .rrd and the flight recorder (the default of ``exort run``
 on a headless machine). The modes alternate (off, on, off, on, ...) in one process, so both see the same
 machine. Per mode it prints:
@@ -24,7 +23,6 @@ compare the modes of one run, not runs.
 from __future__ import annotations
 
 import argparse
-import re
 import statistics
 import sys
 import tempfile
@@ -39,28 +37,23 @@ from _timing import row
 
 from exort.commands.run import assemble
 from exort.record import SessionRecord
-from exort.safety_config import DEFAULT_SAFETY
+from exort.runtime import ControlLoop
 from exort.telemetry.ring import PHASES
 from exort.telemetry.session import SessionTelemetry
 from exort.telemetry.sinks import SinkSpec
+from safety.verdict import PassThroughSupervisor
 
 
-def bench_safety(folder: Path) -> Path:
-    """The default safety config with the overrun-streak monitor out of reach: on a loaded machine it
-    would stop some runs and not others, and a stopped loop does different work."""
-    text = DEFAULT_SAFETY.read_text()
-    text, n = re.subn(r"^(\s+overrun_streak:\s*)\d+", r"\g<1>100000", text, count=1, flags=re.M)
-    if n != 1:
-        raise SystemExit(f"bench: no overrun_streak threshold in {DEFAULT_SAFETY}")
-    path = folder / "bench_safety.yaml"
-    path.write_text(text)
-    return path
+def one_run(seconds: float, telemetry: bool, folder: Path) -> dict[str, Any]:
+    """One real-time run of the default session for ``seconds``; the loop's figures and the writer's.
 
-
-def one_run(seconds: float, telemetry: bool, folder: Path, safety: Path) -> dict[str, Any]:
-    """One real-time run of the default session for ``seconds``; the loop's figures and the writer's."""
-    run = assemble(fast=False, safety=str(safety))
-    loop = run.loop
+    The loop gets a pass-through supervisor: on a loaded machine the safety monitors (overrun streak,
+    tracking error after a VM stall) stop some runs and not others, and a stopped loop does other work.
+    """
+    built = assemble(fast=False)
+    run = built
+    loop = ControlLoop(built.loop.joints, built.loop.controller, built.loop.reference,
+                       PassThroughSupervisor(built.loop.robot.torque_peak), built.loop.robot, built.loop.scheduler)
     bench = loop.ring.reader("bench")  # the loop's own per-cycle phase times, drained as we go
     record = SessionRecord(loop.ring, folder / "record")
     record.start({"session": run.session.name})
@@ -125,13 +118,12 @@ def main() -> None:
     args = ap.parse_args()
     results: dict[bool, list[dict[str, Any]]] = {False: [], True: []}
     with tempfile.TemporaryDirectory() as tmp:
-        safety = bench_safety(Path(tmp))
         for r in range(args.rounds):
             for mode in (False, True):
                 folder = Path(tmp) / f"r{r}-{'on' if mode else 'off'}"
                 folder.mkdir()
                 t0 = time.perf_counter()
-                res = one_run(args.seconds, mode, folder, safety)
+                res = one_run(args.seconds, mode, folder)
                 print(f"  round {r + 1}, telemetry {'on ' if mode else 'off'}: {res['cycles']} cycles "
                       f"({res['control_cycles']} under control) in {time.perf_counter() - t0:.1f} s, "
                       f"jitter p99 {res['jitter_p99_us']:.1f} µs, overruns {res['overruns']}, {res['outcome']}",
