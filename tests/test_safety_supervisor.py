@@ -192,3 +192,18 @@ def test_random_controller_outputs_never_exceed_torque_or_rate_limits(
         assert (np.abs(c.command) <= peak).all()
         assert (np.abs(c.command - last) <= step * (1 + 1e-9)).all(), (c.cycle, c.command, last)
         last = c.command
+
+
+def test_estop_configured_as_category1_decelerates_then_brakes(robot: RobotModel) -> None:
+    rig = Rig(robot, reactions={Cause.ESTOP: Reaction.STOP1})
+    rig.plant.dq[3] = 1.5  # the elbow moving
+    rig.step()
+    at = rig.k
+    rig.sup.request("estop", "test")
+    rig.run(400)
+    assert rig.history[at].action is Action.STOP and not rig.history[at].brake  # decelerating first
+    k_brake = next(c.cycle for c in rig.history if c.brake and c.cycle >= at)
+    assert (k_brake - at) * PERIOD <= 0.3
+    assert abs(rig.history[k_brake - 1].dq[3]) < 0.02  # at rest when the brakes engage
+    assert all(c.brake and (c.command == 0).all() for c in rig.history[k_brake:])
+    assert rig.sup.state is RunState.ESTOP
