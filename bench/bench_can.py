@@ -46,10 +46,14 @@ def bring_up(k: int) -> float:
     cfg = load_deploy("exo5_virtual").replace_bus(channel=f"bench-up-{k}")
     emu = build_emulator(cfg, plant(), clock="sync", q0=Q0).start()
     drv = CanMotorInterface(cfg, clock="lockstep")
+    hold = JointCommand(load_robot().gravity(Q0))
     try:
         t = time.perf_counter()
         drv.configure()
-        drv.activate()
+        drv.activate()  # up to SWITCHED ON; enable operation goes out with the first command
+        while set(drv.drive_states().values()) != {"OPERATION ENABLED"}:
+            drv.write(hold)
+            drv.read()
         return time.perf_counter() - t
     finally:
         drv.shutdown()
