@@ -353,6 +353,8 @@ class SafetySupervisor:
         if after is RunState.IDLE or after is RunState.SAFE_OFF:
             self._mode, self.category = _Mode.BRAKE, -1
             self._resume_after_arming = False
+            if event is Event.RESET:
+                self.verdict.cause = ""
         elif after is RunState.RUNNING:
             self._mode, self.category = _Mode.CONTROL, -1
         elif after is RunState.ARMING:
