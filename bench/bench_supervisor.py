@@ -93,9 +93,22 @@ def main() -> None:
         i[0] = 0
         results.append((label, median_us(fn, repeats=N_STATES - 400, warmup=200)))
     assert sup.state is RunState.RUNNING, f"the benchmark left RUNNING: {sup.state}, {sup.machine.causes}"
+
+    # the other path: a category-2 hold, where limit(None) runs the stop law (gravity, PD) and the limiter
+    sup.fire(Event.PAUSE)
+
+    def holding() -> None:
+        j = i[0] % N_STATES
+        i[0] += 1
+        sup.check(j, states[j])
+        sup.limit(None)
+
+    i[0] = 0
+    hold_us = median_us(holding, repeats=N_STATES - 400, warmup=400)
     print("supervisor cost per cycle, 5 joints (median of single calls)")
     for label, value in results:
         print(row(label, value, "µs", "target ≤ 15 µs" if label.startswith("Safety") else "baseline"))
+    print(row("SafetySupervisor in a stop (stop law + limit)", hold_us, "µs", "replaces the controller"))
 
 
 if __name__ == "__main__":
