@@ -80,7 +80,7 @@ def _child_main(conn: multiprocessing.connection.Connection, spec: LiveSpec) -> 
         logger = RerunLogger(rec, spec.layout, robot=robot, exercise_names=spec.exercise_names,
                              yield_gil=False, bus_fields=spec.bus_fields)
         logger.log_static()
-        conn.send(("ready",))
+        conn.send(("ready", {"child_startup_cpu_s": round(time.process_time(), 6)}))
         while True:
             msg = conn.recv()
             if msg[0] == "close":
@@ -165,7 +165,9 @@ class RerunWriter:
             self._process.kill()
             raise ExortError(f"the Rerun writer process did not start within {START_TIMEOUT_S:g} s")
         msg = self._recv()
-        if msg[0] != "ready":
+        if msg[0] == "ready":
+            self._child_summary.update(msg[1])
+        else:
             self._process.join(5.0)
             if msg[2]:
                 raise ConfigError(str(msg[1]))
@@ -238,7 +240,7 @@ class RerunWriter:
         msg = self._recv()
         if msg[0] == "error":
             raise ExortError(f"Rerun writer process failed: {msg[1]}")
-        self._child_summary = dict(msg[1])
+        self._child_summary.update(msg[1])
 
     def _recv(self) -> tuple[Any, ...]:
         try:

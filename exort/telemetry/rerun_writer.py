@@ -294,7 +294,7 @@ def write_rrd(
 ) -> None:
     """Rows (and optional events) as an .rrd with the default blueprint; ``progress(rows_done)`` after
     each block."""
-    rec = rr.RecordingStream("exort", recording_id=recording_id)
+    rec = rr.RecordingStream("exort", recording_id=recording_id, batcher_config=rr.ChunkBatcherConfig.NEVER())
     rec.set_sinks(rr.FileSink(str(path)), default_blueprint=default_blueprint(plan_groups(layout),
                                                                               robot=robot is not None))
     logger = RerunLogger(rec, layout, robot=robot, exercise_names=exercise_names)

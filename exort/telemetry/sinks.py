@@ -139,7 +139,8 @@ def open_recording(
         return None
     import rerun as rr
 
-    rec = rr.RecordingStream(application_id, recording_id=recording_id)
+    # the writer sends ready-made column batches: Rerun's own re-batching would only double the CPU cost
+    rec = rr.RecordingStream(application_id, recording_id=recording_id, batcher_config=rr.ChunkBatcherConfig.NEVER())
     sinks: list[rr.GrpcSink | rr.GrpcServerSink | rr.FileSink] = []
     urls: set[str] = set()  # spawn and connect to the same viewer are one sink
     for s in specs:
