@@ -3,8 +3,10 @@
 Two checks per cycle, both vectorised over the joints:
 
 - ``check_state(state, overrun)`` on the measured state: non-finite q/q̇; position outside the mechanical
-  limits; outside the patient's range of motion (+ soft margin) *and moving further out* (so an arm that
-  came to rest just outside may be brought back); over-speed; drive flags (DRIVE_FAULT, COMM_LOST); a
+  limits; outside the patient's range of motion (+ soft margin) for the first time, or moving further
+  out (> ``rom_outward_velocity``), or ``ROM_RATCHET`` further out than at the joint's last trip — so an
+  arm that came to rest outside may be reset and brought back, while a slow push out is still caught;
+  over-speed; drive flags (DRIVE_FAULT, COMM_LOST); a
   stale state (the same stamp, the STALE flag, or a frozen sensor: q bit-identical while q̇ says it
   moves) for ``stale_cycles`` cycles in a row; ``overrun_streak`` late cycles in a row; an exception
   stored by a background thread (``BackgroundFaults``).
@@ -40,6 +42,8 @@ from safety.limits import Check, LimitSet
 from safety.reactions import Cause
 
 _FAULT_FLAGS = np.uint32(JointStatus.DRIVE_FAULT | JointStatus.COMM_LOST)
+#: a joint held outside its range trips again once it is pushed this much further out [rad]
+ROM_RATCHET = 0.02
 _STALE_FLAG = np.uint32(JointStatus.STALE)
 
 
@@ -143,6 +147,8 @@ class Monitors:
         self.hits: list[Hit] = []  # the trips of the latest check (new list only on a trip)
         self.present: set[Cause] = set()  # causes whose condition held in the latest cycle
         self._pairs: set[tuple[Cause, int]] = set()  # (cause, joint) conditions of the latest cycle
+        self._rom_reached = np.full(n, -ROM_RATCHET)  # the excursion at the last range-of-motion trip [rad]
+        self._rom_dirty = False
         self._no_hits: list[Hit] = []
 
     def reset(self) -> None:
@@ -155,6 +161,7 @@ class Monitors:
         self._saturating = False
         self._pairs = set()
         self.present = set()
+        self._rom_reached[:] = -ROM_RATCHET
 
     # ---- measured state -------------------------------------------------------------------------------
     def check_state(self, state: JointState, overrun: bool = False) -> bool:
@@ -195,6 +202,9 @@ class Monitors:
             and self.background.first is None
             and not self.present
         ):
+            if self._rom_dirty:  # every joint is back inside its range: the ratchet starts over
+                self._rom_reached[:] = -ROM_RATCHET
+                self._rom_dirty = False
             self.hits = self._no_hits
             return False
         return self._state_slow_path(state, finite, status_bad)
@@ -264,10 +274,16 @@ class Monitors:
                 bound = lim.position_max[j] if q[j] > lim.position_max[j] else lim.position_min[j]
                 found.append(Hit(Cause.POSITION_LIMIT, int(j), float(q[j]), float(bound), Check.HARD_LIMIT))
             v_out = self.settings.rom_outward_velocity
-            out_hi = (q > lim.rom_hi) & (dq > v_out)
-            out_lo = (q < lim.rom_lo) & (dq < -v_out)
-            for j in np.flatnonzero(out_hi | out_lo):
-                bound = lim.rom_hi[j] if out_hi[j] else lim.rom_lo[j]
+            above = q - lim.rom_hi
+            excursion = np.maximum(above, lim.rom_lo - q)  # > 0: beyond the trip point [rad]
+            moving_out = np.where(above > 0, dq > v_out, dq < -v_out)
+            out = (excursion > 0) & (moving_out | (excursion > self._rom_reached + ROM_RATCHET))
+            self._rom_reached = np.where(
+                excursion <= 0, -ROM_RATCHET, np.where(out, np.maximum(self._rom_reached, excursion), self._rom_reached)
+            )
+            self._rom_dirty = bool((excursion > 0).any())
+            for j in np.flatnonzero(out):
+                bound = lim.rom_hi[j] if above[j] > 0 else lim.rom_lo[j]
                 found.append(Hit(Cause.POSITION_ROM, int(j), float(q[j]), float(bound), Check.ROM))
             for j in np.flatnonzero(np.abs(dq) > lim.velocity_max):
                 found.append(Hit(Cause.OVERSPEED, int(j), float(dq[j]), float(lim.velocity_max[j]), Check.OVERSPEED))

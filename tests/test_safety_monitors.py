@@ -365,3 +365,30 @@ def test_torque_rate_is_judged_over_the_time_between_samples(robot: RobotModel) 
     assert cycle(2, 2, 1.1 * jump) and mon.hits[0].cause is Cause.TORQUE_RATE
     assert not cycle(3, 6, 3.9 * jump)  # after a skip-ahead of 4 periods the same change is no jump
     assert cycle(4, 7, 1.1 * jump)
+
+
+def test_slow_push_out_of_range_is_caught_and_ratchets(robot: RobotModel) -> None:
+    """Creeping out below the outward-velocity threshold still trips on leaving the range, and again
+    each ROM_RATCHET further out; coming to rest outside does not (so a reset is possible)."""
+    from safety.monitors import ROM_RATCHET
+
+    rig = Rig(robot, arm=False)
+    s = rig.joints.read().copy()
+    hi = rig.limits.rom_hi[3]
+    trips = []
+    for k in range(400):  # 0.005 rad/s is far below rom_outward_velocity: a slow push
+        s.stamp_ns = k * 1_000_000
+        s.q = Q0.copy()
+        s.q[3] = hi - 0.01 + 0.0002 * k
+        s.dq = np.zeros(5)
+        s.dq[3] = 0.005
+        if rig.sup.monitors.check_state(s) and any(h.cause is Cause.POSITION_ROM for h in rig.sup.monitors.hits):
+            trips.append(k)
+    first = int(np.ceil(0.01 / 0.0002))
+    assert trips[0] in (first, first + 1)
+    assert len(trips) >= 2 and 0.0002 * (trips[1] - trips[0]) == pytest.approx(ROM_RATCHET, abs=0.0005)
+    s.dq[3] = 0.0  # at rest outside: no trip, and no longer a present cause (a reset is possible)
+    s.stamp_ns += 1_000_000
+    rig.sup.monitors.check_state(s)
+    assert all(h.cause is not Cause.POSITION_ROM for h in rig.sup.monitors.hits)
+    assert Cause.POSITION_ROM not in rig.sup.monitors.present
