@@ -219,8 +219,8 @@ class SafetySupervisor:
                 self._react(self.monitors.hits, command=True)
             elif self._warning:
                 self._warning.clear()
-            if self._mode is _Mode.CONTROL:
-                return self.limiter.limit(tau)  # type: ignore[arg-type]  # tau is not None here
+            if self._mode is _Mode.CONTROL and tau is not None:
+                return self.limiter.limit(tau)
             self._publish()
         if self._mode is _Mode.STOP_LAW:
             tau_stop = self.stop_law.update(state)
