@@ -16,15 +16,15 @@ overrun            from TIME for 0.2 s every cycle sleeps 2.5 control periods (m
 controller_exception  from TIME the controller raises
 estop              at TIME an e-stop request (as from ``exort ctl estop``)
 saturate           from TIME for 1 s the patient holds JOINT where it is (a spasm: a stiff spring,
-                   2000 N·m/rad, 30 N·m·s/rad) and the controller's output on JOINT ramps (at the torque-rate limit, so
-                   no torque-rate jump) to 2.5 × its peak torque: a sustained saturation
+                   2000 N·m/rad, 30 N·m·s/rad) and the controller's output on JOINT ramps (at the
+                   torque-rate limit, so no torque-rate jump) to 2.5 × its peak: a sustained saturation
 ================== ===================================================================================
 
 ``FaultDrill.report`` lists each injection with the cycle it took effect, the first fault after it (cycle,
 cause, reaction: whichever monitor saw it first), the first trip of the monitor made for that kind
 (``monitor_cycle``; a push may trip the tracking-error bound before it leaves the range of motion), and
-the final run state; these go into the summary JSON. Hooks used by the
-loop: ``tick`` (every cycle, first), ``sensor`` (after the read), ``late`` (overrun), the wrapped
+the final run state; these go into the summary JSON. Hooks used by the loop: ``tick`` (every cycle,
+first), ``sensor`` (after the read), ``late`` (overrun), the wrapped
 controller (``wrap_controller``) and ``external_torque`` (the plant's ``joint_torque``).
 """
 

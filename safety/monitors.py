@@ -20,8 +20,9 @@ Two checks per cycle, both vectorised over the joints:
 
 Detection happens in the cycle whose data first shows the fault (for the count-based monitors: the
 cycle in which the count is reached). The fast path, when nothing is wrong, packs the values into one
-preallocated buffer and makes a single comparison against a threshold vector; only when something
-exceeds does the slow path work out which joint and which monitor, and allocate the ``Hit`` records.
+preallocated buffer, subtracts it from a threshold vector and takes one minimum (NaN and inf fail it
+too); only when that margin is not positive does the slow path work out which joint and which monitor,
+and allocate the ``Hit`` records.
 
 ``present`` holds the causes whose condition is true in the latest cycle: a latched cause that is
 still present refuses a reset.
