@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import time
 from pathlib import Path
 
@@ -38,3 +40,21 @@ def test_overflow_drops_oldest_and_counts(tmp_path: Path) -> None:
     assert np.isnan(timing[50, 0])  # no "period" across the gap
     np.testing.assert_allclose(np.delete(timing[1:, 0], 49), 1000.0, rtol=1e-6)
     assert push_s < 0.1  # the producer never waited for the reader (250 pushes, no sleeping)
+
+
+def test_ctrl_c_does_not_kill_the_writer_process(tmp_path: Path) -> None:
+    """Ctrl-C goes to the whole process group; the loop turns it into a controlled stop, so the writer
+    process must outlive it and still flush everything."""
+    lay = layout()
+    ring = Ring(lay, 1024)
+    path = tmp_path / "sigint.rrd"
+    writer = RerunWriter(ring.reader("rerun"), LiveSpec(lay, [SinkSpec("save", str(path))], "sigint"))
+    writer.open()
+    assert writer.pid is not None
+    os.kill(writer.pid, signal.SIGINT)
+    time.sleep(0.2)
+    push_rows(ring, rows(lay, 0, 300))
+    writer.thread.drain_once()
+    writer.close()
+    assert writer.error is None
+    assert row_counts(path)["/joints/elbow_flexion/position"] == 300

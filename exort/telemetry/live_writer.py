@@ -21,6 +21,7 @@ import contextlib
 import multiprocessing
 import multiprocessing.connection
 import os
+import signal
 import threading
 import time
 from dataclasses import dataclass, field
@@ -65,6 +66,9 @@ class LiveSpec:
 def _child_main(conn: multiprocessing.connection.Connection, spec: LiveSpec) -> None:
     """The writer process: open the sinks, then log every block until "close"."""
     try:
+        # Ctrl-C reaches the whole process group; the parent turns it into a controlled stop and then
+        # closes this process: it must not die first. A dead parent shows as EOF on the pipe.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         os.nice(WRITER_NICE)
         from exort.telemetry.blueprint import default_blueprint
         from exort.telemetry.entities import plan_groups
@@ -177,6 +181,11 @@ class RerunWriter:
         """``open`` and start the drain thread."""
         self.open()
         self.thread.start()
+
+    @property
+    def pid(self) -> int | None:
+        """The writer process's id (None before ``open``)."""
+        return self._process.pid
 
     @property
     def error(self) -> BaseException | None:
