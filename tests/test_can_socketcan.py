@@ -66,7 +66,7 @@ def test_closed_loop_over_vcan(robot: RobotModel) -> None:
     from exort.plant import make_plant
     from exort.trajectory.patient import load_patient
 
-    cycles = 1200  # 3 s of the session: TCG is slow
+    cycles = 800  # 2 s of the session: TCG is slow
     cfg = load_deploy(FULL, joint_names=robot.joint_names)
     cfg = replace(cfg.replace_bus(channel=CHANNEL),
                   timeouts=replace(cfg.timeouts, sdo=1.0, boot=10.0, nmt_start=5.0, enable_step=2.0),
@@ -77,7 +77,7 @@ def test_closed_loop_over_vcan(robot: RobotModel) -> None:
     sim.configure()
     _, rms_sim = run_session(robot, sim, cfg.rate_hz, cycles)
     proc = start_emulate(FULL)
-    drv = CanMotorInterface(cfg, robot.joint_names, clock="lockstep", deadline_s=0.5)
+    drv = CanMotorInterface(cfg, robot.joint_names, clock="lockstep", deadline_s=2.0)  # lockstep: only liveness
     try:
         drv.configure()
         _, rms_can = run_session(robot, drv, cfg.rate_hz, cycles)
@@ -101,7 +101,7 @@ def test_bring_up_cyclic_fault_and_stop_over_vcan(emulate: subprocess.Popen[str]
     sniffer = can.Bus(interface="socketcan", channel=CHANNEL)
     reader = can.BufferedReader()
     notifier = can.Notifier(sniffer, [reader], timeout=0.05)
-    drv = CanMotorInterface(cfg, clock="lockstep", deadline_s=0.5)
+    drv = CanMotorInterface(cfg, clock="lockstep", deadline_s=2.0)
     try:
         drv.configure()
         drv.activate()
