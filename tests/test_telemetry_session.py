@@ -1,27 +1,23 @@
-"""End to end on the real control loop (lockstep simulator): a session with an injected fault leaves a
-session record, a saved .rrd with one row per cycle, a flight-recorder dump holding the seconds before the
-fault, a replay .rrd and a report image."""
+"""End to end through ``exort run --fast`` with an e-stop drill: the session leaves its record, a saved
+.rrd with one row per cycle, a flight-recorder dump holding the seconds before the e-stop, a replay .rrd
+and a report image."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
 from pathlib import Path
-from typing import Any
 
 import numpy as np
+import pyarrow as pa
 import pytest
 from PIL import Image
+from rerun.chunk import RrdReader
 from test_telemetry_rrd import row_counts
 
-from exort.commands.run import assemble
-from exort.record import SessionRecord
+from exort.cli import main
 from exort.replay import load_session, replay
 from exort.report import PAGE_PX, build_report, write_report
 from exort.telemetry.ring import run_state_code
-from exort.telemetry.session import SessionTelemetry
-from exort.telemetry.sinks import SinkSpec
-from hal.types import FloatArray, JointCommand, JointState
-from safety.verdict import Action, Verdict
 
 SESSION = """\
 name: telemetry_test
@@ -41,65 +37,35 @@ exercises:
     amplitude: {shoulder_flexion: 10}
     period: 3.0
 """
-FAULT_S = 12.0  # inside the second exercise (it runs from 6.4 s to 18 s)
-FLIGHT_S = 3.0
+ESTOP_S = 12.0  # inside the second exercise (it runs from about 6.4 s to 18 s)
+FLIGHT_S = 10.0  # the flight recorder's default history
 
 
-@dataclass
-class FaultAt:
-    """A supervisor that reports FAULT (torque off) from ``cycle`` on, and passes through before it."""
-
-    inner: Any
-    cycle: int
-
-    faulted: bool = False
-
-    def check(self, cycle: int, state: JointState, *, overrun: bool = False) -> Verdict:
-        if cycle >= self.cycle:
-            self.faulted = True
-            return Verdict(Action.TORQUE_OFF, "FAULT", "injected fault", entered=cycle == self.cycle, category=0)
-        return self.inner.check(cycle, state, overrun=overrun)  # type: ignore[no-any-return]
-
-    def limit(self, tau: FloatArray | None, q_ref: FloatArray | None = None) -> JointCommand:
-        if self.faulted:
-            return JointCommand.torque_off(5)  # category 0: torque off, brakes
-        return self.inner.limit(tau, q_ref)  # type: ignore[no-any-return]
-
-    def controller_failed(self, exc: BaseException) -> None:
-        self.inner.controller_failed(exc)
+def texts(path: Path, entity: str) -> list[str]:
+    """The TextLog texts of an entity, in time order."""
+    rows = []
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path == entity and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            times = batch.column("time").cast(pa.int64()).to_pylist()
+            rows += zip(times, (t[0] for t in batch.column("TextLog:text").to_pylist()), strict=True)
+    return [text for _, text in sorted(rows)]
 
 
 @pytest.fixture(scope="module")
 def session_dir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int]:
-    """Run the session in lockstep with a fault at FAULT_S; returns (session folder, cycles run)."""
+    """``exort run --fast`` with an e-stop at ESTOP_S; returns (session folder, cycles run)."""
     tmp = tmp_path_factory.mktemp("session")
     yaml = tmp / "telemetry_test.yaml"
     yaml.write_text(SESSION)
-    run = assemble(session=str(yaml), fast=True, hold_s=0.5)
-    loop = run.loop
-    rate = run.rate_hz
-    loop.supervisor = FaultAt(loop.supervisor, round(FAULT_S * rate))
     out = tmp / "run"
-    record = SessionRecord(loop.ring, out)
-    record.start({"session": run.session.name,
-                  "exercises": [{"name": e.name, "repetitions": e.repetitions} for e in run.session.exercises]})
-    tel = SessionTelemetry(loop.ring, out, [SinkSpec("save", str(out / "telemetry.rrd"))], rate_hz=rate,
-                           recording_id="test", exercise_names=tuple(e.name for e in run.session.exercises),
-                           flight_seconds=FLIGHT_S)
-    for w in (record, *tel.workers):
-        loop.watch(w)
-    tel.start()
-    try:
-        outcome = loop.run(max_cycles=round((FAULT_S + 1.5) * rate))
-    finally:
-        loop.joints.shutdown()
-        record.close()
-        tel.close()
-    assert outcome == "max_cycles"
-    assert all(w.error is None for w in tel.workers)
-    assert tel.summary()["rerun"]["dropped"] == 0
-    record.write_summary({"outcome": "fault"})
-    return out, loop.cycle
+    code = main(["run", "--fast", "--quiet", "--session", str(yaml), "--out", str(out),
+                 "--rerun", "save", str(out / "telemetry.rrd"), "--inject", f"estop@{ESTOP_S}"])
+    assert code == 0  # the drill's e-stop was detected
+    summary = json.loads((out / "summary.json").read_text())
+    rerun = summary["telemetry"]["rerun"]
+    assert rerun["dropped"] == 0 and "error" not in rerun
+    return out, int(summary["cycles"])
 
 
 def test_saved_rrd_has_one_row_per_cycle(session_dir: tuple[Path, int]) -> None:
@@ -111,7 +77,9 @@ def test_saved_rrd_has_one_row_per_cycle(session_dir: tuple[Path, int]) -> None:
             assert counts[f"/joints/{j}/{signal}"] == cycles
     assert counts["/timing/compute"] == cycles
     assert any(e.startswith("/controller/") for e in counts)  # the controller's diagnostics
-    assert counts["/log/state"] >= 2  # RUNNING at the start, then FAULT
+    states = [text.split()[-1] for text in texts(out / "telemetry.rrd", "/log/state")]
+    assert states == ["ARMING", "RUNNING", "ESTOP"]  # HOLD -> RUNNING happen in one cycle: never sampled
+    assert counts["/log/events"] >= 4  # the safety event log: arm, armed, start, the e-stop
 
 
 def test_flight_recorder_dump_holds_the_seconds_before_the_fault(session_dir: tuple[Path, int]) -> None:
@@ -122,11 +90,12 @@ def test_flight_recorder_dump_holds_the_seconds_before_the_fault(session_dir: tu
     lay = load_session(out).layout
     t = table[:, lay.slice("t")][:, 0]
     state = table[:, lay.slice("run_state")][:, 0]
-    fault_t = t[np.argmax(state == run_state_code("FAULT"))]
-    assert fault_t == pytest.approx(FAULT_S, abs=1e-9)
-    assert t[0] == pytest.approx(FAULT_S - FLIGHT_S, abs=1e-9)  # the seconds before, at full rate
+    estop_t = t[np.argmax(state == run_state_code("ESTOP"))]
+    assert estop_t == pytest.approx(ESTOP_S, abs=1e-9)
+    assert t[0] == pytest.approx(ESTOP_S - FLIGHT_S, abs=1e-9)  # the seconds before, at full rate
     np.testing.assert_allclose(np.diff(t), 1e-3, rtol=1e-6)
-    assert np.all(state[t < fault_t] != run_state_code("FAULT"))
+    assert np.all(state[t < estop_t] != run_state_code("ESTOP"))
+    assert "ESTOP" in dumps[0].name
     # the same samples as the session record (which keeps 8 significant digits)
     rec = load_session(out)
     rec_t = rec.layout.view(rec.rows, "t")[:, 0]
@@ -156,5 +125,6 @@ def test_report_image_and_content(session_dir: tuple[Path, int], tmp_path: Path)
     assert elbow.moved and elbow.target[1] == pytest.approx(60.0, abs=0.5)  # the exercise's target range
     assert elbow.achieved[1] == pytest.approx(60.0, abs=2.0)  # the arm got there
     assert rep.exercises[0].repetitions == 2 and rep.exercises[0].planned == 2
-    assert [s.state for s in rep.stops] == ["FAULT"] and rep.stops[0].exercise == 1
-    assert rep.exercises[1].interrupted  # the fault came during the swing
+    assert [s.state for s in rep.stops] == ["ESTOP"] and rep.stops[0].exercise == 1
+    assert "estop" in rep.stops[0].cause  # from the safety event log
+    assert rep.exercises[1].interrupted  # the e-stop came during the swing
