@@ -60,12 +60,22 @@ class JointStats:
 
 @dataclass
 class Stop:
-    """A stop: when [s], the state entered, in which exercise (-1: approach), and why."""
+    """A stop: when [s], the state entered, in which exercise and repetition (-1: before the first one /
+    moving to the exercise's start), and why."""
 
     t: float
     state: str
     exercise: int
+    repetition: int
     cause: str
+
+    @property
+    def where(self) -> str:
+        if self.exercise < 0:
+            return "approach to the first posture"
+        if self.repetition < 0:
+            return f"moving to the start of exercise {self.exercise + 1}"
+        return f"exercise {self.exercise + 1}, repetition {self.repetition + 1}"
 
 
 @dataclass
@@ -112,6 +122,7 @@ def _stops(rec: SessionRecord) -> list[Stop]:
     cycles = lay.view(rows, "cycle")[:, 0]
     t = lay.view(rows, "t")[:, 0]
     ex = lay.view(rows, "exercise")[:, 0] if "exercise" in lay else np.full(len(t), -1.0)
+    rep = lay.view(rows, "repetition")[:, 0] if "repetition" in lay else np.full(len(t), -1.0)
     running = np.flatnonzero(codes == run_state_code("RUNNING"))
     last_running = cycles[running[-1]] if running.size else -np.inf
     completed = rec.summary.get("outcome") == "completed"
@@ -126,7 +137,7 @@ def _stops(rec: SessionRecord) -> list[Stop]:
         warned = [e for e in rec.events if e.level in ("WARN", "ERROR", "CRITICAL") and c - window <= e.cycle <= c]
         same = [e for e in rec.events if e.cycle == c]
         cause = warned[-1].text if warned else same[-1].text if same else "no cause recorded"
-        out.append(Stop(float(t[i]), state, int(ex[i]), cause))
+        out.append(Stop(float(t[i]), state, int(ex[i]), int(rep[i]), cause))
     return out
 
 
@@ -226,10 +237,13 @@ def render(report: SessionReport, path: str | Path) -> Path:
     if report.exercises:
         fig.legend(*ax.get_legend_handles_labels(), loc="upper left", bbox_to_anchor=(0.635, 0.92), fontsize=7,
                    frameon=False, ncols=min(5, len(report.exercises)))
-    _bars(fig.add_subplot(right[1]), report.exercises, "torque_rms", "effort: torque RMS [N·m]")
+    ax2 = fig.add_subplot(right[1])
+    _bars(ax2, report.exercises, "torque_rms", "effort: torque RMS [N·m]")
     _stops_axes(fig.add_subplot(right[2]), report.stops)
     if not report.exercises:
         fig.text(0.3, 0.5, "no exercise was reached in this session", ha="center", fontsize=12)
+        for empty in (ax, ax2):
+            empty.axis("off")
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
@@ -296,8 +310,7 @@ def _stops_axes(ax: Any, stops: list[Stop]) -> None:
         return
     lines = []
     for s in stops[:5]:
-        where = f"exercise {s.exercise + 1}" if s.exercise >= 0 else "approach"
-        lines.append(f"t = {s.t:.2f} s: {s.state} ({where})")
+        lines.append(f"t = {s.t:.2f} s: {s.state} ({s.where})")
         lines += textwrap.wrap(s.cause, 62, initial_indent="    ", subsequent_indent="    ", max_lines=3)
     if len(stops) > 5:
         lines.append(f"... and {len(stops) - 5} more (see the event log)")
