@@ -12,7 +12,8 @@ to a ``RerunLogger``.
 Nothing blocks the loop. If the child falls behind, the pipe fills, the drain thread waits in ``send``,
 the ring overwrites the oldest rows and ``drain`` counts them (``summary()["dropped"]``). If the child
 fails, its message comes back and is stored in ``error`` (the loop treats it as a fault); a child that
-cannot open its sinks makes ``open()`` raise, before the session starts.
+cannot open its sinks makes ``open()`` raise, before the session starts. If the loop's process dies,
+the child sees the pipe close, flushes what it has and exits.
 """
 
 from __future__ import annotations
@@ -86,7 +87,12 @@ def _child_main(conn: multiprocessing.connection.Connection, spec: LiveSpec) -> 
         logger.log_static()
         conn.send(("ready", {"child_startup_cpu_s": round(time.process_time(), 6)}))
         while True:
-            msg = conn.recv()
+            try:
+                msg = conn.recv()
+            except EOFError:  # the parent died: keep what arrived (a valid .rrd up to its last block)
+                logger.finish()
+                rec.disconnect()
+                return
             if msg[0] == "close":
                 logger.finish()
                 rec.disconnect()
