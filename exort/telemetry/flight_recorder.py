@@ -45,11 +45,11 @@ class Dump:
     table: Path
 
 
-def write_table(path: Path, layout: SampleLayout, rows: FloatArray, *, chunk_rows: int = 64) -> None:
+def write_table(path: Path, layout: SampleLayout, rows: FloatArray, *, chunk_rows: int = 8) -> None:
     """Rows as CSV with the layout's labels as header (``%.17g``: float64 round-trips exactly).
 
-    Formatting holds the GIL: it goes in chunks of ``chunk_rows`` with the GIL released in between, so a
-    dump during a stop does not delay the control loop.
+    Formatting holds the GIL: it goes in chunks of ``chunk_rows`` (8 rows: about 0.3 ms) with the GIL
+    released in between, so a dump during a stop delays the control loop by at most one chunk.
     """
     line = ",".join(["%.17g"] * layout.width) + "\n"
     with path.open("w") as f:
