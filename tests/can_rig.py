@@ -28,12 +28,26 @@ def make_plant(robot: RobotModel) -> Plant:
                  torque_limit=robot.torque_peak, hand_frame_id=robot.hand_frame_id)
 
 
-def virtual_config(name: str = "exo5_virtual", **drive_changes: object) -> DeployConfig:
-    """The shipped virtual config on a fresh channel; ``drive_changes`` replace fields of every drive."""
+def virtual_config(name: str = "exo5_virtual", *, strict_heartbeats: bool = False,
+                   **drive_changes: object) -> DeployConfig:
+    """The shipped virtual config on a fresh channel; ``drive_changes`` replace fields of every drive.
+
+    Heartbeat supervision runs on wall time while these tests mostly run lockstep on a shared machine, where
+    a stall of 60-100 ms happens; unless ``strict_heartbeats`` (the tests of heartbeat timing themselves),
+    both directions get 2 s.
+    """
     cfg = load_deploy(name).replace_bus(interface="virtual", channel=f"test-{next(_channels)}")
+    if not strict_heartbeats:
+        cfg = relax_heartbeats(cfg)
     if drive_changes:
         cfg = replace(cfg, drives=tuple(replace(d, **drive_changes) for d in cfg.drives))  # type: ignore[arg-type]
     return cfg
+
+
+def relax_heartbeats(cfg: DeployConfig, ms: int = 2000) -> DeployConfig:
+    """Heartbeat supervision of ``ms`` in both directions (the drives' 0x1016 and the master's)."""
+    return replace(cfg, master=replace(cfg.master, drive_consumer_ms=ms),
+                   drives=tuple(replace(d, heartbeat_timeout_ms=ms) for d in cfg.drives))
 
 
 class Sniffer:

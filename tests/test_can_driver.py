@@ -9,7 +9,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-from can_rig import Q0, rig, virtual_config
+from can_rig import Q0, relax_heartbeats, rig, virtual_config
 
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.config import EStopConfig
@@ -44,7 +44,7 @@ def test_bring_up_reaches_operation_enabled_and_holds(robot: RobotModel) -> None
         state = r.run(100)  # gravity compensation through the CST torque path
         assert set(r.drv.drive_states().values()) == {"OPERATION ENABLED"}
         assert (state.status == 0).all()
-        assert np.abs(state.q - Q0).max() < 0.02  # held (torque quantum 0.025 N·m, one-cycle delay)
+        assert np.abs(state.q - Q0).max() < 0.02  # held (torque quantum 0.025 N·m)
         assert r.drv.stats.missed_tpdos == 0
         for d in r.emu.drives:
             assert d.state is State.OPERATION_ENABLED
@@ -62,8 +62,8 @@ def test_inactive_drives_are_braked_and_flagged(robot: RobotModel) -> None:
 
 @pytest.mark.parametrize("mode", ["CSV", "CSP"])
 def test_velocity_and_position_modes_use_the_drive_loops(robot: RobotModel, tmp_path: Path, mode: str) -> None:
-    cfg = load_deploy(config_with(tmp_path, **{"mode: CST": f"mode: {mode}"})).replace_bus(
-        channel=f"modes-{mode}")
+    cfg = relax_heartbeats(load_deploy(config_with(tmp_path, **{"mode: CST": f"mode: {mode}"})).replace_bus(
+        channel=f"modes-{mode}"))
     with rig(robot, cfg) as r:
         assert r.drv.command_mode is (CommandMode.VELOCITY if mode == "CSV" else CommandMode.POSITION)
         with pytest.raises(ValueError, match="torque"):
@@ -84,7 +84,7 @@ def test_velocity_and_position_modes_use_the_drive_loops(robot: RobotModel, tmp_
 
 
 def test_heartbeat_loss_is_comm_lost_within_the_timeout(robot: RobotModel) -> None:
-    cfg = virtual_config()
+    cfg = virtual_config(strict_heartbeats=True)
     timeout = cfg.drives[2].heartbeat_timeout_ms / 1000.0
     with rig(robot, cfg, emulator_clock="wall", driver_clock="wall", deadline_s=None) as r:
         r.run(20, paced=True)
@@ -134,7 +134,7 @@ def test_emcy_drive_fault_then_the_configured_stop(robot: RobotModel, brake_comm
 
 
 def test_master_silent_makes_the_drives_quick_stop_by_0x6007(robot: RobotModel) -> None:
-    cfg = virtual_config()
+    cfg = virtual_config(strict_heartbeats=True)
     consumer = cfg.master.drive_consumer_ms / 1000.0
     with rig(robot, cfg, emulator_clock="wall", driver_clock="wall", deadline_s=None) as r:
         r.run(25, paced=True)
@@ -285,7 +285,8 @@ def test_fault_reset_needs_the_cause_gone(robot: RobotModel) -> None:
 
 
 def test_following_error_in_csp(robot: RobotModel, tmp_path: Path) -> None:
-    cfg = load_deploy(config_with(tmp_path, **{"mode: CST": "mode: CSP"})).replace_bus(channel="follow")
+    cfg = relax_heartbeats(load_deploy(config_with(tmp_path, **{"mode: CST": "mode: CSP"})).replace_bus(
+        channel="follow"))
     with rig(robot, cfg) as r:
         q = r.drv.read().q.copy()
         r.drv.write(JointCommand(q, CommandMode.POSITION))
