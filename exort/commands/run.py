@@ -351,7 +351,13 @@ def run(args: argparse.Namespace) -> int:
     )
     for worker in telemetry.workers:
         loop.watch(worker)
-    telemetry.start()
+    try:
+        telemetry.start()  # a sink that cannot open (spawn without a display) is refused here
+    except BaseException:
+        telemetry.close()
+        record.close()
+        loop.joints.shutdown()
+        raise
     sup.log.path = out / "events.jsonl"  # the safety event log, in the session record
     sup.log.start()
     socket_path = None if args.socket == "off" else (
