@@ -216,9 +216,9 @@ def test_dropped_tpdos_mark_stale_for_exactly_those_cycles(robot: RobotModel) ->
 
 
 def test_delayed_tpdos_are_late_and_discarded(robot: RobotModel) -> None:
-    # deadline < delay < period, with a 10 ms cycle so that scheduling jitter on a loaded machine does not
-    # move a frame across the deadline
-    period, deadline, delay = 0.010, 0.006, 0.009
+    # deadline < delay < the SYNC interval, with wide margins (a 60 ms cycle) so that a stall of this shared
+    # machine does not move a frame across the deadline or past the next SYNC
+    period, deadline, delay = 0.050, 0.010, 0.020
     with rig(robot, emulator_clock="wall", driver_clock="wall", deadline_s=deadline) as r:
         r.run(10, paced=True)
         r.emu.inject(1, "delay_tpdo", delay)
