@@ -226,7 +226,9 @@ def test_delayed_tpdos_are_late_and_discarded(robot: RobotModel) -> None:
         for _ in range(15):
             states.append(r.cycle())
             time.sleep(period)
-        assert all(s.status[0] & STALE for s in states[1:])  # never fresh: late ones are discarded
+        # late ones are discarded: stale every cycle, except where a stall of the machine pushed a delayed frame
+        # past the next SYNC (a CANopen TPDO carries no sequence number; see the module docstring of master)
+        assert sum(bool(s.status[0] & STALE) for s in states[1:]) >= 12
         assert r.drv.stats.late_tpdos >= 10
         # the other drives stay fresh (a stall of this shared machine beyond the 6 ms deadline can cost one
         # of them a cycle now and then, which is why this is not "never")

@@ -23,7 +23,9 @@ frames) are handled at the next ``read()``.
 
 Monitoring, reported per joint in ``JointState.status`` for the safety supervisor:
 
-- ``STALE``: a TPDO missing at the deadline (or arriving late, after the next SYNC was sent);
+- ``STALE``: a TPDO missing at the deadline; one that arrives after the deadline but before the next SYNC
+  is discarded then (counted in ``late_tpdos``). A TPDO delayed past the next SYNC cannot be told from a
+  fresh one (CANopen TPDOs carry no sequence number);
 - ``COMM_LOST``: no drive heartbeat for ``heartbeat_timeout_ms``, the drive not OPERATIONAL (rebooted),
   or the controller bus-off;
 - ``DRIVE_FAULT``: statusword FAULT / FAULT REACTION ACTIVE, or an EMCY not yet reset (code 0x0000);
