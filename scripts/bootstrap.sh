@@ -21,4 +21,6 @@ fi
 echo "bootstrap: installing exort and its dev extra into .venv (first time: about a minute)"
 .venv/bin/pip install --quiet --upgrade pip
 .venv/bin/pip install --quiet -e '.[dev]'
+# Rerun ships anonymous usage analytics (to tel.rerun.io); exort's traffic stays on this machine.
+.venv/bin/rerun analytics disable >/dev/null 2>&1 || echo "bootstrap: warning: could not disable Rerun analytics"
 touch .venv/.installed
