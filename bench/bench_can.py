@@ -26,12 +26,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from drivers.can_motor.emulator import build_emulator  # noqa: E402
-from drivers.can_motor.master import CanMotorInterface  # noqa: E402
-from drivers.sim_backend.plant import Plant  # noqa: E402
-from exort.deploy_config import load_deploy  # noqa: E402
-from exort.model import load_robot  # noqa: E402
-from hal.types import JointCommand  # noqa: E402
+from drivers.can_motor.emulator import build_emulator
+from drivers.can_motor.master import CanMotorInterface
+from drivers.sim_backend.plant import Plant
+from exort.deploy_config import load_deploy
+from exort.model import load_robot
+from hal.types import JointCommand
 
 Q0 = np.array([0.3, 0.3, 0.0, 1.0, 0.0])
 

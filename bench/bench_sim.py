@@ -14,15 +14,15 @@ import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _timing import median_us, row  # noqa: E402
+from _timing import median_us, row
 
-from exort.compare import default_controllers  # noqa: E402
-from exort.controllers import make_controller  # noqa: E402
-from exort.model import load_robot  # noqa: E402
-from exort.plant import make_plant  # noqa: E402
-from exort.scenario import load_scenario  # noqa: E402
-from exort.simulate import simulate  # noqa: E402
-from hal.types import JointState  # noqa: E402
+from exort.compare import default_controllers
+from exort.controllers import make_controller
+from exort.model import load_robot
+from exort.plant import make_plant
+from exort.scenario import load_scenario
+from exort.simulate import simulate
+from hal.types import JointState
 
 
 def main() -> None:
