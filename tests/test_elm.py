@@ -1,0 +1,100 @@
+"""The ELM gain adapter: sign of adaptation, dead zone, projection bounds, leakage, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from exort.config import Section
+from exort.controllers.elm import ElmConfig, ElmGains
+
+N = 5
+
+
+def _cfg(**changes: object) -> ElmConfig:
+    raw: dict[str, object] = {"neurons": 10, "seed": 3, "eta": 5.0, "dead_zone": 0.1, "leakage": 0.0,
+                              "k1_min": 2.0, "k1_max": 20.0, "k2_min": 1.0, "k2_max": 8.0}
+    raw.update(changes)
+    return ElmConfig.from_section(Section(raw, "test.yaml", "params.elm"), N)
+
+
+def _drive(elm: ElmGains, sigma: np.ndarray, steps: int, dt: float = 1e-3,
+           frozen: np.ndarray | None = None) -> np.ndarray:
+    rng = np.random.default_rng(0)
+    gains = np.zeros((steps, 2, N))
+    for k in range(steps):
+        q, dq, e, de = rng.uniform(-1, 1, (4, N))
+        gains[k] = elm.update(q, dq, e, de, sigma, dt, frozen)
+    return gains
+
+
+def test_gains_start_at_the_configured_constants() -> None:
+    elm = ElmGains(_cfg(), N, np.full(N, 9.5), np.full(N, 7.1))
+    g = elm.update(*np.zeros((5, N)), 1e-3)
+    assert np.allclose(g[0], 9.5) and np.allclose(g[1], 7.1)
+
+
+def test_gains_grow_with_sigma_and_stay_inside_the_projection_bounds() -> None:
+    """Sustained |σ| outside the dead zone: K̂ rises monotonically (eq. 34-37 with the corrected sign) and
+    saturates at K_max, never beyond; larger |σ| grows them faster."""
+    cfg = _cfg()
+    elm = ElmGains(cfg, N, np.full(N, 3.0), np.full(N, 1.5))
+    sigma = np.array([0.5, -1.0, 2.0, -4.0, 8.0])
+    g = _drive(elm, sigma, 4000)
+    assert np.all(g[:, 0] >= cfg.k1_min - 1e-12) and np.all(g[:, 0] <= cfg.k1_max + 1e-12)
+    assert np.all(g[:, 1] >= cfg.k2_min - 1e-12) and np.all(g[:, 1] <= cfg.k2_max + 1e-12)
+    b_growth = elm.b - np.stack([np.full(N, 3.0), np.full(N, 1.5)])
+    assert np.all(b_growth >= 0)
+    early = g[200, 0] - 3.0
+    assert np.all(np.diff(early[:4]) >= 0)  # |σ| increases along the joints, so does the early growth
+    assert np.allclose(g[-1, 0, 2:], cfg.k1_max[2:])  # the large-|σ| joints reached the upper bound
+    # projection: growth stops while Ŵᵀ H + B̂ ≥ K_max; since Ŵ, H ≥ 0 that caps B̂ at K_max plus one step
+    _drive(elm, sigma, 4000)
+    one_step = 0.5 * cfg.eta * 1e-3 * np.abs(sigma) ** np.array([[1.0], [1.5]])
+    kmax = np.stack([cfg.k1_max, cfg.k2_max])
+    assert np.all(elm.b <= kmax + one_step + 1e-12)
+
+
+def test_no_growth_inside_the_dead_zone_or_on_a_frozen_joint() -> None:
+    cfg = _cfg()
+    elm = ElmGains(cfg, N, np.full(N, 3.0), np.full(N, 1.5))
+    _drive(elm, np.full(N, 0.5 * cfg.dead_zone), 1000)
+    assert np.array_equal(elm.w, np.zeros_like(elm.w))
+    frozen = np.array([True, False, True, False, True])
+    _drive(elm, np.full(N, 2.0), 1000, frozen=frozen)
+    assert np.all(elm.w[:, :, frozen] == 0) and np.all(elm.b[:, frozen] == elm._b0[:, frozen])
+    assert np.all(elm.b[:, ~frozen] > elm._b0[:, ~frozen])
+
+
+def test_leakage_pulls_the_gains_back_once_sigma_is_small() -> None:
+    cfg = _cfg(leakage=2.0)
+    elm = ElmGains(cfg, N, np.full(N, 3.0), np.full(N, 1.5))
+    g_up = _drive(elm, np.full(N, 3.0), 1000)[-1]
+    assert np.all(g_up[0] > 3.0)
+    g_down = _drive(elm, np.zeros(N), 3000)[-1]  # 3 s at λ = 2/s: e^-6 of the excess remains
+    assert np.all(g_down[0] - 3.0 < 0.01 * (g_up[0] - 3.0))
+
+
+def test_deterministic_for_a_seed_and_different_across_seeds() -> None:
+    a = ElmGains(_cfg(seed=11), N, np.full(N, 3.0), np.full(N, 1.5))
+    b = ElmGains(_cfg(seed=11), N, np.full(N, 3.0), np.full(N, 1.5))
+    c = ElmGains(_cfg(seed=12), N, np.full(N, 3.0), np.full(N, 1.5))
+    sigma = np.array([0.5, -1.0, 2.0, -4.0, 8.0])
+    ga, gb = (_drive(x, sigma, 300) for x in (a, b))
+    assert np.array_equal(a.w_in, b.w_in) and np.array_equal(ga, gb)
+    assert not np.array_equal(a.w_in, c.w_in)
+    assert a.w_in.shape == (10, 5 * N) and a.hidden.shape == (10,)
+    assert np.all(a.hidden >= 0)  # ReLU
+
+
+def test_inputs_are_normalised_so_large_states_do_not_blow_up_the_hidden_layer() -> None:
+    elm = ElmGains(_cfg(), N, np.full(N, 3.0), np.full(N, 1.5))
+    q, dq, e, de, sigma = np.full(N, np.pi), np.full(N, 3.0), np.ones(N), np.full(N, 3.0), np.full(N, 10.0)
+    elm.update(q, dq, e, de, sigma, 1e-3)
+    # |W_in z| ≤ Σ|W_in| |z| with |z_j| = 1 and |W_in| ≤ 1/√25, plus |b_in| ≤ 0.5
+    assert np.all(elm.hidden <= 25 / 5 + 0.5 + 1e-12)
+
+
+def test_config_refuses_inverted_bounds() -> None:
+    with pytest.raises(ValueError, match="k1_min"):
+        _cfg(k1_min=30.0)

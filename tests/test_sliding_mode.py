@@ -1,0 +1,228 @@
+"""The sliding-mode family (smc, dsmc, dsmc_exp, dtsmc_exp, adtsmc_exp): derivatives, the law, finite-time
+reaching, smoothness, convergence, extremes, reset and configuration errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from drivers.sim_backend.driver import SimJointInterface
+from exort.controllers import make_controller
+from exort.controllers.sliding_mode import SlidingMode
+from exort.model import RobotModel
+from exort.plant import make_plant
+from exort.scenario import load_scenario
+from exort.simulate import SimResult, simulate
+from exort.trajectory.reference import Reference
+from hal.errors import ConfigError
+from hal.types import JointCommand, JointState
+
+FAMILY = ("smc", "dsmc", "dsmc_exp", "dtsmc_exp", "adtsmc_exp")
+DYNAMIC = ("dsmc", "dsmc_exp", "dtsmc_exp", "adtsmc_exp")
+
+
+def _state(q: np.ndarray, dq: np.ndarray) -> JointState:
+    s = JointState.zeros(q.size)
+    s.q, s.dq = q.copy(), dq.copy()
+    return s
+
+
+def test_analytic_jerk_terms_match_finite_differences(robot: RobotModel) -> None:
+    """Ḟ + Ġu = ∂q̈/∂q·q̇ + ∂q̈/∂q̇·q̈ (computeABADerivatives) equals d/dt q̈(q, q̇, u) at fixed u."""
+    rng = np.random.default_rng(3)
+    model, data = robot.model, robot.model.createData()
+    for _ in range(5):
+        q, dq, ddq = rng.uniform(-1, 1, (3, robot.n))
+        tau = rng.uniform(-5, 5, robot.n)
+        pin.computeABADerivatives(model, data, q, dq, tau)
+        analytic = data.ddq_dq @ dq + data.ddq_dv @ ddq
+        h = 1e-6
+        ahead = pin.aba(model, data, q + h * dq, dq + h * ddq, tau)
+        behind = pin.aba(model, data, q - h * dq, dq - h * ddq, tau)
+        fd = (ahead - behind) / (2 * h)
+        assert np.allclose(analytic, fd, rtol=1e-5, atol=1e-6)
+
+
+def test_dynamic_law_makes_the_true_jerk_follow_the_reaching_law(robot: RobotModel) -> None:
+    """With u̇ from the law, the nominal plant's q⃛ (finite differences of ABA along q̇, q̈, u̇, friction
+    included) equals q⃛_d − α₁ë − α₂γ|s|^{γ−1}ṡ − reach(σ): so σ̇ = −reach(σ). This fails if G had the
+    wrong sign, if Ḟ + Ġu or the friction derivative were wrong."""
+    ctl = make_controller("dtsmc_exp", robot)
+    assert isinstance(ctl, SlidingMode)
+    ref = Reference(np.full(5, 0.3), np.full(5, 0.2), np.full(5, -0.1), np.full(5, 0.05))
+    q = ref.q + np.array([0.02, -0.01, 0.015, -0.02, 0.01])
+    dq = ref.dq + np.array([-0.01, 0.02, 0.01, 0.03, -0.02])
+    state = _state(q, dq)
+    ctl.reset(state, ref)
+    u0 = ctl.u.copy()
+    ctl.update(0.0, state, ref, 1e-3)
+    d = ctl.diagnostics()
+    acc = ctl.accel.value
+    u_dot = d["u_dot"]
+    assert np.all(np.abs(u_dot) < ctl.rate_limit)  # not clipped, so the law is exact here
+
+    def qdd(sign: float, h: float) -> np.ndarray:
+        qq, vv, uu = q + sign * h * dq, dq + sign * h * acc, u0 + sign * h * u_dot
+        return pin.aba(robot.model, robot.model.createData(), qq, vv, uu - robot.friction(vv))
+
+    h = 1e-6
+    jerk = (qdd(1, h) - qdd(-1, h)) / (2 * h)
+    s, sigma = d["s"], d["sigma"]
+    de = dq - ref.dq
+    dde = acc - ref.ddq
+    ds = dde + ctl.alpha1 * de
+    target = (ref.dddq - ctl.alpha1 * dde - ctl.alpha2 * ctl.gamma * np.abs(s) ** (ctl.gamma - 1) * ds
+              - ctl.reach(sigma, ctl.k1, ctl.k2))
+    assert np.allclose(jerk, target, rtol=1e-4, atol=1e-3)
+
+
+def test_reaching_term_is_odd_bounded_and_zero_at_zero(robot: RobotModel) -> None:
+    ctl = make_controller("dtsmc_exp", robot)
+    assert isinstance(ctl, SlidingMode) and ctl.k3 is not None
+    x = np.array([-1e6, -3.0, 0.0, 3.0, 1e6])
+    r = ctl.reach(x, ctl.k1, ctl.k2)
+    assert np.all(np.isfinite(r))
+    assert r[2] == 0.0
+    assert np.allclose(r, -ctl.reach(-x, ctl.k1, ctl.k2))
+    # beyond the cap the exponential part stays at K₃^cap − 1 (paper-notes decision 2)
+    cap_term = ctl.k3[4] ** ctl.sigma_cap - 1.0
+    assert r[4] == pytest.approx(ctl.k1[4] + ctl.k2[4] * 1e3 + cap_term)
+
+
+@pytest.fixture(scope="module")
+def s1_runs(robot: RobotModel) -> dict[str, SimResult]:
+    sc = load_scenario("paper_s1").replace(duration=10.0)
+    return {name: simulate(sc, name, robot) for name in FAMILY}
+
+
+@pytest.fixture(scope="module")
+def s2_extreme_runs(robot: RobotModel) -> dict[str, SimResult]:
+    """Scenario 2 (large initial errors, arm +20 %) with the disturbance doubled, through its onset at 5 s."""
+    sc = load_scenario("paper_s2")
+    sc = sc.replace(duration=7.0, disturbance_scale=2.0 * sc.disturbance_scale)
+    with np.errstate(over="raise", invalid="raise", divide="raise"):
+        return {name: simulate(sc, name, robot) for name in FAMILY}
+
+
+def _run_frictionless_nominal(robot: RobotModel, ctl: SlidingMode, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """Scenario 1's reference on the exact nominal plant *without friction* (the law's own model):
+    returns t and σ per step."""
+    sc = load_scenario("paper_s1")
+    plant = make_plant(robot, friction=False)
+    joints = SimJointInterface(plant, robot.joint_names, period_s=1e-3, q0=sc.q0, dq0=sc.dq0)
+    ref = sc.reference
+    steps = round(duration * 1e3)
+    sigma = np.zeros((steps, robot.n))
+    with joints:
+        joints.configure()
+        joints.activate()
+        state = joints.read()
+        ctl.reset(state, ref.sample(0.0))
+        for k in range(steps):
+            t = k * 1e-3
+            joints.write(JointCommand(ctl.update(t, state, ref.sample(t), 1e-3)))
+            sigma[k] = ctl.diagnostics()["sigma"]
+            state = joints.read()
+    return np.arange(steps) * 1e-3, sigma
+
+
+def test_sigma_reaches_zero_within_the_derived_time_bound(robot: RobotModel) -> None:
+    """On its own (nominal, frictionless) model the law gives σ̇ = −reach(σ) with |reach(σ)| ≥ K₁ while
+    σ ≠ 0, so |σᵢ| reaches ε no later than |σᵢ(0)|/K₁ᵢ. Allowances for the 1 kHz discretisation: 3 steps
+    of delay, and ε = 4·dt·(K₁ + K₂√|σ₀|) (the band a discrete sign law chatters in)."""
+    gains = {"k1": [20.0, 20.0, 400.0, 100.0, 1500.0], "k2": [5.0, 5.0, 100.0, 25.0, 400.0],
+             "friction_compensation": False}
+    ctl = make_controller("dtsmc_exp", robot, gains)
+    assert isinstance(ctl, SlidingMode)
+    t, sigma = _run_frictionless_nominal(robot, ctl, 0.5)
+    dt = t[1] - t[0]
+    s0 = np.abs(sigma[0])
+    bound = s0 / ctl.k1 + 3 * dt
+    eps = 4 * dt * (ctl.k1 + ctl.k2 * np.sqrt(s0)) + 1e-3
+    for i in range(robot.n):
+        reached = np.nonzero(np.abs(sigma[:, i]) < eps[i])[0]
+        assert reached.size, f"joint {i}: σ never below {eps[i]:.3g}"
+        assert t[reached[0]] <= bound[i], f"joint {i}: reached at {t[reached[0]]:.3f} s > {bound[i]:.3f} s"
+        # and it stays in the band afterwards (sliding), up to the same discretisation allowance
+        assert np.abs(sigma[reached[0] :, i]).max() < 2 * eps[i], f"joint {i} left the band"
+
+
+@pytest.mark.parametrize("name", FAMILY)
+def test_every_row_converges_on_scenario_1(name: str, s1_runs: dict[str, SimResult]) -> None:
+    r = s1_runs[name]
+    assert not r.diverged
+    e = np.abs(r.e)
+    early, late = e[r.t < 1.0].max(), e[r.t >= 8.0].max()
+    # the sliding dynamics (α₁ = 1.5, α₂ = 0.75 /s) bring a ~1 rad error below a few hundredths in 8 s
+    assert late < 0.05 and late < 0.05 * early
+
+
+@pytest.mark.parametrize("name", DYNAMIC)
+def test_dynamic_rows_have_continuous_torque(name: str, s2_extreme_runs: dict[str, SimResult],
+                                             s1_runs: dict[str, SimResult], robot: RobotModel) -> None:
+    """|Δu| per step ≤ u̇ bound × dt (u = ∫u̇ with u̇ clipped to the torque-rate limit), even in the
+    hardest case."""
+    for r in (s1_runs[name], s2_extreme_runs[name]):
+        du = np.abs(np.diff(r.tau, axis=0))
+        dt = r.t[1] - r.t[0]
+        assert np.all(du <= robot.torque_rate_limit * dt * (1 + 1e-9) + 1e-12)
+
+
+def test_smc_torque_is_not_rate_bounded(s1_runs: dict[str, SimResult], robot: RobotModel) -> None:
+    """Classical SMC sets u from sign(s): it jumps by more than any rate bound allows in one step."""
+    r = s1_runs["smc"]
+    du = np.abs(np.diff(r.tau, axis=0)).max(axis=0)
+    assert np.any(du > robot.torque_rate_limit * (r.t[1] - r.t[0]))
+
+
+@pytest.mark.parametrize("name", FAMILY)
+def test_no_nan_or_overflow_under_scenario_2_with_double_disturbance(name: str, s2_extreme_runs: dict[str, SimResult],
+                                                                     robot: RobotModel) -> None:
+    r = s2_extreme_runs[name]  # computed under np.errstate(over/invalid/divide="raise")
+    assert np.all(np.isfinite(r.tau))
+    assert np.all(np.abs(r.tau) <= robot.torque_peak + 1e-12)
+    for key, v in r.diagnostics.items():
+        assert np.all(np.isfinite(v)), key
+
+
+def test_adaptive_gains_stay_in_their_projection_bounds(s2_extreme_runs: dict[str, SimResult],
+                                                       robot: RobotModel) -> None:
+    ctl = make_controller("adtsmc_exp", robot)
+    assert isinstance(ctl, SlidingMode) and ctl.elm is not None
+    cfg = ctl.elm.cfg
+    d = s2_extreme_runs["adtsmc_exp"].diagnostics
+    assert np.all(d["K1"] >= cfg.k1_min - 1e-12) and np.all(d["K1"] <= cfg.k1_max + 1e-12)
+    assert np.all(d["K2"] >= cfg.k2_min - 1e-12) and np.all(d["K2"] <= cfg.k2_max + 1e-12)
+    assert np.any(d["K1"][-1] > d["K1"][0])  # sustained error made them grow
+
+
+def test_reset_restores_the_initial_state(robot: RobotModel) -> None:
+    """Two runs of the same instance are bit-identical: integrator, filter and ELM weights are reset."""
+    sc = load_scenario("paper_s2").replace(duration=0.6)
+    ctl = make_controller("adtsmc_exp", robot)
+    a = simulate(sc, ctl, robot)
+    b = simulate(sc, ctl, robot)
+    assert np.array_equal(a.tau, b.tau)
+    assert np.array_equal(a.diagnostics["K1"], b.diagnostics["K1"])
+
+
+def test_dynamic_law_starts_at_the_equivalent_torque(robot: RobotModel) -> None:
+    """u(0) = M(q̈_d − α₁ė) + h + f: the static equivalent torque, not zero (the arm must not drop)."""
+    ctl = make_controller("dsmc", robot)
+    assert isinstance(ctl, SlidingMode)
+    q, dq = np.full(5, 0.4), np.zeros(5)
+    ref = Reference.hold(q)
+    ctl.reset(_state(q, dq), ref)
+    assert np.allclose(ctl.u, robot.gravity(q))
+
+
+def test_config_errors_name_the_key(robot: RobotModel, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    base = "type: sliding_mode\nparams:\n  law: dynamic\n  alpha1: 1.5\n  alpha2: 0.75\n  k1: 9.5\n  k2: 7.1\n"
+    cases = {"  gamma: 2.5\n": "gamma", "  gamma: 1.3\n  exponential: true\n  k3: 0.9\n": "k3",
+             "  gamma: 1.3\n  gain: 3\n": "gain", "  gamma: 1.3\n  gains: elm\n": "elm"}
+    for extra, key in cases.items():
+        p = tmp_path / "bad.yaml"
+        p.write_text(base + extra)
+        with pytest.raises(ConfigError, match=key):
+            make_controller(p, robot)
