@@ -21,13 +21,13 @@ import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _timing import median_us, row  # noqa: E402
+from _timing import median_us, row
 
-from exort.controllers import make_controller  # noqa: E402
-from exort.controllers.base import Controller  # noqa: E402
-from exort.model import load_robot  # noqa: E402
-from exort.scenario import build_plant, load_scenario  # noqa: E402
-from exort.simulate import simulate  # noqa: E402
+from exort.controllers import make_controller
+from exort.controllers.base import Controller
+from exort.model import load_robot
+from exort.scenario import build_plant, load_scenario
+from exort.simulate import simulate
 
 ROWS = ("smc", "dsmc", "dsmc_exp", "dtsmc_exp", "adtsmc_exp", "asmc_fnn")
 

@@ -1,0 +1,60 @@
+"""docs/reproduction.md tells the truth about the shipped configs: the rows share the paper's surface
+parameters, and the doc's scenario-1 table is what a fresh run of the shipped gains gives."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from exort.compare import PAPER_ROWS
+from exort.config import read_yaml
+from exort.controllers import controller_config_path
+from exort.metrics import tracking_indices
+from exort.model import RobotModel
+from exort.paths import ROOT
+from exort.scenario import load_scenario
+from exort.simulate import simulate
+
+DOC = ROOT / "docs" / "reproduction.md"
+
+
+def _params(name: str) -> dict[str, object]:
+    return dict(read_yaml(controller_config_path(name))["params"])
+
+
+def test_every_row_shares_the_paper_surface_parameters() -> None:
+    """Fairness: α₁ = 1.5 everywhere, α₂ = 0.75 on the dynamic rows, γ = 1.3 on the terminal ones."""
+    for name in PAPER_ROWS:
+        p = _params(name)
+        assert p["alpha1"] == 1.5, name
+        if p.get("law") == "dynamic":
+            assert p["alpha2"] == 0.75, name
+            assert p["gamma"] == (1.3 if name in ("dtsmc_exp", "adtsmc_exp") else 1.0), name
+    assert _params("dsmc").get("exponential", False) is False
+    assert all(_params(n)["exponential"] is True for n in ("dsmc_exp", "dtsmc_exp", "adtsmc_exp"))
+    assert _params("adtsmc_exp")["gains"] == "elm" and _params("dtsmc_exp").get("gains", "constant") == "constant"
+
+
+def _doc_table(scenario: str) -> dict[str, dict[str, float]]:
+    """The 'ours' rows of the doc's table for a scenario: {controller: {ISE, ITSE, CE, TV}}."""
+    text = DOC.read_text()
+    m = re.search(rf"<!-- table {scenario} -->(.*?)<!-- /table -->", text, re.S)
+    assert m, f"no table for {scenario} in {DOC}"
+    rows = {}
+    for line in m.group(1).strip().splitlines()[2:]:
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        name = cells[0].strip("`")
+        rows[name] = {k: float(cells[i]) for i, k in ((1, "ISE"), (2, "ITSE"), (3, "CE"), (4, "TV"))}
+    return rows
+
+
+def test_doc_scenario_1_table_matches_a_fresh_run(robot: RobotModel) -> None:
+    table = _doc_table("paper_s1")
+    assert set(PAPER_ROWS) <= set(table)
+    sc = load_scenario("paper_s1")
+    for name in PAPER_ROWS:
+        r = simulate(sc, name, robot)
+        ix = tracking_indices(r.t, r.q, r.q_d, r.tau)
+        for key in ("ISE", "ITSE", "CE", "TV"):
+            assert ix[key] == pytest.approx(table[name][key], rel=2e-3), f"{name} {key}"
