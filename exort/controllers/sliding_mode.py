@@ -26,8 +26,9 @@ q⃛ = Ḟ + Ġu + G u̇ and σ̇ = e⃛ + α₁ë + α₂γ|s|^{γ−1}ṡ, ask
 
     u̇ = M [q⃛_d − (Ḟ + Ġu) − α₁ ë − α₂ γ |s|^{γ−1} ṡ − reach(σ)] + f′(q̇) ⊙ q̈
 
-- q̈ and ë come from the *measured* acceleration estimate (``accel.AccelerationEstimator``), not the
-  model (paper-notes decision 1), so σ sees the real plant.
+- q̈ and ë come from the *measured* acceleration estimate (``accel.AccelerationEstimator``: the
+  nominal model's q̈ at the applied torque plus the low-pass filtered measured residual), not from the
+  model alone (paper-notes decision 1), so σ sees the real plant without the filter's lag in the loop.
 - Ḟ + Ġu = ∂q̈/∂q · q̇ + ∂q̈/∂q̇ · q̈, the nominal model's analytic derivatives at the applied torque
   (``pinocchio.computeABADerivatives`` with τ = u − f(q̇)). The friction's own derivative appears as
   f′(q̇) ⊙ q̈ (M M⁻¹ cancels), so that ∫u̇ carries the friction compensation. For γ < 1, |s|^{γ−1} is
@@ -38,7 +39,10 @@ q⃛ = Ḟ + Ġu + G u̇ and σ̇ = e⃛ + α₁ë + α₂γ|s|^{γ−1}ṡ, ask
   reverses. The ELM does not adapt on a saturated joint.
 - u starts (``reset``) at the static equivalent torque M(q̈_d − α₁ė) + h + f, the torque the nominal
   model says the arm needs, rather than at 0 (which would drop the arm while ∫u̇ builds up).
-- Gains K₁, K₂ are constants or come from the ELM (``gains: elm``, ``elm.ElmGains``).
+- Gains K₁, K₂ are constants or come from the ELM (``gains: elm``, ``elm.ElmGains``). All gains may be
+  per joint; the shipped ones are one scalar times M₁₁/M_ii (see ``exort.tuning``).
+- γ > 1 (the paper's 1.3) is faster than the plain surface only while |s| > 1; ṡ = −α₂|s|^γ sign(s)
+  reaches s = 0 in finite time only for γ < 1. The reaching of σ is finite-time for any γ (K₁ sign σ).
 
 ``update`` is real-time safe: for the dynamic law one ``computeABADerivatives`` and one ``crba`` (about
 4 µs) and a few dozen small numpy operations; no allocation beyond temporaries. ``diagnostics()``
