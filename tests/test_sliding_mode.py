@@ -1,5 +1,5 @@
 """The sliding-mode family (smc, dsmc, dsmc_exp, dtsmc_exp, adtsmc_exp): derivatives, the law, finite-time
-reaching, smoothness, convergence, extremes, reset and configuration errors."""
+reaching, smoothness, reset and configuration errors; convergence and extremes for all six paper rows."""
 
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ from hal.types import JointCommand, JointState
 
 FAMILY = ("smc", "dsmc", "dsmc_exp", "dtsmc_exp", "adtsmc_exp")
 DYNAMIC = ("dsmc", "dsmc_exp", "dtsmc_exp", "adtsmc_exp")
+ROWS = (*FAMILY, "asmc_fnn")  # the paper's six rows
 
 
 def _state(q: np.ndarray, dq: np.ndarray) -> JointState:
@@ -93,7 +94,7 @@ def test_reaching_term_is_odd_bounded_and_zero_at_zero(robot: RobotModel) -> Non
 @pytest.fixture(scope="module")
 def s1_runs(robot: RobotModel) -> dict[str, SimResult]:
     sc = load_scenario("paper_s1").replace(duration=10.0)
-    return {name: simulate(sc, name, robot) for name in FAMILY}
+    return {name: simulate(sc, name, robot) for name in ROWS}
 
 
 @pytest.fixture(scope="module")
@@ -102,7 +103,7 @@ def s2_extreme_runs(robot: RobotModel) -> dict[str, SimResult]:
     sc = load_scenario("paper_s2")
     sc = sc.replace(duration=7.0, disturbance_scale=2.0 * sc.disturbance_scale)
     with np.errstate(over="raise", invalid="raise", divide="raise"):
-        return {name: simulate(sc, name, robot) for name in FAMILY}
+        return {name: simulate(sc, name, robot) for name in ROWS}
 
 
 def _run_frictionless_nominal(robot: RobotModel, ctl: SlidingMode, duration: float) -> tuple[np.ndarray, np.ndarray]:
@@ -148,7 +149,7 @@ def test_sigma_reaches_zero_within_the_derived_time_bound(robot: RobotModel) -> 
         assert np.abs(sigma[reached[0] :, i]).max() < 2 * eps[i], f"joint {i} left the band"
 
 
-@pytest.mark.parametrize("name", FAMILY)
+@pytest.mark.parametrize("name", ROWS)
 def test_every_row_converges_on_scenario_1(name: str, s1_runs: dict[str, SimResult]) -> None:
     r = s1_runs[name]
     assert not r.diverged
@@ -176,7 +177,7 @@ def test_smc_torque_is_not_rate_bounded(s1_runs: dict[str, SimResult], robot: Ro
     assert np.any(du > robot.torque_rate_limit * (r.t[1] - r.t[0]))
 
 
-@pytest.mark.parametrize("name", FAMILY)
+@pytest.mark.parametrize("name", ROWS)
 def test_no_nan_or_overflow_under_scenario_2_with_double_disturbance(name: str, s2_extreme_runs: dict[str, SimResult],
                                                                      robot: RobotModel) -> None:
     r = s2_extreme_runs[name]  # computed under np.errstate(over/invalid/divide="raise")
