@@ -69,18 +69,37 @@ def test_inject_nan(drill) -> None:  # type: ignore[no-untyped-def]
 
 
 def test_inject_push(drill, robot: RobotModel) -> None:  # type: ignore[no-untyped-def]
-    r = drill(f"push@{T}:elbow_flexion")
-    q, dq = r.col["q.elbow_flexion"], r.col["dq.elbow_flexion"]
+    """A hand pushes the elbow towards and past its range. Whatever the push shows first in the recorded
+    data — the elbow out of range and moving out, any joint over its speed limit, or a tracking error
+    beyond the bound — is detected in that very cycle, with that cause's configured reaction."""
+    from exort.safety_config import joint_limits, load_safety
     from exort.trajectory.patient import load_patient
+    from safety.reactions import DEFAULT_REACTIONS, Cause
 
-    lo, hi = load_patient("default", robot).range_of_motion[3] + np.array([-0.05, 0.05])
-    out = r.cycle[((q > hi) & (dq > 0.02)) | ((q < lo) & (dq < -0.02))]
-    assert out.size, "the push never drove the elbow out of its range"
-    assert r.drill["monitor_cycle"] == out[0]  # the range-of-motion monitor: the first cycle out, moving out
-    first = r.drill["detected_cycle"]
-    assert first <= out[0]  # possibly the tracking-error bound first (the arm deviates before it leaves)
-    r.check(first, "stop2", "FAULT")
-    assert abs(dq[-1]) < 0.05 and r.col["action"][-1] == STOP  # held at the end, not dropped
+    r = drill(f"push@{T}:elbow_flexion")
+    cfg = load_safety()
+    patient = load_patient("default", robot)
+    limits = joint_limits(cfg, robot, patient.range_of_motion, patient.base_limits.velocity)
+    names = robot.joint_names
+    q = np.column_stack([r.col[f"q.{j}"] for j in names])
+    dq = np.column_stack([r.col[f"dq.{j}"] for j in names])
+    q_d = np.column_stack([r.col[f"q_d.{j}"] for j in names])
+    mon = cfg.supervisor.monitors
+    lo, hi = limits.rom_lo, limits.rom_hi  # the trip points, margin included
+    out_of_range = (((q > hi) & (dq > mon.rom_outward_velocity))
+                    | ((q < lo) & (dq < -mon.rom_outward_velocity))).any(axis=1)
+    overspeed = (np.abs(dq) > limits.velocity_max).any(axis=1)
+    controlled = r.col["action"] == CONTROL
+    tracking = (np.abs(q - q_d) > np.asarray(mon.tracking_error)).any(axis=1) & controlled
+    after = r.cycle >= r.drill["inject_cycle"]
+    shows = {"position_rom": out_of_range, "overspeed": overspeed, "tracking_error": tracking}
+    first = {cause: int(r.cycle[m & after][0]) for cause, m in shows.items() if (m & after).any()}
+    assert first, "the push never showed in the data"
+    cause = min(first, key=first.__getitem__)
+    assert r.drill["detected_by"] == cause, (r.drill, first)
+    reaction = {**DEFAULT_REACTIONS, **cfg.supervisor.reactions}[Cause(cause)]
+    r.check(first[cause], reaction.value, "FAULT")
+    assert abs(dq[-1]).max() < 0.05  # at rest at the end: held (category 2) or braked (category 1), not dropped
 
 
 def test_inject_freeze(drill) -> None:  # type: ignore[no-untyped-def]
