@@ -6,26 +6,18 @@ simulator (scenarios, ``exort run``, the CAN drive emulator) goes through ``make
 
 from __future__ import annotations
 
-from drivers.sim_backend.plant import Plant, TimeFunction
+from typing import Any
+
+from drivers.sim_backend.plant import Plant
 from exort.model import RobotModel
 
 
-def make_plant(
-    robot: RobotModel,
-    *,
-    rate_hz: float = 5000.0,
-    joint_torque: TimeFunction | None = None,
-    hand_force: TimeFunction | None = None,
-    noise_q: float = 0.0,
-    noise_dq: float = 0.0,
-    encoder_resolution: float | None = None,
-    seed: int = 0,
-    friction: bool = True,
-) -> Plant:
+def make_plant(robot: RobotModel, *, friction: bool = True, **options: Any) -> Plant:
     """A plant with ``robot``'s dynamics, friction (unless ``friction=False``) and peak-torque saturation.
 
-    ``robot`` may be a perturbed copy (``RobotModel.perturbed``) to simulate model error. Units as in
-    ``Plant``: N·m, N, rad, rad/s, Hz.
+    ``robot`` may be a perturbed copy (``RobotModel.perturbed``) to simulate model error. ``options`` are
+    the remaining ``Plant`` keywords (``rate_hz``, ``joint_torque``, ``hand_force``, ``noise_q``,
+    ``noise_dq``, ``encoder_resolution``, ``seed``), with ``Plant``'s units and defaults.
     """
     scale = 1.0 if friction else 0.0
     return Plant(
@@ -34,12 +26,6 @@ def make_plant(
         coulomb=robot.coulomb_friction * scale,
         torque_limit=robot.torque_peak,
         hand_frame_id=robot.hand_frame_id,
-        rate_hz=rate_hz,
         coulomb_velocity=robot.coulomb_velocity,
-        joint_torque=joint_torque,
-        hand_force=hand_force,
-        noise_q=noise_q,
-        noise_dq=noise_dq,
-        encoder_resolution=encoder_resolution,
-        seed=seed,
+        **options,
     )
