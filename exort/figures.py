@@ -10,9 +10,9 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from exort.simulate import SimResult  # noqa: E402
+from exort.simulate import SimResult
 
 #: the paper's figures show joints 3 and 5 (x₃, x₅): zero-based indices
 PAPER_JOINTS = (2, 4)
