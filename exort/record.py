@@ -48,7 +48,7 @@ class SessionRecord:
         directory: the record directory (created).
         flush_s: flush the file to the OS at least this often [s].
         chunk_rows: rows formatted per chunk (one pyarrow table each).
-        digits: significant digits written per value.
+        digits: significant digits written per value (None: every value in full, lossless, ~1.6 KB/row).
 
     Attributes:
         error: the writer thread's exception, or None.
@@ -56,7 +56,7 @@ class SessionRecord:
     """
 
     def __init__(
-        self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0, chunk_rows: int = 512, digits: int = 8
+        self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0, chunk_rows: int = 1024, digits: int | None = 8
     ) -> None:
         self.ring = ring
         self.directory = Path(directory)
@@ -112,7 +112,7 @@ class SessionRecord:
         rows, dropped = self.reader.drain(self.chunk_rows)
         self.dropped += dropped
         if len(rows):
-            columns = np.ascontiguousarray(round_significant(rows, self.digits).T)
+            columns = np.ascontiguousarray((rows if self.digits is None else round_significant(rows, self.digits)).T)
             table = pa.Table.from_arrays([pa.array(c) for c in columns], names=self._names)
             out = pa.BufferOutputStream()
             pa_csv.write_csv(table, out, self._csv_options)  # formats without the GIL
