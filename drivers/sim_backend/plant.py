@@ -73,6 +73,7 @@ class Plant:
         self.viscous = np.asarray(viscous, dtype=float)
         self.coulomb = np.asarray(coulomb, dtype=float)
         self.torque_limit = np.asarray(torque_limit, dtype=float)
+        self._neg_torque_limit = -self.torque_limit
         self.hand_frame_id = hand_frame_id
         self.rate_hz = float(rate_hz)
         self.h = 1.0 / self.rate_hz
@@ -147,7 +148,7 @@ class Plant:
     def step(self, tau: FloatArray, duration: float) -> None:
         """Hold ``tau`` [N·m] for ``duration`` [s] (rounded to whole sub-steps)."""
         steps = max(1, round(duration * self.rate_hz))
-        tau_motor = np.clip(tau, -self.torque_limit, self.torque_limit)
+        tau_motor = np.minimum(np.maximum(tau, self._neg_torque_limit), self.torque_limit)  # = np.clip, cheaper
         self.tau_applied = tau_motor
         h = self.h
         q, dq, ddq = self.q, self.dq, self.ddq
