@@ -80,10 +80,13 @@ class AsmcFnn:
         self.gamma_w = vec(gamma_w)
         self.leakage = float(leakage)
         self.theta_max = vec(theta_max)
+        self._theta_hi = self.theta_max[:, None]  # the projection box of θ, shaped for (n, 9)
+        self._theta_lo = -self._theta_hi
         self._inv_scale = np.array([1.0 / e_scale, 1.0 / de_scale])
         self._inv_width = 1.0 / width
         self.friction_compensation = friction_compensation
         self.torque_limit = np.asarray(robot.torque_peak, dtype=float)
+        self._neg_torque_limit = -self.torque_limit
         self.theta = np.zeros((n, CENTRES.size**2))
         self._diag: dict[str, FloatArray] = {}
 
@@ -112,9 +115,9 @@ class AsmcFnn:
         if self.friction_compensation:
             tau = tau + self.robot.friction(dq)
         theta = self.theta + dt * ((self.gamma_w * s)[:, None] * xi - self.leakage * self.theta)
-        self.theta = np.clip(theta, -self.theta_max[:, None], self.theta_max[:, None])
+        self.theta = np.minimum(np.maximum(theta, self._theta_lo), self._theta_hi)  # = np.clip, cheaper
         self._diag = {"s": s, "f_hat": f_hat}
-        return np.clip(tau, -self.torque_limit, self.torque_limit)
+        return np.minimum(np.maximum(tau, self._neg_torque_limit), self.torque_limit)
 
     def diagnostics(self) -> dict[str, FloatArray]:
         """``s`` [rad/s] and the FNN's uncertainty estimate ``f_hat`` [rad/s²] of the last step."""
