@@ -107,6 +107,7 @@ class PassThroughSupervisor:
 
     def __init__(self, torque_peak: FloatArray) -> None:
         self.torque_peak = np.asarray(torque_peak, dtype=float)
+        self._neg_peak = -self.torque_peak
         self._verdict = Verdict(Action.CONTROL, "RUNNING")
         self._off = JointCommand.torque_off(len(self.torque_peak))
 
@@ -116,7 +117,7 @@ class PassThroughSupervisor:
     def limit(self, tau: FloatArray | None, q_ref: FloatArray | None = None) -> JointCommand:
         if tau is None or not np.isfinite(tau).all():
             return self._off
-        return JointCommand(np.clip(tau, -self.torque_peak, self.torque_peak))
+        return JointCommand(np.minimum(np.maximum(tau, self._neg_peak), self.torque_peak))  # = np.clip, cheaper
 
     def controller_failed(self, exc: BaseException) -> None:
         """Pass-through: the next ``limit(None)`` writes torque off."""
