@@ -152,17 +152,22 @@ class Plant:
         self.tau_applied = tau_motor
         h = self.h
         q, dq, ddq = self.q, self.dq, self.ddq
-        if self._has_external or self._any_brake:
+        if self._any_brake:  # the reduced dynamics of the free joints (``acceleration``)
             for _ in range(steps):
                 ddq = self.acceleration(q, dq, tau_motor, self.ticks * h)
                 dq = dq + h * ddq
                 q = q + h * dq
                 self.ticks += 1
-        else:  # the common case, inlined: friction + one ABA per sub-step
+        else:  # ``acceleration`` without brakes, inlined: friction (+ external loads) + one ABA per sub-step
             model, data, aba, tanh = self.model, self.data, pin.aba, np.tanh
             viscous, coulomb, inv_vc = self.viscous, self.coulomb, self._inv_vc
-            for _ in range(steps):
-                ddq = aba(model, data, q, dq, tau_motor - viscous * dq - coulomb * tanh(dq * inv_vc))
+            external = self.external_torque if self._has_external else None
+            t0 = self.ticks
+            for i in range(steps):
+                tau_i = tau_motor - viscous * dq - coulomb * tanh(dq * inv_vc)
+                if external is not None:
+                    tau_i = tau_i + external((t0 + i) * h, q)
+                ddq = aba(model, data, q, dq, tau_i)
                 dq = dq + h * ddq
                 q = q + h * dq
             self.ticks += steps
