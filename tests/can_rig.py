@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
 
 import can
 import numpy as np
@@ -117,3 +119,164 @@ def rig(robot: RobotModel, cfg: DeployConfig | None = None, *, emulator_clock: E
         drv.shutdown()
         emu.stop()
     assert emu.error is None, f"the emulator's thread failed: {emu.error!r}"
+
+
+
+
+# ---- `exort run --backend can_motor` against emulated drives (test_can_run.py, test_can_socketcan.py) ----------
+SESSION_BASE = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_vcan_500hz.yaml"
+
+
+def session_config(directory: Path, *, interface: str, channel: str, rate_hz: float,
+                   tpdo_deadline: float = 0.8) -> Path:
+    """The 500 Hz SocketCAN deploy config rewritten for an ``exort run`` session test, as a file.
+
+    On ``interface``/``channel`` at ``rate_hz``: ``exort run`` on CAN runs in real time, and a low rate
+    leaves room for a loaded machine or the VM's TCG emulation (a CAN round trip of ~0.5 ms, Python ~10×
+    slower). Heartbeat supervision of 2 s in both directions (drive heartbeats every 200 ms), slow bring-up
+    timeouts and a TPDO deadline of ``tpdo_deadline`` periods, so that only the injected fault can trip.
+    """
+    text = SESSION_BASE.read_text()
+    edits = {
+        "interface: socketcan": f"interface: {interface}", "channel: vcan0": f"channel: {channel}",
+        "rate_hz: 500": f"rate_hz: {rate_hz:g}", "drive_consumer_ms: 100": "drive_consumer_ms: 2000",
+        "heartbeat_ms: 20\n  heartbeat_timeout_ms: 60": "heartbeat_ms: 200\n  heartbeat_timeout_ms: 2000",
+        "boot: 2.0": "boot: 10.0", "sdo: 0.3": "sdo: 1.0", "nmt_start: 1.0": "nmt_start: 5.0",
+        "enable_step: 0.25": "enable_step: 2.0", "tpdo_deadline: 0.6": f"tpdo_deadline: {tpdo_deadline:g}",
+    }
+    for old, new in edits.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = directory / f"session_{interface}.yaml"
+    path.write_text(text)
+    return path
+
+
+def low_rate_profile(directory: Path, robot: RobotModel, rate_hz: float) -> tuple[Path, Path]:
+    """A controller and a safety config for a session at a low control rate, as files: (controller, safety).
+
+    The shipped gains and the 8 Hz hold of the stop law are for ≥ 400 Hz; sampled at ``rate_hz`` with a
+    cycle of delay they go unstable (k_d·T/M > 2 on the forearm below ~400 Hz). Here: PD + gravity
+    compensation, critically damped at ω = 2π·rate/25 on the reflected inertia at rest (k_d·T/M = 0.5),
+    the hold at the same bandwidth, a tracking-error bound of 1 rad (the soft loop lags the reference by
+    Coulomb friction / k_p) and ARMING for 1 s of cycles. Everything else is the shipped safety config.
+    """
+    from exort.trajectory.patient import load_patient
+
+    omega = 2.0 * np.pi * rate_hz / 25.0
+    m = np.diag(robot.mass_matrix(load_patient("default", robot).rest))
+    controller = directory / "pd_low_rate.yaml"
+    controller.write_text(
+        f"type: pd_gravity\ndescription: PD + gravity compensation for {rate_hz:g} Hz\nparams:\n"
+        f"  kp: {[round(float(x), 4) for x in m * omega**2]}\n  kd: {[round(float(x), 4) for x in 2 * m * omega]}\n")
+    text = (SESSION_BASE.parent.parent / "safety" / "default.yaml").read_text()
+    for old, new in {"tracking_error: 0.2 ": "tracking_error: 1.0 ",
+                     "hold_bandwidth_hz: 8.0": f"hold_bandwidth_hz: {omega / (2 * np.pi):.3f}",
+                     "arming_cycles: 20 ": f"arming_cycles: {max(3, round(rate_hz))} "}.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    safety = directory / "safety_low_rate.yaml"
+    safety.write_text(text)
+    return controller, safety
+
+
+def run_arguments(config: Path, directory: Path, profile: tuple[Path, Path]) -> list[str]:
+    """``exort run`` arguments for a CAN session test: record, summary JSON, control socket and bus capture in
+    ``directory``; ``profile`` from ``low_rate_profile``."""
+    sock = directory / "ctl"
+    sock.mkdir(mode=0o700, exist_ok=True)
+    return ["run", "--backend", "can_motor", "--deploy", str(config), "--controller", str(profile[0]),
+            "--safety", str(profile[1]), "--quiet",
+            "--rerun", "off", "--hold", "0.2", "--out", str(directory / "record"), "--json", str(directory / "s.json"),
+            "--socket", str(sock / "ctl.sock"), "--can-log", str(directory / "bus.log")]
+
+
+def operate(directory: Path, *, inject: Callable[[], None] | None = None, timeout_s: float = 60.0) -> dict[str, Any]:
+    """The operator's side of a fault session, through ``exort ctl``'s socket: with ``inject``, wait for
+    RUNNING and call it; wait for the latched FAULT, then reset. Returns the reset's reply."""
+    from exort.control_socket import send_command
+    from hal.errors import ExortError
+
+    path = directory / "ctl" / "ctl.sock"
+    deadline = time.monotonic() + timeout_s
+
+    def wait_for(state: str) -> None:
+        last: object = None
+        while time.monotonic() < deadline:
+            try:
+                last = send_command("status", path)["status"]["state"]
+            except (ExortError, OSError):  # not served yet
+                last = "no session"
+            if last == state:
+                return
+            time.sleep(0.25)
+        raise AssertionError(f"the session did not reach {state} within {timeout_s:g} s (last: {last})")
+
+    if inject is not None:
+        wait_for("RUNNING")
+        inject()
+    wait_for("FAULT")
+    time.sleep(0.3)  # the drives' own fault reaction and the quick stop of the others
+    return send_command("reset", path, timeout=30.0)  # the drives' fault reset takes a few cycles first
+
+
+def check_drive_fault_session(directory: Path, reset_reply: dict[str, Any], *, joint: str = "elbow_flexion",
+                              node: int = 4, emcy_code: int = 0x2310) -> dict[str, Any]:
+    """Assert what a session with an EMCY drive fault on ``node`` (``joint``) must show, from its summary JSON,
+    its record and its bus capture; returns the summary.
+
+    - the summary: one fault, ``drive_fault`` on ``joint`` while RUNNING, reaction ``stop0``; the drive's
+      EMCY and its reset in the ``can`` section; the operator's reset accepted (FAULT -> SAFE_OFF) and every
+      drive's power stage off at the end, the faulted one fault-reset (SWITCH ON DISABLED);
+    - the record (one row per cycle): the fault flag first shows in the fault's cycle, and from that cycle to
+      the reset the command is torque off with brakes (zero torque written);
+    - the capture: the EMCY frame, quick stop (0x0002) to the other drives, the fault-reset edge (0x0080) to
+      the faulted one.
+    """
+    import json
+
+    from exort.record import read_record
+    from exort.telemetry.ring import ACTIONS
+    from hal.types import JointStatus
+
+    assert reset_reply["ok"] and (reset_reply["before"], reset_reply["after"]) == ("FAULT", "SAFE_OFF"), reset_reply
+    summary = json.loads((directory / "s.json").read_text())
+    assert summary["backend"] == "can_motor", summary["backend"]
+    assert summary["outcome"] == "stopped: operator stop (SIGTERM)", summary["outcome"]
+    events = summary["safety"]["events"]
+    faults = [e for e in events if e["kind"] == "fault"]
+    assert [(f["cause"], f["joint"], f["reaction"], f["before"], f["after"]) for f in faults] == [
+        ("drive_fault", joint, "stop0", "RUNNING", "FAULT")], faults
+    fault_cycle = faults[0]["cycle"]
+    resets = [e for e in events if e["event"] == "reset" and e["kind"] == "transition"]
+    assert len(resets) == 1 and resets[0]["source"] == "ctl", resets
+    reset_cycle = resets[0]["cycle"]
+    assert summary["safety"]["final_state"] == "SAFE_OFF", summary["safety"]
+    can_summary = summary["can"]
+    assert any(e.startswith(f"emcy: node {node}: EMCY 0x{emcy_code:04X}") for e in can_summary["events"]), can_summary
+    assert any(e.startswith(f"emcy_reset: node {node}:") for e in can_summary["events"]), can_summary
+    assert can_summary["drive_states"][joint] == "SWITCH ON DISABLED", can_summary["drive_states"]
+    assert all(s in ("SWITCH ON DISABLED", "READY TO SWITCH ON", "SWITCHED ON")
+               for s in can_summary["drive_states"].values()), can_summary["drive_states"]
+    assert can_summary["bus_state"] == "ACTIVE" and can_summary["malformed_frames"] == 0, can_summary
+    assert can_summary["cycles"] >= summary["cycles"] > reset_cycle > fault_cycle, (can_summary, summary["cycles"])
+
+    labels, rows = read_record(directory / "record" / "cycles.csv")
+    col = {name: k for k, name in enumerate(labels)}
+    by_cycle = {int(r[col["cycle"]]): r for r in rows}
+    flag = int(JointStatus.DRIVE_FAULT)
+    first_flagged = min(c for c, r in by_cycle.items() if int(r[col[f"status.{joint}"]]) & flag)
+    assert first_flagged == fault_cycle, (first_flagged, fault_cycle)  # detected in the cycle that shows it
+    torque_off = float(ACTIONS.index("torque_off"))
+    tau = [col[name] for name in labels if name.startswith("tau.")]
+    for c in range(fault_cycle, reset_cycle + 1):  # the reaction's command from the fault's cycle on
+        assert by_cycle[c][col["action"]] == torque_off and not by_cycle[c][tau].any(), (c, by_cycle[c][tau])
+
+    frames = list(can.LogReader(str(directory / "bus.log")))
+    data = [(m.arbitration_id, bytes(m.data)) for m in frames]
+    emcy_frames = [d for cob, d in data if cob == 0x080 + node and d[:2] == emcy_code.to_bytes(2, "little")]
+    assert emcy_frames and all(len(d) == 8 and d[2] & 0x01 for d in emcy_frames), "no EMCY frame in the capture"
+    others = [0x200 + n for n in range(1, 6) if n != node]
+    assert all((cob, bytes([0x02, 0x00, 0x00, 0x00])) in data for cob in others), "no quick stop to the others"
+    assert any(cob == 0x200 + node and d[:2] == bytes([0x80, 0x00]) for cob, d in data), "no fault reset edge"
+    return summary

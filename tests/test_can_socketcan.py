@@ -8,6 +8,7 @@ round trip takes about 0.5 ms, so the emulator runs on the SYNC clock and the de
 from __future__ import annotations
 
 import os
+import signal
 import struct
 import subprocess
 import sys
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from can_rig import check_drive_fault_session, low_rate_profile, operate, run_arguments, session_config
 
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.master import CanMotorInterface
@@ -28,6 +30,12 @@ from hal.types import JointCommand, JointStatus
 CHANNEL = os.environ.get("EXORT_VCAN", "vcan0")
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "deploy" / "exo5_vcan_500hz.yaml"
+RUN_RATE_HZ = 5.0  # exort run in real time: TCG runs Python ~40x slower (can_rig.low_rate_profile)
+#: the emulator's plant sub-steps: a TPDO goes out after the plant has advanced one period, which under TCG
+#: takes ~1 s per simulated second at 1 kHz while a drive ramps (per-sub-step drive loops); 250 Hz keeps
+#: it inside the TPDO deadline (the forearm's Coulomb friction then chatters at ~0.05 rad/s near rest)
+PLANT_RATE_HZ = 250.0
+FAULT_AT_S = 5.0  # after the first SYNC: the enable sequence and 1 s of ARMING come first
 
 pytestmark = [
     pytest.mark.socketcan,
@@ -138,3 +146,31 @@ def test_bring_up_cyclic_fault_and_stop_over_vcan(emulate: subprocess.Popen[str]
     assert bytes([0x10, 0x23, 0x03, 0, 0, 0, 0, 0]) in by_id[0x084]
     assert all(len(d) == 8 for d in by_id[0x181])
     assert struct.unpack("<H", by_id[0x184][-1][:2])[0] & 0x4F == 0x08  # FAULT
+
+
+def test_exort_run_against_exort_emulate_with_a_drive_fault(robot: RobotModel, tmp_path: Path) -> None:
+    """The issue's check: ``exort emulate`` with an over-current fault on node 4 and ``exort run --backend
+    can_motor`` as two processes on vcan0; the reaction is read from the summary JSON, the record and the bus
+    capture (``can_rig.check_drive_fault_session``, as test_can_run.py does on the virtual bus)."""
+    tmp_path.chmod(0o700)
+    config = session_config(tmp_path, interface="socketcan", channel=CHANNEL, rate_hz=RUN_RATE_HZ, tpdo_deadline=1.0)
+    emulator = start_emulate(config, "--quiet", "--plant-rate", f"{PLANT_RATE_HZ:g}",
+                             "--fault", f"4:overcurrent@{FAULT_AT_S:g}")
+    run = subprocess.Popen(
+        [sys.executable, "-m", "exort", *run_arguments(config, tmp_path, low_rate_profile(tmp_path, robot,
+                                                                                          RUN_RATE_HZ))],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
+    )
+    try:
+        try:
+            reply = operate(tmp_path, timeout_s=180.0)
+        finally:
+            run.send_signal(signal.SIGTERM)  # operator stop: the run ends once stopped
+            output, _ = run.communicate(timeout=60)
+    finally:
+        if run.poll() is None:
+            run.kill()
+        emulator.terminate()
+        emulator.wait(timeout=30)
+    check_drive_fault_session(tmp_path, reply)
+    assert run.returncode == 0, output

@@ -38,7 +38,8 @@ hung control loop stops the heartbeat and the drives stop themselves.
 ``JointCommand(brake=True)`` (stop categories 0 and 1) sends the configured ``brake_command`` (quick stop,
 disable operation or disable voltage) to every drive; the drives' brakes engage when their power stage
 is off. A later command without ``brake`` re-enables them one transition per cycle. A drive in FAULT is
-re-enabled only after ``reset_faults()`` (a rising edge of controlword bit 7).
+re-enabled only after ``reset_faults()`` (a rising edge of controlword bit 7, sent also while braking, so
+that an operator reset of a latched FAULT can clear the drives before the run state machine's reset).
 """
 
 from __future__ import annotations
@@ -585,8 +586,10 @@ class CanMotorInterface(JointInterface):
     def _write(self, command: JointCommand) -> WriteStatus:
         n = self.n
         cw = self._controlword
-        if command.brake:
-            cw[:] = _BRAKE_WORD[self.config.brake_command]
+        if command.brake:  # a drive in FAULT with a reset asked gets the edge (15: its power stage stays off)
+            brake = _BRAKE_WORD[self.config.brake_command]
+            for i in range(n):
+                cw[i] = self._enable_word(i) if self._states[i] is State.FAULT and self._fault_reset[i] else brake
             self._enabling = [0] * n
             targets = self._hold_targets()
         else:
@@ -723,13 +726,23 @@ class CanMotorInterface(JointInterface):
             self.bus = None
 
     # ---- operator actions (not real-time) --------------------------------------------------------------------
-    def reset_faults(self) -> None:
-        """Ask every drive in FAULT for a fault reset (rising edge of controlword bit 7) at the next writes."""
+    def reset_faults(self) -> int:
+        """Ask every drive in FAULT for a fault reset (rising edge of controlword bit 7) at the next writes,
+        with or without ``brake`` (the reset leads to SWITCH ON DISABLED: the power stage stays off).
+        Returns how many drives were asked. Any thread (sets flags the cyclic path reads)."""
+        asked = 0
         for i, s in enumerate(self._states):
             if s is State.FAULT:
                 self._fault_reset[i] = True
+                asked += 1
         for w in self._watch:
             w.rebooted = False
+        return asked
+
+    @property
+    def faulted(self) -> bool:
+        """True while a drive is in FAULT or reports DRIVE_FAULT (e.g. an EMCY not yet reset), as last read."""
+        return any(s is State.FAULT for s in self._states) or bool((self.state.status & _DRIVE_FAULT).any())
 
     def drive_states(self) -> dict[str, str]:
         """Joint → CiA-402 state name, as last read."""

@@ -53,6 +53,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="inject a fault T seconds after the first SYNC (repeatable)")
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
     p.add_argument("--patient", default="default", help="patient profile whose rest pose is the start")
+    p.add_argument("--plant-rate", type=float, default=5000.0, metavar="HZ",
+                   help="sub-step rate of the simulated plant (default 5000; lower costs less CPU, e.g. 1000 "
+                        "under the test VM's emulation, where 5 kHz cannot keep up with the wall clock)")
     p.add_argument("--can-log", type=Path, default=None, help="capture the bus to FILE (.asc, .blf, .log)")
     p.add_argument("--quiet", action="store_true", help="do not print drive events")
 
@@ -78,7 +81,11 @@ def run(args: argparse.Namespace) -> int:
         if f.node not in nodes:
             raise ConfigError(f"--fault: node {f.node} is not in {config.source} (nodes {sorted(nodes)})")
     q0 = load_patient(args.patient, robot).rest
-    emulator = build_emulator(config, make_plant(robot), clock=args.clock, q0=q0, bus_config=bus)
+    if not config.rate_hz <= args.plant_rate <= 100_000.0:
+        raise ConfigError(f"--plant-rate {args.plant_rate:g} Hz must lie in [{config.rate_hz:g} (the SYNC rate), "
+                          "100000]")
+    plant = make_plant(robot, rate_hz=args.plant_rate)
+    emulator = build_emulator(config, plant, clock=args.clock, q0=q0, bus_config=bus)
     capture = CanCapture(bus, args.can_log) if args.can_log else None
     try:
         emulator.start()

@@ -19,6 +19,12 @@ in real time; under ``--fast`` the run ends once the stop has settled. Every run
 directory (``--out``, default ``runs/<session>-<time>``) with ``meta.json``, ``cycles.csv`` (written
 while running), ``events.jsonl`` (the safety event log, fsynced on every fault) and ``summary.json``
 (which includes the event log and, for drills, ``faults_injected``).
+
+On CAN (``--backend can_motor --deploy CONFIG``, real time at the config's SYNC rate) ``--can-log FILE``
+captures the bus (.asc, .blf, .log), the config's CAN e-stop frame is an e-stop input of the supervisor,
+an operator reset (key r, ``exort ctl reset``) first fault-resets the drives in FAULT, and the summary
+has a ``can`` section: TPDO deadline misses, late TPDOs, bad frames, bus state, each drive's CiA-402
+state and the drive events (EMCY, heartbeat lost / back, reboots, bus state, e-stop frames).
 """
 
 from __future__ import annotations
@@ -31,10 +37,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO, cast
 
 from exort.paths import CONFIG_DIR, ROOT
 from exort.telemetry.sinks import add_arguments as add_rerun_arguments
+
+if TYPE_CHECKING:
+    from safety.supervisor import SafetySupervisor
 
 DEFAULT_DEPLOY = CONFIG_DIR / "deploy" / "sim.yaml"
 PREFERRED_CONTROLLERS = ("adtsmc_exp", "computed_torque")
@@ -65,6 +74,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--inject", action="append", default=[], metavar="KIND@TIME[:JOINT]",
                    help="fault drill on the simulator (repeatable): nan, push, freeze, overrun, "
                         "controller_exception, estop, saturate; e.g. push@3.0:elbow_flexion")
+    p.add_argument("--can-log", type=Path, default=None, metavar="FILE",
+                   help="--backend can_motor: capture every CAN frame to FILE (.asc, .blf or .log)")
     p.add_argument("--socket", default=None, metavar="PATH|off",
                    help="control socket for `exort ctl` (default: served in real time at "
                         "$XDG_RUNTIME_DIR/exort/ctl.sock or /tmp/exort-<uid>/ctl.sock; not under --fast unless given)")
@@ -98,8 +109,12 @@ def assemble(
     hold_s: float = 1.0,
     safety: str | None = None,
     inject: list[str] | None = None,
+    can_log: Path | None = None,
 ) -> Assembled:
     """Load and check every config, build the joints, controller, session reference and loop.
+
+    On CAN (``backend="can_motor"``) the driver's e-stop input (the config's ``estop`` frame) goes to
+    ``supervisor.set_estop_input``, and ``can_log`` captures every frame on the bus.
 
     Raises:
         ConfigError: any config problem (names the file and the key).
@@ -143,6 +158,13 @@ def assemble(
             raise ConfigError(f"--rate {rate:g} Hz is outside [1, 100000]")
         sched_cfg = SchedulerConfig(rate, sched_cfg.policy, min(sched_cfg.busy_wait_s, 0.5 / rate),
                                     sched_cfg.fifo_priority, sched_cfg.lock_memory, sched_cfg.cpus)
+    if can_log is not None:
+        from drivers.can_motor.capture import FORMATS
+
+        if backend != "can_motor":
+            raise ConfigError("--can-log captures a CAN bus; it needs --backend can_motor")
+        if can_log.suffix.lower() not in FORMATS:
+            raise ConfigError(f"--can-log {can_log}: the format must be one of {', '.join(FORMATS)}")
     if fast:
         if backend != "sim":
             raise ConfigError("--fast (lockstep) needs the simulator; the can_motor backend runs in real time")
@@ -188,7 +210,8 @@ def assemble(
         )
     else:
         can_cls: Any = get_driver_class("can_motor")
-        joints = can_cls(can_config, robot.joint_names, clock="wall")
+        joints = can_cls(can_config, robot.joint_names, clock="wall", can_log=can_log,
+                         on_estop=lambda pressed: supervisor.set_estop_input(pressed, "CAN e-stop"))
     joints.configure()
     reference = SessionReference(sess)
     try:
@@ -200,6 +223,38 @@ def assemble(
         raise
     return Assembled(loop, supervisor, drill, sess, reference, ctl_name, backend, sched_cfg.rate_hz,
                      sched_cfg.policy)
+
+
+class DriveResetInputs:
+    """The supervisor as the operator inputs (keys, ``exort ctl``) see it when the joints are CiA-402 drives.
+
+    A reset first asks the drives in FAULT for a fault reset (``CanMotorInterface.reset_faults``: a rising
+    edge of controlword bit 7 with the next cyclic writes; the power stage stays off, brakes engaged) and
+    waits, for at most ``cycles`` control cycles (and ``max_wait_s``), for every drive to leave FAULT and
+    its EMCY to be reset, then queues the supervisor's RESET, which the supervisor refuses, naming the
+    cause, while a drive still reports a fault. Every other request and attribute goes to the supervisor
+    unchanged. Called from the input threads, never from the control loop's (it sleeps).
+    """
+
+    def __init__(self, supervisor: Any, joints: Any, cycles: int = 20, max_wait_s: float = 10.0) -> None:
+        self._supervisor = supervisor
+        self._joints = joints
+        self._cycles = cycles
+        self._max_wait_s = max_wait_s
+
+    def request(self, event: Any, source: str = "operator", cause: str = "") -> Any:
+        from safety.state import Event
+
+        joints = self._joints
+        if Event(event) is Event.RESET and joints.reset_faults():
+            first = joints.stats.cycles
+            deadline = time.monotonic() + self._max_wait_s
+            while joints.faulted and joints.stats.cycles - first < self._cycles and time.monotonic() < deadline:
+                time.sleep(0.005)
+        return self._supervisor.request(event, source, cause)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._supervisor, name)
 
 
 class LiveDisplay:
@@ -309,6 +364,16 @@ def format_safety(s: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def format_can(can: dict[str, Any]) -> str:
+    """The CAN lines of the summary: bus counters, drive states and the drive / bus events."""
+    lines = [f"CAN: {can['cycles']} cycles, {can['missed_tpdos']} TPDOs missed ({can['missed_cycles']} cycles), "
+             f"{can['late_tpdos']} late, {can['malformed_frames']} malformed, {can['error_frames']} error frames, "
+             f"bus {can['bus_state']} (worst {can['worst_bus_state']})",
+             "  drives: " + ", ".join(f"{j} {s}" for j, s in can["drive_states"].items())]
+    lines += [f"  {e}" for e in can["events"][:10]]
+    return "\n".join(lines)
+
+
 def _print_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
                    file: TextIO | None = None, line: str | None = None) -> None:
     print(f"exort run: warning: {message}", file=sys.stderr)
@@ -329,7 +394,7 @@ def run(args: argparse.Namespace) -> int:
     run_ = assemble(
         session=args.session, patient=args.patient, controller=args.controller, backend=args.backend,
         deploy=args.deploy, rate=args.rate, fast=args.fast, hold_s=args.hold, safety=args.safety,
-        inject=args.inject,
+        inject=args.inject, can_log=args.can_log,
     )
     loop = run_.loop
     sup = run_.supervisor
@@ -362,9 +427,11 @@ def run(args: argparse.Namespace) -> int:
     sup.log.start()
     socket_path = None if args.socket == "off" else (
         Path(args.socket) if args.socket else (None if args.fast else default_socket_path()))
-    server = ControlServer(sup, socket_path, status=lambda: {"t": round(loop.t, 3), "record": str(out)}) \
+    # on CAN an operator reset also fault-resets the drives (the loop's supervisor is ``sup`` either way)
+    inputs = cast("SafetySupervisor", DriveResetInputs(sup, loop.joints)) if run_.backend == "can_motor" else sup
+    server = ControlServer(inputs, socket_path, status=lambda: {"t": round(loop.t, 3), "record": str(out)}) \
         if socket_path is not None else None
-    keys = KeyboardControl(sup) if not (args.quiet or args.fast) else None
+    keys = KeyboardControl(inputs) if not (args.quiet or args.fast) else None
     display = None if args.quiet else LiveDisplay(run_)
     interrupts = 0
 
@@ -422,12 +489,16 @@ def run(args: argparse.Namespace) -> int:
     summary["safety"]["event_log"] = str(sup.log.path)
     if run_.drill is not None:
         summary["faults_injected"] = run_.drill.report(sup)
+    if run_.backend == "can_motor":
+        summary["can"] = loop.joints.summary()
     record.write_summary(summary)
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2) + "\n")
     print(format_summary(summary))
     print(format_telemetry(summary["telemetry"]))
     print(format_safety(summary))
+    if "can" in summary:
+        print(format_can(summary["can"]))
     if run_.drill is not None:  # a drill passes when every injected fault was detected
         return 0 if all(d["detected_cycle"] is not None for d in summary["faults_injected"]) else 1
     return 0 if outcome == "completed" or outcome.startswith("stopped: operator") else 1

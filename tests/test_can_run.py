@@ -1,0 +1,67 @@
+"""``exort run --backend can_motor`` end to end on python-can's ``virtual`` bus, the drives emulated in-process.
+
+The issue's check, hardware-free: an EMCY over-current fault injected into one emulated drive while the
+session runs; the reaction is read back from the summary JSON, the record and the bus capture
+(``can_rig.check_drive_fault_session``). ``exort run`` on CAN runs in real time; at the 20 Hz of
+``can_rig.low_rate_profile`` a stall of the shared machine must last three cycles (150 ms) to trip the
+stale-state monitor, which would show as a second fault and fail the test, not pass it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+from pathlib import Path
+from typing import Any
+
+from can_rig import check_drive_fault_session, low_rate_profile, operate, run_arguments, session_config
+
+from drivers.can_motor.emulator import build_emulator
+from exort.cli import main
+from exort.deploy_config import load_deploy
+from exort.model import RobotModel
+from exort.plant import make_plant
+from exort.trajectory.patient import load_patient
+
+RATE_HZ = 20.0
+
+
+def test_run_on_can_reacts_to_an_emcy_drive_fault_and_resets(robot: RobotModel, tmp_path: Path) -> None:
+    tmp_path.chmod(0o700)
+    config = session_config(tmp_path, interface="virtual", channel=f"run-{os.getpid()}", rate_hz=RATE_HZ)
+    emulator = build_emulator(load_deploy(config, joint_names=robot.joint_names), make_plant(robot, rate_hz=1000),
+                              clock="sync", q0=load_patient("default", robot).rest)
+    operator: dict[str, Any] = {}
+    running = threading.Event()
+
+    def operate_then_stop() -> None:
+        try:
+            operator["reset"] = operate(tmp_path, inject=lambda: emulator.inject(4, "overcurrent"), timeout_s=30.0)
+        except BaseException as exc:  # reported by the main thread
+            operator["error"] = exc
+        finally:
+            if running.is_set():
+                os.kill(os.getpid(), signal.SIGTERM)  # exort run's handler: operator stop, then exit
+
+    emulator.start()
+    thread = threading.Thread(target=operate_then_stop, name="operator")
+    # exort run installs its own handler and restores this one: a SIGTERM that comes late is ignored
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: None)
+    try:
+        running.set()
+        thread.start()
+        rc = main(run_arguments(config, tmp_path, low_rate_profile(tmp_path, robot, RATE_HZ)))
+    finally:
+        running.clear()
+        thread.join(timeout=40.0)
+        emulator.stop()
+        signal.signal(signal.SIGTERM, previous)
+    if "error" in operator:  # name what tripped instead
+        faults = [f"cycle {e['cycle']} in {e['before']}: {e['message']}" for e in json.loads(
+            (tmp_path / "s.json").read_text())["safety"]["events"] if e["kind"] == "fault"]
+        raise AssertionError(f"{operator['error']}; faults: {faults}")
+    assert emulator.error is None, emulator.error
+    check_drive_fault_session(tmp_path, operator["reset"])
+    assert rc == 0
