@@ -8,17 +8,11 @@ A record is a directory::
                    ``flush_s`` (1 s), so a killed process leaves a readable table up to its last second
     summary.json   written at the end (atomically: temporary file, then rename)
 
-Values are written with 8 significant digits (as ``%.8g`` would): each chunk is rounded to 8 digits in
-numpy (``round_significant``), then pyarrow's CSV writer prints each value in its shortest round-trip
-form, which for a rounded value is those digits; ``nan``, ``inf`` and ``-inf`` as Python spells them.
-The formatting runs in C++ with the GIL released, so on a second core it runs beside the control loop
-instead of taking the GIL from it (``%`` formatting held it ~20 µs per row); only building a chunk's
-column arrays (one zero-copy ``pyarrow.array`` per column) holds it.
-
 The writer thread never touches the control loop: it only drains its ``RingReader``. Rows lost because
 the writer fell more than the ring's capacity behind are counted (``dropped``) and show as a gap in the
 ``cycle`` column. An exception in the thread is stored in ``error``; the loop checks it every cycle
-(``ControlLoop.watch``) and stops the run. The writer yields between chunks (``chunk_rows``).
+(``ControlLoop.watch``) and stops the run. CSV formatting holds the GIL, so the writer formats small
+chunks (``chunk_rows``) and yields between them to keep the loop's wake-up latency low.
 
 ``read_record`` reads a (possibly truncated) ``cycles.csv`` back, ignoring an incomplete last line.
 """
@@ -33,8 +27,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.csv as pa_csv
 
 from exort.telemetry.ring import FloatArray, Ring
 
@@ -47,8 +39,8 @@ class SessionRecord:
             oldest row still held).
         directory: the record directory (created).
         flush_s: flush the file to the OS at least this often [s].
-        chunk_rows: rows formatted per chunk (one pyarrow table each).
-        digits: significant digits written per value (None: every value in full, lossless, ~1.6 KB/row).
+        chunk_rows: rows formatted per GIL hold.
+        fmt: printf format of one value (``%.8g``: 8 significant digits).
 
     Attributes:
         error: the writer thread's exception, or None.
@@ -56,7 +48,7 @@ class SessionRecord:
     """
 
     def __init__(
-        self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0, chunk_rows: int = 1024, digits: int | None = 8
+        self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0, chunk_rows: int = 64, fmt: str = "%.8g"
     ) -> None:
         self.ring = ring
         self.directory = Path(directory)
@@ -65,9 +57,7 @@ class SessionRecord:
         self.summary_path = self.directory / "summary.json"
         self.flush_s = flush_s
         self.chunk_rows = chunk_rows
-        self.digits = digits
-        self._names = [f"c{i}" for i in range(ring.layout.width)]  # pyarrow needs names; not written
-        self._csv_options = pa_csv.WriteOptions(include_header=False, quoting_style="none", batch_size=chunk_rows)
+        self._row_fmt = ",".join([fmt] * ring.layout.width) + "\n"
         self.reader = ring.reader("record")
         self.error: BaseException | None = None
         self.rows = 0
@@ -86,8 +76,8 @@ class SessionRecord:
             "units": {name: ch.unit for name, ch in layout.channels.items()},
         }
         _write_json(self.meta_path, meta)
-        self._file = open(self.csv_path, "wb", buffering=1 << 20)  # noqa: SIM115 (closed in close())
-        self._file.write((",".join(layout.labels()) + "\n").encode())
+        self._file = open(self.csv_path, "w", buffering=1 << 20)  # noqa: SIM115 (closed in close())
+        self._file.write(",".join(layout.labels()) + "\n")
         self._file.flush()
         self._thread = threading.Thread(target=self._run, name="exort-record", daemon=True)
         self._thread.start()
@@ -112,11 +102,7 @@ class SessionRecord:
         rows, dropped = self.reader.drain(self.chunk_rows)
         self.dropped += dropped
         if len(rows):
-            columns = np.ascontiguousarray((rows if self.digits is None else round_significant(rows, self.digits)).T)
-            table = pa.Table.from_arrays([pa.array(c) for c in columns], names=self._names)
-            out = pa.BufferOutputStream()
-            pa_csv.write_csv(table, out, self._csv_options)  # formats without the GIL
-            self._file.write(out.getvalue())
+            self._file.write((self._row_fmt * len(rows)) % tuple(rows.ravel().tolist()))
             self.rows += len(rows)
         return len(rows)
 
@@ -136,24 +122,6 @@ class SessionRecord:
     def write_summary(self, summary: dict[str, Any]) -> None:
         """Write ``summary.json`` (atomically)."""
         _write_json(self.summary_path, {**summary, "record_rows": self.rows, "record_dropped": self.dropped})
-
-
-def round_significant(x: FloatArray, digits: int) -> FloatArray:
-    """``x`` rounded to ``digits`` (<= 15) significant decimal digits, elementwise, as ``%.{digits}g``
-    prints it; zeros, non-finite values and values whose scale 10^k is not an exact double
-    (|k| > 22: below about 1e-15 or above 1e29 for 8 digits) are returned unchanged (written in full).
-
-    With an exact scale, ``np.round`` and one correctly rounded multiply or divide give the double nearest
-    to the rounded decimal, whose shortest round-trip form is that decimal. (A value within an ulp of a
-    rounding tie may round the other way than ``%g``'s exact decimal rounding.) Writer thread only
-    (allocates).
-    """
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        exponent = np.floor(np.log10(np.abs(x)))
-        k = (digits - 1) - np.where(np.isfinite(exponent), exponent, 0.0)  # x · 10^k has `digits` integer digits
-        scale = 10.0 ** np.minimum(np.abs(k), 22.0)
-        out = np.where(k >= 0, np.round(x * scale) / scale, np.round(x / scale) * scale)
-    return np.where(np.isfinite(out) & (np.abs(k) <= 22.0), out, x)
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
