@@ -193,7 +193,8 @@ def run_arguments(config: Path, directory: Path, profile: tuple[Path, Path]) -> 
 
 def operate(directory: Path, *, inject: Callable[[], None] | None = None, timeout_s: float = 60.0) -> dict[str, Any]:
     """The operator's side of a fault session, through ``exort ctl``'s socket: with ``inject``, wait for
-    RUNNING and call it; wait for the latched FAULT, then reset. Returns the reset's reply."""
+    RUNNING and call it; wait for the latched FAULT and until only the drive fault persists, then reset.
+    Returns the reset's reply."""
     from exort.control_socket import send_command
     from hal.errors import ExortError
 
@@ -216,7 +217,16 @@ def operate(directory: Path, *, inject: Callable[[], None] | None = None, timeou
         wait_for("RUNNING")
         inject()
     wait_for("FAULT")
-    time.sleep(0.3)  # the drives' own fault reaction and the quick stop of the others
+    # as an operator would: reset once nothing but the drive fault itself persists (a reset during a streak
+    # of late cycles, e.g. while the emulated drives quick-stop under the VM's TCG, is refused for it)
+    persisting: list[str] = []
+    while time.monotonic() < deadline:
+        persisting = send_command("status", path)["status"]["persisting"]
+        if all(p.startswith("drive_fault") for p in persisting):
+            break
+        time.sleep(0.25)
+    else:
+        raise AssertionError(f"causes other than the drive fault persist: {persisting}")
     return send_command("reset", path, timeout=30.0)  # the drives' fault reset takes a few cycles first
 
 

@@ -314,3 +314,27 @@ def test_can_estop_input(robot: RobotModel) -> None:
         other.shutdown()
         r.drv.read()
         assert not r.drv.estop_pressed and presses == [True, False]
+
+
+def test_fault_reset_while_braking_keeps_the_power_stage_off(robot: RobotModel) -> None:
+    """A latched stop writes brake commands every cycle; ``reset_faults()`` still clears a faulted drive
+    (transition 15, FAULT -> SWITCH ON DISABLED) and its power stage stays off, the brake engaged."""
+    brake = JointCommand.torque_off(5)
+    with rig(robot) as r:
+        r.run(5)
+        r.emu.inject(4, "overcurrent")
+        for _ in range(50):
+            state = r.cycle(brake)
+            if r.emu.drives[3].state is State.FAULT:
+                break
+        state = r.run(2, brake)
+        assert state.status[3] & DRIVE_FAULT and r.drv.faulted
+        r.run(5, brake)  # no reset asked: it stays in FAULT
+        assert r.emu.drives[3].state is State.FAULT
+        assert r.drv.reset_faults() == 1
+        state = r.run(5, brake)
+        assert r.emu.drives[3].state is State.SWITCH_ON_DISABLED
+        assert "transition 15: SWITCH ON DISABLED" in r.emu.drives[3].events
+        assert not r.drv.faulted and state.status[3] == JointStatus.NOT_ENABLED | JointStatus.BRAKE_ENGAGED
+        assert r.emu.plant.brakes.all()
+        assert r.drv.reset_faults() == 0

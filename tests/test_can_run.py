@@ -13,6 +13,7 @@ import json
 import os
 import signal
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -65,3 +66,44 @@ def test_run_on_can_reacts_to_an_emcy_drive_fault_and_resets(robot: RobotModel, 
     assert emulator.error is None, emulator.error
     check_drive_fault_session(tmp_path, operator["reset"])
     assert rc == 0
+
+
+def test_can_estop_frame_is_an_estop_input_of_the_supervisor(robot: RobotModel, tmp_path: Path) -> None:
+    """``exort run``'s assembly wires the config's CAN e-stop frame to ``SafetySupervisor.set_estop_input``:
+    the frame read in a cycle latches ESTOP in that cycle; while it is pressed a reset is refused."""
+    import can
+
+    from exort.commands.run import assemble
+    from safety.state import Event, RunState
+
+    config = session_config(tmp_path, interface="virtual", channel=f"estop-{os.getpid()}", rate_hz=RATE_HZ)
+    config.write_text(config.read_text() + "estop: {cob_id: 0x010, payload: [1]}\n")
+    emulator = build_emulator(load_deploy(config, joint_names=robot.joint_names), make_plant(robot, rate_hz=1000),
+                              clock="sync", q0=load_patient("default", robot).rest)
+    emulator.start()
+    button = can.Bus(interface="virtual", channel=f"estop-{os.getpid()}")
+    try:
+        run = assemble(backend="can_motor", deploy=str(config), controller=str(low_rate_profile(tmp_path, robot,
+                                                                                                RATE_HZ)[0]))
+        try:
+            run.loop.joints.activate()
+            run.loop.step()
+            assert run.supervisor.state is RunState.IDLE
+            button.send(can.Message(arbitration_id=0x010, data=b"\x01", is_extended_id=False))
+            time.sleep(0.05)
+            run.loop.step()
+            assert run.supervisor.state is RunState.ESTOP and run.supervisor.estop_input
+            refused = run.supervisor.request(Event.RESET, "test")
+            run.loop.step()
+            assert run.supervisor.state is RunState.ESTOP and refused.result is not None
+            assert not refused.result.accepted and "e-stop input is still pressed" in refused.result.reason
+            button.send(can.Message(arbitration_id=0x010, data=b"\x00", is_extended_id=False))
+            time.sleep(0.05)
+            run.loop.step()
+            assert not run.supervisor.estop_input
+            assert [e["source"] for e in run.supervisor.log.dicts() if e["kind"] == "fault"] == ["CAN e-stop"]
+        finally:
+            run.loop.joints.shutdown()
+    finally:
+        button.shutdown()
+        emulator.stop()

@@ -30,7 +30,9 @@ from hal.types import JointCommand, JointStatus
 CHANNEL = os.environ.get("EXORT_VCAN", "vcan0")
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "deploy" / "exo5_vcan_500hz.yaml"
-RUN_RATE_HZ = 5.0  # exort run in real time: TCG runs Python ~40x slower (can_rig.low_rate_profile)
+#: exort run in real time: TCG runs Python ~40x slower (can_rig.low_rate_profile); at 5 Hz cycles still ran
+#: late now and then, and the supervisor rightly refuses a reset during a streak of late cycles
+RUN_RATE_HZ = 3.0
 #: the emulator's plant sub-steps: a TPDO goes out after the plant has advanced one period, which under TCG
 #: takes ~1 s per simulated second at 1 kHz while a drive ramps (per-sub-step drive loops); 250 Hz keeps
 #: it inside the TPDO deadline (the forearm's Coulomb friction then chatters at ~0.05 rad/s near rest)
@@ -153,7 +155,7 @@ def test_exort_run_against_exort_emulate_with_a_drive_fault(robot: RobotModel, t
     can_motor`` as two processes on vcan0; the reaction is read from the summary JSON, the record and the bus
     capture (``can_rig.check_drive_fault_session``, as test_can_run.py does on the virtual bus)."""
     tmp_path.chmod(0o700)
-    config = session_config(tmp_path, interface="socketcan", channel=CHANNEL, rate_hz=RUN_RATE_HZ, tpdo_deadline=1.0)
+    config = session_config(tmp_path, interface="socketcan", channel=CHANNEL, rate_hz=RUN_RATE_HZ, tpdo_deadline=0.6)
     emulator = start_emulate(config, "--quiet", "--plant-rate", f"{PLANT_RATE_HZ:g}",
                              "--fault", f"4:overcurrent@{FAULT_AT_S:g}")
     run = subprocess.Popen(
@@ -161,16 +163,19 @@ def test_exort_run_against_exort_emulate_with_a_drive_fault(robot: RobotModel, t
                                                                                           RUN_RATE_HZ))],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
     )
+    failure: AssertionError | None = None
     try:
         try:
             reply = operate(tmp_path, timeout_s=180.0)
-        finally:
-            run.send_signal(signal.SIGTERM)  # operator stop: the run ends once stopped
-            output, _ = run.communicate(timeout=60)
+        except AssertionError as exc:
+            failure = exc
+        run.send_signal(signal.SIGTERM)  # operator stop: the run ends once stopped
+        output, _ = run.communicate(timeout=60)
     finally:
         if run.poll() is None:
             run.kill()
         emulator.terminate()
         emulator.wait(timeout=30)
+    assert failure is None, f"{failure}; exort run said:\n{output}"
     check_drive_fault_session(tmp_path, reply)
     assert run.returncode == 0, output
