@@ -104,9 +104,15 @@ main() {
     local out="$OUT"
     TESTS=$(cd "$ROOT" && ls tests/test_*socketcan*.py 2>/dev/null | tr '\n' ' ')
     [ -n "$TESTS" ] || { log "no tests/test_*socketcan*.py"; return 1; }
-    # The test command, run inside the chroot (the host's root, read-only; /tmp is a tmpfs).
+    # The test command, run inside the chroot (the host's root, read-only; /tmp is a tmpfs). A checkout
+    # under /tmp (as CI's clean clones may be) is hidden by that tmpfs, so the checkout also comes in as
+    # its own read-only share, mounted at its own path when that path is not visible.
     cat > "$out/run.sh" <<EOF
 ip link add dev vcan0 type vcan && ip link set up vcan0 || echo "vcan VM: cannot create vcan0"
+if [ ! -d "$ROOT/tests" ]; then
+    mkdir -p "$ROOT" && mount -t 9p -o trans=virtio,version=9p2000.L,ro,msize=262144 repo "$ROOT" \
+        || echo "vcan VM: cannot mount the checkout at $ROOT"
+fi
 cd "$ROOT"
 export PYTHONDONTWRITEBYTECODE=1 HOME=/tmp MPLCONFIGDIR=/tmp HYPOTHESIS_STORAGE_DIRECTORY=/tmp/hypothesis
 export EXORT_VCAN=vcan0
@@ -118,6 +124,7 @@ EOF
         -kernel "$VM/vmlinuz" -initrd "$VM/initrd.cpio.gz" \
         -append "console=ttyS0 panic=-1 quiet" \
         -virtfs local,path=/,mount_tag=hostroot,security_model=none,readonly=on,multidevs=remap \
+        -virtfs "local,path=$ROOT,mount_tag=repo,security_model=none,readonly=on,multidevs=remap" \
         -virtfs "local,path=$out,mount_tag=out,security_model=none" </dev/null || log "qemu exited with $?"
     if [ ! -f "$out/rc" ]; then
         log "the tests did not finish inside the VM (no result file)"
