@@ -18,10 +18,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _timing import median_us, row
+from _timing import pinocchio_baseline, row
 
 from exort.controllers import make_controller
 from exort.controllers.base import Controller
@@ -50,15 +49,8 @@ def timed_updates(ctl: Controller) -> list[int]:
 
 def main(names: list[str]) -> None:
     robot = load_robot()
-    q = np.array([0.5, 0.3, 0.2, 1.0, 0.1])
-    v = np.full(5, 0.2)
     tau = np.ones(5)
-    data = robot.model.createData()
-    aba = median_us(lambda: pin.aba(robot.model, data, q, v, tau), 20000)
-    derivs = median_us(lambda: pin.computeABADerivatives(robot.model, data, q, v, tau), 20000)
-    print("baseline (same run)")
-    print(row("pinocchio.aba", aba, "µs"))
-    print(row("pinocchio.computeABADerivatives", derivs, "µs"))
+    _, derivs = pinocchio_baseline(robot.model)
 
     s1, s2 = load_scenario("paper_s1"), load_scenario("paper_s2")
     plant = build_plant(s2, robot)
