@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hal.errors import ConfigError
+
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG_DIR = ROOT / "configs"
 DEFAULT_ROBOT = CONFIG_DIR / "robot" / "exo5.yaml"
@@ -16,3 +18,18 @@ def resolve(path: str | Path, kind: str, suffix: str = ".yaml") -> Path:
         return p
     candidate = CONFIG_DIR / kind / (p.name if p.suffix else p.name + suffix)
     return candidate if candidate.exists() else p
+
+
+def shipped(kind: str) -> list[str]:
+    """Names of the shipped configs of one kind (``configs/<kind>/*.yaml``), sorted."""
+    return sorted(p.stem for p in (CONFIG_DIR / kind).glob("*.yaml"))
+
+
+def find_config(path: str | Path, kind: str, missing: str, *, name_file: bool = True) -> Path:
+    """``resolve`` a config that must exist; otherwise a ConfigError ``"<missing>; shipped <kind>: a, b"``
+    (naming the file asked for unless ``name_file`` is False)."""
+    p = resolve(path, kind)
+    if not p.is_file():
+        raise ConfigError(f"{missing}; shipped {kind}: {', '.join(shipped(kind))}",
+                          file=str(path) if name_file else None)
+    return p

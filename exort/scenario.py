@@ -19,7 +19,7 @@ import numpy as np
 from drivers.sim_backend.plant import Plant
 from exort.config import Section, read_yaml
 from exort.model import RobotModel
-from exort.paths import resolve
+from exort.paths import find_config
 from exort.plant import make_plant
 from exort.trajectory.reference import Reference
 from hal.errors import ConfigError
@@ -155,7 +155,7 @@ def _sinusoid(sec: Section, n: int) -> Sinusoid:
 
 def load_scenario(path_or_name: str | Path, n_joints: int = 5) -> Scenario:
     """Load ``configs/scenarios/<name>.yaml`` or a path. Errors name the file and the key."""
-    path = resolve(path_or_name, "scenarios")
+    path = find_config(path_or_name, "scenarios", "no such scenario file")
     sec = Section(read_yaml(path), str(path))
     name = sec.take("name", str, path.stem)
     description = sec.take("description", str, "")

@@ -19,10 +19,7 @@ from typing import Any
 from exort.config import Section, read_yaml
 from exort.controllers.base import Controller
 from exort.model import RobotModel
-from exort.paths import CONFIG_DIR, resolve
-from hal.errors import ConfigError
-
-CONTROLLER_DIR = CONFIG_DIR / "controllers"
+from exort.paths import find_config, shipped
 
 #: controller kind -> "module:factory(robot, params, name) -> Controller"
 KINDS: dict[str, str] = {
@@ -35,15 +32,12 @@ KINDS: dict[str, str] = {
 
 def controller_names() -> list[str]:
     """Names of the shipped controller configs."""
-    return sorted(p.stem for p in CONTROLLER_DIR.glob("*.yaml"))
+    return shipped("controllers")
 
 
 def controller_config_path(name_or_path: str | Path) -> Path:
     """The YAML file for a controller name or path."""
-    p = resolve(name_or_path, "controllers")
-    if not p.is_file():
-        raise ConfigError(f"unknown controller {str(name_or_path)!r}; shipped: {', '.join(controller_names())}")
-    return p
+    return find_config(name_or_path, "controllers", f"unknown controller {str(name_or_path)!r}", name_file=False)
 
 
 def make_controller(name_or_path: str | Path, robot: RobotModel, overrides: dict[str, Any] | None = None) -> Controller:

@@ -26,7 +26,7 @@ import numpy as np
 
 from exort.config import Section, read_yaml
 from exort.model import RobotModel
-from exort.paths import CONFIG_DIR, resolve
+from exort.paths import CONFIG_DIR, find_config
 from exort.trajectory.smoothing import Limits
 from hal.errors import ConfigError
 from hal.types import FloatArray
@@ -104,10 +104,7 @@ def load_patient(path: str | Path, robot: RobotModel) -> PatientProfile:
     Raises:
         ConfigError: naming the file, the key (joint) and the value at fault.
     """
-    p = resolve(path, "patients")
-    if not p.is_file():
-        shipped = ", ".join(sorted(f.stem for f in (CONFIG_DIR / "patients").glob("*.yaml")))
-        raise ConfigError(f"no such patient profile; shipped profiles: {shipped}", file=str(path))
+    p = find_config(path, "patients", "no such patient profile")
     sec = Section(read_yaml(p), str(p))
     name = sec.take("name", str, p.stem)
     description = sec.take("description", str, "")

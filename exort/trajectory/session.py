@@ -63,7 +63,7 @@ from typing import Any
 import numpy as np
 
 from exort.config import Section, read_yaml
-from exort.paths import CONFIG_DIR, resolve
+from exort.paths import CONFIG_DIR, find_config
 from exort.trajectory.patient import PatientProfile, angle_scale, read_posture
 from exort.trajectory.reference import Reference
 from exort.trajectory.smoothing import Limits, OnlineSmoother, plan_move
@@ -156,10 +156,7 @@ def load_session(path: str | Path, patient: PatientProfile, *, rate_hz: float = 
             leave the range of motion. The message names the file, the key, the exercise, the joint
             and the value.
     """
-    p = resolve(path, "sessions")
-    if not p.is_file():
-        shipped = ", ".join(sorted(f.stem for f in (CONFIG_DIR / "sessions").glob("*.yaml")))
-        raise ConfigError(f"no such session file; shipped sessions: {shipped}", file=str(path))
+    p = find_config(path, "sessions", "no such session file")
     sec = Section(read_yaml(p), str(p))
     name = sec.take("name", str, p.stem)
     description = sec.take("description", str, "")
