@@ -92,11 +92,12 @@ class Section:
             raise self.error(name, f"value {v} is outside [{lo}, {hi}]")
         return float(v)
 
-    def vector(self, name: str, n: int, default: Any = _MISSING) -> np.ndarray:
-        """A float vector of length n; a scalar is broadcast to all n entries."""
+    def vector(self, name: str, n: int, default: Any = _MISSING) -> Any:
+        """A float vector of length n; a scalar is broadcast to all n entries. An absent key gives the
+        default as an array, or None when the default is None."""
         v = self.take(name, (list, float), default)
         if v is default and default is not _MISSING:
-            return np.asarray(v, dtype=float)
+            return None if v is None else np.asarray(v, dtype=float)
         arr = np.full(n, v, dtype=float) if isinstance(v, float) else np.asarray(v, dtype=float)
         if arr.shape != (n,):
             raise self.error(name, f"expected {n} numbers, got {len(v)}")

@@ -241,7 +241,7 @@ class SlidingMode:
             elm_cfg = ElmConfig.from_section(params.section("elm"), n)
         accel = params.number("accel_cutoff_hz", 40.0, lo=1e-3) if dynamic else 40.0
         friction = params.take("friction_compensation", bool, True)
-        rate = params.vector("rate_limit", n) if params.has("rate_limit") else None
+        rate = params.vector("rate_limit", n, None)
         params.done()
         for key, arr in (("alpha1", alpha1), ("alpha2", alpha2), ("k1", k1), ("k2", k2)):
             if np.any(arr < 0) or (key == "alpha1" and np.any(arr <= 0)):
