@@ -51,14 +51,18 @@ def test_emulate_with_a_fault_and_a_capture(robot: RobotModel, tmp_path: Path, s
         drv.shutdown()
     thread.join()
     assert result == [0]
-    assert faulted_at is not None and 0.25 < faulted_at < 0.6  # 0.3 s after the first cyclic SYNC
+    assert faulted_at is not None  # the master saw node 3's fault in its statusword
     out = capsys.readouterr().out
     assert "injected overcurrent into node 3" in out and "node 3: transition 13: fault 0x2310" in out
     frames = list(can.LogReader(str(log)))
     ids = {m.arbitration_id for m in frames}
     assert {0x000, 0x080, 0x603, 0x583, 0x183, 0x203, 0x703, 0x083, 0x77F} <= ids  # both directions
-    emcy = [bytes(m.data) for m in frames if m.arbitration_id == 0x083]
-    assert bytes([0x10, 0x23, 0x03, 0, 0, 0, 0, 0]) in emcy
+    emcy = [m for m in frames if m.arbitration_id == 0x083]
+    assert bytes([0x10, 0x23, 0x03, 0, 0, 0, 0, 0]) in [bytes(m.data) for m in emcy]
+    # "@0.3" counts from the first SYNC on the bus (the master's enable sequence already SYNCs), never
+    # earlier; the emulator polls its fault schedule every 50 ms, so it lands well inside 0.3 s later.
+    first_sync = next(m.timestamp for m in frames if m.arbitration_id == 0x080)
+    assert 0.3 <= emcy[0].timestamp - first_sync < 0.6
 
 
 def test_fault_option_parsing() -> None:
