@@ -238,6 +238,11 @@ class _DrilledController:
     def diagnostics(self) -> dict[str, FloatArray]:
         return self.inner.diagnostics()
 
+    def track(self, applied: FloatArray) -> None:
+        inner_track = getattr(self.inner, "track", None)
+        if inner_track is not None:
+            inner_track(applied)
+
     def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
         d = self.drill
         if d._active("controller_exception"):

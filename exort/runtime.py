@@ -7,6 +7,7 @@ One cycle (``ControlLoop.step``), in DESIGN.md's order (the protocol is in ``saf
     CONTROL:      ref = reference.next(dt)                         phase "reference"
                   tau = controller.update(t, state, ref, dt)       phase "control"
                   cmd = supervisor.limit(tau, ref.q)               phase "write" (with the write)
+                  controller.track(cmd.values)                     if it has one (anti-windup)
     STOP / TORQUE_OFF (the supervisor's):
                   cmd = supervisor.limit(None)                     its stop law or brakes, its limiter
     local stop (see below, while the supervisor says CONTROL):
@@ -176,6 +177,7 @@ class ControlLoop:
             raise ValueError(f"joints must be configured before building the loop; they are {joints.lifecycle.value}")
         self.joints = joints
         self.controller = controller
+        self._track = getattr(controller, "track", None)  # optional: anti-windup by tracking (base.py)
         self.reference = reference
         self.supervisor = supervisor
         self.robot = robot
@@ -326,6 +328,8 @@ class ControlLoop:
                 tau = None
             t4 = clock()
             cmd = self.supervisor.limit(tau, ref.q)
+            if tau is not None and not cmd.brake and self._track is not None:
+                self._track(cmd.values)
             action = verdict.action  # a command monitor may have switched to its reaction in this cycle
         else:  # the supervisor's stop or torque off: its stop law (or brakes), its limiter
             ref = self.stop_reference(state)

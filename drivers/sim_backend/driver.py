@@ -9,6 +9,10 @@ Clock policies:
   command held, to the current wall time (whole control periods), then measures; ``write()`` only
   latches the command. Use under the real-time scheduler.
 
+``stall(periods)`` (lockstep) reproduces a late cycle deterministically: the plant runs on for that many
+control periods with the last command held, as it does in real time while the loop is stalled; the next
+loop step then skips ahead by ``periods + 1``.
+
 ``JointState.ddq`` is the difference of successive measured velocities over the elapsed time
 (unfiltered, as a drive would give it). Real-time safe: no allocation beyond small numpy temporaries.
 """
@@ -98,6 +102,15 @@ class SimJointInterface(JointInterface):
         self._last_t = t
         self.state = JointState(q, dq, ddq, self.plant.tau_applied.copy(), round(t * 1e9), self._status.copy())
         return self.state
+
+    def stall(self, periods: int) -> None:
+        """Lockstep: advance the plant ``periods`` control periods with the last command held (a stalled
+        loop; see the module docstring). Not real-time work: a test and drill tool."""
+        if self.clock != "lockstep":
+            raise ValueError("stall() simulates a late cycle under lockstep; in wall time just be late")
+        if periods > 0:
+            self.plant.step(self._tau, periods * self.period_s)
+            self._periods += periods
 
     def _write(self, command: JointCommand) -> WriteStatus:
         if command.brake:

@@ -33,7 +33,11 @@ q⃛ = Ḟ + Ġu + G u̇ and σ̇ = e⃛ + α₁ë + α₂γ|s|^{γ−1}ṡ, ask
   (``pinocchio.computeABADerivatives`` with τ = u − f(q̇)). The friction's own derivative appears as
   f′(q̇) ⊙ q̈ (M M⁻¹ cancels), so that ∫u̇ carries the friction compensation. For γ < 1, |s|^{γ−1} is
   evaluated at max(|s|, 10⁻⁴) to stay finite at s = 0.
-- u̇ is clipped to the actuator's torque-rate limit, so |Δu| ≤ rate_limit · dt per step.
+- u̇ is clipped to the actuator's torque-rate limit, so |Δu| ≤ rate_limit · h per step, where h is the
+  control period (the shortest dt since reset). A late cycle (dt > h: the loop stalled and skipped ahead)
+  held the last command through the gap, so u and the ELM advance by h, not by dt; the acceleration
+  observer still differences over the real dt. The torque the safety limiter actually let through comes
+  back through ``track`` (anti-windup by tracking), so u never drifts from the torque the arm gets.
 - Anti-windup (paper-notes decision 3): u is clamped to the robot's peak torque after each integration
   step, so the integrator never runs into the limit; a joint at its limit leaves it as soon as u̇
   reverses. The ELM does not adapt on a saturated joint.
@@ -133,6 +137,8 @@ class SlidingMode:
         self._coul_vc = self._coul * self._inv_vc
         self._gm1 = self.gamma - 1.0
         self.u = np.zeros(n)
+        self._period = np.inf  # the shortest dt since reset: the control period [s]
+        self._m_now = self._u_prev = self.u  # the last update's model q̈ and the u it started from (track)
         self._saturated = np.zeros(n, dtype=bool)
         self._diag: dict[str, FloatArray] = {}
 
@@ -157,6 +163,7 @@ class SlidingMode:
         tau = pin.rnea(self.model, self.data, state.q, state.dq, a0) + self._friction(state.dq)
         self.u = np.clip(tau, -self.torque_limit, self.torque_limit)
         self._saturated = np.abs(self.u) >= self.torque_limit
+        self._period = np.inf
         self.accel.reset(state.dq, a0)  # the model's q̈ under u0 (exact unless u0 was clipped)
         if self.elm is not None:
             self.elm.reset()
@@ -181,6 +188,9 @@ class SlidingMode:
             self._diag = {"s": s}
             return self.u
 
+        # after a late cycle (dt longer than the shortest period since reset, i.e. the control period) the
+        # command was held through the gap: u and the ELM advance by one period, not by the gap (see track)
+        self._period = h = min(self._period, dt)
         th = np.tanh(dq * self._inv_vc)
         data = self.data
         pin.computeABADerivatives(self.model, data, q, dq, self.u - (self._visc * dq + self._coul * th))
@@ -194,13 +204,14 @@ class SlidingMode:
         if self.elm is None:
             k1, k2 = self.k1, self.k2
         else:
-            gains = self.elm.update(q, dq, e, de, sigma, dt, self._saturated)
+            gains = self.elm.update(q, dq, e, de, sigma, h, self._saturated)
             k1, k2 = gains[0], gains[1]
         v = (ref.dddq - data.ddq_dq @ dq - data.ddq_dv @ acc  # q⃛_d − (Ḟ + Ġu)
              - self.alpha1 * dde - (self._a2g * s_pow1) * ds - self.reach(sigma, k1, k2))
         u_dot = pin.crba(self.model, data, q) @ v + (self._visc + self._coul_vc * (1.0 - th * th)) * acc
         u_dot = np.minimum(np.maximum(u_dot, -self.rate_limit), self.rate_limit)
-        u = np.minimum(np.maximum(self.u + dt * u_dot, -self.torque_limit), self.torque_limit)
+        u = np.minimum(np.maximum(self.u + h * u_dot, -self.torque_limit), self.torque_limit)
+        self._m_now, self._u_prev = m_now, self.u
         self.accel.expect(m_now + data.Minv @ (u - self.u))
         self._saturated = np.abs(u) >= self.torque_limit
         self.u = u
@@ -209,6 +220,23 @@ class SlidingMode:
             self._diag["K1"] = k1
             self._diag["K2"] = k2
         return u
+
+    def track(self, applied: FloatArray) -> None:
+        """Anti-windup by tracking: the torque actually written [N·m] becomes the integrator's state.
+
+        The safety limiter clamps torque and torque rate *per written command* after the law; after a late
+        cycle (a multi-period ``dt``) ∫u̇ can ask for more than one command may change. Carrying on from
+        its own u would leave the law integrating, and predicting q̈ (the observer's ``expect``) from, a
+        torque the arm never got, which runs away. So a limited joint continues from the written torque,
+        counts as saturated (the ELM does not adapt on it), and the observer expects the model's q̈ at
+        the written torque. Real-time safe: a comparison, and on a limited cycle one 5×5 product.
+        """
+        if not self.dynamic or np.array_equal(applied, self.u):
+            return
+        limited = applied != self.u
+        self.accel.expect(self._m_now + self.data.Minv @ (applied - self._u_prev))
+        self._saturated |= limited
+        self.u = np.array(applied, dtype=float)
 
     def diagnostics(self) -> dict[str, FloatArray]:
         """The last step's surfaces (``s``, ``sigma``), ``u_dot`` [N·m/s] and ELM gains ``K1``, ``K2``.
