@@ -48,7 +48,7 @@ class SessionRecord:
     """
 
     def __init__(
-        self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0, chunk_rows: int = 64, fmt: str = "%.8g"
+        self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0, chunk_rows: int = 8, fmt: str = "%.8g"
     ) -> None:
         self.ring = ring
         self.directory = Path(directory)

@@ -1,4 +1,4 @@
-"""The fixed-rate cycle scheduler: ``realtime`` and ``lockstep`` sleep policies, and cycle statistics.
+"""The fixed-rate cycle scheduler: ``realtime``, ``paced`` and ``lockstep`` policies, and cycle statistics.
 
 Use::
 
@@ -20,6 +20,13 @@ Policies:
   the future (the skipped releases are counted in ``skipped``) instead of running late cycles back to
   back. ``wait`` returns how many periods have passed since the previous release (1, or more after a
   skip) so the loop can advance its reference by the time really elapsed.
+- ``paced``: for a simulated plant whose time advances with the loop (``SimJointInterface`` with the
+  lockstep clock): cycles are released at the same absolute deadlines as ``realtime``, and an overrun
+  is counted and skipped ahead the same way, but ``wait`` always returns 1: the simulated world pauses
+  while the loop is stalled (as a simulator with a real-time factor does) instead of running on with the
+  command held. A session then runs in real time on a machine that can keep up, and a host that stalls
+  the process (a shared VM) slows the session down rather than degrading the control; the overruns and
+  the wall time still show in the statistics. Never for real hardware (``exort run`` refuses it on CAN).
 - ``lockstep``: simulated time; ``wait`` returns 1 at once. Time comes from the cycle count, so a run
   is bit-for-bit repeatable. Lateness, jitter and overruns are zero by definition; compute times are
   still measured.
@@ -50,7 +57,8 @@ from numpy.typing import NDArray
 from exort.config import Section
 from exort.telemetry.ring import PHASES
 
-Policy = Literal["realtime", "lockstep"]
+Policy = Literal["realtime", "paced", "lockstep"]
+POLICIES: tuple[Policy, ...] = ("realtime", "paced", "lockstep")
 Clock = Callable[[], int]
 SleepUntil = Callable[[int], None]
 
@@ -102,8 +110,8 @@ class SchedulerConfig:
 
     Attributes:
         rate_hz: cycle rate [Hz].
-        policy: ``"realtime"`` or ``"lockstep"`` (see the module docstring).
-        busy_wait_s: spin this long before each deadline instead of sleeping [s] (realtime only).
+        policy: ``"realtime"``, ``"paced"`` or ``"lockstep"`` (see the module docstring).
+        busy_wait_s: spin this long before each deadline instead of sleeping [s] (realtime, paced).
         fifo_priority: SCHED_FIFO priority 1..99 to request, or None to leave the policy alone.
         lock_memory: call ``mlockall(MCL_CURRENT | MCL_FUTURE)`` so the loop never page-faults.
         cpus: pin the process to these CPU indices, or None.
@@ -119,8 +127,8 @@ class SchedulerConfig:
     def __post_init__(self) -> None:
         if not (self.rate_hz > 0 and np.isfinite(self.rate_hz)):
             raise ValueError(f"rate_hz must be a positive number, not {self.rate_hz}")
-        if self.policy not in ("realtime", "lockstep"):
-            raise ValueError(f"policy must be 'realtime' or 'lockstep', not {self.policy!r}")
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy must be one of {', '.join(POLICIES)}, not {self.policy!r}")
         if not 0.0 <= self.busy_wait_s < 1.0 / self.rate_hz:
             raise ValueError(f"busy_wait_s {self.busy_wait_s} must be in [0, one period {1.0 / self.rate_hz})")
         if self.fifo_priority is not None and not 1 <= self.fifo_priority <= 99:
@@ -135,7 +143,7 @@ class SchedulerConfig:
         """Read a ``scheduler:`` section (keys: rate_hz, policy, busy_wait_us, fifo_priority,
         lock_memory, cpus). Errors name the file and the key."""
         rate = sec.number("rate_hz", 1000.0, lo=1.0, hi=100_000.0)
-        policy = sec.choice("policy", ("realtime", "lockstep"), "realtime")
+        policy = sec.choice("policy", POLICIES, "realtime")
         busy_us = sec.number("busy_wait_us", 100.0, lo=0.0, hi=1e6 / rate - 1.0)
         prio = sec.take("fifo_priority", (int, type(None)), None)
         if prio is not None and not 1 <= prio <= 99:
@@ -285,6 +293,7 @@ class Scheduler:
         self.period_ns = config.period_ns
         self.busy_ns = round(config.busy_wait_s * 1e9)
         self.lockstep = config.policy == "lockstep"
+        self.paced = config.policy == "paced"  # simulated time paced to the wall clock
         self.clock = clock
         self.sleep = sleep
         self.stats = CycleStats(self.period_ns)
@@ -344,7 +353,7 @@ class Scheduler:
             jitter = now - self._prev_wake_ns - periods * period
             self.stats.jitter.add(jitter if jitter >= 0 else -jitter)
         self._prev_wake_ns = now
-        return periods
+        return 1 if self.paced else periods
 
     def record(self, phase_ns: NDArray[np.int64]) -> None:
         """Record one cycle: its per-phase compute times [ns] (in ``PHASES`` order) and, under realtime,

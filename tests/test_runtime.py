@@ -300,6 +300,13 @@ def test_exort_run_refuses_bad_sessions_with_one_line(tmp_path: Path, capsys: py
     assert "shoulder_flexion: 150 deg is outside the patient's range of motion" in err
     assert main(["run", "--backend", "can_motor"]) == 2
     assert "--backend can_motor needs --deploy CONFIG" in capsys.readouterr().err
+    paced = tmp_path / "paced_can.yaml"  # a CAN config may not pace its (real) drives like a simulator
+    can = yaml.safe_load((Path(__file__).parent.parent / "configs/deploy/exo5_virtual.yaml").read_text())
+    can["scheduler"]["policy"] = "paced"
+    paced.write_text(yaml.safe_dump(can))
+    assert main(["run", "--backend", "can_motor", "--deploy", str(paced), "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err
+    assert f"{paced}: scheduler.policy: paced paces a simulated plant" in err and "policy: realtime" in err
 
 
 

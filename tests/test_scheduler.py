@@ -15,7 +15,7 @@ from exort.controllers import make_controller
 from exort.model import load_robot
 from exort.plant import make_plant
 from exort.runtime import ControlLoop
-from exort.scheduler import Histogram, RealtimeWarning, Scheduler, SchedulerConfig, apply_realtime
+from exort.scheduler import Histogram, Policy, RealtimeWarning, Scheduler, SchedulerConfig, apply_realtime
 from exort.telemetry.ring import PHASES
 from exort.trajectory.patient import load_patient
 from exort.trajectory.session import SessionReference, load_session
@@ -41,9 +41,9 @@ class FakeClock:
         self.now += ns
 
 
-def fake_scheduler(busy_wait_s: float = 50e-6) -> tuple[Scheduler, FakeClock]:
+def fake_scheduler(busy_wait_s: float = 50e-6, policy: Policy = "realtime") -> tuple[Scheduler, FakeClock]:
     clock = FakeClock()
-    sched = Scheduler(SchedulerConfig(1000.0, "realtime", busy_wait_s), clock=clock, sleep=clock.sleep_until)
+    sched = Scheduler(SchedulerConfig(1000.0, policy, busy_wait_s), clock=clock, sleep=clock.sleep_until)
     sched.start()
     return sched, clock
 
@@ -68,6 +68,20 @@ def test_overrun_is_counted_once_and_skips_ahead_to_the_next_future_deadline() -
     assert sched.stats.cycles == len(work)
     # every wake-up is at or just after its deadline (the busy-wait ends within one clock read)
     assert sched.stats.lateness.max_ns <= 200
+
+
+def test_paced_releases_on_the_same_deadlines_but_the_simulated_time_advances_one_period() -> None:
+    sched, clock = fake_scheduler(policy="paced")
+    phases = np.zeros(len(PHASES), dtype=np.int64)
+    releases, periods = [], []
+    for w in [200_000] * 5 + [3_500_000] + [200_000] * 5:  # cycle 5 takes 3.5 periods, as above
+        periods.append(sched.wait())
+        releases.append(sched.deadline_ns)
+        clock.work(w)
+        sched.record(phases)
+    assert periods == [1] * 11  # the plant is loop-driven: every cycle is one simulated period
+    assert (sched.stats.overruns, sched.stats.skipped) == (1, 3)  # the wall clock still shows the stall
+    assert releases[6] - releases[5] == 4 * PERIOD_NS and sched.stats.lateness.max_ns <= 200
 
 
 def test_an_overrun_shorter_than_a_period_still_skips_the_missed_release() -> None:

@@ -1,7 +1,10 @@
 # Deployment of the simulated exoskeleton (exort run --backend sim): loop pacing and the plant.
 scheduler:
   rate_hz: 1000          # control rate [Hz]
-  policy: realtime       # realtime (wall clock, absolute deadlines) | lockstep (exort run --fast)
+  # paced: real time, and the simulated arm pauses while the loop is stalled (a shared or non-real-time
+  #   host); realtime: the plant follows the wall clock through stalls (the physics of a late loop);
+  #   lockstep: simulated time as fast as the CPU allows (exort run --fast). See exort/scheduler.py.
+  policy: paced
   busy_wait_us: 100      # spin this long before each deadline instead of sleeping (timer slack)
   fifo_priority: null    # e.g. 80 to ask for SCHED_FIFO (needs rtprio / CAP_SYS_NICE)
   lock_memory: false     # mlockall (needs a memlock limit / CAP_IPC_LOCK)

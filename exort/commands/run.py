@@ -153,6 +153,9 @@ def assemble(
             raise ConfigError(f"--rate {rate:g} Hz differs from the CAN config's rate_hz {can_config.rate_hz:g}; "
                               "change the config (its bus load is checked there)", file=str(deploy_path))
         rate = can_config.rate_hz
+        if sched_cfg.policy != "realtime":
+            raise ConfigError(f"{sched_cfg.policy} paces a simulated plant; a CAN bus runs real drives in real "
+                              "time: use policy: realtime", file=str(deploy_path), key="scheduler.policy")
     if rate is not None and rate != sched_cfg.rate_hz:
         if not 1.0 <= rate <= 100_000.0:
             raise ConfigError(f"--rate {rate:g} Hz is outside [1, 100000]")
@@ -185,7 +188,7 @@ def assemble(
         if backend != "sim":
             raise ConfigError("--inject drills run on the simulator only (--backend sim)")
         drill = FaultDrill([parse_inject(spec, robot.joint_names) for spec in inject], supervisor.limits, period,
-                           lockstep=fast)
+                           lockstep=sched_cfg.policy != "realtime")
         ctl = drill.wrap_controller(ctl)
     if backend == "sim":
         if dsec.has("drives") or dsec.has("bus"):
@@ -206,7 +209,8 @@ def assemble(
         dsec.done()
         sim_cls: Any = get_driver_class("sim")
         joints = sim_cls(
-            plant, robot.joint_names, period_s=period, clock="lockstep" if fast else "wall", q0=prof.rest
+            plant, robot.joint_names, period_s=period, q0=prof.rest,
+            clock="wall" if sched_cfg.policy == "realtime" else "lockstep",  # paced, lockstep: loop-driven
         )
     else:
         can_cls: Any = get_driver_class("can_motor")
