@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "doctor": ("doctor", "check this machine's real-time readiness"),
     "replay": ("replay", "turn a session record into a Rerun .rrd"),
     "report": ("report", "write a clinician's one-page session report"),
+    "export": ("export", "write a session record's per-cycle table as CSV"),
 }
 
 

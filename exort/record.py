@@ -1,20 +1,25 @@
-"""The session record: a per-cycle CSV written while the session runs, plus JSON metadata and summary.
+"""The session record: a per-cycle binary table written while the session runs, plus JSON metadata and summary.
 
 A record is a directory::
 
-    meta.json      written at start: session, patient, controller, rate, channel units
-    cycles.csv     one row per control cycle, header = ``SampleLayout.labels()``; appended by a
-                   background thread that drains its own ring reader and flushes at least every
-                   ``flush_s`` (1 s), so a killed process leaves a readable table up to its last second
+    meta.json      written at start (atomically): session, patient, controller, rate, ``columns`` (one
+                   label per column, ``SampleLayout.labels()``), ``units`` per channel and ``table``
+                   (the table's file name, dtype and row width)
+    cycles.f64     one row per control cycle: ``len(columns)`` little-endian float64 values, rows back to
+                   back, no header; appended by a background thread that drains its own ring reader and
+                   flushes to the OS at least every ``flush_s`` (1 s), so a killed process leaves a
+                   readable table up to its last second
     summary.json   written at the end (atomically: temporary file, then rename)
+
+Why binary (``docs/design-notes.md``): appending raw rows is crash-safe by construction (a kill can only
+tear the last row, which ``read_record`` drops), and it costs a memory copy, where formatting a
+1 kHz × ~130-column CSV cost ~27 ms of GIL-held work per simulated second, which delayed the control
+loop's wake-ups. ``exort export SESSION_DIR --csv FILE`` writes the CSV for people who want one.
 
 The writer thread never touches the control loop: it only drains its ``RingReader``. Rows lost because
 the writer fell more than the ring's capacity behind are counted (``dropped``) and show as a gap in the
 ``cycle`` column. An exception in the thread is stored in ``error``; the loop checks it every cycle
-(``ControlLoop.watch``) and stops the run. CSV formatting holds the GIL, so the writer formats small
-chunks (``chunk_rows``) and yields between them to keep the loop's wake-up latency low.
-
-``read_record`` reads a (possibly truncated) ``cycles.csv`` back, ignoring an incomplete last line.
+(``ControlLoop.watch``) and stops the run.
 """
 
 from __future__ import annotations
@@ -30,34 +35,36 @@ import numpy as np
 
 from exort.telemetry.ring import FloatArray, Ring
 
+#: the table's file name in a record directory, and its element type (little-endian float64)
+TABLE = "cycles.f64"
+DTYPE = np.dtype("<f8")
+META = "meta.json"
+SUMMARY = "summary.json"
+
 
 class SessionRecord:
-    """Writes ``ring``'s rows to ``directory/cycles.csv`` from a background thread.
+    """Writes ``ring``'s rows to ``directory/cycles.f64`` from a background thread.
 
     Args:
         ring: the loop's telemetry ring (a reader named ``"record"`` is registered here, from the
             oldest row still held).
         directory: the record directory (created).
         flush_s: flush the file to the OS at least this often [s].
-        chunk_rows: rows formatted per GIL hold.
-        fmt: printf format of one value (``%.8g``: 8 significant digits).
+        chunk_rows: rows drained and written per GIL hold (a memory copy of ``chunk_rows`` × width × 8 bytes).
 
     Attributes:
         error: the writer thread's exception, or None.
         rows: rows written; dropped: rows lost by falling behind.
     """
 
-    def __init__(
-        self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0, chunk_rows: int = 8, fmt: str = "%.8g"
-    ) -> None:
+    def __init__(self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0, chunk_rows: int = 256) -> None:
         self.ring = ring
         self.directory = Path(directory)
-        self.csv_path = self.directory / "cycles.csv"
-        self.meta_path = self.directory / "meta.json"
-        self.summary_path = self.directory / "summary.json"
+        self.table_path = self.directory / TABLE
+        self.meta_path = self.directory / META
+        self.summary_path = self.directory / SUMMARY
         self.flush_s = flush_s
         self.chunk_rows = chunk_rows
-        self._row_fmt = ",".join([fmt] * ring.layout.width) + "\n"
         self.reader = ring.reader("record")
         self.error: BaseException | None = None
         self.rows = 0
@@ -67,18 +74,17 @@ class SessionRecord:
         self._file: Any = None
 
     def start(self, meta: dict[str, Any]) -> None:
-        """Create the directory, write ``meta.json`` and the CSV header, and start the writer thread."""
+        """Create the directory, write ``meta.json``, create the empty table and start the writer thread."""
         self.directory.mkdir(parents=True, exist_ok=True)
         layout = self.ring.layout
         meta = {
             **meta,
             "columns": layout.labels(),
             "units": {name: ch.unit for name, ch in layout.channels.items()},
+            "table": {"file": TABLE, "dtype": DTYPE.str, "row_width": layout.width},
         }
         _write_json(self.meta_path, meta)
-        self._file = open(self.csv_path, "w", buffering=1 << 20)  # noqa: SIM115 (closed in close())
-        self._file.write(",".join(layout.labels()) + "\n")
-        self._file.flush()
+        self._file = open(self.table_path, "wb", buffering=1 << 20)  # noqa: SIM115 (closed in close())
         self._thread = threading.Thread(target=self._run, name="exort-record", daemon=True)
         self._thread.start()
 
@@ -91,7 +97,7 @@ class SessionRecord:
                 if now - last_flush >= self.flush_s:
                     self._file.flush()
                     last_flush = now
-                if not wrote:
+                if wrote < self.chunk_rows:
                     self._stop.wait(0.02)
                 else:
                     time.sleep(0)  # let the control loop take the GIL between chunks
@@ -102,7 +108,7 @@ class SessionRecord:
         rows, dropped = self.reader.drain(self.chunk_rows)
         self.dropped += dropped
         if len(rows):
-            self._file.write((self._row_fmt * len(rows)) % tuple(rows.ravel().tolist()))
+            self._file.write(np.ascontiguousarray(rows, dtype=DTYPE).data)
             self.rows += len(rows)
         return len(rows)
 
@@ -138,18 +144,28 @@ def _jsonable(value: Any) -> Any:
     return str(value)
 
 
-def read_record(csv_path: str | Path) -> tuple[list[str], FloatArray]:
-    """Read ``cycles.csv``: (column labels, (rows, columns) table). An incomplete last line (a process
-    killed mid-write) is ignored; an empty table has zero rows."""
-    text = Path(csv_path).read_text()
-    lines = text.split("\n")
-    header = lines[0].split(",")
-    body = lines[1:]
-    if body and not text.endswith("\n"):
-        body = body[:-1]  # the last line was cut
-    body = [ln for ln in body if ln]
-    width = len(header)
-    if not body:
-        return header, np.zeros((0, width))
-    table = np.array([[float(x) for x in ln.split(",")] for ln in body])
-    return header, table
+def read_record(path: str | Path) -> tuple[list[str], FloatArray]:
+    """Read a session record: (column labels, (rows, columns) table).
+
+    ``path`` is the record directory (or its ``cycles.f64``); the labels come from its ``meta.json``.
+    A torn last row (a process killed mid-write) is ignored; an empty table has zero rows.
+
+    Raises:
+        FileNotFoundError: no table or no ``meta.json``.
+        ValueError: ``meta.json`` has no column list, or names another table format.
+    """
+    path = Path(path)
+    directory = path if path.is_dir() else path.parent
+    table = directory / TABLE
+    meta = json.loads((directory / META).read_text())
+    labels = meta.get("columns")
+    if not isinstance(labels, list) or not labels:
+        raise ValueError(f"{directory / META} has no 'columns' list")
+    fmt = meta.get("table", {"file": TABLE, "dtype": DTYPE.str})
+    if fmt.get("file") != TABLE or np.dtype(fmt.get("dtype")) != DTYPE:
+        raise ValueError(f"{directory / META}: table {fmt} is not a {TABLE} of {DTYPE.str}")
+    width = len(labels)
+    data = table.read_bytes()
+    rows = len(data) // (width * DTYPE.itemsize)
+    values = np.frombuffer(data, dtype=DTYPE, count=rows * width).reshape(rows, width)
+    return [str(x) for x in labels], values.astype(np.float64)

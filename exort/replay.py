@@ -1,12 +1,12 @@
 """Review a recorded session: read its folder, and turn it into a Rerun ``.rrd`` (``exort replay``).
 
-A session folder (``exort.record``) holds the per-cycle table ``cycles.csv`` (header =
-``SampleLayout.labels()``: ``q.elbow_flexion`` for per-joint channels, ``name[i]`` for other vectors,
-``name`` for scalars), ``meta.json`` (written at the start), ``summary.json`` (written at the end; absent
-after a crash) and the safety event log ``events.jsonl`` (JSON lines). ``load_session`` rebuilds the
-layout from the header, so a record is self-describing; ``replay`` feeds the rows through the same
+A session folder (``exort.record``) holds the per-cycle table ``cycles.f64`` (raw float64 rows),
+``meta.json`` (written at the start; its ``columns`` are ``SampleLayout.labels()``: ``q.elbow_flexion``
+for per-joint channels, ``name[i]`` for other vectors, ``name`` for scalars), ``summary.json`` (written at
+the end; absent after a crash) and the safety event log ``events.jsonl`` (JSON lines). ``load_session``
+rebuilds the layout from the column labels, so a record is self-describing; ``replay`` feeds the rows through the same
 ``RerunLogger`` as the live writer, with the same default blueprint, so a replayed session looks like the
-live one. A record cut short by a crash is read up to its last complete line (``exort.record``).
+live one. A record cut short by a crash is read up to its last complete row (``exort.record``).
 """
 
 from __future__ import annotations
@@ -19,14 +19,12 @@ from typing import Any
 
 from exort.paths import DEFAULT_ROBOT
 from exort.progress import Progress
+from exort.record import META, SUMMARY, TABLE
 from exort.telemetry.events import Event, from_json
 from exort.telemetry.ring import FloatArray, SampleLayout
 from hal.errors import ConfigError
 
 #: the files of a session folder (``exort.record.SessionRecord``; the event log of ``safety.events``)
-TABLE = "cycles.csv"
-META = "meta.json"
-SUMMARY = "summary.json"
 EVENTS = "events.jsonl"
 REPLAY_RRD = "replay.rrd"
 
@@ -39,17 +37,19 @@ class SessionRecord:
 
     Attributes:
         folder: the session folder.
-        layout: the sample layout rebuilt from the table's header.
+        layout: the sample layout rebuilt from the column labels.
         rows: the per-cycle table, shape (cycles, layout.width).
         summary: ``meta.json`` updated with ``summary.json`` ({} if neither exists).
         events: the safety events (empty if there is no event log).
         table: the table file read.
+        labels: the column labels of ``meta.json`` (one per column of ``rows``).
     """
 
     folder: Path
     layout: SampleLayout
     rows: FloatArray
     table: Path
+    labels: list[str] = field(default_factory=list)
     summary: dict[str, Any] = field(default_factory=dict)
     events: list[Event] = field(default_factory=list)
 
@@ -63,14 +63,14 @@ class SessionRecord:
 
 
 def layout_from_labels(labels: list[str]) -> SampleLayout:
-    """The layout of a record header. Joint names are those of the ``q.<joint>`` columns.
+    """The layout of a record's column labels. Joint names are those of the ``q.<joint>`` columns.
 
     Raises:
         ConfigError: no ``q.<joint>`` columns, or a per-joint channel with a missing or misplaced joint.
     """
     joints = [lab[2:] for lab in labels if lab.startswith("q.")]
     if not joints:
-        raise ConfigError("the record's header has no q.<joint> columns; is this an exort session record?")
+        raise ConfigError("the record's columns have no q.<joint> labels; is this an exort session record?")
     n = len(joints)
     channels: list[tuple[str, int, str, bool]] = []
     i = 0
@@ -89,7 +89,7 @@ def layout_from_labels(labels: list[str]) -> SampleLayout:
             name = lab[: -len(joints[0]) - 1]
             expected = [f"{name}.{j}" for j in joints]
             if labels[i : i + n] != expected:
-                raise ConfigError(f"record header: channel {name!r} does not have one column per joint {joints}")
+                raise ConfigError(f"record columns: channel {name!r} does not have one column per joint {joints}")
             channels.append((name, n, "", True))
             i += n
             continue
@@ -123,7 +123,7 @@ def load_session(folder: str | Path) -> SessionRecord:
     if not table.is_file():
         raise ConfigError(f"no per-cycle record {TABLE} in {folder}; is it a session folder of exort run?")
     try:
-        labels, rows = read_record(table)
+        labels, rows = read_record(folder)
     except (OSError, ValueError) as exc:
         raise ConfigError(f"cannot read the session record: {exc}", file=str(table)) from None
     layout = layout_from_labels(labels)
@@ -136,7 +136,7 @@ def load_session(folder: str | Path) -> SessionRecord:
                     events.append(from_json(json.loads(line)))
                 except json.JSONDecodeError:
                     break  # a line cut by a crash: everything before it is kept
-    return SessionRecord(folder, layout, rows, table, summary, events)
+    return SessionRecord(folder, layout, rows, table, labels, summary, events)
 
 
 def replay(folder: str | Path, out: str | Path | None = None, *, robot_urdf: str | Path | None = None,

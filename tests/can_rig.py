@@ -271,7 +271,7 @@ def check_drive_fault_session(directory: Path, reset_reply: dict[str, Any], *, j
     assert can_summary["bus_state"] == "ACTIVE" and can_summary["malformed_frames"] == 0, can_summary
     assert can_summary["cycles"] >= summary["cycles"] > reset_cycle > fault_cycle, (can_summary, summary["cycles"])
 
-    labels, rows = read_record(directory / "record" / "cycles.csv")
+    labels, rows = read_record(directory / "record")
     col = {name: k for k, name in enumerate(labels)}
     by_cycle = {int(r[col["cycle"]]): r for r in rows}
     flag = int(JointStatus.DRIVE_FAULT)

@@ -1,5 +1,6 @@
-"""The session record: complete and faithful after a normal run, readable after a killed ``exort run``,
-and a failing writer thread is reported, not silent."""
+"""The session record: complete and bit-exact after a normal run, readable after a killed ``exort run``
+(a torn last row is dropped), a failing writer thread is reported, not silent, and ``exort export``
+writes the same table as CSV."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from exort.paths import ROOT
 from exort.record import SessionRecord, read_record
@@ -29,7 +31,7 @@ def push(ring: Ring, start: int, count: int) -> None:
         ring.push(row)
 
 
-def test_a_closed_record_holds_every_row_to_eight_digits(tmp_path: Path) -> None:
+def test_a_closed_record_holds_every_row_exactly(tmp_path: Path) -> None:
     ring = small_ring()
     rec = SessionRecord(ring, tmp_path / "rec", flush_s=0.05)
     rec.start({"session": "unit"})
@@ -38,29 +40,55 @@ def test_a_closed_record_holds_every_row_to_eight_digits(tmp_path: Path) -> None
     push(ring, 3000, 2000)
     rec.close()
     rec.write_summary({"outcome": "completed"})
-    header, table = read_record(rec.csv_path)
+    header, table = read_record(rec.directory)
     assert header == ["cycle", "x[0]", "x[1]"]
     assert table.shape == (5000, 3) and rec.dropped == 0 and rec.rows == 5000
+    assert rec.table_path.stat().st_size == 5000 * 3 * 8  # raw float64 rows, no header
     k = np.arange(5000)
     assert np.array_equal(table[:, 0], k)
-    np.testing.assert_allclose(table[:, 1], np.sin(k), rtol=1e-7, atol=1e-12)
-    np.testing.assert_allclose(table[:, 2], 1.0 / (k + 1), rtol=1e-7)
+    assert np.array_equal(table[:, 1], np.sin(k)) and np.array_equal(table[:, 2], 1.0 / (k + 1))
     meta = json.loads(rec.meta_path.read_text())
     assert meta["session"] == "unit" and meta["columns"] == header and meta["units"]["x"] == "rad"
+    assert meta["table"] == {"file": "cycles.f64", "dtype": "<f8", "row_width": 3}
+    assert read_record(rec.table_path)[1].tobytes() == table.tobytes()  # the file or its directory
     assert json.loads(rec.summary_path.read_text())["record_rows"] == 5000
 
 
-def test_read_record_ignores_a_line_cut_by_a_kill(tmp_path: Path) -> None:
-    p = tmp_path / "cycles.csv"
-    p.write_text("cycle,x\n0,1.5\n1,2.5\n2,3.")
-    header, table = read_record(p)
-    assert header == ["cycle", "x"] and table.tolist() == [[0, 1.5], [1, 2.5]]
+def test_read_record_ignores_a_row_cut_by_a_kill(tmp_path: Path) -> None:
+    (tmp_path / "meta.json").write_text(json.dumps({"columns": ["cycle", "x"]}))
+    rows = np.array([[0, 1.5], [1, 2.5], [2, 3.5]], dtype="<f8").tobytes()
+    for cut, expected in ((len(rows) - 3, 2), (len(rows) - 8, 2), (len(rows) - 16, 2), (0, 0), (len(rows), 3)):
+        (tmp_path / "cycles.f64").write_bytes(rows[:cut])
+        header, table = read_record(tmp_path)
+        assert header == ["cycle", "x"] and table.shape == (expected, 2), cut
+        assert table.tolist() == [[0, 1.5], [1, 2.5], [2, 3.5]][:expected]
+
+
+def test_export_writes_the_table_as_csv(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from exort.cli import main
+
+    ring = Ring(SampleLayout([("cycle", 1, "", False), ("q", 2, "rad", True)], ["a", "b"]), capacity=64)
+    rec = SessionRecord(ring, tmp_path / "rec")
+    rec.start({})
+    row = ring.layout.row()
+    for k in range(10):
+        row[:] = (k, np.sin(k) * 1e-9, np.pi * k)
+        ring.push(row)
+    rec.close()
+    assert main(["export", str(tmp_path / "rec"), "--csv", str(tmp_path / "t.csv")]) == 0
+    lines = (tmp_path / "t.csv").read_text().splitlines()
+    assert lines[0] == "cycle,q.a,q.b" and len(lines) == 11
+    back = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:]])
+    assert np.array_equal(back, read_record(tmp_path / "rec")[1])  # %.17g: every float64 exactly
+    assert "10 rows" in capsys.readouterr().out
+    assert main(["export", str(tmp_path / "rec")]) == 0 and (tmp_path / "rec" / "cycles.csv").is_file()
+    assert main(["export", str(tmp_path / "nothing")]) == 2
 
 
 class BrokenFile:
     closed = False
 
-    def write(self, text: str) -> int:
+    def write(self, data: object) -> int:
         raise OSError(28, "No space left on device")
 
     def flush(self) -> None: ...
@@ -88,10 +116,10 @@ def test_a_killed_exort_run_leaves_a_readable_record(tmp_path: Path) -> None:
     cmd = [sys.executable, "-m", "exort", "run", "--fast", "--quiet", "--session", "elbow_forearm",
            "--controller", "computed_torque", "--out", str(out)]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    csv = out / "cycles.csv"
+    table_file = out / "cycles.f64"
     try:
         deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline and (not csv.exists() or csv.stat().st_size < 2_000_000):
+        while time.monotonic() < deadline and (not table_file.exists() or table_file.stat().st_size < 2_000_000):
             assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
             time.sleep(0.05)
         time.sleep(1.2)  # at least one more flush
@@ -105,7 +133,7 @@ def test_a_killed_exort_run_leaves_a_readable_record(tmp_path: Path) -> None:
     assert proc.returncode == -signal.SIGKILL
     assert not (out / "summary.json").exists()  # it really died mid-run
     meta = json.loads((out / "meta.json").read_text())
-    header, table = read_record(csv)
+    header, table = read_record(out)
     assert header == meta["columns"]
     assert len(table) > 1000
     cycles = table[:, header.index("cycle")]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 from PIL import Image
 
@@ -62,17 +63,18 @@ def test_report_numbers_are_the_sessions(session: Path) -> None:
 def test_report_of_a_crashed_session(session: Path, tmp_path: Path) -> None:
     crashed = tmp_path / "crashed"
     crashed.mkdir()
-    data = (session / "cycles.csv").read_bytes()
-    (crashed / "cycles.csv").write_bytes(data[: len(data) * 2 // 3 - 7])  # cut mid-line, no summary.json
+    data = (session / "cycles.f64").read_bytes()
+    (crashed / "cycles.f64").write_bytes(data[: len(data) * 2 // 3 - 7])  # cut mid-row, no summary.json
     (crashed / "meta.json").write_bytes((session / "meta.json").read_bytes())
-    rec = load_session(crashed)
-    assert 0 < rec.rows.shape[0] < load_session(session).rows.shape[0]
+    rec, full = load_session(crashed), load_session(session)
+    assert 0 < rec.rows.shape[0] < full.rows.shape[0]
+    assert np.array_equal(rec.rows, full.rows[: rec.rows.shape[0]], equal_nan=True)  # the whole rows before the cut
     rep = build_report(rec)
     assert rep.exercises[0].planned == 2  # from meta.json
     assert main(["report", str(crashed)]) == 0
 
 
 def test_not_a_session_folder(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match=r"cycles\.csv"):
+    with pytest.raises(ConfigError, match=r"cycles\.f64"):
         load_session(tmp_path)
     assert main(["report", str(tmp_path / "missing")]) == 2

@@ -1,6 +1,6 @@
 """One test per injected fault kind, through ``exort run --fast --inject KIND@TIME[:JOINT]``.
 
-Each checks, from the summary JSON and the session record (cycles.csv, events.jsonl): the cycle the
+Each checks, from the summary JSON and the session record (cycles.f64, events.jsonl): the cycle the
 fault was detected in against the cycle the recorded data first shows it, the reaction and its
 command in that cycle, the final run state, and the event log on disk.
 """
@@ -34,7 +34,7 @@ class Run:
         self.code = code
         self.summary: dict[str, Any] = json.loads((tmp / "s.json").read_text())
         self.drill: dict[str, Any] = self.summary["faults_injected"][0]
-        labels, table = read_record(out / "cycles.csv")
+        labels, table = read_record(out)
         self.col = {name: table[:, i] for i, name in enumerate(labels)}
         self.cycle = self.col["cycle"].astype(int)
         self.events = [json.loads(x) for x in (out / "events.jsonl").read_text().splitlines()]

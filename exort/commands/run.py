@@ -16,8 +16,8 @@ terminal the keys p (pause/resume), s (stop), e or space (e-stop) and r (reset) 
 the real-time policy ``exort ctl pause|resume|stop|estop|reset|status`` does the same from another
 terminal through an owner-only Unix socket (``--socket``). A latched ESTOP / FAULT waits for a reset
 in real time; under ``--fast`` the run ends once the stop has settled. Every run leaves a record
-directory (``--out``, default ``runs/<session>-<time>``) with ``meta.json``, ``cycles.csv`` (written
-while running), ``events.jsonl`` (the safety event log, fsynced on every fault) and ``summary.json``
+directory (``--out``, default ``runs/<session>-<time>``) with ``meta.json``, ``cycles.f64`` (written
+while running; ``exort export`` turns it into CSV), ``events.jsonl`` (the safety event log, fsynced on every fault) and ``summary.json``
 (which includes the event log and, for drills, ``faults_injected``).
 
 On CAN (``--backend can_motor --deploy CONFIG``, real time at the config's SYNC rate) ``--can-log FILE``

@@ -1,0 +1,44 @@
+"""``exort export SESSION_DIR [--csv FILE]``: a session record's per-cycle table as CSV.
+
+The record keeps its table as raw float64 rows (``exort.record``); this writes them as a CSV with the
+column labels as header and every value at 17 significant digits (``%.17g``: the float64 exactly), with
+a progress bar on long records.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+#: rows formatted per write
+_CHUNK = 4096
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("session", type=Path, help="the session folder (written by exort run)")
+    p.add_argument("--csv", type=Path, default=None, metavar="FILE",
+                   help="CSV file to write (default: SESSION_DIR/cycles.csv)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from exort.progress import Progress
+    from exort.replay import load_session
+    from hal.errors import ConfigError
+
+    rec = load_session(args.session)
+    out: Path = args.csv if args.csv is not None else rec.folder / "cycles.csv"
+    if not out.parent.is_dir():
+        raise ConfigError(f"--csv {out}: folder {out.parent} does not exist")
+    labels = rec.labels
+    rows = rec.rows
+    row_fmt = ",".join(["%.17g"] * len(labels)) + "\n"
+    bar = Progress(len(rows), "export", unit=" rows")
+    with out.open("w") as fh:
+        fh.write(",".join(labels) + "\n")
+        for start in range(0, len(rows), _CHUNK):
+            chunk = rows[start: start + _CHUNK]
+            fh.write((row_fmt * len(chunk)) % tuple(chunk.ravel().tolist()))
+            bar.update(start + len(chunk))
+    bar.close()
+    print(f"wrote {out} ({len(rows)} rows × {len(labels)} columns)")
+    return 0
