@@ -1,23 +1,31 @@
-"""What live telemetry costs the control loop: the same session at 1 kHz, real time, telemetry off and on.
+"""What telemetry costs the control loop: the same session at 1 kHz, real time, with telemetry off and on.
 
-"off": the loop with its session record only (``exort run --rerun off``, minus the flight recorder).
-Both run the loop with a pass-through supervisor (``one_run``), so every cycle is under control.
-"on": the same plus the Rerun writer saving an .rrd and the flight recorder (the default of ``exort run``
-on a headless machine). The modes alternate (off, on, off, on, ...) in one process, so both see the same
-machine. Per mode it prints:
+Modes (``--modes``, default ``off,on``), run alternately in one process (off, on, off, on, ...), so each
+round's modes see about the same machine:
 
-- the cycle's compute time (all phases, from the loop's own per-cycle ``time.*`` channels, cycles under
-  control only), median and p99 [µs], and the difference on − off of the medians (target: at most 5 µs);
-- the ``telemetry`` phase alone (the loop's sample + ring push), median [µs];
-- the period jitter p99 [µs] from the scheduler (target: on at most 10 % above off) and the overruns;
-- for "on": rows written and dropped by the Rerun writer (target: 0 dropped at 1 kHz), the CPU share of
-  its forwarding thread in the loop's process and of its writer process, and the writer process's
-  capacity in rows per CPU second (≥ 1000 needed);
-- the median of every phase, to tell telemetry work from CPU contention (which slows every phase).
+- ``off``: no telemetry consumer at all (no session record, no Rerun writer, no flight recorder). The loop
+  still fills its row (it always does), but that phase is left out of this mode's cycle time: "off" is the
+  cycle without any telemetry work.
+- ``record``: the session record only (``exort run --rerun off``, minus the flight recorder).
+- ``on``: session record + Rerun writer saving an .rrd + flight recorder (``exort run``'s default on a
+  headless machine), cycle time with the telemetry phase.
 
-Run: ``.venv/bin/python bench/bench_telemetry.py [--seconds 10] [--rounds 2]`` (about rounds × 2 ×
-seconds of wall time). The numbers depend on the load the other users of these 2 cores put on them:
-compare the modes of one run, not runs.
+Every run uses a pass-through supervisor (``one_run``), so every cycle is under control. "Added to the
+control cycle" (target: at most 5 µs median) is the loop's own telemetry work (the ``telemetry`` phase:
+filling the row, the ring push, the amortised fold of the run totals) plus what the consumers cost the
+loop's other phases by contention (CPU, caches, GIL). It is given two ways: the median over rounds of
+(median cycle time of ``on`` − median of ``off``) of the same round (paired: slow drifts of the machine's
+load cancel), and split into the telemetry phase's median and the change of the other phases' medians.
+
+Per mode it prints the cycle compute time (from the loop's own per-cycle ``time.*`` channels) median and
+p99 [µs], every phase's median, the period jitter p99 from the scheduler (median over runs; target: ``on``
+at most 10 % above ``off``) and the overruns; for ``on`` also the Rerun writer's rows written and dropped
+(target: 0 dropped), its forwarding thread's CPU share in the loop's process, its writer process's CPU
+share and its capacity in rows per CPU second (1000 needed at 1 kHz).
+
+Run: ``.venv/bin/python bench/bench_telemetry.py [--seconds 5] [--rounds 6] [--modes off,record,on]`` (about
+rounds × modes × (seconds + 2) s of wall time). This VM deschedules processes for 50-350 ms several times a
+minute and other users share the 2 cores: compare distributions of one run, never maxima, never runs.
 """
 
 from __future__ import annotations
@@ -43,23 +51,25 @@ from exort.telemetry.session import SessionTelemetry
 from exort.telemetry.sinks import SinkSpec
 from safety.verdict import PassThroughSupervisor
 
+MODES = ("off", "record", "on")
 
-def one_run(seconds: float, telemetry: bool, folder: Path) -> dict[str, Any]:
-    """One real-time run of the default session for ``seconds``; the loop's figures and the writer's.
+
+def one_run(seconds: float, mode: str, folder: Path) -> dict[str, Any]:
+    """One real-time run of the default session for ``seconds`` in ``mode``; the loop's figures and the writer's.
 
     The loop gets a pass-through supervisor: on a loaded machine the safety monitors (overrun streak,
     tracking error after a VM stall) stop some runs and not others, and a stopped loop does other work.
     """
-    built = assemble(fast=False)
-    run = built
-    loop = ControlLoop(built.loop.joints, built.loop.controller, built.loop.reference,
-                       PassThroughSupervisor(built.loop.robot.torque_peak), built.loop.robot, built.loop.scheduler)
+    run = assemble(fast=False)
+    loop = ControlLoop(run.loop.joints, run.loop.controller, run.loop.reference,
+                       PassThroughSupervisor(run.loop.robot.torque_peak), run.loop.robot, run.loop.scheduler)
     bench = loop.ring.reader("bench")  # the loop's own per-cycle phase times, drained as we go
-    record = SessionRecord(loop.ring, folder / "record")
-    record.start({"session": run.session.name})
-    loop.watch(record)
-    tel = None
-    if telemetry:
+    record = tel = None
+    if mode in ("record", "on"):
+        record = SessionRecord(loop.ring, folder / "record")
+        record.start({"session": run.session.name})
+        loop.watch(record)
+    if mode == "on":
         tel = SessionTelemetry(loop.ring, folder, [SinkSpec("save", str(folder / "telemetry.rrd"))],
                                rate_hz=run.rate_hz, recording_id=folder.name,
                                exercise_names=tuple(e.name for e in run.session.exercises))
@@ -70,8 +80,6 @@ def one_run(seconds: float, telemetry: bool, folder: Path) -> dict[str, Any]:
     cols = [lay.channel(f"time.{p}").offset for p in PHASES]
     tel_col = lay.channel("time.telemetry").offset
     act_col = lay.channel("action").offset
-    compute: list[np.ndarray] = []
-    tel_phase: list[np.ndarray] = []
     phases: list[np.ndarray] = []
 
     def collect(_: object) -> None:
@@ -80,74 +88,72 @@ def one_run(seconds: float, telemetry: bool, folder: Path) -> dict[str, Any]:
             # time.telemetry of row k is the previous cycle's: pair it with the previous row's other phases;
             # only cycles under control (a stopped loop does less work and would skew the comparison)
             ctl = rows[:-1, act_col] == 0.0
-            compute.append((rows[:-1, cols[:-1]].sum(axis=1) + rows[1:, tel_col])[ctl])
-            tel_phase.append(rows[1:, tel_col][ctl])
-            phases.append(rows[:-1, cols][ctl])
+            block = rows[:-1, cols]
+            block[:, -1] = rows[1:, tel_col]
+            phases.append(block[ctl])
 
     cycles = round(seconds * run.rate_hz)
     try:
         outcome = loop.run(max_cycles=cycles, on_cycle=collect, every=200)
     finally:
         loop.joints.shutdown()
-        record.close()
+        if record is not None:
+            record.close()
         if tel is not None:
             tel.close()
     stats = loop.scheduler.stats.summary()
-    c = np.concatenate(compute)[100:] * 1e6  # skip the start-up cycles
+    ph = np.concatenate(phases)[100:] * 1e6  # skip the start-up cycles
+    # "off" has no telemetry: its cycle is the other phases only
+    compute = ph[:, :-1].sum(axis=1) + (ph[:, -1] if mode != "off" else 0.0)
     out: dict[str, Any] = {
         "outcome": outcome,
-        "control_cycles": int(c.size),
-        "compute_us": c,
-        "telemetry_us": np.concatenate(tel_phase)[100:] * 1e6,
-        "phases_us": np.concatenate(phases)[100:] * 1e6,
+        "control_cycles": int(ph.shape[0]),
+        "compute_us": compute,
+        "phases_us": ph,
         "jitter_p99_us": stats["jitter_s"]["p99"] * 1e6,
         "overruns": stats["overruns"],
         "cycles": stats["cycles"],
     }
     if tel is not None:
-        s = tel.summary()["rerun"]
-        out["writer"] = s
+        out["writer"] = tel.summary()["rerun"]
         out["wall_s"] = seconds
     return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=10.0, help="seconds per run (default 10)")
-    ap.add_argument("--rounds", type=int, default=2, help="off/on pairs (default 2)")
+    ap.add_argument("--seconds", type=float, default=5.0, help="seconds per run (default 5)")
+    ap.add_argument("--rounds", type=int, default=6, help="rounds of alternating runs (default 6)")
+    ap.add_argument("--modes", default="off,on", help=f"comma-separated, first is the baseline: {', '.join(MODES)}")
     args = ap.parse_args()
-    results: dict[bool, list[dict[str, Any]]] = {False: [], True: []}
+    modes = args.modes.split(",")
+    if len(modes) < 2 or not set(modes) <= set(MODES) or len(set(modes)) != len(modes):
+        ap.error(f"--modes: two or more of {', '.join(MODES)}, each once")
+    results: dict[str, list[dict[str, Any]]] = {m: [] for m in modes}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.rounds):
-            for mode in (False, True):
-                folder = Path(tmp) / f"r{r}-{'on' if mode else 'off'}"
+            for mode in modes:
+                folder = Path(tmp) / f"r{r}-{mode}"
                 folder.mkdir()
                 t0 = time.perf_counter()
                 res = one_run(args.seconds, mode, folder)
-                print(f"  round {r + 1}, telemetry {'on ' if mode else 'off'}: {res['cycles']} cycles "
-                      f"({res['control_cycles']} under control) in {time.perf_counter() - t0:.1f} s, "
+                print(f"  round {r + 1}, {mode:>6}: {res['cycles']} cycles ({res['control_cycles']} timed) in "
+                      f"{time.perf_counter() - t0:.1f} s, compute median {np.median(res['compute_us']):.1f} µs, "
                       f"jitter p99 {res['jitter_p99_us']:.1f} µs, overruns {res['overruns']}, {res['outcome']}",
                       file=sys.stderr)
                 results[mode].append(res)
-    med: dict[bool, float] = {}
-    jit: dict[bool, float] = {}
-    print(f"1 kHz real time, default session, {args.rounds} × {args.seconds:g} s per mode, modes alternating")
-    for mode in (False, True):
+    print(f"1 kHz real time, default session, {args.rounds} rounds × {args.seconds:g} s per mode, modes alternating")
+    for mode in modes:
         rs = results[mode]
         c = np.concatenate([x["compute_us"] for x in rs])
-        med[mode] = float(np.median(c))
-        jit[mode] = statistics.median(x["jitter_p99_us"] for x in rs)
-        name = "on (save + flight recorder)" if mode else "off (record only)"
-        print(f"telemetry {name}")
-        print(row("cycle compute, median", med[mode], "µs"))
+        print(f"telemetry {mode}")
+        print(row("cycle compute, median", float(np.median(c)), "µs", "(off: without the telemetry phase)"))
         print(row("cycle compute, p99", float(np.percentile(c, 99)), "µs"))
-        print(row("telemetry phase (sample + push), median", float(np.median(
-            np.concatenate([x["telemetry_us"] for x in rs]))), "µs"))
         per_phase = np.median(np.concatenate([x["phases_us"] for x in rs]), axis=0)
         print("  phase medians [µs]: " + ", ".join(f"{p} {v:.1f}" for p, v in zip(PHASES, per_phase, strict=True)))
-        print(row("period jitter p99 (median of runs)", jit[mode], "µs"))
+        print(row("period jitter p99 (median of runs)", statistics.median(x["jitter_p99_us"] for x in rs), "µs"))
         print(row("overruns (total)", float(sum(x["overruns"] for x in rs)), ""))
-        if mode:
+        if mode == "on":
             rows = sum(x["writer"]["rows"] for x in rs)
             dropped = sum(x["writer"]["dropped"] for x in rs)
             busy = sum(x["writer"]["busy_s"] for x in rs)
@@ -163,10 +169,24 @@ def main() -> None:
             print(row("writer process start-up CPU", startup, "s", "(imports, sinks; once per run)"))
             print(row("writer process capacity", rows / child if child else float("nan"), "rows/s",
                       "per CPU second (1000 needed)"))
-    print("on − off")
-    print(row("cycle compute median added", med[True] - med[False], "µs", "target ≤ 5"))
-    print(row("period jitter p99 change", 100 * (jit[True] / jit[False] - 1) if jit[False] else float("nan"), "%",
-              "target ≤ +10"))
+    base = modes[0]
+    for mode in modes[1:]:
+        pairs = list(zip(results[base], results[mode], strict=True))
+        added = [float(np.median(b["compute_us"]) - np.median(a["compute_us"])) for a, b in pairs]
+        jitter = [100 * (b["jitter_p99_us"] / a["jitter_p99_us"] - 1) for a, b in pairs if a["jitter_p99_us"]]
+        ph_a = np.median(np.concatenate([x["phases_us"] for x in results[base]]), axis=0)
+        ph_b = np.median(np.concatenate([x["phases_us"] for x in results[mode]]), axis=0)
+        print(f"{mode} − {base} (paired by round)")
+        print(row("cycle compute median added, median of rounds", statistics.median(added), "µs", "target ≤ 5"))
+        print(row("  rounds (min .. max)", min(added), "µs", f".. {max(added):.2f} µs"))
+        print(row("  of which: telemetry phase median", float(ph_b[-1]), "µs", "(the loop's own work)"))
+        print(row("  of which: other phases' medians change", float(ph_b[:-1].sum() - ph_a[:-1].sum()), "µs",
+                  "(contention)"))
+        print(row("period jitter p99 change, median of rounds", statistics.median(jitter), "%", "target ≤ +10"))
+        print(row("  rounds (min .. max)", min(jitter), "%", f".. {max(jitter):+.1f} %"))
+        jb = statistics.median(x["jitter_p99_us"] for x in results[base])
+        jm = statistics.median(x["jitter_p99_us"] for x in results[mode])
+        print(row("period jitter p99 change, medians of runs", 100 * (jm / jb - 1), "%"))
 
 
 if __name__ == "__main__":

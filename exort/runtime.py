@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from exort.controllers.base import Controller
 from exort.model import RobotModel
@@ -77,6 +78,8 @@ _SCALARS = ("cycle", "t", "stamp", "run_state", "action", "write_status", "exerc
 _JOINT_BLOCK = ("q", "dq", "ddq", "q_d", "dq_d", "ddq_d", "dddq_d", "e", "de", "tau_ctrl", "tau", "tau_limit",
                 "tau_meas", "status")
 _WRITE_CODE = {w: float(WRITE_STATUSES.index(w.value)) for w in WriteStatus}
+#: cycles between two folds of the telemetry rows into the run totals (ControlLoop._fold)
+FOLD_ROWS = 256
 
 
 class Watched(Protocol):
@@ -97,7 +100,8 @@ class Drill(Protocol):
 
 @dataclass
 class RunTotals:
-    """Accumulated over a run (preallocated; updated every cycle without allocation).
+    """Accumulated over a run from the telemetry rows, in batches (``ControlLoop`` folds the ring's newest
+    rows every ``FOLD_ROWS`` cycles and whenever ``loop.totals`` is read), not in the cycle.
 
     Tracking error statistics count CONTROL cycles only; torque peaks count every cycle.
     """
@@ -113,6 +117,24 @@ class RunTotals:
         self.sum_e2 = np.zeros(self.n)
         self.peak_e = np.zeros(self.n)
         self.peak_tau = np.zeros(self.n)
+
+    def add(self, control: NDArray[np.bool_], e: FloatArray, written: FloatArray) -> None:
+        """Accumulate k cycles: ``control`` (k,) marks the CONTROL cycles, ``e`` (k, n) is the tracking error
+        q − q_d [rad] and ``written`` (k, n) the torque written [N·m] of each cycle.
+
+        The squares are summed cycle after cycle in order (``cumsum``, not a pairwise sum), so the totals are
+        bit for bit those of adding one cycle at a time. Allocates (k, n) temporaries: not for every cycle.
+        """
+        k = control.shape[0]
+        if k == 0:
+            return
+        self.cycles += k
+        ec = e[control]
+        if ec.shape[0]:
+            self.control_cycles += ec.shape[0]
+            self.sum_e2 = np.cumsum(np.vstack((self.sum_e2, ec * ec)), axis=0)[-1]
+            np.maximum(self.peak_e, np.abs(ec).max(axis=0), out=self.peak_e)
+        np.maximum(self.peak_tau, np.abs(written).max(axis=0), out=self.peak_tau)
 
     @property
     def rms_e(self) -> FloatArray:
@@ -190,12 +212,14 @@ class ControlLoop:
         self.periods = 0
         self.t = 0.0
         self.cause = ""
-        self.totals = RunTotals(self.n)
+        self._totals = RunTotals(self.n)
+        self._folded = 0  # ring rows already in the totals
         self._stop_requested = False
         self._stop_cycles_left = -1
         self._action = Action.CONTROL
         self._zeros = np.zeros(self.n)
         self._phase_ns = np.zeros(len(PHASES), dtype=np.int64)
+        self._ns = np.full(len(PHASES), 1e-9)  # ns -> s (an array operand: a cheaper multiply than a scalar)
         self._has_progress = all(hasattr(reference, a) for a in ("exercise", "repetition", "segment"))
         self.safety = supervisor if isinstance(supervisor, SafetySupervisor) else None
         if drill is not None and self.safety is None:
@@ -240,6 +264,16 @@ class ControlLoop:
             raise RuntimeError("loop_layout and ControlLoop disagree on the channel order")
         self._joint_block = self.row[first.offset: last.offset + self.n]
         self._diag_views = [(k, lay.view(self.row, f"diag.{k}")) for k in diag]
+        # the diagnostics follow the joint block to the end of the row: while the controller returns the same
+        # keys in the same order (1-D arrays), one concatenate fills both
+        self._diag_keys = tuple(diag)
+        self._diag_fast = bool(diag) and all(np.ndim(v) == 1 for v in controller.diagnostics().values())
+        self._tail = self.row[first.offset:]
+        if diag and (lay.channel(f"diag.{self._diag_keys[0]}").offset != last.offset + self.n
+                     or lay.width != last.offset + self.n + sum(diag.values())):
+            raise RuntimeError("loop_layout and ControlLoop disagree on the diagnostics' place")
+        self._lay_cols = (lay.channel("action").offset, lay.slice("q"), lay.slice("q_d"), lay.slice("tau"))
+        self._fold_rows = min(FOLD_ROWS, self.ring.capacity)
 
     # ---- control of the run ------------------------------------------------------------------------
     def watch(self, worker: Watched) -> None:
@@ -428,36 +462,58 @@ class ControlLoop:
         self, state: JointState, verdict: Verdict, action: Action, ref: Reference, tau: FloatArray | None,
         cmd: JointCommand, status: WriteStatus,
     ) -> None:
-        """Fill the staging row, push it, and update the totals. No allocation beyond temporaries."""
+        """Fill the staging row and push it into the ring: the loop's only telemetry work.
+
+        Three numpy calls fill the row (the scalars, the phase times, then every per-joint channel and the
+        controller's diagnostics in one ``concatenate``); ``Ring.push`` copies it. The tracking errors e and
+        de are left to the ring's readers, and every ``FOLD_ROWS`` cycles the newest rows are folded into the
+        run totals (``_fold``). No allocation; real-time safe.
+        """
         r: Any = self.reference
         progress = (r.exercise, r.repetition, r.segment) if self._has_progress else (-1, -1, -1)
         self._scalars[:] = (
             self.cycle, self.t, state.stamp_ns * 1e-9, run_state_code(verdict.run_state), _ACTION_CODE[action],
             _WRITE_CODE[status], *progress, self.scheduler.stats.overruns, self.scheduler.lateness_s,
         )
-        np.multiply(self._phase_ns, 1e-9, out=self._times)  # telemetry's own time is the previous cycle's
-        e = state.q - ref.q
+        np.multiply(self._phase_ns, self._ns, out=self._times)  # telemetry's own time is the previous cycle's
         written = self._zeros if cmd.brake else cmd.values
-        if self._limit_source is not None:
-            self._limit[:] = self._limit_source.torque_limit
-        np.concatenate(
-            (state.q, state.dq, state.ddq, ref.q, ref.dq, ref.ddq, ref.dddq, e, state.dq - ref.dq,
-             written if tau is None else tau, written, self._limit, state.tau, state.status),
-            out=self._joint_block, casting="unsafe",
-        )
-        if self._diag_views:
+        limit = self._limit if self._limit_source is None else self._limit_source.torque_limit
+        zeros = self._zeros  # e and de: the ring's readers compute them (SampleLayout.differences)
+        block = (state.q, state.dq, state.ddq, ref.q, ref.dq, ref.ddq, ref.dddq, zeros, zeros,
+                 written if tau is None else tau, written, limit, state.tau, state.status)
+        if not self._diag_views:
+            np.concatenate(block, out=self._joint_block, casting="unsafe")
+        else:
             diag = self.controller.diagnostics() if action is Action.CONTROL else {}
-            for key, view in self._diag_views:
-                value = diag.get(key)
-                view[:] = value if value is not None else np.nan
+            if self._diag_fast and tuple(diag) == self._diag_keys:
+                np.concatenate((*block, *diag.values()), out=self._tail, casting="unsafe")
+            else:  # other keys, or not in CONTROL (NaN)
+                np.concatenate(block, out=self._joint_block, casting="unsafe")
+                for key, view in self._diag_views:
+                    value = diag.get(key)
+                    view[:] = value if value is not None else np.nan
         self.ring.push(self.row)
-        tot = self.totals
-        tot.cycles += 1
-        if action is Action.CONTROL:
-            tot.control_cycles += 1
-            tot.sum_e2 += e * e
-            np.maximum(tot.peak_e, np.abs(e), out=tot.peak_e)
-        np.maximum(tot.peak_tau, np.abs(written), out=tot.peak_tau)
+        if self.ring.written - self._folded >= self._fold_rows:
+            self._fold()
+
+    def _fold(self) -> None:
+        """Add the ring rows pushed since the last fold to the run totals (the ring holds them: at most
+        ``FOLD_ROWS`` <= capacity). Real-time: a few (FOLD_ROWS, n) temporaries once per ``FOLD_ROWS`` cycles."""
+        ring, (action, q, q_d, tau) = self.ring, self._lay_cols
+        cap, begin, end = ring.capacity, self._folded, ring.written
+        while begin < end:  # at most two contiguous pieces (the ring wraps)
+            start = begin % cap
+            rows = ring.buffer[start: start + min(end - begin, cap - start)]
+            self._totals.add(rows[:, action] == 0.0, rows[:, q] - rows[:, q_d], rows[:, tau])
+            begin += rows.shape[0]
+        self._folded = end
+
+    @property
+    def totals(self) -> RunTotals:
+        """The run totals up to the last cycle (folds the newest rows first; read it from the loop's thread
+        or after the run)."""
+        self._fold()
+        return self._totals
 
     # ---- running -----------------------------------------------------------------------------------
     def run(

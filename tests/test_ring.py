@@ -103,3 +103,23 @@ def test_concurrent_consumer_never_sees_a_torn_or_missing_row() -> None:
     assert len(rows) + dropped == total
     assert np.all(np.diff(rows[:, 0]) > 0)
     assert (rows[:, 1:] == rows[:, :1] * 10).all()  # no torn rows
+
+
+def test_difference_channels_are_computed_for_every_row_a_reader_returns() -> None:
+    lay = SampleLayout([("a", 3, "", True), ("b", 3, "", True), ("d", 3, "", True)], JOINTS,
+                       differences=[("d", "a", "b")])
+    ring = Ring(lay, capacity=4)
+    reader = ring.reader("r")
+    row = lay.row()
+    for k in range(6):  # the producer leaves d at 0; the ring wraps
+        lay.view(row, "a")[:] = [k, 2.0 * k, 0.5]
+        lay.view(row, "b")[:] = [1.0, k * k, 0.5]
+        ring.push(row)
+    assert np.all(lay.view(ring.buffer, "d") == 0.0)
+    rows, dropped = reader.drain()
+    assert dropped == 2
+    np.testing.assert_array_equal(lay.view(rows, "d"), lay.view(rows, "a") - lay.view(rows, "b"))
+    assert lay.view(rows, "d")[:, 1].tolist() == [2.0 * k - k * k for k in range(2, 6)]
+    np.testing.assert_array_equal(lay.view(ring.latest(2), "d"), lay.view(rows[-2:], "d"))
+    with pytest.raises(ValueError, match="widths differ"):
+        SampleLayout([("a", 3, "", True), ("s", 1, "", False)], JOINTS, differences=[("s", "a", "a")])

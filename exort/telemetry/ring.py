@@ -3,7 +3,9 @@
 The control loop is the only producer. Each cycle it fills one *staging row* (a plain ``(width,)``
 float64 array laid out by a ``SampleLayout``) and calls ``ring.push(row)``, which copies the row into
 the next slot. ``push`` never blocks, never allocates and never raises for a full buffer: when the
-buffer is full the oldest row is overwritten. It is real-time safe.
+buffer is full the oldest row is overwritten. It is real-time safe. Channels that are differences of
+others (the layout's ``differences``: the tracking errors of ``loop_layout``) are left to the readers,
+which compute them for every row they return: that work leaves the loop.
 
 Consumers (the session-record writer, the Rerun writer, the flight recorder, a live display) each own a
 ``RingReader`` with its own cursor::
@@ -93,10 +95,14 @@ class SampleLayout:
     Args:
         channels: ``(name, width, unit, per_joint)`` tuples in row order; names must be unique.
         joint_names: the robot's joint names (used for column labels of per-joint channels).
+        differences: ``(name, a, b)``: channel ``name`` is ``a − b``, computed by the ring's readers
+            (``fill_differences``) rather than by the producer, which may leave it unset. Every row a
+            reader returns has it; the ring's own buffer does not.
     """
 
     def __init__(
-        self, channels: Iterable[tuple[str, int, str, bool]], joint_names: Sequence[str] = ()
+        self, channels: Iterable[tuple[str, int, str, bool]], joint_names: Sequence[str] = (),
+        differences: Iterable[tuple[str, str, str]] = (),
     ) -> None:
         self.joint_names = tuple(joint_names)
         self.channels: dict[str, Channel] = {}
@@ -114,6 +120,17 @@ class SampleLayout:
             self.channels[name] = Channel(name, width, offset, unit, per_joint)
             offset += width
         self.width = offset
+        self.differences = tuple(differences)
+        for name, a, b in self.differences:
+            widths = {self.channel(c).width for c in (name, a, b)}
+            if len(widths) != 1:
+                raise ValueError(f"telemetry channel {name!r} = {a} − {b}: the three widths differ")
+        self._difference_slices = [(self.slice(n), self.slice(a), self.slice(b)) for n, a, b in self.differences]
+
+    def fill_differences(self, rows: FloatArray) -> None:
+        """Compute the ``differences`` channels of a (k, W) table in place."""
+        for out, a, b in self._difference_slices:
+            np.subtract(rows[..., a], rows[..., b], out=rows[..., out])
 
     def __contains__(self, name: object) -> bool:
         return name in self.channels
@@ -173,7 +190,8 @@ def loop_layout(joint_names: Sequence[str], diagnostics: dict[str, int] | None =
     ``time.telemetry``, which is the previous cycle's).
 
     Per joint (n columns, robot order): ``q``, ``dq``, ``ddq`` (measured estimate), ``q_d``, ``dq_d``,
-    ``ddq_d``, ``dddq_d`` (the reference), ``e`` = q − q_d, ``de`` = q̇ − q̇_d, ``tau_ctrl`` (the
+    ``ddq_d``, ``dddq_d`` (the reference), ``e`` = q − q_d, ``de`` = q̇ − q̇_d (both computed by the
+    readers: ``SampleLayout.differences``), ``tau_ctrl`` (the
     controller's or the local hold law's output before limiting; the written command when the supervisor's
     own stop law is in charge), ``tau`` (the command written), ``tau_limit``
     (the per-joint clamp in force), ``tau_meas`` (the driver's measured/applied torque), ``status``
@@ -205,7 +223,7 @@ def loop_layout(joint_names: Sequence[str], diagnostics: dict[str, int] | None =
         chans.append((name, n, unit, True))
     for key, width in (diagnostics or {}).items():
         chans.append((f"diag.{key}", width, "", width == n))
-    return SampleLayout(chans, joint_names)
+    return SampleLayout(chans, joint_names, differences=(("e", "q", "q_d"), ("de", "dq", "dq_d")))
 
 
 class Ring:
@@ -293,7 +311,9 @@ class Ring:
         # Row k is overwritten by the push of row k + cap, which has started once started > k + cap.
         first_valid = self.started - cap
         lost = max(0, min(end, first_valid) - begin)
-        return rows[lost:], lost
+        rows = rows[lost:]
+        self.layout.fill_differences(rows)
+        return rows, lost
 
 
 class RingReader:
