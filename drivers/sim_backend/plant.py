@@ -85,6 +85,10 @@ class Plant:
         self.encoder_resolution = encoder_resolution
         self.seed = seed
         self._inv_vc = 1.0 / coulomb_velocity
+        # the scalars of the sub-step as (n,) vectors: an array-array ufunc is ~40 % cheaper than
+        # array-scalar on 5 elements, and the elementwise products are the same bit for bit
+        self._h_vec = np.full(self.n, self.h)
+        self._inv_vc_vec = np.full(self.n, self._inv_vc)
         self._has_external = joint_torque is not None or hand_force is not None
         self.brakes = np.zeros(self.n, dtype=bool)
         self._any_brake = False
@@ -160,7 +164,7 @@ class Plant:
                 self.ticks += 1
         else:  # ``acceleration`` without brakes, inlined: friction (+ external loads) + one ABA per sub-step
             model, data, aba, tanh = self.model, self.data, pin.aba, np.tanh
-            viscous, coulomb, inv_vc = self.viscous, self.coulomb, self._inv_vc
+            viscous, coulomb, inv_vc, hv = self.viscous, self.coulomb, self._inv_vc_vec, self._h_vec
             external = self.external_torque if self._has_external else None
             t0 = self.ticks
             for i in range(steps):
@@ -168,8 +172,8 @@ class Plant:
                 if external is not None:
                     tau_i = tau_i + external((t0 + i) * h, q)
                 ddq = aba(model, data, q, dq, tau_i)
-                dq = dq + h * ddq
-                q = q + h * dq
+                dq = dq + hv * ddq
+                q = q + hv * dq
             self.ticks += steps
         self.q, self.dq, self.ddq = q, dq, np.asarray(ddq)
 

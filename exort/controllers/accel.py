@@ -60,6 +60,10 @@ class AccelerationEstimator:
         self._last_dq = np.zeros(n)
         self._dt = -1.0
         self._beta = 0.0
+        # dt, β and ½ as (n,) vectors: array-array ufuncs are cheaper than array-scalar, same bits
+        self._dt_vec = np.zeros(n)
+        self._beta_vec = np.zeros(n)
+        self._half = np.full(n, 0.5)
 
     def reset(self, dq: FloatArray, ddq0: FloatArray | None = None) -> None:
         """Start from measured velocity ``dq`` with the model's q̈ ``ddq0`` (default zero), residual zero."""
@@ -76,14 +80,16 @@ class AccelerationEstimator:
         if dt != self._dt:  # β depends on dt only; recompute when the period changes
             self._dt = dt
             self._beta = 1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * dt)
-        raw = (dq - self._last_dq) / dt
+            self._dt_vec.fill(dt)
+            self._beta_vec.fill(self._beta)
+        raw = (dq - self._last_dq) / self._dt_vec
         self._last_dq = dq.copy()
         if model_now is None:
-            self.residual = self.residual + self._beta * (raw - self.residual)
+            self.residual = self.residual + self._beta_vec * (raw - self.residual)
             self.value = self.residual
         else:
-            mean = 0.5 * (self._expected + model_now)
-            self.residual = self.residual + self._beta * (raw - mean - self.residual)
+            mean = self._half * (self._expected + model_now)
+            self.residual = self.residual + self._beta_vec * (raw - mean - self.residual)
             self.value = model_now + self.residual
         return self.value
 

@@ -115,6 +115,12 @@ class ElmGains:
         self._kmin = np.stack([cfg.k1_min, cfg.k2_min])
         self._kmax = np.stack([cfg.k1_max, cfg.k2_max])
         self._w_in_scaled = self.w_in * self._scale  # W_in z with z normalised, in one product
+        # preallocated inputs and growth rates; scalars as vectors (array-array ufuncs are cheaper, same bits)
+        self._z = np.zeros(inputs)
+        self._rate = np.zeros((2, n))
+        self._zero_h = np.zeros(cfg.neurons)
+        self._cap_vec = np.full(n, cfg.sigma_cap)
+        self._dead_vec = np.full(n, cfg.dead_zone)
         self.reset()
 
     def reset(self) -> None:
@@ -139,19 +145,22 @@ class ElmGains:
         Returns (2, n): K̂₁, K̂₂ (a new array each call). ``frozen`` (bool, n) stops growth on joints
         whose actuator is saturated.
         """
-        h = self._w_in_scaled @ np.concatenate((q, dq, e, de, sigma)) + self.b_in
-        np.maximum(h, 0.0, out=h)
+        h = self._w_in_scaled @ np.concatenate((q, dq, e, de, sigma), out=self._z) + self.b_in
+        np.maximum(h, self._zero_h, out=h)
         self.hidden = h
         raw = h @ self.w + self.b  # (2, n)
         gains = np.minimum(np.maximum(raw, self._kmin), self._kmax)
         self.gains = gains
 
         cfg = self.cfg
-        a = np.minimum(np.abs(sigma), cfg.sigma_cap)
-        grow = (a >= cfg.dead_zone) & (raw < self._kmax)  # (2, n): dead zone and projection
+        a = np.minimum(np.abs(sigma), self._cap_vec)
+        grow = (a >= self._dead_vec) & (raw < self._kmax)  # (2, n): dead zone and projection
         if frozen is not None:
             grow &= ~frozen
-        rate = np.array((a, a * np.sqrt(a))) * grow
+        rate = self._rate  # (|σ|, |σ|^1.5) where growing, else 0
+        rate[0] = a
+        np.multiply(a, np.sqrt(a), out=rate[1])
+        rate *= grow
         step = (0.5 * cfg.eta * dt) * rate
         self.w += h[None, :, None] * step[:, None, :]
         self.b += step

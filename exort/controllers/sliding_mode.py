@@ -127,6 +127,8 @@ class SlidingMode:
         self.friction_compensation = friction_compensation
         self.torque_limit = np.asarray(robot.torque_peak, dtype=float)
         self.rate_limit = np.asarray(robot.torque_rate_limit if rate_limit is None else rate_limit, dtype=float)
+        self._neg_torque_limit = -self.torque_limit
+        self._neg_rate_limit = -self.rate_limit
         self.accel = AccelerationEstimator(n, accel_cutoff_hz)
         self.elm = ElmGains(elm, n, self.k1, self.k2) if elm is not None else None
         # the coefficient α₂γ of |s|^(γ−1) ṡ, and the friction model's parameters (f′ = visc + coul/v_c sech²)
@@ -136,6 +138,12 @@ class SlidingMode:
         self._inv_vc = 1.0 / robot.coulomb_velocity
         self._coul_vc = self._coul * self._inv_vc
         self._gm1 = self.gamma - 1.0
+        # scalars of the cycle as (n,) vectors (an array-array ufunc is ~40 % cheaper than array-scalar on
+        # 5 elements; the elementwise results are the same bit for bit); _h_vec follows the control period
+        self._inv_vc_vec = np.full(n, self._inv_vc)
+        self._cap_vec = np.full(n, self.sigma_cap)
+        self._ones = np.ones(n)
+        self._h_vec = np.zeros(n)
         self.u = np.zeros(n)
         self._period = np.inf  # the shortest dt since reset: the control period [s]
         self._m_now = self._u_prev = self.u  # the last update's model q̈ and the u it started from (track)
@@ -148,8 +156,8 @@ class SlidingMode:
         a = np.abs(x)
         mag = k1 + k2 * np.sqrt(a)
         if self.k3 is not None:
-            mag = mag + np.expm1(self._log_k3 * np.minimum(a, self.sigma_cap))
-        return np.asarray(np.sign(x) * mag)
+            mag += np.expm1(self._log_k3 * np.minimum(a, self._cap_vec))
+        return np.sign(x) * mag  # type: ignore[no-any-return]
 
     def _friction(self, dq: FloatArray) -> FloatArray:
         """Nominal friction torque f(q̇) [N·m] (zero without friction compensation)."""
@@ -184,14 +192,17 @@ class SlidingMode:
         if not self.dynamic:
             a = ref.ddq - self.alpha1 * de - self.reach(s, self.k1, self.k2)
             tau = pin.rnea(self.model, self.data, q, dq, a) + self._friction(dq)
-            self.u = np.minimum(np.maximum(tau, -self.torque_limit), self.torque_limit)
+            self.u = np.minimum(np.maximum(tau, self._neg_torque_limit), self.torque_limit)
             self._diag = {"s": s}
             return self.u
 
         # after a late cycle (dt longer than the shortest period since reset, i.e. the control period) the
         # command was held through the gap: u and the ELM advance by one period, not by the gap (see track)
-        self._period = h = min(self._period, dt)
-        th = np.tanh(dq * self._inv_vc)
+        if dt < self._period:
+            self._period = dt
+            self._h_vec.fill(dt)
+        h, hv = self._period, self._h_vec
+        th = np.tanh(dq * self._inv_vc_vec)
         data = self.data
         pin.computeABADerivatives(self.model, data, q, dq, self.u - (self._visc * dq + self._coul * th))
         m_now = data.ddq  # the nominal model's q̈ at the applied torque
@@ -208,9 +219,9 @@ class SlidingMode:
             k1, k2 = gains[0], gains[1]
         v = (ref.dddq - data.ddq_dq @ dq - data.ddq_dv @ acc  # q⃛_d − (Ḟ + Ġu)
              - self.alpha1 * dde - (self._a2g * s_pow1) * ds - self.reach(sigma, k1, k2))
-        u_dot = pin.crba(self.model, data, q) @ v + (self._visc + self._coul_vc * (1.0 - th * th)) * acc
-        u_dot = np.minimum(np.maximum(u_dot, -self.rate_limit), self.rate_limit)
-        u = np.minimum(np.maximum(self.u + h * u_dot, -self.torque_limit), self.torque_limit)
+        u_dot = pin.crba(self.model, data, q) @ v + (self._visc + self._coul_vc * (self._ones - th * th)) * acc
+        u_dot = np.minimum(np.maximum(u_dot, self._neg_rate_limit), self.rate_limit)
+        u = np.minimum(np.maximum(self.u + hv * u_dot, self._neg_torque_limit), self.torque_limit)
         self._m_now, self._u_prev = m_now, self.u
         self.accel.expect(m_now + data.Minv @ (u - self.u))
         self._saturated = np.abs(u) >= self.torque_limit
@@ -231,7 +242,7 @@ class SlidingMode:
         counts as saturated (the ELM does not adapt on it), and the observer expects the model's q̈ at
         the written torque. Real-time safe: a comparison, and on a limited cycle one 5×5 product.
         """
-        if not self.dynamic or np.array_equal(applied, self.u):
+        if not self.dynamic or applied.tolist() == self.u.tolist():  # = np.array_equal, 6× cheaper on (n,)
             return
         limited = applied != self.u
         self.accel.expect(self._m_now + self.data.Minv @ (applied - self._u_prev))
