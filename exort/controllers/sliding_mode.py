@@ -157,7 +157,7 @@ class SlidingMode:
         mag = k1 + k2 * np.sqrt(a)
         if self.k3 is not None:
             mag += np.expm1(self._log_k3 * np.minimum(a, self._cap_vec))
-        return np.sign(x) * mag  # type: ignore[no-any-return]
+        return np.sign(x) * mag
 
     def _friction(self, dq: FloatArray) -> FloatArray:
         """Nominal friction torque f(q̇) [N·m] (zero without friction compensation)."""
