@@ -26,6 +26,7 @@ the public methods here own the checks (like python-can's ``BusABC.recv`` over `
 from __future__ import annotations
 
 import enum
+import math
 from abc import ABC, abstractmethod
 from types import TracebackType
 from typing import ClassVar
@@ -58,6 +59,10 @@ class JointInterface(ABC):
         self.n = len(self.joint_names)
         self.lifecycle = Lifecycle.UNCONFIGURED
         self._torque_off = JointCommand.torque_off(self.n)
+        # write()'s checks, cheap: the one mode compared by identity (an Enum hash is a Python call), and
+        # values · 0, which is NaN exactly when a value is NaN or ±inf
+        self._fast_mode = CommandMode.TORQUE if CommandMode.TORQUE in self.supported_modes else None
+        self._zero = np.zeros(self.n)
 
     # ---- lifecycle -------------------------------------------------------------------------------
     def configure(self) -> None:
@@ -117,12 +122,12 @@ class JointInterface(ABC):
         values = command.values
         if values.shape != (self.n,):
             raise ValueError(f"command has shape {values.shape}; this interface has {self.n} joints")
-        if command.mode not in self.supported_modes:
+        if command.mode is not self._fast_mode and command.mode not in self.supported_modes:
             raise ValueError(
                 f"{type(self).__name__} does not support {command.mode.value} commands; "
                 f"it supports {sorted(m.value for m in self.supported_modes)}"
             )
-        if not command.brake and not np.isfinite(values).all():
+        if not command.brake and not math.isfinite(values.dot(self._zero)):
             self._write(self._torque_off)
             return WriteStatus.REJECTED_NONFINITE
         return self._write(command)

@@ -46,6 +46,8 @@ _FAULT_FLAGS = np.uint32(JointStatus.DRIVE_FAULT | JointStatus.COMM_LOST)
 #: a joint held outside its range trips again once it is pushed this much further out [rad]
 ROM_RATCHET = 0.02
 _STALE_FLAG = np.uint32(JointStatus.STALE)
+#: ndarray.min() without its Python wrapper (the same reduction, NaN-propagating)
+_min = np.minimum.reduce
 
 
 @dataclass(slots=True)
@@ -173,7 +175,7 @@ class Monitors:
         np.absolute(state.dq, out=self._sb_dq)
         self._sb_status[:] = state.status
         np.subtract(self._sthr, self._sbuf, out=self._smargin)
-        clear = float(self._smargin.min()) > 0.0  # False on NaN/inf, any exceedance or any status flag
+        clear = float(_min(self._smargin)) > 0.0  # False on NaN/inf, any exceedance or any status flag
         # stale: same stamp, STALE flag, or a bit-identical q while q̇ says it moves
         stamp = state.stamp_ns
         same_stamp = stamp == self._last_stamp
@@ -229,7 +231,7 @@ class Monitors:
             np.subtract(q, q_ref, out=self._cb_e)
             np.absolute(self._cb_e, out=self._cb_e)
         np.subtract(self._cthr, c, out=self._cmargin)
-        if float(self._cmargin.min()) > 0.0:  # False on NaN/inf or any threshold reached
+        if float(_min(self._cmargin)) > 0.0:  # False on NaN/inf or any threshold reached
             if self._saturating:
                 self.sat_count[:] = 0
                 self._saturating = False

@@ -145,7 +145,7 @@ class ElmGains:
         Returns (2, n): K̂₁, K̂₂ (a new array each call). ``frozen`` (bool, n) stops growth on joints
         whose actuator is saturated.
         """
-        h = self._w_in_scaled @ np.concatenate((q, dq, e, de, sigma), out=self._z) + self.b_in
+        h = self._w_in_scaled.dot(np.concatenate((q, dq, e, de, sigma), out=self._z)) + self.b_in
         np.maximum(h, self._zero_h, out=h)
         self.hidden = h
         raw = h @ self.w + self.b  # (2, n)

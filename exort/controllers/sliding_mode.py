@@ -217,13 +217,14 @@ class SlidingMode:
         else:
             gains = self.elm.update(q, dq, e, de, sigma, h, self._saturated)
             k1, k2 = gains[0], gains[1]
-        v = (ref.dddq - data.ddq_dq @ dq - data.ddq_dv @ acc  # q⃛_d − (Ḟ + Ġu)
+        # (matrix.dot(vector) is matmul's BLAS product without its dispatch: same bits, half the cost)
+        v = (ref.dddq - data.ddq_dq.dot(dq) - data.ddq_dv.dot(acc)  # q⃛_d − (Ḟ + Ġu)
              - self.alpha1 * dde - (self._a2g * s_pow1) * ds - self.reach(sigma, k1, k2))
-        u_dot = pin.crba(self.model, data, q) @ v + (self._visc + self._coul_vc * (self._ones - th * th)) * acc
+        u_dot = pin.crba(self.model, data, q).dot(v) + (self._visc + self._coul_vc * (self._ones - th * th)) * acc
         u_dot = np.minimum(np.maximum(u_dot, self._neg_rate_limit), self.rate_limit)
         u = np.minimum(np.maximum(self.u + hv * u_dot, self._neg_torque_limit), self.torque_limit)
         self._m_now, self._u_prev = m_now, self.u
-        self.accel.expect(m_now + data.Minv @ (u - self.u))
+        self.accel.expect(m_now + data.Minv.dot(u - self.u))
         self._saturated = np.abs(u) >= self.torque_limit
         self.u = u
         self._diag = {"s": s, "sigma": sigma, "u_dot": u_dot}
@@ -245,7 +246,7 @@ class SlidingMode:
         if not self.dynamic or applied.tolist() == self.u.tolist():  # = np.array_equal, 6× cheaper on (n,)
             return
         limited = applied != self.u
-        self.accel.expect(self._m_now + self.data.Minv @ (applied - self._u_prev))
+        self.accel.expect(self._m_now + self.data.Minv.dot(applied - self._u_prev))
         self._saturated |= limited
         self.u = np.array(applied, dtype=float)
 
