@@ -115,9 +115,15 @@ class ElmGains:
         self._kmin = np.stack([cfg.k1_min, cfg.k2_min])
         self._kmax = np.stack([cfg.k1_max, cfg.k2_max])
         self._w_in_scaled = self.w_in * self._scale  # W_in z with z normalised, in one product
-        # preallocated inputs and growth rates; scalars as vectors (array-array ufuncs are cheaper, same bits)
+        # preallocated inputs, hidden layer, growth rates and weight steps, with the broadcasting views of the
+        # outer product H ⊗ step made once; scalars as vectors (array-array ufuncs are cheaper, same bits)
         self._z = np.zeros(inputs)
+        self.hidden = np.zeros(cfg.neurons)  # H of the last step (overwritten by each update)
         self._rate = np.zeros((2, n))
+        self._step = np.zeros((2, n))
+        self._outer = np.zeros((2, cfg.neurons, n))
+        self._hidden_col = self.hidden[None, :, None]
+        self._step_row = self._step[:, None, :]
         self._zero_h = np.zeros(cfg.neurons)
         self._cap_vec = np.full(n, cfg.sigma_cap)
         self._dead_vec = np.full(n, cfg.dead_zone)
@@ -127,7 +133,7 @@ class ElmGains:
         """Output weights back to Ŵ = 0, B̂ = (K₁, K₂): the gains restart at their configured values."""
         self.w = np.zeros((2, self.cfg.neurons, self.n))  # Ŵ₁, Ŵ₂ stacked
         self.b = self._b0.copy()  # B̂₁, B̂₂ stacked, shape (2, n)
-        self.hidden = np.zeros(self.cfg.neurons)
+        self.hidden.fill(0.0)
         self.gains = self._b0.copy()  # K̂₁, K̂₂, shape (2, n)
 
     def update(
@@ -145,9 +151,10 @@ class ElmGains:
         Returns (2, n): K̂₁, K̂₂ (a new array each call). ``frozen`` (bool, n) stops growth on joints
         whose actuator is saturated.
         """
-        h = self._w_in_scaled.dot(np.concatenate((q, dq, e, de, sigma), out=self._z)) + self.b_in
+        h = self.hidden  # ReLU(W_in z + b_in), in place
+        np.dot(self._w_in_scaled, np.concatenate((q, dq, e, de, sigma), out=self._z), out=h)
+        np.add(h, self.b_in, out=h)
         np.maximum(h, self._zero_h, out=h)
-        self.hidden = h
         raw = h @ self.w + self.b  # (2, n)
         gains = np.minimum(np.maximum(raw, self._kmin), self._kmax)
         self.gains = gains
@@ -161,8 +168,8 @@ class ElmGains:
         rate[0] = a
         np.multiply(a, np.sqrt(a), out=rate[1])
         rate *= grow
-        step = (0.5 * cfg.eta * dt) * rate
-        self.w += h[None, :, None] * step[:, None, :]
+        step = np.multiply(0.5 * cfg.eta * dt, rate, out=self._step)
+        self.w += np.multiply(self._hidden_col, self._step_row, out=self._outer)  # Ŵ += H ⊗ step
         self.b += step
         if cfg.leakage > 0.0:
             keep = 1.0 - cfg.leakage * dt

@@ -88,11 +88,14 @@ class AsmcFnn:
         self.torque_limit = np.asarray(robot.torque_peak, dtype=float)
         self._neg_torque_limit = -self.torque_limit
         self.theta = np.zeros((n, CENTRES.size**2))
+        self._z = np.zeros((n, 2))  # (e, ė) per joint, filled in place (np.stack costs ~1 µs more)
         self._diag: dict[str, FloatArray] = {}
 
     def firing(self, e: FloatArray, de: FloatArray) -> FloatArray:
         """Normalised rule firing strengths ξ, shape (n, 9)."""
-        z = np.stack([e, de], axis=1) * self._inv_scale  # (n, 2)
+        self._z[:, 0] = e
+        self._z[:, 1] = de
+        z = self._z * self._inv_scale  # (n, 2)
         mu = np.exp(-np.square((z[:, :, None] - CENTRES) * self._inv_width))  # (n, 2, 3)
         w = (mu[:, 0, :, None] * mu[:, 1, None, :]).reshape(self.n, -1)  # product rule layer (n, 9)
         return np.asarray(w / (w.sum(axis=1, keepdims=True) + 1e-300))
