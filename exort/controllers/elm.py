@@ -152,8 +152,7 @@ class ElmGains:
         whose actuator is saturated.
         """
         h = self.hidden  # ReLU(W_in z + b_in), in place
-        np.dot(self._w_in_scaled, np.concatenate((q, dq, e, de, sigma), out=self._z), out=h)
-        np.add(h, self.b_in, out=h)
+        np.add(self._w_in_scaled.dot(np.concatenate((q, dq, e, de, sigma), out=self._z)), self.b_in, out=h)
         np.maximum(h, self._zero_h, out=h)
         raw = h @ self.w + self.b  # (2, n)
         gains = np.minimum(np.maximum(raw, self._kmin), self._kmax)
