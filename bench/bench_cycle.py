@@ -6,7 +6,7 @@
    runtime's, so the plant step alone is timed in the same run and the cycle is also given without it.
    Target: the whole cycle with ``adtsmc_exp`` at most 150 µs median.
 2. Lockstep speed: the ~60 s ``reach_to_mouth`` session at 1 kHz, as ``exort run --fast`` runs it (with
-   the CSV session record), and the loop alone. Target: at most 6 s.
+   the binary session record, ``exort.record``), and the loop alone. Target: at most 6 s.
 
 Run: ``.venv/bin/python bench/bench_cycle.py [--controller adtsmc_exp] [--session reach_to_mouth]``
 """
@@ -74,7 +74,7 @@ def main() -> None:
     print(f"  whole cycle median {total:.1f} µs ({'within' if total <= 150 else 'OVER'} the 150 µs target); "
           f"without the plant ≈ {total - plant_us:.1f} µs")
     print(f"lockstep session of {sim_s:.1f} s at 1 kHz:")
-    for label, wall, cpu in (("as exort run --fast (with CSV record)", wall_rec, cpu_rec),
+    for label, wall, cpu in (("as exort run --fast (with the record)", wall_rec, cpu_rec),
                              ("loop alone", wall_loop, cpu_loop)):
         per60 = wall * 60.0 / sim_s
         print(f"  {label:<40} {wall:6.2f} s wall = {sim_s / wall:5.1f}× real time "

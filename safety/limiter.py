@@ -61,7 +61,8 @@ class CommandLimiter:
         self.fold_onset = False  # True in the cycle a joint's fold-back engaged
         self.last = np.zeros(n)  # the last torque written [N·m] (zero after a brake command)
         self._tmp = np.zeros(n)
-        self._zero = np.zeros(n)  # tau · 0 is NaN exactly when some tau_i is NaN or ±inf
+        self._zero = np.zeros(n)  # tau · 0 is NaN exactly when some tau_i is NaN or ±inf; also the i²t floor
+        self._dt_vec = np.full(n, self.dt)  # dt as a vector: array-array ufuncs are cheaper, same bits
         self.command = JointCommand(np.zeros(n))
         self.brake_command = JointCommand.torque_off(n)
 
@@ -110,10 +111,10 @@ class CommandLimiter:
         """
         t = self._tmp
         np.multiply(written, written, out=t)
-        t *= self.dt
+        t *= self._dt_vec
         t -= self._cont_sq_dt
         self.thermal += t
-        np.maximum(self.thermal, 0.0, out=self.thermal)
+        np.maximum(self.thermal, self._zero, out=self.thermal)
         self.fold_onset = False
         if self._check_in > 0 and not self._any_folded:
             self._check_in -= 1
