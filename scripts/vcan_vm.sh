@@ -13,12 +13,14 @@
 # .vm/ (git-ignored). Later runs boot in about 10 s. Whole run: well under 10 minutes (hard limit below).
 #
 # Usage: scripts/vcan_vm.sh [extra pytest args]     VCAN_VM_TIMEOUT=seconds (default 540)
+#        VCAN_VM_KEEP=DIR: copy the tests' temporary directories (records, summaries, bus captures) to DIR
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 VM="$ROOT/.vm"
 PY="$ROOT/.venv/bin/python"
 TIMEOUT="${VCAN_VM_TIMEOUT:-540}"
+KEEP="${VCAN_VM_KEEP:-}"
 MODULES="virtio_ring virtio virtio_pci_modern_dev virtio_pci_legacy_dev virtio_pci netfs fscache 9pnet 9pnet_virtio 9p can can-raw can-dev vcan"
 
 log() { echo "vcan VM: $*" >&2; }
@@ -117,7 +119,9 @@ cd "$ROOT"
 export PYTHONDONTWRITEBYTECODE=1 HOME=/tmp MPLCONFIGDIR=/tmp HYPOTHESIS_STORAGE_DIRECTORY=/tmp/hypothesis
 export EXORT_VCAN=vcan0
 "$ROOT/.venv/bin/pytest" -m socketcan -p no:cacheprovider -q -o addopts="-ra" $TESTS $*
-echo \$? > /tmp/out/rc
+rc=\$?
+[ -n "$KEEP" ] && cp -r /tmp/pytest-of-* /tmp/out/kept 2>/dev/null
+echo \$rc > /tmp/out/rc
 EOF
     log "booting (TCG)"
     timeout --foreground "$TIMEOUT" qemu-system-x86_64 -accel tcg -cpu max -m 1024 -smp 1 -nographic -no-reboot \
@@ -129,6 +133,9 @@ EOF
     if [ ! -f "$out/rc" ]; then
         log "the tests did not finish inside the VM (no result file)"
         return 1
+    fi
+    if [ -n "$KEEP" ] && [ -d "$out/kept" ]; then
+        mkdir -p "$KEEP" && cp -r "$out/kept/." "$KEEP/" && log "kept the tests' directories in $KEEP"
     fi
     local rc
     rc=$(cat "$out/rc")

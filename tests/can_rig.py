@@ -16,18 +16,13 @@ import numpy as np
 from drivers.can_motor.config import DeployConfig
 from drivers.can_motor.emulator import DriveEmulator, EmulatorClock, build_emulator
 from drivers.can_motor.master import CanMotorInterface, Clock
-from drivers.sim_backend.plant import Plant
 from exort.deploy_config import load_deploy
 from exort.model import RobotModel
+from exort.plant import make_plant
 from hal.types import JointCommand, JointState
 
 Q0 = np.array([0.3, 0.3, 0.0, 1.0, 0.0])
 _channels = itertools.count()
-
-
-def make_plant(robot: RobotModel) -> Plant:
-    return Plant(robot.model, viscous=robot.viscous_friction, coulomb=robot.coulomb_friction,
-                 torque_limit=robot.torque_peak, hand_frame_id=robot.hand_frame_id)
 
 
 def virtual_config(name: str = "exo5_virtual", *, strict_heartbeats: bool = False,
@@ -125,6 +120,10 @@ def rig(robot: RobotModel, cfg: DeployConfig | None = None, *, emulator_clock: E
 
 # ---- `exort run --backend can_motor` against emulated drives (test_can_run.py, test_can_socketcan.py) ----------
 SESSION_BASE = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_vcan_500hz.yaml"
+SAFETY_BASE = SESSION_BASE.parent.parent / "safety" / "default.yaml"
+#: SYNC periods each enable transition may take: one to act on it, the rest for TPDOs that come late
+#: (under TCG a SYNC's TPDOs took up to two periods while another process was busy)
+ENABLE_STEP_CYCLES = 20
 
 
 def session_config(directory: Path, *, interface: str, channel: str, rate_hz: float,
@@ -132,17 +131,23 @@ def session_config(directory: Path, *, interface: str, channel: str, rate_hz: fl
     """The 500 Hz SocketCAN deploy config rewritten for an ``exort run`` session test, as a file.
 
     On ``interface``/``channel`` at ``rate_hz``: ``exort run`` on CAN runs in real time, and a low rate
-    leaves room for a loaded machine or the VM's TCG emulation (a CAN round trip of ~0.5 ms, Python ~10×
+    leaves room for a loaded machine or the VM's TCG emulation (a CAN round trip of ~0.5 ms, Python ~40×
     slower). Heartbeat supervision of 2 s in both directions (drive heartbeats every 200 ms), slow bring-up
-    timeouts and a TPDO deadline of ``tpdo_deadline`` periods, so that only the injected fault can trip.
+    timeouts (each enable transition ``ENABLE_STEP_CYCLES`` periods, at least 2 s) and a TPDO deadline of
+    ``tpdo_deadline`` periods, so that only the injected fault can trip.
+    The master's heartbeat also every 200 ms (while active it goes out from ``read()``, at most once a cycle):
+    the shipped 20 ms would be 50 frames a second that every process on the bus handles, which under TCG
+    is CPU the drives' SYNC responses need.
     """
     text = SESSION_BASE.read_text()
     edits = {
         "interface: socketcan": f"interface: {interface}", "channel: vcan0": f"channel: {channel}",
-        "rate_hz: 500": f"rate_hz: {rate_hz:g}", "drive_consumer_ms: 100": "drive_consumer_ms: 2000",
+        "rate_hz: 500": f"rate_hz: {rate_hz:g}",
+        "heartbeat_ms: 20\n  drive_consumer_ms: 100": "heartbeat_ms: 200\n  drive_consumer_ms: 2000",
         "heartbeat_ms: 20\n  heartbeat_timeout_ms: 60": "heartbeat_ms: 200\n  heartbeat_timeout_ms: 2000",
         "boot: 2.0": "boot: 10.0", "sdo: 0.3": "sdo: 1.0", "nmt_start: 1.0": "nmt_start: 5.0",
-        "enable_step: 0.25": "enable_step: 2.0", "tpdo_deadline: 0.6": f"tpdo_deadline: {tpdo_deadline:g}",
+        "enable_step: 0.25": f"enable_step: {max(2.0, ENABLE_STEP_CYCLES / rate_hz):g}",
+        "tpdo_deadline: 0.6": f"tpdo_deadline: {tpdo_deadline:g}",
     }
     for old, new in edits.items():
         assert old in text, old
@@ -169,7 +174,7 @@ def low_rate_profile(directory: Path, robot: RobotModel, rate_hz: float) -> tupl
     controller.write_text(
         f"type: pd_gravity\ndescription: PD + gravity compensation for {rate_hz:g} Hz\nparams:\n"
         f"  kp: {[round(float(x), 4) for x in m * omega**2]}\n  kd: {[round(float(x), 4) for x in 2 * m * omega]}\n")
-    text = (SESSION_BASE.parent.parent / "safety" / "default.yaml").read_text()
+    text = SAFETY_BASE.read_text()
     for old, new in {"tracking_error: 0.2 ": "tracking_error: 1.0 ",
                      "hold_bandwidth_hz: 8.0": f"hold_bandwidth_hz: {omega / (2 * np.pi):.3f}",
                      "arming_cycles: 20 ": f"arming_cycles: {max(3, round(rate_hz))} "}.items():
@@ -191,43 +196,82 @@ def run_arguments(config: Path, directory: Path, profile: tuple[Path, Path]) -> 
             "--socket", str(sock / "ctl.sock"), "--can-log", str(directory / "bus.log")]
 
 
-def operate(directory: Path, *, inject: Callable[[], None] | None = None, timeout_s: float = 60.0) -> dict[str, Any]:
-    """The operator's side of a fault session, through ``exort ctl``'s socket: with ``inject``, wait for
-    RUNNING and call it; wait for the latched FAULT and until only the drive fault persists, then reset.
-    Returns the reset's reply."""
+def operate(directory: Path, *, rate_hz: float, inject: Callable[[], None] | None = None,
+            timeout_s: float = 60.0) -> dict[str, Any]:
+    """The operator's side of a fault session, through ``exort ctl``'s socket, looking once per control
+    period (1/``rate_hz``): with ``inject``, wait for RUNNING and call it; wait for the latched FAULT, then
+    reset as an operator would, once the stop is over and the state is fresh again: nothing but the drive
+    fault itself has persisted for as many control cycles in a row (counted by the supervisor's cycle
+    number) as the stale-state monitor needs to call a state stale (``monitors.stale_cycles`` of the
+    shipped safety config, which ``low_rate_profile`` keeps). A reset while the drives still quick-stop,
+    or in a cycle whose TPDOs came late (under the VM's TCG), is refused for that cause, rightly. Returns
+    the reset's reply."""
+    from exort.config import read_yaml
     from exort.control_socket import send_command
     from hal.errors import ExortError
 
     path = directory / "ctl" / "ctl.sock"
     deadline = time.monotonic() + timeout_s
+    period = 1.0 / rate_hz
+    fresh_cycles = int(read_yaml(SAFETY_BASE)["monitors"]["stale_cycles"])
+
+    def status() -> dict[str, Any] | None:
+        try:
+            return send_command("status", path)["status"]  # type: ignore[no-any-return]
+        except (ExortError, OSError):  # not served yet
+            return None
 
     def wait_for(state: str) -> None:
         last: object = None
         while time.monotonic() < deadline:
-            try:
-                last = send_command("status", path)["status"]["state"]
-            except (ExortError, OSError):  # not served yet
-                last = "no session"
+            now = status()
+            last = "no session" if now is None else now["state"]
             if last == state:
                 return
-            time.sleep(0.25)
+            time.sleep(period)
         raise AssertionError(f"the session did not reach {state} within {timeout_s:g} s (last: {last})")
 
     if inject is not None:
         wait_for("RUNNING")
         inject()
     wait_for("FAULT")
-    # as an operator would: reset once nothing but the drive fault itself persists (a reset during a streak
-    # of late cycles, e.g. while the emulated drives quick-stop under the VM's TCG, is refused for it)
     persisting: list[str] = []
+    fresh_since: int | None = None
     while time.monotonic() < deadline:
-        persisting = send_command("status", path)["status"]["persisting"]
-        if all(p.startswith("drive_fault") for p in persisting):
+        now = status()
+        assert now is not None, "the session ended before the reset"
+        persisting = now["persisting"]
+        if not all(p.startswith("drive_fault") for p in persisting):
+            fresh_since = None
+        elif fresh_since is None:
+            fresh_since = now["cycle"]
+        elif now["cycle"] - fresh_since >= fresh_cycles:
             break
-        time.sleep(0.25)
+        time.sleep(period)
     else:
         raise AssertionError(f"causes other than the drive fault persist: {persisting}")
-    return send_command("reset", path, timeout=30.0)  # the drives' fault reset takes a few cycles first
+    return send_command("reset", path, timeout=30.0)  # type: ignore[no-any-return]  # fault reset first
+
+
+def session_diagnosis(directory: Path) -> str:
+    """What a failed CAN session test needs to say, from the session's summary JSON (if it was written):
+    the safety events (faults, refused resets with their reasons) and the driver's counters and events."""
+    import json
+
+    path = directory / "s.json"
+    if not path.exists():
+        return "no summary JSON was written"
+    summary = json.loads(path.read_text())
+    lines = [f"outcome: {summary.get('outcome')}"]
+    for e in summary.get("safety", {}).get("events", []):
+        if e["kind"] != "transition" or e["event"] == "reset":
+            lines.append(f"  safety cycle {e['cycle']} {e['kind']} {e.get('event') or ''} {e.get('cause') or ''} "
+                         f"{e['before']}->{e['after']}: {e['message']}")
+    can_summary = dict(summary.get("can", {}))
+    events = can_summary.pop("events", [])
+    lines.append(f"  can: {can_summary}")
+    lines.extend(f"  can event: {e}" for e in events)
+    return "\n".join(lines)
 
 
 def check_drive_fault_session(directory: Path, reset_reply: dict[str, Any], *, joint: str = "elbow_flexion",
@@ -243,6 +287,14 @@ def check_drive_fault_session(directory: Path, reset_reply: dict[str, Any], *, j
     - the capture: the EMCY frame, quick stop (0x0002) to the other drives, the fault-reset edge (0x0080) to
       the faulted one.
     """
+    try:
+        return _check_drive_fault_session(directory, reset_reply, joint, node, emcy_code)
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}\n{session_diagnosis(directory)}") from None
+
+
+def _check_drive_fault_session(directory: Path, reset_reply: dict[str, Any], joint: str, node: int,
+                                emcy_code: int) -> dict[str, Any]:
     import json
 
     from exort.record import read_record

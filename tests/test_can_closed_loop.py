@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from can_rig import make_plant
 
 from drivers.can_motor.emulator import build_emulator
 from drivers.can_motor.master import CanMotorInterface
@@ -21,6 +20,7 @@ from drivers.sim_backend.driver import SimJointInterface
 from exort.controllers import make_controller
 from exort.deploy_config import load_deploy
 from exort.model import RobotModel
+from exort.plant import make_plant
 from exort.runtime import ControlLoop
 from exort.scheduler import Scheduler, SchedulerConfig
 from exort.trajectory.patient import load_patient

@@ -10,12 +10,13 @@ from collections.abc import Iterator
 
 import canopen
 import pytest
-from can_rig import make_plant, virtual_config
+from can_rig import virtual_config
 
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.config import DEFAULT_EDS
 from drivers.can_motor.emulator import DriveEmulator, build_emulator
 from exort.model import RobotModel
+from exort.plant import make_plant
 
 
 @pytest.fixture

@@ -9,7 +9,6 @@ stale-state monitor, which would show as a second fault and fail the test, not p
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import threading
@@ -17,7 +16,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from can_rig import check_drive_fault_session, low_rate_profile, operate, run_arguments, session_config
+from can_rig import (
+    check_drive_fault_session,
+    low_rate_profile,
+    operate,
+    run_arguments,
+    session_config,
+    session_diagnosis,
+)
 
 from drivers.can_motor.emulator import build_emulator
 from exort.cli import main
@@ -39,7 +45,8 @@ def test_run_on_can_reacts_to_an_emcy_drive_fault_and_resets(robot: RobotModel, 
 
     def operate_then_stop() -> None:
         try:
-            operator["reset"] = operate(tmp_path, inject=lambda: emulator.inject(4, "overcurrent"), timeout_s=30.0)
+            operator["reset"] = operate(tmp_path, rate_hz=RATE_HZ, inject=lambda: emulator.inject(4, "overcurrent"),
+                                      timeout_s=30.0)
         except BaseException as exc:  # reported by the main thread
             operator["error"] = exc
         finally:
@@ -60,9 +67,7 @@ def test_run_on_can_reacts_to_an_emcy_drive_fault_and_resets(robot: RobotModel, 
         emulator.stop()
         signal.signal(signal.SIGTERM, previous)
     if "error" in operator:  # name what tripped instead
-        faults = [f"cycle {e['cycle']} in {e['before']}: {e['message']}" for e in json.loads(
-            (tmp_path / "s.json").read_text())["safety"]["events"] if e["kind"] == "fault"]
-        raise AssertionError(f"{operator['error']}; faults: {faults}")
+        raise AssertionError(f"{operator['error']}\n{session_diagnosis(tmp_path)}")
     assert emulator.error is None, emulator.error
     check_drive_fault_session(tmp_path, operator["reset"])
     assert rc == 0

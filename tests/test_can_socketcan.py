@@ -19,7 +19,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from can_rig import check_drive_fault_session, low_rate_profile, operate, run_arguments, session_config
+from can_rig import (
+    check_drive_fault_session,
+    low_rate_profile,
+    operate,
+    run_arguments,
+    session_config,
+    session_diagnosis,
+)
 
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.master import CanMotorInterface
@@ -166,7 +173,7 @@ def test_exort_run_against_exort_emulate_with_a_drive_fault(robot: RobotModel, t
     failure: AssertionError | None = None
     try:
         try:
-            reply = operate(tmp_path, timeout_s=180.0)
+            reply = operate(tmp_path, rate_hz=RUN_RATE_HZ, timeout_s=180.0)
         except AssertionError as exc:
             failure = exc
         run.send_signal(signal.SIGTERM)  # operator stop: the run ends once stopped
@@ -176,6 +183,6 @@ def test_exort_run_against_exort_emulate_with_a_drive_fault(robot: RobotModel, t
             run.kill()
         emulator.terminate()
         emulator.wait(timeout=30)
-    assert failure is None, f"{failure}; exort run said:\n{output}"
+    assert failure is None, f"{failure}; exort run said:\n{output}\n{session_diagnosis(tmp_path)}"
     check_drive_fault_session(tmp_path, reply)
     assert run.returncode == 0, output

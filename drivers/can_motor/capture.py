@@ -29,7 +29,8 @@ class CanCapture:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.bus = can.Bus(interface=bus_config.interface, channel=bus_config.channel, bitrate=bus_config.bitrate)
         self.writer = can.Logger(str(self.path))
-        self.notifier = can.Notifier(self.bus, [self.writer], timeout=0.05)
+        # the receive timeout only bounds how long stop() takes; frames wake the thread at once
+        self.notifier = can.Notifier(self.bus, [self.writer], timeout=0.25)
 
     def stop(self) -> None:
         """Flush and close the file and the bus. Idempotent."""

@@ -2,7 +2,11 @@
 
 One thread receives every frame, dispatches it to the drives (NMT, SYNC, RPDOs, SDO requests, the
 master's heartbeat), runs the timers (heartbeat producers and consumers, delayed TPDOs) and advances the
-plant. Clock policies:
+plant. Between frames it sleeps until the next timer is due (the earliest heartbeat to produce, master
+heartbeat timeout, delayed TPDO, wall-clock period), at most ``IDLE_WAKE_S``: an idle emulator costs
+next to no CPU, which matters where it shares one emulated CPU with the master (the test VM). Calls from
+other threads (``inject``, ``clear``, ``power_cycle``) run under the same lock as the frame handling, so
+the drives' state still changes one event at a time. Clock policies:
 
 - ``sync``: the plant advances by one cycle period (0x1006, or ``period_s``) at every SYNC, so a run is
   repeatable and as fast as the master goes (lockstep);
@@ -11,14 +15,18 @@ plant. Clock policies:
 
 At a SYNC: the plant advances with the torques in force, each drive samples and sends its TPDOs, then
 synchronous RPDO targets take effect for the next period. Event-driven RPDOs (type 255) take effect on
-receipt. Frames that do not parse (wrong DLC, unknown COB-ID, NMT commands with bad specifiers) are
-counted in ``counters`` and ignored. An exception in the thread is stored in ``error`` and stops it.
+receipt. On the ``sync`` clock the plant advances as soon as the period's torques are known, i.e. once
+every mapped RPDO has come in since the last SYNC, rather than when the next SYNC comes: the same
+result, as the torques in force at that SYNC are those, but the integration then runs in the idle time
+before the SYNC and not between the SYNC and the TPDO deadline (where, under the test VM's emulation,
+a braked arm's integration took most of the deadline). A period in which some RPDO did not come
+advances at the SYNC, as before. Frames that do not parse (wrong DLC, unknown COB-ID, NMT commands with
+bad specifiers) are counted in ``counters`` and ignored. An exception in the thread is stored in ``error`` and stops it.
 """
 
 from __future__ import annotations
 
 import heapq
-import queue
 import threading
 import time
 from collections.abc import Callable
@@ -37,6 +45,9 @@ from drivers.sim_backend.plant import Plant
 from hal.types import FloatArray
 
 EmulatorClock = Literal["sync", "wall"]
+
+#: the longest the thread sleeps with nothing due [s]: how soon ``stop()`` takes effect on a silent bus
+IDLE_WAKE_S = 0.25
 
 
 @dataclass
@@ -88,9 +99,14 @@ class DriveEmulator:
         self.bus: can.BusABC | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
-        self._calls: queue.Queue[tuple[Callable[[], None], threading.Event]] = queue.Queue()
+        self._lock = threading.Lock()  # held while the drives' state changes (frames, timers, calls)
+        self._due = 0.0  # monotonic time at which the timers next need to run
         self._delayed: list[_Delayed] = []
         self._rpdo_map: dict[int, tuple[EmulatedDrive, object]] = {}
+        self._rpdo_bit: dict[int, int] = {}  # RPDO COB-ID -> its bit in _rpdo_all
+        self._rpdo_all = 0
+        self._rpdo_seen = 0  # the RPDOs received since the last SYNC
+        self._advanced = False  # the plant has already advanced over the current period (sync clock)
         self._next_heartbeat: dict[int, float] = {}
         self._wall_origin = 0.0
         self._brakes = np.ones(plant.n, dtype=bool)
@@ -136,16 +152,16 @@ class DriveEmulator:
 
     # ---- control from other threads ---------------------------------------------------------------------
     def call(self, fn: Callable[[], None], timeout: float = 2.0) -> None:
-        """Run ``fn`` on the emulator's thread and wait for it (state changes stay single-threaded)."""
-        if self._thread is None:
-            fn()
-            return
-        done = threading.Event()
-        self._calls.put((fn, done))
-        if not done.wait(timeout):
-            raise TimeoutError("the drive emulator's thread did not run the call in time")
+        """Run ``fn`` under the emulator's lock, between two frames (state changes stay one at a time)."""
         if self.error is not None:
             raise RuntimeError("the drive emulator stopped") from self.error
+        if not self._lock.acquire(timeout=timeout):
+            raise TimeoutError("the drive emulator's thread did not let the call run in time")
+        try:
+            fn()
+            self._due = min(self._due, time.monotonic())  # the call may have changed what is due
+        finally:
+            self._lock.release()
 
     def inject(self, node: int, fault: Fault | str, parameter: float = 0.0) -> None:
         """Inject ``fault`` into drive ``node`` (see ``Fault``); ``parameter`` is the number of SYNCs for
@@ -192,36 +208,37 @@ class DriveEmulator:
     def _run(self) -> None:
         assert self.bus is not None
         bus = self.bus
+        lock = self._lock
+        monotonic = time.monotonic
         try:
             while not self._stop.is_set():
-                now = time.monotonic()
-                timeout = min(self._next_timer(now) - now, 0.005)
-                msg = bus.recv(timeout=max(timeout, 0.0))
-                now = time.monotonic()
-                if msg is not None:
-                    self.counters.received += 1
-                    self._dispatch(msg, now)
-                self._timers(now)
-                while not self._calls.empty():
-                    fn, done = self._calls.get_nowait()
-                    try:
-                        fn()
-                    finally:
-                        done.set()
+                wait = self._due - monotonic()
+                msg = bus.recv(min(wait, IDLE_WAKE_S)) if wait > 0.0 else None
+                with lock:
+                    now = monotonic()
+                    if msg is not None:
+                        self.counters.received += 1
+                        self._dispatch(msg, now)
+                    if now >= self._due:
+                        self._timers(now)
+                    self._due = self._next_due(now)
         except BaseException as exc:  # stored for the owner: a stopped emulator is a test failure
             self.error = exc
-            while not self._calls.empty():
-                self._calls.get_nowait()[1].set()
 
-    def _next_timer(self, now: float) -> float:
-        due = now + 0.005
+    def _next_due(self, now: float) -> float:
+        """When the timers next have something to do (at most ``IDLE_WAKE_S`` from now)."""
+        due = now + IDLE_WAKE_S
         if self._delayed:
             due = min(due, self._delayed[0].due)
-        for d in self.drives:
-            if d.heartbeat_period > 0:
-                due = min(due, self._next_heartbeat.get(d.id, now))
         if self.clock == "wall":
             due = min(due, now + self.period_s)
+        for d in self.drives:
+            if self._offline(d):
+                continue
+            if d.heartbeat_period > 0:
+                due = min(due, self._next_heartbeat.get(d.id, now))
+            if d.consumer_time and d.master_seen:
+                due = min(due, d.master_seen + d.consumer_time)
         return due
 
     def _timers(self, now: float) -> None:
@@ -261,6 +278,11 @@ class DriveEmulator:
                 self.counters.malformed += 1
             if self.clock == "wall":
                 self._advance_to(now)
+            else:
+                self._rpdo_seen |= self._rpdo_bit[cob]
+                if self._rpdo_seen == self._rpdo_all and not self._advanced:  # the period's torques are known
+                    self._advance(self._period())
+                    self._advanced = True
             self._flush(drive)
         elif 0x601 <= cob <= 0x67F and cob - 0x600 in self.by_id:
             self._on_sdo(self.by_id[cob - 0x600], msg)
@@ -304,7 +326,10 @@ class DriveEmulator:
         if self._first_sync is None:
             self._first_sync = now
         if self.clock == "sync":
-            self._advance(self._period())
+            if not self._advanced:
+                self._advance(self._period())
+            self._advanced = False
+            self._rpdo_seen = 0
         else:
             self._advance_to(now)
         self._measure()
@@ -413,6 +438,9 @@ class DriveEmulator:
                 if pdo.valid:
                     table[pdo.cob_id] = (d, pdo)
         self._rpdo_map = table
+        self._rpdo_bit = {cob: 1 << k for k, cob in enumerate(table)}
+        self._rpdo_all = (1 << len(table)) - 1
+        self._rpdo_seen = 0
 
 
 def build_emulator(config: DeployConfig, plant: Plant, *, clock: EmulatorClock = "sync",

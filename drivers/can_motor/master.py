@@ -23,9 +23,10 @@ frames) are handled at the next ``read()``.
 
 Monitoring, reported per joint in ``JointState.status`` for the safety supervisor:
 
-- ``STALE``: a TPDO missing at the deadline; one that arrives after the deadline but before the next SYNC
-  is discarded then (counted in ``late_tpdos``). A TPDO delayed past the next SYNC cannot be told from a
-  fresh one (CANopen TPDOs carry no sequence number);
+- ``STALE``: a TPDO missing at the deadline, judged by the bus's receive stamp of the frame (so a stall of
+  the control thread after the frames came in is not a miss); one stamped after the deadline is discarded
+  (counted in ``late_tpdos``). A TPDO delayed past the next SYNC cannot be told from a fresh one (CANopen
+  TPDOs carry no sequence number);
 - ``COMM_LOST``: no drive heartbeat for ``heartbeat_timeout_ms``, the drive not OPERATIONAL (rebooted),
   or the controller bus-off;
 - ``DRIVE_FAULT``: statusword FAULT / FAULT REACTION ACTIVE, or an EMCY not yet reset (code 0x0000);
@@ -44,6 +45,7 @@ that an operator reset of a latched FAULT can clear the drives before the run st
 
 from __future__ import annotations
 
+import operator
 import struct
 import threading
 import time
@@ -83,6 +85,18 @@ _STALE, _COMM_LOST, _DRIVE_FAULT = int(JointStatus.STALE), int(JointStatus.COMM_
 _NOT_ENABLED, _BRAKE_ENGAGED = int(JointStatus.NOT_ENABLED), int(JointStatus.BRAKE_ENGAGED)
 _LIMIT = int(JointStatus.LIMIT)
 _ENABLE_OPERATION = cia402.Command.ENABLE_OPERATION.word
+#: the status flags of a drive that is not OPERATION ENABLED, by its state (None: no valid statusword yet)
+_STATE_FLAGS: dict[State | None, int] = {
+    s: _NOT_ENABLED | (_DRIVE_FAULT if s in (State.FAULT, State.FAULT_REACTION_ACTIVE) else 0)
+    | (0 if s in _POWERED else _BRAKE_ENGAGED)
+    for s in (*State, None)
+}
+
+
+def _single(k: int) -> Callable[[list[int]], tuple[int, ...]]:
+    """An RPDO that maps one object: its value from the cycle's list, as a 1-tuple (as ``itemgetter`` of
+    several items gives)."""
+    return lambda words: (words[k],)
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,28 +116,27 @@ class CycleStats:
     cycles: int = 0
     missed_tpdos: int = 0  # TPDOs absent at the deadline
     missed_cycles: int = 0  # cycles with at least one TPDO absent
-    late_tpdos: int = 0  # TPDOs that arrived after the next SYNC (discarded)
+    late_tpdos: int = 0  # TPDOs stamped after their deadline (discarded)
     malformed: int = 0  # wrong DLC
     unknown: int = 0  # a COB-ID nobody listens to
     error_frames: int = 0
     send_failures: int = 0
-    max_wait_s: float = 0.0  # longest SYNC → last TPDO
+    max_wait_s: float = 0.0  # longest SYNC → last on-time TPDO, by the bus's stamps
 
 
-@dataclass
+@dataclass(slots=True)
 class _Tpdo:
-    codec: struct.Struct
-    size: int
+    start: int  # its bytes in the process image: [start, end)
+    end: int
     bit: int
-    slots: tuple[tuple[np.ndarray, int], ...]
+    joint: int
 
 
-@dataclass
+@dataclass(slots=True)
 class _Rpdo:
     message: can.Message
     codec: struct.Struct
-    plan: tuple[int, ...]  # per entry: 0 controlword, 1 target, 2 zero
-    drive: int
+    pick: Callable[[list[int]], tuple[int, ...]]  # its values from [controlwords..., targets..., 0]
 
 
 @dataclass
@@ -182,21 +195,20 @@ class CanMotorInterface(JointInterface):
         self._watch = [_NodeWatch() for _ in config.drives]
         self._index = {d.node_id: i for i, d in enumerate(config.drives)}
         n = self.n
-        # cyclic buffers (drive units), written by the TPDO slots
-        self._statusword = np.zeros(n)
-        self._position = np.zeros(n)
-        self._velocity = np.zeros(n)
-        self._torque = np.zeros(n)
-        self._current = np.zeros(n)
-        self._mode_display = np.zeros(n)
         self._has_velocity = all(any("velocity" in p.names for p in d.tpdos) for d in config.drives)
-        self._has_torque = all(any("torque" in p.names for p in d.tpdos) for d in config.drives)
         self._tpdos: dict[int, _Tpdo] = {}
         self._rpdos: list[_Rpdo] = []
         self._all_bits = 0
         self._build_cyclic()
-        self._controlword = np.zeros(n, dtype=np.int64)
-        self._prev_controlword = np.zeros(n, dtype=np.int64)
+        # the latest TPDO values in drive units, decoded from the process image at each read()
+        self._statusword = [0] * n
+        self._position = np.zeros(n)
+        self._controlword = [0] * n
+        self._prev_controlword = [0] * n
+        self._target = np.zeros(n)  # the cycle's targets in drive units (as floats), then as integers:
+        self._target_int = np.zeros(n, dtype=np.int64)
+        self._no_targets = [0] * n
+        self._all_enabled = False  # every drive OPERATION ENABLED at the last read()
         self._states: list[State | None] = [None] * n
         self._fault_reset = [False] * n
         self._sync = can.Message(arbitration_id=ob.SYNC_COB, data=b"", is_extended_id=False)
@@ -207,7 +219,9 @@ class CanMotorInterface(JointInterface):
         self._keeper: threading.Thread | None = None
         self._keeper_stop = threading.Event()
         self._network: canopen.Network | None = None
-        self._sync_wall = 0.0
+        self._sync_wall = 0.0  # time.time() of the latest SYNC: the bus stamps frames on this clock
+        self._deadline_wall = 0.0  # a TPDO stamped later missed the latest SYNC's deadline
+        self._last_tpdo_wall = 0.0
         self._last_q = np.zeros(n)
         self._last_dq = np.zeros(n)
         self._last_stamp_ns = 0
@@ -220,22 +234,44 @@ class CanMotorInterface(JointInterface):
 
     # ---- set-up of the cyclic tables ----------------------------------------------------------------------
     def _build_cyclic(self) -> None:
-        buffers = {
-            "statusword": self._statusword, "position": self._position, "velocity": self._velocity,
-            "torque": self._torque, "current": self._current, "mode_display": self._mode_display,
-        }
+        """The process image and the precompiled formats of the cyclic path.
+
+        Every TPDO's payload is copied on receipt into its slice of one bytearray, the process image, which
+        ``read()`` decodes with a single precompiled ``struct`` (the TPDO formats back to back); each object
+        is then picked out of the decoded values by a precomputed index per drive (an object a drive does not
+        map reads 0). Each RPDO packs with its own precompiled ``struct`` from one list per cycle,
+        [controlwords..., targets..., 0], picked by a precomputed ``itemgetter``.
+        """
+        n = self.n
+        fmt = "<"
+        fields: dict[str, list[int]] = {name: [-1] * n for name in
+                                        ("statusword", "position", "velocity", "torque")}
         bit = 1
+        offset = 0
         for i, d in enumerate(self.config.drives):
             for p in d.tpdos:
-                slots = tuple((buffers[name], i) for name in p.names)
-                self._tpdos[p.cob_id] = _Tpdo(p.codec, p.size, bit, slots)
+                for e in p.entries:
+                    if e.name in fields:
+                        fields[e.name][i] = len(fmt) - 1
+                    fmt += e.fmt
+                self._tpdos[p.cob_id] = _Tpdo(offset, offset + p.size, bit, i)
+                offset += p.size
                 self._all_bits |= bit
                 bit <<= 1
             for p in d.rpdos:
-                plan = tuple(0 if e.name == "controlword" else 1 if e.name.startswith("target") else 2
-                             for e in p.entries)
+                sources = tuple(i if e.name == "controlword" else n + i if e.name.startswith("target") else 2 * n
+                                for e in p.entries)
                 msg = can.Message(arbitration_id=p.cob_id, data=bytearray(p.size), is_extended_id=False)
-                self._rpdos.append(_Rpdo(msg, p.codec, plan, i))
+                pick = operator.itemgetter(*sources) if len(sources) > 1 else _single(sources[0])
+                self._rpdos.append(_Rpdo(msg, p.codec, pick))
+        self._image = bytearray(offset)
+        self._image_codec = struct.Struct(fmt)
+        count = len(fmt) - 1
+        self._decoded = np.zeros(count + 1)  # the decoded image as floats, and a 0 for unmapped objects
+        self._pick = {name: np.array([k if k >= 0 else count for k in idx]) for name, idx in fields.items()}
+        self._statusword_at = fields["statusword"]
+        self._words = [0] * (2 * n + 1)  # controlwords, targets, 0: what the RPDOs pick from
+        self._enable_all = [_ENABLE_OPERATION] * n
         self._service: dict[int, Callable[[can.Message, float], None]] = {}
         for i, d in enumerate(self.config.drives):
             self._service[ob.heartbeat_cob(d.node_id)] = self._heartbeat_handler(i)
@@ -311,14 +347,16 @@ class CanMotorInterface(JointInterface):
             return 0
         tpdo = self._tpdos.get(msg.arbitration_id)
         if tpdo is not None:
-            if len(msg.data) != tpdo.size:
+            if len(msg.data) != tpdo.end - tpdo.start:
                 self.stats.malformed += 1
                 return 0
-            if msg.timestamp < self._sync_wall:
+            stamp = msg.timestamp
+            if stamp < self._sync_wall or stamp > self._deadline_wall:  # the previous cycle's, or past the deadline
                 self.stats.late_tpdos += 1
                 return 0
-            for (buffer, i), value in zip(tpdo.slots, tpdo.codec.unpack_from(msg.data), strict=True):
-                buffer[i] = value
+            if stamp > self._last_tpdo_wall:
+                self._last_tpdo_wall = stamp
+            self._image[tpdo.start:tpdo.end] = msg.data
             return tpdo.bit
         handler = self._service.get(msg.arbitration_id)
         if handler is None or msg.is_remote_frame:
@@ -496,28 +534,36 @@ class CanMotorInterface(JointInterface):
 
     # ---- cyclic exchange --------------------------------------------------------------------------------
     def _exchange(self) -> int:
-        """SYNC, then receive until every TPDO is in or the deadline passes; returns the bits received."""
+        """SYNC, then receive until every TPDO is in or the deadline passes; returns the bits received.
+
+        A TPDO is on time when the bus stamped it within the deadline after the SYNC, not when this thread
+        got to read it: after a stall of the control thread the frames already queued are still read
+        (without waiting) and judged by their receive stamps.
+        """
         assert self.bus is not None
         bus = self.bus
         t0 = time.monotonic()
         if self._keeper is None and self._heartbeat_period > 0 and t0 >= self._next_heartbeat:
             self._send(self._heartbeat)
             self._next_heartbeat = t0 + self._heartbeat_period
-        self._sync_wall = time.time()
+        sync_wall = time.time()
+        self._sync_wall = self._last_tpdo_wall = sync_wall
+        self._deadline_wall = sync_wall + self.deadline_s
         self._send(self._sync)
         deadline = t0 + self.deadline_s
         got = 0
-        last = t0
-        while got != self._all_bits:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                break
-            msg = bus.recv(remaining)
+        all_bits = self._all_bits
+        on_frame = self._on_frame
+        monotonic = time.monotonic
+        while got != all_bits:
+            now = monotonic()
+            msg = bus.recv(deadline - now if now < deadline else 0.0)
             if msg is None:
                 break
-            last = time.monotonic()
-            got |= self._on_frame(msg, last)
-        self.stats.max_wait_s = max(self.stats.max_wait_s, last - t0)
+            got |= on_frame(msg, monotonic())
+        wait = self._last_tpdo_wall - sync_wall
+        if wait > self.stats.max_wait_s:
+            self.stats.max_wait_s = wait
         return got
 
     def _read(self) -> JointState:
@@ -525,16 +571,23 @@ class CanMotorInterface(JointInterface):
         now = time.monotonic()
         stats = self.stats
         stats.cycles += 1
-        flags = [0] * self.n  # per-joint JointStatus bits, as Python ints (cheaper than numpy scalars)
+        n = self.n
+        flags = [0] * n  # per-joint JointStatus bits, as Python ints (cheaper than numpy scalars)
         missing = self._all_bits & ~got
         if missing:
             stats.missed_cycles += 1
             for tpdo in self._tpdos.values():
                 if missing & tpdo.bit:
                     stats.missed_tpdos += 1
-                    flags[tpdo.slots[0][1]] |= _STALE
+                    flags[tpdo.joint] |= _STALE
+        values = self._image_codec.unpack_from(self._image)
+        decoded = self._decoded
+        decoded[:-1] = values
+        statuswords = [values[k] for k in self._statusword_at]
+        self._statusword = statuswords
         bus_off = self.bus_monitor.state is BusState.BUS_OFF
-        statuswords = self._statusword.tolist()
+        states = self._states
+        enabled = 0
         for i, w in enumerate(self._watch):
             f = flags[i]
             if w.last_heartbeat and not w.lost and now - w.last_heartbeat > self._hb_timeout[i]:
@@ -546,15 +599,13 @@ class CanMotorInterface(JointInterface):
                 f |= _COMM_LOST
             if w.emcy_active:
                 f |= _DRIVE_FAULT
-            sw = int(statuswords[i])
+            sw = statuswords[i]
             state = cia402.decode_statusword(sw)
-            self._states[i] = state
-            if state is not State.OPERATION_ENABLED:
-                f |= _NOT_ENABLED
-                if state is State.FAULT or state is State.FAULT_REACTION_ACTIVE:
-                    f |= _DRIVE_FAULT
-                if state not in _POWERED:
-                    f |= _BRAKE_ENGAGED
+            states[i] = state
+            if state is State.OPERATION_ENABLED:
+                enabled += 1
+            else:
+                f |= _STATE_FLAGS[state]
                 if state is not State.FAULT:
                     self._fault_reset[i] = False
             if sw & cia402.SW_INTERNAL_LIMIT:
@@ -567,18 +618,29 @@ class CanMotorInterface(JointInterface):
                                                   self._enable_failure(i, self.config.drives[i], state,
                                                                        self.config.timeouts.enable_step)))
             flags[i] = f
+        self._all_enabled = enabled == n
         u = self.units
-        q = u.zero_offset + self._position * u.rad_per_count
+        pick = self._pick
+        self._position = position = decoded[pick["position"]]
+        q = position * u.rad_per_count
+        q += u.zero_offset
         stamp = stats.cycles * self._period_ns if self.clock == "lockstep" else time.monotonic_ns()
         dt = (stamp - self._last_stamp_ns) / 1e9 if self._have_sample else 0.0
         if self._has_velocity:
-            dq = self._velocity * u.rad_per_count
+            dq = decoded[pick["velocity"]]
+            dq *= u.rad_per_count
         elif dt > 0:
-            dq = (q - self._last_q) / dt
+            dq = q - self._last_q
+            dq *= 1.0 / dt
         else:
-            dq = np.zeros(self.n)
-        ddq = (dq - self._last_dq) / dt if dt > 0 else np.zeros(self.n)
-        tau = self._torque * u.nm_per_permille if self._has_torque else np.zeros(self.n)
+            dq = np.zeros(n)
+        if dt > 0:
+            ddq = dq - self._last_dq
+            ddq *= 1.0 / dt
+        else:
+            ddq = np.zeros(n)
+        tau = decoded[pick["torque"]]
+        tau *= u.nm_per_permille
         self._last_q, self._last_dq, self._last_stamp_ns, self._have_sample = q, dq, stamp, True
         self.state = JointState(q, dq, ddq, tau, stamp, np.array(flags, dtype=np.uint32))
         return self.state
@@ -586,24 +648,30 @@ class CanMotorInterface(JointInterface):
     def _write(self, command: JointCommand) -> WriteStatus:
         n = self.n
         cw = self._controlword
+        states = self._states
         if command.brake:  # a drive in FAULT with a reset asked gets the edge (15: its power stage stays off)
             brake = _BRAKE_WORD[self.config.brake_command]
             for i in range(n):
-                cw[i] = self._enable_word(i) if self._states[i] is State.FAULT and self._fault_reset[i] else brake
+                cw[i] = self._enable_word(i) if states[i] is State.FAULT and self._fault_reset[i] else brake
             self._enabling = [0] * n
             targets = self._hold_targets()
         else:
             if command.mode is not self.command_mode:
                 raise ValueError(f"this interface drives its joints in {self.mode.name} "
                                  f"({self.command_mode.value} commands), not {command.mode.value}")
-            for i in range(n):
-                if self._states[i] is State.OPERATION_ENABLED:
-                    cw[i] = _ENABLE_OPERATION
-                    self._enabling[i] = 0
-                else:
-                    cw[i] = self._enable_word(i)
-                    if self._states[i] is not State.FAULT and self._enabling[i] <= self._enable_cycles:
-                        self._enabling[i] += 1
+            if self._all_enabled:  # the cyclic steady state
+                cw[:] = self._enable_all
+                if any(self._enabling):
+                    self._enabling = [0] * n
+            else:
+                for i in range(n):
+                    if states[i] is State.OPERATION_ENABLED:
+                        cw[i] = _ENABLE_OPERATION
+                        self._enabling[i] = 0
+                    else:
+                        cw[i] = self._enable_word(i)
+                        if states[i] is not State.FAULT and self._enabling[i] <= self._enable_cycles:
+                            self._enabling[i] += 1
             targets = self._targets_from(command.values)
         ok = self._send_rpdos(targets)
         return WriteStatus.OK if ok else WriteStatus.DRIVER_ERROR
@@ -620,30 +688,39 @@ class CanMotorInterface(JointInterface):
         t = cia402.next_transition(state, State.OPERATION_ENABLED)
         return cia402.Command.DISABLE_VOLTAGE.word if t is None or t.command is None else t.command.word
 
-    def _targets_from(self, values: np.ndarray) -> np.ndarray:
+    def _targets_from(self, values: np.ndarray) -> list[int]:
+        """The command in drive units, one integer per drive."""
         u = self.units
+        out = self._target
         if self.mode is OperatingMode.CST:
-            return nm_to_permille(values, u.nm_per_permille)
-        if self.mode is OperatingMode.CSV:
-            return rad_s_to_cps(values, u.rad_per_count)
-        return rad_to_counts(values, u.rad_per_count, u.zero_offset)
+            nm_to_permille(values, u.nm_per_permille, out=out)
+        elif self.mode is OperatingMode.CSV:
+            rad_s_to_cps(values, u.rad_per_count, out=out)
+        else:
+            rad_to_counts(values, u.rad_per_count, u.zero_offset, out=out)
+        self._target_int[:] = out
+        return self._target_int.tolist()
 
-    def _hold_targets(self) -> np.ndarray:
+    def _hold_targets(self) -> list[int]:
         """Targets that do nothing: zero torque or velocity, the measured position (CSP)."""
         if self.mode is OperatingMode.CSP:
-            return self._position.copy()
-        return np.zeros(self.n)
+            self._target_int[:] = self._position
+            return self._target_int.tolist()
+        return self._no_targets
 
-    def _send_rpdos(self, targets: np.ndarray) -> bool:
+    def _send_rpdos(self, targets: list[int]) -> bool:
+        """Each drive's RPDOs: controlword and target packed with the PDO's precompiled format."""
         ok = True
-        cw = self._controlword.tolist()
-        target = targets.astype(np.int64).tolist()
+        cw = self._controlword
+        words = self._words
+        n = self.n
+        words[:n] = cw
+        words[n:2 * n] = targets
+        send = self._send
         for r in self._rpdos:
-            i = r.drive
-            values = [cw[i] if kind == 0 else target[i] if kind == 1 else 0 for kind in r.plan]
-            r.codec.pack_into(r.message.data, 0, *values)
-            ok = self._send(r.message) and ok
-        self._prev_controlword[:] = self._controlword
+            r.codec.pack_into(r.message.data, 0, *r.pick(words))
+            ok = send(r.message) and ok
+        self._prev_controlword[:] = cw
         return ok
 
     # ---- lifecycle ----------------------------------------------------------------------------------------
@@ -704,7 +781,7 @@ class CanMotorInterface(JointInterface):
         self._start_keeper()
         deadline = time.monotonic() + max(self.config.timeouts.enable_step, 2.0)
         while True:
-            self._controlword[:] = _BRAKE_WORD[self.config.brake_command]
+            self._controlword[:] = [_BRAKE_WORD[self.config.brake_command]] * self.n
             self._send_rpdos(self._hold_targets())
             self._read()
             if all(s not in _POWERED for s in self._states) or time.monotonic() > deadline:

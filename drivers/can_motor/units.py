@@ -18,7 +18,7 @@ counts per motor turn, d = ±1 the direction and q₀ the zero offset (the joint
 
 Position and velocity round to the nearest count; torque rounds to the nearest ‰ and saturates at the
 INTEGER16 range. The functions take scalars or numpy arrays (one entry per joint) and are real-time safe:
-pure arithmetic, no allocation beyond small numpy temporaries.
+pure arithmetic; with ``out`` (a float array of the result's shape) they allocate nothing.
 """
 
 from __future__ import annotations
@@ -104,38 +104,63 @@ class UnitTable:
         )
 
 
+def _into(out: FloatArray | None, *operands: FloatArray | float) -> FloatArray:
+    """``out``, or a new array of the operands' broadcast shape."""
+    return np.empty(np.broadcast_shapes(*(np.shape(x) for x in operands))) if out is None else out
+
+
+def _result(x: FloatArray) -> FloatArray:
+    return x if x.ndim else x[()]  # a scalar for scalar operands
+
+
+def _nearest(x: FloatArray, limit: int, low: int) -> FloatArray:
+    """Round ``x`` in place to the nearest integer (half to even) and saturate it at [low, limit]."""
+    np.rint(x, out=x)
+    np.minimum(x, limit, out=x)
+    return _result(np.maximum(x, low, out=x))
+
+
 def counts_to_rad(counts: FloatArray | float, rad_per_count: FloatArray | float,
-                  zero_offset: FloatArray | float) -> FloatArray:
-    """Encoder counts → joint angle [rad]."""
-    return np.asarray(zero_offset + np.asarray(counts, dtype=float) * rad_per_count)
+                  zero_offset: FloatArray | float, out: FloatArray | None = None) -> FloatArray:
+    """Encoder counts → joint angle [rad] (into ``out`` when given, as every function here)."""
+    x = np.multiply(counts, rad_per_count, out=_into(out, counts, rad_per_count, zero_offset))
+    return _result(np.add(x, zero_offset, out=x))
 
 
 def rad_to_counts(q: FloatArray | float, rad_per_count: FloatArray | float,
-                  zero_offset: FloatArray | float) -> FloatArray:
+                  zero_offset: FloatArray | float, out: FloatArray | None = None) -> FloatArray:
     """Joint angle [rad] → encoder counts (nearest, clipped to INTEGER32)."""
-    return np.clip(np.rint((np.asarray(q) - zero_offset) / rad_per_count), -INT32_MAX - 1, INT32_MAX)
+    x = np.subtract(q, zero_offset, out=_into(out, q, rad_per_count, zero_offset))
+    return _nearest(np.divide(x, rad_per_count, out=x), INT32_MAX, -INT32_MAX - 1)
 
 
-def cps_to_rad_s(cps: FloatArray | float, rad_per_count: FloatArray | float) -> FloatArray:
+def cps_to_rad_s(cps: FloatArray | float, rad_per_count: FloatArray | float,
+                 out: FloatArray | None = None) -> FloatArray:
     """Counts per second → joint velocity [rad/s]."""
-    return np.asarray(np.asarray(cps, dtype=float) * rad_per_count)
+    return _result(np.multiply(cps, rad_per_count, out=_into(out, cps, rad_per_count)))
 
 
-def rad_s_to_cps(dq: FloatArray | float, rad_per_count: FloatArray | float) -> FloatArray:
+def rad_s_to_cps(dq: FloatArray | float, rad_per_count: FloatArray | float,
+                 out: FloatArray | None = None) -> FloatArray:
     """Joint velocity [rad/s] → counts per second (nearest, clipped to INTEGER32)."""
-    return np.clip(np.rint(np.asarray(dq) / rad_per_count), -INT32_MAX - 1, INT32_MAX)
+    x = np.divide(dq, rad_per_count, out=_into(out, dq, rad_per_count))
+    return _nearest(x, INT32_MAX, -INT32_MAX - 1)
 
 
-def permille_to_nm(permille: FloatArray | float, nm_per_permille: FloatArray | float) -> FloatArray:
+def permille_to_nm(permille: FloatArray | float, nm_per_permille: FloatArray | float,
+                   out: FloatArray | None = None) -> FloatArray:
     """Torque in ‰ of rated motor torque → joint torque [N·m]."""
-    return np.asarray(np.asarray(permille, dtype=float) * nm_per_permille)
+    return _result(np.multiply(permille, nm_per_permille, out=_into(out, permille, nm_per_permille)))
 
 
-def nm_to_permille(tau: FloatArray | float, nm_per_permille: FloatArray | float) -> FloatArray:
+def nm_to_permille(tau: FloatArray | float, nm_per_permille: FloatArray | float,
+                   out: FloatArray | None = None) -> FloatArray:
     """Joint torque [N·m] → ‰ of rated motor torque (nearest, saturated at ±32767)."""
-    return np.clip(np.rint(np.asarray(tau) / nm_per_permille), -INT16_MAX, INT16_MAX)
+    x = np.divide(tau, nm_per_permille, out=_into(out, tau, nm_per_permille))
+    return _nearest(x, INT16_MAX, -INT16_MAX)
 
 
-def permille_to_amps(permille: FloatArray | float, amps_per_permille: FloatArray | float) -> FloatArray:
+def permille_to_amps(permille: FloatArray | float, amps_per_permille: FloatArray | float,
+                     out: FloatArray | None = None) -> FloatArray:
     """Current in ‰ of rated current → motor current [A]."""
-    return np.asarray(np.asarray(permille, dtype=float) * amps_per_permille)
+    return _result(np.multiply(permille, amps_per_permille, out=_into(out, permille, amps_per_permille)))
