@@ -50,14 +50,15 @@ class SessionRecord:
             oldest row still held).
         directory: the record directory (created).
         flush_s: flush the file to the OS at least this often [s].
-        chunk_rows: rows drained and written per GIL hold (a memory copy of ``chunk_rows`` × width × 8 bytes).
+        chunk_rows: rows drained and written per GIL hold (a memory copy of ``chunk_rows`` × width × 8 bytes:
+            ~6 µs for 64 rows of 112 columns, against ~160 µs for 8 rows formatted as CSV).
 
     Attributes:
         error: the writer thread's exception, or None.
         rows: rows written; dropped: rows lost by falling behind.
     """
 
-    def __init__(self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0, chunk_rows: int = 256) -> None:
+    def __init__(self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0, chunk_rows: int = 64) -> None:
         self.ring = ring
         self.directory = Path(directory)
         self.table_path = self.directory / TABLE
