@@ -70,7 +70,7 @@ def layout_from_labels(labels: list[str]) -> SampleLayout:
     """
     joints = [lab[2:] for lab in labels if lab.startswith("q.")]
     if not joints:
-        raise ConfigError("the record's columns have no q.<joint> labels; is this an exort session record?")
+        raise ConfigError("the record has no q.<joint> columns; is this an exort session record?")
     n = len(joints)
     channels: list[tuple[str, int, str, bool]] = []
     i = 0
