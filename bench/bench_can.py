@@ -4,7 +4,8 @@ Prints:
 1. bring-up: NMT reset → OPERATION ENABLED for 5 drives (configure + activate), median of 5;
 2. per-cycle cost of the driver's read() + write() on the control thread, as thread CPU time (so the wait
    for the emulator's TPDOs is not counted), beside python-can's own cost for the same frames (1 SYNC +
-   5 RPDOs sent, 5 TPDOs received) measured in the same run;
+   5 RPDOs sent, 5 TPDOs received) measured in the same run, and the driver's own Python alone: read() +
+   write() on a scripted bus that answers each SYNC with 5 prepared TPDOs and drops what is sent;
 3. missed TPDO deadlines over N seconds of simulated time at 500 Hz (emulator on the SYNC clock,
    driver deadline as configured: 0.6 × 2 ms).
 
@@ -31,15 +32,72 @@ from drivers.can_motor.master import CanMotorInterface
 from drivers.sim_backend.plant import Plant
 from exort.deploy_config import load_deploy
 from exort.model import load_robot
+from exort.plant import make_plant
 from hal.types import JointCommand
 
 Q0 = np.array([0.3, 0.3, 0.0, 1.0, 0.0])
 
 
 def plant() -> Plant:
+    return make_plant(load_robot())
+
+
+class ScriptedBus(can.BusABC):
+    """A bus without a peer: every SYNC sent queues ``replies`` (stamped now); everything else is dropped."""
+
+    def __init__(self, replies: list[can.Message]) -> None:
+        self.replies = replies
+        self.queue: list[can.Message] = []
+        super().__init__(channel="scripted")
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if msg.arbitration_id == 0x080:
+            now = time.time()
+            for m in self.replies:
+                m.timestamp = now
+            self.queue = list(reversed(self.replies))
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        return (self.queue.pop() if self.queue else None), False
+
+
+class _CyclicOnly(CanMotorInterface):
+    """The driver without bring-up (nobody answers SDO on a ScriptedBus): only its cyclic path is timed."""
+
+    def _configure(self) -> None:
+        return None
+
+    def _activate(self) -> None:
+        return None
+
+
+def driver_alone(cycles: int) -> list[float]:
+    """read() + write() wall time [µs] of a configured, active driver on a ScriptedBus whose TPDOs report
+    OPERATION ENABLED (the cyclic steady state)."""
     robot = load_robot()
-    return Plant(robot.model, viscous=robot.viscous_friction, coulomb=robot.coulomb_friction,
-                 torque_limit=robot.torque_peak, hand_frame_id=robot.hand_frame_id)
+    cfg = load_deploy("exo5_virtual")
+    # statusword 0x0237 (OPERATION ENABLED), position 4096, torque 16 per drive
+    replies = [can.Message(arbitration_id=0x180 + d.node_id, data=bytearray(b"\x37\x02\x00\x10\x00\x00\x10\x00"),
+                           is_extended_id=False) for d in cfg.drives]
+    bus = ScriptedBus(replies)
+    drv = _CyclicOnly(cfg, clock="lockstep", bus=bus, deadline_s=0.05)
+    drv.configure()
+    drv.activate()
+    for w in drv._watch:  # as after NMT start: OPERATIONAL, heartbeats not yet due
+        w.nmt, w.last_heartbeat = 5, time.monotonic() + 3600.0
+    command = JointCommand(robot.gravity(Q0))
+    samples = []
+    try:
+        for k in range(cycles + 500):
+            t0 = time.perf_counter_ns()
+            drv.read()
+            drv.write(command)
+            if k >= 500:
+                samples.append((time.perf_counter_ns() - t0) / 1e3)
+        assert set(drv.drive_states().values()) == {"OPERATION ENABLED"}, drv.drive_states()
+    finally:
+        drv.shutdown()
+    return samples
 
 
 def bring_up(k: int) -> float:
@@ -143,7 +201,10 @@ def main() -> None:
     print(f"per cycle, 5 drives: driver read()+write() CPU median {med_cpu:.0f} µs (p99 "
           f"{np.percentile(cpu, 99):.0f}), wall median {statistics.median(wall):.0f} µs incl. waiting for the drives")
     print(f"  python-can alone, same frames (1 SYNC + 5 RPDO sent, 5 TPDO received): CPU median {med_raw:.0f} µs")
-    print(f"  driver's own share: {med_cpu - med_raw:.0f} µs (target: read+write <= 80 µs median)")
+    print(f"  difference: {med_cpu - med_raw:.0f} µs (target: read+write <= 80 µs median)")
+    alone = driver_alone(args.cycles * 3)
+    print(f"  the driver's own Python (read()+write() on a scripted bus, no python-can queues): median "
+          f"{statistics.median(alone):.1f} µs (p99 {np.percentile(alone, 99):.1f})")
     n, missed, missed_cycles, max_wait, elapsed = deadlines(args.seconds)
     print(f"deadlines: {n} cycles ({args.seconds:g} s at 500 Hz, lockstep, deadline 1.2 ms): {missed} TPDOs missed "
           f"in {missed_cycles} cycles; longest SYNC->last TPDO {max_wait * 1e3:.2f} ms; ran in {elapsed:.1f} s")

@@ -44,7 +44,10 @@ RUN_RATE_HZ = 3.0
 #: takes ~1 s per simulated second at 1 kHz while a drive ramps (per-sub-step drive loops); 250 Hz keeps
 #: it inside the TPDO deadline (the forearm's Coulomb friction then chatters at ~0.05 rad/s near rest)
 PLANT_RATE_HZ = 250.0
-FAULT_AT_S = 5.0  # after the first SYNC: the enable sequence and 1 s of ARMING come first
+#: the fault, after the first SYNC on the emulator's SYNC clock (so however long exort run takes to start its
+#: workers between bring-up and activation): bring-up's 2 SYNCs, the enable sequence (3 transitions) and
+#: ARMING (max(3, rate) cycles, low_rate_profile) come first; then as many cycles of RUNNING again
+FAULT_AT_S = 2 * (2 + 3 + max(3, round(RUN_RATE_HZ))) / RUN_RATE_HZ
 
 pytestmark = [
     pytest.mark.socketcan,

@@ -6,7 +6,12 @@ plant. Between frames it sleeps until the next timer is due (the earliest heartb
 heartbeat timeout, delayed TPDO, wall-clock period), at most ``IDLE_WAKE_S``: an idle emulator costs
 next to no CPU, which matters where it shares one emulated CPU with the master (the test VM). Calls from
 other threads (``inject``, ``clear``, ``power_cycle``) run under the same lock as the frame handling, so
-the drives' state still changes one event at a time. Clock policies:
+the drives' state still changes one event at a time. Without the thread (``start(thread=False)``) the
+owner hands the frames over with ``pump()``; ``master_bus()`` is the master's side of that, for lockstep
+runs: a bus that pumps the emulator on every frame the master sends, so the drives answer a SYNC before
+``send`` returns, as hardware answers within microseconds whatever the host's scheduler does (with a
+thread, every cycle waits for the operating system to schedule the emulator's thread after the SYNC,
+which on a loaded machine takes longer than a 1.2 ms TPDO deadline now and then). Clock policies:
 
 - ``sync``: the plant advances by one cycle period (0x1006, or ``period_s``) at every SYNC, so a run is
   repeatable and as fast as the master goes (lockstep);
@@ -112,14 +117,16 @@ class DriveEmulator:
         self._brakes = np.ones(plant.n, dtype=bool)
         self._tau = np.zeros(plant.n)
         self._first_sync: float | None = None
+        self._first_sync_count = 0
         plant.reset(np.zeros(plant.n) if q0 is None else q0, np.zeros(plant.n) if dq0 is None else dq0)
         plant.set_brakes(True)
         self._measure()
 
     # ---- lifecycle ----------------------------------------------------------------------------------------
-    def start(self) -> DriveEmulator:
-        """Connect, send every drive's boot-up message and start the thread."""
-        if self._thread is not None:
+    def start(self, *, thread: bool = True) -> DriveEmulator:
+        """Connect, send every drive's boot-up message and start the thread (``thread=False``: none; the
+        frames are then handled by ``pump()``, e.g. through ``master_bus()``)."""
+        if self._thread is not None or self.bus is not None:
             return self
         cfg = self.bus_config
         self.bus = can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate)
@@ -129,9 +136,10 @@ class DriveEmulator:
             self._send_all(d, [d.boot_up()])
             self._next_heartbeat[d.id] = now
         self._rebuild_rpdo_map()
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="exort-drive-emulator", daemon=True)
-        self._thread.start()
+        if thread:
+            self._stop.clear()
+            self._thread = threading.Thread(target=self._run, name="exort-drive-emulator", daemon=True)
+            self._thread.start()
         return self
 
     def stop(self) -> None:
@@ -202,7 +210,15 @@ class DriveEmulator:
 
     @property
     def seconds_since_first_sync(self) -> float:
-        return 0.0 if self._first_sync is None else time.monotonic() - self._first_sync
+        """Time since the first SYNC on this emulator's clock [s]: on ``wall`` the monotonic clock's, on
+        ``sync`` the arm's (one period per SYNC), so that a fault scheduled at a time after the first SYNC
+        lands in the same cycle however slowly the master started (e.g. its process spawning workers
+        between bring-up and activation, under the test VM's emulation)."""
+        if self._first_sync is None:
+            return 0.0
+        if self.clock == "sync":
+            return (self.counters.syncs - self._first_sync_count) * self._period()
+        return time.monotonic() - self._first_sync
 
     # ---- the thread ---------------------------------------------------------------------------------------
     def _run(self) -> None:
@@ -215,15 +231,36 @@ class DriveEmulator:
                 wait = self._due - monotonic()
                 msg = bus.recv(min(wait, IDLE_WAKE_S)) if wait > 0.0 else None
                 with lock:
-                    now = monotonic()
-                    if msg is not None:
-                        self.counters.received += 1
-                        self._dispatch(msg, now)
-                    if now >= self._due:
-                        self._timers(now)
-                    self._due = self._next_due(now)
+                    self._handle(msg)
         except BaseException as exc:  # stored for the owner: a stopped emulator is a test failure
             self.error = exc
+
+    def _handle(self, msg: can.Message | None) -> None:
+        """One frame (or none) and the timers due (the lock held)."""
+        now = time.monotonic()
+        if msg is not None:
+            self.counters.received += 1
+            self._dispatch(msg, now)
+        if now >= self._due:
+            self._timers(now)
+        self._due = self._next_due(now)
+
+    def pump(self) -> None:
+        """Without the thread: handle every frame received so far and the timers due, on the caller's
+        thread. Heartbeats and timeouts then advance only as often as it is called."""
+        if self._thread is not None:
+            raise RuntimeError("pump() is for an emulator started with thread=False")
+        bus = self.bus
+        assert bus is not None, "start(thread=False) first"
+        with self._lock:
+            while (msg := bus.recv(0.0)) is not None:
+                self._handle(msg)
+            self._handle(None)
+
+    def master_bus(self) -> can.BusABC:
+        """The master's bus on this emulator's channel, pumping the emulator (started with ``thread=False``)
+        after every frame it sends; the caller shuts it down."""
+        return _PumpingBus(self)
 
     def _next_due(self, now: float) -> float:
         """When the timers next have something to do (at most ``IDLE_WAKE_S`` from now)."""
@@ -325,6 +362,7 @@ class DriveEmulator:
         self.counters.syncs += 1
         if self._first_sync is None:
             self._first_sync = now
+            self._first_sync_count = self.counters.syncs
         if self.clock == "sync":
             if not self._advanced:
                 self._advance(self._period())
@@ -441,6 +479,28 @@ class DriveEmulator:
         self._rpdo_bit = {cob: 1 << k for k, cob in enumerate(table)}
         self._rpdo_all = (1 << len(table)) - 1
         self._rpdo_seen = 0
+
+
+class _PumpingBus(can.BusABC):
+    """A python-can bus on the emulator's channel that calls ``emulator.pump()`` after every send."""
+
+    def __init__(self, emulator: DriveEmulator) -> None:
+        cfg = emulator.bus_config
+        self._emulator = emulator
+        self._inner = can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate)
+        self.channel_info = f"{self._inner.channel_info}, pumping the emulated drives"
+        super().__init__(channel=cfg.channel)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self._inner.send(msg, timeout)
+        self._emulator.pump()
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        return self._inner.recv(timeout), False
+
+    def shutdown(self) -> None:
+        self._inner.shutdown()
+        super().shutdown()
 
 
 def build_emulator(config: DeployConfig, plant: Plant, *, clock: EmulatorClock = "sync",
