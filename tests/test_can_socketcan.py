@@ -49,6 +49,10 @@ PLANT_RATE_HZ = 250.0
 #: ARMING (max(3, rate) cycles, low_rate_profile) come first; then as many cycles of RUNNING again
 FAULT_AT_S = 2 * (2 + 3 + max(3, round(RUN_RATE_HZ))) / RUN_RATE_HZ
 
+#: the bring-up test's fault, in SYNCs after the first (the emulator's --clock sync counts fault times in
+#: SYNC periods): after the enable sequence and some cyclic exchange
+FAULT_AT_SYNC = 50
+
 pytestmark = [
     pytest.mark.socketcan,
     pytest.mark.skipif(not Path(f"/sys/class/net/{CHANNEL}").exists(),
@@ -69,7 +73,7 @@ def start_emulate(config: Path, *extra: str) -> subprocess.Popen[str]:
 
 @pytest.fixture
 def emulate() -> Iterator[subprocess.Popen[str]]:
-    proc = start_emulate(CONFIG, "--fault", "4:overcurrent@2.0")
+    proc = start_emulate(CONFIG, "--fault", f"4:overcurrent@{FAULT_AT_SYNC * load_deploy(CONFIG).period_s:g}")
     try:
         yield proc
     finally:
@@ -127,11 +131,12 @@ def test_bring_up_cyclic_fault_and_stop_over_vcan(emulate: subprocess.Popen[str]
         drv.activate()
         assert set(drv.drive_states().values()) == {"SWITCHED ON"}
         faulted = False
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 20 and not faulted:  # the emulator faults node 4 2 s after the first SYNC
+        for _ in range(2 * FAULT_AT_SYNC):  # the emulator faults node 4 FAULT_AT_SYNC SYNCs after the first one
             state = drv.read()
             drv.write(JointCommand(robot.gravity(state.q)))
             faulted = bool(state.status[3] & JointStatus.DRIVE_FAULT)
+            if faulted:
+                break
         assert faulted, drv.summary()
         assert any("0x2310" in e.text for e in drv.events), drv.summary()
         for _ in range(200):

@@ -254,7 +254,9 @@ class DriveResetInputs:
             first = joints.stats.cycles
             deadline = time.monotonic() + self._max_wait_s
             while joints.faulted and joints.stats.cycles - first < self._cycles and time.monotonic() < deadline:
-                time.sleep(0.005)
+                # the drives' state changes only at a read(): look once a control period (a 5 ms poll took
+                # most of the one emulated CPU of the test VM, and the TPDOs came late for it)
+                time.sleep(joints.period_s)
         return self._supervisor.request(event, source, cause)
 
     def __getattr__(self, name: str) -> Any:
