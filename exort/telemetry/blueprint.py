@@ -1,6 +1,7 @@
 """The default viewer layout shipped with every recording (live, flight-recorder dump and replay).
 
-Left: the 3D view (measured arm solid, desired pose translucent) above the run-state / safety-event log.
+Left: the 3D view (measured arm solid, desired pose translucent; the camera at ``EYE_POSITION``) above the
+run-state / safety-event log (level and message). The side panels start collapsed.
 Right, in tabs: per-joint tracking (position with reference, and error), velocities, per-joint torques
 with their limits, the controller's sliding surfaces and gains, and timing (period, lateness, compute
 per phase, overruns, and CAN statistics when present). Only panels whose entities exist are shown.
@@ -23,6 +24,10 @@ from exort.telemetry.entities import (
     Group,
     joint_entity,
 )
+
+#: the 3D view's camera [m], in the URDF's base frame (z up, the arm hangs along −z from the shoulder at the
+#: origin, ~0.7 m to the hand; flexion turns about −y): in front and to the side, looking at the elbow height
+EYE_POSITION, EYE_TARGET, EYE_UP = (0.8, -0.9, 0.0), (0.0, 0.0, -0.3), (0.0, 0.0, 1.0)
 
 
 def default_blueprint(groups: Sequence[Group], *, robot: bool = True, bus: bool = False) -> rrb.Blueprint:
@@ -58,12 +63,21 @@ def default_blueprint(groups: Sequence[Group], *, robot: bool = True, bus: bool 
     if timing:
         tabs.append(rrb.Vertical(*timing, name="Timing"))
 
-    log = rrb.TextLogView(origin="/log", contents=[LOG_STATE, LOG_EVENTS, LOG_SESSION, LOG_JOINTS],
-                          name="Run state & events")
+    # level and message; the entity (state / events / session / joints) is in the message already
+    enc = rrb.encodings
+    log = rrb.TextLogView(
+        origin="/log", contents=[LOG_STATE, LOG_EVENTS, LOG_SESSION, LOG_JOINTS], name="Run state & events",
+        columns=rrb.TextLogColumns(text_log_columns=[
+            enc.TextLogColumn("LogLevel"), enc.TextLogColumn("Body"), enc.TextLogColumn("EntityPath", visible=False),
+        ]),
+    )
     left: list[rrb.View] = []
     if robot:
-        left.append(rrb.Spatial3DView(origin="/", contents=[f"/{ROBOT_MEASURED}/**", f"/{ROBOT_DESIRED}/**"],
-                                      name="Exoskeleton (desired: translucent)"))
+        left.append(rrb.Spatial3DView(
+            origin="/", contents=[f"/{ROBOT_MEASURED}/**", f"/{ROBOT_DESIRED}/**"],
+            name="Exoskeleton (desired: translucent)",
+            eye_controls=rrb.EyeControls3D(position=EYE_POSITION, look_target=EYE_TARGET, eye_up=EYE_UP),
+        ))
     left.append(log)
     return rrb.Blueprint(
         rrb.Horizontal(
@@ -71,5 +85,6 @@ def default_blueprint(groups: Sequence[Group], *, robot: bool = True, bus: bool 
             rrb.Tabs(*tabs, name="Signals") if tabs else rrb.TextLogView(origin="/log", name="log"),
             column_shares=[2, 3],
         ),
-        collapse_panels=False,
+        # the views get the window; the panels are one click away, the time panel keeps its play controls
+        rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"), rrb.TimePanel(state="collapsed"),
     )

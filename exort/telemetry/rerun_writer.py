@@ -236,6 +236,8 @@ class RerunLogger:
             return "approach move to the first posture"
         i = int(ex)
         name = f" {self.exercise_names[i]}" if i < len(self.exercise_names) else ""
+        if rep < 0:  # the move to the exercise's start posture (loop_layout)
+            return f"exercise {i + 1}{name}: moving to its start posture"
         return f"exercise {i + 1}{name}, repetition {int(rep) + 1}"
 
     def log_texts(self, entity: str, t: FloatArray, texts: list[str], levels: list[str]) -> None:

@@ -2,15 +2,16 @@
 
 ``--rerun`` is repeatable; each use is one sink::
 
-    --rerun spawn               start a local viewer and stream to it
+    --rerun spawn               start a local viewer (its server on --rerun-bind) and stream to it
     --rerun connect [URL]       stream to a running viewer (default rerun+http://127.0.0.1:9876/proxy)
     --rerun serve [PORT]        serve gRPC for remote viewers, on --rerun-bind (default 127.0.0.1)
     --rerun save FILE.rrd       write an .rrd file
     --rerun off                 no live telemetry (the session record and flight recorder remain)
 
-Rerun's own server binds 0.0.0.0 by default; exort never inherits that: ``serve`` binds ``--rerun-bind``,
-whose default is the loopback address. Without ``--rerun``, ``exort run`` saves ``telemetry.rrd`` in the
-session folder and also spawns a viewer when a display is available (``default_sinks``).
+Rerun's own server binds 0.0.0.0 by default; exort never inherits that: ``serve`` and the viewer that
+``spawn`` starts bind ``--rerun-bind``, whose default is the loopback address. Without ``--rerun``,
+``exort run`` saves ``telemetry.rrd`` in the session folder and also spawns a viewer when a display is
+available (``default_sinks``).
 
 Rerun is imported only by ``open_recording``, so adding the options to a parser stays cheap.
 """
@@ -20,7 +21,10 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import socket
+import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -36,6 +40,7 @@ DEFAULT_BIND = "127.0.0.1"
 DEFAULT_PORT = 9876
 DEFAULT_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
 SESSION_RRD = "telemetry.rrd"
+SPAWN_TIMEOUT_S = 30.0  # a viewer starts in about a second; much longer on a loaded machine
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,7 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--rerun-bind", default=DEFAULT_BIND, metavar="ADDR",
-        help=f"address that 'serve' listens on (default {DEFAULT_BIND}; 0.0.0.0 exposes it to the network)",
+        help=f"address that 'serve' and a spawned viewer listen on (default {DEFAULT_BIND}; 0.0.0.0 exposes "
+             "them to the network)",
     )
 
 
@@ -112,6 +118,46 @@ def display_available() -> bool:
     return has_display() and viewer_executable() is not None
 
 
+def _accepts(host: str, port: int) -> bool:
+    """True when something accepts TCP connections on host:port."""
+    try:
+        with socket.create_connection((host, port), timeout=0.5):
+            return True
+    except OSError:
+        return False
+
+
+def spawn_viewer(exe: str, port: int, bind: str = DEFAULT_BIND, *, timeout_s: float = SPAWN_TIMEOUT_S) -> str:
+    """Start the viewer ``exe`` listening on ``bind``:``port`` (unless one listens there already), wait until it
+    accepts connections, and return the URL to stream to.
+
+    Like ``rr.spawn``, but the viewer's gRPC server binds ``bind`` (``rr.spawn`` leaves Rerun's default,
+    0.0.0.0: the live stream would be open to the network). The viewer is detached: it outlives the run.
+
+    Raises:
+        ConfigError: the viewer exited, or did not listen within ``timeout_s``.
+    """
+    host = "127.0.0.1" if bind in ("0.0.0.0", "::", "") else bind
+    url = f"rerun+http://{host}:{port}/proxy"
+    if _accepts(host, port):  # a viewer is running already: stream to it
+        return url
+    proc = subprocess.Popen(
+        [exe, "--bind", bind, "--port", str(port), "--expect-data-soon", "--memory-limit", "75%"],
+        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        env={**os.environ, "RERUN_APP_ONLY": "true"},  # what rr.spawn sets: no analytics prompt in the viewer
+        start_new_session=True,  # Ctrl-C of the run does not close it
+    )
+    deadline = time.monotonic() + timeout_s
+    while not _accepts(host, port):
+        if proc.poll() is not None:
+            raise ConfigError(f"--rerun spawn: the viewer {exe} exited with code {proc.returncode} before it listened "
+                              f"on {host}:{port}; use --rerun serve or --rerun save FILE.rrd")
+        if time.monotonic() > deadline:
+            raise ConfigError(f"--rerun spawn: the viewer {exe} did not listen on {host}:{port} within {timeout_s:g} s")
+        time.sleep(0.1)
+    return url
+
+
 def default_sinks(session_dir: Path, *, display: bool | None = None) -> list[SinkSpec]:
     """``exort run``'s default: save into the session folder, plus spawn when a display is available."""
     specs = [SinkSpec("save", str(Path(session_dir) / SESSION_RRD))]
@@ -127,10 +173,12 @@ def open_recording(
     recording_id: str,
     application_id: str = "exort",
     bind: str = DEFAULT_BIND,
+    viewer_port: int = DEFAULT_PORT,
 ) -> rr.RecordingStream | None:
     """A recording stream sending to every sink in ``specs`` (None when there are none).
 
-    The blueprint is the default blueprint of every sink (it is stored in saved files too).
+    The blueprint is the default blueprint of every sink (it is stored in saved files too). ``serve`` and
+    the viewer that ``spawn`` starts (on ``viewer_port``) listen on ``bind``.
 
     Raises:
         ConfigError: a save directory that does not exist; spawn without a display or viewer.
@@ -160,9 +208,9 @@ def open_recording(
                 raise ConfigError("--rerun spawn: " + ("no display (DISPLAY and WAYLAND_DISPLAY are unset)"
                                   if not has_display() else "the rerun viewer executable is not installed")
                                   + "; use --rerun serve (then connect a viewer to it) or --rerun save FILE.rrd")
-            rr.spawn(port=DEFAULT_PORT, connect=False, executable_path=exe, recording=rec)
-            if DEFAULT_URL not in urls:
-                urls.add(DEFAULT_URL)
-                sinks.append(rr.GrpcSink(DEFAULT_URL))
+            url = spawn_viewer(exe, viewer_port, bind)
+            if url not in urls:
+                urls.add(url)
+                sinks.append(rr.GrpcSink(url))
     rec.set_sinks(*sinks, default_blueprint=blueprint)
     return rec
