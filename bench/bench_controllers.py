@@ -4,8 +4,9 @@ timed in the same run.
 For each row: the median and 90th percentile of ``update`` [µs], each call timed on its own *inside a
 real closed-loop run* of paper scenario 2 (so the ELM adapts, u saturates, σ is large — the states the
 controller really sees), and the whole 20 s scenario at 1 kHz (plant at 5 kHz) as × real time, for
-both paper scenarios. The plant-only cost of the same 20 s (the plant stepped with a constant torque)
-is printed too, because it bounds what any controller can reach.
+both paper scenarios. The plant-only cost of one period of the same scenario (median; the plant
+replays a computed-torque run's commands open loop) is printed too, because it bounds what any
+controller can reach.
 
 Run: ``.venv/bin/python bench/bench_controllers.py [names...]``
 """
@@ -49,18 +50,25 @@ def timed_updates(ctl: Controller) -> list[int]:
 
 def main(names: list[str]) -> None:
     robot = load_robot()
-    tau = np.ones(5)
     _, derivs = pinocchio_baseline(robot.model)
 
     s1, s2 = load_scenario("paper_s1"), load_scenario("paper_s2")
+    # the plant alone on a real trajectory: the commands of a computed-torque run replayed open loop
+    # (a constant torque lets the arm fall through every joint range), each period timed on its own
+    commands = simulate(s2, "computed_torque", robot).tau
     plant = build_plant(s2, robot)
     plant.reset(s2.q0, s2.dq0)
     plant.set_brakes(False)
+    clock, period, per = time.perf_counter_ns, 1.0 / s2.rate_hz, []
     t0 = time.perf_counter()
-    for _ in range(s2.cycles):
-        plant.step(tau, 1.0 / s2.rate_hz)
+    for cmd in commands:
+        c0 = clock()
+        plant.step(cmd, period)
+        per.append(clock() - c0)
     plant_s = time.perf_counter() - t0
-    print(row("plant only, 20 s of paper_s2", plant_s, "s", f"= {s2.duration / plant_s:.1f}× real time (upper bound)"))
+    plant_us = statistics.median(per) / 1e3
+    print(row("plant only, one period of paper_s2 (median)", plant_us, "µs",
+              f"= {1e3 / plant_us:.1f}× real time at best; the 20 s took {plant_s:.2f} s wall"))
 
     print("controllers: update inside a paper_s2 run (median, p90); whole 20 s runs (× real time)")
     for name in names:
