@@ -62,7 +62,7 @@ from exort.controllers.base import Controller
 from exort.model import RobotModel
 from exort.resume import CatchUp
 from exort.scheduler import Scheduler
-from exort.telemetry.ring import ACTIONS, PHASES, WRITE_STATUSES, Ring, loop_layout, run_state_code
+from exort.telemetry.ring import ACTIONS, PHASES, RUN_STATES, WRITE_STATUSES, Ring, loop_layout, run_state_code
 from exort.trajectory.reference import Reference, ReferenceSource
 from hal.interface import JointInterface, Lifecycle
 from hal.types import FloatArray, JointCommand, JointState, WriteStatus
@@ -70,14 +70,17 @@ from safety.state import LATCHED, Event, RunState
 from safety.supervisor import SafetySupervisor
 from safety.verdict import Action, Supervisor, Verdict
 
-_ACTION_CODE = {a: float(ACTIONS.index(a.value)) for a in Action}
+#: the members in code order (ACTIONS, WRITE_STATUSES): ``tuple.index`` finds a member by identity in C, where a
+#: dict keyed by members would call Enum.__hash__ (Python) every cycle
+_ACTION_ORDER = tuple(sorted(Action, key=lambda a: ACTIONS.index(a.value)))
 #: the scalar channels of loop_layout before the phase times, in order
 _SCALARS = ("cycle", "t", "stamp", "run_state", "action", "write_status", "exercise", "repetition", "segment",
             "overruns", "lateness")
 #: the per-joint channels of loop_layout, in order
 _JOINT_BLOCK = ("q", "dq", "ddq", "q_d", "dq_d", "ddq_d", "dddq_d", "e", "de", "tau_ctrl", "tau", "tau_limit",
                 "tau_meas", "status")
-_WRITE_CODE = {w: float(WRITE_STATUSES.index(w.value)) for w in WriteStatus}
+_WRITE_ORDER = tuple(sorted(WriteStatus, key=lambda w: WRITE_STATUSES.index(w.value)))
+_RUN_STATE_CODE = {name: run_state_code(name) for name in RUN_STATES}.get  # run_state_code without the call
 #: cycles between two folds of the telemetry rows into the run totals (ControlLoop._fold)
 FOLD_ROWS = 256
 
@@ -472,8 +475,9 @@ class ControlLoop:
         r: Any = self.reference
         progress = (r.exercise, r.repetition, r.segment) if self._has_progress else (-1, -1, -1)
         self._scalars[:] = (
-            self.cycle, self.t, state.stamp_ns * 1e-9, run_state_code(verdict.run_state), _ACTION_CODE[action],
-            _WRITE_CODE[status], *progress, self.scheduler.stats.overruns, self.scheduler.lateness_s,
+            self.cycle, self.t, state.stamp_ns * 1e-9, _RUN_STATE_CODE(verdict.run_state, -1.0),
+            _ACTION_ORDER.index(action), _WRITE_ORDER.index(status), *progress, self.scheduler.stats.overruns,
+            self.scheduler.lateness_s,
         )
         np.multiply(self._phase_ns, self._ns, out=self._times)  # telemetry's own time is the previous cycle's
         written = self._zeros if cmd.brake else cmd.values
