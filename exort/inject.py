@@ -231,6 +231,8 @@ class _DrilledController:
         self.drill = drill
         self.name = inner.name
         self._ramp_start: dict[int, float] = {}
+        self._drilled: list[int] = []  # joints whose output a drill replaced in the last update
+        self._own: FloatArray = np.zeros(0)  # the law's own output of the last drilled update
 
     def reset(self, state: JointState, ref: Reference) -> None:
         self.inner.reset(state, ref)
@@ -239,9 +241,15 @@ class _DrilledController:
         return self.inner.diagnostics()
 
     def track(self, applied: FloatArray) -> None:
+        """The written torque to the law's anti-windup, except on joints a drill overrode this cycle:
+        there the law keeps its own request (the drill's torque is not the law's to integrate from)."""
         inner_track = getattr(self.inner, "track", None)
-        if inner_track is not None:
-            inner_track(applied)
+        if inner_track is None:
+            return
+        if self._drilled:
+            applied = np.array(applied, dtype=float)
+            applied[self._drilled] = self._own[self._drilled]
+        inner_track(applied)
 
     def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
         d = self.drill
@@ -250,8 +258,10 @@ class _DrilledController:
         tau = self.inner.update(t, state, ref, dt)
         nan = d._active("nan")
         sat = d._active("saturate", SATURATE_S)
-        if not (nan or sat):
+        self._drilled = [inj.joint for _, inj in sat + nan]
+        if not self._drilled:
             return tau
+        self._own = tau
         tau = np.array(tau, dtype=float)
         for i, inj in sat:
             j = inj.joint
