@@ -40,10 +40,14 @@ CONFIG = ROOT / "configs" / "deploy" / "exo5_vcan_500hz.yaml"
 #: exort run in real time: TCG runs Python ~40x slower (can_rig.low_rate_profile); at 5 Hz cycles still ran
 #: late now and then, and the supervisor rightly refuses a reset during a streak of late cycles
 RUN_RATE_HZ = 3.0
-#: the emulator's plant sub-steps: a TPDO goes out after the plant has advanced one period, which under TCG
-#: takes ~1 s per simulated second at 1 kHz while a drive ramps (per-sub-step drive loops); 250 Hz keeps
-#: it inside the TPDO deadline (the forearm's Coulomb friction then chatters at ~0.05 rad/s near rest)
-PLANT_RATE_HZ = 250.0
+#: the emulator's plant sub-steps. The emulator integrates a period once its RPDOs are in, so no TPDO comes
+#: late as long as that integration, the master's own cycle and the SYNC's handling fit in one period. With
+#: the brakes engaged (the enable sequence, and after the stop) a plant sub-step costs ~3x a free one (~30 us
+#: native, ~100x that under TCG): at 250 Hz a braked period took ~0.6 of the 333 ms period in the VM, and with
+#: the master's cycle it did not fit, so TPDOs came late cycle after cycle; 100 Hz halves it (measured native:
+#: 1.9 -> 1.1 ms per braked period). The arm is still resolved (an in-process run of this session at 3 Hz
+#: with a 100 Hz plant passes check_drive_fault_session); the forearm's Coulomb friction chatters at rest.
+PLANT_RATE_HZ = 100.0
 #: the fault, after the first SYNC on the emulator's SYNC clock (so however long exort run takes to start its
 #: workers between bring-up and activation): bring-up's 2 SYNCs, the enable sequence (3 transitions) and
 #: ARMING (max(3, rate) cycles, low_rate_profile) come first; then as many cycles of RUNNING again
