@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import rerun as rr
 import rerun.blueprint as rrb
 
 from exort.telemetry.entities import (
@@ -30,14 +31,41 @@ from exort.telemetry.entities import (
 EYE_POSITION, EYE_TARGET, EYE_UP = (0.8, -0.9, 0.0), (0.0, 0.0, -0.3), (0.0, 0.0, 1.0)
 
 
+#: series colours, the same in every panel: measured blue and desired orange as the two arms of the 3D view
+#: (``robot_view``), the limits grey, and one colour per joint where the series are the joints
+MEASURED_RGB, DESIRED_RGB, LIMIT_RGB = (60, 120, 210), (255, 140, 30), (150, 150, 150)
+SERIES_RGB = {
+    "q": MEASURED_RGB, "dq": MEASURED_RGB, "e": MEASURED_RGB, "tau": MEASURED_RGB,
+    "q_d": DESIRED_RGB, "dq_d": DESIRED_RGB, "tau_ctrl": (170, 80, 200), "tau_meas": (40, 170, 90),
+    "-limit": LIMIT_RGB, "+limit": LIMIT_RGB,
+}
+JOINT_RGB = ((60, 120, 210), (230, 90, 60), (40, 170, 90), (170, 80, 200), (220, 170, 30), (20, 170, 190))
+
+
+def series_color(name: str, joints: Sequence[str]) -> tuple[int, int, int] | None:
+    """The colour of a series label (``entities.Series.name``; a joint name in the controller's groups);
+    None when it has none of its own."""
+    if name in SERIES_RGB:
+        return SERIES_RGB[name]
+    if name in joints:
+        return JOINT_RGB[list(joints).index(name) % len(JOINT_RGB)]
+    return None
+
+
 def default_blueprint(groups: Sequence[Group], *, robot: bool = True, bus: bool = False) -> rrb.Blueprint:
     """The layout for the signal ``groups`` of a recording (``entities.plan_groups``); ``bus`` adds the
     CAN statistics panel."""
     present = {g.entity for g in groups}
     joints = list(dict.fromkeys(g.joint for g in groups if g.joint))
 
+    groups_by_entity = {g.entity: g for g in groups}
+
     def plot(entity: str, name: str) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(origin=entity, name=name)
+        g = groups_by_entity.get(entity)
+        names = g.names if g is not None else []
+        colors = [c for c in (series_color(n, joints) for n in names) if c is not None]
+        defaults = [rr.SeriesLines(colors=colors)] if colors and len(colors) == len(names) else None
+        return rrb.TimeSeriesView(origin=entity, name=name, defaults=defaults)
 
     tabs: list[rrb.Container] = []
     tracking = []
