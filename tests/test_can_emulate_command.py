@@ -60,9 +60,10 @@ def test_emulate_with_a_fault_and_a_capture(robot: RobotModel, tmp_path: Path, s
     emcy = [m for m in frames if m.arbitration_id == 0x083]
     assert bytes([0x10, 0x23, 0x03, 0, 0, 0, 0, 0]) in [bytes(m.data) for m in emcy]
     # "@0.3" counts from the first SYNC on the bus (the master's enable sequence already SYNCs), never
-    # earlier; the emulator polls its fault schedule every 50 ms, so it lands well inside 0.3 s later.
+    # earlier; it lands within the emulator's 50 ms poll of its fault schedule, plus a stall of this shared
+    # machine (up to 350 ms), later
     first_sync = next(m.timestamp for m in frames if m.arbitration_id == 0x080)
-    assert 0.3 <= emcy[0].timestamp - first_sync < 0.6
+    assert 0.3 <= emcy[0].timestamp - first_sync < 0.3 + 0.05 + 0.35
 
 
 def test_fault_option_parsing() -> None:

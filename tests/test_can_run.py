@@ -2,9 +2,11 @@
 
 The issue's check, hardware-free: an EMCY over-current fault injected into one emulated drive while the
 session runs; the reaction is read back from the summary JSON, the record and the bus capture
-(``can_rig.check_drive_fault_session``). ``exort run`` on CAN runs in real time; at the 20 Hz of
-``can_rig.low_rate_profile`` a stall of the shared machine must last three cycles (150 ms) to trip the
-stale-state monitor, which would show as a second fault and fail the test, not pass it.
+(``can_rig.check_drive_fault_session``). ``exort run`` on CAN runs in real time, with the emulated drives
+in this process: a stall of the machine stalls them too, so their TPDOs come late. ``RATE_HZ`` keeps the
+longest stall this shared machine has (350 ms, several times a minute) shorter than the stale-state
+monitor's window (3 cycles), so that only the injected fault trips; a longer stall would show as a second
+fault and fail the test, not pass it.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from can_rig import (
+    SAFETY_BASE,
     check_drive_fault_session,
     low_rate_profile,
     operate,
@@ -27,15 +30,22 @@ from can_rig import (
 
 from drivers.can_motor.emulator import build_emulator
 from exort.cli import main
+from exort.config import read_yaml
 from exort.deploy_config import load_deploy
 from exort.model import RobotModel
 from exort.plant import make_plant
 from exort.trajectory.patient import load_patient
 
-RATE_HZ = 20.0
+#: the longest stall of this shared machine (50-350 ms, several times a minute)
+MAX_STALL_S = 0.35
+#: the stale-state monitor's window (monitors.stale_cycles = 3 cycles, can_rig.low_rate_profile keeps it) at
+#: this rate is 0.6 s: longer than any stall
+RATE_HZ = 5.0
 
 
 def test_run_on_can_reacts_to_an_emcy_drive_fault_and_resets(robot: RobotModel, tmp_path: Path) -> None:
+    stale_cycles = read_yaml(SAFETY_BASE)["monitors"]["stale_cycles"]
+    assert stale_cycles / RATE_HZ > MAX_STALL_S, "a stall of the machine could trip stale_state at this rate"
     tmp_path.chmod(0o700)
     config = session_config(tmp_path, interface="virtual", channel=f"run-{os.getpid()}", rate_hz=RATE_HZ)
     emulator = build_emulator(load_deploy(config, joint_names=robot.joint_names), make_plant(robot, rate_hz=1000),
