@@ -7,14 +7,19 @@ Prints:
    5 RPDOs sent, 5 TPDOs received) measured in the same run, and the driver's own Python alone: read() +
    write() on a scripted bus that answers each SYNC with 5 prepared TPDOs and drops what is sent;
 3. missed TPDO deadlines over N seconds of simulated time at 500 Hz (emulator on the SYNC clock,
-   driver deadline as configured: 0.6 × 2 ms).
+   driver deadline as configured: 0.6 × 2 ms, judged by the frames' bus stamps), twice: with the emulator's
+   thread (every cycle waits for the OS to schedule it after the SYNC) and with the emulator pumped inside
+   the master's sends (``DriveEmulator.master_bus()``: the drives answer before ``send`` returns, as
+   hardware does); both after ``gc.freeze()`` as ``exort run`` does, optionally under SCHED_FIFO (``--fifo``,
+   as ``scheduler.fifo_priority`` in a deployment) and paced at 500 Hz (``--paced``) instead of flat out.
 
-Usage: .venv/bin/python bench/bench_can.py [--seconds 60]
+Usage: .venv/bin/python bench/bench_can.py [--seconds 60] [--fifo 10] [--paced] [--only deadlines]
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import statistics
 import sys
@@ -161,27 +166,70 @@ def cycle_cost(cycles: int) -> tuple[list[float], list[float], list[float]]:
     return cpu, wall, raw
 
 
-def deadlines(seconds: float) -> tuple[int, int, int, float, float]:
+def python_can_alone(cycles: int) -> list[float]:
+    """python-can's own cost of the master's side of one cycle on the virtual bus, with no other thread in
+    the process [µs of thread CPU]: send SYNC, receive 5 TPDOs (sent beforehand by a second bus, untimed),
+    send 5 RPDOs."""
+    master = can.Bus(interface="virtual", channel="bench-python-can")
+    drives = can.Bus(interface="virtual", channel="bench-python-can")
+    sync = can.Message(arbitration_id=0x080, data=b"", is_extended_id=False)
+    tpdos = [can.Message(arbitration_id=0x180 + n, data=bytearray(8), is_extended_id=False) for n in range(1, 6)]
+    rpdos = [can.Message(arbitration_id=0x200 + n, data=bytearray(4), is_extended_id=False) for n in range(1, 6)]
+    samples = []
+    try:
+        for k in range(cycles + 500):
+            for m in tpdos:
+                drives.send(m)
+            c0 = time.thread_time_ns()
+            master.send(sync)
+            for _ in tpdos:
+                master.recv(0.0)
+            for m in rpdos:
+                master.send(m)
+            c1 = time.thread_time_ns()
+            while drives.recv(0.0) is not None:
+                pass
+            if k >= 500:
+                samples.append((c1 - c0) / 1e3)
+    finally:
+        master.shutdown()
+        drives.shutdown()
+    return samples
+
+
+def deadlines(seconds: float, *, inline: bool, paced: bool) -> tuple[int, int, int, float, float]:
+    """Lockstep cycles for ``seconds`` of simulated time: (cycles, TPDOs missed, cycles with a miss, longest
+    SYNC -> last on-time TPDO [s], wall time [s])."""
     robot = load_robot()
-    cfg = load_deploy("exo5_virtual").replace_bus(channel="bench-deadline")
-    emu = build_emulator(cfg, plant(), clock="sync", q0=Q0).start()
-    drv = CanMotorInterface(cfg, clock="lockstep")  # the configured deadline: 0.6 × 2 ms
+    cfg = load_deploy("exo5_virtual").replace_bus(channel=f"bench-deadline-{inline}")
+    emu = build_emulator(cfg, plant(), clock="sync", q0=Q0).start(thread=not inline)
+    bus = emu.master_bus() if inline else None
+    drv = CanMotorInterface(cfg, clock="lockstep", bus=bus)  # the configured deadline: 0.6 × 2 ms
     n = round(seconds * cfg.rate_hz)
     try:
         drv.configure()
         drv.activate()
         drv.stats.missed_tpdos = drv.stats.missed_cycles = 0
         drv.stats.max_wait_s = 0.0
+        gc.collect()
+        gc.freeze()
         t = time.perf_counter()
+        t_next = time.monotonic()
         for k in range(n):
             state = drv.read()
             drv.write(JointCommand(robot.gravity(state.q)))
-            if k % 5000 == 0:
+            if paced:
+                t_next += cfg.period_s
+                time.sleep(max(0.0, t_next - time.monotonic()))
+            if k % 10000 == 0:
                 print(f"    {k}/{n} cycles", file=sys.stderr, flush=True)
         elapsed = time.perf_counter() - t
+        gc.unfreeze()
         return n, drv.stats.missed_tpdos, drv.stats.missed_cycles, drv.stats.max_wait_s, elapsed
     finally:
         drv.shutdown()
+        if bus is not None:
+            bus.shutdown()
         emu.stop()
 
 
@@ -189,10 +237,30 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds at 500 Hz (default 60)")
     ap.add_argument("--cycles", type=int, default=3000, help="cycles for the per-cycle cost (default 3000)")
+    ap.add_argument("--fifo", type=int, default=None, metavar="PRIORITY",
+                    help="run under SCHED_FIFO at this priority (needs an rtprio limit or root)")
+    ap.add_argument("--paced", action="store_true", help="pace the deadline runs at 500 Hz instead of flat out")
+    ap.add_argument("--only", choices=("deadlines",), default=None, help="only the deadline runs")
     args = ap.parse_args()
+    if args.fifo is not None:  # this (main) thread: the control thread, and the emulator when it is pumped
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.fifo))
     # The emulator's thread shares the GIL and the CPU with the control thread here, and the machine may be
     # shared: print the load so that deadline misses can be read against it.
-    print(f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; emulator in the same process)")
+    policy = f"SCHED_FIFO {args.fifo}" if args.fifo is not None else "SCHED_OTHER"
+    print(f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; emulator in the same process; {policy})")
+    if args.only is None:
+        cost(args)
+    for inline in (False, True):
+        n, missed, missed_cycles, max_wait, elapsed = deadlines(args.seconds, inline=inline, paced=args.paced)
+        how = "pumped in the master's sends" if inline else "on its own thread"
+        print(f"deadlines, emulator {how}: {n} cycles ({args.seconds:g} s at 500 Hz, lockstep"
+              f"{', paced' if args.paced else ''}, deadline 1.2 ms): {missed} TPDOs missed in {missed_cycles} "
+              f"cycles; longest SYNC->last on-time TPDO {max_wait * 1e3:.2f} ms; ran in {elapsed:.1f} s "
+              f"(load {os.getloadavg()[0]:.1f})")
+
+
+def cost(args: argparse.Namespace) -> None:
+    """Bring-up time and the per-cycle cost, printed."""
     ups = [bring_up(k) for k in range(5)]
     print(f"bring-up, 5 drives, NMT reset -> OPERATION ENABLED: median {statistics.median(ups) * 1e3:.0f} ms "
           f"(min {min(ups) * 1e3:.0f}, max {max(ups) * 1e3:.0f}; target < 1000 ms)")
@@ -202,12 +270,14 @@ def main() -> None:
           f"{np.percentile(cpu, 99):.0f}), wall median {statistics.median(wall):.0f} µs incl. waiting for the drives")
     print(f"  python-can alone, same frames (1 SYNC + 5 RPDO sent, 5 TPDO received): CPU median {med_raw:.0f} µs")
     print(f"  difference: {med_cpu - med_raw:.0f} µs (target: read+write <= 80 µs median)")
-    alone = driver_alone(args.cycles * 3)
+    print("  (both with the emulator's thread in this process: GIL hand-offs inflate them; without it:)")
+    alone = statistics.median(driver_alone(args.cycles * 3))
+    raw_alone = statistics.median(python_can_alone(args.cycles * 3))
     print(f"  the driver's own Python (read()+write() on a scripted bus, no python-can queues): median "
-          f"{statistics.median(alone):.1f} µs (p99 {np.percentile(alone, 99):.1f})")
-    n, missed, missed_cycles, max_wait, elapsed = deadlines(args.seconds)
-    print(f"deadlines: {n} cycles ({args.seconds:g} s at 500 Hz, lockstep, deadline 1.2 ms): {missed} TPDOs missed "
-          f"in {missed_cycles} cycles; longest SYNC->last TPDO {max_wait * 1e3:.2f} ms; ran in {elapsed:.1f} s")
+          f"{alone:.1f} µs")
+    print(f"  python-can alone, same frames, no other thread: CPU median {raw_alone:.1f} µs")
+    print(f"  their sum, the driver's read()+write() without an emulator thread beside it (estimate): "
+          f"{alone + raw_alone:.0f} µs (target <= 80 µs median)")
 
 
 if __name__ == "__main__":

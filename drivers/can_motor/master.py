@@ -85,6 +85,8 @@ _STALE, _COMM_LOST, _DRIVE_FAULT = int(JointStatus.STALE), int(JointStatus.COMM_
 _NOT_ENABLED, _BRAKE_ENGAGED = int(JointStatus.NOT_ENABLED), int(JointStatus.BRAKE_ENGAGED)
 _LIMIT = int(JointStatus.LIMIT)
 _ENABLE_OPERATION = cia402.Command.ENABLE_OPERATION.word
+_OPERATIONAL = int(NmtState.OPERATIONAL)
+_SW_LIMIT = cia402.SW_INTERNAL_LIMIT
 #: the status flags of a drive that is not OPERATION ENABLED, by its state (None: no valid statusword yet)
 _STATE_FLAGS: dict[State | None, int] = {
     s: _NOT_ENABLED | (_DRIVE_FAULT if s in (State.FAULT, State.FAULT_REACTION_ACTIVE) else 0)
@@ -587,20 +589,22 @@ class CanMotorInterface(JointInterface):
         self._statusword = statuswords
         bus_off = self.bus_monitor.state is BusState.BUS_OFF
         states = self._states
+        enabling, enable_cycles, hb_timeout = self._enabling, self._enable_cycles, self._hb_timeout
+        decode = cia402.decode_statusword
         enabled = 0
         for i, w in enumerate(self._watch):
             f = flags[i]
-            if w.last_heartbeat and not w.lost and now - w.last_heartbeat > self._hb_timeout[i]:
+            if w.last_heartbeat and not w.lost and now - w.last_heartbeat > hb_timeout[i]:
                 w.lost = True
                 node = self.config.drives[i].node_id
                 self.events.append(DriveEvent(now, node, "heartbeat_lost",
                                               f"node {node}: no heartbeat for {self._hb_timeout[i] * 1000:.0f} ms"))
-            if w.lost or bus_off or w.rebooted or w.nmt != NmtState.OPERATIONAL:
+            if w.lost or bus_off or w.rebooted or w.nmt != _OPERATIONAL:
                 f |= _COMM_LOST
             if w.emcy_active:
                 f |= _DRIVE_FAULT
             sw = statuswords[i]
-            state = cia402.decode_statusword(sw)
+            state = decode(sw)
             states[i] = state
             if state is State.OPERATION_ENABLED:
                 enabled += 1
@@ -608,12 +612,12 @@ class CanMotorInterface(JointInterface):
                 f |= _STATE_FLAGS[state]
                 if state is not State.FAULT:
                     self._fault_reset[i] = False
-            if sw & cia402.SW_INTERNAL_LIMIT:
+            if sw & _SW_LIMIT:
                 f |= _LIMIT
-            if self._enabling[i] > self._enable_cycles:
+            if enabling[i] > enable_cycles:
                 f |= _DRIVE_FAULT
-                if self._enabling[i] == self._enable_cycles + 1:
-                    self._enabling[i] += 1
+                if enabling[i] == enable_cycles + 1:
+                    enabling[i] += 1
                     self.events.append(DriveEvent(now, self.config.drives[i].node_id, "enable_failed",
                                                   self._enable_failure(i, self.config.drives[i], state,
                                                                        self.config.timeouts.enable_step)))
