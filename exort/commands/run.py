@@ -17,8 +17,11 @@ the real-time policy ``exort ctl pause|resume|stop|estop|reset|status`` does the
 terminal through an owner-only Unix socket (``--socket``). A latched ESTOP / FAULT waits for a reset
 in real time; under ``--fast`` the run ends once the stop has settled. Every run leaves a record
 directory (``--out``, default ``runs/<session>-<time>``) with ``meta.json``, ``cycles.f64`` (written
-while running; ``exort export`` turns it into CSV), ``events.jsonl`` (the safety event log, fsynced on every fault) and ``summary.json``
-(which includes the event log and, for drills, ``faults_injected``).
+while running; ``exort export`` turns it into CSV), ``events.jsonl`` (the safety event log, fsynced on
+every fault) and ``summary.json`` (which includes the event log and, for drills, ``faults_injected``).
+On the simulator the default deploy config paces the loop (``scheduler.policy: paced``, see
+``exort.scheduler``): the simulated arm advances one period per cycle and pauses while the process is
+stalled; under the ``realtime`` policy the plant follows the wall clock through stalls instead.
 
 On CAN (``--backend can_motor --deploy CONFIG``, real time at the config's SYNC rate) ``--can-log FILE``
 captures the bus (.asc, .blf, .log), the config's CAN e-stop frame is an e-stop input of the supervisor,
