@@ -26,7 +26,6 @@ the public methods here own the checks (like python-can's ``BusABC.recv`` over `
 from __future__ import annotations
 
 import enum
-import math
 from abc import ABC, abstractmethod
 from types import TracebackType
 from typing import ClassVar
@@ -59,10 +58,8 @@ class JointInterface(ABC):
         self.n = len(self.joint_names)
         self.lifecycle = Lifecycle.UNCONFIGURED
         self._torque_off = JointCommand.torque_off(self.n)
-        # write()'s checks, cheap: the one mode compared by identity (an Enum hash is a Python call), and
-        # values · 0, which is NaN exactly when a value is NaN or ±inf
+        # write()'s mode check, cheap: the one mode compared by identity (an Enum hash is a Python call)
         self._fast_mode = CommandMode.TORQUE if CommandMode.TORQUE in self.supported_modes else None
-        self._zero = np.zeros(self.n)
 
     # ---- lifecycle -------------------------------------------------------------------------------
     def configure(self) -> None:
@@ -127,7 +124,7 @@ class JointInterface(ABC):
                 f"{type(self).__name__} does not support {command.mode.value} commands; "
                 f"it supports {sorted(m.value for m in self.supported_modes)}"
             )
-        if not command.brake and not math.isfinite(values.dot(self._zero)):
+        if not command.brake and not np.isfinite(values).all():
             self._write(self._torque_off)
             return WriteStatus.REJECTED_NONFINITE
         return self._write(command)

@@ -23,8 +23,6 @@ returned ``JointCommand`` objects are reused: they are valid until the next call
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from hal.types import FloatArray, JointCommand
@@ -61,7 +59,7 @@ class CommandLimiter:
         self.fold_onset = False  # True in the cycle a joint's fold-back engaged
         self.last = np.zeros(n)  # the last torque written [N·m] (zero after a brake command)
         self._tmp = np.zeros(n)
-        self._zero = np.zeros(n)  # tau · 0 is NaN exactly when some tau_i is NaN or ±inf; also the i²t floor
+        self._zero = np.zeros(n)  # the i²t floor
         self._dt_vec = np.full(n, self.dt)  # dt as a vector: array-array ufuncs are cheaper, same bits
         self.command = JointCommand(np.zeros(n))
         self.brake_command = JointCommand.torque_off(n)
@@ -86,7 +84,7 @@ class CommandLimiter:
 
     def limit(self, tau: FloatArray) -> JointCommand:
         """The command to write for the requested ``tau`` [N·m]: clamped, rate-limited, NaN -> brake."""
-        if not math.isfinite(tau.dot(self._zero)):  # = np.isfinite(tau).all(), 3× cheaper on (n,)
+        if not np.isfinite(tau).all():  # (a dot with zeros is cheaper but warns on inf)
             return self.brake()
         if self._ceiling_moving:
             self._move_ceiling()
