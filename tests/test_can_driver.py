@@ -234,9 +234,12 @@ def test_delayed_tpdos_are_late_and_discarded(robot: RobotModel) -> None:
         # of them a cycle now and then, which is why this is not "never")
         assert sum(bool(s.status[1] & STALE) for s in states[1:]) <= 3
         r.emu.clear(1, "delay_tpdo")
-        time.sleep(period)
-        r.cycle()
-        assert not r.cycle().status[0] & STALE
+        after = []
+        for _ in range(14):
+            time.sleep(period)
+            after.append(r.cycle())
+        # fresh again: from stale in ≥ 12 of 14 cycles to the undisturbed drives' own rate (≤ 3 of 14, above)
+        assert sum(bool(s.status[0] & STALE) for s in after) <= 3
 
 
 def test_bus_off_error_frame_is_comm_lost_on_every_joint(robot: RobotModel) -> None:
