@@ -102,8 +102,12 @@ def rig(robot: RobotModel, cfg: DeployConfig | None = None, *, emulator_clock: E
         configure: bool = True, q0: np.ndarray = Q0) -> Iterator[Rig]:
     cfg = cfg or virtual_config()
     emu = build_emulator(cfg, make_plant(robot), clock=emulator_clock, q0=q0)
-    emu.start()
-    drv = CanMotorInterface(cfg, clock=driver_clock, deadline_s=deadline_s)
+    # lockstep on both sides: the drives answer inside the master's send (no emulator thread for the OS to
+    # schedule after each SYNC, so a stall of this machine cannot make a TPDO miss its deadline)
+    pumped = emulator_clock == "sync" and driver_clock == "lockstep"
+    emu.start(thread=not pumped)
+    bus = emu.master_bus() if pumped else None
+    drv = CanMotorInterface(cfg, clock=driver_clock, deadline_s=deadline_s, bus=bus)
     try:
         if configure:
             drv.configure()
@@ -112,6 +116,8 @@ def rig(robot: RobotModel, cfg: DeployConfig | None = None, *, emulator_clock: E
         yield Rig(cfg, emu, drv, robot)
     finally:
         drv.shutdown()
+        if bus is not None:
+            bus.shutdown()
         emu.stop()
     assert emu.error is None, f"the emulator's thread failed: {emu.error!r}"
 
