@@ -202,6 +202,12 @@ def run_arguments(config: Path, directory: Path, profile: tuple[Path, Path]) -> 
             "--socket", str(sock / "ctl.sock"), "--can-log", str(directory / "bus.log")]
 
 
+#: the operator's reset attempts, and the refusals after which an operator tries again: causes of the reset
+#: cycle itself (a late cycle, late TPDOs), never the fault
+RESET_ATTEMPTS = 3
+TRANSIENT_REFUSALS = ("cause persists: overrun_streak", "cause persists: stale_state")
+
+
 def operate(directory: Path, *, rate_hz: float, inject: Callable[[], None] | None = None,
             timeout_s: float = 60.0) -> dict[str, Any]:
     """The operator's side of a fault session, through ``exort ctl``'s socket, looking once per control
@@ -210,8 +216,9 @@ def operate(directory: Path, *, rate_hz: float, inject: Callable[[], None] | Non
     fault itself has persisted for as many control cycles in a row (counted by the supervisor's cycle
     number) as the stale-state monitor needs to call a state stale (``monitors.stale_cycles`` of the
     shipped safety config, which ``low_rate_profile`` keeps). A reset while the drives still quick-stop,
-    or in a cycle whose TPDOs came late (under the VM's TCG), is refused for that cause, rightly. Returns
-    the reset's reply."""
+    or in a cycle whose TPDOs came late (under the VM's TCG), is refused for that cause, rightly; after such a
+    refusal (a late cycle or a stale state only) the operator waits for a fresh state again and retries, at
+    most ``RESET_ATTEMPTS`` times. Returns the last reset's reply."""
     from exort.config import read_yaml
     from exort.control_socket import send_command
     from hal.errors import ExortError
@@ -237,26 +244,34 @@ def operate(directory: Path, *, rate_hz: float, inject: Callable[[], None] | Non
             time.sleep(period)
         raise AssertionError(f"the session did not reach {state} within {timeout_s:g} s (last: {last})")
 
+    def wait_until_fresh() -> None:
+        persisting: list[str] = []
+        fresh_since: int | None = None
+        while time.monotonic() < deadline:
+            now = status()
+            assert now is not None, "the session ended before the reset"
+            persisting = now["persisting"]
+            if not all(p.startswith("drive_fault") for p in persisting):
+                fresh_since = None
+            elif fresh_since is None:
+                fresh_since = now["cycle"]
+            elif now["cycle"] - fresh_since >= fresh_cycles:
+                return
+            time.sleep(period)
+        raise AssertionError(f"causes other than the drive fault persist: {persisting}")
+
     if inject is not None:
         wait_for("RUNNING")
         inject()
     wait_for("FAULT")
-    persisting: list[str] = []
-    fresh_since: int | None = None
-    while time.monotonic() < deadline:
-        now = status()
-        assert now is not None, "the session ended before the reset"
-        persisting = now["persisting"]
-        if not all(p.startswith("drive_fault") for p in persisting):
-            fresh_since = None
-        elif fresh_since is None:
-            fresh_since = now["cycle"]
-        elif now["cycle"] - fresh_since >= fresh_cycles:
-            break
-        time.sleep(period)
-    else:
-        raise AssertionError(f"causes other than the drive fault persist: {persisting}")
-    return send_command("reset", path, timeout=30.0)  # type: ignore[no-any-return]  # fault reset first
+    for _ in range(RESET_ATTEMPTS):
+        wait_until_fresh()
+        reply: dict[str, Any] = send_command("reset", path, timeout=30.0)  # the driver fault-resets first
+        # a late cycle or late TPDOs in the very cycle the reset is applied (under the VM's TCG) refuse it,
+        # rightly, naming that cause; the operator then tries again once the state is fresh again
+        if reply["ok"] or not reply.get("reason", "").startswith(TRANSIENT_REFUSALS):
+            return reply
+    return reply
 
 
 def session_diagnosis(directory: Path) -> str:
