@@ -134,33 +134,42 @@ def rad_to_counts(q: FloatArray | float, rad_per_count: FloatArray | float,
     return _nearest(np.divide(x, rad_per_count, out=x), INT32_MAX, -INT32_MAX - 1)
 
 
+def _scaled(x: FloatArray | float, factor: FloatArray | float, out: FloatArray | None) -> FloatArray:
+    """x · factor (into ``out`` when given)."""
+    return _result(np.multiply(x, factor, out=_into(out, x, factor)))
+
+
+def _quantised(x: FloatArray | float, factor: FloatArray | float, limit: int, low: int,
+               out: FloatArray | None) -> FloatArray:
+    """x / factor to the nearest integer, saturated at [low, limit] (into ``out`` when given)."""
+    return _nearest(np.divide(x, factor, out=_into(out, x, factor)), limit, low)
+
+
 def cps_to_rad_s(cps: FloatArray | float, rad_per_count: FloatArray | float,
                  out: FloatArray | None = None) -> FloatArray:
     """Counts per second → joint velocity [rad/s]."""
-    return _result(np.multiply(cps, rad_per_count, out=_into(out, cps, rad_per_count)))
+    return _scaled(cps, rad_per_count, out)
 
 
 def rad_s_to_cps(dq: FloatArray | float, rad_per_count: FloatArray | float,
                  out: FloatArray | None = None) -> FloatArray:
     """Joint velocity [rad/s] → counts per second (nearest, clipped to INTEGER32)."""
-    x = np.divide(dq, rad_per_count, out=_into(out, dq, rad_per_count))
-    return _nearest(x, INT32_MAX, -INT32_MAX - 1)
+    return _quantised(dq, rad_per_count, INT32_MAX, -INT32_MAX - 1, out)
 
 
 def permille_to_nm(permille: FloatArray | float, nm_per_permille: FloatArray | float,
                    out: FloatArray | None = None) -> FloatArray:
     """Torque in ‰ of rated motor torque → joint torque [N·m]."""
-    return _result(np.multiply(permille, nm_per_permille, out=_into(out, permille, nm_per_permille)))
+    return _scaled(permille, nm_per_permille, out)
 
 
 def nm_to_permille(tau: FloatArray | float, nm_per_permille: FloatArray | float,
                    out: FloatArray | None = None) -> FloatArray:
     """Joint torque [N·m] → ‰ of rated motor torque (nearest, saturated at ±32767)."""
-    x = np.divide(tau, nm_per_permille, out=_into(out, tau, nm_per_permille))
-    return _nearest(x, INT16_MAX, -INT16_MAX)
+    return _quantised(tau, nm_per_permille, INT16_MAX, -INT16_MAX, out)
 
 
 def permille_to_amps(permille: FloatArray | float, amps_per_permille: FloatArray | float,
                      out: FloatArray | None = None) -> FloatArray:
     """Current in ‰ of rated current → motor current [A]."""
-    return _result(np.multiply(permille, amps_per_permille, out=_into(out, permille, amps_per_permille)))
+    return _scaled(permille, amps_per_permille, out)
