@@ -73,6 +73,7 @@ from safety.verdict import Action, Supervisor, Verdict
 #: the members in code order (ACTIONS, WRITE_STATUSES): ``tuple.index`` finds a member by identity in C, where a
 #: dict keyed by members would call Enum.__hash__ (Python) every cycle
 _ACTION_ORDER = tuple(sorted(Action, key=lambda a: ACTIONS.index(a.value)))
+_CONTROL_CODE = float(ACTIONS.index(Action.CONTROL.value))  # the action channel's value in CONTROL cycles
 #: the scalar channels of loop_layout before the phase times, in order
 _SCALARS = ("cycle", "t", "stamp", "run_state", "action", "write_status", "exercise", "repetition", "segment",
             "overruns", "lateness")
@@ -508,7 +509,7 @@ class ControlLoop:
         while begin < end:  # at most two contiguous pieces (the ring wraps)
             start = begin % cap
             rows = ring.buffer[start: start + min(end - begin, cap - start)]
-            self._totals.add(rows[:, action] == 0.0, rows[:, q] - rows[:, q_d], rows[:, tau])
+            self._totals.add(rows[:, action] == _CONTROL_CODE, rows[:, q] - rows[:, q_d], rows[:, tau])
             begin += rows.shape[0]
         self._folded = end
 
