@@ -62,7 +62,7 @@ from exort.controllers.base import Controller
 from exort.model import RobotModel
 from exort.resume import CatchUp
 from exort.scheduler import Scheduler
-from exort.telemetry.ring import ACTIONS, PHASES, RUN_STATES, WRITE_STATUSES, Ring, loop_layout, run_state_code
+from exort.telemetry.ring import ACTIONS, PHASES, RUN_STATE_CODES, WRITE_STATUSES, Ring, loop_layout
 from exort.trajectory.reference import Reference, ReferenceSource
 from hal.interface import JointInterface, Lifecycle
 from hal.types import FloatArray, JointCommand, JointState, WriteStatus
@@ -81,7 +81,7 @@ _SCALARS = ("cycle", "t", "stamp", "run_state", "action", "write_status", "exerc
 _JOINT_BLOCK = ("q", "dq", "ddq", "q_d", "dq_d", "ddq_d", "dddq_d", "e", "de", "tau_ctrl", "tau", "tau_limit",
                 "tau_meas", "status")
 _WRITE_ORDER = tuple(sorted(WriteStatus, key=lambda w: WRITE_STATUSES.index(w.value)))
-_RUN_STATE_CODE = {name: run_state_code(name) for name in RUN_STATES}.get  # run_state_code without the call
+_RUN_STATE_CODE = RUN_STATE_CODES.get  # ring.run_state_code without its Python call
 #: cycles between two folds of the telemetry rows into the run totals (ControlLoop._fold)
 FOLD_ROWS = 256
 

@@ -51,7 +51,7 @@ PHASES: tuple[str, ...] = ("read", "safety", "reference", "control", "write", "t
 RUN_STATES: tuple[str, ...] = (
     "IDLE", "ARMING", "HOLD", "RUNNING", "PAUSED", "STOPPING", "SAFE_OFF", "ESTOP", "FAULT",
 )
-_RUN_STATE_CODES = {name: float(i) for i, name in enumerate(RUN_STATES)}
+RUN_STATE_CODES: dict[str, float] = {name: float(i) for i, name in enumerate(RUN_STATES)}
 
 #: Codes of the supervisor's action (the ``action`` channel), in ``safety.Action`` order.
 ACTIONS: tuple[str, ...] = ("control", "stop", "torque_off")
@@ -62,7 +62,7 @@ WRITE_STATUSES: tuple[str, ...] = ("ok", "rejected_nonfinite", "driver_error")
 
 def run_state_code(name: str) -> float:
     """The code of a run state name (``RUN_STATES`` index), -1.0 when unknown. Real-time safe."""
-    return _RUN_STATE_CODES.get(name, -1.0)
+    return RUN_STATE_CODES.get(name, -1.0)
 
 
 @dataclass(frozen=True, slots=True)
