@@ -3,9 +3,12 @@
 Prints:
 1. bring-up: NMT reset → OPERATION ENABLED for 5 drives (configure + activate), median of 5;
 2. per-cycle cost of the driver's read() + write() on the control thread, as thread CPU time (so the wait
-   for the emulator's TPDOs is not counted), beside python-can's own cost for the same frames (1 SYNC +
-   5 RPDOs sent, 5 TPDOs received) measured in the same run, and the driver's own Python alone: read() +
-   write() on a scripted bus that answers each SYNC with 5 prepared TPDOs and drops what is sent;
+   for the drives' TPDOs is not counted), beside python-can's own cost for the same frames (1 SYNC +
+   5 RPDOs sent, 5 TPDOs received) measured in the same run: first with the emulator's thread in the
+   process (GIL hand-offs inflate both), then with no other thread (the target's figure): the 5 TPDOs
+   queued beforehand by a peer bus, as drives on their own hardware would have them queued; and the
+   driver's own Python alone: read() + write() on a scripted bus that answers each SYNC with 5 prepared
+   TPDOs and drops what is sent;
 3. missed TPDO deadlines over N seconds of simulated time at 500 Hz (emulator on the SYNC clock,
    driver deadline as configured: 0.6 × 2 ms, judged by the frames' bus stamps), twice: with the emulator's
    thread (every cycle waits for the OS to schedule it after the SYNC) and with the emulator pumped inside
@@ -41,6 +44,8 @@ from exort.plant import make_plant
 from hal.types import JointCommand
 
 Q0 = np.array([0.3, 0.3, 0.0, 1.0, 0.0])
+#: how far ahead [s] the peer bus stamps the TPDOs it queues before a cycle (driver_alone)
+_AHEAD = 0.02
 
 
 def plant() -> Plant:
@@ -76,15 +81,28 @@ class _CyclicOnly(CanMotorInterface):
         return None
 
 
-def driver_alone(cycles: int) -> list[float]:
-    """read() + write() wall time [µs] of a configured, active driver on a ScriptedBus whose TPDOs report
-    OPERATION ENABLED (the cyclic steady state)."""
+def driver_alone(cycles: int, *, virtual: bool) -> list[float]:
+    """read() + write() thread CPU [µs] of a configured, active driver whose drives report OPERATION ENABLED
+    (the cyclic steady state), with no other thread in the process.
+
+    ``virtual=False``: on a ScriptedBus (the driver's own Python, no python-can queues).
+    ``virtual=True``: on python-can's ``virtual`` bus, with a peer bus that queues the 5 TPDOs before each
+    cycle (untimed), stamped ``_AHEAD`` s ahead so that they fall inside the window the SYNC opens: the
+    driver's whole read() + write(), python-can's queues included. A cycle in which the machine stalled
+    longer than ``_AHEAD`` between the peer's send and the SYNC finds its TPDOs stale; it is not counted.
+    """
     robot = load_robot()
     cfg = load_deploy("exo5_virtual")
     # statusword 0x0237 (OPERATION ENABLED), position 4096, torque 16 per drive
     replies = [can.Message(arbitration_id=0x180 + d.node_id, data=bytearray(b"\x37\x02\x00\x10\x00\x00\x10\x00"),
                            is_extended_id=False) for d in cfg.drives]
-    bus = ScriptedBus(replies)
+    peer: can.BusABC | None = None
+    bus: can.BusABC
+    if virtual:
+        bus = can.Bus(interface="virtual", channel="bench-driver-virtual")
+        peer = can.Bus(interface="virtual", channel="bench-driver-virtual", preserve_timestamps=True)
+    else:
+        bus = ScriptedBus(replies)
     drv = _CyclicOnly(cfg, clock="lockstep", bus=bus, deadline_s=0.05)
     drv.configure()
     drv.activate()
@@ -94,14 +112,28 @@ def driver_alone(cycles: int) -> list[float]:
     samples = []
     try:
         for k in range(cycles + 500):
-            t0 = time.perf_counter_ns()
+            if peer is not None:
+                ahead = time.time() + _AHEAD
+                for m in replies:
+                    m.timestamp = ahead
+                    peer.send(m)
+            missed = drv.stats.missed_cycles
+            t0 = time.thread_time_ns()
             drv.read()
             drv.write(command)
-            if k >= 500:
-                samples.append((time.perf_counter_ns() - t0) / 1e3)
+            t1 = time.thread_time_ns()
+            if peer is not None:
+                while peer.recv(0.0) is not None:
+                    pass
+            if k >= 500 and drv.stats.missed_cycles == missed:
+                samples.append((t1 - t0) / 1e3)
         assert set(drv.drive_states().values()) == {"OPERATION ENABLED"}, drv.drive_states()
+        assert len(samples) > cycles // 2, f"only {len(samples)} of {cycles} cycles had their TPDOs on time"
     finally:
         drv.shutdown()
+        bus.shutdown()  # the driver leaves a bus it was given to its owner
+        if peer is not None:
+            peer.shutdown()
     return samples
 
 
@@ -269,16 +301,15 @@ def cost(args: argparse.Namespace) -> None:
     print(f"per cycle, 5 drives: driver read()+write() CPU median {med_cpu:.0f} µs (p99 "
           f"{np.percentile(cpu, 99):.0f}), wall median {statistics.median(wall):.0f} µs incl. waiting for the drives")
     print(f"  python-can alone, same frames (1 SYNC + 5 RPDO sent, 5 TPDO received): CPU median {med_raw:.0f} µs")
-    print(f"  difference: {med_cpu - med_raw:.0f} µs (target: read+write <= 80 µs median)")
     print("  (both with the emulator's thread in this process: GIL hand-offs inflate them; without it:)")
-    alone = statistics.median(driver_alone(args.cycles * 3))
+    alone = statistics.median(driver_alone(args.cycles * 3, virtual=False))
+    whole = statistics.median(driver_alone(args.cycles * 3, virtual=True))
     raw_alone = statistics.median(python_can_alone(args.cycles * 3))
-    print(f"  the driver's own Python (read()+write() on a scripted bus, no python-can queues): median "
+    print(f"  the driver's read()+write() on the virtual bus, TPDOs queued by a peer bus beforehand: CPU median "
+          f"{whole:.1f} µs (target <= 80 µs median)")
+    print(f"    python-can alone, same frames, same bus, no other thread: CPU median {raw_alone:.1f} µs")
+    print(f"    the driver's own Python (read()+write() on a scripted bus, no python-can queues): CPU median "
           f"{alone:.1f} µs")
-    print(f"  python-can alone, same frames, no other thread: CPU median {raw_alone:.1f} µs")
-    print(f"  their sum, the driver's read()+write() without an emulator thread beside it (estimate): "
-          f"{alone + raw_alone:.0f} µs (target <= 80 µs median)")
-
 
 if __name__ == "__main__":
     main()
