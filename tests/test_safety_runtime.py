@@ -4,11 +4,13 @@ session smoothly, a stop request (Ctrl-C / SIGTERM) is a category-2 stop and the
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -61,22 +63,42 @@ def test_stop_request_is_a_category2_stop_then_exit() -> None:
     assert (stop_cycle - asked[0]) * PERIOD <= 0.3 + 0.01  # at rest within the stop time
 
 
-def test_sigterm_stops_and_exits_cleanly(tmp_path: Path) -> None:
+def _sigterm_run(tmp_path: Path, rerun: list[str], *, group: bool) -> dict[str, Any]:
+    """Start ``exort run --fast`` in its own session, SIGTERM it (only it, or its whole process group as
+    systemd's stop and `timeout` do) once it runs, and return its summary after checking the clean exit."""
     summary = tmp_path / "s.json"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "exort", "run", "--fast", "--quiet", "--rerun", "off", "--hold", "0.2",
+        [sys.executable, "-m", "exort", "run", "--fast", "--quiet", "--rerun", *rerun, "--hold", "0.2",
          "--json", str(summary), "--out", str(tmp_path / "rec")],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )
     deadline = time.monotonic() + 60
     while not (tmp_path / "rec" / "events.jsonl").exists() and time.monotonic() < deadline:
         time.sleep(0.1)
     time.sleep(1.0)
-    proc.send_signal(signal.SIGTERM)
+    if group:
+        os.killpg(proc.pid, signal.SIGTERM)
+    else:
+        proc.send_signal(signal.SIGTERM)
     _out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
-    s = json.loads(summary.read_text())
+    s: dict[str, Any] = json.loads(summary.read_text())
     assert s["outcome"] == "stopped: operator stop (SIGTERM)"
-    assert s["safety"]["final_state"] == "SAFE_OFF"
+    assert s["safety"]["final_state"] == "SAFE_OFF", s["safety"]
     kinds = [(e["event"], e["after"]) for e in s["safety"]["events"] if e["kind"] == "transition"]
     assert ("stop", "STOPPING") in kinds and ("stopped", "HOLD") in kinds
+    assert not [e for e in s["safety"]["events"] if e["kind"] == "fault"]
+    return s
+
+
+def test_sigterm_stops_and_exits_cleanly(tmp_path: Path) -> None:
+    _sigterm_run(tmp_path, ["off"], group=False)
+
+
+def test_sigterm_to_the_process_group_spares_the_telemetry_writer(tmp_path: Path) -> None:
+    """The Rerun writer process is in the run's process group: a group SIGTERM must not kill it first (it
+    would be a background-thread fault and a cut recording); the run stops, then closes it."""
+    s = _sigterm_run(tmp_path, ["save", str(tmp_path / "t.rrd")], group=True)
+    rerun = s["telemetry"]["rerun"]
+    assert "error" not in rerun and rerun["dropped"] == 0, rerun
+    assert rerun["rows"] == s["telemetry_rows"]  # every row the loop pushed reached the recording

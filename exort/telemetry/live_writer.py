@@ -67,9 +67,11 @@ class LiveSpec:
 def _child_main(conn: multiprocessing.connection.Connection, spec: LiveSpec) -> None:
     """The writer process: open the sinks, then log every block until "close"."""
     try:
-        # Ctrl-C reaches the whole process group; the parent turns it into a controlled stop and then
-        # closes this process: it must not die first. A dead parent shows as EOF on the pipe.
+        # Ctrl-C reaches the whole process group, and so does a SIGTERM sent to the group (systemd's stop,
+        # `timeout`, `kill -TERM -PGID`); the parent turns either into a controlled stop and then closes
+        # this process (or kills it: SIGKILL): it must not die first. A dead parent shows as EOF on the pipe.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         os.nice(WRITER_NICE)
         from exort.telemetry.blueprint import default_blueprint
         from exort.telemetry.entities import plan_groups
