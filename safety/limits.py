@@ -98,7 +98,7 @@ class JointLimits:
 class Check(enum.Enum):
     """Which comparison a violation is about: the unit and a likely cause, for the message."""
 
-    ROM = ("position", "rad", "the range of motion", "the patient moved or was pushed past their range, or the "
+    ROM = ("position", "rad", "the range of motion (with its soft margin)", "the patient moved or was pushed past their range, or the "
            "controller overshot")
     HARD_LIMIT = ("position", "rad", "the mechanical limit", "encoder or homing error, or a runaway")
     OVERSPEED = ("velocity", "rad/s", "the velocity limit", "runaway controller, unstable gains or an external "
@@ -119,10 +119,17 @@ class Check(enum.Enum):
 
 
 def violation_message(check: Check, joint: str, value: float, limit: float) -> str:
-    """One line naming the joint, the value, the limit and a likely cause. Allocates: not in the cycle."""
+    """One line naming the joint, the value, the limit and a likely cause. Allocates: not in the cycle.
+
+    The value and the limit get 4 significant digits, or as many more as it takes to tell them apart (a
+    monitor trips on the first sample past its limit, often within 0.01 % of it).
+    """
+    digits = 4
+    while digits < 12 and f"{value:.{digits}g}" == f"{limit:.{digits}g}" and value != limit:
+        digits += 1
     return (
-        f"{joint}: {check.quantity} {value:.4g} {check.unit} is beyond {check.limit_name} "
-        f"{limit:.4g} {check.unit}; likely cause: {check.cause}"
+        f"{joint}: {check.quantity} {value:.{digits}g} {check.unit} is beyond {check.limit_name} "
+        f"{limit:.{digits}g} {check.unit}; likely cause: {check.cause}"
     )
 
 

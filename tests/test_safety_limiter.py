@@ -107,3 +107,10 @@ def test_joint_limits_are_validated_with_the_joint_named() -> None:
 def test_violation_message_names_joint_value_limit_and_cause() -> None:
     msg = violation_message(Check.ROM, "shoulder_flexion", 1.7321, 1.65)
     assert "shoulder_flexion" in msg and "1.732" in msg and "1.65" in msg and "likely cause" in msg
+
+
+def test_violation_message_tells_a_value_just_past_its_limit_from_the_limit() -> None:
+    """A monitor trips on the first sample past the limit: the two numbers must not print the same."""
+    msg = violation_message(Check.ROM, "elbow_flexion", 2.31903, 2.31881)
+    assert "position 2.319 rad" in msg and "2.3188 rad" in msg, msg
+    assert "1.5 rad" in violation_message(Check.ROM, "elbow_flexion", 1.5, 1.5)  # equal: no extra digits
