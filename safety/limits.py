@@ -98,8 +98,8 @@ class JointLimits:
 class Check(enum.Enum):
     """Which comparison a violation is about: the unit and a likely cause, for the message."""
 
-    ROM = ("position", "rad", "the range of motion (with its soft margin)", "the patient moved or was pushed past their range, or the "
-           "controller overshot")
+    ROM = ("position", "rad", "the range of motion (with its soft margin)", "the patient moved or was pushed "
+           "past their range, or the controller overshot")
     HARD_LIMIT = ("position", "rad", "the mechanical limit", "encoder or homing error, or a runaway")
     OVERSPEED = ("velocity", "rad/s", "the velocity limit", "runaway controller, unstable gains or an external "
                  "impact")
