@@ -8,6 +8,7 @@ Start-up only; never called from the control cycle.
 from __future__ import annotations
 
 import difflib
+import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
@@ -22,13 +23,60 @@ T = TypeVar("T")
 _MISSING: Any = object()
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2 core-schema scalars and duplicate keys refused.
+
+    YAML 1.1 (PyYAML's default) reads ``gear_ratio: 100:1`` as the base-60 integer 6001, ``yes``/``on`` as
+    true and ``1e9`` as a string; here only ``true``/``false`` are booleans, integers are decimal, ``0x``
+    or ``0o``, ``1e9`` is a float, and anything else (``100:1``) stays a string for the loaders to refuse.
+    A key given twice in one mapping is an error (YAML 1.1 keeps the last one silently).
+    """
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        first: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                line = first.setdefault(key, key_node.start_mark.line)
+            except TypeError:  # an unhashable key: the base class reports it
+                continue
+            if line != key_node.start_mark.line:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (first given on line {line + 1})", key_node.start_mark)
+        return super().construct_mapping(node, deep=deep)
+
+    def construct_core_int(self, node: yaml.ScalarNode) -> int:
+        text = str(self.construct_scalar(node))
+        sign, digits = (-1, text[1:]) if text[0] == "-" else (1, text.lstrip("+"))
+        if digits[:2] in ("0x", "0o"):
+            return sign * int(digits[2:], 16 if digits[1] == "x" else 8)
+        return sign * int(digits, 10)
+
+
+_CORE_TAGS = {"tag:yaml.org,2002:bool", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float"}
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in resolvers if tag not in _CORE_TAGS]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF"))
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:int", re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$"), list("-+0123456789"))
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
+    list("-+.0123456789"))
+_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_core_int)
+
+
 def read_yaml(path: str | Path) -> dict[str, Any]:
-    """Parse a YAML mapping from ``path``; a missing file, bad YAML or a non-mapping is a ConfigError."""
+    """Parse a YAML mapping from ``path`` (YAML 1.2 core scalars, duplicate keys refused: ``_Loader``); a
+    missing file, bad YAML or a non-mapping is a ConfigError."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError("no such file", file=str(p))
     try:
-        data = yaml.safe_load(p.read_text())
+        data = yaml.load(p.read_text(), Loader=_Loader)  # a SafeLoader subclass
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else "YAML"
@@ -88,9 +136,18 @@ class Section:
         v = self.take(name, float, default)
         if v is None:
             return None
-        if not (lo <= v <= hi) or not np.isfinite(v):
+        if not np.isfinite(v):
+            raise self.error(name, f"value {v} is not finite")
+        if not (lo <= v <= hi):
             raise self.error(name, f"value {v} is outside [{lo}, {hi}]")
         return float(v)
+
+    def integer(self, name: str, default: Any = _MISSING, *, lo: int, hi: int) -> int:
+        """An integer in [lo, hi]; a fraction (``2.5``) is refused, never truncated."""
+        v = self.take(name, int, default)
+        if not (lo <= v <= hi):
+            raise self.error(name, f"value {v} is outside [{lo}, {hi}]")
+        return int(v)
 
     def vector(self, name: str, n: int, default: Any = _MISSING) -> Any:
         """A float vector of length n; a scalar is broadcast to all n entries. An absent key gives the
@@ -98,12 +155,17 @@ class Section:
         v = self.take(name, (list, float), default)
         if v is default and default is not _MISSING:
             return None if v is None else np.asarray(v, dtype=float)
-        arr = np.full(n, v, dtype=float) if isinstance(v, float) else np.asarray(v, dtype=float)
-        if arr.shape != (n,):
-            raise self.error(name, f"expected {n} numbers, got {len(v)}")
-        if not np.isfinite(arr).all():
-            raise self.error(name, "values must be finite")
-        return arr
+        if isinstance(v, float):
+            v = [v] * n
+        elif len(v) != n:
+            raise self.error(name, f"expected {n} numbers (or one for all), got {len(v)}")
+        for i, x in enumerate(v):
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                got = "null" if x is None else f"{type(x).__name__} {x!r}"
+                raise self.error(f"{name}[{i}]", f"expected a number, got {got}")
+            if not np.isfinite(x):
+                raise self.error(f"{name}[{i}]", f"value {x} is not finite")
+        return np.asarray(v, dtype=float)
 
     def section(self, name: str, default: Any = _MISSING) -> Section:
         """A nested mapping as its own Section."""

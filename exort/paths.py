@@ -12,9 +12,12 @@ DEFAULT_ROBOT = CONFIG_DIR / "robot" / "exo5.yaml"
 
 
 def resolve(path: str | Path, kind: str, suffix: str = ".yaml") -> Path:
-    """A config path: as given if it exists, else ``configs/<kind>/<path><suffix>`` (so names work)."""
+    """A config path: as given if it exists; else, for a bare name (``elbow_forearm`` or
+    ``elbow_forearm.yaml``, no directory), ``configs/<kind>/<name><suffix>`` when that exists. A path with
+    a directory that does not exist is returned as given (for the caller's "no such file"): never a
+    shipped file that happens to have the same name."""
     p = Path(path)
-    if p.exists():
+    if p.exists() or p.parent != Path("."):
         return p
     candidate = CONFIG_DIR / kind / (p.name if p.suffix else p.name + suffix)
     return candidate if candidate.exists() else p

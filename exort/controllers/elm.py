@@ -68,7 +68,7 @@ class ElmConfig:
     def from_section(cls, sec: Section, n: int) -> ElmConfig:
         """Read the ``elm:`` mapping of a controller YAML."""
         cfg = cls(
-            neurons=int(sec.number("neurons", 10.0, lo=1, hi=1000)),
+            neurons=sec.integer("neurons", 10, lo=1, hi=1000),
             seed=int(sec.number("seed", 0.0, lo=0)),
             eta=sec.number("eta", lo=0.0),
             dead_zone=sec.number("dead_zone", 0.0, lo=0.0),

@@ -1,0 +1,63 @@
+"""The YAML reader and ``Section``: YAML 1.2 core scalars, duplicate keys, element-wise number checks,
+integers never truncated, and shipped-name fallback only for bare names."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from exort.config import Section, read_yaml
+from exort.paths import CONFIG_DIR, resolve
+from hal.errors import ConfigError
+
+
+def load(tmp_path: Path, text: str) -> Section:
+    f = tmp_path / "x.yaml"
+    f.write_text(text)
+    return Section(read_yaml(f), str(f))
+
+
+def test_yaml_1_1_surprises_are_gone(tmp_path: Path) -> None:
+    """PyYAML's YAML 1.1 reads 100:1 as 6001, yes as true and 1e9 as a string."""
+    sec = load(tmp_path, "ratio: 100:1\nflag: yes\nbig: 1e9\nhex: 0x181\nleading: 010\non: true\n")
+    assert sec.data == {"ratio": "100:1", "flag": "yes", "big": 1e9, "hex": 0x181, "leading": 10, "on": True}
+    with pytest.raises(ConfigError, match=r"x\.yaml: ratio: expected a number, got str '100:1'"):
+        sec.number("ratio")
+
+
+def test_a_duplicate_key_is_refused_with_both_lines(tmp_path: Path) -> None:
+    text = "name: s\nexercises:\n  - repetitions: 3\n    kind: cyclic\n    repetitions: 5\n"
+    with pytest.raises(ConfigError, match=r"x\.yaml: line 5: duplicate key 'repetitions' \(first given on line 3\)"):
+        load(tmp_path, text)
+
+
+def test_vector_names_the_element_at_fault(tmp_path: Path) -> None:
+    sec = load(tmp_path, "p:\n  k1: [1.0, 2, big, 4, 5]\n  k2: [1, null, 3, 4, 5]\n  k3: [1, 2, .nan, 4, 5]\n"
+                         "  k4: [1, 2, 3]\n  k5: [1, true, 3, 4, 5]\n  k6: 2.5\n").section("p")
+    cases = {"k1": r"p\.k1\[2\]: expected a number, got str 'big'", "k2": r"p\.k2\[1\]: expected a number, got null",
+             "k3": r"p\.k3\[2\]: value nan is not finite", "k4": r"p\.k4: expected 5 numbers \(or one for all\), got 3",
+             "k5": r"p\.k5\[1\]: expected a number, got bool True"}
+    for key, message in cases.items():
+        with pytest.raises(ConfigError, match=message):
+            sec.vector(key, 5)
+    assert sec.vector("k6", 5).tolist() == [2.5] * 5  # one number is broadcast
+
+
+def test_integer_refuses_fractions_and_number_refuses_nan(tmp_path: Path) -> None:
+    sec = load(tmp_path, "a: 2.5\nb: 7\nc: .nan\n")
+    with pytest.raises(ConfigError, match=r"a: expected an integer, got float 2\.5"):
+        sec.integer("a", lo=1, hi=10)
+    assert sec.integer("b", lo=1, hi=10) == 7
+    with pytest.raises(ConfigError, match=r"b: value 7 is outside \[1, 5\]"):
+        sec.integer("b", lo=1, hi=5)
+    with pytest.raises(ConfigError, match=r"c: value nan is not finite"):
+        sec.number("c")
+
+
+def test_a_missing_path_never_falls_back_to_a_shipped_file(tmp_path: Path) -> None:
+    shipped = CONFIG_DIR / "sessions" / "elbow_forearm.yaml"
+    assert resolve("elbow_forearm", "sessions") == shipped  # a bare name finds the shipped config
+    assert resolve("elbow_forearm.yaml", "sessions") == shipped
+    missing = tmp_path / "nope" / "elbow_forearm.yaml"
+    assert resolve(missing, "sessions") == missing  # a path is taken as given, even when it does not exist
