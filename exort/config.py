@@ -149,16 +149,17 @@ class Section:
             raise self.error(name, f"value {v} is outside [{lo}, {hi}]")
         return int(v)
 
-    def vector(self, name: str, n: int, default: Any = _MISSING) -> Any:
-        """A float vector of length n; a scalar is broadcast to all n entries. An absent key gives the
-        default as an array, or None when the default is None."""
-        v = self.take(name, (list, float), default)
+    def vector(self, name: str, n: int, default: Any = _MISSING, *, broadcast: bool = True) -> Any:
+        """A float vector of length n; a scalar is broadcast to all n entries (unless ``broadcast`` is
+        False: a pair such as [lower, upper]). An absent key gives the default as an array, or None when
+        the default is None."""
+        v = self.take(name, (list, float) if broadcast else list, default)
         if v is default and default is not _MISSING:
             return None if v is None else np.asarray(v, dtype=float)
         if isinstance(v, float):
             v = [v] * n
         elif len(v) != n:
-            raise self.error(name, f"expected {n} numbers (or one for all), got {len(v)}")
+            raise self.error(name, f"expected {n} numbers{' (or one for all)' if broadcast else ''}, got {len(v)}")
         for i, x in enumerate(v):
             if isinstance(x, bool) or not isinstance(x, (int, float)):
                 got = "null" if x is None else f"{type(x).__name__} {x!r}"
@@ -189,9 +190,10 @@ class Section:
         """Refuse any key that was not taken (typos, stale keys)."""
         unknown = [k for k in self.data if k not in self._taken]
         if unknown:
-            k = unknown[0]
-            close = difflib.get_close_matches(str(k), [str(t) for t in self._taken], n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            k = str(unknown[0])
+            taken = sorted(str(t) for t in self._taken)
+            close = difflib.get_close_matches(k, taken, n=1) or [t for t in taken if k in t]  # elbow: elbow_flexion
+            hint = f" (did you mean {close[0]!r}?)" if len(close) == 1 else ""
             raise self.error(str(k), f"unknown key{hint}")
 
 

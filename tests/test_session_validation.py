@@ -179,6 +179,15 @@ def test_patient_velocity_above_the_actuator_and_missing_joints_are_refused(tmp_
     assert "speed_scale: value 1.5 is outside [0.0, 1.0]" in patient_refused(tmp_path, data)
 
 
+def test_a_misnamed_rest_joint_and_a_range_that_is_not_a_pair_are_named(tmp_path: Path) -> None:
+    data = patient_data()
+    data["rest"]["elbow"] = data["rest"].pop("elbow_flexion")
+    assert "rest.elbow: unknown key (did you mean 'elbow_flexion'?)" in patient_refused(tmp_path, data)
+    data = patient_data()
+    data["joints"]["elbow_flexion"]["range"] = 130
+    assert "joints.elbow_flexion.range: expected a list, got int 130" in patient_refused(tmp_path, data)
+
+
 def test_a_session_valid_for_one_patient_is_refused_for_a_stiffer_one(tmp_path: Path) -> None:
     data = patient_data()
     data["joints"]["elbow_flexion"]["range"] = [10, 80]  # elbow contracture

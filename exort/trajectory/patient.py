@@ -51,11 +51,11 @@ def read_posture(
         value = p.number(j, None)  # every joint name is taken, so a typo gets a suggestion
         if value is not None:
             out[i] = value * scale
+    p.done()  # an unknown name (a typo) first, with its suggestion
     if base is None:
         missing = [j for i, j in enumerate(joint_names) if not np.isfinite(out[i])]
         if missing:
             raise sec.error(name, f"missing joint(s) {', '.join(missing)}; every joint needs a value here")
-    p.done()
     return out
 
 
@@ -119,7 +119,7 @@ def load_patient(path: str | Path, robot: RobotModel) -> PatientProfile:
         if not joints.has(jname):
             continue
         j = joints.section(jname)
-        r = j.vector("range", 2) * scale
+        r = j.vector("range", 2, broadcast=False) * scale  # [lower, upper]
         mech = robot.position_limits[i]
         if not r[0] < r[1]:
             raise j.error("range", f"lower {r[0] / scale:g} is not below upper {r[1] / scale:g} {unit}")
