@@ -158,7 +158,10 @@ def read_record(path: str | Path) -> tuple[list[str], FloatArray]:
     path = Path(path)
     directory = path if path.is_dir() else path.parent
     table = directory / TABLE
-    meta = json.loads((directory / META).read_text())
+    try:
+        meta = json.loads((directory / META).read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{directory / META} is not valid JSON ({exc})") from None
     labels = meta.get("columns")
     if not isinstance(labels, list) or not labels:
         raise ValueError(f"{directory / META} has no 'columns' list")

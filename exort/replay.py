@@ -125,7 +125,7 @@ def load_session(folder: str | Path) -> SessionRecord:
     try:
         labels, rows = read_record(folder)
     except (OSError, ValueError) as exc:
-        raise ConfigError(f"cannot read the session record: {exc}", file=str(table)) from None
+        raise ConfigError(f"cannot read the session record: {exc}", file=str(folder)) from None
     layout = layout_from_labels(labels)
     summary = {**_json(folder / META), **_json(folder / SUMMARY)}
     events: list[Event] = []
