@@ -160,7 +160,7 @@ def load_robot(path: str | Path = DEFAULT_ROBOT) -> RobotModel:
     def col(name: str, lo: float = 0.0) -> FloatArray:
         return np.array([j.number(name, lo=lo) for j in joints])
 
-    pos = np.array([j.vector("position_limits", 2) for j in joints])
+    pos = np.array([j.vector("position_limits", 2, broadcast=False) for j in joints])
     arrays = {
         "velocity_limit": col("velocity_limit"),
         "torque_peak": col("torque_peak"),
