@@ -3,12 +3,14 @@
 Every key goes through ``exort.config.Section``: a typo, a wrong type or a bad value is one line naming
 the file and the key. ``drive_defaults`` holds keys that every entry of ``drives`` may override. The
 loader also checks what the driver cannot: unique node ids, heartbeat timeouts longer than the
-heartbeat periods, one operating mode for all drives, PDO layouts that fit a frame, and (unless told
-not to) that the bus load fits the configured share. Start-up only.
+heartbeat periods, one operating mode for all drives, PDO layouts that fit a frame, max torques within
+the robot's peak torques, and (unless told not to) that the bus load fits the configured share.
+``sim_plant_options`` reads the simulator's ``plant`` section (``configs/deploy/sim.yaml``). Start-up only.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +29,7 @@ from drivers.can_motor.config import (
 from drivers.can_motor.objects import OperatingMode
 from drivers.can_motor.units import JointScaling
 from exort.config import Section, read_yaml
-from exort.paths import resolve
+from exort.paths import ROOT, resolve
 from hal.errors import ConfigError
 
 BITRATES = (125_000, 250_000, 500_000, 800_000, 1_000_000)
@@ -36,16 +38,22 @@ INTERFACES = ("socketcan", "virtual", "pcan", "kvaser", "slcan", "ixxat", "vecto
 
 
 def load_deploy(path: str | Path, *, enforce_bus_load: bool = True,
-                joint_names: list[str] | None = None) -> DeployConfig:
+                joint_names: list[str] | None = None, robot: Any = None) -> DeployConfig:
     """Load a deploy config (a path, or a name in ``configs/deploy/``).
 
     Args:
         enforce_bus_load: refuse a config whose bus load at its rate exceeds ``bus.max_load``.
         joint_names: the robot's joints; the drives must name exactly these, in this order.
+        robot: the robot model (``joint_names``, ``torque_peak``, ``source``): no drive's max torque may
+            exceed its joint's peak torque, and the drives must name its joints. Without it, the default
+            robot (``configs/robot/exo5.yaml``) bounds the max torques when ``joint_names`` are its joints.
 
     Raises:
         ConfigError: naming the file and the key.
     """
+    if robot is not None and joint_names is None:
+        joint_names = list(robot.joint_names)
+    peaks = _peak_torques(robot, joint_names)
     p = resolve(path, "deploy")
     file = str(p)
     top = Section(read_yaml(p), file)
@@ -63,7 +71,7 @@ def load_deploy(path: str | Path, *, enforce_bus_load: bool = True,
     top.done()
     if not drive_secs:
         raise ConfigError("at least one drive is needed", file=file, key="drives")
-    drives = tuple(_drive(sec, defaults, p.parent) for sec in drive_secs)
+    drives = tuple(_drive(sec, defaults, p.parent, peaks) for sec in drive_secs)
     defaults.done()
     _check(file, drives, master)
     config = DeployConfig(name=name, bus=bus, rate_hz=rate, drives=drives, master=master, timeouts=timeouts,
@@ -84,10 +92,53 @@ def _scheduler_rate_agrees(top: Section, rate: float) -> None:
     """``scheduler`` belongs to ``exort run`` (pacing); its rate, when given, must be the SYNC rate."""
     if not top.has("scheduler"):
         return
-    sched = top.take("scheduler", dict)
-    if "rate_hz" in sched and float(sched["rate_hz"]) != rate:
-        raise top.error("scheduler", f"scheduler.rate_hz {sched['rate_hz']} differs from rate_hz {rate:g}: the "
+    sched_rate = top.section("scheduler").number("rate_hz", None)  # its other keys are exort run's
+    if sched_rate is not None and sched_rate != rate:
+        raise top.error("scheduler", f"scheduler.rate_hz {sched_rate:g} differs from rate_hz {rate:g}: the "
                                      "control loop must run at the SYNC rate")
+
+
+class _Peaks:
+    """The robot's peak torque per joint [N·m] and the file they come from."""
+
+    def __init__(self, robot: Any) -> None:
+        self.torque = {str(n): float(t) for n, t in zip(robot.joint_names, robot.torque_peak, strict=True)}
+        source = Path(robot.source).resolve()
+        self.source = str(source.relative_to(ROOT)) if source.is_relative_to(ROOT) else str(source)
+
+
+def _peak_torques(robot: Any, joint_names: list[str] | None) -> _Peaks | None:
+    """The peak torques of ``robot``, else of the default robot when ``joint_names`` are its joints."""
+    if robot is None:
+        if joint_names is None:
+            return None
+        from exort.model import load_robot
+
+        robot = load_robot()
+        if list(robot.joint_names) != list(joint_names):
+            return None  # some other robot's joints: its torques are not known here
+    return _Peaks(robot)
+
+
+def sim_plant_options(sec: Section, *, min_rate_hz: float) -> dict[str, Any]:
+    """The ``make_plant`` keywords of the simulator deploy config's ``plant`` section (``sim.yaml``):
+    ``rate_hz`` (at least the control rate ``min_rate_hz``), ``noise_q``, ``noise_dq``,
+    ``encoder_resolution`` (> 0 rad; 0 or null: no quantisation) and ``seed`` (>= 0). Leaves
+    ``sec.done()`` to the caller.
+    """
+    enc = sec.take("encoder_resolution", (float, type(None)), None)
+    if enc is not None and not (enc >= 0.0 and math.isfinite(enc)):
+        raise sec.error("encoder_resolution", f"{enc:g} rad must be > 0 (0 or null: no quantisation)")
+    seed = sec.take("seed", int, 0)
+    if seed < 0:
+        raise sec.error("seed", f"must be >= 0, got {seed}")
+    return {
+        "rate_hz": sec.number("rate_hz", 5000.0, lo=min_rate_hz),
+        "noise_q": sec.number("noise_q", 0.0, lo=0.0),
+        "noise_dq": sec.number("noise_dq", 0.0, lo=0.0),
+        "encoder_resolution": enc or None,
+        "seed": seed,
+    }
 
 
 def can_joints(path: str | Path, robot: Any, *, can_log: str | Path | None = None, clock: str = "wall") -> Any:
@@ -99,7 +150,7 @@ def can_joints(path: str | Path, robot: Any, *, can_log: str | Path | None = Non
     from drivers.can_motor.master import CanMotorInterface
 
     names = list(robot.joint_names)
-    config = load_deploy(path, joint_names=names)
+    config = load_deploy(path, joint_names=names, robot=robot if hasattr(robot, "torque_peak") else None)
     return CanMotorInterface(config, names, clock=clock, can_log=can_log)  # type: ignore[arg-type]
 
 
@@ -175,10 +226,19 @@ class _Merged:
     def error(self, name: str, message: str) -> ConfigError:
         return self.pick(name).error(name, message)
 
+    def inherited(self, name: str) -> bool:
+        """Whether the drive takes ``name`` from ``drive_defaults``."""
+        return not self.own.has(name) and self.defaults.has(name)
 
-def _drive(sec: Section, defaults: Section, base: Path) -> DriveConfig:
+
+def _drive(sec: Section, defaults: Section, base: Path, peaks: _Peaks | None = None) -> DriveConfig:
     m = _Merged(sec, defaults)
     joint = sec.take("joint", str)
+
+    def bad(name: str, message: str) -> ConfigError:
+        """An error about ``name`` where it is set (this drive or ``drive_defaults``), naming the drive."""
+        return m.error(name, f"{message} ({f'inherited by {sec.path}, ' if m.inherited(name) else ''}{joint})")
+
     node_id = sec.take("node_id", int)
     if not 1 <= node_id <= 127:
         raise sec.error("node_id", f"{node_id} is not a node id (1-127)")
@@ -190,17 +250,24 @@ def _drive(sec: Section, defaults: Section, base: Path) -> DriveConfig:
     eds = next((c for c in (base / eds_name, EDS_DIR / eds_name) if c.is_file()), None)
     if eds is None:
         raise m.error("eds", f"EDS file {eds_name!r} not found beside the config or in {EDS_DIR}")
+    counts_per_rev = m.take("counts_per_rev", int, 16384)
+    if counts_per_rev <= 0:
+        raise bad("counts_per_rev", f"counts_per_rev must be > 0, got {counts_per_rev}")
+    gear_ratio = m.number("gear_ratio", lo=1e-3)
+    direction = m.take("direction", int, 1)
+    if direction not in (1, -1):
+        raise bad("direction", f"direction must be +1 or -1, got {direction}")
     try:
         scaling = JointScaling(
-            counts_per_rev=m.take("counts_per_rev", int, 16384),
-            gear_ratio=m.number("gear_ratio", lo=1e-3),
-            direction=m.take("direction", int, 1),
+            counts_per_rev=counts_per_rev,
+            gear_ratio=gear_ratio,
+            direction=direction,
             zero_offset=m.number("zero_offset", 0.0),
             rated_torque=m.number("rated_torque", lo=1e-6),
             torque_constant=m.number("torque_constant", lo=1e-6),
         )
-    except ValueError as exc:
-        raise sec.error("direction", str(exc)) from None
+    except ValueError as exc:  # every value JointScaling refuses is checked above: the drive, not a key
+        raise ConfigError(str(exc), file=sec.file, key=sec.path) from None
     hb = m.take("heartbeat_ms", int, 20)
     hb_timeout = m.take("heartbeat_timeout_ms", int, 60)
     if not 1 <= hb <= 65535:
@@ -210,6 +277,8 @@ def _drive(sec: Section, defaults: Section, base: Path) -> DriveConfig:
     max_torque = m.take("max_torque_permille", int, 3000)
     if not 0 < max_torque <= 32767:
         raise m.error("max_torque_permille", f"{max_torque} is outside 1-32767 ‰")
+    if peaks is not None and joint in peaks.torque:
+        _max_torque_within_peak(m, sec.path, joint, max_torque, scaling, peaks)
     qs = m.take("quick_stop_option", int, 2)
     if qs not in (0, 1, 2, 5, 6):
         raise m.error("quick_stop_option", f"0x605A option {qs} is not one the emulator and driver support "
@@ -237,6 +306,27 @@ def _drive(sec: Section, defaults: Section, base: Path) -> DriveConfig:
     )
     sec.done()
     return drive
+
+
+def _max_torque_within_peak(m: _Merged, drive: str, joint: str, permille: int, scaling: JointScaling,
+                            peaks: _Peaks) -> None:
+    """Refuse a max torque (0x6072, ‰ of the rated torque at the motor) beyond the joint's peak torque.
+
+    ``rated_torque`` itself is only the drive's unit for ‰ values: a motor rated above the joint's
+    continuous torque is fine so long as the max torque stays within the peak (the supervisor's i²t budget
+    holds the continuous rating).
+    """
+    peak = peaks.torque[joint]
+    unit = scaling.gear_ratio * scaling.rated_torque  # N·m at the joint per 1000 ‰
+    max_nm = permille * unit / 1000.0
+    if max_nm <= peak * (1.0 + 1e-9):
+        return
+    most = math.floor(peak * 1000.0 / unit + 1e-9)
+    fix = f"at most {most} ‰" if most >= 1 else "even 1 ‰ exceeds it: lower rated_torque"
+    inherited = f" (inherited by {drive})" if m.inherited("max_torque_permille") else ""
+    raise m.error("max_torque_permille", f"{permille} ‰ = {max_nm:g} N·m exceeds {joint}'s peak torque {peak:g} N·m "
+                                         f"({peaks.source}): {permille} ‰ of rated_torque {scaling.rated_torque:g} N·m "
+                                         f"× gear_ratio {scaling.gear_ratio:g}; {fix}{inherited}")
 
 
 def _check(file: str, drives: tuple[DriveConfig, ...], master: MasterConfig) -> None:

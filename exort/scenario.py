@@ -196,6 +196,8 @@ def load_scenario(path_or_name: str | Path, n_joints: int = 5) -> Scenario:
     noise_dq = sensors.number("noise_dq", 0.0, lo=0.0)
     enc = sensors.number("encoder_resolution", None, lo=0.0)
     seed = sensors.take("seed", int, 0)
+    if seed < 0:
+        raise sensors.error("seed", f"must be >= 0, got {seed}")
     sensors.done()
     sec.done()
     if not np.isfinite(wave.value(0.0)).all():
