@@ -20,6 +20,21 @@ from exort.trajectory.reference import Reference
 from hal.types import FloatArray, JointState
 
 
+def _gains(robot: RobotModel, params: Section) -> tuple[FloatArray, FloatArray]:
+    """``kp`` (every entry > 0) and ``kd`` (>= 0): a zero or negative stiffness, or a negative damping, is
+    refused (as ``SlidingMode.from_config`` refuses negative gains), not left to the overspeed monitor."""
+    kp, kd = params.vector("kp", robot.n), params.vector("kd", robot.n)
+    for key, arr, strict in (("kp", kp, True), ("kd", kd, False)):
+        bad = np.flatnonzero(arr <= 0 if strict else arr < 0)
+        if bad.size:
+            j = int(bad[0])
+            per_joint = isinstance(params.data.get(key), list)
+            raise params.error(f"{key}[{j}]" if per_joint else key,
+                               f"value {arr[j]:g}{f' (joint {robot.joint_names[j]})' if per_joint else ''} "
+                               f"must be {'> 0' if strict else '>= 0'}")
+    return kp, kd
+
+
 class _JointSpacePD:
     """Shared state of the two baselines: nominal model, gains and the last error."""
 
@@ -50,7 +65,7 @@ class PDGravity(_JointSpacePD):
 
     @classmethod
     def from_config(cls, robot: RobotModel, params: Section, name: str) -> PDGravity:
-        ctl = cls(robot, params.vector("kp", robot.n), params.vector("kd", robot.n), name)
+        ctl = cls(robot, *_gains(robot, params), name)
         params.done()
         return ctl
 
@@ -73,12 +88,6 @@ class ComputedTorque(_JointSpacePD):
 
     @classmethod
     def from_config(cls, robot: RobotModel, params: Section, name: str) -> ComputedTorque:
-        ctl = cls(
-            robot,
-            params.vector("kp", robot.n),
-            params.vector("kd", robot.n),
-            name,
-            params.take("friction_compensation", bool, True),
-        )
+        ctl = cls(robot, *_gains(robot, params), name, params.take("friction_compensation", bool, True))
         params.done()
         return ctl
