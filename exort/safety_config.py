@@ -63,19 +63,21 @@ def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
     mon.done()
     arming = int(sec.number("arming_cycles", 20, lo=1, hi=100000))
     st = sec.section("stop", {})
+    # each key is checked here (the ConfigError names it), more narrowly than StopSettings checks itself
+    stop_time = st.number("stop_time", 0.3, lo=1e-3, hi=5.0)
+    plan_fraction = st.number("plan_fraction", 0.8, lo=0.05, hi=1.0)
+    max_acceleration = _scalar_or_list(st, "max_acceleration", 10.0)
+    max_jerk = _scalar_or_list(st, "max_jerk", 200.0)
+    hold_bandwidth_hz = st.number("hold_bandwidth_hz", 8.0, lo=0.1, hi=100.0)
+    damping_ratio = st.number("damping_ratio", 1.0, lo=0.1, hi=10.0)
+    yield_fraction = st.number("yield_fraction", 0.25, lo=0.01, hi=1.0)
+    st.done()
     try:
-        stop = StopSettings(
-            stop_time=st.number("stop_time", 0.3, lo=1e-3, hi=5.0),
-            plan_fraction=st.number("plan_fraction", 0.8, lo=0.05, hi=1.0),
-            max_acceleration=_scalar_or_list(st, "max_acceleration", 10.0),
-            max_jerk=_scalar_or_list(st, "max_jerk", 200.0),
-            hold_bandwidth_hz=st.number("hold_bandwidth_hz", 8.0, lo=0.1, hi=100.0),
-            damping_ratio=st.number("damping_ratio", 1.0, lo=0.1, hi=10.0),
-            yield_fraction=st.number("yield_fraction", 0.25, lo=0.01, hi=1.0),
-        )
+        stop = StopSettings(stop_time=stop_time, plan_fraction=plan_fraction, max_acceleration=max_acceleration,
+                            max_jerk=max_jerk, hold_bandwidth_hz=hold_bandwidth_hz, damping_ratio=damping_ratio,
+                            yield_fraction=yield_fraction)
     except ValueError as exc:
         raise ConfigError(str(exc), file=str(p), key="stop") from None
-    st.done()
     rsec = sec.section("reactions", {})
     reactions: dict[Cause, Reaction] = {}
     causes = {c.value for c in Cause}
@@ -96,15 +98,29 @@ def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
 
 
 def _scalar_or_list(sec: Section, key: str, default: float) -> float | tuple[float, ...]:
+    """One number for every joint or a list of one per joint (its length is checked by ``build_supervisor``,
+    which knows the joints), each finite and > 0."""
     value = sec.take(key, (float, list), default)
     if isinstance(value, float):
-        if not value > 0:
-            raise sec.error(key, f"must be > 0, got {value}")
+        if not (np.isfinite(value) and value > 0):
+            raise sec.error(key, f"must be finite and > 0, got {value}")
         return value
-    arr = np.asarray(value, dtype=float)
-    if not (np.isfinite(arr).all() and (arr > 0).all()):
-        raise sec.error(key, "every value must be finite and > 0")
-    return tuple(float(x) for x in arr)
+    out = []
+    for i, x in enumerate(value):
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise sec.error(f"{key}[{i}]", f"expected a number, got {type(x).__name__} {x!r}")
+        if not (np.isfinite(x) and x > 0):
+            raise sec.error(f"{key}[{i}]", f"must be finite and > 0, got {float(x)}")
+        out.append(float(x))
+    return tuple(out)
+
+
+def _check_joint_count(cfg: SafetyConfig, n: int) -> None:
+    """A per-joint ``stop`` list has 1 or ``n`` entries (one broadcast to every joint, or one per joint)."""
+    for key in ("max_acceleration", "max_jerk"):
+        value = getattr(cfg.stop, key)
+        if isinstance(value, tuple) and len(value) not in (1, n):
+            raise ConfigError(f"expected 1 or {n} numbers, got {len(value)}", file=cfg.source, key=f"stop.{key}")
 
 
 def joint_limits(cfg: SafetyConfig, robot: RobotModel, rom: FloatArray | None,
@@ -134,6 +150,7 @@ def build_supervisor(
     background: BackgroundFaults | None = None,
 ) -> SafetySupervisor:
     """The supervisor with its stop law and limiter for ``robot`` at ``period_s``."""
+    _check_joint_count(cfg, robot.n)
     limits = joint_limits(cfg, robot, rom, patient_velocity)
     law = StopLaw(robot, period_s, cfg.stop)
     return SafetySupervisor(limits, period_s, law, config=cfg.supervisor, log=log, background=background)
