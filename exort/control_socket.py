@@ -2,8 +2,9 @@
 
 A Unix domain stream socket only (no TCP, nothing leaves the machine), in a directory of mode 0700
 owned by the user, the socket itself mode 0600; a connecting peer whose uid differs (``SO_PEERCRED``)
-is refused. Default path: ``$XDG_RUNTIME_DIR/exort/ctl.sock``, else ``/tmp/exort-<uid>/ctl.sock``. A
-directory that exists with wider permissions or another owner is refused, not "fixed".
+is refused. Default path: ``$XDG_RUNTIME_DIR/exort/ctl.sock``, else ``/tmp/exort-<uid>/ctl.sock``, whose
+directory is created (0700; never its parents). A directory that exists with wider permissions or another
+owner is refused, not "fixed"; so is a path taken by a file that is not a socket (it is never removed).
 
 Protocol: the client sends one line (the command) and reads one JSON line back::
 
@@ -29,7 +30,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from hal.errors import ExortError
+from hal.errors import ConfigError, ExortError
 from safety.state import Event
 from safety.supervisor import SafetySupervisor
 
@@ -42,6 +43,7 @@ COMMANDS: dict[str, Event | None] = {
     "status": None,
 }
 REPLY_TIMEOUT_S = 2.0
+_SUN_PATH_MAX = 108  # bytes of sockaddr_un.sun_path on Linux, the terminating NUL included
 
 
 def default_socket_path() -> Path:
@@ -51,13 +53,16 @@ def default_socket_path() -> Path:
     return base / "ctl.sock"
 
 
-def secure_directory(directory: Path) -> None:
-    """Create ``directory`` with mode 0700, or check that it is ours and not open to others."""
-    try:
-        directory.mkdir(mode=0o700, parents=False, exist_ok=True)
-    except FileNotFoundError:
-        directory.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-        directory.mkdir(mode=0o700, exist_ok=True)
+def secure_directory(directory: Path, create: bool = True) -> None:
+    """Create ``directory`` with mode 0700 (``create``; never its parents), or check that it is ours and
+    not open to others."""
+    if create:
+        try:
+            directory.mkdir(mode=0o700, parents=False, exist_ok=True)
+        except FileNotFoundError:
+            raise ExortError(f"control socket directory {directory}: {directory.parent} does not exist") from None
+    elif not os.path.lexists(directory):
+        raise ExortError(f"control socket directory {directory} does not exist (it is not created for a given path)")
     st = directory.lstat()
     if not stat.S_ISDIR(st.st_mode):
         raise ExortError(f"control socket directory {directory} is not a directory")
@@ -68,6 +73,30 @@ def secure_directory(directory: Path) -> None:
             f"control socket directory {directory} has mode {stat.S_IMODE(st.st_mode):04o}; it must be 0700 "
             f"(chmod 700 {directory})"
         )
+
+
+def check_socket_path(path: Path, label: str = "control socket") -> None:
+    """Refuse, before a session starts, a socket path that ``ControlServer(path, create_directory=False)``
+    could not serve: too long for a Unix socket, its folder missing (it is not created), not a directory, not
+    ours or open to others, or the path taken by something that is not a socket.
+
+    Raises:
+        ConfigError: names ``label`` (e.g. the CLI option) and the path.
+    """
+    limit = _SUN_PATH_MAX - 1
+    if len(os.fsencode(path)) > limit:
+        raise ConfigError(f"{label} {path}: {len(os.fsencode(path))} bytes is longer than a Unix socket path "
+                          f"may be ({limit} bytes)")
+    folder = path.parent
+    if not folder.is_dir():
+        what = "is not a folder" if os.path.lexists(folder) else "does not exist (it is not created)"
+        raise ConfigError(f"{label} {path}: folder {folder} {what}")
+    if os.path.lexists(path) and not stat.S_ISSOCK(path.lstat().st_mode):
+        raise ConfigError(f"{label} {path}: exists and is not a socket")
+    try:
+        secure_directory(folder, create=False)
+    except ExortError as exc:
+        raise ConfigError(f"{label} {path}: {exc}") from None
 
 
 def _peer_uid(conn: socket.socket) -> int:
@@ -83,23 +112,28 @@ class ControlServer:
         supervisor: the session's supervisor.
         path: the socket path (default ``default_socket_path()``).
         status: extra fields for ``status`` (e.g. the session's time and exercise); called off the loop.
+        create_directory: create the socket's directory (mode 0700) if missing, never its parents; False
+            for a path the user gave, whose directory must exist (see ``check_socket_path``).
     """
 
     def __init__(
         self, supervisor: SafetySupervisor, path: Path | None = None,
-        status: Callable[[], dict[str, Any]] | None = None,
+        status: Callable[[], dict[str, Any]] | None = None, create_directory: bool = True,
     ) -> None:
         self.supervisor = supervisor
         self.path = path or default_socket_path()
         self.status_extra = status
+        self.create_directory = create_directory
         self._sock: socket.socket | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
 
     def start(self) -> None:
         """Bind the socket (refusing if another session serves it) and start the server thread."""
-        secure_directory(self.path.parent)
+        secure_directory(self.path.parent, create=self.create_directory)
         if self.path.exists() or self.path.is_symlink():
+            if not stat.S_ISSOCK(self.path.lstat().st_mode):  # never remove a file that is not a socket
+                raise ExortError(f"control socket {self.path} exists and is not a socket")
             if _is_served(self.path):
                 raise ExortError(f"another exort session is already serving {self.path}")
             self.path.unlink()  # stale, from a session that died

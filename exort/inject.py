@@ -1,6 +1,7 @@
 """Fault-injection drills for ``exort run --inject KIND@TIME[:JOINT]`` (simulator only).
 
-Kinds (TIME in seconds of session time, JOINT a name or an index; default joint 0):
+Kinds (TIME in seconds of session time, before the session's planned end; JOINT a name or an index, only
+for the kinds that act on one joint: nan, push, saturate; default joint 0):
 
 ================== ===================================================================================
 nan                from TIME the controller's output on JOINT is NaN
@@ -46,6 +47,8 @@ from safety.state import Event
 from safety.supervisor import SafetySupervisor
 
 KINDS = ("nan", "push", "freeze", "overrun", "controller_exception", "estop", "saturate")
+#: the kinds that act on one joint (the others act on the whole arm, the loop or the supervisor)
+JOINT_KINDS = ("nan", "push", "saturate")
 
 #: the monitors whose trip counts as detecting each kind
 EXPECTED: dict[str, frozenset[Cause]] = {
@@ -89,6 +92,9 @@ def parse_inject(spec: str, joint_names: list[str]) -> Injection:
     if not (np.isfinite(t) and t >= 0):
         raise ConfigError(f"--inject {spec!r}: TIME must be >= 0 s")
     joint = 0
+    if joint_text and kind not in JOINT_KINDS:
+        raise ConfigError(f"--inject {spec!r}: {kind} does not act on one joint, so it takes no :{joint_text}; "
+                          f"a JOINT is for {', '.join(JOINT_KINDS)}")
     if joint_text:
         if joint_text in joint_names:
             joint = joint_names.index(joint_text)
@@ -97,6 +103,15 @@ def parse_inject(spec: str, joint_names: list[str]) -> Injection:
         else:
             raise ConfigError(f"--inject {spec!r}: unknown joint {joint_text!r}; joints: {', '.join(joint_names)}")
     return Injection(spec, kind, t, joint)
+
+
+def check_within(injections: list[Injection], duration_s: float, session: str = "the session") -> None:
+    """Refuse an injection at or after the end of ``session`` (``duration_s``, its planned duration [s]): it
+    would never take effect, and the drill would only report it as not detected."""
+    for inj in injections:
+        if inj.time >= duration_s:
+            raise ConfigError(f"--inject {inj.spec!r}: TIME {inj.time:g} s is at or after the end of {session} "
+                              f"({duration_s:.3f} s planned); it must be earlier")
 
 
 class DrillError(RuntimeError):

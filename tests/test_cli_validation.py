@@ -1,13 +1,170 @@
-"""Bad configuration and command-line values are refused up front, as one line naming the key or option and value."""
+"""Bad command-line values, output paths and config values are refused up front, as one line naming the
+option or key and the value.
+
+Each CLI refusal must come before any work: the functions that would simulate, sweep, tune or run a
+session are replaced by ones that fail the test if they are called, and no session record may be created."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+from typing import Any
 
 import pytest
 
+from exort.cli import main
 from exort.model import RobotModel
 from hal.errors import ConfigError
+
+SHORT_SESSION = """\
+name: short
+units: deg
+home: {shoulder_flexion: 10, shoulder_abduction: 10, shoulder_rotation: 0, elbow_flexion: 30, forearm_pronation: 0}
+exercises:
+  - name: "Elbow flexion"
+    kind: point_to_point
+    repetitions: 1
+    rest: 0.2
+    start: {elbow_flexion: 30}
+    targets:
+      - {posture: {elbow_flexion: 50}, hold: 0.2, duration: 1.5}
+"""
+
+
+def _no_work(*_args: Any, **_kwargs: Any) -> Any:
+    raise AssertionError("work started before the bad value was refused")
+
+
+@pytest.fixture
+def no_work(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every command's work (build and run a session, simulate, sweep, tune, replay, report) fails the test."""
+    import exort.commands.run
+    import exort.compare
+    import exort.replay
+    import exort.report
+    import exort.sweep
+    import exort.tuning
+
+    monkeypatch.setattr(exort.commands.run, "assemble", _no_work)
+    monkeypatch.setattr(exort.compare, "run_comparison", _no_work)
+    monkeypatch.setattr(exort.sweep, "run_sweep", _no_work)
+    monkeypatch.setattr(exort.tuning, "tune", _no_work)
+    monkeypatch.setattr(exort.replay, "replay", _no_work)
+    monkeypatch.setattr(exort.replay, "load_session", _no_work)
+    monkeypatch.setattr(exort.report, "write_report", _no_work)
+
+
+def _refused(argv: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err == f"exort {argv[0]}: error: {message}\n", err
+
+
+RUN = ["run", "--fast", "--quiet", "--rerun", "off", "--session", "shoulder_flexion"]
+
+
+def test_run_refuses_bad_output_paths_and_hold_before_any_work(
+        no_work: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    a_file = tmp_path / "a_file.yaml"
+    a_file.write_text("keep: me\n")
+    rec, js = tmp_path / "rec", tmp_path / "s.json"
+    _refused([*RUN, "--out", str(a_file), "--json", str(js)], f"--out {a_file}: exists and is not a folder", capsys)
+    _refused([*RUN, "--out", str(a_file / "rec"), "--json", str(js)],
+             f"--out {a_file / 'rec'}: {a_file} exists and is not a folder", capsys)
+    _refused([*RUN, "--out", str(rec), "--json", str(tmp_path / "nodir" / "sub" / "s.json")],
+             f"--json {tmp_path / 'nodir' / 'sub' / 's.json'}: folder {tmp_path / 'nodir' / 'sub'} does not exist",
+             capsys)
+    _refused([*RUN, "--out", str(rec), "--json", str(tmp_path)], f"--json {tmp_path}: is a folder; give a file name",
+             capsys)
+    _refused([*RUN, "--out", str(rec), "--hold", "-1"], "--hold -1: must be >= 0", capsys)
+    _refused([*RUN, "--out", str(rec), "--hold", "nan"], "--hold nan: must be finite and >= 0", capsys)
+    _refused([*RUN, "--out", str(rec), "--can-log", str(tmp_path / "nodir" / "bus.log")],
+             f"--can-log {tmp_path / 'nodir' / 'bus.log'}: folder {tmp_path / 'nodir'} does not exist", capsys)
+    assert a_file.read_text() == "keep: me\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file.yaml"]  # no record, no folder made
+
+
+def test_run_refuses_a_socket_whose_folder_is_missing_and_creates_nothing(
+        no_work: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    sock = tmp_path / "nonexistent" / "dir" / "ctl.sock"
+    _refused([*RUN, "--out", str(tmp_path / "rec"), "--socket", str(sock)],
+             f"--socket {sock}: folder {sock.parent} does not exist (it is not created)", capsys)
+    open_dir = tmp_path / "open"
+    open_dir.mkdir(mode=0o755)
+    open_dir.chmod(0o755)
+    _refused([*RUN, "--out", str(tmp_path / "rec"), "--socket", str(open_dir / "ctl.sock")],
+             f"--socket {open_dir / 'ctl.sock'}: control socket directory {open_dir} has mode 0755; it must be 0700 "
+             f"(chmod 700 {open_dir})", capsys)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["open"]
+
+
+def test_run_writes_its_json_into_the_record_directory_it_creates(tmp_path: Path) -> None:
+    """``--json`` may name a file in the ``--out`` folder, which the run itself creates."""
+    session = tmp_path / "short.yaml"
+    session.write_text(SHORT_SESSION)
+    rec = tmp_path / "rec"
+    assert main(["run", "--fast", "--quiet", "--rerun", "off", "--session", str(session), "--out", str(rec),
+                 "--json", str(rec / "s.json")]) == 0
+    assert (rec / "s.json").is_file()
+
+
+def test_compare_and_simulate_refuse_bad_outputs_and_an_empty_controller_list(
+        no_work: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    out = tmp_path / "out"
+    _refused(["compare", "paper_s1", "--controllers", "", "--out", str(out)],
+             "--controllers '': no controller names; give a comma-separated list, e.g. pd_gravity,smc", capsys)
+    _refused(["compare", "paper_s1", "--controllers", " , ", "--out", str(out)],
+             "--controllers ' , ': no controller names; give a comma-separated list, e.g. pd_gravity,smc", capsys)
+    _refused(["compare", "paper_s1", "--controllers", "pd_gravity", "--out", str(a_file)],
+             f"--out {a_file}: exists and is not a folder", capsys)
+    _refused(["compare", "paper_s1", "--controllers", "pd_gravity", "--out", str(out), "--json", str(tmp_path)],
+             f"--json {tmp_path}: is a folder; give a file name", capsys)
+    _refused(["simulate", "paper_s1", "--controller", "pd_gravity", "--out", str(out),
+              "--json", str(a_file / "s.json")], f"--json {a_file / 's.json'}: {a_file} exists and is not a folder",
+             capsys)
+    assert not out.exists()
+
+
+def test_sweep_and_tune_refuse_bad_workers_controllers_and_outputs(
+        no_work: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    out = tmp_path / "out"
+    _refused(["sweep", "paper_s1", "--samples", "1", "--workers", "0", "--out", str(out)],
+             "--workers 0: must be >= 1", capsys)
+    _refused(["sweep", "paper_s1", "--samples", "0", "--workers", "1", "--out", str(out)],
+             "--samples 0: must be >= 1", capsys)
+    _refused(["sweep", "paper_s1", "--samples", "1", "--workers", "1", "--controllers", "", "--out", str(out)],
+             "--controllers '': no controller names; give a comma-separated list, e.g. pd_gravity,smc", capsys)
+    _refused(["sweep", "paper_s1", "--samples", "1", "--workers", "1", "--out", str(a_file)],
+             f"--out {a_file}: exists and is not a folder", capsys)
+    _refused(["tune", "paper_s1", "--controller", "smc", "--population", "5", "--generations", "1",
+              "--workers", "0", "--out", str(tmp_path / "t.yaml")], "--workers 0: must be >= 1", capsys)
+    _refused(["tune", "paper_s1", "--controller", "smc", "--population", "5", "--generations", "1",
+              "--workers", "1", "--out", str(tmp_path)], f"--out {tmp_path}: is a folder; give a file name", capsys)
+    assert not out.exists()
+
+
+def test_replay_report_and_export_refuse_an_output_in_a_missing_folder(
+        no_work: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rec = tmp_path / "rec"  # never read: the output is refused first
+    for cmd, option, name in (("replay", "--out", "x.rrd"), ("report", "--out", "x.png"), ("export", "--csv", "x.csv")):
+        target = tmp_path / "nodir" / name
+        _refused([cmd, str(rec), option, str(target)], f"{option} {target}: folder {target.parent} does not exist",
+                 capsys)
+    _refused(["export", str(rec), "--csv", str(tmp_path)], f"--csv {tmp_path}: is a folder; give a file name", capsys)
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
+def test_an_output_folder_that_is_not_writable_is_refused(tmp_path: Path) -> None:
+    from exort.commands.common import check_output_dir
+
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    with pytest.raises(ConfigError, match=f"^--out {locked / 'rec'}: folder {locked} is not writable$"):
+        check_output_dir("--out", locked / "rec")
 
 
 # ---- the safety config's stop section -----------------------------------------------------------------

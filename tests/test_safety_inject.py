@@ -8,6 +8,7 @@ command in that cycle, the final run state, and the event log on disk.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -141,3 +142,34 @@ def test_inject_saturate(drill, robot: RobotModel) -> None:  # type: ignore[no-u
     n = round(MonitorSettings().saturation_time * 1000)
     assert sat[n - 1] - sat[0] == n - 1
     r.check(int(sat[0]) + n - 1, "stop2", "FAULT")
+
+
+@pytest.mark.parametrize("kind", ["freeze", "overrun", "controller_exception", "estop"])
+def test_a_joint_on_a_kind_that_acts_on_no_joint_is_refused(kind: str, robot: RobotModel) -> None:
+    from exort.inject import parse_inject
+    from hal.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=rf"^--inject '{kind}@1:elbow_flexion': {kind} does not act on one joint, "
+                                          r"so it takes no :elbow_flexion; a JOINT is for nan, push, saturate$"):
+        parse_inject(f"{kind}@1:elbow_flexion", robot.joint_names)
+    assert parse_inject(f"{kind}@1", robot.joint_names).kind == kind
+    assert parse_inject("push@1:elbow_flexion", robot.joint_names).joint == 3
+
+
+def test_an_injection_at_or_after_the_planned_end_is_refused_before_the_run(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from exort.inject import check_within, parse_inject
+    from hal.errors import ConfigError
+
+    names = ["a", "b"]
+    check_within([parse_inject("push@2.999", names)], 3.0)
+    with pytest.raises(ConfigError, match=r"^--inject 'push@3:b': TIME 3 s is at or after the end of the session "
+                                          r"\(3\.000 s planned\)"):
+        check_within([parse_inject("nan@1", names), parse_inject("push@3:b", names)], 3.0)
+    out = tmp_path / "rec"
+    assert main(["run", "--fast", "--quiet", "--rerun", "off", "--session", "shoulder_flexion", "--out", str(out),
+                 "--json", str(tmp_path / "s.json"), "--inject", "push@999:elbow_flexion"]) == 2
+    err = capsys.readouterr().err
+    assert re.fullmatch(r"exort run: error: --inject 'push@999:elbow_flexion': TIME 999 s is at or after the end of "
+                        r"session 'shoulder_flexion' \(\d+\.\d{3} s planned\); it must be earlier\n", err), err
+    assert not out.exists()  # refused before the session record is made

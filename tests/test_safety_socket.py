@@ -103,3 +103,34 @@ def test_exort_ctl_exit_codes(served, tmp_path: Path, capsys: pytest.CaptureFixt
     assert "not allowed in ESTOP" in capsys.readouterr().out
     assert main(["ctl", "status", "--socket", str(tmp_path / "nothing.sock")]) == 2
     assert "exort ctl: error: no running exort session" in capsys.readouterr().err
+
+
+def test_a_missing_parent_is_not_created_and_a_file_is_not_removed(robot: RobotModel, tmp_path: Path) -> None:
+    """The server creates its own directory (0700), never the parents; an explicitly given path
+    (``create_directory=False``) needs its directory; a file at the socket path is refused, not unlinked."""
+    from exort.control_socket import check_socket_path
+    from hal.errors import ConfigError
+
+    rig = Rig(robot, arm=False)
+    deep = tmp_path / "missing" / "exort" / "ctl.sock"
+    with pytest.raises(ExortError, match=f"{deep.parent}: {deep.parent.parent} does not exist"):
+        ControlServer(rig.sup, deep).start()
+    given = tmp_path / "given" / "ctl.sock"
+    with pytest.raises(ExortError, match=f"{given.parent} does not exist"):
+        ControlServer(rig.sup, given, create_directory=False).start()
+    assert not (tmp_path / "missing").exists() and not given.parent.exists()
+    with pytest.raises(ConfigError, match=f"^--socket {given}: folder {given.parent} does not exist"):
+        check_socket_path(given, "--socket")
+    own = tmp_path / "own"
+    own.mkdir(mode=0o700)
+    victim = own / "notes.txt"
+    victim.write_text("keep me")
+    with pytest.raises(ExortError, match="exists and is not a socket"):
+        ControlServer(rig.sup, victim).start()
+    with pytest.raises(ConfigError, match=f"^--socket {victim}: exists and is not a socket"):
+        check_socket_path(victim, "--socket")
+    assert victim.read_text() == "keep me"
+    long = own / ("x" * 120)
+    with pytest.raises(ConfigError, match="longer than a Unix socket path may be"):
+        check_socket_path(long, "--socket")
+    check_socket_path(own / "ctl.sock", "--socket")  # a 0700 folder of ours: fine

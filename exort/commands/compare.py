@@ -19,24 +19,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_path: Path | None) -> int:
     """Run, print the table, write the outputs. Shared by ``simulate`` and ``compare``."""
+    from exort.commands.common import check_output_dir, check_output_file
     from exort.compare import run_comparison, write_outputs
     from exort.controllers import controller_config_path
     from exort.scenario import load_scenario
 
+    check_output_file("--json", json_path, make_parents=True)  # write_outputs creates its folder
     scenario = load_scenario(scenario_arg)
+    out_dir = out if out is not None else Path("out") / scenario.name
+    check_output_dir("--out", out_dir)
     for c in controllers:
         controller_config_path(c)  # fail fast, before any simulation, on an unknown name
     cmp = run_comparison(scenario, controllers)
     print(f"\n{scenario.name}: {scenario.description}\n")
     print(cmp.markdown())
-    out_dir = out if out is not None else Path("out") / scenario.name
     for path in write_outputs(cmp, out_dir, json_path):
         print(f"wrote {path}", file=sys.stderr)
     return 0
 
 
 def run(args: argparse.Namespace) -> int:
+    from exort.commands.common import controller_list
     from exort.compare import default_controllers
 
-    names = [c.strip() for c in args.controllers.split(",") if c.strip()] if args.controllers else default_controllers()
+    names = controller_list("--controllers", args.controllers, default_controllers())
     return execute(args.scenario, names, args.out, args.json)

@@ -21,14 +21,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from exort.commands.common import check_output_file
     from exort.progress import Progress
     from exort.replay import load_session
-    from hal.errors import ConfigError
 
+    check_output_file("--csv", args.csv)
     rec = load_session(args.session)
     out: Path = args.csv if args.csv is not None else rec.folder / "cycles.csv"
-    if not out.parent.is_dir():
-        raise ConfigError(f"--csv {out}: folder {out.parent} does not exist")
     labels = rec.labels
     rows = rec.rows
     row_fmt = ",".join(["%.17g"] * len(labels)) + "\n"

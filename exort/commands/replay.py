@@ -13,11 +13,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from exort.commands.common import check_output_file
     from exort.replay import replay
     from hal.errors import ConfigError
 
     if args.out is not None and args.out.suffix != ".rrd":
         raise ConfigError(f"--out {args.out}: the file name must end in .rrd")
+    check_output_file("--out", args.out)
     path = replay(args.session, args.out, with_robot=not args.no_3d)
     print(f"wrote {path} (open it with: rerun {path})")
     return 0

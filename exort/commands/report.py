@@ -13,8 +13,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from exort.commands.common import check_output_file
     from exort.report import write_report
 
+    check_output_file("--out", args.out)
     path = write_report(args.session, args.out)
     print(f"wrote {path}")
     return 0

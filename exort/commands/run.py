@@ -81,7 +81,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="--backend can_motor: capture every CAN frame to FILE (.asc, .blf or .log)")
     p.add_argument("--socket", default=None, metavar="PATH|off",
                    help="control socket for `exort ctl` (default: served in real time at "
-                        "$XDG_RUNTIME_DIR/exort/ctl.sock or /tmp/exort-<uid>/ctl.sock; not under --fast unless given)")
+                        "$XDG_RUNTIME_DIR/exort/ctl.sock or /tmp/exort-<uid>/ctl.sock; not under --fast unless given; "
+                        "a given PATH's folder must exist, mode 0700)")
     add_rerun_arguments(p)
 
 
@@ -124,7 +125,7 @@ def assemble(
     """
     from exort.config import Section, read_yaml
     from exort.controllers import make_controller
-    from exort.inject import FaultDrill, parse_inject
+    from exort.inject import FaultDrill, check_within, parse_inject
     from exort.model import load_robot
     from exort.paths import resolve
     from exort.plant import make_plant
@@ -190,8 +191,9 @@ def assemble(
     if inject:
         if backend != "sim":
             raise ConfigError("--inject drills run on the simulator only (--backend sim)")
-        drill = FaultDrill([parse_inject(spec, robot.joint_names) for spec in inject], supervisor.limits, period,
-                           lockstep=sched_cfg.policy != "realtime")
+        injections = [parse_inject(spec, robot.joint_names) for spec in inject]
+        check_within(injections, sess.duration, f"session {sess.name!r}")
+        drill = FaultDrill(injections, supervisor.limits, period, lockstep=sched_cfg.policy != "realtime")
         ctl = drill.wrap_controller(ctl)
     if backend == "sim":
         if dsec.has("drives") or dsec.has("bus"):
@@ -397,9 +399,19 @@ def run(args: argparse.Namespace) -> int:
     from exort.telemetry.sinks import default_sinks, parse_sinks
 
     started = time.strftime("%Y%m%d-%H%M%S")
-    from exort.control_socket import ControlServer, default_socket_path
+    from exort.commands.common import check_number, check_output_dir, check_output_file
+    from exort.control_socket import ControlServer, check_socket_path, default_socket_path
     from exort.keyboard import KEYS_HELP, KeyboardControl
 
+    # refuse bad values and output paths before anything is built or run
+    check_number("--hold", args.hold, 0.0)
+    check_output_dir("--out", args.out)
+    check_output_file("--json", args.json, created=args.out)  # may go into the record directory
+    check_output_file("--can-log", args.can_log)
+    socket_path = None if args.socket == "off" else (
+        Path(args.socket) if args.socket else (None if args.fast else default_socket_path()))
+    if args.socket and socket_path is not None:  # a path given by the user: its folder is not created
+        check_socket_path(socket_path, "--socket")
     run_ = assemble(
         session=args.session, patient=args.patient, controller=args.controller, backend=args.backend,
         deploy=args.deploy, rate=args.rate, fast=args.fast, hold_s=args.hold, safety=args.safety,
@@ -434,12 +446,10 @@ def run(args: argparse.Namespace) -> int:
         raise
     sup.log.path = out / "events.jsonl"  # the safety event log, in the session record
     sup.log.start()
-    socket_path = None if args.socket == "off" else (
-        Path(args.socket) if args.socket else (None if args.fast else default_socket_path()))
     # on CAN an operator reset also fault-resets the drives (the loop's supervisor is ``sup`` either way)
     inputs = cast("SafetySupervisor", DriveResetInputs(sup, loop.joints)) if run_.backend == "can_motor" else sup
-    server = ControlServer(inputs, socket_path, status=lambda: {"t": round(loop.t, 3), "record": str(out)}) \
-        if socket_path is not None else None
+    server = ControlServer(inputs, socket_path, status=lambda: {"t": round(loop.t, 3), "record": str(out)},
+                           create_directory=not args.socket) if socket_path is not None else None
     keys = KeyboardControl(inputs) if not (args.quiet or args.fast) else None
     display = None if args.quiet else LiveDisplay(run_)
     interrupts = 0

@@ -23,17 +23,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from exort.commands.common import check_number, check_output_dir, controller_list
     from exort.compare import default_controllers
     from exort.controllers import controller_config_path
     from exort.progress import Progress
     from exort.scenario import load_scenario
     from exort.sweep import draw_samples, markdown, run_sweep, summarise, write_outputs
-    from hal.errors import ConfigError
 
-    if args.samples < 1 or args.workers < 1:
-        raise ConfigError("--samples and --workers must be >= 1")
+    check_number("--samples", args.samples, 1)
+    check_number("--workers", args.workers, 1)
     scenario = load_scenario(args.scenario)
-    names = [c.strip() for c in args.controllers.split(",") if c.strip()] if args.controllers else default_controllers()
+    names = controller_list("--controllers", args.controllers, default_controllers())
+    out = args.out or Path("out") / f"sweep_{scenario.name}"
+    check_output_dir("--out", out)
     for c in names:
         controller_config_path(c)
     samples = draw_samples(args.samples, args.seed)
@@ -43,7 +45,6 @@ def run(args: argparse.Namespace) -> int:
     summaries = summarise(runs, names)
     title = f"{scenario.name}: {args.samples} samples, seed {args.seed}"
     print(markdown(summaries, title))
-    out = args.out or Path("out") / f"sweep_{scenario.name}"
     for path in write_outputs(runs, summaries, samples, out, title):
         print(f"wrote {path}", file=sys.stderr)
     return 0

@@ -25,21 +25,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from exort.commands.common import check_number, check_output_file
     from exort.controllers import controller_config_path
     from exort.scenario import load_scenario
     from exort.tuning import tune, write_tuned_yaml
+    from hal.errors import ConfigError
 
+    if args.population < 5 or args.generations < 1:
+        raise ConfigError("--population must be >= 5 (differential evolution) and --generations >= 1")
+    check_number("--workers", args.workers, 1)
     source = controller_config_path(args.controller)
+    out = args.out or Path("out") / "tune" / f"{source.stem}.yaml"
+    check_output_file("--out", out, make_parents=True)  # write_tuned_yaml creates its folder
     scenarios = [load_scenario(s) for s in args.scenarios]
     validation = load_scenario(args.validate) if args.validate else None
-    if args.population < 5 or args.generations < 1:
-        from hal.errors import ConfigError
-
-        raise ConfigError("--population must be >= 5 (differential evolution) and --generations >= 1")
     result = tune(
         args.controller, scenarios, validation, population=args.population, generations=args.generations,
         seed=args.seed, workers=args.workers, report=lambda line: print(line, file=sys.stderr, flush=True),
     )
-    out = args.out or Path("out") / "tune" / f"{source.stem}.yaml"
     print(f"wrote {write_tuned_yaml(result, source, out)}")
     return 0
