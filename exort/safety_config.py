@@ -15,7 +15,7 @@ import numpy as np
 
 from exort.config import Section, read_yaml
 from exort.model import RobotModel
-from exort.paths import CONFIG_DIR, resolve
+from exort.paths import CONFIG_DIR, find_config
 from exort.stop_law import StopLaw, StopSettings
 from hal.errors import ConfigError
 from hal.types import FloatArray
@@ -42,7 +42,7 @@ class SafetyConfig:
 
 def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
     """Parse a safety YAML. Raises ConfigError naming the file and key."""
-    p = resolve(path, "safety")
+    p = find_config(path, "safety", "no such safety config")
     sec = Section(read_yaml(p), str(p))
     lim = sec.section("limits", {})
     rom_margin = lim.number("rom_margin", 0.05, lo=0.0, hi=0.5)
@@ -56,12 +56,12 @@ def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
         tracking_error=mon.number("tracking_error", 0.2, lo=1e-3),
         saturation_time=mon.number("saturation_time", d.saturation_time, lo=0.0),
         torque_rate_jump_factor=mon.number("torque_rate_jump_factor", d.torque_rate_jump_factor, lo=1.0),
-        stale_cycles=int(mon.number("stale_cycles", d.stale_cycles, lo=1, hi=1000)),
+        stale_cycles=mon.integer("stale_cycles", d.stale_cycles, lo=1, hi=1000),
         frozen_velocity=mon.number("frozen_velocity", d.frozen_velocity, lo=0.0),
-        overrun_streak=int(mon.number("overrun_streak", d.overrun_streak, lo=1, hi=100000)),
+        overrun_streak=mon.integer("overrun_streak", d.overrun_streak, lo=1, hi=100000),
     )
     mon.done()
-    arming = int(sec.number("arming_cycles", 20, lo=1, hi=100000))
+    arming = sec.integer("arming_cycles", 20, lo=1, hi=100000)
     st = sec.section("stop", {})
     # each key is checked here (the ConfigError names it), more narrowly than StopSettings checks itself
     stop_time = st.number("stop_time", 0.3, lo=1e-3, hi=5.0)

@@ -205,3 +205,27 @@ def test_a_one_entry_stop_list_applies_to_every_joint(tmp_path: Path, robot: Rob
     from exort.safety_config import build_supervisor, load_safety
 
     build_supervisor(load_safety(_safety(tmp_path, "max_acceleration: [12]")), robot, 1e-3)
+
+
+def test_assemble_refuses_unknown_configs_fractions_and_a_negative_encoder_step(tmp_path: Path) -> None:
+    """Config names list the shipped ones; a count is never truncated; the simulator's deploy config is
+    checked key by key (a negative encoder step used to load and then trip a misleading stale state)."""
+    from exort.commands.run import assemble
+    from exort.paths import CONFIG_DIR
+
+    with pytest.raises(ConfigError, match=r"nosuch: no such safety config; shipped safety: default"):
+        assemble(fast=True, safety="nosuch")
+    with pytest.raises(ConfigError, match=r"nosuch: no such deploy config; shipped deploy: .*\bsim\b"):
+        assemble(fast=True, deploy="nosuch")
+    safety = tmp_path / "safety.yaml"
+    default_safety = (CONFIG_DIR / "safety" / "default.yaml").read_text()
+    safety.write_text(default_safety.replace("stale_cycles: 3 ", "stale_cycles: 2.5 "))
+    with pytest.raises(ConfigError, match=r"monitors\.stale_cycles: expected an integer, got float 2\.5"):
+        assemble(fast=True, safety=str(safety))
+    sim = (CONFIG_DIR / "deploy" / "sim.yaml").read_text()
+    assert "encoder_resolution:" in sim
+    deploy = tmp_path / "sim.yaml"
+    deploy.write_text("\n".join("  encoder_resolution: -0.001" if "encoder_resolution:" in line else line
+                                for line in sim.splitlines()))
+    with pytest.raises(ConfigError, match=r"plant\.encoder_resolution: -0\.001 rad must be > 0"):
+        assemble(fast=True, deploy=str(deploy))

@@ -125,9 +125,10 @@ def assemble(
     """
     from exort.config import Section, read_yaml
     from exort.controllers import make_controller
+    from exort.deploy_config import load_deploy, sim_plant_options
     from exort.inject import FaultDrill, check_within, parse_inject
     from exort.model import load_robot
-    from exort.paths import resolve
+    from exort.paths import find_config
     from exort.plant import make_plant
     from exort.runtime import ControlLoop
     from exort.safety_config import DEFAULT_SAFETY, build_supervisor, load_safety
@@ -145,14 +146,12 @@ def assemble(
             "--backend can_motor needs --deploy CONFIG (a CAN deploy config in configs/deploy, e.g. "
             "exo5_vcan_500hz; for emulated drives start `exort emulate CONFIG` first)"
         )
-    deploy_path = resolve(deploy, "deploy") if deploy else DEFAULT_DEPLOY
+    deploy_path = find_config(deploy, "deploy", "no such deploy config") if deploy else DEFAULT_DEPLOY
     dsec = Section(read_yaml(deploy_path), str(deploy_path))
     sched_cfg = SchedulerConfig.from_section(dsec.section("scheduler", {}))
     can_config = None
     if backend == "can_motor":  # the bus sets the rate: the loop runs at the deploy config's SYNC rate
-        from exort.deploy_config import load_deploy
-
-        can_config = load_deploy(deploy_path, joint_names=robot.joint_names)
+        can_config = load_deploy(deploy_path, robot=robot)
         if rate is not None and rate != can_config.rate_hz:
             raise ConfigError(f"--rate {rate:g} Hz differs from the CAN config's rate_hz {can_config.rate_hz:g}; "
                               "change the config (its bus load is checked there)", file=str(deploy_path))
@@ -200,12 +199,7 @@ def assemble(
             raise ConfigError("this is a CAN deploy config; run it with --backend can_motor", file=str(deploy_path))
         psec = dsec.section("plant", {})
         plant = make_plant(
-            robot,
-            rate_hz=psec.number("rate_hz", 5000.0, lo=sched_cfg.rate_hz),
-            noise_q=psec.number("noise_q", 0.0, lo=0.0),
-            noise_dq=psec.number("noise_dq", 0.0, lo=0.0),
-            encoder_resolution=psec.take("encoder_resolution", (float, type(None)), None),
-            seed=psec.take("seed", int, 0),
+            robot, **sim_plant_options(psec, min_rate_hz=sched_cfg.rate_hz),
             joint_torque=drill.external_torque if drill is not None else None,
         )
         if drill is not None:
