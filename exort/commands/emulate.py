@@ -54,7 +54,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
     p.add_argument("--patient", default="default", help="patient profile whose rest pose is the start")
     p.add_argument("--plant-rate", type=float, default=5000.0, metavar="HZ",
-                   help="sub-step rate of the simulated plant (default 5000; lower costs less CPU, e.g. 1000 "
+                   help="sub-step rate of the simulated plant (default 5000; lower costs less CPU, e.g. 100 "
                         "under the test VM's emulation, where 5 kHz cannot keep up with the wall clock)")
     p.add_argument("--can-log", type=Path, default=None, help="capture the bus to FILE (.asc, .blf, .log)")
     p.add_argument("--quiet", action="store_true", help="do not print drive events")

@@ -9,7 +9,8 @@ from pathlib import Path
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario YAML (path or name in configs/scenarios)")
     p.add_argument("--controller", default="adtsmc_exp", help="controller name or YAML (default: adtsmc_exp)")
-    p.add_argument("--out", type=Path, default=None, help="write the table and figures into this folder")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder for the table and figures (default: out/<scenario>, shared with exort compare)")
     p.add_argument("--json", type=Path, default=None, help="write the indices as JSON")
 
 
