@@ -159,7 +159,7 @@ def test_replay_report_and_export_refuse_an_output_in_a_missing_folder(
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
 def test_an_output_folder_that_is_not_writable_is_refused(tmp_path: Path) -> None:
-    from exort.commands.common import check_output_dir
+    from exort.commands.preflight import check_output_dir
 
     locked = tmp_path / "locked"
     locked.mkdir(mode=0o500)

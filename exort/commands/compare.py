@@ -19,7 +19,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_path: Path | None) -> int:
     """Run, print the table, write the outputs. Shared by ``simulate`` and ``compare``."""
-    from exort.commands.common import check_output_dir, check_output_file
+    from exort.commands.preflight import check_output_dir, check_output_file
     from exort.compare import run_comparison, write_outputs
     from exort.controllers import controller_config_path
     from exort.scenario import load_scenario
@@ -39,7 +39,7 @@ def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_pa
 
 
 def run(args: argparse.Namespace) -> int:
-    from exort.commands.common import controller_list
+    from exort.commands.preflight import controller_list
     from exort.compare import default_controllers
 
     names = controller_list("--controllers", args.controllers, default_controllers())

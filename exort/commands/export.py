@@ -21,7 +21,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from exort.commands.common import check_output_file
+    from exort.commands.preflight import check_output_file
     from exort.progress import Progress
     from exort.replay import load_session
 

@@ -13,7 +13,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from exort.commands.common import check_output_file
+    from exort.commands.preflight import check_output_file
     from exort.replay import replay
     from hal.errors import ConfigError
 

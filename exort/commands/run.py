@@ -393,7 +393,7 @@ def run(args: argparse.Namespace) -> int:
     from exort.telemetry.sinks import default_sinks, parse_sinks
 
     started = time.strftime("%Y%m%d-%H%M%S")
-    from exort.commands.common import check_number, check_output_dir, check_output_file
+    from exort.commands.preflight import check_number, check_output_dir, check_output_file
     from exort.control_socket import ControlServer, check_socket_path, default_socket_path
     from exort.keyboard import KEYS_HELP, KeyboardControl
 

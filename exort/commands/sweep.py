@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from exort.commands.common import check_number, check_output_dir, controller_list
+    from exort.commands.preflight import check_number, check_output_dir, controller_list
     from exort.compare import default_controllers
     from exort.controllers import controller_config_path
     from exort.progress import Progress

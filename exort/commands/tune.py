@@ -25,7 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from exort.commands.common import check_number, check_output_file
+    from exort.commands.preflight import check_number, check_output_file
     from exort.controllers import controller_config_path
     from exort.scenario import load_scenario
     from exort.tuning import tune, write_tuned_yaml
