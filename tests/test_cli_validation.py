@@ -157,12 +157,15 @@ def test_replay_report_and_export_refuse_an_output_in_a_missing_folder(
     _refused(["export", str(rec), "--csv", str(tmp_path)], f"--csv {tmp_path}: is a folder; give a file name", capsys)
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
-def test_an_output_folder_that_is_not_writable_is_refused(tmp_path: Path) -> None:
+def test_an_output_folder_that_is_not_writable_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from exort.commands import preflight
     from exort.commands.preflight import check_output_dir
 
     locked = tmp_path / "locked"
     locked.mkdir(mode=0o500)
+    if os.geteuid() == 0:  # root may write anywhere: let access() answer as it would for another user
+        real_access = os.access
+        monkeypatch.setattr(preflight.os, "access", lambda path, mode: path != locked and real_access(path, mode))
     with pytest.raises(ConfigError, match=f"^--out {locked / 'rec'}: folder {locked} is not writable$"):
         check_output_dir("--out", locked / "rec")
 
