@@ -308,8 +308,8 @@ def cost(args: argparse.Namespace) -> None:
     print(f"  the driver's read()+write() on the virtual bus, TPDOs queued by a peer bus beforehand: CPU median "
           f"{whole:.1f} µs (target <= 80 µs median)")
     print(f"    python-can alone, same frames, same bus, no other thread: CPU median {raw_alone:.1f} µs")
-    print(f"    the driver's own Python (read()+write() on a scripted bus, no python-can queues): CPU median "
-          f"{alone:.1f} µs")
+    print(f"    the driver's share (the two medians' difference): {whole - raw_alone:.1f} µs; its own Python "
+          f"(read()+write() on a scripted bus, no python-can queues): CPU median {alone:.1f} µs")
 
 if __name__ == "__main__":
     main()
