@@ -72,6 +72,8 @@ def peak_error_after(t: FloatArray, e: FloatArray, t0: float = 5.0) -> float:
 
 def settling_time(t: FloatArray, e: FloatArray, tol: float = 0.01) -> float:
     """First time after which max_i |e_i| ≤ tol for the rest of the run; NaN if it never settles."""
+    if len(t) == 0:
+        return float("nan")
     outside = np.abs(e).max(axis=1) > tol
     if not outside.any():
         return float(t[0])
@@ -80,7 +82,10 @@ def settling_time(t: FloatArray, e: FloatArray, tol: float = 0.01) -> float:
 
 
 def tracking_indices(t: FloatArray, q: FloatArray, q_d: FloatArray, u: FloatArray) -> dict[str, float]:
-    """All indices of the module docstring, keyed by ``INDEX_NAMES``."""
+    """All indices of the module docstring, keyed by ``INDEX_NAMES``; all NaN for a run with fewer than two
+    samples (one that diverged in its first step)."""
+    if len(t) < 2:
+        return dict.fromkeys(INDEX_NAMES, float("nan"))
     e = q - q_d
     return {
         "ISE": ise(t, e),

@@ -61,3 +61,12 @@ def test_tracking_indices_keys_and_ratios() -> None:
     assert math.isclose(idx["ISE"], 5 * 1e-4 * T, rel_tol=1e-9)
     r = metrics.ratios({"a": idx, "b": {k: 2 * v for k, v in idx.items()}}, "a")
     assert all(math.isclose(v, 2.0) for k, v in r["b"].items() if idx[k] and math.isfinite(idx[k]))
+
+
+def test_a_run_that_diverged_in_its_first_step_has_nan_indices() -> None:
+    """A diverged run may keep fewer than two samples: every index is NaN, nothing raises."""
+    for k in (0, 1):
+        t, x = np.zeros(k), np.zeros((k, 5))
+        out = metrics.tracking_indices(t, x, x, x)
+        assert set(out) == set(metrics.INDEX_NAMES) and all(np.isnan(v) for v in out.values())
+    assert np.isnan(metrics.settling_time(np.zeros(0), np.zeros((0, 5))))
