@@ -47,8 +47,13 @@ def test_exort_check(capsys: pytest.CaptureFixture[str]) -> None:
     out = capsys.readouterr().out
     assert "bus load at 500 Hz: 62.2% (allowed 70%)" in out and "verdict: fits" in out
     assert "0x181    8   135       1.00  TPDO1 node 1 (shoulder_flexion): statusword, position, torque" in out
+    assert ": valid" in out.splitlines()[0]
     assert main(["check", str(DEPLOY / "exo5_vcan_500hz.yaml"), str(DEPLOY / "exo5_vcan_1khz.yaml")]) == 1
-    assert "REFUSED" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "REFUSED" in captured.out and "exo5_vcan_1khz.yaml: 5 drives, CST, socketcan/vcan0: well-formed, but " \
+        "its bus load is refused" in captured.out
+    assert "exo5_vcan_1khz.yaml: rate_hz 1000: bus load 122.4% exceeds the allowed 70%; the highest feasible " \
+        "rate is 565 Hz" in captured.err  # the refusal also on stderr, naming the file and the key
 
 
 BAD = [

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -43,9 +44,13 @@ def run(args: argparse.Namespace) -> int:
         else:
             if i:
                 print()
-            print(f"{config.source}: valid ({len(config.drives)} drives, {config.mode.name}, "
-                  f"{config.bus.interface}/{config.bus.channel})")
+            verdict = "valid" if plan.fits else "well-formed, but its bus load is refused (the verdict below)"
+            print(f"{config.source}: {len(config.drives)} drives, {config.mode.name}, "
+                  f"{config.bus.interface}/{config.bus.channel}: {verdict}")
             print(format_plan(plan))
         if not plan.fits:
+            print(f"exort check: {config.source}: rate_hz {plan.rate_hz:g}: bus load {plan.load:.1%} exceeds the "
+                  f"allowed {plan.max_load:.0%}; the highest feasible rate is {plan.max_rate_hz:.0f} Hz",
+                  file=sys.stderr)
             status = 1
     return status
