@@ -90,7 +90,7 @@ def parse_inject(spec: str, joint_names: list[str]) -> Injection:
     except ValueError:
         raise ConfigError(f"--inject {spec!r}: TIME {t_text!r} is not a number of seconds") from None
     if not (np.isfinite(t) and t >= 0):
-        raise ConfigError(f"--inject {spec!r}: TIME must be >= 0 s")
+        raise ConfigError(f"--inject {spec!r}: TIME {t_text} must be a finite number of seconds >= 0")
     joint = 0
     if joint_text and kind not in JOINT_KINDS:
         raise ConfigError(f"--inject {spec!r}: {kind} does not act on one joint, so it takes no :{joint_text}; "

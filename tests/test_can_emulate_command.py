@@ -73,3 +73,5 @@ def test_fault_option_parsing() -> None:
         parse_fault("2:meltdown@1")
     with pytest.raises(ConfigError, match="expected NODE:KIND"):
         parse_fault("overcurrent")
+    with pytest.raises(ConfigError, match=r"'4:silent@-1': SECONDS -1 must be >= 0"):
+        parse_fault("4:silent@-1")

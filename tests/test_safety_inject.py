@@ -156,6 +156,15 @@ def test_a_joint_on_a_kind_that_acts_on_no_joint_is_refused(kind: str, robot: Ro
     assert parse_inject("push@1:elbow_flexion", robot.joint_names).joint == 3
 
 
+@pytest.mark.parametrize("when", ["inf", "nan", "-1"])
+def test_an_injection_time_that_is_not_a_finite_time_is_refused(when: str, robot: RobotModel) -> None:
+    from exort.inject import parse_inject
+    from hal.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=rf"--inject 'push@{when}': TIME {when} must be a finite number of seconds"):
+        parse_inject(f"push@{when}", robot.joint_names)
+
+
 def test_an_injection_at_or_after_the_planned_end_is_refused_before_the_run(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from exort.inject import check_within, parse_inject

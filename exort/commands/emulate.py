@@ -37,6 +37,9 @@ def parse_fault(text: str) -> FaultPlan:
     m = _FAULT.match(text)
     kinds = ", ".join(f.value for f in Fault)
     if m is None:
+        when = text.rpartition("@")[2]
+        if "@" in text and when.startswith("-"):
+            raise ConfigError(f"--fault {text!r}: SECONDS {when} must be >= 0 (after the first SYNC)")
         raise ConfigError(f"--fault {text!r}: expected NODE:KIND[=PARAM]@SECONDS, KIND one of {kinds}")
     if m["kind"] not in {f.value for f in Fault}:
         raise ConfigError(f"--fault {text!r}: unknown fault {m['kind']!r}; one of {kinds}")
