@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import difflib
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -167,6 +167,22 @@ class Section:
             if not np.isfinite(x):
                 raise self.error(f"{name}[{i}]", f"value {x} is not finite")
         return np.asarray(v, dtype=float)
+
+    def require(self, name: str, values: Any, bound: float, *, strict: bool = False,
+                joints: Sequence[str] | None = None, what: str = "") -> None:
+        """Refuse the first entry of ``values`` (read from key ``name``) below ``bound`` (at it too when
+        ``strict``), naming the entry (``k1[3]`` when the file gives a list), its joint, the value and the
+        bound; ``what`` adds context (``exercise 'Elbow'``)."""
+        arr = np.atleast_1d(np.asarray(values, dtype=float))
+        bad = np.flatnonzero(arr <= bound if strict else arr < bound)
+        if not bad.size:
+            return
+        j = int(bad[0])
+        listed = isinstance(self.data.get(name), list)
+        joint = f" (joint {joints[j]})" if listed and joints is not None else ""
+        prefix = f"{what}: " if what else ""
+        raise self.error(f"{name}[{j}]" if listed else name,
+                         f"{prefix}value {arr[j]:g}{joint} must be {'>' if strict else '>='} {bound:g}")
 
     def section(self, name: str, default: Any = _MISSING) -> Section:
         """A nested mapping as its own Section."""

@@ -179,6 +179,15 @@ def test_patient_velocity_above_the_actuator_and_missing_joints_are_refused(tmp_
     assert "speed_scale: value 1.5 is outside [0.0, 1.0]" in patient_refused(tmp_path, data)
 
 
+def test_a_zero_speed_or_limit_names_the_key_and_the_value(tmp_path: Path) -> None:
+    data = patient_data()
+    data["speed_scale"] = 0.0
+    assert "speed_scale: value 0 must be > 0" in patient_refused(tmp_path, data)
+    data = patient_data()
+    data["joints"]["elbow_flexion"]["max_velocity"] = 0
+    assert "joints.elbow_flexion.max_velocity: value 0 must be > 0" in patient_refused(tmp_path, data)
+
+
 def test_a_misnamed_rest_joint_and_a_range_that_is_not_a_pair_are_named(tmp_path: Path) -> None:
     data = patient_data()
     data["rest"]["elbow"] = data["rest"].pop("elbow_flexion")

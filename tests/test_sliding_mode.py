@@ -3,6 +3,8 @@ reaching, smoothness, reset and configuration errors; convergence and extremes f
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -226,4 +228,20 @@ def test_config_errors_name_the_key(robot: RobotModel, tmp_path) -> None:  # typ
         p = tmp_path / "bad.yaml"
         p.write_text(base + extra)
         with pytest.raises(ConfigError, match=key):
+            make_controller(p, robot)
+
+
+def test_gain_errors_name_the_entry_its_joint_and_the_value(robot: RobotModel, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    base = "type: sliding_mode\nparams:\n  law: dynamic\n  alpha1: 1.5\n  alpha2: 0.75\n  gamma: 1.3\n  k2: 7.1\n"
+    elm = ("  gains: elm\n  elm:\n    eta: 1.0\n    k1_min: 1.0\n    k1_max: [5, 5, 5, 0.5, 5]\n"
+           "    k2_min: 1.0\n    k2_max: 5.0\n")
+    cases = {
+        "  k1: [9.5, 9.5, 9.5, -1.0, 9.5]\n": "params.k1[3]: value -1 (joint elbow_flexion) must be >= 0",
+        "  k1: 9.5\n  exponential: true\n  k3: 0.9\n": "params.k3: value 0.9 must be > 1",
+        "  k1: 9.5\n" + elm: "params.elm.k1_min: k1_min 1 exceeds k1_max 0.5 (entry 3)",
+    }
+    for extra, message in cases.items():
+        p = tmp_path / "bad.yaml"
+        p.write_text(base + extra)
+        with pytest.raises(ConfigError, match=re.escape(message)):
             make_controller(p, robot)

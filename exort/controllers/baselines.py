@@ -24,14 +24,8 @@ def _gains(robot: RobotModel, params: Section) -> tuple[FloatArray, FloatArray]:
     """``kp`` (every entry > 0) and ``kd`` (>= 0): a zero or negative stiffness, or a negative damping, is
     refused (as ``SlidingMode.from_config`` refuses negative gains), not left to the overspeed monitor."""
     kp, kd = params.vector("kp", robot.n), params.vector("kd", robot.n)
-    for key, arr, strict in (("kp", kp, True), ("kd", kd, False)):
-        bad = np.flatnonzero(arr <= 0 if strict else arr < 0)
-        if bad.size:
-            j = int(bad[0])
-            per_joint = isinstance(params.data.get(key), list)
-            raise params.error(f"{key}[{j}]" if per_joint else key,
-                               f"value {arr[j]:g}{f' (joint {robot.joint_names[j]})' if per_joint else ''} "
-                               f"must be {'> 0' if strict else '>= 0'}")
+    params.require("kp", kp, 0.0, strict=True, joints=robot.joint_names)
+    params.require("kd", kd, 0.0, joints=robot.joint_names)
     return kp, kd
 
 

@@ -86,8 +86,12 @@ class ElmConfig:
         )
         sec.done()
         for name, lo, hi in (("k1", cfg.k1_min, cfg.k1_max), ("k2", cfg.k2_min, cfg.k2_max)):
-            if np.any(lo < 0) or np.any(lo > hi):
-                raise sec.error(f"{name}_min", f"need 0 <= {name}_min <= {name}_max per joint")
+            sec.require(f"{name}_min", lo, 0.0)
+            bad = np.flatnonzero(lo > hi)
+            if bad.size:
+                j = int(bad[0])
+                raise sec.error(f"{name}_min", f"{name}_min {lo[j]:g} exceeds {name}_max {hi[j]:g} (entry {j}); "
+                                               f"need 0 <= {name}_min <= {name}_max per joint")
         return cfg
 
 

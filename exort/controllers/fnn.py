@@ -148,6 +148,5 @@ class AsmcFnn:
         params.done()
         for key, arr in (("alpha1", ctl.alpha1), ("k_s", ctl.k_s), ("k_r", ctl.k_r), ("gamma_w", ctl.gamma_w),
                          ("theta_max", ctl.theta_max)):
-            if np.any(arr < 0) or (key == "alpha1" and np.any(arr <= 0)):
-                raise params.error(key, "must be > 0" if key == "alpha1" else "must be >= 0")
+            params.require(key, arr, 0.0, strict=key == "alpha1", joints=robot.joint_names)
         return ctl

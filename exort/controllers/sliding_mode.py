@@ -271,8 +271,8 @@ class SlidingMode:
         k2 = params.vector("k2", n)
         exponential = params.take("exponential", bool, False)
         k3 = params.vector("k3", n) if exponential else None
-        if k3 is not None and np.any(k3 <= 1.0):
-            raise params.error("k3", "must be > 1")
+        if k3 is not None:
+            params.require("k3", k3, 1.0, strict=True, joints=robot.joint_names)
         sigma_cap = params.number("sigma_cap", 30.0, lo=1e-9) if exponential else 30.0
         elm_cfg = None
         if params.choice("gains", ("constant", "elm"), "constant") == "elm":
@@ -284,10 +284,9 @@ class SlidingMode:
         rate = params.vector("rate_limit", n, None)
         params.done()
         for key, arr in (("alpha1", alpha1), ("alpha2", alpha2), ("k1", k1), ("k2", k2)):
-            if np.any(arr < 0) or (key == "alpha1" and np.any(arr <= 0)):
-                raise params.error(key, "must be > 0" if key == "alpha1" else "must be >= 0")
-        if rate is not None and np.any(rate <= 0):
-            raise params.error("rate_limit", "must be > 0")
+            params.require(key, arr, 0.0, strict=key == "alpha1", joints=robot.joint_names)
+        if rate is not None:
+            params.require("rate_limit", rate, 0.0, strict=True, joints=robot.joint_names)
         return cls(
             robot,
             name,

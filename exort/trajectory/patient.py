@@ -110,8 +110,7 @@ def load_patient(path: str | Path, robot: RobotModel) -> PatientProfile:
     description = sec.take("description", str, "")
     scale, unit = angle_scale(sec)
     speed = sec.number("speed_scale", 1.0, lo=0.0, hi=1.0)
-    if speed <= 0.0:
-        raise sec.error("speed_scale", "must be > 0")
+    sec.require("speed_scale", speed, 0.0, strict=True)
     joints = sec.section("joints")
     rom = np.zeros((robot.n, 2))
     vel, acc, jerk = np.zeros(robot.n), np.zeros(robot.n), np.zeros(robot.n)
@@ -134,8 +133,7 @@ def load_patient(path: str | Path, robot: RobotModel) -> PatientProfile:
         acc[i] = j.number("max_acceleration", lo=0.0) * scale
         jerk[i] = j.number("max_jerk", lo=0.0) * scale
         for key, value in (("max_velocity", vel[i]), ("max_acceleration", acc[i]), ("max_jerk", jerk[i])):
-            if value <= 0:
-                raise j.error(key, "must be > 0")
+            j.require(key, value / scale, 0.0, strict=True)
         if vel[i] > robot.velocity_limit[i] + 1e-9:
             raise j.error(
                 "max_velocity",

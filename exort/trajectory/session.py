@@ -196,8 +196,7 @@ def _compile_exercise(
             f"{label}: {speed:g} would exceed the patient's limits ({patient.name}: speed is a fraction "
             f"of them, at most 1)",
         )
-    if speed <= 0.0:
-        raise ex.error("speed", f"{label}: must be > 0")
+    ex.require("speed", speed, 0.0, strict=True, what=label)
     limits = patient.limits.scaled(speed)
     joints = patient.joint_names
     steps: list[Step] = []
@@ -231,8 +230,7 @@ def _compile_exercise(
             raise ex.error("amplitude", f"{label}: give a non-zero amplitude for at least one joint")
         amp = np.abs(amp)
         period = ex.number("period", lo=0.0)
-        if period <= 0:
-            raise ex.error("period", f"{label}: must be > 0")
+        ex.require("period", period, 0.0, strict=True, what=label)
         for sign, word in ((1.0, "center + amplitude"), (-1.0, "center - amplitude")):
             _check_posture(ex, "amplitude", center + sign * amp, patient, f"{label} ({word})")
         steps.append(step(center, ex.key("center"), -1))
