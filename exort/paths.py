@@ -34,5 +34,5 @@ def find_config(path: str | Path, kind: str, missing: str, *, name_file: bool = 
     p = resolve(path, kind)
     if not p.is_file():
         raise ConfigError(f"{missing}; shipped {kind}: {', '.join(shipped(kind))}",
-                          file=str(path) if name_file else None)
+                          file=(str(path) or "''") if name_file else None)  # '' names an empty argument
     return p

@@ -118,7 +118,8 @@ def load_session(folder: str | Path) -> SessionRecord:
 
     folder = Path(folder)
     if not folder.is_dir():
-        raise ConfigError(f"session folder {folder} not found")
+        what = "is a file, not a session folder" if folder.exists() else "not found"
+        raise ConfigError(f"session folder {folder} {what}")
     table = folder / TABLE
     if not table.is_file():
         raise ConfigError(f"no per-cycle record {TABLE} in {folder}; is it a session folder of exort run?")

@@ -144,6 +144,9 @@ def test_sweep_and_tune_refuse_bad_workers_controllers_and_outputs(
               "--workers", "0", "--out", str(tmp_path / "t.yaml")], "--workers 0: must be >= 1", capsys)
     _refused(["tune", "paper_s1", "--controller", "smc", "--population", "5", "--generations", "1",
               "--workers", "1", "--out", str(tmp_path)], f"--out {tmp_path}: is a folder; give a file name", capsys)
+    _refused(["tune", "paper_s1", "--controller", "smc", "--population", "3"], "--population 3: must be >= 5", capsys)
+    _refused(["tune", "paper_s1", "--controller", "smc", "--generations", "0"], "--generations 0: must be >= 1",
+             capsys)
     assert not out.exists()
 
 
@@ -232,3 +235,17 @@ def test_assemble_refuses_unknown_configs_fractions_and_a_negative_encoder_step(
                                 for line in sim.splitlines()))
     with pytest.raises(ConfigError, match=r"plant\.encoder_resolution: -0\.001 rad must be > 0"):
         assemble(fast=True, deploy=str(deploy))
+
+
+def test_an_empty_session_name_and_a_file_given_as_a_session_folder_are_named(
+        robot: RobotModel, tmp_path: Path) -> None:
+    from exort.replay import load_session
+    from exort.trajectory.patient import load_patient
+    from exort.trajectory.session import load_session as load_therapy_session
+
+    with pytest.raises(ConfigError, match=r"^'': no such session file; shipped sessions: "):
+        load_therapy_session("", load_patient("default", robot))
+    a_file = tmp_path / "notes.txt"
+    a_file.write_text("")
+    with pytest.raises(ConfigError, match=rf"session folder {a_file} is a file, not a session folder"):
+        load_session(a_file)

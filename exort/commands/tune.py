@@ -29,10 +29,9 @@ def run(args: argparse.Namespace) -> int:
     from exort.controllers import controller_config_path
     from exort.scenario import load_scenario
     from exort.tuning import tune, write_tuned_yaml
-    from hal.errors import ConfigError
 
-    if args.population < 5 or args.generations < 1:
-        raise ConfigError("--population must be >= 5 (differential evolution) and --generations >= 1")
+    check_number("--population", args.population, 5)  # differential evolution needs five candidates
+    check_number("--generations", args.generations, 1)
     check_number("--workers", args.workers, 1)
     source = controller_config_path(args.controller)
     out = args.out or Path("out") / "tune" / f"{source.stem}.yaml"
