@@ -179,22 +179,30 @@ def test_patient_velocity_above_the_actuator_and_missing_joints_are_refused(tmp_
     assert "speed_scale: value 1.5 is outside [0.0, 1.0]" in patient_refused(tmp_path, data)
 
 
-def test_a_zero_speed_or_limit_names_the_key_and_the_value(tmp_path: Path) -> None:
-    data = patient_data()
-    data["speed_scale"] = 0.0
-    assert "speed_scale: value 0 must be > 0" in patient_refused(tmp_path, data)
-    data = patient_data()
-    data["joints"]["elbow_flexion"]["max_velocity"] = 0
-    assert "joints.elbow_flexion.max_velocity: value 0 must be > 0" in patient_refused(tmp_path, data)
+def _set(path: str, value: Any) -> Any:
+    """An edit of ``patient_data()``: set the dotted ``path`` to ``value``."""
+    def edit(data: dict[str, Any]) -> None:
+        *parents, last = path.split(".")
+        for key in parents:
+            data = data[key]
+        data[last] = value
+    return edit
 
 
-def test_a_misnamed_rest_joint_and_a_range_that_is_not_a_pair_are_named(tmp_path: Path) -> None:
-    data = patient_data()
+def _rename_rest_elbow(data: dict[str, Any]) -> None:
     data["rest"]["elbow"] = data["rest"].pop("elbow_flexion")
-    assert "rest.elbow: unknown key (did you mean 'elbow_flexion'?)" in patient_refused(tmp_path, data)
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (_set("speed_scale", 0.0), "speed_scale: value 0 must be > 0"),
+    (_set("joints.elbow_flexion.max_velocity", 0), "joints.elbow_flexion.max_velocity: value 0 must be > 0"),
+    (_rename_rest_elbow, "rest.elbow: unknown key (did you mean 'elbow_flexion'?)"),
+    (_set("joints.elbow_flexion.range", 130), "joints.elbow_flexion.range: expected a list, got int 130"),
+])
+def test_a_patient_error_names_the_key_and_the_value(edit: Any, message: str, tmp_path: Path) -> None:
     data = patient_data()
-    data["joints"]["elbow_flexion"]["range"] = 130
-    assert "joints.elbow_flexion.range: expected a list, got int 130" in patient_refused(tmp_path, data)
+    edit(data)
+    assert message in patient_refused(tmp_path, data)
 
 
 def test_a_session_valid_for_one_patient_is_refused_for_a_stiffer_one(tmp_path: Path) -> None:
