@@ -249,3 +249,12 @@ def test_an_empty_session_name_and_a_file_given_as_a_session_folder_are_named(
     a_file.write_text("")
     with pytest.raises(ConfigError, match=rf"session folder {a_file} is a file, not a session folder"):
         load_session(a_file)
+
+
+def test_an_empty_name_inside_a_controller_list_and_an_unknown_interface_are_refused(
+        no_work: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _refused(["compare", "paper_s1", "--controllers", "pd_gravity,,smc", "--out", str(tmp_path / "o")],
+             "--controllers 'pd_gravity,,smc': name 2 of the list is empty", capsys)
+    _refused(["emulate", "exo5_virtual", "--interface", "bogusbus"],
+             "--interface 'bogusbus': not a python-can interface; one of socketcan, virtual, pcan, kvaser, slcan, "
+             "ixxat, vector, gs_usb", capsys)

@@ -68,11 +68,13 @@ def run(args: argparse.Namespace) -> int:
 
     from drivers.can_motor.capture import CanCapture
     from drivers.can_motor.emulator import build_emulator
-    from exort.deploy_config import load_deploy
+    from exort.deploy_config import INTERFACES, load_deploy
     from exort.model import load_robot
     from exort.plant import make_plant
     from exort.trajectory.patient import load_patient
 
+    if args.interface is not None and args.interface not in INTERFACES:
+        raise ConfigError(f"--interface {args.interface!r}: not a python-can interface; one of {', '.join(INTERFACES)}")
     robot = load_robot()
     config = load_deploy(args.config, enforce_bus_load=False, joint_names=robot.joint_names)
     bus = config.bus

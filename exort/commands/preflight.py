@@ -24,9 +24,11 @@ def controller_list(option: str, text: str | None, default: list[str]) -> list[s
     """The names of a comma-separated ``option`` (``default`` when not given; an empty list is refused)."""
     if text is None:
         return default
-    names = [c.strip() for c in text.split(",") if c.strip()]
-    if not names:
+    names = [c.strip() for c in text.split(",")]
+    if not any(names):
         raise ConfigError(f"{option} {text!r}: no controller names; give a comma-separated list, e.g. pd_gravity,smc")
+    if "" in names:
+        raise ConfigError(f"{option} {text!r}: name {names.index('') + 1} of the list is empty")
     return names
 
 
