@@ -116,8 +116,8 @@ class Section:
         """The value of ``name``, checked to be of ``kind`` (int is accepted where float is asked)."""
         self._taken.add(name)
         if name not in self.data:
-            if default is _MISSING:
-                close = difflib.get_close_matches(name, [str(k) for k in self.data], n=1)
+            if default is _MISSING:  # a key nobody has taken yet may be its typo (a taken one is another key)
+                close = difflib.get_close_matches(name, [str(k) for k in self.data if k not in self._taken], n=1)
                 hint = f" (is {close[0]!r} a typo of it?)" if close else ""
                 raise self.error(name, f"missing required key{hint}")
             return default

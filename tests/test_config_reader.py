@@ -61,3 +61,13 @@ def test_a_missing_path_never_falls_back_to_a_shipped_file(tmp_path: Path) -> No
     assert resolve("elbow_forearm.yaml", "sessions") == shipped
     missing = tmp_path / "nope" / "elbow_forearm.yaml"
     assert resolve(missing, "sessions") == missing  # a path is taken as given, even when it does not exist
+
+
+def test_a_missing_key_is_not_blamed_on_a_key_already_read(tmp_path: Path) -> None:
+    """'start' is a key in its own right once read: it is no typo of a missing 'targets'; 'targts' is."""
+    sec = load(tmp_path, "start: 1\n")
+    sec.take("start", int)
+    with pytest.raises(ConfigError, match=r"targets: missing required key$"):
+        sec.take("targets", list)
+    with pytest.raises(ConfigError, match=r"targets: missing required key \(is 'targts' a typo of it\?\)$"):
+        load(tmp_path, "start: 1\ntargts: []\n").take("targets", list)
