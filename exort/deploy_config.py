@@ -122,23 +122,12 @@ def _peak_torques(robot: Any, joint_names: list[str] | None) -> _Peaks | None:
 
 def sim_plant_options(sec: Section, *, min_rate_hz: float) -> dict[str, Any]:
     """The ``make_plant`` keywords of the simulator deploy config's ``plant`` section (``sim.yaml``):
-    ``rate_hz`` (at least the control rate ``min_rate_hz``), ``noise_q``, ``noise_dq``,
-    ``encoder_resolution`` (> 0 rad; 0 or null: no quantisation) and ``seed`` (>= 0). Leaves
-    ``sec.done()`` to the caller.
+    ``rate_hz`` (at least the control rate ``min_rate_hz``) and the sensor keys (``exort.plant.sensor_options``).
+    Leaves ``sec.done()`` to the caller.
     """
-    enc = sec.take("encoder_resolution", (float, type(None)), None)
-    if enc is not None and not (enc >= 0.0 and math.isfinite(enc)):
-        raise sec.error("encoder_resolution", f"{enc:g} rad must be > 0 (0 or null: no quantisation)")
-    seed = sec.take("seed", int, 0)
-    if seed < 0:
-        raise sec.error("seed", f"must be >= 0, got {seed}")
-    return {
-        "rate_hz": sec.number("rate_hz", 5000.0, lo=min_rate_hz),
-        "noise_q": sec.number("noise_q", 0.0, lo=0.0),
-        "noise_dq": sec.number("noise_dq", 0.0, lo=0.0),
-        "encoder_resolution": enc or None,
-        "seed": seed,
-    }
+    from exort.plant import sensor_options
+
+    return {"rate_hz": sec.number("rate_hz", 5000.0, lo=min_rate_hz), **sensor_options(sec)}
 
 
 def can_joints(path: str | Path, robot: Any, *, can_log: str | Path | None = None, clock: str = "wall") -> Any:

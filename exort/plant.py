@@ -6,9 +6,11 @@ simulator (scenarios, ``exort run``, the CAN drive emulator) goes through ``make
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from drivers.sim_backend.plant import Plant
+from exort.config import Section
 from exort.model import RobotModel
 
 
@@ -29,3 +31,22 @@ def make_plant(robot: RobotModel, *, friction: bool = True, **options: Any) -> P
         coulomb_velocity=robot.coulomb_velocity,
         **options,
     )
+
+
+def sensor_options(sec: Section) -> dict[str, Any]:
+    """The ``make_plant`` sensor keywords of a config section (a scenario's ``sensors``, the simulator
+    deploy config's ``plant``): ``noise_q`` [rad] and ``noise_dq`` [rad/s] (σ, >= 0),
+    ``encoder_resolution`` [rad] (> 0; 0 or null: no quantisation) and ``seed`` (>= 0). Leaves
+    ``sec.done()`` to the caller."""
+    enc = sec.take("encoder_resolution", (float, type(None)), None)
+    if enc is not None and not (enc >= 0.0 and math.isfinite(enc)):
+        raise sec.error("encoder_resolution", f"{enc:g} rad must be > 0 (0 or null: no quantisation)")
+    seed = sec.take("seed", int, 0)
+    if seed < 0:
+        raise sec.error("seed", f"must be >= 0, got {seed}")
+    return {
+        "noise_q": sec.number("noise_q", 0.0, lo=0.0),
+        "noise_dq": sec.number("noise_dq", 0.0, lo=0.0),
+        "encoder_resolution": enc or None,
+        "seed": seed,
+    }

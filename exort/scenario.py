@@ -20,7 +20,7 @@ from drivers.sim_backend.plant import Plant
 from exort.config import Section, read_yaml
 from exort.model import RobotModel
 from exort.paths import find_config
-from exort.plant import make_plant
+from exort.plant import make_plant, sensor_options
 from exort.trajectory.reference import Reference
 from hal.errors import ConfigError
 from hal.types import FloatArray
@@ -192,12 +192,7 @@ def load_scenario(path_or_name: str | Path, n_joints: int = 5) -> Scenario:
     payload = plant.number("payload", 0.0, lo=0.0, hi=20.0)
     plant.done()
     sensors = sec.section("sensors", {})
-    noise_q = sensors.number("noise_q", 0.0, lo=0.0)
-    noise_dq = sensors.number("noise_dq", 0.0, lo=0.0)
-    enc = sensors.number("encoder_resolution", None, lo=0.0)
-    seed = sensors.take("seed", int, 0)
-    if seed < 0:
-        raise sensors.error("seed", f"must be >= 0, got {seed}")
+    sensing = sensor_options(sensors)
     sensors.done()
     sec.done()
     if not np.isfinite(wave.value(0.0)).all():
@@ -207,5 +202,5 @@ def load_scenario(path_or_name: str | Path, n_joints: int = 5) -> Scenario:
         plant_rate_hz=plant_rate, q0=q0, dq0=dq0, reference_wave=wave, disturbance=disturbance,
         disturbance_start=d_start, hand_force=hand_force, hand_force_start=hf_start,
         length_scale=length_scale, mass_scale=mass_scale, com_scale=com_scale, payload=payload,
-        noise_q=noise_q, noise_dq=noise_dq, encoder_resolution=enc, seed=seed,
+        **sensing,
     )
