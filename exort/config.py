@@ -160,13 +160,18 @@ class Section:
             v = [v] * n
         elif len(v) != n:
             raise self.error(name, f"expected {n} numbers{' (or one for all)' if broadcast else ''}, got {len(v)}")
-        for i, x in enumerate(v):
+        return np.asarray(self.numbers(name, v), dtype=float)
+
+    def numbers(self, name: str, values: list[Any]) -> list[float]:
+        """The list ``values`` of key ``name`` as floats, each a finite number (not a boolean); the first
+        that is not is named by its index (``k1[4]``)."""
+        for i, x in enumerate(values):
             if isinstance(x, bool) or not isinstance(x, (int, float)):
                 got = "null" if x is None else f"{type(x).__name__} {x!r}"
                 raise self.error(f"{name}[{i}]", f"expected a number, got {got}")
             if not np.isfinite(x):
                 raise self.error(f"{name}[{i}]", f"value {x} is not finite")
-        return np.asarray(v, dtype=float)
+        return [float(x) for x in values]
 
     def require(self, name: str, values: Any, bound: float, *, strict: bool = False,
                 joints: Sequence[str] | None = None, what: str = "") -> None:

@@ -105,13 +105,10 @@ def _scalar_or_list(sec: Section, key: str, default: float) -> float | tuple[flo
         if not (np.isfinite(value) and value > 0):
             raise sec.error(key, f"must be finite and > 0, got {value}")
         return value
-    out = []
-    for i, x in enumerate(value):
-        if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise sec.error(f"{key}[{i}]", f"expected a number, got {type(x).__name__} {x!r}")
-        if not (np.isfinite(x) and x > 0):
-            raise sec.error(f"{key}[{i}]", f"must be finite and > 0, got {float(x)}")
-        out.append(float(x))
+    out = sec.numbers(key, value)
+    for i, x in enumerate(out):
+        if not x > 0:
+            raise sec.error(f"{key}[{i}]", f"must be finite and > 0, got {x}")
     return tuple(out)
 
 
