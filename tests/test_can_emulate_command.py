@@ -75,3 +75,6 @@ def test_fault_option_parsing() -> None:
         parse_fault("overcurrent")
     with pytest.raises(ConfigError, match=r"'4:silent@-1': SECONDS -1 must be >= 0"):
         parse_fault("4:silent@-1")
+    for malformed in ("4:silent@1.2.3", "4:delay_tpdo=0.0.1@1"):  # refused as a format error, not a traceback
+        with pytest.raises(ConfigError, match="expected NODE:KIND"):
+            parse_fault(malformed)

@@ -19,7 +19,8 @@ from pathlib import Path
 
 from hal.errors import ConfigError
 
-_FAULT = re.compile(r"^(?P<node>\d+):(?P<kind>[a-z_]+)(=(?P<param>[0-9.]+))?@(?P<t>[0-9.]+)$")
+_NUMBER = r"(?:\d+(?:\.\d*)?|\.\d+)"
+_FAULT = re.compile(rf"^(?P<node>\d+):(?P<kind>[a-z_]+)(=(?P<param>{_NUMBER}))?@(?P<t>-?{_NUMBER})$")
 
 
 @dataclass(frozen=True)
@@ -37,12 +38,11 @@ def parse_fault(text: str) -> FaultPlan:
     m = _FAULT.match(text)
     kinds = ", ".join(f.value for f in Fault)
     if m is None:
-        when = text.rpartition("@")[2]
-        if "@" in text and when.startswith("-"):
-            raise ConfigError(f"--fault {text!r}: SECONDS {when} must be >= 0 (after the first SYNC)")
         raise ConfigError(f"--fault {text!r}: expected NODE:KIND[=PARAM]@SECONDS, KIND one of {kinds}")
     if m["kind"] not in {f.value for f in Fault}:
         raise ConfigError(f"--fault {text!r}: unknown fault {m['kind']!r}; one of {kinds}")
+    if float(m["t"]) < 0:
+        raise ConfigError(f"--fault {text!r}: SECONDS {m['t']} must be >= 0 (after the first SYNC)")
     return FaultPlan(int(m["node"]), m["kind"], float(m["param"] or 0.0), float(m["t"]))
 
 
