@@ -246,17 +246,14 @@ def _drive(sec: Section, defaults: Section, base: Path, peaks: _Peaks | None = N
     direction = m.take("direction", int, 1)
     if direction not in (1, -1):
         raise bad("direction", f"direction must be +1 or -1, got {direction}")
-    try:
-        scaling = JointScaling(
-            counts_per_rev=counts_per_rev,
-            gear_ratio=gear_ratio,
-            direction=direction,
-            zero_offset=m.number("zero_offset", 0.0),
-            rated_torque=m.number("rated_torque", lo=1e-6),
-            torque_constant=m.number("torque_constant", lo=1e-6),
-        )
-    except ValueError as exc:  # every value JointScaling refuses is checked above: the drive, not a key
-        raise ConfigError(str(exc), file=sec.file, key=sec.path) from None
+    scaling = JointScaling(  # every value JointScaling refuses is refused above, under its own key
+        counts_per_rev=counts_per_rev,
+        gear_ratio=gear_ratio,
+        direction=direction,
+        zero_offset=m.number("zero_offset", 0.0),
+        rated_torque=m.number("rated_torque", lo=1e-6),
+        torque_constant=m.number("torque_constant", lo=1e-6),
+    )
     hb = m.take("heartbeat_ms", int, 20)
     hb_timeout = m.take("heartbeat_timeout_ms", int, 60)
     if not 1 <= hb <= 65535:
