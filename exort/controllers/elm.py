@@ -69,7 +69,7 @@ class ElmConfig:
         """Read the ``elm:`` mapping of a controller YAML."""
         cfg = cls(
             neurons=sec.integer("neurons", 10, lo=1, hi=1000),
-            seed=int(sec.number("seed", 0.0, lo=0)),
+            seed=sec.integer("seed", 0, lo=0, hi=2**32 - 1),
             eta=sec.number("eta", lo=0.0),
             dead_zone=sec.number("dead_zone", 0.0, lo=0.0),
             leakage=sec.number("leakage", 0.0, lo=0.0),
