@@ -188,8 +188,12 @@ class OnlineSmoother:
             out.pass_to_input(self._inp)
             return self.ref
         if result == Result.Finished:  # at rest on the target from now on
-            self.ref = Reference.hold(np.array(out.new_position))
+            # exactly on it: Ruckig ends within its position precision (~1e-8 rad) of the target, and the
+            # next move must start from where the reference really rests
+            target = list(self._inp.target_position)
+            self.ref = Reference.hold(np.array(target))
             out.pass_to_input(self._inp)
+            self._inp.current_position = target
         else:  # an error: hold the last position at rest
             self.error = self.error or str(result)
             self.reset(self.ref.q, np.zeros(self.n))
