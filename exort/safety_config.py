@@ -8,6 +8,8 @@ the key (``exort.config.Section``). Start-up only.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -118,6 +120,37 @@ def _check_joint_count(cfg: SafetyConfig, n: int) -> None:
         value = getattr(cfg.stop, key)
         if isinstance(value, tuple) and len(value) not in (1, n):
             raise ConfigError(f"expected 1 or {n} numbers, got {len(value)}", file=cfg.source, key=f"stop.{key}")
+
+
+def check_position_quantum(
+    cfg: SafetyConfig, quantum: Sequence[float], joint_names: Sequence[str], rate_hz: float, *, file: str, key: str,
+) -> None:
+    """Refuse a position quantum [rad] per joint (an encoder's step) that the frozen-sensor monitor would read
+    as a frozen sensor on a slowly moving joint at the control rate ``rate_hz`` [Hz]
+    (``MonitorSettings.frozen_quantum_limit``). Only for joints whose velocity is measured apart from q (a
+    velocity differentiated from q is 0 while q repeats, so the check cannot misfire there).
+
+    Raises:
+        ConfigError: naming ``file`` and ``key`` (where the quantum comes from), the joint, the quantum, the
+            limit and the two safety keys that would accept it.
+    """
+    mon = cfg.supervisor.monitors
+    period = 1.0 / rate_hz
+    limit = mon.frozen_quantum_limit(period)
+    for joint, step in zip(joint_names, quantum, strict=True):
+        r = abs(step)
+        if r <= limit:
+            continue
+        fixes = f"monitors.frozen_velocity >= {r / (mon.stale_cycles * period):.3g} rad/s"
+        if mon.frozen_velocity > 0:
+            fixes = f"monitors.stale_cycles >= {math.ceil(r / (mon.frozen_velocity * period))} or " + fixes
+        raise ConfigError(
+            f"{joint}: a position quantum of {r:.3g} rad is coarser than the frozen-sensor monitor of {cfg.source} "
+            f"allows at {rate_hz:g} Hz ({mon.stale_cycles} repeats × {mon.frozen_velocity:g} rad/s × "
+            f"{period * 1e3:g} ms = {limit:.3g} rad): the arm moving slowly would read as a frozen sensor "
+            f"(stale_state). Use a finer encoder, or set {fixes} in the safety config",
+            file=file, key=key,
+        )
 
 
 def joint_limits(cfg: SafetyConfig, robot: RobotModel, rom: FloatArray | None,

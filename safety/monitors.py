@@ -84,6 +84,16 @@ class MonitorSettings:
     frozen_velocity: float = 0.05
     overrun_streak: int = 10
 
+    def frozen_quantum_limit(self, period_s: float) -> float:
+        """The coarsest position quantum [rad] the frozen-sensor check tolerates at a control period of
+        ``period_s`` [s]: ``stale_cycles · frozen_velocity · period_s``.
+
+        A sound encoder of quantum r on a joint moving at |q̇| just above ``frozen_velocity`` gives at most
+        ⌈r / (|q̇| · period_s)⌉ samples of the same q in a row, i.e. that many minus one repeats; the check
+        trips at ``stale_cycles`` repeats, so it reads the moving joint as frozen unless r is within this limit.
+        """
+        return self.stale_cycles * self.frozen_velocity * period_s
+
 
 class BackgroundFaults:
     """Exceptions stored by background threads (CAN receive, telemetry and event-log writers).

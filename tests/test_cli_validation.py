@@ -258,3 +258,26 @@ def test_an_empty_name_inside_a_controller_list_and_an_unknown_interface_are_ref
     _refused(["emulate", "exo5_virtual", "--interface", "bogusbus"],
              "--interface 'bogusbus': not a python-can interface; one of socketcan, virtual, pcan, kvaser, slcan, "
              "ixxat, vector, gs_usb", capsys)
+
+
+def test_an_encoder_too_coarse_for_the_frozen_sensor_check_is_refused(tmp_path: Path) -> None:
+    """A 1 rad encoder step used to load and then stop the session with a misleading stale state: at 1 kHz
+    the default frozen-sensor check (3 repeats, 0.05 rad/s) tolerates at most 1.5e-4 rad."""
+    from exort.commands.run import assemble
+    from exort.paths import CONFIG_DIR
+
+    sim = (CONFIG_DIR / "deploy" / "sim.yaml").read_text()
+    deploy = tmp_path / "sim.yaml"
+
+    def with_encoder(step: str) -> str:
+        deploy.write_text("\n".join(f"  encoder_resolution: {step}" if "encoder_resolution:" in line else line
+                                    for line in sim.splitlines()))
+        return str(deploy)
+
+    with pytest.raises(ConfigError, match=(
+            r"sim\.yaml: plant\.encoder_resolution: shoulder_flexion: a position quantum of 1 rad is coarser than "
+            r"the frozen-sensor monitor of .*default\.yaml allows at 1000 Hz \(3 repeats × 0\.05 rad/s × 1 ms = "
+            r"0\.00015 rad\).* set monitors\.stale_cycles >= 20000 or monitors\.frozen_velocity >= 333 rad/s")):
+        assemble(fast=True, deploy=with_encoder("1.0"))
+    run = assemble(fast=True, deploy=with_encoder("1.5e-4"))  # exactly at the limit: accepted
+    run.loop.joints.shutdown()

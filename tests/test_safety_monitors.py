@@ -392,3 +392,36 @@ def test_slow_push_out_of_range_is_caught_and_ratchets(robot: RobotModel) -> Non
     rig.sup.monitors.check_state(s)
     assert all(h.cause is not Cause.POSITION_ROM for h in rig.sup.monitors.hits)
     assert Cause.POSITION_ROM not in rig.sup.monitors.present
+
+
+@pytest.mark.parametrize("speedup", [1.0001, 1.01, 1.3, 2.0, 7.0])
+def test_the_frozen_sensor_check_accepts_a_moving_encoder_up_to_its_quantum_limit(
+        robot: RobotModel, speedup: float) -> None:
+    """A sound encoder of quantum r on a joint moving at |q̇| = speedup × frozen_velocity repeats q at most
+    ⌈r / (|q̇| dt)⌉ − 1 times in a row (``MonitorSettings.frozen_quantum_limit``): at r = the limit the check
+    never trips; 1.5 × coarser, at a speed just above frozen_velocity, it reads the moving joint as frozen."""
+    from exort.safety_config import joint_limits, load_safety
+    from safety.monitors import BackgroundFaults, Monitors
+
+    settings = MonitorSettings()
+    limit = settings.frozen_quantum_limit(PERIOD)
+    assert limit == pytest.approx(settings.stale_cycles * settings.frozen_velocity * PERIOD)
+    v = speedup * settings.frozen_velocity
+
+    def longest_stale_run(quantum: float) -> int:
+        mon = Monitors(joint_limits(load_safety(), robot, None, None), settings, PERIOD, BackgroundFaults())
+        dq = np.zeros(robot.n)
+        dq[3] = v
+        longest = 0
+        for k in range(round(4 * quantum / (v * PERIOD)) + 50):  # a few quanta of travel
+            q = Q0.copy()
+            q[3] += 0.3 * quantum + v * k * PERIOD  # an arbitrary phase against the quantum's grid
+            q = np.round(q / quantum) * quantum
+            mon.check_state(JointState(q, dq.copy(), np.zeros(robot.n), np.zeros(robot.n), (k + 1) * 1_000_000,
+                                       np.zeros(robot.n, dtype=np.uint32)))
+            longest = max(longest, mon.stale_count)
+        return longest
+
+    assert longest_stale_run(limit) < settings.stale_cycles
+    if speedup < 1.3:
+        assert longest_stale_run(1.5 * limit) >= settings.stale_cycles

@@ -110,6 +110,11 @@ class DeployConfig:
     def mode(self) -> OperatingMode:
         return self.drives[0].mode
 
+    @property
+    def velocity_mapped(self) -> bool:
+        """True when every drive sends its velocity in a TPDO (else the driver differentiates position)."""
+        return all(any("velocity" in p.names for p in d.tpdos) for d in self.drives)
+
     def replace_bus(self, **changes: object) -> DeployConfig:
         """A copy with some bus fields changed (e.g. the channel for a test)."""
         import dataclasses

@@ -197,7 +197,7 @@ class CanMotorInterface(JointInterface):
         self._watch = [_NodeWatch() for _ in config.drives]
         self._index = {d.node_id: i for i, d in enumerate(config.drives)}
         n = self.n
-        self._has_velocity = all(any("velocity" in p.names for p in d.tpdos) for d in config.drives)
+        self._has_velocity = config.velocity_mapped
         self._tpdos: dict[int, _Tpdo] = {}
         self._rpdos: list[_Rpdo] = []
         self._all_bits = 0

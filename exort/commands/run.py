@@ -131,7 +131,7 @@ def assemble(
     from exort.paths import find_config
     from exort.plant import make_plant
     from exort.runtime import ControlLoop
-    from exort.safety_config import DEFAULT_SAFETY, build_supervisor, load_safety
+    from exort.safety_config import DEFAULT_SAFETY, build_supervisor, check_position_quantum, load_safety
     from exort.scheduler import Scheduler, SchedulerConfig
     from exort.trajectory.patient import load_patient
     from exort.trajectory.session import SessionReference, load_session
@@ -181,8 +181,9 @@ def assemble(
     ctl = make_controller(ctl_name, robot)
     period = 1.0 / sched_cfg.rate_hz
     background = BackgroundFaults()
+    safety_cfg = load_safety(safety or DEFAULT_SAFETY)
     supervisor = build_supervisor(
-        load_safety(safety or DEFAULT_SAFETY), robot, period, rom=prof.range_of_motion,
+        safety_cfg, robot, period, rom=prof.range_of_motion,
         patient_velocity=prof.base_limits.velocity, log=EventLog(robot.joint_names, background=background),
         background=background,
     )
@@ -198,10 +199,11 @@ def assemble(
         if dsec.has("drives") or dsec.has("bus"):
             raise ConfigError("this is a CAN deploy config; run it with --backend can_motor", file=str(deploy_path))
         psec = dsec.section("plant", {})
-        plant = make_plant(
-            robot, **sim_plant_options(psec, min_rate_hz=sched_cfg.rate_hz),
-            joint_torque=drill.external_torque if drill is not None else None,
-        )
+        options = sim_plant_options(psec, min_rate_hz=sched_cfg.rate_hz)
+        if options["encoder_resolution"] is not None:
+            check_position_quantum(safety_cfg, [options["encoder_resolution"]] * robot.n, robot.joint_names,
+                                   sched_cfg.rate_hz, file=str(deploy_path), key="plant.encoder_resolution")
+        plant = make_plant(robot, **options, joint_torque=drill.external_torque if drill is not None else None)
         if drill is not None:
             drill.attach_plant(plant)
         psec.done()
@@ -212,6 +214,11 @@ def assemble(
             clock="wall" if sched_cfg.policy == "realtime" else "lockstep",  # paced, lockstep: loop-driven
         )
     else:
+        assert can_config is not None
+        if can_config.velocity_mapped:
+            check_position_quantum(safety_cfg, [d.scaling.rad_per_count for d in can_config.drives],
+                                   can_config.joint_names, can_config.rate_hz, file=str(deploy_path),
+                                   key="drives (2π / (counts_per_rev × gear_ratio))")
         can_cls: Any = get_driver_class("can_motor")
         joints = can_cls(can_config, robot.joint_names, clock="wall", can_log=can_log,
                          on_estop=lambda pressed: supervisor.set_estop_input(pressed, "CAN e-stop"))
