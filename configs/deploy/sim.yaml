@@ -13,5 +13,5 @@ plant:
   rate_hz: 5000          # integration rate [Hz]
   noise_q: 0.0           # measurement noise, standard deviation [rad]
   noise_dq: 0.0          # [rad/s]
-  encoder_resolution: null   # joint-side position quantum [rad]
+  encoder_resolution: null   # joint-side position quantum [rad]; at most 1.5e-4 at 1 kHz (docs/safety.md)
   seed: 0
