@@ -52,6 +52,56 @@ def test_bring_up_reaches_operation_enabled_and_holds(robot: RobotModel) -> None
                 "transition 2: READY TO SWITCH ON", "transition 3: SWITCHED ON", "transition 4: OPERATION ENABLED"]
 
 
+def test_a_fault_arising_during_the_enable_sequence_fails_activation_and_is_not_reset(robot: RobotModel) -> None:
+    """Node 4 goes to FAULT (overcurrent) two SYNCs into the enable sequence: activation fails at the first
+    statusword that shows it, naming the node and its EMCY, and bring-up sends no fault reset (before, it
+    reset the drive and carried on, and a drive that faulted on every enable kept the sequence going)."""
+    with rig(robot, activate=False) as r:
+        bus = r.drv.bus
+        assert bus is not None
+        send, syncs, injected_at = bus.send, [0], []
+
+        def counting_send(msg: can.Message, timeout: float | None = None) -> None:
+            send(msg, timeout)
+            if msg.arbitration_id == 0x080:
+                syncs[0] += 1
+                if syncs[0] == 2:
+                    r.emu.inject(4, "overcurrent")  # after this SYNC's TPDOs: the next one shows FAULT
+                    injected_at.append(syncs[0])
+
+        bus.send = counting_send  # type: ignore[method-assign]
+        with pytest.raises(CommunicationError, match=(
+                r"node 4 \(elbow_flexion\): bring-up step 4 \(enable\): the drive went to FAULT during the enable "
+                r"sequence \(statusword 0x[0-9A-F]{4}\); bring-up does not reset a fault it saw arise; last EMCY "
+                r"0x2310")) as caught:
+            r.drv.activate()
+        assert not isinstance(caught.value, CommTimeoutError)
+        assert syncs[0] == injected_at[0] + 1  # seen at the next SYNC's statusword
+        drive = r.emu.drives[3]
+        assert drive.state is State.FAULT
+        assert not any(e.startswith("transition 15") for e in drive.events)  # no fault reset sent
+
+
+def test_a_fault_latched_before_bring_up_is_reset_once(robot: RobotModel) -> None:
+    """A drive already in FAULT when activation starts (its cause gone) gets one fault reset and is enabled;
+    with its cause still there the reset is refused and the enable step times out naming the EMCY."""
+    with rig(robot, activate=False) as r:
+        r.emu.inject(2, "overcurrent")
+        r.emu.clear(2, "overcurrent")  # the fault stays latched in the drive
+        r.drv.read()
+        assert r.emu.drives[1].state is State.FAULT
+        r.drv.activate()
+        assert set(r.drv.drive_states().values()) == {"SWITCHED ON"}
+        assert sum(e.startswith("transition 15") for e in r.emu.drives[1].events) == 1
+    cfg = replace(virtual_config(), timeouts=replace(virtual_config().timeouts, enable_step=0.2))
+    with rig(robot, cfg, activate=False) as r:
+        r.emu.inject(2, "encoder")  # persists: the drive refuses the reset
+        with pytest.raises(CommTimeoutError, match=r"node 2 \(shoulder_abduction\): bring-up step 4 \(enable\), "
+                           r"transition 15 \(fault reset\): statusword 0x[0-9A-F]{4} still FAULT after 0\.2 s; "
+                           r"last EMCY 0x7305"):
+            r.drv.activate()
+
+
 def test_inactive_drives_are_braked_and_flagged(robot: RobotModel) -> None:
     with rig(robot, activate=False) as r:
         state = r.drv.read()

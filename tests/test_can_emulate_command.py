@@ -27,8 +27,10 @@ def test_emulate_with_a_fault_and_a_capture(robot: RobotModel, tmp_path: Path, s
                                             capsys: pytest.CaptureFixture[str]) -> None:
     cfg = virtual_config()
     log = tmp_path / f"bus{suffix}"
-    args = ["emulate", str(DEPLOY), "--channel", cfg.bus.channel, "--duration", "2.5",
-            "--fault", "3:overcurrent@0.3", "--can-log", str(log)]
+    # the fault comes 1 s after the first SYNC: after the enable sequence even on a loaded machine (a fault
+    # during the sequence fails activation, test_can_driver.py)
+    args = ["emulate", str(DEPLOY), "--channel", cfg.bus.channel, "--duration", "3.5",
+            "--fault", "3:overcurrent@1.0", "--can-log", str(log)]
     result: list[int] = []
     thread = threading.Thread(target=lambda: result.append(main(args)))
     thread.start()
@@ -41,10 +43,10 @@ def test_emulate_with_a_fault_and_a_capture(robot: RobotModel, tmp_path: Path, s
         drv.configure()
         drv.activate()
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 1.0:
+        while faulted_at is None and thread.is_alive():
             state = drv.read()
             drv.write(JointCommand(robot.gravity(state.q)))
-            if faulted_at is None and state.status[2] & JointStatus.DRIVE_FAULT:
+            if state.status[2] & JointStatus.DRIVE_FAULT:
                 faulted_at = time.monotonic() - t0
             time.sleep(cfg.period_s)
     finally:
@@ -59,11 +61,11 @@ def test_emulate_with_a_fault_and_a_capture(robot: RobotModel, tmp_path: Path, s
     assert {0x000, 0x080, 0x603, 0x583, 0x183, 0x203, 0x703, 0x083, 0x77F} <= ids  # both directions
     emcy = [m for m in frames if m.arbitration_id == 0x083]
     assert bytes([0x10, 0x23, 0x03, 0, 0, 0, 0, 0]) in [bytes(m.data) for m in emcy]
-    # "@0.3" counts from the first SYNC on the bus (the master's enable sequence already SYNCs), never
+    # "@1.0" counts from the first SYNC on the bus (the master's enable sequence already SYNCs), never
     # earlier; it lands within the emulator's 50 ms poll of its fault schedule, plus a stall of this shared
     # machine (up to 350 ms), later
     first_sync = next(m.timestamp for m in frames if m.arbitration_id == 0x080)
-    assert 0.3 <= emcy[0].timestamp - first_sync < 0.3 + 0.05 + 0.35
+    assert 1.0 <= emcy[0].timestamp - first_sync < 1.0 + 0.05 + 0.35
 
 
 def test_fault_option_parsing() -> None:

@@ -731,10 +731,16 @@ class CanMotorInterface(JointInterface):
     def _activate(self) -> None:
         """The enable sequence up to SWITCHED ON: one transition per cycle, each checked in the statusword
         within its timeout. The last one, enable operation (4), goes out with the first command, so that a
-        drive releases its brake together with the first real torque, never with a zero target."""
+        drive releases its brake together with the first real torque, never with a zero target.
+
+        A drive already in FAULT when its first statusword comes in (a fault latched before bring-up) gets
+        one fault reset (the operator's activation is the decision to clear it; the drive refuses while the
+        cause persists, and the step times out naming its last EMCY). A drive that goes to FAULT during the
+        sequence, or again after that reset, is never reset here: activation fails at once, naming it."""
         timeout = self.config.timeouts.enable_step
         since = [time.monotonic()] * self.n
         last: list[State | None] = list(self._states)
+        latched: list[bool | None] = [None] * self.n  # per drive: a fault from before, still being reset
         next_cycle = time.monotonic()
         while True:
             self._read()
@@ -744,9 +750,16 @@ class CanMotorInterface(JointInterface):
                 state = self._states[i]
                 if state is not last[i]:
                     since[i], last[i] = now, state
+                faulted = state is State.FAULT or state is State.FAULT_REACTION_ACTIVE
+                if latched[i] is None and state is not None:
+                    latched[i] = faulted
+                elif latched[i] and not faulted:
+                    latched[i] = False  # reset done: a fault from now on is a new one
                 if state is State.SWITCHED_ON or state is State.OPERATION_ENABLED:
                     continue
                 pending = True
+                if faulted and not latched[i]:
+                    raise CommunicationError(self._enable_failure(i, d, state, None))
                 if state is State.FAULT:
                     self._fault_reset[i] = True
                 if now - since[i] > timeout:
@@ -764,14 +777,21 @@ class CanMotorInterface(JointInterface):
         self._next_heartbeat = 0.0
         self._enabling = [0] * self.n
 
-    def _enable_failure(self, i: int, d: DriveConfig, state: State | None, timeout: float) -> str:
+    def _enable_failure(self, i: int, d: DriveConfig, state: State | None, timeout: float | None) -> str:
+        """Why drive i failed the enable sequence: stuck in ``state`` for ``timeout`` [s], or (``timeout``
+        None) gone to FAULT during it."""
         where = f"{self.config.source}: " if self.config.source else ""
         if state is None:
             return f"{where}{d.label}: bring-up step 4 (enable): no TPDO with a valid statusword for {timeout:g} s"
-        t = cia402.next_transition(state, State.OPERATION_ENABLED)
-        step = f"transition {t.number} ({t.command.name.lower().replace('_', ' ')})" if t and t.command else "enable"
-        text = f"{where}{d.label}: bring-up step 4 (enable), {step}: statusword 0x{int(self._statusword[i]):04X} "
-        text += f"still {state.label} after {timeout:g} s"
+        sw = f"statusword 0x{int(self._statusword[i]):04X}"
+        if timeout is None:
+            text = (f"{where}{d.label}: bring-up step 4 (enable): the drive went to {state.label} during the enable "
+                    f"sequence ({sw}); bring-up does not reset a fault it saw arise")
+        else:
+            t = cia402.next_transition(state, State.OPERATION_ENABLED)
+            step = (f"transition {t.number} ({t.command.name.lower().replace('_', ' ')})" if t and t.command
+                    else "enable")
+            text = f"{where}{d.label}: bring-up step 4 (enable), {step}: {sw} still {state.label} after {timeout:g} s"
         if self._watch[i].emcy_active:
             text += f"; last EMCY 0x{self._watch[i].emcy_active:04X}"
             for e in reversed(self.events):
