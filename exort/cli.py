@@ -20,7 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "compare": ("compare", "compare controllers on a scenario and write the paper's table and figures"),
     "tune": ("tune", "search a controller's gains with an optimiser"),
     "sweep": ("sweep", "Monte-Carlo robustness sweep over model errors"),
-    "ctl": ("ctl", "send pause|resume|stop|estop|reset|status to a running session"),
+    "ctl": ("ctl", "send pause|resume|stop|estop|reset|end|status to a running session"),
     "emulate": ("emulate", "run CiA-402 drive emulators on a CAN bus"),
     "check": ("check", "validate a deploy config and print the CAN bus load"),
     "doctor": ("doctor", "check this machine's real-time readiness"),

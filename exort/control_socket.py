@@ -1,4 +1,4 @@
-"""The local command socket of a running session: ``exort ctl pause|resume|stop|estop|reset|status``.
+"""The local command socket of a running session: ``exort ctl pause|resume|stop|estop|reset|end|status``.
 
 A Unix domain stream socket only (no TCP, nothing leaves the machine), in a directory of mode 0700
 owned by the user, the socket itself mode 0600; a connecting peer whose uid differs (``SO_PEERCRED``)
@@ -13,7 +13,9 @@ Protocol: the client sends one line (the command) and reads one JSON line back::
     {"ok": true, "command": "status", "status": {...}}
 
 Requests go through ``SafetySupervisor.request`` (a queue the control loop drains every cycle), so an
-e-stop takes effect at the start of the next cycle. The server runs in a background thread; an
+e-stop takes effect at the start of the next cycle. ``stop`` brings the arm to a held rest (HOLD), from
+which ``resume`` continues the session; ``end`` ends the session as Ctrl-C does (a category-2 stop, the
+hold, then the run exits), through the ``end`` callback the session gives. The server runs in a background thread; an
 unexpected failure of that thread is stored in the supervisor's ``BackgroundFaults`` (a fault).
 """
 
@@ -34,14 +36,17 @@ from hal.errors import ConfigError, ExortError
 from safety.state import Event
 from safety.supervisor import SafetySupervisor
 
-COMMANDS: dict[str, Event | None] = {
+#: the commands that are run-state events, and the others: ``end`` (end the session) and ``status``
+EVENTS: dict[str, Event] = {
     "pause": Event.PAUSE,
     "resume": Event.RESUME,
     "stop": Event.STOP,
     "estop": Event.ESTOP,
     "reset": Event.RESET,
-    "status": None,
 }
+COMMANDS: tuple[str, ...] = (*EVENTS, "end", "status")
+#: the stop cause an ``end`` gives the session (its summary's outcome says "stopped: <cause>")
+END_CAUSE = "operator stop (exort ctl end)"
 REPLY_TIMEOUT_S = 2.0
 _SUN_PATH_MAX = 108  # bytes of sockaddr_un.sun_path on Linux, the terminating NUL included
 
@@ -112,6 +117,8 @@ class ControlServer:
         supervisor: the session's supervisor.
         path: the socket path (default ``default_socket_path()``).
         status: extra fields for ``status`` (e.g. the session's time and exercise); called off the loop.
+        end: ends the session with a controlled stop, given the cause (``ControlLoop.request_stop``); None:
+            ``end`` is refused.
         create_directory: create the socket's directory (mode 0700) if missing, never its parents; False
             for a path the user gave, whose directory must exist (see ``check_socket_path``).
     """
@@ -119,10 +126,12 @@ class ControlServer:
     def __init__(
         self, supervisor: SafetySupervisor, path: Path | None = None,
         status: Callable[[], dict[str, Any]] | None = None, create_directory: bool = True,
+        end: Callable[[str], None] | None = None,
     ) -> None:
         self.supervisor = supervisor
         self.path = path or default_socket_path()
         self.status_extra = status
+        self.end = end
         self.create_directory = create_directory
         self._sock: socket.socket | None = None
         self._thread: threading.Thread | None = None
@@ -209,12 +218,18 @@ class ControlServer:
         if command not in COMMANDS:
             return {"ok": False, "command": command,
                     "reason": f"unknown command {command!r}; commands: {', '.join(COMMANDS)}"}
-        event = COMMANDS[command]
-        if event is None:
+        if command == "status":
             status = self.supervisor.status()
             if self.status_extra is not None:
                 status.update(self.status_extra())
             return {"ok": True, "command": command, "status": status}
+        state = str(self.supervisor.state)
+        if command == "end":
+            if self.end is None:
+                return {"ok": False, "command": command, "state": state, "reason": "this session cannot be ended here"}
+            self.end(END_CAUSE)  # a controlled stop, the hold, then the run exits
+            return {"ok": True, "command": command, "before": state, "after": "ending", "reason": "", "state": state}
+        event = EVENTS[command]
         result = self.supervisor.request(event, "ctl", "exort ctl").wait(REPLY_TIMEOUT_S)
         if result is None:
             return {"ok": False, "command": command, "state": str(self.supervisor.state),

@@ -1,8 +1,10 @@
-"""``exort ctl pause|resume|stop|estop|reset|status``: command a running session from another terminal.
+"""``exort ctl pause|resume|stop|estop|reset|end|status``: command a running session from another terminal.
 
-It talks to the session's Unix domain socket (owner-only; see ``exort.control_socket``). Exit status:
-0 when the request was accepted, 1 when the session refused it (the reason is printed, e.g. a reset
-while a cause persists), 2 when no session answers.
+``stop`` brings the arm to a held rest, from which ``resume`` continues; ``end`` ends the session (a
+category-2 stop, the hold, then the run exits, as Ctrl-C in its terminal). It talks to the session's
+Unix domain socket (owner-only; see ``exort.control_socket``). Exit status: 0 when the request was
+accepted, 1 when the session refused it (the reason is printed, e.g. a reset while a cause persists),
+2 when no session answers.
 """
 
 from __future__ import annotations
@@ -11,10 +13,10 @@ import argparse
 import json
 from pathlib import Path
 
-COMMANDS = ("pause", "resume", "stop", "estop", "reset", "status")
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from exort.control_socket import COMMANDS
+
     p.add_argument("request", choices=COMMANDS, help="what to ask the running session")
     p.add_argument("--socket", type=Path, default=None,
                    help="control socket (default: $XDG_RUNTIME_DIR/exort/ctl.sock or /tmp/exort-<uid>/ctl.sock)")

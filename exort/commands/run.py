@@ -13,7 +13,7 @@ The safety supervisor (``safety.supervisor``, configured by ``--safety``, defaul
 deceleration within the stop time, then a gravity-compensated hold), held ``hold`` seconds, then the
 joints are disabled (brakes) and the summary is printed; a second Ctrl-C deactivates at once. On a
 terminal the keys p (pause/resume), s (stop), e or space (e-stop) and r (reset) act on the run; under
-the real-time policy ``exort ctl pause|resume|stop|estop|reset|status`` does the same from another
+the real-time policy ``exort ctl pause|resume|stop|estop|reset|end|status`` does the same from another
 terminal through an owner-only Unix socket (``--socket``). A latched ESTOP / FAULT waits for a reset
 in real time; under ``--fast`` the run ends once the stop has settled. Every run leaves a record
 directory (``--out``, default ``runs/<session>-<time>``) with ``meta.json``, ``cycles.f64`` (written
@@ -450,7 +450,7 @@ def run(args: argparse.Namespace) -> int:
     # on CAN an operator reset also fault-resets the drives (the loop's supervisor is ``sup`` either way)
     inputs = cast("SafetySupervisor", DriveResetInputs(sup, loop.joints)) if run_.backend == "can_motor" else sup
     server = ControlServer(inputs, socket_path, status=lambda: {"t": round(loop.t, 3), "record": str(out)},
-                           create_directory=not args.socket) if socket_path is not None else None
+                           create_directory=not args.socket, end=loop.request_stop) if socket_path else None
     keys = KeyboardControl(inputs) if not (args.quiet or args.fast) else None
     display = None if args.quiet else LiveDisplay(run_)
     interrupts = 0
@@ -477,7 +477,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         if server is not None:
             server.start()
-            print(f"exort run: control socket {server.path} (exort ctl pause|resume|stop|estop|reset|status)",
+            print(f"exort run: control socket {server.path} (exort ctl pause|resume|stop|estop|reset|end|status)",
                   file=sys.stderr)
         if keys is not None and keys.start():
             print(f"exort run: {KEYS_HELP}", file=sys.stderr)
