@@ -179,6 +179,40 @@ def test_patient_velocity_above_the_actuator_and_missing_joints_are_refused(tmp_
     assert "speed_scale: value 1.5 is outside [0.0, 1.0]" in patient_refused(tmp_path, data)
 
 
+def test_patient_acceleration_beyond_the_actuator_is_refused(tmp_path: Path) -> None:
+    """``actuator_acceleration`` is (τ_peak − |g|) / M_ii at the least favourable grid pose: at that
+    acceleration of one joint from rest, RNEA's torque for it stays within the peak at every grid pose, and
+    1 % more exceeds it at some pose. A profile asking more is refused, naming the joint and the value."""
+    import itertools
+
+    import numpy as np
+    import pinocchio as pin
+
+    from exort.trajectory.patient import actuator_acceleration
+
+    rom = PATIENT.range_of_motion
+    least = actuator_acceleration(ROBOT, rom)
+    data = ROBOT.model.createData()
+    poses = [np.array(q) for q in itertools.product(*(np.linspace(lo, hi, 3) for lo, hi in rom))]
+
+    def need(i: int, a: float, q: np.ndarray) -> float:  # |τ_i| to accelerate joint i at ±a from rest at q
+        ddq = np.zeros(ROBOT.n)
+        ddq[i] = a
+        zero = np.zeros(ROBOT.n)
+        return max(abs(pin.rnea(ROBOT.model, data, q, zero, sign * ddq)[i]) for sign in (1.0, -1.0))
+
+    for i in range(ROBOT.n):
+        assert max(need(i, least[i], q) for q in poses) <= ROBOT.torque_peak[i] * (1 + 1e-9)
+        assert max(need(i, 1.01 * least[i], q) for q in poses) > ROBOT.torque_peak[i]
+    assert (PATIENT.base_limits.acceleration < least).all()  # the shipped profile is well within
+    data_ = patient_data()
+    data_["joints"]["shoulder_flexion"]["max_acceleration"] = 5000
+    msg = patient_refused(tmp_path, data_)
+    assert re.search(r"joints\.shoulder_flexion\.max_acceleration: 5000 deg/s² is more than the actuator can give: "
+                     r"with its peak torque 60 N·m, less what gravity takes, it accelerates this joint at "
+                     r"\d+(\.\d+)? deg/s² at the least favourable pose", msg), msg
+
+
 def _set(path: str, value: Any) -> Any:
     """An edit of ``patient_data()``: set the dotted ``path`` to ``value``."""
     def edit(data: dict[str, Any]) -> None:

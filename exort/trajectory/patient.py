@@ -12,7 +12,8 @@ A profile (``configs/patients/<name>.yaml``)::
       ...                      # every robot joint, by name
 
 The range of motion must lie within the robot's mechanical limits and the velocity limit may not exceed
-the actuator's. ``speed_scale`` s scales the limits as a slower playback of the same motion
+the actuator's; the acceleration limit may not ask more than the actuator's peak torque can give
+(``actuator_acceleration``). ``speed_scale`` s scales the limits as a slower playback of the same motion
 (v·s, a·s², j·s³). Errors name the file, the key (joint) and the value. Start-up only.
 """
 
@@ -98,6 +99,22 @@ class PatientProfile:
         return int(bad[0]) if bad.size else -1
 
 
+def actuator_acceleration(robot: RobotModel, rom: FloatArray, levels: int = 3) -> FloatArray:
+    """Per joint, the least acceleration [rad/s²] its actuator can give that joint alone anywhere in the range
+    of motion ``rom`` (n, 2) [rad]: min over poses of (τ_peak,i − |g_i(q)|) / M_ii(q).
+
+    The poses are a grid of ``levels`` values per joint across the range (levels**n poses; 243 for 5 joints
+    and 3 levels). A necessary condition only: moving several joints at once, and the velocity terms, ask
+    more. Start-up only.
+    """
+    grid = np.meshgrid(*(np.linspace(lo, hi, levels) for lo, hi in rom), indexing="ij")
+    least = np.full(robot.n, np.inf)
+    for q in np.stack([g.ravel() for g in grid], axis=1):
+        reach = (robot.torque_peak - np.abs(robot.gravity(q))) / np.diag(robot.mass_matrix(q))
+        np.minimum(least, reach, out=least)
+    return least
+
+
 def load_patient(path: str | Path, robot: RobotModel) -> PatientProfile:
     """Load and check a patient profile against ``robot``'s joints and limits.
 
@@ -145,6 +162,15 @@ def load_patient(path: str | Path, robot: RobotModel) -> PatientProfile:
     missing = [jn for jn in robot.joint_names if not joints.has(jn)]
     if missing:
         raise sec.error("joints", f"missing joint(s) {', '.join(missing)}: every robot joint needs a range and limits")
+    reachable = actuator_acceleration(robot, rom)
+    for i, jname in enumerate(robot.joint_names):
+        if acc[i] > reachable[i]:
+            raise joints.section(jname).error(
+                "max_acceleration",
+                f"{acc[i] / scale:g} {unit}/s² is more than the actuator can give: with its peak torque "
+                f"{robot.torque_peak[i]:g} N·m, less what gravity takes, it accelerates this joint at "
+                f"{reachable[i] / scale:.4g} {unit}/s² at the least favourable pose of the range of motion",
+            )
     rest = read_posture(sec, "rest", robot.joint_names, scale, None)
     sec.done()
     profile = PatientProfile(
