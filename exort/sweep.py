@@ -12,12 +12,16 @@ same samples)::
 
 The runs (samples × controllers) are spread over all cores with ``multiprocessing``. The summary per
 controller is the median and 95th percentile of ISE and CE over the runs that did not diverge, and the
-number that diverged. Offline work, never in a real-time cycle.
+number that diverged. Each run is journalled as it finishes (``Journal``: ``runs.jsonl``, flushed and
+fsynced), so a sweep that is interrupted or crashes keeps what it computed and can be resumed. Offline
+work, never in a real-time cycle.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
+import json
 import math
 import multiprocessing as mp
 import os
@@ -25,11 +29,13 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 
 from exort.metrics import tracking_indices
 from exort.scenario import Scenario
+from hal.errors import ConfigError
 
 NOISE_Q = 1e-4  # rad
 NOISE_DQ = 2e-3  # rad/s
@@ -88,25 +94,115 @@ def _run_one(task: tuple[Scenario, str, Sample]) -> Run:
 
 
 def run_sweep(scenario: Scenario, controllers: Sequence[str], samples: Sequence[Sample],
-              workers: int | None = None, report: Callable[[int, int, float], None] | None = None) -> list[Run]:
-    """Every controller on every sample, in parallel; ``report(done, total, elapsed_s)`` as runs finish."""
-    tasks = [(scenario, c, s) for s in samples for c in controllers]
+              workers: int | None = None, report: Callable[[int, int, float], None] | None = None,
+              done: Sequence[Run] = (), on_run: Callable[[Run], None] | None = None) -> list[Run]:
+    """Every controller on every sample, in parallel, except the runs in ``done`` (a resumed sweep's);
+    ``on_run(run)`` for each new run as it finishes (the journal), then ``report(finished, total, elapsed_s)``
+    (``finished`` counts ``done`` too). Returns every run, ``done`` included, by controller then sample."""
+    have = {(r.controller, r.sample) for r in done}
+    tasks = [(scenario, c, s) for s in samples for c in controllers if (c, s.index) not in have]
+    total = len(samples) * len(controllers)
     workers = workers or os.cpu_count() or 1
-    runs: list[Run] = []
+    runs: list[Run] = list(done)
     t0 = time.perf_counter()
-    if workers == 1:
+
+    def finished(run: Run) -> None:
+        runs.append(run)
+        if on_run:
+            on_run(run)
+        if report:
+            report(len(runs), total, time.perf_counter() - t0)
+
+    if workers == 1 or len(tasks) <= 1:
         for task in tasks:
-            runs.append(_run_one(task))
-            if report:
-                report(len(runs), len(tasks), time.perf_counter() - t0)
+            finished(_run_one(task))
     else:
-        with mp.get_context("fork").Pool(workers) as pool:
+        with mp.get_context("fork").Pool(min(workers, len(tasks))) as pool:
             for run in pool.imap_unordered(_run_one, tasks):
-                runs.append(run)
-                if report:
-                    report(len(runs), len(tasks), time.perf_counter() - t0)
+                finished(run)
     order = {c: i for i, c in enumerate(controllers)}
     return sorted(runs, key=lambda r: (order[r.controller], r.sample))
+
+
+class Journal:
+    """``runs.jsonl``: a header line naming the sweep (scenario and controller files by SHA-256, seed,
+    samples), then one JSON line per finished run, flushed and fsynced as it is added.
+
+    Args:
+        path: the journal file.
+        header: what identifies the sweep (``sweep_header``); a resumed journal must carry the same.
+    """
+
+    def __init__(self, path: Path, header: dict[str, object]) -> None:
+        self.path = path
+        self.header = header
+        self._fh: IO[str] | None = None
+
+    def resume(self) -> list[Run]:
+        """The runs of an existing journal of the same sweep (a last line cut short by a crash is dropped).
+
+        Raises:
+            ConfigError: naming the file when it is missing, not a journal, or of another sweep (naming the
+                first field that differs).
+        """
+        if not self.path.is_file():
+            raise ConfigError(f"{self.path}: no journal to resume (run the sweep without --resume)")
+        lines = [line for line in self.path.read_text().splitlines() if line.strip()]
+        try:
+            header = json.loads(lines[0]) if lines else None
+        except json.JSONDecodeError:
+            header = None
+        if not isinstance(header, dict) or "exort_sweep" not in header:
+            raise ConfigError(f"{self.path}: not a sweep journal")
+        for key, value in self.header.items():
+            if header.get(key) != value:
+                raise ConfigError(f"{self.path}: journal of another sweep: {key} was {header.get(key)!r}, now "
+                                  f"{value!r}; run without --resume to start over")
+        runs = []
+        for number, line in enumerate(lines[1:], start=2):
+            try:
+                r = json.loads(line)
+                runs.append(Run(r["controller"], int(r["sample"]), float(r["ise"]), float(r["ce"]),
+                                bool(r["diverged"])))
+            except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+                if number == len(lines):
+                    break  # cut short by the crash that stopped the sweep
+                raise ConfigError(f"{self.path}: line {number} is not a run") from None
+        return runs
+
+    def open(self, runs: Sequence[Run] = ()) -> None:
+        """Start the file afresh: the header and ``runs`` (those resumed); then ``add`` appends."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fh = self.path.open("w")
+        self._fh.write(json.dumps(self.header) + "\n")
+        for run in runs:
+            self.add(run)
+
+    def add(self, run: Run) -> None:
+        """Append one run and make it durable (flush + fsync: a run costs seconds, this microseconds)."""
+        if self._fh is None:
+            raise RuntimeError("Journal.add before Journal.open")
+        self._fh.write(json.dumps({"controller": run.controller, "sample": run.sample, "ise": run.ise,
+                                   "ce": run.ce, "diverged": run.diverged}) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+
+def sweep_header(scenario_file: Path, controller_files: Sequence[Path], controllers: Sequence[str],
+                 samples: int, seed: int) -> dict[str, object]:
+    """What identifies a sweep for ``Journal``: the scenario and controller files' SHA-256, the controller
+    names, the sample count and the seed."""
+    def digest(p: Path) -> str:
+        return hashlib.sha256(p.read_bytes()).hexdigest()
+
+    return {"exort_sweep": 1, "scenario": str(scenario_file), "scenario_sha256": digest(scenario_file),
+            "controllers": list(controllers), "controller_sha256": [digest(p) for p in controller_files],
+            "samples": samples, "seed": seed}
 
 
 @dataclass(frozen=True)

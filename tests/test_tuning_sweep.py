@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -93,3 +94,44 @@ def test_sweep_runs_in_parallel_and_writes_table_and_boxplot(workers: int, tmp_p
     if workers == 2:  # the same samples give the same numbers in parallel and serially
         serial = run_sweep(sc, names, samples, workers=1)
         assert [(r.ise, r.ce) for r in serial] == [(r.ise, r.ce) for r in runs]
+
+
+def test_an_interrupted_sweep_keeps_its_runs_and_resumes_to_the_same_result(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """Ctrl-C in the third of four runs: exit 130, the two finished runs journalled; ``--resume`` runs only
+    the two missing ones (a last line cut short by a crash is dropped), and the result is the same as an
+    uninterrupted sweep's. A journal of another sweep is refused, naming what differs."""
+    import exort.sweep
+    from exort.cli import main
+    from exort.paths import CONFIG_DIR
+
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text((CONFIG_DIR / "scenarios" / "paper_s2.yaml").read_text().replace("duration: 20.0",
+                                                                                          "duration: 0.3"))
+    base = ["sweep", str(scenario), "--controllers", "pd_gravity,dsmc", "--samples", "2", "--workers", "1"]
+    assert main([*base, "--out", str(tmp_path / "full")]) == 0
+    inner, calls = exort.sweep._run_one, []
+
+    def interrupted(task: Any) -> Any:
+        calls.append(task)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return inner(task)
+
+    monkeypatch.setattr(exort.sweep, "_run_one", interrupted)
+    part = tmp_path / "part"
+    assert main([*base, "--out", str(part)]) == 130
+    journal = (part / "runs.jsonl").read_text().splitlines()
+    assert len(journal) == 1 + 2 and not (part / "runs.csv").exists()
+    (part / "runs.jsonl").write_text("\n".join(journal) + '\n{"controller": "ds')  # a crash mid-line
+    calls.clear()
+    monkeypatch.setattr(exort.sweep, "_run_one", lambda task: calls.append(task) or inner(task))
+    assert main([*base, "--out", str(part), "--resume"]) == 0
+    assert len(calls) == 2
+    assert (part / "runs.csv").read_text() == (tmp_path / "full" / "runs.csv").read_text()
+    assert len((part / "runs.jsonl").read_text().splitlines()) == 1 + 4
+    capsys.readouterr()
+    assert main([*base[:-4], "--samples", "3", "--workers", "1", "--out", str(part), "--resume"]) == 2
+    assert "journal of another sweep: samples was 2, now 3" in capsys.readouterr().err
+    assert main([*base, "--out", str(tmp_path / "none"), "--resume"]) == 2
+    assert "no journal to resume" in capsys.readouterr().err

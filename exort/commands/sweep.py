@@ -1,7 +1,9 @@
-"""``exort sweep SCENARIO [--controllers a,b] [--samples N] [--seed S] [--out DIR] [--workers W]``.
+"""``exort sweep SCENARIO [--controllers a,b] [--samples N] [--seed S] [--out DIR] [--workers W] [--resume]``.
 
 Monte-Carlo robustness sweep (``exort.sweep``): prints the per-controller table (median and p95 ISE
-and CE, divergence count) and writes table.md, runs.csv and boxplot.png into ``--out``.
+and CE, divergence count) and writes table.md, runs.csv and boxplot.png into ``--out``. Every run is
+journalled into ``--out``/runs.jsonl as it finishes; after an interruption (Ctrl-C, exit status 130) or
+a crash, the same command with ``--resume`` runs only what is missing.
 """
 
 from __future__ import annotations
@@ -20,15 +22,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the sample generator (default 0)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: out/sweep_<scenario>)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: all cores)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the interrupted sweep journalled in --out/runs.jsonl (same scenario, "
+                        "controllers, samples and seed)")
 
 
 def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_number, check_output_dir, controller_list
     from exort.compare import default_controllers
     from exort.controllers import controller_config_path
+    from exort.paths import find_config
     from exort.progress import Progress
     from exort.scenario import load_scenario
-    from exort.sweep import draw_samples, markdown, run_sweep, summarise, write_outputs
+    from exort.sweep import Journal, draw_samples, markdown, run_sweep, summarise, sweep_header, write_outputs
 
     check_number("--samples", args.samples, 1)
     check_number("--workers", args.workers, 1)
@@ -36,11 +42,26 @@ def run(args: argparse.Namespace) -> int:
     names = controller_list("--controllers", args.controllers, default_controllers())
     out = args.out or Path("out") / f"sweep_{scenario.name}"
     check_output_dir("--out", out)
-    for c in names:
-        controller_config_path(c)
+    files = [controller_config_path(c) for c in names]
+    scenario_file = find_config(args.scenario, "scenarios", "no such scenario file")
+    journal = Journal(out / "runs.jsonl", sweep_header(scenario_file, files, names, args.samples, args.seed))
+    done = journal.resume() if args.resume else []
     samples = draw_samples(args.samples, args.seed)
-    bar = Progress(len(samples) * len(names), f"sweep {scenario.name}", unit=" runs")
-    runs = run_sweep(scenario, names, samples, args.workers, lambda done, total, _elapsed: bar.update(done))
+    total = len(samples) * len(names)
+    if done:
+        print(f"resuming: {len(done)} of {total} runs already in {journal.path}", file=sys.stderr)
+    journal.open(done)
+    bar = Progress(total, f"sweep {scenario.name}", unit=" runs")
+    try:
+        runs = run_sweep(scenario, names, samples, args.workers, lambda n, _total, _elapsed: bar.update(n),
+                         done=done, on_run=journal.add)
+    except KeyboardInterrupt:
+        bar.close("(interrupted)")
+        print(f"interrupted: the finished runs are kept in {journal.path}; the same command with --resume "
+              "continues", file=sys.stderr)
+        return 130
+    finally:
+        journal.close()
     bar.close()
     summaries = summarise(runs, names)
     title = f"{scenario.name}: {args.samples} samples, seed {args.seed}"
