@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import struct
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -391,3 +392,26 @@ def test_fault_reset_while_braking_keeps_the_power_stage_off(robot: RobotModel) 
         assert not r.drv.faulted and state.status[3] == JointStatus.NOT_ENABLED | JointStatus.BRAKE_ENGAGED
         assert r.emu.plant.brakes.all()
         assert r.drv.reset_faults() == 0
+
+
+def test_an_emcy_reset_with_errors_remaining_keeps_the_drive_fault(robot: RobotModel) -> None:
+    """CiA 301 EMCY state machine, transition 3: when one of several errors is repaired a producer may send
+    error code 0x0000 with the errors that remain in the error register; only a reset with the error register
+    clear (transition 5: every error repaired) ends the fault. Node 2 reports two errors, then one reset."""
+    with rig(robot) as r:
+        r.run(5)
+        other = can.Bus(interface="virtual", channel=r.cfg.bus.channel)
+
+        def emcy(code: int, register: int) -> JointStatus:
+            other.send(can.Message(arbitration_id=0x082, data=struct.pack("<HB5s", code, register, b""),
+                                   is_extended_id=False))
+            return JointStatus(int(r.cycle().status[1]))
+
+        try:
+            assert emcy(0x2310, 0x03) & DRIVE_FAULT  # over-current: generic + current
+            assert emcy(0x4310, 0x09) & DRIVE_FAULT  # over-temperature: generic + temperature
+            assert emcy(0x0000, 0x09) & DRIVE_FAULT  # over-current repaired, the temperature error remains
+            assert r.drv.faulted
+            assert not emcy(0x0000, 0x00) & DRIVE_FAULT  # every error repaired
+        finally:
+            other.shutdown()

@@ -2,8 +2,10 @@
 
 An EMCY frame (COB-ID 0x080 + node, CiA 301 §7.2.7) has 8 bytes: error code (UNSIGNED16, little
 endian), error register 0x1001 (UNSIGNED8) and 5 manufacturer-specific bytes. Error code 0x0000 is
-"error reset / no error". The error class text comes from ``canopen``'s table; the specific codes that
-CiA 402 drives (and the emulator) send are named here.
+"error reset / no error"; by the CiA 301 EMCY state machine a producer may send it when one of several
+errors is repaired, with the errors that remain in the error register (transition 3), so only a reset
+with the error register clear means every error is gone (transition 5). The error class text comes
+from ``canopen``'s table; the specific codes that CiA 402 drives (and the emulator) send are named here.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ EMCY_FORMAT: Final = struct.Struct("<HB5s")
 
 # error codes (CiA 301 table 21, CiA 402 annex)
 NO_ERROR: Final = 0x0000
+GENERIC_ERROR: Final = 0x1000
 CONTINUOUS_OVER_CURRENT: Final = 0x2310
 SHORT_CIRCUIT: Final = 0x2320
 DC_LINK_OVER_VOLTAGE: Final = 0x3210
@@ -66,6 +69,12 @@ class EmcyEvent:
     def is_reset(self) -> bool:
         """True for "error reset / no error" (code 0x00xx)."""
         return self.code & 0xFF00 == 0
+
+    @property
+    def all_clear(self) -> bool:
+        """True for an error reset with the error register clear: every error repaired (CiA 301 EMCY
+        transition 5). A reset with register bits set repaired one error of several (transition 3)."""
+        return self.is_reset and self.register == 0
 
     @property
     def text(self) -> str:

@@ -29,7 +29,8 @@ Monitoring, reported per joint in ``JointState.status`` for the safety superviso
   TPDOs carry no sequence number);
 - ``COMM_LOST``: no drive heartbeat for ``heartbeat_timeout_ms``, the drive not OPERATIONAL (rebooted),
   or the controller bus-off;
-- ``DRIVE_FAULT``: statusword FAULT / FAULT REACTION ACTIVE, or an EMCY not yet reset (code 0x0000);
+- ``DRIVE_FAULT``: statusword FAULT / FAULT REACTION ACTIVE, or an EMCY not yet reset (code 0x0000 with
+  the error register clear: a reset that leaves error register bits set repaired one error of several);
 - ``NOT_ENABLED``, ``BRAKE_ENGAGED`` (power stage off: the drive's brake holds), ``LIMIT`` (statusword bit 11).
 
 The master's own heartbeat (the drives consume it, 0x1016, and react by 0x6007 when it stops) is sent by
@@ -147,7 +148,7 @@ class _NodeWatch:
     nmt: int = -1
     lost: bool = False
     rebooted: bool = False
-    emcy_active: int = 0  # the last non-reset EMCY code, 0 when reset
+    emcy_active: int = 0  # the last EMCY error code, 0 once a reset says every error is repaired
     booted: threading.Event = field(default_factory=threading.Event)
 
 
@@ -320,9 +321,12 @@ class CanMotorInterface(JointInterface):
             if event is None:
                 self.stats.malformed += 1
                 return
-            if event.is_reset:
+            if event.all_clear:
                 watch.emcy_active = 0
                 self.events.append(DriveEvent(now, node, "emcy_reset", str(event)))
+            elif event.is_reset:  # one error repaired, the error register shows others: still a fault
+                watch.emcy_active = watch.emcy_active or emcy.GENERIC_ERROR
+                self.events.append(DriveEvent(now, node, "emcy_reset", f"{event}; errors remain"))
             else:
                 watch.emcy_active = event.code
                 self.events.append(DriveEvent(now, node, "emcy", str(event)))
