@@ -26,7 +26,8 @@ back at full torque.
 If the decelerating profile cannot be met with the configured acceleration and jerk, both are scaled up
 (acceleration by k, jerk by k², which shortens a pure deceleration by 1/k) until it fits; the limiter
 downstream still caps the torque. If Ruckig refuses the input, the law holds the current pose with the
-PD (``plan_ok`` False).
+PD (``plan_ok`` False); so it does for a state Ruckig cannot take at all (NaN / inf, or a velocity so
+large that the calculation raises), which the supervisor's monitors trip on in the same cycle.
 
 Real-time: ``begin`` runs one to a few Ruckig calculations (tens of µs) and one CRBA; ``update`` samples
 the profile and runs one RNEA gravity pass. Nothing raises for a bad value.
@@ -37,7 +38,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
+from ruckig import ControlInterface, InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from exort.model import RobotModel
 from hal.types import FloatArray, JointState
@@ -200,7 +201,10 @@ class StopLaw:
         for _ in range(6):
             inp.max_acceleration = (self.max_acceleration * scale).tolist()
             inp.max_jerk = (self.max_jerk * scale * scale).tolist()
-            result = self._otg.calculate(inp, self._traj)
+            try:
+                result = self._otg.calculate(inp, self._traj)
+            except (RuckigError, ValueError):  # a non-finite input, or a result code the binding cannot map
+                break  # (-101 for a finite but absurd velocity, e.g. 1e5 rad/s from a sensor glitch)
             if result not in (Result.Working, Result.Finished):
                 break
             duration = float(self._traj.duration)

@@ -425,3 +425,30 @@ def test_the_frozen_sensor_check_accepts_a_moving_encoder_up_to_its_quantum_limi
     assert longest_stale_run(limit) < settings.stale_cycles
     if speedup < 1.3:
         assert longest_stale_run(1.5 * limit) >= settings.stale_cycles
+
+
+@pytest.mark.parametrize("glitch", [1e5, np.nan])
+def test_a_velocity_glitch_while_a_stop_begins_is_a_fault_not_a_crash(robot: RobotModel, glitch: float) -> None:
+    # one sample of absurd velocity (a wrong scale, a wrap-around): over-speed (stop1) begins a deceleration
+    # from it; a NaN arrives with a pause request, which begins a stop before the monitors have run
+    rig = Rig(robot)
+    rig.run(K)
+    at = rig.k
+
+    def glitched(s: JointState) -> JointState:
+        if rig.k == at:
+            s = s.copy()
+            s.dq[3] = glitch
+        return s
+
+    rig.read_hook = glitched
+    if np.isnan(glitch):
+        rig.sup.request("pause", "test")
+    rig.run(400)
+    cause, reaction = (Cause.OVERSPEED, Reaction.STOP1) if np.isfinite(glitch) else \
+        (Cause.NONFINITE_STATE, Reaction.STOP0)
+    rec = rig.first_fault(cause)
+    assert rec.cycle == at and rec.reaction == reaction.value
+    c = rig.history[at]
+    assert c.state is RunState.FAULT and (c.brake or np.isfinite(c.command).all())
+    assert rig.sup.state is RunState.FAULT and rig.history[-1].brake  # category 1 / 0: braked in the end

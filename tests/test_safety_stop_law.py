@@ -14,6 +14,7 @@ from drivers.sim_backend import SimJointInterface
 from exort.model import RobotModel
 from exort.plant import make_plant
 from exort.stop_law import StopLaw, StopSettings
+from hal.types import JointState
 from safety.limiter import CommandLimiter
 from safety.limits import LimitSet
 
@@ -89,3 +90,25 @@ def test_category0_brakes_at_once(robot: RobotModel) -> None:
     r = run_stop(robot, robot, 0, 0.2)
     assert r["brake"].all() and (r["tau"] == 0).all()
     assert (r["dq"][1:] == 0).all()
+
+
+@pytest.mark.parametrize("glitch", [np.nan, np.inf, 1e5], ids=["nan", "inf", "finite but absurd"])
+@pytest.mark.parametrize("category", [2, 1])
+def test_a_velocity_ruckig_refuses_gives_the_fallback_hold_instead_of_raising(
+        robot: RobotModel, glitch: float, category: int) -> None:
+    # begin runs inside supervisor.check / limit: a RuckigError (or the binding's ValueError on an unknown
+    # result code) there would crash the control loop instead of stopping the arm
+    law = StopLaw(robot, DT)
+    dq = np.zeros(5)
+    dq[3] = glitch
+    state = JointState(Q0.copy(), dq, np.zeros(5), np.zeros(5), 0, np.zeros(5, dtype=np.uint32))
+    law.begin(state, category)
+    assert not law.plan_ok and law.plan_duration == 0.0
+    np.testing.assert_array_equal(law.stop_pose, Q0)  # the fallback: hold where the stop began
+    at_rest = JointState(Q0.copy(), np.zeros(5), np.zeros(5), np.zeros(5), 1, np.zeros(5, dtype=np.uint32))
+    tau = law.update(at_rest)
+    assert law.settled
+    if category == 1:
+        assert law.braking
+    else:
+        assert not law.braking and np.isfinite(tau).all()
