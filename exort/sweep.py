@@ -25,6 +25,7 @@ import json
 import math
 import multiprocessing as mp
 import os
+import signal
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -117,11 +118,16 @@ def run_sweep(scenario: Scenario, controllers: Sequence[str], samples: Sequence[
         for task in tasks:
             finished(_run_one(task))
     else:
-        with mp.get_context("fork").Pool(min(workers, len(tasks))) as pool:
+        # the workers leave Ctrl-C to this process, which stops them (the pool's exit terminates them)
+        with mp.get_context("fork").Pool(min(workers, len(tasks)), initializer=_ignore_sigint) as pool:
             for run in pool.imap_unordered(_run_one, tasks):
                 finished(run)
     order = {c: i for i, c in enumerate(controllers)}
     return sorted(runs, key=lambda r: (order[r.controller], r.sample))
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class Journal:
