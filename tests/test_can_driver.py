@@ -415,3 +415,38 @@ def test_an_emcy_reset_with_errors_remaining_keeps_the_drive_fault(robot: RobotM
             assert not emcy(0x0000, 0x00) & DRIVE_FAULT  # every error repaired
         finally:
             other.shutdown()
+
+
+def test_one_reset_request_is_one_fault_reset_edge(robot: RobotModel) -> None:
+    """``reset_faults()`` sends one rising edge of controlword bit 7 (CiA 402 transition 15). A drive that
+    refuses it (its cause persists) stays in FAULT after the cause goes: clearing it takes another operator
+    reset. Before, the request stayed armed and bit 7 toggled every other cycle until the drive gave in, so a
+    fault that went away by itself was reset, and the drive re-enabled, without anyone asking."""
+    with rig(robot) as r:
+        bus = r.drv.bus
+        assert bus is not None
+        send, words = bus.send, []
+
+        def recording_send(msg: can.Message, timeout: float | None = None) -> None:
+            send(msg, timeout)
+            if msg.arbitration_id == 0x201:  # node 1's RPDO: controlword first
+                words.append(struct.unpack_from("<H", msg.data)[0])
+
+        bus.send = recording_send  # type: ignore[method-assign]
+        r.run(5)
+        r.emu.inject(1, "encoder")  # persists: the drive refuses a reset
+        r.run(3)
+        assert r.emu.drives[0].state is State.FAULT
+        words.clear()
+        assert r.drv.reset_faults() == 1
+        r.run(20)
+        r.emu.clear(1, "encoder")  # the cause goes, nobody resets
+        state = r.run(20)
+        edges = sum(1 for a, b in zip([0, *words], words, strict=False) if b & 0x80 and not a & 0x80)
+        assert edges == 1
+        assert r.emu.drives[0].state is State.FAULT
+        assert not any(e.startswith("transition 15") for e in r.emu.drives[0].events)
+        assert state.status[0] & DRIVE_FAULT
+        assert r.drv.reset_faults() == 1  # the operator's second reset clears it
+        r.run(10)
+        assert r.emu.drives[0].state is State.OPERATION_ENABLED

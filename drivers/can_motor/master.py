@@ -40,8 +40,9 @@ hung control loop stops the heartbeat and the drives stop themselves.
 ``JointCommand(brake=True)`` (stop categories 0 and 1) sends the configured ``brake_command`` (quick stop,
 disable operation or disable voltage) to every drive; the drives' brakes engage when their power stage
 is off. A later command without ``brake`` re-enables them one transition per cycle. A drive in FAULT is
-re-enabled only after ``reset_faults()`` (a rising edge of controlword bit 7, sent also while braking, so
-that an operator reset of a latched FAULT can clear the drives before the run state machine's reset).
+re-enabled only after ``reset_faults()`` (one rising edge of controlword bit 7 per call, sent also while
+braking, so that an operator reset of a latched FAULT can clear the drives before the run state machine's
+reset; a drive that refuses it stays in FAULT until the next call).
 """
 
 from __future__ import annotations
@@ -685,14 +686,16 @@ class CanMotorInterface(JointInterface):
         return WriteStatus.OK if ok else WriteStatus.DRIVER_ERROR
 
     def _enable_word(self, i: int) -> int:
-        """The controlword that moves drive i one transition towards OPERATION ENABLED."""
+        """The controlword that moves drive i one transition towards OPERATION ENABLED; for a drive in FAULT
+        with a reset asked, the rising edge of bit 7 (which uses the request up), else disable voltage."""
         state = self._states[i]
         if state is None or state is State.OPERATION_ENABLED:
             return cia402.Command.ENABLE_OPERATION.word
         if state is State.FAULT:
-            if not self._fault_reset[i]:
-                return cia402.Command.DISABLE_VOLTAGE.word
-            return 0 if self._prev_controlword[i] & cia402.CW_FAULT_RESET else cia402.Command.FAULT_RESET.word
+            if not self._fault_reset[i] or self._prev_controlword[i] & cia402.CW_FAULT_RESET:
+                return cia402.Command.DISABLE_VOLTAGE.word  # (bit 7 low first, for the edge)
+            self._fault_reset[i] = False  # one edge per request: a drive that refuses it waits for the next
+            return cia402.Command.FAULT_RESET.word
         t = cia402.next_transition(state, State.OPERATION_ENABLED)
         return cia402.Command.DISABLE_VOLTAGE.word if t is None or t.command is None else t.command.word
 
@@ -745,6 +748,7 @@ class CanMotorInterface(JointInterface):
         since = [time.monotonic()] * self.n
         last: list[State | None] = list(self._states)
         latched: list[bool | None] = [None] * self.n  # per drive: a fault from before, still being reset
+        reset_asked = [False] * self.n  # its one fault reset has been asked for
         next_cycle = time.monotonic()
         while True:
             self._read()
@@ -764,8 +768,8 @@ class CanMotorInterface(JointInterface):
                 pending = True
                 if faulted and not latched[i]:
                     raise CommunicationError(self._enable_failure(i, d, state, None))
-                if state is State.FAULT:
-                    self._fault_reset[i] = True
+                if state is State.FAULT and not reset_asked[i]:
+                    self._fault_reset[i] = reset_asked[i] = True
                 if now - since[i] > timeout:
                     raise CommTimeoutError(self._enable_failure(i, d, state, timeout))
             if not pending:
@@ -832,9 +836,10 @@ class CanMotorInterface(JointInterface):
 
     # ---- operator actions (not real-time) --------------------------------------------------------------------
     def reset_faults(self) -> int:
-        """Ask every drive in FAULT for a fault reset (rising edge of controlword bit 7) at the next writes,
-        with or without ``brake`` (the reset leads to SWITCH ON DISABLED: the power stage stays off).
-        Returns how many drives were asked. Any thread (sets flags the cyclic path reads)."""
+        """Ask every drive in FAULT for one fault reset (one rising edge of controlword bit 7) at the next
+        writes, with or without ``brake`` (the reset leads to SWITCH ON DISABLED: the power stage stays off).
+        A drive that refuses it (its cause persists) stays in FAULT until the next call, also once the cause
+        has gone. Returns how many drives were asked. Any thread (sets flags the cyclic path reads)."""
         asked = 0
         for i, s in enumerate(self._states):
             if s is State.FAULT:
