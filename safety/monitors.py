@@ -16,7 +16,8 @@ Two checks per cycle, both vectorised over the joints:
   a skip-ahead is judged over the time that really passed); |q − q_d| above the tracking-error bound
   (only when a reference is given). A request beyond the peak that grows smoothly is saturation, not a
   jump. The first controller cycle after a stop has no previous output to compare: the hand-over from
-  the hold torque is left to the limiter's rate clamp.
+  the hold torque is left to the limiter's rate clamp. It also starts the saturation count over: cycles
+  saturated before a pause or a fault are not "in a row" with those after it.
 
 Detection happens in the cycle whose data first shows the fault (for the count-based monitors: the
 cycle in which the count is reached). The fast path, when nothing is wrong, packs the values into one
@@ -231,8 +232,9 @@ class Monitors:
         if cycle == self._prev_request_cycle + 1:
             np.subtract(tau, self._prev_request, out=self._cb_dtau)
             np.absolute(self._cb_dtau, out=self._cb_dtau)
-        else:  # the first controller cycle after a stop
+        else:  # the first controller cycle after a stop: no previous output, and no saturation in a row
             self._cb_dtau.fill(0.0)
+            self.sat_count[:] = 0
         self._prev_request[:] = tau
         self._prev_request_cycle = cycle
         if q_ref is None:

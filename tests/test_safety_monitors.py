@@ -452,3 +452,32 @@ def test_a_velocity_glitch_while_a_stop_begins_is_a_fault_not_a_crash(robot: Rob
     c = rig.history[at]
     assert c.state is RunState.FAULT and (c.brake or np.isfinite(c.command).all())
     assert rig.sup.state is RunState.FAULT and rig.history[-1].brake  # category 1 / 0: braked in the end
+
+
+def test_saturation_counts_only_consecutive_controller_cycles_across_a_pause(robot: RobotModel) -> None:
+    # saturating for less than the saturation time, then a pause: after the resume the count starts over
+    # (0.2 s *in a row*), it does not carry the cycles from before the pause
+    rig, _ = resisted(robot, 0)
+    n = rig.sup.monitors.saturation_cycles
+    peak = robot.torque_peak[0]
+    hold = rig.pd_gravity(Q0)
+    saturating = [True]
+
+    def pull(t: float, s: JointState) -> np.ndarray:
+        tau = hold(t, s)
+        if saturating[0]:
+            tau[0] = 1.5 * peak
+        return tau
+
+    rig.run(n // 2, pull)
+    assert not rig.faults()
+    rig.sup.request("pause", "test")
+    rig.run(300, pull)
+    assert rig.sup.state is RunState.PAUSED and not rig.faults()
+    rig.sup.request("resume", "test")
+    resumed = rig.k
+    rig.run(2 * n, pull)
+    rec = rig.first_fault(Cause.TORQUE_SATURATION)
+    since = rig.history[resumed:rec.cycle + 1]
+    assert all(c.tau_ctrl is not None and abs(c.tau_ctrl[0]) >= peak for c in since)  # every cycle since the resume
+    check_reaction(rig, rec, resumed + n - 1, Reaction.STOP2)
