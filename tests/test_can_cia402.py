@@ -156,3 +156,15 @@ def test_emcy_decoding() -> None:
 
 def test_lookup_table_agrees_with_the_mask_table_for_every_statusword() -> None:
     assert all(cia402.decode_statusword(w) is cia402._decode_by_masks(w) for w in range(0x10000))
+
+
+@pytest.mark.parametrize("start", [s for s in State if s not in (S.NOT_READY_TO_SWITCH_ON, S.FAULT_REACTION_ACTIVE)])
+def test_held_route_reaches_switched_on_without_enabling_operation(start: State) -> None:
+    state, steps = start, 0
+    while state is not S.SWITCHED_ON:
+        t = cia402.next_transition(state, S.SWITCHED_ON, held=True)
+        assert t is not None and t.source is state and t.command is not None
+        assert t.target is not S.OPERATION_ENABLED
+        assert cia402.device_transition(state, t.command.word, 0) is t  # the drive agrees
+        state, steps = t.target, steps + 1
+        assert steps <= 4

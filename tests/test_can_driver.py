@@ -450,3 +450,25 @@ def test_one_reset_request_is_one_fault_reset_edge(robot: RobotModel) -> None:
         assert r.drv.reset_faults() == 1  # the operator's second reset clears it
         r.run(10)
         assert r.emu.drives[0].state is State.OPERATION_ENABLED
+
+
+@pytest.mark.parametrize("words", [(0x06, 0x07, 0x0F), (0x06, 0x07, 0x0F, 0x02)],
+                         ids=["operation_enabled", "quick_stop_active"])
+def test_activation_never_enables_operation(robot: RobotModel, words: tuple[int, ...]) -> None:
+    """Bring-up stops at SWITCHED ON so that the brake is released only with the first command. A drive
+    found OPERATION ENABLED (brake released, the bring-up's hold target: zero torque in CST) is taken to
+    SWITCHED ON by disable operation (transition 5), and one in QUICK STOP ACTIVE that 0x605A option 6 keeps
+    there by disable voltage (12), never by enable operation (16), which would release its brake with a zero
+    torque (before, activation sent 0x0F to it, and accepted a drive in OPERATION ENABLED as done)."""
+    cfg = virtual_config(quick_stop_option=6)
+    with rig(robot, cfg, activate=False) as r:
+        drive = r.emu.drives[2]
+        r.emu.call(lambda: [drive.write_value(0x6040, 0, w) for w in words])  # e.g. another tool's SDO writes
+        r.drv.read()
+        assert r.drv.drive_states()["shoulder_rotation"] != "SWITCH ON DISABLED"
+        drive.events.clear()
+        r.drv.activate()
+        assert set(r.drv.drive_states().values()) == {"SWITCHED ON"}
+        assert drive.state is State.SWITCHED_ON
+        assert not any("OPERATION ENABLED" in e for e in drive.events)
+        assert r.emu.plant.brakes.all()

@@ -7,7 +7,7 @@
 - ``TRANSITIONS``: a table keyed by (from state, to state) carrying the specification's transition
   number and the command that causes it (``None``: the drive makes it by itself).
 - ``ROUTE``: for every (state, target) the first transition on the shortest path, so that a master
-  reaches any target one transition per cycle.
+  reaches any target one transition per cycle; ``ROUTE_HELD`` the same without entering OPERATION ENABLED.
 - ``device_transition``: the drive's side, which transition a received controlword triggers.
 
 Fault reset (transition 15) is a rising edge of controlword bit 7. Everything here is table look-ups
@@ -154,10 +154,9 @@ FAULT_TRANSITION: Final = 13
 QUICK_STOP_ALSO: Final[frozenset[int]] = frozenset({7, 10})
 
 
-def _routes() -> dict[tuple[State, State], Transition]:
-    """First commanded transition on the shortest path for every reachable (state, target)."""
+def _routes(commanded: list[Transition]) -> dict[tuple[State, State], Transition]:
+    """First transition on the shortest path over ``commanded`` for every reachable (state, target)."""
     routes: dict[tuple[State, State], Transition] = {}
-    commanded = [t for t in TRANSITIONS.values() if t.command is not None]
     for start in State:
         first: dict[State, Transition] = {}
         queue: deque[State] = deque([start])
@@ -174,13 +173,19 @@ def _routes() -> dict[tuple[State, State], Transition]:
     return routes
 
 
+_COMMANDED: Final = [t for t in TRANSITIONS.values() if t.command is not None]
 #: (state, target) → the next transition to command (absent: already there, or unreachable by command)
-ROUTE: Final[dict[tuple[State, State], Transition]] = _routes()
+ROUTE: Final[dict[tuple[State, State], Transition]] = _routes(_COMMANDED)
+#: the same over the transitions that do not enter OPERATION ENABLED (bring-up: the brake stays engaged;
+#: from QUICK STOP ACTIVE through disable voltage, 12, rather than enable operation, 16)
+ROUTE_HELD: Final[dict[tuple[State, State], Transition]] = _routes(
+    [t for t in _COMMANDED if t.target is not State.OPERATION_ENABLED])
 
 
-def next_transition(state: State, target: State) -> Transition | None:
-    """The transition a master commands next to move a drive from ``state`` towards ``target``."""
-    return ROUTE.get((state, target))
+def next_transition(state: State, target: State, *, held: bool = False) -> Transition | None:
+    """The transition a master commands next to move a drive from ``state`` towards ``target``; with
+    ``held``, never one into OPERATION ENABLED (``ROUTE_HELD``)."""
+    return (ROUTE_HELD if held else ROUTE).get((state, target))
 
 
 def device_transition(state: State, controlword: int, previous_controlword: int) -> Transition | None:

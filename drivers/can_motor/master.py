@@ -738,7 +738,9 @@ class CanMotorInterface(JointInterface):
     def _activate(self) -> None:
         """The enable sequence up to SWITCHED ON: one transition per cycle, each checked in the statusword
         within its timeout. The last one, enable operation (4), goes out with the first command, so that a
-        drive releases its brake together with the first real torque, never with a zero target.
+        drive releases its brake together with the first real torque, never with a zero target: the route
+        never enters OPERATION ENABLED (``cia402.ROUTE_HELD``), so a drive found there is taken back by
+        disable operation (5), and one in QUICK STOP ACTIVE by disable voltage (12), not enable operation (16).
 
         A drive already in FAULT when its first statusword comes in (a fault latched before bring-up) gets
         one fault reset (the operator's activation is the decision to clear it; the drive refuses while the
@@ -763,7 +765,7 @@ class CanMotorInterface(JointInterface):
                     latched[i] = faulted
                 elif latched[i] and not faulted:
                     latched[i] = False  # reset done: a fault from now on is a new one
-                if state is State.SWITCHED_ON or state is State.OPERATION_ENABLED:
+                if state is State.SWITCHED_ON:
                     continue
                 pending = True
                 if faulted and not latched[i]:
@@ -771,13 +773,11 @@ class CanMotorInterface(JointInterface):
                 if state is State.FAULT and not reset_asked[i]:
                     self._fault_reset[i] = reset_asked[i] = True
                 if now - since[i] > timeout:
-                    raise CommTimeoutError(self._enable_failure(i, d, state, timeout))
+                    raise CommTimeoutError(self._enable_failure(i, d, state, timeout, held=True))
             if not pending:
                 break
             for i in range(self.n):
-                st = self._states[i]
-                self._controlword[i] = (cia402.Command.SWITCH_ON.word if st is State.SWITCHED_ON
-                                        else self._enable_word(i))
+                self._controlword[i] = self._switch_on_word(i)
             self._send_rpdos(self._hold_targets())
             next_cycle += self.period_s
             time.sleep(max(0.0, next_cycle - time.monotonic()))
@@ -785,9 +785,21 @@ class CanMotorInterface(JointInterface):
         self._next_heartbeat = 0.0
         self._enabling = [0] * self.n
 
-    def _enable_failure(self, i: int, d: DriveConfig, state: State | None, timeout: float | None) -> str:
+    def _switch_on_word(self, i: int) -> int:
+        """Bring-up: the controlword that moves drive i one transition towards SWITCHED ON without entering
+        OPERATION ENABLED (``cia402.ROUTE_HELD``; a drive in FAULT as in ``_enable_word``)."""
+        state = self._states[i]
+        if state is State.SWITCHED_ON:
+            return cia402.Command.SWITCH_ON.word
+        if state is State.FAULT:
+            return self._enable_word(i)
+        t = None if state is None else cia402.next_transition(state, State.SWITCHED_ON, held=True)
+        return cia402.Command.DISABLE_VOLTAGE.word if t is None or t.command is None else t.command.word
+
+    def _enable_failure(self, i: int, d: DriveConfig, state: State | None, timeout: float | None,
+                        held: bool = False) -> str:
         """Why drive i failed the enable sequence: stuck in ``state`` for ``timeout`` [s], or (``timeout``
-        None) gone to FAULT during it."""
+        None) gone to FAULT during it; ``held``: in bring-up, on its way to SWITCHED ON."""
         where = f"{self.config.source}: " if self.config.source else ""
         if state is None:
             return f"{where}{d.label}: bring-up step 4 (enable): no TPDO with a valid statusword for {timeout:g} s"
@@ -796,7 +808,8 @@ class CanMotorInterface(JointInterface):
             text = (f"{where}{d.label}: bring-up step 4 (enable): the drive went to {state.label} during the enable "
                     f"sequence ({sw}); bring-up does not reset a fault it saw arise")
         else:
-            t = cia402.next_transition(state, State.OPERATION_ENABLED)
+            t = (cia402.next_transition(state, State.SWITCHED_ON, held=True) if held
+                 else cia402.next_transition(state, State.OPERATION_ENABLED))
             step = (f"transition {t.number} ({t.command.name.lower().replace('_', ' ')})" if t and t.command
                     else "enable")
             text = f"{where}{d.label}: bring-up step 4 (enable), {step}: {sw} still {state.label} after {timeout:g} s"
