@@ -25,10 +25,10 @@ whenever RUNNING is entered again (``verdict.entered``: after a pause or a re-ar
 an ``exort.resume.CatchUp`` move from the measured state onto the reference's frozen state (patient
 limits), then the reference continues where it was; a finished reference fires STOP (category 2: at rest,
 held) and the run ends in HOLD; ``request_stop`` (Ctrl-C, SIGTERM) queues STOP and the run ends once
-at rest; a stored exception of a watched worker goes to the supervisor's ``BackgroundFaults`` (a
-fault). A latched ESTOP / FAULT waits for an operator reset under the real-time policy; under
-lockstep (nobody to reset it) and in a fault drill the run ends once the stop is settled. ``hold_s`` is
-held at the end.
+at rest; a stored exception of a watched worker goes to the supervisor's ``BackgroundFaults`` before
+the check (a fault, reacted to in the first cycle that sees it). A latched ESTOP / FAULT waits for an
+operator reset under the real-time policy; under lockstep (nobody to reset it) and in a fault drill the
+run ends once the stop is settled. ``hold_s`` is held at the end.
 A fault drill (``exort.inject.FaultDrill``) hooks in at ``tick`` / ``sensor`` / ``late``.
 
 A controller that raises is reported with ``supervisor.controller_failed(exc)`` and ``limit(None)`` is
@@ -333,6 +333,8 @@ class ControlLoop:
             state = drill.sensor(state)
         t1 = clock()
         late = (drill is not None and drill.late()) or periods > 1  # the drill's slow cycle runs every time
+        if safety is not None:
+            self._forward_errors(safety)
         verdict = self.supervisor.check(self.cycle, state, overrun=late)
         if safety is not None:
             self._follow(safety, state)
@@ -394,10 +396,6 @@ class ControlLoop:
 
         Real-time safe except on the (rare) cycles that fire an event or re-plan the reference.
         """
-        for w in self.watched:
-            if w.error is not None and id(w) not in self._reported:
-                self._reported.add(id(w))
-                safety.background.store(type(w).__name__, w.error)
         s = safety.state
         if s is RunState.HOLD and not self._started and not self._exit_requested:
             safety.fire(Event.START, "runtime", "session start")
@@ -422,6 +420,14 @@ class ControlLoop:
                 and (self._exit_requested or self.scheduler.lockstep or self.drill is not None))
         ):
             self._stop_cycles_left = max(1, round(self.hold_s / self.period_s))
+
+    def _forward_errors(self, safety: SafetySupervisor) -> None:
+        """Hand a watched worker's stored exception to the supervisor's ``BackgroundFaults`` (once per
+        worker), before its check, so that the cycle that first sees it writes the reaction. Real-time safe."""
+        for w in self.watched:
+            if w.error is not None and id(w) not in self._reported:
+                self._reported.add(id(w))
+                safety.background.store(type(w).__name__, w.error)
 
     def _local_stop(self) -> bool:
         """True while a local stop cause holds (stop request, stored background exception)."""

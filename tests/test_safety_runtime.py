@@ -15,7 +15,9 @@ from typing import Any
 import numpy as np
 
 from exort.commands.run import assemble
+from safety.reactions import Cause, Reaction
 from safety.state import RunState
+from safety.verdict import Action
 
 PERIOD = 0.001
 
@@ -102,3 +104,26 @@ def test_sigterm_to_the_process_group_spares_the_telemetry_writer(tmp_path: Path
     rerun = s["telemetry"]["rerun"]
     assert "error" not in rerun and rerun["dropped"] == 0, rerun
     assert rerun["rows"] == s["telemetry_rows"]  # every row the loop pushed reached the recording
+
+
+def test_a_watched_worker_failure_changes_the_command_of_the_next_cycle() -> None:
+    # a worker thread (the record writer) stores its exception between two cycles: the next cycle's check
+    # is the first that can see it, and that cycle already writes the reaction (background_exception)
+    class Worker:
+        error: BaseException | None = None
+
+    run = assemble(fast=True)
+    loop, sup = run.loop, run.supervisor
+    worker = Worker()
+    loop.watch(worker)
+    loop.run(max_cycles=1500)
+    assert sup.state is RunState.RUNNING
+    worker.error = OSError("disk full")
+    at = loop.cycle
+    verdict = loop.step()
+    faults = [r for r in sup.log.records if r.kind == "fault"]
+    assert faults and faults[0].cause == "background_exception" and faults[0].cycle == at, faults
+    reaction = sup.reactions[Cause.BACKGROUND_EXCEPTION]
+    assert verdict.run_state == RunState.FAULT and faults[0].reaction == reaction.value
+    assert verdict.action is (Action.TORQUE_OFF if reaction is Reaction.STOP0 else Action.STOP)
+    loop.joints.shutdown()
