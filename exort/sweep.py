@@ -23,9 +23,7 @@ import csv
 import hashlib
 import json
 import math
-import multiprocessing as mp
 import os
-import signal
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -36,6 +34,7 @@ import numpy as np
 
 from exort.metrics import tracking_indices
 from exort.scenario import Scenario
+from exort.workers import worker_pool
 from hal.errors import ConfigError
 
 NOISE_Q = 1e-4  # rad
@@ -118,16 +117,11 @@ def run_sweep(scenario: Scenario, controllers: Sequence[str], samples: Sequence[
         for task in tasks:
             finished(_run_one(task))
     else:
-        # the workers leave Ctrl-C to this process, which stops them (the pool's exit terminates them)
-        with mp.get_context("fork").Pool(min(workers, len(tasks)), initializer=_ignore_sigint) as pool:
+        with worker_pool(min(workers, len(tasks))) as pool:  # Ctrl-C is this process's to handle
             for run in pool.imap_unordered(_run_one, tasks):
                 finished(run)
     order = {c: i for i, c in enumerate(controllers)}
     return sorted(runs, key=lambda r: (order[r.controller], r.sample))
-
-
-def _ignore_sigint() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class Journal:

@@ -28,6 +28,7 @@ sees (by default ``holdout_scenario(first training scenario)``).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 import time
@@ -45,6 +46,7 @@ from exort.metrics import tracking_indices
 from exort.model import RobotModel, load_robot
 from exort.scenario import Scenario
 from exort.simulate import simulate
+from exort.workers import worker_pool
 from hal.errors import ConfigError
 
 W_TV = 0.02
@@ -236,8 +238,13 @@ def tune(
     seed: int = 0,
     workers: int = 1,
     report: Callable[[str], None] = print,
+    checkpoint: Callable[[dict[str, Any], int, float], object] | None = None,
 ) -> TuneResult:
-    """Tune controller ``name`` (a config name or path) on ``scenarios``; validate on ``validation``."""
+    """Tune controller ``name`` (a config name or path) on ``scenarios``; validate on ``validation``.
+
+    After each generation ``checkpoint(best_params, generation, best_J)`` (e.g. ``write_checkpoint_yaml``),
+    so that an interrupted or crashed search keeps its best gains so far.
+    """
     from scipy.optimize import differential_evolution
 
     path = controller_config_path(name)
@@ -262,14 +269,18 @@ def tune(
         shown = ", ".join(f"{k.key}={_round(float(v))}" for k, v in zip(knobs, values, strict=True))
         report(f"  generation {generation[0]}/{generations}: best J = {intermediate_result.fun:.4f} ({shown}) "
                f"[{time.perf_counter() - t0:.0f} s]")
+        if checkpoint is not None:
+            checkpoint(apply_knobs(params, knobs, values, profiles), generation[0], float(intermediate_result.fun))
 
     report(f"{name}: {len(knobs)} knobs ({', '.join(k.key for k in knobs)}), population {population}, "
            f"{generations} generations, {workers} worker(s)")
-    res = differential_evolution(
-        obj, bounds, init=init, maxiter=generations, seed=seed, polish=False, tol=0.0,
-        updating="deferred" if workers > 1 else "immediate", workers=workers,
-        callback=progress,
-    )
+    with contextlib.ExitStack() as stack:  # a pool whose workers leave Ctrl-C to this process
+        pool = stack.enter_context(worker_pool(workers)) if workers > 1 else None
+        res = differential_evolution(
+            obj, bounds, init=init, maxiter=generations, seed=seed, polish=False, tol=0.0,
+            updating="deferred" if workers > 1 else "immediate", workers=pool.map if pool is not None else 1,
+            callback=progress,
+        )
     tuned = apply_knobs(params, knobs, np.exp(res.x), profiles)
     initial_train = obj.score(params)
     result = TuneResult(
@@ -289,19 +300,40 @@ def tune(
 
 def write_tuned_yaml(result: TuneResult, source: Path, out: Path) -> Path:
     """Write the tuned controller YAML: the source config with the tuned params and a provenance header."""
-    cfg = read_yaml(source)
-    cfg["params"] = result.params
-    comments = [line for line in source.read_text().splitlines() if line.startswith("#")]
-    header = [*(c for c in comments if not c.startswith("# Tuned by") and not c.startswith("# Objective J")
-                and not c.startswith("# Held-out") and not c.startswith("# Knobs:")),
+    return _write_params_yaml(source, result.params, out, [
         f"# Tuned by `exort tune` (exort.tuning): differential evolution, seed {result.seed}, population "
         f"{result.population}, {result.generations} generations, {result.evaluations} evaluations.",
         f"# Objective J (exort.tuning docstring) on {', '.join(result.scenarios)}: "
         f"{result.initial_train_score:.4g} (initial gains) -> {result.train_score:.4g}.",
         f"# Held-out {result.validation}: {result.initial_validation_score:.4g} -> {result.validation_score:.4g}.",
         f"# Knobs: {', '.join(k.key for k in result.knobs)}; all other params as in {source.name}.",
-    ]
+    ])
+
+
+def write_checkpoint_yaml(source: Path, params: dict[str, Any], generation: int, generations: int, score: float,
+                          out: Path) -> Path:
+    """Write a search's best gains so far (after ``generation`` of ``generations``, objective ``score``) as a
+    loadable controller YAML, replaced atomically so that a crash never leaves half a file."""
+    tmp = out.with_name(out.name + ".tmp")
+    _write_params_yaml(source, params, tmp, [
+        f"# Best so far of an unfinished `exort tune`: generation {generation} of {generations}, objective J "
+        f"{score:.4g} on the training scenarios; not validated on the held-out scenario.",
+    ])
+    tmp.replace(out)
+    return out
+
+
+def _write_params_yaml(source: Path, params: dict[str, Any], out: Path, provenance: list[str]) -> Path:
+    """The source config with ``params``, its own comments (less an earlier tuning's) and ``provenance``."""
+    cfg = read_yaml(source)
+    cfg["params"] = params
+    comments = [line for line in source.read_text().splitlines() if line.startswith("#")]
+    header = [*(c for c in comments if not c.startswith(_PROVENANCE)), *provenance]
     out.parent.mkdir(parents=True, exist_ok=True)
     body = yaml.safe_dump(cfg, sort_keys=False, allow_unicode=True, default_flow_style=None)
     out.write_text("\n".join(header) + "\n" + body)
     return out
+
+
+#: the comment lines ``exort tune`` writes (replaced, not accumulated, when a tuned file is tuned again)
+_PROVENANCE = ("# Tuned by", "# Objective J", "# Held-out", "# Knobs:", "# Best so far")

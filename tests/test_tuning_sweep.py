@@ -135,3 +135,40 @@ def test_an_interrupted_sweep_keeps_its_runs_and_resumes_to_the_same_result(
     assert "journal of another sweep: samples was 2, now 3" in capsys.readouterr().err
     assert main([*base, "--out", str(tmp_path / "none"), "--resume"]) == 2
     assert "no journal to resume" in capsys.readouterr().err
+
+
+def test_an_interrupted_tuning_keeps_its_best_gains_so_far(
+        robot: RobotModel, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """Ctrl-C during generation 2 of 2: exit 130, and generation 1's best gains are a loadable controller
+    YAML saying so; a search that completes leaves only the tuned YAML."""
+    import exort.tuning
+    from exort.cli import main
+    from exort.paths import CONFIG_DIR
+
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text((CONFIG_DIR / "scenarios" / "paper_s1.yaml").read_text().replace("duration: 20.0",
+                                                                                          "duration: 0.3"))
+    out = tmp_path / "dsmc.yaml"
+    args = ["tune", str(scenario), "--controller", "dsmc", "--population", "5", "--generations", "2",
+            "--seed", "1", "--workers", "1", "--out", str(out)]
+    inner, calls = exort.tuning.Objective.__call__, []
+
+    def interrupted(self: Any, log_x: np.ndarray) -> float:
+        calls.append(log_x)
+        if len(calls) == 5 + 5 + 2:  # the initial population, generation 1, then into generation 2
+            raise KeyboardInterrupt
+        return float(inner(self, log_x))
+
+    monkeypatch.setattr(exort.tuning.Objective, "__call__", interrupted)
+    assert main(args) == 130
+    best = tmp_path / "dsmc.best-so-far.yaml"
+    assert not out.exists() and f"the best gains so far are in {best}" in capsys.readouterr().err
+    assert "generation 1 of 2" in best.read_text()
+    make_controller(best, robot)  # loadable
+    original, kept = read_yaml(controller_config_path("dsmc"))["params"], read_yaml(best)["params"]
+    assert {k for k in original if original[k] != kept[k]} <= {"k1", "k2"}  # only the knobs changed
+    monkeypatch.setattr(exort.tuning.Objective, "__call__", inner)
+    assert main(args) == 0
+    assert out.is_file() and not best.exists()
+    assert "Best so far" not in out.read_text() and "Held-out" in out.read_text()

@@ -2,7 +2,9 @@
 
 Searches the controller's gains with differential evolution on the given scenarios, validates on a
 held-out scenario (``--validate``, default: a perturbed variant of the first scenario, see
-``exort.tuning.holdout_scenario``) and writes the tuned controller YAML.
+``exort.tuning.holdout_scenario``) and writes the tuned controller YAML. After each generation the best
+gains so far go to ``<out>.best-so-far.yaml`` (removed when the search completes), so that Ctrl-C (exit
+status 130) or a crash keeps them.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_number, check_output_file
     from exort.controllers import controller_config_path
     from exort.scenario import load_scenario
-    from exort.tuning import tune, write_tuned_yaml
+    from exort.tuning import tune, write_checkpoint_yaml, write_tuned_yaml
 
     check_number("--population", args.population, 5)  # differential evolution needs five candidates
     check_number("--generations", args.generations, 1)
@@ -38,9 +40,18 @@ def run(args: argparse.Namespace) -> int:
     check_output_file("--out", out, make_parents=True)  # write_tuned_yaml creates its folder
     scenarios = [load_scenario(s) for s in args.scenarios]
     validation = load_scenario(args.validate) if args.validate else None
-    result = tune(
-        args.controller, scenarios, validation, population=args.population, generations=args.generations,
-        seed=args.seed, workers=args.workers, report=lambda line: print(line, file=sys.stderr, flush=True),
-    )
+    best = out.with_name(f"{out.stem}.best-so-far.yaml")
+    try:
+        result = tune(
+            args.controller, scenarios, validation, population=args.population, generations=args.generations,
+            seed=args.seed, workers=args.workers, report=lambda line: print(line, file=sys.stderr, flush=True),
+            checkpoint=lambda params, generation, score: write_checkpoint_yaml(
+                source, params, generation, args.generations, score, best),
+        )
+    except KeyboardInterrupt:
+        kept = f"the best gains so far are in {best} (not validated)" if best.exists() else "no generation finished"
+        print(f"interrupted: {kept}", file=sys.stderr)
+        return 130
     print(f"wrote {write_tuned_yaml(result, source, out)}")
+    best.unlink(missing_ok=True)
     return 0
