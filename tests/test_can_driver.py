@@ -472,3 +472,39 @@ def test_activation_never_enables_operation(robot: RobotModel, words: tuple[int,
         assert drive.state is State.SWITCHED_ON
         assert not any("OPERATION ENABLED" in e for e in drive.events)
         assert r.emu.plant.brakes.all()
+
+
+def test_a_drive_that_keeps_falling_back_times_the_enable_step_out(robot: RobotModel) -> None:
+    """Node 3 drops back to SWITCH ON DISABLED whenever it is switched on (as a drive whose DC link collapses
+    when its power stage comes on): the statusword changes every cycle, READY TO SWITCH ON, SWITCH ON
+    DISABLED, ..., without getting anywhere. The step's timer restarts only in a state not seen before in this
+    activation, so activation times out naming the node; before, every change restarted it and activate()
+    never returned. The guard stops the old code after many times the SYNCs the fixed one can take."""
+    cfg = virtual_config()
+    cfg = replace(cfg, timeouts=replace(cfg.timeouts, enable_step=0.1))
+    step_cycles = round(cfg.timeouts.enable_step / cfg.period_s)
+    guard = 10 * (len(State) + 1) * step_cycles
+    with rig(robot, cfg, activate=False) as r:
+        drive = r.emu.drives[2]
+        enter = drive._enter
+
+        def falls_back(t: object) -> None:
+            enter(t)  # type: ignore[arg-type]
+            if drive.state is State.SWITCHED_ON:
+                drive.state = State.SWITCH_ON_DISABLED
+
+        drive._enter = falls_back  # type: ignore[method-assign]
+        bus = r.drv.bus
+        assert bus is not None
+        send, syncs = bus.send, [0]
+
+        def counting_send(msg: can.Message, timeout: float | None = None) -> None:
+            send(msg, timeout)
+            if msg.arbitration_id == 0x080:
+                syncs[0] += 1
+                assert syncs[0] < guard, "activate() did not time out"
+
+        bus.send = counting_send  # type: ignore[method-assign]
+        with pytest.raises(CommTimeoutError, match=r"node 3 \(shoulder_rotation\): bring-up step 4 \(enable\)"):
+            r.drv.activate()
+        assert sum(e == "transition 2: READY TO SWITCH ON" for e in drive.events) > 2  # it did keep changing

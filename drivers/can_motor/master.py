@@ -737,7 +737,8 @@ class CanMotorInterface(JointInterface):
     # ---- lifecycle ----------------------------------------------------------------------------------------
     def _activate(self) -> None:
         """The enable sequence up to SWITCHED ON: one transition per cycle, each checked in the statusword
-        within its timeout. The last one, enable operation (4), goes out with the first command, so that a
+        within its timeout (``timeouts.enable_step`` from the drive's arrival in a state it has not shown
+        before in this activation). The last one, enable operation (4), goes out with the first command, so that a
         drive releases its brake together with the first real torque, never with a zero target: the route
         never enters OPERATION ENABLED (``cia402.ROUTE_HELD``), so a drive found there is taken back by
         disable operation (5), and one in QUICK STOP ACTIVE by disable voltage (12), not enable operation (16).
@@ -748,7 +749,10 @@ class CanMotorInterface(JointInterface):
         sequence, or again after that reset, is never reset here: activation fails at once, naming it."""
         timeout = self.config.timeouts.enable_step
         since = [time.monotonic()] * self.n
-        last: list[State | None] = list(self._states)
+        # the states each drive has shown: the step's timer restarts only in a new one, so a drive that goes
+        # back and forth (e.g. falls back to SWITCH ON DISABLED at every switch on) cannot hold it off for ever
+        # (at most one restart per state: activation ends within len(State) + 1 steps)
+        seen: list[set[State | None]] = [{s} for s in self._states]
         latched: list[bool | None] = [None] * self.n  # per drive: a fault from before, still being reset
         reset_asked = [False] * self.n  # its one fault reset has been asked for
         next_cycle = time.monotonic()
@@ -758,8 +762,9 @@ class CanMotorInterface(JointInterface):
             pending = False
             for i, d in enumerate(self.config.drives):
                 state = self._states[i]
-                if state is not last[i]:
-                    since[i], last[i] = now, state
+                if state not in seen[i]:
+                    since[i] = now
+                    seen[i].add(state)
                 faulted = state is State.FAULT or state is State.FAULT_REACTION_ACTIVE
                 if latched[i] is None and state is not None:
                     latched[i] = faulted
