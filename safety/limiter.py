@@ -11,7 +11,8 @@ its own copy of the last written torque.
 
 Thermal fold-back (i²t, as a drive does): A_i ← max(0, A_i + (τ_w,i² − τ_c,i²)·dt). When A_i reaches the
 joint's budget ((τ_peak² − τ_c²)·t_peak) the ceiling of joint i folds back to τ_c until A_i has fallen to
-half the budget. The ceiling itself moves at most ṙ·dt per cycle, so a fold-back never breaks the
+half the budget. After a late cycle the supervisor adds the time the drive held the last command beyond
+one period (``held``). The ceiling itself moves at most ṙ·dt per cycle, so a fold-back never breaks the
 torque-rate bound.
 
 A brake command (``JointCommand.brake``) is torque off: its values are zeros and the rate bound does not
@@ -45,7 +46,8 @@ class CommandLimiter:
         self.continuous = limits.torque_continuous.copy()
         self.rate_step = limits.torque_rate_max * self.dt  # ṙ·dt [N·m per cycle]
         self.budget = limits.thermal_budget.copy()
-        self._cont_sq_dt = self.continuous**2 * self.dt
+        self._cont_sq = self.continuous**2
+        self._cont_sq_dt = self._cont_sq * self.dt
         self.ceiling = self.peak.copy()
         self._neg_ceiling = -self.peak
         self._neg_rate_step = -self.rate_step
@@ -99,6 +101,22 @@ class CommandLimiter:
         self._thermal_update(out)
         return self.command
 
+    def held(self, periods: float) -> None:
+        """The last command stayed on the actuators ``periods`` control periods longer than the one period
+        already counted (a late cycle: the loop wrote nothing in between, the drive kept the torque): add
+        that time's i²t, A ← max(0, A + (τ_prev² − τ_c²)·periods·dt), and compare with the budget at once, so
+        ``fold_onset`` also reports a crossing during the gap. Real-time safe (a few ufuncs on late cycles).
+        """
+        onset = self.fold_onset
+        t = self._tmp
+        np.multiply(self.last, self.last, out=t)
+        t -= self._cont_sq
+        t *= periods * self.dt
+        self.thermal += t
+        np.maximum(self.thermal, self._zero, out=self.thermal)
+        self._fold_check()
+        self.fold_onset = self.fold_onset or onset
+
     # ---- internals -------------------------------------------------------------------------------------
     def _thermal_update(self, written: FloatArray) -> None:
         """A ← max(0, A + (τ_w² − τ_c²)·dt); the budget comparison only when a crossing is possible.
@@ -117,6 +135,10 @@ class CommandLimiter:
         if self._check_in > 0 and not self._any_folded:
             self._check_in -= 1
             return
+        self._fold_check()
+
+    def _fold_check(self) -> None:
+        """Compare A with the budget: fold back on a crossing (``fold_onset``), recover once cooled."""
         hot = self.thermal >= self.budget
         onset = hot & ~self.folded
         cooled = self.folded & (self.thermal <= 0.5 * self.budget)

@@ -195,6 +195,8 @@ class SafetySupervisor:
         mon = self.monitors
         if mon.check_state(state, overrun):
             self._react(mon.hits)
+        if overrun and mon.elapsed_periods > 1.0:  # the drive held the last command through the gap
+            self.limiter.held(mon.elapsed_periods - 1.0)
         if self.limiter.fold_onset:
             self._react([self._thermal_hit()])
         s = self.machine.state

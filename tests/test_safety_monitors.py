@@ -481,3 +481,31 @@ def test_saturation_counts_only_consecutive_controller_cycles_across_a_pause(rob
     since = rig.history[resumed:rec.cycle + 1]
     assert all(c.tau_ctrl is not None and abs(c.tau_ctrl[0]) >= peak for c in since)  # every cycle since the resume
     check_reaction(rig, rec, resumed + n - 1, Reaction.STOP2)
+
+
+def test_thermal_counts_the_time_a_late_cycle_held_the_command(robot: RobotModel) -> None:
+    # the loop stalls while the limiter's last command is at peak: the drive holds that torque for the
+    # whole gap, so the i²t rises by all of it and the fold-back trips in the first check after the gap
+    rig, heavy = resisted(robot, 1, thermal_time=0.03)
+    lim = rig.sup.limiter
+    peak = robot.torque_peak[1]
+    rig.run_until(lambda: bool(rig.history) and rig.history[-1].command[1] >= peak, 200, heavy)
+    assert not rig.faults()
+    stall = round(0.9 * float(lim.budget[1] / ((peak**2 - robot.torque_continuous[1] ** 2) * PERIOD)))
+    late = rig.k
+    rig.joints.stall(stall)  # the plant runs on with the last command held; the next cycle is late
+    rig.overrun = lambda k: k == late
+    rig.run(100, heavy)
+    # the i²t of the written commands, each held until the next write, recomputed here
+    held = np.full(len(rig.history), PERIOD)
+    held[late - 1] += stall * PERIOD
+    a = np.zeros(5)
+    crossed = None
+    for c, dt in zip(rig.history, held, strict=True):
+        a = np.maximum(a + (c.command**2 - robot.torque_continuous**2) * dt, 0.0)
+        if crossed is None and (a >= lim.budget).any():
+            crossed = c.cycle
+    assert crossed == late - 1  # the budget ran out while the stalled loop held that command
+    rec = rig.first_fault(Cause.THERMAL)
+    check_reaction(rig, rec, late, Reaction.STOP2)
+    assert robot.joint_names[rec.joint] == "shoulder_abduction"
