@@ -508,3 +508,23 @@ def test_a_drive_that_keeps_falling_back_times_the_enable_step_out(robot: RobotM
         with pytest.raises(CommTimeoutError, match=r"node 3 \(shoulder_rotation\): bring-up step 4 \(enable\)"):
             r.drv.activate()
         assert sum(e == "transition 2: READY TO SWITCH ON" for e in drive.events) > 2  # it did keep changing
+
+
+def test_deactivate_that_cannot_power_a_drive_off_says_so(robot: RobotModel) -> None:
+    """deactivate() promises torque off with brakes. Node 5 stops acting on its controlword while OPERATION
+    ENABLED: once the wait is over, deactivate() raises naming it and its state (and records the event)
+    instead of returning as if every brake were engaged."""
+    with rig(robot) as r:
+        r.run(10)
+        drive = r.emu.drives[4]
+        on_controlword = drive.on_controlword
+        drive.on_controlword = lambda word: None  # type: ignore[method-assign,assignment]
+        try:
+            with pytest.raises(CommTimeoutError, match=r"node 5 \(forearm_pronation\) OPERATION ENABLED") as caught:
+                r.drv.deactivate()
+            assert "node 4" not in str(caught.value)
+            assert any(e.kind == "deactivate_failed" and "node 5" in e.text for e in r.drv.events)
+        finally:
+            drive.on_controlword = on_controlword  # type: ignore[method-assign]
+        r.drv.deactivate()  # it follows again: every power stage off
+        assert r.emu.plant.brakes.all()

@@ -109,7 +109,8 @@ class DriveEvent:
 
     t: float  # time.monotonic() [s]
     node: int  # 0: the bus
-    kind: str  # "emcy", "emcy_reset", "heartbeat_lost", "heartbeat_back", "rebooted", "bus", "estop"
+    kind: str  # "emcy", "emcy_reset", "heartbeat_lost", "heartbeat_back", "rebooted", "bus", "estop",
+    # "enable_failed", "deactivate_failed"
     text: str
 
 
@@ -827,16 +828,27 @@ class CanMotorInterface(JointInterface):
         return text
 
     def _deactivate(self) -> None:
-        """Torque off with brakes: the brake command to every drive until none has its power stage on."""
+        """Torque off with brakes: the brake command to every drive until none has its power stage on, for
+        at most ``max(timeouts.enable_step, 2 s)``; a drive still powered then is a ``CommTimeoutError``
+        (and a "deactivate_failed" event) naming it and its state. Not real-time (it sleeps)."""
         self._start_keeper()
-        deadline = time.monotonic() + max(self.config.timeouts.enable_step, 2.0)
+        wait = max(self.config.timeouts.enable_step, 2.0)
+        deadline = time.monotonic() + wait
         while True:
             self._controlword[:] = [_BRAKE_WORD[self.config.brake_command]] * self.n
             self._send_rpdos(self._hold_targets())
             self._read()
-            if all(s not in _POWERED for s in self._states) or time.monotonic() > deadline:
+            if all(s not in _POWERED for s in self._states):
+                return
+            if time.monotonic() > deadline:
                 break
             time.sleep(self.period_s)
+        where = f"{self.config.source}: " if self.config.source else ""
+        powered = ", ".join(f"{d.label} {s.label}" for d, s in zip(self.config.drives, self._states, strict=True)
+                            if s in _POWERED)
+        text = f"{where}deactivate: power stage still on after {wait:g} s of {self.config.brake_command}: {powered}"
+        self.events.append(DriveEvent(time.monotonic(), 0, "deactivate_failed", text))
+        raise CommTimeoutError(text)
 
     def _shutdown(self) -> None:
         self._stop_keeper()
