@@ -159,6 +159,7 @@ def test_heartbeat_loss_is_comm_lost_within_the_timeout(robot: RobotModel) -> No
         assert state.status[2] & STALE  # and its TPDOs are missing
         assert not (state.status[[0, 1, 3, 4]] & COMM_LOST).any()
         assert any(e.kind == "heartbeat_lost" and e.node == 3 for e in r.drv.events)
+        r.emu.clear(3, "silent")  # back, so that the teardown's deactivate() can power it off
 
 
 @pytest.mark.parametrize(("brake_command", "final"), [("quick_stop", State.SWITCH_ON_DISABLED),
@@ -522,7 +523,7 @@ def test_deactivate_that_cannot_power_a_drive_off_says_so(robot: RobotModel) -> 
         try:
             with pytest.raises(CommTimeoutError, match=r"node 5 \(forearm_pronation\) OPERATION ENABLED") as caught:
                 r.drv.deactivate()
-            assert "node 4" not in str(caught.value)
+            assert "node 4" not in str(caught.value) and "no statusword" not in str(caught.value)
             assert any(e.kind == "deactivate_failed" and "node 5" in e.text for e in r.drv.events)
         finally:
             drive.on_controlword = on_controlword  # type: ignore[method-assign]

@@ -830,7 +830,8 @@ class CanMotorInterface(JointInterface):
     def _deactivate(self) -> None:
         """Torque off with brakes: the brake command to every drive until none has its power stage on, for
         at most ``max(timeouts.enable_step, 2 s)``; a drive still powered then is a ``CommTimeoutError``
-        (and a "deactivate_failed" event) naming it and its state. Not real-time (it sleeps)."""
+        (and a "deactivate_failed" event) naming it and its state (the last one it sent when its TPDOs have
+        stopped). Not real-time (it sleeps)."""
         self._start_keeper()
         wait = max(self.config.timeouts.enable_step, 2.0)
         deadline = time.monotonic() + wait
@@ -844,7 +845,9 @@ class CanMotorInterface(JointInterface):
                 break
             time.sleep(self.period_s)
         where = f"{self.config.source}: " if self.config.source else ""
-        powered = ", ".join(f"{d.label} {s.label}" for d, s in zip(self.config.drives, self._states, strict=True)
+        stale = self.state.status & _STALE
+        powered = ", ".join(f"{d.label} {'no statusword, last ' if stale[i] else ''}{s.label}"
+                            for i, (d, s) in enumerate(zip(self.config.drives, self._states, strict=True))
                             if s in _POWERED)
         text = f"{where}deactivate: power stage still on after {wait:g} s of {self.config.brake_command}: {powered}"
         self.events.append(DriveEvent(time.monotonic(), 0, "deactivate_failed", text))
