@@ -6,7 +6,8 @@ Two checks per cycle, both vectorised over the joints:
   limits; outside the patient's range of motion (+ soft margin) for the first time, or moving further
   out (> ``rom_outward_velocity``), or ``ROM_RATCHET`` further out than at the joint's last trip — so an
   arm that came to rest outside may be reset and brought back, while a slow push out is still caught;
-  over-speed; drive flags (DRIVE_FAULT, COMM_LOST); a
+  over-speed; drive flags (DRIVE_FAULT, COMM_LOST; and NOT_ENABLED or BRAKE_ENGAGED while ``expect_powered``:
+  a drive that left operation while torque was being written, whose joint the command no longer reaches); a
   stale state (the same stamp, the STALE flag, or a frozen sensor: q bit-identical while q̇ says it
   moves) for ``stale_cycles`` cycles in a row; ``overrun_streak`` late cycles in a row; an exception
   stored by a background thread (``BackgroundFaults``).
@@ -44,6 +45,8 @@ from safety.limits import Check, LimitSet
 from safety.reactions import Cause
 
 _FAULT_FLAGS = np.uint32(JointStatus.DRIVE_FAULT | JointStatus.COMM_LOST)
+#: a drive out of operation: a fault only while ``Monitors.expect_powered``
+_DROPOUT_FLAGS = np.uint32(JointStatus.NOT_ENABLED | JointStatus.BRAKE_ENGAGED)
 #: a joint held outside its range trips again once it is pushed this much further out [rad]
 ROM_RATCHET = 0.02
 _STALE_FLAG = np.uint32(JointStatus.STALE)
@@ -159,6 +162,9 @@ class Monitors:
         self.stale_count = 0
         self.overrun_count = 0
         self.hits: list[Hit] = []  # the trips of the latest check (new list only on a trip)
+        # set by the supervisor before each check: every drive should be in operation (torque written last
+        # cycle, the run armed); then NOT_ENABLED / BRAKE_ENGAGED are drive faults
+        self.expect_powered = False
         self.present: set[Cause] = set()  # causes whose condition held in the latest cycle
         self._pairs: set[tuple[Cause, int]] = set()  # (cause, joint) conditions of the latest cycle
         self._rom_reached = np.full(n, -ROM_RATCHET)  # the excursion at the last range-of-motion trip [rad]
@@ -303,9 +309,12 @@ class Monitors:
             for j in np.flatnonzero(np.abs(dq) > lim.velocity_max):
                 found.append(Hit(Cause.OVERSPEED, int(j), float(dq[j]), float(lim.velocity_max[j]), Check.OVERSPEED))
         if status_bad:
-            for j in np.flatnonzero(state.status & _FAULT_FLAGS):
+            mask = _FAULT_FLAGS | _DROPOUT_FLAGS if self.expect_powered else _FAULT_FLAGS
+            for j in np.flatnonzero(state.status & mask):
                 flags = JointStatus(int(state.status[j]))
-                found.append(Hit(Cause.DRIVE_FAULT, int(j), float(int(state.status[j])), detail=str(flags)))
+                detail = str(flags) if flags & _FAULT_FLAGS else (
+                    f"{flags}: the drive left operation while torque was being written")
+                found.append(Hit(Cause.DRIVE_FAULT, int(j), float(int(state.status[j])), detail=detail))
         # joint-wise conditions: a hit on onset only (a (cause, joint) pair absent in the previous cycle)
         pairs = {(h.cause, h.joint) for h in found}
         hits = [h for h in found if (h.cause, h.joint) not in self._pairs]

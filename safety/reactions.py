@@ -33,7 +33,7 @@ class Cause(enum.StrEnum):
     OVERRUN_STREAK = "overrun_streak"  # N consecutive late cycles
     BACKGROUND_EXCEPTION = "background_exception"  # a background thread stored an exception
     CONTROLLER_EXCEPTION = "controller_exception"  # the controller raised in the cycle
-    DRIVE_FAULT = "drive_fault"  # a drive reports DRIVE_FAULT or COMM_LOST
+    DRIVE_FAULT = "drive_fault"  # a drive reports DRIVE_FAULT or COMM_LOST, or left operation while in control
     THERMAL = "thermal"  # the i²t budget is exhausted (the limiter folds back)
     ESTOP = "estop"  # operator, e-stop input or drill
     STOP = "stop"  # operator stop, Ctrl-C / SIGTERM, end of session

@@ -56,6 +56,9 @@ from safety.reactions import Cause, Reaction, check_reactions
 from safety.state import TRANSITIONS, Event, RunState, RunStateMachine, Transition
 from safety.verdict import Action, StopLaw, Verdict
 
+#: the run states in which an armed run writes torque to every joint (ARMING still enables the drives)
+_POWERED_STATES = frozenset({RunState.HOLD, RunState.RUNNING, RunState.PAUSED, RunState.STOPPING})
+
 
 class _Mode(enum.Enum):
     CONTROL = "control"
@@ -147,6 +150,7 @@ class SafetySupervisor:
         self._pending_reaction = Reaction.STOP0
         self._begin_pending = False
         self._changed = False
+        self._wrote_torque = False  # the last command limit() returned was torque, not the brakes
 
     # ---- properties ------------------------------------------------------------------------------------
     @property
@@ -193,6 +197,9 @@ class SafetySupervisor:
             req = self._requests.popleft()
             req.finish(self.fire(req.event, req.source, req.cause))
         mon = self.monitors
+        # armed and torque written last cycle: every drive should be in operation (a drive that dropped out
+        # of it no longer gets the command: a drive fault)
+        mon.expect_powered = self._wrote_torque and self.machine.state in _POWERED_STATES
         if mon.check_state(state, overrun):
             self._react(mon.hits)
         if overrun and mon.elapsed_periods > 1.0:  # the drive held the last command through the gap
@@ -208,6 +215,11 @@ class SafetySupervisor:
 
     def limit(self, tau: FloatArray | None, q_ref: FloatArray | None = None) -> JointCommand:
         """The command to write this cycle. Real-time safe; never exceeds the torque or rate limits."""
+        command = self._command(tau, q_ref)
+        self._wrote_torque = not command.brake
+        return command
+
+    def _command(self, tau: FloatArray | None, q_ref: FloatArray | None) -> JointCommand:
         state = self._state
         if state is None:  # limit before any check: nothing is known, so nothing is powered
             return self.limiter.brake()

@@ -316,6 +316,31 @@ def test_drive_fault_flag(robot: RobotModel) -> None:
     assert robot.joint_names[rec.joint] == "shoulder_abduction"
 
 
+@pytest.mark.parametrize("flag", [JointStatus.NOT_ENABLED, JointStatus.BRAKE_ENGAGED])
+def test_a_drive_leaving_operation_under_control_is_a_drive_fault(robot: RobotModel, flag: JointStatus) -> None:
+    """A drive that drops out of operation while torque is written (it quick-stopped on its own, its
+    STO opened) no longer gets the command, and the controller would integrate against a braked joint: a
+    drive fault, stop0, in the cycle whose state first shows it. A stop that brakes the joints is not."""
+    rig = Rig(robot)
+    start = rig.k + K
+
+    def drop_out(s: JointState) -> JointState:
+        if rig.k >= start:
+            s = s.copy()
+            s.status[3] |= flag
+        return s
+
+    rig.read_hook = drop_out
+    rig.run(K + 5)
+    rec = rig.first_fault(Cause.DRIVE_FAULT)
+    check_reaction(rig, rec, start, Reaction.STOP0)
+    assert robot.joint_names[rec.joint] == "elbow_flexion"
+    assert "left operation while torque was being written" in rec.message(robot.joint_names)
+    # after that stop0 the brakes are the command: the flags are expected, and a reset is not refused for them
+    assert not rig.sup.monitors.expect_powered
+    assert not [c for c in rig.sup.persisting() if c.startswith("drive_fault")]
+
+
 def test_thermal_budget(robot: RobotModel) -> None:
     # 30 ms at peak from cold: the i²t fold-back comes long before the 0.2 s saturation monitor
     rig, heavy = resisted(robot, 1, thermal_time=0.03)
