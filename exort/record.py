@@ -24,6 +24,7 @@ the writer fell more than the ring's capacity behind are counted (``dropped``) a
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import threading
@@ -114,17 +115,28 @@ class SessionRecord:
         return len(rows)
 
     def close(self) -> None:
-        """Stop the thread, write every remaining row, flush and close. Idempotent."""
+        """Stop the thread, write every remaining row, flush and close. Idempotent.
+
+        Never raises: a failure to write (a full disk shows at the final flush) is stored in ``error``, as
+        the thread's own is, and the file is closed anyway, so the caller still closes the rest of the
+        session's telemetry and writes its summary.
+        """
         self._stop.set()
         if self._thread is not None:
             self._thread.join()
             self._thread = None
         if self._file is not None and not self._file.closed:
-            if self.error is None:
-                while self._write_some():
-                    pass
-            self._file.flush()
-            self._file.close()
+            try:
+                if self.error is None:
+                    while self._write_some():
+                        pass
+                self._file.flush()
+            except Exception as exc:
+                if self.error is None:
+                    self.error = exc
+            finally:
+                with contextlib.suppress(OSError):  # closes the descriptor even when its flush fails again
+                    self._file.close()
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         """Write ``summary.json`` (atomically)."""

@@ -124,6 +124,30 @@ def test_a_failing_writer_stores_its_exception(tmp_path: Path) -> None:
     rec.close()  # returns; does not retry the broken file
 
 
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (every write: ENOSPC)")
+@pytest.mark.parametrize("thread_failed_first", [False, True])
+def test_a_full_disk_is_stored_not_raised_by_close(tmp_path: Path, thread_failed_first: bool) -> None:
+    """With a real buffered file the failure shows at flush time: in the thread (short flush period) or
+    only in ``close``'s final flush. Either way ``close`` returns (``exort run`` still closes the rest of
+    its telemetry and writes the summary), stores the error and closes the file."""
+    directory = tmp_path / "rec"
+    directory.mkdir()
+    (directory / "cycles.f64").symlink_to("/dev/full")
+    ring = small_ring()
+    rec = SessionRecord(ring, directory, flush_s=0.01 if thread_failed_first else 3600.0)
+    rec.start({})
+    push(ring, 0, 10)
+    if thread_failed_first:
+        deadline = time.monotonic() + 5.0
+        while rec.error is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert rec.error is not None
+    rec.close()
+    assert isinstance(rec.error, OSError) and rec.error.errno == 28
+    assert rec._file.closed
+    rec.close()  # idempotent
+
+
 def test_a_killed_exort_run_leaves_a_readable_record(tmp_path: Path) -> None:
     out = tmp_path / "rec"
     cmd = [sys.executable, "-m", "exort", "run", "--fast", "--quiet", "--session", "elbow_forearm",
