@@ -19,9 +19,10 @@ constant offset Δg / K_p, not a drift.
 
 The hold yields: the position error of the PD is clipped to ±e_max with K_p e_max = ``yield_fraction``
 × the joint's peak torque, and once the arm is pushed further than that from the stop pose, the stop
-pose follows it (re-anchored at e_max). So a patient or therapist can move a held arm against a bounded
-resistance (gravity stays compensated), and on release it returns by at most e_max instead of snapping
-back at full torque.
+pose follows it (re-anchored at e_max). So a patient or therapist can move a held arm slowly against a
+bounded resistance (gravity stays compensated), and on release it returns by at most e_max instead of
+snapping back at full torque. The damping term K_d ė is not clipped: a fast push meets resistance in
+proportion to its speed, up to the limiter's ceiling.
 
 If the decelerating profile cannot be met with the configured acceleration and jerk, both are scaled up
 (acceleration by k, jerk by k², which shortens a pure deceleration by 1/k) until it fits; the limiter
@@ -55,7 +56,8 @@ class StopSettings:
         max_jerk: jerk limit per joint [rad/s³].
         hold_bandwidth_hz: bandwidth of the hold PD [Hz].
         damping_ratio: damping ratio of the hold PD.
-        yield_fraction: the hold's restoring PD torque is bounded by this fraction of the peak torque.
+        yield_fraction: the hold's restoring (position) torque K_p e is bounded by this fraction of the peak
+            torque; the damping term K_d ė is not (it resists a fast push in proportion to its speed).
     """
 
     stop_time: float = 0.3

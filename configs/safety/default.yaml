@@ -22,7 +22,7 @@ stop:
   max_jerk: 200.0             # rad/s³
   hold_bandwidth_hz: 8.0      # hold PD bandwidth
   damping_ratio: 1.0
-  yield_fraction: 0.25        # the hold resists a push with at most 0.25 x peak torque (plus gravity), then follows
+  yield_fraction: 0.25        # the hold's position term resists a push with at most 0.25 x peak torque (plus gravity and damping), then follows
 # stop2: decelerate, hold with gravity compensation (the arm never drops)
 # stop1: decelerate, then torque off with brakes;  stop0: torque off with brakes at once
 # warn: log and carry on (only for causes the limiter already contains). Unsafe choices are refused.
