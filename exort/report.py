@@ -6,7 +6,10 @@ Per exercise, from the per-cycle record (``exort.replay.load_session``):
   arm achieved (min..max of q), in degrees; joints the exercise holds still are listed, not drawn.
   Statistics cover the repetitions (``repetition`` ≥ 0) under control: not the move to the exercise's
   start, nor stops and holds (whose reference is the stop law's);
-- repetitions done (and planned, when the summary lists the session's exercises);
+- repetitions done (and planned, when the summary lists the session's exercises): those the session's
+  reference went past (to the next repetition or exercise, or the end of a completed session), so a
+  repetition cut by a stop or by the end of a killed record is shown as interrupted, and one paused and
+  resumed is done;
 - tracking error: RMS of e = q − q_d over the cycles under control, in degrees;
 - effort: RMS of the commanded joint torque, in N·m;
 - every stop (run state entering PAUSED, STOPPING, SAFE_OFF, ESTOP or FAULT) with its cause, taken from
@@ -141,6 +144,21 @@ def _stops(rec: SessionRecord) -> list[Stop]:
     return out
 
 
+def _finished(ex: np.ndarray, rep: np.ndarray, completed: bool) -> set[tuple[int, int]]:
+    """The (exercise, repetition) pairs the session's reference went past: every repetition (≥ 0) of a
+    row followed by a row further on in the session (a later repetition, or a later exercise), and the
+    last row's when the session ``completed`` (its reference finished there). This is the runtime's
+    ``repetitions_done`` count (a repetition ends with its last step, and the next step is further on)."""
+    if ex.size == 0:
+        return set()
+    forward = (ex[1:] > ex[:-1]) | ((ex[1:] == ex[:-1]) & (rep[1:] > rep[:-1]))
+    left = np.flatnonzero(forward & (rep[:-1] >= 0))
+    out = {(int(ex[i]), int(rep[i])) for i in left}
+    if completed and rep[-1] >= 0:
+        out.add((int(ex[-1]), int(rep[-1])))
+    return out
+
+
 def _joint_stats(rec: SessionRecord, sel: np.ndarray) -> list[JointStats]:
     lay, rows = rec.layout, rec.rows[sel]
     deg = np.degrees
@@ -175,24 +193,24 @@ def build_report(rec: SessionRecord) -> SessionReport:
     names = rec.exercise_names
     # the session's reference is in force only under control (a stop's reference is the stop law's)
     control = (lay.view(rows, "action")[:, 0] == ACTIONS.index("control")) if "action" in lay else np.full(len(t), True)
+    finished = _finished(ex, rep, rec.summary.get("outcome") == "completed")
     exercises = []
     for k in sorted(int(v) for v in np.unique(ex) if v >= 0):
         sel = (ex == k) & (rep >= 0) & control  # repetition -1 is the move to the exercise's start posture
         if not sel.any():
             continue
-        ts, reps = t[sel], rep[sel]
-        own_stops = [s for s in stops if s.exercise == k]
-        last_rep_start = float(ts[np.argmax(reps == reps.max())])
-        interrupted = any(s.t >= last_rep_start for s in own_stops)  # a stop during the last repetition
+        ts = t[sel]
+        done = {r for e, r in finished if e == k}
+        started = {int(r) for r in np.unique(rep[(ex == k) & (rep >= 0)])}
         exercises.append(ExerciseStats(
             index=k,
             name=names[k] if k < len(names) else f"exercise {k + 1}",
-            repetitions=int(np.unique(reps).size) - int(interrupted),
+            repetitions=len(done),
             planned=_planned(rec.summary, k),
-            interrupted=interrupted,
+            interrupted=bool(started - done),
             duration_s=float(ts[-1] - ts[0]) if ts.size > 1 else 0.0,
             joints=_joint_stats(rec, sel),
-            stops=own_stops,
+            stops=[s for s in stops if s.exercise == k],
         ))
     s = rec.summary
     session = s.get("session") or s.get("session_name") or rec.folder.name

@@ -10,6 +10,7 @@ import pytest
 from PIL import Image
 
 from exort.cli import main
+from exort.record import SessionRecord
 from exort.replay import load_session
 from exort.report import PAGE_PX, build_report
 from hal.errors import ConfigError
@@ -72,6 +73,59 @@ def test_report_of_a_crashed_session(session: Path, tmp_path: Path) -> None:
     rep = build_report(rec)
     assert rep.exercises[0].planned == 2  # from meta.json
     assert main(["report", str(crashed)]) == 0
+
+
+def test_a_repetition_cut_by_a_kill_is_interrupted_not_done(session: Path, tmp_path: Path) -> None:
+    """A record that ends in the middle of a repetition (a killed run: no stop, no summary) has only the
+    repetitions before it done; the one it ends in is interrupted."""
+    full = load_session(session)
+    lay, rows = full.layout, full.rows
+    rep = lay.view(rows, "repetition")[:, 0]
+    last = np.flatnonzero(rep == rep.max())
+    cut = int(last[len(last) // 2])  # half-way through the last repetition
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    (killed / "cycles.f64").write_bytes(rows[:cut].astype("<f8").tobytes())
+    (killed / "meta.json").write_bytes((session / "meta.json").read_bytes())
+    ex = build_report(load_session(killed)).exercises[0]
+    done_before_cut = sum(1 for r in np.unique(rep[rep >= 0]) if np.flatnonzero(rep == r)[-1] < cut - 1)
+    assert ex.repetitions == done_before_cut and ex.interrupted
+
+
+def test_a_repetition_paused_and_resumed_is_done(tmp_path: Path) -> None:
+    """A pause in the last repetition, then a resume: the session completes, and the report's repetitions
+    are the session's (the runtime's count), none interrupted; the pause is a stop."""
+    from exort.commands.run import assemble, summarise
+    from safety.state import Event
+
+    (tmp_path / "report_test.yaml").write_text(SESSION)
+    run = assemble(session=str(tmp_path / "report_test.yaml"), fast=True)
+    loop, sup = run.loop, run.supervisor
+    record = SessionRecord(loop.ring, tmp_path / "run")
+    record.start({"exercises": [{"name": e.name, "repetitions": e.repetitions} for e in run.session.exercises]})
+    last_rep = run.session.exercises[0].repetitions - 1
+    paused_at: list[int] = []
+
+    def operator(lp: object) -> None:
+        ref = run.reference
+        if not paused_at and ref.repetition == last_rep and ref.exercise == 0:
+            sup.request(Event.PAUSE, "operator", "test pause")
+            paused_at.append(loop.cycle)
+        elif paused_at and loop.cycle == paused_at[0] + 500:
+            sup.request(Event.RESUME, "operator", "test resume")
+
+    try:
+        outcome = loop.run(on_cycle=operator, every=50)
+    finally:
+        loop.joints.shutdown()
+        record.close()
+    summary = summarise(run, outcome, 0.0)
+    record.write_summary(summary)
+    assert outcome == "completed" and paused_at
+    rep = build_report(load_session(tmp_path / "run"))
+    ex = rep.exercises[0]
+    assert ex.repetitions == summary["repetitions_done"] == ex.planned and not ex.interrupted
+    assert [s.state for s in rep.stops] == ["PAUSED"] and rep.stops[0].repetition == last_rep
 
 
 def test_not_a_session_folder(tmp_path: Path) -> None:
