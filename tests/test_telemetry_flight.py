@@ -80,3 +80,21 @@ def test_manual_trigger(tmp_path: Path) -> None:
     rec.close()
     assert len(rec.dumps) == 1
     assert rec.dumps[0].rows == 500 and rec.dumps[0].rrd.name.startswith("flight_1_loop_exception")
+
+
+def test_a_dump_that_cannot_be_written_is_reported_in_the_summary(tmp_path: Path) -> None:
+    """A dump pending at the end of the run is written by ``close``, after the loop stopped watching the
+    recorder: if it fails, the session summary and its printed line say so."""
+    from exort.telemetry.session import format_telemetry
+
+    blocked = tmp_path / "a_file_not_a_folder"
+    blocked.write_text("")
+    lay = layout()
+    ring = Ring(lay, 1024)
+    rec = FlightRecorder(ring.reader("flight"), lay, blocked, rate_hz=RATE, seconds=1.0, post_s=0.5)
+    push_rows(ring, rows_with_fault(lay, 0, 1200, 1000))  # ends 0.2 s after the fault: the dump is pending
+    rec.close()
+    assert rec.dumps == [] and rec.error is not None
+    summary = rec.summary()
+    assert summary["error"] == str(rec.error)
+    assert f"flight recorder failed: {rec.error}" in format_telemetry({"sinks": [], "flight_recorder": summary})

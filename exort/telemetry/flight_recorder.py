@@ -215,9 +215,13 @@ class FlightRecorder:
                 for r in list(self.events.records) if first <= r.cycle <= last]
 
     def summary(self) -> dict[str, object]:
-        """For the session summary: the dumps (cause, time, files) and the drain counters."""
-        return {
+        """For the session summary: the dumps (cause, time, files), the drain counters and, if the recorder
+        failed, ``error`` (a dump written by ``close`` fails after the loop stopped watching it)."""
+        out: dict[str, object] = {
             "dumps": [{"cause": d.cause, "t_event_s": d.t_event, "cycle": d.cycle, "rows": d.rows,
                        "rrd": d.rrd.name, "table": d.table.name} for d in self.dumps],
             **self.thread.stats.as_dict(),
         }
+        if self.error is not None:
+            out["error"] = str(self.error)
+        return out

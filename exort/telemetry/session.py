@@ -106,7 +106,7 @@ class SessionTelemetry:
 
 
 def format_telemetry(summary: dict[str, Any]) -> str:
-    """One line for the end-of-session printout: sinks, rows written and dropped, flight dumps."""
+    """One line for the end-of-session printout: sinks, rows written and dropped, flight dumps, failures."""
     sinks = ", ".join(summary["sinks"]) or "off"
     text = f"telemetry: {sinks}"
     if "rerun" in summary:
@@ -114,7 +114,9 @@ def format_telemetry(summary: dict[str, Any]) -> str:
         text += f"; {r['rows']} rows written, {r['dropped']} dropped"
         if "error" in r:
             text += f", writer failed: {r['error']}"
-    dumps = summary["flight_recorder"]["dumps"]
-    if dumps:
-        text += "; flight recorder: " + ", ".join(f"{d['rrd']} ({d['cause']})" for d in dumps)
+    flight = summary["flight_recorder"]
+    if flight["dumps"]:
+        text += "; flight recorder: " + ", ".join(f"{d['rrd']} ({d['cause']})" for d in flight["dumps"])
+    if "error" in flight:
+        text += f"; flight recorder failed: {flight['error']}"
     return text
