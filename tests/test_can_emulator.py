@@ -109,3 +109,9 @@ def test_heartbeat_consumer_reaction_once_per_loss() -> None:
     assert frames == [(0x081, bytes([0x30, 0x81, 0x11, 0, 0, 0, 0, 0]))]  # 0x8130, generic + communication
     assert d.state is State.QUICK_STOP_ACTIVE  # 0x6007 = 3
     assert d.check_master(10.5) == []  # once
+    d.on_master_heartbeat(10.6)  # the master is back: the heartbeat error is gone (CiA 301 EMCY reset)
+    assert d.pending_frames == [(0x081, bytes(8))]  # 0x0000, error register clear
+    assert d.state is State.QUICK_STOP_ACTIVE  # the reaction stands: the master re-enables, or not
+    d.pending_frames.clear()
+    d.on_master_heartbeat(10.7)
+    assert d.pending_frames == []  # once per loss

@@ -293,6 +293,7 @@ class EmulatedDrive:
         self.position_ff = 0.0
         self.tau = 0.0
         self.master_seen = 0.0  # time of the master's last heartbeat; 0 = monitoring not started
+        self.master_lost = False  # the consumer timed out and the master has not been heard since
         self.sync_count = 0
 
     def on_nmt(self, command: int, now: float) -> list[tuple[int, bytes]]:
@@ -316,6 +317,7 @@ class EmulatedDrive:
             self._load_defaults(0x1000, 0x1FFF)
             self.build_pdos()
             self.master_seen = 0.0
+            self.master_lost = False
             out.append(self.boot_up())
         self.events.append(f"NMT {NmtCommand(command).name} -> {self.nmt.name}")
         return out
@@ -333,13 +335,22 @@ class EmulatedDrive:
             self.apply_command(cia402.Command.QUICK_STOP)
 
     def on_master_heartbeat(self, now: float) -> None:
+        """The master's heartbeat came in at ``now`` [s]. After a loss whose error is gone with it (0x6007
+        options 0, 2, 3; option 1's FAULT waits for a fault reset) the drive says so: EMCY 0x0000 with the
+        error register clear (CiA 301: back to the error-free state), in ``pending_frames``."""
         self.master_seen = now
+        if self.master_lost:
+            self.master_lost = False
+            if not self.fault_code:
+                self.pending_frames.append(self.emcy_frame(emcy.NO_ERROR, 0))
+                self.events.append("the master's heartbeat is back: EMCY error reset")
 
     def check_master(self, now: float) -> list[tuple[int, bytes]]:
         """Heartbeat consumer: after a timeout, EMCY 0x8130 and the 0x6007 reaction (once per loss)."""
         if not self.consumer_time or not self.master_seen or now - self.master_seen <= self.consumer_time:
             return []
         self.master_seen = 0.0  # monitoring restarts with the next heartbeat
+        self.master_lost = True
         option = int(self.values[(ob.ABORT_CONNECTION_OPTION, 0)])
         self.events.append(f"lost the master's heartbeat; 0x6007 option {option}")
         out = [self.emcy_frame(emcy.HEARTBEAT_ERROR, emcy.REG_GENERIC | emcy.REG_COMMUNICATION)]

@@ -328,6 +328,7 @@ class DriveEmulator:
             for d in self.drives:
                 if d.consumer_node == node and not self._offline(d):
                     d.on_master_heartbeat(now)
+                    self._flush(d)  # an EMCY error reset when the heartbeat is back after a loss
         else:
             self.counters.unknown += 1
 
