@@ -245,3 +245,35 @@ def test_gain_errors_name_the_entry_its_joint_and_the_value(robot: RobotModel, t
         p.write_text(base + extra)
         with pytest.raises(ConfigError, match=re.escape(message)):
             make_controller(p, robot)
+
+
+@pytest.mark.parametrize("name", ["dsmc", "adtsmc_exp"])
+@pytest.mark.parametrize("bad_dt", [0.0, -1e-3])
+def test_a_non_positive_dt_holds_u_and_does_not_become_the_control_period(name: str, bad_dt: float,
+                                                                         robot: RobotModel) -> None:
+    """A cycle in which no time has passed (dt ≤ 0) integrates nothing: u and the ELM gains stay, and the
+    next cycle of a real period still advances u by period · u̇ (the period is the shortest *positive*
+    dt). Before, dt = 0 became the period and froze ∫u̇ for the rest of the run, and a negative dt made
+    it integrate backwards."""
+    ref = Reference(np.full(5, 0.3), np.full(5, 0.2), np.full(5, -0.1), np.full(5, 0.05))
+    state = _state(ref.q + np.array([0.02, -0.01, 0.015, -0.02, 0.01]), ref.dq.copy())
+    ctl = make_controller(name, robot)
+    assert isinstance(ctl, SlidingMode)
+    ctl.reset(state, ref)
+    adapted = False
+    for dt in (bad_dt, 1e-3, 1e-3, bad_dt, 1e-3, bad_dt, 1e-3):
+        u_before = ctl.u.copy()
+        weights_before = None if ctl.elm is None else (ctl.elm.w.copy(), ctl.elm.b.copy())
+        u = ctl.update(0.0, state, ref, dt)
+        assert np.all(np.isfinite(u))
+        if dt <= 0.0:
+            np.testing.assert_array_equal(u, u_before)
+            if ctl.elm is not None and weights_before is not None:  # the weights did not adapt
+                np.testing.assert_array_equal(ctl.elm.w, weights_before[0])
+                np.testing.assert_array_equal(ctl.elm.b, weights_before[1])
+        else:
+            u_dot = ctl.diagnostics()["u_dot"]
+            assert np.any(u_dot != 0.0)
+            np.testing.assert_allclose(u - u_before, dt * u_dot, rtol=1e-9, atol=1e-12)
+            adapted |= ctl.elm is not None and not np.array_equal(ctl.elm.b, weights_before[1])
+    assert adapted or ctl.elm is None  # σ left the dead zone, so the ELM check above was not vacuous

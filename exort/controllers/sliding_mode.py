@@ -34,9 +34,10 @@ q⃛ = Ḟ + Ġu + G u̇ and σ̇ = e⃛ + α₁ë + α₂γ|s|^{γ−1}ṡ, ask
   f′(q̇) ⊙ q̈ (M M⁻¹ cancels), so that ∫u̇ carries the friction compensation. For γ < 1, |s|^{γ−1} is
   evaluated at max(|s|, 10⁻⁴) to stay finite at s = 0.
 - u̇ is clipped to the actuator's torque-rate limit, so |Δu| ≤ rate_limit · h per step, where h is the
-  control period (the shortest dt since reset). A late cycle (dt > h: the loop stalled and skipped ahead)
-  held the last command through the gap, so u and the ELM advance by h, not by dt; the acceleration
-  observer still differences over the real dt. The torque the safety limiter actually let through comes
+  control period (the shortest positive dt since reset). A late cycle (dt > h: the loop stalled and
+  skipped ahead) held the last command through the gap, so u and the ELM advance by h, not by dt; the
+  acceleration observer still differences over the real dt. A cycle with dt ≤ 0 (no time has passed)
+  advances neither u nor the ELM. The torque the safety limiter actually let through comes
   back through ``track`` (anti-windup by tracking), so u never drifts from the torque the arm gets.
 - Anti-windup (paper-notes decision 3): u is clamped to the robot's peak torque after each integration
   step, so the integrator never runs into the limit; a joint at its limit leaves it as soon as u̇
@@ -144,8 +145,9 @@ class SlidingMode:
         self._cap_vec = np.full(n, self.sigma_cap)
         self._ones = np.ones(n)
         self._h_vec = np.zeros(n)
+        self._zeros = np.zeros(n)  # the step of a cycle with dt <= 0 (read only)
         self.u = np.zeros(n)
-        self._period = np.inf  # the shortest dt since reset: the control period [s]
+        self._period = np.inf  # the shortest positive dt since reset: the control period [s]
         self._m_now = self._u_prev = self.u  # the last update's model q̈ and the u it started from (track)
         self._saturated = np.zeros(n, dtype=bool)
         self._diag: dict[str, FloatArray] = {}
@@ -196,12 +198,13 @@ class SlidingMode:
             self._diag = {"s": s}
             return self.u
 
-        # after a late cycle (dt longer than the shortest period since reset, i.e. the control period) the
-        # command was held through the gap: u and the ELM advance by one period, not by the gap (see track)
-        if dt < self._period:
+        # after a late cycle (dt longer than the shortest positive period since reset, i.e. the control
+        # period) the command was held through the gap: u and the ELM advance by one period, not by the gap
+        # (see track); a cycle in which no time has passed (dt <= 0) advances them by nothing
+        if 0.0 < dt < self._period:
             self._period = dt
             self._h_vec.fill(dt)
-        h, hv = self._period, self._h_vec
+        h, hv = (self._period, self._h_vec) if dt > 0.0 else (0.0, self._zeros)
         th = np.tanh(dq * self._inv_vc_vec)
         data = self.data
         pin.computeABADerivatives(self.model, data, q, dq, self.u - (self._visc * dq + self._coul * th))
