@@ -98,3 +98,24 @@ def test_inputs_are_normalised_so_large_states_do_not_blow_up_the_hidden_layer()
 def test_config_refuses_inverted_bounds() -> None:
     with pytest.raises(ValueError, match="k1_min"):
         _cfg(k1_min=30.0)
+
+
+@pytest.mark.parametrize("leak_dt", [0.5, 1.5, 3.0])
+def test_leakage_only_ever_shrinks_the_learned_part_whatever_its_rate_times_dt(leak_dt: float) -> None:
+    """Leakage is the decay Ŵ̇ = −λŴ, Ḃ = −λ(B̂ − B̂(0)). Ŵ and B̂ − B̂(0) start at 0 and only grow by
+    terms ≥ 0, so with σ inside the dead zone each step must shrink them towards 0 without changing sign,
+    for any λ·dt (a slow loop, a large λ), and the gains stay finite and inside their bounds. (The
+    explicit step 1 − λ·dt overshot past λ·dt = 1 and diverged, to NaN gains, past 2.)"""
+    dt = 1e-3
+    cfg = _cfg(leakage=leak_dt / dt)
+    elm = ElmGains(cfg, N, np.full(N, 3.0), np.full(N, 1.5))
+    elm.update(*np.full((4, N), 0.5), np.full(N, 50.0), dt)  # one step of large |σ|: the weights grow
+    w, b = elm.w.copy(), elm.b - elm._b0
+    assert np.abs(w).max() > 0 and np.abs(b).max() > 0
+    for _ in range(2000):
+        g = elm.update(*np.full((4, N), 0.5), np.zeros(N), dt)
+        assert np.all(g[0] >= cfg.k1_min) and np.all(g[0] <= cfg.k1_max)
+        assert np.all(g[1] >= cfg.k2_min) and np.all(g[1] <= cfg.k2_max)
+        assert np.all((elm.w >= 0) & (elm.w <= w))
+        assert np.all((elm.b - elm._b0 >= 0) & (elm.b - elm._b0 <= b))
+        w, b = elm.w.copy(), elm.b - elm._b0

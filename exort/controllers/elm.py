@@ -15,7 +15,8 @@ printed minus sign makes the gains *fall* as |σ| grows, the Lyapunov argument n
     Ŵ̇₂ = (η/2) H |σ|^1.5ᵀ,   Ḃ₂ = (η/2) |σ|^1.5          (|σ| capped at sigma_cap)
     − λ (Ŵ − Ŵ(0)), − λ (B̂ − B̂(0))                       (optional leakage, λ = ``leakage`` [1/s])
 
-with, per joint i:
+(the growth terms by forward Euler; the leakage exactly, Ŵ and B̂ − B̂(0) × e^(−λ dt) per step, so it
+is stable for any λ·dt) with, per joint i:
 
 - a dead zone: no growth while |σᵢ| < ``dead_zone`` (noise alone must not pump the gains up);
 - projection: no growth while K̂ᵢ is at its upper bound, and the output is clipped into
@@ -35,6 +36,7 @@ Real-time safe: about a dozen small numpy operations per step; no allocation bey
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -174,8 +176,8 @@ class ElmGains:
         step = np.multiply(0.5 * cfg.eta * dt, rate, out=self._step)
         self.w += np.multiply(self._hidden_col, self._step_row, out=self._outer)  # Ŵ += H ⊗ step
         self.b += step
-        if cfg.leakage > 0.0:
-            keep = 1.0 - cfg.leakage * dt
+        if cfg.leakage > 0.0:  # the exact decay over dt: never overshoots or diverges, whatever λ·dt
+            keep = math.exp(-cfg.leakage * dt)
             self.w *= keep
-            self.b -= (cfg.leakage * dt) * (self.b - self._b0)
+            self.b -= (1.0 - keep) * (self.b - self._b0)
         return gains
