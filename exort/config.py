@@ -33,16 +33,17 @@ class _Loader(yaml.SafeLoader):
     """
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
-        first: dict[Any, int] = {}
+        first: dict[Any, yaml.Node] = {}  # each key of this mapping -> the node that first gave it
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=True)
             try:
-                line = first.setdefault(key, key_node.start_mark.line)
+                seen = first.setdefault(key, key_node)
             except TypeError:  # an unhashable key: the base class reports it
                 continue
-            if line != key_node.start_mark.line:
+            if seen is not key_node:  # by node, not by line: a flow mapping {a: 1, a: 2} is on one line
                 raise yaml.constructor.ConstructorError(
-                    None, None, f"duplicate key {key!r} (first given on line {line + 1})", key_node.start_mark)
+                    None, None, f"duplicate key {key!r} (first given on line {seen.start_mark.line + 1})",
+                    key_node.start_mark)
         return super().construct_mapping(node, deep=deep)
 
     def construct_core_int(self, node: yaml.ScalarNode) -> int:

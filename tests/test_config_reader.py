@@ -71,3 +71,21 @@ def test_a_missing_key_is_not_blamed_on_a_key_already_read(tmp_path: Path) -> No
         sec.take("targets", list)
     with pytest.raises(ConfigError, match=r"targets: missing required key \(is 'targts' a typo of it\?\)$"):
         load(tmp_path, "start: 1\ntargts: []\n").take("targets", list)
+
+
+@pytest.mark.parametrize(("text", "key", "line", "first"), [
+    ("posture: {elbow_flexion: 90, elbow_flexion: 100}\n", "elbow_flexion", 1, 1),  # both on one line
+    ("p:\n  - {a: 1, b: 2,\n     a: 3}\n", "a", 3, 2),  # a flow mapping over two lines
+    ("p: [{a: 1}, {a: 2, a: 3}]\n", "a", 1, 1),
+])
+def test_a_duplicate_key_in_a_flow_mapping_is_refused(tmp_path: Path, text: str, key: str, line: int,
+                                                       first: int) -> None:
+    """Sessions write postures as flow mappings; a joint given twice there must not silently keep the last."""
+    message = rf"x\.yaml: line {line}: duplicate key '{key}' \(first given on line {first}\)"
+    with pytest.raises(ConfigError, match=message):
+        load(tmp_path, text)
+
+
+def test_the_same_key_in_different_mappings_on_one_line_is_no_duplicate(tmp_path: Path) -> None:
+    sec = load(tmp_path, "p: [{a: 1}, {a: 2}]\nq: {a: {a: 1}}\n")
+    assert sec.data == {"p": [{"a": 1}, {"a": 2}], "q": {"a": {"a": 1}}}
