@@ -127,3 +127,21 @@ def test_hand_force_maps_through_the_jacobian_by_virtual_work(robot: RobotModel)
         dq[i] = eps
         dp = robot.hand_position(Q_TEST + dq) - robot.hand_position(Q_TEST - dq)
         assert math.isclose(tau[i], force @ dp / (2 * eps), rel_tol=1e-6, abs_tol=1e-8)
+
+
+def test_a_released_brake_holds_no_load(robot: RobotModel) -> None:
+    """``brake_load`` is the torque the engaged brakes hold: zero on every joint whose brake is released,
+    including after a release (it used to keep the last braked step's holding torques)."""
+    plant = make_plant(robot)
+    plant.reset(Q_TEST, np.zeros(5))
+    plant.set_brakes(True)
+    plant.step(np.zeros(5), 0.01)
+    assert np.all(plant.brake_load[:4] != 0.0)  # gravity loads the braked shoulder and elbow
+    partial = np.array([True, False, True, False, False])
+    plant.set_brakes(partial)
+    plant.step(np.zeros(5), 0.01)
+    assert np.all(plant.brake_load[~partial] == 0.0)
+    plant.set_brakes(False)
+    assert np.all(plant.brake_load == 0.0)
+    plant.step(np.zeros(5), 0.01)
+    assert np.all(plant.brake_load == 0.0)

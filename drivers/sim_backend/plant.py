@@ -116,10 +116,12 @@ class Plant:
         return self._any_brake
 
     def set_brakes(self, engaged: FloatArray | bool) -> None:
-        """Engage (True) or release (False) the holding brakes, all joints or per joint."""
+        """Engage (True) or release (False) the holding brakes, all joints or per joint; a released joint's
+        ``brake_load`` is zero."""
         self.brakes = np.broadcast_to(np.asarray(engaged, dtype=bool), (self.n,)).copy()
         self._any_brake = bool(self.brakes.any())
         self.dq[self.brakes] = 0.0
+        self.brake_load[~self.brakes] = 0.0  # a released brake holds nothing (the braked path recomputes)
 
     # ---- dynamics ------------------------------------------------------------------------------------
     def external_torque(self, t: float, q: FloatArray) -> FloatArray:
