@@ -71,7 +71,7 @@ def load_deploy(path: str | Path, *, enforce_bus_load: bool = True,
     top.done()
     if not drive_secs:
         raise ConfigError("at least one drive is needed", file=file, key="drives")
-    drives = tuple(_drive(sec, defaults, p.parent, peaks) for sec in drive_secs)
+    drives = tuple(_drive(sec, defaults, p.parent, peaks, brake=brake) for sec in drive_secs)
     defaults.done()
     _check(file, drives, master)
     config = DeployConfig(name=name, bus=bus, rate_hz=rate, drives=drives, master=master, timeouts=timeouts,
@@ -220,7 +220,8 @@ class _Merged:
         return not self.own.has(name) and self.defaults.has(name)
 
 
-def _drive(sec: Section, defaults: Section, base: Path, peaks: _Peaks | None = None) -> DriveConfig:
+def _drive(sec: Section, defaults: Section, base: Path, peaks: _Peaks | None = None, *,
+           brake: str = "quick_stop") -> DriveConfig:
     m = _Merged(sec, defaults)
     joint = sec.take("joint", str)
 
@@ -269,6 +270,10 @@ def _drive(sec: Section, defaults: Section, base: Path, peaks: _Peaks | None = N
     if qs not in (0, 1, 2, 5, 6):
         raise m.error("quick_stop_option", f"0x605A option {qs} is not one the emulator and driver support "
                                            "(0, 1, 2, 5, 6)")
+    if qs in (5, 6) and brake == "quick_stop":
+        raise bad("quick_stop_option", f"0x605A option {qs} keeps the drive powered in QUICK STOP ACTIVE after its "
+                  "ramp, so with brake_command quick_stop a category 0 or 1 stop would end powered, not braked: use "
+                  "option 0, 1 or 2, or another brake_command")
     abort = m.take("abort_connection_option", int, 3)
     if abort not in (0, 1, 2, 3):
         raise m.error("abort_connection_option", f"0x6007 option {abort} is not 0-3")

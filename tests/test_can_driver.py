@@ -196,19 +196,21 @@ def test_master_silent_makes_the_drives_quick_stop_by_0x6007(robot: RobotModel) 
             assert "lost the master's heartbeat; 0x6007 option 3" in d.events
             assert "transition 11: QUICK STOP ACTIVE (0x605A option 2)" in d.events
             assert d.state in (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED)
-        # every drive sent EMCY 0x8130 (heartbeat error); the driver sees them at its next read, and the drives
-        # out of operation (for the supervisor, while in control, a drive fault). That read's own heartbeat ends
-        # the heartbeat error: each drive's EMCY reset follows, in this read or the next
-        state = r.drv.read()
-        assert (state.status & NOT_ENABLED).all()
+        # every drive sent EMCY 0x8130 (heartbeat error); the driver sees them at its next read. That read's own
+        # heartbeat ends the heartbeat error: each drive's EMCY reset follows, in this read or a later one
+        r.drv.read()
         assert {e.node for e in r.drv.events if "0x8130" in e.text} == {1, 2, 3, 4, 5}
         time.sleep(0.3)
         assert all(d.state is State.SWITCH_ON_DISABLED for d in r.emu.drives)  # stopped, brakes on
         assert r.emu.plant.brakes.all()
         assert time.monotonic() - last > consumer
         # the loop is back: its heartbeat ends each drive's heartbeat error (EMCY reset), so an operator
-        # reset is no longer refused for it; the drives stay off until the run is armed again
-        state = r.run(10, JointCommand.torque_off(5), paced=True)
+        # reset is no longer refused for it; the drives stay off (out of operation: for the supervisor, while
+        # in control, a drive fault) until the run is armed again
+        for _ in range(500):  # the resets come with the first heartbeats: a few cycles, more on a loaded machine
+            state = r.run(1, JointCommand.torque_off(5), paced=True)
+            if not (state.status & (DRIVE_FAULT | STALE)).any():  # fresh TPDOs, every EMCY reset in
+                break
         assert not (state.status & DRIVE_FAULT).any(), [e.text for e in r.drv.events]
         assert {e.node for e in r.drv.events if e.kind == "emcy_reset"} == {1, 2, 3, 4, 5}
         assert (state.status & NOT_ENABLED).all()

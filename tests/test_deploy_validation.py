@@ -59,6 +59,19 @@ def test_scaling_errors_name_the_key_at_fault(tmp_path: Path, old: str, new: str
     assert refusal(edited(tmp_path, old, new)) == message
 
 
+def test_a_quick_stop_that_stays_powered_is_refused_as_the_brake_command(tmp_path: Path) -> None:
+    """0x605A options 5 and 6 leave the drive powered in QUICK STOP ACTIVE after the ramp: with
+    brake_command quick_stop a category 0/1 stop would not end braked. Another brake command may use them."""
+    path = edited(tmp_path, "  quick_stop_option: 2 ", "  quick_stop_option: 6 ")
+    assert refusal(path) == (
+        "drive_defaults.quick_stop_option: 0x605A option 6 keeps the drive powered in QUICK STOP ACTIVE after its "
+        "ramp, so with brake_command quick_stop a category 0 or 1 stop would end powered, not braked: use option "
+        "0, 1 or 2, or another brake_command (inherited by drives[0], shoulder_flexion)")
+    text = path.read_text()
+    path.write_text(text.replace("brake_command: quick_stop ", "brake_command: disable_voltage ", 1))
+    assert {d.quick_stop_option for d in load_deploy(path, enforce_bus_load=False).drives} == {6}
+
+
 def test_max_torque_beyond_the_joints_peak(tmp_path: Path, robot: RobotModel) -> None:
     path = edited(tmp_path, ELBOW + "max_torque_permille: 2666", ELBOW + "max_torque_permille: 9000")
     expected = ("drives[3].max_torque_permille: 9000 ‰ = 135 N·m exceeds elbow_flexion's peak torque 40 N·m "
