@@ -3,7 +3,8 @@
 The loop is DESIGN.md's cycle with the ``PassThroughSupervisor`` (actuator peak-torque clamp only),
 because the paper's scenarios leave the human range of motion on purpose. Therapy sessions use the
 supervised ``exort.runtime`` instead. A run stops early, marked ``diverged``, when the state stops being
-finite or any joint error exceeds ``DIVERGENCE_RAD``.
+finite, any joint error exceeds ``DIVERGENCE_RAD``, or the law returns a non-finite torque (the
+pass-through supervisor would write torque off with the brakes on, freezing the arm: not a run to score).
 """
 
 from __future__ import annotations
@@ -94,6 +95,9 @@ def simulate(
                 diverged = True
                 break
             u = ctl.update(t[k], state, ref, dt)
+            if not np.isfinite(u).all():
+                diverged = True
+                break
             cmd = supervisor.limit(u)
             joints.write(cmd)
             q[k], dq[k], q_d[k], dq_d[k], tau[k] = state.q, state.dq, ref.q, ref.dq, cmd.values
