@@ -29,7 +29,7 @@ class CatchUp:
 
     def __init__(self, n: int, velocity: FloatArray, acceleration: FloatArray, jerk: FloatArray) -> None:
         self.n = n
-        self._limits = [np.asarray(x, dtype=float).tolist() for x in (velocity, acceleration, jerk)]
+        self._limits = [np.asarray(x, dtype=float) for x in (velocity, acceleration, jerk)]
         self._otg = Ruckig(n)
         self._inp = InputParameter(n)
         self._traj = Trajectory(n)
@@ -48,10 +48,12 @@ class CatchUp:
         inp.target_position = target.q.tolist()
         inp.target_velocity = target.dq.tolist()
         inp.target_acceleration = target.ddq.tolist()
-        inp.max_velocity, inp.max_acceleration, inp.max_jerk = self._limits
-        # a target moving faster than the limits would be unreachable: the limits cover it
-        inp.max_velocity = np.maximum(self._limits[0], np.abs(target.dq) * 1.01).tolist()
-        inp.max_acceleration = np.maximum(self._limits[1], np.abs(target.ddq) * 1.01).tolist()
+        # a target moving faster than the limits would be unreachable: only there are they raised (with a
+        # margin); a target within them (a session's) keeps them exactly, since Ruckig uses all it is given
+        v, a = np.abs(target.dq), np.abs(target.ddq)
+        inp.max_velocity = np.where(v > self._limits[0], v * 1.01, self._limits[0]).tolist()
+        inp.max_acceleration = np.where(a > self._limits[1], a * 1.01, self._limits[1]).tolist()
+        inp.max_jerk = self._limits[2].tolist()
         result = self._otg.calculate(inp, self._traj)
         self._t = 0.0
         self._a_prev = np.zeros(self.n)
