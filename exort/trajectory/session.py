@@ -66,7 +66,7 @@ from exort.config import Section, read_yaml
 from exort.paths import CONFIG_DIR, find_config
 from exort.trajectory.patient import PatientProfile, angle_scale, read_posture
 from exort.trajectory.reference import Reference
-from exort.trajectory.smoothing import Limits, OnlineSmoother, plan_move
+from exort.trajectory.smoothing import Limits, MoveCheck, OnlineSmoother, plan_move
 from hal.errors import ConfigError
 from hal.types import FloatArray
 
@@ -311,17 +311,25 @@ def _plan(session: Session) -> list[int]:
                 f"outside the patient's range of motion [{patient.fmt(lo)}, {patient.fmt(hi)}]",
                 file=session.source, key=st.key,
             )
-        move_cycles = round(mv.duration / dt)
-        if st.blend > 0 and st.hold == 0 and i + 1 < len(session.steps) and move_cycles >= 1:
-            # as SessionReference: switch at the first sample k with duration - k·dt <= blend
-            k = min(move_cycles, max(1, math.ceil((mv.duration - st.blend) / dt - 1e-9)))
-            pos, vel, acc = mv.trajectory.at_time(k * dt)
-            q, dq, ddq = np.array(pos), np.array(vel), np.array(acc)
-            cycles.append(k)
-        else:
-            q, dq, ddq = st.target.copy(), np.zeros(n), np.zeros(n)
-            cycles.append(move_cycles + 1 + round(st.hold / dt))
+        k, (q, dq, ddq) = _step_cycles(mv, st, dt, blends=i + 1 < len(session.steps))
+        cycles.append(k)
     return cycles
+
+
+def _step_cycles(mv: MoveCheck, st: Step, dt: float, *, blends: bool) -> tuple[int, tuple[FloatArray, ...]]:
+    """The cycles ``SessionReference`` spends on step ``st`` whose move is ``mv`` (planned at period ``dt``
+    [s]), and the state (q, q̇, q̈) it hands to the next step. ``blends``: a next step exists to blend into.
+
+    A step ending at rest takes its move, one cycle that reports the finish, and its hold; a blended step
+    switches at the first sample k with duration - k·dt <= blend. Start-up only.
+    """
+    n = len(st.target)
+    move_cycles = round(mv.duration / dt)
+    if st.blend > 0 and st.hold == 0 and blends and move_cycles >= 1:
+        k = min(move_cycles, max(1, math.ceil((mv.duration - st.blend) / dt - 1e-9)))
+        pos, vel, acc = mv.trajectory.at_time(k * dt)
+        return k, (np.array(pos), np.array(vel), np.array(acc))
+    return move_cycles + 1 + round(st.hold / dt), (st.target.copy(), np.zeros(n), np.zeros(n))
 
 
 # ---- running --------------------------------------------------------------------------------------
@@ -347,6 +355,7 @@ class SessionReference:
         self.repetitions_done = 0
         self.elapsed = 0.0
         self._holding = 0
+        self._left = 0  # planned cycles left in the current step (move and hold)
         self._done = False
 
     @property
@@ -355,10 +364,11 @@ class SessionReference:
 
     @property
     def remaining_s(self) -> float:
-        """Planned time left [s]: the current move and pause plus every later step."""
+        """Planned time left [s]: the current step's move and pause (counted down from its plan, made when
+        the step began) plus every later step."""
         if self._done:
             return 0.0
-        return self._smoother.remaining_s + (self._holding + self._later_cycles[self.segment]) * self.period
+        return (self._left + self._later_cycles[self.segment]) * self.period
 
     def start(self, q: FloatArray, dq: FloatArray) -> Reference:
         """Begin at the measured state with a Ruckig move to the first posture (the measured velocity
@@ -392,6 +402,7 @@ class SessionReference:
             )
         self.segment, self.exercise, self.repetition = 0, st.exercise, st.repetition
         self.repetitions_done, self.elapsed, self._holding, self._done = 0, 0.0, 0, False
+        self._left = _step_cycles(mv, st, self.period, blends=len(self._steps) > 1)[0]
         ref = self._smoother.reset(q, dq)
         self._smoother.set_target(st.target, st.limits, st.min_duration)
         return ref
@@ -408,6 +419,8 @@ class SessionReference:
         sm = self._smoother
         if self._done:
             return sm.step()
+        if self._left > 0:
+            self._left -= 1
         if self._holding > 0:
             self._holding -= 1
             if self._holding == 0:
@@ -433,6 +446,7 @@ class SessionReference:
             self._done = True
             return
         self.segment += 1
+        self._left = self.session.step_cycles[self.segment]
         st = self._steps[self.segment]
         self.exercise, self.repetition = st.exercise, st.repetition
         self._smoother.set_target(st.target, st.limits, st.min_duration)
