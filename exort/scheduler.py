@@ -150,8 +150,10 @@ class SchedulerConfig:
             raise sec.error("fifo_priority", f"{prio} is not in 1..99")
         lock = sec.take("lock_memory", bool, False)
         cpus = sec.take("cpus", (list, type(None)), None)
-        if cpus is not None and not all(isinstance(c, int) and c >= 0 for c in cpus):
-            raise sec.error("cpus", f"expected a list of CPU indices, got {cpus!r}")
+        if cpus is not None and not all(isinstance(c, int) and not isinstance(c, bool) and c >= 0 for c in cpus):
+            raise sec.error("cpus", f"expected a list of CPU indices, got {cpus!r}")  # true is no CPU 1
+        if cpus == []:  # no CPU at all: the OS refuses it at start() and the loop runs unpinned, with a warning
+            raise sec.error("cpus", "give at least one CPU index (or leave the key out)")
         sec.done()
         return cls(rate, policy, busy_us * 1e-6, prio, lock, tuple(cpus) if cpus is not None else None)  # type: ignore[arg-type]
 

@@ -211,3 +211,17 @@ def test_lockstep_runs_are_bit_for_bit_repeatable() -> None:
     assert a[:, physical].tobytes() == b[:, physical].tobytes()
     q = [i for i, name in enumerate(labels) if name.startswith("q.")]
     assert a[:, q].tobytes() != c[:, q].tobytes()  # the comparison can fail: another noise seed differs
+
+
+@pytest.mark.parametrize(("cpus", "message"), [
+    ([True], r"scheduler\.cpus: expected a list of CPU indices, got \[True\]"),  # YAML true is no CPU 1
+    ([0, False], r"scheduler\.cpus: expected a list of CPU indices, got \[0, False\]"),
+    ([], r"scheduler\.cpus: give at least one CPU index \(or leave the key out\)"),
+])
+def test_a_cpu_list_of_booleans_or_none_is_refused(cpus: list[object], message: str) -> None:
+    from exort.config import Section
+    from hal.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=message):
+        SchedulerConfig.from_section(Section({"cpus": cpus}, "deploy.yaml", "scheduler"))
+    assert SchedulerConfig.from_section(Section({"cpus": [0, 1]}, "deploy.yaml", "scheduler")).cpus == (0, 1)
