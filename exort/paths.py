@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from hal.errors import ConfigError
@@ -13,11 +14,11 @@ DEFAULT_ROBOT = CONFIG_DIR / "robot" / "exo5.yaml"
 
 def resolve(path: str | Path, kind: str, suffix: str = ".yaml") -> Path:
     """A config path: as given if it exists; else, for a bare name (``elbow_forearm`` or
-    ``elbow_forearm.yaml``, no directory), ``configs/<kind>/<name><suffix>`` when that exists. A path with
-    a directory that does not exist is returned as given (for the caller's "no such file"): never a
-    shipped file that happens to have the same name."""
+    ``elbow_forearm.yaml``, no directory, not even ``./``), ``configs/<kind>/<name><suffix>`` when that
+    exists. A path with a directory that does not exist is returned as given (for the caller's "no such
+    file"): never a shipped file that happens to have the same name."""
     p = Path(path)
-    if p.exists() or p.parent != Path("."):
+    if p.exists() or os.path.dirname(os.fspath(path)):  # the text as given: Path('./x') drops the './'
         return p
     candidate = CONFIG_DIR / kind / (p.name if p.suffix else p.name + suffix)
     return candidate if candidate.exists() else p

@@ -89,3 +89,15 @@ def test_a_duplicate_key_in_a_flow_mapping_is_refused(tmp_path: Path, text: str,
 def test_the_same_key_in_different_mappings_on_one_line_is_no_duplicate(tmp_path: Path) -> None:
     sec = load(tmp_path, "p: [{a: 1}, {a: 2}]\nq: {a: {a: 1}}\n")
     assert sec.data == {"p": [{"a": 1}, {"a": 2}], "q": {"a": {"a": 1}}}
+
+
+@pytest.mark.parametrize("given", ["./elbow_forearm.yaml", "./elbow_forearm", "sessions/../elbow_forearm.yaml"])
+def test_an_explicit_relative_path_never_falls_back_to_a_shipped_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, given: str
+) -> None:
+    """pathlib drops a leading './', but the user wrote a path, not a name: a missing file stays missing."""
+    monkeypatch.chdir(tmp_path)  # no such file here
+    assert resolve(given, "sessions") == Path(given)
+    (tmp_path / "elbow_forearm.yaml").write_text("name: mine\n")
+    (tmp_path / "sessions").mkdir()
+    assert resolve("./elbow_forearm.yaml", "sessions") == Path("elbow_forearm.yaml")  # an existing one is taken
