@@ -44,3 +44,12 @@ def test_a_non_finite_command_is_a_divergence_not_a_braked_arm(robot: RobotModel
         r = simulate(sc, _FailsAt(make_controller("computed_torque", robot), bad), robot)
         assert r.diverged
         assert len(r.t) == FAIL_AT and np.all(np.isfinite(r.tau))
+
+
+def test_a_scenario_starts_at_its_initial_velocity(robot: RobotModel) -> None:
+    """paper_s2 starts at q̇(0) = [-0.8, -0.8, 2, 2, -0.2] rad/s: the first measured state has it. Before, the
+    brakes engaged at configure() zeroed it, and every scenario-2 run started at rest."""
+    sc = load_scenario("paper_s2")
+    assert np.abs(sc.dq0).max() > 0
+    r = simulate(sc.replace(duration=0.01), "pd_gravity", robot)
+    assert np.array_equal(r.dq[0], sc.dq0) and np.array_equal(r.q[0], sc.q0)

@@ -39,7 +39,9 @@ class SimJointInterface(JointInterface):
         joint_names: names in the plant's joint order.
         period_s: the control period [s]; the plant advances in whole periods.
         clock: ``"lockstep"`` or ``"wall"`` (see the module docstring).
-        q0, dq0: initial state set at ``configure()`` [rad], [rad/s] (default: zeros).
+        q0, dq0: initial state [rad], [rad/s] (default: zeros): q0 from ``configure()`` (brakes engaged, so
+            at rest), dq0 from ``activate()`` (brakes released) as long as the plant has not run yet (a
+            research scenario's initial velocity; a braked joint cannot move).
     """
 
     supported_modes: ClassVar[frozenset[CommandMode]] = frozenset({CommandMode.TORQUE})
@@ -82,6 +84,8 @@ class SimJointInterface(JointInterface):
 
     def _activate(self) -> None:
         self.plant.set_brakes(False)
+        if self.plant.ticks == 0:  # not run yet: the initial velocity the brakes held back
+            self.plant.dq = self.dq0.copy()
         self._status[:] = JointStatus.OK
         self._wall_origin_ns = time.monotonic_ns() - round(self.plant.t * 1e9)
 
