@@ -264,6 +264,8 @@ def test_a_non_positive_dt_holds_u_and_does_not_become_the_control_period(name: 
     for dt in (bad_dt, 1e-3, 1e-3, bad_dt, 1e-3, bad_dt, 1e-3):
         u_before = ctl.u.copy()
         weights_before = None if ctl.elm is None else (ctl.elm.w.copy(), ctl.elm.b.copy())
+        if dt > 0.0:  # a real period brings a new measurement (of the same values)
+            state.stamp_ns += round(dt * 1e9)
         u = ctl.update(0.0, state, ref, dt)
         assert np.all(np.isfinite(u))
         if dt <= 0.0:
@@ -277,3 +279,22 @@ def test_a_non_positive_dt_holds_u_and_does_not_become_the_control_period(name: 
             np.testing.assert_allclose(u - u_before, dt * u_dot, rtol=1e-9, atol=1e-12)
             adapted |= ctl.elm is not None and not np.array_equal(ctl.elm.b, weights_before[1])
     assert adapted or ctl.elm is None  # σ left the dead zone, so the ELM check above was not vacuous
+
+
+@pytest.mark.parametrize("name", ["dsmc", "adtsmc_exp"])
+def test_the_measurement_reset_started_from_is_not_differenced_again(name: str, robot: RobotModel) -> None:
+    """simulate and the runtime hand the first update the very state reset() started from. Differenced over
+    one period it reads Δq̇ = 0 as a deceleration (a spurious residual of about −0.22 × the model's q̈, which
+    kicked σ in the first cycle): an unchanged stamp is no new measurement, so the estimate stays the
+    model's. The next, new measurement is differenced as usual."""
+    ref = Reference(np.full(5, 0.3), np.full(5, 0.2), np.full(5, -0.1), np.full(5, 0.05))
+    state = _state(ref.q + np.array([0.02, -0.01, 0.015, -0.02, 0.01]), ref.dq.copy())
+    ctl = make_controller(name, robot)
+    assert isinstance(ctl, SlidingMode)
+    ctl.reset(state, ref)
+    ctl.update(0.0, state, ref, 1e-3)
+    np.testing.assert_array_equal(ctl.accel.residual, 0.0)
+    later = _state(state.q + 1e-3 * state.dq, state.dq + 0.05)
+    later.stamp_ns = state.stamp_ns + 1_000_000
+    ctl.update(1e-3, later, ref, 1e-3)
+    assert np.all(ctl.accel.residual != 0.0)  # a new measurement: differenced

@@ -150,6 +150,7 @@ class SlidingMode:
         self._period = np.inf  # the shortest positive dt since reset: the control period [s]
         self._m_now = self._u_prev = self.u  # the last update's model q̈ and the u it started from (track)
         self._saturated = np.zeros(n, dtype=bool)
+        self._stamp = -1  # stamp_ns of the last measurement the acceleration estimator took
         self._diag: dict[str, FloatArray] = {}
 
     # ---- the reaching term ------------------------------------------------------------------------
@@ -175,6 +176,7 @@ class SlidingMode:
         self._saturated = np.abs(self.u) >= self.torque_limit
         self._period = np.inf
         self.accel.reset(state.dq, a0)  # the model's q̈ under u0 (exact unless u0 was clipped)
+        self._stamp = state.stamp_ns  # the measurement the estimator has differenced up to
         if self.elm is not None:
             self.elm.reset()
         s = de + self.alpha1 * (state.q - ref.q)
@@ -209,7 +211,11 @@ class SlidingMode:
         data = self.data
         pin.computeABADerivatives(self.model, data, q, dq, self.u - (self._visc * dq + self._coul * th))
         m_now = data.ddq  # the nominal model's q̈ at the applied torque
-        acc = self.accel.update(dq, dt, m_now)
+        # a measurement the estimator has already seen (the one reset started from, a repeated sample) is no
+        # new velocity: differencing it over dt would read Δq̇ = 0 as a deceleration
+        fresh = state.stamp_ns != self._stamp
+        self._stamp = state.stamp_ns
+        acc = self.accel.update(dq, dt if fresh else 0.0, m_now)
         dde = acc - ref.ddq
         ds = dde + self.alpha1 * de
         abs_s = np.abs(s)
