@@ -1,7 +1,7 @@
 # Adaptive DTSMC with the exponential term: K̂₁, K̂₂ from the ELM (10 ReLU neurons), starting at K₁, K₂.
 # Tuned by `exort tune` (exort.tuning): differential evolution, seed 0, population 12, 6 generations, 84 evaluations.
-# Objective J (exort.tuning docstring) on paper_s1, paper_s2: 10.65 (initial gains) -> 10.65.
-# Held-out paper_s1_holdout: 12.53 -> 12.53.
+# Objective J (exort.tuning docstring) on paper_s1, paper_s2: 14.71 (initial gains) -> 10.7.
+# Held-out paper_s1_holdout: 196.6 -> 12.55.
 # Knobs: k1, k2, k3, elm.eta, elm.max_ratio; all other params as in adtsmc_exp.yaml.
 type: sliding_mode
 description: ADTSMC with exponential term
@@ -10,7 +10,7 @@ params:
   alpha1: 1.5
   alpha2: 0.75
   gamma: 1.3
-  k1: [1.93, 1.932, 63.07, 12.52, 191.4]
+  k1: [1.93, 1.931, 63.06, 12.51, 191.4]
   k2: [37.22, 37.25, 1216.0, 241.4, 3691.0]
   exponential: true
   k3: 1.866
@@ -23,7 +23,7 @@ params:
     dead_zone: 0.05
     leakage: 0.0
     sigma_cap: 30.0
-    k1_min: [1.93, 1.932, 63.07, 12.52, 191.4]
-    k1_max: [23.49, 23.51, 767.6, 152.4, 2330.0]
+    k1_min: [1.93, 1.931, 63.06, 12.51, 191.4]
+    k1_max: [23.49, 23.51, 767.6, 152.3, 2330.0]
     k2_min: [37.22, 37.25, 1216.0, 241.4, 3691.0]
-    k2_max: [453.0, 453.4, 14800.0, 2938.0, 44920.0]
+    k2_max: [453.1, 453.5, 14800.0, 2939.0, 44930.0]

@@ -3,16 +3,16 @@
 # Mushage, Chedjou & Kyamakya, Nonlinear Dynamics 2017 (design in exort/controllers/fnn.py).
 # Units: α₁, k_s 1/s; k_r, θ_max rad/s²; Γ (gamma_w) (rad/s²)/(rad/s)/s; φ rad/s.
 # Tuned by `exort tune` (exort.tuning): differential evolution, seed 0, population 12, 6 generations, 84 evaluations.
-# Objective J (exort.tuning docstring) on paper_s1, paper_s2: 2.42 (initial gains) -> 2.417.
-# Held-out paper_s1_holdout: 2.795 -> 2.798.
+# Objective J (exort.tuning docstring) on paper_s1, paper_s2: 1000 (initial gains) -> 2.383.
+# Held-out paper_s1_holdout: 5.143 -> 2.795.
 # Knobs: k_s, k_r, gamma_w; all other params as in asmc_fnn.yaml.
 type: fnn
 description: ASMC with FNN [27]
 params:
   alpha1: 1.5
-  k_s: 296.7
-  k_r: [0.4448, 0.4452, 14.54, 2.885, 44.11]
+  k_s: 246.8
+  k_r: [0.5622, 0.5627, 18.37, 3.646, 55.75]
   phi: 0.05
-  gamma_w: [38.6, 38.64, 1262.0, 250.3, 3828.0]
+  gamma_w: [25.7, 25.72, 839.7, 166.6, 2548.0]
   leakage: 0.01
   theta_max: [50.0, 50.0, 1600.0, 320.0, 5000.0]
