@@ -72,12 +72,16 @@ class ScriptedBus(can.BusABC):
 
 
 class _CyclicOnly(CanMotorInterface):
-    """The driver without bring-up (nobody answers SDO on a ScriptedBus): only its cyclic path is timed."""
+    """The driver without bring-up or power-down (nobody answers SDO on a ScriptedBus, whose drives report
+    OPERATION ENABLED whatever they are told): only its cyclic path is timed."""
 
     def _configure(self) -> None:
         return None
 
     def _activate(self) -> None:
+        return None
+
+    def _deactivate(self) -> None:
         return None
 
 
