@@ -8,6 +8,8 @@ data independently of the monitors.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 from safety_rig import PERIOD, Q0, Controller, Rig
@@ -42,6 +44,18 @@ def check_reaction(rig: Rig, rec: EventRecord, expected_cycle: int, reaction: Re
 def first(cycles: list[int]) -> int:
     assert cycles, "the fault never showed in the data"
     return cycles[0]
+
+
+def edit_from(rig: Rig, start: int, edit: Callable[[JointState], None]) -> None:
+    """From cycle ``start`` on, every state the rig reads goes through ``edit`` (on a copy): a sensor or
+    drive fault that appears in that cycle and persists."""
+    def hook(s: JointState) -> JointState:
+        if rig.k >= start:
+            s = s.copy()
+            edit(s)
+        return s
+
+    rig.read_hook = hook
 
 
 def test_position_outside_range_of_motion_moving_out(robot: RobotModel) -> None:
@@ -168,13 +182,10 @@ def test_nonfinite_state(robot: RobotModel) -> None:
     rig = Rig(robot)
     start = rig.k + K
 
-    def broken(s: JointState) -> JointState:
-        if rig.k >= start:
-            s = s.copy()
-            s.dq[2] = np.nan
-        return s
+    def broken(s: JointState) -> None:
+        s.dq[2] = np.nan
 
-    rig.read_hook = broken
+    edit_from(rig, start, broken)
     rig.run(K + 10)
     rec = rig.first_fault(Cause.NONFINITE_STATE)
     check_reaction(rig, rec, start, Reaction.STOP0)
@@ -303,13 +314,10 @@ def test_drive_fault_flag(robot: RobotModel) -> None:
     rig = Rig(robot)
     start = rig.k + K
 
-    def fault(s: JointState) -> JointState:
-        if rig.k >= start:
-            s = s.copy()
-            s.status[1] |= JointStatus.DRIVE_FAULT
-        return s
+    def fault(s: JointState) -> None:
+        s.status[1] |= JointStatus.DRIVE_FAULT
 
-    rig.read_hook = fault
+    edit_from(rig, start, fault)
     rig.run(K + 5)
     rec = rig.first_fault(Cause.DRIVE_FAULT)
     check_reaction(rig, rec, start, Reaction.STOP0)
@@ -324,13 +332,10 @@ def test_a_drive_leaving_operation_under_control_is_a_drive_fault(robot: RobotMo
     rig = Rig(robot)
     start = rig.k + K
 
-    def drop_out(s: JointState) -> JointState:
-        if rig.k >= start:
-            s = s.copy()
-            s.status[3] |= flag
-        return s
+    def drop_out(s: JointState) -> None:
+        s.status[3] |= flag
 
-    rig.read_hook = drop_out
+    edit_from(rig, start, drop_out)
     rig.run(K + 5)
     rec = rig.first_fault(Cause.DRIVE_FAULT)
     check_reaction(rig, rec, start, Reaction.STOP0)
