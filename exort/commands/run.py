@@ -398,6 +398,7 @@ def run(args: argparse.Namespace) -> int:
     from exort.scheduler import RealtimeWarning
     from exort.telemetry.session import SessionTelemetry, format_telemetry
     from exort.telemetry.sinks import default_sinks, parse_sinks
+    from hal.errors import ExortError
 
     started = time.strftime("%Y%m%d-%H%M%S")
     from exort.commands.preflight import check_number, check_output_dir, check_output_file
@@ -474,6 +475,7 @@ def run(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     wall0 = time.perf_counter()
+    shutdown_error: ExortError | None = None
     try:
         if server is not None:
             server.start()
@@ -495,7 +497,10 @@ def run(args: argparse.Namespace) -> int:
             keys.close()
         if server is not None:
             server.close()
-        loop.joints.shutdown()
+        try:
+            loop.joints.shutdown()
+        except ExortError as exc:  # e.g. a CAN drive still powered: reported once everything is closed
+            shutdown_error = exc
         sup.log.close()
         record.close()
         telemetry.close()
@@ -507,6 +512,8 @@ def run(args: argparse.Namespace) -> int:
     summary["record"] = str(out)
     summary["telemetry"] = telemetry.summary()
     summary["safety"]["event_log"] = str(sup.log.path)
+    if shutdown_error is not None:
+        summary["shutdown_error"] = str(shutdown_error)
     if run_.drill is not None:
         summary["faults_injected"] = run_.drill.report(sup)
     if run_.backend == "can_motor":
@@ -519,6 +526,9 @@ def run(args: argparse.Namespace) -> int:
     print(format_safety(summary))
     if "can" in summary:
         print(format_can(summary["can"]))
+    if shutdown_error is not None:
+        print(f"exort run: shutdown failed: {shutdown_error}", file=sys.stderr)
+        return 1
     if run_.drill is not None:  # a drill passes when every injected fault was detected
         return 0 if all(d["detected_cycle"] is not None for d in summary["faults_injected"]) else 1
     return 0 if outcome == "completed" or outcome.startswith("stopped: operator") else 1
