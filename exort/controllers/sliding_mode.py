@@ -36,8 +36,9 @@ q⃛ = Ḟ + Ġu + G u̇ and σ̇ = e⃛ + α₁ë + α₂γ|s|^{γ−1}ṡ, ask
 - u̇ is clipped to the actuator's torque-rate limit, so |Δu| ≤ rate_limit · h per step, where h is the
   control period (the shortest positive dt since reset). A late cycle (dt > h: the loop stalled and
   skipped ahead) held the last command through the gap, so u and the ELM advance by h, not by dt; the
-  acceleration observer still differences over the real dt. A cycle with dt ≤ 0 (no time has passed)
-  advances neither u nor the ELM. The torque the safety limiter actually let through comes
+  acceleration observer still differences over the real dt, and only new measurements (a changed
+  ``stamp_ns``: not the state ``reset`` started from, nor a repeated sample). A cycle with dt ≤ 0 (no
+  time has passed) advances neither u nor the ELM. The torque the safety limiter actually let through comes
   back through ``track`` (anti-windup by tracking), so u never drifts from the torque the arm gets.
 - Anti-windup (paper-notes decision 3): u is clamped to the robot's peak torque after each integration
   step, so the integrator never runs into the limit; a joint at its limit leaves it as soon as u̇
