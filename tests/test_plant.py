@@ -145,3 +145,31 @@ def test_a_released_brake_holds_no_load(robot: RobotModel) -> None:
     assert np.all(plant.brake_load == 0.0)
     plant.step(np.zeros(5), 0.01)
     assert np.all(plant.brake_load == 0.0)
+
+
+def test_a_free_step_is_semi_implicit_euler_on_aba_sub_step_by_sub_step(robot: RobotModel) -> None:
+    """The compiled sub-step (``substep.euler_friction``) computes the model's expressions in their order,
+    bit for bit: friction with the C library's tanh, external torque at the sub-step's start, ABA, then
+    q̇ ← q̇ + h q̈ and q ← q + h q̇. The arrays held before a step are not written by it."""
+    def ext(t: float) -> np.ndarray:
+        return np.full(5, math.sin(40.0 * t))
+
+    plant = make_plant(robot, joint_torque=ext)
+    plant.reset(Q_TEST, np.array([0.0031, -0.0047, 0.0012, -0.0093, 0.0066]))  # in the Coulomb smoothing band
+    plant.set_brakes(False)
+    q, dq = plant.q.copy(), plant.dq.copy()
+    held_q, held_dq = plant.q, plant.dq
+    tau = np.array([1.0, -2.0, 0.5, 300.0, -0.1])  # joint 3 beyond its peak: saturated
+    tau_motor = np.clip(tau, -robot.torque_peak, robot.torque_peak)
+    h = plant.h
+    tanh = np.vectorize(math.tanh)
+    for i in range(7):
+        tau_i = tau_motor - plant.viscous * dq - plant.coulomb * tanh(dq * (1.0 / plant.coulomb_velocity))
+        tau_i = tau_i + ext(i * h)
+        ddq = pin.aba(plant.model, plant.model.createData(), q, dq, tau_i)
+        dq = dq + h * ddq
+        q = q + h * dq
+    plant.step(tau, 7 * h)
+    assert plant.ticks == 7
+    assert plant.q.tobytes() == q.tobytes() and plant.dq.tobytes() == dq.tobytes()
+    assert held_q.tobytes() == Q_TEST.tobytes() and held_dq[0] == 0.0031

@@ -18,7 +18,9 @@ Model::
 - Deterministic: the same inputs and seed give the same trajectory bit for bit. Time is an integer
   sub-step count, so it does not drift.
 
-Cost per sub-step: one ``pinocchio.aba`` plus a few small numpy operations (see ``bench/``).
+Cost per free sub-step: one ``pinocchio.aba`` and one compiled call (``substep.euler_friction``: the
+Euler update and the next sub-step's friction) (see ``bench/``). The braked path (reduced dynamics) stays
+in numpy: it runs only while a brake is engaged.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+from drivers.sim_backend.substep import euler_friction, friction
 from hal.types import FloatArray
 
 TimeFunction = Callable[[float], FloatArray]
@@ -70,8 +73,9 @@ class Plant:
         self.model = model
         self.data = model.createData()
         self.n = model.nv
-        self.viscous = np.asarray(viscous, dtype=float)
-        self.coulomb = np.asarray(coulomb, dtype=float)
+        # contiguous (n,) float64 arrays: the compiled sub-step kernels take nothing else
+        self.viscous = np.broadcast_to(np.asarray(viscous, dtype=float), (self.n,)).copy()
+        self.coulomb = np.broadcast_to(np.asarray(coulomb, dtype=float), (self.n,)).copy()
         self.torque_limit = np.asarray(torque_limit, dtype=float)
         self._neg_torque_limit = -self.torque_limit
         self.hand_frame_id = hand_frame_id
@@ -85,10 +89,7 @@ class Plant:
         self.encoder_resolution = encoder_resolution
         self.seed = seed
         self._inv_vc = 1.0 / coulomb_velocity
-        # the scalars of the sub-step as (n,) vectors: an array-array ufunc is ~40 % cheaper than
-        # array-scalar on 5 elements, and the elementwise products are the same bit for bit
-        self._h_vec = np.full(self.n, self.h)
-        self._inv_vc_vec = np.full(self.n, self._inv_vc)
+        self._tau_net = np.zeros(self.n)  # the free path's torque after friction, rewritten every sub-step
         self._has_external = joint_torque is not None or hand_force is not None
         self.brakes = np.zeros(self.n, dtype=bool)
         self._any_brake = False
@@ -136,7 +137,9 @@ class Plant:
 
     def acceleration(self, q: FloatArray, dq: FloatArray, tau_motor: FloatArray, t: float) -> FloatArray:
         """q̈ for the saturated motor torque, external loads and friction (brakes honoured)."""
-        tau = tau_motor - self.viscous * dq - self.coulomb * np.tanh(dq * self._inv_vc)
+        tau = np.empty(self.n)
+        friction(np.ascontiguousarray(tau_motor, dtype=float), np.ascontiguousarray(dq, dtype=float),
+                 self.viscous, self.coulomb, self._inv_vc, tau)
         if self._has_external:
             tau = tau + self.external_torque(t, q)
         if not self._any_brake:
@@ -165,17 +168,15 @@ class Plant:
                 q = q + h * dq
                 self.ticks += 1
         else:  # ``acceleration`` without brakes, inlined: friction (+ external loads) + one ABA per sub-step
-            model, data, aba, tanh = self.model, self.data, pin.aba, np.tanh
-            viscous, coulomb, inv_vc, hv = self.viscous, self.coulomb, self._inv_vc_vec, self._h_vec
+            model, data, aba = self.model, self.data, pin.aba
+            viscous, coulomb, inv_vc, tau_net = self.viscous, self.coulomb, self._inv_vc, self._tau_net
             external = self.external_torque if self._has_external else None
+            q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)  # this step's own arrays, updated in place
             t0 = self.ticks
+            friction(tau_motor, dq, viscous, coulomb, inv_vc, tau_net)
             for i in range(steps):
-                tau_i = tau_motor - viscous * dq - coulomb * tanh(dq * inv_vc)
-                if external is not None:
-                    tau_i = tau_i + external((t0 + i) * h, q)
-                ddq = aba(model, data, q, dq, tau_i)
-                dq = dq + hv * ddq
-                q = q + hv * dq
+                ddq = aba(model, data, q, dq, tau_net if external is None else tau_net + external((t0 + i) * h, q))
+                euler_friction(q, dq, ddq, h, tau_motor, viscous, coulomb, inv_vc, tau_net)
             self.ticks += steps
         self.q, self.dq, self.ddq = q, dq, np.asarray(ddq)
 
