@@ -29,7 +29,7 @@ sensor noise in: the difference turns white velocity noise σ_v into √2 σ_v/�
 and the filter's noise-power gain is β/(2 − β) (0.11 at 40 Hz, 1 kHz), so r̂ carries ≈ 0.47·10³ σ_v;
 40 Hz is also 1/12 of the 500 Hz Nyquist frequency, which keeps encoder-quantisation steps out of â.
 
-Real-time safe: a handful of small numpy operations per update, no allocation beyond temporaries.
+Real-time safe: one compiled call per update (``kernels.observe``), which allocates only the returned â.
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ import math
 
 import numpy as np
 
+from exort.controllers.kernels import EXPECTED, LAST_DQ, OBSERVER_ROWS, RESIDUAL, VALUE, observe
 from hal.types import FloatArray
 
 
@@ -47,6 +48,10 @@ class AccelerationEstimator:
     Args:
         n: number of joints.
         cutoff_hz: the residual filter's corner frequency f_c [Hz] (> 0).
+
+    Attributes:
+        obs: the observer's state, (``kernels.OBSERVER_ROWS``, n): the last velocity, r̂, m⁺ and â, updated in
+            place by ``update`` (and by the dynamic law's compiled step, ``kernels.dynamic_law``).
     """
 
     def __init__(self, n: int, cutoff_hz: float = 40.0) -> None:
@@ -54,45 +59,45 @@ class AccelerationEstimator:
             raise ValueError(f"cutoff_hz must be > 0, got {cutoff_hz}")
         self.cutoff_hz = float(cutoff_hz)
         self.n = n
-        self.value = np.zeros(n)
-        self.residual = np.zeros(n)
-        self._expected = np.zeros(n)
-        self._last_dq = np.zeros(n)
+        self.obs = np.zeros((OBSERVER_ROWS, n))
+        self._zeros = np.zeros(n)  # m ≡ 0: the model-free filtered difference (read only)
         self._dt = -1.0
         self._beta = 0.0
-        # dt, β and ½ as (n,) vectors: array-array ufuncs are cheaper than array-scalar, same bits
-        self._dt_vec = np.zeros(n)
-        self._beta_vec = np.zeros(n)
-        self._half = np.full(n, 0.5)
+
+    @property
+    def value(self) -> FloatArray:
+        """The last estimate â [rad/s²] (a copy)."""
+        return self.obs[VALUE].copy()
+
+    @property
+    def residual(self) -> FloatArray:
+        """The filtered residual r̂ [rad/s²]: measured minus the model's acceleration (a copy)."""
+        return self.obs[RESIDUAL].copy()
 
     def reset(self, dq: FloatArray, ddq0: FloatArray | None = None) -> None:
         """Start from measured velocity ``dq`` with the model's q̈ ``ddq0`` (default zero), residual zero."""
-        self._last_dq = np.array(dq, dtype=float)
-        self.value = np.zeros(self.n) if ddq0 is None else np.array(ddq0, dtype=float)
-        self._expected = self.value.copy()
-        self.residual = np.zeros(self.n)
+        obs = self.obs
+        obs[LAST_DQ] = dq
+        obs[VALUE] = 0.0 if ddq0 is None else ddq0
+        obs[EXPECTED] = obs[VALUE]
+        obs[RESIDUAL] = 0.0
+
+    def beta(self, dt: float) -> float:
+        """The residual filter's gain β = 1 − exp(−2π f_c dt) for a step of ``dt`` [s] (0 for dt ≤ 0).
+        Recomputed only when dt changes; real-time safe."""
+        if not dt > 0.0:
+            return 0.0
+        if dt != self._dt:
+            self._dt = dt
+            self._beta = 1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * dt)
+        return self._beta
 
     def update(self, dq: FloatArray, dt: float, model_now: FloatArray | None = None) -> FloatArray:
         """Feed the velocity measured ``dt`` [s] after the previous one and the model's q̈ now
         (before the new command); returns â (a new array). A non-positive dt leaves â unchanged."""
-        if dt <= 0.0:
-            return self.value
-        if dt != self._dt:  # β depends on dt only; recompute when the period changes
-            self._dt = dt
-            self._beta = 1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * dt)
-            self._dt_vec.fill(dt)
-            self._beta_vec.fill(self._beta)
-        raw = (dq - self._last_dq) / self._dt_vec
-        self._last_dq = dq.copy()
-        if model_now is None:
-            self.residual = self.residual + self._beta_vec * (raw - self.residual)
-            self.value = self.residual
-        else:
-            mean = self._half * (self._expected + model_now)
-            self.residual = self.residual + self._beta_vec * (raw - mean - self.residual)
-            self.value = model_now + self.residual
-        return self.value
+        m = self._zeros if model_now is None else model_now
+        return observe(dq, dt, m, self.obs, self.beta(dt))
 
     def expect(self, model_start: FloatArray) -> None:
         """The model's q̈ at the start of the coming period, with the torque just commanded."""
-        self._expected = model_start
+        self.obs[EXPECTED] = model_start

@@ -31,7 +31,7 @@ adaptive controller starts exactly as the constant-gain one. Units: K̂₁, K̂�
 paper).
 
 Deterministic: the same seed gives the same W_in, b_in and therefore the same run.
-Real-time safe: about a dozen small numpy operations per step; no allocation beyond temporaries.
+Real-time safe: one compiled call per step (``kernels.elm_step``); it allocates only the returned gains.
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from exort.config import Section
+from exort.controllers.kernels import ElmArgs, elm_step
 from hal.types import FloatArray
 
 
@@ -121,18 +122,13 @@ class ElmGains:
         self._kmin = np.stack([cfg.k1_min, cfg.k2_min])
         self._kmax = np.stack([cfg.k1_max, cfg.k2_max])
         self._w_in_scaled = self.w_in * self._scale  # W_in z with z normalised, in one product
-        # preallocated inputs, hidden layer, growth rates and weight steps, with the broadcasting views of the
-        # outer product H ⊗ step made once; scalars as vectors (array-array ufuncs are cheaper, same bits)
-        self._z = np.zeros(inputs)
+        # the hidden layer, and the σ cap and dead zone per joint, as the compiled step takes them
         self.hidden = np.zeros(cfg.neurons)  # H of the last step (overwritten by each update)
-        self._rate = np.zeros((2, n))
-        self._step = np.zeros((2, n))
-        self._outer = np.zeros((2, cfg.neurons, n))
-        self._hidden_col = self.hidden[None, :, None]
-        self._step_row = self._step[:, None, :]
-        self._zero_h = np.zeros(cfg.neurons)
         self._cap_vec = np.full(n, cfg.sigma_cap)
         self._dead_vec = np.full(n, cfg.dead_zone)
+        self._no_frozen = np.zeros(n, dtype=bool)  # (read only)
+        self._h = -1.0
+        self._rate_keep = (0.0, 1.0)
         self.reset()
 
     def reset(self) -> None:
@@ -141,6 +137,18 @@ class ElmGains:
         self.b = self._b0.copy()  # B̂₁, B̂₂ stacked, shape (2, n)
         self.hidden.fill(0.0)
         self.gains = self._b0.copy()  # K̂₁, K̂₂, shape (2, n)
+
+    def kernel_args(self, dt: float) -> ElmArgs:
+        """The arrays and step constants of ``kernels.elm_step`` for a step of ``dt`` [s], after its inputs
+        (q, q̇, e, ė, σ) and before ``frozen``: W_in (scaled), b_in, Ŵ, B̂, B̂(0), K_min, K_max, H, the σ cap
+        and dead zone, η/2·dt and e^(−λ dt). The arrays are this object's own (updated in place by the
+        kernel). Real-time safe: the two constants are recomputed only when dt changes."""
+        if dt != self._h:
+            self._h = dt
+            cfg = self.cfg
+            self._rate_keep = (0.5 * cfg.eta * dt, math.exp(-cfg.leakage * dt) if cfg.leakage > 0.0 else 1.0)
+        return (self._w_in_scaled, self.b_in, self.w, self.b, self._b0, self._kmin, self._kmax, self.hidden,
+                self._cap_vec, self._dead_vec, *self._rate_keep)
 
     def update(
         self,
@@ -155,29 +163,9 @@ class ElmGains:
         """The gains for this step, then one adaptation step of ``dt`` [s].
 
         Returns (2, n): K̂₁, K̂₂ (a new array each call). ``frozen`` (bool, n) stops growth on joints
-        whose actuator is saturated.
+        whose actuator is saturated. Real-time safe: one compiled call (``kernels.elm_step``).
         """
-        h = self.hidden  # ReLU(W_in z + b_in), in place
-        np.add(self._w_in_scaled.dot(np.concatenate((q, dq, e, de, sigma), out=self._z)), self.b_in, out=h)
-        np.maximum(h, self._zero_h, out=h)
-        raw = h @ self.w + self.b  # (2, n)
-        gains = np.minimum(np.maximum(raw, self._kmin), self._kmax)
+        gains = np.empty((2, self.n))
+        elm_step(q, dq, e, de, sigma, *self.kernel_args(dt), self._no_frozen if frozen is None else frozen, gains)
         self.gains = gains
-
-        cfg = self.cfg
-        a = np.minimum(np.abs(sigma), self._cap_vec)
-        grow = (a >= self._dead_vec) & (raw < self._kmax)  # (2, n): dead zone and projection
-        if frozen is not None:
-            grow &= ~frozen
-        rate = self._rate  # (|σ|, |σ|^1.5) where growing, else 0
-        rate[0] = a
-        np.multiply(a, np.sqrt(a), out=rate[1])
-        rate *= grow
-        step = np.multiply(0.5 * cfg.eta * dt, rate, out=self._step)
-        self.w += np.multiply(self._hidden_col, self._step_row, out=self._outer)  # Ŵ += H ⊗ step
-        self.b += step
-        if cfg.leakage > 0.0:  # the exact decay over dt: never overshoots or diverges, whatever λ·dt
-            keep = math.exp(-cfg.leakage * dt)
-            self.w *= keep
-            self.b -= (1.0 - keep) * (self.b - self._b0)
         return gains

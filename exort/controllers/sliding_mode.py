@@ -51,8 +51,10 @@ q⃛ = Ḟ + Ġu + G u̇ and σ̇ = e⃛ + α₁ë + α₂γ|s|^{γ−1}ṡ, ask
   reaches s = 0 in finite time only for γ < 1. The reaching of σ is finite-time for any γ (K₁ sign σ).
 
 ``update`` is real-time safe: for the dynamic law one ``computeABADerivatives`` and one ``crba`` (about
-4 µs) and a few dozen small numpy operations; no allocation beyond temporaries. ``diagnostics()``
-returns the last step's ``s``, ``sigma`` and ``u_dot`` (dynamic law) and ``K1``, ``K2`` (ELM gains).
+4 µs) around two compiled calls (``kernels.friction_compensated`` and ``kernels.dynamic_law``: observer,
+surfaces, ELM, u̇ and u in one), for the static law one RNEA between two; the only allocations are the
+fresh output arrays. ``diagnostics()`` returns the last step's ``s``, ``sigma`` and ``u_dot`` (dynamic
+law) and ``K1``, ``K2`` (ELM gains), views of that step's fresh output.
 """
 
 from __future__ import annotations
@@ -61,14 +63,12 @@ import numpy as np
 import pinocchio as pin
 
 from exort.config import Section
+from exort.controllers import kernels
 from exort.controllers.accel import AccelerationEstimator
 from exort.controllers.elm import ElmConfig, ElmGains
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray, JointState
-
-#: floor of |s| in |s|^(γ−1) when γ < 1
-S_FLOOR = 1e-4
 
 
 class SlidingMode:
@@ -125,28 +125,30 @@ class SlidingMode:
         self.k2 = np.broadcast_to(np.asarray(k2, dtype=float), (n,)).copy()
         self.k3 = None if k3 is None else np.broadcast_to(np.asarray(k3, dtype=float), (n,)).copy()
         self.sigma_cap = float(sigma_cap)
-        self._log_k3 = np.log(self.k3) if self.k3 is not None else np.zeros(n)
         self.friction_compensation = friction_compensation
         self.torque_limit = np.asarray(robot.torque_peak, dtype=float)
         self.rate_limit = np.asarray(robot.torque_rate_limit if rate_limit is None else rate_limit, dtype=float)
-        self._neg_torque_limit = -self.torque_limit
-        self._neg_rate_limit = -self.rate_limit
         self.accel = AccelerationEstimator(n, accel_cutoff_hz)
         self.elm = ElmGains(elm, n, self.k1, self.k2) if elm is not None else None
-        # the coefficient α₂γ of |s|^(γ−1) ṡ, and the friction model's parameters (f′ = visc + coul/v_c sech²)
-        self._a2g = self.alpha2 * self.gamma
-        self._visc = robot.viscous_friction * (1.0 if friction_compensation else 0.0)
-        self._coul = robot.coulomb_friction * (1.0 if friction_compensation else 0.0)
-        self._inv_vc = 1.0 / robot.coulomb_velocity
-        self._coul_vc = self._coul * self._inv_vc
-        self._gm1 = self.gamma - 1.0
-        # scalars of the cycle as (n,) vectors (an array-array ufunc is ~40 % cheaper than array-scalar on
-        # 5 elements; the elementwise results are the same bit for bit); _h_vec follows the control period
-        self._inv_vc_vec = np.full(n, self._inv_vc)
-        self._cap_vec = np.full(n, self.sigma_cap)
-        self._ones = np.ones(n)
-        self._h_vec = np.zeros(n)
-        self._zeros = np.zeros(n)  # the step of a cycle with dt <= 0 (read only)
+        visc = robot.viscous_friction * (1.0 if friction_compensation else 0.0)
+        coul = robot.coulomb_friction * (1.0 if friction_compensation else 0.0)
+        par = np.zeros((kernels.PARAMS, n))  # the per-joint constants as the compiled law takes them
+        for row, value in (
+            (kernels.ALPHA1, self.alpha1), (kernels.ALPHA2, self.alpha2),
+            (kernels.ALPHA2_GAMMA, self.alpha2 * self.gamma), (kernels.K1, self.k1), (kernels.K2, self.k2),
+            (kernels.LOG_K3, np.log(self.k3) if self.k3 is not None else 0.0),
+            (kernels.SIGMA_CAP, self.sigma_cap), (kernels.VISCOUS, visc), (kernels.COULOMB, coul),
+            (kernels.INV_VC, 1.0 / robot.coulomb_velocity), (kernels.COULOMB_VC, coul / robot.coulomb_velocity),
+            (kernels.RATE, self.rate_limit), (kernels.TORQUE, self.torque_limit),
+        ):
+            par[row] = value
+        self._par = par
+        self._exponential = self.k3 is not None
+        # the ELM's arrays for the compiled step; a constant-gain law passes placeholders it never reads
+        self._elm_args: kernels.ElmArgs = (
+            np.zeros((1, 5 * n)), np.zeros(1), np.zeros((2, 1, n)), np.zeros((2, n)), np.zeros((2, n)),
+            np.zeros((2, n)), np.zeros((2, n)), np.zeros(1), np.zeros(n), np.zeros(n), 0.0, 1.0,
+        )
         self.u = np.zeros(n)
         self._period = np.inf  # the shortest positive dt since reset: the control period [s]
         self._m_now = self._u_prev = self.u  # the last update's model q̈ and the u it started from (track)
@@ -156,24 +158,16 @@ class SlidingMode:
 
     # ---- the reaching term ------------------------------------------------------------------------
     def reach(self, x: FloatArray, k1: FloatArray, k2: FloatArray) -> FloatArray:
-        """K₁ sign(x) + K₂|x|^½ sign(x) [+ (K₃^min(|x|, cap) − 1) sign(x)], per joint."""
-        a = np.abs(x)
-        mag = k1 + k2 * np.sqrt(a)
-        if self.k3 is not None:
-            mag += np.expm1(self._log_k3 * np.minimum(a, self._cap_vec))
-        return np.sign(x) * mag
-
-    def _friction(self, dq: FloatArray) -> FloatArray:
-        """Nominal friction torque f(q̇) [N·m] (zero without friction compensation)."""
-        return np.asarray(self._visc * dq + self._coul * np.tanh(dq * self._inv_vc))
+        """K₁ sign(x) + K₂|x|^½ sign(x) [+ (K₃^min(|x|, cap) − 1) sign(x)], per joint (the compiled law's own
+        ``kernels.reach_one``)."""
+        return kernels.reach(x, k1, k2, self._par, self._exponential)
 
     # ---- protocol ---------------------------------------------------------------------------------
     def reset(self, state: JointState, ref: Reference) -> None:
         """Clear the integrator, filter and adaptive weights; u starts at the static equivalent torque."""
         de = state.dq - ref.dq
         a0 = ref.ddq - self.alpha1 * de
-        tau = pin.rnea(self.model, self.data, state.q, state.dq, a0) + self._friction(state.dq)
-        self.u = np.clip(tau, -self.torque_limit, self.torque_limit)
+        self.u = kernels.static_torque(pin.rnea(self.model, self.data, state.q, state.dq, a0), state.dq, self._par)
         self._saturated = np.abs(self.u) >= self.torque_limit
         self._period = np.inf
         self.accel.reset(state.dq, a0)  # the model's q̈ under u0 (exact unless u0 was clipped)
@@ -191,13 +185,10 @@ class SlidingMode:
         """One control step; returns the torque command [N·m] (within ±peak torque)."""
         q = state.q
         dq = state.dq
-        e = q - ref.q
-        de = dq - ref.dq
-        s = de + self.alpha1 * e
+        par = self._par
         if not self.dynamic:
-            a = ref.ddq - self.alpha1 * de - self.reach(s, self.k1, self.k2)
-            tau = pin.rnea(self.model, self.data, q, dq, a) + self._friction(dq)
-            self.u = np.minimum(np.maximum(tau, self._neg_torque_limit), self.torque_limit)
+            a, s = kernels.static_acceleration(q, dq, ref.q, ref.dq, ref.ddq, par, self._exponential)
+            self.u = kernels.static_torque(pin.rnea(self.model, self.data, q, dq, a), dq, par)
             self._diag = {"s": s}
             return self.u
 
@@ -206,42 +197,28 @@ class SlidingMode:
         # (see track); a cycle in which no time has passed (dt <= 0) advances them by nothing
         if 0.0 < dt < self._period:
             self._period = dt
-            self._h_vec.fill(dt)
-        h, hv = (self._period, self._h_vec) if dt > 0.0 else (0.0, self._zeros)
-        th = np.tanh(dq * self._inv_vc_vec)
-        data = self.data
-        pin.computeABADerivatives(self.model, data, q, dq, self.u - (self._visc * dq + self._coul * th))
-        m_now = data.ddq  # the nominal model's q̈ at the applied torque
+        h = self._period if dt > 0.0 else 0.0
+        model, data = self.model, self.data
+        pin.computeABADerivatives(model, data, q, dq, kernels.friction_compensated(self.u, dq, par))
         # a measurement the estimator has already seen (the one reset started from, a repeated sample) is no
         # new velocity: differencing it over dt would read Δq̇ = 0 as a deceleration
-        fresh = state.stamp_ns != self._stamp
+        dt_obs = dt if state.stamp_ns != self._stamp else 0.0
         self._stamp = state.stamp_ns
-        acc = self.accel.update(dq, dt if fresh else 0.0, m_now)
-        dde = acc - ref.ddq
-        ds = dde + self.alpha1 * de
-        abs_s = np.abs(s)
-        s_pow1 = (abs_s if self.gamma >= 1.0 else np.maximum(abs_s, S_FLOOR)) ** self._gm1  # |s|^(γ−1)
-        sigma = ds + self.alpha2 * s * s_pow1  # sign(s)|s|^γ = s |s|^(γ−1)
-        if self.elm is None:
-            k1, k2 = self.k1, self.k2
-        else:
-            gains = self.elm.update(q, dq, e, de, sigma, h, self._saturated)
-            k1, k2 = gains[0], gains[1]
-        # (matrix.dot(vector) is matmul's BLAS product without its dispatch: same bits, half the cost)
-        v = (ref.dddq - data.ddq_dq.dot(dq) - data.ddq_dv.dot(acc)  # q⃛_d − (Ḟ + Ġu)
-             - self.alpha1 * dde - (self._a2g * s_pow1) * ds - self.reach(sigma, k1, k2))
-        u_dot = pin.crba(self.model, data, q).dot(v) + (self._visc + self._coul_vc * (self._ones - th * th)) * acc
-        u_dot = np.minimum(np.maximum(u_dot, self._neg_rate_limit), self.rate_limit)
-        u = np.minimum(np.maximum(self.u + hv * u_dot, self._neg_torque_limit), self.torque_limit)
+        elm = self.elm
+        m_now = data.ddq  # the nominal model's q̈ at the applied torque
+        out = kernels.dynamic_law(
+            q, dq, ref.q, ref.dq, ref.ddq, ref.dddq, m_now, data.ddq_dq, data.ddq_dv, pin.crba(model, data, q),
+            data.Minv, self.u, par, self.gamma, h, self.accel.obs, dt_obs, self.accel.beta(dt_obs), self._exponential,
+            elm is not None, *(self._elm_args if elm is None else elm.kernel_args(h)), self._saturated,
+        )
         self._m_now, self._u_prev = m_now, self.u
-        self.accel.expect(m_now + data.Minv.dot(u - self.u))
-        self._saturated = np.abs(u) >= self.torque_limit
-        self.u = u
-        self._diag = {"s": s, "sigma": sigma, "u_dot": u_dot}
-        if self.elm is not None:
-            self._diag["K1"] = k1
-            self._diag["K2"] = k2
-        return u
+        self.u = out[kernels.OUT_U]
+        self._diag = {"s": out[kernels.OUT_S], "sigma": out[kernels.OUT_SIGMA], "u_dot": out[kernels.OUT_U_DOT]}
+        if elm is not None:
+            elm.gains = out[kernels.OUT_K1: kernels.OUT_K2 + 1]
+            self._diag["K1"] = out[kernels.OUT_K1]
+            self._diag["K2"] = out[kernels.OUT_K2]
+        return self.u
 
     def track(self, applied: FloatArray) -> None:
         """Anti-windup by tracking: the torque actually written [N·m] becomes the integrator's state.

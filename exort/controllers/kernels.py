@@ -1,0 +1,279 @@
+"""Compiled per-cycle arithmetic of the sliding-mode family, its acceleration observer and the ELM.
+
+The laws themselves are documented where they are configured (``sliding_mode``, ``accel``, ``elm``); this
+module holds only their arithmetic on (n,) vectors, compiled by numba in nopython mode. A 5-joint law is
+a few hundred floating-point operations; as numpy calls (about 0.5 µs each, whatever the size) it cost
+some 40 µs a cycle, one compiled call costs about 1 µs of dispatch plus the arithmetic.
+
+- Every kernel has an explicit signature, so it is compiled (or loaded from numba's on-disk cache, next to
+  this file in ``__pycache__``) when this module is imported: nothing compiles inside the control loop, and
+  an argument of the wrong type raises ``TypeError`` instead of compiling a second version.
+- Same arithmetic as the numpy formulation, element by element and in the same order, in IEEE double
+  precision without fast-math; the 5×5 products sum in index order. (``np.tanh``, ``np.expm1`` and ``**``
+  come from the C library rather than numpy's own loops, so results may differ from numpy in the last bit.)
+- NaN propagates as with numpy: a clamp is written as two comparisons, which a NaN fails, so it passes
+  through (the safety limiter then refuses the command).
+- Real-time safe: no Python objects, no locks; the only allocation is each call's fresh output array.
+
+Parameter rows (``par``, shape (PARAMS, n), one row per per-joint constant of a ``SlidingMode``): the row
+indices below. Observer state rows (``obs``, shape (OBSERVER_ROWS, n)): ``LAST_DQ`` (the velocity the next
+difference starts from), ``RESIDUAL`` (r̂), ``EXPECTED`` (m⁺, the model's q̈ at the start of the coming
+period), ``VALUE`` (â, the last estimate).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import boolean, float64, njit, types
+from numpy.typing import NDArray
+
+from hal.types import FloatArray
+
+BoolArray = NDArray[np.bool_]
+#: the ELM's arguments of ``elm_step`` between its inputs and ``frozen`` (``ElmGains.kernel_args``): W_in, b_in,
+#: Ŵ, B̂, B̂(0), K_min, K_max, H, σ cap, dead zone (arrays), η/2·dt and e^(−λ dt) (scalars)
+ElmArgs = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+                FloatArray, FloatArray, float, float]
+
+# ---- parameter rows of par ------------------------------------------------------------------------------
+ALPHA1, ALPHA2, ALPHA2_GAMMA, K1, K2, LOG_K3, SIGMA_CAP, VISCOUS, COULOMB, INV_VC, COULOMB_VC, RATE, TORQUE = range(13)
+PARAMS = 13
+# ---- observer state rows of obs -------------------------------------------------------------------------
+LAST_DQ, RESIDUAL, EXPECTED, VALUE = range(4)
+OBSERVER_ROWS = 4
+# ---- rows of dynamic_law's output -----------------------------------------------------------------------
+OUT_S, OUT_SIGMA, OUT_U_DOT, OUT_U, OUT_K1, OUT_K2 = range(6)
+OUT_ROWS = 6
+#: floor of |s| in |s|^(γ−1) when γ < 1
+S_FLOOR = 1e-4
+
+_V = float64[:]  # any layout: pinocchio's matrices are views, ours are C arrays
+_M = float64[:, :]
+_T = float64[:, :, :]
+_B = boolean[:]
+
+
+@njit(float64(float64, float64, float64, float64, float64, boolean), cache=True, nogil=True, error_model="numpy")
+def reach_one(x: float, k1: float, k2: float, log_k3: float, cap: float, exponential: bool) -> float:
+    """One joint's reaching term K₁ sign x + K₂|x|^½ sign x [+ (K₃^min(|x|, cap) − 1) sign x]."""
+    a = abs(x)
+    mag = k1 + k2 * np.sqrt(a)
+    if exponential:
+        mag += np.expm1(log_k3 * min(a, cap))
+    return np.sign(x) * mag
+
+
+@njit(_V(_V, _V, _V, _M, boolean), cache=True, nogil=True, error_model="numpy")
+def reach(x: FloatArray, k1: FloatArray, k2: FloatArray, par: FloatArray, exponential: bool) -> FloatArray:
+    """The reaching term of every joint (``reach_one``) as a new array."""
+    out = np.empty(x.shape[0])
+    for j in range(x.shape[0]):
+        out[j] = reach_one(x[j], k1[j], k2[j], par[LOG_K3, j], par[SIGMA_CAP, j], exponential)
+    return out
+
+
+@njit(float64(float64, float64), cache=True, nogil=True, error_model="numpy")
+def clamp(x: float, bound: float) -> float:
+    """x limited to ±bound; NaN passes through (as numpy's minimum/maximum)."""
+    if x > bound:
+        return bound
+    if x < -bound:
+        return -bound
+    return x
+
+
+@njit(_V(_V, _V, _M), cache=True, nogil=True, error_model="numpy")
+def friction_compensated(u: FloatArray, dq: FloatArray, par: FloatArray) -> FloatArray:
+    """u − f(q̇), with the nominal friction f = b q̇ + τ_c tanh(q̇/v_c) [N·m]: the torque that reaches the
+    rigid body under command u. A new array."""
+    out = np.empty(u.shape[0])
+    for j in range(u.shape[0]):
+        out[j] = u[j] - (par[VISCOUS, j] * dq[j] + par[COULOMB, j] * np.tanh(dq[j] * par[INV_VC, j]))
+    return out
+
+
+@njit(types.UniTuple(_V, 2)(_V, _V, _V, _V, _V, _M, boolean), cache=True, nogil=True, error_model="numpy")
+def static_acceleration(
+    q: FloatArray, dq: FloatArray, q_d: FloatArray, dq_d: FloatArray, ddq_d: FloatArray, par: FloatArray,
+    exponential: bool,
+) -> tuple[FloatArray, FloatArray]:
+    """Classical SMC: the commanded acceleration q̈_d − α₁ė − reach(s) [rad/s²] and s = ė + α₁e [rad/s]."""
+    n = q.shape[0]
+    a = np.empty(n)
+    s = np.empty(n)
+    for j in range(n):
+        de = dq[j] - dq_d[j]
+        s[j] = de + par[ALPHA1, j] * (q[j] - q_d[j])
+        r = reach_one(s[j], par[K1, j], par[K2, j], par[LOG_K3, j], par[SIGMA_CAP, j], exponential)
+        a[j] = ddq_d[j] - par[ALPHA1, j] * de - r
+    return a, s
+
+
+@njit(_V(_V, _V, _M), cache=True, nogil=True, error_model="numpy")
+def static_torque(rnea: FloatArray, dq: FloatArray, par: FloatArray) -> FloatArray:
+    """Classical SMC: the rigid-body torque plus friction compensation, within ±peak torque [N·m]."""
+    out = np.empty(rnea.shape[0])
+    for j in range(rnea.shape[0]):
+        f = par[VISCOUS, j] * dq[j] + par[COULOMB, j] * np.tanh(dq[j] * par[INV_VC, j])
+        out[j] = clamp(rnea[j] + f, par[TORQUE, j])
+    return out
+
+
+@njit(_V(_V, float64, _V, _M, float64), cache=True, nogil=True, error_model="numpy")
+def observe(dq: FloatArray, dt: float, model_now: FloatArray, obs: FloatArray, beta: float) -> FloatArray:
+    """One step of the acceleration observer (``accel``): â = m + r̂, with
+    r̂ ← r̂ + β (Δq̇/Δt − ½(m⁺ + m) − r̂). Updates ``obs`` in place; returns â as a new array. A non-positive
+    ``dt`` (no new measurement) leaves the state alone and returns the last â."""
+    n = dq.shape[0]
+    out = np.empty(n)
+    if not dt > 0.0:
+        out[:] = obs[VALUE]
+        return out
+    for j in range(n):
+        raw = (dq[j] - obs[LAST_DQ, j]) / dt
+        mean = 0.5 * (obs[EXPECTED, j] + model_now[j])
+        r = obs[RESIDUAL, j]
+        r = r + beta * (raw - mean - r)
+        obs[RESIDUAL, j] = r
+        obs[LAST_DQ, j] = dq[j]
+        out[j] = model_now[j] + r
+        obs[VALUE, j] = out[j]
+    return out
+
+
+@njit(
+    types.void(_V, _V, _V, _V, _V, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, float64, float64, _B, _M),
+    cache=True, nogil=True, error_model="numpy",
+)
+def elm_step(
+    q: FloatArray, dq: FloatArray, e: FloatArray, de: FloatArray, sigma: FloatArray,
+    w_in: FloatArray, b_in: FloatArray, w: FloatArray, b: FloatArray, b0: FloatArray, kmin: FloatArray,
+    kmax: FloatArray, hidden: FloatArray, cap: FloatArray, dead: FloatArray, rate: float, keep: float,
+    frozen: BoolArray, gains: FloatArray,
+) -> None:
+    """The ELM's gains for this step, then one adaptation step (``elm``).
+
+    ``w_in`` (neurons, 5n) already scaled by the inputs' normalisation; ``w`` (2, neurons, n) and ``b``
+    (2, n) are the output weights Ŵ, B̂ and are updated in place, ``hidden`` receives H; ``rate`` is
+    η/2 · dt; ``keep`` = e^(−λ dt) (1: no leakage). ``gains`` (2, n) receives K̂₁, K̂₂ (clipped into
+    [kmin, kmax]) before the step.
+    """
+    n = q.shape[0]
+    neurons = b_in.shape[0]
+    for i in range(neurons):
+        acc = 0.0
+        for j in range(n):
+            acc += w_in[i, j] * q[j]
+        for j in range(n):
+            acc += w_in[i, n + j] * dq[j]
+        for j in range(n):
+            acc += w_in[i, 2 * n + j] * e[j]
+        for j in range(n):
+            acc += w_in[i, 3 * n + j] * de[j]
+        for j in range(n):
+            acc += w_in[i, 4 * n + j] * sigma[j]
+        x = acc + b_in[i]
+        hidden[i] = x if x > 0.0 else 0.0
+    for j in range(n):
+        a = min(abs(sigma[j]), cap[j])
+        growth_0 = a
+        growth_1 = a * np.sqrt(a)
+        for k in range(2):
+            acc = 0.0
+            for i in range(neurons):
+                acc += hidden[i] * w[k, i, j]
+            raw = acc + b[k, j]
+            g = raw
+            if g < kmin[k, j]:
+                g = kmin[k, j]
+            if g > kmax[k, j]:
+                g = kmax[k, j]
+            gains[k, j] = g
+            # dead zone, projection and a saturated actuator stop the growth
+            if a >= dead[j] and raw < kmax[k, j] and not frozen[j]:
+                step = rate * (growth_0 if k == 0 else growth_1)
+                for i in range(neurons):
+                    w[k, i, j] += hidden[i] * step
+                b[k, j] += step
+            if keep < 1.0:  # the exact leakage decay over dt
+                for i in range(neurons):
+                    w[k, i, j] *= keep
+                b[k, j] -= (1.0 - keep) * (b[k, j] - b0[k, j])
+
+
+
+@njit(
+    _M(_V, _V, _V, _V, _V, _V, _V, _M, _M, _M, _M, _V, _M, float64, float64, _M, float64, float64, boolean,
+       boolean, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, float64, float64, _B),
+    cache=True, nogil=True, error_model="numpy",
+)
+def dynamic_law(
+    q: FloatArray, dq: FloatArray, q_d: FloatArray, dq_d: FloatArray, ddq_d: FloatArray, dddq_d: FloatArray,
+    m_now: FloatArray, ddq_dq: FloatArray, ddq_dv: FloatArray, M: FloatArray, Minv: FloatArray,
+    u: FloatArray, par: FloatArray, gamma: float, h: float,
+    obs: FloatArray, dt_obs: float, beta: float, exponential: bool,
+    adaptive: bool, w_in: FloatArray, b_in: FloatArray, w: FloatArray, b: FloatArray, b0: FloatArray,
+    kmin: FloatArray, kmax: FloatArray, hidden: FloatArray, cap: FloatArray, dead: FloatArray, rate: float,
+    keep: float, saturated: BoolArray,
+) -> FloatArray:
+    """One step of the dynamic law (``sliding_mode``): observer, surfaces, gains, u̇ and u = ∫u̇.
+
+    Inputs: the measured state and the reference; the nominal model at the applied torque (q̈ ``m_now``,
+    ∂q̈/∂q, ∂q̈/∂q̇, M and M⁻¹); the integrator's u [N·m]; ``par`` (PARAMS, n); γ; the integration step
+    ``h`` [s] (0: u does not move); the observer's state ``obs``, its step ``dt_obs`` [s] (≤ 0: no new
+    measurement) and gain β; and, when ``adaptive``, the ELM's arrays as ``elm_step`` takes them (ignored
+    otherwise). ``saturated`` (n,) says which joints were at their torque limit: it freezes the ELM's
+    growth and is then overwritten with this step's.
+
+    Returns a new (OUT_ROWS, n) array: s, σ, u̇ (after the rate clamp), the new u, K̂₁ and K̂₂ (the
+    constant gains when not adaptive). Updates ``obs`` (including m⁺ = m + M⁻¹(u_new − u)) in place.
+    """
+    n = q.shape[0]
+    acc = observe(dq, dt_obs, m_now, obs, beta)
+    out = np.empty((OUT_ROWS, n))
+    e = np.empty(n)
+    de = np.empty(n)
+    dde = np.empty(n)
+    ds = np.empty(n)
+    s_pow = np.empty(n)
+    for j in range(n):
+        e[j] = q[j] - q_d[j]
+        de[j] = dq[j] - dq_d[j]
+        s = de[j] + par[ALPHA1, j] * e[j]
+        dde[j] = acc[j] - ddq_d[j]
+        ds[j] = dde[j] + par[ALPHA1, j] * de[j]
+        abs_s = abs(s)
+        s_pow[j] = (abs_s if gamma >= 1.0 else max(abs_s, S_FLOOR)) ** (gamma - 1.0)  # |s|^(γ−1)
+        out[OUT_S, j] = s
+        out[OUT_SIGMA, j] = ds[j] + par[ALPHA2, j] * s * s_pow[j]  # sign(s)|s|^γ = s |s|^(γ−1)
+    if adaptive:
+        elm_step(q, dq, e, de, out[OUT_SIGMA], w_in, b_in, w, b, b0, kmin, kmax, hidden, cap, dead, rate, keep,
+                 saturated, out[OUT_K1: OUT_K2 + 1])
+    else:
+        out[OUT_K1] = par[K1]
+        out[OUT_K2] = par[K2]
+    v = np.empty(n)  # q⃛_d − (Ḟ + Ġu) − α₁ë − α₂γ|s|^(γ−1) ṡ − reach(σ)
+    for j in range(n):
+        f_q = 0.0
+        f_v = 0.0
+        for k in range(n):
+            f_q += ddq_dq[j, k] * dq[k]
+            f_v += ddq_dv[j, k] * acc[k]
+        r = reach_one(out[OUT_SIGMA, j], out[OUT_K1, j], out[OUT_K2, j], par[LOG_K3, j], par[SIGMA_CAP, j],
+                      exponential)
+        v[j] = dddq_d[j] - f_q - f_v - par[ALPHA1, j] * dde[j] - (par[ALPHA2_GAMMA, j] * s_pow[j]) * ds[j] - r
+    for j in range(n):
+        m_v = 0.0
+        for k in range(n):
+            m_v += M[j, k] * v[k]
+        th = np.tanh(dq[j] * par[INV_VC, j])
+        u_dot = clamp(m_v + (par[VISCOUS, j] + par[COULOMB_VC, j] * (1.0 - th * th)) * acc[j], par[RATE, j])
+        out[OUT_U_DOT, j] = u_dot
+        out[OUT_U, j] = clamp(u[j] + h * u_dot, par[TORQUE, j])
+    for j in range(n):
+        du = 0.0
+        for k in range(n):
+            du += Minv[j, k] * (out[OUT_U, k] - u[k])
+        obs[EXPECTED, j] = m_now[j] + du
+        saturated[j] = abs(out[OUT_U, j]) >= par[TORQUE, j]
+    return out
