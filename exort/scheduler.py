@@ -31,9 +31,11 @@ Policies:
   is bit-for-bit repeatable. Lateness, jitter and overruns are zero by definition; compute times are
   still measured.
 
-Statistics are fixed-size histograms with 1 µs bins up to 50 ms (exact maxima beyond), so recording a
-cycle is a few integer operations and a session of any length costs the same memory. Percentiles are exact to the
-bin (1 µs).
+Statistics are fixed-size histograms with 1 µs bins up to 50 ms (exact maxima beyond), so a session of any
+length costs the same memory. Percentiles are exact to the bin (1 µs). ``record`` only copies the cycle's
+phase times into a preallocated buffer; every ``FOLD_CYCLES`` cycles (and whenever the phase or compute
+statistics are read) the buffer is folded into the histograms at once (``CycleStats.fold``, about 0.1 ms).
+Lateness and jitter (``wait``) go into their histograms cycle by cycle.
 
 Real-time settings (``fifo_priority``, ``lock_memory``, ``cpus``) are applied by ``start`` only when the
 config asks. Anything the OS refuses is collected into ONE ``RealtimeWarning`` that says what to grant
@@ -200,6 +202,10 @@ def apply_realtime(config: SchedulerConfig) -> tuple[list[str], str | None]:
 
 
 # ---- statistics -------------------------------------------------------------------------------------
+#: cycles whose phase times ``Scheduler.record`` buffers before ``CycleStats.fold`` bins them
+FOLD_CYCLES = 256
+
+
 class Histogram:
     """Counts of non-negative durations in 1 µs bins up to ``max_ns``, with the exact maximum and sum.
 
@@ -223,6 +229,20 @@ class Histogram:
         if v > self.max_ns:
             self.max_ns = v
 
+    def add_many(self, values_ns: NDArray[np.int64]) -> None:
+        """``add`` each of ``values_ns`` [ns] (the order does not matter). Allocates small temporaries:
+        for batches, not for every cycle."""
+        if values_ns.size == 0:
+            return
+        v = np.maximum(values_ns, 0)
+        bins, counts = np.unique(np.minimum(v // self.bin_ns, self._last), return_counts=True)
+        hist = self.counts
+        for b, c in zip(bins.tolist(), counts.tolist(), strict=True):
+            hist[b] += c
+        self.count += v.size
+        self.total_ns += int(v.sum())
+        self.max_ns = max(self.max_ns, int(v.max()))
+
     def percentile(self, p: float) -> float:
         """The p-th percentile [s]: the upper edge of its bin, capped at the exact maximum (and the maximum
         when it falls in the overflow bin); 0 when empty."""
@@ -243,29 +263,77 @@ class Histogram:
 class CycleStats:
     """Statistics of one run: period jitter, lateness, compute per phase and in total, overruns.
 
+    Args:
+        period_ns: the nominal period [ns].
+        compute_is_phase_sum: a cycle's compute time is the sum of its phase times (lockstep, where
+            ``record`` passes no compute time) instead of the measured time from wake-up to ``record``.
+
     Attributes:
         cycles: cycles recorded.
         overruns: cycles whose work (plus sleep) ran past the next release.
         skipped: releases skipped by skip-ahead after overruns.
         jitter: |actual period − nominal period| of successive wake-ups.
         lateness: wake-up time − deadline.
-        compute: wake-up to ``record`` (the cycle's work).
-        phases: one histogram per ``PHASES`` entry.
+        compute: wake-up to ``record`` (the cycle's work); folded first when read.
+        phases: one histogram per ``PHASES`` entry; folded first when read.
+
+    ``add`` is the real-time part; ``fold``, ``compute``, ``phases`` and ``summary`` belong to the loop's
+    thread (or to after the run): they empty the buffer ``add`` fills.
     """
 
-    def __init__(self, period_ns: int) -> None:
+    def __init__(self, period_ns: int, *, compute_is_phase_sum: bool = False) -> None:
         self.period_ns = period_ns
+        self.compute_is_phase_sum = compute_is_phase_sum
         self.cycles = 0
         self.overruns = 0
         self.skipped = 0
         self.jitter = Histogram()
         self.lateness = Histogram()
-        self.compute = Histogram()
-        self.phases = {p: Histogram() for p in PHASES}
-        self._phase_list = [self.phases[p] for p in PHASES]
+        self._compute = Histogram()
+        self._phases = {p: Histogram() for p in PHASES}
+        self._phase_list = [self._phases[p] for p in PHASES]
+        self._buf_phases = np.zeros((FOLD_CYCLES, len(PHASES)), dtype=np.int64)
+        self._buf_compute = np.zeros(FOLD_CYCLES, dtype=np.int64)
+        self._pending = 0  # buffered cycles not yet in the histograms
+
+    def add(self, phase_ns: NDArray[np.int64], compute_ns: int = 0) -> None:
+        """Record one cycle: its per-phase compute times [ns] (in ``PHASES`` order) and its compute time
+        [ns] (ignored with ``compute_is_phase_sum``). Real-time safe: two copies into preallocated
+        buffers, and every ``FOLD_CYCLES`` cycles one ``fold``."""
+        k = self._pending
+        self._buf_phases[k] = phase_ns
+        self._buf_compute[k] = compute_ns
+        self.cycles += 1
+        self._pending = k + 1
+        if k + 1 == FOLD_CYCLES:
+            self.fold()
+
+    def fold(self) -> None:
+        """Bin the buffered cycles into the phase and compute histograms (allocates; about 0.1 ms)."""
+        k = self._pending
+        if k == 0:
+            return
+        rows = self._buf_phases[:k]
+        for j, h in enumerate(self._phase_list):
+            h.add_many(rows[:, j])
+        self._compute.add_many(rows.sum(axis=1) if self.compute_is_phase_sum else self._buf_compute[:k])
+        self._pending = 0
+
+    @property
+    def compute(self) -> Histogram:
+        """Compute time per cycle (see the class docstring)."""
+        self.fold()
+        return self._compute
+
+    @property
+    def phases(self) -> dict[str, Histogram]:
+        """One histogram per ``PHASES`` entry."""
+        self.fold()
+        return self._phases
 
     def summary(self) -> dict[str, Any]:
         """A plain dict (JSON-ready, seconds) of everything above."""
+        self.fold()
         return {
             "cycles": self.cycles,
             "overruns": self.overruns,
@@ -273,8 +341,8 @@ class CycleStats:
             "period_s": self.period_ns / 1e9,
             "jitter_s": self.jitter.summary(),
             "lateness_s": self.lateness.summary(),
-            "compute_s": self.compute.summary(),
-            "phases_s": {p: h.summary() for p, h in self.phases.items()},
+            "compute_s": self._compute.summary(),
+            "phases_s": {p: h.summary() for p, h in self._phases.items()},
         }
 
 
@@ -298,7 +366,7 @@ class Scheduler:
         self.paced = config.policy == "paced"  # simulated time paced to the wall clock
         self.clock = clock
         self.sleep = sleep
-        self.stats = CycleStats(self.period_ns)
+        self.stats = CycleStats(self.period_ns, compute_is_phase_sum=self.lockstep)
         self.applied: list[str] = []
         self.realtime_warning: str | None = None
         self.deadline_ns = 0
@@ -359,14 +427,12 @@ class Scheduler:
 
     def record(self, phase_ns: NDArray[np.int64]) -> None:
         """Record one cycle: its per-phase compute times [ns] (in ``PHASES`` order) and, under realtime,
-        the time from wake-up to now. Real-time safe (a 6-element list is the only temporary)."""
-        stats = self.stats
-        stats.cycles += 1
-        total = 0
-        for h, v in zip(stats._phase_list, phase_ns.tolist(), strict=True):
-            h.add(v)
-            total += v
-        stats.compute.add(self.clock() - self.wake_ns if not self.lockstep else total)
+        the time from wake-up to now (under lockstep the compute time is the phases' sum). Real-time safe
+        (``CycleStats.add``)."""
+        if self.lockstep:
+            self.stats.add(phase_ns)
+        else:
+            self.stats.add(phase_ns, self.clock() - self.wake_ns)
 
     @property
     def lateness_s(self) -> float:

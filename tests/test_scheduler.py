@@ -15,7 +15,7 @@ from exort.controllers import make_controller
 from exort.model import load_robot
 from exort.plant import make_plant
 from exort.runtime import ControlLoop
-from exort.scheduler import Histogram, Policy, RealtimeWarning, Scheduler, SchedulerConfig, apply_realtime
+from exort.scheduler import FOLD_CYCLES, Histogram, Policy, RealtimeWarning, Scheduler, SchedulerConfig, apply_realtime
 from exort.telemetry.ring import PHASES
 from exort.trajectory.patient import load_patient
 from exort.trajectory.session import SessionReference, load_session
@@ -150,6 +150,34 @@ def test_histogram_percentiles_match_numpy_to_one_bin() -> None:
     assert h.max_ns == values.max() and h.count == len(values)
     h.add(10**12)  # beyond the last bin: counted, exact maximum kept
     assert h.max_ns == 10**12 and h.percentile(100) == 1000.0
+
+
+def _same(a: Histogram, b: Histogram) -> bool:
+    return (a.counts, a.count, a.total_ns, a.max_ns) == (b.counts, b.count, b.total_ns, b.max_ns)
+
+
+def test_buffered_cycle_statistics_are_those_of_adding_every_cycle_at_once() -> None:
+    """``record`` buffers the phase times and folds them in batches (``FOLD_CYCLES``); the histograms, read
+    at any cycle (not a multiple of the batch), are those of adding each value as it came: negative times
+    count as 0, times beyond the last bin land in it with their exact maximum."""
+    rng = np.random.default_rng(5)
+    work = rng.gamma(2.0, 20_000.0, (3 * FOLD_CYCLES + 37, len(PHASES))).astype(np.int64)
+    work[7, 2], work[300, 0], work[301, 5] = -40, 10**11, 50_000_000  # below, far beyond and at the last bin
+    for policy in ("lockstep", "realtime"):
+        sched, clock = fake_scheduler(policy=policy)  # type: ignore[arg-type]
+        phases, compute = {p: Histogram() for p in PHASES}, Histogram()
+        for k, row in enumerate(work):
+            sched.wait()
+            clock.work(int(row.sum()) + 1000 * (k % 7))  # realtime: the compute time is the clock's
+            sched.record(row)
+            for p, v in zip(PHASES, row.tolist(), strict=True):
+                phases[p].add(v)
+            compute.add(int(row.sum()) if policy == "lockstep" else clock.now - sched.wake_ns)
+            if k in (0, FOLD_CYCLES - 1, FOLD_CYCLES, 2 * FOLD_CYCLES + 5, len(work) - 1):
+                assert all(_same(sched.stats.phases[p], phases[p]) for p in PHASES), (policy, k)
+                assert _same(sched.stats.compute, compute), (policy, k)
+        assert sched.stats.cycles == len(work)
+        assert sched.stats.summary()["phases_s"]["control"] == phases["control"].summary()
 
 
 def test_refused_realtime_settings_give_one_warning_naming_what_to_grant() -> None:
