@@ -26,7 +26,8 @@ Adaptation (from V = ½ s² + θ̃ᵀθ̃/(2Γ) with θ̃ = θ* − θ̂, giving
 
 The boundary layer φ keeps u continuous near s = 0 (a sign function would chatter like SMC).
 Units: k_s 1/s; k_r, θ, f̂ rad/s²; Γ (rad/s²)/(rad/s)/s; φ rad/s.
-Real-time safe: one RNEA pass and about fifteen small numpy operations; no allocation beyond temporaries.
+Real-time safe: one RNEA pass between two compiled calls (``kernels.fnn_acceleration``, ``kernels.fnn_torque``);
+the only allocations are their fresh outputs.
 """
 
 from __future__ import annotations
@@ -35,12 +36,10 @@ import numpy as np
 import pinocchio as pin
 
 from exort.config import Section
+from exort.controllers import kernels
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray, JointState
-
-#: membership centres (normalised units)
-CENTRES = np.array([-1.0, 0.0, 1.0])
 
 
 class AsmcFnn:
@@ -80,25 +79,30 @@ class AsmcFnn:
         self.gamma_w = vec(gamma_w)
         self.leakage = float(leakage)
         self.theta_max = vec(theta_max)
-        self._theta_hi = self.theta_max[:, None]  # the projection box of θ, shaped for (n, 9)
-        self._theta_lo = -self._theta_hi
-        self._inv_scale = np.array([1.0 / e_scale, 1.0 / de_scale])
+        self._inv_e, self._inv_de = 1.0 / e_scale, 1.0 / de_scale
         self._inv_width = 1.0 / width
         self.friction_compensation = friction_compensation
         self.torque_limit = np.asarray(robot.torque_peak, dtype=float)
-        self._neg_torque_limit = -self.torque_limit
-        self.theta = np.zeros((n, CENTRES.size**2))
-        self._z = np.zeros((n, 2))  # (e, ė) per joint, filled in place (np.stack costs ~1 µs more)
+        on = 1.0 if friction_compensation else 0.0
+        par = np.zeros((kernels.FNN_PARAMS, n))  # the per-joint constants as the compiled law takes them
+        for row, value in (
+            (kernels.FNN_ALPHA1, self.alpha1), (kernels.FNN_K_S, self.k_s), (kernels.FNN_K_R, self.k_r),
+            (kernels.FNN_GAMMA_W, self.gamma_w), (kernels.FNN_THETA_MAX, self.theta_max),
+            (kernels.FNN_VISCOUS, on * robot.viscous_friction), (kernels.FNN_COULOMB, on * robot.coulomb_friction),
+            (kernels.FNN_VC, robot.coulomb_velocity), (kernels.FNN_TORQUE, self.torque_limit),
+        ):
+            par[row] = value
+        self._par = par
+        self.theta = np.zeros((n, len(kernels.FNN_CENTRES) ** 2))
+        self._xi = np.zeros_like(self.theta)  # ξ of the last step (overwritten by each update)
         self._diag: dict[str, FloatArray] = {}
 
     def firing(self, e: FloatArray, de: FloatArray) -> FloatArray:
-        """Normalised rule firing strengths ξ, shape (n, 9)."""
-        self._z[:, 0] = e
-        self._z[:, 1] = de
-        z = self._z * self._inv_scale  # (n, 2)
-        mu = np.exp(-np.square((z[:, :, None] - CENTRES) * self._inv_width))  # (n, 2, 3)
-        w = (mu[:, 0, :, None] * mu[:, 1, None, :]).reshape(self.n, -1)  # product rule layer (n, 9)
-        return np.asarray(w / (w.sum(axis=1, keepdims=True) + 1e-300))
+        """Normalised rule firing strengths ξ, shape (n, 9) (a new array)."""
+        xi = np.empty_like(self.theta)
+        kernels.fnn_firing(np.asarray(e, dtype=float), np.asarray(de, dtype=float), self._inv_e, self._inv_de,
+                           self._inv_width, xi)
+        return xi
 
     def reset(self, state: JointState, ref: Reference) -> None:
         """Consequent weights back to zero (no learned uncertainty)."""
@@ -107,20 +111,12 @@ class AsmcFnn:
 
     def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
         """One control step; returns the torque command [N·m] (within ±peak torque)."""
-        q, dq = state.q, state.dq
-        e = q - ref.q
-        de = dq - ref.dq
-        s = de + self.alpha1 * e
-        xi = self.firing(e, de)
-        f_hat = np.einsum("ij,ij->i", self.theta, xi)
-        a = ref.ddq - self.alpha1 * de - f_hat - self.k_s * s - self.k_r * np.tanh(s / self.phi)
+        q, dq, xi = state.q, state.dq, self._xi
+        a, s, f_hat = kernels.fnn_acceleration(q, dq, ref.q, ref.dq, ref.ddq, self.theta, self._par, self.phi,
+                                               self._inv_e, self._inv_de, self._inv_width, xi)
         tau = pin.rnea(self.model, self.data, q, dq, a)
-        if self.friction_compensation:
-            tau = tau + self.robot.friction(dq)
-        theta = self.theta + dt * ((self.gamma_w * s)[:, None] * xi - self.leakage * self.theta)
-        self.theta = np.minimum(np.maximum(theta, self._theta_lo), self._theta_hi)  # = np.clip, cheaper
         self._diag = {"s": s, "f_hat": f_hat}
-        return np.minimum(np.maximum(tau, self._neg_torque_limit), self.torque_limit)
+        return kernels.fnn_torque(tau, dq, s, xi, self.theta, self._par, self.leakage, dt)
 
     def diagnostics(self) -> dict[str, FloatArray]:
         """``s`` [rad/s] and the FNN's uncertainty estimate ``f_hat`` [rad/s²] of the last step."""

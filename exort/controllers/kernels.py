@@ -277,3 +277,82 @@ def dynamic_law(
         obs[EXPECTED, j] = m_now[j] + du
         saturated[j] = abs(out[OUT_U, j]) >= par[TORQUE, j]
     return out
+
+
+# ---- asmc_fnn (``fnn``) ----------------------------------------------------------------------------------
+# rows of the FNN controller's ``par``
+FNN_ALPHA1, FNN_K_S, FNN_K_R, FNN_GAMMA_W, FNN_THETA_MAX, FNN_VISCOUS, FNN_COULOMB, FNN_VC, FNN_TORQUE = range(9)
+FNN_PARAMS = 9
+#: membership centres of the FNN (normalised units)
+FNN_CENTRES = (-1.0, 0.0, 1.0)
+
+
+@njit(types.void(_V, _V, float64, float64, float64, _M), cache=True, nogil=True, error_model="numpy")
+def fnn_firing(e: FloatArray, de: FloatArray, inv_e: float, inv_de: float, inv_width: float,
+               xi: FloatArray) -> None:
+    """The normalised rule firing strengths ξ (n, 9) of the FNN into ``xi``: Gaussian memberships
+    exp(−((z − c)/b)²) of z = (e/e_scale, ė/de_scale) at the centres ``FNN_CENTRES``, product rules
+    (rule 3j + k pairs centre j of e with centre k of ė), divided by their sum."""
+    for i in range(e.shape[0]):
+        z_e = e[i] * inv_e
+        z_de = de[i] * inv_de
+        total = 0.0
+        for j in range(3):
+            x = (z_e - FNN_CENTRES[j]) * inv_width
+            mu_e = np.exp(-(x * x))
+            for k in range(3):
+                y = (z_de - FNN_CENTRES[k]) * inv_width
+                w = mu_e * np.exp(-(y * y))
+                xi[i, 3 * j + k] = w
+                total += w
+        total += 1e-300
+        for r in range(9):
+            xi[i, r] /= total
+
+
+@njit(_M(_V, _V, _V, _V, _V, _M, _M, float64, float64, float64, float64, _M), cache=True, nogil=True,
+      error_model="numpy")
+def fnn_acceleration(
+    q: FloatArray, dq: FloatArray, q_d: FloatArray, dq_d: FloatArray, ddq_d: FloatArray, theta: FloatArray,
+    par: FloatArray, phi: float, inv_e: float, inv_de: float, inv_width: float, xi: FloatArray,
+) -> FloatArray:
+    """The FNN law's commanded acceleration a = q̈_d − α₁ė − f̂ − k_s s − k_r tanh(s/φ) [rad/s²].
+
+    Returns a new (3, n) array: a, s = ė + α₁e [rad/s] and f̂ = θᵀξ [rad/s²]; ``xi`` receives ξ."""
+    n = q.shape[0]
+    out = np.empty((3, n))
+    e = np.empty(n)
+    de = np.empty(n)
+    for i in range(n):
+        e[i] = q[i] - q_d[i]
+        de[i] = dq[i] - dq_d[i]
+    fnn_firing(e, de, inv_e, inv_de, inv_width, xi)
+    for i in range(n):
+        s = de[i] + par[FNN_ALPHA1, i] * e[i]
+        f_hat = 0.0
+        for r in range(9):
+            f_hat += theta[i, r] * xi[i, r]
+        out[0, i] = (ddq_d[i] - par[FNN_ALPHA1, i] * de[i] - f_hat - par[FNN_K_S, i] * s
+                     - par[FNN_K_R, i] * np.tanh(s / phi))
+        out[1, i] = s
+        out[2, i] = f_hat
+    return out
+
+
+@njit(_V(_V, _V, _V, _M, _M, _M, float64, float64), cache=True, nogil=True, error_model="numpy")
+def fnn_torque(rnea: FloatArray, dq: FloatArray, s: FloatArray, xi: FloatArray, theta: FloatArray,
+               par: FloatArray, leakage: float, dt: float) -> FloatArray:
+    """The FNN law's torque: RNEA plus friction compensation f = b q̇ + τ_c tanh(q̇/v_c), within ±peak
+    torque [N·m] (a new array); then one adaptation step of θ in place, θ ← θ + dt (Γ s ξ − λ θ), clipped
+    to ±θ_max."""
+    n = rnea.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        f = par[FNN_VISCOUS, i] * dq[i] + par[FNN_COULOMB, i] * np.tanh(dq[i] / par[FNN_VC, i])
+        out[i] = clamp(rnea[i] + f, par[FNN_TORQUE, i])
+        gs = par[FNN_GAMMA_W, i] * s[i]
+        hi = par[FNN_THETA_MAX, i]
+        for r in range(9):
+            th = theta[i, r] + dt * (gs * xi[i, r] - leakage * theta[i, r])
+            theta[i, r] = clamp(th, hi)
+    return out
