@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from drivers.sim_backend.plant import Plant
+from exort import waves
 from exort.config import Section, read_yaml
 from exort.model import RobotModel
 from exort.paths import find_config
@@ -35,26 +36,33 @@ class Sinusoid:
     phase: FloatArray
     offset: FloatArray
 
-    def value(self, t: float) -> FloatArray:
-        return self.offset + self.amplitude * np.sin(self.omega * t + self.phase)
+    def __post_init__(self) -> None:
+        # contiguous float64 copies, as the compiled evaluation (``exort.waves``) takes them
+        self.amplitude, self.phase, self.offset = (np.ascontiguousarray(x, dtype=float)
+                                                   for x in (self.amplitude, self.phase, self.offset))
+        self.omega = float(self.omega)
+
+    def value(self, t: float, scale: float = 1.0) -> FloatArray:
+        """scale · (offset + A sin(ω t + φ)) at t [s], a new array. Real-time safe (one compiled call)."""
+        return waves.scaled_value(t, self.omega, self.amplitude, self.phase, self.offset, scale)
 
 
 class AnalyticReference:
     """The sinusoidal reference with its first three derivatives; a ``ReferenceSource`` too.
 
-    ``sample(t)`` is real-time safe (a few small numpy operations).
+    ``sample(t)`` is real-time safe (one compiled call, ``exort.waves.derivatives``).
     """
 
     def __init__(self, wave: Sinusoid) -> None:
         self.wave = wave
         self.t = 0.0
+        self._omega2, self._omega3 = wave.omega**2, wave.omega**3
 
     def sample(self, t: float) -> Reference:
+        """The reference at t [s]: q_d and its first three derivatives (one compiled call)."""
         w = self.wave
-        arg = w.omega * t + w.phase
-        s, c = np.sin(arg), np.cos(arg)
-        a = w.amplitude
-        return Reference(w.offset + a * s, a * w.omega * c, -a * w.omega**2 * s, -a * w.omega**3 * c)
+        q, dq, ddq, dddq = waves.derivatives(t, w.omega, self._omega2, self._omega3, w.amplitude, w.phase, w.offset)
+        return Reference(q, dq, ddq, dddq)
 
     def start(self, q: FloatArray, dq: FloatArray) -> Reference:
         self.t = 0.0
@@ -115,7 +123,7 @@ class Scenario:
         n = self.q0.shape[0]
         if self.disturbance is None or t < self.disturbance_start:
             return np.zeros(n)
-        return -self.disturbance_scale * self.disturbance.value(t)
+        return self.disturbance.value(t, -self.disturbance_scale)
 
     def hand_force_at(self, t: float) -> FloatArray:
         """The hand force at t [N] (world frame)."""

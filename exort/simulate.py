@@ -91,7 +91,7 @@ def simulate(
             if k:
                 state = joints.read()
                 ref = reference.sample(t[k])
-            if not (np.isfinite(state.q).all() and np.abs(state.q - ref.q).max() <= DIVERGENCE_RAD):
+            if not np.abs(state.q - ref.q).max() <= DIVERGENCE_RAD:  # a NaN or an inf in q fails it too
                 diverged = True
                 break
             u = ctl.update(t[k], state, ref, dt)

@@ -1,0 +1,50 @@
+"""Compiled evaluation of the simulation scenarios' sinusoids (``exort.scenario.Sinusoid``): the reference
+q_d = offset + A sin(ωt + φ) with its first three derivatives, and a scaled copy (the disturbance torque).
+
+Called every control cycle (the reference) and every plant sub-step (the disturbance), where a dozen numpy
+calls on 5-element vectors cost more than the arithmetic. Each kernel has an explicit signature, so it is
+compiled (or loaded from numba's cache in ``__pycache__``) when this module is imported, never in the loop.
+Same arithmetic in the same order as the numpy expressions ``offset + A * sin(ω t + φ)`` and
+``(A ω) cos``, ``(−A ω²) sin``, ``(−A ω³) cos``; ``sin``/``cos`` are the C library's. Real-time safe: the
+only allocation is the returned array. Units are the signal's (rad or N·m), t in s, ω in rad/s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import float64, njit
+
+from hal.types import FloatArray
+
+_V = float64[::1]
+
+
+@njit(_V(float64, float64, _V, _V, _V, float64), cache=True, nogil=True, error_model="numpy")
+def scaled_value(t: float, omega: float, amplitude: FloatArray, phase: FloatArray, offset: FloatArray,
+                 scale: float) -> FloatArray:
+    """scale · (offset + A sin(ω t + φ)), a new (n,) array."""
+    out = np.empty(amplitude.shape[0])
+    wt = omega * t
+    for j in range(out.shape[0]):
+        out[j] = scale * (offset[j] + amplitude[j] * np.sin(wt + phase[j]))
+    return out
+
+
+@njit(float64[:, ::1](float64, float64, float64, float64, _V, _V, _V), cache=True, nogil=True,
+      error_model="numpy")
+def derivatives(t: float, omega: float, omega2: float, omega3: float, amplitude: FloatArray, phase: FloatArray,
+                offset: FloatArray) -> FloatArray:
+    """Rows q, q̇, q̈, q⃛ of offset + A sin(ω t + φ), a new (4, n) array; ``omega2``, ``omega3`` are ω², ω³."""
+    n = amplitude.shape[0]
+    out = np.empty((4, n))
+    wt = omega * t
+    for j in range(n):
+        arg = wt + phase[j]
+        s = np.sin(arg)
+        c = np.cos(arg)
+        a = amplitude[j]
+        out[0, j] = offset[j] + a * s
+        out[1, j] = a * omega * c
+        out[2, j] = -a * omega2 * s
+        out[3, j] = -a * omega3 * c
+    return out
