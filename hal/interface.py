@@ -58,6 +58,7 @@ class JointInterface(ABC):
         self.n = len(self.joint_names)
         self.lifecycle = Lifecycle.UNCONFIGURED
         self._torque_off = JointCommand.torque_off(self.n)
+        self._finite = np.zeros(self.n, dtype=bool)  # write()'s NaN check (count_nonzero: cheaper than .all())
         # write()'s mode check, cheap: the one mode compared by identity (an Enum hash is a Python call)
         self._fast_mode = CommandMode.TORQUE if CommandMode.TORQUE in self.supported_modes else None
 
@@ -124,7 +125,7 @@ class JointInterface(ABC):
                 f"{type(self).__name__} does not support {command.mode.value} commands; "
                 f"it supports {sorted(m.value for m in self.supported_modes)}"
             )
-        if not command.brake and not np.isfinite(values).all():
+        if not command.brake and np.count_nonzero(np.isfinite(values, out=self._finite)) != self.n:
             self._write(self._torque_off)
             return WriteStatus.REJECTED_NONFINITE
         return self._write(command)

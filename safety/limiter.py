@@ -61,6 +61,7 @@ class CommandLimiter:
         self.fold_onset = False  # True in the cycle a joint's fold-back engaged
         self.last = np.zeros(n)  # the last torque written [N·m] (zero after a brake command)
         self._tmp = np.zeros(n)
+        self._finite = np.zeros(n, dtype=bool)
         self._zero = np.zeros(n)  # the i²t floor
         self._dt_vec = np.full(n, self.dt)  # dt as a vector: array-array ufuncs are cheaper, same bits
         self.command = JointCommand(np.zeros(n))
@@ -86,7 +87,8 @@ class CommandLimiter:
 
     def limit(self, tau: FloatArray) -> JointCommand:
         """The command to write for the requested ``tau`` [N·m]: clamped, rate-limited, NaN -> brake."""
-        if not np.isfinite(tau).all():  # (a dot with zeros is cheaper but warns on inf)
+        np.isfinite(tau, out=self._finite)  # (count_nonzero costs a fraction of .all(), a numpy reduction)
+        if np.count_nonzero(self._finite) != self.n:
             return self.brake()
         if self._ceiling_moving:
             self._move_ceiling()

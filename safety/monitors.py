@@ -22,9 +22,9 @@ Two checks per cycle, both vectorised over the joints:
 
 Detection happens in the cycle whose data first shows the fault (for the count-based monitors: the
 cycle in which the count is reached). The fast path, when nothing is wrong, packs the values into one
-preallocated buffer, subtracts it from a threshold vector and takes one minimum (NaN and inf fail it
-too); only when that margin is not positive does the slow path work out which joint and which monitor,
-and allocate the ``Hit`` records.
+preallocated buffer, compares it with a threshold vector (value < threshold: NaN fails it too, and inf
+does) and counts the passes (``np.count_nonzero``, a fraction of a numpy reduction's cost); only when one
+fails does the slow path work out which joint and which monitor, and allocate the ``Hit`` records.
 
 ``present`` holds the causes whose condition is true in the latest cycle: a latched cause that is
 still present refuses a reset.
@@ -50,8 +50,6 @@ _DROPOUT_FLAGS = np.uint32(JointStatus.NOT_ENABLED | JointStatus.BRAKE_ENGAGED)
 #: a joint held outside its range trips again once it is pushed this much further out [rad]
 ROM_RATCHET = 0.02
 _STALE_FLAG = np.uint32(JointStatus.STALE)
-#: ndarray.min() without its Python wrapper (the same reduction, NaN-propagating)
-_min = np.minimum.reduce
 
 
 @dataclass(slots=True)
@@ -140,17 +138,17 @@ class Monitors:
         self.saturation_cycles = max(1, round(settings.saturation_time / self.dt))
         self.tracking_bound = np.broadcast_to(np.asarray(settings.tracking_error, dtype=float), (n,)).copy()
         self.rate_jump = limits.torque_rate_max * self.dt * settings.torque_rate_jump_factor
-        # state buffer [q, -q, |dq|, status] against [rom_hi, -rom_lo, v_max, 0.5]: margin = thr - value
+        # state buffer [q, -q, |dq|, status] against [rom_hi, -rom_lo, v_max, 0.5]: clear = value < thr
         self._sbuf = np.zeros(4 * n)
         self._sb_q, self._sb_negq = self._sbuf[:n], self._sbuf[n : 2 * n]
         self._sb_dq, self._sb_status = self._sbuf[2 * n : 3 * n], self._sbuf[3 * n :]
         self._sthr = np.concatenate([limits.rom_hi, -limits.rom_lo, limits.velocity_max, np.full(n, 0.5)])
-        self._smargin = np.zeros(4 * n)
-        # command buffer [|tau|, |tau - last|, |q - q_ref|] against [peak, jump, tracking]
+        self._sclear = np.zeros(4 * n, dtype=bool)
+        # command buffer [|tau|, |tau - last|, |q - q_ref|] against [peak, jump, tracking]: clear = value < thr
         self._cbuf = np.zeros(3 * n)
         self._cb_tau, self._cb_dtau, self._cb_e = self._cbuf[:n], self._cbuf[n : 2 * n], self._cbuf[2 * n :]
         self._cthr = np.concatenate([limits.torque_peak, self.rate_jump, self.tracking_bound])
-        self._cmargin = np.zeros(3 * n)
+        self._cclear = np.zeros(3 * n, dtype=bool)
         self._saturating = False
         self._prev_request = np.zeros(n)  # the controller's previous output (torque-rate jumps)
         self._prev_request_cycle = -2
@@ -191,8 +189,8 @@ class Monitors:
         np.negative(q, out=self._sb_negq)
         np.absolute(state.dq, out=self._sb_dq)
         self._sb_status[:] = state.status
-        np.subtract(self._sthr, self._sbuf, out=self._smargin)
-        clear = float(_min(self._smargin)) > 0.0  # False on NaN/inf, any exceedance or any status flag
+        np.less(self._sbuf, self._sthr, out=self._sclear)
+        clear = np.count_nonzero(self._sclear) == 4 * self.n  # False on NaN/inf, any exceedance or status flag
         # stale: same stamp, STALE flag, or a bit-identical q while q̇ says it moves
         stamp = state.stamp_ns
         same_stamp = stamp == self._last_stamp
@@ -234,10 +232,9 @@ class Monitors:
         """Check the controller's torque (and tracking error when ``q_ref`` is given); True on a trip."""
         n = self.n
         c = self._cbuf
-        np.absolute(tau, out=self._cb_tau)
+        self._cb_tau[:] = tau  # the three blocks signed, then one absolute value of the whole buffer
         if cycle == self._prev_request_cycle + 1:
             np.subtract(tau, self._prev_request, out=self._cb_dtau)
-            np.absolute(self._cb_dtau, out=self._cb_dtau)
         else:  # the first controller cycle after a stop: no previous output, and no saturation in a row
             self._cb_dtau.fill(0.0)
             self.sat_count[:] = 0
@@ -247,9 +244,9 @@ class Monitors:
             self._cb_e.fill(0.0)
         else:
             np.subtract(q, q_ref, out=self._cb_e)
-            np.absolute(self._cb_e, out=self._cb_e)
-        np.subtract(self._cthr, c, out=self._cmargin)
-        if float(_min(self._cmargin)) > 0.0:  # False on NaN/inf or any threshold reached
+        np.absolute(c, out=c)
+        np.less(c, self._cthr, out=self._cclear)
+        if np.count_nonzero(self._cclear) == 3 * n:  # False on NaN/inf or any threshold reached
             if self._saturating:
                 self.sat_count[:] = 0
                 self._saturating = False

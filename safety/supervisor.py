@@ -56,8 +56,9 @@ from safety.reactions import Cause, Reaction, check_reactions
 from safety.state import TRANSITIONS, Event, RunState, RunStateMachine, Transition
 from safety.verdict import Action, StopLaw, Verdict
 
-#: the run states in which an armed run writes torque to every joint (ARMING still enables the drives)
-_POWERED_STATES = frozenset({RunState.HOLD, RunState.RUNNING, RunState.PAUSED, RunState.STOPPING})
+#: the run states in which an armed run writes torque to every joint (ARMING still enables the drives); a
+#: tuple: ``in`` finds a member by identity in C, where a set calls Enum.__hash__ (Python) every cycle
+_POWERED_STATES = (RunState.HOLD, RunState.RUNNING, RunState.PAUSED, RunState.STOPPING)
 
 
 class _Mode(enum.Enum):
