@@ -6,35 +6,39 @@ A record is a directory::
                    label per column, ``SampleLayout.labels()``), ``units`` per channel and ``table``
                    (the table's file name, dtype and row width)
     cycles.f64     one row per control cycle: ``len(columns)`` little-endian float64 values, rows back to
-                   back, no header; appended by a background thread that drains its own ring reader and
-                   flushes to the OS at least every ``flush_s`` (1 s), so a killed process leaves a
-                   readable table up to its last second
+                   back, no header; appended by a child process that drains its own reader of the loop's
+                   shared-memory ring (``telemetry.child``) and flushes to the OS at least every ``flush_s``
+                   (1 s), so a killed process group leaves a readable table up to its last second (a killed
+                   ``exort run`` alone: up to its last row, which the orphaned writer drains before it exits)
     summary.json   written at the end (atomically: temporary file, then rename)
 
 Why binary (``docs/design-notes.md``): appending raw rows is crash-safe by construction (a kill can only
 tear the last row, which ``read_record`` drops), and it costs a memory copy, where formatting a
-1 kHz × ~130-column CSV cost ~27 ms of GIL-held work per simulated second, which delayed the control
-loop's wake-ups. ``exort export SESSION_DIR --csv FILE`` writes the CSV for people who want one.
+1 kHz × ~130-column CSV cost ~27 ms of CPU per simulated second. ``exort export SESSION_DIR --csv FILE``
+writes the CSV for people who want one.
 
-The writer thread never touches the control loop: it only drains its ``RingReader``. Rows lost because
-the writer fell more than the ring's capacity behind are counted (``dropped``) and show as a gap in the
-``cycle`` column. An exception in the thread is stored in ``error``; the loop checks it every cycle
+Why a child process: a writer thread in the loop's process held the GIL while it copied and wrote rows,
+and the loop waking up meanwhile waited for it (the record alone raised the p99 period jitter at 1 kHz by
+about 60 %). The child shares nothing with the loop but the ring's memory. Rows lost because the writer
+fell more than the ring's capacity behind are counted (``dropped``) and show as a gap in the ``cycle``
+column. The writer's exception (or its death) is stored in ``error``; the loop checks it every cycle
 (``ControlLoop.watch``) and stops the run.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
-import threading
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from exort.telemetry.ring import FloatArray, Ring
+from exort.telemetry.child import ChildDrain
+from exort.telemetry.ring import FloatArray, Ring, SampleLayout
 
 #: the table's file name in a record directory, and its element type (little-endian float64)
 TABLE = "cycles.f64"
@@ -43,40 +47,87 @@ META = "meta.json"
 SUMMARY = "summary.json"
 
 
+class TableWriter:
+    """The record writer's consumer, in the child process: appends raw rows to ``path``.
+
+    Args:
+        path: the table file (created, truncated).
+        flush_s: flush to the OS at least this often [s] while rows arrive.
+    """
+
+    def __init__(self, path: str | Path, flush_s: float) -> None:
+        self.flush_s = flush_s
+        self.rows = 0
+        self._file = open(path, "wb", buffering=1 << 20)  # noqa: SIM115 (closed in finish())
+        self._last_flush = time.monotonic()
+
+    @classmethod
+    def factory(cls, path: str | Path, flush_s: float) -> functools.partial[TableWriter]:
+        """A picklable ``telemetry.child.Factory`` (the layout is not needed: rows are written as they are)."""
+        return functools.partial(_table_writer, str(path), flush_s)
+
+    def consume(self, rows: FloatArray, dropped: int) -> None:
+        self._file.write(np.ascontiguousarray(rows, dtype=DTYPE).data)
+        self.rows += len(rows)
+        now = time.monotonic()
+        if now - self._last_flush >= self.flush_s:
+            self._file.flush()
+            self._last_flush = now
+
+    def finish(self) -> dict[str, Any]:
+        """Flush and close (closed even when the flush fails: a full disk shows here)."""
+        try:
+            self._file.flush()
+        finally:
+            with contextlib.suppress(OSError):  # closes the descriptor even when its flush fails again
+                self._file.close()
+        return {"rows": self.rows}
+
+
+def _table_writer(path: str, flush_s: float, layout: SampleLayout) -> TableWriter:
+    return TableWriter(path, flush_s)
+
+
 class SessionRecord:
-    """Writes ``ring``'s rows to ``directory/cycles.f64`` from a background thread.
+    """Writes ``ring``'s rows to ``directory/cycles.f64`` from a child process (``telemetry.child``).
 
     Args:
         ring: the loop's telemetry ring (a reader named ``"record"`` is registered here, from the
             oldest row still held).
         directory: the record directory (created).
         flush_s: flush the file to the OS at least this often [s].
-        chunk_rows: rows drained and written per GIL hold (a memory copy of ``chunk_rows`` × width × 8 bytes:
-            ~6 µs for 64 rows of 112 columns, against ~160 µs for 8 rows formatted as CSV).
 
     Attributes:
-        error: the writer thread's exception, or None.
-        rows: rows written; dropped: rows lost by falling behind.
+        error: the writer's exception (a full disk is an ``OSError``), or its death; None while it is well.
+        rows: rows written; dropped: rows lost by falling behind (both known after ``close``).
     """
 
-    def __init__(self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0, chunk_rows: int = 64) -> None:
+    def __init__(self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0) -> None:
         self.ring = ring
         self.directory = Path(directory)
         self.table_path = self.directory / TABLE
         self.meta_path = self.directory / META
         self.summary_path = self.directory / SUMMARY
-        self.flush_s = flush_s
-        self.chunk_rows = chunk_rows
-        self.reader = ring.reader("record")
-        self.error: BaseException | None = None
         self.rows = 0
         self.dropped = 0
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._file: Any = None
+        self._writer = ChildDrain(ring, "record", TableWriter.factory(self.table_path, flush_s), rate_hz=20.0)
+
+    @property
+    def error(self) -> BaseException | None:
+        """The writer's exception or death (the loop checks it every cycle)."""
+        return self._writer.error
+
+    @property
+    def pid(self) -> int | None:
+        """The writer process's id (None before ``start``)."""
+        return self._writer.pid
 
     def start(self, meta: dict[str, Any]) -> None:
-        """Create the directory, write ``meta.json``, create the empty table and start the writer thread."""
+        """Create the directory, write ``meta.json``, start the writer process (it creates the empty table).
+
+        Raises:
+            OSError: the table cannot be created.
+        """
         self.directory.mkdir(parents=True, exist_ok=True)
         layout = self.ring.layout
         meta = {
@@ -86,57 +137,18 @@ class SessionRecord:
             "table": {"file": TABLE, "dtype": DTYPE.str, "row_width": layout.width},
         }
         _write_json(self.meta_path, meta)
-        self._file = open(self.table_path, "wb", buffering=1 << 20)  # noqa: SIM115 (closed in close())
-        self._thread = threading.Thread(target=self._run, name="exort-record", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        try:
-            last_flush = time.monotonic()
-            while not self._stop.is_set():
-                wrote = self._write_some()
-                now = time.monotonic()
-                if now - last_flush >= self.flush_s:
-                    self._file.flush()
-                    last_flush = now
-                if wrote < self.chunk_rows:
-                    self._stop.wait(0.02)
-                else:
-                    time.sleep(0)  # let the control loop take the GIL between chunks
-        except BaseException as exc:  # stored for the loop, which stops the run
-            self.error = exc
-
-    def _write_some(self) -> int:
-        rows, dropped = self.reader.drain(self.chunk_rows)
-        self.dropped += dropped
-        if len(rows):
-            self._file.write(np.ascontiguousarray(rows, dtype=DTYPE).data)
-            self.rows += len(rows)
-        return len(rows)
+        self._writer.start()
 
     def close(self) -> None:
-        """Stop the thread, write every remaining row, flush and close. Idempotent.
+        """Let the writer write every remaining row, flush and close. Idempotent.
 
         Never raises: a failure to write (a full disk shows at the final flush) is stored in ``error``, as
-        the thread's own is, and the file is closed anyway, so the caller still closes the rest of the
-        session's telemetry and writes its summary.
+        a failure while running is, so the caller still closes the rest of the session's telemetry and
+        writes its summary.
         """
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join()
-            self._thread = None
-        if self._file is not None and not self._file.closed:
-            try:
-                if self.error is None:
-                    while self._write_some():
-                        pass
-                self._file.flush()
-            except Exception as exc:
-                if self.error is None:
-                    self.error = exc
-            finally:
-                with contextlib.suppress(OSError):  # closes the descriptor even when its flush fails again
-                    self._file.close()
+        self._writer.close()
+        self.rows = int(self._writer.summary.get("rows", self.rows))
+        self.dropped = int(self._writer.summary.get("dropped", self.dropped))
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         """Write ``summary.json`` (atomically)."""

@@ -1,5 +1,5 @@
 """The session record: complete and bit-exact after a normal run, readable after a killed ``exort run``
-(a torn last row is dropped), a failing writer thread is reported, not silent, and ``exort export``
+(a torn last row is dropped), a failing or dead writer process is reported, not silent, and ``exort export``
 writes the same table as CSV."""
 
 from __future__ import annotations
@@ -98,53 +98,53 @@ def test_export_writes_the_table_as_csv(tmp_path: Path, capsys: pytest.CaptureFi
     assert main(["export", str(tmp_path / "nothing")]) == 2
 
 
-class BrokenFile:
-    closed = False
-
-    def write(self, data: object) -> int:
-        raise OSError(28, "No space left on device")
-
-    def flush(self) -> None: ...
-
-    def close(self) -> None:
-        self.closed = True
-
-
-def test_a_failing_writer_stores_its_exception(tmp_path: Path) -> None:
+def test_a_dead_writer_process_is_an_error(tmp_path: Path) -> None:
+    """The writer runs in a child process: its death (OOM killer, a crash) must reach the loop as ``error``."""
     ring = small_ring()
     rec = SessionRecord(ring, tmp_path / "rec")
     rec.start({})
-    rec._file.close()
-    rec._file = BrokenFile()
+    assert rec.error is None and rec.pid is not None and rec.pid != os.getpid()
     push(ring, 0, 10)
+    os.kill(rec.pid, signal.SIGKILL)
     deadline = time.monotonic() + 5.0
     while rec.error is None and time.monotonic() < deadline:
         time.sleep(0.01)
-    assert isinstance(rec.error, OSError) and "No space left" in str(rec.error)
-    rec.close()  # returns; does not retry the broken file
+    assert rec.error is not None and "died" in str(rec.error)
+    rec.close()  # returns
+
+
+def test_a_record_that_cannot_be_created_fails_at_start(tmp_path: Path) -> None:
+    (tmp_path / "rec").mkdir()
+    (tmp_path / "rec" / "cycles.f64").mkdir()  # the table's name is taken by a directory
+    rec = SessionRecord(small_ring(), tmp_path / "rec")
+    with pytest.raises(IsADirectoryError):
+        rec.start({})
+    rec.close()
 
 
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (every write: ENOSPC)")
-@pytest.mark.parametrize("thread_failed_first", [False, True])
-def test_a_full_disk_is_stored_not_raised_by_close(tmp_path: Path, thread_failed_first: bool) -> None:
-    """With a real buffered file the failure shows at flush time: in the thread (short flush period) or
+@pytest.mark.parametrize("writer_failed_first", [False, True])
+def test_a_full_disk_is_stored_not_raised_by_close(tmp_path: Path, writer_failed_first: bool) -> None:
+    """With a real buffered file the failure shows at flush time: in the writer (short flush period) or
     only in ``close``'s final flush. Either way ``close`` returns (``exort run`` still closes the rest of
     its telemetry and writes the summary), stores the error and closes the file."""
     directory = tmp_path / "rec"
     directory.mkdir()
     (directory / "cycles.f64").symlink_to("/dev/full")
     ring = small_ring()
-    rec = SessionRecord(ring, directory, flush_s=0.01 if thread_failed_first else 3600.0)
+    rec = SessionRecord(ring, directory, flush_s=0.01 if writer_failed_first else 3600.0)
     rec.start({})
     push(ring, 0, 10)
-    if thread_failed_first:
+    if writer_failed_first:
         deadline = time.monotonic() + 5.0
         while rec.error is None and time.monotonic() < deadline:
             time.sleep(0.01)
         assert rec.error is not None
     rec.close()
     assert isinstance(rec.error, OSError) and rec.error.errno == 28
-    assert rec._file.closed
+    assert rec.pid is not None
+    with pytest.raises(ProcessLookupError):  # the writer has exited (and was reaped)
+        os.kill(rec.pid, 0)
     rec.close()  # idempotent
 
 

@@ -1,13 +1,18 @@
-"""The telemetry ring: ordering, independent cursors, drop accounting, a concurrent consumer."""
+"""The telemetry ring: ordering, independent cursors, drop accounting, a concurrent consumer, a consumer in
+another process (shared memory) and the segment's removal."""
 
 from __future__ import annotations
 
+import gc
+import multiprocessing
 import threading
+from multiprocessing.connection import Connection
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from exort.telemetry.ring import Ring, SampleLayout, loop_layout, run_state_code
+from exort.telemetry.ring import SHM_DIR, Ring, RingHandle, RingReader, SampleLayout, loop_layout, run_state_code
 
 JOINTS = ["a", "b", "c"]
 
@@ -123,3 +128,33 @@ def test_difference_channels_are_computed_for_every_row_a_reader_returns() -> No
     np.testing.assert_array_equal(lay.view(ring.latest(2), "d"), lay.view(rows[-2:], "d"))
     with pytest.raises(ValueError, match="widths differ"):
         SampleLayout([("a", 3, "", True), ("s", 1, "", False)], JOINTS, differences=[("s", "a", "a")])
+
+
+def _drain_in_child(handle: RingHandle, cursor: int, out: Connection) -> None:
+    rows, dropped = RingReader(Ring.attach(handle), "child", cursor).drain()
+    out.send((rows, dropped))
+
+
+def test_another_process_reads_the_rows_through_shared_memory() -> None:
+    ring = Ring(scalar_layout(), capacity=8)
+    push_seq(ring, 0, 11)  # 3 rows overwritten
+    ctx = multiprocessing.get_context("spawn")
+    parent, child = ctx.Pipe()
+    proc = ctx.Process(target=_drain_in_child, args=(ring.handle, 0, child))
+    proc.start()
+    rows, dropped = parent.recv()
+    proc.join(30)
+    assert rows[:, 0].tolist() == list(range(3, 11)) and dropped == 3
+    assert np.array_equal(rows, ring.latest(8))
+
+
+def test_the_shared_segment_is_removed_with_its_ring() -> None:
+    ring = Ring(scalar_layout(), capacity=8)
+    path = Path(SHM_DIR) / ring.handle.name
+    assert path.exists()
+    attached = Ring.attach(ring.handle)
+    del attached  # an attached ring never unlinks
+    assert path.exists()
+    del ring
+    gc.collect()
+    assert not path.exists()

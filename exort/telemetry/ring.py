@@ -20,11 +20,20 @@ A consumer that falls behind by more than ``capacity`` rows loses the oldest row
 number is returned by ``drain`` and accumulated in ``reader.dropped``. Readers never slow the producer
 and never see each other.
 
-Concurrency (Python threads, GIL): ``push`` announces the row in ``ring.started``, writes the slot, and
-then publishes it in ``ring.written`` (single int stores). ``drain`` reads ``written``, copies the rows,
-and then reads ``started``; any row the producer may have overwritten during the copy (a seqlock check)
-is discarded and counted as dropped. So a consumer never returns a half-written row. Only one thread may
-push; each reader must be drained from one thread at a time.
+Shared memory: the table and its two sequence counters live in one POSIX shared-memory segment
+(``/dev/shm``), so a consumer may run in another process: ``Ring.attach(ring.handle)`` maps the same
+segment there (``exort.telemetry.child`` runs the record writer that way, outside the loop's process and
+its GIL). The creating ring prefaults every page at start-up (no page fault in ``push``), registers the
+segment with ``multiprocessing``'s resource tracker (a killed process does not leak it) and unlinks it
+when it is garbage collected or the process exits; an attached ring never unlinks.
+
+Concurrency (a seqlock, across threads and processes): ``push`` announces the row in ``started``, writes
+the slot, and then publishes it in ``written`` (single 8-byte stores into the shared segment, in that
+order). ``drain`` reads ``written``, copies the rows, and then reads ``started``; any row the producer may
+have overwritten during the copy is discarded and counted as dropped. So a consumer never returns a
+half-written row. This relies on the CPU making the producer's stores visible in program order, as
+x86-64 does (TSO); a weakly ordered CPU (aarch64) would need a store-release fence that Python does not
+offer. Only one thread of one process may push; each reader must be drained from one thread at a time.
 
 Every value is float64. Integers (cycle counter, state codes, indices) are exact up to 2**53.
 
@@ -35,9 +44,15 @@ Rerun writer, the flight recorder).
 
 from __future__ import annotations
 
+import contextlib
+import mmap
+import os
+import secrets
 import threading
+import weakref
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from multiprocessing import resource_tracker
 
 import numpy as np
 from numpy.typing import NDArray
@@ -226,28 +241,91 @@ def loop_layout(joint_names: Sequence[str], diagnostics: dict[str, int] | None =
     return SampleLayout(chans, joint_names, differences=(("e", "q", "q_d"), ("de", "dq", "dq_d")))
 
 
+#: where POSIX shared memory lives (Linux); ``Ring`` segments are files there
+SHM_DIR = "/dev/shm"
+_HEADER = 64  # bytes before the table: the counters ``started`` and ``written`` (int64), one cache line
+
+
+@dataclass(frozen=True, slots=True)
+class RingHandle:
+    """What another process needs to map a ring (picklable): ``Ring.attach(handle)``.
+
+    Attributes:
+        name: the shared-memory segment's name (a file in ``SHM_DIR``).
+        layout: the row layout.
+        capacity: rows [rows].
+    """
+
+    name: str
+    layout: SampleLayout
+    capacity: int
+
+
+def _map(name: str, size: int, *, create: bool) -> mmap.mmap:
+    """Map the shared-memory segment ``name`` of ``size`` bytes (created, zeroed, when ``create``)."""
+    flags = os.O_RDWR | (os.O_CREAT | os.O_EXCL if create else 0)
+    fd = os.open(os.path.join(SHM_DIR, name), flags, 0o600)
+    try:
+        if create:
+            os.ftruncate(fd, size)
+        return mmap.mmap(fd, size)
+    finally:
+        os.close(fd)  # the mapping keeps the segment
+
+
+def _unlink(name: str) -> None:
+    """Remove the segment's name (mappings stay valid until unmapped) and tell the resource tracker."""
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(os.path.join(SHM_DIR, name))
+    resource_tracker.unregister("/" + name, "shared_memory")
+
+
 class Ring:
-    """A preallocated ring of ``capacity`` sample rows (see the module docstring).
+    """A preallocated ring of ``capacity`` sample rows in shared memory (see the module docstring).
 
     Args:
         layout: the row layout.
         capacity: number of rows kept [rows]; at 1 kHz, 8192 rows are about 8 s.
 
     Attributes:
-        written: rows pushed since creation (the next row's sequence number). Monotonic.
-        started: pushes begun (``written`` + 1 while a push is copying, else ``written``).
+        handle: for ``Ring.attach`` in another process.
+        buffer: the (capacity, width) table (a view of the shared segment).
     """
 
-    def __init__(self, layout: SampleLayout, capacity: int) -> None:
+    def __init__(self, layout: SampleLayout, capacity: int, *, _attach: str | None = None) -> None:
         if capacity < 1:
             raise ValueError(f"ring capacity must be >= 1, not {capacity}")
         self.layout = layout
         self.capacity = int(capacity)
-        self.buffer = np.zeros((self.capacity, layout.width))
-        self.written = 0
-        self.started = 0
+        name = _attach or f"exort-ring-{os.getpid()}-{secrets.token_hex(6)}"
+        size = _HEADER + self.capacity * layout.width * 8
+        self._map = _map(name, size, create=_attach is None)
+        if _attach is None:
+            resource_tracker.register("/" + name, "shared_memory")  # unlinked even if this process is killed
+            weakref.finalize(self, _unlink, name)
+        self.handle = RingHandle(name, layout, self.capacity)
+        self._seq = memoryview(self._map)[:16].cast("q")  # [0] started, [1] written
+        self.buffer = np.frombuffer(self._map, dtype=np.float64, count=self.capacity * layout.width,
+                                    offset=_HEADER).reshape(self.capacity, layout.width)
+        if _attach is None:
+            self.buffer.fill(0.0)  # prefault: every page is allocated now, not by push
         self._readers: dict[str, RingReader] = {}
         self._lock = threading.Lock()  # guards the reader table only; push never takes it
+
+    @classmethod
+    def attach(cls, handle: RingHandle) -> Ring:
+        """The ring of ``handle``, created by another process (which owns and unlinks it)."""
+        return cls(handle.layout, handle.capacity, _attach=handle.name)
+
+    @property
+    def written(self) -> int:
+        """Rows pushed since creation (the next row's sequence number). Monotonic."""
+        return int(self._seq[1])
+
+    @property
+    def started(self) -> int:
+        """Pushes begun (``written`` + 1 while a push is copying, else ``written``)."""
+        return int(self._seq[0])
 
     def push(self, row: FloatArray) -> None:
         """Copy one row (shape (width,)) into the next slot, overwriting the oldest when full.
@@ -255,10 +333,11 @@ class Ring:
         Real-time safe: no allocation, no lock, never blocks. The caller guarantees the shape (the loop's
         staging row comes from ``layout.row()``).
         """
-        w = self.written
-        self.started = w + 1  # announce: the slot of row w - capacity is being overwritten
+        seq = self._seq
+        w = seq[1]
+        seq[0] = w + 1  # announce: the slot of row w - capacity is being overwritten
         self.buffer[w % self.capacity] = row
-        self.written = w + 1
+        seq[1] = w + 1  # publish
 
     def reader(self, name: str, *, start: str = "oldest") -> RingReader:
         """Register a consumer called ``name``.

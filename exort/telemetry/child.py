@@ -1,0 +1,208 @@
+"""A ring consumer in a child process: it drains its reader out of the loop's process, and so off its GIL.
+
+A consumer thread in the loop's process holds the GIL while it copies and writes rows; when the loop wakes
+up during that work it waits for the GIL (measured: the session-record writer thread alone raised the
+loop's p99 period jitter by about 60 %). So the consumer runs in a child process (``multiprocessing``
+"spawn") that maps the loop's shared-memory ring (``Ring.attach``) and drains its own reader there::
+
+    worker = ChildDrain(ring, "record", TableWriter.factory(path, flush_s=1.0), rate_hz=20.0)
+    worker.start()          # start-up: spawns the child, waits until its consumer is open (re-raises its error)
+    loop.watch(worker)      # worker.error: the child's exception, or its death
+    ... loop.run() ...
+    worker.close()          # the child drains the rest, finishes, reports; never raises
+    worker.summary          # the consumer's figures, with the reader's rows and dropped
+
+The reader's start is fixed in the parent when the ``ChildDrain`` is built (``Ring.reader``: from the
+oldest row held), so the child loses no row pushed before it started; rows it falls more than the ring's
+capacity behind on are counted as dropped. The loop's process keeps one thread per child, blocked in
+``Connection.recv`` (it holds no GIL while blocked); it stores what the child reports: its exception (sent
+at once, pickled; the loop then faults) or its death (EOF on the pipe). If the loop's process dies, the
+child sees the pipe close, drains what the ring still holds, finishes (a complete, flushed file) and exits.
+The child ignores SIGINT and SIGTERM: a signal to the process group is the parent's to turn into a
+controlled stop, after which it closes the child.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import multiprocessing.connection
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, Protocol
+
+from exort.telemetry.ring import FloatArray, Ring, RingHandle, RingReader, SampleLayout
+from hal.errors import ExortError
+
+START_TIMEOUT_S = 60.0  # spawning and importing numpy takes about 0.3 s, much more on a loaded machine
+CLOSE_TIMEOUT_S = 60.0
+
+
+class ChildConsumer(Protocol):
+    """What a child drains into: ``consume`` each block (oldest first), then ``finish`` once, also after a
+    failure (it must release its resources then); ``finish`` returns the consumer's figures (JSON-ready)."""
+
+    def consume(self, rows: FloatArray, dropped: int) -> None: ...
+
+    def finish(self) -> dict[str, Any]: ...
+
+
+#: builds the consumer in the child from the ring's layout (picklable: a module-level class or function,
+#: or a ``functools.partial`` of one); an exception here fails ``ChildDrain.start``
+Factory = Callable[[SampleLayout], ChildConsumer]
+
+
+def _picklable(exc: BaseException) -> BaseException:
+    """``exc`` if it survives pickling (``OSError`` keeps its errno), else an ``ExortError`` with its text."""
+    import pickle
+
+    try:
+        pickle.loads(pickle.dumps(exc))
+    except Exception:
+        return ExortError(f"{type(exc).__name__}: {exc}")
+    return exc
+
+
+def _child_main(conn: multiprocessing.connection.Connection, handle: RingHandle, name: str, cursor: int,
+                factory: Factory, period_s: float, nice: int) -> None:
+    """The child: open the consumer, then drain every ``period_s`` until "close" or the parent's death."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if nice:
+        os.nice(nice)
+    reader = RingReader(Ring.attach(handle), name, cursor)
+    try:
+        consumer = factory(handle.layout)
+    except BaseException as exc:
+        conn.send(("error", _picklable(exc)))
+        return
+    conn.send(("ready",))
+    error: BaseException | None = None
+    orphan = False
+    cpu = time.process_time()
+    try:
+        while True:
+            try:
+                closing = conn.poll(period_s) and conn.recv()[0] == "close"
+            except EOFError:  # the parent died: keep what the ring still holds
+                closing = orphan = True
+            rows, dropped = reader.drain()
+            if rows.shape[0] or dropped:
+                consumer.consume(rows, dropped)
+            if closing:
+                break
+    except BaseException as exc:  # reported at once: the loop treats it as a fault
+        error = exc
+        with contextlib.suppress(OSError):
+            conn.send(("error", _picklable(exc)))
+    figures: dict[str, Any] = {}
+    try:
+        figures = consumer.finish()
+    except BaseException as exc:
+        if error is None:
+            with contextlib.suppress(OSError):
+                conn.send(("error", _picklable(exc)))
+    if not orphan:
+        with contextlib.suppress(OSError):
+            conn.send(("closed", {**figures, "rows_read": reader.cursor - cursor - reader.dropped,
+                                  "dropped": reader.dropped, "child_cpu_s": round(time.process_time() - cpu, 6)}))
+
+
+class ChildDrain:
+    """Drains a reader of ``ring`` into ``factory``'s consumer in a child process (module docstring).
+
+    Args:
+        ring: the loop's ring (a reader called ``name`` is registered here, from the oldest row held).
+        name: the reader's name (also the process's).
+        factory: builds the consumer in the child.
+        rate_hz: the child's drain rate [Hz].
+        nice: niceness added in the child (0: none).
+
+    Attributes:
+        error: the child's exception, or an ``ExortError`` when it died; None while it is well.
+        summary: after ``close``: the consumer's figures plus ``rows_read``, ``dropped`` and ``child_cpu_s``.
+    """
+
+    def __init__(self, ring: Ring, name: str, factory: Factory, *, rate_hz: float = 20.0, nice: int = 0) -> None:
+        if not rate_hz > 0:
+            raise ValueError(f"drain rate must be > 0 Hz, not {rate_hz}")
+        self.name = name
+        self.error: BaseException | None = None
+        self.summary: dict[str, Any] = {}
+        cursor = ring.reader(name).cursor
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, self._child_conn = ctx.Pipe(duplex=True)
+        self._process = ctx.Process(
+            target=_child_main, name=f"exort-{name}", daemon=True,
+            args=(self._child_conn, ring.handle, name, cursor, factory, 1.0 / rate_hz, nice),
+        )
+        self._closed = threading.Event()  # the child's "closed" arrived, or its pipe ended
+        self._watcher = threading.Thread(target=self._watch, name=f"{name}-watcher", daemon=True)
+        self._started = False
+        self._lock = threading.Lock()
+
+    def start(self) -> None:
+        """Spawn the child and wait until its consumer is open.
+
+        Raises:
+            Exception: the consumer's own exception when it could not be built (a file that cannot be opened).
+            ExortError: the child did not start in time or died.
+        """
+        self._process.start()
+        self._started = True
+        self._child_conn.close()
+        if not self._conn.poll(START_TIMEOUT_S):
+            self._process.kill()
+            raise ExortError(f"the {self.name} process did not start within {START_TIMEOUT_S:g} s")
+        try:
+            msg = self._conn.recv()
+        except EOFError:
+            self._process.join(5.0)
+            msg = ("error", ExortError(f"the {self.name} process exited (code {self._process.exitcode})"))
+        if msg[0] != "ready":
+            self._process.join(5.0)
+            self._closed.set()
+            raise msg[1]
+        self._watcher.start()
+
+    def _watch(self) -> None:
+        """The parent's thread: blocked in ``recv`` (no GIL) until the child reports or its pipe ends."""
+        try:
+            while True:
+                msg = self._conn.recv()
+                if msg[0] == "error":
+                    if self.error is None:
+                        self.error = msg[1]
+                elif msg[0] == "closed":
+                    self.summary.update(msg[1])
+                    return
+        except (EOFError, OSError):
+            if self.error is None:
+                self.error = ExortError(f"the {self.name} process died (exit code {self._process.exitcode})")
+        finally:
+            self._closed.set()
+
+    @property
+    def pid(self) -> int | None:
+        """The child's process id (None before ``start``)."""
+        return self._process.pid
+
+    def close(self) -> None:
+        """Let the child drain the rest and finish, wait for its report, reap it. Idempotent; never raises:
+        a failure is in ``error``."""
+        with self._lock:
+            if not self._started:
+                return
+            self._started = False
+        with contextlib.suppress(OSError):
+            self._conn.send(("close",))
+        if not self._closed.wait(CLOSE_TIMEOUT_S) and self.error is None:
+            self.error = ExortError(f"the {self.name} process did not finish within {CLOSE_TIMEOUT_S:g} s")
+        self._process.join(5.0)
+        if self._process.is_alive():
+            self._process.kill()
+            self._process.join()
+        self._conn.close()
