@@ -19,9 +19,10 @@ load cancel), and split into the telemetry phase's median and the change of the 
 
 Per mode it prints the cycle compute time (from the loop's own per-cycle ``time.*`` channels) median and
 p99 [µs], every phase's median, the period jitter p99 from the scheduler (median over runs; target: ``on``
-at most 10 % above ``off``) and the overruns; for ``on`` also the Rerun writer's rows written and dropped
-(target: 0 dropped), its forwarding thread's CPU share in the loop's process, its writer process's CPU
-share and its capacity in rows per CPU second (1000 needed at 1 kHz).
+at most 10 % above ``off``) and the overruns; with the record, its rows dropped; for ``on`` also the Rerun
+writer's rows written and dropped (target: 0 dropped), its writer process's CPU share (after start-up) and
+its capacity in rows per CPU second (1000 needed at 1 kHz). Every consumer runs in its own child process
+(``exort.telemetry.child``); in the loop's process only their 10 Hz feeds of the safety events remain.
 
 Run: ``.venv/bin/python bench/bench_telemetry.py [--seconds 5] [--rounds 6] [--modes off,record,on]`` (about
 rounds × modes × (seconds + 2) s of wall time). This VM deschedules processes for 50-350 ms several times a
@@ -114,6 +115,8 @@ def one_run(seconds: float, mode: str, folder: Path) -> dict[str, Any]:
         "overruns": stats["overruns"],
         "cycles": stats["cycles"],
     }
+    if record is not None:
+        out["record_dropped"] = record.dropped
     if tel is not None:
         out["writer"] = tel.summary()["rerun"]
         out["wall_s"] = seconds
@@ -153,18 +156,16 @@ def main() -> None:
         print("  phase medians [µs]: " + ", ".join(f"{p} {v:.1f}" for p, v in zip(PHASES, per_phase, strict=True)))
         print(row("period jitter p99 (median of runs)", statistics.median(x["jitter_p99_us"] for x in rs), "µs"))
         print(row("overruns (total)", float(sum(x["overruns"] for x in rs)), ""))
+        if mode in ("record", "on"):
+            print(row("session record rows dropped", float(sum(x["record_dropped"] for x in rs)), "", "target 0"))
         if mode == "on":
             rows = sum(x["writer"]["rows"] for x in rs)
             dropped = sum(x["writer"]["dropped"] for x in rs)
-            busy = sum(x["writer"]["busy_s"] for x in rs)
-            cpu = sum(x["writer"]["cpu_s"] for x in rs)
             wall = sum(x["wall_s"] for x in rs)
             print(row("Rerun writer rows written", float(rows), ""))
             print(row("Rerun writer rows dropped", float(dropped), "", "target 0"))
-            child = sum(float(x["writer"]["child_cpu_s"]) - float(x["writer"]["child_startup_cpu_s"]) for x in rs)
-            startup = statistics.median(float(x["writer"]["child_startup_cpu_s"]) for x in rs)
-            print(row("forwarder thread CPU share of one core", 100 * cpu / wall, "%", "(in the loop's process)"))
-            print(row("forwarder wall share (incl. GIL waits)", 100 * busy / wall, "%"))
+            child = sum(float(x["writer"]["cpu_s"]) for x in rs)
+            startup = statistics.median(float(x["writer"]["startup_cpu_s"]) for x in rs)
             print(row("writer process CPU share of one core", 100 * child / wall, "%", "(after start-up)"))
             print(row("writer process start-up CPU", startup, "s", "(imports, sinks; once per run)"))
             print(row("writer process capacity", rows / child if child else float("nan"), "rows/s",

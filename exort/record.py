@@ -81,7 +81,7 @@ class TableWriter:
         finally:
             with contextlib.suppress(OSError):  # closes the descriptor even when its flush fails again
                 self._file.close()
-        return {"rows": self.rows}
+        return {"rows_written": self.rows}
 
 
 def _table_writer(path: str, flush_s: float, layout: SampleLayout) -> TableWriter:
@@ -147,7 +147,7 @@ class SessionRecord:
         writes its summary.
         """
         self._writer.close()
-        self.rows = int(self._writer.summary.get("rows", self.rows))
+        self.rows = int(self._writer.summary.get("rows_written", self.rows))
         self.dropped = int(self._writer.summary.get("dropped", self.dropped))
 
     def write_summary(self, summary: dict[str, Any]) -> None:

@@ -1,4 +1,5 @@
-"""The flight recorder dumps the seconds before an injected fault, as .rrd and table, into the session folder."""
+"""The flight recorder dumps the seconds before an injected fault, as .rrd and table, into the session folder
+(the consumer fed by hand, block by block; and in its child process)."""
 
 from __future__ import annotations
 
@@ -8,18 +9,22 @@ import numpy as np
 from telemetry_samples import DT, layout, push_rows, rows
 from test_telemetry_rrd import FakeEventLog, FakeRecord, row_counts
 
-from exort.telemetry.flight_recorder import FlightRecorder
+from exort.telemetry.events import EventFeed
+from exort.telemetry.flight_recorder import FlightRecorder, FlightRecorderProcess
 from exort.telemetry.ring import Ring, SampleLayout, run_state_code
 
 RATE = 1.0 / DT
 
 
 def run(tmp_path: Path, *, fault_cycle: int | None, total: int, state: str = "FAULT") -> FlightRecorder:
-    """Push ``total`` cycles (``state`` from ``fault_cycle`` on) through a recorder drained every 200 rows."""
+    """Push ``total`` cycles (``state`` from ``fault_cycle`` on) through a recorder fed every 200 rows, as its
+    process does: the new events first, then the rows drained."""
     lay = layout()
     ring = Ring(lay, 1024)
+    reader = ring.reader("flight")
     log = FakeEventLog()
-    rec = FlightRecorder(ring.reader("flight"), lay, tmp_path, rate_hz=RATE, seconds=2.0, post_s=0.5, events=log)
+    feed = EventFeed(log)
+    rec = FlightRecorder(lay, tmp_path, rate_hz=RATE, seconds=2.0, post_s=0.5, margin_rows=ring.capacity)
     for start in range(0, total, 200):
         block = rows(lay, start, 200)
         if fault_cycle is not None and start + 200 > fault_cycle:
@@ -27,9 +32,9 @@ def run(tmp_path: Path, *, fault_cycle: int | None, total: int, state: str = "FA
             if start <= fault_cycle:
                 log.records.append(FakeRecord("fault", fault_cycle, "torque_limit"))
         push_rows(ring, block)
-        rec.thread.drain_once()  # what the recorder's thread does at 10 Hz
-    rec.close()
-    assert rec.error is None
+        rec.message((feed.take(), None))
+        rec.consume(*reader.drain())
+    assert rec.finish() == {"dumps": [d.as_dict() for d in rec.dumps]}
     return rec
 
 
@@ -71,15 +76,20 @@ def test_estop_dumps_and_a_fault_free_run_does_not(tmp_path: Path) -> None:
     assert estop.dumps[0].rows == 1200  # the pending dump is written at the end with what there is
 
 
-def test_manual_trigger(tmp_path: Path) -> None:
+def test_manual_trigger_in_the_recorder_process(tmp_path: Path) -> None:
+    """``trigger`` in the loop's process reaches the recorder's child, which dumps at ``close``."""
     lay = layout()
     ring = Ring(lay, 1024)
-    rec = FlightRecorder(ring.reader("flight"), lay, tmp_path, rate_hz=RATE, seconds=1.0, post_s=0.0)
+    rec = FlightRecorderProcess(ring, tmp_path, rate_hz=RATE, seconds=1.0, post_s=0.0)
+    rec.start()
     push_rows(ring, rows(lay, 0, 500))
     rec.trigger("loop exception: ZeroDivisionError")
     rec.close()
-    assert len(rec.dumps) == 1
-    assert rec.dumps[0].rows == 500 and rec.dumps[0].rrd.name.startswith("flight_1_loop_exception")
+    assert rec.error is None
+    dumps = rec.summary()["dumps"]
+    assert isinstance(dumps, list) and len(dumps) == 1
+    assert dumps[0]["rows"] == 500 and dumps[0]["rrd"].startswith("flight_1_loop_exception")
+    assert (tmp_path / dumps[0]["rrd"]).is_file() and (tmp_path / dumps[0]["table"]).is_file()
 
 
 def test_a_dump_that_cannot_be_written_is_reported_in_the_summary(tmp_path: Path) -> None:
@@ -91,10 +101,11 @@ def test_a_dump_that_cannot_be_written_is_reported_in_the_summary(tmp_path: Path
     blocked.write_text("")
     lay = layout()
     ring = Ring(lay, 1024)
-    rec = FlightRecorder(ring.reader("flight"), lay, blocked, rate_hz=RATE, seconds=1.0, post_s=0.5)
+    rec = FlightRecorderProcess(ring, blocked, rate_hz=RATE, seconds=1.0, post_s=0.5)
+    rec.start()
     push_rows(ring, rows_with_fault(lay, 0, 1200, 1000))  # ends 0.2 s after the fault: the dump is pending
     rec.close()
-    assert rec.dumps == [] and rec.error is not None
     summary = rec.summary()
+    assert summary["dumps"] == [] and rec.error is not None
     assert summary["error"] == str(rec.error)
     assert f"flight recorder failed: {rec.error}" in format_telemetry({"sinks": [], "flight_recorder": summary})

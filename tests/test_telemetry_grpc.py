@@ -96,7 +96,7 @@ def test_connect_delivers_every_row_to_a_grpc_server(server: tuple[int, Path]) -
     lay = layout()
     ring = Ring(lay, 4096)
     url = f"rerun+http://127.0.0.1:{port}/proxy"
-    writer = RerunWriter(ring.reader("rerun"), LiveSpec(lay, [SinkSpec("connect", url)], "grpc-test"), rate_hz=20)
+    writer = RerunWriter(ring, LiveSpec(lay, [SinkSpec("connect", url)], "grpc-test"), rate_hz=20)
     writer.start()
     cycles = 1234
     for start in range(0, cycles, 400):

@@ -11,25 +11,24 @@ import numpy as np
 from telemetry_samples import layout, push_rows, rows
 from test_telemetry_rrd import row_counts, scalar_column
 
-from exort.telemetry.live_writer import LiveSpec, RerunWriter
+from exort.telemetry.live_writer import LiveConsumer, LiveSpec, RerunWriter
 from exort.telemetry.ring import Ring
 from exort.telemetry.sinks import SinkSpec
 
 
 def test_overflow_drops_oldest_and_counts(tmp_path: Path) -> None:
+    """The consumer fed by hand, in time and then too late: the gap is logged and no period spans it."""
     lay = layout()
     ring = Ring(lay, 100)
+    reader = ring.reader("rerun")
     path = tmp_path / "overflow.rrd"
-    writer = RerunWriter(ring.reader("rerun"), LiveSpec(lay, [SinkSpec("save", str(path))], "overflow"))
-    writer.open()  # the child only: the drain thread is not started, we drain by hand, in time then too late
+    consumer = LiveConsumer(LiveSpec(lay, [SinkSpec("save", str(path))], "overflow"))
     push_rows(ring, rows(lay, 0, 50))
-    writer.thread.drain_once()
-    t0 = time.perf_counter()
+    consumer.consume(*reader.drain())
     push_rows(ring, rows(lay, 50, 250))  # 250 rows into a ring of 100 while the writer is "stuck"
-    push_s = time.perf_counter() - t0
-    writer.close()  # drains what is left: the newest 100 rows
-    summary = writer.summary()
-    assert summary["dropped"] == 150 and summary["rows"] == 150
+    consumer.consume(*reader.drain())  # the newest 100 rows
+    consumer.finish()
+    assert reader.dropped == 150
     counts = row_counts(path)
     assert counts["/joints/elbow_flexion/position"] == 150
     t, _ = scalar_column(path, "/joints/elbow_flexion/position")
@@ -39,7 +38,27 @@ def test_overflow_drops_oldest_and_counts(tmp_path: Path) -> None:
     _, timing = scalar_column(path, "/timing/cycle")
     assert np.isnan(timing[50, 0])  # no "period" across the gap
     np.testing.assert_allclose(np.delete(timing[1:, 0], 49), 1000.0, rtol=1e-6)
-    assert push_s < 0.1  # the producer never waited for the reader (250 pushes, no sleeping)
+
+
+def test_a_stuck_writer_process_never_holds_up_the_producer(tmp_path: Path) -> None:
+    """The writer process stopped (SIGSTOP) while 250 rows go into a ring of 100: the producer goes on, the
+    oldest 150 rows are lost and counted in the summary, the newest 100 reach the file."""
+    lay = layout()
+    ring = Ring(lay, 100)
+    path = tmp_path / "stuck.rrd"
+    writer = RerunWriter(ring, LiveSpec(lay, [SinkSpec("save", str(path))], "stuck"))
+    writer.start()
+    assert writer.pid is not None
+    os.kill(writer.pid, signal.SIGSTOP)
+    try:
+        push_rows(ring, rows(lay, 0, 250))
+    finally:
+        os.kill(writer.pid, signal.SIGCONT)
+    writer.close()
+    summary = writer.summary()
+    assert writer.error is None and summary["dropped"] == 150 and summary["rows"] == 100
+    t, _ = scalar_column(path, "/joints/elbow_flexion/position")
+    np.testing.assert_allclose(t, np.arange(150, 250) * 1e-3, atol=1e-9)
 
 
 def test_ctrl_c_does_not_kill_the_writer_process(tmp_path: Path) -> None:
@@ -48,13 +67,12 @@ def test_ctrl_c_does_not_kill_the_writer_process(tmp_path: Path) -> None:
     lay = layout()
     ring = Ring(lay, 1024)
     path = tmp_path / "sigint.rrd"
-    writer = RerunWriter(ring.reader("rerun"), LiveSpec(lay, [SinkSpec("save", str(path))], "sigint"))
-    writer.open()
+    writer = RerunWriter(ring, LiveSpec(lay, [SinkSpec("save", str(path))], "sigint"))
+    writer.start()
     assert writer.pid is not None
     os.kill(writer.pid, signal.SIGINT)
     time.sleep(0.2)
     push_rows(ring, rows(lay, 0, 300))
-    writer.thread.drain_once()
     writer.close()
     assert writer.error is None
     assert row_counts(path)["/joints/elbow_flexion/position"] == 300

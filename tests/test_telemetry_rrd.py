@@ -14,7 +14,7 @@ from telemetry_samples import JOINTS, layout, push_rows, rows
 
 from exort.paths import DEFAULT_ROBOT
 from exort.telemetry.entities import LOG_EVENTS, LOG_STATE, ROBOT_DESIRED, ROBOT_MEASURED, plan_groups
-from exort.telemetry.live_writer import LiveSpec, RerunWriter
+from exort.telemetry.live_writer import LiveConsumer, LiveSpec, RerunWriter
 from exort.telemetry.rerun_writer import numeric_fields
 from exort.telemetry.ring import Ring
 from exort.telemetry.sinks import SinkSpec
@@ -66,13 +66,12 @@ class FakeEventLog:
 
 
 def write_session(path: Path, cycles: int, *, fault_at: int | None = None) -> RerunWriter:
-    """Push ``cycles`` synthetic rows through a live writer thread (20 Hz) into ``path``."""
+    """Push ``cycles`` synthetic rows through a live writer process (20 Hz) into ``path``."""
     lay = layout()
     ring = Ring(lay, 4096)
-    reader = ring.reader("rerun")
     events = FakeEventLog()
     spec = LiveSpec(lay, [SinkSpec("save", str(path))], "test", urdf=str(URDF))
-    writer = RerunWriter(reader, spec, events=events, rate_hz=20)
+    writer = RerunWriter(ring, spec, events=events, rate_hz=20)
     writer.start()
     step = 500
     for start in range(0, cycles, step):
@@ -145,15 +144,17 @@ def test_can_counters_once_per_block(tmp_path: Path) -> None:
     path = tmp_path / "can.rrd"
     stats = CycleStats()
     spec = LiveSpec(lay, [SinkSpec("save", str(path))], "can", bus_fields=numeric_fields(stats))
-    writer = RerunWriter(ring.reader("rerun"), spec, bus_stats=stats)
-    writer.open()  # the child only: the test drains by hand, one block per counter update
+    writer = RerunWriter(ring, spec, bus_stats=stats)  # not started: its feed and the consumer, by hand
+    consumer = LiveConsumer(spec)
+    reader = ring.reader("by-hand")
     for k in range(3):
         stats.cycles += 100
         stats.missed_tpdos = k
         push_rows(ring, rows(lay, 100 * k, 100))
-        writer.thread.drain_once()
-    writer.close()
-    assert writer.error is None
+        consumer.message(writer._feed())  # what the writer's feed sends at 10 Hz, before the child drains
+        consumer.consume(*reader.drain())
+        consumer.consume(*reader.drain())  # nothing new: no counters either
+    consumer.finish()
     t, v = scalar_column(path, "/can/stats")
     np.testing.assert_allclose(t, [0.099, 0.199, 0.299], atol=1e-9)  # each block's last row
     names = [f.name for f in dataclasses.fields(CycleStats)]  # every counter is numeric

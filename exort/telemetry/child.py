@@ -12,6 +12,12 @@ loop's p99 period jitter by about 60 %). So the consumer runs in a child process
     worker.close()          # the child drains the rest, finishes, reports; never raises
     worker.summary          # the consumer's figures, with the reader's rows and dropped
 
+A consumer that needs what only the loop's process has (the safety event log, the CAN driver's counters, a
+dump request) is given a ``feed``: a callable that the parent calls every 1/``feed_hz`` s in its own thread
+(and once more at ``close``) and whose result, unless None, is sent to the child, where the consumer's
+``message`` receives it before the rows drained next (so the rows of the cycles it names have arrived).
+A feed must be quick: it is the only per-tick work of the consumer left in the loop's process.
+
 The reader's start is fixed in the parent when the ``ChildDrain`` is built (``Ring.reader``: from the
 oldest row held), so the child loses no row pushed before it started; rows it falls more than the ring's
 capacity behind on are counted as dropped. The loop's process keeps one thread per child, blocked in
@@ -43,7 +49,8 @@ CLOSE_TIMEOUT_S = 60.0
 
 class ChildConsumer(Protocol):
     """What a child drains into: ``consume`` each block (oldest first), then ``finish`` once, also after a
-    failure (it must release its resources then); ``finish`` returns the consumer's figures (JSON-ready)."""
+    failure (it must release its resources then); ``finish`` returns the consumer's figures (JSON-ready).
+    A consumer with a ``feed`` also has ``message(payload)``."""
 
     def consume(self, rows: FloatArray, dropped: int) -> None: ...
 
@@ -79,21 +86,26 @@ def _child_main(conn: multiprocessing.connection.Connection, handle: RingHandle,
     except BaseException as exc:
         conn.send(("error", _picklable(exc)))
         return
+    startup_cpu = time.process_time()
     conn.send(("ready",))
     error: BaseException | None = None
-    orphan = False
-    cpu = time.process_time()
+    closing = orphan = False
     try:
-        while True:
+        while not closing:
             try:
-                closing = conn.poll(period_s) and conn.recv()[0] == "close"
+                pending = conn.poll(period_s)
+                while pending and not closing:
+                    msg = conn.recv()
+                    if msg[0] == "close":
+                        closing = True
+                    else:
+                        consumer.message(msg[1])  # type: ignore[attr-defined]
+                        pending = conn.poll(0)
             except EOFError:  # the parent died: keep what the ring still holds
                 closing = orphan = True
             rows, dropped = reader.drain()
             if rows.shape[0] or dropped:
                 consumer.consume(rows, dropped)
-            if closing:
-                break
     except BaseException as exc:  # reported at once: the loop treats it as a fault
         error = exc
         with contextlib.suppress(OSError):
@@ -107,8 +119,10 @@ def _child_main(conn: multiprocessing.connection.Connection, handle: RingHandle,
                 conn.send(("error", _picklable(exc)))
     if not orphan:
         with contextlib.suppress(OSError):
-            conn.send(("closed", {**figures, "rows_read": reader.cursor - cursor - reader.dropped,
-                                  "dropped": reader.dropped, "child_cpu_s": round(time.process_time() - cpu, 6)}))
+            conn.send(("closed", {
+                **figures, "rows": reader.cursor - cursor - reader.dropped, "dropped": reader.dropped,
+                "startup_cpu_s": round(startup_cpu, 6), "cpu_s": round(time.process_time() - startup_cpu, 6),
+            }))
 
 
 class ChildDrain:
@@ -120,15 +134,23 @@ class ChildDrain:
         factory: builds the consumer in the child.
         rate_hz: the child's drain rate [Hz].
         nice: niceness added in the child (0: none).
+        feed: called in the parent every 1/``feed_hz`` s and at ``close``; a result other than None goes to
+            the consumer's ``message`` (module docstring). None: no feed thread.
+        feed_hz: the feed's rate [Hz].
 
     Attributes:
-        error: the child's exception, or an ``ExortError`` when it died; None while it is well.
-        summary: after ``close``: the consumer's figures plus ``rows_read``, ``dropped`` and ``child_cpu_s``.
+        error: the child's (or the feed's) exception, or an ``ExortError`` when the child died; None while
+            all is well.
+        summary: after ``close``: the consumer's figures plus ``rows`` (read from the ring), ``dropped``,
+            ``startup_cpu_s`` (the child's CPU time until its consumer was open) and ``cpu_s`` (after) [s].
     """
 
-    def __init__(self, ring: Ring, name: str, factory: Factory, *, rate_hz: float = 20.0, nice: int = 0) -> None:
-        if not rate_hz > 0:
-            raise ValueError(f"drain rate must be > 0 Hz, not {rate_hz}")
+    def __init__(
+        self, ring: Ring, name: str, factory: Factory, *, rate_hz: float = 20.0, nice: int = 0,
+        feed: Callable[[], Any] | None = None, feed_hz: float = 10.0,
+    ) -> None:
+        if not (rate_hz > 0 and feed_hz > 0):
+            raise ValueError(f"drain and feed rates must be > 0 Hz, not {rate_hz} and {feed_hz}")
         self.name = name
         self.error: BaseException | None = None
         self.summary: dict[str, Any] = {}
@@ -141,8 +163,13 @@ class ChildDrain:
         )
         self._closed = threading.Event()  # the child's "closed" arrived, or its pipe ended
         self._watcher = threading.Thread(target=self._watch, name=f"{name}-watcher", daemon=True)
+        self._feed = feed
+        self._feed_period = 1.0 / feed_hz
+        self._stop_feed = threading.Event()
+        self._feeder = threading.Thread(target=self._feed_loop, name=f"{name}-feed", daemon=True)
         self._started = False
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()  # close() once
+        self._send_lock = threading.Lock()  # the feeder and close() both send
 
     def start(self) -> None:
         """Spawn the child and wait until its consumer is open.
@@ -167,6 +194,28 @@ class ChildDrain:
             self._closed.set()
             raise msg[1]
         self._watcher.start()
+        if self._feed is not None:
+            self._feeder.start()
+
+    def _send(self, msg: tuple[Any, ...]) -> None:
+        """Send to the child; a child that is gone is the watcher's to report."""
+        with self._send_lock, contextlib.suppress(OSError):
+            self._conn.send(msg)
+
+    def _feed_once(self) -> None:
+        assert self._feed is not None
+        payload = self._feed()
+        if payload is not None:
+            self._send(("msg", payload))
+
+    def _feed_loop(self) -> None:
+        """The parent's feed thread: ``feed`` every period until ``close``."""
+        try:
+            while not self._stop_feed.wait(self._feed_period):
+                self._feed_once()
+        except BaseException as exc:  # stored for the loop, which faults
+            if self.error is None:
+                self.error = exc
 
     def _watch(self) -> None:
         """The parent's thread: blocked in ``recv`` (no GIL) until the child reports or its pipe ends."""
@@ -197,8 +246,15 @@ class ChildDrain:
             if not self._started:
                 return
             self._started = False
-        with contextlib.suppress(OSError):
-            self._conn.send(("close",))
+        if self._feeder.is_alive():
+            self._stop_feed.set()
+            self._feeder.join()
+            try:
+                self._feed_once()  # what the last period brought
+            except Exception as exc:
+                if self.error is None:
+                    self.error = exc
+        self._send(("close",))
         if not self._closed.wait(CLOSE_TIMEOUT_S) and self.error is None:
             self.error = ExortError(f"the {self.name} process did not finish within {CLOSE_TIMEOUT_S:g} s")
         self._process.join(5.0)

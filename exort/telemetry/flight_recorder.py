@@ -1,32 +1,36 @@
 """The flight recorder: the last N seconds of full-rate samples in memory, dumped on FAULT or ESTOP.
 
-A ring consumer with its own reader (``DrainThread``, 10 Hz) copies every row into a preallocated
-history of ``seconds`` + ``post_s`` at the loop rate (plus one ring's worth of margin). When the
-``run_state`` channel *enters* FAULT or ESTOP (or ``trigger(cause)`` is called from any thread), the
-recorder waits until ``post_s`` more seconds have arrived (the reaction to the event) and then writes,
-into the session folder:
+``FlightRecorder`` is the consumer: it copies every row it is given into a preallocated history of
+``seconds`` + ``post_s`` at the loop rate (plus one ring's worth of margin). When the ``run_state``
+channel *enters* FAULT or ESTOP (or a dump is requested: ``message``), the recorder waits until ``post_s``
+more seconds have arrived (the reaction to the event) and then writes, into the session folder:
 
     flight_<k>_<STATE>_cycle<c>.rrd     the window in Rerun, same entities and blueprint as the live view
     flight_<k>_<STATE>_cycle<c>.csv     the same rows as a table, one column per ``SampleLayout`` label
 
 The window is [t_event − seconds, t_event + post_s] (less if the run was shorter). A dump pending at
-``finish`` (the run ended first) is written with what is there. Writing happens in the recorder's thread,
-never in the control loop; ``dumps`` lists the files written.
+``finish`` (the run ended first) is written with what is there; ``dumps`` lists the files written.
+
+``FlightRecorderProcess`` runs it in a child process (``telemetry.child.ChildDrain``, 10 Hz) that drains its
+own reader of the loop's shared-memory ring, so neither the copies nor a dump hold the loop's GIL. The
+loop's process only feeds it, at 10 Hz: the new safety events (their records inside the window go into
+the dump's .rrd, and the fault that caused the dump names it) and a pending ``trigger(cause)``.
 """
 
 from __future__ import annotations
 
+import functools
 import threading
-import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from exort.telemetry.drain import DrainThread
-from exort.telemetry.events import Event, EventSource, level_of
+from exort.telemetry.child import ChildDrain
+from exort.telemetry.events import Event, EventFeed, EventSource
 from exort.telemetry.rerun_writer import state_name, write_rrd
-from exort.telemetry.ring import FloatArray, RingReader, SampleLayout, run_state_code
+from exort.telemetry.ring import FloatArray, Ring, SampleLayout, run_state_code
 from exort.telemetry.robot_view import RobotView
 
 TRIGGER_STATES = ("FAULT", "ESTOP")
@@ -44,68 +48,71 @@ class Dump:
     rrd: Path
     table: Path
 
+    def as_dict(self) -> dict[str, object]:
+        """For the session summary (file names, not paths: the dumps are in the session folder)."""
+        return {"cause": self.cause, "t_event_s": self.t_event, "cycle": self.cycle, "rows": self.rows,
+                "rrd": self.rrd.name, "table": self.table.name}
 
-def write_table(path: Path, layout: SampleLayout, rows: FloatArray, *, chunk_rows: int = 8) -> None:
-    """Rows as CSV with the layout's labels as header (``%.17g``: float64 round-trips exactly).
 
-    Formatting holds the GIL: it goes in chunks of ``chunk_rows`` (8 rows: about 0.3 ms) with the GIL
-    released in between, so a dump during a stop delays the control loop by at most one chunk.
-    """
+def write_table(path: Path, layout: SampleLayout, rows: FloatArray, *, chunk_rows: int = 1024) -> None:
+    """Rows as CSV with the layout's labels as header (``%.17g``: float64 round-trips exactly), formatted
+    ``chunk_rows`` at a time."""
     line = ",".join(["%.17g"] * layout.width) + "\n"
     with path.open("w") as f:
         f.write(",".join(layout.labels()) + "\n")
         for i in range(0, rows.shape[0], chunk_rows):
             block = rows[i : i + chunk_rows]
             f.write((line * block.shape[0]) % tuple(block.ravel().tolist()))
-            time.sleep(0)
+
+
+def check_settings(layout: SampleLayout, rate_hz: float, seconds: float, post_s: float) -> None:
+    """Raise (KeyError, ValueError) unless a flight recorder can run on ``layout`` with these settings."""
+    for name in ("t", "cycle", "run_state"):
+        layout.channel(name)
+    if not (seconds > 0 and post_s >= 0 and rate_hz > 0):
+        raise ValueError(f"flight recorder needs seconds > 0, post_s >= 0, rate > 0; got {seconds}, {post_s}, "
+                         f"{rate_hz}")
 
 
 class FlightRecorder:
     """Keeps the newest ``seconds`` of rows and dumps them on FAULT / ESTOP (module docstring).
 
     Args:
-        reader: this recorder's ring reader.
         layout: the rows' layout (needs the ``t``, ``cycle`` and ``run_state`` channels).
         out_dir: the session folder.
         rate_hz: the loop rate [Hz] (sizes the history).
         seconds: history kept before the event [s].
         post_s: samples kept after the event before dumping [s].
-        robot: the 3D view for the dump's .rrd, or None.
+        margin_rows: rows that may arrive in one block after the window's end (the ring's capacity).
+        urdf: the robot's URDF for the 3D view of the dump's .rrd, or None.
         recording_id: prefix of the dumps' recording ids.
         exercise_names: the session's exercise names by index.
-        events: the safety event log (``records`` and ``joint_names``); its records inside the window go
-            into the dump's .rrd, and the fault that caused the dump names it.
     """
 
     def __init__(
         self,
-        reader: RingReader,
         layout: SampleLayout,
         out_dir: str | Path,
         *,
         rate_hz: float,
         seconds: float = 10.0,
         post_s: float = 1.0,
-        robot: RobotView | None = None,
+        margin_rows: int,
+        urdf: str | None = None,
         recording_id: str = "session",
         exercise_names: tuple[str, ...] = (),
-        events: EventSource | None = None,
     ) -> None:
-        for name in ("t", "cycle", "run_state"):
-            layout.channel(name)
-        if not (seconds > 0 and post_s >= 0 and rate_hz > 0):
-            raise ValueError(f"flight recorder needs seconds > 0, post_s >= 0, rate > 0; got {seconds}, {post_s}, "
-                             f"{rate_hz}")
+        check_settings(layout, rate_hz, seconds, post_s)
         self.layout = layout
         self.out_dir = Path(out_dir)
         self.seconds = seconds
         self.post_s = post_s
-        self.robot = robot
+        self.robot = RobotView(urdf, layout.joint_names) if urdf is not None else None
         self.recording_id = recording_id
         self.exercise_names = exercise_names
-        self.events = events
+        self.events: list[Event] = []  # received from the feed, in cycle order; older than the history dropped
         # the window, plus one drain's worth of rows that may arrive after the window's end
-        self.capacity = int(np.ceil((seconds + post_s) * rate_hz)) + 1 + reader.ring.capacity
+        self.capacity = int(np.ceil((seconds + post_s) * rate_hz)) + 1 + margin_rows
         self._half_period = 0.5 / rate_hz
         self._buf = np.zeros((self.capacity, layout.width))
         self._count = 0  # rows ever stored
@@ -116,26 +123,13 @@ class FlightRecorder:
         self._last_state = np.nan
         self._pending: tuple[str, float, int] | None = None  # (cause, t_event, cycle)
         self._manual: str | None = None
-        self._lock = threading.Lock()
         self.dumps: list[Dump] = []
-        self.thread = DrainThread(reader, self, rate_hz=10.0, name="flight-recorder")
 
-    # ---- control --------------------------------------------------------------------------------
-    def start(self) -> None:
-        self.thread.start()
-
-    def close(self) -> None:
-        """Drain the rest, write a pending dump, stop the thread. Idempotent."""
-        self.thread.close()
-
-    @property
-    def error(self) -> BaseException | None:
-        """The recorder thread's exception, if it died (the loop treats it as a fault)."""
-        return self.thread.error
-
-    def trigger(self, cause: str) -> None:
-        """Request a dump around the newest sample (e.g. on a loop exception). Any thread."""
-        with self._lock:
+    def message(self, payload: tuple[list[Event], str | None]) -> None:
+        """From the feed: new safety events and a requested dump's cause (None: none)."""
+        events, cause = payload
+        self.events += events
+        if cause is not None:
             self._manual = cause
 
     # ---- consumer -------------------------------------------------------------------------------
@@ -151,22 +145,22 @@ class FlightRecorder:
             if entered.size:
                 i = int(entered[0])
                 self._pending = (state_name(codes[i]), float(rows[i, self._t]), int(rows[i, self._c]))
-        with self._lock:
-            manual, self._manual = self._manual, None
+        manual, self._manual = self._manual, None
         if manual is not None and self._pending is None:
             self._pending = (manual, float(rows[-1, self._t]), int(rows[-1, self._c]))
         self._last_state = float(rows[-1, self._s])
         if self._pending is not None and rows[-1, self._t] >= self._pending[1] + self.post_s:
             self._dump()
 
-    def finish(self) -> None:
-        with self._lock:
-            manual, self._manual = self._manual, None
+    def finish(self) -> dict[str, Any]:
+        """Write a pending dump (or a requested one) with what there is; returns ``{"dumps": [...]}``."""
+        manual, self._manual = self._manual, None
         if manual is not None and self._pending is None and self._count:
             last = self._window_rows()[-1]
             self._pending = (manual, float(last[self._t]), int(last[self._c]))
         if self._pending is not None:
             self._dump()
+        return {"dumps": [d.as_dict() for d in self.dumps]}
 
     def _store(self, rows: FloatArray) -> None:
         rows = rows[-self.capacity :]
@@ -174,6 +168,9 @@ class FlightRecorder:
         idx = (self._count + np.arange(k)) % self.capacity
         self._buf[idx] = rows
         self._count += k
+        if self.events:  # events older than the history can no longer be in a dump
+            oldest = self._buf[idx[-1], self._c] - self.capacity
+            self.events = [e for e in self.events if e.cycle >= oldest]
 
     def _window_rows(self) -> FloatArray:
         """Every stored row, oldest first (a copy)."""
@@ -195,7 +192,7 @@ class FlightRecorder:
         stem = self.out_dir / f"flight_{k}_{tag}_cycle{cycle}"
         table = stem.with_suffix(".csv")
         rrd = stem.with_suffix(".rrd")
-        events = self._events_between(rows[0, self._c], rows[-1, self._c]) if len(rows) else []
+        events = [e for e in self.events if rows[0, self._c] <= e.cycle <= rows[-1, self._c]] if len(rows) else []
         faults = [e for e in events if e.level in ("ERROR", "CRITICAL") and e.cycle <= cycle]
         if faults:
             cause = f"{cause}: {faults[-1].text}"
@@ -206,22 +203,74 @@ class FlightRecorder:
         t_first = float(rows[0, self._t]) if len(rows) else t_event
         self.dumps.append(Dump(cause, t_event, cycle, int(rows.shape[0]), t_first, rrd, table))
 
-    def _events_between(self, first: float, last: float) -> list[Event]:
-        """The event log's records of cycles [first, last] as events."""
-        if self.events is None:
-            return []
-        names = self.events.joint_names
-        return [Event(int(r.cycle), level_of(r.kind, r.cause), r.message(names))
-                for r in list(self.events.records) if first <= r.cycle <= last]
+
+
+def _recorder(kwargs: dict[str, Any], layout: SampleLayout) -> FlightRecorder:
+    return FlightRecorder(layout, **kwargs)
+
+
+class FlightRecorderProcess:
+    """A ``FlightRecorder`` in a child process, fed the safety events and dump requests (module docstring).
+
+    Args:
+        ring: the loop's ring (a reader ``"flight"`` is registered here, from the oldest row held).
+        out_dir, rate_hz, seconds, post_s, urdf, recording_id, exercise_names: as ``FlightRecorder``'s.
+        events: the safety event log (``records`` and ``joint_names``), or None.
+    """
+
+    def __init__(
+        self,
+        ring: Ring,
+        out_dir: str | Path,
+        *,
+        rate_hz: float,
+        seconds: float = 10.0,
+        post_s: float = 1.0,
+        urdf: str | None = None,
+        recording_id: str = "session",
+        exercise_names: tuple[str, ...] = (),
+        events: EventSource | None = None,
+    ) -> None:
+        kwargs = {"out_dir": str(out_dir), "rate_hz": rate_hz, "seconds": seconds, "post_s": post_s,
+                  "margin_rows": ring.capacity, "urdf": urdf, "recording_id": recording_id,
+                  "exercise_names": tuple(exercise_names)}
+        check_settings(ring.layout, rate_hz, seconds, post_s)  # here, not in the child
+        self.feed = EventFeed(events) if events is not None else None
+        self._cause: str | None = None
+        self._lock = threading.Lock()
+        self.child = ChildDrain(ring, "flight", functools.partial(_recorder, kwargs), rate_hz=10.0,
+                                feed=self._feed, feed_hz=10.0)
+
+    def start(self) -> None:
+        """Spawn the recorder's process (raises its error if it cannot start)."""
+        self.child.start()
+
+    def close(self) -> None:
+        """Let it drain the rest and write a pending dump. Idempotent; never raises (see ``error``)."""
+        self.child.close()
+
+    @property
+    def error(self) -> BaseException | None:
+        """The recorder's exception or death, if any (the loop treats it as a fault)."""
+        return self.child.error
+
+    def trigger(self, cause: str) -> None:
+        """Request a dump around the newest sample (e.g. on a loop exception). Any thread; delivered at the
+        next feed, at the latest by ``close``."""
+        with self._lock:
+            self._cause = cause
+
+    def _feed(self) -> tuple[list[Event], str | None] | None:
+        events: list[Event] = self.feed.take() if self.feed is not None else []
+        with self._lock:
+            cause, self._cause = self._cause, None
+        return (events, cause) if events or cause is not None else None
 
     def summary(self) -> dict[str, object]:
-        """For the session summary: the dumps (cause, time, files), the drain counters and, if the recorder
-        failed, ``error`` (a dump written by ``close`` fails after the loop stopped watching it)."""
-        out: dict[str, object] = {
-            "dumps": [{"cause": d.cause, "t_event_s": d.t_event, "cycle": d.cycle, "rows": d.rows,
-                       "rrd": d.rrd.name, "table": d.table.name} for d in self.dumps],
-            **self.thread.stats.as_dict(),
-        }
+        """For the session summary: the dumps (cause, time, files), the rows read and dropped, the child's
+        CPU time and, if the recorder failed, ``error`` (a dump written at ``close`` fails after the loop
+        stopped watching it)."""
+        out: dict[str, object] = {"dumps": [], **self.child.summary}
         if self.error is not None:
             out["error"] = str(self.error)
         return out

@@ -7,16 +7,13 @@ state, exercise/repetition and joint-status *changes* as ``rr.TextLog`` rows wit
 reduced rate. The live writer's process (``live_writer``), the flight recorder's dump and ``exort
 replay`` (both through ``write_rrd``) all use it, so they produce the same entities.
 
-Nothing here runs in the control loop. When it runs in the loop's process (a flight-recorder dump) it
-shares the GIL with the loop, and CPython lets a running thread keep it for up to the switch interval
-(5 ms) when another wants it: with ``yield_gil`` the logger releases it (``time.sleep(0)``) after every
-``send_columns`` call (each about 0.1 ms), so the loop never waits longer than one call for it.
+Nothing here runs in the control loop's process: the live writer and the flight recorder run in child
+processes (``telemetry.child``), replay in its own command.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -73,10 +70,6 @@ def numeric_fields(obj: object | None) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(obj) if isinstance(getattr(obj, f.name), int | float))
 
 
-def _no_pause(_: float) -> None:
-    """Keep the GIL (lockstep)."""
-
-
 @dataclass(slots=True)
 class _PreparedGroup:
     group: Group
@@ -97,7 +90,6 @@ class RerunLogger:
         robot: the 3D view, or None for no 3D content.
         pose_rate_hz: rate of the 3D arms [Hz]; the scalars are logged at full rate.
         exercise_names: names of the session's exercises by index (for ``log/session``).
-        yield_gil: release the GIL after every call (in the loop's process; see the module docstring).
         bus_fields: names of the CAN counters passed to ``consume`` (``numeric_fields`` of the driver's
             ``stats``), logged on ``can/stats`` at the time of each block's last row; () off CAN.
     """
@@ -110,11 +102,9 @@ class RerunLogger:
         robot: RobotView | None = None,
         pose_rate_hz: float = 30.0,
         exercise_names: Sequence[str] = (),
-        yield_gil: bool = True,
         bus_fields: Sequence[str] = (),
     ) -> None:
         self.rec = rec
-        self.pause = time.sleep if yield_gil else _no_pause
         self.layout = layout
         self.robot = robot
         self.pose_period = 1.0 / pose_rate_hz if pose_rate_hz > 0 else float("inf")
@@ -168,7 +158,6 @@ class RerunLogger:
                 values[:, 0] = (t - prev) * p.scale[0]
             column = rr.ComponentColumn(_SCALARS, rr.components.ScalarBatch(values.ravel()), lengths=p.lengths(k))
             self.rec.send_columns(p.group.entity, indexes=indexes, columns=[column])
-            self.pause(0)  # hand the GIL to the control loop if it is waiting (module docstring)
         self._log_changes(rows, t)
         if self._bus_fields and bus is not None:
             values = np.asarray(bus, dtype=float)
@@ -191,7 +180,7 @@ class RerunLogger:
         self._last_pose_slot = float(slots[-1])
         q = self.layout.view(rows[pick], "q")
         q_d = self.layout.view(rows[pick], "q_d") if "q_d" in self.layout else None
-        self.robot.log_poses(self.rec, t[pick], cycle[pick], q, q_d, pause=self.pause)
+        self.robot.log_poses(self.rec, t[pick], cycle[pick], q, q_d)
 
     def _log_changes(self, rows: FloatArray, t: FloatArray) -> None:
         lay = self.layout

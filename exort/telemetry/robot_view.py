@@ -17,8 +17,6 @@ Runs in the telemetry writer's thread, never in the control loop.
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -171,8 +169,6 @@ class RobotView:
         cycle: FloatArray,
         q: FloatArray,
         q_d: FloatArray | None,
-        *,
-        pause: Callable[[float], None] = time.sleep,
     ) -> None:
         """Log the measured (and desired) joint transforms of k samples, one ``send_columns`` per arm.
 
@@ -180,7 +176,6 @@ class RobotView:
             t: sample times [s], shape (k,) (the ``time`` timeline).
             cycle: cycle numbers, shape (k,) (the ``cycle`` timeline).
             q, q_d: measured and desired joint angles [rad], shape (k, n); q_d may be None.
-            pause: called with 0 before each call (``time.sleep`` hands the GIL to a waiting loop).
         """
         m = len(self.joints)
         k = q.shape[0]
@@ -194,7 +189,6 @@ class RobotView:
             if angles is None:
                 continue
             trans, quat = self.transforms(angles)
-            pause(0)  # let the control loop take the GIL (see rerun_writer)
             rec.send_columns(
                 f"{root}/joint_transforms",
                 indexes=indexes,

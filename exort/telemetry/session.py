@@ -3,15 +3,16 @@
 ``exort run`` builds one ``SessionTelemetry`` after the ``ControlLoop`` and before ``loop.run``::
 
     tel = SessionTelemetry(loop.ring, out_dir, sinks, rate_hz=..., recording_id=..., exercise_names=...)
-    for worker in tel.workers: loop.watch(worker)      # a dead writer thread is a fault for the loop
+    for worker in tel.workers: loop.watch(worker)      # a failed or dead writer process is a fault for the loop
     tel.start()
     ... loop.run() ...
     tel.close()                                         # drain, flush, dump a pending flight record
     summary["telemetry"] = tel.summary()                # rows written / dropped, dumps
 
-Both consumers register their own ring reader (from the oldest row), run in their own thread at
-10 Hz and never make the loop wait; the Rerun work itself runs in a writer process (``live_writer``).
-With no sink (``--rerun off``) only the flight recorder runs.
+Both consumers register their own ring reader (from the oldest row) and run in their own child process
+(``telemetry.child``), which drains the loop's shared-memory ring at 10 Hz and never makes the loop wait;
+the loop's process only feeds them the new safety events (and the Rerun writer the CAN counters) at
+10 Hz. With no sink (``--rerun off``) only the flight recorder runs.
 """
 
 from __future__ import annotations
@@ -20,13 +21,11 @@ from pathlib import Path
 from typing import Any
 
 from exort.paths import DEFAULT_ROBOT
-from exort.telemetry.drain import DrainThread
 from exort.telemetry.events import EventSource
-from exort.telemetry.flight_recorder import FlightRecorder
+from exort.telemetry.flight_recorder import FlightRecorderProcess
 from exort.telemetry.live_writer import LiveSpec, RerunWriter
 from exort.telemetry.rerun_writer import numeric_fields
 from exort.telemetry.ring import Ring
-from exort.telemetry.robot_view import RobotView
 from exort.telemetry.sinks import DEFAULT_BIND, SinkSpec
 
 
@@ -62,29 +61,25 @@ class SessionTelemetry:
         flight_seconds: float = 10.0,
         bus_stats: object | None = None,
     ) -> None:
-        layout = ring.layout
-        robot = RobotView(urdf, layout.joint_names) if urdf is not None else None
+        urdf_path = None if urdf is None else str(urdf)
         self.sinks = list(sinks)
         self.writer: RerunWriter | None = None
         if self.sinks:
-            spec = LiveSpec(layout, self.sinks, recording_id, bind, tuple(exercise_names),
-                            None if urdf is None else str(urdf), numeric_fields(bus_stats))
-            self.writer = RerunWriter(ring.reader("rerun"), spec, events=events, bus_stats=bus_stats)
-        self.flight = FlightRecorder(
-            ring.reader("flight"), layout, out_dir, rate_hz=rate_hz, seconds=flight_seconds, robot=robot,
-            recording_id=recording_id, exercise_names=exercise_names, events=events,
+            spec = LiveSpec(ring.layout, self.sinks, recording_id, bind, tuple(exercise_names), urdf_path,
+                            numeric_fields(bus_stats))
+            self.writer = RerunWriter(ring, spec, events=events, bus_stats=bus_stats)
+        self.flight = FlightRecorderProcess(
+            ring, out_dir, rate_hz=rate_hz, seconds=flight_seconds, urdf=urdf_path, recording_id=recording_id,
+            exercise_names=tuple(exercise_names), events=events,
         )
 
     @property
-    def workers(self) -> list[DrainThread]:
-        """The background threads, for ``ControlLoop.watch`` (each has ``error``)."""
-        threads = [self.flight.thread]
-        if self.writer is not None:
-            threads.append(self.writer.thread)
-        return threads
+    def workers(self) -> list[RerunWriter | FlightRecorderProcess]:
+        """The writers, for ``ControlLoop.watch`` (each has ``error``)."""
+        return [self.flight] if self.writer is None else [self.flight, self.writer]
 
     def start(self) -> None:
-        """Start the writer process (raises ConfigError if a sink cannot be opened) and both threads."""
+        """Start the writer processes (raises ConfigError if a sink cannot be opened)."""
         if self.writer is not None:
             self.writer.start()
         self.flight.start()
