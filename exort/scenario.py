@@ -42,9 +42,9 @@ class Sinusoid:
                                                    for x in (self.amplitude, self.phase, self.offset))
         self.omega = float(self.omega)
 
-    def value(self, t: float, scale: float = 1.0) -> FloatArray:
-        """scale · (offset + A sin(ω t + φ)) at t [s], a new array. Real-time safe (one compiled call)."""
-        return waves.scaled_value(t, self.omega, self.amplitude, self.phase, self.offset, scale)
+    def value(self, t: float) -> FloatArray:
+        """offset + A sin(ω t + φ) at t [s], a new array. Real-time safe (one compiled call)."""
+        return waves.scaled_value(t, self.omega, self.amplitude, self.phase, self.offset, 1.0)
 
 
 class AnalyticReference:
@@ -120,10 +120,10 @@ class Scenario:
 
     def disturbance_torque(self, t: float) -> FloatArray:
         """The plant's external joint torque at t: −scale · f(t) after the start time [N·m]."""
-        n = self.q0.shape[0]
-        if self.disturbance is None or t < self.disturbance_start:
-            return np.zeros(n)
-        return self.disturbance.value(t, -self.disturbance_scale)
+        d = self.disturbance
+        if d is None or t < self.disturbance_start:
+            return np.zeros(self.q0.shape[0])
+        return waves.scaled_value(t, d.omega, d.amplitude, d.phase, d.offset, -self.disturbance_scale)
 
     def hand_force_at(self, t: float) -> FloatArray:
         """The hand force at t [N] (world frame)."""

@@ -94,11 +94,10 @@ def simulate(
             if not np.abs(state.q - ref.q).max() <= DIVERGENCE_RAD:  # a NaN or an inf in q fails it too
                 diverged = True
                 break
-            u = ctl.update(t[k], state, ref, dt)
-            if not np.isfinite(u).all():
+            cmd = supervisor.limit(ctl.update(t[k], state, ref, dt))
+            if cmd.brake:  # the pass-through supervisor's answer to a non-finite torque: torque off
                 diverged = True
                 break
-            cmd = supervisor.limit(u)
             joints.write(cmd)
             q[k], dq[k], q_d[k], dq_d[k], tau[k] = state.q, state.dq, ref.q, ref.dq, cmd.values
             for key, value in ctl.diagnostics().items():

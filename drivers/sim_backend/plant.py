@@ -170,12 +170,21 @@ class Plant:
         else:  # ``acceleration`` without brakes, inlined: friction (+ external loads) + one ABA per sub-step
             model, data, aba = self.model, self.data, pin.aba
             viscous, coulomb, inv_vc, tau_net = self.viscous, self.coulomb, self._inv_vc, self._tau_net
-            external = self.external_torque if self._has_external else None
+            # the external load: a time function alone (the scenarios' disturbance) is called directly, without
+            # external_torque's checks; with a hand force, external_torque adds Jᵀ F
+            timed = self.joint_torque if self.hand_force is None else None
+            external = self.external_torque if self._has_external and timed is None else None
             q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)  # this step's own arrays, updated in place
             t0 = self.ticks
             friction(tau_motor, dq, viscous, coulomb, inv_vc, tau_net)
             for i in range(steps):
-                ddq = aba(model, data, q, dq, tau_net if external is None else tau_net + external((t0 + i) * h, q))
+                if timed is not None:
+                    tau_i = tau_net + timed((t0 + i) * h)
+                elif external is not None:
+                    tau_i = tau_net + external((t0 + i) * h, q)
+                else:
+                    tau_i = tau_net
+                ddq = aba(model, data, q, dq, tau_i)
                 euler_friction(q, dq, ddq, h, tau_motor, viscous, coulomb, inv_vc, tau_net)
             self.ticks += steps
         self.q, self.dq, self.ddq = q, dq, np.asarray(ddq)
