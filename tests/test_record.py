@@ -104,6 +104,7 @@ def test_a_dead_writer_process_is_an_error(tmp_path: Path) -> None:
     rec = SessionRecord(ring, tmp_path / "rec")
     rec.start({})
     assert rec.error is None and rec.pid is not None and rec.pid != os.getpid()
+    assert os.sched_getscheduler(rec.pid) == os.SCHED_OTHER  # not SCHED_IDLE: the record must not starve
     push(ring, 0, 10)
     os.kill(rec.pid, signal.SIGKILL)
     deadline = time.monotonic() + 5.0

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -82,6 +83,7 @@ def test_manual_trigger_in_the_recorder_process(tmp_path: Path) -> None:
     ring = Ring(lay, 1024)
     rec = FlightRecorderProcess(ring, tmp_path, rate_hz=RATE, seconds=1.0, post_s=0.0)
     rec.start()
+    assert rec.child.pid is not None and os.sched_getscheduler(rec.child.pid) == os.SCHED_IDLE
     push_rows(ring, rows(lay, 0, 500))
     rec.trigger("loop exception: ZeroDivisionError")
     rec.close()

@@ -49,6 +49,7 @@ def test_a_stuck_writer_process_never_holds_up_the_producer(tmp_path: Path) -> N
     writer = RerunWriter(ring, LiveSpec(lay, [SinkSpec("save", str(path))], "stuck"))
     writer.start()
     assert writer.pid is not None
+    assert os.sched_getscheduler(writer.pid) == os.SCHED_IDLE  # a waking loop always preempts it
     os.kill(writer.pid, signal.SIGSTOP)
     try:
         push_rows(ring, rows(lay, 0, 250))

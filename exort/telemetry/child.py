@@ -18,6 +18,14 @@ dump request) is given a ``feed``: a callable that the parent calls every 1/``fe
 ``message`` receives it before the rows drained next (so the rows of the cycles it names have arrived).
 A feed must be quick: it is the only per-tick work of the consumer left in the loop's process.
 
+A child also competes with the loop for a CPU. Under Linux's fair scheduler a task that is running when
+the loop's timer fires may keep the CPU for the rest of its slice (up to a few ms): the Rerun writer
+(~8 % of a core, in bursts of several ms at 10 Hz) and even the flight recorder raised the p99 period
+jitter at 1 kHz by 50-70 % that way. With ``idle`` the child runs under ``SCHED_IDLE`` (no privilege
+needed): it only gets a CPU that nothing else wants, and a waking loop preempts it at once. The price:
+on a machine whose CPUs are saturated by other work it gets almost no CPU, falls behind and drops rows
+(counted); so the session record's writer does not use it (its work is small and measured harmless).
+
 The reader's start is fixed in the parent when the ``ChildDrain`` is built (``Ring.reader``: from the
 oldest row held), so the child loses no row pushed before it started; rows it falls more than the ring's
 capacity behind on are counted as dropped. The loop's process keeps one thread per child, blocked in
@@ -74,12 +82,12 @@ def _picklable(exc: BaseException) -> BaseException:
 
 
 def _child_main(conn: multiprocessing.connection.Connection, handle: RingHandle, name: str, cursor: int,
-                factory: Factory, period_s: float, nice: int) -> None:
+                factory: Factory, period_s: float, idle: bool) -> None:
     """The child: open the consumer, then drain every ``period_s`` until "close" or the parent's death."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    if nice:
-        os.nice(nice)
+    if idle:  # before any other thread starts: they inherit it
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     reader = RingReader(Ring.attach(handle), name, cursor)
     try:
         consumer = factory(handle.layout)
@@ -133,7 +141,8 @@ class ChildDrain:
         name: the reader's name (also the process's).
         factory: builds the consumer in the child.
         rate_hz: the child's drain rate [Hz].
-        nice: niceness added in the child (0: none).
+        idle: run the child under ``SCHED_IDLE`` (module docstring): for heavy consumers whose drops are
+            tolerable, never for the session record.
         feed: called in the parent every 1/``feed_hz`` s and at ``close``; a result other than None goes to
             the consumer's ``message`` (module docstring). None: no feed thread.
         feed_hz: the feed's rate [Hz].
@@ -146,7 +155,7 @@ class ChildDrain:
     """
 
     def __init__(
-        self, ring: Ring, name: str, factory: Factory, *, rate_hz: float = 20.0, nice: int = 0,
+        self, ring: Ring, name: str, factory: Factory, *, rate_hz: float = 20.0, idle: bool = False,
         feed: Callable[[], Any] | None = None, feed_hz: float = 10.0,
     ) -> None:
         if not (rate_hz > 0 and feed_hz > 0):
@@ -159,7 +168,7 @@ class ChildDrain:
         self._conn, self._child_conn = ctx.Pipe(duplex=True)
         self._process = ctx.Process(
             target=_child_main, name=f"exort-{name}", daemon=True,
-            args=(self._child_conn, ring.handle, name, cursor, factory, 1.0 / rate_hz, nice),
+            args=(self._child_conn, ring.handle, name, cursor, factory, 1.0 / rate_hz, idle),
         )
         self._closed = threading.Event()  # the child's "closed" arrived, or its pipe ended
         self._watcher = threading.Thread(target=self._watch, name=f"{name}-watcher", daemon=True)

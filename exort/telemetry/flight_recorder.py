@@ -11,8 +11,9 @@ more seconds have arrived (the reaction to the event) and then writes, into the 
 The window is [t_event − seconds, t_event + post_s] (less if the run was shorter). A dump pending at
 ``finish`` (the run ended first) is written with what is there; ``dumps`` lists the files written.
 
-``FlightRecorderProcess`` runs it in a child process (``telemetry.child.ChildDrain``, 10 Hz) that drains its
-own reader of the loop's shared-memory ring, so neither the copies nor a dump hold the loop's GIL. The
+``FlightRecorderProcess`` runs it in a child process (``telemetry.child.ChildDrain``, 10 Hz, ``SCHED_IDLE``)
+that drains its own reader of the loop's shared-memory ring, so neither the copies nor a dump hold the
+loop's GIL or delay its wake-up. The
 loop's process only feeds it, at 10 Hz: the new safety events (their records inside the window go into
 the dump's .rrd, and the fault that caused the dump names it) and a pending ``trigger(cause)``.
 """
@@ -238,7 +239,7 @@ class FlightRecorderProcess:
         self.feed = EventFeed(events) if events is not None else None
         self._cause: str | None = None
         self._lock = threading.Lock()
-        self.child = ChildDrain(ring, "flight", functools.partial(_recorder, kwargs), rate_hz=10.0,
+        self.child = ChildDrain(ring, "flight", functools.partial(_recorder, kwargs), rate_hz=10.0, idle=True,
                                 feed=self._feed, feed_hz=10.0)
 
     def start(self) -> None:

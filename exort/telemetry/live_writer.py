@@ -2,17 +2,18 @@
 
 Converting rows to Rerun chunks costs about 0.1 ms of Python per signal group and batch; in the loop's
 process that work (and even the drain's copy of the rows) would hold the GIL the loop needs to wake up on
-time. So the writer is a ``telemetry.child.ChildDrain``: a child process ("spawn", at nice +10 so that it
-gives way to the loop when both want a CPU) maps the ring, drains its own reader at 10 Hz, opens the sinks
+time. So the writer is a ``telemetry.child.ChildDrain``: a child process ("spawn", under ``SCHED_IDLE`` so
+that a waking loop always preempts it) maps the ring, drains its own reader at 10 Hz, opens the sinks
 (``sinks.open_recording``: spawn / connect / serve / save), logs the static content and feeds every block
 to a ``RerunLogger`` (``LiveConsumer``). All that stays in the loop's process is the feed, at 10 Hz: the
 new safety events (``events.EventFeed``) and the CAN counters, sent to the child only when there are any.
 
-Nothing blocks the loop. If the child falls behind, the ring overwrites the oldest rows and its reader
-counts them (``summary()["dropped"]``). If the child fails, its exception comes back and is stored in
-``error`` (the loop treats it as a fault); a child that cannot open its sinks makes ``start()`` raise, before
-the session starts. If the loop's process dies, the child drains what the ring still holds, flushes and
-exits (a valid .rrd up to the last row).
+Nothing blocks the loop. If the child falls behind (``SCHED_IDLE`` on a machine whose CPUs other work
+keeps busy), the ring overwrites the oldest rows and its reader counts them (``summary()["dropped"]``).
+If the child fails, its exception comes back and is stored in ``error`` (the loop treats it as a fault);
+a child that cannot open its sinks makes ``start()`` raise, before the session starts. If the loop's
+process dies, the child drains what the ring still holds, flushes and exits (a valid .rrd up to the last
+row).
 """
 
 from __future__ import annotations
@@ -28,8 +29,6 @@ from exort.telemetry.events import Event, EventFeed, EventSource
 from exort.telemetry.ring import FloatArray, Ring, SampleLayout
 from exort.telemetry.sinks import DEFAULT_BIND, SinkSpec
 from hal.errors import ConfigError
-
-WRITER_NICE = 10  # the writer process yields the CPU to the control loop when both want it
 
 
 @dataclass(frozen=True)
@@ -145,7 +144,7 @@ class RerunWriter:
         self.feed = EventFeed(events) if events is not None else None
         self.bus_stats = bus_stats
         fed = self.feed is not None or bool(spec.bus_fields)
-        self.child = ChildDrain(ring, "rerun", LiveConsumer.factory(spec), rate_hz=rate_hz, nice=WRITER_NICE,
+        self.child = ChildDrain(ring, "rerun", LiveConsumer.factory(spec), rate_hz=rate_hz, idle=True,
                                 feed=self._feed if fed else None, feed_hz=rate_hz)
 
     def start(self) -> None:
