@@ -50,6 +50,7 @@ nothing for bad values: a NaN torque becomes torque off (``PassThroughSupervisor
 from __future__ import annotations
 
 import gc
+import struct
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -258,13 +259,17 @@ class ControlLoop:
         self._limit = np.broadcast_to(np.asarray(limit, dtype=float), (self.n,)).copy()
         # a supervisor with a live ``torque_limit`` (i²t fold-back) is read every cycle
         self._limit_source: Any = supervisor if hasattr(type(supervisor), "torque_limit") else None
-        # The loop fills the row in three blocks (one copy each): the scalars up to the phase times,
-        # the phase times, and the per-joint channels, which loop_layout keeps contiguous in _JOINT_BLOCK order.
-        self._scalars = self.row[: lay.channel("time.read").offset]
+        # The loop fills the row in three blocks (one copy each): the scalars up to the phase times (one
+        # struct.pack_into of native float64s into the row's bytes: cheaper than numpy's conversion of a tuple of
+        # Python numbers), the phase times, and the per-joint channels, which loop_layout keeps contiguous in
+        # _JOINT_BLOCK order.
+        self._pack_scalars = struct.Struct(f"={len(_SCALARS)}d").pack_into
+        self._row_bytes = self.row.data.cast("B")
         self._times = self.row[lay.slice("time.read").start: lay.slice("time.telemetry").stop]
         first, last = lay.channel(_JOINT_BLOCK[0]), lay.channel(_JOINT_BLOCK[-1])
         offsets = [lay.channel(c).offset for c in _JOINT_BLOCK]
-        if offsets != list(range(first.offset, last.offset + 1, self.n)) or len(self._scalars) != len(_SCALARS):
+        if (offsets != list(range(first.offset, last.offset + 1, self.n))
+                or [lay.channel(c).offset for c in _SCALARS] != list(range(len(_SCALARS)))):
             raise RuntimeError("loop_layout and ControlLoop disagree on the channel order")
         self._joint_block = self.row[first.offset: last.offset + self.n]
         self._diag_views = [(k, lay.view(self.row, f"diag.{k}")) for k in diag]
@@ -474,15 +479,15 @@ class ControlLoop:
     ) -> None:
         """Fill the staging row and push it into the ring: the loop's only telemetry work.
 
-        Three numpy calls fill the row (the scalars, the phase times, then every per-joint channel and the
-        controller's diagnostics in one ``concatenate``); ``Ring.push`` copies it. The tracking errors e and
-        de are left to the ring's readers, and every ``FOLD_ROWS`` cycles the newest rows are folded into the
-        run totals (``_fold``). No allocation; real-time safe.
+        Three calls fill the row (``struct.pack_into`` the scalars, a numpy multiply the phase times, then one
+        ``concatenate`` every per-joint channel and the controller's diagnostics); ``Ring.push`` copies it. The
+        tracking errors e and de are left to the ring's readers, and every ``FOLD_ROWS`` cycles the newest rows
+        are folded into the run totals (``_fold``). No allocation; real-time safe.
         """
         r: Any = self.reference
         progress = (r.exercise, r.repetition, r.segment) if self._has_progress else (-1, -1, -1)
-        self._scalars[:] = (
-            self.cycle, self.t, state.stamp_ns * 1e-9, _RUN_STATE_CODE(verdict.run_state, -1.0),
+        self._pack_scalars(
+            self._row_bytes, 0, self.cycle, self.t, state.stamp_ns * 1e-9, _RUN_STATE_CODE(verdict.run_state, -1.0),
             _ACTION_ORDER.index(action), _WRITE_ORDER.index(status), *progress, self.scheduler.stats.overruns,
             self.scheduler.lateness_s,
         )
