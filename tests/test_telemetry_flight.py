@@ -83,7 +83,8 @@ def test_manual_trigger_in_the_recorder_process(tmp_path: Path) -> None:
     ring = Ring(lay, 1024)
     rec = FlightRecorderProcess(ring, tmp_path, rate_hz=RATE, seconds=1.0, post_s=0.0)
     rec.start()
-    assert rec.child.pid is not None and os.sched_getscheduler(rec.child.pid) == os.SCHED_IDLE
+    assert rec.child.pid is not None
+    assert {os.sched_getscheduler(int(t)) for t in os.listdir(f"/proc/{rec.child.pid}/task")} == {os.SCHED_IDLE}
     push_rows(ring, rows(lay, 0, 500))
     rec.trigger("loop exception: ZeroDivisionError")
     rec.close()

@@ -49,7 +49,8 @@ def test_a_stuck_writer_process_never_holds_up_the_producer(tmp_path: Path) -> N
     writer = RerunWriter(ring, LiveSpec(lay, [SinkSpec("save", str(path))], "stuck"))
     writer.start()
     assert writer.pid is not None
-    assert os.sched_getscheduler(writer.pid) == os.SCHED_IDLE  # a waking loop always preempts it
+    for tid in os.listdir(f"/proc/{writer.pid}/task"):  # Rerun's threads too: a waking loop preempts each at once
+        assert os.sched_getscheduler(int(tid)) == os.SCHED_IDLE
     os.kill(writer.pid, signal.SIGSTOP)
     try:
         push_rows(ring, rows(lay, 0, 250))

@@ -42,6 +42,7 @@ import contextlib
 import multiprocessing
 import multiprocessing.connection
 import os
+import pickle
 import signal
 import threading
 import time
@@ -72,8 +73,6 @@ Factory = Callable[[SampleLayout], ChildConsumer]
 
 def _picklable(exc: BaseException) -> BaseException:
     """``exc`` if it survives pickling (``OSError`` keeps its errno), else an ``ExortError`` with its text."""
-    import pickle
-
     try:
         pickle.loads(pickle.dumps(exc))
     except Exception:
@@ -81,16 +80,27 @@ def _picklable(exc: BaseException) -> BaseException:
     return exc
 
 
+def _idle_every_thread() -> None:
+    """Put every thread of this process under ``SCHED_IDLE``; threads they start later inherit it."""
+    for tid in os.listdir("/proc/self/task"):
+        with contextlib.suppress(ProcessLookupError):  # a thread that has just ended
+            os.sched_setscheduler(int(tid), os.SCHED_IDLE, os.sched_param(0))
+
+
 def _child_main(conn: multiprocessing.connection.Connection, handle: RingHandle, name: str, cursor: int,
-                factory: Factory, period_s: float, idle: bool) -> None:
-    """The child: open the consumer, then drain every ``period_s`` until "close" or the parent's death."""
+                factory: bytes, period_s: float, idle: bool) -> None:
+    """The child: open the consumer, then drain every ``period_s`` until "close" or the parent's death.
+
+    ``factory`` is pickled: unpickling it imports the consumer's modules (Rerun starts its threads at
+    import), so it is unpickled only once every thread that exists (numpy's) is under the child's policy.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    if idle:  # before any other thread starts: they inherit it
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    if idle:
+        _idle_every_thread()
     reader = RingReader(Ring.attach(handle), name, cursor)
     try:
-        consumer = factory(handle.layout)
+        consumer: ChildConsumer = pickle.loads(factory)(handle.layout)
     except BaseException as exc:
         conn.send(("error", _picklable(exc)))
         return
@@ -168,7 +178,7 @@ class ChildDrain:
         self._conn, self._child_conn = ctx.Pipe(duplex=True)
         self._process = ctx.Process(
             target=_child_main, name=f"exort-{name}", daemon=True,
-            args=(self._child_conn, ring.handle, name, cursor, factory, 1.0 / rate_hz, idle),
+            args=(self._child_conn, ring.handle, name, cursor, pickle.dumps(factory), 1.0 / rate_hz, idle),
         )
         self._closed = threading.Event()  # the child's "closed" arrived, or its pipe ended
         self._watcher = threading.Thread(target=self._watch, name=f"{name}-watcher", daemon=True)

@@ -205,7 +205,6 @@ class FlightRecorder:
         self.dumps.append(Dump(cause, t_event, cycle, int(rows.shape[0]), t_first, rrd, table))
 
 
-
 def _recorder(kwargs: dict[str, Any], layout: SampleLayout) -> FlightRecorder:
     return FlightRecorder(layout, **kwargs)
 
