@@ -112,3 +112,12 @@ def test_a_dump_that_cannot_be_written_is_reported_in_the_summary(tmp_path: Path
     assert summary["dumps"] == [] and rec.error is not None
     assert summary["error"] == str(rec.error)
     assert f"flight recorder failed: {rec.error}" in format_telemetry({"sinks": [], "flight_recorder": summary})
+
+
+def test_under_lockstep_the_recorder_process_keeps_the_normal_policy(tmp_path: Path) -> None:
+    """``idle=False`` (``exort run --fast``): nothing to preempt, and an idle child would only starve."""
+    rec = FlightRecorderProcess(Ring(layout(), 64), tmp_path, rate_hz=RATE, seconds=1.0, idle=False)
+    rec.start()
+    assert rec.child.pid is not None and os.sched_getscheduler(rec.child.pid) == os.SCHED_OTHER
+    rec.close()
+    assert rec.error is None

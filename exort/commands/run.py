@@ -436,6 +436,7 @@ def run(args: argparse.Namespace) -> int:
         recording_id=out.name, bind=args.rerun_bind, exercise_names=tuple(e.name for e in run_.session.exercises),
         events=getattr(loop.supervisor, "log", None),  # the safety event log (SafetySupervisor.log), if any
         bus_stats=getattr(loop.joints, "stats", None),  # the CAN driver's cycle counters, if on CAN
+        idle=not loop.scheduler.lockstep,  # SCHED_IDLE writers only where a real-time wake-up needs the CPU
     )
     for worker in telemetry.workers:
         loop.watch(worker)

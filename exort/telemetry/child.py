@@ -173,6 +173,7 @@ class ChildDrain:
         self.name = name
         self.error: BaseException | None = None
         self.summary: dict[str, Any] = {}
+        self.ring = ring  # the segment lives (is not unlinked) while a child may still attach to it
         cursor = ring.reader(name).cursor
         ctx = multiprocessing.get_context("spawn")
         self._conn, self._child_conn = ctx.Pipe(duplex=True)

@@ -11,11 +11,11 @@ more seconds have arrived (the reaction to the event) and then writes, into the 
 The window is [t_event − seconds, t_event + post_s] (less if the run was shorter). A dump pending at
 ``finish`` (the run ended first) is written with what is there; ``dumps`` lists the files written.
 
-``FlightRecorderProcess`` runs it in a child process (``telemetry.child.ChildDrain``, 10 Hz, ``SCHED_IDLE``)
-that drains its own reader of the loop's shared-memory ring, so neither the copies nor a dump hold the
-loop's GIL or delay its wake-up. The
-loop's process only feeds it, at 10 Hz: the new safety events (their records inside the window go into
-the dump's .rrd, and the fault that caused the dump names it) and a pending ``trigger(cause)``.
+``FlightRecorderProcess`` runs it in a child process (``telemetry.child.ChildDrain``, 10 Hz, ``SCHED_IDLE``
+with a real-time loop) that drains its own reader of the loop's shared-memory ring, so neither the copies
+nor a dump hold the loop's GIL or delay its wake-up. The loop's process only feeds it, at 10 Hz: the new
+safety events (their records inside the window go into the dump's .rrd, and the fault that caused the dump
+names it) and a pending ``trigger(cause)``.
 """
 
 from __future__ import annotations
@@ -216,6 +216,7 @@ class FlightRecorderProcess:
         ring: the loop's ring (a reader ``"flight"`` is registered here, from the oldest row held).
         out_dir, rate_hz, seconds, post_s, urdf, recording_id, exercise_names: as ``FlightRecorder``'s.
         events: the safety event log (``records`` and ``joint_names``), or None.
+        idle: run the child under ``SCHED_IDLE`` (for a real-time loop, as ``live_writer.RerunWriter``).
     """
 
     def __init__(
@@ -230,6 +231,7 @@ class FlightRecorderProcess:
         recording_id: str = "session",
         exercise_names: tuple[str, ...] = (),
         events: EventSource | None = None,
+        idle: bool = True,
     ) -> None:
         kwargs = {"out_dir": str(out_dir), "rate_hz": rate_hz, "seconds": seconds, "post_s": post_s,
                   "margin_rows": ring.capacity, "urdf": urdf, "recording_id": recording_id,
@@ -238,7 +240,7 @@ class FlightRecorderProcess:
         self.feed = EventFeed(events) if events is not None else None
         self._cause: str | None = None
         self._lock = threading.Lock()
-        self.child = ChildDrain(ring, "flight", functools.partial(_recorder, kwargs), rate_hz=10.0, idle=True,
+        self.child = ChildDrain(ring, "flight", functools.partial(_recorder, kwargs), rate_hz=10.0, idle=idle,
                                 feed=self._feed, feed_hz=10.0)
 
     def start(self) -> None:

@@ -2,11 +2,12 @@
 
 Converting rows to Rerun chunks costs about 0.1 ms of Python per signal group and batch; in the loop's
 process that work (and even the drain's copy of the rows) would hold the GIL the loop needs to wake up on
-time. So the writer is a ``telemetry.child.ChildDrain``: a child process ("spawn", under ``SCHED_IDLE`` so
-that a waking loop always preempts it) maps the ring, drains its own reader at 10 Hz, opens the sinks
-(``sinks.open_recording``: spawn / connect / serve / save), logs the static content and feeds every block
-to a ``RerunLogger`` (``LiveConsumer``). All that stays in the loop's process is the feed, at 10 Hz: the
-new safety events (``events.EventFeed``) and the CAN counters, sent to the child only when there are any.
+time. So the writer is a ``telemetry.child.ChildDrain``: a child process ("spawn"; under ``SCHED_IDLE`` with
+a real-time loop, so that a waking loop always preempts it) maps the ring, drains its own reader at 10 Hz,
+opens the sinks (``sinks.open_recording``: spawn / connect / serve / save), logs the static content and
+feeds every block to a ``RerunLogger`` (``LiveConsumer``). All that stays in the loop's process is the feed,
+at 10 Hz: the new safety events (``events.EventFeed``) and the CAN counters, sent to the child only when
+there are any.
 
 Nothing blocks the loop. If the child falls behind (``SCHED_IDLE`` on a machine whose CPUs other work
 keeps busy), the ring overwrites the oldest rows and its reader counts them (``summary()["dropped"]``).
@@ -129,6 +130,8 @@ class RerunWriter:
         events: the safety event log (``records`` and ``joint_names``), or None.
         bus_stats: the CAN driver's counters object, or None.
         rate_hz: the child's drain rate [Hz].
+        idle: run the child under ``SCHED_IDLE`` (for a real-time loop; under lockstep there is no wake-up to
+            protect, and an idle child on a busy machine would only drop rows).
     """
 
     def __init__(
@@ -139,12 +142,13 @@ class RerunWriter:
         events: EventSource | None = None,
         bus_stats: object | None = None,
         rate_hz: float = 10.0,
+        idle: bool = True,
     ) -> None:
         self.spec = spec
         self.feed = EventFeed(events) if events is not None else None
         self.bus_stats = bus_stats
         fed = self.feed is not None or bool(spec.bus_fields)
-        self.child = ChildDrain(ring, "rerun", LiveConsumer.factory(spec), rate_hz=rate_hz, idle=True,
+        self.child = ChildDrain(ring, "rerun", LiveConsumer.factory(spec), rate_hz=rate_hz, idle=idle,
                                 feed=self._feed if fed else None, feed_hz=rate_hz)
 
     def start(self) -> None:

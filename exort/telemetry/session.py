@@ -44,6 +44,7 @@ class SessionTelemetry:
         urdf: the robot's URDF for the 3D view (None: none).
         flight_seconds: seconds kept by the flight recorder.
         bus_stats: the CAN driver's counters (``CanMotorInterface.stats``), or None off CAN.
+        idle: run the writer processes under ``SCHED_IDLE`` (a real-time loop; False under lockstep).
     """
 
     def __init__(
@@ -60,6 +61,7 @@ class SessionTelemetry:
         urdf: str | Path | None = DEFAULT_ROBOT.parent / "exo5.urdf",
         flight_seconds: float = 10.0,
         bus_stats: object | None = None,
+        idle: bool = True,
     ) -> None:
         urdf_path = None if urdf is None else str(urdf)
         self.sinks = list(sinks)
@@ -67,10 +69,10 @@ class SessionTelemetry:
         if self.sinks:
             spec = LiveSpec(ring.layout, self.sinks, recording_id, bind, tuple(exercise_names), urdf_path,
                             numeric_fields(bus_stats))
-            self.writer = RerunWriter(ring, spec, events=events, bus_stats=bus_stats)
+            self.writer = RerunWriter(ring, spec, events=events, bus_stats=bus_stats, idle=idle)
         self.flight = FlightRecorderProcess(
             ring, out_dir, rate_hz=rate_hz, seconds=flight_seconds, urdf=urdf_path, recording_id=recording_id,
-            exercise_names=tuple(exercise_names), events=events,
+            exercise_names=tuple(exercise_names), events=events, idle=idle,
         )
 
     @property
