@@ -13,7 +13,7 @@ Consumers (the session-record writer, the Rerun writer, the flight recorder, a l
     ring = Ring(layout, capacity=8192)            # start-up: allocates capacity × layout.width floats
     reader = ring.reader("rerun")                 # consumers register before or while the loop runs
     ...
-    rows, dropped = reader.drain(max_rows=1000)   # in the consumer's thread: a copy (k, width), oldest first
+    rows, dropped = reader.drain(max_rows=1000)   # in the consumer (its thread or process): a copy (k, width)
     q = layout.view(rows, "q")                    # (k, n) view of the channel "q"
 
 A consumer that falls behind by more than ``capacity`` rows loses the oldest rows it had not read; the
@@ -22,10 +22,11 @@ and never see each other.
 
 Shared memory: the table and its two sequence counters live in one POSIX shared-memory segment
 (``/dev/shm``), so a consumer may run in another process: ``Ring.attach(ring.handle)`` maps the same
-segment there (``exort.telemetry.child`` runs the record writer that way, outside the loop's process and
-its GIL). The creating ring prefaults every page at start-up (no page fault in ``push``), registers the
-segment with ``multiprocessing``'s resource tracker (a killed process does not leak it) and unlinks it
-when it is garbage collected or the process exits; an attached ring never unlinks.
+segment there (``exort.telemetry.child`` runs the record writer, the Rerun writer and the flight
+recorder that way, outside the loop's process and its GIL). The creating ring prefaults every page at
+start-up (no page fault in ``push``), registers the segment with ``multiprocessing``'s resource tracker
+(a killed process does not leak it) and unlinks it when it is garbage collected or the process exits; an
+attached ring never unlinks.
 
 Concurrency (a seqlock, across threads and processes): ``push`` announces the row in ``started``, writes
 the slot, and then publishes it in ``written`` (single 8-byte stores into the shared segment, in that
