@@ -30,6 +30,7 @@ from exort.scenario import build_plant, load_scenario
 from exort.simulate import simulate
 
 ROWS = ("smc", "dsmc", "dsmc_exp", "dtsmc_exp", "adtsmc_exp", "asmc_fnn")
+RUNS = 5  # whole 20 s runs per scenario and controller; their median × real time is printed
 
 
 def timed_updates(ctl: Controller) -> list[int]:
@@ -77,10 +78,10 @@ def main(names: list[str]) -> None:
         r2 = simulate(s2, ctl, robot)
         med = statistics.median(samples) / 1e3
         p90 = float(np.percentile(samples, 90)) / 1e3
-        r1 = simulate(s1, name, robot)
-        r2_plain = simulate(s2, name, robot)
-        note = (f"p90 {p90:6.1f} µs = {med / derivs:4.1f}× ABA-derivatives; 20 s: s1 {s1.duration / r1.wall_s:5.1f}×, "
-                f"s2 {s2.duration / r2_plain.wall_s:5.1f}× real time" + (" (s2 diverged)" if r2.diverged else ""))
+        x1, x2 = (statistics.median(sc.duration / simulate(sc, name, robot).wall_s for _ in range(RUNS))
+                  for sc in (s1, s2))
+        note = (f"p90 {p90:6.1f} µs = {med / derivs:4.1f}× ABA-derivatives; 20 s: s1 {x1:5.1f}×, "
+                f"s2 {x2:5.1f}× real time" + (" (s2 diverged)" if r2.diverged else ""))
         print(row(f"{name}.update", med, "µs", note))
 
 
