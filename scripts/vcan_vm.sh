@@ -109,22 +109,27 @@ main() {
     # The test command, run inside the chroot (the host's root, read-only; /tmp is a tmpfs). A checkout
     # under /tmp (as CI's clean clones may be) is hidden by that tmpfs, so the checkout also comes in as
     # its own read-only share, mounted at its own path when that path is not visible.
+    # /dev/shm (POSIX shared memory: the telemetry ring, exort/telemetry/ring.py) is a tmpfs of its own. The
+    # numba kernels run as plain Python (NUMBA_DISABLE_JIT): under TCG, importing numba and compiling or loading
+    # the kernels in every process (the checkout's cache was compiled for the host's CPU) took long enough
+    # that the drive emulator missed SDO and quick-stop deadlines; these tests check the protocol, not speed.
     cat > "$out/run.sh" <<EOF
 ip link add dev vcan0 type vcan && ip link set up vcan0 || echo "vcan VM: cannot create vcan0"
+mkdir -p /dev/shm && mount -t tmpfs -o mode=1777 tmpfs /dev/shm || echo "vcan VM: cannot mount /dev/shm"
 if [ ! -d "$ROOT/tests" ]; then
     mkdir -p "$ROOT" && mount -t 9p -o trans=virtio,version=9p2000.L,ro,msize=262144 repo "$ROOT" \
         || echo "vcan VM: cannot mount the checkout at $ROOT"
 fi
 cd "$ROOT"
 export PYTHONDONTWRITEBYTECODE=1 HOME=/tmp MPLCONFIGDIR=/tmp HYPOTHESIS_STORAGE_DIRECTORY=/tmp/hypothesis
-export EXORT_VCAN=vcan0
+export EXORT_VCAN=vcan0 NUMBA_DISABLE_JIT=1
 "$ROOT/.venv/bin/pytest" -m socketcan -p no:cacheprovider -q -o addopts="-ra" $TESTS $*
 rc=\$?
 [ -n "$KEEP" ] && cp -r /tmp/pytest-of-* /tmp/out/kept 2>/dev/null
 echo \$rc > /tmp/out/rc
 EOF
     log "booting (TCG)"
-    timeout --foreground "$TIMEOUT" qemu-system-x86_64 -accel tcg -cpu max -m 1024 -smp 1 -nographic -no-reboot \
+    timeout --foreground "$TIMEOUT" qemu-system-x86_64 -accel tcg,thread=multi -cpu max -m 1024 -smp 2 -nographic -no-reboot \
         -kernel "$VM/vmlinuz" -initrd "$VM/initrd.cpio.gz" \
         -append "console=ttyS0 panic=-1 quiet" \
         -virtfs local,path=/,mount_tag=hostroot,security_model=none,readonly=on,multidevs=remap \

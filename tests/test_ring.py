@@ -158,3 +158,28 @@ def test_the_shared_segment_is_removed_with_its_ring() -> None:
     del ring
     gc.collect()
     assert not path.exists()
+
+
+def test_a_missing_or_full_shared_memory_directory_is_a_clear_start_up_error(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """No /dev/shm (a bare initramfs) or a full one (a small container tmpfs) fails at start-up, naming the
+    directory and what to do, instead of a bare FileNotFoundError or a SIGBUS at the first page touched."""
+    import errno
+
+    from exort.telemetry import ring as ring_module
+    from hal.errors import ExortError
+
+    layout = loop_layout(["a", "b"])
+    monkeypatch.setattr(ring_module, "SHM_DIR", str(tmp_path / "no-shm"))
+    with pytest.raises(ExortError, match=r"no-shm does not exist.*mount -t tmpfs"):
+        Ring(layout, 16)
+    monkeypatch.setattr(ring_module, "SHM_DIR", str(tmp_path))
+
+    def full(fd: int, offset: int, length: int) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(ring_module.os, "posix_fallocate", full)
+    with pytest.raises(ExortError, match=r"cannot reserve .* MiB .*No space left"):
+        Ring(layout, 16)
+    assert list(tmp_path.iterdir()) == []  # the half-made segment is removed

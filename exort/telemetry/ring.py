@@ -58,6 +58,8 @@ from multiprocessing import resource_tracker
 import numpy as np
 from numpy.typing import NDArray
 
+from hal.errors import ExortError
+
 FloatArray = NDArray[np.float64]
 
 #: The timed phases of one control cycle, in loop order (DESIGN.md); ``time.<phase>`` channels [s].
@@ -263,12 +265,34 @@ class RingHandle:
 
 
 def _map(name: str, size: int, *, create: bool) -> mmap.mmap:
-    """Map the shared-memory segment ``name`` of ``size`` bytes (created, zeroed, when ``create``)."""
+    """Map the shared-memory segment ``name`` of ``size`` bytes (created, zeroed, when ``create``).
+
+    Raises:
+        ExortError: on creation, ``SHM_DIR`` does not exist or has no room for the segment. The space is
+            reserved here (``posix_fallocate``), so that a full tmpfs fails at start-up with this message
+            rather than with SIGBUS at the first touch of a page.
+    """
+    path = os.path.join(SHM_DIR, name)
     flags = os.O_RDWR | (os.O_CREAT | os.O_EXCL if create else 0)
-    fd = os.open(os.path.join(SHM_DIR, name), flags, 0o600)
+    try:
+        fd = os.open(path, flags, 0o600)
+    except FileNotFoundError:
+        if create and not os.path.isdir(SHM_DIR):
+            raise ExortError(
+                f"cannot create the telemetry ring: {SHM_DIR} does not exist (POSIX shared memory; mount a tmpfs "
+                f"there, e.g. mount -t tmpfs -o mode=1777 tmpfs {SHM_DIR})"
+            ) from None
+        raise
     try:
         if create:
-            os.ftruncate(fd, size)
+            try:
+                os.posix_fallocate(fd, 0, size)
+            except OSError as exc:
+                os.unlink(path)
+                raise ExortError(
+                    f"cannot reserve {size / 2**20:.1f} MiB for the telemetry ring in {SHM_DIR}: {exc.strerror} "
+                    "(free space there or enlarge it, e.g. docker run --shm-size=256m)"
+                ) from None
         return mmap.mmap(fd, size)
     finally:
         os.close(fd)  # the mapping keeps the segment
