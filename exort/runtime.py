@@ -36,7 +36,8 @@ written in the same cycle; the loop never crashes on it. On the way back to CONT
 the controller is ``reset`` (its integrators saw none of the stop).
 
 Local stop causes: ``request_stop(cause)`` (Ctrl-C in ``exort run``) and a stored exception of a
-watched background thread (the record writer: anything with an ``error`` attribute). While the
+watched background worker (the record writer's child process, the Rerun writer's: anything with an ``error``
+attribute). While the
 supervisor says CONTROL they switch the loop to the local hold law (``stop_reference`` / ``stop_law``:
 the last reference position, at rest, held with gravity compensation and PD); after ``hold_s`` the run
 ends. A supervisor's STOP or TORQUE_OFF always wins over them. (With a SafetySupervisor they are its

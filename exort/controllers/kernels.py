@@ -82,13 +82,19 @@ def clamp(x: float, bound: float) -> float:
     return x
 
 
+@njit(float64(float64, _M, types.intp), cache=True, nogil=True, error_model="numpy")
+def nominal_friction(dq: float, par: FloatArray, j: int) -> float:
+    """Joint j's nominal friction b q̇ + τ_c tanh(q̇/v_c) [N·m] (zero without friction compensation)."""
+    return par[VISCOUS, j] * dq + par[COULOMB, j] * np.tanh(dq * par[INV_VC, j])
+
+
 @njit(_V(_V, _V, _M), cache=True, nogil=True, error_model="numpy")
 def friction_compensated(u: FloatArray, dq: FloatArray, par: FloatArray) -> FloatArray:
     """u − f(q̇), with the nominal friction f = b q̇ + τ_c tanh(q̇/v_c) [N·m]: the torque that reaches the
     rigid body under command u. A new array."""
     out = np.empty(u.shape[0])
     for j in range(u.shape[0]):
-        out[j] = u[j] - (par[VISCOUS, j] * dq[j] + par[COULOMB, j] * np.tanh(dq[j] * par[INV_VC, j]))
+        out[j] = u[j] - nominal_friction(dq[j], par, j)
     return out
 
 
@@ -114,8 +120,7 @@ def static_torque(rnea: FloatArray, dq: FloatArray, par: FloatArray) -> FloatArr
     """Classical SMC: the rigid-body torque plus friction compensation, within ±peak torque [N·m]."""
     out = np.empty(rnea.shape[0])
     for j in range(rnea.shape[0]):
-        f = par[VISCOUS, j] * dq[j] + par[COULOMB, j] * np.tanh(dq[j] * par[INV_VC, j])
-        out[j] = clamp(rnea[j] + f, par[TORQUE, j])
+        out[j] = clamp(rnea[j] + nominal_friction(dq[j], par, j), par[TORQUE, j])
     return out
 
 

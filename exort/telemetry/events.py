@@ -1,7 +1,8 @@
 """Safety events for the Rerun ``log/events`` entity: from the live event log or its JSON lines.
 
 The safety supervisor's event log (``safety.events.EventLog``) appends records in the control cycle;
-``EventFeed`` reads the new ones from the writer thread (list reads, no lock, nothing in the cycle) and
+``EventFeed`` reads the new ones from the telemetry feed thread in the loop's process (list reads, no lock,
+nothing in the cycle), which sends them to the writer process, and
 turns them into ``Event``s: a cycle number, a TextLog level and the record's one-line message. Replay
 reads the same objects from the session's ``events.jsonl`` with ``from_json``.
 
@@ -58,7 +59,7 @@ def from_json(obj: dict[str, Any]) -> Event:
 
 
 class EventFeed:
-    """Reads new records of an ``EventSource`` incrementally (writer thread only)."""
+    """Reads new records of an ``EventSource`` incrementally (from one thread: the feed thread)."""
 
     def __init__(self, source: EventSource) -> None:
         self.source = source
