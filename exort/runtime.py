@@ -542,6 +542,7 @@ class ControlLoop:
     ) -> str:
         """Activate the joints, start the scheduler and cycle until ``finished`` (or ``max_cycles``).
 
+        The scheduler is stopped on the way out (``Scheduler.stop``: the thread's own policy and CPUs again).
         ``on_cycle(loop)`` is called every ``every`` cycles, outside the timed phases (the live display;
         it must be quick). Returns how the run ended: ``"completed"``, ``"stopped: <cause>"`` or
         ``"max_cycles"``. The joints are left active (holding); the caller shuts them down.
@@ -566,6 +567,7 @@ class ControlLoop:
                 if on_cycle is not None and self.cycle % every == 0:
                     on_cycle(self)
         finally:
+            sched.stop()
             gc.unfreeze()
         if self.safety is not None:
             return self._safety_outcome(self.safety)

@@ -38,12 +38,15 @@ statistics are read) the buffer is folded into the histograms at once (``CycleSt
 Lateness and jitter (``wait``) go into their histograms cycle by cycle.
 
 Real-time settings (``fifo_priority``, ``lock_memory``, ``cpus``) are applied by ``start`` only when the
-config asks. Anything the OS refuses is collected into ONE ``RealtimeWarning`` that says what to grant
-(rtprio limit or CAP_SYS_NICE, memlock limit or CAP_IPC_LOCK, a valid CPU list); it never crashes.
+config asks, to the thread that calls it (the loop's); ``stop`` gives that thread back the policy and CPUs
+it had (the memory stays locked). Anything the OS refuses is collected into ONE ``RealtimeWarning`` that
+says what to grant (rtprio limit or CAP_SYS_NICE, memlock limit or CAP_IPC_LOCK, a valid CPU list); it
+never crashes.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import os
@@ -161,7 +164,9 @@ class SchedulerConfig:
 
 
 def apply_realtime(config: SchedulerConfig) -> tuple[list[str], str | None]:
-    """Apply the real-time settings the config asks for.
+    """Apply the real-time settings the config asks for, to the calling thread (affinity, policy) and the
+    process (mlockall). SCHED_FIFO is set with ``SCHED_RESET_ON_FORK``: threads and processes started from
+    this thread afterwards run under the normal policy.
 
     Returns:
         (what was applied, one warning message naming everything refused and what to grant, or None).
@@ -188,7 +193,9 @@ def apply_realtime(config: SchedulerConfig) -> tuple[list[str], str | None]:
             applied.append("mlockall")
     if config.fifo_priority is not None:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(config.fifo_priority))
+            # SCHED_RESET_ON_FORK: a thread or process started from the loop's thread (a writer, a dump) gets
+            # the normal policy, never the loop's priority
+            os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(config.fifo_priority))
             applied.append(f"SCHED_FIFO {config.fifo_priority}")
         except (OSError, AttributeError) as exc:
             refused.append(
@@ -374,6 +381,7 @@ class Scheduler:
         self._prev_wake_ns = -1
         self._first = True
         self.started = False
+        self._before: tuple[int, os.sched_param, set[int]] | None = None  # what ``start`` changed, for ``stop``
 
     def start(self) -> None:
         """Apply the real-time settings (realtime policy; one ``RealtimeWarning`` if refused). The first
@@ -381,6 +389,7 @@ class Scheduler:
         if not self.lockstep and (
             self.config.fifo_priority is not None or self.config.lock_memory or self.config.cpus is not None
         ):
+            self._before = (os.sched_getscheduler(0), os.sched_getparam(0), os.sched_getaffinity(0))
             self.applied, self.realtime_warning = apply_realtime(self.config)
             if self.realtime_warning:
                 warnings.warn(self.realtime_warning, RealtimeWarning, stacklevel=2)
@@ -388,6 +397,18 @@ class Scheduler:
         self._prev_wake_ns = -1
         self._first = True
         self.started = True
+
+    def stop(self) -> None:
+        """Give the calling thread back the scheduling policy and CPUs it had before ``start`` applied the
+        real-time settings (nothing when none were applied). Idempotent; never raises."""
+        if self._before is None:
+            return
+        policy, param, cpus = self._before
+        self._before = None
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, policy, param)
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(0, cpus)
 
     def wait(self) -> int:
         """Block until the next release; return the number of periods since the previous release.

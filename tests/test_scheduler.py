@@ -4,6 +4,10 @@ refusal, and bit-for-bit repeatable lockstep runs of the whole loop."""
 from __future__ import annotations
 
 import itertools
+import os
+import subprocess
+import sys
+import threading
 import time
 import warnings
 
@@ -253,3 +257,30 @@ def test_a_cpu_list_of_booleans_or_none_is_refused(cpus: list[object], message: 
     with pytest.raises(ConfigError, match=message):
         SchedulerConfig.from_section(Section({"cpus": cpus}, "deploy.yaml", "scheduler"))
     assert SchedulerConfig.from_section(Section({"cpus": [0, 1]}, "deploy.yaml", "scheduler")).cpus == (0, 1)
+
+
+@pytest.mark.skipif(not hasattr(os, "SCHED_RESET_ON_FORK"), reason="Linux scheduling policies")
+def test_fifo_is_not_inherited_and_stop_gives_the_thread_its_policy_back() -> None:
+    """The loop's SCHED_FIFO never reaches a thread or process it starts (a writer, a dump), and ``stop``
+    restores the policy and CPUs the thread had (skipped where SCHED_FIFO is not granted)."""
+    before = (os.sched_getscheduler(0), os.sched_getaffinity(0))
+    sched = Scheduler(SchedulerConfig(1000.0, "realtime", fifo_priority=1, cpus=(min(before[1]),)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RealtimeWarning)
+        sched.start()
+    try:
+        if sched.realtime_warning is not None:
+            pytest.skip(f"not granted here: {sched.realtime_warning}")
+        assert os.sched_getscheduler(0) & ~os.SCHED_RESET_ON_FORK == os.SCHED_FIFO
+        seen: list[int] = []
+        t = threading.Thread(target=lambda: seen.append(os.sched_getscheduler(0)))
+        t.start()
+        t.join()
+        child = subprocess.run([sys.executable, "-c", "import os; print(os.sched_getscheduler(0))"],
+                               capture_output=True, text=True, check=True)
+        assert seen == [os.SCHED_OTHER] and int(child.stdout) == os.SCHED_OTHER
+    finally:
+        sched.stop()
+    assert (os.sched_getscheduler(0), os.sched_getaffinity(0)) == before
+    sched.stop()  # idempotent
+    assert (os.sched_getscheduler(0), os.sched_getaffinity(0)) == before
