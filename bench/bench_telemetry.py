@@ -24,9 +24,15 @@ writer's rows written and dropped (target: 0 dropped), its writer process's CPU 
 its capacity in rows per CPU second (1000 needed at 1 kHz). Every consumer runs in its own child process
 (``exort.telemetry.child``); in the loop's process only their 10 Hz feeds of the safety events remain.
 
-Run: ``.venv/bin/python bench/bench_telemetry.py [--seconds 5] [--rounds 6] [--modes off,record,on]`` (about
-rounds × modes × (seconds + 2) s of wall time). This VM deschedules processes for 50-350 ms several times a
-minute and other users share the 2 cores: compare distributions of one run, never maxima, never runs.
+``--fifo PRIORITY`` runs the loop's thread under SCHED_FIFO (``scheduler.fifo_priority``, as a deployment on
+the controller PC does: docs/deploy.md); without it the loop has the normal policy, as ``exort run`` on the
+simulator by default. The writer processes are started before and keep the normal policy (the session
+record's) or SCHED_IDLE (the Rerun writer's and the flight recorder's) either way.
+
+Run: ``.venv/bin/python bench/bench_telemetry.py [--seconds 5] [--rounds 6] [--modes off,record,on]
+[--fifo 80]`` (about rounds × modes × (seconds + 2) s of wall time). This VM deschedules processes for
+50-350 ms several times a minute and other users share the 2 cores: compare distributions of one run, never
+maxima, never runs.
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ import statistics
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +54,7 @@ from _timing import row
 from exort.commands.run import assemble
 from exort.record import SessionRecord
 from exort.runtime import ControlLoop
+from exort.scheduler import Scheduler
 from exort.telemetry.ring import PHASES
 from exort.telemetry.session import SessionTelemetry
 from exort.telemetry.sinks import SinkSpec
@@ -55,15 +63,17 @@ from safety.verdict import PassThroughSupervisor
 MODES = ("off", "record", "on")
 
 
-def one_run(seconds: float, mode: str, folder: Path) -> dict[str, Any]:
-    """One real-time run of the default session for ``seconds`` in ``mode``; the loop's figures and the writer's.
+def one_run(seconds: float, mode: str, folder: Path, fifo: int | None = None) -> dict[str, Any]:
+    """One real-time run of the default session for ``seconds`` in ``mode`` (the loop's thread under SCHED_FIFO
+    ``fifo`` if given); the loop's figures and the writer's.
 
     The loop gets a pass-through supervisor: on a loaded machine the safety monitors (overrun streak,
     tracking error after a VM stall) stop some runs and not others, and a stopped loop does other work.
     """
     run = assemble(fast=False)
+    sched = Scheduler(replace(run.loop.scheduler.config, fifo_priority=fifo))
     loop = ControlLoop(run.loop.joints, run.loop.controller, run.loop.reference,
-                       PassThroughSupervisor(run.loop.robot.torque_peak), run.loop.robot, run.loop.scheduler)
+                       PassThroughSupervisor(run.loop.robot.torque_peak), run.loop.robot, sched)
     bench = loop.ring.reader("bench")  # the loop's own per-cycle phase times, drained as we go
     record = tel = None
     if mode in ("record", "on"):
@@ -114,6 +124,8 @@ def one_run(seconds: float, mode: str, folder: Path) -> dict[str, Any]:
         "jitter_p99_us": stats["jitter_s"]["p99"] * 1e6,
         "overruns": stats["overruns"],
         "cycles": stats["cycles"],
+        "realtime": ", ".join(sched.applied) or "normal policy",
+        "refused": sched.realtime_warning,
     }
     if record is not None:
         out["record_dropped"] = record.dropped
@@ -128,6 +140,8 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=5.0, help="seconds per run (default 5)")
     ap.add_argument("--rounds", type=int, default=6, help="rounds of alternating runs (default 6)")
     ap.add_argument("--modes", default="off,on", help=f"comma-separated, first is the baseline: {', '.join(MODES)}")
+    ap.add_argument("--fifo", type=int, default=None, metavar="PRIORITY",
+                    help="run the loop under SCHED_FIFO at this priority (1-99), as a deployment does")
     args = ap.parse_args()
     modes = args.modes.split(",")
     if len(modes) < 2 or not set(modes) <= set(MODES) or len(set(modes)) != len(modes):
@@ -139,13 +153,16 @@ def main() -> None:
                 folder = Path(tmp) / f"r{r}-{mode}"
                 folder.mkdir()
                 t0 = time.perf_counter()
-                res = one_run(args.seconds, mode, folder)
+                res = one_run(args.seconds, mode, folder, args.fifo)
+                if res["refused"]:
+                    ap.exit(1, f"bench_telemetry: --fifo {args.fifo}: {res['refused']}\n")
                 print(f"  round {r + 1}, {mode:>6}: {res['cycles']} cycles ({res['control_cycles']} timed) in "
                       f"{time.perf_counter() - t0:.1f} s, compute median {np.median(res['compute_us']):.1f} µs, "
                       f"jitter p99 {res['jitter_p99_us']:.1f} µs, overruns {res['overruns']}, {res['outcome']}",
                       file=sys.stderr)
                 results[mode].append(res)
-    print(f"1 kHz real time, default session, {args.rounds} rounds × {args.seconds:g} s per mode, modes alternating")
+    print(f"1 kHz real time, default session, {args.rounds} rounds × {args.seconds:g} s per mode, modes alternating; "
+          f"loop: {results[modes[0]][0]['realtime']}")
     for mode in modes:
         rs = results[mode]
         c = np.concatenate([x["compute_us"] for x in rs])
