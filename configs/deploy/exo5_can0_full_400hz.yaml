@@ -13,6 +13,9 @@ scheduler:                       # read by `exort run`: pacing of the control lo
   rate_hz: 400
   policy: realtime
   busy_wait_us: 100
+  fifo_priority: 80              # SCHED_FIFO for the loop's thread (docs/deploy.md grants rtprio 95)
+  lock_memory: true              # mlockall: no page fault in the cycle (LimitMEMLOCK=infinity)
+  # cpus: [3]                    # the loop's thread on the isolated CPU (isolcpus=3), once the PC has one
 brake_command: quick_stop        # JointCommand(brake=True): quick stop (0x605A), brakes when stopped
 master:
   node_id: 127                   # the master's heartbeat goes out as 0x77F
