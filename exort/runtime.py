@@ -13,7 +13,7 @@ One cycle (``ControlLoop.step``), in DESIGN.md's order (the protocol is in ``saf
     local stop (see below, while the supervisor says CONTROL):
                   ref = stop_reference(state); tau = stop_law(state, ref); cmd = supervisor.limit(tau, ref.q)
     joints.write(cmd)
-    ring.push(row)                                                 phase "telemetry"
+    ring.begin(); fill ring.buffer[slot]; ring.publish()            phase "telemetry" (the row, in place)
 
 The safety hook is any object with the ``safety.verdict.Supervisor`` protocol (``check``, ``limit``,
 ``controller_failed``). ``exort run`` passes the ``safety.supervisor.SafetySupervisor``; research
@@ -225,7 +225,7 @@ class ControlLoop:
         self._action = Action.CONTROL
         self._zeros = np.zeros(self.n)
         self._phase_ns = np.zeros(len(PHASES), dtype=np.int64)
-        self._ns = np.full(len(PHASES), 1e-9)  # ns -> s (an array operand: a cheaper multiply than a scalar)
+        self._telemetry_ns = 0  # the telemetry phase of the previous cycle [ns], for this cycle's row
         self._has_progress = all(hasattr(reference, a) for a in ("exercise", "repetition", "segment"))
         self.safety = supervisor if isinstance(supervisor, SafetySupervisor) else None
         if drill is not None and self.safety is None:
@@ -255,30 +255,29 @@ class ControlLoop:
         diag = {k: int(np.size(v)) for k, v in controller.diagnostics().items()}
         self.layout = loop_layout(joints.joint_names, diag)
         self.ring = Ring(self.layout, ring_capacity)
-        self.row = self.layout.row()
         lay = self.layout
         self._limit = np.broadcast_to(np.asarray(limit, dtype=float), (self.n,)).copy()
         # a supervisor with a live ``torque_limit`` (i²t fold-back) is read every cycle
         self._limit_source: Any = supervisor if hasattr(type(supervisor), "torque_limit") else None
-        # The loop fills the row in three blocks (one copy each): the scalars up to the phase times (one
-        # struct.pack_into of native float64s into the row's bytes: cheaper than numpy's conversion of a tuple of
-        # Python numbers), the phase times, and the per-joint channels, which loop_layout keeps contiguous in
-        # _JOINT_BLOCK order.
-        self._pack_scalars = struct.Struct(f"={len(_SCALARS)}d").pack_into
-        self._row_bytes = self.row.data.cast("B")
-        self._times = self.row[lay.slice("time.read").start: lay.slice("time.telemetry").stop]
+        # The loop writes its row straight into the ring's next slot (Ring.begin / publish), in two blocks: the
+        # scalars and the phase times (one struct.pack_into of native float64s into the slot's bytes: cheaper
+        # than numpy's conversion of Python numbers), then the per-joint channels and the diagnostics, which
+        # loop_layout keeps contiguous in _JOINT_BLOCK order (one concatenate).
+        self._pack_head = struct.Struct(f"={len(_SCALARS) + len(PHASES)}d").pack_into
+        self._ring_bytes = self.ring.buffer.data.cast("B")
+        self._row_nbytes = lay.width * self.ring.buffer.itemsize
         first, last = lay.channel(_JOINT_BLOCK[0]), lay.channel(_JOINT_BLOCK[-1])
         offsets = [lay.channel(c).offset for c in _JOINT_BLOCK]
-        if (offsets != list(range(first.offset, last.offset + 1, self.n))
-                or [lay.channel(c).offset for c in _SCALARS] != list(range(len(_SCALARS)))):
+        head = [lay.channel(c).offset for c in (*_SCALARS, *(f"time.{p}" for p in PHASES))]
+        if offsets != list(range(first.offset, last.offset + 1, self.n)) or head != list(range(first.offset)):
             raise RuntimeError("loop_layout and ControlLoop disagree on the channel order")
-        self._joint_block = self.row[first.offset: last.offset + self.n]
-        self._diag_views = [(k, lay.view(self.row, f"diag.{k}")) for k in diag]
+        self._first_joint = first.offset
+        self._joint_block = slice(first.offset, last.offset + self.n)
+        self._diag_slices = [(k, lay.slice(f"diag.{k}")) for k in diag]
         # the diagnostics follow the joint block to the end of the row: while the controller returns the same
         # keys in the same order (1-D arrays), one concatenate fills both
         self._diag_keys = tuple(diag)
         self._diag_fast = bool(diag) and all(np.ndim(v) == 1 for v in controller.diagnostics().values())
-        self._tail = self.row[first.offset:]
         if diag and (lay.channel(f"diag.{self._diag_keys[0]}").offset != last.offset + self.n
                      or lay.width != last.offset + self.n + sum(diag.values())):
             raise RuntimeError("loop_layout and ControlLoop disagree on the diagnostics' place")
@@ -388,10 +387,11 @@ class ControlLoop:
         self._action = action
         self.ref = ref
         self.state = state
-        ph[0], ph[1], ph[2], ph[3], ph[4] = t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4
-        self._sample(state, verdict, action, ref, tau, cmd, status)  # records ph: telemetry's is last cycle's
+        times = t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4
+        ph[0], ph[1], ph[2], ph[3], ph[4] = times
+        self._sample(state, verdict, action, ref, tau, cmd, status, times)
         t6 = clock()
-        ph[5] = t6 - t5
+        ph[5] = self._telemetry_ns = t6 - t5
         self.cycle += 1
         if self._stop_cycles_left > 0:
             self._stop_cycles_left -= 1
@@ -476,41 +476,47 @@ class ControlLoop:
 
     def _sample(
         self, state: JointState, verdict: Verdict, action: Action, ref: Reference, tau: FloatArray | None,
-        cmd: JointCommand, status: WriteStatus,
+        cmd: JointCommand, status: WriteStatus, times: tuple[int, int, int, int, int],
     ) -> None:
-        """Fill the staging row and push it into the ring: the loop's only telemetry work.
+        """Write this cycle's row into the ring's next slot: the loop's only telemetry work.
 
-        Three calls fill the row (``struct.pack_into`` the scalars, a numpy multiply the phase times, then one
-        ``concatenate`` every per-joint channel and the controller's diagnostics); ``Ring.push`` copies it. The
-        tracking errors e and de are left to the ring's readers, and every ``FOLD_ROWS`` cycles the newest rows
-        are folded into the run totals (``_fold``). No allocation; real-time safe.
+        ``times``: the read, safety, reference, control and write phases of this cycle [ns]; the row's
+        ``time.telemetry`` is the previous cycle's. Two calls fill the slot in place (``Ring.begin`` /
+        ``publish``, no staging copy): ``struct.pack_into`` the scalars and the phase times, then one
+        ``concatenate`` every per-joint channel and the controller's diagnostics. The tracking errors e and de
+        are left to the ring's readers, and every ``FOLD_ROWS`` cycles the newest rows are folded into the run
+        totals (``_fold``). No allocation; real-time safe.
         """
         r: Any = self.reference
         progress = (r.exercise, r.repetition, r.segment) if self._has_progress else (-1, -1, -1)
-        self._pack_scalars(
-            self._row_bytes, 0, self.cycle, self.t, state.stamp_ns * 1e-9, _RUN_STATE_CODE(verdict.run_state, -1.0),
-            _ACTION_ORDER.index(action), _WRITE_ORDER.index(status), *progress, self.scheduler.stats.overruns,
-            self.scheduler.lateness_s,
+        read, safety, reference, control, write = times
+        ring = self.ring
+        slot = ring.begin()
+        self._pack_head(
+            self._ring_bytes, slot * self._row_nbytes, self.cycle, self.t, state.stamp_ns * 1e-9,
+            _RUN_STATE_CODE(verdict.run_state, -1.0), _ACTION_ORDER.index(action), _WRITE_ORDER.index(status),
+            *progress, self.scheduler.stats.overruns, self.scheduler.lateness_s, read * 1e-9, safety * 1e-9,
+            reference * 1e-9, control * 1e-9, write * 1e-9, self._telemetry_ns * 1e-9,
         )
-        np.multiply(self._phase_ns, self._ns, out=self._times)  # telemetry's own time is the previous cycle's
+        row = ring.buffer[slot]
         written = self._zeros if cmd.brake else cmd.values
         limit = self._limit if self._limit_source is None else self._limit_source.torque_limit
         zeros = self._zeros  # e and de: the ring's readers compute them (SampleLayout.differences)
         block = (state.q, state.dq, state.ddq, ref.q, ref.dq, ref.ddq, ref.dddq, zeros, zeros,
                  written if tau is None else tau, written, limit, state.tau, state.status)
-        if not self._diag_views:
-            np.concatenate(block, out=self._joint_block, casting="unsafe")
+        if not self._diag_slices:
+            np.concatenate(block, out=row[self._joint_block], casting="unsafe")
         else:
             diag = self.controller.diagnostics() if action is Action.CONTROL else {}
             if self._diag_fast and tuple(diag) == self._diag_keys:
-                np.concatenate((*block, *diag.values()), out=self._tail, casting="unsafe")
+                np.concatenate((*block, *diag.values()), out=row[self._first_joint:], casting="unsafe")
             else:  # other keys, or not in CONTROL (NaN)
-                np.concatenate(block, out=self._joint_block, casting="unsafe")
-                for key, view in self._diag_views:
+                np.concatenate(block, out=row[self._joint_block], casting="unsafe")
+                for key, columns in self._diag_slices:
                     value = diag.get(key)
-                    view[:] = value if value is not None else np.nan
-        self.ring.push(self.row)
-        if self.ring.written - self._folded >= self._fold_rows:
+                    row[columns] = value if value is not None else np.nan
+        ring.publish()
+        if ring.written - self._folded >= self._fold_rows:
             self._fold()
 
     def _fold(self) -> None:

@@ -83,6 +83,23 @@ def test_a_slow_reader_loses_the_oldest_rows_and_counts_them() -> None:
     assert ring.latest(3)[:, 0].tolist() == [27, 28, 29]
 
 
+def test_a_push_in_place_is_hidden_until_published_and_its_overwrite_counts_as_a_loss() -> None:
+    """``begin`` / ``publish`` (the loop's push without a staging copy): readers never return a row before it
+    is published, and a row whose slot a begun push is overwriting is reported lost, not returned."""
+    ring = Ring(scalar_layout(), capacity=4)
+    r = ring.reader("r")
+    push_seq(ring, 0, 4)  # full: the next push overwrites row 0
+    slot = ring.begin()
+    assert slot == 0
+    ring.buffer[slot] = [4.0, 40.0, 40.0, 40.0]
+    rows, dropped = r.drain()
+    assert rows[:, 0].tolist() == [1, 2, 3] and dropped == 1  # row 0 is being overwritten; row 4 not yet out
+    ring.publish()
+    rows, dropped = r.drain()
+    assert rows.tolist() == [[4.0, 40.0, 40.0, 40.0]] and dropped == 0
+    assert ring.written == ring.started == 5
+
+
 def test_concurrent_consumer_never_sees_a_torn_or_missing_row() -> None:
     """Every row is either delivered intact, in order, or counted as dropped."""
     ring = Ring(scalar_layout(), capacity=64)

@@ -1,9 +1,10 @@
 """The telemetry ring buffer: one preallocated float64 table, one producer, any number of consumers.
 
-The control loop is the only producer. Each cycle it fills one *staging row* (a plain ``(width,)``
-float64 array laid out by a ``SampleLayout``) and calls ``ring.push(row)``, which copies the row into
-the next slot. ``push`` never blocks, never allocates and never raises for a full buffer: when the
-buffer is full the oldest row is overwritten. It is real-time safe. Channels that are differences of
+One producer pushes rows: either a filled *staging row* (a plain ``(width,)`` float64 array laid out by a
+``SampleLayout``) with ``ring.push(row)``, which copies it into the next slot, or, without the copy, in
+place: ``slot = ring.begin()``, write ``ring.buffer[slot]``, ``ring.publish()`` (the control loop does that).
+Neither blocks, allocates or raises for a full buffer: when the buffer is full the oldest row is
+overwritten. Both are real-time safe. Channels that are differences of
 others (the layout's ``differences``: the tracking errors of ``loop_layout``) are left to the readers,
 which compute them for every row they return: that work leaves the loop.
 
@@ -28,13 +29,14 @@ start-up (no page fault in ``push``), registers the segment with ``multiprocessi
 (a killed process does not leak it) and unlinks it when it is garbage collected or the process exits; an
 attached ring never unlinks.
 
-Concurrency (a seqlock, across threads and processes): ``push`` announces the row in ``started``, writes
-the slot, and then publishes it in ``written`` (single 8-byte stores into the shared segment, in that
-order). ``drain`` reads ``written``, copies the rows, and then reads ``started``; any row the producer may
-have overwritten during the copy is discarded and counted as dropped. So a consumer never returns a
-half-written row. This relies on the CPU making the producer's stores visible in program order, as
-x86-64 does (TSO); a weakly ordered CPU (aarch64) would need a store-release fence that Python does not
-offer. Only one thread of one process may push; each reader must be drained from one thread at a time.
+Concurrency (a seqlock, across threads and processes): a push announces the row in ``started``
+(``begin``), writes the slot, and then publishes it in ``written`` (``publish``; single 8-byte stores into
+the shared segment, in that order). ``drain`` reads ``written``, copies the rows, and then reads
+``started``; any row the producer may have overwritten during the copy is discarded and counted as
+dropped. So a consumer never returns a half-written row. This relies on the CPU making the producer's
+stores visible in program order, as x86-64 does (TSO); a weakly ordered CPU (aarch64) would need a
+store-release fence that Python does not offer. Only one thread of one process may push; each reader
+must be drained from one thread at a time.
 
 Every value is float64. Integers (cycle counter, state codes, indices) are exact up to 2**53.
 
@@ -355,14 +357,26 @@ class Ring:
     def push(self, row: FloatArray) -> None:
         """Copy one row (shape (width,)) into the next slot, overwriting the oldest when full.
 
-        Real-time safe: no allocation, no lock, never blocks. The caller guarantees the shape (the loop's
-        staging row comes from ``layout.row()``).
+        Real-time safe: no allocation, no lock, never blocks. The caller guarantees the shape (a staging
+        row comes from ``layout.row()``).
+        """
+        self.buffer[self.begin()] = row
+        self.publish()
+
+    def begin(self) -> int:
+        """Start a push in place: announce the next row and return its slot, the row of ``buffer`` to write.
+
+        Every column of that slot must then be written (it holds a row ``capacity`` older) before
+        ``publish``; readers never return it before. Real-time safe.
         """
         seq = self._seq
         w = seq[1]
         seq[0] = w + 1  # announce: the slot of row w - capacity is being overwritten
-        self.buffer[w % self.capacity] = row
-        seq[1] = w + 1  # publish
+        return w % self.capacity
+
+    def publish(self) -> None:
+        """End the push that ``begin`` started: the row becomes visible to the readers. Real-time safe."""
+        self._seq[1] = self._seq[0]
 
     def reader(self, name: str, *, start: str = "oldest") -> RingReader:
         """Register a consumer called ``name``.
