@@ -12,7 +12,7 @@ round's modes see about the same machine:
 
 Every run uses a pass-through supervisor (``one_run``), so every cycle is under control. "Added to the
 control cycle" (target: at most 5 µs median) is the loop's own telemetry work (the ``telemetry`` phase:
-filling the row, the ring push, the amortised fold of the run totals) plus what the consumers cost the
+writing the row into the ring slot, the amortised fold of the run totals) plus what the consumers cost the
 loop's other phases by contention (CPU, caches, GIL). It is given two ways: the median over rounds of
 (median cycle time of ``on`` − median of ``off``) of the same round (paired: slow drifts of the machine's
 load cancel), and split into the telemetry phase's median and the change of the other phases' medians.

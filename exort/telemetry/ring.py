@@ -169,8 +169,7 @@ class SampleLayout:
     def view(self, rows: FloatArray, name: str) -> FloatArray:
         """Channel ``name`` of ``rows``: shape (k, width) for a (k, W) table, (width,) for one row.
 
-        A view, not a copy: writing into the view of a staging row fills that row (this is how the loop
-        fills its row without allocating).
+        A view, not a copy: writing into the view of a staging row (or of a ring slot) fills that row.
         """
         return rows[..., self.slice(name)]
 
