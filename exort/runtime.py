@@ -485,7 +485,7 @@ class ControlLoop:
         ``publish``, no staging copy): ``struct.pack_into`` the scalars and the phase times, then one
         ``concatenate`` every per-joint channel and the controller's diagnostics. The tracking errors e and de
         are left to the ring's readers, and every ``FOLD_ROWS`` cycles the newest rows are folded into the run
-        totals (``_fold``). No allocation; real-time safe.
+        totals (``_fold``). Real-time safe: no array is allocated (only the slot's view and the tuple of sources).
         """
         r: Any = self.reference
         progress = (r.exercise, r.repetition, r.segment) if self._has_progress else (-1, -1, -1)
@@ -498,19 +498,19 @@ class ControlLoop:
             *progress, self.scheduler.stats.overruns, self.scheduler.lateness_s, read * 1e-9, safety * 1e-9,
             reference * 1e-9, control * 1e-9, write * 1e-9, self._telemetry_ns * 1e-9,
         )
-        row = ring.buffer[slot]
         written = self._zeros if cmd.brake else cmd.values
         limit = self._limit if self._limit_source is None else self._limit_source.torque_limit
         zeros = self._zeros  # e and de: the ring's readers compute them (SampleLayout.differences)
         block = (state.q, state.dq, state.ddq, ref.q, ref.dq, ref.ddq, ref.dddq, zeros, zeros,
                  written if tau is None else tau, written, limit, state.tau, state.status)
         if not self._diag_slices:
-            np.concatenate(block, out=row[self._joint_block], casting="unsafe")
+            np.concatenate(block, out=ring.buffer[slot, self._joint_block], casting="unsafe")
         else:
             diag = self.controller.diagnostics() if action is Action.CONTROL else {}
             if self._diag_fast and tuple(diag) == self._diag_keys:
-                np.concatenate((*block, *diag.values()), out=row[self._first_joint:], casting="unsafe")
+                np.concatenate((*block, *diag.values()), out=ring.buffer[slot, self._first_joint:], casting="unsafe")
             else:  # other keys, or not in CONTROL (NaN)
+                row = ring.buffer[slot]
                 np.concatenate(block, out=row[self._joint_block], casting="unsafe")
                 for key, columns in self._diag_slices:
                     value = diag.get(key)
