@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from exort.telemetry.child import ChildDrain
+from exort.telemetry.child import ChildBacked, ChildDrain
 from exort.telemetry.ring import FloatArray, Ring, SampleLayout
 
 #: the table's file name in a record directory, and its element type (little-endian float64)
@@ -88,7 +88,7 @@ def _table_writer(path: str, flush_s: float, layout: SampleLayout) -> TableWrite
     return TableWriter(path, flush_s)
 
 
-class SessionRecord:
+class SessionRecord(ChildBacked):
     """Writes ``ring``'s rows to ``directory/cycles.f64`` from a child process (``telemetry.child``).
 
     Args:
@@ -110,17 +110,7 @@ class SessionRecord:
         self.summary_path = self.directory / SUMMARY
         self.rows = 0
         self.dropped = 0
-        self._writer = ChildDrain(ring, "record", TableWriter.factory(self.table_path, flush_s), rate_hz=20.0)
-
-    @property
-    def error(self) -> BaseException | None:
-        """The writer's exception or death (the loop checks it every cycle)."""
-        return self._writer.error
-
-    @property
-    def pid(self) -> int | None:
-        """The writer process's id (None before ``start``)."""
-        return self._writer.pid
+        self.child = ChildDrain(ring, "record", TableWriter.factory(self.table_path, flush_s), rate_hz=20.0)
 
     def start(self, meta: dict[str, Any]) -> None:
         """Create the directory, write ``meta.json``, start the writer process (it creates the empty table).
@@ -137,7 +127,7 @@ class SessionRecord:
             "table": {"file": TABLE, "dtype": DTYPE.str, "row_width": layout.width},
         }
         _write_json(self.meta_path, meta)
-        self._writer.start()
+        self.child.start()
 
     def close(self) -> None:
         """Let the writer write every remaining row, flush and close. Idempotent.
@@ -146,9 +136,9 @@ class SessionRecord:
         a failure while running is, so the caller still closes the rest of the session's telemetry and
         writes its summary.
         """
-        self._writer.close()
-        self.rows = int(self._writer.summary.get("rows_written", self.rows))
-        self.dropped = int(self._writer.summary.get("dropped", self.dropped))
+        self.child.close()
+        self.rows = int(self.child.summary.get("rows_written", self.rows))
+        self.dropped = int(self.child.summary.get("dropped", self.dropped))
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         """Write ``summary.json`` (atomically)."""

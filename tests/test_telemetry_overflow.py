@@ -12,7 +12,7 @@ from telemetry_samples import layout, push_rows, rows
 from test_telemetry_rrd import row_counts, scalar_column
 
 from exort.telemetry.live_writer import LiveConsumer, LiveSpec, RerunWriter
-from exort.telemetry.ring import Ring
+from exort.telemetry.ring import Ring, SampleLayout
 from exort.telemetry.sinks import SinkSpec
 
 
@@ -40,15 +40,21 @@ def test_overflow_drops_oldest_and_counts(tmp_path: Path) -> None:
     np.testing.assert_allclose(np.delete(timing[1:, 0], 49), 1000.0, rtol=1e-6)
 
 
+def started_writer(tmp_path: Path, name: str, capacity: int) -> tuple[SampleLayout, Ring, Path, RerunWriter]:
+    """A started Rerun writer saving ``name``.rrd from a new ring of ``capacity`` rows."""
+    lay = layout()
+    ring = Ring(lay, capacity)
+    path = tmp_path / f"{name}.rrd"
+    writer = RerunWriter(ring, LiveSpec(lay, [SinkSpec("save", str(path))], name))
+    writer.start()
+    assert writer.pid is not None
+    return lay, ring, path, writer
+
+
 def test_a_stuck_writer_process_never_holds_up_the_producer(tmp_path: Path) -> None:
     """The writer process stopped (SIGSTOP) while 250 rows go into a ring of 100: the producer goes on, the
     oldest 150 rows are lost and counted in the summary, the newest 100 reach the file."""
-    lay = layout()
-    ring = Ring(lay, 100)
-    path = tmp_path / "stuck.rrd"
-    writer = RerunWriter(ring, LiveSpec(lay, [SinkSpec("save", str(path))], "stuck"))
-    writer.start()
-    assert writer.pid is not None
+    lay, ring, path, writer = started_writer(tmp_path, "stuck", 100)
     for tid in os.listdir(f"/proc/{writer.pid}/task"):  # Rerun's threads too: a waking loop preempts each at once
         assert os.sched_getscheduler(int(tid)) == os.SCHED_IDLE
     os.kill(writer.pid, signal.SIGSTOP)
@@ -66,12 +72,7 @@ def test_a_stuck_writer_process_never_holds_up_the_producer(tmp_path: Path) -> N
 def test_ctrl_c_does_not_kill_the_writer_process(tmp_path: Path) -> None:
     """Ctrl-C goes to the whole process group; the loop turns it into a controlled stop, so the writer
     process must outlive it and still flush everything."""
-    lay = layout()
-    ring = Ring(lay, 1024)
-    path = tmp_path / "sigint.rrd"
-    writer = RerunWriter(ring, LiveSpec(lay, [SinkSpec("save", str(path))], "sigint"))
-    writer.start()
-    assert writer.pid is not None
+    lay, ring, path, writer = started_writer(tmp_path, "sigint", 1024)
     os.kill(writer.pid, signal.SIGINT)
     time.sleep(0.2)
     push_rows(ring, rows(lay, 0, 300))

@@ -282,3 +282,20 @@ class ChildDrain:
             self._process.kill()
             self._process.join()
         self._conn.close()
+
+
+class ChildBacked:
+    """Base of a consumer that runs in a ``ChildDrain`` (the session record, the Rerun writer, the flight
+    recorder): the loop watches its ``error``, tests signal its ``pid``. Subclasses set ``child``."""
+
+    child: ChildDrain
+
+    @property
+    def error(self) -> BaseException | None:
+        """The child's exception or its death, or None (the loop checks it every cycle)."""
+        return self.child.error
+
+    @property
+    def pid(self) -> int | None:
+        """The child process's id (None before ``start``)."""
+        return self.child.pid

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from exort.telemetry.child import ChildDrain
+from exort.telemetry.child import ChildBacked, ChildDrain
 from exort.telemetry.events import Event, EventFeed, EventSource
 from exort.telemetry.rerun_writer import state_name, write_rrd
 from exort.telemetry.ring import FloatArray, Ring, SampleLayout, run_state_code
@@ -209,7 +209,7 @@ def _recorder(kwargs: dict[str, Any], layout: SampleLayout) -> FlightRecorder:
     return FlightRecorder(layout, **kwargs)
 
 
-class FlightRecorderProcess:
+class FlightRecorderProcess(ChildBacked):
     """A ``FlightRecorder`` in a child process, fed the safety events and dump requests (module docstring).
 
     Args:
@@ -250,11 +250,6 @@ class FlightRecorderProcess:
     def close(self) -> None:
         """Let it drain the rest and write a pending dump. Idempotent; never raises (see ``error``)."""
         self.child.close()
-
-    @property
-    def error(self) -> BaseException | None:
-        """The recorder's exception or death, if any (the loop treats it as a fault)."""
-        return self.child.error
 
     def trigger(self, cause: str) -> None:
         """Request a dump around the newest sample (e.g. on a loop exception). Any thread; delivered at the

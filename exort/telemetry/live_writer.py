@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from exort.telemetry.child import ChildDrain
+from exort.telemetry.child import ChildBacked, ChildDrain
 from exort.telemetry.events import Event, EventFeed, EventSource
 from exort.telemetry.ring import FloatArray, Ring, SampleLayout
 from exort.telemetry.sinks import DEFAULT_BIND, SinkSpec
@@ -120,7 +120,7 @@ def _live_consumer(spec: LiveSpec, layout: SampleLayout) -> LiveConsumer:
     return LiveConsumer(spec)
 
 
-class RerunWriter:
+class RerunWriter(ChildBacked):
     """The live writer (module docstring): ``start()`` spawns the child and waits until its sinks are open;
     ``close()`` lets it drain the rest and flush.
 
@@ -159,16 +159,6 @@ class RerunWriter:
             ExortError: the child failed otherwise or did not start in time.
         """
         self.child.start()
-
-    @property
-    def pid(self) -> int | None:
-        """The writer process's id (None before ``start``)."""
-        return self.child.pid
-
-    @property
-    def error(self) -> BaseException | None:
-        """The writer's exception (or its death), or None. The loop checks it."""
-        return self.child.error
 
     def close(self) -> None:
         """Let the child drain the remaining rows, flush and exit. Idempotent; never raises (see ``error``)."""
