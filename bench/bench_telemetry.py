@@ -24,13 +24,16 @@ writer's rows written and dropped (target: 0 dropped), its writer process's CPU 
 its capacity in rows per CPU second (1000 needed at 1 kHz). Every consumer runs in its own child process
 (``exort.telemetry.child``); in the loop's process only their 10 Hz feeds of the safety events remain.
 
-``--fifo PRIORITY`` runs the loop's thread under SCHED_FIFO (``scheduler.fifo_priority``, as a deployment on
-the controller PC does: docs/deploy.md); without it the loop has the normal policy, as ``exort run`` on the
-simulator by default. The writer processes are started before and keep the normal policy (the session
-record's) or SCHED_IDLE (the Rerun writer's and the flight recorder's) either way.
+The loop runs with the real-time settings of ``exort run`` on the simulator (``configs/deploy/sim.yaml``:
+SCHED_FIFO 80 where the OS grants it, as a deployment on the controller PC: docs/deploy.md). ``--fifo
+PRIORITY`` asks for another priority and ``--fifo off`` runs the loop under the normal policy; ``--cpu INDEX``
+moves the loop's thread to that CPU and everything else to the others (docs/deploy.md's isolated CPU). The
+writer processes are started before and keep the normal policy (the session record's) or SCHED_IDLE (the
+Rerun writer's and the flight recorder's) either way. The header line says what the loop got; a priority
+asked for with ``--fifo`` and refused ends the bench.
 
 Run: ``.venv/bin/python bench/bench_telemetry.py [--seconds 5] [--rounds 6] [--modes off,record,on]
-[--fifo 80]`` (about rounds × modes × (seconds + 2) s of wall time). This VM deschedules processes for
+[--fifo 80|off] [--cpu 1]`` (about rounds × modes × (seconds + 2) s of wall time). This VM deschedules processes for
 50-350 ms several times a minute and other users share the 2 cores: compare distributions of one run, never
 maxima, never runs.
 """
@@ -38,13 +41,14 @@ maxima, never runs.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -63,15 +67,19 @@ from safety.verdict import PassThroughSupervisor
 MODES = ("off", "record", "on")
 
 
-def one_run(seconds: float, mode: str, folder: Path, fifo: int | None = None) -> dict[str, Any]:
+def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] | None = None,
+            cpu: int | None = None) -> dict[str, Any]:
     """One real-time run of the default session for ``seconds`` in ``mode`` (the loop's thread under SCHED_FIFO
-    ``fifo`` if given); the loop's figures and the writer's.
+    priority ``fifo``, under the normal policy if ``"off"``, as the deploy config says if None; on CPU ``cpu``
+    if given); the loop's figures and the writer's.
 
     The loop gets a pass-through supervisor: on a loaded machine the safety monitors (overrun streak,
     tracking error after a VM stall) stop some runs and not others, and a stopped loop does other work.
     """
     run = assemble(fast=False)
-    sched = Scheduler(replace(run.loop.scheduler.config, fifo_priority=fifo))
+    config = run.loop.scheduler.config
+    prio = config.fifo_priority if fifo is None else None if fifo == "off" else fifo
+    sched = Scheduler(replace(config, fifo_priority=prio, cpus=config.cpus if cpu is None else (cpu,)))
     loop = ControlLoop(run.loop.joints, run.loop.controller, run.loop.reference,
                        PassThroughSupervisor(run.loop.robot.torque_peak), run.loop.robot, sched)
     bench = loop.ring.reader("bench")  # the loop's own per-cycle phase times, drained as we go
@@ -135,14 +143,32 @@ def one_run(seconds: float, mode: str, folder: Path, fifo: int | None = None) ->
     return out
 
 
+def fifo_arg(text: str) -> int | Literal["off"]:
+    """``--fifo``: a SCHED_FIFO priority 1-99, or ``off`` (the normal policy)."""
+    if text == "off":
+        return "off"
+    if not text.isdigit() or not 1 <= int(text) <= 99:
+        raise argparse.ArgumentTypeError(f"expected a priority 1-99 or off, not {text!r}")
+    return int(text)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="seconds per run (default 5)")
     ap.add_argument("--rounds", type=int, default=6, help="rounds of alternating runs (default 6)")
     ap.add_argument("--modes", default="off,on", help=f"comma-separated, first is the baseline: {', '.join(MODES)}")
-    ap.add_argument("--fifo", type=int, default=None, metavar="PRIORITY",
-                    help="run the loop under SCHED_FIFO at this priority (1-99), as a deployment does")
+    ap.add_argument("--fifo", type=fifo_arg, default=None, metavar="PRIORITY|off",
+                    help="the loop's SCHED_FIFO priority (1-99), or off for the normal policy "
+                         "(default: configs/deploy/sim.yaml's, as exort run)")
+    ap.add_argument("--cpu", type=int, default=None, metavar="INDEX",
+                    help="run the loop's thread on this CPU and everything else on the others, as a deployment does")
     args = ap.parse_args()
+    if args.cpu is not None:
+        allowed = os.sched_getaffinity(0)
+        others = allowed - {args.cpu}
+        if args.cpu not in allowed or not others:
+            ap.error(f"--cpu {args.cpu}: give one of the CPUs {sorted(allowed)}, with at least one left for the rest")
+        os.sched_setaffinity(0, others)  # the writer processes and the feed threads, started later, inherit it
     modes = args.modes.split(",")
     if len(modes) < 2 or not set(modes) <= set(MODES) or len(set(modes)) != len(modes):
         ap.error(f"--modes: two or more of {', '.join(MODES)}, each once")
@@ -153,8 +179,8 @@ def main() -> None:
                 folder = Path(tmp) / f"r{r}-{mode}"
                 folder.mkdir()
                 t0 = time.perf_counter()
-                res = one_run(args.seconds, mode, folder, args.fifo)
-                if res["refused"]:
+                res = one_run(args.seconds, mode, folder, args.fifo, args.cpu)
+                if res["refused"] and args.fifo is not None:
                     ap.exit(1, f"bench_telemetry: --fifo {args.fifo}: {res['refused']}\n")
                 print(f"  round {r + 1}, {mode:>6}: {res['cycles']} cycles ({res['control_cycles']} timed) in "
                       f"{time.perf_counter() - t0:.1f} s, compute median {np.median(res['compute_us']):.1f} µs, "

@@ -6,7 +6,8 @@ scheduler:
   #   lockstep: simulated time as fast as the CPU allows (exort run --fast). See exort/scheduler.py.
   policy: paced
   busy_wait_us: 100      # spin this long before each deadline instead of sleeping (timer slack)
-  fifo_priority: null    # e.g. 80 to ask for SCHED_FIFO (needs rtprio / CAP_SYS_NICE)
+  fifo_priority: 80      # SCHED_FIFO for the loop's thread where the OS grants it (rtprio / CAP_SYS_NICE);
+                         #   refused: one warning saying what to grant, and the normal policy. null: never ask
   lock_memory: false     # mlockall (needs a memlock limit / CAP_IPC_LOCK)
   cpus: null             # e.g. [1] to pin the loop to CPU 1
 plant:

@@ -358,6 +358,8 @@ def format_summary(s: dict[str, Any]) -> str:
         f"overruns {s['overruns']} (skipped {s['skipped_cycles']}), jitter p50/p99/max "
         f"{jit['p50'] * 1e6:.0f}/{jit['p99'] * 1e6:.0f}/{jit['max'] * 1e6:.0f} µs, "
         f"compute p50 {s['compute_s']['p50'] * 1e6:.0f} µs"
+        + ("" if s["policy"] == "lockstep"  # lockstep applies no real-time settings
+           else f", loop under {', '.join(s['realtime']['applied']) or 'the normal policy'}")
     )
     return "\n".join(lines)
 
