@@ -14,6 +14,7 @@ One cycle (``ControlLoop.step``), in DESIGN.md's order (the protocol is in ``saf
                   ref = stop_reference(state); tau = stop_law(state, ref); cmd = supervisor.limit(tau, ref.q)
     joints.write(cmd)
     ring.begin(); fill ring.buffer[slot]; ring.publish()            phase "telemetry" (the row, in place)
+    phase times, the last state and reference kept                 (in no phase)
 
 The safety hook is any object with the ``safety.verdict.Supervisor`` protocol (``check``, ``limit``,
 ``controller_failed``). ``exort run`` passes the ``safety.supervisor.SafetySupervisor``; research
@@ -384,14 +385,16 @@ class ControlLoop:
             cmd = self.supervisor.limit(None)
         status = self.joints.write(cmd)
         t5 = clock()
+        times = t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4
+        self._sample(state, verdict, action, ref, tau, cmd, status, times)
+        t6 = clock()
+        # the cycle's bookkeeping, in no phase: the real-time compute time (wake-up to ``record``) includes it,
+        # the lockstep one (the phases' sum) does not
+        ph[0], ph[1], ph[2], ph[3], ph[4] = times
+        ph[5] = self._telemetry_ns = t6 - t5
         self._action = action
         self.ref = ref
         self.state = state
-        times = t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4
-        ph[0], ph[1], ph[2], ph[3], ph[4] = times
-        self._sample(state, verdict, action, ref, tau, cmd, status, times)
-        t6 = clock()
-        ph[5] = self._telemetry_ns = t6 - t5
         self.cycle += 1
         if self._stop_cycles_left > 0:
             self._stop_cycles_left -= 1
