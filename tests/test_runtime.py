@@ -338,3 +338,31 @@ def test_exort_run_fast_writes_the_summary(tmp_path: Path, capsys: pytest.Captur
     assert "loop under SCHED_FIFO 80" in format_summary(granted)
     refused = {**s, "policy": "paced", "realtime": {"applied": [], "warning": "SCHED_FIFO 80 (refused)"}}
     assert "loop under the normal policy" in format_summary(refused)
+
+
+def test_exort_run_without_rtprio_warns_once_and_runs_under_the_normal_policy(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """sim.yaml asks for SCHED_FIFO 80; where the OS refuses it the session still runs, with one warning
+    saying what to grant, and the summary says the loop had the normal policy."""
+    import json
+    import os
+
+    from exort.cli import main
+
+    def refuse(*_: object) -> None:
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    path = tmp_path / "short.yaml"  # one repetition: it runs in real time
+    path.write_text(yaml.safe_dump({**SESSION, "exercises": [{**SESSION["exercises"][0], "repetitions": 1}]}))
+    js = tmp_path / "s.json"
+    assert main(["run", "--quiet", "--session", str(path), "--controller", "computed_torque", "--hold", "0.1",
+                 "--json", str(js), "--out", str(tmp_path / "rec"), "--rerun", "off"]) == 0
+    s = json.loads(js.read_text())
+    assert s["outcome"] == "completed" and s["policy"] == "paced"
+    assert s["realtime"]["applied"] == [] and "SCHED_FIFO priority 80" in s["realtime"]["warning"]
+    err = capsys.readouterr()
+    warned = [line for line in err.err.splitlines() if line.startswith("exort run: warning:")]
+    assert len(warned) == 1 and "SCHED_FIFO priority 80" in warned[0] and "CAP_SYS_NICE" in warned[0], err.err
+    assert "loop under the normal policy" in err.out
