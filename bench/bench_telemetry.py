@@ -33,9 +33,9 @@ Rerun writer's and the flight recorder's) either way. The header line says what 
 asked for with ``--fifo`` and refused ends the bench.
 
 Run: ``.venv/bin/python bench/bench_telemetry.py [--seconds 5] [--rounds 6] [--modes off,record,on]
-[--fifo 80|off] [--cpu 1]`` (about rounds × modes × (seconds + 2) s of wall time). This VM deschedules processes for
-50-350 ms several times a minute and other users share the 2 cores: compare distributions of one run, never
-maxima, never runs.
+[--fifo 80|off] [--cpu 1]`` (about rounds × modes × (seconds + 2) s of wall time). This VM deschedules
+processes for 50-350 ms several times a minute and other users share the 2 cores: compare distributions of
+one run, never maxima, never runs.
 """
 
 from __future__ import annotations
