@@ -6,7 +6,8 @@ compared with fills that do less, each a ``ControlLoop`` subclass overriding ``_
 
 - ``none``: no row at all (the call only): the floor of anything the loop does after its write.
 - ``seqlock``: ``Ring.begin`` and ``Ring.publish`` only.
-- ``scalars``: the seqlock plus the ``struct.pack_into`` of the scalars and phase times, as the loop packs them.
+- ``scalars``: the seqlock plus the loop's ``struct.pack_into`` of the 17 scalars and phase times (the same
+  reads of the loop's counters and times; constants for the codes the loop looks up).
 - ``one_copy``: the seqlock plus one copy of a fully formed row (the cost if every source wrote its values
   into one staging row itself, and the loop only copied that row into the slot).
 - ``loop``: the loop's own fill (scalars, then one ``concatenate`` of every per-joint channel and the
