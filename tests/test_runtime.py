@@ -358,7 +358,7 @@ def test_exort_run_without_rtprio_warns_once_and_runs_under_the_normal_policy(
     path.write_text(yaml.safe_dump({**SESSION, "exercises": [{**SESSION["exercises"][0], "repetitions": 1}]}))
     js = tmp_path / "s.json"
     assert main(["run", "--quiet", "--session", str(path), "--controller", "computed_torque", "--hold", "0.1",
-                 "--json", str(js), "--out", str(tmp_path / "rec"), "--rerun", "off"]) == 0
+                 "--json", str(js), "--out", str(tmp_path / "rec"), "--rerun", "off", "--socket", "off"]) == 0
     s = json.loads(js.read_text())
     assert s["outcome"] == "completed" and s["policy"] == "paced"
     assert s["realtime"]["applied"] == [] and "SCHED_FIFO priority 80" in s["realtime"]["warning"]
