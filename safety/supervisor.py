@@ -56,11 +56,6 @@ from safety.reactions import Cause, Reaction, check_reactions
 from safety.state import TRANSITIONS, Event, RunState, RunStateMachine, Transition
 from safety.verdict import Action, StopLaw, Verdict
 
-#: the run states in which an armed run writes torque to every joint (ARMING still enables the drives); a
-#: tuple: ``in`` finds a member by identity in C, where a set calls Enum.__hash__ (Python) every cycle
-_POWERED_STATES = (RunState.HOLD, RunState.RUNNING, RunState.PAUSED, RunState.STOPPING)
-
-
 class _Mode(enum.Enum):
     CONTROL = "control"
     STOP_LAW = "stop_law"
@@ -152,6 +147,10 @@ class SafetySupervisor:
         self._begin_pending = False
         self._changed = False
         self._wrote_torque = False  # the last command limit() returned was torque, not the brakes
+        # the run has held (entered HOLD: the start-up checks passed, every drive in operation) since it last
+        # began arming or braked (IDLE, SAFE_OFF): a drive that leaves operation while torque is written is
+        # then a fault, in RUNNING, PAUSED, STOPPING and HOLD as in FAULT and ESTOP while a stop law holds
+        self._armed = False
 
     # ---- properties ------------------------------------------------------------------------------------
     @property
@@ -200,7 +199,7 @@ class SafetySupervisor:
         mon = self.monitors
         # armed and torque written last cycle: every drive should be in operation (a drive that dropped out
         # of it no longer gets the command: a drive fault)
-        mon.expect_powered = self._wrote_torque and self.machine.state in _POWERED_STATES
+        mon.expect_powered = self._wrote_torque and self._armed
         if mon.check_state(state, overrun):
             self._react(mon.hits)
         if overrun and mon.elapsed_periods > 1.0:  # the drive held the last command through the gap
@@ -367,12 +366,14 @@ class SafetySupervisor:
         state = self._state
         if after is RunState.IDLE or after is RunState.SAFE_OFF:
             self._mode, self.category = _Mode.BRAKE, -1
+            self._armed = False
             self._resume_after_arming = False
             if event is Event.RESET:
                 self.verdict.cause = ""
         elif after is RunState.RUNNING:
             self._mode, self.category = _Mode.CONTROL, -1
         elif after is RunState.ARMING:
+            self._armed = False
             self._arming_count = 0
             self._resume_after_arming = event is Event.RESUME
             self._begin(state, 2)
@@ -381,6 +382,7 @@ class SafetySupervisor:
         elif after is RunState.STOPPING:
             self._begin(state, self.reactions[Cause.STOP].category)
         elif after is RunState.HOLD:
+            self._armed = True
             if self._mode is not _Mode.STOP_LAW:
                 self._begin(state, 2)
             if self._resume_after_arming:

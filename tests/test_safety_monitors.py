@@ -539,3 +539,32 @@ def test_thermal_counts_the_time_a_late_cycle_held_the_command(robot: RobotModel
     rec = rig.first_fault(Cause.THERMAL)
     check_reaction(rig, rec, late, Reaction.STOP2)
     assert robot.joint_names[rec.joint] == "shoulder_abduction"
+
+
+def test_a_drive_leaving_operation_while_a_fault_holds_the_arm_is_a_drive_fault(robot: RobotModel) -> None:
+    """A FAULT's stop2 keeps writing torque (the deceleration, then the hold) until an operator reset: a drive
+    that drops out of operation meanwhile no longer holds its joint, so it is a drive fault as in RUNNING,
+    stop0 in the cycle whose state first shows it: the brakes engage on every joint."""
+    rig = Rig(robot)
+    rig.run(K)
+    start = rig.k
+
+    def raising(t: float, s: JointState) -> np.ndarray:
+        raise RuntimeError("drill")
+
+    rig.step(raising)
+    assert rig.first_fault(Cause.CONTROLLER_EXCEPTION).reaction == Reaction.STOP2.value
+    rig.run(400)  # the deceleration is over: the stop law holds the arm
+    assert rig.sup.stop_law.settled and not rig.history[-1].brake
+    dropout = rig.k
+
+    def drop_out(s: JointState) -> None:
+        s.status[3] |= JointStatus.NOT_ENABLED
+
+    edit_from(rig, dropout, drop_out)
+    rig.run(5)
+    rec = rig.first_fault(Cause.DRIVE_FAULT)
+    assert rec.cycle == dropout and rec.cycle > start
+    assert robot.joint_names[rec.joint] == "elbow_flexion"
+    assert "left operation while torque was being written" in rec.message(robot.joint_names)
+    assert all(c.brake for c in rig.history if c.cycle >= dropout)
