@@ -40,8 +40,8 @@ _TEMPLATES: dict[str, str] = {
     "fault",
     "nonfinite_command": "{joint}: the controller's torque is not finite ({value}); likely cause: a numerical "
     "failure in the controller (division by zero, overflow)",
-    "stale_state": "the joint state repeated for {value:.0f} cycles (limit {limit:.0f}); likely cause: a frozen "
-    "sensor, a lost PDO or a stalled driver{detail}",
+    "stale_state": "{joint}: the joint state repeated for {value:.0f} cycles (limit {limit:.0f}); likely cause: a "
+    "frozen sensor, a lost PDO or a stalled driver{detail}",
     "overrun_streak": "{value:.0f} late cycles in a row (limit {limit:.0f}); likely cause: CPU overload or missing "
     "real-time priority",
     "background_exception": "a background thread failed: {detail}",

@@ -8,9 +8,9 @@ Two checks per cycle, both vectorised over the joints:
   arm that came to rest outside may be reset and brought back, while a slow push out is still caught;
   over-speed; drive flags (DRIVE_FAULT, COMM_LOST; and NOT_ENABLED or BRAKE_ENGAGED while ``expect_powered``:
   a drive that left operation while torque was being written, whose joint the command no longer reaches); a
-  stale state (the same stamp, the STALE flag, or a frozen sensor: q bit-identical while q̇ says it
-  moves) for ``stale_cycles`` cycles in a row; ``overrun_streak`` late cycles in a row; an exception
-  stored by a background thread (``BackgroundFaults``).
+  stale state (the same stamp or the STALE flag, for the whole state; or a frozen sensor, per joint: its
+  q equal to the last sample's while its q̇ says it moves) for ``stale_cycles`` cycles in a row;
+  ``overrun_streak`` late cycles in a row; an exception stored by a background thread (``BackgroundFaults``).
 - ``check_command(cycle, tau, q, q_ref)`` on the controller's torque before it is limited: non-finite;
   |τ| ≥ peak for ``saturation_cycles`` cycles in a row; a jump |τ_k − τ_k−1| of the controller's own
   output above factor × ṙ × the time between the two samples (from the state stamps, so a cycle after
@@ -154,10 +154,14 @@ class Monitors:
         self._prev_request_cycle = -2
         self._period_ns = self.dt * 1e9
         self.elapsed_periods = 1.0  # control periods between the last two state stamps (≥ 1)
-        self._last_q_bytes = b""
+        self._last_q = np.full(n, np.nan)  # the last sample's q (NaN: none yet; NaN equals nothing)
+        self._q_same = np.zeros(n, dtype=bool)  # per joint: q == the last sample's
         self._last_stamp = -1
         self.sat_count = np.zeros(n, dtype=np.int64)
-        self.stale_count = 0
+        self.stale_count = 0  # the longest stale streak: of the whole state, or of one joint's frozen q
+        self.stale_joint = -1  # the frozen joint whose streak that is (-1: the whole state)
+        self._whole_stale = 0  # same stamp / STALE flag cycles in a row
+        self._frozen = np.zeros(n, dtype=np.int64)  # per joint: frozen-q cycles in a row
         self.overrun_count = 0
         self.hits: list[Hit] = []  # the trips of the latest check (new list only on a trip)
         # set by the supervisor before each check: every drive should be in operation (torque written last
@@ -173,9 +177,12 @@ class Monitors:
         """Clear the counters (start-up, or after an accepted reset)."""
         self.sat_count[:] = 0
         self.stale_count = 0
+        self.stale_joint = -1
+        self._whole_stale = 0
+        self._frozen[:] = 0
         self.overrun_count = 0
         self._last_stamp = -1
-        self._last_q_bytes = b""
+        self._last_q.fill(np.nan)
         self._saturating = False
         self._pairs = set()
         self.present = set()
@@ -196,22 +203,19 @@ class Monitors:
         same_stamp = stamp == self._last_stamp
         gap = stamp - self._last_stamp
         self.elapsed_periods = gap / self._period_ns if self._last_stamp >= 0 and gap > self._period_ns else 1.0
-        q_bytes = q.tobytes()
-        frozen_q = q_bytes == self._last_q_bytes
-        self._last_q_bytes = q_bytes
+        q_same = self._q_same
+        np.equal(q, self._last_q, out=q_same)
+        self._last_q[:] = q
+        some_q_same = np.count_nonzero(q_same) != 0
         self._last_stamp = stamp
         finite, status_bad = True, False
-        if same_stamp or frozen_q or not clear:
+        if same_stamp or some_q_same or not clear:
             finite = bool(np.isfinite(self._sbuf).all())
             status_bad = bool(state.status.any())
-            stale = (
-                same_stamp
-                or (status_bad and bool((state.status & _STALE_FLAG).any()))
-                or (frozen_q and finite and float(self._sb_dq.max()) > self.settings.frozen_velocity)
-            )
-            self.stale_count = self.stale_count + 1 if stale else 0
+            self._count_stale(same_stamp or (status_bad and bool((state.status & _STALE_FLAG).any())),
+                              some_q_same and finite)
         elif self.stale_count:
-            self.stale_count = 0
+            self._count_stale(False, False)
         self.overrun_count = self.overrun_count + 1 if overrun else 0
         if (
             clear
@@ -226,6 +230,22 @@ class Monitors:
             self.hits = self._no_hits
             return False
         return self._state_slow_path(state, finite, status_bad)
+
+    def _count_stale(self, whole: bool, some_q_same: bool) -> None:
+        """Advance the stale streaks: ``whole`` (the whole state repeats) and, per joint, a q equal to the
+        last sample's while |q̇| > ``frozen_velocity`` (a frozen sensor: one joint's is enough). Off the fast
+        path (a repeated q, a repeated stamp, or a limit crossed); a few small temporaries."""
+        self._whole_stale = self._whole_stale + 1 if whole else 0
+        frozen = self._frozen
+        if some_q_same:
+            np.multiply(frozen + 1, self._q_same & (self._sb_dq > self.settings.frozen_velocity), out=frozen)
+        else:
+            frozen[:] = 0
+        j = int(np.argmax(frozen))
+        if frozen[j] > self._whole_stale:
+            self.stale_count, self.stale_joint = int(frozen[j]), j
+        else:
+            self.stale_count, self.stale_joint = self._whole_stale, -1
 
     # ---- command --------------------------------------------------------------------------------------
     def check_command(self, cycle: int, tau: FloatArray, q: FloatArray, q_ref: FloatArray | None) -> bool:
@@ -320,7 +340,8 @@ class Monitors:
         if self.stale_count:
             present.add(Cause.STALE_STATE)
             if self.stale_count == self.settings.stale_cycles:
-                hits.append(Hit(Cause.STALE_STATE, -1, float(self.stale_count), float(self.settings.stale_cycles)))
+                hits.append(Hit(Cause.STALE_STATE, self.stale_joint, float(self.stale_count),
+                                float(self.settings.stale_cycles)))
         if self.overrun_count:
             present.add(Cause.OVERRUN_STREAK)
             if self.overrun_count == self.settings.overrun_streak:

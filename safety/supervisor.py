@@ -56,6 +56,7 @@ from safety.reactions import Cause, Reaction, check_reactions
 from safety.state import TRANSITIONS, Event, RunState, RunStateMachine, Transition
 from safety.verdict import Action, StopLaw, Verdict
 
+
 class _Mode(enum.Enum):
     CONTROL = "control"
     STOP_LAW = "stop_law"
@@ -307,7 +308,9 @@ class SafetySupervisor:
                 f"overspeed: {names[j]} still at {dq[j]:.4g} rad/s (limit {lim.velocity_max[j]:.4g} rad/s)" for j in bad
             ) or cause.value
         if cause is Cause.STALE_STATE:
-            return f"stale_state: the joint state has repeated for {self.monitors.stale_count} cycles"
+            mon = self.monitors
+            who = "the joint state" if mon.stale_joint < 0 else f"{names[mon.stale_joint]}'s position"
+            return f"stale_state: {who} has repeated for {mon.stale_count} cycles"
         if cause is Cause.BACKGROUND_EXCEPTION and self.background.first is not None:
             src, exc = self.background.first
             return f"background_exception: {src} failed with {exc!r} (restart the session)"

@@ -271,6 +271,60 @@ def test_stale_state_frozen_sensor_while_moving(robot: RobotModel) -> None:
     check_reaction(rig, rec, start + MonitorSettings().stale_cycles - 1, Reaction.STOP0)
 
 
+def test_stale_state_one_joint_frozen_while_the_others_move(robot: RobotModel) -> None:
+    """A drive that keeps sending its PDO with one joint's position stuck sets no STALE flag, and the other
+    joints' q still change: the frozen-sensor check is per joint, so the elbow alone trips it, after
+    ``stale_cycles`` repeats, naming the elbow."""
+    rig = Rig(robot)
+    start = rig.k + K
+    begun = rig.k
+
+    def move(t: float, s: JointState) -> np.ndarray:  # ramps on the elbow and the shoulder
+        target = Q0.copy()
+        target[[1, 3]] += 1.0 * (rig.k - begun) * PERIOD
+        return rig.pd_gravity(target)(t, s)
+
+    stuck: list[float] = []
+
+    def freeze_elbow(s: JointState) -> JointState:  # the elbow's encoder repeats its q, its q̇ still moves
+        if rig.k >= start - 1:
+            if not stuck:
+                stuck.append(float(s.q[3]))
+            s = s.copy()
+            s.q[3] = stuck[0]
+        return s
+
+    rig.read_hook = freeze_elbow
+    rig.run(K + 20, move)
+    assert abs(rig.history[start].dq[3]) > MonitorSettings().frozen_velocity
+    assert rig.history[start].q[1] != rig.history[start - 1].q[1]  # the shoulder still moves
+    rec = rig.first_fault(Cause.STALE_STATE)
+    check_reaction(rig, rec, start + MonitorSettings().stale_cycles - 1, Reaction.STOP0)
+    assert robot.joint_names[rec.joint] == "elbow_flexion"
+    assert rec.message(robot.joint_names).startswith("elbow_flexion: the joint state repeated for 3 cycles")
+
+
+def test_frozen_streaks_of_different_joints_do_not_add_up(robot: RobotModel) -> None:
+    """Two sound encoders at their quantum limit, out of phase: each joint's q steps every ``stale_cycles``
+    samples (``stale_cycles`` − 1 repeats in a row), so in every cycle one of them repeats. That is no frozen
+    sensor: each joint's streak is its own, and none reaches ``stale_cycles``."""
+    from exort.safety_config import joint_limits, load_safety
+    from safety.monitors import BackgroundFaults, Monitors
+
+    settings = MonitorSettings()
+    mon = Monitors(joint_limits(load_safety(), robot, None, None), settings, PERIOD, BackgroundFaults())
+    dq = np.full(robot.n, 2 * settings.frozen_velocity)
+    longest, step = 0, settings.stale_cycles
+    for k in range(40):
+        q = Q0 + dq * k * PERIOD
+        for j in (0, 1):  # a staircase of the same mean speed, joint 1 one sample ahead of joint 0
+            q[j] = Q0[j] + dq[j] * PERIOD * step * ((k + j) // step)
+        mon.check_state(JointState(q, dq.copy(), np.zeros(robot.n), np.zeros(robot.n), (k + 1) * 1_000_000,
+                                   np.zeros(robot.n, dtype=np.uint32)))
+        longest = max(longest, mon.stale_count)
+    assert longest == settings.stale_cycles - 1
+
+
 def test_overrun_streak(robot: RobotModel) -> None:
     rig = Rig(robot)
     start = rig.k + K
