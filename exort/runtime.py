@@ -73,6 +73,9 @@ from safety.state import LATCHED, Event, RunState
 from safety.supervisor import SafetySupervisor
 from safety.verdict import Action, Supervisor, Verdict
 
+#: the run states a run may end in (at rest: held, braked, or latched); a tuple, for ``in`` by identity
+_END_STATES = (RunState.HOLD, RunState.SAFE_OFF, RunState.IDLE, RunState.FAULT, RunState.ESTOP)
+
 #: the members in code order (ACTIONS, WRITE_STATUSES): ``tuple.index`` finds a member by identity in C, where a
 #: dict keyed by members would call Enum.__hash__ (Python) every cycle
 _ACTION_ORDER = tuple(sorted(Action, key=lambda a: ACTIONS.index(a.value)))
@@ -403,9 +406,18 @@ class ControlLoop:
     def _follow(self, safety: SafetySupervisor, state: JointState) -> None:
         """Drive the run states around the session (SafetySupervisor only): start, re-plan, end.
 
-        Real-time safe except on the (rare) cycles that fire an event or re-plan the reference.
+        Real-time safe except on the (rare) cycles that fire an event or re-plan the reference. A state that
+        leaves the end states during the final ``hold_s`` (a resume, a re-arm) ends that countdown: the run is
+        not at rest any more. With an exit requested, a resume or re-arm is stopped again (category 2) in the
+        cycle it is entered, and the countdown starts over once that stop is settled.
         """
         s = safety.state
+        if s not in _END_STATES:
+            if self._stop_cycles_left > 0:
+                self._stop_cycles_left = -1
+            if self._exit_requested and safety.verdict.entered and (s is RunState.RUNNING or s is RunState.ARMING):
+                safety.fire(Event.STOP, "runtime", f"the run is ending ({self.cause or 'session complete'})")
+                s = safety.state
         if s is RunState.HOLD and not self._started and not self._exit_requested:
             safety.fire(Event.START, "runtime", "session start")
             s = safety.state

@@ -127,3 +127,36 @@ def test_a_watched_worker_failure_changes_the_command_of_the_next_cycle() -> Non
     assert verdict.run_state == RunState.FAULT and faults[0].reaction == reaction.value
     assert verdict.action is (Action.TORQUE_OFF if reaction is Reaction.STOP0 else Action.STOP)
     loop.joints.shutdown()
+
+
+def test_a_resume_during_the_final_hold_is_stopped_again_and_the_run_ends_at_rest() -> None:
+    """After a stop request the run holds ``hold_s`` before it ends. An operator's resume in that hold (key
+    p, ``exort ctl resume``) is accepted by the supervisor (HOLD -> RUNNING), but the run is ending: the
+    loop stops it again (category 2) in the cycle RUNNING is entered, the countdown starts over, and the run
+    ends held at rest and disabled, never in RUNNING with the arm moving."""
+    run = assemble(fast=True, hold_s=0.2)
+    loop, sup = run.loop, run.supervisor
+    asked: list[int] = []
+    resumed: list[int] = []
+
+    def operator(lp: object) -> None:
+        if loop.cycle >= 2500 and not asked:
+            asked.append(loop.cycle)
+            loop.request_stop("operator stop (test)")
+        if asked and not resumed and sup.state is RunState.HOLD:
+            resumed.append(loop.cycle)
+            sup.request("resume", "test")
+
+    outcome = loop.run(on_cycle=operator, every=1)
+    loop.joints.shutdown()
+    assert outcome == "stopped: operator stop (test)"
+    events = [(r.event, r.after, r.cycle) for r in sup.log.records if r.kind == "transition"]
+    after = [(e, a) for e, a, c in events if c >= resumed[0]]
+    assert after[:2] == [("resume", "RUNNING"), ("stop", "STOPPING")]
+    resume_cycle = next(c for e, a, c in events if c >= resumed[0] and e == "resume")
+    assert next(c for e, a, c in events if c >= resumed[0] and e == "stop") == resume_cycle
+    assert after[-2:] == [("stopped", "HOLD"), ("disable", "SAFE_OFF")]
+    stopped = next(c for e, a, c in events if c >= resumed[0] and e == "stopped")
+    assert loop.cycle - stopped >= round(0.2 / PERIOD)  # the whole hold after the second stop
+    assert np.abs(loop.state.dq).max() < 0.02  # at rest when the brakes engage
+
