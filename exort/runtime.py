@@ -468,12 +468,13 @@ class ControlLoop:
 
         On leaving CONTROL it also sets the hold gains for that pose. (The supervisor's own stop law
         decelerates with Ruckig first; this local one holds at once.) With a SafetySupervisor it is the
-        stop law's stop pose, for telemetry.
+        stop law's stop pose, for telemetry, copied in every cycle: it follows a stop that began inside
+        ``limit`` (a command monitor's reaction in a CONTROL cycle) and a hold re-anchored by a push.
         """
         if self.safety is not None:
             pose = getattr(self.safety.stop_law, "stop_pose", None)
-            if pose is not None and (self._action is Action.CONTROL or self.safety.verdict.entered):
-                self._hold_ref = Reference.hold(pose)
+            if pose is not None:
+                np.copyto(self._hold_ref.q, pose)
             return self._hold_ref
         if self._action is Action.CONTROL:
             self._hold_ref = Reference.hold(self.ref.q)

@@ -160,3 +160,26 @@ def test_a_resume_during_the_final_hold_is_stopped_again_and_the_run_ends_at_res
     assert loop.cycle - stopped >= round(0.2 / PERIOD)  # the whole hold after the second stop
     assert np.abs(loop.state.dq).max() < 0.02  # at rest when the brakes engage
 
+
+def test_the_stop_reference_is_the_stop_laws_pose_when_a_command_monitor_stops_the_run() -> None:
+    """A controller that raises in a CONTROL cycle is reacted to inside ``limit`` (stop2), after the cycle's
+    check: the recorded reference (q_d, and so e) of the stop that follows is the stop law's stop pose, not
+    an older one (the arming pose). Once the deceleration is over the arm is held there: e is small."""
+    run = assemble(fast=True)
+    loop, sup = run.loop, run.supervisor
+    loop.run(max_cycles=2500)  # well away from the arming pose
+    assert sup.state is RunState.RUNNING
+    arming_pose = loop._hold_ref.q.copy()
+
+    def raising(*args: object) -> np.ndarray:
+        raise RuntimeError("drill")
+
+    loop.controller.update = raising  # type: ignore[method-assign]
+    loop.step()
+    assert sup.state is RunState.FAULT
+    for _ in range(400):
+        loop.step()
+        np.testing.assert_array_equal(loop.ref.q, sup.stop_law.stop_pose)
+    assert np.abs(loop.ref.q - arming_pose).max() > 0.1  # a different pose from the stop before
+    assert np.abs(loop.state.q - loop.ref.q).max() < 0.02  # held at the recorded stop pose
+    loop.joints.shutdown()
