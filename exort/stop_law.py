@@ -30,6 +30,10 @@ downstream still caps the torque. If Ruckig refuses the input, the law holds the
 PD (``plan_ok`` False); so it does for a state Ruckig cannot take at all (NaN / inf, or a velocity so
 large that the calculation raises), which the supervisor's monitors trip on in the same cycle.
 
+The profile is sampled at the time since the stop began, from the state stamps (at least one period
+further per ``update``): a late cycle, after which the arm has moved on for several periods under the held
+command, samples the profile as far on, so late cycles do not stretch the stop beyond its stop time.
+
 Real-time: ``begin`` runs one to a few Ruckig calculations (tens of µs) and one CRBA; ``update`` samples
 the profile and runs one RNEA gravity pass. Nothing raises for a bad value.
 """
@@ -115,7 +119,8 @@ class StopLaw:
         self.stop_pose = np.zeros(n)
         self.plan_duration = 0.0
         self.plan_ok = True
-        self._t = 0.0
+        self._t = 0.0  # the earliest time into the stop the next update samples [s]
+        self._t0_ns = 0  # the stamp of the state the stop began from [ns]
         self._settled = True
         self._braking = True
         self._M0 = np.eye(n)
@@ -140,6 +145,7 @@ class StopLaw:
         """Start a stop of ``category`` (0, 1, 2) from the measured state."""
         self.category = int(category)
         self._t = 0.0
+        self._t0_ns = state.stamp_ns
         if self.category == 0:
             self._settled, self._braking = True, True
             self.stop_pose = np.array(state.q, dtype=float)
@@ -163,10 +169,11 @@ class StopLaw:
             self._settled, self._braking = True, True
 
     def update(self, state: JointState) -> FloatArray:
-        """The torque for this cycle [N·m] (zeros while braking). Advances the profile by one period."""
+        """The torque for this cycle [N·m] (zeros while braking), from the profile at the time of ``state``
+        since the stop began (its stamp; at least one period after the previous update's)."""
         if self._braking:
             return self._zeros
-        t = self._t
+        t = max(self._t, (state.stamp_ns - self._t0_ns) * 1e-9)
         if t < self.plan_duration:
             p, v, a = self._traj.at_time(t)
             q_r, dq_r, ddq_r = np.asarray(p), np.asarray(v), np.asarray(a)

@@ -25,7 +25,9 @@ AT_REST = 0.02  # rad/s: |q̇| below this counts as zero (the sensor-free simula
 
 
 def run_stop(robot: RobotModel, plant_model: RobotModel, category: int, seconds: float,
-             dq0: np.ndarray = DQ0, settings: StopSettings | None = None) -> dict[str, np.ndarray]:
+             dq0: np.ndarray = DQ0, settings: StopSettings | None = None, late: int = 0) -> dict[str, np.ndarray]:
+    """Run a stop of ``category`` from Q0 moving at ``dq0`` for ``seconds`` of plant time; every cycle is
+    ``late`` periods late (the command held that much longer: ``SimJointInterface.stall``)."""
     plant = make_plant(plant_model)
     joints = SimJointInterface(plant, robot.joint_names, period_s=DT, q0=Q0)
     joints.configure()
@@ -42,11 +44,12 @@ def run_stop(robot: RobotModel, plant_model: RobotModel, category: int, seconds:
     state = joints.read()
     law.begin(state, category)
     q, dq, tau, brake = [], [], [], []
-    for _ in range(round(seconds / DT)):
+    for _ in range(round(seconds / ((1 + late) * DT))):
         state = joints.read()
         out = law.update(state)
         cmd = limiter.brake() if law.braking else limiter.limit(out)
         joints.write(cmd)
+        joints.stall(late)
         q.append(state.q)
         dq.append(state.dq)
         tau.append(0.0 * cmd.values if cmd.brake else cmd.values.copy())
@@ -65,6 +68,17 @@ def test_category2_stops_within_stop_time_and_holds_without_drift(robot: RobotMo
     drift = np.abs(r["q"][k_stop:] - r["q"][k_stop]).max(axis=0)
     assert (drift < 0.01).all(), drift
     assert not r["brake"].any()  # held by the actuators: the arm never drops
+
+
+def test_late_cycles_do_not_stretch_the_stop(robot: RobotModel) -> None:
+    """With every cycle two periods late (the loop overloaded: the drive holds each command three periods)
+    the law samples its profile at the state's time, not one period further per cycle: the arm is still at
+    rest within the stop time of plant time (counting cycles, the profile would take 3 × as long)."""
+    r = run_stop(robot, robot, 2, 0.3 + 1.0, late=2)
+    k_stop = round(0.3 / (3 * DT))  # the first sample at or after stop_time
+    assert r["duration"] <= 0.3
+    assert np.abs(r["dq"][k_stop:]).max() < AT_REST, np.abs(r["dq"][k_stop:]).max(axis=0)
+    assert not r["brake"].any()
 
 
 def test_category2_meets_the_stop_time_from_the_velocity_limit(robot: RobotModel) -> None:
