@@ -158,6 +158,8 @@ class Section:
         if v is default and default is not _MISSING:
             return None if v is None else np.asarray(v, dtype=float)
         if isinstance(v, float):
+            if not np.isfinite(v):  # named as the file gives it: one number, no index
+                raise self.error(name, f"value {v} is not finite")
             v = [v] * n
         elif len(v) != n:
             raise self.error(name, f"expected {n} numbers{' (or one for all)' if broadcast else ''}, got {len(v)}")

@@ -34,10 +34,11 @@ def test_a_duplicate_key_is_refused_with_both_lines(tmp_path: Path) -> None:
 
 def test_vector_names_the_element_at_fault(tmp_path: Path) -> None:
     sec = load(tmp_path, "p:\n  k1: [1.0, 2, big, 4, 5]\n  k2: [1, null, 3, 4, 5]\n  k3: [1, 2, .nan, 4, 5]\n"
-                         "  k4: [1, 2, 3]\n  k5: [1, true, 3, 4, 5]\n  k6: 2.5\n").section("p")
+                         "  k4: [1, 2, 3]\n  k5: [1, true, 3, 4, 5]\n  k6: 2.5\n  k7: .inf\n").section("p")
     cases = {"k1": r"p\.k1\[2\]: expected a number, got str 'big'", "k2": r"p\.k2\[1\]: expected a number, got null",
              "k3": r"p\.k3\[2\]: value nan is not finite", "k4": r"p\.k4: expected 5 numbers \(or one for all\), got 3",
-             "k5": r"p\.k5\[1\]: expected a number, got bool True"}
+             "k5": r"p\.k5\[1\]: expected a number, got bool True",
+             "k7": r"p\.k7: value inf is not finite"}  # one number: named without an index
     for key, message in cases.items():
         with pytest.raises(ConfigError, match=message):
             sec.vector(key, 5)
