@@ -4,8 +4,9 @@ Two checks per cycle, both vectorised over the joints:
 
 - ``check_state(state, overrun)`` on the measured state: non-finite q/q̇; position outside the mechanical
   limits; outside the patient's range of motion (+ soft margin) for the first time, or moving further
-  out (> ``rom_outward_velocity``), or ``ROM_RATCHET`` further out than at the joint's last trip — so an
-  arm that came to rest outside may be reset and brought back, while a slow push out is still caught;
+  out (> ``rom_outward_velocity``), or ``ROM_RATCHET`` beyond the furthest excursion of its last trip
+  (moving out included) — so an arm that came to rest outside may be reset and brought back, while a slow
+  push out is still caught;
   over-speed; drive flags (DRIVE_FAULT, COMM_LOST; and NOT_ENABLED or BRAKE_ENGAGED while ``expect_powered``:
   a drive that left operation while torque was being written, whose joint the command no longer reaches); a
   stale state (the same stamp or the STALE flag, for the whole state; or a frozen sensor, per joint: its
