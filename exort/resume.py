@@ -13,7 +13,7 @@ the reference (the DSMC needs it) is the difference of successive accelerations.
 from __future__ import annotations
 
 import numpy as np
-from ruckig import InputParameter, Result, Ruckig, Trajectory
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray
@@ -40,7 +40,8 @@ class CatchUp:
         self.ok = True
 
     def begin(self, q: FloatArray, dq: FloatArray, target: Reference) -> bool:
-        """Plan the move from (q, q̇, q̈ = 0) to ``target``'s state. False (and done) if Ruckig refuses."""
+        """Plan the move from (q, q̇, q̈ = 0) to ``target``'s state. False (and done) if Ruckig refuses it or
+        cannot take it (a non-finite or absurd state); never raises."""
         inp = self._inp
         inp.current_position = np.asarray(q, dtype=float).tolist()
         inp.current_velocity = np.asarray(dq, dtype=float).tolist()
@@ -54,7 +55,10 @@ class CatchUp:
         inp.max_velocity = np.where(v > self._limits[0], v * 1.01, self._limits[0]).tolist()
         inp.max_acceleration = np.where(a > self._limits[1], a * 1.01, self._limits[1]).tolist()
         inp.max_jerk = self._limits[2].tolist()
-        result = self._otg.calculate(inp, self._traj)
+        try:
+            result = self._otg.calculate(inp, self._traj)
+        except (RuckigError, ValueError):  # a non-finite or absurd state (or a code the binding cannot map)
+            result = Result.Error
         self._t = 0.0
         self._a_prev = np.zeros(self.n)
         self.ok = result in (Result.Working, Result.Finished)

@@ -67,6 +67,7 @@ from exort.resume import CatchUp
 from exort.scheduler import Scheduler
 from exort.telemetry.ring import ACTIONS, PHASES, RUN_STATE_CODES, WRITE_STATUSES, Ring, loop_layout
 from exort.trajectory.reference import Reference, ReferenceSource
+from hal.errors import ExortError
 from hal.interface import JointInterface, Lifecycle
 from hal.types import FloatArray, JointCommand, JointState, WriteStatus
 from safety.state import LATCHED, Event, RunState
@@ -426,7 +427,11 @@ class ControlLoop:
                 if self._catchup.begin(state.q, state.dq, self._control_ref):
                     self.ref = self._catchup.next(0.0)
                 else:  # Ruckig refused: start the session over from here
-                    self.ref = self.reference.start(state.q, state.dq)
+                    try:
+                        self.ref = self.reference.start(state.q, state.dq)
+                    except ExortError as exc:  # no move from here either: held where it is, not a crash
+                        safety.fire(Event.STOP, "runtime", f"cannot resume the session from here: {exc}")
+                        return
             self._started = True
             self.controller.reset(state, self.ref)
             self._fresh_ref = True

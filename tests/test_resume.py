@@ -84,3 +84,15 @@ def test_a_catch_up_from_anywhere_near_stays_within_the_limits_and_hands_over_sm
     lo, hi = patient.range_of_motion[:, 0], patient.range_of_motion[:, 1]
     q_arm = np.clip(frozen.q + np.array(offset), lo, hi)  # where a stop left the arm, held at rest
     check_within(resume(ref, frozen, q_arm, patient.limits), patient.limits)
+
+
+def test_a_state_ruckig_cannot_take_is_a_refusal_not_an_exception() -> None:
+    """The catch-up is planned inside the control cycle: a non-finite or absurd measured state (a sensor
+    glitch the monitors trip on) makes ``begin`` refuse (False, done), never raise out of the loop."""
+    n = 5
+    catchup = CatchUp(n, np.ones(n), np.full(n, 5.0), np.full(n, 50.0))
+    target = Reference.hold(np.zeros(n))
+    for q, dq in ((np.full(n, np.nan), np.zeros(n)), (np.zeros(n), np.full(n, 1e5))):
+        assert catchup.begin(q, dq, target) is False
+        assert catchup.done and not catchup.ok
+    assert catchup.begin(np.full(n, 0.1), np.zeros(n), target)  # and it plans again afterwards

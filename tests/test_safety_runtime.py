@@ -183,3 +183,38 @@ def test_the_stop_reference_is_the_stop_laws_pose_when_a_command_monitor_stops_t
     assert np.abs(loop.ref.q - arming_pose).max() > 0.1  # a different pose from the stop before
     assert np.abs(loop.state.q - loop.ref.q).max() < 0.02  # held at the recorded stop pose
     loop.joints.shutdown()
+
+
+def test_a_resume_that_cannot_be_planned_is_stopped_and_held_not_a_crash() -> None:
+    """Resuming re-plans the reference inside the cycle: if the catch-up is refused and the session cannot
+    start over from where the arm is either (``reference.start`` raises ConfigError), the loop stops the
+    resume again (category 2, the reason logged) and holds the arm; the loop never raises."""
+    from hal.errors import ConfigError
+
+    run = assemble(fast=True)
+    loop, sup = run.loop, run.supervisor
+    loop.joints.activate()
+    loop.run(max_cycles=1500)
+    sup.request("pause", "test")
+    for _ in range(600):
+        loop.step()
+    assert sup.state is RunState.PAUSED
+
+    def refuse(*args: object) -> bool:
+        return False
+
+    def cannot_start(*args: object) -> None:
+        raise ConfigError("the move would leave the range of motion")
+
+    loop._catchup.begin = refuse  # type: ignore[method-assign]
+    loop.reference.start = cannot_start  # type: ignore[method-assign]
+    sup.request("resume", "test")
+    for _ in range(600):
+        loop.step()
+    events = [(r.event, r.after) for r in sup.log.records if r.kind == "transition"]
+    assert events[-3:] == [("resume", "RUNNING"), ("stop", "STOPPING"), ("stopped", "HOLD")]
+    stop = next(r for r in reversed(sup.log.records) if r.event == "stop")
+    assert "cannot resume the session from here: " in stop.cause and "range of motion" in stop.cause
+    assert sup.state is RunState.HOLD and np.abs(loop.state.dq).max() < 0.02
+    assert not [r for r in sup.log.records if r.kind == "fault"]
+    loop.joints.shutdown()
