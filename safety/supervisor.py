@@ -43,6 +43,7 @@ from __future__ import annotations
 import collections
 import enum
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -148,6 +149,9 @@ class SafetySupervisor:
         self._begin_pending = False
         self._changed = False
         self._wrote_torque = False  # the last command limit() returned was torque, not the brakes
+        #: what the driver says no reset clears, each named (``CanMotorInterface.persisting``: a rebooted drive);
+        #: added to a refused reset's drive_fault. Called on a reset only (it allocates)
+        self.drive_causes: Callable[[], list[str]] | None = None
         # the run has held (entered HOLD: the start-up checks passed, every drive in operation) since it last
         # began arming or braked (IDLE, SAFE_OFF): a drive that leaves operation while torque is written is
         # then a fault, in RUNNING, PAUSED, STOPPING and HOLD as in FAULT and ESTOP while a stop law holds
@@ -315,7 +319,9 @@ class SafetySupervisor:
             src, exc = self.background.first
             return f"background_exception: {src} failed with {exc!r} (restart the session)"
         if cause is Cause.DRIVE_FAULT:
-            return "drive_fault: a drive still reports a fault or lost communication"
+            named = self.drive_causes() if self.drive_causes is not None else []
+            return "drive_fault: a drive still reports a fault or lost communication" + (
+                f" ({'; '.join(named)})" if named else "")
         if cause is Cause.NONFINITE_STATE:
             return "nonfinite_state: the measured state is still not finite"
         if cause is Cause.OVERRUN_STREAK:

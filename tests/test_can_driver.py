@@ -10,20 +10,45 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-from can_rig import Q0, relax_heartbeats, rig, virtual_config
+from can_rig import Q0, Rig, relax_heartbeats, rig, virtual_config
+from safety_rig import make_limits
 
-from drivers.can_motor.cia402 import State
+from drivers.can_motor import objects as ob
+from drivers.can_motor.bus_state import BusState
+from drivers.can_motor.cia402 import Command, State
 from drivers.can_motor.config import EStopConfig
-from drivers.can_motor.emulated_drive import Fault
+from drivers.can_motor.emulated_drive import EmulatedDrive, Fault
 from drivers.can_motor.master import CanMotorInterface
+from drivers.can_motor.objects import NmtState
+from exort.commands.run import DriveResetInputs
 from exort.deploy_config import load_deploy
 from exort.model import RobotModel
+from exort.stop_law import StopLaw
 from hal.errors import CommTimeoutError, CommunicationError, ConfigError
+from hal.interface import Lifecycle
 from hal.types import CommandMode, JointCommand, JointStatus
+from safety.state import Event, RunState
+from safety.supervisor import SafetySupervisor
 
 STALE, COMM_LOST, DRIVE_FAULT = JointStatus.STALE, JointStatus.COMM_LOST, JointStatus.DRIVE_FAULT
 NOT_ENABLED, BRAKE = JointStatus.NOT_ENABLED, JointStatus.BRAKE_ENGAGED
 VIRTUAL = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_virtual.yaml"
+
+
+def record_controlwords(r: Rig, *nodes: int) -> dict[int, list[bytes]]:
+    """From now on, the controlword bytes of every RPDO the driver sends to ``nodes`` (the RPDO's first two)."""
+    bus = r.drv.bus
+    assert bus is not None
+    send = bus.send
+    words: dict[int, list[bytes]] = {node: [] for node in nodes}
+
+    def recording_send(msg: can.Message, timeout: float | None = None) -> None:
+        send(msg, timeout)
+        if msg.arbitration_id - 0x200 in words:
+            words[msg.arbitration_id - 0x200].append(bytes(msg.data[:2]))
+
+    bus.send = recording_send  # type: ignore[method-assign]
+    return words
 
 
 def config_with(tmp_path: Path, **edits: str) -> Path:
@@ -185,6 +210,35 @@ def test_emcy_drive_fault_then_the_configured_stop(robot: RobotModel, brake_comm
             assert all("transition 11: QUICK STOP ACTIVE (0x605A option 2)" in d.events for d in others)
 
 
+def test_disable_operation_powers_off_a_drive_in_quick_stop_active(robot: RobotModel) -> None:
+    """With brake_command disable_operation, node 1 goes to QUICK STOP ACTIVE by itself (as by its 0x6007
+    option 3 on losing the master, or on leaving NMT OPERATIONAL), where 0x605A option 6 keeps it after its
+    ramp. CiA 402 leaves that state by transition 12 (disable voltage) or 16 (enable operation) only: the
+    first brake cycle whose statusword shows it sends node 1 disable voltage (controlword 0x0000: bits 0-3
+    and bit 1 clear) and the others disable operation (0x0007); node 1's power stage is off and its brake
+    engaged after that one cycle, SWITCH ON DISABLED in the next cycle's state, and deactivate() finds every
+    power stage off. Before, node 1 got 0x0007 too, which it ignores there: powered for ever, and deactivate()
+    timed out."""
+    cfg = replace(virtual_config(quick_stop_option=6), brake_command="disable_operation")
+    brake = JointCommand.torque_off(5)
+    with rig(robot, cfg) as r:
+        r.run(20)
+        drive = r.emu.drives[0]
+        r.emu.call(lambda: drive.apply_command(Command.QUICK_STOP))
+        words = record_controlwords(r, 1, 2)
+        r.cycle(brake)
+        assert r.drv.drive_states()["shoulder_flexion"] == "QUICK STOP ACTIVE"  # the statusword this cycle read
+        assert words == {1: [bytes([0x00, 0x00])], 2: [bytes([0x07, 0x00])]}
+        assert "transition 12: SWITCH ON DISABLED" in drive.events
+        assert drive.state is State.SWITCH_ON_DISABLED and not drive.power_on and r.emu.plant.brakes[0]
+        state = r.cycle(brake)
+        assert r.drv.drive_states()["shoulder_flexion"] == "SWITCH ON DISABLED"
+        assert state.status[0] == NOT_ENABLED | BRAKE
+        assert all(d.state is State.SWITCHED_ON for d in r.emu.drives[1:])  # disable operation, transition 5
+        r.drv.deactivate()
+        assert r.emu.plant.brakes.all()
+
+
 def test_master_silent_makes_the_drives_quick_stop_by_0x6007(robot: RobotModel) -> None:
     cfg = virtual_config(strict_heartbeats=True)
     consumer = cfg.master.drive_consumer_ms / 1000.0
@@ -321,6 +375,37 @@ def test_bus_off_error_frame_is_comm_lost_on_every_joint(robot: RobotModel) -> N
         other.send(can.Message(arbitration_id=0x100, data=bytes(8), is_error_frame=True))  # CAN_ERR_RESTARTED
         other.shutdown()
         assert not (r.cycle().status & COMM_LOST).any()
+
+
+def test_a_lost_interface_is_comm_lost_on_every_joint_not_an_exception(robot: RobotModel) -> None:
+    """SocketCAN's receive raises ``CanOperationError`` once the interface is down (``ip link set can0 down``)
+    or gone (an adapter unplugged). read() returns, with every joint COMM_LOST (the controller taken to be
+    bus-off) and STALE in the state of the cycle whose receive raised and in every one after it; before, the
+    exception escaped the real-time path. shutdown() then cannot see a power stage go off: its deactivate
+    raises ``CommTimeoutError``, an ExortError, which ``exort run``'s teardown catches and reports after
+    closing the log, the record and telemetry (before, the receive's ``CanOperationError`` escaped it)."""
+    brake = JointCommand.torque_off(5)
+    with rig(robot) as r:
+        r.run(5)
+        bus = r.drv.bus
+        assert bus is not None
+
+        def network_down(timeout: float | None) -> tuple[can.Message | None, bool]:  # as python-can's socketcan
+            raise can.CanOperationError("Failed to receive: Network is down", 100)
+
+        bus._recv_internal = network_down  # type: ignore[method-assign]
+        for _ in range(3):
+            state = r.drv.read()
+            assert (state.status & COMM_LOST).all() and (state.status & STALE).all()
+            r.drv.write(brake)
+        assert r.drv.bus_monitor.state is BusState.BUS_OFF
+        assert r.drv.stats.receive_failures == 3  # one per read: it stops receiving for the cycle
+        assert [e.text for e in r.drv.events if e.kind == "bus"] == [
+            "CAN receive failed (Failed to receive: Network is down [Error Code 100]): ACTIVE -> BUS_OFF"]
+        with pytest.raises(CommTimeoutError, match=r"no statusword, last OPERATION ENABLED.*the CAN controller is "
+                                                   r"BUS_OFF"):
+            r.drv.shutdown()
+        assert r.drv.lifecycle is Lifecycle.FINALIZED
 
 
 def test_drive_bus_off_goes_silent_then_reports_recovery(robot: RobotModel) -> None:
@@ -462,6 +547,75 @@ def test_one_reset_request_is_one_fault_reset_edge(robot: RobotModel) -> None:
         assert r.drv.reset_faults() == 1  # the operator's second reset clears it
         r.run(10)
         assert r.emu.drives[0].state is State.OPERATION_ENABLED
+
+
+def reboot_self_starting(r: Rig, node: int) -> EmulatedDrive:
+    """Drive ``node`` loses power and comes back by itself with its power-on defaults (boot-up message), then
+    starts itself (a self-starting node, CiA 302 0x1F80 bit 2) and says OPERATIONAL in its heartbeat (every
+    20 ms from then on: its default 0x1017)."""
+    drive = r.emu.by_id[node]
+    r.emu.power_cycle(node)
+
+    def self_start() -> None:
+        drive.nmt = NmtState.OPERATIONAL
+        drive.values[(ob.PRODUCER_HEARTBEAT, 0)] = 20
+        drive.build_pdos()
+        drive.pending_frames.append(drive.heartbeat())
+
+    r.emu.call(self_start)
+    return drive
+
+
+def test_a_rebooted_drive_stays_comm_lost_and_is_never_enabled_again(robot: RobotModel) -> None:
+    """Node 4 reboots and starts itself with its power-on defaults (0x6060 = 0, the default 0x6072, 0x1016 = 0:
+    it no longer watches the master). It is COMM_LOST from the read that gets its boot-up message on, latched
+    until the next configure(): through an operator's reset_faults() and the torque commands after it (as
+    after the next ARM) it gets disable voltage (0x0000) in every cycle, its power stage stays off and its
+    brake engaged, while the other drives are enabled; ``persisting()`` names it. Before, reset_faults()
+    cleared the flag and the torque commands enabled it: zero torque on the elbow, its brake released."""
+    brake = JointCommand.torque_off(5)
+    with rig(robot) as r:
+        r.run(20)
+        words = record_controlwords(r, 4)
+        drive = reboot_self_starting(r, 4)
+        state = r.cycle(brake)
+        assert state.status[3] & COMM_LOST
+        assert [e.text for e in r.drv.events if e.kind == "rebooted"] == ["node 4 sent a boot-up message"]
+        assert r.drv.reset_faults() == 0  # no drive in FAULT
+        r.run(3, brake)
+        words[4].clear()
+        for _ in range(20):  # gravity compensation
+            state = r.cycle()
+            assert state.status[3] & COMM_LOST
+        assert r.drv._watch[3].nmt == NmtState.OPERATIONAL  # its heartbeat says OPERATIONAL: the latch holds it
+        assert words[4] == [bytes([0x00, 0x00])] * 20
+        assert drive.state is State.SWITCH_ON_DISABLED and not drive.power_on and r.emu.plant.brakes[3]
+        assert all(d.state is State.OPERATION_ENABLED for d in r.emu.drives if d.id != 4)
+        assert r.drv.persisting() == [
+            "node 4 (elbow_flexion) rebooted: it runs its power-on defaults; re-run configure (restart the session)"]
+
+
+def test_an_operator_reset_after_a_reboot_is_refused_naming_the_drive(robot: RobotModel) -> None:
+    """The supervisor sees a rebooted drive only as COMM_LOST ("a drive still reports a fault or lost
+    communication"): given the driver's ``persisting`` (as ``exort run`` wires it on CAN), a refused reset
+    also says which drive rebooted and what to do, whatever sent the reset."""
+    brake = JointCommand.torque_off(5)
+    with rig(robot) as r:
+        r.run(20)
+        period = r.cfg.period_s
+        sup = SafetySupervisor(make_limits(robot), period, StopLaw(robot, period))
+        sup.drive_causes = r.drv.persisting
+        reboot_self_starting(r, 4)
+        for k in range(3):
+            sup.check(k, r.cycle(brake))
+        assert sup.state is RunState.FAULT
+        request = DriveResetInputs(sup, r.drv).request(Event.RESET, "ctl", "exort ctl")
+        sup.check(3, r.cycle(brake))
+        result = request.wait(0.0)
+        assert result is not None and not result.accepted and sup.state is RunState.FAULT
+        assert result.reason.startswith("cause persists: drive_fault"), result.reason
+        assert result.reason.endswith("(node 4 (elbow_flexion) rebooted: it runs its power-on defaults; re-run "
+                                      "configure (restart the session))"), result.reason
 
 
 @pytest.mark.parametrize("words", [(0x06, 0x07, 0x0F), (0x06, 0x07, 0x0F, 0x02)],

@@ -4,7 +4,10 @@ SocketCAN reports controller events as error frames (``linux/can/error.h``): the
 CAN id (``CAN_ERR_CRTL`` 0x004, ``CAN_ERR_BUSOFF`` 0x040, ``CAN_ERR_RESTARTED`` 0x100, ...) and for
 ``CAN_ERR_CRTL`` byte 1 says which counter crossed which limit (warning at 96, passive at 128). python-can
 delivers them as ``Message(is_error_frame=True)`` with the class bits in ``arbitration_id``. A send that
-raises (``ENOBUFS``/``ENETDOWN`` on a bus-off controller) counts as well. Real-time safe: integer tests.
+raises (``ENOBUFS``/``ENETDOWN`` on a bus-off controller) counts as well, and a receive that raises (the
+interface down, ``ip link set can0 down``, or gone, an adapter unplugged) is bus-off at once. Bus-off ends
+only when the controller reports a restart (``CAN_ERR_RESTARTED``), which an interface that was down and
+came back up need not send (nor a ``vcan``): the session is then restarted. Real-time safe: integer tests.
 """
 
 from __future__ import annotations
@@ -44,13 +47,14 @@ class BusState(enum.IntEnum):
 
 
 class BusMonitor:
-    """Tracks the controller state and counts error frames and failed sends."""
+    """Tracks the controller state and counts error frames, failed sends and failed receives."""
 
     def __init__(self) -> None:
         self.state = BusState.ACTIVE
         self.error_frames = 0
         self.send_failures = 0
         self.consecutive_send_failures = 0
+        self.receive_failures = 0
         self.worst = BusState.ACTIVE  # the worst state since start (for summaries)
 
     def on_error_frame(self, can_id: int, data: bytes | bytearray) -> BusState:
@@ -79,6 +83,11 @@ class BusMonitor:
         self.consecutive_send_failures += 1
         if self.consecutive_send_failures >= SEND_FAILURES_BUS_OFF:
             self._set(BusState.BUS_OFF)
+
+    def on_receive_failed(self) -> None:
+        """Record a receive that raised: the interface is down or gone, the controller off the bus."""
+        self.receive_failures += 1
+        self._set(BusState.BUS_OFF)
 
     def _set(self, state: BusState) -> None:
         self.state = state

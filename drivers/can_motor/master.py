@@ -27,8 +27,12 @@ Monitoring, reported per joint in ``JointState.status`` for the safety superviso
   the control thread after the frames came in is not a miss); one stamped after the deadline is discarded
   (counted in ``late_tpdos``). A TPDO delayed past the next SYNC cannot be told from a fresh one (CANopen
   TPDOs carry no sequence number);
-- ``COMM_LOST``: no drive heartbeat for ``heartbeat_timeout_ms``, the drive not OPERATIONAL (rebooted),
-  or the controller bus-off;
+- ``COMM_LOST``: no drive heartbeat for ``heartbeat_timeout_ms``, the drive not OPERATIONAL, or the
+  controller bus-off (an error frame, repeated failed sends, or a receive that raised: the interface down or
+  gone; ``read()`` then stops receiving for that cycle and returns); and, latched until the next
+  ``configure()``, a drive that rebooted (a boot-up message after bring-up: its SDO configuration is lost,
+  even if it starts itself again). A rebooted drive is never enabled again (disable voltage), and
+  ``persisting()`` names it for the operator;
 - ``DRIVE_FAULT``: statusword FAULT / FAULT REACTION ACTIVE, or an EMCY not yet reset (code 0x0000 with
   the error register clear: a reset that leaves error register bits set repaired one error of several);
 - ``NOT_ENABLED``, ``BRAKE_ENGAGED`` (power stage off: the drive's brake holds), ``LIMIT`` (statusword bit 11).
@@ -39,7 +43,10 @@ hung control loop stops the heartbeat and the drives stop themselves.
 
 ``JointCommand(brake=True)`` (stop categories 0 and 1) sends the configured ``brake_command`` (quick stop,
 disable operation or disable voltage) to every drive; the drives' brakes engage when their power stage
-is off. A later command without ``brake`` re-enables them one transition per cycle. A drive in FAULT is
+is off. A drive in QUICK STOP ACTIVE (by its 0x6007 reaction, say) gets disable voltage (transition 12)
+unless the brake command is quick stop: disable operation has no transition out of that state, and the
+drive would stay powered (with quick stop it is on its ramp, which ends in SWITCH ON DISABLED by itself).
+A later command without ``brake`` re-enables them one transition per cycle. A drive in FAULT is
 re-enabled only after ``reset_faults()`` (one rising edge of controlword bit 7 per call, sent also while
 braking, so that an operator reset of a latched FAULT can clear the drives before the run state machine's
 reset; a drive that refuses it stays in FAULT until the next call).
@@ -55,7 +62,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar, Literal
+from typing import ClassVar, Literal, cast
 
 import can
 import canopen
@@ -77,11 +84,14 @@ from hal.types import CommandMode, JointCommand, JointState, JointStatus, WriteS
 
 Clock = Literal["wall", "lockstep"]
 
-_BRAKE_WORD = {
-    "quick_stop": cia402.Command.QUICK_STOP.word,
-    "disable_operation": cia402.Command.DISABLE_OPERATION.word,
-    "disable_voltage": cia402.Command.DISABLE_VOLTAGE.word,
+_BRAKE_COMMAND = {
+    "quick_stop": cia402.Command.QUICK_STOP,
+    "disable_operation": cia402.Command.DISABLE_OPERATION,
+    "disable_voltage": cia402.Command.DISABLE_VOLTAGE,
 }
+#: transition 12: with 16 (enable operation) the only way out of QUICK STOP ACTIVE that a master commands
+_QUICK_STOP_OFF = cia402.TRANSITIONS[(State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED)]
+_DISABLE_VOLTAGE = cia402.Command.DISABLE_VOLTAGE.word
 _POWERED = (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 _STALE, _COMM_LOST, _DRIVE_FAULT = int(JointStatus.STALE), int(JointStatus.COMM_LOST), int(JointStatus.DRIVE_FAULT)
 _NOT_ENABLED, _BRAKE_ENGAGED = int(JointStatus.NOT_ENABLED), int(JointStatus.BRAKE_ENGAGED)
@@ -126,6 +136,7 @@ class CycleStats:
     unknown: int = 0  # a COB-ID nobody listens to
     error_frames: int = 0
     send_failures: int = 0
+    receive_failures: int = 0  # receives that raised (the interface down or gone)
     max_wait_s: float = 0.0  # longest SYNC → last on-time TPDO, by the bus's stamps
 
 
@@ -149,7 +160,8 @@ class _NodeWatch:
     last_heartbeat: float = 0.0
     nmt: int = -1
     lost: bool = False
-    rebooted: bool = False
+    started: bool = False  # bring-up's NMT start is done: a boot-up message from now on is a reboot
+    rebooted: bool = False  # latched until the next configure()
     emcy_active: int = 0  # the last EMCY error code, 0 once a reset says every error is repaired
     booted: threading.Event = field(default_factory=threading.Event)
 
@@ -234,6 +246,11 @@ class CanMotorInterface(JointInterface):
         self.state = JointState.zeros(n)
         self._hb_timeout = [d.heartbeat_timeout_ms / 1000.0 for d in config.drives]
         self._enabling = [0] * n  # cycles a drive has been commanded towards OPERATION ENABLED in vain
+        brake = _BRAKE_COMMAND[config.brake_command]
+        self._brake_word = brake.word
+        # to a drive in QUICK STOP ACTIVE (``_off_word``): quick stop leaves it on its ramp, any other command is 12
+        self._brake_word_in_quick_stop = (brake.word if brake is cia402.Command.QUICK_STOP
+                                          else cast(cia402.Command, _QUICK_STOP_OFF.command).word)
         self._enable_cycles = max(2, round(config.timeouts.enable_step / self.period_s))
         self._period_ns = round(self.period_s * 1e9)
 
@@ -302,7 +319,7 @@ class CanMotorInterface(JointInterface):
                 return
             state = msg.data[0] & 0x7F
             if state == NmtState.BOOT_UP:
-                if watch.nmt == NmtState.OPERATIONAL:
+                if watch.started:
                     watch.rebooted = True
                     self.events.append(DriveEvent(now, node, "rebooted", f"node {node} sent a boot-up message"))
                 watch.booted.set()
@@ -431,6 +448,7 @@ class CanMotorInterface(JointInterface):
         cfg = self.config
         for w in self._watch:
             w.booted.clear()
+            w.started = False
         for d in cfg.drives:
             self._send(can.Message(arbitration_id=ob.NMT_COB, data=bytes((NmtCommand.RESET_COMMUNICATION, d.node_id)),
                                    is_extended_id=False))
@@ -512,6 +530,7 @@ class CanMotorInterface(JointInterface):
         now = time.monotonic()
         for w in self._watch:
             w.last_heartbeat = now
+            w.started = True
             w.rebooted = False
             w.lost = False
 
@@ -565,7 +584,11 @@ class CanMotorInterface(JointInterface):
         monotonic = time.monotonic
         while got != all_bits:
             now = monotonic()
-            msg = bus.recv(deadline - now if now < deadline else 0.0)
+            try:
+                msg = bus.recv(deadline - now if now < deadline else 0.0)
+            except can.CanError as exc:  # SocketCAN: ENETDOWN (link down), ENODEV (adapter gone)
+                self._receive_failed(exc)
+                break
             if msg is None:
                 break
             got |= on_frame(msg, monotonic())
@@ -573,6 +596,16 @@ class CanMotorInterface(JointInterface):
         if wait > self.stats.max_wait_s:
             self.stats.max_wait_s = wait
         return got
+
+    def _receive_failed(self, exc: can.CanError) -> None:
+        """A receive raised: the interface is down or gone. The bus monitor takes the controller to be bus-off
+        (COMM_LOST on every joint from this cycle's state on), with one "bus" event per loss."""
+        self.stats.receive_failures += 1
+        before = self.bus_monitor.state
+        self.bus_monitor.on_receive_failed()
+        if before is not BusState.BUS_OFF:
+            self.events.append(DriveEvent(time.monotonic(), 0, "bus",
+                                          f"CAN receive failed ({exc}): {before.name} -> BUS_OFF"))
 
     def _read(self) -> JointState:
         got = self._exchange()
@@ -612,7 +645,7 @@ class CanMotorInterface(JointInterface):
             sw = statuswords[i]
             state = decode(sw)
             states[i] = state
-            if state is State.OPERATION_ENABLED:
+            if state is State.OPERATION_ENABLED and not w.rebooted:  # (write() takes a rebooted one out)
                 enabled += 1
             else:
                 f |= _STATE_FLAGS[state]
@@ -660,9 +693,11 @@ class CanMotorInterface(JointInterface):
         cw = self._controlword
         states = self._states
         if command.brake:  # a drive in FAULT with a reset asked gets the edge (15: its power stage stays off)
-            brake = _BRAKE_WORD[self.config.brake_command]
             for i in range(n):
-                cw[i] = self._enable_word(i) if states[i] is State.FAULT and self._fault_reset[i] else brake
+                if states[i] is State.FAULT and self._fault_reset[i]:
+                    cw[i] = self._enable_word(i)
+                else:
+                    cw[i] = self._off_word(states[i])
             self._enabling = [0] * n
             targets = self._hold_targets()
         else:
@@ -674,8 +709,12 @@ class CanMotorInterface(JointInterface):
                 if any(self._enabling):
                     self._enabling = [0] * n
             else:
+                watch = self._watch
                 for i in range(n):
-                    if states[i] is State.OPERATION_ENABLED:
+                    if watch[i].rebooted:  # its power-on defaults: never enabled again (latched until configure())
+                        cw[i] = _DISABLE_VOLTAGE
+                        self._enabling[i] = 0
+                    elif states[i] is State.OPERATION_ENABLED:
                         cw[i] = _ENABLE_OPERATION
                         self._enabling[i] = 0
                     else:
@@ -685,6 +724,13 @@ class CanMotorInterface(JointInterface):
             targets = self._targets_from(command.values)
         ok = self._send_rpdos(targets)
         return WriteStatus.OK if ok else WriteStatus.DRIVER_ERROR
+
+    def _off_word(self, state: State | None) -> int:
+        """The controlword that powers a drive in ``state`` off: ``brake_command``, except in QUICK STOP ACTIVE,
+        which only transitions 12 (disable voltage) and 16 (enable operation) leave: there disable operation
+        (or any command but quick stop, whose ramp ends in SWITCH ON DISABLED by itself: 0x605A options 0-2)
+        gets disable voltage, transition 12. One comparison: real-time safe."""
+        return self._brake_word_in_quick_stop if state is State.QUICK_STOP_ACTIVE else self._brake_word
 
     def _enable_word(self, i: int) -> int:
         """The controlword that moves drive i one transition towards OPERATION ENABLED; for a drive in FAULT
@@ -828,15 +874,16 @@ class CanMotorInterface(JointInterface):
         return text
 
     def _deactivate(self) -> None:
-        """Torque off with brakes: the brake command to every drive until none has its power stage on, for
-        at most ``max(timeouts.enable_step, 2 s)``; a drive still powered then is a ``CommTimeoutError``
-        (and a "deactivate_failed" event) naming it and its state (the last one it sent when its TPDOs have
-        stopped). Not real-time (it sleeps)."""
+        """Torque off with brakes: the brake command to every drive (``_off_word``: disable voltage in QUICK
+        STOP ACTIVE) until none has its power stage on, for at most ``max(timeouts.enable_step, 2 s)``; a drive
+        still powered then is a ``CommTimeoutError`` (and a "deactivate_failed" event) naming it and its state
+        (the last one it sent when its TPDOs have stopped) and, when the controller is bus-off (the interface
+        lost, say), saying so. Not real-time (it sleeps)."""
         self._start_keeper()
         wait = max(self.config.timeouts.enable_step, 2.0)
         deadline = time.monotonic() + wait
         while True:
-            self._controlword[:] = [_BRAKE_WORD[self.config.brake_command]] * self.n
+            self._controlword[:] = [self._off_word(s) for s in self._states]
             self._send_rpdos(self._hold_targets())
             self._read()
             if all(s not in _POWERED for s in self._states):
@@ -850,6 +897,9 @@ class CanMotorInterface(JointInterface):
                             for i, (d, s) in enumerate(zip(self.config.drives, self._states, strict=True))
                             if s in _POWERED)
         text = f"{where}deactivate: power stage still on after {wait:g} s of {self.config.brake_command}: {powered}"
+        if self.bus_monitor.state is BusState.BUS_OFF:
+            text += (f"; the CAN controller is BUS_OFF: each drive reacts by its 0x6007 abort connection option "
+                     f"{self.config.master.drive_consumer_ms} ms after the master's last heartbeat")
         self.events.append(DriveEvent(time.monotonic(), 0, "deactivate_failed", text))
         raise CommTimeoutError(text)
 
@@ -872,15 +922,20 @@ class CanMotorInterface(JointInterface):
         """Ask every drive in FAULT for one fault reset (one rising edge of controlword bit 7) at the next
         writes, with or without ``brake`` (the reset leads to SWITCH ON DISABLED: the power stage stays off).
         A drive that refuses it (its cause persists) stays in FAULT until the next call, also once the cause
-        has gone. Returns how many drives were asked. Any thread (sets flags the cyclic path reads)."""
+        has gone. A rebooted drive stays COMM_LOST (``persisting``). Returns how many drives were asked. Any
+        thread (sets flags the cyclic path reads)."""
         asked = 0
         for i, s in enumerate(self._states):
             if s is State.FAULT:
                 self._fault_reset[i] = True
                 asked += 1
-        for w in self._watch:
-            w.rebooted = False
         return asked
+
+    def persisting(self) -> list[str]:
+        """What no reset clears, each named for the operator: a drive that rebooted since bring-up (it runs its
+        power-on defaults, COMM_LOST and never enabled until the next ``configure()``). Any thread."""
+        return [f"{d.label} rebooted: it runs its power-on defaults; re-run configure (restart the session)"
+                for d, w in zip(self.config.drives, self._watch, strict=True) if w.rebooted]
 
     @property
     def faulted(self) -> bool:
@@ -898,7 +953,7 @@ class CanMotorInterface(JointInterface):
         return {
             "cycles": s.cycles, "missed_tpdos": s.missed_tpdos, "missed_cycles": s.missed_cycles,
             "late_tpdos": s.late_tpdos, "malformed_frames": s.malformed, "unknown_frames": s.unknown,
-            "error_frames": s.error_frames, "send_failures": s.send_failures,
+            "error_frames": s.error_frames, "send_failures": s.send_failures, "receive_failures": s.receive_failures,
             "max_tpdo_wait_ms": round(s.max_wait_s * 1e3, 3), "bus_state": self.bus_monitor.state.name,
             "worst_bus_state": self.bus_monitor.worst.name, "drive_states": self.drive_states(),
             "events": [f"{e.kind}: {e.text}" for e in self.events],

@@ -451,8 +451,12 @@ def run(args: argparse.Namespace) -> int:
         raise
     sup.log.path = out / "events.jsonl"  # the safety event log, in the session record
     sup.log.start()
-    # on CAN an operator reset also fault-resets the drives (the loop's supervisor is ``sup`` either way)
-    inputs = cast("SafetySupervisor", DriveResetInputs(sup, loop.joints)) if run_.backend == "can_motor" else sup
+    # on CAN an operator reset also fault-resets the drives (the loop's supervisor is ``sup`` either way), and a
+    # refused one names what the drives say no reset clears (a rebooted drive)
+    inputs = sup
+    if run_.backend == "can_motor":
+        inputs = cast("SafetySupervisor", DriveResetInputs(sup, loop.joints))
+        sup.drive_causes = loop.joints.persisting
     server = ControlServer(inputs, socket_path, status=lambda: {"t": round(loop.t, 3), "record": str(out)},
                            create_directory=not args.socket, end=loop.request_stop) if socket_path else None
     keys = KeyboardControl(inputs) if not (args.quiet or args.fast) else None
