@@ -338,12 +338,13 @@ class Monitors:
         hits = [h for h in found if (h.cause, h.joint) not in self._pairs]
         self._pairs = pairs
         present = {c for c, _ in pairs}
-        if self.stale_count:
+        # a streak is the condition (present: refuses a reset) once it is as long as its limit, not at its start
+        if self.stale_count >= self.settings.stale_cycles:
             present.add(Cause.STALE_STATE)
             if self.stale_count == self.settings.stale_cycles:
                 hits.append(Hit(Cause.STALE_STATE, self.stale_joint, float(self.stale_count),
                                 float(self.settings.stale_cycles)))
-        if self.overrun_count:
+        if self.overrun_count >= self.settings.overrun_streak:
             present.add(Cause.OVERRUN_STREAK)
             if self.overrun_count == self.settings.overrun_streak:
                 hits.append(Hit(Cause.OVERRUN_STREAK, -1, float(self.overrun_count),

@@ -16,6 +16,7 @@ from safety_rig import PERIOD, Q0, Rig
 
 from exort.model import RobotModel
 from hal.types import JointState
+from safety.monitors import MonitorSettings
 from safety.reactions import Cause, Reaction
 from safety.state import Event, RunState
 from safety.verdict import Action
@@ -207,3 +208,38 @@ def test_estop_configured_as_category1_decelerates_then_brakes(robot: RobotModel
     assert abs(rig.history[k_brake - 1].dq[3]) < 0.02  # at rest when the brakes engage
     assert all(c.brake and (c.command == 0).all() for c in rig.history[k_brake:])
     assert rig.sup.state is RunState.ESTOP
+
+
+def test_a_single_late_cycle_or_repeated_sample_does_not_refuse_a_reset(robot: RobotModel) -> None:
+    """overrun_streak and stale_state are streaks: one late cycle, or one repeated sample, is not their
+    condition, so it does not refuse a reset in the cycle it happens (a refusal naming a cause that never
+    tripped); a streak as long as its limit does, while it lasts."""
+    rig = Rig(robot)
+    rig.run(20)
+    rig.sup.fire(Event.ESTOP, "test")
+    rig.run(20)
+    assert rig.sup.state is RunState.ESTOP
+    late = rig.k
+    rig.overrun = lambda k: k == late
+    rig.step()
+    assert rig.sup.monitors.overrun_count == 1
+    assert rig.sup.persisting() == [], rig.sup.persisting()
+    rig.overrun = lambda k: k >= late  # now a streak
+    rig.run(MonitorSettings().overrun_streak + 1)
+    assert any(c.startswith("overrun_streak") for c in rig.sup.persisting())
+    rig.overrun = lambda k: False
+    rig.step()
+    last: list[JointState] = []
+    repeat = rig.k + 1
+
+    def repeated(s: JointState) -> JointState:  # one sample repeated whole (the same stamp)
+        if rig.k == repeat and last:
+            return last[0]
+        last[:] = [s.copy()]
+        return s
+
+    rig.read_hook = repeated
+    rig.run(2)
+    assert rig.sup.monitors.stale_count == 1
+    assert rig.sup.persisting() == [], rig.sup.persisting()
+    assert rig.sup.fire(Event.RESET, "test").accepted
