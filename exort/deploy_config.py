@@ -3,8 +3,9 @@
 Every key goes through ``exort.config.Section``: a typo, a wrong type or a bad value is one line naming
 the file and the key. ``drive_defaults`` holds keys that every entry of ``drives`` may override. The
 loader also checks what the driver cannot: unique node ids, heartbeat timeouts longer than the
-heartbeat periods, one operating mode for all drives, PDO layouts that fit a frame, max torques within
-the robot's peak torques, and (unless told not to) that the bus load fits the configured share.
+heartbeat periods, one operating mode for all drives (and, when the caller says which commands it writes, a mode
+that takes them), PDO layouts that fit a frame, max torques within the robot's peak torques, and (unless told
+not to) that the bus load fits the configured share.
 ``sim_plant_options`` reads the simulator's ``plant`` section (``configs/deploy/sim.yaml``). Start-up only.
 """
 
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 from drivers.can_motor.config import (
     COMPACT_RPDO,
@@ -31,14 +32,19 @@ from drivers.can_motor.units import JointScaling
 from exort.config import Section, read_yaml
 from exort.paths import ROOT, resolve
 from hal.errors import ConfigError
+from hal.types import CommandMode
 
 BITRATES = (125_000, 250_000, 500_000, 800_000, 1_000_000)
 _T = Timeouts()  # the defaults
 INTERFACES = ("socketcan", "virtual", "pcan", "kvaser", "slcan", "ixxat", "vector", "gs_usb")
+#: what ``exort run`` writes to the joints: torque, always (the controllers' output, the stop and hold laws,
+#: through ``safety.verdict``'s limiter), so its drives must run CST
+RUN_COMMAND_MODE: Final = CommandMode.TORQUE
 
 
 def load_deploy(path: str | Path, *, enforce_bus_load: bool = True,
-                joint_names: list[str] | None = None, robot: Any = None) -> DeployConfig:
+                joint_names: list[str] | None = None, robot: Any = None,
+                command_mode: CommandMode | None = None) -> DeployConfig:
     """Load a deploy config (a path, or a name in ``configs/deploy/``).
 
     Args:
@@ -47,6 +53,9 @@ def load_deploy(path: str | Path, *, enforce_bus_load: bool = True,
         robot: the robot model (``joint_names``, ``torque_peak``, ``source``): no drive's max torque may
             exceed its joint's peak torque, and the drives must name its joints. Without it, the default
             robot (``configs/robot/exo5.yaml``) bounds the max torques when ``joint_names`` are its joints.
+        command_mode: the one kind of command the caller writes (``exort run``: torque); a drive whose
+            operating mode takes another (CSV velocity, CSP position) is refused at its ``mode`` key, so
+            that a mismatch is a load-time error, not a ``ValueError`` out of the first ``write()``.
 
     Raises:
         ConfigError: naming the file and the key.
@@ -63,7 +72,7 @@ def load_deploy(path: str | Path, *, enforce_bus_load: bool = True,
     rate = top.number("rate_hz", lo=1.0, hi=10_000.0)
     _scheduler_rate_agrees(top, rate)
     brake = top.choice("brake_command", ("quick_stop", "disable_operation", "disable_voltage"), "quick_stop")
-    master = _master(top.section("master", {}))
+    master = _master(top.section("master", {}), rate)
     timeouts = _timeouts(top.section("timeouts", {}))
     estop = _estop(top.section("estop")) if top.has("estop") else None
     defaults = top.section("drive_defaults", {})
@@ -71,7 +80,8 @@ def load_deploy(path: str | Path, *, enforce_bus_load: bool = True,
     top.done()
     if not drive_secs:
         raise ConfigError("at least one drive is needed", file=file, key="drives")
-    drives = tuple(_drive(sec, defaults, p.parent, peaks, brake=brake) for sec in drive_secs)
+    drives = tuple(_drive(sec, defaults, p.parent, peaks, brake=brake, command_mode=command_mode)
+                   for sec in drive_secs)
     defaults.done()
     _check(file, drives, master)
     config = DeployConfig(name=name, bus=bus, rate_hz=rate, drives=drives, master=master, timeouts=timeouts,
@@ -132,14 +142,16 @@ def sim_plant_options(sec: Section, *, min_rate_hz: float) -> dict[str, Any]:
 
 def can_joints(path: str | Path, robot: Any, *, can_log: str | Path | None = None, clock: str = "wall") -> Any:
     """The ``CanMotorInterface`` of a deploy config for ``robot`` (anything with ``joint_names``), for
-    ``exort run --backend can_motor``. Refuses a config whose bus load does not fit.
+    ``exort run --backend can_motor``. Refuses a config whose bus load does not fit, or whose drives do not
+    take torque commands (``RUN_COMMAND_MODE``).
 
     ``can_log``: capture every frame to this .asc/.blf/.log file while the interface is configured.
     """
     from drivers.can_motor.master import CanMotorInterface
 
     names = list(robot.joint_names)
-    config = load_deploy(path, joint_names=names, robot=robot if hasattr(robot, "torque_peak") else None)
+    config = load_deploy(path, joint_names=names, robot=robot if hasattr(robot, "torque_peak") else None,
+                         command_mode=RUN_COMMAND_MODE)
     return CanMotorInterface(config, names, clock=clock, can_log=can_log)  # type: ignore[arg-type]
 
 
@@ -154,7 +166,10 @@ def _bus(sec: Section) -> BusConfig:
     return BusConfig(interface=interface, channel=str(channel), bitrate=bitrate, max_load=max_load)
 
 
-def _master(sec: Section) -> MasterConfig:
+def _master(sec: Section, rate_hz: float) -> MasterConfig:
+    """The ``master`` section. The drives' consumer time (0x1016) must outlast the longest gap between two of
+    the master's heartbeats: while active they go out from ``read()``, at most once a cycle, so every
+    ``max(heartbeat_ms, period)``, and a cycle may come up to one period late (send jitter)."""
     node_id = sec.take("node_id", int, 0x7F)
     if not 1 <= node_id <= 127:
         raise sec.error("node_id", f"{node_id} is not a node id (1-127)")
@@ -162,9 +177,15 @@ def _master(sec: Section) -> MasterConfig:
     consumer = sec.take("drive_consumer_ms", int, 100)
     if not 1 <= hb <= 65535:
         raise sec.error("heartbeat_ms", f"{hb} ms is outside 1-65535")
-    if not hb < consumer <= 65535:
-        raise sec.error("drive_consumer_ms", f"{consumer} ms must exceed the master's heartbeat_ms ({hb}) "
-                                             "or every drive would declare the master lost")
+    period_ms = 1000.0 / rate_hz
+    gap_ms = max(hb, period_ms) + period_ms
+    if consumer > 65535:
+        raise sec.error("drive_consumer_ms", f"{consumer} ms is outside 1-65535")
+    if not consumer > gap_ms:
+        raise sec.error("drive_consumer_ms", (
+            f"{consumer} ms must exceed max(master.heartbeat_ms {hb}, the period 1000/rate_hz {period_ms:g}) + one "
+            f"period = {gap_ms:g} ms: while active the master's heartbeat goes out at most once a cycle, and a cycle "
+            "one period late would make every drive declare the master lost"))
     sec.done()
     return MasterConfig(node_id=node_id, heartbeat_ms=hb, drive_consumer_ms=consumer)
 
@@ -221,7 +242,7 @@ class _Merged:
 
 
 def _drive(sec: Section, defaults: Section, base: Path, peaks: _Peaks | None = None, *,
-           brake: str = "quick_stop") -> DriveConfig:
+           brake: str = "quick_stop", command_mode: CommandMode | None = None) -> DriveConfig:
     m = _Merged(sec, defaults)
     joint = sec.take("joint", str)
 
@@ -236,6 +257,10 @@ def _drive(sec: Section, defaults: Section, base: Path, peaks: _Peaks | None = N
     if mode_name not in OperatingMode.__members__:
         raise m.error("mode", f"{mode_name!r} is not one of {', '.join(OperatingMode.__members__)}")
     mode = OperatingMode[mode_name]
+    if command_mode is not None and mode.command_mode is not command_mode:
+        fit = next(o for o in OperatingMode if o.command_mode is command_mode)
+        raise bad("mode", f"mode {mode_name} takes {mode.command_mode.value} commands, but exort run writes "
+                          f"{command_mode.value} commands only: use mode {fit.name}")
     eds_name = m.take("eds", str, "exort_cia402_drive.eds")
     eds = next((c for c in (base / eds_name, EDS_DIR / eds_name) if c.is_file()), None)
     if eds is None:

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import struct
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
 import can
 import numpy as np
 import pytest
-from can_rig import Q0, Rig, relax_heartbeats, rig, virtual_config
+from can_rig import Q0, Rig, Sniffer, relax_heartbeats, rig, virtual_config
 from safety_rig import make_limits
 
 from drivers.can_motor import objects as ob
@@ -694,3 +695,197 @@ def test_deactivate_that_cannot_power_a_drive_off_says_so(robot: RobotModel) -> 
             drive.on_controlword = on_controlword  # type: ignore[method-assign]
         r.drv.deactivate()  # it follows again: every power stage off
         assert r.emu.plant.brakes.all()
+
+
+def test_a_statusword_no_state_has_gets_disable_voltage(robot: RobotModel) -> None:
+    """Node 3, OPERATION ENABLED, sends a statusword that no CiA-402 state has (0x0201: bit 0 ready to switch on
+    without bit 5 quick stop, remote bit 9; a corrupted frame or a drive bug): from the write after the read
+    that decodes it, under torque commands, its RPDO carries disable voltage (controlword 0x0000: bits 0-3
+    clear, bit 1 voltage off), every cycle, and it is flagged NOT_ENABLED and BRAKE_ENGAGED; the drive itself
+    goes to SWITCH ON DISABLED (transition 9) and engages its brake. The other drives stay enabled. Before, an
+    unknown state was answered with enable operation (0x000F)."""
+    with rig(robot) as r:
+        r.run(10)
+        drive = r.emu.by_id[3]
+        assert drive.state is State.OPERATION_ENABLED
+        words = record_controlwords(r, 3)
+        drive.statusword = lambda: 0x0201  # type: ignore[method-assign]  # in the next SYNC's TPDO
+        for _ in range(5):
+            state = r.cycle()  # gravity compensation (torque)
+            assert r.drv.drive_states()["shoulder_rotation"] == "unknown"
+            assert state.status[2] & (NOT_ENABLED | BRAKE) == NOT_ENABLED | BRAKE
+        assert words[3] == [bytes([0x00, 0x00])] * 5
+        assert drive.state is State.SWITCH_ON_DISABLED and not drive.power_on and r.emu.plant.brakes[2]
+        assert all(d.state is State.OPERATION_ENABLED for d in r.emu.drives if d.id != 3)
+
+
+def test_a_bus_off_from_failed_sends_ends_with_the_next_fresh_tpdos(robot: RobotModel) -> None:
+    """A burst of failed sends (``ENOBUFS``: a full transmit queue) over two cycles: from the third failure the
+    controller is taken to be bus-off, and the read of the second cycle (its SYNC failed too: no TPDOs) has every
+    joint COMM_LOST and STALE. Sends that succeed again (the next write's RPDOs) do not end it: the kernel queues
+    frames even while bus-off. The next read's TPDOs, the drives' answer to its SYNC, do: that read's state is
+    clean and the operator's reset can go through. Before, only a SocketCAN restart error frame ended it, and
+    every joint stayed COMM_LOST for good. A bus-off the controller reports is not ended by frames
+    (``test_bus_off_error_frame_is_comm_lost_on_every_joint``)."""
+    with rig(robot) as r:
+        r.run(5)
+        bus = r.drv.bus
+        assert bus is not None
+        send, failing = bus.send, [True]
+
+        def full_queue(msg: can.Message, timeout: float | None = None) -> None:
+            if failing[0]:
+                raise can.CanOperationError("Failed to transmit: No buffer space available", 105)
+            send(msg, timeout)
+
+        bus.send = full_queue  # type: ignore[method-assign]
+        r.cycle()  # SYNC and RPDOs fail: bus-off from the third failed send on
+        assert r.drv.bus_monitor.state is BusState.BUS_OFF
+        state = r.cycle()
+        assert (state.status & COMM_LOST).all() and (state.status & STALE).all()
+        failing[0] = False
+        r.drv.write(JointCommand(robot.gravity(state.q)))  # the RPDOs go out
+        assert r.drv.bus_monitor.state is BusState.BUS_OFF
+        state = r.drv.read()  # its SYNC goes out, the TPDOs come in
+        assert r.drv.bus_monitor.state is BusState.ACTIVE and (state.status == 0).all(), state.status
+        assert [e.text for e in r.drv.events if e.kind == "bus"] == [
+            "CAN sends failing: BUS_OFF", "TPDOs received again: BUS_OFF -> ACTIVE"]
+        r.drv.write(JointCommand(robot.gravity(state.q)))
+        assert (r.run(10).status == 0).all()
+
+
+def test_bus_monitor_ends_only_a_bus_off_inferred_from_sends_on_received_frames() -> None:
+    """BusMonitor alone: a bus-off inferred from failed sends goes back to the state before it (PASSIVE here)
+    on received frames, not on a successful send; one reported by an error frame or implied by a failed receive
+    is not ended by frames, nor is one reported while the sends were failing."""
+    from drivers.can_motor.bus_state import CAN_ERR_BUSOFF, CAN_ERR_CRTL, CRTL_TX_PASSIVE, BusMonitor
+
+    m = BusMonitor()
+    m.on_error_frame(CAN_ERR_CRTL, bytes([0, CRTL_TX_PASSIVE]))
+    for _ in range(3):
+        m.on_send(False)
+    m.on_send(True)
+    assert m.state is BusState.BUS_OFF
+    assert m.on_frames_received() and m.state is BusState.PASSIVE and m.worst is BusState.BUS_OFF
+    assert not m.on_frames_received()
+    reports: list[Callable[[BusMonitor], object]] = [lambda b: b.on_error_frame(CAN_ERR_BUSOFF, bytes(8)),
+                                                     BusMonitor.on_receive_failed]
+    for report in reports:
+        for sends_first in (True, False):
+            m = BusMonitor()
+            if not sends_first:
+                report(m)
+            for _ in range(3):
+                m.on_send(False)
+            if sends_first:
+                report(m)
+            assert not m.on_frames_received() and m.state is BusState.BUS_OFF
+
+
+
+DEVICE_TYPE = (bytes([0x00, 0x10, 0x00]), "reading 0x1000:00 (device type)")  # the object in an SDO frame's bytes 1-3
+MAX_TORQUE = (bytes([0x72, 0x60, 0x00]), "writing 0x6072:00 (max torque [‰])")
+
+
+@pytest.mark.parametrize(("obj", "change", "error", "text"), [
+    (DEVICE_TYPE, lambda d: bytes([0x20]) + d[1:], CommunicationError, "SDO protocol error: Unexpected response 0x20"),
+    (DEVICE_TYPE, lambda d: d[:1] + bytes([0x01, 0x10]) + d[3:], CommunicationError,
+     "SDO protocol error: Node returned a value for 0x1001:00 instead, maybe there is another SDO client "
+     "communicating on the same SDO channel?"),
+    (MAX_TORQUE, lambda d: bytes([0x20]) + d[1:], CommunicationError, "SDO protocol error: Unexpected response 0x20"),
+    (MAX_TORQUE, lambda d: None, CommTimeoutError, "no SDO response within 0.05 s"),
+], ids=["upload_unexpected_specifier", "upload_another_index", "download_unexpected_specifier", "no_response"])
+def test_an_sdo_protocol_error_is_not_a_timeout(robot: RobotModel, obj: tuple[bytes, str],
+                                                change: Callable[[bytes], bytes | None],
+                                                error: type[CommunicationError], text: str) -> None:
+    """Node 3 answers the upload of 0x1000:00 (device type, response scs 2) or the download of 0x6072:00 (max
+    torque, response scs 3) with the response changed: another command specifier (scs 1, 0x20), another
+    object's index (as when a second client shares the SDO channel), or no response at all. Only the last is a
+    timeout (``CommTimeoutError``, a ``TimeoutError``); the others are protocol errors (``CommunicationError``)
+    with canopen's text, naming the node, the step and the object. Before, every one was "no SDO response within
+    0.05 s", a timeout, however fast the answer came."""
+    echo, what = obj
+    cfg = virtual_config()
+    with rig(robot, replace(cfg, timeouts=replace(cfg.timeouts, sdo=0.05)), configure=False) as r:
+        emu = r.emu
+
+        class Answers:  # the SDO server's transmit path (canopen calls network.send_message)
+            def send_message(self, can_id: int, data: bytes | bytearray) -> None:
+                frame = bytes(data)
+                out = change(frame) if frame[1:4] == echo else frame
+                if out is not None:
+                    emu.send_message(can_id, out)
+
+        r.emu.by_id[3].sdo.network = Answers()  # type: ignore[assignment]
+        with pytest.raises(CommunicationError) as info:
+            r.drv.configure()
+        assert type(info.value) is error and isinstance(info.value, TimeoutError) is (error is CommTimeoutError)
+        assert str(info.value) == (f"{cfg.source}: node 3 (shoulder_rotation): bring-up step 2 (SDO configuration): "
+                                   f"{what}: {text}")
+
+
+def test_a_drive_back_from_bus_off_resets_its_emcy(robot: RobotModel) -> None:
+    """Node 2 goes bus-off and comes back: it sends EMCY 0x8140 (recovered from bus-off, error register 0x10,
+    communication) and then the error reset, EMCY 0x0000 with the error register clear (CiA 301), on COB-ID
+    0x082, in that order. The read that gets them leaves node 2 without DRIVE_FAULT, and the cycles after it
+    are clean. With a drive fault still latched (over-current before the bus-off) the reset keeps its error
+    register bits (0x03: generic, current) and node 2 stays DRIVE_FAULT. Before, no reset followed 0x8140 and the master
+    kept node 2 DRIVE_FAULT for good."""
+    with rig(robot, deadline_s=0.01) as r:
+        r.run(5)
+        sniffer = Sniffer(r.cfg)
+        r.emu.inject(2, Fault.BUS_OFF)
+        r.run(3)
+        r.emu.clear(2, Fault.BUS_OFF)
+        state = r.cycle()
+        assert not state.status[1] & DRIVE_FAULT, state.status
+        assert sniffer.with_id(ob.emcy_cob(2)) == [bytes([0x40, 0x81, 0x10, 0, 0, 0, 0, 0]), bytes(8)]
+        assert [e.kind for e in r.drv.events if e.node == 2] == ["emcy", "emcy_reset"]
+        assert (r.run(10).status == 0).all()
+        sniffer.stop()
+    with rig(robot, deadline_s=0.01) as r:
+        r.run(5)
+        r.emu.inject(2, "overcurrent")
+        r.emu.inject(2, Fault.BUS_OFF)
+        r.run(3)
+        sniffer = Sniffer(r.cfg)
+        r.emu.clear(2, Fault.BUS_OFF)
+        state = r.run(3, JointCommand.torque_off(5))
+        assert sniffer.with_id(ob.emcy_cob(2)) == [bytes([0x40, 0x81, 0x10, 0, 0, 0, 0, 0]),
+                                                   bytes([0, 0, 0x03, 0, 0, 0, 0, 0])]
+        assert state.status[1] & DRIVE_FAULT
+        sniffer.stop()
+
+
+def test_a_synchronous_rpdos_controlword_and_target_take_effect_together_at_the_next_sync(robot: RobotModel) -> None:
+    """With synchronous RPDOs (transmission type 1) CiA 301 actuates the received data at the next SYNC: the
+    emulated drive acts on the controlword there too, with the target, so enable operation (the first torque
+    command after activate()) and its torque take effect in the same period. Per plant period of the elbow
+    drive (the emulator on the SYNC clock): the period before that SYNC is still SWITCHED ON (brake on, no
+    torque), every period from it is OPERATION ENABLED with the commanded target. The SYNC's own TPDO is
+    sampled before the data takes effect, so the master sees OPERATION ENABLED one read later. Before, the
+    controlword acted on receipt: one period OPERATION ENABLED, brake released, with the zero hold target."""
+    cfg = virtual_config()
+    cfg = replace(cfg, drives=tuple(replace(d, rpdos=tuple(replace(p, transmission_type=1) for p in d.rpdos))
+                                    for d in cfg.drives))
+    with rig(robot, cfg) as r:
+        drive = r.emu.by_id[4]
+        advance = r.emu._advance
+        periods: list[tuple[State, int]] = []
+
+        def recording_advance(duration: float) -> None:
+            periods.append((drive.state, drive.target_applied[ob.TARGET_TORQUE]))
+            advance(duration)
+
+        r.emu._advance = recording_advance  # type: ignore[method-assign]
+        state = r.drv.read()
+        command = JointCommand(robot.gravity(state.q))
+        seen = []
+        for _ in range(3):
+            r.drv.write(command)
+            seen.append(r.drv.read())
+        target = int(r.drv._target_int[3])  # the elbow's target torque in the RPDO [‰], the same every cycle
+        assert target > 100
+        # the initial read's SYNC, then one period per write: the first write's RPDO acts at the next SYNC
+        assert periods == [(State.SWITCHED_ON, 0), (State.SWITCHED_ON, 0)] + [(State.OPERATION_ENABLED, target)] * 2
+        assert [bool(s.status[3] & NOT_ENABLED) for s in seen] == [True, False, False]

@@ -9,12 +9,14 @@ from typing import Any
 import pytest
 import yaml
 
+from drivers.can_motor.objects import OperatingMode
 from exort.cli import main
 from exort.config import Section
 from exort.deploy_config import load_deploy
 from exort.model import RobotModel
 from exort.scenario import load_scenario
 from hal.errors import ConfigError
+from hal.types import CommandMode
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 DEPLOY = CONFIGS / "deploy"
@@ -147,3 +149,58 @@ def test_scenario_sensor_seed(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         load_scenario(path)
     assert str(info.value) == f"{path}: sensors.seed: must be >= 0, got -3"
+
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ("  mode: CST\n", "  mode: CSV\n", "drive_defaults.mode: mode CSV takes velocity commands, but exort run "
+     "writes torque commands only: use mode CST (inherited by drives[0], shoulder_flexion)"),
+    ("node_id: 4,", "node_id: 4, mode: CSP,", "drives[3].mode: mode CSP takes position commands, but exort run "
+     "writes torque commands only: use mode CST (elbow_flexion)"),
+])
+def test_exort_run_refuses_drives_that_do_not_take_torque(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                          old: str, new: str, message: str) -> None:
+    """``exort run`` writes torque only (the supervisor's limiter makes every command a torque command) and the
+    driver's ``write()`` raises ``ValueError`` for a command of another mode than its drives': a CSV or CSP
+    config is refused at load time, one line naming the file and the ``mode`` key, before any bus is opened
+    (before, it loaded and the first torque command raised out of the real-time loop)."""
+    path = edited(tmp_path, old, new)
+    assert refusal(path, command_mode=CommandMode.TORQUE) == message
+    args = ["run", "--backend", "can_motor", "--deploy", str(path), "--quiet", "--rerun", "off",
+            "--socket", "off", "--out", str(tmp_path / "record")]
+    assert main(args) == 2  # one line, no traceback
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(f"{path}: {message}") and "\n" not in err, err
+
+
+def test_other_users_of_the_loader_may_drive_velocity_or_position(tmp_path: Path) -> None:
+    """``exort emulate``, ``exort check`` and a ``CanMotorInterface`` built directly load CSV and CSP configs."""
+    for mode in (OperatingMode.CSV, OperatingMode.CSP):
+        path = edited(tmp_path, "  mode: CST\n", f"  mode: {mode.name}\n")
+        assert load_deploy(path, enforce_bus_load=False).mode is mode
+
+
+@pytest.mark.parametrize(("rate", "heartbeat", "gap"), [(5, 20, 400), (500, 20, 22), (400, 1, 5)])
+def test_the_drives_consumer_time_outlasts_the_masters_heartbeat_gap(tmp_path: Path, rate: int, heartbeat: int,
+                                                                      gap: int) -> None:
+    """While active the master's heartbeat goes out from ``read()``, at most once a cycle: the drives' consumer
+    time must exceed max(heartbeat_ms, period) + one period (send jitter), in ms. At 5 Hz with the shipped 20 ms
+    heartbeat and 100 ms consumer time every drive lost the master (0x6007: quick stop) and the config loaded."""
+    text = (DEPLOY / "exo5_vcan_500hz.yaml").read_text().replace("rate_hz: 500", f"rate_hz: {rate}")
+    assert text.count(f"rate_hz: {rate}") == 2  # the SYNC rate and the scheduler's
+    text = text.replace("  heartbeat_ms: 20\n  drive_consumer_ms: 100", f"  heartbeat_ms: {heartbeat}\n"
+                        f"  drive_consumer_ms: {gap}")
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    period = 1000 / rate
+    assert refusal(path) == (
+        f"master.drive_consumer_ms: {gap} ms must exceed max(master.heartbeat_ms {heartbeat}, the period "
+        f"1000/rate_hz {period:g}) + one period = {gap} ms: while active the master's heartbeat goes out at most "
+        "once a cycle, and a cycle one period late would make every drive declare the master lost")
+    path.write_text(text.replace(f"drive_consumer_ms: {gap}", f"drive_consumer_ms: {gap + 1}"))
+    assert load_deploy(path, enforce_bus_load=False).master.drive_consumer_ms == gap + 1
+
+
+def test_the_shipped_deploy_configs_load() -> None:
+    for path in sorted(DEPLOY.glob("exo5_*.yaml")):
+        assert load_deploy(path, enforce_bus_load=False).master.drive_consumer_ms > 0, path

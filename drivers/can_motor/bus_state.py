@@ -5,9 +5,16 @@ CAN id (``CAN_ERR_CRTL`` 0x004, ``CAN_ERR_BUSOFF`` 0x040, ``CAN_ERR_RESTARTED`` 
 ``CAN_ERR_CRTL`` byte 1 says which counter crossed which limit (warning at 96, passive at 128). python-can
 delivers them as ``Message(is_error_frame=True)`` with the class bits in ``arbitration_id``. A send that
 raises (``ENOBUFS``/``ENETDOWN`` on a bus-off controller) counts as well, and a receive that raises (the
-interface down, ``ip link set can0 down``, or gone, an adapter unplugged) is bus-off at once. Bus-off ends
-only when the controller reports a restart (``CAN_ERR_RESTARTED``), which an interface that was down and
-came back up need not send (nor a ``vcan``): the session is then restarted. Real-time safe: integer tests.
+interface down, ``ip link set can0 down``, or gone, an adapter unplugged) is bus-off at once.
+
+A bus-off that the controller reported (``CAN_ERR_BUSOFF``) or that a failed receive implies ends only when
+the controller reports a restart (``CAN_ERR_RESTARTED``, or ``CAN_ERR_CRTL`` back to active), which an
+interface that was down and came back up need not send (nor a ``vcan``): the session is then restarted. A
+bus-off inferred from failed sends alone (``SEND_FAILURES_BUS_OFF`` in a row: a full transmit queue,
+``ENOBUFS``, during a burst or while a cable is out) ends at the next received frame that proves the
+controller is on the bus again (``on_frames_received``: the master calls it for a fresh TPDO, which the drives
+send in answer to its SYNC), back to the state before it; a send that succeeds does not end it (the kernel
+queues frames even while the controller is bus-off). Real-time safe: integer tests.
 """
 
 from __future__ import annotations
@@ -56,6 +63,8 @@ class BusMonitor:
         self.consecutive_send_failures = 0
         self.receive_failures = 0
         self.worst = BusState.ACTIVE  # the worst state since start (for summaries)
+        self.inferred_from_sends = False  # BUS_OFF only because sends failed: a received frame ends it
+        self._before_inferred = BusState.ACTIVE  # the state it then goes back to
 
     def on_error_frame(self, can_id: int, data: bytes | bytearray) -> BusState:
         """Update from one error frame; returns the new state."""
@@ -81,8 +90,19 @@ class BusMonitor:
             return
         self.send_failures += 1
         self.consecutive_send_failures += 1
-        if self.consecutive_send_failures >= SEND_FAILURES_BUS_OFF:
+        if self.consecutive_send_failures >= SEND_FAILURES_BUS_OFF and self.state is not BusState.BUS_OFF:
+            before = self.state
             self._set(BusState.BUS_OFF)
+            self.inferred_from_sends, self._before_inferred = True, before
+
+    def on_frames_received(self) -> bool:
+        """Frames came in that prove the controller is on the bus (a fresh TPDO): a bus-off inferred from failed
+        sends alone is over, back to the state before it. True when it ended one (one boolean test otherwise)."""
+        if not self.inferred_from_sends:
+            return False
+        self._set(self._before_inferred)
+        self.consecutive_send_failures = 0
+        return True
 
     def on_receive_failed(self) -> None:
         """Record a receive that raised: the interface is down or gone, the controller off the bus."""
@@ -91,4 +111,5 @@ class BusMonitor:
 
     def _set(self, state: BusState) -> None:
         self.state = state
+        self.inferred_from_sends = False  # (on_send sets it again after an inferred bus-off)
         self.worst = max(self.worst, state)

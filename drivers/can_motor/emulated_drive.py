@@ -7,8 +7,8 @@ the thread and the shared ``Plant``; every method here runs on the emulator's th
   SDO transfers (expedited and segmented) by ``canopen.sdo.SdoServer`` calling ``get_data``/``set_data``,
   which check access, length and value ranges and give CiA 301 abort codes.
 - PDOs: mapping per CiA 301 (change only while the PDO is invalid and sub 0 is 0; entries must exist and
-  be mappable; at most 64 bits); RPDOs with transmission type 0-240 take effect at the next SYNC, 255 at
-  once; TPDOs with type 1-240 go out every n-th SYNC.
+  be mappable; at most 64 bits); RPDOs with transmission type 0-240 take effect at the next SYNC (controlword and
+  targets together), 255 at once; TPDOs with type 1-240 go out every n-th SYNC.
 - NMT: boot-up message, PRE-OPERATIONAL / OPERATIONAL / STOPPED, reset node / communication, heartbeat
   producer (0x1017) and consumer of the master (0x1016) with the 0x6007 abort connection reaction.
 - Power state machine from ``cia402`` tables, with quick stop (0x605A options 0-2, 5-6) and fault reaction
@@ -290,6 +290,7 @@ class EmulatedDrive:
         self.integral = 0.0
         self.target_applied = {ob.TARGET_TORQUE: 0, ob.TARGET_VELOCITY: 0, ob.TARGET_POSITION: 0}
         self.target_pending: dict[int, int] = {}
+        self.controlword_pending: int | None = None  # a synchronous RPDO's controlword, acted on at the next SYNC
         self.position_ff = 0.0
         self.tau = 0.0
         self.master_seen = 0.0  # time of the master's last heartbeat; 0 = monitoring not started
@@ -464,7 +465,9 @@ class EmulatedDrive:
         return round((self.q - s.zero_offset) / s.rad_per_count)
 
     def on_rpdo(self, pdo: _Pdo, data: bytes | bytearray) -> bool:
-        """Store an RPDO's values; False for a wrong length (ignored, counted by the emulator)."""
+        """Store an RPDO's values; False for a wrong length (ignored, counted by the emulator). A synchronous
+        RPDO's (transmission type <= 240) controlword and targets take effect together at the next SYNC (CiA 301),
+        an event-driven one's on receipt."""
         if self.nmt is not NmtState.OPERATIONAL or pdo.codec is None:
             return True
         if len(data) < pdo.codec.size:
@@ -473,8 +476,10 @@ class EmulatedDrive:
         synchronous = pdo.transmission_type <= 240
         for key, value in zip(pdo.keys, values, strict=True):
             if key == (ob.CONTROLWORD, 0):
-                self.values[key] = value
-                self.on_controlword(value)
+                if synchronous:
+                    self.controlword_pending = value
+                else:
+                    self._apply_controlword(value)
             elif key[0] in self.target_applied:
                 if synchronous:
                     self.target_pending[key[0]] = value
@@ -486,10 +491,18 @@ class EmulatedDrive:
                 self.values[key] = value
         return True
 
+    def _apply_controlword(self, controlword: int) -> None:
+        self.values[(ob.CONTROLWORD, 0)] = controlword
+        self.on_controlword(controlword)
+
     def on_sync(self) -> list[tuple[int, bytes]]:
-        """A SYNC: the TPDOs due now (sampled now); then synchronous RPDO data takes effect."""
+        """A SYNC: the TPDOs due now (sampled now); then synchronous RPDO data takes effect, the controlword
+        first (entering OPERATION ENABLED sets the CSP target to the position now), then the targets."""
         self.sync_count += 1
         frames = self._tpdo_frames()
+        if self.controlword_pending is not None:
+            controlword, self.controlword_pending = self.controlword_pending, None
+            self._apply_controlword(controlword)
         if self.target_pending:
             position = self.target_pending.pop(ob.TARGET_POSITION, None)
             self.target_applied.update(self.target_pending)

@@ -19,14 +19,15 @@ which on a loaded machine takes longer than a 1.2 ms TPDO deadline now and then)
   stops itself by 0x6007 really decelerates the arm).
 
 At a SYNC: the plant advances with the torques in force, each drive samples and sends its TPDOs, then
-synchronous RPDO targets take effect for the next period. Event-driven RPDOs (type 255) take effect on
-receipt. On the ``sync`` clock the plant advances as soon as the period's torques are known, i.e. once
-every mapped RPDO has come in since the last SYNC, rather than when the next SYNC comes: the same
-result, as the torques in force at that SYNC are those, but the integration then runs in the idle time
-before the SYNC and not between the SYNC and the TPDO deadline (where, under the test VM's emulation,
-a braked arm's integration took most of the deadline). A period in which some RPDO did not come
-advances at the SYNC, as before. Frames that do not parse (wrong DLC, unknown COB-ID, NMT commands with
-bad specifiers) are counted in ``counters`` and ignored. An exception in the thread is stored in ``error`` and stops it.
+synchronous RPDO data (controlword and targets) takes effect for the next period. Event-driven RPDOs
+(type 255) take effect on receipt. On the ``sync`` clock the plant advances as soon as the period's
+torques are known, i.e. once every mapped RPDO has come in since the last SYNC, rather than when the
+next SYNC comes: the same result, as the torques in force at that SYNC are those, but the integration
+then runs in the idle time before the SYNC and not between the SYNC and the TPDO deadline (where, under
+the test VM's emulation, a braked arm's integration took most of the deadline). A period in which some
+RPDO did not come advances at the SYNC, as before. Frames that do not parse (wrong DLC, unknown COB-ID,
+NMT commands with bad specifiers) are counted in ``counters`` and ignored. An exception in the thread is
+stored in ``error`` and stops it.
 """
 
 from __future__ import annotations
@@ -183,7 +184,9 @@ class DriveEmulator:
         self.call(act)
 
     def clear(self, node: int, fault: Fault | str | None = None) -> None:
-        """Remove an injected fault; a node coming back from bus-off sends EMCY 0x8140."""
+        """Remove an injected fault. A node coming back from bus-off sends EMCY 0x8140 (recovered from bus-off,
+        error register bit 4: communication), then, its communication error being over, the error reset
+        (CiA 301: EMCY code 0x0000), whose error register keeps only the bits of a drive fault still latched."""
         drive = self.by_id[node]
         f = None if fault is None else Fault(fault)
 
@@ -193,7 +196,9 @@ class DriveEmulator:
             if was_off and Fault.BUS_OFF not in drive.injected:
                 from drivers.can_motor import emcy
 
-                self._send_all(drive, [drive.emcy_frame(emcy.RECOVERED_FROM_BUS_OFF, emcy.REG_COMMUNICATION)])
+                remaining = int(drive.values[(ob.ERROR_REGISTER, 0)]) if drive.fault_code else 0
+                self._send_all(drive, [drive.emcy_frame(emcy.RECOVERED_FROM_BUS_OFF, emcy.REG_COMMUNICATION),
+                                       drive.emcy_frame(emcy.NO_ERROR, remaining)])
 
         self.call(act)
 

@@ -29,7 +29,8 @@ Monitoring, reported per joint in ``JointState.status`` for the safety superviso
   TPDOs carry no sequence number);
 - ``COMM_LOST``: no drive heartbeat for ``heartbeat_timeout_ms``, the drive not OPERATIONAL, or the
   controller bus-off (an error frame, repeated failed sends, or a receive that raised: the interface down or
-  gone; ``read()`` then stops receiving for that cycle and returns); and, latched until the next
+  gone; ``read()`` then stops receiving for that cycle and returns; a bus-off inferred from failed sends alone
+  ends with the first fresh TPDO, ``BusMonitor.on_frames_received``); and, latched until the next
   ``configure()``, a drive that rebooted (a boot-up message after bring-up: its SDO configuration is lost,
   even if it starts itself again). A rebooted drive is never enabled again (disable voltage), and
   ``persisting()`` names it for the operator;
@@ -99,6 +100,9 @@ _LIMIT = int(JointStatus.LIMIT)
 _ENABLE_OPERATION = cia402.Command.ENABLE_OPERATION.word
 _OPERATIONAL = int(NmtState.OPERATIONAL)
 _SW_LIMIT = cia402.SW_INTERNAL_LIMIT
+#: how canopen's ``SdoCommunicationError`` begins for a timeout (``SdoClient.read_response``); its other texts
+#: are protocol errors
+_SDO_NO_RESPONSE = "No SDO response"
 #: the status flags of a drive that is not OPERATION ENABLED, by its state (None: no valid statusword yet)
 _STATE_FLAGS: dict[State | None, int] = {
     s: _NOT_ENABLED | (_DRIVE_FAULT if s in (State.FAULT, State.FAULT_REACTION_ACTIVE) else 0)
@@ -459,6 +463,15 @@ class CanMotorInterface(JointInterface):
                                  f"no boot-up message within {cfg.timeouts.boot:g} s (is the drive powered, "
                                  f"its node id {d.node_id} and the bitrate {cfg.bus.bitrate} right?)", timeout=True)
 
+    def _sdo_failure(self, d: DriveConfig, step: str, what: str, exc: SdoCommunicationError) -> CommunicationError:
+        """An SDO exchange that failed without an abort: ``CommTimeoutError`` when no response came in time (canopen:
+        "No SDO response received"), else a protocol error (``CommunicationError``: an unexpected command
+        specifier, a toggle bit mismatch, another object's index echoed back, as when a second client shares the
+        SDO channel), with canopen's text. ``what``: the object, "reading 0x1000:00 (device type)"."""
+        if str(exc).startswith(_SDO_NO_RESPONSE):
+            return self._fail(d, step, f"{what}: no SDO response within {self.config.timeouts.sdo:g} s", timeout=True)
+        return self._fail(d, step, f"{what}: SDO protocol error: {exc}")
+
     def _configure_drive(self, d: DriveConfig, node: canopen.RemoteNode) -> None:
         step = "2 (SDO configuration)"
 
@@ -468,17 +481,15 @@ class CanMotorInterface(JointInterface):
             except SdoAbortedError as exc:
                 raise self._fail(d, step, f"writing 0x{index:04X}:{sub:02X} ({what}) = 0x{value & 0xFFFFFFFF:X} "
                                           f"was refused: SDO abort {exc}") from None
-            except SdoCommunicationError:
-                raise self._fail(d, step, f"writing 0x{index:04X}:{sub:02X} ({what}): no SDO response within "
-                                          f"{self.config.timeouts.sdo:g} s", timeout=True) from None
+            except SdoCommunicationError as exc:
+                raise self._sdo_failure(d, step, f"writing 0x{index:04X}:{sub:02X} ({what})", exc) from None
 
         try:
             device_type = struct.unpack("<I", node.sdo.upload(ob.DEVICE_TYPE, 0)[:4].ljust(4, b"\0"))[0]
         except SdoAbortedError as exc:
-            raise self._fail(d, step, f"reading 0x1000 (device type) was refused: SDO abort {exc}") from None
-        except SdoCommunicationError:
-            raise self._fail(d, step, f"reading 0x1000 (device type): no SDO response within "
-                                      f"{self.config.timeouts.sdo:g} s", timeout=True) from None
+            raise self._fail(d, step, f"reading 0x1000:00 (device type) was refused: SDO abort {exc}") from None
+        except SdoCommunicationError as exc:
+            raise self._sdo_failure(d, step, "reading 0x1000:00 (device type)", exc) from None
         if device_type & 0xFFFF != ob.PROFILE_402:
             raise self._fail(d, step, f"0x1000 device type 0x{device_type:08X} is not a CiA 402 drive")
         for comm, mapping, layouts in ((ob.RPDO_COMM, ob.RPDO_MAP, d.rpdos), (ob.TPDO_COMM, ob.TPDO_MAP, d.tpdos)):
@@ -592,6 +603,9 @@ class CanMotorInterface(JointInterface):
             if msg is None:
                 break
             got |= on_frame(msg, monotonic())
+        if got and self.bus_monitor.on_frames_received():  # a bus-off inferred from failed sends is over
+            self.events.append(DriveEvent(monotonic(), 0, "bus",
+                                          f"TPDOs received again: BUS_OFF -> {self.bus_monitor.state.name}"))
         wait = self._last_tpdo_wall - sync_wall
         if wait > self.stats.max_wait_s:
             self.stats.max_wait_s = wait
@@ -734,10 +748,15 @@ class CanMotorInterface(JointInterface):
 
     def _enable_word(self, i: int) -> int:
         """The controlword that moves drive i one transition towards OPERATION ENABLED; for a drive in FAULT
-        with a reset asked, the rising edge of bit 7 (which uses the request up), else disable voltage."""
+        with a reset asked, the rising edge of bit 7 (which uses the request up), else disable voltage. A drive
+        whose statusword no state has (``decode_statusword`` None) gets disable voltage: no command is safe to
+        send towards a state that is not known, and disable voltage (bits 0-3 0000, bit 1 clear) triggers no
+        transition but those that take the power stage off. Real-time safe: table look-ups."""
         state = self._states[i]
-        if state is None or state is State.OPERATION_ENABLED:
-            return cia402.Command.ENABLE_OPERATION.word
+        if state is None:
+            return _DISABLE_VOLTAGE
+        if state is State.OPERATION_ENABLED:
+            return _ENABLE_OPERATION
         if state is State.FAULT:
             if not self._fault_reset[i] or self._prev_controlword[i] & cia402.CW_FAULT_RESET:
                 return cia402.Command.DISABLE_VOLTAGE.word  # (bit 7 low first, for the edge)

@@ -125,7 +125,7 @@ def assemble(
     """
     from exort.config import Section, read_yaml
     from exort.controllers import make_controller
-    from exort.deploy_config import load_deploy, sim_plant_options
+    from exort.deploy_config import RUN_COMMAND_MODE, load_deploy, sim_plant_options
     from exort.inject import FaultDrill, check_within, parse_inject
     from exort.model import load_robot
     from exort.paths import find_config
@@ -151,7 +151,7 @@ def assemble(
     sched_cfg = SchedulerConfig.from_section(dsec.section("scheduler", {}))
     can_config = None
     if backend == "can_motor":  # the bus sets the rate: the loop runs at the deploy config's SYNC rate
-        can_config = load_deploy(deploy_path, robot=robot)
+        can_config = load_deploy(deploy_path, robot=robot, command_mode=RUN_COMMAND_MODE)  # CST drives only
         if rate is not None and rate != can_config.rate_hz:
             raise ConfigError(f"--rate {rate:g} Hz differs from the CAN config's rate_hz {can_config.rate_hz:g}; "
                               "change the config (its bus load is checked there)", file=str(deploy_path))
