@@ -27,17 +27,21 @@ def test_emulate_with_a_fault_and_a_capture(robot: RobotModel, tmp_path: Path, s
                                             capsys: pytest.CaptureFixture[str]) -> None:
     cfg = virtual_config()
     log = tmp_path / f"bus{suffix}"
-    # the fault comes 1 s after the first SYNC: after the enable sequence even on a loaded machine (a fault
-    # during the sequence fails activation, test_can_driver.py)
-    args = ["emulate", str(DEPLOY), "--channel", cfg.bus.channel, "--duration", "3.5",
-            "--fault", "3:overcurrent@1.0", "--can-log", str(log)]
+    # the fault comes 2 s after the first SYNC: after the enable sequence even on a loaded machine (a fault
+    # during the sequence fails activation, test_can_driver.py; with both cores busy it took over 1 s)
+    at = 2.0
+    args = ["emulate", str(DEPLOY), "--channel", cfg.bus.channel, "--duration", f"{at + 4.0:g}",
+            "--fault", f"3:overcurrent@{at:g}", "--can-log", str(log)]
     result: list[int] = []
     thread = threading.Thread(target=lambda: result.append(main(args)))
     thread.start()
     time.sleep(0.5)  # the emulator has booted its drives
-    # heartbeat timing has its own tests; on a loaded machine a 100 ms stall must not quick-stop the drives
+    # heartbeat and bring-up timing have their own tests (test_can_driver.py); here, on a loaded machine, a
+    # stall of the emulator's thread (up to 350 ms) must neither quick-stop the drives nor time a bring-up step
+    # out (an SDO answer, a CiA-402 transition: 0.3 and 0.25 s by default), as in test_can_socketcan.py
     drv = CanMotorInterface(replace(cfg, master=replace(cfg.master, drive_consumer_ms=2000),
-                                    drives=tuple(replace(d, heartbeat_timeout_ms=2000) for d in cfg.drives)))
+                                    drives=tuple(replace(d, heartbeat_timeout_ms=2000) for d in cfg.drives),
+                                    timeouts=replace(cfg.timeouts, sdo=1.0, enable_step=2.0)))
     faulted_at = None
     try:
         drv.configure()
@@ -61,11 +65,11 @@ def test_emulate_with_a_fault_and_a_capture(robot: RobotModel, tmp_path: Path, s
     assert {0x000, 0x080, 0x603, 0x583, 0x183, 0x203, 0x703, 0x083, 0x77F} <= ids  # both directions
     emcy = [m for m in frames if m.arbitration_id == 0x083]
     assert bytes([0x10, 0x23, 0x03, 0, 0, 0, 0, 0]) in [bytes(m.data) for m in emcy]
-    # "@1.0" counts from the first SYNC on the bus (the master's enable sequence already SYNCs), never
+    # "@2" counts from the first SYNC on the bus (the master's enable sequence already SYNCs), never
     # earlier; it lands within the emulator's 50 ms poll of its fault schedule, plus a stall of this shared
     # machine (up to 350 ms), later
     first_sync = next(m.timestamp for m in frames if m.arbitration_id == 0x080)
-    assert 1.0 <= emcy[0].timestamp - first_sync < 1.0 + 0.05 + 0.35
+    assert at <= emcy[0].timestamp - first_sync < at + 0.05 + 0.35
 
 
 def test_fault_option_parsing() -> None:
