@@ -782,7 +782,6 @@ def test_bus_monitor_ends_only_a_bus_off_inferred_from_sends_on_received_frames(
             assert not m.on_frames_received() and m.state is BusState.BUS_OFF
 
 
-
 DEVICE_TYPE = (bytes([0x00, 0x10, 0x00]), "reading 0x1000:00 (device type)")  # the object in an SDO frame's bytes 1-3
 MAX_TORQUE = (bytes([0x72, 0x60, 0x00]), "writing 0x6072:00 (max torque [‰])")
 

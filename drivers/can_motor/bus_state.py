@@ -54,14 +54,14 @@ class BusState(enum.IntEnum):
 
 
 class BusMonitor:
-    """Tracks the controller state and counts error frames, failed sends and failed receives."""
+    """Tracks the controller state (error frames, failed sends, failed receives) and counts error frames and
+    failed sends."""
 
     def __init__(self) -> None:
         self.state = BusState.ACTIVE
         self.error_frames = 0
         self.send_failures = 0
         self.consecutive_send_failures = 0
-        self.receive_failures = 0
         self.worst = BusState.ACTIVE  # the worst state since start (for summaries)
         self.inferred_from_sends = False  # BUS_OFF only because sends failed: a received frame ends it
         self._before_inferred = BusState.ACTIVE  # the state it then goes back to
@@ -105,8 +105,8 @@ class BusMonitor:
         return True
 
     def on_receive_failed(self) -> None:
-        """Record a receive that raised: the interface is down or gone, the controller off the bus."""
-        self.receive_failures += 1
+        """Record a receive that raised: the interface is down or gone, the controller off the bus (the master
+        counts them, ``CycleStats.receive_failures``)."""
         self._set(BusState.BUS_OFF)
 
     def _set(self, state: BusState) -> None:

@@ -759,11 +759,11 @@ class CanMotorInterface(JointInterface):
             return _ENABLE_OPERATION
         if state is State.FAULT:
             if not self._fault_reset[i] or self._prev_controlword[i] & cia402.CW_FAULT_RESET:
-                return cia402.Command.DISABLE_VOLTAGE.word  # (bit 7 low first, for the edge)
+                return _DISABLE_VOLTAGE  # (bit 7 low first, for the edge)
             self._fault_reset[i] = False  # one edge per request: a drive that refuses it waits for the next
             return cia402.Command.FAULT_RESET.word
         t = cia402.next_transition(state, State.OPERATION_ENABLED)
-        return cia402.Command.DISABLE_VOLTAGE.word if t is None or t.command is None else t.command.word
+        return _DISABLE_VOLTAGE if t is None or t.command is None else t.command.word
 
     def _targets_from(self, values: np.ndarray) -> list[int]:
         """The command in drive units, one integer per drive."""
@@ -865,7 +865,7 @@ class CanMotorInterface(JointInterface):
         if state is State.FAULT:
             return self._enable_word(i)
         t = None if state is None else cia402.next_transition(state, State.SWITCHED_ON, held=True)
-        return cia402.Command.DISABLE_VOLTAGE.word if t is None or t.command is None else t.command.word
+        return _DISABLE_VOLTAGE if t is None or t.command is None else t.command.word
 
     def _enable_failure(self, i: int, d: DriveConfig, state: State | None, timeout: float | None,
                         held: bool = False) -> str:
