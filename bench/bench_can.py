@@ -38,9 +38,9 @@ sys.path.insert(0, str(ROOT))
 from drivers.can_motor.emulator import build_emulator
 from drivers.can_motor.master import CanMotorInterface
 from drivers.sim_backend.plant import Plant
-from exort.deploy_config import load_deploy
+from exort.assembly.deploy_config import load_deploy
+from exort.assembly.plant import make_plant
 from exort.model import load_robot
-from exort.plant import make_plant
 from hal.types import JointCommand
 
 Q0 = np.array([0.3, 0.3, 0.0, 1.0, 0.0])

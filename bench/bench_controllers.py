@@ -26,8 +26,8 @@ from _timing import pinocchio_baseline, row
 from exort.controllers import make_controller
 from exort.controllers.base import Controller
 from exort.model import load_robot
-from exort.scenario import build_plant, load_scenario
-from exort.simulate import simulate
+from exort.research.scenario import build_plant, load_scenario
+from exort.research.simulate import simulate
 
 ROWS = ("smc", "dsmc", "dsmc_exp", "dtsmc_exp", "adtsmc_exp", "asmc_fnn")
 RUNS = 5  # whole 20 s runs per scenario and controller; their median × real time is printed

@@ -6,7 +6,7 @@
    runtime's, so the plant step alone is timed in the same run and the cycle is also given without it.
    Target: the whole cycle with ``adtsmc_exp`` at most 150 µs median.
 2. Lockstep speed: the ~60 s ``reach_to_mouth`` session at 1 kHz, as ``exort run --fast`` runs it (with
-   the binary session record, ``exort.record``), and the loop alone. Target: at most 6 s.
+   the binary session record, ``exort.records.record``), and the loop alone. Target: at most 6 s.
 
 Run: ``.venv/bin/python bench/bench_cycle.py [--controller adtsmc_exp] [--session reach_to_mouth]``
 """
@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import median_us
 
 from exort.commands.run import assemble, default_controller
-from exort.record import SessionRecord
+from exort.records.record import SessionRecord
 from exort.telemetry.ring import PHASES
 
 

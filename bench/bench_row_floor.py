@@ -36,7 +36,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _timing import row
 
 from exort.commands.run import assemble
-from exort.runtime import ControlLoop
+from exort.loop.control_loop import ControlLoop
 from safety.verdict import PassThroughSupervisor
 
 

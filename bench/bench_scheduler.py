@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from exort.scheduler import Histogram, Scheduler, SchedulerConfig, sleep_until
+from exort.loop.scheduler import Histogram, Scheduler, SchedulerConfig, sleep_until
 from exort.telemetry.ring import PHASES
 
 PERIOD_NS = 1_000_000

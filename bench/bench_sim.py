@@ -16,12 +16,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import median_us, pinocchio_baseline, row
 
-from exort.compare import BASELINES
+from exort.assembly.plant import make_plant
 from exort.controllers import make_controller
 from exort.model import load_robot
-from exort.plant import make_plant
-from exort.scenario import load_scenario
-from exort.simulate import simulate
+from exort.research.compare import BASELINES
+from exort.research.scenario import load_scenario
+from exort.research.simulate import simulate
 from hal.types import JointState
 
 

@@ -56,11 +56,11 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _timing import row
 
 from exort.commands.run import assemble
-from exort.record import SessionRecord
-from exort.runtime import ControlLoop
-from exort.scheduler import Scheduler
+from exort.loop.control_loop import ControlLoop
+from exort.loop.scheduler import Scheduler
+from exort.records.record import SessionRecord
 from exort.telemetry.ring import PHASES
-from exort.telemetry.session import SessionTelemetry
+from exort.telemetry.run_telemetry import SessionTelemetry
 from exort.telemetry.sinks import SinkSpec
 from safety.verdict import PassThroughSupervisor
 

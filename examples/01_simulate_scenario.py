@@ -3,9 +3,9 @@
 Run: ``.venv/bin/python examples/01_simulate_scenario.py``
 """
 
-from exort.metrics import tracking_indices
-from exort.scenario import load_scenario
-from exort.simulate import simulate
+from exort.research.metrics import tracking_indices
+from exort.research.scenario import load_scenario
+from exort.research.simulate import simulate
 
 scenario = load_scenario("paper_s1").replace(duration=3.0)  # the first 3 s of scenario 1
 result = simulate(scenario, "computed_torque")

@@ -6,8 +6,8 @@ of simulated time. Run: ``.venv/bin/python examples/02_hal_sim_backend.py``
 
 import numpy as np
 
+from exort.assembly.plant import make_plant
 from exort.model import load_robot
-from exort.plant import make_plant
 from hal import JointCommand, get_driver_class
 
 robot = load_robot()

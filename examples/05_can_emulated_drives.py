@@ -13,9 +13,9 @@ import numpy as np
 
 from drivers.can_motor.emulator import build_emulator
 from drivers.can_motor.master import CanMotorInterface
-from exort.deploy_config import load_deploy
+from exort.assembly.deploy_config import load_deploy
+from exort.assembly.plant import make_plant
 from exort.model import load_robot
-from exort.plant import make_plant
 from hal import JointCommand
 
 robot = load_robot()

@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from exort.config import Section, read_yaml
+from exort.config import read_yaml
 from exort.paths import DEFAULT_ROBOT
+from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import FloatArray
 

@@ -1,7 +1,7 @@
 """The one exception tree of the project.
 
 ``hal`` owns it because it is the bottom of the dependency chain (``hal`` <- ``safety`` <- ``drivers``
-<- ``exort``); ``exort.errors`` re-exports it. Exceptions are for configuration, start-up and programming
+<- ``exort``); Exceptions are for configuration, start-up and programming
 errors. The real-time path never raises: it returns status values that the safety supervisor acts on.
 
 ::

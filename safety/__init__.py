@@ -1,7 +1,7 @@
 """safety: limit monitors, watchdogs, the run / e-stop state machine and the command limiter.
 
 Imports hal and numpy only, and runs every control cycle. ``SafetySupervisor`` is the loop's hook; the
-stop law it commands is injected (``exort.stop_law.StopLaw``).
+stop law it commands is injected (``exort.loop.stop_laws.StopLaw``).
 """
 
 from safety.events import EventLog, EventRecord

@@ -106,7 +106,7 @@ class SafetySupervisor:
     Args:
         limits: the joints' limits.
         period_s: the control period [s].
-        stop_law: the deceleration / hold law (``exort.stop_law.StopLaw``).
+        stop_law: the deceleration / hold law (``exort.loop.stop_laws.StopLaw``).
         config: thresholds, reactions, arming.
         log: the event log (default: in memory only).
         background: the exception slot of the background threads (default: a new one).

@@ -1,6 +1,6 @@
 """What the supervisor tells the control loop each cycle, the supervisor protocol, and the stop-law protocol.
 
-The loop (``exort.runtime``) does, every cycle, in this order (DESIGN.md):
+The loop (``exort.loop.control_loop``) does, every cycle, in this order (DESIGN.md):
 
     state   = joints.read()
     verdict = supervisor.check(cycle, state, overrun=late)  # monitors -> run state -> action
@@ -70,7 +70,7 @@ class Supervisor(Protocol):
 class StopLaw(Protocol):
     """The torque law the supervisor commands when it has taken over from the controller.
 
-    Implemented in ``exort.stop_law`` (it needs Ruckig and the robot model); injected into the supervisor,
+    Implemented in ``exort.loop.stop_laws`` (it needs Ruckig and the robot model); injected into the supervisor,
     so ``safety`` itself imports neither.
 
     - ``begin(state, category)``: start a stop from the measured state. Category 2: decelerate to rest,

@@ -16,9 +16,9 @@ import numpy as np
 from drivers.can_motor.config import DeployConfig
 from drivers.can_motor.emulator import DriveEmulator, EmulatorClock, build_emulator
 from drivers.can_motor.master import CanMotorInterface, Clock
-from exort.deploy_config import load_deploy
+from exort.assembly.deploy_config import load_deploy
+from exort.assembly.plant import make_plant
 from exort.model import RobotModel
-from exort.plant import make_plant
 from hal.types import JointCommand, JointState
 
 Q0 = np.array([0.3, 0.3, 0.0, 1.0, 0.0])
@@ -220,7 +220,7 @@ def operate(directory: Path, *, rate_hz: float, inject: Callable[[], None] | Non
     refusal (a late cycle or a stale state only) the operator waits for a fresh state again and retries, at
     most ``RESET_ATTEMPTS`` times. Returns the last reset's reply."""
     from exort.config import read_yaml
-    from exort.control_socket import send_command
+    from exort.operator_io.control_socket import send_command
     from hal.errors import ExortError
 
     path = directory / "ctl" / "ctl.sock"
@@ -318,7 +318,7 @@ def _check_drive_fault_session(directory: Path, reset_reply: dict[str, Any], joi
                                 emcy_code: int) -> dict[str, Any]:
     import json
 
-    from exort.record import read_record
+    from exort.records.record import read_record
     from exort.telemetry.ring import ACTIONS
     from hal.types import JointStatus
 

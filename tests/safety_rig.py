@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drivers.sim_backend import SimJointInterface
+from exort.assembly.plant import make_plant
+from exort.loop.stop_laws import StopLaw, StopSettings
 from exort.model import RobotModel
-from exort.plant import make_plant
-from exort.stop_law import StopLaw, StopSettings
 from hal.types import FloatArray, JointCommand, JointState
 from safety.events import EventLog, EventRecord
 from safety.limits import LimitSet

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from exort.metrics import tracking_indices
 from exort.model import RobotModel
-from exort.scenario import load_scenario
-from exort.simulate import simulate
+from exort.research.metrics import tracking_indices
+from exort.research.scenario import load_scenario
+from exort.research.simulate import simulate
 
 
 @pytest.fixture(scope="module")

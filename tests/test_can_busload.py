@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from exort.busload import frame_bits, plan_bus_load
+from drivers.can_motor.busload import frame_bits, plan_bus_load
+from exort.assembly.deploy_config import load_deploy
 from exort.cli import main
-from exort.deploy_config import load_deploy
 from hal.errors import ConfigError
 
 DEPLOY = Path(__file__).resolve().parent.parent / "configs" / "deploy"
@@ -92,7 +92,7 @@ def test_joint_order_must_match_the_robot(robot: object) -> None:
 
 
 def test_can_joints_builds_the_driver_and_refuses_an_overloaded_bus(robot: object) -> None:
-    from exort.deploy_config import can_joints
+    from exort.assembly.deploy_config import can_joints
 
     joints = can_joints(DEPLOY / "exo5_virtual.yaml", robot)
     assert joints.joint_names == robot.joint_names and joints.period_s == pytest.approx(0.002)  # type: ignore[attr-defined]

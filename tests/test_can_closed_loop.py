@@ -17,12 +17,12 @@ import pytest
 from drivers.can_motor.emulator import build_emulator
 from drivers.can_motor.master import CanMotorInterface
 from drivers.sim_backend.driver import SimJointInterface
+from exort.assembly.deploy_config import load_deploy
+from exort.assembly.plant import make_plant
 from exort.controllers import make_controller
-from exort.deploy_config import load_deploy
+from exort.loop.control_loop import ControlLoop
+from exort.loop.scheduler import Scheduler, SchedulerConfig
 from exort.model import RobotModel
-from exort.plant import make_plant
-from exort.runtime import ControlLoop
-from exort.scheduler import Scheduler, SchedulerConfig
 from exort.trajectory.patient import load_patient
 from exort.trajectory.session import SessionReference, load_session
 from hal.interface import JointInterface

@@ -21,10 +21,10 @@ from drivers.can_motor.config import EStopConfig
 from drivers.can_motor.emulated_drive import EmulatedDrive, Fault
 from drivers.can_motor.master import CanMotorInterface
 from drivers.can_motor.objects import NmtState
+from exort.assembly.deploy_config import load_deploy
 from exort.commands.run import DriveResetInputs
-from exort.deploy_config import load_deploy
+from exort.loop.stop_laws import StopLaw
 from exort.model import RobotModel
-from exort.stop_law import StopLaw
 from hal.errors import CommTimeoutError, CommunicationError, ConfigError
 from hal.interface import Lifecycle
 from hal.types import CommandMode, JointCommand, JointStatus

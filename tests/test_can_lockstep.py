@@ -14,8 +14,8 @@ from can_rig import Q0, virtual_config
 from drivers.can_motor import objects as ob
 from drivers.can_motor.emulator import DriveEmulator, build_emulator
 from drivers.can_motor.master import CanMotorInterface
+from exort.assembly.plant import make_plant
 from exort.model import RobotModel
-from exort.plant import make_plant
 from hal.types import JointCommand
 
 SYNC = can.Message(arbitration_id=ob.SYNC_COB, data=b"", is_extended_id=False)

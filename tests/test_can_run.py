@@ -29,11 +29,11 @@ from can_rig import (
 )
 
 from drivers.can_motor.emulator import build_emulator
+from exort.assembly.deploy_config import load_deploy
+from exort.assembly.plant import make_plant
 from exort.cli import main
 from exort.config import read_yaml
-from exort.deploy_config import load_deploy
 from exort.model import RobotModel
-from exort.plant import make_plant
 from exort.trajectory.patient import load_patient
 
 #: the longest stall of this shared machine (50-350 ms, several times a minute)

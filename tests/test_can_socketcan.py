@@ -30,7 +30,7 @@ from can_rig import (
 
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.master import CanMotorInterface
-from exort.deploy_config import load_deploy
+from exort.assembly.deploy_config import load_deploy
 from exort.model import RobotModel
 from hal.types import JointCommand, JointStatus
 
@@ -91,7 +91,7 @@ def test_closed_loop_over_vcan(robot: RobotModel) -> None:
     from test_can_closed_loop import run_session
 
     from drivers.sim_backend.driver import SimJointInterface
-    from exort.plant import make_plant
+    from exort.assembly.plant import make_plant
     from exort.trajectory.patient import load_patient
 
     cycles = 800  # 2 s of the session: TCG is slow

@@ -39,19 +39,19 @@ def _no_work(*_args: Any, **_kwargs: Any) -> Any:
 def no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     """Every command's work (build and run a session, simulate, sweep, tune, replay, report) fails the test."""
     import exort.commands.run
-    import exort.compare
-    import exort.replay
-    import exort.report
-    import exort.sweep
-    import exort.tuning
+    import exort.records.replay
+    import exort.records.report
+    import exort.research.compare
+    import exort.research.sweep
+    import exort.research.tuning
 
     monkeypatch.setattr(exort.commands.run, "assemble", _no_work)
-    monkeypatch.setattr(exort.compare, "run_comparison", _no_work)
-    monkeypatch.setattr(exort.sweep, "run_sweep", _no_work)
-    monkeypatch.setattr(exort.tuning, "tune", _no_work)
-    monkeypatch.setattr(exort.replay, "replay", _no_work)
-    monkeypatch.setattr(exort.replay, "load_session", _no_work)
-    monkeypatch.setattr(exort.report, "write_report", _no_work)
+    monkeypatch.setattr(exort.research.compare, "run_comparison", _no_work)
+    monkeypatch.setattr(exort.research.sweep, "run_sweep", _no_work)
+    monkeypatch.setattr(exort.research.tuning, "tune", _no_work)
+    monkeypatch.setattr(exort.records.replay, "replay", _no_work)
+    monkeypatch.setattr(exort.records.replay, "load_session", _no_work)
+    monkeypatch.setattr(exort.records.report, "write_report", _no_work)
 
 
 def _refused(argv: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
@@ -199,7 +199,7 @@ def _safety(tmp_path: Path, line: str) -> Path:
 ])
 def test_stop_section_errors_are_one_line_naming_file_key_and_value(
         line: str, message: str, tmp_path: Path, robot: RobotModel) -> None:
-    from exort.safety_config import build_supervisor, load_safety
+    from exort.assembly.safety_config import build_supervisor, load_safety
 
     path = _safety(tmp_path, line)
     with pytest.raises(ConfigError) as exc:
@@ -208,7 +208,7 @@ def test_stop_section_errors_are_one_line_naming_file_key_and_value(
 
 
 def test_a_one_entry_stop_list_applies_to_every_joint(tmp_path: Path, robot: RobotModel) -> None:
-    from exort.safety_config import build_supervisor, load_safety
+    from exort.assembly.safety_config import build_supervisor, load_safety
 
     build_supervisor(load_safety(_safety(tmp_path, "max_acceleration: [12]")), robot, 1e-3)
 
@@ -239,7 +239,7 @@ def test_assemble_refuses_unknown_configs_fractions_and_a_negative_encoder_step(
 
 def test_an_empty_session_name_and_a_file_given_as_a_session_folder_are_named(
         robot: RobotModel, tmp_path: Path) -> None:
-    from exort.replay import load_session
+    from exort.records.replay import load_session
     from exort.trajectory.patient import load_patient
     from exort.trajectory.session import load_session as load_therapy_session
 

@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from exort.config import Section, read_yaml
+from exort.config import read_yaml
 from exort.paths import CONFIG_DIR, resolve
+from hal.config_section import Section
 from hal.errors import ConfigError
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from exort.commands.run import assemble
-from exort.control_socket import END_CAUSE, ControlServer, send_command
+from exort.operator_io.control_socket import END_CAUSE, ControlServer, send_command
 from hal.errors import ExortError
 
 

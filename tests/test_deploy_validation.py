@@ -10,11 +10,11 @@ import pytest
 import yaml
 
 from drivers.can_motor.objects import OperatingMode
+from exort.assembly.deploy_config import load_deploy
 from exort.cli import main
-from exort.config import Section
-from exort.deploy_config import load_deploy
 from exort.model import RobotModel
-from exort.scenario import load_scenario
+from exort.research.scenario import load_scenario
+from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import CommandMode
 
@@ -125,7 +125,7 @@ def plant_section(**changes: Any) -> Section:
     ({"rate_hz": 500}, "sim.yaml: plant.rate_hz: value 500.0 is outside [1000.0, inf]"),
 ])
 def test_sim_plant_refusals(changes: dict[str, Any], message: str) -> None:
-    from exort.deploy_config import sim_plant_options
+    from exort.assembly.deploy_config import sim_plant_options
 
     with pytest.raises(ConfigError) as info:
         sim_plant_options(plant_section(**changes), min_rate_hz=1000.0)
@@ -133,7 +133,7 @@ def test_sim_plant_refusals(changes: dict[str, Any], message: str) -> None:
 
 
 def test_sim_plant_options() -> None:
-    from exort.deploy_config import sim_plant_options
+    from exort.assembly.deploy_config import sim_plant_options
 
     sec = plant_section()
     assert sim_plant_options(sec, min_rate_hz=1000.0) == {

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from exort.config import Section
 from exort.controllers.elm import ElmConfig, ElmGains
+from hal.config_section import Section
 
 N = 5
 

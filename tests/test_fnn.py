@@ -7,8 +7,8 @@ import numpy as np
 from exort.controllers import make_controller
 from exort.controllers.fnn import AsmcFnn
 from exort.model import RobotModel
-from exort.scenario import Sinusoid, load_scenario
-from exort.simulate import simulate
+from exort.research.scenario import Sinusoid, load_scenario
+from exort.research.simulate import simulate
 from exort.trajectory.reference import Reference
 from hal.types import JointState
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from drivers.sim_backend.driver import Clock, SimJointInterface
+from exort.assembly.plant import make_plant
 from exort.model import RobotModel, load_robot
-from exort.plant import make_plant
 from hal import (
     CommandMode,
     DriverNotFoundError,

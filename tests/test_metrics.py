@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from exort import metrics
+from exort.research import metrics
 
 T = 10.0
 t = np.linspace(0.0, T, 100_001)

@@ -13,7 +13,7 @@ import pytest
 
 from exort.model import RobotModel, load_robot
 from exort.paths import CONFIG_DIR
-from exort.scenario import load_scenario
+from exort.research.scenario import load_scenario
 from hal.errors import ConfigError
 
 

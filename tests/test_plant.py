@@ -8,8 +8,8 @@ import numpy as np
 import pinocchio as pin
 
 from drivers.sim_backend.plant import Plant
+from exort.assembly.plant import make_plant
 from exort.model import RobotModel
-from exort.plant import make_plant
 
 Q_TEST = np.array([0.5, 0.3, 0.2, 1.0, 0.1])
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from exort.paths import ROOT
-from exort.record import SessionRecord, read_record
+from exort.records.record import SessionRecord, read_record
 from exort.telemetry.ring import Ring, SampleLayout
 
 
@@ -65,7 +65,7 @@ def test_read_record_ignores_a_row_cut_by_a_kill(tmp_path: Path) -> None:
 
 
 def test_a_corrupt_or_missing_meta_json_is_named(tmp_path: Path) -> None:
-    from exort.replay import load_session
+    from exort.records.replay import load_session
     from hal.errors import ConfigError
 
     (tmp_path / "cycles.f64").write_bytes(np.zeros(4, dtype="<f8").tobytes())

@@ -10,9 +10,9 @@ import pytest
 from PIL import Image
 
 from exort.cli import main
-from exort.record import SessionRecord
-from exort.replay import load_session
-from exort.report import PAGE_PX, build_report
+from exort.records.record import SessionRecord
+from exort.records.replay import load_session
+from exort.records.report import PAGE_PX, build_report
 from hal.errors import ConfigError
 
 SESSION = """\

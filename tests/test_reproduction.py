@@ -7,14 +7,14 @@ import re
 
 import pytest
 
-from exort.compare import PAPER_ROWS
 from exort.config import read_yaml
 from exort.controllers import controller_config_path
-from exort.metrics import tracking_indices
 from exort.model import RobotModel
 from exort.paths import ROOT
-from exort.scenario import load_scenario
-from exort.simulate import simulate
+from exort.research.compare import PAPER_ROWS
+from exort.research.metrics import tracking_indices
+from exort.research.scenario import load_scenario
+from exort.research.simulate import simulate
 
 DOC = ROOT / "docs" / "reproduction.md"
 

@@ -1,4 +1,4 @@
-"""Resuming onto a frozen session reference (``exort.resume.CatchUp``): within the patient's limits, and the
+"""Resuming onto a frozen session reference (``exort.loop.resume.CatchUp``): within the patient's limits, and the
 handover back to the session is continuous (property-based, on random sessions paused anywhere)."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_trajectory import DT, exercises, fast_patient
 
-from exort.resume import CatchUp
+from exort.loop.resume import CatchUp
 from exort.trajectory.reference import Reference
 from exort.trajectory.session import Session, SessionReference, load_session
 from exort.trajectory.smoothing import Limits

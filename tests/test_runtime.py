@@ -11,12 +11,12 @@ import pytest
 import yaml
 
 from drivers.sim_backend.driver import SimJointInterface
+from exort.assembly.plant import make_plant
 from exort.controllers import make_controller
 from exort.controllers.base import Controller
+from exort.loop.control_loop import ControlLoop
+from exort.loop.scheduler import Scheduler, SchedulerConfig
 from exort.model import load_robot
-from exort.plant import make_plant
-from exort.runtime import ControlLoop
-from exort.scheduler import Scheduler, SchedulerConfig
 from exort.telemetry.ring import ACTIONS, WRITE_STATUSES, run_state_code
 from exort.trajectory.patient import load_patient
 from exort.trajectory.reference import Reference

@@ -17,7 +17,7 @@ import pytest
 
 from exort.cli import main
 from exort.model import RobotModel
-from exort.record import read_record
+from exort.records.record import read_record
 from exort.telemetry.ring import ACTIONS, RUN_STATES
 from safety.monitors import MonitorSettings
 
@@ -73,7 +73,7 @@ def test_inject_push(drill, robot: RobotModel) -> None:  # type: ignore[no-untyp
     """A hand pushes the elbow towards and past its range. Whatever the push shows first in the recorded
     data — the elbow out of range and moving out, any joint over its speed limit, or a tracking error
     beyond the bound — is detected in that very cycle, with that cause's configured reaction."""
-    from exort.safety_config import joint_limits, load_safety
+    from exort.assembly.safety_config import joint_limits, load_safety
     from exort.trajectory.patient import load_patient
     from safety.reactions import DEFAULT_REACTIONS, Cause
 
@@ -146,7 +146,7 @@ def test_inject_saturate(drill, robot: RobotModel) -> None:  # type: ignore[no-u
 
 @pytest.mark.parametrize("kind", ["freeze", "overrun", "controller_exception", "estop"])
 def test_a_joint_on_a_kind_that_acts_on_no_joint_is_refused(kind: str, robot: RobotModel) -> None:
-    from exort.inject import parse_inject
+    from exort.operator_io.drills import parse_inject
     from hal.errors import ConfigError
 
     with pytest.raises(ConfigError, match=rf"^--inject '{kind}@1:elbow_flexion': {kind} does not act on one joint, "
@@ -158,7 +158,7 @@ def test_a_joint_on_a_kind_that_acts_on_no_joint_is_refused(kind: str, robot: Ro
 
 @pytest.mark.parametrize("when", ["inf", "nan", "-1"])
 def test_an_injection_time_that_is_not_a_finite_time_is_refused(when: str, robot: RobotModel) -> None:
-    from exort.inject import parse_inject
+    from exort.operator_io.drills import parse_inject
     from hal.errors import ConfigError
 
     with pytest.raises(ConfigError, match=rf"--inject 'push@{when}': TIME {when} must be a finite number of seconds"):
@@ -167,7 +167,7 @@ def test_an_injection_time_that_is_not_a_finite_time_is_refused(when: str, robot
 
 def test_an_injection_at_or_after_the_planned_end_is_refused_before_the_run(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from exort.inject import check_within, parse_inject
+    from exort.operator_io.drills import check_within, parse_inject
     from hal.errors import ConfigError
 
     names = ["a", "b"]

@@ -7,8 +7,8 @@ import time
 
 from safety_rig import Rig
 
-from exort.keyboard import KeyboardControl
 from exort.model import RobotModel
+from exort.operator_io.keyboard import KeyboardControl
 from safety.state import RunState
 
 

@@ -308,7 +308,7 @@ def test_frozen_streaks_of_different_joints_do_not_add_up(robot: RobotModel) -> 
     """Two sound encoders at their quantum limit, out of phase: each joint's q steps every ``stale_cycles``
     samples (``stale_cycles`` − 1 repeats in a row), so in every cycle one of them repeats. That is no frozen
     sensor: each joint's streak is its own, and none reaches ``stale_cycles``."""
-    from exort.safety_config import joint_limits, load_safety
+    from exort.assembly.safety_config import joint_limits, load_safety
     from safety.monitors import BackgroundFaults, Monitors
 
     settings = MonitorSettings()
@@ -484,7 +484,7 @@ def test_the_frozen_sensor_check_accepts_a_moving_encoder_up_to_its_quantum_limi
     """A sound encoder of quantum r on a joint moving at |q̇| = speedup × frozen_velocity repeats q at most
     ⌈r / (|q̇| dt)⌉ − 1 times in a row (``MonitorSettings.frozen_quantum_limit``): at r = the limit the check
     never trips; 1.5 × coarser, at a speed just above frozen_velocity, it reads the moving joint as frozen."""
-    from exort.safety_config import joint_limits, load_safety
+    from exort.assembly.safety_config import joint_limits, load_safety
     from safety.monitors import BackgroundFaults, Monitors
 
     settings = MonitorSettings()

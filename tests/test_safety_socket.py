@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 from safety_rig import Rig
 
-from exort.control_socket import ControlServer, send_command
 from exort.model import RobotModel
+from exort.operator_io.control_socket import ControlServer, send_command
 from hal.errors import ExortError
 from safety.state import RunState
 
@@ -108,7 +108,7 @@ def test_exort_ctl_exit_codes(served, tmp_path: Path, capsys: pytest.CaptureFixt
 def test_a_missing_parent_is_not_created_and_a_file_is_not_removed(robot: RobotModel, tmp_path: Path) -> None:
     """The server creates its own directory (0700), never the parents; an explicitly given path
     (``create_directory=False``) needs its directory; a file at the socket path is refused, not unlinked."""
-    from exort.control_socket import check_socket_path
+    from exort.operator_io.control_socket import check_socket_path
     from hal.errors import ConfigError
 
     rig = Rig(robot, arm=False)

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from drivers.sim_backend import SimJointInterface
+from exort.assembly.plant import make_plant
+from exort.loop.stop_laws import StopLaw, StopSettings
 from exort.model import RobotModel
-from exort.plant import make_plant
-from exort.stop_law import StopLaw, StopSettings
 from hal.types import JointState
 from safety.limiter import CommandLimiter
 from safety.limits import LimitSet

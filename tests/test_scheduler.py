@@ -15,11 +15,19 @@ import numpy as np
 import pytest
 
 from drivers.sim_backend.driver import SimJointInterface
+from exort.assembly.plant import make_plant
 from exort.controllers import make_controller
+from exort.loop.control_loop import ControlLoop
+from exort.loop.scheduler import (
+    FOLD_CYCLES,
+    Histogram,
+    Policy,
+    RealtimeWarning,
+    Scheduler,
+    SchedulerConfig,
+    apply_realtime,
+)
 from exort.model import load_robot
-from exort.plant import make_plant
-from exort.runtime import ControlLoop
-from exort.scheduler import FOLD_CYCLES, Histogram, Policy, RealtimeWarning, Scheduler, SchedulerConfig, apply_realtime
 from exort.telemetry.ring import PHASES
 from exort.trajectory.patient import load_patient
 from exort.trajectory.session import SessionReference, load_session
@@ -251,7 +259,7 @@ def test_lockstep_runs_are_bit_for_bit_repeatable() -> None:
     ([], r"scheduler\.cpus: give at least one CPU index \(or leave the key out\)"),
 ])
 def test_a_cpu_list_of_booleans_or_none_is_refused(cpus: list[object], message: str) -> None:
-    from exort.config import Section
+    from hal.config_section import Section
     from hal.errors import ConfigError
 
     with pytest.raises(ConfigError, match=message):

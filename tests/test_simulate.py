@@ -1,4 +1,4 @@
-"""The lockstep research loop (``exort.simulate``): what counts as a diverged run."""
+"""The lockstep research loop (``exort.research.simulate``): what counts as a diverged run."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import numpy as np
 from exort.controllers import make_controller
 from exort.controllers.base import Controller
 from exort.model import RobotModel
-from exort.scenario import load_scenario
-from exort.simulate import simulate
+from exort.research.scenario import load_scenario
+from exort.research.simulate import simulate
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray, JointState
 

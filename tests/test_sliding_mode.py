@@ -10,12 +10,12 @@ import pinocchio as pin
 import pytest
 
 from drivers.sim_backend.driver import SimJointInterface
+from exort.assembly.plant import make_plant
 from exort.controllers import make_controller
 from exort.controllers.sliding_mode import SlidingMode
 from exort.model import RobotModel
-from exort.plant import make_plant
-from exort.scenario import load_scenario
-from exort.simulate import SimResult, simulate
+from exort.research.scenario import load_scenario
+from exort.research.simulate import SimResult, simulate
 from exort.trajectory.reference import Reference
 from hal.errors import ConfigError
 from hal.types import JointCommand, JointState

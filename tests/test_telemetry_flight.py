@@ -10,7 +10,7 @@ import numpy as np
 from telemetry_samples import DT, layout, push_rows, rows
 from test_telemetry_rrd import FakeEventLog, FakeRecord, row_counts
 
-from exort.telemetry.events import EventFeed
+from exort.telemetry.event_feed import EventFeed
 from exort.telemetry.flight_recorder import FlightRecorder, FlightRecorderProcess
 from exort.telemetry.ring import Ring, SampleLayout, run_state_code
 
@@ -98,7 +98,7 @@ def test_manual_trigger_in_the_recorder_process(tmp_path: Path) -> None:
 def test_a_dump_that_cannot_be_written_is_reported_in_the_summary(tmp_path: Path) -> None:
     """A dump pending at the end of the run is written by ``close``, after the loop stopped watching the
     recorder: if it fails, the session summary and its printed line say so."""
-    from exort.telemetry.session import format_telemetry
+    from exort.telemetry.run_telemetry import format_telemetry
 
     blocked = tmp_path / "a_file_not_a_folder"
     blocked.write_text("")

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from exort.commands.run import assemble
-from exort.runtime import FOLD_ROWS, ControlLoop
+from exort.loop.control_loop import FOLD_ROWS, ControlLoop
 from exort.telemetry.ring import ACTIONS
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray, JointState

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from telemetry_samples import JOINTS
 
-from exort.replay import layout_from_labels
+from exort.records.replay import layout_from_labels
 from exort.telemetry.ring import loop_layout
 from hal.errors import ConfigError
 

@@ -15,8 +15,8 @@ from rerun.chunk import RrdReader
 from test_telemetry_rrd import row_counts
 
 from exort.cli import main
-from exort.replay import load_session, replay
-from exort.report import PAGE_PX, build_report, write_report
+from exort.records.replay import load_session, replay
+from exort.records.report import PAGE_PX, build_report, write_report
 from exort.telemetry.ring import run_state_code
 
 SESSION = """\

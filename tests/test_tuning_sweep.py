@@ -11,9 +11,9 @@ import pytest
 from exort.config import read_yaml
 from exort.controllers import controller_config_path, controller_names, make_controller
 from exort.model import RobotModel
-from exort.scenario import load_scenario
-from exort.sweep import draw_samples, run_sweep, summarise, write_outputs
-from exort.tuning import (
+from exort.research.scenario import load_scenario
+from exort.research.sweep import draw_samples, run_sweep, summarise, write_outputs
+from exort.research.tuning import (
     apply_knobs,
     holdout_scenario,
     initial_point,
@@ -101,7 +101,7 @@ def test_an_interrupted_sweep_keeps_its_runs_and_resumes_to_the_same_result(
     """Ctrl-C in the third of four runs: exit 130, the two finished runs journalled; ``--resume`` runs only
     the two missing ones (a last line cut short by a crash is dropped), and the result is the same as an
     uninterrupted sweep's. A journal of another sweep is refused, naming what differs."""
-    import exort.sweep
+    import exort.research.sweep
     from exort.cli import main
     from exort.paths import CONFIG_DIR
 
@@ -110,7 +110,7 @@ def test_an_interrupted_sweep_keeps_its_runs_and_resumes_to_the_same_result(
                                                                                           "duration: 0.3"))
     base = ["sweep", str(scenario), "--controllers", "pd_gravity,dsmc", "--samples", "2", "--workers", "1"]
     assert main([*base, "--out", str(tmp_path / "full")]) == 0
-    inner, calls = exort.sweep._run_one, []
+    inner, calls = exort.research.sweep._run_one, []
 
     def interrupted(task: Any) -> Any:
         calls.append(task)
@@ -118,14 +118,14 @@ def test_an_interrupted_sweep_keeps_its_runs_and_resumes_to_the_same_result(
             raise KeyboardInterrupt
         return inner(task)
 
-    monkeypatch.setattr(exort.sweep, "_run_one", interrupted)
+    monkeypatch.setattr(exort.research.sweep, "_run_one", interrupted)
     part = tmp_path / "part"
     assert main([*base, "--out", str(part)]) == 130
     journal = (part / "runs.jsonl").read_text().splitlines()
     assert len(journal) == 1 + 2 and not (part / "runs.csv").exists()
     (part / "runs.jsonl").write_text("\n".join(journal) + '\n{"controller": "ds')  # a crash mid-line
     calls.clear()
-    monkeypatch.setattr(exort.sweep, "_run_one", lambda task: calls.append(task) or inner(task))
+    monkeypatch.setattr(exort.research.sweep, "_run_one", lambda task: calls.append(task) or inner(task))
     assert main([*base, "--out", str(part), "--resume"]) == 0
     assert len(calls) == 2
     assert (part / "runs.csv").read_text() == (tmp_path / "full" / "runs.csv").read_text()
@@ -142,7 +142,7 @@ def test_an_interrupted_tuning_keeps_its_best_gains_so_far(
         capsys: pytest.CaptureFixture[str]) -> None:
     """Ctrl-C during generation 2 of 2: exit 130, and generation 1's best gains are a loadable controller
     YAML saying so; a search that completes leaves only the tuned YAML."""
-    import exort.tuning
+    import exort.research.tuning
     from exort.cli import main
     from exort.paths import CONFIG_DIR
 
@@ -152,7 +152,7 @@ def test_an_interrupted_tuning_keeps_its_best_gains_so_far(
     out = tmp_path / "dsmc.yaml"
     args = ["tune", str(scenario), "--controller", "dsmc", "--population", "5", "--generations", "2",
             "--seed", "1", "--workers", "1", "--out", str(out)]
-    inner, calls = exort.tuning.Objective.__call__, []
+    inner, calls = exort.research.tuning.Objective.__call__, []
 
     def interrupted(self: Any, log_x: np.ndarray) -> float:
         calls.append(log_x)
@@ -160,7 +160,7 @@ def test_an_interrupted_tuning_keeps_its_best_gains_so_far(
             raise KeyboardInterrupt
         return float(inner(self, log_x))
 
-    monkeypatch.setattr(exort.tuning.Objective, "__call__", interrupted)
+    monkeypatch.setattr(exort.research.tuning.Objective, "__call__", interrupted)
     assert main(args) == 130
     best = tmp_path / "dsmc.best-so-far.yaml"
     assert not out.exists() and f"the best gains so far are in {best}" in capsys.readouterr().err
@@ -168,7 +168,7 @@ def test_an_interrupted_tuning_keeps_its_best_gains_so_far(
     make_controller(best, robot)  # loadable
     original, kept = read_yaml(controller_config_path("dsmc"))["params"], read_yaml(best)["params"]
     assert {k for k in original if original[k] != kept[k]} <= {"k1", "k2"}  # only the knobs changed
-    monkeypatch.setattr(exort.tuning.Objective, "__call__", inner)
+    monkeypatch.setattr(exort.research.tuning.Objective, "__call__", inner)
     assert main(args) == 0
     assert out.is_file() and not best.exists()
     assert "Best so far" not in out.read_text() and "Held-out" in out.read_text()

@@ -1,6 +1,6 @@
 # Adaptive DTSMC with the exponential term: K̂₁, K̂₂ from the ELM (10 ReLU neurons), starting at K₁, K₂.
-# Tuned by `exort tune` (exort.tuning): differential evolution, seed 0, population 12, 6 generations, 84 evaluations.
-# Objective J (exort.tuning docstring) on paper_s1, paper_s2: 14.71 (initial gains) -> 10.7.
+# Tuned by `exort tune` (exort.research.tuning): differential evolution, seed 0, population 12, 6 generations, 84 evaluations.
+# Objective J (exort.research.tuning docstring) on paper_s1, paper_s2: 14.71 (initial gains) -> 10.7.
 # Held-out paper_s1_holdout: 196.6 -> 12.55.
 # Knobs: k1, k2, k3, elm.eta, elm.max_ratio; all other params as in adtsmc_exp.yaml.
 type: sliding_mode

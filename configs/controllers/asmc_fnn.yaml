@@ -2,8 +2,8 @@
 # (Gaussian memberships, product rules, adaptive consequents); the idea of the paper's reference [27],
 # Mushage, Chedjou & Kyamakya, Nonlinear Dynamics 2017 (design in exort/controllers/fnn.py).
 # Units: α₁, k_s 1/s; k_r, θ_max rad/s²; Γ (gamma_w) (rad/s²)/(rad/s)/s; φ rad/s.
-# Tuned by `exort tune` (exort.tuning): differential evolution, seed 0, population 12, 6 generations, 84 evaluations.
-# Objective J (exort.tuning docstring) on paper_s1, paper_s2: 1000 (initial gains) -> 2.383.
+# Tuned by `exort tune` (exort.research.tuning): differential evolution, seed 0, population 12, 6 generations, 84 evaluations.
+# Objective J (exort.research.tuning docstring) on paper_s1, paper_s2: 1000 (initial gains) -> 2.383.
 # Held-out paper_s1_holdout: 5.143 -> 2.795.
 # Knobs: k_s, k_r, gamma_w; all other params as in asmc_fnn.yaml.
 type: fnn

@@ -1,6 +1,6 @@
 # Dynamic SMC with the exponential reaching term (K₃^min(|σ|, sigma_cap) − 1) sign(σ); plain surface (γ = 1).
-# Tuned by `exort tune` (exort.tuning): differential evolution, seed 0, population 12, 6 generations, 84 evaluations.
-# Objective J (exort.tuning docstring) on paper_s1, paper_s2: 1000 (initial gains) -> 10.72.
+# Tuned by `exort tune` (exort.research.tuning): differential evolution, seed 0, population 12, 6 generations, 84 evaluations.
+# Objective J (exort.research.tuning docstring) on paper_s1, paper_s2: 1000 (initial gains) -> 10.72.
 # Held-out paper_s1_holdout: 454.9 -> 11.8.
 # Knobs: k1, k2, k3; all other params as in dsmc_exp.yaml.
 type: sliding_mode

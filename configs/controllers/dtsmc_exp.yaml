@@ -1,6 +1,6 @@
 # Dynamic terminal SMC with the exponential term: σ = ṡ + α₂|s|^γ sign(s), γ = 1.3.
-# Tuned by `exort tune` (exort.tuning): differential evolution, seed 0, population 12, 6 generations, 84 evaluations.
-# Objective J (exort.tuning docstring) on paper_s1, paper_s2: 1000 (initial gains) -> 10.74.
+# Tuned by `exort tune` (exort.research.tuning): differential evolution, seed 0, population 12, 6 generations, 84 evaluations.
+# Objective J (exort.research.tuning docstring) on paper_s1, paper_s2: 1000 (initial gains) -> 10.74.
 # Held-out paper_s1_holdout: 496.4 -> 12.71.
 # Knobs: k1, k2, k3; all other params as in dtsmc_exp.yaml.
 type: sliding_mode

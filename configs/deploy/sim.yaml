@@ -3,7 +3,7 @@ scheduler:
   rate_hz: 1000          # control rate [Hz]
   # paced: real time, and the simulated arm pauses while the loop is stalled (a shared or non-real-time
   #   host); realtime: the plant follows the wall clock through stalls (the physics of a late loop);
-  #   lockstep: simulated time as fast as the CPU allows (exort run --fast). See exort/scheduler.py.
+  #   lockstep: simulated time as fast as the CPU allows (exort run --fast). See exort/loop/scheduler.py.
   policy: paced
   busy_wait_us: 100      # spin this long before each deadline instead of sleeping (timer slack)
   fifo_priority: 80      # SCHED_FIFO for the loop's thread where the OS grants it (rtprio / CAP_SYS_NICE);

@@ -1,7 +1,7 @@
 # Safety supervisor: monitor thresholds, reactions per cause, stop laws. Units: rad, rad/s, N·m, s.
 # Per-joint limits come from the robot (configs/robot/exo5.yaml: mechanical limits, velocity, peak and
 # continuous torque, torque rate) and the patient profile (range of motion, velocity); this file adds
-# the margins and how to react. Loaded by exort/safety_config.py; unknown keys are refused.
+# the margins and how to react. Loaded by exort/assembly/safety_config.py; unknown keys are refused.
 limits:
   rom_margin: 0.05            # rad beyond the patient's range before position_rom trips (overshoot, noise)
   patient_velocity_factor: 1.5  # over-speed at min(robot velocity limit, factor x patient max velocity)

@@ -174,7 +174,7 @@ class CanMotorInterface(JointInterface):
     """CiA-402 drives on one bus; one drive per joint, in the config's (= the robot's) joint order.
 
     Args:
-        config: the deploy configuration (``exort.deploy_config.load_deploy``).
+        config: the deploy configuration (``exort.assembly.deploy_config.load_deploy``).
         joint_names: the robot's joint names; must equal the config's (default: the config's).
         clock: ``"wall"`` (stamps from the monotonic clock) or ``"lockstep"`` (stamps = cycles × period,
             for an emulator on the ``sync`` clock).

@@ -18,9 +18,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from exort.busload import format_plan, plan_bus_load
+    from drivers.can_motor.busload import format_plan, plan_bus_load
+    from exort.assembly.deploy_config import load_deploy
     from exort.config import read_yaml
-    from exort.deploy_config import load_deploy
     from exort.model import load_robot
     from exort.paths import resolve
 

@@ -20,9 +20,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_path: Path | None) -> int:
     """Run, print the table, write the outputs. Shared by ``simulate`` and ``compare``."""
     from exort.commands.preflight import check_output_dir, check_output_file
-    from exort.compare import run_comparison, write_outputs
     from exort.controllers import controller_config_path
-    from exort.scenario import load_scenario
+    from exort.research.compare import run_comparison, write_outputs
+    from exort.research.scenario import load_scenario
 
     check_output_file("--json", json_path, make_parents=True)  # write_outputs creates its folder
     scenario = load_scenario(scenario_arg)
@@ -40,7 +40,7 @@ def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_pa
 
 def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import controller_list
-    from exort.compare import default_controllers
+    from exort.research.compare import default_controllers
 
     names = controller_list("--controllers", args.controllers, default_controllers())
     return execute(args.scenario, names, args.out, args.json)

@@ -2,7 +2,7 @@
 
 ``stop`` brings the arm to a held rest, from which ``resume`` continues; ``end`` ends the session (a
 category-2 stop, the hold, then the run exits, as Ctrl-C in its terminal). It talks to the session's
-Unix domain socket (owner-only; see ``exort.control_socket``). Exit status: 0 when the request was
+Unix domain socket (owner-only; see ``exort.operator_io.control_socket``). Exit status: 0 when the request was
 accepted, 1 when the session refused it (the reason is printed, e.g. a reset while a cause persists),
 2 when no session answers.
 """
@@ -15,7 +15,7 @@ from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from exort.control_socket import COMMANDS
+    from exort.operator_io.control_socket import COMMANDS
 
     p.add_argument("request", choices=COMMANDS, help="what to ask the running session")
     p.add_argument("--socket", type=Path, default=None,
@@ -24,7 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from exort.control_socket import send_command
+    from exort.operator_io.control_socket import send_command
 
     reply = send_command(args.request, args.socket)
     if args.json:

@@ -158,7 +158,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     channel, bitrate = args.channel, None
     if args.config:
-        from exort.deploy_config import load_deploy
+        from exort.assembly.deploy_config import load_deploy
 
         config = load_deploy(args.config, enforce_bus_load=False)
         if config.bus.interface == "socketcan":

@@ -68,9 +68,9 @@ def run(args: argparse.Namespace) -> int:
 
     from drivers.can_motor.capture import CanCapture
     from drivers.can_motor.emulator import build_emulator
-    from exort.deploy_config import INTERFACES, load_deploy
+    from exort.assembly.deploy_config import INTERFACES, load_deploy
+    from exort.assembly.plant import make_plant
     from exort.model import load_robot
-    from exort.plant import make_plant
     from exort.trajectory.patient import load_patient
 
     if args.interface is not None and args.interface not in INTERFACES:

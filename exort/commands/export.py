@@ -1,6 +1,6 @@
 """``exort export SESSION_DIR [--csv FILE]``: a session record's per-cycle table as CSV.
 
-The record keeps its table as raw float64 rows (``exort.record``); this writes them as a CSV with the
+The record keeps its table as raw float64 rows (``exort.records.record``); this writes them as a CSV with the
 column labels as header and every value at 17 significant digits (``%.17g``: the float64 exactly), with
 a progress bar on long records.
 """
@@ -22,8 +22,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_output_file
-    from exort.progress import Progress
-    from exort.replay import load_session
+    from exort.records.replay import load_session
+    from exort.research.progress import Progress
 
     check_output_file("--csv", args.csv)
     rec = load_session(args.session)

@@ -14,7 +14,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_output_file
-    from exort.replay import replay
+    from exort.records.replay import replay
     from hal.errors import ConfigError
 
     if args.out is not None and args.out.suffix != ".rrd":

@@ -14,7 +14,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_output_file
-    from exort.report import write_report
+    from exort.records.report import write_report
 
     check_output_file("--out", args.out)
     path = write_report(args.session, args.out)

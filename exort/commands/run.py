@@ -6,7 +6,7 @@ Examples::
     exort run --fast --json s.json               # lockstep (as fast as the CPU allows), summary to s.json
     exort run --session reach_to_mouth --patient configs/patients/default.yaml --controller pd_gravity
 
-    exort run --fast --inject push@3.0:elbow_flexion --json s.json   # a fault drill (see exort.inject)
+    exort run --fast --inject push@3.0:elbow_flexion --json s.json   # a fault drill (see exort.operator_io.drills)
 
 The safety supervisor (``safety.supervisor``, configured by ``--safety``, default
 ``configs/safety/default.yaml``) guards every cycle. Ctrl-C or SIGTERM is a category-2 stop (Ruckig
@@ -20,7 +20,7 @@ directory (``--out``, default ``runs/<session>-<time>``) with ``meta.json``, ``c
 while running; ``exort export`` turns it into CSV), ``events.jsonl`` (the safety event log, fsynced on
 every fault) and ``summary.json`` (which includes the event log and, for drills, ``faults_injected``).
 On the simulator the default deploy config paces the loop (``scheduler.policy: paced``, see
-``exort.scheduler``): the simulated arm advances one period per cycle and pauses while the process is
+``exort.loop.scheduler``): the simulated arm advances one period per cycle and pauses while the process is
 stalled; under the ``realtime`` policy the plant follows the wall clock through stalls instead.
 
 On CAN (``--backend can_motor --deploy CONFIG``, real time at the config's SYNC rate) ``--can-log FILE``
@@ -123,18 +123,19 @@ def assemble(
     Raises:
         ConfigError: any config problem (names the file and the key).
     """
-    from exort.config import Section, read_yaml
+    from exort.assembly.deploy_config import RUN_COMMAND_MODE, load_deploy, sim_plant_options
+    from exort.assembly.plant import make_plant
+    from exort.assembly.safety_config import DEFAULT_SAFETY, build_supervisor, check_position_quantum, load_safety
+    from exort.config import read_yaml
     from exort.controllers import make_controller
-    from exort.deploy_config import RUN_COMMAND_MODE, load_deploy, sim_plant_options
-    from exort.inject import FaultDrill, check_within, parse_inject
+    from exort.loop.control_loop import ControlLoop
+    from exort.loop.scheduler import Scheduler, SchedulerConfig
     from exort.model import load_robot
+    from exort.operator_io.drills import FaultDrill, check_within, parse_inject
     from exort.paths import find_config
-    from exort.plant import make_plant
-    from exort.runtime import ControlLoop
-    from exort.safety_config import DEFAULT_SAFETY, build_supervisor, check_position_quantum, load_safety
-    from exort.scheduler import Scheduler, SchedulerConfig
     from exort.trajectory.patient import load_patient
     from exort.trajectory.session import SessionReference, load_session
+    from hal.config_section import Section
     from hal.errors import ConfigError
     from hal.registry import get_driver_class
     from safety.events import EventLog
@@ -396,16 +397,16 @@ def _print_warning(message: Warning | str, category: type[Warning], filename: st
 def run(args: argparse.Namespace) -> int:
     import warnings
 
-    from exort.record import SessionRecord
-    from exort.scheduler import RealtimeWarning
-    from exort.telemetry.session import SessionTelemetry, format_telemetry
+    from exort.loop.scheduler import RealtimeWarning
+    from exort.records.record import SessionRecord
+    from exort.telemetry.run_telemetry import SessionTelemetry, format_telemetry
     from exort.telemetry.sinks import default_sinks, parse_sinks
     from hal.errors import ExortError
 
     started = time.strftime("%Y%m%d-%H%M%S")
     from exort.commands.preflight import check_number, check_output_dir, check_output_file
-    from exort.control_socket import ControlServer, check_socket_path, default_socket_path
-    from exort.keyboard import KEYS_HELP, KeyboardControl
+    from exort.operator_io.control_socket import ControlServer, check_socket_path, default_socket_path
+    from exort.operator_io.keyboard import KEYS_HELP, KeyboardControl
 
     # refuse bad values and output paths before anything is built or run
     check_number("--hold", args.hold, 0.0)

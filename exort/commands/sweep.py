@@ -1,6 +1,6 @@
 """``exort sweep SCENARIO [--controllers a,b] [--samples N] [--seed S] [--out DIR] [--workers W] [--resume]``.
 
-Monte-Carlo robustness sweep (``exort.sweep``): prints the per-controller table (median and p95 ISE
+Monte-Carlo robustness sweep (``exort.research.sweep``): prints the per-controller table (median and p95 ISE
 and CE, divergence count) and writes table.md, runs.csv and boxplot.png into ``--out``. Every run is
 journalled into ``--out``/runs.jsonl as it finishes; after an interruption (Ctrl-C, exit status 130) or
 a crash, the same command with ``--resume`` runs only what is missing.
@@ -29,12 +29,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_number, check_output_dir, controller_list
-    from exort.compare import default_controllers
     from exort.controllers import controller_config_path
     from exort.paths import find_config
-    from exort.progress import Progress
-    from exort.scenario import load_scenario
-    from exort.sweep import Journal, draw_samples, markdown, run_sweep, summarise, sweep_header, write_outputs
+    from exort.research.compare import default_controllers
+    from exort.research.progress import Progress
+    from exort.research.scenario import load_scenario
+    from exort.research.sweep import Journal, draw_samples, markdown, run_sweep, summarise, sweep_header, write_outputs
 
     check_number("--samples", args.samples, 1)
     check_number("--workers", args.workers, 1)

@@ -2,7 +2,7 @@
 
 Searches the controller's gains with differential evolution on the given scenarios, validates on a
 held-out scenario (``--validate``, default: a perturbed variant of the first scenario, see
-``exort.tuning.holdout_scenario``) and writes the tuned controller YAML. After each generation the best
+``exort.research.tuning.holdout_scenario``) and writes the tuned controller YAML. After each generation the best
 gains so far go to ``<out>.best-so-far.yaml`` (removed when the search completes), so that Ctrl-C (exit
 status 130) or a crash keeps them.
 """
@@ -29,8 +29,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_number, check_output_file
     from exort.controllers import controller_config_path
-    from exort.scenario import load_scenario
-    from exort.tuning import tune, write_checkpoint_yaml, write_tuned_yaml
+    from exort.research.scenario import load_scenario
+    from exort.research.tuning import tune, write_checkpoint_yaml, write_tuned_yaml
 
     check_number("--population", args.population, 5)  # differential evolution needs five candidates
     check_number("--generations", args.generations, 1)

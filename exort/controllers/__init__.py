@@ -16,10 +16,11 @@ import importlib
 from pathlib import Path
 from typing import Any
 
-from exort.config import Section, read_yaml
+from exort.config import read_yaml
 from exort.controllers.base import Controller
 from exort.model import RobotModel
 from exort.paths import find_config, shipped
+from hal.config_section import Section
 
 #: controller kind -> "module:factory(robot, params, name) -> Controller"
 KINDS: dict[str, str] = {

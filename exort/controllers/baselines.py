@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from exort.config import Section
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
+from hal.config_section import Section
 from hal.types import FloatArray, JointState
 
 

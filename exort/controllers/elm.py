@@ -42,8 +42,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from exort.config import Section
 from exort.controllers.kernels import ElmArgs, elm_step
+from hal.config_section import Section
 from hal.types import FloatArray
 
 

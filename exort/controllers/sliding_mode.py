@@ -46,7 +46,7 @@ q⃛ = Ḟ + Ġu + G u̇ and σ̇ = e⃛ + α₁ë + α₂γ|s|^{γ−1}ṡ, ask
 - u starts (``reset``) at the static equivalent torque M(q̈_d − α₁ė) + h + f, the torque the nominal
   model says the arm needs, rather than at 0 (which would drop the arm while ∫u̇ builds up).
 - Gains K₁, K₂ are constants or come from the ELM (``gains: elm``, ``elm.ElmGains``). All gains may be
-  per joint; the shipped ones are one scalar times M₁₁/M_ii (see ``exort.tuning``).
+  per joint; the shipped ones are one scalar times M₁₁/M_ii (see ``exort.research.tuning``).
 - γ > 1 (the paper's 1.3) is faster than the plain surface only while |s| > 1; ṡ = −α₂|s|^γ sign(s)
   reaches s = 0 in finite time only for γ < 1. The reaching of σ is finite-time for any γ (K₁ sign σ).
 
@@ -62,12 +62,12 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from exort.config import Section
 from exort.controllers import kernels
 from exort.controllers.accel import AccelerationEstimator
 from exort.controllers.elm import ElmConfig, ElmGains
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
+from hal.config_section import Section
 from hal.types import FloatArray, JointState
 
 

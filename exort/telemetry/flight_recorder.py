@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from exort.telemetry.child import ChildBacked, ChildDrain
-from exort.telemetry.events import Event, EventFeed, EventSource
+from exort.telemetry.event_feed import Event, EventFeed, EventSource
 from exort.telemetry.rerun_writer import state_name, write_rrd
 from exort.telemetry.ring import FloatArray, Ring, SampleLayout, run_state_code
 from exort.telemetry.robot_view import RobotView

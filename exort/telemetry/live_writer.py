@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from exort.telemetry.child import ChildBacked, ChildDrain
-from exort.telemetry.events import Event, EventFeed, EventSource
+from exort.telemetry.event_feed import Event, EventFeed, EventSource
 from exort.telemetry.ring import FloatArray, Ring, SampleLayout
 from exort.telemetry.sinks import DEFAULT_BIND, SinkSpec
 from hal.errors import ConfigError

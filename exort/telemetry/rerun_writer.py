@@ -33,7 +33,7 @@ from exort.telemetry.entities import (
     Group,
     plan_groups,
 )
-from exort.telemetry.events import Event
+from exort.telemetry.event_feed import Event
 from exort.telemetry.ring import RUN_STATES, FloatArray, SampleLayout
 from exort.telemetry.robot_view import RobotView
 from hal.types import JointStatus

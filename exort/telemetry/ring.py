@@ -41,7 +41,7 @@ must be drained from one thread at a time.
 Every value is float64. Integers (cycle counter, state codes, indices) are exact up to 2**53.
 
 The standard layout of the control loop is ``loop_layout`` (below); its channel names are the
-contract between the runtime (``exort.runtime``) and the telemetry consumers (``exort.record``, the
+contract between the runtime (``exort.loop.control_loop``) and the telemetry consumers (``exort.records.record``, the
 Rerun writer, the flight recorder).
 """
 
@@ -196,7 +196,7 @@ class SampleLayout:
 
 
 def loop_layout(joint_names: Sequence[str], diagnostics: dict[str, int] | None = None) -> SampleLayout:
-    """The control loop's standard sample layout (the channels ``exort.runtime.ControlLoop`` fills).
+    """The control loop's standard sample layout (the channels ``exort.loop.control_loop.ControlLoop`` fills).
 
     Scalars: ``cycle`` (count from 0); ``t`` [s] (loop time: control periods elapsed since cycle 0 × period;
     under realtime, periods skipped after an overrun count, so t follows the wall clock); ``stamp`` [s] (the

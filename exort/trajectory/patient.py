@@ -25,10 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from exort.config import Section, read_yaml
+from exort.config import read_yaml
 from exort.model import RobotModel
 from exort.paths import CONFIG_DIR, find_config
 from exort.trajectory.smoothing import Limits
+from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import FloatArray
 

@@ -62,11 +62,12 @@ from typing import Any
 
 import numpy as np
 
-from exort.config import Section, read_yaml
+from exort.config import read_yaml
 from exort.paths import CONFIG_DIR, find_config
 from exort.trajectory.patient import PatientProfile, angle_scale, read_posture
 from exort.trajectory.reference import Reference
 from exort.trajectory.smoothing import Limits, MoveCheck, OnlineSmoother, plan_move
+from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import FloatArray
 

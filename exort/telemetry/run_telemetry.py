@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from exort.paths import DEFAULT_ROBOT
-from exort.telemetry.events import EventSource
+from exort.telemetry.event_feed import EventSource
 from exort.telemetry.flight_recorder import FlightRecorderProcess
 from exort.telemetry.live_writer import LiveSpec, RerunWriter
 from exort.telemetry.rerun_writer import numeric_fields

@@ -1,12 +1,12 @@
 """Review a recorded session: read its folder, and turn it into a Rerun ``.rrd`` (``exort replay``).
 
-A session folder (``exort.record``) holds the per-cycle table ``cycles.f64`` (raw float64 rows),
+A session folder (``exort.records.record``) holds the per-cycle table ``cycles.f64`` (raw float64 rows),
 ``meta.json`` (written at the start; its ``columns`` are ``SampleLayout.labels()``: ``q.elbow_flexion``
 for per-joint channels, ``name[i]`` for other vectors, ``name`` for scalars), ``summary.json`` (written at
 the end; absent after a crash) and the safety event log ``events.jsonl`` (JSON lines). ``load_session``
 rebuilds the layout from the column labels, so a record is self-describing; ``replay`` feeds the rows through the same
 ``RerunLogger`` as the live writer, with the same default blueprint, so a replayed session looks like the
-live one. A record cut short by a crash is read up to its last complete row (``exort.record``).
+live one. A record cut short by a crash is read up to its last complete row (``exort.records.record``).
 """
 
 from __future__ import annotations
@@ -18,13 +18,13 @@ from pathlib import Path
 from typing import Any
 
 from exort.paths import DEFAULT_ROBOT
-from exort.progress import Progress
-from exort.record import META, SUMMARY, TABLE
-from exort.telemetry.events import Event, from_json
+from exort.records.record import META, SUMMARY, TABLE
+from exort.research.progress import Progress
+from exort.telemetry.event_feed import Event, from_json
 from exort.telemetry.ring import FloatArray, SampleLayout
 from hal.errors import ConfigError
 
-#: the files of a session folder (``exort.record.SessionRecord``; the event log of ``safety.events``)
+#: the files of a session folder (``exort.records.record.SessionRecord``; the event log of ``safety.events``)
 EVENTS = "events.jsonl"
 REPLAY_RRD = "replay.rrd"
 
@@ -114,7 +114,7 @@ def load_session(folder: str | Path) -> SessionRecord:
     Raises:
         ConfigError: the folder or its per-cycle table is missing or unreadable.
     """
-    from exort.record import read_record
+    from exort.records.record import read_record
 
     folder = Path(folder)
     if not folder.is_dir():

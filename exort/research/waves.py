@@ -1,4 +1,4 @@
-"""Compiled evaluation of the simulation scenarios' sinusoids (``exort.scenario.Sinusoid``): the reference
+"""Compiled evaluation of the simulation scenarios' sinusoids (``exort.research.scenario.Sinusoid``): the reference
 q_d = offset + A sin(ωt + φ) with its first three derivatives, and a scaled copy (the disturbance torque).
 
 Called every control cycle (the reference) and every plant sub-step (the disturbance), where a dozen numpy

@@ -23,14 +23,14 @@ simulation may pass a ``PassThroughSupervisor`` (always CONTROL, peak-torque cla
 With a ``SafetySupervisor`` the loop also drives its run states: ``run`` fires ARM (ARMING -> HOLD after
 the start-up checks), then START once in HOLD; the reference is (re)planned from the measured state
 whenever RUNNING is entered again (``verdict.entered``: after a pause or a re-arm) the loop first plays
-an ``exort.resume.CatchUp`` move from the measured state onto the reference's frozen state (patient
+an ``exort.loop.resume.CatchUp`` move from the measured state onto the reference's frozen state (patient
 limits), then the reference continues where it was; a finished reference fires STOP (category 2: at rest,
 held) and the run ends in HOLD; ``request_stop`` (Ctrl-C, SIGTERM) queues STOP and the run ends once
 at rest; a stored exception of a watched worker goes to the supervisor's ``BackgroundFaults`` before
 the check (a fault, reacted to in the first cycle that sees it). A latched ESTOP / FAULT waits for an
 operator reset under the real-time policy; under lockstep (nobody to reset it) and in a fault drill the
 run ends once the stop is settled. ``hold_s`` is held at the end.
-A fault drill (``exort.inject.FaultDrill``) hooks in at ``tick`` / ``sensor`` / ``late``.
+A fault drill (``exort.operator_io.drills.FaultDrill``) hooks in at ``tick`` / ``sensor`` / ``late``.
 
 A controller that raises is reported with ``supervisor.controller_failed(exc)`` and ``limit(None)`` is
 written in the same cycle; the loop never crashes on it. On the way back to CONTROL after any stop,
@@ -62,9 +62,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from exort.controllers.base import Controller
+from exort.loop.resume import CatchUp
+from exort.loop.scheduler import Scheduler
 from exort.model import RobotModel
-from exort.resume import CatchUp
-from exort.scheduler import Scheduler
 from exort.telemetry.ring import ACTIONS, PHASES, RUN_STATE_CODES, WRITE_STATUSES, Ring, loop_layout
 from exort.trajectory.reference import Reference, ReferenceSource
 from hal.errors import ExortError
@@ -100,7 +100,7 @@ class Watched(Protocol):
 
 
 class Drill(Protocol):
-    """Fault-injection hooks (``exort.inject.FaultDrill``); each is called once per cycle."""
+    """Fault-injection hooks (``exort.operator_io.drills.FaultDrill``); each is called once per cycle."""
 
     def tick(self, cycle: int, t: float, supervisor: SafetySupervisor) -> None: ...
 

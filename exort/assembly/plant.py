@@ -10,8 +10,8 @@ import math
 from typing import Any
 
 from drivers.sim_backend.plant import Plant
-from exort.config import Section
 from exort.model import RobotModel
+from hal.config_section import Section
 
 
 def make_plant(robot: RobotModel, *, friction: bool = True, **options: Any) -> Plant:

@@ -29,8 +29,9 @@ from drivers.can_motor.config import (
 )
 from drivers.can_motor.objects import OperatingMode
 from drivers.can_motor.units import JointScaling
-from exort.config import Section, read_yaml
+from exort.config import read_yaml
 from exort.paths import ROOT, resolve
+from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import CommandMode
 
@@ -90,7 +91,7 @@ def load_deploy(path: str | Path, *, enforce_bus_load: bool = True,
         raise ConfigError(f"drives name joints {config.joint_names}; the robot's are {list(joint_names)} "
                           "(same names, same order)", file=file, key="drives")
     if enforce_bus_load:
-        from exort.busload import plan_bus_load
+        from drivers.can_motor.busload import plan_bus_load
 
         plan = plan_bus_load(config)
         if not plan.fits:
@@ -132,10 +133,10 @@ def _peak_torques(robot: Any, joint_names: list[str] | None) -> _Peaks | None:
 
 def sim_plant_options(sec: Section, *, min_rate_hz: float) -> dict[str, Any]:
     """The ``make_plant`` keywords of the simulator deploy config's ``plant`` section (``sim.yaml``):
-    ``rate_hz`` (at least the control rate ``min_rate_hz``) and the sensor keys (``exort.plant.sensor_options``).
-    Leaves ``sec.done()`` to the caller.
+    ``rate_hz`` (at least the control rate ``min_rate_hz``) and the sensor keys
+    (``exort.assembly.plant.sensor_options``). Leaves ``sec.done()`` to the caller.
     """
-    from exort.plant import sensor_options
+    from exort.assembly.plant import sensor_options
 
     return {"rate_hz": sec.number("rate_hz", 5000.0, lo=min_rate_hz), **sensor_options(sec)}
 

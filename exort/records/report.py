@@ -1,6 +1,6 @@
 """The clinician's one-page session report (``exort report SESSION_DIR``): PNG or PDF, with matplotlib.
 
-Per exercise, from the per-cycle record (``exort.replay.load_session``):
+Per exercise, from the per-cycle record (``exort.records.replay.load_session``):
 
 - range of motion per joint: the range the exercise asked for (min..max of q_d) against the range the
   arm achieved (min..max of q), in degrees; joints the exercise holds still are listed, not drawn.
@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from exort.replay import SessionRecord, load_session
+from exort.records.replay import SessionRecord, load_session
 from exort.telemetry.rerun_writer import state_name
 from exort.telemetry.ring import ACTIONS, run_state_code
 from hal.errors import ConfigError

@@ -2,7 +2,7 @@
 
 The loop is DESIGN.md's cycle with the ``PassThroughSupervisor`` (actuator peak-torque clamp only),
 because the paper's scenarios leave the human range of motion on purpose. Therapy sessions use the
-supervised ``exort.runtime`` instead. A run stops early, marked ``diverged``, when the state stops being
+supervised ``exort.loop.control_loop`` instead. A run stops early, marked ``diverged``, when the state stops being
 finite, any joint error exceeds ``DIVERGENCE_RAD``, or the law returns a non-finite torque (the
 pass-through supervisor would write torque off with the brakes on, freezing the arm: not a run to score).
 """
@@ -18,8 +18,8 @@ from drivers.sim_backend.driver import SimJointInterface
 from exort.controllers import make_controller
 from exort.controllers.base import Controller
 from exort.model import RobotModel, load_robot
-from exort.progress import Progress
-from exort.scenario import Scenario, build_plant
+from exort.research.progress import Progress
+from exort.research.scenario import Scenario, build_plant
 from hal.types import FloatArray
 from safety.verdict import PassThroughSupervisor
 

@@ -12,10 +12,10 @@ from pathlib import Path
 from typing import Any
 
 from exort.controllers import controller_names
-from exort.metrics import INDEX_NAMES, tracking_indices
 from exort.model import RobotModel, load_robot
-from exort.scenario import Scenario
-from exort.simulate import SimResult, simulate
+from exort.research.metrics import INDEX_NAMES, tracking_indices
+from exort.research.scenario import Scenario
+from exort.research.simulate import SimResult, simulate
 
 #: the paper's six rows, in its order, then the practitioners' baselines
 PAPER_ROWS = ("smc", "dsmc", "dsmc_exp", "dtsmc_exp", "adtsmc_exp", "asmc_fnn")
@@ -83,7 +83,7 @@ def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel
 
 def write_outputs(cmp: Comparison, out_dir: Path | None, json_path: Path | None) -> list[Path]:
     """Write table.md, table.csv and the figures into ``out_dir``, and the JSON summary."""
-    from exort.figures import plot_diagnostics, plot_tracking
+    from exort.research.figures import plot_diagnostics, plot_tracking
 
     written: list[Path] = []
     if out_dir is not None:

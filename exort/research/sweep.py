@@ -32,9 +32,9 @@ from typing import IO
 
 import numpy as np
 
-from exort.metrics import tracking_indices
-from exort.scenario import Scenario
-from exort.workers import worker_pool
+from exort.research.metrics import tracking_indices
+from exort.research.scenario import Scenario
+from exort.research.workers import worker_pool
 from hal.errors import ConfigError
 
 NOISE_Q = 1e-4  # rad
@@ -83,7 +83,7 @@ class Run:
 
 
 def _run_one(task: tuple[Scenario, str, Sample]) -> Run:
-    from exort.simulate import simulate
+    from exort.research.simulate import simulate
 
     scenario, controller, sample = task
     r = simulate(sample.apply(scenario), controller)

@@ -17,12 +17,13 @@ from typing import Any
 import numpy as np
 
 from drivers.sim_backend.plant import Plant
-from exort import waves
-from exort.config import Section, read_yaml
+from exort.assembly.plant import make_plant, sensor_options
+from exort.config import read_yaml
 from exort.model import RobotModel
 from exort.paths import find_config
-from exort.plant import make_plant, sensor_options
+from exort.research import waves
 from exort.trajectory.reference import Reference
+from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import FloatArray
 
@@ -37,7 +38,7 @@ class Sinusoid:
     offset: FloatArray
 
     def __post_init__(self) -> None:
-        # contiguous float64 copies, as the compiled evaluation (``exort.waves``) takes them
+        # contiguous float64 copies, as the compiled evaluation (``exort.research.waves``) takes them
         self.amplitude, self.phase, self.offset = (np.ascontiguousarray(x, dtype=float)
                                                    for x in (self.amplitude, self.phase, self.offset))
         self.omega = float(self.omega)
@@ -50,7 +51,7 @@ class Sinusoid:
 class AnalyticReference:
     """The sinusoidal reference with its first three derivatives; a ``ReferenceSource`` too.
 
-    ``sample(t)`` is real-time safe (one compiled call, ``exort.waves.derivatives``).
+    ``sample(t)`` is real-time safe (one compiled call, ``exort.research.waves.derivatives``).
     """
 
     def __init__(self, wave: Sinusoid) -> None:

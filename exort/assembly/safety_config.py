@@ -15,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from exort.config import Section, read_yaml
+from exort.config import read_yaml
+from exort.loop.stop_laws import StopLaw, StopSettings
 from exort.model import RobotModel
 from exort.paths import CONFIG_DIR, find_config
-from exort.stop_law import StopLaw, StopSettings
+from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import FloatArray
 from safety.events import EventLog

@@ -59,8 +59,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from exort.config import Section
 from exort.telemetry.ring import PHASES
+from hal.config_section import Section
 
 Policy = Literal["realtime", "paced", "lockstep"]
 POLICIES: tuple[Policy, ...] = ("realtime", "paced", "lockstep")

@@ -42,11 +42,11 @@ import yaml
 
 from exort.config import read_yaml
 from exort.controllers import controller_config_path, make_controller
-from exort.metrics import tracking_indices
 from exort.model import RobotModel, load_robot
-from exort.scenario import Scenario
-from exort.simulate import simulate
-from exort.workers import worker_pool
+from exort.research.metrics import tracking_indices
+from exort.research.scenario import Scenario
+from exort.research.simulate import simulate
+from exort.research.workers import worker_pool
 from hal.errors import ConfigError
 
 W_TV = 0.02
@@ -301,9 +301,9 @@ def tune(
 def write_tuned_yaml(result: TuneResult, source: Path, out: Path) -> Path:
     """Write the tuned controller YAML: the source config with the tuned params and a provenance header."""
     return _write_params_yaml(source, result.params, out, [
-        f"# Tuned by `exort tune` (exort.tuning): differential evolution, seed {result.seed}, population "
+        f"# Tuned by `exort tune` (exort.research.tuning): differential evolution, seed {result.seed}, population "
         f"{result.population}, {result.generations} generations, {result.evaluations} evaluations.",
-        f"# Objective J (exort.tuning docstring) on {', '.join(result.scenarios)}: "
+        f"# Objective J (exort.research.tuning docstring) on {', '.join(result.scenarios)}: "
         f"{result.initial_train_score:.4g} (initial gains) -> {result.train_score:.4g}.",
         f"# Held-out {result.validation}: {result.initial_validation_score:.4g} -> {result.validation_score:.4g}.",
         f"# Knobs: {', '.join(k.key for k in result.knobs)}; all other params as in {source.name}.",

@@ -12,7 +12,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from exort.simulate import SimResult
+from exort.research.simulate import SimResult
 
 #: the paper's figures show joints 3 and 5 (x₃, x₅): zero-based indices
 PAPER_JOINTS = (2, 4)

@@ -1,0 +1,1 @@
+"""The composition root: builds a run (backend, safety, controller, loop) from configuration."""

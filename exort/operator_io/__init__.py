@@ -1,0 +1,1 @@
+"""Operator I/O around a running session: the control socket, the keys, fault drills."""

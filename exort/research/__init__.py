@@ -1,0 +1,1 @@
+"""Offline research: lockstep simulation, the paper's comparison, sweeps, tuning, scenarios, metrics, figures."""
