@@ -25,7 +25,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from exort.loop.scheduler import Histogram, Scheduler, SchedulerConfig, sleep_until
+from exort.loop.cycle_stats import Histogram
+from exort.loop.realtime_os import sleep_until
+from exort.loop.scheduler import Scheduler, SchedulerConfig
 from exort.telemetry.ring import PHASES
 
 PERIOD_NS = 1_000_000

@@ -18,14 +18,12 @@ from drivers.sim_backend.driver import SimJointInterface
 from exort.assembly.plant import make_plant
 from exort.controllers import make_controller
 from exort.loop.control_loop import ControlLoop
+from exort.loop.cycle_stats import FOLD_CYCLES, Histogram
+from exort.loop.realtime_os import RealtimeWarning, apply_realtime
 from exort.loop.scheduler import (
-    FOLD_CYCLES,
-    Histogram,
     Policy,
-    RealtimeWarning,
     Scheduler,
     SchedulerConfig,
-    apply_realtime,
 )
 from exort.model import load_robot
 from exort.telemetry.ring import PHASES

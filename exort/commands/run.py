@@ -397,7 +397,7 @@ def _print_warning(message: Warning | str, category: type[Warning], filename: st
 def run(args: argparse.Namespace) -> int:
     import warnings
 
-    from exort.loop.scheduler import RealtimeWarning
+    from exort.loop.realtime_os import RealtimeWarning
     from exort.records.record import SessionRecord
     from exort.telemetry.run_telemetry import SessionTelemetry, format_telemetry
     from exort.telemetry.sinks import default_sinks, parse_sinks
