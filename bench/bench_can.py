@@ -37,9 +37,9 @@ sys.path.insert(0, str(ROOT))
 
 from drivers.can_motor.emulator import build_emulator
 from drivers.can_motor.master import CanMotorInterface
+from drivers.sim_backend.build import make_plant
 from drivers.sim_backend.plant import Plant
 from exort.assembly.deploy_config import load_deploy
-from exort.assembly.plant import make_plant
 from exort.model import load_robot
 from hal.types import JointCommand
 

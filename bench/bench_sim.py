@@ -16,7 +16,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import median_us, pinocchio_baseline, row
 
-from exort.assembly.plant import make_plant
+from drivers.sim_backend.build import make_plant
 from exort.controllers import make_controller
 from exort.model import load_robot
 from exort.research.compare import BASELINES

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import median_us, row
 
 from drivers.sim_backend import SimJointInterface
-from exort.assembly.plant import make_plant
+from drivers.sim_backend.build import make_plant
 from exort.assembly.safety_config import build_supervisor, load_safety
 from exort.model import load_robot
 from hal.types import JointCommand, JointState

@@ -6,7 +6,7 @@ of simulated time. Run: ``.venv/bin/python examples/02_hal_sim_backend.py``
 
 import numpy as np
 
-from exort.assembly.plant import make_plant
+from drivers.sim_backend.build import make_plant
 from exort.model import load_robot
 from hal import JointCommand, get_driver_class
 

@@ -12,7 +12,7 @@ Run: ``.venv/bin/python examples/04_safety_supervisor.py``
 import numpy as np
 
 from drivers.sim_backend import SimJointInterface
-from exort.assembly.plant import make_plant
+from drivers.sim_backend.build import make_plant
 from exort.assembly.safety_config import build_supervisor, load_safety
 from exort.model import load_robot
 from exort.paths import resolve

@@ -13,8 +13,8 @@ import numpy as np
 
 from drivers.can_motor.emulator import build_emulator
 from drivers.can_motor.master import CanMotorInterface
+from drivers.sim_backend.build import make_plant
 from exort.assembly.deploy_config import load_deploy
-from exort.assembly.plant import make_plant
 from exort.model import load_robot
 from hal import JointCommand
 

@@ -16,8 +16,8 @@ import numpy as np
 from drivers.can_motor.config import DeployConfig
 from drivers.can_motor.emulator import DriveEmulator, EmulatorClock, build_emulator
 from drivers.can_motor.master import CanMotorInterface, Clock
+from drivers.sim_backend.build import make_plant
 from exort.assembly.deploy_config import load_deploy
-from exort.assembly.plant import make_plant
 from exort.model import RobotModel
 from hal.types import JointCommand, JointState
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drivers.sim_backend import SimJointInterface
-from exort.assembly.plant import make_plant
+from drivers.sim_backend.build import make_plant
 from exort.loop.stop_laws import StopLaw, StopSettings
 from exort.model import RobotModel
 from hal.types import FloatArray, JointCommand, JointState

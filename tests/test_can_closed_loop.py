@@ -16,9 +16,9 @@ import pytest
 
 from drivers.can_motor.emulator import build_emulator
 from drivers.can_motor.master import CanMotorInterface
+from drivers.sim_backend.build import make_plant
 from drivers.sim_backend.driver import SimJointInterface
 from exort.assembly.deploy_config import load_deploy
-from exort.assembly.plant import make_plant
 from exort.controllers import make_controller
 from exort.loop.control_loop import ControlLoop
 from exort.loop.scheduler import Scheduler, SchedulerConfig

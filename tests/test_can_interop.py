@@ -15,7 +15,7 @@ from can_rig import virtual_config
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.config import DEFAULT_EDS
 from drivers.can_motor.emulator import DriveEmulator, build_emulator
-from exort.assembly.plant import make_plant
+from drivers.sim_backend.build import make_plant
 from exort.model import RobotModel
 
 

@@ -14,7 +14,7 @@ from can_rig import Q0, virtual_config
 from drivers.can_motor import objects as ob
 from drivers.can_motor.emulator import DriveEmulator, build_emulator
 from drivers.can_motor.master import CanMotorInterface
-from exort.assembly.plant import make_plant
+from drivers.sim_backend.build import make_plant
 from exort.model import RobotModel
 from hal.types import JointCommand
 

@@ -29,8 +29,8 @@ from can_rig import (
 )
 
 from drivers.can_motor.emulator import build_emulator
+from drivers.sim_backend.build import make_plant
 from exort.assembly.deploy_config import load_deploy
-from exort.assembly.plant import make_plant
 from exort.cli import main
 from exort.config import read_yaml
 from exort.model import RobotModel

@@ -90,8 +90,8 @@ def test_closed_loop_over_vcan(robot: RobotModel) -> None:
     from test_can_closed_loop import CONFIG as FULL
     from test_can_closed_loop import run_session
 
+    from drivers.sim_backend.build import make_plant
     from drivers.sim_backend.driver import SimJointInterface
-    from exort.assembly.plant import make_plant
     from exort.trajectory.patient import load_patient
 
     cycles = 800  # 2 s of the session: TCG is slow

@@ -125,22 +125,22 @@ def plant_section(**changes: Any) -> Section:
     ({"rate_hz": 500}, "sim.yaml: plant.rate_hz: value 500.0 is outside [1000.0, inf]"),
 ])
 def test_sim_plant_refusals(changes: dict[str, Any], message: str) -> None:
-    from exort.assembly.deploy_config import sim_plant_options
+    from drivers.sim_backend.build import plant_options
 
     with pytest.raises(ConfigError) as info:
-        sim_plant_options(plant_section(**changes), min_rate_hz=1000.0)
+        plant_options(plant_section(**changes), min_rate_hz=1000.0)
     assert str(info.value) == message
 
 
 def test_sim_plant_options() -> None:
-    from exort.assembly.deploy_config import sim_plant_options
+    from drivers.sim_backend.build import plant_options
 
     sec = plant_section()
-    assert sim_plant_options(sec, min_rate_hz=1000.0) == {
+    assert plant_options(sec, min_rate_hz=1000.0) == {
         "rate_hz": 5000.0, "noise_q": 0.0, "noise_dq": 0.0, "encoder_resolution": None, "seed": 0}
     sec.done()
-    assert sim_plant_options(plant_section(encoder_resolution=0), min_rate_hz=1000.0)["encoder_resolution"] is None
-    assert sim_plant_options(plant_section(encoder_resolution=1e-4), min_rate_hz=1000.0)["encoder_resolution"] == 1e-4
+    assert plant_options(plant_section(encoder_resolution=0), min_rate_hz=1000.0)["encoder_resolution"] is None
+    assert plant_options(plant_section(encoder_resolution=1e-4), min_rate_hz=1000.0)["encoder_resolution"] == 1e-4
 
 
 def test_scenario_sensor_seed(tmp_path: Path) -> None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from drivers.sim_backend.build import make_plant
 from drivers.sim_backend.driver import Clock, SimJointInterface
-from exort.assembly.plant import make_plant
 from exort.model import RobotModel, load_robot
 from hal import (
     CommandMode,

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from drivers.sim_backend.build import make_plant
 from drivers.sim_backend.plant import Plant
-from exort.assembly.plant import make_plant
 from exort.model import RobotModel
 
 Q_TEST = np.array([0.5, 0.3, 0.2, 1.0, 0.1])

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
+from drivers.sim_backend.build import make_plant
 from drivers.sim_backend.driver import SimJointInterface
-from exort.assembly.plant import make_plant
 from exort.controllers import make_controller
 from exort.controllers.base import Controller
 from exort.loop.control_loop import ControlLoop

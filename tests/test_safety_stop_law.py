@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from drivers.sim_backend import SimJointInterface
-from exort.assembly.plant import make_plant
+from drivers.sim_backend.build import make_plant
 from exort.loop.stop_laws import StopLaw, StopSettings
 from exort.model import RobotModel
 from hal.types import JointState

@@ -14,8 +14,8 @@ import warnings
 import numpy as np
 import pytest
 
+from drivers.sim_backend.build import make_plant
 from drivers.sim_backend.driver import SimJointInterface
-from exort.assembly.plant import make_plant
 from exort.controllers import make_controller
 from exort.loop.control_loop import ControlLoop
 from exort.loop.scheduler import (

@@ -9,8 +9,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from drivers.sim_backend.build import make_plant
 from drivers.sim_backend.driver import SimJointInterface
-from exort.assembly.plant import make_plant
 from exort.controllers import make_controller
 from exort.controllers.sliding_mode import SlidingMode
 from exort.model import RobotModel

@@ -6,7 +6,7 @@ loader also checks what the driver cannot: unique node ids, heartbeat timeouts l
 heartbeat periods, one operating mode for all drives (and, when the caller says which commands it writes, a mode
 that takes them), PDO layouts that fit a frame, max torques within the robot's peak torques, and (unless told
 not to) that the bus load fits the configured share.
-``sim_plant_options`` reads the simulator's ``plant`` section (``configs/deploy/sim.yaml``). Start-up only.
+Start-up only.
 """
 
 from __future__ import annotations
@@ -129,16 +129,6 @@ def _peak_torques(robot: Any, joint_names: list[str] | None) -> _Peaks | None:
         if list(robot.joint_names) != list(joint_names):
             return None  # some other robot's joints: its torques are not known here
     return _Peaks(robot)
-
-
-def sim_plant_options(sec: Section, *, min_rate_hz: float) -> dict[str, Any]:
-    """The ``make_plant`` keywords of the simulator deploy config's ``plant`` section (``sim.yaml``):
-    ``rate_hz`` (at least the control rate ``min_rate_hz``) and the sensor keys
-    (``exort.assembly.plant.sensor_options``). Leaves ``sec.done()`` to the caller.
-    """
-    from exort.assembly.plant import sensor_options
-
-    return {"rate_hz": sec.number("rate_hz", 5000.0, lo=min_rate_hz), **sensor_options(sec)}
 
 
 def can_joints(path: str | Path, robot: Any, *, can_log: str | Path | None = None, clock: str = "wall") -> Any:

@@ -68,8 +68,8 @@ def run(args: argparse.Namespace) -> int:
 
     from drivers.can_motor.capture import CanCapture
     from drivers.can_motor.emulator import build_emulator
+    from drivers.sim_backend.build import make_plant
     from exort.assembly.deploy_config import INTERFACES, load_deploy
-    from exort.assembly.plant import make_plant
     from exort.model import load_robot
     from exort.trajectory.patient import load_patient
 

@@ -123,8 +123,8 @@ def assemble(
     Raises:
         ConfigError: any config problem (names the file and the key).
     """
-    from exort.assembly.deploy_config import RUN_COMMAND_MODE, load_deploy, sim_plant_options
-    from exort.assembly.plant import make_plant
+    from drivers.sim_backend.build import make_plant, plant_options
+    from exort.assembly.deploy_config import RUN_COMMAND_MODE, load_deploy
     from exort.assembly.safety_config import DEFAULT_SAFETY, build_supervisor, check_position_quantum, load_safety
     from exort.config import read_yaml
     from exort.controllers import make_controller
@@ -200,7 +200,7 @@ def assemble(
         if dsec.has("drives") or dsec.has("bus"):
             raise ConfigError("this is a CAN deploy config; run it with --backend can_motor", file=str(deploy_path))
         psec = dsec.section("plant", {})
-        options = sim_plant_options(psec, min_rate_hz=sched_cfg.rate_hz)
+        options = plant_options(psec, min_rate_hz=sched_cfg.rate_hz)
         if options["encoder_resolution"] is not None:
             check_position_quantum(safety_cfg, [options["encoder_resolution"]] * robot.n, robot.joint_names,
                                    sched_cfg.rate_hz, file=str(deploy_path), key="plant.encoder_resolution")

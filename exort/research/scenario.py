@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from drivers.sim_backend.build import make_plant, sensor_options
 from drivers.sim_backend.plant import Plant
-from exort.assembly.plant import make_plant, sensor_options
 from exort.config import read_yaml
 from exort.model import RobotModel
 from exort.paths import find_config

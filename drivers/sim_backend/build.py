@@ -1,20 +1,42 @@
-"""Build the simulated plant (``drivers.sim_backend.Plant``) from a ``RobotModel``.
+"""Build the simulated plant (``Plant``) from a robot's dynamics and actuator data.
 
 The one place where the robot config's actuator data become plant arguments; every user of the
-simulator (scenarios, ``exort run``, the CAN drive emulator) goes through ``make_plant``. Start-up only.
+simulator (scenarios, ``exort run``'s ``sim`` driver, the CAN drive emulator) goes through ``make_plant``.
+The robot is anything with the attributes of ``PlantRobot`` (``exort.model.RobotModel`` has them), so
+this package needs nothing of exort. Units: rad, rad/s, N·m, N·m·s/rad, Hz. Start-up only.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
+
+import pinocchio as pin
 
 from drivers.sim_backend.plant import Plant
-from exort.model import RobotModel
 from hal.config_section import Section
+from hal.types import FloatArray
 
 
-def make_plant(robot: RobotModel, *, friction: bool = True, **options: Any) -> Plant:
+@runtime_checkable
+class PlantRobot(Protocol):
+    """The robot data a plant is built from, in the robot's joint order."""
+
+    @property
+    def model(self) -> pin.Model: ...  # the Pinocchio model (armature in ``model.armature``)
+    @property
+    def viscous_friction(self) -> FloatArray: ...  # [N·m·s/rad]
+    @property
+    def coulomb_friction(self) -> FloatArray: ...  # [N·m]
+    @property
+    def coulomb_velocity(self) -> float: ...  # v_c of the smoothed Coulomb term [rad/s]
+    @property
+    def torque_peak(self) -> FloatArray: ...  # actuator saturation [N·m]
+    @property
+    def hand_frame_id(self) -> int: ...  # where a hand force acts
+
+
+def make_plant(robot: PlantRobot, *, friction: bool = True, **options: Any) -> Plant:
     """A plant with ``robot``'s dynamics, friction (unless ``friction=False``) and peak-torque saturation.
 
     ``robot`` may be a perturbed copy (``RobotModel.perturbed``) to simulate model error. ``options`` are
@@ -50,3 +72,10 @@ def sensor_options(sec: Section) -> dict[str, Any]:
         "encoder_resolution": enc or None,
         "seed": seed,
     }
+
+
+def plant_options(sec: Section, *, min_rate_hz: float) -> dict[str, Any]:
+    """The ``make_plant`` keywords of the simulator deploy config's ``plant`` section (``sim.yaml``):
+    ``rate_hz`` (at least the control rate ``min_rate_hz``) and the sensor keys (``sensor_options``).
+    Leaves ``sec.done()`` to the caller."""
+    return {"rate_hz": sec.number("rate_hz", 5000.0, lo=min_rate_hz), **sensor_options(sec)}
