@@ -1,4 +1,4 @@
-"""The deploy configuration as plain data objects (loaded from YAML by ``exort.assembly.deploy_config``).
+"""The deploy configuration as plain data objects (read by ``drivers.can_motor.deploy``).
 
 Times are in seconds unless the name says ``_ms`` (CANopen objects 0x1016/0x1017 count milliseconds).
 ``DriveConfig.rpdos`` / ``tpdos`` are the PDO layouts the master writes into the drive at bring-up.

@@ -1,124 +1,56 @@
-"""Loading ``configs/deploy/*.yaml`` into ``drivers.can_motor.config.DeployConfig``.
+"""Deploy config files for the CAN driver: a path (or a name in ``configs/deploy/``) to a ``DeployConfig``.
 
-Every key goes through ``exort.config.Section``: a typo, a wrong type or a bad value is one line naming
-the file and the key. ``drive_defaults`` holds keys that every entry of ``drives`` may override. The
-loader also checks what the driver cannot: unique node ids, heartbeat timeouts longer than the
-heartbeat periods, one operating mode for all drives (and, when the caller says which commands it writes, a mode
-that takes them), PDO layouts that fit a frame, max torques within the robot's peak torques, and (unless told
-not to) that the bus load fits the configured share.
+``load_deploy`` parses the YAML (``exort.config.read_yaml``) and hands the mapping to the driver's own
+reader, ``drivers.can_motor.deploy.parse_deploy``, with the robot's peak torques; the rules of a CAN
+deploy config live there. For ``exort check``, ``exort emulate``, ``exort doctor``, tests and benchmarks;
+``exort run`` reads its deploy config through the driver registry (``exort.assembly.build``).
 Start-up only.
 """
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Final
 
-from drivers.can_motor.config import (
-    COMPACT_RPDO,
-    COMPACT_TPDO,
-    EDS_DIR,
-    BusConfig,
-    DeployConfig,
-    DriveConfig,
-    EStopConfig,
-    MasterConfig,
-    Timeouts,
-    pdo_layouts,
-)
-from drivers.can_motor.objects import OperatingMode
-from drivers.can_motor.units import JointScaling
+from drivers.can_motor.config import DeployConfig
+from drivers.can_motor.deploy import TorquePeaks, parse_deploy
 from exort.config import read_yaml
+from exort.model import RobotModel
 from exort.paths import ROOT, resolve
 from hal.config_section import Section
-from hal.errors import ConfigError
 from hal.types import CommandMode
 
-BITRATES = (125_000, 250_000, 500_000, 800_000, 1_000_000)
-_T = Timeouts()  # the defaults
-INTERFACES = ("socketcan", "virtual", "pcan", "kvaser", "slcan", "ixxat", "vector", "gs_usb")
-#: what ``exort run`` writes to the joints: torque, always (the controllers' output, the stop and hold laws,
-#: through ``safety.verdict``'s limiter), so its drives must run CST
-RUN_COMMAND_MODE: Final = CommandMode.TORQUE
 
-
-def load_deploy(path: str | Path, *, enforce_bus_load: bool = True,
-                joint_names: list[str] | None = None, robot: Any = None,
-                command_mode: CommandMode | None = None) -> DeployConfig:
+def load_deploy(path: str | Path, *, enforce_bus_load: bool = True, joint_names: Sequence[str] | None = None,
+                robot: RobotModel | None = None, command_mode: CommandMode | None = None) -> DeployConfig:
     """Load a deploy config (a path, or a name in ``configs/deploy/``).
 
     Args:
         enforce_bus_load: refuse a config whose bus load at its rate exceeds ``bus.max_load``.
         joint_names: the robot's joints; the drives must name exactly these, in this order.
-        robot: the robot model (``joint_names``, ``torque_peak``, ``source``): no drive's max torque may
-            exceed its joint's peak torque, and the drives must name its joints. Without it, the default
-            robot (``configs/robot/exo5.yaml``) bounds the max torques when ``joint_names`` are its joints.
-        command_mode: the one kind of command the caller writes (``exort run``: torque); a drive whose
-            operating mode takes another (CSV velocity, CSP position) is refused at its ``mode`` key, so
-            that a mismatch is a load-time error, not a ``ValueError`` out of the first ``write()``.
+        robot: the robot model: no drive's max torque may exceed its joint's peak torque, and the drives
+            must name its joints. Without it, the default robot (``configs/robot/exo5.yaml``) bounds the
+            max torques when ``joint_names`` are its joints.
+        command_mode: the one kind of command the caller writes (``parse_deploy``).
 
     Raises:
         ConfigError: naming the file and the key.
     """
     if robot is not None and joint_names is None:
         joint_names = list(robot.joint_names)
-    peaks = _peak_torques(robot, joint_names)
     p = resolve(path, "deploy")
-    file = str(p)
-    top = Section(read_yaml(p), file)
-    name = top.take("name", str, p.stem)
-    top.take("description", str, "")
-    bus = _bus(top.section("bus"))
-    rate = top.number("rate_hz", lo=1.0, hi=10_000.0)
-    _scheduler_rate_agrees(top, rate)
-    brake = top.choice("brake_command", ("quick_stop", "disable_operation", "disable_voltage"), "quick_stop")
-    master = _master(top.section("master", {}), rate)
-    timeouts = _timeouts(top.section("timeouts", {}))
-    estop = _estop(top.section("estop")) if top.has("estop") else None
-    defaults = top.section("drive_defaults", {})
-    drive_secs = top.sections("drives")
-    top.done()
-    if not drive_secs:
-        raise ConfigError("at least one drive is needed", file=file, key="drives")
-    drives = tuple(_drive(sec, defaults, p.parent, peaks, brake=brake, command_mode=command_mode)
-                   for sec in drive_secs)
-    defaults.done()
-    _check(file, drives, master)
-    config = DeployConfig(name=name, bus=bus, rate_hz=rate, drives=drives, master=master, timeouts=timeouts,
-                          brake_command=brake, estop=estop, source=file)  # type: ignore[arg-type]
-    if joint_names is not None and config.joint_names != list(joint_names):
-        raise ConfigError(f"drives name joints {config.joint_names}; the robot's are {list(joint_names)} "
-                          "(same names, same order)", file=file, key="drives")
-    if enforce_bus_load:
-        from drivers.can_motor.busload import plan_bus_load
-
-        plan = plan_bus_load(config)
-        if not plan.fits:
-            raise ConfigError(plan.refusal() + " (see `exort check`)", file=file, key="rate_hz")
-    return config
+    top = Section(read_yaml(p), str(p))
+    return parse_deploy(top, enforce_bus_load=enforce_bus_load, joint_names=joint_names,
+                        peaks=_peak_torques(robot, joint_names), command_mode=command_mode)
 
 
-def _scheduler_rate_agrees(top: Section, rate: float) -> None:
-    """``scheduler`` belongs to ``exort run`` (pacing); its rate, when given, must be the SYNC rate."""
-    if not top.has("scheduler"):
-        return
-    sched_rate = top.section("scheduler").number("rate_hz", None)  # its other keys are exort run's
-    if sched_rate is not None and sched_rate != rate:
-        raise top.error("scheduler", f"scheduler.rate_hz {sched_rate:g} differs from rate_hz {rate:g}: the "
-                                     "control loop must run at the SYNC rate")
+def robot_file(robot: RobotModel) -> str:
+    """The robot config file as errors name it: relative to the repository when it is in it."""
+    source = Path(robot.source).resolve()
+    return str(source.relative_to(ROOT)) if source.is_relative_to(ROOT) else str(source)
 
 
-class _Peaks:
-    """The robot's peak torque per joint [N·m] and the file they come from."""
-
-    def __init__(self, robot: Any) -> None:
-        self.torque = {str(n): float(t) for n, t in zip(robot.joint_names, robot.torque_peak, strict=True)}
-        source = Path(robot.source).resolve()
-        self.source = str(source.relative_to(ROOT)) if source.is_relative_to(ROOT) else str(source)
-
-
-def _peak_torques(robot: Any, joint_names: list[str] | None) -> _Peaks | None:
+def _peak_torques(robot: RobotModel | None, joint_names: Sequence[str] | None) -> TorquePeaks | None:
     """The peak torques of ``robot``, else of the default robot when ``joint_names`` are its joints."""
     if robot is None:
         if joint_names is None:
@@ -128,227 +60,14 @@ def _peak_torques(robot: Any, joint_names: list[str] | None) -> _Peaks | None:
         robot = load_robot()
         if list(robot.joint_names) != list(joint_names):
             return None  # some other robot's joints: its torques are not known here
-    return _Peaks(robot)
+    return TorquePeaks.of(robot.joint_names, robot.torque_peak, robot_file(robot))
 
 
-def can_joints(path: str | Path, robot: Any, *, can_log: str | Path | None = None, clock: str = "wall") -> Any:
-    """The ``CanMotorInterface`` of a deploy config for ``robot`` (anything with ``joint_names``), for
-    ``exort run --backend can_motor``. Refuses a config whose bus load does not fit, or whose drives do not
-    take torque commands (``RUN_COMMAND_MODE``).
-
-    ``can_log``: capture every frame to this .asc/.blf/.log file while the interface is configured.
-    """
+def can_joints(path: str | Path, robot: RobotModel, *, can_log: str | Path | None = None,
+               clock: str = "wall") -> object:
+    """The ``CanMotorInterface`` of a deploy config for ``robot``; refuses a config whose bus load does not fit,
+    or whose drives do not take torque commands. ``can_log``: capture every frame to this file."""
     from drivers.can_motor.master import CanMotorInterface
 
-    names = list(robot.joint_names)
-    config = load_deploy(path, joint_names=names, robot=robot if hasattr(robot, "torque_peak") else None,
-                         command_mode=RUN_COMMAND_MODE)
-    return CanMotorInterface(config, names, clock=clock, can_log=can_log)  # type: ignore[arg-type]
-
-
-def _bus(sec: Section) -> BusConfig:
-    interface = sec.choice("interface", INTERFACES)
-    channel = sec.take("channel", (str, int))
-    bitrate = sec.take("bitrate", int, 1_000_000)
-    if bitrate not in BITRATES:
-        raise sec.error("bitrate", f"{bitrate} is not a CANopen bitrate ({', '.join(map(str, BITRATES))})")
-    max_load = sec.number("max_load", 0.70, lo=0.05, hi=1.0)
-    sec.done()
-    return BusConfig(interface=interface, channel=str(channel), bitrate=bitrate, max_load=max_load)
-
-
-def _master(sec: Section, rate_hz: float) -> MasterConfig:
-    """The ``master`` section. The drives' consumer time (0x1016) must outlast the longest gap between two of
-    the master's heartbeats: while active they go out from ``read()``, at most once a cycle, so every
-    ``max(heartbeat_ms, period)``, and a cycle may come up to one period late (send jitter)."""
-    node_id = sec.take("node_id", int, 0x7F)
-    if not 1 <= node_id <= 127:
-        raise sec.error("node_id", f"{node_id} is not a node id (1-127)")
-    hb = sec.take("heartbeat_ms", int, 20)
-    consumer = sec.take("drive_consumer_ms", int, 100)
-    if not 1 <= hb <= 65535:
-        raise sec.error("heartbeat_ms", f"{hb} ms is outside 1-65535")
-    period_ms = 1000.0 / rate_hz
-    gap_ms = max(hb, period_ms) + period_ms
-    if consumer > 65535:
-        raise sec.error("drive_consumer_ms", f"{consumer} ms is outside 1-65535")
-    if not consumer > gap_ms:
-        raise sec.error("drive_consumer_ms", (
-            f"{consumer} ms must exceed max(master.heartbeat_ms {hb}, the period 1000/rate_hz {period_ms:g}) + one "
-            f"period = {gap_ms:g} ms: while active the master's heartbeat goes out at most once a cycle, and a cycle "
-            "one period late would make every drive declare the master lost"))
-    sec.done()
-    return MasterConfig(node_id=node_id, heartbeat_ms=hb, drive_consumer_ms=consumer)
-
-
-def _timeouts(sec: Section) -> Timeouts:
-    t = Timeouts(
-        boot=sec.number("boot", _T.boot, lo=0.01, hi=60.0),
-        sdo=sec.number("sdo", _T.sdo, lo=0.001, hi=10.0),
-        nmt_start=sec.number("nmt_start", _T.nmt_start, lo=0.01, hi=60.0),
-        enable_step=sec.number("enable_step", _T.enable_step, lo=0.001, hi=10.0),
-        tpdo_deadline=sec.number("tpdo_deadline", _T.tpdo_deadline, lo=0.05, hi=1.0),
-    )
-    sec.done()
-    return t
-
-
-def _estop(sec: Section) -> EStopConfig:
-    cob = sec.take("cob_id", int)
-    payload = sec.take("payload", list)
-    sec.done()
-    if not 0 < cob <= 0x7FF:
-        raise sec.error("cob_id", f"0x{cob:X} is not an 11-bit COB-ID")
-    if len(payload) > 8 or not all(isinstance(b, int) and 0 <= b <= 255 for b in payload):
-        raise sec.error("payload", "expected up to 8 bytes (integers 0-255)")
-    return EStopConfig(cob_id=cob, payload=bytes(payload))
-
-
-class _Merged:
-    """A drive's key from its own section, else from ``drive_defaults``."""
-
-    def __init__(self, own: Section, defaults: Section) -> None:
-        self.own = own
-        self.defaults = defaults
-
-    def pick(self, name: str) -> Section:
-        if self.own.has(name):
-            if self.defaults.has(name):
-                self.defaults.take(name, object)  # overridden here: not an unknown key of the defaults
-            return self.own
-        return self.defaults if self.defaults.has(name) else self.own
-
-    def take(self, name: str, kind: Any, *default: Any) -> Any:
-        return self.pick(name).take(name, kind, *default)
-
-    def number(self, name: str, *default: Any, lo: float = float("-inf"), hi: float = float("inf")) -> float:
-        return self.pick(name).number(name, *default, lo=lo, hi=hi)
-
-    def error(self, name: str, message: str) -> ConfigError:
-        return self.pick(name).error(name, message)
-
-    def inherited(self, name: str) -> bool:
-        """Whether the drive takes ``name`` from ``drive_defaults``."""
-        return not self.own.has(name) and self.defaults.has(name)
-
-
-def _drive(sec: Section, defaults: Section, base: Path, peaks: _Peaks | None = None, *,
-           brake: str = "quick_stop", command_mode: CommandMode | None = None) -> DriveConfig:
-    m = _Merged(sec, defaults)
-    joint = sec.take("joint", str)
-
-    def bad(name: str, message: str) -> ConfigError:
-        """An error about ``name`` where it is set (this drive or ``drive_defaults``), naming the drive."""
-        return m.error(name, f"{message} ({f'inherited by {sec.path}, ' if m.inherited(name) else ''}{joint})")
-
-    node_id = sec.take("node_id", int)
-    if not 1 <= node_id <= 127:
-        raise sec.error("node_id", f"{node_id} is not a node id (1-127)")
-    mode_name = m.take("mode", str, "CST")
-    if mode_name not in OperatingMode.__members__:
-        raise m.error("mode", f"{mode_name!r} is not one of {', '.join(OperatingMode.__members__)}")
-    mode = OperatingMode[mode_name]
-    if command_mode is not None and mode.command_mode is not command_mode:
-        fit = next(o for o in OperatingMode if o.command_mode is command_mode)
-        raise bad("mode", f"mode {mode_name} takes {mode.command_mode.value} commands, but exort run writes "
-                          f"{command_mode.value} commands only: use mode {fit.name}")
-    eds_name = m.take("eds", str, "exort_cia402_drive.eds")
-    eds = next((c for c in (base / eds_name, EDS_DIR / eds_name) if c.is_file()), None)
-    if eds is None:
-        raise m.error("eds", f"EDS file {eds_name!r} not found beside the config or in {EDS_DIR}")
-    counts_per_rev = m.take("counts_per_rev", int, 16384)
-    if counts_per_rev <= 0:
-        raise bad("counts_per_rev", f"counts_per_rev must be > 0, got {counts_per_rev}")
-    gear_ratio = m.number("gear_ratio", lo=1e-3)
-    direction = m.take("direction", int, 1)
-    if direction not in (1, -1):
-        raise bad("direction", f"direction must be +1 or -1, got {direction}")
-    scaling = JointScaling(  # every value JointScaling refuses is refused above, under its own key
-        counts_per_rev=counts_per_rev,
-        gear_ratio=gear_ratio,
-        direction=direction,
-        zero_offset=m.number("zero_offset", 0.0),
-        rated_torque=m.number("rated_torque", lo=1e-6),
-        torque_constant=m.number("torque_constant", lo=1e-6),
-    )
-    hb = m.take("heartbeat_ms", int, 20)
-    hb_timeout = m.take("heartbeat_timeout_ms", int, 60)
-    if not 1 <= hb <= 65535:
-        raise m.error("heartbeat_ms", f"{hb} ms is outside 1-65535")
-    if hb_timeout <= hb:
-        raise m.error("heartbeat_timeout_ms", f"{hb_timeout} ms must exceed the drive's heartbeat_ms ({hb})")
-    max_torque = m.take("max_torque_permille", int, 3000)
-    if not 0 < max_torque <= 32767:
-        raise m.error("max_torque_permille", f"{max_torque} is outside 1-32767 ‰")
-    if peaks is not None and joint in peaks.torque:
-        _max_torque_within_peak(m, sec.path, joint, max_torque, scaling, peaks)
-    qs = m.take("quick_stop_option", int, 2)
-    if qs not in (0, 1, 2, 5, 6):
-        raise m.error("quick_stop_option", f"0x605A option {qs} is not one the emulator and driver support "
-                                           "(0, 1, 2, 5, 6)")
-    if qs in (5, 6) and brake == "quick_stop":
-        raise bad("quick_stop_option", f"0x605A option {qs} keeps the drive powered in QUICK STOP ACTIVE after its "
-                  "ramp, so with brake_command quick_stop a category 0 or 1 stop would end powered, not braked: use "
-                  "option 0, 1 or 2, or another brake_command")
-    abort = m.take("abort_connection_option", int, 3)
-    if abort not in (0, 1, 2, 3):
-        raise m.error("abort_connection_option", f"0x6007 option {abort} is not 0-3")
-    rpdo_tt = m.take("rpdo_transmission", str, "sync")
-    if rpdo_tt not in ("sync", "event"):
-        raise m.error("rpdo_transmission", f"{rpdo_tt!r} is not 'sync' or 'event'")
-    pdo_sec = m.pick("pdo").section("pdo", {})
-    rpdos = pdo_sec.take("rpdo", list, [list(COMPACT_RPDO)])
-    tpdos = pdo_sec.take("tpdo", list, [list(COMPACT_TPDO)])
-    pdo_sec.done()
-    try:
-        rx, tx = pdo_layouts(node_id, mode, rpdos, tpdos, rpdo_event_driven=rpdo_tt == "event")
-    except (ValueError, TypeError) as exc:
-        raise pdo_sec.error("rpdo/tpdo", str(exc)) from None
-    drive = DriveConfig(
-        joint=joint, node_id=node_id, mode=mode, scaling=scaling, eds=eds, rpdos=rx, tpdos=tx,
-        heartbeat_ms=hb, heartbeat_timeout_ms=hb_timeout, max_torque_permille=max_torque,
-        quick_stop_option=qs, abort_connection_option=abort,
-        quick_stop_deceleration=m.number("quick_stop_deceleration", 20.0, lo=1e-3),
-        following_error_window=m.number("following_error_window", 0.05, lo=1e-6),
-    )
-    sec.done()
-    return drive
-
-
-def _max_torque_within_peak(m: _Merged, drive: str, joint: str, permille: int, scaling: JointScaling,
-                            peaks: _Peaks) -> None:
-    """Refuse a max torque (0x6072, ‰ of the rated torque at the motor) beyond the joint's peak torque.
-
-    ``rated_torque`` itself is only the drive's unit for ‰ values: a motor rated above the joint's
-    continuous torque is fine so long as the max torque stays within the peak (the supervisor's i²t budget
-    holds the continuous rating).
-    """
-    peak = peaks.torque[joint]
-    unit = scaling.gear_ratio * scaling.rated_torque  # N·m at the joint per 1000 ‰
-    max_nm = permille * unit / 1000.0
-    if max_nm <= peak * (1.0 + 1e-9):
-        return
-    most = math.floor(peak * 1000.0 / unit + 1e-9)
-    fix = f"at most {most} ‰" if most >= 1 else "even 1 ‰ exceeds it: lower rated_torque"
-    inherited = f" (inherited by {drive})" if m.inherited("max_torque_permille") else ""
-    raise m.error("max_torque_permille", f"{permille} ‰ = {max_nm:g} N·m exceeds {joint}'s peak torque {peak:g} N·m "
-                                         f"({peaks.source}): {permille} ‰ of rated_torque {scaling.rated_torque:g} N·m "
-                                         f"× gear_ratio {scaling.gear_ratio:g}; {fix}{inherited}")
-
-
-def _check(file: str, drives: tuple[DriveConfig, ...], master: MasterConfig) -> None:
-    seen: dict[int, str] = {}
-    joints: set[str] = set()
-    for i, d in enumerate(drives):
-        key = f"drives[{i}]"
-        if d.node_id in seen:
-            raise ConfigError(f"node id {d.node_id} is used by {seen[d.node_id]} and {d.joint}", file=file, key=key)
-        if d.node_id == master.node_id:
-            raise ConfigError(f"node id {d.node_id} is the master's (master.node_id)", file=file, key=key)
-        if d.joint in joints:
-            raise ConfigError(f"joint {d.joint!r} has two drives", file=file, key=key)
-        if d.mode is not drives[0].mode:
-            raise ConfigError(f"{d.joint} runs {d.mode.name} but {drives[0].joint} runs {drives[0].mode.name}; "
-                              "a JointCommand carries one mode, so all drives must share it", file=file, key=key)
-        seen[d.node_id] = d.joint
-        joints.add(d.joint)
+    config = load_deploy(path, robot=robot, command_mode=CommandMode.TORQUE)
+    return CanMotorInterface(config, list(robot.joint_names), clock=clock, can_log=can_log)  # type: ignore[arg-type]

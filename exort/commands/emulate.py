@@ -67,9 +67,10 @@ def run(args: argparse.Namespace) -> int:
     import dataclasses
 
     from drivers.can_motor.capture import CanCapture
+    from drivers.can_motor.deploy import INTERFACES
     from drivers.can_motor.emulator import build_emulator
     from drivers.sim_backend.build import make_plant
-    from exort.assembly.deploy_config import INTERFACES, load_deploy
+    from exort.assembly.deploy_config import load_deploy
     from exort.model import load_robot
     from exort.trajectory.patient import load_patient
 

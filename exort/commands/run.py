@@ -124,7 +124,7 @@ def assemble(
         ConfigError: any config problem (names the file and the key).
     """
     from drivers.sim_backend.build import make_plant, plant_options
-    from exort.assembly.deploy_config import RUN_COMMAND_MODE, load_deploy
+    from exort.assembly.deploy_config import load_deploy
     from exort.assembly.safety_config import DEFAULT_SAFETY, build_supervisor, check_position_quantum, load_safety
     from exort.config import read_yaml
     from exort.controllers import make_controller
@@ -138,6 +138,7 @@ def assemble(
     from hal.config_section import Section
     from hal.errors import ConfigError
     from hal.registry import get_driver_class
+    from hal.types import CommandMode
     from safety.events import EventLog
     from safety.monitors import BackgroundFaults
 
@@ -152,7 +153,7 @@ def assemble(
     sched_cfg = SchedulerConfig.from_section(dsec.section("scheduler", {}))
     can_config = None
     if backend == "can_motor":  # the bus sets the rate: the loop runs at the deploy config's SYNC rate
-        can_config = load_deploy(deploy_path, robot=robot, command_mode=RUN_COMMAND_MODE)  # CST drives only
+        can_config = load_deploy(deploy_path, robot=robot, command_mode=CommandMode.TORQUE)  # CST drives only
         if rate is not None and rate != can_config.rate_hz:
             raise ConfigError(f"--rate {rate:g} Hz differs from the CAN config's rate_hz {can_config.rate_hz:g}; "
                               "change the config (its bus load is checked there)", file=str(deploy_path))
