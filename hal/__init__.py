@@ -1,4 +1,4 @@
-"""hal: the abstract joint interface, its data types and the project's exception tree.
+"""hal: the abstract joint interface, its data types, the driver registry (factories) and the exception tree.
 
 Imports only numpy (and the standard library).
 """
@@ -13,8 +13,9 @@ from hal.errors import (
     LifecycleError,
     SafetyError,
 )
+from hal.factory import DriverPlan, DriverRequest, JointsSpec, PositionQuantum
 from hal.interface import JointInterface, Lifecycle
-from hal.registry import driver_names, get_driver_class, register_driver
+from hal.registry import DriverEntry, driver_entry, driver_names, get_factory, register_driver
 from hal.types import CommandMode, JointCommand, JointState, JointStatus, WriteStatus
 
 __all__ = [
@@ -22,18 +23,24 @@ __all__ = [
     "CommandMode",
     "CommunicationError",
     "ConfigError",
+    "DriverEntry",
     "DriverError",
     "DriverNotFoundError",
+    "DriverPlan",
+    "DriverRequest",
     "ExortError",
     "JointCommand",
     "JointInterface",
     "JointState",
     "JointStatus",
+    "JointsSpec",
     "Lifecycle",
     "LifecycleError",
+    "PositionQuantum",
     "SafetyError",
     "WriteStatus",
+    "driver_entry",
     "driver_names",
-    "get_driver_class",
+    "get_factory",
     "register_driver",
 ]

@@ -130,6 +130,25 @@ class JointInterface(ABC):
             return WriteStatus.REJECTED_NONFINITE
         return self._write(command)
 
+    # ---- operator actions and reports (not real-time; drivers override what they have) --------------
+    def reset_faults(self) -> int:
+        """Ask every actuator in a fault for a fault reset (an operator's reset does, before the supervisor's
+        RESET); returns how many were asked. Any thread. Default: 0, nothing to reset."""
+        return 0
+
+    @property
+    def faulted(self) -> bool:
+        """True while an actuator reports a fault, as last read (default: never)."""
+        return False
+
+    def persisting(self) -> list[str]:
+        """What no reset clears, each named for the operator (default: nothing). Any thread."""
+        return []
+
+    def summary(self) -> dict[str, object]:
+        """The driver's section of a session summary: counters, states, recent events (default: none)."""
+        return {}
+
     # ---- to implement ------------------------------------------------------------------------------
     @abstractmethod
     def _configure(self) -> None: ...

@@ -1,48 +1,80 @@
-"""Backends by name, imported lazily (like python-can's interface registry).
+"""Driver factories by name, imported lazily (like python-can's interface registry).
 
-The simulator therefore needs neither python-can nor a CAN interface. ``register_driver`` lets a
-plug-in add a name; the built-in names are ``"sim"`` and ``"can_motor"``.
+Each driver package registers its factory (``hal.factory.DriverFactory``) under a name, as a
+``"package.module:function"`` string that is imported on first use, so that the simulator needs neither
+python-can nor a CAN interface and a CAN run never compiles the simulator. The shipped packages register
+themselves when ``drivers`` is imported (``"sim"``, ``"can_motor"``); a plug-in calls ``register_driver``.
+Start-up only.
 """
 
 from __future__ import annotations
 
 import importlib
+from dataclasses import dataclass
 
 from hal.errors import DriverNotFoundError
-from hal.interface import JointInterface
-
-_DRIVERS: dict[str, str] = {
-    "sim": "drivers.sim_backend:SimJointInterface",
-    "can_motor": "drivers.can_motor:CanMotorInterface",
-}
+from hal.factory import DriverFactory, DriverPlan
 
 
-def register_driver(name: str, target: str) -> None:
-    """Register ``target`` (``"package.module:ClassName"``) under ``name``."""
-    if ":" not in target:
-        raise ValueError(f"driver target {target!r} must look like 'package.module:ClassName'")
-    _DRIVERS[name] = target
+@dataclass(frozen=True, slots=True)
+class DriverEntry:
+    """One registered driver.
+
+    Attributes:
+        name: the name (``exort run --backend NAME``).
+        target: its factory, or ``"package.module:function"`` naming it (imported on first use).
+        default_deploy: the deploy config (a name in ``configs/deploy``) it runs when none is given; None:
+            one must be given.
+        deploy_hint: what to give when none is (for the error).
+    """
+
+    name: str
+    target: str | DriverFactory
+    default_deploy: str | None = None
+    deploy_hint: str = ""
+
+
+_FACTORIES: dict[str, DriverEntry] = {}
+
+
+def register_driver(name: str, target: str | DriverFactory, *, default_deploy: str | None = None,
+                    deploy_hint: str = "") -> None:
+    """Register the factory ``target`` (a callable, or ``"package.module:function"``) under ``name``."""
+    if isinstance(target, str) and ":" not in target:
+        raise ValueError(f"driver target {target!r} must look like 'package.module:function'")
+    _FACTORIES[name] = DriverEntry(name, target, default_deploy, deploy_hint)
 
 
 def driver_names() -> list[str]:
     """The registered driver names, sorted."""
-    return sorted(_DRIVERS)
+    return sorted(_FACTORIES)
 
 
-def get_driver_class(name: str) -> type[JointInterface]:
-    """Import and return the driver class registered as ``name``.
+def driver_entry(name: str) -> DriverEntry:
+    """The registration of ``name``.
 
     Raises:
-        DriverNotFoundError: the name is unknown, or its module cannot be imported (the message names
-            both the driver and the missing module).
+        DriverNotFoundError: the name is unknown (the message lists the known ones).
     """
     try:
-        target = _DRIVERS[name]
+        return _FACTORIES[name]
     except KeyError:
         raise DriverNotFoundError(
             f"unknown driver {name!r}; known drivers: {', '.join(driver_names())}"
         ) from None
-    module_name, _, class_name = target.partition(":")
+
+
+def get_factory(name: str) -> DriverFactory:
+    """Import and return the factory registered as ``name``.
+
+    Raises:
+        DriverNotFoundError: the name is unknown, or its module cannot be imported (the message names
+            both the driver and the missing module), or the target is not callable.
+    """
+    target = driver_entry(name).target
+    if not isinstance(target, str):
+        return target
+    module_name, _, attribute = target.partition(":")
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
@@ -50,7 +82,8 @@ def get_driver_class(name: str) -> type[JointInterface]:
             f"driver {name!r} ({target}) cannot be imported: {exc}. "
             f"Is its dependency installed (pip install -e .)?"
         ) from exc
-    cls = getattr(module, class_name, None)
-    if not (isinstance(cls, type) and issubclass(cls, JointInterface)):
-        raise DriverNotFoundError(f"driver {name!r}: {target} is not a JointInterface subclass")
-    return cls
+    factory = getattr(module, attribute, None)
+    if not callable(factory) or (isinstance(factory, type) and not issubclass(factory, DriverPlan)):
+        raise DriverNotFoundError(f"driver {name!r}: {target} is not a driver factory (a function of a "
+                                  "DriverRequest)")
+    return factory

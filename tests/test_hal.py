@@ -17,10 +17,10 @@ from hal import (
     Lifecycle,
     LifecycleError,
     WriteStatus,
-    get_driver_class,
+    get_factory,
     register_driver,
 )
-from hal.registry import _DRIVERS
+from hal.registry import _FACTORIES
 
 
 @pytest.fixture(scope="module")
@@ -154,9 +154,11 @@ def test_wall_clock_driver_follows_the_monotonic_clock(robot: RobotModel) -> Non
 
 
 def test_registry_names_unknown_drivers_and_lists_known_ones() -> None:
-    assert get_driver_class("sim") is SimJointInterface
+    from drivers.sim_backend.factory import plan_sim
+
+    assert get_factory("sim") is plan_sim
     with pytest.raises(DriverNotFoundError, match=r"unknown driver 'simm'; known drivers: can_motor, sim"):
-        get_driver_class("simm")
+        get_factory("simm")
 
 
 def test_registry_names_driver_and_module_when_import_fails() -> None:
@@ -164,12 +166,12 @@ def test_registry_names_driver_and_module_when_import_fails() -> None:
     try:
         with pytest.raises(DriverNotFoundError, match=r"driver 'broken' \(no_such_package.backend:Driver\) cannot be "
                                                       r"imported: No module named 'no_such_package'"):
-            get_driver_class("broken")
+            get_factory("broken")
         register_driver("broken", "hal.types:JointState")
-        with pytest.raises(DriverNotFoundError, match="is not a JointInterface subclass"):
-            get_driver_class("broken")
+        with pytest.raises(DriverNotFoundError, match="is not a driver factory"):
+            get_factory("broken")
     finally:
-        _DRIVERS.pop("broken", None)
+        _FACTORIES.pop("broken", None)
     with pytest.raises(ValueError, match="must look like"):
         register_driver("x", "no_colon")
 

@@ -1,8 +1,10 @@
-"""CANopen CiA-402 drives over python-can: the hal driver ``CanMotorInterface`` and the drive emulator.
+"""CANopen CiA-402 drives over python-can: the hal driver ``CanMotorInterface`` (registered as
+``"can_motor"``) and the drive emulator.
 
 Modules: ``units`` (all conversions), ``cia402`` (power state machine tables), ``pdo`` (PDO layouts and
 their struct formats), ``objects`` (object indices, COB-IDs), ``emcy``, ``bus_state``, ``config`` (the
-deploy configuration's data objects), ``master`` (the driver), ``emulated_drive`` and ``emulator`` (the
+deploy configuration's data objects), ``deploy`` (reading it), ``busload`` (its bus-load plan), ``factory``
+(the registry's factory), ``master`` (the driver), ``emulated_drive`` and ``emulator`` (the
 drive emulator on the simulated plant), ``capture`` (``--can-log``).
 
 ``CanMotorInterface`` is imported on first use, so that loading a deploy config needs neither
@@ -13,7 +15,13 @@ from __future__ import annotations
 
 from typing import Any
 
+from hal.registry import register_driver
+
 __all__ = ["CanMotorInterface"]
+
+register_driver("can_motor", "drivers.can_motor.factory:plan_can_motor", deploy_hint=(
+    "a CAN deploy config in configs/deploy, e.g. exo5_vcan_500hz; for emulated drives start `exort emulate CONFIG` "
+    "first"))
 
 
 def __getattr__(name: str) -> Any:

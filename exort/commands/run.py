@@ -137,7 +137,6 @@ def assemble(
     from exort.trajectory.session import SessionReference, load_session
     from hal.config_section import Section
     from hal.errors import ConfigError
-    from hal.registry import get_driver_class
     from hal.types import CommandMode
     from safety.events import EventLog
     from safety.monitors import BackgroundFaults
@@ -210,8 +209,9 @@ def assemble(
             drill.attach_plant(plant)
         psec.done()
         dsec.done()
-        sim_cls: Any = get_driver_class("sim")
-        joints = sim_cls(
+        from drivers.sim_backend.driver import SimJointInterface
+
+        joints: Any = SimJointInterface(
             plant, robot.joint_names, period_s=period, q0=prof.rest,
             clock="wall" if sched_cfg.policy == "realtime" else "lockstep",  # paced, lockstep: loop-driven
         )
@@ -221,9 +221,10 @@ def assemble(
             check_position_quantum(safety_cfg, [d.scaling.rad_per_count for d in can_config.drives],
                                    can_config.joint_names, can_config.rate_hz, file=str(deploy_path),
                                    key="drives (2π / (counts_per_rev × gear_ratio))")
-        can_cls: Any = get_driver_class("can_motor")
-        joints = can_cls(can_config, robot.joint_names, clock="wall", can_log=can_log,
-                         on_estop=lambda pressed: supervisor.set_estop_input(pressed, "CAN e-stop"))
+        from drivers.can_motor.master import CanMotorInterface
+
+        joints = CanMotorInterface(can_config, robot.joint_names, clock="wall", can_log=can_log,
+                                   on_estop=lambda pressed: supervisor.set_estop_input(pressed, "CAN e-stop"))
     joints.configure()
     reference = SessionReference(sess)
     try:
