@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import median_us
 
-from exort.commands.run import assemble, default_controller
+from exort.assembly.build import assemble, default_controller
 from exort.records.record import SessionRecord
 from exort.telemetry.ring import PHASES
 

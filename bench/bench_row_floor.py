@@ -35,7 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import row
 
-from exort.commands.run import assemble
+from exort.assembly.build import assemble
 from exort.loop.control_loop import ControlLoop
 from safety.verdict import PassThroughSupervisor
 

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from drivers.can_motor.busload import frame_bits, plan_bus_load
 from exort.assembly.deploy_config import load_deploy
 from exort.cli import main
+from exort.model import RobotModel
 from hal.errors import ConfigError
 
 DEPLOY = Path(__file__).resolve().parent.parent / "configs" / "deploy"
@@ -91,11 +93,13 @@ def test_joint_order_must_match_the_robot(robot: object) -> None:
         load_deploy(DEPLOY / "exo5_virtual.yaml", joint_names=names)
 
 
-def test_can_joints_builds_the_driver_and_refuses_an_overloaded_bus(robot: object) -> None:
-    from exort.assembly.deploy_config import can_joints
+def test_the_can_factory_builds_the_driver_and_refuses_an_overloaded_bus(robot: RobotModel) -> None:
+    from exort.assembly.build import plan_driver
+    from hal.factory import JointsSpec
 
-    joints = can_joints(DEPLOY / "exo5_virtual.yaml", robot)
+    plan = plan_driver("can_motor", str(DEPLOY / "exo5_virtual.yaml"), robot).plan
+    joints = plan.build(JointsSpec(tuple(robot.joint_names), 1.0 / plan.rate_hz, "wall", np.zeros(robot.n)))
     assert joints.joint_names == robot.joint_names and joints.period_s == pytest.approx(0.002)  # type: ignore[attr-defined]
     joints.shutdown()
     with pytest.raises(ConfigError, match="exceeds the allowed 70%"):
-        can_joints(DEPLOY / "exo5_vcan_1khz.yaml", robot)
+        plan_driver("can_motor", str(DEPLOY / "exo5_vcan_1khz.yaml"), robot)

@@ -22,9 +22,9 @@ from drivers.can_motor.emulated_drive import EmulatedDrive, Fault
 from drivers.can_motor.master import CanMotorInterface
 from drivers.can_motor.objects import NmtState
 from exort.assembly.deploy_config import load_deploy
-from exort.commands.run import DriveResetInputs
 from exort.loop.stop_laws import StopLaw
 from exort.model import RobotModel
+from exort.operator_io.fault_reset import FaultResetInputs
 from hal.errors import CommTimeoutError, CommunicationError, ConfigError
 from hal.interface import Lifecycle
 from hal.types import CommandMode, JointCommand, JointStatus
@@ -610,7 +610,8 @@ def test_an_operator_reset_after_a_reboot_is_refused_naming_the_drive(robot: Rob
         for k in range(3):
             sup.check(k, r.cycle(brake))
         assert sup.state is RunState.FAULT
-        request = DriveResetInputs(sup, r.drv).request(Event.RESET, "ctl", "exort ctl")
+        inputs = FaultResetInputs(sup, r.drv, lambda: r.drv.stats.cycles, period)
+        request = inputs.request(Event.RESET, "ctl", "exort ctl")
         sup.check(3, r.cycle(brake))
         result = request.wait(0.0)
         assert result is not None and not result.accepted and sup.state is RunState.FAULT

@@ -88,7 +88,7 @@ def test_can_estop_frame_is_an_estop_input_of_the_supervisor(robot: RobotModel, 
     the frame read in a cycle latches ESTOP in that cycle; while it is pressed a reset is refused."""
     import can
 
-    from exort.commands.run import assemble
+    from exort.assembly.build import assemble
     from safety.state import Event, RunState
 
     config = session_config(tmp_path, interface="virtual", channel=f"estop-{os.getpid()}", rate_hz=RATE_HZ)

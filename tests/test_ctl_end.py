@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from exort.commands.run import assemble
+from exort.assembly.build import assemble
 from exort.operator_io.control_socket import END_CAUSE, ControlServer, send_command
 from hal.errors import ExortError
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from exort.commands.run import assemble
+from exort.assembly.build import assemble
 from safety.state import RunState
 
 STALL_AT = 500  # cycles: the arm is moving towards the first posture

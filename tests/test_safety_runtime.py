@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from exort.commands.run import assemble
+from exort.assembly.build import assemble
 from safety.reactions import Cause, Reaction
 from safety.state import RunState
 from safety.verdict import Action

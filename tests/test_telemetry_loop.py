@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from exort.commands.run import assemble
+from exort.assembly.build import assemble
 from exort.loop.control_loop import FOLD_ROWS, ControlLoop
 from exort.telemetry.ring import ACTIONS
 from exort.trajectory.reference import Reference

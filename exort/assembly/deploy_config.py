@@ -62,12 +62,3 @@ def _peak_torques(robot: RobotModel | None, joint_names: Sequence[str] | None) -
             return None  # some other robot's joints: its torques are not known here
     return TorquePeaks.of(robot.joint_names, robot.torque_peak, robot_file(robot))
 
-
-def can_joints(path: str | Path, robot: RobotModel, *, can_log: str | Path | None = None,
-               clock: str = "wall") -> object:
-    """The ``CanMotorInterface`` of a deploy config for ``robot``; refuses a config whose bus load does not fit,
-    or whose drives do not take torque commands. ``can_log``: capture every frame to this file."""
-    from drivers.can_motor.master import CanMotorInterface
-
-    config = load_deploy(path, robot=robot, command_mode=CommandMode.TORQUE)
-    return CanMotorInterface(config, list(robot.joint_names), clock=clock, can_log=can_log)  # type: ignore[arg-type]

@@ -1,0 +1,215 @@
+"""exort's composition root: one therapy session's run (driver, safety, controller, reference, loop).
+
+``assemble`` loads and checks every config and builds the pieces in dependency order: the driver's plan
+from the deploy config (``plan_driver``: through the driver registry, ``hal.registry``, so no driver is
+named here), then the session at the rate the driver runs at, the controller, the supervisor, a fault
+drill, the joints (configured, not active) and the ``ControlLoop``. Rates in Hz, periods in s. Start-up
+only; every config problem is a ``ConfigError`` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Final
+
+from exort.paths import CONFIG_DIR
+from hal.types import CommandMode
+
+if TYPE_CHECKING:
+    from exort.assembly.safety_config import SafetyConfig
+    from exort.controllers.base import Controller
+    from exort.loop.control_loop import ControlLoop
+    from exort.loop.scheduler import SchedulerConfig
+    from exort.model import RobotModel
+    from exort.operator_io.drills import FaultDrill
+    from exort.trajectory.patient import PatientProfile
+    from exort.trajectory.session import Session, SessionReference
+    from hal.factory import DriverPlan
+    from hal.registry import DriverEntry
+    from safety.supervisor import SafetySupervisor
+
+PREFERRED_CONTROLLERS = ("adtsmc_exp", "computed_torque")
+#: what ``exort run`` writes to the joints: torque, always (the controllers' output, the stop and hold laws,
+#: through ``safety.verdict``'s limiter), so a driver must take torque commands (CAN drives: CST)
+RUN_COMMAND_MODE: Final = CommandMode.TORQUE
+
+
+def default_controller() -> str:
+    """``adtsmc_exp`` when its config exists, else the best available baseline."""
+    for name in PREFERRED_CONTROLLERS:
+        if (CONFIG_DIR / "controllers" / f"{name}.yaml").is_file():
+            return name
+    return "pd_gravity"
+
+
+def driver_choices() -> list[str]:
+    """The registered driver names (``exort run --backend``)."""
+    import drivers  # noqa: F401 - each of its packages registers its driver
+    from hal.registry import driver_names
+
+    return driver_names()
+
+
+@dataclass(frozen=True)
+class Assembled:
+    """Everything a run needs, built and validated, joints configured (not yet active)."""
+
+    loop: ControlLoop
+    supervisor: SafetySupervisor
+    drill: FaultDrill | None
+    session: Session
+    reference: SessionReference
+    driver: DriverPlan
+    controller_name: str
+    backend: str
+    rate_hz: float
+    policy: str
+
+
+@dataclass(frozen=True)
+class DriverSetup:
+    """A driver's plan, the loop's scheduler config for it and the deploy file both come from."""
+
+    plan: DriverPlan
+    scheduler: SchedulerConfig
+    deploy_file: str
+
+
+def plan_driver(backend: str, deploy: str | None, robot: RobotModel, *, rate: float | None = None,
+                fast: bool = False, drills: bool = False, capture: Path | None = None) -> DriverSetup:
+    """Read the deploy config (``deploy``, else the driver's default) for the driver ``backend``: the loop's
+    ``scheduler`` section here, every other key by the driver's factory; ``rate`` (``--rate``) and ``fast``
+    (lockstep) change the scheduler config where the driver allows it."""
+    from exort.assembly.deploy_config import robot_file
+    from exort.config import read_yaml
+    from exort.loop.scheduler import SchedulerConfig
+    from hal.config_section import Section
+    from hal.errors import ConfigError
+    from hal.factory import DriverRequest
+    from hal.registry import driver_entry, get_factory
+
+    driver_choices()
+    entry = driver_entry(backend)
+    deploy_path = _deploy_path(entry, deploy)
+    dsec = Section(read_yaml(deploy_path), str(deploy_path))
+    sched = SchedulerConfig.from_section(dsec.section("scheduler", {}))
+    if rate is not None and rate != sched.rate_hz and not 1.0 <= rate <= 100_000.0:
+        raise ConfigError(f"--rate {rate:g} Hz is outside [1, 100000]")
+    plan = get_factory(backend)(DriverRequest(
+        dsec, robot, robot_file(robot), rate_hz=sched.rate_hz if rate is None else rate, rate_given=rate is not None,
+        policy=sched.policy, lockstep=fast, drills=drills, capture=capture, command_mode=RUN_COMMAND_MODE))
+    if plan.rate_hz != sched.rate_hz:
+        sched = SchedulerConfig(plan.rate_hz, sched.policy, min(sched.busy_wait_s, 0.5 / plan.rate_hz),
+                                sched.fifo_priority, sched.lock_memory, sched.cpus)
+    if fast:
+        sched = SchedulerConfig(sched.rate_hz, "lockstep", sched.busy_wait_s)
+    return DriverSetup(plan, sched, str(deploy_path))
+
+
+def _deploy_path(entry: DriverEntry, deploy: str | None) -> Path:
+    from exort.paths import find_config
+    from hal.errors import ConfigError
+
+    if deploy:
+        return find_config(deploy, "deploy", "no such deploy config")
+    if entry.default_deploy is None:
+        raise ConfigError(f"--backend {entry.name} needs --deploy CONFIG ({entry.deploy_hint})")
+    return CONFIG_DIR / "deploy" / f"{entry.default_deploy}.yaml"
+
+
+def assemble(
+    *,
+    session: str = "shoulder_flexion",
+    patient: str = "default",
+    controller: str | None = None,
+    backend: str = "sim",
+    deploy: str | None = None,
+    rate: float | None = None,
+    fast: bool = False,
+    hold_s: float = 1.0,
+    safety: str | None = None,
+    inject: list[str] | None = None,
+    can_log: Path | None = None,
+) -> Assembled:
+    """Load and check every config, build the joints, controller, session reference and loop.
+
+    The supervisor's ``set_estop_input`` is the driver's e-stop input (on CAN the config's ``estop``
+    frame), and ``can_log`` asks the driver to capture its bus.
+
+    Raises:
+        ConfigError: any config problem (names the file and the key).
+    """
+    from exort.assembly.safety_config import DEFAULT_SAFETY, load_safety
+    from exort.controllers import make_controller
+    from exort.model import load_robot
+    from exort.trajectory.patient import load_patient
+    from exort.trajectory.session import SessionReference, load_session
+
+    robot = load_robot()
+    setup = plan_driver(backend, deploy, robot, rate=rate, fast=fast, drills=bool(inject), capture=can_log)
+    sched = setup.scheduler
+    prof = load_patient(patient, robot)
+    sess = load_session(session, prof, rate_hz=sched.rate_hz)
+    ctl_name = controller or default_controller()
+    ctl = make_controller(ctl_name, robot)
+    safety_cfg = load_safety(safety or DEFAULT_SAFETY)
+    supervisor = _supervisor(safety_cfg, robot, prof, 1.0 / sched.rate_hz)
+    drill = _drill(inject or [], robot, sess, supervisor, sched)
+    if drill is not None:
+        ctl = drill.wrap_controller(ctl)
+    reference = SessionReference(sess)
+    loop = _loop(setup, safety_cfg, robot, prof, supervisor, drill, ctl, reference, hold_s)
+    return Assembled(loop, supervisor, drill, sess, reference, setup.plan, ctl_name, backend, sched.rate_hz,
+                     sched.policy)
+
+
+def _supervisor(cfg: SafetyConfig, robot: RobotModel, patient: PatientProfile, period_s: float) -> SafetySupervisor:
+    from exort.assembly.safety_config import build_supervisor
+    from safety.events import EventLog
+    from safety.monitors import BackgroundFaults
+
+    background = BackgroundFaults()
+    return build_supervisor(
+        cfg, robot, period_s, rom=patient.range_of_motion, patient_velocity=patient.base_limits.velocity,
+        log=EventLog(robot.joint_names, background=background), background=background,
+    )
+
+
+def _drill(inject: list[str], robot: RobotModel, session: Session, supervisor: SafetySupervisor,
+           sched: SchedulerConfig) -> FaultDrill | None:
+    """The fault drill of the ``--inject`` specs (None without any)."""
+    if not inject:
+        return None
+    from exort.operator_io.drills import FaultDrill, check_within, parse_inject
+
+    injections = [parse_inject(spec, robot.joint_names) for spec in inject]
+    check_within(injections, session.duration, f"session {session.name!r}")
+    return FaultDrill(injections, supervisor.limits, 1.0 / sched.rate_hz, lockstep=sched.policy != "realtime")
+
+
+def _loop(setup: DriverSetup, safety_cfg: SafetyConfig, robot: RobotModel, patient: PatientProfile,
+          supervisor: SafetySupervisor, drill: FaultDrill | None, controller: Controller,
+          reference: SessionReference, hold_s: float) -> ControlLoop:
+    """The driver's joints (its position quantum checked against the frozen-sensor monitor), configured, and
+    the loop around them; the joints are shut down again if the loop cannot be built."""
+    from exort.assembly.safety_config import check_position_quantum
+    from exort.loop.control_loop import ControlLoop
+    from exort.loop.scheduler import Scheduler
+    from hal.factory import JointsSpec
+
+    sched = setup.scheduler
+    quantum = setup.plan.position_quantum
+    if quantum is not None:
+        check_position_quantum(safety_cfg, quantum.quanta, robot.joint_names, sched.rate_hz, file=setup.deploy_file,
+                               key=quantum.key)
+    joints = setup.plan.build(JointsSpec(
+        tuple(robot.joint_names), 1.0 / sched.rate_hz, "wall" if sched.policy == "realtime" else "lockstep",
+        patient.rest, on_estop=supervisor.set_estop_input, disturbance=drill))  # paced, lockstep: loop-driven
+    joints.configure()
+    try:
+        return ControlLoop(joints, controller, reference, supervisor, robot, Scheduler(sched), hold_s=hold_s,
+                           drill=drill)
+    except BaseException:
+        joints.shutdown()
+        raise

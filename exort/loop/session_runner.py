@@ -1,0 +1,272 @@
+"""Running one assembled session (``exort.assembly.build.Assembled``) from start to summary.
+
+``run_session`` starts the session record and the telemetry writers, serves the operator inputs (keys,
+the ``exort ctl`` socket; a reset first fault-resets the joints: ``FaultResetInputs``), turns Ctrl-C and
+SIGTERM into an operator stop (a second Ctrl-C deactivates at once), runs the loop, then tears
+everything down on every exit path (the joints shut down first, so a failed shutdown is reported once
+the rest is closed) and writes and prints the summary. Real-time rules: all of this runs outside the
+control cycle; the only hook inside it is the live display, every ``rate / 50`` cycles. Times in s.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import time
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import TYPE_CHECKING, Any, TextIO, cast
+
+from exort.paths import ROOT
+from exort.telemetry.sinks import DEFAULT_BIND
+from hal.errors import ExortError
+
+if TYPE_CHECKING:
+    from exort.assembly.build import Assembled
+    from exort.loop.control_loop import Watched
+    from exort.operator_io.control_socket import ControlServer
+    from exort.operator_io.display import LiveDisplay
+    from exort.operator_io.keyboard import KeyboardControl
+    from exort.records.record import SessionRecord
+    from exort.telemetry.run_telemetry import SessionTelemetry
+    from exort.telemetry.sinks import SinkSpec
+    from safety.supervisor import SafetySupervisor
+
+
+@dataclass(frozen=True)
+class SessionOptions:
+    """How to run an assembled session.
+
+    Attributes:
+        started: the start time as ``%Y%m%d-%H%M%S`` (the default record folder's suffix, ``meta.json``).
+        out: the record folder (None: ``runs/<session>-<started>``).
+        json_path: also write the summary there.
+        sinks: the Rerun sinks (None: the default ones of the record folder).
+        bind: the address a ``serve`` sink listens on.
+        socket_path: the control socket (None: none).
+        socket_given: the path was given by the user: its folder is not created.
+        keys: read the operator keys from the terminal.
+        display: show the live status line.
+    """
+
+    started: str
+    out: Path | None = None
+    json_path: Path | None = None
+    sinks: list[SinkSpec] | None = None
+    bind: str = DEFAULT_BIND
+    socket_path: Path | None = None
+    socket_given: bool = False
+    keys: bool = True
+    display: bool = True
+
+
+def run_session(run: Assembled, options: SessionOptions) -> int:
+    """Run ``run`` to its end and print its summary. Returns the exit status: 0 when the session completed or
+    the operator stopped it (a drill: when every injected fault was detected), else 1."""
+    out = options.out or ROOT / "runs" / f"{run.session.name}-{options.started}"
+    record = _start_record(run, out, options.started)
+    telemetry = _start_telemetry(run, out, options, record)
+    sup = run.supervisor
+    sup.log.path = out / "events.jsonl"  # the safety event log, in the session record
+    sup.log.start()
+    wall0 = time.perf_counter()
+    outcome, shutdown_error = _run_loop(run, out, options, record, telemetry)
+    if record.error is not None:
+        outcome = f"stopped: record writer failed: {record.error!r}"
+    summary = _summary(run, outcome, time.perf_counter() - wall0, out, telemetry, shutdown_error)
+    record.write_summary(summary)
+    if options.json_path:
+        options.json_path.write_text(json.dumps(summary, indent=2) + "\n")
+    _print_summary(run, summary)
+    if shutdown_error is not None:
+        print(f"exort run: shutdown failed: {shutdown_error}", file=sys.stderr)
+        return 1
+    if run.drill is not None:  # a drill passes when every injected fault was detected
+        return 0 if all(d["detected_cycle"] is not None for d in summary["faults_injected"]) else 1
+    return 0 if outcome == "completed" or outcome.startswith("stopped: operator") else 1
+
+
+def _start_record(run: Assembled, out: Path, started: str) -> SessionRecord:
+    from exort.records.record import SessionRecord
+
+    loop, sess = run.loop, run.session
+    record = SessionRecord(loop.ring, out)
+    record.start({
+        "session": sess.name, "session_file": sess.source, "patient": sess.patient.source,
+        "controller": run.controller_name, "backend": run.backend, "policy": run.policy,
+        "rate_hz": run.rate_hz, "started": started, "joints": loop.joints.joint_names,
+        "exercises": [{"name": e.name, "repetitions": e.repetitions} for e in sess.exercises],
+    })
+    loop.watch(cast("Watched", record))  # its error is a read-only property; Watched asks a settable one
+    return record
+
+
+def _start_telemetry(run: Assembled, out: Path, options: SessionOptions, record: SessionRecord) -> SessionTelemetry:
+    """The telemetry writers, started and watched by the loop; on a failed start everything opened so far
+    (record, joints) is closed."""
+    from exort.telemetry.run_telemetry import SessionTelemetry
+    from exort.telemetry.sinks import default_sinks
+
+    loop = run.loop
+    telemetry = SessionTelemetry(
+        loop.ring, out, default_sinks(out) if options.sinks is None else options.sinks, rate_hz=run.rate_hz,
+        recording_id=out.name, bind=options.bind, exercise_names=tuple(e.name for e in run.session.exercises),
+        events=run.supervisor.log, bus_stats=run.driver.counters(loop.joints),
+        idle=not loop.scheduler.lockstep,  # SCHED_IDLE writers only where a real-time wake-up needs the CPU
+    )
+    for worker in telemetry.workers:
+        loop.watch(cast("Watched", worker))
+    try:
+        telemetry.start()  # a sink that cannot open (spawn without a display) is refused here
+    except BaseException:
+        telemetry.close()
+        record.close()
+        loop.joints.shutdown()
+        raise
+    return telemetry
+
+
+def _run_loop(run: Assembled, out: Path, options: SessionOptions, record: SessionRecord,
+              telemetry: SessionTelemetry) -> tuple[str, ExortError | None]:
+    """Serve the operator inputs and run the loop; then close everything. Returns the outcome and the error
+    of a failed joint shutdown (None: none)."""
+    from exort.loop.scheduler import RealtimeWarning
+    from exort.operator_io.display import LiveDisplay
+    from exort.operator_io.keyboard import KEYS_HELP
+
+    loop = run.loop
+    server, keys = _operator_inputs(run, out, options)
+    display = LiveDisplay(loop, run.session, run.reference, run.supervisor) if options.display else None
+    _print_start(run, out)
+    shutdown_error: ExortError | None = None
+    try:
+        with _operator_signals(run):
+            if server is not None:
+                server.start()
+                print(f"exort run: control socket {server.path} (exort ctl pause|resume|stop|estop|reset|end|status)",
+                      file=sys.stderr)
+            if keys is not None and keys.start():
+                print(f"exort run: {KEYS_HELP}", file=sys.stderr)
+            with warnings.catch_warnings():
+                warnings.simplefilter("always", RealtimeWarning)
+                warnings.showwarning = _print_warning
+                outcome = loop.run(on_cycle=display, every=max(1, round(run.rate_hz / 50)))
+    except BaseException as exc:
+        telemetry.flight.trigger(f"run aborted: {exc!r}")  # keep the seconds before the crash
+        raise
+    finally:
+        shutdown_error = _close(run, server, keys, record, telemetry, display)
+    return outcome, shutdown_error
+
+
+def _operator_inputs(run: Assembled, out: Path,
+                     options: SessionOptions) -> tuple[ControlServer | None, KeyboardControl | None]:
+    """The control socket and the keys, on the supervisor as ``FaultResetInputs`` sees it; a refused reset
+    names what the joints say no reset clears (``JointInterface.persisting``: a rebooted drive)."""
+    from exort.operator_io.control_socket import ControlServer
+    from exort.operator_io.fault_reset import FaultResetInputs
+    from exort.operator_io.keyboard import KeyboardControl
+
+    loop, sup = run.loop, run.supervisor
+    sup.drive_causes = loop.joints.persisting
+    inputs = cast("SafetySupervisor", FaultResetInputs(sup, loop.joints, lambda: loop.cycle, loop.period_s))
+    server = ControlServer(inputs, options.socket_path, status=lambda: {"t": round(loop.t, 3), "record": str(out)},
+                           create_directory=not options.socket_given,
+                           end=loop.request_stop) if options.socket_path else None
+    keys = KeyboardControl(inputs) if options.keys else None
+    return server, keys
+
+
+@contextmanager
+def _operator_signals(run: Assembled) -> Iterator[None]:
+    """Ctrl-C and SIGTERM as an operator stop (a second Ctrl-C: KeyboardInterrupt) while inside."""
+    loop = run.loop
+    interrupts = 0
+
+    def on_sigint(signum: int, frame: FrameType | None) -> None:
+        nonlocal interrupts
+        interrupts += 1
+        if interrupts > 1:
+            raise KeyboardInterrupt
+        loop.request_stop("operator stop (Ctrl-C)")
+
+    def on_sigterm(signum: int, frame: FrameType | None) -> None:
+        loop.request_stop("operator stop (SIGTERM)")
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    previous_term = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGTERM, previous_term)
+
+
+def _close(run: Assembled, server: ControlServer | None, keys: KeyboardControl | None, record: SessionRecord,
+           telemetry: SessionTelemetry, display: LiveDisplay | None) -> ExortError | None:
+    """Close the inputs, shut the joints down, close the logs and writers; the shutdown's error, if any."""
+    shutdown_error: ExortError | None = None
+    if keys is not None:
+        keys.close()
+    if server is not None:
+        server.close()
+    try:
+        run.loop.joints.shutdown()
+    except ExortError as exc:  # e.g. a CAN drive still powered: reported once everything is closed
+        shutdown_error = exc
+    run.supervisor.log.close()
+    record.close()
+    telemetry.close()
+    if display is not None:
+        display.close()
+    return shutdown_error
+
+
+def _summary(run: Assembled, outcome: str, wall_s: float, out: Path, telemetry: SessionTelemetry,
+             shutdown_error: ExortError | None) -> dict[str, Any]:
+    from exort.records.summary import summarise
+
+    summary = summarise(run, outcome, wall_s)
+    summary["record"] = str(out)
+    summary["telemetry"] = telemetry.summary()
+    summary["safety"]["event_log"] = str(run.supervisor.log.path)
+    if shutdown_error is not None:
+        summary["shutdown_error"] = str(shutdown_error)
+    if run.drill is not None:
+        summary["faults_injected"] = run.drill.report(run.supervisor)
+    section = run.loop.joints.summary()
+    if run.driver.summary_key is not None and section:
+        summary[run.driver.summary_key] = section
+    return summary
+
+
+def _print_start(run: Assembled, out: Path) -> None:
+    sess = run.session
+    print(
+        f"exort run: {sess.name} ({len(sess.exercises)} exercises, {sess.duration:.0f} s planned), patient "
+        f"{sess.patient.name}, controller {run.controller_name}, {run.backend} {run.policy} at {run.rate_hz:g} Hz; "
+        f"record {out}",
+        file=sys.stderr,
+    )
+
+
+def _print_summary(run: Assembled, summary: dict[str, Any]) -> None:
+    from exort.records.summary import format_safety, format_summary
+    from exort.telemetry.run_telemetry import format_telemetry
+
+    print(format_summary(summary))
+    print(format_telemetry(summary["telemetry"]))
+    print(format_safety(summary))
+    key = run.driver.summary_key
+    if key is not None and key in summary:
+        print(run.driver.format_summary(summary[key]))
+
+
+def _print_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                   file: TextIO | None = None, line: str | None = None) -> None:
+    print(f"exort run: warning: {message}", file=sys.stderr)
