@@ -16,8 +16,12 @@ import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hal.errors import ConfigError
+
+if TYPE_CHECKING:
+    from drivers.can_motor.emulator import DriveEmulator
 
 _NUMBER = r"(?:\d+(?:\.\d*)?|\.\d+)"
 _FAULT = re.compile(rf"^(?P<node>\d+):(?P<kind>[a-z_]+)(=(?P<param>{_NUMBER}))?@(?P<t>-?{_NUMBER})$")
@@ -101,23 +105,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"cannot open {bus.interface}/{bus.channel}: {exc}") from None
     print(f"exort emulate: {len(config.drives)} CiA-402 drives (nodes {', '.join(map(str, sorted(nodes)))}) on "
           f"{bus.interface}/{bus.channel}, plant clock {args.clock}; Ctrl-C stops", flush=True)
-    seen = [0] * len(emulator.drives)
-    start = time.monotonic()
     try:
-        while args.duration is None or time.monotonic() - start < args.duration:
-            time.sleep(0.05)
-            if emulator.error is not None:
-                raise RuntimeError("the drive emulator stopped") from emulator.error
-            t_sync = emulator.seconds_since_first_sync
-            while faults and emulator.counters.syncs and t_sync >= faults[0].at_s:
-                f = faults.pop(0)
-                emulator.inject(f.node, f.kind, f.parameter)
-                print(f"[{t_sync:8.3f} s] injected {f.kind} into node {f.node}", flush=True)
-            if not args.quiet:
-                for i, d in enumerate(emulator.drives):
-                    for text in d.events[seen[i]:]:
-                        print(f"[{t_sync:8.3f} s] node {d.id}: {text}", flush=True)
-                    seen[i] = len(d.events)
+        _serve(emulator, faults, args.duration, args.quiet)
     except KeyboardInterrupt:
         pass
     finally:
@@ -128,3 +117,24 @@ def run(args: argparse.Namespace) -> int:
     print(f"exort emulate: {c.syncs} SYNCs, {c.received} frames in, {c.sent} out, {c.malformed} malformed, "
           f"{c.unknown} unknown, {c.dropped_tpdos} TPDOs dropped, {c.delayed_tpdos} delayed", flush=True)
     return 0
+
+
+def _serve(emulator: DriveEmulator, faults: list[FaultPlan], duration: float | None, quiet: bool) -> None:
+    """Until ``duration`` [s] (None: for ever): inject each planned fault when its time after the first SYNC
+    has come, print the drives' new events (unless ``quiet``), stop at an emulator failure."""
+    seen = [0] * len(emulator.drives)
+    start = time.monotonic()
+    while duration is None or time.monotonic() - start < duration:
+        time.sleep(0.05)
+        if emulator.error is not None:
+            raise RuntimeError("the drive emulator stopped") from emulator.error
+        t_sync = emulator.seconds_since_first_sync
+        while faults and emulator.counters.syncs and t_sync >= faults[0].at_s:
+            f = faults.pop(0)
+            emulator.inject(f.node, f.kind, f.parameter)
+            print(f"[{t_sync:8.3f} s] injected {f.kind} into node {f.node}", flush=True)
+        if not quiet:
+            for i, d in enumerate(emulator.drives):
+                for text in d.events[seen[i]:]:
+                    print(f"[{t_sync:8.3f} s] node {d.id}: {text}", flush=True)
+                seen[i] = len(d.events)
