@@ -215,7 +215,7 @@ def test_a_one_entry_stop_list_applies_to_every_joint(tmp_path: Path, robot: Rob
 
 def test_assemble_refuses_unknown_configs_fractions_and_a_negative_encoder_step(tmp_path: Path) -> None:
     """Config names list the shipped ones; a count is never truncated; the simulator's deploy config is
-    checked key by key (a negative encoder step used to load and then trip a misleading stale state)."""
+    checked key by key (a negative encoder step would trip a misleading stale state)."""
     from exort.assembly.build import assemble
     from exort.paths import CONFIG_DIR
 
@@ -261,8 +261,8 @@ def test_an_empty_name_inside_a_controller_list_and_an_unknown_interface_are_ref
 
 
 def test_an_encoder_too_coarse_for_the_frozen_sensor_check_is_refused(tmp_path: Path) -> None:
-    """A 1 rad encoder step used to load and then stop the session with a misleading stale state: at 1 kHz
-    the default frozen-sensor check (3 repeats, 0.05 rad/s) tolerates at most 1.5e-4 rad."""
+    """A 1 rad encoder step would stop the session with a misleading stale state: at 1 kHz the default
+    frozen-sensor check (3 repeats, 0.05 rad/s) tolerates at most 1.5e-4 rad."""
     from exort.assembly.build import assemble
     from exort.paths import CONFIG_DIR
 
