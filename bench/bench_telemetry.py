@@ -83,18 +83,8 @@ def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] 
     loop = ControlLoop(run.loop.joints, run.loop.controller, run.loop.reference,
                        PassThroughSupervisor(run.loop.robot.torque_peak), run.loop.robot, sched)
     bench = loop.ring.reader("bench")  # the loop's own per-cycle phase times, drained as we go
-    record = tel = None
-    if mode in ("record", "on"):
-        record = SessionRecord(loop.ring, folder / "record")
-        record.start({"session": run.session.name})
-        loop.watch(record)
-    if mode == "on":
-        tel = SessionTelemetry(loop.ring, folder, [SinkSpec("save", str(folder / "telemetry.rrd"))],
-                               rate_hz=run.rate_hz, recording_id=folder.name,
-                               exercise_names=tuple(e.name for e in run.session.exercises))
-        for w in tel.workers:
-            loop.watch(w)
-        tel.start()
+    record, tel = _writers(loop, mode, folder, run.session.name, run.rate_hz,
+                           tuple(e.name for e in run.session.exercises))
     lay = loop.layout
     cols = [lay.channel(f"time.{p}").offset for p in PHASES]
     tel_col = lay.channel("time.telemetry").offset
@@ -111,17 +101,39 @@ def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] 
             block[:, -1] = rows[1:, tel_col]
             phases.append(block[ctl])
 
-    cycles = round(seconds * run.rate_hz)
     try:
-        outcome = loop.run(max_cycles=cycles, on_cycle=collect, every=200)
+        outcome = loop.run(max_cycles=round(seconds * run.rate_hz), on_cycle=collect, every=200)
     finally:
         loop.joints.shutdown()
         if record is not None:
             record.close()
         if tel is not None:
             tel.close()
+    return _figures(outcome, loop, sched, np.concatenate(phases), mode, record, tel, seconds)
+
+
+def _writers(loop: ControlLoop, mode: str, folder: Path, session: str, rate_hz: float,
+             exercises: tuple[str, ...]) -> tuple[SessionRecord | None, SessionTelemetry | None]:
+    """The session record (modes record, on) and the Rerun writer to an .rrd (mode on), started and watched."""
+    record = tel = None
+    if mode in ("record", "on"):
+        record = SessionRecord(loop.ring, folder / "record")
+        record.start({"session": session})
+        loop.watch(record)
+    if mode == "on":
+        tel = SessionTelemetry(loop.ring, folder, [SinkSpec("save", str(folder / "telemetry.rrd"))],
+                               rate_hz=rate_hz, recording_id=folder.name, exercise_names=exercises)
+        for w in tel.workers:
+            loop.watch(w)
+        tel.start()
+    return record, tel
+
+
+def _figures(outcome: str, loop: ControlLoop, sched: Scheduler, phases: np.ndarray, mode: str,
+             record: SessionRecord | None, tel: SessionTelemetry | None, seconds: float) -> dict[str, Any]:
+    """One run's figures: cycle compute and phases [µs] of the timed cycles, jitter, overruns, the writers'."""
     stats = loop.scheduler.stats.summary()
-    ph = np.concatenate(phases)[100:] * 1e6  # skip the start-up cycles
+    ph = phases[100:] * 1e6  # skip the start-up cycles
     # "off" has no telemetry: its cycle is the other phases only
     compute = ph[:, :-1].sum(axis=1) + (ph[:, -1] if mode != "off" else 0.0)
     out: dict[str, Any] = {
@@ -153,6 +165,32 @@ def fifo_arg(text: str) -> int | Literal["off"]:
 
 
 def main() -> None:
+    args, modes = _arguments()
+    results: dict[str, list[dict[str, Any]]] = {m: [] for m in modes}
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(args.rounds):
+            for mode in modes:
+                folder = Path(tmp) / f"r{r}-{mode}"
+                folder.mkdir()
+                t0 = time.perf_counter()
+                res = one_run(args.seconds, mode, folder, args.fifo, args.cpu)
+                if res["refused"] and args.fifo is not None:
+                    sys.exit(f"bench_telemetry: --fifo {args.fifo}: {res['refused']}")
+                print(f"  round {r + 1}, {mode:>6}: {res['cycles']} cycles ({res['control_cycles']} timed) in "
+                      f"{time.perf_counter() - t0:.1f} s, compute median {np.median(res['compute_us']):.1f} µs, "
+                      f"jitter p99 {res['jitter_p99_us']:.1f} µs, overruns {res['overruns']}, {res['outcome']}",
+                      file=sys.stderr)
+                results[mode].append(res)
+    print(f"1 kHz real time, default session, {args.rounds} rounds × {args.seconds:g} s per mode, modes alternating; "
+          f"loop: {results[modes[0]][0]['realtime']}")
+    for mode in modes:
+        _print_mode(mode, results[mode])
+    for mode in modes[1:]:
+        _print_pair(modes[0], mode, results)
+
+
+def _arguments() -> tuple[argparse.Namespace, list[str]]:
+    """The command line, checked, and the modes (the first is the baseline); pins this process off ``--cpu``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="seconds per run (default 5)")
     ap.add_argument("--rounds", type=int, default=6, help="rounds of alternating runs (default 6)")
@@ -172,65 +210,53 @@ def main() -> None:
     modes = args.modes.split(",")
     if len(modes) < 2 or not set(modes) <= set(MODES) or len(set(modes)) != len(modes):
         ap.error(f"--modes: two or more of {', '.join(MODES)}, each once")
-    results: dict[str, list[dict[str, Any]]] = {m: [] for m in modes}
-    with tempfile.TemporaryDirectory() as tmp:
-        for r in range(args.rounds):
-            for mode in modes:
-                folder = Path(tmp) / f"r{r}-{mode}"
-                folder.mkdir()
-                t0 = time.perf_counter()
-                res = one_run(args.seconds, mode, folder, args.fifo, args.cpu)
-                if res["refused"] and args.fifo is not None:
-                    ap.exit(1, f"bench_telemetry: --fifo {args.fifo}: {res['refused']}\n")
-                print(f"  round {r + 1}, {mode:>6}: {res['cycles']} cycles ({res['control_cycles']} timed) in "
-                      f"{time.perf_counter() - t0:.1f} s, compute median {np.median(res['compute_us']):.1f} µs, "
-                      f"jitter p99 {res['jitter_p99_us']:.1f} µs, overruns {res['overruns']}, {res['outcome']}",
-                      file=sys.stderr)
-                results[mode].append(res)
-    print(f"1 kHz real time, default session, {args.rounds} rounds × {args.seconds:g} s per mode, modes alternating; "
-          f"loop: {results[modes[0]][0]['realtime']}")
-    for mode in modes:
-        rs = results[mode]
-        c = np.concatenate([x["compute_us"] for x in rs])
-        print(f"telemetry {mode}")
-        print(row("cycle compute, median", float(np.median(c)), "µs", "(off: without the telemetry phase)"))
-        print(row("cycle compute, p99", float(np.percentile(c, 99)), "µs"))
-        per_phase = np.median(np.concatenate([x["phases_us"] for x in rs]), axis=0)
-        print("  phase medians [µs]: " + ", ".join(f"{p} {v:.1f}" for p, v in zip(PHASES, per_phase, strict=True)))
-        print(row("period jitter p99 (median of runs)", statistics.median(x["jitter_p99_us"] for x in rs), "µs"))
-        print(row("overruns (total)", float(sum(x["overruns"] for x in rs)), ""))
-        if mode in ("record", "on"):
-            print(row("session record rows dropped", float(sum(x["record_dropped"] for x in rs)), "", "target 0"))
-        if mode == "on":
-            rows = sum(x["writer"]["rows"] for x in rs)
-            dropped = sum(x["writer"]["dropped"] for x in rs)
-            wall = sum(x["wall_s"] for x in rs)
-            print(row("Rerun writer rows written", float(rows), ""))
-            print(row("Rerun writer rows dropped", float(dropped), "", "target 0"))
-            child = sum(float(x["writer"]["cpu_s"]) for x in rs)
-            startup = statistics.median(float(x["writer"]["startup_cpu_s"]) for x in rs)
-            print(row("writer process CPU share of one core", 100 * child / wall, "%", "(after start-up)"))
-            print(row("writer process start-up CPU", startup, "s", "(imports, sinks; once per run)"))
-            print(row("writer process capacity", rows / child if child else float("nan"), "rows/s",
-                      "per CPU second (1000 needed)"))
-    base = modes[0]
-    for mode in modes[1:]:
-        pairs = list(zip(results[base], results[mode], strict=True))
-        added = [float(np.median(b["compute_us"]) - np.median(a["compute_us"])) for a, b in pairs]
-        jitter = [100 * (b["jitter_p99_us"] / a["jitter_p99_us"] - 1) for a, b in pairs if a["jitter_p99_us"]]
-        ph_a = np.median(np.concatenate([x["phases_us"] for x in results[base]]), axis=0)
-        ph_b = np.median(np.concatenate([x["phases_us"] for x in results[mode]]), axis=0)
-        print(f"{mode} − {base} (paired by round)")
-        print(row("cycle compute median added, median of rounds", statistics.median(added), "µs", "target ≤ 5"))
-        print(row("  rounds (min .. max)", min(added), "µs", f".. {max(added):.2f} µs"))
-        print(row("  of which: telemetry phase median", float(ph_b[-1]), "µs", "(the loop's own work)"))
-        print(row("  of which: other phases' medians change", float(ph_b[:-1].sum() - ph_a[:-1].sum()), "µs",
-                  "(contention)"))
-        print(row("period jitter p99 change, median of rounds", statistics.median(jitter), "%", "target ≤ +10"))
-        print(row("  rounds (min .. max)", min(jitter), "%", f".. {max(jitter):+.1f} %"))
-        jb = statistics.median(x["jitter_p99_us"] for x in results[base])
-        jm = statistics.median(x["jitter_p99_us"] for x in results[mode])
-        print(row("period jitter p99 change, medians of runs", 100 * (jm / jb - 1), "%"))
+    return args, modes
+
+
+def _print_mode(mode: str, rs: list[dict[str, Any]]) -> None:
+    """One mode's figures over its runs."""
+    c = np.concatenate([x["compute_us"] for x in rs])
+    print(f"telemetry {mode}")
+    print(row("cycle compute, median", float(np.median(c)), "µs", "(off: without the telemetry phase)"))
+    print(row("cycle compute, p99", float(np.percentile(c, 99)), "µs"))
+    per_phase = np.median(np.concatenate([x["phases_us"] for x in rs]), axis=0)
+    print("  phase medians [µs]: " + ", ".join(f"{p} {v:.1f}" for p, v in zip(PHASES, per_phase, strict=True)))
+    print(row("period jitter p99 (median of runs)", statistics.median(x["jitter_p99_us"] for x in rs), "µs"))
+    print(row("overruns (total)", float(sum(x["overruns"] for x in rs)), ""))
+    if mode in ("record", "on"):
+        print(row("session record rows dropped", float(sum(x["record_dropped"] for x in rs)), "", "target 0"))
+    if mode == "on":
+        rows = sum(x["writer"]["rows"] for x in rs)
+        dropped = sum(x["writer"]["dropped"] for x in rs)
+        wall = sum(x["wall_s"] for x in rs)
+        print(row("Rerun writer rows written", float(rows), ""))
+        print(row("Rerun writer rows dropped", float(dropped), "", "target 0"))
+        child = sum(float(x["writer"]["cpu_s"]) for x in rs)
+        startup = statistics.median(float(x["writer"]["startup_cpu_s"]) for x in rs)
+        print(row("writer process CPU share of one core", 100 * child / wall, "%", "(after start-up)"))
+        print(row("writer process start-up CPU", startup, "s", "(imports, sinks; once per run)"))
+        print(row("writer process capacity", rows / child if child else float("nan"), "rows/s",
+                  "per CPU second (1000 needed)"))
+
+
+def _print_pair(base: str, mode: str, results: dict[str, list[dict[str, Any]]]) -> None:
+    """``mode`` against the baseline ``base``, round by round."""
+    pairs = list(zip(results[base], results[mode], strict=True))
+    added = [float(np.median(b["compute_us"]) - np.median(a["compute_us"])) for a, b in pairs]
+    jitter = [100 * (b["jitter_p99_us"] / a["jitter_p99_us"] - 1) for a, b in pairs if a["jitter_p99_us"]]
+    ph_a = np.median(np.concatenate([x["phases_us"] for x in results[base]]), axis=0)
+    ph_b = np.median(np.concatenate([x["phases_us"] for x in results[mode]]), axis=0)
+    print(f"{mode} − {base} (paired by round)")
+    print(row("cycle compute median added, median of rounds", statistics.median(added), "µs", "target ≤ 5"))
+    print(row("  rounds (min .. max)", min(added), "µs", f".. {max(added):.2f} µs"))
+    print(row("  of which: telemetry phase median", float(ph_b[-1]), "µs", "(the loop's own work)"))
+    print(row("  of which: other phases' medians change", float(ph_b[:-1].sum() - ph_a[:-1].sum()), "µs",
+              "(contention)"))
+    print(row("period jitter p99 change, median of rounds", statistics.median(jitter), "%", "target ≤ +10"))
+    print(row("  rounds (min .. max)", min(jitter), "%", f".. {max(jitter):+.1f} %"))
+    jb = statistics.median(x["jitter_p99_us"] for x in results[base])
+    jm = statistics.median(x["jitter_p99_us"] for x in results[mode])
+    print(row("period jitter p99 change, medians of runs", 100 * (jm / jb - 1), "%"))
 
 
 if __name__ == "__main__":
