@@ -221,34 +221,59 @@ def operate(directory: Path, *, rate_hz: float, inject: Callable[[], None] | Non
     most ``RESET_ATTEMPTS`` times. Returns the last reset's reply."""
     from exort.config import read_yaml
     from exort.operator_io.control_socket import send_command
-    from hal.errors import ExortError
 
     path = directory / "ctl" / "ctl.sock"
-    deadline = time.monotonic() + timeout_s
-    period = 1.0 / rate_hz
+    watch = _SessionWatch(path, time.monotonic() + timeout_s, timeout_s, 1.0 / rate_hz)
     fresh_cycles = int(read_yaml(SAFETY_BASE)["monitors"]["stale_cycles"])
+    if inject is not None:
+        watch.wait_for("RUNNING")
+        inject()
+    watch.wait_for("FAULT")
+    for _ in range(RESET_ATTEMPTS):
+        watch.wait_until_fresh(fresh_cycles)
+        reply: dict[str, Any] = send_command("reset", path, timeout=30.0)  # the driver fault-resets first
+        # a late cycle or late TPDOs in the very cycle the reset is applied (under the VM's TCG) refuse it,
+        # rightly, naming that cause; the operator then tries again once the state is fresh again
+        if reply["ok"] or not reply.get("reason", "").startswith(TRANSIENT_REFUSALS):
+            return reply
+    return reply
 
-    def status() -> dict[str, Any] | None:
+
+@dataclass
+class _SessionWatch:
+    """The session's status through ``exort ctl``'s socket at ``path``, looked at once a ``period`` [s]
+    until ``deadline`` (``time.monotonic()``)."""
+
+    path: Path
+    deadline: float
+    timeout_s: float
+    period: float
+
+    def status(self) -> dict[str, Any] | None:
+        from exort.operator_io.control_socket import send_command
+        from hal.errors import ExortError
+
         try:
-            return send_command("status", path)["status"]  # type: ignore[no-any-return]
+            return send_command("status", self.path)["status"]  # type: ignore[no-any-return]
         except (ExortError, OSError):  # not served yet
             return None
 
-    def wait_for(state: str) -> None:
+    def wait_for(self, state: str) -> None:
         last: object = None
-        while time.monotonic() < deadline:
-            now = status()
+        while time.monotonic() < self.deadline:
+            now = self.status()
             last = "no session" if now is None else now["state"]
             if last == state:
                 return
-            time.sleep(period)
-        raise AssertionError(f"the session did not reach {state} within {timeout_s:g} s (last: {last})")
+            time.sleep(self.period)
+        raise AssertionError(f"the session did not reach {state} within {self.timeout_s:g} s (last: {last})")
 
-    def wait_until_fresh() -> None:
+    def wait_until_fresh(self, fresh_cycles: int) -> None:
+        """Until nothing but the drive fault has persisted for ``fresh_cycles`` cycles in a row."""
         persisting: list[str] = []
         fresh_since: int | None = None
-        while time.monotonic() < deadline:
-            now = status()
+        while time.monotonic() < self.deadline:
+            now = self.status()
             assert now is not None, "the session ended before the reset"
             persisting = now["persisting"]
             if not all(p.startswith("drive_fault") for p in persisting):
@@ -257,21 +282,8 @@ def operate(directory: Path, *, rate_hz: float, inject: Callable[[], None] | Non
                 fresh_since = now["cycle"]
             elif now["cycle"] - fresh_since >= fresh_cycles:
                 return
-            time.sleep(period)
+            time.sleep(self.period)
         raise AssertionError(f"causes other than the drive fault persist: {persisting}")
-
-    if inject is not None:
-        wait_for("RUNNING")
-        inject()
-    wait_for("FAULT")
-    for _ in range(RESET_ATTEMPTS):
-        wait_until_fresh()
-        reply: dict[str, Any] = send_command("reset", path, timeout=30.0)  # the driver fault-resets first
-        # a late cycle or late TPDOs in the very cycle the reset is applied (under the VM's TCG) refuse it,
-        # rightly, naming that cause; the operator then tries again once the state is fresh again
-        if reply["ok"] or not reply.get("reason", "").startswith(TRANSIENT_REFUSALS):
-            return reply
-    return reply
 
 
 def session_diagnosis(directory: Path) -> str:
