@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from hal.interface import JointInterface
@@ -23,10 +24,11 @@ if TYPE_CHECKING:
     from safety.supervisor import Request, SafetySupervisor
 
 
+@dataclass(frozen=True)
 class FaultResetInputs:
     """The supervisor's request API with a fault reset of ``joints`` before each RESET.
 
-    Args:
+    Attributes:
         supervisor: the session's supervisor.
         joints: the session's joints.
         cycle: the control cycles run so far (read from the input thread; the loop's ``cycle``).
@@ -36,24 +38,22 @@ class FaultResetInputs:
         max_wait_s: the most seconds to wait.
     """
 
-    def __init__(self, supervisor: SafetySupervisor, joints: JointInterface, cycle: Callable[[], int],
-                 period_s: float, cycles: int = 20, max_wait_s: float = 10.0) -> None:
-        self._supervisor = supervisor
-        self._joints = joints
-        self._cycle = cycle
-        self._period_s = period_s
-        self._cycles = cycles
-        self._max_wait_s = max_wait_s
+    supervisor: SafetySupervisor
+    joints: JointInterface
+    cycle: Callable[[], int]
+    period_s: float
+    cycles: int = 20
+    max_wait_s: float = 10.0
 
     def request(self, event: Event | str, source: str = "operator", cause: str = "") -> Request:
-        joints = self._joints
+        joints = self.joints
         if Event(event) is Event.RESET and joints.reset_faults():
-            first = self._cycle()
-            deadline = time.monotonic() + self._max_wait_s
-            while joints.faulted and self._cycle() - first < self._cycles and time.monotonic() < deadline:
+            first = self.cycle()
+            deadline = time.monotonic() + self.max_wait_s
+            while joints.faulted and self.cycle() - first < self.cycles and time.monotonic() < deadline:
                 # a 5 ms poll took most of the one emulated CPU of the test VM, and the TPDOs came late for it
-                time.sleep(self._period_s)
-        return self._supervisor.request(event, source, cause)
+                time.sleep(self.period_s)
+        return self.supervisor.request(event, source, cause)
 
-    def __getattr__(self, name: str) -> object:
-        return getattr(self._supervisor, name)
+    def __getattr__(self, name: str) -> object:  # everything else: the supervisor's
+        return getattr(self.supervisor, name)
