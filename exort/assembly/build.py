@@ -45,10 +45,14 @@ def default_controller() -> str:
 
 def driver_choices() -> list[str]:
     """The registered driver names (``exort run --backend``)."""
-    import drivers  # noqa: F401 - each of its packages registers its driver
     from hal.registry import driver_names
 
+    _register_drivers()
     return driver_names()
+
+
+def _register_drivers() -> None:
+    import drivers  # noqa: F401 - each of its packages registers its driver's factory on import
 
 
 @dataclass(frozen=True)
@@ -89,7 +93,7 @@ def plan_driver(backend: str, deploy: str | None, robot: RobotModel, *, rate: fl
     from hal.factory import DriverRequest
     from hal.registry import driver_entry, get_factory
 
-    driver_choices()
+    _register_drivers()
     entry = driver_entry(backend)
     deploy_path = _deploy_path(entry, deploy)
     dsec = Section(read_yaml(deploy_path), str(deploy_path))
