@@ -125,22 +125,22 @@ def plant_section(**changes: Any) -> Section:
     ({"rate_hz": 500}, "sim.yaml: plant.rate_hz: value 500.0 is outside [1000.0, inf]"),
 ])
 def test_sim_plant_refusals(changes: dict[str, Any], message: str) -> None:
-    from exort.assembly.deploy_config import sim_plant_options
+    from drivers.sim_backend.build import plant_options
 
     with pytest.raises(ConfigError) as info:
-        sim_plant_options(plant_section(**changes), min_rate_hz=1000.0)
+        plant_options(plant_section(**changes), min_rate_hz=1000.0)
     assert str(info.value) == message
 
 
 def test_sim_plant_options() -> None:
-    from exort.assembly.deploy_config import sim_plant_options
+    from drivers.sim_backend.build import plant_options
 
     sec = plant_section()
-    assert sim_plant_options(sec, min_rate_hz=1000.0) == {
+    assert plant_options(sec, min_rate_hz=1000.0) == {
         "rate_hz": 5000.0, "noise_q": 0.0, "noise_dq": 0.0, "encoder_resolution": None, "seed": 0}
     sec.done()
-    assert sim_plant_options(plant_section(encoder_resolution=0), min_rate_hz=1000.0)["encoder_resolution"] is None
-    assert sim_plant_options(plant_section(encoder_resolution=1e-4), min_rate_hz=1000.0)["encoder_resolution"] == 1e-4
+    assert plant_options(plant_section(encoder_resolution=0), min_rate_hz=1000.0)["encoder_resolution"] is None
+    assert plant_options(plant_section(encoder_resolution=1e-4), min_rate_hz=1000.0)["encoder_resolution"] == 1e-4
 
 
 def test_scenario_sensor_seed(tmp_path: Path) -> None:
@@ -163,7 +163,7 @@ def test_exort_run_refuses_drives_that_do_not_take_torque(tmp_path: Path, capsys
     """``exort run`` writes torque only (the supervisor's limiter makes every command a torque command) and the
     driver's ``write()`` raises ``ValueError`` for a command of another mode than its drives': a CSV or CSP
     config is refused at load time, one line naming the file and the ``mode`` key, before any bus is opened
-    (before, it loaded and the first torque command raised out of the real-time loop)."""
+    (loaded, the first torque command would raise out of the real-time loop)."""
     path = edited(tmp_path, old, new)
     assert refusal(path, command_mode=CommandMode.TORQUE) == message
     args = ["run", "--backend", "can_motor", "--deploy", str(path), "--quiet", "--rerun", "off",
