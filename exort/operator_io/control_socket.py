@@ -16,7 +16,8 @@ Requests go through ``SafetySupervisor.request`` (a queue the control loop drain
 e-stop takes effect at the start of the next cycle. ``stop`` brings the arm to a held rest (HOLD), from
 which ``resume`` continues the session; ``end`` ends the session as Ctrl-C does (a category-2 stop, the
 hold, then the run exits), through the ``end`` callback the session gives. The server runs in a background thread; an
-unexpected failure of that thread is stored in the supervisor's ``BackgroundFaults`` (a fault).
+unexpected failure of that thread is stored in the supervisor's ``BackgroundFaults`` (a fault). The client
+is ``exort.commands.ctl.send_command``.
 """
 
 from __future__ import annotations
@@ -256,31 +257,7 @@ def _is_served(path: Path) -> bool:
 
 
 def send_command(command: str, path: Path | None = None, timeout: float = REPLY_TIMEOUT_S + 1.0) -> dict[str, Any]:
-    """Send one command to a running session and return its JSON reply.
+    """The client, ``exort.commands.ctl.send_command``: one command to the session at ``path``, its reply."""
+    from exort.commands.ctl import send_command as client
 
-    Raises:
-        ExortError: no session serves the socket, or it did not answer.
-    """
-    p = path or default_socket_path()
-    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    sock.settimeout(timeout)
-    try:
-        sock.connect(str(p))
-        sock.sendall((command + "\n").encode())
-        data = b""
-        while not data.endswith(b"\n"):
-            chunk = sock.recv(65536)
-            if not chunk:
-                break
-            data += chunk
-    except (FileNotFoundError, ConnectionRefusedError):
-        raise ExortError(f"no running exort session at {p} (start one with exort run)") from None
-    except TimeoutError:
-        raise ExortError(f"the session at {p} did not answer within {timeout:g} s") from None
-    finally:
-        sock.close()
-    try:
-        reply: dict[str, Any] = json.loads(data.decode())
-    except json.JSONDecodeError:
-        raise ExortError(f"the session at {p} sent an unreadable reply: {data[:200]!r}") from None
-    return reply
+    return client(command, path, timeout)
