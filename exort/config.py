@@ -3,10 +3,14 @@
 Every config loader in exort goes through ``read_yaml`` and ``Section`` so that a typo in a key, a wrong
 type or a missing value is reported as one line: ``configs/x.yaml: exercises[2].joints: unknown key 'elbw'``.
 Start-up only; never called from the control cycle.
+
+``read_yaml`` reads at most ``MAX_CONFIG_BYTES`` (checked before reading) of UTF-8 without a byte-order
+mark: a UTF-16/32 mark, a NUL byte or invalid UTF-8 is one such line, naming the line.
 """
 
 from __future__ import annotations
 
+import codecs
 import re
 from pathlib import Path
 from typing import Any
@@ -14,6 +18,12 @@ from typing import Any
 import yaml
 
 from hal.errors import ConfigError
+
+#: the largest config file read [bytes]: 90 times the largest shipped one (2.9 kB), and a bound on the time
+#: PyYAML's pure-Python reader takes (~1 min for 1 MiB of flow list on a loaded 2-core machine)
+MAX_CONFIG_BYTES = 256 * 1024
+_BOMS = ((codecs.BOM_UTF32_LE, "UTF-32"), (codecs.BOM_UTF32_BE, "UTF-32"), (codecs.BOM_UTF16_LE, "UTF-16"),
+         (codecs.BOM_UTF16_BE, "UTF-16"))  # UTF-32 first: its little-endian mark begins with UTF-16's
 
 
 class _Loader(yaml.SafeLoader):
@@ -65,16 +75,51 @@ _Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_core_int)
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
     """Parse a YAML mapping from ``path`` (YAML 1.2 core scalars, duplicate keys refused: ``_Loader``); a
-    missing file, bad YAML or a non-mapping is a ConfigError."""
+    missing, too large or not UTF-8 file, bad YAML or a non-mapping is a ConfigError."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError("no such file", file=str(p))
+    text = _read_text(p)
     try:
-        data = yaml.load(p.read_text(), Loader=_Loader)  # a SafeLoader subclass
+        data = yaml.load(text, Loader=_Loader)  # a SafeLoader subclass
+    except yaml.reader.ReaderError as exc:  # a character YAML does not allow (a control character)
+        line = text.count("\n", 0, exc.position) + 1
+        raise ConfigError(f"line {line}: unacceptable character #x{exc.character:04x}", file=str(p)) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else "YAML"
-        raise ConfigError(f"{where}: {getattr(exc, 'problem', exc)}", file=str(p)) from None
+        problem = " ".join(str(getattr(exc, "problem", None) or exc).split())  # one line
+        raise ConfigError(f"{where}: {problem}", file=str(p)) from None
     if not isinstance(data, dict):
         raise ConfigError("expected a mapping at the top level", file=str(p))
     return data
+
+
+def _read_text(p: Path) -> str:
+    """The file as text: at most MAX_CONFIG_BYTES of UTF-8 without a byte-order mark and NUL bytes."""
+    try:
+        size = p.stat().st_size
+        if size <= MAX_CONFIG_BYTES:
+            with p.open("rb") as f:
+                data = f.read(MAX_CONFIG_BYTES + 1)  # the file may have grown since
+            size = len(data)
+    except OSError as exc:
+        raise ConfigError(f"cannot read it: {exc.strerror or exc}", file=str(p)) from None
+    if size > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{size} bytes is larger than a config may be ({MAX_CONFIG_BYTES // 1024} KiB)", file=str(p))
+    for bom, name in _BOMS:
+        if data.startswith(bom):
+            raise ConfigError(f"is {name} (a byte-order mark); save it as UTF-8", file=str(p))
+    if data.startswith(codecs.BOM_UTF8):
+        raise ConfigError("starts with a UTF-8 byte-order mark; save it as UTF-8 without one", file=str(p))
+    nul = data.find(b"\0")
+    if nul >= 0:
+        line = data.count(b"\n", 0, nul) + 1
+        raise ConfigError(f"line {line}: a NUL byte (a binary file, or UTF-16 without a "
+                          "byte-order mark); a config is UTF-8 text", file=str(p))
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise ConfigError(f"line {line}: not UTF-8 (byte 0x{data[exc.start]:02x}); save it as UTF-8",
+                          file=str(p)) from None

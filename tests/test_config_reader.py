@@ -3,14 +3,20 @@ integers never truncated, and shipped-name fallback only for bare names."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-from exort.config import read_yaml
+from exort.config import MAX_CONFIG_BYTES, read_yaml
 from exort.paths import CONFIG_DIR, resolve
 from hal.config_section import Section
 from hal.errors import ConfigError
+
+#: characters that make YAML structure, for a text strategy that reaches the parser's corners
+YAMLISH = " \n\t-:?,[]{}&*!|>'\"#%@`~.0123456789abexnulTF+_\\\u00e9\u2028\ufeff\x85\x01"
 
 
 def load(tmp_path: Path, text: str) -> Section:
@@ -103,3 +109,57 @@ def test_an_explicit_relative_path_never_falls_back_to_a_shipped_file(
     (tmp_path / "elbow_forearm.yaml").write_text("name: mine\n")
     (tmp_path / "sessions").mkdir()
     assert resolve("./elbow_forearm.yaml", "sessions") == Path("elbow_forearm.yaml")  # an existing one is taken
+
+
+# ---- limits: size, encoding --------------------------------------------------------------
+def read_bytes(tmp_path: Path, data: bytes) -> dict[str, object]:
+    f = tmp_path / "x.yaml"
+    f.write_bytes(data)
+    return read_yaml(f)
+
+
+def refusal(tmp_path: Path, data: bytes) -> str:
+    """The one-line ConfigError ``read_yaml`` gives for ``data`` (which must be refused)."""
+    with pytest.raises(ConfigError) as info:
+        read_bytes(tmp_path, data)
+    message = str(info.value)
+    assert message.startswith(f"{tmp_path / 'x.yaml'}: ") and "\n" not in message, message
+    return message
+
+
+def test_a_file_over_the_size_limit_is_refused_unread(tmp_path: Path) -> None:
+    f = tmp_path / "x.yaml"
+    with f.open("wb") as out:
+        out.truncate(50 * 1024 * 1024)  # 50 MB (sparse): refused by its size, never parsed
+    with pytest.raises(ConfigError, match=r"x\.yaml: 52428800 bytes is larger than a config may be \(256 KiB\)$"):
+        read_yaml(f)
+    padded = b"a: 1\n" + b"#" * (MAX_CONFIG_BYTES - 6) + b"\n"
+    assert len(padded) == MAX_CONFIG_BYTES and read_bytes(tmp_path, padded) == {"a": 1}  # the limit itself is read
+    assert "larger than a config may be" in refusal(tmp_path, padded + b"\n")
+
+
+@pytest.mark.parametrize(("data", "reason"), [
+    ("a: 1\n".encode("utf-16"), r"is UTF-16 \(a byte-order mark\); save it as UTF-8"),
+    ("a: 1\n".encode("utf-16-be"), r"line 1: a NUL byte"),
+    ("a: 1\n".encode("utf-32"), r"is UTF-32 \(a byte-order mark\); save it as UTF-8"),
+    ("\ufeffa: 1\n".encode(), r"starts with a UTF-8 byte-order mark; save it as UTF-8 without one"),
+    (b"a: 1\nb: caf\xe9\n", r"line 2: not UTF-8 \(byte 0xe9\)"),
+    (b"\x7fELF\x02\x01\x01\x00\x00\x00", r"line 1: a NUL byte \(a binary file"),
+    (b"a: 1\nb: \x01\n", r"line 2: unacceptable character #x0001"),
+])
+def test_any_encoding_but_utf_8_is_refused(tmp_path: Path, data: bytes, reason: str) -> None:
+    assert re.search(reason, refusal(tmp_path, data))
+
+
+def test_utf_8_beyond_ascii_is_read(tmp_path: Path) -> None:
+    assert read_bytes(tmp_path, "name: Übung für den Ellbogen — 90°\n".encode()) == {
+        "name": "Übung für den Ellbogen — 90°"}
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.binary(max_size=400) | st.text(alphabet=YAMLISH, max_size=200).map(str.encode))
+def test_any_bytes_give_a_mapping_or_one_config_error_line(tmp_path: Path, data: bytes) -> None:
+    try:
+        assert isinstance(read_bytes(tmp_path, data), dict)
+    except ConfigError as exc:
+        assert str(exc).startswith(str(tmp_path / "x.yaml")) and "\n" not in str(exc), str(exc)
