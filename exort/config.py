@@ -4,8 +4,12 @@ Every config loader in exort goes through ``read_yaml`` and ``Section`` so that 
 type or a missing value is reported as one line: ``configs/x.yaml: exercises[2].joints: unknown key 'elbw'``.
 Start-up only; never called from the control cycle.
 
-``read_yaml`` reads at most ``MAX_CONFIG_BYTES`` (checked before reading) of UTF-8 without a byte-order
-mark: a UTF-16/32 mark, a NUL byte or invalid UTF-8 is one such line, naming the line.
+``read_yaml`` has limits far above any real config, so that no file makes it hang, exhaust memory or
+fail with anything but one such line: at most ``MAX_CONFIG_BYTES`` (checked before reading), UTF-8
+without a byte-order mark (a UTF-16/32 mark, a NUL byte or invalid UTF-8 is refused, naming the line),
+collections nested at most ``MAX_DEPTH`` deep, at most ``MAX_ALIASES`` aliases (``*name``), at most
+``MAX_NODES`` values once aliases are expanded (a "billion laughs" document is small until a reader walks
+it) and no alias inside the node it names. A value its tag cannot read (``!!int abc``) names its line.
 """
 
 from __future__ import annotations
@@ -22,6 +26,12 @@ from hal.errors import ConfigError
 #: the largest config file read [bytes]: 90 times the largest shipped one (2.9 kB), and a bound on the time
 #: PyYAML's pure-Python reader takes (~1 min for 1 MiB of flow list on a loaded 2-core machine)
 MAX_CONFIG_BYTES = 256 * 1024
+#: the deepest nesting of collections (the top-level mapping is 1); the shipped configs reach 5
+MAX_DEPTH = 64
+#: the most aliases (``*name``) in one file; the shipped configs use none
+MAX_ALIASES = 100
+#: the most values (scalars and collections) in one file with every alias expanded
+MAX_NODES = 1_000_000
 _BOMS = ((codecs.BOM_UTF32_LE, "UTF-32"), (codecs.BOM_UTF32_BE, "UTF-32"), (codecs.BOM_UTF16_LE, "UTF-16"),
          (codecs.BOM_UTF16_BE, "UTF-16"))  # UTF-32 first: its little-endian mark begins with UTF-16's
 
@@ -32,8 +42,53 @@ class _Loader(yaml.SafeLoader):
     YAML 1.1 (PyYAML's default) reads ``gear_ratio: 100:1`` as the base-60 integer 6001, ``yes``/``on`` as
     true and ``1e9`` as a string; here only ``true``/``false`` are booleans, integers are decimal, ``0x``
     or ``0o``, ``1e9`` is a float, and anything else (``100:1``) stays a string for the loaders to refuse.
-    A key given twice in one mapping is an error (YAML 1.1 keeps the last one silently).
+    A key given twice in one mapping is an error (YAML 1.1 keeps the last one silently). The composer counts
+    depth, aliases and expanded values against the module's limits.
     """
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._depth = 0
+        self._aliases = 0
+        self._nodes = 0  # values composed so far, each alias counted as the values of the node it names
+        self._sizes: dict[yaml.Node, int] = {}  # each completed node -> its values, aliases expanded
+
+    def compose_node(self, parent: yaml.Node | None, index: int) -> yaml.Node | None:
+        mark = self.peek_event().start_mark
+        if self.check_event(yaml.AliasEvent):
+            node = super().compose_node(parent, index)
+            assert node is not None  # an alias to an unknown anchor is a ComposerError
+            self._aliases += 1
+            if self._aliases > MAX_ALIASES:
+                raise yaml.composer.ComposerError(None, None, f"more than {MAX_ALIASES} aliases", mark)
+            if node not in self._sizes:
+                raise yaml.composer.ComposerError(None, None, "an alias inside the node it names", mark)
+            self._count(self._sizes[node], mark)
+            return node
+        self._depth += 1
+        if self._depth > MAX_DEPTH:
+            raise yaml.composer.ComposerError(None, None, f"collections nested deeper than {MAX_DEPTH} levels", mark)
+        before = self._nodes
+        node = super().compose_node(parent, index)
+        self._depth -= 1
+        self._count(1, mark)
+        if node is not None:
+            self._sizes[node] = self._nodes - before
+        return node
+
+    def _count(self, values: int, mark: yaml.Mark) -> None:
+        self._nodes += values
+        if self._nodes > MAX_NODES:
+            raise yaml.composer.ComposerError(
+                None, None, f"more than {MAX_NODES} values once its aliases are expanded", mark)
+
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
+        try:
+            return super().construct_object(node, deep=deep)
+        except (ValueError, TypeError, KeyError, IndexError, OverflowError) as exc:  # e.g. !!int abc
+            value = node.value if isinstance(node, yaml.ScalarNode) else getattr(node, "id", "a node")
+            raise yaml.constructor.ConstructorError(
+                None, None, f"cannot read {str(value)[:40]!r} as {node.tag} ({exc})", node.start_mark) from None
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         first: dict[Any, yaml.Node] = {}  # each key of this mapping -> the node that first gave it
@@ -51,6 +106,8 @@ class _Loader(yaml.SafeLoader):
 
     def construct_core_int(self, node: yaml.ScalarNode) -> int:
         text = str(self.construct_scalar(node))
+        if not text:
+            raise ValueError("empty")
         sign, digits = (-1, text[1:]) if text[0] == "-" else (1, text.lstrip("+"))
         if digits[:2] in ("0x", "0o"):
             return sign * int(digits[2:], 16 if digits[1] == "x" else 8)
@@ -75,7 +132,8 @@ _Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_core_int)
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
     """Parse a YAML mapping from ``path`` (YAML 1.2 core scalars, duplicate keys refused: ``_Loader``); a
-    missing, too large or not UTF-8 file, bad YAML or a non-mapping is a ConfigError."""
+    missing, too large or not UTF-8 file, bad YAML, a limit exceeded (module docstring) or a non-mapping is a
+    ConfigError."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError("no such file", file=str(p))

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from exort.config import MAX_CONFIG_BYTES, read_yaml
+from exort.config import MAX_ALIASES, MAX_CONFIG_BYTES, MAX_DEPTH, MAX_NODES, read_yaml
 from exort.paths import CONFIG_DIR, resolve
 from hal.config_section import Section
 from hal.errors import ConfigError
@@ -111,7 +111,7 @@ def test_an_explicit_relative_path_never_falls_back_to_a_shipped_file(
     assert resolve("./elbow_forearm.yaml", "sessions") == Path("elbow_forearm.yaml")  # an existing one is taken
 
 
-# ---- limits: size, encoding --------------------------------------------------------------
+# ---- limits: size, encoding, nesting, aliases --------------------------------------------------------------
 def read_bytes(tmp_path: Path, data: bytes) -> dict[str, object]:
     f = tmp_path / "x.yaml"
     f.write_bytes(data)
@@ -154,6 +154,76 @@ def test_any_encoding_but_utf_8_is_refused(tmp_path: Path, data: bytes, reason: 
 def test_utf_8_beyond_ascii_is_read(tmp_path: Path) -> None:
     assert read_bytes(tmp_path, "name: Übung für den Ellbogen — 90°\n".encode()) == {
         "name": "Übung für den Ellbogen — 90°"}
+
+
+def nested(depth: int, flow: bool, mapping: bool) -> bytes:
+    """A document whose innermost value is ``depth`` collections deep (the top-level mapping is 1)."""
+    if flow:
+        open_, close = ("{k: ", "}") if mapping else ("[", "]")
+        return ("top: " + open_ * (depth - 1) + "1" + close * (depth - 1) + "\n").encode()
+    lines = [("  " * i) + ("k:" if mapping else "-") for i in range(depth - 1)]
+    text = "top:\n" + "\n".join("  " + line for line in lines) + "\n" + "  " * depth + "1\n"
+    return text.encode() if depth > 1 else b"top: 1\n"
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(depth=st.integers(1, 3 * MAX_DEPTH) | st.integers(3 * MAX_DEPTH, 20_000),
+       flow=st.booleans(), mapping=st.booleans())
+def test_nesting_is_read_up_to_the_limit_and_refused_beyond(tmp_path: Path, depth: int, flow: bool,
+                                                           mapping: bool) -> None:
+    depth = depth if flow else min(depth, 400)  # block indentation grows as depth**2: 400 is 160 kB
+    data = nested(depth, flow, mapping)
+    if depth <= MAX_DEPTH:
+        value: object = read_bytes(tmp_path, data)["top"]
+        for _ in range(depth - 1):
+            value = value["k"] if mapping else value[0]  # type: ignore[index]
+        assert value == 1
+    else:
+        assert f"nested deeper than {MAX_DEPTH} levels" in refusal(tmp_path, data)
+
+
+def test_an_alias_bomb_is_refused(tmp_path: Path) -> None:
+    """Billion laughs: 9 levels of 9 aliases each, 387 MB once expanded, from 600 bytes."""
+    lines = ['a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
+    for prev, name in zip("abcdefgh", "bcdefghi", strict=True):
+        lines.append(f"{name}: &{name} [" + ", ".join([f"*{prev}"] * 9) + "]")
+    assert f"line 7: more than {MAX_NODES} values once its aliases are expanded" in refusal(
+        tmp_path, "\n".join(lines).encode())
+
+
+def test_aliases_beyond_the_count_are_refused(tmp_path: Path) -> None:
+    many = ", ".join(["*a"] * MAX_ALIASES)
+    assert read_bytes(tmp_path, f"a: &a 1\nb: [{many}]\n".encode())["b"] == [1] * MAX_ALIASES
+    assert f"line 2: more than {MAX_ALIASES} aliases" in refusal(tmp_path, f"a: &a 1\nb: [{many}, *a]\n".encode())
+
+
+def test_few_aliases_that_expand_too_far_are_refused(tmp_path: Path) -> None:
+    """Doubling 30 times takes 60 aliases (within the count) and would expand to 2**30 values."""
+    lines = ["l0: &l0 [x, x]"] + [f"l{i}: &l{i} [*l{i - 1}, *l{i - 1}]" for i in range(1, 31)]
+    assert MAX_ALIASES >= 60
+    message = refusal(tmp_path, "\n".join(lines).encode())
+    assert f"more than {MAX_NODES} values once its aliases are expanded" in message
+
+
+def test_a_recursive_alias_is_refused(tmp_path: Path) -> None:
+    assert "an alias inside the node it names" in refusal(tmp_path, b"a: &a [1, *a]\n")
+
+
+def test_an_anchor_used_a_few_times_is_read(tmp_path: Path) -> None:
+    data = b"gains: &g {kp: 1, kd: 2}\nelbow: *g\nwrist: *g\n"
+    assert read_bytes(tmp_path, data) == {"gains": {"kp": 1, "kd": 2}, "elbow": {"kp": 1, "kd": 2},
+                                          "wrist": {"kp": 1, "kd": 2}}
+
+
+@pytest.mark.parametrize(("data", "reason"), [
+    (b"a: !!int abc\n", r"line 1: cannot read 'abc' as tag:yaml.org,2002:int"),
+    (b"a: !!int ''\n", r"line 1: cannot read '' as tag:yaml.org,2002:int"),
+    (b"a: !!float x\n", r"line 1: cannot read 'x' as tag:yaml.org,2002:float"),
+    (b"a: !!bool maybe\n", r"line 1: cannot read 'maybe' as tag:yaml.org,2002:bool"),
+    (b"\n\na: " + b"9" * 5000 + b"\n", r"line 3: cannot read '9999"),
+])
+def test_a_value_its_tag_cannot_read_is_a_config_error(tmp_path: Path, data: bytes, reason: str) -> None:
+    assert re.search(reason, refusal(tmp_path, data))
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
