@@ -20,6 +20,14 @@ def ctl(path: Path, capsys: pytest.CaptureFixture[str], timeout: float | None = 
     return code, captured.err
 
 
+def listening(path: Path, backlog: int) -> socket.socket:
+    """A socket at ``path`` that never accepts: connections wait in its queue of ``backlog``."""
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    sock.bind(str(path))
+    sock.listen(backlog)
+    return sock
+
+
 def test_no_socket_file_says_no_session_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     code, err = ctl(tmp_path / "none.sock", capsys)
     assert code == 2 and err.count("\n") == 1, err
@@ -38,9 +46,7 @@ def test_a_stale_socket_is_connection_refused(tmp_path: Path, capsys: pytest.Cap
 
 def test_a_full_backlog_is_server_full_not_a_traceback(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "full.sock"
-    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    listener.bind(str(path))
-    listener.listen(0)  # never accepts: the backlog fills at once
+    listener = listening(path, 0)  # the queue fills at once
     waiting: list[socket.socket] = []
     try:
         while True:
@@ -61,9 +67,7 @@ def test_a_full_backlog_is_server_full_not_a_traceback(tmp_path: Path, capsys: p
 
 def test_a_session_that_never_answers_is_timed_out(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "mute.sock"
-    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    listener.bind(str(path))
-    listener.listen(8)  # the connection is queued, never answered
+    listener = listening(path, 8)  # the connection is queued, never answered
     try:
         code, err = ctl(path, capsys, timeout=0.2)
     finally:
@@ -79,9 +83,7 @@ def test_permission_denied_is_named() -> None:
 
 def answer_once(path: Path, reply: bytes) -> threading.Thread:
     """A stand-in session on ``path`` that answers one connection with ``reply`` (nothing: it just closes)."""
-    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    listener.bind(str(path))
-    listener.listen(1)
+    listener = listening(path, 1)
 
     def serve() -> None:
         with listener:
