@@ -220,7 +220,7 @@ def operate(directory: Path, *, rate_hz: float, inject: Callable[[], None] | Non
     refusal (a late cycle or a stale state only) the operator waits for a fresh state again and retries, at
     most ``RESET_ATTEMPTS`` times. Returns the last reset's reply."""
     from exort.config import read_yaml
-    from exort.operator_io.control_socket import send_command
+    from exort.operator_io.control_client import send_command
 
     path = directory / "ctl" / "ctl.sock"
     watch = _SessionWatch(path, time.monotonic() + timeout_s, timeout_s, 1.0 / rate_hz)
@@ -250,7 +250,7 @@ class _SessionWatch:
     period: float
 
     def status(self) -> dict[str, Any] | None:
-        from exort.operator_io.control_socket import send_command
+        from exort.operator_io.control_client import send_command
         from hal.errors import ExortError
 
         try:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from exort.cli import main
-from exort.commands.ctl import connect_error
+from exort.operator_io.control_client import connect_error
 
 
 def ctl(path: Path, capsys: pytest.CaptureFixture[str], timeout: float | None = None) -> tuple[int, str]:

@@ -12,7 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from exort.assembly.build import assemble
-from exort.operator_io.control_socket import END_CAUSE, ControlServer, send_command
+from exort.operator_io.control_client import send_command
+from exort.operator_io.control_socket import END_CAUSE, ControlServer
 from hal.errors import ExortError
 
 

@@ -12,7 +12,8 @@ import pytest
 from safety_rig import Rig
 
 from exort.model import RobotModel
-from exort.operator_io.control_socket import ControlServer, send_command
+from exort.operator_io.control_client import send_command
+from exort.operator_io.control_socket import ControlServer
 from hal.errors import ExortError
 from safety.state import RunState
 
@@ -108,7 +109,7 @@ def test_exort_ctl_exit_codes(served, tmp_path: Path, capsys: pytest.CaptureFixt
 def test_a_missing_parent_is_not_created_and_a_file_is_not_removed(robot: RobotModel, tmp_path: Path) -> None:
     """The server creates its own directory (0700), never the parents; an explicitly given path
     (``create_directory=False``) needs its directory; a file at the socket path is refused, not unlinked."""
-    from exort.operator_io.control_socket import check_socket_path
+    from exort.operator_io.socket_path import check_socket_path
     from hal.errors import ConfigError
 
     rig = Rig(robot, arm=False)

@@ -45,7 +45,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_number, check_output_dir, check_output_file
     from exort.loop.session_runner import SessionOptions, run_session
-    from exort.operator_io.control_socket import check_socket_path, default_socket_path
+    from exort.operator_io.socket_path import check_socket_path, default_socket_path
     from exort.telemetry.sinks import parse_sinks
 
     started = time.strftime("%Y%m%d-%H%M%S")
