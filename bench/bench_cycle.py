@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import median_us
 
 from exort.commands.run import assemble, default_controller
-from exort.records.record import SessionRecord
+from exort.records.record import RecordWriter
 from exort.telemetry.ring import PHASES
 
 
@@ -35,7 +35,7 @@ def run_session(
     run = assemble(session=session, controller=controller, fast=True)
     rec = None
     if record:
-        rec = SessionRecord(run.loop.ring, Path(tempfile.mkdtemp(prefix="exort-bench-")))
+        rec = RecordWriter(run.loop.ring, Path(tempfile.mkdtemp(prefix="exort-bench-")))
         rec.start({"bench": True})
         run.loop.watch(rec)
     t0, c0 = time.perf_counter(), time.process_time()

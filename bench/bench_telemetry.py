@@ -58,7 +58,7 @@ from _timing import row
 from exort.commands.run import assemble
 from exort.loop.control_loop import ControlLoop
 from exort.loop.scheduler import Scheduler
-from exort.records.record import SessionRecord
+from exort.records.record import RecordWriter
 from exort.telemetry.ring import PHASES
 from exort.telemetry.run_telemetry import SessionTelemetry
 from exort.telemetry.sinks import SinkSpec
@@ -85,7 +85,7 @@ def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] 
     bench = loop.ring.reader("bench")  # the loop's own per-cycle phase times, drained as we go
     record = tel = None
     if mode in ("record", "on"):
-        record = SessionRecord(loop.ring, folder / "record")
+        record = RecordWriter(loop.ring, folder / "record")
         record.start({"session": run.session.name})
         loop.watch(record)
     if mode == "on":

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from exort.paths import ROOT
-from exort.records.record import SessionRecord, read_record
+from exort.records.record import RecordWriter, read_record
 from exort.telemetry.ring import Ring, SampleLayout
 
 
@@ -33,7 +33,7 @@ def push(ring: Ring, start: int, count: int) -> None:
 
 def test_a_closed_record_holds_every_row_exactly(tmp_path: Path) -> None:
     ring = small_ring()
-    rec = SessionRecord(ring, tmp_path / "rec", flush_s=0.05)
+    rec = RecordWriter(ring, tmp_path / "rec", flush_s=0.05)
     rec.start({"session": "unit"})
     push(ring, 0, 3000)
     time.sleep(0.1)
@@ -81,7 +81,7 @@ def test_export_writes_the_table_as_csv(tmp_path: Path, capsys: pytest.CaptureFi
     from exort.cli import main
 
     ring = Ring(SampleLayout([("cycle", 1, "", False), ("q", 2, "rad", True)], ["a", "b"]), capacity=64)
-    rec = SessionRecord(ring, tmp_path / "rec")
+    rec = RecordWriter(ring, tmp_path / "rec")
     rec.start({})
     row = ring.layout.row()
     for k in range(10):
@@ -101,7 +101,7 @@ def test_export_writes_the_table_as_csv(tmp_path: Path, capsys: pytest.CaptureFi
 def test_a_dead_writer_process_is_an_error(tmp_path: Path) -> None:
     """The writer runs in a child process: its death (OOM killer, a crash) must reach the loop as ``error``."""
     ring = small_ring()
-    rec = SessionRecord(ring, tmp_path / "rec")
+    rec = RecordWriter(ring, tmp_path / "rec")
     rec.start({})
     assert rec.error is None and rec.pid is not None and rec.pid != os.getpid()
     assert os.sched_getscheduler(rec.pid) == os.SCHED_OTHER  # not SCHED_IDLE: the record must not starve
@@ -117,7 +117,7 @@ def test_a_dead_writer_process_is_an_error(tmp_path: Path) -> None:
 def test_a_record_that_cannot_be_created_fails_at_start(tmp_path: Path) -> None:
     (tmp_path / "rec").mkdir()
     (tmp_path / "rec" / "cycles.f64").mkdir()  # the table's name is taken by a directory
-    rec = SessionRecord(small_ring(), tmp_path / "rec")
+    rec = RecordWriter(small_ring(), tmp_path / "rec")
     with pytest.raises(IsADirectoryError):
         rec.start({})
     rec.close()
@@ -133,7 +133,7 @@ def test_a_full_disk_is_stored_not_raised_by_close(tmp_path: Path, writer_failed
     directory.mkdir()
     (directory / "cycles.f64").symlink_to("/dev/full")
     ring = small_ring()
-    rec = SessionRecord(ring, directory, flush_s=0.01 if writer_failed_first else 3600.0)
+    rec = RecordWriter(ring, directory, flush_s=0.01 if writer_failed_first else 3600.0)
     rec.start({})
     push(ring, 0, 10)
     if writer_failed_first:

@@ -10,7 +10,7 @@ import pytest
 from PIL import Image
 
 from exort.cli import main
-from exort.records.record import SessionRecord
+from exort.records.record import RecordWriter
 from exort.records.replay import load_session
 from exort.records.report import PAGE_PX, build_report
 from hal.errors import ConfigError
@@ -101,7 +101,7 @@ def test_a_repetition_paused_and_resumed_is_done(tmp_path: Path) -> None:
     (tmp_path / "report_test.yaml").write_text(SESSION)
     run = assemble(session=str(tmp_path / "report_test.yaml"), fast=True)
     loop, sup = run.loop, run.supervisor
-    record = SessionRecord(loop.ring, tmp_path / "run")
+    record = RecordWriter(loop.ring, tmp_path / "run")
     record.start({"exercises": [{"name": e.name, "repetitions": e.repetitions} for e in run.session.exercises]})
     last_rep = run.session.exercises[0].repetitions - 1
     paused_at: list[int] = []

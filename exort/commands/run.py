@@ -398,7 +398,7 @@ def run(args: argparse.Namespace) -> int:
     import warnings
 
     from exort.loop.scheduler import RealtimeWarning
-    from exort.records.record import SessionRecord
+    from exort.records.record import RecordWriter
     from exort.telemetry.run_telemetry import SessionTelemetry, format_telemetry
     from exort.telemetry.sinks import default_sinks, parse_sinks
     from hal.errors import ExortError
@@ -425,7 +425,7 @@ def run(args: argparse.Namespace) -> int:
     loop = run_.loop
     sup = run_.supervisor
     out = args.out or ROOT / "runs" / f"{run_.session.name}-{started}"
-    record = SessionRecord(loop.ring, out)
+    record = RecordWriter(loop.ring, out)
     record.start({
         "session": run_.session.name, "session_file": run_.session.source, "patient": run_.session.patient.source,
         "controller": run_.controller_name, "backend": run_.backend, "policy": run_.policy,

@@ -88,7 +88,7 @@ def _table_writer(path: str, flush_s: float, layout: SampleLayout) -> TableWrite
     return TableWriter(path, flush_s)
 
 
-class SessionRecord(ChildBacked):
+class RecordWriter(ChildBacked):
     """Writes ``ring``'s rows to ``directory/cycles.f64`` from a child process (``telemetry.child``).
 
     Args:

@@ -24,7 +24,7 @@ from exort.telemetry.event_feed import Event, from_json
 from exort.telemetry.ring import FloatArray, SampleLayout
 from hal.errors import ConfigError
 
-#: the files of a session folder (``exort.records.record.SessionRecord``; the event log of ``safety.events``)
+#: the files of a session folder (``exort.records.record.RecordWriter``; the event log of ``safety.events``)
 EVENTS = "events.jsonl"
 REPLAY_RRD = "replay.rrd"
 
