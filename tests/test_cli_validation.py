@@ -50,7 +50,7 @@ def no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(exort.research.sweep, "run_sweep", _no_work)
     monkeypatch.setattr(exort.research.tuning, "tune", _no_work)
     monkeypatch.setattr(exort.records.replay, "replay", _no_work)
-    monkeypatch.setattr(exort.records.replay, "load_session", _no_work)
+    monkeypatch.setattr(exort.records.replay, "read_recorded_session", _no_work)
     monkeypatch.setattr(exort.records.report, "write_report", _no_work)
 
 
@@ -239,7 +239,7 @@ def test_assemble_refuses_unknown_configs_fractions_and_a_negative_encoder_step(
 
 def test_an_empty_session_name_and_a_file_given_as_a_session_folder_are_named(
         robot: RobotModel, tmp_path: Path) -> None:
-    from exort.records.replay import load_session
+    from exort.records.replay import read_recorded_session
     from exort.trajectory.patient import load_patient
     from exort.trajectory.session import load_session as load_therapy_session
 
@@ -248,7 +248,7 @@ def test_an_empty_session_name_and_a_file_given_as_a_session_folder_are_named(
     a_file = tmp_path / "notes.txt"
     a_file.write_text("")
     with pytest.raises(ConfigError, match=rf"session folder {a_file} is a file, not a session folder"):
-        load_session(a_file)
+        read_recorded_session(a_file)
 
 
 def test_an_empty_name_inside_a_controller_list_and_an_unknown_interface_are_refused(

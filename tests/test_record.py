@@ -65,16 +65,16 @@ def test_read_record_ignores_a_row_cut_by_a_kill(tmp_path: Path) -> None:
 
 
 def test_a_corrupt_or_missing_meta_json_is_named(tmp_path: Path) -> None:
-    from exort.records.replay import load_session
+    from exort.records.replay import read_recorded_session
     from hal.errors import ConfigError
 
     (tmp_path / "cycles.f64").write_bytes(np.zeros(4, dtype="<f8").tobytes())
     (tmp_path / "meta.json").write_text('{"columns": ["cycle", "x"')  # cut by a crash
     with pytest.raises(ConfigError, match=r"meta\.json is not valid JSON"):
-        load_session(tmp_path)
+        read_recorded_session(tmp_path)
     (tmp_path / "meta.json").unlink()
     with pytest.raises(ConfigError, match=r"meta\.json"):
-        load_session(tmp_path)
+        read_recorded_session(tmp_path)
 
 
 def test_export_writes_the_table_as_csv(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -11,7 +11,7 @@ from PIL import Image
 
 from exort.cli import main
 from exort.records.record import RecordWriter
-from exort.records.replay import load_session
+from exort.records.replay import read_recorded_session
 from exort.records.report import PAGE_PX, build_report
 from hal.errors import ConfigError
 
@@ -49,7 +49,7 @@ def test_report_png_and_pdf(session: Path, tmp_path: Path, capsys: pytest.Captur
 
 
 def test_report_numbers_are_the_sessions(session: Path) -> None:
-    rep = build_report(load_session(session))
+    rep = build_report(read_recorded_session(session))
     assert len(rep.exercises) == 1 and rep.stops == []
     ex = rep.exercises[0]
     assert ex.name == "Elbow flexion to 60°" and ex.repetitions == 2 and ex.planned == 2 and not ex.interrupted
@@ -67,7 +67,7 @@ def test_report_of_a_crashed_session(session: Path, tmp_path: Path) -> None:
     data = (session / "cycles.f64").read_bytes()
     (crashed / "cycles.f64").write_bytes(data[: len(data) * 2 // 3 - 7])  # cut mid-row, no summary.json
     (crashed / "meta.json").write_bytes((session / "meta.json").read_bytes())
-    rec, full = load_session(crashed), load_session(session)
+    rec, full = read_recorded_session(crashed), read_recorded_session(session)
     assert 0 < rec.rows.shape[0] < full.rows.shape[0]
     assert np.array_equal(rec.rows, full.rows[: rec.rows.shape[0]], equal_nan=True)  # the whole rows before the cut
     rep = build_report(rec)
@@ -78,7 +78,7 @@ def test_report_of_a_crashed_session(session: Path, tmp_path: Path) -> None:
 def test_a_repetition_cut_by_a_kill_is_interrupted_not_done(session: Path, tmp_path: Path) -> None:
     """A record that ends in the middle of a repetition (a killed run: no stop, no summary) has only the
     repetitions before it done; the one it ends in is interrupted."""
-    full = load_session(session)
+    full = read_recorded_session(session)
     lay, rows = full.layout, full.rows
     rep = lay.view(rows, "repetition")[:, 0]
     last = np.flatnonzero(rep == rep.max())
@@ -87,7 +87,7 @@ def test_a_repetition_cut_by_a_kill_is_interrupted_not_done(session: Path, tmp_p
     killed.mkdir()
     (killed / "cycles.f64").write_bytes(rows[:cut].astype("<f8").tobytes())
     (killed / "meta.json").write_bytes((session / "meta.json").read_bytes())
-    ex = build_report(load_session(killed)).exercises[0]
+    ex = build_report(read_recorded_session(killed)).exercises[0]
     done_before_cut = sum(1 for r in np.unique(rep[rep >= 0]) if np.flatnonzero(rep == r)[-1] < cut - 1)
     assert ex.repetitions == done_before_cut and ex.interrupted
 
@@ -122,7 +122,7 @@ def test_a_repetition_paused_and_resumed_is_done(tmp_path: Path) -> None:
     summary = summarise(run, outcome, 0.0)
     record.write_summary(summary)
     assert outcome == "completed" and paused_at
-    rep = build_report(load_session(tmp_path / "run"))
+    rep = build_report(read_recorded_session(tmp_path / "run"))
     ex = rep.exercises[0]
     assert ex.repetitions == summary["repetitions_done"] == ex.planned and not ex.interrupted
     assert [s.state for s in rep.stops] == ["PAUSED"] and rep.stops[0].repetition == last_rep
@@ -130,5 +130,5 @@ def test_a_repetition_paused_and_resumed_is_done(tmp_path: Path) -> None:
 
 def test_not_a_session_folder(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"cycles\.f64"):
-        load_session(tmp_path)
+        read_recorded_session(tmp_path)
     assert main(["report", str(tmp_path / "missing")]) == 2

@@ -15,7 +15,7 @@ from rerun.chunk import RrdReader
 from test_telemetry_rrd import row_counts
 
 from exort.cli import main
-from exort.records.replay import load_session, replay
+from exort.records.replay import read_recorded_session, replay
 from exort.records.report import PAGE_PX, build_report, write_report
 from exort.telemetry.ring import run_state_code
 
@@ -71,7 +71,7 @@ def session_dir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int]:
 def test_saved_rrd_has_one_row_per_cycle(session_dir: tuple[Path, int]) -> None:
     out, cycles = session_dir
     counts = row_counts(out / "telemetry.rrd")
-    joints = load_session(out).layout.joint_names
+    joints = read_recorded_session(out).layout.joint_names
     for j in joints:
         for signal in ("position", "velocity", "error", "torque"):
             assert counts[f"/joints/{j}/{signal}"] == cycles
@@ -87,7 +87,7 @@ def test_flight_recorder_dump_holds_the_seconds_before_the_fault(session_dir: tu
     dumps = sorted(out.glob("flight_*.csv"))
     assert len(dumps) == 1 and dumps[0].with_suffix(".rrd").exists()
     table = np.loadtxt(dumps[0], delimiter=",", skiprows=1)
-    lay = load_session(out).layout
+    lay = read_recorded_session(out).layout
     t = table[:, lay.slice("t")][:, 0]
     state = table[:, lay.slice("run_state")][:, 0]
     estop_t = t[np.argmax(state == run_state_code("ESTOP"))]
@@ -97,7 +97,7 @@ def test_flight_recorder_dump_holds_the_seconds_before_the_fault(session_dir: tu
     assert np.all(state[t < estop_t] != run_state_code("ESTOP"))
     assert "ESTOP" in dumps[0].name
     # the same samples as the session record (which keeps 8 significant digits)
-    rec = load_session(out)
+    rec = read_recorded_session(out)
     rec_t = rec.layout.view(rec.rows, "t")[:, 0]
     same = rec.rows[(rec_t >= t[0] - 1e-9) & (rec_t <= t[-1] + 1e-9)]
     np.testing.assert_allclose(table, same, rtol=1e-7, atol=1e-300)
@@ -119,7 +119,7 @@ def test_report_image_and_content(session_dir: tuple[Path, int], tmp_path: Path)
     png = write_report(out, tmp_path / "report.png")
     with Image.open(png) as im:
         assert im.size == PAGE_PX
-    rep = build_report(load_session(out))
+    rep = build_report(read_recorded_session(out))
     assert [e.name for e in rep.exercises] == ["Elbow flexion", "Shoulder swing"]
     elbow = {j.name: j for j in rep.exercises[0].joints}["elbow_flexion"]
     assert elbow.moved and elbow.target[1] == pytest.approx(60.0, abs=0.5)  # the exercise's target range

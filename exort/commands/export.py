@@ -22,11 +22,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_output_file
-    from exort.records.replay import load_session
+    from exort.records.replay import read_recorded_session
     from exort.research.progress import Progress
 
     check_output_file("--csv", args.csv)
-    rec = load_session(args.session)
+    rec = read_recorded_session(args.session)
     out: Path = args.csv if args.csv is not None else rec.folder / "cycles.csv"
     labels = rec.labels
     rows = rec.rows

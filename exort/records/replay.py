@@ -3,7 +3,7 @@
 A session folder (``exort.records.record``) holds the per-cycle table ``cycles.f64`` (raw float64 rows),
 ``meta.json`` (written at the start; its ``columns`` are ``SampleLayout.labels()``: ``q.elbow_flexion``
 for per-joint channels, ``name[i]`` for other vectors, ``name`` for scalars), ``summary.json`` (written at
-the end; absent after a crash) and the safety event log ``events.jsonl`` (JSON lines). ``load_session``
+the end; absent after a crash) and the safety event log ``events.jsonl`` (JSON lines). ``read_recorded_session``
 rebuilds the layout from the column labels, so a record is self-describing; ``replay`` feeds the rows through the same
 ``RerunLogger`` as the live writer, with the same default blueprint, so a replayed session looks like the
 live one. A record cut short by a crash is read up to its last complete row (``exort.records.record``).
@@ -32,7 +32,7 @@ _VECTOR = re.compile(r"^(?P<name>.+)\[(?P<i>\d+)\]$")
 
 
 @dataclass
-class SessionRecord:
+class RecordedSession:
     """A session folder's contents.
 
     Attributes:
@@ -108,7 +108,7 @@ def _json(path: Path) -> dict[str, Any]:
     return data if isinstance(data, dict) else {}
 
 
-def load_session(folder: str | Path) -> SessionRecord:
+def read_recorded_session(folder: str | Path) -> RecordedSession:
     """Read a session folder (see the module docstring).
 
     Raises:
@@ -137,7 +137,7 @@ def load_session(folder: str | Path) -> SessionRecord:
                     events.append(from_json(json.loads(line)))
                 except json.JSONDecodeError:
                     break  # a line cut by a crash: everything before it is kept
-    return SessionRecord(folder, layout, rows, table, labels, summary, events)
+    return RecordedSession(folder, layout, rows, table, labels, summary, events)
 
 
 def replay(folder: str | Path, out: str | Path | None = None, *, robot_urdf: str | Path | None = None,
@@ -146,7 +146,7 @@ def replay(folder: str | Path, out: str | Path | None = None, *, robot_urdf: str
     from exort.telemetry.rerun_writer import write_rrd
     from exort.telemetry.robot_view import RobotView
 
-    rec = load_session(folder)
+    rec = read_recorded_session(folder)
     path = Path(out) if out is not None else rec.folder / REPLAY_RRD
     if not path.parent.is_dir():
         raise ConfigError(f"output folder {path.parent} does not exist")

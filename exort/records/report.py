@@ -1,6 +1,6 @@
 """The clinician's one-page session report (``exort report SESSION_DIR``): PNG or PDF, with matplotlib.
 
-Per exercise, from the per-cycle record (``exort.records.replay.load_session``):
+Per exercise, from the per-cycle record (``exort.records.replay.read_recorded_session``):
 
 - range of motion per joint: the range the exercise asked for (min..max of q_d) against the range the
   arm achieved (min..max of q), in degrees; joints the exercise holds still are listed, not drawn.
@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from exort.records.replay import SessionRecord, load_session
+from exort.records.replay import RecordedSession, read_recorded_session
 from exort.telemetry.rerun_writer import state_name
 from exort.telemetry.ring import ACTIONS, run_state_code
 from hal.errors import ConfigError
@@ -114,7 +114,7 @@ def _planned(summary: dict[str, Any], index: int) -> int | None:
     return None
 
 
-def _stops(rec: SessionRecord) -> list[Stop]:
+def _stops(rec: RecordedSession) -> list[Stop]:
     """Run-state changes into a stop state, except the normal end of a completed session (a stop after
     which the session never ran again). The cause is the latest warning/fault of the event log in the
     ``CAUSE_WINDOW_S`` before the stop, else the event log's record of the stop itself."""
@@ -159,7 +159,7 @@ def _finished(ex: np.ndarray, rep: np.ndarray, completed: bool) -> set[tuple[int
     return out
 
 
-def _joint_stats(rec: SessionRecord, sel: np.ndarray) -> list[JointStats]:
+def _joint_stats(rec: RecordedSession, sel: np.ndarray) -> list[JointStats]:
     lay, rows = rec.layout, rec.rows[sel]
     deg = np.degrees
     q, q_d = deg(lay.view(rows, "q")), deg(lay.view(rows, "q_d"))
@@ -174,7 +174,7 @@ def _joint_stats(rec: SessionRecord, sel: np.ndarray) -> list[JointStats]:
     return out
 
 
-def build_report(rec: SessionRecord) -> SessionReport:
+def build_report(rec: RecordedSession) -> SessionReport:
     """The report's content from a loaded session.
 
     Raises:
@@ -337,6 +337,6 @@ def _stops_axes(ax: Any, stops: list[Stop]) -> None:
 
 def write_report(folder: str | Path, out: str | Path | None = None) -> Path:
     """Load the session in ``folder``, build and render its report (default ``<folder>/report.png``)."""
-    rec = load_session(folder)
+    rec = read_recorded_session(folder)
     path = Path(out) if out is not None else rec.folder / REPORT_PNG
     return render(build_report(rec), path)
