@@ -20,7 +20,7 @@ from typing import Any
 from exort.paths import DEFAULT_ROBOT
 from exort.records.record import META, SUMMARY, TABLE
 from exort.research.progress import Progress
-from exort.telemetry.event_feed import Event, from_json
+from exort.telemetry.event_feed import EventLine, from_json
 from exort.telemetry.ring import FloatArray, SampleLayout
 from hal.errors import ConfigError
 
@@ -51,7 +51,7 @@ class RecordedSession:
     table: Path
     labels: list[str] = field(default_factory=list)
     summary: dict[str, Any] = field(default_factory=dict)
-    events: list[Event] = field(default_factory=list)
+    events: list[EventLine] = field(default_factory=list)
 
     @property
     def exercise_names(self) -> tuple[str, ...]:
@@ -129,7 +129,7 @@ def read_recorded_session(folder: str | Path) -> RecordedSession:
         raise ConfigError(f"cannot read the session record: {exc}", file=str(folder)) from None
     layout = layout_from_labels(labels)
     summary = {**_json(folder / META), **_json(folder / SUMMARY)}
-    events: list[Event] = []
+    events: list[EventLine] = []
     if (folder / EVENTS).is_file():
         for line in (folder / EVENTS).read_text().splitlines():
             if line.strip():

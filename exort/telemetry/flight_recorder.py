@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from exort.telemetry.child import ChildBacked, ChildDrain
-from exort.telemetry.event_feed import Event, EventFeed, EventSource
+from exort.telemetry.event_feed import EventFeed, EventLine, EventSource
 from exort.telemetry.rerun_writer import state_name, write_rrd
 from exort.telemetry.ring import FloatArray, Ring, SampleLayout, run_state_code
 from exort.telemetry.robot_view import RobotView
@@ -111,7 +111,7 @@ class FlightRecorder:
         self.robot = RobotView(urdf, layout.joint_names) if urdf is not None else None
         self.recording_id = recording_id
         self.exercise_names = exercise_names
-        self.events: list[Event] = []  # received from the feed, in cycle order; older than the history dropped
+        self.events: list[EventLine] = []  # received from the feed, in cycle order; older than the history dropped
         # the window, plus one drain's worth of rows that may arrive after the window's end
         self.capacity = int(np.ceil((seconds + post_s) * rate_hz)) + 1 + margin_rows
         self._half_period = 0.5 / rate_hz
@@ -126,7 +126,7 @@ class FlightRecorder:
         self._manual: str | None = None
         self.dumps: list[Dump] = []
 
-    def message(self, payload: tuple[list[Event], str | None]) -> None:
+    def message(self, payload: tuple[list[EventLine], str | None]) -> None:
         """From the feed: new safety events and a requested dump's cause (None: none)."""
         events, cause = payload
         self.events += events
@@ -197,7 +197,7 @@ class FlightRecorder:
         faults = [e for e in events if e.level in ("ERROR", "CRITICAL") and e.cycle <= cycle]
         if faults:
             cause = f"{cause}: {faults[-1].text}"
-        events.append(Event(cycle, "ERROR", f"flight recorder: {cause}"))
+        events.append(EventLine(cycle, "ERROR", f"flight recorder: {cause}"))
         write_table(table, self.layout, rows)
         write_rrd(rrd, self.layout, rows, recording_id=f"{self.recording_id}-flight-{k}", robot=self.robot,
                   exercise_names=self.exercise_names, events=events)
@@ -257,8 +257,8 @@ class FlightRecorderProcess(ChildBacked):
         with self._lock:
             self._cause = cause
 
-    def _feed(self) -> tuple[list[Event], str | None] | None:
-        events: list[Event] = self.feed.take() if self.feed is not None else []
+    def _feed(self) -> tuple[list[EventLine], str | None] | None:
+        events: list[EventLine] = self.feed.take() if self.feed is not None else []
         with self._lock:
             cause, self._cause = self._cause, None
         return (events, cause) if events or cause is not None else None

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from exort.telemetry.child import ChildBacked, ChildDrain
-from exort.telemetry.event_feed import Event, EventFeed, EventSource
+from exort.telemetry.event_feed import EventFeed, EventLine, EventSource
 from exort.telemetry.ring import FloatArray, Ring, SampleLayout
 from exort.telemetry.sinks import DEFAULT_BIND, SinkSpec
 from hal.errors import ConfigError
@@ -78,7 +78,7 @@ class LiveConsumer:
         self.logger = RerunLogger(rec, spec.layout, robot=robot, exercise_names=spec.exercise_names,
                                   bus_fields=spec.bus_fields)
         self.logger.log_static()
-        self._events: list[Event] = []  # received, not yet logged (their cycles' rows not yet here)
+        self._events: list[EventLine] = []  # received, not yet logged (their cycles' rows not yet here)
         self._bus: list[float] | None = None
 
     @staticmethod
@@ -86,7 +86,7 @@ class LiveConsumer:
         """A picklable ``telemetry.child.Factory``."""
         return functools.partial(_live_consumer, spec)
 
-    def message(self, payload: tuple[list[Event], list[float] | None]) -> None:
+    def message(self, payload: tuple[list[EventLine], list[float] | None]) -> None:
         """From the feed: new safety events and the CAN counters (None off CAN)."""
         events, bus = payload
         self._events += events
@@ -171,8 +171,8 @@ class RerunWriter(ChildBacked):
             out["error"] = str(self.error)
         return out
 
-    def _feed(self) -> tuple[list[Event], list[float] | None] | None:
+    def _feed(self) -> tuple[list[EventLine], list[float] | None] | None:
         """The feed (in the parent, 10 Hz): the new events and the counters, or None when there is neither."""
-        events: list[Event] = self.feed.take() if self.feed is not None else []
+        events: list[EventLine] = self.feed.take() if self.feed is not None else []
         bus = [float(getattr(self.bus_stats, f)) for f in self.spec.bus_fields] if self.spec.bus_fields else None
         return (events, bus) if events or bus is not None else None

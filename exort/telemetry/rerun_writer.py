@@ -3,7 +3,7 @@
 ``RerunLogger`` converts a (k, width) block of ``SampleLayout`` rows into Rerun data: the scalar groups
 of ``entities.plan_groups`` (``rr.Scalars`` columns on the ``time`` and ``cycle`` timelines), the run
 state, exercise/repetition and joint-status *changes* as ``rr.TextLog`` rows with levels, safety events
-(``events.Event``), the CAN driver's counters (one row per block), and the 3D arms (``robot_view``) at a
+(``event_feed.EventLine``), the CAN driver's counters (one row per block), and the 3D arms (``robot_view``) at a
 reduced rate. The live writer's process (``live_writer``), the flight recorder's dump and ``exort
 replay`` (both through ``write_rrd``) all use it, so they produce the same entities.
 
@@ -33,7 +33,7 @@ from exort.telemetry.entities import (
     Group,
     plan_groups,
 )
-from exort.telemetry.event_feed import Event
+from exort.telemetry.event_feed import EventLine
 from exort.telemetry.ring import RUN_STATES, FloatArray, SampleLayout
 from exort.telemetry.robot_view import RobotView
 from hal.types import JointStatus
@@ -254,7 +254,7 @@ class RerunLogger:
         period = self._period if np.isfinite(self._period) else 0.0
         return np.where(exact, t[i], t[-1] + (cycles - c[-1]) * period)
 
-    def log_events(self, events: Sequence[Event]) -> None:
+    def log_events(self, events: Sequence[EventLine]) -> None:
         """Safety events as TextLog rows on ``log/events`` (time from their cycle, see ``time_of``)."""
         if not events:
             return
@@ -280,7 +280,7 @@ def write_rrd(
     recording_id: str,
     robot: RobotView | None = None,
     exercise_names: tuple[str, ...] = (),
-    events: list[Event] | None = None,
+    events: list[EventLine] | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> None:
     """Rows (and optional events) as an .rrd with the default blueprint; ``progress(rows_done)`` after
