@@ -9,7 +9,7 @@ from safety.limiter import CommandLimiter
 from safety.limits import JointLimits, LimitSet
 from safety.monitors import BackgroundFaults, Monitors, MonitorSettings
 from safety.reactions import Cause, Reaction
-from safety.state import TRANSITIONS, Event, RunState, RunStateMachine, Transition
+from safety.state import TRANSITIONS, Event, RunState, RunStateMachine, RunTransition
 from safety.supervisor import SafetySupervisor, SupervisorConfig
 from safety.verdict import Action, PassThroughSupervisor, StopLaw, Supervisor, Verdict
 
@@ -30,10 +30,10 @@ __all__ = [
     "Reaction",
     "RunState",
     "RunStateMachine",
+    "RunTransition",
     "SafetySupervisor",
     "StopLaw",
     "Supervisor",
     "SupervisorConfig",
-    "Transition",
     "Verdict",
 ]

@@ -14,7 +14,7 @@ every pair not in it is refused. Latching: in ESTOP and FAULT only RESET leaves,
 it while ``persisting`` names a cause; a further ESTOP/FAULT adds its cause and stays latched (a FAULT in
 ESTOP stays in ESTOP; an ESTOP in FAULT escalates to ESTOP).
 
-Real-time safe: a transition is a dict lookup and the creation of one small ``Transition`` record.
+Real-time safe: a transition is a dict lookup and the creation of one small ``RunTransition`` record.
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ LATCHED = frozenset({RunState.ESTOP, RunState.FAULT})
 
 
 @dataclass(frozen=True, slots=True)
-class Transition:
+class RunTransition:
     """The outcome of one event: accepted or refused (with the reason), and the states around it."""
 
     event: Event
@@ -110,18 +110,18 @@ class RunStateMachine:
     def latched(self) -> bool:
         return self.state in LATCHED
 
-    def fire(self, event: Event, cause: str = "", persisting: tuple[str, ...] = ()) -> Transition:
+    def fire(self, event: Event, cause: str = "", persisting: tuple[str, ...] = ()) -> RunTransition:
         """Apply ``event``; ``cause`` is recorded for ESTOP/FAULT; ``persisting`` lists the causes that
         are still present (consulted for RESET only)."""
         before = self.state
         after = TRANSITIONS.get((before, event))
         if after is None:
-            return Transition(event, before, before, False, f"{event.value} is not allowed in {before.value}")
+            return RunTransition(event, before, before, False, f"{event.value} is not allowed in {before.value}")
         if event is Event.RESET and persisting:
-            return Transition(event, before, before, False, "cause persists: " + "; ".join(persisting))
+            return RunTransition(event, before, before, False, "cause persists: " + "; ".join(persisting))
         if event is Event.ESTOP or event is Event.FAULT:
             self.causes.append(cause or event.value)
         elif event is Event.RESET:
             self.causes.clear()
         self.state = after
-        return Transition(event, before, after, True)
+        return RunTransition(event, before, after, True)

@@ -28,7 +28,7 @@ ESTOP/FAULT the cause's reaction: category 0 brakes at once; 1 and 2 run the sto
 
 Operator requests (``request``) may come from any thread (socket, keyboard, signal handler): they are
 queued and applied by the loop's thread at the start of the next ``check``, and the caller may wait for
-the ``Transition``. ``fire`` applies an event at once and is for the loop's own thread (runtime: ARM,
+the ``RunTransition``. ``fire`` applies an event at once and is for the loop's own thread (runtime: ARM,
 START, STOP at the end of a session, DISABLE at exit).
 
 A reset is refused while a cause persists: a monitor condition still present (out of the mechanical
@@ -54,7 +54,7 @@ from safety.limiter import CommandLimiter
 from safety.limits import Check, LimitSet
 from safety.monitors import BackgroundFaults, Hit, Monitors, MonitorSettings
 from safety.reactions import Cause, Reaction, check_reactions
-from safety.state import TRANSITIONS, Event, RunState, RunStateMachine, Transition
+from safety.state import TRANSITIONS, Event, RunState, RunStateMachine, RunTransition
 from safety.verdict import Action, StopLaw, Verdict
 
 
@@ -80,7 +80,7 @@ class SupervisorConfig:
 
 
 class Request:
-    """An operator request waiting for the loop. ``wait`` returns the Transition (None on timeout)."""
+    """An operator request waiting for the loop. ``wait`` returns the RunTransition (None on timeout)."""
 
     __slots__ = ("_done", "cause", "event", "result", "source")
 
@@ -88,14 +88,14 @@ class Request:
         self.event = event
         self.source = source
         self.cause = cause
-        self.result: Transition | None = None
+        self.result: RunTransition | None = None
         self._done = threading.Event()
 
-    def wait(self, timeout: float) -> Transition | None:
+    def wait(self, timeout: float) -> RunTransition | None:
         self._done.wait(timeout)
         return self.result
 
-    def finish(self, result: Transition) -> None:
+    def finish(self, result: RunTransition) -> None:
         self.result = result
         self._done.set()
 
@@ -249,7 +249,7 @@ class SafetySupervisor:
         return self.limiter.brake()
 
     # ---- events ----------------------------------------------------------------------------------------
-    def fire(self, event: Event, source: str = "runtime", cause: str = "") -> Transition:
+    def fire(self, event: Event, source: str = "runtime", cause: str = "") -> RunTransition:
         """Apply ``event`` now (loop thread only), log it, and set what the new state commands."""
         persisting = tuple(self.persisting()) if event is Event.RESET else ()
         before = self.machine.state
@@ -368,7 +368,7 @@ class SafetySupervisor:
         j = int(np.argmax(lim.thermal / lim.budget))
         return Hit(Cause.THERMAL, j, float(lim.thermal[j]), float(lim.budget[j]), Check.THERMAL)
 
-    def _enter(self, tr: Transition, cause: str) -> None:
+    def _enter(self, tr: RunTransition, cause: str) -> None:
         """Set the mode for the state just entered (``tr.after``)."""
         after, event = tr.after, tr.event
         self._changed = self._changed or tr.before is not after
