@@ -1,53 +1,15 @@
 """Therapy sessions: a named sequence of exercises, compiled into Ruckig-smoothed moves and validated.
 
-A session file (``configs/sessions/<name>.yaml``)::
+A session file (``configs/sessions/<name>.yaml``) names a ``home`` posture over the patient's rest
+posture and a list of exercises (``exort.trajectory.exercises``: point_to_point, cyclic, waypoints);
+angles in ``units`` (deg or rad, default rad), times in s. The format, the compilation rules and the
+checks are in ``docs/sessions.md``.
 
-    name: shoulder_flexion
-    description: "..."
-    units: deg                        # angles in deg or rad (default rad)
-    home: {elbow_flexion: 20}         # optional; over the patient's rest posture
-    exercises:
-      - name: "Forward flexion to 90°"
-        kind: point_to_point          # point_to_point | cyclic | waypoints
-        repetitions: 6
-        rest: 2.0                     # s: pause after each repetition (at its end posture)
-        speed: 0.8                    # optional, 0 < speed <= 1: fraction of the patient's limits
-        start: {shoulder_flexion: 0}  # optional; over home
-        targets:                      # visited in order, then back to start
-          - {posture: {shoulder_flexion: 90}, hold: 1.5, duration: 3.0}   # duration: optional minimum
-      - name: "Elbow swing"
-        kind: cyclic
-        repetitions: 5                # cycles
-        center: {elbow_flexion: 70}   # optional; over home
-        amplitude: {elbow_flexion: 35}
-        period: 4.0                   # s per cycle
-      - name: "Reach to mouth"
-        kind: waypoints
-        repetitions: 4
-        blend: 0.3                    # s: head for the next waypoint this long before arriving (0: stop)
-        waypoints:                    # the first is the start; a repetition ends back on it
-          - {posture: {...}}
-          - {posture: {...}, hold: 1.0}
-
-Postures name joints; unnamed joints keep the posture they are based on (home, or the exercise's start).
-
-Compilation (``Step`` list; every exercise begins with a move to its start posture, repetition -1):
-
-- point_to_point: start → target₁ (hold) → … → targetₖ (hold) → start (rest).
-- cyclic: center → center+A (≥ T/4) → center−A (T/2) → center (≥ T/4, rest). Moves are rest to rest
-  at the turning points. The swing from +A to −A must be achievable in T/2 under the limits (else the
-  session is refused); the quarter moves from and to the center take at least T/4, longer if the
-  limits need it (a rest-to-rest quarter is more demanding than the swing).
-- waypoints: W₀ → W₁ → … → Wₖ → W₀ (rest). A waypoint with no hold is passed with ``blend``: the next
-  target is set ``blend`` seconds before arrival, so the arm flows through without stopping (successive
-  Ruckig targets, never Ruckig's intermediate waypoints).
-
-Validation at load (``load_session``), each refusal a ``ConfigError`` naming the file, the key, the
-exercise, the joint and the value: unknown keys and wrong types; every posture within the patient's range
-of motion; ``speed`` at most 1 (the patient's limits are maxima); every required duration achievable
-under the limits; and a plan of every move with Ruckig, offline, exactly as it will run (durations in
-whole control periods, the same blend rule), whose *position extrema* must stay within the range of
-motion (Ruckig itself ignores position limits). The plan also gives the session's duration.
+``load_session`` reads, compiles and validates a file for a patient and a control rate; each refusal is a
+``ConfigError`` naming the file, the key, the exercise, the joint and the value. Its offline plan runs every
+move with Ruckig exactly as the loop will (whole control periods, the same blend rule), refuses a required
+duration the limits cannot meet or a move whose position extrema leave the range of motion, and gives the
+session's duration. Start-up only.
 
 ``SessionReference`` runs the compiled session in the loop (a ``ReferenceSource``): ``start(q, q̇)`` begins
 with a Ruckig move from wherever the arm is to the first posture; ``next(dt)`` is real-time safe.
@@ -58,58 +20,20 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from exort.config import read_yaml
 from exort.paths import CONFIG_DIR, find_config
+from exort.trajectory.exercises import Exercise, Step, check_posture, compile_exercise
 from exort.trajectory.patient import PatientProfile, angle_scale, read_posture
 from exort.trajectory.reference import Reference
-from exort.trajectory.smoothing import Limits, MoveCheck, OnlineSmoother, plan_move
+from exort.trajectory.smoothing import MoveCheck, OnlineSmoother, plan_move
 from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import FloatArray
 
 DEFAULT_SESSION = CONFIG_DIR / "sessions" / "shoulder_flexion.yaml"
-KINDS = ("point_to_point", "cyclic", "waypoints")
-
-
-@dataclass(frozen=True)
-class Step:
-    """One smoothed move to rest at ``target`` [rad], then ``hold`` [s] standing there.
-
-    Attributes:
-        min_duration: the move takes at least this long [s] (0: time-optimal under ``limits``).
-        required: True when ``min_duration`` is a requirement of the session (a cyclic period or an
-            explicit duration) that the limits must allow, rather than a lower bound.
-        blend: switch to the next step this long before arriving [s] (0: arrive at rest); only with
-            ``hold`` = 0.
-        exercise: index of the exercise; repetition: index within it (-1 for the move to its start).
-        ends_repetition: completing this step completes a repetition.
-        key: where the step comes from in the file (for messages).
-    """
-
-    target: FloatArray
-    limits: Limits
-    min_duration: float = 0.0
-    required: bool = False
-    hold: float = 0.0
-    blend: float = 0.0
-    exercise: int = 0
-    repetition: int = -1
-    ends_repetition: bool = False
-    key: str = ""
-
-
-@dataclass(frozen=True)
-class Exercise:
-    """An exercise's identity: name, kind, repetitions and its key in the file (``exercises[i]``)."""
-
-    name: str
-    kind: str
-    repetitions: int
-    key: str
 
 
 @dataclass
@@ -164,116 +88,20 @@ def load_session(path: str | Path, patient: PatientProfile, *, rate_hz: float = 
     scale, _unit = angle_scale(sec)
     joints = patient.joint_names
     home = read_posture(sec, "home", joints, scale, patient.rest) if sec.has("home") else patient.rest.copy()
-    _check_posture(sec, "home", home, patient, "the home posture")
+    check_posture(sec, "home", home, patient, "the home posture")
     exercises: list[Exercise] = []
     steps: list[Step] = []
     ex_secs = sec.sections("exercises")
     if not ex_secs:
         raise sec.error("exercises", "a session needs at least one exercise")
     for i, ex in enumerate(ex_secs):
-        exercise, ex_steps = _compile_exercise(ex, i, home, patient, scale)
+        exercise, ex_steps = compile_exercise(ex, i, home, patient, scale)
         exercises.append(exercise)
         steps.extend(ex_steps)
     sec.done()
     session = Session(name, str(p), description, patient, home, exercises, steps, 1.0 / rate_hz)
     session.step_cycles = _plan(session)
     return session
-
-
-def _compile_exercise(
-    ex: Section, index: int, home: FloatArray, patient: PatientProfile, scale: float
-) -> tuple[Exercise, list[Step]]:
-    name = ex.take("name", str)
-    label = f"exercise {name!r}"
-    kind = ex.choice("kind", KINDS)
-    reps = ex.take("repetitions", int)
-    if reps < 1:
-        raise ex.error("repetitions", f"{label}: must be at least 1, not {reps}")
-    rest = ex.number("rest", 0.0, lo=0.0)
-    speed = ex.number("speed", 1.0, lo=0.0)
-    if speed > 1.0:
-        raise ex.error(
-            "speed",
-            f"{label}: {speed:g} would exceed the patient's limits ({patient.name}: speed is a fraction "
-            f"of them, at most 1)",
-        )
-    ex.require("speed", speed, 0.0, strict=True, what=label)
-    limits = patient.limits.scaled(speed)
-    joints = patient.joint_names
-    steps: list[Step] = []
-
-    def step(target: FloatArray, key: str, rep: int, **kw: Any) -> Step:
-        return Step(target, limits, exercise=index, repetition=rep, key=key, **kw)
-
-    if kind == "point_to_point":
-        start = read_posture(ex, "start", joints, scale, home) if ex.has("start") else home.copy()
-        _check_posture(ex, "start", start, patient, label)
-        targets = []
-        for t in ex.sections("targets"):
-            q = read_posture(t, "posture", joints, scale, start)
-            _check_posture(t, "posture", q, patient, label)
-            hold = t.number("hold", 0.0, lo=0.0)
-            duration = t.number("duration", 0.0, lo=0.0)
-            t.done()
-            targets.append((q, hold, duration, t.path))
-        if not targets:
-            raise ex.error("targets", f"{label}: needs at least one target")
-        steps.append(step(start, ex.key("start"), -1))
-        for r in range(reps):
-            for q, hold, duration, key in targets:
-                steps.append(step(q, key, r, hold=hold, min_duration=duration, required=duration > 0))
-            steps.append(step(start, ex.key("start"), r, hold=rest, ends_repetition=True))
-    elif kind == "cyclic":
-        center = read_posture(ex, "center", joints, scale, home) if ex.has("center") else home.copy()
-        _check_posture(ex, "center", center, patient, label)
-        amp = read_posture(ex, "amplitude", joints, scale, np.zeros(len(joints)))
-        if not np.any(amp != 0):
-            raise ex.error("amplitude", f"{label}: give a non-zero amplitude for at least one joint")
-        amp = np.abs(amp)
-        period = ex.number("period", lo=0.0)
-        ex.require("period", period, 0.0, strict=True, what=label)
-        for sign, word in ((1.0, "center + amplitude"), (-1.0, "center - amplitude")):
-            _check_posture(ex, "amplitude", center + sign * amp, patient, f"{label} ({word})")
-        steps.append(step(center, ex.key("center"), -1))
-        for r in range(reps):
-            steps.append(step(center + amp, ex.key("period"), r, min_duration=period / 4))
-            steps.append(step(center - amp, ex.key("period"), r, min_duration=period / 2, required=True))
-            steps.append(step(center, ex.key("period"), r, min_duration=period / 4, hold=rest, ends_repetition=True))
-    else:  # waypoints
-        blend = ex.number("blend", 0.3, lo=0.0)
-        wps = []
-        base = home
-        for w in ex.sections("waypoints"):
-            q = read_posture(w, "posture", joints, scale, base)
-            _check_posture(w, "posture", q, patient, label)
-            base = q
-            hold = w.number("hold", 0.0, lo=0.0)
-            w.done()
-            wps.append((q, hold, w.path))
-        if len(wps) < 2:
-            raise ex.error("waypoints", f"{label}: needs at least two waypoints (a start and a goal)")
-        w0 = wps[0][0]
-        steps.append(step(w0, wps[0][2], -1, hold=wps[0][1]))
-        for r in range(reps):
-            for q, hold, key in wps[1:]:
-                steps.append(step(q, key, r, hold=hold, blend=blend if hold == 0 else 0.0))
-            steps.append(step(w0, wps[0][2], r, hold=rest, ends_repetition=True))
-    ex.done()
-    return Exercise(name, kind, reps, ex.path), steps
-
-
-def _check_posture(sec: Section, key: str, q: FloatArray, patient: PatientProfile, what: str) -> None:
-    """Refuse a posture outside the patient's range of motion, naming the joint and the value."""
-    bad = patient.outside(q)
-    if bad < 0:
-        return
-    jn = patient.joint_names[bad]
-    lo, hi = patient.range_of_motion[bad]
-    raise sec.error(
-        f"{key}.{jn}" if key != "amplitude" else key,
-        f"{what}: joint {jn}: {patient.fmt(q[bad])} is outside the patient's range of motion "
-        f"[{patient.fmt(lo)}, {patient.fmt(hi)}] ({Path(patient.source).name})",
-    )
 
 
 def _plan(session: Session) -> list[int]:
