@@ -116,6 +116,64 @@ def actuator_acceleration(robot: RobotModel, rom: FloatArray, levels: int = 3) -
     return least
 
 
+def _read_joint(j: Section, mech: FloatArray, velocity_limit: float, scale: float,
+                unit: str) -> tuple[FloatArray, float, float, float]:
+    """One joint's range of motion [rad] and its velocity, acceleration and jerk limits, checked against the
+    robot's mechanical range ``mech`` [rad] and actuator velocity limit [rad/s]."""
+    r = j.vector("range", 2, broadcast=False) * scale  # [lower, upper]
+    if not r[0] < r[1]:
+        raise j.error("range", f"lower {r[0] / scale:g} is not below upper {r[1] / scale:g} {unit}")
+    if r[0] < mech[0] - 1e-9 or r[1] > mech[1] + 1e-9:
+        raise j.error(
+            "range",
+            f"[{r[0] / scale:g}, {r[1] / scale:g}] {unit} leaves the robot's mechanical limits "
+            f"[{mech[0] / scale:.4g}, {mech[1] / scale:.4g}] {unit}",
+        )
+    vel = j.number("max_velocity", lo=0.0) * scale
+    acc = j.number("max_acceleration", lo=0.0) * scale
+    jerk = j.number("max_jerk", lo=0.0) * scale
+    for key, value in (("max_velocity", vel), ("max_acceleration", acc), ("max_jerk", jerk)):
+        j.require(key, value / scale, 0.0, strict=True)
+    if vel > velocity_limit + 1e-9:
+        raise j.error(
+            "max_velocity",
+            f"{vel / scale:g} {unit}/s exceeds the actuator's limit {velocity_limit / scale:.4g} {unit}/s",
+        )
+    j.done()
+    return r, vel, acc, jerk
+
+
+def _check_reachable_acceleration(joints: Section, robot: RobotModel, rom: FloatArray, acc: FloatArray,
+                                  scale: float, unit: str) -> None:
+    """Refuse an acceleration limit the actuator's peak torque cannot give (``actuator_acceleration``)."""
+    reachable = actuator_acceleration(robot, rom)
+    for i, jname in enumerate(robot.joint_names):
+        if acc[i] > reachable[i]:
+            raise joints.section(jname).error(
+                "max_acceleration",
+                f"{acc[i] / scale:g} {unit}/s² is more than the actuator can give: with its peak torque "
+                f"{robot.torque_peak[i]:g} N·m, less what gravity takes, it accelerates this joint at "
+                f"{reachable[i] / scale:.4g} {unit}/s² at the least favourable pose of the range of motion",
+            )
+
+
+def _read_joints(sec: Section, robot: RobotModel, scale: float, unit: str) -> tuple[FloatArray, Limits]:
+    """The ``joints`` mapping: every robot joint's range of motion (n, 2) [rad] and its limits."""
+    joints = sec.section("joints")
+    rom = np.zeros((robot.n, 2))
+    vel, acc, jerk = np.zeros(robot.n), np.zeros(robot.n), np.zeros(robot.n)
+    for i, jname in enumerate(robot.joint_names):
+        if joints.has(jname):
+            rom[i], vel[i], acc[i], jerk[i] = _read_joint(
+                joints.section(jname), robot.position_limits[i], robot.velocity_limit[i], scale, unit)
+    joints.done()  # unknown joint names (typos) first, with a suggestion
+    missing = [jn for jn in robot.joint_names if not joints.has(jn)]
+    if missing:
+        raise sec.error("joints", f"missing joint(s) {', '.join(missing)}: every robot joint needs a range and limits")
+    _check_reachable_acceleration(joints, robot, rom, acc, scale, unit)
+    return rom, Limits(vel, acc, jerk)
+
+
 def load_patient(path: str | Path, robot: RobotModel) -> PatientProfile:
     """Load and check a patient profile against ``robot``'s joints and limits.
 
@@ -129,54 +187,10 @@ def load_patient(path: str | Path, robot: RobotModel) -> PatientProfile:
     scale, unit = angle_scale(sec)
     speed = sec.number("speed_scale", 1.0, lo=0.0, hi=1.0)
     sec.require("speed_scale", speed, 0.0, strict=True)
-    joints = sec.section("joints")
-    rom = np.zeros((robot.n, 2))
-    vel, acc, jerk = np.zeros(robot.n), np.zeros(robot.n), np.zeros(robot.n)
-    for i, jname in enumerate(robot.joint_names):
-        if not joints.has(jname):
-            continue
-        j = joints.section(jname)
-        r = j.vector("range", 2, broadcast=False) * scale  # [lower, upper]
-        mech = robot.position_limits[i]
-        if not r[0] < r[1]:
-            raise j.error("range", f"lower {r[0] / scale:g} is not below upper {r[1] / scale:g} {unit}")
-        if r[0] < mech[0] - 1e-9 or r[1] > mech[1] + 1e-9:
-            raise j.error(
-                "range",
-                f"[{r[0] / scale:g}, {r[1] / scale:g}] {unit} leaves the robot's mechanical limits "
-                f"[{mech[0] / scale:.4g}, {mech[1] / scale:.4g}] {unit}",
-            )
-        rom[i] = r
-        vel[i] = j.number("max_velocity", lo=0.0) * scale
-        acc[i] = j.number("max_acceleration", lo=0.0) * scale
-        jerk[i] = j.number("max_jerk", lo=0.0) * scale
-        for key, value in (("max_velocity", vel[i]), ("max_acceleration", acc[i]), ("max_jerk", jerk[i])):
-            j.require(key, value / scale, 0.0, strict=True)
-        if vel[i] > robot.velocity_limit[i] + 1e-9:
-            raise j.error(
-                "max_velocity",
-                f"{vel[i] / scale:g} {unit}/s exceeds the actuator's limit "
-                f"{robot.velocity_limit[i] / scale:.4g} {unit}/s",
-            )
-        j.done()
-    joints.done()  # unknown joint names (typos) first, with a suggestion
-    missing = [jn for jn in robot.joint_names if not joints.has(jn)]
-    if missing:
-        raise sec.error("joints", f"missing joint(s) {', '.join(missing)}: every robot joint needs a range and limits")
-    reachable = actuator_acceleration(robot, rom)
-    for i, jname in enumerate(robot.joint_names):
-        if acc[i] > reachable[i]:
-            raise joints.section(jname).error(
-                "max_acceleration",
-                f"{acc[i] / scale:g} {unit}/s² is more than the actuator can give: with its peak torque "
-                f"{robot.torque_peak[i]:g} N·m, less what gravity takes, it accelerates this joint at "
-                f"{reachable[i] / scale:.4g} {unit}/s² at the least favourable pose of the range of motion",
-            )
+    rom, limits = _read_joints(sec, robot, scale, unit)
     rest = read_posture(sec, "rest", robot.joint_names, scale, None)
     sec.done()
-    profile = PatientProfile(
-        name, str(p), description, list(robot.joint_names), rom, Limits(vel, acc, jerk), speed, rest, unit, scale
-    )
+    profile = PatientProfile(name, str(p), description, list(robot.joint_names), rom, limits, speed, rest, unit, scale)
     bad = profile.outside(rest)
     if bad >= 0:
         jn = robot.joint_names[bad]
