@@ -129,21 +129,8 @@ class RobotModel:
         return new
 
 
-def load_robot(path: str | Path = DEFAULT_ROBOT) -> RobotModel:
-    """Load the robot YAML and its URDF.
-
-    Raises:
-        ConfigError: a key is missing or wrong, the URDF's joints differ from the YAML's list, or the
-            URDF limits disagree with the YAML (one source must not silently win).
-    """
-    path = Path(path)
-    sec = Section(read_yaml(path), str(path))
-    urdf = path.parent / sec.take("urdf", str)
-    hand_frame = sec.take("hand_frame", str)
-    gravity = sec.vector("gravity", 3)
-    coulomb_velocity = sec.number("coulomb_velocity", 0.01, lo=1e-6)
-    joints = sec.sections("joints")
-    sec.done()
+def _urdf_model(urdf: Path, path: Path, gravity: FloatArray) -> pin.Model:
+    """The Pinocchio model of ``urdf`` (named by the robot YAML ``path``) under ``gravity`` [m/s²]."""
     if not urdf.is_file():
         raise ConfigError(f"URDF {urdf} not found", file=str(path), key="urdf")
     try:
@@ -151,12 +138,12 @@ def load_robot(path: str | Path = DEFAULT_ROBOT) -> RobotModel:
     except (RuntimeError, ValueError) as exc:
         raise ConfigError(f"cannot parse URDF: {exc}", file=str(urdf)) from None
     model.gravity.linear = gravity
-    names = [model.names[j] for j in range(1, model.njoints)]
-    yaml_names = [j.take("name", str) for j in joints]
-    if names != yaml_names:
-        raise ConfigError(f"joint list {yaml_names} differs from the URDF's {names}", file=str(path), key="joints")
-    if not model.existFrame(hand_frame):
-        raise ConfigError(f"frame {hand_frame!r} is not in {urdf.name}", file=str(path), key="hand_frame")
+    return model
+
+
+def _actuator_arrays(joints: list[Section]) -> tuple[FloatArray, dict[str, FloatArray], FloatArray]:
+    """The joints' position limits (n, 2) [rad], the ``RobotModel`` per-joint arrays by field name, and the
+    armature [kg·m²]."""
 
     def col(name: str, lo: float = 0.0) -> FloatArray:
         return np.array([j.number(name, lo=lo) for j in joints])
@@ -174,6 +161,13 @@ def load_robot(path: str | Path = DEFAULT_ROBOT) -> RobotModel:
     armature = col("armature")
     for j in joints:
         j.done()
+    return pos, arrays, armature
+
+
+def _check_limits_agree(model: pin.Model, names: list[str], pos: FloatArray, arrays: dict[str, FloatArray],
+                        path: Path) -> None:
+    """Refuse an empty position range, a continuous torque above the peak, or YAML limits that differ from
+    the URDF's (one source must not silently win)."""
     for i, name in enumerate(names):
         k = f"joints[{i}]"
         if not pos[i, 0] < pos[i, 1]:
@@ -190,6 +184,32 @@ def load_robot(path: str | Path = DEFAULT_ROBOT) -> RobotModel:
                 file=str(path),
                 key=k,
             )
+
+
+def load_robot(path: str | Path = DEFAULT_ROBOT) -> RobotModel:
+    """Load the robot YAML and its URDF.
+
+    Raises:
+        ConfigError: a key is missing or wrong, the URDF's joints differ from the YAML's list, or the
+            URDF limits disagree with the YAML (one source must not silently win).
+    """
+    path = Path(path)
+    sec = Section(read_yaml(path), str(path))
+    urdf = path.parent / sec.take("urdf", str)
+    hand_frame = sec.take("hand_frame", str)
+    gravity = sec.vector("gravity", 3)
+    coulomb_velocity = sec.number("coulomb_velocity", 0.01, lo=1e-6)
+    joints = sec.sections("joints")
+    sec.done()
+    model = _urdf_model(urdf, path, gravity)
+    names = [model.names[j] for j in range(1, model.njoints)]
+    yaml_names = [j.take("name", str) for j in joints]
+    if names != yaml_names:
+        raise ConfigError(f"joint list {yaml_names} differs from the URDF's {names}", file=str(path), key="joints")
+    if not model.existFrame(hand_frame):
+        raise ConfigError(f"frame {hand_frame!r} is not in {urdf.name}", file=str(path), key="hand_frame")
+    pos, arrays, armature = _actuator_arrays(joints)
+    _check_limits_agree(model, names, pos, arrays, path)
     model.armature = armature
     return RobotModel(
         name=model.name,
