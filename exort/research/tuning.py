@@ -228,6 +228,43 @@ class TuneResult:
     seed: int
 
 
+def _generation_reporter(obj: Objective, generations: int, report: Callable[[str], None],
+                         checkpoint: Callable[[dict[str, Any], int, float], object] | None,
+                         t0: float) -> Callable[[Any], None]:
+    """The differential evolution callback: reports each generation's best and hands it to ``checkpoint``."""
+    generation = 0
+
+    def progress(intermediate_result: Any) -> None:
+        nonlocal generation
+        generation += 1
+        values = np.exp(intermediate_result.x)
+        shown = ", ".join(f"{k.key}={_round(float(v))}" for k, v in zip(obj.knobs, values, strict=True))
+        report(f"  generation {generation}/{generations}: best J = {intermediate_result.fun:.4f} ({shown}) "
+               f"[{time.perf_counter() - t0:.0f} s]")
+        if checkpoint is not None:
+            best = apply_knobs(obj.params, obj.knobs, values, obj.profiles)
+            checkpoint(best, generation, float(intermediate_result.fun))
+
+    return progress
+
+
+def _search(obj: Objective, population: int, generations: int, seed: int, workers: int,
+            callback: Callable[[Any], None]) -> Any:
+    """Minimise ``obj`` over its log-scaled knobs from the seeded initial population (scipy's result)."""
+    from scipy.optimize import differential_evolution
+
+    bounds = [(math.log(k.lo), math.log(k.hi)) for k in obj.knobs]
+    x0 = np.log(initial_point(obj.params, obj.knobs, obj.profiles))
+    init = initial_population(bounds, x0, population, seed)
+    with contextlib.ExitStack() as stack:  # a pool whose workers leave Ctrl-C to this process
+        pool = stack.enter_context(worker_pool(workers)) if workers > 1 else None
+        return differential_evolution(
+            obj, bounds, init=init, maxiter=generations, seed=seed, polish=False, tol=0.0,
+            updating="deferred" if workers > 1 else "immediate", workers=pool.map if pool is not None else 1,
+            callback=callback,
+        )
+
+
 def tune(
     name: str,
     scenarios: Sequence[Scenario],
@@ -245,8 +282,6 @@ def tune(
     After each generation ``checkpoint(best_params, generation, best_J)`` (e.g. ``write_checkpoint_yaml``),
     so that an interrupted or crashed search keeps its best gains so far.
     """
-    from scipy.optimize import differential_evolution
-
     path = controller_config_path(name)
     cfg = read_yaml(path)
     params = dict(cfg.get("params", {}))
@@ -258,34 +293,15 @@ def tune(
     train_ref = yardstick_indices(scenarios, robot)
     val_ref = yardstick_indices([validation], robot)
     obj = Objective(str(path), params, knobs, list(scenarios), train_ref, profiles, robot)
-    bounds = [(math.log(k.lo), math.log(k.hi)) for k in knobs]
-    init = initial_population(bounds, np.log(initial_point(params, knobs, profiles)), population, seed)
     t0 = time.perf_counter()
-    generation = [0]
-
-    def progress(intermediate_result: Any) -> None:
-        generation[0] += 1
-        values = np.exp(intermediate_result.x)
-        shown = ", ".join(f"{k.key}={_round(float(v))}" for k, v in zip(knobs, values, strict=True))
-        report(f"  generation {generation[0]}/{generations}: best J = {intermediate_result.fun:.4f} ({shown}) "
-               f"[{time.perf_counter() - t0:.0f} s]")
-        if checkpoint is not None:
-            checkpoint(apply_knobs(params, knobs, values, profiles), generation[0], float(intermediate_result.fun))
-
     report(f"{name}: {len(knobs)} knobs ({', '.join(k.key for k in knobs)}), population {population}, "
            f"{generations} generations, {workers} worker(s)")
-    with contextlib.ExitStack() as stack:  # a pool whose workers leave Ctrl-C to this process
-        pool = stack.enter_context(worker_pool(workers)) if workers > 1 else None
-        res = differential_evolution(
-            obj, bounds, init=init, maxiter=generations, seed=seed, polish=False, tol=0.0,
-            updating="deferred" if workers > 1 else "immediate", workers=pool.map if pool is not None else 1,
-            callback=progress,
-        )
+    res = _search(obj, population, generations, seed, workers,
+                  _generation_reporter(obj, generations, report, checkpoint, t0))
     tuned = apply_knobs(params, knobs, np.exp(res.x), profiles)
-    initial_train = obj.score(params)
     result = TuneResult(
         name=path.stem, params=tuned, initial_params=params, train_score=float(res.fun),
-        initial_train_score=initial_train,
+        initial_train_score=obj.score(params),
         validation_score=obj.score(tuned, [validation], val_ref),
         initial_validation_score=obj.score(params, [validation], val_ref),
         evaluations=int(res.nfev), wall_s=time.perf_counter() - t0, knobs=knobs,
