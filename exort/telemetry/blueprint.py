@@ -52,12 +52,10 @@ def series_color(name: str, joints: Sequence[str]) -> tuple[int, int, int] | Non
     return None
 
 
-def default_blueprint(groups: Sequence[Group], *, robot: bool = True, bus: bool = False) -> rrb.Blueprint:
-    """The layout for the signal ``groups`` of a recording (``entities.plan_groups``); ``bus`` adds the
-    CAN statistics panel."""
+def _signal_tabs(groups: Sequence[Group], bus: bool) -> list[rrb.Container]:
+    """The right-hand tabs: tracking, velocity, torques, surfaces & gains and timing (each only if present)."""
     present = {g.entity for g in groups}
     joints = list(dict.fromkeys(g.joint for g in groups if g.joint))
-
     groups_by_entity = {g.entity: g for g in groups}
 
     def plot(entity: str, name: str) -> rrb.TimeSeriesView:
@@ -67,6 +65,9 @@ def default_blueprint(groups: Sequence[Group], *, robot: bool = True, bus: bool 
         defaults = [rr.SeriesLines(colors=colors)] if colors and len(colors) == len(names) else None
         return rrb.TimeSeriesView(origin=entity, name=name, defaults=defaults)
 
+    def per_joint(signal: str) -> list[rrb.TimeSeriesView]:
+        return [plot(joint_entity(j, signal), f"{j} {signal}") for j in joints if joint_entity(j, signal) in present]
+
     tabs: list[rrb.Container] = []
     tracking = []
     for j in joints:
@@ -75,12 +76,9 @@ def default_blueprint(groups: Sequence[Group], *, robot: bool = True, bus: bool 
             tracking.append(rrb.Vertical(*panels, row_shares=[2, 1][: len(panels)], name=j))
     if tracking:
         tabs.append(rrb.Grid(*tracking, name="Tracking"))
-    velocity = [plot(joint_entity(j, "velocity"), f"{j} velocity") for j in joints
-                if joint_entity(j, "velocity") in present]
-    if velocity:
+    if velocity := per_joint("velocity"):
         tabs.append(rrb.Grid(*velocity, name="Velocity"))
-    torque = [plot(joint_entity(j, "torque"), f"{j} torque") for j in joints if joint_entity(j, "torque") in present]
-    if torque:
+    if torque := per_joint("torque"):
         tabs.append(rrb.Grid(*torque, name="Torques"))
     controller = [plot(g.entity, g.entity.removeprefix("controller/")) for g in groups if g.kind == "controller"]
     if controller:
@@ -90,23 +88,35 @@ def default_blueprint(groups: Sequence[Group], *, robot: bool = True, bus: bool 
         timing.append(plot(CAN_STATS, "CAN bus"))
     if timing:
         tabs.append(rrb.Vertical(*timing, name="Timing"))
+    return tabs
 
-    # level and message; the entity (state / events / session / joints) is in the message already
+
+def _event_log_view() -> rrb.TextLogView:
+    """Run state, safety events, session and joint status: level and message (the entity is in the message)."""
     enc = rrb.encodings
-    log = rrb.TextLogView(
+    return rrb.TextLogView(
         origin="/log", contents=[LOG_STATE, LOG_EVENTS, LOG_SESSION, LOG_JOINTS], name="Run state & events",
         columns=rrb.TextLogColumns(text_log_columns=[
             enc.TextLogColumn("LogLevel"), enc.TextLogColumn("Body"), enc.TextLogColumn("EntityPath", visible=False),
         ]),
     )
-    left: list[rrb.View] = []
-    if robot:
-        left.append(rrb.Spatial3DView(
-            origin="/", contents=[f"/{ROBOT_MEASURED}/**", f"/{ROBOT_DESIRED}/**"],
-            name="Exoskeleton (desired: translucent)",
-            eye_controls=rrb.EyeControls3D(position=EYE_POSITION, look_target=EYE_TARGET, eye_up=EYE_UP),
-        ))
-    left.append(log)
+
+
+def _arm_view() -> rrb.Spatial3DView:
+    """The 3D view of the measured and the (translucent) desired arm, from ``EYE_POSITION``."""
+    return rrb.Spatial3DView(
+        origin="/", contents=[f"/{ROBOT_MEASURED}/**", f"/{ROBOT_DESIRED}/**"],
+        name="Exoskeleton (desired: translucent)",
+        eye_controls=rrb.EyeControls3D(position=EYE_POSITION, look_target=EYE_TARGET, eye_up=EYE_UP),
+    )
+
+
+def default_blueprint(groups: Sequence[Group], *, robot: bool = True, bus: bool = False) -> rrb.Blueprint:
+    """The layout for the signal ``groups`` of a recording (``entities.plan_groups``); ``bus`` adds the
+    CAN statistics panel."""
+    tabs = _signal_tabs(groups, bus)
+    left: list[rrb.View] = [_arm_view()] if robot else []
+    left.append(_event_log_view())
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(*left, row_shares=[3, 2][: len(left)]),
