@@ -18,6 +18,9 @@ from __future__ import annotations
 
 from typing import Protocol
 
+import numpy as np
+
+from exort.model import RobotModel
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray, JointState
 
@@ -32,3 +35,20 @@ class Controller(Protocol):
     def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray: ...
 
     def diagnostics(self) -> dict[str, FloatArray]: ...
+
+
+def per_joint(value: FloatArray | float, n: int) -> FloatArray:
+    """``value`` (a scalar or an (n,) vector) as a fresh float64 array of shape (n,)."""
+    return np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+
+
+class ModelBased:
+    """What every model-based law holds: its config name, the nominal robot, its Pinocchio model with a
+    ``Data`` of the law's own, and the joint count ``n``."""
+
+    def __init__(self, robot: RobotModel, name: str) -> None:
+        self.name = name
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.n = robot.n

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from exort.controllers.base import ModelBased
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
 from hal.config_section import Section
@@ -29,14 +30,11 @@ def _gains(robot: RobotModel, params: Section) -> tuple[FloatArray, FloatArray]:
     return kp, kd
 
 
-class _JointSpacePD:
+class _JointSpacePD(ModelBased):
     """Shared state of the two baselines: nominal model, gains and the last error."""
 
     def __init__(self, robot: RobotModel, kp: FloatArray, kd: FloatArray, name: str) -> None:
-        self.name = name
-        self.robot = robot
-        self.model = robot.model
-        self.data = robot.model.createData()
+        super().__init__(robot, name)
         self.kp = np.asarray(kp, dtype=float)
         self.kd = np.asarray(kd, dtype=float)
         self._e = np.zeros(robot.n)

@@ -36,13 +36,14 @@ import numpy as np
 import pinocchio as pin
 
 from exort.controllers import kernels
+from exort.controllers.base import ModelBased, per_joint
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
 from hal.config_section import Section
 from hal.types import FloatArray, JointState
 
 
-class AsmcFnn:
+class AsmcFnn(ModelBased):
     """Adaptive SMC with a per-joint fuzzy neural network (see the module docstring)."""
 
     def __init__(
@@ -62,23 +63,15 @@ class AsmcFnn:
         width: float,
         friction_compensation: bool = True,
     ) -> None:
-        n = robot.n
-        self.name = name
-        self.robot = robot
-        self.model = robot.model
-        self.data = robot.model.createData()
-        self.n = n
-
-        def vec(v: FloatArray) -> FloatArray:
-            return np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
-
-        self.alpha1 = vec(alpha1)
-        self.k_s = vec(k_s)
-        self.k_r = vec(k_r)
+        super().__init__(robot, name)
+        n = self.n
+        self.alpha1 = per_joint(alpha1, n)
+        self.k_s = per_joint(k_s, n)
+        self.k_r = per_joint(k_r, n)
         self.phi = float(phi)
-        self.gamma_w = vec(gamma_w)
+        self.gamma_w = per_joint(gamma_w, n)
         self.leakage = float(leakage)
-        self.theta_max = vec(theta_max)
+        self.theta_max = per_joint(theta_max, n)
         self._inv_e, self._inv_de = 1.0 / e_scale, 1.0 / de_scale
         self._inv_width = 1.0 / width
         self.friction_compensation = friction_compensation

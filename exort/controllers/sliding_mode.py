@@ -64,6 +64,7 @@ import pinocchio as pin
 
 from exort.controllers import kernels
 from exort.controllers.accel import AccelerationEstimator
+from exort.controllers.base import ModelBased, per_joint
 from exort.controllers.elm import ElmConfig, ElmGains
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
@@ -71,7 +72,15 @@ from hal.config_section import Section
 from hal.types import FloatArray, JointState
 
 
-class SlidingMode:
+def _unused_elm_args(n: int) -> kernels.ElmArgs:
+    """Placeholders for the ELM's arrays of the compiled step, which a constant-gain law never reads."""
+    return (
+        np.zeros((1, 5 * n)), np.zeros(1), np.zeros((2, 1, n)), np.zeros((2, n)), np.zeros((2, n)),
+        np.zeros((2, n)), np.zeros((2, n)), np.zeros(1), np.zeros(n), np.zeros(n), 0.0, 1.0,
+    )
+
+
+class SlidingMode(ModelBased):
     """One sliding-mode controller of the family (see the module docstring).
 
     Args:
@@ -111,28 +120,37 @@ class SlidingMode:
             raise ValueError(f"gamma must be in (0, 2), got {gamma}")
         if k3 is not None and not np.all(np.asarray(k3) > 1.0):
             raise ValueError(f"k3 must be > 1, got {k3}")
-        n = robot.n
-        self.name = name
-        self.robot = robot
-        self.model = robot.model
-        self.data = robot.model.createData()
-        self.n = n
+        super().__init__(robot, name)
+        n = self.n
         self.dynamic = dynamic
-        self.alpha1 = np.broadcast_to(np.asarray(alpha1, dtype=float), (n,)).copy()
-        self.alpha2 = np.broadcast_to(np.asarray(alpha2, dtype=float), (n,)).copy()
+        self.alpha1 = per_joint(alpha1, n)
+        self.alpha2 = per_joint(alpha2, n)
         self.gamma = float(gamma)
-        self.k1 = np.broadcast_to(np.asarray(k1, dtype=float), (n,)).copy()
-        self.k2 = np.broadcast_to(np.asarray(k2, dtype=float), (n,)).copy()
-        self.k3 = None if k3 is None else np.broadcast_to(np.asarray(k3, dtype=float), (n,)).copy()
+        self.k1 = per_joint(k1, n)
+        self.k2 = per_joint(k2, n)
+        self.k3 = None if k3 is None else per_joint(k3, n)
         self.sigma_cap = float(sigma_cap)
         self.friction_compensation = friction_compensation
         self.torque_limit = np.asarray(robot.torque_peak, dtype=float)
         self.rate_limit = np.asarray(robot.torque_rate_limit if rate_limit is None else rate_limit, dtype=float)
         self.accel = AccelerationEstimator(n, accel_cutoff_hz)
         self.elm = ElmGains(elm, n, self.k1, self.k2) if elm is not None else None
-        visc = robot.viscous_friction * (1.0 if friction_compensation else 0.0)
-        coul = robot.coulomb_friction * (1.0 if friction_compensation else 0.0)
-        par = np.zeros((kernels.PARAMS, n))  # the per-joint constants as the compiled law takes them
+        self._par = self._kernel_params()
+        self._exponential = self.k3 is not None
+        self._elm_args = _unused_elm_args(n)
+        self.u = np.zeros(n)
+        self._period = np.inf  # the shortest positive dt since reset: the control period [s]
+        self._m_now = self._u_prev = self.u  # the last update's model q̈ and the u it started from (track)
+        self._saturated = np.zeros(n, dtype=bool)
+        self._stamp = -1  # stamp_ns of the last measurement the acceleration estimator took
+        self._diag: dict[str, FloatArray] = {}
+
+    def _kernel_params(self) -> FloatArray:
+        """The per-joint constants as the compiled law takes them: ``par`` (kernels.PARAMS, n)."""
+        robot = self.robot
+        on = 1.0 if self.friction_compensation else 0.0
+        visc, coul = robot.viscous_friction * on, robot.coulomb_friction * on
+        par = np.zeros((kernels.PARAMS, self.n))
         for row, value in (
             (kernels.ALPHA1, self.alpha1), (kernels.ALPHA2, self.alpha2),
             (kernels.ALPHA2_GAMMA, self.alpha2 * self.gamma), (kernels.K1, self.k1), (kernels.K2, self.k2),
@@ -142,19 +160,7 @@ class SlidingMode:
             (kernels.RATE, self.rate_limit), (kernels.TORQUE, self.torque_limit),
         ):
             par[row] = value
-        self._par = par
-        self._exponential = self.k3 is not None
-        # the ELM's arrays for the compiled step; a constant-gain law passes placeholders it never reads
-        self._elm_args: kernels.ElmArgs = (
-            np.zeros((1, 5 * n)), np.zeros(1), np.zeros((2, 1, n)), np.zeros((2, n)), np.zeros((2, n)),
-            np.zeros((2, n)), np.zeros((2, n)), np.zeros(1), np.zeros(n), np.zeros(n), 0.0, 1.0,
-        )
-        self.u = np.zeros(n)
-        self._period = np.inf  # the shortest positive dt since reset: the control period [s]
-        self._m_now = self._u_prev = self.u  # the last update's model q̈ and the u it started from (track)
-        self._saturated = np.zeros(n, dtype=bool)
-        self._stamp = -1  # stamp_ns of the last measurement the acceleration estimator took
-        self._diag: dict[str, FloatArray] = {}
+        return par
 
     # ---- the reaching term ------------------------------------------------------------------------
     def reach(self, x: FloatArray, k1: FloatArray, k2: FloatArray) -> FloatArray:
@@ -274,19 +280,6 @@ class SlidingMode:
             params.require(key, arr, 0.0, strict=key == "alpha1", joints=robot.joint_names)
         if rate is not None:
             params.require("rate_limit", rate, 0.0, strict=True, joints=robot.joint_names)
-        return cls(
-            robot,
-            name,
-            dynamic=dynamic,
-            alpha1=alpha1,
-            alpha2=alpha2,
-            gamma=gamma,
-            k1=k1,
-            k2=k2,
-            k3=k3,
-            sigma_cap=sigma_cap,
-            elm=elm_cfg,
-            accel_cutoff_hz=accel,
-            friction_compensation=friction,
-            rate_limit=rate,
-        )
+        return cls(robot, name, dynamic=dynamic, alpha1=alpha1, alpha2=alpha2, gamma=gamma, k1=k1, k2=k2, k3=k3,
+                   sigma_cap=sigma_cap, elm=elm_cfg, accel_cutoff_hz=accel, friction_compensation=friction,
+                   rate_limit=rate)
