@@ -1,4 +1,5 @@
-"""Shared fixtures. The suite is hardware-free by default; `socketcan` tests run inside the VM."""
+"""Shared fixtures. The suite is hardware-free by default; `socketcan` tests run inside the vcan VM
+(``scripts/vcan_vm.sh``)."""
 
 from __future__ import annotations
 

@@ -163,7 +163,7 @@ def test_exort_run_refuses_drives_that_do_not_take_torque(tmp_path: Path, capsys
     """``exort run`` writes torque only (the supervisor's limiter makes every command a torque command) and the
     driver's ``write()`` raises ``ValueError`` for a command of another mode than its drives': a CSV or CSP
     config is refused at load time, one line naming the file and the ``mode`` key, before any bus is opened
-    (before, it loaded and the first torque command raised out of the real-time loop)."""
+    (not at the first torque command, which would raise out of the real-time loop)."""
     path = edited(tmp_path, old, new)
     assert refusal(path, command_mode=CommandMode.TORQUE) == message
     args = ["run", "--backend", "can_motor", "--deploy", str(path), "--quiet", "--rerun", "off",

@@ -131,7 +131,7 @@ def test_hand_force_maps_through_the_jacobian_by_virtual_work(robot: RobotModel)
 
 def test_a_released_brake_holds_no_load(robot: RobotModel) -> None:
     """``brake_load`` is the torque the engaged brakes hold: zero on every joint whose brake is released,
-    including after a release (it used to keep the last braked step's holding torques)."""
+    including right after a release (not the last braked step's holding torques)."""
     plant = make_plant(robot)
     plant.reset(Q_TEST, np.zeros(5))
     plant.set_brakes(True)

@@ -122,7 +122,7 @@ def test_the_first_cycle_is_released_at_once_and_the_next_one_period_later() -> 
 
 
 def test_real_clock_overrun_under_an_injected_slow_cycle() -> None:
-    """On the real clock, stalls of the VM can only add overruns; the injected one must be seen."""
+    """On the real clock, stalls of the machine can only add overruns; the injected one must be seen."""
     sched = Scheduler(SchedulerConfig(200.0, "realtime", 100e-6))  # 5 ms period
     sched.start()
     phases = np.zeros(len(PHASES), dtype=np.int64)

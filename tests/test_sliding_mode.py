@@ -253,7 +253,7 @@ def test_a_non_positive_dt_holds_u_and_does_not_become_the_control_period(name: 
                                                                          robot: RobotModel) -> None:
     """A cycle in which no time has passed (dt ≤ 0) integrates nothing: u and the ELM gains stay, and the
     next cycle of a real period still advances u by period · u̇ (the period is the shortest *positive*
-    dt). Before, dt = 0 became the period and froze ∫u̇ for the rest of the run, and a negative dt made
+    dt): dt = 0 taken as the period would freeze ∫u̇ for the rest of the run, and a negative dt would make
     it integrate backwards."""
     ref = Reference(np.full(5, 0.3), np.full(5, 0.2), np.full(5, -0.1), np.full(5, 0.05))
     state = _state(ref.q + np.array([0.02, -0.01, 0.015, -0.02, 0.01]), ref.dq.copy())

@@ -97,7 +97,7 @@ def test_the_run_totals_folded_from_the_ring_equal_a_cycle_by_cycle_accumulation
     control = lay.view(rows, "action")[:, 0] == ACTIONS.index("control")
     e, tau = lay.view(rows, "e"), lay.view(rows, "tau")
     sum_e2, peak_e, peak_tau = np.zeros(loop.n), np.zeros(loop.n), np.zeros(loop.n)
-    for k in range(rows.shape[0]):  # what the loop used to do in every cycle
+    for k in range(rows.shape[0]):  # cycle by cycle: what the folded totals must equal
         if control[k]:
             sum_e2 += e[k] * e[k]
             np.maximum(peak_e, np.abs(e[k]), out=peak_e)
