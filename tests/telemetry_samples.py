@@ -11,6 +11,23 @@ DIAGNOSTICS = {"s": 5, "sigma": 5, "K1": 5, "K2": 5}
 DT = 1e-3
 
 
+def elbow_session_yaml(name: str, exercise: str, more_exercises: str = "") -> str:
+    """A therapy session file (deg) whose first exercise ``exercise`` takes the elbow from 30° to 60° and back
+    twice (hold and rest 0.3 s), followed by ``more_exercises`` (YAML list items, indented as the first)."""
+    return f"""\
+name: {name}
+units: deg
+exercises:
+  - name: "{exercise}"
+    kind: point_to_point
+    repetitions: 2
+    rest: 0.3
+    start: {{elbow_flexion: 30}}
+    targets:
+      - {{posture: {{elbow_flexion: 60}}, hold: 0.3}}
+{more_exercises}"""
+
+
 def layout() -> SampleLayout:
     return loop_layout(JOINTS, DIAGNOSTICS)
 

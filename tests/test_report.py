@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from telemetry_samples import elbow_session_yaml
 
 from exort.cli import main
 from exort.records.record import RecordWriter
@@ -15,18 +16,7 @@ from exort.records.replay import read_recorded_session
 from exort.records.report import PAGE_PX, build_report
 from hal.errors import ConfigError
 
-SESSION = """\
-name: report_test
-units: deg
-exercises:
-  - name: "Elbow flexion to 60°"
-    kind: point_to_point
-    repetitions: 2
-    rest: 0.3
-    start: {elbow_flexion: 30}
-    targets:
-      - {posture: {elbow_flexion: 60}, hold: 0.3}
-"""
+SESSION = elbow_session_yaml("report_test", "Elbow flexion to 60°")
 
 
 @pytest.fixture(scope="module")

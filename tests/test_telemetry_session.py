@@ -12,6 +12,7 @@ import pyarrow as pa
 import pytest
 from PIL import Image
 from rerun.chunk import RrdReader
+from telemetry_samples import elbow_session_yaml
 from test_telemetry_rrd import row_counts
 
 from exort.cli import main
@@ -19,24 +20,14 @@ from exort.records.replay import read_recorded_session, replay
 from exort.records.report import PAGE_PX, build_report, write_report
 from exort.telemetry.ring import run_state_code
 
-SESSION = """\
-name: telemetry_test
-units: deg
-exercises:
-  - name: "Elbow flexion"
-    kind: point_to_point
-    repetitions: 2
-    rest: 0.3
-    start: {elbow_flexion: 30}
-    targets:
-      - {posture: {elbow_flexion: 60}, hold: 0.3}
+SESSION = elbow_session_yaml("telemetry_test", "Elbow flexion", """\
   - name: "Shoulder swing"
     kind: cyclic
     repetitions: 3
     center: {shoulder_flexion: 20}
     amplitude: {shoulder_flexion: 10}
     period: 3.0
-"""
+""")
 ESTOP_S = 12.0  # inside the second exercise (it runs from about 6.4 s to 18 s)
 FLIGHT_S = 10.0  # the flight recorder's default history
 
