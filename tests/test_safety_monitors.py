@@ -41,6 +41,14 @@ def check_reaction(rig: Rig, rec: EventRecord, expected_cycle: int, reaction: Re
     assert msg and rec.to_dict(rig.robot.joint_names)["message"] == msg
 
 
+def check_streak_fault(rig: Rig, cause: Cause, start: int, streak: int, reaction: Reaction) -> EventRecord:
+    """The first ``cause`` fault is detected in the last cycle of a ``streak`` cycles long that began in cycle
+    ``start``, and reacted to with ``reaction``; returns its record."""
+    rec = rig.first_fault(cause)
+    check_reaction(rig, rec, start + streak - 1, reaction)
+    return rec
+
+
 def first(cycles: list[int]) -> int:
     assert cycles, "the fault never showed in the data"
     return cycles[0]
@@ -56,6 +64,20 @@ def edit_from(rig: Rig, start: int, edit: Callable[[JointState], None]) -> None:
         return s
 
     rig.read_hook = hook
+
+
+def hold_edited_from(rig: Rig, start: int, edit: Callable[[np.ndarray], None]) -> Controller:
+    """The PD + gravity hold at Q0 whose torque goes through ``edit`` (in place) from cycle ``start`` on: a
+    controller fault that appears in that cycle and persists."""
+    hold = rig.pd_gravity(Q0)
+
+    def law(t: float, s: JointState) -> np.ndarray:
+        tau = hold(t, s)
+        if rig.k >= start:
+            edit(tau)
+        return tau
+
+    return law
 
 
 def test_position_outside_range_of_motion_moving_out(robot: RobotModel) -> None:
@@ -110,16 +132,12 @@ def test_position_outside_mechanical_limits_encoder_offset(robot: RobotModel) ->
 
 def test_overspeed(robot: RobotModel) -> None:
     rig = Rig(robot)
-    hold = rig.pd_gravity(Q0)
     start = rig.k + K
 
-    def runaway(t: float, s: JointState) -> np.ndarray:
-        tau = hold(t, s)
-        if rig.k >= start:  # forearm torque ramping up (below the jump threshold): a runaway
-            tau[4] = min(0.5 * (rig.k - start + 1), 8.0)
-        return tau
+    def runaway(tau: np.ndarray) -> None:  # forearm torque ramping up (below the jump threshold)
+        tau[4] = min(0.5 * (rig.k - start + 1), 8.0)
 
-    rig.run(K + 400, runaway)
+    rig.run(K + 400, hold_edited_from(rig, start, runaway))
     vmax = robot.velocity_limit[4]
     shown = first([c.cycle for c in rig.history if abs(c.dq[4]) > vmax])
     rec = rig.first_fault(Cause.OVERSPEED)
@@ -156,23 +174,18 @@ def test_torque_saturation_sustained_against_a_resisting_patient(robot: RobotMod
     n = rig.sup.monitors.saturation_cycles
     assert n == round(0.2 / PERIOD)
     assert sat[n - 1] - sat[0] == n - 1  # consecutive
-    rec = rig.first_fault(Cause.TORQUE_SATURATION)
-    check_reaction(rig, rec, sat[0] + n - 1, Reaction.STOP2)
+    rec = check_streak_fault(rig, Cause.TORQUE_SATURATION, sat[0], n, Reaction.STOP2)
     assert "patient resisting" in rec.message(robot.joint_names)
 
 
 def test_torque_rate_jump(robot: RobotModel) -> None:
     rig = Rig(robot)
-    hold = rig.pd_gravity(Q0)
     start = rig.k + K
 
-    def step(t: float, s: JointState) -> np.ndarray:
-        tau = hold(t, s)
-        if rig.k >= start:
-            tau[1] += 20.0  # 20 N·m in one cycle = 20000 N·m/s against a 2000 N·m/s limit
-        return tau
+    def step(tau: np.ndarray) -> None:
+        tau[1] += 20.0  # 20 N·m in one cycle = 20000 N·m/s against a 2000 N·m/s limit
 
-    rig.run(K + 100, step)
+    rig.run(K + 100, hold_edited_from(rig, start, step))
     rec = rig.first_fault(Cause.TORQUE_RATE)
     check_reaction(rig, rec, start, Reaction.STOP2)
     assert rec.value > 2 * robot.torque_rate_limit[1] and rec.limit == pytest.approx(2 * robot.torque_rate_limit[1])
@@ -195,16 +208,12 @@ def test_nonfinite_state(robot: RobotModel) -> None:
 
 def test_nonfinite_command(robot: RobotModel) -> None:
     rig = Rig(robot)
-    hold = rig.pd_gravity(Q0)
     start = rig.k + K
 
-    def nan_after(t: float, s: JointState) -> np.ndarray:
-        tau = hold(t, s)
-        if rig.k >= start:
-            tau[0] = np.nan
-        return tau
+    def nan(tau: np.ndarray) -> None:
+        tau[0] = np.nan
 
-    rig.run(K + 1000, nan_after)
+    rig.run(K + 1000, hold_edited_from(rig, start, nan))
     rec = rig.first_fault(Cause.NONFINITE_COMMAND)
     check_reaction(rig, rec, start, Reaction.STOP2)
     assert np.isfinite(rig.history[start].command).all()
@@ -239,9 +248,7 @@ def test_stale_state_repeated_stamp(robot: RobotModel) -> None:
 
     rig.read_hook = freeze
     rig.run(K + 20)
-    n = MonitorSettings().stale_cycles
-    rec = rig.first_fault(Cause.STALE_STATE)
-    check_reaction(rig, rec, start + n - 1, Reaction.STOP0)
+    check_streak_fault(rig, Cause.STALE_STATE, start, MonitorSettings().stale_cycles, Reaction.STOP0)
 
 
 def test_stale_state_frozen_sensor_while_moving(robot: RobotModel) -> None:
@@ -267,8 +274,7 @@ def test_stale_state_frozen_sensor_while_moving(robot: RobotModel) -> None:
     rig.read_hook = freeze
     rig.run(K + 20, move)
     assert abs(rig.history[start].dq[3]) > 0.05
-    rec = rig.first_fault(Cause.STALE_STATE)
-    check_reaction(rig, rec, start + MonitorSettings().stale_cycles - 1, Reaction.STOP0)
+    check_streak_fault(rig, Cause.STALE_STATE, start, MonitorSettings().stale_cycles, Reaction.STOP0)
 
 
 def test_stale_state_one_joint_frozen_while_the_others_move(robot: RobotModel) -> None:
@@ -298,8 +304,7 @@ def test_stale_state_one_joint_frozen_while_the_others_move(robot: RobotModel) -
     rig.run(K + 20, move)
     assert abs(rig.history[start].dq[3]) > MonitorSettings().frozen_velocity
     assert rig.history[start].q[1] != rig.history[start - 1].q[1]  # the shoulder still moves
-    rec = rig.first_fault(Cause.STALE_STATE)
-    check_reaction(rig, rec, start + MonitorSettings().stale_cycles - 1, Reaction.STOP0)
+    rec = check_streak_fault(rig, Cause.STALE_STATE, start, MonitorSettings().stale_cycles, Reaction.STOP0)
     assert robot.joint_names[rec.joint] == "elbow_flexion"
     assert rec.message(robot.joint_names).startswith("elbow_flexion: the joint state repeated for 3 cycles")
 
@@ -330,9 +335,7 @@ def test_overrun_streak(robot: RobotModel) -> None:
     start = rig.k + K
     rig.overrun = lambda k: k >= start or k == start - 5  # one isolated late cycle, then a streak
     rig.run(K + 400)
-    n = MonitorSettings().overrun_streak
-    rec = rig.first_fault(Cause.OVERRUN_STREAK)
-    check_reaction(rig, rec, start + n - 1, Reaction.STOP1)
+    check_streak_fault(rig, Cause.OVERRUN_STREAK, start, MonitorSettings().overrun_streak, Reaction.STOP1)
 
 
 def test_background_thread_exception(robot: RobotModel) -> None:
