@@ -27,11 +27,11 @@ import os
 import socket
 import stat
 import struct
-import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from exort.operator_io.service_thread import ServiceThread
 from hal.errors import ConfigError, ExortError
 from safety.state import Event
 from safety.supervisor import SafetySupervisor
@@ -134,8 +134,7 @@ class ControlServer:
         self.end = end
         self.create_directory = create_directory
         self._sock: socket.socket | None = None
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
+        self._worker = ServiceThread("exort-ctl")
 
     def start(self) -> None:
         """Bind the socket (refusing if another session serves it) and start the server thread."""
@@ -156,16 +155,11 @@ class ControlServer:
         sock.listen(4)
         sock.settimeout(0.2)
         self._sock = sock
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._serve, name="exort-ctl", daemon=True)
-        self._thread.start()
+        self._worker.start(self._serve)
 
     def close(self) -> None:
         """Stop serving and remove the socket file. Idempotent."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
+        self._worker.halt(timeout_s=2.0)
         if self._sock is not None:
             self._sock.close()
             self._sock = None
@@ -184,7 +178,7 @@ class ControlServer:
         sock = self._sock
         assert sock is not None
         try:
-            while not self._stop.is_set():
+            while not self._worker.stop.is_set():
                 try:
                     conn, _ = sock.accept()
                 except TimeoutError:
@@ -192,7 +186,7 @@ class ControlServer:
                 with conn:
                     self._handle(conn)
         except OSError as exc:
-            if not self._stop.is_set():
+            if not self._worker.stop.is_set():
                 self.supervisor.background.store("control socket", exc)
         except Exception as exc:  # any other failure of this thread is a fault of the session
             self.supervisor.background.store("control socket", exc)

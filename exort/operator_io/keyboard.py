@@ -19,9 +19,9 @@ import contextlib
 import os
 import select
 import sys
-import threading
 from typing import Any, TextIO
 
+from exort.operator_io.service_thread import ServiceThread
 from safety.state import Event, RunState
 from safety.supervisor import SafetySupervisor
 
@@ -34,8 +34,7 @@ class KeyboardControl:
     def __init__(self, supervisor: SafetySupervisor, stream: TextIO | None = None) -> None:
         self.supervisor = supervisor
         self.stream = stream or sys.stdin
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
+        self._worker = ServiceThread("exort-keys")
         self._saved: Any = None
 
     @property
@@ -56,17 +55,12 @@ class KeyboardControl:
         fd = self.stream.fileno()
         self._saved = termios.tcgetattr(fd)
         tty.setcbreak(fd)
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, args=(fd,), name="exort-keys", daemon=True)
-        self._thread.start()
+        self._worker.start(self._run, fd)
         return True
 
     def close(self) -> None:
         """Stop reading and restore the terminal. Idempotent."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=1.0)
-            self._thread = None
+        self._worker.halt(timeout_s=1.0)
         if self._saved is not None:
             import termios
 
@@ -82,7 +76,7 @@ class KeyboardControl:
 
     def _run(self, fd: int) -> None:
         try:
-            while not self._stop.is_set():
+            while not self._worker.stop.is_set():
                 ready, _, _ = select.select([fd], [], [], 0.2)
                 if not ready:
                     continue
