@@ -1,35 +1,18 @@
 """Measured joint acceleration for the dynamic sliding-mode laws: a model-assisted observer.
 
-The dynamic laws need q̈ in σ = ṡ + α₂|s|^γ sign(s) (ṡ = ë + α₁ė). Taking q̈ from the *nominal model*
-alone would make σ the model's opinion of itself and remove all robustness to model error
-(paper-notes, decision 1), so q̈ is *measured*: from the backward difference of successive measured
-velocities. A plain low-pass filtered difference, however, puts the filter's lag inside the
-σ → u̇ → q̈ loop; with the gains the paper's scenario 2 needs, that lag sustains a bang-bang limit cycle
-of u̇ (seen in development on the forearm joint: ±0.8 N·m at 50 Hz with a 40 Hz filter). So the
-estimate is split (a complementary filter, i.e. a disturbance observer)::
+The dynamic laws need q̈ in σ; taken from the nominal model alone it would remove all robustness to model
+error, and a plain low-pass filtered velocity difference puts the filter's lag inside the σ → u̇ → q̈ loop.
+So the estimate is split (a complementary filter, i.e. a disturbance observer)::
 
-    â_k = m_k + r̂_k                                  m_k: the nominal model's q̈ at the current state and
-                                                      torque (``model_now``), known without delay
-    r̂_k = r̂_{k−1} + β (Δq̇/Δt − m̄_k − r̂_{k−1})       the *measured* residual, low-pass filtered
-    m̄_k = ½ (m⁺_{k−1} + m_k)                          the model's mean q̈ over the last period, where
-                                                      m⁺_{k−1} is its q̈ at the start of that period with
-                                                      the torque then applied (``expect``)
-    β = 1 − exp(−2π f_c Δt)
+    â_k = m_k + r̂_k,    r̂_k = r̂_{k−1} + β (Δq̇/Δt − ½(m⁺_{k−1} + m_k) − r̂_{k−1}),    β = 1 − exp(−2π f_c Δt)
 
-On the nominal plant r̂ ≈ 0 and â is the model's q̈ with no lag. Under model error and disturbance r̂
-carries the lumped uncertainty (it converges to the measured acceleration minus the model's), so σ
-sees the real plant at frequencies below f_c. Without a model (``model_now`` omitted, m ≡ 0) this is
-the plain filtered difference â = LPF(Δq̇/Δt).
+m_k is the nominal model's q̈ at the current state and torque (``model_now``), m⁺ its q̈ at the start of
+the last period with the torque then applied (``expect``), r̂ the measured residual, low-pass filtered at
+f_c (``accel_cutoff_hz``, default 40 Hz). Without a model (m ≡ 0) this is the plain filtered difference.
+The reasoning behind the split and the bandwidth is in ``docs/controllers.md``.
 
-Bandwidth (default f_c = 40 Hz, ``accel_cutoff_hz`` in the controller YAML): f_c only has to pass the
-lumped uncertainty, which is slow: the paper's disturbance is at 3 rad/s (0.5 Hz) and the model error
-changes with the reference at 0.8-1 rad/s (0.16 Hz); a first-order filter at 40 Hz tracks these with
-a lag of 1/(2π f_c) = 4 ms (a step in the disturbance is 95 % through in 12 ms). Going higher lets
-sensor noise in: the difference turns white velocity noise σ_v into √2 σ_v/Δt (1.4·10³ σ_v at 1 kHz)
-and the filter's noise-power gain is β/(2 − β) (0.11 at 40 Hz, 1 kHz), so r̂ carries ≈ 0.47·10³ σ_v;
-40 Hz is also 1/12 of the 500 Hz Nyquist frequency, which keeps encoder-quantisation steps out of â.
-
-Real-time safe: one compiled call per update (``kernels.observe``), which allocates only the returned â.
+Units: rad/s, rad/s², s, Hz. Real-time safe: one compiled call per update (``kernels.observe``), which
+allocates only the returned â.
 """
 
 from __future__ import annotations

@@ -1,35 +1,14 @@
 """The Extreme Learning Machine that adapts the reaching gains K̂₁, K̂₂ of ``adtsmc_exp`` (paper §2.3-2.4).
 
-Network (eq. 25-26): one hidden layer of ``neurons`` ReLU units with fixed random input weights and
-biases (drawn once from ``seed``), inputs the normalised state x = (q, q̇), tracking error x̃ = (e, ė)
-and secondary surface σ::
+One hidden layer of ``neurons`` ReLU units with fixed random input weights (drawn once from ``seed``) over
+the normalised (q, q̇, e, ė, σ); per joint K̂ = clip(ŴᵀH + B̂, K_min, K_max). The output layer grows with
+|σ| (K̂₁) and |σ|^1.5 (K̂₂) at rate η/2 (the sign of the printed eq. 34-37 corrected, paper-notes
+decision 4), with an optional exact leakage λ back to the initial weights; no growth inside the dead
+zone, at the upper bound (projection) or on a joint the caller reports saturated (``frozen``).
+Ŵ(0) = 0 and B̂(0) = (K₁, K₂) of the YAML, so the adaptive controller starts as the constant-gain one.
+The equations and the reasoning are in ``docs/controllers.md``.
 
-    z = (q/q_scale, q̇/dq_scale, e/e_scale, ė/de_scale, σ/sigma_scale)      (5n inputs)
-    H = ReLU(W_in z + b_in)                                                (neurons,)
-    K̂₁ = clip(Ŵ₁ᵀ H + B̂₁, K₁_min, K₁_max),  K̂₂ = clip(Ŵ₂ᵀ H + B̂₂, K₂_min, K₂_max)     per joint
-
-Adaptation of the output layer (deviation from the printed eq. 34-37, paper-notes decision 4: the
-printed minus sign makes the gains *fall* as |σ| grows, the Lyapunov argument needs them to grow)::
-
-    Ŵ̇₁ = (η/2) H |σ|ᵀ,       Ḃ₁ = (η/2) |σ|
-    Ŵ̇₂ = (η/2) H |σ|^1.5ᵀ,   Ḃ₂ = (η/2) |σ|^1.5          (|σ| capped at sigma_cap)
-    − λ (Ŵ − Ŵ(0)), − λ (B̂ − B̂(0))                       (optional leakage, λ = ``leakage`` [1/s])
-
-(the growth terms by forward Euler; the leakage exactly, Ŵ and B̂ − B̂(0) × e^(−λ dt) per step, so it
-is stable for any λ·dt) with, per joint i:
-
-- a dead zone: no growth while |σᵢ| < ``dead_zone`` (noise alone must not pump the gains up);
-- projection: no growth while K̂ᵢ is at its upper bound, and the output is clipped into
-  [K_min, K_max], so the gains stay inside their bounds whatever the weights do;
-- no growth while the caller reports joint i saturated (``frozen``): a saturated actuator cannot act
-  on σ, so growing the gain there is adaptation wind-up.
-
-Since H ≥ 0 (ReLU) and the growth terms are ≥ 0, Ŵ and B̂ only grow (up to the projection) unless
-leakage pulls them back to their initial values; Ŵ(0) = 0 and B̂(0) = (K₁, K₂) of the YAML, so the
-adaptive controller starts exactly as the constant-gain one. Units: K̂₁, K̂₂ as the reaching gains
-(rad/s³ in the dynamic law), σ in rad/s², η in 1/(s·(rad/s²)) resp. 1/(s·(rad/s²)^1.5) (one η, as the
-paper).
-
+Units: K̂₁, K̂₂ as the reaching gains (rad/s³ in the dynamic law), σ in rad/s², λ in 1/s.
 Deterministic: the same seed gives the same W_in, b_in and therefore the same run.
 Real-time safe: one compiled call per step (``kernels.elm_step``); it allocates only the returned gains.
 """

@@ -1,30 +1,15 @@
 """``asmc_fnn``: adaptive sliding-mode control with a fuzzy neural network, the paper's comparison row.
 
-Source of the idea: T. Mushage, J. C. Chedjou, K. Kyamakya, "Fuzzy neural network and observer-based
-fault-tolerant adaptive nonlinear control of uncertain 5-DOF upper-limb exoskeleton robot under
-tremor and fault", Nonlinear Dynamics (2017) — the paper's reference [27]. The paper gives no details
-of it, so this is our own design in that spirit: a sliding-mode law on the nominal model whose lumped
-uncertainty is approximated online by a fuzzy neural network with Gaussian memberships, a product rule
-layer and adaptive consequent weights. (The source's fault and tremor observers are not part of it.)
-
-Law, per joint i, with s = ė + α₁e (α₁ shared with the paper's family) and the nominal model M, h, f::
+Our own design in the spirit of the paper's reference [27] (Mushage et al., Nonlinear Dynamics 2017),
+which the paper does not detail: with s = ė + α₁e and the nominal model M, h, f::
 
     u = M (q̈_d − α₁ ė − f̂ − k_s s − k_r tanh(s/φ)) + h(q, q̇) + f(q̇)
 
-so that on the real plant ṡ = d − f̂ − k_s s − k_r tanh(s/φ), d being the lumped uncertainty (model
-error and disturbance) in acceleration units [rad/s²].
+where f̂ᵢ = θᵢᵀξᵢ is one fuzzy neural network per joint (Gaussian memberships of eᵢ, ėᵢ, 9 product rules,
+normalised firing strengths ξ) whose consequent weights adapt as θ̇ᵢ = Γᵢ ξᵢ sᵢ − λ θᵢ, clipped to
+±θ_max. The boundary layer φ keeps u continuous near s = 0. The layers, the Lyapunov argument and the
+source are in ``docs/controllers.md``.
 
-FNN, one per joint (inputs z = (eᵢ/e_scale, ėᵢ/de_scale))::
-
-    layer 1  Gaussian memberships μ_j(z_m) = exp(−((z_m − c_j)/b)²), centres c = (−1, 0, 1), width b
-    layer 2  rules: products μ_j(z₁) μ_k(z₂), 9 rules; normalised firing strengths ξ = w / Σw
-    layer 3  f̂ᵢ = θᵢᵀ ξᵢ, θ adaptive
-
-Adaptation (from V = ½ s² + θ̃ᵀθ̃/(2Γ) with θ̃ = θ* − θ̂, giving V̇ = s(ε − k_s s − k_r tanh(s/φ)))::
-
-    θ̇ᵢ = Γᵢ ξᵢ sᵢ − λ θᵢ,     |θᵢⱼ| ≤ θ_max,ᵢ (projection by clipping), λ the leakage [1/s]
-
-The boundary layer φ keeps u continuous near s = 0 (a sign function would chatter like SMC).
 Units: k_s 1/s; k_r, θ, f̂ rad/s²; Γ (rad/s²)/(rad/s)/s; φ rad/s.
 Real-time safe: one RNEA pass between two compiled calls (``kernels.fnn_acceleration``, ``kernels.fnn_torque``);
 the only allocations are their fresh outputs.

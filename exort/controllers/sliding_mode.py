@@ -1,60 +1,18 @@
 """The paper's sliding-mode family, one implementation (rows ``smc``, ``dsmc``, ``dsmc_exp``,
 ``dtsmc_exp`` and ``adtsmc_exp`` are configurations of it, see ``configs/controllers/``).
 
-Errors e = q − q_d, ė, ë (paper's x̃₁, x̃₂); nominal model M, h = C q̇ + g, friction f(q̇) of the robot
-config; the state equation q̈ = F + G u with **G = M⁻¹** (the paper prints −M⁻¹: a typo).
+With e = q − q_d: surfaces s = ė + α₁e and σ = ṡ + α₂|s|^γ sign(s) (eq. 6-7, 0 < γ < 2), reaching term
+reach(x) = K₁ sign x + K₂|x|^½ sign x [+ (K₃^min(|x|, sigma_cap) − 1) sign x]. ``law: static`` (row ``smc``)
+sets u = M(q̈_d − α₁ė − reach(s)) + h + f directly; ``law: dynamic`` (the DSMC family) sets u̇ so that
+σ̇ = −reach(σ) and integrates u = ∫u̇, with q̈ from the measured-acceleration observer (``accel``), the
+nominal model's analytic derivatives, u̇ within the torque-rate limit, u within the peak torque, and K₁, K₂
+constant or adapted by the ELM (``elm``). ``track`` takes back the torque the safety limiter let through.
+The derivation, the paper-notes decisions and the late-cycle rule are in ``docs/controllers.md``.
 
-Surfaces (eq. 6-7)::
-
-    s = ė + α₁ e,    σ = ṡ + α₂ |s|^γ sign(s),   ṡ = ë + α₁ ė,   0 < γ < 2 (γ = 1: plain surface)
-
-Reaching term, per joint (eq. 16/33; the exponential part is optional)::
-
-    reach(x) = K₁ sign(x) + K₂ |x|^½ sign(x) + [(K₃^min(|x|, x_cap) − 1) sign(x)]
-
-The exponent is capped at ``sigma_cap`` (paper-notes decision 2): K₃^|σ| grows without bound and
-overflows under scenario 2's large initial errors; past the cap the term stays at K₃^cap − 1.
-
-``law: static`` — classical SMC (row ``smc``): u is set directly from s::
-
-    u = M (q̈_d − α₁ ė − reach(s)) + h(q, q̇) + f(q̇)             (one RNEA pass)
-
-so ṡ = −reach(s) on the nominal model; u switches with sign(s) and chatters.
-
-``law: dynamic`` — DSMC family: the law sets u̇ and u = ∫u̇ dt is continuous (eq. 14-17). With
-q⃛ = Ḟ + Ġu + G u̇ and σ̇ = e⃛ + α₁ë + α₂γ|s|^{γ−1}ṡ, asking σ̇ = −reach(σ) gives::
-
-    u̇ = M [q⃛_d − (Ḟ + Ġu) − α₁ ë − α₂ γ |s|^{γ−1} ṡ − reach(σ)] + f′(q̇) ⊙ q̈
-
-- q̈ and ë come from the *measured* acceleration estimate (``accel.AccelerationEstimator``: the
-  nominal model's q̈ at the applied torque plus the low-pass filtered measured residual), not from the
-  model alone (paper-notes decision 1), so σ sees the real plant without the filter's lag in the loop.
-- Ḟ + Ġu = ∂q̈/∂q · q̇ + ∂q̈/∂q̇ · q̈, the nominal model's analytic derivatives at the applied torque
-  (``pinocchio.computeABADerivatives`` with τ = u − f(q̇)). The friction's own derivative appears as
-  f′(q̇) ⊙ q̈ (M M⁻¹ cancels), so that ∫u̇ carries the friction compensation. For γ < 1, |s|^{γ−1} is
-  evaluated at max(|s|, 10⁻⁴) to stay finite at s = 0.
-- u̇ is clipped to the actuator's torque-rate limit, so |Δu| ≤ rate_limit · h per step, where h is the
-  control period (the shortest positive dt since reset). A late cycle (dt > h: the loop stalled and
-  skipped ahead) held the last command through the gap, so u and the ELM advance by h, not by dt; the
-  acceleration observer still differences over the real dt, and only new measurements (a changed
-  ``stamp_ns``: not the state ``reset`` started from, nor a repeated sample). A cycle with dt ≤ 0 (no
-  time has passed) advances neither u nor the ELM. The torque the safety limiter actually let through comes
-  back through ``track`` (anti-windup by tracking), so u never drifts from the torque the arm gets.
-- Anti-windup (paper-notes decision 3): u is clamped to the robot's peak torque after each integration
-  step, so the integrator never runs into the limit; a joint at its limit leaves it as soon as u̇
-  reverses. The ELM does not adapt on a saturated joint.
-- u starts (``reset``) at the static equivalent torque M(q̈_d − α₁ė) + h + f, the torque the nominal
-  model says the arm needs, rather than at 0 (which would drop the arm while ∫u̇ builds up).
-- Gains K₁, K₂ are constants or come from the ELM (``gains: elm``, ``elm.ElmGains``). All gains may be
-  per joint; the shipped ones are one scalar times M₁₁/M_ii (see ``exort.research.tuning``).
-- γ > 1 (the paper's 1.3) is faster than the plain surface only while |s| > 1; ṡ = −α₂|s|^γ sign(s)
-  reaches s = 0 in finite time only for γ < 1. The reaching of σ is finite-time for any γ (K₁ sign σ).
-
-``update`` is real-time safe: for the dynamic law one ``computeABADerivatives`` and one ``crba`` (about
-4 µs) around two compiled calls (``kernels.friction_compensated`` and ``kernels.dynamic_law``: observer,
-surfaces, ELM, u̇ and u in one), for the static law one RNEA between two; the only allocations are the
-fresh output arrays. ``diagnostics()`` returns the last step's ``s``, ``sigma`` and ``u_dot`` (dynamic
-law) and ``K1``, ``K2`` (ELM gains), views of that step's fresh output.
+Units: rad, rad/s, rad/s², N·m; α₁, α₂ in 1/s; K₁, K₂ in rad/s² (static law) or rad/s³ (dynamic law).
+Real-time safe ``update``: for the dynamic law one ``computeABADerivatives`` and one ``crba`` around two
+compiled calls (``kernels.friction_compensated``, ``kernels.dynamic_law``), for the static law one RNEA
+between two; the only allocations are the fresh output arrays, which ``diagnostics()`` returns.
 """
 
 from __future__ import annotations
