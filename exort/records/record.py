@@ -12,17 +12,12 @@ A record is a directory::
                    ``exort run`` alone: up to its last row, which the orphaned writer drains before it exits)
     summary.json   written at the end (atomically: temporary file, then rename)
 
-Why binary (``docs/design-notes.md``): appending raw rows is crash-safe by construction (a kill can only
-tear the last row, which ``read_record`` drops), and it costs a memory copy, where formatting a
-1 kHz × ~130-column CSV cost ~27 ms of CPU per simulated second. ``exort export SESSION_DIR --csv FILE``
-writes the CSV for people who want one.
-
-Why a child process: a writer thread in the loop's process held the GIL while it copied and wrote rows,
-and the loop waking up meanwhile waited for it (the record alone raised the p99 period jitter at 1 kHz by
-about 60 %). The child shares nothing with the loop but the ring's memory. Rows lost because the writer
-fell more than the ring's capacity behind are counted (``dropped``) and show as a gap in the ``cycle``
-column. The writer's exception (or its death) is stored in ``error``; the loop checks it every cycle
-(``ControlLoop.watch``) and stops the run.
+``RecordWriter`` appends the rows from a child process, which shares nothing with the loop but the ring's
+memory; its exception (a full disk) or its death is stored in ``error``, which the loop checks every cycle
+(``ControlLoop.watch``). Rows lost because the writer fell more than the ring's capacity behind are counted
+(``dropped``) and show as a gap in the ``cycle`` column. ``read_record`` reads a table back, dropping a torn
+last row; ``exort export SESSION_DIR --csv FILE`` writes it as CSV. Why a raw binary table and a child
+process: ``docs/design-notes.md`` (Telemetry). Nothing here runs in the control cycle.
 """
 
 from __future__ import annotations
