@@ -1,29 +1,16 @@
 """Gain tuning with SciPy's differential evolution (``exort tune``). Offline work, lockstep.
 
-The paper tuned its gains by trial and error on its own model. Here every row is tuned by the same
-optimiser, objective and budget; only the reaching/feedback gains are searched. α₁, α₂ and γ stay at
-the paper's values (1.5, 0.75, 1.3) for every row that has them (fairness rule of issue 3).
+Every row is tuned by the same optimiser, objective and budget; only the reaching/feedback gains are
+searched (``search_space``), α₁, α₂ and γ stay at the paper's values (fairness rule of issue 3). The
+objective J (lower is better) is the mean over the training scenarios of ISE/ISE⁰ + W_TV·TV/TV⁰ +
+W_CE·CE/CE⁰, ⁰ being the shipped computed-torque baseline's indices (``YARDSTICK``); a diverged run
+scores ``DIVERGED_PENALTY``. Each knob is a scalar searched on a log scale, a per-joint gain that scalar
+times a profile of the nominal model at q = 0 (``joint_profiles``). The budget is ``population``
+candidates for ``generations`` generations, seeded, from the current config; the tuned and the initial
+gains are both scored on a held-out scenario (``holdout_scenario``). The method in full, and the gains it
+found: ``docs/reproduction.md``.
 
-Objective (lower is better), over the training scenarios S::
-
-    J = (1/|S|) Σ_s [ ISE_s/ISE⁰_s + W_TV · TV_s/TV⁰_s + W_CE · CE_s/CE⁰_s ]       W_TV = W_CE = 0.02
-
-where ⁰ are the indices of the shipped computed-torque baseline on the same scenario (a fixed yardstick,
-computed once), TV is the total variation of u per second (the chattering index) and CE = ∫uᵀu dt. A
-diverged run scores ``DIVERGED_PENALTY``. So a 1 % lower ISE is worth a 50 % higher TV or CE relative
-to computed torque: tracking first, chattering and effort as tie-breakers that still rule out SMC's
-brute-force switching.
-
-Search space (``search_space``): each knob is a scalar x searched on a log scale; a per-joint gain is
-``x · profile``, where the profile is fixed by the nominal model at q = 0 so that one scalar sets all
-five joints sensibly: ``accel`` gains (rad/s², rad/s³: sliding-mode and FNN gains) use
-M₁₁/M_ii (the same torque authority on every joint), ``torque`` gains (N·m/rad) use M_ii/M₁₁.
-
-Budget: ``population`` candidates per generation whatever the number of knobs (an explicit initial
-population: a seeded Latin hypercube with the current config as one member), ``generations``
-generations, no polishing: (generations + 1) · population simulations of each training scenario.
-Validation: the tuned and the initial gains are both scored on a held-out scenario that tuning never
-sees (by default ``holdout_scenario(first training scenario)``).
+Units: the gains' own (rad/s², rad/s³, N·m/rad, ...); times in s. Nothing here runs in a control loop.
 """
 
 from __future__ import annotations
