@@ -1,9 +1,7 @@
 """A ring consumer in a child process: it drains its reader out of the loop's process, and so off its GIL.
 
-A consumer thread in the loop's process holds the GIL while it copies and writes rows; when the loop wakes
-up during that work it waits for the GIL (measured: the session-record writer thread alone raised the
-loop's p99 period jitter by about 60 %). So the consumer runs in a child process (``multiprocessing``
-"spawn") that maps the loop's shared-memory ring (``Ring.attach``) and drains its own reader there::
+The consumer runs in a child process (``multiprocessing`` "spawn") that maps the loop's shared-memory ring
+(``Ring.attach``) and drains its own reader there::
 
     worker = ChildDrain(ring, "record", TableWriter.factory(path, flush_s=1.0), rate_hz=20.0)
     worker.start()          # start-up: spawns the child, waits until its consumer is open (re-raises its error)
@@ -13,27 +11,14 @@ loop's p99 period jitter by about 60 %). So the consumer runs in a child process
     worker.summary          # the consumer's figures, with the reader's rows and dropped
 
 A consumer that needs what only the loop's process has (the safety event log, the CAN driver's counters, a
-dump request) is given a ``feed``: a callable that the parent calls every 1/``feed_hz`` s in its own thread
-(and once more at ``close``) and whose result, unless None, is sent to the child, where the consumer's
-``message`` receives it before the rows drained next (so the rows of the cycles it names have arrived).
-A feed must be quick: it is the only per-tick work of the consumer left in the loop's process.
-
-A child also competes with the loop for a CPU. Under Linux's fair scheduler a task that is running when
-the loop's timer fires may keep the CPU for the rest of its slice (up to a few ms): the Rerun writer
-(~8 % of a core, in bursts of several ms at 10 Hz) and even the flight recorder raised the p99 period
-jitter at 1 kHz by 50-70 % that way. With ``idle`` the child runs under ``SCHED_IDLE`` (no privilege
-needed): it only gets a CPU that nothing else wants, and a waking loop preempts it at once. The price:
-on a machine whose CPUs are saturated by other work it gets almost no CPU, falls behind and drops rows
-(counted); so the session record's writer does not use it (its work is small and measured harmless).
-
-The reader's start is fixed in the parent when the ``ChildDrain`` is built (``Ring.reader``: from the
-oldest row held), so the child loses no row pushed before it started; rows it falls more than the ring's
-capacity behind on are counted as dropped. The loop's process keeps one thread per child, blocked in
-``Connection.recv`` (it holds no GIL while blocked); it stores what the child reports: its exception (sent
-at once, pickled; the loop then faults) or its death (EOF on the pipe). If the loop's process dies, the
-child sees the pipe close, drains what the ring still holds, finishes (a complete, flushed file) and exits.
-The child ignores SIGINT and SIGTERM: a signal to the process group is the parent's to turn into a
-controlled stop, after which it closes the child.
+dump request) gets a ``feed``: a quick callable that the parent calls every 1/``feed_hz`` s in its own thread
+(and once more at ``close``); a result other than None goes to the consumer's ``message``, before the rows
+drained next. With ``idle`` the child runs under ``SCHED_IDLE``: a waking loop preempts it at once, but on
+saturated CPUs it falls behind and drops rows (counted). The reader starts, in the parent, from the oldest
+row held, so no row pushed before the child started is lost. The parent keeps one thread per child, blocked
+in ``Connection.recv`` (no GIL held), that stores the child's exception or death in ``error``. A child whose
+parent died drains the ring, finishes its file and exits; it ignores SIGINT and SIGTERM (the parent turns
+them into a controlled stop). Why child processes and ``SCHED_IDLE``: ``docs/design-notes.md`` (Telemetry).
 """
 
 from __future__ import annotations
