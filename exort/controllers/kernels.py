@@ -206,6 +206,73 @@ def elm_step(
                 b[k, j] -= (1.0 - keep) * (b[k, j] - b0[k, j])
 
 
+@njit(types.void(_V, _V, _V, _V, _V, _V, _M, float64, _M, _V, _V, _V, _V, _V), cache=True, nogil=True,
+      error_model="numpy", inline="always")
+def surfaces(
+    q: FloatArray, dq: FloatArray, q_d: FloatArray, dq_d: FloatArray, ddq_d: FloatArray, acc: FloatArray,
+    par: FloatArray, gamma: float, out: FloatArray, e: FloatArray, de: FloatArray, dde: FloatArray, ds: FloatArray,
+    s_pow: FloatArray,
+) -> None:
+    """The dynamic law's errors and surfaces at the estimated acceleration ``acc``: e, ė, ë, ṡ and |s|^(γ−1)
+    into the given (n,) arrays, s and σ into rows ``OUT_S`` and ``OUT_SIGMA`` of ``out``."""
+    for j in range(q.shape[0]):
+        e[j] = q[j] - q_d[j]
+        de[j] = dq[j] - dq_d[j]
+        s = de[j] + par[ALPHA1, j] * e[j]
+        dde[j] = acc[j] - ddq_d[j]
+        ds[j] = dde[j] + par[ALPHA1, j] * de[j]
+        abs_s = abs(s)
+        s_pow[j] = (abs_s if gamma >= 1.0 else max(abs_s, S_FLOOR)) ** (gamma - 1.0)  # |s|^(γ−1)
+        out[OUT_S, j] = s
+        out[OUT_SIGMA, j] = ds[j] + par[ALPHA2, j] * s * s_pow[j]  # sign(s)|s|^γ = s |s|^(γ−1)
+
+
+@njit(_V(_V, _V, _V, _M, _M, _V, _V, _V, _M, _M, boolean), cache=True, nogil=True, error_model="numpy",
+      inline="always")
+def jerk_demand(
+    dq: FloatArray, acc: FloatArray, dddq_d: FloatArray, ddq_dq: FloatArray, ddq_dv: FloatArray, dde: FloatArray,
+    ds: FloatArray, s_pow: FloatArray, out: FloatArray, par: FloatArray, exponential: bool,
+) -> FloatArray:
+    """The joint jerk the law asks for, q⃛_d − (Ḟ + Ġu) − α₁ë − α₂γ|s|^(γ−1) ṡ − reach(σ), as a new array;
+    σ and the gains K̂₁, K̂₂ come from ``out``'s rows."""
+    n = dq.shape[0]
+    v = np.empty(n)
+    for j in range(n):
+        f_q = 0.0
+        f_v = 0.0
+        for k in range(n):
+            f_q += ddq_dq[j, k] * dq[k]
+            f_v += ddq_dv[j, k] * acc[k]
+        r = reach_one(out[OUT_SIGMA, j], out[OUT_K1, j], out[OUT_K2, j], par[LOG_K3, j], par[SIGMA_CAP, j],
+                      exponential)
+        v[j] = dddq_d[j] - f_q - f_v - par[ALPHA1, j] * dde[j] - (par[ALPHA2_GAMMA, j] * s_pow[j]) * ds[j] - r
+    return v
+
+
+@njit(types.void(_V, _M, _M, _V, _V, _V, _V, float64, _M, _M, _M, _B), cache=True, nogil=True,
+      error_model="numpy", inline="always")
+def integrate(
+    v: FloatArray, M: FloatArray, Minv: FloatArray, dq: FloatArray, acc: FloatArray, u: FloatArray,
+    m_now: FloatArray, h: float, par: FloatArray, out: FloatArray, obs: FloatArray, saturated: BoolArray,
+) -> None:
+    """u̇ = M v + f′(q̇) ⊙ q̈ within the rate limit and u + h·u̇ within the peak torque, into rows ``OUT_U_DOT``
+    and ``OUT_U`` of ``out``; then the observer's m⁺ = m + M⁻¹(u_new − u) and which joints saturated."""
+    n = dq.shape[0]
+    for j in range(n):
+        m_v = 0.0
+        for k in range(n):
+            m_v += M[j, k] * v[k]
+        th = np.tanh(dq[j] * par[INV_VC, j])
+        u_dot = clamp(m_v + (par[VISCOUS, j] + par[COULOMB_VC, j] * (1.0 - th * th)) * acc[j], par[RATE, j])
+        out[OUT_U_DOT, j] = u_dot
+        out[OUT_U, j] = clamp(u[j] + h * u_dot, par[TORQUE, j])
+    for j in range(n):
+        du = 0.0
+        for k in range(n):
+            du += Minv[j, k] * (out[OUT_U, k] - u[k])
+        obs[EXPECTED, j] = m_now[j] + du
+        saturated[j] = abs(out[OUT_U, j]) >= par[TORQUE, j]
+
 
 @njit(
     _M(_V, _V, _V, _V, _V, _V, _V, _M, _M, _M, _M, _V, _M, float64, float64, _M, float64, float64, boolean,
@@ -231,56 +298,21 @@ def dynamic_law(
     growth and is then overwritten with this step's.
 
     Returns a new (OUT_ROWS, n) array: s, σ, u̇ (after the rate clamp), the new u, K̂₁ and K̂₂ (the
-    constant gains when not adaptive). Updates ``obs`` (including m⁺ = m + M⁻¹(u_new − u)) in place.
+    constant gains when not adaptive). Updates ``obs`` (including m⁺) in place.
     """
     n = q.shape[0]
     acc = observe(dq, dt_obs, m_now, obs, beta)
     out = np.empty((OUT_ROWS, n))
-    e = np.empty(n)
-    de = np.empty(n)
-    dde = np.empty(n)
-    ds = np.empty(n)
-    s_pow = np.empty(n)
-    for j in range(n):
-        e[j] = q[j] - q_d[j]
-        de[j] = dq[j] - dq_d[j]
-        s = de[j] + par[ALPHA1, j] * e[j]
-        dde[j] = acc[j] - ddq_d[j]
-        ds[j] = dde[j] + par[ALPHA1, j] * de[j]
-        abs_s = abs(s)
-        s_pow[j] = (abs_s if gamma >= 1.0 else max(abs_s, S_FLOOR)) ** (gamma - 1.0)  # |s|^(γ−1)
-        out[OUT_S, j] = s
-        out[OUT_SIGMA, j] = ds[j] + par[ALPHA2, j] * s * s_pow[j]  # sign(s)|s|^γ = s |s|^(γ−1)
+    e, de, dde, ds, s_pow = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    surfaces(q, dq, q_d, dq_d, ddq_d, acc, par, gamma, out, e, de, dde, ds, s_pow)
     if adaptive:
         elm_step(q, dq, e, de, out[OUT_SIGMA], w_in, b_in, w, b, b0, kmin, kmax, hidden, cap, dead, rate, keep,
                  saturated, out[OUT_K1: OUT_K2 + 1])
     else:
         out[OUT_K1] = par[K1]
         out[OUT_K2] = par[K2]
-    v = np.empty(n)  # q⃛_d − (Ḟ + Ġu) − α₁ë − α₂γ|s|^(γ−1) ṡ − reach(σ)
-    for j in range(n):
-        f_q = 0.0
-        f_v = 0.0
-        for k in range(n):
-            f_q += ddq_dq[j, k] * dq[k]
-            f_v += ddq_dv[j, k] * acc[k]
-        r = reach_one(out[OUT_SIGMA, j], out[OUT_K1, j], out[OUT_K2, j], par[LOG_K3, j], par[SIGMA_CAP, j],
-                      exponential)
-        v[j] = dddq_d[j] - f_q - f_v - par[ALPHA1, j] * dde[j] - (par[ALPHA2_GAMMA, j] * s_pow[j]) * ds[j] - r
-    for j in range(n):
-        m_v = 0.0
-        for k in range(n):
-            m_v += M[j, k] * v[k]
-        th = np.tanh(dq[j] * par[INV_VC, j])
-        u_dot = clamp(m_v + (par[VISCOUS, j] + par[COULOMB_VC, j] * (1.0 - th * th)) * acc[j], par[RATE, j])
-        out[OUT_U_DOT, j] = u_dot
-        out[OUT_U, j] = clamp(u[j] + h * u_dot, par[TORQUE, j])
-    for j in range(n):
-        du = 0.0
-        for k in range(n):
-            du += Minv[j, k] * (out[OUT_U, k] - u[k])
-        obs[EXPECTED, j] = m_now[j] + du
-        saturated[j] = abs(out[OUT_U, j]) >= par[TORQUE, j]
+    v = jerk_demand(dq, acc, dddq_d, ddq_dq, ddq_dv, dde, ds, s_pow, out, par, exponential)
+    integrate(v, M, Minv, dq, acc, u, m_now, h, par, out, obs, saturated)
     return out
 
 
