@@ -46,6 +46,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, Literal
@@ -55,7 +56,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import row
 
-from exort.commands.run import assemble
+from exort.commands.run import Assembled, assemble
 from exort.loop.control_loop import ControlLoop
 from exort.loop.scheduler import Scheduler
 from exort.records.record import RecordWriter
@@ -67,22 +68,20 @@ from safety.verdict import PassThroughSupervisor
 MODES = ("off", "record", "on")
 
 
-def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] | None = None,
-            cpu: int | None = None) -> dict[str, Any]:
-    """One real-time run of the default session for ``seconds`` in ``mode`` (the loop's thread under SCHED_FIFO
-    priority ``fifo``, under the normal policy if ``"off"``, as the deploy config says if None; on CPU ``cpu``
-    if given); the loop's figures and the writer's.
-
-    The loop gets a pass-through supervisor: on a loaded machine the safety monitors (overrun streak,
-    tracking error after a VM stall) stop some runs and not others, and a stopped loop does other work.
-    """
-    run = assemble(fast=False)
+def _bench_loop(run: Assembled, fifo: int | Literal["off"] | None, cpu: int | None) -> ControlLoop:
+    """The assembled run's loop again, with a pass-through supervisor and the scheduler's real-time settings
+    (``fifo``, ``cpu``) as asked."""
     config = run.loop.scheduler.config
     prio = config.fifo_priority if fifo is None else None if fifo == "off" else fifo
     sched = Scheduler(replace(config, fifo_priority=prio, cpus=config.cpus if cpu is None else (cpu,)))
-    loop = ControlLoop(run.loop.joints, run.loop.controller, run.loop.reference,
+    return ControlLoop(run.loop.joints, run.loop.controller, run.loop.reference,
                        PassThroughSupervisor(run.loop.robot.torque_peak), run.loop.robot, sched)
-    bench = loop.ring.reader("bench")  # the loop's own per-cycle phase times, drained as we go
+
+
+def _start_consumers(loop: ControlLoop, run: Assembled, mode: str,
+                     folder: Path) -> tuple[RecordWriter | None, SessionTelemetry | None]:
+    """The telemetry consumers of ``mode``, started and watched by the loop: the session record (``record``,
+    ``on``) and the Rerun writer with the flight recorder (``on``)."""
     record = tel = None
     if mode in ("record", "on"):
         record = RecordWriter(loop.ring, folder / "record")
@@ -95,11 +94,17 @@ def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] 
         for w in tel.workers:
             loop.watch(w)
         tel.start()
+    return record, tel
+
+
+def _phase_collector(loop: ControlLoop, phases: list[np.ndarray]) -> Callable[[object], None]:
+    """An ``on_cycle`` hook that drains the loop's per-cycle phase times [s] of cycles under control into
+    ``phases``, one block per call."""
+    bench = loop.ring.reader("bench")  # the loop's own per-cycle phase times, drained as we go
     lay = loop.layout
     cols = [lay.channel(f"time.{p}").offset for p in PHASES]
     tel_col = lay.channel("time.telemetry").offset
     act_col = lay.channel("action").offset
-    phases: list[np.ndarray] = []
 
     def collect(_: object) -> None:
         rows, _dropped = bench.drain()
@@ -111,6 +116,23 @@ def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] 
             block[:, -1] = rows[1:, tel_col]
             phases.append(block[ctl])
 
+    return collect
+
+
+def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] | None = None,
+            cpu: int | None = None) -> dict[str, Any]:
+    """One real-time run of the default session for ``seconds`` in ``mode`` (the loop's thread under SCHED_FIFO
+    priority ``fifo``, under the normal policy if ``"off"``, as the deploy config says if None; on CPU ``cpu``
+    if given); the loop's figures and the writer's.
+
+    The loop gets a pass-through supervisor: on a loaded machine the safety monitors (overrun streak,
+    tracking error after a VM stall) stop some runs and not others, and a stopped loop does other work.
+    """
+    run = assemble(fast=False)
+    loop = _bench_loop(run, fifo, cpu)
+    phases: list[np.ndarray] = []
+    collect = _phase_collector(loop, phases)
+    record, tel = _start_consumers(loop, run, mode, folder)
     cycles = round(seconds * run.rate_hz)
     try:
         outcome = loop.run(max_cycles=cycles, on_cycle=collect, every=200)
@@ -132,8 +154,8 @@ def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] 
         "jitter_p99_us": stats["jitter_s"]["p99"] * 1e6,
         "overruns": stats["overruns"],
         "cycles": stats["cycles"],
-        "realtime": ", ".join(sched.applied) or "normal policy",
-        "refused": sched.realtime_warning,
+        "realtime": ", ".join(loop.scheduler.applied) or "normal policy",
+        "refused": loop.scheduler.realtime_warning,
     }
     if record is not None:
         out["record_dropped"] = record.dropped
@@ -152,7 +174,8 @@ def fifo_arg(text: str) -> int | Literal["off"]:
     return int(text)
 
 
-def main() -> None:
+def _parse_args() -> tuple[argparse.Namespace, list[str]]:
+    """The command line, checked; ``--cpu`` moves this process (and the writers it starts) off that CPU."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="seconds per run (default 5)")
     ap.add_argument("--rounds", type=int, default=6, help="rounds of alternating runs (default 6)")
@@ -172,6 +195,11 @@ def main() -> None:
     modes = args.modes.split(",")
     if len(modes) < 2 or not set(modes) <= set(MODES) or len(set(modes)) != len(modes):
         ap.error(f"--modes: two or more of {', '.join(MODES)}, each once")
+    return args, modes
+
+
+def _run_rounds(args: argparse.Namespace, modes: list[str]) -> dict[str, list[dict[str, Any]]]:
+    """``args.rounds`` rounds of one run per mode, alternating; each run's line goes to stderr."""
     results: dict[str, list[dict[str, Any]]] = {m: [] for m in modes}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.rounds):
@@ -181,56 +209,70 @@ def main() -> None:
                 t0 = time.perf_counter()
                 res = one_run(args.seconds, mode, folder, args.fifo, args.cpu)
                 if res["refused"] and args.fifo is not None:
-                    ap.exit(1, f"bench_telemetry: --fifo {args.fifo}: {res['refused']}\n")
+                    sys.exit(f"bench_telemetry: --fifo {args.fifo}: {res['refused']}")
                 print(f"  round {r + 1}, {mode:>6}: {res['cycles']} cycles ({res['control_cycles']} timed) in "
                       f"{time.perf_counter() - t0:.1f} s, compute median {np.median(res['compute_us']):.1f} µs, "
                       f"jitter p99 {res['jitter_p99_us']:.1f} µs, overruns {res['overruns']}, {res['outcome']}",
                       file=sys.stderr)
                 results[mode].append(res)
+    return results
+
+
+def _print_mode(mode: str, rs: list[dict[str, Any]]) -> None:
+    """One mode's figures over all its runs."""
+    c = np.concatenate([x["compute_us"] for x in rs])
+    print(f"telemetry {mode}")
+    print(row("cycle compute, median", float(np.median(c)), "µs", "(off: without the telemetry phase)"))
+    print(row("cycle compute, p99", float(np.percentile(c, 99)), "µs"))
+    per_phase = np.median(np.concatenate([x["phases_us"] for x in rs]), axis=0)
+    print("  phase medians [µs]: " + ", ".join(f"{p} {v:.1f}" for p, v in zip(PHASES, per_phase, strict=True)))
+    print(row("period jitter p99 (median of runs)", statistics.median(x["jitter_p99_us"] for x in rs), "µs"))
+    print(row("overruns (total)", float(sum(x["overruns"] for x in rs)), ""))
+    if mode in ("record", "on"):
+        print(row("session record rows dropped", float(sum(x["record_dropped"] for x in rs)), "", "target 0"))
+    if mode == "on":
+        rows = sum(x["writer"]["rows"] for x in rs)
+        dropped = sum(x["writer"]["dropped"] for x in rs)
+        wall = sum(x["wall_s"] for x in rs)
+        print(row("Rerun writer rows written", float(rows), ""))
+        print(row("Rerun writer rows dropped", float(dropped), "", "target 0"))
+        child = sum(float(x["writer"]["cpu_s"]) for x in rs)
+        startup = statistics.median(float(x["writer"]["startup_cpu_s"]) for x in rs)
+        print(row("writer process CPU share of one core", 100 * child / wall, "%", "(after start-up)"))
+        print(row("writer process start-up CPU", startup, "s", "(imports, sinks; once per run)"))
+        print(row("writer process capacity", rows / child if child else float("nan"), "rows/s",
+                  "per CPU second (1000 needed)"))
+
+
+def _print_paired(base: str, mode: str, results: dict[str, list[dict[str, Any]]]) -> None:
+    """``mode`` against the baseline ``base``, round by round (each round's two runs saw about the same machine)."""
+    pairs = list(zip(results[base], results[mode], strict=True))
+    added = [float(np.median(b["compute_us"]) - np.median(a["compute_us"])) for a, b in pairs]
+    jitter = [100 * (b["jitter_p99_us"] / a["jitter_p99_us"] - 1) for a, b in pairs if a["jitter_p99_us"]]
+    ph_a = np.median(np.concatenate([x["phases_us"] for x in results[base]]), axis=0)
+    ph_b = np.median(np.concatenate([x["phases_us"] for x in results[mode]]), axis=0)
+    print(f"{mode} − {base} (paired by round)")
+    print(row("cycle compute median added, median of rounds", statistics.median(added), "µs", "target ≤ 5"))
+    print(row("  rounds (min .. max)", min(added), "µs", f".. {max(added):.2f} µs"))
+    print(row("  of which: telemetry phase median", float(ph_b[-1]), "µs", "(the loop's own work)"))
+    print(row("  of which: other phases' medians change", float(ph_b[:-1].sum() - ph_a[:-1].sum()), "µs",
+              "(contention)"))
+    print(row("period jitter p99 change, median of rounds", statistics.median(jitter), "%", "target ≤ +10"))
+    print(row("  rounds (min .. max)", min(jitter), "%", f".. {max(jitter):+.1f} %"))
+    jb = statistics.median(x["jitter_p99_us"] for x in results[base])
+    jm = statistics.median(x["jitter_p99_us"] for x in results[mode])
+    print(row("period jitter p99 change, medians of runs", 100 * (jm / jb - 1), "%"))
+
+
+def main() -> None:
+    args, modes = _parse_args()
+    results = _run_rounds(args, modes)
     print(f"1 kHz real time, default session, {args.rounds} rounds × {args.seconds:g} s per mode, modes alternating; "
           f"loop: {results[modes[0]][0]['realtime']}")
     for mode in modes:
-        rs = results[mode]
-        c = np.concatenate([x["compute_us"] for x in rs])
-        print(f"telemetry {mode}")
-        print(row("cycle compute, median", float(np.median(c)), "µs", "(off: without the telemetry phase)"))
-        print(row("cycle compute, p99", float(np.percentile(c, 99)), "µs"))
-        per_phase = np.median(np.concatenate([x["phases_us"] for x in rs]), axis=0)
-        print("  phase medians [µs]: " + ", ".join(f"{p} {v:.1f}" for p, v in zip(PHASES, per_phase, strict=True)))
-        print(row("period jitter p99 (median of runs)", statistics.median(x["jitter_p99_us"] for x in rs), "µs"))
-        print(row("overruns (total)", float(sum(x["overruns"] for x in rs)), ""))
-        if mode in ("record", "on"):
-            print(row("session record rows dropped", float(sum(x["record_dropped"] for x in rs)), "", "target 0"))
-        if mode == "on":
-            rows = sum(x["writer"]["rows"] for x in rs)
-            dropped = sum(x["writer"]["dropped"] for x in rs)
-            wall = sum(x["wall_s"] for x in rs)
-            print(row("Rerun writer rows written", float(rows), ""))
-            print(row("Rerun writer rows dropped", float(dropped), "", "target 0"))
-            child = sum(float(x["writer"]["cpu_s"]) for x in rs)
-            startup = statistics.median(float(x["writer"]["startup_cpu_s"]) for x in rs)
-            print(row("writer process CPU share of one core", 100 * child / wall, "%", "(after start-up)"))
-            print(row("writer process start-up CPU", startup, "s", "(imports, sinks; once per run)"))
-            print(row("writer process capacity", rows / child if child else float("nan"), "rows/s",
-                      "per CPU second (1000 needed)"))
-    base = modes[0]
+        _print_mode(mode, results[mode])
     for mode in modes[1:]:
-        pairs = list(zip(results[base], results[mode], strict=True))
-        added = [float(np.median(b["compute_us"]) - np.median(a["compute_us"])) for a, b in pairs]
-        jitter = [100 * (b["jitter_p99_us"] / a["jitter_p99_us"] - 1) for a, b in pairs if a["jitter_p99_us"]]
-        ph_a = np.median(np.concatenate([x["phases_us"] for x in results[base]]), axis=0)
-        ph_b = np.median(np.concatenate([x["phases_us"] for x in results[mode]]), axis=0)
-        print(f"{mode} − {base} (paired by round)")
-        print(row("cycle compute median added, median of rounds", statistics.median(added), "µs", "target ≤ 5"))
-        print(row("  rounds (min .. max)", min(added), "µs", f".. {max(added):.2f} µs"))
-        print(row("  of which: telemetry phase median", float(ph_b[-1]), "µs", "(the loop's own work)"))
-        print(row("  of which: other phases' medians change", float(ph_b[:-1].sum() - ph_a[:-1].sum()), "µs",
-                  "(contention)"))
-        print(row("period jitter p99 change, median of rounds", statistics.median(jitter), "%", "target ≤ +10"))
-        print(row("  rounds (min .. max)", min(jitter), "%", f".. {max(jitter):+.1f} %"))
-        jb = statistics.median(x["jitter_p99_us"] for x in results[base])
-        jm = statistics.median(x["jitter_p99_us"] for x in results[mode])
-        print(row("period jitter p99 change, medians of runs", 100 * (jm / jb - 1), "%"))
+        _print_paired(modes[0], mode, results)
 
 
 if __name__ == "__main__":
