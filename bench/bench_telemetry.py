@@ -1,41 +1,18 @@
 """What telemetry costs the control loop: the same session at 1 kHz, real time, with telemetry off and on.
 
-Modes (``--modes``, default ``off,on``), run alternately in one process (off, on, off, on, ...), so each
-round's modes see about the same machine:
+Modes (``--modes``, default ``off,on``; the first is the baseline), run alternately in one process so that
+each round's modes see about the same machine: ``off`` (no telemetry consumer; the telemetry phase left out
+of the cycle), ``record`` (the session record only) and ``on`` (record, Rerun writer saving an .rrd, flight
+recorder). Every run has a pass-through supervisor, so every cycle is under control, and the real-time
+settings of ``exort run`` on the simulator (``--fifo PRIORITY|off``, ``--cpu INDEX`` to change them).
 
-- ``off``: no telemetry consumer at all (no session record, no Rerun writer, no flight recorder). The loop
-  still fills its row (it always does), but that phase is left out of this mode's cycle time: "off" is the
-  cycle without any telemetry work.
-- ``record``: the session record only (``exort run --rerun off``, minus the flight recorder).
-- ``on``: session record + Rerun writer saving an .rrd + flight recorder (``exort run``'s default on a
-  headless machine), cycle time with the telemetry phase.
-
-Every run uses a pass-through supervisor (``one_run``), so every cycle is under control. "Added to the
-control cycle" (target: at most 5 µs median) is the loop's own telemetry work (the ``telemetry`` phase:
-writing the row into the ring slot, the amortised fold of the run totals) plus what the consumers cost the
-loop's other phases by contention (CPU, caches, GIL). It is given two ways: the median over rounds of
-(median cycle time of ``on`` − median of ``off``) of the same round (paired: slow drifts of the machine's
-load cancel), and split into the telemetry phase's median and the change of the other phases' medians.
-
-Per mode it prints the cycle compute time (from the loop's own per-cycle ``time.*`` channels) median and
-p99 [µs], every phase's median, the period jitter p99 from the scheduler (median over runs; target: ``on``
-at most 10 % above ``off``) and the overruns; with the record, its rows dropped; for ``on`` also the Rerun
-writer's rows written and dropped (target: 0 dropped), its writer process's CPU share (after start-up) and
-its capacity in rows per CPU second (1000 needed at 1 kHz). Every consumer runs in its own child process
-(``exort.telemetry.child``); in the loop's process only their 10 Hz feeds of the safety events remain.
-
-The loop runs with the real-time settings of ``exort run`` on the simulator (``configs/deploy/sim.yaml``:
-SCHED_FIFO 80 where the OS grants it, as a deployment on the controller PC: docs/deploy.md). ``--fifo
-PRIORITY`` asks for another priority and ``--fifo off`` runs the loop under the normal policy; ``--cpu INDEX``
-moves the loop's thread to that CPU and everything else to the others (docs/deploy.md's isolated CPU). The
-writer processes are started before and keep the normal policy (the session record's) or SCHED_IDLE (the
-Rerun writer's and the flight recorder's) either way. The header line says what the loop got; a priority
-asked for with ``--fifo`` and refused ends the bench.
+Per mode: cycle compute median and p99 [µs], phase medians, period jitter p99, overruns, rows dropped and,
+for ``on``, the Rerun writer's CPU share and capacity; per pairing with the baseline: the compute added
+(target ≤ 5 µs median) and the jitter change (target ≤ +10 %), paired by round. What each figure means and
+how to read it on a shared machine: ``docs/benchmarks.md``.
 
 Run: ``.venv/bin/python bench/bench_telemetry.py [--seconds 5] [--rounds 6] [--modes off,record,on]
-[--fifo 80|off] [--cpu 1]`` (about rounds × modes × (seconds + 2) s of wall time). This VM deschedules
-processes for 50-350 ms several times a minute and other users share the 2 cores: compare distributions of
-one run, never maxima, never runs.
+[--fifo 80|off] [--cpu 1]`` (about rounds × modes × (seconds + 2) s of wall time).
 """
 
 from __future__ import annotations
@@ -126,7 +103,7 @@ def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] 
     if given); the loop's figures and the writer's.
 
     The loop gets a pass-through supervisor: on a loaded machine the safety monitors (overrun streak,
-    tracking error after a VM stall) stop some runs and not others, and a stopped loop does other work.
+    tracking error after a stall of the machine) stop some runs and not others, and a stopped loop does other work.
     """
     run = assemble(fast=False)
     loop = _bench_loop(run, fifo, cpu)
