@@ -1,24 +1,17 @@
-"""Compiled per-cycle arithmetic of the sliding-mode family, its acceleration observer and the ELM.
+"""Compiled per-cycle arithmetic of the sliding-mode family, its acceleration observer, the ELM and the FNN.
 
-The laws themselves are documented where they are configured (``sliding_mode``, ``accel``, ``elm``); this
-module holds only their arithmetic on (n,) vectors, compiled by numba in nopython mode. A 5-joint law is
-a few hundred floating-point operations; as numpy calls (about 0.5 µs each, whatever the size) it cost
-some 40 µs a cycle, one compiled call costs about 1 µs of dispatch plus the arithmetic.
-
-- Every kernel has an explicit signature, so it is compiled (or loaded from numba's on-disk cache, next to
-  this file in ``__pycache__``) when this module is imported: nothing compiles inside the control loop, and
-  an argument of the wrong type raises ``TypeError`` instead of compiling a second version.
-- Same arithmetic as the numpy formulation, element by element and in the same order, in IEEE double
-  precision without fast-math; the 5×5 products sum in index order. (``np.tanh``, ``np.expm1`` and ``**``
-  come from the C library rather than numpy's own loops, so results may differ from numpy in the last bit.)
-- NaN propagates as with numpy: a clamp is written as two comparisons, which a NaN fails, so it passes
-  through (the safety limiter then refuses the command).
-- Real-time safe: no Python objects, no locks; the only allocation is each call's fresh output array.
+The laws are documented where they are configured (``sliding_mode``, ``accel``, ``elm``, ``fnn``); this
+module holds only their arithmetic on (n,) vectors, compiled by numba in nopython mode. Every kernel has an
+explicit signature, so it is compiled (or loaded from numba's cache in ``__pycache__``) at import: nothing
+compiles inside the control loop. Same arithmetic as the numpy formulation, element by element and in the
+same order, IEEE double without fast-math; NaN passes through a clamp (the safety limiter refuses it).
+Real-time safe: no Python objects, no locks; the only allocation is each call's fresh output. Why compiled,
+and how ``dynamic_law``'s steps stay one compiled function: ``docs/controllers.md``.
 
 Parameter rows (``par``, shape (PARAMS, n), one row per per-joint constant of a ``SlidingMode``): the row
 indices below. Observer state rows (``obs``, shape (OBSERVER_ROWS, n)): ``LAST_DQ`` (the velocity the next
 difference starts from), ``RESIDUAL`` (r̂), ``EXPECTED`` (m⁺, the model's q̈ at the start of the coming
-period), ``VALUE`` (â, the last estimate).
+period), ``VALUE`` (â, the last estimate). Units: those of the laws (rad, rad/s, rad/s², N·m, s).
 """
 
 from __future__ import annotations
