@@ -111,8 +111,8 @@ main() {
     # its own read-only share, mounted at its own path when that path is not visible.
     # /dev/shm (POSIX shared memory: the telemetry ring, exort/telemetry/ring.py) is a tmpfs of its own. The
     # numba kernels run as plain Python (NUMBA_DISABLE_JIT): under TCG, importing numba and compiling or loading
-    # the kernels in every process (the checkout's cache was compiled for the host's CPU) took long enough
-    # that the drive emulator missed SDO and quick-stop deadlines; these tests check the protocol, not speed.
+    # the kernels in every process (the checkout's cache is compiled for the host's CPU) takes long enough
+    # that the drive emulator misses SDO and quick-stop deadlines; these tests check the protocol, not speed.
     cat > "$out/run.sh" <<EOF
 ip link add dev vcan0 type vcan && ip link set up vcan0 || echo "vcan VM: cannot create vcan0"
 mkdir -p /dev/shm && mount -t tmpfs -o mode=1777 tmpfs /dev/shm || echo "vcan VM: cannot mount /dev/shm"
