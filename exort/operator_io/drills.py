@@ -1,25 +1,11 @@
 """Fault-injection drills for ``exort run --inject KIND@TIME[:JOINT]`` (simulator only).
 
-Kinds (TIME in seconds of session time, before the session's planned end; JOINT a name or an index, only
-for the kinds that act on one joint: nan, push, saturate; default joint 0):
-
-================== ===================================================================================
-nan                from TIME the controller's output on JOINT is NaN
-push               from TIME a hand pushes JOINT out of the patient's range: a stiff spring
-                   (3000 N·m/rad, 30 N·m·s/rad) to a hand moving at 0.5 rad/s toward the nearer range
-                   limit, which lets go 0.1 rad beyond the trip point
-freeze             from TIME for 0.5 s the joint interface repeats its last sample (same values, same
-                   stamp), as a stalled driver would
-overrun            from TIME for 0.2 s every cycle sleeps 2.5 control periods (more than 2, so each
-                   one runs past the next release even after a skip-ahead). Under the real-time
-                   scheduler the scheduler itself sees the overruns; under lockstep (no deadlines) the
-                   drill reports those cycles as late
-controller_exception  from TIME the controller raises
-estop              at TIME an e-stop request (as from ``exort ctl estop``)
-saturate           from TIME for 1 s the patient holds JOINT where it is (a spasm: a stiff spring,
-                   2000 N·m/rad, 30 N·m·s/rad) and the controller's output on JOINT ramps (at the
-                   torque-rate limit, so no torque-rate jump) to 2.5 × its peak: a sustained saturation
-================== ===================================================================================
+Kinds: ``nan`` (the controller's output on JOINT is NaN), ``push`` (a hand pushes JOINT out of the
+patient's range), ``freeze`` (the joint interface repeats its last sample for 0.5 s), ``overrun`` (every
+cycle sleeps 2.5 control periods for 0.2 s), ``controller_exception``, ``estop`` (an e-stop request) and
+``saturate`` (the patient holds JOINT while the controller's output ramps to 2.5 × its peak). TIME is in
+seconds of session time, before the session's planned end; JOINT a name or an index (default 0), only for
+nan, push and saturate. Each kind in full: ``docs/safety.md`` (Drills).
 
 ``FaultDrill.report`` lists each injection with the cycle it took effect, the first fault after it (cycle,
 cause, reaction: whichever monitor saw it first), the first trip of the monitor made for that kind
