@@ -11,7 +11,7 @@ from telemetry_samples import DT, layout, push_rows, rows
 from test_telemetry_rrd import FakeEventLog, FakeRecord, row_counts
 
 from exort.telemetry.event_feed import EventFeed
-from exort.telemetry.flight_recorder import FlightRecorder, FlightRecorderProcess
+from exort.telemetry.flight_recorder import FlightRecorder, FlightRecorderProcess, FlightSettings
 from exort.telemetry.ring import Ring, SampleLayout, run_state_code
 
 RATE = 1.0 / DT
@@ -25,7 +25,7 @@ def run(tmp_path: Path, *, fault_cycle: int | None, total: int, state: str = "FA
     reader = ring.reader("flight")
     log = FakeEventLog()
     feed = EventFeed(log)
-    rec = FlightRecorder(lay, tmp_path, rate_hz=RATE, seconds=2.0, post_s=0.5, margin_rows=ring.capacity)
+    rec = FlightRecorder(lay, tmp_path, FlightSettings(RATE, seconds=2.0, post_s=0.5), margin_rows=ring.capacity)
     for start in range(0, total, 200):
         block = rows(lay, start, 200)
         if fault_cycle is not None and start + 200 > fault_cycle:
@@ -81,7 +81,7 @@ def test_manual_trigger_in_the_recorder_process(tmp_path: Path) -> None:
     """``trigger`` in the loop's process reaches the recorder's child, which dumps at ``close``."""
     lay = layout()
     ring = Ring(lay, 1024)
-    rec = FlightRecorderProcess(ring, tmp_path, rate_hz=RATE, seconds=1.0, post_s=0.0)
+    rec = FlightRecorderProcess(ring, tmp_path, FlightSettings(RATE, seconds=1.0, post_s=0.0))
     rec.start()
     assert rec.child.pid is not None
     assert {os.sched_getscheduler(int(t)) for t in os.listdir(f"/proc/{rec.child.pid}/task")} == {os.SCHED_IDLE}
@@ -104,7 +104,7 @@ def test_a_dump_that_cannot_be_written_is_reported_in_the_summary(tmp_path: Path
     blocked.write_text("")
     lay = layout()
     ring = Ring(lay, 1024)
-    rec = FlightRecorderProcess(ring, blocked, rate_hz=RATE, seconds=1.0, post_s=0.5)
+    rec = FlightRecorderProcess(ring, blocked, FlightSettings(RATE, seconds=1.0, post_s=0.5))
     rec.start()
     push_rows(ring, rows_with_fault(lay, 0, 1200, 1000))  # ends 0.2 s after the fault: the dump is pending
     rec.close()
@@ -116,7 +116,7 @@ def test_a_dump_that_cannot_be_written_is_reported_in_the_summary(tmp_path: Path
 
 def test_under_lockstep_the_recorder_process_keeps_the_normal_policy(tmp_path: Path) -> None:
     """``idle=False`` (``exort run --fast``): nothing to preempt, and an idle child would only starve."""
-    rec = FlightRecorderProcess(Ring(layout(), 64), tmp_path, rate_hz=RATE, seconds=1.0, idle=False)
+    rec = FlightRecorderProcess(Ring(layout(), 64), tmp_path, FlightSettings(RATE, seconds=1.0), idle=False)
     rec.start()
     assert rec.child.pid is not None and os.sched_getscheduler(rec.child.pid) == os.SCHED_OTHER
     rec.close()

@@ -66,13 +66,33 @@ def write_table(path: Path, layout: SampleLayout, rows: FloatArray, *, chunk_row
             f.write((line * block.shape[0]) % tuple(block.ravel().tolist()))
 
 
-def check_settings(layout: SampleLayout, rate_hz: float, seconds: float, post_s: float) -> None:
-    """Raise (KeyError, ValueError) unless a flight recorder can run on ``layout`` with these settings."""
-    for name in ("t", "cycle", "run_state"):
-        layout.channel(name)
-    if not (seconds > 0 and post_s >= 0 and rate_hz > 0):
-        raise ValueError(f"flight recorder needs seconds > 0, post_s >= 0, rate > 0; got {seconds}, {post_s}, "
-                         f"{rate_hz}")
+@dataclass(frozen=True, slots=True)
+class FlightSettings:
+    """What a flight recorder keeps and how it names its dumps.
+
+    Attributes:
+        rate_hz: the loop rate [Hz] (sizes the history).
+        seconds: history kept before the event [s].
+        post_s: samples kept after the event before dumping [s].
+        urdf: the robot's URDF for the 3D view of the dump's .rrd, or None.
+        recording_id: prefix of the dumps' recording ids.
+        exercise_names: the session's exercise names by index.
+    """
+
+    rate_hz: float
+    seconds: float = 10.0
+    post_s: float = 1.0
+    urdf: str | None = None
+    recording_id: str = "session"
+    exercise_names: tuple[str, ...] = ()
+
+    def check(self, layout: SampleLayout) -> None:
+        """Raise (KeyError, ValueError) unless a flight recorder can run on ``layout`` with these settings."""
+        for name in ("t", "cycle", "run_state"):
+            layout.channel(name)
+        if not (self.seconds > 0 and self.post_s >= 0 and self.rate_hz > 0):
+            raise ValueError(f"flight recorder needs seconds > 0, post_s >= 0, rate > 0; got {self.seconds}, "
+                             f"{self.post_s}, {self.rate_hz}")
 
 
 class FlightRecorder:
@@ -81,36 +101,21 @@ class FlightRecorder:
     Args:
         layout: the rows' layout (needs the ``t``, ``cycle`` and ``run_state`` channels).
         out_dir: the session folder.
-        rate_hz: the loop rate [Hz] (sizes the history).
-        seconds: history kept before the event [s].
-        post_s: samples kept after the event before dumping [s].
+        settings: the history, the loop rate and the dumps' names.
         margin_rows: rows that may arrive in one block after the window's end (the ring's capacity).
-        urdf: the robot's URDF for the 3D view of the dump's .rrd, or None.
-        recording_id: prefix of the dumps' recording ids.
-        exercise_names: the session's exercise names by index.
     """
 
-    def __init__(
-        self,
-        layout: SampleLayout,
-        out_dir: str | Path,
-        *,
-        rate_hz: float,
-        seconds: float = 10.0,
-        post_s: float = 1.0,
-        margin_rows: int,
-        urdf: str | None = None,
-        recording_id: str = "session",
-        exercise_names: tuple[str, ...] = (),
-    ) -> None:
-        check_settings(layout, rate_hz, seconds, post_s)
+    def __init__(self, layout: SampleLayout, out_dir: str | Path, settings: FlightSettings, *,
+                 margin_rows: int) -> None:
+        settings.check(layout)
+        rate_hz, seconds, post_s = settings.rate_hz, settings.seconds, settings.post_s
         self.layout = layout
         self.out_dir = Path(out_dir)
         self.seconds = seconds
         self.post_s = post_s
-        self.robot = RobotView(urdf, layout.joint_names) if urdf is not None else None
-        self.recording_id = recording_id
-        self.exercise_names = exercise_names
+        self.robot = RobotView(settings.urdf, layout.joint_names) if settings.urdf is not None else None
+        self.recording_id = settings.recording_id
+        self.exercise_names = settings.exercise_names
         self.events: list[EventLine] = []  # received from the feed, in cycle order; older than the history dropped
         # the window, plus one drain's worth of rows that may arrive after the window's end
         self.capacity = int(np.ceil((seconds + post_s) * rate_hz)) + 1 + margin_rows
@@ -205,8 +210,8 @@ class FlightRecorder:
         self.dumps.append(Dump(cause, t_event, cycle, int(rows.shape[0]), t_first, rrd, table))
 
 
-def _recorder(kwargs: dict[str, Any], layout: SampleLayout) -> FlightRecorder:
-    return FlightRecorder(layout, **kwargs)
+def _recorder(out_dir: str, settings: FlightSettings, margin_rows: int, layout: SampleLayout) -> FlightRecorder:
+    return FlightRecorder(layout, out_dir, settings, margin_rows=margin_rows)
 
 
 class FlightRecorderProcess(ChildBacked):
@@ -214,7 +219,7 @@ class FlightRecorderProcess(ChildBacked):
 
     Args:
         ring: the loop's ring (a reader ``"flight"`` is registered here, from the oldest row held).
-        out_dir, rate_hz, seconds, post_s, urdf, recording_id, exercise_names: as ``FlightRecorder``'s.
+        out_dir, settings: as ``FlightRecorder``'s.
         events: the safety event log (``records`` and ``joint_names``), or None.
         idle: run the child under ``SCHED_IDLE`` (for a real-time loop, as ``live_writer.RerunWriter``).
     """
@@ -223,24 +228,17 @@ class FlightRecorderProcess(ChildBacked):
         self,
         ring: Ring,
         out_dir: str | Path,
+        settings: FlightSettings,
         *,
-        rate_hz: float,
-        seconds: float = 10.0,
-        post_s: float = 1.0,
-        urdf: str | None = None,
-        recording_id: str = "session",
-        exercise_names: tuple[str, ...] = (),
         events: EventSource | None = None,
         idle: bool = True,
     ) -> None:
-        kwargs = {"out_dir": str(out_dir), "rate_hz": rate_hz, "seconds": seconds, "post_s": post_s,
-                  "margin_rows": ring.capacity, "urdf": urdf, "recording_id": recording_id,
-                  "exercise_names": tuple(exercise_names)}
-        check_settings(ring.layout, rate_hz, seconds, post_s)  # here, not in the child
+        settings.check(ring.layout)  # here, not in the child
         self.feed = EventFeed(events) if events is not None else None
         self._cause: str | None = None
         self._lock = threading.Lock()
-        self.child = ChildDrain(ring, "flight", functools.partial(_recorder, kwargs), rate_hz=10.0, idle=idle,
+        factory = functools.partial(_recorder, str(out_dir), settings, ring.capacity)
+        self.child = ChildDrain(ring, "flight", factory, rate_hz=10.0, idle=idle,
                                 feed=self._feed, feed_hz=10.0)
 
     def start(self) -> None:

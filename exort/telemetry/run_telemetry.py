@@ -22,7 +22,7 @@ from typing import Any
 
 from exort.paths import DEFAULT_ROBOT
 from exort.telemetry.event_feed import EventSource
-from exort.telemetry.flight_recorder import FlightRecorderProcess
+from exort.telemetry.flight_recorder import FlightRecorderProcess, FlightSettings
 from exort.telemetry.live_writer import LiveSpec, RerunWriter
 from exort.telemetry.rerun_writer import numeric_fields
 from exort.telemetry.ring import Ring
@@ -70,10 +70,9 @@ class SessionTelemetry:
             spec = LiveSpec(ring.layout, self.sinks, recording_id, bind, tuple(exercise_names), urdf_path,
                             numeric_fields(bus_stats))
             self.writer = RerunWriter(ring, spec, events=events, bus_stats=bus_stats, idle=idle)
-        self.flight = FlightRecorderProcess(
-            ring, out_dir, rate_hz=rate_hz, seconds=flight_seconds, urdf=urdf_path, recording_id=recording_id,
-            exercise_names=tuple(exercise_names), events=events, idle=idle,
-        )
+        settings = FlightSettings(rate_hz, flight_seconds, urdf=urdf_path, recording_id=recording_id,
+                                  exercise_names=tuple(exercise_names))
+        self.flight = FlightRecorderProcess(ring, out_dir, settings, events=events, idle=idle)
 
     @property
     def workers(self) -> list[RerunWriter | FlightRecorderProcess]:
