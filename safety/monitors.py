@@ -1,36 +1,25 @@
 """The limit monitors and watchdogs, checked every cycle.
 
-Two checks per cycle, both vectorised over the joints:
+Two checks per cycle, both vectorised over the joints (each cause's condition and default reaction:
+``docs/safety.md``, Monitors):
 
-- ``check_state(state, overrun)`` on the measured state: non-finite q/q̇; position outside the mechanical
-  limits; outside the patient's range of motion (+ soft margin) for the first time, or moving further
-  out (> ``rom_outward_velocity``), or ``ROM_RATCHET`` beyond the furthest excursion of its last trip
-  (moving out included) — so an arm that came to rest outside may be reset and brought back, while a slow
-  push out is still caught;
-  over-speed; drive flags (DRIVE_FAULT, COMM_LOST; and NOT_ENABLED or BRAKE_ENGAGED while ``expect_powered``:
-  a drive that left operation while torque was being written, whose joint the command no longer reaches); a
-  stale state (the same stamp or the STALE flag, for the whole state; or a frozen sensor, per joint: its
-  q equal to the last sample's while its q̇ says it moves) for ``stale_cycles`` cycles in a row;
-  ``overrun_streak`` late cycles in a row; an exception stored by a background thread (``BackgroundFaults``).
+- ``check_state(state, overrun)`` on the measured state: non-finite q/q̇; the mechanical limits; the
+  patient's range of motion (+ soft margin: on leaving it, moving further out, or ``ROM_RATCHET`` beyond the
+  furthest excursion of its last trip); over-speed; drive flags (DRIVE_FAULT, COMM_LOST; NOT_ENABLED or
+  BRAKE_ENGAGED while ``expect_powered``); a stale state or a frozen sensor for ``stale_cycles`` cycles in a
+  row; ``overrun_streak`` late cycles in a row; an exception stored by a background thread
+  (``BackgroundFaults``).
 - ``check_command(cycle, tau, q, q_ref)`` on the controller's torque before it is limited: non-finite;
-  |τ| ≥ peak for ``saturation_cycles`` cycles in a row; a jump |τ_k − τ_k−1| of the controller's own
-  output above factor × ṙ × the time between the two samples (from the state stamps, so a cycle after
-  a skip-ahead is judged over the time that really passed); |q − q_d| above the tracking-error bound
-  (only when a reference is given). A request beyond the peak that grows smoothly is saturation, not a
-  jump. The first controller cycle after a stop has no previous output to compare: the hand-over from
-  the hold torque is left to the limiter's rate clamp. It also starts the saturation count over: cycles
-  saturated before a pause or a fault are not "in a row" with those after it.
+  |τ| ≥ peak for ``saturation_cycles`` cycles in a row; a jump above factor × ṙ × the time between the two
+  samples' stamps; |q − q_d| above the tracking-error bound (only when a reference is given).
 
-Detection happens in the cycle whose data first shows the fault (for the count-based monitors: the
-cycle in which the count is reached). The fast path, when nothing is wrong, packs the values into one
-preallocated buffer, compares it with a threshold vector (value < threshold: NaN fails it too, and inf
-does) and counts the passes (``np.count_nonzero``, a fraction of a numpy reduction's cost); only when one
-fails does the slow path work out which joint and which monitor, and allocate the ``Hit`` records.
+Detection happens in the cycle whose data first shows the fault (count-based monitors: the cycle in which
+the count is reached). ``present`` holds the causes whose condition is true in the latest cycle: a latched
+cause that is still present refuses a reset. Units: rad, rad/s, N·m, s.
 
-``present`` holds the causes whose condition is true in the latest cycle: a latched cause that is
-still present refuses a reset.
-
-Real-time safe: no I/O, no exceptions; allocation only on the slow path (small records).
+Real-time safe: no I/O, no exceptions. The fast path, when nothing is wrong, packs the values into one
+preallocated buffer and compares it with a threshold vector (NaN and inf fail it); only a failure takes
+the slow path, which works out which joint and monitor and allocates the small ``Hit`` records.
 """
 
 from __future__ import annotations
