@@ -1,41 +1,18 @@
 """What telemetry costs the control loop: the same session at 1 kHz, real time, with telemetry off and on.
 
-Modes (``--modes``, default ``off,on``), run alternately in one process (off, on, off, on, ...), so each
-round's modes see about the same machine:
+Modes (``--modes``, default ``off,on``; the first is the baseline), run alternately in one process so that
+each round's modes see about the same machine: ``off`` (no telemetry consumer; the telemetry phase left out
+of the cycle), ``record`` (the session record only) and ``on`` (record, Rerun writer saving an .rrd, flight
+recorder). Every run has a pass-through supervisor, so every cycle is under control, and the real-time
+settings of ``exort run`` on the simulator (``--fifo PRIORITY|off``, ``--cpu INDEX`` to change them).
 
-- ``off``: no telemetry consumer at all (no session record, no Rerun writer, no flight recorder). The loop
-  still fills its row (it always does), but that phase is left out of this mode's cycle time: "off" is the
-  cycle without any telemetry work.
-- ``record``: the session record only (``exort run --rerun off``, minus the flight recorder).
-- ``on``: session record + Rerun writer saving an .rrd + flight recorder (``exort run``'s default on a
-  headless machine), cycle time with the telemetry phase.
-
-Every run uses a pass-through supervisor (``one_run``), so every cycle is under control. "Added to the
-control cycle" (target: at most 5 µs median) is the loop's own telemetry work (the ``telemetry`` phase:
-writing the row into the ring slot, the amortised fold of the run totals) plus what the consumers cost the
-loop's other phases by contention (CPU, caches, GIL). It is given two ways: the median over rounds of
-(median cycle time of ``on`` − median of ``off``) of the same round (paired: slow drifts of the machine's
-load cancel), and split into the telemetry phase's median and the change of the other phases' medians.
-
-Per mode it prints the cycle compute time (from the loop's own per-cycle ``time.*`` channels) median and
-p99 [µs], every phase's median, the period jitter p99 from the scheduler (median over runs; target: ``on``
-at most 10 % above ``off``) and the overruns; with the record, its rows dropped; for ``on`` also the Rerun
-writer's rows written and dropped (target: 0 dropped), its writer process's CPU share (after start-up) and
-its capacity in rows per CPU second (1000 needed at 1 kHz). Every consumer runs in its own child process
-(``exort.telemetry.child``); in the loop's process only their 10 Hz feeds of the safety events remain.
-
-The loop runs with the real-time settings of ``exort run`` on the simulator (``configs/deploy/sim.yaml``:
-SCHED_FIFO 80 where the OS grants it, as a deployment on the controller PC: docs/deploy.md). ``--fifo
-PRIORITY`` asks for another priority and ``--fifo off`` runs the loop under the normal policy; ``--cpu INDEX``
-moves the loop's thread to that CPU and everything else to the others (docs/deploy.md's isolated CPU). The
-writer processes are started before and keep the normal policy (the session record's) or SCHED_IDLE (the
-Rerun writer's and the flight recorder's) either way. The header line says what the loop got; a priority
-asked for with ``--fifo`` and refused ends the bench.
+Per mode: cycle compute median and p99 [µs], phase medians, period jitter p99, overruns, rows dropped and,
+for ``on``, the Rerun writer's CPU share and capacity; per pairing with the baseline: the compute added
+(target ≤ 5 µs median) and the jitter change (target ≤ +10 %), paired by round. What each figure means and
+how to read it on a shared machine: ``docs/benchmarks.md``.
 
 Run: ``.venv/bin/python bench/bench_telemetry.py [--seconds 5] [--rounds 6] [--modes off,record,on]
-[--fifo 80|off] [--cpu 1]`` (about rounds × modes × (seconds + 2) s of wall time). This VM deschedules
-processes for 50-350 ms several times a minute and other users share the 2 cores: compare distributions of
-one run, never maxima, never runs.
+[--fifo 80|off] [--cpu 1]`` (about rounds × modes × (seconds + 2) s of wall time).
 """
 
 from __future__ import annotations
@@ -46,6 +23,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, Literal
@@ -55,10 +33,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import row
 
-from exort.assembly.build import assemble
+from exort.assembly.build import Assembled, assemble
 from exort.loop.control_loop import ControlLoop
 from exort.loop.scheduler import Scheduler
-from exort.records.record import SessionRecord
+from exort.records.record import RecordWriter
 from exort.telemetry.ring import PHASES
 from exort.telemetry.run_telemetry import SessionTelemetry
 from exort.telemetry.sinks import SinkSpec
@@ -67,29 +45,43 @@ from safety.verdict import PassThroughSupervisor
 MODES = ("off", "record", "on")
 
 
-def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] | None = None,
-            cpu: int | None = None) -> dict[str, Any]:
-    """One real-time run of the default session for ``seconds`` in ``mode`` (the loop's thread under SCHED_FIFO
-    priority ``fifo``, under the normal policy if ``"off"``, as the deploy config says if None; on CPU ``cpu``
-    if given); the loop's figures and the writer's.
-
-    The loop gets a pass-through supervisor: on a loaded machine the safety monitors (overrun streak,
-    tracking error after a VM stall) stop some runs and not others, and a stopped loop does other work.
-    """
-    run = assemble(fast=False)
+def _bench_loop(run: Assembled, fifo: int | Literal["off"] | None, cpu: int | None) -> ControlLoop:
+    """The assembled run's loop again, with a pass-through supervisor and the scheduler's real-time settings
+    (``fifo``, ``cpu``) as asked."""
     config = run.loop.scheduler.config
     prio = config.fifo_priority if fifo is None else None if fifo == "off" else fifo
     sched = Scheduler(replace(config, fifo_priority=prio, cpus=config.cpus if cpu is None else (cpu,)))
-    loop = ControlLoop(run.loop.joints, run.loop.controller, run.loop.reference,
+    return ControlLoop(run.loop.joints, run.loop.controller, run.loop.reference,
                        PassThroughSupervisor(run.loop.robot.torque_peak), run.loop.robot, sched)
+
+
+def _start_consumers(loop: ControlLoop, run: Assembled, mode: str,
+                     folder: Path) -> tuple[RecordWriter | None, SessionTelemetry | None]:
+    """The telemetry consumers of ``mode``, started and watched by the loop: the session record (``record``,
+    ``on``) and the Rerun writer with the flight recorder (``on``)."""
+    record = tel = None
+    if mode in ("record", "on"):
+        record = RecordWriter(loop.ring, folder / "record")
+        record.start({"session": run.session.name})
+        loop.watch(record)
+    if mode == "on":
+        tel = SessionTelemetry(loop.ring, folder, [SinkSpec("save", str(folder / "telemetry.rrd"))],
+                               rate_hz=run.rate_hz, recording_id=folder.name,
+                               exercise_names=tuple(e.name for e in run.session.exercises))
+        for w in tel.workers:
+            loop.watch(w)
+        tel.start()
+    return record, tel
+
+
+def _phase_collector(loop: ControlLoop, phases: list[np.ndarray]) -> Callable[[object], None]:
+    """An ``on_cycle`` hook that drains the loop's per-cycle phase times [s] of cycles under control into
+    ``phases``, one block per call."""
     bench = loop.ring.reader("bench")  # the loop's own per-cycle phase times, drained as we go
-    record, tel = _writers(loop, mode, folder, run.session.name, run.rate_hz,
-                           tuple(e.name for e in run.session.exercises))
     lay = loop.layout
     cols = [lay.channel(f"time.{p}").offset for p in PHASES]
     tel_col = lay.channel("time.telemetry").offset
     act_col = lay.channel("action").offset
-    phases: list[np.ndarray] = []
 
     def collect(_: object) -> None:
         rows, _dropped = bench.drain()
@@ -101,39 +93,34 @@ def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] 
             block[:, -1] = rows[1:, tel_col]
             phases.append(block[ctl])
 
+    return collect
+
+
+def one_run(seconds: float, mode: str, folder: Path, fifo: int | Literal["off"] | None = None,
+            cpu: int | None = None) -> dict[str, Any]:
+    """One real-time run of the default session for ``seconds`` in ``mode`` (the loop's thread under SCHED_FIFO
+    priority ``fifo``, under the normal policy if ``"off"``, as the deploy config says if None; on CPU ``cpu``
+    if given); the loop's figures and the writer's.
+
+    The loop gets a pass-through supervisor: on a loaded machine the safety monitors (overrun streak,
+    tracking error after a stall of the machine) stop some runs and not others, and a stopped loop does other work.
+    """
+    run = assemble(fast=False)
+    loop = _bench_loop(run, fifo, cpu)
+    phases: list[np.ndarray] = []
+    collect = _phase_collector(loop, phases)
+    record, tel = _start_consumers(loop, run, mode, folder)
+    cycles = round(seconds * run.rate_hz)
     try:
-        outcome = loop.run(max_cycles=round(seconds * run.rate_hz), on_cycle=collect, every=200)
+        outcome = loop.run(max_cycles=cycles, on_cycle=collect, every=200)
     finally:
         loop.joints.shutdown()
         if record is not None:
             record.close()
         if tel is not None:
             tel.close()
-    return _figures(outcome, loop, sched, np.concatenate(phases), mode, record, tel, seconds)
-
-
-def _writers(loop: ControlLoop, mode: str, folder: Path, session: str, rate_hz: float,
-             exercises: tuple[str, ...]) -> tuple[SessionRecord | None, SessionTelemetry | None]:
-    """The session record (modes record, on) and the Rerun writer to an .rrd (mode on), started and watched."""
-    record = tel = None
-    if mode in ("record", "on"):
-        record = SessionRecord(loop.ring, folder / "record")
-        record.start({"session": session})
-        loop.watch(record)
-    if mode == "on":
-        tel = SessionTelemetry(loop.ring, folder, [SinkSpec("save", str(folder / "telemetry.rrd"))],
-                               rate_hz=rate_hz, recording_id=folder.name, exercise_names=exercises)
-        for w in tel.workers:
-            loop.watch(w)
-        tel.start()
-    return record, tel
-
-
-def _figures(outcome: str, loop: ControlLoop, sched: Scheduler, phases: np.ndarray, mode: str,
-             record: SessionRecord | None, tel: SessionTelemetry | None, seconds: float) -> dict[str, Any]:
-    """One run's figures: cycle compute and phases [µs] of the timed cycles, jitter, overruns, the writers'."""
     stats = loop.scheduler.stats.summary()
-    ph = phases[100:] * 1e6  # skip the start-up cycles
+    ph = np.concatenate(phases)[100:] * 1e6  # skip the start-up cycles
     # "off" has no telemetry: its cycle is the other phases only
     compute = ph[:, :-1].sum(axis=1) + (ph[:, -1] if mode != "off" else 0.0)
     out: dict[str, Any] = {
@@ -144,8 +131,8 @@ def _figures(outcome: str, loop: ControlLoop, sched: Scheduler, phases: np.ndarr
         "jitter_p99_us": stats["jitter_s"]["p99"] * 1e6,
         "overruns": stats["overruns"],
         "cycles": stats["cycles"],
-        "realtime": ", ".join(sched.applied) or "normal policy",
-        "refused": sched.realtime_warning,
+        "realtime": ", ".join(loop.scheduler.applied) or "normal policy",
+        "refused": loop.scheduler.realtime_warning,
     }
     if record is not None:
         out["record_dropped"] = record.dropped
@@ -164,33 +151,8 @@ def fifo_arg(text: str) -> int | Literal["off"]:
     return int(text)
 
 
-def main() -> None:
-    args, modes = _arguments()
-    results: dict[str, list[dict[str, Any]]] = {m: [] for m in modes}
-    with tempfile.TemporaryDirectory() as tmp:
-        for r in range(args.rounds):
-            for mode in modes:
-                folder = Path(tmp) / f"r{r}-{mode}"
-                folder.mkdir()
-                t0 = time.perf_counter()
-                res = one_run(args.seconds, mode, folder, args.fifo, args.cpu)
-                if res["refused"] and args.fifo is not None:
-                    sys.exit(f"bench_telemetry: --fifo {args.fifo}: {res['refused']}")
-                print(f"  round {r + 1}, {mode:>6}: {res['cycles']} cycles ({res['control_cycles']} timed) in "
-                      f"{time.perf_counter() - t0:.1f} s, compute median {np.median(res['compute_us']):.1f} µs, "
-                      f"jitter p99 {res['jitter_p99_us']:.1f} µs, overruns {res['overruns']}, {res['outcome']}",
-                      file=sys.stderr)
-                results[mode].append(res)
-    print(f"1 kHz real time, default session, {args.rounds} rounds × {args.seconds:g} s per mode, modes alternating; "
-          f"loop: {results[modes[0]][0]['realtime']}")
-    for mode in modes:
-        _print_mode(mode, results[mode])
-    for mode in modes[1:]:
-        _print_pair(modes[0], mode, results)
-
-
-def _arguments() -> tuple[argparse.Namespace, list[str]]:
-    """The command line, checked, and the modes (the first is the baseline); pins this process off ``--cpu``."""
+def _parse_args() -> tuple[argparse.Namespace, list[str]]:
+    """The command line, checked; ``--cpu`` moves this process (and the writers it starts) off that CPU."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="seconds per run (default 5)")
     ap.add_argument("--rounds", type=int, default=6, help="rounds of alternating runs (default 6)")
@@ -213,8 +175,28 @@ def _arguments() -> tuple[argparse.Namespace, list[str]]:
     return args, modes
 
 
+def _run_rounds(args: argparse.Namespace, modes: list[str]) -> dict[str, list[dict[str, Any]]]:
+    """``args.rounds`` rounds of one run per mode, alternating; each run's line goes to stderr."""
+    results: dict[str, list[dict[str, Any]]] = {m: [] for m in modes}
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(args.rounds):
+            for mode in modes:
+                folder = Path(tmp) / f"r{r}-{mode}"
+                folder.mkdir()
+                t0 = time.perf_counter()
+                res = one_run(args.seconds, mode, folder, args.fifo, args.cpu)
+                if res["refused"] and args.fifo is not None:
+                    sys.exit(f"bench_telemetry: --fifo {args.fifo}: {res['refused']}")
+                print(f"  round {r + 1}, {mode:>6}: {res['cycles']} cycles ({res['control_cycles']} timed) in "
+                      f"{time.perf_counter() - t0:.1f} s, compute median {np.median(res['compute_us']):.1f} µs, "
+                      f"jitter p99 {res['jitter_p99_us']:.1f} µs, overruns {res['overruns']}, {res['outcome']}",
+                      file=sys.stderr)
+                results[mode].append(res)
+    return results
+
+
 def _print_mode(mode: str, rs: list[dict[str, Any]]) -> None:
-    """One mode's figures over its runs."""
+    """One mode's figures over all its runs."""
     c = np.concatenate([x["compute_us"] for x in rs])
     print(f"telemetry {mode}")
     print(row("cycle compute, median", float(np.median(c)), "µs", "(off: without the telemetry phase)"))
@@ -239,8 +221,8 @@ def _print_mode(mode: str, rs: list[dict[str, Any]]) -> None:
                   "per CPU second (1000 needed)"))
 
 
-def _print_pair(base: str, mode: str, results: dict[str, list[dict[str, Any]]]) -> None:
-    """``mode`` against the baseline ``base``, round by round."""
+def _print_paired(base: str, mode: str, results: dict[str, list[dict[str, Any]]]) -> None:
+    """``mode`` against the baseline ``base``, round by round (each round's two runs saw about the same machine)."""
     pairs = list(zip(results[base], results[mode], strict=True))
     added = [float(np.median(b["compute_us"]) - np.median(a["compute_us"])) for a, b in pairs]
     jitter = [100 * (b["jitter_p99_us"] / a["jitter_p99_us"] - 1) for a, b in pairs if a["jitter_p99_us"]]
@@ -257,6 +239,17 @@ def _print_pair(base: str, mode: str, results: dict[str, list[dict[str, Any]]]) 
     jb = statistics.median(x["jitter_p99_us"] for x in results[base])
     jm = statistics.median(x["jitter_p99_us"] for x in results[mode])
     print(row("period jitter p99 change, medians of runs", 100 * (jm / jb - 1), "%"))
+
+
+def main() -> None:
+    args, modes = _parse_args()
+    results = _run_rounds(args, modes)
+    print(f"1 kHz real time, default session, {args.rounds} rounds × {args.seconds:g} s per mode, modes alternating; "
+          f"loop: {results[modes[0]][0]['realtime']}")
+    for mode in modes:
+        _print_mode(mode, results[mode])
+    for mode in modes[1:]:
+        _print_paired(modes[0], mode, results)
 
 
 if __name__ == "__main__":

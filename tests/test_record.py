@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from exort.paths import ROOT
-from exort.records.record import SessionRecord, read_record
+from exort.records.record import RecordWriter, read_record
 from exort.telemetry.ring import Ring, SampleLayout
 
 
@@ -33,7 +33,7 @@ def push(ring: Ring, start: int, count: int) -> None:
 
 def test_a_closed_record_holds_every_row_exactly(tmp_path: Path) -> None:
     ring = small_ring()
-    rec = SessionRecord(ring, tmp_path / "rec", flush_s=0.05)
+    rec = RecordWriter(ring, tmp_path / "rec", flush_s=0.05)
     rec.start({"session": "unit"})
     push(ring, 0, 3000)
     time.sleep(0.1)
@@ -65,23 +65,23 @@ def test_read_record_ignores_a_row_cut_by_a_kill(tmp_path: Path) -> None:
 
 
 def test_a_corrupt_or_missing_meta_json_is_named(tmp_path: Path) -> None:
-    from exort.records.replay import load_session
+    from exort.records.replay import read_recorded_session
     from hal.errors import ConfigError
 
     (tmp_path / "cycles.f64").write_bytes(np.zeros(4, dtype="<f8").tobytes())
     (tmp_path / "meta.json").write_text('{"columns": ["cycle", "x"')  # cut by a crash
     with pytest.raises(ConfigError, match=r"meta\.json is not valid JSON"):
-        load_session(tmp_path)
+        read_recorded_session(tmp_path)
     (tmp_path / "meta.json").unlink()
     with pytest.raises(ConfigError, match=r"meta\.json"):
-        load_session(tmp_path)
+        read_recorded_session(tmp_path)
 
 
 def test_export_writes_the_table_as_csv(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from exort.cli import main
 
     ring = Ring(SampleLayout([("cycle", 1, "", False), ("q", 2, "rad", True)], ["a", "b"]), capacity=64)
-    rec = SessionRecord(ring, tmp_path / "rec")
+    rec = RecordWriter(ring, tmp_path / "rec")
     rec.start({})
     row = ring.layout.row()
     for k in range(10):
@@ -101,7 +101,7 @@ def test_export_writes_the_table_as_csv(tmp_path: Path, capsys: pytest.CaptureFi
 def test_a_dead_writer_process_is_an_error(tmp_path: Path) -> None:
     """The writer runs in a child process: its death (OOM killer, a crash) must reach the loop as ``error``."""
     ring = small_ring()
-    rec = SessionRecord(ring, tmp_path / "rec")
+    rec = RecordWriter(ring, tmp_path / "rec")
     rec.start({})
     assert rec.error is None and rec.pid is not None and rec.pid != os.getpid()
     assert os.sched_getscheduler(rec.pid) == os.SCHED_OTHER  # not SCHED_IDLE: the record must not starve
@@ -117,7 +117,7 @@ def test_a_dead_writer_process_is_an_error(tmp_path: Path) -> None:
 def test_a_record_that_cannot_be_created_fails_at_start(tmp_path: Path) -> None:
     (tmp_path / "rec").mkdir()
     (tmp_path / "rec" / "cycles.f64").mkdir()  # the table's name is taken by a directory
-    rec = SessionRecord(small_ring(), tmp_path / "rec")
+    rec = RecordWriter(small_ring(), tmp_path / "rec")
     with pytest.raises(IsADirectoryError):
         rec.start({})
     rec.close()
@@ -133,7 +133,7 @@ def test_a_full_disk_is_stored_not_raised_by_close(tmp_path: Path, writer_failed
     directory.mkdir()
     (directory / "cycles.f64").symlink_to("/dev/full")
     ring = small_ring()
-    rec = SessionRecord(ring, directory, flush_s=0.01 if writer_failed_first else 3600.0)
+    rec = RecordWriter(ring, directory, flush_s=0.01 if writer_failed_first else 3600.0)
     rec.start({})
     push(ring, 0, 10)
     if writer_failed_first:

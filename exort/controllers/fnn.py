@@ -1,30 +1,15 @@
 """``asmc_fnn``: adaptive sliding-mode control with a fuzzy neural network, the paper's comparison row.
 
-Source of the idea: T. Mushage, J. C. Chedjou, K. Kyamakya, "Fuzzy neural network and observer-based
-fault-tolerant adaptive nonlinear control of uncertain 5-DOF upper-limb exoskeleton robot under
-tremor and fault", Nonlinear Dynamics (2017) — the paper's reference [27]. The paper gives no details
-of it, so this is our own design in that spirit: a sliding-mode law on the nominal model whose lumped
-uncertainty is approximated online by a fuzzy neural network with Gaussian memberships, a product rule
-layer and adaptive consequent weights. (The source's fault and tremor observers are not part of it.)
-
-Law, per joint i, with s = ė + α₁e (α₁ shared with the paper's family) and the nominal model M, h, f::
+Our own design in the spirit of the paper's reference [27] (Mushage et al., Nonlinear Dynamics 2017),
+which the paper does not detail: with s = ė + α₁e and the nominal model M, h, f::
 
     u = M (q̈_d − α₁ ė − f̂ − k_s s − k_r tanh(s/φ)) + h(q, q̇) + f(q̇)
 
-so that on the real plant ṡ = d − f̂ − k_s s − k_r tanh(s/φ), d being the lumped uncertainty (model
-error and disturbance) in acceleration units [rad/s²].
+where f̂ᵢ = θᵢᵀξᵢ is one fuzzy neural network per joint (Gaussian memberships of eᵢ, ėᵢ, 9 product rules,
+normalised firing strengths ξ) whose consequent weights adapt as θ̇ᵢ = Γᵢ ξᵢ sᵢ − λ θᵢ, clipped to
+±θ_max. The boundary layer φ keeps u continuous near s = 0. The layers, the Lyapunov argument and the
+source are in ``docs/controllers.md``.
 
-FNN, one per joint (inputs z = (eᵢ/e_scale, ėᵢ/de_scale))::
-
-    layer 1  Gaussian memberships μ_j(z_m) = exp(−((z_m − c_j)/b)²), centres c = (−1, 0, 1), width b
-    layer 2  rules: products μ_j(z₁) μ_k(z₂), 9 rules; normalised firing strengths ξ = w / Σw
-    layer 3  f̂ᵢ = θᵢᵀ ξᵢ, θ adaptive
-
-Adaptation (from V = ½ s² + θ̃ᵀθ̃/(2Γ) with θ̃ = θ* − θ̂, giving V̇ = s(ε − k_s s − k_r tanh(s/φ)))::
-
-    θ̇ᵢ = Γᵢ ξᵢ sᵢ − λ θᵢ,     |θᵢⱼ| ≤ θ_max,ᵢ (projection by clipping), λ the leakage [1/s]
-
-The boundary layer φ keeps u continuous near s = 0 (a sign function would chatter like SMC).
 Units: k_s 1/s; k_r, θ, f̂ rad/s²; Γ (rad/s²)/(rad/s)/s; φ rad/s.
 Real-time safe: one RNEA pass between two compiled calls (``kernels.fnn_acceleration``, ``kernels.fnn_torque``);
 the only allocations are their fresh outputs.
@@ -36,13 +21,14 @@ import numpy as np
 import pinocchio as pin
 
 from exort.controllers import kernels
+from exort.controllers.base import ModelBased, per_joint
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
 from hal.config_section import Section
 from hal.types import FloatArray, JointState
 
 
-class AsmcFnn:
+class AsmcFnn(ModelBased):
     """Adaptive SMC with a per-joint fuzzy neural network (see the module docstring)."""
 
     def __init__(
@@ -62,23 +48,15 @@ class AsmcFnn:
         width: float,
         friction_compensation: bool = True,
     ) -> None:
-        n = robot.n
-        self.name = name
-        self.robot = robot
-        self.model = robot.model
-        self.data = robot.model.createData()
-        self.n = n
-
-        def vec(v: FloatArray) -> FloatArray:
-            return np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
-
-        self.alpha1 = vec(alpha1)
-        self.k_s = vec(k_s)
-        self.k_r = vec(k_r)
+        super().__init__(robot, name)
+        n = self.n
+        self.alpha1 = per_joint(alpha1, n)
+        self.k_s = per_joint(k_s, n)
+        self.k_r = per_joint(k_r, n)
         self.phi = float(phi)
-        self.gamma_w = vec(gamma_w)
+        self.gamma_w = per_joint(gamma_w, n)
         self.leakage = float(leakage)
-        self.theta_max = vec(theta_max)
+        self.theta_max = per_joint(theta_max, n)
         self._inv_e, self._inv_de = 1.0 / e_scale, 1.0 / de_scale
         self._inv_width = 1.0 / width
         self.friction_compensation = friction_compensation

@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from exort.operator_io.control_socket import ControlServer
     from exort.operator_io.display import LiveDisplay
     from exort.operator_io.keyboard import KeyboardControl
-    from exort.records.record import SessionRecord
+    from exort.records.record import RecordWriter
     from exort.telemetry.run_telemetry import SessionTelemetry
     from exort.telemetry.sinks import SinkSpec
     from safety.supervisor import SafetySupervisor
@@ -91,11 +91,11 @@ def run_session(run: Assembled, options: SessionOptions) -> int:
     return 0 if outcome == "completed" or outcome.startswith("stopped: operator") else 1
 
 
-def _start_record(run: Assembled, out: Path, started: str) -> SessionRecord:
-    from exort.records.record import SessionRecord
+def _start_record(run: Assembled, out: Path, started: str) -> RecordWriter:
+    from exort.records.record import RecordWriter
 
     loop, sess = run.loop, run.session
-    record = SessionRecord(loop.ring, out)
+    record = RecordWriter(loop.ring, out)
     record.start({
         "session": sess.name, "session_file": sess.source, "patient": sess.patient.source,
         "controller": run.controller_name, "backend": run.backend, "policy": run.policy,
@@ -106,7 +106,7 @@ def _start_record(run: Assembled, out: Path, started: str) -> SessionRecord:
     return record
 
 
-def _start_telemetry(run: Assembled, out: Path, options: SessionOptions, record: SessionRecord) -> SessionTelemetry:
+def _start_telemetry(run: Assembled, out: Path, options: SessionOptions, record: RecordWriter) -> SessionTelemetry:
     """The telemetry writers, started and watched by the loop; on a failed start everything opened so far
     (record, joints) is closed."""
     from exort.telemetry.run_telemetry import SessionTelemetry
@@ -131,7 +131,7 @@ def _start_telemetry(run: Assembled, out: Path, options: SessionOptions, record:
     return telemetry
 
 
-def _run_loop(run: Assembled, out: Path, options: SessionOptions, record: SessionRecord,
+def _run_loop(run: Assembled, out: Path, options: SessionOptions, record: RecordWriter,
               telemetry: SessionTelemetry) -> tuple[str, ExortError | None]:
     """Serve the operator inputs and run the loop; then close everything. Returns the outcome and the error
     of a failed joint shutdown (None: none)."""
@@ -207,7 +207,7 @@ def _operator_signals(run: Assembled) -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous_term)
 
 
-def _close(run: Assembled, server: ControlServer | None, keys: KeyboardControl | None, record: SessionRecord,
+def _close(run: Assembled, server: ControlServer | None, keys: KeyboardControl | None, record: RecordWriter,
            telemetry: SessionTelemetry, display: LiveDisplay | None) -> ExortError | None:
     """Close the inputs, shut the joints down, close the logs and writers; the shutdown's error, if any."""
     shutdown_error: ExortError | None = None

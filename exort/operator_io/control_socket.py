@@ -36,7 +36,7 @@ from typing import Any
 
 from exort.operator_io.socket_path import default_socket_path, secure_directory
 from hal.errors import ExortError
-from safety.state import Event, Transition
+from safety.state import Event, RunTransition
 from safety.supervisor import Request, SafetySupervisor
 
 #: the commands that are run-state events, and the others: ``end`` (end the session) and ``status``
@@ -396,7 +396,7 @@ def _parse(line: bytes) -> str | None:
     return text if text.isascii() and text.isprintable() else None
 
 
-def _transition_reply(command: str, result: Transition, supervisor: SafetySupervisor) -> dict[str, Any]:
+def _transition_reply(command: str, result: RunTransition, supervisor: SafetySupervisor) -> dict[str, Any]:
     return {"ok": result.accepted, "command": command, "before": str(result.before), "after": str(result.after),
             "reason": result.reason, "state": str(supervisor.state)}
 
