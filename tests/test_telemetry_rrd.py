@@ -137,12 +137,12 @@ def test_rrd_values_round_trip(tmp_path: Path) -> None:
 
 
 def test_can_counters_once_per_block(tmp_path: Path) -> None:
-    from drivers.can_motor.master import CycleStats
+    from drivers.can_motor.master import BusCycleStats
 
     lay = layout()
     ring = Ring(lay, 1024)
     path = tmp_path / "can.rrd"
-    stats = CycleStats()
+    stats = BusCycleStats()
     spec = LiveSpec(lay, [SinkSpec("save", str(path))], "can", bus_fields=numeric_fields(stats))
     writer = RerunWriter(ring, spec, bus_stats=stats)  # not started: its feed and the consumer, by hand
     consumer = LiveConsumer(spec)
@@ -157,7 +157,7 @@ def test_can_counters_once_per_block(tmp_path: Path) -> None:
     consumer.finish()
     t, v = scalar_column(path, "/can/stats")
     np.testing.assert_allclose(t, [0.099, 0.199, 0.299], atol=1e-9)  # each block's last row
-    names = [f.name for f in dataclasses.fields(CycleStats)]  # every counter is numeric
+    names = [f.name for f in dataclasses.fields(BusCycleStats)]  # every counter is numeric
     assert list(spec.bus_fields) == names
     np.testing.assert_allclose(v[:, names.index("cycles")], [100, 200, 300])
     np.testing.assert_allclose(v[:, names.index("missed_tpdos")], [0, 1, 2])

@@ -106,7 +106,7 @@ class BusMonitor:
 
     def on_receive_failed(self) -> None:
         """Record a receive that raised: the interface is down or gone, the controller off the bus (the master
-        counts them, ``CycleStats.receive_failures``)."""
+        counts them, ``BusCycleStats.receive_failures``)."""
         self._set(BusState.BUS_OFF)
 
     def _set(self, state: BusState) -> None:

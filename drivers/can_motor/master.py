@@ -129,8 +129,8 @@ class DriveEvent:
 
 
 @dataclass
-class CycleStats:
-    """Counters of the cyclic path."""
+class BusCycleStats:
+    """The CAN master's per-cycle bus counters (frames missed, late, malformed, failed sends and receives)."""
 
     cycles: int = 0
     missed_tpdos: int = 0  # TPDOs absent at the deadline
@@ -209,7 +209,7 @@ class CanMotorInterface(JointInterface):
         self._own_bus = bus is None
         self.bus: can.BusABC | None = bus
         self.units = UnitTable.of([d.scaling for d in config.drives])
-        self.stats = CycleStats()
+        self.stats = BusCycleStats()
         self.bus_monitor = BusMonitor()
         self.events: deque[DriveEvent] = deque(maxlen=512)
         self.estop_pressed = False
