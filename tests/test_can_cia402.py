@@ -83,11 +83,81 @@ def test_no_transition_where_the_spec_has_none() -> None:
     assert cia402.device_transition(S.OPERATION_ENABLED, 0x0086, 0) is None  # bit 7 set: fault reset only
 
 
+#: CiA 402-2 / IEC 61800-7-201, figure "State machine of the PDS": transition number → (source, target, the
+#: device control commands that cause it; None: the drive makes it by itself). 0 leaves START, which is no
+#: state of the drive's; 13 leaves any state on a fault.
+SPEC_TRANSITIONS: dict[int, tuple[State | str, State, frozenset[str | None]]] = {
+    0: ("start", S.NOT_READY_TO_SWITCH_ON, frozenset({None})),
+    1: (S.NOT_READY_TO_SWITCH_ON, S.SWITCH_ON_DISABLED, frozenset({None})),
+    2: (S.SWITCH_ON_DISABLED, S.READY_TO_SWITCH_ON, frozenset({"shutdown"})),
+    3: (S.READY_TO_SWITCH_ON, S.SWITCHED_ON, frozenset({"switch on"})),
+    4: (S.SWITCHED_ON, S.OPERATION_ENABLED, frozenset({"enable operation"})),
+    5: (S.OPERATION_ENABLED, S.SWITCHED_ON, frozenset({"disable operation"})),
+    6: (S.SWITCHED_ON, S.READY_TO_SWITCH_ON, frozenset({"shutdown"})),
+    7: (S.READY_TO_SWITCH_ON, S.SWITCH_ON_DISABLED, frozenset({"disable voltage", "quick stop"})),
+    8: (S.OPERATION_ENABLED, S.READY_TO_SWITCH_ON, frozenset({"shutdown"})),
+    9: (S.OPERATION_ENABLED, S.SWITCH_ON_DISABLED, frozenset({"disable voltage"})),
+    10: (S.SWITCHED_ON, S.SWITCH_ON_DISABLED, frozenset({"disable voltage", "quick stop"})),
+    11: (S.OPERATION_ENABLED, S.QUICK_STOP_ACTIVE, frozenset({"quick stop"})),
+    # the end of the quick stop ramp (0x605A options 1-4), or disable voltage (options 5-8)
+    12: (S.QUICK_STOP_ACTIVE, S.SWITCH_ON_DISABLED, frozenset({None, "disable voltage"})),
+    13: ("any", S.FAULT_REACTION_ACTIVE, frozenset({None})),
+    14: (S.FAULT_REACTION_ACTIVE, S.FAULT, frozenset({None})),
+    15: (S.FAULT, S.SWITCH_ON_DISABLED, frozenset({"fault reset"})),
+    16: (S.QUICK_STOP_ACTIVE, S.OPERATION_ENABLED, frozenset({"enable operation"})),
+}
+
+#: CiA 402-2 table "Device control commands": controlword bits 7..0 ("x": not evaluated); fault reset is the
+#: rising edge of bit 7 (the previous controlword's bit 7 clear)
+SPEC_COMMAND_BITS = {
+    "shutdown": "0xxxx110",
+    "switch on": "0xxx0111",
+    "disable voltage": "0xxxxx0x",
+    "quick stop": "0xxxx01x",
+    "disable operation": "0xxx0111",
+    "enable operation": "0xxx1111",
+    "fault reset": "1xxxxxxx",
+}
+
+
+def _spec_mask_and_value(bits: str) -> tuple[int, int]:
+    mask = value = 0
+    for k, b in enumerate(reversed(bits)):
+        if b != "x":
+            mask |= 1 << k
+            value |= int(b) << k
+    return mask, value
+
+
 def test_transition_table_has_the_spec_numbers() -> None:
-    numbers = sorted(t.number for t in TRANSITIONS.values())
-    assert numbers == [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 14, 15, 16]  # 0 and 13 have no single source
-    for (source, target), t in TRANSITIONS.items():
-        assert (t.source, t.target) == (source, target)
+    table = {t.number: t for t in TRANSITIONS.values()}
+    assert sorted(table) == [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 14, 15, 16]  # 0 and 13 have no single source
+    for number, t in table.items():
+        source, target, commands = SPEC_TRANSITIONS[number]
+        assert (t.source, t.target) == (source, target), f"transition {number}"
+        name = None if t.command is None else t.command.name.lower().replace("_", " ")
+        assert name in commands, f"transition {number}: {name}"
+        also = commands - {name, None}
+        assert also == ({"quick stop"} if number in cia402.QUICK_STOP_ALSO else set()), f"transition {number}"
+    assert cia402.FAULT_TRANSITION == 13
+    assert SPEC_TRANSITIONS[13][1] is S.FAULT_REACTION_ACTIVE
+    assert all(t.target is not S.FAULT_REACTION_ACTIVE for t in TRANSITIONS.values())  # 13: the drive's, on a fault
+
+
+@pytest.mark.parametrize("command", list(Command))
+def test_command_words_match_the_spec_bit_patterns(command: Command) -> None:
+    mask, value = _spec_mask_and_value(SPEC_COMMAND_BITS[command.name.lower().replace("_", " ")])
+    assert command.word & mask == value  # the word a master sends is the spec's command
+    # the drive accepts every word the spec gives the command: it evaluates no bit the spec leaves open (switch
+    # on also ignores bit 3, so that 0x0F from READY TO SWITCH ON is switch on, then enable operation: 3, 4)
+    assert command.mask & ~mask == 0 and value & command.mask == command.pattern
+
+
+def test_fault_reset_is_the_rising_edge_of_bit_7() -> None:
+    assert Command.FAULT_RESET.word == cia402.CW_FAULT_RESET == 0x80
+    reset = TRANSITIONS[(S.FAULT, S.SWITCH_ON_DISABLED)]
+    assert cia402.device_transition(S.FAULT, 0x0080, 0x0000) is reset
+    assert cia402.device_transition(S.FAULT, 0x0080, 0x0080) is None  # bit 7 held: no edge
 
 
 @pytest.mark.parametrize("start", [s for s in State if s not in (S.NOT_READY_TO_SWITCH_ON, S.FAULT_REACTION_ACTIVE)])
