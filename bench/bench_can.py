@@ -110,7 +110,7 @@ def driver_alone(cycles: int, *, virtual: bool) -> list[float]:
     drv = _CyclicOnly(cfg, clock="lockstep", bus=bus, deadline_s=0.05)
     drv.configure()
     drv.activate()
-    for w in drv._watch:  # as after NMT start: OPERATIONAL, heartbeats not yet due
+    for w in drv.heartbeat.watch:  # as after NMT start: OPERATIONAL, heartbeats not yet due
         w.nmt, w.last_heartbeat = 5, time.monotonic() + 3600.0
     command = JointCommand(robot.gravity(Q0))
     samples = []

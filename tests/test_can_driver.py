@@ -175,7 +175,7 @@ def test_heartbeat_loss_is_comm_lost_within_the_timeout(robot: RobotModel) -> No
                 break
             time.sleep(cfg.period_s)
         assert flagged, "heartbeat loss never flagged"
-        last_hb = r.drv._watch[2].last_heartbeat  # the last heartbeat node 3 sent before falling silent
+        last_hb = r.drv.heartbeat.watch[2].last_heartbeat  # the last heartbeat node 3 sent before falling silent
         # (an earlier loss-and-return can happen when a loaded machine stalls the emulator for > 60 ms)
         lost = [e for e in r.drv.events if e.kind == "heartbeat_lost" and e.node == 3 and e.t >= silent_from]
         assert len(lost) == 1
@@ -588,7 +588,7 @@ def test_a_rebooted_drive_stays_comm_lost_and_is_never_enabled_again(robot: Robo
         for _ in range(20):  # gravity compensation
             state = r.cycle()
             assert state.status[3] & COMM_LOST
-        assert r.drv._watch[3].nmt == NmtState.OPERATIONAL  # its heartbeat says OPERATIONAL: the latch holds it
+        assert r.drv.heartbeat.watch[3].nmt == NmtState.OPERATIONAL  # its heartbeat: OPERATIONAL; the latch holds it
         assert words[4] == [bytes([0x00, 0x00])] * 20
         assert drive.state is State.SWITCH_ON_DISABLED and not drive.power_on and r.emu.plant.brakes[3]
         assert all(d.state is State.OPERATION_ENABLED for d in r.emu.drives if d.id != 4)
@@ -883,7 +883,7 @@ def test_a_synchronous_rpdos_controlword_and_target_take_effect_together_at_the_
         for _ in range(3):
             r.drv.write(command)
             seen.append(r.drv.read())
-        target = int(r.drv._target_int[3])  # the elbow's target torque in the RPDO [‰], the same every cycle
+        target = int(r.drv.cyclic.target_int[3])  # the elbow's target torque in the RPDO [‰], the same every cycle
         assert target > 100
         # the initial read's SYNC, then one period per write: the first write's RPDO acts at the next SYNC
         assert periods == [(State.SWITCHED_ON, 0), (State.SWITCHED_ON, 0)] + [(State.OPERATION_ENABLED, target)] * 2

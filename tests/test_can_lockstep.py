@@ -60,9 +60,9 @@ def test_the_arm_advances_a_period_once_every_rpdo_is_in(robot: RobotModel) -> N
         drv.read()  # the SYNC then only samples: no second advance for the same period
         assert emu.plant.ticks == ticks + steps
         # a period in which drive 5's RPDO does not come advances at the SYNC instead, once
-        rpdo = drv._rpdos[0]
+        rpdo = drv.cyclic.rpdos[0]
         rpdo.codec.pack_into(rpdo.message.data, 0, 0x0F, 0)
-        for r in drv._rpdos[:4]:
+        for r in drv.cyclic.rpdos[:4]:
             bus.send(r.message)
         assert emu.plant.ticks == ticks + steps
         drv.read()

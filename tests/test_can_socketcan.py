@@ -149,7 +149,7 @@ def test_bring_up_cyclic_fault_and_stop_over_vcan(emulate: subprocess.Popen[str]
             if (state.status & JointStatus.BRAKE_ENGAGED).all():
                 break
         assert (state.status & JointStatus.BRAKE_ENGAGED).all()
-        assert drv._states[3] is State.FAULT
+        assert drv.power.states[3] is State.FAULT
         assert np.isfinite(state.q).all()
     finally:
         drv.shutdown()

@@ -1,0 +1,251 @@
+"""The CAN master's bring-up: NMT reset and boot-up, SDO configuration, NMT start; and leaving the bus.
+
+Steps (each with its own timeout and an error naming the node and the step; the enable sequence, step 4,
+is ``power.PowerControl.enable``):
+
+1. NMT reset communication, then wait for every drive's boot-up message;
+2. SDO configuration: device type (0x1000), PDO communication and mapping, heartbeat producer and
+   consumer, cycle period, rated torque and current, mode, torque limit, quick stop, abort connection
+   option, following error window;
+3. NMT start, then wait for every drive's OPERATIONAL heartbeat.
+
+SDO and NMT go through the ``canopen`` library with a ``can.Notifier`` thread during bring-up only.
+Units: SDO values in drive units (counts, mN·m, mA, ‰, µs, ms), converted here from the SI config.
+Not real-time: it blocks on the drives and raises ``CommunicationError`` / ``CommTimeoutError``.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import can
+import canopen
+from canopen.sdo import SdoAbortedError, SdoCommunicationError
+
+from drivers.can_motor import objects as ob
+from drivers.can_motor.capture import CanCapture
+from drivers.can_motor.config import DeployConfig, DriveConfig
+from drivers.can_motor.heartbeat import NodeWatcher
+from drivers.can_motor.link import BusLink
+from drivers.can_motor.objects import NmtCommand, NmtState
+from drivers.can_motor.pdo import PdoLayout
+from hal.errors import CommTimeoutError, CommunicationError
+
+#: how canopen's ``SdoCommunicationError`` begins for a timeout (``SdoClient.read_response``); its other texts
+#: are protocol errors
+_SDO_NO_RESPONSE = "No SDO response"
+
+
+class BringUp:
+    """Steps 1-3 for the drives of ``config`` on ``link``'s bus (opened here when the link has none).
+
+    Args:
+        config: the deploy configuration.
+        link: the bus and its counters.
+        nodes: the node watch (boot-up and heartbeat states; its keeper sends the master's heartbeat).
+        on_frame: the cyclic path's frame handler, for error frames during bring-up.
+        can_log: capture every frame to this file from ``configure()`` on (``CanCapture``).
+    """
+
+    def __init__(self, config: DeployConfig, link: BusLink, nodes: NodeWatcher,
+                 on_frame: Callable[[can.Message, float], int], can_log: str | Path | None) -> None:
+        self.config = config
+        self.link = link
+        self.nodes = nodes
+        self.on_frame = on_frame
+        self.can_log = can_log
+        self.capture: CanCapture | None = None
+        self.network: canopen.Network | None = None
+
+    def configure(self) -> None:
+        """Open the bus if needed, then steps 1-3, with the master's heartbeat from step 2 on."""
+        cfg = self.config
+        if self.link.bus is None:
+            try:
+                self.link.bus = can.Bus(interface=cfg.bus.interface, channel=cfg.bus.channel, bitrate=cfg.bus.bitrate)
+            except (can.CanError, OSError, ValueError) as exc:
+                raise CommunicationError(
+                    f"{cfg.source or 'deploy config'}: cannot open CAN bus {cfg.bus.interface}/{cfg.bus.channel}: {exc}"
+                ) from None
+        if self.can_log is not None:
+            self.capture = CanCapture(cfg.bus, self.can_log)
+        network = canopen.Network(self.link.bus)
+        nodes = []
+        for d in cfg.drives:
+            node = canopen.RemoteNode(d.node_id, str(d.eds))
+            node.sdo.RESPONSE_TIMEOUT = cfg.timeouts.sdo
+            node.sdo.MAX_RETRIES = 1
+            network.add_node(node)
+            nodes.append(node)
+        self.network = network
+        notifier = can.Notifier(self.link.bus, [_Forward(self, network)], timeout=0.01)
+        try:
+            self._reset_and_boot()
+            self.nodes.start_keeper()
+            for d, node in zip(cfg.drives, nodes, strict=True):
+                _SdoConfiguration(self, d, node).run()
+            self._start_nodes()
+        except BaseException:
+            self.nodes.stop_keeper()
+            raise
+        finally:
+            notifier.stop(timeout=1.0)
+
+    def fail(self, drive: DriveConfig, step: str, what: str, timeout: bool = False) -> CommunicationError:
+        message = f"{self.link.where}{drive.label}: bring-up step {step}: {what}"
+        return CommTimeoutError(message) if timeout else CommunicationError(message)
+
+    def _nmt(self, command: NmtCommand, node_id: int) -> None:
+        self.link.send(can.Message(arbitration_id=ob.NMT_COB, data=bytes((command, node_id)), is_extended_id=False))
+
+    def _reset_and_boot(self) -> None:
+        cfg = self.config
+        for w in self.nodes.watch:
+            w.booted.clear()
+            w.started = False
+        for d in cfg.drives:
+            self._nmt(NmtCommand.RESET_COMMUNICATION, d.node_id)
+        deadline = time.monotonic() + cfg.timeouts.boot
+        for d, w in zip(cfg.drives, self.nodes.watch, strict=True):
+            if not w.booted.wait(max(0.0, deadline - time.monotonic())):
+                raise self.fail(d, "1 (NMT reset communication)",
+                                f"no boot-up message within {cfg.timeouts.boot:g} s (is the drive powered, "
+                                f"its node id {d.node_id} and the bitrate {cfg.bus.bitrate} right?)", timeout=True)
+
+    def _start_nodes(self) -> None:
+        cfg = self.config
+        watch = self.nodes.watch
+        for w in watch:
+            w.nmt = -1
+        for d in cfg.drives:
+            self._nmt(NmtCommand.START, d.node_id)
+        deadline = time.monotonic() + cfg.timeouts.nmt_start
+        for d, w in zip(cfg.drives, watch, strict=True):
+            while w.nmt != NmtState.OPERATIONAL:
+                if time.monotonic() > deadline:
+                    raise self.fail(d, "3 (NMT start)", f"no OPERATIONAL heartbeat within "
+                                    f"{cfg.timeouts.nmt_start:g} s (last NMT state {w.nmt:#x})", timeout=True)
+                time.sleep(0.001)
+        now = time.monotonic()
+        for w in watch:
+            w.last_heartbeat = now
+            w.started = True
+            w.rebooted = False
+            w.lost = False
+
+    def leave(self) -> None:
+        """Shutdown: stop the capture and, once bring-up began, leave the drives PRE-OPERATIONAL (no PDOs)."""
+        if self.capture is not None:
+            self.capture.stop()
+        if self.link.bus is not None and self.network is not None:
+            for d in self.config.drives:
+                self._nmt(NmtCommand.ENTER_PRE_OPERATIONAL, d.node_id)
+
+
+class _SdoConfiguration:
+    """Step 2 for one drive: every object written by SDO, each failure naming the object."""
+
+    STEP = "2 (SDO configuration)"
+
+    def __init__(self, bringup: BringUp, drive: DriveConfig, node: canopen.RemoteNode) -> None:
+        self.bringup = bringup
+        self.d = drive
+        self.node = node
+
+    def run(self) -> None:
+        self._check_device_type()
+        self._pdos()
+        self._parameters()
+
+    def _failure(self, what: str, exc: SdoAbortedError | SdoCommunicationError) -> CommunicationError:
+        """An SDO exchange that failed: refused by an abort, or without one ``CommTimeoutError`` when no response
+        came in time (canopen: "No SDO response received"), else a protocol error (``CommunicationError``: an
+        unexpected command specifier, a toggle bit mismatch, another object's index echoed back, as when a
+        second client shares the SDO channel), with canopen's text. ``what``: the object, "reading 0x1000:00
+        (device type)"."""
+        fail = self.bringup.fail
+        if isinstance(exc, SdoAbortedError):
+            return fail(self.d, self.STEP, f"{what} was refused: SDO abort {exc}")
+        if str(exc).startswith(_SDO_NO_RESPONSE):
+            return fail(self.d, self.STEP, f"{what}: no SDO response within {self.bringup.config.timeouts.sdo:g} s",
+                        timeout=True)
+        return fail(self.d, self.STEP, f"{what}: SDO protocol error: {exc}")
+
+    def write(self, index: int, sub: int, fmt: str, value: int, what: str) -> None:
+        try:
+            self.node.sdo.download(index, sub, struct.pack("<" + fmt, value))
+        except SdoAbortedError as exc:
+            raise self._failure(f"writing 0x{index:04X}:{sub:02X} ({what}) = 0x{value & 0xFFFFFFFF:X}", exc) from None
+        except SdoCommunicationError as exc:
+            raise self._failure(f"writing 0x{index:04X}:{sub:02X} ({what})", exc) from None
+
+    def _check_device_type(self) -> None:
+        try:
+            device_type = struct.unpack("<I", self.node.sdo.upload(ob.DEVICE_TYPE, 0)[:4].ljust(4, b"\0"))[0]
+        except (SdoAbortedError, SdoCommunicationError) as exc:
+            raise self._failure("reading 0x1000:00 (device type)", exc) from None
+        if device_type & 0xFFFF != ob.PROFILE_402:
+            raise self.bringup.fail(self.d, self.STEP, f"0x1000 device type 0x{device_type:08X} is not a CiA 402 drive")
+
+    def _pdos(self) -> None:
+        d, write = self.d, self.write
+        for comm, mapping, layouts in ((ob.RPDO_COMM, ob.RPDO_MAP, d.rpdos), (ob.TPDO_COMM, ob.TPDO_MAP, d.tpdos)):
+            kind = "RPDO" if comm == ob.RPDO_COMM else "TPDO"
+            for k in range(4):
+                default_cob = (ob.rpdo_cob if comm == ob.RPDO_COMM else ob.tpdo_cob)(d.node_id, k)
+                p: PdoLayout | None = layouts[k] if k < len(layouts) else None
+                cob = p.cob_id if p is not None else default_cob
+                write(comm + k, 1, "I", cob | ob.PDO_INVALID, f"{kind}{k + 1} COB-ID, invalid")
+                if p is None:
+                    continue
+                write(mapping + k, 0, "B", 0, f"{kind}{k + 1} mapping count")
+                for sub, entry in enumerate(p.entries, start=1):
+                    write(mapping + k, sub, "I", entry.mapping, f"{kind}{k + 1} mapping entry {sub}: {entry.name}")
+                write(mapping + k, 0, "B", len(p.entries), f"{kind}{k + 1} mapping count")
+                write(comm + k, 2, "B", p.transmission_type, f"{kind}{k + 1} transmission type")
+                write(comm + k, 1, "I", cob, f"{kind}{k + 1} COB-ID")
+
+    def _parameters(self) -> None:
+        d, write = self.d, self.write
+        s = d.scaling
+        cfg = self.bringup.config
+        master = cfg.master
+        write(ob.PRODUCER_HEARTBEAT, 0, "H", d.heartbeat_ms, "producer heartbeat time [ms]")
+        write(ob.CONSUMER_HEARTBEAT, 1, "I", master.node_id << 16 | master.drive_consumer_ms,
+              f"consumer heartbeat: master node {master.node_id}, {master.drive_consumer_ms} ms")
+        write(ob.COMM_CYCLE_PERIOD, 0, "I", round(cfg.period_s * 1e6), "communication cycle period [µs]")
+        write(ob.RATED_TORQUE, 0, "I", s.rated_torque_mnm, "motor rated torque [mN·m]")
+        write(ob.RATED_CURRENT, 0, "I", s.rated_current_ma, "motor rated current [mA]")
+        write(ob.MODES_OF_OPERATION, 0, "b", int(d.mode), f"modes of operation ({d.mode.name})")
+        write(ob.MAX_TORQUE, 0, "H", d.max_torque_permille, "max torque [‰]")
+        write(ob.QUICK_STOP_OPTION, 0, "h", d.quick_stop_option, "quick stop option code")
+        write(ob.QUICK_STOP_DECELERATION, 0, "I", round(d.quick_stop_deceleration / abs(s.rad_per_count)),
+              "quick stop deceleration [counts/s²]")
+        write(ob.ABORT_CONNECTION_OPTION, 0, "h", d.abort_connection_option, "abort connection option code")
+        write(ob.FOLLOWING_ERROR_WINDOW, 0, "I", round(d.following_error_window / abs(s.rad_per_count)),
+              "following error window [counts]")
+
+
+class _Forward(can.Listener):
+    """Bring-up only: frames to the master's handlers and to canopen (SDO responses, heartbeats)."""
+
+    def __init__(self, bringup: BringUp, network: canopen.Network) -> None:
+        self.bringup = bringup
+        self.network = network
+
+    def on_message_received(self, msg: can.Message) -> None:
+        now = time.monotonic()
+        if msg.is_error_frame:
+            self.bringup.on_frame(msg, now)
+            return
+        handler = self.bringup.nodes.handlers.get(msg.arbitration_id)
+        if handler is not None:
+            handler(msg, now)
+        if not msg.is_remote_frame:
+            self.network.notify(msg.arbitration_id, msg.data, msg.timestamp)
+
+    def stop(self) -> None:
+        return None

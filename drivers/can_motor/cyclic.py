@@ -1,0 +1,282 @@
+"""The CAN master's cyclic exchange: SYNC, the drives' TPDOs into one process image, the RPDOs out.
+
+Units: the process image, the targets and the RPDOs are in drive units (counts, counts/s, ‰ of rated
+torque); ``joint_state`` and ``targets_from`` convert with ``units`` to and from SI (rad, rad/s, N·m).
+Times: frames are judged by the bus's receive stamps (``time.time()``), the deadline by
+``time.monotonic()``. Real-time rules: single-threaded (the control thread receives from the bus itself),
+precompiled ``struct`` formats into preallocated buffers, no exception out of a cycle: a failed receive or
+send is counted and reported as a status (COMM_LOST / a False return).
+"""
+
+from __future__ import annotations
+
+import operator
+import struct
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import can
+import numpy as np
+
+from drivers.can_motor import objects as ob
+from drivers.can_motor.config import DeployConfig
+from drivers.can_motor.heartbeat import Handler
+from drivers.can_motor.link import BusLink
+from drivers.can_motor.objects import OperatingMode
+from drivers.can_motor.units import UnitTable, nm_to_permille, rad_s_to_cps, rad_to_counts
+from hal.types import JointState, JointStatus
+
+Clock = Literal["wall", "lockstep"]
+
+_STALE = int(JointStatus.STALE)
+
+
+@dataclass(slots=True)
+class _Tpdo:
+    start: int  # its bytes in the process image: [start, end)
+    end: int
+    bit: int
+    joint: int
+
+
+@dataclass(slots=True)
+class Rpdo:
+    """One RPDO: its frame, packed in place each cycle with its precompiled format."""
+
+    message: can.Message
+    codec: struct.Struct
+    pick: Callable[[list[int]], tuple[int, ...]]  # its values from [controlwords..., targets..., 0]
+
+
+def _single(k: int) -> Callable[[list[int]], tuple[int, ...]]:
+    """An RPDO that maps one object: its value from the cycle's list, as a 1-tuple (as ``itemgetter`` of
+    several items gives)."""
+    return lambda words: (words[k],)
+
+
+class CyclicExchange:
+    """The process image and the precompiled formats of the cyclic path, and the exchange itself.
+
+    Every TPDO's payload is copied on receipt into its slice of one bytearray, the process image, which
+    ``decode()`` unpacks with a single precompiled ``struct`` (the TPDO formats back to back); each object
+    is then picked out of the decoded values by a precomputed index per drive (an object a drive does not
+    map reads 0). Each RPDO packs with its own precompiled ``struct`` from one list per cycle,
+    [controlwords..., targets..., 0], picked by a precomputed ``itemgetter``.
+
+    Args:
+        config: the deploy configuration.
+        link: the bus and its counters.
+        handlers: the acyclic frames' handlers by COB-ID (``NodeWatcher.handlers``).
+        beat: called with ``time.monotonic()`` before each SYNC (the master's heartbeat when due).
+        deadline_s: how long after the SYNC the TPDOs count [s].
+        clock: ``"wall"`` (stamps from the monotonic clock) or ``"lockstep"`` (cycles × period).
+    """
+
+    def __init__(self, config: DeployConfig, link: BusLink, handlers: dict[int, Handler],
+                 beat: Callable[[float], None], *, deadline_s: float, clock: Clock) -> None:
+        n = len(config.drives)
+        self.n = n
+        self.mode: OperatingMode = config.mode
+        self.link = link
+        self.handlers = handlers
+        self.beat = beat
+        self.deadline_s = deadline_s
+        self.lockstep = clock == "lockstep"
+        self.period_ns = round(config.period_s * 1e9)
+        self.units = UnitTable.of([d.scaling for d in config.drives])
+        self.has_velocity = config.velocity_mapped
+        self.tpdos: dict[int, _Tpdo] = {}
+        self.rpdos: list[Rpdo] = []
+        self.all_bits = 0
+        self._build(config)
+        self.position = np.zeros(n)  # the latest TPDO positions [counts]
+        self.target = np.zeros(n)  # the cycle's targets in drive units (as floats), then as integers:
+        self.target_int = np.zeros(n, dtype=np.int64)
+        self.no_targets = [0] * n
+        self._sync = can.Message(arbitration_id=ob.SYNC_COB, data=b"", is_extended_id=False)
+        self._sync_wall = 0.0  # time.time() of the latest SYNC: the bus stamps frames on this clock
+        self._deadline_wall = 0.0  # a TPDO stamped later missed the latest SYNC's deadline
+        self._last_tpdo_wall = 0.0
+        self._last_q = np.zeros(n)
+        self._last_dq = np.zeros(n)
+        self._last_stamp_ns = 0
+        self.have_sample = False
+
+    def _build(self, config: DeployConfig) -> None:
+        n = self.n
+        fmt = "<"
+        fields: dict[str, list[int]] = {name: [-1] * n for name in ("statusword", "position", "velocity", "torque")}
+        bit = 1
+        offset = 0
+        for i, d in enumerate(config.drives):
+            for p in d.tpdos:
+                for e in p.entries:
+                    if e.name in fields:
+                        fields[e.name][i] = len(fmt) - 1
+                    fmt += e.fmt
+                self.tpdos[p.cob_id] = _Tpdo(offset, offset + p.size, bit, i)
+                offset += p.size
+                self.all_bits |= bit
+                bit <<= 1
+            for p in d.rpdos:
+                sources = tuple(i if e.name == "controlword" else n + i if e.name.startswith("target") else 2 * n
+                                for e in p.entries)
+                msg = can.Message(arbitration_id=p.cob_id, data=bytearray(p.size), is_extended_id=False)
+                pick = operator.itemgetter(*sources) if len(sources) > 1 else _single(sources[0])
+                self.rpdos.append(Rpdo(msg, p.codec, pick))
+        self._image = bytearray(offset)
+        self._image_codec = struct.Struct(fmt)
+        count = len(fmt) - 1
+        self._decoded = np.zeros(count + 1)  # the decoded image as floats, and a 0 for unmapped objects
+        self._pick = {name: np.array([k if k >= 0 else count for k in idx]) for name, idx in fields.items()}
+        self._statusword_at = fields["statusword"]
+        self._words = [0] * (2 * n + 1)  # controlwords, targets, 0: what the RPDOs pick from
+
+    # ---- receive ---------------------------------------------------------------------------------------------
+    def on_frame(self, msg: can.Message, now: float) -> int:
+        """Handle one received frame; returns the TPDO's bit when it is a fresh TPDO, else 0."""
+        if msg.is_error_frame:
+            self.link.on_error_frame(msg, now)
+            return 0
+        tpdo = self.tpdos.get(msg.arbitration_id)
+        if tpdo is not None:
+            if len(msg.data) != tpdo.end - tpdo.start:
+                self.link.stats.malformed += 1
+                return 0
+            stamp = msg.timestamp
+            if stamp < self._sync_wall or stamp > self._deadline_wall:  # the previous cycle's, or past the deadline
+                self.link.stats.late_tpdos += 1
+                return 0
+            if stamp > self._last_tpdo_wall:
+                self._last_tpdo_wall = stamp
+            self._image[tpdo.start:tpdo.end] = msg.data
+            return tpdo.bit
+        handler = self.handlers.get(msg.arbitration_id)
+        if handler is None or msg.is_remote_frame:
+            self.link.stats.unknown += 1
+        else:
+            handler(msg, now)
+        return 0
+
+    def exchange(self) -> int:
+        """SYNC, then receive until every TPDO is in or the deadline passes; returns the bits received.
+
+        A TPDO is on time when the bus stamped it within the deadline after the SYNC, not when this thread
+        got to read it: after a stall of the control thread the frames already queued are still read
+        (without waiting) and judged by their receive stamps.
+        """
+        link = self.link
+        bus = link.bus
+        assert bus is not None
+        t0 = time.monotonic()
+        self.beat(t0)
+        sync_wall = time.time()
+        self._sync_wall = self._last_tpdo_wall = sync_wall
+        self._deadline_wall = sync_wall + self.deadline_s
+        link.send(self._sync)
+        deadline = t0 + self.deadline_s
+        got = 0
+        all_bits = self.all_bits
+        on_frame = self.on_frame
+        monotonic = time.monotonic
+        while got != all_bits:
+            now = monotonic()
+            try:
+                msg = bus.recv(deadline - now if now < deadline else 0.0)
+            except can.CanError as exc:  # SocketCAN: ENETDOWN (link down), ENODEV (adapter gone)
+                link.receive_failed(exc)
+                break
+            if msg is None:
+                break
+            got |= on_frame(msg, monotonic())
+        if got:
+            link.frames_received()
+        wait = self._last_tpdo_wall - sync_wall
+        if wait > link.stats.max_wait_s:
+            link.stats.max_wait_s = wait
+        return got
+
+    def stale_flags(self, got: int) -> list[int]:
+        """Per-joint status bits (Python ints: cheaper than numpy scalars), STALE where a TPDO is missing."""
+        flags = [0] * self.n
+        missing = self.all_bits & ~got
+        if missing:
+            stats = self.link.stats
+            stats.missed_cycles += 1
+            for tpdo in self.tpdos.values():
+                if missing & tpdo.bit:
+                    stats.missed_tpdos += 1
+                    flags[tpdo.joint] |= _STALE
+        return flags
+
+    def decode(self) -> list[int]:
+        """Unpack the process image; returns the statuswords (the rest waits for ``joint_state``)."""
+        values = self._image_codec.unpack_from(self._image)
+        self._decoded[:-1] = values
+        return [values[k] for k in self._statusword_at]
+
+    def joint_state(self, flags: list[int], cycles: int) -> JointState:
+        """The decoded image in SI with ``flags`` as the status; stamped by the clock (lockstep: cycles × period)."""
+        u = self.units
+        n = self.n
+        decoded = self._decoded
+        pick = self._pick
+        self.position = position = decoded[pick["position"]]
+        q = position * u.rad_per_count
+        q += u.zero_offset
+        stamp = cycles * self.period_ns if self.lockstep else time.monotonic_ns()
+        dt = (stamp - self._last_stamp_ns) / 1e9 if self.have_sample else 0.0
+        if self.has_velocity:
+            dq = decoded[pick["velocity"]]
+            dq *= u.rad_per_count
+        elif dt > 0:
+            dq = q - self._last_q
+            dq *= 1.0 / dt
+        else:
+            dq = np.zeros(n)
+        if dt > 0:
+            ddq = dq - self._last_dq
+            ddq *= 1.0 / dt
+        else:
+            ddq = np.zeros(n)
+        tau = decoded[pick["torque"]]
+        tau *= u.nm_per_permille
+        self._last_q, self._last_dq, self._last_stamp_ns, self.have_sample = q, dq, stamp, True
+        return JointState(q, dq, ddq, tau, stamp, np.array(flags, dtype=np.uint32))
+
+    # ---- send ------------------------------------------------------------------------------------------------
+    def targets_from(self, values: np.ndarray) -> list[int]:
+        """The command in drive units, one integer per drive."""
+        u = self.units
+        out = self.target
+        if self.mode is OperatingMode.CST:
+            nm_to_permille(values, u.nm_per_permille, out=out)
+        elif self.mode is OperatingMode.CSV:
+            rad_s_to_cps(values, u.rad_per_count, out=out)
+        else:
+            rad_to_counts(values, u.rad_per_count, u.zero_offset, out=out)
+        self.target_int[:] = out
+        return self.target_int.tolist()
+
+    def hold_targets(self) -> list[int]:
+        """Targets that do nothing: zero torque or velocity, the measured position (CSP)."""
+        if self.mode is OperatingMode.CSP:
+            self.target_int[:] = self.position
+            return self.target_int.tolist()
+        return self.no_targets
+
+    def send_rpdos(self, controlwords: list[int], targets: list[int]) -> bool:
+        """Each drive's RPDOs: controlword and target packed with the PDO's precompiled format; False when a
+        send failed."""
+        ok = True
+        words = self._words
+        n = self.n
+        words[:n] = controlwords
+        words[n:2 * n] = targets
+        send = self.link.send
+        for r in self.rpdos:
+            r.codec.pack_into(r.message.data, 0, *r.pick(words))
+            ok = send(r.message) and ok
+        return ok
