@@ -16,7 +16,6 @@ from drivers.can_motor.units import (
     counts_to_rad,
     cps_to_rad_s,
     nm_to_permille,
-    permille_to_amps,
     permille_to_nm,
     rad_s_to_cps,
     rad_to_counts,
@@ -38,7 +37,6 @@ def test_rated_torque_at_the_joint_is_gear_times_motor_rated() -> None:
     assert nm_to_permille(25.0, s.nm_per_permille) == 1000  # 100 × 0.25 N·m = 1000 ‰
     assert permille_to_nm(-400, s.nm_per_permille) == pytest.approx(-10.0)
     assert s.rated_current_ma == 5000  # 0.25 N·m / 0.05 N·m/A
-    assert permille_to_amps(1000, UnitTable.of([s]).amps_per_permille) == pytest.approx([5.0])
 
 
 def test_direction_and_offset() -> None:

@@ -25,7 +25,15 @@ from drivers.can_motor.config import DeployConfig
 from drivers.can_motor.heartbeat import Handler
 from drivers.can_motor.link import BusLink
 from drivers.can_motor.objects import OperatingMode
-from drivers.can_motor.units import UnitTable, nm_to_permille, rad_s_to_cps, rad_to_counts
+from drivers.can_motor.units import (
+    UnitTable,
+    counts_to_rad,
+    cps_to_rad_s,
+    nm_to_permille,
+    permille_to_nm,
+    rad_s_to_cps,
+    rad_to_counts,
+)
 from hal.types import JointState, JointStatus
 
 Clock = Literal["wall", "lockstep"]
@@ -224,13 +232,12 @@ class CyclicExchange:
         decoded = self._decoded
         pick = self._pick
         self.position = position = decoded[pick["position"]]
-        q = position * u.rad_per_count
-        q += u.zero_offset
+        q = counts_to_rad(position, u.rad_per_count, u.zero_offset, out=np.empty(n))
         stamp = cycles * self.period_ns if self.lockstep else time.monotonic_ns()
         dt = (stamp - self._last_stamp_ns) / 1e9 if self.have_sample else 0.0
         if self.has_velocity:
-            dq = decoded[pick["velocity"]]
-            dq *= u.rad_per_count
+            velocity = decoded[pick["velocity"]]
+            dq = cps_to_rad_s(velocity, u.rad_per_count, out=velocity)
         elif dt > 0:
             dq = q - self._last_q
             dq *= 1.0 / dt
@@ -241,8 +248,8 @@ class CyclicExchange:
             ddq *= 1.0 / dt
         else:
             ddq = np.zeros(n)
-        tau = decoded[pick["torque"]]
-        tau *= u.nm_per_permille
+        torque = decoded[pick["torque"]]
+        tau = permille_to_nm(torque, u.nm_per_permille, out=torque)
         self._last_q, self._last_dq, self._last_stamp_ns, self.have_sample = q, dq, stamp, True
         return JointState(q, dq, ddq, tau, stamp, np.array(flags, dtype=np.uint32))
 

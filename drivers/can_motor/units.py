@@ -92,7 +92,6 @@ class UnitTable:
     rad_per_count: FloatArray
     zero_offset: FloatArray
     nm_per_permille: FloatArray
-    amps_per_permille: FloatArray
 
     @classmethod
     def of(cls, scalings: list[JointScaling]) -> UnitTable:
@@ -100,7 +99,6 @@ class UnitTable:
             rad_per_count=np.array([s.rad_per_count for s in scalings]),
             zero_offset=np.array([s.zero_offset for s in scalings]),
             nm_per_permille=np.array([s.nm_per_permille for s in scalings]),
-            amps_per_permille=np.array([s.rated_current_ma / 1e6 for s in scalings]),
         )
 
 
@@ -167,9 +165,3 @@ def nm_to_permille(tau: FloatArray | float, nm_per_permille: FloatArray | float,
                    out: FloatArray | None = None) -> FloatArray:
     """Joint torque [N·m] → ‰ of rated motor torque (nearest, saturated at ±32767)."""
     return _quantised(tau, nm_per_permille, INT16_MAX, -INT16_MAX, out)
-
-
-def permille_to_amps(permille: FloatArray | float, amps_per_permille: FloatArray | float,
-                     out: FloatArray | None = None) -> FloatArray:
-    """Current in ‰ of rated current → motor current [A]."""
-    return _scaled(permille, amps_per_permille, out)
