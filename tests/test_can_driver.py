@@ -18,7 +18,7 @@ from drivers.can_motor import objects as ob
 from drivers.can_motor.bus_state import BusState
 from drivers.can_motor.cia402 import Command, State
 from drivers.can_motor.config import EStopConfig
-from drivers.can_motor.emulated_drive import EmulatedDrive, Fault
+from drivers.can_motor.emulator import EmulatedDrive, Fault
 from drivers.can_motor.master import CanMotorInterface
 from drivers.can_motor.objects import NmtState
 from exort.assembly.deploy_config import load_deploy

@@ -7,7 +7,7 @@ import pytest
 from drivers.can_motor import objects as ob
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.config import DEFAULT_EDS
-from drivers.can_motor.emulated_drive import DriveTuning, EmulatedDrive, Fault
+from drivers.can_motor.emulator import DriveTuning, EmulatedDrive, Fault
 from drivers.can_motor.objects import NmtCommand, NmtState
 from drivers.can_motor.units import JointScaling
 

@@ -33,7 +33,7 @@ class FaultPlan:
 
 def parse_fault(text: str) -> FaultPlan:
     """``3:overcurrent@5`` → node 3, over-current, 5 s after the first SYNC."""
-    from drivers.can_motor.emulated_drive import Fault
+    from drivers.can_motor.emulator import Fault
 
     m = _FAULT.match(text)
     kinds = ", ".join(f.value for f in Fault)

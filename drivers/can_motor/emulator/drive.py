@@ -1,57 +1,33 @@
-"""One emulated CiA-402 servo drive: object dictionary, NMT slave, PDOs, power state machine, modes.
+"""One emulated CiA-402 servo drive: NMT slave, power state machine, modes and faults.
 
-The drive is a passive object driven by ``drivers.can_motor.emulator.DriveEmulator``, which owns the bus,
-the thread and the shared ``Plant``; every method here runs on the emulator's thread.
-
-- Object dictionary: from the shipped EDS (``canopen.import_od``), values kept decoded in ``values``;
-  SDO transfers (expedited and segmented) by ``canopen.sdo.SdoServer`` calling ``get_data``/``set_data``,
-  which check access, length and value ranges and give CiA 301 abort codes.
-- PDOs: mapping per CiA 301 (change only while the PDO is invalid and sub 0 is 0; entries must exist and
-  be mappable; at most 64 bits); RPDOs with transmission type 0-240 take effect at the next SYNC (controlword and
-  targets together), 255 at once; TPDOs with type 1-240 go out every n-th SYNC.
-- NMT: boot-up message, PRE-OPERATIONAL / OPERATIONAL / STOPPED, reset node / communication, heartbeat
-  producer (0x1017) and consumer of the master (0x1016) with the 0x6007 abort connection reaction.
-- Power state machine from ``cia402`` tables, with quick stop (0x605A options 0-2, 5-6) and fault reaction
-  (0x605E options 0-2) as ramps on the quick stop deceleration 0x6085; a holding brake that is engaged
-  whenever the power stage is off.
-- Modes CST (target torque), CSV (internal PI velocity loop) and CSP (P position loop over the velocity
-  loop, velocity feed-forward from successive targets); the torque limit 0x6072 and the statusword's
-  internal-limit bit.
-- Faults: over-current, following error (CSP, 0x6065 window), encoder fault (position frozen), each with an
-  EMCY frame; dropped or delayed TPDOs, silence and bus-off are handled by the emulator's send path.
+The drive is a passive object driven by ``emulator.bus.DriveEmulator``, which owns the bus, the thread and
+the shared ``Plant``; every method here runs on the emulator's thread. Its object dictionary and PDO
+configuration are ``dictionary.DriveDictionary``. RPDOs with transmission type 0-240 take effect at the
+next SYNC (controlword and targets together), 255 at once; TPDOs with type 1-240 go out every n-th SYNC.
+NMT: boot-up, PRE-OPERATIONAL / OPERATIONAL / STOPPED, reset node / communication, heartbeat producer
+(0x1017) and consumer of the master (0x1016) with the 0x6007 reaction. Power state machine from the
+``cia402`` tables, quick stop (0x605A options 0-2, 5-6) and fault reaction (0x605E options 0-2) as ramps
+on 0x6085; the brake is engaged whenever the power stage is off. Modes: CST, CSV (PI velocity loop), CSP
+(P position loop over it, velocity feed-forward), torque limit 0x6072. Faults: over-current, following
+error (CSP, 0x6065), encoder (position frozen), each with an EMCY. Units: drive units on the bus, SI
+(rad, rad/s, N·m) towards the plant.
 """
 
 from __future__ import annotations
 
 import enum
-import struct
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, cast
+from typing import Protocol, cast
 
 import canopen
-from canopen.objectdictionary import ODArray, ODRecord, ODVariable
-from canopen.objectdictionary.datatypes import NUMBER_TYPES, SIGNED_TYPES
-from canopen.sdo import SdoAbortedError
 
 from drivers.can_motor import cia402, emcy
 from drivers.can_motor import objects as ob
 from drivers.can_motor.cia402 import State
+from drivers.can_motor.emulator.dictionary import DriveDictionary, Pdo
 from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
-from drivers.can_motor.pdo import decode_mapping
 from drivers.can_motor.units import JointScaling
-
-ABORT_UNSUPPORTED_ACCESS = 0x06010000
-ABORT_READ_ONLY = 0x06010002
-ABORT_NOT_IN_OD = 0x06020000
-ABORT_NOT_MAPPABLE = 0x06040041
-ABORT_PDO_LENGTH = 0x06040042
-ABORT_LENGTH = 0x06070010
-ABORT_VALUE_RANGE = 0x06090030
-ABORT_VALUE_HIGH = 0x06090031
-ABORT_DEVICE_STATE = 0x08000022
-
-PDO_TYPE_BITS = {2: 8, 3: 16, 4: 32, 5: 8, 6: 16, 7: 32}  # dummy mapping objects 0x0002..0x0007
 
 
 class Fault(enum.Enum):
@@ -88,22 +64,13 @@ class DriveTuning:
         return cls(kv=inertia * w, ki=inertia * w * w / 4.0, kp=w / 4.0)
 
 
-@dataclass(slots=True)
-class _Pdo:
-    cob_id: int
-    valid: bool
-    transmission_type: int
-    codec: struct.Struct | None
-    keys: tuple[tuple[int, int], ...]  # (index, sub) per entry; (0, 0) for a dummy entry
-
-
 class Transmit(Protocol):
     """Where a drive's SDO server sends its responses (the emulator)."""
 
     def send_message(self, can_id: int, data: bytes | bytearray) -> None: ...
 
 
-class EmulatedDrive:
+class EmulatedDrive(DriveDictionary):
     """One drive on joint ``joint_index`` of the emulator's plant.
 
     Args:
@@ -121,155 +88,16 @@ class EmulatedDrive:
         self.joint = joint_index
         self.scaling = scaling
         self.tuning = tuning
-        self.object_dictionary = canopen.import_od(str(eds), node_id)
+        super().__init__(node_id, eds)
         self.network = tx  # canopen's SdoServer sends through ``self.network.send_message``
         self.sdo = canopen.sdo.SdoServer(ob.sdo_rx_cob(node_id), ob.sdo_tx_cob(node_id), self)
         self.sdo.network = cast(canopen.Network, tx)
-        self.values: dict[tuple[int, int], Any] = {}
         self.injected: dict[Fault, float] = {}  # fault → parameter (count, delay [s]; 0 = persistent)
         self.events: list[str] = []  # a log of what the drive did, for tests and `exort emulate`
         self.pending_frames: list[tuple[int, bytes]] = []  # frames produced inside a state change
         self.q = 0.0  # the joint's state as last given by the emulator [rad], [rad/s]
         self.dq = 0.0
         self.power_on_reset()
-
-    # ---- object dictionary ------------------------------------------------------------------------------
-    def _variables(self) -> list[ODVariable]:
-        out: list[ODVariable] = []
-        for obj in self.object_dictionary.values():
-            if isinstance(obj, ODRecord | ODArray):
-                out.extend(obj.values())
-            else:
-                out.append(obj)
-        return out
-
-    def _load_defaults(self, lo: int, hi: int) -> None:
-        for var in self._variables():
-            if lo <= var.index <= hi:
-                default = var.default if var.default is not None else (0 if var.data_type in NUMBER_TYPES else b"")
-                self.values[(var.index, var.subindex)] = default
-        # the 0x1016 array's sub 0 from the EDS may be missing on a compact array: keep one entry
-        self.values.setdefault((ob.CONSUMER_HEARTBEAT, 0), 1)
-
-    def _find(self, index: int, subindex: int) -> ODVariable:
-        if index not in self.object_dictionary:
-            raise SdoAbortedError(ABORT_NOT_IN_OD)
-        obj = self.object_dictionary[index]
-        if isinstance(obj, ODVariable):
-            return obj
-        if subindex not in obj:
-            raise SdoAbortedError(0x06090011)
-        return obj[subindex]
-
-    def get_data(self, index: int, subindex: int, check_readable: bool = False) -> bytes:
-        """SDO upload: the encoded value. Raises ``SdoAbortedError`` with the CiA 301 abort code."""
-        var = self._find(index, subindex)
-        if check_readable and not var.readable:
-            raise SdoAbortedError(0x06010001)
-        value = self.read_value(index, subindex)
-        return var.encode_raw(value)
-
-    def set_data(self, index: int, subindex: int, data: bytes, check_writable: bool = False) -> None:
-        """SDO download: check access, length and range, then apply the write's effect."""
-        var = self._find(index, subindex)
-        if check_writable and not var.writable:
-            raise SdoAbortedError(ABORT_READ_ONLY)
-        if var.data_type in NUMBER_TYPES and 8 * len(data) != len(var):
-            raise SdoAbortedError(ABORT_LENGTH)
-        value = var.decode_raw(bytes(data))
-        self.write_value(index, subindex, value)
-
-    def read_value(self, index: int, subindex: int) -> Any:
-        if index == ob.STATUSWORD:
-            return self.statusword()
-        return self.values[(index, subindex)]
-
-    def write_value(self, index: int, subindex: int, value: Any) -> None:
-        """Store a value, enforcing the rules of PDO configuration and the 402 objects."""
-        if ob.RPDO_COMM <= index <= ob.RPDO_COMM + 3 or ob.TPDO_COMM <= index <= ob.TPDO_COMM + 3:
-            self._check_pdo_comm(index, subindex, int(value))
-        elif ob.RPDO_MAP <= index <= ob.RPDO_MAP + 3 or ob.TPDO_MAP <= index <= ob.TPDO_MAP + 3:
-            self._check_pdo_map(index, subindex, int(value))
-        elif index == ob.MODES_OF_OPERATION and value not in tuple(OperatingMode):
-            raise SdoAbortedError(ABORT_VALUE_RANGE)
-        elif index == ob.CONTROLWORD:
-            self.values[(index, 0)] = value
-            self.on_controlword(int(value))
-            return
-        self.values[(index, subindex)] = value
-        if index == ob.MODES_OF_OPERATION:
-            self.values[(ob.MODES_DISPLAY, 0)] = value
-        if index in (ob.CONSUMER_HEARTBEAT, ob.PRODUCER_HEARTBEAT) or 0x1400 <= index <= 0x1BFF:
-            self.comm_changed = True
-
-    def _check_pdo_comm(self, index: int, subindex: int, value: int) -> None:
-        if subindex == 1:
-            old = int(self.values[(index, 1)])
-            was_valid, now_valid = not old & ob.PDO_INVALID, not value & ob.PDO_INVALID
-            if was_valid and now_valid and (old & 0x7FF) != (value & 0x7FF):
-                raise SdoAbortedError(ABORT_VALUE_RANGE)  # COB-ID change on a valid PDO
-            if value & (1 << 29) or not 0 < value & 0x7FF <= 0x7FF:
-                raise SdoAbortedError(ABORT_VALUE_RANGE)  # no 29-bit ids; 0 is NMT
-        elif subindex == 2 and 240 < value < 254:
-            raise SdoAbortedError(ABORT_VALUE_RANGE)
-
-    def _check_pdo_map(self, index: int, subindex: int, value: int) -> None:
-        comm = index - 0x200
-        if not int(self.values[(comm, 1)]) & ob.PDO_INVALID:
-            raise SdoAbortedError(ABORT_DEVICE_STATE)  # mapping only while the PDO is invalid
-        if subindex == 0:
-            if value > 8:
-                raise SdoAbortedError(ABORT_VALUE_HIGH)
-            total = 0
-            for s in range(1, value + 1):
-                total += int(self.values[(index, s)]) & 0xFF
-            if total > 64:
-                raise SdoAbortedError(ABORT_PDO_LENGTH)
-            return
-        if int(self.values[(index, 0)]) != 0:
-            raise SdoAbortedError(ABORT_DEVICE_STATE)  # entries only while sub 0 is 0
-        if value == 0:
-            return
-        m_index, m_sub, bits = value >> 16, (value >> 8) & 0xFF, value & 0xFF
-        if m_index in PDO_TYPE_BITS:
-            if PDO_TYPE_BITS[m_index] != bits:
-                raise SdoAbortedError(ABORT_NOT_MAPPABLE)
-            return
-        var = self._find(m_index, m_sub)
-        receive = index < ob.TPDO_MAP
-        if not var.pdo_mappable or len(var) != bits or (receive and not var.writable) or (
-                not receive and not var.readable):
-            raise SdoAbortedError(ABORT_NOT_MAPPABLE)
-
-    # ---- PDO tables (rebuilt when the master changed the configuration) -------------------------------
-    def build_pdos(self) -> None:
-        self.rpdos = [self._pdo(ob.RPDO_COMM + k, ob.RPDO_MAP + k) for k in range(4)]
-        self.tpdos = [self._pdo(ob.TPDO_COMM + k, ob.TPDO_MAP + k) for k in range(4)]
-        self.heartbeat_period = int(self.values[(ob.PRODUCER_HEARTBEAT, 0)]) / 1000.0
-        word = int(self.values.get((ob.CONSUMER_HEARTBEAT, 1), 0))
-        self.consumer_node = (word >> 16) & 0x7F
-        self.consumer_time = (word & 0xFFFF) / 1000.0
-        self.comm_changed = False
-
-    def _pdo(self, comm: int, mapping: int) -> _Pdo:
-        cob = int(self.values[(comm, 1)])
-        n = int(self.values[(mapping, 0)])
-        fmt = "<"
-        keys: list[tuple[int, int]] = []
-        for s in range(1, n + 1):
-            word = int(self.values[(mapping, s)])
-            bits = word & 0xFF
-            obj = decode_mapping(word)
-            if obj is None:
-                var = None if (word >> 16) in PDO_TYPE_BITS else self._find(word >> 16, (word >> 8) & 0xFF)
-                signed = var is not None and var.data_type in SIGNED_TYPES
-                fmt += {8: "b", 16: "h", 32: "i"}[bits] if signed else {8: "B", 16: "H", 32: "I"}[bits]
-                keys.append((0, 0) if var is None else (var.index, var.subindex))
-            else:
-                fmt += obj.fmt
-                keys.append((obj.index, obj.subindex))
-        valid = not cob & ob.PDO_INVALID and n > 0
-        return _Pdo(cob & 0x7FF, valid, int(self.values[(comm, 2)]), struct.Struct(fmt) if n else None, tuple(keys))
 
     # ---- NMT ---------------------------------------------------------------------------------------------
     def power_on_reset(self) -> None:
@@ -464,7 +292,7 @@ class EmulatedDrive:
         s = self.scaling
         return round((self.q - s.zero_offset) / s.rad_per_count)
 
-    def on_rpdo(self, pdo: _Pdo, data: bytes | bytearray) -> bool:
+    def on_rpdo(self, pdo: Pdo, data: bytes | bytearray) -> bool:
         """Store an RPDO's values; False for a wrong length (ignored, counted by the emulator). A synchronous
         RPDO's (transmission type <= 240) controlword and targets take effect together at the next SYNC (CiA 301),
         an event-driven one's on receipt."""
@@ -624,10 +452,3 @@ class EmulatedDrive:
             self.injected.clear()
         else:
             self.injected.pop(fault, None)
-
-    comm_changed: bool
-    rpdos: list[_Pdo]
-    tpdos: list[_Pdo]
-    heartbeat_period: float
-    consumer_node: int
-    consumer_time: float

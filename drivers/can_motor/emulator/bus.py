@@ -2,50 +2,33 @@
 
 One thread receives every frame, dispatches it to the drives (NMT, SYNC, RPDOs, SDO requests, the
 master's heartbeat), runs the timers (heartbeat producers and consumers, delayed TPDOs) and advances the
-plant. Between frames it sleeps until the next timer is due (the earliest heartbeat to produce, master
-heartbeat timeout, delayed TPDO, wall-clock period), at most ``IDLE_WAKE_S``: an idle emulator costs
-next to no CPU, which matters where it shares one emulated CPU with the master (the test VM). Calls from
-other threads (``inject``, ``clear``, ``power_cycle``) run under the same lock as the frame handling, so
-the drives' state still changes one event at a time. Without the thread (``start(thread=False)``) the
-owner hands the frames over with ``pump()``; ``master_bus()`` is the master's side of that, for lockstep
-runs: a bus that pumps the emulator on every frame the master sends, so the drives answer a SYNC before
-``send`` returns, as hardware answers within microseconds whatever the host's scheduler does (with a
-thread, every cycle waits for the operating system to schedule the emulator's thread after the SYNC,
-which on a loaded machine takes longer than a 1.2 ms TPDO deadline now and then). Clock policies:
-
-- ``sync``: the plant advances by one cycle period (0x1006, or ``period_s``) at every SYNC, so a run is
-  repeatable and as fast as the master goes (lockstep);
-- ``wall``: the plant follows the monotonic clock, also while the master is silent (so a drive that
-  stops itself by 0x6007 really decelerates the arm).
-
-At a SYNC: the plant advances with the torques in force, each drive samples and sends its TPDOs, then
-synchronous RPDO data (controlword and targets) takes effect for the next period. Event-driven RPDOs
-(type 255) take effect on receipt. On the ``sync`` clock the plant advances as soon as the period's
-torques are known, i.e. once every mapped RPDO has come in since the last SYNC, rather than when the
-next SYNC comes: the same result, as the torques in force at that SYNC are those, but the integration
-then runs in the idle time before the SYNC and not between the SYNC and the TPDO deadline (where, under
-the test VM's emulation, a braked arm's integration took most of the deadline). A period in which some
-RPDO did not come advances at the SYNC, as before. Frames that do not parse (wrong DLC, unknown COB-ID,
-NMT commands with bad specifiers) are counted in ``counters`` and ignored. An exception in the thread is
-stored in ``error`` and stops it.
+plant; between frames it sleeps until the next timer is due, at most ``IDLE_WAKE_S``. Calls from other
+threads (``inject``, ``clear``, ``power_cycle``) run under the same lock, so the drives' state changes one
+event at a time. Without the thread (``start(thread=False)``) the owner hands the frames over with
+``pump()``; ``master_bus()`` is a bus that pumps the emulator on every frame the master sends, so the
+drives answer a SYNC before ``send`` returns, as hardware does. Clocks: ``sync`` advances the plant by one
+cycle period (0x1006, or ``period_s``) per SYNC, as soon as every mapped RPDO of the period is in (else
+at the SYNC); ``wall`` follows the monotonic clock, also while the master is silent. At a SYNC each drive
+samples and sends its TPDOs, then synchronous RPDO data takes effect; event-driven RPDOs (type 255) take
+effect on receipt. Frames that do not parse are counted in ``counters`` and ignored; an exception in the
+thread is stored in ``error`` and stops it. Times: ``time.monotonic()`` [s].
 """
 
 from __future__ import annotations
 
-import heapq
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Literal
 
 import can
 import numpy as np
-import pinocchio as pin
 
 from drivers.can_motor import objects as ob
-from drivers.can_motor.config import BusConfig, DeployConfig
-from drivers.can_motor.emulated_drive import DriveTuning, EmulatedDrive, Fault
+from drivers.can_motor.config import BusConfig
+from drivers.can_motor.emulator.dictionary import Pdo
+from drivers.can_motor.emulator.drive import EmulatedDrive, Fault
+from drivers.can_motor.emulator.frames import Counters, FrameSender, offline
 from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
 from drivers.sim_backend.plant import Plant
 from hal.types import FloatArray
@@ -54,27 +37,6 @@ EmulatorClock = Literal["sync", "wall"]
 
 #: the longest the thread sleeps with nothing due [s]: how soon ``stop()`` takes effect on a silent bus
 IDLE_WAKE_S = 0.25
-
-
-@dataclass
-class Counters:
-    """Frames seen by the emulator."""
-
-    received: int = 0
-    sent: int = 0
-    syncs: int = 0
-    malformed: int = 0  # wrong DLC or content
-    unknown: int = 0  # a COB-ID no emulated node listens to
-    dropped_tpdos: int = 0
-    delayed_tpdos: int = 0
-    send_failures: int = 0
-
-
-@dataclass(order=True)
-class _Delayed:
-    due: float
-    cob_id: int = field(compare=False)
-    data: bytes = field(compare=False)
 
 
 class DriveEmulator:
@@ -101,14 +63,14 @@ class DriveEmulator:
         self.period_s = period_s
         self.clock: EmulatorClock = clock
         self.counters = Counters()
+        self.tx = FrameSender(self.counters)
         self.error: BaseException | None = None
         self.bus: can.BusABC | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._lock = threading.Lock()  # held while the drives' state changes (frames, timers, calls)
         self._due = 0.0  # monotonic time at which the timers next need to run
-        self._delayed: list[_Delayed] = []
-        self._rpdo_map: dict[int, tuple[EmulatedDrive, object]] = {}
+        self._rpdo_map: dict[int, tuple[EmulatedDrive, Pdo]] = {}
         self._rpdo_bit: dict[int, int] = {}  # RPDO COB-ID -> its bit in _rpdo_all
         self._rpdo_all = 0
         self._rpdo_seen = 0  # the RPDOs received since the last SYNC
@@ -121,7 +83,7 @@ class DriveEmulator:
         self._first_sync_count = 0
         plant.reset(np.zeros(plant.n) if q0 is None else q0, np.zeros(plant.n) if dq0 is None else dq0)
         plant.set_brakes(True)
-        self._measure()
+        self.measure()
 
     # ---- lifecycle ----------------------------------------------------------------------------------------
     def start(self, *, thread: bool = True) -> DriveEmulator:
@@ -130,11 +92,11 @@ class DriveEmulator:
         if self._thread is not None or self.bus is not None:
             return self
         cfg = self.bus_config
-        self.bus = can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate)
+        self.bus = self.tx.bus = can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate)
         self._wall_origin = time.monotonic() - self.plant.t
         now = time.monotonic()
         for d in self.drives:
-            self._send_all(d, [d.boot_up()])
+            self.tx.send_all(d, [d.boot_up()])
             self._next_heartbeat[d.id] = now
         self._rebuild_rpdo_map()
         if thread:
@@ -151,7 +113,7 @@ class DriveEmulator:
             self._thread = None
         if self.bus is not None:
             self.bus.shutdown()
-            self.bus = None
+            self.bus = self.tx.bus = None
 
     def __enter__(self) -> DriveEmulator:
         return self.start()
@@ -179,7 +141,7 @@ class DriveEmulator:
         drive = self.by_id[node]
 
         def act() -> None:
-            self._send_all(drive, drive.inject(f, parameter), force=True)
+            self.tx.send_all(drive, drive.inject(f, parameter), force=True)
 
         self.call(act)
 
@@ -197,7 +159,7 @@ class DriveEmulator:
                 from drivers.can_motor import emcy
 
                 remaining = int(drive.values[(ob.ERROR_REGISTER, 0)]) if drive.fault_code else 0
-                self._send_all(drive, [drive.emcy_frame(emcy.RECOVERED_FROM_BUS_OFF, emcy.REG_COMMUNICATION),
+                self.tx.send_all(drive, [drive.emcy_frame(emcy.RECOVERED_FROM_BUS_OFF, emcy.REG_COMMUNICATION),
                                        drive.emcy_frame(emcy.NO_ERROR, remaining)])
 
         self.call(act)
@@ -208,7 +170,7 @@ class DriveEmulator:
 
         def act() -> None:
             drive.power_on_reset()
-            self._send_all(drive, [drive.boot_up()])
+            self.tx.send_all(drive, [drive.boot_up()])
             self._rebuild_rpdo_map()
 
         self.call(act)
@@ -218,7 +180,7 @@ class DriveEmulator:
         """Time since the first SYNC on this emulator's clock [s]: on ``wall`` the monotonic clock's, on
         ``sync`` the arm's (one period per SYNC), so that a fault scheduled at a time after the first SYNC
         lands in the same cycle however slowly the master started (e.g. its process spawning workers
-        between bring-up and activation, under the test VM's emulation)."""
+        between bring-up and activation)."""
         if self._first_sync is None:
             return 0.0
         if self.clock == "sync":
@@ -270,12 +232,13 @@ class DriveEmulator:
     def _next_due(self, now: float) -> float:
         """When the timers next have something to do (at most ``IDLE_WAKE_S`` from now)."""
         due = now + IDLE_WAKE_S
-        if self._delayed:
-            due = min(due, self._delayed[0].due)
+        delayed = self.tx.next_delayed()
+        if delayed is not None:
+            due = min(due, delayed)
         if self.clock == "wall":
             due = min(due, now + self.period_s)
         for d in self.drives:
-            if self._offline(d):
+            if offline(d):
                 continue
             if d.heartbeat_period > 0:
                 due = min(due, self._next_heartbeat.get(d.id, now))
@@ -286,18 +249,16 @@ class DriveEmulator:
     def _timers(self, now: float) -> None:
         if self.clock == "wall":
             self._advance_to(now)
-        while self._delayed and self._delayed[0].due <= now:
-            item = heapq.heappop(self._delayed)
-            self._raw_send(item.cob_id, item.data)
+        self.tx.send_delayed(now)
         for d in self.drives:
-            if self._offline(d):
+            if offline(d):
                 continue
             if d.heartbeat_period > 0 and now >= self._next_heartbeat.get(d.id, now):
                 self._next_heartbeat[d.id] = now + d.heartbeat_period
                 if d.nmt is not NmtState.BOOT_UP:
-                    self._send_all(d, [d.heartbeat()])
-            self._send_all(d, d.check_master(now))
-            self._flush(d)
+                    self.tx.send_all(d, [d.heartbeat()])
+            self.tx.send_all(d, d.check_master(now))
+            self.tx.flush(d)
 
     def _dispatch(self, msg: can.Message, now: float) -> None:
         if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
@@ -314,9 +275,9 @@ class DriveEmulator:
                 self._on_sync(now)
         elif cob in self._rpdo_map:
             drive, pdo = self._rpdo_map[cob]
-            if self._offline(drive):
+            if offline(drive):
                 return
-            if not drive.on_rpdo(pdo, data):  # type: ignore[arg-type]
+            if not drive.on_rpdo(pdo, data):
                 self.counters.malformed += 1
             if self.clock == "wall":
                 self._advance_to(now)
@@ -325,15 +286,15 @@ class DriveEmulator:
                 if self._rpdo_seen == self._rpdo_all and not self._advanced:  # the period's torques are known
                     self._advance(self._period())
                     self._advanced = True
-            self._flush(drive)
+            self.tx.flush(drive)
         elif 0x601 <= cob <= 0x67F and cob - 0x600 in self.by_id:
             self._on_sdo(self.by_id[cob - 0x600], msg)
         elif 0x701 <= cob <= 0x77F:
             node = cob - 0x700
             for d in self.drives:
-                if d.consumer_node == node and not self._offline(d):
+                if d.consumer_node == node and not offline(d):
                     d.on_master_heartbeat(now)
-                    self._flush(d)  # an EMCY error reset when the heartbeat is back after a loss
+                    self.tx.flush(d)  # an EMCY error reset when the heartbeat is back after a loss
         else:
             self.counters.unknown += 1
 
@@ -343,14 +304,14 @@ class DriveEmulator:
             return
         command, node = data[0], data[1]
         for d in self.drives:
-            if node in (0, d.id) and not self._offline(d):
-                self._send_all(d, d.on_nmt(command, now))
+            if node in (0, d.id) and not offline(d):
+                self.tx.send_all(d, d.on_nmt(command, now))
                 if command in (NmtCommand.RESET_NODE, NmtCommand.RESET_COMMUNICATION):
                     self._next_heartbeat[d.id] = now + d.heartbeat_period
         self._rebuild_rpdo_map()
 
     def _on_sdo(self, drive: EmulatedDrive, msg: can.Message) -> None:
-        if self._offline(drive) or drive.nmt is NmtState.STOPPED:
+        if offline(drive) or drive.nmt is NmtState.STOPPED:
             return
         if len(msg.data) != 8:
             self.counters.malformed += 1
@@ -362,7 +323,7 @@ class DriveEmulator:
         if drive.comm_changed:
             drive.build_pdos()
             self._rebuild_rpdo_map()
-        self._flush(drive)
+        self.tx.flush(drive)
 
     def _on_sync(self, now: float) -> None:
         self.counters.syncs += 1
@@ -376,13 +337,13 @@ class DriveEmulator:
             self._rpdo_seen = 0
         else:
             self._advance_to(now)
-        self._measure()
+        self.measure()
         for d in self.drives:
-            if self._offline(d) or d.nmt is not NmtState.OPERATIONAL:
+            if offline(d) or d.nmt is not NmtState.OPERATIONAL:
                 continue
             frames = d.on_sync()
-            self._send_tpdos(d, frames, now)
-            self._flush(d)
+            self.tx.send_tpdos(d, frames, now)
+            self.tx.flush(d)
 
     def _period(self) -> float:
         for d in self.drives:
@@ -391,7 +352,8 @@ class DriveEmulator:
         return self.period_s
 
     # ---- plant -----------------------------------------------------------------------------------------
-    def _measure(self) -> None:
+    def measure(self) -> None:
+        """Give every drive its joint's measured state."""
         q, dq = self.plant.measure()
         for d in self.drives:
             d.set_measurement(float(q[d.joint]), float(dq[d.joint]))
@@ -427,56 +389,16 @@ class DriveEmulator:
             plant.step(self._tau, h)
             done += chunk
         for d in self.drives:
-            self._flush(d)
-
-    # ---- sending ----------------------------------------------------------------------------------------
-    def _offline(self, drive: EmulatedDrive) -> bool:
-        return Fault.SILENT in drive.injected or Fault.BUS_OFF in drive.injected
-
-    def _send_tpdos(self, drive: EmulatedDrive, frames: list[tuple[int, bytes]], now: float) -> None:
-        if Fault.DROP_TPDO in drive.injected:
-            left = drive.injected[Fault.DROP_TPDO]
-            self.counters.dropped_tpdos += len(frames)
-            if left == 1:
-                drive.clear(Fault.DROP_TPDO)
-            elif left > 1:
-                drive.injected[Fault.DROP_TPDO] = left - 1
-            return
-        if Fault.DELAY_TPDO in drive.injected:
-            for cob, data in frames:
-                heapq.heappush(self._delayed, _Delayed(now + drive.injected[Fault.DELAY_TPDO], cob, data))
-            self.counters.delayed_tpdos += len(frames)
-            return
-        self._send_all(drive, frames)
-
-    def _flush(self, drive: EmulatedDrive) -> None:
-        if drive.pending_frames:
-            frames, drive.pending_frames = drive.pending_frames, []
-            self._send_all(drive, frames)
-
-    def _send_all(self, drive: EmulatedDrive, frames: list[tuple[int, bytes]], force: bool = False) -> None:
-        if self._offline(drive) and not force:
-            return
-        for cob, data in frames:
-            self._raw_send(cob, data)
+            self.tx.flush(d)
 
     def send_message(self, can_id: int, data: bytes | bytearray) -> None:
         """The SDO servers' transmit path (canopen calls ``network.send_message``)."""
         drive = self.by_id.get(can_id - 0x580)
-        if drive is None or not self._offline(drive):
-            self._raw_send(can_id, bytes(data))
-
-    def _raw_send(self, cob_id: int, data: bytes) -> None:
-        if self.bus is None:
-            return
-        try:
-            self.bus.send(can.Message(arbitration_id=cob_id, data=data, is_extended_id=False))
-            self.counters.sent += 1
-        except can.CanError:  # a full transmit queue drops the frame, as a real controller would
-            self.counters.send_failures += 1
+        if drive is None or not offline(drive):
+            self.tx.raw_send(can_id, bytes(data))
 
     def _rebuild_rpdo_map(self) -> None:
-        table: dict[int, tuple[EmulatedDrive, object]] = {}
+        table: dict[int, tuple[EmulatedDrive, Pdo]] = {}
         for d in self.drives:
             for pdo in d.rpdos:
                 if pdo.valid:
@@ -507,23 +429,3 @@ class _PumpingBus(can.BusABC):
     def shutdown(self) -> None:
         self._inner.shutdown()
         super().shutdown()
-
-
-def build_emulator(config: DeployConfig, plant: Plant, *, clock: EmulatorClock = "sync",
-                   q0: FloatArray | None = None, bus_config: BusConfig | None = None,
-                   bandwidth_hz: float = 25.0) -> DriveEmulator:
-    """Emulated drives for every drive of a deploy config (same node ids, scalings and EDS files).
-
-    The drives' internal velocity loops are tuned to ``bandwidth_hz`` on the plant's joint inertia at q0.
-    """
-    q = np.zeros(plant.n) if q0 is None else np.asarray(q0, dtype=float)
-    plant.reset(q, np.zeros(plant.n))
-    inertia = np.diag(pin.crba(plant.model, plant.data, q))
-    drives: list[EmulatedDrive] = []
-    emulator = DriveEmulator(bus_config or config.bus, drives, plant, period_s=config.period_s, clock=clock, q0=q)
-    for j, d in enumerate(config.drives):
-        drives.append(EmulatedDrive(d.node_id, j, d.scaling, DriveTuning.for_inertia(float(inertia[j]), bandwidth_hz),
-                                    d.eds, emulator))
-    emulator.by_id = {d.id: d for d in drives}
-    emulator._measure()
-    return emulator
