@@ -128,7 +128,7 @@ def rig(robot: RobotModel, cfg: DeployConfig | None = None, *, emulator_clock: E
 SESSION_BASE = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_vcan_500hz.yaml"
 SAFETY_BASE = SESSION_BASE.parent.parent / "safety" / "default.yaml"
 #: SYNC periods each enable transition may take: one to act on it, the rest for TPDOs that come late
-#: (under TCG a SYNC's TPDOs took up to two periods while another process was busy)
+#: (on a loaded machine a SYNC's TPDOs can take two periods while another process is busy)
 ENABLE_STEP_CYCLES = 20
 
 

@@ -81,8 +81,8 @@ def test_bring_up_reaches_operation_enabled_and_holds(robot: RobotModel) -> None
 
 def test_a_fault_arising_during_the_enable_sequence_fails_activation_and_is_not_reset(robot: RobotModel) -> None:
     """Node 4 goes to FAULT (overcurrent) two SYNCs into the enable sequence: activation fails at the first
-    statusword that shows it, naming the node and its EMCY, and bring-up sends no fault reset (before, it
-    reset the drive and carried on, and a drive that faulted on every enable kept the sequence going)."""
+    statusword that shows it, naming the node and its EMCY, and bring-up sends no fault reset (a drive that
+    faults on every enable must not keep the sequence going)."""
     with rig(robot, activate=False) as r:
         bus = r.drv.bus
         assert bus is not None
@@ -218,8 +218,7 @@ def test_disable_operation_powers_off_a_drive_in_quick_stop_active(robot: RobotM
     first brake cycle whose statusword shows it sends node 1 disable voltage (controlword 0x0000: bits 0-3
     and bit 1 clear) and the others disable operation (0x0007); node 1's power stage is off and its brake
     engaged after that one cycle, SWITCH ON DISABLED in the next cycle's state, and deactivate() finds every
-    power stage off. Before, node 1 got 0x0007 too, which it ignores there: powered for ever, and deactivate()
-    timed out."""
+    power stage off (0x0007, which a drive in QUICK STOP ACTIVE ignores, would leave it powered for ever)."""
     cfg = replace(virtual_config(quick_stop_option=6), brake_command="disable_operation")
     brake = JointCommand.torque_off(5)
     with rig(robot, cfg) as r:
@@ -260,7 +259,7 @@ def test_master_silent_makes_the_drives_quick_stop_by_0x6007(robot: RobotModel) 
         assert r.emu.plant.brakes.all()
         assert time.monotonic() - last > consumer
         # the loop is back: its heartbeat ends each drive's heartbeat error (EMCY reset), so an operator
-        # reset is no longer refused for it; the drives stay off (out of operation: for the supervisor, while
+        # reset is not refused for it; the drives stay off (out of operation: for the supervisor, while
         # in control, a drive fault) until the run is armed again
         for _ in range(500):  # the resets come with the first heartbeats: a few cycles, more on a loaded machine
             state = r.run(1, JointCommand.torque_off(5), paced=True)
@@ -381,10 +380,10 @@ def test_bus_off_error_frame_is_comm_lost_on_every_joint(robot: RobotModel) -> N
 def test_a_lost_interface_is_comm_lost_on_every_joint_not_an_exception(robot: RobotModel) -> None:
     """SocketCAN's receive raises ``CanOperationError`` once the interface is down (``ip link set can0 down``)
     or gone (an adapter unplugged). read() returns, with every joint COMM_LOST (the controller taken to be
-    bus-off) and STALE in the state of the cycle whose receive raised and in every one after it; before, the
-    exception escaped the real-time path. shutdown() then cannot see a power stage go off: its deactivate
-    raises ``CommTimeoutError``, an ExortError, which ``exort run``'s teardown catches and reports after
-    closing the log, the record and telemetry (before, the receive's ``CanOperationError`` escaped it)."""
+    bus-off) and STALE in the state of the cycle whose receive raised and in every one after it; no exception
+    leaves the real-time path. shutdown() then cannot see a power stage go off: its deactivate raises
+    ``CommTimeoutError``, an ExortError, which ``exort run``'s teardown catches and reports after closing the
+    log, the record and telemetry (a ``CanOperationError`` would escape it)."""
     brake = JointCommand.torque_off(5)
     with rig(robot) as r:
         r.run(5)
@@ -518,8 +517,8 @@ def test_an_emcy_reset_with_errors_remaining_keeps_the_drive_fault(robot: RobotM
 def test_one_reset_request_is_one_fault_reset_edge(robot: RobotModel) -> None:
     """``reset_faults()`` sends one rising edge of controlword bit 7 (CiA 402 transition 15). A drive that
     refuses it (its cause persists) stays in FAULT after the cause goes: clearing it takes another operator
-    reset. Before, the request stayed armed and bit 7 toggled every other cycle until the drive gave in, so a
-    fault that went away by itself was reset, and the drive re-enabled, without anyone asking."""
+    reset. The request does not stay armed: bit 7 toggling every other cycle until the drive gave in would
+    reset a fault that went away by itself, and re-enable the drive, without anyone asking."""
     with rig(robot) as r:
         bus = r.drv.bus
         assert bus is not None
@@ -569,11 +568,11 @@ def reboot_self_starting(r: Rig, node: int) -> EmulatedDrive:
 
 def test_a_rebooted_drive_stays_comm_lost_and_is_never_enabled_again(robot: RobotModel) -> None:
     """Node 4 reboots and starts itself with its power-on defaults (0x6060 = 0, the default 0x6072, 0x1016 = 0:
-    it no longer watches the master). It is COMM_LOST from the read that gets its boot-up message on, latched
+    it does not watch the master). It is COMM_LOST from the read that gets its boot-up message on, latched
     until the next configure(): through an operator's reset_faults() and the torque commands after it (as
     after the next ARM) it gets disable voltage (0x0000) in every cycle, its power stage stays off and its
-    brake engaged, while the other drives are enabled; ``persisting()`` names it. Before, reset_faults()
-    cleared the flag and the torque commands enabled it: zero torque on the elbow, its brake released."""
+    brake engaged, while the other drives are enabled; ``persisting()`` names it. reset_faults() does not
+    clear the latch: enabled, the elbow would get zero torque with its brake released."""
     brake = JointCommand.torque_off(5)
     with rig(robot) as r:
         r.run(20)
@@ -626,7 +625,7 @@ def test_activation_never_enables_operation(robot: RobotModel, words: tuple[int,
     found OPERATION ENABLED (brake released, the bring-up's hold target: zero torque in CST) is taken to
     SWITCHED ON by disable operation (transition 5), and one in QUICK STOP ACTIVE that 0x605A option 6 keeps
     there by disable voltage (12), never by enable operation (16), which would release its brake with a zero
-    torque (before, activation sent 0x0F to it, and accepted a drive in OPERATION ENABLED as done)."""
+    torque; nor is a drive in OPERATION ENABLED taken as done."""
     cfg = virtual_config(quick_stop_option=6)
     with rig(robot, cfg, activate=False) as r:
         drive = r.emu.drives[2]
@@ -645,8 +644,8 @@ def test_a_drive_that_keeps_falling_back_times_the_enable_step_out(robot: RobotM
     """Node 3 drops back to SWITCH ON DISABLED whenever it is switched on (as a drive whose DC link collapses
     when its power stage comes on): the statusword changes every cycle, READY TO SWITCH ON, SWITCH ON
     DISABLED, ..., without getting anywhere. The step's timer restarts only in a state not seen before in this
-    activation, so activation times out naming the node; before, every change restarted it and activate()
-    never returned. The guard stops the old code after many times the SYNCs the fixed one can take."""
+    activation, so activation times out naming the node (a timer restarted at every change would never let
+    activate() return). The guard stops a hung activation after many times the SYNCs it can take."""
     cfg = virtual_config()
     cfg = replace(cfg, timeouts=replace(cfg.timeouts, enable_step=0.1))
     step_cycles = round(cfg.timeouts.enable_step / cfg.period_s)
@@ -702,8 +701,8 @@ def test_a_statusword_no_state_has_gets_disable_voltage(robot: RobotModel) -> No
     without bit 5 quick stop, remote bit 9; a corrupted frame or a drive bug): from the write after the read
     that decodes it, under torque commands, its RPDO carries disable voltage (controlword 0x0000: bits 0-3
     clear, bit 1 voltage off), every cycle, and it is flagged NOT_ENABLED and BRAKE_ENGAGED; the drive itself
-    goes to SWITCH ON DISABLED (transition 9) and engages its brake. The other drives stay enabled. Before, an
-    unknown state was answered with enable operation (0x000F)."""
+    goes to SWITCH ON DISABLED (transition 9) and engages its brake. The other drives stay enabled; an unknown
+    state is never answered with enable operation (0x000F)."""
     with rig(robot) as r:
         r.run(10)
         drive = r.emu.by_id[3]
@@ -724,8 +723,8 @@ def test_a_bus_off_from_failed_sends_ends_with_the_next_fresh_tpdos(robot: Robot
     controller is taken to be bus-off, and the read of the second cycle (its SYNC failed too: no TPDOs) has every
     joint COMM_LOST and STALE. Sends that succeed again (the next write's RPDOs) do not end it: the kernel queues
     frames even while bus-off. The next read's TPDOs, the drives' answer to its SYNC, do: that read's state is
-    clean and the operator's reset can go through. Before, only a SocketCAN restart error frame ended it, and
-    every joint stayed COMM_LOST for good. A bus-off the controller reports is not ended by frames
+    clean and the operator's reset can go through (were only a SocketCAN restart error frame to end it, every
+    joint would stay COMM_LOST for good). A bus-off the controller reports is not ended by frames
     (``test_bus_off_error_frame_is_comm_lost_on_every_joint``)."""
     with rig(robot) as r:
         r.run(5)
@@ -801,8 +800,8 @@ def test_an_sdo_protocol_error_is_not_a_timeout(robot: RobotModel, obj: tuple[by
     torque, response scs 3) with the response changed: another command specifier (scs 1, 0x20), another
     object's index (as when a second client shares the SDO channel), or no response at all. Only the last is a
     timeout (``CommTimeoutError``, a ``TimeoutError``); the others are protocol errors (``CommunicationError``)
-    with canopen's text, naming the node, the step and the object. Before, every one was "no SDO response within
-    0.05 s", a timeout, however fast the answer came."""
+    with canopen's text, naming the node, the step and the object: a wrong answer that came at once is not
+    "no SDO response within 0.05 s"."""
     echo, what = obj
     cfg = virtual_config()
     with rig(robot, replace(cfg, timeouts=replace(cfg.timeouts, sdo=0.05)), configure=False) as r:
@@ -828,8 +827,8 @@ def test_a_drive_back_from_bus_off_resets_its_emcy(robot: RobotModel) -> None:
     communication) and then the error reset, EMCY 0x0000 with the error register clear (CiA 301), on COB-ID
     0x082, in that order. The read that gets them leaves node 2 without DRIVE_FAULT, and the cycles after it
     are clean. With a drive fault still latched (over-current before the bus-off) the reset keeps its error
-    register bits (0x03: generic, current) and node 2 stays DRIVE_FAULT. Before, no reset followed 0x8140 and the master
-    kept node 2 DRIVE_FAULT for good."""
+    register bits (0x03: generic, current) and node 2 stays DRIVE_FAULT (without the reset after 0x8140 the
+    master would keep node 2 DRIVE_FAULT for good)."""
     with rig(robot, deadline_s=0.01) as r:
         r.run(5)
         sniffer = Sniffer(r.cfg)
@@ -862,8 +861,8 @@ def test_a_synchronous_rpdos_controlword_and_target_take_effect_together_at_the_
     command after activate()) and its torque take effect in the same period. Per plant period of the elbow
     drive (the emulator on the SYNC clock): the period before that SYNC is still SWITCHED ON (brake on, no
     torque), every period from it is OPERATION ENABLED with the commanded target. The SYNC's own TPDO is
-    sampled before the data takes effect, so the master sees OPERATION ENABLED one read later. Before, the
-    controlword acted on receipt: one period OPERATION ENABLED, brake released, with the zero hold target."""
+    sampled before the data takes effect, so the master sees OPERATION ENABLED one read later. A controlword
+    acted on at receipt would give one period OPERATION ENABLED, brake released, with the zero hold target."""
     cfg = virtual_config()
     cfg = replace(cfg, drives=tuple(replace(d, rpdos=tuple(replace(p, transmission_type=1) for p in d.rpdos))
                                     for d in cfg.drives))

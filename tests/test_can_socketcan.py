@@ -37,15 +37,15 @@ from hal.types import JointCommand, JointStatus
 CHANNEL = os.environ.get("EXORT_VCAN", "vcan0")
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "deploy" / "exo5_vcan_500hz.yaml"
-#: exort run in real time: TCG runs Python ~40x slower (can_rig.low_rate_profile); at 5 Hz cycles still ran
-#: late now and then, and the supervisor rightly refuses a reset during a streak of late cycles
+#: exort run in real time: TCG runs Python ~40x slower (can_rig.low_rate_profile); at 5 Hz cycles run late
+#: now and then, and the supervisor rightly refuses a reset during a streak of late cycles
 RUN_RATE_HZ = 3.0
 #: the emulator's plant sub-steps. The emulator integrates a period once its RPDOs are in, so no TPDO comes
 #: late as long as that integration, the master's own cycle and the SYNC's handling fit in one period. With
 #: the brakes engaged (the enable sequence, and after the stop) a plant sub-step costs ~3x a free one (~30 us
-#: native, ~100x that under TCG): at 250 Hz a braked period took ~0.6 of the 333 ms period in the VM, and with
-#: the master's cycle it did not fit, so TPDOs came late cycle after cycle; 100 Hz halves it (measured native:
-#: 1.9 -> 1.1 ms per braked period). The arm is still resolved (an in-process run of this session at 3 Hz
+#: native, ~100x that under TCG): at 250 Hz a braked period takes ~0.6 of the 333 ms period in the VM, and with
+#: the master's cycle it does not fit, so TPDOs come late cycle after cycle; 100 Hz halves it (native: 1.9 ms
+#: per braked period at 250 Hz, 1.1 ms at 100 Hz). The arm is still resolved (an in-process run of this session at 3 Hz
 #: with a 100 Hz plant passes check_drive_fault_session); the forearm's Coulomb friction chatters at rest.
 PLANT_RATE_HZ = 100.0
 #: the fault, after the first SYNC on the emulator's SYNC clock (so however long exort run takes to start its
