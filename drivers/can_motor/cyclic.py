@@ -21,19 +21,11 @@ import can
 import numpy as np
 
 from drivers.can_motor import objects as ob
+from drivers.can_motor import units as conv
 from drivers.can_motor.config import DeployConfig
 from drivers.can_motor.heartbeat import Handler
 from drivers.can_motor.link import BusLink
 from drivers.can_motor.objects import OperatingMode
-from drivers.can_motor.units import (
-    UnitTable,
-    counts_to_rad,
-    cps_to_rad_s,
-    nm_to_permille,
-    permille_to_nm,
-    rad_s_to_cps,
-    rad_to_counts,
-)
 from hal.types import JointState, JointStatus
 
 Clock = Literal["wall", "lockstep"]
@@ -93,7 +85,7 @@ class CyclicExchange:
         self.deadline_s = deadline_s
         self.lockstep = clock == "lockstep"
         self.period_ns = round(config.period_s * 1e9)
-        self.units = UnitTable.of([d.scaling for d in config.drives])
+        self.units = conv.UnitTable.of([d.scaling for d in config.drives])
         self.has_velocity = config.velocity_mapped
         self.tpdos: dict[int, _Tpdo] = {}
         self.rpdos: list[Rpdo] = []
@@ -232,12 +224,12 @@ class CyclicExchange:
         decoded = self._decoded
         pick = self._pick
         self.position = position = decoded[pick["position"]]
-        q = counts_to_rad(position, u.rad_per_count, u.zero_offset, out=np.empty(n))
+        q = conv.counts_to_rad(position, u.rad_per_count, u.zero_offset, out=np.empty(n))
         stamp = cycles * self.period_ns if self.lockstep else time.monotonic_ns()
         dt = (stamp - self._last_stamp_ns) / 1e9 if self.have_sample else 0.0
         if self.has_velocity:
             velocity = decoded[pick["velocity"]]
-            dq = cps_to_rad_s(velocity, u.rad_per_count, out=velocity)
+            dq = conv.cps_to_rad_s(velocity, u.rad_per_count, out=velocity)
         elif dt > 0:
             dq = q - self._last_q
             dq *= 1.0 / dt
@@ -249,7 +241,7 @@ class CyclicExchange:
         else:
             ddq = np.zeros(n)
         torque = decoded[pick["torque"]]
-        tau = permille_to_nm(torque, u.nm_per_permille, out=torque)
+        tau = conv.permille_to_nm(torque, u.nm_per_permille, out=torque)
         self._last_q, self._last_dq, self._last_stamp_ns, self.have_sample = q, dq, stamp, True
         return JointState(q, dq, ddq, tau, stamp, np.array(flags, dtype=np.uint32))
 
@@ -259,11 +251,11 @@ class CyclicExchange:
         u = self.units
         out = self.target
         if self.mode is OperatingMode.CST:
-            nm_to_permille(values, u.nm_per_permille, out=out)
+            conv.nm_to_permille(values, u.nm_per_permille, out=out)
         elif self.mode is OperatingMode.CSV:
-            rad_s_to_cps(values, u.rad_per_count, out=out)
+            conv.rad_s_to_cps(values, u.rad_per_count, out=out)
         else:
-            rad_to_counts(values, u.rad_per_count, u.zero_offset, out=out)
+            conv.rad_to_counts(values, u.rad_per_count, u.zero_offset, out=out)
         self.target_int[:] = out
         return self.target_int.tolist()
 

@@ -84,21 +84,20 @@ class NodeWatcher:
     def _heartbeat_handler(self, i: int) -> Handler:
         watch = self.watch[i]
         node = self.config.drives[i].node_id
-        link = self.link
 
         def on_heartbeat(msg: can.Message, now: float) -> None:
             if len(msg.data) != 1:
-                link.stats.malformed += 1
+                self.link.stats.malformed += 1
                 return
             state = msg.data[0] & 0x7F
             if state == NmtState.BOOT_UP:
                 if watch.started:
                     watch.rebooted = True
-                    link.event(now, node, "rebooted", f"node {node} sent a boot-up message")
+                    self.link.event(now, node, "rebooted", f"node {node} sent a boot-up message")
                 watch.booted.set()
             if watch.lost:
                 watch.lost = False
-                link.event(now, node, "heartbeat_back", f"node {node}: heartbeat back")
+                self.link.event(now, node, "heartbeat_back", f"node {node}: heartbeat back")
             watch.nmt = state
             watch.last_heartbeat = now
 
@@ -107,22 +106,21 @@ class NodeWatcher:
     def _emcy_handler(self, i: int) -> Handler:
         watch = self.watch[i]
         node = self.config.drives[i].node_id
-        link = self.link
 
         def on_emcy(msg: can.Message, now: float) -> None:
             event = emcy.decode_emcy(node, msg.data, msg.timestamp)
             if event is None:
-                link.stats.malformed += 1
+                self.link.stats.malformed += 1
                 return
             if event.all_clear:
                 watch.emcy_active = 0
-                link.event(now, node, "emcy_reset", str(event))
+                self.link.event(now, node, "emcy_reset", str(event))
             elif event.is_reset:  # one error repaired, the error register shows others: still a fault
                 watch.emcy_active = watch.emcy_active or emcy.GENERIC_ERROR
-                link.event(now, node, "emcy_reset", f"{event}; errors remain")
+                self.link.event(now, node, "emcy_reset", f"{event}; errors remain")
             else:
                 watch.emcy_active = event.code
-                link.event(now, node, "emcy", str(event))
+                self.link.event(now, node, "emcy", str(event))
 
         return on_emcy
 
