@@ -120,8 +120,12 @@ def _nearest(x: FloatArray, limit: int, low: int) -> FloatArray:
 
 def counts_to_rad(counts: FloatArray | float, rad_per_count: FloatArray | float,
                   zero_offset: FloatArray | float, out: FloatArray | None = None) -> FloatArray:
-    """Encoder counts → joint angle [rad] (into ``out`` when given, as every function here)."""
-    x = np.multiply(counts, rad_per_count, out=_into(out, counts, rad_per_count, zero_offset))
+    """Encoder counts → joint angle [rad] (into ``out`` when given, as every function here; the decoding
+    functions then return ``out`` with no further Python call: the cyclic path decodes with them)."""
+    if out is not None:
+        np.multiply(counts, rad_per_count, out=out)
+        return np.add(out, zero_offset, out=out)
+    x = np.multiply(counts, rad_per_count, out=_into(None, counts, rad_per_count, zero_offset))
     return _result(np.add(x, zero_offset, out=x))
 
 
@@ -146,7 +150,7 @@ def _quantised(x: FloatArray | float, factor: FloatArray | float, limit: int, lo
 def cps_to_rad_s(cps: FloatArray | float, rad_per_count: FloatArray | float,
                  out: FloatArray | None = None) -> FloatArray:
     """Counts per second → joint velocity [rad/s]."""
-    return _scaled(cps, rad_per_count, out)
+    return np.multiply(cps, rad_per_count, out=out) if out is not None else _scaled(cps, rad_per_count, None)
 
 
 def rad_s_to_cps(dq: FloatArray | float, rad_per_count: FloatArray | float,
@@ -158,7 +162,8 @@ def rad_s_to_cps(dq: FloatArray | float, rad_per_count: FloatArray | float,
 def permille_to_nm(permille: FloatArray | float, nm_per_permille: FloatArray | float,
                    out: FloatArray | None = None) -> FloatArray:
     """Torque in ‰ of rated motor torque → joint torque [N·m]."""
-    return _scaled(permille, nm_per_permille, out)
+    return np.multiply(permille, nm_per_permille, out=out) if out is not None else _scaled(permille, nm_per_permille,
+                                                                                             None)
 
 
 def nm_to_permille(tau: FloatArray | float, nm_per_permille: FloatArray | float,
