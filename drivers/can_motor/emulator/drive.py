@@ -1,16 +1,14 @@
 """One emulated CiA-402 servo drive: NMT slave, power state machine, modes and faults.
 
-The drive is a passive object driven by ``emulator.bus.DriveEmulator``, which owns the bus, the thread and
-the shared ``Plant``; every method here runs on the emulator's thread. Its object dictionary and PDO
-configuration are ``dictionary.DriveDictionary``. RPDOs with transmission type 0-240 take effect at the
-next SYNC (controlword and targets together), 255 at once; TPDOs with type 1-240 go out every n-th SYNC.
-NMT: boot-up, PRE-OPERATIONAL / OPERATIONAL / STOPPED, reset node / communication, heartbeat producer
-(0x1017) and consumer of the master (0x1016) with the 0x6007 reaction. Power state machine from the
-``cia402`` tables, quick stop (0x605A options 0-2, 5-6) and fault reaction (0x605E options 0-2) as ramps
-on 0x6085; the brake is engaged whenever the power stage is off. Modes: CST, CSV (PI velocity loop), CSP
-(P position loop over it, velocity feed-forward), torque limit 0x6072. Faults: over-current, following
+A passive object driven by ``emulator.bus.DriveEmulator`` (which owns the bus, the thread and the shared
+``Plant``), on the emulator's thread; its object dictionary and PDO configuration are ``DriveDictionary``.
+Synchronous RPDOs (type 0-240) take effect at the next SYNC, controlword and targets together, type 255 at
+once; TPDOs of type 1-240 go out every n-th SYNC. NMT with heartbeat producer (0x1017) and consumer of the
+master (0x1016, reaction 0x6007). Quick stop (0x605A options 0-2, 5-6) and fault reaction (0x605E 0-2) are
+ramps on 0x6085; the brake is engaged whenever the power stage is off. Modes CST, CSV (PI velocity loop),
+CSP (P position loop over it, velocity feed-forward), torque limit 0x6072. Faults: over-current, following
 error (CSP, 0x6065), encoder (position frozen), each with an EMCY. Units: drive units on the bus, SI
-(rad, rad/s, N·m) towards the plant.
+towards the plant.
 """
 
 from __future__ import annotations
