@@ -196,7 +196,8 @@ class DriveEmulator:
         try:
             while not self._stop.is_set():
                 wait = self._due - monotonic()
-                msg = bus.recv(min(wait, IDLE_WAKE_S)) if wait > 0.0 else None
+                # timers overdue (a plant behind the wall clock): still poll, so frames are never starved
+                msg = bus.recv(min(wait, IDLE_WAKE_S) if wait > 0.0 else 0.0)
                 with lock:
                     self._handle(msg)
         except BaseException as exc:  # stored for the owner: a stopped emulator is a test failure
