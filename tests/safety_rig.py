@@ -1,4 +1,4 @@
-"""A lockstep test rig for the safety supervisor: Plant + SimJointInterface + SafetySupervisor + StopLaw.
+"""A lockstep test rig for the safety supervisor: Plant + SimJointInterface + SafetySupervisor + RuckigStopLaw.
 
 Not a test module. Each ``step`` runs one cycle in the loop's order (``safety.verdict``) and keeps a
 per-cycle record so that tests can find the first cycle whose data shows a fault and compare it with
@@ -14,7 +14,7 @@ import numpy as np
 
 from drivers.sim_backend import SimJointInterface
 from exort.assembly.plant import make_plant
-from exort.loop.stop_laws import StopLaw, StopSettings
+from exort.loop.stop_laws import RuckigStopLaw, StopSettings
 from exort.model import RobotModel
 from hal.types import FloatArray, JointCommand, JointState
 from safety.events import EventLog, EventRecord
@@ -83,7 +83,7 @@ class Rig:
         self.joints.configure()
         self.joints.activate()
         self.limits = make_limits(self.robot, self.rom, thermal_time=self.thermal_time)
-        self.law = StopLaw(self.robot, PERIOD, self.stop)
+        self.law = RuckigStopLaw(self.robot, PERIOD, self.stop)
         self.log = EventLog(self.robot.joint_names)
         self.sup = SafetySupervisor(
             self.limits, PERIOD, self.law,

@@ -23,7 +23,7 @@ from drivers.can_motor.master import CanMotorInterface
 from drivers.can_motor.objects import NmtState
 from exort.assembly.deploy_config import load_deploy
 from exort.commands.run import DriveResetInputs
-from exort.loop.stop_laws import StopLaw
+from exort.loop.stop_laws import RuckigStopLaw
 from exort.model import RobotModel
 from hal.errors import CommTimeoutError, CommunicationError, ConfigError
 from hal.interface import Lifecycle
@@ -604,7 +604,7 @@ def test_an_operator_reset_after_a_reboot_is_refused_naming_the_drive(robot: Rob
     with rig(robot) as r:
         r.run(20)
         period = r.cfg.period_s
-        sup = SafetySupervisor(make_limits(robot), period, StopLaw(robot, period))
+        sup = SafetySupervisor(make_limits(robot), period, RuckigStopLaw(robot, period))
         sup.drive_causes = r.drv.persisting
         reboot_self_starting(r, 4)
         for k in range(3):

@@ -12,7 +12,7 @@ import pytest
 
 from drivers.sim_backend import SimJointInterface
 from exort.assembly.plant import make_plant
-from exort.loop.stop_laws import StopLaw, StopSettings
+from exort.loop.stop_laws import RuckigStopLaw, StopSettings
 from exort.model import RobotModel
 from hal.types import JointState
 from safety.limiter import CommandLimiter
@@ -40,7 +40,7 @@ def run_stop(robot: RobotModel, plant_model: RobotModel, category: int, seconds:
         torque_rate_max=robot.torque_rate_limit,
     )
     limiter = CommandLimiter(lim, DT)
-    law = StopLaw(robot, DT, settings)
+    law = RuckigStopLaw(robot, DT, settings)
     state = joints.read()
     law.begin(state, category)
     q, dq, tau, brake = [], [], [], []
@@ -112,7 +112,7 @@ def test_a_velocity_ruckig_refuses_gives_the_fallback_hold_instead_of_raising(
         robot: RobotModel, glitch: float, category: int) -> None:
     # begin runs inside supervisor.check / limit: a RuckigError (or the binding's ValueError on an unknown
     # result code) there would crash the control loop instead of stopping the arm
-    law = StopLaw(robot, DT)
+    law = RuckigStopLaw(robot, DT)
     dq = np.zeros(5)
     dq[3] = glitch
     state = JointState(Q0.copy(), dq, np.zeros(5), np.zeros(5), 0, np.zeros(5, dtype=np.uint32))

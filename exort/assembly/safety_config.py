@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from exort.config import read_yaml
-from exort.loop.stop_laws import StopLaw, StopSettings
+from exort.loop.stop_laws import RuckigStopLaw, StopSettings
 from exort.model import RobotModel
 from exort.paths import CONFIG_DIR, find_config
 from hal.config_section import Section
@@ -183,5 +183,5 @@ def build_supervisor(
     """The supervisor with its stop law and limiter for ``robot`` at ``period_s``."""
     _check_joint_count(cfg, robot.n)
     limits = joint_limits(cfg, robot, rom, patient_velocity)
-    law = StopLaw(robot, period_s, cfg.stop)
+    law = RuckigStopLaw(robot, period_s, cfg.stop)
     return SafetySupervisor(limits, period_s, law, config=cfg.supervisor, log=log, background=background)

@@ -83,7 +83,7 @@ class StopSettings:
             raise ValueError(f"yield_fraction must be in (0, 1], got {self.yield_fraction}")
 
 
-class StopLaw:
+class RuckigStopLaw:
     """Category 0/1/2 stop and hold for ``robot`` (the ``safety.verdict.StopLaw`` protocol).
 
     Args:
