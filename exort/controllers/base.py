@@ -8,10 +8,12 @@ may differ from it. They never import a driver.
   Real-time safe: no allocation beyond small numpy temporaries, no I/O, no exceptions for control flow.
 - ``diagnostics() -> dict[str, ndarray]``: internal signals of the last step (sliding surfaces s, σ,
   adaptive gains, ...), each of shape (n,), for telemetry and figures. Keys are stable for a controller.
-- optional ``track(applied)``: after each update the loop passes the torque actually written (after the
-  safety limiter's torque and torque-rate clamp, N·m). A law whose state integrates its own output (the
-  dynamic sliding-mode family's u = ∫u̇) continues from it (anti-windup by tracking); laws without such
-  state do not define it. Real-time safe.
+- ``track(applied)``: after each update the loop passes the torque actually written (after the safety
+  limiter's torque and torque-rate clamp, N·m). A law whose state integrates its own output (the dynamic
+  sliding-mode family's u = ∫u̇) continues from it (anti-windup by tracking); the base's is a no-op, for
+  laws without such state. Real-time safe.
+
+Laws subclass ``Controller`` explicitly, so they inherit the default ``track``.
 """
 
 from __future__ import annotations
@@ -32,3 +34,6 @@ class Controller(Protocol):
     def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray: ...
 
     def diagnostics(self) -> dict[str, FloatArray]: ...
+
+    def track(self, applied: FloatArray) -> None:
+        """The torque written after this cycle's update [N·m]; no state to correct by default."""

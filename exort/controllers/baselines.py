@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from exort.controllers.base import Controller
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
 from hal.config_section import Section
@@ -29,7 +30,7 @@ def _gains(robot: RobotModel, params: Section) -> tuple[FloatArray, FloatArray]:
     return kp, kd
 
 
-class _JointSpacePD:
+class _JointSpacePD(Controller):
     """Shared state of the two baselines: nominal model, gains and the last error."""
 
     def __init__(self, robot: RobotModel, kp: FloatArray, kd: FloatArray, name: str) -> None:

@@ -36,13 +36,14 @@ import numpy as np
 import pinocchio as pin
 
 from exort.controllers import kernels
+from exort.controllers.base import Controller
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
 from hal.config_section import Section
 from hal.types import FloatArray, JointState
 
 
-class AsmcFnn:
+class AsmcFnn(Controller):
     """Adaptive SMC with a per-joint fuzzy neural network (see the module docstring)."""
 
     def __init__(

@@ -64,6 +64,7 @@ import pinocchio as pin
 
 from exort.controllers import kernels
 from exort.controllers.accel import AccelerationEstimator
+from exort.controllers.base import Controller
 from exort.controllers.elm import ElmConfig, ElmGains
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
@@ -71,7 +72,7 @@ from hal.config_section import Section
 from hal.types import FloatArray, JointState
 
 
-class SlidingMode:
+class SlidingMode(Controller):
     """One sliding-mode controller of the family (see the module docstring).
 
     Args:

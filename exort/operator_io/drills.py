@@ -45,6 +45,7 @@ from safety.limits import LimitSet
 from safety.reactions import Cause
 from safety.state import Event
 from safety.supervisor import SafetySupervisor
+from safety.verdict import Supervisor
 
 KINDS = ("nan", "push", "freeze", "overrun", "controller_exception", "estop", "saturate")
 #: the kinds that act on one joint (the others act on the whole arm, the loop or the supervisor)
@@ -151,7 +152,7 @@ class FaultDrill:
                 if inj.kind == kind and inj.time <= self.t < inj.time + duration]
 
     # ---- loop hooks ---------------------------------------------------------------------------------------
-    def tick(self, cycle: int, t: float, supervisor: SafetySupervisor) -> None:
+    def tick(self, cycle: int, t: float, supervisor: Supervisor) -> None:
         """Start of every cycle: note the cycles injections take effect; send the e-stop drills."""
         self.cycle, self.t = cycle, t
         for inj in self.injections:
@@ -238,7 +239,7 @@ class FaultDrill:
         return out
 
 
-class _DrilledController:
+class _DrilledController(Controller):
     """A controller with drills applied to its output (the ``Controller`` protocol)."""
 
     def __init__(self, inner: Controller, drill: FaultDrill) -> None:
@@ -258,13 +259,10 @@ class _DrilledController:
     def track(self, applied: FloatArray) -> None:
         """The written torque to the law's anti-windup, except on joints a drill overrode this cycle:
         there the law keeps its own request (the drill's torque is not the law's to integrate from)."""
-        inner_track = getattr(self.inner, "track", None)
-        if inner_track is None:
-            return
         if self._drilled:
             applied = np.array(applied, dtype=float)
             applied[self._drilled] = self._own[self._drilled]
-        inner_track(applied)
+        self.inner.track(applied)
 
     def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
         d = self.drill

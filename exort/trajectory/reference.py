@@ -36,6 +36,11 @@ class ReferenceSource(Protocol):
     with a smooth move from wherever the arm is). ``next(dt)`` advances by dt [s] and returns the
     reference for the new time; it is called in the control cycle, so it must be real-time safe.
     ``done`` is True once the reference has nothing more to do.
+
+    With defaults (sources subclass ``ReferenceSource`` to inherit them): ``progress``, the (exercise,
+    repetition, segment) indices for telemetry, (-1, -1, -1) when the source has none; ``motion_limits``,
+    the per-joint velocity, acceleration and jerk limits [rad/s, rad/s², rad/s³] a move back onto the
+    reference respects, None when the source sets none.
     """
 
     def start(self, q: FloatArray, dq: FloatArray) -> Reference: ...
@@ -44,3 +49,11 @@ class ReferenceSource(Protocol):
 
     @property
     def done(self) -> bool: ...
+
+    @property
+    def progress(self) -> tuple[int, int, int]:
+        return (-1, -1, -1)
+
+    @property
+    def motion_limits(self) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        return None

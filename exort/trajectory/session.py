@@ -65,7 +65,7 @@ import numpy as np
 from exort.config import read_yaml
 from exort.paths import CONFIG_DIR, find_config
 from exort.trajectory.patient import PatientProfile, angle_scale, read_posture
-from exort.trajectory.reference import Reference
+from exort.trajectory.reference import Reference, ReferenceSource
 from exort.trajectory.smoothing import Limits, MoveCheck, OnlineSmoother, plan_move
 from hal.config_section import Section
 from hal.errors import ConfigError
@@ -334,7 +334,7 @@ def _step_cycles(mv: MoveCheck, st: Step, dt: float, *, blends: bool) -> tuple[i
 
 
 # ---- running --------------------------------------------------------------------------------------
-class SessionReference:
+class SessionReference(ReferenceSource):
     """Runs a compiled ``Session`` in the loop; a ``ReferenceSource``.
 
     Attributes (read by the loop for telemetry and the live display):
@@ -362,6 +362,17 @@ class SessionReference:
     @property
     def done(self) -> bool:
         return self._done
+
+    @property
+    def progress(self) -> tuple[int, int, int]:
+        """(exercise, repetition, segment), as in the class docstring."""
+        return (self.exercise, self.repetition, self.segment)
+
+    @property
+    def motion_limits(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The patient's velocity, acceleration and jerk limits."""
+        lim = self.session.patient.limits
+        return (lim.velocity, lim.acceleration, lim.jerk)
 
     @property
     def remaining_s(self) -> float:
