@@ -195,6 +195,23 @@ class SampleLayout:
         return {name: rows[:, ch.columns] for name, ch in self.channels.items()}
 
 
+#: The scalar channels of ``loop_layout``, in row order (name, unit); the ``time.<phase>`` channels follow them.
+LOOP_SCALARS: tuple[tuple[str, str], ...] = (
+    ("cycle", ""), ("t", "s"), ("stamp", "s"), ("run_state", ""), ("action", ""), ("write_status", ""),
+    ("exercise", ""), ("repetition", ""), ("segment", ""), ("overruns", ""), ("lateness", "s"),
+)
+
+#: The per-joint channels of ``loop_layout``, in row order (name, unit), after the phase times; the
+#: ``diag.<key>`` channels follow them to the end of the row.
+LOOP_JOINT_CHANNELS: tuple[tuple[str, str], ...] = (
+    ("q", "rad"), ("dq", "rad/s"), ("ddq", "rad/s^2"),
+    ("q_d", "rad"), ("dq_d", "rad/s"), ("ddq_d", "rad/s^2"), ("dddq_d", "rad/s^3"),
+    ("e", "rad"), ("de", "rad/s"),
+    ("tau_ctrl", "N*m"), ("tau", "N*m"), ("tau_limit", "N*m"), ("tau_meas", "N*m"),
+    ("status", ""),
+)
+
+
 def loop_layout(joint_names: Sequence[str], diagnostics: dict[str, int] | None = None) -> SampleLayout:
     """The control loop's standard sample layout (the channels ``exort.loop.control_loop.ControlLoop`` fills).
 
@@ -211,35 +228,16 @@ def loop_layout(joint_names: Sequence[str], diagnostics: dict[str, int] | None =
     Per joint (n columns, robot order): ``q``, ``dq``, ``ddq`` (measured estimate), ``q_d``, ``dq_d``,
     ``ddq_d``, ``dddq_d`` (the reference), ``e`` = q − q_d, ``de`` = q̇ − q̇_d (both computed by the
     readers: ``SampleLayout.differences``), ``tau_ctrl`` (the
-    controller's or the local hold law's output before limiting; the written command when the supervisor's
-    own stop law is in charge), ``tau`` (the command written), ``tau_limit``
+    controller's output before limiting; the written command when the supervisor's
+    stop law is in charge), ``tau`` (the command written), ``tau_limit``
     (the per-joint clamp in force), ``tau_meas`` (the driver's measured/applied torque), ``status``
     (``hal.JointStatus`` flags), and one ``diag.<key>`` per controller diagnostic (NaN while not in CONTROL; width from
     ``diagnostics``: key -> width).
     """
     n = len(joint_names)
-    chans: list[tuple[str, int, str, bool]] = [
-        ("cycle", 1, "", False),
-        ("t", 1, "s", False),
-        ("stamp", 1, "s", False),
-        ("run_state", 1, "", False),
-        ("action", 1, "", False),
-        ("write_status", 1, "", False),
-        ("exercise", 1, "", False),
-        ("repetition", 1, "", False),
-        ("segment", 1, "", False),
-        ("overruns", 1, "", False),
-        ("lateness", 1, "s", False),
-    ]
+    chans: list[tuple[str, int, str, bool]] = [(name, 1, unit, False) for name, unit in LOOP_SCALARS]
     chans += [(f"time.{p}", 1, "s", False) for p in PHASES]
-    for name, unit in (
-        ("q", "rad"), ("dq", "rad/s"), ("ddq", "rad/s^2"),
-        ("q_d", "rad"), ("dq_d", "rad/s"), ("ddq_d", "rad/s^2"), ("dddq_d", "rad/s^3"),
-        ("e", "rad"), ("de", "rad/s"),
-        ("tau_ctrl", "N*m"), ("tau", "N*m"), ("tau_limit", "N*m"), ("tau_meas", "N*m"),
-        ("status", "", ),
-    ):
-        chans.append((name, n, unit, True))
+    chans += [(name, n, unit, True) for name, unit in LOOP_JOINT_CHANNELS]
     for key, width in (diagnostics or {}).items():
         chans.append((f"diag.{key}", width, "", width == n))
     return SampleLayout(chans, joint_names, differences=(("e", "q", "q_d"), ("de", "dq", "dq_d")))
