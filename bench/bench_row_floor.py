@@ -1,7 +1,7 @@
 """What the loop's telemetry row could cost at the least on this host: the real-time loop with its row fill
 replaced by smaller ones, alternately in one process.
 
-The loop's ``telemetry`` phase (``ControlLoop._sample``: the row written in place into the ring's slot) is
+The loop's ``telemetry`` phase (``ControlLoop._sample``, ``RowWriter``: the row written in place in the slot) is
 compared with fills that do less, each a ``ControlLoop`` subclass overriding ``_sample``:
 
 - ``none``: no row at all (the call only): the floor of anything the loop does after its write.
@@ -37,7 +37,7 @@ from _timing import row
 
 from exort.commands.run import assemble
 from exort.loop.control_loop import ControlLoop
-from safety.verdict import PassThroughSupervisor
+from safety.pass_through import PassThroughSupervisor
 
 
 class NoRow(ControlLoop):
@@ -54,11 +54,11 @@ class Seqlock(ControlLoop):
 class Scalars(ControlLoop):
     def _sample(self, state: Any, verdict: Any, action: Any, ref: Any, tau: Any, cmd: Any, status: Any,
                 times: tuple[int, int, int, int, int]) -> None:
-        ring = self.ring
+        ring, rows = self.ring, self._rows
         slot = ring.begin()
         read, safety, reference, control, write = times
-        self._pack_head(
-            self._ring_bytes, slot * self._row_nbytes, self.cycle, self.t, state.stamp_ns * 1e-9, 1.0, 0, 0,
+        rows._pack_head(
+            rows._ring_bytes, slot * rows._row_nbytes, self.cycle, self.t, state.stamp_ns * 1e-9, 1.0, 0, 0,
             -1, -1, -1, self.scheduler.stats.overruns, self.scheduler.lateness_s, read * 1e-9, safety * 1e-9,
             reference * 1e-9, control * 1e-9, write * 1e-9, self._telemetry_ns * 1e-9,
         )

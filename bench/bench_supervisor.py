@@ -24,8 +24,8 @@ from exort.assembly.plant import make_plant
 from exort.assembly.safety_config import build_supervisor, load_safety
 from exort.model import load_robot
 from hal.types import JointCommand, JointState
+from safety.pass_through import PassThroughSupervisor
 from safety.state import Event, RunState
-from safety.verdict import PassThroughSupervisor
 
 PERIOD = 0.001
 N_STATES = 4000

@@ -62,7 +62,7 @@ from exort.records.record import SessionRecord
 from exort.telemetry.ring import PHASES
 from exort.telemetry.run_telemetry import SessionTelemetry
 from exort.telemetry.sinks import SinkSpec
-from safety.verdict import PassThroughSupervisor
+from safety.pass_through import PassThroughSupervisor
 
 MODES = ("off", "record", "on")
 

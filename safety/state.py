@@ -20,6 +20,7 @@ Real-time safe: a transition is a dict lookup and the creation of one small ``Tr
 from __future__ import annotations
 
 import enum
+import threading
 from dataclasses import dataclass
 
 
@@ -125,3 +126,24 @@ class RunStateMachine:
             self.causes.clear()
         self.state = after
         return Transition(event, before, after, True)
+
+
+class Request:
+    """An operator request waiting for the loop. ``wait`` returns the Transition (None on timeout)."""
+
+    __slots__ = ("_done", "cause", "event", "result", "source")
+
+    def __init__(self, event: Event, source: str, cause: str) -> None:
+        self.event = event
+        self.source = source
+        self.cause = cause
+        self.result: Transition | None = None
+        self._done = threading.Event()
+
+    def wait(self, timeout: float) -> Transition | None:
+        self._done.wait(timeout)
+        return self.result
+
+    def finish(self, result: Transition) -> None:
+        self.result = result
+        self._done.set()

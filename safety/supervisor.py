@@ -42,19 +42,19 @@ from __future__ import annotations
 
 import collections
 import enum
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from hal.types import FloatArray, JointCommand, JointState
+from hal.types import FloatArray, JointCommand, JointState, WriteStatus
 from safety.events import FAULT, REFUSED, TRANSITION, WARNING, EventLog, EventRecord
 from safety.limiter import CommandLimiter
 from safety.limits import Check, LimitSet
 from safety.monitors import BackgroundFaults, Hit, Monitors, MonitorSettings
+from safety.persisting import describe_present
 from safety.reactions import Cause, Reaction, check_reactions
-from safety.state import TRANSITIONS, Event, RunState, RunStateMachine, Transition
+from safety.state import LATCHED, TRANSITIONS, Event, Request, RunState, RunStateMachine, Transition
 from safety.verdict import Action, StopLaw, Verdict
 
 
@@ -79,34 +79,13 @@ class SupervisorConfig:
     arming_cycles: int = 20
 
 
-class Request:
-    """An operator request waiting for the loop. ``wait`` returns the Transition (None on timeout)."""
-
-    __slots__ = ("_done", "cause", "event", "result", "source")
-
-    def __init__(self, event: Event, source: str, cause: str) -> None:
-        self.event = event
-        self.source = source
-        self.cause = cause
-        self.result: Transition | None = None
-        self._done = threading.Event()
-
-    def wait(self, timeout: float) -> Transition | None:
-        self._done.wait(timeout)
-        return self.result
-
-    def finish(self, result: Transition) -> None:
-        self.result = result
-        self._done.set()
-
-
 class SafetySupervisor:
     """The real supervisor (``safety.verdict.Supervisor`` protocol). See the module docstring.
 
     Args:
         limits: the joints' limits.
         period_s: the control period [s].
-        stop_law: the deceleration / hold law (``exort.loop.stop_laws.StopLaw``).
+        stop_law: the deceleration / hold law (``exort.loop.stop_laws.RuckigStopLaw``).
         config: thresholds, reactions, arming.
         log: the event log (default: in memory only).
         background: the exception slot of the background threads (default: a new one).
@@ -173,6 +152,16 @@ class SafetySupervisor:
         """The limiter's current torque ceiling per joint [N·m]."""
         return self.limiter.ceiling
 
+    @property
+    def stop_pose(self) -> FloatArray:
+        """The pose the stop law holds (or last held) [rad]."""
+        return self.stop_law.stop_pose
+
+    @property
+    def ended(self) -> bool:
+        """Never: a supervised run ends once the loop has held its stop (``exort.loop.control_loop``)."""
+        return False
+
     # ---- inputs from other threads -----------------------------------------------------------------
     def request(self, event: Event | str, source: str = "operator", cause: str = "") -> Request:
         """Queue ``event`` for the loop (any thread; a signal handler too). Returns the pending Request."""
@@ -189,6 +178,24 @@ class SafetySupervisor:
     def controller_failed(self, exc: BaseException) -> None:
         """The controller raised in this cycle (loop thread): ``limit`` reacts in this same cycle."""
         self._controller_exc = exc
+
+    def written(self, status: WriteStatus) -> None:
+        """What the write of this cycle's command returned (loop thread). A failure is a fault at once:
+        ``driver_error`` (the backend could not send) a ``drive_fault``, ``rejected_nonfinite`` (the joint
+        interface refused the command) a ``nonfinite_command``, each with its configured reaction. The
+        fault is logged in this cycle; its reaction is the command of the next cycle: this cycle's command
+        has been written already, and a second write in one cycle would break the drives' one-command-per-
+        period exchange (one RPDO per SYNC). Real-time safe (records on a fault only)."""
+        if status is WriteStatus.OK:
+            return
+        if status is WriteStatus.DRIVER_ERROR:
+            self._react([Hit(Cause.DRIVE_FAULT, detail="the joint interface could not send the command")])
+        else:
+            self._react([Hit(Cause.NONFINITE_COMMAND, detail="the joint interface refused a non-finite command")])
+
+    def complete(self) -> None:
+        """The session reference has ended: STOP (category 2: to rest, then held), at the next check."""
+        self.request(Event.STOP, "runtime", "session complete")
 
     # ---- the cycle -------------------------------------------------------------------------------------
     def check(self, cycle: int, state: JointState, *, overrun: bool = False) -> Verdict:
@@ -278,7 +285,7 @@ class SafetySupervisor:
         mon = self.monitors
         state = self._state
         for cause in sorted(mon.present):
-            out.append(self._describe_present(cause, state, names))
+            out.append(describe_present(self, cause, state, names))
         if self.limiter.folded.any():
             joints = [names[j] for j in np.flatnonzero(self.limiter.folded)]
             out.append(f"thermal: i²t fold-back still active on {', '.join(joints)} (wait for it to cool)")
@@ -287,46 +294,6 @@ class SafetySupervisor:
         if self._mode is _Mode.STOP_LAW and not self.stop_law.settled:
             out.append("the stop is still decelerating")
         return out
-
-    def _describe_present(self, cause: Cause, state: JointState | None, names: list[str]) -> str:
-        lim = self.limits
-        if state is None:
-            return cause.value
-        q, dq = state.q, state.dq
-        if cause is Cause.POSITION_LIMIT:
-            bad = np.flatnonzero((q > lim.position_max) | (q < lim.position_min))
-            return "; ".join(
-                f"position_limit: {names[j]} at {q[j]:.4g} rad is outside its mechanical limits "
-                f"[{lim.position_min[j]:.4g}, {lim.position_max[j]:.4g}] rad (check the encoder and homing)"
-                for j in bad
-            ) or cause.value
-        if cause is Cause.POSITION_ROM:
-            bad = np.flatnonzero((q > lim.rom_hi) | (q < lim.rom_lo))
-            return "; ".join(
-                f"position_rom: {names[j]} at {q[j]:.4g} rad is still moving out of its range of motion "
-                f"[{lim.rom_min[j]:.4g}, {lim.rom_max[j]:.4g}] rad" for j in bad
-            ) or cause.value
-        if cause is Cause.OVERSPEED:
-            bad = np.flatnonzero(np.abs(dq) > lim.velocity_max)
-            return "; ".join(
-                f"overspeed: {names[j]} still at {dq[j]:.4g} rad/s (limit {lim.velocity_max[j]:.4g} rad/s)" for j in bad
-            ) or cause.value
-        if cause is Cause.STALE_STATE:
-            mon = self.monitors
-            who = "the joint state" if mon.stale_joint < 0 else f"{names[mon.stale_joint]}'s position"
-            return f"stale_state: {who} has repeated for {mon.stale_count} cycles"
-        if cause is Cause.BACKGROUND_EXCEPTION and self.background.first is not None:
-            src, exc = self.background.first
-            return f"background_exception: {src} failed with {exc!r} (restart the session)"
-        if cause is Cause.DRIVE_FAULT:
-            named = self.drive_causes() if self.drive_causes is not None else []
-            return "drive_fault: a drive still reports a fault or lost communication" + (
-                f" ({'; '.join(named)})" if named else "")
-        if cause is Cause.NONFINITE_STATE:
-            return "nonfinite_state: the measured state is still not finite"
-        if cause is Cause.OVERRUN_STREAK:
-            return f"overrun_streak: {self.monitors.overrun_count} late cycles in a row"
-        return cause.value
 
     # ---- internals -------------------------------------------------------------------------------------
     def _react(self, hits: list[Hit], *, command: bool = False) -> None:
@@ -450,6 +417,26 @@ class SafetySupervisor:
         return v
 
     # ---- reporting (off the cycle) ------------------------------------------------------------------
+    def finish(self, completed: bool, cause: str) -> str:
+        """How a supervised run ended; from HOLD the joints are then disabled (SAFE_OFF, brakes)."""
+        s = self.machine.state
+        if s in LATCHED:
+            return f"{s.value.lower()}: {'; '.join(self.machine.causes)}"
+        if s is RunState.HOLD:
+            self.fire(Event.DISABLE, "runtime", "end of run")
+        if completed:
+            return "completed"
+        return f"stopped: {cause}" if cause else f"stopped in {s.value}"
+
+    def report(self) -> dict[str, object]:
+        """``{"safety": ...}``: the final state, latched causes and the whole event log (JSON-ready)."""
+        return {"safety": {
+            "final_state": str(self.machine.state),
+            "latched_causes": list(self.machine.causes),
+            "persisting": self.persisting(),
+            "events": self.log.dicts(),
+        }}
+
     def status(self) -> dict[str, object]:
         """A JSON-ready snapshot (any thread; values may be one cycle apart)."""
         return {

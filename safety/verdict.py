@@ -10,13 +10,12 @@ The loop (``exort.loop.control_loop``) does, every cycle, in this order (DESIGN.
         cmd = supervisor.limit(tau, ref.q)                   # command monitors, then the hard clamp
     else:
         cmd = supervisor.limit(None)                         # the supervisor's stop / hold law, clamped
-    joints.write(cmd)
+    supervisor.written(joints.write(cmd))                   # a failed write is a fault
 
-A fault found by ``check`` or by ``limit`` changes the action in the same cycle, so the reaction's
-command is the one written in the cycle that detected the fault.
-
-``check`` and ``limit`` are real-time safe: no allocation beyond small numpy temporaries (and small
-records on a fault), no I/O, never raise for a bad value.
+A fault found by ``check`` or by ``limit`` changes the action in the same cycle; one found by ``written``
+in the next. Implementations: ``safety.supervisor.SafetySupervisor`` and ``safety.pass_through``.
+The cycle's methods are real-time safe: no allocation beyond small numpy temporaries (and small records
+on a fault), no I/O, never raise for a bad value.
 """
 
 from __future__ import annotations
@@ -25,9 +24,9 @@ import enum
 from dataclasses import dataclass
 from typing import Protocol
 
-import numpy as np
-
-from hal.types import FloatArray, JointCommand, JointState
+from hal.types import FloatArray, JointCommand, JointState, WriteStatus
+from safety.monitors import BackgroundFaults
+from safety.state import Event, RunState
 
 
 class Action(enum.Enum):
@@ -58,13 +57,69 @@ class Verdict:
 
 
 class Supervisor(Protocol):
-    """The safety hook of the control loop. See the module docstring for its place in the cycle."""
+    """The safety hook of the control loop: everything the loop asks of it (see the module docstring).
+
+    In the cycle (loop thread, real-time safe): ``check``, ``limit``, ``controller_failed``, ``written``, the
+    properties. Run control: ``fire`` (loop thread), ``request`` (any thread), ``complete`` (the reference
+    has ended), ``finish`` (after the last cycle), ``report`` (off the cycle).
+    """
+
+    @property
+    def state(self) -> RunState:
+        """The run state."""
+        ...
+
+    @property
+    def settled(self) -> bool:
+        """Nothing is decelerating (the run may end once an exit is requested)."""
+        ...
+
+    @property
+    def ended(self) -> bool:
+        """The supervisor has ended the run: the loop stops before the next cycle."""
+        ...
+
+    @property
+    def stop_pose(self) -> FloatArray:
+        """The pose a stop holds [rad] (the telemetry's q_d while not in CONTROL)."""
+        ...
+
+    @property
+    def torque_limit(self) -> FloatArray:
+        """The per-joint torque clamp in force [N·m]."""
+        ...
+
+    @property
+    def background(self) -> BackgroundFaults:
+        """Where the loop stores a watched worker's exception (a fault at the next ``check``)."""
+        ...
 
     def check(self, cycle: int, state: JointState, *, overrun: bool = False) -> Verdict: ...
 
     def limit(self, tau: FloatArray | None, q_ref: FloatArray | None = None) -> JointCommand: ...
 
     def controller_failed(self, exc: BaseException) -> None: ...
+
+    def written(self, status: WriteStatus) -> None:
+        """What ``joints.write`` returned for this cycle's command."""
+        ...
+
+    def fire(self, event: Event, source: str = "runtime", cause: str = "") -> object: ...
+
+    def request(self, event: Event, source: str = "operator", cause: str = "") -> object: ...
+
+    def complete(self) -> None:
+        """The reference has nothing more to do."""
+        ...
+
+    def finish(self, completed: bool, cause: str) -> str:
+        """After the last cycle: leave the actuators safe, and say how the run ended (``completed``: the
+        reference ended; ``cause``: why the loop asked to stop, "" if it did not)."""
+        ...
+
+    def report(self) -> dict[str, object]:
+        """Entries for the run summary (JSON-ready; may be empty)."""
+        ...
 
 
 class StopLaw(Protocol):
@@ -80,7 +135,10 @@ class StopLaw(Protocol):
     - ``update(state) -> tau``: the torque [N·m] for this cycle. Real-time safe.
     - ``settled``: the deceleration has finished (the arm is held, or braked).
     - ``braking``: the command must be torque off with the brakes engaged.
+    - ``stop_pose``: the pose the stop holds [rad].
     """
+
+    stop_pose: FloatArray
 
     def begin(self, state: JointState, category: int) -> None: ...
 
@@ -93,31 +151,3 @@ class StopLaw(Protocol):
 
     @property
     def braking(self) -> bool: ...
-
-
-class PassThroughSupervisor:
-    """No monitors: always CONTROL, and only the actuator peak-torque clamp. For research simulation.
-
-    A missing or non-finite torque becomes torque off with the brakes engaged (as ``JointInterface.write``
-    would do anyway).
-
-    Args:
-        torque_peak: per-joint peak torque [N·m]; the written command is clipped to ±torque_peak.
-    """
-
-    def __init__(self, torque_peak: FloatArray) -> None:
-        self.torque_peak = np.asarray(torque_peak, dtype=float)
-        self._neg_peak = -self.torque_peak
-        self._verdict = Verdict(Action.CONTROL, "RUNNING")
-        self._off = JointCommand.torque_off(len(self.torque_peak))
-
-    def check(self, cycle: int, state: JointState, *, overrun: bool = False) -> Verdict:
-        return self._verdict
-
-    def limit(self, tau: FloatArray | None, q_ref: FloatArray | None = None) -> JointCommand:
-        if tau is None or not np.isfinite(tau).all():
-            return self._off
-        return JointCommand(np.minimum(np.maximum(tau, self._neg_peak), self.torque_peak))  # = np.clip, cheaper
-
-    def controller_failed(self, exc: BaseException) -> None:
-        """Pass-through: the next ``limit(None)`` writes torque off."""

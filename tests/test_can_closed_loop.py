@@ -26,7 +26,7 @@ from exort.model import RobotModel
 from exort.trajectory.patient import load_patient
 from exort.trajectory.session import SessionReference, load_session
 from hal.interface import JointInterface
-from safety.verdict import PassThroughSupervisor
+from safety.pass_through import PassThroughSupervisor
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_vcan_400hz_full.yaml"
 

@@ -16,13 +16,15 @@ from exort.controllers import make_controller
 from exort.controllers.base import Controller
 from exort.loop.control_loop import ControlLoop
 from exort.loop.scheduler import Scheduler, SchedulerConfig
+from exort.loop.stop_laws import RuckigStopLaw
 from exort.model import load_robot
 from exort.telemetry.ring import ACTIONS, WRITE_STATUSES, run_state_code
 from exort.trajectory.patient import load_patient
 from exort.trajectory.reference import Reference
 from exort.trajectory.session import SessionReference, load_session
 from hal.types import FloatArray, JointCommand, JointState, WriteStatus
-from safety.verdict import Action, PassThroughSupervisor, Verdict
+from safety.pass_through import PassThroughSupervisor
+from safety.verdict import Action, Verdict
 
 ROBOT = load_robot()
 PATIENT = load_patient("default", ROBOT)
@@ -56,15 +58,16 @@ class ScriptedSupervisor(PassThroughSupervisor):
     """PassThrough with an action per cycle from a script, logging its calls."""
 
     def __init__(self, log: Log, script: dict[int, Action] | None = None) -> None:
-        super().__init__(ROBOT.torque_peak)
+        super().__init__(ROBOT.torque_peak, RuckigStopLaw(ROBOT, DT))
         self.log = log
         self.script = script or {}
         self.action = Action.CONTROL
 
     def check(self, cycle: int, state: JointState, *, overrun: bool = False) -> Verdict:
         self.log.calls.append("check")
+        verdict = super().check(cycle, state, overrun=overrun)  # its own stop (a request, a background fault)
         self.action = self.script.get(cycle, self.action)
-        return Verdict(self.action, "RUNNING" if self.action is Action.CONTROL else "STOPPING")
+        return verdict if self.action is Action.CONTROL else Verdict(self.action, "STOPPING")
 
     def limit(self, tau: FloatArray | None, q_ref: FloatArray | None = None) -> JointCommand:
         self.log.calls.append("limit" if tau is not None else "limit(None)")
@@ -74,7 +77,7 @@ class ScriptedSupervisor(PassThroughSupervisor):
         self.log.calls.append(f"controller_failed({exc})")
 
 
-class LoggingController:
+class LoggingController(Controller):
     def __init__(self, log: Log, inner: Controller, nan_at: int | None = None, raise_at: int | None = None) -> None:
         self.log, self.inner, self.nan_at, self.raise_at = log, inner, nan_at, raise_at
         self.name = inner.name
@@ -174,10 +177,12 @@ def test_a_requested_stop_holds_the_last_reference_with_gravity_compensation(tmp
     rows, _ = reader.drain()
     assert len(rows) == 700 + 2000
     assert ctl.updates == 700  # the controller is not called while stopped
-    assert log.calls.count("limit") == 2700  # the hold law's torque still goes through the limiter
+    # the stop law's torque still goes through the limiter (the supervisor's own: limit(None))
+    assert log.calls.count("limit") + log.calls.count("limit(None)") == 2700
     assert np.all(channel(loop, rows, "action")[700:] == ACTIONS.index("stop"))
-    q_hold = channel(loop, rows, "q_d")[699]
-    assert np.all(channel(loop, rows, "q_d")[700:] == q_hold)  # the last control reference, at rest
+    q_last = channel(loop, rows, "q_d")[699]  # the last control reference
+    q_hold = loop.supervisor.stop_pose  # the stop law's: decelerated to rest from where the arm was
+    assert np.all(channel(loop, rows, "q_d")[700:] == q_hold) and np.abs(q_hold - q_last).max() < 0.1
     assert np.all(channel(loop, rows, "dq_d")[700:] == 0.0)
     assert np.abs(channel(loop, rows, "dq_d")[699]).max() > 0.1  # it really was moving
     q, dq = channel(loop, rows, "q"), channel(loop, rows, "dq")

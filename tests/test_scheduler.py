@@ -31,7 +31,7 @@ from exort.model import load_robot
 from exort.telemetry.ring import PHASES
 from exort.trajectory.patient import load_patient
 from exort.trajectory.session import SessionReference, load_session
-from safety.verdict import PassThroughSupervisor
+from safety.pass_through import PassThroughSupervisor
 
 PERIOD_NS = 1_000_000
 

@@ -15,7 +15,7 @@ from hal.types import FloatArray, JointState
 FAIL_AT = 50  # cycle
 
 
-class _FailsAt:
+class _FailsAt(Controller):
     """A working law whose output becomes non-finite from cycle ``FAIL_AT`` on (a law that blew up)."""
 
     def __init__(self, inner: Controller, bad: float) -> None:
@@ -36,9 +36,7 @@ class _FailsAt:
 
 def test_a_non_finite_command_is_a_divergence_not_a_braked_arm(robot: RobotModel) -> None:
     """A law that returns NaN or inf has failed: the run is diverged and ends there, so its indices are not
-    scored. (The pass-through supervisor turns a non-finite torque into torque off with the brakes on,
-    so before this the arm froze, its error stayed below the divergence bound, and the run was scored
-    as a valid one.)"""
+    scored (with the arm frozen by torque off its error would stay below the divergence bound)."""
     sc = load_scenario("paper_s1").replace(duration=0.5)
     for bad in (np.nan, np.inf):
         r = simulate(sc, _FailsAt(make_controller("computed_torque", robot), bad), robot)
@@ -47,8 +45,8 @@ def test_a_non_finite_command_is_a_divergence_not_a_braked_arm(robot: RobotModel
 
 
 def test_a_scenario_starts_at_its_initial_velocity(robot: RobotModel) -> None:
-    """paper_s2 starts at q̇(0) = [-0.8, -0.8, 2, 2, -0.2] rad/s: the first measured state has it. Before, the
-    brakes engaged at configure() zeroed it, and every scenario-2 run started at rest."""
+    """paper_s2 starts at q̇(0) = [-0.8, -0.8, 2, 2, -0.2] rad/s: the first measured state has it (brakes
+    engaged at configure() must not zero it)."""
     sc = load_scenario("paper_s2")
     assert np.abs(sc.dq0).max() > 0
     r = simulate(sc.replace(duration=0.01), "pd_gravity", robot)

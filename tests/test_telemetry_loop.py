@@ -9,11 +9,14 @@ from typing import Any
 import numpy as np
 
 from exort.commands.run import assemble
-from exort.loop.control_loop import FOLD_ROWS, ControlLoop
+from exort.controllers.base import Controller
+from exort.loop.control_loop import ControlLoop
+from exort.loop.totals import FOLD_ROWS
 from exort.telemetry.ring import ACTIONS
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray, JointState
-from safety.verdict import Action, PassThroughSupervisor, Verdict
+from safety.pass_through import PassThroughSupervisor
+from safety.verdict import Action, Verdict
 
 STOP_FROM, STOP_TO = 700, 900  # a supervisor stop in the middle: no diagnostics, torque from limit(None)
 
@@ -24,7 +27,7 @@ class StopInTheMiddle(PassThroughSupervisor):
         return Verdict(action, "RUNNING" if action is Action.CONTROL else "STOPPING")
 
 
-class RecordingController:
+class RecordingController(Controller):
     """Wraps a controller and keeps a copy of its diagnostics after every update; with ``shuffle`` it
     returns them in reversed key order every other update (the loop must still put each key in its place)."""
 
@@ -79,7 +82,7 @@ def check_diagnostics(loop: ControlLoop, ctl: RecordingController, rows: FloatAr
 
 def test_the_diagnostics_of_each_control_cycle_are_in_its_row_and_nan_otherwise(tmp_path: Path) -> None:
     loop, ctl, rows = run_loop(1500)
-    assert loop._diag_fast  # one concatenate fills the joint channels and the diagnostics
+    assert loop._rows._diag_fast  # one concatenate fills the joint channels and the diagnostics
     check_diagnostics(loop, ctl, rows)
 
 

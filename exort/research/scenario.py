@@ -22,7 +22,7 @@ from exort.config import read_yaml
 from exort.model import RobotModel
 from exort.paths import find_config
 from exort.research import waves
-from exort.trajectory.reference import Reference
+from exort.trajectory.reference import Reference, ReferenceSource
 from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import FloatArray
@@ -48,15 +48,19 @@ class Sinusoid:
         return waves.scaled_value(t, self.omega, self.amplitude, self.phase, self.offset, 1.0)
 
 
-class AnalyticReference:
+class AnalyticReference(ReferenceSource):
     """The sinusoidal reference with its first three derivatives; a ``ReferenceSource`` too.
 
-    ``sample(t)`` is real-time safe (one compiled call, ``exort.research.waves.derivatives``).
+    ``next(dt)`` advances by whole control periods of ``period_s`` and samples at t = k · period_s from the
+    period count k (no drift from summing dt). ``sample(t)`` is real-time safe (one compiled call,
+    ``exort.research.waves.derivatives``).
     """
 
-    def __init__(self, wave: Sinusoid) -> None:
+    def __init__(self, wave: Sinusoid, period_s: float) -> None:
         self.wave = wave
+        self.period_s = float(period_s)
         self.t = 0.0
+        self._periods = 0
         self._omega2, self._omega3 = wave.omega**2, wave.omega**3
 
     def sample(self, t: float) -> Reference:
@@ -67,10 +71,12 @@ class AnalyticReference:
 
     def start(self, q: FloatArray, dq: FloatArray) -> Reference:
         self.t = 0.0
+        self._periods = 0
         return self.sample(0.0)
 
     def next(self, dt: float) -> Reference:
-        self.t += dt
+        self._periods += round(dt / self.period_s)
+        self.t = self._periods * self.period_s
         return self.sample(self.t)
 
     @property
@@ -107,8 +113,8 @@ class Scenario:
 
     @property
     def reference(self) -> AnalyticReference:
-        """A fresh reference source for this scenario."""
-        return AnalyticReference(self.reference_wave)
+        """A fresh reference source for this scenario, at its control rate."""
+        return AnalyticReference(self.reference_wave, 1.0 / self.rate_hz)
 
     @property
     def cycles(self) -> int:

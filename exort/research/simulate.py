@@ -1,10 +1,12 @@
-"""Lockstep research simulation: one controller, one scenario, no safety supervisor.
+"""Lockstep research simulation: one controller, one scenario, on the control loop without monitors.
 
-The loop is DESIGN.md's cycle with the ``PassThroughSupervisor`` (actuator peak-torque clamp only),
-because the paper's scenarios leave the human range of motion on purpose. Therapy sessions use the
-supervised ``exort.loop.control_loop`` instead. A run stops early, marked ``diverged``, when the state stops being
-finite, any joint error exceeds ``DIVERGENCE_RAD``, or the law returns a non-finite torque (the
-pass-through supervisor would write torque off with the brakes on, freezing the arm: not a run to score).
+``simulate`` runs ``exort.loop.control_loop.ControlLoop`` in lockstep with the ``PassThroughSupervisor``
+(actuator peak-torque clamp only), because the paper's scenarios leave the human range of motion on
+purpose; therapy sessions run the same loop with the ``SafetySupervisor``. The per-cycle traces come from
+the loop's telemetry ring, drained every ``DRAIN_CYCLES`` cycles (outside the timed cycle). A run ends
+early, marked ``diverged``, when the state stops being finite, any joint error exceeds ``DIVERGENCE_RAD``,
+or the law returns a non-finite torque; the cycle that shows it is not in the traces (the pass-through
+supervisor writes torque off there). Units: s, rad, rad/s, N·m.
 """
 
 from __future__ import annotations
@@ -17,14 +19,18 @@ import numpy as np
 from drivers.sim_backend.driver import SimJointInterface
 from exort.controllers import make_controller
 from exort.controllers.base import Controller
+from exort.loop.control_loop import ControlLoop
+from exort.loop.scheduler import Scheduler, SchedulerConfig
 from exort.model import RobotModel, load_robot
 from exort.research.progress import Progress
 from exort.research.scenario import Scenario, build_plant
 from hal.types import FloatArray
-from safety.verdict import PassThroughSupervisor
+from safety.pass_through import PassThroughSupervisor
 
 #: a joint error beyond this [rad] counts as divergence
 DIVERGENCE_RAD = 10.0
+#: cycles between two drains of the loop's ring into the traces (the ring holds twice as many)
+DRAIN_CYCLES = 1000
 
 
 @dataclass
@@ -52,6 +58,38 @@ class SimResult:
         return self.q - self.q_d
 
 
+class _Traces:
+    """The loop's telemetry rows of a whole run, drained from its ring into one preallocated table."""
+
+    def __init__(self, loop: ControlLoop, cycles: int, bar: Progress | None) -> None:
+        self.layout = loop.layout
+        self.reader = loop.ring.reader("simulate")
+        self.table = np.empty((cycles, loop.layout.width))
+        self.rows = 0
+        self.bar = bar
+
+    def drain(self, loop: ControlLoop) -> None:
+        rows, dropped = self.reader.drain()
+        if dropped:
+            raise RuntimeError(f"simulate lost {dropped} telemetry rows (the ring is too small for DRAIN_CYCLES)")
+        self.table[self.rows: self.rows + len(rows)] = rows
+        self.rows += len(rows)
+        if self.bar is not None:
+            self.bar.update(loop.t)
+
+    def result(self, controller: str, scenario: str, diverged: bool, wall_s: float) -> SimResult:
+        """The traces up to the divergence (the diverged cycle's row is the last one and is left out)."""
+        rows = self.table[: self.rows - 1 if diverged else self.rows]
+        lay = self.layout
+
+        def col(name: str) -> FloatArray:
+            return np.ascontiguousarray(lay.view(rows, name))
+
+        diag = {name[5:]: col(name) for name in lay.channels if name.startswith("diag.")}
+        return SimResult(controller, scenario, col("t")[:, 0].copy(), col("q"), col("dq"), col("q_d"), col("dq_d"),
+                         col("tau"), diag, diverged, wall_s)
+
+
 def simulate(
     scenario: Scenario,
     controller: str | Controller,
@@ -61,58 +99,30 @@ def simulate(
     """Run ``controller`` (a name or an instance) on ``scenario`` in lockstep.
 
     ``robot`` is the controller's nominal model (default: the shipped robot); the plant is derived from
-    it with the scenario's model error.
+    it with the scenario's model error. A controller that raises ends the run, and its exception is raised
+    here once the joints are shut down.
     """
     robot = robot or load_robot()
     ctl = make_controller(controller, robot) if isinstance(controller, str) else controller
-    dt = 1.0 / scenario.rate_hz
-    n_cycles = scenario.cycles + 1
-    n = robot.n
+    cycles = scenario.cycles + 1
     joints = SimJointInterface(
-        build_plant(scenario, robot), robot.joint_names, period_s=dt, clock="lockstep",
+        build_plant(scenario, robot), robot.joint_names, period_s=1.0 / scenario.rate_hz, clock="lockstep",
         q0=scenario.q0, dq0=scenario.dq0,
     )
-    supervisor = PassThroughSupervisor(robot.torque_peak)
-    reference = scenario.reference
-    t = np.arange(n_cycles, dtype=np.float64) * dt
-    q, dq, q_d, dq_d, tau = (np.full((n_cycles, n), np.nan) for _ in range(5))
-    diag: dict[str, FloatArray] = {}
+    supervisor = PassThroughSupervisor(robot.torque_peak, divergence_rad=DIVERGENCE_RAD)
     bar = Progress(scenario.duration, f"{ctl.name}", unit=" s", enabled=progress)
-    diverged = False
-    k = 0
     wall0 = time.perf_counter()
     with joints:
         joints.configure()
-        joints.activate()
-        state = joints.read()
-        ref = reference.start(state.q, state.dq)
-        ctl.reset(state, ref)
-        for k in range(n_cycles):
-            if k:
-                state = joints.read()
-                ref = reference.sample(t[k])
-            if not np.abs(state.q - ref.q).max() <= DIVERGENCE_RAD:  # a NaN or an inf in q fails it too
-                diverged = True
-                break
-            cmd = supervisor.limit(ctl.update(t[k], state, ref, dt))
-            if cmd.brake:  # the pass-through supervisor's answer to a non-finite torque: torque off
-                diverged = True
-                break
-            joints.write(cmd)
-            q[k], dq[k], q_d[k], dq_d[k], tau[k] = state.q, state.dq, ref.q, ref.dq, cmd.values
-            for key, value in ctl.diagnostics().items():
-                if key not in diag:
-                    diag[key] = np.full((n_cycles, np.size(value)), np.nan)
-                diag[key][k] = value
-            if progress and k % 500 == 0:
-                bar.update(t[k])
-        else:
-            k = n_cycles
+        loop = ControlLoop(joints, ctl, scenario.reference, supervisor, robot,
+                           Scheduler(SchedulerConfig(scenario.rate_hz, "lockstep", busy_wait_s=0.0)),
+                           ring_capacity=2 * DRAIN_CYCLES)
+        traces = _Traces(loop, cycles, bar if progress else None)
+        loop.run(max_cycles=cycles, on_cycle=traces.drain, every=DRAIN_CYCLES)
+        traces.drain(loop)
     wall = time.perf_counter() - wall0
+    if supervisor.failure is not None:
+        raise supervisor.failure
+    diverged = bool(supervisor.diverged)
     bar.close("(diverged)" if diverged else f"({scenario.duration / wall:.0f}× real time)")
-    sl = slice(0, k)
-    return SimResult(
-        controller=ctl.name, scenario=scenario.name, t=t[sl], q=q[sl], dq=dq[sl], q_d=q_d[sl],
-        dq_d=dq_d[sl], tau=tau[sl], diagnostics={key: v[sl] for key, v in diag.items()},
-        diverged=diverged, wall_s=wall,
-    )
+    return traces.result(ctl.name, scenario.name, diverged, wall)

@@ -1,0 +1,58 @@
+"""The words of a refused reset: why each cause that still holds holds, with the joint, value and limit.
+
+Called by ``SafetySupervisor.persisting`` when a reset is asked for (off the fast path: it allocates).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from hal.types import JointState
+from safety.reactions import Cause
+
+if TYPE_CHECKING:
+    from safety.supervisor import SafetySupervisor
+
+
+def describe_present(sup: SafetySupervisor, cause: Cause, state: JointState | None, names: list[str]) -> str:
+    """One line naming why ``cause`` still holds (for a refused reset), from the supervisor's state."""
+    lim = sup.limits
+    if state is None:
+        return cause.value
+    q, dq = state.q, state.dq
+    if cause is Cause.POSITION_LIMIT:
+        bad = np.flatnonzero((q > lim.position_max) | (q < lim.position_min))
+        return "; ".join(
+            f"position_limit: {names[j]} at {q[j]:.4g} rad is outside its mechanical limits "
+            f"[{lim.position_min[j]:.4g}, {lim.position_max[j]:.4g}] rad (check the encoder and homing)"
+            for j in bad
+        ) or cause.value
+    if cause is Cause.POSITION_ROM:
+        bad = np.flatnonzero((q > lim.rom_hi) | (q < lim.rom_lo))
+        return "; ".join(
+            f"position_rom: {names[j]} at {q[j]:.4g} rad is still moving out of its range of motion "
+            f"[{lim.rom_min[j]:.4g}, {lim.rom_max[j]:.4g}] rad" for j in bad
+        ) or cause.value
+    if cause is Cause.OVERSPEED:
+        bad = np.flatnonzero(np.abs(dq) > lim.velocity_max)
+        return "; ".join(
+            f"overspeed: {names[j]} still at {dq[j]:.4g} rad/s (limit {lim.velocity_max[j]:.4g} rad/s)" for j in bad
+        ) or cause.value
+    if cause is Cause.STALE_STATE:
+        mon = sup.monitors
+        who = "the joint state" if mon.stale_joint < 0 else f"{names[mon.stale_joint]}'s position"
+        return f"stale_state: {who} has repeated for {mon.stale_count} cycles"
+    if cause is Cause.BACKGROUND_EXCEPTION and sup.background.first is not None:
+        src, exc = sup.background.first
+        return f"background_exception: {src} failed with {exc!r} (restart the session)"
+    if cause is Cause.DRIVE_FAULT:
+        named = sup.drive_causes() if sup.drive_causes is not None else []
+        return "drive_fault: a drive still reports a fault or lost communication" + (
+            f" ({'; '.join(named)})" if named else "")
+    if cause is Cause.NONFINITE_STATE:
+        return "nonfinite_state: the measured state is still not finite"
+    if cause is Cause.OVERRUN_STREAK:
+        return f"overrun_streak: {sup.monitors.overrun_count} late cycles in a row"
+    return cause.value
