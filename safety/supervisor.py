@@ -10,21 +10,7 @@ Per cycle (see ``safety.verdict`` for the loop)::
                                    tracking error); a trip switches to the reaction *in this cycle*.
                                    Otherwise the stop law's torque. Always through the limiter.
 
-What each state commands:
-
-==========  =====================================================================================
-IDLE        torque off, brakes
-ARMING      stop law started at entry (category 2 from the measured state: a hold); after
-            ``arming_cycles`` healthy cycles with the brakes released: ARMED -> HOLD
-HOLD        the stop law keeps holding
-RUNNING     the controller
-PAUSED      stop law, category 2, started at entry
-STOPPING    stop law with the ``stop`` reaction's category; at rest: STOPPED -> HOLD (category 2) or
-            BRAKED -> SAFE_OFF (category 1)
-SAFE_OFF    torque off, brakes
-ESTOP/FAULT the cause's reaction: category 0 brakes at once; 1 and 2 run the stop law (a stop already
-            running is escalated, never weakened; brakes already engaged are never released)
-==========  =====================================================================================
+What each run state commands, and a write failure (``written``): docs/safety.md, "Run states".
 
 Operator requests (``request``) may come from any thread (socket, keyboard, signal handler): they are
 queued and applied by the loop's thread at the start of the next ``check``, and the caller may wait for

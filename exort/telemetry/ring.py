@@ -21,22 +21,9 @@ A consumer that falls behind by more than ``capacity`` rows loses the oldest row
 number is returned by ``drain`` and accumulated in ``reader.dropped``. Readers never slow the producer
 and never see each other.
 
-Shared memory: the table and its two sequence counters live in one POSIX shared-memory segment
-(``/dev/shm``), so a consumer may run in another process: ``Ring.attach(ring.handle)`` maps the same
-segment there (``exort.telemetry.child`` runs the record writer, the Rerun writer and the flight
-recorder that way, outside the loop's process and its GIL). The creating ring prefaults every page at
-start-up (no page fault in ``push``), registers the segment with ``multiprocessing``'s resource tracker
-(a killed process does not leak it) and unlinks it when it is garbage collected or the process exits; an
-attached ring never unlinks.
-
-Concurrency (a seqlock, across threads and processes): a push announces the row in ``started``
-(``begin``), writes the slot, and then publishes it in ``written`` (``publish``; single 8-byte stores into
-the shared segment, in that order). ``drain`` reads ``written``, copies the rows, and then reads
-``started``; any row the producer may have overwritten during the copy is discarded and counted as
-dropped. So a consumer never returns a half-written row. This relies on the CPU making the producer's
-stores visible in program order, as x86-64 does (TSO); a weakly ordered CPU (aarch64) would need a
-store-release fence that Python does not offer. Only one thread of one process may push; each reader
-must be drained from one thread at a time.
+Shared memory (``/dev/shm``, so a consumer may run in another process: ``Ring.attach``) and the seqlock
+that keeps a reader from returning a half-written row: docs/control-loop.md, "The telemetry ring". Only
+one thread of one process may push; each reader must be drained from one thread at a time.
 
 Every value is float64. Integers (cycle counter, state codes, indices) are exact up to 2**53.
 
