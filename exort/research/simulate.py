@@ -114,6 +114,7 @@ def simulate(
     wall0 = time.perf_counter()
     with joints:
         joints.configure()
+        joints.activate()  # before the loop reads its first state: activate() releases the initial velocity
         loop = ControlLoop(joints, ctl, scenario.reference, supervisor, robot,
                            Scheduler(SchedulerConfig(scenario.rate_hz, "lockstep", busy_wait_s=0.0)),
                            ring_capacity=2 * DRAIN_CYCLES)
