@@ -132,8 +132,10 @@ class ControlLoop:
         diag = controller.diagnostics()
         self.layout = loop_layout(joints.joint_names, {k: int(np.size(v)) for k, v in diag.items()})
         self.ring = Ring(self.layout, ring_capacity)
-        self._rows = RowWriter(self.ring, self.n, diag)
         self._totals = RingTotals(self.ring, self.n)
+        self._rows = RowWriter(self.ring, self.n, diag)
+        self._write_row = self._rows.write  # bound once: called every cycle
+        self._pushed = self._totals.pushed
 
     def _init_run_state(self) -> None:
         self._stop_cycles_left = -1  # cycles left of the final hold (-1: not begun)
@@ -310,14 +312,14 @@ class ControlLoop:
                  written if tau is None else tau, written, self.supervisor.torque_limit, state.tau, state.status)
         read, safety, reference, control, write = times
         sched = self.scheduler
-        self._rows.write(
+        self._write_row(
             block, self.controller.diagnostics() if action is Action.CONTROL else None,
             self.cycle, self.t, state.stamp_ns * 1e-9, _RUN_STATE_CODE(verdict.run_state, -1.0),
             _ACTION_ORDER.index(action), _WRITE_ORDER.index(status), *self.reference.progress,
             sched.stats.overruns, sched.lateness_s, read * 1e-9, safety * 1e-9, reference * 1e-9, control * 1e-9,
             write * 1e-9, self._telemetry_ns * 1e-9,
         )
-        self._totals.pushed()
+        self._pushed()
 
     @property
     def totals(self) -> RunTotals:
