@@ -42,7 +42,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING, Any, TextIO, cast
 
-from exort.paths import CONFIG_DIR, ROOT
+from exort.paths import CONFIG_DIR
 from exort.telemetry.sinks import add_arguments as add_rerun_arguments
 
 if TYPE_CHECKING:
@@ -424,7 +424,7 @@ def run(args: argparse.Namespace) -> int:
     )
     loop = run_.loop
     sup = run_.supervisor
-    out = args.out or ROOT / "runs" / f"{run_.session.name}-{started}"
+    out = args.out or Path("runs") / f"{run_.session.name}-{started}"
     record = SessionRecord(loop.ring, out)
     record.start({
         "session": run_.session.name, "session_file": run_.session.source, "patient": run_.session.patient.source,
