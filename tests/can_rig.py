@@ -19,6 +19,7 @@ from drivers.can_motor.master import CanMotorInterface, Clock
 from exort.assembly.deploy_config import load_deploy
 from exort.assembly.plant import make_plant
 from exort.model import RobotModel
+from exort.paths import CONFIG_DIR
 from hal.types import JointCommand, JointState
 
 Q0 = np.array([0.3, 0.3, 0.0, 1.0, 0.0])
@@ -125,7 +126,7 @@ def rig(robot: RobotModel, cfg: DeployConfig | None = None, *, emulator_clock: E
 
 
 # ---- `exort run --backend can_motor` against emulated drives (test_can_run.py, test_can_socketcan.py) ----------
-SESSION_BASE = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_vcan_500hz.yaml"
+SESSION_BASE = CONFIG_DIR / "deploy" / "exo5_vcan_500hz.yaml"
 SAFETY_BASE = SESSION_BASE.parent.parent / "safety" / "default.yaml"
 #: SYNC periods each enable transition may take: one to act on it, the rest for TPDOs that come late
 #: (under TCG a SYNC's TPDOs took up to two periods while another process was busy)

@@ -9,9 +9,10 @@ import pytest
 from drivers.can_motor.busload import frame_bits, plan_bus_load
 from exort.assembly.deploy_config import load_deploy
 from exort.cli import main
+from exort.paths import CONFIG_DIR
 from hal.errors import ConfigError
 
-DEPLOY = Path(__file__).resolve().parent.parent / "configs" / "deploy"
+DEPLOY = CONFIG_DIR / "deploy"
 
 
 def test_frame_bits_with_worst_case_stuffing() -> None:

@@ -9,7 +9,6 @@ the RMS tracking error over the run, of the worst joint, within 1.5× the simula
 from __future__ import annotations
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,12 +22,13 @@ from exort.controllers import make_controller
 from exort.loop.control_loop import ControlLoop
 from exort.loop.scheduler import Scheduler, SchedulerConfig
 from exort.model import RobotModel
+from exort.paths import CONFIG_DIR
 from exort.trajectory.patient import load_patient
 from exort.trajectory.session import SessionReference, load_session
 from hal.interface import JointInterface
 from safety.verdict import PassThroughSupervisor
 
-CONFIG = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_vcan_400hz_full.yaml"
+CONFIG = CONFIG_DIR / "deploy" / "exo5_vcan_400hz_full.yaml"
 
 
 def run_session(robot: RobotModel, joints: JointInterface, rate: float, cycles: int | None) -> tuple[str, np.ndarray]:

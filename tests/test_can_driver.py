@@ -25,6 +25,7 @@ from exort.assembly.deploy_config import load_deploy
 from exort.commands.run import DriveResetInputs
 from exort.loop.stop_laws import StopLaw
 from exort.model import RobotModel
+from exort.paths import CONFIG_DIR
 from hal.errors import CommTimeoutError, CommunicationError, ConfigError
 from hal.interface import Lifecycle
 from hal.types import CommandMode, JointCommand, JointStatus
@@ -33,7 +34,7 @@ from safety.supervisor import SafetySupervisor
 
 STALE, COMM_LOST, DRIVE_FAULT = JointStatus.STALE, JointStatus.COMM_LOST, JointStatus.DRIVE_FAULT
 NOT_ENABLED, BRAKE = JointStatus.NOT_ENABLED, JointStatus.BRAKE_ENGAGED
-VIRTUAL = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_virtual.yaml"
+VIRTUAL = CONFIG_DIR / "deploy" / "exo5_virtual.yaml"
 
 
 def record_controlwords(r: Rig, *nodes: int) -> dict[int, list[bytes]]:

@@ -16,10 +16,11 @@ from drivers.can_motor.master import CanMotorInterface
 from exort.cli import main
 from exort.commands.emulate import parse_fault
 from exort.model import RobotModel
+from exort.paths import CONFIG_DIR
 from hal.errors import ConfigError
 from hal.types import JointCommand, JointStatus
 
-DEPLOY = Path(__file__).resolve().parent.parent / "configs" / "deploy" / "exo5_virtual.yaml"
+DEPLOY = CONFIG_DIR / "deploy" / "exo5_virtual.yaml"
 
 
 @pytest.mark.parametrize("suffix", [".asc", ".log"])

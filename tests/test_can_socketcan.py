@@ -32,11 +32,12 @@ from drivers.can_motor.cia402 import State
 from drivers.can_motor.master import CanMotorInterface
 from exort.assembly.deploy_config import load_deploy
 from exort.model import RobotModel
+from exort.paths import CONFIG_DIR
 from hal.types import JointCommand, JointStatus
 
 CHANNEL = os.environ.get("EXORT_VCAN", "vcan0")
 ROOT = Path(__file__).resolve().parent.parent
-CONFIG = ROOT / "configs" / "deploy" / "exo5_vcan_500hz.yaml"
+CONFIG = CONFIG_DIR / "deploy" / "exo5_vcan_500hz.yaml"
 #: exort run in real time: TCG runs Python ~40x slower (can_rig.low_rate_profile); at 5 Hz cycles still ran
 #: late now and then, and the supervisor rightly refuses a reset during a streak of late cycles
 RUN_RATE_HZ = 3.0

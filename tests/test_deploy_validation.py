@@ -13,13 +13,13 @@ from drivers.can_motor.objects import OperatingMode
 from exort.assembly.deploy_config import load_deploy
 from exort.cli import main
 from exort.model import RobotModel
+from exort.paths import CONFIG_DIR
 from exort.research.scenario import load_scenario
 from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import CommandMode
 
-CONFIGS = Path(__file__).resolve().parent.parent / "configs"
-DEPLOY = CONFIGS / "deploy"
+DEPLOY = CONFIG_DIR / "deploy"
 ELBOW = "{joint: elbow_flexion,      node_id: 4, gear_ratio: 100, rated_torque: 0.15, torque_constant: 0.05, "
 
 
@@ -145,7 +145,7 @@ def test_sim_plant_options() -> None:
 
 def test_scenario_sensor_seed(tmp_path: Path) -> None:
     path = tmp_path / "s.yaml"
-    path.write_text((CONFIGS / "scenarios" / "paper_s1.yaml").read_text() + "sensors:\n  seed: -3\n")
+    path.write_text((CONFIG_DIR / "scenarios" / "paper_s1.yaml").read_text() + "sensors:\n  seed: -3\n")
     with pytest.raises(ConfigError) as info:
         load_scenario(path)
     assert str(info.value) == f"{path}: sensors.seed: must be >= 0, got -3"

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from exort.paths import ROOT
 from exort.records.record import SessionRecord, read_record
 from exort.telemetry.ring import Ring, SampleLayout
 
@@ -153,7 +152,7 @@ def test_a_killed_exort_run_leaves_a_readable_record(tmp_path: Path) -> None:
     out = tmp_path / "rec"
     cmd = [sys.executable, "-m", "exort", "run", "--fast", "--quiet", "--session", "elbow_forearm",
            "--controller", "computed_torque", "--out", str(out)]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     table_file = out / "cycles.f64"
     try:
         deadline = time.monotonic() + 60.0

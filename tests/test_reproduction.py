@@ -4,19 +4,19 @@ parameters, and the doc's scenario-1 table is what a fresh run of the shipped ga
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import pytest
 
 from exort.config import read_yaml
 from exort.controllers import controller_config_path
 from exort.model import RobotModel
-from exort.paths import ROOT
 from exort.research.compare import PAPER_ROWS
 from exort.research.metrics import tracking_indices
 from exort.research.scenario import load_scenario
 from exort.research.simulate import simulate
 
-DOC = ROOT / "docs" / "reproduction.md"
+DOC = Path(__file__).resolve().parent.parent / "docs" / "reproduction.md"
 
 
 def _params(name: str) -> dict[str, object]:

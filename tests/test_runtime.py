@@ -17,6 +17,7 @@ from exort.controllers.base import Controller
 from exort.loop.control_loop import ControlLoop
 from exort.loop.scheduler import Scheduler, SchedulerConfig
 from exort.model import load_robot
+from exort.paths import CONFIG_DIR
 from exort.telemetry.ring import ACTIONS, WRITE_STATUSES, run_state_code
 from exort.trajectory.patient import load_patient
 from exort.trajectory.reference import Reference
@@ -291,7 +292,7 @@ def test_exort_run_refuses_bad_sessions_with_one_line(tmp_path: Path, capsys: py
     from exort.cli import main
 
     bad = tmp_path / "bad.yaml"
-    data = yaml.safe_load((Path(__file__).parent.parent / "configs/sessions/shoulder_flexion.yaml").read_text())
+    data = yaml.safe_load((CONFIG_DIR / "sessions" / "shoulder_flexion.yaml").read_text())
     data["exercises"][1]["targets"][0]["posture"]["shoulder_flexion"] = 150
     bad.write_text(yaml.safe_dump(data))
     assert main(["run", "--fast", "--session", str(bad), "--out", str(tmp_path / "rec")]) == 2
@@ -301,7 +302,7 @@ def test_exort_run_refuses_bad_sessions_with_one_line(tmp_path: Path, capsys: py
     assert main(["run", "--backend", "can_motor"]) == 2
     assert "--backend can_motor needs --deploy CONFIG" in capsys.readouterr().err
     paced = tmp_path / "paced_can.yaml"  # a CAN config may not pace its (real) drives like a simulator
-    can = yaml.safe_load((Path(__file__).parent.parent / "configs/deploy/exo5_virtual.yaml").read_text())
+    can = yaml.safe_load((CONFIG_DIR / "deploy" / "exo5_virtual.yaml").read_text())
     can["scheduler"]["policy"] = "paced"
     paced.write_text(yaml.safe_dump(can))
     assert main(["run", "--backend", "can_motor", "--deploy", str(paced), "--out", str(tmp_path / "c")]) == 2

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from importlib.resources import files
 from pathlib import Path
 from typing import Literal
 
@@ -15,7 +16,7 @@ from drivers.can_motor.objects import OperatingMode, rpdo_cob, tpdo_cob
 from drivers.can_motor.pdo import EVENT_DRIVEN, SYNC_EVERY, TARGET_OBJECT, PdoLayout, layout
 from drivers.can_motor.units import JointScaling
 
-EDS_DIR = Path(__file__).resolve().parent / "eds"
+EDS_DIR = Path(str(files("drivers.can_motor") / "eds"))  # package data
 DEFAULT_EDS = EDS_DIR / "exort_cia402_drive.eds"
 
 #: what ``JointCommand(brake=True)`` makes every drive do

@@ -30,7 +30,7 @@ from drivers.can_motor.config import (
 from drivers.can_motor.objects import OperatingMode
 from drivers.can_motor.units import JointScaling
 from exort.config import read_yaml
-from exort.paths import ROOT, resolve
+from exort.paths import PACKAGE_DIR, resolve
 from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import CommandMode
@@ -115,7 +115,7 @@ class _Peaks:
     def __init__(self, robot: Any) -> None:
         self.torque = {str(n): float(t) for n, t in zip(robot.joint_names, robot.torque_peak, strict=True)}
         source = Path(robot.source).resolve()
-        self.source = str(source.relative_to(ROOT)) if source.is_relative_to(ROOT) else str(source)
+        self.source = str(source.relative_to(PACKAGE_DIR)) if source.is_relative_to(PACKAGE_DIR) else str(source)
 
 
 def _peak_torques(robot: Any, joint_names: list[str] | None) -> _Peaks | None:
