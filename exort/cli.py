@@ -11,6 +11,7 @@ import argparse
 import importlib
 import sys
 
+from exort import distribution_version
 from hal.errors import ExortError
 
 #: subcommand -> (module in exort.commands, one-line help)
@@ -33,6 +34,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser, with every subcommand whose module is present."""
     parser = argparse.ArgumentParser(prog="exort", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"exort {distribution_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, help_text) in COMMANDS.items():
         try:

@@ -1,13 +1,15 @@
 """The shipped configs are package data: found through importlib.resources, by bare name or by their
-``configs/...`` path from any folder."""
+``configs/...`` path from any folder; ``exort --version`` reads the distribution's metadata."""
 
 from __future__ import annotations
 
+from importlib.metadata import version
 from pathlib import Path
 
 import pytest
 
 from drivers.can_motor.config import DEFAULT_EDS
+from exort.cli import main
 from exort.paths import CONFIG_DIR, DEFAULT_ROBOT, resolve
 
 
@@ -32,3 +34,9 @@ def test_a_configs_path_resolves_from_any_folder(tmp_path: Path, monkeypatch: py
     mine.write_text("name: mine\n")
     assert resolve("configs/scenarios/paper_s1.yaml", "scenarios") == Path("configs/scenarios/paper_s1.yaml")
 
+
+def test_version_prints_the_distributions(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out == f"exort {version('exort')}\n"
