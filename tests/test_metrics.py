@@ -52,15 +52,13 @@ def test_peak_error_after_and_settling_time() -> None:
     assert math.isnan(metrics.settling_time(t, growing, tol))
 
 
-def test_tracking_indices_keys_and_ratios() -> None:
+def test_tracking_indices_keys() -> None:
     q_d = np.column_stack([np.sin(t)] * 5)
     q = q_d + 0.01
     u = np.ones_like(q)
     idx = metrics.tracking_indices(t, q, q_d, u)
     assert tuple(idx) == metrics.INDEX_NAMES
     assert math.isclose(idx["ISE"], 5 * 1e-4 * T, rel_tol=1e-9)
-    r = metrics.ratios({"a": idx, "b": {k: 2 * v for k, v in idx.items()}}, "a")
-    assert all(math.isclose(v, 2.0) for k, v in r["b"].items() if idx[k] and math.isfinite(idx[k]))
 
 
 def test_a_run_that_diverged_in_its_first_step_has_nan_indices() -> None:

@@ -16,8 +16,6 @@ joint torque command. Integrals use the trapezoidal rule on the control samples.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 
 from hal.types import FloatArray
@@ -96,13 +94,4 @@ def tracking_indices(t: FloatArray, q: FloatArray, q_d: FloatArray, u: FloatArra
         "DU_RMS": du_rms(t, u),
         "PEAK_E5": peak_error_after(t, e),
         "SETTLING": settling_time(t, e),
-    }
-
-
-def ratios(indices: Mapping[str, Mapping[str, float]], baseline: str) -> dict[str, dict[str, float]]:
-    """Each controller's indices divided by the baseline controller's."""
-    base = indices[baseline]
-    return {
-        name: {k: (v / base[k] if base[k] else float("nan")) for k, v in row.items()}
-        for name, row in indices.items()
     }
