@@ -210,7 +210,8 @@ def test_stop_section_errors_are_one_line_naming_file_key_and_value(
 def test_a_one_entry_stop_list_applies_to_every_joint(tmp_path: Path, robot: RobotModel) -> None:
     from exort.assembly.safety_config import build_supervisor, load_safety
 
-    build_supervisor(load_safety(_safety(tmp_path, "max_acceleration: [12]")), robot, 1e-3)
+    supervisor = build_supervisor(load_safety(_safety(tmp_path, "max_acceleration: [12]")), robot, 1e-3)
+    assert supervisor.stop_law.max_acceleration.tolist() == [12.0] * robot.n
 
 
 def test_assemble_refuses_unknown_configs_fractions_and_a_negative_encoder_step(tmp_path: Path) -> None:
