@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test setup lint bench clean
+.PHONY: run test setup lint bench wheel-check clean
 
 $(STAMP): pyproject.toml scripts/bootstrap.sh
 	PY=$(PY) scripts/bootstrap.sh
@@ -19,11 +19,15 @@ test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 	$(BIN)/pytest -q
+	scripts/wheel_check.sh
 	scripts/vcan_vm.sh
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
+
+wheel-check: $(STAMP)
+	scripts/wheel_check.sh
 
 bench: $(STAMP)
 	for f in bench/bench_*.py; do $(BIN)/python $$f || exit 1; done
