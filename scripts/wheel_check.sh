@@ -15,7 +15,13 @@ DEPLOY=${DEPLOY:-exo5_vcan_500hz}
 SECONDS=0
 lap() { echo "wheel check: $1 (${SECONDS} s)"; }
 
-work=$(mktemp -d "${TMPDIR:-/tmp}/exort-wheel-check.XXXXXX")
+# The clean venv holds 1.5 GB in 26 000 files: on tmpfs it installs and goes in seconds,
+# on a busy disk removing it alone took up to 100 s. TMPDIR, when set, chooses.
+tmp=${TMPDIR:-/tmp}
+if [ -z "${TMPDIR:-}" ] && [ -w /dev/shm ] && [ "$(df -Pk /dev/shm | awk 'NR == 2 {print $4}')" -gt 4000000 ]; then
+    tmp=/dev/shm
+fi
+work=$(mktemp -d "$tmp/exort-wheel-check.XXXXXX")
 trap 'rm -rf "$work"; lap "removed the clean venv"' EXIT
 mkdir -p "$work/src" "$work/dist" "$work/empty" "$WHEELHOUSE"
 
