@@ -16,7 +16,7 @@ from drivers.can_motor.config import DeployConfig
 from drivers.can_motor.deploy import TorquePeaks, parse_deploy
 from exort.config import read_yaml
 from exort.model import RobotModel
-from exort.paths import ROOT, resolve
+from exort.paths import PACKAGE_DIR, resolve
 from hal.config_section import Section
 from hal.types import CommandMode
 
@@ -47,7 +47,7 @@ def load_deploy(path: str | Path, *, enforce_bus_load: bool = True, joint_names:
 def robot_file(robot: RobotModel) -> str:
     """The robot config file as errors name it: relative to the repository when it is in it."""
     source = Path(robot.source).resolve()
-    return str(source.relative_to(ROOT)) if source.is_relative_to(ROOT) else str(source)
+    return str(source.relative_to(PACKAGE_DIR)) if source.is_relative_to(PACKAGE_DIR) else str(source)
 
 
 def _peak_torques(robot: RobotModel | None, joint_names: Sequence[str] | None) -> TorquePeaks | None:

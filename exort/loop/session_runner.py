@@ -22,7 +22,6 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING, Any, TextIO, cast
 
-from exort.paths import ROOT
 from exort.telemetry.sinks import DEFAULT_BIND
 from hal.errors import ExortError
 
@@ -68,7 +67,7 @@ class SessionOptions:
 def run_session(run: Assembled, options: SessionOptions) -> int:
     """Run ``run`` to its end and print its summary. Returns the exit status: 0 when the session completed or
     the operator stopped it (a drill: when every injected fault was detected), else 1."""
-    out = options.out or ROOT / "runs" / f"{run.session.name}-{options.started}"
+    out = options.out or Path("runs") / f"{run.session.name}-{options.started}"
     record = _start_record(run, out, options.started)
     telemetry = _start_telemetry(run, out, options, record)
     sup = run.supervisor
