@@ -2,7 +2,7 @@
 
 Each command module defines ``add_arguments(parser)`` and ``run(args) -> int`` and imports its heavy
 dependencies inside ``run`` so that ``exort --help`` stays fast. Errors that exort raises on purpose
-(``ExortError``, e.g. a bad config) are printed as one line without a traceback; exit status 2.
+(``HalError``, e.g. a bad config) are printed as one line without a traceback; exit status 2.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import importlib
 import sys
 
 from exort import distribution_version
-from hal.errors import ExortError
+from hal.errors import HalError
 
 #: subcommand -> (module in exort.commands, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args._run(args))
-    except ExortError as exc:
+    except HalError as exc:
         print(f"exort {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -9,7 +9,7 @@ from hal.errors import (
     ConfigError,
     DriverError,
     DriverNotFoundError,
-    ExortError,
+    HalError,
     LifecycleError,
     SafetyError,
 )
@@ -28,7 +28,7 @@ __all__ = [
     "DriverNotFoundError",
     "DriverPlan",
     "DriverRequest",
-    "ExortError",
+    "HalError",
     "JointCommand",
     "JointInterface",
     "JointState",

@@ -1,12 +1,12 @@
 """The one exception tree of the project.
 
-``hal`` owns it because it is the bottom of the dependency chain (``hal`` <- ``safety`` <- ``drivers``
-<- ``exort``); Exceptions are for configuration, start-up and programming
+``hal`` owns it because it is the bottom of the dependency chain (``hal`` <- {``safety``, ``drivers``}
+<- ``exort``), so its root is named for hal. Exceptions are for configuration, start-up and programming
 errors. The real-time path never raises: it returns status values that the safety supervisor acts on.
 
 ::
 
-    ExortError
+    HalError
     ├── ConfigError (ValueError)            a file, key or value is wrong; names the file and the key
     ├── LifecycleError (RuntimeError)       a hal call in the wrong lifecycle state
     ├── DriverError                         a backend could not be found, imported or talked to
@@ -19,11 +19,11 @@ errors. The real-time path never raises: it returns status values that the safet
 from __future__ import annotations
 
 
-class ExortError(Exception):
+class HalError(Exception):
     """Base of every error exort raises on purpose."""
 
 
-class ConfigError(ExortError, ValueError):
+class ConfigError(HalError, ValueError):
     """A configuration file, key or value is invalid.
 
     The message names the file and the key (``file: key: what is wrong``) so that the CLI can print it
@@ -37,11 +37,11 @@ class ConfigError(ExortError, ValueError):
         super().__init__(": ".join([*parts, message]))
 
 
-class LifecycleError(ExortError, RuntimeError):
+class LifecycleError(HalError, RuntimeError):
     """A ``JointInterface`` method was called in a lifecycle state that does not allow it."""
 
 
-class DriverError(ExortError):
+class DriverError(HalError):
     """A hardware or simulation backend failed."""
 
 
@@ -57,5 +57,5 @@ class CommTimeoutError(CommunicationError, TimeoutError):
     """A bus exchange did not complete within its timeout."""
 
 
-class SafetyError(ExortError):
+class SafetyError(HalError):
     """A safety state machine refused a request (a transition, or a reset while a cause persists)."""

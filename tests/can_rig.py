@@ -252,11 +252,11 @@ class _SessionWatch:
 
     def status(self) -> dict[str, Any] | None:
         from exort.operator_io.control_client import send_command
-        from hal.errors import ExortError
+        from hal.errors import HalError
 
         try:
             return send_command("status", self.path)["status"]  # type: ignore[no-any-return]
-        except (ExortError, OSError):  # not served yet
+        except (HalError, OSError):  # not served yet
             return None
 
     def wait_for(self, state: str) -> None:

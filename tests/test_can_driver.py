@@ -383,7 +383,7 @@ def test_a_lost_interface_is_comm_lost_on_every_joint_not_an_exception(robot: Ro
     or gone (an adapter unplugged). read() returns, with every joint COMM_LOST (the controller taken to be
     bus-off) and STALE in the state of the cycle whose receive raised and in every one after it; no exception
     leaves the real-time path. shutdown() then cannot see a power stage go off: its deactivate raises
-    ``CommTimeoutError``, an ExortError, which ``exort run``'s teardown catches and reports after closing the
+    ``CommTimeoutError``, an HalError, which ``exort run``'s teardown catches and reports after closing the
     log, the record and telemetry (a ``CanOperationError`` would escape it)."""
     brake = JointCommand.torque_off(5)
     with rig(robot) as r:

@@ -14,7 +14,7 @@ from typing import Any
 from exort.assembly.build import assemble
 from exort.operator_io.control_client import send_command
 from exort.operator_io.control_socket import END_CAUSE, ControlServer
-from hal.errors import ExortError
+from hal.errors import HalError
 
 
 def test_end_calls_the_session_end_and_is_refused_without_one(tmp_path: Path) -> None:
@@ -39,7 +39,7 @@ def test_ctl_end_ends_a_real_time_session_cleanly(tmp_path: Path) -> None:
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
-            with contextlib.suppress(ExortError):  # not yet served (bound, not listening)
+            with contextlib.suppress(HalError):  # not yet served (bound, not listening)
                 if sock.exists() and send_command("status", sock)["status"]["state"] == "RUNNING":
                     break
             time.sleep(0.2)

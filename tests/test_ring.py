@@ -185,11 +185,11 @@ def test_a_missing_or_full_shared_memory_directory_is_a_clear_start_up_error(
     import errno
 
     from exort.telemetry import ring as ring_module
-    from hal.errors import ExortError
+    from hal.errors import HalError
 
     layout = loop_layout(["a", "b"])
     monkeypatch.setattr(ring_module, "SHM_DIR", str(tmp_path / "no-shm"))
-    with pytest.raises(ExortError, match=r"no-shm does not exist.*mount -t tmpfs"):
+    with pytest.raises(HalError, match=r"no-shm does not exist.*mount -t tmpfs"):
         Ring(layout, 16)
     monkeypatch.setattr(ring_module, "SHM_DIR", str(tmp_path))
 
@@ -197,6 +197,6 @@ def test_a_missing_or_full_shared_memory_directory_is_a_clear_start_up_error(
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(ring_module.os, "posix_fallocate", full)
-    with pytest.raises(ExortError, match=r"cannot reserve .* MiB .*No space left"):
+    with pytest.raises(HalError, match=r"cannot reserve .* MiB .*No space left"):
         Ring(layout, 16)
     assert list(tmp_path.iterdir()) == []  # the half-made segment is removed

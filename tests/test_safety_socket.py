@@ -14,7 +14,7 @@ from safety_rig import Rig
 from exort.model import RobotModel
 from exort.operator_io.control_client import send_command
 from exort.operator_io.control_socket import ControlServer
-from hal.errors import ExortError
+from hal.errors import HalError
 from safety.state import RunState
 
 
@@ -76,7 +76,7 @@ def test_reset_refusal_names_the_cause(served) -> None:  # type: ignore[no-untyp
 def test_unknown_command_and_second_server_are_refused(served) -> None:  # type: ignore[no-untyped-def]
     rig, server = served
     assert "unknown command" in send_command("launch", server.path)["reason"]
-    with pytest.raises(ExortError, match="already serving"):
+    with pytest.raises(HalError, match="already serving"):
         ControlServer(rig.sup, server.path).start()
 
 
@@ -85,12 +85,12 @@ def test_open_directory_is_refused(robot: RobotModel, tmp_path: Path) -> None:
     open_dir = tmp_path / "open"
     open_dir.mkdir(mode=0o755)
     open_dir.chmod(0o755)
-    with pytest.raises(ExortError, match="must be 0700"):
+    with pytest.raises(HalError, match="must be 0700"):
         ControlServer(rig.sup, open_dir / "ctl.sock").start()
 
 
 def test_no_session_is_a_clear_error(tmp_path: Path) -> None:
-    with pytest.raises(ExortError, match="no running exort session"):
+    with pytest.raises(HalError, match="no running exort session"):
         send_command("status", tmp_path / "none.sock")
 
 
@@ -114,10 +114,10 @@ def test_a_missing_parent_is_not_created_and_a_file_is_not_removed(robot: RobotM
 
     rig = Rig(robot, arm=False)
     deep = tmp_path / "missing" / "exort" / "ctl.sock"
-    with pytest.raises(ExortError, match=f"{deep.parent}: {deep.parent.parent} does not exist"):
+    with pytest.raises(HalError, match=f"{deep.parent}: {deep.parent.parent} does not exist"):
         ControlServer(rig.sup, deep).start()
     given = tmp_path / "given" / "ctl.sock"
-    with pytest.raises(ExortError, match=f"{given.parent} does not exist"):
+    with pytest.raises(HalError, match=f"{given.parent} does not exist"):
         ControlServer(rig.sup, given, create_directory=False).start()
     assert not (tmp_path / "missing").exists() and not given.parent.exists()
     with pytest.raises(ConfigError, match=f"^--socket {given}: folder {given.parent} does not exist"):
@@ -126,7 +126,7 @@ def test_a_missing_parent_is_not_created_and_a_file_is_not_removed(robot: RobotM
     own.mkdir(mode=0o700)
     victim = own / "notes.txt"
     victim.write_text("keep me")
-    with pytest.raises(ExortError, match="exists and is not a socket"):
+    with pytest.raises(HalError, match="exists and is not a socket"):
         ControlServer(rig.sup, victim).start()
     with pytest.raises(ConfigError, match=f"^--socket {victim}: exists and is not a socket"):
         check_socket_path(victim, "--socket")

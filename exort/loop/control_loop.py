@@ -37,7 +37,7 @@ from exort.loop.totals import RingTotals, RunTotals
 from exort.model import RobotModel
 from exort.telemetry.ring import ACTIONS, PHASES, RUN_STATE_CODES, WRITE_STATUSES, Ring, loop_layout
 from exort.trajectory.reference import Reference, ReferenceSource
-from hal.errors import ExortError
+from hal.errors import HalError
 from hal.interface import JointInterface, Lifecycle
 from hal.types import FloatArray, JointCommand, JointState, WriteStatus
 from safety.state import LATCHED, Event, RunState
@@ -294,7 +294,7 @@ class ControlLoop:
             else:
                 try:
                     self.ref = self.reference.start(state.q, state.dq)
-                except ExortError as exc:  # no move from here either: held where it is, not a crash
+                except HalError as exc:  # no move from here either: held where it is, not a crash
                     self.supervisor.fire(Event.STOP, "runtime", f"cannot resume the session from here: {exc}")
                     return
         self.controller.reset(state, self.ref)

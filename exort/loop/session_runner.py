@@ -23,7 +23,7 @@ from types import FrameType
 from typing import TYPE_CHECKING, Any, TextIO, cast
 
 from exort.telemetry.sinks import DEFAULT_BIND
-from hal.errors import ExortError
+from hal.errors import HalError
 
 if TYPE_CHECKING:
     from exort.assembly.build import Assembled
@@ -131,7 +131,7 @@ def _start_telemetry(run: Assembled, out: Path, options: SessionOptions, record:
 
 
 def _run_loop(run: Assembled, out: Path, options: SessionOptions, record: RecordWriter,
-              telemetry: SessionTelemetry) -> tuple[str, ExortError | None]:
+              telemetry: SessionTelemetry) -> tuple[str, HalError | None]:
     """Serve the operator inputs and run the loop; then close everything. Returns the outcome and the error
     of a failed joint shutdown (None: none)."""
     from exort.loop.realtime_os import RealtimeWarning
@@ -142,7 +142,7 @@ def _run_loop(run: Assembled, out: Path, options: SessionOptions, record: Record
     server, keys = _operator_inputs(run, out, options)
     display = LiveDisplay(loop, run.session, run.reference, run.supervisor) if options.display else None
     _print_start(run, out)
-    shutdown_error: ExortError | None = None
+    shutdown_error: HalError | None = None
     try:
         with _operator_signals(run):
             if server is not None:
@@ -207,16 +207,16 @@ def _operator_signals(run: Assembled) -> Iterator[None]:
 
 
 def _close(run: Assembled, server: ControlServer | None, keys: KeyboardControl | None, record: RecordWriter,
-           telemetry: SessionTelemetry, display: LiveDisplay | None) -> ExortError | None:
+           telemetry: SessionTelemetry, display: LiveDisplay | None) -> HalError | None:
     """Close the inputs, shut the joints down, close the logs and writers; the shutdown's error, if any."""
-    shutdown_error: ExortError | None = None
+    shutdown_error: HalError | None = None
     if keys is not None:
         keys.close()
     if server is not None:
         server.close()
     try:
         run.loop.joints.shutdown()
-    except ExortError as exc:  # e.g. a CAN drive still powered: reported once everything is closed
+    except HalError as exc:  # e.g. a CAN drive still powered: reported once everything is closed
         shutdown_error = exc
     run.supervisor.log.close()
     record.close()
@@ -227,7 +227,7 @@ def _close(run: Assembled, server: ControlServer | None, keys: KeyboardControl |
 
 
 def _summary(run: Assembled, outcome: str, wall_s: float, out: Path, telemetry: SessionTelemetry,
-             shutdown_error: ExortError | None) -> dict[str, Any]:
+             shutdown_error: HalError | None) -> dict[str, Any]:
     from exort.records.summary import summarise
 
     summary = summarise(run, outcome, wall_s)

@@ -1,7 +1,7 @@
 """The control socket's client: one command to a running session, its JSON reply, or one line saying why not.
 
 ``send_command`` connects to the session's owner-only Unix socket (``exort.operator_io.control_socket``),
-sends one line and reads one JSON line back. A failure to reach or hear the session is one ``ExortError``
+sends one line and reads one JSON line back. A failure to reach or hear the session is one ``HalError``
 line (``connect_error``): no socket at the path (no session running, or the wrong path), permission
 denied, connection refused (a socket left by a session that ended), server full (its connection queue
 stayed full for the timeout), timed out, or the session dropped the request. Used by ``exort ctl`` and
@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from exort.operator_io.socket_path import default_socket_path
-from hal.errors import ExortError
+from hal.errors import HalError
 
 #: the largest reply read [bytes]
 MAX_REPLY_BYTES = 1 << 20
@@ -60,7 +60,7 @@ def send_command(command: str, path: Path | None = None, timeout: float = TIMEOU
     """Send one command to a running session and return its JSON reply.
 
     Raises:
-        ExortError: no session serves the socket, it dropped the request or did not answer (one line).
+        HalError: no session serves the socket, it dropped the request or did not answer (one line).
     """
     p = path or default_socket_path()
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
@@ -75,15 +75,15 @@ def send_command(command: str, path: Path | None = None, timeout: float = TIMEOU
                 break
             data += chunk
     except OSError as exc:
-        raise ExortError(connect_error(p, exc, timeout)) from None
+        raise HalError(connect_error(p, exc, timeout)) from None
     finally:
         sock.close()
     if not data:
-        raise ExortError(f"the session at {p} closed the connection without an answer")
+        raise HalError(f"the session at {p} closed the connection without an answer")
     try:
         reply: dict[str, Any] = json.loads(data.decode())
     except (UnicodeDecodeError, json.JSONDecodeError):
-        raise ExortError(f"the session at {p} sent an unreadable reply: {data[:200]!r}") from None
+        raise HalError(f"the session at {p} sent an unreadable reply: {data[:200]!r}") from None
     if reply.get("dropped"):
-        raise ExortError(f"the session at {p} dropped the request: {reply.get('reason')}")
+        raise HalError(f"the session at {p} dropped the request: {reply.get('reason')}")
     return reply

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from exort.operator_io.socket_path import default_socket_path, secure_directory
-from hal.errors import ExortError
+from hal.errors import HalError
 from safety.state import Event, RunTransition
 from safety.supervisor import Request, SafetySupervisor
 
@@ -128,9 +128,9 @@ class ControlServer:
         secure_directory(self.path.parent, create=self.create_directory)
         if self.path.exists() or self.path.is_symlink():
             if not stat.S_ISSOCK(self.path.lstat().st_mode):  # never remove a file that is not a socket
-                raise ExortError(f"control socket {self.path} exists and is not a socket")
+                raise HalError(f"control socket {self.path} exists and is not a socket")
             if _is_served(self.path):
-                raise ExortError(f"another exort session is already serving {self.path}")
+                raise HalError(f"another exort session is already serving {self.path}")
             self.path.unlink()  # stale, from a session that died
         sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         old = os.umask(0o177)  # the socket is created 0600: no window with wider permissions

@@ -12,7 +12,7 @@ import os
 import stat
 from pathlib import Path
 
-from hal.errors import ConfigError, ExortError
+from hal.errors import ConfigError, HalError
 
 _SUN_PATH_MAX = 108  # bytes of sockaddr_un.sun_path on Linux, the terminating NUL included
 
@@ -31,16 +31,16 @@ def secure_directory(directory: Path, create: bool = True) -> None:
         try:
             directory.mkdir(mode=0o700, parents=False, exist_ok=True)
         except FileNotFoundError:
-            raise ExortError(f"control socket directory {directory}: {directory.parent} does not exist") from None
+            raise HalError(f"control socket directory {directory}: {directory.parent} does not exist") from None
     elif not os.path.lexists(directory):
-        raise ExortError(f"control socket directory {directory} does not exist (it is not created for a given path)")
+        raise HalError(f"control socket directory {directory} does not exist (it is not created for a given path)")
     st = directory.lstat()
     if not stat.S_ISDIR(st.st_mode):
-        raise ExortError(f"control socket directory {directory} is not a directory")
+        raise HalError(f"control socket directory {directory} is not a directory")
     if st.st_uid != os.getuid():
-        raise ExortError(f"control socket directory {directory} belongs to uid {st.st_uid}, not to you")
+        raise HalError(f"control socket directory {directory} belongs to uid {st.st_uid}, not to you")
     if st.st_mode & 0o077:
-        raise ExortError(
+        raise HalError(
             f"control socket directory {directory} has mode {stat.S_IMODE(st.st_mode):04o}; it must be 0700 "
             f"(chmod 700 {directory})"
         )
@@ -66,5 +66,5 @@ def check_socket_path(path: Path, label: str = "control socket") -> None:
         raise ConfigError(f"{label} {path}: exists and is not a socket")
     try:
         secure_directory(folder, create=False)
-    except ExortError as exc:
+    except HalError as exc:
         raise ConfigError(f"{label} {path}: {exc}") from None

@@ -35,7 +35,7 @@ from collections.abc import Callable
 from typing import Any, Protocol
 
 from exort.telemetry.ring import FloatArray, Ring, RingHandle, RingReader, SampleLayout
-from hal.errors import ExortError
+from hal.errors import HalError
 
 START_TIMEOUT_S = 60.0  # spawning and importing numpy takes about 0.3 s, much more on a loaded machine
 CLOSE_TIMEOUT_S = 60.0
@@ -57,11 +57,11 @@ Factory = Callable[[SampleLayout], ChildConsumer]
 
 
 def _picklable(exc: BaseException) -> BaseException:
-    """``exc`` if it survives pickling (``OSError`` keeps its errno), else an ``ExortError`` with its text."""
+    """``exc`` if it survives pickling (``OSError`` keeps its errno), else an ``HalError`` with its text."""
     try:
         pickle.loads(pickle.dumps(exc))
     except Exception:
-        return ExortError(f"{type(exc).__name__}: {exc}")
+        return HalError(f"{type(exc).__name__}: {exc}")
     return exc
 
 
@@ -143,7 +143,7 @@ class ChildDrain:
         feed_hz: the feed's rate [Hz].
 
     Attributes:
-        error: the child's (or the feed's) exception, or an ``ExortError`` when the child died; None while
+        error: the child's (or the feed's) exception, or an ``HalError`` when the child died; None while
             all is well.
         summary: after ``close``: the consumer's figures plus ``rows`` (read from the ring), ``dropped``,
             ``startup_cpu_s`` (the child's CPU time until its consumer was open) and ``cpu_s`` (after) [s].
@@ -181,19 +181,19 @@ class ChildDrain:
 
         Raises:
             Exception: the consumer's own exception when it could not be built (a file that cannot be opened).
-            ExortError: the child did not start in time or died.
+            HalError: the child did not start in time or died.
         """
         self._process.start()
         self._started = True
         self._child_conn.close()
         if not self._conn.poll(START_TIMEOUT_S):
             self._process.kill()
-            raise ExortError(f"the {self.name} process did not start within {START_TIMEOUT_S:g} s")
+            raise HalError(f"the {self.name} process did not start within {START_TIMEOUT_S:g} s")
         try:
             msg = self._conn.recv()
         except EOFError:
             self._process.join(5.0)
-            msg = ("error", ExortError(f"the {self.name} process exited (code {self._process.exitcode})"))
+            msg = ("error", HalError(f"the {self.name} process exited (code {self._process.exitcode})"))
         if msg[0] != "ready":
             self._process.join(5.0)
             self._closed.set()
@@ -235,7 +235,7 @@ class ChildDrain:
                     return
         except (EOFError, OSError):
             if self.error is None:
-                self.error = ExortError(f"the {self.name} process died (exit code {self._process.exitcode})")
+                self.error = HalError(f"the {self.name} process died (exit code {self._process.exitcode})")
         finally:
             self._closed.set()
 
@@ -261,7 +261,7 @@ class ChildDrain:
                     self.error = exc
         self._send(("close",))
         if not self._closed.wait(CLOSE_TIMEOUT_S) and self.error is None:
-            self.error = ExortError(f"the {self.name} process did not finish within {CLOSE_TIMEOUT_S:g} s")
+            self.error = HalError(f"the {self.name} process did not finish within {CLOSE_TIMEOUT_S:g} s")
         self._process.join(5.0)
         if self._process.is_alive():
             self._process.kill()

@@ -156,7 +156,7 @@ class RerunWriter(ChildBacked):
 
         Raises:
             ConfigError: a sink could not be opened (the message says which and why).
-            ExortError: the child failed otherwise or did not start in time.
+            HalError: the child failed otherwise or did not start in time.
         """
         self.child.start()
 

@@ -47,7 +47,7 @@ from multiprocessing import resource_tracker
 import numpy as np
 from numpy.typing import NDArray
 
-from hal.errors import ExortError
+from hal.errors import HalError
 
 FloatArray = NDArray[np.float64]
 
@@ -254,7 +254,7 @@ def _map(name: str, size: int, *, create: bool) -> mmap.mmap:
     """Map the shared-memory segment ``name`` of ``size`` bytes (created, zeroed, when ``create``).
 
     Raises:
-        ExortError: on creation, ``SHM_DIR`` does not exist or has no room for the segment. The space is
+        HalError: on creation, ``SHM_DIR`` does not exist or has no room for the segment. The space is
             reserved here (``posix_fallocate``), so that a full tmpfs fails at start-up with this message
             rather than with SIGBUS at the first touch of a page.
     """
@@ -264,7 +264,7 @@ def _map(name: str, size: int, *, create: bool) -> mmap.mmap:
         fd = os.open(path, flags, 0o600)
     except FileNotFoundError:
         if create and not os.path.isdir(SHM_DIR):
-            raise ExortError(
+            raise HalError(
                 f"cannot create the telemetry ring: {SHM_DIR} does not exist (POSIX shared memory; mount a tmpfs "
                 f"there, e.g. mount -t tmpfs -o mode=1777 tmpfs {SHM_DIR})"
             ) from None
@@ -275,7 +275,7 @@ def _map(name: str, size: int, *, create: bool) -> mmap.mmap:
                 os.posix_fallocate(fd, 0, size)
             except OSError as exc:
                 os.unlink(path)
-                raise ExortError(
+                raise HalError(
                     f"cannot reserve {size / 2**20:.1f} MiB for the telemetry ring in {SHM_DIR}: {exc.strerror} "
                     "(free space there or enlarge it, e.g. docker run --shm-size=256m)"
                 ) from None
