@@ -126,6 +126,8 @@ def rig(robot: RobotModel, cfg: DeployConfig | None = None, *, emulator_clock: E
 
 
 # ---- `exort run --backend can_motor` against emulated drives (test_can_run.py, test_can_socketcan.py) ----------
+#: the in-process virtual-bus deploy config of the driver tests
+VIRTUAL = CONFIG_DIR / "deploy" / "exo5_virtual.yaml"
 SESSION_BASE = CONFIG_DIR / "deploy" / "exo5_vcan_500hz.yaml"
 SAFETY_BASE = SESSION_BASE.parent.parent / "safety" / "default.yaml"
 #: SYNC periods each enable transition may take: one to act on it, the rest for TPDOs that come late
@@ -376,3 +378,30 @@ def _check_drive_fault_session(directory: Path, reset_reply: dict[str, Any], joi
     assert all((cob, bytes([0x02, 0x00, 0x00, 0x00])) in data for cob in others), "no quick stop to the others"
     assert any(cob == 0x200 + node and d[:2] == bytes([0x80, 0x00]) for cob, d in data), "no fault reset edge"
     return summary
+
+
+def record_controlwords(r: Rig, *nodes: int) -> dict[int, list[bytes]]:
+    """From now on, the controlword bytes of every RPDO the driver sends to ``nodes`` (the RPDO's first two)."""
+    bus = r.drv.bus
+    assert bus is not None
+    send = bus.send
+    words: dict[int, list[bytes]] = {node: [] for node in nodes}
+
+    def recording_send(msg: can.Message, timeout: float | None = None) -> None:
+        send(msg, timeout)
+        if msg.arbitration_id - 0x200 in words:
+            words[msg.arbitration_id - 0x200].append(bytes(msg.data[:2]))
+
+    bus.send = recording_send  # type: ignore[method-assign]
+    return words
+
+
+def config_with(tmp_path: Path, **edits: str) -> Path:
+    """The virtual deploy config with text replaced (``old=new`` pairs)."""
+    text = VIRTUAL.read_text()
+    for old, new in edits.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "deploy.yaml"
+    path.write_text(text)
+    return path

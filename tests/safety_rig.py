@@ -157,3 +157,81 @@ class Rig:
         found = self.faults(cause)
         assert found, f"no {cause.value} fault; events: {[r.message(self.robot.joint_names) for r in self.log.records]}"
         return found[0]
+
+
+K = 50  # the cycle (after start) at which each fault is injected
+
+
+def check_reaction(rig: Rig, rec: EventRecord, expected_cycle: int, reaction: Reaction) -> None:
+    """Detected in ``expected_cycle``; that cycle's command is the reaction's; the log says so."""
+    assert rec.cycle == expected_cycle, f"detected in {rec.cycle}, first shown in {expected_cycle}"
+    assert rec.reaction == reaction.value
+    c = rig.history[expected_cycle]
+    if reaction is Reaction.STOP0:
+        assert c.brake and c.action is Action.TORQUE_OFF and (c.command == 0).all()
+    else:
+        assert not c.brake and c.action is Action.STOP
+    assert c.state is RunState.FAULT
+    transitions = [r for r in rig.log.records if r.kind == "transition" and r.cycle == expected_cycle]
+    assert any(r.event == "fault" and r.after == "FAULT" for r in transitions)
+    msg = rec.message(rig.robot.joint_names)
+    assert msg and rec.to_dict(rig.robot.joint_names)["message"] == msg
+
+
+def check_streak_fault(rig: Rig, cause: Cause, start: int, streak: int, reaction: Reaction) -> EventRecord:
+    """The first ``cause`` fault is detected in the last cycle of a ``streak`` cycles long that began in cycle
+    ``start``, and reacted to with ``reaction``; returns its record."""
+    rec = rig.first_fault(cause)
+    check_reaction(rig, rec, start + streak - 1, reaction)
+    return rec
+
+
+def first(cycles: list[int]) -> int:
+    assert cycles, "the fault never showed in the data"
+    return cycles[0]
+
+
+def edit_from(rig: Rig, start: int, edit: Callable[[JointState], None]) -> None:
+    """From cycle ``start`` on, every state the rig reads goes through ``edit`` (on a copy): a sensor or
+    drive fault that appears in that cycle and persists."""
+    def hook(s: JointState) -> JointState:
+        if rig.k >= start:
+            s = s.copy()
+            edit(s)
+        return s
+
+    rig.read_hook = hook
+
+
+def hold_edited_from(rig: Rig, start: int, edit: Callable[[np.ndarray], None]) -> Controller:
+    """The PD + gravity hold at Q0 whose torque goes through ``edit`` (in place) from cycle ``start`` on: a
+    controller fault that appears in that cycle and persists."""
+    hold = rig.pd_gravity(Q0)
+
+    def law(t: float, s: JointState) -> np.ndarray:
+        tau = hold(t, s)
+        if rig.k >= start:
+            edit(tau)
+        return tau
+
+    return law
+
+
+def resisted(robot: RobotModel, joint: int, **kw: object) -> tuple[Rig, Controller]:
+    """A rig whose ``joint`` is held by the patient, and a stiff controller pulling it 0.1 rad away."""
+    holder: list[Rig] = []
+    rig = Rig(robot, joint_torque=lambda t: holder[0].resist(joint) if holder else np.zeros(5),
+              reactions={Cause.TORQUE_RATE: Reaction.WARN}, **kw)  # type: ignore[arg-type]
+    holder.append(rig)
+    kp = np.array([200.0, 200, 60, 80, 10])
+    kp[joint] = 2000.0
+    kd = 0.1 * kp
+    kd[joint] = 5.0
+    start = rig.k
+
+    def stiff(t: float, s: JointState) -> np.ndarray:
+        target = Q0.copy()
+        target[joint] += min(0.5 * (rig.k - start) * PERIOD, 0.1)
+        return np.asarray(robot.gravity(s.q) - kp * (s.q - target) - kd * s.dq)
+
+    return rig, stiff

@@ -1,0 +1,287 @@
+"""CanMotorInterface against emulated drives (python-can virtual bus): bring-up, modes, enable and disable."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+from can_rig import Q0, config_with, record_controlwords, relax_heartbeats, rig, virtual_config
+
+from drivers.can_motor.cia402 import State
+from drivers.can_motor.master import CanMotorInterface
+from exort.assembly.deploy_config import load_deploy
+from exort.model import RobotModel
+from hal.errors import CommTimeoutError, CommunicationError, ConfigError
+from hal.types import CommandMode, JointCommand, JointStatus
+
+STALE, COMM_LOST, DRIVE_FAULT = JointStatus.STALE, JointStatus.COMM_LOST, JointStatus.DRIVE_FAULT
+NOT_ENABLED, BRAKE = JointStatus.NOT_ENABLED, JointStatus.BRAKE_ENGAGED
+
+
+def test_bring_up_reaches_operation_enabled_and_holds(robot: RobotModel) -> None:
+    with rig(robot) as r:
+        # activate() stops at SWITCHED ON: enable operation goes out with the first torque command
+        assert set(r.drv.drive_states().values()) == {"SWITCHED ON"}
+        assert r.emu.plant.brakes.all()
+        state = r.run(100)  # gravity compensation through the CST torque path
+        assert set(r.drv.drive_states().values()) == {"OPERATION ENABLED"}
+        assert (state.status == 0).all()
+        assert np.abs(state.q - Q0).max() < 0.02  # held (torque quantum 0.025 N·m)
+        assert r.drv.stats.missed_tpdos == 0
+        for d in r.emu.drives:
+            assert d.state is State.OPERATION_ENABLED
+            assert [e for e in d.events if e.startswith("transition")][:3] == [
+                "transition 2: READY TO SWITCH ON", "transition 3: SWITCHED ON", "transition 4: OPERATION ENABLED"]
+
+
+def test_a_fault_arising_during_the_enable_sequence_fails_activation_and_is_not_reset(robot: RobotModel) -> None:
+    """Node 4 goes to FAULT (overcurrent) two SYNCs into the enable sequence: activation fails at the first
+    statusword that shows it, naming the node and its EMCY, and bring-up sends no fault reset (a drive that
+    faults on every enable must not keep the sequence going)."""
+    with rig(robot, activate=False) as r:
+        bus = r.drv.bus
+        assert bus is not None
+        send, syncs, injected_at = bus.send, [0], []
+
+        def counting_send(msg: can.Message, timeout: float | None = None) -> None:
+            send(msg, timeout)
+            if msg.arbitration_id == 0x080:
+                syncs[0] += 1
+                if syncs[0] == 2:
+                    r.emu.inject(4, "overcurrent")  # after this SYNC's TPDOs: the next one shows FAULT
+                    injected_at.append(syncs[0])
+
+        bus.send = counting_send  # type: ignore[method-assign]
+        with pytest.raises(CommunicationError, match=(
+                r"node 4 \(elbow_flexion\): bring-up step 4 \(enable\): the drive went to FAULT during the enable "
+                r"sequence \(statusword 0x[0-9A-F]{4}\); bring-up does not reset a fault it saw arise; last EMCY "
+                r"0x2310")) as caught:
+            r.drv.activate()
+        assert not isinstance(caught.value, CommTimeoutError)
+        assert syncs[0] == injected_at[0] + 1  # seen at the next SYNC's statusword
+        drive = r.emu.drives[3]
+        assert drive.state is State.FAULT
+        assert not any(e.startswith("transition 15") for e in drive.events)  # no fault reset sent
+
+
+def test_a_fault_latched_before_bring_up_is_reset_once(robot: RobotModel) -> None:
+    """A drive already in FAULT when activation starts (its cause gone) gets one fault reset and is enabled;
+    with its cause still there the reset is refused and the enable step times out naming the EMCY."""
+    with rig(robot, activate=False) as r:
+        r.emu.inject(2, "overcurrent")
+        r.emu.clear(2, "overcurrent")  # the fault stays latched in the drive
+        r.drv.read()
+        assert r.emu.drives[1].state is State.FAULT
+        r.drv.activate()
+        assert set(r.drv.drive_states().values()) == {"SWITCHED ON"}
+        assert sum(e.startswith("transition 15") for e in r.emu.drives[1].events) == 1
+    cfg = replace(virtual_config(), timeouts=replace(virtual_config().timeouts, enable_step=0.2))
+    with rig(robot, cfg, activate=False) as r:
+        r.emu.inject(2, "encoder")  # persists: the drive refuses the reset
+        with pytest.raises(CommTimeoutError, match=r"node 2 \(shoulder_abduction\): bring-up step 4 \(enable\), "
+                           r"transition 15 \(fault reset\): statusword 0x[0-9A-F]{4} still FAULT after 0\.2 s; "
+                           r"last EMCY 0x7305"):
+            r.drv.activate()
+
+
+def test_inactive_drives_are_braked_and_flagged(robot: RobotModel) -> None:
+    with rig(robot, activate=False) as r:
+        state = r.drv.read()
+        assert (state.status == NOT_ENABLED | BRAKE).all()
+        with pytest.raises(Exception, match="activate"):
+            r.drv.write(JointCommand(np.zeros(5)))
+
+
+@pytest.mark.parametrize("mode", ["CSV", "CSP"])
+def test_velocity_and_position_modes_use_the_drive_loops(robot: RobotModel, tmp_path: Path, mode: str) -> None:
+    cfg = relax_heartbeats(load_deploy(config_with(tmp_path, **{"mode: CST": f"mode: {mode}"})).replace_bus(
+        channel=f"modes-{mode}"))
+    with rig(robot, cfg) as r:
+        assert r.drv.command_mode is (CommandMode.VELOCITY if mode == "CSV" else CommandMode.POSITION)
+        with pytest.raises(ValueError, match="torque"):
+            r.drv.write(JointCommand(np.zeros(5)))
+        if mode == "CSV":
+            target = np.array([0.0, 0.0, 0.0, 0.3, 0.0])  # elbow at 0.3 rad/s, the others still
+            state = r.run(150, JointCommand(target, CommandMode.VELOCITY))
+            assert state.dq[3] == pytest.approx(0.3, abs=0.03)
+            assert np.abs(state.dq[[0, 1, 2, 4]]).max() < 0.03  # the integrators hold gravity
+        else:
+            q = Q0.copy()
+            for k in range(250):  # a 0.2 rad ramp on the elbow over 0.5 s, then hold
+                q[3] = Q0[3] + 0.2 * min(1.0, k / 200)
+                state = r.cycle(JointCommand(q.copy(), CommandMode.POSITION))
+            state = r.run(150, JointCommand(q.copy(), CommandMode.POSITION))
+            assert state.q[3] == pytest.approx(Q0[3] + 0.2, abs=0.01)
+            assert np.abs(state.q - q).max() < 0.01
+
+
+def test_sdo_abort_is_a_clear_error(robot: RobotModel) -> None:
+    with rig(robot, configure=False) as r:
+        r.emu.drives[2].object_dictionary[0x6072].access_type = "ro"  # node 3 refuses max torque
+        with pytest.raises(CommunicationError) as info:
+            r.drv.configure()
+        text = str(info.value)
+        assert "node 3 (shoulder_rotation): bring-up step 2 (SDO configuration)" in text
+        assert "0x6072:00 (max torque [‰])" in text
+        assert "0x06010002" in text and "read only" in text
+
+
+def test_missing_drive_is_a_timeout_naming_node_and_step(robot: RobotModel) -> None:
+    cfg = virtual_config()
+    drv = CanMotorInterface(replace(cfg, timeouts=replace(cfg.timeouts, boot=0.1)))
+    with pytest.raises(CommTimeoutError, match=r"node 1 \(shoulder_flexion\): bring-up step 1 \(NMT reset "
+                                               r"communication\): no boot-up message within 0.1 s"):
+        drv.configure()
+    drv.shutdown()
+
+
+def test_joint_names_must_match_the_robot() -> None:
+    with pytest.raises(ConfigError, match="differ"):
+        CanMotorInterface(virtual_config(), ["a", "b", "c", "d", "e"])
+
+
+@pytest.mark.parametrize("words", [(0x06, 0x07, 0x0F), (0x06, 0x07, 0x0F, 0x02)],
+                         ids=["operation_enabled", "quick_stop_active"])
+def test_activation_never_enables_operation(robot: RobotModel, words: tuple[int, ...]) -> None:
+    """Bring-up stops at SWITCHED ON so that the brake is released only with the first command. A drive
+    found OPERATION ENABLED (brake released, the bring-up's hold target: zero torque in CST) is taken to
+    SWITCHED ON by disable operation (transition 5), and one in QUICK STOP ACTIVE that 0x605A option 6 keeps
+    there by disable voltage (12), never by enable operation (16), which would release its brake with a zero
+    torque; nor is a drive in OPERATION ENABLED taken as done."""
+    cfg = virtual_config(quick_stop_option=6)
+    with rig(robot, cfg, activate=False) as r:
+        drive = r.emu.drives[2]
+        r.emu.call(lambda: [drive.write_value(0x6040, 0, w) for w in words])  # e.g. another tool's SDO writes
+        r.drv.read()
+        assert r.drv.drive_states()["shoulder_rotation"] != "SWITCH ON DISABLED"
+        drive.events.clear()
+        r.drv.activate()
+        assert set(r.drv.drive_states().values()) == {"SWITCHED ON"}
+        assert drive.state is State.SWITCHED_ON
+        assert not any("OPERATION ENABLED" in e for e in drive.events)
+        assert r.emu.plant.brakes.all()
+
+
+def test_a_drive_that_keeps_falling_back_times_the_enable_step_out(robot: RobotModel) -> None:
+    """Node 3 drops back to SWITCH ON DISABLED whenever it is switched on (as a drive whose DC link collapses
+    when its power stage comes on): the statusword changes every cycle, READY TO SWITCH ON, SWITCH ON
+    DISABLED, ..., without getting anywhere. The step's timer restarts only in a state not seen before in this
+    activation, so activation times out naming the node (a timer restarted at every change would never let
+    activate() return). The guard stops a hung activation after many times the SYNCs it can take."""
+    cfg = virtual_config()
+    cfg = replace(cfg, timeouts=replace(cfg.timeouts, enable_step=0.1))
+    step_cycles = round(cfg.timeouts.enable_step / cfg.period_s)
+    guard = 10 * (len(State) + 1) * step_cycles
+    with rig(robot, cfg, activate=False) as r:
+        drive = r.emu.drives[2]
+        enter = drive._enter
+
+        def falls_back(t: object) -> None:
+            enter(t)  # type: ignore[arg-type]
+            if drive.state is State.SWITCHED_ON:
+                drive.state = State.SWITCH_ON_DISABLED
+
+        drive._enter = falls_back  # type: ignore[method-assign]
+        bus = r.drv.bus
+        assert bus is not None
+        send, syncs = bus.send, [0]
+
+        def counting_send(msg: can.Message, timeout: float | None = None) -> None:
+            send(msg, timeout)
+            if msg.arbitration_id == 0x080:
+                syncs[0] += 1
+                assert syncs[0] < guard, "activate() did not time out"
+
+        bus.send = counting_send  # type: ignore[method-assign]
+        with pytest.raises(CommTimeoutError, match=r"node 3 \(shoulder_rotation\): bring-up step 4 \(enable\)"):
+            r.drv.activate()
+        assert sum(e == "transition 2: READY TO SWITCH ON" for e in drive.events) > 2  # it did keep changing
+
+
+def test_deactivate_that_cannot_power_a_drive_off_says_so(robot: RobotModel) -> None:
+    """deactivate() promises torque off with brakes. Node 5 stops acting on its controlword while OPERATION
+    ENABLED: once the wait is over, deactivate() raises naming it and its state (and records the event)
+    instead of returning as if every brake were engaged."""
+    with rig(robot) as r:
+        r.run(10)
+        drive = r.emu.drives[4]
+        on_controlword = drive.on_controlword
+        drive.on_controlword = lambda word: None  # type: ignore[method-assign,assignment]
+        try:
+            with pytest.raises(CommTimeoutError, match=r"node 5 \(forearm_pronation\) OPERATION ENABLED") as caught:
+                r.drv.deactivate()
+            assert "node 4" not in str(caught.value) and "no statusword" not in str(caught.value)
+            assert any(e.kind == "deactivate_failed" and "node 5" in e.text for e in r.drv.events)
+        finally:
+            drive.on_controlword = on_controlword  # type: ignore[method-assign]
+        r.drv.deactivate()  # it follows again: every power stage off
+        assert r.emu.plant.brakes.all()
+
+
+def test_a_statusword_no_state_has_gets_disable_voltage(robot: RobotModel) -> None:
+    """Node 3, OPERATION ENABLED, sends a statusword that no CiA-402 state has (0x0201: bit 0 ready to switch on
+    without bit 5 quick stop, remote bit 9; a corrupted frame or a drive bug): from the write after the read
+    that decodes it, under torque commands, its RPDO carries disable voltage (controlword 0x0000: bits 0-3
+    clear, bit 1 voltage off), every cycle, and it is flagged NOT_ENABLED and BRAKE_ENGAGED; the drive itself
+    goes to SWITCH ON DISABLED (transition 9) and engages its brake. The other drives stay enabled; an unknown
+    state is never answered with enable operation (0x000F)."""
+    with rig(robot) as r:
+        r.run(10)
+        drive = r.emu.by_id[3]
+        assert drive.state is State.OPERATION_ENABLED
+        words = record_controlwords(r, 3)
+        drive.statusword = lambda: 0x0201  # type: ignore[method-assign]  # in the next SYNC's TPDO
+        for _ in range(5):
+            state = r.cycle()  # gravity compensation (torque)
+            assert r.drv.drive_states()["shoulder_rotation"] == "unknown"
+            assert state.status[2] & (NOT_ENABLED | BRAKE) == NOT_ENABLED | BRAKE
+        assert words[3] == [bytes([0x00, 0x00])] * 5
+        assert drive.state is State.SWITCH_ON_DISABLED and not drive.power_on and r.emu.plant.brakes[2]
+        assert all(d.state is State.OPERATION_ENABLED for d in r.emu.drives if d.id != 3)
+
+
+DEVICE_TYPE = (bytes([0x00, 0x10, 0x00]), "reading 0x1000:00 (device type)")  # the object in an SDO frame's bytes 1-3
+
+
+MAX_TORQUE = (bytes([0x72, 0x60, 0x00]), "writing 0x6072:00 (max torque [‰])")
+
+
+@pytest.mark.parametrize(("obj", "change", "error", "text"), [
+    (DEVICE_TYPE, lambda d: bytes([0x20]) + d[1:], CommunicationError, "SDO protocol error: Unexpected response 0x20"),
+    (DEVICE_TYPE, lambda d: d[:1] + bytes([0x01, 0x10]) + d[3:], CommunicationError,
+     "SDO protocol error: Node returned a value for 0x1001:00 instead, maybe there is another SDO client "
+     "communicating on the same SDO channel?"),
+    (MAX_TORQUE, lambda d: bytes([0x20]) + d[1:], CommunicationError, "SDO protocol error: Unexpected response 0x20"),
+    (MAX_TORQUE, lambda d: None, CommTimeoutError, "no SDO response within 0.05 s"),
+], ids=["upload_unexpected_specifier", "upload_another_index", "download_unexpected_specifier", "no_response"])
+def test_an_sdo_protocol_error_is_not_a_timeout(robot: RobotModel, obj: tuple[bytes, str],
+                                                change: Callable[[bytes], bytes | None],
+                                                error: type[CommunicationError], text: str) -> None:
+    """Node 3 answers the upload of 0x1000:00 (device type, response scs 2) or the download of 0x6072:00 (max
+    torque, response scs 3) with the response changed: another command specifier (scs 1, 0x20), another
+    object's index (as when a second client shares the SDO channel), or no response at all. Only the last is a
+    timeout (``CommTimeoutError``, a ``TimeoutError``); the others are protocol errors (``CommunicationError``)
+    with canopen's text, naming the node, the step and the object: a wrong answer that came at once is not
+    "no SDO response within 0.05 s"."""
+    echo, what = obj
+    cfg = virtual_config()
+    with rig(robot, replace(cfg, timeouts=replace(cfg.timeouts, sdo=0.05)), configure=False) as r:
+        emu = r.emu
+
+        class Answers:  # the SDO server's transmit path (canopen calls network.send_message)
+            def send_message(self, can_id: int, data: bytes | bytearray) -> None:
+                frame = bytes(data)
+                out = change(frame) if frame[1:4] == echo else frame
+                if out is not None:
+                    emu.send_message(can_id, out)
+
+        r.emu.by_id[3].sdo.network = Answers()  # type: ignore[assignment]
+        with pytest.raises(CommunicationError) as info:
+            r.drv.configure()
+        assert type(info.value) is error and isinstance(info.value, TimeoutError) is (error is CommTimeoutError)
+        assert str(info.value) == (f"{cfg.source}: node 3 (shoulder_rotation): bring-up step 2 (SDO configuration): "
+                                   f"{what}: {text}")
