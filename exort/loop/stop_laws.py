@@ -1,41 +1,18 @@
 """The stop laws the safety supervisor commands (IEC 60204-1 stop categories 0, 1 and 2).
 
-- Category 2: a Ruckig deceleration to zero velocity (velocity interface, target q̇ = q̈ = 0, jerk
-  limited), planned to end by ``plan_fraction`` × ``stop_time`` so the arm is at rest within the stop
-  time, then a gravity-compensated hold at the stop pose. The arm never drops.
+- Category 2: a jerk-limited Ruckig deceleration to rest within ``stop_time``, then a gravity-compensated
+  hold at the stop pose. The arm never drops.
 - Category 1: the same deceleration, then ``braking`` (torque off, brakes engaged).
 - Category 0: ``braking`` at once.
 
-The torque during the deceleration and the hold is computed-torque-like with the nominal model::
+The torque is computed-torque-like with the nominal model, τ = g(q) + M(q₀) q̈_r + friction(q̇_r)
++ K_p (q_r − q) + K_d (q̇_r − q̇), with K_p = M_ii ω² and K_d = 2ζω M_ii per joint. The hold yields to a
+push beyond ``yield_fraction`` of the peak torque (the stop pose follows the arm). docs/safety.md ("Stop
+laws") gives the derivation, the yielding hold and the fallbacks.
 
-    τ = g(q) + M(q₀) q̈_r + b ⊙ q̇_r + τ_c ⊙ tanh(q̇_r / v_c) + K_p (q_r − q) + K_d (q̇_r − q̇)
-
-where (q_r, q̇_r, q̈_r) is the Ruckig profile (then the stop pose at rest), g is ``RobotModel.gravity``,
-M(q₀) the mass matrix at the pose where the stop began, b, τ_c, v_c the nominal friction (fed forward
-on the reference velocity only, so it vanishes in the hold), and the PD gains per joint are
-K_p = M_ii ω², K_d = 2 ζ ω M_ii for a joint of bandwidth ω = 2π ``hold_bandwidth_hz`` and damping ratio
-ζ. With the nominal model equal to the plant the hold has no steady error; a model error Δg leaves a
-constant offset Δg / K_p, not a drift.
-
-The hold yields: the position error of the PD is clipped to ±e_max with K_p e_max = ``yield_fraction``
-× the joint's peak torque, and once the arm is pushed further than that from the stop pose, the stop
-pose follows it (re-anchored at e_max). So a patient or therapist can move a held arm slowly against a
-bounded resistance (gravity stays compensated), and on release it returns by at most e_max instead of
-snapping back at full torque. The damping term K_d ė is not clipped: a fast push meets resistance in
-proportion to its speed, up to the limiter's ceiling.
-
-If the decelerating profile cannot be met with the configured acceleration and jerk, both are scaled up
-(acceleration by k, jerk by k², which shortens a pure deceleration by 1/k) until it fits; the limiter
-downstream still caps the torque. If Ruckig refuses the input, the law holds the current pose with the
-PD (``plan_ok`` False); so it does for a state Ruckig cannot take at all (NaN / inf, or a velocity so
-large that the calculation raises), which the supervisor's monitors trip on in the same cycle.
-
-The profile is sampled at the time since the stop began, from the state stamps (at least one period
-further per ``update``): a late cycle, after which the arm has moved on for several periods under the held
-command, samples the profile as far on, so late cycles do not stretch the stop beyond its stop time.
-
-Real-time: ``begin`` runs one to a few Ruckig calculations (tens of µs) and one CRBA; ``update`` samples
-the profile and runs one RNEA gravity pass. Nothing raises for a bad value.
+Units: SI (rad, rad/s, N·m, s). Real-time: ``begin`` runs one to a few Ruckig calculations (tens of µs)
+and one CRBA; ``update`` samples the profile at the time since the stop began (late cycles do not stretch
+the stop) and runs one RNEA gravity pass. Nothing raises for a bad value.
 """
 
 from __future__ import annotations

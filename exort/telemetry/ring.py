@@ -1,35 +1,19 @@
 """The telemetry ring buffer: one preallocated float64 table, one producer, any number of consumers.
 
-One producer pushes rows: either a filled *staging row* (a plain ``(width,)`` float64 array laid out by a
-``SampleLayout``) with ``ring.push(row)``, which copies it into the next slot, or, without the copy, in
-place: ``slot = ring.begin()``, write ``ring.buffer[slot]``, ``ring.publish()`` (the control loop does that).
-Neither blocks, allocates or raises for a full buffer: when the buffer is full the oldest row is
-overwritten. Both are real-time safe. Channels that are differences of
-others (the layout's ``differences``: the tracking errors of ``loop_layout``) are left to the readers,
-which compute them for every row they return: that work leaves the loop.
+The producer pushes rows: ``ring.push(row)`` copies a staging row laid out by a ``SampleLayout``, or, in
+place, ``slot = ring.begin()``, write ``ring.buffer[slot]``, ``ring.publish()`` (the control loop does that).
+Neither blocks, allocates or raises: when the buffer is full the oldest row is overwritten. Consumers
+(the record writer, the Rerun writer, the flight recorder) each own a ``RingReader`` with its own cursor
+(``reader.drain(max_rows)`` returns a copy and how many rows it lost); readers never slow the producer.
+Channels that are differences of others (the tracking errors) are computed by the readers.
 
-Consumers (the session-record writer, the Rerun writer, the flight recorder, a live display) each own a
-``RingReader`` with its own cursor::
+The ring lives in shared memory (``Ring.attach`` from another process); a seqlock keeps a reader from
+returning a half-written row. docs/control-loop.md ("The telemetry ring") has the usage, the memory model
+and the rules: one pushing thread, each reader drained from one thread at a time.
 
-    ring = Ring(layout, capacity=8192)            # start-up: allocates capacity × layout.width floats
-    reader = ring.reader("rerun")                 # consumers register before or while the loop runs
-    ...
-    rows, dropped = reader.drain(max_rows=1000)   # in the consumer (its thread or process): a copy (k, width)
-    q = layout.view(rows, "q")                    # (k, n) view of the channel "q"
-
-A consumer that falls behind by more than ``capacity`` rows loses the oldest rows it had not read; the
-number is returned by ``drain`` and accumulated in ``reader.dropped``. Readers never slow the producer
-and never see each other.
-
-Shared memory (``/dev/shm``, so a consumer may run in another process: ``Ring.attach``) and the seqlock
-that keeps a reader from returning a half-written row: docs/control-loop.md, "The telemetry ring". Only
-one thread of one process may push; each reader must be drained from one thread at a time.
-
-Every value is float64. Integers (cycle counter, state codes, indices) are exact up to 2**53.
-
-The standard layout of the control loop is ``loop_layout`` (below); its channel names are the
-contract between the runtime (``exort.loop.control_loop``) and the telemetry consumers (``exort.records.record``, the
-Rerun writer, the flight recorder).
+Units: every value is float64 (integers exact up to 2**53); channels carry their own SI units.
+``loop_layout`` is the control loop's layout, and its channel names are the contract with the consumers.
+Real-time: ``push``, ``begin`` and ``publish`` are safe in the cycle.
 """
 
 from __future__ import annotations
