@@ -5,18 +5,27 @@ Called by ``SafetySupervisor.persisting`` when a reset is asked for (off the fas
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 
 from hal.types import JointState
+from safety.limits import LimitSet
+from safety.monitors import BackgroundFaults, Monitors
 from safety.reactions import Cause
 
-if TYPE_CHECKING:
-    from safety.supervisor import SafetySupervisor
+
+class ResetContext(Protocol):
+    """What the words need of the supervisor (``SafetySupervisor`` has these)."""
+
+    limits: LimitSet
+    monitors: Monitors
+    background: BackgroundFaults
+    drive_causes: Callable[[], list[str]] | None
 
 
-def describe_present(sup: SafetySupervisor, cause: Cause, state: JointState | None, names: list[str]) -> str:
+def describe_present(sup: ResetContext, cause: Cause, state: JointState | None, names: list[str]) -> str:
     """One line naming why ``cause`` still holds (for a refused reset), from the supervisor's state."""
     lim = sup.limits
     if state is None:

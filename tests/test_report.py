@@ -86,7 +86,7 @@ def test_a_repetition_paused_and_resumed_is_done(tmp_path: Path) -> None:
     """A pause in the last repetition, then a resume: the session completes, and the report's repetitions
     are the session's (the runtime's count), none interrupted; the pause is a stop."""
     from exort.assembly.build import assemble
-    from exort.records.summary import summarise
+    from exort.assembly.summary import summarise
     from safety.state import Event
 
     (tmp_path / "report_test.yaml").write_text(SESSION)

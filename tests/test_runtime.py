@@ -338,7 +338,7 @@ def test_exort_run_fast_writes_the_summary(tmp_path: Path, capsys: pytest.Captur
     assert "2/2 repetitions" in printed and "elbow_flexion" in printed
     assert "loop under" not in printed  # lockstep applies no real-time settings: nothing to say
     # a real-time run says which policy the loop had: the one granted, or the normal one when refused
-    from exort.records.summary import format_summary
+    from exort.assembly.summary import format_summary
 
     granted = {**s, "policy": "paced", "realtime": {"applied": ["SCHED_FIFO 80"], "warning": None}}
     assert "loop under SCHED_FIFO 80" in format_summary(granted)

@@ -1,7 +1,7 @@
 """``exort run``: run a therapy session on the exoskeleton (default: the default session, simulator, real time).
 
 A thin shim: the options are checked here (values, output paths) before any work, the run is built by
-``exort.assembly.build.assemble`` and run by ``exort.loop.session_runner.run_session``. ``--backend``
+``exort.assembly.build.assemble`` and run by ``exort.assembly.session_runner.run_session``. ``--backend``
 offers every driver in the registry (``hal.registry``). The operator's manual (stops, keys, ``exort ctl``,
 the record, CAN) is docs/running-sessions.md.
 """
@@ -43,8 +43,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from exort.assembly.session_runner import SessionOptions, run_session
     from exort.commands.preflight import check_number, check_output_dir, check_output_file
-    from exort.loop.session_runner import SessionOptions, run_session
     from exort.operator_io.socket_path import check_socket_path, default_socket_path
     from exort.telemetry.sinks import parse_sinks
 

@@ -228,7 +228,7 @@ def _close(run: Assembled, server: ControlServer | None, keys: KeyboardControl |
 
 def _summary(run: Assembled, outcome: str, wall_s: float, out: Path, telemetry: SessionTelemetry,
              shutdown_error: HalError | None) -> dict[str, Any]:
-    from exort.records.summary import summarise
+    from exort.assembly.summary import summarise
 
     summary = summarise(run, outcome, wall_s)
     summary["record"] = str(out)
@@ -255,7 +255,7 @@ def _print_start(run: Assembled, out: Path) -> None:
 
 
 def _print_summary(run: Assembled, summary: dict[str, Any]) -> None:
-    from exort.records.summary import format_safety, format_summary
+    from exort.assembly.summary import format_safety, format_summary
     from exort.telemetry.run_telemetry import format_telemetry
 
     print(format_summary(summary))
