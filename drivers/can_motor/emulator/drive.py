@@ -1,14 +1,12 @@
 """One emulated CiA-402 servo drive: NMT slave, power state machine, modes and faults.
 
-A passive object driven by ``emulator.bus.DriveEmulator`` (which owns the bus, the thread and the shared
-``Plant``), on the emulator's thread; its object dictionary and PDO configuration are ``DriveDictionary``.
-Synchronous RPDOs (type 0-240) take effect at the next SYNC, controlword and targets together, type 255 at
-once; TPDOs of type 1-240 go out every n-th SYNC. NMT with heartbeat producer (0x1017) and consumer of the
-master (0x1016, reaction 0x6007). Quick stop (0x605A options 0-2, 5-6) and fault reaction (0x605E 0-2) are
-ramps on 0x6085; the brake is engaged whenever the power stage is off. Modes CST, CSV (PI velocity loop),
-CSP (P position loop over it, velocity feed-forward), torque limit 0x6072. Faults: over-current, following
-error (CSP, 0x6065), encoder (position frozen), each with an EMCY. Units: drive units on the bus, SI
-towards the plant.
+Driven by ``emulator.bus.DriveEmulator`` (the bus, the thread, the shared ``Plant``) on its thread; the object
+dictionary and PDOs are ``DriveDictionary``. Synchronous RPDOs take effect at the next SYNC, controlword
+and targets together; TPDOs of type 1-240 go out every n-th SYNC. Heartbeat producer (0x1017) and master
+consumer (0x1016, reaction 0x6007); quick stop (0x605A 0-2, 5-6) and fault reaction (0x605E 0-2) ramp on
+0x6085, the brake engaged whenever the power stage is off. Modes CST, CSV (PI velocity loop), CSP (P loop
+over it), torque limit 0x6072; faults with EMCY: over-current, following error (CSP, 0x6065), encoder.
+Units: drive units on the bus, SI towards the plant.
 """
 
 from __future__ import annotations
