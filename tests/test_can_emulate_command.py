@@ -31,8 +31,11 @@ def test_emulate_with_a_fault_and_a_capture(robot: RobotModel, tmp_path: Path, s
     # the fault comes 2 s after the first SYNC: after the enable sequence even on a loaded machine (a fault
     # during the sequence fails activation, test_can_driver.py; with both cores busy it took over 1 s)
     at = 2.0
+    # the plant at the SYNC rate: a wall-clock emulator whose 5 kHz plant falls behind answers the enable
+    # sequence late, and the fault then lands inside it on a slow machine; this test is about the fault and the
+    # capture, not the plant's fidelity
     args = ["emulate", str(DEPLOY), "--channel", cfg.bus.channel, "--duration", f"{at + 4.0:g}",
-            "--fault", f"3:overcurrent@{at:g}", "--can-log", str(log)]
+            "--fault", f"3:overcurrent@{at:g}", "--can-log", str(log), "--plant-rate", f"{cfg.rate_hz:g}"]
     result: list[int] = []
     thread = threading.Thread(target=lambda: result.append(main(args)))
     thread.start()
