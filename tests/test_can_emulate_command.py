@@ -45,7 +45,8 @@ def test_emulate_with_a_fault_and_a_capture(robot: RobotModel, tmp_path: Path, s
     # out (an SDO answer, a CiA-402 transition: 0.3 and 0.25 s by default), as in test_can_socketcan.py
     drv = CanMotorInterface(replace(cfg, master=replace(cfg.master, drive_consumer_ms=2000),
                                     drives=tuple(replace(d, heartbeat_timeout_ms=2000) for d in cfg.drives),
-                                    timeouts=replace(cfg.timeouts, sdo=1.0, enable_step=2.0)))
+                                    timeouts=replace(cfg.timeouts, sdo=1.0, enable_step=2.0)),
+                            deadline_s=0.05)  # the emulator shares this process's GIL: as can_rig.rig does
     faulted_at = None
     try:
         drv.configure()
