@@ -20,21 +20,19 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import TYPE_CHECKING, Any, TextIO, cast
+from typing import TYPE_CHECKING, Any, TextIO
 
 from exort.telemetry.sinks import DEFAULT_BIND
 from hal.errors import HalError
 
 if TYPE_CHECKING:
     from exort.assembly.build import Assembled
-    from exort.loop.control_loop import Watched
     from exort.operator_io.control_socket import ControlServer
     from exort.operator_io.display import LiveDisplay
     from exort.operator_io.keyboard import KeyboardControl
     from exort.records.record import RecordWriter
     from exort.telemetry.run_telemetry import SessionTelemetry
     from exort.telemetry.sinks import SinkSpec
-    from safety.supervisor import SafetySupervisor
 
 
 @dataclass(frozen=True)
@@ -101,7 +99,7 @@ def _start_record(run: Assembled, out: Path, started: str) -> RecordWriter:
         "rate_hz": run.rate_hz, "started": started, "joints": loop.joints.joint_names,
         "exercises": [{"name": e.name, "repetitions": e.repetitions} for e in sess.exercises],
     })
-    loop.watch(cast("Watched", record))  # its error is a read-only property; Watched asks a settable one
+    loop.watch(record)
     return record
 
 
@@ -119,7 +117,7 @@ def _start_telemetry(run: Assembled, out: Path, options: SessionOptions, record:
         idle=not loop.scheduler.lockstep,  # SCHED_IDLE writers only where a real-time wake-up needs the CPU
     )
     for worker in telemetry.workers:
-        loop.watch(cast("Watched", worker))
+        loop.watch(worker)
     try:
         telemetry.start()  # a sink that cannot open (spawn without a display) is refused here
     except BaseException:
@@ -173,7 +171,7 @@ def _operator_inputs(run: Assembled, out: Path,
 
     loop, sup = run.loop, run.supervisor
     sup.drive_causes = loop.joints.persisting
-    inputs = cast("SafetySupervisor", FaultResetInputs(sup, loop.joints, lambda: loop.cycle, loop.period_s))
+    inputs = FaultResetInputs(sup, loop.joints, lambda: loop.cycle, loop.period_s)
     server = ControlServer(inputs, options.socket_path, status=lambda: {"t": round(loop.t, 3), "record": str(out)},
                            create_directory=not options.socket_given,
                            end=loop.request_stop) if options.socket_path else None

@@ -55,9 +55,10 @@ _RUN_STATE_CODE = RUN_STATE_CODES.get  # ring.run_state_code without its Python 
 
 
 class Watched(Protocol):
-    """A background worker whose stored exception the loop checks every cycle."""
+    """A background worker whose stored exception the loop checks every cycle (it only reads it)."""
 
-    error: BaseException | None
+    @property
+    def error(self) -> BaseException | None: ...
 
 
 class Drill(Protocol):

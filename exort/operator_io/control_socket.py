@@ -34,10 +34,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from exort.operator_io.session_controls import SessionControls
 from exort.operator_io.socket_path import default_socket_path, secure_directory
 from hal.errors import HalError
-from safety.state import Event, RunTransition
-from safety.supervisor import Request, SafetySupervisor
+from safety.state import Event, Request, RunTransition
 
 #: the commands that are run-state events, and the others: ``end`` (end the session) and ``status``
 EVENTS: dict[str, Event] = {e.value: e for e in (Event.PAUSE, Event.RESUME, Event.STOP, Event.ESTOP, Event.RESET)}
@@ -99,7 +99,7 @@ class ControlServer:
     """
 
     def __init__(
-        self, supervisor: SafetySupervisor, path: Path | None = None,
+        self, supervisor: SessionControls, path: Path | None = None,
         status: Callable[[], dict[str, Any]] | None = None, create_directory: bool = True,
         end: Callable[[str], None] | None = None, *, max_clients: int = MAX_CLIENTS,
         idle_timeout_s: float = IDLE_TIMEOUT_S,
@@ -396,12 +396,12 @@ def _parse(line: bytes) -> str | None:
     return text if text.isascii() and text.isprintable() else None
 
 
-def _transition_reply(command: str, result: RunTransition, supervisor: SafetySupervisor) -> dict[str, Any]:
+def _transition_reply(command: str, result: RunTransition, supervisor: SessionControls) -> dict[str, Any]:
     return {"ok": result.accepted, "command": command, "before": str(result.before), "after": str(result.after),
             "reason": result.reason, "state": str(supervisor.state)}
 
 
-def _not_taken(command: str, supervisor: SafetySupervisor) -> dict[str, Any]:
+def _not_taken(command: str, supervisor: SessionControls) -> dict[str, Any]:
     return {"ok": False, "command": command, "state": str(supervisor.state),
             "reason": f"the control loop did not take the request within {REPLY_TIMEOUT_S:g} s"}
 

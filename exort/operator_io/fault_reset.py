@@ -5,9 +5,9 @@ asks the actuators in a fault for a fault reset (on CiA-402 drives a rising edge
 the next cyclic writes; the power stage stays off, brakes engaged) and waits, for at most ``cycles``
 control cycles (and ``max_wait_s``), for every actuator to leave its fault, then queues the supervisor's
 RESET, which the supervisor refuses, naming the cause, while one still reports a fault. Joints with
-nothing to reset (``reset_faults()`` is 0: the simulator) pass the RESET on at once. Every other request
-and attribute goes to the supervisor unchanged. Called from the input threads, never from the control
-loop's (it sleeps).
+nothing to reset (``reset_faults()`` is 0: the simulator) pass the RESET on at once. Every other request,
+the state, the status and the background faults are the supervisor's (``SessionControls``). Called
+from the input threads, never from the control loop's (it sleeps).
 """
 
 from __future__ import annotations
@@ -21,7 +21,9 @@ from hal.interface import JointInterface
 from safety.state import Event
 
 if TYPE_CHECKING:
-    from safety.supervisor import Request, SafetySupervisor
+    from safety.monitors import BackgroundFaults
+    from safety.state import Request, RunState
+    from safety.supervisor import SafetySupervisor
 
 
 @dataclass(frozen=True)
@@ -55,5 +57,13 @@ class FaultResetInputs:
                 time.sleep(self.period_s)
         return self.supervisor.request(event, source, cause)
 
-    def __getattr__(self, name: str) -> object:  # everything else: the supervisor's
-        return getattr(self.supervisor, name)
+    @property
+    def state(self) -> RunState:
+        return self.supervisor.state
+
+    @property
+    def background(self) -> BackgroundFaults:
+        return self.supervisor.background
+
+    def status(self) -> dict[str, object]:
+        return self.supervisor.status()

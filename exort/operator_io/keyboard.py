@@ -22,8 +22,8 @@ import sys
 from typing import Any, TextIO
 
 from exort.operator_io.service_thread import ServiceThread
+from exort.operator_io.session_controls import SessionControls
 from safety.state import Event, RunState
-from safety.supervisor import SafetySupervisor
 
 KEYS_HELP = "keys: p pause/resume, s stop, e/space e-stop, r reset, Ctrl-C stop and exit"
 
@@ -31,7 +31,7 @@ KEYS_HELP = "keys: p pause/resume, s stop, e/space e-stop, r reset, Ctrl-C stop 
 class KeyboardControl:
     """Reads operator keys for ``supervisor`` while started (see the module docstring)."""
 
-    def __init__(self, supervisor: SafetySupervisor, stream: TextIO | None = None) -> None:
+    def __init__(self, supervisor: SessionControls, stream: TextIO | None = None) -> None:
         self.supervisor = supervisor
         self.stream = stream or sys.stdin
         self._worker = ServiceThread("exort-keys")
