@@ -1,0 +1,1 @@
+"""Physical human-robot interaction: the interaction-torque estimate (``momentum_observer``)."""
