@@ -24,6 +24,7 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
+from drivers.sim_backend.patient import SimulatedPatient
 from drivers.sim_backend.plant import Plant
 from hal.interface import JointInterface
 from hal.types import CommandMode, FloatArray, JointCommand, JointState, JointStatus, WriteStatus
@@ -42,6 +43,8 @@ class SimJointInterface(JointInterface):
         q0, dq0: initial state [rad], [rad/s] (default: zeros): q0 from ``configure()`` (brakes engaged, so
             at rest), dq0 from ``activate()`` (brakes released) as long as the plant has not run yet (a
             research scenario's initial velocity; a braked joint cannot move).
+        patient: a simulated patient whose torque acts on the arm, computed once per control period from
+            the true state (None: no patient). ``patient_torque`` keeps the last period's [N·m].
     """
 
     supported_modes: ClassVar[frozenset[CommandMode]] = frozenset({CommandMode.TORQUE})
@@ -55,6 +58,7 @@ class SimJointInterface(JointInterface):
         clock: Clock = "lockstep",
         q0: FloatArray | None = None,
         dq0: FloatArray | None = None,
+        patient: SimulatedPatient | None = None,
     ) -> None:
         super().__init__(joint_names)
         if plant.n != self.n:
@@ -72,6 +76,8 @@ class SimJointInterface(JointInterface):
         self._last_t = 0.0
         self._wall_origin_ns = 0
         self._periods = 0
+        self.patient = patient
+        self.patient_torque = np.zeros(self.n)
         self.state = JointState.zeros(self.n)
 
     def _configure(self) -> None:
@@ -81,6 +87,8 @@ class SimJointInterface(JointInterface):
         self._last_dq = self.dq0.copy()
         self._last_t = 0.0
         self._periods = 0
+        if self.patient is not None:
+            self.patient.reset(0.0, self.q0)
 
     def _activate(self) -> None:
         self.plant.set_brakes(False)
@@ -96,8 +104,7 @@ class SimJointInterface(JointInterface):
         if self.clock == "wall" and self.lifecycle.value == "active":
             due = (time.monotonic_ns() - self._wall_origin_ns) // round(self.period_s * 1e9)
             if due > self._periods:
-                self.plant.step(self._tau, (due - self._periods) * self.period_s)
-                self._periods = int(due)
+                self._advance(int(due) - self._periods)
         q, dq = self.plant.measure()
         t = self.plant.t
         elapsed = t - self._last_t
@@ -112,9 +119,20 @@ class SimJointInterface(JointInterface):
         loop; see the module docstring). Not real-time work: a test and drill tool."""
         if self.clock != "lockstep":
             raise ValueError("stall() simulates a late cycle under lockstep; in wall time just be late")
-        if periods > 0:
-            self.plant.step(self._tau, periods * self.period_s)
-            self._periods += periods
+        self._advance(periods)
+
+    def _advance(self, periods: int) -> None:
+        """Run the plant ``periods`` control periods with the command held (and the patient's torque, which
+        is recomputed every period)."""
+        if self.patient is None:
+            if periods > 0:
+                self.plant.step(self._tau, periods * self.period_s)
+        else:
+            plant = self.plant
+            for _ in range(periods):
+                self.patient_torque = self.patient.torque(plant.t, plant.q, plant.dq)
+                plant.step(self._tau, self.period_s, self.patient_torque)
+        self._periods += max(periods, 0)
 
     def _write(self, command: JointCommand) -> WriteStatus:
         if command.brake:
@@ -127,6 +145,5 @@ class SimJointInterface(JointInterface):
                 self._status[:] = JointStatus.OK
             self._tau = np.array(command.values, dtype=float)
         if self.clock == "lockstep":
-            self.plant.step(self._tau, self.period_s)
-            self._periods += 1
+            self._advance(1)
         return WriteStatus.OK

@@ -154,8 +154,9 @@ class Plant:
         self.brake_load = np.where(self.brakes, M @ ddq + nle - tau, 0.0)
         return ddq
 
-    def step(self, tau: FloatArray, duration: float) -> None:
-        """Hold ``tau`` [N·m] for ``duration`` [s] (rounded to whole sub-steps)."""
+    def step(self, tau: FloatArray, duration: float, held: FloatArray | None = None) -> None:
+        """Hold ``tau`` [N·m] for ``duration`` [s] (rounded to whole sub-steps). ``held`` [N·m] is an external
+        joint torque held over the step as well (a simulated patient's), not limited by ``torque_limit``."""
         steps = max(1, round(duration * self.rate_hz))
         tau_motor = np.minimum(np.maximum(tau, self._neg_torque_limit), self.torque_limit)  # = np.clip, cheaper
         self.tau_applied = tau_motor
@@ -163,7 +164,7 @@ class Plant:
         q, dq, ddq = self.q, self.dq, self.ddq
         if self._any_brake:  # the reduced dynamics of the free joints (``acceleration``)
             for _ in range(steps):
-                ddq = self.acceleration(q, dq, tau_motor, self.ticks * h)
+                ddq = self.acceleration(q, dq, tau_motor if held is None else tau_motor + held, self.ticks * h)
                 dq = dq + h * ddq
                 q = q + h * dq
                 self.ticks += 1
@@ -184,6 +185,8 @@ class Plant:
                     tau_i = tau_net + external((t0 + i) * h, q)
                 else:
                     tau_i = tau_net
+                if held is not None:
+                    tau_i = tau_i + held
                 ddq = aba(model, data, q, dq, tau_i)
                 euler_friction(q, dq, ddq, h, tau_motor, viscous, coulomb, inv_vc, tau_net)
             self.ticks += steps
