@@ -11,7 +11,7 @@ every model error reads as an interaction torque. A payload or mass error shows 
 an inertia error only while the arm accelerates. Lower the bandwidth to damp noise, not model error.
 
 Units: rad, rad/s, N·m, s, Hz. Real-time: ``update`` is one CRBA, one Coriolis matrix and one gravity
-pass, with small numpy temporaries; ``reset`` is start-up work.
+pass and one compiled call (``_residual_step``) on preallocated state; ``reset`` is start-up work.
 """
 
 from __future__ import annotations
@@ -20,9 +20,35 @@ import math
 
 import numpy as np
 import pinocchio as pin
+from numba import float64, njit, void
 
 from exort.model import RobotModel
 from hal.types import FloatArray
+
+_V = float64[:]
+_M = float64[:, :]
+
+
+@njit(void(_M, _M, _V, _V, _V, _V, _V, _V, float64, float64, _V, _V, _V), cache=True, nogil=True,
+      error_model="numpy")
+def _residual_step(upper_m: FloatArray, coriolis: FloatArray, gravity: FloatArray, dq: FloatArray,
+                   tau: FloatArray, viscous: FloatArray, coulomb: FloatArray, inv_vc: FloatArray, inv_dt: float,
+                   a: float, p: FloatArray, terms: FloatArray, residual: FloatArray) -> None:
+    """One sample, in place: p ← M q̇ (M from its upper triangle), terms ← f − Cᵀq̇ + g, and, when
+    ``inv_dt`` > 0, residual ← a·residual + (1 − a)(Δp/h − τ + the two samples' mean terms)."""
+    n = dq.shape[0]
+    for i in range(n):
+        p_i = 0.0
+        ct_i = 0.0
+        for j in range(n):
+            p_i += (upper_m[i, j] if i <= j else upper_m[j, i]) * dq[j]
+            ct_i += coriolis[j, i] * dq[j]
+        t_i = gravity[i] - ct_i + viscous[i] * dq[i] + coulomb[i] * np.tanh(dq[i] * inv_vc[i])
+        if inv_dt > 0.0:
+            instantaneous = (p_i - p[i]) * inv_dt - tau[i] + 0.5 * (t_i + terms[i])
+            residual[i] = a * residual[i] + (1.0 - a) * instantaneous
+        p[i] = p_i
+        terms[i] = t_i
 
 
 class MomentumObserver:
@@ -37,39 +63,36 @@ class MomentumObserver:
     def __init__(self, robot: RobotModel, bandwidth_hz: float, *, friction: bool = True) -> None:
         if not (bandwidth_hz > 0.0 and math.isfinite(bandwidth_hz)):
             raise ValueError(f"observer bandwidth_hz must be a finite number > 0, got {bandwidth_hz}")
-        self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
         self.gain = 2.0 * math.pi * float(bandwidth_hz)  # K_O [1/s]
-        self.friction = friction
+        on = 1.0 if friction else 0.0
+        self._viscous = np.array(robot.viscous_friction * on, dtype=float)
+        self._coulomb = np.array(robot.coulomb_friction * on, dtype=float)
+        self._inv_vc = np.full(robot.n, 1.0 / robot.coulomb_velocity)
         self.residual = np.zeros(robot.n)
         self._p = np.zeros(robot.n)
         self._terms = np.zeros(robot.n)
 
-    def _momentum_and_terms(self, q: FloatArray, dq: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """p = M(q)q̇ and the model terms f(q̇) − C(q,q̇)ᵀq̇ + g(q) at one sample."""
+    def _sample(self, q: FloatArray, dq: FloatArray, tau: FloatArray, dt: float) -> None:
         model, data = self.model, self.data
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        upper_m = pin.crba(model, data, q)
         coriolis = pin.computeCoriolisMatrix(model, data, q, dq)
-        terms = pin.computeGeneralizedGravity(model, data, q) - coriolis.T @ dq
-        if self.friction:
-            terms = terms + self.robot.friction(dq)
-        return M @ dq, terms
+        gravity = pin.computeGeneralizedGravity(model, data, q)
+        inv_dt = 1.0 / dt if dt > 0.0 else 0.0
+        _residual_step(upper_m, coriolis, gravity, np.asarray(dq, dtype=float), np.asarray(tau, dtype=float),
+                       self._viscous, self._coulomb, self._inv_vc, inv_dt, math.exp(-self.gain * dt), self._p,
+                       self._terms, self.residual)
 
     def reset(self, q: FloatArray, dq: FloatArray) -> None:
         """Start at this sample with r = 0."""
-        self.residual = np.zeros(self.robot.n)
-        self._p, self._terms = self._momentum_and_terms(q, dq)
+        self.residual = np.zeros(len(dq))
+        self._sample(q, dq, self.residual, 0.0)
 
     def update(self, q: FloatArray, dq: FloatArray, tau_applied: FloatArray, dt: float) -> FloatArray:
         """Take the next sample, ``dt`` [s] after the last, under the torque applied in between [N·m];
         returns the residual (a fresh array). A sample with no time passed (dt ≤ 0) changes nothing."""
         if dt <= 0.0:
-            return self.residual
-        p, terms = self._momentum_and_terms(q, dq)
-        instantaneous = (p - self._p) / dt - tau_applied + 0.5 * (terms + self._terms)
-        a = math.exp(-self.gain * dt)
-        self.residual = a * self.residual + (1.0 - a) * instantaneous
-        self._p, self._terms = p, terms
-        return self.residual
+            return self.residual.copy()
+        self._sample(q, dq, tau_applied, dt)
+        return self.residual.copy()
