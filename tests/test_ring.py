@@ -200,3 +200,23 @@ def test_a_missing_or_full_shared_memory_directory_is_a_clear_start_up_error(
     with pytest.raises(HalError, match=r"cannot reserve .* MiB .*No space left"):
         Ring(layout, 16)
     assert list(tmp_path.iterdir()) == []  # the half-made segment is removed
+
+
+def test_the_seqlock_fence_is_a_full_barrier_on_x86_and_on_arm() -> None:
+    """The ring's fence compiles to LLVM's ``fence seq_cst``, which LLVM lowers to ``dmb ish`` on aarch64
+    (the barrier a weakly ordered CPU needs) and to a locked instruction on x86-64."""
+    import llvmlite.binding as llvm
+    from numba import njit, types
+
+    from exort.telemetry.fence import memory_fence
+
+    fresh = njit(types.void(), cache=False)(memory_fence.py_func)  # the cached one keeps no IR
+    ir = fresh.inspect_llvm(fresh.signatures[0])
+    assert "fence seq_cst" in ir
+    llvm.initialize_all_targets()
+    llvm.initialize_all_asmprinters()
+    module = llvm.parse_assembly("define void @f() {\n  fence seq_cst\n  ret void\n}\n")
+    lowered = {triple: llvm.Target.from_triple(triple).create_target_machine().emit_assembly(module)
+               for triple in ("aarch64-unknown-linux-gnu", "x86_64-unknown-linux-gnu")}
+    assert "dmb\tish" in lowered["aarch64-unknown-linux-gnu"]
+    assert "lock" in lowered["x86_64-unknown-linux-gnu"] or "mfence" in lowered["x86_64-unknown-linux-gnu"]

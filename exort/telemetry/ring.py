@@ -8,7 +8,9 @@ Neither blocks, allocates or raises: when the buffer is full the oldest row is o
 Channels that are differences of others (the tracking errors) are computed by the readers.
 
 The ring lives in shared memory (``Ring.attach`` from another process); a seqlock keeps a reader from
-returning a half-written row. docs/control-loop.md ("The telemetry ring") has the usage, the memory model
+returning a half-written row, on any CPU: the writer fences after announcing a row and before publishing
+it, the reader after loading ``written`` and before loading ``started`` (``fence.memory_fence``, a full
+barrier on x86 and ARM alike). docs/control-loop.md ("The telemetry ring") has the memory-model argument
 and the rules: one pushing thread, each reader drained from one thread at a time.
 
 Units: every value is float64 (integers exact up to 2**53); channels carry their own SI units.
@@ -31,6 +33,7 @@ from multiprocessing import resource_tracker
 import numpy as np
 from numpy.typing import NDArray
 
+from exort.telemetry.fence import memory_fence
 from hal.errors import HalError
 
 FloatArray = NDArray[np.float64]
@@ -340,10 +343,12 @@ class Ring:
         seq = self._seq
         w = seq[1]
         seq[0] = w + 1  # announce: the slot of row w - capacity is being overwritten
+        memory_fence()  # the announcement is visible before any of the slot's new data
         return w % self.capacity
 
     def publish(self) -> None:
         """End the push that ``begin`` started: the row becomes visible to the readers. Real-time safe."""
+        memory_fence()  # the row's data is visible before its sequence number
         self._seq[1] = self._seq[0]
 
     def reader(self, name: str, *, start: str = "oldest") -> RingReader:
@@ -393,7 +398,9 @@ class Ring:
         cap = self.capacity
         if end <= begin:
             return np.empty((0, self.layout.width)), 0
+        memory_fence()  # no row is read before the caller's load of ``written`` (end)
         rows = self.buffer[np.arange(begin, end) % cap]  # fancy indexing: a copy, wrap-around handled
+        memory_fence()  # ``started`` is loaded after every row is copied
         # Row k is overwritten by the push of row k + cap, which has started once started > k + cap.
         first_valid = self.started - cap
         lost = max(0, min(end, first_valid) - begin)
