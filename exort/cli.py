@@ -28,6 +28,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("replay", "turn a session record into a Rerun .rrd"),
     "report": ("report", "write a clinician's one-page session report"),
     "export": ("export", "write a session record's per-cycle table as CSV"),
+    "runs": ("runs", "list and query the session records under a folder with SQL (DuckDB)"),
 }
 
 
