@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
 
 from exort.research import metrics
 
@@ -68,3 +70,64 @@ def test_a_run_that_diverged_in_its_first_step_has_nan_indices() -> None:
         out = metrics.tracking_indices(t, x, x, x)
         assert set(out) == set(metrics.INDEX_NAMES) and all(np.isnan(v) for v in out.values())
     assert np.isnan(metrics.settling_time(np.zeros(0), np.zeros((0, 5))))
+
+
+def test_ise_after_the_transient_of_a_decaying_exponential() -> None:
+    """ISE_5 = ∫₅^T e0² exp(−2t/τ) dt = e0² τ/2 (exp(−10/τ) − exp(−2T/τ))."""
+    e0, tau = 0.5, 1.3
+    e = np.column_stack([e0 * np.exp(-t / tau), np.zeros_like(t)])
+    exact = e0**2 * tau / 2 * (math.exp(-2 * metrics.TRANSIENT_S / tau) - math.exp(-2 * T / tau))
+    assert math.isclose(metrics.ise_after(t, e), exact, rel_tol=1e-6)
+    assert metrics.ise_after(t, e) < metrics.ise(t, e)
+    assert math.isnan(metrics.ise_after(t[t < 4.0], e[t < 4.0]))
+
+
+def test_rms_over_the_last_quarter_sees_only_the_last_quarter() -> None:
+    c = 0.02
+    e = np.where((t >= 0.75 * T)[:, None], c, 3.0) * np.ones((1, 2))
+    assert math.isclose(metrics.rms_last_quarter(t, e), math.sqrt(2) * c, rel_tol=1e-12)
+
+
+DT, PEAK, RATE = 1e-3, np.array([10.0, 10.0]), np.array([800.0, 800.0])
+
+
+@given(n0=st.integers(1, 50), n1=st.integers(0, 11), n2=st.integers(1, 50), n3=st.integers(0, 40))
+def test_saturated_counts_the_samples_on_the_rate_or_the_peak(n0: int, n1: int, n2: int, n3: int) -> None:
+    """Joint 0 ramps at exactly its rate limit for n1 samples, then back at half of it; afterwards joint 1
+    creeps at a quarter of its rate limit to its peak torque, holds it n3 samples, and creeps back. On a limit:
+    the n1 ramp samples, the sample that reaches the peak and the n3 held ones."""
+    step = RATE[0] * DT
+    ramp = step * np.arange(1, n1 + 1)
+    top = ramp[-1] if n1 else 0.0
+    down = np.arange(top, 0.0, -step / 2)[1:]
+    j0 = np.concatenate([np.zeros(n0), ramp, down, np.zeros(n2)])
+    creep = np.linspace(0.0, PEAK[1], 41)[1:]  # 0.25 N·m per sample = a quarter of the rate limit
+    j1 = np.concatenate([creep, np.full(n3, PEAK[1]), creep[::-1][1:], np.zeros(n2)])
+    u = np.zeros((j0.size + j1.size, 2))
+    u[: j0.size, 0] = j0
+    u[j0.size:, 1] = j1
+    tt = DT * np.arange(u.shape[0])
+    expected = (n1 + 1 + n3) / u.shape[0]
+    assert math.isclose(metrics.saturated_share(tt, u, PEAK, RATE), expected, rel_tol=1e-12)
+    assert math.isclose(metrics.saturated_share(tt, -u, PEAK, RATE), expected, rel_tol=1e-12)
+
+
+def test_saturated_of_a_bang_bang_torque_is_every_sample_but_the_first() -> None:
+    u = np.where(np.arange(1001) % 2 == 0, 1.0, -1.0)[:, None] * np.ones((1, 2))
+    tt = DT * np.arange(1001)
+    assert math.isclose(metrics.saturated_share(tt, u, PEAK, RATE), 1000 / 1001)
+
+
+def test_failure_after_the_transient_and_on_non_finite_samples() -> None:
+    q_d = np.zeros((t.size, 2))
+    before = np.where((t < metrics.TRANSIENT_S)[:, None], 3.0, 0.0) * np.ones((1, 2))
+    u = np.zeros_like(q_d)
+    assert metrics.failure(t, before, q_d, u, diverged=False) is None  # a large transient is not a failure
+    for peak, failed in ((0.9 * metrics.FAIL_RAD, False), (1.1 * metrics.FAIL_RAD, True)):
+        q = q_d.copy()
+        q[t.size - 10, 1] = peak
+        assert (metrics.failure(t, q, q_d, u, diverged=False) is not None) is failed
+    q = q_d.copy()
+    q[3, 0] = np.nan
+    assert "non-finite" in str(metrics.failure(t, q, q_d, u, diverged=False))
+    assert "diverged" in str(metrics.failure(t, q_d, q_d, u, diverged=True))

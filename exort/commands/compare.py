@@ -1,4 +1,4 @@
-"""``exort compare SCENARIO [--controllers a,b,...] [--out DIR] [--json FILE]``."""
+"""``exort compare SCENARIO [--controllers a,b,...] [--out DIR] [--json FILE] [--traces DIR]``."""
 
 from __future__ import annotations
 
@@ -15,25 +15,34 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="folder for table.md, table.csv and the PNG figures (default: out/<scenario>)")
     p.add_argument("--json", type=Path, default=None, help="write the summary JSON here")
+    p.add_argument("--traces", type=Path, default=None,
+                   help="write each row's time series as DIR/<scenario>/<controller>.parquet (docs/reproduction.md)")
 
 
-def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_path: Path | None) -> int:
-    """Run, print the table, write the outputs. Shared by ``simulate`` and ``compare``."""
+def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_path: Path | None,
+            traces: Path | None = None) -> int:
+    """Run, print the table, write the outputs (and the traces into ``traces``). Shared by ``simulate`` and
+    ``compare``."""
     from exort.commands.preflight import check_output_dir, check_output_file
     from exort.controllers import controller_config_path
-    from exort.research.compare import run_comparison, write_outputs
+    from exort.model import load_robot
+    from exort.research.compare import run_comparison, write_outputs, write_traces
     from exort.research.scenario import load_scenario
 
     check_output_file("--json", json_path, make_parents=True)  # write_outputs creates its folder
     scenario = load_scenario(scenario_arg)
     out_dir = out if out is not None else Path("out") / scenario.name
     check_output_dir("--out", out_dir)
+    check_output_dir("--traces", traces)
     for c in controllers:
         controller_config_path(c)  # fail fast, before any simulation, on an unknown name
-    cmp = run_comparison(scenario, controllers)
+    robot = load_robot()
+    cmp = run_comparison(scenario, controllers, robot)
     print(f"\n{scenario.name}: {scenario.description}\n")
     print(cmp.markdown())
-    for path in write_outputs(cmp, out_dir, json_path):
+    written = write_outputs(cmp, out_dir, json_path)
+    written += write_traces(cmp, traces, robot) if traces is not None else []
+    for path in written:
         print(f"wrote {path}", file=sys.stderr)
     return 0
 
@@ -43,4 +52,4 @@ def run(args: argparse.Namespace) -> int:
     from exort.research.compare import default_controllers
 
     names = controller_list("--controllers", args.controllers, default_controllers())
-    return execute(args.scenario, names, args.out, args.json)
+    return execute(args.scenario, names, args.out, args.json, args.traces)

@@ -1,5 +1,9 @@
-"""Compare controllers on one scenario: the paper's table (ISE, ITSE, CE, ACM) plus the chattering
-columns, as Markdown, CSV and JSON, and the paper's figures. Offline work, lockstep.
+"""Compare controllers on one scenario: the paper's table (ISE, ITSE, CE, ACM) plus the chattering,
+effort and failure columns (``exort.research.metrics``), as Markdown, CSV and JSON, the paper's figures,
+and on request every row's trace as Parquet (``exort.research.traces``). Offline work, lockstep.
+
+Every row carries ``failed`` (with the ``failure`` reason in JSON and CSV) beside ``diverged``. In the JSON
+an undefined index is null and ``null_reasons`` says why; a diverged row's indices are all null.
 """
 
 from __future__ import annotations
@@ -7,13 +11,13 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from exort.controllers import controller_names
 from exort.model import RobotModel, load_robot
-from exort.research.metrics import INDEX_NAMES, tracking_indices
+from exort.research.metrics import INDEX_NAMES, TRANSIENT_S, failure, tracking_indices
 from exort.research.scenario import Scenario
 from exort.research.simulate import SimResult, simulate
 
@@ -34,36 +38,71 @@ def default_controllers() -> list[str]:
     return [c for c in (*PAPER_ROWS, *BASELINES) if c in shipped]
 
 
+#: why an index is null in the JSON (or n/a in the tables), for the indices that can be undefined
+NULL_REASONS = {
+    "PEAK_E5": f"the run ends before {TRANSIENT_S:g} s",
+    "ISE_5": f"the run ends before {TRANSIENT_S:g} s",
+    "SETTLING": "the error never stays within 0.01 rad",
+    "SATURATED": "no actuator limits given",
+}
+
+#: the columns after the indices, in the CSV and the Markdown table
+STATUS_COLUMNS = ("failed", "diverged")
+
+
 @dataclass
 class Comparison:
-    """Results and indices of every controller on one scenario."""
+    """Results, indices and failures of every controller on one scenario (``failures``: None or why the row
+    failed, ``exort.research.metrics.failure``)."""
 
     scenario: Scenario
     results: list[SimResult]
     indices: dict[str, dict[str, float]]
+    failures: dict[str, str | None]
+    sources: dict[str, str] = field(default_factory=dict)  # row name -> the controller name or path it ran
+
+    def row(self, r: SimResult) -> dict[str, Any]:
+        """One row's JSON record: the indices (null where undefined, with ``null_reasons``), ``failed`` and
+        its ``failure``, ``diverged`` and ``wall_s``. A diverged run's indices are all null: a truncated
+        run's integrals would flatter it."""
+        vals = self.indices[r.controller]
+        row: dict[str, Any] = {}
+        reasons: dict[str, str] = {}
+        for k, v in vals.items():
+            row[k] = None if r.diverged or not math.isfinite(v) else v
+            if row[k] is None:
+                reasons[k] = "diverged: the run was cut short" if r.diverged else NULL_REASONS.get(k, "not finite")
+        failure = self.failures[r.controller]
+        row.update(failed=failure is not None, failure=failure, diverged=r.diverged, wall_s=r.wall_s)
+        if reasons:
+            row["null_reasons"] = reasons
+        return row
 
     def to_json(self) -> dict[str, Any]:
-        """``{"scenario": .., "controllers": {NAME: {ISE, ITSE, CE, ACM, TV, ..., "diverged"}}}``.
-
-        A diverged run's indices are null: a truncated run's integrals would flatter it.
-        """
-        rows: dict[str, Any] = {}
-        for r in self.results:
-            vals = self.indices[r.controller]
-            row: dict[str, Any] = {k: (None if r.diverged or not math.isfinite(v) else v) for k, v in vals.items()}
-            row["diverged"] = r.diverged
-            row["wall_s"] = r.wall_s
-            rows[r.controller] = row
+        """``{"scenario": .., "source": .., "controllers": {NAME: row(...)}}``."""
+        rows = {r.controller: self.row(r) for r in self.results}
         return {"scenario": self.scenario.name, "source": self.scenario.source, "controllers": rows}
 
     def markdown(self) -> str:
-        head = "| Controller | " + " | ".join(INDEX_NAMES) + " | diverged |"
-        lines = [head, "|" + "---|" * (len(INDEX_NAMES) + 2)]
+        head = "| Controller | " + " | ".join((*INDEX_NAMES, *STATUS_COLUMNS)) + " |"
+        lines = [head, "|" + "---|" * (len(INDEX_NAMES) + len(STATUS_COLUMNS) + 1)]
         for r in self.results:
             vals = self.indices[r.controller]
             cells = ["—" if r.diverged else _fmt(vals[k]) for k in INDEX_NAMES]
-            lines.append(f"| {r.controller} | " + " | ".join(cells) + f" | {'yes' if r.diverged else 'no'} |")
+            status = ["yes" if self.failures[r.controller] else "no", "yes" if r.diverged else "no"]
+            lines.append(f"| {r.controller} | " + " | ".join((*cells, *status)) + " |")
         return "\n".join(lines) + "\n"
+
+    def write_csv(self, path: Path) -> Path:
+        """One line per row: the indices (empty where null), ``failed``, ``diverged`` and ``failure``."""
+        with path.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["controller", *INDEX_NAMES, *STATUS_COLUMNS, "failure"])
+            for r in self.results:
+                row = self.row(r)
+                w.writerow([r.controller, *("" if row[k] is None else row[k] for k in INDEX_NAMES),
+                            row["failed"], row["diverged"], row["failure"] or ""])
+        return path
 
 
 def _fmt(v: float) -> str:
@@ -77,8 +116,22 @@ def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel
     """Simulate each controller on the scenario and compute the indices."""
     robot = robot or load_robot()
     results = [simulate(scenario, name, robot, progress=progress) for name in controllers]
-    indices = {r.controller: tracking_indices(r.t, r.q, r.q_d, r.tau) for r in results}
-    return Comparison(scenario, results, indices)
+    sources = {r.controller: name for r, name in zip(results, controllers, strict=True)}
+    indices = {r.controller: tracking_indices(r.t, r.q, r.q_d, r.tau, robot.torque_peak, robot.torque_rate_limit)
+               for r in results}
+    failures = {r.controller: failure(r.t, r.q, r.q_d, r.tau, r.diverged) for r in results}
+    return Comparison(scenario, results, indices, failures, sources)
+
+
+def write_traces(cmp: Comparison, traces_dir: Path, robot: RobotModel) -> list[Path]:
+    """Every row's trace as ``<traces_dir>/<scenario>/<controller>.parquet`` (``exort.research.traces``)."""
+    from exort.controllers import controller_config_path
+    from exort.research.traces import write_trace
+
+    folder = traces_dir / cmp.scenario.name
+    return [write_trace(r, robot, folder / f"{r.controller}.parquet",
+                        controller_config_path(cmp.sources.get(r.controller, r.controller)).read_text())
+            for r in cmp.results]
 
 
 def write_outputs(cmp: Comparison, out_dir: Path | None, json_path: Path | None) -> list[Path]:
@@ -90,13 +143,7 @@ def write_outputs(cmp: Comparison, out_dir: Path | None, json_path: Path | None)
         out_dir.mkdir(parents=True, exist_ok=True)
         md = out_dir / "table.md"
         md.write_text(f"# {cmp.scenario.name}: {cmp.scenario.description}\n\n" + cmp.markdown())
-        csv_path = out_dir / "table.csv"
-        with csv_path.open("w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["controller", *INDEX_NAMES, "diverged"])
-            for r in cmp.results:
-                w.writerow([r.controller, *(cmp.indices[r.controller][k] for k in INDEX_NAMES), r.diverged])
-        written += [md, csv_path]
+        written += [md, cmp.write_csv(out_dir / "table.csv")]
         written += plot_tracking(cmp.results, out_dir)
         surface = [r for r in cmp.results if r.controller in SURFACE_ROWS] or cmp.results
         written += plot_diagnostics(surface, out_dir, [k for k in DIAGNOSTIC_FIGURES if k in ("s", "sigma")])

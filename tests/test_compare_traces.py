@@ -1,0 +1,73 @@
+"""``exort compare``'s honest columns and ``--traces``: every index in the JSON is recomputed, independently of
+``exort.research.metrics``, from the Parquet trace alone (its samples and its schema metadata)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from exort.model import RobotModel
+from exort.research.compare import run_comparison, write_outputs, write_traces
+from exort.research.metrics import FAIL_RAD, SAT_RTOL, TRANSIENT_S
+from exort.research.scenario import load_scenario
+from exort.research.traces import read_trace
+
+ROWS = ("pd_gravity", "adtsmc_exp")
+
+
+@pytest.fixture(scope="module")
+def outputs(robot: RobotModel, tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, object], Path, Path]:
+    """A 5.5 s scenario 2 (its large initial error, then the disturbance from 5 s) with two rows."""
+    scenario = load_scenario("paper_s2").replace(duration=5.5)
+    cmp = run_comparison(scenario, list(ROWS), robot, progress=False)
+    out = tmp_path_factory.mktemp("compare")
+    write_outputs(cmp, None, out / "s.json")
+    write_traces(cmp, out / "traces", robot)
+    return json.loads((out / "s.json").read_text()), out / "traces" / scenario.name, out
+
+
+def _trapezoid(t: np.ndarray, y: np.ndarray) -> float:
+    return float(np.sum((y[1:] + y[:-1]) * np.diff(t)) / 2)
+
+
+@pytest.mark.parametrize("name", ROWS)
+def test_the_json_indices_are_recomputed_from_the_trace(name: str, outputs: tuple[dict, Path, Path]) -> None:
+    data, folder, _ = outputs
+    row = data["controllers"][name]
+    x, meta = read_trace(folder / f"{name}.parquet")
+    t, e, u = x["t"], x["q"] - x["q_d"], x["tau"]
+    sq = (e**2).sum(axis=1)
+    late = t >= TRANSIENT_S
+    rate = np.abs(np.diff(u, axis=0)) / np.diff(t)[:, None]
+    on_limit = (np.abs(u) >= (1 - SAT_RTOL) * np.array(meta["torque_peak"])).any(axis=1)
+    on_limit[1:] |= (rate >= (1 - SAT_RTOL) * np.array(meta["torque_rate_limit"])).any(axis=1)
+    quarter = t >= t[-1] - (t[-1] - t[0]) / 4
+    recomputed = {
+        "ISE": _trapezoid(t, sq), "ITSE": _trapezoid(t, t * sq), "CE": _trapezoid(t, (u**2).sum(axis=1)),
+        "TV": np.abs(np.diff(u, axis=0)).sum() / (t[-1] - t[0]), "PEAK_E5": np.abs(e[late]).max(),
+        "ISE_5": _trapezoid(t[late], sq[late]), "RMS_Q4": math.sqrt(sq[quarter].mean()),
+        "SATURATED": on_limit.mean(),
+    }
+    for key, value in recomputed.items():
+        assert row[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+    assert row["failed"] is (row["PEAK_E5"] > FAIL_RAD) and row["diverged"] is meta["diverged"] is False
+    assert meta["controller"] == name and "type:" in meta["controller_config"]
+
+
+def test_the_trace_has_the_surfaces_and_gains_with_units(outputs: tuple[dict, Path, Path]) -> None:
+    import pyarrow.parquet as pq
+
+    _, folder, _ = outputs
+    schema = pq.read_schema(folder / "adtsmc_exp.parquet")
+    names = set(schema.names)
+    for channel in ("q", "q_d", "tau", "s", "sigma", "K1", "K2"):
+        assert f"{channel}.forearm_pronation" in names, channel
+    units = {f.name: f.metadata[b"unit"].decode() for f in schema}
+    assert units["t"] == "s" and units["q.elbow_flexion"] == "rad" and units["tau.elbow_flexion"] == "N*m"
+    assert units["sigma.elbow_flexion"] == "rad/s^2"
+    x, _ = read_trace(folder / "adtsmc_exp.parquet")
+    assert x["q"].shape == (x["t"].size, 5) and np.all(np.diff(x["t"]) > 0)
