@@ -41,7 +41,7 @@ def make_plant(robot: PlantRobot, *, friction: bool = True, **options: Any) -> P
 
     ``robot`` may be a perturbed copy (``RobotModel.perturbed``) to simulate model error. ``options`` are
     the remaining ``Plant`` keywords (``rate_hz``, ``joint_torque``, ``hand_force``, ``noise_q``,
-    ``noise_dq``, ``encoder_resolution``, ``seed``), with ``Plant``'s units and defaults.
+    ``noise_dq``, ``encoder_resolution``, ``seed``, ``actuation_delay``), with ``Plant``'s units and defaults.
     """
     scale = 1.0 if friction else 0.0
     return Plant(

@@ -6,6 +6,9 @@ Model::
     τ_friction = b ⊙ q̇ + τ_c ⊙ tanh(q̇ / v_c)            (viscous + smoothed Coulomb)
 
 - ``sat`` clips the command to ±``torque_limit`` (actuator saturation).
+- Actuation delay: a command given to ``step`` at time t acts from t + ``actuation_delay`` (rounded to whole
+  sub-steps); before the first command arrives the actuator gives zero torque. ``tau_applied`` is the torque
+  acting at the end of the last step.
 - Integration: semi-implicit (symplectic) Euler at ``rate_hz`` (default 5 kHz): q̇ ← q̇ + h q̈(q, q̇);
   q ← q + h q̇. Symplectic, so the energy error stays bounded instead of drifting.
 - The command is held constant between control ticks (zero-order hold); ``step(tau, duration)`` runs
@@ -25,6 +28,7 @@ in numpy: it runs only while a brake is engaged.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -51,6 +55,7 @@ class Plant:
         noise_q, noise_dq: standard deviation of the measurement noise [rad], [rad/s] (0: none).
         encoder_resolution: joint-side position quantum [rad] (None: none).
         seed: seed of the noise generator.
+        actuation_delay: the time from a command to its action [s] (0: none; see the module docstring).
     """
 
     def __init__(
@@ -69,7 +74,10 @@ class Plant:
         noise_dq: float = 0.0,
         encoder_resolution: float | None = None,
         seed: int = 0,
+        actuation_delay: float = 0.0,
     ) -> None:
+        if not actuation_delay >= 0.0:
+            raise ValueError(f"actuation_delay must be >= 0 s, got {actuation_delay}")
         self.model = model
         self.data = model.createData()
         self.n = model.nv
@@ -88,6 +96,7 @@ class Plant:
         self.noise_dq = noise_dq
         self.encoder_resolution = encoder_resolution
         self.seed = seed
+        self.delay_steps = round(actuation_delay * self.rate_hz)
         self._inv_vc = 1.0 / coulomb_velocity
         self._tau_net = np.zeros(self.n)  # the free path's torque after friction, rewritten every sub-step
         self._has_external = joint_torque is not None or hand_force is not None
@@ -105,6 +114,7 @@ class Plant:
         self.brake_load = np.zeros(self.n)
         self.ticks = 0
         self.rng = np.random.default_rng(self.seed)
+        self._pending: deque[tuple[int, FloatArray]] = deque()  # (first sub-step it acts in, command), delayed
 
     @property
     def t(self) -> float:
@@ -155,9 +165,24 @@ class Plant:
         return ddq
 
     def step(self, tau: FloatArray, duration: float) -> None:
-        """Hold ``tau`` [N·m] for ``duration`` [s] (rounded to whole sub-steps)."""
+        """Command ``tau`` [N·m] and run for ``duration`` [s] (rounded to whole sub-steps); the command acts after
+        the actuation delay, the one it replaces until then."""
         steps = max(1, round(duration * self.rate_hz))
         tau_motor = np.minimum(np.maximum(tau, self._neg_torque_limit), self.torque_limit)  # = np.clip, cheaper
+        if self.delay_steps == 0:
+            self._hold(tau_motor, steps)
+            return
+        pending = self._pending
+        pending.append((self.ticks + self.delay_steps, tau_motor))
+        end = self.ticks + steps
+        while self.ticks < end:
+            while pending and pending[0][0] <= self.ticks:
+                self.tau_applied = pending.popleft()[1]
+            until = min(end, pending[0][0]) if pending else end
+            self._hold(self.tau_applied, until - self.ticks)
+
+    def _hold(self, tau_motor: FloatArray, steps: int) -> None:
+        """Run ``steps`` sub-steps with the saturated motor torque ``tau_motor`` [N·m] acting."""
         self.tau_applied = tau_motor
         h = self.h
         q, dq, ddq = self.q, self.dq, self.ddq

@@ -16,9 +16,12 @@ from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenarios", nargs="+", help="training scenario YAMLs (paths or names in configs/scenarios)")
+    p.add_argument("scenarios", nargs="+",
+                   help="training scenario YAMLs (paths or names in configs/scenarios); a family name stands for "
+                        "its training members, FAMILY#K for one (docs/reproduction.md)")
     p.add_argument("--controller", required=True, help="controller config name or YAML path")
-    p.add_argument("--validate", default=None, help="held-out validation scenario (default: derived, see docs)")
+    p.add_argument("--validate", default=None,
+                   help="held-out validation scenario, e.g. a family's FAMILY#v0 (default: derived, see docs)")
     p.add_argument("--out", type=Path, default=None, help="tuned YAML (default: out/tune/<controller>.yaml)")
     p.add_argument("--population", type=int, default=12, help="candidates per generation (default 12)")
     p.add_argument("--generations", type=int, default=6, help="generations (default 6)")
@@ -29,7 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_number, check_output_file
     from exort.controllers import controller_config_path
-    from exort.research.scenario import load_scenario
+    from exort.research.scenario import load_scenario, load_scenarios
     from exort.research.tuning import tune, write_checkpoint_yaml, write_tuned_yaml
 
     check_number("--population", args.population, 5)  # differential evolution needs five candidates
@@ -38,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     source = controller_config_path(args.controller)
     out = args.out or Path("out") / "tune" / f"{source.stem}.yaml"
     check_output_file("--out", out, make_parents=True)  # write_tuned_yaml creates its folder
-    scenarios = [load_scenario(s) for s in args.scenarios]
+    scenarios = [sc for arg in args.scenarios for sc in load_scenarios(arg)]
     validation = load_scenario(args.validate) if args.validate else None
     best = out.with_name(f"{out.stem}.best-so-far.yaml")
     try:

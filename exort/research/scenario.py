@@ -4,7 +4,10 @@ therapy sessions for patients are ``exort.trajectory.session``.
 
 Reference: q_d(t) = offset + A · sin(ω t + φ), with analytic q̇_d, q̈_d and the jerk q⃛_d.
 Disturbance: the paper's f(t) = a · sin(ω_f t + φ_f) · step(t − t₀), entering as M q̈ + h + f = τ, so
-the plant's external torque is −scale · f(t). Optional constant hand force F [N] from ``start``.
+the plant's external torque is −scale · f(t). Step loads: joint i's external torque is ``step_torque[i]``
+[N·m] from ``step_start[i]`` [s] on (added to the motor torque as it is). Optional constant hand force
+F [N] from ``start``. Actuation delay: a command acts ``actuation_delay_cycles`` control periods after it
+is written (``Plant``'s ``actuation_delay``).
 """
 
 from __future__ import annotations
@@ -26,6 +29,10 @@ from exort.trajectory.reference import Reference, ReferenceSource
 from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import FloatArray
+
+#: a step load starts at the first plant sub-step whose time, a product of the tick count and the sub-step, is
+#: at its start less this rounding allowance [s] (far below any sub-step)
+TIME_TOLERANCE_S = 1e-9
 
 
 @dataclass
@@ -100,6 +107,8 @@ class Scenario:
     disturbance: Sinusoid | None = None
     disturbance_start: float = 0.0
     disturbance_scale: float = 1.0
+    step_torque: FloatArray | None = None
+    step_start: FloatArray | None = None
     hand_force: FloatArray | None = None
     hand_force_start: float = 0.0
     length_scale: float = 1.0
@@ -110,6 +119,7 @@ class Scenario:
     noise_dq: float = 0.0
     encoder_resolution: float | None = None
     seed: int = 0
+    actuation_delay_cycles: int = 0
 
     @property
     def reference(self) -> AnalyticReference:
@@ -125,12 +135,22 @@ class Scenario:
         """A copy with some fields changed (for sweeps and tuning)."""
         return replace(self, **changes)
 
+    @property
+    def has_joint_torque(self) -> bool:
+        """True when the plant has an external joint torque (a disturbance or step loads)."""
+        return self.disturbance is not None or self.step_torque is not None
+
     def disturbance_torque(self, t: float) -> FloatArray:
-        """The plant's external joint torque at t: −scale · f(t) after the start time [N·m]."""
+        """The plant's external joint torque at t [N·m]: −scale · f(t) after the disturbance's start, plus the
+        step loads that have started."""
         d = self.disturbance
         if d is None or t < self.disturbance_start:
-            return np.zeros(self.q0.shape[0])
-        return waves.scaled_value(t, d.omega, d.amplitude, d.phase, d.offset, -self.disturbance_scale)
+            tau = np.zeros(self.q0.shape[0])
+        else:
+            tau = waves.scaled_value(t, d.omega, d.amplitude, d.phase, d.offset, -self.disturbance_scale)
+        if self.step_torque is not None and self.step_start is not None:
+            tau += np.where(t >= self.step_start - TIME_TOLERANCE_S, self.step_torque, 0.0)
+        return tau
 
     def hand_force_at(self, t: float) -> FloatArray:
         """The hand force at t [N] (world frame)."""
@@ -150,12 +170,13 @@ def build_plant(scenario: Scenario, robot: RobotModel) -> Plant:
     return make_plant(
         plant_robot,
         rate_hz=scenario.plant_rate_hz,
-        joint_torque=scenario.disturbance_torque if scenario.disturbance is not None else None,
+        joint_torque=scenario.disturbance_torque if scenario.has_joint_torque else None,
         hand_force=scenario.hand_force_at if scenario.hand_force is not None else None,
         noise_q=scenario.noise_q,
         noise_dq=scenario.noise_dq,
         encoder_resolution=scenario.encoder_resolution,
         seed=scenario.seed,
+        actuation_delay=scenario.actuation_delay_cycles / scenario.rate_hz,
     )
 
 
@@ -168,17 +189,46 @@ def _sinusoid(sec: Section, n: int) -> Sinusoid:
     )
 
 
-def load_scenario(path_or_name: str | Path, n_joints: int = 5) -> Scenario:
-    """Load ``configs/scenarios/<name>.yaml`` or a path. Errors name the file and the key."""
-    path = find_config(path_or_name, "scenarios", "no such scenario file")
-    sec = Section(read_yaml(path), str(path))
-    name = sec.take("name", str, path.stem)
-    description = sec.take("description", str, "")
+def read_rates(sec: Section) -> tuple[float, float, float]:
+    """``duration`` [s], ``rate_hz`` and ``plant_rate_hz`` (a whole multiple of it) of a scenario or family file."""
     duration = sec.number("duration", lo=1e-3)
     rate = sec.number("rate_hz", 1000.0, lo=1.0)
     plant_rate = sec.number("plant_rate_hz", 5000.0, lo=1.0)
     if plant_rate < rate or abs(plant_rate / rate - round(plant_rate / rate)) > 1e-9:
         raise sec.error("plant_rate_hz", f"{plant_rate} must be a whole multiple of rate_hz {rate}")
+    return duration, rate, plant_rate
+
+
+def load_scenario(path_or_name: str | Path, n_joints: int = 5) -> Scenario:
+    """Load ``configs/scenarios/<name>.yaml`` or a path; ``FAMILY#K`` or ``FAMILY#vK`` is a family's training or
+    validation member (``exort.research.family``). Errors name the file and the key."""
+    scenarios = load_scenarios(path_or_name, n_joints)
+    if len(scenarios) != 1:
+        raise ConfigError(f"a scenario family of {len(scenarios)} training members; name one: "
+                          f"{scenarios[0].name.split('#')[0]}#K (validation: #vK)", file=str(path_or_name))
+    return scenarios[0]
+
+
+def load_scenarios(path_or_name: str | Path, n_joints: int = 5) -> list[Scenario]:
+    """A scenario file's one scenario; or of a family file ``NAME``: its training members, ``NAME#K`` or
+    ``NAME#vK`` one member, ``NAME#validation`` its validation members."""
+    text = str(path_or_name)
+    base, member = text.rsplit("#", 1) if "#" in text else (text, None)
+    path = find_config(base, "scenarios", "no such scenario file")
+    sec = Section(read_yaml(path), str(path))
+    if sec.has("family"):
+        from exort.research.family import members
+
+        return members(sec, path, member)
+    if member is not None:
+        raise ConfigError(f"not a scenario family, so it has no member #{member}", file=str(path))
+    return [_read_scenario(sec, path, n_joints)]
+
+
+def _read_scenario(sec: Section, path: Path, n_joints: int) -> Scenario:
+    name = sec.take("name", str, path.stem)
+    description = sec.take("description", str, "")
+    duration, rate, plant_rate = read_rates(sec)
     init = sec.section("initial", {})
     q0 = init.vector("q", n_joints, np.zeros(n_joints))
     dq0 = init.vector("dq", n_joints, np.zeros(n_joints))
@@ -193,6 +243,13 @@ def load_scenario(path_or_name: str | Path, n_joints: int = 5) -> Scenario:
         disturbance = _sinusoid(d, n_joints)
         d_start = d.number("start", 0.0, lo=0.0)
         d.done()
+    step_torque = step_start = None
+    if sec.has("step_load"):
+        st = sec.section("step_load")
+        step_torque = st.vector("torque", n_joints)
+        step_start = st.vector("start", n_joints)
+        st.require("start", step_start, 0.0)
+        st.done()
     hand_force = None
     hf_start = 0.0
     if sec.has("hand_force"):
@@ -205,6 +262,9 @@ def load_scenario(path_or_name: str | Path, n_joints: int = 5) -> Scenario:
     mass_scale = plant.number("mass_scale", 1.0, lo=0.1, hi=10.0)
     com_scale = plant.number("com_scale", None, lo=0.1, hi=10.0)
     payload = plant.number("payload", 0.0, lo=0.0, hi=20.0)
+    delay = plant.take("actuation_delay_cycles", int, 0)
+    if delay < 0:
+        raise plant.error("actuation_delay_cycles", f"must be >= 0, got {delay}")
     plant.done()
     sensors = sec.section("sensors", {})
     sensing = sensor_options(sensors)
@@ -215,7 +275,8 @@ def load_scenario(path_or_name: str | Path, n_joints: int = 5) -> Scenario:
     return Scenario(
         name=name, source=str(path), description=description, duration=duration, rate_hz=rate,
         plant_rate_hz=plant_rate, q0=q0, dq0=dq0, reference_wave=wave, disturbance=disturbance,
-        disturbance_start=d_start, hand_force=hand_force, hand_force_start=hf_start,
+        disturbance_start=d_start, step_torque=step_torque, step_start=step_start, hand_force=hand_force,
+        hand_force_start=hf_start,
         length_scale=length_scale, mass_scale=mass_scale, com_scale=com_scale, payload=payload,
-        **sensing,
+        actuation_delay_cycles=delay, **sensing,
     )
