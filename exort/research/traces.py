@@ -61,7 +61,7 @@ def write_trace(r: SimResult, robot: RobotModel, path: Path, controller_config: 
     return path
 
 
-def read_trace(path: Path) -> tuple[dict[str, FloatArray], dict[str, Any]]:
+def read_trace(path: str | Path) -> tuple[dict[str, FloatArray], dict[str, Any]]:
     """A trace's series, per-joint ones stacked to (N, n) arrays under their channel name (``t`` is (N,)), and
     its schema metadata decoded."""
     import pyarrow.parquet as pq
