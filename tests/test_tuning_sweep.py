@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -172,3 +174,32 @@ def test_an_interrupted_tuning_keeps_its_best_gains_so_far(
     assert main(args) == 0
     assert out.is_file() and not best.exists()
     assert "Best so far" not in out.read_text() and "Held-out" in out.read_text()
+
+
+def test_the_sweep_journal_is_valid_json_lines_with_null_and_a_reason(tmp_path: Path) -> None:
+    """A diverged run's ISE and CE are not numbers: the journal writes null and why (strict JSON, no NaN), and
+    a resumed journal reads back the same runs, failures included."""
+    from exort.research.sweep import Journal, Run
+
+    def strict(line: str) -> dict[str, Any]:
+        def refuse(word: str) -> None:
+            raise ValueError(f"{word} is not JSON")
+
+        return dict(json.loads(line, parse_constant=refuse))
+
+    header = {"exort_sweep": 2, "seed": 0}
+    runs = [Run("dsmc", 0, math.nan, math.nan, True, "diverged: a non-finite state or torque"),
+            Run("pd_gravity", 0, 0.25, 1.5e3, False, None),
+            Run("smc", 1, 3.0, 2e3, False, "peak |e| 0.8 rad after 5 s is over 0.5 rad")]
+    journal = Journal(tmp_path / "runs.jsonl", header)
+    journal.open(runs)
+    journal.close()
+    lines = [strict(line) for line in (tmp_path / "runs.jsonl").read_text().splitlines()]
+    assert lines[0] == header
+    assert lines[1]["ise"] is None and lines[1]["ce"] is None and "diverged" in lines[1]["null_reason"]
+    assert lines[1]["failed"] is True and lines[2]["failed"] is False and "null_reason" not in lines[2]
+    back = Journal(tmp_path / "runs.jsonl", header).resume()
+    assert [(r.controller, r.sample, r.diverged, r.failure) for r in back] == [
+        (r.controller, r.sample, r.diverged, r.failure) for r in runs]
+    assert math.isnan(back[0].ise) and (back[1].ise, back[1].ce) == (0.25, 1.5e3)
+    assert summarise(back, ["dsmc", "pd_gravity", "smc"])[2].failed == 1

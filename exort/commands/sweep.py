@@ -1,7 +1,7 @@
 """``exort sweep SCENARIO [--controllers a,b] [--samples N] [--seed S] [--out DIR] [--workers W] [--resume]``.
 
 Monte-Carlo robustness sweep (``exort.research.sweep``): prints the per-controller table (median and p95 ISE
-and CE, divergence count) and writes table.md, runs.csv and boxplot.png into ``--out``. Every run is
+and CE, divergence and failure counts) and writes table.md, runs.csv and boxplot.png into ``--out``. Every run is
 journalled into ``--out``/runs.jsonl as it finishes; after an interruption (Ctrl-C, exit status 130) or
 a crash, the same command with ``--resume`` runs only what is missing.
 """
@@ -15,7 +15,7 @@ from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="scenario YAML (path or name in configs/scenarios)")
+    p.add_argument("scenario", help="scenario YAML (path or name in configs/scenarios; FAMILY#K for a family member)")
     p.add_argument("--controllers", default=None,
                    help="comma-separated controller names (default: the paper's six rows and the baselines)")
     p.add_argument("--samples", type=int, default=50, help="Monte-Carlo samples (default 50)")
@@ -43,8 +43,9 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or Path("out") / f"sweep_{scenario.name}"
     check_output_dir("--out", out)
     files = [controller_config_path(c) for c in names]
-    scenario_file = find_config(args.scenario, "scenarios", "no such scenario file")
-    journal = Journal(out / "runs.jsonl", sweep_header(scenario_file, files, names, args.samples, args.seed))
+    scenario_file = find_config(args.scenario.rsplit("#", 1)[0], "scenarios", "no such scenario file")
+    header = sweep_header(scenario.source, scenario_file, files, names, args.samples, args.seed)
+    journal = Journal(out / "runs.jsonl", header)
     done = journal.resume() if args.resume else []
     samples = draw_samples(args.samples, args.seed)
     total = len(samples) * len(names)

@@ -11,10 +11,12 @@ same samples)::
                                        differentiated velocity), with a per-sample seed
 
 The runs (samples × controllers) are spread over all cores with ``multiprocessing``. The summary per
-controller is the median and 95th percentile of ISE and CE over the runs that did not diverge, and the
-number that diverged. Each run is journalled as it finishes (``Journal``: ``runs.jsonl``, flushed and
-fsynced), so a sweep that is interrupted or crashes keeps what it computed and can be resumed. Offline
-work, never in a real-time cycle.
+controller is the median and 95th percentile of ISE and CE over the runs that did not diverge, the
+number that diverged and the number that failed (``exort.research.metrics.failure``: diverged, not
+finite, or a peak error over 0.5 rad after 5 s). Each run is journalled as it finishes (``Journal``:
+``runs.jsonl``, flushed and fsynced, valid JSON Lines: an undefined index is null with a
+``null_reason``), so a sweep that is interrupted or crashes keeps what it computed and can be resumed.
+Offline work, never in a real-time cycle.
 """
 
 from __future__ import annotations
@@ -28,11 +30,11 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 
-from exort.research.metrics import tracking_indices
+from exort.research.metrics import failure, tracking_indices
 from exort.research.scenario import Scenario
 from exort.research.workers import worker_pool
 from hal.errors import ConfigError
@@ -73,13 +75,18 @@ def draw_samples(n: int, seed: int) -> list[Sample]:
 
 @dataclass(frozen=True)
 class Run:
-    """The outcome of one controller on one sample."""
+    """The outcome of one controller on one sample (``failure``: why it failed, None if it did not)."""
 
     controller: str
     sample: int
     ise: float
     ce: float
     diverged: bool
+    failure: str | None
+
+    @property
+    def failed(self) -> bool:
+        return self.failure is not None
 
 
 def _run_one(task: tuple[Scenario, str, Sample]) -> Run:
@@ -87,10 +94,11 @@ def _run_one(task: tuple[Scenario, str, Sample]) -> Run:
 
     scenario, controller, sample = task
     r = simulate(sample.apply(scenario), controller)
+    why = failure(r.t, r.q, r.q_d, r.tau, r.diverged)
     if r.diverged:
-        return Run(controller, sample.index, math.nan, math.nan, True)
+        return Run(controller, sample.index, math.nan, math.nan, True, why)
     ix = tracking_indices(r.t, r.q, r.q_d, r.tau)
-    return Run(controller, sample.index, ix["ISE"], ix["CE"], False)
+    return Run(controller, sample.index, ix["ISE"], ix["CE"], False, why)
 
 
 def run_sweep(scenario: Scenario, controllers: Sequence[str], samples: Sequence[Sample],
@@ -122,6 +130,24 @@ def run_sweep(scenario: Scenario, controllers: Sequence[str], samples: Sequence[
                 finished(run)
     order = {c: i for i, c in enumerate(controllers)}
     return sorted(runs, key=lambda r: (order[r.controller], r.sample))
+
+
+def _record(run: Run) -> dict[str, object]:
+    """A run as one journal line: ISE and CE null where not finite, with ``null_reason``."""
+    rec: dict[str, object] = {"controller": run.controller, "sample": run.sample}
+    for key, value in (("ise", run.ise), ("ce", run.ce)):
+        rec[key] = value if math.isfinite(value) else None
+    if rec["ise"] is None or rec["ce"] is None:
+        rec["null_reason"] = "diverged: the run was cut short" if run.diverged else "not finite"
+    rec.update(diverged=run.diverged, failed=run.failed, failure=run.failure)
+    return rec
+
+
+def _run_of(rec: dict[str, Any]) -> Run:
+    """The run of a journal line (``_record``'s inverse: null is NaN)."""
+    ise, ce, why = rec["ise"], rec["ce"], rec["failure"]
+    return Run(str(rec["controller"]), int(rec["sample"]), math.nan if ise is None else float(ise),
+               math.nan if ce is None else float(ce), bool(rec["diverged"]), None if why is None else str(why))
 
 
 class Journal:
@@ -161,9 +187,7 @@ class Journal:
         runs = []
         for number, line in enumerate(lines[1:], start=2):
             try:
-                r = json.loads(line)
-                runs.append(Run(r["controller"], int(r["sample"]), float(r["ise"]), float(r["ce"]),
-                                bool(r["diverged"])))
+                runs.append(_run_of(json.loads(line)))
             except (json.JSONDecodeError, KeyError, TypeError, ValueError):
                 if number == len(lines):
                     break  # cut short by the crash that stopped the sweep
@@ -182,8 +206,7 @@ class Journal:
         """Append one run and make it durable (flush + fsync: a run costs seconds, this microseconds)."""
         if self._fh is None:
             raise RuntimeError("Journal.add before Journal.open")
-        self._fh.write(json.dumps({"controller": run.controller, "sample": run.sample, "ise": run.ise,
-                                   "ce": run.ce, "diverged": run.diverged}) + "\n")
+        self._fh.write(json.dumps(_record(run), allow_nan=False) + "\n")
         self._fh.flush()
         os.fsync(self._fh.fileno())
 
@@ -193,25 +216,26 @@ class Journal:
             self._fh = None
 
 
-def sweep_header(scenario_file: Path, controller_files: Sequence[Path], controllers: Sequence[str],
+def sweep_header(scenario: str, scenario_file: Path, controller_files: Sequence[Path], controllers: Sequence[str],
                  samples: int, seed: int) -> dict[str, object]:
-    """What identifies a sweep for ``Journal``: the scenario and controller files' SHA-256, the controller
-    names, the sample count and the seed."""
+    """What identifies a sweep for ``Journal``: the scenario (its ``source``, a family member's with ``#K``) and
+    its file's and the controller files' SHA-256, the controller names, the sample count and the seed."""
     def digest(p: Path) -> str:
         return hashlib.sha256(p.read_bytes()).hexdigest()
 
-    return {"exort_sweep": 1, "scenario": str(scenario_file), "scenario_sha256": digest(scenario_file),
+    return {"exort_sweep": 2, "scenario": scenario, "scenario_sha256": digest(scenario_file),
             "controllers": list(controllers), "controller_sha256": [digest(p) for p in controller_files],
             "samples": samples, "seed": seed}
 
 
 @dataclass(frozen=True)
 class Summary:
-    """Per-controller statistics over the non-diverged runs."""
+    """Per-controller statistics over the non-diverged runs, and the counts of diverged and failed runs."""
 
     controller: str
     runs: int
     diverged: int
+    failed: int
     ise_median: float
     ise_p95: float
     ce_median: float
@@ -229,22 +253,25 @@ def summarise(runs: Sequence[Run], controllers: Sequence[str]) -> list[Summary]:
         def stat(a: np.ndarray, p: float) -> float:
             return float(np.percentile(a, p)) if a.size else math.nan
 
-        out.append(Summary(c, len(mine), len(mine) - len(ok), stat(ise, 50), stat(ise, 95), stat(ce, 50), stat(ce, 95)))
+        out.append(Summary(c, len(mine), len(mine) - len(ok), sum(r.failed for r in mine), stat(ise, 50), stat(ise, 95),
+                           stat(ce, 50), stat(ce, 95)))
     return out
 
 
 def markdown(summaries: Sequence[Summary], title: str) -> str:
-    lines = [f"# {title}", "", "| Controller | runs | diverged | ISE median | ISE p95 | CE median | CE p95 |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [f"# {title}", "",
+             "| Controller | runs | diverged | failed | ISE median | ISE p95 | CE median | CE p95 |",
+             "|---|---|---|---|---|---|---|---|"]
     for s in summaries:
-        lines.append(f"| {s.controller} | {s.runs} | {s.diverged} | {s.ise_median:.4g} | {s.ise_p95:.4g} | "
-                     f"{s.ce_median:.4g} | {s.ce_p95:.4g} |")
+        lines.append(f"| {s.controller} | {s.runs} | {s.diverged} | {s.failed} | {s.ise_median:.4g} | "
+                     f"{s.ise_p95:.4g} | {s.ce_median:.4g} | {s.ce_p95:.4g} |")
     return "\n".join(lines) + "\n"
 
 
 def write_outputs(runs: Sequence[Run], summaries: Sequence[Summary], samples: Sequence[Sample],
                   out_dir: Path, title: str) -> list[Path]:
-    """table.md, runs.csv (every run with its sample) and boxplot.png (ISE and CE per controller)."""
+    """table.md, runs.csv (every run with its sample; an undefined index empty) and boxplot.png (ISE and CE per
+    controller)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -258,11 +285,12 @@ def write_outputs(runs: Sequence[Run], summaries: Sequence[Summary], samples: Se
     with csv_path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["controller", "sample", "length_scale", "mass_scale", "payload", "disturbance_scale", "noise",
-                    "ISE", "CE", "diverged"])
+                    "ISE", "CE", "diverged", "failed", "failure"])
         for r in runs:
             s = by_index[r.sample]
             w.writerow([r.controller, r.sample, s.length_scale, s.mass_scale, s.payload, s.disturbance_scale,
-                        s.noise, r.ise, r.ce, r.diverged])
+                        s.noise, *(v if math.isfinite(v) else "" for v in (r.ise, r.ce)), r.diverged, r.failed,
+                        r.failure or ""])
     names = [s.controller for s in summaries]
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
     for ax, key, label in ((axes[0], "ise", "ISE [rad² s]"), (axes[1], "ce", "CE [(N·m)² s]")):
