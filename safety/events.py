@@ -44,6 +44,9 @@ _TEMPLATES: dict[str, str] = {
     "frozen sensor, a lost PDO or a stalled driver{detail}",
     "overrun_streak": "{value:.0f} late cycles in a row (limit {limit:.0f}); likely cause: CPU overload or missing "
     "real-time priority",
+    "stall": "the control loop stalled for {value:.4g} s between two states (stall limit {limit:.4g} s): the drives "
+    "held its last command all that time; likely cause: the process was stopped or starved of CPU (overload, a "
+    "paused VM, swapping)",
     "background_exception": "a background thread failed: {detail}",
     "controller_exception": "the controller raised: {detail}",
     "drive_fault": "{joint}: the drive reports {detail}; likely cause: a drive fault or lost communication",

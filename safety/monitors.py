@@ -7,7 +7,8 @@ Two checks per cycle, both vectorised over the joints (each cause's condition an
   patient's range of motion (+ soft margin: on leaving it, moving further out, or ``ROM_RATCHET`` beyond the
   furthest excursion of its last trip); over-speed; drive flags (DRIVE_FAULT, COMM_LOST; NOT_ENABLED or
   BRAKE_ENGAGED while ``expect_powered``); a stale state or a frozen sensor for ``stale_cycles`` cycles in a
-  row; ``overrun_streak`` late cycles in a row; an exception stored by a background thread
+  row; ``overrun_streak`` late cycles in a row; a stall (a late cycle whose state comes ``stall_periods``
+  periods or more after the last one's); an exception stored by a background thread
   (``BackgroundFaults``).
 - ``check_command(cycle, tau, q, q_ref)`` on the controller's torque before it is limited: non-finite;
   |τ| ≥ peak for ``saturation_cycles`` cycles in a row; a jump above factor × ṙ × the time between the two
@@ -66,6 +67,8 @@ class MonitorSettings:
         stale_cycles: consecutive repeated/frozen samples that make a stale state.
         frozen_velocity: |q̇| [rad/s] above which an unchanged q is a frozen sensor.
         overrun_streak: consecutive late cycles that make a fault.
+        stall_periods: a gap of this many control periods or more between two measured states is a stall
+            (the loop was away: the drives held its last command all that time).
     """
 
     rom_outward_velocity: float = 0.02
@@ -75,6 +78,7 @@ class MonitorSettings:
     stale_cycles: int = 3
     frozen_velocity: float = 0.05
     overrun_streak: int = 10
+    stall_periods: int = 100
 
     def frozen_quantum_limit(self, period_s: float) -> float:
         """The coarsest position quantum [rad] the frozen-sensor check tolerates at a control period of
@@ -144,6 +148,9 @@ class Monitors:
         self._prev_request_cycle = -2
         self._period_ns = self.dt * 1e9
         self.elapsed_periods = 1.0  # control periods between the last two state stamps (≥ 1)
+        # a gap of stall_periods periods, rounded to whole periods (stamps carry the clock's rounding)
+        self._stall_gap = (settings.stall_periods - 0.5) * self._period_ns
+        self.stalled = False  # the latest check's gap was a stall
         self._last_q = np.full(n, np.nan)  # the last sample's q (NaN: none yet; NaN equals nothing)
         self._q_same = np.zeros(n, dtype=bool)  # per joint: q == the last sample's
         self._last_stamp = -1
@@ -193,6 +200,9 @@ class Monitors:
         same_stamp = stamp == self._last_stamp
         gap = stamp - self._last_stamp
         self.elapsed_periods = gap / self._period_ns if self._last_stamp >= 0 and gap > self._period_ns else 1.0
+        # the loop was away (a late cycle) and the drives held its last command for the whole gap; a gap after
+        # repeated stamps on time is the sensor's (stale_state), not the loop's
+        self.stalled = overrun and self._last_stamp >= 0 and gap >= self._stall_gap
         q_same = self._q_same
         np.equal(q, self._last_q, out=q_same)
         self._last_q[:] = q
@@ -211,6 +221,7 @@ class Monitors:
             clear
             and not self.stale_count
             and self.overrun_count < self.settings.overrun_streak
+            and not self.stalled
             and self.background.first is None
             and not self.present
         ):
@@ -338,6 +349,8 @@ class Monitors:
             if self.overrun_count == self.settings.overrun_streak:
                 hits.append(Hit(Cause.OVERRUN_STREAK, -1, float(self.overrun_count),
                                 float(self.settings.overrun_streak)))
+        if self.stalled:  # one event, not a condition that persists: the next state comes on time again
+            hits.append(Hit(Cause.STALL, -1, self.elapsed_periods * self.dt, self.settings.stall_periods * self.dt))
         bg = self.background.first
         if bg is not None:
             present.add(Cause.BACKGROUND_EXCEPTION)

@@ -31,6 +31,7 @@ class Cause(enum.StrEnum):
     TRACKING_ERROR = "tracking_error"  # |q − q_d| above the bound
     STALE_STATE = "stale_state"  # same stamp / frozen sensor / STALE flag for N cycles
     OVERRUN_STREAK = "overrun_streak"  # N consecutive late cycles
+    STALL = "stall"  # one gap of N control periods or more between two measured states
     BACKGROUND_EXCEPTION = "background_exception"  # a background thread stored an exception
     CONTROLLER_EXCEPTION = "controller_exception"  # the controller raised in the cycle
     DRIVE_FAULT = "drive_fault"  # a drive reports DRIVE_FAULT or COMM_LOST, or left operation while in control
@@ -68,6 +69,7 @@ DEFAULT_REACTIONS: dict[Cause, Reaction] = {
     Cause.TRACKING_ERROR: Reaction.STOP2,
     Cause.STALE_STATE: Reaction.STOP0,
     Cause.OVERRUN_STREAK: Reaction.STOP1,
+    Cause.STALL: Reaction.STOP1,
     Cause.BACKGROUND_EXCEPTION: Reaction.STOP2,
     Cause.CONTROLLER_EXCEPTION: Reaction.STOP2,
     Cause.DRIVE_FAULT: Reaction.STOP0,

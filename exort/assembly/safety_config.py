@@ -62,6 +62,7 @@ def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
         stale_cycles=mon.integer("stale_cycles", d.stale_cycles, lo=1, hi=1000),
         frozen_velocity=mon.number("frozen_velocity", d.frozen_velocity, lo=0.0),
         overrun_streak=mon.integer("overrun_streak", d.overrun_streak, lo=1, hi=100000),
+        stall_periods=mon.integer("stall_periods", d.stall_periods, lo=2, hi=100000),
     )
     mon.done()
     arming = sec.integer("arming_cycles", 20, lo=1, hi=100000)

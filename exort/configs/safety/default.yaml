@@ -14,6 +14,7 @@ monitors:
   stale_cycles: 3             # repeated / frozen samples in a row
   frozen_velocity: 0.05       # rad/s: an unchanged q while |q̇| is above this is a frozen sensor
   overrun_streak: 10          # late cycles in a row
+  stall_periods: 100          # one late cycle this many control periods after the last (0.1 s at 1 kHz) is a stall
 arming_cycles: 20             # healthy cycles with the brakes released before HOLD
 stop:
   stop_time: 0.3              # s: category 1/2 decelerations reach zero velocity within this
@@ -37,6 +38,7 @@ reactions:
   tracking_error: stop2
   stale_state: stop0          # only stop0
   overrun_streak: stop1
+  stall: stop1                # a stop category (stop0, stop1 or stop2)
   background_exception: stop2
   controller_exception: stop2
   drive_fault: stop0          # only stop0 (drive fault, lost communication)
