@@ -1,30 +1,80 @@
 """Late cycles in the supervised loop (``exort run``'s assembly, lockstep with ``SimJointInterface.stall``):
 the plant runs on with the command held while the loop is stalled, then the loop skips ahead, as under
-the real-time scheduler on a loaded machine. The default ADTSMC must ride through a stall without a
-fault: its integrator advances one control period, not the gap, and it tracks the torque the limiter
-wrote (``SlidingMode.track``)."""
+the real-time scheduler on a loaded machine. The default ADTSMC must ride through a gap below the stall
+limit without a fault: the loop gives it and the reference one control period, not the gap, and it tracks
+the torque the limiter wrote (``SlidingMode.track``). A gap of the stall limit or more is a ``stall``."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from exort.assembly.build import assemble
+from exort.assembly.build import Assembled, assemble
+from exort.assembly.safety_config import load_safety
+from exort.trajectory.reference import Reference
+from hal.types import FloatArray, JointState
+from safety.monitors import MonitorSettings
+from safety.reactions import Cause
 from safety.state import RunState
 
 STALL_AT = 500  # cycles: the arm is moving towards the first posture
 AFTER = 2600  # cycles observed after the stall
+LIMIT = MonitorSettings().stall_periods
 
 
-@pytest.mark.parametrize("stall_periods", [124, 250])  # 124 ms: the stall seen in a real-time run
-def test_adtsmc_rides_through_a_stall(stall_periods: int) -> None:
+def _late_cycle(gap: int) -> tuple[Assembled, list[float]]:
+    """The assembled run, RUNNING, after one cycle ``gap`` periods late; the dt the controller and the
+    reference were given in every cycle since the start."""
     run = assemble(fast=True)
+    loop = run.loop
+    dts: list[float] = []
+    update, advance = loop.controller.update, loop.reference.next
+
+    def spy_update(t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
+        dts.append(dt)
+        return update(t, state, ref, dt)
+
+    def spy_next(dt: float) -> Reference:
+        dts.append(dt)
+        return advance(dt)
+
+    loop.controller.update = spy_update  # type: ignore[method-assign]
+    loop.reference.next = spy_next  # type: ignore[method-assign]
+    loop.run(max_cycles=STALL_AT)
+    assert run.supervisor.state is RunState.RUNNING
+    loop.joints.stall(gap - 1)
+    loop.step(gap)  # the late cycle: gap periods after the previous one
+    return run, dts
+
+
+def test_a_late_cycle_gives_the_controller_and_the_reference_one_period() -> None:
+    run, dts = _late_cycle(LIMIT - 1)
+    assert dts and set(dts) == {run.loop.period_s}  # no leap of the reference over the gap, no long integration
+    assert run.loop.t == pytest.approx((STALL_AT - 1 + LIMIT - 1) * run.loop.period_s)  # the loop's time has it
+
+
+def test_a_half_second_stall_is_a_stall_not_a_runaway() -> None:
+    """0.5 s away: the stall fault in that very cycle, with the safety config's reaction, before the controller
+    runs; the arm then comes to rest under the stop law and nothing blames a runaway controller."""
+    gap = 500
+    run, dts = _late_cycle(gap)
+    loop, sup = run.loop, run.supervisor
+    controller_cycles = len(dts)
+    for _ in range(1000):
+        loop.step()
+    faults = [r for r in sup.log.records if r.kind == "fault"]
+    assert [r.cause for r in faults] == ["stall"], [r.message(sup.limits.names) for r in faults]
+    rec = faults[0]
+    assert rec.cycle == STALL_AT and rec.reaction == load_safety().supervisor.reactions[Cause.STALL].value
+    assert rec.message(sup.limits.names).startswith(f"the control loop stalled for {gap * loop.period_s:.4g} s")
+    assert len(dts) == controller_cycles  # neither the controller nor the reference ran after the stall
+    assert sup.state is RunState.FAULT and sup.settled and np.abs(loop.state.dq).max() < 1e-3
+
+
+def test_adtsmc_rides_through_the_longest_gap_below_the_stall_limit() -> None:
+    run, _ = _late_cycle(LIMIT - 1)
     loop, sup = run.loop, run.supervisor
     joints, ctl = loop.joints, loop.controller
-    loop.run(max_cycles=STALL_AT)
-    assert sup.state is RunState.RUNNING
-    joints.stall(stall_periods - 1)
-    loop.step(stall_periods)  # the late cycle: stall_periods periods after the previous one
     requests, written, surface = [], [], []
     for _ in range(AFTER):
         loop.step()

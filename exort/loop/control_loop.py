@@ -13,7 +13,7 @@ One cycle (``ControlLoop.step``), in DESIGN.md's order (the supervisor protocol:
 
 The same loop runs therapy sessions (``safety.supervisor.SafetySupervisor``) and research simulation
 (``safety.pass_through.PassThroughSupervisor``, lockstep). Run states, resuming and how a run ends:
-docs/control-loop.md. Units: t, dt [s] from the period count (t_k = k · period), rad, N·m.
+docs/control-loop.md. Units: t [s] from the period count (t_k = k · period), dt [s] one period, rad, N·m.
 
 Real-time: ``step`` allocates only small numpy temporaries, does no I/O and raises nothing for bad values
 (a controller's exception goes to ``supervisor.controller_failed``); telemetry and totals go into
@@ -172,14 +172,15 @@ class ControlLoop:
         """Run one cycle, ``periods`` control periods after the previous one. Returns the verdict.
 
         Cycle 0 runs at t = 0 with the reference returned by ``reference.start``; cycle k > 0 advances
-        the loop time and the reference by ``periods`` × the control period, so the reference of a cycle
-        is for the instant its state was measured (lockstep: t_k = k · period).
+        the loop time by ``periods`` × the control period (lockstep: t_k = k · period), and the reference and
+        the controller's dt by one period: after a late cycle the reference goes on from where it was instead
+        of leaping over the gap (a gap of the supervisor's stall limit or more is a ``stall`` fault).
         """
         clock = time.perf_counter_ns
         if self.cycle:
             self.periods += periods
             self.t = self.periods * self.period_s  # from an integer count: no drift
-        dt = periods * self.period_s
+        dt = self.period_s  # the controller's and the reference's step: one period, whatever the gap
         sup = self.supervisor
         t0 = clock()
         state = self._read()
