@@ -64,7 +64,7 @@ class SessionOptions:
 
 def run_session(run: Assembled, options: SessionOptions) -> int:
     """Run ``run`` to its end and print its summary. Returns the exit status: 0 when the session completed or
-    the operator stopped it (a drill: when every injected fault was detected), else 1."""
+    the operator stopped it (a drill: when every injection passed, ``FaultDrill.report``), else 1."""
     out = options.out or Path("runs") / f"{run.session.name}-{options.started}"
     record = _start_record(run, out, options.started)
     telemetry = _start_telemetry(run, out, options, record)
@@ -83,8 +83,8 @@ def run_session(run: Assembled, options: SessionOptions) -> int:
     if shutdown_error is not None:
         print(f"exort run: shutdown failed: {shutdown_error}", file=sys.stderr)
         return 1
-    if run.drill is not None:  # a drill passes when every injected fault was detected
-        return 0 if all(d["detected_cycle"] is not None for d in summary["faults_injected"]) else 1
+    if run.drill is not None:  # a drill passes when each injection's monitor tripped in time and was reacted to
+        return 0 if all(d["passed"] for d in summary["faults_injected"]) else 1
     return 0 if outcome == "completed" or outcome.startswith("stopped: operator") else 1
 
 

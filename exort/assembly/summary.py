@@ -78,4 +78,5 @@ def format_safety(s: dict[str, Any]) -> str:
         found = (f"detected in cycle {d['detected_cycle']} ({d['latency_cycles']} after) by {d['detected_by']}, "
                  f"{d['reaction']}" if d["detected_cycle"] is not None else "NOT detected")
         lines.append(f"  drill {d['inject']}: injected in cycle {d['inject_cycle']}, {found}; final {d['final_state']}")
+        lines.append(f"    {'passed' if d['passed'] else 'FAILED'}: {d['verdict']}")
     return "\n".join(lines)

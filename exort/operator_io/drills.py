@@ -1,22 +1,24 @@
 """Fault-injection drills for ``exort run --inject KIND@TIME[:JOINT]`` (simulator only).
 
 Kinds: ``nan`` (the controller's output on JOINT is NaN), ``push`` (a hand pushes JOINT out of the
-patient's range), ``freeze`` (the joint interface repeats its last sample for 0.5 s), ``overrun`` (every
-cycle sleeps 2.5 control periods for 0.2 s), ``controller_exception``, ``estop`` (an e-stop request) and
-``saturate`` (the patient holds JOINT while the controller's output ramps to 2.5 × its peak). TIME is in
-seconds of session time, before the session's planned end; JOINT a name or an index (default 0), only for
-nan, push and saturate. Each kind in full: ``docs/safety.md`` (Drills).
+patient's range with a bounded torque), ``freeze`` (the joint interface repeats its last sample for 0.5 s),
+``overrun`` (every cycle sleeps 2.5 control periods for 0.2 s), ``controller_exception``, ``estop`` (an
+e-stop request) and ``saturate`` (the controller's command on JOINT at its peak torque while the patient
+holds the joint). TIME is in seconds of session time, before the session's planned end; JOINT a name or an
+index (default 0), only for nan, push and saturate. Each kind in full: ``docs/safety.md`` (Drills).
 
-``FaultDrill.report`` lists each injection with the cycle it took effect, the first fault after it (cycle,
-cause, reaction: whichever monitor saw it first), the first trip of the monitor made for that kind
-(``monitor_cycle``; a push may trip the tracking-error bound before it leaves the range of motion), and
-the final run state; these go into the summary JSON. Hooks used by the loop: ``tick`` (every cycle,
-first), ``sensor`` (after the read), ``late`` (overrun), the wrapped
-controller (``wrap_controller``) and ``external_torque`` (the plant's ``joint_torque``).
+Each drill targets a monitor (``TARGETS``) and states within how many cycles of taking effect it must trip
+(``deadline_cycles``). ``FaultDrill.report`` lists each injection with the cycle it took effect, the first
+fault after it, the first trip of its monitor, and whether it passed: its monitor tripped by the deadline,
+with its configured reaction, and the measured state stayed finite; a drill that failed says why. Hooks used
+by the loop: ``tick`` (every cycle, first), ``sensor`` (after the read), ``late`` (overrun), the wrapped
+controller (``wrap_controller``) and ``external_torque`` (the plant's ``joint_torque``). Units: s, rad,
+rad/s, N·m.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -27,9 +29,10 @@ from exort.controllers.base import Controller
 from exort.trajectory.reference import Reference
 from hal.errors import ConfigError
 from hal.types import FloatArray, JointState
+from safety.events import FAULT, WARNING, EventRecord
 from safety.limits import LimitSet
-from safety.reactions import Cause
-from safety.state import Event
+from safety.reactions import Cause, Reaction
+from safety.state import LATCHED, Event, RunState
 from safety.supervisor import SafetySupervisor
 from safety.verdict import Supervisor
 
@@ -38,7 +41,7 @@ KINDS = ("nan", "push", "freeze", "overrun", "controller_exception", "estop", "s
 JOINT_KINDS = ("nan", "push", "saturate")
 
 #: the monitors whose trip counts as detecting each kind
-EXPECTED: dict[str, frozenset[Cause]] = {
+TARGETS: dict[str, frozenset[Cause]] = {
     "nan": frozenset({Cause.NONFINITE_COMMAND}),
     "push": frozenset({Cause.POSITION_ROM, Cause.POSITION_LIMIT, Cause.OVERSPEED}),
     "freeze": frozenset({Cause.STALE_STATE}),
@@ -48,9 +51,11 @@ EXPECTED: dict[str, frozenset[Cause]] = {
     "saturate": frozenset({Cause.TORQUE_SATURATION}),
 }
 
-PUSH_STIFFNESS, PUSH_DAMPING, PUSH_SPEED, PUSH_BEYOND = 3000.0, 30.0, 0.5, 0.1
-HOLD_STIFFNESS, HOLD_DAMPING, SATURATE_S, SATURATE_FACTOR = 2000.0, 30.0, 1.0, 2.5
-FREEZE_S, OVERRUN_S, OVERRUN_FACTOR = 0.5, 0.2, 2.5
+#: push: the hand's torque rises to PUSH_FACTOR × the joint's peak in PUSH_RISE_S, only while the joint moves
+#: out slower than PUSH_SPEED [rad/s] (a hand pushes no faster than it moves), until PUSH_BEYOND [rad] beyond
+#: the trip point or PUSH_S [s]
+PUSH_FACTOR, PUSH_RISE_S, PUSH_SPEED, PUSH_BEYOND, PUSH_S = 1.5, 0.1, 1.0, 0.1, 2.0
+SATURATE_S, FREEZE_S, OVERRUN_S, OVERRUN_FACTOR = 1.0, 0.5, 0.2, 2.5
 
 
 @dataclass
@@ -125,8 +130,10 @@ class FaultDrill:
         self.plant: Any = None  # set by ``attach_plant`` (push and saturate act through it)
         self._last_state: JointState | None = None
         self._frozen: JointState | None = None
-        self._push: dict[int, tuple[float, float, float]] = {}  # injection index -> (q0, direction, target)
-        self._hold: dict[int, float] = {}  # injection index -> the pose the spasm holds
+        self._push: dict[int, tuple[float, float]] = {}  # injection index -> (direction, release point)
+        self._let_go: set[int] = set()  # pushes whose hand has let go
+        self._spasm: dict[int, float] = {}  # joint -> the law's own torque (clamped) in the drilled command
+        self._supervisor: Supervisor | None = None
         self._zeros = np.zeros(limits.n)
 
     def attach_plant(self, plant: Any) -> None:
@@ -141,6 +148,7 @@ class FaultDrill:
     def tick(self, cycle: int, t: float, supervisor: Supervisor) -> None:
         """Start of every cycle: note the cycles injections take effect; send the e-stop drills."""
         self.cycle, self.t = cycle, t
+        self._supervisor = supervisor
         for inj in self.injections:
             if inj.cycle is None and t >= inj.time:
                 inj.cycle = cycle
@@ -165,46 +173,75 @@ class FaultDrill:
         return self.lockstep
 
     def external_torque(self, t: float) -> FloatArray:
-        """The plant's external joint torque [N·m] (``push`` and the ``saturate`` spasm)."""
+        """The plant's external joint torque [N·m]: the ``push`` hand and the ``saturate`` spasm, each bounded
+        by a multiple of the joint's peak torque. Read once per sub-step; the state it reads is the plant's at
+        the start of the control period, so no term feeds the state back stiffly."""
         plant = self.plant
         if plant is None:
             return self._zeros
         tau = np.zeros(self.limits.n)
-        for i, inj in self._active("push"):
-            j = inj.joint
-            if i not in self._push:
-                q0 = float(plant.q[j])
-                up = self.limits.rom_hi[j] - q0 <= q0 - self.limits.rom_lo[j]
-                direction = 1.0 if up else -1.0
-                target = (self.limits.rom_hi[j] if up else self.limits.rom_lo[j]) + direction * PUSH_BEYOND
-                self._push[i] = (q0, direction, target)
-            q0, direction, target = self._push[i]
-            hand = q0 + direction * PUSH_SPEED * (self.t - inj.time)
-            if direction * (hand - target) < 0:  # still pushing; past the target the hand lets go
-                tau[j] += PUSH_STIFFNESS * (hand - plant.q[j]) + PUSH_DAMPING * (direction * PUSH_SPEED - plant.dq[j])
-        for i, inj in self._active("saturate", SATURATE_S):
-            j = inj.joint
-            q_hold = self._hold.setdefault(i, float(plant.q[j]))
-            tau[j] += -HOLD_STIFFNESS * (plant.q[j] - q_hold) - HOLD_DAMPING * plant.dq[j]
+        for i, inj in self._active("push", PUSH_S):
+            tau[inj.joint] += self._push_torque(i, inj)
+        if self._supervisor is not None and self._supervisor.state is RunState.RUNNING:
+            # the command now applied is the drilled controller's: the patient holds the joint against the
+            # torque the drill added to the law's own (|spasm| <= 2 x peak)
+            for j, own in self._spasm.items():
+                tau[j] -= plant.tau_applied[j] - own
         return tau
+
+    def _push_torque(self, i: int, inj: Injection) -> float:
+        """The hand of push ``i`` on its joint [N·m]: toward the nearer trip point, let go once beyond it."""
+        plant, lim, j = self.plant, self.limits, inj.joint
+        if i not in self._push:
+            q0 = float(plant.q[j])
+            up = lim.rom_hi[j] - q0 <= q0 - lim.rom_lo[j]
+            direction = 1.0 if up else -1.0
+            self._push[i] = (direction, (lim.rom_hi[j] if up else lim.rom_lo[j]) + direction * PUSH_BEYOND)
+        direction, release = self._push[i]
+        if i in self._let_go or direction * (plant.q[j] - release) >= 0:
+            self._let_go.add(i)
+            return 0.0
+        if direction * plant.dq[j] >= PUSH_SPEED:
+            return 0.0
+        return direction * PUSH_FACTOR * lim.torque_peak[j] * min(1.0, (self.t - inj.time) / PUSH_RISE_S)
 
     def wrap_controller(self, controller: Controller) -> Controller:
         """The controller with the ``nan``, ``controller_exception`` and ``saturate`` drills applied."""
         return _DrilledController(controller, self)
 
     # ---- report ---------------------------------------------------------------------------------------------
+    def deadline_cycles(self, inj: Injection, supervisor: SafetySupervisor) -> int:
+        """Within how many cycles of taking effect the monitor ``inj`` targets must trip: at once for nan,
+        controller_exception and estop; the streak for freeze and overrun (a late cycle follows the slow one
+        under the real-time scheduler); the ramp to the peak at the rate limit plus the saturation time for
+        saturate; the whole push for push."""
+        period, mon = self.period_s, supervisor.monitors
+        if inj.kind == "push":
+            return math.ceil(PUSH_S / period)
+        if inj.kind == "freeze":
+            return mon.settings.stale_cycles - 1
+        if inj.kind == "overrun":
+            return mon.settings.overrun_streak
+        if inj.kind == "saturate":
+            j = inj.joint
+            ramp = math.ceil(self.limits.torque_peak[j] / (self.limits.torque_rate_max[j] * period)) + 1
+            return ramp + mon.saturation_cycles - 1
+        return 0
+
     def report(self, supervisor: SafetySupervisor) -> list[dict[str, Any]]:
-        """Each injection: when it took effect, when and by what it was detected, the reaction, the state."""
+        """Each injection: when it took effect, when and by what it was detected, the reaction, the state,
+        and whether it passed (``passed``, with the reason in ``verdict``)."""
         names = supervisor.limits.names
-        faults = [r for r in supervisor.log.records if r.kind == "fault"]
+        trips = [r for r in supervisor.log.records if r.kind in (FAULT, WARNING)]
         out = []
-        expected_causes = {k: {c.value for c in v} for k, v in EXPECTED.items()}
         for inj in self.injections:
-            first = by_monitor = None
-            if inj.cycle is not None:
-                after = [r for r in faults if r.cycle >= inj.cycle]
-                first = after[0] if after else None
-                by_monitor = next((r for r in after if r.cause in expected_causes[inj.kind]), None)
+            targets = {c.value for c in TARGETS[inj.kind]}
+            after = [r for r in trips if inj.cycle is not None and r.cycle >= inj.cycle]
+            faults = [r for r in after if r.kind == FAULT]
+            first = faults[0] if faults else None
+            by_monitor = next((r for r in after if r.cause in targets), None)
+            deadline = self.deadline_cycles(inj, supervisor)
+            passed, verdict = _judge(inj, targets, deadline, by_monitor, first, after, supervisor)
             out.append({
                 "inject": inj.spec,
                 "kind": inj.kind,
@@ -217,12 +254,37 @@ class FaultDrill:
                 "reaction": None if first is None else first.reaction,
                 "state_after": None if first is None else first.after,
                 "message": None if first is None else first.message(names),
-                "monitor": sorted(expected_causes[inj.kind]),
+                "monitor": sorted(targets),
                 "monitor_cycle": None if by_monitor is None else by_monitor.cycle,
                 "monitor_cause": None if by_monitor is None else by_monitor.cause,
+                "deadline_cycles": deadline,
+                "passed": passed,
+                "verdict": verdict,
                 "final_state": str(supervisor.state),
             })
         return out
+
+
+def _judge(inj: Injection, targets: set[str], deadline: int, by_monitor: EventRecord | None,
+           first: EventRecord | None, after: list[EventRecord], supervisor: SafetySupervisor) -> tuple[bool, str]:
+    """Whether a drill passed, and one line saying why or why not."""
+    monitor = " or ".join(sorted(targets))
+    if inj.cycle is None:
+        return False, f"{inj.spec}: never took effect (the run ended first)"
+    if by_monitor is None or by_monitor.cycle - inj.cycle > deadline:
+        seen = "never tripped" if by_monitor is None else f"tripped only after {by_monitor.cycle - inj.cycle} cycles"
+        other = "" if first is None else f"; the first fault was {first.cause} after {first.cycle - inj.cycle} cycles"
+        return False, f"{inj.spec}: FAILED: {monitor} {seen}, not within {deadline} cycles{other}"
+    latency = by_monitor.cycle - inj.cycle
+    reaction = supervisor.reactions[Cause(by_monitor.cause)]
+    if by_monitor.reaction != reaction.value or (reaction is not Reaction.WARN and by_monitor.after not in LATCHED):
+        return False, (f"{inj.spec}: FAILED: {by_monitor.cause} tripped after {latency} cycles but its reaction "
+                       f"{reaction.value} did not follow (state {by_monitor.after})")
+    broken = next((r for r in after if r.cause == Cause.NONFINITE_STATE.value), None)
+    if broken is not None and Cause.NONFINITE_STATE.value not in targets:
+        return False, (f"{inj.spec}: FAILED: the measured state became non-finite after "
+                       f"{broken.cycle - inj.cycle} cycles: the drill broke the simulation")
+    return True, f"{inj.spec}: {by_monitor.cause} tripped after {latency} cycles (within {deadline}), {reaction.value}"
 
 
 class _DrilledController(Controller):
@@ -258,15 +320,19 @@ class _DrilledController(Controller):
         nan = d._active("nan")
         sat = d._active("saturate", SATURATE_S)
         self._drilled = [inj.joint for _, inj in sat + nan]
+        d._spasm.clear()
         if not self._drilled:
             return tau
         self._own = tau
         tau = np.array(tau, dtype=float)
-        for i, inj in sat:
+        for i, inj in sat:  # from the law's own torque to the peak in its direction, at the rate limit
             j = inj.joint
-            start = self._ramp_start.setdefault(i, float(tau[j]))
-            peak = d.limits.torque_peak[j]
-            tau[j] = min(start + d.limits.torque_rate_max[j] * (d.t - inj.time), SATURATE_FACTOR * peak)
+            peak = float(d.limits.torque_peak[j])
+            own = min(max(float(tau[j]), -peak), peak)
+            start = self._ramp_start.setdefault(i, own)
+            sign = 1.0 if start >= 0 else -1.0
+            tau[j] = sign * min(abs(start) + d.limits.torque_rate_max[j] * (d.t - inj.time), peak)
+            d._spasm[j] = own
         for _, inj in nan:
             tau[inj.joint] = np.nan
         return tau
