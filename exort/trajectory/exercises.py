@@ -22,6 +22,12 @@ from exort.trajectory.smoothing import Limits
 from hal.config_section import Section
 from hal.types import FloatArray
 
+#: upper bounds of an exercise's numbers, far above any therapy session (docs/sessions.md, "Bounds")
+MAX_REPETITIONS = 1000
+MAX_POSTURES = 100  # targets of a point_to_point, waypoints of a waypoints exercise
+MAX_TIME_S = 600.0  # a hold, rest, duration or cyclic period [s]
+MAX_BLEND_S = 10.0  # a waypoints exercise's blend [s]
+
 
 @dataclass(frozen=True)
 class Step:
@@ -105,10 +111,10 @@ def _point_to_point_steps(ex: Section, f: _Frame) -> list[Step]:
     """start → target₁ (hold) → … → targetₖ (hold) → start (rest), per repetition."""
     start = f.posture(ex, "start", f.home, optional=True)
     targets = []
-    for t in ex.sections("targets"):
+    for t in _postures(ex, "targets"):
         q = f.posture(t, "posture", start)
-        hold = t.number("hold", 0.0, lo=0.0)
-        duration = t.number("duration", 0.0, lo=0.0)
+        hold = t.number("hold", 0.0, lo=0.0, hi=MAX_TIME_S)
+        duration = t.number("duration", 0.0, lo=0.0, hi=MAX_TIME_S)
         t.done()
         targets.append((q, hold, duration, t.path))
     if not targets:
@@ -128,7 +134,7 @@ def _cyclic_steps(ex: Section, f: _Frame) -> list[Step]:
     if not np.any(amp != 0):
         raise ex.error("amplitude", f"{f.label}: give a non-zero amplitude for at least one joint")
     amp = np.abs(amp)
-    period = ex.number("period", lo=0.0)
+    period = ex.number("period", lo=0.0, hi=MAX_TIME_S)
     ex.require("period", period, 0.0, strict=True, what=f.label)
     for sign, word in ((1.0, "center + amplitude"), (-1.0, "center - amplitude")):
         check_posture(ex, "amplitude", center + sign * amp, f.patient, f"{f.label} ({word})")
@@ -143,13 +149,13 @@ def _cyclic_steps(ex: Section, f: _Frame) -> list[Step]:
 
 def _waypoint_steps(ex: Section, f: _Frame) -> list[Step]:
     """W₀ → W₁ → … → Wₖ → W₀ (rest), per repetition; a waypoint without a hold is passed with ``blend``."""
-    blend = ex.number("blend", 0.3, lo=0.0)
+    blend = ex.number("blend", 0.3, lo=0.0, hi=MAX_BLEND_S)
     wps = []
     base = f.home
-    for w in ex.sections("waypoints"):
+    for w in _postures(ex, "waypoints"):
         q = f.posture(w, "posture", base)
         base = q
-        hold = w.number("hold", 0.0, lo=0.0)
+        hold = w.number("hold", 0.0, lo=0.0, hi=MAX_TIME_S)
         w.done()
         wps.append((q, hold, w.path))
     if len(wps) < 2:
@@ -161,6 +167,14 @@ def _waypoint_steps(ex: Section, f: _Frame) -> list[Step]:
             steps.append(f.step(q, key, r, hold=hold, blend=blend if hold == 0 else 0.0))
         steps.append(f.step(w0, key0, r, hold=f.rest, ends_repetition=True))
     return steps
+
+
+def _postures(ex: Section, key: str) -> list[Section]:
+    """The list ``key`` of ``ex``, at most ``MAX_POSTURES`` long."""
+    items = ex.sections(key)
+    if len(items) > MAX_POSTURES:
+        raise ex.error(key, f"{len(items)} entries; an exercise has at most {MAX_POSTURES}")
+    return items
 
 
 #: exercise kind -> its compiler
@@ -198,9 +212,9 @@ def compile_exercise(
     label = f"exercise {name!r}"
     kind = ex.choice("kind", KINDS)
     reps = ex.take("repetitions", int)
-    if reps < 1:
-        raise ex.error("repetitions", f"{label}: must be at least 1, not {reps}")
-    rest = ex.number("rest", 0.0, lo=0.0)
+    if not 1 <= reps <= MAX_REPETITIONS:
+        raise ex.error("repetitions", f"{label}: must be from 1 to {MAX_REPETITIONS}, not {reps}")
+    rest = ex.number("rest", 0.0, lo=0.0, hi=MAX_TIME_S)
     limits = _speed_limits(ex, patient, label)
     frame = _Frame(label, index, reps, rest, limits, home, patient, scale)
     steps = _COMPILERS[kind](ex, frame)

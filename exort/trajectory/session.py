@@ -34,6 +34,10 @@ from hal.errors import ConfigError
 from hal.types import FloatArray
 
 DEFAULT_SESSION = CONFIG_DIR / "sessions" / "shoulder_flexion.yaml"
+#: upper bounds of a session (docs/sessions.md, "Bounds"); an exercise's own are in ``exercises``
+MAX_EXERCISES = 100
+MAX_STEPS = 20_000  # moves of the whole session: the offline plan costs about 0.25 ms each
+MAX_SESSION_S = 4 * 3600.0  # planned duration [s]
 
 
 @dataclass
@@ -92,15 +96,21 @@ def load_session(path: str | Path, patient: PatientProfile, *, rate_hz: float = 
     exercises: list[Exercise] = []
     steps: list[Step] = []
     ex_secs = sec.sections("exercises")
-    if not ex_secs:
-        raise sec.error("exercises", "a session needs at least one exercise")
+    if not 1 <= len(ex_secs) <= MAX_EXERCISES:
+        raise sec.error("exercises", f"a session needs 1 to {MAX_EXERCISES} exercises, not {len(ex_secs)}")
     for i, ex in enumerate(ex_secs):
         exercise, ex_steps = compile_exercise(ex, i, home, patient, scale)
         exercises.append(exercise)
         steps.extend(ex_steps)
+        if len(steps) > MAX_STEPS:
+            raise ex.error("repetitions", f"exercise {exercise.name!r}: the session reaches {len(steps)} moves here; "
+                                          f"a session has at most {MAX_STEPS}")
     sec.done()
     session = Session(name, str(p), description, patient, home, exercises, steps, 1.0 / rate_hz)
     session.step_cycles = _plan(session)
+    if session.duration > MAX_SESSION_S:
+        raise sec.error("exercises", f"the session would take {session.duration / 3600:.3g} h; a session takes at "
+                                     f"most {MAX_SESSION_S / 3600:g} h")
     return session
 
 
