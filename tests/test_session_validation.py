@@ -130,7 +130,7 @@ def test_unknown_joint_and_wrong_types_are_refused(tmp_path: Path) -> None:
     assert "exercises[0].kind: 'yoga' is not one of point_to_point, cyclic, waypoints" in refused(tmp_path, data)
     data = copy.deepcopy(BASE)
     data["exercises"][0]["repetitions"] = 0
-    assert "must be at least 1" in refused(tmp_path, data)
+    assert "must be from 1 to 1000, not 0" in refused(tmp_path, data)
 
 
 def test_malformed_yaml_and_missing_files(tmp_path: Path) -> None:
