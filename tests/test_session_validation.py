@@ -140,7 +140,7 @@ def test_malformed_yaml_and_missing_files(tmp_path: Path) -> None:
         load_session(bad, PATIENT)
     with pytest.raises(ConfigError, match="no such session file; shipped sessions: elbow_forearm"):
         load_session(tmp_path / "nope.yaml", PATIENT)
-    with pytest.raises(ConfigError, match="needs at least one exercise"):
+    with pytest.raises(ConfigError, match="needs 1 to 100 exercises, not 0"):
         load_session(write(tmp_path, {"name": "x", "exercises": []}), PATIENT)
 
 
