@@ -6,7 +6,6 @@ session are replaced by ones that fail the test if they are called, and no sessi
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -76,8 +75,8 @@ def test_run_refuses_bad_output_paths_and_hold_before_any_work(
              capsys)
     _refused([*RUN, "--out", str(rec), "--json", str(tmp_path)], f"--json {tmp_path}: is a folder; give a file name",
              capsys)
-    _refused([*RUN, "--out", str(rec), "--hold", "-1"], "--hold -1: must be >= 0", capsys)
-    _refused([*RUN, "--out", str(rec), "--hold", "nan"], "--hold nan: must be finite and >= 0", capsys)
+    _refused([*RUN, "--out", str(rec), "--hold", "-1"], "--hold -1: must be in [0, 60]", capsys)
+    _refused([*RUN, "--out", str(rec), "--hold", "nan"], "--hold nan: must be finite and in [0, 60]", capsys)
     _refused([*RUN, "--out", str(rec), "--can-log", str(tmp_path / "nodir" / "bus.log")],
              f"--can-log {tmp_path / 'nodir' / 'bus.log'}: folder {tmp_path / 'nodir'} does not exist", capsys)
     assert a_file.read_text() == "keep: me\n"
@@ -161,16 +160,27 @@ def test_replay_report_and_export_refuse_an_output_in_a_missing_folder(
 
 
 def test_an_output_folder_that_is_not_writable_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Tried by making a probe folder in it (root passes ``os.access`` everywhere: the probe is refused as it
+    would be for another user)."""
+    import tempfile
+
     from exort.commands import preflight
     from exort.commands.preflight import check_output_dir
 
     locked = tmp_path / "locked"
     locked.mkdir(mode=0o500)
-    if os.geteuid() == 0:  # root may write anywhere: let access() answer as it would for another user
-        real_access = os.access
-        monkeypatch.setattr(preflight.os, "access", lambda path, mode: path != locked and real_access(path, mode))
-    with pytest.raises(ConfigError, match=f"^--out {locked / 'rec'}: folder {locked} is not writable$"):
+    real_mkdtemp = tempfile.mkdtemp
+
+    def mkdtemp(prefix: str, dir: Path) -> str:
+        if Path(dir) == locked:
+            raise PermissionError(13, "Permission denied")
+        return real_mkdtemp(prefix=prefix, dir=dir)
+
+    monkeypatch.setattr(preflight.tempfile, "mkdtemp", mkdtemp)
+    with pytest.raises(ConfigError, match=f"^--out {locked / 'rec'}: folder {locked} does not take new files "
+                                          r"\(Permission denied\)$"):
         check_output_dir("--out", locked / "rec")
+    assert list(locked.iterdir()) == []
 
 
 # ---- the safety config's stop section -----------------------------------------------------------------

@@ -135,15 +135,19 @@ def assemble(
     safety: str | None = None,
     inject: list[str] | None = None,
     can_log: Path | None = None,
+    record_folder: Path | None = None,
 ) -> Assembled:
     """Load and check every config, build the joints, controller, session reference and loop.
 
     The supervisor's ``set_estop_input`` is the driver's e-stop input (on CAN the config's ``estop``
-    frame), and ``can_log`` asks the driver to capture its bus.
+    frame), and ``can_log`` asks the driver to capture its bus. With ``record_folder`` (where the record
+    will be written), a session whose record would not fit in that disk's free space is refused before
+    the joints, the loop or its shared-memory ring exist.
 
     Raises:
         ConfigError: any config problem (names the file and the key).
     """
+    from exort.assembly.record_budget import check_record_space
     from exort.assembly.safety_config import DEFAULT_SAFETY, load_safety
     from exort.controllers import make_controller
     from exort.model import load_robot
@@ -155,6 +159,8 @@ def assemble(
     sched = setup.scheduler
     prof = load_patient(patient, robot)
     sess = load_session(session, prof, rate_hz=sched.rate_hz)
+    if record_folder is not None:
+        check_record_space(record_folder, sess.duration, sched.rate_hz, robot.joint_names)
     ctl_name = controller or default_controller()
     ctl = make_controller(ctl_name, robot)
     safety_cfg = load_safety(safety or DEFAULT_SAFETY)

@@ -1,13 +1,20 @@
 """Checks the subcommands share, made before any work starts (not a subcommand itself).
 
-An output path that cannot be written, or a count out of range, is refused as one ``ConfigError`` line
-naming the option and the value, so that nothing is computed for minutes and then lost at the end.
+An output path that cannot be written, a count out of range, an address that is not one or a port that
+cannot be listened on is refused as one ``ConfigError`` line naming the option and the value, so that
+nothing is computed for minutes and then lost at the end, and nothing is started (no record, no shared
+memory, no child process) before every option is known to be good. Whether a folder accepts new files
+is tried, not guessed from its mode bits (root passes ``os.access`` on ``/proc`` and read-only mounts):
+an empty probe folder is made and removed at once.
 """
 
 from __future__ import annotations
 
+import ipaddress
 import math
 import os
+import socket
+import tempfile
 from pathlib import Path
 
 from hal.errors import ConfigError
@@ -63,5 +70,27 @@ def _creatable(option: str, path: Path, folder: Path) -> None:
         ancestor = ancestor.parent
     if not ancestor.is_dir():
         raise ConfigError(f"{option} {path}: {ancestor} exists and is not a folder")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise ConfigError(f"{option} {path}: folder {ancestor} is not writable")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".exort-probe-", dir=ancestor))
+    except OSError as exc:
+        raise ConfigError(f"{option} {path}: folder {ancestor} does not take new files ({exc.strerror})") from None
+
+
+def check_address(option: str, text: str) -> str:
+    """``text`` of ``option`` is an IPv4 or IPv6 address (as the listener binds it: no host names)."""
+    try:
+        return str(ipaddress.ip_address(text))
+    except ValueError:
+        raise ConfigError(f"{option} {text!r}: not an IP address (e.g. 127.0.0.1, 0.0.0.0 or ::1)") from None
+
+
+def check_listen(option: str, host: str, port: int) -> None:
+    """Something can listen on ``host``:``port`` (port 0: the address is this machine's); tried by binding."""
+    family = socket.AF_INET6 if ipaddress.ip_address(host).version == 6 else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            where = f"{host}:{port}" if port else host
+            raise ConfigError(f"{option}: cannot listen on {where} ({exc.strerror})") from None

@@ -1,9 +1,10 @@
 """``exort run``: run a therapy session on the exoskeleton (default: the default session, simulator, real time).
 
-A thin shim: the options are checked here (values, output paths) before any work, the run is built by
-``exort.assembly.build.assemble`` and run by ``exort.assembly.session_runner.run_session``. ``--backend``
-offers every driver in the registry (``hal.registry``). The operator's manual (stops, keys, ``exort ctl``,
-the record, CAN) is docs/running-sessions.md.
+A thin shim: every option is checked here (values, output paths, addresses, the Rerun sinks) before
+anything is built; the run is built by ``exort.assembly.build.assemble`` (which also refuses a record the
+disk cannot hold) and run by ``exort.assembly.session_runner.run_session``. ``--backend`` offers every
+driver in the registry (``hal.registry``). The operator's manual (stops, keys, ``exort ctl``, the record,
+CAN) is docs/running-sessions.md.
 """
 
 from __future__ import annotations
@@ -11,9 +12,15 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from exort.assembly.build import assemble, default_controller, driver_choices
 from exort.telemetry.sinks import add_arguments as add_rerun_arguments
+from hal.errors import ConfigError
+
+if TYPE_CHECKING:
+    from exort.assembly.session_runner import SessionOptions
+    from exort.telemetry.sinks import SinkSpec
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -26,7 +33,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fast", action="store_true", help="lockstep: simulated time, as fast as the CPU allows")
     p.add_argument("--json", type=Path, default=None, help="also write the summary to this JSON file")
     p.add_argument("--out", type=Path, default=None, help="record directory (default: runs/<session>-<time>)")
-    p.add_argument("--hold", type=float, default=1.0, help="seconds to hold after Ctrl-C before stopping")
+    p.add_argument("--hold", type=float, default=1.0, help="seconds to hold after Ctrl-C before stopping (0 to 60)")
     p.add_argument("--quiet", action="store_true", help="no live display (and no operator keys)")
     p.add_argument("--safety", default=None,
                    help="safety config: thresholds, reactions, stop laws (default: configs/safety/default.yaml)")
@@ -42,15 +49,32 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_rerun_arguments(p)
 
 
+#: the longest hold after Ctrl-C before the stop [s]: an operator waits seconds, not hours
+MAX_HOLD_S = 60.0
+
+
 def run(args: argparse.Namespace) -> int:
-    from exort.assembly.session_runner import SessionOptions, run_session
-    from exort.commands.preflight import check_number, check_output_dir, check_output_file
+    from exort.assembly.session_runner import run_session
+
+    started = time.strftime("%Y%m%d-%H%M%S")
+    options = _checked_options(args, started)  # nothing is built, opened or started before this
+    assembled = assemble(
+        session=args.session, patient=args.patient, controller=args.controller, backend=args.backend,
+        deploy=args.deploy, rate=args.rate, fast=args.fast, hold_s=args.hold, safety=args.safety,
+        inject=args.inject, can_log=args.can_log, record_folder=args.out or Path("runs"),
+    )
+    return run_session(assembled, options)
+
+
+def _checked_options(args: argparse.Namespace, started: str) -> SessionOptions:
+    """Every option's value checked (numbers, output paths, addresses, the Rerun sinks), as the options of
+    the run. Raises ConfigError naming the option."""
+    from exort.assembly.session_runner import SessionOptions
+    from exort.commands.preflight import check_address, check_number, check_output_dir, check_output_file
     from exort.operator_io.socket_path import check_socket_path, default_socket_path
     from exort.telemetry.sinks import parse_sinks
 
-    started = time.strftime("%Y%m%d-%H%M%S")
-    # refuse bad values and output paths before anything is built or run
-    check_number("--hold", args.hold, 0.0)
+    check_number("--hold", args.hold, 0.0, MAX_HOLD_S)
     check_output_dir("--out", args.out)
     check_output_file("--json", args.json, created=args.out)  # may go into the record directory
     check_output_file("--can-log", args.can_log)
@@ -58,14 +82,27 @@ def run(args: argparse.Namespace) -> int:
         Path(args.socket) if args.socket else (None if args.fast else default_socket_path()))
     if args.socket and socket_path is not None:  # a path given by the user: its folder is not created
         check_socket_path(socket_path, "--socket")
+    bind = check_address("--rerun-bind", args.rerun_bind)
     sinks = parse_sinks(args.rerun)
-    assembled = assemble(
-        session=args.session, patient=args.patient, controller=args.controller, backend=args.backend,
-        deploy=args.deploy, rate=args.rate, fast=args.fast, hold_s=args.hold, safety=args.safety,
-        inject=args.inject, can_log=args.can_log,
+    _check_sinks(sinks or [], bind, args.out)
+    return SessionOptions(
+        started=started, out=args.out, json_path=args.json, sinks=sinks, bind=bind, socket_path=socket_path,
+        socket_given=bool(args.socket), keys=not (args.quiet or args.fast), display=not args.quiet,
     )
-    return run_session(assembled, SessionOptions(
-        started=started, out=args.out, json_path=args.json, sinks=sinks, bind=args.rerun_bind,
-        socket_path=socket_path, socket_given=bool(args.socket), keys=not (args.quiet or args.fast),
-        display=not args.quiet,
-    ))
+
+
+def _check_sinks(sinks: list[SinkSpec], bind: str, out: Path | None) -> None:
+    """A save sink's file can be written, a serve sink's port listened on, a spawn sink has a viewer."""
+    from exort.commands.preflight import check_listen, check_output_file
+    from exort.telemetry.sinks import DEFAULT_PORT, display_available
+
+    for s in sinks:
+        if s.kind == "save":
+            check_output_file("--rerun save", Path(s.arg), created=out)
+        elif s.kind == "serve":
+            check_listen(f"--rerun serve {s.arg}".rstrip(), bind, int(s.arg or DEFAULT_PORT))
+        elif s.kind == "spawn":
+            if not display_available():
+                raise ConfigError("--rerun spawn: no display or no rerun viewer here; use --rerun serve (then "
+                                  "connect a viewer to it) or --rerun save FILE.rrd")
+            check_listen("--rerun-bind", bind, 0)
