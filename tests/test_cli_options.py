@@ -103,3 +103,42 @@ def test_record_bytes_grow_with_duration_and_rate() -> None:
     assert record_bytes(100.0, 1000.0, joints) == round((100.0 + MARGIN_S) * 1000.0) * row + FIXED_BYTES
     assert record_bytes(200.0, 1000.0, joints) - record_bytes(100.0, 1000.0, joints) == 100_000 * row
     assert record_bytes(1e9, 1000.0, joints) > 600 * 2**40  # the duration: 1e9 s, hundreds of TiB
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["sweep", "paper_s1", "--samples", "1000000"], "--samples 1000000: must be in [1, 100000]"),
+    (["sweep", "paper_s1", "--workers", "5000"], "--workers 5000: must be in [1, 1024]"),
+    (["tune", "paper_s1", "--controller", "smc", "--generations", "100000"],
+     "--generations 100000: must be in [1, 1000]"),
+    (["tune", "paper_s1", "--controller", "smc", "--population", "100000"],
+     "--population 100000: must be in [5, 1000]"),
+    (["ctl", "status", "--timeout", "1e9"], "--timeout 1e+09: must be in [0.001, 600]"),
+    (["ctl", "status", "--timeout", "0"], "--timeout 0: must be in [0.001, 600]"),
+    (["emulate", "exo5_virtual", "--duration", "1e12"], "--duration 1e+12: must be in [0, 604800]"),
+    (["emulate", "exo5_virtual", "--duration", "inf"], "--duration inf: must be finite and in [0, 604800]"),
+], ids=lambda v: " ".join(v) if isinstance(v, list) else "")
+def test_every_count_and_duration_of_the_other_commands_has_an_upper_bound(
+        argv: list[str], message: str, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    import exort.research.sweep
+    import exort.research.tuning
+
+    monkeypatch.setattr(exort.research.sweep, "run_sweep", _no_work)
+    monkeypatch.setattr(exort.research.tuning, "tune", _no_work)
+    assert main(argv) == 2
+    assert capsys.readouterr().err == f"exort {argv[0]}: error: {message}\n"
+
+
+@pytest.mark.parametrize(("key", "value"), [("duration", 1e9), ("rate_hz", 1e7), ("plant_rate_hz", 1e9)])
+def test_a_scenario_beyond_its_bounds_is_refused(key: str, value: float, tmp_path: Path) -> None:
+    import yaml
+
+    from exort.paths import CONFIG_DIR
+    from exort.research.scenario import load_scenario
+    from hal.errors import ConfigError
+
+    data = yaml.safe_load((CONFIG_DIR / "scenarios" / "paper_s1.yaml").read_text())
+    data[key] = value
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=rf"^{re.escape(str(path))}: {key}: value .* is outside \["):
+        load_scenario(path)

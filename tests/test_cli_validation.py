@@ -132,19 +132,19 @@ def test_sweep_and_tune_refuse_bad_workers_controllers_and_outputs(
     a_file.write_text("")
     out = tmp_path / "out"
     _refused(["sweep", "paper_s1", "--samples", "1", "--workers", "0", "--out", str(out)],
-             "--workers 0: must be >= 1", capsys)
+             "--workers 0: must be in [1, 1024]", capsys)
     _refused(["sweep", "paper_s1", "--samples", "0", "--workers", "1", "--out", str(out)],
-             "--samples 0: must be >= 1", capsys)
+             "--samples 0: must be in [1, 100000]", capsys)
     _refused(["sweep", "paper_s1", "--samples", "1", "--workers", "1", "--controllers", "", "--out", str(out)],
              "--controllers '': no controller names; give a comma-separated list, e.g. pd_gravity,smc", capsys)
     _refused(["sweep", "paper_s1", "--samples", "1", "--workers", "1", "--out", str(a_file)],
              f"--out {a_file}: exists and is not a folder", capsys)
     _refused(["tune", "paper_s1", "--controller", "smc", "--population", "5", "--generations", "1",
-              "--workers", "0", "--out", str(tmp_path / "t.yaml")], "--workers 0: must be >= 1", capsys)
+              "--workers", "0", "--out", str(tmp_path / "t.yaml")], "--workers 0: must be in [1, 1024]", capsys)
     _refused(["tune", "paper_s1", "--controller", "smc", "--population", "5", "--generations", "1",
               "--workers", "1", "--out", str(tmp_path)], f"--out {tmp_path}: is a folder; give a file name", capsys)
-    _refused(["tune", "paper_s1", "--controller", "smc", "--population", "3"], "--population 3: must be >= 5", capsys)
-    _refused(["tune", "paper_s1", "--controller", "smc", "--generations", "0"], "--generations 0: must be >= 1",
+    _refused(["tune", "paper_s1", "--controller", "smc", "--population", "3"], "--population 3: must be in [5, 1000]", capsys)
+    _refused(["tune", "paper_s1", "--controller", "smc", "--generations", "0"], "--generations 0: must be in [1, 1000]",
              capsys)
     assert not out.exists()
 

@@ -15,6 +15,8 @@ from pathlib import Path
 
 from exort.operator_io.control_client import TIMEOUT_S, send_command
 
+MAX_TIMEOUT_S = 600.0  # the longest wait for a reply [s]
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from exort.operator_io.control_socket import COMMANDS
@@ -28,6 +30,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from exort.commands.preflight import check_number
+
+    check_number("--timeout", args.timeout, 0.001, MAX_TIMEOUT_S)
     reply = send_command(args.request, args.socket, timeout=args.timeout)
     if args.json:
         print(json.dumps(reply, indent=2))

@@ -50,6 +50,9 @@ def parse_fault(text: str) -> FaultPlan:
     return FaultPlan(int(m["node"]), m["kind"], float(m["param"] or 0.0), float(m["t"]))
 
 
+MAX_DURATION_S = 7 * 86400.0  # --duration: a week [s] (without it the emulator runs until Ctrl-C)
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="deploy YAML (path or name in configs/deploy)")
     p.add_argument("--clock", choices=("wall", "sync"), default="wall",
@@ -80,6 +83,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.interface is not None and args.interface not in INTERFACES:
         raise ConfigError(f"--interface {args.interface!r}: not a python-can interface; one of {', '.join(INTERFACES)}")
+    from exort.commands.preflight import check_number
+
+    if args.duration is not None:
+        check_number("--duration", args.duration, 0.0, MAX_DURATION_S)
     robot = load_robot()
     config = load_deploy(args.config, enforce_bus_load=False, joint_names=robot.joint_names)
     bus = config.bus

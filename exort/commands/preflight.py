@@ -19,12 +19,15 @@ from pathlib import Path
 
 from hal.errors import ConfigError
 
+MAX_WORKERS = 1024  # parallel processes of exort sweep and exort tune (their default: the cores, at most this)
+
 
 def check_number(option: str, value: float, lo: float, hi: float = math.inf) -> None:
     """Refuse ``value`` of ``option`` unless it is a finite number in [lo, hi]."""
     if not (math.isfinite(value) and lo <= value <= hi):
         limit = f">= {lo:g}" if hi == math.inf else f"in [{lo:g}, {hi:g}]"
-        raise ConfigError(f"{option} {value:g}: must be {'' if math.isfinite(value) else 'finite and '}{limit}")
+        shown = str(value) if isinstance(value, int) else f"{value:g}"
+        raise ConfigError(f"{option} {shown}: must be {'' if math.isfinite(value) else 'finite and '}{limit}")
 
 
 def controller_list(option: str, text: str | None, default: list[str]) -> list[str]:

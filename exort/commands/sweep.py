@@ -13,6 +13,10 @@ import os
 import sys
 from pathlib import Path
 
+from exort.commands.preflight import MAX_WORKERS
+
+MAX_SAMPLES = 100_000  # Monte-Carlo samples (each a whole simulation per controller)
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario YAML (path or name in configs/scenarios)")
@@ -21,7 +25,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, default=50, help="Monte-Carlo samples (default 50)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sample generator (default 0)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: out/sweep_<scenario>)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: all cores)")
+    p.add_argument("--workers", type=int, default=min(os.cpu_count() or 1, MAX_WORKERS),
+                   help="parallel runs (default: all cores, at most 1024)")
     p.add_argument("--resume", action="store_true",
                    help="continue the interrupted sweep journalled in --out/runs.jsonl (same scenario, "
                         "controllers, samples and seed)")
@@ -36,8 +41,8 @@ def run(args: argparse.Namespace) -> int:
     from exort.research.scenario import load_scenario
     from exort.research.sweep import Journal, draw_samples, markdown, run_sweep, summarise, sweep_header, write_outputs
 
-    check_number("--samples", args.samples, 1)
-    check_number("--workers", args.workers, 1)
+    check_number("--samples", args.samples, 1, MAX_SAMPLES)
+    check_number("--workers", args.workers, 1, MAX_WORKERS)
     scenario = load_scenario(args.scenario)
     names = controller_list("--controllers", args.controllers, default_controllers())
     out = args.out or Path("out") / f"sweep_{scenario.name}"

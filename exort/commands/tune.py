@@ -14,6 +14,11 @@ import os
 import sys
 from pathlib import Path
 
+from exort.commands.preflight import MAX_WORKERS
+
+MAX_POPULATION = 1000  # candidates a generation
+MAX_GENERATIONS = 1000
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenarios", nargs="+", help="training scenario YAMLs (paths or names in configs/scenarios)")
@@ -23,7 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--population", type=int, default=12, help="candidates per generation (default 12)")
     p.add_argument("--generations", type=int, default=6, help="generations (default 6)")
     p.add_argument("--seed", type=int, default=0, help="optimiser seed (default 0)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel simulations (default: all cores)")
+    p.add_argument("--workers", type=int, default=min(os.cpu_count() or 1, MAX_WORKERS),
+                   help="parallel simulations (default: all cores, at most 1024)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -32,9 +38,9 @@ def run(args: argparse.Namespace) -> int:
     from exort.research.scenario import load_scenario
     from exort.research.tuning import tune, write_checkpoint_yaml, write_tuned_yaml
 
-    check_number("--population", args.population, 5)  # differential evolution needs five candidates
-    check_number("--generations", args.generations, 1)
-    check_number("--workers", args.workers, 1)
+    check_number("--population", args.population, 5, MAX_POPULATION)  # differential evolution needs five
+    check_number("--generations", args.generations, 1, MAX_GENERATIONS)
+    check_number("--workers", args.workers, 1, MAX_WORKERS)
     source = controller_config_path(args.controller)
     out = args.out or Path("out") / "tune" / f"{source.stem}.yaml"
     check_output_file("--out", out, make_parents=True)  # write_tuned_yaml creates its folder

@@ -27,6 +27,11 @@ from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import FloatArray
 
+#: upper bounds of a scenario: the run is held in memory (about 400 bytes a control cycle)
+MAX_DURATION_S = 600.0
+MAX_RATE_HZ = 10_000.0
+MAX_PLANT_RATE_HZ = 100_000.0
+
 
 @dataclass
 class Sinusoid:
@@ -174,9 +179,9 @@ def load_scenario(path_or_name: str | Path, n_joints: int = 5) -> Scenario:
     sec = Section(read_yaml(path), str(path))
     name = sec.take("name", str, path.stem)
     description = sec.take("description", str, "")
-    duration = sec.number("duration", lo=1e-3)
-    rate = sec.number("rate_hz", 1000.0, lo=1.0)
-    plant_rate = sec.number("plant_rate_hz", 5000.0, lo=1.0)
+    duration = sec.number("duration", lo=1e-3, hi=MAX_DURATION_S)
+    rate = sec.number("rate_hz", 1000.0, lo=1.0, hi=MAX_RATE_HZ)
+    plant_rate = sec.number("plant_rate_hz", 5000.0, lo=1.0, hi=MAX_PLANT_RATE_HZ)
     if plant_rate < rate or abs(plant_rate / rate - round(plant_rate / rate)) > 1e-9:
         raise sec.error("plant_rate_hz", f"{plant_rate} must be a whole multiple of rate_hz {rate}")
     init = sec.section("initial", {})
