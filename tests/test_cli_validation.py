@@ -143,9 +143,10 @@ def test_sweep_and_tune_refuse_bad_workers_controllers_and_outputs(
               "--workers", "0", "--out", str(tmp_path / "t.yaml")], "--workers 0: must be in [1, 1024]", capsys)
     _refused(["tune", "paper_s1", "--controller", "smc", "--population", "5", "--generations", "1",
               "--workers", "1", "--out", str(tmp_path)], f"--out {tmp_path}: is a folder; give a file name", capsys)
-    _refused(["tune", "paper_s1", "--controller", "smc", "--population", "3"], "--population 3: must be in [5, 1000]", capsys)
-    _refused(["tune", "paper_s1", "--controller", "smc", "--generations", "0"], "--generations 0: must be in [1, 1000]",
+    _refused(["tune", "paper_s1", "--controller", "smc", "--population", "3"], "--population 3: must be in [5, 1000]",
              capsys)
+    _refused(["tune", "paper_s1", "--controller", "smc", "--generations", "0"],
+             "--generations 0: must be in [1, 1000]", capsys)
     assert not out.exists()
 
 

@@ -79,7 +79,7 @@ def test_a_period_faster_than_the_patient_allows_is_refused(tmp_path: Path) -> N
     data["exercises"][1]["period"] = 1.0
     msg = refused(tmp_path, data)
     assert "exercises[1].period" in msg and "joint forearm_pronation" in msg
-    assert re.search(r"takes at least [\d.]+ s within the patient's limits", msg)
+    assert re.search(r"takes at least [\d.]+ s within the limits of patient default.yaml \(max velocity", msg)
 
 
 def test_speed_above_the_patients_limits_is_refused(tmp_path: Path) -> None:

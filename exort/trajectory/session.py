@@ -121,6 +121,7 @@ def _plan(session: Session) -> list[int]:
     position extrema leave the range of motion.
     """
     patient = session.patient
+    patient_file = Path(patient.source).name
     dt = session.period
     n = len(session.home)
     q, dq, ddq = session.home.copy(), np.zeros(n), np.zeros(n)
@@ -130,13 +131,16 @@ def _plan(session: Session) -> list[int]:
         try:
             mv = plan_move(q, dq, ddq, st.target, st.limits, period=dt, min_duration=st.min_duration)
         except ValueError as exc:
-            raise ConfigError(f"{where}: cannot plan the move: {exc}", file=session.source, key=st.key) from None
+            raise ConfigError(f"{where}: cannot plan the move under the limits of patient {patient_file} (times the "
+                              f"exercise's speed): {exc}", file=session.source, key=st.key) from None
         if st.required and mv.duration > st.min_duration + dt + 1e-9:
             j = int(np.argmax(mv.joint_durations))
+            lim = st.limits
             raise ConfigError(
                 f"{where}: joint {patient.joint_names[j]}: moving {patient.fmt(abs(st.target[j] - q[j]))} "
-                f"takes at least {mv.joint_durations[j]:.3g} s within the patient's limits "
-                f"(max velocity {patient.fmt(st.limits.velocity[j])}/s), but {st.min_duration:.3g} s is asked",
+                f"takes at least {mv.joint_durations[j]:.3g} s within the limits of patient {patient_file} (max "
+                f"velocity {patient.fmt(lim.velocity[j])}/s, acceleration {patient.fmt(lim.acceleration[j])}/s², "
+                f"jerk {patient.fmt(lim.jerk[j])}/s³), but {st.min_duration:.3g} s is asked",
                 file=session.source, key=st.key,
             )
         lo_bad = mv.q_min < patient.range_of_motion[:, 0] - 1e-9

@@ -23,6 +23,7 @@ session loader checks the range of motion itself with the trajectories' position
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +39,33 @@ from ruckig import (
 
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray
+
+#: Ruckig's longest trajectory [s]: a longer one ends in its code -101 (ErrorTrajectoryDuration)
+MAX_TRAJECTORY_S = 7600.0
+#: Ruckig's result codes (ruckig/result.hpp) -> what they mean; the Python binding names only some of them
+#: and raises ``ValueError("-101 is not a valid Result.")`` for the others
+RESULT_MEANINGS: dict[int, str] = {
+    -1: "Ruckig failed (an unclassified error)",
+    -100: "the input is invalid (a limit or state that is not a finite number, or a zero limit)",
+    -101: f"the move would take longer than Ruckig's limit of {MAX_TRAJECTORY_S:g} s",
+    -102: "the target lies outside the position limits",
+    -104: "a zero limit leaves the move impossible",
+    -110: "Ruckig could not compute the move's duration",
+    -111: "Ruckig could not synchronise the joints' moves",
+}
+_UNNAMED_RESULT = re.compile(r"^(-?\d+) is not a valid Result")
+
+
+def ruckig_error(exc: Exception) -> str:
+    """One line saying why Ruckig refused a move: the meaning of a result code the binding cannot name, else
+    the first line of Ruckig's message (the rest of which lists the whole input)."""
+    text = str(exc).strip()
+    unnamed = _UNNAMED_RESULT.match(text)
+    if unnamed:
+        code = int(unnamed.group(1))
+        return RESULT_MEANINGS.get(code, f"Ruckig failed with its unknown result code {code}")
+    first = text.splitlines()[0].strip() if text else ""
+    return first.removesuffix(" input:").strip() or type(exc).__name__
 
 
 @dataclass(frozen=True)
@@ -97,7 +125,7 @@ def plan_move(
     """Plan the move from (q, q̇, q̈) to rest at ``target`` offline, as ``OnlineSmoother`` will run it.
 
     Raises:
-        ValueError: Ruckig refused the input (the message is Ruckig's, naming the DoF).
+        ValueError: Ruckig refused the input (one line: ``ruckig_error``).
     """
     n = len(q)
     inp = _input(n, q, dq, ddq, target, limits, min_duration)
@@ -106,7 +134,7 @@ def plan_move(
     try:
         result = otg.calculate(inp, traj)
     except (RuckigError, ValueError) as exc:  # ValueError: a result code the binding has no name for
-        raise ValueError(str(exc).strip()) from None
+        raise ValueError(ruckig_error(exc)) from None
     if result not in (Result.Working, Result.Finished):
         raise ValueError(f"Ruckig could not plan the move: {result}")
     ext = traj.position_extrema
@@ -179,7 +207,7 @@ class OnlineSmoother:
             result = self._otg.update(self._inp, out)
         except (RuckigError, ValueError) as exc:  # ValueError: a result code the binding cannot name
             result = Result.Error
-            self.error = str(exc).strip() or type(exc).__name__
+            self.error = ruckig_error(exc)
         if result == Result.Working:
             self.ref = Reference(
                 np.array(out.new_position), np.array(out.new_velocity),
