@@ -79,7 +79,7 @@ def test_a_period_faster_than_the_patient_allows_is_refused(tmp_path: Path) -> N
     data["exercises"][1]["period"] = 1.0
     msg = refused(tmp_path, data)
     assert "exercises[1].period" in msg and "joint forearm_pronation" in msg
-    assert re.search(r"takes at least [\d.]+ s within the patient's limits", msg)
+    assert re.search(r"takes at least [\d.]+ s within the limits of patient default.yaml \(max velocity", msg)
 
 
 def test_speed_above_the_patients_limits_is_refused(tmp_path: Path) -> None:
@@ -130,7 +130,7 @@ def test_unknown_joint_and_wrong_types_are_refused(tmp_path: Path) -> None:
     assert "exercises[0].kind: 'yoga' is not one of point_to_point, cyclic, waypoints" in refused(tmp_path, data)
     data = copy.deepcopy(BASE)
     data["exercises"][0]["repetitions"] = 0
-    assert "must be at least 1" in refused(tmp_path, data)
+    assert "must be from 1 to 1000, not 0" in refused(tmp_path, data)
 
 
 def test_malformed_yaml_and_missing_files(tmp_path: Path) -> None:
@@ -140,7 +140,7 @@ def test_malformed_yaml_and_missing_files(tmp_path: Path) -> None:
         load_session(bad, PATIENT)
     with pytest.raises(ConfigError, match="no such session file; shipped sessions: elbow_forearm"):
         load_session(tmp_path / "nope.yaml", PATIENT)
-    with pytest.raises(ConfigError, match="needs at least one exercise"):
+    with pytest.raises(ConfigError, match="needs 1 to 100 exercises, not 0"):
         load_session(write(tmp_path, {"name": "x", "exercises": []}), PATIENT)
 
 

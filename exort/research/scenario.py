@@ -33,6 +33,10 @@ from hal.types import FloatArray
 #: a step load starts at the first plant sub-step whose time, a product of the tick count and the sub-step, is
 #: at its start less this rounding allowance [s] (far below any sub-step)
 TIME_TOLERANCE_S = 1e-9
+#: upper bounds of a scenario: the run is held in memory (about 400 bytes a control cycle)
+MAX_DURATION_S = 600.0
+MAX_RATE_HZ = 10_000.0
+MAX_PLANT_RATE_HZ = 100_000.0
 
 
 @dataclass
@@ -191,9 +195,9 @@ def _sinusoid(sec: Section, n: int) -> Sinusoid:
 
 def read_rates(sec: Section) -> tuple[float, float, float]:
     """``duration`` [s], ``rate_hz`` and ``plant_rate_hz`` (a whole multiple of it) of a scenario or family file."""
-    duration = sec.number("duration", lo=1e-3)
-    rate = sec.number("rate_hz", 1000.0, lo=1.0)
-    plant_rate = sec.number("plant_rate_hz", 5000.0, lo=1.0)
+    duration = sec.number("duration", lo=1e-3, hi=MAX_DURATION_S)
+    rate = sec.number("rate_hz", 1000.0, lo=1.0, hi=MAX_RATE_HZ)
+    plant_rate = sec.number("plant_rate_hz", 5000.0, lo=1.0, hi=MAX_PLANT_RATE_HZ)
     if plant_rate < rate or abs(plant_rate / rate - round(plant_rate / rate)) > 1e-9:
         raise sec.error("plant_rate_hz", f"{plant_rate} must be a whole multiple of rate_hz {rate}")
     return duration, rate, plant_rate

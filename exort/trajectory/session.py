@@ -34,6 +34,10 @@ from hal.errors import ConfigError
 from hal.types import FloatArray
 
 DEFAULT_SESSION = CONFIG_DIR / "sessions" / "shoulder_flexion.yaml"
+#: upper bounds of a session (docs/sessions.md, "Bounds"); an exercise's own are in ``exercises``
+MAX_EXERCISES = 100
+MAX_STEPS = 20_000  # moves of the whole session: the offline plan costs about 0.25 ms each
+MAX_SESSION_S = 4 * 3600.0  # planned duration [s]
 
 
 @dataclass
@@ -92,15 +96,21 @@ def load_session(path: str | Path, patient: PatientProfile, *, rate_hz: float = 
     exercises: list[Exercise] = []
     steps: list[Step] = []
     ex_secs = sec.sections("exercises")
-    if not ex_secs:
-        raise sec.error("exercises", "a session needs at least one exercise")
+    if not 1 <= len(ex_secs) <= MAX_EXERCISES:
+        raise sec.error("exercises", f"a session needs 1 to {MAX_EXERCISES} exercises, not {len(ex_secs)}")
     for i, ex in enumerate(ex_secs):
         exercise, ex_steps = compile_exercise(ex, i, home, patient, scale)
         exercises.append(exercise)
         steps.extend(ex_steps)
+        if len(steps) > MAX_STEPS:
+            raise ex.error("repetitions", f"exercise {exercise.name!r}: the session reaches {len(steps)} moves here; "
+                                          f"a session has at most {MAX_STEPS}")
     sec.done()
     session = Session(name, str(p), description, patient, home, exercises, steps, 1.0 / rate_hz)
     session.step_cycles = _plan(session)
+    if session.duration > MAX_SESSION_S:
+        raise sec.error("exercises", f"the session would take {session.duration / 3600:.3g} h; a session takes at "
+                                     f"most {MAX_SESSION_S / 3600:g} h")
     return session
 
 
@@ -111,6 +121,7 @@ def _plan(session: Session) -> list[int]:
     position extrema leave the range of motion.
     """
     patient = session.patient
+    patient_file = Path(patient.source).name
     dt = session.period
     n = len(session.home)
     q, dq, ddq = session.home.copy(), np.zeros(n), np.zeros(n)
@@ -120,13 +131,16 @@ def _plan(session: Session) -> list[int]:
         try:
             mv = plan_move(q, dq, ddq, st.target, st.limits, period=dt, min_duration=st.min_duration)
         except ValueError as exc:
-            raise ConfigError(f"{where}: cannot plan the move: {exc}", file=session.source, key=st.key) from None
+            raise ConfigError(f"{where}: cannot plan the move under the limits of patient {patient_file} (times the "
+                              f"exercise's speed): {exc}", file=session.source, key=st.key) from None
         if st.required and mv.duration > st.min_duration + dt + 1e-9:
             j = int(np.argmax(mv.joint_durations))
+            lim = st.limits
             raise ConfigError(
                 f"{where}: joint {patient.joint_names[j]}: moving {patient.fmt(abs(st.target[j] - q[j]))} "
-                f"takes at least {mv.joint_durations[j]:.3g} s within the patient's limits "
-                f"(max velocity {patient.fmt(st.limits.velocity[j])}/s), but {st.min_duration:.3g} s is asked",
+                f"takes at least {mv.joint_durations[j]:.3g} s within the limits of patient {patient_file} (max "
+                f"velocity {patient.fmt(lim.velocity[j])}/s, acceleration {patient.fmt(lim.acceleration[j])}/s², "
+                f"jerk {patient.fmt(lim.jerk[j])}/s³), but {st.min_duration:.3g} s is asked",
                 file=session.source, key=st.key,
             )
         lo_bad = mv.q_min < patient.range_of_motion[:, 0] - 1e-9
