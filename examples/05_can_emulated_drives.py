@@ -3,7 +3,8 @@
 Brings the drives up (NMT reset, SDO configuration of the PDOs, NMT start, shutdown → switch on → enable
 operation), then holds the arm against gravity in cyclic synchronous torque mode for 2 s at 500 Hz:
 SYNC, the 5 TPDOs (statusword, position, velocity, torque), then the 5 RPDOs (controlword, target
-torque). The emulator answers inside the master's sends (lockstep), as drives on their own hardware would.
+torque). The emulator answers inside the master's sends (lockstep), as drives on their own hardware would,
+and both run on one simulated clock (``SimulatedTime``): every timeout and heartbeat counts simulated time.
 Run: ``.venv/bin/python examples/05_can_emulated_drives.py``
 """
 
@@ -13,6 +14,7 @@ import numpy as np
 
 from drivers.can_motor.emulator import build_emulator
 from drivers.can_motor.master import CanMotorInterface
+from drivers.can_motor.timebase import SimulatedTime
 from drivers.sim_backend.build import make_plant
 from exort.assembly.deploy_config import load_deploy
 from exort.model import load_robot
@@ -21,9 +23,10 @@ from hal import JointCommand
 robot = load_robot()
 config = load_deploy("exo5_virtual").replace_bus(channel="example-05")
 q0 = np.array([0.3, 0.3, 0.0, 1.0, 0.0])
-emulator = build_emulator(config, make_plant(robot), clock="sync", q0=q0).start(thread=False)
+clock = SimulatedTime()
+emulator = build_emulator(config, make_plant(robot), clock="sync", q0=q0, timebase=clock).start(thread=False)
 bus = emulator.master_bus()
-driver = CanMotorInterface(config, clock="lockstep", bus=bus)
+driver = CanMotorInterface(config, clock="lockstep", bus=bus, timebase=clock)
 try:
     t = time.perf_counter()
     driver.configure()  # unconfigured -> inactive: NMT reset, SDO writes, NMT start
@@ -35,8 +38,8 @@ try:
     print(f"bring-up and 2 s of cycles in {time.perf_counter() - t:.2f} s wall, {config.rate_hz:g} Hz")
     print("drive states:", driver.drive_states())
     s = driver.stats
-    # a TPDO stamped later than the deadline after its SYNC (0.6 × the period) is missed: that joint's
-    # state is STALE for the cycle. Here that only happens when the OS deschedules this process.
+    # a TPDO received later than the deadline after its SYNC (0.6 × the period) is missed: that joint's
+    # state is STALE for the cycle. On the simulated clock that never happens by chance.
     print(f"cycles {s.cycles}, TPDOs missed {s.missed_tpdos} in {s.missed_cycles} cycles, longest SYNC -> last "
           f"TPDO {s.max_wait_s * 1e3:.2f} ms, malformed {s.malformed}, unknown {s.unknown}")
     print("q [rad]:", np.round(state.q, 4), f" drift from the start: {np.abs(state.q - q0).max():.1e} rad")

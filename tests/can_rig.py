@@ -15,7 +15,8 @@ import numpy as np
 
 from drivers.can_motor.config import DeployConfig
 from drivers.can_motor.emulator import DriveEmulator, EmulatorClock, build_emulator
-from drivers.can_motor.master import CanMotorInterface, Clock
+from drivers.can_motor.master import CanMotorInterface
+from drivers.can_motor.timebase import SimulatedTime
 from drivers.sim_backend.build import make_plant
 from exort.assembly.deploy_config import load_deploy
 from exort.model import RobotModel
@@ -26,40 +27,24 @@ Q0 = np.array([0.3, 0.3, 0.0, 1.0, 0.0])
 _channels = itertools.count()
 
 
-def virtual_config(name: str = "exo5_virtual", *, strict_heartbeats: bool = False,
-                   **drive_changes: object) -> DeployConfig:
-    """The shipped virtual config on a fresh channel; ``drive_changes`` replace fields of every drive.
-
-    Heartbeat supervision runs on wall time while these tests mostly run lockstep on a shared machine, where
-    a stall of 60-100 ms happens; unless ``strict_heartbeats`` (the tests of heartbeat timing themselves),
-    both directions get 2 s.
-    """
+def virtual_config(name: str = "exo5_virtual", **drive_changes: object) -> DeployConfig:
+    """The shipped virtual config on a fresh channel; ``drive_changes`` replace fields of every drive."""
     cfg = load_deploy(name).replace_bus(interface="virtual", channel=f"test-{next(_channels)}")
-    if not strict_heartbeats:
-        cfg = relax_heartbeats(cfg)
     if drive_changes:
         cfg = replace(cfg, drives=tuple(replace(d, **drive_changes) for d in cfg.drives))  # type: ignore[arg-type]
     return cfg
 
 
-def relax_heartbeats(cfg: DeployConfig, ms: int = 2000) -> DeployConfig:
-    """Heartbeat supervision of ``ms`` in both directions (the drives' 0x1016 and the master's)."""
-    return replace(cfg, master=replace(cfg.master, drive_consumer_ms=ms),
-                   drives=tuple(replace(d, heartbeat_timeout_ms=ms) for d in cfg.drives))
-
-
 class Sniffer:
-    """Every frame on the channel, in order (a third bus instance)."""
+    """Every frame on the channel, in order (a third bus instance). python-can's ``virtual`` bus queues a frame
+    for every other instance inside ``send``, so in lockstep every frame sent so far is already there."""
 
     def __init__(self, cfg: DeployConfig) -> None:
         self.bus = can.Bus(interface="virtual", channel=cfg.bus.channel)
-        self.reader = can.BufferedReader()
-        self.notifier = can.Notifier(self.bus, [self.reader], timeout=0.01)
         self.frames: list[can.Message] = []
 
-    def collect(self, settle: float = 0.02) -> list[can.Message]:
-        time.sleep(settle)
-        while (m := self.reader.get_message(0.0)) is not None:
+    def collect(self) -> list[can.Message]:
+        while (m := self.bus.recv(0.0)) is not None:
             self.frames.append(m)
         return self.frames
 
@@ -67,7 +52,6 @@ class Sniffer:
         return [bytes(m.data) for m in self.collect() if m.arbitration_id == cob_id]
 
     def stop(self) -> None:
-        self.notifier.stop()
         self.bus.shutdown()
 
 
@@ -77,6 +61,7 @@ class Rig:
     emu: DriveEmulator
     drv: CanMotorInterface
     robot: RobotModel
+    time: SimulatedTime
 
     def cycle(self, command: JointCommand | None = None) -> JointState:
         """One cycle: read, then write ``command`` (default: gravity compensation)."""
@@ -86,39 +71,37 @@ class Rig:
         self.drv.write(command)
         return state
 
-    def run(self, cycles: int, command: JointCommand | None = None, paced: bool = False) -> JointState:
+    def run(self, cycles: int, command: JointCommand | None = None) -> JointState:
+        """``cycles`` cycles, each one period of simulated time after the last."""
         state = self.drv.state
-        t_next = time.monotonic()
         for _ in range(cycles):
             state = self.cycle(command)
-            if paced:
-                t_next += self.cfg.period_s
-                time.sleep(max(0.0, t_next - time.monotonic()))
         return state
 
 
 @contextmanager
 def rig(robot: RobotModel, cfg: DeployConfig | None = None, *, emulator_clock: EmulatorClock = "sync",
-        driver_clock: Clock = "lockstep", deadline_s: float | None = 0.05, activate: bool = True,
-        configure: bool = True, q0: np.ndarray = Q0) -> Iterator[Rig]:
+        deadline_s: float | None = None, activate: bool = True, configure: bool = True,
+        q0: np.ndarray = Q0) -> Iterator[Rig]:
+    """The driver and emulated drives in lockstep on one ``SimulatedTime``: the drives answer inside the
+    master's send, and every timeout, deadline and heartbeat on either side runs on that time, so the
+    frames and their timing are the same on any machine. ``emulator_clock``: the plant advances one period
+    per SYNC (``sync``) or follows the simulated time (``wall``)."""
     cfg = cfg or virtual_config()
-    emu = build_emulator(cfg, make_plant(robot), clock=emulator_clock, q0=q0)
-    # lockstep on both sides: the drives answer inside the master's send (no emulator thread for the OS to
-    # schedule after each SYNC, so a stall of this machine cannot make a TPDO miss its deadline)
-    pumped = emulator_clock == "sync" and driver_clock == "lockstep"
-    emu.start(thread=not pumped)
-    bus = emu.master_bus() if pumped else None
-    drv = CanMotorInterface(cfg, clock=driver_clock, deadline_s=deadline_s, bus=bus)
+    clock = SimulatedTime()
+    emu = build_emulator(cfg, make_plant(robot), clock=emulator_clock, q0=q0, timebase=clock)
+    emu.start(thread=False)
+    bus = emu.master_bus()
+    drv = CanMotorInterface(cfg, clock="lockstep", deadline_s=deadline_s, bus=bus, timebase=clock)
     try:
         if configure:
             drv.configure()
             if activate:
                 drv.activate()
-        yield Rig(cfg, emu, drv, robot)
+        yield Rig(cfg, emu, drv, robot, clock)
     finally:
         drv.shutdown()
-        if bus is not None:
-            bus.shutdown()
+        bus.shutdown()
         emu.stop()
     assert emu.error is None, f"the emulator's thread failed: {emu.error!r}"
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-from can_rig import Q0, config_with, record_controlwords, relax_heartbeats, rig, virtual_config
+from can_rig import Q0, config_with, record_controlwords, rig, virtual_config
 
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.master import CanMotorInterface
@@ -98,8 +98,7 @@ def test_inactive_drives_are_braked_and_flagged(robot: RobotModel) -> None:
 
 @pytest.mark.parametrize("mode", ["CSV", "CSP"])
 def test_velocity_and_position_modes_use_the_drive_loops(robot: RobotModel, tmp_path: Path, mode: str) -> None:
-    cfg = relax_heartbeats(load_deploy(config_with(tmp_path, **{"mode: CST": f"mode: {mode}"})).replace_bus(
-        channel=f"modes-{mode}"))
+    cfg = load_deploy(config_with(tmp_path, **{"mode: CST": f"mode: {mode}"})).replace_bus(channel=f"modes-{mode}")
     with rig(robot, cfg) as r:
         assert r.drv.command_mode is (CommandMode.VELOCITY if mode == "CSV" else CommandMode.POSITION)
         with pytest.raises(ValueError, match="torque"):

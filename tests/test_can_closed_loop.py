@@ -2,19 +2,19 @@
 direct simulator backend at the same rate (both lockstep, same plant, same start).
 
 The CAN side runs the full process image at 400 Hz (``exo5_vcan_400hz_full``: the drive's own velocity,
-event-driven RPDOs) on python-can's virtual bus with the emulator on the SYNC clock. Criterion (issue 6):
+event-driven RPDOs) on python-can's virtual bus with the emulator on the SYNC clock, pumped inside the
+master's sends, both on one simulated time. Criterion (issue 6):
 the RMS tracking error over the run, of the worst joint, within 1.5× the simulator's.
 """
 
 from __future__ import annotations
-
-from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from drivers.can_motor.emulator import build_emulator
 from drivers.can_motor.master import CanMotorInterface
+from drivers.can_motor.timebase import SimulatedTime
 from drivers.sim_backend.build import make_plant
 from drivers.sim_backend.driver import SimJointInterface
 from exort.assembly.deploy_config import load_deploy
@@ -42,23 +42,22 @@ def run_session(robot: RobotModel, joints: JointInterface, rate: float, cycles: 
 
 def compare(robot: RobotModel, cycles: int | None, channel: str) -> tuple[np.ndarray, np.ndarray, dict[str, object]]:
     cfg = load_deploy(CONFIG, joint_names=robot.joint_names).replace_bus(interface="virtual", channel=channel)
-    # lockstep on a shared machine: heartbeat supervision on wall time is not what this test is about (it
-    # has its own tests), so give it seconds; any lost heartbeat or missed TPDO still fails the test below
-    cfg = replace(cfg, master=replace(cfg.master, drive_consumer_ms=5000),
-                  drives=tuple(replace(d, heartbeat_timeout_ms=5000) for d in cfg.drives))
     rest = load_patient("default", robot).rest
     sim = SimJointInterface(make_plant(robot), robot.joint_names, period_s=cfg.period_s, clock="lockstep", q0=rest)
     sim.configure()
     out_sim, rms_sim = run_session(robot, sim, cfg.rate_hz, cycles)
     sim.shutdown()
-    emu = build_emulator(cfg, make_plant(robot), clock="sync", q0=rest).start()
-    can_joints = CanMotorInterface(cfg, robot.joint_names, clock="lockstep", deadline_s=0.5)
+    clock = SimulatedTime()  # the drives and the master in lockstep, every timeout and heartbeat on this time
+    emu = build_emulator(cfg, make_plant(robot), clock="sync", q0=rest, timebase=clock).start(thread=False)
+    bus = emu.master_bus()
+    can_joints = CanMotorInterface(cfg, robot.joint_names, clock="lockstep", bus=bus, timebase=clock)
     try:
         can_joints.configure()
         out_can, rms_can = run_session(robot, can_joints, cfg.rate_hz, cycles)
         summary = can_joints.summary()
     finally:
         can_joints.shutdown()
+        bus.shutdown()
         emu.stop()
     assert emu.error is None
     assert out_sim == out_can, (out_sim, out_can)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -24,30 +23,24 @@ NOT_ENABLED, BRAKE = JointStatus.NOT_ENABLED, JointStatus.BRAKE_ENGAGED
 
 
 def test_heartbeat_loss_is_comm_lost_within_the_timeout(robot: RobotModel) -> None:
-    cfg = virtual_config(strict_heartbeats=True)
-    timeout = cfg.drives[2].heartbeat_timeout_ms / 1000.0
-    with rig(robot, cfg, emulator_clock="wall", driver_clock="wall", deadline_s=None) as r:
-        r.run(20, paced=True)
+    """Node 3 falls silent: the first read after its heartbeat timeout (simulated time) flags COMM_LOST, one
+    "heartbeat_lost" event, never earlier, and at most one cycle later; the other drives stay fresh."""
+    cfg = virtual_config()
+    timeout, period = cfg.drives[2].heartbeat_timeout_ms / 1000.0, cfg.period_s
+    with rig(robot, cfg, emulator_clock="wall") as r:
+        r.run(20)
         r.emu.inject(3, "silent")
-        silent_from = time.monotonic()
-        flagged = False
-        for _ in range(100):
-            state = r.cycle()
-            if state.status[2] & COMM_LOST:
-                flagged = True
-                break
-            time.sleep(cfg.period_s)
-        assert flagged, "heartbeat loss never flagged"
         last_hb = r.drv.heartbeat.watch[2].last_heartbeat  # the last heartbeat node 3 sent before falling silent
-        # (an earlier loss-and-return can happen when a loaded machine stalls the emulator for > 60 ms)
-        lost = [e for e in r.drv.events if e.kind == "heartbeat_lost" and e.node == 3 and e.t >= silent_from]
-        assert len(lost) == 1
-        # not before the timeout, and at the first cycle after it (one 2 ms cycle + scheduling slack)
-        assert timeout < lost[0].t - last_hb <= timeout + 0.025
-        assert lost[0].t - silent_from <= timeout + 0.025
-        assert state.status[2] & STALE  # and its TPDOs are missing
-        assert not (state.status[[0, 1, 3, 4]] & COMM_LOST).any()
-        assert any(e.kind == "heartbeat_lost" and e.node == 3 for e in r.drv.events)
+        reads = []
+        while not (reads[-1].status[2] & COMM_LOST if reads else False):
+            reads.append(r.cycle())
+            assert len(reads) < 2 * timeout / period, "heartbeat loss never flagged"
+        lost = [e for e in r.drv.events if e.kind == "heartbeat_lost"]
+        assert [e.node for e in lost] == [3]
+        assert timeout < lost[0].t - last_hb <= timeout + period  # not before the timeout, at the first read after
+        assert all(s.status[2] & STALE for s in reads)  # its TPDOs are missing from the first cycle on
+        assert not any(s.status[2] & COMM_LOST for s in reads[:-1])
+        assert not any((s.status[[0, 1, 3, 4]] & (COMM_LOST | STALE)).any() for s in reads)
         r.emu.clear(3, "silent")  # back, so that the teardown's deactivate() can power it off
 
 
@@ -103,32 +96,37 @@ def test_disable_operation_powers_off_a_drive_in_quick_stop_active(robot: RobotM
 
 
 def test_master_silent_makes_the_drives_quick_stop_by_0x6007(robot: RobotModel) -> None:
-    cfg = virtual_config(strict_heartbeats=True)
+    """The control loop "dies" (no SYNC, no heartbeat): every drive reacts by its 0x6007 option 3 (quick stop)
+    exactly when its consumer time (0x1016) has passed since the master's last heartbeat, not before; it
+    sends EMCY 0x8130, ramps to SWITCH ON DISABLED with its brake on, and resets the EMCY when the loop's
+    heartbeat is back."""
+    cfg = virtual_config()
     consumer = cfg.master.drive_consumer_ms / 1000.0
-    with rig(robot, cfg, emulator_clock="wall", driver_clock="wall", deadline_s=None) as r:
-        r.run(25, paced=True)
-        last = time.monotonic()  # the control loop "dies": no SYNC, no heartbeat from here on
-        time.sleep(consumer + 0.15)
+    with rig(robot, cfg, emulator_clock="wall") as r:
+        r.run(25)
+        last_beat = r.emu.drives[0].master_seen  # the drives' record of the master's last heartbeat
+        assert all(d.master_seen == last_beat for d in r.emu.drives)
+        r.time.sleep(last_beat + consumer - r.time.now() - 1e-4)
+        assert not any("lost the master's heartbeat; 0x6007 option 3" in d.events for d in r.emu.drives)
+        assert all(d.state is State.OPERATION_ENABLED for d in r.emu.drives)
+        r.time.sleep(2e-4)
         for d in r.emu.drives:
             assert "lost the master's heartbeat; 0x6007 option 3" in d.events
             assert "transition 11: QUICK STOP ACTIVE (0x605A option 2)" in d.events
-            assert d.state in (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED)
+        r.time.sleep(0.15)
+        assert all(d.state in (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED) for d in r.emu.drives)
         # every drive sent EMCY 0x8130 (heartbeat error); the driver sees them at its next read. That read's own
         # heartbeat ends the heartbeat error: each drive's EMCY reset follows, in this read or a later one
         r.drv.read()
         assert {e.node for e in r.drv.events if "0x8130" in e.text} == {1, 2, 3, 4, 5}
-        time.sleep(0.3)
+        r.time.sleep(0.3)
         assert all(d.state is State.SWITCH_ON_DISABLED for d in r.emu.drives)  # stopped, brakes on
         assert r.emu.plant.brakes.all()
-        assert time.monotonic() - last > consumer
-        # the loop is back: its heartbeat ends each drive's heartbeat error (EMCY reset), so an operator
-        # reset is not refused for it; the drives stay off (out of operation: for the supervisor, while
-        # in control, a drive fault) until the run is armed again
-        for _ in range(500):  # the resets come with the first heartbeats: a few cycles, more on a loaded machine
-            state = r.run(1, JointCommand.torque_off(5), paced=True)
-            if not (state.status & (DRIVE_FAULT | STALE)).any():  # fresh TPDOs, every EMCY reset in
-                break
-        assert not (state.status & DRIVE_FAULT).any(), [e.text for e in r.drv.events]
+        # the loop is back: its heartbeat ends each drive's heartbeat error (EMCY reset), so an operator reset is
+        # not refused for it; the drives stay off (out of operation: for the supervisor, while in control, a
+        # drive fault) until the run is armed again
+        state = r.run(3, JointCommand.torque_off(5))
+        assert not (state.status & (DRIVE_FAULT | STALE)).any(), [e.text for e in r.drv.events]
         assert {e.node for e in r.drv.events if e.kind == "emcy_reset"} == {1, 2, 3, 4, 5}
         assert (state.status & NOT_ENABLED).all()
         assert all(d.state is State.SWITCH_ON_DISABLED for d in r.emu.drives)
@@ -171,30 +169,25 @@ def test_dropped_tpdos_mark_stale_for_exactly_those_cycles(robot: RobotModel) ->
 
 
 def test_delayed_tpdos_are_late_and_discarded(robot: RobotModel) -> None:
-    # deadline < delay < the SYNC interval, with wide margins (a 60 ms cycle) so that a stall of this shared
-    # machine does not move a frame across the deadline or past the next SYNC
-    period, deadline, delay = 0.050, 0.010, 0.020
-    with rig(robot, emulator_clock="wall", driver_clock="wall", deadline_s=deadline) as r:
-        r.run(10, paced=True)
+    """Node 1's TPDOs delayed past the deadline but within the period: each is late, discarded (counted in
+    ``late_tpdos``) and node 1 STALE in every cycle, the others never; fresh from the first cycle after the
+    delay is cleared."""
+    cfg = virtual_config()
+    period = cfg.period_s
+    deadline = cfg.timeouts.tpdo_deadline * period
+    delay = (deadline + period) / 2  # deadline < delay < period
+    per_cycle = len(cfg.drives[0].tpdos)
+    with rig(robot, cfg) as r:
+        r.run(10)
         r.emu.inject(1, "delay_tpdo", delay)
-        states = []
-        for _ in range(15):
-            states.append(r.cycle())
-            time.sleep(period)
-        # late ones are discarded: stale every cycle, except where a stall of the machine pushed a delayed frame
-        # past the next SYNC (a CANopen TPDO carries no sequence number; see the module docstring of master)
-        assert sum(bool(s.status[0] & STALE) for s in states[1:]) >= 12
-        assert r.drv.stats.late_tpdos >= 10
-        # the other drives stay fresh (a stall of this shared machine beyond the 6 ms deadline can cost one
-        # of them a cycle now and then, which is why this is not "never")
-        assert sum(bool(s.status[1] & STALE) for s in states[1:]) <= 3
+        states = [r.cycle() for _ in range(15)]
+        assert all(s.status[0] & STALE for s in states)
+        assert not any((s.status[1:] & STALE).any() for s in states)
         r.emu.clear(1, "delay_tpdo")
-        after = []
-        for _ in range(14):
-            time.sleep(period)
-            after.append(r.cycle())
-        # fresh again: from stale in ≥ 12 of 14 cycles to the undisturbed drives' own rate (≤ 3 of 14, above)
-        assert sum(bool(s.status[0] & STALE) for s in after) <= 3
+        after = [r.cycle() for _ in range(14)]
+        assert not any((s.status & STALE).any() for s in after)
+        assert r.drv.stats.late_tpdos == 15 * per_cycle  # the 15th cycle's found late before the next SYNC
+        assert r.drv.stats.missed_tpdos == 15 * per_cycle
 
 
 def test_bus_off_error_frame_is_comm_lost_on_every_joint(robot: RobotModel) -> None:

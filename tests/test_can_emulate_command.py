@@ -3,6 +3,7 @@ and a ``--can-log`` capture that python-can's readers read back."""
 
 from __future__ import annotations
 
+import signal
 import threading
 import time
 from dataclasses import replace
@@ -12,7 +13,9 @@ import can
 import pytest
 from can_rig import virtual_config
 
+from drivers.can_motor import objects as ob
 from drivers.can_motor.master import CanMotorInterface
+from drivers.can_motor.objects import NmtState
 from exort.cli import main
 from exort.commands.emulate import parse_fault
 from exort.model import RobotModel
@@ -26,55 +29,72 @@ DEPLOY = CONFIG_DIR / "deploy" / "exo5_virtual.yaml"
 @pytest.mark.parametrize("suffix", [".asc", ".log"])
 def test_emulate_with_a_fault_and_a_capture(robot: RobotModel, tmp_path: Path, suffix: str,
                                             capsys: pytest.CaptureFixture[str]) -> None:
+    """``exort emulate --clock sync`` on this thread, the driver on another, stopped by Ctrl-C (SIGINT) once the
+    driver has seen the fault: the fault's time counts SYNCs (one period each), so it lands after the same
+    number of SYNCs on any machine, and the session lasts as long as the driver needs, not a fixed time."""
     cfg = virtual_config()
     log = tmp_path / f"bus{suffix}"
-    # the fault comes 2 s after the first SYNC: after the enable sequence even on a loaded machine (a fault
-    # during the sequence fails activation, test_can_driver.py; with both cores busy it took over 1 s)
-    at = 2.0
-    # the plant at the SYNC rate: a wall-clock emulator whose 5 kHz plant falls behind answers the enable
-    # sequence late, and the fault then lands inside it on a slow machine; this test is about the fault and the
-    # capture, not the plant's fidelity
-    args = ["emulate", str(DEPLOY), "--channel", cfg.bus.channel, "--duration", f"{at + 4.0:g}",
+    at = 0.2  # after the first SYNC, in SYNC periods: past the enable sequence (a handful of SYNCs)
+    args = ["emulate", str(DEPLOY), "--channel", cfg.bus.channel, "--clock", "sync",
             "--fault", f"3:overcurrent@{at:g}", "--can-log", str(log), "--plant-rate", f"{cfg.rate_hz:g}"]
-    result: list[int] = []
-    thread = threading.Thread(target=lambda: result.append(main(args)))
-    thread.start()
-    time.sleep(0.5)  # the emulator has booted its drives
-    # heartbeat and bring-up timing have their own tests (test_can_driver.py); here, on a loaded machine, a
-    # stall of the emulator's thread (up to 350 ms) must neither quick-stop the drives nor time a bring-up step
-    # out (an SDO answer, a CiA-402 transition: 0.3 and 0.25 s by default), as in test_can_socketcan.py
-    drv = CanMotorInterface(replace(cfg, master=replace(cfg.master, drive_consumer_ms=2000),
-                                    drives=tuple(replace(d, heartbeat_timeout_ms=2000) for d in cfg.drives),
-                                    timeouts=replace(cfg.timeouts, sdo=1.0, enable_step=2.0)),
-                            deadline_s=0.05)  # the emulator shares this process's GIL: as can_rig.rig does
-    faulted_at = None
+    driven: dict[str, object] = {}
+    listener = can.Bus(interface="virtual", channel=cfg.bus.channel)  # open before exort emulate starts
+
+    def wait_for_boot_ups(timeout: float) -> None:
+        """Until exort emulate's drives have sent their boot-up messages (it is up)."""
+        pending = {ob.heartbeat_cob(d.node_id) for d in cfg.drives}
+        while pending and (m := listener.recv(timeout)) is not None:
+            if bytes(m.data) == bytes([NmtState.BOOT_UP]):
+                pending.discard(m.arbitration_id)
+        listener.shutdown()
+
+    def drive() -> None:
+        # the emulator shares this process's GIL and runs on the host's clock: timeouts that only a hung process
+        # reaches, so that only the injected fault shows
+        slack = 10.0
+        drv = CanMotorInterface(replace(cfg, master=replace(cfg.master, drive_consumer_ms=round(slack * 1000)),
+                                        drives=tuple(replace(d, heartbeat_timeout_ms=round(slack * 1000))
+                                                     for d in cfg.drives),
+                                        timeouts=replace(cfg.timeouts, sdo=slack, enable_step=slack, boot=slack)),
+                                deadline_s=slack * cfg.period_s)
+        try:
+            wait_for_boot_ups(slack)
+            drv.configure()
+            drv.activate()
+            while "faulted" not in driven:
+                state = drv.read()
+                drv.write(JointCommand(robot.gravity(state.q)))
+                if state.status[2] & JointStatus.DRIVE_FAULT:
+                    driven["faulted"] = True
+                time.sleep(cfg.period_s)
+        except BaseException as exc:  # reported by this test's thread
+            driven["error"] = exc
+        finally:
+            drv.shutdown()
+            signal.pthread_kill(threading.main_thread().ident or 0, signal.SIGINT)  # Ctrl-C to exort emulate
+
+    driver = threading.Thread(target=drive, name="driver")
+    driver.start()
+    previous = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        drv.configure()
-        drv.activate()
-        t0 = time.monotonic()
-        while faulted_at is None and thread.is_alive():
-            state = drv.read()
-            drv.write(JointCommand(robot.gravity(state.q)))
-            if state.status[2] & JointStatus.DRIVE_FAULT:
-                faulted_at = time.monotonic() - t0
-            time.sleep(cfg.period_s)
+        result = main(args)
     finally:
-        drv.shutdown()
-    thread.join()
-    assert result == [0]
-    assert faulted_at is not None  # the master saw node 3's fault in its statusword
+        signal.signal(signal.SIGINT, previous)
+        driver.join()
+    assert "error" not in driven, driven
+    assert result == 0 and driven.get("faulted")  # the master saw node 3's fault in its statusword
     out = capsys.readouterr().out
     assert "injected overcurrent into node 3" in out and "node 3: transition 13: fault 0x2310" in out
     frames = list(can.LogReader(str(log)))
     ids = {m.arbitration_id for m in frames}
     assert {0x000, 0x080, 0x603, 0x583, 0x183, 0x203, 0x703, 0x083, 0x77F} <= ids  # both directions
-    emcy = [m for m in frames if m.arbitration_id == 0x083]
-    assert bytes([0x10, 0x23, 0x03, 0, 0, 0, 0, 0]) in [bytes(m.data) for m in emcy]
-    # "@2" counts from the first SYNC on the bus (the master's enable sequence already SYNCs), never
-    # earlier; it lands within the emulator's 50 ms poll of its fault schedule, plus a stall of this shared
-    # machine (up to 350 ms), later
-    first_sync = next(m.timestamp for m in frames if m.arbitration_id == 0x080)
-    assert at <= emcy[0].timestamp - first_sync < at + 0.05 + 0.35
+    emcy_at = next(k for k, m in enumerate(frames) if m.arbitration_id == 0x083 and m.data[0] == 0x10)
+    assert bytes(frames[emcy_at].data) == bytes([0x10, 0x23, 0x03, 0, 0, 0, 0, 0])
+    # "@0.2" counts SYNC periods from the first SYNC on the bus (the master's enable sequence already SYNCs):
+    # never earlier than 0.2 s / period SYNCs after it
+    syncs_before = sum(m.arbitration_id == 0x080 for m in frames[:emcy_at])
+    assert syncs_before - 1 >= round(at / cfg.period_s)
 
 
 def test_fault_option_parsing() -> None:

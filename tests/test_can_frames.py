@@ -75,8 +75,8 @@ def test_sdo_expedited_frames(capture: tuple[list[can.Message], dict[str, object
     # download 0x1017 = 20 ms (UNSIGNED16): ccs=1, e=1, s=1, n=2 → 0x2B
     assert bytes([0x2B, 0x17, 0x10, 0x00, 0x14, 0x00, 0, 0]) in req
     assert bytes([0x60, 0x17, 0x10, 0x00, 0, 0, 0, 0]) in resp  # download response
-    # consumer heartbeat 0x1016:01 = node 127, 2000 ms (the rig's relaxed supervision; UNSIGNED32, n=0 → 0x23)
-    assert bytes([0x23, 0x16, 0x10, 0x01, 0xD0, 0x07, 0x7F, 0x00]) in req
+    # consumer heartbeat 0x1016:01 = node 127, 100 ms (the shipped config; UNSIGNED32, n=0 → 0x23)
+    assert bytes([0x23, 0x16, 0x10, 0x01, 0x64, 0x00, 0x7F, 0x00]) in req
     # modes of operation 0x6060 = 10 (CST), INTEGER8 → 0x2F
     assert bytes([0x2F, 0x60, 0x60, 0x00, 0x0A, 0, 0, 0]) in req
     # TPDO1 disabled (bit 31), mapped (statusword, position, torque), transmission type 1, re-enabled

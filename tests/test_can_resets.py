@@ -7,7 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import can
-from can_rig import Rig, config_with, record_controlwords, relax_heartbeats, rig, virtual_config
+from can_rig import Rig, config_with, record_controlwords, rig, virtual_config
 from safety_rig import make_limits
 
 from drivers.can_motor import objects as ob
@@ -47,8 +47,8 @@ def test_fault_reset_needs_the_cause_gone(robot: RobotModel) -> None:
 
 
 def test_following_error_in_csp(robot: RobotModel, tmp_path: Path) -> None:
-    cfg = relax_heartbeats(load_deploy(config_with(tmp_path, **{"mode: CST": "mode: CSP"})).replace_bus(
-        channel="follow"))
+    cfg = load_deploy(config_with(tmp_path, **{"mode: CST": "mode: CSP"})).replace_bus(
+        channel="follow")
     with rig(robot, cfg) as r:
         q = r.drv.read().q.copy()
         r.drv.write(JointCommand(q, CommandMode.POSITION))
@@ -226,3 +226,4 @@ def test_an_operator_reset_after_a_reboot_is_refused_naming_the_drive(robot: Rob
         assert result.reason.startswith("cause persists: drive_fault"), result.reason
         assert result.reason.endswith("(node 4 (elbow_flexion) rebooted: it runs its power-on defaults; re-run "
                                       "configure (restart the session))"), result.reason
+

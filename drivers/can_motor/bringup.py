@@ -9,7 +9,10 @@ is ``power.PowerControl.enable``):
    option, following error window;
 3. NMT start, then wait for every drive's OPERATIONAL heartbeat.
 
-SDO and NMT go through the ``canopen`` library with a ``can.Notifier`` thread during bring-up only.
+SDO and NMT go through the ``canopen`` library with a ``can.Notifier`` thread during bring-up only; on a
+simulated time base (lockstep with emulated drives that answer inside the master's send) there is no
+thread: the frames received are handed on after every send and while a step waits, and waits pass on
+that time base, so a step's timeout is met or missed the same way on any machine.
 Units: SDO values in drive units (counts, mN·m, mA, ‰, µs, ms), converted here from the SI config.
 Not real-time: it blocks on the drives and raises ``CommunicationError`` / ``CommTimeoutError``.
 """
@@ -17,8 +20,8 @@ Not real-time: it blocks on the drives and raises ``CommunicationError`` / ``Com
 from __future__ import annotations
 
 import struct
-import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import can
@@ -32,8 +35,11 @@ from drivers.can_motor.heartbeat import NodeWatcher
 from drivers.can_motor.link import BusLink
 from drivers.can_motor.objects import NmtCommand, NmtState
 from drivers.can_motor.pdo import PdoLayout
+from drivers.can_motor.timebase import SimulatedTime
 from hal.errors import CommTimeoutError, CommunicationError
 
+#: how often a waiting step looks again [s]
+POLL_S = 0.001
 #: how canopen's ``SdoCommunicationError`` begins for a timeout (``SdoClient.read_response``); its other texts
 #: are protocol errors
 _SDO_NO_RESPONSE = "No SDO response"
@@ -59,6 +65,7 @@ class BringUp:
         self.can_log = can_log
         self.capture: CanCapture | None = None
         self.network: canopen.Network | None = None
+        self._forward: _Forward | None = None
 
     def configure(self) -> None:
         """Open the bus if needed, then steps 1-3, with the master's heartbeat from step 2 on."""
@@ -72,7 +79,9 @@ class BringUp:
                 ) from None
         if self.can_log is not None:
             self.capture = CanCapture(cfg.bus, self.can_log)
-        network = canopen.Network(self.link.bus)
+        simulated = isinstance(self.link.time, SimulatedTime)
+        network = _HandingNetwork(self.link.bus, self) if simulated else canopen.Network(self.link.bus)
+        self._forward = _Forward(self, network)
         nodes = []
         for d in cfg.drives:
             node = canopen.RemoteNode(d.node_id, str(d.eds))
@@ -81,18 +90,52 @@ class BringUp:
             network.add_node(node)
             nodes.append(node)
         self.network = network
-        notifier = can.Notifier(self.link.bus, [_Forward(self, network)], timeout=0.01)
+        with self._frames_handed_on():
+            try:
+                self._reset_and_boot()
+                self.nodes.start_keeper()
+                for d, node in zip(cfg.drives, nodes, strict=True):
+                    _SdoConfiguration(self, d, node).run()
+                self._start_nodes()
+            except BaseException:
+                self.nodes.stop_keeper()
+                raise
+
+    @contextmanager
+    def _frames_handed_on(self) -> Iterator[None]:
+        """While inside: received frames go to the handlers and canopen (a notifier thread, or on a simulated
+        time base after every send and wait)."""
+        bus = self.link.bus
+        assert bus is not None and self._forward is not None
+        simulated = isinstance(self.link.time, SimulatedTime)
+        notifier = None if simulated else can.Notifier(bus, [self._forward], timeout=0.01)
         try:
-            self._reset_and_boot()
-            self.nodes.start_keeper()
-            for d, node in zip(cfg.drives, nodes, strict=True):
-                _SdoConfiguration(self, d, node).run()
-            self._start_nodes()
-        except BaseException:
-            self.nodes.stop_keeper()
-            raise
+            yield
         finally:
-            notifier.stop(timeout=1.0)
+            if notifier is not None:
+                notifier.stop(timeout=1.0)
+            self.hand_on()
+
+    def hand_on(self) -> None:
+        """Simulated time base: every frame received so far to the handlers and canopen (else the notifier
+        thread does it)."""
+        bus = self.link.bus
+        if bus is None or self._forward is None or not isinstance(self.link.time, SimulatedTime):
+            return
+        while (msg := bus.recv(0.0)) is not None:
+            self._forward.on_message_received(msg)
+
+    def wait_until(self, done: Callable[[], bool], timeout: float) -> bool:
+        """Whether ``done()`` holds within ``timeout`` [s] on the master's time base, looking every ``POLL_S``."""
+        clock = self.link.time
+        deadline = clock.now() + timeout
+        while True:
+            self.hand_on()
+            if done():
+                return True
+            if clock.now() >= deadline:
+                return False
+            clock.sleep(min(POLL_S, deadline - clock.now()))
 
     def fail(self, drive: DriveConfig, step: str, what: str, timeout: bool = False) -> CommunicationError:
         message = f"{self.link.where}{drive.label}: bring-up step {step}: {what}"
@@ -108,9 +151,9 @@ class BringUp:
             w.started = False
         for d in cfg.drives:
             self._nmt(NmtCommand.RESET_COMMUNICATION, d.node_id)
-        deadline = time.monotonic() + cfg.timeouts.boot
+        deadline = self.link.time.now() + cfg.timeouts.boot
         for d, w in zip(cfg.drives, self.nodes.watch, strict=True):
-            if not w.booted.wait(max(0.0, deadline - time.monotonic())):
+            if not self.wait_until(w.booted.is_set, max(0.0, deadline - self.link.time.now())):
                 raise self.fail(d, "1 (NMT reset communication)",
                                 f"no boot-up message within {cfg.timeouts.boot:g} s (is the drive powered, "
                                 f"its node id {d.node_id} and the bitrate {cfg.bus.bitrate} right?)", timeout=True)
@@ -122,14 +165,13 @@ class BringUp:
             w.nmt = -1
         for d in cfg.drives:
             self._nmt(NmtCommand.START, d.node_id)
-        deadline = time.monotonic() + cfg.timeouts.nmt_start
+        deadline = self.link.time.now() + cfg.timeouts.nmt_start
         for d, w in zip(cfg.drives, watch, strict=True):
-            while w.nmt != NmtState.OPERATIONAL:
-                if time.monotonic() > deadline:
-                    raise self.fail(d, "3 (NMT start)", f"no OPERATIONAL heartbeat within "
-                                    f"{cfg.timeouts.nmt_start:g} s (last NMT state {w.nmt:#x})", timeout=True)
-                time.sleep(0.001)
-        now = time.monotonic()
+            if not self.wait_until(lambda w=w: w.nmt == NmtState.OPERATIONAL,  # type: ignore[misc]
+                                   max(0.0, deadline - self.link.time.now())):
+                raise self.fail(d, "3 (NMT start)", f"no OPERATIONAL heartbeat within "
+                                f"{cfg.timeouts.nmt_start:g} s (last NMT state {w.nmt:#x})", timeout=True)
+        now = self.link.time.now()
         for w in watch:
             w.last_heartbeat = now
             w.started = True
@@ -237,7 +279,7 @@ class _Forward(can.Listener):
         self.network = network
 
     def on_message_received(self, msg: can.Message) -> None:
-        now = time.monotonic()
+        now = self.bringup.link.time.now()
         if msg.is_error_frame:
             self.bringup.on_frame(msg, now)
             return
@@ -249,3 +291,16 @@ class _Forward(can.Listener):
 
     def stop(self) -> None:
         return None
+
+
+class _HandingNetwork(canopen.Network):
+    """On a simulated time base: canopen's network that hands the frames received on after every send, so
+    that an SDO response is in canopen's queue before its client waits for it."""
+
+    def __init__(self, bus: can.BusABC, bringup: BringUp) -> None:
+        super().__init__(bus)
+        self._bringup = bringup
+
+    def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
+        super().send_message(can_id, data, remote)
+        self._bringup.hand_on()

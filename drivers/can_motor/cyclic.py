@@ -2,17 +2,18 @@
 
 Units: the process image, the targets and the RPDOs are in drive units (counts, counts/s, ‰ of rated
 torque); ``joint_state`` and ``targets_from`` convert with ``units`` to and from SI (rad, rad/s, N·m).
-Times: frames are judged by the bus's receive stamps (``time.time()``), the deadline by
-``time.monotonic()``. Real-time rules: single-threaded (the control thread receives from the bus itself),
-precompiled ``struct`` formats into preallocated buffers, no exception out of a cycle: a failed receive or
-send is counted and reported as a status (COMM_LOST / a False return).
+Times: on the master's time base (``timebase``: the host's monotonic clock, or the simulated one shared
+with emulated drives, on which each cycle begins one period after the last); a TPDO is judged by the time
+the master received it, never by the adapter's stamp, whose clock is the adapter's own. Real-time rules:
+single-threaded (the control thread receives from the bus itself), precompiled ``struct`` formats into
+preallocated buffers, no exception out of a cycle: a failed receive or send is counted and reported as a
+status (COMM_LOST / a False return).
 """
 
 from __future__ import annotations
 
 import operator
 import struct
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
@@ -26,6 +27,7 @@ from drivers.can_motor.config import DeployConfig
 from drivers.can_motor.heartbeat import Handler
 from drivers.can_motor.link import BusLink
 from drivers.can_motor.objects import OperatingMode
+from drivers.can_motor.timebase import SimulatedTime, TimeBase
 from hal.types import JointState, JointStatus
 
 Clock = Literal["wall", "lockstep"]
@@ -69,13 +71,14 @@ class CyclicExchange:
         config: the deploy configuration.
         link: the bus and its counters.
         handlers: the acyclic frames' handlers by COB-ID (``NodeWatcher.handlers``).
-        beat: called with ``time.monotonic()`` before each SYNC (the master's heartbeat when due).
+        beat: called with the time before each SYNC (the master's heartbeat when due).
         deadline_s: how long after the SYNC the TPDOs count [s].
         clock: ``"wall"`` (stamps from the monotonic clock) or ``"lockstep"`` (cycles × period).
+        timebase: the master's time (a simulated one: each SYNC one period after the last, at the earliest).
     """
 
     def __init__(self, config: DeployConfig, link: BusLink, handlers: dict[int, Handler],
-                 beat: Callable[[float], None], *, deadline_s: float, clock: Clock) -> None:
+                 beat: Callable[[float], None], *, deadline_s: float, clock: Clock, timebase: TimeBase) -> None:
         n = len(config.drives)
         self.n = n
         self.mode: OperatingMode = config.mode
@@ -84,6 +87,10 @@ class CyclicExchange:
         self.beat = beat
         self.deadline_s = deadline_s
         self.lockstep = clock == "lockstep"
+        self.time = timebase
+        self._simulated = timebase if isinstance(timebase, SimulatedTime) else None
+        self._next_sync = 0.0  # simulated time base: the earliest instant of the next SYNC
+        self.period_s = config.period_s
         self.period_ns = round(config.period_s * 1e9)
         self.units = conv.UnitTable.of([d.scaling for d in config.drives])
         self.has_velocity = config.velocity_mapped
@@ -96,9 +103,9 @@ class CyclicExchange:
         self.target_int = np.zeros(n, dtype=np.int64)
         self.no_targets = [0] * n
         self._sync = can.Message(arbitration_id=ob.SYNC_COB, data=b"", is_extended_id=False)
-        self._sync_wall = 0.0  # time.time() of the latest SYNC: the bus stamps frames on this clock
-        self._deadline_wall = 0.0  # a TPDO stamped later missed the latest SYNC's deadline
-        self._last_tpdo_wall = 0.0
+        self._sync_at = 0.0  # the latest SYNC's time
+        self._deadline = 0.0  # a TPDO received later missed the latest SYNC's deadline
+        self._last_tpdo_at = 0.0
         self._last_q = np.zeros(n)
         self._last_dq = np.zeros(n)
         self._last_stamp_ns = 0
@@ -145,12 +152,11 @@ class CyclicExchange:
             if len(msg.data) != tpdo.end - tpdo.start:
                 self.link.stats.malformed += 1
                 return 0
-            stamp = msg.timestamp
-            if stamp < self._sync_wall or stamp > self._deadline_wall:  # the previous cycle's, or past the deadline
+            if now > self._deadline:  # past the deadline
                 self.link.stats.late_tpdos += 1
                 return 0
-            if stamp > self._last_tpdo_wall:
-                self._last_tpdo_wall = stamp
+            if now > self._last_tpdo_at:
+                self._last_tpdo_at = now
             self._image[tpdo.start:tpdo.end] = msg.data
             return tpdo.bit
         handler = self.handlers.get(msg.arbitration_id)
@@ -163,24 +169,32 @@ class CyclicExchange:
     def exchange(self) -> int:
         """SYNC, then receive until every TPDO is in or the deadline passes; returns the bits received.
 
-        A TPDO is on time when the bus stamped it within the deadline after the SYNC, not when this thread
-        got to read it: after a stall of the control thread the frames already queued are still read
-        (without waiting) and judged by their receive stamps.
+        A TPDO is on time when this thread received it within the deadline after the SYNC (by the time base).
+        Frames still queued from before the SYNC (the previous cycle's late TPDOs) are drained first, so
+        that none of them counts for this cycle.
         """
         link = self.link
         bus = link.bus
         assert bus is not None
-        t0 = time.monotonic()
+        on_frame = self.on_frame
+        monotonic = self.time.now
+        if self._simulated is not None and monotonic() < self._next_sync:
+            self._simulated.advance(self._next_sync - monotonic())
+        self._deadline = -1.0  # every TPDO still queued is the previous cycle's
+        try:
+            while (msg := bus.recv(0.0)) is not None:
+                on_frame(msg, monotonic())
+        except can.CanError as exc:
+            link.receive_failed(exc)
+            return 0
+        t0 = monotonic()
         self.beat(t0)
-        sync_wall = time.time()
-        self._sync_wall = self._last_tpdo_wall = sync_wall
-        self._deadline_wall = sync_wall + self.deadline_s
+        self._sync_at = self._last_tpdo_at = t0
+        self._deadline = deadline = t0 + self.deadline_s
+        self._next_sync = t0 + self.period_s
         link.send(self._sync)
-        deadline = t0 + self.deadline_s
         got = 0
         all_bits = self.all_bits
-        on_frame = self.on_frame
-        monotonic = time.monotonic
         while got != all_bits:
             now = monotonic()
             try:
@@ -193,7 +207,7 @@ class CyclicExchange:
             got |= on_frame(msg, monotonic())
         if got:
             link.frames_received()
-        wait = self._last_tpdo_wall - sync_wall
+        wait = self._last_tpdo_at - t0
         if wait > link.stats.max_wait_s:
             link.stats.max_wait_s = wait
         return got
@@ -225,7 +239,7 @@ class CyclicExchange:
         pick = self._pick
         self.position = position = decoded[pick["position"]]
         q = conv.counts_to_rad(position, u.rad_per_count, u.zero_offset, out=np.empty(n))
-        stamp = cycles * self.period_ns if self.lockstep else time.monotonic_ns()
+        stamp = cycles * self.period_ns if self.lockstep else round(self.time.now() * 1e9)
         dt = (stamp - self._last_stamp_ns) / 1e9 if self.have_sample else 0.0
         if self.has_velocity:
             velocity = decoded[pick["velocity"]]

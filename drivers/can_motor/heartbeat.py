@@ -5,7 +5,8 @@ Each drive's heartbeat and EMCY frames update its ``NodeWatch``; ``flag`` turns 
 joints' COMM_LOST and DRIVE_FAULT bits once a cycle. The master's heartbeat (the drives consume it, 0x1016,
 and react by 0x6007 when it stops) is sent by a small keeper thread while the interface is not active, and
 by the cyclic exchange itself (``beat_if_due``) while active, so that a hung control loop stops it and the
-drives stop themselves. Times: ``time.monotonic()`` [s]. Real-time rules: the frame handlers and ``flag``
+drives stop themselves; on a simulated time base the keeper is no thread but a party of that clock.
+Times: the master's time base [s] (``timebase``). Real-time rules: the frame handlers and ``flag``
 allocate only an event on a change and never raise; the keeper thread is started and stopped outside the
 cyclic path.
 """
@@ -23,9 +24,10 @@ from drivers.can_motor import objects as ob
 from drivers.can_motor.config import DeployConfig
 from drivers.can_motor.link import BusLink
 from drivers.can_motor.objects import NmtState
+from drivers.can_motor.timebase import SimulatedTime, TimeBase
 from hal.types import JointStatus
 
-#: a handler of one received frame, given the frame and ``time.monotonic()`` at its receipt
+#: a handler of one received frame, given the frame and the time base's time of its receipt
 Handler = Callable[[can.Message, float], None]
 
 _COMM_LOST, _DRIVE_FAULT = int(JointStatus.COMM_LOST), int(JointStatus.DRIVE_FAULT)
@@ -52,8 +54,10 @@ class NodeWatcher:
     itself, and SDO responses, which canopen handles in bring-up, map to a handler that ignores them).
     """
 
-    def __init__(self, config: DeployConfig, link: BusLink, on_estop: Callable[[bool], None] | None) -> None:
+    def __init__(self, config: DeployConfig, link: BusLink, on_estop: Callable[[bool], None] | None,
+                 timebase: TimeBase) -> None:
         self.config = config
+        self.time = timebase
         self.link = link
         self.on_estop = on_estop
         self.estop_pressed = False
@@ -63,7 +67,7 @@ class NodeWatcher:
         self._beat = can.Message(arbitration_id=ob.heartbeat_cob(config.master.node_id),
                                  data=bytearray((_OPERATIONAL,)), is_extended_id=False)
         self._next_beat = 0.0
-        self._keeper: threading.Thread | None = None
+        self._keeper: threading.Thread | _SimulatedKeeper | None = None
         self._keeper_stop = threading.Event()
         self.handlers = self._handlers()
 
@@ -168,8 +172,14 @@ class NodeWatcher:
         self._next_beat = 0.0
 
     def start_keeper(self) -> None:
-        """Send the master's heartbeat now and then from a thread every period, until ``stop_keeper``."""
+        """Send the master's heartbeat now and then from a thread (on a simulated time base: at its instants)
+        every period, until ``stop_keeper``."""
         if self._keeper is not None or self.period_s <= 0:
+            return
+        if isinstance(self.time, SimulatedTime):
+            self._keeper = _SimulatedKeeper(self)
+            self.time.join(self._keeper)
+            self._keeper.run()
             return
         self._keeper_stop.clear()
 
@@ -182,10 +192,29 @@ class NodeWatcher:
         self._keeper.start()
 
     def stop_keeper(self) -> None:
-        if self._keeper is not None:
+        if isinstance(self._keeper, _SimulatedKeeper):
+            assert isinstance(self.time, SimulatedTime)
+            self.time.leave(self._keeper)
+        elif self._keeper is not None:
             self._keeper_stop.set()
             self._keeper.join(timeout=1.0)
-            self._keeper = None
+        self._keeper = None
+
+
+class _SimulatedKeeper:
+    """The keeper on a simulated time base: the master's heartbeat at every period's instant."""
+
+    def __init__(self, watcher: NodeWatcher) -> None:
+        self.watcher = watcher
+        self.next_beat = watcher.time.now()
+
+    def due(self) -> float:
+        return self.next_beat
+
+    def run(self) -> None:
+        w = self.watcher
+        w.link.send(w._beat)
+        self.next_beat = w.time.now() + w.period_s
 
 
 def _ignore(msg: can.Message, now: float) -> None:

@@ -8,20 +8,20 @@ and an event is appended only on a change.
 
 from __future__ import annotations
 
-import time
 from collections import deque
 from dataclasses import dataclass
 
 import can
 
 from drivers.can_motor.bus_state import BusMonitor, BusState
+from drivers.can_motor.timebase import TimeBase
 
 
 @dataclass(frozen=True, slots=True)
 class DriveEvent:
     """Something a drive or the bus did (EMCY, heartbeat lost or back, reboot, bus state)."""
 
-    t: float  # time.monotonic() [s]
+    t: float  # on the master's time base (``BusLink.time``) [s]
     node: int  # 0: the bus
     kind: str  # "emcy", "emcy_reset", "heartbeat_lost", "heartbeat_back", "rebooted", "bus", "estop",
     # "enable_failed", "deactivate_failed"
@@ -50,10 +50,12 @@ class BusLink:
     Args:
         bus: an open bus, or None (``bringup`` opens one from the config).
         source: the deploy config's file, to prefix error texts with (may be empty).
+        timebase: the master's time (the host's monotonic clock, or a simulated one).
     """
 
-    def __init__(self, bus: can.BusABC | None, source: str) -> None:
+    def __init__(self, bus: can.BusABC | None, source: str, timebase: TimeBase) -> None:
         self.bus = bus
+        self.time = timebase
         self.stats = BusCycleStats()
         self.monitor = BusMonitor()
         self.events: deque[DriveEvent] = deque(maxlen=512)
@@ -79,7 +81,7 @@ class BusLink:
             before = self.monitor.state
             self.monitor.on_send(False)
             if self.monitor.state is not before:
-                self.event(time.monotonic(), 0, "bus", "CAN sends failing: BUS_OFF")
+                self.event(self.time.now(), 0, "bus", "CAN sends failing: BUS_OFF")
             return False
         self.monitor.on_send(True)
         return True
@@ -98,12 +100,12 @@ class BusLink:
         before = self.monitor.state
         self.monitor.on_receive_failed()
         if before is not BusState.BUS_OFF:
-            self.event(time.monotonic(), 0, "bus", f"CAN receive failed ({exc}): {before.name} -> BUS_OFF")
+            self.event(self.time.now(), 0, "bus", f"CAN receive failed ({exc}): {before.name} -> BUS_OFF")
 
     def frames_received(self) -> None:
         """Fresh TPDOs came in: a bus-off inferred from failed sends alone is over."""
         if self.monitor.on_frames_received():
-            self.event(time.monotonic(), 0, "bus", f"TPDOs received again: BUS_OFF -> {self.monitor.state.name}")
+            self.event(self.time.now(), 0, "bus", f"TPDOs received again: BUS_OFF -> {self.monitor.state.name}")
 
     @property
     def bus_off(self) -> bool:

@@ -6,8 +6,8 @@ counters, events), ``heartbeat.NodeWatcher`` (heartbeats, EMCY, e-stop, the mast
 sequence, power-down) and ``bringup.BringUp`` (NMT, SDO configuration). The operator's manual, with the
 bring-up steps and what each status flag means, is docs/can-driver.md.
 
-Units: SI at this interface (rad, rad/s, N·m; stamps in ns of ``time.monotonic_ns()`` or cycles × period
-in lockstep), drive units only inside the services. Real-time rules: ``_read()`` and ``_write()`` run on
+Units: SI at this interface (rad, rad/s, N·m; stamps in ns of the time base, or cycles × period in
+lockstep), drive units only inside the services. Real-time rules: ``_read()`` and ``_write()`` run on
 the control thread only, allocate little (preallocated buffers, precompiled formats) and report problems
 as status values (``JointState.status``, ``WriteStatus``), never as exceptions; the one exception is a
 programming error, a command in a mode the drives do not run (``ValueError``). Bring-up and shutdown
@@ -16,7 +16,6 @@ block and raise ``CommunicationError`` naming the node and the step.
 
 from __future__ import annotations
 
-import time
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
@@ -34,6 +33,7 @@ from drivers.can_motor.heartbeat import NodeWatcher
 from drivers.can_motor.link import BusCycleStats, BusLink, DriveEvent
 from drivers.can_motor.objects import OperatingMode
 from drivers.can_motor.power import PowerControl
+from drivers.can_motor.timebase import HOST_TIME, TimeBase
 from drivers.can_motor.units import UnitTable
 from hal.errors import ConfigError
 from hal.interface import JointInterface
@@ -57,13 +57,16 @@ class CanMotorInterface(JointInterface):
         on_estop: called with True/False when the configured CAN e-stop frame says pressed/released.
         can_log: capture every frame on the bus to this .asc/.blf/.log file (``CanCapture``: a separate
             listener, no file I/O in the cycle), from ``configure()`` to ``shutdown()``.
+        timebase: the time every timeout and deadline runs on: the host's monotonic clock, or a
+            ``timebase.SimulatedTime`` shared with emulated drives (``DriveEmulator.master_bus()``).
     """
 
     supported_modes: ClassVar[frozenset[CommandMode]] = frozenset(CommandMode)
 
     def __init__(self, config: DeployConfig, joint_names: list[str] | None = None, *, clock: Clock = "wall",
                  bus: can.BusABC | None = None, deadline_s: float | None = None,
-                 on_estop: Callable[[bool], None] | None = None, can_log: str | Path | None = None) -> None:
+                 on_estop: Callable[[bool], None] | None = None, can_log: str | Path | None = None,
+                 timebase: TimeBase = HOST_TIME) -> None:
         names = config.joint_names if joint_names is None else list(joint_names)
         if names != config.joint_names:
             raise ConfigError(f"the deploy config's joints {config.joint_names} differ from the robot's {names}",
@@ -79,10 +82,10 @@ class CanMotorInterface(JointInterface):
         self.deadline_s = config.timeouts.tpdo_deadline * self.period_s if deadline_s is None else deadline_s
         self.can_log = can_log
         self._own_bus = bus is None
-        self.link = BusLink(bus, str(config.source or ""))
-        self.heartbeat = NodeWatcher(config, self.link, on_estop)
+        self.link = BusLink(bus, str(config.source or ""), timebase)
+        self.heartbeat = NodeWatcher(config, self.link, on_estop, timebase)
         self.cyclic = CyclicExchange(config, self.link, self.heartbeat.handlers, self.heartbeat.beat_if_due,
-                                     deadline_s=self.deadline_s, clock=clock)
+                                     deadline_s=self.deadline_s, clock=clock, timebase=timebase)
         self.power = PowerControl(config, self.link, self.heartbeat.watch)
         self.bringup = BringUp(config, self.link, self.heartbeat, self.cyclic.on_frame, can_log)
         self.state = JointState.zeros(self.n)
@@ -155,7 +158,7 @@ class CanMotorInterface(JointInterface):
     def _read(self) -> JointState:
         cyclic = self.cyclic
         got = cyclic.exchange()
-        now = time.monotonic()
+        now = self.link.time.now()
         stats = self.link.stats
         stats.cycles += 1
         flags = cyclic.stale_flags(got)

@@ -11,7 +11,6 @@ word choices are table look-ups on preallocated lists and never raise; ``enable`
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from typing import cast
 
@@ -195,17 +194,18 @@ class PowerControl:
         """The enable sequence up to SWITCHED ON, one transition per cycle (``read`` then, while a drive is
         not there, ``send_hold`` with the words), each checked within ``timeouts.enable_step`` from the
         drive's arrival in a state it has not shown before in this activation (see ``_EnableSequence``)."""
+        clock = self.link.time
         sequence = _EnableSequence(self, self.config.timeouts.enable_step)
-        next_cycle = time.monotonic()
+        next_cycle = clock.now()
         while True:
             read()
-            if not sequence.pending(time.monotonic()):
+            if not sequence.pending(clock.now()):
                 break
             for i in range(self.n):
                 self.controlword[i] = self.switch_on_word(i)
             send_hold()
             next_cycle += self.config.period_s
-            time.sleep(max(0.0, next_cycle - time.monotonic()))
+            clock.sleep(next_cycle - clock.now())
         self.enabling = [0] * self.n
 
     def power_down(self, read: Callable[[], JointState], send_hold: Callable[[], bool]) -> None:
@@ -213,17 +213,18 @@ class PowerControl:
         stage on, for at most ``max(timeouts.enable_step, 2 s)``; a drive still powered then is a
         ``CommTimeoutError`` (and a "deactivate_failed" event) naming it and its state (the last one it sent
         when its TPDOs have stopped) and, when the controller is bus-off, saying so."""
+        clock = self.link.time
         wait = max(self.config.timeouts.enable_step, 2.0)
-        deadline = time.monotonic() + wait
+        deadline = clock.now() + wait
         while True:
             self.controlword[:] = [self.off_word(s) for s in self.states]
             send_hold()
             state = read()
             if all(s not in POWERED for s in self.states):
                 return
-            if time.monotonic() > deadline:
+            if clock.now() > deadline:
                 break
-            time.sleep(self.config.period_s)
+            clock.sleep(self.config.period_s)
         stale = state.status & _STALE
         powered = ", ".join(f"{d.label} {'no statusword, last ' if stale[i] else ''}{s.label}"
                             for i, (d, s) in enumerate(zip(self.config.drives, self.states, strict=True))
@@ -233,7 +234,7 @@ class PowerControl:
         if self.link.bus_off:
             text += (f"; the CAN controller is BUS_OFF: each drive reacts by its 0x6007 abort connection option "
                      f"{self.config.master.drive_consumer_ms} ms after the master's last heartbeat")
-        self.link.event(time.monotonic(), 0, "deactivate_failed", text)
+        self.link.event(clock.now(), 0, "deactivate_failed", text)
         raise CommTimeoutError(text)
 
     def enable_failure(self, i: int, state: State | None, timeout: float | None, held: bool = False) -> str:
@@ -273,7 +274,7 @@ class _EnableSequence:
         n = power.n
         self.power = power
         self.timeout = timeout
-        self.since = [time.monotonic()] * n
+        self.since = [power.link.time.now()] * n
         self.seen: list[set[State | None]] = [{s} for s in power.states]
         self.latched: list[bool | None] = [None] * n  # per drive: a fault from bring-up's start, being reset
         self.reset_asked = [False] * n  # its one fault reset has been asked for

@@ -12,14 +12,16 @@ import pinocchio as pin
 from drivers.can_motor.config import BusConfig, DeployConfig
 from drivers.can_motor.emulator.bus import DriveEmulator, EmulatorClock
 from drivers.can_motor.emulator.drive import DriveTuning, EmulatedDrive
+from drivers.can_motor.timebase import HOST_TIME, TimeBase
 from drivers.sim_backend.plant import Plant
 from hal.types import FloatArray
 
 
 def build_emulator(config: DeployConfig, plant: Plant, *, clock: EmulatorClock = "sync",
                    q0: FloatArray | None = None, bus_config: BusConfig | None = None,
-                   bandwidth_hz: float = 25.0) -> DriveEmulator:
-    """Emulated drives for every drive of a deploy config (same node ids, scalings and EDS files).
+                   bandwidth_hz: float = 25.0, timebase: TimeBase = HOST_TIME) -> DriveEmulator:
+    """Emulated drives for every drive of a deploy config (same node ids, scalings and EDS files), on
+    ``timebase`` (``DriveEmulator``).
 
     The drives' internal velocity loops are tuned to ``bandwidth_hz`` on the plant's joint inertia at q0.
     """
@@ -27,7 +29,8 @@ def build_emulator(config: DeployConfig, plant: Plant, *, clock: EmulatorClock =
     plant.reset(q, np.zeros(plant.n))
     inertia = np.diag(pin.crba(plant.model, plant.data, q))
     drives: list[EmulatedDrive] = []
-    emulator = DriveEmulator(bus_config or config.bus, drives, plant, period_s=config.period_s, clock=clock, q0=q)
+    emulator = DriveEmulator(bus_config or config.bus, drives, plant, period_s=config.period_s, clock=clock, q0=q,
+                             timebase=timebase)
     for j, d in enumerate(config.drives):
         drives.append(EmulatedDrive(d.node_id, j, d.scaling, DriveTuning.for_inertia(float(inertia[j]), bandwidth_hz),
                                     d.eds, emulator))

@@ -8,16 +8,18 @@ event at a time. Without the thread (``start(thread=False)``) the owner hands th
 ``pump()``; ``master_bus()`` is a bus that pumps the emulator on every frame the master sends, so the
 drives answer a SYNC before ``send`` returns, as hardware does. Clocks: ``sync`` advances the plant by one
 cycle period (0x1006, or ``period_s``) per SYNC, as soon as every mapped RPDO of the period is in (else
-at the SYNC); ``wall`` follows the monotonic clock, also while the master is silent. At a SYNC each drive
-samples and sends its TPDOs, then synchronous RPDO data takes effect; event-driven RPDOs (type 255) take
-effect on receipt. Frames that do not parse are counted in ``counters`` and ignored; an exception in the
-thread is stored in ``error`` and stops it. Times: ``time.monotonic()`` [s].
+at the SYNC); ``wall`` follows the emulator's time, also while the master is silent. That time is the
+host's monotonic clock, or a ``timebase.SimulatedTime`` shared with the master (lockstep: no thread, the
+timers run when the clock is advanced, and the master's bus waits on it). At a SYNC each drive samples and
+sends its TPDOs, then synchronous RPDO data takes effect; event-driven RPDOs (type 255) take effect on
+receipt. Frames that do not parse are counted in ``counters`` and ignored; an exception in the thread is
+stored in ``error`` and stops it. Times: the time base's [s].
 """
 
 from __future__ import annotations
 
+import math
 import threading
-import time
 from collections.abc import Callable
 from typing import Literal
 
@@ -30,6 +32,7 @@ from drivers.can_motor.emulator.dictionary import Pdo
 from drivers.can_motor.emulator.drive import EmulatedDrive, Fault
 from drivers.can_motor.emulator.frames import Counters, FrameSender, offline
 from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
+from drivers.can_motor.timebase import HOST_TIME, SimulatedTime, TimeBase
 from drivers.sim_backend.plant import Plant
 from hal.types import FloatArray
 
@@ -49,13 +52,15 @@ class DriveEmulator:
         period_s: the cycle period [s] used by the ``sync`` clock until the master writes 0x1006.
         clock: ``"sync"`` or ``"wall"`` (see the module docstring).
         q0, dq0: the plant's initial state [rad], [rad/s].
+        timebase: the time the timers and the ``wall`` clock run on (a simulated one: no thread).
     """
 
     def __init__(self, bus_config: BusConfig, drives: list[EmulatedDrive], plant: Plant, *, period_s: float,
                  clock: EmulatorClock = "sync", q0: FloatArray | None = None,
-                 dq0: FloatArray | None = None) -> None:
+                 dq0: FloatArray | None = None, timebase: TimeBase = HOST_TIME) -> None:
         if clock not in ("sync", "wall"):
             raise ValueError(f"clock must be 'sync' or 'wall', not {clock!r}")
+        self.time = timebase
         self.bus_config = bus_config
         self.drives = drives
         self.by_id = {d.id: d for d in drives}
@@ -91,10 +96,13 @@ class DriveEmulator:
         frames are then handled by ``pump()``, e.g. through ``master_bus()``)."""
         if self._thread is not None or self.bus is not None:
             return self
+        if thread and isinstance(self.time, SimulatedTime):
+            raise ValueError("an emulator on a simulated time base runs without a thread (start(thread=False))")
         cfg = self.bus_config
         self.bus = self.tx.bus = can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate)
-        self._wall_origin = time.monotonic() - self.plant.t
-        now = time.monotonic()
+        now = self.time.now()
+        self._wall_origin = now - self.plant.t
+        self._due = now
         for d in self.drives:
             self.tx.send_all(d, [d.boot_up()])
             self._next_heartbeat[d.id] = now
@@ -103,11 +111,15 @@ class DriveEmulator:
             self._stop.clear()
             self._thread = threading.Thread(target=self._run, name="exort-drive-emulator", daemon=True)
             self._thread.start()
+        elif isinstance(self.time, SimulatedTime):
+            self.time.join(self)
         return self
 
     def stop(self) -> None:
         """Stop the thread and disconnect. Idempotent."""
         self._stop.set()
+        if isinstance(self.time, SimulatedTime):
+            self.time.leave(self)
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
@@ -130,7 +142,7 @@ class DriveEmulator:
             raise TimeoutError("the drive emulator's thread did not let the call run in time")
         try:
             fn()
-            self._due = min(self._due, time.monotonic())  # the call may have changed what is due
+            self._due = min(self._due, self.time.now())  # the call may have changed what is due
         finally:
             self._lock.release()
 
@@ -185,14 +197,14 @@ class DriveEmulator:
             return 0.0
         if self.clock == "sync":
             return (self.counters.syncs - self._first_sync_count) * self._period()
-        return time.monotonic() - self._first_sync
+        return self.time.now() - self._first_sync
 
     # ---- the thread ---------------------------------------------------------------------------------------
     def _run(self) -> None:
         assert self.bus is not None
         bus = self.bus
         lock = self._lock
-        monotonic = time.monotonic
+        monotonic = self.time.now
         try:
             while not self._stop.is_set():
                 wait = self._due - monotonic()
@@ -205,7 +217,7 @@ class DriveEmulator:
 
     def _handle(self, msg: can.Message | None) -> None:
         """One frame (or none) and the timers due (the lock held)."""
-        now = time.monotonic()
+        now = self.time.now()
         if msg is not None:
             self.counters.received += 1
             self._dispatch(msg, now)
@@ -227,8 +239,18 @@ class DriveEmulator:
 
     def master_bus(self) -> can.BusABC:
         """The master's bus on this emulator's channel, pumping the emulator (started with ``thread=False``)
-        after every frame it sends; the caller shuts it down."""
+        after every frame it sends; the caller shuts it down. On a simulated time base its receive waits on
+        that time (see ``_PumpingBus``)."""
         return _PumpingBus(self)
+
+    # ---- a party of a simulated time base (timebase.Party) ------------------------------------------------
+    def due(self) -> float:
+        """When the timers next have work (inf when not connected)."""
+        return self._due if self.bus is not None else math.inf
+
+    def run(self) -> None:
+        """The timers due now, and every frame received so far."""
+        self.pump()
 
     def _next_due(self, now: float) -> float:
         """When the timers next have something to do (at most ``IDLE_WAKE_S`` from now)."""
@@ -411,12 +433,20 @@ class DriveEmulator:
 
 
 class _PumpingBus(can.BusABC):
-    """A python-can bus on the emulator's channel that calls ``emulator.pump()`` after every send."""
+    """A python-can bus on the emulator's channel that calls ``emulator.pump()`` after every send.
+
+    On a simulated time base a receive that finds no frame lets simulated time pass instead of waiting on
+    the host's clock: the clock advances, running the emulator's timers at their instants, until a frame
+    comes in or the timeout has passed in simulated time (``None``: at most ``IDLE_WAKE_S``). Frames are
+    then stamped with the simulated time of their receipt, as an adapter stamps on its own clock.
+    """
 
     def __init__(self, emulator: DriveEmulator) -> None:
         cfg = emulator.bus_config
         self._emulator = emulator
+        self._time = emulator.time
         self._inner = can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate)
+        self._held: can.Message | None = None
         self.channel_info = f"{self._inner.channel_info}, pumping the emulated drives"
         super().__init__(channel=cfg.channel)
 
@@ -424,8 +454,23 @@ class _PumpingBus(can.BusABC):
         self._inner.send(msg, timeout)
         self._emulator.pump()
 
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        return self._recv_internal(timeout)[0]
+
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
-        return self._inner.recv(timeout), False
+        if not isinstance(self._time, SimulatedTime):
+            return self._inner.recv(timeout), False
+        if not self._arrived() and timeout != 0.0:
+            self._time.advance(IDLE_WAKE_S if timeout is None else timeout, until=self._arrived)
+        msg, self._held = self._held, None
+        if msg is not None:
+            msg.timestamp = self._time.now()
+        return msg, False
+
+    def _arrived(self) -> bool:
+        if self._held is None:
+            self._held = self._inner.recv(0.0)
+        return self._held is not None
 
     def shutdown(self) -> None:
         self._inner.shutdown()

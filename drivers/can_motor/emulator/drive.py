@@ -171,8 +171,9 @@ class EmulatedDrive(DriveDictionary):
                 self.events.append("the master's heartbeat is back: EMCY error reset")
 
     def check_master(self, now: float) -> list[tuple[int, bytes]]:
-        """Heartbeat consumer: after a timeout, EMCY 0x8130 and the 0x6007 reaction (once per loss)."""
-        if not self.consumer_time or not self.master_seen or now - self.master_seen <= self.consumer_time:
+        """Heartbeat consumer: once the consumer time has passed without the master's heartbeat, EMCY 0x8130 and
+        the 0x6007 reaction (once per loss)."""
+        if not self.consumer_time or not self.master_seen or now - self.master_seen < self.consumer_time:
             return []
         self.master_seen = 0.0  # monitoring restarts with the next heartbeat
         self.master_lost = True
