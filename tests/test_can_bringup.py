@@ -129,6 +129,41 @@ def test_sdo_abort_is_a_clear_error(robot: RobotModel) -> None:
         assert "0x06010002" in text and "read only" in text
 
 
+def test_adapter_stamps_on_a_clock_of_its_own_do_not_make_tpdos_late(robot: RobotModel) -> None:
+    """gs_usb, Kvaser and IXXAT stamp frames on their own clocks (seconds since the adapter powered up, not
+    the epoch, nor the host's monotonic clock): bring-up reaches OPERATION ENABLED and no TPDO is late,
+    because the master judges each TPDO by its own receive time."""
+    with rig(robot, configure=False) as r:
+        bus = r.drv.bus
+        assert bus is not None
+        recv = bus.recv
+
+        def adapter_stamped(timeout: float | None = None) -> can.Message | None:
+            msg = recv(timeout)
+            if msg is not None:
+                msg.timestamp = r.time.now() - 990.0  # the adapter's clock: ~10 s since its power-up
+            return msg
+
+        bus.recv = adapter_stamped  # type: ignore[method-assign]
+        r.drv.configure()
+        r.drv.activate()
+        state = r.run(20)
+        assert (state.status == 0).all(), state.status
+        assert r.drv.stats.late_tpdos == 0 and r.drv.stats.missed_tpdos == 0
+        assert all(d.state is State.OPERATION_ENABLED for d in r.emu.drives)
+
+
+def test_no_tpdo_in_the_enable_sequence_is_its_own_message(robot: RobotModel) -> None:
+    """A drive whose TPDOs never come (all dropped) fails the enable step saying so, not as a drive stuck in
+    a state it never reported."""
+    with rig(robot, activate=False) as r:
+        r.emu.inject(3, "drop_tpdo", 0)  # for ever
+        with pytest.raises(CommTimeoutError, match=r"node 3 \(shoulder_rotation\): bring-up step 4 \(enable\): no "
+                                                   r"TPDO within the deadline after any SYNC for 0.25 s"):
+            r.drv.activate()
+        r.emu.clear(3, "drop_tpdo")
+
+
 def test_missing_drive_is_a_timeout_naming_node_and_step(robot: RobotModel) -> None:
     cfg = virtual_config()
     drv = CanMotorInterface(replace(cfg, timeouts=replace(cfg.timeouts, boot=0.1)))

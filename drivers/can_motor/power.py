@@ -65,6 +65,7 @@ class PowerControl:
         self.prev_controlword = [0] * n  # as last sent: the fault reset's edge
         self.fault_reset = [False] * n
         self.enabling = [0] * n  # cycles a drive has been commanded towards OPERATION ENABLED in vain
+        self.heard = [False] * n  # a TPDO of the drive came in on time since the enable sequence began
         self.enable_cycles = max(2, round(config.timeouts.enable_step / config.period_s))
         self.all_enabled = False  # every drive OPERATION ENABLED at the last read
         self._enable_all = [_ENABLE_OPERATION] * n
@@ -85,6 +86,8 @@ class PowerControl:
         enabled = 0
         for i, sw in enumerate(statuswords):
             f = flags[i]
+            if not f & _STALE:
+                self.heard[i] = True
             state = decode(sw)
             states[i] = state
             if state is State.OPERATION_ENABLED and not watch[i].rebooted:  # (write() takes a rebooted one out)
@@ -195,6 +198,7 @@ class PowerControl:
         not there, ``send_hold`` with the words), each checked within ``timeouts.enable_step`` from the
         drive's arrival in a state it has not shown before in this activation (see ``_EnableSequence``)."""
         clock = self.link.time
+        self.heard = [False] * self.n
         sequence = _EnableSequence(self, self.config.timeouts.enable_step)
         next_cycle = clock.now()
         while True:
@@ -242,6 +246,10 @@ class PowerControl:
         None) gone to FAULT during it; ``held``: in bring-up, on its way to SWITCHED ON."""
         d: DriveConfig = self.config.drives[i]
         where = self.link.where
+        if not self.heard[i] and timeout is not None:
+            stats = self.link.stats
+            return (f"{where}{d.label}: bring-up step 4 (enable): no TPDO within the deadline after any SYNC for "
+                    f"{timeout:g} s ({stats.late_tpdos} late TPDOs discarded on the bus, {stats.missed_tpdos} missing)")
         if state is None:
             return f"{where}{d.label}: bring-up step 4 (enable): no TPDO with a valid statusword for {timeout:g} s"
         sw = f"statusword 0x{int(self.statusword[i]):04X}"
