@@ -82,7 +82,7 @@ class Rig:
 @contextmanager
 def rig(robot: RobotModel, cfg: DeployConfig | None = None, *, emulator_clock: EmulatorClock = "sync",
         deadline_s: float | None = None, activate: bool = True, configure: bool = True,
-        q0: np.ndarray = Q0) -> Iterator[Rig]:
+        q0: np.ndarray = Q0, can_log: Path | None = None) -> Iterator[Rig]:
     """The driver and emulated drives in lockstep on one ``SimulatedTime``: the drives answer inside the
     master's send, and every timeout, deadline and heartbeat on either side runs on that time, so the
     frames and their timing are the same on any machine. ``emulator_clock``: the plant advances one period
@@ -92,7 +92,7 @@ def rig(robot: RobotModel, cfg: DeployConfig | None = None, *, emulator_clock: E
     emu = build_emulator(cfg, make_plant(robot), clock=emulator_clock, q0=q0, timebase=clock)
     emu.start(thread=False)
     bus = emu.master_bus()
-    drv = CanMotorInterface(cfg, clock="lockstep", deadline_s=deadline_s, bus=bus, timebase=clock)
+    drv = CanMotorInterface(cfg, clock="lockstep", deadline_s=deadline_s, bus=bus, timebase=clock, can_log=can_log)
     try:
         if configure:
             drv.configure()

@@ -66,6 +66,7 @@ class BringUp:
         self.capture: CanCapture | None = None
         self.network: canopen.Network | None = None
         self._forward: _Forward | None = None
+        self.configured: list[tuple[DriveConfig, canopen.RemoteNode]] = []  # consumer time written: disarm them
 
     def configure(self) -> None:
         """Open the bus if needed, then steps 1-3, with the master's heartbeat from step 2 on."""
@@ -78,7 +79,7 @@ class BringUp:
                     f"{cfg.source or 'deploy config'}: cannot open CAN bus {cfg.bus.interface}/{cfg.bus.channel}: {exc}"
                 ) from None
         if self.can_log is not None:
-            self.capture = CanCapture(cfg.bus, self.can_log)
+            self.capture = CanCapture(cfg.bus, self.can_log, transmitted=master_cob_ids(cfg))
         simulated = isinstance(self.link.time, SimulatedTime)
         network = _HandingNetwork(self.link.bus, self) if simulated else canopen.Network(self.link.bus)
         self._forward = _Forward(self, network)
@@ -90,12 +91,14 @@ class BringUp:
             network.add_node(node)
             nodes.append(node)
         self.network = network
+        self.configured = []
         with self._frames_handed_on():
             try:
                 self._reset_and_boot()
                 self.nodes.start_keeper()
                 for d, node in zip(cfg.drives, nodes, strict=True):
                     _SdoConfiguration(self, d, node).run()
+                    self.configured.append((d, node))
                 self._start_nodes()
             except BaseException:
                 self.nodes.stop_keeper()
@@ -178,13 +181,45 @@ class BringUp:
             w.rebooted = False
             w.lost = False
 
-    def leave(self) -> None:
-        """Shutdown: stop the capture and, once bring-up began, leave the drives PRE-OPERATIONAL (no PDOs)."""
-        if self.capture is not None:
-            self.capture.stop()
+    def disarm_consumers(self) -> None:
+        """Shutdown, while the master's heartbeat still goes: consumer time 0 (0x1016:01) in every drive whose
+        configuration wrote one, so that the heartbeat stopping next is no loss to them (no EMCY 0x8130, no
+        0x6007 reaction). Every drive is tried; the first failure is raised after. Skipped while the controller
+        is bus-off: nothing reaches the drives, which then react by 0x6007 as configured."""
+        if self.link.bus is None or self.link.bus_off or not self.configured:
+            return
+        master = self.config.master.node_id
+        failures: list[CommunicationError] = []
+        with self._frames_handed_on():
+            for d, node in self.configured:
+                try:
+                    _SdoConfiguration(self, d, node).write(ob.CONSUMER_HEARTBEAT, 1, "I", master << 16,
+                                                           f"consumer heartbeat: master node {master}, off")
+                except CommunicationError as exc:
+                    failures.append(exc)
+        self.configured = []
+        if failures:
+            raise failures[0]
+
+    def leave_operational(self) -> None:
+        """Shutdown: once bring-up began, leave the drives PRE-OPERATIONAL (no PDOs)."""
         if self.link.bus is not None and self.network is not None:
             for d in self.config.drives:
                 self._nmt(NmtCommand.ENTER_PRE_OPERATIONAL, d.node_id)
+
+    def stop_capture(self) -> None:
+        """Shutdown, after the last frame the master sends: close the capture."""
+        if self.capture is not None:
+            self.capture.stop()
+
+
+def master_cob_ids(config: DeployConfig) -> set[int]:
+    """The COB-IDs the master sends: NMT, SYNC, its heartbeat, and each drive's SDO requests and RPDOs."""
+    ids = {ob.NMT_COB, ob.SYNC_COB, ob.heartbeat_cob(config.master.node_id)}
+    for d in config.drives:
+        ids.add(ob.sdo_rx_cob(d.node_id))
+        ids.update(p.cob_id for p in d.rpdos)
+    return ids
 
 
 class _SdoConfiguration:

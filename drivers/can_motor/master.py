@@ -147,8 +147,20 @@ class CanMotorInterface(JointInterface):
         self.power.power_down(self._read, self._send_hold)
 
     def _shutdown(self) -> None:
-        self.heartbeat.stop_keeper()
-        self.bringup.leave()
+        """Leave the bus cleanly, every step even when one raises (the first failure is raised after): the
+        drives' heartbeat consumers off while the master's heartbeat still goes, NMT pre-operational, the
+        heartbeat stopped, the capture closed after the last frame sent, the bus closed."""
+        failure: BaseException | None = None
+        for step in (self.bringup.disarm_consumers, self.bringup.leave_operational, self.heartbeat.stop_keeper,
+                     self.bringup.stop_capture, self._close_bus):
+            try:
+                step()
+            except Exception as exc:  # the later steps still run
+                failure = failure or exc
+        if failure is not None:
+            raise failure
+
+    def _close_bus(self) -> None:
         if self.link.bus is not None:
             if self._own_bus:
                 self.link.bus.shutdown()
