@@ -1,0 +1,117 @@
+"""Interaction modes as admittances around the inner law: the virtual arm's closed forms (terminal
+velocity, elastic equilibrium, weight-support balance), soft walls that bound the penetration by
+τ/K_w, and assist-as-needed's gain recurrence and its completion with no effort from the patient."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from exort.interaction.modes import (
+    AssistAsNeeded,
+    InteractionMode,
+    VirtualArm,
+    resistive,
+    transparent,
+    weight_support,
+)
+from exort.trajectory.reference import Reference
+
+N = 2
+H = 1e-3
+WIDE = np.array([[-10.0, 10.0]] * N)
+
+
+def arm(rom: np.ndarray = WIDE, **changes: float) -> VirtualArm:
+    return VirtualArm(inertia=np.array([0.05, 0.02]), damping=np.array([2.0, 0.5]), range_of_motion=rom, **changes)
+
+
+def run(mode: InteractionMode, tau: np.ndarray, steps: int, start: np.ndarray | None = None) -> list[Reference]:
+    q0 = np.zeros(N) if start is None else start
+    ref = Reference.hold(q0)
+    mode.reset(q0, ref)
+    return [mode.shape(ref, tau, H) for _ in range(steps)]
+
+
+def test_passive_tracks_the_session_reference_itself() -> None:
+    ref = Reference.hold(np.ones(N))
+    assert InteractionMode().shape(ref, np.full(N, 5.0), H) is ref
+
+
+def test_transparent_reaches_the_terminal_velocity_of_its_damping_in_closed_form() -> None:
+    tau = np.array([1.0, -0.3])
+    a = arm()
+    out = run(transparent(a), tau, 500)
+    k = np.arange(1, 501)[:, None]
+    expected = tau / a.damping * (1.0 - (1.0 - H * a.damping / a.inertia) ** k)  # semi-implicit Euler, exactly
+    assert np.allclose([r.dq for r in out], expected, rtol=1e-9, atol=1e-12)
+
+
+def test_resistive_settles_where_the_spring_balances_the_patient() -> None:
+    tau, stiffness, rest = np.array([2.0, -1.0]), np.array([40.0, 10.0]), np.array([0.1, 0.2])
+    out = run(resistive(arm(), stiffness, np.array([1.0, 0.2]), rest), tau, 5000)
+    assert np.allclose(out[-1].q, rest + tau / stiffness, atol=1e-6)
+
+
+def test_weight_support_balances_the_unsupported_share_of_the_weight() -> None:
+    def gravity(q: np.ndarray) -> np.ndarray:
+        return np.array([3.0, 1.0]) * np.cos(q)
+
+    q0 = np.array([0.4, -0.2])
+    for fraction in (0.0, 0.3, 1.0):
+        mode = weight_support(arm(), gravity, fraction)
+        held = (1.0 - fraction) * gravity(q0)
+        assert np.allclose(mode.acceleration(q0, np.zeros(N), Reference.hold(q0), held), 0.0)
+    assert np.array_equal(weight_support(arm(), gravity, 1.0).environment(q0, q0, Reference.hold(q0)), np.zeros(N))
+    with pytest.raises(ValueError, match="fraction"):
+        weight_support(arm(), gravity, 1.2)
+
+
+@settings(max_examples=12, deadline=None)
+@given(push=st.floats(0.5, 20.0), stiffness=st.floats(100.0, 1000.0))
+def test_a_soft_wall_holds_a_steady_push_at_its_spring_penetration(push: float, stiffness: float) -> None:
+    """Static: the wall's spring balances the push at p = τ/K_w. Peak: the arm enters at most at its terminal
+    velocity v = τ/D_v, so energy gives ½K_w p² ≤ ½M_v v² + τp, i.e. p ≤ (τ + √(τ² + K_w M_v v²))/K_w."""
+    rom = np.array([[-0.5, 0.5]] * N)
+    a = arm(rom, wall_stiffness=stiffness, wall_damping=5.0)
+    edge = 0.5 - a.wall_margin
+    out = run(transparent(a), np.full(N, push), 2500, start=np.full(N, edge - 0.05))
+    penetration = np.array([r.q - edge for r in out])
+    assert np.allclose(penetration[-1], push / stiffness, rtol=0.02, atol=1e-4)
+    v = push / a.damping
+    bound = (push + np.sqrt(push**2 + stiffness * a.inertia * v**2)) / stiffness
+    assert np.all(penetration.max(axis=0) <= bound + 1e-9)
+
+
+def _assist(**changes: float) -> AssistAsNeeded:
+    params = dict(tunnel=np.full(N, 0.05), gain=np.full(N, 20.0), path_damping=np.full(N, 1.0), forgetting=0.8,
+                  learning=50.0, gain_max=np.full(N, 200.0))
+    params.update(changes)
+    return AssistAsNeeded(arm(), **params)  # type: ignore[arg-type]
+
+
+def test_the_assistance_gain_follows_its_forgetting_recurrence_and_stays_bounded() -> None:
+    mode = _assist()
+    mode.reset(np.zeros(N), Reference.hold(np.zeros(N)))
+    for i in range(5):  # no error: the gain decays geometrically
+        mode.end_repetition(i)
+    assert np.allclose(mode.gain, 20.0 * 0.8**5)
+    far = Reference.hold(np.full(N, 1.0))  # a constant excess error of 0.95 rad each cycle
+    for i in range(40):
+        mode.environment(np.zeros(N), np.zeros(N), far)
+        mode.end_repetition(5 + i)
+    assert np.allclose(mode.gain, 200.0)  # the fixed point 50·0.95/0.2 = 237.5 is above the bound
+    assert len(mode.gains) == 46
+
+
+def test_with_no_effort_the_assistance_completes_the_movement_within_its_tunnel() -> None:
+    mode = _assist()
+    mode.reset(np.zeros(N), Reference.hold(np.zeros(N)))
+    target = np.array([0.8, -0.6])
+    for k in range(6000):
+        s = min(k * H / 2.0, 1.0)
+        q_d = target * (10 * s**3 - 15 * s**4 + 6 * s**5)
+        out = mode.shape(Reference(q_d, np.zeros(N), np.zeros(N), np.zeros(N)), np.zeros(N), H)
+    assert np.all(np.abs(out.q - target) <= 0.05 + 1e-3)
