@@ -12,7 +12,7 @@ import pytest
 
 from exort.model import RobotModel
 from exort.research.compare import run_comparison, write_outputs, write_traces
-from exort.research.metrics import FAIL_RAD, SAT_RTOL, TRANSIENT_S
+from exort.research.metrics import FAIL_RAD, RECOVERY_RAD, SAT_RTOL, TRANSIENT_S
 from exort.research.scenario import load_scenario
 from exort.research.traces import read_trace
 
@@ -21,8 +21,10 @@ ROWS = ("pd_gravity", "adtsmc_exp")
 
 @pytest.fixture(scope="module")
 def outputs(robot: RobotModel, tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, object], Path, Path]:
-    """A 5.5 s scenario 2 (its large initial error, then the disturbance from 5 s) with two rows."""
-    scenario = load_scenario("paper_s2").replace(duration=5.5)
+    """A 5.5 s scenario 2 (its large initial error, then the disturbance from 5 s) with a 2 N·m step load on the
+    elbow at 5.2 s, and two rows."""
+    scenario = load_scenario("paper_s2").replace(duration=5.5, step_torque=np.array([0.0, 0.0, 0.0, 2.0, 0.0]),
+                                                 step_start=np.array([0.0, 0.0, 0.0, 5.2, 0.0]))
     cmp = run_comparison(scenario, list(ROWS), robot, progress=False)
     out = tmp_path_factory.mktemp("compare")
     write_outputs(cmp, None, out / "s.json")
@@ -56,6 +58,9 @@ def test_the_json_indices_are_recomputed_from_the_trace(name: str, outputs: tupl
         assert row[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
     assert row["failed"] is (row["PEAK_E5"] > FAIL_RAD) and row["diverged"] is meta["diverged"] is False
     assert meta["controller"] == name and "type:" in meta["controller_config"]
+    assert meta["step_torque"][3] == 2.0 and meta["step_start"][3] == 5.2
+    if row["RECOVERY"] is None:  # still outside 5 mrad at the end, 0.3 s after the step: said so
+        assert np.abs(e[-1]).max() > RECOVERY_RAD and "not back within" in row["null_reasons"]["RECOVERY"]
 
 
 def test_the_trace_has_the_surfaces_and_gains_with_units(outputs: tuple[dict, Path, Path]) -> None:

@@ -131,3 +131,24 @@ def test_failure_after_the_transient_and_on_non_finite_samples() -> None:
     q[3, 0] = np.nan
     assert "non-finite" in str(metrics.failure(t, q, q_d, u, diverged=False))
     assert "diverged" in str(metrics.failure(t, q_d, q_d, u, diverged=True))
+
+
+def test_recovery_after_step_loads_of_exponential_decays() -> None:
+    """After each onset t_i the error jumps to A_i and decays with τ: back within tol after τ ln(A_i / tol); the
+    worst onset counts. A window that ends outside tol is no recovery; no onset, no index."""
+    tau, tol = 0.2, metrics.RECOVERY_RAD
+    onsets, peaks = (2.0, 5.0, 8.0), (0.02, 0.08, 0.04)
+    e = np.zeros((t.size, 2))
+    for t0, a in zip(onsets, peaks, strict=True):
+        after = t >= t0
+        e[after, 1] = a * np.exp(-(t[after] - t0) / tau)  # each onset's decay replaces the last one's
+    expected = tau * math.log(max(peaks) / tol)
+    assert math.isclose(metrics.recovery_time(t, e, onsets), expected, abs_tol=2e-4)
+    # told of the first onset only, its window runs to the end: out again at 5 s, back 0.4159 s after 8 s
+    last = onsets[-1] + tau * math.log(peaks[-1] / tol)
+    assert math.isclose(metrics.recovery_time(t, e, onsets[:1]), last - onsets[0], abs_tol=2e-4)
+    slow = e.copy()
+    slow[t >= 8.0, 1] = 0.04  # the last step is never recovered from
+    assert math.isnan(metrics.recovery_time(t, slow, onsets))
+    assert math.isnan(metrics.recovery_time(t, e, ()))
+    assert math.isnan(metrics.recovery_time(t, e, (T + 1.0,)))

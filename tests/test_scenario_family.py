@@ -56,6 +56,7 @@ def _check_member(fam: Family, sc: Scenario, kind: str, robot: RobotModel) -> No
         assert sc.step_start is not None
         assert _within(np.abs(sc.step_torque), fam.step_torque) and _within(sc.step_start, fam.step_start)
         np.testing.assert_allclose(sc.step_start * sc.rate_hz, np.round(sc.step_start * sc.rate_hz), atol=1e-9)
+        assert np.all(np.diff(np.sort(sc.step_start)) >= fam.step_spacing - 1 / sc.rate_hz)
     assert (sc.payload > 0) is (kind == "payload") and _within(sc.payload, fam.payload)
     if kind == "model_error":
         assert _within(sc.mass_scale, fam.mass_scale) and _within(sc.length_scale, fam.length_scale)
@@ -157,3 +158,22 @@ def test_a_scenario_file_gives_step_loads_and_an_actuation_delay(tmp_path: Path)
     bad.write_text(base + extra.replace("6.5", "-1.0"))
     with pytest.raises(ConfigError, match=r"bad.yaml.*step_load.*start"):
         load_scenario(bad)
+
+
+def test_exort_tune_takes_a_family_for_its_training_members(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``exort tune rehab_family --validate rehab_family#v0``: every training member, and the held-out one."""
+    import exort.research.tuning
+    from exort.cli import main
+
+    seen: dict[str, list[str]] = {}
+
+    def fake_tune(name: str, scenarios: list[Scenario], validation: Scenario | None, **_: object) -> None:
+        seen["train"] = [s.name for s in scenarios]
+        seen["validation"] = [validation.name] if validation is not None else []
+        raise KeyboardInterrupt  # stop before any simulation: exit 130
+
+    monkeypatch.setattr(exort.research.tuning, "tune", fake_tune)
+    argv = ["tune", "rehab_family", "--controller", "pd_gravity", "--validate", "rehab_family#v0",
+            "--out", str(tmp_path / "pd.yaml"), "--workers", "1"]
+    assert main(argv) == 130
+    assert seen == {"train": [f"rehab_family#{k}" for k in range(10)], "validation": ["rehab_family#v0"]}

@@ -17,7 +17,7 @@ from typing import Any
 
 from exort.controllers import controller_names
 from exort.model import RobotModel, load_robot
-from exort.research.metrics import INDEX_NAMES, TRANSIENT_S, failure, tracking_indices
+from exort.research.metrics import INDEX_NAMES, RECOVERY_RAD, TRANSIENT_S, failure, tracking_indices
 from exort.research.scenario import Scenario
 from exort.research.simulate import SimResult, simulate
 
@@ -44,6 +44,7 @@ NULL_REASONS = {
     "ISE_5": f"the run ends before {TRANSIENT_S:g} s",
     "SETTLING": "the error never stays within 0.01 rad",
     "SATURATED": "no actuator limits given",
+    "RECOVERY": f"not back within {RECOVERY_RAD:g} rad before the next step load or the end",
 }
 
 #: the columns after the indices, in the CSV and the Markdown table
@@ -71,12 +72,19 @@ class Comparison:
         for k, v in vals.items():
             row[k] = None if r.diverged or not math.isfinite(v) else v
             if row[k] is None:
-                reasons[k] = "diverged: the run was cut short" if r.diverged else NULL_REASONS.get(k, "not finite")
+                reasons[k] = self._null_reason(k, r)
         failure = self.failures[r.controller]
         row.update(failed=failure is not None, failure=failure, diverged=r.diverged, wall_s=r.wall_s)
         if reasons:
             row["null_reasons"] = reasons
         return row
+
+    def _null_reason(self, key: str, r: SimResult) -> str:
+        if r.diverged:
+            return "diverged: the run was cut short"
+        if key == "RECOVERY" and self.scenario.step_start is None:
+            return "the scenario has no step loads"
+        return NULL_REASONS.get(key, "not finite")
 
     def to_json(self) -> dict[str, Any]:
         """``{"scenario": .., "source": .., "controllers": {NAME: row(...)}}``."""
@@ -117,8 +125,10 @@ def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel
     robot = robot or load_robot()
     results = [simulate(scenario, name, robot, progress=progress) for name in controllers]
     sources = {r.controller: name for r, name in zip(results, controllers, strict=True)}
-    indices = {r.controller: tracking_indices(r.t, r.q, r.q_d, r.tau, robot.torque_peak, robot.torque_rate_limit)
-               for r in results}
+    steps = () if scenario.step_start is None or scenario.step_torque is None else tuple(
+        scenario.step_start[scenario.step_torque != 0.0])
+    indices = {r.controller: tracking_indices(r.t, r.q, r.q_d, r.tau, robot.torque_peak, robot.torque_rate_limit,
+                                              steps) for r in results}
     failures = {r.controller: failure(r.t, r.q, r.q_d, r.tau, r.diverged) for r in results}
     return Comparison(scenario, results, indices, failures, sources)
 
@@ -129,7 +139,7 @@ def write_traces(cmp: Comparison, traces_dir: Path, robot: RobotModel) -> list[P
     from exort.research.traces import write_trace
 
     folder = traces_dir / cmp.scenario.name
-    return [write_trace(r, robot, folder / f"{r.controller}.parquet",
+    return [write_trace(r, robot, folder / f"{r.controller}.parquet", cmp.scenario,
                         controller_config_path(cmp.sources.get(r.controller, r.controller)).read_text())
             for r in cmp.results]
 

@@ -5,7 +5,8 @@ A family file gives ranges; member K is a ``Scenario`` drawn from them by a gene
 ``NAME#vK``, which tuning never sees. So a member is the same on every machine and for every command.
 Member K is of kind ``kinds[K % len(kinds)]``; every member draws its reference, a kind also draws:
 
-- ``step_load``: per joint a step of ±U(torque) N·m at a start U(start) s (snapped to the control period);
+- ``step_load``: per joint a step of ±U(torque) N·m; the starts, in a random joint order, lie in ``start``
+  at least ``spacing`` s apart (uniform among such sets, then snapped to the control period);
 - ``payload``: U(payload) kg at the hand;  ``model_error``: masses × U(mass_scale), lengths × U(length_scale);
 - ``fast_reference``: ω from ``fast_omega`` instead of ``omega``;
 - ``sensing``: noise σ_q ~ U(noise_q) rad, σ_q̇ ~ U(noise_dq) rad/s, and an actuation delay of
@@ -66,6 +67,7 @@ class Family:
     speed_share: float
     step_torque: Range
     step_start: Range
+    step_spacing: float
     payload: Range
     mass_scale: Range
     length_scale: Range
@@ -110,7 +112,12 @@ class Family:
     def _kind(self, sc: Scenario, kind: str, rng: np.random.Generator, n: int) -> Scenario:
         if kind == "step_load":
             torque = rng.uniform(*self.step_torque, n) * rng.choice([-1.0, 1.0], n)
-            start = np.round(rng.uniform(*self.step_start, n) * self.rate_hz) / self.rate_hz
+            slack = self.step_start[1] - self.step_start[0] - (n - 1) * self.step_spacing
+            if slack < 0:
+                raise ConfigError(f"{n} steps {self.step_spacing:g} s apart do not fit in step_load.start "
+                                  f"{list(self.step_start)}", file=self.source, key="step_load.spacing")
+            onsets = self.step_start[0] + np.sort(rng.uniform(0.0, slack, n)) + self.step_spacing * np.arange(n)
+            start = np.round(onsets[rng.permutation(n)] * self.rate_hz) / self.rate_hz
             return sc.replace(step_torque=torque, step_start=start)
         if kind == "payload":
             return sc.replace(payload=float(rng.uniform(*self.payload)))
@@ -159,6 +166,7 @@ def read_family(sec: Section, path: Path) -> Family:
         range_margin=ref.number("range_margin", lo=0.0, hi=0.45),
         speed_share=ref.number("speed_share", lo=1e-3, hi=1.0),
         step_torque=_range(steps, "torque", 0.0, 1e3), step_start=_range(steps, "start", 0.0, 1e6),
+        step_spacing=steps.number("spacing", 0.0, lo=0.0),
         payload=_range(sec, "payload", 0.0, 20.0), mass_scale=_range(sec, "mass_scale", 0.1, 10.0),
         length_scale=_range(sec, "length_scale", 0.1, 10.0), noise_q=_range(sensing, "noise_q", 0.0, 1.0),
         noise_dq=_range(sensing, "noise_dq", 0.0, 10.0), delay_cycles=(int(delay[0]), int(delay[1])),

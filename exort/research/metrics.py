@@ -14,6 +14,8 @@ starts with its largest error and scenario 2's disturbance starts there.
 - RMS_Q4 = √(mean ‖e_k‖²) over the samples of the run's last quarter, t ≥ t_end − (t_end − t_0)/4 [rad]
 - SATURATED = share of samples with any joint at ≥ (1 − ``SAT_RTOL``) of its peak torque |u|, or of its
   torque-rate limit |Δu/Δt| (the rate into that sample) [1]
+- RECOVERY = the worst over the step-load onsets t_i of the time from t_i after which max_i |e_i| stays ≤
+  ``RECOVERY_RAD`` = 5 mrad until the next onset or the end; NaN if not back by then, or without steps [s]
 - failed (``failure``): the run diverged (simulate's 10 rad / non-finite stop), a non-finite sample, or
   PEAK_E5 > ``FAIL_RAD`` = 0.5 rad. A run that ends before 5 s fails only by the first two.
 Offline work: nothing here runs in a control cycle.
@@ -21,11 +23,14 @@ Offline work: nothing here runs in a control cycle.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from hal.types import FloatArray
 
-INDEX_NAMES = ("ISE", "ITSE", "CE", "ACM", "TV", "DU_RMS", "PEAK_E5", "ISE_5", "SETTLING", "RMS_Q4", "SATURATED")
+INDEX_NAMES = ("ISE", "ITSE", "CE", "ACM", "TV", "DU_RMS", "PEAK_E5", "ISE_5", "SETTLING", "RMS_Q4", "SATURATED",
+               "RECOVERY")
 
 #: end of the initial transient [s]: PEAK_E5, ISE_5 and the failure bound start here
 TRANSIENT_S = 5.0
@@ -33,6 +38,8 @@ TRANSIENT_S = 5.0
 FAIL_RAD = 0.5
 #: a joint within this fraction of its torque or torque-rate limit is on that limit
 SAT_RTOL = 1e-3
+#: the error band a run must be back in after a step load [rad]
+RECOVERY_RAD = 0.005
 
 
 def _integral(t: FloatArray, y: FloatArray) -> float:
@@ -103,6 +110,23 @@ def rms_last_quarter(t: FloatArray, e: FloatArray) -> float:
     return float(np.sqrt(np.mean(np.einsum("ij,ij->i", e[mask], e[mask]))))
 
 
+def recovery_time(t: FloatArray, e: FloatArray, onsets: Sequence[float], tol: float = RECOVERY_RAD) -> float:
+    """max over the onsets of the time from each until max_i |e_i| ≤ tol for the rest of its window (up to the
+    next onset or the end); NaN if a window ends outside tol, or without onsets in the run."""
+    starts = sorted({float(t0) for t0 in onsets if t[0] <= t0 <= t[-1]})
+    if not starts:
+        return float("nan")
+    outside = np.abs(e).max(axis=1) > tol
+    worst = 0.0
+    for t0, t1 in zip(starts, [*starts[1:], np.inf], strict=True):
+        window = np.flatnonzero((t >= t0) & (t < t1))
+        late = window[outside[window]]
+        if late.size and late[-1] == window[-1]:
+            return float("nan")
+        worst = max(worst, float(t[late[-1] + 1] - t0) if late.size else 0.0)
+    return worst
+
+
 def saturation_mask(t: FloatArray, u: FloatArray, torque_peak: FloatArray, rate_limit: FloatArray) -> np.ndarray:
     """Per sample: True where any joint is on (within ``SAT_RTOL`` of) or beyond its peak torque, or moved
     into this sample at or beyond its torque-rate limit (the first sample has no rate)."""
@@ -132,9 +156,11 @@ def failure(t: FloatArray, q: FloatArray, q_d: FloatArray, u: FloatArray, diverg
 
 
 def tracking_indices(t: FloatArray, q: FloatArray, q_d: FloatArray, u: FloatArray,
-                     torque_peak: FloatArray | None = None, rate_limit: FloatArray | None = None) -> dict[str, float]:
-    """All indices of the module docstring, keyed by ``INDEX_NAMES``; SATURATED is NaN without the limits, and
-    every index NaN for a run with fewer than two samples (one that diverged in its first step)."""
+                     torque_peak: FloatArray | None = None, rate_limit: FloatArray | None = None,
+                     step_times: Sequence[float] = ()) -> dict[str, float]:
+    """All indices of the module docstring, keyed by ``INDEX_NAMES``; SATURATED is NaN without the limits,
+    RECOVERY without ``step_times`` (the step-load onsets [s]), and every index NaN for a run with fewer than two
+    samples (one that diverged in its first step)."""
     if len(t) < 2:
         return dict.fromkeys(INDEX_NAMES, float("nan"))
     e = q - q_d
@@ -152,4 +178,5 @@ def tracking_indices(t: FloatArray, q: FloatArray, q_d: FloatArray, u: FloatArra
         "SETTLING": settling_time(t, e),
         "RMS_Q4": rms_last_quarter(t, e),
         "SATURATED": saturated,
+        "RECOVERY": recovery_time(t, e, step_times),
     }

@@ -9,8 +9,10 @@ One file per row, ``<DIR>/<scenario>/<controller>.parquet``, one record per cont
 
 Each column's unit is in its field metadata (``unit``). The schema metadata (JSON strings) holds what the
 indices need beside the samples: ``scenario``, ``controller``, ``joints``, ``torque_peak`` [N·m] and
-``torque_rate_limit`` [N·m/s] (SATURATED), ``diverged``, and ``controller_config``, the controller YAML the
-row ran (the constant gains). A diverged run is written up to its divergence. Offline work only.
+``torque_rate_limit`` [N·m/s] (SATURATED), ``step_torque`` [N·m] and ``step_start`` [s] of the scenario's
+step loads (RECOVERY; null without), ``scenario_source``, ``diverged``, and ``controller_config``, the
+controller YAML the row ran (the constant gains). A diverged run is written up to its divergence.
+Offline work only.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from exort.model import RobotModel
+from exort.research.scenario import Scenario
 from exort.research.simulate import SimResult
 from hal.types import FloatArray
 
@@ -43,7 +46,7 @@ def _columns(r: SimResult, joints: Sequence[str]) -> list[tuple[str, FloatArray,
     return cols
 
 
-def write_trace(r: SimResult, robot: RobotModel, path: Path, controller_config: str = "") -> Path:
+def write_trace(r: SimResult, robot: RobotModel, path: Path, scenario: Scenario, controller_config: str = "") -> Path:
     """Write one run's trace (see the module docstring) to ``path``."""
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -54,11 +57,16 @@ def write_trace(r: SimResult, robot: RobotModel, path: Path, controller_config: 
         arrays.append(pa.array(np.ascontiguousarray(values, dtype=float)))
     meta = {"scenario": r.scenario, "controller": r.controller, "joints": robot.joint_names,
             "torque_peak": robot.torque_peak.tolist(), "torque_rate_limit": robot.torque_rate_limit.tolist(),
-            "diverged": r.diverged, "controller_config": controller_config}
+            "diverged": r.diverged, "controller_config": controller_config, "scenario_source": scenario.source,
+            "step_torque": _listed(scenario.step_torque), "step_start": _listed(scenario.step_start)}
     schema = pa.schema(fields, metadata={k: json.dumps(v) for k, v in meta.items()})
     path.parent.mkdir(parents=True, exist_ok=True)
     pq.write_table(pa.Table.from_arrays(arrays, schema=schema), path)
     return path
+
+
+def _listed(x: FloatArray | None) -> list[float] | None:
+    return None if x is None else [float(v) for v in x]
 
 
 def read_trace(path: str | Path) -> tuple[dict[str, FloatArray], dict[str, Any]]:

@@ -23,6 +23,7 @@ reference:
 step_load:                  # step_load members: every joint gets one step
   torque: [1.0, 5.0]        # |N·m|, random sign
   start: [5.0, 12.0]        # s (snapped to the control period)
+  spacing: 1.5              # s at least between two starts: each step's recovery (RECOVERY) is seen alone
 payload: [0.0, 1.0]         # kg at the hand (payload members)
 mass_scale: [0.7, 1.3]      # link masses ×, model_error members
 length_scale: [0.8, 1.2]    # link lengths ×, model_error members
