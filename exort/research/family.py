@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from exort.model import RobotModel
-from exort.research.scenario import Scenario, Sinusoid, read_rates
+from exort.research.scenario import AnalyticReference, Scenario, Sinusoid, read_rates
 from hal.config_section import Section
 from hal.errors import ConfigError
 
@@ -85,18 +85,19 @@ class Family:
 
     def _draw(self, k: int, stream: int, robot: RobotModel) -> Scenario:
         count = self.members if stream == 0 else self.validation_members
-        label = f"{self.name}#{'v' if stream else ''}{k}"
+        prefix = "v" if stream else ""
         if not 0 <= k < count:
-            raise ConfigError(f"no member {label}: the family has {count} ({label[:-len(str(k))]}0 to {count - 1})",
-                              file=self.source)
+            raise ConfigError(f"no member {self.name}#{prefix}{k}: the family has {count} (#{prefix}0 to "
+                              f"#{prefix}{count - 1})", file=self.source)
         rng = np.random.default_rng([self.seed, stream, k])
         kind = self.kinds[k % len(self.kinds)]
         omega = float(rng.uniform(*(self.fast_omega if kind == "fast_reference" else self.omega)))
         wave = self._reference(rng, omega, robot)
+        start = AnalyticReference(wave, 1.0 / self.rate_hz).sample(0.0)
         sc = Scenario(
-            name=label, source=f"{self.source}#{label.split('#')[1]}", description="", duration=self.duration,
-            rate_hz=self.rate_hz, plant_rate_hz=self.plant_rate_hz, q0=wave.value(0.0),
-            dq0=wave.amplitude * omega * np.cos(wave.phase), reference_wave=wave, seed=int(rng.integers(2**31)),
+            name=f"{self.name}#{prefix}{k}", source=f"{self.source}#{prefix}{k}", description="",
+            duration=self.duration, rate_hz=self.rate_hz, plant_rate_hz=self.plant_rate_hz, q0=start.q,
+            dq0=start.dq, reference_wave=wave, seed=int(rng.integers(2**31)),
         )
         sc = self._kind(sc, kind, rng, robot.n)
         return sc.replace(description=f"{self.name} {kind} member: {describe(sc)}")
