@@ -76,3 +76,25 @@ def test_the_trace_has_the_surfaces_and_gains_with_units(outputs: tuple[dict, Pa
     assert units["sigma.elbow_flexion"] == "rad/s^2"
     x, _ = read_trace(folder / "adtsmc_exp.parquet")
     assert x["q"].shape == (x["t"].size, 5) and np.all(np.diff(x["t"]) > 0)
+
+
+def test_exort_compare_traces_a_short_run_and_says_why_its_late_indices_are_null(tmp_path: Path) -> None:
+    """Through the CLI: ``--traces`` writes the row's Parquet; a 0.3 s run has no 'after 5 s' indices, so they
+    are null with the reason, and it is not failed."""
+    from exort.cli import main
+    from exort.paths import CONFIG_DIR
+
+    short = tmp_path / "short.yaml"
+    text = (CONFIG_DIR / "scenarios" / "paper_s1.yaml").read_text()
+    short.write_text(text.replace("duration: 20.0", "duration: 0.3"))
+    argv = ["compare", str(short), "--controllers", "pd_gravity", "--out", str(tmp_path / "out"),
+            "--json", str(tmp_path / "s.json"), "--traces", str(tmp_path / "traces")]
+    assert main(argv) == 0
+    row = json.loads((tmp_path / "s.json").read_text())["controllers"]["pd_gravity"]
+    assert row["PEAK_E5"] is None and row["ISE_5"] is None and row["failed"] is False
+    assert row["null_reasons"]["ISE_5"] == f"the run ends before {TRANSIENT_S:g} s"
+    assert row["null_reasons"]["RECOVERY"] == "the scenario has no step loads"
+    x, _ = read_trace(tmp_path / "traces" / "paper_s1" / "pd_gravity.parquet")
+    assert x["t"].size == 301 and x["t"][-1] == pytest.approx(0.3)
+    header = (tmp_path / "out" / "table.csv").read_text().splitlines()[0]
+    assert header.endswith("SATURATED,RECOVERY,failed,diverged,failure")
