@@ -87,9 +87,11 @@ class Comparison:
         return NULL_REASONS.get(key, "not finite")
 
     def to_json(self) -> dict[str, Any]:
-        """``{"scenario": .., "source": .., "controllers": {NAME: row(...)}}``."""
+        """``{"scenario": .., "source": .., "description": .., "controllers": {NAME: row(...)}}`` (a family member's
+        description lists its draws)."""
         rows = {r.controller: self.row(r) for r in self.results}
-        return {"scenario": self.scenario.name, "source": self.scenario.source, "controllers": rows}
+        sc = self.scenario
+        return {"scenario": sc.name, "source": sc.source, "description": sc.description, "controllers": rows}
 
     def markdown(self) -> str:
         head = "| Controller | " + " | ".join((*INDEX_NAMES, *STATUS_COLUMNS)) + " |"
