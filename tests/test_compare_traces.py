@@ -12,7 +12,7 @@ import pytest
 
 from exort.model import RobotModel
 from exort.research.compare import run_comparison, write_outputs, write_traces
-from exort.research.metrics import FAIL_RAD, SAT_RTOL, TRANSIENT_S
+from exort.research.metrics import FAIL_RAD, RECOVERY_RAD, SAT_RTOL, TRANSIENT_S
 from exort.research.scenario import load_scenario
 from exort.research.traces import read_trace
 
@@ -21,8 +21,10 @@ ROWS = ("pd_gravity", "adtsmc_exp")
 
 @pytest.fixture(scope="module")
 def outputs(robot: RobotModel, tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, object], Path, Path]:
-    """A 5.5 s scenario 2 (its large initial error, then the disturbance from 5 s) with two rows."""
-    scenario = load_scenario("paper_s2").replace(duration=5.5)
+    """A 5.5 s scenario 2 (its large initial error, then the disturbance from 5 s) with a 2 N·m step load on the
+    elbow at 5.2 s, and two rows."""
+    scenario = load_scenario("paper_s2").replace(duration=5.5, step_torque=np.array([0.0, 0.0, 0.0, 2.0, 0.0]),
+                                                 step_start=np.array([0.0, 0.0, 0.0, 5.2, 0.0]))
     cmp = run_comparison(scenario, list(ROWS), robot, progress=False)
     out = tmp_path_factory.mktemp("compare")
     write_outputs(cmp, None, out / "s.json")
@@ -56,6 +58,9 @@ def test_the_json_indices_are_recomputed_from_the_trace(name: str, outputs: tupl
         assert row[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
     assert row["failed"] is (row["PEAK_E5"] > FAIL_RAD) and row["diverged"] is meta["diverged"] is False
     assert meta["controller"] == name and "type:" in meta["controller_config"]
+    assert meta["step_torque"][3] == 2.0 and meta["step_start"][3] == 5.2
+    if row["RECOVERY"] is None:  # still outside 5 mrad at the end, 0.3 s after the step: said so
+        assert np.abs(e[-1]).max() > RECOVERY_RAD and "not back within" in row["null_reasons"]["RECOVERY"]
 
 
 def test_the_trace_has_the_surfaces_and_gains_with_units(outputs: tuple[dict, Path, Path]) -> None:
@@ -71,3 +76,25 @@ def test_the_trace_has_the_surfaces_and_gains_with_units(outputs: tuple[dict, Pa
     assert units["sigma.elbow_flexion"] == "rad/s^2"
     x, _ = read_trace(folder / "adtsmc_exp.parquet")
     assert x["q"].shape == (x["t"].size, 5) and np.all(np.diff(x["t"]) > 0)
+
+
+def test_exort_compare_traces_a_short_run_and_says_why_its_late_indices_are_null(tmp_path: Path) -> None:
+    """Through the CLI: ``--traces`` writes the row's Parquet; a 0.3 s run has no 'after 5 s' indices, so they
+    are null with the reason, and it is not failed."""
+    from exort.cli import main
+    from exort.paths import CONFIG_DIR
+
+    short = tmp_path / "short.yaml"
+    text = (CONFIG_DIR / "scenarios" / "paper_s1.yaml").read_text()
+    short.write_text(text.replace("duration: 20.0", "duration: 0.3"))
+    argv = ["compare", str(short), "--controllers", "pd_gravity", "--out", str(tmp_path / "out"),
+            "--json", str(tmp_path / "s.json"), "--traces", str(tmp_path / "traces")]
+    assert main(argv) == 0
+    row = json.loads((tmp_path / "s.json").read_text())["controllers"]["pd_gravity"]
+    assert row["PEAK_E5"] is None and row["ISE_5"] is None and row["failed"] is False
+    assert row["null_reasons"]["ISE_5"] == f"the run ends before {TRANSIENT_S:g} s"
+    assert row["null_reasons"]["RECOVERY"] == "the scenario has no step loads"
+    x, _ = read_trace(tmp_path / "traces" / "paper_s1" / "pd_gravity.parquet")
+    assert x["t"].size == 301 and x["t"][-1] == pytest.approx(0.3)
+    header = (tmp_path / "out" / "table.csv").read_text().splitlines()[0]
+    assert header.endswith("SATURATED,RECOVERY,failed,diverged,failure")
