@@ -88,7 +88,7 @@ def test_a_drill_whose_monitor_cannot_trip_fails_and_says_so(
     spec = f"saturate@{T}:elbow_flexion"
     _, d, _, _ = drill_run(spec, str(safety))
     assert not d["passed"]
-    assert d["verdict"].startswith(f"{spec}: FAILED: torque_saturation never tripped, not within "
+    assert d["verdict"].startswith(f"{spec}: torque_saturation never tripped, not within "
                                    f"{d['deadline_cycles']} cycles"), d["verdict"]
     code = main(["run", "--fast", "--quiet", "--rerun", "off", "--session", "shoulder_flexion", "--safety", str(safety),
                  "--out", str(tmp_path / "rec"), "--inject", spec])

@@ -274,15 +274,15 @@ def _judge(inj: Injection, targets: set[str], deadline: int, by_monitor: EventRe
     if by_monitor is None or by_monitor.cycle - inj.cycle > deadline:
         seen = "never tripped" if by_monitor is None else f"tripped only after {by_monitor.cycle - inj.cycle} cycles"
         other = "" if first is None else f"; the first fault was {first.cause} after {first.cycle - inj.cycle} cycles"
-        return False, f"{inj.spec}: FAILED: {monitor} {seen}, not within {deadline} cycles{other}"
+        return False, f"{inj.spec}: {monitor} {seen}, not within {deadline} cycles{other}"
     latency = by_monitor.cycle - inj.cycle
     reaction = supervisor.reactions[Cause(by_monitor.cause)]
     if by_monitor.reaction != reaction.value or (reaction is not Reaction.WARN and by_monitor.after not in LATCHED):
-        return False, (f"{inj.spec}: FAILED: {by_monitor.cause} tripped after {latency} cycles but its reaction "
+        return False, (f"{inj.spec}: {by_monitor.cause} tripped after {latency} cycles but its reaction "
                        f"{reaction.value} did not follow (state {by_monitor.after})")
     broken = next((r for r in after if r.cause == Cause.NONFINITE_STATE.value), None)
     if broken is not None and Cause.NONFINITE_STATE.value not in targets:
-        return False, (f"{inj.spec}: FAILED: the measured state became non-finite after "
+        return False, (f"{inj.spec}: the measured state became non-finite after "
                        f"{broken.cycle - inj.cycle} cycles: the drill broke the simulation")
     return True, f"{inj.spec}: {by_monitor.cause} tripped after {latency} cycles (within {deadline}), {reaction.value}"
 
