@@ -87,7 +87,7 @@ def plan_driver(backend: str, deploy: str | None, robot: RobotModel, *, rate: fl
     (lockstep) change the scheduler config where the driver allows it."""
     from exort.assembly.deploy_config import robot_file
     from exort.config import read_yaml
-    from exort.loop.scheduler import SchedulerConfig
+    from exort.loop.scheduler import SchedulerConfig, rate_problem
     from hal.config_section import Section
     from hal.errors import ConfigError
     from hal.factory import DriverRequest
@@ -98,12 +98,14 @@ def plan_driver(backend: str, deploy: str | None, robot: RobotModel, *, rate: fl
     deploy_path = _deploy_path(entry, deploy)
     dsec = Section(read_yaml(deploy_path), str(deploy_path))
     sched = SchedulerConfig.from_section(dsec.section("scheduler", {}))
-    if rate is not None and rate != sched.rate_hz and not 1.0 <= rate <= 100_000.0:
-        raise ConfigError(f"--rate {rate:g} Hz is outside [1, 100000]")
+    if rate is not None and (problem := rate_problem(rate)) is not None:
+        raise ConfigError(f"--rate: {problem}")
     plan = get_factory(backend)(DriverRequest(
         dsec, robot, robot_file(robot), rate_hz=sched.rate_hz if rate is None else rate, rate_given=rate is not None,
         policy=sched.policy, lockstep=fast, drills=drills, capture=capture, command_mode=RUN_COMMAND_MODE))
     if plan.rate_hz != sched.rate_hz:
+        if (problem := rate_problem(plan.rate_hz)) is not None:  # the driver's own rate (a CAN config's rate_hz)
+            raise ConfigError(problem, file=str(deploy_path), key="rate_hz")
         sched = SchedulerConfig(plan.rate_hz, sched.policy, min(sched.busy_wait_s, 0.5 / plan.rate_hz),
                                 sched.fifo_priority, sched.lock_memory, sched.cpus)
     if fast:

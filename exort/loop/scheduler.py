@@ -33,6 +33,11 @@ from exort.loop.cycle_stats import CycleStats
 from exort.loop.realtime_os import RealtimeWarning, apply_realtime, sleep_until
 from hal.config_section import Section
 
+#: the rates [Hz] the scheduler holds: periods from 1 s (the CAN session tests' low rates go down to 3 Hz) to
+#: 200 µs (above that rate the simulated plant's 5 kHz sub-step and the loop's measured compute time leave
+#: nothing to hold it with), each a whole number of microseconds within 1 ppm (``rate_problem``)
+MIN_RATE_HZ, MAX_RATE_HZ = 1.0, 5000.0
+
 Policy = Literal["realtime", "paced", "lockstep"]
 POLICIES: tuple[Policy, ...] = ("realtime", "paced", "lockstep")
 Clock = Callable[[], int]
@@ -40,12 +45,26 @@ SleepUntil = Callable[[int], None]
 
 
 # ---- configuration ----------------------------------------------------------------------------------
+def rate_problem(rate_hz: float) -> str | None:
+    """Why the scheduler cannot hold ``rate_hz`` [Hz], in words (None: it can): outside [MIN_RATE_HZ,
+    MAX_RATE_HZ], or a period that is not a whole number of microseconds within 1 ppm. A CAN drive takes the
+    period as whole microseconds (0x1006, the communication cycle period), so any other period has the drives
+    and the loop disagree about it by more than 1 µs a second."""
+    if not (np.isfinite(rate_hz) and MIN_RATE_HZ <= rate_hz <= MAX_RATE_HZ):
+        return f"{rate_hz:g} Hz is outside [{MIN_RATE_HZ:g}, {MAX_RATE_HZ:g}] Hz"
+    period_us = 1e6 / rate_hz
+    if abs(period_us - round(period_us)) > 1e-6 * period_us:
+        return (f"{rate_hz:.10g} Hz has a period of {period_us:.10g} µs, not a whole number of microseconds "
+                f"(e.g. {1e6 / round(period_us):.10g} Hz)")
+    return None
+
+
 @dataclass(frozen=True)
 class SchedulerConfig:
     """How the loop is paced.
 
     Attributes:
-        rate_hz: cycle rate [Hz].
+        rate_hz: cycle rate [Hz]; one the scheduler holds (``rate_problem``).
         policy: ``"realtime"``, ``"paced"`` or ``"lockstep"`` (see the module docstring).
         busy_wait_s: spin this long before each deadline instead of sleeping [s] (realtime, paced).
         fifo_priority: SCHED_FIFO priority 1..99 to request, or None to leave the policy alone.
@@ -61,8 +80,9 @@ class SchedulerConfig:
     cpus: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
-        if not (self.rate_hz > 0 and np.isfinite(self.rate_hz)):
-            raise ValueError(f"rate_hz must be a positive number, not {self.rate_hz}")
+        problem = rate_problem(self.rate_hz)
+        if problem is not None:
+            raise ValueError(f"rate_hz: {problem}")
         if self.policy not in POLICIES:
             raise ValueError(f"policy must be one of {', '.join(POLICIES)}, not {self.policy!r}")
         if not 0.0 <= self.busy_wait_s < 1.0 / self.rate_hz:
@@ -78,7 +98,10 @@ class SchedulerConfig:
     def from_section(cls, sec: Section) -> SchedulerConfig:
         """Read a ``scheduler:`` section (keys: rate_hz, policy, busy_wait_us, fifo_priority,
         lock_memory, cpus). Errors name the file and the key."""
-        rate = sec.number("rate_hz", 1000.0, lo=1.0, hi=100_000.0)
+        rate = sec.number("rate_hz", 1000.0)
+        problem = rate_problem(rate)
+        if problem is not None:
+            raise sec.error("rate_hz", problem)
         policy = sec.choice("policy", POLICIES, "realtime")
         busy_us = sec.number("busy_wait_us", 100.0, lo=0.0, hi=1e6 / rate - 1.0)
         prio = sec.take("fifo_priority", (int, type(None)), None)
