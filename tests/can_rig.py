@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -173,7 +174,8 @@ def low_rate_profile(directory: Path, robot: RobotModel, rate_hz: float) -> tupl
     cycle of delay they go unstable (k_d·T/M > 2 on the forearm below ~400 Hz). Here: PD + gravity
     compensation, critically damped at ω = 2π·rate/25 on the reflected inertia at rest (k_d·T/M = 0.5),
     the hold at the same bandwidth, a tracking-error bound of 1 rad (the soft loop lags the reference by
-    Coulomb friction / k_p) and ARMING for 1 s of cycles. Everything else is the shipped safety config.
+    Coulomb friction / k_p), ARMING for 1 s of cycles and a stall of 1 s of periods (the most the safety config
+    allows). Everything else is the shipped safety config.
     """
     from exort.trajectory.patient import load_patient
 
@@ -186,7 +188,8 @@ def low_rate_profile(directory: Path, robot: RobotModel, rate_hz: float) -> tupl
     text = SAFETY_BASE.read_text()
     for old, new in {"tracking_error: 0.2 ": "tracking_error: 1.0 ",
                      "hold_bandwidth_hz: 8.0": f"hold_bandwidth_hz: {omega / (2 * np.pi):.3f}",
-                     "arming_cycles: 20 ": f"arming_cycles: {max(3, round(rate_hz))} "}.items():
+                     "arming_cycles: 20 ": f"arming_cycles: {max(3, round(rate_hz))} ",
+                     "stall_periods: 100 ": f"stall_periods: {max(2, math.floor(rate_hz))} "}.items():
         assert old in text, old
         text = text.replace(old, new)
     safety = directory / "safety_low_rate.yaml"

@@ -98,8 +98,8 @@ def test_can_estop_frame_is_an_estop_input_of_the_supervisor(robot: RobotModel, 
     emulator.start()
     button = can.Bus(interface="virtual", channel=f"estop-{os.getpid()}")
     try:
-        run = assemble(backend="can_motor", deploy=str(config), controller=str(low_rate_profile(tmp_path, robot,
-                                                                                                RATE_HZ)[0]))
+        controller, safety = low_rate_profile(tmp_path, robot, RATE_HZ)
+        run = assemble(backend="can_motor", deploy=str(config), controller=str(controller), safety=str(safety))
         try:
             run.loop.joints.activate()
             run.loop.step()

@@ -29,6 +29,11 @@ from safety.reactions import Cause, Reaction, check_reactions
 from safety.supervisor import SafetySupervisor, SupervisorConfig
 
 DEFAULT_SAFETY = CONFIG_DIR / "safety" / "default.yaml"
+#: monitors.tracking_error [rad] at least (below it, encoder noise and a reference's own lag trip it); at most
+#: half of each joint's mechanical range (``check_thresholds``)
+TRACKING_ERROR_MIN = 0.01
+#: monitors.stall_periods × the control period [s] at most: a loop away longer is never an overrun
+STALL_MAX_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -48,21 +53,23 @@ def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
     p = find_config(path, "safety", "no such safety config")
     sec = Section(read_yaml(p), str(p))
     lim = sec.section("limits", {})
-    rom_margin = lim.number("rom_margin", 0.05, lo=0.0, hi=0.5)
-    vel_factor = lim.number("patient_velocity_factor", 1.5, lo=1.0, hi=10.0)
-    thermal = lim.number("thermal_time_at_peak", 2.0, lo=1e-3)
+    rom_margin = lim.number("rom_margin", 0.05, lo=0.0, hi=0.2)
+    vel_factor = lim.number("patient_velocity_factor", 1.5, lo=1.0, hi=3.0)
+    thermal = lim.number("thermal_time_at_peak", 2.0, lo=0.1, hi=30.0)
     lim.done()
     mon = sec.section("monitors", {})
     d = MonitorSettings()
     monitors = MonitorSettings(
-        rom_outward_velocity=mon.number("rom_outward_velocity", d.rom_outward_velocity, lo=0.0),
-        tracking_error=mon.number("tracking_error", 0.2, lo=1e-3),
-        saturation_time=mon.number("saturation_time", d.saturation_time, lo=0.0),
-        torque_rate_jump_factor=mon.number("torque_rate_jump_factor", d.torque_rate_jump_factor, lo=1.0),
-        stale_cycles=mon.integer("stale_cycles", d.stale_cycles, lo=1, hi=1000),
-        frozen_velocity=mon.number("frozen_velocity", d.frozen_velocity, lo=0.0),
-        overrun_streak=mon.integer("overrun_streak", d.overrun_streak, lo=1, hi=100000),
-        stall_periods=mon.integer("stall_periods", d.stall_periods, lo=2, hi=100000),
+        rom_outward_velocity=mon.number("rom_outward_velocity", d.rom_outward_velocity, lo=0.0, hi=0.2),
+        tracking_error=mon.number("tracking_error", 0.2, lo=TRACKING_ERROR_MIN),  # at most: check_thresholds
+        # a saturation that may last longer than the actuator holds its peak is only ever caught by the thermal
+        # fold-back
+        saturation_time=mon.number("saturation_time", d.saturation_time, lo=0.0, hi=thermal),
+        torque_rate_jump_factor=mon.number("torque_rate_jump_factor", d.torque_rate_jump_factor, lo=1.0, hi=10.0),
+        stale_cycles=mon.integer("stale_cycles", d.stale_cycles, lo=1, hi=100),
+        frozen_velocity=mon.number("frozen_velocity", d.frozen_velocity, lo=0.0, hi=0.5),
+        overrun_streak=mon.integer("overrun_streak", d.overrun_streak, lo=1, hi=100),
+        stall_periods=mon.integer("stall_periods", d.stall_periods, lo=2, hi=100_000),
     )
     mon.done()
     arming = sec.integer("arming_cycles", 20, lo=1, hi=100000)
@@ -155,6 +162,30 @@ def check_position_quantum(
         )
 
 
+def check_thresholds(cfg: SafetyConfig, robot: RobotModel, period_s: float) -> None:
+    """Refuse the thresholds whose range depends on the robot or the control period: ``tracking_error`` at most
+    half of each joint's mechanical range (a larger bound would let the arm cross half its range away from the
+    reference unseen), ``stall_periods`` at most ``STALL_MAX_S`` of periods.
+
+    Raises:
+        ConfigError: naming the file, the key, the joint that bounds it, the value and the range.
+    """
+    mon = cfg.supervisor.monitors
+    span = robot.position_limits[:, 1] - robot.position_limits[:, 0]
+    bound = np.broadcast_to(np.asarray(mon.tracking_error, dtype=float), (robot.n,))
+    bad = np.flatnonzero(bound > 0.5 * span)
+    if bad.size:
+        j = int(bad[np.argmin(span[bad])])
+        raise ConfigError(f"{robot.joint_names[j]}: {bound[j]:g} rad is outside [{TRACKING_ERROR_MIN:g}, "
+                          f"{0.5 * span[j]:.4g}] rad, half the joint's mechanical range ({span[j]:.4g} rad): the "
+                          f"monitor could not trip in time", file=cfg.source, key="monitors.tracking_error")
+    most = math.floor(STALL_MAX_S / period_s + 1e-9)
+    if mon.stall_periods > most:
+        raise ConfigError(f"{mon.stall_periods} periods is outside [2, {most}] periods at {1 / period_s:g} Hz "
+                          f"({STALL_MAX_S:g} s): a loop away that long is a stall, never an overrun",
+                          file=cfg.source, key="monitors.stall_periods")
+
+
 def joint_limits(cfg: SafetyConfig, robot: RobotModel, rom: FloatArray | None,
                  patient_velocity: FloatArray | None) -> LimitSet:
     """The per-joint limits for ``robot`` and a patient's range of motion (n, 2) and maximum velocity."""
@@ -183,6 +214,7 @@ def build_supervisor(
 ) -> SafetySupervisor:
     """The supervisor with its stop law and limiter for ``robot`` at ``period_s``."""
     _check_joint_count(cfg, robot.n)
+    check_thresholds(cfg, robot, period_s)
     limits = joint_limits(cfg, robot, rom, patient_velocity)
     law = RuckigStopLaw(robot, period_s, cfg.stop)
     return SafetySupervisor(limits, period_s, law, config=cfg.supervisor, log=log, background=background)

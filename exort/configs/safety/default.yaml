@@ -1,20 +1,21 @@
 # Safety supervisor: monitor thresholds, reactions per cause, stop laws. Units: rad, rad/s, N·m, s.
 # Per-joint limits come from the robot (configs/robot/exo5.yaml: mechanical limits, velocity, peak and
 # continuous torque, torque rate) and the patient profile (range of motion, velocity); this file adds
-# the margins and how to react. Loaded by exort/assembly/safety_config.py; unknown keys are refused.
+# the margins and how to react. Loaded by exort/assembly/safety_config.py; unknown keys are refused, and so is
+# a value outside its range [in brackets] (docs/safety.md, "Threshold ranges"): one that would disable its monitor.
 limits:
-  rom_margin: 0.05            # rad beyond the patient's range before position_rom trips (overshoot, noise)
-  patient_velocity_factor: 1.5  # over-speed at min(robot velocity limit, factor x patient max velocity)
-  thermal_time_at_peak: 2.0   # s at peak torque from cold before the i²t fold-back to continuous torque
+  rom_margin: 0.05            # [0, 0.2] rad beyond the patient's range before position_rom trips (overshoot, noise)
+  patient_velocity_factor: 1.5  # [1, 3]: over-speed at min(robot velocity limit, factor x patient max velocity)
+  thermal_time_at_peak: 2.0   # [0.1, 30] s at peak torque from cold before the i²t fold-back to continuous torque
 monitors:
-  rom_outward_velocity: 0.02  # rad/s: outside the range and moving further out faster than this trips
-  tracking_error: 0.2         # rad (11°): |q − q_d| bound while the controller runs
-  saturation_time: 0.2        # s of |τ| ≥ peak in a row
-  torque_rate_jump_factor: 2.0  # a requested |Δτ| per cycle above 2 × the rate limit is a jump
-  stale_cycles: 3             # repeated / frozen samples in a row
-  frozen_velocity: 0.05       # rad/s: an unchanged q while |q̇| is above this is a frozen sensor
-  overrun_streak: 10          # late cycles in a row
-  stall_periods: 100          # one late cycle this many control periods after the last (0.1 s at 1 kHz) is a stall
+  rom_outward_velocity: 0.02  # [0, 0.2] rad/s: outside the range and moving further out faster than this trips
+  tracking_error: 0.2         # [0.01, half the narrowest joint's mechanical range] rad (11°): |q − q_d| bound in control
+  saturation_time: 0.2        # [0, thermal_time_at_peak] s of |τ| ≥ peak in a row
+  torque_rate_jump_factor: 2.0  # [1, 10]: a requested |Δτ| per cycle above 2 × the rate limit is a jump
+  stale_cycles: 3             # [1, 100] repeated / frozen samples in a row
+  frozen_velocity: 0.05       # [0, 0.5] rad/s: an unchanged q while |q̇| is above this is a frozen sensor
+  overrun_streak: 10          # [1, 100] late cycles in a row
+  stall_periods: 100          # [2, 1 s of periods]: a late cycle this many periods after the last (0.1 s at 1 kHz) is a stall
 arming_cycles: 20             # healthy cycles with the brakes released before HOLD
 stop:
   stop_time: 0.3              # s: category 1/2 decelerations reach zero velocity within this
