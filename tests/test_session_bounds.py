@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -91,3 +92,14 @@ def test_a_session_longer_than_the_bound_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=rf"exercises: the session would take .* at most {MAX_SESSION_S / 3600:g} h"):
         load(tmp_path, session(ex))
 
+
+
+def test_a_scenario_rate_the_scheduler_cannot_hold_names_the_file_and_key(tmp_path: Path) -> None:
+    from exort.research.scenario import load_scenario
+
+    path = tmp_path / "s.yaml"
+    for rate in ("7.3", "6000"):
+        path.write_text(f"name: x\nduration: 1.0\nrate_hz: {rate}\n"
+                        "reference: {amplitude: 0.1, omega: 1.0, phase_pi: [0, 0, 0, 0, 0], offset: 0.0}\n")
+        with pytest.raises(ConfigError, match=rf"^{re.escape(str(path))}: rate_hz: "):
+            load_scenario(path)

@@ -22,6 +22,7 @@ import numpy as np
 from drivers.sim_backend.build import make_plant, sensor_options
 from drivers.sim_backend.plant import Plant
 from exort.config import read_yaml
+from exort.loop.scheduler import rate_problem
 from exort.model import RobotModel
 from exort.paths import find_config
 from exort.research import waves
@@ -33,9 +34,9 @@ from hal.types import FloatArray
 #: a step load starts at the first plant sub-step whose time, a product of the tick count and the sub-step, is
 #: at its start less this rounding allowance [s] (far below any sub-step)
 TIME_TOLERANCE_S = 1e-9
-#: upper bounds of a scenario: the run is held in memory (about 400 bytes a control cycle)
+#: upper bounds of a scenario: the run is held in memory (about 400 bytes a control cycle); the control rate is
+#: one the scheduler holds (``exort.loop.scheduler.rate_problem``)
 MAX_DURATION_S = 600.0
-MAX_RATE_HZ = 10_000.0
 MAX_PLANT_RATE_HZ = 100_000.0
 
 
@@ -196,7 +197,10 @@ def _sinusoid(sec: Section, n: int) -> Sinusoid:
 def read_rates(sec: Section) -> tuple[float, float, float]:
     """``duration`` [s], ``rate_hz`` and ``plant_rate_hz`` (a whole multiple of it) of a scenario or family file."""
     duration = sec.number("duration", lo=1e-3, hi=MAX_DURATION_S)
-    rate = sec.number("rate_hz", 1000.0, lo=1.0, hi=MAX_RATE_HZ)
+    rate = sec.number("rate_hz", 1000.0)
+    problem = rate_problem(rate)
+    if problem is not None:
+        raise sec.error("rate_hz", problem)
     plant_rate = sec.number("plant_rate_hz", 5000.0, lo=1.0, hi=MAX_PLANT_RATE_HZ)
     if plant_rate < rate or abs(plant_rate / rate - round(plant_rate / rate)) > 1e-9:
         raise sec.error("plant_rate_hz", f"{plant_rate} must be a whole multiple of rate_hz {rate}")
