@@ -4,12 +4,16 @@ writes the same table as CSV."""
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import os
+import resource
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -114,34 +118,42 @@ def test_a_dead_writer_process_is_an_error(tmp_path: Path) -> None:
 
 
 def test_a_record_that_cannot_be_created_fails_at_start(tmp_path: Path) -> None:
-    (tmp_path / "rec").mkdir()
-    (tmp_path / "rec" / "cycles.f64").mkdir()  # the table's name is taken by a directory
-    rec = RecordWriter(small_ring(), tmp_path / "rec")
-    with pytest.raises(IsADirectoryError):
+    (tmp_path / "a_file").write_text("")
+    rec = RecordWriter(small_ring(), tmp_path / "a_file" / "rec")  # its parent is a file
+    with pytest.raises(NotADirectoryError):
         rec.start({})
     rec.close()
 
 
-@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (every write: ENOSPC)")
+@contextlib.contextmanager
+def file_size_limit(limit: int) -> Iterator[None]:
+    """Files written by processes started inside get at most ``limit`` bytes; a longer write fails with
+    EFBIG, as one on a full disk fails with ENOSPC (Python ignores SIGXFSZ)."""
+    previous = resource.getrlimit(resource.RLIMIT_FSIZE)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, previous[1]))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, previous)
+
+
 @pytest.mark.parametrize("writer_failed_first", [False, True])
-def test_a_full_disk_is_stored_not_raised_by_close(tmp_path: Path, writer_failed_first: bool) -> None:
-    """With a real buffered file the failure shows at flush time: in the writer (short flush period) or
-    only in ``close``'s final flush. Either way ``close`` returns (``exort run`` still closes the rest of
-    its telemetry and writes the summary), stores the error and closes the file."""
-    directory = tmp_path / "rec"
-    directory.mkdir()
-    (directory / "cycles.f64").symlink_to("/dev/full")
+def test_a_failed_write_is_stored_not_raised_by_close(tmp_path: Path, writer_failed_first: bool) -> None:
+    """With a real buffered file a failed write (a full disk) shows at flush time: in the writer (short
+    flush period) or only in ``close``'s final flush. Either way ``close`` returns (``exort run`` still
+    closes the rest of its telemetry and writes the summary), stores the error and closes the file."""
     ring = small_ring()
-    rec = RecordWriter(ring, directory, flush_s=0.01 if writer_failed_first else 3600.0)
-    rec.start({})
-    push(ring, 0, 10)
+    rec = RecordWriter(ring, tmp_path / "rec", flush_s=0.01 if writer_failed_first else 3600.0)
+    with file_size_limit(4096):  # the writer process inherits it; meta.json is smaller
+        rec.start({})
+    push(ring, 0, 1000)  # 24000 bytes
     if writer_failed_first:
         deadline = time.monotonic() + 5.0
         while rec.error is None and time.monotonic() < deadline:
             time.sleep(0.01)
         assert rec.error is not None
     rec.close()
-    assert isinstance(rec.error, OSError) and rec.error.errno == 28
+    assert isinstance(rec.error, OSError) and rec.error.errno == errno.EFBIG
     assert rec.pid is not None
     with pytest.raises(ProcessLookupError):  # the writer has exited (and was reaped)
         os.kill(rec.pid, 0)

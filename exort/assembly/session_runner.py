@@ -22,6 +22,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING, Any, TextIO
 
+from exort.records.folder import new_record_folder
 from exort.telemetry.sinks import DEFAULT_BIND
 from hal.errors import HalError
 
@@ -41,7 +42,8 @@ class SessionOptions:
 
     Attributes:
         started: the start time as ``%Y%m%d-%H%M%S`` (the default record folder's suffix, ``meta.json``).
-        out: the record folder (None: ``runs/<session>-<started>``).
+        out: the record folder (None: a new ``runs/<session>-<started>``, suffixed ``-2``, ``-3``, ... when
+            another run started in the same second: ``exort.records.folder``); it must not hold a record.
         json_path: also write the summary there.
         sinks: the Rerun sinks (None: the default ones of the record folder).
         bind: the address a ``serve`` sink listens on.
@@ -65,7 +67,7 @@ class SessionOptions:
 def run_session(run: Assembled, options: SessionOptions) -> int:
     """Run ``run`` to its end and print its summary. Returns the exit status: 0 when the session completed or
     the operator stopped it (a drill: when every injected fault was detected), else 1."""
-    out = options.out or Path("runs") / f"{run.session.name}-{options.started}"
+    out = options.out or new_record_folder(Path("runs"), f"{run.session.name}-{options.started}")
     record = _start_record(run, out, options.started)
     telemetry = _start_telemetry(run, out, options, record)
     sup = run.supervisor
@@ -89,16 +91,24 @@ def run_session(run: Assembled, options: SessionOptions) -> int:
 
 
 def _start_record(run: Assembled, out: Path, started: str) -> RecordWriter:
+    """The session record, started and watched by the loop; on a failed start (the folder holds another
+    run's record, the table cannot be created) the joints are shut down."""
     from exort.records.record import RecordWriter
 
     loop, sess = run.loop, run.session
     record = RecordWriter(loop.ring, out)
-    record.start({
+    meta = {
         "session": sess.name, "session_file": sess.source, "patient": sess.patient.source,
         "controller": run.controller_name, "backend": run.backend, "policy": run.policy,
         "rate_hz": run.rate_hz, "started": started, "joints": loop.joints.joint_names,
         "exercises": [{"name": e.name, "repetitions": e.repetitions} for e in sess.exercises],
-    })
+    }
+    try:
+        record.start(meta)
+    except BaseException:
+        record.close()
+        loop.joints.shutdown()
+        raise
     loop.watch(record)
     return record
 

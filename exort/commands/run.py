@@ -46,12 +46,15 @@ def run(args: argparse.Namespace) -> int:
     from exort.assembly.session_runner import SessionOptions, run_session
     from exort.commands.preflight import check_number, check_output_dir, check_output_file
     from exort.operator_io.socket_path import check_socket_path, default_socket_path
+    from exort.records.record import check_not_a_record
     from exort.telemetry.sinks import parse_sinks
 
     started = time.strftime("%Y%m%d-%H%M%S")
     # refuse bad values and output paths before anything is built or run
     check_number("--hold", args.hold, 0.0)
     check_output_dir("--out", args.out)
+    if args.out is not None:
+        check_not_a_record(args.out)  # never written into: runs started in the same folder would corrupt it
     check_output_file("--json", args.json, created=args.out)  # may go into the record directory
     check_output_file("--can-log", args.can_log)
     socket_path = None if args.socket == "off" else (

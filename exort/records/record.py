@@ -34,6 +34,7 @@ import numpy as np
 
 from exort.telemetry.child import ChildBacked, ChildDrain
 from exort.telemetry.ring import FloatArray, Ring, SampleLayout
+from hal.errors import ConfigError
 
 #: the table's file name in a record directory, and its element type (little-endian float64)
 TABLE = "cycles.f64"
@@ -46,14 +47,14 @@ class TableWriter:
     """The record writer's consumer, in the child process: appends raw rows to ``path``.
 
     Args:
-        path: the table file (created, truncated).
+        path: the table file, created empty by ``RecordWriter.start`` (opened to append: never truncated).
         flush_s: flush to the OS at least this often [s] while rows arrive.
     """
 
     def __init__(self, path: str | Path, flush_s: float) -> None:
         self.flush_s = flush_s
         self.rows = 0
-        self._file = open(path, "wb", buffering=1 << 20)  # noqa: SIM115 (closed in finish())
+        self._file = open(path, "ab", buffering=1 << 20)  # noqa: SIM115 (closed in finish())
         self._last_flush = time.monotonic()
 
     @classmethod
@@ -89,7 +90,7 @@ class RecordWriter(ChildBacked):
     Args:
         ring: the loop's telemetry ring (a reader named ``"record"`` is registered here, from the
             oldest row still held).
-        directory: the record directory (created).
+        directory: the record directory (created if missing; it must not hold a record).
         flush_s: flush the file to the OS at least this often [s].
 
     Attributes:
@@ -108,12 +109,19 @@ class RecordWriter(ChildBacked):
         self.child = ChildDrain(ring, "record", TableWriter.factory(self.table_path, flush_s), rate_hz=20.0)
 
     def start(self, meta: dict[str, Any]) -> None:
-        """Create the directory, write ``meta.json``, start the writer process (it creates the empty table).
+        """Create the directory, claim it (create the empty table, ``O_EXCL``), write ``meta.json``, start
+        the writer process.
 
         Raises:
+            ConfigError: the directory holds a record already (its table or ``meta.json``).
             OSError: the table cannot be created.
         """
         self.directory.mkdir(parents=True, exist_ok=True)
+        check_not_a_record(self.directory)
+        try:
+            os.close(os.open(self.table_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+        except FileExistsError:  # of two writers claiming one directory, exactly one gets here first
+            raise _taken(self.directory, TABLE) from None
         layout = self.ring.layout
         meta = {
             **meta,
@@ -138,6 +146,21 @@ class RecordWriter(ChildBacked):
     def write_summary(self, summary: dict[str, Any]) -> None:
         """Write ``summary.json`` (atomically)."""
         _write_json(self.summary_path, {**summary, "record_rows": self.rows, "record_dropped": self.dropped})
+
+
+def check_not_a_record(directory: Path) -> None:
+    """Refuse a directory that holds a session record already (its table or its ``meta.json``).
+
+    Raises:
+        ConfigError: naming the directory and the record file found in it.
+    """
+    for name in (TABLE, META):
+        if os.path.lexists(directory / name):
+            raise _taken(directory, name)
+
+
+def _taken(directory: Path, name: str) -> ConfigError:
+    return ConfigError(f"holds a session record already ({name}); give a new folder", file=str(directory))
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
