@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from exort.telemetry.ring import SHM_DIR, Ring, RingHandle, RingReader, SampleLayout, loop_layout, run_state_code
+from exort.telemetry.ring import Ring, RingHandle, RingReader, SampleLayout, loop_layout, run_state_code
+from exort.telemetry.segments import SHM_DIR
 
 JOINTS = ["a", "b", "c"]
 
@@ -184,19 +185,19 @@ def test_a_missing_or_full_shared_memory_directory_is_a_clear_start_up_error(
     directory and what to do, instead of a bare FileNotFoundError or a SIGBUS at the first page touched."""
     import errno
 
-    from exort.telemetry import ring as ring_module
+    from exort.telemetry import segments
     from hal.errors import HalError
 
     layout = loop_layout(["a", "b"])
-    monkeypatch.setattr(ring_module, "SHM_DIR", str(tmp_path / "no-shm"))
+    monkeypatch.setattr(segments, "SHM_DIR", str(tmp_path / "no-shm"))
     with pytest.raises(HalError, match=r"no-shm does not exist.*mount -t tmpfs"):
         Ring(layout, 16)
-    monkeypatch.setattr(ring_module, "SHM_DIR", str(tmp_path))
+    monkeypatch.setattr(segments, "SHM_DIR", str(tmp_path))
 
     def full(fd: int, offset: int, length: int) -> None:
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(ring_module.os, "posix_fallocate", full)
+    monkeypatch.setattr(segments.os, "posix_fallocate", full)
     with pytest.raises(HalError, match=r"cannot reserve .* MiB .*No space left"):
         Ring(layout, 16)
     assert list(tmp_path.iterdir()) == []  # the half-made segment is removed

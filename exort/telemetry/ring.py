@@ -7,9 +7,10 @@ Neither blocks, allocates or raises: when the buffer is full the oldest row is o
 (``reader.drain(max_rows)`` returns a copy and how many rows it lost); readers never slow the producer.
 Channels that are differences of others (the tracking errors) are computed by the readers.
 
-The ring lives in shared memory (``Ring.attach`` from another process); a seqlock keeps a reader from
-returning a half-written row. docs/control-loop.md ("The telemetry ring") has the usage, the memory model
-and the rules: one pushing thread, each reader drained from one thread at a time.
+The ring lives in shared memory (``Ring.attach`` from another process; the segment's naming and freeing:
+``telemetry.segments``); a seqlock keeps a reader from returning a half-written row. docs/control-loop.md
+("The telemetry ring") has the usage, the memory model and the rules: one pushing thread, each reader
+drained from one thread at a time.
 
 Units: every value is float64 (integers exact up to 2**53); channels carry their own SI units.
 ``loop_layout`` is the control loop's layout, and its channel names are the contract with the consumers.
@@ -18,20 +19,15 @@ Real-time: ``push``, ``begin`` and ``publish`` are safe in the cycle.
 
 from __future__ import annotations
 
-import contextlib
-import mmap
-import os
-import secrets
 import threading
 import weakref
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from multiprocessing import resource_tracker
 
 import numpy as np
 from numpy.typing import NDArray
 
-from hal.errors import HalError
+from exort.telemetry.segments import map_segment, new_name, remove_stale_segments, track, unlink_segment
 
 FloatArray = NDArray[np.float64]
 
@@ -214,8 +210,6 @@ def loop_layout(joint_names: Sequence[str], diagnostics: dict[str, int] | None =
     return SampleLayout(chans, joint_names, differences=(("e", "q", "q_d"), ("de", "dq", "dq_d")))
 
 
-#: where POSIX shared memory lives (Linux); ``Ring`` segments are files there
-SHM_DIR = "/dev/shm"
 _HEADER = 64  # bytes before the table: the counters ``started`` and ``written`` (int64), one cache line
 
 
@@ -224,7 +218,7 @@ class RingHandle:
     """What another process needs to map a ring (picklable): ``Ring.attach(handle)``.
 
     Attributes:
-        name: the shared-memory segment's name (a file in ``SHM_DIR``).
+        name: the shared-memory segment's name (a file in ``segments.SHM_DIR``).
         layout: the row layout.
         capacity: rows [rows].
     """
@@ -232,47 +226,6 @@ class RingHandle:
     name: str
     layout: SampleLayout
     capacity: int
-
-
-def _map(name: str, size: int, *, create: bool) -> mmap.mmap:
-    """Map the shared-memory segment ``name`` of ``size`` bytes (created, zeroed, when ``create``).
-
-    Raises:
-        HalError: on creation, ``SHM_DIR`` does not exist or has no room for the segment. The space is
-            reserved here (``posix_fallocate``), so that a full tmpfs fails at start-up with this message
-            rather than with SIGBUS at the first touch of a page.
-    """
-    path = os.path.join(SHM_DIR, name)
-    flags = os.O_RDWR | (os.O_CREAT | os.O_EXCL if create else 0)
-    try:
-        fd = os.open(path, flags, 0o600)
-    except FileNotFoundError:
-        if create and not os.path.isdir(SHM_DIR):
-            raise HalError(
-                f"cannot create the telemetry ring: {SHM_DIR} does not exist (POSIX shared memory; mount a tmpfs "
-                f"there, e.g. mount -t tmpfs -o mode=1777 tmpfs {SHM_DIR})"
-            ) from None
-        raise
-    try:
-        if create:
-            try:
-                os.posix_fallocate(fd, 0, size)
-            except OSError as exc:
-                os.unlink(path)
-                raise HalError(
-                    f"cannot reserve {size / 2**20:.1f} MiB for the telemetry ring in {SHM_DIR}: {exc.strerror} "
-                    "(free space there or enlarge it, e.g. docker run --shm-size=256m)"
-                ) from None
-        return mmap.mmap(fd, size)
-    finally:
-        os.close(fd)  # the mapping keeps the segment
-
-
-def _unlink(name: str) -> None:
-    """Remove the segment's name (mappings stay valid until unmapped) and tell the resource tracker."""
-    with contextlib.suppress(FileNotFoundError):
-        os.unlink(os.path.join(SHM_DIR, name))
-    resource_tracker.unregister("/" + name, "shared_memory")
 
 
 class Ring:
@@ -292,12 +245,14 @@ class Ring:
             raise ValueError(f"ring capacity must be >= 1, not {capacity}")
         self.layout = layout
         self.capacity = int(capacity)
-        name = _attach or f"exort-ring-{os.getpid()}-{secrets.token_hex(6)}"
-        size = _HEADER + self.capacity * layout.width * 8
-        self._map = _map(name, size, create=_attach is None)
         if _attach is None:
-            resource_tracker.register("/" + name, "shared_memory")  # unlinked even if this process is killed
-            weakref.finalize(self, _unlink, name)
+            remove_stale_segments()  # of sessions whose processes were all killed
+        name = _attach or new_name()
+        size = _HEADER + self.capacity * layout.width * 8
+        self._map = map_segment(name, size, create=_attach is None)
+        if _attach is None:
+            track(name)  # unlinked even if this process is killed
+            weakref.finalize(self, unlink_segment, name, tracked=True)
         self.handle = RingHandle(name, layout, self.capacity)
         self._seq = memoryview(self._map)[:16].cast("q")  # [0] started, [1] written
         self.buffer = np.frombuffer(self._map, dtype=np.float64, count=self.capacity * layout.width,
