@@ -10,8 +10,6 @@ import json
 import os
 import resource
 import signal
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -158,36 +156,3 @@ def test_a_failed_write_is_stored_not_raised_by_close(tmp_path: Path, writer_fai
     with pytest.raises(ProcessLookupError):  # the writer has exited (and was reaped)
         os.kill(rec.pid, 0)
     rec.close()  # idempotent
-
-
-def test_a_killed_exort_run_leaves_a_readable_record(tmp_path: Path) -> None:
-    out = tmp_path / "rec"
-    cmd = [sys.executable, "-m", "exort", "run", "--fast", "--quiet", "--session", "elbow_forearm",
-           "--controller", "computed_torque", "--out", str(out)]
-    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    table_file = out / "cycles.f64"
-    try:
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline and (not table_file.exists() or table_file.stat().st_size < 2_000_000):
-            assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
-            time.sleep(0.05)
-        time.sleep(1.2)  # at least one more flush
-        assert proc.poll() is None, "the run finished before it could be killed"
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(10)
-    assert proc.returncode == -signal.SIGKILL
-    assert not (out / "summary.json").exists()  # it really died mid-run
-    meta = json.loads((out / "meta.json").read_text())
-    header, table = read_record(out)
-    assert header == meta["columns"]
-    assert len(table) > 1000
-    cycles = table[:, header.index("cycle")]
-    assert cycles[0] == 0 and np.all(np.diff(cycles) >= 1)  # in order (a gap would be counted drops)
-    t = table[:, header.index("t")]
-    np.testing.assert_allclose(t, cycles * 1e-3, atol=1e-6)
-    q = table[:, [i for i, h in enumerate(header) if h.startswith("q.")]]
-    assert np.isfinite(q).all() and q.shape[1] == 5

@@ -1,8 +1,8 @@
 """Running one assembled session (``exort.assembly.build.Assembled``) from start to summary.
 
 ``run_session`` starts the session record and the telemetry writers, serves the operator inputs (keys,
-the ``exort ctl`` socket; a reset first fault-resets the joints: ``FaultResetInputs``), turns Ctrl-C and
-SIGTERM into an operator stop (a second Ctrl-C deactivates at once), runs the loop, then tears
+the ``exort ctl`` socket; a reset first fault-resets the joints: ``FaultResetInputs``), turns Ctrl-C,
+SIGTERM and SIGHUP into an operator stop (a second Ctrl-C deactivates at once), runs the loop, then tears
 everything down on every exit path (the joints shut down first, so a failed shutdown is reported once
 the rest is closed) and writes and prints the summary. Real-time rules: all of this runs outside the
 control cycle; the only hook inside it is the live display, every ``rate / 50`` cycles. Times in s.
@@ -191,7 +191,8 @@ def _operator_inputs(run: Assembled, out: Path,
 
 @contextmanager
 def _operator_signals(run: Assembled) -> Iterator[None]:
-    """Ctrl-C and SIGTERM as an operator stop (a second Ctrl-C: KeyboardInterrupt) while inside."""
+    """Ctrl-C, SIGTERM and SIGHUP (a closed terminal) as an operator stop (a second Ctrl-C:
+    KeyboardInterrupt) while inside."""
     loop = run.loop
     interrupts = 0
 
@@ -202,16 +203,17 @@ def _operator_signals(run: Assembled) -> Iterator[None]:
             raise KeyboardInterrupt
         loop.request_stop("operator stop (Ctrl-C)")
 
-    def on_sigterm(signum: int, frame: FrameType | None) -> None:
-        loop.request_stop("operator stop (SIGTERM)")
+    def on_stop_signal(signum: int, frame: FrameType | None) -> None:
+        loop.request_stop(f"operator stop ({signal.Signals(signum).name})")
 
-    previous = signal.signal(signal.SIGINT, on_sigint)
-    previous_term = signal.signal(signal.SIGTERM, on_sigterm)
+    previous = {signal.SIGINT: signal.signal(signal.SIGINT, on_sigint)}
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        previous[signum] = signal.signal(signum, on_stop_signal)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
-        signal.signal(signal.SIGTERM, previous_term)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def _close(run: Assembled, server: ControlServer | None, keys: KeyboardControl | None, record: RecordWriter,

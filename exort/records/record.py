@@ -7,9 +7,9 @@ A record is a directory::
                    (the table's file name, dtype and row width)
     cycles.f64     one row per control cycle: ``len(columns)`` little-endian float64 values, rows back to
                    back, no header; appended by a child process that drains its own reader of the loop's
-                   shared-memory ring (``telemetry.child``) and flushes to the OS at least every ``flush_s``
-                   (1 s), so a killed process group leaves a readable table up to its last second (a killed
-                   ``exort run`` alone: up to its last row, which the orphaned writer drains before it exits)
+                   shared-memory ring (``telemetry.child``, 20 Hz) and hands every block to the OS at once;
+                   when ``exort run`` or its process group is killed, the orphaned writer drains the rest
+                   before it exits, so the table ends at the last row the loop produced
     summary.json   written at the end (atomically: temporary file, then rename)
 
 ``RecordWriter`` appends the rows from a child process, which shares nothing with the loop but the ring's
@@ -91,14 +91,14 @@ class RecordWriter(ChildBacked):
         ring: the loop's telemetry ring (a reader named ``"record"`` is registered here, from the
             oldest row still held).
         directory: the record directory (created if missing; it must not hold a record).
-        flush_s: flush the file to the OS at least this often [s].
+        flush_s: flush the file to the OS at least this often [s] (0: every block).
 
     Attributes:
         error: the writer's exception (a full disk is an ``OSError``), or its death; None while it is well.
         rows: rows written; dropped: rows lost by falling behind (both known after ``close``).
     """
 
-    def __init__(self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0) -> None:
+    def __init__(self, ring: Ring, directory: str | Path, *, flush_s: float = 0.0) -> None:
         self.ring = ring
         self.directory = Path(directory)
         self.table_path = self.directory / TABLE

@@ -16,13 +16,17 @@ dump request) gets a ``feed``: a quick callable that the parent calls every 1/``
 drained next. With ``idle`` the child runs under ``SCHED_IDLE``: a waking loop preempts it at once, but on
 saturated CPUs it falls behind and drops rows (counted). The reader starts, in the parent, from the oldest
 row held, so no row pushed before the child started is lost. The parent keeps one thread per child, blocked
-in ``Connection.recv`` (no GIL held), that stores the child's exception or death in ``error``. A child whose
-parent died drains the ring, finishes its file and exits; it ignores SIGINT and SIGTERM (the parent turns
-them into a controlled stop). Why child processes and ``SCHED_IDLE``: ``docs/design-notes.md`` (Telemetry).
+in ``Connection.recv`` (no GIL held), that stores the child's exception or death in ``error``; a parent that
+exits without ``close`` (an exception) closes its children at exit. The child runs in a session of its own
+(``setsid``): a kill of the loop's process group (a closed terminal) reaches the loop alone, and the child,
+whose parent died, drains the ring, finishes its file, frees the ring's segment and exits, within
+``ORPHAN_S`` or it is ended. It ignores SIGINT and SIGTERM (the parent turns them into a controlled stop).
+Why child processes and ``SCHED_IDLE``: ``docs/design-notes.md`` (Telemetry).
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import multiprocessing
 import multiprocessing.connection
@@ -35,10 +39,12 @@ from collections.abc import Callable
 from typing import Any, Protocol
 
 from exort.telemetry.ring import FloatArray, Ring, RingHandle, RingReader, SampleLayout
+from exort.telemetry.segments import unlink_segment
 from hal.errors import HalError
 
 START_TIMEOUT_S = 60.0  # spawning and importing numpy takes about 0.3 s, much more on a loaded machine
 CLOSE_TIMEOUT_S = 60.0
+ORPHAN_S = 60  # an orphaned child drains, finishes and exits within this [s], or is ended
 
 
 class ChildConsumer(Protocol):
@@ -72,6 +78,20 @@ def _idle_every_thread() -> None:
             os.sched_setscheduler(int(tid), os.SCHED_IDLE, os.sched_param(0))
 
 
+def _parent_alive() -> bool:
+    parent = multiprocessing.parent_process()
+    return parent is not None and parent.is_alive()
+
+
+def _end_orphan_in_time() -> None:
+    """The child's thread: once the parent has died, give the child ``ORPHAN_S`` to drain and finish, then
+    end it (SIGALRM): an orphan never outlives its parent for long, even one blocked in a sink."""
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        parent.join()
+    signal.alarm(ORPHAN_S)
+
+
 def _child_main(conn: multiprocessing.connection.Connection, handle: RingHandle, name: str, cursor: int,
                 factory: bytes, period_s: float, idle: bool) -> None:
     """The child: open the consumer, then drain every ``period_s`` until "close" or the parent's death.
@@ -79,8 +99,10 @@ def _child_main(conn: multiprocessing.connection.Connection, handle: RingHandle,
     ``factory`` is pickled: unpickling it imports the consumer's modules (Rerun starts its threads at
     import), so it is unpickled only once every thread that exists (numpy's) is under the child's policy.
     """
+    os.setsid()  # out of the loop's process group: a group kill (a closed terminal) ends only the loop's process
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    threading.Thread(target=_end_orphan_in_time, name="parent-watch", daemon=True).start()
     if idle:
         _idle_every_thread()
     reader = RingReader(Ring.attach(handle), name, cursor)
@@ -120,7 +142,10 @@ def _child_main(conn: multiprocessing.connection.Connection, handle: RingHandle,
         if error is None:
             with contextlib.suppress(OSError):
                 conn.send(("error", _picklable(exc)))
-    if not orphan:
+    if orphan:
+        if not _parent_alive():  # the owner cannot free the segment any more: its last users do
+            unlink_segment(handle.name, tracked=False)
+    else:
         with contextlib.suppress(OSError):
             conn.send(("closed", {
                 **figures, "rows": reader.cursor - cursor - reader.dropped, "dropped": reader.dropped,
@@ -185,6 +210,7 @@ class ChildDrain:
         """
         self._process.start()
         self._started = True
+        atexit.register(self.close)  # a parent that exits without close (an exception) still lets it finish
         self._child_conn.close()
         if not self._conn.poll(START_TIMEOUT_S):
             self._process.kill()
@@ -251,6 +277,7 @@ class ChildDrain:
             if not self._started:
                 return
             self._started = False
+        atexit.unregister(self.close)
         if self._feeder.is_alive():
             self._stop_feed.set()
             self._feeder.join()
