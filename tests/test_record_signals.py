@@ -24,7 +24,7 @@ import pytest
 from test_telemetry_rrd import row_counts
 
 from exort.records.record import read_record
-from exort.telemetry.segments import SHM_DIR, segments
+from exort.telemetry.segments import SHM_DIR, owner_of, segments
 
 BOUND_S = 300.0  # only against a hang: every wait ends on an event long before
 
@@ -83,7 +83,6 @@ def rows_pushed(segment: mmap.mmap) -> int:
 def test_a_signalled_run_loses_no_row_and_frees_its_segment(tmp_path: Path, whom: str, signum: int) -> None:
     session, out = tmp_path / "long.yaml", tmp_path / "rec"
     session.write_text(LONG_SESSION)
-    before = set(segments())
     proc = subprocess.Popen(
         [sys.executable, "-m", "exort", "run", "--fast", "--quiet", "--session", str(session), "--out", str(out)],
         cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
@@ -92,7 +91,7 @@ def test_a_signalled_run_loses_no_row_and_frees_its_segment(tmp_path: Path, whom
         wait_until(lambda: proc.poll() is not None or (table.exists() and table.stat().st_size > 2_000_000),
                    "2 MB of rows")
         assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
-        (name,) = set(segments()) - before
+        (name,) = [n for n in segments() if owner_of(n) == proc.pid]
         with open(os.path.join(SHM_DIR, name), "rb") as f:
             ring = mmap.mmap(f.fileno(), 0, prot=mmap.PROT_READ)
         writers = children_of(proc.pid)
