@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_cli_validation import SHORT_SESSION
 from test_telemetry_rrd import row_counts
 
 from exort.records.record import read_record
@@ -28,19 +29,7 @@ from exort.telemetry.segments import SHM_DIR, owner_of, segments
 
 BOUND_S = 300.0  # only against a hang: every wait ends on an event long before
 
-LONG_SESSION = """\
-name: long
-units: deg
-home: {shoulder_flexion: 10, shoulder_abduction: 10, shoulder_rotation: 0, elbow_flexion: 30, forearm_pronation: 0}
-exercises:
-  - name: "Elbow flexion"
-    kind: point_to_point
-    repetitions: 40
-    rest: 0.2
-    start: {elbow_flexion: 30}
-    targets:
-      - {posture: {elbow_flexion: 50}, hold: 0.2, duration: 1.5}
-"""
+LONG_SESSION = SHORT_SESSION.replace("repetitions: 1\n", "repetitions: 40\n")  # about 80 s of session
 
 
 def wait_until(done: Callable[[], bool], what: str) -> None:
