@@ -156,3 +156,47 @@ def test_a_new_ring_removes_the_segments_of_dead_sessions_only(capsys: pytest.Ca
         for name in names.values():
             if name in segments():
                 os.unlink(os.path.join(SHM_DIR, name))
+
+
+CHILD_STUCK = """\
+import time
+from exort.telemetry.child import ChildDrain
+from exort.telemetry.ring import Ring, SampleLayout
+
+
+class Stuck:
+    def consume(self, rows, dropped):
+        time.sleep(3600)  # a sink that never returns
+
+    def finish(self):
+        return {}
+
+
+def stuck(layout):
+    return Stuck()
+
+
+if __name__ == "__main__":
+    ring = Ring(SampleLayout([("cycle", 1, "", False)]), 64)
+    child = ChildDrain(ring, "stuck", stuck, orphan_s=1)
+    child.start()
+    ring.push(ring.layout.row())
+    print(child.pid, flush=True)
+    time.sleep(3600)
+"""
+
+
+def test_an_orphaned_child_stuck_in_its_sink_still_ends(tmp_path: Path) -> None:
+    script = tmp_path / "stuck.py"
+    script.write_text(CHILD_STUCK)
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        child = int(proc.stdout.readline())  # the child is up, and has a row to get stuck on
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    wait_until(lambda: ended(child), "the orphan ends")

@@ -83,17 +83,17 @@ def _parent_alive() -> bool:
     return parent is not None and parent.is_alive()
 
 
-def _end_orphan_in_time() -> None:
-    """The child's thread: once the parent has died, give the child ``ORPHAN_S`` to drain and finish, then
+def _end_orphan_in_time(orphan_s: int) -> None:
+    """The child's thread: once the parent has died, give the child ``orphan_s`` to drain and finish, then
     end it (SIGALRM): an orphan never outlives its parent for long, even one blocked in a sink."""
     parent = multiprocessing.parent_process()
     if parent is not None:
         parent.join()
-    signal.alarm(ORPHAN_S)
+    signal.alarm(orphan_s)
 
 
 def _child_main(conn: multiprocessing.connection.Connection, handle: RingHandle, name: str, cursor: int,
-                factory: bytes, period_s: float, idle: bool) -> None:
+                factory: bytes, period_s: float, idle: bool, orphan_s: int) -> None:
     """The child: open the consumer, then drain every ``period_s`` until "close" or the parent's death.
 
     ``factory`` is pickled: unpickling it imports the consumer's modules (Rerun starts its threads at
@@ -102,7 +102,7 @@ def _child_main(conn: multiprocessing.connection.Connection, handle: RingHandle,
     os.setsid()  # out of the loop's process group: a group kill (a closed terminal) ends only the loop's process
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    threading.Thread(target=_end_orphan_in_time, name="parent-watch", daemon=True).start()
+    threading.Thread(target=_end_orphan_in_time, args=(orphan_s,), name="parent-watch", daemon=True).start()
     if idle:
         _idle_every_thread()
     reader = RingReader(Ring.attach(handle), name, cursor)
@@ -166,6 +166,7 @@ class ChildDrain:
         feed: called in the parent every 1/``feed_hz`` s and at ``close``; a result other than None goes to
             the consumer's ``message`` (module docstring). None: no feed thread.
         feed_hz: the feed's rate [Hz].
+        orphan_s: once its parent has died, the child is ended after this long [s], finished or not.
 
     Attributes:
         error: the child's (or the feed's) exception, or an ``HalError`` when the child died; None while
@@ -176,7 +177,7 @@ class ChildDrain:
 
     def __init__(
         self, ring: Ring, name: str, factory: Factory, *, rate_hz: float = 20.0, idle: bool = False,
-        feed: Callable[[], Any] | None = None, feed_hz: float = 10.0,
+        feed: Callable[[], Any] | None = None, feed_hz: float = 10.0, orphan_s: int = ORPHAN_S,
     ) -> None:
         if not (rate_hz > 0 and feed_hz > 0):
             raise ValueError(f"drain and feed rates must be > 0 Hz, not {rate_hz} and {feed_hz}")
@@ -189,7 +190,8 @@ class ChildDrain:
         self._conn, self._child_conn = ctx.Pipe(duplex=True)
         self._process = ctx.Process(
             target=_child_main, name=f"exort-{name}", daemon=True,
-            args=(self._child_conn, ring.handle, name, cursor, pickle.dumps(factory), 1.0 / rate_hz, idle),
+            args=(self._child_conn, ring.handle, name, cursor, pickle.dumps(factory), 1.0 / rate_hz, idle,
+                  orphan_s),
         )
         self._closed = threading.Event()  # the child's "closed" arrived, or its pipe ended
         self._watcher = threading.Thread(target=self._watch, name=f"{name}-watcher", daemon=True)
