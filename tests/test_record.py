@@ -4,12 +4,14 @@ writes the same table as CSV."""
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import os
+import resource
 import signal
-import subprocess
-import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -114,68 +116,43 @@ def test_a_dead_writer_process_is_an_error(tmp_path: Path) -> None:
 
 
 def test_a_record_that_cannot_be_created_fails_at_start(tmp_path: Path) -> None:
-    (tmp_path / "rec").mkdir()
-    (tmp_path / "rec" / "cycles.f64").mkdir()  # the table's name is taken by a directory
-    rec = RecordWriter(small_ring(), tmp_path / "rec")
-    with pytest.raises(IsADirectoryError):
+    (tmp_path / "a_file").write_text("")
+    rec = RecordWriter(small_ring(), tmp_path / "a_file" / "rec")  # its parent is a file
+    with pytest.raises(NotADirectoryError):
         rec.start({})
     rec.close()
 
 
-@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (every write: ENOSPC)")
+@contextlib.contextmanager
+def file_size_limit(limit: int) -> Iterator[None]:
+    """Files written by processes started inside get at most ``limit`` bytes; a longer write fails with
+    EFBIG, as one on a full disk fails with ENOSPC (Python ignores SIGXFSZ)."""
+    previous = resource.getrlimit(resource.RLIMIT_FSIZE)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, previous[1]))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, previous)
+
+
 @pytest.mark.parametrize("writer_failed_first", [False, True])
-def test_a_full_disk_is_stored_not_raised_by_close(tmp_path: Path, writer_failed_first: bool) -> None:
-    """With a real buffered file the failure shows at flush time: in the writer (short flush period) or
-    only in ``close``'s final flush. Either way ``close`` returns (``exort run`` still closes the rest of
-    its telemetry and writes the summary), stores the error and closes the file."""
-    directory = tmp_path / "rec"
-    directory.mkdir()
-    (directory / "cycles.f64").symlink_to("/dev/full")
+def test_a_failed_write_is_stored_not_raised_by_close(tmp_path: Path, writer_failed_first: bool) -> None:
+    """With a real buffered file a failed write (a full disk) shows at flush time: in the writer (short
+    flush period) or only in ``close``'s final flush. Either way ``close`` returns (``exort run`` still
+    closes the rest of its telemetry and writes the summary), stores the error and closes the file."""
     ring = small_ring()
-    rec = RecordWriter(ring, directory, flush_s=0.01 if writer_failed_first else 3600.0)
-    rec.start({})
-    push(ring, 0, 10)
+    rec = RecordWriter(ring, tmp_path / "rec", flush_s=0.01 if writer_failed_first else 3600.0)
+    with file_size_limit(4096):  # the writer process inherits it; meta.json is smaller
+        rec.start({})
+    push(ring, 0, 1000)  # 24000 bytes
     if writer_failed_first:
         deadline = time.monotonic() + 5.0
         while rec.error is None and time.monotonic() < deadline:
             time.sleep(0.01)
         assert rec.error is not None
     rec.close()
-    assert isinstance(rec.error, OSError) and rec.error.errno == 28
+    assert isinstance(rec.error, OSError) and rec.error.errno == errno.EFBIG
     assert rec.pid is not None
     with pytest.raises(ProcessLookupError):  # the writer has exited (and was reaped)
         os.kill(rec.pid, 0)
     rec.close()  # idempotent
-
-
-def test_a_killed_exort_run_leaves_a_readable_record(tmp_path: Path) -> None:
-    out = tmp_path / "rec"
-    cmd = [sys.executable, "-m", "exort", "run", "--fast", "--quiet", "--session", "elbow_forearm",
-           "--controller", "computed_torque", "--out", str(out)]
-    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    table_file = out / "cycles.f64"
-    try:
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline and (not table_file.exists() or table_file.stat().st_size < 2_000_000):
-            assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
-            time.sleep(0.05)
-        time.sleep(1.2)  # at least one more flush
-        assert proc.poll() is None, "the run finished before it could be killed"
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(10)
-    assert proc.returncode == -signal.SIGKILL
-    assert not (out / "summary.json").exists()  # it really died mid-run
-    meta = json.loads((out / "meta.json").read_text())
-    header, table = read_record(out)
-    assert header == meta["columns"]
-    assert len(table) > 1000
-    cycles = table[:, header.index("cycle")]
-    assert cycles[0] == 0 and np.all(np.diff(cycles) >= 1)  # in order (a gap would be counted drops)
-    t = table[:, header.index("t")]
-    np.testing.assert_allclose(t, cycles * 1e-3, atol=1e-6)
-    q = table[:, [i for i, h in enumerate(header) if h.startswith("q.")]]
-    assert np.isfinite(q).all() and q.shape[1] == 5

@@ -1,8 +1,8 @@
 """Running one assembled session (``exort.assembly.build.Assembled``) from start to summary.
 
 ``run_session`` starts the session record and the telemetry writers, serves the operator inputs (keys,
-the ``exort ctl`` socket; a reset first fault-resets the joints: ``FaultResetInputs``), turns Ctrl-C and
-SIGTERM into an operator stop (a second Ctrl-C deactivates at once), runs the loop, then tears
+the ``exort ctl`` socket; a reset first fault-resets the joints: ``FaultResetInputs``), turns Ctrl-C,
+SIGTERM and SIGHUP into an operator stop (a second Ctrl-C deactivates at once), runs the loop, then tears
 everything down on every exit path (the joints shut down first, so a failed shutdown is reported once
 the rest is closed) and writes and prints the summary. Real-time rules: all of this runs outside the
 control cycle; the only hook inside it is the live display, every ``rate / 50`` cycles. Times in s.
@@ -22,6 +22,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING, Any, TextIO
 
+from exort.records.folder import new_record_folder
 from exort.telemetry.sinks import DEFAULT_BIND
 from hal.errors import HalError
 
@@ -41,7 +42,8 @@ class SessionOptions:
 
     Attributes:
         started: the start time as ``%Y%m%d-%H%M%S`` (the default record folder's suffix, ``meta.json``).
-        out: the record folder (None: ``runs/<session>-<started>``).
+        out: the record folder (None: a new ``runs/<session>-<started>``, suffixed ``-2``, ``-3``, ... when
+            another run started in the same second: ``exort.records.folder``); it must not hold a record.
         json_path: also write the summary there.
         sinks: the Rerun sinks (None: the default ones of the record folder).
         bind: the address a ``serve`` sink listens on.
@@ -65,7 +67,7 @@ class SessionOptions:
 def run_session(run: Assembled, options: SessionOptions) -> int:
     """Run ``run`` to its end and print its summary. Returns the exit status: 0 when the session completed or
     the operator stopped it (a drill: when every injection passed, ``FaultDrill.report``), else 1."""
-    out = options.out or Path("runs") / f"{run.session.name}-{options.started}"
+    out = options.out or new_record_folder(Path("runs"), f"{run.session.name}-{options.started}")
     record = _start_record(run, out, options.started)
     telemetry = _start_telemetry(run, out, options, record)
     sup = run.supervisor
@@ -89,16 +91,24 @@ def run_session(run: Assembled, options: SessionOptions) -> int:
 
 
 def _start_record(run: Assembled, out: Path, started: str) -> RecordWriter:
+    """The session record, started and watched by the loop; on a failed start (the folder holds another
+    run's record, the table cannot be created) the joints are shut down."""
     from exort.records.record import RecordWriter
 
     loop, sess = run.loop, run.session
     record = RecordWriter(loop.ring, out)
-    record.start({
+    meta = {
         "session": sess.name, "session_file": sess.source, "patient": sess.patient.source,
         "controller": run.controller_name, "backend": run.backend, "policy": run.policy,
         "rate_hz": run.rate_hz, "started": started, "joints": loop.joints.joint_names,
         "exercises": [{"name": e.name, "repetitions": e.repetitions} for e in sess.exercises],
-    })
+    }
+    try:
+        record.start(meta)
+    except BaseException:
+        record.close()
+        loop.joints.shutdown()
+        raise
     loop.watch(record)
     return record
 
@@ -181,7 +191,8 @@ def _operator_inputs(run: Assembled, out: Path,
 
 @contextmanager
 def _operator_signals(run: Assembled) -> Iterator[None]:
-    """Ctrl-C and SIGTERM as an operator stop (a second Ctrl-C: KeyboardInterrupt) while inside."""
+    """Ctrl-C, SIGTERM and SIGHUP (a closed terminal) as an operator stop (a second Ctrl-C:
+    KeyboardInterrupt) while inside."""
     loop = run.loop
     interrupts = 0
 
@@ -192,16 +203,17 @@ def _operator_signals(run: Assembled) -> Iterator[None]:
             raise KeyboardInterrupt
         loop.request_stop("operator stop (Ctrl-C)")
 
-    def on_sigterm(signum: int, frame: FrameType | None) -> None:
-        loop.request_stop("operator stop (SIGTERM)")
+    def on_stop_signal(signum: int, frame: FrameType | None) -> None:
+        loop.request_stop(f"operator stop ({signal.Signals(signum).name})")
 
-    previous = signal.signal(signal.SIGINT, on_sigint)
-    previous_term = signal.signal(signal.SIGTERM, on_sigterm)
+    previous = {signal.SIGINT: signal.signal(signal.SIGINT, on_sigint)}
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        previous[signum] = signal.signal(signum, on_stop_signal)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
-        signal.signal(signal.SIGTERM, previous_term)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def _close(run: Assembled, server: ControlServer | None, keys: KeyboardControl | None, record: RecordWriter,

@@ -7,9 +7,9 @@ A record is a directory::
                    (the table's file name, dtype and row width)
     cycles.f64     one row per control cycle: ``len(columns)`` little-endian float64 values, rows back to
                    back, no header; appended by a child process that drains its own reader of the loop's
-                   shared-memory ring (``telemetry.child``) and flushes to the OS at least every ``flush_s``
-                   (1 s), so a killed process group leaves a readable table up to its last second (a killed
-                   ``exort run`` alone: up to its last row, which the orphaned writer drains before it exits)
+                   shared-memory ring (``telemetry.child``, 20 Hz) and hands every block to the OS at once;
+                   when ``exort run`` or its process group is killed, the orphaned writer drains the rest
+                   before it exits, so the table ends at the last row the loop produced
     summary.json   written at the end (atomically: temporary file, then rename)
 
 ``RecordWriter`` appends the rows from a child process, which shares nothing with the loop but the ring's
@@ -34,6 +34,7 @@ import numpy as np
 
 from exort.telemetry.child import ChildBacked, ChildDrain
 from exort.telemetry.ring import FloatArray, Ring, SampleLayout
+from hal.errors import ConfigError
 
 #: the table's file name in a record directory, and its element type (little-endian float64)
 TABLE = "cycles.f64"
@@ -46,14 +47,14 @@ class TableWriter:
     """The record writer's consumer, in the child process: appends raw rows to ``path``.
 
     Args:
-        path: the table file (created, truncated).
+        path: the table file, created empty by ``RecordWriter.start`` (opened to append: never truncated).
         flush_s: flush to the OS at least this often [s] while rows arrive.
     """
 
     def __init__(self, path: str | Path, flush_s: float) -> None:
         self.flush_s = flush_s
         self.rows = 0
-        self._file = open(path, "wb", buffering=1 << 20)  # noqa: SIM115 (closed in finish())
+        self._file = open(path, "ab", buffering=1 << 20)  # noqa: SIM115 (closed in finish())
         self._last_flush = time.monotonic()
 
     @classmethod
@@ -89,15 +90,15 @@ class RecordWriter(ChildBacked):
     Args:
         ring: the loop's telemetry ring (a reader named ``"record"`` is registered here, from the
             oldest row still held).
-        directory: the record directory (created).
-        flush_s: flush the file to the OS at least this often [s].
+        directory: the record directory (created if missing; it must not hold a record).
+        flush_s: flush the file to the OS at least this often [s] (0: every block).
 
     Attributes:
         error: the writer's exception (a full disk is an ``OSError``), or its death; None while it is well.
         rows: rows written; dropped: rows lost by falling behind (both known after ``close``).
     """
 
-    def __init__(self, ring: Ring, directory: str | Path, *, flush_s: float = 1.0) -> None:
+    def __init__(self, ring: Ring, directory: str | Path, *, flush_s: float = 0.0) -> None:
         self.ring = ring
         self.directory = Path(directory)
         self.table_path = self.directory / TABLE
@@ -108,12 +109,19 @@ class RecordWriter(ChildBacked):
         self.child = ChildDrain(ring, "record", TableWriter.factory(self.table_path, flush_s), rate_hz=20.0)
 
     def start(self, meta: dict[str, Any]) -> None:
-        """Create the directory, write ``meta.json``, start the writer process (it creates the empty table).
+        """Create the directory, claim it (create the empty table, ``O_EXCL``), write ``meta.json``, start
+        the writer process.
 
         Raises:
+            ConfigError: the directory holds a record already (its table or ``meta.json``).
             OSError: the table cannot be created.
         """
         self.directory.mkdir(parents=True, exist_ok=True)
+        check_not_a_record(self.directory)
+        try:
+            os.close(os.open(self.table_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+        except FileExistsError:  # of two writers claiming one directory, exactly one gets here first
+            raise _taken(self.directory, TABLE) from None
         layout = self.ring.layout
         meta = {
             **meta,
@@ -138,6 +146,21 @@ class RecordWriter(ChildBacked):
     def write_summary(self, summary: dict[str, Any]) -> None:
         """Write ``summary.json`` (atomically)."""
         _write_json(self.summary_path, {**summary, "record_rows": self.rows, "record_dropped": self.dropped})
+
+
+def check_not_a_record(directory: Path) -> None:
+    """Refuse a directory that holds a session record already (its table or its ``meta.json``).
+
+    Raises:
+        ConfigError: naming the directory and the record file found in it.
+    """
+    for name in (TABLE, META):
+        if os.path.lexists(directory / name):
+            raise _taken(directory, name)
+
+
+def _taken(directory: Path, name: str) -> ConfigError:
+    return ConfigError(f"holds a session record already ({name}); give a new folder", file=str(directory))
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
