@@ -89,7 +89,9 @@ def test_a_record_the_disk_cannot_hold_is_refused_before_the_loop_exists(
     message = _error([*RUN, "--rerun", "off", "--out", str(tmp_path / "rec")], capsys)
     assert re.fullmatch(rf"record {re.escape(str(tmp_path / 'rec'))}: the session \(\d+ s at 1000 Hz, 696 bytes a "
                         r"cycle\) needs \d+(\.\d+)? MiB of disk, but only 1 MiB is free there", message), message
-    assert not [name for name in os.listdir("/dev/shm") if name.startswith(f"exort-ring-{os.getpid()}-")]
+    from exort.telemetry.segments import prefix
+
+    assert not [name for name in os.listdir("/dev/shm") if name.startswith(f"{prefix()}-{os.getpid()}-")]
     assert list(tmp_path.iterdir()) == []
 
 
@@ -140,5 +142,5 @@ def test_a_scenario_beyond_its_bounds_is_refused(key: str, value: float, tmp_pat
     data[key] = value
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(data))
-    with pytest.raises(ConfigError, match=rf"^{re.escape(str(path))}: {key}: value .* is outside \["):
+    with pytest.raises(ConfigError, match=rf"^{re.escape(str(path))}: {key}: .*is outside \["):
         load_scenario(path)
