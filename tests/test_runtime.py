@@ -334,6 +334,12 @@ def test_exort_run_fast_writes_the_summary(tmp_path: Path, capsys: pytest.Captur
     assert all(s["peak_error_rad"][j] >= s["rms_error_rad"][j] for j in ROBOT.joint_names)
     assert s["overruns"] == 0 and set(s["jitter_s"]) >= {"p50", "p99", "max"}
     assert json.loads((out / "summary.json").read_text())["record_rows"] == s["cycles"]
+    import pyarrow.parquet as pq
+
+    cycles = pq.read_table(out / "cycles.parquet", columns=["cycle", "run_state"])  # the record as Parquet too
+    assert cycles.num_rows == s["cycles"] and cycles.column("cycle").to_pylist() == list(range(s["cycles"]))
+    assert "RUNNING" in cycles.column("run_state").to_pylist()
+    assert json.loads((out / "meta.json").read_text())["codes"]["run_state"][3] == "RUNNING"
     printed = capsys.readouterr().out
     assert "2/2 repetitions" in printed and "elbow_flexion" in printed
     assert "loop under" not in printed  # lockstep applies no real-time settings: nothing to say

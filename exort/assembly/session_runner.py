@@ -79,6 +79,7 @@ def run_session(run: Assembled, options: SessionOptions) -> int:
         outcome = f"stopped: record writer failed: {record.error!r}"
     summary = _summary(run, outcome, time.perf_counter() - wall0, out, telemetry, shutdown_error)
     record.write_summary(summary)
+    _write_parquet(out)
     if options.json_path:
         options.json_path.write_text(json.dumps(summary, indent=2) + "\n")
     _print_summary(run, summary)
@@ -88,6 +89,17 @@ def run_session(run: Assembled, options: SessionOptions) -> int:
     if run.drill is not None:  # a drill passes when each injection's monitor tripped in time and was reacted to
         return 0 if all(d["passed"] for d in summary["faults_injected"]) else 1
     return 0 if outcome == "completed" or outcome.startswith("stopped: operator") else 1
+
+
+def _write_parquet(out: Path) -> None:
+    """The record as Parquet as well (docs/records.md). A failure is reported, never the run's: the raw record
+    stays, and ``exort runs`` converts it later."""
+    from exort.records.parquet import record_to_parquet
+
+    try:
+        record_to_parquet(out)
+    except (OSError, ValueError) as exc:
+        print(f"exort run: record {out}: no Parquet tables ({exc}); `exort runs` writes them later", file=sys.stderr)
 
 
 def _start_record(run: Assembled, out: Path, started: str) -> RecordWriter:

@@ -26,17 +26,12 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from exort.records.record import META, SUMMARY, read_record
+from exort.records.record import CODE_TABLES, META, SUMMARY, read_record
 from exort.records.replay import EVENTS
-from exort.telemetry.ring import ACTIONS, RUN_STATES, WRITE_STATUSES
 from hal.types import FloatArray
 
 CYCLES_PARQUET = "cycles.parquet"
 EVENTS_PARQUET = "events.parquet"
-#: the coded channels and their names, code = index (−1, an unknown code, reads as null)
-CODE_TABLES: dict[str, tuple[str, ...]] = {
-    "run_state": RUN_STATES, "action": ACTIONS, "write_status": WRITE_STATUSES,
-}
 #: channels that hold whole numbers
 INTEGER_CHANNELS = ("cycle", "exercise", "repetition", "segment", "overruns")
 #: the event log's text columns

@@ -3,8 +3,8 @@
 A record is a directory::
 
     meta.json      written at start (atomically): session, patient, controller, rate, ``columns`` (one
-                   label per column, ``SampleLayout.labels()``), ``units`` per channel and ``table``
-                   (the table's file name, dtype and row width)
+                   label per column, ``SampleLayout.labels()``), ``units`` per channel, ``table``
+                   (the table's file name, dtype and row width) and ``codes`` (``CODE_TABLES``)
     cycles.f64     one row per control cycle: ``len(columns)`` little-endian float64 values, rows back to
                    back, no header; appended by a child process that drains its own reader of the loop's
                    shared-memory ring (``telemetry.child``, 20 Hz) and hands every block to the OS at once;
@@ -33,13 +33,17 @@ from typing import Any
 import numpy as np
 
 from exort.telemetry.child import ChildBacked, ChildDrain
-from exort.telemetry.ring import FloatArray, Ring, SampleLayout
+from exort.telemetry.ring import ACTIONS, RUN_STATES, WRITE_STATUSES, FloatArray, Ring, SampleLayout
 from hal.errors import ConfigError
 
 #: the table's file name in a record directory, and its element type (little-endian float64)
 TABLE = "cycles.f64"
 DTYPE = np.dtype("<f8")
 META = "meta.json"
+#: the coded channels and the names of their codes (code = index; −1 is unknown), in ``meta.json`` as ``codes``
+CODE_TABLES: dict[str, tuple[str, ...]] = {
+    "run_state": RUN_STATES, "action": ACTIONS, "write_status": WRITE_STATUSES,
+}
 SUMMARY = "summary.json"
 
 
@@ -128,6 +132,7 @@ class RecordWriter(ChildBacked):
             "columns": layout.labels(),
             "units": {name: ch.unit for name, ch in layout.channels.items()},
             "table": {"file": TABLE, "dtype": DTYPE.str, "row_width": layout.width},
+            "codes": {name: list(names) for name, names in CODE_TABLES.items()},
         }
         _write_json(self.meta_path, meta)
         self.child.start()
