@@ -31,6 +31,7 @@ from hal.types import FloatArray
 MAX_DURATION_S = 600.0
 MAX_RATE_HZ = 10_000.0
 MAX_PLANT_RATE_HZ = 100_000.0
+MAX_OMEGA = 1000.0  # rad/s of a reference or disturbance sinusoid (ω³ of the jerk stays finite)
 
 
 @dataclass
@@ -167,7 +168,7 @@ def build_plant(scenario: Scenario, robot: RobotModel) -> Plant:
 def _sinusoid(sec: Section, n: int) -> Sinusoid:
     return Sinusoid(
         amplitude=sec.vector("amplitude", n),
-        omega=sec.number("omega", lo=0.0),
+        omega=sec.number("omega", lo=0.0, hi=MAX_OMEGA),
         phase=sec.vector("phase_pi", n, np.zeros(n)) * math.pi,
         offset=sec.vector("offset", n, np.zeros(n)),
     )
