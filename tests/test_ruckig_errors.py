@@ -90,3 +90,16 @@ def test_a_duration_the_patient_cannot_meet_names_the_patients_file_and_every_li
     msg = str(info.value)
     assert "within the limits of patient stiff.yaml (max velocity 48 deg/s, acceleration 76.8 deg/s², jerk" in msg
     assert "\n" not in msg
+
+
+def test_a_start_from_a_garbage_measurement_does_not_blame_the_session_file() -> None:
+    """A measured position Ruckig cannot start from (a sensor with 1e300 rad of noise) is the backend's fault:
+    the error names the session and the measured position, not the session file."""
+    from exort.trajectory.session import SessionReference
+
+    session = load_session("shoulder_flexion", load_patient("default", ROBOT))
+    with pytest.raises(ConfigError) as info:
+        SessionReference(session).start(np.full(5, 1e300), np.zeros(5))
+    msg = str(info.value)
+    assert msg.startswith("session 'shoulder_flexion': cannot plan the move from the arm's measured position [1.e+300")
+    assert session.source not in msg and "\n" not in msg

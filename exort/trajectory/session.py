@@ -240,9 +240,9 @@ class SessionReference(ReferenceSource):
         dq = np.clip(np.nan_to_num(np.asarray(dq, dtype=float)), -st.limits.velocity, st.limits.velocity)
         try:
             mv = plan_move(q, dq, np.zeros(len(q)), st.target, st.limits, period=self.period)
-        except ValueError as exc:
-            raise ConfigError(f"cannot plan the move from the arm's position to the first posture: {exc}",
-                              file=s.source) from None
+        except ValueError as exc:  # the measured state is at fault (a sensor, the backend), not the session file
+            raise ConfigError(f"session {s.name!r}: cannot plan the move from the arm's measured position "
+                              f"{np.array2string(q, precision=4)} rad to the first posture: {exc}") from None
         lo = np.minimum(patient.range_of_motion[:, 0], q) - 1e-6
         hi = np.maximum(patient.range_of_motion[:, 1], q) + 1e-6
         bad = np.flatnonzero((mv.q_min < lo) | (mv.q_max > hi))
