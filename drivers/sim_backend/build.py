@@ -36,6 +36,11 @@ class PlantRobot(Protocol):
     def hand_frame_id(self) -> int: ...  # where a hand force acts
 
 
+#: upper bounds of the plant's keys: an integration rate the CPU can hold, noise a sensor could have
+MAX_PLANT_RATE_HZ = 100_000.0
+MAX_NOISE_Q = 1.0  # rad (σ)
+MAX_NOISE_DQ = 10.0  # rad/s (σ)
+
 def make_plant(robot: PlantRobot, *, friction: bool = True, **options: Any) -> Plant:
     """A plant with ``robot``'s dynamics, friction (unless ``friction=False``) and peak-torque saturation.
 
@@ -67,8 +72,8 @@ def sensor_options(sec: Section) -> dict[str, Any]:
     if seed < 0:
         raise sec.error("seed", f"must be >= 0, got {seed}")
     return {
-        "noise_q": sec.number("noise_q", 0.0, lo=0.0),
-        "noise_dq": sec.number("noise_dq", 0.0, lo=0.0),
+        "noise_q": sec.number("noise_q", 0.0, lo=0.0, hi=MAX_NOISE_Q),
+        "noise_dq": sec.number("noise_dq", 0.0, lo=0.0, hi=MAX_NOISE_DQ),
         "encoder_resolution": enc or None,
         "seed": seed,
     }
@@ -78,4 +83,4 @@ def plant_options(sec: Section, *, min_rate_hz: float) -> dict[str, Any]:
     """The ``make_plant`` keywords of the simulator deploy config's ``plant`` section (``sim.yaml``):
     ``rate_hz`` (at least the control rate ``min_rate_hz``) and the sensor keys (``sensor_options``).
     Leaves ``sec.done()`` to the caller."""
-    return {"rate_hz": sec.number("rate_hz", 5000.0, lo=min_rate_hz), **sensor_options(sec)}
+    return {"rate_hz": sec.number("rate_hz", 5000.0, lo=min_rate_hz, hi=MAX_PLANT_RATE_HZ), **sensor_options(sec)}

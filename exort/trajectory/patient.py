@@ -35,6 +35,10 @@ from hal.types import FloatArray
 
 DEFAULT_PATIENT = CONFIG_DIR / "patients" / "default.yaml"
 
+#: the highest jerk limit a patient profile may give [rad/s³] (57,296 deg/s³): the velocity and acceleration
+#: limits are bounded by the actuators, the jerk by this (far above human motion; Ruckig needs it finite)
+MAX_JERK = 1000.0
+
 
 def angle_scale(sec: Section) -> tuple[float, str]:
     """Read the ``units`` key (``deg`` or ``rad``): the factor to rad and the unit name."""
@@ -131,7 +135,7 @@ def _read_joint(j: Section, mech: FloatArray, velocity_limit: float, scale: floa
         )
     vel = j.number("max_velocity", lo=0.0) * scale
     acc = j.number("max_acceleration", lo=0.0) * scale
-    jerk = j.number("max_jerk", lo=0.0) * scale
+    jerk = j.number("max_jerk", lo=0.0, hi=MAX_JERK / scale) * scale  # the bound in the file's unit
     for key, value in (("max_velocity", vel), ("max_acceleration", acc), ("max_jerk", jerk)):
         j.require(key, value / scale, 0.0, strict=True)
     if vel > velocity_limit + 1e-9:
