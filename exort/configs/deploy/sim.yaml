@@ -11,8 +11,8 @@ scheduler:
   lock_memory: false     # mlockall (needs a memlock limit / CAP_IPC_LOCK)
   cpus: null             # e.g. [1] to pin the loop to CPU 1
 plant:
-  rate_hz: 5000          # integration rate [Hz]
-  noise_q: 0.0           # measurement noise, standard deviation [rad]
-  noise_dq: 0.0          # [rad/s]
+  rate_hz: 5000          # integration rate [Hz], from the control rate to 100000
+  noise_q: 0.0           # measurement noise, standard deviation [rad], at most 1
+  noise_dq: 0.0          # [rad/s], at most 10
   encoder_resolution: null   # joint-side position quantum [rad]; at most 1.5e-4 at 1 kHz (docs/safety.md)
   seed: 0
