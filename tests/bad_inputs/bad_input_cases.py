@@ -47,7 +47,7 @@ def _shipped(kind: str, name: str) -> dict:  # type: ignore[type-arg]
     return yaml.safe_load((CONFIG_DIR / kind / f"{name}.yaml").read_text())
 
 
-def _set(data: dict, path: str, value: object) -> dict:  # type: ignore[type-arg]
+def set_key(data: dict, path: str, value: object) -> dict:  # type: ignore[type-arg]
     """A copy of ``data`` with the key at ``path`` (``a.b[0].c``) set to ``value``."""
     data = yaml.safe_load(yaml.safe_dump(data))
     node, parts = data, path.replace("[", ".[").split(".")
@@ -70,7 +70,7 @@ def _dump(data: dict) -> str:  # type: ignore[type-arg]
 def _mutations(prefix: str, base: dict, paths: list[str], argv: str, file: str,  # type: ignore[type-arg]
                values: dict[str, object] | None = None) -> list[Case]:
     """One refused case per key path and bad value: ``base`` with that key set, written to ``file``."""
-    return [cli(f"{prefix}:{path}={vid}", argv, f"{file}: {path}", {file: _dump(_set(base, path, value))})
+    return [cli(f"{prefix}:{path}={vid}", argv, f"{file}: {path}", {file: _dump(set_key(base, path, value))})
             for path in paths for vid, value in (values or BAD_VALUES).items()]
 
 
@@ -89,7 +89,7 @@ S_RUN = RUN + " --session {tmp}/s.yaml"  # a session file of the case's own
 
 
 def _session(path: str, value: object) -> dict[str, str | bytes]:
-    return {"s.yaml": _dump(_set(SHORT, path, value))}
+    return {"s.yaml": _dump(set_key(SHORT, path, value))}
 
 
 ISSUE_17 = [  # the issue's own inputs (17.4, 17.7, 17.8, 17.10)
@@ -112,7 +112,7 @@ ISSUE_17 = [  # the issue's own inputs (17.4, 17.7, 17.8, 17.10)
         f"{chr(98 + i)}: &{chr(98 + i)} [*{chr(97 + i)}, *{chr(97 + i)}]\n" for i in range(20))}),
     cli("oversized session", S_RUN, "larger than a config may be", {"s.yaml": "# " + "x" * 300_000 + "\n"}),
     cli("omega 1e300", "simulate {tmp}/c.yaml --controller pd_gravity --out {tmp}/out", "c.yaml: reference.omega",
-        {"c.yaml": _dump(_set(_shipped("scenarios", "paper_s1"), "reference.omega", 1e300))}),
+        {"c.yaml": _dump(set_key(_shipped("scenarios", "paper_s1"), "reference.omega", 1e300))}),
 ]
 
 ARGUMENTS = [  # command lines beyond the configs
@@ -174,9 +174,9 @@ ARGUMENTS = [  # command lines beyond the configs
     cli("a deploy file as the safety config", SHORT_RUN + " --safety configs/deploy/sim.yaml", "scheduler"),
     cli("a safety file as the deploy config", SHORT_RUN + " --deploy configs/safety/default.yaml", "limits"),
     cli("sim noise 1e300 (blamed the session)", SHORT_RUN + " --deploy {tmp}/d.yaml", "d.yaml: plant.noise_q",
-        {"d.yaml": _dump(_set(_shipped("deploy", "sim"), "plant.noise_q", 1e300))}),
+        {"d.yaml": _dump(set_key(_shipped("deploy", "sim"), "plant.noise_q", 1e300))}),
     cli("sim plant rate 1e300", SHORT_RUN + " --deploy {tmp}/d.yaml", "d.yaml: plant.rate_hz",
-        {"d.yaml": _dump(_set(_shipped("deploy", "sim"), "plant.rate_hz", 1e300))}),
+        {"d.yaml": _dump(set_key(_shipped("deploy", "sim"), "plant.rate_hz", 1e300))}),
     cli("a CAN deploy on the simulator", SHORT_RUN + " --deploy exo5_virtual", "run it with --backend can_motor"),
 ]
 

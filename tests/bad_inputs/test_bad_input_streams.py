@@ -23,6 +23,7 @@ from typing import Any
 import can
 import pytest
 import yaml
+from bad_input_cases import set_key
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -42,16 +43,6 @@ def _leaves(data: Any, prefix: str = "") -> list[str]:
     if isinstance(data, list) and data and isinstance(data[0], (dict, list)):
         return [p for i, v in enumerate(data) for p in _leaves(v, f"{prefix}[{i}]")]
     return [prefix]
-
-
-def _set(data: Any, path: str, value: object) -> Any:
-    data = yaml.safe_load(yaml.safe_dump(data))
-    node, parts = data, path.replace("[", ".[").split(".")
-    for part in parts[:-1]:
-        node = node[int(part[1:-1])] if part.startswith("[") else node[part]
-    last = parts[-1]
-    node[int(last[1:-1]) if last.startswith("[") else last] = value
-    return data
 
 
 def _loaders() -> dict[str, tuple[Path, Callable[[Path], object]]]:
@@ -91,7 +82,7 @@ def test_a_mutated_config_is_loaded_or_refused_in_one_line(kind: str, data: st.D
     key = data.draw(st.sampled_from(_leaves(base)), label="key")
     value = data.draw(VALUES, label="value")
     path = tmp_path / f"{kind}-{next(_names)}.yaml"
-    path.write_text(yaml.safe_dump(_set(base, key, value), sort_keys=False, allow_unicode=True))
+    path.write_text(yaml.safe_dump(set_key(base, key, value), sort_keys=False, allow_unicode=True))
     try:
         load(path)
     except ConfigError as exc:
