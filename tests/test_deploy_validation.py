@@ -121,8 +121,8 @@ def plant_section(**changes: Any) -> Section:
     ({"encoder_resolution": float("nan")}, "sim.yaml: plant.encoder_resolution: nan rad must be > 0 "
                                            "(0 or null: no quantisation)"),
     ({"seed": -1}, "sim.yaml: plant.seed: must be >= 0, got -1"),
-    ({"noise_q": -0.1}, "sim.yaml: plant.noise_q: value -0.1 is outside [0.0, inf]"),
-    ({"rate_hz": 500}, "sim.yaml: plant.rate_hz: value 500.0 is outside [1000.0, inf]"),
+    ({"noise_q": -0.1}, "sim.yaml: plant.noise_q: value -0.1 is outside [0.0, 1.0]"),
+    ({"rate_hz": 500}, "sim.yaml: plant.rate_hz: value 500.0 is outside [1000.0, 100000.0]"),
 ])
 def test_sim_plant_refusals(changes: dict[str, Any], message: str) -> None:
     from drivers.sim_backend.build import plant_options
