@@ -86,10 +86,12 @@ def test_a_record_the_disk_cannot_hold_is_refused_before_the_loop_exists(
 
     monkeypatch.setattr(budget, "free_space", lambda folder: 1 << 20)
     monkeypatch.setattr(exort.loop.control_loop, "ControlLoop", _no_work)
+    own = f"exort-ring-{os.getpid()}-"  # an earlier in-process run of this process may have left its own
+    before = {name for name in os.listdir("/dev/shm") if name.startswith(own)}
     message = _error([*RUN, "--rerun", "off", "--out", str(tmp_path / "rec")], capsys)
     assert re.fullmatch(rf"record {re.escape(str(tmp_path / 'rec'))}: the session \(\d+ s at 1000 Hz, 696 bytes a "
                         r"cycle\) needs \d+(\.\d+)? MiB of disk, but only 1 MiB is free there", message), message
-    assert not [name for name in os.listdir("/dev/shm") if name.startswith(f"exort-ring-{os.getpid()}-")]
+    assert {name for name in os.listdir("/dev/shm") if name.startswith(own)} == before
     assert list(tmp_path.iterdir()) == []
 
 
