@@ -38,6 +38,7 @@ TIME_TOLERANCE_S = 1e-9
 #: one the scheduler holds (``exort.loop.scheduler.rate_problem``)
 MAX_DURATION_S = 600.0
 MAX_PLANT_RATE_HZ = 100_000.0
+MAX_OMEGA = 1000.0  # rad/s of a reference or disturbance sinusoid (ω³ of the jerk stays finite)
 
 
 @dataclass
@@ -188,7 +189,7 @@ def build_plant(scenario: Scenario, robot: RobotModel) -> Plant:
 def _sinusoid(sec: Section, n: int) -> Sinusoid:
     return Sinusoid(
         amplitude=sec.vector("amplitude", n),
-        omega=sec.number("omega", lo=0.0),
+        omega=sec.number("omega", lo=0.0, hi=MAX_OMEGA),
         phase=sec.vector("phase_pi", n, np.zeros(n)) * math.pi,
         offset=sec.vector("offset", n, np.zeros(n)),
     )
