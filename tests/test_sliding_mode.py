@@ -81,7 +81,8 @@ def test_dynamic_law_makes_the_true_jerk_follow_the_reaching_law(robot: RobotMod
 
 
 def test_reaching_term_is_odd_bounded_and_zero_at_zero(robot: RobotModel) -> None:
-    ctl = make_controller("dtsmc_exp", robot)
+    """The printed term (the paper protocol's ``bounded: false``)."""
+    ctl = make_controller("configs/controllers/paper/dtsmc_exp.yaml", robot)
     assert isinstance(ctl, SlidingMode) and ctl.k3 is not None
     x = np.array([-1e6, -3.0, 0.0, 3.0, 1e6])
     r = ctl.reach(x, ctl.k1, ctl.k2)
@@ -89,7 +90,7 @@ def test_reaching_term_is_odd_bounded_and_zero_at_zero(robot: RobotModel) -> Non
     assert r[2] == 0.0
     assert np.allclose(r, -ctl.reach(-x, ctl.k1, ctl.k2))
     # beyond the cap the exponential part stays at K₃^cap − 1 (paper-notes decision 2)
-    cap_term = ctl.k3[4] ** ctl.sigma_cap - 1.0
+    cap_term = ctl.k3[4] ** ctl.sigma_cap[4] - 1.0
     assert r[4] == pytest.approx(ctl.k1[4] + ctl.k2[4] * 1e3 + cap_term)
 
 
@@ -133,10 +134,11 @@ def _run_frictionless_nominal(robot: RobotModel, ctl: SlidingMode, duration: flo
 def test_sigma_reaches_zero_within_the_derived_time_bound(robot: RobotModel) -> None:
     """On its own (nominal, frictionless) model the law gives σ̇ = −reach(σ) with |reach(σ)| ≥ K₁ while
     σ ≠ 0, so |σᵢ| reaches ε no later than |σᵢ(0)|/K₁ᵢ. Allowances for the 1 kHz discretisation: 3 steps
-    of delay, and ε = 4·dt·(K₁ + K₂√|σ₀|) (the band a discrete sign law chatters in)."""
+    of delay, and ε = 4·dt·(K₁ + K₂√|σ₀|) (the band a discrete sign law chatters in). The printed sign law
+(the paper protocol's ``bounded: false``): the bounded law's boundary layer reaches exponentially."""
     gains = {"k1": [20.0, 20.0, 400.0, 100.0, 1500.0], "k2": [5.0, 5.0, 100.0, 25.0, 400.0],
              "friction_compensation": False}
-    ctl = make_controller("dtsmc_exp", robot, gains)
+    ctl = make_controller("configs/controllers/paper/dtsmc_exp.yaml", robot, gains)
     assert isinstance(ctl, SlidingMode)
     t, sigma = _run_frictionless_nominal(robot, ctl, 0.5)
     dt = t[1] - t[0]

@@ -29,8 +29,9 @@ ElmArgs = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, Floa
                 FloatArray, FloatArray, float, float]
 
 # ---- parameter rows of par ------------------------------------------------------------------------------
-ALPHA1, ALPHA2, ALPHA2_GAMMA, K1, K2, LOG_K3, SIGMA_CAP, VISCOUS, COULOMB, INV_VC, COULOMB_VC, RATE, TORQUE = range(13)
-PARAMS = 13
+(ALPHA1, ALPHA2, ALPHA2_GAMMA, K1, K2, LOG_K3, SIGMA_CAP, VISCOUS, COULOMB, INV_VC, COULOMB_VC, RATE, TORQUE,
+ REACH_POLE, REACH_BUDGET) = range(15)
+PARAMS = 15
 # ---- observer state rows of obs -------------------------------------------------------------------------
 LAST_DQ, RESIDUAL, EXPECTED, VALUE = range(4)
 OBSERVER_ROWS = 4
@@ -46,14 +47,41 @@ _T = float64[:, :, :]
 _B = boolean[:]
 
 
-@njit(float64(float64, float64, float64, float64, float64, boolean), cache=True, nogil=True, error_model="numpy")
-def reach_one(x: float, k1: float, k2: float, log_k3: float, cap: float, exponential: bool) -> float:
-    """One joint's reaching term K₁ sign x + K₂|x|^½ sign x [+ (K₃^min(|x|, cap) − 1) sign x]."""
+@njit(float64(float64, float64, float64), cache=True, nogil=True, error_model="numpy")
+def boundary_layer(k1: float, k2: float, pole: float) -> float:
+    """The width φ of the boundary layer in which K₁ sat(x/φ) + K₂ √max(|x|, φ) sat(x/φ) has slope ``pole``
+    at x = 0: (K₁ + K₂√φ)/φ = pole, i.e. 1/√φ = (√(K₂² + 4K₁·pole) − K₂)/(2K₁). 0 (the sign law) for
+    pole ≤ 0; inf when K₁ = K₂ = 0 (no switching part)."""
+    if not pole > 0.0:
+        return 0.0
+    if k1 > 0.0:
+        x = (np.sqrt(k2 * k2 + 4.0 * k1 * pole) - k2) / (2.0 * k1)
+    elif k2 > 0.0:
+        x = pole / k2
+    else:
+        return np.inf
+    return 1.0 / (x * x)
+
+
+@njit(float64(float64, float64, float64, float64, float64, float64, boolean), cache=True, nogil=True,
+      error_model="numpy")
+def reach_one(x: float, k1: float, k2: float, log_k3: float, cap: float, pole: float, exponential: bool) -> float:
+    """One joint's reaching term: K₁ sign x + K₂|x|^½ sign x [+ (K₃^min(|x|, cap) − 1) sign x] for
+    ``pole`` ≤ 0; else the switching part inside a boundary layer of slope ``pole`` at 0 (``boundary_layer``):
+    (K₁ + K₂√max(|x|, φ)) sat(x/φ) [+ (K₃^min(|x|, cap) − 1) sign x]."""
     a = abs(x)
-    mag = k1 + k2 * np.sqrt(a)
+    phi = boundary_layer(k1, k2, pole)
+    if phi == 0.0:
+        mag = k1 + k2 * np.sqrt(a)
+        if exponential:
+            mag += np.expm1(log_k3 * min(a, cap))
+        return np.sign(x) * mag
+    out = 0.0
+    if phi < np.inf:
+        out = (k1 + k2 * np.sqrt(max(a, phi))) * (x / phi if a < phi else np.sign(x))
     if exponential:
-        mag += np.expm1(log_k3 * min(a, cap))
-    return np.sign(x) * mag
+        out += np.sign(x) * np.expm1(log_k3 * min(a, cap))
+    return out
 
 
 @njit(_V(_V, _V, _V, _M, boolean), cache=True, nogil=True, error_model="numpy")
@@ -61,7 +89,7 @@ def reach(x: FloatArray, k1: FloatArray, k2: FloatArray, par: FloatArray, expone
     """The reaching term of every joint (``reach_one``) as a new array."""
     out = np.empty(x.shape[0])
     for j in range(x.shape[0]):
-        out[j] = reach_one(x[j], k1[j], k2[j], par[LOG_K3, j], par[SIGMA_CAP, j], exponential)
+        out[j] = reach_one(x[j], k1[j], k2[j], par[LOG_K3, j], par[SIGMA_CAP, j], par[REACH_POLE, j], exponential)
     return out
 
 
@@ -103,7 +131,8 @@ def static_acceleration(
     for j in range(n):
         de = dq[j] - dq_d[j]
         s[j] = de + par[ALPHA1, j] * (q[j] - q_d[j])
-        r = reach_one(s[j], par[K1, j], par[K2, j], par[LOG_K3, j], par[SIGMA_CAP, j], exponential)
+        r = reach_one(s[j], par[K1, j], par[K2, j], par[LOG_K3, j], par[SIGMA_CAP, j], par[REACH_POLE, j],
+                      exponential)
         a[j] = ddq_d[j] - par[ALPHA1, j] * de - r
     return a, s
 
@@ -220,14 +249,15 @@ def surfaces(
         out[OUT_SIGMA, j] = ds[j] + par[ALPHA2, j] * s * s_pow[j]  # sign(s)|s|^γ = s |s|^(γ−1)
 
 
-@njit(_V(_V, _V, _V, _M, _M, _V, _V, _V, _M, _M, boolean), cache=True, nogil=True, error_model="numpy",
+@njit(_V(_V, _V, _V, _M, _M, _M, _V, _V, _V, _M, _M, boolean), cache=True, nogil=True, error_model="numpy",
       inline="always")
 def jerk_demand(
-    dq: FloatArray, acc: FloatArray, dddq_d: FloatArray, ddq_dq: FloatArray, ddq_dv: FloatArray, dde: FloatArray,
-    ds: FloatArray, s_pow: FloatArray, out: FloatArray, par: FloatArray, exponential: bool,
+    dq: FloatArray, acc: FloatArray, dddq_d: FloatArray, ddq_dq: FloatArray, ddq_dv: FloatArray, M: FloatArray,
+    dde: FloatArray, ds: FloatArray, s_pow: FloatArray, out: FloatArray, par: FloatArray, exponential: bool,
 ) -> FloatArray:
     """The joint jerk the law asks for, q⃛_d − (Ḟ + Ġu) − α₁ë − α₂γ|s|^(γ−1) ṡ − reach(σ), as a new array;
-    σ and the gains K̂₁, K̂₂ come from ``out``'s rows."""
+    σ and the gains K̂₁, K̂₂ come from ``out``'s rows. reach(σ) of joint j is limited to ±REACH_BUDGET/M_jj,
+    the jerk with which the joint's own inertia takes its share of the torque-rate limit."""
     n = dq.shape[0]
     v = np.empty(n)
     for j in range(n):
@@ -237,7 +267,8 @@ def jerk_demand(
             f_q += ddq_dq[j, k] * dq[k]
             f_v += ddq_dv[j, k] * acc[k]
         r = reach_one(out[OUT_SIGMA, j], out[OUT_K1, j], out[OUT_K2, j], par[LOG_K3, j], par[SIGMA_CAP, j],
-                      exponential)
+                      par[REACH_POLE, j], exponential)
+        r = clamp(r, par[REACH_BUDGET, j] / M[j, j])
         v[j] = dddq_d[j] - f_q - f_v - par[ALPHA1, j] * dde[j] - (par[ALPHA2_GAMMA, j] * s_pow[j]) * ds[j] - r
     return v
 
@@ -304,7 +335,7 @@ def dynamic_law(
     else:
         out[OUT_K1] = par[K1]
         out[OUT_K2] = par[K2]
-    v = jerk_demand(dq, acc, dddq_d, ddq_dq, ddq_dv, dde, ds, s_pow, out, par, exponential)
+    v = jerk_demand(dq, acc, dddq_d, ddq_dq, ddq_dv, M, dde, ds, s_pow, out, par, exponential)
     integrate(v, M, Minv, dq, acc, u, m_now, h, par, out, obs, saturated)
     return out
 

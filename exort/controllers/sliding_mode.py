@@ -1,15 +1,18 @@
 """The paper's sliding-mode family, one implementation (rows ``smc``, ``dsmc``, ``dsmc_exp``,
 ``dtsmc_exp`` and ``adtsmc_exp`` are configurations of it, see ``configs/controllers/``).
 
-With e = q − q_d: surfaces s = ė + α₁e and σ = ṡ + α₂|s|^γ sign(s) (eq. 6-7, 0 < γ < 2), reaching term
-reach(x) = K₁ sign x + K₂|x|^½ sign x [+ (K₃^min(|x|, sigma_cap) − 1) sign x]. ``law: static`` (row ``smc``)
-sets u = M(q̈_d − α₁ė − reach(s)) + h + f directly; ``law: dynamic`` (the DSMC family) sets u̇ so that
-σ̇ = −reach(σ) and integrates u = ∫u̇, with q̈ from the measured-acceleration observer (``accel``), the
-nominal model's analytic derivatives, u̇ within the torque-rate limit, u within the peak torque, and K₁, K₂
-constant or adapted by the ELM (``elm``). ``track`` takes back the torque the safety limiter let through.
-The derivation, the paper-notes decisions and the late-cycle rule are in ``docs/controllers.md``.
+With e = q − q_d: surfaces s = ė + α₁e and σ = ṡ + α₂|s|^γ sign(s) (eq. 6-7, 0 < γ < 2). ``law: static``
+(row ``smc``) sets u = M(q̈_d − α₁ė − reach(s)) + h + f with the printed reach(x) = K₁ sign x + K₂|x|^½ sign x
+[+ (K₃^min(|x|, cap) − 1) sign x]. ``law: dynamic`` sets u̇ so that σ̇ = −reach(σ), u = ∫u̇ (q̈ from the
+observer ``accel``, the model's analytic derivatives, ELM gains from ``elm``). Its reaching term respects
+the drive (``bounded: true``, the default): K₁, K₂ act through a boundary layer of width φ with slope
+λ = ``reach_pole`` at 0, (K₁ + K₂√φ)/φ = λ (φ follows the gains, so raising α and λ keeps the loop's
+own pole); reach(σ_j) is clamped to ρ_j = κR_j/M_jj (κ = ``reach_share``, R the torque-rate limit), so the
+term adds at most Σ_k |M_jk| ρ_k to u̇_j whatever σ; the exponent's cap is ln(1 + κR_j/M_jj(0))/ln K₃.
+Anti-windup: u within ±peak torque after each step, the written torque taken back by ``track``.
+Derivations: ``docs/controllers.md``.
 
-Units: rad, rad/s, rad/s², N·m; α₁, α₂ in 1/s; K₁, K₂ in rad/s² (static law) or rad/s³ (dynamic law).
+Units: rad, rad/s, rad/s², N·m; α₁, α₂, λ in 1/s; K₁, K₂ in rad/s² (static law) or rad/s³ (dynamic law).
 Real-time safe ``update``: for the dynamic law one ``computeABADerivatives`` and one ``crba`` around two
 compiled calls (``kernels.friction_compensated``, ``kernels.dynamic_law``), for the static law one RNEA
 between two; the only allocations are the fresh output arrays, which ``diagnostics()`` returns.
@@ -54,6 +57,9 @@ class SlidingMode(ModelBased):
         accel_cutoff_hz: corner frequency of the acceleration estimate [Hz].
         friction_compensation: include the robot config's friction model in the law.
         rate_limit: |u̇| bound [N·m/s] per joint (default: the robot's torque-rate limit).
+        reach_pole: slope of the reaching term at 0 [1/s] per joint (its boundary layer), or None for the
+            printed sign law.
+        reach_share: share of the torque-rate limit the reaching term may take (0, 1], or None for no bound.
     """
 
     def __init__(
@@ -68,16 +74,20 @@ class SlidingMode(ModelBased):
         k1: FloatArray,
         k2: FloatArray,
         k3: FloatArray | None,
-        sigma_cap: float,
+        sigma_cap: FloatArray | float,
         elm: ElmConfig | None = None,
         accel_cutoff_hz: float = 40.0,
         friction_compensation: bool = True,
         rate_limit: FloatArray | None = None,
+        reach_pole: FloatArray | None = None,
+        reach_share: float | None = None,
     ) -> None:
         if not 0.0 < gamma < 2.0:
             raise ValueError(f"gamma must be in (0, 2), got {gamma}")
         if k3 is not None and not np.all(np.asarray(k3) > 1.0):
             raise ValueError(f"k3 must be > 1, got {k3}")
+        if reach_share is not None and not 0.0 < reach_share <= 1.0:
+            raise ValueError(f"reach_share must be in (0, 1], got {reach_share}")
         super().__init__(robot, name)
         n = self.n
         self.dynamic = dynamic
@@ -87,10 +97,14 @@ class SlidingMode(ModelBased):
         self.k1 = per_joint(k1, n)
         self.k2 = per_joint(k2, n)
         self.k3 = None if k3 is None else per_joint(k3, n)
-        self.sigma_cap = float(sigma_cap)
+        self.sigma_cap = per_joint(sigma_cap, n)
+        self.reach_pole = per_joint(0.0 if reach_pole is None else reach_pole, n)
+        self.reach_share = reach_share
         self.friction_compensation = friction_compensation
         self.torque_limit = np.asarray(robot.torque_peak, dtype=float)
         self.rate_limit = np.asarray(robot.torque_rate_limit if rate_limit is None else rate_limit, dtype=float)
+        #: the reaching term's torque-rate budget [N·m/s] per joint (inf: unbounded, the printed law)
+        self.reach_budget = self.rate_limit * (np.inf if reach_share is None else reach_share)
         self.accel = AccelerationEstimator(n, accel_cutoff_hz)
         self.elm = ElmGains(elm, n, self.k1, self.k2) if elm is not None else None
         self._par = self._kernel_params()
@@ -116,6 +130,7 @@ class SlidingMode(ModelBased):
             (kernels.SIGMA_CAP, self.sigma_cap), (kernels.VISCOUS, visc), (kernels.COULOMB, coul),
             (kernels.INV_VC, 1.0 / robot.coulomb_velocity), (kernels.COULOMB_VC, coul / robot.coulomb_velocity),
             (kernels.RATE, self.rate_limit), (kernels.TORQUE, self.torque_limit),
+            (kernels.REACH_POLE, self.reach_pole), (kernels.REACH_BUDGET, self.reach_budget),
         ):
             par[row] = value
         return par
@@ -224,7 +239,7 @@ class SlidingMode(ModelBased):
         k3 = params.vector("k3", n) if exponential else None
         if k3 is not None:
             params.require("k3", k3, 1.0, strict=True, joints=robot.joint_names)
-        sigma_cap = params.number("sigma_cap", 30.0, lo=1e-9) if exponential else 30.0
+        pole, share, sigma_cap = _reaching_config(robot, params, dynamic, alpha1, alpha2, k3)
         elm_cfg = None
         if params.choice("gains", ("constant", "elm"), "constant") == "elm":
             if not dynamic:
@@ -240,4 +255,33 @@ class SlidingMode(ModelBased):
             params.require("rate_limit", rate, 0.0, strict=True, joints=robot.joint_names)
         return cls(robot, name, dynamic=dynamic, alpha1=alpha1, alpha2=alpha2, gamma=gamma, k1=k1, k2=k2, k3=k3,
                    sigma_cap=sigma_cap, elm=elm_cfg, accel_cutoff_hz=accel, friction_compensation=friction,
-                   rate_limit=rate)
+                   rate_limit=rate, reach_pole=pole, reach_share=share)
+
+
+def derived_sigma_cap(robot: RobotModel, budget: FloatArray, k3: FloatArray) -> FloatArray:
+    """The cap of |σ| in K₃^|σ| at which the exponential term alone reaches the reaching budget [N·m/s] on
+    the joint's own inertia at q = 0: K₃^cap − 1 = budget / M_jj(0), i.e. cap = ln(1 + budget/M_jj)/ln K₃."""
+    inertia = np.diag(robot.mass_matrix(np.zeros(robot.n)))
+    return np.asarray(np.log1p(budget / inertia) / np.log(k3), dtype=float)
+
+
+def _reaching_config(robot: RobotModel, params: Section, dynamic: bool, alpha1: FloatArray, alpha2: FloatArray,
+                     k3: FloatArray | None) -> tuple[FloatArray | None, float | None, FloatArray]:
+    """The reaching term's ``reach_pole`` [1/s], ``reach_share`` and σ cap from a dynamic law's params.
+
+    ``bounded: true`` (the default): boundary layer of slope ``reach_pole`` (default 3·max(α₁, α₂)), the
+    term within ``reach_share`` (default 0.5) of the torque-rate limit, the cap by ``derived_sigma_cap``
+    unless ``sigma_cap`` is given. ``bounded: false``: the printed sign law, unbounded, cap 30 by default.
+    The static law (row ``smc``) takes only ``sigma_cap``.
+    """
+    bounded = params.take("bounded", bool, True) if dynamic else False
+    if not bounded:
+        return None, None, np.full(robot.n, params.number("sigma_cap", 30.0, lo=1e-9) if k3 is not None else 30.0)
+    pole = params.vector("reach_pole", robot.n, 3.0 * np.maximum(alpha1, alpha2))
+    params.require("reach_pole", pole, 0.0, strict=True, joints=robot.joint_names)
+    share = params.number("reach_share", 0.5, lo=1e-6, hi=1.0)
+    if k3 is None:
+        return pole, share, np.full(robot.n, 30.0)
+    rate = np.asarray(robot.torque_rate_limit, dtype=float) * share
+    cap = params.vector("sigma_cap", robot.n, None)
+    return pole, share, derived_sigma_cap(robot, rate, k3) if cap is None else cap

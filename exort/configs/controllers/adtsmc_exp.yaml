@@ -1,20 +1,23 @@
 # Adaptive DTSMC with the exponential term: K̂₁, K̂₂ from the ELM (10 ReLU neurons), starting at K₁, K₂.
-# Tuned by `exort tune` (exort.research.tuning): differential evolution, seed 0, population 12, 6 generations, 84 evaluations.
-# Objective J (exort.research.tuning docstring) on paper_s1, paper_s2: 14.71 (initial gains) -> 10.7.
-# Held-out paper_s1_holdout: 196.6 -> 12.55.
-# Knobs: k1, k2, k3, elm.eta, elm.max_ratio; all other params as in adtsmc_exp.yaml.
+# Actuator-aware reaching law (docs/controllers.md): boundary layer of slope reach_pole at σ = 0, the
+# reaching term within reach_share of each drive's torque-rate limit, the exponent's cap derived from it.
+# Surface α₁ = 2α₂ = 20 /s (ideal-motion time constants 50 and 100 ms), reach_pole = 3α₁; the gains are
+# one scalar times M₁₁/M_ii (exort.research.tuning.joint_profiles), set by hand, not yet by `exort tune`.
+# Units: α 1/s, K₁ rad/s³, K₂ (rad/s³)/(rad/s²)^½, reach_pole 1/s.
+# The paper-protocol version (the printed surfaces and law) is configs/controllers/paper/adtsmc_exp.yaml.
 type: sliding_mode
 description: ADTSMC with exponential term
 params:
   law: dynamic
-  alpha1: 1.5
-  alpha2: 0.75
+  alpha1: 20.0
+  alpha2: 10.0
   gamma: 1.3
-  k1: [1.93, 1.931, 63.06, 12.51, 191.4]
-  k2: [37.22, 37.25, 1216.0, 241.4, 3691.0]
+  k1: [20.0, 20.02, 653.6, 129.7, 1983.0]
+  k2: [20.0, 20.02, 653.6, 129.7, 1983.0]
   exponential: true
   k3: 1.866
-  sigma_cap: 30.0
+  reach_pole: 60.0
+  reach_share: 0.5
   gains: elm
   elm:
     neurons: 10
@@ -23,7 +26,7 @@ params:
     dead_zone: 0.05
     leakage: 0.0
     sigma_cap: 30.0
-    k1_min: [1.93, 1.931, 63.06, 12.51, 191.4]
-    k1_max: [23.49, 23.51, 767.6, 152.3, 2330.0]
-    k2_min: [37.22, 37.25, 1216.0, 241.4, 3691.0]
-    k2_max: [453.1, 453.5, 14800.0, 2939.0, 44930.0]
+    k1_min: [20.0, 20.02, 653.6, 129.7, 1983.0]
+    k1_max: [243.4, 243.6, 7954.0, 1578.0, 24130.0]
+    k2_min: [20.0, 20.02, 653.6, 129.7, 1983.0]
+    k2_max: [243.4, 243.6, 7954.0, 1578.0, 24130.0]

@@ -1,17 +1,18 @@
-# Dynamic SMC with the exponential reaching term (K₃^min(|σ|, sigma_cap) − 1) sign(σ); plain surface (γ = 1).
-# Tuned by `exort tune` (exort.research.tuning): differential evolution, seed 0, population 12, 6 generations, 84 evaluations.
-# Objective J (exort.research.tuning docstring) on paper_s1, paper_s2: 1000 (initial gains) -> 10.72.
-# Held-out paper_s1_holdout: 454.9 -> 11.8.
-# Knobs: k1, k2, k3; all other params as in dsmc_exp.yaml.
+# Dynamic SMC with the exponential reaching term (K₃^min(|σ|, cap) − 1) sign(σ); plain surface (γ = 1).
+# Actuator-aware reaching law and surface as adtsmc_exp.yaml (α₁ = 2α₂ = 20 /s, reach_pole = 3α₁, the
+# term within half of each drive's torque-rate limit); gains one scalar times M₁₁/M_ii, set by hand.
+# Units: α 1/s, K₁ rad/s³, K₂ (rad/s³)/(rad/s²)^½, reach_pole 1/s.
+# The paper-protocol version is configs/controllers/paper/dsmc_exp.yaml.
 type: sliding_mode
 description: DSMC with exponential term
 params:
   law: dynamic
-  alpha1: 1.5
-  alpha2: 0.75
+  alpha1: 20.0
+  alpha2: 10.0
   gamma: 1.0
-  k1: [3.15, 3.152, 102.9, 20.42, 312.3]
-  k2: [42.62, 42.66, 1393.0, 276.4, 4226.0]
+  k1: [20.0, 20.02, 653.6, 129.7, 1983.0]
+  k2: [20.0, 20.02, 653.6, 129.7, 1983.0]
   exponential: true
-  k3: 1.86
-  sigma_cap: 30.0
+  k3: 1.866
+  reach_pole: 60.0
+  reach_share: 0.5
