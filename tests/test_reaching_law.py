@@ -1,8 +1,10 @@
 """The actuator-aware reaching law of the dynamic family: the torque-rate bound for any state (huge σ
-included), the integral-like action under a step load and anti-windup under saturation."""
+included), the integral-like action under a step load, anti-windup under saturation, and the
+ideal-motion floors of ``exort.controllers.design`` against their closed forms."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -12,6 +14,13 @@ from hypothesis import strategies as st
 
 from drivers.sim_backend.build import make_plant
 from exort.controllers import make_controller
+from exort.controllers.design import (
+    bandwidth_overrides,
+    first_order_floor,
+    row_floor,
+    second_order_floor,
+    terminal_floor,
+)
 from exort.controllers.sliding_mode import SlidingMode
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
@@ -124,3 +133,71 @@ def test_anti_windup_keeps_u_bounded_and_recovers_from_saturation(robot: RobotMo
     assert np.any(np.abs(u[during, FOREARM]) >= peak * (1 - 1e-12)), "the load must saturate the forearm"
     assert np.all(np.abs(u) <= robot.torque_peak)
     assert np.abs(e[t >= 1.7]).max() < 0.005
+
+
+# ---- ideal-motion floors ----------------------------------------------------------------------------------
+errors = st.lists(st.floats(-2.0, 2.0), min_size=5, max_size=5).map(np.array)
+poles = st.floats(0.5, 80.0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(e0=errors, de0=errors, a1=poles, a2=poles)
+def test_plain_surface_floor_matches_its_closed_form(e0: FloatArray, de0: FloatArray, a1: float, a2: float) -> None:
+    """σ ≡ 0 with γ = 1 is ë + (α₁+α₂)ė + α₁α₂e = 0: the quadrature of the surface ODE (γ = 1) equals the
+    closed form e₀²(c₁/(2c₀) + 1/(2c₁)) + e₀ė₀/c₀ + ė₀²/(2c₀c₁), repeated poles included."""
+    horizon = 40.0 / min(a1, a2)
+    numeric = terminal_floor(e0, de0, np.full(5, a1), np.full(5, a2), 1.0, horizon)
+    closed = second_order_floor(e0, de0, np.full(5, a1 + a2), np.full(5, a1 * a2))
+    assert closed == pytest.approx(numeric, rel=1e-6, abs=1e-12)
+
+
+def test_second_order_floor_by_modes() -> None:
+    """Against the sum of modes e = a e^(−p₁t) + b e^(−p₂t): a²/(2p₁) + 2ab/(p₁+p₂) + b²/(2p₂)."""
+    e0, de0, p1, p2 = 0.7, -1.3, 12.0, 3.0
+    b = (de0 + p1 * e0) / (p1 - p2)
+    a = e0 - b
+    modes = a * a / (2 * p1) + 2 * a * b / (p1 + p2) + b * b / (2 * p2)
+    assert second_order_floor(np.array([e0]), np.array([de0]), np.array([p1 + p2]), np.array([p1 * p2])) == (
+        pytest.approx(modes))
+
+
+def test_each_row_floor_matches_its_closed_form(robot: RobotModel) -> None:
+    """SMC: Σe₀²/(2α₁); DSMC: the second-order form at (α₁, α₂); computed torque: poles of s² + k_d s + k_p;
+    a terminal row (γ = 1.3) with s₀ = 0 never leaves e = e₀e^(−α₁t), so its floor is the first-order one."""
+    e0, de0 = np.array([0.5, -0.3, 1.0, 0.2, -0.7]), np.array([0.1, 0.4, -0.5, 0.0, 0.3])
+    assert row_floor("sliding_mode", {"law": "static", "alpha1": 4.0}, e0, de0, robot, 20.0) == pytest.approx(
+        float(np.sum(e0**2) / 8.0))
+    dsmc = {"law": "dynamic", "alpha1": 6.0, "alpha2": 3.0, "gamma": 1.0}
+    assert row_floor("sliding_mode", dsmc, e0, de0, robot, 20.0) == pytest.approx(
+        second_order_floor(e0, de0, np.full(5, 9.0), np.full(5, 18.0)))
+    ct = {"kp": 400.0, "kd": 20.0}  # underdamped, ζ = 0.5: the quadrature of ë + 20ė + 400e = 0
+    assert row_floor("computed_torque", ct, e0, de0, robot, 20.0) == pytest.approx(
+        _quadrature_floor(e0, de0, 20.0, 400.0), rel=1e-6)
+    terminal = {"law": "dynamic", "alpha1": 5.0, "alpha2": 2.5, "gamma": 1.3}
+    assert row_floor("sliding_mode", terminal, e0, -5.0 * e0, robot, 20.0) == pytest.approx(
+        first_order_floor(e0, np.full(5, 5.0)), rel=1e-6)
+
+
+def _quadrature_floor(e0: FloatArray, de0: FloatArray, c1: float, c0: float) -> float:
+    """∫₀^∞ eᵀe dt of ë + c₁ė + c₀e = 0 by numerical integration (scipy's LSODA)."""
+    from scipy.integrate import solve_ivp
+
+    def rhs(_t: float, x: FloatArray) -> FloatArray:
+        e, de = x[:5], x[5:10]
+        return np.concatenate([de, -c1 * de - c0 * e, [np.dot(e, e)]])
+
+    sol = solve_ivp(rhs, (0.0, 10.0), np.concatenate([e0, de0, [0.0]]), method="LSODA", rtol=1e-11, atol=1e-13)
+    return float(sol.y[-1, -1])
+
+
+@pytest.mark.parametrize("kind,params", [
+    ("sliding_mode", {"law": "static", "alpha1": 1.5, "k1": 1.0, "k2": 1.0}),
+    ("sliding_mode", {"law": "dynamic", "alpha1": 1.5, "alpha2": 0.75, "gamma": 1.3, "k1": 1.0, "k2": 1.0}),
+    ("computed_torque", {"kp": 400.0, "kd": 40.0}),
+])
+def test_bandwidth_design_puts_every_row_on_the_same_floor(robot: RobotModel, kind: str,
+                                                           params: dict[str, object]) -> None:
+    e0, de0 = np.array([0.6, -0.9, 0.9, -0.6, 0.6]), np.array([-0.8, -0.3, 0.3, 0.8, 0.8])
+    placed, target = bandwidth_overrides(kind, params, e0, de0, robot, 10.0, 20.0)
+    assert target == pytest.approx(first_order_floor(e0, np.full(5, 2 * math.pi * 10.0)))
+    assert row_floor(kind, placed, e0, de0, robot, 20.0) == pytest.approx(target, rel=1e-6)
