@@ -1,5 +1,6 @@
-"""docs/reproduction.md tells the truth about the shipped configs: the rows share the paper's surface
-parameters, and the doc's scenario-1 table is what a fresh run of the shipped gains gives."""
+"""docs/reproduction.md tells the truth about the paper protocol's configs (``configs/controllers/paper/``):
+the rows share the paper's surface parameters, and the doc's scenario-1 table is what a fresh run of them
+gives."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from exort.controllers import controller_config_path
 from exort.model import RobotModel
 from exort.research.compare import PAPER_ROWS
 from exort.research.metrics import tracking_indices
+from exort.research.rows import PAPER_DIR
 from exort.research.scenario import load_scenario
 from exort.research.simulate import simulate
 
@@ -20,7 +22,7 @@ DOC = Path(__file__).resolve().parent.parent / "docs" / "reproduction.md"
 
 
 def _params(name: str) -> dict[str, object]:
-    return dict(read_yaml(controller_config_path(name))["params"])
+    return dict(read_yaml(controller_config_path(PAPER_DIR / f"{name}.yaml"))["params"])
 
 
 def test_every_row_shares_the_paper_surface_parameters() -> None:
@@ -54,7 +56,7 @@ def test_doc_scenario_1_table_matches_a_fresh_run(robot: RobotModel) -> None:
     assert set(PAPER_ROWS) <= set(table)
     sc = load_scenario("paper_s1")
     for name in PAPER_ROWS:
-        r = simulate(sc, name, robot)
+        r = simulate(sc, str(PAPER_DIR / f"{name}.yaml"), robot)
         ix = tracking_indices(r.t, r.q, r.q_d, r.tau)
         for key in ("ISE", "ITSE", "CE", "TV"):
             assert ix[key] == pytest.approx(table[name][key], rel=2e-3), f"{name} {key}"

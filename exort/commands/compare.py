@@ -1,4 +1,4 @@
-"""``exort compare SCENARIO [--controllers a,b,...] [--out DIR] [--json FILE]``."""
+"""``exort compare SCENARIO [--controllers a,b,...] [--bandwidth HZ | --protocol paper] [--out DIR] [--json FILE]``."""
 
 from __future__ import annotations
 
@@ -15,9 +15,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="folder for table.md, table.csv and the PNG figures (default: out/<scenario>)")
     p.add_argument("--json", type=Path, default=None, help="write the summary JSON here")
+    design = p.add_mutually_exclusive_group()
+    design.add_argument("--bandwidth", type=float, default=None, metavar="HZ",
+                        help="design every row to this closed-loop bandwidth: each row's surface placed so that "
+                             "its ideal motion has the floor F* (default: every row as its config says)")
+    design.add_argument("--protocol", choices=("paper",), default=None,
+                        help="paper: the paper's printed surfaces and reaching law (configs/controllers/paper)")
 
 
-def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_path: Path | None) -> int:
+def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_path: Path | None,
+            bandwidth_hz: float | None = None, protocol: str | None = None) -> int:
     """Run, print the table, write the outputs. Shared by ``simulate`` and ``compare``."""
     from exort.commands.preflight import check_output_dir, check_output_file
     from exort.controllers import controller_config_path
@@ -30,8 +37,8 @@ def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_pa
     check_output_dir("--out", out_dir)
     for c in controllers:
         controller_config_path(c)  # fail fast, before any simulation, on an unknown name
-    cmp = run_comparison(scenario, controllers)
-    print(f"\n{scenario.name}: {scenario.description}\n")
+    cmp = run_comparison(scenario, controllers, bandwidth_hz=bandwidth_hz, protocol=protocol)
+    print(f"\n{scenario.name}: {scenario.description}\nProtocol: {cmp.protocol}\n")
     print(cmp.markdown())
     for path in write_outputs(cmp, out_dir, json_path):
         print(f"wrote {path}", file=sys.stderr)
@@ -39,8 +46,10 @@ def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_pa
 
 
 def run(args: argparse.Namespace) -> int:
-    from exort.commands.preflight import controller_list
+    from exort.commands.preflight import check_number, controller_list
     from exort.research.compare import default_controllers
 
     names = controller_list("--controllers", args.controllers, default_controllers())
-    return execute(args.scenario, names, args.out, args.json)
+    if args.bandwidth is not None:
+        check_number("--bandwidth", args.bandwidth, 1e-3)
+    return execute(args.scenario, names, args.out, args.json, args.bandwidth, args.protocol)

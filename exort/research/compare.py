@@ -1,5 +1,7 @@
 """Compare controllers on one scenario: the paper's table (ISE, ITSE, CE, ACM) plus the chattering
-columns, as Markdown, CSV and JSON, and the paper's figures. Offline work, lockstep.
+columns, as Markdown, CSV and JSON, and the paper's figures. The rows are designed under a protocol
+(``exort.research.rows``); each row's floor F* of its ideal motion and the excess X = ISE/F* − 1 stand
+beside the paper's indices. Offline work, lockstep.
 """
 
 from __future__ import annotations
@@ -11,9 +13,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from exort.controllers import controller_names
+from exort.controllers import controller_names, make_controller
+from exort.controllers.base import Controller
 from exort.model import RobotModel, load_robot
 from exort.research.metrics import INDEX_NAMES, tracking_indices
+from exort.research.rows import Row, design_rows, protocol_label
 from exort.research.scenario import Scenario
 from exort.research.simulate import SimResult, simulate
 
@@ -41,6 +45,8 @@ class Comparison:
     scenario: Scenario
     results: list[SimResult]
     indices: dict[str, dict[str, float]]
+    floors: dict[str, float | None]
+    protocol: str
 
     def to_json(self) -> dict[str, Any]:
         """``{"scenario": .., "controllers": {NAME: {ISE, ITSE, CE, ACM, TV, ..., "diverged"}}}``.
@@ -53,15 +59,24 @@ class Comparison:
             row: dict[str, Any] = {k: (None if r.diverged or not math.isfinite(v) else v) for k, v in vals.items()}
             row["diverged"] = r.diverged
             row["wall_s"] = r.wall_s
+            row.update(self.excess(r))
             rows[r.controller] = row
-        return {"scenario": self.scenario.name, "source": self.scenario.source, "controllers": rows}
+        return {"scenario": self.scenario.name, "source": self.scenario.source, "protocol": self.protocol,
+                "controllers": rows}
+
+    def excess(self, r: SimResult) -> dict[str, float | None]:
+        """``F*`` (the row's ideal-motion floor, rad²·s) and ``X`` = ISE/F* − 1; null where undefined."""
+        floor, ise = self.floors.get(r.controller), self.indices[r.controller]["ISE"]
+        ok = floor is not None and floor > 0 and not r.diverged and math.isfinite(ise)
+        return {"F*": floor, "X": ise / floor - 1.0 if ok and floor else None}
 
     def markdown(self) -> str:
-        head = "| Controller | " + " | ".join(INDEX_NAMES) + " | diverged |"
-        lines = [head, "|" + "---|" * (len(INDEX_NAMES) + 2)]
+        head = "| Controller | " + " | ".join(INDEX_NAMES) + " | F* | X | diverged |"
+        lines = [head, "|" + "---|" * (len(INDEX_NAMES) + 4)]
         for r in self.results:
             vals = self.indices[r.controller]
             cells = ["—" if r.diverged else _fmt(vals[k]) for k in INDEX_NAMES]
+            cells += ["—" if v is None else _fmt(v) for v in self.excess(r).values()]
             lines.append(f"| {r.controller} | " + " | ".join(cells) + f" | {'yes' if r.diverged else 'no'} |")
         return "\n".join(lines) + "\n"
 
@@ -73,12 +88,21 @@ def _fmt(v: float) -> str:
 
 
 def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel | None = None,
-                   progress: bool = True) -> Comparison:
-    """Simulate each controller on the scenario and compute the indices."""
+                   progress: bool = True, *, bandwidth_hz: float | None = None,
+                   protocol: str | None = None) -> Comparison:
+    """Simulate each controller (name or path) on the scenario, its row designed under the protocol
+    (``exort.research.rows``), and compute the indices."""
     robot = robot or load_robot()
-    results = [simulate(scenario, name, robot, progress=progress) for name in controllers]
+    rows = design_rows(scenario, controllers, robot, bandwidth_hz=bandwidth_hz, protocol=protocol)
+    results = [simulate(scenario, _controller(row, robot), robot, progress=progress) for row in rows]
     indices = {r.controller: tracking_indices(r.t, r.q, r.q_d, r.tau) for r in results}
-    return Comparison(scenario, results, indices)
+    floors = {r.controller: row.floor for r, row in zip(results, rows, strict=True)}
+    return Comparison(scenario, results, indices, floors, protocol_label(bandwidth_hz, protocol))
+
+
+def _controller(row: Row, robot: RobotModel) -> Controller:
+    """The row's controller, built with its protocol's overrides."""
+    return make_controller(row.config, robot, row.overrides)
 
 
 def write_outputs(cmp: Comparison, out_dir: Path | None, json_path: Path | None) -> list[Path]:
@@ -89,13 +113,15 @@ def write_outputs(cmp: Comparison, out_dir: Path | None, json_path: Path | None)
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         md = out_dir / "table.md"
-        md.write_text(f"# {cmp.scenario.name}: {cmp.scenario.description}\n\n" + cmp.markdown())
+        md.write_text(f"# {cmp.scenario.name}: {cmp.scenario.description}\n\nProtocol: {cmp.protocol}\n\n"
+                      + cmp.markdown())
         csv_path = out_dir / "table.csv"
         with csv_path.open("w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["controller", *INDEX_NAMES, "diverged"])
+            w.writerow(["controller", *INDEX_NAMES, "F*", "X", "diverged"])
             for r in cmp.results:
-                w.writerow([r.controller, *(cmp.indices[r.controller][k] for k in INDEX_NAMES), r.diverged])
+                w.writerow([r.controller, *(cmp.indices[r.controller][k] for k in INDEX_NAMES),
+                            *cmp.excess(r).values(), r.diverged])
         written += [md, csv_path]
         written += plot_tracking(cmp.results, out_dir)
         surface = [r for r in cmp.results if r.controller in SURFACE_ROWS] or cmp.results
