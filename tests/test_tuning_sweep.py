@@ -67,7 +67,17 @@ def test_a_tiny_tuning_run_writes_a_loadable_config(robot: RobotModel, tmp_path:
     assert np.allclose(ctl.k1, result.params["k1"])  # type: ignore[attr-defined]
     # only the knobs changed
     original = read_yaml(controller_config_path("dsmc"))["params"]
-    assert {k for k in original if original[k] != result.params[k]} <= {"k1", "k2"}
+    assert {k for k in original if original[k] != result.params[k]} <= {"k1", "k2", "reach_pole"}
+
+
+def test_tuning_is_deterministic_for_a_seed() -> None:
+    """The same seed gives the same search, evaluation for evaluation; another seed another one."""
+    train = load_scenario("paper_s1").replace(duration=0.2)
+    runs = [tune("dtsmc_exp", [train], train, population=5, generations=2, seed=seed,
+                 report=lambda _line: None) for seed in (3, 3, 4)]
+    assert runs[0].params == runs[1].params and runs[0].train_score == runs[1].train_score
+    assert runs[0].evaluations == runs[1].evaluations
+    assert runs[2].params != runs[0].params
 
 
 def test_samples_are_seeded_and_inside_their_ranges() -> None:

@@ -1,7 +1,8 @@
 """Gain tuning with SciPy's differential evolution (``exort tune``). Offline work, lockstep.
 
-Every row is tuned by the same optimiser, objective and budget; only the reaching/feedback gains are
-searched (``search_space``), α₁, α₂ and γ stay at the paper's values (fairness rule of issue 3). The
+Every row is tuned by the same optimiser, objective and budget; only the reaching/feedback gains (and a
+bounded dynamic law's reaching pole) are searched (``search_space``): the surfaces α₁, α₂ and γ are the
+protocol's (``exort.controllers.design``: each row's ideal motion on the same floor), not the tuner's. The
 objective J (lower is better) is the mean over the training scenarios of ISE/ISE⁰ + W_TV·TV/TV⁰ +
 W_CE·CE/CE⁰, ⁰ being the shipped computed-torque baseline's indices (``YARDSTICK``); a diverged run
 scores ``DIVERGED_PENALTY``. Each knob is a scalar searched on a log scale, a per-joint gain that scalar
@@ -59,6 +60,8 @@ def search_space(params: dict[str, Any], kind: str) -> list[Knob]:
         knobs = [Knob("k1", 0.5, 3000.0, "accel"), Knob("k2", 0.05, 300.0 if dynamic else 3000.0, "accel")]
         if params.get("exponential", False):
             knobs.append(Knob("k3", 1.01, 3.0))
+        if dynamic and params.get("bounded", True):  # under the observer's 2π·40 Hz (docs/controllers.md)
+            knobs.append(Knob("reach_pole", 5.0, 200.0))
         if params.get("gains") == "elm":
             knobs += [Knob("elm.eta", 1e-3, 1e3), Knob("elm.max_ratio", 1.0, 30.0)]
         return knobs
