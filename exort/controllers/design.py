@@ -26,6 +26,9 @@ from hal.types import FloatArray
 
 #: the poles α₁ : α₂ of the dynamic family's surfaces under the protocol (the paper's 1.5 : 0.75)
 ALPHA_RATIO = 2.0
+#: the highest reaching pole the scaling gives, as a share of the acceleration observer's 2π·f_c [1/s]:
+#: the σ-loop must stay inside the band in which the observer measures ë (docs/controllers.md)
+POLE_SHARE_OF_OBSERVER = 0.8
 
 
 def first_order_floor(e0: FloatArray, alpha: FloatArray) -> float:
@@ -90,7 +93,8 @@ def scaled_params(kind: str, params: dict[str, Any], k: float, robot: RobotModel
         if dynamic:
             out["alpha2"] = scale("alpha2", 1)
             if "reach_pole" in params:
-                out["reach_pole"] = scale("reach_pole", 1)
+                top = POLE_SHARE_OF_OBSERVER * 2 * math.pi * float(params.get("accel_cutoff_hz", 40.0))
+                out["reach_pole"] = [min(x, top) for x in scale("reach_pole", 1)]
         kpow = (3, 2) if dynamic else (2, 1.5)
         out["k1"], out["k2"] = scale("k1", kpow[0]), scale("k2", kpow[1])
         if isinstance(params.get("elm"), dict):
