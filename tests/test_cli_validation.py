@@ -108,6 +108,13 @@ def test_run_writes_its_json_into_the_record_directory_it_creates(tmp_path: Path
     assert (rec / "s.json").is_file()
 
 
+def test_compare_refuses_a_bandwidth_that_is_not_a_positive_number(
+        no_work: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for bad in ("0", "-3", "nan"):
+        _refused(["compare", "paper_s1", "--bandwidth", bad, "--out", str(tmp_path / "o")],
+                 f"--bandwidth {float(bad):g}: must be {'' if bad != 'nan' else 'finite and '}>= 0.001", capsys)
+
+
 def test_compare_and_simulate_refuse_bad_outputs_and_an_empty_controller_list(
         no_work: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     a_file = tmp_path / "a_file"
