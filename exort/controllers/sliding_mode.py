@@ -137,8 +137,9 @@ class SlidingMode(ModelBased):
 
     # ---- the reaching term ------------------------------------------------------------------------
     def reach(self, x: FloatArray, k1: FloatArray, k2: FloatArray) -> FloatArray:
-        """K₁ sign(x) + K₂|x|^½ sign(x) [+ (K₃^min(|x|, cap) − 1) sign(x)], per joint (the compiled law's own
-        ``kernels.reach_one``)."""
+        """The reaching term per joint, before the torque-rate clamp (the compiled law's own
+        ``kernels.reach_one``): the printed K₁ sign x + K₂|x|^½ sign x [+ (K₃^min(|x|, cap) − 1) sign x], or
+        with ``reach_pole`` its switching part inside the boundary layer (module docstring)."""
         return kernels.reach(x, k1, k2, self._par, self._exponential)
 
     # ---- protocol ---------------------------------------------------------------------------------
