@@ -16,9 +16,11 @@ STALL_AT = 500  # cycles: the arm is moving towards the first posture
 AFTER = 2600  # cycles observed after the stall
 
 
+@pytest.mark.parametrize("controller", [None, "configs/controllers/paper/adtsmc_exp.yaml"])
 @pytest.mark.parametrize("stall_periods", [124, 250])  # 124 ms: the stall seen in a real-time run
-def test_adtsmc_rides_through_a_stall(stall_periods: int) -> None:
-    run = assemble(fast=True)
+def test_adtsmc_rides_through_a_stall(stall_periods: int, controller: str | None) -> None:
+    """The default (bounded) law, and the printed law of the paper protocol."""
+    run = assemble(fast=True) if controller is None else assemble(controller=controller, fast=True)
     loop, sup = run.loop, run.supervisor
     joints, ctl = loop.joints, loop.controller
     loop.run(max_cycles=STALL_AT)
@@ -38,12 +40,20 @@ def test_adtsmc_rides_through_a_stall(stall_periods: int) -> None:
     assert (np.abs(np.diff(np.array(requests), axis=0)) <= rate_step * (1 + 1e-9)).all()
     # ... and it is what the limiter wrote (tracking), so the law never drifts from the arm's torque
     np.testing.assert_array_equal(np.array(requests), np.array(written))
-    # The stall leaves the arm off its surface s = ė + α₁e. Once σ is back at 0 (within ~0.1 s), s obeys
-    # ṡ = −α₂|s|^γ sign(s): |s| never grows, and (nominal plant) s(t)^(1−γ) = s₀^(1−γ) + (γ−1)α₂ t.
+    # The stall leaves the arm off its surface s = ė + α₁e. Once σ is back near 0, s obeys
+    # ṡ ≈ −α₂|s|^γ sign(s) and falls back to the band in which the boundary layer of the bounded reaching
+    # law holds σ (|s| ≲ |σ|/α₂, docs/controllers.md): it never exceeds its value just after the stall,
+    # and (α₂ = 10 /s) it ends well inside it.
     s = np.abs(np.array(surface))
     big = s[100] > 0.02
     assert big.any()  # the stall did push the arm off its surface
     checkpoints = s[100::100][:, big]
+    assert (checkpoints <= checkpoints[0] * (1 + 1e-3)).all(), checkpoints
+    if controller is None:
+        assert (s[-1, big] < 0.2 * s[100, big]).all(), (s[-1, big], s[100, big])
+        return
+    # the printed sign law holds σ at 0: s follows ṡ = −α₂|s|^γ sign(s) itself, and |s| never grows;
+    # (nominal plant) s(t)^(1−γ) = s₀^(1−γ) + (γ−1)α₂ t
     assert (np.diff(checkpoints, axis=0) <= 1e-3).all(), checkpoints
     g, a2 = ctl.gamma, ctl.alpha2
     t = (AFTER - 1 - 100) * loop.period_s
