@@ -2,6 +2,9 @@
 effort and failure columns (``exort.research.metrics``), as Markdown, CSV and JSON, the paper's figures,
 and on request every row's trace as Parquet (``exort.research.traces``). Offline work, lockstep.
 
+The rows are designed under a protocol (``exort.research.rows``): each row's floor F* of its ideal motion
+and the excess X = ISE/F* − 1 stand beside the paper's indices.
+
 Every row carries ``failed`` (with the ``failure`` reason in JSON and CSV) beside ``diverged``. In the JSON
 an undefined index is null and ``null_reasons`` says why; a diverged row's indices are all null.
 """
@@ -15,9 +18,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from exort.controllers import controller_names
+from exort.controllers import controller_names, make_controller
+from exort.controllers.base import Controller
 from exort.model import RobotModel, load_robot
 from exort.research.metrics import INDEX_NAMES, RECOVERY_RAD, TRANSIENT_S, failure, tracking_indices
+from exort.research.rows import Row, design_rows, protocol_label
 from exort.research.scenario import Scenario
 from exort.research.simulate import SimResult, simulate
 
@@ -47,7 +52,8 @@ NULL_REASONS = {
     "RECOVERY": f"not back within {RECOVERY_RAD:g} rad before the next step load or the end",
 }
 
-#: the columns after the indices, in the CSV and the Markdown table
+#: the columns after the indices, in the CSV and the Markdown table: the protocol's floor and excess, then status
+EXCESS_COLUMNS = ("F*", "X")
 STATUS_COLUMNS = ("failed", "diverged")
 
 
@@ -60,6 +66,8 @@ class Comparison:
     results: list[SimResult]
     indices: dict[str, dict[str, float]]
     failures: dict[str, str | None]
+    floors: dict[str, float | None]
+    protocol: str
     sources: dict[str, str] = field(default_factory=dict)  # row name -> the controller name or path it ran
 
     def row(self, r: SimResult) -> dict[str, Any]:
@@ -74,6 +82,7 @@ class Comparison:
             if row[k] is None:
                 reasons[k] = self._null_reason(k, r)
         failure = self.failures[r.controller]
+        row.update(self.excess(r))
         row.update(failed=failure is not None, failure=failure, diverged=r.diverged, wall_s=r.wall_s)
         if reasons:
             row["null_reasons"] = reasons
@@ -91,14 +100,22 @@ class Comparison:
         description lists its draws)."""
         rows = {r.controller: self.row(r) for r in self.results}
         sc = self.scenario
-        return {"scenario": sc.name, "source": sc.source, "description": sc.description, "controllers": rows}
+        return {"scenario": sc.name, "source": sc.source, "description": sc.description, "protocol": self.protocol,
+                "controllers": rows}
+
+    def excess(self, r: SimResult) -> dict[str, float | None]:
+        """``F*`` (the row's ideal-motion floor, rad²·s) and ``X`` = ISE/F* − 1; null where undefined."""
+        floor, ise = self.floors.get(r.controller), self.indices[r.controller]["ISE"]
+        ok = floor is not None and floor > 0 and not r.diverged and math.isfinite(ise)
+        return {"F*": floor, "X": ise / floor - 1.0 if ok and floor else None}
 
     def markdown(self) -> str:
-        head = "| Controller | " + " | ".join((*INDEX_NAMES, *STATUS_COLUMNS)) + " |"
-        lines = [head, "|" + "---|" * (len(INDEX_NAMES) + len(STATUS_COLUMNS) + 1)]
+        head = "| Controller | " + " | ".join((*INDEX_NAMES, *EXCESS_COLUMNS, *STATUS_COLUMNS)) + " |"
+        lines = [head, "|" + "---|" * (len(INDEX_NAMES) + len(EXCESS_COLUMNS) + len(STATUS_COLUMNS) + 1)]
         for r in self.results:
             vals = self.indices[r.controller]
             cells = ["—" if r.diverged else _fmt(vals[k]) for k in INDEX_NAMES]
+            cells += ["—" if v is None else _fmt(v) for v in self.excess(r).values()]
             status = ["yes" if self.failures[r.controller] else "no", "yes" if r.diverged else "no"]
             lines.append(f"| {r.controller} | " + " | ".join((*cells, *status)) + " |")
         return "\n".join(lines) + "\n"
@@ -107,10 +124,10 @@ class Comparison:
         """One line per row: the indices (empty where null), ``failed``, ``diverged`` and ``failure``."""
         with path.open("w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["controller", *INDEX_NAMES, *STATUS_COLUMNS, "failure"])
+            w.writerow(["controller", *INDEX_NAMES, *EXCESS_COLUMNS, *STATUS_COLUMNS, "failure"])
             for r in self.results:
                 row = self.row(r)
-                w.writerow([r.controller, *("" if row[k] is None else row[k] for k in INDEX_NAMES),
+                w.writerow([r.controller, *("" if row[k] is None else row[k] for k in (*INDEX_NAMES, *EXCESS_COLUMNS)),
                             row["failed"], row["diverged"], row["failure"] or ""])
         return path
 
@@ -122,17 +139,26 @@ def _fmt(v: float) -> str:
 
 
 def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel | None = None,
-                   progress: bool = True) -> Comparison:
-    """Simulate each controller on the scenario and compute the indices."""
+                   progress: bool = True, *, bandwidth_hz: float | None = None,
+                   protocol: str | None = None) -> Comparison:
+    """Simulate each controller (name or path) on the scenario, its row designed under the protocol
+    (``exort.research.rows``), and compute the indices."""
     robot = robot or load_robot()
-    results = [simulate(scenario, name, robot, progress=progress) for name in controllers]
-    sources = {r.controller: name for r, name in zip(results, controllers, strict=True)}
+    rows = design_rows(scenario, controllers, robot, bandwidth_hz=bandwidth_hz, protocol=protocol)
+    results = [simulate(scenario, _controller(row, robot), robot, progress=progress) for row in rows]
+    sources = {r.controller: row.config for r, row in zip(results, rows, strict=True)}
     steps = () if scenario.step_start is None or scenario.step_torque is None else tuple(
         scenario.step_start[scenario.step_torque != 0.0])
     indices = {r.controller: tracking_indices(r.t, r.q, r.q_d, r.tau, robot.torque_peak, robot.torque_rate_limit,
                                               steps) for r in results}
     failures = {r.controller: failure(r.t, r.q, r.q_d, r.tau, r.diverged) for r in results}
-    return Comparison(scenario, results, indices, failures, sources)
+    floors = {r.controller: row.floor for r, row in zip(results, rows, strict=True)}
+    return Comparison(scenario, results, indices, failures, floors, protocol_label(bandwidth_hz, protocol), sources)
+
+
+def _controller(row: Row, robot: RobotModel) -> Controller:
+    """The row's controller, built with its protocol's overrides."""
+    return make_controller(row.config, robot, row.overrides)
 
 
 def write_traces(cmp: Comparison, traces_dir: Path, robot: RobotModel) -> list[Path]:
@@ -154,7 +180,8 @@ def write_outputs(cmp: Comparison, out_dir: Path | None, json_path: Path | None)
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         md = out_dir / "table.md"
-        md.write_text(f"# {cmp.scenario.name}: {cmp.scenario.description}\n\n" + cmp.markdown())
+        md.write_text(f"# {cmp.scenario.name}: {cmp.scenario.description}\n\nProtocol: {cmp.protocol}\n\n"
+                      + cmp.markdown())
         written += [md, cmp.write_csv(out_dir / "table.csv")]
         written += plot_tracking(cmp.results, out_dir)
         surface = [r for r in cmp.results if r.controller in SURFACE_ROWS] or cmp.results

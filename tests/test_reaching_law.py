@@ -1,0 +1,203 @@
+"""The actuator-aware reaching law of the dynamic family: the torque-rate bound for any state (huge σ
+included), the integral-like action under a step load, anti-windup under saturation, and the
+ideal-motion floors of ``exort.controllers.design`` against their closed forms."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from drivers.sim_backend.build import make_plant
+from exort.controllers import make_controller
+from exort.controllers.design import (
+    bandwidth_overrides,
+    first_order_floor,
+    row_floor,
+    second_order_floor,
+    terminal_floor,
+)
+from exort.controllers.sliding_mode import SlidingMode
+from exort.model import RobotModel
+from exort.trajectory.reference import Reference
+from hal.types import FloatArray, JointState
+
+FOREARM = 4
+
+
+def _law(robot: RobotModel, *, gains: float, exponential: bool, bounded: bool = True) -> SlidingMode:
+    """A DTSMC at the shipped surface with reaching gains ``gains`` (0: no reaching term)."""
+    k3 = np.full(robot.n, 1.9) if exponential else None
+    return SlidingMode(robot, "law", dynamic=True, alpha1=np.full(robot.n, 20.0), alpha2=np.full(robot.n, 10.0),
+                       gamma=1.3, k1=np.full(robot.n, gains), k2=np.full(robot.n, gains), k3=k3, sigma_cap=30.0,
+                       reach_pole=np.full(robot.n, 60.0) if bounded else None,
+                       reach_share=0.5 if bounded else None)
+
+
+def _state(q: FloatArray, dq: FloatArray, stamp: int) -> JointState:
+    s = JointState.zeros(q.size)
+    s.q, s.dq, s.stamp_ns = q.copy(), dq.copy(), stamp
+    return s
+
+
+def _u_dot(ctl: SlidingMode, q: FloatArray, dq0: FloatArray, dq1: FloatArray, ref: Reference) -> FloatArray:
+    """u̇ [N·m/s] of one step from a reset at (q, q̇₀) to the measurement (q, q̇₁) 1 ms later: the velocity
+    jump puts |ë|, and so |σ|, near |q̇₁ − q̇₀|/1 ms (up to 10⁶ rad/s²)."""
+    ctl.reset(_state(q, dq0, 0), ref)
+    ctl.update(0.001, _state(q, dq1, 1), ref, 0.001)
+    return ctl.diagnostics()["u_dot"]
+
+
+vectors = st.lists(st.floats(-1.0, 1.0), min_size=5, max_size=5).map(np.array)
+
+
+@settings(max_examples=60, deadline=None)
+@given(q=vectors, dq0=vectors, jump=vectors, scale=st.sampled_from([1e-3, 1.0, 30.0, 1e3]))
+def test_reaching_term_takes_at_most_its_torque_rate_budget(robot: RobotModel, q: FloatArray, dq0: FloatArray,
+                                                            jump: FloatArray, scale: float) -> None:
+    """|u̇ − u̇(no reaching term)|_j ≤ Σ_k |M_jk| · share · R_k / M_kk (docs/controllers.md), whatever σ:
+    the exponential term and the switching gains never push u̇ further than their share of the rate limit."""
+    ref = Reference(np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5))
+    law, free = _law(robot, gains=500.0, exponential=True), _law(robot, gains=0.0, exponential=False)
+    dq1 = dq0 + scale * jump
+    u_dot, u_dot_free = _u_dot(law, q, dq0, dq1, ref), _u_dot(free, q, dq0, dq1, ref)
+    m = robot.mass_matrix(q)
+    budget = np.abs(m) @ (0.5 * robot.torque_rate_limit / np.diag(m))
+    assert np.all(np.abs(u_dot - u_dot_free) <= budget * (1 + 1e-9) + 1e-9)
+    assert np.all(np.abs(u_dot) <= robot.torque_rate_limit)
+
+
+def test_the_printed_law_has_no_such_bound(robot: RobotModel) -> None:
+    """The printed law (``bounded: false``) under the same huge σ: its exponential term alone asks for far
+    more than the budget (so the bound above is the design's, not the rate clamp's)."""
+    ref = Reference(np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5))
+    q, dq0, dq1 = np.zeros(5), np.zeros(5), np.full(5, 0.5)
+    law = _law(robot, gains=500.0, exponential=True, bounded=False)
+    free = _law(robot, gains=0.0, exponential=False, bounded=False)
+    m = robot.mass_matrix(q)
+    budget = np.abs(m) @ (0.5 * robot.torque_rate_limit / np.diag(m))
+    assert np.any(np.abs(_u_dot(law, q, dq0, dq1, ref) - _u_dot(free, q, dq0, dq1, ref)) > budget)
+
+
+def _hold_posture(ctl: SlidingMode, robot: RobotModel, load: Callable[[float], FloatArray], seconds: float
+                  ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Hold q_d = 0.3 rad on every joint against the external torque ``load(t)`` [N·m] at 1 kHz (plant at
+    5 kHz, torque rate limited as the safety limiter does): the times, errors and torques."""
+    q_d = np.full(robot.n, 0.3)
+    ref = Reference(q_d, np.zeros(robot.n), np.zeros(robot.n), np.zeros(robot.n))
+    plant = make_plant(robot, rate_hz=5000.0, joint_torque=load)
+    plant.reset(q_d, np.zeros(robot.n))
+    plant.set_brakes(False)
+    dt, steps = 0.001, round(seconds / 0.001)
+    ctl.reset(_state(q_d, np.zeros(robot.n), 0), ref)
+    tau = ctl.u.copy()
+    ts, es, us = np.empty(steps), np.empty((steps, robot.n)), np.empty((steps, robot.n))
+    for k in range(steps):
+        plant.step(tau, dt)
+        q, dq = plant.measure()
+        cmd = ctl.update((k + 1) * dt, _state(q, dq, k + 1), ref, dt)
+        step = np.clip(cmd - tau, -robot.torque_rate_limit * dt, robot.torque_rate_limit * dt)
+        tau = np.clip(tau + step, -robot.torque_peak, robot.torque_peak)
+        ctl.track(tau)
+        ts[k], es[k], us[k] = (k + 1) * dt, q - q_d, ctl.u
+    return ts, es, us
+
+
+@pytest.mark.parametrize("load_nm", [1.0, 5.0])
+def test_the_error_returns_to_zero_after_a_step_load(robot: RobotModel, load_nm: float) -> None:
+    """A constant load on the forearm from t = 0.5 s: the shipped ADTSMC is back within 0.005 rad within
+    1 s, and then keeps going to zero (integral-like action of u = ∫u̇; PD would keep an offset)."""
+    ctl = make_controller("adtsmc_exp", robot)
+    assert isinstance(ctl, SlidingMode)
+    load = np.zeros(robot.n)
+    load[FOREARM] = load_nm
+    t, e, _ = _hold_posture(ctl, robot, lambda t: load if t >= 0.5 else np.zeros(robot.n), 3.0)
+    assert np.abs(e[t >= 1.5]).max() < 0.005
+    assert np.abs(e[t >= 2.5]).max() < 0.2 * np.abs(e[(t > 0.5) & (t < 1.5)]).max()
+
+
+def test_anti_windup_keeps_u_bounded_and_recovers_from_saturation(robot: RobotModel) -> None:
+    """A load beyond the forearm's peak torque for 0.2 s saturates it; u stays within the peak torque all
+    along (no wind-up), and once the load drops below the peak the error is back within 0.005 rad in 1 s."""
+    ctl = make_controller("adtsmc_exp", robot)
+    assert isinstance(ctl, SlidingMode)
+    peak = robot.torque_peak[FOREARM]
+    load = np.zeros(robot.n)
+    load[FOREARM] = 1.3 * peak
+    t, e, u = _hold_posture(ctl, robot, lambda t: load if 0.5 <= t < 0.7 else np.zeros(robot.n), 2.5)
+    during = (t > 0.5) & (t < 0.7)
+    assert np.any(np.abs(u[during, FOREARM]) >= peak * (1 - 1e-12)), "the load must saturate the forearm"
+    assert np.all(np.abs(u) <= robot.torque_peak)
+    assert np.abs(e[t >= 1.7]).max() < 0.005
+
+
+# ---- ideal-motion floors ----------------------------------------------------------------------------------
+errors = st.lists(st.floats(-2.0, 2.0), min_size=5, max_size=5).map(np.array)
+poles = st.floats(0.5, 80.0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(e0=errors, de0=errors, a1=poles, a2=poles)
+def test_plain_surface_floor_matches_its_closed_form(e0: FloatArray, de0: FloatArray, a1: float, a2: float) -> None:
+    """σ ≡ 0 with γ = 1 is ë + (α₁+α₂)ė + α₁α₂e = 0: the quadrature of the surface ODE (γ = 1) equals the
+    closed form e₀²(c₁/(2c₀) + 1/(2c₁)) + e₀ė₀/c₀ + ė₀²/(2c₀c₁), repeated poles included."""
+    horizon = 40.0 / min(a1, a2)
+    numeric = terminal_floor(e0, de0, np.full(5, a1), np.full(5, a2), 1.0, horizon)
+    closed = second_order_floor(e0, de0, np.full(5, a1 + a2), np.full(5, a1 * a2))
+    assert closed == pytest.approx(numeric, rel=1e-6, abs=1e-12)
+
+
+def test_second_order_floor_by_modes() -> None:
+    """Against the sum of modes e = a e^(−p₁t) + b e^(−p₂t): a²/(2p₁) + 2ab/(p₁+p₂) + b²/(2p₂)."""
+    e0, de0, p1, p2 = 0.7, -1.3, 12.0, 3.0
+    b = (de0 + p1 * e0) / (p1 - p2)
+    a = e0 - b
+    modes = a * a / (2 * p1) + 2 * a * b / (p1 + p2) + b * b / (2 * p2)
+    assert second_order_floor(np.array([e0]), np.array([de0]), np.array([p1 + p2]), np.array([p1 * p2])) == (
+        pytest.approx(modes))
+
+
+def test_each_row_floor_matches_its_closed_form(robot: RobotModel) -> None:
+    """SMC: Σe₀²/(2α₁); DSMC: the second-order form at (α₁, α₂); computed torque: poles of s² + k_d s + k_p;
+    a terminal row (γ = 1.3) with s₀ = 0 never leaves e = e₀e^(−α₁t), so its floor is the first-order one."""
+    e0, de0 = np.array([0.5, -0.3, 1.0, 0.2, -0.7]), np.array([0.1, 0.4, -0.5, 0.0, 0.3])
+    assert row_floor("sliding_mode", {"law": "static", "alpha1": 4.0}, e0, de0, robot, 20.0) == pytest.approx(
+        float(np.sum(e0**2) / 8.0))
+    dsmc = {"law": "dynamic", "alpha1": 6.0, "alpha2": 3.0, "gamma": 1.0}
+    assert row_floor("sliding_mode", dsmc, e0, de0, robot, 20.0) == pytest.approx(
+        second_order_floor(e0, de0, np.full(5, 9.0), np.full(5, 18.0)))
+    ct = {"kp": 400.0, "kd": 20.0}  # underdamped, ζ = 0.5: the quadrature of ë + 20ė + 400e = 0
+    assert row_floor("computed_torque", ct, e0, de0, robot, 20.0) == pytest.approx(
+        _quadrature_floor(e0, de0, 20.0, 400.0), rel=1e-6)
+    terminal = {"law": "dynamic", "alpha1": 5.0, "alpha2": 2.5, "gamma": 1.3}
+    assert row_floor("sliding_mode", terminal, e0, -5.0 * e0, robot, 20.0) == pytest.approx(
+        first_order_floor(e0, np.full(5, 5.0)), rel=1e-6)
+
+
+def _quadrature_floor(e0: FloatArray, de0: FloatArray, c1: float, c0: float) -> float:
+    """∫₀^∞ eᵀe dt of ë + c₁ė + c₀e = 0 by numerical integration (scipy's LSODA)."""
+    from scipy.integrate import solve_ivp
+
+    def rhs(_t: float, x: FloatArray) -> FloatArray:
+        e, de = x[:5], x[5:10]
+        return np.concatenate([de, -c1 * de - c0 * e, [np.dot(e, e)]])
+
+    sol = solve_ivp(rhs, (0.0, 10.0), np.concatenate([e0, de0, [0.0]]), method="LSODA", rtol=1e-11, atol=1e-13)
+    return float(sol.y[-1, -1])
+
+
+@pytest.mark.parametrize("kind,params", [
+    ("sliding_mode", {"law": "static", "alpha1": 1.5, "k1": 1.0, "k2": 1.0}),
+    ("sliding_mode", {"law": "dynamic", "alpha1": 1.5, "alpha2": 0.75, "gamma": 1.3, "k1": 1.0, "k2": 1.0}),
+    ("computed_torque", {"kp": 400.0, "kd": 40.0}),
+])
+def test_bandwidth_design_puts_every_row_on_the_same_floor(robot: RobotModel, kind: str,
+                                                           params: dict[str, object]) -> None:
+    e0, de0 = np.array([0.6, -0.9, 0.9, -0.6, 0.6]), np.array([-0.8, -0.3, 0.3, 0.8, 0.8])
+    placed, target = bandwidth_overrides(kind, params, e0, de0, robot, 10.0, 20.0)
+    assert target == pytest.approx(first_order_floor(e0, np.full(5, 2 * math.pi * 10.0)))
+    assert row_floor(kind, placed, e0, de0, robot, 20.0) == pytest.approx(target, rel=1e-6)
