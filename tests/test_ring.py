@@ -221,3 +221,16 @@ def test_the_seqlock_fence_is_a_full_barrier_on_x86_and_on_arm() -> None:
                for triple in ("aarch64-unknown-linux-gnu", "x86_64-unknown-linux-gnu")}
     assert "dmb\tish" in lowered["aarch64-unknown-linux-gnu"]
     assert "lock" in lowered["x86_64-unknown-linux-gnu"] or "mfence" in lowered["x86_64-unknown-linux-gnu"]
+
+
+def test_closing_a_ring_removes_its_segment_now_and_keeps_the_mapping(tmp_path: Path) -> None:
+    from exort.telemetry.segments import SHM_DIR as DIR
+
+    ring = Ring(SampleLayout([("x", 1, "", False)]), 4)
+    path = Path(DIR) / ring.handle.name
+    assert path.exists()
+    ring.close()
+    assert not path.exists()
+    ring.push(np.ones(1))  # the mapping is still the producer's
+    assert ring.written == 1
+    ring.close()  # idempotent

@@ -243,6 +243,7 @@ def _close(run: Assembled, server: ControlServer | None, keys: KeyboardControl |
     run.supervisor.log.close()
     record.close()
     telemetry.close()
+    run.loop.ring.close()  # every consumer has finished: the segment's name goes now, not at exit
     if display is not None:
         display.close()
     return shutdown_error

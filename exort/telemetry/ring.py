@@ -255,7 +255,8 @@ class Ring:
         self._map = map_segment(name, size, create=_attach is None)
         if _attach is None:
             track(name)  # unlinked even if this process is killed
-            weakref.finalize(self, unlink_segment, name, tracked=True)
+        # the owner unlinks the name once: at close(), or when the ring is collected or the process exits
+        self._unlink = weakref.finalize(self, unlink_segment, name, tracked=True) if _attach is None else None
         self.handle = RingHandle(name, layout, self.capacity)
         self._seq = memoryview(self._map)[:16].cast("q")  # [0] started, [1] written
         self.buffer = np.frombuffer(self._map, dtype=np.float64, count=self.capacity * layout.width,
@@ -264,6 +265,12 @@ class Ring:
             self.buffer.fill(0.0)  # prefault: every page is allocated now, not by push
         self._readers: dict[str, RingReader] = {}
         self._lock = threading.Lock()  # guards the reader table only; push never takes it
+
+    def close(self) -> None:
+        """Remove the segment's name now (the owner only; idempotent). The mapping stays valid, so a late
+        push or drain still works; a consumer that has not attached yet no longer can."""
+        if self._unlink is not None:
+            self._unlink()
 
     @classmethod
     def attach(cls, handle: RingHandle) -> Ring:

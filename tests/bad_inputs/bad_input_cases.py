@@ -119,8 +119,8 @@ ARGUMENTS = [  # command lines beyond the configs
     cli("unknown command", "frobnicate", "invalid choice: 'frobnicate'"),
     cli("unknown option", SHORT_RUN + " --frob", "unrecognized arguments: --frob"),
     cli("rate not a number", SHORT_RUN + " --rate fast", "argument --rate: invalid float value"),
-    cli("rate nan", SHORT_RUN + " --rate nan", "--rate nan Hz is outside"),
-    cli("rate 1e9", SHORT_RUN + " --rate 1e9", "--rate 1e+09 Hz is outside"),
+    cli("rate nan", SHORT_RUN + " --rate nan", "--rate: nan Hz is outside [1, 5000] Hz"),
+    cli("rate 1e9", SHORT_RUN + " --rate 1e9", "--rate: 1e+09 Hz is outside [1, 5000] Hz"),
     cli("hold negative", SHORT_RUN + " --hold -1", "--hold -1: must be in"),
     cli("hold inf", SHORT_RUN + " --hold inf", "--hold inf: must be finite"),
     cli("backend unknown", SHORT_RUN + " --backend quantum", "invalid choice: 'quantum'"),
@@ -181,8 +181,7 @@ ARGUMENTS = [  # command lines beyond the configs
 ]
 
 ACCEPTED = [  # valid inputs: must pass (the short session proves the base of every run case valid)
-    cli("the short session runs", SHORT_RUN, expect="accepted",
-        known="17.6 (records): the loop's ring segment stays in /dev/shm after an in-process run"),
+    cli("the short session runs", SHORT_RUN, expect="accepted"),
     cli("check a shipped deploy", "check exo5_vcan_500hz", expect="accepted"),
     cli("check the sim deploy", "check sim", expect="accepted"),
     cli("version", "--version", expect="accepted"),
