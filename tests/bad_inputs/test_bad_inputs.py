@@ -43,7 +43,9 @@ def deadline(seconds: int) -> Iterator[None]:
 
 
 def _own_segments() -> set[str]:
-    return {n for n in os.listdir("/dev/shm") if n.startswith(f"exort-ring-{os.getpid()}-")}
+    from exort.telemetry.segments import prefix
+
+    return {n for n in os.listdir("/dev/shm") if n.startswith(f"{prefix()}-{os.getpid()}-")}
 
 
 def _run(case: Case, tmp: Path) -> int:
