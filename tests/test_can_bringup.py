@@ -9,10 +9,12 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-from can_rig import Q0, config_with, record_controlwords, rig, virtual_config
+from can_rig import Q0, Sniffer, config_with, record_controlwords, rig, virtual_config
 
+from drivers.can_motor import objects as ob
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.master import CanMotorInterface
+from drivers.can_motor.objects import NmtState
 from exort.assembly.deploy_config import load_deploy
 from exort.model import RobotModel
 from hal.errors import CommTimeoutError, CommunicationError, ConfigError
@@ -162,6 +164,41 @@ def test_no_tpdo_in_the_enable_sequence_is_its_own_message(robot: RobotModel) ->
                                                    r"TPDO within the deadline after any SYNC for 0.25 s"):
             r.drv.activate()
         r.emu.clear(3, "drop_tpdo")
+
+
+def test_a_drive_that_keeps_its_mode_is_refused_naming_both_modes(robot: RobotModel) -> None:
+    """Node 4 takes the 0x6060 write but its 0x6061 (modes of operation display) stays at its power-on
+    mode: bring-up refuses it in step 2, before NMT start (no drive is OPERATIONAL, none enabled)."""
+    with rig(robot, configure=False) as r:
+        drive = r.emu.by_id[4]
+        write_value = drive.write_value
+
+        def keeps_its_mode(index: int, subindex: int, value: object) -> None:
+            shown = drive.values[(ob.MODES_DISPLAY, 0)]
+            write_value(index, subindex, value)  # type: ignore[arg-type]
+            drive.values[(ob.MODES_DISPLAY, 0)] = shown
+
+        drive.write_value = keeps_its_mode  # type: ignore[method-assign]
+        shown = int(drive.values[(ob.MODES_DISPLAY, 0)])
+        with pytest.raises(CommunicationError, match=(
+                rf"node 4 \(elbow_flexion\): bring-up step 2 \(SDO configuration\): 0x6061 \(modes of operation "
+                rf"display\) reads {shown} .* after 0x6060 = 10 \(CST\): the drive did not change its mode")):
+            r.drv.configure()
+        assert all(d.nmt is not NmtState.OPERATIONAL for d in r.emu.drives)
+
+
+def test_cst_bring_up_needs_no_following_error_window(robot: RobotModel) -> None:
+    """A torque drive without 0x6065 (a position loop's object) comes up in CST: bring-up never asks for it."""
+    with rig(robot, configure=False) as r:
+        sniffer = Sniffer(r.cfg)
+        for d in r.emu.drives:
+            del d.object_dictionary[ob.FOLLOWING_ERROR_WINDOW]
+        r.drv.configure()
+        r.drv.activate()
+        assert (r.run(5).status == 0).all()
+        requests = [bytes(m.data) for m in sniffer.collect() if 0x601 <= m.arbitration_id <= 0x67F]
+        sniffer.stop()
+        assert requests and not [q for q in requests if q[1:3] == bytes([0x65, 0x60])]
 
 
 def test_missing_drive_is_a_timeout_naming_node_and_step(robot: RobotModel) -> None:

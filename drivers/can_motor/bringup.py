@@ -5,8 +5,8 @@ is ``power.PowerControl.enable``):
 
 1. NMT reset communication, then wait for every drive's boot-up message;
 2. SDO configuration: device type (0x1000), PDO communication and mapping, heartbeat producer and
-   consumer, cycle period, rated torque and current, mode, torque limit, quick stop, abort connection
-   option, following error window;
+   consumer, cycle period, rated torque and current, mode (read back from 0x6061), torque limit, quick
+   stop, abort connection option, following error window (not in CST);
 3. NMT start, then wait for every drive's OPERATIONAL heartbeat.
 
 SDO and NMT go through the ``canopen`` library with a ``can.Notifier`` thread during bring-up only; on a
@@ -33,7 +33,7 @@ from drivers.can_motor.capture import CanCapture
 from drivers.can_motor.config import DeployConfig, DriveConfig
 from drivers.can_motor.heartbeat import NodeWatcher
 from drivers.can_motor.link import BusLink
-from drivers.can_motor.objects import NmtCommand, NmtState
+from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
 from drivers.can_motor.pdo import PdoLayout
 from drivers.can_motor.timebase import SimulatedTime
 from hal.errors import CommTimeoutError, CommunicationError
@@ -259,11 +259,17 @@ class _SdoConfiguration:
         except SdoCommunicationError as exc:
             raise self._failure(f"writing 0x{index:04X}:{sub:02X} ({what})", exc) from None
 
-    def _check_device_type(self) -> None:
+    def read(self, index: int, sub: int, fmt: str, what: str) -> int:
+        """One object by SDO upload, as the integer of ``fmt`` (short answers padded with zeros)."""
+        size = struct.calcsize("<" + fmt)
         try:
-            device_type = struct.unpack("<I", self.node.sdo.upload(ob.DEVICE_TYPE, 0)[:4].ljust(4, b"\0"))[0]
+            data = self.node.sdo.upload(index, sub)
         except (SdoAbortedError, SdoCommunicationError) as exc:
-            raise self._failure("reading 0x1000:00 (device type)", exc) from None
+            raise self._failure(f"reading 0x{index:04X}:{sub:02X} ({what})", exc) from None
+        return int(struct.unpack("<" + fmt, data[:size].ljust(size, b"\0"))[0])
+
+    def _check_device_type(self) -> None:
+        device_type = self.read(ob.DEVICE_TYPE, 0, "I", "device type")
         if device_type & 0xFFFF != ob.PROFILE_402:
             raise self.bringup.fail(self.d, self.STEP, f"0x1000 device type 0x{device_type:08X} is not a CiA 402 drive")
 
@@ -297,13 +303,31 @@ class _SdoConfiguration:
         write(ob.RATED_TORQUE, 0, "I", s.rated_torque_mnm, "motor rated torque [mN·m]")
         write(ob.RATED_CURRENT, 0, "I", s.rated_current_ma, "motor rated current [mA]")
         write(ob.MODES_OF_OPERATION, 0, "b", int(d.mode), f"modes of operation ({d.mode.name})")
+        self._check_mode()
         write(ob.MAX_TORQUE, 0, "H", d.max_torque_permille, "max torque [‰]")
         write(ob.QUICK_STOP_OPTION, 0, "h", d.quick_stop_option, "quick stop option code")
         write(ob.QUICK_STOP_DECELERATION, 0, "I", round(d.quick_stop_deceleration / abs(s.rad_per_count)),
               "quick stop deceleration [counts/s²]")
         write(ob.ABORT_CONNECTION_OPTION, 0, "h", d.abort_connection_option, "abort connection option code")
-        write(ob.FOLLOWING_ERROR_WINDOW, 0, "I", round(d.following_error_window / abs(s.rad_per_count)),
-              "following error window [counts]")
+        if d.mode is not OperatingMode.CST:  # a position loop's window: torque drives may not have the object
+            write(ob.FOLLOWING_ERROR_WINDOW, 0, "I", round(d.following_error_window / abs(s.rad_per_count)),
+                  "following error window [counts]")
+
+    def _check_mode(self) -> None:
+        """0x6061 (modes of operation display) must show the mode written to 0x6060 within the SDO timeout: a
+        drive that keeps its mode (one it does not support, or one it changes only in some states) is
+        refused, naming the node and both modes."""
+        d, bringup = self.d, self.bringup
+        shown = [0]
+
+        def changed() -> bool:
+            shown[0] = self.read(ob.MODES_DISPLAY, 0, "b", "modes of operation display")
+            return shown[0] == int(d.mode)
+
+        if not bringup.wait_until(changed, bringup.config.timeouts.sdo):
+            name = OperatingMode(shown[0]).name if shown[0] in tuple(OperatingMode) else "no mode exort knows"
+            raise bringup.fail(d, self.STEP, f"0x6061 (modes of operation display) reads {shown[0]} ({name}) after "
+                               f"0x6060 = {int(d.mode)} ({d.mode.name}): the drive did not change its mode")
 
 
 class _Forward(can.Listener):
