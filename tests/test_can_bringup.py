@@ -201,6 +201,43 @@ def test_cst_bring_up_needs_no_following_error_window(robot: RobotModel) -> None
         assert requests and not [q for q in requests if q[1:3] == bytes([0x65, 0x60])]
 
 
+def test_read_only_motor_data_is_read_not_written(robot: RobotModel) -> None:
+    """Drives whose motor data (0x6075, 0x6076) is read-only come up: bring-up reads 0x6076 and writes neither
+    unless the config says ``write_motor_data``."""
+    with rig(robot, configure=False) as r:
+        sniffer = Sniffer(r.cfg)
+        for d in r.emu.drives:
+            for index in (ob.RATED_CURRENT, ob.RATED_TORQUE):
+                d.object_dictionary[index].access_type = "ro"
+        r.drv.configure()
+        r.drv.activate()
+        assert (r.run(5).status == 0).all()
+        requests = [bytes(m.data) for m in sniffer.collect() if 0x601 <= m.arbitration_id <= 0x67F]
+        sniffer.stop()
+        motor_data = [bytes([0x75, 0x60]), bytes([0x76, 0x60])]
+        assert not [q for q in requests if q[1:3] in motor_data and q[0] & 0xE0 == 0x20]  # no download (ccs 1)
+        assert len([q for q in requests if q[:3] == bytes([0x40, 0x76, 0x60])]) == len(r.cfg.drives)  # uploads
+
+
+def test_motor_data_other_than_the_config_says_is_refused(robot: RobotModel) -> None:
+    """A drive whose 0x6076 differs from the config's rated_torque is refused naming both values; with
+    ``write_motor_data`` the config's values are written (CiA 301 expedited download, 4 bytes: 0x23)."""
+    with rig(robot, configure=False) as r:
+        r.emu.by_id[2].values[(ob.RATED_TORQUE, 0)] = 180
+        with pytest.raises(CommunicationError, match=r"node 2 \(shoulder_abduction\): .* 0x6076 \(motor rated "
+                                                     r"torque\) reads 180 mN·m, but the deploy config's rated_torque "
+                                                     r"is 0.25 N·m \(250 mN·m\)"):
+            r.drv.configure()
+    with rig(robot, virtual_config(write_motor_data=True), configure=False) as r:
+        r.emu.by_id[2].values[(ob.RATED_TORQUE, 0)] = 180
+        sniffer = Sniffer(r.cfg)
+        r.drv.configure()
+        requests = [bytes(m.data) for m in sniffer.collect() if m.arbitration_id == ob.sdo_rx_cob(2)]
+        sniffer.stop()
+        assert bytes([0x23, 0x76, 0x60, 0x00]) + (250).to_bytes(4, "little") in requests
+        assert r.emu.by_id[2].values[(ob.RATED_TORQUE, 0)] == 250
+
+
 def test_missing_drive_is_a_timeout_naming_node_and_step(robot: RobotModel) -> None:
     cfg = virtual_config()
     drv = CanMotorInterface(replace(cfg, timeouts=replace(cfg.timeouts, boot=0.1)))

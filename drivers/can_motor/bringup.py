@@ -5,7 +5,8 @@ is ``power.PowerControl.enable``):
 
 1. NMT reset communication, then wait for every drive's boot-up message;
 2. SDO configuration: device type (0x1000), PDO communication and mapping, heartbeat producer and
-   consumer, cycle period, rated torque and current, mode (read back from 0x6061), torque limit, quick
+   consumer, cycle period, rated torque 0x6076 (read and checked; written with rated current only when
+   the config says ``write_motor_data``), mode (read back from 0x6061), torque limit, quick
    stop, abort connection option, following error window (not in CST);
 3. NMT start, then wait for every drive's OPERATIONAL heartbeat.
 
@@ -300,8 +301,11 @@ class _SdoConfiguration:
         write(ob.CONSUMER_HEARTBEAT, 1, "I", master.node_id << 16 | master.drive_consumer_ms,
               f"consumer heartbeat: master node {master.node_id}, {master.drive_consumer_ms} ms")
         write(ob.COMM_CYCLE_PERIOD, 0, "I", round(cfg.period_s * 1e6), "communication cycle period [µs]")
-        write(ob.RATED_TORQUE, 0, "I", s.rated_torque_mnm, "motor rated torque [mN·m]")
-        write(ob.RATED_CURRENT, 0, "I", s.rated_current_ma, "motor rated current [mA]")
+        if d.write_motor_data:
+            write(ob.RATED_TORQUE, 0, "I", s.rated_torque_mnm, "motor rated torque [mN·m]")
+            write(ob.RATED_CURRENT, 0, "I", s.rated_current_ma, "motor rated current [mA]")
+        else:
+            self._check_rated_torque()
         write(ob.MODES_OF_OPERATION, 0, "b", int(d.mode), f"modes of operation ({d.mode.name})")
         self._check_mode()
         write(ob.MAX_TORQUE, 0, "H", d.max_torque_permille, "max torque [‰]")
@@ -312,6 +316,17 @@ class _SdoConfiguration:
         if d.mode is not OperatingMode.CST:  # a position loop's window: torque drives may not have the object
             write(ob.FOLLOWING_ERROR_WINDOW, 0, "I", round(d.following_error_window / abs(s.rad_per_count)),
                   "following error window [counts]")
+
+    def _check_rated_torque(self) -> None:
+        """The drive's own motor data stays: its 0x6076 must be the config's ``rated_torque``, the unit of every
+        torque in ‰ (the targets, the torque limits checked at load)."""
+        d = self.d
+        drive_mnm = self.read(ob.RATED_TORQUE, 0, "I", "motor rated torque [mN·m]")
+        if drive_mnm != d.scaling.rated_torque_mnm:
+            raise self.bringup.fail(d, self.STEP, (
+                f"0x6076 (motor rated torque) reads {drive_mnm} mN·m, but the deploy config's rated_torque is "
+                f"{d.scaling.rated_torque:g} N·m ({d.scaling.rated_torque_mnm} mN·m): torques in ‰ would be wrong; "
+                f"set rated_torque: {drive_mnm / 1000:g}, or write_motor_data: true to write it into the drive"))
 
     def _check_mode(self) -> None:
         """0x6061 (modes of operation display) must show the mode written to 0x6060 within the SDO timeout: a

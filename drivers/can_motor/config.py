@@ -70,6 +70,7 @@ class DriveConfig:
     abort_connection_option: int = 3  # 0x6007: quick stop when the drive loses the master
     quick_stop_deceleration: float = 20.0  # 0x6085, joint side [rad/s²]
     following_error_window: float = 0.05  # 0x6065, joint side [rad] (CSP)
+    write_motor_data: bool = False  # write 0x6076/0x6075 from the scaling; else read 0x6076, which must match
 
     @property
     def label(self) -> str:

@@ -238,6 +238,7 @@ def _drive(m: _Merged, base: Path, peaks: TorquePeaks | None = None, *, brake: s
         quick_stop_option=qs, abort_connection_option=abort,
         quick_stop_deceleration=m.number("quick_stop_deceleration", 20.0, lo=1e-3),
         following_error_window=m.number("following_error_window", 0.05, lo=1e-6),
+        write_motor_data=m.take("write_motor_data", bool, False),
     )
     sec.done()
     return drive
