@@ -238,6 +238,36 @@ def test_motor_data_other_than_the_config_says_is_refused(robot: RobotModel) -> 
         assert r.emu.by_id[2].values[(ob.RATED_TORQUE, 0)] == 250
 
 
+def test_a_drive_with_its_own_enable_step_timeout_may_take_that_long(robot: RobotModel, tmp_path: Path) -> None:
+    """Node 2 (``timeouts: {enable_step: 1.5}`` in its own entry) takes 1 s of simulated time to act on its
+    first controlword (a brake release, a DC-bus precharge): activation waits for it; with the deploy-wide
+    0.25 s the same drive fails the step, named."""
+    text = {"node_id: 2,": "node_id: 2, timeouts: {enable_step: 1.5},"}
+    own = load_deploy(config_with(tmp_path, **text)).replace_bus(channel="own-timeouts")
+    assert own.timeouts_of(own.drives[1]).enable_step == 1.5 and own.timeouts_of(own.drives[0]).enable_step == 0.25
+    for cfg, waits in ((own, True), (virtual_config(), False)):
+        with rig(robot, cfg, activate=False) as r:
+            drive = r.emu.by_id[2]
+            on_controlword = drive.on_controlword
+            ready_at = r.time.now() + 1.0
+
+            def slow_to_act(controlword: int, act: Callable[[int], None] = on_controlword,
+                            ready_at: float = ready_at) -> None:
+                if r.time.now() >= ready_at:
+                    act(controlword)
+
+            drive.on_controlword = slow_to_act  # type: ignore[method-assign]
+            if waits:
+                r.drv.activate()
+                assert r.time.now() >= ready_at
+                assert all(d.state is State.SWITCHED_ON for d in r.emu.drives)
+            else:
+                with pytest.raises(CommTimeoutError, match=r"node 2 \(shoulder_abduction\): bring-up step 4 "
+                                                           r"\(enable\), transition 2 \(shutdown\): .* after 0.25 s"):
+                    r.drv.activate()
+                drive.on_controlword = on_controlword  # type: ignore[method-assign]
+
+
 def test_missing_drive_is_a_timeout_naming_node_and_step(robot: RobotModel) -> None:
     cfg = virtual_config()
     drv = CanMotorInterface(replace(cfg, timeouts=replace(cfg.timeouts, boot=0.1)))

@@ -87,7 +87,7 @@ class BringUp:
         nodes = []
         for d in cfg.drives:
             node = canopen.RemoteNode(d.node_id, str(d.eds))
-            node.sdo.RESPONSE_TIMEOUT = cfg.timeouts.sdo
+            node.sdo.RESPONSE_TIMEOUT = cfg.timeouts_of(d).sdo
             node.sdo.MAX_RETRIES = 1
             network.add_node(node)
             nodes.append(node)
@@ -155,11 +155,12 @@ class BringUp:
             w.started = False
         for d in cfg.drives:
             self._nmt(NmtCommand.RESET_COMMUNICATION, d.node_id)
-        deadline = self.link.time.now() + cfg.timeouts.boot
-        for d, w in zip(cfg.drives, self.nodes.watch, strict=True):
-            if not self.wait_until(w.booted.is_set, max(0.0, deadline - self.link.time.now())):
+        start = self.link.time.now()
+        for d, w in sorted(zip(cfg.drives, self.nodes.watch, strict=True), key=lambda dw: cfg.timeouts_of(dw[0]).boot):
+            boot = cfg.timeouts_of(d).boot
+            if not self.wait_until(w.booted.is_set, max(0.0, start + boot - self.link.time.now())):
                 raise self.fail(d, "1 (NMT reset communication)",
-                                f"no boot-up message within {cfg.timeouts.boot:g} s (is the drive powered, "
+                                f"no boot-up message within {boot:g} s (is the drive powered, "
                                 f"its node id {d.node_id} and the bitrate {cfg.bus.bitrate} right?)", timeout=True)
 
     def _start_nodes(self) -> None:
@@ -248,7 +249,7 @@ class _SdoConfiguration:
         if isinstance(exc, SdoAbortedError):
             return fail(self.d, self.STEP, f"{what} was refused: SDO abort {exc}")
         if str(exc).startswith(_SDO_NO_RESPONSE):
-            return fail(self.d, self.STEP, f"{what}: no SDO response within {self.bringup.config.timeouts.sdo:g} s",
+            return fail(self.d, self.STEP, f"{what}: no SDO response within {self.node.sdo.RESPONSE_TIMEOUT:g} s",
                         timeout=True)
         return fail(self.d, self.STEP, f"{what}: SDO protocol error: {exc}")
 
@@ -339,7 +340,7 @@ class _SdoConfiguration:
             shown[0] = self.read(ob.MODES_DISPLAY, 0, "b", "modes of operation display")
             return shown[0] == int(d.mode)
 
-        if not bringup.wait_until(changed, bringup.config.timeouts.sdo):
+        if not bringup.wait_until(changed, bringup.config.timeouts_of(d).sdo):
             name = OperatingMode(shown[0]).name if shown[0] in tuple(OperatingMode) else "no mode exort knows"
             raise bringup.fail(d, self.STEP, f"0x6061 (modes of operation display) reads {shown[0]} ({name}) after "
                                f"0x6060 = {int(d.mode)} ({d.mode.name}): the drive did not change its mode")

@@ -7,7 +7,7 @@ Times are in seconds unless the name says ``_ms`` (CANopen objects 0x1016/0x1017
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib.resources import files
 from pathlib import Path
 from typing import Literal
@@ -71,6 +71,7 @@ class DriveConfig:
     quick_stop_deceleration: float = 20.0  # 0x6085, joint side [rad/s²]
     following_error_window: float = 0.05  # 0x6065, joint side [rad] (CSP)
     write_motor_data: bool = False  # write 0x6076/0x6075 from the scaling; else read 0x6076, which must match
+    own_timeouts: tuple[tuple[str, float], ...] = ()  # this drive's boot / sdo / enable_step [s], if its own
 
     @property
     def label(self) -> str:
@@ -116,6 +117,10 @@ class DeployConfig:
     def velocity_mapped(self) -> bool:
         """True when every drive sends its velocity in a TPDO (else the driver differentiates position)."""
         return all(any("velocity" in p.names for p in d.tpdos) for d in self.drives)
+
+    def timeouts_of(self, drive: DriveConfig) -> Timeouts:
+        """The bring-up timeouts of ``drive``: the deploy's, with the drive's own (``own_timeouts``) in place."""
+        return replace(self.timeouts, **dict(drive.own_timeouts)) if drive.own_timeouts else self.timeouts
 
     def replace_bus(self, **changes: object) -> DeployConfig:
         """A copy with some bus fields changed (e.g. the channel for a test)."""

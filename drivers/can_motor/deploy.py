@@ -162,6 +162,14 @@ def _timeouts(sec: Section) -> Timeouts:
     return t
 
 
+def _drive_timeouts(sec: Section) -> tuple[tuple[str, float], ...]:
+    """A drive's own bring-up timeouts [s] (brake release and DC-bus precharge can take over a second)."""
+    limits = {"boot": (0.01, 60.0), "sdo": (0.001, 10.0), "enable_step": (0.001, 10.0)}
+    own = tuple((name, sec.number(name, lo=lo, hi=hi)) for name, (lo, hi) in limits.items() if sec.has(name))
+    sec.done()
+    return own
+
+
 def _estop(sec: Section) -> EStopConfig:
     cob = sec.take("cob_id", int)
     payload = sec.take("payload", list)
@@ -239,6 +247,7 @@ def _drive(m: _Merged, base: Path, peaks: TorquePeaks | None = None, *, brake: s
         quick_stop_deceleration=m.number("quick_stop_deceleration", 20.0, lo=1e-3),
         following_error_window=m.number("following_error_window", 0.05, lo=1e-6),
         write_motor_data=m.take("write_motor_data", bool, False),
+        own_timeouts=_drive_timeouts(sec.section("timeouts", {})),
     )
     sec.done()
     return drive

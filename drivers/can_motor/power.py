@@ -66,7 +66,8 @@ class PowerControl:
         self.fault_reset = [False] * n
         self.enabling = [0] * n  # cycles a drive has been commanded towards OPERATION ENABLED in vain
         self.heard = [False] * n  # a TPDO of the drive came in on time since the enable sequence began
-        self.enable_cycles = max(2, round(config.timeouts.enable_step / config.period_s))
+        self.enable_step = [config.timeouts_of(d).enable_step for d in config.drives]  # [s] per drive
+        self.enable_cycles = [max(2, round(t / config.period_s)) for t in self.enable_step]
         self.all_enabled = False  # every drive OPERATION ENABLED at the last read
         self._enable_all = [_ENABLE_OPERATION] * n
         brake = _BRAKE_COMMAND[config.brake_command]
@@ -98,13 +99,13 @@ class PowerControl:
                     self.fault_reset[i] = False
             if sw & _SW_LIMIT:
                 f |= _LIMIT
-            if enabling[i] > enable_cycles:
+            if enabling[i] > enable_cycles[i]:
                 f |= _DRIVE_FAULT
-                if enabling[i] == enable_cycles + 1:
+                if enabling[i] == enable_cycles[i] + 1:
                     enabling[i] += 1
                     d = self.config.drives[i]
                     self.link.event(now, d.node_id, "enable_failed",
-                                    self.enable_failure(i, state, self.config.timeouts.enable_step))
+                                    self.enable_failure(i, state, self.enable_step[i]))
             flags[i] = f
         self.all_enabled = enabled == self.n
 
@@ -127,7 +128,7 @@ class PowerControl:
                 enabling[i] = 0
             else:
                 cw[i] = self.enable_word(i)
-                if states[i] is not State.FAULT and enabling[i] <= self.enable_cycles:
+                if states[i] is not State.FAULT and enabling[i] <= self.enable_cycles[i]:
                     enabling[i] += 1
 
     def brake_words(self) -> None:
@@ -195,11 +196,11 @@ class PowerControl:
     # ---- enable and power-down (not real-time) -----------------------------------------------------------------
     def enable(self, read: Callable[[], JointState], send_hold: Callable[[], bool]) -> None:
         """The enable sequence up to SWITCHED ON, one transition per cycle (``read`` then, while a drive is
-        not there, ``send_hold`` with the words), each checked within ``timeouts.enable_step`` from the
+        not there, ``send_hold`` with the words), each checked within the drive's ``enable_step`` timeout from the
         drive's arrival in a state it has not shown before in this activation (see ``_EnableSequence``)."""
         clock = self.link.time
         self.heard = [False] * self.n
-        sequence = _EnableSequence(self, self.config.timeouts.enable_step)
+        sequence = _EnableSequence(self)
         next_cycle = clock.now()
         while True:
             read()
@@ -214,11 +215,11 @@ class PowerControl:
 
     def power_down(self, read: Callable[[], JointState], send_hold: Callable[[], bool]) -> None:
         """Torque off with brakes: the brake command (``off_word``) to every drive until none has its power
-        stage on, for at most ``max(timeouts.enable_step, 2 s)``; a drive still powered then is a
+        stage on, for at most the longest ``enable_step`` timeout, at least 2 s; a drive still powered then is a
         ``CommTimeoutError`` (and a "deactivate_failed" event) naming it and its state (the last one it sent
         when its TPDOs have stopped) and, when the controller is bus-off, saying so."""
         clock = self.link.time
-        wait = max(self.config.timeouts.enable_step, 2.0)
+        wait = max(*self.enable_step, 2.0)
         deadline = clock.now() + wait
         while True:
             self.controlword[:] = [self.off_word(s) for s in self.states]
@@ -278,10 +279,10 @@ class _EnableSequence:
     fails at once, naming it. The step's timer restarts only in a state a drive has not shown before, so
     that one going back and forth cannot hold it off for ever (activation ends within len(State) + 1 steps)."""
 
-    def __init__(self, power: PowerControl, timeout: float) -> None:
+    def __init__(self, power: PowerControl) -> None:
         n = power.n
         self.power = power
-        self.timeout = timeout
+        self.timeout = power.enable_step  # per drive [s]
         self.since = [power.link.time.now()] * n
         self.seen: list[set[State | None]] = [{s} for s in power.states]
         self.latched: list[bool | None] = [None] * n  # per drive: a fault from bring-up's start, being reset
@@ -308,6 +309,6 @@ class _EnableSequence:
                 raise CommunicationError(power.enable_failure(i, state, None))
             if state is State.FAULT and not self.reset_asked[i]:
                 power.fault_reset[i] = self.reset_asked[i] = True
-            if now - self.since[i] > self.timeout:
-                raise CommTimeoutError(power.enable_failure(i, state, self.timeout, held=True))
+            if now - self.since[i] > self.timeout[i]:
+                raise CommTimeoutError(power.enable_failure(i, state, self.timeout[i], held=True))
         return pending
