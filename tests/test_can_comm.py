@@ -377,3 +377,22 @@ def test_a_synchronous_rpdos_controlword_and_target_take_effect_together_at_the_
         # the initial read's SYNC, then one period per write: the first write's RPDO acts at the next SYNC
         assert periods == [(State.SWITCHED_ON, 0), (State.SWITCHED_ON, 0)] + [(State.OPERATION_ENABLED, target)] * 2
         assert [bool(s.status[3] & NOT_ENABLED) for s in seen] == [True, False, False]
+
+
+def test_a_drive_that_stops_following_in_cst_is_a_drive_fault(robot: RobotModel) -> None:
+    """In CST, OPERATION ENABLED, node 2's statusword loses bit 12 (drive follows the command value): that very
+    read flags DRIVE_FAULT on node 2 alone, with one "not_following" event naming the bit; the flag ends with
+    the read that shows the bit again. Bit 4 (voltage enabled) lost is the same fault."""
+    with rig(robot) as r:
+        r.run(5)
+        drive = r.emu.by_id[2]
+        statusword = drive.statusword
+        for lost, name in ((1 << 12, "bit 12 (drive follows the command value)"), (1 << 4, "bit 4 (voltage enabled)")):
+            drive.statusword = lambda lost=lost: statusword() & ~lost  # type: ignore[method-assign]
+            flagged = [r.cycle() for _ in range(3)]
+            assert all(s.status[1] & DRIVE_FAULT and not (s.status[[0, 2, 3, 4]] & DRIVE_FAULT).any() for s in flagged)
+            events = [e for e in r.drv.events if e.kind == "not_following"]
+            assert len(events) == 1 and events[0].node == 2 and name in events[0].text
+            r.drv.events.clear()
+            drive.statusword = statusword  # type: ignore[method-assign]
+            assert not (r.run(2).status & DRIVE_FAULT).any()

@@ -54,6 +54,9 @@ def test_quick_stop_ramps_down_then_follows_its_option(option: int, final: State
     d.set_measurement(0.0, 2.0)
     d.write_value(ob.CONTROLWORD, 0, 0x02)
     assert d.state is State.QUICK_STOP_ACTIVE and d.power_on
+    # CiA 402 QUICK STOP ACTIVE: xxxx xxxx x00x 0111, with bit 4 (voltage enabled: the power stage is on on its
+    # ramp) and bit 9 (remote)
+    assert d.statusword() == 0x0217
     states = ramp(d, 2.0, 0.5)  # 2 rad/s at 10 rad/s² takes 0.2 s
     assert states[50] is State.QUICK_STOP_ACTIVE  # still decelerating after 50 ms
     assert states[-1] is final

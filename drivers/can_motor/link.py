@@ -24,7 +24,7 @@ class DriveEvent:
     t: float  # on the master's time base (``BusLink.time``) [s]
     node: int  # 0: the bus
     kind: str  # "emcy", "emcy_reset", "heartbeat_lost", "heartbeat_back", "rebooted", "bus", "estop",
-    # "enable_failed", "deactivate_failed"
+    # "enable_failed", "deactivate_failed", "not_following"
     text: str
 
 

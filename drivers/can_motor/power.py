@@ -19,6 +19,7 @@ from drivers.can_motor.cia402 import State
 from drivers.can_motor.config import DeployConfig, DriveConfig
 from drivers.can_motor.heartbeat import NodeWatch
 from drivers.can_motor.link import BusLink
+from drivers.can_motor.objects import OperatingMode
 from hal.errors import CommTimeoutError, CommunicationError
 from hal.types import JointState, JointStatus
 
@@ -36,6 +37,8 @@ _STALE, _DRIVE_FAULT = int(JointStatus.STALE), int(JointStatus.DRIVE_FAULT)
 _NOT_ENABLED, _BRAKE_ENGAGED = int(JointStatus.NOT_ENABLED), int(JointStatus.BRAKE_ENGAGED)
 _LIMIT = int(JointStatus.LIMIT)
 _SW_LIMIT = cia402.SW_INTERNAL_LIMIT
+#: in CST, OPERATION ENABLED: bit 12 (the drive follows the command value) and bit 4 (voltage enabled)
+_FOLLOWING = cia402.SW_DRIVE_FOLLOWS | cia402.SW_VOLTAGE_ENABLED
 #: the status flags of a drive that is not OPERATION ENABLED, by its state (None: no valid statusword yet)
 _STATE_FLAGS: dict[State | None, int] = {
     s: _NOT_ENABLED | (_DRIVE_FAULT if s in (State.FAULT, State.FAULT_REACTION_ACTIVE) else 0)
@@ -66,6 +69,8 @@ class PowerControl:
         self.fault_reset = [False] * n
         self.enabling = [0] * n  # cycles a drive has been commanded towards OPERATION ENABLED in vain
         self.heard = [False] * n  # a TPDO of the drive came in on time since the enable sequence began
+        self.check_following = config.mode is OperatingMode.CST
+        self.not_following = [False] * n  # in CST, enabled, without bit 12 or bit 4 at the last read
         self.enable_step = [config.timeouts_of(d).enable_step for d in config.drives]  # [s] per drive
         self.enable_cycles = [max(2, round(t / config.period_s)) for t in self.enable_step]
         self.all_enabled = False  # every drive OPERATION ENABLED at the last read
@@ -93,6 +98,13 @@ class PowerControl:
             states[i] = state
             if state is State.OPERATION_ENABLED and not watch[i].rebooted:  # (write() takes a rebooted one out)
                 enabled += 1
+                if self.check_following and sw & _FOLLOWING != _FOLLOWING:
+                    f |= _DRIVE_FAULT
+                    if not self.not_following[i]:
+                        self.not_following[i] = True
+                        self._not_following_event(i, sw, now)
+                else:
+                    self.not_following[i] = False
             else:
                 f |= _STATE_FLAGS[state]
                 if state is not State.FAULT:
@@ -108,6 +120,15 @@ class PowerControl:
                                     self.enable_failure(i, state, self.enable_step[i]))
             flags[i] = f
         self.all_enabled = enabled == self.n
+
+    def _not_following_event(self, i: int, sw: int, now: float) -> None:
+        d = self.config.drives[i]
+        bits = ((cia402.SW_DRIVE_FOLLOWS, "bit 12 (drive follows the command value)"),
+                (cia402.SW_VOLTAGE_ENABLED, "bit 4 (voltage enabled)"))
+        lost = " and ".join(what for bit, what in bits if not sw & bit)
+        self.link.event(now, d.node_id, "not_following",
+                        f"{d.label}: OPERATION ENABLED in CST without statusword {lost} (0x{sw:04X}): "
+                        "the drive does not follow the torque command")
 
     def run_words(self) -> None:
         """A command without ``brake``: every drive one transition towards OPERATION ENABLED, a rebooted one

@@ -196,7 +196,7 @@ class EmulatedDrive(DriveDictionary):
 
     def statusword(self) -> int:
         sw = cia402.STATE_BITS[self.state]
-        if self.state in (State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.OPERATION_ENABLED):
+        if self.power_on or self.state in (State.READY_TO_SWITCH_ON, State.SWITCHED_ON):  # high voltage applied
             sw |= cia402.SW_VOLTAGE_ENABLED
         if self.state is State.OPERATION_ENABLED:
             sw |= cia402.SW_DRIVE_FOLLOWS
