@@ -18,6 +18,21 @@ from drivers.can_motor.emulator import DriveEmulator, build_emulator
 from drivers.sim_backend.build import make_plant
 from exort.model import RobotModel
 
+#: how long canopen waits for an answer that comes: the emulator is a thread of this process, which a loaded
+#: machine can stall for a while; only a hung emulator takes this long
+ANSWER_S = 10.0
+
+
+def heartbeat_state(node: canopen.RemoteNode, state: str) -> str:
+    """Until a heartbeat says ``state`` (those sent before the NMT command took effect come first), at most 100
+    heartbeats; the last state seen."""
+    seen = ""
+    for _ in range(100):
+        seen = node.nmt.wait_for_heartbeat(ANSWER_S)
+        if seen == state:
+            break
+    return seen
+
 
 @pytest.fixture
 def peer(robot: RobotModel) -> Iterator[tuple[canopen.RemoteNode, DriveEmulator]]:
@@ -26,6 +41,7 @@ def peer(robot: RobotModel) -> Iterator[tuple[canopen.RemoteNode, DriveEmulator]
     network = canopen.Network()
     network.connect(interface="virtual", channel=cfg.bus.channel)
     node = network.add_node(2, str(DEFAULT_EDS))
+    node.sdo.RESPONSE_TIMEOUT = ANSWER_S
     emu.start()
     try:
         yield node, emu
@@ -88,16 +104,15 @@ def test_nmt_master_and_pdo_read_back(peer: tuple[canopen.RemoteNode, DriveEmula
     node, emu = peer
     node.sdo[0x1017].raw = 10  # heartbeat every 10 ms, so canopen's NMT master sees the state
     node.nmt.state = "OPERATIONAL"
-    assert node.nmt.wait_for_heartbeat(1.0) == "OPERATIONAL"
+    assert heartbeat_state(node, "OPERATIONAL") == "OPERATIONAL"
     node.nmt.state = "STOPPED"
-    node.nmt.wait_for_heartbeat(1.0)
-    assert node.nmt.wait_for_heartbeat(1.0) == "STOPPED"
-    with pytest.raises(canopen.SdoCommunicationError):  # no SDO in STOPPED
+    assert heartbeat_state(node, "STOPPED") == "STOPPED"
+    with pytest.raises(canopen.SdoCommunicationError):  # no SDO in STOPPED: waits for an answer that never comes
         node.sdo.RESPONSE_TIMEOUT = 0.1
         node.sdo[0x1000].raw  # noqa: B018
-    node.sdo.RESPONSE_TIMEOUT = 0.3
+    node.sdo.RESPONSE_TIMEOUT = ANSWER_S
     node.nmt.state = "RESET COMMUNICATION"
-    node.nmt.wait_for_bootup(1.0)
+    node.nmt.wait_for_bootup(ANSWER_S)
     assert emu.by_id[2].values[(0x1017, 0)] == 0  # communication parameters back to the EDS defaults
     node.tpdo.read()  # canopen reads the mapping over SDO
     node.rpdo.read()
