@@ -268,6 +268,24 @@ def test_a_drive_with_its_own_enable_step_timeout_may_take_that_long(robot: Robo
                 drive.on_controlword = on_controlword  # type: ignore[method-assign]
 
 
+def test_a_swapped_drive_is_refused_by_its_identity(robot: RobotModel, tmp_path: Path) -> None:
+    """Node 3's entry asks for product code 0x0402 and revision 0x00010000 (the emulated drives' 0x1018):
+    bring-up passes. A drive with another product code on node 3 (a swapped or wrong drive) is refused in
+    step 2, naming both codes, before NMT start (no drive OPERATIONAL, none powered)."""
+    text = {"node_id: 3,": "node_id: 3, identity: {product_code: 0x0402, revision: 0x00010000},"}
+    cfg = load_deploy(config_with(tmp_path, **text)).replace_bus(channel="identity")
+    assert cfg.drives[2].identity == ((2, 0x0402), (3, 0x00010000))
+    with rig(robot, cfg) as r:
+        assert (r.run(3).status == 0).all()
+    with rig(robot, replace(cfg, bus=replace(cfg.bus, channel="identity-swapped")), configure=False) as r:
+        r.emu.by_id[3].object_dictionary[ob.IDENTITY][2].default = 0x0403  # what NMT reset communication loads
+        with pytest.raises(CommunicationError, match=r"node 3 \(shoulder_rotation\): bring-up step 2 \(SDO "
+                                                     r"configuration\): 0x1018:02 \(product code\) reads 0x00000403, "
+                                                     r"the deploy config says 0x00000402"):
+            r.drv.configure()
+        assert all(d.nmt is not NmtState.OPERATIONAL and not d.power_on for d in r.emu.drives)
+
+
 def test_missing_drive_is_a_timeout_naming_node_and_step(robot: RobotModel) -> None:
     cfg = virtual_config()
     drv = CanMotorInterface(replace(cfg, timeouts=replace(cfg.timeouts, boot=0.1)))

@@ -4,10 +4,11 @@ Steps (each with its own timeout and an error naming the node and the step; the 
 is ``power.PowerControl.enable``):
 
 1. NMT reset communication, then wait for every drive's boot-up message;
-2. SDO configuration: device type (0x1000), PDO communication and mapping, heartbeat producer and
-   consumer, cycle period, rated torque 0x6076 (read and checked; written with rated current only when
-   the config says ``write_motor_data``), mode (read back from 0x6061), torque limit, quick
-   stop, abort connection option, following error window (not in CST);
+2. SDO configuration: device type (0x1000), identity (0x1018, as far as the config gives it), PDO
+   communication and mapping, heartbeat producer and consumer, cycle period, rated torque 0x6076 (read
+   and checked; written with rated current only when the config says ``write_motor_data``), mode (read
+   back from 0x6061), torque limit, quick stop, abort connection option, following error window (not
+   in CST);
 3. NMT start, then wait for every drive's OPERATIONAL heartbeat.
 
 SDO and NMT go through the ``canopen`` library with a ``can.Notifier`` thread during bring-up only; on a
@@ -236,6 +237,7 @@ class _SdoConfiguration:
 
     def run(self) -> None:
         self._check_device_type()
+        self._check_identity()
         self._pdos()
         self._parameters()
 
@@ -274,6 +276,17 @@ class _SdoConfiguration:
         device_type = self.read(ob.DEVICE_TYPE, 0, "I", "device type")
         if device_type & 0xFFFF != ob.PROFILE_402:
             raise self.bringup.fail(self.d, self.STEP, f"0x1000 device type 0x{device_type:08X} is not a CiA 402 drive")
+
+    def _check_identity(self) -> None:
+        """0x1018 must show every identity value the deploy config gives: a wrong or swapped drive is refused
+        here, before its PDOs, its NMT start and any power-up."""
+        names = {1: "vendor id", 2: "product code", 3: "revision", 4: "serial number"}
+        for sub, expected in self.d.identity:
+            actual = self.read(ob.IDENTITY, sub, "I", names[sub])
+            if actual != expected:
+                raise self.bringup.fail(self.d, self.STEP, (
+                    f"0x1018:{sub:02X} ({names[sub]}) reads 0x{actual:08X}, the deploy config says 0x{expected:08X}: "
+                    "a different drive than configured (or two drives swapped) is on this node id"))
 
     def _pdos(self) -> None:
         d, write = self.d, self.write

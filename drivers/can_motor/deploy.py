@@ -162,6 +162,23 @@ def _timeouts(sec: Section) -> Timeouts:
     return t
 
 
+#: 0x1018's subindices by their deploy keys
+IDENTITY_KEYS = {"vendor_id": 1, "product_code": 2, "revision": 3, "serial": 4}
+
+
+def _identity(sec: Section) -> tuple[tuple[int, int], ...]:
+    """The drive's identity (0x1018) that bring-up checks: any of vendor_id, product_code, revision, serial."""
+    pairs = []
+    for key, sub in IDENTITY_KEYS.items():
+        if sec.has(key):
+            value = sec.take(key, int)
+            if not 0 <= value <= 0xFFFFFFFF:
+                raise sec.error(key, f"{value} is not an UNSIGNED32")
+            pairs.append((sub, value))
+    sec.done()
+    return tuple(pairs)
+
+
 def _drive_timeouts(sec: Section) -> tuple[tuple[str, float], ...]:
     """A drive's own bring-up timeouts [s] (brake release and DC-bus precharge can take over a second)."""
     limits = {"boot": (0.01, 60.0), "sdo": (0.001, 10.0), "enable_step": (0.001, 10.0)}
@@ -247,6 +264,7 @@ def _drive(m: _Merged, base: Path, peaks: TorquePeaks | None = None, *, brake: s
         quick_stop_deceleration=m.number("quick_stop_deceleration", 20.0, lo=1e-3),
         following_error_window=m.number("following_error_window", 0.05, lo=1e-6),
         write_motor_data=m.take("write_motor_data", bool, False),
+        identity=_identity(sec.section("identity", {})),
         own_timeouts=_drive_timeouts(sec.section("timeouts", {})),
     )
     sec.done()
