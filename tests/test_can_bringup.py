@@ -9,10 +9,12 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-from can_rig import Q0, config_with, record_controlwords, rig, virtual_config
+from can_rig import Q0, Sniffer, config_with, record_controlwords, rig, virtual_config
 
+from drivers.can_motor import objects as ob
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.master import CanMotorInterface
+from drivers.can_motor.objects import NmtState
 from exort.assembly.deploy_config import load_deploy
 from exort.model import RobotModel
 from hal.errors import CommTimeoutError, CommunicationError, ConfigError
@@ -162,6 +164,126 @@ def test_no_tpdo_in_the_enable_sequence_is_its_own_message(robot: RobotModel) ->
                                                    r"TPDO within the deadline after any SYNC for 0.25 s"):
             r.drv.activate()
         r.emu.clear(3, "drop_tpdo")
+
+
+def test_a_drive_that_keeps_its_mode_is_refused_naming_both_modes(robot: RobotModel) -> None:
+    """Node 4 takes the 0x6060 write but its 0x6061 (modes of operation display) stays at its power-on
+    mode: bring-up refuses it in step 2, before NMT start (no drive is OPERATIONAL, none enabled)."""
+    with rig(robot, configure=False) as r:
+        drive = r.emu.by_id[4]
+        write_value = drive.write_value
+
+        def keeps_its_mode(index: int, subindex: int, value: object) -> None:
+            shown = drive.values[(ob.MODES_DISPLAY, 0)]
+            write_value(index, subindex, value)  # type: ignore[arg-type]
+            drive.values[(ob.MODES_DISPLAY, 0)] = shown
+
+        drive.write_value = keeps_its_mode  # type: ignore[method-assign]
+        shown = int(drive.values[(ob.MODES_DISPLAY, 0)])
+        with pytest.raises(CommunicationError, match=(
+                rf"node 4 \(elbow_flexion\): bring-up step 2 \(SDO configuration\): 0x6061 \(modes of operation "
+                rf"display\) reads {shown} .* after 0x6060 = 10 \(CST\): the drive did not change its mode")):
+            r.drv.configure()
+        assert all(d.nmt is not NmtState.OPERATIONAL for d in r.emu.drives)
+
+
+def test_cst_bring_up_needs_no_following_error_window(robot: RobotModel) -> None:
+    """A torque drive without 0x6065 (a position loop's object) comes up in CST: bring-up never asks for it."""
+    with rig(robot, configure=False) as r:
+        sniffer = Sniffer(r.cfg)
+        for d in r.emu.drives:
+            del d.object_dictionary[ob.FOLLOWING_ERROR_WINDOW]
+        r.drv.configure()
+        r.drv.activate()
+        assert (r.run(5).status == 0).all()
+        requests = [bytes(m.data) for m in sniffer.collect() if 0x601 <= m.arbitration_id <= 0x67F]
+        sniffer.stop()
+        assert requests and not [q for q in requests if q[1:3] == bytes([0x65, 0x60])]
+
+
+def test_read_only_motor_data_is_read_not_written(robot: RobotModel) -> None:
+    """Drives whose motor data (0x6075, 0x6076) is read-only come up: bring-up reads 0x6076 and writes neither
+    unless the config says ``write_motor_data``."""
+    with rig(robot, configure=False) as r:
+        sniffer = Sniffer(r.cfg)
+        for d in r.emu.drives:
+            for index in (ob.RATED_CURRENT, ob.RATED_TORQUE):
+                d.object_dictionary[index].access_type = "ro"
+        r.drv.configure()
+        r.drv.activate()
+        assert (r.run(5).status == 0).all()
+        requests = [bytes(m.data) for m in sniffer.collect() if 0x601 <= m.arbitration_id <= 0x67F]
+        sniffer.stop()
+        motor_data = [bytes([0x75, 0x60]), bytes([0x76, 0x60])]
+        assert not [q for q in requests if q[1:3] in motor_data and q[0] & 0xE0 == 0x20]  # no download (ccs 1)
+        assert len([q for q in requests if q[:3] == bytes([0x40, 0x76, 0x60])]) == len(r.cfg.drives)  # uploads
+
+
+def test_motor_data_other_than_the_config_says_is_refused(robot: RobotModel) -> None:
+    """A drive whose 0x6076 differs from the config's rated_torque is refused naming both values; with
+    ``write_motor_data`` the config's values are written (CiA 301 expedited download, 4 bytes: 0x23)."""
+    with rig(robot, configure=False) as r:
+        r.emu.by_id[2].values[(ob.RATED_TORQUE, 0)] = 180
+        with pytest.raises(CommunicationError, match=r"node 2 \(shoulder_abduction\): .* 0x6076 \(motor rated "
+                                                     r"torque\) reads 180 mN·m, but the deploy config's rated_torque "
+                                                     r"is 0.25 N·m \(250 mN·m\)"):
+            r.drv.configure()
+    with rig(robot, virtual_config(write_motor_data=True), configure=False) as r:
+        r.emu.by_id[2].values[(ob.RATED_TORQUE, 0)] = 180
+        sniffer = Sniffer(r.cfg)
+        r.drv.configure()
+        requests = [bytes(m.data) for m in sniffer.collect() if m.arbitration_id == ob.sdo_rx_cob(2)]
+        sniffer.stop()
+        assert bytes([0x23, 0x76, 0x60, 0x00]) + (250).to_bytes(4, "little") in requests
+        assert r.emu.by_id[2].values[(ob.RATED_TORQUE, 0)] == 250
+
+
+def test_a_drive_with_its_own_enable_step_timeout_may_take_that_long(robot: RobotModel, tmp_path: Path) -> None:
+    """Node 2 (``timeouts: {enable_step: 1.5}`` in its own entry) takes 1 s of simulated time to act on its
+    first controlword (a brake release, a DC-bus precharge): activation waits for it; with the deploy-wide
+    0.25 s the same drive fails the step, named."""
+    text = {"node_id: 2,": "node_id: 2, timeouts: {enable_step: 1.5},"}
+    own = load_deploy(config_with(tmp_path, **text)).replace_bus(channel="own-timeouts")
+    assert own.timeouts_of(own.drives[1]).enable_step == 1.5 and own.timeouts_of(own.drives[0]).enable_step == 0.25
+    for cfg, waits in ((own, True), (virtual_config(), False)):
+        with rig(robot, cfg, activate=False) as r:
+            drive = r.emu.by_id[2]
+            on_controlword = drive.on_controlword
+            ready_at = r.time.now() + 1.0
+
+            def slow_to_act(controlword: int, act: Callable[[int], None] = on_controlword,
+                            ready_at: float = ready_at) -> None:
+                if r.time.now() >= ready_at:
+                    act(controlword)
+
+            drive.on_controlword = slow_to_act  # type: ignore[method-assign]
+            if waits:
+                r.drv.activate()
+                assert r.time.now() >= ready_at
+                assert all(d.state is State.SWITCHED_ON for d in r.emu.drives)
+            else:
+                with pytest.raises(CommTimeoutError, match=r"node 2 \(shoulder_abduction\): bring-up step 4 "
+                                                           r"\(enable\), transition 2 \(shutdown\): .* after 0.25 s"):
+                    r.drv.activate()
+                drive.on_controlword = on_controlword  # type: ignore[method-assign]
+
+
+def test_a_swapped_drive_is_refused_by_its_identity(robot: RobotModel, tmp_path: Path) -> None:
+    """Node 3's entry asks for product code 0x0402 and revision 0x00010000 (the emulated drives' 0x1018):
+    bring-up passes. A drive with another product code on node 3 (a swapped or wrong drive) is refused in
+    step 2, naming both codes, before NMT start (no drive OPERATIONAL, none powered)."""
+    text = {"node_id: 3,": "node_id: 3, identity: {product_code: 0x0402, revision: 0x00010000},"}
+    cfg = load_deploy(config_with(tmp_path, **text)).replace_bus(channel="identity")
+    assert cfg.drives[2].identity == ((2, 0x0402), (3, 0x00010000))
+    with rig(robot, cfg) as r:
+        assert (r.run(3).status == 0).all()
+    with rig(robot, replace(cfg, bus=replace(cfg.bus, channel="identity-swapped")), configure=False) as r:
+        r.emu.by_id[3].object_dictionary[ob.IDENTITY][2].default = 0x0403  # what NMT reset communication loads
+        with pytest.raises(CommunicationError, match=r"node 3 \(shoulder_rotation\): bring-up step 2 \(SDO "
+                                                     r"configuration\): 0x1018:02 \(product code\) reads 0x00000403, "
+                                                     r"the deploy config says 0x00000402"):
+            r.drv.configure()
+        assert all(d.nmt is not NmtState.OPERATIONAL and not d.power_on for d in r.emu.drives)
 
 
 def test_missing_drive_is_a_timeout_naming_node_and_step(robot: RobotModel) -> None:

@@ -4,9 +4,11 @@ Steps (each with its own timeout and an error naming the node and the step; the 
 is ``power.PowerControl.enable``):
 
 1. NMT reset communication, then wait for every drive's boot-up message;
-2. SDO configuration: device type (0x1000), PDO communication and mapping, heartbeat producer and
-   consumer, cycle period, rated torque and current, mode, torque limit, quick stop, abort connection
-   option, following error window;
+2. SDO configuration: device type (0x1000), identity (0x1018, as far as the config gives it), PDO
+   communication and mapping, heartbeat producer and consumer, cycle period, rated torque 0x6076 (read
+   and checked; written with rated current only when the config says ``write_motor_data``), mode (read
+   back from 0x6061), torque limit, quick stop, abort connection option, following error window (not
+   in CST);
 3. NMT start, then wait for every drive's OPERATIONAL heartbeat.
 
 SDO and NMT go through the ``canopen`` library with a ``can.Notifier`` thread during bring-up only; on a
@@ -33,7 +35,7 @@ from drivers.can_motor.capture import CanCapture
 from drivers.can_motor.config import DeployConfig, DriveConfig
 from drivers.can_motor.heartbeat import NodeWatcher
 from drivers.can_motor.link import BusLink
-from drivers.can_motor.objects import NmtCommand, NmtState
+from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
 from drivers.can_motor.pdo import PdoLayout
 from drivers.can_motor.timebase import SimulatedTime
 from hal.errors import CommTimeoutError, CommunicationError
@@ -86,7 +88,7 @@ class BringUp:
         nodes = []
         for d in cfg.drives:
             node = canopen.RemoteNode(d.node_id, str(d.eds))
-            node.sdo.RESPONSE_TIMEOUT = cfg.timeouts.sdo
+            node.sdo.RESPONSE_TIMEOUT = cfg.timeouts_of(d).sdo
             node.sdo.MAX_RETRIES = 1
             network.add_node(node)
             nodes.append(node)
@@ -154,11 +156,12 @@ class BringUp:
             w.started = False
         for d in cfg.drives:
             self._nmt(NmtCommand.RESET_COMMUNICATION, d.node_id)
-        deadline = self.link.time.now() + cfg.timeouts.boot
-        for d, w in zip(cfg.drives, self.nodes.watch, strict=True):
-            if not self.wait_until(w.booted.is_set, max(0.0, deadline - self.link.time.now())):
+        start = self.link.time.now()
+        for d, w in sorted(zip(cfg.drives, self.nodes.watch, strict=True), key=lambda dw: cfg.timeouts_of(dw[0]).boot):
+            boot = cfg.timeouts_of(d).boot
+            if not self.wait_until(w.booted.is_set, max(0.0, start + boot - self.link.time.now())):
                 raise self.fail(d, "1 (NMT reset communication)",
-                                f"no boot-up message within {cfg.timeouts.boot:g} s (is the drive powered, "
+                                f"no boot-up message within {boot:g} s (is the drive powered, "
                                 f"its node id {d.node_id} and the bitrate {cfg.bus.bitrate} right?)", timeout=True)
 
     def _start_nodes(self) -> None:
@@ -234,6 +237,7 @@ class _SdoConfiguration:
 
     def run(self) -> None:
         self._check_device_type()
+        self._check_identity()
         self._pdos()
         self._parameters()
 
@@ -247,7 +251,7 @@ class _SdoConfiguration:
         if isinstance(exc, SdoAbortedError):
             return fail(self.d, self.STEP, f"{what} was refused: SDO abort {exc}")
         if str(exc).startswith(_SDO_NO_RESPONSE):
-            return fail(self.d, self.STEP, f"{what}: no SDO response within {self.bringup.config.timeouts.sdo:g} s",
+            return fail(self.d, self.STEP, f"{what}: no SDO response within {self.node.sdo.RESPONSE_TIMEOUT:g} s",
                         timeout=True)
         return fail(self.d, self.STEP, f"{what}: SDO protocol error: {exc}")
 
@@ -259,13 +263,30 @@ class _SdoConfiguration:
         except SdoCommunicationError as exc:
             raise self._failure(f"writing 0x{index:04X}:{sub:02X} ({what})", exc) from None
 
-    def _check_device_type(self) -> None:
+    def read(self, index: int, sub: int, fmt: str, what: str) -> int:
+        """One object by SDO upload, as the integer of ``fmt`` (short answers padded with zeros)."""
+        size = struct.calcsize("<" + fmt)
         try:
-            device_type = struct.unpack("<I", self.node.sdo.upload(ob.DEVICE_TYPE, 0)[:4].ljust(4, b"\0"))[0]
+            data = self.node.sdo.upload(index, sub)
         except (SdoAbortedError, SdoCommunicationError) as exc:
-            raise self._failure("reading 0x1000:00 (device type)", exc) from None
+            raise self._failure(f"reading 0x{index:04X}:{sub:02X} ({what})", exc) from None
+        return int(struct.unpack("<" + fmt, data[:size].ljust(size, b"\0"))[0])
+
+    def _check_device_type(self) -> None:
+        device_type = self.read(ob.DEVICE_TYPE, 0, "I", "device type")
         if device_type & 0xFFFF != ob.PROFILE_402:
             raise self.bringup.fail(self.d, self.STEP, f"0x1000 device type 0x{device_type:08X} is not a CiA 402 drive")
+
+    def _check_identity(self) -> None:
+        """0x1018 must show every identity value the deploy config gives: a wrong or swapped drive is refused
+        here, before its PDOs, its NMT start and any power-up."""
+        names = {1: "vendor id", 2: "product code", 3: "revision", 4: "serial number"}
+        for sub, expected in self.d.identity:
+            actual = self.read(ob.IDENTITY, sub, "I", names[sub])
+            if actual != expected:
+                raise self.bringup.fail(self.d, self.STEP, (
+                    f"0x1018:{sub:02X} ({names[sub]}) reads 0x{actual:08X}, the deploy config says 0x{expected:08X}: "
+                    "a different drive than configured (or two drives swapped) is on this node id"))
 
     def _pdos(self) -> None:
         d, write = self.d, self.write
@@ -294,16 +315,48 @@ class _SdoConfiguration:
         write(ob.CONSUMER_HEARTBEAT, 1, "I", master.node_id << 16 | master.drive_consumer_ms,
               f"consumer heartbeat: master node {master.node_id}, {master.drive_consumer_ms} ms")
         write(ob.COMM_CYCLE_PERIOD, 0, "I", round(cfg.period_s * 1e6), "communication cycle period [µs]")
-        write(ob.RATED_TORQUE, 0, "I", s.rated_torque_mnm, "motor rated torque [mN·m]")
-        write(ob.RATED_CURRENT, 0, "I", s.rated_current_ma, "motor rated current [mA]")
+        if d.write_motor_data:
+            write(ob.RATED_TORQUE, 0, "I", s.rated_torque_mnm, "motor rated torque [mN·m]")
+            write(ob.RATED_CURRENT, 0, "I", s.rated_current_ma, "motor rated current [mA]")
+        else:
+            self._check_rated_torque()
         write(ob.MODES_OF_OPERATION, 0, "b", int(d.mode), f"modes of operation ({d.mode.name})")
+        self._check_mode()
         write(ob.MAX_TORQUE, 0, "H", d.max_torque_permille, "max torque [‰]")
         write(ob.QUICK_STOP_OPTION, 0, "h", d.quick_stop_option, "quick stop option code")
         write(ob.QUICK_STOP_DECELERATION, 0, "I", round(d.quick_stop_deceleration / abs(s.rad_per_count)),
               "quick stop deceleration [counts/s²]")
         write(ob.ABORT_CONNECTION_OPTION, 0, "h", d.abort_connection_option, "abort connection option code")
-        write(ob.FOLLOWING_ERROR_WINDOW, 0, "I", round(d.following_error_window / abs(s.rad_per_count)),
-              "following error window [counts]")
+        if d.mode is not OperatingMode.CST:  # a position loop's window: torque drives may not have the object
+            write(ob.FOLLOWING_ERROR_WINDOW, 0, "I", round(d.following_error_window / abs(s.rad_per_count)),
+                  "following error window [counts]")
+
+    def _check_rated_torque(self) -> None:
+        """The drive's own motor data stays: its 0x6076 must be the config's ``rated_torque``, the unit of every
+        torque in ‰ (the targets, the torque limits checked at load)."""
+        d = self.d
+        drive_mnm = self.read(ob.RATED_TORQUE, 0, "I", "motor rated torque [mN·m]")
+        if drive_mnm != d.scaling.rated_torque_mnm:
+            raise self.bringup.fail(d, self.STEP, (
+                f"0x6076 (motor rated torque) reads {drive_mnm} mN·m, but the deploy config's rated_torque is "
+                f"{d.scaling.rated_torque:g} N·m ({d.scaling.rated_torque_mnm} mN·m): torques in ‰ would be wrong; "
+                f"set rated_torque: {drive_mnm / 1000:g}, or write_motor_data: true to write it into the drive"))
+
+    def _check_mode(self) -> None:
+        """0x6061 (modes of operation display) must show the mode written to 0x6060 within the SDO timeout: a
+        drive that keeps its mode (one it does not support, or one it changes only in some states) is
+        refused, naming the node and both modes."""
+        d, bringup = self.d, self.bringup
+        shown = [0]
+
+        def changed() -> bool:
+            shown[0] = self.read(ob.MODES_DISPLAY, 0, "b", "modes of operation display")
+            return shown[0] == int(d.mode)
+
+        if not bringup.wait_until(changed, bringup.config.timeouts_of(d).sdo):
+            name = OperatingMode(shown[0]).name if shown[0] in tuple(OperatingMode) else "no mode exort knows"
+            raise bringup.fail(d, self.STEP, f"0x6061 (modes of operation display) reads {shown[0]} ({name}) after "
+                               f"0x6060 = {int(d.mode)} ({d.mode.name}): the drive did not change its mode")
 
 
 class _Forward(can.Listener):
