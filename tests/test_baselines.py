@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from exort.model import RobotModel
+from exort.model import RobotModel, load_robot
 from exort.research.metrics import tracking_indices
 from exort.research.scenario import load_scenario
 from exort.research.simulate import simulate
+from hal.errors import ConfigError
+
+ROBOT = load_robot()
 
 
 @pytest.fixture(scope="module")
@@ -56,3 +64,37 @@ def test_negative_baseline_gains_are_refused_naming_key_value_and_limit(
     with pytest.raises(ConfigError) as exc:
         make_controller(str(cfg), robot)
     assert str(exc.value) == f"{cfg}: {key}: {message}"
+
+
+@settings(max_examples=300, deadline=None)
+@given(m=st.floats(1e-3, 10.0), h=st.floats(1e-4, 1e-2), kp_share=st.floats(0.0, 2.0), kd_share=st.floats(0.0, 2.0))
+def test_the_sampled_pd_stability_bounds_are_jurys(m: float, h: float, kp_share: float, kd_share: float) -> None:
+    """The closed loop of a PD on an inertia m, sampled with a zero-order hold at h, has its poles inside the
+    unit circle exactly when k_d < 2m/h and k_p < 2k_d/h (the bounds the baselines refuse gains by)."""
+    kd = kd_share * 2.0 * m / h
+    kp = kp_share * 2.0 * kd / h
+    a = np.array([[1.0, h], [0.0, 1.0]])
+    b = np.array([[h * h / (2.0 * m)], [h / m]])
+    radius = max(abs(np.linalg.eigvals(a - b @ np.array([[kp, kd]]))))
+    inside = kd_share < 1.0 and kp_share < 1.0 and kp > 0.0
+    margin = min(abs(kd_share - 1.0), abs(kp_share - 1.0), kp_share, kd_share)
+    if margin > 1e-3:  # near a bound, or with a vanishing gain, the poles sit on the circle to rounding
+        assert (radius < 1.0) == inside, (radius, kp, kd)
+
+
+def test_a_gain_no_sampled_loop_can_hold_is_refused_naming_the_joint_and_the_bound(tmp_path: Path) -> None:
+    from exort.controllers import make_controller
+    from exort.controllers.base import FASTEST_RATE_HZ
+    from exort.loop.scheduler import MAX_RATE_HZ
+
+    assert FASTEST_RATE_HZ == MAX_RATE_HZ
+    make_controller("pd_gravity", ROBOT)  # the shipped gains are far inside the bounds
+    make_controller("computed_torque", ROBOT)
+    for kind, key, value in (("pd_gravity", "kp", 1e300), ("pd_gravity", "kd", 1e6), ("computed_torque", "kd", 1e5)):
+        path = tmp_path / f"{kind}.yaml"
+        gains = {"kp": [400.0] * 5, "kd": [30.0] * 5}
+        gains[key] = [gains[key][0]] * 4 + [value]
+        path.write_text(yaml.safe_dump({"type": kind, "params": gains}))
+        with pytest.raises(ConfigError, match=rf"params\.{key}: forearm_pronation: .* cannot be stable at any rate "
+                                              rf"up to 5000 Hz: it must be < "):
+            make_controller(path, ROBOT)

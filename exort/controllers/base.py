@@ -26,6 +26,10 @@ from exort.model import RobotModel
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray, JointState
 
+#: the fastest control rate exort runs [Hz] (``exort.loop.scheduler.MAX_RATE_HZ``): gain bounds that no sampled
+#: loop can meet are taken at its period
+FASTEST_RATE_HZ = 5000.0
+
 
 class Controller(Protocol):
     """A joint-torque control law. See the module docstring."""

@@ -6,6 +6,10 @@
   model the error obeys ë + K_d ė + K_p e = 0 and decays exponentially.
 
 Both use the nominal model; gains per joint (N·m/rad, N·m·s/rad for PD+g; 1/s², 1/s for computed torque).
+Upper bounds: a sampled PD on an inertia m (ZOH at period h, state measured at the sample) is stable only
+if k_d < 2m/h and k_p < 2k_d/h, so only if k_p < 4m/h² (Jury's test on z² − (2 − k_p h²/2m − k_d h/m)z +
+1 + k_p h²/2m − k_d h/m). Gains beyond those at the fastest rate exort runs (``FASTEST_RATE_HZ``), with m
+the joint's largest inertia over its range (1 for computed torque), cannot be stable and are refused.
 ``update`` is real-time safe: one Pinocchio pass (RNEA) and a few small numpy operations.
 """
 
@@ -14,19 +18,38 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from exort.controllers.base import ModelBased
+from exort.controllers.base import FASTEST_RATE_HZ, ModelBased
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
 from hal.config_section import Section
 from hal.types import FloatArray, JointState
 
 
-def _gains(robot: RobotModel, params: Section) -> tuple[FloatArray, FloatArray]:
+def largest_inertia(robot: RobotModel, samples: int = 256) -> FloatArray:
+    """Each joint's largest M_jj [kg·m²] over poses drawn in the robot's position limits (a fixed seed), and
+    at the limits' corners of the first two joints, plus 25 %: an upper estimate for the gain bounds."""
+    rng = np.random.default_rng(0)
+    lo, hi = robot.position_limits[:, 0], robot.position_limits[:, 1]
+    poses = lo + (hi - lo) * rng.random((samples, robot.n))
+    return 1.25 * np.max([np.diag(robot.mass_matrix(q)) for q in poses], axis=0)
+
+
+def _gains(robot: RobotModel, params: Section, inertia: FloatArray, unit: tuple[str, str]) -> tuple[FloatArray,
+                                                                                                    FloatArray]:
     """``kp`` (every entry > 0) and ``kd`` (>= 0): a zero or negative stiffness, or a negative damping, is
-    refused (as ``SlidingMode.from_config`` refuses negative gains), not left to the overspeed monitor."""
+    refused (as ``SlidingMode.from_config`` refuses negative gains), not left to the overspeed monitor; and
+    a gain no sampled loop can hold (see the module docstring) is refused, naming the joint and the bound."""
     kp, kd = params.vector("kp", robot.n), params.vector("kd", robot.n)
     params.require("kp", kp, 0.0, strict=True, joints=robot.joint_names)
     params.require("kd", kd, 0.0, joints=robot.joint_names)
+    h = 1.0 / FASTEST_RATE_HZ
+    for key, values, bound, law in (("kd", kd, 2.0 * inertia / h, "2m/h"), ("kp", kp, 4.0 * inertia / h**2, "4m/h²")):
+        bad = np.flatnonzero(~(values < bound))
+        if bad.size:
+            j = int(bad[0])
+            raise params.error(key, f"{robot.joint_names[j]}: {values[j]:g} {unit[key == 'kd']} cannot be stable at "
+                                    f"any rate up to {FASTEST_RATE_HZ:g} Hz: it must be < {law} = {bound[j]:.3g} "
+                                    f"(m = {inertia[j]:.3g}, h = {h * 1e3:g} ms)")
     return kp, kd
 
 
@@ -57,7 +80,7 @@ class PDGravity(_JointSpacePD):
 
     @classmethod
     def from_config(cls, robot: RobotModel, params: Section, name: str) -> PDGravity:
-        ctl = cls(robot, *_gains(robot, params), name)
+        ctl = cls(robot, *_gains(robot, params, largest_inertia(robot), ("N·m/rad", "N·m·s/rad")), name)
         params.done()
         return ctl
 
@@ -80,6 +103,7 @@ class ComputedTorque(_JointSpacePD):
 
     @classmethod
     def from_config(cls, robot: RobotModel, params: Section, name: str) -> ComputedTorque:
-        ctl = cls(robot, *_gains(robot, params), name, params.take("friction_compensation", bool, True))
+        gains = _gains(robot, params, np.ones(robot.n), ("1/s²", "1/s"))  # M cancels: a unit inertia
+        ctl = cls(robot, *gains, name, params.take("friction_compensation", bool, True))
         params.done()
         return ctl

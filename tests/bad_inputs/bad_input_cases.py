@@ -35,12 +35,11 @@ class Case:
     says: str
     files: dict[str, str | bytes] = field(default_factory=dict)
     expect: str = "refused"
-    known: str = ""  # a defect of another engineer's part, not fixed yet: the case is a strict xfail
 
 
 def cli(name: str, argv: str, says: str = "", files: dict[str, str | bytes] | None = None,
-        expect: str = "refused", known: str = "") -> Case:
-    return Case(name, argv, says, {"short.yaml": yaml.safe_dump(SHORT), **(files or {})}, expect, known)
+        expect: str = "refused") -> Case:
+    return Case(name, argv, says, {"short.yaml": yaml.safe_dump(SHORT), **(files or {})}, expect)
 
 
 def _shipped(kind: str, name: str) -> dict:  # type: ignore[type-arg]
@@ -187,10 +186,6 @@ ACCEPTED = [  # valid inputs: must pass (the short session proves the base of ev
     cli("version", "--version", expect="accepted"),
 ]
 
-KNOWN = {  # cases of the tables above that meet a defect of another room (the case id -> why)
-    "controller:params.kp=huge": "controllers: a gain of 1e300 is accepted; the run starts, the supervisor stops it",
-}
-
 CASES: list[Case] = [
     *ISSUE_17, *ARGUMENTS, *ACCEPTED,
     *_mutations("session", SHORT, SESSION_KEYS, RUN + " --session {tmp}/s.yaml", "s.yaml"),
@@ -204,4 +199,3 @@ CASES: list[Case] = [
                 SHORT_RUN + " --controller {tmp}/k.yaml", "k.yaml"),
     *_mutations("can deploy", _shipped("deploy", "exo5_vcan_500hz"), CAN_KEYS, "check {tmp}/n.yaml", "n.yaml"),
 ]
-CASES = [Case(c.id, c.argv, c.says, c.files, c.expect, KNOWN.get(c.id, c.known)) for c in CASES]

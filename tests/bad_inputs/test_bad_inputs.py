@@ -59,9 +59,7 @@ def _run(case: Case, tmp: Path) -> int:
         return exc.code if isinstance(exc.code, int) else 1
 
 
-@pytest.mark.parametrize("case", [
-    pytest.param(c, id=c.id, marks=[pytest.mark.xfail(reason=c.known, strict=True)] if c.known else [])
-    for c in CASES])
+@pytest.mark.parametrize("case", [pytest.param(c, id=c.id) for c in CASES])
 def test_a_bad_input_ends_with_one_line(case: Case, tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                         monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
