@@ -19,7 +19,7 @@ import pytest
 from safety_rig import Rig
 
 from exort.model import RobotModel
-from exort.operator_io.control_socket import ControlServer
+from exort.operator_io.control_socket import ARRIVED, CAUSE, ControlServer
 from safety.state import Event, RunState
 
 HANG = 30.0  # s: bounds a wait that would otherwise hang; never a latency assertion
@@ -207,3 +207,23 @@ def test_status_and_reset_do_not_hold_up_an_estop(rig: Rig, tmp_path: Path) -> N
         assert reply_of(reset)["after"] == "SAFE_OFF"
         reset.close()
         estop.close()
+
+
+def test_estop_cause_names_its_arrival_cycle_and_the_log_its_applied_cycle(
+    rig: Rig, tmp_path: Path, crowd: list[socket.socket]
+) -> None:
+    """The loop's cycle when the line is read is in the cause; the applied cycle is the record's own."""
+    spy = Spy(rig)
+    for _ in range(7):
+        rig.step()
+    with ControlServer(rig.sup, tmp_path / "exort" / "ctl.sock", cycle=lambda: rig.k) as server:
+        crowd.append(connect(server.path, b"estop\n"))
+        spy.wait_for(lambda events: Event.ESTOP in events)
+        arrival = rig.k  # no cycle runs while the test waits: the line was read in this one
+        rig.step()
+        assert reply_of(crowd[0])["after"] == "ESTOP"
+    cause = ARRIVED.format(cause=CAUSE, cycle=arrival)
+    assert cause != CAUSE and str(arrival) in cause
+    transition = [r for r in rig.log.records if r.kind == "transition" and r.event == "estop"]
+    assert [(r.cause, r.cycle) for r in transition] == [(cause, arrival)]  # applied at the next check
+    assert [r.detail for r in rig.faults() if r.source == "ctl"] == [cause]

@@ -196,7 +196,7 @@ def _operator_inputs(run: Assembled, out: Path,
     inputs = FaultResetInputs(sup, loop.joints, lambda: loop.cycle, loop.period_s)
     server = ControlServer(inputs, options.socket_path, status=lambda: {"t": round(loop.t, 3), "record": str(out)},
                            create_directory=not options.socket_given,
-                           end=loop.request_stop) if options.socket_path else None
+                           end=loop.request_stop, cycle=lambda: loop.cycle) if options.socket_path else None
     keys = KeyboardControl(inputs) if options.keys else None
     return server, keys
 

@@ -13,7 +13,9 @@ and ``status`` call out to the session (the CAN drives' fault reset sleeps) and 
 A client is dropped when its line is not printable ASCII, exceeds ``MAX_LINE_BYTES``, is incomplete
 after ``IDLE_TIMEOUT_S``, or when ``MAX_CLIENTS`` are connected and it is the oldest still sending. A
 failure of the server is stored in the supervisor's ``BackgroundFaults`` (a fault). ``stop`` holds the
-arm (HOLD, until ``resume``); ``end`` ends the session as Ctrl-C does. Client: ``exort.operator_io.control_client``.
+arm (HOLD, until ``resume``); ``end`` ends the session as Ctrl-C does. Given the loop's ``cycle``, a queued
+command's cause names the cycle of its arrival (the event log then shows its latency in cycles).
+Client: ``exort.operator_io.control_client``.
 """
 
 from __future__ import annotations
@@ -44,6 +46,10 @@ EVENTS: dict[str, Event] = {e.value: e for e in (Event.PAUSE, Event.RESUME, Even
 COMMANDS: tuple[str, ...] = (*EVENTS, "end", "status")
 #: the stop cause an ``end`` gives the session (its summary's outcome says "stopped: <cause>")
 END_CAUSE = "operator stop (exort ctl end)"
+#: the cause of a run-state command from the socket (the event log's ``cause``, the latched causes)
+CAUSE = "exort ctl"
+#: ... with the loop's cycle when its line was read (``ControlServer(cycle=...)``)
+ARRIVED = "{cause} (arrived in cycle {cycle})"
 #: how long a reply waits for the loop to take the request [s]
 REPLY_TIMEOUT_S = 2.0
 #: queued by the server's thread itself, in this order before any other command of the same wake-up
@@ -96,13 +102,15 @@ class ControlServer:
             ``end`` is refused.
         max_clients: clients connected at once (``MAX_CLIENTS``).
         idle_timeout_s: time a client has to send its line and to read its reply (``IDLE_TIMEOUT_S``).
+        cycle: the loop's current cycle (any thread); given, a run-state command's cause names the cycle in
+            which it was taken from the socket (``ARRIVED``), so the event log shows its latency in cycles.
     """
 
     def __init__(
         self, supervisor: SessionControls, path: Path | None = None,
         status: Callable[[], dict[str, Any]] | None = None, create_directory: bool = True,
         end: Callable[[str], None] | None = None, *, max_clients: int = MAX_CLIENTS,
-        idle_timeout_s: float = IDLE_TIMEOUT_S,
+        idle_timeout_s: float = IDLE_TIMEOUT_S, cycle: Callable[[], int] | None = None,
     ) -> None:
         self.supervisor = supervisor
         self.path = path or default_socket_path()
@@ -111,6 +119,7 @@ class ControlServer:
         self.create_directory = create_directory
         self.max_clients = max_clients
         self.idle_timeout_s = idle_timeout_s
+        self.cycle = cycle
         self._sock: socket.socket | None = None
         self._selector: selectors.BaseSelector | None = None
         self._wake_r: socket.socket | None = None  # the worker and close() wake the server's thread through it
@@ -286,7 +295,7 @@ class ControlServer:
         command = client.command
         assert command is not None
         if command in DIRECT:
-            client.request = self.supervisor.request(EVENTS[command], "ctl", "exort ctl")
+            client.request = self.supervisor.request(EVENTS[command], "ctl", self._cause())
             client.deadline = time.monotonic() + REPLY_TIMEOUT_S
         else:
             client.deadline = float("inf")  # the worker always answers
@@ -354,6 +363,10 @@ class ControlServer:
         with contextlib.suppress(OSError, AttributeError):  # AttributeError: closed (None)
             self._wake_w.send(b"\0")  # type: ignore[union-attr]
 
+    def _cause(self) -> str:
+        """The cause a run-state command gives the supervisor: ``CAUSE``, with its arrival cycle if known."""
+        return CAUSE if self.cycle is None else ARRIVED.format(cause=CAUSE, cycle=self.cycle())
+
     # ---- the worker ---------------------------------------------------------------------------------------
     def _work(self) -> None:
         while (client := self._jobs.get()) is not None:
@@ -381,7 +394,7 @@ class ControlServer:
                 return {"ok": False, "command": command, "state": state, "reason": "this session cannot be ended here"}
             self.end(END_CAUSE)  # a controlled stop, the hold, then the run exits
             return {"ok": True, "command": command, "before": state, "after": "ending", "reason": "", "state": state}
-        result = self.supervisor.request(EVENTS[command], "ctl", "exort ctl").wait(REPLY_TIMEOUT_S)
+        result = self.supervisor.request(EVENTS[command], "ctl", self._cause()).wait(REPLY_TIMEOUT_S)
         return _not_taken(command, self.supervisor) if result is None else \
             _transition_reply(command, result, self.supervisor)
 
