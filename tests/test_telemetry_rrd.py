@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,7 +15,7 @@ from telemetry_samples import JOINTS, layout, push_rows, rows
 
 from exort.paths import DEFAULT_ROBOT
 from exort.telemetry.entities import LOG_EVENTS, LOG_STATE, ROBOT_DESIRED, ROBOT_MEASURED, plan_groups
-from exort.telemetry.live_writer import LiveConsumer, LiveSpec, RerunWriter
+from exort.telemetry.live_writer import LIVE_FLUSH_S, LiveConsumer, LiveSpec, RerunWriter
 from exort.telemetry.rerun_writer import numeric_fields
 from exort.telemetry.ring import Ring
 from exort.telemetry.sinks import SinkSpec
@@ -65,12 +66,14 @@ class FakeEventLog:
     joint_names: list[str] = field(default_factory=lambda: list(JOINTS))
 
 
-def write_session(path: Path, cycles: int, *, fault_at: int | None = None) -> RerunWriter:
+def write_session(path: Path, cycles: int, *, fault_at: int | None = None, scalar_rate_hz: float = 0.0,
+                  wall_clock: bool = False) -> RerunWriter:
     """Push ``cycles`` synthetic rows through a live writer process (20 Hz) into ``path``."""
     lay = layout()
     ring = Ring(lay, 4096)
     events = FakeEventLog()
-    spec = LiveSpec(lay, [SinkSpec("save", str(path))], "test", urdf=str(URDF))
+    spec = LiveSpec(lay, [SinkSpec("save", str(path))], "test", urdf=str(URDF), scalar_rate_hz=scalar_rate_hz,
+                    wall_clock=wall_clock)
     writer = RerunWriter(ring, spec, events=events, rate_hz=20)
     writer.start()
     step = 500
@@ -130,10 +133,58 @@ def test_rrd_values_round_trip(tmp_path: Path) -> None:
     np.testing.assert_allclose(t, expected[:, lay.slice("t")][:, 0], atol=1e-9)
     np.testing.assert_allclose(v[:, 0], lay.view(expected, "q")[:, i])
     np.testing.assert_allclose(v[:, 1], lay.view(expected, "q_d")[:, i])
+    _, deg = scalar_column(path, "/joints/elbow_flexion/position_deg")
+    np.testing.assert_allclose(deg, np.degrees(v))
     _, tq = scalar_column(path, "/joints/elbow_flexion/torque")
     np.testing.assert_allclose(tq[:, -2:], np.tile([-10.0, 10.0], (cycles, 1)))  # the limits, mirrored
     _, timing = scalar_column(path, "/timing/cycle")
     np.testing.assert_allclose(timing[1:, 0], 1000.0, rtol=1e-6)  # period 1 ms in µs, from t differences
+
+
+def test_decimated_rrd_keeps_one_row_per_slot_and_every_fault(tmp_path: Path) -> None:
+    path = tmp_path / "run.rrd"
+    cycles, rate = 2345, 50.0  # 1 kHz rows: one plotted row per 20 cycles, the fault not on a slot's first row
+    write_session(path, cycles, fault_at=1013, scalar_rate_hz=rate)
+    counts = row_counts(path)
+    plotted = (cycles - 1) // 20 + 1
+    for g in plan_groups(layout()):
+        assert counts[f"/{g.entity}"] == plotted, g.entity
+    t, v = scalar_column(path, "/joints/elbow_flexion/position")
+    np.testing.assert_allclose(t, np.arange(plotted) * 0.02, atol=1e-9)
+    expected = rows(layout(), 0, cycles)[::20]
+    np.testing.assert_allclose(v[:, 0], layout().view(expected, "q")[:, JOINTS.index("elbow_flexion")])
+    assert counts[f"/{LOG_STATE}"] == 2  # RUNNING, and FAULT at cycle 1013 although no plotted row has it
+    _, timing = scalar_column(path, "/timing/cycle")
+    np.testing.assert_allclose(timing[1:, 0], 1000.0, rtol=1e-6)  # still the loop's period, not the plot's
+    chunks = sum(1 for c in RrdReader(path).stream() if c.entity_path == "/timing/cycle" and not c.is_static)
+    assert chunks <= math.ceil(cycles * 1e-3 / LIVE_FLUSH_S) + 1  # many rows per chunk, not one block's few
+
+
+def wall_times(path: Path, entity: str) -> np.ndarray:
+    """The ``wall_time`` timeline of an entity's rows [s since the epoch]."""
+    out = [chunk.to_record_batch().column("wall_time").cast(pa.int64()).to_numpy() * 1e-9
+           for chunk in RrdReader(path).stream() if chunk.entity_path == entity and not chunk.is_static]
+    return np.sort(np.concatenate(out))
+
+
+def test_wall_clock_timeline_maps_the_monotonic_stamps(tmp_path: Path) -> None:
+    path = tmp_path / "run.rrd"
+    before = time.time() - time.monotonic()
+    write_session(path, 1200, wall_clock=True)
+    after = time.time() - time.monotonic()
+    wall = wall_times(path, "/joints/elbow_flexion/position")
+    stamp = rows(layout(), 0, 1200)[:, layout().slice("stamp")][:, 0]
+    offset = wall - stamp  # one offset for the whole recording, between the host's before and after
+    assert np.ptp(offset) < 1e-6
+    assert min(before, after) - 1.0 <= offset[0] <= max(before, after) + 1.0
+
+
+def test_series_labels_carry_units() -> None:
+    groups = {g.entity: g for g in plan_groups(layout())}
+    assert groups["joints/elbow_flexion/position"].names == ["q [rad]", "q_d [rad]"]
+    assert groups["joints/elbow_flexion/position_deg"].names == ["q [°]", "q_d [°]"]
+    assert groups["joints/elbow_flexion/torque"].names[0] == "tau [N·m]"
+    assert groups["timing/cycle"].names == ["period [µs]", "lateness [µs]"]
 
 
 def test_can_counters_once_per_block(tmp_path: Path) -> None:
@@ -161,3 +212,4 @@ def test_can_counters_once_per_block(tmp_path: Path) -> None:
     assert list(spec.bus_fields) == names
     np.testing.assert_allclose(v[:, names.index("cycles")], [100, 200, 300])
     np.testing.assert_allclose(v[:, names.index("missed_tpdos")], [0, 1, 2])
+

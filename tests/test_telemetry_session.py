@@ -1,6 +1,6 @@
 """End to end through ``exort run --fast`` with an e-stop drill: the session leaves its record, a saved
-.rrd with one row per cycle, a flight-recorder dump holding the seconds before the e-stop, a replay .rrd
-and a report image."""
+.rrd plotted at the default rate with every state change, a flight-recorder dump holding the seconds
+before the e-stop, a replay .rrd and a report image."""
 
 from __future__ import annotations
 
@@ -13,12 +13,13 @@ import pytest
 from PIL import Image
 from rerun.chunk import RrdReader
 from telemetry_samples import elbow_session_yaml
-from test_telemetry_rrd import row_counts
+from test_telemetry_rrd import row_counts, scalar_column
 
 from exort.cli import main
 from exort.records.replay import read_recorded_session, replay
 from exort.records.report import PAGE_PX, build_report, write_report
 from exort.telemetry.ring import run_state_code
+from exort.telemetry.sinks import DEFAULT_RERUN_RATE_HZ
 
 SESSION = elbow_session_yaml("telemetry_test", "Elbow flexion", """\
   - name: "Shoulder swing"
@@ -59,16 +60,22 @@ def session_dir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int]:
     return out, int(summary["cycles"])
 
 
-def test_saved_rrd_has_one_row_per_cycle(session_dir: tuple[Path, int]) -> None:
+def test_saved_rrd_plots_at_the_default_rate_and_keeps_every_state_change(session_dir: tuple[Path, int]) -> None:
     out, cycles = session_dir
-    counts = row_counts(out / "telemetry.rrd")
+    path = out / "telemetry.rrd"
+    counts = row_counts(path)
     joints = read_recorded_session(out).layout.joint_names
+    # 1 kHz from t = 0 at the default plotted rate: the first row of each 1/rate slot
+    per_slot = round(1000.0 / DEFAULT_RERUN_RATE_HZ)
+    plotted = (cycles - 1) // per_slot + 1
     for j in joints:
-        for signal in ("position", "velocity", "error", "torque"):
-            assert counts[f"/joints/{j}/{signal}"] == cycles
-    assert counts["/timing/compute"] == cycles
+        for signal in ("position", "position_deg", "velocity", "error", "torque"):
+            assert counts[f"/joints/{j}/{signal}"] == plotted
+    t, _ = scalar_column(path, f"/joints/{joints[0]}/position")
+    np.testing.assert_allclose(np.diff(t), per_slot * 1e-3, atol=1e-9)
+    assert counts["/timing/compute"] == plotted
     assert any(e.startswith("/controller/") for e in counts)  # the controller's diagnostics
-    states = [text.split()[-1] for text in texts(out / "telemetry.rrd", "/log/state")]
+    states = [text.split()[-1] for text in texts(path, "/log/state")]
     assert states == ["ARMING", "RUNNING", "ESTOP"]  # HOLD -> RUNNING happen in one cycle: never sampled
     assert counts["/log/events"] >= 4  # the safety event log: arm, armed, start, the e-stop
 

@@ -23,7 +23,7 @@ from types import FrameType
 from typing import TYPE_CHECKING, Any, TextIO
 
 from exort.records.folder import new_record_folder
-from exort.telemetry.sinks import DEFAULT_BIND
+from exort.telemetry.sinks import DEFAULT_BIND, DEFAULT_RERUN_RATE_HZ
 from hal.errors import HalError
 
 if TYPE_CHECKING:
@@ -47,6 +47,7 @@ class SessionOptions:
         json_path: also write the summary there.
         sinks: the Rerun sinks (None: the default ones of the record folder).
         bind: the address a ``serve`` sink listens on.
+        rerun_rate_hz: the plotted signals' rate in the Rerun recording [Hz] (0: every cycle).
         socket_path: the control socket (None: none).
         socket_given: the path was given by the user: its folder is not created.
         keys: read the operator keys from the terminal.
@@ -58,6 +59,7 @@ class SessionOptions:
     json_path: Path | None = None
     sinks: list[SinkSpec] | None = None
     bind: str = DEFAULT_BIND
+    rerun_rate_hz: float = DEFAULT_RERUN_RATE_HZ
     socket_path: Path | None = None
     socket_given: bool = False
     keys: bool = True
@@ -137,6 +139,7 @@ def _start_telemetry(run: Assembled, out: Path, options: SessionOptions, record:
         recording_id=out.name, bind=options.bind, exercise_names=tuple(e.name for e in run.session.exercises),
         events=run.supervisor.log, bus_stats=run.driver.counters(loop.joints),
         idle=not loop.scheduler.lockstep,  # SCHED_IDLE writers only where a real-time wake-up needs the CPU
+        scalar_rate_hz=options.rerun_rate_hz, wall_clock=not loop.scheduler.lockstep,
     )
     for worker in telemetry.workers:
         loop.watch(worker)

@@ -51,6 +51,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 #: the longest hold after Ctrl-C before the stop [s]: an operator waits seconds, not hours
 MAX_HOLD_S = 60.0
+#: the fastest plotted-signal rate a recording can ask for [Hz]: the loop's own fastest rate (every cycle)
+MAX_RERUN_RATE_HZ = 5000.0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -76,6 +78,7 @@ def _checked_options(args: argparse.Namespace, started: str) -> SessionOptions:
     from exort.telemetry.sinks import parse_sinks
 
     check_number("--hold", args.hold, 0.0, MAX_HOLD_S)
+    check_number("--rerun-rate", args.rerun_rate, 0.0, MAX_RERUN_RATE_HZ)
     check_output_dir("--out", args.out)
     if args.out is not None:
         check_not_a_record(args.out)  # never written into: runs started in the same folder would corrupt it
@@ -89,7 +92,8 @@ def _checked_options(args: argparse.Namespace, started: str) -> SessionOptions:
     sinks = parse_sinks(args.rerun)
     _check_sinks(sinks or [], bind, args.out)
     return SessionOptions(
-        started=started, out=args.out, json_path=args.json, sinks=sinks, bind=bind, socket_path=socket_path,
+        started=started, out=args.out, json_path=args.json, sinks=sinks, bind=bind, rerun_rate_hz=args.rerun_rate,
+        socket_path=socket_path,
         socket_given=bool(args.socket), keys=not (args.quiet or args.fast), display=not args.quiet,
     )
 

@@ -60,7 +60,7 @@ def _signal_tabs(groups: Sequence[Group], bus: bool) -> list[rrb.Container]:
 
     def plot(entity: str, name: str) -> rrb.TimeSeriesView:
         g = groups_by_entity.get(entity)
-        names = g.names if g is not None else []
+        names = [s.name for s in g.series] if g is not None else []
         colors = [c for c in (series_color(n, joints) for n in names) if c is not None]
         defaults = [rr.SeriesLines(colors=colors)] if colors and len(colors) == len(names) else None
         return rrb.TimeSeriesView(origin=entity, name=name, defaults=defaults)
@@ -71,7 +71,8 @@ def _signal_tabs(groups: Sequence[Group], bus: bool) -> list[rrb.Container]:
     tabs: list[rrb.Container] = []
     tracking = []
     for j in joints:
-        panels = [plot(joint_entity(j, s), f"{j} {s}") for s in ("position", "error") if joint_entity(j, s) in present]
+        shown = ("position_deg" if joint_entity(j, "position_deg") in present else "position", "error")
+        panels = [plot(joint_entity(j, s), f"{j} {s}") for s in shown if joint_entity(j, s) in present]
         if panels:
             tracking.append(rrb.Vertical(*panels, row_shares=[2, 1][: len(panels)], name=j))
     if tracking:

@@ -8,6 +8,7 @@ derived from a ``SampleLayout`` (``exort.telemetry.ring``), so the live writer, 
 Entity tree (``<j>`` is a joint name, ``<key>`` a controller diagnostic)::
 
     joints/<j>/position    q, q_d            [rad]
+    joints/<j>/position_deg  q, q_d          [°] (what a clinician reads)
     joints/<j>/velocity    dq, dq_d          [rad/s]
     joints/<j>/error       e = q - q_d       [rad]
     joints/<j>/torque      tau, tau_ctrl, tau_meas, -limit, +limit   [N·m]
@@ -24,17 +25,20 @@ Entity tree (``<j>`` is a joint name, ``<key>`` a controller diagnostic)::
     robot_measured, robot_desired   the 3D view (see ``robot_view``; the URDF loader takes a
                            single path part as prefix)
 
-Timelines: ``time`` (the loop's ``t`` channel, a duration in s) and ``cycle`` (a sequence).
+Timelines: ``time`` (the loop's ``t`` channel, a duration in s), ``cycle`` (a sequence) and, in real time,
+``wall_time`` (the date and time of each sample, from its monotonic stamp).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from exort.telemetry.ring import PHASES, SampleLayout
 
 TIME = "time"
 CYCLE = "cycle"
+WALL_TIME = "wall_time"
 
 LOG_STATE = "log/state"
 LOG_EVENTS = "log/events"
@@ -46,6 +50,8 @@ ROBOT_DESIRED = "robot_desired"
 
 #: scale applied to the channels of a group before logging (timing in µs reads better than in s)
 MICRO = 1e6
+#: rad → degrees, for the positions a clinician reads
+DEGREES = 180.0 / math.pi
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,12 +63,19 @@ class Series:
         column: column index inside the channel (the joint index for per-joint channels).
         name: the series label shown in the viewer.
         scale: factor applied before logging (−1 for the lower torque limit, 1e6 for s → µs).
+        unit: the unit of the logged values ("" for none), shown in the label.
     """
 
     channel: str
     column: int
     name: str
     scale: float = 1.0
+    unit: str = ""
+
+    @property
+    def label(self) -> str:
+        """``name [unit]``, or the name alone."""
+        return f"{self.name} [{self.unit}]" if self.unit else self.name
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,7 +99,8 @@ class Group:
 
     @property
     def names(self) -> list[str]:
-        return [s.name for s in self.series]
+        """The series labels, with their units."""
+        return [s.label for s in self.series]
 
 
 def joint_entity(joint: str, signal: str) -> str:
@@ -99,17 +113,18 @@ def plan_groups(layout: SampleLayout) -> list[Group]:
     has = layout.__contains__
     groups: list[Group] = []
     for i, j in enumerate(layout.joint_names):
-        for signal, pairs in (
-            ("position", (("q", "q"), ("q_d", "q_d"))),
-            ("velocity", (("dq", "dq"), ("dq_d", "dq_d"))),
-            ("error", (("e", "e"),)),
+        for signal, channels, scale, unit in (
+            ("position", ("q", "q_d"), 1.0, "rad"),
+            ("position_deg", ("q", "q_d"), DEGREES, "°"),
+            ("velocity", ("dq", "dq_d"), 1.0, "rad/s"),
+            ("error", ("e",), 1.0, "rad"),
         ):
-            series = tuple(Series(ch, i, label) for ch, label in pairs if has(ch))
+            series = tuple(Series(ch, i, ch, scale, unit) for ch in channels if has(ch))
             if series:
                 groups.append(Group(joint_entity(j, signal), series, "tracking", joint=j))
-        torque = [Series(ch, i, ch) for ch in ("tau", "tau_ctrl", "tau_meas") if has(ch)]
+        torque = [Series(ch, i, ch, unit="N·m") for ch in ("tau", "tau_ctrl", "tau_meas") if has(ch)]
         if has("tau_limit"):
-            torque += [Series("tau_limit", i, "-limit", -1.0), Series("tau_limit", i, "+limit")]
+            torque += [Series("tau_limit", i, "-limit", -1.0, "N·m"), Series("tau_limit", i, "+limit", unit="N·m")]
         if torque:
             groups.append(Group(joint_entity(j, "torque"), tuple(torque), "torque", joint=j))
     for name, ch in layout.channels.items():
@@ -120,11 +135,11 @@ def plan_groups(layout: SampleLayout) -> list[Group]:
                 Group(f"controller/{key}", tuple(Series(name, k, lab) for k, lab in enumerate(labels)), "controller")
             )
     if has("t"):
-        cycle = [Series("t", 0, "period", MICRO)]
+        cycle = [Series("t", 0, "period", MICRO, "µs")]
         if has("lateness"):
-            cycle.append(Series("lateness", 0, "lateness", MICRO))
+            cycle.append(Series("lateness", 0, "lateness", MICRO, "µs"))
         groups.append(Group("timing/cycle", tuple(cycle), "timing", derived="period"))
-    compute = tuple(Series(f"time.{p}", 0, p, MICRO) for p in PHASES if has(f"time.{p}"))
+    compute = tuple(Series(f"time.{p}", 0, p, MICRO, "µs") for p in PHASES if has(f"time.{p}"))
     if compute:
         groups.append(Group("timing/compute", compute, "timing"))
     if has("overruns"):

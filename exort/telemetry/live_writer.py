@@ -20,6 +20,7 @@ row).
 from __future__ import annotations
 
 import functools
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,6 +31,10 @@ from exort.telemetry.event_feed import EventFeed, EventLine, EventSource
 from exort.telemetry.ring import FloatArray, Ring, SampleLayout
 from exort.telemetry.sinks import DEFAULT_BIND, SinkSpec
 from hal.errors import ConfigError
+
+#: the live recording sends its plotted rows in chunks of this much session time [s]: the plots lag by
+#: as much, and a chunk's own overhead (about 1 kB) stays small beside its rows
+LIVE_FLUSH_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -44,6 +49,8 @@ class LiveSpec:
         exercise_names: the session's exercise names by index.
         urdf: the URDF of the 3D view (None: no 3D view).
         bus_fields: names of the CAN counters sent with each block (empty off CAN).
+        scalar_rate_hz: rate of the plotted signals [Hz] (0: every cycle).
+        wall_clock: the rows' stamps are the host's monotonic clock: add the ``wall_time`` timeline.
     """
 
     layout: SampleLayout
@@ -53,6 +60,8 @@ class LiveSpec:
     exercise_names: tuple[str, ...] = ()
     urdf: str | None = None
     bus_fields: tuple[str, ...] = field(default_factory=tuple)
+    scalar_rate_hz: float = 0.0
+    wall_clock: bool = False
 
 
 class LiveConsumer:
@@ -75,8 +84,10 @@ class LiveConsumer:
         if rec is None:
             raise ConfigError("the live writer was started without a sink")
         self.rec = rec
+        wall_offset = time.time() - time.monotonic() if spec.wall_clock else None  # this host's, mapped once
         self.logger = RerunLogger(rec, spec.layout, robot=robot, exercise_names=spec.exercise_names,
-                                  bus_fields=spec.bus_fields)
+                                  bus_fields=spec.bus_fields, scalar_rate_hz=spec.scalar_rate_hz,
+                                  flush_period_s=LIVE_FLUSH_S, wall_offset_s=wall_offset)
         self.logger.log_static()
         self._events: list[EventLine] = []  # received, not yet logged (their cycles' rows not yet here)
         self._bus: list[float] | None = None

@@ -30,6 +30,7 @@ from exort.telemetry.entities import (
     LOG_SESSION,
     LOG_STATE,
     TIME,
+    WALL_TIME,
     Group,
     plan_groups,
 )
@@ -88,7 +89,12 @@ class RerunLogger:
         rec: the recording stream (its sinks already set).
         layout: the layout of the rows.
         robot: the 3D view, or None for no 3D content.
-        pose_rate_hz: rate of the 3D arms [Hz]; the scalars are logged at full rate.
+        pose_rate_hz: rate of the 3D arms [Hz].
+        scalar_rate_hz: rate of the plotted signals [Hz] (0: every row); the text logs keep every row.
+        flush_period_s: the plotted rows are sent once they span this much session time [s] (0: every
+            block), so that each chunk holds many rows; a live viewer's plots lag by as much.
+        wall_offset_s: epoch seconds minus the rows' ``stamp`` (the monotonic clock), for a ``wall_time``
+            timeline beside ``time`` and ``cycle``; None for none (simulated time).
         exercise_names: names of the session's exercises by index (for ``log/session``).
         bus_fields: names of the CAN counters passed to ``consume`` (``numeric_fields`` of the driver's
             ``stats``), logged on ``can/stats`` at the time of each block's last row; () off CAN.
@@ -101,6 +107,9 @@ class RerunLogger:
         *,
         robot: RobotView | None = None,
         pose_rate_hz: float = 30.0,
+        scalar_rate_hz: float = 0.0,
+        flush_period_s: float = 0.0,
+        wall_offset_s: float | None = None,
         exercise_names: Sequence[str] = (),
         bus_fields: Sequence[str] = (),
     ) -> None:
@@ -108,6 +117,9 @@ class RerunLogger:
         self.layout = layout
         self.robot = robot
         self.pose_period = 1.0 / pose_rate_hz if pose_rate_hz > 0 else float("inf")
+        self.scalar_period = 1.0 / scalar_rate_hz if scalar_rate_hz > 0 else 0.0
+        self.flush_period = flush_period_s
+        self.wall_offset_s = wall_offset_s
         self.exercise_names = tuple(exercise_names)
         self.groups = plan_groups(layout)
         self._bus_fields = list(bus_fields)
@@ -125,6 +137,9 @@ class RerunLogger:
         self._block_t = np.empty(0)
         self._period = float("nan")
         self._last_pose_slot = -np.inf
+        self._last_scalar_slot = -np.inf
+        self._pending: list[tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = []
+        self._pending_since = float("nan")
         self._last_state = float("nan")
         self._last_progress: tuple[float, float] | None = None
         self._last_status: np.ndarray | None = None
@@ -150,14 +165,13 @@ class RerunLogger:
         if dropped:
             self.log_texts(LOG_STATE, t[:1], [f"telemetry writer fell behind: {dropped} rows dropped"], ["WARN"])
             self._last_t = float("nan")  # no period across the gap: it is not the loop's
-        indexes = [rr.TimeColumn(TIME, duration=t), rr.TimeColumn(CYCLE, sequence=cycle.astype(np.int64))]
-        for p in self._prepared:
-            values = rows[:, p.columns] * p.scale
-            if p.group.derived == "period":
-                prev = np.concatenate(([self._last_t], t[:-1]))
-                values[:, 0] = (t - prev) * p.scale[0]
-            column = rr.ComponentColumn(_SCALARS, rr.components.ScalarBatch(values.ravel()), lengths=p.lengths(k))
-            self.rec.send_columns(p.group.entity, indexes=indexes, columns=[column])
+        pick = self._scalar_rows(t)
+        period = t - np.concatenate(([self._last_t], t[:-1]))
+        if not self._pending:
+            self._pending_since = float(t[0])
+        self._pending.append((rows[pick], t[pick], cycle[pick], period[pick]))
+        if t[-1] - self._pending_since >= self.flush_period:
+            self._send_scalars()
         self._log_changes(rows, t)
         if self._bus_fields and bus is not None:
             values = np.asarray(bus, dtype=float)
@@ -170,6 +184,41 @@ class RerunLogger:
         self._block_cycle, self._block_t = cycle, t
         if k > 1 and cycle[-1] > cycle[0]:
             self._period = float((t[-1] - t[0]) / (cycle[-1] - cycle[0]))
+
+    def _send_scalars(self) -> None:
+        """Send the pending plotted rows: one ``send_columns`` per group (a chunk's own overhead, about a
+        kilobyte, would otherwise outweigh a few decimated rows)."""
+        if not self._pending:
+            return
+        rows, t, cycle, period = (np.concatenate(parts) for parts in zip(*self._pending, strict=True))
+        self._pending.clear()
+        if t.size == 0:
+            return
+        indexes = self._indexes(rows, t, cycle)
+        for p in self._prepared:
+            values = rows[:, p.columns] * p.scale
+            if p.group.derived == "period":
+                values[:, 0] = period * p.scale[0]
+            column = rr.ComponentColumn(_SCALARS, rr.components.ScalarBatch(values.ravel()),
+                                        lengths=p.lengths(t.size))
+            self.rec.send_columns(p.group.entity, indexes=indexes, columns=[column])
+
+    def _scalar_rows(self, t: FloatArray) -> np.ndarray:
+        """The rows whose plotted signals are logged: every row, or the first of each ``scalar_period``."""
+        if self.scalar_period <= 0.0:
+            return np.arange(t.size)
+        slots = np.floor(t / self.scalar_period + 1e-9)
+        prev = np.concatenate(([self._last_scalar_slot], slots[:-1]))
+        self._last_scalar_slot = float(slots[-1])
+        return np.flatnonzero(slots != prev)
+
+    def _indexes(self, rows: FloatArray, t: FloatArray, cycle: FloatArray) -> list[rr.TimeColumn]:
+        """The timelines of these rows: ``time``, ``cycle`` and, with a wall offset, ``wall_time``."""
+        indexes = [rr.TimeColumn(TIME, duration=t), rr.TimeColumn(CYCLE, sequence=cycle.astype(np.int64))]
+        if self.wall_offset_s is not None and "stamp" in self.layout:
+            stamp = rows[:, self.layout.channel("stamp").offset]
+            indexes.append(rr.TimeColumn(WALL_TIME, timestamp=stamp + self.wall_offset_s))
+        return indexes
 
     def _log_poses(self, rows: FloatArray, t: FloatArray, cycle: FloatArray) -> None:
         slots = np.floor(t / self.pose_period)
@@ -268,7 +317,8 @@ class RerunLogger:
         )
 
     def finish(self) -> None:
-        """Flush the stream (blocks until the sinks have the data)."""
+        """Send the pending rows and flush the stream (blocks until the sinks have the data)."""
+        self._send_scalars()
         self.rec.flush()
 
 

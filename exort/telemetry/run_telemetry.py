@@ -45,6 +45,8 @@ class SessionTelemetry:
         flight_seconds: seconds kept by the flight recorder.
         bus_stats: the CAN driver's counters (``CanMotorInterface.stats``), or None off CAN.
         idle: run the writer processes under ``SCHED_IDLE`` (a real-time loop; False under lockstep).
+        scalar_rate_hz: rate of the plotted signals in the live recording [Hz] (0: every cycle).
+        wall_clock: the loop runs on the host's clock: the recording gains a ``wall_time`` timeline.
     """
 
     def __init__(
@@ -62,13 +64,15 @@ class SessionTelemetry:
         flight_seconds: float = 10.0,
         bus_stats: object | None = None,
         idle: bool = True,
+        scalar_rate_hz: float = 0.0,
+        wall_clock: bool = False,
     ) -> None:
         urdf_path = None if urdf is None else str(urdf)
         self.sinks = list(sinks)
         self.writer: RerunWriter | None = None
         if self.sinks:
             spec = LiveSpec(ring.layout, self.sinks, recording_id, bind, tuple(exercise_names), urdf_path,
-                            numeric_fields(bus_stats))
+                            numeric_fields(bus_stats), scalar_rate_hz, wall_clock)
             self.writer = RerunWriter(ring, spec, events=events, bus_stats=bus_stats, idle=idle)
         settings = FlightSettings(rate_hz, flight_seconds, urdf=urdf_path, recording_id=recording_id,
                                   exercise_names=tuple(exercise_names))

@@ -54,12 +54,21 @@ class SinkSpec:
         return f"{self.kind} {self.arg}".strip()
 
 
+#: the plotted signals' default rate in a recording [Hz]: a 1 kHz session then writes about a tenth of the rows
+DEFAULT_RERUN_RATE_HZ = 100.0
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--rerun`` (repeatable) and ``--rerun-bind`` to a command's parser."""
+    """Add ``--rerun`` (repeatable), ``--rerun-rate`` and ``--rerun-bind`` to a command's parser."""
     parser.add_argument(
         "--rerun", action="append", nargs="+", metavar="SINK", default=None,
         help="telemetry sink, repeatable: spawn | connect [URL] | serve [PORT] | save FILE.rrd | off "
              f"(default: save {SESSION_RRD} in the session folder, plus spawn when a display is available)",
+    )
+    parser.add_argument(
+        "--rerun-rate", type=float, default=DEFAULT_RERUN_RATE_HZ, metavar="HZ",
+        help=f"rate of the plotted signals in the recording [Hz] (default {DEFAULT_RERUN_RATE_HZ:g}; 0: every "
+             "cycle). Events and state changes keep every cycle",
     )
     parser.add_argument(
         "--rerun-bind", default=DEFAULT_BIND, metavar="ADDR",
