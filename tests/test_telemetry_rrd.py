@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pytest
 from rerun.chunk import RrdReader
 from telemetry_samples import JOINTS, layout, push_rows, rows
 
@@ -213,3 +214,30 @@ def test_can_counters_once_per_block(tmp_path: Path) -> None:
     np.testing.assert_allclose(v[:, names.index("cycles")], [100, 200, 300])
     np.testing.assert_allclose(v[:, names.index("missed_tpdos")], [0, 1, 2])
 
+
+def test_rrd_reads_back_as_a_table(tmp_path: Path) -> None:
+    from exort.records.rrd_table import read_rrd, series_labels
+
+    path = tmp_path / "run.rrd"
+    cycles = 800
+    write_session(path, cycles, wall_clock=True)
+    table = read_rrd(path, "/joints/elbow_flexion/**", index="cycle")
+    assert table.num_rows == cycles
+    expected = rows(layout(), 0, cycles)
+    i = JOINTS.index("elbow_flexion")
+    order = np.argsort(table.column("cycle").to_numpy())
+    q = np.array(table.column("/joints/elbow_flexion/position:Scalars:scalars").to_pylist())[order]
+    np.testing.assert_allclose(q[:, 0], layout().view(expected, "q")[:, i])
+    assert "wall_time" in table.schema.names
+    assert series_labels(path)["/joints/elbow_flexion/position"] == ["q [rad]", "q_d [rad]"]
+
+
+def test_rrd_reader_names_a_missing_file_and_a_bad_timeline(tmp_path: Path) -> None:
+    from exort.records.rrd_table import read_rrd
+    from hal.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="no such Rerun recording"):
+        read_rrd(tmp_path / "none.rrd")
+    (tmp_path / "x.rrd").write_bytes(b"")
+    with pytest.raises(ConfigError, match="index: 'frame' is not a timeline"):
+        read_rrd(tmp_path / "x.rrd", index="frame")
