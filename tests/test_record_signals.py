@@ -26,6 +26,7 @@ from test_telemetry_rrd import row_counts
 
 from exort.records.record import read_record
 from exort.telemetry.segments import SHM_DIR, owner_of, segments
+from exort.telemetry.sinks import DEFAULT_RERUN_RATE_HZ
 
 BOUND_S = 300.0  # only against a hang: every wait ends on an event long before
 
@@ -96,7 +97,9 @@ def test_a_signalled_run_loses_no_row_and_frees_its_segment(tmp_path: Path, whom
     labels, rows = read_record(out)
     assert rows.shape[0] == pushed > 1000
     assert rows[:, labels.index("cycle")].tolist() == list(range(pushed))
-    assert row_counts(out / "telemetry.rrd")["/joints/elbow_flexion/position"] == pushed
+    t = rows[:, labels.index("t")]  # the .rrd plots the first row of each slot at the default rate
+    plotted = np.unique(np.floor(t * DEFAULT_RERUN_RATE_HZ + 1e-9)).size
+    assert row_counts(out / "telemetry.rrd")["/joints/elbow_flexion/position"] == plotted
     assert name not in segments()
     if signum == signal.SIGKILL:
         assert proc.returncode == -signal.SIGKILL and not (out / "summary.json").exists()

@@ -90,7 +90,8 @@ def test_inject_push(drill, robot: RobotModel) -> None:  # type: ignore[no-untyp
     out_of_range = (((q > hi) & (dq > mon.rom_outward_velocity))
                     | ((q < lo) & (dq < -mon.rom_outward_velocity))).any(axis=1)
     overspeed = (np.abs(dq) > limits.velocity_max).any(axis=1)
-    controlled = r.col["action"] == CONTROL
+    # the tracking check runs on the cycle's command, before its reaction: armed while the previous cycle tracked
+    controlled = np.concatenate(([True], r.col["action"][:-1] == CONTROL))
     tracking = (np.abs(q - q_d) > np.asarray(mon.tracking_error)).any(axis=1) & controlled
     after = r.cycle >= r.drill["inject_cycle"]
     shows = {"position_rom": out_of_range, "overspeed": overspeed, "tracking_error": tracking}
