@@ -12,6 +12,8 @@ import importlib
 import sys
 
 from exort import distribution_version
+from exort.progress import mode_of
+from exort.progress import set_mode as set_progress_mode
 from hal.errors import HalError
 
 #: subcommand -> (module in exort.commands, one-line help)
@@ -57,6 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
+    set_progress_mode(mode_of(args))
     try:
         return int(args._run(args))
     except HalError as exc:

@@ -7,6 +7,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from exort.progress import add_arguments as add_progress_arguments
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario YAML (path or name in configs/scenarios)")
@@ -24,6 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                              "its ideal motion has the floor F* (default: every row as its config says)")
     design.add_argument("--protocol", choices=("paper",), default=None,
                         help="paper: the paper's printed surfaces and reaching law (configs/controllers/paper)")
+    add_progress_arguments(p)
 
 
 def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_path: Path | None,

@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from exort.progress import add_arguments as add_progress_arguments
+
 #: rows formatted per write
 _CHUNK = 4096
 
@@ -18,12 +20,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("session", type=Path, help="the session folder (written by exort run)")
     p.add_argument("--csv", type=Path, default=None, metavar="FILE",
                    help="CSV file to write (default: SESSION_DIR/cycles.csv)")
+    add_progress_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_output_file
+    from exort.progress import progress
     from exort.records.replay import read_recorded_session
-    from exort.research.progress import Progress
 
     check_output_file("--csv", args.csv)
     rec = read_recorded_session(args.session)
@@ -31,13 +34,11 @@ def run(args: argparse.Namespace) -> int:
     labels = rec.labels
     rows = rec.rows
     row_fmt = ",".join(["%.17g"] * len(labels)) + "\n"
-    bar = Progress(len(rows), "export", unit=" rows")
-    with out.open("w") as fh:
+    with out.open("w") as fh, progress(len(rows), f"export {out.name}", unit=" rows") as bar:
         fh.write(",".join(labels) + "\n")
         for start in range(0, len(rows), _CHUNK):
             chunk = rows[start: start + _CHUNK]
             fh.write((row_fmt * len(chunk)) % tuple(chunk.ravel().tolist()))
-            bar.update(start + len(chunk))
-    bar.close()
+            bar.update_to(start + len(chunk))
     print(f"wrote {out} ({len(rows)} rows × {len(labels)} columns)")
     return 0

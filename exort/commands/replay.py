@@ -9,11 +9,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from exort.progress import add_arguments as add_progress_arguments
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("session", type=Path, help="the session folder (written by exort run), or an .rrd to salvage")
     p.add_argument("-o", "--out", type=Path, default=None, help="output .rrd (default: SESSION_DIR/replay.rrd)")
     p.add_argument("--no-3d", action="store_true", help="leave out the 3D arms (smaller file)")
+    add_progress_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -13,6 +13,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+from exort.progress import add_arguments as add_progress_arguments
+
 DEFAULT_QUERY = (
     "SELECT started, session, patient, controller, outcome, round(duration_s, 1) AS duration_s, "
     "repetitions_done AS reps, faults, round(peak_torque_nm, 2) AS peak_torque_nm, folder "
@@ -26,6 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sql", default=None, metavar="QUERY",
                    help="a DuckDB query over the views sessions, cycles and events (default: list the sessions)")
     p.add_argument("--csv", type=Path, default=None, metavar="FILE", help="write the result to FILE as CSV")
+    add_progress_arguments(p)
 
 
 def _text(value: Any) -> str:

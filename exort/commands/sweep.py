@@ -14,6 +14,8 @@ import sys
 from pathlib import Path
 
 from exort.commands.preflight import MAX_WORKERS
+from exort.progress import add_arguments as add_progress_arguments
+from exort.progress import progress
 
 MAX_SAMPLES = 100_000  # Monte-Carlo samples (each a whole simulation per controller)
 
@@ -30,6 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue the interrupted sweep journalled in --out/runs.jsonl (same scenario, "
                         "controllers, samples and seed)")
+    add_progress_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -37,7 +40,6 @@ def run(args: argparse.Namespace) -> int:
     from exort.controllers import controller_config_path
     from exort.paths import find_config
     from exort.research.compare import default_controllers
-    from exort.research.progress import Progress
     from exort.research.scenario import load_scenario
     from exort.research.sweep import Journal, draw_samples, markdown, run_sweep, summarise, sweep_header, write_outputs
 
@@ -57,18 +59,16 @@ def run(args: argparse.Namespace) -> int:
     if done:
         print(f"resuming: {len(done)} of {total} runs already in {journal.path}", file=sys.stderr)
     journal.open(done)
-    bar = Progress(total, f"sweep {scenario.name}", unit=" runs")
     try:
-        runs = run_sweep(scenario, names, samples, args.workers, lambda n, _total, _elapsed: bar.update(n),
-                         done=done, on_run=journal.add)
+        with progress(total, f"sweep {scenario.name}", unit=" runs", initial=len(done)) as bar:
+            runs = run_sweep(scenario, names, samples, args.workers, lambda n, _total, _elapsed: bar.update_to(n),
+                             done=done, on_run=journal.add)
     except KeyboardInterrupt:
-        bar.close("(interrupted)")
         print(f"interrupted: the finished runs are kept in {journal.path}; the same command with --resume "
               "continues", file=sys.stderr)
         return 130
     finally:
         journal.close()
-    bar.close()
     summaries = summarise(runs, names)
     title = f"{scenario.name}: {args.samples} samples, seed {args.seed}"
     print(markdown(summaries, title))

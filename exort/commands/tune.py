@@ -13,8 +13,11 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from exort.commands.preflight import MAX_WORKERS
+from exort.progress import add_arguments as add_progress_arguments
+from exort.progress import progress
 
 MAX_POPULATION = 1000  # candidates a generation
 MAX_GENERATIONS = 1000
@@ -33,6 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="optimiser seed (default 0)")
     p.add_argument("--workers", type=int, default=min(os.cpu_count() or 1, MAX_WORKERS),
                    help="parallel simulations (default: all cores, at most 1024)")
+    add_progress_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -50,13 +54,16 @@ def run(args: argparse.Namespace) -> int:
     scenarios = [sc for arg in args.scenarios for sc in load_scenarios(arg)]
     validation = load_scenario(args.validate) if args.validate else None
     best = out.with_name(f"{out.stem}.best-so-far.yaml")
+    def checkpoint(params: dict[str, Any], generation: int, score: float) -> None:
+        write_checkpoint_yaml(source, params, generation, args.generations, score, best)
+        bar.update_to(generation)
+        bar.note(f"best J {score:.4g}")
+
     try:
-        result = tune(
-            args.controller, scenarios, validation, population=args.population, generations=args.generations,
-            seed=args.seed, workers=args.workers, report=lambda line: print(line, file=sys.stderr, flush=True),
-            checkpoint=lambda params, generation, score: write_checkpoint_yaml(
-                source, params, generation, args.generations, score, best),
-        )
+        with progress(args.generations, f"tune {source.stem}", unit=" generations") as bar:
+            result = tune(args.controller, scenarios, validation, population=args.population,
+                          generations=args.generations, seed=args.seed, workers=args.workers, report=bar.write,
+                          checkpoint=checkpoint)
     except KeyboardInterrupt:
         kept = f"the best gains so far are in {best} (not validated)" if best.exists() else "no generation finished"
         print(f"interrupted: {kept}", file=sys.stderr)

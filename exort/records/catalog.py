@@ -25,9 +25,9 @@ from typing import Any
 import duckdb
 import pyarrow as pa
 
+from exort.progress import progress
 from exort.records.parquet import CYCLES_PARQUET, EVENTS_PARQUET, has_parquet, record_to_parquet
 from exort.records.record import META, SUMMARY, TABLE
-from exort.research.progress import Progress
 from hal.errors import ConfigError
 
 
@@ -66,19 +66,20 @@ def _session_row(folder: Path) -> dict[str, Any]:
 def _convert(folders: list[Path]) -> list[Path]:
     """Write missing or stale Parquet tables; returns the folders that have them."""
     stale = [f for f in folders if not has_parquet(f)]
-    bar = Progress(len(stale), "parquet", unit=" records", enabled=bool(stale))
     ready, converted = [], 0
-    for folder in folders:
-        if folder in stale:
-            try:
-                record_to_parquet(folder)
-            except (OSError, ValueError) as exc:
-                print(f"exort runs: skipping {folder}: {exc}", file=sys.stderr)
-                continue
-            converted += 1
-            bar.update(converted)
-        ready.append(folder)
-    bar.close(f"{converted} record(s) converted")
+    with progress(len(stale), "Parquet tables", unit=" records") as bar:
+        for folder in folders:
+            if folder in stale:
+                try:
+                    record_to_parquet(folder)
+                except (OSError, ValueError) as exc:
+                    bar.write(f"exort runs: skipping {folder}: {exc}")
+                    continue
+                converted += 1
+                bar.update_to(converted)
+            ready.append(folder)
+    if converted:
+        print(f"exort runs: {converted} record(s) converted to Parquet", file=sys.stderr)
     return ready
 
 

@@ -18,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from exort.paths import DEFAULT_ROBOT
+from exort.progress import progress
 from exort.records.record import META, SUMMARY, TABLE
-from exort.research.progress import Progress
 from exort.telemetry.event_feed import EventLine, from_json
 from exort.telemetry.ring import FloatArray, SampleLayout
 from hal.errors import ConfigError
@@ -154,8 +154,7 @@ def replay(folder: str | Path, out: str | Path | None = None, *, robot_urdf: str
     if with_robot:
         urdf = Path(robot_urdf) if robot_urdf is not None else DEFAULT_ROBOT.parent / "exo5.urdf"
         robot = RobotView(urdf, rec.layout.joint_names)
-    bar = Progress(rec.rows.shape[0], "replay", unit=" rows")
-    write_rrd(path, rec.layout, rec.rows, recording_id=f"replay-{rec.folder.name}", robot=robot,
-              exercise_names=rec.exercise_names, events=rec.events, progress=bar.update)
-    bar.close()
+    with progress(rec.rows.shape[0], f"replay {rec.folder.name}", unit=" cycles") as bar:
+        write_rrd(path, rec.layout, rec.rows, recording_id=f"replay-{rec.folder.name}", robot=robot,
+                  exercise_names=rec.exercise_names, events=rec.events, progress=bar.update_to)
     return path

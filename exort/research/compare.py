@@ -21,6 +21,7 @@ from typing import Any
 from exort.controllers import controller_names, make_controller
 from exort.controllers.base import Controller
 from exort.model import RobotModel, load_robot
+from exort.progress import progress as progress_bar
 from exort.research.metrics import INDEX_NAMES, RECOVERY_RAD, TRANSIENT_S, failure, tracking_indices
 from exort.research.rows import Row, design_rows, protocol_label
 from exort.research.scenario import Scenario
@@ -142,10 +143,11 @@ def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel
                    progress: bool = True, *, bandwidth_hz: float | None = None,
                    protocol: str | None = None) -> Comparison:
     """Simulate each controller (name or path) on the scenario, its row designed under the protocol
-    (``exort.research.rows``), and compute the indices."""
+    (``exort.research.rows``), and compute the indices. ``progress``: a bar over the rows' simulated time
+    (``exort.progress``)."""
     robot = robot or load_robot()
     rows = design_rows(scenario, controllers, robot, bandwidth_hz=bandwidth_hz, protocol=protocol)
-    results = [simulate(scenario, _controller(row, robot), robot, progress=progress) for row in rows]
+    results = _simulate_rows(scenario, rows, robot, progress)
     sources = {r.controller: row.config for r, row in zip(results, rows, strict=True)}
     steps = () if scenario.step_start is None or scenario.step_torque is None else tuple(
         scenario.step_start[scenario.step_torque != 0.0])
@@ -154,6 +156,21 @@ def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel
     failures = {r.controller: failure(r.t, r.q, r.q_d, r.tau, r.diverged) for r in results}
     floors = {r.controller: row.floor for r, row in zip(results, rows, strict=True)}
     return Comparison(scenario, results, indices, failures, floors, protocol_label(bandwidth_hz, protocol), sources)
+
+
+def _simulate_rows(scenario: Scenario, rows: list[Row], robot: RobotModel, shown: bool) -> list[SimResult]:
+    """Every row on the scenario, one after another, with a bar over their simulated time when ``shown``."""
+    if not shown:
+        return [simulate(scenario, _controller(row, robot), robot) for row in rows]
+    results: list[SimResult] = []
+    label = f"{'compare' if len(rows) > 1 else 'simulate'} {scenario.name}"
+    with progress_bar(len(rows) * scenario.duration, label, unit=" s simulated", decimals=1) as bar:
+        for k, row in enumerate(rows):
+            bar.note(Path(row.config).stem)
+            done_before = k * scenario.duration
+            results.append(simulate(scenario, _controller(row, robot), robot,
+                                    on_progress=lambda t: bar.update_to(done_before + t)))  # noqa: B023 (called within this row)
+    return results
 
 
 def _controller(row: Row, robot: RobotModel) -> Controller:

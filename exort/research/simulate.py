@@ -12,6 +12,7 @@ supervisor writes torque off there). Units: s, rad, rad/s, N·m.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,7 +23,6 @@ from exort.controllers.base import Controller
 from exort.loop.control_loop import ControlLoop
 from exort.loop.scheduler import Scheduler, SchedulerConfig
 from exort.model import RobotModel, load_robot
-from exort.research.progress import Progress
 from exort.research.scenario import Scenario, build_plant
 from hal.types import FloatArray
 from safety.pass_through import PassThroughSupervisor
@@ -61,12 +61,12 @@ class SimResult:
 class _Traces:
     """The loop's telemetry rows of a whole run, drained from its ring into one preallocated table."""
 
-    def __init__(self, loop: ControlLoop, cycles: int, bar: Progress | None) -> None:
+    def __init__(self, loop: ControlLoop, cycles: int, on_progress: Callable[[float], None] | None) -> None:
         self.layout = loop.layout
         self.reader = loop.ring.reader("simulate")
         self.table = np.empty((cycles, loop.layout.width))
         self.rows = 0
-        self.bar = bar
+        self.on_progress = on_progress
 
     def drain(self, loop: ControlLoop) -> None:
         rows, dropped = self.reader.drain()
@@ -74,8 +74,8 @@ class _Traces:
             raise RuntimeError(f"simulate lost {dropped} telemetry rows (the ring is too small for DRAIN_CYCLES)")
         self.table[self.rows: self.rows + len(rows)] = rows
         self.rows += len(rows)
-        if self.bar is not None:
-            self.bar.update(loop.t)
+        if self.on_progress is not None:
+            self.on_progress(loop.t)
 
     def result(self, controller: str, scenario: str, diverged: bool, wall_s: float) -> SimResult:
         """The traces up to the divergence (the diverged cycle's row is the last one and is left out)."""
@@ -94,9 +94,10 @@ def simulate(
     scenario: Scenario,
     controller: str | Controller,
     robot: RobotModel | None = None,
-    progress: bool = False,
+    on_progress: Callable[[float], None] | None = None,
 ) -> SimResult:
-    """Run ``controller`` (a name or an instance) on ``scenario`` in lockstep.
+    """Run ``controller`` (a name or an instance) on ``scenario`` in lockstep; ``on_progress(t)`` with the
+    simulated time done [s] after every drain of the traces (e.g. a progress bar, ``exort.progress``).
 
     ``robot`` is the controller's nominal model (default: the shipped robot); the plant is derived from
     it with the scenario's model error. A controller that raises ends the run, and its exception is raised
@@ -110,7 +111,6 @@ def simulate(
         q0=scenario.q0, dq0=scenario.dq0,
     )
     supervisor = PassThroughSupervisor(robot.torque_peak, divergence_rad=DIVERGENCE_RAD)
-    bar = Progress(scenario.duration, f"{ctl.name}", unit=" s", enabled=progress)
     wall0 = time.perf_counter()
     with joints:
         joints.configure()
@@ -118,12 +118,10 @@ def simulate(
         loop = ControlLoop(joints, ctl, scenario.reference, supervisor, robot,
                            Scheduler(SchedulerConfig(scenario.rate_hz, "lockstep", busy_wait_s=0.0)),
                            ring_capacity=2 * DRAIN_CYCLES)
-        traces = _Traces(loop, cycles, bar if progress else None)
+        traces = _Traces(loop, cycles, on_progress)
         loop.run(max_cycles=cycles, on_cycle=traces.drain, every=DRAIN_CYCLES)
         traces.drain(loop)
     wall = time.perf_counter() - wall0
     if supervisor.failure is not None:
         raise supervisor.failure
-    diverged = bool(supervisor.diverged)
-    bar.close("(diverged)" if diverged else f"({scenario.duration / wall:.0f}× real time)")
-    return traces.result(ctl.name, scenario.name, diverged, wall)
+    return traces.result(ctl.name, scenario.name, bool(supervisor.diverged), wall)
