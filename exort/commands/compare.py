@@ -1,10 +1,12 @@
 """``exort compare SCENARIO [--controllers a,b,...] [--bandwidth HZ | --protocol paper] [--out DIR] [--json FILE]
-[--traces DIR]``."""
+[--traces DIR]``: the table and figures in ``--out`` (default ``out/<scenario>``; ``exort simulate`` writes
+elsewhere, so neither overwrites the other's figures)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from exort.progress import add_arguments as add_progress_arguments
@@ -29,10 +31,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_progress_arguments(p)
 
 
+def compare_folder(scenario: str) -> Path:
+    """``exort compare``'s default output folder."""
+    return Path("out") / scenario
+
+
 def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_path: Path | None,
-            traces: Path | None = None, bandwidth_hz: float | None = None, protocol: str | None = None) -> int:
-    """Run, print the table, write the outputs (and the traces into ``traces``). Shared by ``simulate`` and
-    ``compare``."""
+            traces: Path | None = None, bandwidth_hz: float | None = None, protocol: str | None = None,
+            default_out: Callable[[str], Path] = compare_folder) -> int:
+    """Run, print the table, write the outputs into ``out`` (default: ``default_out(scenario name)``) and the
+    traces into ``traces``. Shared by ``simulate`` and ``compare``."""
     from exort.commands.preflight import check_output_dir, check_output_file
     from exort.controllers import controller_config_path
     from exort.model import load_robot
@@ -41,7 +49,7 @@ def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_pa
 
     check_output_file("--json", json_path, make_parents=True)  # write_outputs creates its folder
     scenario = load_scenario(scenario_arg)
-    out_dir = out if out is not None else Path("out") / scenario.name
+    out_dir = out if out is not None else default_out(scenario.name)
     check_output_dir("--out", out_dir)
     check_output_dir("--traces", traces)
     for c in controllers:

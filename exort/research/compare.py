@@ -70,6 +70,7 @@ class Comparison:
     floors: dict[str, float | None]
     protocol: str
     sources: dict[str, str] = field(default_factory=dict)  # row name -> the controller name or path it ran
+    joint_names: list[str] = field(default_factory=list)  # the robot's, in its order (figure titles)
 
     def row(self, r: SimResult) -> dict[str, Any]:
         """One row's JSON record: the indices (null where undefined, with ``null_reasons``), ``failed`` and
@@ -155,7 +156,8 @@ def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel
                                               steps) for r in results}
     failures = {r.controller: failure(r.t, r.q, r.q_d, r.tau, r.diverged) for r in results}
     floors = {r.controller: row.floor for r, row in zip(results, rows, strict=True)}
-    return Comparison(scenario, results, indices, failures, floors, protocol_label(bandwidth_hz, protocol), sources)
+    return Comparison(scenario, results, indices, failures, floors, protocol_label(bandwidth_hz, protocol), sources,
+                      list(robot.joint_names))
 
 
 def _simulate_rows(scenario: Scenario, rows: list[Row], robot: RobotModel, shown: bool) -> list[SimResult]:
@@ -200,10 +202,12 @@ def write_outputs(cmp: Comparison, out_dir: Path | None, json_path: Path | None)
         md.write_text(f"# {cmp.scenario.name}: {cmp.scenario.description}\n\nProtocol: {cmp.protocol}\n\n"
                       + cmp.markdown())
         written += [md, cmp.write_csv(out_dir / "table.csv")]
-        written += plot_tracking(cmp.results, out_dir)
+        names = cmp.joint_names
+        written += plot_tracking(cmp.results, out_dir, names)
         surface = [r for r in cmp.results if r.controller in SURFACE_ROWS] or cmp.results
-        written += plot_diagnostics(surface, out_dir, [k for k in DIAGNOSTIC_FIGURES if k in ("s", "sigma")])
-        written += plot_diagnostics(cmp.results, out_dir, [k for k in DIAGNOSTIC_FIGURES if k not in ("s", "sigma")])
+        written += plot_diagnostics(surface, out_dir, [k for k in DIAGNOSTIC_FIGURES if k in ("s", "sigma")], names)
+        written += plot_diagnostics(cmp.results, out_dir, [k for k in DIAGNOSTIC_FIGURES if k not in ("s", "sigma")],
+                                    names)
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(cmp.to_json(), indent=2) + "\n")
