@@ -25,7 +25,7 @@ __all__ = ["CanMotorInterface"]
 
 register_driver("can_motor", "drivers.can_motor.factory:plan_can_motor", deploy_hint=(
     "a CAN deploy config in configs/deploy, e.g. exo5_vcan_500hz; for emulated drives start `exort emulate CONFIG` "
-    "first"))
+    "on vcan first, or add --emulate (drives emulated in this process, default exo5_virtual)"))
 
 
 def __getattr__(name: str) -> type[CanMotorInterface]:

@@ -32,7 +32,7 @@ from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
 from drivers.can_motor import objects as ob
 from drivers.can_motor.capture import CanCapture
-from drivers.can_motor.config import DeployConfig, DriveConfig
+from drivers.can_motor.config import VIRTUAL_ONE_PROCESS, DeployConfig, DriveConfig
 from drivers.can_motor.heartbeat import NodeWatcher
 from drivers.can_motor.link import BusLink
 from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
@@ -160,6 +160,9 @@ class BringUp:
         for d, w in sorted(zip(cfg.drives, self.nodes.watch, strict=True), key=lambda dw: cfg.timeouts_of(dw[0]).boot):
             boot = cfg.timeouts_of(d).boot
             if not self.wait_until(w.booted.is_set, max(0.0, start + boot - self.link.time.now())):
+                if cfg.bus.interface == "virtual" and not any(v.booted.is_set() for v in self.nodes.watch):
+                    raise self.fail(d, "1 (NMT reset communication)", f"no drive answered on the virtual bus "
+                                    f"{cfg.bus.channel!r} within {boot:g} s: {VIRTUAL_ONE_PROCESS}", timeout=True)
                 raise self.fail(d, "1 (NMT reset communication)",
                                 f"no boot-up message within {boot:g} s (is the drive powered, "
                                 f"its node id {d.node_id} and the bitrate {cfg.bus.bitrate} right?)", timeout=True)

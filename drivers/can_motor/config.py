@@ -23,6 +23,15 @@ DEFAULT_EDS = EDS_DIR / "exort_cia402_drive.eds"
 BrakeCommand = Literal["quick_stop", "disable_operation", "disable_voltage"]
 
 
+#: why drives on python-can's ``virtual`` interface go unanswered across processes, and what works instead
+VIRTUAL_ONE_PROCESS = (
+    "python-can's virtual interface carries frames only between buses of one process, so `exort emulate` and "
+    "`exort run` in two processes never hear each other; emulate the drives in the run's own process with "
+    "`exort run --backend can_motor --emulate`, or put both on a vcan interface (e.g. --deploy exo5_vcan_500hz "
+    "after `ip link add vcan0 type vcan && ip link set vcan0 up`; docs/deploy.md)"
+)
+
+
 @dataclass(frozen=True, slots=True)
 class BusConfig:
     """The python-can bus: ``can.Bus(interface=..., channel=..., bitrate=...)``."""

@@ -3,7 +3,9 @@
 The drives move the simulated exo5 (``drivers.sim_backend.Plant``), starting at the patient's rest pose,
 so that ``exort run --backend can_motor --deploy CONFIG`` in another process finds five drives that
 boot, take their SDO configuration, follow the cyclic exchange and brake, quick-stop or fault like real
-ones. Faults are injected with ``--fault NODE:KIND[=PARAM]@SECONDS`` (seconds after the first SYNC):
+ones. That needs a bus two processes share (vcan); on python-can's in-process ``virtual`` interface only
+this process reaches the drives, which the command says at start (``exort run --emulate`` is the
+one-process way). Faults are injected with ``--fault NODE:KIND[=PARAM]@SECONDS`` (seconds after the first SYNC):
 kinds ``overcurrent``, ``following_error``, ``encoder``, ``drop_tpdo`` (=SYNCs, 0 for ever),
 ``delay_tpdo`` (=seconds), ``silent``, ``bus_off``. Drive events (state transitions, faults, NMT) are
 printed as they happen; Ctrl-C stops.
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
     import dataclasses
 
     from drivers.can_motor.capture import CanCapture
+    from drivers.can_motor.config import VIRTUAL_ONE_PROCESS
     from drivers.can_motor.deploy import INTERFACES
     from drivers.can_motor.emulator import build_emulator
     from drivers.sim_backend.build import make_plant
@@ -112,6 +116,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"cannot open {bus.interface}/{bus.channel}: {exc}") from None
     print(f"exort emulate: {len(config.drives)} CiA-402 drives (nodes {', '.join(map(str, sorted(nodes)))}) on "
           f"{bus.interface}/{bus.channel}, plant clock {args.clock}; Ctrl-C stops", flush=True)
+    if bus.interface == "virtual":
+        print(f"exort emulate: note: only this process can reach these drives: {VIRTUAL_ONE_PROCESS}", file=sys.stderr,
+              flush=True)
     try:
         _serve(emulator, faults, args.duration, args.quiet)
     except KeyboardInterrupt:

@@ -3,8 +3,9 @@
 A thin shim: every option is checked here (values, output paths, addresses, the Rerun sinks) before
 anything is built; the run is built by ``exort.assembly.build.assemble`` (which also refuses a record the
 disk cannot hold) and run by ``exort.assembly.session_runner.run_session``. ``--backend`` offers every
-driver in the registry (``hal.registry``). The operator's manual (stops, keys, ``exort ctl``, the record,
-CAN) is docs/running-sessions.md.
+driver in the registry (``hal.registry``); ``--emulate`` runs emulated CAN drives in this process
+(``exort.assembly.emulated_drives``). The operator's manual (stops, keys, ``exort ctl``, the record, CAN) is
+docs/running-sessions.md.
 """
 
 from __future__ import annotations
@@ -40,6 +41,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--inject", action="append", default=[], metavar="KIND@TIME[:JOINT]",
                    help="fault drill on the simulator (repeatable): nan, push, freeze, overrun, "
                         "controller_exception, estop, saturate; e.g. push@3.0:elbow_flexion")
+    p.add_argument("--emulate", action="store_true",
+                   help="--backend can_motor: emulate the drives in this process (python-can's virtual bus reaches "
+                        "no other process); --deploy defaults to exo5_virtual")
     p.add_argument("--can-log", type=Path, default=None, metavar="FILE",
                    help="--backend can_motor: capture every CAN frame to FILE (.asc, .blf or .log)")
     p.add_argument("--socket", default=None, metavar="PATH|off",
@@ -54,13 +58,26 @@ MAX_HOLD_S = 60.0
 
 
 def run(args: argparse.Namespace) -> int:
-    from exort.assembly.session_runner import run_session
+    from exort.assembly.emulated_drives import DEFAULT_EMULATED_DEPLOY, emulated_drives
 
     started = time.strftime("%Y%m%d-%H%M%S")
     options = _checked_options(args, started)  # nothing is built, opened or started before this
+    if not args.emulate:
+        return _run(args, args.deploy, options)
+    if args.backend != "can_motor":
+        raise ConfigError(f"--emulate emulates CAN drives: it needs --backend can_motor, not {args.backend}")
+    deploy = args.deploy or DEFAULT_EMULATED_DEPLOY
+    with emulated_drives(deploy, args.patient):
+        return _run(args, deploy, options)
+
+
+def _run(args: argparse.Namespace, deploy: str | None, options: SessionOptions) -> int:
+    """Assemble the run on ``deploy`` and run the session."""
+    from exort.assembly.session_runner import run_session
+
     assembled = assemble(
         session=args.session, patient=args.patient, controller=args.controller, backend=args.backend,
-        deploy=args.deploy, rate=args.rate, fast=args.fast, hold_s=args.hold, safety=args.safety,
+        deploy=deploy, rate=args.rate, fast=args.fast, hold_s=args.hold, safety=args.safety,
         inject=args.inject, can_log=args.can_log, record_folder=args.out or Path("runs"),
     )
     return run_session(assembled, options)

@@ -1,0 +1,66 @@
+"""python-can's ``virtual`` interface reaches only the buses of one process: ``exort run`` alone on it says
+so and names the ways that work (``--emulate``, vcan), ``exort emulate`` on it says so at start, and
+``exort run --emulate`` emulates the drives in the run's own process, never on a bus that may carry real
+drives."""
+
+from __future__ import annotations
+
+import itertools
+import os
+from pathlib import Path
+
+import pytest
+
+from exort.cli import main
+from exort.paths import CONFIG_DIR
+
+_channels = itertools.count()
+
+
+def _channel() -> str:
+    return f"alone-{os.getpid()}-{next(_channels)}"
+
+
+def _lonely_deploy(tmp_path: Path) -> Path:
+    """The shipped virtual config on a channel no one else uses, with a short boot-up timeout."""
+    text = (CONFIG_DIR / "deploy" / "exo5_virtual.yaml").read_text()
+    for old, new in {"channel: exort": f"channel: {_channel()}", "boot: 2.0": "boot: 0.2"}.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "alone.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_run_alone_on_the_virtual_bus_says_why_no_drive_answers(tmp_path: Path,
+                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["run", "--backend", "can_motor", "--deploy", str(_lonely_deploy(tmp_path)), "--quiet", "--rerun", "off",
+            "--socket", "off", "--out", str(tmp_path / "record")]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "no drive answered on the virtual bus" in err and "only between buses of one process" in err
+    assert "--emulate" in err and "vcan" in err
+    assert len(err.strip().splitlines()) == 1  # one line, no traceback
+
+
+def test_emulate_on_the_virtual_bus_says_only_this_process_reaches_it(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["emulate", "exo5_virtual", "--channel", _channel(), "--duration", "0"]) == 0
+    err = capsys.readouterr().err
+    assert "only this process can reach these drives" in err and "--emulate" in err and "vcan" in err
+
+
+def test_emulate_on_vcan_says_nothing_of_processes(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["emulate", "exo5_virtual", "--interface", "socketcan", "--channel", "no-such-vcan"]) == 2
+    assert "only this process" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--backend", "sim"], "--emulate emulates CAN drives: it needs --backend can_motor, not sim"),
+    (["--backend", "can_motor", "--deploy", "exo5_can0_full_400hz"],
+     "bus: --emulate: bus socketcan/can0 may carry real drives"),
+])
+def test_run_emulate_refuses_what_it_cannot_emulate(args: list[str], message: str, tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", *args, "--emulate", "--quiet", "--rerun", "off", "--socket", "off",
+                 "--out", str(tmp_path / "record")]) == 2
+    assert message in capsys.readouterr().err
