@@ -4,6 +4,7 @@ whose numbers are those of the session; also from a record cut short by a crash.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from telemetry_samples import elbow_session_yaml
 from exort.cli import main
 from exort.records.record import RecordWriter
 from exort.records.replay import read_recorded_session
-from exort.records.report import PAGE_PX, build_report
+from exort.records.report import PAGE_PX, Stop, build_report, draw
 from hal.errors import ConfigError
 
 SESSION = elbow_session_yaml("report_test", "Elbow flexion to 60°")
@@ -123,3 +124,31 @@ def test_not_a_session_folder(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"cycles\.f64"):
         read_recorded_session(tmp_path)
     assert main(["report", str(tmp_path / "missing")]) == 2
+
+
+def test_the_report_names_the_patient_the_session_and_its_record(session: Path) -> None:
+    rep = build_report(read_recorded_session(session))
+    assert "Patient: default" in rep.title and "Session: Report test" in rep.title
+    assert f"record {session.name}" in rep.details and "completed as planned" in rep.details
+
+
+def _page_words(fig: Any) -> list[str]:
+    """Every text on the page but the technical footer."""
+    texts = [t.get_text() for t in fig.texts if not t.get_text().startswith("technical:")]
+    for ax in fig.axes:
+        texts += [ax.get_title(loc=loc) for loc in ("left", "center")] + [ax.get_xlabel(), ax.get_ylabel()]
+        texts += [t.get_text() for t in (*ax.texts, *ax.get_xticklabels(), *ax.get_yticklabels())]
+        if ax.get_legend() is not None:
+            texts += [t.get_text() for t in ax.get_legend().get_texts()]
+    texts += [t.get_text() for legend in fig.legends for t in legend.get_texts()]
+    return [t for t in texts if t]
+
+
+def test_the_page_speaks_a_clinicians_words(session: Path) -> None:
+    rep = build_report(read_recorded_session(session))
+    rep.stops.append(Stop(72.5, "ESTOP", 0, 1, "operator: emergency stop button"))
+    words = _page_words(draw(rep))
+    page = "\n".join(words)
+    assert "Elbow flexion" in page and "at 1:12: emergency stop (exercise 1, repetition 2)" in page
+    for jargon in ("RMS", "ESTOP", "SAFE_OFF", "_", "deg]"):
+        assert not [w for w in words if jargon in w], jargon

@@ -15,18 +15,24 @@ Per exercise, from the per-cycle record (``exort.records.replay.read_recorded_se
 - every stop (run state entering PAUSED, STOPPING, SAFE_OFF, ESTOP or FAULT) with its cause, taken from
   the safety event log when there is one; the normal end of a completed session is not a stop.
 
+The page opens with who and what it is: the patient, the session, its date, the record's folder (the
+session's identity) and how it ended. Its labels are the clinician's words (``exort.labels``: joint names,
+run states), not the runtime's identifiers; the controller, cycle count and overruns stand in the footer.
 Angles in the report are degrees (clinical convention); everything else is SI.
 """
 
 from __future__ import annotations
 
 import textwrap
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from exort.labels import joint_title, state_words
+from exort.progress import progress
 from exort.records.replay import RecordedSession, read_recorded_session
 from exort.telemetry.rerun_writer import state_name
 from exort.telemetry.ring import ACTIONS, run_state_code
@@ -79,6 +85,12 @@ class Stop:
         if self.repetition < 0:
             return f"moving to the start of exercise {self.exercise + 1}"
         return f"exercise {self.exercise + 1}, repetition {self.repetition + 1}"
+
+    @property
+    def line(self) -> str:
+        """``"at 0:12: emergency stop (exercise 1, repetition 2)"``."""
+        minutes, seconds = divmod(int(self.t), 60)
+        return f"at {minutes}:{seconds:02d}: {state_words(self.state)} ({self.where})"
 
 
 @dataclass
@@ -212,34 +224,81 @@ def build_report(rec: RecordedSession) -> SessionReport:
             joints=_joint_stats(rec, sel),
             stops=[s for s in stops if s.exercise == k],
         ))
+    title, details = _identity(rec, float(t[-1] - t[0]), len(exercises), len(stops))
+    return SessionReport(title, details, exercises, stops, _technical_footer(rec))
+
+
+def _identity(rec: RecordedSession, duration_s: float, exercises: int, stops: int) -> tuple[str, list[str]]:
+    """The page's title (patient and session) and the lines under it: when, how long, how it ended, and the
+    record's folder, which names this one session."""
     s = rec.summary
-    session = s.get("session") or s.get("session_name") or rec.folder.name
-    title = f"Session report: {session}"
-    details = [f"{label}: {s[key]}" for key, label in (("patient", "patient"), ("controller", "controller"),
-                                                       ("started", "started"), ("outcome", "outcome"))
-               if s.get(key)]
-    details.insert(0, f"duration {t[-1] - t[0]:.1f} s, {len(exercises)} exercise(s), {len(stops)} stop(s)")
+    patient = Path(str(s.get("patient") or "")).stem or "not recorded"
+    session = str(s.get("session") or s.get("session_name") or rec.folder.name)
+    title = f"Patient: {patient}   ·   Session: {joint_title(session)}"
+    minutes, seconds = divmod(round(duration_s), 60)
+    details = [_started(str(s.get("started", ""))), f"{minutes} min {seconds:02d} s",
+               f"{exercises} exercise(s)", "no stops" if stops == 0 else f"{stops} stop(s)", _outcome(s),
+               f"record {rec.folder.name}"]
+    return title, [d for d in details if d]
+
+
+def _started(stamp: str) -> str:
+    """``20261224-023655`` (the record's start) as ``24 Dec 2026, 02:36``; anything else as it is."""
+    try:
+        return time.strftime("%d %b %Y, %H:%M", time.strptime(stamp, "%Y%m%d-%H%M%S"))
+    except ValueError:
+        return stamp
+
+
+def _outcome(summary: dict[str, Any]) -> str:
+    outcome = summary.get("outcome")
+    if outcome is None:
+        return "ended without a summary (the program was stopped or crashed)"
+    if outcome == "completed":
+        return "completed as planned"
+    return f"ended early ({str(outcome).lower()})"
+
+
+def _technical_footer(rec: RecordedSession) -> str:
+    """For the engineer: controller, cycles, overruns and the record's path."""
+    s, lay, rows = rec.summary, rec.layout, rec.rows
     sched = s.get("scheduler", {}) if isinstance(s.get("scheduler"), dict) else {}
-    bits = [f"{rows.shape[0]} cycles"]
+    bits = [f"controller {s['controller']}"] if s.get("controller") else []
+    bits.append(f"{rows.shape[0]} cycles")
     if "overruns" in sched:
         bits.append(f"{sched['overruns']} overruns")
     if "overruns" in lay and "overruns" not in sched:
         bits.append(f"{int(lay.view(rows, 'overruns')[-1, 0])} overruns")
     bits.append(f"record: {rec.folder}")
-    return SessionReport(title, details, exercises, stops, " · ".join(bits))
+    return "technical: " + " · ".join(bits)
+
+
+#: the two bar charts: the statistic and its title, in the clinician's words
+ERROR_TITLE = "Distance from the planned movement (average, degrees)"
+EFFORT_TITLE = "Motor effort (average joint torque, N·m)"
 
 
 def render(report: SessionReport, path: str | Path) -> Path:
     """Draw the one-page report to ``path`` (.png or .pdf). Returns the path."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    if path.suffix.lower() not in (".png", ".pdf"):
+        raise ConfigError(f"{path}: the report is written as .png or .pdf")
+    fig = draw(report)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def draw(report: SessionReport) -> Any:
+    """The one-page report as a matplotlib figure."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.gridspec import GridSpec
 
-    path = Path(path)
-    if path.suffix.lower() not in (".png", ".pdf"):
-        raise ConfigError(f"{path}: the report is written as .png or .pdf")
     n_ex = max(1, len(report.exercises))
     fig = plt.figure(figsize=(PAGE_PX[0] / DPI, PAGE_PX[1] / DPI), dpi=DPI)
     fig.text(0.02, 0.975, report.title, fontsize=15, weight="bold", va="top")
@@ -251,25 +310,23 @@ def render(report: SessionReport, path: str | Path) -> Path:
     right = GridSpec(3, 1, figure=fig, left=0.64, right=0.97, top=0.87, bottom=0.08, hspace=0.6,
                      height_ratios=[1, 1, 0.9])
     ax = fig.add_subplot(right[0])
-    _bars(ax, report.exercises, "rms_error_deg", "tracking error, RMS [deg]")
+    _bars(ax, report.exercises, "rms_error_deg", ERROR_TITLE)
     if report.exercises:
         fig.legend(*ax.get_legend_handles_labels(), loc="upper left", bbox_to_anchor=(0.635, 0.92), fontsize=7,
                    frameon=False, ncols=min(5, len(report.exercises)))
     ax2 = fig.add_subplot(right[1])
-    _bars(ax2, report.exercises, "torque_rms", "effort: torque RMS [N·m]")
+    _bars(ax2, report.exercises, "torque_rms", EFFORT_TITLE)
     _stops_axes(fig.add_subplot(right[2]), report.stops)
     if not report.exercises:
         fig.text(0.3, 0.5, "no exercise was reached in this session", ha="center", fontsize=12)
         for empty in (ax, ax2):
             empty.axis("off")
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def _rom_axes(ax: Any, ex: ExerciseStats, *, legend: bool) -> None:
     moved = [j for j in ex.joints if j.moved]
-    held = [j.name for j in ex.joints if not j.moved]
+    held = [joint_title(j.name) for j in ex.joints if not j.moved]
     reps = f"{ex.repetitions}/{ex.planned}" if ex.planned is not None else f"{ex.repetitions}"
     if ex.interrupted:
         reps += " (+1 interrupted)"
@@ -279,18 +336,18 @@ def _rom_axes(ax: Any, ex: ExerciseStats, *, legend: bool) -> None:
     ys = np.arange(len(moved))
     for y, j in zip(ys, moved, strict=True):
         ax.barh(y, j.target[1] - j.target[0], left=j.target[0], height=0.7, color="none", edgecolor="tab:orange",
-                linewidth=1.4, hatch="///", label="target" if y == 0 else None)
+                linewidth=1.4, hatch="///", label="planned range" if y == 0 else None)
         ax.barh(y, j.achieved[1] - j.achieved[0], left=j.achieved[0], height=0.38, color="tab:blue",
-                label="achieved" if y == 0 else None)
+                label="range reached" if y == 0 else None)
         ax.text(max(j.target[1], j.achieved[1]) + 2, y,
-                f"{_deg(j.achieved[0])}..{_deg(j.achieved[1])}° of {_deg(j.target[0])}..{_deg(j.target[1])}° "
-                f"({100 * j.coverage:.0f} %)", va="center", fontsize=7)
-    ax.set_yticks(ys, [j.name.replace("_", " ") for j in moved], fontsize=8)
+                f"reached {_deg(j.achieved[0])} to {_deg(j.achieved[1])}° of {_deg(j.target[0])} to "
+                f"{_deg(j.target[1])}° ({100 * j.coverage:.0f} %)", va="center", fontsize=7)
+    ax.set_yticks(ys, [joint_title(j.name) for j in moved], fontsize=8)
     ax.set_ylim(max(len(moved), 2) - 0.5, -0.5)  # same bar thickness whatever the number of joints
     ax.tick_params(axis="x", labelsize=7)
-    label = "joint angle [deg]"
+    label = "joint angle [°]"
     if held:
-        label += "      held still: " + ", ".join(h.replace("_", " ") for h in held)
+        label += "      not moved in this exercise: " + ", ".join(held)
     ax.set_xlabel(label, fontsize=7)
     lo = min([min(j.target[0], j.achieved[0]) for j in moved], default=0.0)
     hi = max([max(j.target[1], j.achieved[1]) for j in moved], default=10.0)
@@ -315,20 +372,20 @@ def _bars(ax: Any, exercises: list[ExerciseStats], attr: str, title: str) -> Non
     for k, ex in enumerate(exercises):
         values = [getattr(j, attr) for j in ex.joints]
         ax.bar(x + (k - (len(exercises) - 1) / 2) * width, values, width, label=f"exercise {ex.index + 1}")
-    ax.set_xticks(x, [n.replace("_", "\n") for n in names], fontsize=6.5)
+    ax.set_xticks(x, [joint_title(n).replace(" ", "\n", 1) for n in names], fontsize=6.5)
     ax.tick_params(axis="y", labelsize=7)
     ax.grid(axis="y", alpha=0.3)
 
 
 def _stops_axes(ax: Any, stops: list[Stop]) -> None:
-    ax.set_title("stops and their causes", fontsize=9, loc="left", weight="bold")
+    ax.set_title("Stops and why", fontsize=9, loc="left", weight="bold")
     ax.axis("off")
     if not stops:
         ax.text(0.0, 0.85, "No stops: the session ran without interruption.", fontsize=8, transform=ax.transAxes)
         return
     lines = []
     for s in stops[:5]:
-        lines.append(f"t = {s.t:.2f} s: {s.state} ({s.where})")
+        lines.append(s.line)
         lines += textwrap.wrap(s.cause, 62, initial_indent="    ", subsequent_indent="    ", max_lines=3)
     if len(stops) > 5:
         lines.append(f"... and {len(stops) - 5} more (see the event log)")
@@ -336,7 +393,16 @@ def _stops_axes(ax: Any, stops: list[Stop]) -> None:
 
 
 def write_report(folder: str | Path, out: str | Path | None = None) -> Path:
-    """Load the session in ``folder``, build and render its report (default ``<folder>/report.png``)."""
-    rec = read_recorded_session(folder)
-    path = Path(out) if out is not None else rec.folder / REPORT_PNG
-    return render(build_report(rec), path)
+    """Load the session in ``folder``, build and render its report (default ``<folder>/report.png``), with a
+    progress bar over the three steps."""
+    with progress(3, f"report {Path(folder).name}", unit=" steps") as bar:
+        bar.note("reading the record")
+        rec = read_recorded_session(folder)
+        bar.update_to(1)
+        bar.note("statistics")
+        report = build_report(rec)
+        bar.update_to(2)
+        bar.note("drawing")
+        path = render(report, Path(out) if out is not None else rec.folder / REPORT_PNG)
+        bar.update_to(3)
+    return path
