@@ -73,6 +73,7 @@ class DriverRequest:
     lockstep: bool  # simulated time was asked for (exort run --fast)
     drills: bool  # fault drills were asked for (exort run --inject)
     capture: Path | None = None  # a bus capture file was asked for (exort run --can-log)
+    emulate: bool = False  # drives emulated in this process were asked for (exort run --emulate)
     command_mode: CommandMode = CommandMode.TORQUE  # what the loop writes
 
 

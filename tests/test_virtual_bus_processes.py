@@ -9,10 +9,15 @@ import itertools
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from exort.assembly.build import plan_driver
 from exort.cli import main
+from exort.model import RobotModel
 from exort.paths import CONFIG_DIR
+from hal.factory import JointsSpec
+from hal.types import JointCommand
 
 _channels = itertools.count()
 
@@ -21,10 +26,10 @@ def _channel() -> str:
     return f"alone-{os.getpid()}-{next(_channels)}"
 
 
-def _lonely_deploy(tmp_path: Path) -> Path:
-    """The shipped virtual config on a channel no one else uses, with a short boot-up timeout."""
+def _lonely_deploy(tmp_path: Path, boot_s: float = 0.2) -> Path:
+    """The shipped virtual config on a channel no one else uses, with a boot-up timeout of ``boot_s``."""
     text = (CONFIG_DIR / "deploy" / "exo5_virtual.yaml").read_text()
-    for old, new in {"channel: exort": f"channel: {_channel()}", "boot: 2.0": "boot: 0.2"}.items():
+    for old, new in {"channel: exort": f"channel: {_channel()}", "boot: 2.0": f"boot: {boot_s:g}"}.items():
         assert old in text, old
         text = text.replace(old, new)
     path = tmp_path / "alone.yaml"
@@ -64,3 +69,19 @@ def test_run_emulate_refuses_what_it_cannot_emulate(args: list[str], message: st
     assert main(["run", *args, "--emulate", "--quiet", "--rerun", "off", "--socket", "off",
                  "--out", str(tmp_path / "record")]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_emulate_brings_up_drives_emulated_in_this_process(robot: RobotModel, tmp_path: Path) -> None:
+    """``--emulate``'s driver: the drives answer inside the master's sends, so bring-up and a cycle need no
+    second process and no thread of the emulator's; shutdown stops the emulated drives."""
+    setup = plan_driver("can_motor", str(_lonely_deploy(tmp_path, boot_s=2.0)), robot, emulate=True)
+    q0 = np.array([0.2, 0.2, 0.0, 0.5, 0.0])
+    joints = setup.plan.build(JointsSpec(tuple(robot.joint_names), 1.0 / setup.plan.rate_hz, "wall", q0))
+    with joints:
+        joints.configure()
+        joints.activate()
+        joints.write(JointCommand(robot.gravity(q0)))
+        state = joints.read()
+        assert set(joints.drive_states().values()) == {"OPERATION ENABLED"}  # type: ignore[attr-defined]
+        assert np.allclose(state.q, q0, atol=1e-2)  # the emulated arm starts at the loop's initial pose
+    assert joints.emulator.bus is None  # type: ignore[attr-defined]  # stopped with the master

@@ -3,7 +3,8 @@
 ``plan_can_motor`` reads the deploy config (``deploy.parse_deploy``, with the robot's joints and peak
 torques) and refuses what real drives cannot run: a rate other than the config's SYNC rate, a pacing
 policy or lockstep (simulated time), fault drills. ``CanPlan.build`` wires the config's CAN e-stop frame
-to the caller's e-stop input and captures the bus when asked (``--can-log``). The summary section
+to the caller's e-stop input, captures the bus when asked (``--can-log``) and, under ``--emulate``, runs
+on drives emulated in this process (``emulator.in_process``, the only import of the emulator here). The summary section
 (``"can"``) and its printed lines are ``CanMotorInterface.summary`` and ``format_can``. Start-up only.
 """
 
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from drivers.can_motor.capture import FORMATS
 from drivers.can_motor.config import DeployConfig
@@ -20,15 +21,19 @@ from hal.errors import ConfigError
 from hal.factory import DriverPlan, DriverRequest, JointsSpec, PositionQuantum
 from hal.interface import JointInterface
 
+if TYPE_CHECKING:
+    from drivers.sim_backend.build import PlantRobot
+
 
 class CanPlan(DriverPlan):
     """A loaded CAN deploy config; the loop runs at its SYNC rate."""
 
     summary_key = "can"
 
-    def __init__(self, config: DeployConfig, capture: Path | None = None) -> None:
+    def __init__(self, config: DeployConfig, capture: Path | None = None, emulated: PlantRobot | None = None) -> None:
         self.config = config
         self.capture = capture
+        self.emulated = emulated  # the robot whose drives are emulated in this process (--emulate)
         self.rate_hz = config.rate_hz
         if config.velocity_mapped:  # else the driver differentiates position: no frozen velocity to check
             self.position_quantum = PositionQuantum(tuple(d.scaling.rad_per_count for d in config.drives),
@@ -38,8 +43,13 @@ class CanPlan(DriverPlan):
         from drivers.can_motor.master import CanMotorInterface
 
         estop = spec.on_estop
-        return CanMotorInterface(self.config, list(spec.joint_names), clock=spec.clock, can_log=self.capture,
-                                 on_estop=None if estop is None else lambda pressed: estop(pressed, "CAN e-stop"))
+        options: dict[str, Any] = {"clock": spec.clock, "can_log": self.capture,
+                                   "on_estop": None if estop is None else lambda pressed: estop(pressed, "CAN e-stop")}
+        if self.emulated is not None:
+            from drivers.can_motor.emulator.in_process import EmulatedCanMotor
+
+            return EmulatedCanMotor(self.config, list(spec.joint_names), self.emulated, spec.q0, **options)
+        return CanMotorInterface(self.config, list(spec.joint_names), **options)
 
     def format_summary(self, section: Mapping[str, object]) -> str:
         return format_can(section)
@@ -66,7 +76,21 @@ def plan_can_motor(request: DriverRequest) -> CanPlan:
         raise ConfigError("--fast (lockstep) needs the simulator; the can_motor backend runs in real time")
     if request.drills:
         raise ConfigError("--inject drills run on the simulator only (--backend sim)")
-    return CanPlan(config, request.capture)
+    return CanPlan(config, request.capture, _emulated_robot(request, config) if request.emulate else None)
+
+
+def _emulated_robot(request: DriverRequest, config: DeployConfig) -> PlantRobot:
+    """The robot whose drives ``--emulate`` emulates; refuses a bus that may carry real drives."""
+    bus = config.bus
+    if not (bus.interface == "virtual" or (bus.interface == "socketcan" and bus.channel.startswith("vcan"))):
+        raise ConfigError(f"--emulate: bus {bus.interface}/{bus.channel} may carry real drives; emulated drives "
+                          "run only on the virtual interface or a vcan channel", file=request.deploy.file, key="bus")
+    from drivers.sim_backend.build import PlantRobot  # here: only the emulator needs pinocchio
+
+    if not isinstance(request.robot, PlantRobot):
+        raise TypeError(f"--emulate needs the robot's dynamics (drivers.sim_backend.build.PlantRobot), not a "
+                        f"{type(request.robot).__name__}")
+    return request.robot
 
 
 def format_can(can: Mapping[str, Any]) -> str:

@@ -81,7 +81,8 @@ class DriverSetup:
 
 
 def plan_driver(backend: str, deploy: str | None, robot: RobotModel, *, rate: float | None = None,
-                fast: bool = False, drills: bool = False, capture: Path | None = None) -> DriverSetup:
+                fast: bool = False, drills: bool = False, capture: Path | None = None,
+                emulate: bool = False) -> DriverSetup:
     """Read the deploy config (``deploy``, else the driver's default) for the driver ``backend``: the loop's
     ``scheduler`` section here, every other key by the driver's factory; ``rate`` (``--rate``) and ``fast``
     (lockstep) change the scheduler config where the driver allows it."""
@@ -102,7 +103,8 @@ def plan_driver(backend: str, deploy: str | None, robot: RobotModel, *, rate: fl
         raise ConfigError(f"--rate: {problem}")
     plan = get_factory(backend)(DriverRequest(
         dsec, robot, robot_file(robot), rate_hz=sched.rate_hz if rate is None else rate, rate_given=rate is not None,
-        policy=sched.policy, lockstep=fast, drills=drills, capture=capture, command_mode=RUN_COMMAND_MODE))
+        policy=sched.policy, lockstep=fast, drills=drills, capture=capture, command_mode=RUN_COMMAND_MODE,
+        emulate=emulate))
     if plan.rate_hz != sched.rate_hz:
         if (problem := rate_problem(plan.rate_hz)) is not None:  # the driver's own rate (a CAN config's rate_hz)
             raise ConfigError(problem, file=str(deploy_path), key="rate_hz")
@@ -138,11 +140,13 @@ def assemble(
     inject: list[str] | None = None,
     can_log: Path | None = None,
     record_folder: Path | None = None,
+    emulate: bool = False,
 ) -> Assembled:
     """Load and check every config, build the joints, controller, session reference and loop.
 
     The supervisor's ``set_estop_input`` is the driver's e-stop input (on CAN the config's ``estop``
-    frame), and ``can_log`` asks the driver to capture its bus. With ``record_folder`` (where the record
+    frame), ``can_log`` asks the driver to capture its bus and ``emulate`` to emulate its drives in this
+    process. With ``record_folder`` (where the record
     will be written), a session whose record would not fit in that disk's free space is refused before
     the joints, the loop or its shared-memory ring exist.
 
@@ -157,7 +161,8 @@ def assemble(
     from exort.trajectory.session import SessionReference, load_session
 
     robot = load_robot()
-    setup = plan_driver(backend, deploy, robot, rate=rate, fast=fast, drills=bool(inject), capture=can_log)
+    setup = plan_driver(backend, deploy, robot, rate=rate, fast=fast, drills=bool(inject), capture=can_log,
+                        emulate=emulate)
     sched = setup.scheduler
     prof = load_patient(patient, robot)
     sess = load_session(session, prof, rate_hz=sched.rate_hz)

@@ -4,7 +4,7 @@ A thin shim: every option is checked here (values, output paths, addresses, the 
 anything is built; the run is built by ``exort.assembly.build.assemble`` (which also refuses a record the
 disk cannot hold) and run by ``exort.assembly.session_runner.run_session``. ``--backend`` offers every
 driver in the registry (``hal.registry``); ``--emulate`` runs emulated CAN drives in this process
-(``exort.assembly.emulated_drives``). The operator's manual (stops, keys, ``exort ctl``, the record, CAN) is
+(``drivers.can_motor.emulator.in_process``). The operator's manual (stops, keys, ``exort ctl``, the record, CAN) is
 docs/running-sessions.md.
 """
 
@@ -55,30 +55,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 #: the longest hold after Ctrl-C before the stop [s]: an operator waits seconds, not hours
 MAX_HOLD_S = 60.0
+#: the deploy config of ``--emulate`` without ``--deploy``
+EMULATED_DEPLOY = "exo5_virtual"
 
 
 def run(args: argparse.Namespace) -> int:
-    from exort.assembly.emulated_drives import DEFAULT_EMULATED_DEPLOY, emulated_drives
+    from exort.assembly.session_runner import run_session
 
     started = time.strftime("%Y%m%d-%H%M%S")
     options = _checked_options(args, started)  # nothing is built, opened or started before this
-    if not args.emulate:
-        return _run(args, args.deploy, options)
-    if args.backend != "can_motor":
-        raise ConfigError(f"--emulate emulates CAN drives: it needs --backend can_motor, not {args.backend}")
-    deploy = args.deploy or DEFAULT_EMULATED_DEPLOY
-    with emulated_drives(deploy, args.patient):
-        return _run(args, deploy, options)
-
-
-def _run(args: argparse.Namespace, deploy: str | None, options: SessionOptions) -> int:
-    """Assemble the run on ``deploy`` and run the session."""
-    from exort.assembly.session_runner import run_session
-
+    deploy = args.deploy
+    if args.emulate:
+        if args.backend != "can_motor":
+            raise ConfigError(f"--emulate emulates CAN drives: it needs --backend can_motor, not {args.backend}")
+        deploy = deploy or EMULATED_DEPLOY
     assembled = assemble(
         session=args.session, patient=args.patient, controller=args.controller, backend=args.backend,
         deploy=deploy, rate=args.rate, fast=args.fast, hold_s=args.hold, safety=args.safety,
-        inject=args.inject, can_log=args.can_log, record_folder=args.out or Path("runs"),
+        inject=args.inject, can_log=args.can_log, record_folder=args.out or Path("runs"), emulate=args.emulate,
     )
     return run_session(assembled, options)
 

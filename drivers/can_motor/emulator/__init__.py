@@ -2,9 +2,10 @@
 
 Modules: ``dictionary`` (object dictionary, SDO access, PDO configuration rules), ``drive`` (one drive:
 NMT, power state machine, modes, faults), ``frames`` (the transmit path with the injected bus faults),
-``bus`` (``DriveEmulator``: the thread, dispatch, timers, the plant's clock) and ``build``
-(``build_emulator`` from a deploy config). The only part of ``drivers.can_motor`` that imports pinocchio
-or ``drivers.sim_backend``: the driver never imports it.
+``bus`` (``DriveEmulator``: the thread, dispatch, timers, the plant's clock), ``build``
+(``build_emulator`` from a deploy config) and ``in_process`` (the master on drives emulated in its own
+process, ``exort run --emulate``). The only part of ``drivers.can_motor`` that imports pinocchio or
+``drivers.sim_backend``: the driver imports it only under ``--emulate`` (``factory``, lazily).
 """
 
 from __future__ import annotations

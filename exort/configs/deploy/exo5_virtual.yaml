@@ -1,5 +1,5 @@
 # exo5 on python-can's in-process `virtual` bus: the 500 Hz SocketCAN config for hardware-free tests and
-# benchmarks (the drive emulator runs in the same process).
+# benchmarks, and `exort run --backend can_motor --emulate` (the drive emulator runs in the same process).
 name: exo5_virtual
 description: five CST drives on python-can's in-process virtual bus at 500 Hz (tests, benchmarks)
 bus:
@@ -12,6 +12,8 @@ scheduler:                       # read by `exort run`: pacing of the control lo
   rate_hz: 500
   policy: realtime
   busy_wait_us: 100
+  fifo_priority: 80              # SCHED_FIFO where the OS grants it: under `exort run --emulate` the emulated
+                                 # drives answer in the loop's own thread (docs/deploy.md)
 brake_command: quick_stop        # JointCommand(brake=True): quick stop (0x605A), brakes when stopped
 master:
   node_id: 127                   # the master's heartbeat goes out as 0x77F
