@@ -12,8 +12,7 @@ import importlib
 import sys
 
 from exort import distribution_version
-from exort.progress import mode_of
-from exort.progress import set_mode as set_progress_mode
+from exort.progress import mode_of, using_mode
 from hal.errors import HalError
 
 #: subcommand -> (module in exort.commands, one-line help)
@@ -59,9 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
-    set_progress_mode(mode_of(args))
     try:
-        return int(args._run(args))
+        with using_mode(mode_of(args)):
+            return int(args._run(args))
     except HalError as exc:
         print(f"exort {args.command}: error: {exc}", file=sys.stderr)
         return 2

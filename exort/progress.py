@@ -34,6 +34,17 @@ def set_mode(mode: Mode) -> None:
     _mode = mode
 
 
+@contextmanager
+def using_mode(mode: Mode) -> Iterator[None]:
+    """``mode`` inside the block (one command's run), the previous mode after it."""
+    previous = _mode
+    set_mode(mode)
+    try:
+        yield
+    finally:
+        set_mode(previous)
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """``--quiet`` and ``--progress`` of a command that runs long (``mode_of`` reads them back)."""
     group = p.add_mutually_exclusive_group()

@@ -23,6 +23,7 @@ class _Terminal(io.StringIO):
 
 @pytest.fixture(autouse=True)
 def default_mode() -> Iterator[None]:
+    set_mode("auto")
     yield
     set_mode("auto")
 
@@ -65,6 +66,11 @@ def test_every_long_command_takes_quiet_and_progress(command: str) -> None:
     assert mode_of(parser.parse_args([command, *first, "--progress"])) == "always"
     with pytest.raises(SystemExit):
         parser.parse_args([command, *first, "--quiet", "--progress"])
+
+
+def test_a_command_s_mode_ends_with_it() -> None:
+    assert main(["report", "no-such-folder", "--quiet"]) == 2
+    assert "ETA" in _draw(_Terminal())
 
 
 def test_export_shows_its_bar_only_when_asked(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
