@@ -16,6 +16,8 @@ a real-time cycle.
 from __future__ import annotations
 
 import argparse
+import io
+import os
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -94,13 +96,27 @@ def progress(total: float, description: str, *, unit: str = "", decimals: int = 
     out = stream if stream is not None else sys.stderr
     hidden = _mode == "never" or (_mode == "auto" and not _is_terminal(out))
     counts = f"{{n:.{decimals}f}}/{{total:.{decimals}f}}{unit}"
-    bar = tqdm(total=total, initial=initial, desc=description, file=out, disable=hidden, dynamic_ncols=True,
+    columns = _fixed_columns(out)
+    bar = tqdm(total=total, initial=initial, desc=description, file=out, disable=hidden, ncols=columns,
+               dynamic_ncols=columns is None,
                bar_format=f"{{desc}} {{percentage:3.0f}}%|{{bar}}| {counts} [{{elapsed}}, ETA {{remaining}}]"
                           "{postfix}")
     try:
         yield Bar(bar, out)
     finally:
         bar.close()
+
+
+#: the bar's width where the stream reports none (a pseudo-terminal of size 0, a forced bar in a log)
+FALLBACK_COLUMNS = 100
+
+
+def _fixed_columns(stream: TextIO) -> int | None:
+    """None: follow the terminal's width as it changes; ``FALLBACK_COLUMNS`` where it has none."""
+    try:
+        return None if os.get_terminal_size(stream.fileno()).columns > 0 else FALLBACK_COLUMNS
+    except (AttributeError, OSError, ValueError, io.UnsupportedOperation):
+        return FALLBACK_COLUMNS
 
 
 def _is_terminal(stream: TextIO) -> bool:
