@@ -152,3 +152,12 @@ def test_the_page_speaks_a_clinicians_words(session: Path) -> None:
     assert "Elbow flexion" in page and "at 1:12: emergency stop (exercise 1, repetition 2)" in page
     for jargon in ("RMS", "ESTOP", "SAFE_OFF", "_", "deg]"):
         assert not [w for w in words if jargon in w], jargon
+
+
+def test_the_report_legends_cover_no_chart_nor_its_title(session: Path) -> None:
+    fig = draw(build_report(read_recorded_session(session)))
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    legends = [legend.get_window_extent() for legend in fig.legends]
+    assert legends and all(ax.get_legend() is None for ax in fig.axes)  # keys stand outside the charts
+    assert not any(box.overlaps(ax.get_tightbbox(renderer)) for box in legends for ax in fig.axes)

@@ -304,9 +304,14 @@ def draw(report: SessionReport) -> Any:
     fig.text(0.02, 0.975, report.title, fontsize=15, weight="bold", va="top")
     fig.text(0.02, 0.945, "   ·   ".join(report.details), fontsize=8.5, va="top", color="0.25")
     fig.text(0.02, 0.012, report.footer, fontsize=7, color="0.45")
-    gs = GridSpec(n_ex, 1, figure=fig, left=0.14, right=0.57, top=0.885, bottom=0.08, hspace=0.75)
-    for row, ex in enumerate(report.exercises):
-        _rom_axes(fig.add_subplot(gs[row, 0]), ex, legend=row == 0)
+    gs = GridSpec(n_ex, 1, figure=fig, left=0.14, right=0.57, top=0.865, bottom=0.08, hspace=0.75)
+    rom = [fig.add_subplot(gs[row, 0]) for row in range(len(report.exercises))]
+    for rom_ax, ex in zip(rom, report.exercises, strict=True):
+        _rom_axes(rom_ax, ex)
+    keyed = [a for a in rom if a.get_legend_handles_labels()[0]]
+    if keyed:  # one key for every exercise's bars, above them
+        fig.legend(*keyed[0].get_legend_handles_labels(), loc="upper left", bbox_to_anchor=(0.135, 0.92), fontsize=7,
+                   frameon=False, ncols=2)
     right = GridSpec(3, 1, figure=fig, left=0.64, right=0.97, top=0.87, bottom=0.08, hspace=0.6,
                      height_ratios=[1, 1, 0.9])
     ax = fig.add_subplot(right[0])
@@ -324,7 +329,7 @@ def draw(report: SessionReport) -> Any:
     return fig
 
 
-def _rom_axes(ax: Any, ex: ExerciseStats, *, legend: bool) -> None:
+def _rom_axes(ax: Any, ex: ExerciseStats) -> None:
     moved = [j for j in ex.joints if j.moved]
     held = [joint_title(j.name) for j in ex.joints if not j.moved]
     reps = f"{ex.repetitions}/{ex.planned}" if ex.planned is not None else f"{ex.repetitions}"
@@ -353,8 +358,6 @@ def _rom_axes(ax: Any, ex: ExerciseStats, *, legend: bool) -> None:
     hi = max([max(j.target[1], j.achieved[1]) for j in moved], default=10.0)
     ax.set_xlim(lo - 5, hi + 0.6 * (hi - lo) + 10)
     ax.grid(axis="x", alpha=0.3)
-    if moved and legend:
-        ax.legend(fontsize=7, loc="lower right", frameon=False)
 
 
 def _deg(x: float) -> str:
