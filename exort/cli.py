@@ -12,6 +12,7 @@ import importlib
 import sys
 
 from exort import distribution_version
+from exort.progress import mode_of, using_mode
 from hal.errors import HalError
 
 #: subcommand -> (module in exort.commands, one-line help)
@@ -58,7 +59,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args._run(args))
+        with using_mode(mode_of(args)):
+            return int(args._run(args))
     except HalError as exc:
         print(f"exort {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -21,6 +21,7 @@ from typing import Any
 from exort.controllers import controller_names, make_controller
 from exort.controllers.base import Controller
 from exort.model import RobotModel, load_robot
+from exort.progress import progress as progress_bar
 from exort.research.metrics import INDEX_NAMES, RECOVERY_RAD, TRANSIENT_S, failure, tracking_indices
 from exort.research.rows import Row, design_rows, protocol_label
 from exort.research.scenario import Scenario
@@ -69,6 +70,7 @@ class Comparison:
     floors: dict[str, float | None]
     protocol: str
     sources: dict[str, str] = field(default_factory=dict)  # row name -> the controller name or path it ran
+    joint_names: list[str] = field(default_factory=list)  # the robot's, in its order (figure titles)
 
     def row(self, r: SimResult) -> dict[str, Any]:
         """One row's JSON record: the indices (null where undefined, with ``null_reasons``), ``failed`` and
@@ -142,10 +144,11 @@ def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel
                    progress: bool = True, *, bandwidth_hz: float | None = None,
                    protocol: str | None = None) -> Comparison:
     """Simulate each controller (name or path) on the scenario, its row designed under the protocol
-    (``exort.research.rows``), and compute the indices."""
+    (``exort.research.rows``), and compute the indices. ``progress``: a bar over the rows' simulated time
+    (``exort.progress``)."""
     robot = robot or load_robot()
     rows = design_rows(scenario, controllers, robot, bandwidth_hz=bandwidth_hz, protocol=protocol)
-    results = [simulate(scenario, _controller(row, robot), robot, progress=progress) for row in rows]
+    results = _simulate_rows(scenario, rows, robot, progress)
     sources = {r.controller: row.config for r, row in zip(results, rows, strict=True)}
     steps = () if scenario.step_start is None or scenario.step_torque is None else tuple(
         scenario.step_start[scenario.step_torque != 0.0])
@@ -153,7 +156,23 @@ def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel
                                               steps) for r in results}
     failures = {r.controller: failure(r.t, r.q, r.q_d, r.tau, r.diverged) for r in results}
     floors = {r.controller: row.floor for r, row in zip(results, rows, strict=True)}
-    return Comparison(scenario, results, indices, failures, floors, protocol_label(bandwidth_hz, protocol), sources)
+    return Comparison(scenario, results, indices, failures, floors, protocol_label(bandwidth_hz, protocol), sources,
+                      list(robot.joint_names))
+
+
+def _simulate_rows(scenario: Scenario, rows: list[Row], robot: RobotModel, shown: bool) -> list[SimResult]:
+    """Every row on the scenario, one after another, with a bar over their simulated time when ``shown``."""
+    if not shown:
+        return [simulate(scenario, _controller(row, robot), robot) for row in rows]
+    results: list[SimResult] = []
+    label = f"{'compare' if len(rows) > 1 else 'simulate'} {scenario.name}"
+    with progress_bar(len(rows) * scenario.duration, label, unit=" s simulated", decimals=1) as bar:
+        for k, row in enumerate(rows):
+            bar.note(Path(row.config).stem)
+            done_before = k * scenario.duration
+            results.append(simulate(scenario, _controller(row, robot), robot,
+                                    on_progress=lambda t: bar.update_to(done_before + t)))  # noqa: B023 (called within this row)
+    return results
 
 
 def _controller(row: Row, robot: RobotModel) -> Controller:
@@ -183,10 +202,12 @@ def write_outputs(cmp: Comparison, out_dir: Path | None, json_path: Path | None)
         md.write_text(f"# {cmp.scenario.name}: {cmp.scenario.description}\n\nProtocol: {cmp.protocol}\n\n"
                       + cmp.markdown())
         written += [md, cmp.write_csv(out_dir / "table.csv")]
-        written += plot_tracking(cmp.results, out_dir)
+        names = cmp.joint_names
+        written += plot_tracking(cmp.results, out_dir, names)
         surface = [r for r in cmp.results if r.controller in SURFACE_ROWS] or cmp.results
-        written += plot_diagnostics(surface, out_dir, [k for k in DIAGNOSTIC_FIGURES if k in ("s", "sigma")])
-        written += plot_diagnostics(cmp.results, out_dir, [k for k in DIAGNOSTIC_FIGURES if k not in ("s", "sigma")])
+        written += plot_diagnostics(surface, out_dir, [k for k in DIAGNOSTIC_FIGURES if k in ("s", "sigma")], names)
+        written += plot_diagnostics(cmp.results, out_dir, [k for k in DIAGNOSTIC_FIGURES if k not in ("s", "sigma")],
+                                    names)
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(cmp.to_json(), indent=2) + "\n")
