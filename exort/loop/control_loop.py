@@ -9,11 +9,12 @@ One cycle (``ControlLoop.step``), in DESIGN.md's order (the supervisor protocol:
               cmd = supervisor.limit(tau, ref.q); controller.track(cmd.values)
     else:     cmd = supervisor.limit(None)                     (its stop law or the brakes)
     supervisor.written(joints.write(cmd))                      phase "write"
-    one row into the telemetry ring                            phase "telemetry"
+    one row into the telemetry ring, or into the sampler       phase "telemetry"
 
 The same loop runs therapy sessions (``safety.supervisor.SafetySupervisor``) and research simulation
-(``safety.pass_through.PassThroughSupervisor``, lockstep). Run states, resuming and how a run ends:
-docs/control-loop.md. Units: t [s] from the period count (t_k = k · period), dt [s] one period, rad, N·m.
+(``safety.pass_through.PassThroughSupervisor``, lockstep), where a ``CycleSampler`` that keeps only what
+the traces need takes the ring row's place (``exort.research.simulate``). Run states, resuming and how a
+run ends: docs/control-loop.md. Units: t [s] from the period count (t_k = k · period), dt [s] one period, rad, N·m.
 
 Real-time: ``step`` allocates only small numpy temporaries, does no I/O and raises nothing for bad values
 (a controller's exception goes to ``supervisor.controller_failed``); telemetry and totals go into
@@ -61,6 +62,21 @@ class Watched(Protocol):
     def error(self) -> BaseException | None: ...
 
 
+class CycleSampler(Protocol):
+    """Takes each cycle's telemetry in place of the ring row (a research run's traces). Real-time rules as
+    ``ControlLoop.step``; it must not keep the arrays it is given (the reference may be rewritten in place).
+
+    ``start`` gets the controller's diagnostics after its reset (their keys and sizes), once, before the first
+    cycle. ``written`` is the command written [N·m] (zeros with the brakes on); ``diagnostics`` the
+    controller's in a CONTROL cycle, else None.
+    """
+
+    def start(self, diagnostics: dict[str, FloatArray]) -> None: ...
+
+    def sample(self, cycle: int, t: float, state: JointState, ref: Reference, written: FloatArray,
+               diagnostics: dict[str, FloatArray] | None) -> None: ...
+
+
 class Drill(Protocol):
     """Fault-injection hooks (``exort.operator_io.drills.FaultDrill``); each is called once per cycle."""
 
@@ -84,10 +100,11 @@ class ControlLoop:
         ring_capacity: rows of the telemetry ring [rows].
         hold_s: how long a run holds at rest after its stop before it ends [s].
         drill: fault-injection hooks, or None.
+        sampler: takes each cycle's telemetry instead of the ring (which then stays empty), or None.
 
     Attributes:
         ring: the telemetry ring; consumers call ``ring.reader(name)`` before ``run``.
-        totals: ``RunTotals`` of the run so far.
+        totals: ``RunTotals`` of the rows in the ring so far (none with a ``sampler``).
         cause: why the loop was asked to stop ("" while running normally).
     """
 
@@ -103,6 +120,7 @@ class ControlLoop:
         ring_capacity: int = 8192,
         hold_s: float = 1.0,
         drill: Drill | None = None,
+        sampler: CycleSampler | None = None,
     ) -> None:
         if joints.lifecycle not in (Lifecycle.INACTIVE, Lifecycle.ACTIVE):
             raise ValueError(f"joints must be configured before building the loop; they are {joints.lifecycle.value}")
@@ -137,6 +155,9 @@ class ControlLoop:
         self._rows = RowWriter(self.ring, self.n, diag)
         self._write_row = self._rows.write  # bound once: called every cycle
         self._pushed = self._totals.pushed
+        self._sampler = sampler
+        if sampler is not None:
+            sampler.start(diag)
 
     def _init_run_state(self) -> None:
         self._stop_cycles_left = -1  # cycles left of the final hold (-1: not begun)
@@ -211,7 +232,11 @@ class ControlLoop:
         sup.written(status)
         t5 = clock()
         times = t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4
-        self._sample(state, verdict, action, ref, tau, cmd, status, times)
+        if self._sampler is None:
+            self._sample(state, verdict, action, ref, tau, cmd, status, times)
+        else:
+            self._sampler.sample(self.cycle, self.t, state, ref, self._zeros if cmd.brake else cmd.values,
+                                 self.controller.diagnostics() if action is Action.CONTROL else None)
         self._end_cycle(times, clock() - t5, action, ref, state)
         return verdict
 
@@ -345,8 +370,10 @@ class ControlLoop:
         joints are left active; the caller shuts them down.
         """
         # start-up objects move out of the collector's generations, so its passes in the cycle stay short
-        # (before activating: once the brakes are released the first command must follow at once)
-        gc.collect()
+        # (before activating: once the brakes are released the first command must follow at once); the full
+        # collection first only where deadlines count: in lockstep it would cost a research run ~20 ms
+        if not self.scheduler.lockstep:
+            gc.collect()
         gc.freeze()
         if self.joints.lifecycle is Lifecycle.INACTIVE:
             self.joints.activate()

@@ -3,7 +3,8 @@
 ``simulate`` runs ``exort.loop.control_loop.ControlLoop`` in lockstep with the ``PassThroughSupervisor``
 (actuator peak-torque clamp only), because the paper's scenarios leave the human range of motion on
 purpose; therapy sessions run the same loop with the ``SafetySupervisor``. The per-cycle traces come from
-the loop's telemetry ring, drained every ``DRAIN_CYCLES`` cycles (outside the timed cycle). A run ends
+the loop's ``CycleSampler`` (``_Traces``): the columns the indices and figures use, every cycle, straight
+into one preallocated table, in place of the telemetry ring. A run ends
 early, marked ``diverged``, when the state stops being finite, any joint error exceeds ``DIVERGENCE_RAD``,
 or the law returns a non-finite torque; the cycle that shows it is not in the traces (the pass-through
 supervisor writes torque off there). Units: s, rad, rad/s, N·m.
@@ -15,6 +16,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
 from drivers.sim_backend.driver import SimJointInterface
 from exort.controllers import make_controller
@@ -24,13 +26,14 @@ from exort.loop.scheduler import Scheduler, SchedulerConfig
 from exort.model import RobotModel, load_robot
 from exort.research.progress import Progress
 from exort.research.scenario import Scenario, build_plant
-from hal.types import FloatArray
+from exort.trajectory.reference import Reference
+from hal.types import FloatArray, JointState
 from safety.pass_through import PassThroughSupervisor
 
 #: a joint error beyond this [rad] counts as divergence
 DIVERGENCE_RAD = 10.0
-#: cycles between two drains of the loop's ring into the traces (the ring holds twice as many)
-DRAIN_CYCLES = 1000
+#: cycles between two updates of the progress bar
+PROGRESS_CYCLES = 1000
 
 
 @dataclass
@@ -59,35 +62,52 @@ class SimResult:
 
 
 class _Traces:
-    """The loop's telemetry rows of a whole run, drained from its ring into one preallocated table."""
+    """The loop's ``CycleSampler`` for a research run: per cycle t, q, q̇, q_d, q̇_d, the written τ and the
+    controller's diagnostics, copied into one preallocated table (``cycles`` rows), and nothing else (the
+    ring stays empty). Real-time safe: one ``concatenate`` into the row in place per cycle; a cycle out of
+    CONTROL, or diagnostics with other keys than at start, fill the diagnostics columns per key (NaN if
+    missing)."""
 
-    def __init__(self, loop: ControlLoop, cycles: int, bar: Progress | None) -> None:
-        self.layout = loop.layout
-        self.reader = loop.ring.reader("simulate")
-        self.table = np.empty((cycles, loop.layout.width))
+    def __init__(self, n: int, cycles: int) -> None:
+        self.n, self.cycles = n, cycles
+        self.keys: tuple[str, ...] = ()
+        self.diag_cols: dict[str, NDArray[np.intp]] = {}
+        self.table = np.empty((0, 0))
         self.rows = 0
-        self.bar = bar
 
-    def drain(self, loop: ControlLoop) -> None:
-        rows, dropped = self.reader.drain()
-        if dropped:
-            raise RuntimeError(f"simulate lost {dropped} telemetry rows (the ring is too small for DRAIN_CYCLES)")
-        self.table[self.rows: self.rows + len(rows)] = rows
-        self.rows += len(rows)
-        if self.bar is not None:
-            self.bar.update(loop.t)
+    def start(self, diagnostics: dict[str, FloatArray]) -> None:
+        n = self.n
+        self.keys = tuple(diagnostics)
+        widths = [int(np.size(v)) for v in diagnostics.values()]
+        self.diag_cols = dict(zip(self.keys, np.split(np.arange(sum(widths)) + 1 + 5 * n, np.cumsum(widths)[:-1]),
+                                  strict=True))
+        self.table = np.full((self.cycles, 1 + 5 * n + sum(widths)), np.nan)
+
+    def sample(self, cycle: int, t: float, state: JointState, ref: Reference, written: FloatArray,
+               diagnostics: dict[str, FloatArray] | None) -> None:
+        row = self.table[self.rows]
+        row[0] = t
+        block = (state.q, state.dq, ref.q, ref.dq, written)
+        if diagnostics is not None and tuple(diagnostics) == self.keys:
+            np.concatenate((*block, *diagnostics.values()), out=row[1:], casting="unsafe")
+        else:
+            np.concatenate(block, out=row[1: 1 + 5 * self.n])
+            for key, columns in self.diag_cols.items():
+                value = None if diagnostics is None else diagnostics.get(key)
+                row[columns] = value if value is not None else np.nan
+        self.rows += 1
 
     def result(self, controller: str, scenario: str, diverged: bool, wall_s: float) -> SimResult:
         """The traces up to the divergence (the diverged cycle's row is the last one and is left out)."""
         rows = self.table[: self.rows - 1 if diverged else self.rows]
-        lay = self.layout
+        n = self.n
 
-        def col(name: str) -> FloatArray:
-            return np.ascontiguousarray(lay.view(rows, name))
+        def block(i: int) -> FloatArray:
+            return np.ascontiguousarray(rows[:, 1 + i * n: 1 + (i + 1) * n])
 
-        diag = {name[5:]: col(name) for name in lay.channels if name.startswith("diag.")}
-        return SimResult(controller, scenario, col("t")[:, 0].copy(), col("q"), col("dq"), col("q_d"), col("dq_d"),
-                         col("tau"), diag, diverged, wall_s)
+        diag = {k: np.ascontiguousarray(rows[:, c] if c.size > 1 else rows[:, c[0]]) for k, c in self.diag_cols.items()}
+        return SimResult(controller, scenario, rows[:, 0].copy(), block(0), block(1), block(2), block(3), block(4),
+                         diag, diverged, wall_s)
 
 
 def simulate(
@@ -115,12 +135,11 @@ def simulate(
     with joints:
         joints.configure()
         joints.activate()  # before the loop reads its first state: activate() releases the initial velocity
+        traces = _Traces(robot.n, cycles)
         loop = ControlLoop(joints, ctl, scenario.reference, supervisor, robot,
                            Scheduler(SchedulerConfig(scenario.rate_hz, "lockstep", busy_wait_s=0.0)),
-                           ring_capacity=2 * DRAIN_CYCLES)
-        traces = _Traces(loop, cycles, bar if progress else None)
-        loop.run(max_cycles=cycles, on_cycle=traces.drain, every=DRAIN_CYCLES)
-        traces.drain(loop)
+                           ring_capacity=1, sampler=traces)
+        loop.run(max_cycles=cycles, on_cycle=(lambda lp: bar.update(lp.t)) if progress else None, every=PROGRESS_CYCLES)
     wall = time.perf_counter() - wall0
     if supervisor.failure is not None:
         raise supervisor.failure
