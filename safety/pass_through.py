@@ -11,12 +11,17 @@ It implements the whole ``safety.verdict.Supervisor`` protocol, so the one contr
 - Research runs (``divergence_rad`` given) end as diverged in the cycle whose state is not finite, whose
   error max |q − q_d| exceeds ``divergence_rad`` [rad], or whose torque is not finite (or missing: the
   controller raised); the command of that cycle is torque off and ``ended`` is True. The reference's end
-  (``complete``) ends the run at once. No allocation in the cycle beyond small numpy temporaries.
+  (``complete``) ends the run at once.
+- Real-time: a running ``limit`` allocates nothing; it returns one preallocated command, rewritten in place
+  every cycle (the loop's driver copies it in ``write``), and checks finiteness with one dot product with
+  zeros per vector (0 · ±inf and 0 · NaN are NaN, 0 · x is 0 for every finite x), so it costs a handful of
+  numpy calls on (n,) arrays.
 """
 
 from __future__ import annotations
 
 import collections
+import math
 
 import numpy as np
 
@@ -53,17 +58,22 @@ class PassThroughSupervisor:
         self.diverged = ""
         self.failure: BaseException | None = None
         self._verdict = Verdict(Action.CONTROL, RunState.RUNNING)
+        self._run_state = RunState.RUNNING  # = the verdict's, as the enum member (the loop asks every cycle)
         self._off = JointCommand.torque_off(n)
         self._requests: collections.deque[tuple[Event, str, str]] = collections.deque()
         self._stopping = False
         self._ended = False
         self._state: JointState | None = None
         self._pose = np.zeros(n)  # the last reference position ``limit`` saw (the pose held without a stop law)
+        self._zeros = np.zeros(n)
+        self._error = np.zeros(n)  # |q - q_d| of the cycle [rad]
+        self._within = np.zeros(n, dtype=bool)  # |q - q_d| <= divergence_rad, per joint
+        self._cmd = JointCommand(np.zeros(n))  # the running command, rewritten in place
 
     # ---- the protocol's properties -------------------------------------------------------------------
     @property
     def state(self) -> RunState:
-        return RunState(self._verdict.run_state)
+        return self._run_state
 
     @property
     def settled(self) -> bool:
@@ -100,16 +110,21 @@ class PassThroughSupervisor:
             return JointCommand(np.minimum(np.maximum(law.update(state), self._neg_peak), self.torque_peak))
         if q_ref is not None:
             np.copyto(self._pose, q_ref)
-        if tau is None or not np.isfinite(tau).all():
+        zeros = self._zeros
+        if tau is None or not math.isfinite(tau.dot(zeros)):
             if self.divergence_rad is not None:
                 self._diverge("the controller raised" if tau is None else "the torque is not finite")
             return self._off
-        if self.divergence_rad is not None and state is not None and q_ref is not None and not (
-            np.abs(state.q - q_ref).max() <= self.divergence_rad and np.isfinite(state.dq).all()
-        ):  # a NaN or an inf in q fails the bound too
-            self._diverge(f"the state is not finite or max |q - q_d| > {self.divergence_rad} rad")
-            return self._off
-        return JointCommand(np.minimum(np.maximum(tau, self._neg_peak), self.torque_peak))  # = np.clip, cheaper
+        if self.divergence_rad is not None and state is not None and q_ref is not None:
+            error = np.abs(np.subtract(state.q, q_ref, out=self._error), out=self._error)
+            within = np.less_equal(error, self.divergence_rad, out=self._within)  # False for NaN
+            if np.count_nonzero(within) != len(within) or not math.isfinite(state.dq.dot(zeros)):
+                # a NaN or an inf in q fails the bound too
+                self._diverge(f"the state is not finite or max |q - q_d| > {self.divergence_rad} rad")
+                return self._off
+        values = self._cmd.values
+        np.maximum(np.minimum(tau, self.torque_peak, out=values), self._neg_peak, out=values)  # = np.clip, cheaper
+        return self._cmd
 
     def controller_failed(self, exc: BaseException) -> None:
         """The next ``limit(None)`` writes torque off (and ends a research run)."""
@@ -168,4 +183,4 @@ class PassThroughSupervisor:
 
     def _set(self, action: Action, run_state: RunState) -> None:
         self._verdict.action = action
-        self._verdict.run_state = run_state
+        self._verdict.run_state = self._run_state = run_state
