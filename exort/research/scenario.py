@@ -65,8 +65,9 @@ class AnalyticReference(ReferenceSource):
     """The sinusoidal reference with its first three derivatives; a ``ReferenceSource`` too.
 
     ``next(dt)`` advances by whole control periods of ``period_s`` and samples at t = k · period_s from the
-    period count k (no drift from summing dt). ``sample(t)`` is real-time safe (one compiled call,
-    ``exort.research.waves.derivatives``).
+    period count k (no drift from summing dt); it returns one ``Reference`` rewritten in place every call
+    (copy it to keep it) and allocates nothing. ``sample(t)`` returns a new one. Both are one compiled call
+    (``exort.research.waves.derivatives_into``).
     """
 
     def __init__(self, wave: Sinusoid, period_s: float) -> None:
@@ -75,12 +76,18 @@ class AnalyticReference(ReferenceSource):
         self.t = 0.0
         self._periods = 0
         self._omega2, self._omega3 = wave.omega**2, wave.omega**3
+        self._rows = np.empty((4, wave.amplitude.shape[0]))
+        self._next = Reference(*self._rows)  # next()'s result, rows of _rows
 
     def sample(self, t: float) -> Reference:
-        """The reference at t [s]: q_d and its first three derivatives (one compiled call)."""
+        """The reference at t [s]: q_d and its first three derivatives, a new ``Reference``."""
+        rows = np.empty_like(self._rows)
+        self._into(t, rows)
+        return Reference(*rows)
+
+    def _into(self, t: float, rows: FloatArray) -> None:
         w = self.wave
-        q, dq, ddq, dddq = waves.derivatives(t, w.omega, self._omega2, self._omega3, w.amplitude, w.phase, w.offset)
-        return Reference(q, dq, ddq, dddq)
+        waves.derivatives_into(t, w.omega, self._omega2, self._omega3, w.amplitude, w.phase, w.offset, rows)
 
     def start(self, q: FloatArray, dq: FloatArray) -> Reference:
         self.t = 0.0
@@ -90,7 +97,8 @@ class AnalyticReference(ReferenceSource):
     def next(self, dt: float) -> Reference:
         self._periods += round(dt / self.period_s)
         self.t = self._periods * self.period_s
-        return self.sample(self.t)
+        self._into(self.t, self._rows)
+        return self._next
 
     @property
     def done(self) -> bool:

@@ -5,14 +5,14 @@ Called every control cycle (the reference) and every plant sub-step (the disturb
 calls on 5-element vectors cost more than the arithmetic. Each kernel has an explicit signature, so it is
 compiled (or loaded from numba's cache in ``__pycache__``) when this module is imported, never in the loop.
 Same arithmetic in the same order as the numpy expressions ``offset + A * sin(ω t + φ)`` and
-``(A ω) cos``, ``(−A ω²) sin``, ``(−A ω³) cos``; ``sin``/``cos`` are the C library's. Real-time safe: the
-only allocation is the returned array. Units are the signal's (rad or N·m), t in s, ω in rad/s.
+``(A ω) cos``, ``(−A ω²) sin``, ``(−A ω³) cos``; ``sin``/``cos`` are the C library's. Real-time safe: ``scaled_value``
+allocates only its result, ``derivatives_into`` nothing. Units are the signal's (rad or N·m), t in s, ω in rad/s.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import float64, njit
+from numba import float64, njit, void
 
 from hal.types import FloatArray
 
@@ -30,15 +30,14 @@ def scaled_value(t: float, omega: float, amplitude: FloatArray, phase: FloatArra
     return out
 
 
-@njit(float64[:, ::1](float64, float64, float64, float64, _V, _V, _V), cache=True, nogil=True,
+@njit(void(float64, float64, float64, float64, _V, _V, _V, float64[:, ::1]), cache=True, nogil=True,
       error_model="numpy")
-def derivatives(t: float, omega: float, omega2: float, omega3: float, amplitude: FloatArray, phase: FloatArray,
-                offset: FloatArray) -> FloatArray:
-    """Rows q, q̇, q̈, q⃛ of offset + A sin(ω t + φ), a new (4, n) array; ``omega2``, ``omega3`` are ω², ω³."""
-    n = amplitude.shape[0]
-    out = np.empty((4, n))
+def derivatives_into(t: float, omega: float, omega2: float, omega3: float, amplitude: FloatArray, phase: FloatArray,
+                     offset: FloatArray, out: FloatArray) -> None:
+    """Rows q, q̇, q̈, q⃛ of offset + A sin(ω t + φ) into ``out`` (4, n) in place; ``omega2``, ``omega3`` are
+    ω², ω³. Allocates nothing."""
     wt = omega * t
-    for j in range(n):
+    for j in range(amplitude.shape[0]):
         arg = wt + phase[j]
         s = np.sin(arg)
         c = np.cos(arg)
@@ -47,4 +46,3 @@ def derivatives(t: float, omega: float, omega2: float, omega3: float, amplitude:
         out[1, j] = a * omega * c
         out[2, j] = -a * omega2 * s
         out[3, j] = -a * omega3 * c
-    return out
