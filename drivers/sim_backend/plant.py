@@ -9,8 +9,13 @@ Model::
 - Actuation delay: a command given to ``step`` at time t acts from t + ``actuation_delay`` (rounded to whole
   sub-steps); before the first command arrives the actuator gives zero torque. ``tau_applied`` is the torque
   acting at the end of the last step.
-- Integration: semi-implicit (symplectic) Euler at ``rate_hz`` (default 5 kHz): q̇ ← q̇ + h q̈(q, q̇);
-  q ← q + h q̇. Symplectic, so the energy error stays bounded instead of drifting.
+- Integration: semi-implicit (symplectic) Euler at ``rate_hz``: q̇ ← q̇ + h q̈; q ← q + h q̇, with the friction
+  either explicit (``integrator="explicit_friction"``: q̈ = q̈(q, q̇), one ABA) or linearly implicit
+  (``"implicit_friction"``: (M + h D) Δq̇ = h (τ − f(q̇) − h(q, q̇)), D = ∂f/∂q̇, one CRBA, one RNEA and a 5×5
+  Cholesky solve). The smoothed Coulomb term is stiff (τ_c / v_c up to 60 N·m·s/rad against the forearm's
+  small inertia), so explicit friction needs h well under 0.3 ms; implicit friction is stable at any h and
+  the same scheme as the explicit one where there is no friction. Errors and costs: docs/reproduction.md
+  ("The plant's integrator").
 - The command is held constant between control ticks (zero-order hold); ``step(tau, duration)`` runs
   ``round(duration · rate_hz)`` sub-steps.
 - Brakes: a braked joint is locked (q̇ᵢ = q̈ᵢ = 0); the free joints follow the reduced dynamics
@@ -22,7 +27,8 @@ Model::
   sub-step count, so it does not drift.
 
 Cost per free sub-step: one ``pinocchio.aba`` and one compiled call (``substep.euler_friction``: the
-Euler update and the next sub-step's friction) (see ``bench/``). The braked path (reduced dynamics) stays
+Euler update and the next sub-step's friction), or with implicit friction ``crba`` + ``nonLinearEffects`` and
+one compiled call (``substep.implicit_friction_euler``) (see ``bench/``). The braked path (reduced dynamics) stays
 in numpy: it runs only while a brake is engaged.
 """
 
@@ -30,14 +36,19 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
+from typing import Literal
 
 import numpy as np
 import pinocchio as pin
 
-from drivers.sim_backend.substep import euler_friction, friction
+from drivers.sim_backend.substep import euler_friction, friction, implicit_friction_euler
 from hal.types import FloatArray
 
 TimeFunction = Callable[[float], FloatArray]
+Integrator = Literal["explicit_friction", "implicit_friction"]
+INTEGRATORS: tuple[Integrator, ...] = ("explicit_friction", "implicit_friction")
+#: the research scenarios' integrator unless they name one (``plant.integrator``)
+DEFAULT_INTEGRATOR: Integrator = "explicit_friction"
 
 
 class Plant:
@@ -48,7 +59,8 @@ class Plant:
         viscous, coulomb: friction per joint [N·m·s/rad], [N·m].
         torque_limit: actuator saturation per joint [N·m].
         hand_frame_id: frame where ``hand_force`` acts.
-        rate_hz: integration rate [Hz] (≥ 5 kHz under a 1 kHz controller).
+        rate_hz: integration rate [Hz] (a whole multiple of the control rate).
+        integrator: ``"explicit_friction"`` or ``"implicit_friction"`` (module docstring).
         coulomb_velocity: v_c of the smoothed Coulomb term [rad/s].
         joint_torque: τ_ext(t) [N·m], added to the actuator torque (None: none).
         hand_force: F_hand(t) [N] in the world frame at the hand (None: none).
@@ -67,6 +79,7 @@ class Plant:
         torque_limit: FloatArray,
         hand_frame_id: int,
         rate_hz: float = 5000.0,
+        integrator: Integrator = DEFAULT_INTEGRATOR,
         coulomb_velocity: float = 0.01,
         joint_torque: TimeFunction | None = None,
         hand_force: TimeFunction | None = None,
@@ -76,6 +89,8 @@ class Plant:
         seed: int = 0,
         actuation_delay: float = 0.0,
     ) -> None:
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS}, not {integrator!r}")
         if not actuation_delay >= 0.0:
             raise ValueError(f"actuation_delay must be >= 0 s, got {actuation_delay}")
         self.model = model
@@ -89,6 +104,7 @@ class Plant:
         self.hand_frame_id = hand_frame_id
         self.rate_hz = float(rate_hz)
         self.h = 1.0 / self.rate_hz
+        self.integrator: Integrator = integrator
         self.coulomb_velocity = coulomb_velocity
         self.joint_torque = joint_torque
         self.hand_force = hand_force
@@ -99,6 +115,7 @@ class Plant:
         self.delay_steps = round(actuation_delay * self.rate_hz)
         self._inv_vc = 1.0 / coulomb_velocity
         self._tau_net = np.zeros(self.n)  # the free path's torque after friction, rewritten every sub-step
+        self._work = np.zeros((self.n, self.n + 1))  # implicit friction: the Cholesky factor and Δq̇
         self._has_external = joint_torque is not None or hand_force is not None
         self.brakes = np.zeros(self.n, dtype=bool)
         self._any_brake = False
@@ -194,7 +211,9 @@ class Plant:
                 q = q + h * dq
                 self.ticks += 1
         else:  # ``acceleration`` without brakes, inlined: friction (+ external loads) + one ABA per sub-step
-            model, data, aba = self.model, self.data, pin.aba
+            model, data, aba, crba, nle = self.model, self.data, pin.aba, pin.crba, pin.nonLinearEffects
+            work = self._work
+            implicit = self.integrator == "implicit_friction"
             viscous, coulomb, inv_vc, tau_net = self.viscous, self.coulomb, self._inv_vc, self._tau_net
             # the external load: a time function alone (the scenarios' disturbance) is called directly, without
             # external_torque's checks; with a hand force, external_torque adds Jᵀ F
@@ -202,6 +221,8 @@ class Plant:
             external = self.external_torque if self._has_external and timed is None else None
             q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)  # this step's own arrays, updated in place
             t0 = self.ticks
+            if implicit:
+                ddq = np.empty(self.n)  # this step's q̈, written by every sub-step
             friction(tau_motor, dq, viscous, coulomb, inv_vc, tau_net)
             for i in range(steps):
                 if timed is not None:
@@ -212,8 +233,12 @@ class Plant:
                     tau_i = tau_net
                 if held is not None:
                     tau_i = tau_i + held
-                ddq = aba(model, data, q, dq, tau_i)
-                euler_friction(q, dq, ddq, h, tau_motor, viscous, coulomb, inv_vc, tau_net)
+                if implicit:
+                    implicit_friction_euler(q, dq, crba(model, data, q), nle(model, data, q, dq), tau_i, h, tau_motor,
+                                            viscous, coulomb, inv_vc, tau_net, ddq, work)
+                else:
+                    ddq = aba(model, data, q, dq, tau_i)
+                    euler_friction(q, dq, ddq, h, tau_motor, viscous, coulomb, inv_vc, tau_net)
             self.ticks += steps
         self.q, self.dq, self.ddq = q, dq, np.asarray(ddq)
 

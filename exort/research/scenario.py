@@ -15,12 +15,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from drivers.sim_backend.build import make_plant, sensor_options
-from drivers.sim_backend.plant import Plant
+from drivers.sim_backend.plant import DEFAULT_INTEGRATOR, INTEGRATORS, Integrator, Plant
 from exort.config import read_yaml
 from exort.loop.scheduler import rate_problem
 from exort.model import RobotModel
@@ -134,6 +134,7 @@ class Scenario:
     encoder_resolution: float | None = None
     seed: int = 0
     actuation_delay_cycles: int = 0
+    plant_integrator: Integrator = DEFAULT_INTEGRATOR
 
     @property
     def reference(self) -> AnalyticReference:
@@ -184,6 +185,7 @@ def build_plant(scenario: Scenario, robot: RobotModel) -> Plant:
     return make_plant(
         plant_robot,
         rate_hz=scenario.plant_rate_hz,
+        integrator=scenario.plant_integrator,
         joint_torque=scenario.disturbance_torque if scenario.has_joint_torque else None,
         hand_force=scenario.hand_force_at if scenario.hand_force is not None else None,
         noise_q=scenario.noise_q,
@@ -279,6 +281,7 @@ def _read_scenario(sec: Section, path: Path, n_joints: int) -> Scenario:
     mass_scale = plant.number("mass_scale", 1.0, lo=0.1, hi=10.0)
     com_scale = plant.number("com_scale", None, lo=0.1, hi=10.0)
     payload = plant.number("payload", 0.0, lo=0.0, hi=20.0)
+    integrator = cast(Integrator, plant.choice("integrator", INTEGRATORS, DEFAULT_INTEGRATOR))
     delay = plant.take("actuation_delay_cycles", int, 0)
     if delay < 0:
         raise plant.error("actuation_delay_cycles", f"must be >= 0, got {delay}")
@@ -295,5 +298,5 @@ def _read_scenario(sec: Section, path: Path, n_joints: int) -> Scenario:
         disturbance_start=d_start, step_torque=step_torque, step_start=step_start, hand_force=hand_force,
         hand_force_start=hf_start,
         length_scale=length_scale, mass_scale=mass_scale, com_scale=com_scale, payload=payload,
-        actuation_delay_cycles=delay, **sensing,
+        actuation_delay_cycles=delay, plant_integrator=integrator, **sensing,
     )
