@@ -4,7 +4,8 @@
    lockstep over a real session, median and p99 [µs]. Under lockstep the plant integration (5 sub-steps
    of Pinocchio ABA per 1 ms cycle) runs inside ``write``; it is the simulator's cost, not the
    runtime's, so the plant step alone is timed in the same run and the cycle is also given without it.
-   Target: the whole cycle with ``adtsmc_exp`` at most 150 µs median.
+   Target: the whole cycle with ``adtsmc_exp`` at most 150 µs median, and at most 2 × (plant step + the
+   controller's ``update``, median of every call timed in a third run of the same session).
 2. Lockstep speed: the ~60 s ``reach_to_mouth`` session at 1 kHz, as ``exort run --fast`` runs it (with
    the binary session record, ``exort.records.record``), and the loop alone. Target: at most 6 s.
 
@@ -14,6 +15,7 @@ Run: ``.venv/bin/python bench/bench_cycle.py [--controller adtsmc_exp] [--sessio
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import tempfile
 import time
@@ -22,10 +24,20 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import median_us
+from bench_controllers import timed_updates
 
 from exort.assembly.build import assemble, default_controller
 from exort.records.record import RecordWriter
 from exort.telemetry.ring import PHASES
+
+
+def update_us(session: str, controller: str) -> float:
+    """Median of every ``controller.update`` call [µs], each timed on its own, over one lockstep session."""
+    run = assemble(session=session, controller=controller, fast=True)
+    samples = timed_updates(run.loop.controller)
+    run.loop.run()
+    run.loop.joints.shutdown()
+    return statistics.median(samples) / 1e3
 
 
 def run_session(
@@ -63,6 +75,7 @@ def main() -> None:
 
     wall_loop, cpu_loop, sim_s, phases, outcome = run_session(args.session, args.controller, record=False)
     wall_rec, cpu_rec, _, _, _ = run_session(args.session, args.controller, record=True)
+    law_us = update_us(args.session, args.controller)
 
     print(f"one cycle, {args.controller} on the simulator, lockstep, session {args.session} "
           f"({sim_s:.1f} s simulated, outcome: {outcome}):")
@@ -73,6 +86,9 @@ def main() -> None:
     print(f"  plant step alone (5 sub-steps of ABA, inside 'write'): median {plant_us:.1f} µs (same run)")
     print(f"  whole cycle median {total:.1f} µs ({'within' if total <= 150 else 'OVER'} the 150 µs target); "
           f"without the plant ≈ {total - plant_us:.1f} µs")
+    ratio = total / (plant_us + law_us)
+    print(f"  {args.controller}.update median {law_us:.1f} µs (a third run); cycle / (plant + update) = {ratio:.2f} "
+          f"({'within' if ratio <= 2.0 else 'OVER'} the 2 × target of a therapy session)")
     print(f"lockstep session of {sim_s:.1f} s at 1 kHz:")
     for label, wall, cpu in (("as exort run --fast (with the record)", wall_rec, cpu_rec),
                              ("loop alone", wall_loop, cpu_loop)):
