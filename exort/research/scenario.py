@@ -15,12 +15,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from drivers.sim_backend.build import make_plant, sensor_options
-from drivers.sim_backend.plant import Plant
+from drivers.sim_backend.plant import DEFAULT_INTEGRATOR, INTEGRATORS, Integrator, Plant
 from exort.config import read_yaml
 from exort.loop.scheduler import rate_problem
 from exort.model import RobotModel
@@ -65,8 +65,9 @@ class AnalyticReference(ReferenceSource):
     """The sinusoidal reference with its first three derivatives; a ``ReferenceSource`` too.
 
     ``next(dt)`` advances by whole control periods of ``period_s`` and samples at t = k · period_s from the
-    period count k (no drift from summing dt). ``sample(t)`` is real-time safe (one compiled call,
-    ``exort.research.waves.derivatives``).
+    period count k (no drift from summing dt); it returns one ``Reference`` rewritten in place every call
+    (copy it to keep it) and allocates nothing. ``sample(t)`` returns a new one. Both are one compiled call
+    (``exort.research.waves.derivatives_into``).
     """
 
     def __init__(self, wave: Sinusoid, period_s: float) -> None:
@@ -75,12 +76,18 @@ class AnalyticReference(ReferenceSource):
         self.t = 0.0
         self._periods = 0
         self._omega2, self._omega3 = wave.omega**2, wave.omega**3
+        self._rows = np.empty((4, wave.amplitude.shape[0]))
+        self._next = Reference(*self._rows)  # next()'s result, rows of _rows
 
     def sample(self, t: float) -> Reference:
-        """The reference at t [s]: q_d and its first three derivatives (one compiled call)."""
+        """The reference at t [s]: q_d and its first three derivatives, a new ``Reference``."""
+        rows = np.empty_like(self._rows)
+        self._into(t, rows)
+        return Reference(*rows)
+
+    def _into(self, t: float, rows: FloatArray) -> None:
         w = self.wave
-        q, dq, ddq, dddq = waves.derivatives(t, w.omega, self._omega2, self._omega3, w.amplitude, w.phase, w.offset)
-        return Reference(q, dq, ddq, dddq)
+        waves.derivatives_into(t, w.omega, self._omega2, self._omega3, w.amplitude, w.phase, w.offset, rows)
 
     def start(self, q: FloatArray, dq: FloatArray) -> Reference:
         self.t = 0.0
@@ -90,7 +97,8 @@ class AnalyticReference(ReferenceSource):
     def next(self, dt: float) -> Reference:
         self._periods += round(dt / self.period_s)
         self.t = self._periods * self.period_s
-        return self.sample(self.t)
+        self._into(self.t, self._rows)
+        return self._next
 
     @property
     def done(self) -> bool:
@@ -126,6 +134,7 @@ class Scenario:
     encoder_resolution: float | None = None
     seed: int = 0
     actuation_delay_cycles: int = 0
+    plant_integrator: Integrator = DEFAULT_INTEGRATOR
 
     @property
     def reference(self) -> AnalyticReference:
@@ -176,6 +185,7 @@ def build_plant(scenario: Scenario, robot: RobotModel) -> Plant:
     return make_plant(
         plant_robot,
         rate_hz=scenario.plant_rate_hz,
+        integrator=scenario.plant_integrator,
         joint_torque=scenario.disturbance_torque if scenario.has_joint_torque else None,
         hand_force=scenario.hand_force_at if scenario.hand_force is not None else None,
         noise_q=scenario.noise_q,
@@ -271,6 +281,7 @@ def _read_scenario(sec: Section, path: Path, n_joints: int) -> Scenario:
     mass_scale = plant.number("mass_scale", 1.0, lo=0.1, hi=10.0)
     com_scale = plant.number("com_scale", None, lo=0.1, hi=10.0)
     payload = plant.number("payload", 0.0, lo=0.0, hi=20.0)
+    integrator = cast(Integrator, plant.choice("integrator", INTEGRATORS, DEFAULT_INTEGRATOR))
     delay = plant.take("actuation_delay_cycles", int, 0)
     if delay < 0:
         raise plant.error("actuation_delay_cycles", f"must be >= 0, got {delay}")
@@ -287,5 +298,5 @@ def _read_scenario(sec: Section, path: Path, n_joints: int) -> Scenario:
         disturbance_start=d_start, step_torque=step_torque, step_start=step_start, hand_force=hand_force,
         hand_force_start=hf_start,
         length_scale=length_scale, mass_scale=mass_scale, com_scale=com_scale, payload=payload,
-        actuation_delay_cycles=delay, **sensing,
+        actuation_delay_cycles=delay, plant_integrator=integrator, **sensing,
     )
