@@ -18,6 +18,10 @@ from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray
 
+#: a target over the limits (by rounding, as a session's own samples can be) raises them to itself, times
+#: this: Ruckig needs the target within its limits, and any more would let the catch-up exceed the target's
+RAISED_MARGIN = 1.0 + 1e-9
+
 
 class CatchUp:
     """One catch-up move for n joints. ``begin`` plans it; ``next`` plays it until ``done``.
@@ -49,11 +53,11 @@ class CatchUp:
         inp.target_position = target.q.tolist()
         inp.target_velocity = target.dq.tolist()
         inp.target_acceleration = target.ddq.tolist()
-        # a target moving faster than the limits would be unreachable: only there are they raised (with a
-        # margin); a target within them (a session's) keeps them exactly, since Ruckig uses all it is given
+        # a target moving faster than the limits would be unreachable: only there are they raised, to the
+        # target's own; a target within them (a session's) keeps them exactly, since Ruckig uses all it is given
         v, a = np.abs(target.dq), np.abs(target.ddq)
-        inp.max_velocity = np.where(v > self._limits[0], v * 1.01, self._limits[0]).tolist()
-        inp.max_acceleration = np.where(a > self._limits[1], a * 1.01, self._limits[1]).tolist()
+        inp.max_velocity = np.where(v > self._limits[0], v * RAISED_MARGIN, self._limits[0]).tolist()
+        inp.max_acceleration = np.where(a > self._limits[1], a * RAISED_MARGIN, self._limits[1]).tolist()
         inp.max_jerk = self._limits[2].tolist()
         try:
             result = self._otg.calculate(inp, self._traj)
