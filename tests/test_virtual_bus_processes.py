@@ -6,6 +6,7 @@ drives."""
 from __future__ import annotations
 
 import itertools
+import json
 import os
 from pathlib import Path
 
@@ -85,3 +86,16 @@ def test_emulate_brings_up_drives_emulated_in_this_process(robot: RobotModel, tm
         assert set(joints.drive_states().values()) == {"OPERATION ENABLED"}  # type: ignore[attr-defined]
         assert np.allclose(state.q, q0, atol=1e-2)  # the emulated arm starts at the loop's initial pose
     assert joints.emulator.bus is None  # type: ignore[attr-defined]  # stopped with the master
+
+
+def test_a_record_of_emulated_drives_says_so(tmp_path: Path) -> None:
+    """A session on ``--emulate`` must never pass for a patient's session on real drives: its record says
+    the drives were emulated (whatever the session's outcome on this machine)."""
+    from test_cli_validation import SHORT_SESSION
+
+    session, out = tmp_path / "short.yaml", tmp_path / "record"
+    session.write_text(SHORT_SESSION)
+    main(["run", "--backend", "can_motor", "--emulate", "--session", str(session), "--quiet", "--rerun", "off",
+          "--socket", "off", "--out", str(out)])
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["backend"] == "can_motor" and meta["emulated"] is True

@@ -57,7 +57,8 @@ def _register_drivers() -> None:
 
 @dataclass(frozen=True)
 class Assembled:
-    """Everything a run needs, built and validated, joints configured (not yet active)."""
+    """Everything a run needs, built and validated, joints configured (not yet active); ``emulated``: the
+    drives are emulated in this process (``--emulate``), no real one is driven."""
 
     loop: ControlLoop
     supervisor: SafetySupervisor
@@ -69,6 +70,7 @@ class Assembled:
     backend: str
     rate_hz: float
     policy: str
+    emulated: bool = False
 
 
 @dataclass(frozen=True)
@@ -178,7 +180,7 @@ def assemble(
     reference = SessionReference(sess)
     loop = _loop(setup, safety_cfg, robot, prof, supervisor, drill, ctl, reference, hold_s)
     return Assembled(loop, supervisor, drill, sess, reference, setup.plan, ctl_name, backend, sched.rate_hz,
-                     sched.policy)
+                     sched.policy, emulated=emulate)
 
 
 def _supervisor(cfg: SafetyConfig, robot: RobotModel, patient: PatientProfile, period_s: float) -> SafetySupervisor:

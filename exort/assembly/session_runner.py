@@ -113,7 +113,7 @@ def _start_record(run: Assembled, out: Path, started: str) -> RecordWriter:
     record = RecordWriter(loop.ring, out)
     meta = {
         "session": sess.name, "session_file": sess.source, "patient": sess.patient.source,
-        "controller": run.controller_name, "backend": run.backend, "policy": run.policy,
+        "controller": run.controller_name, "backend": run.backend, "emulated": run.emulated, "policy": run.policy,
         "rate_hz": run.rate_hz, "started": started, "joints": loop.joints.joint_names,
         "exercises": [{"name": e.name, "repetitions": e.repetitions} for e in sess.exercises],
     }
@@ -272,9 +272,10 @@ def _summary(run: Assembled, outcome: str, wall_s: float, out: Path, telemetry: 
 
 def _print_start(run: Assembled, out: Path) -> None:
     sess = run.session
+    backend = f"{run.backend} (emulated drives)" if run.emulated else run.backend
     print(
         f"exort run: {sess.name} ({len(sess.exercises)} exercises, {sess.duration:.0f} s planned), patient "
-        f"{sess.patient.name}, controller {run.controller_name}, {run.backend} {run.policy} at {run.rate_hz:g} Hz; "
+        f"{sess.patient.name}, controller {run.controller_name}, {backend} {run.policy} at {run.rate_hz:g} Hz; "
         f"record {out}",
         file=sys.stderr,
     )
