@@ -1,4 +1,4 @@
-"""exort tune (search space, knob mapping, a tiny DE run writing a loadable YAML) and exort sweep."""
+"""exort tune (search space, knob mapping, a tiny run writing a loadable YAML) and exort sweep."""
 
 from __future__ import annotations
 
@@ -60,11 +60,12 @@ def test_a_tiny_tuning_run_writes_a_loadable_config(robot: RobotModel, tmp_path:
     lines: list[str] = []
     result = tune("dsmc", [train], holdout_scenario(train), population=5, generations=1, seed=1,
                   report=lines.append)
-    assert result.evaluations >= 5 and np.isfinite(result.train_score) and np.isfinite(result.validation_score)
-    assert any("generation 1/1" in line for line in lines)  # progress is reported
+    assert result.evaluations == 1 + 5 and np.isfinite(result.train_score) and np.isfinite(result.validation_score)
+    assert result.train_score <= result.initial_train_score  # trial 0 is the config's own gains
+    assert any("trial 5 (generation 1/1)" in line for line in lines)  # progress is reported
     out = write_tuned_yaml(result, controller_config_path("dsmc"), tmp_path / "dsmc_tuned.yaml")
     text = out.read_text()
-    assert "differential evolution" in text and "Held-out" in text
+    assert "Optuna cmaes" in text and "Held-out" in text
     ctl = make_controller(out, robot)
     assert np.allclose(ctl.k1, result.params["k1"])  # type: ignore[attr-defined]
     # only the knobs changed
@@ -72,14 +73,23 @@ def test_a_tiny_tuning_run_writes_a_loadable_config(robot: RobotModel, tmp_path:
     assert {k for k in original if original[k] != result.params[k]} <= {"k1", "k2", "reach_pole"}
 
 
-def test_tuning_is_deterministic_for_a_seed() -> None:
-    """The same seed gives the same search, evaluation for evaluation; another seed another one."""
+@pytest.mark.parametrize("sampler", ["cmaes", "tpe"])
+def test_tuning_is_deterministic_for_a_seed(sampler: str, tmp_path: Path) -> None:
+    """The same seed gives the same search, trial for trial; another seed another one."""
+    import optuna
+
+    from exort.research.tuning import StudySpec
+
     train = load_scenario("paper_s1").replace(duration=0.2)
-    runs = [tune("dtsmc_exp", [train], train, population=5, generations=2, seed=seed,
-                 report=lambda _line: None) for seed in (3, 3, 4)]
+    runs, studies = [], []
+    for i, seed in enumerate((3, 3, 4)):
+        url = f"sqlite:///{tmp_path}/{i}.db"
+        runs.append(tune("dtsmc_exp", [train], train, population=4, generations=2, seed=seed, sampler=sampler,
+                         study=StudySpec(url), report=lambda _line: None))
+        studies.append([(t.params, t.value) for t in optuna.load_study(study_name="dtsmc_exp", storage=url).trials])
     assert runs[0].params == runs[1].params and runs[0].train_score == runs[1].train_score
-    assert runs[0].evaluations == runs[1].evaluations
-    assert runs[2].params != runs[0].params
+    assert runs[0].best_trial == runs[1].best_trial and runs[0].evaluations == runs[1].evaluations == 9
+    assert studies[0] == studies[1] and studies[2][1:] != studies[0][1:]
 
 
 def test_samples_are_seeded_and_inside_their_ranges() -> None:
@@ -147,43 +157,6 @@ def test_an_interrupted_sweep_keeps_its_runs_and_resumes_to_the_same_result(
     assert "journal of another sweep: samples was 2, now 3" in capsys.readouterr().err
     assert main([*base, "--out", str(tmp_path / "none"), "--resume"]) == 2
     assert "no journal to resume" in capsys.readouterr().err
-
-
-def test_an_interrupted_tuning_keeps_its_best_gains_so_far(
-        robot: RobotModel, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-        capsys: pytest.CaptureFixture[str]) -> None:
-    """Ctrl-C during generation 2 of 2: exit 130, and generation 1's best gains are a loadable controller
-    YAML saying so; a search that completes leaves only the tuned YAML."""
-    import exort.research.tuning
-    from exort.cli import main
-    from exort.paths import CONFIG_DIR
-
-    scenario = tmp_path / "short.yaml"
-    scenario.write_text((CONFIG_DIR / "scenarios" / "paper_s1.yaml").read_text().replace("duration: 20.0",
-                                                                                          "duration: 0.3"))
-    out = tmp_path / "dsmc.yaml"
-    args = ["tune", str(scenario), "--controller", "dsmc", "--population", "5", "--generations", "2",
-            "--seed", "1", "--workers", "1", "--out", str(out)]
-    inner, calls = exort.research.tuning.Objective.__call__, []
-
-    def interrupted(self: Any, log_x: np.ndarray) -> float:
-        calls.append(log_x)
-        if len(calls) == 5 + 5 + 2:  # the initial population, generation 1, then into generation 2
-            raise KeyboardInterrupt
-        return float(inner(self, log_x))
-
-    monkeypatch.setattr(exort.research.tuning.Objective, "__call__", interrupted)
-    assert main(args) == 130
-    best = tmp_path / "dsmc.best-so-far.yaml"
-    assert not out.exists() and f"the best gains so far are in {best}" in capsys.readouterr().err
-    assert "generation 1 of 2" in best.read_text()
-    make_controller(best, robot)  # loadable
-    original, kept = read_yaml(controller_config_path("dsmc"))["params"], read_yaml(best)["params"]
-    assert {k for k in original if original[k] != kept[k]} <= {"k1", "k2"}  # only the knobs changed
-    monkeypatch.setattr(exort.research.tuning.Objective, "__call__", inner)
-    assert main(args) == 0
-    assert out.is_file() and not best.exists()
-    assert "Best so far" not in out.read_text() and "Held-out" in out.read_text()
 
 
 def test_the_sweep_journal_is_valid_json_lines_with_null_and_a_reason(tmp_path: Path) -> None:

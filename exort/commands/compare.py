@@ -1,11 +1,19 @@
 """``exort compare SCENARIO [--controllers a,b,...] [--bandwidth HZ | --protocol paper] [--out DIR] [--json FILE]
-[--traces DIR]``."""
+[--traces DIR] [--workers W] [--executor local|dask|ray] [--cluster ADDRESS]``.
+
+The rows run in parallel: on ``--workers`` local processes (default: all cores), or on a Dask or Ray
+cluster (``exort.research.executors``, docs/distributed.md); the table is the same wherever they ran.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
+
+from exort.commands.preflight import MAX_WORKERS
+from exort.research.executors import ExecutorSpec, add_executor_arguments
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -24,12 +32,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                              "its ideal motion has the floor F* (default: every row as its config says)")
     design.add_argument("--protocol", choices=("paper",), default=None,
                         help="paper: the paper's printed surfaces and reaching law (configs/controllers/paper)")
+    p.add_argument("--workers", type=int, default=min(os.cpu_count() or 1, MAX_WORKERS),
+                   help="rows run at once (default: all cores, at most 1024)")
+    add_executor_arguments(p)
 
 
 def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_path: Path | None,
-            traces: Path | None = None, bandwidth_hz: float | None = None, protocol: str | None = None) -> int:
-    """Run, print the table, write the outputs (and the traces into ``traces``). Shared by ``simulate`` and
-    ``compare``."""
+            traces: Path | None = None, bandwidth_hz: float | None = None, protocol: str | None = None,
+            executor: ExecutorSpec | None = None) -> int:
+    """Run (on ``executor``, default here), print the table, write the outputs (and the traces into
+    ``traces``). Shared by ``simulate`` and ``compare``."""
     from exort.commands.preflight import check_output_dir, check_output_file
     from exort.controllers import controller_config_path
     from exort.model import load_robot
@@ -44,7 +56,8 @@ def execute(scenario_arg: str, controllers: list[str], out: Path | None, json_pa
     for c in controllers:
         controller_config_path(c)  # fail fast, before any simulation, on an unknown name
     robot = load_robot()
-    cmp = run_comparison(scenario, controllers, robot, bandwidth_hz=bandwidth_hz, protocol=protocol)
+    cmp = run_comparison(scenario, controllers, robot, bandwidth_hz=bandwidth_hz, protocol=protocol,
+                         executor=executor)
     print(f"\n{scenario.name}: {scenario.description}\nProtocol: {cmp.protocol}\n")
     print(cmp.markdown())
     written = write_outputs(cmp, out_dir, json_path)
@@ -61,4 +74,6 @@ def run(args: argparse.Namespace) -> int:
     names = controller_list("--controllers", args.controllers, default_controllers())
     if args.bandwidth is not None:
         check_number("--bandwidth", args.bandwidth, 1e-3)
-    return execute(args.scenario, names, args.out, args.json, args.traces, args.bandwidth, args.protocol)
+    check_number("--workers", args.workers, 1, MAX_WORKERS)
+    executor = ExecutorSpec(args.executor, args.workers, args.cluster)
+    return execute(args.scenario, names, args.out, args.json, args.traces, args.bandwidth, args.protocol, executor)

@@ -1,9 +1,11 @@
-"""``exort sweep SCENARIO [--controllers a,b] [--samples N] [--seed S] [--out DIR] [--workers W] [--resume]``.
+"""``exort sweep SCENARIO [--controllers a,b] [--samples N] [--seed S] [--out DIR] [--workers W] [--resume]
+[--executor local|dask|ray] [--cluster ADDRESS]``.
 
 Monte-Carlo robustness sweep (``exort.research.sweep``): prints the per-controller table (median and p95 ISE
 and CE, divergence and failure counts) and writes table.md, runs.csv and boxplot.png into ``--out``. Every run is
 journalled into ``--out``/runs.jsonl as it finishes; after an interruption (Ctrl-C, exit status 130) or
-a crash, the same command with ``--resume`` runs only what is missing.
+a crash, the same command with ``--resume`` runs only what is missing. The runs execute on local processes,
+or a Dask or Ray cluster (``exort.research.executors``; docs/distributed.md).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import sys
 from pathlib import Path
 
 from exort.commands.preflight import MAX_WORKERS
+from exort.research.executors import add_executor_arguments
 
 MAX_SAMPLES = 100_000  # Monte-Carlo samples (each a whole simulation per controller)
 
@@ -30,6 +33,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue the interrupted sweep journalled in --out/runs.jsonl (same scenario, "
                         "controllers, samples and seed)")
+    add_executor_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -37,12 +41,14 @@ def run(args: argparse.Namespace) -> int:
     from exort.controllers import controller_config_path
     from exort.paths import find_config
     from exort.research.compare import default_controllers
+    from exort.research.executors import ExecutorSpec
     from exort.research.progress import Progress
     from exort.research.scenario import load_scenario
     from exort.research.sweep import Journal, draw_samples, markdown, run_sweep, summarise, sweep_header, write_outputs
 
     check_number("--samples", args.samples, 1, MAX_SAMPLES)
     check_number("--workers", args.workers, 1, MAX_WORKERS)
+    executor = ExecutorSpec(args.executor, args.workers, args.cluster)
     scenario = load_scenario(args.scenario)
     names = controller_list("--controllers", args.controllers, default_controllers())
     out = args.out or Path("out") / f"sweep_{scenario.name}"
@@ -60,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     bar = Progress(total, f"sweep {scenario.name}", unit=" runs")
     try:
         runs = run_sweep(scenario, names, samples, args.workers, lambda n, _total, _elapsed: bar.update(n),
-                         done=done, on_run=journal.add)
+                         done=done, on_run=journal.add, executor=executor)
     except KeyboardInterrupt:
         bar.close("(interrupted)")
         print(f"interrupted: the finished runs are kept in {journal.path}; the same command with --resume "

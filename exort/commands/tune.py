@@ -1,10 +1,14 @@
-"""``exort tune SCENARIO... --controller NAME [--out FILE] [--population P] [--generations G]``.
+"""``exort tune SCENARIO... --controller NAME [--out FILE] [--population P] [--generations G] [--sampler S]
+[--storage URL] [--study NAME] [--resume | --join] [--executor local|dask|ray]``.
 
-Searches the controller's gains with differential evolution on the given scenarios, validates on a
-held-out scenario (``--validate``, default: a perturbed variant of the first scenario, see
-``exort.research.tuning.holdout_scenario``) and writes the tuned controller YAML. After each generation the best
-gains so far go to ``<out>.best-so-far.yaml`` (removed when the search completes), so that Ctrl-C (exit
-status 130) or a crash keeps them.
+Searches the controller's gains in an Optuna study (``exort.research.study``: CMA-ES or TPE, pruning),
+validates on a held-out scenario (``--validate``, default: a perturbed variant of the first scenario, see
+``exort.research.tuning.holdout_scenario``) and writes the tuned controller YAML. Every trial is stored as
+it ends, in SQLite beside ``--out`` (``<out>.db``) or in ``--storage`` (e.g. PostgreSQL for many hosts):
+after Ctrl-C (exit status 130, the best gains so far also in ``<out>.best-so-far.yaml``) or a crash, the
+same command with ``--resume`` continues, and ends with the same best trial as a run never stopped.
+``--join`` adds this process as a worker of a study on a shared server. Progress: a bar with the best J
+so far and an ETA, and a line per trial. docs/tuning.md has the dashboard and the many-host set-up.
 """
 
 from __future__ import annotations
@@ -13,10 +17,15 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from exort.commands.preflight import MAX_WORKERS
+from exort.research.executors import add_executor_arguments
 
-MAX_POPULATION = 1000  # candidates a generation
+if TYPE_CHECKING:
+    from exort.research.tuning import StudySpec
+
+MAX_POPULATION = 1000  # trials a generation
 MAX_GENERATIONS = 1000
 
 
@@ -28,20 +37,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--validate", default=None,
                    help="held-out validation scenario, e.g. a family's FAMILY#v0 (default: derived, see docs)")
     p.add_argument("--out", type=Path, default=None, help="tuned YAML (default: out/tune/<controller>.yaml)")
-    p.add_argument("--population", type=int, default=12, help="candidates per generation (default 12)")
-    p.add_argument("--generations", type=int, default=6, help="generations (default 6)")
-    p.add_argument("--seed", type=int, default=0, help="optimiser seed (default 0)")
+    p.add_argument("--population", type=int, default=12, help="trials per generation (default 12)")
+    p.add_argument("--generations", type=int, default=6, help="generations after the initial gains (default 6)")
+    p.add_argument("--seed", type=int, default=0, help="sampler seed (default 0)")
+    p.add_argument("--sampler", choices=("cmaes", "tpe"), default="cmaes",
+                   help="Optuna's CMA-ES (default) or TPE (docs/tuning.md says why there is no DE)")
+    p.add_argument("--storage", default=None, metavar="URL",
+                   help="the study's database: sqlite:///FILE or postgresql://USER@HOST/DB (default: <out>.db)")
+    p.add_argument("--study", default=None, help="study name (default: the controller's)")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help="continue the study after Ctrl-C or a crash, running the trials left unfinished")
+    again.add_argument("--join", action="store_true",
+                       help="work on the study beside other running workers (created if missing)")
     p.add_argument("--workers", type=int, default=min(os.cpu_count() or 1, MAX_WORKERS),
                    help="parallel simulations (default: all cores, at most 1024)")
+    add_executor_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
     from exort.commands.preflight import check_number, check_output_file
     from exort.controllers import controller_config_path
+    from exort.research.executors import ExecutorSpec
     from exort.research.scenario import load_scenario, load_scenarios
-    from exort.research.tuning import tune, write_checkpoint_yaml, write_tuned_yaml
+    from exort.research.study import storage_url
+    from exort.research.tuning import StudySpec, tune, write_tuned_yaml
 
-    check_number("--population", args.population, 5, MAX_POPULATION)  # differential evolution needs five
+    check_number("--population", args.population, 4, MAX_POPULATION)  # CMA-ES weights need four
     check_number("--generations", args.generations, 1, MAX_GENERATIONS)
     check_number("--workers", args.workers, 1, MAX_WORKERS)
     source = controller_config_path(args.controller)
@@ -49,18 +73,37 @@ def run(args: argparse.Namespace) -> int:
     check_output_file("--out", out, make_parents=True)  # write_tuned_yaml creates its folder
     scenarios = [sc for arg in args.scenarios for sc in load_scenarios(arg)]
     validation = load_scenario(args.validate) if args.validate else None
-    best = out.with_name(f"{out.stem}.best-so-far.yaml")
+    study = StudySpec(storage_url(args.storage, out.with_suffix(".db")), args.study, args.resume, args.join,
+                      ExecutorSpec(args.executor, args.workers, args.cluster))
+    bar = tqdm(total=1 + args.generations * args.population, desc=f"tune {source.stem}", unit="trial",
+               file=sys.stderr, disable=None, dynamic_ncols=True)
+
+    def progress(finished: int, _budget: int, best: float | None) -> None:
+        bar.n = finished
+        bar.set_postfix_str("" if best is None else f"best J {best:.4f}")
+
     try:
-        result = tune(
-            args.controller, scenarios, validation, population=args.population, generations=args.generations,
-            seed=args.seed, workers=args.workers, report=lambda line: print(line, file=sys.stderr, flush=True),
-            checkpoint=lambda params, generation, score: write_checkpoint_yaml(
-                source, params, generation, args.generations, score, best),
-        )
+        result = tune(args.controller, scenarios, validation, population=args.population,
+                      generations=args.generations, seed=args.seed, sampler=args.sampler, study=study,
+                      report=lambda line: bar.write(line, file=sys.stderr), on_trial=progress)
     except KeyboardInterrupt:
-        kept = f"the best gains so far are in {best} (not validated)" if best.exists() else "no generation finished"
-        print(f"interrupted: {kept}", file=sys.stderr)
+        bar.close()
+        print(f"interrupted: {_keep_best(source, study, out)}; the same command with --resume continues",
+              file=sys.stderr)
         return 130
+    bar.close()
     print(f"wrote {write_tuned_yaml(result, source, out)}")
-    best.unlink(missing_ok=True)
+    out.with_name(f"{out.stem}.best-so-far.yaml").unlink(missing_ok=True)
     return 0
+
+
+def _keep_best(source: Path, study: StudySpec, out: Path) -> str:
+    """After Ctrl-C: the study's best gains so far into ``<out>.best-so-far.yaml``; what was kept, as a phrase."""
+    from exort.research.tuning import best_so_far, write_checkpoint_yaml
+
+    found = best_so_far(source, study)
+    if found is None:
+        return f"no trial finished ({study.storage} keeps the study)"
+    params, number, value = found
+    best = write_checkpoint_yaml(source, params, number, value, out.with_name(f"{out.stem}.best-so-far.yaml"))
+    return f"every finished trial is in {study.storage}, the best gains so far in {best} (not validated)"

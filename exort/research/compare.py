@@ -5,6 +5,9 @@ and on request every row's trace as Parquet (``exort.research.traces``). Offline
 The rows are designed under a protocol (``exort.research.rows``): each row's floor F* of its ideal motion
 and the excess X = ISE/F* − 1 stand beside the paper's indices.
 
+The rows run in parallel, on local processes or a Dask or Ray cluster (``exort.research.executors``); each
+row is a deterministic simulation, so the results do not depend on where it ran.
+
 Every row carries ``failed`` (with the ``failure`` reason in JSON and CSV) beside ``diverged``. In the JSON
 an undefined index is null and ``null_reasons`` says why; a diverged row's indices are all null.
 """
@@ -21,6 +24,7 @@ from typing import Any
 from exort.controllers import controller_names, make_controller
 from exort.controllers.base import Controller
 from exort.model import RobotModel, load_robot
+from exort.research.executors import ExecutorSpec, run_tasks
 from exort.research.metrics import INDEX_NAMES, RECOVERY_RAD, TRANSIENT_S, failure, tracking_indices
 from exort.research.rows import Row, design_rows, protocol_label
 from exort.research.scenario import Scenario
@@ -140,12 +144,18 @@ def _fmt(v: float) -> str:
 
 def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel | None = None,
                    progress: bool = True, *, bandwidth_hz: float | None = None,
-                   protocol: str | None = None) -> Comparison:
+                   protocol: str | None = None, executor: ExecutorSpec | None = None) -> Comparison:
     """Simulate each controller (name or path) on the scenario, its row designed under the protocol
-    (``exort.research.rows``), and compute the indices."""
+    (``exort.research.rows``), on ``executor`` (default: here, one row after another, each with its
+    ``progress`` bar), and compute the indices."""
     robot = robot or load_robot()
     rows = design_rows(scenario, controllers, robot, bandwidth_hz=bandwidth_hz, protocol=protocol)
-    results = [simulate(scenario, _controller(row, robot), robot, progress=progress) for row in rows]
+    spec = executor or ExecutorSpec("local", 1)
+    show = progress and spec.kind == "local" and spec.workers == 1
+    tasks = [(scenario, row, robot, show) for row in rows]
+    results: list[SimResult] = [None] * len(rows)  # type: ignore[list-item]  # each filled as its row ends
+    for i, result in run_tasks(_simulate_row, tasks, spec):
+        results[i] = result
     sources = {r.controller: row.config for r, row in zip(results, rows, strict=True)}
     steps = () if scenario.step_start is None or scenario.step_torque is None else tuple(
         scenario.step_start[scenario.step_torque != 0.0])
@@ -159,6 +169,12 @@ def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel
 def _controller(row: Row, robot: RobotModel) -> Controller:
     """The row's controller, built with its protocol's overrides."""
     return make_controller(row.config, robot, row.overrides)
+
+
+def _simulate_row(task: tuple[Scenario, Row, RobotModel, bool]) -> SimResult:
+    """One row's run (an executor's task: ``(scenario, row, robot, progress)``)."""
+    scenario, row, robot, progress = task
+    return simulate(scenario, _controller(row, robot), robot, progress=progress)
 
 
 def write_traces(cmp: Comparison, traces_dir: Path, robot: RobotModel) -> list[Path]:

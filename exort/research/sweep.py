@@ -10,7 +10,8 @@ same samples)::
     sensor noise  on with p = ½        σ_q = 0.1 mrad, σ_q̇ = 2 mrad/s (a 17-bit encoder and its
                                        differentiated velocity), with a per-sample seed
 
-The runs (samples × controllers) are spread over all cores with ``multiprocessing``. The summary per
+The runs (samples × controllers) are spread over all cores, or a Dask or Ray cluster
+(``exort.research.executors``). The summary per
 controller is the median and 95th percentile of ISE and CE over the runs that did not diverge, the
 number that diverged and the number that failed (``exort.research.metrics.failure``: diverged, not
 finite, or a peak error over 0.5 rad after 5 s). Each run is journalled as it finishes (``Journal``:
@@ -34,9 +35,9 @@ from typing import IO, Any
 
 import numpy as np
 
+from exort.research.executors import ExecutorSpec, run_tasks
 from exort.research.metrics import failure, tracking_indices
 from exort.research.scenario import Scenario
-from exort.research.workers import worker_pool
 from hal.errors import ConfigError
 
 NOISE_Q = 1e-4  # rad
@@ -103,31 +104,24 @@ def _run_one(task: tuple[Scenario, str, Sample]) -> Run:
 
 def run_sweep(scenario: Scenario, controllers: Sequence[str], samples: Sequence[Sample],
               workers: int | None = None, report: Callable[[int, int, float], None] | None = None,
-              done: Sequence[Run] = (), on_run: Callable[[Run], None] | None = None) -> list[Run]:
-    """Every controller on every sample, in parallel, except the runs in ``done`` (a resumed sweep's);
-    ``on_run(run)`` for each new run as it finishes (the journal), then ``report(finished, total, elapsed_s)``
-    (``finished`` counts ``done`` too). Returns every run, ``done`` included, by controller then sample."""
+              done: Sequence[Run] = (), on_run: Callable[[Run], None] | None = None,
+              executor: ExecutorSpec | None = None) -> list[Run]:
+    """Every controller on every sample, in parallel on ``executor`` (default: ``workers`` local processes),
+    except the runs in ``done`` (a resumed sweep's); ``on_run(run)`` for each new run as it finishes (the
+    journal), then ``report(finished, total, elapsed_s)`` (``finished`` counts ``done`` too). Returns every run,
+    ``done`` included, by controller then sample."""
     have = {(r.controller, r.sample) for r in done}
     tasks = [(scenario, c, s) for s in samples for c in controllers if (c, s.index) not in have]
     total = len(samples) * len(controllers)
-    workers = workers or os.cpu_count() or 1
+    spec = executor or ExecutorSpec("local", workers or os.cpu_count() or 1)
     runs: list[Run] = list(done)
     t0 = time.perf_counter()
-
-    def finished(run: Run) -> None:
+    for _, run in run_tasks(_run_one, tasks, spec):
         runs.append(run)
         if on_run:
             on_run(run)
         if report:
             report(len(runs), total, time.perf_counter() - t0)
-
-    if workers == 1 or len(tasks) <= 1:
-        for task in tasks:
-            finished(_run_one(task))
-    else:
-        with worker_pool(min(workers, len(tasks))) as pool:  # Ctrl-C is this process's to handle
-            for run in pool.imap_unordered(_run_one, tasks):
-                finished(run)
     order = {c: i for i, c in enumerate(controllers)}
     return sorted(runs, key=lambda r: (order[r.controller], r.sample))
 

@@ -1,4 +1,4 @@
-"""Gain tuning with SciPy's differential evolution (``exort tune``). Offline work, lockstep.
+"""Gain tuning on Optuna (``exort tune``; the study: ``exort.research.study``). Offline work, lockstep.
 
 Every row is tuned by the same optimiser, objective and budget; only the reaching/feedback gains (and a
 bounded dynamic law's reaching pole) are searched (``search_space``): the surfaces α₁, α₂ and γ are the
@@ -6,21 +6,22 @@ protocol's (``exort.controllers.design``: each row's ideal motion on the same fl
 objective J (lower is better) is the mean over the training scenarios of ISE/ISE⁰ + W_TV·TV/TV⁰ +
 W_CE·CE/CE⁰, ⁰ being the shipped computed-torque baseline's indices (``YARDSTICK``); a diverged run
 scores ``DIVERGED_PENALTY``. Each knob is a scalar searched on a log scale, a per-joint gain that scalar
-times a profile of the nominal model at q = 0 (``joint_profiles``). The budget is ``population``
-candidates for ``generations`` generations, seeded, from the current config; the tuned and the initial
-gains are both scored on a held-out scenario (``holdout_scenario``). The method in full, and the gains it
-found: ``docs/reproduction.md``.
+times a profile of the nominal model at q = 0 (``joint_profiles``). The budget is the current config's
+gains, then ``generations`` generations of ``population`` trials from a seeded sampler (CMA-ES or TPE),
+scored scenario by scenario so that a hopeless trial is pruned; the tuned and the initial gains are both
+scored on a held-out scenario (``holdout_scenario``). The method in full: ``docs/reproduction.md``;
+storage, resuming and many workers: ``docs/tuning.md``.
 
 Units: the gains' own (rad/s², rad/s³, N·m/rad, ...); times in s. Nothing here runs in a control loop.
 """
 
 from __future__ import annotations
 
-import contextlib
 import copy
+import hashlib
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,10 +32,10 @@ import yaml
 from exort.config import read_yaml
 from exort.controllers import controller_config_path, make_controller
 from exort.model import RobotModel, load_robot
+from exort.research.executors import ExecutorSpec
 from exort.research.metrics import tracking_indices
 from exort.research.scenario import Scenario
 from exort.research.simulate import simulate
-from exort.research.workers import worker_pool
 from hal.errors import ConfigError
 
 W_TV = 0.02
@@ -128,7 +129,7 @@ def initial_point(params: dict[str, Any], knobs: Sequence[Knob], profiles: dict[
 
 @dataclass
 class Objective:
-    """J(params) over the training scenarios (picklable, for scipy's worker pool). See the module docstring."""
+    """J(params) over the training scenarios (picklable, for the executors' workers). See the module docstring."""
 
     name: str
     params: dict[str, Any]
@@ -141,37 +142,30 @@ class Objective:
     def score(self, params: dict[str, Any], scenarios: Sequence[Scenario] | None = None,
               yardstick: Sequence[dict[str, float]] | None = None) -> float:
         """J of a full parameter set on ``scenarios`` (default: the training ones)."""
+        *_, last = self._running(params, scenarios, yardstick)
+        return last
+
+    def running(self, values: dict[str, float]) -> Iterator[float]:
+        """J so far after each training scenario, for the knob ``values`` (by key); ``DIVERGED_PENALTY`` and
+        no further scenario once a run diverges."""
+        x = [values[k.key] for k in self.knobs]
+        return self._running(apply_knobs(self.params, self.knobs, x, self.profiles), None, None)
+
+    def _running(self, params: dict[str, Any], scenarios: Sequence[Scenario] | None,
+                 yardstick: Sequence[dict[str, float]] | None) -> Iterator[float]:
         scenarios = self.scenarios if scenarios is None else scenarios
         yardstick = self.yardstick if yardstick is None else yardstick
         total = 0.0
-        for sc, ref in zip(scenarios, yardstick, strict=True):
+        for count, (sc, ref) in enumerate(zip(scenarios, yardstick, strict=True), start=1):
             ctl = make_controller(self.name, self.robot, params)
             r = simulate(sc, ctl, self.robot)
             if r.diverged:
-                return DIVERGED_PENALTY
+                yield DIVERGED_PENALTY
+                return
             ix = tracking_indices(r.t, r.q, r.q_d, r.tau)
             j = ix["ISE"] / ref["ISE"] + W_TV * ix["TV"] / ref["TV"] + W_CE * ix["CE"] / ref["CE"]
             total += j if math.isfinite(j) else DIVERGED_PENALTY
-        return total / len(scenarios)
-
-    def __call__(self, log_x: np.ndarray) -> float:
-        return self.score(apply_knobs(self.params, self.knobs, np.exp(log_x), self.profiles))
-
-
-def initial_population(bounds: Sequence[tuple[float, float]], x0: np.ndarray, population: int,
-                       seed: int) -> np.ndarray:
-    """``population`` members: ``x0`` (the current config) and a seeded Latin hypercube over ``bounds``.
-
-    Every row gets the same number of candidates whatever its number of knobs (equal budgets).
-    """
-    from scipy.stats import qmc
-
-    lo = np.array([b[0] for b in bounds])
-    hi = np.array([b[1] for b in bounds])
-    cube = qmc.LatinHypercube(d=len(bounds), seed=seed).random(population)
-    pop = lo + cube * (hi - lo)
-    pop[0] = np.clip(x0, lo, hi)
-    return pop
+            yield total / count
 
 
 def yardstick_indices(scenarios: Sequence[Scenario], robot: RobotModel) -> list[dict[str, float]]:
@@ -199,7 +193,7 @@ def holdout_scenario(base: Scenario) -> Scenario:
 
 @dataclass
 class TuneResult:
-    """What a tuning run found."""
+    """What a tuning run found (``pruned``: of the ``evaluations``)."""
 
     name: str
     params: dict[str, Any]
@@ -209,50 +203,37 @@ class TuneResult:
     validation_score: float
     initial_validation_score: float
     evaluations: int
+    pruned: int
     wall_s: float
     knobs: list[Knob]
     scenarios: list[str]
     validation: str
+    sampler: str
     population: int
     generations: int
     seed: int
+    best_trial: int
 
 
-def _generation_reporter(obj: Objective, generations: int, report: Callable[[str], None],
-                         checkpoint: Callable[[dict[str, Any], int, float], object] | None,
-                         t0: float) -> Callable[[Any], None]:
-    """The differential evolution callback: reports each generation's best and hands it to ``checkpoint``."""
-    generation = 0
+@dataclass(frozen=True)
+class StudySpec:
+    """Where the study lives and how it runs: ``storage`` a URL (None: in memory), ``name`` (default: the
+    controller's), ``resume``/``join`` an existing one (``exort.research.study.open_search``)."""
 
-    def progress(intermediate_result: Any) -> None:
-        nonlocal generation
-        generation += 1
-        values = np.exp(intermediate_result.x)
-        shown = ", ".join(f"{k.key}={_round(float(v))}" for k, v in zip(obj.knobs, values, strict=True))
-        report(f"  generation {generation}/{generations}: best J = {intermediate_result.fun:.4f} ({shown}) "
-               f"[{time.perf_counter() - t0:.0f} s]")
-        if checkpoint is not None:
-            best = apply_knobs(obj.params, obj.knobs, values, obj.profiles)
-            checkpoint(best, generation, float(intermediate_result.fun))
-
-    return progress
+    storage: str | None = None
+    name: str | None = None
+    resume: bool = False
+    join: bool = False
+    executor: ExecutorSpec = field(default_factory=ExecutorSpec)
 
 
-def _search(obj: Objective, population: int, generations: int, seed: int, workers: int,
-            callback: Callable[[Any], None]) -> Any:
-    """Minimise ``obj`` over its log-scaled knobs from the seeded initial population (scipy's result)."""
-    from scipy.optimize import differential_evolution
-
-    bounds = [(math.log(k.lo), math.log(k.hi)) for k in obj.knobs]
-    x0 = np.log(initial_point(obj.params, obj.knobs, obj.profiles))
-    init = initial_population(bounds, x0, population, seed)
-    with contextlib.ExitStack() as stack:  # a pool whose workers leave Ctrl-C to this process
-        pool = stack.enter_context(worker_pool(workers)) if workers > 1 else None
-        return differential_evolution(
-            obj, bounds, init=init, maxiter=generations, seed=seed, polish=False, tol=0.0,
-            updating="deferred" if workers > 1 else "immediate", workers=pool.map if pool is not None else 1,
-            callback=callback,
-        )
+def _identity(path: Path, scenarios: Sequence[Scenario], knobs: Sequence[Knob], sampler: str, population: int,
+              generations: int, seed: int) -> dict[str, Any]:
+    """What a resumed or joined study must share with this search."""
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    return {"exort_tune": 1, "controller": path.stem, "controller_sha256": digest,
+            "scenarios": [s.name for s in scenarios], "knobs": [k.key for k in knobs], "sampler": sampler,
+            "population": population, "generations": generations, "seed": seed}
 
 
 def tune(
@@ -263,15 +244,22 @@ def tune(
     population: int = 12,
     generations: int = 6,
     seed: int = 0,
-    workers: int = 1,
+    sampler: str = "cmaes",
+    study: StudySpec | None = None,
     report: Callable[[str], None] = print,
-    checkpoint: Callable[[dict[str, Any], int, float], object] | None = None,
+    on_trial: Callable[[int, int, float | None], None] | None = None,
 ) -> TuneResult:
-    """Tune controller ``name`` (a config name or path) on ``scenarios``; validate on ``validation``.
+    """Tune controller ``name`` (a config name or path) on ``scenarios`` in ``study``; validate on ``validation``.
 
-    After each generation ``checkpoint(best_params, generation, best_J)`` (e.g. ``write_checkpoint_yaml``),
-    so that an interrupted or crashed search keeps its best gains so far.
+    Reports a line per finished trial, and calls ``on_trial(finished, budget, best_J)`` (a progress bar).
+    ``study`` default: in memory, on this process.
     """
+    study = study or StudySpec()
+    from optuna.distributions import BaseDistribution, FloatDistribution
+    from optuna.trial import TrialState
+
+    from exort.research.study import generation_of, open_search
+
     path = controller_config_path(name)
     cfg = read_yaml(path)
     params = dict(cfg.get("params", {}))
@@ -283,32 +271,74 @@ def tune(
     train_ref = yardstick_indices(scenarios, robot)
     val_ref = yardstick_indices([validation], robot)
     obj = Objective(str(path), params, knobs, list(scenarios), train_ref, profiles, robot)
+    x0 = dict(zip((k.key for k in knobs), initial_point(params, knobs, profiles), strict=True))
+    identity = _identity(path, scenarios, knobs, sampler, population, generations, seed)
+    distributions: dict[str, BaseDistribution] = {k.key: FloatDistribution(k.lo, k.hi, log=True) for k in knobs}
+    search = open_search(
+        study.storage, study.name or path.stem, identity, distributions, x0, sampler=sampler, seed=seed,
+        population=population, generations=generations, resume=study.resume, join=study.join)
     t0 = time.perf_counter()
-    report(f"{name}: {len(knobs)} knobs ({', '.join(k.key for k in knobs)}), population {population}, "
-           f"{generations} generations, {workers} worker(s)")
-    res = _search(obj, population, generations, seed, workers,
-                  _generation_reporter(obj, generations, report, checkpoint, t0))
-    tuned = apply_knobs(params, knobs, np.exp(res.x), profiles)
-    result = TuneResult(
-        name=path.stem, params=tuned, initial_params=params, train_score=float(res.fun),
-        initial_train_score=obj.score(params),
-        validation_score=obj.score(tuned, [validation], val_ref),
-        initial_validation_score=obj.score(params, [validation], val_ref),
-        evaluations=int(res.nfev), wall_s=time.perf_counter() - t0, knobs=knobs,
-        scenarios=[s.name for s in scenarios], validation=validation.name, population=population,
-        generations=generations, seed=seed,
-    )
-    report(f"{name}: J train {result.initial_train_score:.4f} -> {result.train_score:.4f}, "
-           f"held-out {result.validation:s} {result.initial_validation_score:.4f} -> {result.validation_score:.4f} "
-           f"({result.evaluations} evaluations, {result.wall_s:.0f} s)")
-    return result
+    report(f"{name}: {len(knobs)} knobs ({', '.join(k.key for k in knobs)}), {sampler}, 1 + {generations} × "
+           f"{population} trials, study {search.study.study_name!r}, {len(search.finished())} finished before")
+
+    def finished(trial: Any) -> None:
+        best = search.best()
+        what = (f"J = {trial.value:.4f}" if trial.state == TrialState.COMPLETE else
+                f"pruned after {len(trial.intermediate_values)} of {len(scenarios)} scenarios at J = {trial.value:.4f}")
+        so_far = f"; best J = {best.value:.4f} (trial {best.number})" if best else ""
+        report(f"  trial {trial.number} (generation {generation_of(trial.number, population)}/{generations}): "
+               f"{what}{so_far}")
+        if on_trial is not None:
+            on_trial(len(search.finished()), search.budget, best.value if best else None)
+
+    search.run(obj, study.executor, finished, take_over=study.resume)
+    return _result(search, obj, validation, val_ref, sampler, time.perf_counter() - t0)
+
+
+def _result(search: Any, obj: Objective, validation: Scenario, val_ref: list[dict[str, float]], sampler: str,
+            wall_s: float) -> TuneResult:
+    """The study's best trial, validated on the held-out scenario beside the initial gains."""
+    from optuna.trial import TrialState
+
+    best = search.best()
+    first = search.study.get_trials(deepcopy=False)[0]
+    tuned = apply_knobs(obj.params, obj.knobs, [best.params[k.key] for k in obj.knobs], obj.profiles)
+    finished = search.finished()
+    return TuneResult(
+        name=Path(obj.name).stem, params=tuned, initial_params=obj.params, train_score=float(best.value),
+        initial_train_score=float(first.value), validation_score=obj.score(tuned, [validation], val_ref),
+        initial_validation_score=obj.score(obj.params, [validation], val_ref), evaluations=len(finished),
+        pruned=sum(t.state == TrialState.PRUNED for t in finished), wall_s=wall_s, knobs=obj.knobs,
+        scenarios=[s.name for s in obj.scenarios], validation=validation.name, sampler=sampler,
+        population=search.population, generations=search.generations, seed=search.seed, best_trial=best.number)
+
+
+def best_so_far(name: str | Path, study: StudySpec) -> tuple[dict[str, Any], int, float] | None:
+    """The best finished trial of ``study`` (in its storage) as ``(params, trial number, J)``; None if none."""
+    import optuna
+    from optuna.trial import TrialState
+
+    if study.storage is None:
+        return None
+    path = controller_config_path(str(name))
+    s = optuna.load_study(study_name=study.name or path.stem, storage=study.storage)
+    done = [t for t in s.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)) if t.value is not None]
+    if not done:
+        return None
+    best = min(done, key=lambda t: (t.value, t.number))
+    assert best.value is not None
+    params = dict(read_yaml(path).get("params", {}))
+    knobs = search_space(params, str(read_yaml(path).get("type")))
+    tuned = apply_knobs(params, knobs, [best.params[k.key] for k in knobs], joint_profiles(load_robot()))
+    return tuned, best.number, float(best.value)
 
 
 def write_tuned_yaml(result: TuneResult, source: Path, out: Path) -> Path:
     """Write the tuned controller YAML: the source config with the tuned params and a provenance header."""
     return _write_params_yaml(source, result.params, out, [
-        f"# Tuned by `exort tune` (exort.research.tuning): differential evolution, seed {result.seed}, population "
-        f"{result.population}, {result.generations} generations, {result.evaluations} evaluations.",
+        f"# Tuned by `exort tune` (exort.research.tuning): Optuna {result.sampler}, seed {result.seed}, population "
+        f"{result.population}, {result.generations} generations, {result.evaluations} evaluations "
+        f"({result.pruned} pruned); best trial {result.best_trial}.",
         f"# Objective J (exort.research.tuning docstring) on {', '.join(result.scenarios)}: "
         f"{result.initial_train_score:.4g} (initial gains) -> {result.train_score:.4g}.",
         f"# Held-out {result.validation}: {result.initial_validation_score:.4g} -> {result.validation_score:.4g}.",
@@ -316,14 +346,13 @@ def write_tuned_yaml(result: TuneResult, source: Path, out: Path) -> Path:
     ])
 
 
-def write_checkpoint_yaml(source: Path, params: dict[str, Any], generation: int, generations: int, score: float,
-                          out: Path) -> Path:
-    """Write a search's best gains so far (after ``generation`` of ``generations``, objective ``score``) as a
-    loadable controller YAML, replaced atomically so that a crash never leaves half a file."""
+def write_checkpoint_yaml(source: Path, params: dict[str, Any], trial: int, score: float, out: Path) -> Path:
+    """Write a search's best gains so far (``trial``'s, objective ``score``) as a loadable controller YAML,
+    replaced atomically so that a crash never leaves half a file."""
     tmp = out.with_name(out.name + ".tmp")
     _write_params_yaml(source, params, tmp, [
-        f"# Best so far of an unfinished `exort tune`: generation {generation} of {generations}, objective J "
-        f"{score:.4g} on the training scenarios; not validated on the held-out scenario.",
+        f"# Best so far of an unfinished `exort tune`: trial {trial}, objective J {score:.4g} on the training "
+        "scenarios; not validated on the held-out scenario.",
     ])
     tmp.replace(out)
     return out

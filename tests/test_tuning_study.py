@@ -1,0 +1,123 @@
+"""exort tune on Optuna: the stored study, pruning, refusals, and a run killed at a random moment and resumed
+ending with the same trials, best trial included, as a run never killed."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import optuna
+import pytest
+
+from exort.cli import main
+from exort.paths import CONFIG_DIR
+from exort.research.study import generation_of
+
+POPULATION, GENERATIONS = 4, 2
+BUDGET = 1 + POPULATION * GENERATIONS
+
+
+def short_scenarios(folder: Path) -> list[str]:
+    """Scenarios 1 and 2 cut to 0.2 s (two steps for the pruner)."""
+    paths = []
+    for name in ("paper_s1", "paper_s2"):
+        path = folder / f"{name}.yaml"
+        path.write_text((CONFIG_DIR / "scenarios" / f"{name}.yaml").read_text().replace("duration: 20.0",
+                                                                                           "duration: 0.2"))
+        paths.append(str(path))
+    return paths
+
+
+def tune_args(scenarios: list[str], out: Path, *extra: str) -> list[str]:
+    return ["tune", *scenarios, "--controller", "dsmc", "--population", str(POPULATION), "--generations",
+            str(GENERATIONS), "--seed", "1", "--workers", "2", "--out", str(out), *extra]
+
+
+def trials(db: Path) -> list[tuple[Any, ...]]:
+    """What two runs of one seed must share: every trial's number, state, value, params and steps."""
+    study = optuna.load_study(study_name="dsmc", storage=f"sqlite:///{db}")
+    return [(t.number, t.state.name, t.value, t.params, t.intermediate_values)
+            for t in sorted(study.get_trials(), key=lambda t: t.number)]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[str], list[tuple[Any, ...]], Path]:
+    """A run never stopped: its scenarios, trials and tuned YAML."""
+    folder = tmp_path_factory.mktemp("reference")
+    scenarios = short_scenarios(folder)
+    assert main(tune_args(scenarios, folder / "dsmc.yaml")) == 0
+    return scenarios, trials(folder / "dsmc.db"), folder / "dsmc.yaml"
+
+
+def test_every_trial_is_stored_and_hopeless_ones_are_pruned(reference: tuple[list[str], Any, Path]) -> None:
+    """The budget is trial 0 (the config's gains) and 2 generations of 4; pruning starts once a whole
+    generation is behind, against the earlier generations' median after the first scenario."""
+    _, done, out = reference
+    assert [t[0] for t in done] == list(range(BUDGET))
+    assert {t[1] for t in done} == {"COMPLETE", "PRUNED"}  # for this seed, some are pruned
+    assert done[0][1] == "COMPLETE" and len(done[0][4]) == 2
+    for number, state, value, _params, steps in done:
+        if state == "PRUNED":
+            assert generation_of(number, POPULATION) == 2 and list(steps) == [0]
+            earlier = sorted(t[4][0] for t in done if t[1] == "COMPLETE" and generation_of(t[0], POPULATION) < 2)
+            median = (earlier[(len(earlier) - 1) // 2] + earlier[len(earlier) // 2]) / 2
+            assert value == steps[0] > median
+    best = min((t for t in done if t[1] == "COMPLETE"), key=lambda t: t[2])
+    assert f"best trial {best[0]}." in out.read_text()
+
+
+def test_a_run_killed_at_a_random_moment_and_resumed_has_the_same_trials(
+        reference: tuple[list[str], list[tuple[Any, ...]], Path], tmp_path: Path) -> None:
+    """SIGKILL to the whole process group (pool included) once a random number of trials have finished,
+    then ``--resume`` in this process: every trial, and so the best one, is the never-killed run's."""
+    scenarios, expected, _ = reference
+    k = random.SystemRandom().randrange(1, BUDGET)
+    out = tmp_path / "dsmc.yaml"
+    proc = subprocess.Popen([sys.executable, "-m", "exort", *tune_args(scenarios, out)], stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    assert proc.stderr is not None
+    seen = 0
+    for line in proc.stderr:
+        seen += line.startswith("  trial ")
+        if seen == k:
+            break
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert seen == k, f"the tune ended before {k} trials"
+    stored = trials(tmp_path / "dsmc.db")
+    assert sum(t[1] in ("COMPLETE", "PRUNED") for t in stored) >= k
+    assert main(tune_args(scenarios, out, "--resume")) == 0, f"killed after {k} trials"
+    assert trials(tmp_path / "dsmc.db") == expected, f"killed after {k} trials"
+
+
+def test_ctrl_c_keeps_the_best_gains_so_far_and_resume_continues(
+        reference: tuple[list[str], list[tuple[Any, ...]], Path], tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """SIGINT after the first trial: exit 130, the best gains so far in a loadable YAML; --resume finishes
+    the same study; a study of other settings or none at all is refused, naming what differs."""
+    scenarios, expected, _ = reference
+    out = tmp_path / "dsmc.yaml"
+    proc = subprocess.Popen([sys.executable, "-m", "exort", *tune_args(scenarios, out)], stderr=subprocess.PIPE,
+                            text=True)
+    assert proc.stderr is not None
+    for line in proc.stderr:
+        if line.startswith("  trial "):
+            break
+    proc.send_signal(signal.SIGINT)
+    rest = proc.stderr.read()
+    assert proc.wait() == 130, rest
+    best = tmp_path / "dsmc.best-so-far.yaml"
+    assert f"the best gains so far in {best}" in rest and "Best so far" in best.read_text()
+    assert main(tune_args(scenarios, out)) == 2
+    assert "study 'dsmc' exists: --resume continues it" in capsys.readouterr().err
+    assert main([*tune_args(scenarios, out, "--resume"), "--seed", "2"]) == 2
+    assert "study 'dsmc' is another search: seed was 1, now 2" in capsys.readouterr().err
+    assert main(tune_args(scenarios, tmp_path / "none.yaml", "--resume")) == 2
+    assert "no study 'dsmc' to resume" in capsys.readouterr().err
+    assert main(tune_args(scenarios, out, "--resume")) == 0
+    assert trials(tmp_path / "dsmc.db") == expected and not best.exists()
