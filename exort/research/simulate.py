@@ -121,6 +121,7 @@ def simulate(
         traces = _Traces(loop, cycles, bar if progress else None)
         loop.run(max_cycles=cycles, on_cycle=traces.drain, every=DRAIN_CYCLES)
         traces.drain(loop)
+        loop.ring.close()  # its segment's name goes now, not when collected: a pool may end this worker first
     wall = time.perf_counter() - wall0
     if supervisor.failure is not None:
         raise supervisor.failure
