@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# First-use set-up for `make run` / `make test`: system packages, then .venv with the project and its
-# dev extra. Idempotent; re-run after pyproject.toml changes.
+# First-use set-up for `make run` / `make test`: system packages (Debian's PostgreSQL server for the
+# tuning study test, tests/test_tuning_postgres.py), then .venv with the project and its dev extra.
+# Idempotent; re-run after pyproject.toml changes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-python3}
@@ -8,6 +9,7 @@ PY=${PY:-python3}
 need_apt=()
 command -v "$PY" >/dev/null 2>&1 || need_apt+=(python3)
 "$PY" -c "import venv, ensurepip" >/dev/null 2>&1 || need_apt+=(python3-venv)
+compgen -G "/usr/lib/postgresql/*/bin/initdb" >/dev/null || command -v initdb >/dev/null 2>&1 || need_apt+=(postgresql)
 if [ ${#need_apt[@]} -gt 0 ]; then
   echo "bootstrap: installing system packages: ${need_apt[*]}"
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"

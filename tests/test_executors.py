@@ -62,5 +62,5 @@ def test_a_sweep_on_a_dask_cluster_equals_the_local_processes_sweep(dask_cluster
 def test_an_executor_is_named_and_the_local_one_takes_no_address() -> None:
     with pytest.raises(ConfigError, match="'spark' is not one of local, dask, ray"):
         ExecutorSpec("spark")
-    with pytest.raises(ConfigError, match="--cluster tcp://127.0.0.1:8786: the local executor takes no address"):
+    with pytest.raises(ConfigError, match=r"--cluster tcp://127\.0\.0\.1:8786: the local executor takes no address"):
         ExecutorSpec("local", 2, "tcp://127.0.0.1:8786")

@@ -18,6 +18,7 @@ trials then depend on the timing of the workers. Samplers: ``cmaes`` (Optuna's C
 
 from __future__ import annotations
 
+import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -175,6 +176,17 @@ class Search:
             for _, outcome in run_tasks(run_trial, tasks, executor):
                 on_trial(self._tell(outcome))
             todo = []
+
+    def wait_for_others(self, report: Callable[[str], None], poll_s: float = 1.0) -> None:
+        """Return once no trial is RUNNING: the other workers' last trials (``join``); polls the storage,
+        which has no notification. A worker that crashed leaves its trial RUNNING: Ctrl-C, then ``resume``."""
+        said = ""
+        while running := self.study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+            numbers = ", ".join(str(t.number) for t in running)
+            if numbers != said:
+                report(f"waiting for other workers' trials: {numbers}")
+                said = numbers
+            time.sleep(poll_s)
 
 
 def open_search(storage: str | None, name: str, identity: dict[str, Any], distributions: dict[str, BaseDistribution],

@@ -292,6 +292,8 @@ def tune(
             on_trial(len(search.finished()), search.budget, best.value if best else None)
 
     search.run(obj, study.executor, finished, take_over=study.resume)
+    if study.join:
+        search.wait_for_others(report)
     return _result(search, obj, validation, val_ref, sampler, time.perf_counter() - t0)
 
 
