@@ -3,7 +3,8 @@
 Times ``run_comparison`` of the eight default rows (the paper's six and the two baselines) on scenario 1,
 cut to ``--duration`` seconds, ``--repeats`` times each way, alternating: sequential (one process, as
 before) and on local processes (``--workers``, default all cores). Prints the medians [s] and their ratio
-(target: at most 0.6 on 2 cores), and checks that both ways give the same table.
+(target: at most 0.6 on 2 cores), the load average (other work on the machine shares the cores), and
+checks that both ways give the same table.
 Run: ``.venv/bin/python bench/bench_compare.py [--duration 5] [--repeats 3] [--workers N]``.
 """
 
@@ -45,7 +46,9 @@ def main() -> None:
             times[way].append(time.perf_counter() - t0)
             tables[way] = cmp.markdown()
     seq, par = (statistics.median(times[way]) for way in ways)
-    print(f"compare: {len(names)} rows of {args.duration:g} s, {args.repeats} runs each way, {os.cpu_count()} cores")
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(f"compare: {len(names)} rows of {args.duration:g} s, {args.repeats} runs each way, {os.cpu_count()} cores "
+          f"(load average after: {load})")
     for way in ways:
         print(row(f"{way} (median)", statistics.median(times[way]), "s",
                   "runs: " + ", ".join(f"{t:.2f}" for t in times[way])))

@@ -76,6 +76,11 @@ def test_a_run_killed_at_a_random_moment_and_resumed_has_the_same_trials(
     assert trials(tmp_path / "dsmc.db") == expected, f"killed after {k} trials"
 
 
+def _default_sigint() -> None:
+    """In the child: Ctrl-C as in a terminal, even when this suite runs in the background (SIGINT ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_keeps_the_best_gains_so_far_and_resume_continues(
         reference: tuple[list[str], list[tuple[Any, ...]], Path], tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
@@ -84,7 +89,7 @@ def test_ctrl_c_keeps_the_best_gains_so_far_and_resume_continues(
     scenarios, expected, _ = reference
     out = tmp_path / "dsmc.yaml"
     proc = subprocess.Popen([sys.executable, "-m", "exort", *tune_args(scenarios, out)], stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=_default_sigint)
     assert proc.stderr is not None
     for line in proc.stderr:
         if line.startswith("  trial "):

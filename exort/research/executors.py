@@ -1,7 +1,8 @@
 """Where the offline commands' independent runs execute (``--executor local|dask|ray``). Never real time.
 
 ``run_tasks(fn, tasks, spec)`` yields ``(index, fn(tasks[index]))`` as each run finishes, in whatever
-order they finish; callers that need the input order sort by index. ``fn`` and the tasks must pickle
+order they finish; callers that need the input order sort by index. ``open_executor(spec)`` keeps one
+engine (pool, client) for many such calls, as tuning's generations do. ``fn`` and the tasks must pickle
 (a top-level function, plain data): every engine ships them to other processes.
 
 - ``local`` (default): a fork pool of ``workers`` processes on this machine (``exort.research.workers``:
@@ -17,9 +18,12 @@ only the finishing order differs. The distributed engines are optional extras (`
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import importlib
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from multiprocessing.pool import Pool
 from typing import Any, TypeVar
 
 from exort.research.workers import worker_pool
@@ -46,72 +50,96 @@ class ExecutorSpec:
             raise ConfigError(f"--cluster {self.address}: the local executor takes no address (use dask or ray)")
 
 
+#: an open executor: ``mapper(fn, tasks)`` yields ``(index, fn(tasks[index]))`` as each run finishes
+Mapper = Callable[[Callable[[Any], Any], Sequence[Any]], Iterator[tuple[int, Any]]]
+
+
 def _indexed(fn: Callable[[T], R], item: tuple[int, T]) -> tuple[int, R]:
     return item[0], fn(item[1])
 
 
 def run_tasks(fn: Callable[[T], R], tasks: Sequence[T], spec: ExecutorSpec) -> Iterator[tuple[int, R]]:
-    """``(index, fn(task))`` for every task, as each finishes (module docstring)."""
+    """``(index, fn(task))`` for every task, as each finishes, on an executor opened for these tasks."""
     if not tasks:
-        return iter(())
-    if spec.kind == "dask":
-        return _dask(fn, tasks, spec)
-    if spec.kind == "ray":
-        return _ray(fn, tasks, spec)
-    return _local(fn, tasks, spec.workers)
-
-
-def _local(fn: Callable[[T], R], tasks: Sequence[T], workers: int) -> Iterator[tuple[int, R]]:
-    if workers <= 1 or len(tasks) == 1:
-        for i, task in enumerate(tasks):
-            yield i, fn(task)
         return
-    with worker_pool(min(workers, len(tasks))) as pool:
-        yield from pool.imap_unordered(functools.partial(_indexed, fn), enumerate(tasks))
+    if spec.kind == "local":
+        spec = ExecutorSpec("local", min(spec.workers, len(tasks)))
+    with open_executor(spec) as mapper:
+        yield from mapper(fn, tasks)
+
+
+@contextlib.contextmanager
+def open_executor(spec: ExecutorSpec) -> Iterator[Mapper]:
+    """The engine of ``spec``, open for many ``mapper(fn, tasks)`` calls (a pool, a client: started once)."""
+    if spec.kind == "dask":
+        with _dask_client(spec) as client:
+            yield functools.partial(_dask_map, client)
+    elif spec.kind == "ray":
+        ray = _optional("ray", "ray")
+        if spec.address is None:
+            ray.init(num_cpus=spec.workers, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=spec.address, log_to_driver=False)
+        try:
+            yield functools.partial(_ray_map, ray)
+        finally:
+            ray.shutdown()
+    elif spec.workers <= 1:
+        yield _serial_map
+    else:
+        with worker_pool(spec.workers) as pool:
+            yield functools.partial(_pool_map, pool)
+
+
+def _serial_map(fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[tuple[int, R]]:
+    for i, task in enumerate(tasks):
+        yield i, fn(task)
+
+
+def _pool_map(pool: Pool, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[tuple[int, R]]:
+    yield from pool.imap_unordered(functools.partial(_indexed, fn), enumerate(tasks))
 
 
 def _optional(module: str, extra: str) -> Any:
     try:
-        return __import__(module, fromlist=["_"])
+        return importlib.import_module(module)
     except ImportError:
         raise ConfigError(f"--executor {extra}: {module} is not installed (pip install 'exort[{extra}]')") from None
 
 
-def _dask(fn: Callable[[T], R], tasks: Sequence[T], spec: ExecutorSpec) -> Iterator[tuple[int, R]]:
+@contextlib.contextmanager
+def _dask_client(spec: ExecutorSpec) -> Iterator[Any]:
+    """A client of the scheduler at ``spec.address``, or of a local cluster of ``spec.workers`` processes."""
     distributed = _optional("distributed", "dask")
-    if spec.address is None:
-        cluster = distributed.LocalCluster(n_workers=spec.workers, threads_per_worker=1, processes=True,
-                                           host="127.0.0.1", dashboard_address=None)
-    else:
-        cluster = spec.address
-    with distributed.Client(cluster) as client:
-        futures = client.map(fn, list(tasks), pure=False)
-        index = {f.key: i for i, f in enumerate(futures)}
-        try:
-            for future in distributed.as_completed(futures):
-                yield index[future.key], future.result()
-        finally:
-            client.cancel(futures)
-            if spec.address is None:
-                cluster.close()
+    if spec.address is not None:
+        with distributed.Client(spec.address) as client:
+            yield client
+        return
+    with distributed.LocalCluster(n_workers=spec.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        yield client
 
 
-def _ray(fn: Callable[[T], R], tasks: Sequence[T], spec: ExecutorSpec) -> Iterator[tuple[int, R]]:
-    ray = _optional("ray", "ray")
-    if spec.address is None:
-        ray.init(num_cpus=spec.workers, include_dashboard=False, log_to_driver=False)
-    else:
-        ray.init(address=spec.address, log_to_driver=False)
+def _dask_map(client: Any, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[tuple[int, R]]:
+    from distributed import as_completed
+
+    futures = client.map(fn, list(tasks), pure=False)
+    index = {f.key: i for i, f in enumerate(futures)}
     try:
-        remote = ray.remote(fn)
-        refs = [remote.remote(t) for t in tasks]
-        index = {ref: i for i, ref in enumerate(refs)}
-        pending = list(refs)
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            yield index[ready[0]], ray.get(ready[0])
+        for future in as_completed(futures):
+            yield index[future.key], future.result()
     finally:
-        ray.shutdown()
+        client.cancel(futures)
+
+
+def _ray_map(ray: Any, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[tuple[int, R]]:
+    remote = ray.remote(fn)
+    refs = [remote.remote(t) for t in tasks]
+    index = {ref: i for i, ref in enumerate(refs)}
+    pending = list(refs)
+    while pending:
+        ready, pending = ray.wait(pending, num_returns=1)
+        yield index[ready[0]], ray.get(ready[0])
 
 
 def add_executor_arguments(p: Any) -> None:

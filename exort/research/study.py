@@ -30,7 +30,7 @@ import optuna
 from optuna.distributions import BaseDistribution
 from optuna.trial import FrozenTrial, TrialState
 
-from exort.research.executors import ExecutorSpec, run_tasks
+from exort.research.executors import Mapper
 from hal.errors import ConfigError
 
 SAMPLERS = ("cmaes", "tpe")
@@ -113,12 +113,11 @@ def run_trial(task: Task) -> Outcome:
 
 @dataclass
 class Search:
-    """A study and how to run its trials. ``identity`` names it (a resumed or joined study must match)."""
+    """A study (in ``storage``), its trials' distributions, and how they are asked (module docstring)."""
 
     study: optuna.Study
-    storage: optuna.storages.RDBStorage
+    storage: optuna.storages.BaseStorage
     distributions: dict[str, BaseDistribution]
-    x0: dict[str, float]
     sampler: str
     seed: int
     population: int
@@ -149,17 +148,17 @@ class Search:
         return asked
 
     def _tell(self, out: Outcome) -> FrozenTrial:
-        tid = self.storage.get_trial_id_from_study_id_trial_number(self.study._study_id, out.number)
+        study_id = self.storage.get_study_id_from_name(self.study.study_name)
+        tid = self.storage.get_trial_id_from_study_id_trial_number(study_id, out.number)
         for step, v in enumerate(out.intermediate):
             self.storage.set_trial_intermediate_value(tid, step, v)
         if out.value is None:
             return self.study.tell(out.number, state=TrialState.PRUNED)
         return self.study.tell(out.number, out.value)
 
-    def run(self, objective: Any, executor: ExecutorSpec, on_trial: Callable[[FrozenTrial], None],
-            *, take_over: bool) -> None:
-        """Ask and run generations until the budget is spent; ``take_over``: first run the RUNNING trials a
-        stopped process left (``resume``), completing their generation (module docstring)."""
+    def run(self, objective: Any, mapper: Mapper, on_trial: Callable[[FrozenTrial], None], *, take_over: bool) -> None:
+        """Ask and run generations (on ``mapper``, an open executor) until the budget is spent; ``take_over``:
+        first run the RUNNING trials a stopped process left (``resume``), completing their generation."""
         todo = list(self.study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))) if take_over else []
         pruner = optuna.pruners.MedianPruner(n_startup_trials=self.population)
         while True:
@@ -173,7 +172,7 @@ class Search:
             start = generation_end(gen - 1, self.population) if gen > 0 else 0
             history = [t for t in self.finished() if t.number < start]
             tasks = [Task(t.number, dict(t.params), history, objective, pruner) for t in todo]
-            for _, outcome in run_tasks(run_trial, tasks, executor):
+            for _, outcome in mapper(run_trial, tasks):
                 on_trial(self._tell(outcome))
             todo = []
 
@@ -200,7 +199,8 @@ def open_search(storage: str | None, name: str, identity: dict[str, Any], distri
             ``resume``, or was made with other settings (naming the first that differs).
     """
     where = storage or "memory"
-    rdb: Any = optuna.storages.InMemoryStorage() if storage is None else optuna.storages.RDBStorage(storage)
+    rdb: optuna.storages.BaseStorage = (optuna.storages.InMemoryStorage() if storage is None
+                                        else optuna.storages.RDBStorage(storage))
     try:
         study = optuna.create_study(storage=rdb, study_name=name, direction="minimize")
     except optuna.exceptions.DuplicatedStudyError:
@@ -219,4 +219,4 @@ def open_search(storage: str | None, name: str, identity: dict[str, Any], distri
         for key, value in identity.items():
             study.set_user_attr(key, value)
         study.enqueue_trial(x0)
-    return Search(study, rdb, distributions, x0, sampler, seed, population, generations)
+    return Search(study, rdb, distributions, sampler, seed, population, generations)

@@ -32,7 +32,7 @@ import yaml
 from exort.config import read_yaml
 from exort.controllers import controller_config_path, make_controller
 from exort.model import RobotModel, load_robot
-from exort.research.executors import ExecutorSpec
+from exort.research.executors import ExecutorSpec, open_executor
 from exort.research.metrics import tracking_indices
 from exort.research.scenario import Scenario
 from exort.research.simulate import simulate
@@ -291,7 +291,8 @@ def tune(
         if on_trial is not None:
             on_trial(len(search.finished()), search.budget, best.value if best else None)
 
-    search.run(obj, study.executor, finished, take_over=study.resume)
+    with open_executor(study.executor) as mapper:
+        search.run(obj, mapper, finished, take_over=study.resume)
     if study.join:
         search.wait_for_others(report)
     return _result(search, obj, validation, val_ref, sampler, time.perf_counter() - t0)
