@@ -1,5 +1,5 @@
-"""sweep and compare on every executor: local processes in parallel, and a real local Dask cluster of two
-workers, give the serial results bit for bit for a seed."""
+"""sweep and compare on every executor: local processes in parallel, a real local Dask cluster of two
+workers, and a local Ray where the ray extra is installed, give the serial results bit for bit for a seed."""
 
 from __future__ import annotations
 
@@ -64,3 +64,13 @@ def test_an_executor_is_named_and_the_local_one_takes_no_address() -> None:
         ExecutorSpec("spark")
     with pytest.raises(ConfigError, match=r"--cluster tcp://127\.0\.0\.1:8786: the local executor takes no address"):
         ExecutorSpec("local", 2, "tcp://127.0.0.1:8786")
+
+
+def test_a_sweep_on_a_local_ray_equals_the_local_processes_sweep() -> None:
+    """Ray (the ray extra, not in the dev one) started locally with two CPUs, on 127.0.0.1."""
+    pytest.importorskip("ray", reason="the ray extra is not installed: pip install 'exort[ray]'")
+    sc = load_scenario("paper_s1").replace(duration=0.3)
+    samples = draw_samples(2, 7)
+    local = run_sweep(sc, NAMES[:2], samples, executor=ExecutorSpec("local", 2))
+    on_ray = run_sweep(sc, NAMES[:2], samples, executor=ExecutorSpec("ray", 2))
+    assert len(local) == 4 and sweep_rows(on_ray) == sweep_rows(local)

@@ -21,6 +21,8 @@ from __future__ import annotations
 import contextlib
 import functools
 import importlib
+import os
+import pickle
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from multiprocessing.pool import Pool
@@ -75,9 +77,11 @@ def open_executor(spec: ExecutorSpec) -> Iterator[Mapper]:
         with _dask_client(spec) as client:
             yield functools.partial(_dask_map, client)
     elif spec.kind == "ray":
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # Ray reports usage to its vendor otherwise
         ray = _optional("ray", "ray")
-        if spec.address is None:
-            ray.init(num_cpus=spec.workers, include_dashboard=False, log_to_driver=False)
+        if spec.address is None:  # a local Ray: this machine only, on 127.0.0.1
+            ray.init(num_cpus=spec.workers, include_dashboard=False, log_to_driver=False,
+                     _node_ip_address="127.0.0.1")
         else:
             ray.init(address=spec.address, log_to_driver=False)
         try:
@@ -132,14 +136,20 @@ def _dask_map(client: Any, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator
         client.cancel(futures)
 
 
+def _pickled_call(fn: Callable[[T], R], task: bytes) -> bytes:
+    return pickle.dumps(fn(pickle.loads(task)))
+
+
 def _ray_map(ray: Any, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[tuple[int, R]]:
-    remote = ray.remote(fn)
-    refs = [remote.remote(t) for t in tasks]
+    """Tasks and results travel pickled: Ray hands numpy arrays over read-only, which numba's typed
+    functions refuse."""
+    remote = ray.remote(_pickled_call)
+    refs = [remote.remote(fn, pickle.dumps(t)) for t in tasks]
     index = {ref: i for i, ref in enumerate(refs)}
     pending = list(refs)
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
-        yield index[ready[0]], ray.get(ready[0])
+        yield index[ready[0]], pickle.loads(ray.get(ready[0]))
 
 
 def add_executor_arguments(p: Any) -> None:
