@@ -36,7 +36,7 @@ def reference(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[str], list
 
 
 def test_every_trial_is_stored_and_hopeless_ones_are_pruned(reference: tuple[list[str], Any, Path]) -> None:
-    """The budget is trial 0 (the config's gains) and 2 generations of 4; pruning starts once a whole
+    """The budget is trial 0 (the config's gains) and 2 generations of 5; pruning starts once a whole
     generation is behind, against the earlier generations' median after the first scenario."""
     _, done, out = reference
     assert [t[0] for t in done] == list(range(BUDGET))

@@ -1,4 +1,4 @@
-"""A small ``exort tune`` for the tuning tests: two short scenarios, 1 + 2 × 4 trials, seed 1."""
+"""A small ``exort tune`` for the tuning tests: two short scenarios, 1 + 2 × 5 trials, seed 1."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from pathlib import Path
 
 from exort.paths import CONFIG_DIR
 
-POPULATION, GENERATIONS = 4, 2
+POPULATION, GENERATIONS = 5, 2
 BUDGET = 1 + POPULATION * GENERATIONS
 
 

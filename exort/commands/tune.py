@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     from exort.research.study import storage_url
     from exort.research.tuning import StudySpec, tune, write_tuned_yaml
 
-    check_number("--population", args.population, 4, MAX_POPULATION)  # CMA-ES weights need four
+    check_number("--population", args.population, 5, MAX_POPULATION)
     check_number("--generations", args.generations, 1, MAX_GENERATIONS)
     check_number("--workers", args.workers, 1, MAX_WORKERS)
     source = controller_config_path(args.controller)
@@ -78,7 +78,12 @@ def run(args: argparse.Namespace) -> int:
     bar = tqdm(total=1 + args.generations * args.population, desc=f"tune {source.stem}", unit="trial",
                file=sys.stderr, disable=None, dynamic_ncols=True)
 
+    earlier: list[int] = []  # trials of earlier runs (the first call's), which do not count in the rate
+
     def progress(finished: int, _budget: int, best: float | None) -> None:
+        if not earlier:
+            earlier.append(finished)
+            bar.initial = finished
         bar.n = finished
         bar.set_postfix_str("" if best is None else f"best J {best:.4f}")
 

@@ -251,7 +251,8 @@ def tune(
 ) -> TuneResult:
     """Tune controller ``name`` (a config name or path) on ``scenarios`` in ``study``; validate on ``validation``.
 
-    Reports a line per finished trial, and calls ``on_trial(finished, budget, best_J)`` (a progress bar).
+    Reports a line per finished trial, and calls ``on_trial(finished, budget, best_J)`` (a progress bar) once
+    the study is open (``finished``: by earlier runs) and after each trial.
     ``study`` default: in memory, on this process.
     """
     study = study or StudySpec()
@@ -291,6 +292,9 @@ def tune(
         if on_trial is not None:
             on_trial(len(search.finished()), search.budget, best.value if best else None)
 
+    if on_trial is not None:
+        best = search.best()
+        on_trial(len(search.finished()), search.budget, best.value if best else None)
     with open_executor(study.executor) as mapper:
         search.run(obj, mapper, finished, take_over=study.resume)
     if study.join:
@@ -324,7 +328,10 @@ def best_so_far(name: str | Path, study: StudySpec) -> tuple[dict[str, Any], int
     if study.storage is None:
         return None
     path = controller_config_path(str(name))
-    s = optuna.load_study(study_name=study.name or path.stem, storage=study.storage)
+    try:
+        s = optuna.load_study(study_name=study.name or path.stem, storage=study.storage)
+    except KeyError:  # interrupted before the study was created
+        return None
     done = [t for t in s.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)) if t.value is not None]
     if not done:
         return None
