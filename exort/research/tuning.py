@@ -255,12 +255,11 @@ def tune(
     the study is open (``finished``: by earlier runs) and after each trial.
     ``study`` default: in memory, on this process.
     """
-    study = study or StudySpec()
     from optuna.distributions import BaseDistribution, FloatDistribution
-    from optuna.trial import TrialState
 
-    from exort.research.study import generation_of, open_search
+    from exort.research.study import open_search
 
+    study = study or StudySpec()
     path = controller_config_path(name)
     cfg = read_yaml(path)
     params = dict(cfg.get("params", {}))
@@ -282,16 +281,7 @@ def tune(
     report(f"{name}: {len(knobs)} knobs ({', '.join(k.key for k in knobs)}), {sampler}, 1 + {generations} × "
            f"{population} trials, study {search.study.study_name!r}, {len(search.finished())} finished before")
 
-    def finished(trial: Any) -> None:
-        best = search.best()
-        what = (f"J = {trial.value:.4f}" if trial.state == TrialState.COMPLETE else
-                f"pruned after {len(trial.intermediate_values)} of {len(scenarios)} scenarios at J = {trial.value:.4f}")
-        so_far = f"; best J = {best.value:.4f} (trial {best.number})" if best else ""
-        report(f"  trial {trial.number} (generation {generation_of(trial.number, population)}/{generations}): "
-               f"{what}{so_far}")
-        if on_trial is not None:
-            on_trial(len(search.finished()), search.budget, best.value if best else None)
-
+    finished = _trial_reporter(search, len(scenarios), report, on_trial)
     if on_trial is not None:
         best = search.best()
         on_trial(len(search.finished()), search.budget, best.value if best else None)
@@ -300,6 +290,27 @@ def tune(
     if study.join:
         search.wait_for_others(report)
     return _result(search, obj, validation, val_ref, sampler, time.perf_counter() - t0)
+
+
+def _trial_reporter(search: Any, steps: int, report: Callable[[str], None],
+                    on_trial: Callable[[int, int, float | None], None] | None) -> Callable[[Any], None]:
+    """What ``tune`` does as each trial ends: a line (its J or where it was pruned, the best so far), then
+    ``on_trial(finished, budget, best_J)``."""
+    from optuna.trial import TrialState
+
+    from exort.research.study import generation_of
+
+    def finished(trial: Any) -> None:
+        best = search.best()
+        what = (f"J = {trial.value:.4f}" if trial.state == TrialState.COMPLETE else
+                f"pruned after {len(trial.intermediate_values)} of {steps} scenarios at J = {trial.value:.4f}")
+        so_far = f"; best J = {best.value:.4f} (trial {best.number})" if best else ""
+        report(f"  trial {trial.number} (generation {generation_of(trial.number, search.population)}/"
+               f"{search.generations}): {what}{so_far}")
+        if on_trial is not None:
+            on_trial(len(search.finished()), search.budget, best.value if best else None)
+
+    return finished
 
 
 def _result(search: Any, obj: Objective, validation: Scenario, val_ref: list[dict[str, float]], sampler: str,
