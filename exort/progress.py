@@ -73,6 +73,11 @@ class Bar:
         """The work done so far, in the bar's unit."""
         self._bar.update(done - self._bar.n)
 
+    def resumed_at(self, done: float) -> None:
+        """The work done before this run (a resumed job found it): counted, but not in the rate or ETA."""
+        self._bar.initial = done
+        self._bar.n = done
+
     def note(self, text: str) -> None:
         """A short status shown after the ETA (replaces the previous one)."""
         self._bar.set_postfix_str(text, refresh=False)

@@ -5,6 +5,9 @@ and on request every row's trace as Parquet (``exort.research.traces``). Offline
 The rows are designed under a protocol (``exort.research.rows``): each row's floor F* of its ideal motion
 and the excess X = ISE/F* − 1 stand beside the paper's indices.
 
+The rows run in parallel, on local processes or a Dask or Ray cluster (``exort.research.executors``); each
+row is a deterministic simulation, so the results do not depend on where it ran.
+
 Every row carries ``failed`` (with the ``failure`` reason in JSON and CSV) beside ``diverged``. In the JSON
 an undefined index is null and ``null_reasons`` says why; a diverged row's indices are all null.
 """
@@ -14,6 +17,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,6 +26,7 @@ from exort.controllers import controller_names, make_controller
 from exort.controllers.base import Controller
 from exort.model import RobotModel, load_robot
 from exort.progress import progress as progress_bar
+from exort.research.executors import ExecutorSpec, run_tasks
 from exort.research.metrics import INDEX_NAMES, RECOVERY_RAD, TRANSIENT_S, failure, tracking_indices
 from exort.research.rows import Row, design_rows, protocol_label
 from exort.research.scenario import Scenario
@@ -142,13 +147,13 @@ def _fmt(v: float) -> str:
 
 def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel | None = None,
                    progress: bool = True, *, bandwidth_hz: float | None = None,
-                   protocol: str | None = None) -> Comparison:
+                   protocol: str | None = None, executor: ExecutorSpec | None = None) -> Comparison:
     """Simulate each controller (name or path) on the scenario, its row designed under the protocol
-    (``exort.research.rows``), and compute the indices. ``progress``: a bar over the rows' simulated time
-    (``exort.progress``)."""
+    (``exort.research.rows``), on ``executor`` (default: here, one row after another), and compute the
+    indices. ``progress``: a bar over the rows' simulated time (``exort.progress``)."""
     robot = robot or load_robot()
     rows = design_rows(scenario, controllers, robot, bandwidth_hz=bandwidth_hz, protocol=protocol)
-    results = _simulate_rows(scenario, rows, robot, progress)
+    results = _simulate_rows(scenario, rows, robot, executor or ExecutorSpec("local", 1), progress)
     sources = {r.controller: row.config for r, row in zip(results, rows, strict=True)}
     steps = () if scenario.step_start is None or scenario.step_torque is None else tuple(
         scenario.step_start[scenario.step_torque != 0.0])
@@ -160,19 +165,39 @@ def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel
                       list(robot.joint_names))
 
 
-def _simulate_rows(scenario: Scenario, rows: list[Row], robot: RobotModel, shown: bool) -> list[SimResult]:
-    """Every row on the scenario, one after another, with a bar over their simulated time when ``shown``."""
+def _simulate_rows(scenario: Scenario, rows: list[Row], robot: RobotModel, spec: ExecutorSpec,
+                   shown: bool) -> list[SimResult]:
+    """Every row on the scenario, on ``spec``, with a bar over their simulated time when ``shown``."""
     if not shown:
-        return [simulate(scenario, _controller(row, robot), robot) for row in rows]
-    results: list[SimResult] = []
+        return _run_rows(scenario, rows, robot, spec, None)
     label = f"{'compare' if len(rows) > 1 else 'simulate'} {scenario.name}"
     with progress_bar(len(rows) * scenario.duration, label, unit=" s simulated", decimals=1) as bar:
+        return _run_rows(scenario, rows, robot, spec, bar.update_to)
+
+
+def _run_rows(scenario: Scenario, rows: list[Row], robot: RobotModel, spec: ExecutorSpec,
+              done: Callable[[float], None] | None) -> list[SimResult]:
+    """The rows' runs in row order; ``done(seconds simulated)`` every second of a row run here one after
+    another, or as each row run elsewhere ends."""
+    if spec.kind == "local" and spec.workers == 1:
+        results = []
         for k, row in enumerate(rows):
-            bar.note(Path(row.config).stem)
-            done_before = k * scenario.duration
-            results.append(simulate(scenario, _controller(row, robot), robot,
-                                    on_progress=lambda t: bar.update_to(done_before + t)))  # noqa: B023 (called within this row)
-    return results
+            before = k * scenario.duration
+            report = None if done is None else lambda t: done(before + t)  # noqa: B023 (called within this row)
+            results.append(simulate(scenario, _controller(row, robot), robot, on_progress=report))
+        return results
+    by_index: dict[int, SimResult] = {}
+    for i, result in run_tasks(_simulate_row, [(scenario, row, robot) for row in rows], spec):
+        by_index[i] = result
+        if done is not None:
+            done(len(by_index) * scenario.duration)
+    return [by_index[i] for i in range(len(rows))]
+
+
+def _simulate_row(task: tuple[Scenario, Row, RobotModel]) -> SimResult:
+    """One row's run (an executor's task: ``(scenario, row, robot)``)."""
+    scenario, row, robot = task
+    return simulate(scenario, _controller(row, robot), robot)
 
 
 def _controller(row: Row, robot: RobotModel) -> Controller:

@@ -141,6 +141,7 @@ def simulate(
                            ring_capacity=1, sampler=traces)
         report = (lambda lp: on_progress(lp.t)) if on_progress is not None else None
         loop.run(max_cycles=cycles, on_cycle=report, every=PROGRESS_CYCLES)
+        loop.ring.close()  # its segment's name goes now, not when collected: a pool may end this worker first
     wall = time.perf_counter() - wall0
     if supervisor.failure is not None:
         raise supervisor.failure
