@@ -13,6 +13,7 @@ from typing import Any
 
 import optuna
 import pytest
+from test_record_signals import wait_until
 from tune_rig import BUDGET, POPULATION, short_scenarios, tune_args
 
 from exort.cli import main
@@ -69,11 +70,22 @@ def test_a_run_killed_at_a_random_moment_and_resumed_has_the_same_trials(
             break
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
+    # the pool's workers are reaped by init, not here: until they are, their rings' segments are not stale
+    wait_until(lambda: not group_exists(proc.pid), "the killed pool's workers are reaped")
     assert seen == k, f"the tune ended before {k} trials"
     stored = trials(tmp_path / "dsmc.db")
     assert sum(t[1] in ("COMPLETE", "PRUNED") for t in stored) >= k
     assert main(tune_args(scenarios, out, "--resume")) == 0, f"killed after {k} trials"
     assert trials(tmp_path / "dsmc.db") == expected, f"killed after {k} trials"
+
+
+def group_exists(pgid: int) -> bool:
+    """Whether any process (a zombie included) is still in the process group ``pgid``."""
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 def _default_sigint() -> None:
