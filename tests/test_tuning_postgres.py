@@ -14,6 +14,7 @@ import glob
 import os
 import pwd
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -42,7 +43,7 @@ def _free_port() -> int:
 
 @pytest.fixture(scope="module")
 def postgres_url() -> Iterator[str]:
-    pytest.importorskip("psycopg2", reason="the PostgreSQL driver is not installed: pip install 'exort[postgres]'")
+    pytest.importorskip("psycopg", reason="the PostgreSQL driver is not installed: pip install 'exort[postgres]'")
     bindir = _bin_dir()
     if bindir is None:
         pytest.skip("no PostgreSQL server binaries (initdb): scripts/bootstrap.sh installs Debian's postgresql")
@@ -79,7 +80,8 @@ def postgres_url() -> Iterator[str]:
 
 
 def test_two_workers_share_a_study_on_postgresql(postgres_url: str, tmp_path: Path) -> None:
-    """The first worker creates the study; once it has finished a trial a second joins. Both end with 0,
+    """The first worker creates the study; once it has finished a trial it is paused until a second, joined,
+    has run one (so the test holds on any machine's speed). Both end with 0,
     both ran trials, and the study holds the whole budget, every trial finished; each worker waits for the
     other's last trials, so both YAMLs name the study's best."""
     import optuna
@@ -91,10 +93,17 @@ def test_two_workers_share_a_study_on_postgresql(postgres_url: str, tmp_path: Pa
     first = subprocess.Popen([*cmd, *args[0]], stderr=subprocess.PIPE, text=True)
     assert first.stderr is not None
     lines = [next(line for line in first.stderr if line.startswith("  trial "))]
-    second = subprocess.run([*cmd, *args[1]], capture_output=True, text=True)
+    first.send_signal(signal.SIGSTOP)  # held until the second has run a trial: sharing, whatever the speeds
+    try:
+        second = subprocess.Popen([*cmd, *args[1]], stderr=subprocess.PIPE, text=True)
+        assert second.stderr is not None
+        theirs = [next(line for line in second.stderr if line.startswith("  trial "))]
+    finally:
+        first.send_signal(signal.SIGCONT)
+    theirs += second.stderr.readlines()
     lines += first.stderr.readlines()
-    assert first.wait() == 0 and second.returncode == 0, second.stderr
-    mine = [sum(line.startswith("  trial ") for line in out) for out in (lines, second.stderr.splitlines())]
+    assert first.wait() == 0 and second.wait() == 0, "".join(theirs)
+    mine = [sum(line.startswith("  trial ") for line in out) for out in (lines, theirs)]
     assert all(n > 0 for n in mine), mine
     study = optuna.load_study(study_name="dsmc", storage=postgres_url)
     states = [t.state.name for t in study.trials]

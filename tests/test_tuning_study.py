@@ -119,3 +119,16 @@ def test_ctrl_c_keeps_the_best_gains_so_far_and_resume_continues(
     assert "no study 'dsmc' to resume" in capsys.readouterr().err
     assert main(tune_args(scenarios, out, "--resume")) == 0
     assert trials(tmp_path / "dsmc.db") == expected and not best.exists()
+
+
+@pytest.mark.parametrize(("url", "says"), [
+    ("postgresql://nobody@127.0.0.1:1/none", "cannot open the study database"),
+    ("mysql://nobody@127.0.0.1:1/none", "its database driver"),
+    ("no-url", "not a database URL"),
+])
+def test_a_storage_that_cannot_open_is_one_line(url: str, says: str, tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    scenarios = short_scenarios(tmp_path)
+    assert main(tune_args(scenarios, tmp_path / "dsmc.yaml", "--storage", url)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0] and "Traceback" not in err[0], err

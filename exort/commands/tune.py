@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from exort.controllers import controller_config_path
     from exort.research.executors import ExecutorSpec
     from exort.research.scenario import load_scenario, load_scenarios
-    from exort.research.study import storage_url
+    from exort.research.study import open_storage, storage_url
     from exort.research.tuning import StudySpec, tune, write_tuned_yaml
 
     check_number("--population", args.population, 5, MAX_POPULATION)
@@ -76,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
     validation = load_scenario(args.validate) if args.validate else None
     study = StudySpec(storage_url(args.storage, out.with_suffix(".db")), args.study, args.resume, args.join,
                       ExecutorSpec(args.executor, args.workers, args.cluster))
+    if study.storage is not None:  # a database that cannot be opened fails here, before any simulation
+        open_storage(study.storage)
     try:
         with progress(1 + args.generations * args.population, f"tune {source.stem}", unit=" trials") as bar:
             first: list[int] = []  # the first count seen: trials of earlier runs of the study (resumed)

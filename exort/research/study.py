@@ -47,7 +47,21 @@ def storage_url(text: str | None, default_db: Path) -> str:
         return f"sqlite:///{default_db}"
     if "://" not in text:
         raise ConfigError(f"--storage {text!r}: not a database URL (sqlite:///FILE or postgresql://USER@HOST/DB)")
+    if text.startswith("postgresql://"):  # the driver exort installs, whichever SQLAlchemy's default is
+        return "postgresql+psycopg://" + text.removeprefix("postgresql://")
     return text
+
+
+def open_storage(url: str) -> optuna.storages.BaseStorage:
+    """The study database at ``url``; a missing driver or a server that does not answer is one line."""
+    try:
+        return optuna.storages.RDBStorage(url)
+    except ImportError:  # the dialect's driver module (Optuna re-raises SQLAlchemy's as its own)
+        raise ConfigError(f"--storage {url}: its database driver is not installed"
+                          + (": pip install 'exort[postgres]'" if url.startswith("postgresql") else "")) from None
+    except Exception as exc:  # SQLAlchemy's OperationalError and kin: the server, its address or its auth
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(f"--storage {url}: cannot open the study database: {first}") from None
 
 
 def make_sampler(kind: str, seed: int, number: int, population: int) -> optuna.samplers.BaseSampler:
@@ -199,8 +213,7 @@ def open_search(storage: str | None, name: str, identity: dict[str, Any], distri
             ``resume``, or was made with other settings (naming the first that differs).
     """
     where = storage or "memory"
-    rdb: optuna.storages.BaseStorage = (optuna.storages.InMemoryStorage() if storage is None
-                                        else optuna.storages.RDBStorage(storage))
+    rdb = optuna.storages.InMemoryStorage() if storage is None else open_storage(storage)
     try:
         study = optuna.create_study(storage=rdb, study_name=name, direction="minimize")
     except optuna.exceptions.DuplicatedStudyError:
