@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -14,8 +15,10 @@ from exort.model import RobotModel
 Q_TEST = np.array([0.5, 0.3, 0.2, 1.0, 0.1])
 
 
-def _energy_deviation(robot: RobotModel, rate_hz: float, seconds: float = 10.0) -> float:
-    plant = make_plant(robot, rate_hz=rate_hz, friction=False)
+def energy_deviation(robot: RobotModel, rate_hz: float, seconds: float = 10.0, **options: Any) -> float:
+    """The largest |E(t) − E(0)| [J] of the frictionless arm falling from ``Q_TEST`` (``options``: the
+    plant's, e.g. its ``integrator``)."""
+    plant = make_plant(robot, rate_hz=rate_hz, friction=False, **options)
     plant.reset(Q_TEST, np.zeros(5))
     e0 = plant.energy()
     dev = 0.0
@@ -30,11 +33,11 @@ def test_energy_is_conserved_without_friction_or_torque(robot: RobotModel) -> No
     total_mass = sum(i.mass for i in robot.model.inertias[1:])
     reach = float(np.linalg.norm(robot.hand_position(np.zeros(5))))
     tolerance = 0.005 * total_mass * 9.81 * reach
-    dev_5k = _energy_deviation(robot, 5000.0)
+    dev_5k = energy_deviation(robot, 5000.0)
     assert dev_5k < tolerance
     # Semi-implicit Euler is first order: halving the step halves the (bounded) energy error.
-    dev_10k = _energy_deviation(robot, 10000.0, seconds=5.0)
-    dev_5k_short = _energy_deviation(robot, 5000.0, seconds=5.0)
+    dev_10k = energy_deviation(robot, 10000.0, seconds=5.0)
+    dev_5k_short = energy_deviation(robot, 5000.0, seconds=5.0)
     assert 1.5 < dev_5k_short / dev_10k < 2.6
 
 

@@ -10,25 +10,12 @@ error constant of its friction term (it is implicit there)."""
 from __future__ import annotations
 
 import numpy as np
+from test_plant import Q_TEST, energy_deviation
 
 from drivers.sim_backend.build import make_plant
 from exort.model import RobotModel
 from exort.research.scenario import load_scenario
 from exort.research.simulate import simulate
-
-Q_TEST = np.array([0.5, 0.3, 0.2, 1.0, 0.1])
-
-
-def _energy_deviation(robot: RobotModel, integrator: str, rate_hz: float, seconds: float = 5.0) -> float:
-    plant = make_plant(robot, rate_hz=rate_hz, friction=False, integrator=integrator)
-    plant.reset(Q_TEST, np.zeros(5))
-    plant.set_brakes(False)
-    e0 = plant.energy()
-    dev = 0.0
-    for _ in range(int(seconds * 100)):
-        plant.step(np.zeros(5), 0.01)
-        dev = max(dev, abs(plant.energy() - e0))
-    return dev
 
 
 def test_without_friction_implicit_friction_is_todays_scheme(robot: RobotModel) -> None:
@@ -44,9 +31,9 @@ def test_without_friction_implicit_friction_is_todays_scheme(robot: RobotModel) 
 
 
 def test_implicit_friction_energy_error_is_first_order_and_todays_scaled_by_the_step(robot: RobotModel) -> None:
-    dev_1k = _energy_deviation(robot, "implicit_friction", 1000.0)
-    dev_2k = _energy_deviation(robot, "implicit_friction", 2000.0)
-    today = _energy_deviation(robot, "explicit_friction", 5000.0)
+    dev_1k = energy_deviation(robot, 1000.0, 5.0, integrator="implicit_friction")
+    dev_2k = energy_deviation(robot, 2000.0, 5.0, integrator="implicit_friction")
+    today = energy_deviation(robot, 5000.0, 5.0, integrator="explicit_friction")
     assert 1.5 < dev_1k / dev_2k < 2.6  # first order: halving the step halves the bounded error
     assert dev_1k <= 1.3 * (5000.0 / 1000.0) * today  # today's error, scaled linearly to the longer step
 
