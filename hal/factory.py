@@ -94,6 +94,7 @@ class JointsSpec:
     q0: FloatArray  # initial pose [rad] (a simulated plant starts there)
     on_estop: EStopInput | None = None
     disturbance: Disturbance | None = None
+    patient: Section | None = None  # a simulated patient (a patient profile's ``simulated``); others ignore it
 
 
 class DriverPlan(ABC):

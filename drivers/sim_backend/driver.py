@@ -114,6 +114,11 @@ class SimJointInterface(JointInterface):
         self.state = JointState(q, dq, ddq, self.plant.tau_applied.copy(), round(t * 1e9), self._status.copy())
         return self.state
 
+    def cue(self, goal: FloatArray, repetition: int) -> None:
+        """Show the simulated patient the exercise's next goal pose [rad] now (no patient: nothing)."""
+        if self.patient is not None:
+            self.patient.cue(self.plant.t, goal, repetition)
+
     def stall(self, periods: int) -> None:
         """Lockstep: advance the plant ``periods`` control periods with the last command held (a stalled
         loop; see the module docstring). Not real-time work: a test and drill tool."""

@@ -2,7 +2,8 @@
 
 ``plan_sim`` reads the simulator deploy config (``configs/deploy/sim.yaml``: ``plant`` here, ``scheduler``
 the caller's) and refuses a CAN one or a bus capture; ``SimPlan.build`` makes the plant (``make_plant``)
-with a drill's external torque when there is one, and the joints on the loop's clock. Start-up only.
+with a drill's external torque when there is one, and the joints on the loop's clock, with the simulated
+patient of the patient profile's ``simulated`` section when it has one. Start-up only.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from typing import Any
 
 from drivers.sim_backend.build import PlantRobot, make_plant, plant_options
 from drivers.sim_backend.driver import SimJointInterface
+from drivers.sim_backend.patient import PatientModel, SimulatedPatient
 from hal.errors import ConfigError
 from hal.factory import DriverPlan, DriverRequest, JointsSpec, PositionQuantum
 
@@ -32,7 +34,10 @@ class SimPlan(DriverPlan):
         plant = make_plant(self.robot, **self.options, joint_torque=torque)
         if drill is not None:
             drill.attach_plant(plant)
-        return SimJointInterface(plant, list(spec.joint_names), period_s=spec.period_s, q0=spec.q0, clock=spec.clock)
+        n = len(spec.joint_names)
+        patient = None if spec.patient is None else SimulatedPatient(PatientModel.from_section(spec.patient, n), n)
+        return SimJointInterface(plant, list(spec.joint_names), period_s=spec.period_s, q0=spec.q0, clock=spec.clock,
+                                 patient=patient)
 
 
 def plan_sim(request: DriverRequest) -> SimPlan:

@@ -4,7 +4,9 @@
 from the deploy config (``plan_driver``: through the driver registry, ``hal.registry``, so no driver is
 named here), then the session at the rate the driver runs at, the controller, the supervisor, a fault
 drill, the joints (configured, not active) and the ``ControlLoop``. Rates in Hz, periods in s. Start-up
-only; every config problem is a ``ConfigError`` naming the file and the key.
+only; every config problem is a ``ConfigError`` naming the file and the key. The loop's reference is the
+session shaped by each exercise's interaction mode (``moded_reference``), and the loop fills the joint
+state's interaction torque with the momentum observer where the driver has no sensor.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from hal.types import CommandMode
 if TYPE_CHECKING:
     from exort.assembly.safety_config import SafetyConfig
     from exort.controllers.base import Controller
+    from exort.interaction.moded_reference import Cue, ModedReference
     from exort.loop.control_loop import ControlLoop
     from exort.loop.scheduler import SchedulerConfig
     from exort.model import RobotModel
@@ -206,6 +209,7 @@ def _loop(setup: DriverSetup, safety_cfg: SafetyConfig, robot: RobotModel, patie
     """The driver's joints (its position quantum checked against the frozen-sensor monitor), configured, and
     the loop around them; the joints are shut down again if the loop cannot be built."""
     from exort.assembly.safety_config import check_position_quantum
+    from exort.interaction.momentum_observer import MomentumObserver
     from exort.loop.control_loop import ControlLoop
     from exort.loop.scheduler import Scheduler
     from hal.factory import JointsSpec
@@ -217,11 +221,26 @@ def _loop(setup: DriverSetup, safety_cfg: SafetyConfig, robot: RobotModel, patie
                                key=quantum.key)
     joints = setup.plan.build(JointsSpec(
         tuple(robot.joint_names), 1.0 / sched.rate_hz, "wall" if sched.policy == "realtime" else "lockstep",
-        patient.rest, on_estop=supervisor.set_estop_input, disturbance=drill))  # paced, lockstep: loop-driven
+        patient.rest, on_estop=supervisor.set_estop_input, disturbance=drill,  # paced, lockstep: loop-driven
+        patient=patient.simulated))
     joints.configure()
     try:
-        return ControlLoop(joints, controller, reference, supervisor, robot, Scheduler(sched), hold_s=hold_s,
-                           drill=drill)
+        return ControlLoop(joints, controller, moded_reference(reference, robot, getattr(joints, "cue", None)),
+                           supervisor, robot, Scheduler(sched), hold_s=hold_s, drill=drill,
+                           observer=MomentumObserver(robot, safety_cfg.observer_bandwidth_hz))
     except BaseException:
         joints.shutdown()
         raise
+
+
+def moded_reference(reference: SessionReference, robot: RobotModel, cue: Cue | None) -> ModedReference:
+    """The session's reference shaped by each exercise's mode, built for ``robot`` and the session's patient;
+    ``cue`` shows a simulated patient each goal (None: no patient)."""
+    from exort.interaction.mode_config import build_mode
+    from exort.interaction.moded_reference import ModedReference
+
+    sess = reference.session
+    starts = {st.exercise: st.target for st in reversed(sess.steps) if st.repetition < 0}
+    modes = [build_mode(ex.mode, robot.gravity, sess.patient.range_of_motion, starts.get(i, sess.home))
+             for i, ex in enumerate(sess.exercises)]
+    return ModedReference(reference, modes, cue)

@@ -46,6 +46,7 @@ class SafetyConfig:
     thermal_time_at_peak: float
     supervisor: SupervisorConfig
     stop: StopSettings
+    observer_bandwidth_hz: float = 20.0
 
 
 def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
@@ -89,6 +90,9 @@ def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
                             yield_fraction=yield_fraction)
     except ValueError as exc:
         raise ConfigError(str(exc), file=str(p), key="stop") from None
+    isec = sec.section("interaction", {})
+    observer_hz = isec.number("observer_bandwidth_hz", 20.0, lo=1.0, hi=100.0)
+    isec.done()
     rsec = sec.section("reactions", {})
     reactions: dict[Cause, Reaction] = {}
     causes = {c.value for c in Cause}
@@ -104,7 +108,7 @@ def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
         raise ConfigError(str(exc), file=str(p), key="reactions") from None
     return SafetyConfig(
         str(p), rom_margin, vel_factor, thermal,
-        SupervisorConfig(monitors=monitors, reactions=reactions, arming_cycles=arming), stop,
+        SupervisorConfig(monitors=monitors, reactions=reactions, arming_cycles=arming), stop, observer_hz,
     )
 
 

@@ -3,6 +3,7 @@
 One cycle (``ControlLoop.step``), in DESIGN.md's order (the supervisor protocol: ``safety.verdict``)::
 
     state   = joints.read()                                    phase "read"
+              state.tau_int: the driver's sensor, else the interaction observer's estimate
     verdict = supervisor.check(cycle, state, overrun=late)     phase "safety"
     CONTROL:  ref = reference.next(dt)                         phase "reference"
               tau = controller.update(t, state, ref, dt)       phase "control"
@@ -61,6 +62,14 @@ class Watched(Protocol):
     def error(self) -> BaseException | None: ...
 
 
+class InteractionObserver(Protocol):
+    """The interaction-torque estimate (``exort.interaction.momentum_observer.MomentumObserver``) [N·m]."""
+
+    def reset(self, q: FloatArray, dq: FloatArray) -> None: ...
+
+    def update(self, q: FloatArray, dq: FloatArray, tau_applied: FloatArray, dt: float) -> FloatArray: ...
+
+
 class Drill(Protocol):
     """Fault-injection hooks (``exort.operator_io.drills.FaultDrill``); each is called once per cycle."""
 
@@ -84,6 +93,8 @@ class ControlLoop:
         ring_capacity: rows of the telemetry ring [rows].
         hold_s: how long a run holds at rest after its stop before it ends [s].
         drill: fault-injection hooks, or None.
+        observer: the sensorless interaction-torque estimate (``MomentumObserver``) that fills
+            ``state.tau_int`` when the driver has no sensor (None: left NaN).
 
     Attributes:
         ring: the telemetry ring; consumers call ``ring.reader(name)`` before ``run``.
@@ -103,6 +114,7 @@ class ControlLoop:
         ring_capacity: int = 8192,
         hold_s: float = 1.0,
         drill: Drill | None = None,
+        observer: InteractionObserver | None = None,
     ) -> None:
         if joints.lifecycle not in (Lifecycle.INACTIVE, Lifecycle.ACTIVE):
             raise ValueError(f"joints must be configured before building the loop; they are {joints.lifecycle.value}")
@@ -123,7 +135,13 @@ class ControlLoop:
         self._phase_ns = np.zeros(len(PHASES), dtype=np.int64)
         self._telemetry_ns = 0  # the telemetry phase of the previous cycle [ns], for this cycle's row
 
+        self.observer = observer
+        self._nan = np.full(self.n, np.nan)
         state = joints.read()
+        self._observed_ns = state.stamp_ns
+        if observer is not None:
+            observer.reset(state.q, state.dq)
+        self._interaction(state)
         self.ref = reference.start(state.q, state.dq)
         self._control_ref = self.ref  # the last reference the controller tracked (frozen while stopped)
         controller.reset(state, self.ref)
@@ -190,7 +208,7 @@ class ControlLoop:
         t2 = clock()
         tau: FloatArray | None = None
         if action is Action.CONTROL:
-            ref = self._control_reference(dt)
+            ref = self._control_reference(state, dt)
             t3 = clock()
             try:
                 tau = self.controller.update(self.t, state, ref, dt)
@@ -218,9 +236,22 @@ class ControlLoop:
     def _read(self) -> JointState:
         drill = self.drill
         if drill is None:
-            return self.joints.read()
+            return self._interaction(self.joints.read())
         drill.tick(self.cycle, self.t, self.supervisor)
-        return drill.sensor(self.joints.read())
+        return self._interaction(drill.sensor(self.joints.read()))
+
+    def _interaction(self, state: JointState) -> JointState:
+        """``state`` with ``tau_int`` filled where the driver left it None: the observer's estimate over the
+        time since the last state, under the torque applied in between (``state.tau``), or NaN."""
+        if state.tau_int is None:
+            obs = self.observer
+            if obs is None:
+                state.tau_int = self._nan
+            else:
+                dt = (state.stamp_ns - self._observed_ns) * 1e-9
+                state.tau_int = obs.update(state.q, state.dq, state.tau, dt)
+                self._observed_ns = state.stamp_ns
+        return state
 
     def _check(self, state: JointState, skipped: bool) -> Verdict:
         """Watched errors to the supervisor, its check, then the run states (``_follow``)."""
@@ -233,10 +264,13 @@ class ControlLoop:
         self._follow(state, verdict)
         return verdict
 
-    def _control_reference(self, dt: float) -> Reference:
-        """This CONTROL cycle's reference: the catch-up move while it lasts, else the source's next one. A
+    def _control_reference(self, state: JointState, dt: float) -> Reference:
+        """This CONTROL cycle's reference: the catch-up move while it lasts, else the source's next one
+        (which first ``observe``s the state: an interaction mode shapes it with ``state.tau_int``). A
         reference that has ended tells the supervisor (``complete``) once."""
         if self._catchup.done:
+            if not self._fresh_ref:
+                self.reference.observe(state)
             ref = self.ref if self._fresh_ref else self.reference.next(dt)
             self._control_ref = ref
         else:  # back onto the frozen reference first
@@ -311,7 +345,8 @@ class ControlLoop:
         written = self._zeros if cmd.brake else cmd.values
         zeros = self._zeros
         block = (state.q, state.dq, state.ddq, ref.q, ref.dq, ref.ddq, ref.dddq, zeros, zeros,
-                 written if tau is None else tau, written, self.supervisor.torque_limit, state.tau, state.status)
+                 written if tau is None else tau, written, self.supervisor.torque_limit, state.tau,
+                 self._nan if state.tau_int is None else state.tau_int, self._mode_torque(), state.status)
         read, safety, reference, control, write = times
         sched = self.scheduler
         self._write_row(
@@ -322,6 +357,10 @@ class ControlLoop:
             write * 1e-9, self._telemetry_ns * 1e-9,
         )
         self._pushed()
+
+    def _mode_torque(self) -> FloatArray:
+        torque = self.reference.mode_torque
+        return self._nan if torque is None else torque
 
     @property
     def totals(self) -> RunTotals:

@@ -37,6 +37,7 @@ MEASURED_RGB, DESIRED_RGB, LIMIT_RGB = (60, 120, 210), (255, 140, 30), (150, 150
 SERIES_RGB = {
     "q": MEASURED_RGB, "dq": MEASURED_RGB, "e": MEASURED_RGB, "tau": MEASURED_RGB,
     "q_d": DESIRED_RGB, "dq_d": DESIRED_RGB, "tau_ctrl": (170, 80, 200), "tau_meas": (40, 170, 90),
+    "tau_int": (230, 120, 20),
     "-limit": LIMIT_RGB, "+limit": LIMIT_RGB,
 }
 JOINT_RGB = ((60, 120, 210), (230, 90, 60), (40, 170, 90), (170, 80, 200), (220, 170, 30), (20, 170, 190))
@@ -80,6 +81,8 @@ def _signal_tabs(groups: Sequence[Group], bus: bool) -> list[rrb.Container]:
         tabs.append(rrb.Grid(*velocity, name="Velocity"))
     if torque := per_joint("torque"):
         tabs.append(rrb.Grid(*torque, name="Torques"))
+    if interaction := per_joint("interaction"):
+        tabs.append(rrb.Grid(*interaction, name="Interaction"))
     controller = [plot(g.entity, g.entity.removeprefix("controller/")) for g in groups if g.kind == "controller"]
     if controller:
         tabs.append(rrb.Grid(*controller, name="Surfaces & gains"))

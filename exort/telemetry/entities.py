@@ -11,6 +11,7 @@ Entity tree (``<j>`` is a joint name, ``<key>`` a controller diagnostic)::
     joints/<j>/velocity    dq, dq_d          [rad/s]
     joints/<j>/error       e = q - q_d       [rad]
     joints/<j>/torque      tau, tau_ctrl, tau_meas, -limit, +limit   [N·m]
+    joints/<j>/interaction tau_int, the person's torque on the joint (sensor or estimate)  [N·m]
     controller/<key>       diag.<key>, one series per joint (s, σ, K̂₁, K̂₂, ...)
     timing/cycle           period, lateness  [µs]
     timing/compute         compute time per phase [µs]
@@ -72,8 +73,8 @@ class Group:
     Attributes:
         entity: the entity path.
         series: the scalars of the entity, in instance order.
-        kind: what the blueprint does with it (``tracking``, ``torque``, ``controller``, ``timing``,
-            ``session``).
+        kind: what the blueprint does with it (``tracking``, ``torque``, ``interaction``, ``controller``,
+            ``timing``, ``session``).
         joint: the joint name for per-joint groups, "" otherwise.
         derived: "period" when the first series is the cycle period computed from ``t`` differences.
     """
@@ -112,6 +113,9 @@ def plan_groups(layout: SampleLayout) -> list[Group]:
             torque += [Series("tau_limit", i, "-limit", -1.0), Series("tau_limit", i, "+limit")]
         if torque:
             groups.append(Group(joint_entity(j, "torque"), tuple(torque), "torque", joint=j))
+        if has("tau_int"):
+            groups.append(Group(joint_entity(j, "interaction"), (Series("tau_int", i, "tau_int"),), "interaction",
+                                joint=j))
     for name, ch in layout.channels.items():
         if name.startswith("diag."):
             key = name.removeprefix("diag.")

@@ -178,7 +178,7 @@ LOOP_JOINT_CHANNELS: tuple[tuple[str, str], ...] = (
     ("q_d", "rad"), ("dq_d", "rad/s"), ("ddq_d", "rad/s^2"), ("dddq_d", "rad/s^3"),
     ("e", "rad"), ("de", "rad/s"),
     ("tau_ctrl", "N*m"), ("tau", "N*m"), ("tau_limit", "N*m"), ("tau_meas", "N*m"),
-    ("status", ""),
+    ("tau_int", "N*m"), ("tau_mode", "N*m"), ("status", ""),
 )
 
 
@@ -200,7 +200,10 @@ def loop_layout(joint_names: Sequence[str], diagnostics: dict[str, int] | None =
     readers: ``SampleLayout.differences``), ``tau_ctrl`` (the
     controller's output before limiting; the written command when the supervisor's
     stop law is in charge), ``tau`` (the command written), ``tau_limit``
-    (the per-joint clamp in force), ``tau_meas`` (the driver's measured/applied torque), ``status``
+    (the per-joint clamp in force), ``tau_meas`` (the driver's measured/applied torque), ``tau_int`` (the
+    interaction torque the person applies: the driver's sensor, else the loop's estimate; NaN with neither),
+    ``tau_mode`` (the interaction mode's own torque on its virtual arm, environment and walls; NaN in
+    passive), ``status``
     (``hal.JointStatus`` flags), and one ``diag.<key>`` per controller diagnostic (NaN while not in CONTROL; width from
     ``diagnostics``: key -> width).
     """

@@ -11,12 +11,13 @@ moves are achievable is ``exort.trajectory.session``'s offline plan. Start-up on
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from exort.interaction.mode_config import ModeSpec, read_mode
 from exort.trajectory.patient import PatientProfile, read_posture
 from exort.trajectory.smoothing import Limits
 from hal.config_section import Section
@@ -58,12 +59,14 @@ class Step:
 
 @dataclass(frozen=True)
 class Exercise:
-    """An exercise's identity: name, kind, repetitions and its key in the file (``exercises[i]``)."""
+    """An exercise's identity: name, kind, repetitions, its key in the file (``exercises[i]``) and its
+    interaction mode (``exort.interaction.mode_config``)."""
 
     name: str
     kind: str
     repetitions: int
     key: str
+    mode: ModeSpec = field(default_factory=ModeSpec)
 
 
 def check_posture(sec: Section, key: str, q: FloatArray, patient: PatientProfile, what: str) -> None:
@@ -218,5 +221,6 @@ def compile_exercise(
     limits = _speed_limits(ex, patient, label)
     frame = _Frame(label, index, reps, rest, limits, home, patient, scale)
     steps = _COMPILERS[kind](ex, frame)
+    mode = read_mode(ex, len(home), scale, label)
     ex.done()
-    return Exercise(name, kind, reps, ex.path), steps
+    return Exercise(name, kind, reps, ex.path, mode), steps

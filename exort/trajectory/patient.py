@@ -10,11 +10,15 @@ A profile (``configs/patients/<name>.yaml``)::
     joints:
       shoulder_flexion: {range: [-20, 140], max_velocity: 60, max_acceleration: 150, max_jerk: 1000}
       ...                      # every robot joint, by name
+    max_interaction_torque: 8  # N·m the person may put on each joint (one number, or one per joint)
+    simulated: {strength: 0.6, spasticity_gain: 2, ...}   # the sim backend's patient (docs/interaction.md)
 
 The range of motion must lie within the robot's mechanical limits and the velocity limit may not exceed
 the actuator's; the acceleration limit may not ask more than the actuator's peak torque can give
 (``actuator_acceleration``). ``speed_scale`` s scales the limits as a slower playback of the same motion
-(v·s, a·s², j·s³). Errors name the file, the key (joint) and the value. Start-up only.
+(v·s, a·s², j·s³). ``max_interaction_torque`` bounds the safety monitor of the interaction torque;
+``simulated`` is kept as it is and checked by the simulator that uses it. Errors name the file, the key
+(joint) and the value. Start-up only.
 """
 
 from __future__ import annotations
@@ -38,6 +42,8 @@ DEFAULT_PATIENT = CONFIG_DIR / "patients" / "default.yaml"
 #: the highest jerk limit a patient profile may give [rad/s³] (57,296 deg/s³): the velocity and acceleration
 #: limits are bounded by the actuators, the jerk by this (far above human motion; Ruckig needs it finite)
 MAX_JERK = 1000.0
+#: the default and highest ``max_interaction_torque`` [N·m]: about a healthy adult's elbow effort in therapy
+MAX_INTERACTION_TORQUE = 20.0
 
 
 def angle_scale(sec: Section) -> tuple[float, str]:
@@ -75,6 +81,8 @@ class PatientProfile:
         speed_scale: playback scale s in (0, 1].
         rest: the resting posture [rad].
         unit / unit_scale: the file's angle unit and its factor to rad (for messages in that unit).
+        max_interaction_torque: the bound of the person's torque per joint [N·m].
+        simulated: the simulated patient's section (None: the simulator runs without a patient).
     """
 
     name: str
@@ -87,6 +95,8 @@ class PatientProfile:
     rest: FloatArray
     unit: str = "rad"
     unit_scale: float = 1.0
+    max_interaction_torque: FloatArray | None = None
+    simulated: Section | None = None
 
     @property
     def limits(self) -> Limits:
@@ -193,8 +203,14 @@ def load_patient(path: str | Path, robot: RobotModel) -> PatientProfile:
     sec.require("speed_scale", speed, 0.0, strict=True)
     rom, limits = _read_joints(sec, robot, scale, unit)
     rest = read_posture(sec, "rest", robot.joint_names, scale, None)
+    interaction = sec.vector("max_interaction_torque", robot.n, MAX_INTERACTION_TORQUE)
+    sec.require("max_interaction_torque", interaction, 0.0, strict=True, joints=robot.joint_names)
+    if not (interaction <= MAX_INTERACTION_TORQUE).all():
+        raise sec.error("max_interaction_torque", f"at most {MAX_INTERACTION_TORQUE:g} N·m, got {interaction.max():g}")
+    simulated = sec.section("simulated") if sec.has("simulated") else None
     sec.done()
-    profile = PatientProfile(name, str(p), description, list(robot.joint_names), rom, limits, speed, rest, unit, scale)
+    profile = PatientProfile(name, str(p), description, list(robot.joint_names), rom, limits, speed, rest, unit, scale,
+                             interaction, simulated)
     bad = profile.outside(rest)
     if bad >= 0:
         jn = robot.joint_names[bad]

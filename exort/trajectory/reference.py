@@ -7,7 +7,7 @@ from typing import Protocol
 
 import numpy as np
 
-from hal.types import FloatArray
+from hal.types import FloatArray, JointState
 
 
 @dataclass(slots=True)
@@ -40,7 +40,9 @@ class ReferenceSource(Protocol):
     With defaults (sources subclass ``ReferenceSource`` to inherit them): ``progress``, the (exercise,
     repetition, segment) indices for telemetry, (-1, -1, -1) when the source has none; ``motion_limits``,
     the per-joint velocity, acceleration and jerk limits [rad/s, rad/s², rad/s³] a move back onto the
-    reference respects, None when the source sets none.
+    reference respects, None when the source sets none; ``observe(state)``, called in the control cycle
+    before ``next`` with the measured state (an interaction mode reads ``state.tau_int``), a no-op;
+    ``mode_torque``, an interaction mode's torque on its virtual arm [N·m] for telemetry, None without one.
     """
 
     def start(self, q: FloatArray, dq: FloatArray) -> Reference: ...
@@ -56,4 +58,11 @@ class ReferenceSource(Protocol):
 
     @property
     def motion_limits(self) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        return None
+
+    def observe(self, state: JointState) -> None:
+        return None
+
+    @property
+    def mode_torque(self) -> FloatArray | None:
         return None

@@ -1,0 +1,130 @@
+"""A session's reference shaped by each exercise's interaction mode (the loop's ``reference`` step).
+
+``ModedReference`` wraps a ``SessionReference``: the session plays as before (its timing, its progress, its
+repetitions), and during an exercise's repetitions (not the move to its start, repetition -1, which is
+passive so that every exercise starts from its start posture) the exercise's mode turns the session's
+reference into the one the inner law tracks (``InteractionMode.shape``), from the interaction torque the
+loop ``observe``s (``JointState.tau_int``; NaN reads as 0). A mode starts from the last reference the
+loop tracked, so the reference is continuous when a mode begins. When a mode ends, the offset between its
+last reference and the session's fades out along a minimum-jerk blend over ``BLEND_S``. Each change of
+session step cues the simulated patient (``cue(goal, repetition)``), when one is attached.
+
+``mode_torque`` [N·m] is the mode's own torque on the virtual arm this cycle (environment and walls;
+NaN in passive). Units: rad, rad/s, rad/s², N·m, s. Real-time: ``observe`` and ``next`` do small numpy
+arithmetic only; the modes are built at start-up.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from exort.interaction.modes import AdmittanceMode, InteractionMode
+from exort.trajectory.reference import Reference, ReferenceSource
+from exort.trajectory.session import SessionReference
+from hal.types import FloatArray, JointState
+
+#: how long the fade from a mode's last reference back onto the session's takes [s]
+BLEND_S = 1.0
+
+Cue = Callable[[FloatArray, int], None]
+
+
+class ModedReference(ReferenceSource):
+    """The session ``base`` with ``modes[i]`` for exercise i (see the module docstring)."""
+
+    def __init__(self, base: SessionReference, modes: Sequence[InteractionMode], cue: Cue | None = None) -> None:
+        self.base = base
+        self.modes = list(modes)
+        self.cue = cue
+        n = len(base.session.home)
+        self._tau_int = np.zeros(n)
+        self._mode_torque = np.full(n, np.nan)
+        self._active: InteractionMode | None = None
+        self._key = (-1, -1)
+        self._segment = -1
+        self._last = Reference.hold(base.session.home)
+        self._offset = np.zeros(n)
+        self._blend_left = 0.0
+
+    @property
+    def done(self) -> bool:
+        return self.base.done
+
+    @property
+    def progress(self) -> tuple[int, int, int]:
+        return self.base.progress
+
+    @property
+    def motion_limits(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        return self.base.motion_limits
+
+    @property
+    def mode_torque(self) -> FloatArray:
+        return self._mode_torque
+
+    @property
+    def mode(self) -> InteractionMode:
+        """The current exercise's mode."""
+        return self.modes[self.base.exercise]
+
+    def start(self, q: FloatArray, dq: FloatArray) -> Reference:
+        ref = self.base.start(q, dq)
+        self._active, self._key, self._segment, self._blend_left = None, (-1, -1), -1, 0.0
+        self._follow(ref)
+        self._last = ref
+        return ref
+
+    def observe(self, state: JointState) -> None:
+        if state.tau_int is not None:
+            np.copyto(self._tau_int, np.nan_to_num(state.tau_int, nan=0.0))
+
+    def next(self, dt: float) -> Reference:
+        ref = self.base.next(dt)
+        self._follow(ref)
+        mode = self._active
+        if isinstance(mode, AdmittanceMode):
+            dq = mode.dq
+            shaped = mode.shape(ref, self._tau_int, dt)
+            arm = mode.arm  # M_v q̈_v + D_v q̇_v − τ_int: the environment and the walls
+            np.subtract(arm.inertia * shaped.ddq + arm.damping * dq, self._tau_int, out=self._mode_torque)
+        else:
+            shaped = self._blend(ref, dt) if self._blend_left > 0.0 else ref
+            self._mode_torque.fill(np.nan)
+        self._last = shaped
+        return shaped
+
+    def _follow(self, ref: Reference) -> None:
+        """Cue a new step; start, end or adapt the exercise's mode as its repetitions go by."""
+        base = self.base
+        if base.segment != self._segment:
+            self._segment = base.segment
+            if self.cue is not None:
+                st = base.session.steps[base.segment]
+                self.cue(st.target, st.repetition)
+        key = (base.exercise, base.repetition)
+        if key == self._key:
+            return
+        (ex, rep), self._key = self._key, key
+        if ex == key[0] and rep >= 0:
+            self.modes[ex].end_repetition(rep)
+        mode = self.modes[key[0]] if key[1] >= 0 else None
+        if mode is self._active:
+            return
+        if isinstance(self._active, AdmittanceMode):  # leaving a mode: fade its offset out
+            self._offset = self._last.q - ref.q
+            self._blend_left = BLEND_S
+        self._active = mode
+        if isinstance(mode, AdmittanceMode):
+            mode.reset(self._last.q, self._last)
+
+    def _blend(self, ref: Reference, dt: float) -> Reference:
+        """``ref`` plus the offset of the mode that ended, faded by a minimum-jerk weight 1 → 0."""
+        self._blend_left = max(self._blend_left - dt, 0.0)
+        s = 1.0 - self._blend_left / BLEND_S
+        w = 1.0 - (10.0 * s**3 - 15.0 * s**4 + 6.0 * s**5)
+        dw = -(30.0 * s**2 - 60.0 * s**3 + 30.0 * s**4) / BLEND_S
+        ddw = -(60.0 * s - 180.0 * s**2 + 120.0 * s**3) / BLEND_S**2
+        o = self._offset
+        return Reference(ref.q + w * o, ref.dq + dw * o, ref.ddq + ddw * o, ref.dddq.copy())

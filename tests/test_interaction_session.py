@@ -1,0 +1,145 @@
+"""Interaction in a session: the joint state's interaction torque (a driver's sensor, else the loop's
+observer), the per-exercise ``mode:`` of a session file (refusals on one line naming file, exercise, key
+and value), and a session shaped by a mode on the simulator with a simulated patient (lockstep)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from exort.assembly.build import Assembled, assemble
+from exort.interaction.moded_reference import ModedReference
+from exort.paths import CONFIG_DIR
+from exort.trajectory.session import SessionReference
+from hal.errors import ConfigError
+from hal.types import JointState
+
+HOME = {"shoulder_flexion": 10, "shoulder_abduction": 10, "shoulder_rotation": 0, "elbow_flexion": 30,
+        "forearm_pronation": 0}
+
+
+def _exercise(mode: Any = None, reps: int = 1) -> dict[str, Any]:
+    ex: dict[str, Any] = {"name": "elbow", "kind": "point_to_point", "repetitions": reps, "rest": 0.5,
+                          "start": {"elbow_flexion": 20},
+                          "targets": [{"posture": {"elbow_flexion": 90}, "hold": 0.5, "duration": 2.0}]}
+    if mode is not None:
+        ex["mode"] = mode
+    return ex
+
+
+def _files(tmp_path: Path, exercises: list[dict[str, Any]], simulated: dict[str, Any] | None) -> tuple[Path, Path]:
+    session = tmp_path / "s.yaml"
+    session.write_text(yaml.safe_dump({"name": "s", "units": "deg", "home": HOME, "exercises": exercises}))
+    profile = yaml.safe_load((CONFIG_DIR / "patients" / "default.yaml").read_text())
+    if simulated is not None:
+        profile["simulated"] = simulated
+    patient = tmp_path / "p.yaml"
+    patient.write_text(yaml.safe_dump(profile))
+    return session, patient
+
+
+def _run(run: Assembled, on_cycle: Any = None) -> str:
+    try:
+        return run.loop.run(max_cycles=200_000, on_cycle=on_cycle, every=1)
+    finally:
+        run.loop.joints.shutdown()
+        run.loop.ring.close()
+
+
+def test_the_observer_fills_the_interaction_torque_and_tracks_the_simulated_patient(tmp_path: Path) -> None:
+    session, patient = _files(tmp_path, [_exercise()], {"strength": 0.6, "tremor_amplitude": 0.3, "seed": 1})
+    run = assemble(session=str(session), patient=str(patient), fast=True)
+    joints: Any = run.loop.joints
+    estimate, truth = [], []
+    last = np.zeros(5)
+
+    def sample(loop: Any) -> None:
+        nonlocal last
+        assert loop.state.tau_int is not None
+        estimate.append(loop.state.tau_int.copy())
+        truth.append(last)  # the torque of the period that ended at this state
+        last = joints.patient_torque.copy()
+
+    assert _run(run, sample) == "completed"
+    e, t = np.array(estimate[1:]), np.array(truth[1:])
+    elbow = 3
+    assert np.sqrt(np.mean(t[:, elbow] ** 2)) > 0.5  # the patient did push
+    # the issue's observer target, in a closed-loop session: RMS error at most 10 % of the torque's RMS
+    err = np.sqrt(np.mean((e[:, elbow] - t[:, elbow]) ** 2))
+    assert err <= 0.1 * np.sqrt(np.mean(t[:, elbow] ** 2))
+
+
+def test_a_drivers_sensed_interaction_torque_is_kept(tmp_path: Path) -> None:
+    session, patient = _files(tmp_path, [_exercise()], None)
+    run = assemble(session=str(session), patient=str(patient), fast=True)
+    sensed = np.array([0.1, 0.2, 0.3, 0.4, 0.5])
+    state = JointState.zeros(5)
+    state.tau_int = sensed
+    try:
+        assert run.loop._interaction(state).tau_int is sensed
+        unsensed = run.loop._interaction(JointState.zeros(5)).tau_int
+        assert unsensed is not None and np.isfinite(unsensed).all()
+    finally:
+        run.loop.joints.shutdown()
+        run.loop.ring.close()
+
+
+@pytest.mark.parametrize(("mode", "key", "value"), [
+    ("free", "exercises[0].mode", "'free'"),
+    ({"name": "weight_support", "fraction": 150}, "exercises[0].mode.fraction", "150"),
+    ({"name": "active_assisted", "forgetting": 0}, "exercises[0].mode.forgetting", "0"),
+    ({"name": "resistive", "stiffness": [1, 2, 3, 4, -5]}, "exercises[0].mode.stiffness", "-5"),
+    ({"name": "transparent", "inertia": 0}, "exercises[0].mode.inertia", "0"),
+    ({"name": "transparent", "stiffnes": 3}, "exercises[0].mode.stiffnes", "unknown key"),
+])
+def test_a_bad_mode_is_refused_on_one_line_naming_file_exercise_key_and_value(
+        tmp_path: Path, mode: Any, key: str, value: str) -> None:
+    session, patient = _files(tmp_path, [_exercise(mode)], None)
+    with pytest.raises(ConfigError) as err:
+        assemble(session=str(session), patient=str(patient), fast=True)
+    message = str(err.value)
+    assert "\n" not in message
+    assert message.startswith(f"{session}: {key}: ") and value in message
+
+
+def test_passive_is_the_session_reference_unchanged(tmp_path: Path) -> None:
+    session, patient = _files(tmp_path, [_exercise(), _exercise("passive")], None)
+    run = assemble(session=str(session), patient=str(patient), fast=True)
+    try:
+        moded = run.loop.reference
+        assert isinstance(moded, ModedReference)
+        plain = SessionReference(moded.base.session)
+        home = plain.session.home
+        assert np.array_equal(moded.start(home, np.zeros(5)).q, plain.start(home, np.zeros(5)).q)
+        while not plain.done:
+            a, b = moded.next(plain.period), plain.next(plain.period)
+            for x, y in ((a.q, b.q), (a.dq, b.dq), (a.ddq, b.ddq), (a.dddq, b.dddq)):
+                assert np.array_equal(x, y)
+            assert np.isnan(moded.mode_torque).all()
+        assert moded.done
+    finally:
+        run.loop.joints.shutdown()
+        run.loop.ring.close()
+
+
+def test_assist_as_needed_completes_every_repetition_of_a_patient_without_effort(tmp_path: Path) -> None:
+    reps = 3
+    session, patient = _files(tmp_path, [_exercise({"name": "active_assisted", "tunnel": 3}, reps)],
+                              {"strength": 0.0})
+    run = assemble(session=str(session), patient=str(patient), fast=True)
+    peak = np.full(reps, -np.inf)
+
+    def sample(loop: Any) -> None:
+        rep = loop.reference.progress[1]
+        if rep >= 0:
+            peak[rep] = max(peak[rep], loop.state.q[3])
+
+    assert _run(run, sample) == "completed"
+    start, target, tunnel = np.radians([20.0, 90.0, 3.0])
+    # each repetition's elbow reaches the target to within the tunnel
+    assert (peak >= target - tunnel).all(), np.degrees(peak)
+    assert start < target
