@@ -51,6 +51,10 @@ _TEMPLATES: dict[str, str] = {
     "controller_exception": "the controller raised: {detail}",
     "drive_fault": "{joint}: the drive reports {detail}; likely cause: a drive fault or lost communication",
     "estop": "e-stop from {source}{detail}",
+    "interaction_torque": "{joint}: the person's torque {value:.3g} N·m is above the patient's bound {limit:.3g} N·m"
+    "{detail}; the exercise pauses (or stops, as configured)",
+    "spasticity_catch": "{joint}: spasticity catch: {value:.3g} N·m opposing the motion (at least {limit:.3g} N·m)"
+    "{detail}; the exercise pauses",
 }
 
 

@@ -38,12 +38,15 @@ class Cause(enum.StrEnum):
     THERMAL = "thermal"  # the i²t budget is exhausted (the limiter folds back)
     ESTOP = "estop"  # operator, e-stop input or drill
     STOP = "stop"  # operator stop, Ctrl-C / SIGTERM, end of session
+    INTERACTION_TORQUE = "interaction_torque"  # |τ_int| above the patient's bound for the monitor's window
+    SPASTICITY_CATCH = "spasticity_catch"  # a sudden resistance opposing the motion
 
 
 class Reaction(enum.StrEnum):
     """What to do about a cause. Ordered by severity through ``severity`` (stop0 is the most severe)."""
 
     WARN = "warn"
+    YIELD = "yield"  # pause: decelerate and hold with the compliant hold law, resumable (interaction causes)
     STOP2 = "stop2"
     STOP1 = "stop1"
     STOP0 = "stop0"
@@ -51,7 +54,7 @@ class Reaction(enum.StrEnum):
     @property
     def category(self) -> int:
         """The IEC 60204-1 stop category (3 for a warning, which stops nothing)."""
-        return {"warn": 3, "stop2": 2, "stop1": 1, "stop0": 0}[self.value]
+        return {"warn": 3, "yield": 2, "stop2": 2, "stop1": 1, "stop0": 0}[self.value]
 
 
 _ALL_STOPS = frozenset({Reaction.STOP2, Reaction.STOP1, Reaction.STOP0})
@@ -76,6 +79,8 @@ DEFAULT_REACTIONS: dict[Cause, Reaction] = {
     Cause.THERMAL: Reaction.STOP2,
     Cause.ESTOP: Reaction.STOP0,
     Cause.STOP: Reaction.STOP2,
+    Cause.INTERACTION_TORQUE: Reaction.YIELD,
+    Cause.SPASTICITY_CATCH: Reaction.YIELD,
 }
 
 #: the reactions a config may choose per cause
@@ -91,6 +96,8 @@ ALLOWED: dict[Cause, frozenset[Reaction]] = {
     Cause.DRIVE_FAULT: _UNTRUSTED_STATE,
     Cause.ESTOP: frozenset({Reaction.STOP0, Reaction.STOP1}),
     Cause.STOP: frozenset({Reaction.STOP2, Reaction.STOP1}),
+    Cause.INTERACTION_TORQUE: frozenset({Reaction.YIELD, Reaction.STOP2}),
+    Cause.SPASTICITY_CATCH: frozenset({Reaction.YIELD, Reaction.STOP2}),
 }
 
 

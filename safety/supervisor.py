@@ -35,6 +35,7 @@ import numpy as np
 
 from hal.types import FloatArray, JointCommand, JointState, WriteStatus
 from safety.events import FAULT, REFUSED, TRANSITION, WARNING, EventLog, EventRecord
+from safety.interaction import InteractionMonitor
 from safety.limiter import CommandLimiter
 from safety.limits import Check, LimitSet
 from safety.monitors import BackgroundFaults, Hit, Monitors, MonitorSettings
@@ -86,8 +87,11 @@ class SafetySupervisor:
         config: SupervisorConfig | None = None,
         log: EventLog | None = None,
         background: BackgroundFaults | None = None,
+        interaction: InteractionMonitor | None = None,
     ) -> None:
         self.config = config or SupervisorConfig()
+        self.interaction = interaction
+        self.paused_by = ""  # the interaction cause of the last monitor pause
         self.limits = limits
         self.n = limits.n
         self.period_s = float(period_s)
@@ -200,6 +204,7 @@ class SafetySupervisor:
         mon.expect_powered = self._wrote_torque and self._armed
         if mon.check_state(state, overrun):
             self._react(mon.hits)
+        self._check_interaction(state)
         if overrun and mon.elapsed_periods > 1.0:  # the drive held the last command through the gap
             self.limiter.held(mon.elapsed_periods - 1.0)
         if self.limiter.fold_onset:
@@ -282,11 +287,24 @@ class SafetySupervisor:
         return out
 
     # ---- internals -------------------------------------------------------------------------------------
+    def _check_interaction(self, state: JointState) -> None:
+        """The interaction monitors, while RUNNING (``safety.interaction``); their streaks restart after."""
+        inter = self.interaction
+        if inter is None:
+            return
+        if self.machine.state is RunState.RUNNING:
+            hits = inter.check(state)
+            if hits:
+                self._react(hits)
+        else:
+            inter.reset()
+
     def _react(self, hits: list[Hit], *, command: bool = False) -> None:
         """Log each trip and fire FAULT with the most severe reaction among them.
 
         Command-monitor trips whose reaction is ``warn`` repeat every cycle while the condition lasts:
-        they are logged on onset only (``_warning``). State-monitor trips are onsets already.
+        they are logged on onset only (``_warning``). State-monitor trips are onsets already. A ``yield``
+        trip pauses a running session (PAUSE) unless a stop is due as well.
         """
         state = self._state
         worst: Reaction | None = None
@@ -295,26 +313,35 @@ class SafetySupervisor:
         mono, wall = EventLog.stamp()
         before = self.machine.state
         fault_after = TRANSITIONS.get((before, Event.FAULT), before)
+        pause_after = TRANSITIONS.get((before, Event.PAUSE), before)
+        yielded = ""
         for hit in hits:
             reaction = self.reactions[hit.cause]
+            if reaction is Reaction.YIELD:
+                yielded = yielded or hit.cause.value
             if reaction is Reaction.WARN and command:
                 warnings.add(hit.cause)
                 if hit.cause in self._warning:
                     continue
             self.log.record(EventRecord(
-                WARNING if reaction is Reaction.WARN else FAULT, self.cycle, mono, wall,
-                before, before if reaction is Reaction.WARN else fault_after, cause=hit.cause.value, source="monitor",
+                WARNING if reaction in (Reaction.WARN, Reaction.YIELD) else FAULT, self.cycle, mono, wall, before,
+                {Reaction.WARN: before, Reaction.YIELD: pause_after}.get(reaction, fault_after),
+                cause=hit.cause.value, source="monitor",
                 reaction=reaction.value, joint=hit.joint, value=hit.value, limit=hit.limit, check=hit.check,
                 detail=hit.detail,
                 q=None if state is None else state.q.copy(), dq=None if state is None else state.dq.copy(),
             ))
-            if reaction is not Reaction.WARN and (worst is None or reaction.category < worst.category):
+            stops = reaction is not Reaction.WARN and reaction is not Reaction.YIELD
+            if stops and (worst is None or reaction.category < worst.category):
                 worst, worst_cause = reaction, hit.cause.value
         if command:
             self._warning = warnings
         if worst is not None:
             self._pending_reaction = worst
             self.fire(Event.FAULT, "monitor", worst_cause)
+        elif yielded and before is RunState.RUNNING:
+            self.paused_by = yielded
+            self.fire(Event.PAUSE, "monitor", yielded)
 
     def _thermal_hit(self) -> Hit:
         lim = self.limiter
@@ -410,6 +437,8 @@ class SafetySupervisor:
             return f"{s.value.lower()}: {'; '.join(self.machine.causes)}"
         if s is RunState.HOLD:
             self.fire(Event.DISABLE, "runtime", "end of run")
+        if s is RunState.PAUSED and self.paused_by:
+            return f"paused: {self.paused_by}"
         if completed:
             return "completed"
         return f"stopped: {cause}" if cause else f"stopped in {s.value}"

@@ -18,6 +18,7 @@ from exort.loop.stop_laws import RuckigStopLaw, StopSettings
 from exort.model import RobotModel
 from hal.types import FloatArray, JointCommand, JointState
 from safety.events import EventLog, EventRecord
+from safety.interaction import InteractionMonitor, InteractionSettings
 from safety.limits import LimitSet
 from safety.monitors import MonitorSettings
 from safety.reactions import Cause, Reaction
@@ -76,6 +77,8 @@ class Rig:
     arm: bool = True
     rom: FloatArray = field(default_factory=lambda: ROM.copy())
     thermal_time: float = 2.0
+    interaction_limit: FloatArray | None = None  # the interaction monitors' bound [N·m] (None: no monitors)
+    interaction: InteractionSettings = field(default_factory=InteractionSettings)
 
     def __post_init__(self) -> None:
         self.plant = make_plant(self.robot, joint_torque=self.joint_torque)
@@ -88,6 +91,8 @@ class Rig:
         self.sup = SafetySupervisor(
             self.limits, PERIOD, self.law,
             config=SupervisorConfig(monitors=self.settings, reactions=self.reactions), log=self.log,
+            interaction=None if self.interaction_limit is None else InteractionMonitor(
+                self.interaction_limit, self.interaction, PERIOD),
         )
         self.k = 0
         self.history: list[Cycle] = []

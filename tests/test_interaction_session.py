@@ -31,12 +31,15 @@ def _exercise(mode: Any = None, reps: int = 1) -> dict[str, Any]:
     return ex
 
 
-def _files(tmp_path: Path, exercises: list[dict[str, Any]], simulated: dict[str, Any] | None) -> tuple[Path, Path]:
+def _files(tmp_path: Path, exercises: list[dict[str, Any]], simulated: dict[str, Any] | None,
+           max_torque: float | None = None) -> tuple[Path, Path]:
     session = tmp_path / "s.yaml"
     session.write_text(yaml.safe_dump({"name": "s", "units": "deg", "home": HOME, "exercises": exercises}))
     profile = yaml.safe_load((CONFIG_DIR / "patients" / "default.yaml").read_text())
     if simulated is not None:
         profile["simulated"] = simulated
+    if max_torque is not None:
+        profile["max_interaction_torque"] = max_torque
     patient = tmp_path / "p.yaml"
     patient.write_text(yaml.safe_dump(profile))
     return session, patient
@@ -143,3 +146,13 @@ def test_assist_as_needed_completes_every_repetition_of_a_patient_without_effort
     # each repetition's elbow reaches the target to within the tunnel
     assert (peak >= target - tunnel).all(), np.degrees(peak)
     assert start < target
+
+
+def test_a_spastic_patient_pauses_the_exercise_and_the_summary_names_the_catch(tmp_path: Path) -> None:
+    fast = _exercise()
+    fast["targets"][0].pop("duration")  # at the patient's top speed: above the catch velocity
+    session, patient = _files(tmp_path, [fast], {"strength": 0.0, "spasticity_gain": 50.0, "catch_velocity": 0.5}, 20.0)
+    run = assemble(session=str(session), patient=str(patient), fast=True)
+    assert _run(run) == "paused: spasticity_catch"
+    events = [e for e in run.supervisor.log.records if e.cause == "spasticity_catch"]
+    assert events and events[0].joint == 3 and events[0].after == "PAUSED"

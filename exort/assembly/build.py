@@ -187,6 +187,7 @@ def _supervisor(cfg: SafetyConfig, robot: RobotModel, patient: PatientProfile, p
     background = BackgroundFaults()
     return build_supervisor(
         cfg, robot, period_s, rom=patient.range_of_motion, patient_velocity=patient.base_limits.velocity,
+        interaction_limit=patient.max_interaction_torque,
         log=EventLog(robot.joint_names, background=background), background=background,
     )
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +23,7 @@ from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.types import FloatArray
 from safety.events import EventLog
+from safety.interaction import InteractionMonitor, InteractionSettings
 from safety.limits import LimitSet
 from safety.monitors import BackgroundFaults, MonitorSettings
 from safety.reactions import Cause, Reaction, check_reactions
@@ -47,6 +48,7 @@ class SafetyConfig:
     supervisor: SupervisorConfig
     stop: StopSettings
     observer_bandwidth_hz: float = 20.0
+    interaction: InteractionSettings = field(default_factory=InteractionSettings)
 
 
 def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
@@ -92,6 +94,13 @@ def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
         raise ConfigError(str(exc), file=str(p), key="stop") from None
     isec = sec.section("interaction", {})
     observer_hz = isec.number("observer_bandwidth_hz", 20.0, lo=1.0, hi=100.0)
+    di = InteractionSettings()
+    interaction = InteractionSettings(
+        window=isec.number("window", di.window, lo=0.001, hi=1.0),
+        catch_velocity=isec.number("catch_velocity", di.catch_velocity, lo=0.0, hi=5.0),
+        catch_torque=isec.number("catch_torque", di.catch_torque, lo=0.1, hi=50.0),
+        catch_rate=isec.number("catch_rate", di.catch_rate, lo=1.0, hi=10_000.0),
+    )
     isec.done()
     rsec = sec.section("reactions", {})
     reactions: dict[Cause, Reaction] = {}
@@ -109,6 +118,7 @@ def load_safety(path: str | Path = DEFAULT_SAFETY) -> SafetyConfig:
     return SafetyConfig(
         str(p), rom_margin, vel_factor, thermal,
         SupervisorConfig(monitors=monitors, reactions=reactions, arming_cycles=arming), stop, observer_hz,
+        interaction,
     )
 
 
@@ -213,12 +223,17 @@ def build_supervisor(
     *,
     rom: FloatArray | None = None,
     patient_velocity: FloatArray | None = None,
+    interaction_limit: FloatArray | None = None,
     log: EventLog | None = None,
     background: BackgroundFaults | None = None,
 ) -> SafetySupervisor:
-    """The supervisor with its stop law and limiter for ``robot`` at ``period_s``."""
+    """The supervisor with its stop law and limiter for ``robot`` at ``period_s``, and the interaction
+    monitors when a patient's ``interaction_limit`` [N·m per joint] is given."""
     _check_joint_count(cfg, robot.n)
     check_thresholds(cfg, robot, period_s)
     limits = joint_limits(cfg, robot, rom, patient_velocity)
     law = RuckigStopLaw(robot, period_s, cfg.stop)
-    return SafetySupervisor(limits, period_s, law, config=cfg.supervisor, log=log, background=background)
+    interaction = (None if interaction_limit is None
+                   else InteractionMonitor(interaction_limit, cfg.interaction, period_s))
+    return SafetySupervisor(limits, period_s, law, config=cfg.supervisor, log=log, background=background,
+                            interaction=interaction)

@@ -303,7 +303,9 @@ class ControlLoop:
         """
         sup = self.supervisor
         s = sup.state
-        if s not in _END_STATES:
+        # a pause under lockstep (simulated time: nobody to resume it) ends the run as a latched stop does
+        unattended_pause = s is RunState.PAUSED and self.scheduler.lockstep
+        if s not in _END_STATES and not unattended_pause:
             if self._stop_cycles_left > 0:  # not at rest any more: the final hold starts over
                 self._stop_cycles_left = -1
             if self._exit_requested and verdict.entered and (s is RunState.RUNNING or s is RunState.ARMING):
@@ -317,6 +319,7 @@ class ControlLoop:
         if self._stop_cycles_left < 0 and sup.settled and (
             (self._exit_requested and s in _AT_REST)
             or ((s in LATCHED or s is RunState.SAFE_OFF) and (self._exit_requested or self._end_latched))
+            or unattended_pause
         ):
             self._stop_cycles_left = max(1, round(self.hold_s / self.period_s))
 

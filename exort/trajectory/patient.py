@@ -16,7 +16,8 @@ A profile (``configs/patients/<name>.yaml``)::
 The range of motion must lie within the robot's mechanical limits and the velocity limit may not exceed
 the actuator's; the acceleration limit may not ask more than the actuator's peak torque can give
 (``actuator_acceleration``). ``speed_scale`` s scales the limits as a slower playback of the same motion
-(v·s, a·s², j·s³). ``max_interaction_torque`` bounds the safety monitor of the interaction torque;
+(v·s, a·s², j·s³). ``max_interaction_torque`` turns on the interaction monitors (``safety.interaction``)
+with that bound;
 ``simulated`` is kept as it is and checked by the simulator that uses it. Errors name the file, the key
 (joint) and the value. Start-up only.
 """
@@ -42,7 +43,7 @@ DEFAULT_PATIENT = CONFIG_DIR / "patients" / "default.yaml"
 #: the highest jerk limit a patient profile may give [rad/s³] (57,296 deg/s³): the velocity and acceleration
 #: limits are bounded by the actuators, the jerk by this (far above human motion; Ruckig needs it finite)
 MAX_JERK = 1000.0
-#: the default and highest ``max_interaction_torque`` [N·m]: about a healthy adult's elbow effort in therapy
+#: the highest ``max_interaction_torque`` [N·m]: about a healthy adult's elbow effort in therapy
 MAX_INTERACTION_TORQUE = 20.0
 
 
@@ -81,7 +82,8 @@ class PatientProfile:
         speed_scale: playback scale s in (0, 1].
         rest: the resting posture [rad].
         unit / unit_scale: the file's angle unit and its factor to rad (for messages in that unit).
-        max_interaction_torque: the bound of the person's torque per joint [N·m].
+        max_interaction_torque: the bound of the person's torque per joint [N·m]; None (the key absent):
+            no interaction monitors.
         simulated: the simulated patient's section (None: the simulator runs without a patient).
     """
 
@@ -203,10 +205,12 @@ def load_patient(path: str | Path, robot: RobotModel) -> PatientProfile:
     sec.require("speed_scale", speed, 0.0, strict=True)
     rom, limits = _read_joints(sec, robot, scale, unit)
     rest = read_posture(sec, "rest", robot.joint_names, scale, None)
-    interaction = sec.vector("max_interaction_torque", robot.n, MAX_INTERACTION_TORQUE)
-    sec.require("max_interaction_torque", interaction, 0.0, strict=True, joints=robot.joint_names)
-    if not (interaction <= MAX_INTERACTION_TORQUE).all():
-        raise sec.error("max_interaction_torque", f"at most {MAX_INTERACTION_TORQUE:g} N·m, got {interaction.max():g}")
+    interaction = sec.vector("max_interaction_torque", robot.n, None)
+    if interaction is not None:
+        sec.require("max_interaction_torque", interaction, 0.0, strict=True, joints=robot.joint_names)
+        if not (interaction <= MAX_INTERACTION_TORQUE).all():
+            raise sec.error("max_interaction_torque",
+                            f"at most {MAX_INTERACTION_TORQUE:g} N·m, got {interaction.max():g}")
     simulated = sec.section("simulated") if sec.has("simulated") else None
     sec.done()
     profile = PatientProfile(name, str(p), description, list(robot.joint_names), rom, limits, speed, rest, unit, scale,

@@ -16,6 +16,12 @@ monitors:
   frozen_velocity: 0.05       # [0, 0.5] rad/s: an unchanged q while |q̇| is above this is a frozen sensor
   overrun_streak: 10          # [1, 100] late cycles in a row
   stall_periods: 100          # [2, 1 s of periods]: a late cycle this many periods after the last (0.1 s at 1 kHz) is a stall
+interaction:                  # the person's torque on the joints (docs/modes.md); its bound per joint is the patient's
+  observer_bandwidth_hz: 20.0 # [1, 100] Hz: the sensorless estimate's corner, where no sensor measures it
+  window: 0.05                # [0.001, 1] s above max_interaction_torque in a row before interaction_torque trips
+  catch_velocity: 0.3         # [0, 5] rad/s: a spasticity catch needs the joint moving faster than this
+  catch_torque: 3.0           # [0.1, 50] N·m opposing the motion, and
+  catch_rate: 60.0            # [1, 10000] N·m/s rising at least this fast over one cycle
 arming_cycles: 20             # healthy cycles with the brakes released before HOLD
 stop:
   stop_time: 0.3              # s: category 1/2 decelerations reach zero velocity within this
@@ -28,6 +34,7 @@ stop:
 # stop2: decelerate, hold with gravity compensation (the arm never drops)
 # stop1: decelerate, then torque off with brakes;  stop0: torque off with brakes at once
 # warn: log and carry on (only for causes the limiter already contains). Unsafe choices are refused.
+# yield: pause the session (interaction causes only)
 reactions:
   position_rom: stop2
   position_limit: stop1
@@ -46,3 +53,5 @@ reactions:
   thermal: stop2
   estop: stop0                # stop0 or stop1
   stop: stop2                 # operator stop, Ctrl-C / SIGTERM, end of session: stop2 or stop1
+  interaction_torque: yield   # yield (pause: decelerate, hold compliantly, the operator resumes) or stop2
+  spasticity_catch: yield     # yield or stop2
