@@ -68,10 +68,12 @@ def read_mode(ex: Section, n: int, scale: float, label: str) -> ModeSpec:
     """The ``mode`` key of exercise section ``ex`` (absent: passive); angles times ``scale`` give rad."""
     if not ex.has("mode"):
         return ModeSpec()
-    if isinstance(ex.data["mode"], str):
-        return ModeSpec(ex.choice("mode", MODE_NAMES))
-    sec = ex.section("mode")
-    name = sec.choice("name", MODE_NAMES)
+    if isinstance(ex.data["mode"], str):  # the name alone: every parameter at its default
+        name = ex.choice("mode", MODE_NAMES)
+        sec = Section({}, ex.file, ex.key("mode"))
+    else:
+        sec = ex.section("mode")
+        name = sec.choice("name", MODE_NAMES)
     keys = _LAW_KEYS[name] + (_ARM_KEYS if name != "passive" else ())
     params: dict[str, FloatArray] = {}
     for key, default, lo, hi, per_joint, angle in keys:
