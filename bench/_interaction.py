@@ -66,6 +66,7 @@ class Trace:
     repetition: FloatArray
     gains: list[FloatArray]
     step_ns: FloatArray
+    phase_ns: FloatArray
 
 
 def write_files(folder: Path, exercises: list[dict[str, Any]], simulated: dict[str, Any],
@@ -83,20 +84,22 @@ def write_files(folder: Path, exercises: list[dict[str, Any]], simulated: dict[s
 
 
 def run_session(exercises: list[dict[str, Any]], simulated: dict[str, Any], *, gravity_only: bool = False,
-                max_torque: float | None = None) -> Trace:
-    """One lockstep run (see the module docstring)."""
+                observer: bool = True, max_torque: float | None = None) -> Trace:
+    """One lockstep run (see the module docstring); ``observer=False`` runs the loop without the interaction
+    observer (the loop before issue 19, for the cost baseline)."""
     with tempfile.TemporaryDirectory() as tmp:
         session, patient = write_files(Path(tmp), exercises, simulated, max_torque)
         run = assemble(session=str(session), patient=str(patient), fast=True)
     loop = run.loop
-    if gravity_only:
+    if gravity_only or not observer:
         built = loop
-        loop = ControlLoop(built.joints, GravityCompensation(built.robot), built.reference,
-                           PassThroughSupervisor(built.robot.torque_peak), built.robot,
-                           Scheduler(built.scheduler.config), observer=built.observer)
+        controller = GravityCompensation(built.robot) if gravity_only else built.controller
+        supervisor = PassThroughSupervisor(built.robot.torque_peak) if gravity_only else built.supervisor
+        loop = ControlLoop(built.joints, controller, built.reference, supervisor, built.robot,
+                           Scheduler(built.scheduler.config), observer=built.observer if observer else None)
         built.ring.close()
     joints: Any = loop.joints
-    rows: dict[str, list[Any]] = {k: [] for k in ("true", "est", "mode", "q", "dq", "q_d", "ex", "rep", "ns")}
+    rows: dict[str, list[Any]] = {k: [] for k in ("true", "est", "mode", "q", "dq", "q_d", "ex", "rep", "ns", "ph")}
     last = np.zeros(joints.n)
 
     def sample(lp: ControlLoop) -> None:
@@ -104,7 +107,7 @@ def run_session(exercises: list[dict[str, Any]], simulated: dict[str, Any], *, g
         s = lp.state
         for key, value in (("true", last), ("est", s.tau_int), ("mode", lp.reference.mode_torque), ("q", s.q),
                            ("dq", s.dq), ("q_d", lp.ref.q), ("ex", lp.reference.progress[0]),
-                           ("rep", lp.reference.progress[1]), ("ns", lp._phase_ns.sum())):
+                           ("rep", lp.reference.progress[1]), ("ns", lp._phase_ns.sum()), ("ph", lp._phase_ns)):
             rows[key].append(np.array(value, dtype=float))
         last = joints.patient_torque.copy()
 
@@ -116,4 +119,5 @@ def run_session(exercises: list[dict[str, Any]], simulated: dict[str, Any], *, g
     mode = loop.reference.modes[0] if hasattr(loop.reference, "modes") else None
     gains = list(getattr(mode, "gains", []))
     a = {k: np.array(v) for k, v in rows.items()}
-    return Trace(outcome, a["true"], a["est"], a["mode"], a["q"], a["dq"], a["q_d"], a["ex"], a["rep"], gains, a["ns"])
+    return Trace(outcome, a["true"], a["est"], a["mode"], a["q"], a["dq"], a["q_d"], a["ex"], a["rep"], gains, a["ns"],
+                 a["ph"])

@@ -7,8 +7,9 @@
 The intention q_i follows each cue (a goal pose of the exercise) after a reaction delay, as a
 minimum-jerk movement (Flash & Hogan: a quintic from the current intention, velocity and acceleration to
 rest at the goal, over ``movement_time``). Fatigue: s = s₀·max(floor, (1 − per_repetition)^k) at the k-th
-repetition. No term compensates the arm's weight: the plant lumps the arm with the exoskeleton, and the
-modes' gravity compensation is the robot's share. Deterministic for a seed (the tremor phases).
+repetition after ``fatigue_onset`` (k = max(0, repetition − onset)). No term compensates the arm's
+weight: the plant lumps the arm with the exoskeleton, and the modes' gravity compensation is the robot's
+share. Deterministic for a seed (the tremor phases).
 
 Units: rad, rad/s, N·m, N·m/rad, N·m·s/rad, s, Hz. Called once per control period by the sim driver,
 with the plant's true state (the patient feels the true arm); a few numpy operations, no allocation
@@ -43,6 +44,7 @@ class PatientModel:
     fatigue_per_repetition: float
     fatigue_floor: float
     seed: int
+    fatigue_onset: int = 0
 
     @classmethod
     def from_section(cls, sec: Section, n: int) -> PatientModel:
@@ -69,6 +71,7 @@ class PatientModel:
             fatigue_per_repetition=sec.number("fatigue_per_repetition", 0.0, lo=0.0, hi=0.5),
             fatigue_floor=sec.number("fatigue_floor", 0.3, lo=0.0, hi=1.0),
             seed=sec.integer("seed", 0, lo=0, hi=2**32 - 1),
+            fatigue_onset=sec.integer("fatigue_onset", 0, lo=0, hi=10_000),
         )
         sec.done()
         return model
@@ -128,7 +131,8 @@ class SimulatedPatient:
     def strength(self) -> FloatArray:
         """The strength per joint now, fatigue included."""
         m = self.model
-        return m.strength * max(m.fatigue_floor, (1.0 - m.fatigue_per_repetition) ** self.repetition)
+        tired = max(0, self.repetition - m.fatigue_onset)
+        return m.strength * max(m.fatigue_floor, (1.0 - m.fatigue_per_repetition) ** tired)
 
     def intention(self, t: float) -> tuple[FloatArray, FloatArray]:
         """The intended position and velocity at t [s] (due cues start their movements)."""
