@@ -105,6 +105,8 @@ def _write_parquet(out: Path) -> None:
 def _start_record(run: Assembled, out: Path, started: str) -> RecordWriter:
     """The session record, started and watched by the loop; on a failed start (the folder holds another
     run's record, the table cannot be created) the joints are shut down."""
+    import numpy as np
+
     from exort.records.record import RecordWriter
 
     loop, sess = run.loop, run.session
@@ -113,7 +115,9 @@ def _start_record(run: Assembled, out: Path, started: str) -> RecordWriter:
         "session": sess.name, "session_file": sess.source, "patient": sess.patient.source,
         "controller": run.controller_name, "backend": run.backend, "policy": run.policy,
         "rate_hz": run.rate_hz, "started": started, "joints": loop.joints.joint_names,
-        "exercises": [{"name": e.name, "repetitions": e.repetitions} for e in sess.exercises],
+        "exercises": [{"name": e.name, "repetitions": e.repetitions, "mode": e.mode.name,
+                       "mode_params": {k: np.asarray(v).tolist() for k, v in e.mode.params.items()}}
+                      for e in sess.exercises],
     }
     try:
         record.start(meta)

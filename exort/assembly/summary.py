@@ -40,6 +40,8 @@ def summarise(run: Assembled, outcome: str, wall_s: float) -> dict[str, Any]:
         "compute_s": sched["compute_s"],
         "phases_s": sched["phases_s"],
         "realtime": {"applied": loop.scheduler.applied, "warning": loop.scheduler.realtime_warning},
+        "interaction": [{"mode": m.name, "gains": [g.tolist() for g in getattr(m, "gains", [])]}
+                        for m in getattr(loop.reference, "modes", [])],
     }
 
 

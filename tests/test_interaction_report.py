@@ -1,0 +1,56 @@
+"""The interaction report of a session record (per exercise and repetition: mode, assistance share,
+active range, peak interaction torque, gain) and ``exort report --patient``'s trend across records."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from exort.records.interaction_report import patient_trend, repetition_rows
+from exort.records.replay import read_recorded_session
+from hal.errors import ConfigError
+from tests.test_interaction_session import _exercise, _files
+
+
+@pytest.fixture(scope="module")
+def records(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("runs")
+    session, patient = _files(root, [_exercise("passive"), _exercise({"name": "active_assisted", "tunnel": 3}, 2)],
+                              {"strength": 0.5, "seed": 4})
+    for name in ("first", "second"):
+        subprocess.run([sys.executable, "-m", "exort", "run", "--fast", "--quiet", "--socket", "off", "--rerun", "off",
+                        "--session", str(session), "--patient", str(patient), "--out", str(root / name)],
+                       check=True, capture_output=True)
+    return root
+
+
+def test_each_repetition_has_its_mode_and_figures_from_the_record(records: Path) -> None:
+    rec = read_recorded_session(records / "first")
+    rows = repetition_rows(rec)
+    assert [(r["exercise"], r["repetition"], r["mode"]) for r in rows] == [
+        (0, 0, "passive"), (1, 0, "active_assisted"), (1, 1, "active_assisted")]
+    col = rec.layout.columns(rec.rows)
+    for r in rows:
+        m = (col["exercise"][:, 0] == r["exercise"]) & (col["repetition"][:, 0] == r["repetition"])
+        peak = np.nanmax(np.abs(col["tau_int"][m]), axis=0)
+        assert max(r["peak_interaction_nm"].values()) <= peak.max() + 1e-12
+        assert r["active_rom_deg"]["elbow_flexion"] > 60.0  # the 20° -> 90° move
+    assert rows[0]["assistance_pct"] is None and rows[0]["gain"] is None  # passive: no share, no gain
+    for r in rows[1:]:
+        assert 0.0 <= r["assistance_pct"] <= 100.0
+        assert r["gain"] is not None
+    gains = rec.summary["interaction"][1]["gains"]
+    assert len(gains) == 2  # the gain at the start of each repetition
+    assert [rows[1]["gain"]["elbow_flexion"], rows[2]["gain"]["elbow_flexion"]] == [g[3] for g in gains]
+
+
+def test_the_patient_trend_lists_every_record_in_start_order(records: Path) -> None:
+    trend = patient_trend(records, "p")
+    assert [t["folder"] for t in trend] == [str(records / f) for f in ("first", "first", "second", "second")]
+    assert [t["mode"] for t in trend] == ["passive", "active_assisted"] * 2
+    with pytest.raises(ConfigError, match="no session record of patient 'q'"):
+        patient_trend(records, "q")
