@@ -1,0 +1,23 @@
+# A simulated patient for the sim backend: the default profile's envelope, a strength of the
+# `simulated` section below and the interaction monitors on (docs/modes.md, docs/interaction.md).
+name: sim_moderate
+description: "Default envelope with a simulated patient at strength 0.6 (for the sim backend)"
+units: deg            # deg, deg/s, deg/s², deg/s³
+speed_scale: 0.8      # every move plays at 0.8x the limits below (v·0.8, a·0.64, j·0.51)
+rest:                 # arm resting in the exoskeleton: the simulator starts here
+  shoulder_flexion: 10
+  shoulder_abduction: 10
+  shoulder_rotation: 0
+  elbow_flexion: 30
+  forearm_pronation: 0
+joints:
+  shoulder_flexion:   {range: [-20, 120], max_velocity: 60, max_acceleration: 120, max_jerk: 600}
+  shoulder_abduction: {range: [0, 90],    max_velocity: 60, max_acceleration: 120, max_jerk: 600}
+  shoulder_rotation:  {range: [-45, 45],  max_velocity: 60, max_acceleration: 120, max_jerk: 600}
+  elbow_flexion:      {range: [10, 130],  max_velocity: 90, max_acceleration: 180, max_jerk: 900}
+  forearm_pronation:  {range: [-60, 60],  max_velocity: 90, max_acceleration: 180, max_jerk: 900}
+max_interaction_torque: 15   # N·m per joint: the interaction monitors' bound
+simulated:                   # the sim backend's patient (docs/interaction.md)
+  strength: 0.6
+  tremor_amplitude: 0.1
+  seed: 1
