@@ -105,7 +105,7 @@ def run_session(exercises: list[dict[str, Any]], simulated: dict[str, Any], *, g
     def sample(lp: ControlLoop) -> None:
         nonlocal last
         s = lp.state
-        for key, value in (("true", last), ("est", s.tau_int), ("mode", lp.reference.mode_torque), ("q", s.q),
+        for key, value in (("true", last), ("est", s.tau_interaction), ("mode", lp.reference.mode_torque), ("q", s.q),
                            ("dq", s.dq), ("q_d", lp.ref.q), ("ex", lp.reference.progress[0]),
                            ("rep", lp.reference.progress[1]), ("ns", lp._phase_ns.sum()), ("ph", lp._phase_ns)):
             rows[key].append(np.array(value, dtype=float))

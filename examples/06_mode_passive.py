@@ -18,7 +18,7 @@ errors, tau_int, mode_tau = [], [], []
 def sample(loop):
     if loop.reference.progress[1] >= 0:
         errors.append(loop.state.q[3] - loop.ref.q[3])
-        tau_int.append(loop.state.tau_int[3])
+        tau_int.append(loop.state.tau_interaction[3])
         mode_tau.append(loop.reference.mode_torque[3])
 
 

@@ -54,7 +54,7 @@ class JointState:
         tau: measured (or applied) joint torque [N·m].
         stamp_ns: sample time [ns] on the monotonic clock (simulated clock under lockstep).
         status: per-joint ``JointStatus`` flags, uint32 array of shape (n,).
-        tau_int: interaction torque [N·m] the person applies to each joint, positive along the joint's
+        tau_interaction: interaction torque [N·m] the person applies to each joint, positive along the joint's
             axis: a driver with an F/T or joint torque sensor fills it; None means no sensor, and the
             loop fills it with its sensorless estimate (``exort.interaction.momentum_observer``).
     """
@@ -65,7 +65,7 @@ class JointState:
     tau: FloatArray
     stamp_ns: int
     status: NDArray[np.uint32]
-    tau_int: FloatArray | None = None
+    tau_interaction: FloatArray | None = None
 
     @classmethod
     def zeros(cls, n: int) -> JointState:
@@ -77,7 +77,7 @@ class JointState:
         """A deep copy (allocates; not for the real-time path)."""
         return JointState(
             self.q.copy(), self.dq.copy(), self.ddq.copy(), self.tau.copy(), self.stamp_ns, self.status.copy(),
-            None if self.tau_int is None else self.tau_int.copy(),
+            None if self.tau_interaction is None else self.tau_interaction.copy(),
         )
 
     @property

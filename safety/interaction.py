@@ -1,6 +1,6 @@
 """The interaction monitors: the person's torque on each joint, and a spasticity catch.
 
-Both read ``JointState.tau_int`` [N·m] (a sensor or the loop's estimate) and run only while the
+Both read ``JointState.tau_interaction`` [N·m] (a sensor or the loop's estimate) and run only while the
 supervisor is RUNNING (a held or braked arm reads its brake or hold torque as interaction):
 
 - ``interaction_torque``: |τ_int| above the patient profile's ``max_interaction_torque`` for ``window``
@@ -61,8 +61,8 @@ class InteractionMonitor:
         self._fresh = True
 
     def check(self, state: JointState) -> list[Hit]:
-        """This cycle's trips (onsets), for a state whose ``tau_int`` is set."""
-        tau = state.tau_int
+        """This cycle's trips (onsets), for a state whose ``tau_interaction`` is set."""
+        tau = state.tau_interaction
         if tau is None:
             return self._no_hits
         a = np.absolute(tau, out=self._abs)

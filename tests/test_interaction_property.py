@@ -1,6 +1,6 @@
 """Property: over random simulated patients and modes, no interaction torque stays above the patient's
 bound for longer than the monitor's window while the session runs (lockstep sessions on the simulator,
-as ``exort run --fast`` builds them; the torque is the loop's ``tau_int``, what the monitor sees)."""
+as ``exort run --fast`` builds them; the torque is the state's ``tau_interaction``, what the monitor sees)."""
 
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ def _run(mode: Any, patient: dict[str, Any], limit: float) -> tuple[np.ndarray, 
     tau, state = [], []
 
     def sample(loop: Any) -> None:
-        tau.append(loop.state.tau_int.copy())
+        tau.append(loop.state.tau_interaction.copy())
         state.append(loop.supervisor.state is RunState.RUNNING)
 
     try:

@@ -62,8 +62,8 @@ def test_the_observer_fills_the_interaction_torque_and_tracks_the_simulated_pati
 
     def sample(loop: Any) -> None:
         nonlocal last
-        assert loop.state.tau_int is not None
-        estimate.append(loop.state.tau_int.copy())
+        assert loop.state.tau_interaction is not None
+        estimate.append(loop.state.tau_interaction.copy())
         truth.append(last)  # the torque of the period that ended at this state
         last = joints.patient_torque.copy()
 
@@ -81,10 +81,10 @@ def test_a_drivers_sensed_interaction_torque_is_kept(tmp_path: Path) -> None:
     run = assemble(session=str(session), patient=str(patient), fast=True)
     sensed = np.array([0.1, 0.2, 0.3, 0.4, 0.5])
     state = JointState.zeros(5)
-    state.tau_int = sensed
+    state.tau_interaction = sensed
     try:
-        assert run.loop._interaction(state).tau_int is sensed
-        unsensed = run.loop._interaction(JointState.zeros(5)).tau_int
+        assert run.loop._interaction(state).tau_interaction is sensed
+        unsensed = run.loop._interaction(JointState.zeros(5)).tau_interaction
         assert unsensed is not None and np.isfinite(unsensed).all()
     finally:
         run.loop.joints.shutdown()

@@ -36,7 +36,7 @@ def _push(rig: Rig, joint: int, value: float, cycles: int) -> int:
         tau = np.zeros(5)
         if start <= rig.k < start + cycles:
             tau[joint] = value
-        s.tau_int = tau
+        s.tau_interaction = tau
 
     edit_from(rig, 0, edit)
     return start
@@ -78,7 +78,7 @@ def test_a_spasticity_catch_pauses_and_the_event_log_names_it(robot: RobotModel)
         st.dq[3] = 1.0
         tau = np.zeros(5)
         tau[3] = -max(rig.k - start, 0) * rate * PERIOD
-        st.tau_int = tau
+        st.tau_interaction = tau
 
     edit_from(rig, 0, edit)
     rig.run(K + 100)
@@ -100,7 +100,7 @@ def test_a_torque_along_the_motion_is_no_catch(robot: RobotModel) -> None:
         st.dq[3] = 1.0
         tau = np.zeros(5)
         tau[3] = min(max(rig.k - start, 0) * 0.2, 5.0)  # pushes along the motion, under the bound
-        st.tau_int = tau
+        st.tau_interaction = tau
 
     edit_from(rig, 0, edit)
     rig.run(K + 100)

@@ -4,7 +4,7 @@
 repetitions), and during an exercise's repetitions (not the move to its start, repetition -1, which is
 passive so that every exercise starts from its start posture) the exercise's mode turns the session's
 reference into the one the inner law tracks (``InteractionMode.shape``), from the interaction torque the
-loop ``observe``s (``JointState.tau_int``; NaN reads as 0). A mode starts from the last reference the
+loop ``observe``s (``JointState.tau_interaction``; NaN reads as 0). A mode starts from the last reference the
 loop tracked, so the reference is continuous when a mode begins. When a mode ends, the offset between its
 last reference and the session's fades out along a minimum-jerk blend over ``BLEND_S``. Each change of
 session step cues the simulated patient (``cue(goal, repetition)``), when one is attached.
@@ -77,8 +77,8 @@ class ModedReference(ReferenceSource):
         return ref
 
     def observe(self, state: JointState) -> None:
-        if state.tau_int is not None:
-            np.copyto(self._tau_int, np.nan_to_num(state.tau_int, nan=0.0))
+        if state.tau_interaction is not None:
+            np.copyto(self._tau_int, np.nan_to_num(state.tau_interaction, nan=0.0))
 
     def next(self, dt: float) -> Reference:
         ref = self.base.next(dt)

@@ -25,7 +25,7 @@ N·m·s/rad, N·m/rad. Real-time: ``shape`` does small numpy arithmetic and allo
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -56,15 +56,17 @@ class VirtualArm:
     wall_margin: float = 0.05
     wall_stiffness: float = 200.0
     wall_damping: float = 5.0
+    _walls: tuple[FloatArray, FloatArray] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        bounds = (self.range_of_motion[:, 0] + self.wall_margin, self.range_of_motion[:, 1] - self.wall_margin)
+        object.__setattr__(self, "_walls", bounds)  # where the walls start [rad], computed once
 
     def wall_torque(self, q: FloatArray, dq: FloatArray) -> FloatArray:
         """The soft walls' torque [N·m] at (q_v, q̇_v): zero away from the range's ends."""
-        lo = self.range_of_motion[:, 0] + self.wall_margin
-        hi = self.range_of_motion[:, 1] - self.wall_margin
-        over = np.maximum(q - hi, 0.0)
-        under = np.maximum(lo - q, 0.0)
-        inside = (over > 0.0) | (under > 0.0)
-        return self.wall_stiffness * (under - over) - np.where(inside, self.wall_damping * dq, 0.0)
+        lo, hi = self._walls
+        depth = q - np.clip(q, lo, hi)  # > 0 beyond the upper wall, < 0 beyond the lower one
+        return -self.wall_stiffness * depth - self.wall_damping * dq * (depth != 0.0)
 
 
 class InteractionMode:
@@ -125,7 +127,7 @@ class AdmittanceMode(InteractionMode):
         self.q = self.q + dt * self.dq
         jerk = (ddq - self._ddq) / dt
         self._ddq = ddq
-        return Reference(self.q.copy(), self.dq.copy(), ddq, jerk)
+        return Reference(self.q, self.dq, ddq, jerk)  # fresh arrays each step, never changed in place
 
 
 def transparent(arm: VirtualArm) -> AdmittanceMode:

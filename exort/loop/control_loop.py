@@ -3,7 +3,7 @@
 One cycle (``ControlLoop.step``), in DESIGN.md's order (the supervisor protocol: ``safety.verdict``)::
 
     state   = joints.read()                                    phase "read"
-              state.tau_int: the driver's sensor, else the interaction observer's estimate
+              state.tau_interaction: the driver's sensor, else the interaction observer's estimate
     verdict = supervisor.check(cycle, state, overrun=late)     phase "safety"
     CONTROL:  ref = reference.next(dt)                         phase "reference"
               tau = controller.update(t, state, ref, dt)       phase "control"
@@ -94,7 +94,7 @@ class ControlLoop:
         hold_s: how long a run holds at rest after its stop before it ends [s].
         drill: fault-injection hooks, or None.
         observer: the sensorless interaction-torque estimate (``MomentumObserver``) that fills
-            ``state.tau_int`` when the driver has no sensor (None: left NaN).
+            ``state.tau_interaction`` when the driver has no sensor (None: left NaN).
 
     Attributes:
         ring: the telemetry ring; consumers call ``ring.reader(name)`` before ``run``.
@@ -241,15 +241,15 @@ class ControlLoop:
         return self._interaction(drill.sensor(self.joints.read()))
 
     def _interaction(self, state: JointState) -> JointState:
-        """``state`` with ``tau_int`` filled where the driver left it None: the observer's estimate over the
+        """``state`` with ``tau_interaction`` filled where the driver left it None: the observer's estimate over the
         time since the last state, under the torque applied in between (``state.tau``), or NaN."""
-        if state.tau_int is None:
+        if state.tau_interaction is None:
             obs = self.observer
             if obs is None:
-                state.tau_int = self._nan
+                state.tau_interaction = self._nan
             else:
                 dt = (state.stamp_ns - self._observed_ns) * 1e-9
-                state.tau_int = obs.update(state.q, state.dq, state.tau, dt)
+                state.tau_interaction = obs.update(state.q, state.dq, state.tau, dt)
                 self._observed_ns = state.stamp_ns
         return state
 
@@ -266,7 +266,7 @@ class ControlLoop:
 
     def _control_reference(self, state: JointState, dt: float) -> Reference:
         """This CONTROL cycle's reference: the catch-up move while it lasts, else the source's next one
-        (which first ``observe``s the state: an interaction mode shapes it with ``state.tau_int``). A
+        (which first ``observe``s the state: an interaction mode shapes it with ``state.tau_interaction``). A
         reference that has ended tells the supervisor (``complete``) once."""
         if self._catchup.done:
             if not self._fresh_ref:
@@ -347,9 +347,10 @@ class ControlLoop:
         errors e, de are left to the ring's readers. Real-time safe."""
         written = self._zeros if cmd.brake else cmd.values
         zeros = self._zeros
+        tau_int = self._nan if state.tau_interaction is None else state.tau_interaction
         block = (state.q, state.dq, state.ddq, ref.q, ref.dq, ref.ddq, ref.dddq, zeros, zeros,
                  written if tau is None else tau, written, self.supervisor.torque_limit, state.tau,
-                 self._nan if state.tau_int is None else state.tau_int, self._mode_torque(), state.status)
+                 tau_int, self._mode_torque(), state.status)
         read, safety, reference, control, write = times
         sched = self.scheduler
         self._write_row(

@@ -41,7 +41,7 @@ class ReferenceSource(Protocol):
     repetition, segment) indices for telemetry, (-1, -1, -1) when the source has none; ``motion_limits``,
     the per-joint velocity, acceleration and jerk limits [rad/s, rad/s², rad/s³] a move back onto the
     reference respects, None when the source sets none; ``observe(state)``, called in the control cycle
-    before ``next`` with the measured state (an interaction mode reads ``state.tau_int``), a no-op;
+    before ``next`` with the measured state (an interaction mode reads ``state.tau_interaction``), a no-op;
     ``mode_torque``, an interaction mode's torque on its virtual arm [N·m] for telemetry, None without one.
     """
 
