@@ -79,7 +79,7 @@ def test_spawn_without_a_display_is_refused_before_any_work(no_work: None, capsy
 
 def test_a_record_the_disk_cannot_hold_is_refused_before_the_loop_exists(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
-    """With 1 MiB free, the default session's record (~80 s at 1 kHz, 696 bytes a row: ~96 MiB) is refused,
+    """With 1 MiB free, the default session's record (~80 s at 1 kHz, 776 bytes a row: ~103 MiB) is refused,
     naming what it needs; no ring segment appears in /dev/shm and no record folder is made."""
     import exort.assembly.record_budget as budget
     import exort.loop.control_loop
@@ -91,7 +91,7 @@ def test_a_record_the_disk_cannot_hold_is_refused_before_the_loop_exists(
     own = f"{prefix()}-{os.getpid()}-"  # an earlier in-process run of this process may have left its own
     before = {name for name in os.listdir("/dev/shm") if name.startswith(own)}
     message = _error([*RUN, "--rerun", "off", "--out", str(tmp_path / "rec")], capsys)
-    assert re.fullmatch(rf"record {re.escape(str(tmp_path / 'rec'))}: the session \(\d+ s at 1000 Hz, 696 bytes a "
+    assert re.fullmatch(rf"record {re.escape(str(tmp_path / 'rec'))}: the session \(\d+ s at 1000 Hz, 776 bytes a "
                         r"cycle\) needs \d+(\.\d+)? MiB of disk, but only 1 MiB is free there", message), message
     assert {name for name in os.listdir("/dev/shm") if name.startswith(own)} == before
     assert list(tmp_path.iterdir()) == []
