@@ -3,6 +3,7 @@ active range, peak interaction torque, gain) and ``exort report --patient``'s tr
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -10,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from exort.records.interaction_report import patient_trend, repetition_rows
+from exort.records.interaction_report import INTERACTION_PNG, patient_trend, repetition_rows, write_interaction
 from exort.records.replay import read_recorded_session
 from hal.errors import ConfigError
 from tests.test_interaction_session import _exercise, _files
@@ -54,3 +55,10 @@ def test_the_patient_trend_lists_every_record_in_start_order(records: Path) -> N
     assert [t["mode"] for t in trend] == ["passive", "active_assisted"] * 2
     with pytest.raises(ConfigError, match="no session record of patient 'q'"):
         patient_trend(records, "q")
+
+
+def test_exort_report_writes_the_table_and_its_figure(records: Path) -> None:
+    path, text = write_interaction(records / "second")
+    assert json.loads(path.read_text()) == repetition_rows(read_recorded_session(records / "second"))
+    assert (records / "second" / INTERACTION_PNG).stat().st_size > 0
+    assert text.splitlines()[1].split()[:3] == ["0", "0", "passive"]

@@ -13,6 +13,8 @@ Per repetition (``repetition`` ≥ 0, cycles under control) of each exercise:
 - ``gain``: the assist-as-needed gain at the repetition's start [N·m/rad per joint] (``summary.json``'s
   ``interaction``; active_assisted only).
 
+``write_interaction`` writes them as ``interaction.json`` and draws them (``interaction.png``).
+
 ``patient_trend(root, patient)`` reads every record of one patient under ``root`` (``exort report
 --patient ID``), in start order, and gives per session and exercise the mean assistance share, the
 largest active range of the moved joints and the peak interaction torque. Offline work.
@@ -33,6 +35,7 @@ from exort.telemetry.ring import ACTIONS
 from hal.errors import ConfigError
 
 INTERACTION_JSON = "interaction.json"
+INTERACTION_PNG = "interaction.png"
 
 
 def repetition_rows(rec: RecordedSession) -> list[dict[str, Any]]:
@@ -86,12 +89,48 @@ def format_rows(rows: list[dict[str, Any]]) -> str:
 
 
 def write_interaction(folder: str | Path) -> tuple[Path, str]:
-    """``interaction.json`` in the record ``folder``; returns its path and the text table."""
+    """``interaction.json`` and its figure ``interaction.png`` in the record ``folder``; returns the JSON's
+    path and the text table."""
     rec = read_recorded_session(folder)
     rows = repetition_rows(rec)
     path = rec.folder / INTERACTION_JSON
     path.write_text(json.dumps(rows, indent=1))
+    if rows:
+        render_interaction(rows, rec.folder / INTERACTION_PNG)
     return path, format_rows(rows)
+
+
+def render_interaction(rows: list[dict[str, Any]], path: Path) -> Path:
+    """Per repetition (x: the session's repetitions in order, one colour per exercise): the assistance
+    share [%], the peak interaction torque [N·m] and the assist-as-needed gain of the moved joint."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    x = np.arange(len(rows))
+    for e in sorted({r["exercise"] for r in rows}):
+        idx = [i for i, r in enumerate(rows) if r["exercise"] == e]
+        label = f"{rows[idx[0]]['name']} ({rows[idx[0]]['mode']})"
+        rom = rows[idx[0]]["active_rom_deg"]
+        joint = max(rom, key=rom.get)
+        share = [np.nan if rows[i]["assistance_pct"] is None else rows[i]["assistance_pct"] for i in idx]
+        gain = [np.nan if rows[i]["gain"] is None else rows[i]["gain"][joint] for i in idx]
+        axes[0].plot(x[idx], share, "o-", label=label)
+        axes[1].plot(x[idx], [max(rows[i]["peak_interaction_nm"].values()) for i in idx], "o-")
+        axes[2].plot(x[idx], gain, "o-")
+    for ax, title in zip(axes, ("assistance share [%]", "peak interaction torque [N·m]",
+                                "assist-as-needed gain, moved joint [N·m/rad]"), strict=True):
+        ax.set_title(title, fontsize=9)
+        ax.ticklabel_format(axis="y", useOffset=False)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    axes[2].set_xlabel("repetition (session order)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def patient_trend(root: str | Path, patient: str) -> list[dict[str, Any]]:
