@@ -5,7 +5,8 @@ loop (lockstep, 1 kHz): first without the observer in passive mode (the loop bef
 the observer in every mode, in the same process, one after another. Printed per run: the median of each
 phase's time over the repetitions' cycles [µs] and of the loop's own compute (every phase but ``write``,
 which under lockstep is the simulated plant's integration, not loop work), with the change against the
-baseline. The issue's target: the modes add ≤ 20 % to the cycle cost.
+baseline (the loop before issue 19) and against passive with the observer (what a mode itself adds). The
+issue's target: the modes add ≤ 20 % to the cycle cost.
 
 Run: ``.venv/bin/python bench/bench_modes_cost.py``
 """
@@ -44,11 +45,13 @@ def medians(trace: Trace) -> tuple[FloatArray, float]:
 def main() -> None:
     runs = [("passive, no observer", run_session(exercise("passive"), PATIENT, observer=False))]
     runs += [(f"{m if isinstance(m, str) else m['name']}", run_session(exercise(m), PATIENT)) for m in MODES]
-    base = medians(runs[0][1])[1]
-    print(f"{'run':22s} " + " ".join(f"{p:>9s}" for p in PHASES) + f" {'loop µs':>9s} {'vs base':>8s}")
+    base, passive = medians(runs[0][1])[1], medians(runs[1][1])[1]
+    print(f"{'run':22s} " + " ".join(f"{p:>9s}" for p in PHASES) + f" {'loop µs':>9s} {'vs base':>8s} "
+          f"{'vs passive':>10s}")
     for label, trace in runs:
         phases, own = medians(trace)
-        print(f"{label:22s} " + " ".join(f"{x:9.1f}" for x in phases) + f" {own:9.1f} {100 * (own / base - 1):+7.1f}%")
+        print(f"{label:22s} " + " ".join(f"{x:9.1f}" for x in phases) + f" {own:9.1f} {100 * (own / base - 1):+7.1f}%"
+              f" {100 * (own / passive - 1):+9.1f}%")
 
 
 if __name__ == "__main__":

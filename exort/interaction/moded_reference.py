@@ -85,10 +85,8 @@ class ModedReference(ReferenceSource):
         self._follow(ref)
         mode = self._active
         if isinstance(mode, AdmittanceMode):
-            dq = mode.dq
             shaped = mode.shape(ref, self._tau_int, dt)
-            arm = mode.arm  # M_v q̈_v + D_v q̇_v − τ_int: the environment and the walls
-            np.subtract(arm.inertia * shaped.ddq + arm.damping * dq, self._tau_int, out=self._mode_torque)
+            np.copyto(self._mode_torque, mode.torque)
         else:
             shaped = self._blend(ref, dt) if self._blend_left > 0.0 else ref
             self._mode_torque.fill(np.nan)

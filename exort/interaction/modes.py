@@ -18,8 +18,9 @@ mode's environment:
 
 ``passive`` returns the reference unchanged. τ_wall is a soft wall a ``wall_margin`` inside the
 patient's range of motion: a spring and damper that push back before the safety monitor's hard trip.
-Integration: semi-implicit Euler at the control period. Units: rad, rad/s, rad/s², N·m, kg·m²,
-N·m·s/rad, N·m/rad. Real-time: ``shape`` does small numpy arithmetic and allocates only its result.
+Integration: semi-implicit Euler at the control period, the walls and the step in one compiled call
+(``_admittance``). Units: rad, rad/s, rad/s², N·m, kg·m², N·m·s/rad, N·m/rad. Real-time: ``shape``
+evaluates the environment (a few numpy operations), makes that one call and allocates only its result.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import float64, njit, void
 
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray
@@ -36,6 +38,27 @@ from hal.types import FloatArray
 MODE_NAMES = ("passive", "active_assisted", "transparent", "weight_support", "resistive")
 
 Gravity = Callable[[FloatArray], FloatArray]
+
+_V = float64[:]
+
+
+@njit(void(_V, _V, _V, _V, _V, _V, _V, _V, float64, float64, float64, float64[:, :]), cache=True, nogil=True,
+      error_model="numpy")
+def _admittance(q: FloatArray, dq: FloatArray, ddq_prev: FloatArray, tau_ext: FloatArray, inertia: FloatArray,
+                damping: FloatArray, lo: FloatArray, hi: FloatArray, k_wall: float, d_wall: float, dt: float,
+                out: FloatArray) -> None:
+    """One virtual-arm sample into ``out`` rows [q, q̇, q̈, q⃛, τ_wall]: the walls' torque and q̈ at (q, q̇)
+    under τ_ext = τ_int + τ_env, then (dt > 0) a semi-implicit Euler step of dt and the jerk."""
+    for i in range(q.shape[0]):
+        depth = q[i] - min(max(q[i], lo[i]), hi[i])  # > 0 beyond the upper wall, < 0 beyond the lower one
+        wall = -k_wall * depth - (d_wall * dq[i] if depth != 0.0 else 0.0)
+        a = (tau_ext[i] + wall - damping[i] * dq[i]) / inertia[i]
+        v = dq[i] + dt * a
+        out[0, i] = q[i] + dt * v
+        out[1, i] = v
+        out[2, i] = a
+        out[3, i] = (a - ddq_prev[i]) / dt if dt > 0.0 else 0.0
+        out[4, i] = wall
 
 
 @dataclass(frozen=True)
@@ -62,11 +85,20 @@ class VirtualArm:
         bounds = (self.range_of_motion[:, 0] + self.wall_margin, self.range_of_motion[:, 1] - self.wall_margin)
         object.__setattr__(self, "_walls", bounds)  # where the walls start [rad], computed once
 
+    def sample(self, q: FloatArray, dq: FloatArray, ddq_prev: FloatArray, tau_ext: FloatArray, dt: float) -> FloatArray:
+        """(5, n) rows [q, q̇, q̈, q⃛, τ_wall] of the virtual arm at (q, q̇) under τ_ext [N·m] (the patient's and
+        the environment's torque), stepped by dt [s] (dt = 0: q, q̇ unchanged, jerk 0). A fresh array."""
+        out = np.empty((5, len(q)))
+        lo, hi = self._walls
+        _admittance(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), np.asarray(ddq_prev, dtype=float),
+                    np.asarray(tau_ext, dtype=float), self.inertia, self.damping, lo, hi, float(self.wall_stiffness),
+                    float(self.wall_damping), dt, out)
+        return out
+
     def wall_torque(self, q: FloatArray, dq: FloatArray) -> FloatArray:
         """The soft walls' torque [N·m] at (q_v, q̇_v): zero away from the range's ends."""
-        lo, hi = self._walls
-        depth = q - np.clip(q, lo, hi)  # > 0 beyond the upper wall, < 0 beyond the lower one
-        return -self.wall_stiffness * depth - self.wall_damping * dq * (depth != 0.0)
+        z = np.zeros_like(np.asarray(q, dtype=float))
+        return self.sample(q, dq, z, z, 0.0)[4]
 
 
 class InteractionMode:
@@ -107,6 +139,7 @@ class AdmittanceMode(InteractionMode):
         self.q = np.zeros(n)
         self.dq = np.zeros(n)
         self._ddq = np.zeros(n)
+        self.torque = np.full(n, np.nan)  # τ_env + τ_wall of the last step [N·m]
 
     def reset(self, q: FloatArray, ref: Reference) -> None:
         self.q = np.array(q, dtype=float)
@@ -115,19 +148,16 @@ class AdmittanceMode(InteractionMode):
 
     def acceleration(self, q: FloatArray, dq: FloatArray, ref: Reference, tau_int: FloatArray) -> FloatArray:
         """q̈_v [rad/s²] at (q_v, q̇_v) under the patient's torque."""
-        arm = self.arm
-        tau = tau_int + self.environment(q, dq, ref) + arm.wall_torque(q, dq) - arm.damping * dq
-        return tau / arm.inertia
+        return self.arm.sample(q, dq, self._ddq, tau_int + self.environment(q, dq, ref), 0.0)[2]
 
     def shape(self, ref: Reference, tau_int: FloatArray, dt: float) -> Reference:
         if dt <= 0.0:
             return Reference(self.q.copy(), self.dq.copy(), self._ddq.copy(), np.zeros_like(self.q))
-        ddq = self.acceleration(self.q, self.dq, ref, tau_int)
-        self.dq = self.dq + dt * ddq
-        self.q = self.q + dt * self.dq
-        jerk = (ddq - self._ddq) / dt
-        self._ddq = ddq
-        return Reference(self.q, self.dq, ddq, jerk)  # fresh arrays each step, never changed in place
+        env = self.environment(self.q, self.dq, ref)
+        out = self.arm.sample(self.q, self.dq, self._ddq, tau_int + env, dt)
+        self.q, self.dq, self._ddq = out[0], out[1], out[2]
+        self.torque = env + out[4]  # the mode's own torque on the virtual arm: environment and walls
+        return Reference(out[0], out[1], out[2], out[3])  # rows of a fresh array, never changed in place
 
 
 def transparent(arm: VirtualArm) -> AdmittanceMode:
