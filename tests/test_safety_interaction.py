@@ -6,11 +6,14 @@ event log names it; nothing is checked while the run is not RUNNING."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from exort.assembly.safety_config import load_safety
 from exort.model import RobotModel
+from hal.errors import ConfigError
 from hal.types import JointState
 from safety.interaction import InteractionSettings
 from safety.reactions import Cause, Reaction
@@ -113,3 +116,18 @@ def test_the_monitors_rest_while_the_run_is_held(robot: RobotModel) -> None:
     _push(rig, 0, 50.0, 1000)
     rig.run(K + 200)
     assert not [r for r in rig.log.records if r.cause == "interaction_torque"]
+
+
+@pytest.mark.parametrize(("text", "key", "message"), [
+    ("interaction: {window: 5}\n", "interaction.window", "value 5.0 is outside [0.001, 1.0]"),
+    ("reactions: {position_rom: yield}\n", "reactions", "reaction 'yield' is not allowed for position_rom"),
+    ("reactions: {spasticity_catch: warn}\n", "reactions", "reaction 'warn' is not allowed for spasticity_catch"),
+])
+def test_a_bad_interaction_setting_is_refused_naming_file_and_key(tmp_path: Path, text: str, key: str,
+                                                                   message: str) -> None:
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as err:
+        load_safety(path)
+    assert str(err.value).startswith(f"{path}: {key}: ") and message in str(err.value)
+    assert "\n" not in str(err.value)
