@@ -76,6 +76,27 @@ def test_the_observer_fills_the_interaction_torque_and_tracks_the_simulated_pati
     assert err <= 0.1 * np.sqrt(np.mean(t[:, elbow] ** 2))
 
 
+def test_the_simulators_interaction_sensor_reads_the_patients_torque(tmp_path: Path) -> None:
+    session, patient = _files(tmp_path, [_exercise()], {"strength": 0.6, "seed": 2})
+    deploy = yaml.safe_load((CONFIG_DIR / "deploy" / "sim.yaml").read_text())
+    deploy["interaction_sensor"] = True
+    (tmp_path / "d.yaml").write_text(yaml.safe_dump(deploy))
+    run = assemble(session=str(session), patient=str(patient), deploy=str(tmp_path / "d.yaml"), fast=True)
+    joints: Any = run.loop.joints
+    seen, truth = [], []
+    last = np.zeros(5)
+
+    def sample(loop: Any) -> None:
+        nonlocal last
+        seen.append(loop.state.tau_interaction.copy())
+        truth.append(last)
+        last = joints.patient_torque.copy()
+
+    assert _run(run, sample) == "completed"
+    assert np.abs(np.array(truth)).max() > 0.5
+    assert np.array_equal(np.array(seen), np.array(truth))  # the sensor, not the estimate
+
+
 def test_a_drivers_sensed_interaction_torque_is_kept(tmp_path: Path) -> None:
     session, patient = _files(tmp_path, [_exercise()], None)
     run = assemble(session=str(session), patient=str(patient), fast=True)

@@ -45,6 +45,8 @@ class SimJointInterface(JointInterface):
             research scenario's initial velocity; a braked joint cannot move).
         patient: a simulated patient whose torque acts on the arm, computed once per control period from
             the true state (None: no patient). ``patient_torque`` keeps the last period's [N·m].
+        interaction_sensor: an ideal interaction-torque sensor: ``JointState.tau_interaction`` is the
+            patient's torque over the last period (False: None, and the loop estimates it).
     """
 
     supported_modes: ClassVar[frozenset[CommandMode]] = frozenset({CommandMode.TORQUE})
@@ -59,6 +61,7 @@ class SimJointInterface(JointInterface):
         q0: FloatArray | None = None,
         dq0: FloatArray | None = None,
         patient: SimulatedPatient | None = None,
+        interaction_sensor: bool = False,
     ) -> None:
         super().__init__(joint_names)
         if plant.n != self.n:
@@ -78,6 +81,7 @@ class SimJointInterface(JointInterface):
         self._periods = 0
         self.patient = patient
         self.patient_torque = np.zeros(self.n)
+        self.interaction_sensor = interaction_sensor
         self.state = JointState.zeros(self.n)
 
     def _configure(self) -> None:
@@ -111,7 +115,8 @@ class SimJointInterface(JointInterface):
         ddq = (dq - self._last_dq) / elapsed if elapsed > 0 else self.state.ddq
         self._last_dq = dq
         self._last_t = t
-        self.state = JointState(q, dq, ddq, self.plant.tau_applied.copy(), round(t * 1e9), self._status.copy())
+        self.state = JointState(q, dq, ddq, self.plant.tau_applied.copy(), round(t * 1e9), self._status.copy(),
+                                self.patient_torque.copy() if self.interaction_sensor else None)
         return self.state
 
     def cue(self, goal: FloatArray, repetition: int) -> None:

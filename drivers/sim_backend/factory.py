@@ -3,7 +3,8 @@
 ``plan_sim`` reads the simulator deploy config (``configs/deploy/sim.yaml``: ``plant`` here, ``scheduler``
 the caller's) and refuses a CAN one or a bus capture; ``SimPlan.build`` makes the plant (``make_plant``)
 with a drill's external torque when there is one, and the joints on the loop's clock, with the simulated
-patient of the patient profile's ``simulated`` section when it has one. Start-up only.
+patient of the patient profile's ``simulated`` section when it has one. ``interaction_sensor: true``
+gives the joints an ideal interaction-torque sensor (the patient's true torque). Start-up only.
 """
 
 from __future__ import annotations
@@ -20,9 +21,11 @@ from hal.factory import DriverPlan, DriverRequest, JointsSpec, PositionQuantum
 class SimPlan(DriverPlan):
     """The simulated plant's options and the robot it simulates; the loop keeps the request's rate."""
 
-    def __init__(self, robot: PlantRobot, options: dict[str, Any], rate_hz: float, n: int) -> None:
+    def __init__(self, robot: PlantRobot, options: dict[str, Any], rate_hz: float, n: int,
+                 interaction_sensor: bool = False) -> None:
         self.robot = robot
         self.options = options
+        self.interaction_sensor = interaction_sensor
         self.rate_hz = rate_hz
         encoder = options["encoder_resolution"]
         self.position_quantum = (PositionQuantum((encoder,) * n, "plant.encoder_resolution")
@@ -37,7 +40,7 @@ class SimPlan(DriverPlan):
         n = len(spec.joint_names)
         patient = None if spec.patient is None else SimulatedPatient(PatientModel.from_section(spec.patient, n), n)
         return SimJointInterface(plant, list(spec.joint_names), period_s=spec.period_s, q0=spec.q0, clock=spec.clock,
-                                 patient=patient)
+                                 patient=patient, interaction_sensor=self.interaction_sensor)
 
 
 def plan_sim(request: DriverRequest) -> SimPlan:
@@ -52,7 +55,8 @@ def plan_sim(request: DriverRequest) -> SimPlan:
         raise TypeError(f"the simulator needs the robot's dynamics (drivers.sim_backend.build.PlantRobot), "
                         f"not a {type(robot).__name__}")
     plant = deploy.section("plant", {})
+    sensor = deploy.take("interaction_sensor", bool, False)
     options = plant_options(plant, min_rate_hz=request.rate_hz)
     plant.done()
     deploy.done()
-    return SimPlan(robot, options, request.rate_hz, len(robot.joint_names))
+    return SimPlan(robot, options, request.rate_hz, len(robot.joint_names), sensor)

@@ -16,3 +16,5 @@ plant:
   noise_dq: 0.0          # [rad/s], at most 10
   encoder_resolution: null   # joint-side position quantum [rad]; at most 1.5e-4 at 1 kHz (docs/safety.md)
   seed: 0
+interaction_sensor: false  # true: an ideal interaction-torque sensor (the simulated patient's torque) fills
+                           #   the joint state; false: the loop's momentum observer estimates it
