@@ -31,6 +31,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--population", type=int, default=12, help="candidates per generation (default 12)")
     p.add_argument("--generations", type=int, default=6, help="generations (default 6)")
     p.add_argument("--seed", type=int, default=0, help="optimiser seed (default 0)")
+    p.add_argument("--objective", choices=("mean", "cvar"), default="mean",
+                   help="mean: the mean normalised ISE/TV/CE; cvar: the worst 30 %% of issue 16's target margins "
+                        "against PD + g, with a TV and saturation budget (exort.research.robust; default mean)")
     p.add_argument("--workers", type=int, default=min(os.cpu_count() or 1, MAX_WORKERS),
                    help="parallel simulations (default: all cores, at most 1024)")
 
@@ -53,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = tune(
             args.controller, scenarios, validation, population=args.population, generations=args.generations,
-            seed=args.seed, workers=args.workers, report=lambda line: print(line, file=sys.stderr, flush=True),
+            seed=args.seed, workers=args.workers, objective=args.objective,
+            report=lambda line: print(line, file=sys.stderr, flush=True),
             checkpoint=lambda params, generation, score: write_checkpoint_yaml(
                 source, params, generation, args.generations, score, best),
         )

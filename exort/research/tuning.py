@@ -138,6 +138,11 @@ class Objective:
     profiles: dict[str, np.ndarray]
     robot: RobotModel = field(default_factory=load_robot)
 
+    @staticmethod
+    def reference(scenarios: Sequence[Scenario], robot: RobotModel) -> list[dict[str, float]]:
+        """The yardstick's indices on each scenario (``yardstick_indices``)."""
+        return yardstick_indices(scenarios, robot)
+
     def score(self, params: dict[str, Any], scenarios: Sequence[Scenario] | None = None,
               yardstick: Sequence[dict[str, float]] | None = None) -> float:
         """J of a full parameter set on ``scenarios`` (default: the training ones)."""
@@ -216,6 +221,21 @@ class TuneResult:
     population: int
     generations: int
     seed: int
+    objective: str = "mean"
+
+
+OBJECTIVES = ("mean", "cvar")
+
+
+def _objective_class(objective: str) -> type[Objective]:
+    """The objective named ``objective`` (``OBJECTIVES``)."""
+    if objective == "mean":
+        return Objective
+    if objective == "cvar":
+        from exort.research.robust import RobustObjective
+
+        return RobustObjective
+    raise ConfigError(f"no objective {objective!r}: choose one of {', '.join(OBJECTIVES)}")
 
 
 def _generation_reporter(obj: Objective, generations: int, report: Callable[[str], None],
@@ -266,8 +286,12 @@ def tune(
     workers: int = 1,
     report: Callable[[str], None] = print,
     checkpoint: Callable[[dict[str, Any], int, float], object] | None = None,
+    objective: str = "mean",
 ) -> TuneResult:
     """Tune controller ``name`` (a config name or path) on ``scenarios``; validate on ``validation``.
+
+    ``objective``: ``mean`` (this module's J) or ``cvar`` (``exort.research.robust``: the tail of issue 16's
+    target margins against the shipped PD + g, with a TV and saturation budget).
 
     After each generation ``checkpoint(best_params, generation, best_J)`` (e.g. ``write_checkpoint_yaml``),
     so that an interrupted or crashed search keeps its best gains so far.
@@ -279,10 +303,11 @@ def tune(
     robot = load_robot()
     profiles = joint_profiles(robot)
     validation = validation or holdout_scenario(scenarios[0])
-    report(f"{name}: yardstick ({YARDSTICK}) on {', '.join(s.name for s in scenarios)} and {validation.name}")
-    train_ref = yardstick_indices(scenarios, robot)
-    val_ref = yardstick_indices([validation], robot)
-    obj = Objective(str(path), params, knobs, list(scenarios), train_ref, profiles, robot)
+    cls = _objective_class(objective)
+    report(f"{name}: {objective} objective, yardstick on {', '.join(s.name for s in scenarios)} and {validation.name}")
+    train_ref = cls.reference(scenarios, robot)
+    val_ref = cls.reference([validation], robot)
+    obj = cls(str(path), params, knobs, list(scenarios), train_ref, profiles, robot)
     t0 = time.perf_counter()
     report(f"{name}: {len(knobs)} knobs ({', '.join(k.key for k in knobs)}), population {population}, "
            f"{generations} generations, {workers} worker(s)")
@@ -296,7 +321,7 @@ def tune(
         initial_validation_score=obj.score(params, [validation], val_ref),
         evaluations=int(res.nfev), wall_s=time.perf_counter() - t0, knobs=knobs,
         scenarios=[s.name for s in scenarios], validation=validation.name, population=population,
-        generations=generations, seed=seed,
+        generations=generations, seed=seed, objective=objective,
     )
     report(f"{name}: J train {result.initial_train_score:.4f} -> {result.train_score:.4f}, "
            f"held-out {result.validation:s} {result.initial_validation_score:.4f} -> {result.validation_score:.4f} "
@@ -309,7 +334,7 @@ def write_tuned_yaml(result: TuneResult, source: Path, out: Path) -> Path:
     return _write_params_yaml(source, result.params, out, [
         f"# Tuned by `exort tune` (exort.research.tuning): differential evolution, seed {result.seed}, population "
         f"{result.population}, {result.generations} generations, {result.evaluations} evaluations.",
-        f"# Objective J (exort.research.tuning docstring) on {', '.join(result.scenarios)}: "
+        f"# Objective J ({_OBJECTIVE_DOCS[result.objective]}) on {', '.join(result.scenarios)}: "
         f"{result.initial_train_score:.4g} (initial gains) -> {result.train_score:.4g}.",
         f"# Held-out {result.validation}: {result.initial_validation_score:.4g} -> {result.validation_score:.4g}.",
         f"# Knobs: {', '.join(k.key for k in result.knobs)}; all other params as in {source.name}.",
@@ -340,6 +365,9 @@ def _write_params_yaml(source: Path, params: dict[str, Any], out: Path, provenan
     out.write_text("\n".join(header) + "\n" + body)
     return out
 
+
+#: where each objective is defined, for the tuned file's header
+_OBJECTIVE_DOCS = {"mean": "exort.research.tuning docstring", "cvar": "CVaR of target margins, exort.research.robust"}
 
 #: the comment lines ``exort tune`` writes (replaced, not accumulated, when a tuned file is tuned again)
 _PROVENANCE = ("# Tuned by", "# Objective J", "# Held-out", "# Knobs:", "# Best so far")
