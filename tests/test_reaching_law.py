@@ -19,6 +19,7 @@ from exort.controllers.design import (
     first_order_floor,
     row_floor,
     second_order_floor,
+    surface_decay,
     terminal_floor,
 )
 from exort.controllers.sliding_mode import SlidingMode
@@ -149,6 +150,37 @@ def test_plain_surface_floor_matches_its_closed_form(e0: FloatArray, de0: FloatA
     numeric = terminal_floor(e0, de0, np.full(5, a1), np.full(5, a2), 1.0, horizon)
     closed = second_order_floor(e0, de0, np.full(5, a1 + a2), np.full(5, a1 * a2))
     assert closed == pytest.approx(numeric, rel=1e-6, abs=1e-12)
+
+
+@pytest.mark.parametrize("gamma", [0.6, 1.0, 1.3])
+def test_the_surface_decays_as_its_ode_says_and_terminally_below_one(gamma: float) -> None:
+    """s(t) of ``surface_decay`` solves ṡ = −α₂|s|^γ sign s (central differences), and for γ < 1 it is 0 from
+    t = |s₀|^(1−γ)/((1−γ)α₂) on (finite-time), while for γ ≥ 1 it never reaches 0."""
+    s0, a2 = np.array([2.0, -0.5, 0.0, 1e-3, -30.0]), np.full(5, 10.0)
+    h = 1e-6
+    for t in (0.01, 0.05, 0.2):
+        s = surface_decay(s0, a2, gamma, t)
+        ds = (surface_decay(s0, a2, gamma, t + h) - surface_decay(s0, a2, gamma, t - h)) / (2 * h)
+        assert ds == pytest.approx(-a2 * np.abs(s) ** gamma * np.sign(s), rel=1e-4, abs=1e-6)
+    late = surface_decay(s0, a2, gamma, 5.0)
+    if gamma < 1.0:
+        reach = np.abs(s0) ** (1 - gamma) / ((1 - gamma) * a2)
+        assert np.all(surface_decay(s0, a2, gamma, float(reach.max()) + 1e-9) == 0.0)
+        assert np.all(np.abs(surface_decay(s0, a2, gamma, 0.9 * float(reach[0]))[[0]]) > 0.0)
+    else:
+        assert np.all(np.abs(late[s0 != 0]) > 0.0) and late[2] == 0.0
+
+
+def test_a_terminal_floor_below_one_matches_the_euler_motion() -> None:
+    """γ = 0.6 (finite-time s): the floor equals a fine explicit-Euler integration of σ ≡ 0."""
+    e0, de0 = np.array([0.6, -0.9, 0.9, -0.6, 0.6]), np.array([-0.8, -0.3, 0.3, 0.8, 0.8])
+    a1, a2, gamma, dt, horizon = 20.0, 10.0, 0.6, 2e-5, 1.0
+    e, s, ise = e0.copy(), de0 + a1 * e0, 0.0
+    for _ in range(round(horizon / dt)):
+        ise += float(e @ e) * dt
+        s, e = s - dt * a2 * np.abs(s) ** gamma * np.sign(s), e + dt * (s - a1 * e)
+    floor = terminal_floor(e0, de0, np.full(5, a1), np.full(5, a2), gamma, horizon)
+    assert floor == pytest.approx(ise, rel=1e-3)
 
 
 def test_second_order_floor_by_modes() -> None:

@@ -44,19 +44,33 @@ def second_order_floor(e0: FloatArray, de0: FloatArray, c1: FloatArray, c0: Floa
     return float(np.sum(e * e * (c1 / (2 * c0) + 1 / (2 * c1)) + e * de / c0 + de * de / (2 * c0 * c1)))
 
 
+def surface_decay(s0: FloatArray, alpha2: FloatArray, gamma: float, t: float) -> FloatArray:
+    """s(t) of ṡ = −α₂|s|^γ sign s from s₀, in closed form: |s|^(1−γ) = |s₀|^(1−γ) − (1−γ)α₂t, and s ≡ 0
+    once that reaches 0 (at t = |s₀|^(1−γ)/((1−γ)α₂), finite for γ < 1 only); s₀e^(−α₂t) for γ = 1."""
+    if gamma == 1.0:
+        return s0 * np.exp(-alpha2 * t)
+    p = 1.0 - gamma
+    mag = np.abs(s0)
+    with np.errstate(divide="ignore"):
+        base = np.where(mag > 0.0, mag ** p, np.inf if p < 0 else 0.0) - p * alpha2 * t
+    decayed = np.where(base > 0.0, np.maximum(base, 1e-300) ** (1.0 / p), 0.0)
+    return np.sign(s0) * np.where(mag > 0.0, decayed, 0.0)
+
+
 def terminal_floor(e0: FloatArray, de0: FloatArray, alpha1: FloatArray, alpha2: FloatArray, gamma: float,
                    horizon: float) -> float:
-    """ISE over [0, horizon] of σ ≡ 0 (ė = s − α₁e, ṡ = −α₂|s|^γ sign s) from (e₀, ė₀), by quadrature."""
+    """ISE over [0, horizon] of σ ≡ 0 (ė = s − α₁e, ṡ = −α₂|s|^γ sign s) from (e₀, ė₀): s(t) in closed form
+    (``surface_decay``; γ < 1 makes ṡ stiff at s = 0 for a solver), e and the ISE by quadrature."""
     e0, de0 = np.asarray(e0, dtype=float), np.asarray(de0, dtype=float)
     a1, a2 = np.broadcast_to(alpha1, e0.shape), np.broadcast_to(alpha2, e0.shape)
+    s0 = de0 + a1 * e0
     n = e0.size
 
-    def rhs(_t: float, x: FloatArray) -> FloatArray:
-        e, s = x[:n], x[n:2 * n]
-        return np.concatenate([s - a1 * e, -a2 * np.abs(s) ** gamma * np.sign(s), [np.dot(e, e)]])
+    def rhs(t: float, x: FloatArray) -> FloatArray:
+        e = x[:n]
+        return np.concatenate([surface_decay(s0, a2, gamma, t) - a1 * e, [np.dot(e, e)]])
 
-    x0 = np.concatenate([e0, de0 + a1 * e0, [0.0]])
-    sol = solve_ivp(rhs, (0.0, horizon), x0, method="LSODA", rtol=1e-10, atol=1e-12)
+    sol = solve_ivp(rhs, (0.0, horizon), np.concatenate([e0, [0.0]]), method="LSODA", rtol=1e-10, atol=1e-12)
     return float(sol.y[-1, -1])
 
 
