@@ -10,8 +10,9 @@ and PD + g's ISE, PEAK_E5, ISE_5, TV, SATURATED, RECOVERY and failure, as ``exor
 
 A dash is a target that does not apply. The last line counts the scenarios that meet each target.
 
-Run: ``.venv/bin/python bench/issue16_targets.py [CONTROLLER] [--json FILE]`` (default ``adtsmc_exp``; a config
-name or path). About two simulations a scenario, 17 scenarios.
+Run: ``.venv/bin/python bench/issue16_targets.py [CONTROLLER] [--json FILE] [--baseline FILE]`` (default
+``adtsmc_exp``; a config name or path). About two simulations a scenario, 17 scenarios; ``--baseline`` takes
+PD + g's rows from an earlier ``--json`` of this script instead of running them again.
 """
 
 from __future__ import annotations
@@ -69,7 +70,9 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("controller", nargs="?", default="adtsmc_exp")
     p.add_argument("--json", type=Path, help="write every scenario's two rows here")
+    p.add_argument("--baseline", type=Path, help="an earlier --json whose PD + g rows to reuse")
     args = p.parse_args()
+    cached = {} if args.baseline is None else json.loads(args.baseline.read_text())
     robot = load_robot()
     out: dict[str, Any] = {}
     met = dict.fromkeys(TARGETS, 0)
@@ -77,8 +80,9 @@ def main() -> None:
     print(f"| scenario | ISE cand / PD | PEAK_E5 | ISE_5 | TV | SAT % | RECOVERY s | {' | '.join(TARGETS)} |")
     print("|---" * (7 + len(TARGETS)) + "|")
     for sc in scenarios():
-        cmp = run_comparison(sc, [BASELINE, args.controller], robot, progress=False)
-        rows = cmp.to_json()["controllers"]
+        rows = {BASELINE: cached[sc.name]["rows"][BASELINE]} if sc.name in cached else {}
+        names = [args.controller] if rows else [BASELINE, args.controller]
+        rows.update(run_comparison(sc, names, robot, progress=False).to_json()["controllers"])
         base, cand = rows[BASELINE], rows[next(k for k in rows if k != BASELINE)]
         m = marks(sc, cand, base)
         for k, v in m.items():
