@@ -97,4 +97,4 @@ def test_exort_compare_traces_a_short_run_and_says_why_its_late_indices_are_null
     x, _ = read_trace(tmp_path / "traces" / "paper_s1" / "pd_gravity.parquet")
     assert x["t"].size == 301 and x["t"][-1] == pytest.approx(0.3)
     header = (tmp_path / "out" / "table.csv").read_text().splitlines()[0]
-    assert header.endswith("SATURATED,RECOVERY,failed,diverged,failure")
+    assert header.endswith("SATURATED,RECOVERY,F*,X,failed,diverged,failure")
