@@ -5,8 +5,9 @@ bounded dynamic law's reaching pole) are searched (``search_space``): the surfac
 protocol's (``exort.controllers.design``: each row's ideal motion on the same floor), not the tuner's. The
 objective J (lower is better) is the mean over the training scenarios of ISE/ISE⁰ + W_TV·TV/TV⁰ +
 W_CE·CE/CE⁰, ⁰ being the shipped computed-torque baseline's indices (``YARDSTICK``); a diverged run
-scores ``DIVERGED_PENALTY``. Each knob is a scalar searched on a log scale, a per-joint gain that scalar
-times a profile of the nominal model at q = 0 (``joint_profiles``). The budget is ``population``
+scores ``DIVERGED_PENALTY``; ``objective="cvar"`` scores with ``exort.research.robust`` instead. Each
+knob is a scalar searched on a log scale, a per-joint gain that scalar times a profile of the nominal
+model at q = 0 (``joint_profiles``). The budget is ``population``
 candidates for ``generations`` generations, seeded, from the current config; the tuned and the initial
 gains are both scored on a held-out scenario (``holdout_scenario``). The method in full, and the gains it
 found: ``docs/reproduction.md``.
