@@ -47,6 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--storage", default=None, metavar="URL",
                    help="the study's database: sqlite:///FILE or postgresql://USER@HOST/DB (default: <out>.db)")
     p.add_argument("--study", default=None, help="study name (default: the controller's)")
+    p.add_argument("--objective", choices=("mean", "cvar"), default="mean",
+                   help="mean: the mean normalised ISE/TV/CE; cvar: the worst 30 %% of issue 16's target margins "
+                        "against PD + g, with a TV and saturation budget (exort.research.robust; default mean)")
     again = p.add_mutually_exclusive_group()
     again.add_argument("--resume", action="store_true",
                        help="continue the study after Ctrl-C or a crash, running the trials left unfinished")
@@ -91,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
 
             result = tune(args.controller, scenarios, validation, population=args.population,
                           generations=args.generations, seed=args.seed, sampler=args.sampler, study=study,
-                          report=bar.write, on_trial=on_trial)
+                          report=bar.write, on_trial=on_trial, objective=args.objective)
     except KeyboardInterrupt:
         print(f"interrupted: {_keep_best(source, study, out)}; the same command with --resume continues",
               file=sys.stderr)

@@ -5,8 +5,9 @@ bounded dynamic law's reaching pole) are searched (``search_space``): the surfac
 protocol's (``exort.controllers.design``: each row's ideal motion on the same floor), not the tuner's. The
 objective J (lower is better) is the mean over the training scenarios of ISE/ISE⁰ + W_TV·TV/TV⁰ +
 W_CE·CE/CE⁰, ⁰ being the shipped computed-torque baseline's indices (``YARDSTICK``); a diverged run
-scores ``DIVERGED_PENALTY``. Each knob is a scalar searched on a log scale, a per-joint gain that scalar
-times a profile of the nominal model at q = 0 (``joint_profiles``). The budget is the current config's
+scores ``DIVERGED_PENALTY``; ``objective="cvar"`` scores with ``exort.research.robust`` instead. Each
+knob is a scalar searched on a log scale, a per-joint gain that scalar times a profile of the nominal
+model at q = 0 (``joint_profiles``). The budget is the current config's
 gains, then ``generations`` generations of ``population`` trials from a seeded sampler (CMA-ES or TPE),
 scored scenario by scenario so that a hopeless trial is pruned; the tuned and the initial gains are both
 scored on a held-out scenario (``holdout_scenario``). The method in full: ``docs/reproduction.md``;
@@ -139,6 +140,11 @@ class Objective:
     profiles: dict[str, np.ndarray]
     robot: RobotModel = field(default_factory=load_robot)
 
+    @staticmethod
+    def reference(scenarios: Sequence[Scenario], robot: RobotModel) -> list[dict[str, float]]:
+        """The yardstick's indices on each scenario (``yardstick_indices``)."""
+        return yardstick_indices(scenarios, robot)
+
     def score(self, params: dict[str, Any], scenarios: Sequence[Scenario] | None = None,
               yardstick: Sequence[dict[str, float]] | None = None) -> float:
         """J of a full parameter set on ``scenarios`` (default: the training ones)."""
@@ -213,6 +219,21 @@ class TuneResult:
     generations: int
     seed: int
     best_trial: int
+    objective: str = "mean"
+
+
+OBJECTIVES = ("mean", "cvar")
+
+
+def _objective_class(objective: str) -> type[Objective]:
+    """The objective named ``objective`` (``OBJECTIVES``)."""
+    if objective == "mean":
+        return Objective
+    if objective == "cvar":
+        from exort.research.robust import RobustObjective
+
+        return RobustObjective
+    raise ConfigError(f"no objective {objective!r}: choose one of {', '.join(OBJECTIVES)}")
 
 
 @dataclass(frozen=True)
@@ -228,12 +249,12 @@ class StudySpec:
 
 
 def _identity(path: Path, scenarios: Sequence[Scenario], knobs: Sequence[Knob], sampler: str, population: int,
-              generations: int, seed: int) -> dict[str, Any]:
+              generations: int, seed: int, objective: str) -> dict[str, Any]:
     """What a resumed or joined study must share with this search."""
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     return {"exort_tune": 1, "controller": path.stem, "controller_sha256": digest,
             "scenarios": [s.name for s in scenarios], "knobs": [k.key for k in knobs], "sampler": sampler,
-            "population": population, "generations": generations, "seed": seed}
+            "population": population, "generations": generations, "seed": seed, "objective": objective}
 
 
 def tune(
@@ -248,12 +269,15 @@ def tune(
     study: StudySpec | None = None,
     report: Callable[[str], None] = print,
     on_trial: Callable[[int, int, float | None], None] | None = None,
+    objective: str = "mean",
 ) -> TuneResult:
     """Tune controller ``name`` (a config name or path) on ``scenarios`` in ``study``; validate on ``validation``.
 
     Reports a line per finished trial, and calls ``on_trial(finished, budget, best_J)`` (a progress bar) once
     the study is open (``finished``: by earlier runs) and after each trial.
-    ``study`` default: in memory, on this process.
+    ``study`` default: in memory, on this process. ``objective``: ``mean`` (this module's J) or ``cvar``
+    (``exort.research.robust``: the tail of issue 16's target margins against the shipped PD + g, with a TV
+    and saturation budget).
     """
     from optuna.distributions import BaseDistribution, FloatDistribution
 
@@ -267,12 +291,13 @@ def tune(
     robot = load_robot()
     profiles = joint_profiles(robot)
     validation = validation or holdout_scenario(scenarios[0])
-    report(f"{name}: yardstick ({YARDSTICK}) on {', '.join(s.name for s in scenarios)} and {validation.name}")
-    train_ref = yardstick_indices(scenarios, robot)
-    val_ref = yardstick_indices([validation], robot)
-    obj = Objective(str(path), params, knobs, list(scenarios), train_ref, profiles, robot)
+    cls = _objective_class(objective)
+    report(f"{name}: {objective} objective, yardstick on {', '.join(s.name for s in scenarios)} and {validation.name}")
+    train_ref = cls.reference(scenarios, robot)
+    val_ref = cls.reference([validation], robot)
+    obj = cls(str(path), params, knobs, list(scenarios), train_ref, profiles, robot)
     x0 = dict(zip((k.key for k in knobs), initial_point(params, knobs, profiles), strict=True))
-    identity = _identity(path, scenarios, knobs, sampler, population, generations, seed)
+    identity = _identity(path, scenarios, knobs, sampler, population, generations, seed, objective)
     distributions: dict[str, BaseDistribution] = {k.key: FloatDistribution(k.lo, k.hi, log=True) for k in knobs}
     search = open_search(
         study.storage, study.name or path.stem, identity, distributions, x0, sampler=sampler, seed=seed,
@@ -289,7 +314,7 @@ def tune(
         search.run(obj, mapper, finished, take_over=study.resume)
     if study.join:
         search.wait_for_others(report)
-    return _result(search, obj, validation, val_ref, sampler, time.perf_counter() - t0)
+    return _result(search, obj, validation, val_ref, sampler, objective, time.perf_counter() - t0)
 
 
 def _trial_reporter(search: Any, steps: int, report: Callable[[str], None],
@@ -314,7 +339,7 @@ def _trial_reporter(search: Any, steps: int, report: Callable[[str], None],
 
 
 def _result(search: Any, obj: Objective, validation: Scenario, val_ref: list[dict[str, float]], sampler: str,
-            wall_s: float) -> TuneResult:
+            objective: str, wall_s: float) -> TuneResult:
     """The study's best trial, validated on the held-out scenario beside the initial gains."""
     from optuna.trial import TrialState
 
@@ -328,7 +353,8 @@ def _result(search: Any, obj: Objective, validation: Scenario, val_ref: list[dic
         initial_validation_score=obj.score(obj.params, [validation], val_ref), evaluations=len(finished),
         pruned=sum(t.state == TrialState.PRUNED for t in finished), wall_s=wall_s, knobs=obj.knobs,
         scenarios=[s.name for s in obj.scenarios], validation=validation.name, sampler=sampler,
-        population=search.population, generations=search.generations, seed=search.seed, best_trial=best.number)
+        population=search.population, generations=search.generations, seed=search.seed, best_trial=best.number,
+        objective=objective)
 
 
 def best_so_far(name: str | Path, study: StudySpec) -> tuple[dict[str, Any], int, float] | None:
@@ -360,7 +386,7 @@ def write_tuned_yaml(result: TuneResult, source: Path, out: Path) -> Path:
         f"# Tuned by `exort tune` (exort.research.tuning): Optuna {result.sampler}, seed {result.seed}, population "
         f"{result.population}, {result.generations} generations, {result.evaluations} evaluations "
         f"({result.pruned} pruned); best trial {result.best_trial}.",
-        f"# Objective J (exort.research.tuning docstring) on {', '.join(result.scenarios)}: "
+        f"# Objective J ({_OBJECTIVE_DOCS[result.objective]}) on {', '.join(result.scenarios)}: "
         f"{result.initial_train_score:.4g} (initial gains) -> {result.train_score:.4g}.",
         f"# Held-out {result.validation}: {result.initial_validation_score:.4g} -> {result.validation_score:.4g}.",
         f"# Knobs: {', '.join(k.key for k in result.knobs)}; all other params as in {source.name}.",
@@ -392,4 +418,6 @@ def _write_params_yaml(source: Path, params: dict[str, Any], out: Path, provenan
 
 
 #: the comment lines ``exort tune`` writes (replaced, not accumulated, when a tuned file is tuned again)
+#: where each objective is defined, for the tuned file's header
+_OBJECTIVE_DOCS = {"mean": "exort.research.tuning docstring", "cvar": "CVaR of target margins, exort.research.robust"}
 _PROVENANCE = ("# Tuned by", "# Objective J", "# Held-out", "# Knobs:", "# Best so far")
