@@ -5,10 +5,11 @@ is ``power.PowerControl.enable``):
 
 1. NMT reset communication, then wait for every drive's boot-up message;
 2. SDO configuration: device type (0x1000), identity (0x1018, as far as the config gives it), PDO
-   communication and mapping, heartbeat producer and consumer, cycle period, rated torque 0x6076 (read
-   and checked; written with rated current only when the config says ``write_motor_data``), mode (read
-   back from 0x6061), torque limit, quick stop, abort connection option, following error window (not
-   in CST);
+   communication and mapping, then the parameters of ``sdo_plan.parameter_settings`` by the drive
+   profile's rule per object (written; read and compared where read-only; skipped where absent): heartbeat
+   producer and consumer, cycle period, rated torque 0x6076 (read and checked; written with rated current
+   only when the config says ``write_motor_data``), mode (read back from 0x6061), torque limit, quick
+   stop, abort connection option, following error window (not in CST);
 3. NMT start, then wait for every drive's OPERATIONAL heartbeat.
 
 SDO and NMT go through the ``canopen`` library with a ``can.Notifier`` thread during bring-up only; on a
@@ -37,6 +38,8 @@ from drivers.can_motor.heartbeat import NodeWatcher
 from drivers.can_motor.link import BusLink
 from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
 from drivers.can_motor.pdo import PdoLayout
+from drivers.can_motor.profile import Rule
+from drivers.can_motor.sdo_plan import Setting, parameter_settings
 from drivers.can_motor.timebase import SimulatedTime
 from hal.errors import CommTimeoutError, CommunicationError
 
@@ -307,29 +310,25 @@ class _SdoConfiguration:
                 write(comm + k, 1, "I", cob, f"{kind}{k + 1} COB-ID")
 
     def _parameters(self) -> None:
-        d, write = self.d, self.write
-        s = d.scaling
-        cfg = self.bringup.config
-        master = cfg.master
-        write(ob.PRODUCER_HEARTBEAT, 0, "H", d.heartbeat_ms, "producer heartbeat time [ms]")
-        write(ob.CONSUMER_HEARTBEAT, 1, "I", master.node_id << 16 | master.drive_consumer_ms,
-              f"consumer heartbeat: master node {master.node_id}, {master.drive_consumer_ms} ms")
-        write(ob.COMM_CYCLE_PERIOD, 0, "I", round(cfg.period_s * 1e6), "communication cycle period [µs]")
-        if d.write_motor_data:
-            write(ob.RATED_TORQUE, 0, "I", s.rated_torque_mnm, "motor rated torque [mN·m]")
-            write(ob.RATED_CURRENT, 0, "I", s.rated_current_ma, "motor rated current [mA]")
-        else:
-            self._check_rated_torque()
-        write(ob.MODES_OF_OPERATION, 0, "b", int(d.mode), f"modes of operation ({d.mode.name})")
-        self._check_mode()
-        write(ob.MAX_TORQUE, 0, "H", d.max_torque_permille, "max torque [‰]")
-        write(ob.QUICK_STOP_OPTION, 0, "h", d.quick_stop_option, "quick stop option code")
-        write(ob.QUICK_STOP_DECELERATION, 0, "I", round(d.quick_stop_deceleration / abs(s.rad_per_count)),
-              "quick stop deceleration [counts/s²]")
-        write(ob.ABORT_CONNECTION_OPTION, 0, "h", d.abort_connection_option, "abort connection option code")
-        if d.mode is not OperatingMode.CST:  # a position loop's window: torque drives may not have the object
-            write(ob.FOLLOWING_ERROR_WINDOW, 0, "I", round(d.following_error_window / abs(s.rad_per_count)),
-                  "following error window [counts]")
+        """Every parameter of ``sdo_plan.parameter_settings`` by its profile's rule: written, read and compared
+        (read-only on the drive), or skipped (absent on it, or not used in the mode)."""
+        for x in parameter_settings(self.bringup.config, self.d):
+            if x.rule is Rule.WRITE:
+                self.write(x.index, x.sub, x.fmt, x.value, x.what)
+            elif x.index == ob.RATED_TORQUE:
+                self._check_rated_torque()
+            elif x.rule is Rule.CHECK:
+                self._check_read_only(x)
+            if x.index == ob.MODES_OF_OPERATION:
+                self._check_mode()
+
+    def _check_read_only(self, x: Setting) -> None:
+        """An object read-only on this drive (its profile) must already hold the value the config asks for."""
+        actual = self.read(x.index, x.sub, x.fmt, x.what)
+        if actual != x.value:
+            raise self.bringup.fail(self.d, self.STEP, (
+                f"{x.address} ({x.what}) is read-only on this drive (profile {self.d.profile.name}) and reads "
+                f"{actual}; the deploy config asks for {x.value}: set it in the drive, or change the config"))
 
     def _check_rated_torque(self) -> None:
         """The drive's own motor data stays: its 0x6076 must be the config's ``rated_torque``, the unit of every

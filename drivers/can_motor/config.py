@@ -14,6 +14,7 @@ from typing import Literal
 
 from drivers.can_motor.objects import OperatingMode, rpdo_cob, tpdo_cob
 from drivers.can_motor.pdo import EVENT_DRIVEN, SYNC_EVERY, TARGET_OBJECT, PdoLayout, layout
+from drivers.can_motor.profile import GENERIC, DriveProfile, load_profile
 from drivers.can_motor.units import JointScaling
 
 EDS_DIR = Path(str(files("drivers.can_motor") / "eds"))  # package data
@@ -73,6 +74,7 @@ class DriveConfig:
     write_motor_data: bool = False  # write 0x6076/0x6075 from the scaling; else read 0x6076, which must match
     identity: tuple[tuple[int, int], ...] = ()  # 0x1018 (subindex, value) pairs the drive must show
     own_timeouts: tuple[tuple[str, float], ...] = ()  # this drive's boot / sdo / enable_step [s], if its own
+    profile: DriveProfile = field(default_factory=lambda: load_profile(GENERIC))  # its family's objects and rules
 
     @property
     def label(self) -> str:

@@ -6,7 +6,8 @@
 what the driver cannot: unique node ids, heartbeat timeouts longer than the heartbeat periods, the
 drives' consumer time against the master's heartbeat gap, one operating mode for all drives (and, when
 the caller says which commands it writes, a mode that takes them), the 0x605A quick-stop and 0x6007
-abort-connection options, PDO layouts that fit a frame, max torques within the robot's peak torques
+abort-connection options, PDO layouts that fit a frame, each drive's ``profile`` (``profile.DriveProfile``:
+a family exort cannot drive is refused, saying what is missing), max torques within the robot's peak torques
 (``TorquePeaks``), and (unless told not to) that the bus load fits the configured share. Units: the
 config's (Hz, ms, N·m, ‰ of the rated torque). Start-up only.
 """
@@ -34,6 +35,7 @@ from drivers.can_motor.config import (
 )
 from drivers.can_motor.objects import OperatingMode
 from drivers.can_motor.pdo import PdoLayout
+from drivers.can_motor.profile import GENERIC, DriveProfile, Rule, load_profile
 from drivers.can_motor.units import JointScaling
 from hal.config_section import Section
 from hal.errors import ConfigError
@@ -257,18 +259,39 @@ def _drive(m: _Merged, base: Path, peaks: TorquePeaks | None = None, *, brake: s
         _max_torque_within_peak(m, max_torque, scaling, peaks)
     qs, abort = _stop_options(m, brake)
     rx, tx = _pdos(m, node_id, mode)
+    profile = _profile(m, base, mode, rx, tx)
+    write_motor_data = m.take("write_motor_data", bool, False)
+    fixed = sorted(i for i in (0x6075, 0x6076) if profile.rule(i) is not Rule.WRITE)
+    if write_motor_data and fixed:
+        raise m.bad("write_motor_data", f"profile {profile.name}: {', '.join(f'0x{i:04X}' for i in fixed)} "
+                                        "cannot be written on this drive (absent or read-only)")
     drive = DriveConfig(
         joint=m.joint, node_id=node_id, mode=mode, scaling=scaling, eds=eds, rpdos=rx, tpdos=tx,
         heartbeat_ms=hb, heartbeat_timeout_ms=hb_timeout, max_torque_permille=max_torque,
         quick_stop_option=qs, abort_connection_option=abort,
         quick_stop_deceleration=m.number("quick_stop_deceleration", 20.0, lo=1e-3),
         following_error_window=m.number("following_error_window", 0.05, lo=1e-6),
-        write_motor_data=m.take("write_motor_data", bool, False),
+        write_motor_data=write_motor_data, profile=profile,
         identity=_identity(sec.section("identity", {})),
         own_timeouts=_drive_timeouts(sec.section("timeouts", {})),
     )
     sec.done()
     return drive
+
+
+def _profile(m: _Merged, base: Path, mode: OperatingMode, rx: tuple[PdoLayout, ...],
+             tx: tuple[PdoLayout, ...]) -> DriveProfile:
+    """The drive's family profile (a file beside the config, else ``profiles/<name>.yaml``), refused when exort
+    cannot drive it as configured (``DriveProfile.refusal``)."""
+    name = m.take("profile", str, GENERIC)
+    try:
+        profile = load_profile(name, base)
+    except ConfigError as exc:
+        raise m.bad("profile", str(exc)) from None
+    why = profile.refusal(mode, len(rx), len(tx), max(len(p.entries) for p in (*rx, *tx)))
+    if why is not None:
+        raise m.bad("profile", why)
+    return profile
 
 
 def _mode(m: _Merged, command_mode: CommandMode | None) -> OperatingMode:

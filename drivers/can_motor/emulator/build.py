@@ -20,8 +20,8 @@ from hal.types import FloatArray
 def build_emulator(config: DeployConfig, plant: Plant, *, clock: EmulatorClock = "sync",
                    q0: FloatArray | None = None, bus_config: BusConfig | None = None,
                    bandwidth_hz: float = 25.0, timebase: TimeBase = HOST_TIME) -> DriveEmulator:
-    """Emulated drives for every drive of a deploy config (same node ids, scalings and EDS files), on
-    ``timebase`` (``DriveEmulator``).
+    """Emulated drives for every drive of a deploy config (same node ids, scalings, EDS files and the shape of
+    each drive's profile), on ``timebase`` (``DriveEmulator``).
 
     The drives' internal velocity loops are tuned to ``bandwidth_hz`` on the plant's joint inertia at q0.
     """
@@ -33,7 +33,7 @@ def build_emulator(config: DeployConfig, plant: Plant, *, clock: EmulatorClock =
                              timebase=timebase)
     for j, d in enumerate(config.drives):
         drives.append(EmulatedDrive(d.node_id, j, d.scaling, DriveTuning.for_inertia(float(inertia[j]), bandwidth_hz),
-                                    d.eds, emulator))
+                                    d.eds, emulator, d.profile))
     emulator.by_id = {d.id: d for d in drives}
     emulator.measure()
     return emulator

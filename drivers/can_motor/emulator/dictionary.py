@@ -4,7 +4,8 @@ Values come from the shipped EDS (``canopen.import_od``) and are kept decoded in
 (expedited and segmented, by ``canopen.sdo.SdoServer``) call ``get_data`` / ``set_data``, which check
 access, length and value ranges and give CiA 301 abort codes. PDO mapping per CiA 301: changed only while
 the PDO is invalid and sub 0 is 0, entries must exist and be mappable, at most 64 bits. Everything runs
-on the emulator's thread; nothing here is real-time.
+on the emulator's thread; nothing here is real-time. Given a drive profile, the dictionary takes that
+family's shape: its absent objects removed, its read-only ones read-only, only its modes accepted.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from canopen.sdo import SdoAbortedError
 from drivers.can_motor import objects as ob
 from drivers.can_motor.objects import OperatingMode
 from drivers.can_motor.pdo import decode_mapping
+from drivers.can_motor.profile import DriveProfile
 
 ABORT_READ_ONLY = 0x06010002
 ABORT_NOT_IN_OD = 0x06020000
@@ -59,9 +61,24 @@ class DriveDictionary:
     consumer_node: int
     consumer_time: float
 
-    def __init__(self, node_id: int, eds: Path) -> None:
+    def __init__(self, node_id: int, eds: Path, profile: DriveProfile | None = None) -> None:
         self.object_dictionary = canopen.import_od(str(eds), node_id)
         self.values: dict[tuple[int, int], ODValue] = {}
+        self.modes = frozenset(OperatingMode) if profile is None else profile.modes
+        if profile is not None:
+            self._take_shape(profile)
+
+    def _take_shape(self, profile: DriveProfile) -> None:
+        """The objects of a drive of ``profile``'s family: the absent ones removed, the read-only ones read-only
+        (every sub-index but 0 of a record); 0x6060 takes only the profile's modes (``write_value``)."""
+        od = self.object_dictionary
+        for index in profile.absent:
+            if index in od:
+                del od[index]
+        for index in profile.read_only & set(od.keys()):
+            obj = od[index]
+            for var in ([obj] if isinstance(obj, ODVariable) else [v for v in obj.values() if v.subindex]):
+                var.access_type = "ro"
 
     def statusword(self) -> int:
         raise NotImplementedError
@@ -125,7 +142,7 @@ class DriveDictionary:
             self._check_pdo_comm(index, subindex, int(value))
         elif ob.RPDO_MAP <= index <= ob.RPDO_MAP + 3 or ob.TPDO_MAP <= index <= ob.TPDO_MAP + 3:
             self._check_pdo_map(index, subindex, int(value))
-        elif index == ob.MODES_OF_OPERATION and value not in tuple(OperatingMode):
+        elif index == ob.MODES_OF_OPERATION and value not in self.modes:
             raise SdoAbortedError(ABORT_VALUE_RANGE)
         elif index == ob.CONTROLWORD:
             self.values[(index, 0)] = value

@@ -23,6 +23,7 @@ from drivers.can_motor import objects as ob
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.emulator.dictionary import DriveDictionary, Pdo
 from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
+from drivers.can_motor.profile import DriveProfile
 from drivers.can_motor.units import JointScaling
 
 
@@ -76,15 +77,16 @@ class EmulatedDrive(DriveDictionary):
         tuning: gains of the drive's internal loops.
         eds: the EDS file of the object dictionary.
         tx: the emulator's transmit function holder.
+        profile: the drive family whose shape the dictionary takes (``DriveDictionary``).
     """
 
     def __init__(self, node_id: int, joint_index: int, scaling: JointScaling, tuning: DriveTuning,
-                 eds: Path, tx: Transmit) -> None:
+                 eds: Path, tx: Transmit, profile: DriveProfile | None = None) -> None:
         self.id = node_id
         self.joint = joint_index
         self.scaling = scaling
         self.tuning = tuning
-        super().__init__(node_id, eds)
+        super().__init__(node_id, eds, profile)
         self.network = tx  # canopen's SdoServer sends through ``self.network.send_message``
         self.sdo = canopen.sdo.SdoServer(ob.sdo_rx_cob(node_id), ob.sdo_tx_cob(node_id), self)
         self.sdo.network = cast(canopen.Network, tx)

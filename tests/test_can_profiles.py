@@ -1,0 +1,183 @@
+"""Drive profiles: bring-up against the emulator in each shipped family's shape, per-object rules, refusals."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import can
+import pytest
+from can_rig import Rig, Sniffer, config_with, rig, virtual_config
+
+from drivers.can_motor import objects as ob
+from drivers.can_motor.cia402 import State
+from drivers.can_motor.config import DeployConfig
+from drivers.can_motor.objects import NmtState, OperatingMode
+from drivers.can_motor.profile import PROFILE_DIR, DriveProfile, Rule, load_profile
+from drivers.can_motor.sdo_plan import drive_plan
+from exort.assembly.deploy_config import load_deploy
+from exort.model import RobotModel
+from hal.errors import CommunicationError, ConfigError
+
+SHIPPED = sorted(p.stem for p in PROFILE_DIR.glob("*.yaml"))
+MOTOR_DATA = (ob.RATED_CURRENT, ob.RATED_TORQUE)
+
+
+def test_the_three_families_ship_and_cite_their_manuals() -> None:
+    assert SHIPPED == ["elmo_gold", "generic_cia402", "maxon_epos4"]
+    for name in SHIPPED:
+        profile = load_profile(name)
+        assert profile.name == name and profile.manuals and profile.units
+        assert profile.rule(ob.RATED_TORQUE) is not Rule.WRITE or name == "generic_cia402"
+
+
+def with_profile(profile: DriveProfile) -> DeployConfig:
+    return virtual_config(profile=profile)
+
+
+def downloads(sniffer: Sniffer) -> list[tuple[int, int]]:
+    """(node, index) of every SDO download request seen (CiA 301: ccs 1, the command byte's top bits 001)."""
+    return [(m.arbitration_id - 0x600, int.from_bytes(m.data[1:3], "little")) for m in sniffer.collect()
+            if 0x601 <= m.arbitration_id <= 0x67F and m.data[0] & 0xE0 == 0x20]
+
+
+def requests_for(sniffer: Sniffer, index: int) -> list[bytes]:
+    return [bytes(m.data) for m in sniffer.frames if 0x601 <= m.arbitration_id <= 0x67F
+            and int.from_bytes(m.data[1:3], "little") == index]
+
+
+def adapter_stamped(r: Rig) -> None:
+    """Frames stamped as gs_usb, Kvaser or IXXAT stamp them: on the adapter's own clock, not the epoch."""
+    bus = r.drv.bus
+    assert bus is not None
+    recv = bus.recv
+
+    def stamped(timeout: float | None = None) -> can.Message | None:
+        msg = recv(timeout)
+        if msg is not None:
+            msg.timestamp = r.time.now() - 990.0
+        return msg
+
+    bus.recv = stamped  # type: ignore[method-assign]
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_bring_up_against_each_profiles_shape(robot: RobotModel, name: str) -> None:
+    """The emulator in the family's shape, with its motor data read-only, 0x6065 absent and adapter stamps on
+    a clock of their own: bring-up reaches OPERATION ENABLED, writes no object the family does not let it
+    write, and asks nothing of an absent one."""
+    shipped = load_profile(name)
+    shape = replace(shipped, absent=shipped.absent | {ob.FOLLOWING_ERROR_WINDOW},
+                    read_only=shipped.read_only | (set(MOTOR_DATA) - shipped.absent))
+    with rig(robot, with_profile(shape), configure=False) as r:
+        assert ob.FOLLOWING_ERROR_WINDOW not in r.emu.drives[0].object_dictionary
+        sniffer = Sniffer(r.cfg)
+        adapter_stamped(r)
+        r.drv.configure()
+        r.drv.activate()
+        state = r.run(20)
+        assert (state.status == 0).all(), state.status
+        assert r.drv.stats.late_tpdos == 0
+        assert all(d.state is State.OPERATION_ENABLED for d in r.emu.drives)
+        written = {index for _, index in downloads(sniffer)}
+        assert not written & (shape.read_only | shape.absent), sorted(hex(i) for i in written)
+        assert not requests_for(sniffer, ob.FOLLOWING_ERROR_WINDOW)
+        for index in shape.absent:
+            assert not requests_for(sniffer, index), hex(index)
+        sniffer.stop()
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_a_mode_change_the_drive_refuses_is_refused_cleanly(robot: RobotModel, name: str) -> None:
+    """A drive that aborts the 0x6060 write (it does not run CST) stops bring-up in step 2, naming the node, the
+    object and the mode; no drive is started, and shutdown leaves the bus cleanly."""
+    with rig(robot, with_profile(load_profile(name)), configure=False) as r:
+        r.emu.by_id[3].modes = frozenset({OperatingMode.CSP})
+        with pytest.raises(CommunicationError, match=(
+                r"node 3 \(shoulder_rotation\): bring-up step 2 \(SDO configuration\): writing 0x6060:00 \(modes "
+                r"of operation \(CST\)\) = 0xA was refused: SDO abort Code 0x06090030")):
+            r.drv.configure()
+        assert all(d.nmt is not NmtState.OPERATIONAL for d in r.emu.drives)
+
+
+def set_as_configured(r: Rig) -> None:
+    """Every emulated drive's 0x6072 at its config's max torque (as set in the drive by its vendor's tool)."""
+    for d, emulated in zip(r.cfg.drives, r.emu.drives, strict=True):
+        emulated.values[(ob.MAX_TORQUE, 0)] = d.max_torque_permille
+
+
+def test_a_read_only_parameter_is_read_and_compared_not_written(robot: RobotModel) -> None:
+    """0x6072 read-only on the drive: bring-up reads it; equal to the config's value it passes without a write,
+    different it is refused naming the node, the object and both values."""
+    shape = replace(load_profile("generic_cia402"), read_only=frozenset({ob.MAX_TORQUE}))
+    with rig(robot, with_profile(shape), configure=False) as r:
+        set_as_configured(r)
+        sniffer = Sniffer(r.cfg)
+        r.drv.configure()
+        assert not [i for _, i in downloads(sniffer) if i == ob.MAX_TORQUE]
+        sniffer.stop()
+    with rig(robot, with_profile(shape), configure=False) as r:
+        set_as_configured(r)
+        r.emu.by_id[2].values[(ob.MAX_TORQUE, 0)] = 1000
+        with pytest.raises(CommunicationError, match=(
+                r"node 2 \(shoulder_abduction\): .* 0x6072:00 \(max torque \[‰\]\) is read-only on this drive "
+                r"\(profile generic_cia402\) and reads 1000; the deploy config asks for 2400")):
+            r.drv.configure()
+
+
+def test_an_absent_parameter_is_skipped(robot: RobotModel) -> None:
+    """A drive without 0x6007 (abort connection option) comes up: its profile says it has none, so bring-up never
+    asks for it (without the profile its abort 0x06020000 would stop bring-up)."""
+    shape = replace(load_profile("generic_cia402"), absent=frozenset({ob.ABORT_CONNECTION_OPTION}))
+    with rig(robot, with_profile(shape), configure=False) as r:
+        sniffer = Sniffer(r.cfg)
+        r.drv.configure()
+        sniffer.collect()
+        assert not requests_for(sniffer, ob.ABORT_CONNECTION_OPTION)
+        sniffer.stop()
+
+
+def profile_file(tmp_path: Path, **changes: str) -> str:
+    text = (PROFILE_DIR / "generic_cia402.yaml").read_text().replace("name: generic_cia402", "name: lab_drive")
+    for old, new in changes.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    (tmp_path / "lab_drive.yaml").write_text(text)
+    return "lab_drive.yaml"
+
+
+@pytest.mark.parametrize(("change", "refusal"), [
+    ({"mapping: configurable": "mapping: fixed"}, "the drive's PDO mapping is fixed; exort writes its own mapping "
+                                                  r"\(0x1600-0x1603, 0x1A00-0x1A03\) and needs it configurable"),
+    ({"heartbeat: true": "heartbeat: false"}, "the drive has node guarding only; exort supervises drives by "
+                                              r"heartbeat \(producer 0x1017, consumer 0x1016\) and needs both"),
+    ({"modes: [CSP, CSV, CST]": "modes: [CSP]"}, "mode CST is not one the drive runs"),
+    ({"max_entries: 8": "max_entries: 2"}, "a PDO maps 3 objects; the drive maps at most 2"),
+])
+def test_a_family_exort_cannot_drive_is_refused_at_load(tmp_path: Path, change: dict[str, str], refusal: str) -> None:
+    name = profile_file(tmp_path, **change)
+    path = config_with(tmp_path, **{"  mode: CST\n": f"  mode: CST\n  profile: {name}\n"})
+    with pytest.raises(ConfigError, match=rf"drive_defaults.profile: profile lab_drive: {refusal}"):
+        load_deploy(path)
+
+
+def test_write_motor_data_on_a_family_with_read_only_motor_data_is_refused(tmp_path: Path) -> None:
+    path = config_with(tmp_path, **{"  mode: CST\n": "  mode: CST\n  profile: elmo_gold\n  write_motor_data: true\n"})
+    with pytest.raises(ConfigError, match=r"write_motor_data: profile elmo_gold: 0x6075, 0x6076 cannot be written"):
+        load_deploy(path)
+    path = config_with(tmp_path, **{"  mode: CST\n": "  mode: CST\n  profile: no_such_drive\n"})
+    with pytest.raises(ConfigError, match=r"drive_defaults.profile: no drive profile 'no_such_drive' \(shipped: "):
+        load_deploy(path)
+
+
+def test_the_plan_is_what_bring_up_does() -> None:
+    """``exort check``'s plan for an EPOS4 in CST: 0x6075 skipped, 0x6076 read, 0x6065 skipped, the rest written."""
+    cfg = virtual_config(profile=load_profile("maxon_epos4"))
+    text = "\n".join(drive_plan(cfg, cfg.drives[0]))
+    assert "node 1 (shoulder_flexion), profile maxon_epos4" in text
+    assert "read  0x6076:00 motor rated torque [mN·m], must be 250" in text
+    assert "skip  0x6065:00 following error window [counts] (a position loop's window: not in CST)" in text
+    assert "write 0x6072:00 max torque [‰] = 2400" in text
+    assert "0x6075" not in text
+    assert "map   RPDO1 COB-ID 0x201, transmission type 255: controlword, target_torque" in text
+
