@@ -181,3 +181,12 @@ def test_the_plan_is_what_bring_up_does() -> None:
     assert "0x6075" not in text
     assert "map   RPDO1 COB-ID 0x201, transmission type 255: controlword, target_torque" in text
 
+
+def test_exort_check_prints_what_each_drive_will_be_asked(capsys: pytest.CaptureFixture[str]) -> None:
+    from exort.cli import main
+
+    assert main(["check", "exo5_virtual"]) == 0
+    out = capsys.readouterr().out
+    assert "bring-up asks of each drive:" in out
+    assert out.count("read  0x6076:00 motor rated torque [mN·m]") == 5
+    assert "write 0x1016:01 consumer heartbeat: master node 127, 100 ms = 0x007F0064" in out

@@ -1,4 +1,6 @@
-"""``exort check CONFIG...``: validate deploy configs and print their CAN bus-load plans.
+"""``exort check CONFIG...``: validate deploy configs and print their CAN bus-load plans, and what bring-up
+will ask of each configured drive (``sdo_plan.drive_plan``: each object written, read or skipped by the
+drive's profile).
 
 Exit status 0 when every config is valid and fits its bus share, 1 when a bus load is refused, 2 for an
 invalid config (the one-line error names the file and the key). A deploy config without a ``bus``
@@ -19,6 +21,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from drivers.can_motor.busload import format_plan, plan_bus_load
+    from drivers.can_motor.sdo_plan import drive_plan
     from exort.assembly.deploy_config import load_deploy
     from exort.config import read_yaml
     from exort.model import load_robot
@@ -40,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
                 "max_rate_hz": round(plan.max_rate_hz, 1), "fits": plan.fits,
                 "frames": [{"name": f.name, "cob_id": f.cob_id, "dlc": f.dlc, "bits": f.bits,
                             "per_cycle": f.per_cycle} for f in plan.cyclic],
+                "drives": {d.joint: drive_plan(config, d) for d in config.drives},
             }))
         else:
             if i:
@@ -48,6 +52,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"{config.source}: {len(config.drives)} drives, {config.mode.name}, "
                   f"{config.bus.interface}/{config.bus.channel}: {verdict}")
             print(format_plan(plan))
+            print("bring-up asks of each drive:")
+            for d in config.drives:
+                print("\n".join(drive_plan(config, d)))
         if not plan.fits:
             print(f"exort check: {config.source}: rate_hz {plan.rate_hz:g}: bus load {plan.load:.1%} exceeds the "
                   f"allowed {plan.max_load:.0%}; the highest feasible rate is {plan.max_rate_hz:.0f} Hz",
