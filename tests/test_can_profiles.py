@@ -13,11 +13,11 @@ from drivers.can_motor import objects as ob
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.config import DeployConfig
 from drivers.can_motor.objects import NmtState, OperatingMode
-from drivers.can_motor.profile import PROFILE_DIR, DriveProfile, Rule, load_profile
+from drivers.can_motor.profile import PROFILE_DIR, DriveProfile, Rule, StoRule, load_profile
 from drivers.can_motor.sdo_plan import drive_plan
 from exort.assembly.deploy_config import load_deploy
 from exort.model import RobotModel
-from hal.errors import CommunicationError, ConfigError
+from hal.errors import CommTimeoutError, CommunicationError, ConfigError
 
 SHIPPED = sorted(p.stem for p in PROFILE_DIR.glob("*.yaml"))
 MOTOR_DATA = (ob.RATED_CURRENT, ob.RATED_TORQUE)
@@ -190,3 +190,27 @@ def test_exort_check_prints_what_each_drive_will_be_asked(capsys: pytest.Capture
     assert "bring-up asks of each drive:" in out
     assert out.count("read  0x6076:00 motor rated torque [mN·m]") == 5
     assert "write 0x1016:01 consumer heartbeat: master node 127, 100 ms = 0x007F0064" in out
+
+
+#: a family that shows an open STO by EMCY 0xFF51 and statusword bit 14 (manufacturer-specific)
+STO_SHAPE = replace(load_profile("generic_cia402"), name="sto_drive",
+                    sto=StoRule(emcy=frozenset({0xFF51}), statusword_mask=1 << 14, statusword_value=1 << 14))
+
+
+@pytest.mark.parametrize("by", ["emcy", "statusword"])
+def test_an_open_sto_is_reported_as_sto_not_as_a_timeout(robot: RobotModel, by: str) -> None:
+    """Node 2's STO input is open: the enable sequence stops at once (no wait for the enable-step timeout) with a
+    CommunicationError that says STO and gives the statusword and the EMCY, by either sign the profile names."""
+    shape = replace(STO_SHAPE, sto=replace(STO_SHAPE.sto, **({"statusword_mask": 0} if by == "emcy" else
+                                                             {"emcy": frozenset()})))
+    with rig(robot, with_profile(shape), activate=False) as r:
+        r.emu.inject(2, "sto")
+        start = r.time.now()
+        with pytest.raises(CommunicationError) as info:
+            r.drv.activate()
+        assert not isinstance(info.value, CommTimeoutError)
+        assert r.time.now() - start < r.cfg.timeouts.enable_step
+        emcy_text = ", EMCY 0xFF51" if by == "emcy" else ""
+        assert (f"node 2 (shoulder_abduction): bring-up step 4 (enable): STO (safe torque off) is open (statusword "
+                f"0x{r.drv.power.statusword[1]:04X}{emcy_text}, profile sto_drive)") in str(info.value)
+        assert r.emu.by_id[2].state is State.SWITCH_ON_DISABLED

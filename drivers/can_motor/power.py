@@ -268,6 +268,8 @@ class PowerControl:
         None) gone to FAULT during it; ``held``: in bring-up, on its way to SWITCHED ON."""
         d: DriveConfig = self.config.drives[i]
         where = self.link.where
+        if self.sto_open(i):
+            return self.sto_failure(i)
         if not self.heard[i] and timeout is not None:
             stats = self.link.stats
             return (f"{where}{d.label}: bring-up step 4 (enable): no TPDO within the deadline after any SYNC for "
@@ -290,6 +292,20 @@ class PowerControl:
             if last is not None:
                 text += f" ({last})"
         return text
+
+
+    def sto_open(self, i: int) -> bool:
+        """Whether drive i shows an open STO input, by its profile's rule (statusword bits, its last EMCY)."""
+        return self.config.drives[i].profile.sto.open_in(int(self.statusword[i]), self.watch[i].emcy_active)
+
+    def sto_failure(self, i: int) -> str:
+        """Why drive i cannot be enabled: its STO input is open, as its statusword and EMCY say."""
+        d = self.config.drives[i]
+        code = self.watch[i].emcy_active
+        emcy_text = f", EMCY 0x{code:04X}" if code else ""
+        return (f"{self.link.where}{d.label}: bring-up step 4 (enable): STO (safe torque off) is open "
+                f"(statusword 0x{int(self.statusword[i]):04X}{emcy_text}, profile {d.profile.name}): the power stage "
+                "cannot be enabled until the STO input is closed")
 
 
 class _EnableSequence:
@@ -326,7 +342,7 @@ class _EnableSequence:
             if state is State.SWITCHED_ON:
                 continue
             pending = True
-            if faulted and not self.latched[i]:
+            if (faulted and not self.latched[i]) or power.sto_open(i):
                 raise CommunicationError(power.enable_failure(i, state, None))
             if state is State.FAULT and not self.reset_asked[i]:
                 power.fault_reset[i] = self.reset_asked[i] = True

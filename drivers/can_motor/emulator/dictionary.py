@@ -22,7 +22,7 @@ from canopen.sdo import SdoAbortedError
 from drivers.can_motor import objects as ob
 from drivers.can_motor.objects import OperatingMode
 from drivers.can_motor.pdo import decode_mapping
-from drivers.can_motor.profile import DriveProfile
+from drivers.can_motor.profile import DriveProfile, StoRule
 
 ABORT_READ_ONLY = 0x06010002
 ABORT_NOT_IN_OD = 0x06020000
@@ -65,6 +65,7 @@ class DriveDictionary:
         self.object_dictionary = canopen.import_od(str(eds), node_id)
         self.values: dict[tuple[int, int], ODValue] = {}
         self.modes = frozenset(OperatingMode) if profile is None else profile.modes
+        self.sto = StoRule() if profile is None else profile.sto  # how the drive shows an open STO input
         if profile is not None:
             self._take_shape(profile)
 

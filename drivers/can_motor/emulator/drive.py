@@ -37,6 +37,7 @@ class Fault(enum.Enum):
     DELAY_TPDO = "delay_tpdo"
     SILENT = "silent"
     BUS_OFF = "bus_off"
+    STO = "sto"  # the STO input open: no switch on, the power stage off, the profile's EMCY and statusword bits
 
 
 FAULT_EMCY = {
@@ -206,13 +207,16 @@ class EmulatedDrive(DriveDictionary):
             sw |= cia402.SW_INTERNAL_LIMIT
         if self.fault_code == emcy.FOLLOWING_ERROR:
             sw |= cia402.SW_FOLLOWING_ERROR
+        if Fault.STO in self.injected:
+            sw = sw & ~self.sto.statusword_mask | self.sto.statusword_value
         return sw | cia402.SW_REMOTE
 
     def on_controlword(self, controlword: int) -> None:
         previous, self.controlword = self.controlword, controlword
         for _ in range(3):  # 0x0F from READY TO SWITCH ON is transition 3, then 4
             t = cia402.device_transition(self.state, controlword, previous)
-            if t is None or (t.number == 16 and int(self.values[(ob.QUICK_STOP_OPTION, 0)]) < 5):
+            if t is None or (t.number == 16 and int(self.values[(ob.QUICK_STOP_OPTION, 0)]) < 5) or (
+                    t.number == 3 and Fault.STO in self.injected):
                 return
             self._enter(t)
             previous = controlword
@@ -443,6 +447,10 @@ class EmulatedDrive(DriveDictionary):
         if fault in FAULT_EMCY:
             code, register = FAULT_EMCY[fault]
             return self.fault(code, register=register)
+        if fault is Fault.STO:
+            if self.power_on or self.state is State.SWITCHED_ON:
+                self._switch_on_disabled()
+            return [self.emcy_frame(code, emcy.REG_GENERIC) for code in sorted(self.sto.emcy)[:1]]
         return []
 
     def clear(self, fault: Fault | None = None) -> None:
