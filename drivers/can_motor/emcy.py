@@ -26,6 +26,7 @@ SHORT_CIRCUIT: Final = 0x2320
 DC_LINK_OVER_VOLTAGE: Final = 0x3210
 MOTOR_OVER_TEMPERATURE: Final = 0x4310
 INCREMENTAL_SENSOR_FAULT: Final = 0x7305
+COMMUNICATION: Final = 0x8100
 CAN_PASSIVE: Final = 0x8120
 HEARTBEAT_ERROR: Final = 0x8130  # life guard / heartbeat error
 RECOVERED_FROM_BUS_OFF: Final = 0x8140
@@ -38,6 +39,7 @@ SPECIFIC: Final[dict[int, str]] = {
     DC_LINK_OVER_VOLTAGE: "DC link over-voltage",
     MOTOR_OVER_TEMPERATURE: "motor over-temperature",
     INCREMENTAL_SENSOR_FAULT: "incremental sensor 1 fault (encoder)",
+    COMMUNICATION: "communication",
     CAN_PASSIVE: "CAN in error passive mode",
     HEARTBEAT_ERROR: "life guard or heartbeat error (lost the master)",
     RECOVERED_FROM_BUS_OFF: "recovered from bus-off",

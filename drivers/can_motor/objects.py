@@ -23,6 +23,7 @@ RPDO_MAP: Final = 0x1600  # + k; sub 0 number of entries, sub 1.. entries
 TPDO_COMM: Final = 0x1800
 TPDO_MAP: Final = 0x1A00
 PDO_INVALID: Final = 1 << 31
+PDO_NO_RTR: Final = 1 << 30  # a TPDO's COB-ID: no remote request allowed
 
 # ---- CiA 402 drive objects ---------------------------------------------------------------------
 ABORT_CONNECTION_OPTION: Final = 0x6007  # INTEGER16: 0 none, 1 fault, 2 disable voltage, 3 quick stop

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 from drivers.can_motor.emulator.build import build_emulator
 from drivers.can_motor.emulator.bus import IDLE_WAKE_S, DriveEmulator, EmulatorClock
-from drivers.can_motor.emulator.drive import DriveTuning, EmulatedDrive, Fault
+from drivers.can_motor.emulator.drive import EmulatedDrive, Fault
 from drivers.can_motor.emulator.frames import Counters
+from drivers.can_motor.emulator.tuning import DriveTuning
 
 __all__ = ["IDLE_WAKE_S", "Counters", "DriveEmulator", "DriveTuning", "EmulatedDrive", "EmulatorClock", "Fault",
            "build_emulator"]

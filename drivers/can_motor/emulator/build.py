@@ -11,7 +11,8 @@ import pinocchio as pin
 
 from drivers.can_motor.config import BusConfig, DeployConfig
 from drivers.can_motor.emulator.bus import DriveEmulator, EmulatorClock
-from drivers.can_motor.emulator.drive import DriveTuning, EmulatedDrive
+from drivers.can_motor.emulator.drive import EmulatedDrive
+from drivers.can_motor.emulator.tuning import DriveTuning
 from drivers.can_motor.timebase import HOST_TIME, TimeBase
 from drivers.sim_backend.plant import Plant
 from hal.types import FloatArray

@@ -269,6 +269,9 @@ class DriveEmulator:
                 due = min(due, self._next_heartbeat.get(d.id, now))
             if d.consumer_time and d.master_seen:
                 due = min(due, d.master_seen + d.consumer_time)
+            timer = d.tpdo_out.next_due()
+            if timer is not None and d.nmt is NmtState.OPERATIONAL:
+                due = min(due, timer)
         return due
 
     def _timers(self, now: float) -> None:
@@ -283,11 +286,17 @@ class DriveEmulator:
                 if d.nmt is not NmtState.BOOT_UP:
                     self.tx.send_all(d, [d.heartbeat()])
             self.tx.send_all(d, d.check_master(now))
+            events = d.tpdo_out.on_time(now) if d.nmt is NmtState.OPERATIONAL else []
+            if events:
+                self.tx.send_tpdos(d, events, now)
             self.tx.flush(d)
 
     def _dispatch(self, msg: can.Message, now: float) -> None:
-        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+        if msg.is_error_frame or msg.is_extended_id:
             self.counters.unknown += 1
+            return
+        if msg.is_remote_frame:
+            self._on_rtr(msg.arbitration_id, now)
             return
         cob = msg.arbitration_id
         data = msg.data
@@ -323,6 +332,17 @@ class DriveEmulator:
         else:
             self.counters.unknown += 1
 
+    def _on_rtr(self, cob_id: int, now: float) -> None:
+        """A remote request: the TPDO of that COB-ID from the OPERATIONAL drive that has it, if it allows RTR."""
+        for d in self.drives:
+            if not offline(d) and d.nmt is NmtState.OPERATIONAL:
+                frames = d.tpdo_out.on_rtr(cob_id, now)
+                if frames:
+                    self.tx.send_tpdos(d, frames, now)
+                    self.tx.flush(d)
+                    return
+        self.counters.unknown += 1
+
     def _on_nmt(self, data: bytearray, now: float) -> None:
         if len(data) != 2 or data[0] not in tuple(NmtCommand):
             self.counters.malformed += 1
@@ -331,6 +351,7 @@ class DriveEmulator:
         for d in self.drives:
             if node in (0, d.id) and not offline(d):
                 self.tx.send_all(d, d.on_nmt(command, now))
+                self.tx.flush(d)  # the 0x6007 reaction's EMCY on leaving OPERATIONAL
                 if command in (NmtCommand.RESET_NODE, NmtCommand.RESET_COMMUNICATION):
                     self._next_heartbeat[d.id] = now + d.heartbeat_period
         self._rebuild_rpdo_map()
@@ -366,7 +387,7 @@ class DriveEmulator:
         for d in self.drives:
             if offline(d) or d.nmt is not NmtState.OPERATIONAL:
                 continue
-            frames = d.on_sync()
+            frames = d.on_sync(now) + d.tpdo_out.on_time(now)  # event-driven ones: a change shows at a SYNC
             self.tx.send_tpdos(d, frames, now)
             self.tx.flush(d)
 

@@ -29,6 +29,7 @@ ABORT_NOT_IN_OD = 0x06020000
 ABORT_NOT_MAPPABLE = 0x06040041
 ABORT_PDO_LENGTH = 0x06040042
 ABORT_LENGTH = 0x06070010
+ABORT_NO_SUBINDEX = 0x06090011
 ABORT_VALUE_RANGE = 0x06090030
 ABORT_VALUE_HIGH = 0x06090031
 ABORT_DEVICE_STATE = 0x08000022
@@ -48,6 +49,8 @@ class Pdo:
     transmission_type: int
     codec: struct.Struct | None
     keys: tuple[tuple[int, int], ...]  # (index, sub) per entry; (0, 0) for a dummy entry
+    rtr: bool = False  # a TPDO that answers a remote request (its COB-ID's bit 30 clear)
+    event_timer: float = 0.0  # a TPDO's event timer (0x180x:05) [s]; 0: none
 
 
 class DriveDictionary:
@@ -109,9 +112,11 @@ class DriveDictionary:
             raise SdoAbortedError(ABORT_NOT_IN_OD)
         obj = self.object_dictionary[index]
         if isinstance(obj, ODVariable):
+            if subindex:
+                raise SdoAbortedError(ABORT_NO_SUBINDEX)
             return obj
         if subindex not in obj:
-            raise SdoAbortedError(0x06090011)
+            raise SdoAbortedError(ABORT_NO_SUBINDEX)
         return obj[subindex]
 
     def get_data(self, index: int, subindex: int, check_readable: bool = False) -> bytes:
@@ -163,8 +168,8 @@ class DriveDictionary:
                 raise SdoAbortedError(ABORT_VALUE_RANGE)  # COB-ID change on a valid PDO
             if value & (1 << 29) or not 0 < value & 0x7FF <= 0x7FF:
                 raise SdoAbortedError(ABORT_VALUE_RANGE)  # no 29-bit ids; 0 is NMT
-        elif subindex == 2 and 240 < value < 254:
-            raise SdoAbortedError(ABORT_VALUE_RANGE)
+        elif subindex == 2 and (240 < value < 252 or (index < ob.TPDO_COMM and value in (252, 253))):
+            raise SdoAbortedError(ABORT_VALUE_RANGE)  # reserved; RTR-only types are a TPDO's
 
     def _check_pdo_map(self, index: int, subindex: int, value: int) -> None:
         comm = index - 0x200
@@ -196,6 +201,7 @@ class DriveDictionary:
 
     # ---- PDO tables (rebuilt when the master changed the configuration) -------------------------------
     def build_pdos(self) -> None:
+        """The PDO tables from the configuration objects (after the master changed them)."""
         self.rpdos = [self._pdo(ob.RPDO_COMM + k, ob.RPDO_MAP + k) for k in range(4)]
         self.tpdos = [self._pdo(ob.TPDO_COMM + k, ob.TPDO_MAP + k) for k in range(4)]
         self.heartbeat_period = int(self.values[(ob.PRODUCER_HEARTBEAT, 0)]) / 1000.0
@@ -222,5 +228,7 @@ class DriveDictionary:
                 fmt += obj.fmt
                 keys.append((obj.index, obj.subindex))
         valid = not cob & ob.PDO_INVALID and n > 0
-        return Pdo(cob & 0x7FF, valid, int(self.values[(comm, 2)]), struct.Struct(fmt) if n else None, tuple(keys))
+        timer = int(self.values.get((comm, 5), 0)) / 1000.0 if comm >= ob.TPDO_COMM else 0.0
+        return Pdo(cob & 0x7FF, valid, int(self.values[(comm, 2)]), struct.Struct(fmt) if n else None, tuple(keys),
+                   rtr=comm >= ob.TPDO_COMM and not cob & ob.PDO_NO_RTR, event_timer=timer)
 

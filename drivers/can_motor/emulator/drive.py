@@ -2,17 +2,18 @@
 
 Driven by ``emulator.bus.DriveEmulator`` (the bus, the thread, the shared ``Plant``) on its thread; the object
 dictionary and PDOs are ``DriveDictionary``. Synchronous RPDOs take effect at the next SYNC, controlword
-and targets together; TPDOs of type 1-240 go out every n-th SYNC. Heartbeat producer (0x1017) and master
-consumer (0x1016, reaction 0x6007); quick stop (0x605A 0-2, 5-6) and fault reaction (0x605E 0-2) ramp on
-0x6085, the brake engaged whenever the power stage is off. Modes CST, CSV (PI velocity loop), CSP (P loop
-over it), torque limit 0x6072; faults with EMCY: over-current, following error (CSP, 0x6065), encoder.
+and targets together; TPDOs go out by their transmission type (``tpdo.TpdoProducer``); SDO uploads of the
+actual values sample them live, SDO downloads of targets take effect. Heartbeat producer (0x1017) and
+master consumer (0x1016, reaction 0x6007, also on leaving OPERATIONAL); quick stop (0x605A 0-2, 5-6) and
+fault reaction (0x605E 0-2) ramp on 0x6085, the brake engaged whenever the power stage is off. Modes CST,
+CSV (PI velocity loop), CSP (P loop over it), torque limit 0x6072; faults with EMCY: over-current,
+following error (CSP, 0x6065), encoder, an open STO.
 Units: drive units on the bus, SI towards the plant.
 """
 
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, cast
 
@@ -21,10 +22,16 @@ import canopen
 from drivers.can_motor import cia402, emcy
 from drivers.can_motor import objects as ob
 from drivers.can_motor.cia402 import State
-from drivers.can_motor.emulator.dictionary import DriveDictionary, Pdo
+from drivers.can_motor.emulator.dictionary import DriveDictionary, ODValue, Pdo
+from drivers.can_motor.emulator.sdo_server import DriveSdoServer
+from drivers.can_motor.emulator.tpdo import TpdoProducer
+from drivers.can_motor.emulator.tuning import DriveTuning
 from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
 from drivers.can_motor.profile import DriveProfile
 from drivers.can_motor.units import JointScaling
+
+#: the actual values an SDO upload samples live
+_LIVE = frozenset({ob.POSITION_ACTUAL, ob.VELOCITY_ACTUAL, ob.TORQUE_ACTUAL, ob.CURRENT_ACTUAL})
 
 
 class Fault(enum.Enum):
@@ -45,21 +52,6 @@ FAULT_EMCY = {
     Fault.FOLLOWING_ERROR: (emcy.FOLLOWING_ERROR, emcy.REG_GENERIC | emcy.REG_PROFILE),
     Fault.ENCODER: (emcy.INCREMENTAL_SENSOR_FAULT, emcy.REG_GENERIC | emcy.REG_MANUFACTURER),
 }
-
-
-@dataclass(slots=True)
-class DriveTuning:
-    """The drive's internal loops, joint side: velocity PI [N·m·s/rad], [N·m/rad]; position P [1/s]."""
-
-    kv: float
-    ki: float
-    kp: float
-
-    @classmethod
-    def for_inertia(cls, inertia: float, bandwidth_hz: float = 25.0) -> DriveTuning:
-        """A velocity loop of the given bandwidth on inertia [kg·m²], position loop 4× slower."""
-        w = 2.0 * 3.141592653589793 * bandwidth_hz
-        return cls(kv=inertia * w, ki=inertia * w * w / 4.0, kp=w / 4.0)
 
 
 class Transmit(Protocol):
@@ -89,8 +81,9 @@ class EmulatedDrive(DriveDictionary):
         self.tuning = tuning
         super().__init__(node_id, eds, profile)
         self.network = tx  # canopen's SdoServer sends through ``self.network.send_message``
-        self.sdo = canopen.sdo.SdoServer(ob.sdo_rx_cob(node_id), ob.sdo_tx_cob(node_id), self)
+        self.sdo = DriveSdoServer(ob.sdo_rx_cob(node_id), ob.sdo_tx_cob(node_id), self)
         self.sdo.network = cast(canopen.Network, tx)
+        self.tpdo_out = TpdoProducer(self._pack)
         self.injected: dict[Fault, float] = {}  # fault → parameter (count, delay [s]; 0 = persistent)
         self.events: list[str] = []  # a log of what the drive did, for tests and `exort emulate`
         self.pending_frames: list[tuple[int, bytes]] = []  # frames produced inside a state change
@@ -159,8 +152,21 @@ class EmulatedDrive(DriveDictionary):
         return ob.heartbeat_cob(self.id), bytes((int(self.nmt),))
 
     def _leave_operational(self) -> None:
+        """Leaving OPERATIONAL with the power stage on: the 0x6007 reaction (the PDOs stop: a lost connection)."""
         if self.nmt is NmtState.OPERATIONAL and self.power_on:
-            self.apply_command(cia402.Command.QUICK_STOP)
+            self.events.append("left OPERATIONAL with the power stage on")
+            self.pending_frames += self._abort_connection(emcy.COMMUNICATION, emit=True)
+
+    def _abort_connection(self, code: int, *, emit: bool) -> list[tuple[int, bytes]]:
+        """The 0x6007 abort connection option's reaction: 0 none, 1 fault ``code`` (its EMCY when ``emit``),
+        2 disable voltage, 3 quick stop."""
+        option = int(self.values[(ob.ABORT_CONNECTION_OPTION, 0)])
+        self.events.append(f"0x6007 option {option}")
+        if option == 1:
+            return self.fault(code, emit=emit, register=emcy.REG_GENERIC | emcy.REG_COMMUNICATION)
+        if option in (2, 3):
+            self.apply_command(cia402.Command.DISABLE_VOLTAGE if option == 2 else cia402.Command.QUICK_STOP)
+        return []
 
     def on_master_heartbeat(self, now: float) -> None:
         """The master's heartbeat came in at ``now`` [s]. After a loss whose error is gone with it (0x6007
@@ -183,13 +189,7 @@ class EmulatedDrive(DriveDictionary):
         option = int(self.values[(ob.ABORT_CONNECTION_OPTION, 0)])
         self.events.append(f"lost the master's heartbeat; 0x6007 option {option}")
         out = [self.emcy_frame(emcy.HEARTBEAT_ERROR, emcy.REG_GENERIC | emcy.REG_COMMUNICATION)]
-        if option == 1:
-            out += self.fault(emcy.HEARTBEAT_ERROR, emit=False)
-        elif option == 2:
-            self.apply_command(cia402.Command.DISABLE_VOLTAGE)
-        elif option == 3:
-            self.apply_command(cia402.Command.QUICK_STOP)
-        return out
+        return out + self._abort_connection(emcy.HEARTBEAT_ERROR, emit=False)
 
     # ---- CiA 402 power state machine --------------------------------------------------------------------
     @property
@@ -322,15 +322,30 @@ class EmulatedDrive(DriveDictionary):
                 self.values[key] = value
         return True
 
+    def read_value(self, index: int, subindex: int) -> ODValue:
+        """An SDO upload: the actual values (0x6064, 0x606C, 0x6077, 0x6078) sampled now, as a TPDO would."""
+        if index in _LIVE:
+            return self._sample((index, subindex))
+        return super().read_value(index, subindex)
+
+    def write_value(self, index: int, subindex: int, value: ODValue) -> None:
+        """An SDO download; a target (0x6071, 0x60FF, 0x607A) takes effect as an event-driven RPDO's does."""
+        super().write_value(index, subindex, value)
+        if index == ob.TARGET_POSITION:
+            self._new_position_target(int(value))
+        elif index in self.target_applied:
+            self.target_applied[index] = int(value)
+
     def _apply_controlword(self, controlword: int) -> None:
         self.values[(ob.CONTROLWORD, 0)] = controlword
         self.on_controlword(controlword)
 
-    def on_sync(self) -> list[tuple[int, bytes]]:
-        """A SYNC: the TPDOs due now (sampled now); then synchronous RPDO data takes effect, the controlword
-        first (entering OPERATION ENABLED sets the CSP target to the position now), then the targets."""
+    def on_sync(self, now: float) -> list[tuple[int, bytes]]:
+        """A SYNC at ``now``: the TPDOs due (``TpdoProducer``, sampled now); then synchronous RPDO data takes
+        effect, the controlword first (entering OPERATION ENABLED sets the CSP target to the position now), then
+        the targets."""
         self.sync_count += 1
-        frames = self._tpdo_frames()
+        frames = self.tpdo_out.on_sync(self.sync_count, now)
         if self.controlword_pending is not None:
             controlword, self.controlword_pending = self.controlword_pending, None
             self._apply_controlword(controlword)
@@ -342,16 +357,14 @@ class EmulatedDrive(DriveDictionary):
                 self._new_position_target(position)
         return frames
 
-    def _tpdo_frames(self) -> list[tuple[int, bytes]]:
-        out = []
-        for pdo in self.tpdos:
-            if not pdo.valid or pdo.codec is None:
-                continue
-            tt = pdo.transmission_type
-            if tt == 0 or tt > 240 or self.sync_count % tt:
-                continue
-            out.append((pdo.cob_id, pdo.codec.pack(*(self._sample(k) for k in pdo.keys))))
-        return out
+    def _pack(self, pdo: Pdo) -> bytes:
+        """A TPDO's payload sampled now."""
+        assert pdo.codec is not None
+        return pdo.codec.pack(*(self._sample(k) for k in pdo.keys))
+
+    def build_pdos(self) -> None:
+        super().build_pdos()
+        self.tpdo_out.reset(self.tpdos, 0.0)
 
     def _sample(self, key: tuple[int, int]) -> int:
         index = key[0]
