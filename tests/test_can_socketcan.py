@@ -199,3 +199,39 @@ def test_exort_run_against_exort_emulate_with_a_drive_fault(robot: RobotModel, t
     assert failure is None, f"{failure}; exort run said:\n{output}\n{session_diagnosis(tmp_path)}"
     check_drive_fault_session(tmp_path, reply)
     assert run.returncode == 0, output
+
+
+def test_bring_up_on_the_kernels_sync_over_vcan(robot: RobotModel) -> None:
+    """``bus.sync: kernel`` on real SocketCAN: the SYNC comes from a BCM task (the master sends none itself);
+    bring-up, the enable sequence and cyclic cycles run on it. No timing assertions (TCG)."""
+    import can
+
+    proc = start_emulate(CONFIG)
+    cfg = load_deploy(CONFIG).replace_bus(channel=CHANNEL, sync="kernel")
+    cfg = replace(cfg, rate_hz=20.0, timeouts=replace(cfg.timeouts, sdo=1.0, boot=10.0, nmt_start=5.0,
+                                                      enable_step=2.0),
+                  master=replace(cfg.master, drive_consumer_ms=5000),
+                  drives=tuple(replace(d, heartbeat_timeout_ms=5000) for d in cfg.drives))
+    drv = CanMotorInterface(cfg, clock="lockstep", deadline_s=0.04)
+    sent: list[int] = []
+    try:
+        drv.configure()
+        assert drv.bus is not None and drv.cyclic.sync_task is not None
+        send = drv.bus.send
+
+        def recording(msg: can.Message, timeout: float | None = None) -> None:
+            sent.append(msg.arbitration_id)
+            send(msg, timeout)
+
+        drv.bus.send = recording  # type: ignore[method-assign]
+        drv.activate()
+        for _ in range(20):
+            state = drv.read()
+            drv.write(JointCommand(robot.gravity(state.q)))
+        summary = drv.summary()
+    finally:
+        drv.shutdown()
+        proc.terminate()
+        proc.wait(timeout=30)
+    assert 0x080 not in sent and sent, sent[:10]
+    assert set(summary["drive_states"].values()) == {"OPERATION ENABLED"}, summary  # type: ignore[union-attr]

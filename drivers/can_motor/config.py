@@ -32,6 +32,7 @@ class BusConfig:
     channel: str = "exort"
     bitrate: int = 1_000_000
     max_load: float = 0.70  # share of the bus the cyclic plan may use
+    sync: Literal["master", "kernel"] = "master"  # who sends SYNC: the control loop, or the kernel's BCM
 
 
 @dataclass(frozen=True, slots=True)

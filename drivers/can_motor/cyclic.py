@@ -103,6 +103,7 @@ class CyclicExchange:
         self.target_int = np.zeros(n, dtype=np.int64)
         self.no_targets = [0] * n
         self._sync = can.Message(arbitration_id=ob.SYNC_COB, data=b"", is_extended_id=False)
+        self.sync_task: can.broadcastmanager.CyclicSendTaskABC | None = None  # the kernel's SYNC, when it sends it
         self._sync_at = 0.0  # the latest SYNC's time
         self._deadline = 0.0  # a TPDO received later missed the latest SYNC's deadline
         self._last_tpdo_at = 0.0
@@ -167,33 +168,23 @@ class CyclicExchange:
         return 0
 
     def exchange(self) -> int:
-        """SYNC, then receive until every TPDO is in or the deadline passes; returns the bits received.
+        """One cycle's SYNC, then receive until every TPDO is in or the deadline passes; returns the bits received.
 
-        A TPDO is on time when this thread received it within the deadline after the SYNC (by the time base).
-        Frames still queued from before the SYNC (the previous cycle's late TPDOs) are drained first, so
-        that none of them counts for this cycle.
+        The SYNC is the master's own (sent here) or, with ``bus.sync: kernel``, the kernel's broadcast manager's
+        (``start_kernel_sync``): then this waits for it, so the cycle begins when the SYNC went out. A TPDO is on
+        time when this thread received it within the deadline after the SYNC (by the time base). Frames still
+        queued from before the SYNC (the previous cycle's late TPDOs) count for no cycle; a second SYNC while
+        the TPDOs come in (this thread fell behind the kernel's) starts the cycle again from it.
         """
         link = self.link
         bus = link.bus
         assert bus is not None
         on_frame = self.on_frame
         monotonic = self.time.now
-        if self._simulated is not None and monotonic() < self._next_sync:
-            self._simulated.advance(self._next_sync - monotonic())
-        self._deadline = -1.0  # every TPDO still queued is the previous cycle's
-        try:
-            while (msg := bus.recv(0.0)) is not None:
-                on_frame(msg, monotonic())
-        except can.CanError as exc:
-            link.receive_failed(exc)
+        t0, got = self._await_kernel_sync() if self.sync_task is not None else (self._send_sync(), 0)
+        if t0 is None:
             return 0
-        t0 = monotonic()
-        self.beat(t0)
-        self._sync_at = self._last_tpdo_at = t0
-        self._deadline = deadline = t0 + self.deadline_s
-        self._next_sync = t0 + self.period_s
-        link.send(self._sync)
-        got = 0
+        deadline = self._deadline
         all_bits = self.all_bits
         while got != all_bits:
             now = monotonic()
@@ -204,6 +195,11 @@ class CyclicExchange:
                 break
             if msg is None:
                 break
+            if self.sync_task is not None and msg.arbitration_id == ob.SYNC_COB and not msg.is_error_frame:
+                link.stats.late_syncs += 1
+                t0 = self._sync_received(monotonic())
+                deadline, got = self._deadline, 0
+                continue
             got |= on_frame(msg, monotonic())
         if got:
             link.frames_received()
@@ -211,6 +207,85 @@ class CyclicExchange:
         if wait > link.stats.max_wait_s:
             link.stats.max_wait_s = wait
         return got
+
+    def _drain(self) -> bool:
+        """Every frame still queued to its handler, none counting for a cycle; False when the receive failed."""
+        bus = self.link.bus
+        assert bus is not None
+        self._deadline = -1.0  # every TPDO still queued is the previous cycle's
+        try:
+            while (msg := bus.recv(0.0)) is not None:
+                self.on_frame(msg, self.time.now())
+        except can.CanError as exc:
+            self.link.receive_failed(exc)
+            return False
+        return True
+
+    def _send_sync(self) -> float | None:
+        """The master's SYNC (on a simulated time base one period after the last, at the earliest); its time."""
+        if self._simulated is not None and self.time.now() < self._next_sync:
+            self._simulated.advance(self._next_sync - self.time.now())
+        if not self._drain():
+            return None
+        t0 = self.time.now()
+        self.beat(t0)
+        self._sync_received(t0)
+        self._next_sync = t0 + self.period_s
+        self.link.send(self._sync)
+        return t0
+
+    def _await_kernel_sync(self) -> tuple[float | None, int]:
+        """The kernel's SYNC that begins this cycle and the TPDO bits already in after it: the newest SYNC already
+        queued (a cycle behind the kernel's skips to it, counting the SYNCs it skipped in ``late_syncs``), else
+        the next one, waited for at most two periods (none: ``missed_syncs``, and None)."""
+        bus = self.link.bus
+        assert bus is not None
+        monotonic = self.time.now
+        self._deadline = -1.0  # until a SYNC: every TPDO queued is an earlier cycle's
+        t0: float | None = None
+        got = 0
+        try:
+            while (msg := bus.recv(0.0)) is not None:
+                if msg.arbitration_id == ob.SYNC_COB and not msg.is_error_frame:
+                    if t0 is not None:
+                        self.link.stats.late_syncs += 1
+                    t0, got = self._sync_received(monotonic()), 0
+                else:
+                    got |= self.on_frame(msg, monotonic())
+            limit = monotonic() + 2.0 * self.period_s
+            while t0 is None and (msg := bus.recv(max(0.0, limit - monotonic()))) is not None:
+                if msg.arbitration_id == ob.SYNC_COB and not msg.is_error_frame:
+                    t0 = self._sync_received(monotonic())
+                else:
+                    self.on_frame(msg, monotonic())
+        except can.CanError as exc:
+            self.link.receive_failed(exc)
+            return None, 0
+        if t0 is None:
+            self.link.stats.missed_syncs += 1
+            return None, 0
+        self.beat(t0)
+        return t0, got
+
+    def _sync_received(self, t0: float) -> float:
+        """A cycle begins with the SYNC at ``t0``: its TPDOs count until the deadline after it."""
+        self._sync_at = self._last_tpdo_at = t0
+        self._deadline = t0 + self.deadline_s
+        return t0
+
+    def start_kernel_sync(self) -> None:
+        """``bus.sync: kernel``: SYNC every period from the kernel's broadcast manager (python-can
+        ``send_periodic``; on SocketCAN a BCM task, which keeps its period while this process stalls)."""
+        bus = self.link.bus
+        assert bus is not None
+        if self.sync_task is None:
+            self.sync_task = bus.send_periodic(self._sync, self.period_s, store_task=False)
+
+    def stop_kernel_sync(self) -> None:
+        """Shutdown: the kernel's SYNC task stopped (when it runs)."""
+        task, self.sync_task = self.sync_task, None
+        if task is not None:
+            task.stop()
 
     def stale_flags(self, got: int) -> list[int]:
         """Per-joint status bits (Python ints: cheaper than numpy scalars), STALE where a TPDO is missing."""

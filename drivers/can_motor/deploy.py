@@ -124,8 +124,12 @@ def _bus(sec: Section) -> BusConfig:
     if bitrate not in BITRATES:
         raise sec.error("bitrate", f"{bitrate} is not a CANopen bitrate ({', '.join(map(str, BITRATES))})")
     max_load = sec.number("max_load", 0.70, lo=0.05, hi=1.0)
+    sync = sec.choice("sync", ("master", "kernel"), "master")
+    if sync == "kernel" and interface != "socketcan":
+        raise sec.error("sync", f"SYNC from the kernel's broadcast manager needs interface socketcan, not {interface}")
     sec.done()
-    return BusConfig(interface=interface, channel=str(channel), bitrate=bitrate, max_load=max_load)
+    return BusConfig(interface=interface, channel=str(channel), bitrate=bitrate, max_load=max_load,
+                     sync=sync)  # type: ignore[arg-type]
 
 
 def _master(sec: Section, rate_hz: float) -> MasterConfig:

@@ -42,6 +42,8 @@ class BusCycleStats:
     send_failures: int = 0
     receive_failures: int = 0  # receives that raised (the interface down or gone)
     max_wait_s: float = 0.0  # longest SYNC → last on-time TPDO, by the bus's stamps
+    late_syncs: int = 0  # the kernel's SYNCs that came while the previous cycle still waited (bus.sync: kernel)
+    missed_syncs: int = 0  # cycles without the kernel's SYNC within two periods (bus.sync: kernel)
 
 
 class BusLink:

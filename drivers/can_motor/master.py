@@ -130,6 +130,8 @@ class CanMotorInterface(JointInterface):
     # ---- lifecycle -------------------------------------------------------------------------------------------
     def _configure(self) -> None:
         self.bringup.configure()
+        if self.config.bus.sync == "kernel":
+            self.cyclic.start_kernel_sync()
         self.cyclic.exchange()  # the drives' first TPDOs after start, then a read from a clean sample
         self.cyclic.have_sample = False
         self._read()
@@ -149,10 +151,11 @@ class CanMotorInterface(JointInterface):
     def _shutdown(self) -> None:
         """Leave the bus cleanly, every step even when one raises (the first failure is raised after): the
         drives' heartbeat consumers off while the master's heartbeat still goes, NMT pre-operational, the
-        heartbeat stopped, the capture closed after the last frame sent, the bus closed."""
+        kernel's SYNC stopped (``bus.sync: kernel``), the heartbeat stopped, the capture closed after the last
+        frame sent, the bus closed."""
         failure: BaseException | None = None
-        for step in (self.bringup.disarm_consumers, self.bringup.leave_operational, self.heartbeat.stop_keeper,
-                     self.bringup.stop_capture, self._close_bus):
+        for step in (self.bringup.disarm_consumers, self.bringup.leave_operational, self.cyclic.stop_kernel_sync,
+                     self.heartbeat.stop_keeper, self.bringup.stop_capture, self._close_bus):
             try:
                 step()
             except Exception as exc:  # the later steps still run
@@ -230,7 +233,8 @@ class CanMotorInterface(JointInterface):
             "cycles": s.cycles, "missed_tpdos": s.missed_tpdos, "missed_cycles": s.missed_cycles,
             "late_tpdos": s.late_tpdos, "malformed_frames": s.malformed, "unknown_frames": s.unknown,
             "error_frames": s.error_frames, "send_failures": s.send_failures, "receive_failures": s.receive_failures,
-            "max_tpdo_wait_ms": round(s.max_wait_s * 1e3, 3), "bus_state": self.link.monitor.state.name,
+            "max_tpdo_wait_ms": round(s.max_wait_s * 1e3, 3), "late_syncs": s.late_syncs,
+            "missed_syncs": s.missed_syncs, "bus_state": self.link.monitor.state.name,
             "worst_bus_state": self.link.monitor.worst.name, "drive_states": self.drive_states(),
             "events": [f"{e.kind}: {e.text}" for e in self.link.events],
         }

@@ -8,9 +8,11 @@ code: never in a real drive's path.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 import can
+from can.broadcastmanager import CyclicSendTaskABC
 
 from drivers.can_motor.emulator.bus import IDLE_WAKE_S
 from drivers.can_motor.timebase import SimulatedTime
@@ -59,6 +61,45 @@ class PumpingBus(can.BusABC):
             self._held = self._inner.recv(0.0)
         return self._held is not None
 
+    def _send_periodic_internal(self, msgs: can.Message | Sequence[can.Message], period: float,
+                                duration: float | None = None, autostart: bool = True,
+                                modifier_callback: Callable[[can.Message], None] | None = None) -> CyclicSendTaskABC:
+        """On a simulated time base, a periodic task on that clock (``SimulatedPeriodicTask``), as the kernel's
+        broadcast manager sends on its own timer; else python-can's thread-based task."""
+        if not isinstance(self._time, SimulatedTime):
+            return super()._send_periodic_internal(msgs, period, duration, autostart, modifier_callback)
+        return SimulatedPeriodicTask(self, msgs, period)
+
     def shutdown(self) -> None:
         self._inner.shutdown()
         super().shutdown()
+
+
+class SimulatedPeriodicTask(CyclicSendTaskABC):
+    """A frame every ``period`` on the simulated clock, sent from a bus instance of its own (the kernel's, so
+    that the master's bus receives it as SocketCAN loops a BCM frame back), then the emulator pumped.
+    A party of the clock from the first period on; ``stop`` leaves it."""
+
+    def __init__(self, bus: PumpingBus, msgs: can.Message | Sequence[can.Message], period: float) -> None:
+        super().__init__(msgs, period)
+        cfg = bus._emulator.bus_config
+        self._kernel = can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate)
+        self._bus = bus
+        self._time = bus._time
+        assert isinstance(self._time, SimulatedTime)
+        self._next = self._time.now() + period
+        self._time.join(self)
+
+    def due(self) -> float:
+        return self._next
+
+    def run(self) -> None:
+        for msg in self.messages:
+            self._kernel.send(msg)
+        self._bus._emulator.pump()
+        self._next += self.period
+
+    def stop(self) -> None:
+        assert isinstance(self._time, SimulatedTime)
+        self._time.leave(self)
+        self._kernel.shutdown()
