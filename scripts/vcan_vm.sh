@@ -13,6 +13,8 @@
 # .vm/ (git-ignored). Later runs boot in about 10 s. Whole run: well under 10 minutes (hard limit below).
 #
 # Usage: scripts/vcan_vm.sh [extra pytest args]     VCAN_VM_TIMEOUT=seconds (default 540)
+#        VCAN_VM_BENCH="bench/x.py args": run that benchmark on vcan0 instead of the tests (its output on the
+#        console and in .vm/bench.txt)
 #        VCAN_VM_KEEP=DIR: copy the tests' temporary directories (records, summaries, bus captures) to DIR
 set -euo pipefail
 
@@ -21,7 +23,8 @@ VM="$ROOT/.vm"
 PY="$ROOT/.venv/bin/python"
 TIMEOUT="${VCAN_VM_TIMEOUT:-540}"
 KEEP="${VCAN_VM_KEEP:-}"
-MODULES="virtio_ring virtio virtio_pci_modern_dev virtio_pci_legacy_dev virtio_pci netfs fscache 9pnet 9pnet_virtio 9p can can-raw can-dev vcan"
+BENCH="${VCAN_VM_BENCH:-}"
+MODULES="virtio_ring virtio virtio_pci_modern_dev virtio_pci_legacy_dev virtio_pci netfs fscache 9pnet 9pnet_virtio 9p can can-raw can-bcm can-dev vcan"
 
 log() { echo "vcan VM: $*" >&2; }
 
@@ -40,7 +43,8 @@ install_packages() {
 
 build_image() {
     # Kernel + initramfs into .vm/, once.
-    [ -f "$VM/vmlinuz" ] && [ -f "$VM/initrd.cpio.gz" ] && return 0
+    [ -f "$VM/vmlinuz" ] && [ -f "$VM/initrd.cpio.gz" ] && [ "$(cat "$VM/modules" 2>/dev/null)" = "$MODULES" ] \
+        && return 0
     local dl="$VM/dl" pkg kver root init
     rm -rf "$dl" && mkdir -p "$dl"
     pkg=$(apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/{print $2; exit}')
@@ -92,6 +96,7 @@ EOF
     cp "$dl/pkg/boot/vmlinuz-$kver" "$VM/vmlinuz.tmp"
     mv "$VM/initrd.cpio.gz.tmp" "$VM/initrd.cpio.gz"
     mv "$VM/vmlinuz.tmp" "$VM/vmlinuz"
+    echo "$MODULES" > "$VM/modules"
     rm -rf "$dl"
     log "cached kernel $kver and initramfs in .vm/"
 }
@@ -123,8 +128,14 @@ fi
 cd "$ROOT"
 export PYTHONDONTWRITEBYTECODE=1 HOME=/tmp MPLCONFIGDIR=/tmp HYPOTHESIS_STORAGE_DIRECTORY=/tmp/hypothesis
 export EXORT_VCAN=vcan0 NUMBA_DISABLE_JIT=1
-"$ROOT/.venv/bin/pytest" -m socketcan -p no:cacheprovider -q -o addopts="-ra" $TESTS $*
-rc=\$?
+if [ -n "$BENCH" ]; then
+    "$ROOT/.venv/bin/python" $BENCH > /tmp/out/bench.txt 2>&1
+    rc=\$?
+    cat /tmp/out/bench.txt
+else
+    "$ROOT/.venv/bin/pytest" -m socketcan -p no:cacheprovider -q -o addopts="-ra" $TESTS $*
+    rc=\$?
+fi
 [ -n "$KEEP" ] && cp -r /tmp/pytest-of-* /tmp/out/kept 2>/dev/null
 echo \$rc > /tmp/out/rc
 EOF
@@ -142,6 +153,7 @@ EOF
     if [ -n "$KEEP" ] && [ -d "$out/kept" ]; then
         mkdir -p "$KEEP" && cp -r "$out/kept/." "$KEEP/" && log "kept the tests' directories in $KEEP"
     fi
+    [ -f "$out/bench.txt" ] && cp "$out/bench.txt" "$VM/bench.txt"
     local rc
     rc=$(cat "$out/rc")
     log "pytest exit status $rc"
