@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import struct
 from dataclasses import replace
 from pathlib import Path
 
 import can
+import numpy as np
 import pytest
 from can_rig import Rig, Sniffer, config_with, rig, virtual_config
 
@@ -18,6 +20,7 @@ from drivers.can_motor.sdo_plan import drive_plan
 from exort.assembly.deploy_config import load_deploy
 from exort.model import RobotModel
 from hal.errors import CommTimeoutError, CommunicationError, ConfigError
+from hal.types import JointCommand
 
 SHIPPED = sorted(p.stem for p in PROFILE_DIR.glob("*.yaml"))
 MOTOR_DATA = (ob.RATED_CURRENT, ob.RATED_TORQUE)
@@ -214,3 +217,37 @@ def test_an_open_sto_is_reported_as_sto_not_as_a_timeout(robot: RobotModel, by: 
         assert (f"node 2 (shoulder_abduction): bring-up step 4 (enable): STO (safe torque off) is open (statusword "
                 f"0x{r.drv.power.statusword[1]:04X}{emcy_text}, profile sto_drive)") in str(info.value)
         assert r.emu.by_id[2].state is State.SWITCH_ON_DISABLED
+
+
+def test_rated_torque_drive_takes_the_drives_0x6076_as_the_unit(robot: RobotModel) -> None:
+    """``rated_torque: drive``: bring-up reads 0x6076 and converts every torque with it (node 2: 180 mN·m, gear
+    100: 1 ‰ = 0.018 N·m at the joint, so 9 N·m goes out as 500 ‰); a drive whose 0x6076 reads 0 is refused."""
+    cfg = virtual_config(rated_torque_from_drive=True)
+    with rig(robot, cfg, configure=False) as r:
+        r.emu.by_id[2].values[(ob.RATED_TORQUE, 0)] = 180
+        r.drv.configure()
+        assert r.drv.units.nm_per_permille[1] == pytest.approx(100 * 0.180 / 1000)
+        r.drv.activate()
+        sniffer = Sniffer(r.cfg)
+        tau = np.zeros(5)
+        tau[1] = 9.0
+        r.cycle(JointCommand(tau))
+        rpdo = [bytes(m.data) for m in sniffer.collect() if m.arbitration_id == 0x202]
+        assert rpdo and struct.unpack("<Hh", rpdo[-1])[1] == 500
+        sniffer.stop()
+    with rig(robot, cfg, configure=False) as r:
+        r.emu.by_id[3].values[(ob.RATED_TORQUE, 0)] = 0
+        with pytest.raises(CommunicationError, match=r"node 3 \(shoulder_rotation\): .* 0x6076 \(motor rated "
+                                                     r"torque\) reads 0 mN·m: .* no torque"):
+            r.drv.configure()
+
+
+def test_rated_torque_is_a_number_or_drive(tmp_path: Path) -> None:
+    path = config_with(tmp_path, **{"node_id: 1, gear_ratio: 100, rated_torque: 0.25":
+                                    "node_id: 1, gear_ratio: 100, rated_torque: drive"})
+    drive = load_deploy(path).drives[0]
+    assert drive.rated_torque_from_drive and not load_deploy(path).drives[1].rated_torque_from_drive
+    path = config_with(tmp_path, **{"node_id: 1, gear_ratio: 100, rated_torque: 0.25":
+                                    "node_id: 1, gear_ratio: 100, rated_torque: motor"})
+    with pytest.raises(ConfigError, match=r"drives\[0\].rated_torque: expected a number \[N·m\] or 'drive'"):
+        load_deploy(path)

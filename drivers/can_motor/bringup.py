@@ -25,6 +25,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 
 import can
@@ -41,6 +42,7 @@ from drivers.can_motor.pdo import PdoLayout
 from drivers.can_motor.profile import Rule
 from drivers.can_motor.sdo_plan import Setting, parameter_settings
 from drivers.can_motor.timebase import SimulatedTime
+from drivers.can_motor.units import JointScaling
 from hal.errors import CommTimeoutError, CommunicationError
 
 #: how often a waiting step looks again [s]
@@ -72,6 +74,7 @@ class BringUp:
         self.network: canopen.Network | None = None
         self._forward: _Forward | None = None
         self.configured: list[tuple[DriveConfig, canopen.RemoteNode]] = []  # consumer time written: disarm them
+        self.rated_torque_mnm: dict[int, int] = {}  # node → 0x6076 as read, for drives with rated_torque: drive
 
     def configure(self) -> None:
         """Open the bus if needed, then steps 1-3, with the master's heartbeat from step 2 on."""
@@ -186,6 +189,11 @@ class BringUp:
             w.started = True
             w.rebooted = False
             w.lost = False
+
+    def scalings(self) -> list[JointScaling]:
+        """The drives' scalings with the rated torque that bring-up read where the config says ``drive``."""
+        return [replace(d.scaling, rated_torque=self.rated_torque_mnm[d.node_id] / 1000.0)
+                if d.node_id in self.rated_torque_mnm else d.scaling for d in self.config.drives]
 
     def disarm_consumers(self) -> None:
         """Shutdown, while the master's heartbeat still goes: consumer time 0 (0x1016:01) in every drive whose
@@ -331,15 +339,26 @@ class _SdoConfiguration:
                 f"{actual}; the deploy config asks for {x.value}: set it in the drive, or change the config"))
 
     def _check_rated_torque(self) -> None:
-        """The drive's own motor data stays: its 0x6076 must be the config's ``rated_torque``, the unit of every
-        torque in ‰ (the targets, the torque limits checked at load)."""
+        """The drive's own motor data stays: its 0x6076 is the unit of every torque in ‰ (the targets, the torque
+        limit). With ``rated_torque: drive`` it is taken (``rated_torque_mnm``), its 0x6072 max torque checked
+        against the joint's peak; else it must be the config's ``rated_torque``."""
         d = self.d
         drive_mnm = self.read(ob.RATED_TORQUE, 0, "I", "motor rated torque [mN·m]")
+        if d.rated_torque_from_drive:
+            max_nm = d.max_torque_permille * drive_mnm / 1e6 * d.scaling.gear_ratio
+            if drive_mnm == 0 or (d.peak_torque is not None and max_nm > d.peak_torque * (1.0 + 1e-9)):
+                raise self.bringup.fail(d, self.STEP, (
+                    f"0x6076 (motor rated torque) reads {drive_mnm} mN·m: max_torque_permille "
+                    f"{d.max_torque_permille} ‰ of it × gear_ratio {d.scaling.gear_ratio:g} is {max_nm:g} N·m, "
+                    f"{'no torque' if drive_mnm == 0 else f'beyond the joint peak {d.peak_torque:g} N·m'}"))
+            self.bringup.rated_torque_mnm[d.node_id] = drive_mnm
+            return
         if drive_mnm != d.scaling.rated_torque_mnm:
             raise self.bringup.fail(d, self.STEP, (
                 f"0x6076 (motor rated torque) reads {drive_mnm} mN·m, but the deploy config's rated_torque is "
                 f"{d.scaling.rated_torque:g} N·m ({d.scaling.rated_torque_mnm} mN·m): torques in ‰ would be wrong; "
-                f"set rated_torque: {drive_mnm / 1000:g}, or write_motor_data: true to write it into the drive"))
+                f"set rated_torque: {drive_mnm / 1000:g} (or drive), or write_motor_data: true to write it into "
+                "the drive"))
 
     def _check_mode(self) -> None:
         """0x6061 (modes of operation display) must show the mode written to 0x6060 within the SDO timeout: a

@@ -73,6 +73,8 @@ class DriveConfig:
     quick_stop_deceleration: float = 20.0  # 0x6085, joint side [rad/s²]
     following_error_window: float = 0.05  # 0x6065, joint side [rad] (CSP)
     write_motor_data: bool = False  # write 0x6076/0x6075 from the scaling; else read 0x6076, which must match
+    rated_torque_from_drive: bool = False  # the unit of ‰ is the drive's 0x6076 as read at bring-up
+    peak_torque: float | None = None  # the joint's peak torque [N·m], checked against it then
     identity: tuple[tuple[int, int], ...] = ()  # 0x1018 (subindex, value) pairs the drive must show
     own_timeouts: tuple[tuple[str, float], ...] = ()  # this drive's boot / sdo / enable_step [s], if its own
     profile: DriveProfile = field(default_factory=lambda: load_profile(GENERIC))  # its family's objects and rules

@@ -249,7 +249,11 @@ def _drive(m: _Merged, base: Path, peaks: TorquePeaks | None = None, *, brake: s
     eds = next((c for c in (base / eds_name, EDS_DIR / eds_name) if c.is_file()), None)
     if eds is None:
         raise m.error("eds", f"EDS file {eds_name!r} not found beside the config or in {EDS_DIR}")
-    scaling = _scaling(m)
+    rated = m.take("rated_torque", (float, str))
+    if isinstance(rated, str) and rated != "drive":
+        raise m.bad("rated_torque", f"expected a number [N·m] or 'drive' (the drive's 0x6076), got {rated!r}")
+    from_drive = rated == "drive"
+    scaling = _scaling(m, from_drive)
     hb = m.take("heartbeat_ms", int, 20)
     hb_timeout = m.take("heartbeat_timeout_ms", int, 60)
     if not 1 <= hb <= 65535:
@@ -259,13 +263,18 @@ def _drive(m: _Merged, base: Path, peaks: TorquePeaks | None = None, *, brake: s
     max_torque = m.take("max_torque_permille", int, 3000)
     if not 0 < max_torque <= 32767:
         raise m.error("max_torque_permille", f"{max_torque} is outside 1-32767 ‰")
-    if peaks is not None and m.joint in peaks.torque:
+    peak = peaks.torque.get(m.joint) if peaks is not None else None
+    if peaks is not None and peak is not None and not from_drive:  # else checked at bring-up
         _max_torque_within_peak(m, max_torque, scaling, peaks)
     qs, abort = _stop_options(m, brake)
     rx, tx = _pdos(m, node_id, mode)
     profile = _profile(m, base, mode, rx, tx)
     write_motor_data = m.take("write_motor_data", bool, False)
     fixed = sorted(i for i in (0x6075, 0x6076) if profile.rule(i) is not Rule.WRITE)
+    if write_motor_data and from_drive:
+        raise m.bad("write_motor_data", "rated_torque: drive reads the motor data; there is none to write")
+    if from_drive and profile.rule(0x6076) is Rule.SKIP:
+        raise m.bad("rated_torque", f"profile {profile.name} has no 0x6076 to read the rated torque from")
     if write_motor_data and fixed:
         raise m.bad("write_motor_data", f"profile {profile.name}: {', '.join(f'0x{i:04X}' for i in fixed)} "
                                         "cannot be written on this drive (absent or read-only)")
@@ -275,7 +284,7 @@ def _drive(m: _Merged, base: Path, peaks: TorquePeaks | None = None, *, brake: s
         quick_stop_option=qs, abort_connection_option=abort,
         quick_stop_deceleration=m.number("quick_stop_deceleration", 20.0, lo=1e-3),
         following_error_window=m.number("following_error_window", 0.05, lo=1e-6),
-        write_motor_data=write_motor_data, profile=profile,
+        write_motor_data=write_motor_data, profile=profile, rated_torque_from_drive=from_drive, peak_torque=peak,
         identity=_identity(sec.section("identity", {})),
         own_timeouts=_drive_timeouts(sec.section("timeouts", {})),
     )
@@ -310,8 +319,9 @@ def _mode(m: _Merged, command_mode: CommandMode | None) -> OperatingMode:
     return mode
 
 
-def _scaling(m: _Merged) -> JointScaling:
-    """Encoder, gear and torque units; every value ``JointScaling`` refuses is refused here, under its key."""
+def _scaling(m: _Merged, from_drive: bool) -> JointScaling:
+    """Encoder, gear and torque units; every value ``JointScaling`` refuses is refused here, under its key. With
+    ``rated_torque: drive`` the rated torque is the drive's (0x6076, read at bring-up): 1 N·m until then."""
     counts_per_rev = m.take("counts_per_rev", int, 16384)
     if counts_per_rev <= 0:
         raise m.bad("counts_per_rev", f"counts_per_rev must be > 0, got {counts_per_rev}")
@@ -324,7 +334,7 @@ def _scaling(m: _Merged) -> JointScaling:
         gear_ratio=gear_ratio,
         direction=direction,
         zero_offset=m.number("zero_offset", 0.0),
-        rated_torque=m.number("rated_torque", lo=1e-6),
+        rated_torque=1.0 if from_drive else m.number("rated_torque", lo=1e-6),
         torque_constant=m.number("torque_constant", lo=1e-6),
     )
 

@@ -130,6 +130,7 @@ class CanMotorInterface(JointInterface):
     # ---- lifecycle -------------------------------------------------------------------------------------------
     def _configure(self) -> None:
         self.bringup.configure()
+        self.cyclic.units = UnitTable.of(self.bringup.scalings())  # a drive's own 0x6076 where the config says so
         if self.config.bus.sync == "kernel":
             self.cyclic.start_kernel_sync()
         self.cyclic.exchange()  # the drives' first TPDOs after start, then a read from a clean sample

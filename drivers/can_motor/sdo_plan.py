@@ -41,7 +41,8 @@ class Setting:
         if self.rule is Rule.SKIP:
             return f"skip  {self.address} {self.what}{why}"
         if self.rule is Rule.CHECK:
-            return f"read  {self.address} {self.what}, must be {self.value}{why}"
+            must = f", must be {self.value}" if self.value or self.index != ob.RATED_TORQUE else ""
+            return f"read  {self.address} {self.what}{must}{why}"
         value = f"0x{self.value:08X}" if self.index == ob.CONSUMER_HEARTBEAT else str(self.value)
         return f"write {self.address} {self.what} = {value}{why}"
 
@@ -59,6 +60,9 @@ def parameter_settings(config: DeployConfig, d: DriveConfig) -> list[Setting]:
     if d.write_motor_data:
         items += [Setting(ob.RATED_TORQUE, 0, "I", s.rated_torque_mnm, "motor rated torque [mN·m]"),
                   Setting(ob.RATED_CURRENT, 0, "I", s.rated_current_ma, "motor rated current [mA]")]
+    elif d.rated_torque_from_drive:
+        items.append(Setting(ob.RATED_TORQUE, 0, "I", 0, "motor rated torque [mN·m]", Rule.CHECK,
+                             "taken as the unit of every torque in ‰"))
     else:
         items.append(Setting(ob.RATED_TORQUE, 0, "I", s.rated_torque_mnm, "motor rated torque [mN·m]", Rule.CHECK,
                              "the drive's own motor data: the unit of every torque in ‰"))
