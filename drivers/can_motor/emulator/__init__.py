@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from drivers.can_motor.emulator.build import build_emulator
 from drivers.can_motor.emulator.bus import IDLE_WAKE_S, DriveEmulator, EmulatorClock
-from drivers.can_motor.emulator.drive import EmulatedDrive, Fault
+from drivers.can_motor.emulator.drive import EmulatedDrive
+from drivers.can_motor.emulator.faults import Fault
 from drivers.can_motor.emulator.frames import Counters
 from drivers.can_motor.emulator.tuning import DriveTuning
 

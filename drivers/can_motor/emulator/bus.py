@@ -29,7 +29,8 @@ import numpy as np
 from drivers.can_motor import objects as ob
 from drivers.can_motor.config import BusConfig
 from drivers.can_motor.emulator.dictionary import Pdo
-from drivers.can_motor.emulator.drive import EmulatedDrive, Fault
+from drivers.can_motor.emulator.drive import EmulatedDrive
+from drivers.can_motor.emulator.faults import Fault
 from drivers.can_motor.emulator.frames import Counters, FrameSender, offline
 from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
 from drivers.can_motor.timebase import HOST_TIME, SimulatedTime, TimeBase

@@ -13,7 +13,6 @@ Units: drive units on the bus, SI towards the plant.
 
 from __future__ import annotations
 
-import enum
 from pathlib import Path
 from typing import Protocol, cast
 
@@ -23,6 +22,7 @@ from drivers.can_motor import cia402, emcy
 from drivers.can_motor import objects as ob
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.emulator.dictionary import DriveDictionary, ODValue, Pdo
+from drivers.can_motor.emulator.faults import FAULT_EMCY, Fault
 from drivers.can_motor.emulator.sdo_server import DriveSdoServer
 from drivers.can_motor.emulator.tpdo import TpdoProducer
 from drivers.can_motor.emulator.tuning import DriveTuning
@@ -32,26 +32,6 @@ from drivers.can_motor.units import JointScaling
 
 #: the actual values an SDO upload samples live
 _LIVE = frozenset({ob.POSITION_ACTUAL, ob.VELOCITY_ACTUAL, ob.TORQUE_ACTUAL, ob.CURRENT_ACTUAL})
-
-
-class Fault(enum.Enum):
-    """Injectable faults."""
-
-    OVER_CURRENT = "overcurrent"
-    FOLLOWING_ERROR = "following_error"
-    ENCODER = "encoder"
-    DROP_TPDO = "drop_tpdo"
-    DELAY_TPDO = "delay_tpdo"
-    SILENT = "silent"
-    BUS_OFF = "bus_off"
-    STO = "sto"  # the STO input open: no switch on, the power stage off, the profile's EMCY and statusword bits
-
-
-FAULT_EMCY = {
-    Fault.OVER_CURRENT: (emcy.CONTINUOUS_OVER_CURRENT, emcy.REG_GENERIC | emcy.REG_CURRENT),
-    Fault.FOLLOWING_ERROR: (emcy.FOLLOWING_ERROR, emcy.REG_GENERIC | emcy.REG_PROFILE),
-    Fault.ENCODER: (emcy.INCREMENTAL_SENSOR_FAULT, emcy.REG_GENERIC | emcy.REG_MANUFACTURER),
-}
 
 
 class Transmit(Protocol):

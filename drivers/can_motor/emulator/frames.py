@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 
 import can
 
-from drivers.can_motor.emulator.drive import EmulatedDrive, Fault
+from drivers.can_motor.emulator.drive import EmulatedDrive
+from drivers.can_motor.emulator.faults import Fault
 
 
 @dataclass
