@@ -1,12 +1,13 @@
 """SYNC period jitter on SocketCAN: sent from user space (the control loop's own send) against the kernel's
 broadcast manager (python-can ``send_periodic``, a BCM task), in one run, on one channel.
 
-Each sender sends ``--frames`` SYNCs (COB-ID 0x080, no data) every ``--period-ms``; a raw socket on the same
-channel receives them, and each frame's kernel receive stamp (SocketCAN's, on the host's clock) gives the
-periods between consecutive SYNCs. The user-space sender paces itself as the master's loop does (absolute
-deadlines on the monotonic clock, ``time.sleep`` to each); with ``--stall-threads`` N (default 2), N Python
-threads in the sending process spin for the whole measurement, holding the GIL in turns, as a busy process
-(telemetry, the controller) would. The BCM task runs in the kernel and needs no Python thread at all.
+Each sender sends ``--frames`` SYNCs (COB-ID 0x080, no data) every ``--period-ms`` from a forked process; a
+raw socket in this process (a 4 MiB receive buffer, so that no frame is dropped while it reads) receives
+them, and each frame's kernel receive stamp (SocketCAN's, on the host's clock) gives the periods between
+consecutive SYNCs. The user-space sender paces itself as the master's loop does (absolute deadlines on the
+monotonic clock, ``time.sleep`` to each); with ``--stall-threads`` N (default 2), N Python threads in the
+sending process spin for the whole measurement, holding the GIL in turns, as a busy process (telemetry,
+the controller) would. The BCM task runs in the kernel and needs no Python thread at all.
 
 Prints, per sender: frames received, the period's mean, and the jitter |period - nominal| at p50, p99 and
 max [µs]. Needs a SocketCAN interface with the can-bcm module (``scripts/vcan_vm.sh`` runs it in a VM:
@@ -19,6 +20,8 @@ Usage: .venv/bin/python bench/bench_sync_jitter.py [--channel vcan0] [--period-m
 from __future__ import annotations
 
 import argparse
+import multiprocessing
+import socket
 import threading
 import time
 from collections.abc import Callable
@@ -32,6 +35,7 @@ SYNC = can.Message(arbitration_id=0x080, data=b"", is_extended_id=False)
 def receive(channel: str, frames: int, period: float) -> Callable[[], list[float]]:
     """A raw socket collecting ``frames`` SYNC receive stamps (started now); call the result to get them."""
     bus = can.Bus(interface="socketcan", channel=channel)
+    bus.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)  # type: ignore[attr-defined]
     stamps: list[float] = []
 
     def collect() -> None:
@@ -82,19 +86,26 @@ def stall(threads: int, stop: threading.Event) -> list[threading.Thread]:
     return started
 
 
-def measure(name: str, send: Callable[[can.BusABC, int, float], None], args: argparse.Namespace) -> str:
-    period = args.period_ms / 1e3
-    collected = receive(args.channel, args.frames, period)
+def sender(send: Callable[[can.BusABC, int, float], None], args: argparse.Namespace) -> None:
+    """The sending process: ``send`` with the spinning threads beside it."""
     bus = can.Bus(interface="socketcan", channel=args.channel)
     stop = threading.Event()
     spinners = stall(args.stall_threads, stop)
     try:
-        send(bus, args.frames, period)
+        send(bus, args.frames, args.period_ms / 1e3)
     finally:
         stop.set()
         for t in spinners:
             t.join()
         bus.shutdown()
+
+
+def measure(name: str, send: Callable[[can.BusABC, int, float], None], args: argparse.Namespace) -> str:
+    collected = receive(args.channel, args.frames, args.period_ms / 1e3)
+    child = multiprocessing.get_context("fork").Process(target=sender, args=(send, args))
+    child.start()
+    child.join()
+    period = args.period_ms / 1e3
     stamps = np.array(collected())
     periods = np.diff(stamps)
     jitter = np.abs(periods - period) * 1e6
