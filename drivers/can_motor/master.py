@@ -151,11 +151,11 @@ class CanMotorInterface(JointInterface):
 
     def _shutdown(self) -> None:
         """Leave the bus cleanly, every step even when one raises (the first failure is raised after): the
-        drives' heartbeat consumers off while the master's heartbeat still goes, NMT pre-operational, the
-        kernel's SYNC stopped (``bus.sync: kernel``), the heartbeat stopped, the capture closed after the last
-        frame sent, the bus closed."""
+        kernel's SYNC stopped (``bus.sync: kernel``; the master's own stops with the loop), the drives'
+        heartbeat consumers off while the master's heartbeat still goes, NMT pre-operational, the heartbeat
+        stopped, the capture closed after the last frame sent, the bus closed."""
         failure: BaseException | None = None
-        for step in (self.bringup.disarm_consumers, self.bringup.leave_operational, self.cyclic.stop_kernel_sync,
+        for step in (self.cyclic.stop_kernel_sync, self.bringup.disarm_consumers, self.bringup.leave_operational,
                      self.heartbeat.stop_keeper, self.bringup.stop_capture, self._close_bus):
             try:
                 step()
