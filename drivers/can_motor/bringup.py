@@ -5,10 +5,11 @@ is ``power.PowerControl.enable``):
 
 1. NMT reset communication, then wait for every drive's boot-up message;
 2. SDO configuration: device type (0x1000), identity (0x1018, as far as the config gives it), PDO
-   communication and mapping, heartbeat producer and consumer, cycle period, rated torque 0x6076 (read
-   and checked; written with rated current only when the config says ``write_motor_data``), mode (read
-   back from 0x6061), torque limit, quick stop, abort connection option, following error window (not
-   in CST);
+   communication and mapping, then the parameters of ``sdo_plan.parameter_settings`` by the drive
+   profile's rule per object (written; read and compared where read-only; skipped where absent): heartbeat
+   producer and consumer, cycle period, rated torque 0x6076 (read and checked; written with rated current
+   only when the config says ``write_motor_data``), mode (read back from 0x6061), torque limit, quick
+   stop, abort connection option, following error window (not in CST);
 3. NMT start, then wait for every drive's OPERATIONAL heartbeat.
 
 SDO and NMT go through the ``canopen`` library with a ``can.Notifier`` thread during bring-up only; on a
@@ -24,6 +25,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 
 import can
@@ -37,7 +39,10 @@ from drivers.can_motor.heartbeat import NodeWatcher
 from drivers.can_motor.link import BusLink
 from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
 from drivers.can_motor.pdo import PdoLayout
+from drivers.can_motor.profile import Rule
+from drivers.can_motor.sdo_plan import Setting, parameter_settings
 from drivers.can_motor.timebase import SimulatedTime
+from drivers.can_motor.units import JointScaling
 from hal.errors import CommTimeoutError, CommunicationError
 
 #: how often a waiting step looks again [s]
@@ -69,6 +74,7 @@ class BringUp:
         self.network: canopen.Network | None = None
         self._forward: _Forward | None = None
         self.configured: list[tuple[DriveConfig, canopen.RemoteNode]] = []  # consumer time written: disarm them
+        self.rated_torque_mnm: dict[int, int] = {}  # node → 0x6076 as read, for drives with rated_torque: drive
 
     def configure(self) -> None:
         """Open the bus if needed, then steps 1-3, with the master's heartbeat from step 2 on."""
@@ -186,6 +192,11 @@ class BringUp:
             w.started = True
             w.rebooted = False
             w.lost = False
+
+    def scalings(self) -> list[JointScaling]:
+        """The drives' scalings with the rated torque that bring-up read where the config says ``drive``."""
+        return [replace(d.scaling, rated_torque=self.rated_torque_mnm[d.node_id] / 1000.0)
+                if d.node_id in self.rated_torque_mnm else d.scaling for d in self.config.drives]
 
     def disarm_consumers(self) -> None:
         """Shutdown, while the master's heartbeat still goes: consumer time 0 (0x1016:01) in every drive whose
@@ -310,40 +321,47 @@ class _SdoConfiguration:
                 write(comm + k, 1, "I", cob, f"{kind}{k + 1} COB-ID")
 
     def _parameters(self) -> None:
-        d, write = self.d, self.write
-        s = d.scaling
-        cfg = self.bringup.config
-        master = cfg.master
-        write(ob.PRODUCER_HEARTBEAT, 0, "H", d.heartbeat_ms, "producer heartbeat time [ms]")
-        write(ob.CONSUMER_HEARTBEAT, 1, "I", master.node_id << 16 | master.drive_consumer_ms,
-              f"consumer heartbeat: master node {master.node_id}, {master.drive_consumer_ms} ms")
-        write(ob.COMM_CYCLE_PERIOD, 0, "I", round(cfg.period_s * 1e6), "communication cycle period [µs]")
-        if d.write_motor_data:
-            write(ob.RATED_TORQUE, 0, "I", s.rated_torque_mnm, "motor rated torque [mN·m]")
-            write(ob.RATED_CURRENT, 0, "I", s.rated_current_ma, "motor rated current [mA]")
-        else:
-            self._check_rated_torque()
-        write(ob.MODES_OF_OPERATION, 0, "b", int(d.mode), f"modes of operation ({d.mode.name})")
-        self._check_mode()
-        write(ob.MAX_TORQUE, 0, "H", d.max_torque_permille, "max torque [‰]")
-        write(ob.QUICK_STOP_OPTION, 0, "h", d.quick_stop_option, "quick stop option code")
-        write(ob.QUICK_STOP_DECELERATION, 0, "I", round(d.quick_stop_deceleration / abs(s.rad_per_count)),
-              "quick stop deceleration [counts/s²]")
-        write(ob.ABORT_CONNECTION_OPTION, 0, "h", d.abort_connection_option, "abort connection option code")
-        if d.mode is not OperatingMode.CST:  # a position loop's window: torque drives may not have the object
-            write(ob.FOLLOWING_ERROR_WINDOW, 0, "I", round(d.following_error_window / abs(s.rad_per_count)),
-                  "following error window [counts]")
+        """Every parameter of ``sdo_plan.parameter_settings`` by its profile's rule: written, read and compared
+        (read-only on the drive), or skipped (absent on it, or not used in the mode)."""
+        for x in parameter_settings(self.bringup.config, self.d):
+            if x.rule is Rule.WRITE:
+                self.write(x.index, x.sub, x.fmt, x.value, x.what)
+            elif x.index == ob.RATED_TORQUE:
+                self._check_rated_torque()
+            elif x.rule is Rule.CHECK:
+                self._check_read_only(x)
+            if x.index == ob.MODES_OF_OPERATION:
+                self._check_mode()
+
+    def _check_read_only(self, x: Setting) -> None:
+        """An object read-only on this drive (its profile) must already hold the value the config asks for."""
+        actual = self.read(x.index, x.sub, x.fmt, x.what)
+        if actual != x.value:
+            raise self.bringup.fail(self.d, self.STEP, (
+                f"{x.address} ({x.what}) is read-only on this drive (profile {self.d.profile.name}) and reads "
+                f"{actual}; the deploy config asks for {x.value}: set it in the drive, or change the config"))
 
     def _check_rated_torque(self) -> None:
-        """The drive's own motor data stays: its 0x6076 must be the config's ``rated_torque``, the unit of every
-        torque in ‰ (the targets, the torque limits checked at load)."""
+        """The drive's own motor data stays: its 0x6076 is the unit of every torque in ‰ (the targets, the torque
+        limit). With ``rated_torque: drive`` it is taken (``rated_torque_mnm``), its 0x6072 max torque checked
+        against the joint's peak; else it must be the config's ``rated_torque``."""
         d = self.d
         drive_mnm = self.read(ob.RATED_TORQUE, 0, "I", "motor rated torque [mN·m]")
+        if d.rated_torque_from_drive:
+            max_nm = d.max_torque_permille * drive_mnm / 1e6 * d.scaling.gear_ratio
+            if drive_mnm == 0 or (d.peak_torque is not None and max_nm > d.peak_torque * (1.0 + 1e-9)):
+                raise self.bringup.fail(d, self.STEP, (
+                    f"0x6076 (motor rated torque) reads {drive_mnm} mN·m: max_torque_permille "
+                    f"{d.max_torque_permille} ‰ of it × gear_ratio {d.scaling.gear_ratio:g} is {max_nm:g} N·m, "
+                    f"{'no torque' if drive_mnm == 0 else f'beyond the joint peak {d.peak_torque:g} N·m'}"))
+            self.bringup.rated_torque_mnm[d.node_id] = drive_mnm
+            return
         if drive_mnm != d.scaling.rated_torque_mnm:
             raise self.bringup.fail(d, self.STEP, (
                 f"0x6076 (motor rated torque) reads {drive_mnm} mN·m, but the deploy config's rated_torque is "
                 f"{d.scaling.rated_torque:g} N·m ({d.scaling.rated_torque_mnm} mN·m): torques in ‰ would be wrong; "
-                f"set rated_torque: {drive_mnm / 1000:g}, or write_motor_data: true to write it into the drive"))
+                f"set rated_torque: {drive_mnm / 1000:g} (or drive), or write_motor_data: true to write it into "
+                "the drive"))
 
     def _check_mode(self) -> None:
         """0x6061 (modes of operation display) must show the mode written to 0x6060 within the SDO timeout: a

@@ -14,6 +14,7 @@ from typing import Literal
 
 from drivers.can_motor.objects import OperatingMode, rpdo_cob, tpdo_cob
 from drivers.can_motor.pdo import EVENT_DRIVEN, SYNC_EVERY, TARGET_OBJECT, PdoLayout, layout
+from drivers.can_motor.profile import GENERIC, DriveProfile, load_profile
 from drivers.can_motor.units import JointScaling
 
 EDS_DIR = Path(str(files("drivers.can_motor") / "eds"))  # package data
@@ -40,6 +41,7 @@ class BusConfig:
     channel: str = "exort"
     bitrate: int = 1_000_000
     max_load: float = 0.70  # share of the bus the cyclic plan may use
+    sync: Literal["master", "kernel"] = "master"  # who sends SYNC: the control loop, or the kernel's BCM
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,8 +82,11 @@ class DriveConfig:
     quick_stop_deceleration: float = 20.0  # 0x6085, joint side [rad/s²]
     following_error_window: float = 0.05  # 0x6065, joint side [rad] (CSP)
     write_motor_data: bool = False  # write 0x6076/0x6075 from the scaling; else read 0x6076, which must match
+    rated_torque_from_drive: bool = False  # the unit of ‰ is the drive's 0x6076 as read at bring-up
+    peak_torque: float | None = None  # the joint's peak torque [N·m], checked against it then
     identity: tuple[tuple[int, int], ...] = ()  # 0x1018 (subindex, value) pairs the drive must show
     own_timeouts: tuple[tuple[str, float], ...] = ()  # this drive's boot / sdo / enable_step [s], if its own
+    profile: DriveProfile = field(default_factory=lambda: load_profile(GENERIC))  # its family's objects and rules
 
     @property
     def label(self) -> str:

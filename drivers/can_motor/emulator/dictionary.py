@@ -4,7 +4,8 @@ Values come from the shipped EDS (``canopen.import_od``) and are kept decoded in
 (expedited and segmented, by ``canopen.sdo.SdoServer``) call ``get_data`` / ``set_data``, which check
 access, length and value ranges and give CiA 301 abort codes. PDO mapping per CiA 301: changed only while
 the PDO is invalid and sub 0 is 0, entries must exist and be mappable, at most 64 bits. Everything runs
-on the emulator's thread; nothing here is real-time.
+on the emulator's thread; nothing here is real-time. Given a drive profile, the dictionary takes that
+family's shape: its absent objects removed, its read-only ones read-only, only its modes accepted.
 """
 
 from __future__ import annotations
@@ -21,12 +22,14 @@ from canopen.sdo import SdoAbortedError
 from drivers.can_motor import objects as ob
 from drivers.can_motor.objects import OperatingMode
 from drivers.can_motor.pdo import decode_mapping
+from drivers.can_motor.profile import DriveProfile, StoRule
 
 ABORT_READ_ONLY = 0x06010002
 ABORT_NOT_IN_OD = 0x06020000
 ABORT_NOT_MAPPABLE = 0x06040041
 ABORT_PDO_LENGTH = 0x06040042
 ABORT_LENGTH = 0x06070010
+ABORT_NO_SUBINDEX = 0x06090011
 ABORT_VALUE_RANGE = 0x06090030
 ABORT_VALUE_HIGH = 0x06090031
 ABORT_DEVICE_STATE = 0x08000022
@@ -46,6 +49,8 @@ class Pdo:
     transmission_type: int
     codec: struct.Struct | None
     keys: tuple[tuple[int, int], ...]  # (index, sub) per entry; (0, 0) for a dummy entry
+    rtr: bool = False  # a TPDO that answers a remote request (its COB-ID's bit 30 clear)
+    event_timer: float = 0.0  # a TPDO's event timer (0x180x:05) [s]; 0: none
 
 
 class DriveDictionary:
@@ -59,9 +64,25 @@ class DriveDictionary:
     consumer_node: int
     consumer_time: float
 
-    def __init__(self, node_id: int, eds: Path) -> None:
+    def __init__(self, node_id: int, eds: Path, profile: DriveProfile | None = None) -> None:
         self.object_dictionary = canopen.import_od(str(eds), node_id)
         self.values: dict[tuple[int, int], ODValue] = {}
+        self.modes = frozenset(OperatingMode) if profile is None else profile.modes
+        self.sto = StoRule() if profile is None else profile.sto  # how the drive shows an open STO input
+        if profile is not None:
+            self._take_shape(profile)
+
+    def _take_shape(self, profile: DriveProfile) -> None:
+        """The objects of a drive of ``profile``'s family: the absent ones removed, the read-only ones read-only
+        (every sub-index but 0 of a record); 0x6060 takes only the profile's modes (``write_value``)."""
+        od = self.object_dictionary
+        for index in profile.absent:
+            if index in od:
+                del od[index]
+        for index in profile.read_only & set(od.keys()):
+            obj = od[index]
+            for var in ([obj] if isinstance(obj, ODVariable) else [v for v in obj.values() if v.subindex]):
+                var.access_type = "ro"
 
     def statusword(self) -> int:
         raise NotImplementedError
@@ -91,9 +112,11 @@ class DriveDictionary:
             raise SdoAbortedError(ABORT_NOT_IN_OD)
         obj = self.object_dictionary[index]
         if isinstance(obj, ODVariable):
+            if subindex:
+                raise SdoAbortedError(ABORT_NO_SUBINDEX)
             return obj
         if subindex not in obj:
-            raise SdoAbortedError(0x06090011)
+            raise SdoAbortedError(ABORT_NO_SUBINDEX)
         return obj[subindex]
 
     def get_data(self, index: int, subindex: int, check_readable: bool = False) -> bytes:
@@ -125,7 +148,7 @@ class DriveDictionary:
             self._check_pdo_comm(index, subindex, int(value))
         elif ob.RPDO_MAP <= index <= ob.RPDO_MAP + 3 or ob.TPDO_MAP <= index <= ob.TPDO_MAP + 3:
             self._check_pdo_map(index, subindex, int(value))
-        elif index == ob.MODES_OF_OPERATION and value not in tuple(OperatingMode):
+        elif index == ob.MODES_OF_OPERATION and value not in self.modes:
             raise SdoAbortedError(ABORT_VALUE_RANGE)
         elif index == ob.CONTROLWORD:
             self.values[(index, 0)] = value
@@ -145,8 +168,8 @@ class DriveDictionary:
                 raise SdoAbortedError(ABORT_VALUE_RANGE)  # COB-ID change on a valid PDO
             if value & (1 << 29) or not 0 < value & 0x7FF <= 0x7FF:
                 raise SdoAbortedError(ABORT_VALUE_RANGE)  # no 29-bit ids; 0 is NMT
-        elif subindex == 2 and 240 < value < 254:
-            raise SdoAbortedError(ABORT_VALUE_RANGE)
+        elif subindex == 2 and (240 < value < 252 or (index < ob.TPDO_COMM and value in (252, 253))):
+            raise SdoAbortedError(ABORT_VALUE_RANGE)  # reserved; RTR-only types are a TPDO's
 
     def _check_pdo_map(self, index: int, subindex: int, value: int) -> None:
         comm = index - 0x200
@@ -178,6 +201,7 @@ class DriveDictionary:
 
     # ---- PDO tables (rebuilt when the master changed the configuration) -------------------------------
     def build_pdos(self) -> None:
+        """The PDO tables from the configuration objects (after the master changed them)."""
         self.rpdos = [self._pdo(ob.RPDO_COMM + k, ob.RPDO_MAP + k) for k in range(4)]
         self.tpdos = [self._pdo(ob.TPDO_COMM + k, ob.TPDO_MAP + k) for k in range(4)]
         self.heartbeat_period = int(self.values[(ob.PRODUCER_HEARTBEAT, 0)]) / 1000.0
@@ -204,5 +228,7 @@ class DriveDictionary:
                 fmt += obj.fmt
                 keys.append((obj.index, obj.subindex))
         valid = not cob & ob.PDO_INVALID and n > 0
-        return Pdo(cob & 0x7FF, valid, int(self.values[(comm, 2)]), struct.Struct(fmt) if n else None, tuple(keys))
+        timer = int(self.values.get((comm, 5), 0)) / 1000.0 if comm >= ob.TPDO_COMM else 0.0
+        return Pdo(cob & 0x7FF, valid, int(self.values[(comm, 2)]), struct.Struct(fmt) if n else None, tuple(keys),
+                   rtr=comm >= ob.TPDO_COMM and not cob & ob.PDO_NO_RTR, event_timer=timer)
 
