@@ -290,7 +290,8 @@ def test_missing_drive_is_a_timeout_naming_node_and_step(robot: RobotModel) -> N
     cfg = virtual_config()
     drv = CanMotorInterface(replace(cfg, timeouts=replace(cfg.timeouts, boot=0.1)))
     with pytest.raises(CommTimeoutError, match=r"node 1 \(shoulder_flexion\): bring-up step 1 \(NMT reset "
-                                               r"communication\): no boot-up message within 0.1 s"):
+                                               r"communication\): no drive answered on the virtual bus '[^']+' "
+                                               r"within 0.1 s"):
         drv.configure()
     drv.shutdown()
 
