@@ -1,7 +1,7 @@
 """``exort tune SCENARIO... --controller NAME [--out FILE] [--population P] [--generations G] [--sampler S]
 [--storage URL] [--study NAME] [--resume | --join] [--executor local|dask|ray]``.
 
-Searches the controller's gains in an Optuna study (``exort.research.study``: CMA-ES or TPE, pruning),
+Searches the controller's gains in an Optuna study (``exort.research.study``: CMA-ES, TPE or DE, pruning),
 validates on a held-out scenario (``--validate``, default: a perturbed variant of the first scenario, see
 ``exort.research.tuning.holdout_scenario``) and writes the tuned controller YAML. Every trial is stored as
 it ends, in SQLite beside ``--out`` (``<out>.db``) or in ``--storage`` (e.g. PostgreSQL for many hosts):
@@ -42,8 +42,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--population", type=int, default=12, help="trials per generation (default 12)")
     p.add_argument("--generations", type=int, default=6, help="generations after the initial gains (default 6)")
     p.add_argument("--seed", type=int, default=0, help="sampler seed (default 0)")
-    p.add_argument("--sampler", choices=("cmaes", "tpe"), default="cmaes",
-                   help="Optuna's CMA-ES (default) or TPE (docs/tuning.md says why there is no DE)")
+    p.add_argument("--sampler", choices=("cmaes", "tpe", "de"), default="cmaes",
+                   help="Optuna's CMA-ES (default), TPE, or differential evolution (docs/tuning.md)")
     p.add_argument("--storage", default=None, metavar="URL",
                    help="the study's database: sqlite:///FILE or postgresql://USER@HOST/DB (default: <out>.db)")
     p.add_argument("--study", default=None, help="study name (default: the controller's)")

@@ -13,7 +13,8 @@ Hence one seed gives one sequence of trials, whether it ran in one go or was kil
 crash or Ctrl-C the study holds every finished trial and, RUNNING, the asked ones that had not finished;
 ``resume`` runs those with their stored parameters, asks the rest of their generation, and goes on.
 ``join`` instead adds this process as one more worker of a study on a shared server (PostgreSQL), whose
-trials then depend on the timing of the workers. Samplers: ``cmaes`` (Optuna's CMA-ES) and ``tpe``.
+trials then depend on the timing of the workers. Samplers: ``cmaes`` (Optuna's CMA-ES), ``tpe`` and
+``de`` (differential evolution whose slots are the generations' trials: ``exort.research.de``).
 """
 
 from __future__ import annotations
@@ -30,10 +31,11 @@ import optuna
 from optuna.distributions import BaseDistribution
 from optuna.trial import FrozenTrial, TrialState
 
+from exort.research.de import DESampler
 from exort.research.executors import Mapper
 from hal.errors import ConfigError
 
-SAMPLERS = ("cmaes", "tpe")
+SAMPLERS = ("cmaes", "tpe", "de")
 FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -66,8 +68,8 @@ def open_storage(url: str) -> optuna.storages.BaseStorage:
 
 def make_sampler(kind: str, seed: int, number: int, population: int) -> optuna.samplers.BaseSampler:
     """The sampler that asks trial ``number``: made afresh and seeded by ``(seed, number)`` (module docstring).
-    CMA-ES starts at the centre of the (log) box, the same for every controller; it ranks a pruned trial by
-    its running J."""
+    CMA-ES starts at the centre of the (log) box, the same for every controller; it and DE rank a pruned
+    trial by its running J."""
     s = int(np.random.SeedSequence([seed, number]).generate_state(1)[0])
     if kind == "cmaes":
         with warnings.catch_warnings():
@@ -76,6 +78,8 @@ def make_sampler(kind: str, seed: int, number: int, population: int) -> optuna.s
                                                 consider_pruned_trials=True, warn_independent_sampling=False)
     if kind == "tpe":
         return optuna.samplers.TPESampler(seed=s, n_startup_trials=population + 1, multivariate=True)
+    if kind == "de":
+        return DESampler(population, seed=s)
     raise ConfigError(f"--sampler {kind!r}: not one of {', '.join(SAMPLERS)}")
 
 

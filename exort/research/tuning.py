@@ -7,7 +7,7 @@ objective J (lower is better) is the mean over the training scenarios of ISE/ISE
 W_CE·CE/CE⁰, ⁰ being the shipped computed-torque baseline's indices (``YARDSTICK``); a diverged run
 scores ``DIVERGED_PENALTY``. Each knob is a scalar searched on a log scale, a per-joint gain that scalar
 times a profile of the nominal model at q = 0 (``joint_profiles``). The budget is the current config's
-gains, then ``generations`` generations of ``population`` trials from a seeded sampler (CMA-ES or TPE),
+gains, then ``generations`` generations of ``population`` trials from a seeded sampler (CMA-ES, TPE or DE),
 scored scenario by scenario so that a hopeless trial is pruned; the tuned and the initial gains are both
 scored on a held-out scenario (``holdout_scenario``). The method in full: ``docs/reproduction.md``;
 storage, resuming and many workers: ``docs/tuning.md``.
