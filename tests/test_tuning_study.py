@@ -8,6 +8,7 @@ import random
 import signal
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -27,16 +28,32 @@ def trials(db: Path) -> list[tuple[Any, ...]]:
             for t in sorted(study.get_trials(), key=lambda t: t.number)]
 
 
+Reference = tuple[list[str], list[tuple[Any, ...]], Path]
+
+
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[str], list[tuple[Any, ...]], Path]:
-    """A run never stopped: its scenarios, trials and tuned YAML."""
-    folder = tmp_path_factory.mktemp("reference")
-    scenarios = short_scenarios(folder)
-    assert main(tune_args(scenarios, folder / "dsmc.yaml")) == 0
-    return scenarios, trials(folder / "dsmc.db"), folder / "dsmc.yaml"
+def references(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Reference]:
+    """A run never stopped with a given ``--sampler`` (made once each): its scenarios, trials and tuned YAML."""
+    made: dict[str, Reference] = {}
+
+    def reference(sampler: str) -> Reference:
+        if sampler not in made:
+            folder = tmp_path_factory.mktemp(f"reference-{sampler}")
+            scenarios = short_scenarios(folder)
+            assert main(tune_args(scenarios, folder / "dsmc.yaml", "--sampler", sampler)) == 0
+            made[sampler] = scenarios, trials(folder / "dsmc.db"), folder / "dsmc.yaml"
+        return made[sampler]
+
+    return reference
 
 
-def test_every_trial_is_stored_and_hopeless_ones_are_pruned(reference: tuple[list[str], Any, Path]) -> None:
+@pytest.fixture
+def reference(references: Callable[[str], Reference]) -> Reference:
+    """The default sampler's (CMA-ES) run never stopped."""
+    return references("cmaes")
+
+
+def test_every_trial_is_stored_and_hopeless_ones_are_pruned(reference: Reference) -> None:
     """The budget is trial 0 (the config's gains) and 2 generations of 5; pruning starts once a whole
     generation is behind, against the earlier generations' median after the first scenario."""
     _, done, out = reference
@@ -53,14 +70,16 @@ def test_every_trial_is_stored_and_hopeless_ones_are_pruned(reference: tuple[lis
     assert f"best trial {best[0]}." in out.read_text()
 
 
+@pytest.mark.parametrize("sampler", ["cmaes", "de"])
 def test_a_run_killed_at_a_random_moment_and_resumed_has_the_same_trials(
-        reference: tuple[list[str], list[tuple[Any, ...]], Path], tmp_path: Path) -> None:
+        sampler: str, references: Callable[[str], Reference], tmp_path: Path) -> None:
     """SIGKILL to the whole process group (pool included) once a random number of trials have finished,
     then ``--resume`` in this process: every trial, and so the best one, is the never-killed run's."""
-    scenarios, expected, _ = reference
+    scenarios, expected, _ = references(sampler)
     k = random.SystemRandom().randrange(1, BUDGET)
     out = tmp_path / "dsmc.yaml"
-    proc = subprocess.Popen([sys.executable, "-m", "exort", *tune_args(scenarios, out)], stderr=subprocess.PIPE,
+    args = tune_args(scenarios, out, "--sampler", sampler)
+    proc = subprocess.Popen([sys.executable, "-m", "exort", *args], stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     assert proc.stderr is not None
     seen = 0
@@ -75,7 +94,7 @@ def test_a_run_killed_at_a_random_moment_and_resumed_has_the_same_trials(
     assert seen == k, f"the tune ended before {k} trials"
     stored = trials(tmp_path / "dsmc.db")
     assert sum(t[1] in ("COMPLETE", "PRUNED") for t in stored) >= k
-    assert main(tune_args(scenarios, out, "--resume")) == 0, f"killed after {k} trials"
+    assert main([*args, "--resume"]) == 0, f"killed after {k} trials"
     assert trials(tmp_path / "dsmc.db") == expected, f"killed after {k} trials"
 
 
@@ -94,7 +113,7 @@ def _default_sigint() -> None:
 
 
 def test_ctrl_c_keeps_the_best_gains_so_far_and_resume_continues(
-        reference: tuple[list[str], list[tuple[Any, ...]], Path], tmp_path: Path,
+        reference: Reference, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     """SIGINT after the first trial: exit 130, the best gains so far in a loadable YAML; --resume finishes
     the same study; a study of other settings or none at all is refused, naming what differs."""

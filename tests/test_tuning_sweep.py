@@ -73,7 +73,7 @@ def test_a_tiny_tuning_run_writes_a_loadable_config(robot: RobotModel, tmp_path:
     assert {k for k in original if original[k] != result.params[k]} <= {"k1", "k2", "reach_pole"}
 
 
-@pytest.mark.parametrize("sampler", ["cmaes", "tpe"])
+@pytest.mark.parametrize("sampler", ["cmaes", "tpe", "de"])
 def test_tuning_is_deterministic_for_a_seed(sampler: str, tmp_path: Path) -> None:
     """The same seed gives the same search, trial for trial; another seed another one."""
     import optuna
