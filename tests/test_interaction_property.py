@@ -12,11 +12,11 @@ from typing import Any
 import numpy as np
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
+from test_interaction_session import _exercise, _files
 
 from exort.assembly.build import assemble
 from exort.assembly.safety_config import load_safety
 from safety.state import RunState
-from tests.test_interaction_session import _exercise, _files
 
 MODES = st.sampled_from([
     "passive", "transparent", {"name": "weight_support", "fraction": 80, "damping": 5},

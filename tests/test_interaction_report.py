@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_interaction_session import _exercise, _files
 
 from exort.records.interaction_report import INTERACTION_PNG, patient_trend, repetition_rows, write_interaction
 from exort.records.replay import read_recorded_session
 from hal.errors import ConfigError
-from tests.test_interaction_session import _exercise, _files
 
 
 @pytest.fixture(scope="module")

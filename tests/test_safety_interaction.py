@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from safety_rig import PERIOD, Rig, edit_from
 
 from exort.assembly.safety_config import load_safety
 from exort.model import RobotModel
@@ -18,7 +19,6 @@ from hal.types import JointState
 from safety.interaction import InteractionSettings
 from safety.reactions import Cause, Reaction
 from safety.state import Event, RunState
-from tests.safety_rig import PERIOD, Rig, edit_from
 
 LIMIT = np.array([10.0, 10.0, 6.0, 6.0, 3.0])
 K = 50
