@@ -1,13 +1,13 @@
 """Lockstep research simulation: one controller, one scenario, on the control loop without monitors.
 
-``simulate`` runs ``exort.loop.control_loop.ControlLoop`` in lockstep with the ``PassThroughSupervisor``
-(actuator peak-torque clamp only), because the paper's scenarios leave the human range of motion on
-purpose; therapy sessions run the same loop with the ``SafetySupervisor``. The per-cycle traces come from
-the loop's ``CycleSampler`` (``_Traces``): the columns the indices and figures use, every cycle, straight
-into one preallocated table, in place of the telemetry ring. A run ends
-early, marked ``diverged``, when the state stops being finite, any joint error exceeds ``DIVERGENCE_RAD``,
-or the law returns a non-finite torque; the cycle that shows it is not in the traces (the pass-through
-supervisor writes torque off there). Units: s, rad, rad/s, N·m.
+``simulate`` runs ``exort.loop.control_loop.ControlLoop`` in lockstep with the pass-through supervisor
+(actuator peak-torque clamp only; ``exort.research.guard.ResearchGuard``, its running path compiled),
+because the paper's scenarios leave the human range of motion on purpose; therapy sessions run the same
+loop with the ``SafetySupervisor``. The per-cycle traces come from the loop's ``CycleSampler``
+(``_Traces``): the columns the indices and figures use, every cycle, straight into one preallocated table,
+in place of the telemetry ring. A run ends early, marked ``diverged``, when the state stops being finite,
+any joint error exceeds ``DIVERGENCE_RAD``, or the law returns a non-finite torque; the cycle that shows it
+is not in the traces (the supervisor writes torque off there). Units: s, rad, rad/s, N·m.
 """
 
 from __future__ import annotations
@@ -25,10 +25,10 @@ from exort.controllers.base import Controller
 from exort.loop.control_loop import ControlLoop
 from exort.loop.scheduler import Scheduler, SchedulerConfig
 from exort.model import RobotModel, load_robot
+from exort.research.guard import ResearchGuard
 from exort.research.scenario import Scenario, build_plant
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray, JointState
-from safety.pass_through import PassThroughSupervisor
 
 #: a joint error beyond this [rad] counts as divergence
 DIVERGENCE_RAD = 10.0
@@ -130,7 +130,7 @@ def simulate(
         build_plant(scenario, robot), robot.joint_names, period_s=1.0 / scenario.rate_hz, clock="lockstep",
         q0=scenario.q0, dq0=scenario.dq0,
     )
-    supervisor = PassThroughSupervisor(robot.torque_peak, divergence_rad=DIVERGENCE_RAD)
+    supervisor = ResearchGuard(robot.torque_peak, DIVERGENCE_RAD)
     wall0 = time.perf_counter()
     with joints:
         joints.configure()
