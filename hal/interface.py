@@ -26,6 +26,7 @@ the public methods here own the checks (like python-can's ``BusABC.recv`` over `
 from __future__ import annotations
 
 import enum
+import math
 from abc import ABC, abstractmethod
 from types import TracebackType
 from typing import ClassVar
@@ -58,7 +59,8 @@ class JointInterface(ABC):
         self.n = len(self.joint_names)
         self.lifecycle = Lifecycle.UNCONFIGURED
         self._torque_off = JointCommand.torque_off(self.n)
-        self._finite = np.zeros(self.n, dtype=bool)  # write()'s NaN check (count_nonzero: cheaper than .all())
+        self._shape = (self.n,)  # write()'s shape check, built once
+        self._zeros = np.zeros(self.n)  # write()'s NaN check: values · 0 is finite only if every value is
         # write()'s mode check, cheap: the one mode compared by identity (an Enum hash is a Python call)
         self._fast_mode = CommandMode.TORQUE if CommandMode.TORQUE in self.supported_modes else None
 
@@ -118,14 +120,14 @@ class JointInterface(ABC):
                 + (" (call activate() first)" if self.lifecycle is not Lifecycle.FINALIZED else "")
             )
         values = command.values
-        if values.shape != (self.n,):
+        if values.shape != self._shape:
             raise ValueError(f"command has shape {values.shape}; this interface has {self.n} joints")
         if command.mode is not self._fast_mode and command.mode not in self.supported_modes:
             raise ValueError(
                 f"{type(self).__name__} does not support {command.mode.value} commands; "
                 f"it supports {sorted(m.value for m in self.supported_modes)}"
             )
-        if not command.brake and np.count_nonzero(np.isfinite(values, out=self._finite)) != self.n:
+        if not command.brake and not math.isfinite(values.dot(self._zeros)):
             self._write(self._torque_off)
             return WriteStatus.REJECTED_NONFINITE
         return self._write(command)

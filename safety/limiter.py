@@ -18,11 +18,14 @@ torque-rate bound.
 A brake command (``JointCommand.brake``) is torque off: its values are zeros and the rate bound does not
 apply to the switch-off itself (that is what stop categories 0 and 1 are).
 
-Real-time safe: preallocated buffers, a fixed handful of numpy ufuncs with ``out=``, no exceptions. The
-returned ``JointCommand`` objects are reused: they are valid until the next call.
+Real-time safe: preallocated buffers, a fixed handful of numpy ufuncs writing in place (``out`` positional
+where numpy allows it: cheaper to parse than the keyword), no exceptions. The returned ``JointCommand``
+objects are reused: they are valid until the next call; the running command's values are ``last`` itself.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -61,10 +64,9 @@ class CommandLimiter:
         self.fold_onset = False  # True in the cycle a joint's fold-back engaged
         self.last = np.zeros(n)  # the last torque written [N·m] (zero after a brake command)
         self._tmp = np.zeros(n)
-        self._finite = np.zeros(n, dtype=bool)
-        self._zero = np.zeros(n)  # the i²t floor
+        self._zero = np.zeros(n)  # the i²t floor, and the finiteness test's zeros
         self._dt_vec = np.full(n, self.dt)  # dt as a vector: array-array ufuncs are cheaper, same bits
-        self.command = JointCommand(np.zeros(n))
+        self.command = JointCommand(self.last)  # the running command: its values are the last torque written
         self.brake_command = JointCommand.torque_off(n)
 
     def reset(self) -> None:
@@ -87,20 +89,19 @@ class CommandLimiter:
 
     def limit(self, tau: FloatArray) -> JointCommand:
         """The command to write for the requested ``tau`` [N·m]: clamped, rate-limited, NaN -> brake."""
-        np.isfinite(tau, out=self._finite)  # (count_nonzero costs a fraction of .all(), a numpy reduction)
-        if np.count_nonzero(self._finite) != self.n:
+        # all finite ⇔ τ · 0 is finite (0 · ±inf and 0 · NaN are NaN): one call, where isfinite + count are two
+        if not math.isfinite(tau.dot(self._zero)):
             return self.brake()
         if self._ceiling_moving:
             self._move_ceiling()
-        d, out, last = self._tmp, self.command.values, self.last
-        np.subtract(tau, last, out=d)  # τ_w = clamp(τ_prev + clamp(τ − τ_prev, ±ṙ·dt), ±c)
+        d, last = self._tmp, self.last
+        np.subtract(tau, last, d)  # τ_w = clamp(τ_prev + clamp(τ − τ_prev, ±ṙ·dt), ±c), into last in place
         np.minimum(d, self.rate_step, out=d)
         np.maximum(d, self._neg_rate_step, out=d)
-        np.add(last, d, out=out)
-        np.minimum(out, self.ceiling, out=out)
-        np.maximum(out, self._neg_ceiling, out=out)
-        last[:] = out
-        self._thermal_update(out)
+        np.add(last, d, last)
+        np.minimum(last, self.ceiling, out=last)
+        np.maximum(last, self._neg_ceiling, out=last)
+        self._thermal_update(last)
         return self.command
 
     def held(self, periods: float) -> None:
@@ -127,12 +128,12 @@ class CommandLimiter:
         joint can reach its budget for ⌊min_i H_i / rise_i⌋ − 1 cycles: the comparison is skipped for
         those (exact, not approximate).
         """
-        t = self._tmp
-        np.multiply(written, written, out=t)
-        t *= self._dt_vec
-        t -= self._cont_sq_dt
-        self.thermal += t
-        np.maximum(self.thermal, self._zero, out=self.thermal)
+        t, thermal = self._tmp, self.thermal
+        np.multiply(written, written, t)
+        np.multiply(t, self._dt_vec, t)
+        np.subtract(t, self._cont_sq_dt, t)
+        np.add(thermal, t, thermal)
+        np.maximum(thermal, self._zero, out=thermal)
         self.fold_onset = False
         if self._check_in > 0 and not self._any_folded:
             self._check_in -= 1

@@ -132,26 +132,30 @@ class Monitors:
         self.saturation_cycles = max(1, round(settings.saturation_time / self.dt))
         self.tracking_bound = np.broadcast_to(np.asarray(settings.tracking_error, dtype=float), (n,)).copy()
         self.rate_jump = limits.torque_rate_max * self.dt * settings.torque_rate_jump_factor
-        # state buffer [q, -q, |dq|, status] against [rom_hi, -rom_lo, v_max, 0.5]: clear = value < thr
+        # state buffer [q, -q, |dq|, status] against [rom_hi, -rom_lo, v_max, 0.5]: clear = value < thr. Its q
+        # block is the last sample's q until the next check has compared it (NaN: none yet; NaN equals nothing)
         self._sbuf = np.zeros(4 * n)
+        self._sbuf[:n] = np.nan
         self._sb_q, self._sb_negq = self._sbuf[:n], self._sbuf[n : 2 * n]
         self._sb_dq, self._sb_status = self._sbuf[2 * n : 3 * n], self._sbuf[3 * n :]
         self._sthr = np.concatenate([limits.rom_hi, -limits.rom_lo, limits.velocity_max, np.full(n, 0.5)])
         self._sclear = np.zeros(4 * n, dtype=bool)
-        # command buffer [|tau|, |tau - last|, |q - q_ref|] against [peak, jump, tracking]: clear = value < thr
+        # command buffer [tau, tau - last, q - q_ref], signed; its absolute values against [peak, jump, tracking]:
+        # clear = value < thr. Its first block is the controller's previous output at the next check (torque-rate
+        # jumps), so the request is copied once
+        self._csigned = np.zeros(3 * n)
+        self._cs_tau, self._cs_dtau, self._cs_e = (self._csigned[:n], self._csigned[n : 2 * n],
+                                                   self._csigned[2 * n :])
         self._cbuf = np.zeros(3 * n)
-        self._cb_tau, self._cb_dtau, self._cb_e = self._cbuf[:n], self._cbuf[n : 2 * n], self._cbuf[2 * n :]
         self._cthr = np.concatenate([limits.torque_peak, self.rate_jump, self.tracking_bound])
         self._cclear = np.zeros(3 * n, dtype=bool)
         self._saturating = False
-        self._prev_request = np.zeros(n)  # the controller's previous output (torque-rate jumps)
         self._prev_request_cycle = -2
         self._period_ns = self.dt * 1e9
         self.elapsed_periods = 1.0  # control periods between the last two state stamps (≥ 1)
         # a gap of stall_periods periods, rounded to whole periods (stamps carry the clock's rounding)
         self._stall_gap = (settings.stall_periods - 0.5) * self._period_ns
         self.stalled = False  # the latest check's gap was a stall
-        self._last_q = np.full(n, np.nan)  # the last sample's q (NaN: none yet; NaN equals nothing)
         self._q_same = np.zeros(n, dtype=bool)  # per joint: q == the last sample's
         self._last_stamp = -1
         self.sat_count = np.zeros(n, dtype=np.int64)
@@ -179,7 +183,7 @@ class Monitors:
         self._frozen[:] = 0
         self.overrun_count = 0
         self._last_stamp = -1
-        self._last_q.fill(np.nan)
+        self._sb_q.fill(np.nan)
         self._saturating = False
         self._pairs = set()
         self.present = set()
@@ -189,11 +193,13 @@ class Monitors:
     def check_state(self, state: JointState, overrun: bool = False) -> bool:
         """Check one measured state; True when a monitor tripped (``hits`` lists them)."""
         q = state.q
+        q_same = self._q_same
+        np.equal(q, self._sb_q, q_same)  # before the buffer takes this q (positional out: cheaper to parse)
         self._sb_q[:] = q
-        np.negative(q, out=self._sb_negq)
-        np.absolute(state.dq, out=self._sb_dq)
+        np.negative(q, self._sb_negq)
+        np.absolute(state.dq, self._sb_dq)
         self._sb_status[:] = state.status
-        np.less(self._sbuf, self._sthr, out=self._sclear)
+        np.less(self._sbuf, self._sthr, self._sclear)
         clear = np.count_nonzero(self._sclear) == 4 * self.n  # False on NaN/inf, any exceedance or status flag
         # stale: same stamp, STALE flag, or a bit-identical q while q̇ says it moves
         stamp = state.stamp_ns
@@ -203,9 +209,6 @@ class Monitors:
         # the loop was away (a late cycle) and the drives held its last command for the whole gap; a gap after
         # repeated stamps on time is the sensor's (stale_state), not the loop's
         self.stalled = overrun and self._last_stamp >= 0 and gap >= self._stall_gap
-        q_same = self._q_same
-        np.equal(q, self._last_q, out=q_same)
-        self._last_q[:] = q
         some_q_same = np.count_nonzero(q_same) != 0
         self._last_stamp = stamp
         finite, status_bad = True, False
@@ -253,20 +256,20 @@ class Monitors:
         """Check the controller's torque (and tracking error when ``q_ref`` is given); True on a trip."""
         n = self.n
         c = self._cbuf
-        self._cb_tau[:] = tau  # the three blocks signed, then one absolute value of the whole buffer
+        prev = self._cs_tau  # the three blocks signed, then one absolute value of the whole buffer
         if cycle == self._prev_request_cycle + 1:
-            np.subtract(tau, self._prev_request, out=self._cb_dtau)
+            np.subtract(tau, prev, self._cs_dtau)
         else:  # the first controller cycle after a stop: no previous output, and no saturation in a row
-            self._cb_dtau.fill(0.0)
+            self._cs_dtau.fill(0.0)
             self.sat_count[:] = 0
-        self._prev_request[:] = tau
+        prev[:] = tau
         self._prev_request_cycle = cycle
         if q_ref is None:
-            self._cb_e.fill(0.0)
+            self._cs_e.fill(0.0)
         else:
-            np.subtract(q, q_ref, out=self._cb_e)
-        np.absolute(c, out=c)
-        np.less(c, self._cthr, out=self._cclear)
+            np.subtract(q, q_ref, self._cs_e)
+        np.absolute(self._csigned, c)
+        np.less(c, self._cthr, self._cclear)
         if np.count_nonzero(self._cclear) == 3 * n:  # False on NaN/inf or any threshold reached
             if self._saturating:
                 self.sat_count[:] = 0
