@@ -26,7 +26,6 @@ the public methods here own the checks (like python-can's ``BusABC.recv`` over `
 from __future__ import annotations
 
 import enum
-import math
 from abc import ABC, abstractmethod
 from types import TracebackType
 from typing import ClassVar
@@ -60,7 +59,8 @@ class JointInterface(ABC):
         self.lifecycle = Lifecycle.UNCONFIGURED
         self._torque_off = JointCommand.torque_off(self.n)
         self._shape = (self.n,)  # write()'s shape check, built once
-        self._zeros = np.zeros(self.n)  # write()'s NaN check: values · 0 is finite only if every value is
+        self._finite = np.zeros(self.n, dtype=bool)  # write()'s NaN check: compared as bytes with all True
+        self._all_finite = np.ones(self.n, dtype=bool).tobytes()
         # write()'s mode check, cheap: the one mode compared by identity (an Enum hash is a Python call)
         self._fast_mode = CommandMode.TORQUE if CommandMode.TORQUE in self.supported_modes else None
 
@@ -127,7 +127,7 @@ class JointInterface(ABC):
                 f"{type(self).__name__} does not support {command.mode.value} commands; "
                 f"it supports {sorted(m.value for m in self.supported_modes)}"
             )
-        if not command.brake and not math.isfinite(values.dot(self._zeros)):
+        if not command.brake and np.isfinite(values, self._finite).tobytes() != self._all_finite:
             self._write(self._torque_off)
             return WriteStatus.REJECTED_NONFINITE
         return self._write(command)

@@ -25,8 +25,6 @@ objects are reused: they are valid until the next call; the running command's va
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from hal.types import FloatArray, JointCommand
@@ -64,7 +62,9 @@ class CommandLimiter:
         self.fold_onset = False  # True in the cycle a joint's fold-back engaged
         self.last = np.zeros(n)  # the last torque written [N·m] (zero after a brake command)
         self._tmp = np.zeros(n)
-        self._zero = np.zeros(n)  # the i²t floor, and the finiteness test's zeros
+        self._zero = np.zeros(n)  # the i²t floor
+        self._finite = np.zeros(n, dtype=bool)
+        self._all_finite = np.ones(n, dtype=bool).tobytes()  # all True, as bytes (one numpy bool is one byte)
         self._dt_vec = np.full(n, self.dt)  # dt as a vector: array-array ufuncs are cheaper, same bits
         self.command = JointCommand(self.last)  # the running command: its values are the last torque written
         self.brake_command = JointCommand.torque_off(n)
@@ -89,8 +89,8 @@ class CommandLimiter:
 
     def limit(self, tau: FloatArray) -> JointCommand:
         """The command to write for the requested ``tau`` [N·m]: clamped, rate-limited, NaN -> brake."""
-        # all finite ⇔ τ · 0 is finite (0 · ±inf and 0 · NaN are NaN): one call, where isfinite + count are two
-        if not math.isfinite(tau.dot(self._zero)):
+        np.isfinite(tau, self._finite)  # all finite: its bytes, a third of count_nonzero's cost
+        if self._finite.tobytes() != self._all_finite:
             return self.brake()
         if self._ceiling_moving:
             self._move_ceiling()

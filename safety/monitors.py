@@ -19,8 +19,9 @@ the count is reached). ``present`` holds the causes whose condition is true in t
 cause that is still present refuses a reset. Units: rad, rad/s, N·m, s.
 
 Real-time safe: no I/O, no exceptions. The fast path, when nothing is wrong, packs the values into one
-preallocated buffer and compares it with a threshold vector (NaN and inf fail it); only a failure takes
-the slow path, which works out which joint and monitor and allocates the small ``Hit`` records.
+preallocated buffer and compares it with a threshold vector (NaN and inf fail it), the outcome read from
+the comparison's bytes; only a failure takes the slow path, which works out which joint and monitor and
+allocates the small ``Hit`` records.
 """
 
 from __future__ import annotations
@@ -132,14 +133,19 @@ class Monitors:
         self.saturation_cycles = max(1, round(settings.saturation_time / self.dt))
         self.tracking_bound = np.broadcast_to(np.asarray(settings.tracking_error, dtype=float), (n,)).copy()
         self.rate_jump = limits.torque_rate_max * self.dt * settings.torque_rate_jump_factor
-        # state buffer [q, -q, |dq|, status] against [rom_hi, -rom_lo, v_max, 0.5]: clear = value < thr. Its q
-        # block is the last sample's q until the next check has compared it (NaN: none yet; NaN equals nothing)
-        self._sbuf = np.zeros(4 * n)
+        # state buffer [q, -q, |dq|] against [rom_hi, -rom_lo, v_max]: clear = value < thr, and every status 0. Its
+        # q block is the last sample's q until the next check has compared it (NaN: none yet; NaN equals nothing)
+        self._sbuf = np.zeros(3 * n)
         self._sbuf[:n] = np.nan
-        self._sb_q, self._sb_negq = self._sbuf[:n], self._sbuf[n : 2 * n]
-        self._sb_dq, self._sb_status = self._sbuf[2 * n : 3 * n], self._sbuf[3 * n :]
-        self._sthr = np.concatenate([limits.rom_hi, -limits.rom_lo, limits.velocity_max, np.full(n, 0.5)])
-        self._sclear = np.zeros(4 * n, dtype=bool)
+        self._sb_q, self._sb_negq, self._sb_dq = self._sbuf[:n], self._sbuf[n : 2 * n], self._sbuf[2 * n :]
+        self._sthr = np.concatenate([limits.rom_hi, -limits.rom_lo, limits.velocity_max])
+        self._sclear = np.zeros(3 * n, dtype=bool)
+        # "every entry True" / "some entry True" / "all zero" by the arrays' bytes (a numpy bool is one byte, 0 or
+        # 1): one bytes comparison, a third of count_nonzero's cost. A status of another dtype than JointState's
+        # uint32 never equals the all-OK bytes: it takes the slow path, which reads the flags themselves
+        self._all_state_clear = np.ones(3 * n, dtype=bool).tobytes()
+        self._none_same = np.zeros(n, dtype=bool).tobytes()
+        self._status_ok = np.zeros(n, dtype=np.uint32).tobytes()
         # command buffer [tau, tau - last, q - q_ref], signed; its absolute values against [peak, jump, tracking]:
         # clear = value < thr. Its first block is the controller's previous output at the next check (torque-rate
         # jumps), so the request is copied once
@@ -149,6 +155,7 @@ class Monitors:
         self._cbuf = np.zeros(3 * n)
         self._cthr = np.concatenate([limits.torque_peak, self.rate_jump, self.tracking_bound])
         self._cclear = np.zeros(3 * n, dtype=bool)
+        self._all_command_clear = np.ones(3 * n, dtype=bool).tobytes()
         self._saturating = False
         self._prev_request_cycle = -2
         self._period_ns = self.dt * 1e9
@@ -198,9 +205,9 @@ class Monitors:
         self._sb_q[:] = q
         np.negative(q, self._sb_negq)
         np.absolute(state.dq, self._sb_dq)
-        self._sb_status[:] = state.status
         np.less(self._sbuf, self._sthr, self._sclear)
-        clear = np.count_nonzero(self._sclear) == 4 * self.n  # False on NaN/inf, any exceedance or status flag
+        # False on NaN/inf, any exceedance or status flag
+        clear = self._sclear.tobytes() == self._all_state_clear and state.status.tobytes() == self._status_ok
         # stale: same stamp, STALE flag, or a bit-identical q while q̇ says it moves
         stamp = state.stamp_ns
         same_stamp = stamp == self._last_stamp
@@ -209,7 +216,7 @@ class Monitors:
         # the loop was away (a late cycle) and the drives held its last command for the whole gap; a gap after
         # repeated stamps on time is the sensor's (stale_state), not the loop's
         self.stalled = overrun and self._last_stamp >= 0 and gap >= self._stall_gap
-        some_q_same = np.count_nonzero(q_same) != 0
+        some_q_same = q_same.tobytes() != self._none_same
         self._last_stamp = stamp
         finite, status_bad = True, False
         if same_stamp or some_q_same or not clear:
@@ -270,7 +277,7 @@ class Monitors:
             np.subtract(q, q_ref, self._cs_e)
         np.absolute(self._csigned, c)
         np.less(c, self._cthr, self._cclear)
-        if np.count_nonzero(self._cclear) == 3 * n:  # False on NaN/inf or any threshold reached
+        if self._cclear.tobytes() == self._all_command_clear:  # False on NaN/inf or any threshold reached
             if self._saturating:
                 self.sat_count[:] = 0
                 self._saturating = False

@@ -74,6 +74,7 @@ class SimJointInterface(JointInterface):
         self._status = np.zeros(self.n, dtype=np.uint32)
         self._last_dq = np.zeros(self.n)
         self._last_t = 0.0
+        self._elapsed = np.full(self.n, np.nan)  # the last positive elapsed time, as a vector [s]
         self._wall_origin_ns = 0
         self._periods = 0
         self.patient = patient
@@ -108,7 +109,13 @@ class SimJointInterface(JointInterface):
         q, dq = self.plant.measure()
         t = self.plant.t
         elapsed = t - self._last_t
-        ddq = (dq - self._last_dq) / elapsed if elapsed > 0 else self.state.ddq
+        if elapsed > 0:  # Δq̇ / elapsed; an array / array divide is cheaper than / a Python float, with the same bits
+            if elapsed != self._elapsed[0]:
+                self._elapsed.fill(elapsed)
+            ddq = np.subtract(dq, self._last_dq)
+            np.divide(ddq, self._elapsed, ddq)
+        else:
+            ddq = self.state.ddq
         self._last_dq = dq
         self._last_t = t
         self.state = JointState(q, dq, ddq, self.plant.tau_applied.copy(), round(t * 1e9), self._status.copy())
