@@ -30,6 +30,10 @@ import numpy as np
 from hal.types import FloatArray, JointCommand
 from safety.limits import LimitSet
 
+# the per-cycle ufuncs as module globals: one lookup where ``np.`` costs two (about 16-27 ns a call)
+_isfinite, _subtract, _add, _multiply = np.isfinite, np.subtract, np.add, np.multiply
+_minimum, _maximum = np.minimum, np.maximum
+
 
 class CommandLimiter:
     """Hard clamp of torque and torque rate, with i²t fold-back. See the module docstring.
@@ -89,18 +93,18 @@ class CommandLimiter:
 
     def limit(self, tau: FloatArray) -> JointCommand:
         """The command to write for the requested ``tau`` [N·m]: clamped, rate-limited, NaN -> brake."""
-        np.isfinite(tau, self._finite)  # all finite: its bytes, a third of count_nonzero's cost
+        _isfinite(tau, self._finite)  # all finite: its bytes, a third of count_nonzero's cost
         if self._finite.tobytes() != self._all_finite:
             return self.brake()
         if self._ceiling_moving:
             self._move_ceiling()
         d, last = self._tmp, self.last
-        np.subtract(tau, last, d)  # τ_w = clamp(τ_prev + clamp(τ − τ_prev, ±ṙ·dt), ±c), into last in place
-        np.minimum(d, self.rate_step, out=d)
-        np.maximum(d, self._neg_rate_step, out=d)
-        np.add(last, d, last)
-        np.minimum(last, self.ceiling, out=last)
-        np.maximum(last, self._neg_ceiling, out=last)
+        _subtract(tau, last, d)  # τ_w = clamp(τ_prev + clamp(τ − τ_prev, ±ṙ·dt), ±c), into last in place
+        _minimum(d, self.rate_step, out=d)
+        _maximum(d, self._neg_rate_step, out=d)
+        _add(last, d, last)
+        _minimum(last, self.ceiling, out=last)
+        _maximum(last, self._neg_ceiling, out=last)
         self._thermal_update(last)
         return self.command
 
@@ -129,11 +133,11 @@ class CommandLimiter:
         those (exact, not approximate).
         """
         t, thermal = self._tmp, self.thermal
-        np.multiply(written, written, t)
-        np.multiply(t, self._dt_vec, t)
-        np.subtract(t, self._cont_sq_dt, t)
-        np.add(thermal, t, thermal)
-        np.maximum(thermal, self._zero, out=thermal)
+        _multiply(written, written, t)
+        _multiply(t, self._dt_vec, t)
+        _subtract(t, self._cont_sq_dt, t)
+        _add(thermal, t, thermal)
+        _maximum(thermal, self._zero, out=thermal)
         self.fold_onset = False
         if self._check_in > 0 and not self._any_folded:
             self._check_in -= 1

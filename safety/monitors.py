@@ -42,6 +42,8 @@ _DROPOUT_FLAGS = np.uint32(JointStatus.NOT_ENABLED | JointStatus.BRAKE_ENGAGED)
 #: a joint held outside its range trips again once it is pushed this much further out [rad]
 ROM_RATCHET = 0.02
 _STALE_FLAG = np.uint32(JointStatus.STALE)
+# the fast paths' ufuncs as module globals: one lookup where ``np.`` costs two (about 16-27 ns a call)
+_equal, _less, _negative, _absolute, _subtract = np.equal, np.less, np.negative, np.absolute, np.subtract
 
 
 @dataclass(slots=True)
@@ -201,11 +203,11 @@ class Monitors:
         """Check one measured state; True when a monitor tripped (``hits`` lists them)."""
         q = state.q
         q_same = self._q_same
-        np.equal(q, self._sb_q, q_same)  # before the buffer takes this q (positional out: cheaper to parse)
+        _equal(q, self._sb_q, q_same)  # before the buffer takes this q (positional out: cheaper to parse)
         self._sb_q[:] = q
-        np.negative(q, self._sb_negq)
-        np.absolute(state.dq, self._sb_dq)
-        np.less(self._sbuf, self._sthr, self._sclear)
+        _negative(q, self._sb_negq)
+        _absolute(state.dq, self._sb_dq)
+        _less(self._sbuf, self._sthr, self._sclear)
         # False on NaN/inf, any exceedance or status flag
         clear = self._sclear.tobytes() == self._all_state_clear and state.status.tobytes() == self._status_ok
         # stale: same stamp, STALE flag, or a bit-identical q while q̇ says it moves
@@ -265,7 +267,7 @@ class Monitors:
         c = self._cbuf
         prev = self._cs_tau  # the three blocks signed, then one absolute value of the whole buffer
         if cycle == self._prev_request_cycle + 1:
-            np.subtract(tau, prev, self._cs_dtau)
+            _subtract(tau, prev, self._cs_dtau)
         else:  # the first controller cycle after a stop: no previous output, and no saturation in a row
             self._cs_dtau.fill(0.0)
             self.sat_count[:] = 0
@@ -274,9 +276,9 @@ class Monitors:
         if q_ref is None:
             self._cs_e.fill(0.0)
         else:
-            np.subtract(q, q_ref, self._cs_e)
-        np.absolute(self._csigned, c)
-        np.less(c, self._cthr, self._cclear)
+            _subtract(q, q_ref, self._cs_e)
+        _absolute(self._csigned, c)
+        _less(c, self._cthr, self._cclear)
         if self._cclear.tobytes() == self._all_command_clear:  # False on NaN/inf or any threshold reached
             if self._saturating:
                 self.sat_count[:] = 0
