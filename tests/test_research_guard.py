@@ -34,15 +34,16 @@ CASES = {
 
 @pytest.mark.parametrize("case", CASES)
 def test_the_guard_commands_what_the_pass_through_commands(case: str) -> None:
-    """Same command bits, same pose, same verdict, same divergence message, for each case and a missing torque."""
+    """Same command bits, same pose, same verdict, same divergence message, for each case, a strided torque (a
+    column of a table) and a missing torque."""
     q, dq, tau = CASES[case]
     q_ref = np.zeros(5)
-    for torque in (np.array(tau), None):
+    for torque in (np.array(tau), np.repeat(tau, 2)[::2], None):
         sups = ResearchGuard(PEAK, BOUND), PassThroughSupervisor(PEAK, divergence_rad=BOUND)
         out = []
         for sup in sups:
             sup.check(0, _state(q, dq))
-            cmd = sup.limit(None if torque is None else torque.copy(), q_ref)
+            cmd = sup.limit(torque, q_ref)
             out.append((cmd.values.tobytes(), cmd.brake, sup.stop_pose.tobytes(), sup.diverged, sup.ended,
                         sup.state, sup.check(1, _state(q, dq)).action))
         assert out[0] == out[1]

@@ -10,8 +10,8 @@ is swapped in at assembly by ``exort.research.simulate``.
 ``clamp_within`` computes what the pass-through computes, element by element in the same order, IEEE double
 without fast-math: the pose copy, |q − q_d| ≤ bound (False for NaN), the finiteness of τ and q̇, and
 max(min(τ, peak), −peak) with numpy's minimum and maximum. Explicit signature: compiled (or loaded from
-numba's cache) at import, never in the loop. Real-time safe: no allocation, no exception; the arrays must be
-contiguous float64 (n,), as the loop's are (``JointState``, ``Reference``, the controllers' outputs).
+numba's cache) at import, never in the loop. Real-time safe: no allocation, no exception. The inputs (τ, q, q̇,
+q_d) are float64 (n,) vectors of any stride, as DESIGN.md has every state and command vector.
 
 Units: τ and peak [N·m], q and q_d [rad], q̇ [rad/s], the bound [rad].
 """
@@ -27,9 +27,10 @@ from hal.types import FloatArray, JointCommand
 from safety.pass_through import PassThroughSupervisor
 
 _V = float64[::1]
+_A = float64[:]  # the loop's inputs: any stride
 
 
-@njit(boolean(_V, _V, _V, _V, _V, _V, _V, float64, _V), cache=True, nogil=True)
+@njit(boolean(_A, _A, _A, _A, _V, _V, _V, float64, _V), cache=True, nogil=True)
 def clamp_within(tau: FloatArray, q: FloatArray, dq: FloatArray, q_ref: FloatArray, pose: FloatArray,
                  peak: FloatArray, neg_peak: FloatArray, bound: float, out: FloatArray) -> bool:
     """pose ← q_ref; then, if τ and q̇ are finite and every |q − q_d| ≤ bound: out ← max(min(τ, peak), −peak)
