@@ -9,6 +9,7 @@ import threading
 from multiprocessing.connection import Connection
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
@@ -203,6 +204,8 @@ def test_a_missing_or_full_shared_memory_directory_is_a_clear_start_up_error(
     assert list(tmp_path.iterdir()) == []  # the half-made segment is removed
 
 
+@pytest.mark.skipif(bool(getattr(numba.config, "DISABLE_JIT", False)),
+                    reason="inspects numba's compiled IR, and the JIT is off (NUMBA_DISABLE_JIT)")
 def test_the_seqlock_fence_is_a_full_barrier_on_x86_and_on_arm() -> None:
     """The ring's fence compiles to LLVM's ``fence seq_cst``, which LLVM lowers to ``dmb ish`` on aarch64
     (the barrier a weakly ordered CPU needs) and to a locked instruction on x86-64."""
