@@ -40,6 +40,7 @@ class ModedReference(ReferenceSource):
         self.cue = cue
         n = len(base.session.home)
         self._tau_int = np.zeros(n)
+        self._observed: FloatArray | None = None  # this cycle's state.tau_interaction, read only by a mode
         self._mode_torque = np.full(n, np.nan)
         self._active: InteractionMode | None = None
         self._key = (-1, -1)
@@ -77,14 +78,16 @@ class ModedReference(ReferenceSource):
         return ref
 
     def observe(self, state: JointState) -> None:
-        if state.tau_interaction is not None:
-            np.copyto(self._tau_int, np.nan_to_num(state.tau_interaction, nan=0.0))
+        self._observed = state.tau_interaction  # copied (NaN as 0) in ``next`` only where a mode reads it
 
     def next(self, dt: float) -> Reference:
         ref = self.base.next(dt)
         self._follow(ref)
         mode = self._active
         if isinstance(mode, AdmittanceMode):
+            if self._observed is not None:
+                np.copyto(self._tau_int, self._observed)
+                np.nan_to_num(self._tau_int, copy=False, nan=0.0)
             shaped = mode.shape(ref, self._tau_int, dt)
             np.copyto(self._mode_torque, mode.torque)
         else:
