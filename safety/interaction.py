@@ -60,6 +60,13 @@ class InteractionMonitor:
         self._caught[:] = False
         self._fresh = True
 
+    def check_while(self, state: JointState, running: bool) -> list[Hit]:
+        """This cycle's trips while the session runs; otherwise none, and the streaks restart (``reset``)."""
+        if running:
+            return self.check(state)
+        self.reset()
+        return self._no_hits
+
     def check(self, state: JointState) -> list[Hit]:
         """This cycle's trips (onsets), for a state whose ``tau_interaction`` is set."""
         tau = state.tau_interaction

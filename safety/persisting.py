@@ -1,6 +1,7 @@
 """The words of a refused reset: why each cause that still holds holds, with the joint, value and limit.
 
-Called by ``SafetySupervisor.persisting`` when a reset is asked for (off the fast path: it allocates).
+``persisting_causes`` is ``SafetySupervisor.persisting``: called when a reset is asked for, and by the
+status and the report (off the fast path: it allocates).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from typing import Protocol
 import numpy as np
 
 from hal.types import JointState
+from safety.limiter import CommandLimiter
 from safety.limits import LimitSet
 from safety.monitors import BackgroundFaults, Monitors
 from safety.reactions import Cause
@@ -22,7 +24,26 @@ class ResetContext(Protocol):
     limits: LimitSet
     monitors: Monitors
     background: BackgroundFaults
+    limiter: CommandLimiter
     drive_causes: Callable[[], list[str]] | None
+    estop_input: bool
+
+    @property
+    def settled(self) -> bool: ...
+
+
+def persisting_causes(sup: ResetContext, state: JointState | None) -> list[str]:
+    """The causes that still hold now (each named, ``describe_present``), which refuse a reset."""
+    names = sup.limits.names
+    out = [describe_present(sup, cause, state, names) for cause in sorted(sup.monitors.present)]
+    if sup.limiter.folded.any():
+        joints = [names[j] for j in np.flatnonzero(sup.limiter.folded)]
+        out.append(f"thermal: i²t fold-back still active on {', '.join(joints)} (wait for it to cool)")
+    if sup.estop_input:
+        out.append("estop: the e-stop input is still pressed")
+    if not sup.settled:
+        out.append("the stop is still decelerating")
+    return out
 
 
 def describe_present(sup: ResetContext, cause: Cause, state: JointState | None, names: list[str]) -> str:

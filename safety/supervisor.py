@@ -39,10 +39,15 @@ from safety.interaction import InteractionMonitor
 from safety.limiter import CommandLimiter
 from safety.limits import Check, LimitSet
 from safety.monitors import BackgroundFaults, Hit, Monitors, MonitorSettings
-from safety.persisting import describe_present
+from safety.persisting import persisting_causes
 from safety.reactions import Cause, Reaction, check_reactions
 from safety.state import LATCHED, TRANSITIONS, Event, Request, RunState, RunStateMachine, RunTransition
 from safety.verdict import Action, StopLaw, Verdict
+
+
+def _pose(state: JointState | None) -> tuple[FloatArray | None, FloatArray | None]:
+    """An event record's ``q`` and ``dq``: copies of the state's (None before the first state)."""
+    return (None, None) if state is None else (state.q.copy(), state.dq.copy())
 
 
 class _Mode(enum.Enum):
@@ -204,7 +209,9 @@ class SafetySupervisor:
         mon.expect_powered = self._wrote_torque and self._armed
         if mon.check_state(state, overrun):
             self._react(mon.hits)
-        self._check_interaction(state)
+        if self.interaction is not None and (hits := self.interaction.check_while(
+                state, self.machine.state is RunState.RUNNING)):
+            self._react(hits)
         if overrun and mon.elapsed_periods > 1.0:  # the drive held the last command through the gap
             self.limiter.held(mon.elapsed_periods - 1.0)
         if self.limiter.fold_onset:
@@ -254,11 +261,11 @@ class SafetySupervisor:
         result = self.machine.fire(event, cause, persisting)
         mono, wall = EventLog.stamp()
         if event is Event.ESTOP and result.accepted:
-            state = self._state
+            q, dq = _pose(self._state)
             self.log.record(EventRecord(
                 FAULT, self.cycle, mono, wall, before, result.after, cause=Cause.ESTOP.value, source=source,
                 event=event.value, reaction=self.reactions[Cause.ESTOP].value, detail=cause,
-                q=None if state is None else state.q.copy(), dq=None if state is None else state.dq.copy(),
+                q=q, dq=dq,
             ))
         self.log.record(EventRecord(
             TRANSITION if result.accepted else REFUSED, self.cycle, mono, wall, result.before, result.after,
@@ -270,35 +277,10 @@ class SafetySupervisor:
         return result
 
     def persisting(self) -> list[str]:
-        """The causes that still hold now (each named), which refuse a reset."""
-        names = self.limits.names
-        out: list[str] = []
-        mon = self.monitors
-        state = self._state
-        for cause in sorted(mon.present):
-            out.append(describe_present(self, cause, state, names))
-        if self.limiter.folded.any():
-            joints = [names[j] for j in np.flatnonzero(self.limiter.folded)]
-            out.append(f"thermal: i²t fold-back still active on {', '.join(joints)} (wait for it to cool)")
-        if self.estop_input:
-            out.append("estop: the e-stop input is still pressed")
-        if self._mode is _Mode.STOP_LAW and not self.stop_law.settled:
-            out.append("the stop is still decelerating")
-        return out
+        """The causes that still hold now (each named), which refuse a reset (``safety.persisting``)."""
+        return persisting_causes(self, self._state)
 
     # ---- internals -------------------------------------------------------------------------------------
-    def _check_interaction(self, state: JointState) -> None:
-        """The interaction monitors, while RUNNING (``safety.interaction``); their streaks restart after."""
-        inter = self.interaction
-        if inter is None:
-            return
-        if self.machine.state is RunState.RUNNING:
-            hits = inter.check(state)
-            if hits:
-                self._react(hits)
-        else:
-            inter.reset()
-
     def _react(self, hits: list[Hit], *, command: bool = False) -> None:
         """Log each trip and fire FAULT with the most severe reaction among them.
 
@@ -323,13 +305,13 @@ class SafetySupervisor:
                 warnings.add(hit.cause)
                 if hit.cause in self._warning:
                     continue
+            q, dq = _pose(state)
             self.log.record(EventRecord(
                 WARNING if reaction in (Reaction.WARN, Reaction.YIELD) else FAULT, self.cycle, mono, wall, before,
                 {Reaction.WARN: before, Reaction.YIELD: pause_after}.get(reaction, fault_after),
                 cause=hit.cause.value, source="monitor",
                 reaction=reaction.value, joint=hit.joint, value=hit.value, limit=hit.limit, check=hit.check,
-                detail=hit.detail,
-                q=None if state is None else state.q.copy(), dq=None if state is None else state.dq.copy(),
+                detail=hit.detail, q=q, dq=dq,
             ))
             stops = reaction is not Reaction.WARN and reaction is not Reaction.YIELD
             if stops and (worst is None or reaction.category < worst.category):
