@@ -27,11 +27,12 @@ from __future__ import annotations
 import gc
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from exort.controllers.base import Controller
+from exort.loop.hooks import CycleSampler, Drill, InteractionObserver, Watched
 from exort.loop.resume import CatchUp
 from exort.loop.row_writer import RowWriter
 from exort.loop.scheduler import Scheduler
@@ -54,46 +55,6 @@ _AT_REST = (RunState.HOLD, RunState.SAFE_OFF, RunState.IDLE)
 _ACTION_ORDER = tuple(sorted(Action, key=lambda a: ACTIONS.index(a.value)))
 _WRITE_ORDER = tuple(sorted(WriteStatus, key=lambda w: WRITE_STATUSES.index(w.value)))
 _RUN_STATE_CODE = RUN_STATE_CODES.get  # ring.run_state_code without its Python call
-
-
-class Watched(Protocol):
-    """A background worker whose stored exception the loop checks every cycle (it only reads it)."""
-
-    @property
-    def error(self) -> BaseException | None: ...
-
-
-class CycleSampler(Protocol):
-    """Takes each cycle's telemetry in place of the ring row (a research run's traces). Real-time rules as
-    ``ControlLoop.step``; it must not keep the arrays it is given (the reference may be rewritten in place).
-
-    ``start`` gets the controller's diagnostics after its reset (their keys and sizes), once, before the first
-    cycle. ``written`` is the command written [N·m] (zeros with the brakes on); ``diagnostics`` the
-    controller's in a CONTROL cycle, else None.
-    """
-
-    def start(self, diagnostics: dict[str, FloatArray]) -> None: ...
-
-    def sample(self, cycle: int, t: float, state: JointState, ref: Reference, written: FloatArray,
-               diagnostics: dict[str, FloatArray] | None) -> None: ...
-
-
-class InteractionObserver(Protocol):
-    """The interaction-torque estimate (``exort.interaction.momentum_observer.MomentumObserver``) [N·m]."""
-
-    def reset(self, q: FloatArray, dq: FloatArray) -> None: ...
-
-    def update(self, q: FloatArray, dq: FloatArray, tau_applied: FloatArray, dt: float) -> FloatArray: ...
-
-
-class Drill(Protocol):
-    """Fault-injection hooks (``exort.operator_io.drills.FaultDrill``); each is called once per cycle."""
-
-    def tick(self, cycle: int, t: float, supervisor: Supervisor) -> None: ...
-
-    def sensor(self, state: JointState) -> JointState: ...
-
-    def late(self) -> bool: ...
 
 
 class ControlLoop:
