@@ -202,7 +202,7 @@ def test_exort_run_against_exort_emulate_with_a_drive_fault(robot: RobotModel, t
 
 
 @pytest.mark.xfail(reason="in the vcan VM bring-up, enable and 20 cycles pass, then shutdown's first SDO "
-                          "write (0x1016:01) gets no answer from `exort emulate`; cause not found yet", strict=False)
+                          "write (0x1016:01) gets no answer from `exort emulate`; cause not found yet", strict=True)
 def test_bring_up_on_the_kernels_sync_over_vcan(robot: RobotModel) -> None:
     """``bus.sync: kernel`` on real SocketCAN: the SYNC comes from a BCM task (the master sends none itself);
     bring-up, the enable sequence and cyclic cycles run on it. No timing assertions (TCG)."""

@@ -163,10 +163,9 @@ def test_assist_as_needed_completes_every_repetition_of_a_patient_without_effort
             peak[rep] = max(peak[rep], loop.state.q[3])
 
     assert _run(run, sample) == "completed"
-    start, target, tunnel = np.radians([20.0, 90.0, 3.0])
+    target, tunnel = np.radians([90.0, 3.0])
     # each repetition's elbow reaches the target to within the tunnel
     assert (peak >= target - tunnel).all(), np.degrees(peak)
-    assert start < target
 
 
 def test_a_spastic_patient_pauses_the_exercise_and_the_summary_names_the_catch(tmp_path: Path) -> None:

@@ -4,7 +4,6 @@ frequency, fatigue over repetitions, determinism for a seed, and its torque acti
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
@@ -111,4 +110,3 @@ def test_a_strong_patient_moves_a_gravity_compensated_arm_to_the_goal():
         sim.write(JointCommand(robot.gravity(state.q)))
     assert np.allclose(sim.read().q, goal, atol=0.01)
     assert np.allclose(sim.patient_torque, 0.0, atol=0.5)
-    assert math.isfinite(float(np.sum(sim.read().q)))

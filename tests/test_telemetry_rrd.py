@@ -177,7 +177,8 @@ def test_wall_clock_timeline_maps_the_monotonic_stamps(tmp_path: Path) -> None:
     stamp = rows(layout(), 0, 1200)[:, layout().slice("stamp")][:, 0]
     offset = wall - stamp  # one offset for the whole recording, between the host's before and after
     assert np.ptp(offset) < 1e-6
-    assert min(before, after) - 1.0 <= offset[0] <= max(before, after) + 1.0
+    # the writer maps once, between before and after (the two differ by microseconds unless the clock steps)
+    assert min(before, after) - 0.01 <= offset[0] <= max(before, after) + 0.01
 
 
 def test_series_labels_carry_units() -> None:

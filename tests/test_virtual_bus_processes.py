@@ -55,9 +55,18 @@ def test_emulate_on_the_virtual_bus_says_only_this_process_reaches_it(capsys: py
     assert "only this process can reach these drives" in err and "--emulate" in err and "vcan" in err
 
 
-def test_emulate_on_vcan_says_nothing_of_processes(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["emulate", "exo5_virtual", "--interface", "socketcan", "--channel", "no-such-vcan"]) == 2
-    assert "only this process" not in capsys.readouterr().err
+def test_emulate_on_vcan_says_nothing_of_processes(capsys: pytest.CaptureFixture[str],
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """Started on socketcan (no bus opened here: the emulator's start and stop are stubbed), the note of
+    the virtual interface is not printed."""
+    from drivers.can_motor.emulator import DriveEmulator
+
+    monkeypatch.setattr(DriveEmulator, "start", lambda self: None)
+    monkeypatch.setattr(DriveEmulator, "stop", lambda self: None)
+    assert main(["emulate", "exo5_virtual", "--interface", "socketcan", "--channel", "vcan9", "--duration", "0"]) == 0
+    out = capsys.readouterr()
+    assert "on socketcan/vcan9" in out.out  # it started (the start line) ...
+    assert "only this process" not in out.err  # ... and said nothing of processes
 
 
 @pytest.mark.parametrize(("args", "message"), [
