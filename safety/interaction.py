@@ -60,37 +60,38 @@ class InteractionMonitor:
         self._caught[:] = False
         self._fresh = True
 
-    def check_while(self, state: JointState, running: bool) -> list[Hit]:
-        """This cycle's trips while the session runs; otherwise none, and the streaks restart (``reset``)."""
-        if running:
-            return self.check(state)
-        self.reset()
-        return self._no_hits
-
     def check(self, state: JointState) -> list[Hit]:
-        """This cycle's trips (onsets), for a state whose ``tau_interaction`` is set."""
+        """This cycle's trips (onsets), for a state whose ``tau_interaction`` is set. Real-time: while no
+        joint's torque reaches ``catch_torque`` (the usual case) the catch test is skipped, since it needs it."""
         tau = state.tau_interaction
         if tau is None:
             return self._no_hits
         a = np.absolute(tau, out=self._abs)
-        above = ~(a <= self.limit)  # NaN counts as above
         self.over += 1
-        self.over *= above
+        self.over *= ~(a <= self.limit)  # NaN counts as above
         s = self.settings
-        rate = (a - np.abs(self._last)) / self.dt
-        catch = ((tau * state.dq < 0.0) & (np.abs(state.dq) > s.catch_velocity) & (a >= s.catch_torque)
-                 & (rate > s.catch_rate) & (not self._fresh))
+        strong = a >= s.catch_torque
+        onset: FloatArray | None = None
+        if strong.any():
+            rate = (a - np.abs(self._last)) / self.dt
+            catch = ((tau * state.dq < 0.0) & (np.abs(state.dq) > s.catch_velocity) & strong
+                     & (rate > s.catch_rate) & (not self._fresh))
+            onset = catch & ~self._caught
+            self._caught |= catch
+            self._caught &= strong  # a joint's catch clears once its torque has fallen
+        else:
+            self._caught.fill(False)
         self._last[:] = tau
         self._fresh = False
-        onset = catch & ~self._caught
-        self._caught |= catch
-        self._caught &= a >= s.catch_torque  # a joint's catch clears once its torque has fallen
-        if not (onset.any() or (self.over == self.window_cycles).any()):
+        full = self.over == self.window_cycles
+        caught = onset is not None and bool(onset.any())
+        if not (caught or full.any()):
             return self._no_hits
         hits = [Hit(Cause.INTERACTION_TORQUE, int(j), float(tau[j]), float(self.limit[j]),
                     detail=f"for {self.window_cycles} cycles")
-                for j in np.flatnonzero(self.over == self.window_cycles)]
-        hits += [Hit(Cause.SPASTICITY_CATCH, int(j), float(tau[j]), s.catch_torque,
-                     detail=f"opposing {float(state.dq[j]):.3g} rad/s, rising {float(rate[j]):.3g} N·m/s")
-                 for j in np.flatnonzero(onset)]
+                for j in np.flatnonzero(full)]
+        if caught and onset is not None:
+            hits += [Hit(Cause.SPASTICITY_CATCH, int(j), float(tau[j]), s.catch_torque,
+                         detail=f"opposing {float(state.dq[j]):.3g} rad/s, rising {float(rate[j]):.3g} N·m/s")
+                     for j in np.flatnonzero(onset)]
         return hits

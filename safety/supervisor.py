@@ -209,8 +209,8 @@ class SafetySupervisor:
         mon.expect_powered = self._wrote_torque and self._armed
         if mon.check_state(state, overrun):
             self._react(mon.hits)
-        if self.interaction is not None and (hits := self.interaction.check_while(
-                state, self.machine.state is RunState.RUNNING)):
+        if (inter := self.interaction) is not None and self.machine.state is RunState.RUNNING and (
+                hits := inter.check(state)):
             self._react(hits)
         if overrun and mon.elapsed_periods > 1.0:  # the drive held the last command through the gap
             self.limiter.held(mon.elapsed_periods - 1.0)
@@ -288,7 +288,6 @@ class SafetySupervisor:
         they are logged on onset only (``_warning``). State-monitor trips are onsets already. A ``yield``
         trip pauses a running session (PAUSE) unless a stop is due as well.
         """
-        state = self._state
         worst: Reaction | None = None
         worst_cause = ""
         warnings: set[Cause] = set()
@@ -305,7 +304,7 @@ class SafetySupervisor:
                 warnings.add(hit.cause)
                 if hit.cause in self._warning:
                     continue
-            q, dq = _pose(state)
+            q, dq = _pose(self._state)
             self.log.record(EventRecord(
                 WARNING if reaction in (Reaction.WARN, Reaction.YIELD) else FAULT, self.cycle, mono, wall, before,
                 {Reaction.WARN: before, Reaction.YIELD: pause_after}.get(reaction, fault_after),
@@ -334,6 +333,8 @@ class SafetySupervisor:
         """Set the mode for the state just entered (``tr.after``)."""
         after, event = tr.after, tr.event
         self._changed = self._changed or tr.before is not after
+        if self.interaction is not None and tr.before is RunState.RUNNING and after is not RunState.RUNNING:
+            self.interaction.reset()  # the interaction monitors' streaks start over when it runs again
         state = self._state
         if after is RunState.IDLE or after is RunState.SAFE_OFF:
             self._mode, self.category = _Mode.BRAKE, -1
