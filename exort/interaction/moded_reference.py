@@ -40,6 +40,7 @@ class ModedReference(ReferenceSource):
         self.cue = cue
         n = len(base.session.home)
         self._tau_int = np.zeros(n)
+        self._nan_mask = np.zeros(n, dtype=bool)
         self._observed: FloatArray | None = None  # this cycle's state.tau_interaction, read only by a mode
         self._mode_torque = np.full(n, np.nan)
         self._active: InteractionMode | None = None
@@ -65,14 +66,10 @@ class ModedReference(ReferenceSource):
     def mode_torque(self) -> FloatArray:
         return self._mode_torque
 
-    @property
-    def mode(self) -> InteractionMode:
-        """The current exercise's mode."""
-        return self.modes[self.base.exercise]
-
     def start(self, q: FloatArray, dq: FloatArray) -> Reference:
         ref = self.base.start(q, dq)
         self._active, self._key, self._segment, self._blend_left = None, (-1, -1), -1, 0.0
+        self._mode_torque.fill(np.nan)
         self._follow(ref)
         self._last = ref
         return ref
@@ -85,14 +82,14 @@ class ModedReference(ReferenceSource):
         self._follow(ref)
         mode = self._active
         if isinstance(mode, AdmittanceMode):
-            if self._observed is not None:
+            if self._observed is not None:  # the estimate, an unknown (NaN) one as 0
+                np.isnan(self._observed, out=self._nan_mask)
                 np.copyto(self._tau_int, self._observed)
-                np.nan_to_num(self._tau_int, copy=False, nan=0.0)
+                np.copyto(self._tau_int, 0.0, where=self._nan_mask)
             shaped = mode.shape(ref, self._tau_int, dt)
             np.copyto(self._mode_torque, mode.torque)
         else:
             shaped = self._blend(ref, dt) if self._blend_left > 0.0 else ref
-            self._mode_torque.fill(np.nan)
         self._last = shaped
         return shaped
 
@@ -113,9 +110,10 @@ class ModedReference(ReferenceSource):
         mode = self.modes[key[0]] if key[1] >= 0 else None
         if mode is self._active:
             return
-        if isinstance(self._active, AdmittanceMode):  # leaving a mode: fade its offset out
+        if isinstance(self._active, AdmittanceMode):  # leaving a mode: fade its offset out; no mode torque
             self._offset = self._last.q - ref.q
             self._blend_left = BLEND_S
+            self._mode_torque.fill(np.nan)
         self._active = mode
         if isinstance(mode, AdmittanceMode):
             mode.reset(self._last.q, self._last)

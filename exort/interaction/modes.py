@@ -95,11 +95,6 @@ class VirtualArm:
                     float(self.wall_damping), dt, out)
         return out
 
-    def wall_torque(self, q: FloatArray, dq: FloatArray) -> FloatArray:
-        """The soft walls' torque [N·m] at (q_v, q̇_v): zero away from the range's ends."""
-        z = np.zeros_like(np.asarray(q, dtype=float))
-        return self.sample(q, dq, z, z, 0.0)[4]
-
 
 class InteractionMode:
     """``passive``: the reference as the session plays it. The base of every mode.
@@ -156,7 +151,7 @@ class AdmittanceMode(InteractionMode):
         env = self.environment(self.q, self.dq, ref)
         out = self.arm.sample(self.q, self.dq, self._ddq, tau_int + env, dt)
         self.q, self.dq, self._ddq = out[0], out[1], out[2]
-        self.torque = env + out[4]  # the mode's own torque on the virtual arm: environment and walls
+        np.add(env, out[4], out=self.torque)  # the mode's own torque on the virtual arm: environment and walls
         return Reference(out[0], out[1], out[2], out[3])  # rows of a fresh array, never changed in place
 
 
