@@ -255,9 +255,11 @@ class ControlLoop:
         (which first ``observe``s the state: an interaction mode shapes it with ``state.tau_interaction``). A
         reference that has ended tells the supervisor (``complete``) once."""
         if self._catchup.done:
-            if not self._fresh_ref:
+            if self._fresh_ref:
+                ref = self.ref
+            else:
                 self.reference.observe(state)
-            ref = self.ref if self._fresh_ref else self.reference.next(dt)
+                ref = self.reference.next(dt)
             self._control_ref = ref
         else:  # back onto the frozen reference first
             ref = self._catchup.next(dt)
