@@ -25,10 +25,9 @@ from typing import Any
 
 from exort.model import load_robot
 from exort.research.compare import run_comparison
+from exort.research.robust import BASELINE, ISE5_FACTOR, SATURATED_BUDGET, TV_FACTOR, disturbed
 from exort.research.scenario import Scenario, load_scenario, load_scenarios
 
-BASELINE = "pd_gravity"
-DISTURBED_KINDS = ("step_load", "payload", "model_error")
 TARGETS = ("ok", "ise", "ise5", "tv", "sat", "rec")
 
 
@@ -36,11 +35,6 @@ def scenarios() -> list[Scenario]:
     """S1, S2, the family's training members and its held-out members."""
     return [load_scenario("paper_s1"), load_scenario("paper_s2"), *load_scenarios("rehab_family"),
             *load_scenarios("rehab_family#validation")]
-
-
-def disturbed(sc: Scenario) -> bool:
-    """A scenario the ISE_5 target applies to: S2, or a step-load, payload or model-error member."""
-    return sc.name == "paper_s2" or any(k in sc.description for k in DISTURBED_KINDS)
 
 
 def marks(sc: Scenario, cand: dict[str, Any], base: dict[str, Any]) -> dict[str, str]:
@@ -55,9 +49,9 @@ def marks(sc: Scenario, cand: dict[str, Any], base: dict[str, Any]) -> dict[str,
     return {
         "ok": mark(not cand["failed"]),
         "ise": mark(le(cand["ISE"], base["ISE"]) and le(cand["PEAK_E5"], base["PEAK_E5"])),
-        "ise5": mark(le(cand["ISE_5"], base["ISE_5"], 0.5)) if disturbed(sc) else "–",
-        "tv": mark(le(cand["TV"], base["TV"], 2.0)),
-        "sat": mark(cand["SATURATED"] is not None and cand["SATURATED"] <= 0.01),
+        "ise5": mark(le(cand["ISE_5"], base["ISE_5"], ISE5_FACTOR)) if disturbed(sc) else "–",
+        "tv": mark(le(cand["TV"], base["TV"], TV_FACTOR)),
+        "sat": mark(cand["SATURATED"] is not None and cand["SATURATED"] <= SATURATED_BUDGET),
         "rec": ("–" if sc.step_start is None else mark(rec is not None and math.isfinite(rec) and rec <= 1.0)),
     }
 
