@@ -92,17 +92,17 @@ class Bar:
 
 
 @contextmanager
-def progress(total: float, description: str, *, unit: str = "", decimals: int = 0, initial: float = 0.0,
+def progress(total: float, description: str, *, unit: str = "", decimals: int = 0,
              stream: TextIO | None = None) -> Iterator[Bar]:
     """A bar for ``total`` units of work (``unit`` after the counts, e.g. " runs"; counts shown with
-    ``decimals``), starting at ``initial`` (work resumed), on ``stream`` (default stderr)."""
+    ``decimals``) on ``stream`` (default stderr); work found done by a resumed job: ``Bar.resumed_at``."""
     from tqdm import tqdm  # here, so that building the command line stays fast
 
     out = stream if stream is not None else sys.stderr
     hidden = _mode == "never" or (_mode == "auto" and not _is_terminal(out))
     counts = f"{{n:.{decimals}f}}/{{total:.{decimals}f}}{unit}"
     columns = _fixed_columns(out)
-    bar = tqdm(total=total, initial=initial, desc=description, file=out, disable=hidden, ncols=columns,
+    bar = tqdm(total=total, desc=description, file=out, disable=hidden, ncols=columns,
                dynamic_ncols=columns is None,
                bar_format=f"{{desc}} {{percentage:3.0f}}%|{{bar}}| {counts} [{{elapsed}}, ETA {{remaining}}]"
                           "{postfix}")

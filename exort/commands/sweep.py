@@ -66,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"resuming: {len(done)} of {total} runs already in {journal.path}", file=sys.stderr)
     journal.open(done)
     try:
-        with progress(total, f"sweep {scenario.name}", unit=" runs", initial=len(done)) as bar:
+        with progress(total, f"sweep {scenario.name}", unit=" runs") as bar:
+            bar.resumed_at(len(done))
             runs = run_sweep(scenario, names, samples, args.workers, lambda n, _total, _elapsed: bar.update_to(n),
                              done=done, on_run=journal.add, executor=executor)
     except KeyboardInterrupt:
