@@ -120,6 +120,9 @@ class RerunLogger:
         self.scalar_period = 1.0 / scalar_rate_hz if scalar_rate_hz > 0 else 0.0
         self.flush_period = flush_period_s
         self.wall_offset_s = wall_offset_s
+        #: the rows' stamp column for the wall_time timeline (None: no such timeline)
+        self._stamp_col = (layout.channel("stamp").offset if wall_offset_s is not None and "stamp" in layout
+                           else None)
         self.exercise_names = tuple(exercise_names)
         self.groups = plan_groups(layout)
         self._bus_fields = list(bus_fields)
@@ -215,9 +218,8 @@ class RerunLogger:
     def _indexes(self, rows: FloatArray, t: FloatArray, cycle: FloatArray) -> list[rr.TimeColumn]:
         """The timelines of these rows: ``time``, ``cycle`` and, with a wall offset, ``wall_time``."""
         indexes = [rr.TimeColumn(TIME, duration=t), rr.TimeColumn(CYCLE, sequence=cycle.astype(np.int64))]
-        if self.wall_offset_s is not None and "stamp" in self.layout:
-            stamp = rows[:, self.layout.channel("stamp").offset]
-            indexes.append(rr.TimeColumn(WALL_TIME, timestamp=stamp + self.wall_offset_s))
+        if self._stamp_col is not None and self.wall_offset_s is not None:
+            indexes.append(rr.TimeColumn(WALL_TIME, timestamp=rows[:, self._stamp_col] + self.wall_offset_s))
         return indexes
 
     def _log_poses(self, rows: FloatArray, t: FloatArray, cycle: FloatArray) -> None:
