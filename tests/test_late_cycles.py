@@ -77,12 +77,13 @@ def test_adtsmc_rides_through_the_longest_gap_below_the_stall_limit(controller: 
     run, _ = _late_cycle(LIMIT - 1, controller)
     loop, sup = run.loop, run.supervisor
     joints, ctl = loop.joints, loop.controller
-    requests, written, surface = [], [], []
+    requests, written, surface, sigma = [], [], [], []
     for _ in range(AFTER):
         loop.step()
         requests.append(ctl.u.copy())
         written.append(joints._tau.copy())
         surface.append(ctl.diagnostics()["s"])
+        sigma.append(ctl.diagnostics()["sigma"])
     faults = [r.message(sup.limits.names) for r in sup.log.records if r.kind == "fault"]
     assert sup.state is RunState.RUNNING and not faults, faults
     rate_step = sup.limits.torque_rate_max * loop.period_s
@@ -99,14 +100,18 @@ def test_adtsmc_rides_through_the_longest_gap_below_the_stall_limit(controller: 
     assert big.any()  # the stall did push the arm off its surface
     checkpoints = s[100::100][:, big]
     assert (checkpoints <= checkpoints[0] * (1 + 1e-3)).all(), checkpoints
-    if controller is None:
-        assert (s[-1, big] < 0.2 * s[100, big]).all(), (s[-1, big], s[100, big])
-        return
-    # the printed sign law holds σ at 0: s follows ṡ = −α₂|s|^γ sign(s) itself, and |s| never grows;
-    # (nominal plant) s(t)^(1−γ) = s₀^(1−γ) + (γ−1)α₂ t
-    assert (np.diff(checkpoints, axis=0) <= 1e-3).all(), checkpoints
+    # (nominal plant, σ ≡ 0) s(t)^(1−γ) = s₀^(1−γ) + (γ−1)α₂ t
     g, a2 = ctl.gamma, ctl.alpha2
     t = (AFTER - 1 - 100) * loop.period_s
     predicted = (s[100] ** (1 - g) + (g - 1) * a2 * t) ** (1 / (1 - g))
+    if controller is None:
+        assert (s[-1, big] < 0.2 * s[100, big]).all(), (s[-1, big], s[100, big])
+        # the bounded law's σ is not 0 but within its boundary layer: s ends on the closed form's decay or
+        # inside the band |s| ≲ |σ|/α₂ that σ keeps it in, whichever is larger
+        band = np.abs(np.array(sigma))[-500:].max(axis=0) / a2
+        assert (s[-1, big] <= np.maximum(predicted, band)[big]).all(), (s[-1, big], predicted[big], band[big])
+        return
+    # the printed sign law holds σ at 0: s follows ṡ = −α₂|s|^γ sign(s) itself, and |s| never grows
+    assert (np.diff(checkpoints, axis=0) <= 1e-3).all(), checkpoints
     j = int(np.argmax(s[100]))
     assert abs(s[-1, j] - predicted[j]) < 0.15 * predicted[j], (s[-1, j], predicted[j])
