@@ -14,6 +14,7 @@ from test_interaction_session import _exercise, _files
 
 from exort.records.interaction_report import INTERACTION_PNG, patient_trend, repetition_rows, write_interaction
 from exort.records.replay import read_recorded_session
+from exort.telemetry.ring import ACTIONS
 from hal.errors import ConfigError
 
 
@@ -36,9 +37,11 @@ def test_each_repetition_has_its_mode_and_figures_from_the_record(records: Path)
         (0, 0, "passive"), (1, 0, "active_assisted"), (1, 1, "active_assisted")]
     col = rec.layout.columns(rec.rows)
     for r in rows:
-        m = (col["exercise"][:, 0] == r["exercise"]) & (col["repetition"][:, 0] == r["repetition"])
+        m = ((col["exercise"][:, 0] == r["exercise"]) & (col["repetition"][:, 0] == r["repetition"])
+             & (col["action"][:, 0] == ACTIONS.index("control")))  # the repetition's controlled cycles
         peak = np.nanmax(np.abs(col["tau_int"][m]), axis=0)
-        assert max(r["peak_interaction_nm"].values()) <= peak.max() + 1e-12
+        assert list(r["peak_interaction_nm"].values()) == pytest.approx(peak.tolist(), rel=1e-12)
+        assert peak.max() > 0.0  # the patient did push
         assert r["active_rom_deg"]["elbow_flexion"] > 60.0  # the 20° -> 90° move
     assert rows[0]["assistance_pct"] is None and rows[0]["gain"] is None  # passive: no share, no gain
     for r in rows[1:]:
