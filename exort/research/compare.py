@@ -155,10 +155,8 @@ def run_comparison(scenario: Scenario, controllers: list[str], robot: RobotModel
     rows = design_rows(scenario, controllers, robot, bandwidth_hz=bandwidth_hz, protocol=protocol)
     results = _simulate_rows(scenario, rows, robot, executor or ExecutorSpec("local", 1), progress)
     sources = {r.controller: row.config for r, row in zip(results, rows, strict=True)}
-    steps = () if scenario.step_start is None or scenario.step_torque is None else tuple(
-        scenario.step_start[scenario.step_torque != 0.0])
     indices = {r.controller: tracking_indices(r.t, r.q, r.q_d, r.tau, robot.torque_peak, robot.torque_rate_limit,
-                                              steps) for r in results}
+                                              scenario.step_onsets) for r in results}
     failures = {r.controller: failure(r.t, r.q, r.q_d, r.tau, r.diverged) for r in results}
     floors = {r.controller: row.floor for r, row in zip(results, rows, strict=True)}
     return Comparison(scenario, results, indices, failures, floors, protocol_label(bandwidth_hz, protocol), sources,

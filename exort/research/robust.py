@@ -48,9 +48,7 @@ def disturbed(sc: Scenario) -> bool:
 
 def run_indices(sc: Scenario, r: SimResult, robot: RobotModel) -> dict[str, float]:
     """The indices of ``exort compare`` for one run, with ``failed`` as 0.0 or 1.0."""
-    steps: Sequence[float] = () if sc.step_start is None or sc.step_torque is None else tuple(
-        sc.step_start[sc.step_torque != 0.0])
-    ix = tracking_indices(r.t, r.q, r.q_d, r.tau, robot.torque_peak, robot.torque_rate_limit, steps)
+    ix = tracking_indices(r.t, r.q, r.q_d, r.tau, robot.torque_peak, robot.torque_rate_limit, sc.step_onsets)
     ix["failed"] = float(failure(r.t, r.q, r.q_d, r.tau, r.diverged) is not None)
     return ix
 

@@ -151,6 +151,13 @@ class Scenario:
         return replace(self, **changes)
 
     @property
+    def step_onsets(self) -> tuple[float, ...]:
+        """The start times [s] of the joints' step loads (for the RECOVERY index); () without any."""
+        if self.step_start is None or self.step_torque is None:
+            return ()
+        return tuple(float(t) for t in self.step_start[self.step_torque != 0.0])
+
+    @property
     def has_joint_torque(self) -> bool:
         """True when the plant has an external joint torque (a disturbance or step loads)."""
         return self.disturbance is not None or self.step_torque is not None
