@@ -10,14 +10,13 @@ cluster (``exort.research.executors``, docs/distributed.md); the table is the sa
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from exort.commands.preflight import MAX_WORKERS
+from exort.commands.preflight import add_executor_options, executor_of
 from exort.progress import add_arguments as add_progress_arguments
-from exort.research.executors import ExecutorSpec, add_executor_arguments
+from exort.research.executors import ExecutorSpec
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -36,9 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                              "its ideal motion has the floor F* (default: every row as its config says)")
     design.add_argument("--protocol", choices=("paper",), default=None,
                         help="paper: the paper's printed surfaces and reaching law (configs/controllers/paper)")
-    p.add_argument("--workers", type=int, default=min(os.cpu_count() or 1, MAX_WORKERS),
-                   help="rows run at once (default: all cores, at most 1024)")
-    add_executor_arguments(p)
+    add_executor_options(p, "rows run")
     add_progress_arguments(p)
 
 
@@ -84,6 +81,5 @@ def run(args: argparse.Namespace) -> int:
     names = controller_list("--controllers", args.controllers, default_controllers())
     if args.bandwidth is not None:
         check_number("--bandwidth", args.bandwidth, 1e-3)
-    check_number("--workers", args.workers, 1, MAX_WORKERS)
-    executor = ExecutorSpec(args.executor, args.workers, args.cluster)
+    executor = executor_of(args)
     return execute(args.scenario, names, args.out, args.json, args.traces, args.bandwidth, args.protocol, executor)

@@ -16,8 +16,12 @@ import os
 import socket
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from hal.errors import ConfigError
+
+if TYPE_CHECKING:
+    from exort.research.executors import ExecutorSpec
 
 MAX_WORKERS = 1024  # parallel processes of exort sweep and exort tune (their default: the cores, at most this)
 
@@ -97,3 +101,21 @@ def check_listen(option: str, host: str, port: int) -> None:
         except OSError as exc:
             where = f"{host}:{port}" if port else host
             raise ConfigError(f"{option}: cannot listen on {where} ({exc.strerror})") from None
+
+
+def add_executor_options(p: Any, what: str) -> None:
+    """``--workers`` (``what`` at once; default all cores) and ``--executor``/``--cluster`` on a parser
+    (``sweep``, ``compare``, ``tune``); ``executor_of`` reads them."""
+    from exort.research.executors import add_executor_arguments
+
+    p.add_argument("--workers", type=int, default=min(os.cpu_count() or 1, MAX_WORKERS),
+                   help=f"{what} at once (default: all cores, at most {MAX_WORKERS})")
+    add_executor_arguments(p)
+
+
+def executor_of(args: Any) -> ExecutorSpec:
+    """The executor ``add_executor_options`` asked for, ``--workers`` checked."""
+    from exort.research.executors import ExecutorSpec
+
+    check_number("--workers", args.workers, 1, MAX_WORKERS)
+    return ExecutorSpec(args.executor, args.workers, args.cluster)

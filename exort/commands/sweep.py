@@ -11,14 +11,12 @@ or a Dask or Ray cluster (``exort.research.executors``; docs/distributed.md).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
-from exort.commands.preflight import MAX_WORKERS
+from exort.commands.preflight import add_executor_options, executor_of
 from exort.progress import add_arguments as add_progress_arguments
 from exort.progress import progress
-from exort.research.executors import add_executor_arguments
 
 MAX_SAMPLES = 100_000  # Monte-Carlo samples (each a whole simulation per controller)
 
@@ -30,13 +28,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, default=50, help="Monte-Carlo samples (default 50)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sample generator (default 0)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: out/sweep_<scenario>)")
-    p.add_argument("--workers", type=int, default=min(os.cpu_count() or 1, MAX_WORKERS),
-                   help="parallel runs (default: all cores, at most 1024)")
     p.add_argument("--resume", action="store_true",
                    help="continue the interrupted sweep journalled in --out/runs.jsonl (same scenario, "
                         "controllers, samples and seed)")
     add_progress_arguments(p)
-    add_executor_arguments(p)
+    add_executor_options(p, "runs")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,13 +40,11 @@ def run(args: argparse.Namespace) -> int:
     from exort.controllers import controller_config_path
     from exort.paths import find_config
     from exort.research.compare import default_controllers
-    from exort.research.executors import ExecutorSpec
     from exort.research.scenario import load_scenario
     from exort.research.sweep import Journal, draw_samples, markdown, run_sweep, summarise, sweep_header, write_outputs
 
     check_number("--samples", args.samples, 1, MAX_SAMPLES)
-    check_number("--workers", args.workers, 1, MAX_WORKERS)
-    executor = ExecutorSpec(args.executor, args.workers, args.cluster)
+    executor = executor_of(args)
     scenario = load_scenario(args.scenario)
     names = controller_list("--controllers", args.controllers, default_controllers())
     out = args.out or Path("out") / f"sweep_{scenario.name}"

@@ -14,15 +14,13 @@ so far and an ETA, and a line per trial. docs/tuning.md has the dashboard and th
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from exort.commands.preflight import MAX_WORKERS
+from exort.commands.preflight import add_executor_options, executor_of
 from exort.progress import add_arguments as add_progress_arguments
 from exort.progress import progress
-from exort.research.executors import add_executor_arguments
 
 if TYPE_CHECKING:
     from exort.research.tuning import StudySpec
@@ -55,30 +53,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                        help="continue the study after Ctrl-C or a crash, running the trials left unfinished")
     again.add_argument("--join", action="store_true",
                        help="work on the study beside other running workers (created if missing)")
-    p.add_argument("--workers", type=int, default=min(os.cpu_count() or 1, MAX_WORKERS),
-                   help="parallel simulations (default: all cores, at most 1024)")
-    add_executor_arguments(p)
+    add_executor_options(p, "simulations")
     add_progress_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_number, check_output_file
     from exort.controllers import controller_config_path
-    from exort.research.executors import ExecutorSpec
     from exort.research.scenario import load_scenario, load_scenarios
     from exort.research.study import open_storage, storage_url
     from exort.research.tuning import StudySpec, tune, write_tuned_yaml
 
     check_number("--population", args.population, 5, MAX_POPULATION)
     check_number("--generations", args.generations, 1, MAX_GENERATIONS)
-    check_number("--workers", args.workers, 1, MAX_WORKERS)
     source = controller_config_path(args.controller)
     out = args.out or Path("out") / "tune" / f"{source.stem}.yaml"
     check_output_file("--out", out, make_parents=True)  # write_tuned_yaml creates its folder
     scenarios = [sc for arg in args.scenarios for sc in load_scenarios(arg)]
     validation = load_scenario(args.validate) if args.validate else None
     study = StudySpec(storage_url(args.storage, out.with_suffix(".db")), args.study, args.resume, args.join,
-                      ExecutorSpec(args.executor, args.workers, args.cluster))
+                      executor_of(args))
     if study.storage is not None:  # a database that cannot be opened fails here, before any simulation
         open_storage(study.storage)
     try:
