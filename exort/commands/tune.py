@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     from exort.commands.preflight import check_number, check_output_file
     from exort.controllers import controller_config_path
     from exort.research.scenario import load_scenario, load_scenarios
-    from exort.research.study import open_storage, storage_url
+    from exort.research.study import generation_end, open_storage, storage_url
     from exort.research.tuning import StudySpec, tune, write_tuned_yaml
 
     check_number("--population", args.population, 5, MAX_POPULATION)
@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
     if study.storage is not None:  # a database that cannot be opened fails here, before any simulation
         open_storage(study.storage)
     try:
-        with progress(1 + args.generations * args.population, f"tune {source.stem}", unit=" trials") as bar:
+        budget = generation_end(args.generations, args.population)
+        with progress(budget, f"tune {source.stem}", unit=" trials") as bar:
             first: list[int] = []  # the first count seen: trials of earlier runs of the study (resumed)
 
             def on_trial(finished: int, _budget: int, best: float | None) -> None:

@@ -42,12 +42,20 @@ class Member:
     u: np.ndarray
 
 
+def generation_of(number: int, population: int) -> int:
+    """The generation of trial ``number`` in a study (trial 0 is generation 0; ``exort.research.study``)."""
+    return 0 if number == 0 else 1 + (number - 1) // population
+
+
+def generation_end(generation: int, population: int) -> int:
+    """The number of trials once ``generation`` is complete."""
+    return 1 + generation * population
+
+
 def slot_of(number: int, population: int) -> tuple[int, int]:
     """(generation, slot) of trial ``number``: trial 0 is generation 0 in slot 0."""
-    if number == 0:
-        return 0, 0
-    generation, slot = divmod(number - 1, population)
-    return generation + 1, slot
+    generation = generation_of(number, population)
+    return generation, 0 if number == 0 else number - generation_end(generation - 1, population)
 
 
 def score(trial: FrozenTrial) -> float | None:
@@ -121,7 +129,7 @@ class DESampler(optuna.samplers.BaseSampler):
             return {}
         space = {k: d for k, d in search_space.items() if isinstance(d, FloatDistribution)}
         generation, slot = slot_of(trial.number, self._population)
-        before = 1 + (generation - 1) * self._population
+        before = generation_end(generation - 1, self._population)
         members = population(study.get_trials(deepcopy=False), self._population, before, space)
         target = members[slot]
         donors = [m.u for i, m in enumerate(members) if m is not None and i != slot]

@@ -31,7 +31,7 @@ import optuna
 from optuna.distributions import BaseDistribution
 from optuna.trial import FrozenTrial, TrialState
 
-from exort.research.de import DESampler
+from exort.research.de import DESampler, generation_end, generation_of
 from exort.research.executors import Mapper
 from hal.errors import ConfigError
 
@@ -81,16 +81,6 @@ def make_sampler(kind: str, seed: int, number: int, population: int) -> optuna.s
     if kind == "de":
         return DESampler(population, seed=s)
     raise ConfigError(f"--sampler {kind!r}: not one of {', '.join(SAMPLERS)}")
-
-
-def generation_of(number: int, population: int) -> int:
-    """The generation of trial ``number`` (trial 0 is generation 0)."""
-    return 0 if number == 0 else 1 + (number - 1) // population
-
-
-def generation_end(generation: int, population: int) -> int:
-    """The number of trials once ``generation`` is complete."""
-    return 1 + generation * population
 
 
 @dataclass
