@@ -358,14 +358,14 @@ def test_a_synchronous_rpdos_controlword_and_target_take_effect_together_at_the_
                                     for d in cfg.drives))
     with rig(robot, cfg) as r:
         drive = r.emu.by_id[4]
-        advance = r.emu._advance
+        advance = r.emu.stepper.advance
         periods: list[tuple[State, int]] = []
 
         def recording_advance(duration: float) -> None:
             periods.append((drive.state, drive.target_applied[ob.TARGET_TORQUE]))
             advance(duration)
 
-        r.emu._advance = recording_advance  # type: ignore[method-assign]
+        r.emu.stepper.advance = recording_advance  # type: ignore[method-assign]
         state = r.drv.read()
         command = JointCommand(robot.gravity(state.q))
         seen = []

@@ -32,7 +32,8 @@ from drivers.can_motor.emulator.dictionary import Pdo
 from drivers.can_motor.emulator.drive import EmulatedDrive
 from drivers.can_motor.emulator.faults import Fault
 from drivers.can_motor.emulator.frames import Counters, FrameSender, offline
-from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
+from drivers.can_motor.emulator.plant_step import PlantStepper
+from drivers.can_motor.objects import NmtCommand, NmtState
 from drivers.can_motor.timebase import HOST_TIME, SimulatedTime, TimeBase
 from drivers.sim_backend.plant import Plant
 from hal.types import FloatArray
@@ -82,9 +83,7 @@ class DriveEmulator:
         self._rpdo_seen = 0  # the RPDOs received since the last SYNC
         self._advanced = False  # the plant has already advanced over the current period (sync clock)
         self._next_heartbeat: dict[int, float] = {}
-        self._wall_origin = 0.0
-        self._brakes = np.ones(plant.n, dtype=bool)
-        self._tau = np.zeros(plant.n)
+        self.stepper = PlantStepper(plant, drives, self.tx)
         self._first_sync: float | None = None
         self._first_sync_count = 0
         plant.reset(np.zeros(plant.n) if q0 is None else q0, np.zeros(plant.n) if dq0 is None else dq0)
@@ -102,7 +101,7 @@ class DriveEmulator:
         cfg = self.bus_config
         self.bus = self.tx.bus = can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate)
         now = self.time.now()
-        self._wall_origin = now - self.plant.t
+        self.stepper.wall_origin = now - self.plant.t
         self._due = now
         for d in self.drives:
             self.tx.send_all(d, [d.boot_up()])
@@ -277,7 +276,7 @@ class DriveEmulator:
 
     def _timers(self, now: float) -> None:
         if self.clock == "wall":
-            self._advance_to(now)
+            self.stepper.advance_to(now)
         self.tx.send_delayed(now)
         for d in self.drives:
             if offline(d):
@@ -315,11 +314,11 @@ class DriveEmulator:
             if not drive.on_rpdo(pdo, data):
                 self.counters.malformed += 1
             if self.clock == "wall":
-                self._advance_to(now)
+                self.stepper.advance_to(now)
             else:
                 self._rpdo_seen |= self._rpdo_bit[cob]
                 if self._rpdo_seen == self._rpdo_all and not self._advanced:  # the period's torques are known
-                    self._advance(self._period())
+                    self.stepper.advance(self._period())
                     self._advanced = True
             self.tx.flush(drive)
         elif 0x601 <= cob <= 0x67F and cob - 0x600 in self.by_id:
@@ -379,11 +378,11 @@ class DriveEmulator:
             self._first_sync_count = self.counters.syncs
         if self.clock == "sync":
             if not self._advanced:
-                self._advance(self._period())
+                self.stepper.advance(self._period())
             self._advanced = False
             self._rpdo_seen = 0
         else:
-            self._advance_to(now)
+            self.stepper.advance_to(now)
         self.measure()
         for d in self.drives:
             if offline(d) or d.nmt is not NmtState.OPERATIONAL:
@@ -401,42 +400,7 @@ class DriveEmulator:
     # ---- plant -----------------------------------------------------------------------------------------
     def measure(self) -> None:
         """Give every drive its joint's measured state."""
-        q, dq = self.plant.measure()
-        for d in self.drives:
-            d.set_measurement(float(q[d.joint]), float(dq[d.joint]))
-
-    def _advance_to(self, now: float) -> None:
-        due = int((now - self._wall_origin) * self.plant.rate_hz)
-        steps = min(due - self.plant.ticks, int(self.plant.rate_hz))  # never catch up more than 1 s
-        if steps > 0:
-            self._advance(steps / self.plant.rate_hz)
-        if due - self.plant.ticks > 0:  # behind by more than the cap: skip ahead
-            self._wall_origin = now - self.plant.t
-
-    def _advance(self, duration: float) -> None:
-        """Advance the plant with the drives' torques: one hold for CST, the plant rate for loops."""
-        plant = self.plant
-        steps = max(1, round(duration * plant.rate_hz))
-        static = all(
-            not d.power_on
-            or (d.state.name == "OPERATION_ENABLED"
-                and int(d.values[(ob.MODES_OF_OPERATION, 0)]) == OperatingMode.CST)
-            for d in self.drives
-        )
-        chunk = steps if static else 1
-        done = 0
-        while done < steps:
-            h = chunk / plant.rate_hz
-            for d in self.drives:
-                j = d.joint
-                self._tau[j] = d.motor_torque(float(plant.q[j]), float(plant.dq[j]), h)
-                self._brakes[j] = not d.power_on
-            if not np.array_equal(self._brakes, plant.brakes):
-                plant.set_brakes(self._brakes)
-            plant.step(self._tau, h)
-            done += chunk
-        for d in self.drives:
-            self.tx.flush(d)
+        self.stepper.measure()
 
     def send_message(self, can_id: int, data: bytes | bytearray) -> None:
         """The SDO servers' transmit path (canopen calls ``network.send_message``)."""
