@@ -1,13 +1,13 @@
 """One emulated CiA-402 servo drive: NMT slave, power state machine, modes and faults.
 
 Driven by ``emulator.bus.DriveEmulator`` (the bus, the thread, the shared ``Plant``) on its thread; the object
-dictionary and PDOs are ``DriveDictionary``. Synchronous RPDOs take effect at the next SYNC, controlword
-and targets together; TPDOs go out by their transmission type (``tpdo.TpdoProducer``); SDO uploads of the
-actual values sample them live, SDO downloads of targets take effect. Heartbeat producer (0x1017) and
-master consumer (0x1016, reaction 0x6007, also on leaving OPERATIONAL); quick stop (0x605A 0-2, 5-6) and
-fault reaction (0x605E 0-2) ramp on 0x6085, the brake engaged whenever the power stage is off. Modes CST,
-CSV (PI velocity loop), CSP (P loop over it), torque limit 0x6072; faults with EMCY: over-current,
-following error (CSP, 0x6065), encoder, an open STO.
+dictionary and PDOs are ``DriveDictionary``, the internal loops ``motion.DriveMotion``. Synchronous RPDOs take
+effect at the next SYNC, controlword and targets together; TPDOs go out by their transmission type
+(``tpdo.TpdoProducer``); SDO uploads of the actual values sample them live, SDO downloads of targets take
+effect. Heartbeat producer (0x1017) and master consumer (0x1016, reaction 0x6007, also on leaving
+OPERATIONAL); quick stop (0x605A 0-2, 5-6) and fault reaction (0x605E 0-2) ramp on 0x6085, the brake engaged
+whenever the power stage is off. Modes CST, CSV (PI velocity loop), CSP (P loop over it), torque limit 0x6072;
+faults with EMCY: over-current, following error (CSP, 0x6065), encoder, an open STO.
 Units: drive units on the bus, SI towards the plant.
 """
 
@@ -21,12 +21,13 @@ import canopen
 from drivers.can_motor import cia402, emcy
 from drivers.can_motor import objects as ob
 from drivers.can_motor.cia402 import State
-from drivers.can_motor.emulator.dictionary import DriveDictionary, ODValue, Pdo
+from drivers.can_motor.emulator.dictionary import ODValue, Pdo
 from drivers.can_motor.emulator.faults import FAULT_EMCY, Fault
+from drivers.can_motor.emulator.motion import DriveMotion
 from drivers.can_motor.emulator.sdo_server import DriveSdoServer
 from drivers.can_motor.emulator.tpdo import TpdoProducer
 from drivers.can_motor.emulator.tuning import DriveTuning
-from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
+from drivers.can_motor.objects import NmtCommand, NmtState
 from drivers.can_motor.profile import DriveProfile
 from drivers.can_motor.units import JointScaling
 
@@ -40,7 +41,7 @@ class Transmit(Protocol):
     def send_message(self, can_id: int, data: bytes | bytearray) -> None: ...
 
 
-class EmulatedDrive(DriveDictionary):
+class EmulatedDrive(DriveMotion):
     """One drive on joint ``joint_index`` of the emulator's plant.
 
     Args:
@@ -366,71 +367,6 @@ class EmulatedDrive(DriveDictionary):
         if index == ob.MODES_DISPLAY:
             return int(self.values[(ob.MODES_DISPLAY, 0)])
         return 0 if key == (0, 0) else int(self.values[key])
-
-    def motor_torque(self, q: float, dq: float, dt: float) -> float:
-        """The joint torque [N·m] this drive applies over the next ``dt`` [s] (0 with the power off).
-
-        Runs the drive's internal loops and ramps; may change state (ramp finished, following error).
-        """
-        self.q, self.dq = q, dq
-        s = self.scaling
-        limit = int(self.values[(ob.MAX_TORQUE, 0)]) * abs(s.nm_per_permille)
-        tau = 0.0
-        if self.state is State.OPERATION_ENABLED:
-            mode = int(self.values[(ob.MODES_OF_OPERATION, 0)])
-            if mode == OperatingMode.CST:
-                tau = self.target_applied[ob.TARGET_TORQUE] * s.nm_per_permille
-            elif mode == OperatingMode.CSV:
-                tau = self._velocity_loop(self.target_applied[ob.TARGET_VELOCITY] * s.rad_per_count, dt, limit)
-            elif mode == OperatingMode.CSP:
-                tau = self._position_loop(dt, limit)
-        elif self.state in (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE):
-            tau = self._ramp(dt, limit)
-        self.limit_active = abs(tau) > limit
-        self.tau = max(-limit, min(limit, tau)) if self.power_on else 0.0
-        return self.tau
-
-    def _velocity_loop(self, v_ref: float, dt: float, limit: float) -> float:
-        error = v_ref - self.dq
-        tau = self.tuning.kv * error + self.integral
-        if abs(tau) < limit:  # anti-windup: integrate only while unsaturated
-            self.integral += self.tuning.ki * error * dt
-        return tau
-
-    def _position_loop(self, dt: float, limit: float) -> float:
-        s = self.scaling
-        target = s.zero_offset + self.target_applied[ob.TARGET_POSITION] * s.rad_per_count
-        error = target - self.q
-        window = int(self.values[(ob.FOLLOWING_ERROR_WINDOW, 0)])
-        if window != 0xFFFFFFFF and abs(error) > window * abs(s.rad_per_count):
-            self.pending_frames.extend(self.fault(emcy.FOLLOWING_ERROR, register=emcy.REG_GENERIC | emcy.REG_PROFILE))
-            return 0.0
-        return self._velocity_loop(self.tuning.kp * error + self.position_ff, dt, limit)
-
-    def _new_position_target(self, counts: int) -> None:
-        """Velocity feed-forward: the target's change over one cycle period."""
-        period = self.sync_period
-        old = self.target_applied[ob.TARGET_POSITION]
-        self.position_ff = (counts - old) * self.scaling.rad_per_count / period if period > 0 else 0.0
-        self.target_applied[ob.TARGET_POSITION] = counts
-
-    def _ramp(self, dt: float, limit: float) -> float:
-        decel = int(self.values[(ob.QUICK_STOP_DECELERATION, 0)]) * abs(self.scaling.rad_per_count)
-        step = decel * dt
-        v = self.ramp_velocity
-        self.ramp_velocity = 0.0 if abs(v) <= step else v - step * (1 if v > 0 else -1)
-        tau = self._velocity_loop(self.ramp_velocity, dt, limit)
-        if self.ramp_velocity == 0.0 and abs(self.dq) < max(step, 1e-3):
-            if self.state is State.FAULT_REACTION_ACTIVE:
-                self.state = State.FAULT
-                self.events.append("transition 14: FAULT")
-            elif int(self.values[(ob.QUICK_STOP_OPTION, 0)]) < 5:
-                self._switch_on_disabled()
-        return tau
-
-    @property
-    def sync_period(self) -> float:
-        return int(self.values[(ob.COMM_CYCLE_PERIOD, 0)]) / 1e6
 
     # ---- faults -----------------------------------------------------------------------------------------
     def inject(self, fault: Fault, parameter: float = 0.0) -> list[tuple[int, bytes]]:
