@@ -140,6 +140,18 @@ def test_an_absent_parameter_is_skipped(robot: RobotModel) -> None:
         sniffer.stop()
 
 
+def test_an_absent_rated_torque_is_never_read(robot: RobotModel) -> None:
+    """A drive without 0x6076 (motor rated torque): the plan marks it skip, so bring-up neither reads it nor
+    checks it against the config; the drive comes up."""
+    shape = replace(load_profile("generic_cia402"), absent=frozenset({ob.RATED_TORQUE}))
+    with rig(robot, with_profile(shape), configure=False) as r:
+        sniffer = Sniffer(r.cfg)
+        r.drv.configure()
+        sniffer.collect()
+        assert not requests_for(sniffer, ob.RATED_TORQUE)
+        sniffer.stop()
+
+
 def profile_file(tmp_path: Path, **changes: str) -> str:
     text = (PROFILE_DIR / "generic_cia402.yaml").read_text().replace("name: generic_cia402", "name: lab_drive")
     for old, new in changes.items():

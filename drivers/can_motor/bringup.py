@@ -324,6 +324,8 @@ class _SdoConfiguration:
         """Every parameter of ``sdo_plan.parameter_settings`` by its profile's rule: written, read and compared
         (read-only on the drive), or skipped (absent on it, or not used in the mode)."""
         for x in parameter_settings(self.bringup.config, self.d):
+            if x.rule is Rule.SKIP:  # absent on the drive: never read, nor its follow-up checks
+                continue
             if x.rule is Rule.WRITE:
                 self.write(x.index, x.sub, x.fmt, x.value, x.what)
             elif x.index == ob.RATED_TORQUE:
