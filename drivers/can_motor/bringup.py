@@ -40,7 +40,7 @@ from drivers.can_motor.link import BusLink
 from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
 from drivers.can_motor.pdo import PdoLayout
 from drivers.can_motor.profile import Rule
-from drivers.can_motor.sdo_plan import Setting, parameter_settings
+from drivers.can_motor.sdo_plan import IDENTITY_NAMES, Setting, parameter_settings
 from drivers.can_motor.timebase import SimulatedTime
 from drivers.can_motor.units import JointScaling
 from hal.errors import CommTimeoutError, CommunicationError
@@ -294,12 +294,12 @@ class _SdoConfiguration:
     def _check_identity(self) -> None:
         """0x1018 must show every identity value the deploy config gives: a wrong or swapped drive is refused
         here, before its PDOs, its NMT start and any power-up."""
-        names = {1: "vendor id", 2: "product code", 3: "revision", 4: "serial number"}
         for sub, expected in self.d.identity:
-            actual = self.read(ob.IDENTITY, sub, "I", names[sub])
+            name = IDENTITY_NAMES[sub]
+            actual = self.read(ob.IDENTITY, sub, "I", name)
             if actual != expected:
                 raise self.bringup.fail(self.d, self.STEP, (
-                    f"0x1018:{sub:02X} ({names[sub]}) reads 0x{actual:08X}, the deploy config says 0x{expected:08X}: "
+                    f"0x1018:{sub:02X} ({name}) reads 0x{actual:08X}, the deploy config says 0x{expected:08X}: "
                     "a different drive than configured (or two drives swapped) is on this node id"))
 
     def _pdos(self) -> None:

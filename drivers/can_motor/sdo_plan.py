@@ -15,7 +15,8 @@ from drivers.can_motor.config import DeployConfig, DriveConfig
 from drivers.can_motor.objects import OperatingMode
 from drivers.can_motor.profile import Rule
 
-_IDENTITY = {1: "vendor id", 2: "product code", 3: "revision", 4: "serial number"}
+#: the 0x1018 identity subindices by name
+IDENTITY_NAMES = {1: "vendor id", 2: "product code", 3: "revision", 4: "serial number"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,7 +104,7 @@ def drive_plan(config: DeployConfig, d: DriveConfig) -> list[str]:
     lines = [f"{d.label}, profile {d.profile.name} ({d.profile.family}), mode {d.mode.name}",
              f"  NMT reset communication; boot-up within {t.boot:g} s",
              f"  read  0x1000:00 device type, must be profile {ob.PROFILE_402}"]
-    lines += [f"  read  0x1018:{sub:02X} {_IDENTITY[sub]}, must be 0x{value:08X}" for sub, value in d.identity]
+    lines += [f"  read  0x1018:{sub:02X} {IDENTITY_NAMES[sub]}, must be 0x{value:08X}" for sub, value in d.identity]
     for kind, layouts in (("RPDO", d.rpdos), ("TPDO", d.tpdos)):
         for k, p in enumerate(layouts):
             lines.append(f"  map   {kind}{k + 1} COB-ID 0x{p.cob_id:03X}, transmission type {p.transmission_type}: "
