@@ -104,7 +104,6 @@ class CyclicExchange:
         self.no_targets = [0] * n
         self._sync = can.Message(arbitration_id=ob.SYNC_COB, data=b"", is_extended_id=False)
         self.sync_task: can.broadcastmanager.CyclicSendTaskABC | None = None  # the kernel's SYNC, when it sends it
-        self._sync_at = 0.0  # the latest SYNC's time
         self._deadline = 0.0  # a TPDO received later missed the latest SYNC's deadline
         self._last_tpdo_at = 0.0
         self._last_q = np.zeros(n)
@@ -269,7 +268,7 @@ class CyclicExchange:
 
     def _sync_received(self, t0: float) -> float:
         """A cycle begins with the SYNC at ``t0``: its TPDOs count until the deadline after it."""
-        self._sync_at = self._last_tpdo_at = t0
+        self._last_tpdo_at = t0
         self._deadline = t0 + self.deadline_s
         return t0
 
