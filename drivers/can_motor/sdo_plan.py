@@ -8,7 +8,7 @@ drive units (counts, mN·m, mA, ‰, µs, ms), converted here from the SI deploy
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from drivers.can_motor import objects as ob
 from drivers.can_motor.config import DeployConfig, DriveConfig
@@ -95,7 +95,7 @@ def _ruled(x: Setting, d: DriveConfig) -> Setting:
 
 
 def _with(x: Setting, rule: Rule, why: str) -> Setting:
-    return Setting(x.index, x.sub, x.fmt, x.value, x.what, rule, why)
+    return replace(x, rule=rule, why=why)
 
 
 def drive_plan(config: DeployConfig, d: DriveConfig) -> list[str]:
