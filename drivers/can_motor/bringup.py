@@ -67,6 +67,7 @@ class BringUp:
                  on_frame: Callable[[can.Message, float], int], can_log: str | Path | None) -> None:
         self.config = config
         self.link = link
+        self.simulated = isinstance(link.time, SimulatedTime)  # frames handed on by hand_on(), no notifier
         self.nodes = nodes
         self.on_frame = on_frame
         self.can_log = can_log
@@ -88,8 +89,7 @@ class BringUp:
                 ) from None
         if self.can_log is not None:
             self.capture = CanCapture(cfg.bus, self.can_log, transmitted=master_cob_ids(cfg))
-        simulated = isinstance(self.link.time, SimulatedTime)
-        network = _HandingNetwork(self.link.bus, self) if simulated else canopen.Network(self.link.bus)
+        network = _HandingNetwork(self.link.bus, self) if self.simulated else canopen.Network(self.link.bus)
         self._forward = _Forward(self, network)
         nodes = []
         for d in cfg.drives:
@@ -118,8 +118,7 @@ class BringUp:
         time base after every send and wait)."""
         bus = self.link.bus
         assert bus is not None and self._forward is not None
-        simulated = isinstance(self.link.time, SimulatedTime)
-        notifier = None if simulated else can.Notifier(bus, [self._forward], timeout=0.01)
+        notifier = None if self.simulated else can.Notifier(bus, [self._forward], timeout=0.01)
         try:
             yield
         finally:
@@ -131,7 +130,7 @@ class BringUp:
         """Simulated time base: every frame received so far to the handlers and canopen (else the notifier
         thread does it)."""
         bus = self.link.bus
-        if bus is None or self._forward is None or not isinstance(self.link.time, SimulatedTime):
+        if bus is None or self._forward is None or not self.simulated:
             return
         while (msg := bus.recv(0.0)) is not None:
             self._forward.on_message_received(msg)

@@ -34,6 +34,7 @@ class PumpingBus(can.BusABC):
         cfg = emulator.bus_config
         self._emulator = emulator
         self._time = emulator.time
+        self._sim_time = self._time if isinstance(self._time, SimulatedTime) else None  # None on the host clock
         self._inner = can.Bus(interface=cfg.interface, channel=cfg.channel, bitrate=cfg.bitrate)
         self._held: can.Message | None = None
         self.channel_info = f"{self._inner.channel_info}, pumping the emulated drives"
@@ -47,10 +48,11 @@ class PumpingBus(can.BusABC):
         return self._recv_internal(timeout)[0]
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
-        if not isinstance(self._time, SimulatedTime):
+        clock = self._sim_time
+        if clock is None:
             return self._inner.recv(timeout), False
         if not self._arrived() and timeout != 0.0:
-            self._time.advance(IDLE_WAKE_S if timeout is None else timeout, until=self._arrived)
+            clock.advance(IDLE_WAKE_S if timeout is None else timeout, until=self._arrived)
         msg, self._held = self._held, None
         if msg is not None:
             msg.timestamp = self._time.now()
@@ -66,7 +68,7 @@ class PumpingBus(can.BusABC):
                                 modifier_callback: Callable[[can.Message], None] | None = None) -> CyclicSendTaskABC:
         """On a simulated time base, a periodic task on that clock (``SimulatedPeriodicTask``), as the kernel's
         broadcast manager sends on its own timer; else python-can's thread-based task."""
-        if not isinstance(self._time, SimulatedTime):
+        if self._sim_time is None:
             return super()._send_periodic_internal(msgs, period, duration, autostart, modifier_callback)
         return SimulatedPeriodicTask(self, msgs, period)
 
