@@ -345,7 +345,7 @@ class EmulatedDrive(DriveMotion):
 
     def build_pdos(self) -> None:
         super().build_pdos()
-        self.tpdo_out.reset(self.tpdos, 0.0)
+        self.tpdo_out.reset(self.tpdos)
 
     def _sample(self, key: tuple[int, int]) -> int:
         index = key[0]

@@ -31,11 +31,12 @@ class TpdoProducer:
         self._sent_at: list[float] = []
         self._sampled: list[bytes | None] = []
 
-    def reset(self, tpdos: list[Pdo], now: float) -> None:
-        """A new PDO configuration (or NMT start): nothing sent yet, every event timer from ``now``."""
+    def reset(self, tpdos: list[Pdo]) -> None:
+        """A new PDO configuration (power on, NMT reset, an SDO write to a PDO or heartbeat object): nothing
+        sent yet, so each event-driven TPDO goes out at its first chance in OPERATIONAL (timers from time 0)."""
         self.tpdos = tpdos
         self._last = [None] * len(tpdos)
-        self._sent_at = [now] * len(tpdos)
+        self._sent_at = [0.0] * len(tpdos)
         self._sampled = [None] * len(tpdos)
 
     def _send(self, k: int, data: bytes, now: float) -> Frame:
