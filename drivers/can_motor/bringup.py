@@ -40,7 +40,7 @@ from drivers.can_motor.link import BusLink
 from drivers.can_motor.objects import NmtCommand, NmtState, OperatingMode
 from drivers.can_motor.pdo import PdoLayout
 from drivers.can_motor.profile import Rule
-from drivers.can_motor.sdo_plan import Setting, parameter_settings
+from drivers.can_motor.sdo_plan import IDENTITY_NAMES, Setting, parameter_settings
 from drivers.can_motor.timebase import SimulatedTime
 from drivers.can_motor.units import JointScaling
 from hal.errors import CommTimeoutError, CommunicationError
@@ -67,6 +67,7 @@ class BringUp:
                  on_frame: Callable[[can.Message, float], int], can_log: str | Path | None) -> None:
         self.config = config
         self.link = link
+        self.simulated = isinstance(link.time, SimulatedTime)  # frames handed on by hand_on(), no notifier
         self.nodes = nodes
         self.on_frame = on_frame
         self.can_log = can_log
@@ -88,8 +89,7 @@ class BringUp:
                 ) from None
         if self.can_log is not None:
             self.capture = CanCapture(cfg.bus, self.can_log, transmitted=master_cob_ids(cfg))
-        simulated = isinstance(self.link.time, SimulatedTime)
-        network = _HandingNetwork(self.link.bus, self) if simulated else canopen.Network(self.link.bus)
+        network = _HandingNetwork(self.link.bus, self) if self.simulated else canopen.Network(self.link.bus)
         self._forward = _Forward(self, network)
         nodes = []
         for d in cfg.drives:
@@ -118,8 +118,7 @@ class BringUp:
         time base after every send and wait)."""
         bus = self.link.bus
         assert bus is not None and self._forward is not None
-        simulated = isinstance(self.link.time, SimulatedTime)
-        notifier = None if simulated else can.Notifier(bus, [self._forward], timeout=0.01)
+        notifier = None if self.simulated else can.Notifier(bus, [self._forward], timeout=0.01)
         try:
             yield
         finally:
@@ -131,7 +130,7 @@ class BringUp:
         """Simulated time base: every frame received so far to the handlers and canopen (else the notifier
         thread does it)."""
         bus = self.link.bus
-        if bus is None or self._forward is None or not isinstance(self.link.time, SimulatedTime):
+        if bus is None or self._forward is None or not self.simulated:
             return
         while (msg := bus.recv(0.0)) is not None:
             self._forward.on_message_received(msg)
@@ -294,12 +293,12 @@ class _SdoConfiguration:
     def _check_identity(self) -> None:
         """0x1018 must show every identity value the deploy config gives: a wrong or swapped drive is refused
         here, before its PDOs, its NMT start and any power-up."""
-        names = {1: "vendor id", 2: "product code", 3: "revision", 4: "serial number"}
         for sub, expected in self.d.identity:
-            actual = self.read(ob.IDENTITY, sub, "I", names[sub])
+            name = IDENTITY_NAMES[sub]
+            actual = self.read(ob.IDENTITY, sub, "I", name)
             if actual != expected:
                 raise self.bringup.fail(self.d, self.STEP, (
-                    f"0x1018:{sub:02X} ({names[sub]}) reads 0x{actual:08X}, the deploy config says 0x{expected:08X}: "
+                    f"0x1018:{sub:02X} ({name}) reads 0x{actual:08X}, the deploy config says 0x{expected:08X}: "
                     "a different drive than configured (or two drives swapped) is on this node id"))
 
     def _pdos(self) -> None:
@@ -324,6 +323,8 @@ class _SdoConfiguration:
         """Every parameter of ``sdo_plan.parameter_settings`` by its profile's rule: written, read and compared
         (read-only on the drive), or skipped (absent on it, or not used in the mode)."""
         for x in parameter_settings(self.bringup.config, self.d):
+            if x.rule is Rule.SKIP:  # absent on the drive: never read, nor its follow-up checks
+                continue
             if x.rule is Rule.WRITE:
                 self.write(x.index, x.sub, x.fmt, x.value, x.what)
             elif x.index == ob.RATED_TORQUE:

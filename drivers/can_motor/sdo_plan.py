@@ -8,14 +8,15 @@ drive units (counts, mN·m, mA, ‰, µs, ms), converted here from the SI deploy
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from drivers.can_motor import objects as ob
 from drivers.can_motor.config import DeployConfig, DriveConfig
 from drivers.can_motor.objects import OperatingMode
 from drivers.can_motor.profile import Rule
 
-_IDENTITY = {1: "vendor id", 2: "product code", 3: "revision", 4: "serial number"}
+#: the 0x1018 identity subindices by name
+IDENTITY_NAMES = {1: "vendor id", 2: "product code", 3: "revision", 4: "serial number"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,7 +95,7 @@ def _ruled(x: Setting, d: DriveConfig) -> Setting:
 
 
 def _with(x: Setting, rule: Rule, why: str) -> Setting:
-    return Setting(x.index, x.sub, x.fmt, x.value, x.what, rule, why)
+    return replace(x, rule=rule, why=why)
 
 
 def drive_plan(config: DeployConfig, d: DriveConfig) -> list[str]:
@@ -103,7 +104,7 @@ def drive_plan(config: DeployConfig, d: DriveConfig) -> list[str]:
     lines = [f"{d.label}, profile {d.profile.name} ({d.profile.family}), mode {d.mode.name}",
              f"  NMT reset communication; boot-up within {t.boot:g} s",
              f"  read  0x1000:00 device type, must be profile {ob.PROFILE_402}"]
-    lines += [f"  read  0x1018:{sub:02X} {_IDENTITY[sub]}, must be 0x{value:08X}" for sub, value in d.identity]
+    lines += [f"  read  0x1018:{sub:02X} {IDENTITY_NAMES[sub]}, must be 0x{value:08X}" for sub, value in d.identity]
     for kind, layouts in (("RPDO", d.rpdos), ("TPDO", d.tpdos)):
         for k, p in enumerate(layouts):
             lines.append(f"  map   {kind}{k + 1} COB-ID 0x{p.cob_id:03X}, transmission type {p.transmission_type}: "
