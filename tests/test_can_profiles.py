@@ -128,27 +128,17 @@ def test_a_read_only_parameter_is_read_and_compared_not_written(robot: RobotMode
             r.drv.configure()
 
 
-def test_an_absent_parameter_is_skipped(robot: RobotModel) -> None:
-    """A drive without 0x6007 (abort connection option) comes up: its profile says it has none, so bring-up never
-    asks for it (without the profile its abort 0x06020000 would stop bring-up)."""
-    shape = replace(load_profile("generic_cia402"), absent=frozenset({ob.ABORT_CONNECTION_OPTION}))
+@pytest.mark.parametrize("index", [ob.ABORT_CONNECTION_OPTION, ob.RATED_TORQUE], ids=["0x6007", "0x6076"])
+def test_an_absent_object_is_never_asked_for(robot: RobotModel, index: int) -> None:
+    """A drive without 0x6007 (abort connection option) or 0x6076 (motor rated torque) comes up: its profile
+    says it has none, so the plan marks it skip and bring-up neither reads, writes nor checks it (without the
+    profile its abort 0x06020000 would stop bring-up)."""
+    shape = replace(load_profile("generic_cia402"), absent=frozenset({index}))
     with rig(robot, with_profile(shape), configure=False) as r:
         sniffer = Sniffer(r.cfg)
         r.drv.configure()
         sniffer.collect()
-        assert not requests_for(sniffer, ob.ABORT_CONNECTION_OPTION)
-        sniffer.stop()
-
-
-def test_an_absent_rated_torque_is_never_read(robot: RobotModel) -> None:
-    """A drive without 0x6076 (motor rated torque): the plan marks it skip, so bring-up neither reads it nor
-    checks it against the config; the drive comes up."""
-    shape = replace(load_profile("generic_cia402"), absent=frozenset({ob.RATED_TORQUE}))
-    with rig(robot, with_profile(shape), configure=False) as r:
-        sniffer = Sniffer(r.cfg)
-        r.drv.configure()
-        sniffer.collect()
-        assert not requests_for(sniffer, ob.RATED_TORQUE)
+        assert not requests_for(sniffer, index)
         sniffer.stop()
 
 
