@@ -1,5 +1,6 @@
 """The generalized-momentum observer: its residual is a first-order low-pass of the true interaction
-torque at the stated corner (the closed form ṙ = K_O(τ_int − r)), and a model error reads as ĝ − g at rest."""
+torque at the stated corner (the closed form ṙ = K_O(τ_int − r)), a model error reads as ĝ − g at rest, and
+its one-RNEA quadrature agrees with the momentum form's trapezoid over Δp and Cᵀq̇ − g."""
 
 from __future__ import annotations
 
@@ -90,3 +91,49 @@ def test_a_sample_with_no_time_passed_changes_nothing():
 def test_a_bandwidth_that_is_not_a_positive_number_is_refused(bandwidth):
     with pytest.raises(ValueError, match="bandwidth_hz"):
         MomentumObserver(load_robot(), bandwidth)
+
+
+def _trapezoid_residuals(robot, qs, dqs, taus, bandwidth_hz):
+    """The residual by the momentum form itself: Δp/h − τ + the trapezoid of f − Cᵀq̇ + g (p = M q̇)."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    a = math.exp(-2 * math.pi * bandwidth_hz * PERIOD)
+
+    def p_and_terms(q, dq):
+        m = pin.crba(robot.model, data, q)
+        m = np.triu(m) + np.triu(m, 1).T
+        coriolis = pin.computeCoriolisMatrix(robot.model, data, q, dq)
+        friction = robot.viscous_friction * dq + robot.coulomb_friction * np.tanh(dq / robot.coulomb_velocity)
+        return m @ dq, friction - coriolis.T @ dq + pin.computeGeneralizedGravity(robot.model, data, q)
+
+    r = np.zeros(robot.n)
+    p, terms = p_and_terms(qs[0], dqs[0])
+    out = []
+    for q, dq, tau in zip(qs[1:], dqs[1:], taus[1:], strict=True):
+        p_new, terms_new = p_and_terms(q, dq)
+        r = a * r + (1 - a) * ((p_new - p) / PERIOD - tau + 0.5 * (terms + terms_new))
+        p, terms = p_new, terms_new
+        out.append(r.copy())
+    return np.array(out)
+
+
+def test_the_midpoint_rnea_quadrature_matches_the_momentum_trapezoid():
+    robot = load_robot()
+    plant = make_plant(robot, joint_torque=lambda t: np.array([2.0, 2.0, 1.0, 1.0, 0.3]) * math.sin(20 * math.pi * t),
+                       rate_hz=5000.0)
+    plant.reset(np.array([0.3, 0.4, 0.1, 1.0, 0.2]), np.zeros(robot.n))
+    observer = MomentumObserver(robot, 20.0)
+    observer.reset(plant.q, plant.dq)
+    qs, dqs, taus, residuals = [plant.q.copy()], [plant.dq.copy()], [plant.tau_applied.copy()], []
+    for k in range(1000):
+        plant.step(robot.gravity(plant.q) + 2.0 * math.sin(math.pi * k * PERIOD) * np.ones(robot.n), PERIOD)
+        residuals.append(observer.update(plant.q, plant.dq, plant.tau_applied, PERIOD).copy())
+        qs.append(plant.q.copy())
+        dqs.append(plant.dq.copy())
+        taus.append(plant.tau_applied.copy())
+    reference = _trapezoid_residuals(robot, qs, dqs, taus, 20.0)
+    peak = np.max(np.abs(reference))
+    assert peak > 1.0  # the arm moved and was pushed
+    # both are second-order quadratures of the same integral: an order below the 5 % the low-pass test allows
+    assert np.max(np.abs(np.array(residuals) - reference)) <= 0.01 * peak

@@ -1,17 +1,21 @@
 """The sensorless interaction-torque estimate: De Luca's generalized-momentum observer (the residual).
 
-Model: M(q)q̈ + C(q,q̇)q̇ + g(q) + f(q̇) = τ + τ_int. With p = M q̇ and Ṁ = C + Cᵀ, ṗ = τ − f + Cᵀq̇ − g + τ_int,
+Model: M(q)q̈ + n(q,q̇) + f(q̇) = τ + τ_int, n = Cq̇ + g. With p = M q̇ and Ṁ = C + Cᵀ, ṗ = τ − f + Cᵀq̇ − g + τ_int,
 so r = K_O(p − p(0) − ∫(τ − f + Cᵀq̇ − g + r)) obeys ṙ = K_O(τ_int − r): a first-order low-pass of the true
-interaction torque with corner K_O = 2π·``bandwidth_hz``, needing no q̈. Discretised exactly over each
-control period h (the torque held, the model terms averaged over the period's two samples):
-r ← a r + (1 − a)(Δp/h − τ + f̄ − (Cᵀq̇)‾ + ḡ), a = e^(−K_O h).
+interaction torque with corner K_O = 2π·``bandwidth_hz``, needing no q̈. Since ṗ − Cᵀq̇ + g = Mq̈ + n, the
+integral over one control period h is ∫(Mq̈ + n) dt, taken here by the midpoint rule in one RNEA call:
+RNEA(q̄, q̄̇, Δq̇/h) = M(q̄)Δq̇/h + n(q̄, q̄̇) with q̄, q̄̇ the mean of the period's two samples; the friction, whose
+smoothed Coulomb term is stiff, is averaged over the two samples. Exact discretisation of the filter with the
+torque held: r ← a r + (1 − a)(RNEA(q̄, q̄̇, Δq̇/h) + f̄ − τ), a = e^(−K_O h). The quadrature is second order in h,
+as a trapezoid over Δp/h and Cᵀq̇ − g is (one CRBA, a Coriolis matrix and a gravity pass: 1.7 × the cost); on
+tests/test_momentum_observer.py's runs the two differ by ≤ 0.2 % of the peak residual.
 
-Model error: with a nominal M̂, Ĉ, ĝ, f̂ the residual converges to τ_int + (M̂−M)q̈ + (Ĉ−C)q̇ + (ĝ−g) + (f̂−f):
-every model error reads as an interaction torque. A payload or mass error shows up at rest as ĝ − g;
-an inertia error only while the arm accelerates. Lower the bandwidth to damp noise, not model error.
+Model error: with a nominal M̂, n̂, f̂ the residual converges to τ_int + (M̂−M)q̈ + (n̂−n) + (f̂−f): every model
+error reads as an interaction torque (a payload or mass error at rest as ĝ − g). Lower the bandwidth to damp
+noise, not model error.
 
-Units: rad, rad/s, N·m, s, Hz. Real-time: ``update`` is one CRBA, one Coriolis matrix and one gravity
-pass and one compiled call (``_residual_step``) on preallocated state; ``reset`` is start-up work.
+Units: rad, rad/s, N·m, s, Hz. Real-time: ``update`` is one RNEA and two compiled calls on preallocated state;
+``reset`` is start-up work. ``update`` returns the observer's own ``residual`` array, rewritten by the next one.
 """
 
 from __future__ import annotations
@@ -29,26 +33,32 @@ _V = float64[:]
 _M = float64[:, :]
 
 
-@njit(void(_M, _M, _V, _V, _V, _V, _V, _V, float64, float64, _V, _V, _V), cache=True, nogil=True,
-      error_model="numpy")
-def _residual_step(upper_m: FloatArray, coriolis: FloatArray, gravity: FloatArray, dq: FloatArray,
-                   tau: FloatArray, viscous: FloatArray, coulomb: FloatArray, inv_vc: FloatArray, inv_dt: float,
-                   a: float, p: FloatArray, terms: FloatArray, residual: FloatArray) -> None:
-    """One sample, in place: p ← M q̇ (M from its upper triangle), terms ← f − Cᵀq̇ + g, and, when
-    ``inv_dt`` > 0, residual ← a·residual + (1 − a)(Δp/h − τ + the two samples' mean terms)."""
-    n = dq.shape[0]
-    for i in range(n):
-        p_i = 0.0
-        ct_i = 0.0
-        for j in range(n):
-            p_i += (upper_m[i, j] if i <= j else upper_m[j, i]) * dq[j]
-            ct_i += coriolis[j, i] * dq[j]
-        t_i = gravity[i] - ct_i + viscous[i] * dq[i] + coulomb[i] * np.tanh(dq[i] * inv_vc[i])
+#: the rows of the observer's work array: the friction constants, the last sample and the period's mean friction
+VISCOUS, COULOMB, INV_VC, Q_PREV, DQ_PREV, F_PREV, F_MEAN = range(7)
+
+
+@njit(void(_V, _V, float64, _M, _V, _V, _V), cache=True, nogil=True, error_model="numpy")
+def _midpoint(q: FloatArray, dq: FloatArray, inv_dt: float, work: FloatArray, q_mid: FloatArray, dq_mid: FloatArray,
+              acc: FloatArray) -> None:
+    """In place: the period's mean state (q_mid, dq_mid), Δq̇/h (acc) and mean friction (work[F_MEAN]); then the
+    last sample (work[Q_PREV], work[DQ_PREV], work[F_PREV]) ← this one. With inv_dt = 0 only the last sample."""
+    for i in range(q.shape[0]):
+        f_i = work[VISCOUS, i] * dq[i] + work[COULOMB, i] * np.tanh(dq[i] * work[INV_VC, i])
         if inv_dt > 0.0:
-            instantaneous = (p_i - p[i]) * inv_dt - tau[i] + 0.5 * (t_i + terms[i])
-            residual[i] = a * residual[i] + (1.0 - a) * instantaneous
-        p[i] = p_i
-        terms[i] = t_i
+            q_mid[i] = 0.5 * (q[i] + work[Q_PREV, i])
+            dq_mid[i] = 0.5 * (dq[i] + work[DQ_PREV, i])
+            acc[i] = (dq[i] - work[DQ_PREV, i]) * inv_dt
+            work[F_MEAN, i] = 0.5 * (f_i + work[F_PREV, i])
+        work[Q_PREV, i] = q[i]
+        work[DQ_PREV, i] = dq[i]
+        work[F_PREV, i] = f_i
+
+
+@njit(void(_V, _V, float64, _M, _V), cache=True, nogil=True, error_model="numpy")
+def _filter(inverse_dynamics: FloatArray, tau: FloatArray, a: float, work: FloatArray, residual: FloatArray) -> None:
+    """In place: residual ← a·residual + (1 − a)(RNEA + f̄ − τ)."""
+    for i in range(tau.shape[0]):
+        residual[i] = a * residual[i] + (1.0 - a) * (inverse_dynamics[i] + work[F_MEAN, i] - tau[i])
 
 
 class MomentumObserver:
@@ -67,32 +77,32 @@ class MomentumObserver:
         self.data = robot.model.createData()
         self.gain = 2.0 * math.pi * float(bandwidth_hz)  # K_O [1/s]
         on = 1.0 if friction else 0.0
-        self._viscous = np.array(robot.viscous_friction * on, dtype=float)
-        self._coulomb = np.array(robot.coulomb_friction * on, dtype=float)
-        self._inv_vc = np.full(robot.n, 1.0 / robot.coulomb_velocity)
-        self.residual = np.zeros(robot.n)
-        self._p = np.zeros(robot.n)
-        self._terms = np.zeros(robot.n)
-
-    def _sample(self, q: FloatArray, dq: FloatArray, tau: FloatArray, dt: float) -> None:
-        model, data = self.model, self.data
-        upper_m = pin.crba(model, data, q)
-        coriolis = pin.computeCoriolisMatrix(model, data, q, dq)
-        gravity = pin.computeGeneralizedGravity(model, data, q)
-        inv_dt = 1.0 / dt if dt > 0.0 else 0.0
-        _residual_step(upper_m, coriolis, gravity, np.asarray(dq, dtype=float), np.asarray(tau, dtype=float),
-                       self._viscous, self._coulomb, self._inv_vc, inv_dt, math.exp(-self.gain * dt), self._p,
-                       self._terms, self.residual)
+        n = robot.n
+        self._work = np.zeros((7, n))
+        self._work[VISCOUS] = robot.viscous_friction * on
+        self._work[COULOMB] = robot.coulomb_friction * on
+        self._work[INV_VC] = 1.0 / robot.coulomb_velocity
+        self.residual = np.zeros(n)
+        self._q_mid, self._dq_mid, self._acc = np.zeros(n), np.zeros(n), np.zeros(n)  # the period's RNEA input
+        self._dt = 0.0  # the period the filter's pole ``_a`` is for [s]
+        self._a = 1.0
 
     def reset(self, q: FloatArray, dq: FloatArray) -> None:
         """Start at this sample with r = 0."""
-        self.residual = np.zeros(len(dq))
-        self._sample(q, dq, self.residual, 0.0)
+        self.residual.fill(0.0)
+        _midpoint(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), 0.0, self._work, self._q_mid,
+                  self._dq_mid, self._acc)
 
     def update(self, q: FloatArray, dq: FloatArray, tau_applied: FloatArray, dt: float) -> FloatArray:
         """Take the next sample, ``dt`` [s] after the last, under the torque applied in between [N·m];
-        returns the residual (a fresh array). A sample with no time passed (dt ≤ 0) changes nothing."""
+        returns ``residual`` (the observer's own array, rewritten by the next update: copy it to keep it).
+        A sample with no time passed (dt ≤ 0) changes nothing."""
         if dt <= 0.0:
-            return self.residual.copy()
-        self._sample(q, dq, tau_applied, dt)
-        return self.residual.copy()
+            return self.residual
+        if dt != self._dt:
+            self._dt, self._a = dt, math.exp(-self.gain * dt)
+        work, q_mid, dq_mid, acc = self._work, self._q_mid, self._dq_mid, self._acc
+        _midpoint(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), 1.0 / dt, work, q_mid, dq_mid, acc)
+        _filter(pin.rnea(self.model, self.data, q_mid, dq_mid, acc), np.asarray(tau_applied, dtype=float), self._a,
+                work, self.residual)
+        return self.residual

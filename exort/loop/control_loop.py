@@ -235,7 +235,7 @@ class ControlLoop:
                 state.tau_interaction = self._nan
             else:
                 dt = (state.stamp_ns - self._observed_ns) * 1e-9
-                state.tau_interaction = obs.update(state.q, state.dq, state.tau, dt)
+                state.tau_interaction = obs.update(state.q, state.dq, state.tau, dt).copy()  # the state's own
                 self._observed_ns = state.stamp_ns
         return state
 
