@@ -21,6 +21,22 @@ def median_us(fn: Callable[[], object], repeats: int = 2000, warmup: int = 200) 
     return statistics.median(samples) / 1e3
 
 
+def timed_calls(obj: Any, method: str) -> list[int]:
+    """Wrap ``obj.<method>`` so that every call's duration [ns] is recorded in the returned list."""
+    samples: list[int] = []
+    inner = getattr(obj, method)
+    clock = time.perf_counter_ns
+
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        t0 = clock()
+        out = inner(*args, **kwargs)
+        samples.append(clock() - t0)
+        return out
+
+    setattr(obj, method, timed)
+    return samples
+
+
 def pinocchio_baseline(model: Any) -> tuple[float, float]:
     """Time ``pinocchio.aba`` and ``computeABADerivatives`` on ``model`` at a fixed state, print both, and
     return their medians [µs]: the yardsticks the benchmarks print their figures against."""

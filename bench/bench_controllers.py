@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _timing import pinocchio_baseline, row
+from _timing import pinocchio_baseline, row, timed_calls
 
 from exort.controllers import make_controller
 from exort.controllers.base import Controller
@@ -35,18 +35,7 @@ RUNS = 5  # whole 20 s runs per scenario and controller; their median × real ti
 
 def timed_updates(ctl: Controller) -> list[int]:
     """Wrap ``ctl.update`` so that every call's duration [ns] is recorded."""
-    samples: list[int] = []
-    inner = ctl.update
-    clock = time.perf_counter_ns
-
-    def update(*args, **kwargs):  # type: ignore[no-untyped-def]
-        t0 = clock()
-        out = inner(*args, **kwargs)
-        samples.append(clock() - t0)
-        return out
-
-    ctl.update = update  # type: ignore[method-assign]
-    return samples
+    return timed_calls(ctl, "update")
 
 
 def main(names: list[str]) -> None:

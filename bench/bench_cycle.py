@@ -2,10 +2,11 @@
 
 1. Per-phase compute of ``ControlLoop.step`` (read, safety, reference, control, write, telemetry) in
    lockstep over a real session, median and p99 [µs]. Under lockstep the plant integration (5 sub-steps
-   of Pinocchio ABA per 1 ms cycle) runs inside ``write``; it is the simulator's cost, not the
-   runtime's, so the plant step alone is timed in the same run and the cycle is also given without it.
-   Target: the whole cycle with ``adtsmc_exp`` at most 150 µs median, and at most 2 × (plant step + the
-   controller's ``update``, median of every call timed in a third run of the same session).
+   of Pinocchio ABA per 1 ms cycle, the simulated patient's torque held) runs inside ``write``; it is the
+   simulator's cost, not the runtime's. A third run of the same session times every ``plant.step`` and
+   every ``controller.update`` call as the session makes them (the arm moving, the patient pushing); the
+   patient's own torque model, also inside ``write``, is timed there too but left in the cycle. Target:
+   the whole cycle with ``adtsmc_exp`` at most 150 µs median, and at most 2 × (plant step + ``update``).
 2. Lockstep speed: the ~60 s ``reach_to_mouth`` session at 1 kHz, as ``exort run --fast`` runs it (with
    the binary session record, ``exort.records.record``), and the loop alone. Target: at most 6 s.
 
@@ -23,21 +24,25 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _timing import median_us
-from bench_controllers import timed_updates
+from _timing import timed_calls
 
 from exort.assembly.build import assemble, default_controller
 from exort.records.record import RecordWriter
 from exort.telemetry.ring import PHASES
 
 
-def update_us(session: str, controller: str) -> float:
-    """Median of every ``controller.update`` call [µs], each timed on its own, over one lockstep session."""
+def call_medians_us(session: str, controller: str) -> tuple[float, float, float]:
+    """Medians of every ``plant.step``, ``controller.update`` and patient-torque call [µs], each timed on its
+    own, over one lockstep session (−1 for the patient of a session without one)."""
     run = assemble(session=session, controller=controller, fast=True)
-    samples = timed_updates(run.loop.controller)
+    joints = run.loop.joints
+    plant_ns = timed_calls(joints.plant, "step")  # type: ignore[attr-defined]
+    update_ns = timed_calls(run.loop.controller, "update")
+    patient = joints.patient  # type: ignore[attr-defined]
+    patient_ns = timed_calls(patient, "torque") if patient is not None else [-1000]
     run.loop.run()
-    run.loop.joints.shutdown()
-    return statistics.median(samples) / 1e3
+    joints.shutdown()
+    return tuple(statistics.median(ns) / 1e3 for ns in (plant_ns, update_ns, patient_ns))  # type: ignore[return-value]
 
 
 def run_session(
@@ -66,16 +71,9 @@ def main() -> None:
     ap.add_argument("--session", default="reach_to_mouth")
     args = ap.parse_args()
 
-    run = assemble(session=args.session, controller=args.controller, fast=True)
-    plant = run.loop.joints.plant  # type: ignore[attr-defined]
-    plant.set_brakes(False)  # as while running (a braked plant takes the slower reduced-dynamics path)
-    tau = run.loop.robot.gravity(plant.q)  # roughly holds the arm where it is
-    plant_us = median_us(lambda: plant.step(tau, 1e-3), repeats=3000)
-    run.loop.joints.shutdown()
-
     wall_loop, cpu_loop, sim_s, phases, outcome = run_session(args.session, args.controller, record=False)
     wall_rec, cpu_rec, _, _, _ = run_session(args.session, args.controller, record=True)
-    law_us = update_us(args.session, args.controller)
+    plant_us, law_us, patient_us = call_medians_us(args.session, args.controller)
 
     print(f"one cycle, {args.controller} on the simulator, lockstep, session {args.session} "
           f"({sim_s:.1f} s simulated, outcome: {outcome}):")
@@ -83,11 +81,13 @@ def main() -> None:
         p = phases[name]
         print(f"  {name:<12} median {p['p50'] * 1e6:7.1f} µs   p99 {p['p99'] * 1e6:7.1f} µs")
     total = phases["total"]["p50"] * 1e6
-    print(f"  plant step alone (5 sub-steps of ABA, inside 'write'): median {plant_us:.1f} µs (same run)")
+    print(f"  plant step in the session (5 sub-steps of ABA, inside 'write'): median {plant_us:.1f} µs; "
+          (f"the patient's torque model, also inside 'write': {patient_us:.1f} µs" if patient_us >= 0 else
+             "no simulated patient") + " (a third run)")
     print(f"  whole cycle median {total:.1f} µs ({'within' if total <= 150 else 'OVER'} the 150 µs target); "
           f"without the plant ≈ {total - plant_us:.1f} µs")
     ratio = total / (plant_us + law_us)
-    print(f"  {args.controller}.update median {law_us:.1f} µs (a third run); cycle / (plant + update) = {ratio:.2f} "
+    print(f"  {args.controller}.update median {law_us:.1f} µs (the third run); cycle / (plant + update) = {ratio:.2f} "
           f"({'within' if ratio <= 2.0 else 'OVER'} the 2 × target of a therapy session)")
     print(f"lockstep session of {sim_s:.1f} s at 1 kHz:")
     for label, wall, cpu in (("as exort run --fast (with the record)", wall_rec, cpu_rec),
