@@ -81,9 +81,10 @@ def main() -> None:
         p = phases[name]
         print(f"  {name:<12} median {p['p50'] * 1e6:7.1f} µs   p99 {p['p99'] * 1e6:7.1f} µs")
     total = phases["total"]["p50"] * 1e6
+    beside = (f"the patient's torque model, also inside 'write': {patient_us:.1f} µs" if patient_us >= 0
+              else "no simulated patient")
     print(f"  plant step in the session (5 sub-steps of ABA, inside 'write'): median {plant_us:.1f} µs; "
-          (f"the patient's torque model, also inside 'write': {patient_us:.1f} µs" if patient_us >= 0 else
-             "no simulated patient") + " (a third run)")
+          f"{beside} (a third run)")
     print(f"  whole cycle median {total:.1f} µs ({'within' if total <= 150 else 'OVER'} the 150 µs target); "
           f"without the plant ≈ {total - plant_us:.1f} µs")
     ratio = total / (plant_us + law_us)

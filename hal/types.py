@@ -57,6 +57,9 @@ class JointState:
         tau_interaction: interaction torque [N·m] the person applies to each joint, positive along the joint's
             axis: a driver with an F/T or joint torque sensor fills it; None means no sensor, and the
             loop fills it with its sensorless estimate (``exort.interaction.momentum_observer``).
+
+    Ownership: a driver may rewrite the state it returned, arrays included, at its next read (the simulator
+    does: no allocation per cycle); a caller that keeps a state past the next read keeps ``copy()``.
     """
 
     q: FloatArray

@@ -14,7 +14,11 @@ control periods with the last command held, as it does in real time while the lo
 loop step then skips ahead by ``periods + 1``.
 
 ``JointState.ddq`` is the difference of successive measured velocities over the elapsed time
-(unfiltered, as a drive would give it). Real-time safe: no allocation beyond small numpy temporaries.
+(unfiltered, as a drive would give it).
+
+Ownership: ``read()`` returns the driver's one ``state``, rewritten in place by the next read (its arrays
+too); a caller that keeps a state across reads keeps ``state.copy()``. Real-time safe: without sensor noise
+or quantisation, ``read`` and ``write`` allocate no array (the plant's step allocates its own).
 """
 
 from __future__ import annotations
@@ -75,7 +79,7 @@ class SimJointInterface(JointInterface):
         self.dq0 = np.zeros(self.n) if dq0 is None else np.asarray(dq0, dtype=float)
         self._tau = np.zeros(self.n)
         self._status = np.zeros(self.n, dtype=np.uint32)
-        self._last_dq = np.zeros(self.n)
+        self._last_dq = np.zeros(self.n)  # the previous read's q̇ (its own array)
         self._last_t = 0.0
         self._elapsed = np.full(self.n, np.nan)  # the last positive elapsed time, as a vector [s]
         self._wall_origin_ns = 0
@@ -83,13 +87,14 @@ class SimJointInterface(JointInterface):
         self.patient = patient
         self.patient_torque = np.zeros(self.n)
         self.interaction_sensor = interaction_sensor
-        self.state = JointState.zeros(self.n)
+        self.state = JointState.zeros(self.n)  # the one state ``read`` rewrites
+        self._sensed = np.zeros(self.n)  # state.tau_interaction with the ideal sensor
 
     def _configure(self) -> None:
         self.plant.reset(self.q0, self.dq0)
         self.plant.set_brakes(True)
         self._status[:] = JointStatus.BRAKE_ENGAGED
-        self._last_dq = self.dq0.copy()
+        self._last_dq[...] = self.dq0
         self._last_t = 0.0
         self._periods = 0
         if self.patient is not None:
@@ -110,21 +115,26 @@ class SimJointInterface(JointInterface):
             due = (time.monotonic_ns() - self._wall_origin_ns) // round(self.period_s * 1e9)
             if due > self._periods:
                 self._advance(int(due) - self._periods)
-        q, dq = self.plant.measure()
-        t = self.plant.t
+        st, plant = self.state, self.plant
+        plant.measure_into(st.q, st.dq)
+        t = plant.t
         elapsed = t - self._last_t
         if elapsed > 0:  # Δq̇ / elapsed; an array / array divide is cheaper than / a Python float, with the same bits
             if elapsed != self._elapsed[0]:
                 self._elapsed.fill(elapsed)
-            ddq = np.subtract(dq, self._last_dq)
-            np.divide(ddq, self._elapsed, ddq)
-        else:
-            ddq = self.state.ddq
-        self._last_dq = dq
+            np.subtract(st.dq, self._last_dq, st.ddq)
+            np.divide(st.ddq, self._elapsed, st.ddq)
+        self._last_dq[...] = st.dq
         self._last_t = t
-        self.state = JointState(q, dq, ddq, self.plant.tau_applied.copy(), round(t * 1e9), self._status.copy(),
-                                self.patient_torque.copy() if self.interaction_sensor else None)
-        return self.state
+        st.tau[...] = plant.tau_applied
+        st.stamp_ns = round(t * 1e9)
+        st.status[...] = self._status
+        if self.interaction_sensor:
+            self._sensed[...] = self.patient_torque
+            st.tau_interaction = self._sensed
+        else:
+            st.tau_interaction = None
+        return st
 
     def cue(self, goal: FloatArray, repetition: int) -> None:
         """Show the simulated patient the exercise's next goal pose [rad] now (no patient: nothing)."""
@@ -154,13 +164,13 @@ class SimJointInterface(JointInterface):
     def _write(self, command: JointCommand) -> WriteStatus:
         if command.brake:
             self.plant.set_brakes(True)
-            self._tau = np.zeros(self.n)
+            self._tau.fill(0.0)
             self._status[:] = JointStatus.BRAKE_ENGAGED
         else:
             if self.plant.any_brake_engaged:
                 self.plant.set_brakes(False)
                 self._status[:] = JointStatus.OK
-            self._tau = np.array(command.values, dtype=float)
+            self._tau[...] = command.values
         if self.clock == "lockstep":
             self._advance(1)
         return WriteStatus.OK

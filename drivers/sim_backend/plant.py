@@ -244,16 +244,22 @@ class Plant:
 
     # ---- sensors -------------------------------------------------------------------------------------
     def measure(self) -> tuple[FloatArray, FloatArray]:
-        """Measured (q, q̇): the true state with noise and quantisation applied. Advances the noise RNG."""
-        q = self.q
-        dq = self.dq
+        """Measured (q, q̇), fresh arrays: the true state with noise and quantisation applied. Advances the
+        noise RNG."""
+        q, dq = np.empty(self.n), np.empty(self.n)
+        self.measure_into(q, dq)
+        return q, dq
+
+    def measure_into(self, q: FloatArray, dq: FloatArray) -> None:
+        """``measure`` written into the caller's arrays (nothing allocated without noise or quantisation)."""
+        q[...] = self.q
+        dq[...] = self.dq
         if self.noise_q > 0:
-            q = q + self.rng.normal(0.0, self.noise_q, self.n)
+            q += self.rng.normal(0.0, self.noise_q, self.n)
         if self.noise_dq > 0:
-            dq = dq + self.rng.normal(0.0, self.noise_dq, self.n)
+            dq += self.rng.normal(0.0, self.noise_dq, self.n)
         if self.encoder_resolution:
-            q = np.round(q / self.encoder_resolution) * self.encoder_resolution
-        return np.array(q), np.array(dq)
+            q[...] = np.round(q / self.encoder_resolution) * self.encoder_resolution
 
     def energy(self) -> float:
         """Kinetic + potential energy [J] of the true state (armature included in the kinetic part)."""

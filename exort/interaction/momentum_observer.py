@@ -94,7 +94,7 @@ class MomentumObserver:
                   self._dq_mid, self._acc)
 
     def update(self, q: FloatArray, dq: FloatArray, tau_applied: FloatArray, dt: float) -> FloatArray:
-        """Take the next sample, ``dt`` [s] after the last, under the torque applied in between [N·m];
+        """Take the next sample (float64 arrays), ``dt`` [s] after the last, under the torque applied in between [N·m];
         returns ``residual`` (the observer's own array, rewritten by the next update: copy it to keep it).
         A sample with no time passed (dt ≤ 0) changes nothing."""
         if dt <= 0.0:
@@ -102,7 +102,6 @@ class MomentumObserver:
         if dt != self._dt:
             self._dt, self._a = dt, math.exp(-self.gain * dt)
         work, q_mid, dq_mid, acc = self._work, self._q_mid, self._dq_mid, self._acc
-        _midpoint(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), 1.0 / dt, work, q_mid, dq_mid, acc)
-        _filter(pin.rnea(self.model, self.data, q_mid, dq_mid, acc), np.asarray(tau_applied, dtype=float), self._a,
-                work, self.residual)
+        _midpoint(q, dq, 1.0 / dt, work, q_mid, dq_mid, acc)
+        _filter(pin.rnea(self.model, self.data, q_mid, dq_mid, acc), tau_applied, self._a, work, self.residual)
         return self.residual

@@ -235,7 +235,8 @@ class ControlLoop:
                 state.tau_interaction = self._nan
             else:
                 dt = (state.stamp_ns - self._observed_ns) * 1e-9
-                state.tau_interaction = obs.update(state.q, state.dq, state.tau, dt).copy()  # the state's own
+                # the observer's own array, rewritten at the next read as the state is (hal.types.JointState)
+                state.tau_interaction = obs.update(state.q, state.dq, state.tau, dt)
                 self._observed_ns = state.stamp_ns
         return state
 

@@ -129,6 +129,7 @@ class FaultDrill:
         self.cycle = 0
         self.plant: Any = None  # set by ``attach_plant`` (push and saturate act through it)
         self._last_state: JointState | None = None
+        self._freezes = any(inj.kind == "freeze" for inj in injections)
         self._frozen: JointState | None = None
         self._push: dict[int, tuple[float, float]] = {}  # injection index -> (direction, release point)
         self._let_go: set[int] = set()  # pushes whose hand has let go
@@ -162,7 +163,8 @@ class FaultDrill:
                 self._frozen = self._last_state if self._last_state is not None else state
             return self._frozen
         self._frozen = None
-        self._last_state = state
+        if self._freezes:  # a copy: a driver may rewrite its state at the next read (hal.types.JointState)
+            self._last_state = state.copy()
         return state
 
     def late(self) -> bool:
