@@ -153,7 +153,7 @@ def test_a_released_brake_holds_no_load(robot: RobotModel) -> None:
 def test_a_free_step_is_semi_implicit_euler_on_aba_sub_step_by_sub_step(robot: RobotModel) -> None:
     """The compiled sub-step (``substep.euler_friction``) computes the model's expressions in their order,
     bit for bit: friction with the C library's tanh, external torque at the sub-step's start, ABA, then
-    q̇ ← q̇ + h q̈ and q ← q + h q̇. The arrays held before a step are not written by it."""
+    q̇ ← q̇ + h q̈ and q ← q + h q̇, in the plant's own arrays (rewritten in place: no allocation per step)."""
     def ext(t: float) -> np.ndarray:
         return np.full(5, math.sin(40.0 * t))
 
@@ -175,4 +175,4 @@ def test_a_free_step_is_semi_implicit_euler_on_aba_sub_step_by_sub_step(robot: R
     plant.step(tau, 7 * h)
     assert plant.ticks == 7
     assert plant.q.tobytes() == q.tobytes() and plant.dq.tobytes() == dq.tobytes()
-    assert held_q.tobytes() == Q_TEST.tobytes() and held_dq[0] == 0.0031
+    assert held_q is plant.q and held_dq is plant.dq

@@ -25,6 +25,9 @@ Model::
   the safety monitors, not the plant, guard the range of motion.
 - Deterministic: the same inputs and seed give the same trajectory bit for bit. Time is an integer
   sub-step count, so it does not drift.
+- Ownership: ``q``, ``dq``, ``ddq`` and ``tau_applied`` are the plant's own arrays, rewritten in place by the
+  next ``step`` on the free path (copy them to keep a value); the braked path and a command queued behind
+  an actuation delay allocate new ones.
 
 Cost per free sub-step: one ``pinocchio.aba`` and one compiled call (``substep.euler_friction``: the
 Euler update and the next sub-step's friction), or with implicit friction ``crba`` + ``nonLinearEffects`` and
@@ -115,6 +118,8 @@ class Plant:
         self.delay_steps = round(actuation_delay * self.rate_hz)
         self._inv_vc = 1.0 / coulomb_velocity
         self._tau_net = np.zeros(self.n)  # the free path's torque after friction, rewritten every sub-step
+        self._tau_ext = np.zeros(self.n)  # the free path's torque with the external loads, rewritten every sub-step
+        self._tau_motor = np.zeros(self.n)  # the saturated command without actuation delay
         self._work = np.zeros((self.n, self.n + 1))  # implicit friction: the Cholesky factor and Δq̇
         self._has_external = joint_torque is not None or hand_force is not None
         self.brakes = np.zeros(self.n, dtype=bool)
@@ -186,10 +191,12 @@ class Plant:
         the actuation delay, the one it replaces until then. ``held`` [N·m] is an external joint torque held
         over the whole step (a simulated patient's), not limited by ``torque_limit`` and not delayed."""
         steps = max(1, round(duration * self.rate_hz))
-        tau_motor = np.minimum(np.maximum(tau, self._neg_torque_limit), self.torque_limit)  # = np.clip, cheaper
-        if self.delay_steps == 0:
+        if self.delay_steps == 0:  # = np.clip, cheaper; into the plant's own array (``tau_applied``)
+            out = self._tau_motor
+            tau_motor = np.minimum(np.maximum(tau, self._neg_torque_limit, out=out), self.torque_limit, out=out)
             self._hold(tau_motor, steps, held)
             return
+        tau_motor = np.minimum(np.maximum(tau, self._neg_torque_limit), self.torque_limit)  # queued: its own array
         pending = self._pending
         pending.append((self.ticks + self.delay_steps, tau_motor))
         end = self.ticks + steps
@@ -219,20 +226,20 @@ class Plant:
             # external_torque's checks; with a hand force, external_torque adds Jᵀ F
             timed = self.joint_torque if self.hand_force is None else None
             external = self.external_torque if self._has_external and timed is None else None
-            q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)  # this step's own arrays, updated in place
             t0 = self.ticks
             if implicit:
-                ddq = np.empty(self.n)  # this step's q̈, written by every sub-step
+                ddq = self.ddq  # written in place by every sub-step
+            tau_ext = self._tau_ext
             friction(tau_motor, dq, viscous, coulomb, inv_vc, tau_net)
             for i in range(steps):
                 if timed is not None:
-                    tau_i = tau_net + timed((t0 + i) * h)
+                    tau_i = np.add(tau_net, timed((t0 + i) * h), tau_ext)
                 elif external is not None:
-                    tau_i = tau_net + external((t0 + i) * h, q)
+                    tau_i = np.add(tau_net, external((t0 + i) * h, q), tau_ext)
                 else:
                     tau_i = tau_net
                 if held is not None:
-                    tau_i = tau_i + held
+                    tau_i = np.add(tau_i, held, tau_ext)
                 if implicit:
                     implicit_friction_euler(q, dq, crba(model, data, q), nle(model, data, q, dq), tau_i, h, tau_motor,
                                             viscous, coulomb, inv_vc, tau_net, ddq, work)
@@ -240,7 +247,7 @@ class Plant:
                     ddq = aba(model, data, q, dq, tau_i)
                     euler_friction(q, dq, ddq, h, tau_motor, viscous, coulomb, inv_vc, tau_net)
             self.ticks += steps
-        self.q, self.dq, self.ddq = q, dq, np.asarray(ddq)
+        self.q, self.dq, self.ddq = q, dq, ddq
 
     # ---- sensors -------------------------------------------------------------------------------------
     def measure(self) -> tuple[FloatArray, FloatArray]:
