@@ -82,8 +82,8 @@ def test_adtsmc_rides_through_the_longest_gap_below_the_stall_limit(controller: 
         loop.step()
         requests.append(ctl.u.copy())
         written.append(joints._tau.copy())
-        surface.append(ctl.diagnostics()["s"])
-        sigma.append(ctl.diagnostics()["sigma"])
+        surface.append(ctl.diagnostics()["s"].copy())  # rewritten two updates later
+        sigma.append(ctl.diagnostics()["sigma"].copy())
     faults = [r.message(sup.limits.names) for r in sup.log.records if r.kind == "fault"]
     assert sup.state is RunState.RUNNING and not faults, faults
     rate_step = sup.limits.torque_rate_max * loop.period_s

@@ -299,8 +299,8 @@ def integrate(
 
 
 @njit(
-    _M(_V, _V, _V, _V, _V, _V, _V, _M, _M, _M, _M, _V, _M, float64, float64, _M, float64, float64, boolean,
-       boolean, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, float64, float64, _B),
+    types.void(_V, _V, _V, _V, _V, _V, _V, _M, _M, _M, _M, _V, _M, float64, float64, _M, float64, float64, boolean,
+               boolean, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, float64, float64, _B, _M),
     cache=True, nogil=True, error_model="numpy",
 )
 def dynamic_law(
@@ -310,8 +310,8 @@ def dynamic_law(
     obs: FloatArray, dt_obs: float, beta: float, exponential: bool,
     adaptive: bool, w_in: FloatArray, b_in: FloatArray, w: FloatArray, b: FloatArray, b0: FloatArray,
     kmin: FloatArray, kmax: FloatArray, hidden: FloatArray, cap: FloatArray, dead: FloatArray, rate: float,
-    keep: float, saturated: BoolArray,
-) -> FloatArray:
+    keep: float, saturated: BoolArray, out: FloatArray,
+) -> None:
     """One step of the dynamic law (``sliding_mode``): observer, surfaces, gains, u̇ and u = ∫u̇.
 
     Inputs: the measured state and the reference; the nominal model at the applied torque (q̈ ``m_now``,
@@ -321,12 +321,11 @@ def dynamic_law(
     otherwise). ``saturated`` (n,) says which joints were at their torque limit: it freezes the ELM's
     growth and is then overwritten with this step's.
 
-    Returns a new (OUT_ROWS, n) array: s, σ, u̇ (after the rate clamp), the new u, K̂₁ and K̂₂ (the
-    constant gains when not adaptive). Updates ``obs`` (including m⁺) in place.
+    Writes ``out`` (OUT_ROWS, n), which must not share memory with ``u``: s, σ, u̇ (after the rate clamp),
+    the new u, K̂₁ and K̂₂ (the constant gains when not adaptive). Updates ``obs`` (including m⁺) in place.
     """
     n = q.shape[0]
     acc = observe(dq, dt_obs, m_now, obs, beta)
-    out = np.empty((OUT_ROWS, n))
     e, de, dde, ds, s_pow = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     surfaces(q, dq, q_d, dq_d, ddq_d, acc, par, gamma, out, e, de, dde, ds, s_pow)
     if adaptive:
@@ -337,7 +336,6 @@ def dynamic_law(
         out[OUT_K2] = par[K2]
     v = jerk_demand(dq, acc, dddq_d, ddq_dq, ddq_dv, M, dde, ds, s_pow, out, par, exponential)
     integrate(v, M, Minv, dq, acc, u, m_now, h, par, out, obs, saturated)
-    return out
 
 
 # ---- asmc_fnn (``fnn``) ----------------------------------------------------------------------------------

@@ -15,7 +15,10 @@ Derivations: ``docs/controllers.md``.
 Units: rad, rad/s, rad/s², N·m; α₁, α₂, λ in 1/s; K₁, K₂ in rad/s² (static law) or rad/s³ (dynamic law).
 Real-time safe ``update``: for the dynamic law one ``computeABADerivatives`` and one ``crba`` around two
 compiled calls (``kernels.friction_compensated``, ``kernels.dynamic_law``), for the static law one RNEA
-between two; the only allocations are the fresh output arrays, which ``diagnostics()`` returns.
+between two. The dynamic law's outputs (u, the diagnostics, the ELM gains) are rows of two preallocated tables
+used in turn: ``update``'s torque and ``diagnostics()`` are rewritten two updates later (copy them to keep
+them), and the law allocates no array of its own (Pinocchio's bindings return copies). The static law
+returns fresh arrays.
 """
 
 from __future__ import annotations
@@ -116,6 +119,19 @@ class SlidingMode(ModelBased):
         self._saturated = np.zeros(n, dtype=bool)
         self._stamp = -1  # stamp_ns of the last measurement the acceleration estimator took
         self._diag: dict[str, FloatArray] = {}
+        self._m_now_buf = np.zeros(n)  # the dynamic law's m_now, copied from data.ddq
+        #: the dynamic law's two output tables, used in turn (the one being written never holds the u it reads),
+        #: each with its u row, its ELM gains rows and its diagnostics dict (views, made once)
+        self._outs = (np.zeros((kernels.OUT_ROWS, n)), np.zeros((kernels.OUT_ROWS, n)))
+        self._views = tuple(self._out_views(out) for out in self._outs)
+        self._turn = 0
+
+    def _out_views(self, out: FloatArray) -> tuple[FloatArray, FloatArray, dict[str, FloatArray]]:
+        """(u, the ELM gains, the diagnostics) of one output table of the dynamic law: views into it."""
+        diag = {"s": out[kernels.OUT_S], "sigma": out[kernels.OUT_SIGMA], "u_dot": out[kernels.OUT_U_DOT]}
+        if self.elm is not None:
+            diag.update(K1=out[kernels.OUT_K1], K2=out[kernels.OUT_K2])
+        return out[kernels.OUT_U], out[kernels.OUT_K1: kernels.OUT_K2 + 1], diag
 
     def _kernel_params(self) -> FloatArray:
         """The per-joint constants as the compiled law takes them: ``par`` (kernels.PARAMS, n)."""
@@ -185,19 +201,19 @@ class SlidingMode(ModelBased):
         dt_obs = dt if state.stamp_ns != self._stamp else 0.0
         self._stamp = state.stamp_ns
         elm = self.elm
-        m_now = data.ddq  # the nominal model's q̈ at the applied torque
-        out = kernels.dynamic_law(
+        m_now = self._m_now_buf
+        m_now[...] = data.ddq  # the nominal model's q̈ at the applied torque
+        self._turn = turn = 1 - self._turn
+        kernels.dynamic_law(
             q, dq, ref.q, ref.dq, ref.ddq, ref.dddq, m_now, data.ddq_dq, data.ddq_dv, pin.crba(model, data, q),
             data.Minv, self.u, par, self.gamma, h, self.accel.obs, dt_obs, self.accel.beta(dt_obs), self._exponential,
             elm is not None, *(self._elm_args if elm is None else elm.kernel_args(h)), self._saturated,
+            self._outs[turn],
         )
         self._m_now, self._u_prev = m_now, self.u
-        self.u = out[kernels.OUT_U]
-        self._diag = {"s": out[kernels.OUT_S], "sigma": out[kernels.OUT_SIGMA], "u_dot": out[kernels.OUT_U_DOT]}
+        self.u, gains, self._diag = self._views[turn]
         if elm is not None:
-            elm.gains = out[kernels.OUT_K1: kernels.OUT_K2 + 1]
-            self._diag["K1"] = out[kernels.OUT_K1]
-            self._diag["K2"] = out[kernels.OUT_K2]
+            elm.gains = gains
         return self.u
 
     def track(self, applied: FloatArray) -> None:
@@ -215,12 +231,12 @@ class SlidingMode(ModelBased):
         limited = applied != self.u
         self.accel.expect(self._m_now + self.data.Minv.dot(applied - self._u_prev))
         self._saturated |= limited
-        self.u = np.array(applied, dtype=float)
+        self.u[...] = applied
 
     def diagnostics(self) -> dict[str, FloatArray]:
         """The last step's surfaces (``s``, ``sigma``), ``u_dot`` [N·m/s] and ELM gains ``K1``, ``K2``.
 
-        The arrays are fresh each step (never overwritten later), so callers may keep them.
+        The dynamic law's arrays are rewritten two updates later (the module docstring): copy them to keep them.
         """
         return self._diag
 
