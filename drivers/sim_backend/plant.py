@@ -120,6 +120,7 @@ class Plant:
         self._tau_net = np.zeros(self.n)  # the free path's torque after friction, rewritten every sub-step
         self._tau_ext = np.zeros(self.n)  # the free path's torque with the external loads, rewritten every sub-step
         self._tau_motor = np.zeros(self.n)  # the saturated command without actuation delay
+        self._ddq = np.zeros(self.n)  # the free explicit path's q̈ of the last sub-step
         self._work = np.zeros((self.n, self.n + 1))  # implicit friction: the Cholesky factor and Δq̇
         self._has_external = joint_torque is not None or hand_force is not None
         self.brakes = np.zeros(self.n, dtype=bool)
@@ -247,6 +248,9 @@ class Plant:
                     ddq = aba(model, data, q, dq, tau_i)
                     euler_friction(q, dq, ddq, h, tau_motor, viscous, coulomb, inv_vc, tau_net)
             self.ticks += steps
+            if not implicit:  # into the plant's own array: the binding's fresh one is not kept
+                self._ddq[...] = ddq
+                ddq = self._ddq
         self.q, self.dq, self.ddq = q, dq, ddq
 
     # ---- sensors -------------------------------------------------------------------------------------
