@@ -10,7 +10,9 @@ Upper bounds: a sampled PD on an inertia m (ZOH at period h, state measured at t
 if k_d < 2m/h and k_p < 2k_d/h, so only if k_p < 4m/h² (Jury's test on z² − (2 − k_p h²/2m − k_d h/m)z +
 1 + k_p h²/2m − k_d h/m). Gains beyond those at the fastest rate exort runs (``FASTEST_RATE_HZ``), with m
 the joint's largest inertia over its range (1 for computed torque), cannot be stable and are refused.
-``update`` is real-time safe: one Pinocchio pass (RNEA) and a few small numpy operations.
+``update`` is real-time safe: one Pinocchio pass (RNEA) and a few small numpy operations into the controller's
+own arrays: the error in ``diagnostics()`` and PD + gravity's torque are rewritten by the next update (copy
+them to keep them).
 """
 
 from __future__ import annotations
@@ -61,9 +63,17 @@ class _JointSpacePD(ModelBased):
         self.kp = np.asarray(kp, dtype=float)
         self.kd = np.asarray(kd, dtype=float)
         self._e = np.zeros(robot.n)
+        self._out = np.zeros(robot.n)  # the torque (PD + gravity) or the acceleration (computed torque)
+        self._tmp = np.zeros(robot.n)
 
     def reset(self, state: JointState, ref: Reference) -> None:
-        self._e = state.q - ref.q
+        np.subtract(state.q, ref.q, out=self._e)
+
+    def _terms(self, state: JointState, ref: Reference) -> tuple[FloatArray, FloatArray]:
+        """(e, K_d ė) into the controller's arrays (``_e``, ``_tmp``)."""
+        e = np.subtract(state.q, ref.q, out=self._e)
+        kd_de = np.multiply(self.kd, np.subtract(state.dq, ref.dq, out=self._tmp), out=self._tmp)
+        return e, kd_de
 
     def diagnostics(self) -> dict[str, FloatArray]:
         return {"e": self._e}
@@ -73,10 +83,10 @@ class PDGravity(_JointSpacePD):
     """PD plus gravity compensation. See the module docstring."""
 
     def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
-        e = state.q - ref.q
-        self._e = e
+        e, kd_de = self._terms(state, ref)
         g = pin.computeGeneralizedGravity(self.model, self.data, state.q)
-        return np.asarray(g - self.kp * e - self.kd * (state.dq - ref.dq))
+        tau = np.subtract(g, np.multiply(self.kp, e, out=self._out), out=self._out)  # g − K_p e − K_d ė
+        return np.subtract(tau, kd_de, out=tau)
 
     @classmethod
     def from_config(cls, robot: RobotModel, params: Section, name: str) -> PDGravity:
@@ -93,9 +103,9 @@ class ComputedTorque(_JointSpacePD):
         self.friction = friction
 
     def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
-        e = state.q - ref.q
-        self._e = e
-        a = ref.ddq - self.kd * (state.dq - ref.dq) - self.kp * e
+        e, kd_de = self._terms(state, ref)
+        a = np.subtract(ref.ddq, kd_de, out=self._out)  # q̈_d − K_d ė − K_p e
+        a = np.subtract(a, np.multiply(self.kp, e, out=self._tmp), out=a)
         tau = np.asarray(pin.rnea(self.model, self.data, state.q, state.dq, a))
         if self.friction:
             tau = tau + self.robot.friction(state.dq)
