@@ -125,24 +125,35 @@ def simulate(
     """
     robot = robot or load_robot()
     ctl = make_controller(controller, robot) if isinstance(controller, str) else controller
-    cycles = scenario.cycles + 1
-    joints = SimJointInterface(
-        build_plant(scenario, robot), robot.joint_names, period_s=1.0 / scenario.rate_hz, clock="lockstep",
-        q0=scenario.q0, dq0=scenario.dq0,
-    )
-    supervisor = ResearchGuard(robot.torque_peak, DIVERGENCE_RAD)
     wall0 = time.perf_counter()
+    joints = research_joints(scenario, robot)
     with joints:
         joints.configure()
         joints.activate()  # before the loop reads its first state: activate() releases the initial velocity
-        traces = _Traces(robot.n, cycles)
-        loop = ControlLoop(joints, ctl, scenario.reference, supervisor, robot,
-                           Scheduler(SchedulerConfig(scenario.rate_hz, "lockstep", busy_wait_s=0.0)),
-                           ring_capacity=1, sampler=traces)
+        loop, traces, supervisor = research_loop(joints, ctl, scenario, robot)
         report = (lambda lp: on_progress(lp.t)) if on_progress is not None else None
-        loop.run(max_cycles=cycles, on_cycle=report, every=PROGRESS_CYCLES)
+        loop.run(max_cycles=traces.cycles, on_cycle=report, every=PROGRESS_CYCLES)
         loop.ring.close()  # its segment's name goes now, not when collected: a pool may end this worker first
     wall = time.perf_counter() - wall0
     if supervisor.failure is not None:
         raise supervisor.failure
     return traces.result(ctl.name, scenario.name, bool(supervisor.diverged), wall)
+
+
+def research_joints(scenario: Scenario, robot: RobotModel) -> SimJointInterface:
+    """The scenario's simulated joints (lockstep), with its plant derived from ``robot``; not configured."""
+    return SimJointInterface(
+        build_plant(scenario, robot), robot.joint_names, period_s=1.0 / scenario.rate_hz, clock="lockstep",
+        q0=scenario.q0, dq0=scenario.dq0,
+    )
+
+
+def research_loop(joints: SimJointInterface, ctl: Controller, scenario: Scenario,
+                  robot: RobotModel) -> tuple[ControlLoop, _Traces, ResearchGuard]:
+    """``simulate``'s loop on ``joints`` (active), with its traces (``scenario.cycles + 1`` rows) and guard."""
+    supervisor = ResearchGuard(robot.torque_peak, DIVERGENCE_RAD)
+    traces = _Traces(robot.n, scenario.cycles + 1)
+    loop = ControlLoop(joints, ctl, scenario.reference, supervisor, robot,
+                       Scheduler(SchedulerConfig(scenario.rate_hz, "lockstep", busy_wait_s=0.0)),
+                       ring_capacity=1, sampler=traces)
+    return loop, traces, supervisor
