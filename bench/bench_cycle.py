@@ -5,7 +5,8 @@
    of Pinocchio ABA per 1 ms cycle, the simulated patient's torque held) runs inside ``write``; it is the
    simulator's cost, not the runtime's. A third run of the same session times every ``plant.step`` and
    every ``controller.update`` call as the session makes them (the arm moving, the patient pushing); the
-   patient's own torque model, also inside ``write``, is timed there too but left in the cycle. Target:
+   patient's own torque model, also inside ``write``, is timed there too but left in the cycle; the ratio
+   with a plant held still at one pose (no motion, no patient) is printed beside. Target:
    the whole cycle with ``adtsmc_exp`` at most 150 µs median, and at most 2 × (plant step + ``update``).
 2. Lockstep speed: the ~60 s ``reach_to_mouth`` session at 1 kHz, as ``exort run --fast`` runs it (with
    the binary session record, ``exort.records.record``), and the loop alone. Target: at most 6 s.
@@ -24,7 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _timing import timed_calls
+from _timing import median_us, timed_calls
 
 from exort.assembly.build import assemble, default_controller
 from exort.records.record import RecordWriter
@@ -43,6 +44,17 @@ def call_medians_us(session: str, controller: str) -> tuple[float, float, float]
     run.loop.run()
     joints.shutdown()
     return tuple(statistics.median(ns) / 1e3 for ns in (plant_ns, update_ns, patient_ns))  # type: ignore[return-value]
+
+
+def still_plant_us(session: str, controller: str) -> float:
+    """Median plant step [µs] held still at the session's first pose by its gravity torque, with no patient."""
+    run = assemble(session=session, controller=controller, fast=True)
+    plant = run.loop.joints.plant  # type: ignore[attr-defined]
+    plant.set_brakes(False)  # as while running (a braked plant takes the slower reduced-dynamics path)
+    tau = run.loop.robot.gravity(plant.q)
+    us = median_us(lambda: plant.step(tau, 1e-3), repeats=3000)
+    run.loop.joints.shutdown()
+    return us
 
 
 def run_session(
@@ -74,6 +86,7 @@ def main() -> None:
     wall_loop, cpu_loop, sim_s, phases, outcome = run_session(args.session, args.controller, record=False)
     wall_rec, cpu_rec, _, _, _ = run_session(args.session, args.controller, record=True)
     plant_us, law_us, patient_us = call_medians_us(args.session, args.controller)
+    still_us = still_plant_us(args.session, args.controller)
 
     print(f"one cycle, {args.controller} on the simulator, lockstep, session {args.session} "
           f"({sim_s:.1f} s simulated, outcome: {outcome}):")
@@ -90,6 +103,8 @@ def main() -> None:
     ratio = total / (plant_us + law_us)
     print(f"  {args.controller}.update median {law_us:.1f} µs (the third run); cycle / (plant + update) = {ratio:.2f} "
           f"({'within' if ratio <= 2.0 else 'OVER'} the 2 × target of a therapy session)")
+    print(f"  (a plant held still at one pose, no patient: {still_us:.1f} µs, cycle / (that + update) = "
+          f"{total / (still_us + law_us):.2f}; each timed call's median includes its timer's ~0.1 µs)")
     print(f"lockstep session of {sim_s:.1f} s at 1 kHz:")
     for label, wall, cpu in (("as exort run --fast (with the record)", wall_rec, cpu_rec),
                              ("loop alone", wall_loop, cpu_loop)):
