@@ -27,6 +27,7 @@ import time
 from typing import ClassVar, Literal
 
 import numpy as np
+from numba import float64, njit, void
 
 from drivers.sim_backend.patient import SimulatedPatient
 from drivers.sim_backend.plant import Plant
@@ -34,6 +35,20 @@ from hal.interface import JointInterface
 from hal.types import CommandMode, FloatArray, JointCommand, JointState, JointStatus, WriteStatus
 
 Clock = Literal["lockstep", "wall"]
+_V = float64[::1]
+
+
+@njit(void(_V, _V, float64, _V, _V, _V, _V), cache=True, nogil=True, error_model="numpy")
+def _measured(q_in: FloatArray, dq_in: FloatArray, elapsed: float, last_dq: FloatArray, q: FloatArray,
+              dq: FloatArray, ddq: FloatArray) -> None:
+    """In place: q, q̇ ← the measurement; q̈ ← (q̇ − last q̇) / elapsed when elapsed > 0 (else kept); last q̇ ← q̇.
+    ``q_in``, ``dq_in`` may be ``q``, ``dq`` themselves."""
+    for j in range(q.shape[0]):
+        q[j] = q_in[j]
+        dq[j] = dq_in[j]
+        if elapsed > 0.0:
+            ddq[j] = (dq[j] - last_dq[j]) / elapsed
+        last_dq[j] = dq[j]
 
 
 class SimJointInterface(JointInterface):
@@ -81,7 +96,6 @@ class SimJointInterface(JointInterface):
         self._status = np.zeros(self.n, dtype=np.uint32)
         self._last_dq = np.zeros(self.n)  # the previous read's q̇ (its own array)
         self._last_t = 0.0
-        self._elapsed = np.full(self.n, np.nan)  # the last positive elapsed time, as a vector [s]
         self._wall_origin_ns = 0
         self._periods = 0
         self.patient = patient
@@ -116,15 +130,14 @@ class SimJointInterface(JointInterface):
             if due > self._periods:
                 self._advance(int(due) - self._periods)
         st, plant = self.state, self.plant
-        plant.measure_into(st.q, st.dq)
+        q, dq = st.q, st.dq
+        if plant.noise_q > 0 or plant.noise_dq > 0 or plant.encoder_resolution:
+            plant.measure_into(q, dq)
+            true_q, true_dq = q, dq
+        else:  # the true state, copied by the compiled call
+            true_q, true_dq = plant.q, plant.dq
         t = plant.t
-        elapsed = t - self._last_t
-        if elapsed > 0:  # Δq̇ / elapsed; an array / array divide is cheaper than / a Python float, with the same bits
-            if elapsed != self._elapsed[0]:
-                self._elapsed.fill(elapsed)
-            np.subtract(st.dq, self._last_dq, st.ddq)
-            np.divide(st.ddq, self._elapsed, st.ddq)
-        self._last_dq[...] = st.dq
+        _measured(true_q, true_dq, t - self._last_t, self._last_dq, q, dq, st.ddq)
         self._last_t = t
         st.tau[...] = plant.tau_applied
         st.stamp_ns = round(t * 1e9)
