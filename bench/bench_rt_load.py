@@ -13,10 +13,10 @@ Reported for both: deadline misses (cycles that began after the next release: th
 for the bare loop a wake-up past the next deadline), lateness p99 / p99.9 / max [µs], and for the session
 the compute share of the period (compute p50 / p99 / max ÷ period). Whether SCHED_FIFO, mlockall and the
 CPU pinning were granted is printed, and, to tell the causes apart: the session's cycles that ended past
-the next release, split into those that woke up late and those whose compute ran long, the garbage
-collections, and both loops' page faults and involuntary context switches. Targets: p99(session) −
-p99(bare) ≤ 50 µs, misses(session) ≤ misses(bare). An isolated CPU (isolcpus / cpusets) is not set up
-here; the loop CPU is shared with the kernel's own work.
+the next release, split into those that woke up late and those whose compute ran long, and both loops'
+page faults, involuntary context switches and garbage collections (the session's over its cycles).
+Targets: p99(session) − p99(bare) ≤ 50 µs, misses(session) ≤ misses(bare). An isolated CPU (isolcpus /
+cpusets) is not set up here; the loop CPU is shared with the kernel's own work.
 
 Run: ``.venv/bin/python bench/bench_rt_load.py [--seconds 600] [--session reach_to_mouth] [--cpu N]``
 """
@@ -83,15 +83,17 @@ def stop_stress(procs: list[subprocess.Popen[bytes]]) -> None:
         p.wait(timeout=10)
 
 
-def thread_usage() -> tuple[int, int, int]:
-    """(minor page faults, major page faults, involuntary context switches) of the calling thread so far."""
+def thread_usage() -> tuple[int, int, int, int]:
+    """(minor page faults, major page faults, involuntary context switches, garbage collections) of the
+    calling thread (the collections: of the process) so far."""
     u = resource.getrusage(resource.RUSAGE_THREAD)
-    return u.ru_minflt, u.ru_majflt, u.ru_nivcsw
+    return u.ru_minflt, u.ru_majflt, u.ru_nivcsw, sum(g["collections"] for g in gc.get_stats())
 
 
-def usage_since(before: tuple[int, int, int]) -> str:
-    minor, major, preempted = (b - a for a, b in zip(before, thread_usage(), strict=True))
-    return f"{minor} minor / {major} major page faults, {preempted} involuntary context switches"
+def usage_since(before: tuple[int, int, int, int]) -> str:
+    minor, major, preempted, collections = (b - a for a, b in zip(before, thread_usage(), strict=True))
+    return (f"{minor} minor / {major} major page faults, {preempted} involuntary context switches, "
+            f"{collections} garbage collections")
 
 
 def bare_loop(seconds: float) -> tuple[Histogram, int]:
@@ -122,7 +124,7 @@ def count_above(h: Histogram, threshold_ns: float) -> int:
     return sum(h.counts[int(threshold_ns // h.bin_ns) + 1:])
 
 
-def watch_misses(sched: Scheduler, causes: dict[str, int], usage: list[tuple[int, int, int]]) -> None:
+def watch_misses(sched: Scheduler, causes: dict[str, int], usage: list[tuple[int, int, int, int]]) -> None:
     """Count each cycle that ends past the next release, by cause: woke up late (more than half a period:
     the wait, as the bare loop misses) or ran long (the compute, stalled or not); ``usage`` gets the thread's
     ``thread_usage`` at the end of the first cycle."""
@@ -147,7 +149,7 @@ def session_runs(seconds: float, session: str, deploy: Path) -> tuple[Histogram,
     left = round(seconds * 1e9 / PERIOD_NS)
     while left > 0:
         run = assemble(session=session, controller=default_controller(), deploy=str(deploy))
-        usage: list[tuple[int, int, int]] = []
+        usage: list[tuple[int, int, int, int]] = []
         watch_misses(run.loop.scheduler, causes, usage)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -195,9 +197,7 @@ def main() -> None:
             bare_usage = usage_since(usage)
             os.sched_setscheduler(0, before[0], before[1])
             os.sched_setaffinity(0, before[2])
-            collections = sum(g["collections"] for g in gc.get_stats())
             lateness, compute, overruns, outcomes, causes = session_runs(args.seconds, args.session, deploy)
-            collections = sum(g["collections"] for g in gc.get_stats()) - collections
         finally:
             stop_stress(procs)
     print(f"real time under load: loop on CPU {cpu}, CPU + I/O stress on CPUs {others}, {args.seconds:g} s each")
@@ -211,8 +211,7 @@ def main() -> None:
     print(f"  p99 lateness, session − bare: {d:+.1f} µs ({'within' if d <= 50 else 'OVER'} the 50 µs target); "
           f"misses {overruns} vs {bare_misses} ({'within' if overruns <= bare_misses else 'OVER'} the target)")
     print(f"  session outcomes: {'; '.join(sorted(set(outcomes)))}")
-    print(f"  session cycles ending past the next release: {causes or 'none'}; garbage collections during the "
-          f"session (its set-up included): {collections}; bare loop: {bare_usage}")
+    print(f"  session cycles ending past the next release: {causes or 'none'}; bare loop: {bare_usage}")
     edge = PERIOD_NS - compute.percentile(50) * 1e9
     print(f"  wake-ups later than the period − the session's median compute ({edge / 1e3:.0f} µs, late enough to "
           f"miss with that compute): bare loop {count_above(bare, edge)}, session {count_above(lateness, edge)}")
