@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from drivers.sim_backend.build import make_plant
-from exort.controllers import make_controller
+from exort.controllers import kernels, make_controller
 from exort.controllers.design import (
     bandwidth_overrides,
     first_order_floor,
@@ -22,8 +22,10 @@ from exort.controllers.design import (
     surface_decay,
     terminal_floor,
 )
-from exort.controllers.sliding_mode import SlidingMode
+from exort.controllers.sliding_mode import SlidingMode, sampled_sigma_cap
 from exort.model import RobotModel
+from exort.research.scenario import load_scenario
+from exort.research.simulate import simulate
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray, JointState
 
@@ -134,6 +136,38 @@ def test_anti_windup_keeps_u_bounded_and_recovers_from_saturation(robot: RobotMo
     assert np.any(np.abs(u[during, FOREARM]) >= peak * (1 - 1e-12)), "the load must saturate the forearm"
     assert np.all(np.abs(u) <= robot.torque_peak)
     assert np.abs(e[t >= 1.7]).max() < 0.005
+
+
+@settings(max_examples=200, deadline=None)
+@given(sigma=st.floats(1e-6, 1e6), k1=st.floats(0.0, 1e4), k2=st.floats(0.0, 1e5), k3=st.floats(1.01, 3.0),
+       pole=st.floats(5.0, 200.0), h=st.sampled_from([2e-4, 1e-3, 2e-3]))
+def test_the_sampled_reaching_step_never_crosses_zero(sigma: float, k1: float, k2: float, k3: float, pole: float,
+                                                      h: float) -> None:
+    """With the exponent capped by ``sampled_sigma_cap``, one period of the reaching term,
+    σ − h·reach(σ), lands between 0 and σ for any σ and any gains: no overshoot, so no period-2 chatter
+    across the boundary layer (docs/controllers.md, "Sampled exponent cap")."""
+    cap = float(sampled_sigma_cap(np.array([k3]), np.array([pole]), h)[0])
+    r = kernels.reach_one(sigma, k1, k2, math.log(k3), cap, pole, True)
+    assert 0.0 <= sigma - h * r <= sigma
+
+
+def test_the_budget_cap_alone_overshoots() -> None:
+    """The cap the torque-rate budget gives by itself (forearm: 11.4 for K₃ = 2.56) lets one step throw σ
+    far past 0, which is why the law takes the smaller cap."""
+    sigma, k3, pole, h = 11.0, 2.558, 174.4, 1e-3
+    r = kernels.reach_one(sigma, 0.0, 0.0, math.log(k3), 11.4, pole, True)
+    assert sigma - h * r < -sigma
+
+
+def test_a_step_load_on_the_forearm_does_not_chatter(robot: RobotModel) -> None:
+    """rehab_family#5 puts +4.64 N·m on the forearm (46 % of its peak) at 9.687 s. Half a second on, the
+    shipped ADTSMC's forearm command moves by far less per period than the reaching budget κ·R·h (a
+    bang-bang across the boundary layer moves it by about that every period)."""
+    sc = load_scenario("rehab_family#5").replace(duration=11.0)
+    r = simulate(sc, "adtsmc_exp", robot)
+    after = r.t[1:] >= sc.step_start[FOREARM] + 0.5
+    du = np.abs(np.diff(r.tau[:, FOREARM]))[after]
+    assert du.max() < 0.1 * 0.5 * robot.torque_rate_limit[FOREARM] * 1e-3
 
 
 # ---- ideal-motion floors ----------------------------------------------------------------------------------

@@ -48,9 +48,10 @@ def test_analytic_jerk_terms_match_finite_differences(robot: RobotModel) -> None
 
 
 def test_dynamic_law_makes_the_true_jerk_follow_the_reaching_law(robot: RobotModel) -> None:
-    """With u̇ from the law, the nominal plant's q⃛ (finite differences of ABA along q̇, q̈, u̇, friction
-    included) equals q⃛_d − α₁ë − α₂γ|s|^{γ−1}ṡ − reach(σ): so σ̇ = −reach(σ). This fails if G had the
-    wrong sign, if Ḟ + Ġu or the friction derivative were wrong."""
+    """With ẇ from the law, the nominal plant's q⃛ (finite differences of ABA along q̇, q̈ and the command
+    u = w + f(q̇), the friction compensated at each velocity) equals q⃛_d − α₁ë − α₂γ|s|^{γ−1}ṡ − reach(σ):
+    so σ̇ = −reach(σ). This fails if G had the wrong sign, or if Ḟ + Ġu were wrong. (In the first step after
+    the reset q̇ has not moved, so the command's rate is ẇ alone.)"""
     ctl = make_controller("dtsmc_exp", robot)
     assert isinstance(ctl, SlidingMode)
     ref = Reference(np.full(5, 0.3), np.full(5, 0.2), np.full(5, -0.1), np.full(5, 0.05))
@@ -66,7 +67,8 @@ def test_dynamic_law_makes_the_true_jerk_follow_the_reaching_law(robot: RobotMod
     assert np.all(np.abs(u_dot) < ctl.rate_limit)  # not clipped, so the law is exact here
 
     def qdd(sign: float, h: float) -> np.ndarray:
-        qq, vv, uu = q + sign * h * dq, dq + sign * h * acc, u0 + sign * h * u_dot
+        qq, vv = q + sign * h * dq, dq + sign * h * acc
+        uu = u0 - robot.friction(dq) + sign * h * u_dot + robot.friction(vv)  # w + f(q̇) along the path
         return pin.aba(robot.model, robot.model.createData(), qq, vv, uu - robot.friction(vv))
 
     h = 1e-6

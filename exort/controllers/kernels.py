@@ -273,23 +273,29 @@ def jerk_demand(
     return v
 
 
-@njit(types.void(_V, _M, _M, _V, _V, _V, _V, float64, _M, _M, _M, _B), cache=True, nogil=True,
+@njit(types.void(_V, _M, _M, _V, _V, _V, float64, _M, _M, _M, _B, _V), cache=True, nogil=True,
       error_model="numpy", inline="always")
 def integrate(
-    v: FloatArray, M: FloatArray, Minv: FloatArray, dq: FloatArray, acc: FloatArray, u: FloatArray,
-    m_now: FloatArray, h: float, par: FloatArray, out: FloatArray, obs: FloatArray, saturated: BoolArray,
+    v: FloatArray, M: FloatArray, Minv: FloatArray, dq: FloatArray, u: FloatArray, m_now: FloatArray, h: float,
+    par: FloatArray, out: FloatArray, obs: FloatArray, saturated: BoolArray, friction: FloatArray,
 ) -> None:
-    """u̇ = M v + f′(q̇) ⊙ q̈ within the rate limit and u + h·u̇ within the peak torque, into rows ``OUT_U_DOT``
-    and ``OUT_U`` of ``out``; then the observer's m⁺ = m + M⁻¹(u_new − u) and which joints saturated."""
+    """u = w + f(q̇): the sliding part w = u − f(q̇_prev) advances by h·ẇ, ẇ = M v, and the nominal friction f
+    is added at the measured q̇, not integrated (its derivative through the steep Coulomb slope would close a
+    sampled loop of gain h·τ_c/(v_c·M_jj), over 1 on the light joints). The command's rate u̇ = ẇ + Δf/h is
+    clipped to the rate limit and u + h·u̇ to the peak torque: rows ``OUT_U_DOT`` and ``OUT_U`` of ``out``.
+    ``friction`` (n,) holds f of the last command and is updated.
+    Then the observer's m⁺ = m + M⁻¹(u_new − u) and which joints saturated."""
     n = dq.shape[0]
     for j in range(n):
         m_v = 0.0
         for k in range(n):
             m_v += M[j, k] * v[k]
-        th = np.tanh(dq[j] * par[INV_VC, j])
-        u_dot = clamp(m_v + (par[VISCOUS, j] + par[COULOMB_VC, j] * (1.0 - th * th)) * acc[j], par[RATE, j])
-        out[OUT_U_DOT, j] = u_dot
-        out[OUT_U, j] = clamp(u[j] + h * u_dot, par[TORQUE, j])
+        f_now = nominal_friction(dq[j], par, j)
+        rate = m_v + (f_now - friction[j]) / h if h > 0.0 else m_v
+        rate = clamp(rate, par[RATE, j])
+        out[OUT_U_DOT, j] = rate
+        out[OUT_U, j] = clamp(u[j] + h * rate, par[TORQUE, j])
+        friction[j] = f_now
     for j in range(n):
         du = 0.0
         for k in range(n):
@@ -300,7 +306,7 @@ def integrate(
 
 @njit(
     _M(_V, _V, _V, _V, _V, _V, _V, _M, _M, _M, _M, _V, _M, float64, float64, _M, float64, float64, boolean,
-       boolean, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, float64, float64, _B),
+       boolean, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, float64, float64, _B, _V),
     cache=True, nogil=True, error_model="numpy",
 )
 def dynamic_law(
@@ -310,7 +316,7 @@ def dynamic_law(
     obs: FloatArray, dt_obs: float, beta: float, exponential: bool,
     adaptive: bool, w_in: FloatArray, b_in: FloatArray, w: FloatArray, b: FloatArray, b0: FloatArray,
     kmin: FloatArray, kmax: FloatArray, hidden: FloatArray, cap: FloatArray, dead: FloatArray, rate: float,
-    keep: float, saturated: BoolArray,
+    keep: float, saturated: BoolArray, friction: FloatArray,
 ) -> FloatArray:
     """One step of the dynamic law (``sliding_mode``): observer, surfaces, gains, u̇ and u = ∫u̇.
 
@@ -319,7 +325,8 @@ def dynamic_law(
     ``h`` [s] (0: u does not move); the observer's state ``obs``, its step ``dt_obs`` [s] (≤ 0: no new
     measurement) and gain β; and, when ``adaptive``, the ELM's arrays as ``elm_step`` takes them (ignored
     otherwise). ``saturated`` (n,) says which joints were at their torque limit: it freezes the ELM's
-    growth and is then overwritten with this step's.
+    growth and is then overwritten with this step's. ``friction`` (n,) is the nominal friction in the last
+    command (``integrate``), updated.
 
     Returns a new (OUT_ROWS, n) array: s, σ, u̇ (after the rate clamp), the new u, K̂₁ and K̂₂ (the
     constant gains when not adaptive). Updates ``obs`` (including m⁺) in place.
@@ -336,7 +343,7 @@ def dynamic_law(
         out[OUT_K1] = par[K1]
         out[OUT_K2] = par[K2]
     v = jerk_demand(dq, acc, dddq_d, ddq_dq, ddq_dv, M, dde, ds, s_pow, out, par, exponential)
-    integrate(v, M, Minv, dq, acc, u, m_now, h, par, out, obs, saturated)
+    integrate(v, M, Minv, dq, u, m_now, h, par, out, obs, saturated, friction)
     return out
 
 

@@ -8,9 +8,10 @@ observer ``accel``, the model's analytic derivatives, ELM gains from ``elm``). I
 the drive (``bounded: true``, the default): K₁, K₂ act through a boundary layer of width φ with slope
 λ = ``reach_pole`` at 0, (K₁ + K₂√φ)/φ = λ (φ follows the gains, so raising α and λ keeps the loop's
 own pole); reach(σ_j) is clamped to ρ_j = κR_j/M_jj (κ = ``reach_share``, R the torque-rate limit), so the
-term adds at most Σ_k |M_jk| ρ_k to u̇_j whatever σ; the exponent's cap is ln(1 + κR_j/M_jj(0))/ln K₃.
-Anti-windup: u within ±peak torque after each step, the written torque taken back by ``track``.
-Derivations: ``docs/controllers.md``.
+term adds at most Σ_k |M_jk| ρ_k to u̇_j whatever σ; the exponent's cap is the smaller of
+ln(1 + κR_j/M_jj(0))/ln K₃ and the sampled step's ln((1/h − λ)/ln K₃)/ln K₃ (``sampled_sigma_cap``). u = w + f(q̇):
+the nominal friction is added at the measured velocity, not integrated. Anti-windup: u within ±peak torque
+after each step, the written torque taken back by ``track``. Derivations: ``docs/controllers.md``.
 
 Units: rad, rad/s, rad/s², N·m; α₁, α₂, λ in 1/s; K₁, K₂ in rad/s² (static law) or rad/s³ (dynamic law).
 Real-time safe ``update``: for the dynamic law one ``computeABADerivatives`` and one ``crba`` around two
@@ -111,6 +112,7 @@ class SlidingMode(ModelBased):
         self._exponential = self.k3 is not None
         self._elm_args = _unused_elm_args(n)
         self.u = np.zeros(n)
+        self._friction = np.zeros(n)  # the nominal friction in the last command u [N·m] (kernels.integrate)
         self._period = np.inf  # the shortest positive dt since reset: the control period [s]
         self._m_now = self._u_prev = self.u  # the last update's model q̈ and the u it started from (track)
         self._saturated = np.zeros(n, dtype=bool)
@@ -149,6 +151,8 @@ class SlidingMode(ModelBased):
         a0 = ref.ddq - self.alpha1 * de
         self.u = kernels.static_torque(pin.rnea(self.model, self.data, state.q, state.dq, a0), state.dq, self._par)
         self._saturated = np.abs(self.u) >= self.torque_limit
+        self._par[kernels.SIGMA_CAP] = self.sigma_cap  # until the first step gives the period (sampled_sigma_cap)
+        self._friction = -kernels.friction_compensated(np.zeros(self.n), state.dq, self._par)
         self._period = np.inf
         self.accel.reset(state.dq, a0)  # the model's q̈ under u0 (exact unless u0 was clipped)
         self._stamp = state.stamp_ns  # the measurement the estimator has differenced up to
@@ -177,6 +181,8 @@ class SlidingMode(ModelBased):
         # (see track); a cycle in which no time has passed (dt <= 0) advances them by nothing
         if 0.0 < dt < self._period:
             self._period = dt
+            if self.reach_share is not None and self.k3 is not None:
+                par[kernels.SIGMA_CAP] = np.minimum(self.sigma_cap, sampled_sigma_cap(self.k3, self.reach_pole, dt))
         h = self._period if dt > 0.0 else 0.0
         model, data = self.model, self.data
         pin.computeABADerivatives(model, data, q, dq, kernels.friction_compensated(self.u, dq, par))
@@ -190,6 +196,7 @@ class SlidingMode(ModelBased):
             q, dq, ref.q, ref.dq, ref.ddq, ref.dddq, m_now, data.ddq_dq, data.ddq_dv, pin.crba(model, data, q),
             data.Minv, self.u, par, self.gamma, h, self.accel.obs, dt_obs, self.accel.beta(dt_obs), self._exponential,
             elm is not None, *(self._elm_args if elm is None else elm.kernel_args(h)), self._saturated,
+            self._friction,
         )
         self._m_now, self._u_prev = m_now, self.u
         self.u = out[kernels.OUT_U]
@@ -264,6 +271,19 @@ def derived_sigma_cap(robot: RobotModel, budget: FloatArray, k3: FloatArray) -> 
     the joint's own inertia at q = 0: K₃^cap − 1 = budget / M_jj(0), i.e. cap = ln(1 + budget/M_jj)/ln K₃."""
     inertia = np.diag(robot.mass_matrix(np.zeros(robot.n)))
     return np.asarray(np.log1p(budget / inertia) / np.log(k3), dtype=float)
+
+
+def sampled_sigma_cap(k3: FloatArray, pole: FloatArray, h: float) -> FloatArray:
+    """The cap of |σ| in K₃^|σ| under which the sampled reaching step does not overshoot at period h [s].
+
+    σ_{k+1} = σ_k − h·reach(σ_k) moves σ towards 0 without crossing it while h·reach(σ)/σ ≤ 1. The boundary
+    layer's part has secant slope ≤ λ (``reach_pole``), the convex exponential part ≤ its tangent
+    ln K₃·K₃^cap at the cap, so h(λ + ln K₃·K₃^cap) ≤ 1 gives cap = ln((1/h − λ)/ln K₃)/ln K₃ (0: no
+    exponential term, when 1/h − λ ≤ ln K₃). Past the cap the term is constant, as under the budget's cap.
+    """
+    log_k3 = np.log(k3)
+    room = np.maximum((1.0 / h - pole) / log_k3, 1.0)
+    return np.asarray(np.log(room) / log_k3, dtype=float)
 
 
 def _reaching_config(robot: RobotModel, params: Section, dynamic: bool, alpha1: FloatArray, alpha2: FloatArray,
