@@ -1,7 +1,9 @@
 # Adaptive DTSMC with the exponential term: K̂₁, K̂₂ from the ELM (10 ReLU neurons), starting at K₁, K₂.
 # Actuator-aware reaching law (docs/controllers.md): boundary layer of slope reach_pole at σ = 0, the
 # reaching term within reach_share of each drive's torque-rate limit, the exponent's cap derived from it.
-# Surface α₁ = 2α₂ = 20 /s (ideal-motion time constants 50 and 100 ms), not tuned; the gains are one scalar
+# Surface α₁ = 2α₂ = 20 /s (ideal-motion time constants 50 and 100 ms) and γ = 1, not tuned: of the paper's
+# γ ∈ {0.6, 1, 1.3} (bench/issue16_targets.py), γ = 1 alone brings every step load back within 0.005 rad in
+# 1 s (#5: 0.47 s; 1.77 s at the printed 1.3) and halves S2's ISE (12.6 -> 8.1). The gains are one scalar
 # times M₁₁/M_ii (exort.research.tuning.joint_profiles).
 # Units: α 1/s, K₁ rad/s³, K₂ (rad/s³)/(rad/s²)^½, reach_pole 1/s.
 # The paper-protocol version (the printed surfaces and law) is configs/controllers/paper/adtsmc_exp.yaml.
@@ -15,7 +17,7 @@ params:
   law: dynamic
   alpha1: 20.0
   alpha2: 10.0
-  gamma: 1.3
+  gamma: 1.0
   k1: [7.903, 7.909, 258.2, 51.25, 783.6]
   k2: [286.9, 287.1, 9374.0, 1860.0, 28440.0]
   exponential: true
