@@ -3,7 +3,7 @@
 # reaching term within reach_share of each drive's torque-rate limit, the exponent's cap derived from it.
 # Surface α₁ = 2α₂ = 20 /s (ideal-motion time constants 50 and 100 ms) and γ = 1, not tuned: of the paper's
 # γ ∈ {0.6, 1, 1.3} (bench/issue16_targets.py), γ = 1 alone brings every step load back within 0.005 rad in
-# 1 s (#5: 0.47 s; 1.77 s at the printed 1.3) and halves S2's ISE (12.6 -> 8.1). The gains are one scalar
+# 1 s (#5: 0.47 s; 1.77 s at the printed 1.3) and cuts S2's ISE by a third (12.6 -> 8.1). The gains are one scalar
 # times M₁₁/M_ii (exort.research.tuning.joint_profiles).
 # Units: α 1/s, K₁ rad/s³, K₂ (rad/s³)/(rad/s²)^½, reach_pole 1/s.
 # The paper-protocol version (the printed surfaces and law) is configs/controllers/paper/adtsmc_exp.yaml.
