@@ -1,0 +1,77 @@
+"""How close PD + g's initial transient is to a time-optimal one: why ISE ≤ PD's is out of reach on S1 and S2.
+
+The paper scenarios start off their reference (S2 by up to 4.85 rad), so their ISE is set by the first half
+second. For each joint this script computes the ISE of the fastest possible move onto the reference that
+respects the joint's own actuator: Ruckig's time-optimal, jerk-limited trajectory of the offset
+δ = q − q_d from (e₀, ė₀, 0) to rest at 0, with |δ̈| ≤ τ_peak/M_jj(q₀) and |δ⃛| ≤ Ṙ/M_jj(q₀), i.e. 100 % of
+the joint's peak torque and torque-rate limit spent on its own inertia at the start pose, nothing left for
+gravity, q_d's own motion or the coupling, and no velocity limit. It is an estimate, not a proof of a floor
+(the inertia changes along the move, and the coupling can help a joint, as it helps PD + g's shoulder
+rotation on S2). Beside it: the shipped ``pd_gravity`` and ``adtsmc_exp`` (or the rows given), with ISE,
+ISE over the first second and SATURATED (the share of cycles on a torque or torque-rate limit).
+
+Run: ``.venv/bin/python bench/transient_bound.py [--scenarios paper_s1,paper_s2] [--controllers ...]``.
+Prints one table per scenario; about two simulations per scenario and row.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+from ruckig import InputParameter, Ruckig, Synchronization, Trajectory
+
+from exort.model import RobotModel, load_robot
+from exort.research.robust import run_indices
+from exort.research.scenario import Scenario, load_scenario
+from exort.research.simulate import simulate
+
+STEP_S = 1e-3
+
+
+def offset_ise(sc: Scenario, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint: the ISE [rad²·s] of the time-optimal offset move (module docstring) and its duration [s]."""
+    ref = sc.reference.start(sc.q0, sc.dq0)
+    inertia = np.diag(robot.mass_matrix(np.asarray(sc.q0, dtype=float)))
+    n = robot.n
+    inp = InputParameter(n)
+    inp.synchronization = Synchronization.No
+    inp.current_position = (np.asarray(sc.q0) - ref.q).tolist()
+    inp.current_velocity = (np.asarray(sc.dq0) - ref.dq).tolist()
+    inp.current_acceleration = [0.0] * n
+    inp.target_position = inp.target_velocity = inp.target_acceleration = [0.0] * n
+    inp.max_velocity = [1e6] * n
+    inp.max_acceleration = (np.asarray(robot.torque_peak) / inertia).tolist()
+    inp.max_jerk = (np.asarray(robot.torque_rate_limit) / inertia).tolist()
+    traj = Trajectory(n)
+    Ruckig(n).calculate(inp, traj)
+    times = np.arange(0.0, traj.duration + STEP_S, STEP_S)
+    offset = np.array([traj.at_time(float(t))[0] for t in times])
+    return (offset**2).sum(axis=0) * STEP_S, np.asarray(traj.independent_min_durations)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenarios", default="paper_s1,paper_s2")
+    ap.add_argument("--controllers", default="pd_gravity,adtsmc_exp")
+    args = ap.parse_args()
+    robot = load_robot()
+    for name in args.scenarios.split(","):
+        sc = load_scenario(name)
+        bound, duration = offset_ise(sc, robot)
+        print(f"\n{name}: time-optimal offset move, 100 % of each joint's own torque and rate")
+        print(f"  per joint ISE {np.array2string(bound, precision=4)}  duration [s] "
+              f"{np.array2string(duration, precision=3)}")
+        print(f"  | row | ISE | ISE, t < 1 s | SATURATED % | ISE / bound |\n  |---|---|---|---|---|\n"
+              f"  | time-optimal offset | {bound.sum():.4g} | {bound.sum():.4g} | (100 % by design) | 1 |")
+        for ctl in args.controllers.split(","):
+            r = simulate(sc, ctl, robot)
+            ix = run_indices(sc, r, robot)
+            first = r.t < 1.0
+            early = float(((r.q[first] - r.q_d[first]) ** 2).sum() * STEP_S)
+            print(f"  | {ctl} | {ix['ISE']:.4g} | {early:.4g} | {100 * ix['SATURATED']:.2f} | "
+                  f"{ix['ISE'] / bound.sum():.2f} |")
+
+
+if __name__ == "__main__":
+    main()
