@@ -100,10 +100,11 @@ def test_adtsmc_rides_through_the_longest_gap_below_the_stall_limit(controller: 
     assert big.any()  # the stall did push the arm off its surface
     checkpoints = s[100::100][:, big]
     assert (checkpoints <= checkpoints[0] * (1 + 1e-3)).all(), checkpoints
-    # (nominal plant, σ ≡ 0) s(t)^(1−γ) = s₀^(1−γ) + (γ−1)α₂ t
+    # (nominal plant, σ ≡ 0) s(t)^(1−γ) = s₀^(1−γ) + (γ−1)α₂ t, and s₀ e^(−α₂t) at γ = 1
     g, a2 = ctl.gamma, ctl.alpha2
     t = (AFTER - 1 - 100) * loop.period_s
-    predicted = (s[100] ** (1 - g) + (g - 1) * a2 * t) ** (1 / (1 - g))
+    predicted = (s[100] * np.exp(-a2 * t) if g == 1.0
+                 else (s[100] ** (1 - g) + (g - 1) * a2 * t) ** (1 / (1 - g)))
     if controller is None:
         assert (s[-1, big] < 0.2 * s[100, big]).all(), (s[-1, big], s[100, big])
         # the bounded law's σ is not 0 but within its boundary layer: s ends on the closed form's decay or
