@@ -20,7 +20,7 @@ from exort.research.robust import (
     robust_score,
 )
 from exort.research.scenario import load_scenario
-from exort.research.tuning import joint_profiles, search_space, tune
+from exort.research.tuning import knob_profiles, search_space, tune
 
 REF = {"ISE": 2.0, "PEAK_E5": 0.1, "ISE_5": 0.4, "TV": 50.0, "SATURATED": 0.0, "failed": 0.0}
 
@@ -68,7 +68,7 @@ def test_pd_scores_itself_at_its_own_ratios(robot: RobotModel) -> None:
     params = dict(read_yaml(controller_config_path("pd_gravity"))["params"])
     knobs = search_space(params, "pd_gravity")
     obj = RobustObjective("pd_gravity", params, knobs, members, RobustObjective.reference(members, robot),
-                          joint_profiles(robot), robot)
+                          knob_profiles(robot, params, knobs), robot)
     assert obj.score(params, members[1:], obj.yardstick[1:]) == pytest.approx(1.0)
     assert obj.score(params) == pytest.approx(2.0)  # CVaR of (2, 1) over its worst one
 

@@ -20,6 +20,7 @@ from exort.research.tuning import (
     holdout_scenario,
     initial_point,
     joint_profiles,
+    knob_profiles,
     search_space,
     tune,
     write_tuned_yaml,
@@ -27,12 +28,13 @@ from exort.research.tuning import (
 
 
 def test_every_shipped_controller_has_a_search_space_over_real_keys(robot: RobotModel) -> None:
-    profiles = joint_profiles(robot)
-    assert profiles["accel"][0] == 1.0 and profiles["torque"][0] == 1.0
+    model = joint_profiles(robot)
+    assert model["accel"][0] == 1.0 and model["torque"][0] == 1.0
     for name in controller_names():
         cfg = read_yaml(controller_config_path(name))
         params = dict(cfg["params"])
         knobs = search_space(params, cfg["type"])
+        profiles = knob_profiles(robot, params, knobs)
         x = [np.sqrt(k.lo * k.hi) for k in knobs]
         tuned = apply_knobs(params, knobs, x, profiles)
         make_controller(name, robot, tuned)  # every knob maps onto a key the controller accepts
@@ -41,10 +43,27 @@ def test_every_shipped_controller_has_a_search_space_over_real_keys(robot: Robot
                 assert np.allclose(np.asarray(tuned["elm"]["k1_max"]) / np.asarray(tuned["k1"]), value, rtol=1e-3)
                 continue
             got = tuned["elm"][knob.key[4:]] if knob.key.startswith("elm.") else tuned[knob.key]
-            expect = value * (profiles[knob.profile] if knob.profile else 1.0)
+            expect = value * (profiles[knob.key] if knob.profile else 1.0)
             assert np.allclose(got, expect, rtol=1e-3)
         # the inverse map recovers the searched values (first joint for per-joint gains)
         assert np.allclose(initial_point(tuned, knobs, profiles), x, rtol=1e-3)
+
+
+def test_the_first_trial_is_the_shipped_config(robot: RobotModel) -> None:
+    """The search starts from each shipped config exactly: its per-joint shape is kept, only scaled."""
+    for name in controller_names():
+        cfg = read_yaml(controller_config_path(name))
+        params = dict(cfg["params"])
+        knobs = search_space(params, cfg["type"])
+        first = apply_knobs(params, knobs, initial_point(params, knobs, knob_profiles(robot, params, knobs)),
+                            knob_profiles(robot, params, knobs))
+        for knob in knobs:
+            if knob.key == "elm.max_ratio":
+                continue
+            key = knob.key[4:] if knob.key.startswith("elm.") else knob.key
+            got, shipped = (first["elm"] if knob.key.startswith("elm.") else first)[key], (
+                params["elm"] if knob.key.startswith("elm.") else params)[key]
+            assert np.allclose(got, shipped, rtol=1e-3), (name, knob.key, got, shipped)
 
 
 def test_holdout_differs_from_its_base() -> None:

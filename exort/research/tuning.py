@@ -6,8 +6,9 @@ protocol's (``exort.controllers.design``: each row's ideal motion on the same fl
 objective J (lower is better) is the mean over the training scenarios of ISE/ISE⁰ + W_TV·TV/TV⁰ +
 W_CE·CE/CE⁰, ⁰ being the shipped computed-torque baseline's indices (``YARDSTICK``); a diverged run
 scores ``DIVERGED_PENALTY``; ``objective="cvar"`` scores with ``exort.research.robust`` instead. Each
-knob is a scalar searched on a log scale, a per-joint gain that scalar times a profile of the nominal
-model at q = 0 (``joint_profiles``). The budget is the current config's gains, then ``generations``
+knob is a scalar searched on a log scale, a per-joint gain that scalar times the config's own shape across
+the joints, or a profile of the nominal model at q = 0 where the config gives one value (``knob_profiles``),
+so that the first trial is the config exactly. The budget is the current config's gains, then ``generations``
 generations of ``population`` trials from a seeded sampler (CMA-ES, TPE or DE),
 scored scenario by scenario so that a hopeless trial is pruned; the tuned and the initial gains are both
 scored on a held-out scenario (``holdout_scenario``). The method in full: ``docs/reproduction.md``;
@@ -82,6 +83,27 @@ def joint_profiles(robot: RobotModel) -> dict[str, np.ndarray]:
     return {"accel": d[0] / d, "torque": d / d[0]}
 
 
+def knob_profiles(robot: RobotModel, params: dict[str, Any], knobs: Sequence[Knob]) -> dict[str, np.ndarray]:
+    """Each per-joint knob's shape across the joints (first joint 1), by knob key: the config's own vector
+    divided by its first entry, or the model's profile (``joint_profiles``) where the config gives a scalar
+    or a vector that starts at 0."""
+    model = joint_profiles(robot)
+    out = {}
+    for knob in knobs:
+        if knob.profile is None:
+            continue
+        raw = np.atleast_1d(np.asarray(_param(params, knob.key, 0.0), dtype=float))
+        out[knob.key] = raw / raw[0] if raw.size == robot.n and raw[0] > 0.0 else model[knob.profile]
+    return out
+
+
+def _param(params: dict[str, Any], key: str, default: Any) -> Any:
+    """``params[key]``, where ``elm.x`` is ``params["elm"]["x"]``."""
+    if key.startswith("elm."):
+        return params.get("elm", {}).get(key[4:], default)
+    return params.get(key, default)
+
+
 def _round(v: float) -> float:
     return float(f"{v:.4g}")
 
@@ -96,7 +118,7 @@ def apply_knobs(params: dict[str, Any], knobs: Sequence[Knob], x: Sequence[float
     out = copy.deepcopy(params)
     ratio = None
     for knob, value in zip(knobs, x, strict=True):
-        val: Any = _round(value) if knob.profile is None else [_round(value * w) for w in profiles[knob.profile]]
+        val: Any = _round(value) if knob.profile is None else [_round(value * w) for w in profiles[knob.key]]
         if knob.key == "elm.max_ratio":
             ratio = float(value)
             continue
@@ -107,7 +129,7 @@ def apply_knobs(params: dict[str, Any], knobs: Sequence[Knob], x: Sequence[float
     if ratio is not None:
         elm = out.setdefault("elm", {})
         for k in ("k1", "k2"):
-            base = np.broadcast_to(np.asarray(out[k], dtype=float), (len(profiles["accel"]),))
+            base = np.atleast_1d(np.asarray(out[k], dtype=float))
             elm[f"{k}_min"] = [_round(b) for b in base]
             elm[f"{k}_max"] = [_round(b * ratio) for b in base]
     return out
@@ -122,7 +144,7 @@ def initial_point(params: dict[str, Any], knobs: Sequence[Knob], profiles: dict[
             kmax = np.atleast_1d(np.asarray(elm.get("k1_max", params["k1"]), dtype=float))
             v = float(kmax[0] / np.atleast_1d(np.asarray(params["k1"], dtype=float))[0])
         else:
-            raw = params.get("elm", {}).get(knob.key[4:]) if knob.key.startswith("elm.") else params.get(knob.key)
+            raw = _param(params, knob.key, None)
             v = float(np.atleast_1d(np.asarray(raw, dtype=float))[0]) if raw is not None else knob.lo
         x.append(min(max(v, knob.lo), knob.hi))
     return x
@@ -289,7 +311,7 @@ def tune(
     params = dict(cfg.get("params", {}))
     knobs = search_space(params, str(cfg.get("type")))
     robot = load_robot()
-    profiles = joint_profiles(robot)
+    profiles = knob_profiles(robot, params, knobs)
     validation = validation or holdout_scenario(scenarios[0])
     cls = _objective_class(objective)
     report(f"{name}: {objective} objective, yardstick on {', '.join(s.name for s in scenarios)} and {validation.name}")
@@ -376,7 +398,7 @@ def best_so_far(name: str | Path, study: StudySpec) -> tuple[dict[str, Any], int
     assert best.value is not None
     params = dict(read_yaml(path).get("params", {}))
     knobs = search_space(params, str(read_yaml(path).get("type")))
-    tuned = apply_knobs(params, knobs, [best.params[k.key] for k in knobs], joint_profiles(load_robot()))
+    tuned = apply_knobs(params, knobs, [best.params[k.key] for k in knobs], knob_profiles(load_robot(), params, knobs))
     return tuned, best.number, float(best.value)
 
 

@@ -2,7 +2,7 @@
 # Actuator-aware reaching law (docs/controllers.md): boundary layer of slope reach_pole at σ = 0, the
 # reaching term within reach_share of each drive's torque-rate limit, the exponent's cap derived from it.
 # Surface α₁ = 2α₂ = 20 /s (ideal-motion time constants 50 and 100 ms), not tuned; the gains are one scalar
-# times M₁₁/M_ii (exort.research.tuning.joint_profiles).
+# times M₁₁/M_ii (exort.research.tuning.joint_profiles), the shape the tuner keeps (knob_profiles).
 # Units: α 1/s, K₁ rad/s³, K₂ (rad/s³)/(rad/s²)^½, reach_pole 1/s.
 # The paper-protocol version (the printed surfaces and law) is configs/controllers/paper/adtsmc_exp.yaml.
 # Tuned by `exort tune rehab_family#0 … #4 --objective cvar --population 12 --generations 9 --seed 2`
