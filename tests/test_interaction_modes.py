@@ -1,12 +1,13 @@
 """Interaction modes as admittances around the inner law: the virtual arm's closed forms (terminal
 velocity, elastic equilibrium, weight-support balance), soft walls that bound the penetration by
-τ/K_w, and assist-as-needed's gain recurrence and its completion with no effort from the patient."""
+τ/K_w, and assist-as-needed's gain recurrence, its completion with no effort from the patient, and its
+path error: free ahead along the path, time-indexed behind it."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from exort.interaction.modes import (
@@ -115,3 +116,50 @@ def test_with_no_effort_the_assistance_completes_the_movement_within_its_tunnel(
         q_d = target * (10 * s**3 - 15 * s**4 + 6 * s**5)
         out = mode.shape(Reference(q_d, np.zeros(N), np.zeros(N), np.zeros(N)), np.zeros(N), H)
     assert np.all(np.abs(out.q - target) <= 0.05 + 1e-3)
+
+
+GOAL = np.array([0.8, -0.6])
+
+
+def _min_jerk(t: float, duration: float) -> float:
+    s = min(max(t / duration, 0.0), 1.0)
+    return float(10 * s**3 - 15 * s**4 + 6 * s**5)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.floats(-0.3, 0.3))
+def test_the_path_error_is_free_ahead_along_the_path_and_time_indexed_behind(progress: float, other: float,
+                                                                             across: float) -> None:
+    assume(abs(other - progress) > 1e-9)  # at q_d itself the velocity error switches between the two
+    mode = _assist()
+    mode.begin_segment(np.zeros(N), GOAL)
+    normal = np.array([0.6, 0.8])  # unit, across the path
+    ref = Reference(progress * GOAL, 0.4 * GOAL, np.zeros(N), np.zeros(N))
+    q = other * GOAL + across * normal
+    error, rate = mode.path_error(q, GOAL, ref)
+    if other > progress:  # ahead along the path: only the offset across it, and no braking along it
+        assert np.allclose(error, across * normal, atol=1e-12)
+        assert np.allclose(rate, 0.0, atol=1e-12)
+    else:
+        assert np.allclose(error, q - ref.q, atol=1e-12)
+        assert np.allclose(rate, 0.6 * GOAL, atol=1e-12)
+
+
+@pytest.mark.parametrize(("patient_time", "grows"), [(1.0, False), (2.0, False), (4.0, True)])
+def test_a_patient_ahead_of_the_path_draws_no_gain_and_one_behind_it_does(patient_time: float, grows: bool) -> None:
+    """The patient (a stiff spring to its own minimum-jerk move over ``patient_time``) on a 2 s path."""
+    mode = _assist(gain=np.full(N, 5.0))
+    mode.reset(np.zeros(N), Reference.hold(np.zeros(N)))
+    mode.begin_segment(np.zeros(N), GOAL)
+    out = Reference.hold(np.zeros(N))
+    for k in range(3000):
+        t = k * H
+        q_d = GOAL * _min_jerk(t, 2.0)
+        intention = GOAL * _min_jerk(t, patient_time)
+        tau = 400.0 * (intention - out.q) - 20.0 * out.dq
+        out = mode.shape(Reference(q_d, np.zeros(N), np.zeros(N), np.zeros(N)), tau, H)
+    mode.end_repetition(0)
+    if grows:
+        assert np.all(mode.gain > 5.0)
+    else:
+        assert np.allclose(mode.gain, 5.0 * 0.8)  # no excess error: the gain only forgets

@@ -7,7 +7,8 @@ reference into the one the inner law tracks (``InteractionMode.shape``), from th
 loop ``observe``s (``JointState.tau_interaction``; NaN reads as 0). A mode starts from the last reference the
 loop tracked, so the reference is continuous when a mode begins. When a mode ends, the offset between its
 last reference and the session's fades out along a minimum-jerk blend over ``BLEND_S``. Each change of
-session step cues the simulated patient (``cue(goal, repetition)``), when one is attached.
+session step tells the exercise's mode the path it runs (``begin_segment(start, goal)``) and cues the
+simulated patient (``cue(goal, repetition)``), when one is attached.
 
 ``mode_torque`` [N·m] is the mode's own torque on the virtual arm this cycle (environment and walls;
 NaN in passive). Units: rad, rad/s, rad/s², N·m, s. Real-time: ``observe`` and ``next`` do small numpy
@@ -98,8 +99,9 @@ class ModedReference(ReferenceSource):
         base = self.base
         if base.segment != self._segment:
             self._segment = base.segment
+            st = base.session.steps[base.segment]
+            self.modes[base.exercise].begin_segment(ref.q, st.target)
             if self.cue is not None:
-                st = base.session.steps[base.segment]
                 self.cue(st.target, st.repetition)
         key = (base.exercise, base.repetition)
         if key == self._key:

@@ -115,6 +115,9 @@ class InteractionMode:
     def end_repetition(self, index: int) -> None:
         """The session's repetition ``index`` has ended (adaptive modes update here)."""
 
+    def begin_segment(self, start: FloatArray, goal: FloatArray) -> None:
+        """The session's path now runs from ``start`` to ``goal`` [rad] (modes that follow the path read it)."""
+
 
 class AdmittanceMode(InteractionMode):
     """A mode whose reference is the virtual arm driven by the patient's torque (see the module docstring).
@@ -180,6 +183,12 @@ def dead_zone(x: FloatArray, width: FloatArray) -> FloatArray:
 class AssistAsNeeded(AdmittanceMode):
     """``active_assisted``: a spring to the path outside a tunnel, its gain adapted per repetition.
 
+    The error is measured against the spatial path of the session's step, the straight joint-space segment
+    from its start to its goal, inside a moving window (Duschau-Wicke's path control): the path point is
+    the nearest one to q_v that is not behind the time-indexed reference q_d. A patient ahead of q_d along
+    the path is not in need (error only across the path, or past the goal); one behind it is measured
+    against q_d. The path damping acts on the velocity across the path when ahead, on q̇_v − q̇_d when behind.
+
     Args:
         arm: the virtual dynamics and walls.
         tunnel: half-width of the tunnel around the path [rad], per joint.
@@ -204,12 +213,31 @@ class AssistAsNeeded(AdmittanceMode):
         self.gains: list[FloatArray] = [self.gain.copy()]  # the gain at the start of each repetition
         self._excess = np.zeros_like(self.gain)
         self._cycles = 0
+        self._start = np.zeros_like(self.gain)  # the path's start [rad]
+        self._direction = np.zeros_like(self.gain)  # its unit direction, 0 for a hold
+        self._length = 0.0  # its length [rad]
+
+    def begin_segment(self, start: FloatArray, goal: FloatArray) -> None:
+        self._start = np.array(start, dtype=float)
+        chord = np.asarray(goal, dtype=float) - self._start
+        self._length = float(np.linalg.norm(chord))
+        self._direction = chord / self._length if self._length > 0.0 else np.zeros_like(chord)
+
+    def path_error(self, q: FloatArray, dq: FloatArray, ref: Reference) -> tuple[FloatArray, FloatArray]:
+        """(q_v − the path point, q̇_v − the path velocity) in the moving window (see the class docstring)."""
+        u = self._direction
+        ahead = float(u @ (q - self._start))
+        if self._length == 0.0 or ahead <= float(u @ (ref.q - self._start)):
+            return q - ref.q, dq - ref.dq
+        point = self._start + min(ahead, self._length) * u
+        return q - point, dq - float(u @ dq) * u
 
     def _assistance(self, q: FloatArray, dq: FloatArray, ref: Reference) -> FloatArray:
-        excess = dead_zone(q - ref.q, self.tunnel)
+        error, rate = self.path_error(q, dq, ref)
+        excess = dead_zone(error, self.tunnel)
         self._excess += np.abs(excess)
         self._cycles += 1
-        return -self.gain * excess - self.path_damping * (dq - ref.dq)
+        return -self.gain * excess - self.path_damping * rate
 
     def end_repetition(self, index: int) -> None:
         mean_excess = self._excess / max(self._cycles, 1)
