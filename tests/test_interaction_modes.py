@@ -64,8 +64,8 @@ def test_weight_support_balances_the_unsupported_share_of_the_weight() -> None:
     for fraction in (0.0, 0.3, 1.0):
         mode = weight_support(arm(), gravity, fraction)
         held = (1.0 - fraction) * gravity(q0)
-        assert np.allclose(mode.acceleration(q0, np.zeros(N), Reference.hold(q0), held), 0.0)
-    assert np.array_equal(weight_support(arm(), gravity, 1.0).environment(q0, q0, Reference.hold(q0)), np.zeros(N))
+        assert np.allclose(mode.sample(q0, np.zeros(N), Reference.hold(q0), held)[2], 0.0)
+    assert np.array_equal(weight_support(arm(), gravity, 1.0).sample(q0, q0, Reference.hold(q0), q0)[4], np.zeros(N))
     with pytest.raises(ValueError, match="fraction"):
         weight_support(arm(), gravity, 1.2)
 
@@ -86,22 +86,23 @@ def test_a_soft_wall_holds_a_steady_push_at_its_spring_penetration(push: float, 
     assert np.all(penetration.max(axis=0) <= bound + 1e-9)
 
 
-def _assist(**changes: float) -> AssistAsNeeded:
+def _assist(virtual: VirtualArm | None = None, **changes: float) -> AssistAsNeeded:
     params = dict(tunnel=np.full(N, 0.05), gain=np.full(N, 20.0), path_damping=np.full(N, 1.0), forgetting=0.8,
                   learning=50.0, gain_max=np.full(N, 200.0))
     params.update(changes)
-    return AssistAsNeeded(arm(), **params)  # type: ignore[arg-type]
+    return AssistAsNeeded(virtual or arm(), **params)  # type: ignore[arg-type]
 
 
 def test_the_assistance_gain_follows_its_forgetting_recurrence_and_stays_bounded() -> None:
-    mode = _assist()
+    heavy = VirtualArm(inertia=np.full(N, 1e12), damping=np.zeros(N), range_of_motion=WIDE)  # it stays at 0
+    mode = _assist(heavy)
     mode.reset(np.zeros(N), Reference.hold(np.zeros(N)))
     for i in range(5):  # no error: the gain decays geometrically
         mode.end_repetition(i)
     assert np.allclose(mode.gain, 20.0 * 0.8**5)
     far = Reference.hold(np.full(N, 1.0))  # a constant excess error of 0.95 rad each cycle
     for i in range(40):
-        mode.environment(np.zeros(N), np.zeros(N), far)
+        mode.shape(far, np.zeros(N), H)
         mode.end_repetition(5 + i)
     assert np.allclose(mode.gain, 200.0)  # the fixed point 50·0.95/0.2 = 237.5 is above the bound
     assert len(mode.gains) == 46
@@ -130,13 +131,16 @@ def _min_jerk(t: float, duration: float) -> float:
 @given(st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.floats(-0.3, 0.3))
 def test_the_path_error_is_free_ahead_along_the_path_and_time_indexed_behind(progress: float, other: float,
                                                                              across: float) -> None:
+    """With no tunnel, the torque of a gain k = 20 alone is −k·e, that of a path damping B_a = 1 alone −ė."""
     assume(abs(other - progress) > 1e-9)  # at q_d itself the velocity error switches between the two
-    mode = _assist()
-    mode.begin_segment(np.zeros(N), GOAL)
+    spring, damper = _assist(tunnel=np.zeros(N), path_damping=np.zeros(N)), _assist(gain=np.zeros(N))
     normal = np.array([0.6, 0.8])  # unit, across the path
     ref = Reference(progress * GOAL, 0.4 * GOAL, np.zeros(N), np.zeros(N))
     q = other * GOAL + across * normal
-    error, rate = mode.path_error(q, GOAL, ref)
+    for mode in (spring, damper):
+        mode.begin_segment(np.zeros(N), GOAL)
+    error = -spring.sample(q, GOAL, ref, np.zeros(N))[4] / 20.0
+    rate = -damper.sample(q, GOAL, ref, np.zeros(N))[4]
     if other > progress:  # ahead along the path: only the offset across it, and no braking along it
         assert np.allclose(error, across * normal, atol=1e-12)
         assert np.allclose(rate, 0.0, atol=1e-12)

@@ -4,15 +4,16 @@
 repetitions), and during an exercise's repetitions (not the move to its start, repetition -1, which is
 passive so that every exercise starts from its start posture) the exercise's mode turns the session's
 reference into the one the inner law tracks (``InteractionMode.shape``), from the interaction torque the
-loop ``observe``s (``JointState.tau_interaction``; NaN reads as 0). A mode starts from the last reference the
-loop tracked, so the reference is continuous when a mode begins. When a mode ends, the offset between its
+loop ``observe``s (``JointState.tau_interaction``; NaN reads as 0 in the mode). A mode starts from the last
+reference the loop tracked, so the reference is continuous when a mode begins. When a mode ends, the offset between its
 last reference and the session's fades out along a minimum-jerk blend over ``BLEND_S``. Each change of
 session step tells the exercise's mode the path it runs (``begin_segment(start, goal)``) and cues the
 simulated patient (``cue(goal, repetition)``), when one is attached.
 
 ``mode_torque`` [N·m] is the mode's own torque on the virtual arm this cycle (environment and walls;
-NaN in passive). Units: rad, rad/s, rad/s², N·m, s. Real-time: ``observe`` and ``next`` do small numpy
-arithmetic only; the modes are built at start-up.
+NaN in passive), an array the mode writes once and never changes. Units: rad, rad/s, rad/s², N·m, s.
+Real-time: ``observe`` keeps a reference; ``next`` makes the mode's one compiled step (the blend after a
+mode is small numpy arithmetic); the modes are built at start-up.
 """
 
 from __future__ import annotations
@@ -40,10 +41,10 @@ class ModedReference(ReferenceSource):
         self.modes = list(modes)
         self.cue = cue
         n = len(base.session.home)
-        self._tau_int = np.zeros(n)
-        self._nan_mask = np.zeros(n, dtype=bool)
-        self._observed: FloatArray | None = None  # this cycle's state.tau_interaction, read only by a mode
-        self._mode_torque = np.full(n, np.nan)
+        self._no_torque = np.zeros(n)  # τ_int before the loop observes one
+        self._observed = self._no_torque  # this cycle's state.tau_interaction (NaN reads as 0 in a mode)
+        self._nan = np.full(n, np.nan)
+        self._mode_torque = self._nan  # the active mode's torque array of this cycle, never written here
         self._active: InteractionMode | None = None
         self._key = (-1, -1)
         self._segment = -1
@@ -70,25 +71,22 @@ class ModedReference(ReferenceSource):
     def start(self, q: FloatArray, dq: FloatArray) -> Reference:
         ref = self.base.start(q, dq)
         self._active, self._key, self._segment, self._blend_left = None, (-1, -1), -1, 0.0
-        self._mode_torque.fill(np.nan)
+        self._mode_torque = self._nan
         self._follow(ref)
         self._last = ref
         return ref
 
     def observe(self, state: JointState) -> None:
-        self._observed = state.tau_interaction  # copied (NaN as 0) in ``next`` only where a mode reads it
+        tau = state.tau_interaction
+        self._observed = self._no_torque if tau is None else tau
 
     def next(self, dt: float) -> Reference:
         ref = self.base.next(dt)
         self._follow(ref)
         mode = self._active
         if isinstance(mode, AdmittanceMode):
-            if self._observed is not None:  # the estimate, an unknown (NaN) one as 0
-                np.isnan(self._observed, out=self._nan_mask)
-                np.copyto(self._tau_int, self._observed)
-                np.copyto(self._tau_int, 0.0, where=self._nan_mask)
-            shaped = mode.shape(ref, self._tau_int, dt)
-            np.copyto(self._mode_torque, mode.torque)
+            shaped = mode.shape(ref, self._observed, dt)
+            self._mode_torque = mode.torque
         else:
             shaped = self._blend(ref, dt) if self._blend_left > 0.0 else ref
         self._last = shaped
@@ -115,7 +113,7 @@ class ModedReference(ReferenceSource):
         if isinstance(self._active, AdmittanceMode):  # leaving a mode: fade its offset out; no mode torque
             self._offset = self._last.q - ref.q
             self._blend_left = BLEND_S
-            self._mode_torque.fill(np.nan)
+            self._mode_torque = self._nan
         self._active = mode
         if isinstance(mode, AdmittanceMode):
             mode.reset(self._last.q, self._last)

@@ -6,21 +6,22 @@ admittance_controller wraps an inner position loop. A virtual arm (q_v, q̇_v) o
     M_v q̈_v + D_v q̇_v = τ_int + τ_env(q_v, q̇_v, ref) + τ_wall(q_v, q̇_v)
 
 and the inner law (the ADTSMC by default) tracks it. The safety layer limits the inner law's torque
-as in any session. τ_int is the patient's torque (sensor or ``momentum_observer``). τ_env is the
-mode's environment:
+as in any session. τ_int is the patient's torque (sensor or ``momentum_observer``; NaN reads as 0).
+τ_env is the mode's environment:
 
 - ``transparent``: 0, so the patient moves the arm freely;
 - ``weight_support``: −(1 − f)·g(q_v), so the patient carries the share 1 − f of the arm's weight;
 - ``resistive``: −K(q_v − q_0) − B q̇_v, an elastic and viscous resistance;
-- ``active_assisted``: −k·dz(q_v − q_d, tunnel) − B_a(q̇_v − q̇_d), help only outside a tunnel around
-  the path, with the gain adapted across repetitions (Emken & Reinkensmeyer):
+- ``active_assisted``: −k·dz(q_v − p, tunnel) − B_a(q̇_v − ṗ), help only outside a tunnel around the
+  path point p (``AssistAsNeeded``), with the gain adapted across repetitions (Emken & Reinkensmeyer):
   k ← forgetting·k + learning·(mean excess error of the repetition).
 
 ``passive`` returns the reference unchanged. τ_wall is a soft wall a ``wall_margin`` inside the
 patient's range of motion: a spring and damper that push back before the safety monitor's hard trip.
-Integration: semi-implicit Euler at the control period, the walls and the step in one compiled call
-(``_admittance``). Units: rad, rad/s, rad/s², N·m, kg·m², N·m·s/rad, N·m/rad. Real-time: ``shape``
-evaluates the environment (a few numpy operations), makes that one call and allocates only its result.
+Integration: semi-implicit Euler at the control period; the environment, the walls and the step are
+one compiled call (``_step``) on a parameter matrix built at start-up. Units: rad, rad/s, rad/s², N·m,
+kg·m², N·m·s/rad, N·m/rad. Real-time: ``shape`` makes that call (weight_support first evaluates the
+nominal gravity) and allocates only its (5, n) result.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import float64, njit, void
+from numba import float64, int64, njit, void
 
 from exort.trajectory.reference import Reference
 from hal.types import FloatArray
@@ -40,25 +41,61 @@ MODE_NAMES = ("passive", "active_assisted", "transparent", "weight_support", "re
 Gravity = Callable[[FloatArray], FloatArray]
 
 _V = float64[:]
+_M = float64[:, :]
+
+#: the environment laws of ``_step``: none (a bias row only), a spring and damper to a rest pose, the path
+FREE, SPRING, PATH = range(3)
+# rows of the parameter matrix: the virtual arm's, then the law's (SPRING: K, B, q_0; PATH: tunnel, k, B_a,
+# the path's start and unit direction, the repetition's summed |excess|)
+INERTIA, DAMPING, WALL_LO, WALL_HI, BIAS = range(5)
+STIFFNESS, VISCOUS, REST = range(5, 8)
+TUNNEL, GAIN, PATH_DAMPING, START, DIRECTION, EXCESS = range(5, 11)
 
 
-@njit(void(_V, _V, _V, _V, _V, _V, _V, _V, float64, float64, float64, float64[:, :]), cache=True, nogil=True,
+@njit(void(int64, _M, _V, _V, _V, _M, float64, float64, float64, float64, _M), cache=True, nogil=True,
       error_model="numpy")
-def _admittance(q: FloatArray, dq: FloatArray, ddq_prev: FloatArray, tau_ext: FloatArray, inertia: FloatArray,
-                damping: FloatArray, lo: FloatArray, hi: FloatArray, k_wall: float, d_wall: float, dt: float,
-                out: FloatArray) -> None:
-    """One virtual-arm sample into ``out`` rows [q, q̇, q̈, q⃛, τ_wall]: the walls' torque and q̈ at (q, q̇)
-    under τ_ext = τ_int + τ_env, then (dt > 0) a semi-implicit Euler step of dt and the jerk."""
-    for i in range(q.shape[0]):
-        depth = q[i] - min(max(q[i], lo[i]), hi[i])  # > 0 beyond the upper wall, < 0 beyond the lower one
-        wall = -k_wall * depth - (d_wall * dq[i] if depth != 0.0 else 0.0)
-        a = (tau_ext[i] + wall - damping[i] * dq[i]) / inertia[i]
-        v = dq[i] + dt * a
-        out[0, i] = q[i] + dt * v
-        out[1, i] = v
+def _step(law: int, x: FloatArray, tau_int: FloatArray, ref_q: FloatArray, ref_dq: FloatArray, p: FloatArray,
+          k_wall: float, d_wall: float, length: float, dt: float, out: FloatArray) -> None:
+    """One virtual-arm sample into ``out`` rows [q, q̇, q̈, q⃛, τ_env + τ_wall] at x's rows [q, q̇, q̈_prev];
+    with dt > 0 a semi-implicit Euler step of dt, written back into x, the jerk, and (PATH) the excess
+    summed into p's EXCESS row. ``length``: the path's [rad] (PATH only)."""
+    n = x.shape[1]
+    lead, along, speed = False, 0.0, 0.0
+    if law == PATH and length > 0.0:
+        ahead, behind = 0.0, 0.0
+        for i in range(n):
+            ahead += p[DIRECTION, i] * (x[0, i] - p[START, i])
+            behind += p[DIRECTION, i] * (ref_q[i] - p[START, i])
+            speed += p[DIRECTION, i] * x[1, i]
+        lead, along = ahead > behind, min(ahead, length)
+    for i in range(n):
+        q, v = x[0, i], x[1, i]
+        env = p[BIAS, i]
+        if law == SPRING:
+            env -= p[STIFFNESS, i] * (q - p[REST, i]) + p[VISCOUS, i] * v
+        elif law == PATH:
+            if lead:  # ahead along the path: the error to the path point, the velocity across the path
+                e, r = q - (p[START, i] + along * p[DIRECTION, i]), v - speed * p[DIRECTION, i]
+            else:
+                e, r = q - ref_q[i], v - ref_dq[i]
+            excess = max(abs(e) - p[TUNNEL, i], 0.0)
+            if dt > 0.0:
+                p[EXCESS, i] += excess
+            env -= p[GAIN, i] * (excess if e > 0.0 else -excess) + p[PATH_DAMPING, i] * r
+        depth = q - min(max(q, p[WALL_LO, i]), p[WALL_HI, i])  # > 0 beyond the upper wall, < 0 beyond the lower
+        wall = -k_wall * depth - (d_wall * v if depth != 0.0 else 0.0)
+        t = tau_int[i] if tau_int[i] == tau_int[i] else 0.0
+        a = (t + env + wall - p[DAMPING, i] * v) / p[INERTIA, i]
         out[2, i] = a
-        out[3, i] = (a - ddq_prev[i]) / dt if dt > 0.0 else 0.0
-        out[4, i] = wall
+        out[4, i] = env + wall
+        if dt > 0.0:
+            v += dt * a
+            q += dt * v
+            out[3, i] = (a - x[2, i]) / dt
+            x[0, i], x[1, i], x[2, i] = q, v, a
+        else:
+            out[3, i] = 0.0
+        out[0, i], out[1, i] = q, v
 
 
 @dataclass(frozen=True)
@@ -85,15 +122,9 @@ class VirtualArm:
         bounds = (self.range_of_motion[:, 0] + self.wall_margin, self.range_of_motion[:, 1] - self.wall_margin)
         object.__setattr__(self, "_walls", bounds)  # where the walls start [rad], computed once
 
-    def sample(self, q: FloatArray, dq: FloatArray, ddq_prev: FloatArray, tau_ext: FloatArray, dt: float) -> FloatArray:
-        """(5, n) rows [q, q̇, q̈, q⃛, τ_wall] of the virtual arm at (q, q̇) under τ_ext [N·m] (the patient's and
-        the environment's torque), stepped by dt [s] (dt = 0: q, q̇ unchanged, jerk 0). A fresh array."""
-        out = np.empty((5, len(q)))
-        lo, hi = self._walls
-        _admittance(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), np.asarray(ddq_prev, dtype=float),
-                    np.asarray(tau_ext, dtype=float), self.inertia, self.damping, lo, hi, float(self.wall_stiffness),
-                    float(self.wall_damping), dt, out)
-        return out
+    def rows(self) -> list[FloatArray]:
+        """The parameter rows INERTIA … WALL_HI of ``_step``."""
+        return [np.asarray(self.inertia, dtype=float), np.asarray(self.damping, dtype=float), *self._walls]
 
 
 class InteractionMode:
@@ -124,60 +155,89 @@ class AdmittanceMode(InteractionMode):
 
     Args:
         arm: the virtual dynamics and walls.
-        environment: τ_env(q_v, q̇_v, ref) [N·m], the mode's law.
         name: the mode's name.
+        law: FREE, SPRING or PATH, with its parameter rows ``law_rows`` (in row order, from row 5).
+        bias: a torque of q_v alone [N·m] (weight_support's ĝ), evaluated each cycle before the step;
+        bias_scale: its factor in τ_env.
     """
 
-    def __init__(self, arm: VirtualArm, environment: Callable[[FloatArray, FloatArray, Reference], FloatArray],
-                 name: str) -> None:
+    law = FREE
+
+    def __init__(self, arm: VirtualArm, name: str, law_rows: tuple[FloatArray, ...] = (),
+                 bias: Gravity | None = None, bias_scale: float = 1.0) -> None:
         self.arm = arm
-        self.environment = environment
         self.name = name
+        self.bias = bias
+        self.bias_scale = float(bias_scale)
         n = len(arm.inertia)
-        self.q = np.zeros(n)
-        self.dq = np.zeros(n)
-        self._ddq = np.zeros(n)
+        self.params = np.array([*arm.rows(), np.zeros(n), *(np.broadcast_to(r, (n,)) for r in law_rows)], dtype=float)
+        self.state = np.zeros((3, n))  # rows q_v, q̇_v, q̈_v of the last step
         self.torque = np.full(n, np.nan)  # τ_env + τ_wall of the last step [N·m]
+        self._walls = (float(arm.wall_stiffness), float(arm.wall_damping))
+        self._bias_row = self.params[BIAS]  # a view, written in place
+
+    @property
+    def q(self) -> FloatArray:
+        return self.state[0]
+
+    @property
+    def dq(self) -> FloatArray:
+        return self.state[1]
 
     def reset(self, q: FloatArray, ref: Reference) -> None:
-        self.q = np.array(q, dtype=float)
-        self.dq = np.zeros_like(self.q)
-        self._ddq = np.zeros_like(self.q)
+        self.state.fill(0.0)
+        self.state[0] = q
 
-    def acceleration(self, q: FloatArray, dq: FloatArray, ref: Reference, tau_int: FloatArray) -> FloatArray:
-        """q̈_v [rad/s²] at (q_v, q̇_v) under the patient's torque."""
-        return self.arm.sample(q, dq, self._ddq, tau_int + self.environment(q, dq, ref), 0.0)[2]
+    def path_length(self) -> float:
+        """The PATH law's path length [rad] (0 for the other laws)."""
+        return 0.0
+
+    def sample(self, q: FloatArray, dq: FloatArray, ref: Reference, tau_int: FloatArray) -> FloatArray:
+        """(5, n) rows [q, q̇, q̈, 0, τ_env + τ_wall] at (q_v, q̇_v) = (q, dq) under τ_int, without a step."""
+        x = np.array([q, dq, np.zeros(len(q))], dtype=float)
+        self._evaluate_bias(x[0])
+        out = np.empty((5, x.shape[1]))
+        _step(self.law, x, np.asarray(tau_int, dtype=float), ref.q, ref.dq, self.params, *self._walls,
+              self.path_length(), 0.0, out)
+        return out
 
     def shape(self, ref: Reference, tau_int: FloatArray, dt: float) -> Reference:
         if dt <= 0.0:
-            return Reference(self.q.copy(), self.dq.copy(), self._ddq.copy(), np.zeros_like(self.q))
-        env = self.environment(self.q, self.dq, ref)
-        out = self.arm.sample(self.q, self.dq, self._ddq, tau_int + env, dt)
-        self.q, self.dq, self._ddq = out[0], out[1], out[2]
-        np.add(env, out[4], out=self.torque)  # the mode's own torque on the virtual arm: environment and walls
-        return Reference(out[0], out[1], out[2], out[3])  # rows of a fresh array, never changed in place
+            return Reference(self.q.copy(), self.dq.copy(), self.state[2].copy(), np.zeros_like(self.q))
+        self._evaluate_bias(self.state[0])
+        out = np.empty((5, self.state.shape[1]))
+        _step(self.law, self.state, tau_int, ref.q, ref.dq, self.params, *self._walls, self.path_length(), dt, out)
+        self.torque = out[4]  # the mode's own torque on the virtual arm; ``out`` is never changed in place
+        self._stepped()
+        return Reference(out[0], out[1], out[2], out[3])
+
+    def _evaluate_bias(self, q: FloatArray) -> None:
+        if self.bias is not None:
+            np.multiply(self.bias(q), self.bias_scale, out=self._bias_row)
+
+    def _stepped(self) -> None:
+        """After each step (PATH counts its cycles)."""
 
 
 def transparent(arm: VirtualArm) -> AdmittanceMode:
     """The patient moves freely: no environment torque."""
-    return AdmittanceMode(arm, lambda q, dq, ref: np.zeros_like(q), "transparent")
+    return AdmittanceMode(arm, "transparent")
 
 
 def weight_support(arm: VirtualArm, gravity: Gravity, fraction: float) -> AdmittanceMode:
     """The robot carries ``fraction`` (0–1) of the arm's weight ``gravity(q)`` [N·m]; the patient the rest."""
     if not 0.0 <= fraction <= 1.0:
         raise ValueError(f"weight_support fraction must be in [0, 1], got {fraction}")
-    return AdmittanceMode(arm, lambda q, dq, ref: -(1.0 - fraction) * gravity(q), "weight_support")
+    return AdmittanceMode(arm, "weight_support", bias=gravity, bias_scale=-(1.0 - fraction))
+
+
+class _Resistive(AdmittanceMode):
+    law = SPRING
 
 
 def resistive(arm: VirtualArm, stiffness: FloatArray, damping: FloatArray, rest: FloatArray) -> AdmittanceMode:
     """An elastic [N·m/rad] and viscous [N·m·s/rad] resistance against motion away from ``rest`` [rad]."""
-    return AdmittanceMode(arm, lambda q, dq, ref: -stiffness * (q - rest) - damping * dq, "resistive")
-
-
-def dead_zone(x: FloatArray, width: FloatArray) -> FloatArray:
-    """x outside ±width, shifted to start at 0 there; 0 inside."""
-    return np.sign(x) * np.maximum(np.abs(x) - width, 0.0)
+    return _Resistive(arm, "resistive", (stiffness, damping, rest))
 
 
 class AssistAsNeeded(AdmittanceMode):
@@ -199,49 +259,41 @@ class AssistAsNeeded(AdmittanceMode):
         gain_max: the gain's upper bound [N·m/rad].
     """
 
+    law = PATH
+
     def __init__(self, arm: VirtualArm, *, tunnel: FloatArray, gain: FloatArray, path_damping: FloatArray,
                  forgetting: float, learning: float, gain_max: FloatArray) -> None:
         if not 0.0 < forgetting <= 1.0:
             raise ValueError(f"active_assisted forgetting must be in (0, 1], got {forgetting}")
-        super().__init__(arm, self._assistance, "active_assisted")
-        self.tunnel = np.asarray(tunnel, dtype=float)
-        self.gain = np.array(gain, dtype=float)
-        self.path_damping = np.asarray(path_damping, dtype=float)
+        n = len(arm.inertia)
+        super().__init__(arm, "active_assisted", (tunnel, gain, path_damping, np.zeros(n), np.zeros(n), np.zeros(n)))
         self.forgetting = float(forgetting)
         self.learning = float(learning)
         self.gain_max = np.asarray(gain_max, dtype=float)
         self.gains: list[FloatArray] = [self.gain.copy()]  # the gain at the start of each repetition
-        self._excess = np.zeros_like(self.gain)
         self._cycles = 0
-        self._start = np.zeros_like(self.gain)  # the path's start [rad]
-        self._direction = np.zeros_like(self.gain)  # its unit direction, 0 for a hold
-        self._length = 0.0  # its length [rad]
+        self._length = 0.0  # the path's length [rad]
+
+    @property
+    def gain(self) -> FloatArray:
+        """k [N·m/rad], per joint."""
+        return self.params[GAIN]
+
+    def path_length(self) -> float:
+        return self._length
 
     def begin_segment(self, start: FloatArray, goal: FloatArray) -> None:
-        self._start = np.array(start, dtype=float)
-        chord = np.asarray(goal, dtype=float) - self._start
+        chord = np.asarray(goal, dtype=float) - start
         self._length = float(np.linalg.norm(chord))
-        self._direction = chord / self._length if self._length > 0.0 else np.zeros_like(chord)
+        self.params[START] = start
+        self.params[DIRECTION] = chord / self._length if self._length > 0.0 else 0.0
 
-    def path_error(self, q: FloatArray, dq: FloatArray, ref: Reference) -> tuple[FloatArray, FloatArray]:
-        """(q_v − the path point, q̇_v − the path velocity) in the moving window (see the class docstring)."""
-        u = self._direction
-        ahead = float(u @ (q - self._start))
-        if self._length == 0.0 or ahead <= float(u @ (ref.q - self._start)):
-            return q - ref.q, dq - ref.dq
-        point = self._start + min(ahead, self._length) * u
-        return q - point, dq - float(u @ dq) * u
-
-    def _assistance(self, q: FloatArray, dq: FloatArray, ref: Reference) -> FloatArray:
-        error, rate = self.path_error(q, dq, ref)
-        excess = dead_zone(error, self.tunnel)
-        self._excess += np.abs(excess)
+    def _stepped(self) -> None:
         self._cycles += 1
-        return -self.gain * excess - self.path_damping * rate
 
     def end_repetition(self, index: int) -> None:
-        mean_excess = self._excess / max(self._cycles, 1)
-        self.gain = np.minimum(self.forgetting * self.gain + self.learning * mean_excess, self.gain_max)
+        mean_excess = self.params[EXCESS] / max(self._cycles, 1)
+        self.params[GAIN] = np.minimum(self.forgetting * self.gain + self.learning * mean_excess, self.gain_max)
         self.gains.append(self.gain.copy())
-        self._excess = np.zeros_like(self.gain)
+        self.params[EXCESS] = 0.0
         self._cycles = 0
