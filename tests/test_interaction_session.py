@@ -1,6 +1,7 @@
 """Interaction in a session: the joint state's interaction torque (a driver's sensor, else the loop's
 observer), the per-exercise ``mode:`` of a session file (refusals on one line naming file, exercise, key
-and value), and a session shaped by a mode on the simulator with a simulated patient (lockstep)."""
+and value), the default virtual arm and weight support's joints as built for a session, and a session
+shaped by a mode on the simulator with a simulated patient (lockstep)."""
 
 from __future__ import annotations
 
@@ -12,8 +13,11 @@ import pytest
 import yaml
 
 from exort.assembly.build import Assembled, assemble
+from exort.interaction.mode_config import INERTIA_FLOOR
 from exort.interaction.moded_reference import ModedReference
+from exort.model import load_robot
 from exort.paths import CONFIG_DIR
+from exort.trajectory.reference import Reference
 from exort.trajectory.session import SessionReference
 from hal.errors import ConfigError
 from hal.types import JointState
@@ -176,3 +180,34 @@ def test_a_spastic_patient_pauses_the_exercise_and_the_summary_names_the_catch(t
     assert _run(run) == "paused: spasticity_catch"
     events = [e for e in run.supervisor.log.records if e.cause == "spasticity_catch"]
     assert events and events[0].joint == 3 and events[0].after == "PAUSED"
+
+
+def _modes(tmp_path: Path, exercises: list[dict[str, Any]]) -> list[Any]:
+    session, patient = _files(tmp_path, exercises, None)
+    run = assemble(session=str(session), patient=str(patient), fast=True)
+    try:
+        moded = run.loop.reference
+        assert isinstance(moded, ModedReference)
+        return moded.modes
+    finally:
+        run.loop.joints.shutdown()
+        run.loop.ring.close()
+
+
+def test_the_default_virtual_arm_is_no_heavier_than_each_joints_own_dynamics(tmp_path: Path) -> None:
+    (default,), robot = _modes(tmp_path, [_exercise("transparent")]), load_robot()
+    own = np.diag(robot.mass_matrix(np.radians([10.0, 10.0, 0.0, 20.0, 0.0])))  # at the exercise's start
+    assert np.all(default.arm.inertia <= np.maximum(own, INERTIA_FLOOR))
+    assert np.all(default.arm.inertia >= INERTIA_FLOOR)
+    assert np.all(default.arm.damping <= robot.viscous_friction)
+    (given,) = _modes(tmp_path, [_exercise({"name": "transparent", "inertia": 0.3, "damping": 2.0})])
+    assert np.array_equal(given.arm.inertia, np.full(5, 0.3)) and np.array_equal(given.arm.damping, np.full(5, 2.0))
+
+
+def test_weight_support_leaves_a_share_of_the_weight_on_the_moved_joints_only(tmp_path: Path) -> None:
+    (mode,) = _modes(tmp_path, [_exercise({"name": "weight_support", "fraction": 40})])
+    q = np.radians([30.0, 20.0, 10.0, 60.0, 5.0])
+    torque = mode.sample(q, np.zeros(5), Reference.hold(q), np.zeros(5))[4]  # inside the walls: τ_env alone
+    g = load_robot().gravity(q)
+    assert np.allclose(torque[3], -0.6 * g[3])  # the elbow, which the exercise moves: the patient carries 60 %
+    assert np.array_equal(np.delete(torque, 3), np.zeros(4))  # the others: the robot carries all of it

@@ -244,11 +244,11 @@ def _loop(setup: DriverSetup, safety_cfg: SafetyConfig, robot: RobotModel, patie
 def moded_reference(reference: SessionReference, robot: RobotModel, cue: Cue | None) -> ModedReference:
     """The session's reference shaped by each exercise's mode, built for ``robot`` and the session's patient;
     ``cue`` shows a simulated patient each goal (None: no patient)."""
-    from exort.interaction.mode_config import build_mode
+    from exort.interaction.mode_config import build_mode, moved_joints
     from exort.interaction.moded_reference import ModedReference
 
     sess = reference.session
     starts = {st.exercise: st.target for st in reversed(sess.steps) if st.repetition < 0}
-    modes = [build_mode(ex.mode, robot.gravity, sess.patient.range_of_motion, starts.get(i, sess.home))
-             for i, ex in enumerate(sess.exercises)]
+    modes = [build_mode(ex.mode, robot, sess.patient.range_of_motion, starts.get(i, sess.home),
+                        moved_joints(sess, i)) for i, ex in enumerate(sess.exercises)]
     return ModedReference(reference, modes, cue)

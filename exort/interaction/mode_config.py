@@ -14,26 +14,37 @@ motion. Start-up only.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from exort.interaction.modes import (
     MODE_NAMES,
     AssistAsNeeded,
-    Gravity,
     InteractionMode,
     VirtualArm,
     resistive,
     transparent,
     weight_support,
 )
+from exort.model import RobotModel
 from hal.config_section import Section
 from hal.types import FloatArray
 
-#: (key, default, lo, hi, per joint, is an angle) of every mode's virtual arm and walls
-_ARM_KEYS = (
-    ("inertia", 0.05, 0.005, 5.0, True, False),
-    ("damping", 0.5, 0.0, 50.0, True, False),
+if TYPE_CHECKING:
+    from exort.trajectory.session import Session
+
+BoolArray = NDArray[np.bool_]
+
+#: the default virtual arm per joint: the joint's own inertia and viscous friction (the dynamics it stands
+#: for), capped at these [kg·m², N·m·s/rad], the inertia not below ``INERTIA_FLOOR`` (docs/modes.md)
+INERTIA_CAP, DAMPING_CAP, INERTIA_FLOOR = 0.05, 0.5, 0.02
+#: (key, default, lo, hi, per joint, is an angle) of every mode's virtual arm and walls; default None: the
+#: robot's (``INERTIA_CAP`` above)
+_ARM_KEYS: tuple[tuple[str, float | None, float, float, bool, bool], ...] = (
+    ("inertia", None, 0.005, 5.0, True, False),
+    ("damping", None, 0.0, 50.0, True, False),
     ("wall_margin", 0.05, 0.0, 0.5, False, True),
     ("wall_stiffness", 200.0, 0.0, 2000.0, False, False),
     ("wall_damping", 5.0, 0.0, 100.0, False, False),
@@ -78,8 +89,10 @@ def read_mode(ex: Section, n: int, scale: float, label: str) -> ModeSpec:
     params: dict[str, FloatArray] = {}
     for key, default, lo, hi, per_joint, angle in keys:
         unit = scale if angle else 1.0
+        if default is None and not sec.has(key):
+            continue
         if per_joint:
-            values = sec.vector(key, n, default / unit) * unit
+            values = sec.vector(key, n, None if default is None else default / unit) * unit
             bad = np.flatnonzero(~((values >= lo) & (values <= hi)))
             if bad.size:
                 j = int(bad[0])
@@ -87,7 +100,7 @@ def read_mode(ex: Section, n: int, scale: float, label: str) -> ModeSpec:
                                      f"[{lo / unit:g}, {hi / unit:g}]")
             params[key] = values
         else:
-            value = sec.take(key, float, default / unit)
+            value = sec.take(key, float, None if default is None else default / unit)
             if isinstance(value, float) and not (np.isfinite(value) and lo <= value * unit <= hi):
                 raise sec.error(key, f"{label}: mode {name}: value {value:g} is outside [{lo / unit:g}, {hi / unit:g}]")
             params[key] = np.asarray(float(value) * unit)
@@ -95,12 +108,21 @@ def read_mode(ex: Section, n: int, scale: float, label: str) -> ModeSpec:
     return ModeSpec(name, params)
 
 
-def build_mode(spec: ModeSpec, gravity: Gravity, rom: FloatArray, rest: FloatArray) -> InteractionMode:
-    """The mode of ``spec`` for a robot's ``gravity(q)`` [N·m], a patient's range of motion (n, 2) [rad] and
-    the resistive mode's rest pose [rad] (the exercise's start)."""
+def moved_joints(session: Session, exercise: int) -> BoolArray:
+    """The joints the targets of the session's ``exercise`` move, from its start posture on."""
+    steps = [st.target for st in session.steps if st.exercise == exercise]
+    return np.ptp(np.array(steps), axis=0) > 0.0 if steps else np.zeros(len(session.home), dtype=bool)
+
+
+def build_mode(spec: ModeSpec, robot: RobotModel, rom: FloatArray, rest: FloatArray,
+               moved: BoolArray) -> InteractionMode:
+    """The mode of ``spec`` for ``robot``, a patient's range of motion (n, 2) [rad], the exercise's start
+    pose [rad] (the resistive mode's rest, where the default virtual inertia is taken) and the joints the
+    exercise moves (the ones weight_support leaves a share of the weight to)."""
     if not spec.interactive:
         return InteractionMode()
-    p = spec.params
+    p = {"inertia": np.clip(np.diag(robot.mass_matrix(np.asarray(rest, dtype=float))), INERTIA_FLOOR, INERTIA_CAP),
+         "damping": np.minimum(robot.viscous_friction, DAMPING_CAP), **spec.params}
 
     def joints(key: str) -> FloatArray:
         return np.broadcast_to(np.asarray(p[key], dtype=float), (len(rom),)).copy()
@@ -110,7 +132,7 @@ def build_mode(spec: ModeSpec, gravity: Gravity, rom: FloatArray, rest: FloatArr
     if spec.name == "transparent":
         return transparent(arm)
     if spec.name == "weight_support":
-        return weight_support(arm, gravity, float(p["fraction"]) / 100.0)
+        return weight_support(arm, robot.gravity, np.where(moved, float(p["fraction"]) / 100.0, 1.0))
     if spec.name == "resistive":
         return resistive(arm, joints("stiffness"), joints("viscous"), np.asarray(rest, dtype=float))
     return AssistAsNeeded(arm, tunnel=joints("tunnel"), gain=joints("gain"), path_damping=joints("path_damping"),

@@ -158,17 +158,17 @@ class AdmittanceMode(InteractionMode):
         name: the mode's name.
         law: FREE, SPRING or PATH, with its parameter rows ``law_rows`` (in row order, from row 5).
         bias: a torque of q_v alone [N·m] (weight_support's ĝ), evaluated each cycle before the step;
-        bias_scale: its factor in τ_env.
+        bias_scale: its factor in τ_env, per joint.
     """
 
     law = FREE
 
     def __init__(self, arm: VirtualArm, name: str, law_rows: tuple[FloatArray, ...] = (),
-                 bias: Gravity | None = None, bias_scale: float = 1.0) -> None:
+                 bias: Gravity | None = None, bias_scale: FloatArray | float = 1.0) -> None:
         self.arm = arm
         self.name = name
         self.bias = bias
-        self.bias_scale = float(bias_scale)
+        self.bias_scale = np.broadcast_to(np.asarray(bias_scale, dtype=float), (len(arm.inertia),))
         n = len(arm.inertia)
         self.params = np.array([*arm.rows(), np.zeros(n), *(np.broadcast_to(r, (n,)) for r in law_rows)], dtype=float)
         self.state = np.zeros((3, n))  # rows q_v, q̇_v, q̈_v of the last step
@@ -224,11 +224,13 @@ def transparent(arm: VirtualArm) -> AdmittanceMode:
     return AdmittanceMode(arm, "transparent")
 
 
-def weight_support(arm: VirtualArm, gravity: Gravity, fraction: float) -> AdmittanceMode:
-    """The robot carries ``fraction`` (0–1) of the arm's weight ``gravity(q)`` [N·m]; the patient the rest."""
-    if not 0.0 <= fraction <= 1.0:
+def weight_support(arm: VirtualArm, gravity: Gravity, fraction: FloatArray | float) -> AdmittanceMode:
+    """The robot carries ``fraction`` (0–1, one or per joint) of the arm's weight ``gravity(q)`` [N·m]; the
+    patient the rest."""
+    f = np.asarray(fraction, dtype=float)
+    if not np.all((f >= 0.0) & (f <= 1.0)):
         raise ValueError(f"weight_support fraction must be in [0, 1], got {fraction}")
-    return AdmittanceMode(arm, "weight_support", bias=gravity, bias_scale=-(1.0 - fraction))
+    return AdmittanceMode(arm, "weight_support", bias=gravity, bias_scale=-(1.0 - f))
 
 
 class _Resistive(AdmittanceMode):
