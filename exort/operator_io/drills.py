@@ -48,7 +48,9 @@ TARGETS: dict[str, frozenset[Cause]] = {
     "overrun": frozenset({Cause.OVERRUN_STREAK}),
     "controller_exception": frozenset({Cause.CONTROLLER_EXCEPTION}),
     "estop": frozenset({Cause.ESTOP}),
-    "saturate": frozenset({Cause.TORQUE_SATURATION}),
+    # the person holding the joint against the saturated command is also a catch or an interaction over-torque:
+    # with the patient profile's interaction bound (the default profile's) one of those may trip first
+    "saturate": frozenset({Cause.TORQUE_SATURATION, Cause.INTERACTION_TORQUE, Cause.SPASTICITY_CATCH}),
 }
 
 #: push: the hand's torque rises to PUSH_FACTOR × the joint's peak in PUSH_RISE_S, only while the joint moves
@@ -277,7 +279,8 @@ def _judge(inj: Injection, targets: set[str], deadline: int, by_monitor: EventRe
         return False, f"{inj.spec}: {monitor} {seen}, not within {deadline} cycles{other}"
     latency = by_monitor.cycle - inj.cycle
     reaction = supervisor.reactions[Cause(by_monitor.cause)]
-    if by_monitor.reaction != reaction.value or (reaction is not Reaction.WARN and by_monitor.after not in LATCHED):
+    settled = by_monitor.after == RunState.PAUSED if reaction is Reaction.YIELD else by_monitor.after in LATCHED
+    if by_monitor.reaction != reaction.value or (reaction is not Reaction.WARN and not settled):
         return False, (f"{inj.spec}: {by_monitor.cause} tripped after {latency} cycles but its reaction "
                        f"{reaction.value} did not follow (state {by_monitor.after})")
     broken = next((r for r in after if r.cause == Cause.NONFINITE_STATE.value), None)

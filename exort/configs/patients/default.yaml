@@ -17,3 +17,4 @@ joints:
   shoulder_rotation:  {range: [-45, 45],  max_velocity: 60, max_acceleration: 120, max_jerk: 600}
   elbow_flexion:      {range: [10, 130],  max_velocity: 90, max_acceleration: 180, max_jerk: 900}
   forearm_pronation:  {range: [-60, 60],  max_velocity: 90, max_acceleration: 180, max_jerk: 900}
+max_interaction_torque: 15   # N·m per joint the person may put on the robot: the interaction monitors' bound
