@@ -1,5 +1,6 @@
 """The interaction report of a session record (per exercise and repetition: mode, assistance share,
-active range, peak interaction torque, gain) and ``exort report --patient``'s trend across records."""
+active range, peak interaction torque, gain), the same figures on the one-page report of a session with
+an interactive mode, and ``exort report --patient``'s trend across records."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from test_interaction_session import _exercise, _files
 
 from exort.records.interaction_report import INTERACTION_PNG, patient_trend, repetition_rows, write_interaction
 from exort.records.replay import read_recorded_session
+from exort.records.report import build_report, draw
 from exort.telemetry.ring import ACTIONS
 from hal.errors import ConfigError
 
@@ -65,3 +67,29 @@ def test_exort_report_writes_the_table_and_its_figure(records: Path) -> None:
     assert json.loads(path.read_text()) == repetition_rows(read_recorded_session(records / "second"))
     assert (records / "second" / INTERACTION_PNG).stat().st_size > 0
     assert text.splitlines()[1].split()[:3] == ["0", "0", "passive"]
+
+
+def test_the_one_page_report_carries_the_interaction_figures(records: Path) -> None:
+    rec = read_recorded_session(records / "first")
+    report = build_report(rec)
+    assert report.interaction == repetition_rows(rec)
+    fig = draw(report)
+    titles = {ax.get_title() for ax in fig.axes}
+    assert {"assistance share [%]", "peak interaction torque [N·m]",
+            "assist-as-needed gain, moved joint [N·m/rad]"} <= titles
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    legends = [legend.get_window_extent() for legend in fig.legends]
+    assert all(ax.get_legend() is None for ax in fig.axes)  # keys stand outside the charts, covering none
+    assert not any(box.overlaps(ax.get_tightbbox(renderer)) for box in legends for ax in fig.axes)
+    assert not any("_" in t.get_text() for legend in fig.legends for t in legend.get_texts())
+
+
+def test_a_session_without_an_interactive_mode_has_no_interaction_figures(records: Path, tmp_path: Path) -> None:
+    session, patient = _files(tmp_path, [_exercise("passive")], {"strength": 0.5, "seed": 4})
+    subprocess.run([sys.executable, "-m", "exort", "run", "--fast", "--quiet", "--socket", "off", "--rerun", "off",
+                    "--session", str(session), "--patient", str(patient), "--out", str(tmp_path / "run")],
+                   check=True, capture_output=True)
+    report = build_report(read_recorded_session(tmp_path / "run"))
+    assert report.interaction == []
+    assert "assistance share [%]" not in {ax.get_title() for ax in draw(report).axes}

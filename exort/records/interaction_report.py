@@ -101,18 +101,31 @@ def write_interaction(folder: str | Path) -> tuple[Path, str]:
 
 
 def render_interaction(rows: list[dict[str, Any]], path: Path) -> Path:
-    """Per repetition (x: the session's repetitions in order, one colour per exercise): the assistance
-    share [%], the peak interaction torque [N·m] and the assist-as-needed gain of the moved joint."""
+    """The figure of ``draw_interaction``, one panel under the other, to ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    draw_interaction(list(axes), rows)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def draw_interaction(axes: list[Any], rows: list[dict[str, Any]]) -> None:
+    """Into three matplotlib axes, per repetition (x: the session's repetitions in order, one colour per
+    exercise, labelled for a legend): the assistance share [%], the peak interaction torque [N·m] and the
+    assist-as-needed gain of the moved joint."""
+    from matplotlib.ticker import MaxNLocator
+
     x = np.arange(len(rows))
     for e in sorted({r["exercise"] for r in rows}):
         idx = [i for i, r in enumerate(rows) if r["exercise"] == e]
-        label = f"{rows[idx[0]]['name']} ({rows[idx[0]]['mode']})"
+        label = f"{rows[idx[0]]['name']} ({rows[idx[0]]['mode'].replace('_', ' ')})"
         rom = rows[idx[0]]["active_rom_deg"]
         joint = max(rom, key=rom.get)
         share = [np.nan if rows[i]["assistance_pct"] is None else rows[i]["assistance_pct"] for i in idx]
@@ -125,12 +138,8 @@ def render_interaction(rows: list[dict[str, Any]], path: Path) -> Path:
         ax.set_title(title, fontsize=9)
         ax.ticklabel_format(axis="y", useOffset=False)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
-    axes[2].set_xlabel("repetition (session order)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+        ax.set_xlabel("repetition (session order)", fontsize=8)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
 
 
 def patient_trend(root: str | Path, patient: str) -> list[dict[str, Any]]:

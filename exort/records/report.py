@@ -13,7 +13,9 @@ Per exercise, from the per-cycle record (``exort.records.replay.read_recorded_se
 - tracking error: RMS of e = q − q_d over the cycles under control, in degrees;
 - effort: RMS of the commanded joint torque, in N·m;
 - every stop (run state entering PAUSED, STOPPING, SAFE_OFF, ESTOP or FAULT) with its cause, taken from
-  the safety event log when there is one; the normal end of a completed session is not a stop.
+  the safety event log when there is one; the normal end of a completed session is not a stop;
+- with an interactive mode in the session: per repetition the assistance share, the peak interaction
+  torque and the assist-as-needed gain (``exort.records.interaction_report``), in a band along the foot.
 
 The page opens with who and what it is: the patient, the session, its date, the record's folder (the
 session's identity) and how it ended. Its labels are the clinician's words (``exort.labels``: joint names,
@@ -33,6 +35,7 @@ import numpy as np
 
 from exort.labels import joint_title, state_words
 from exort.progress import progress
+from exort.records.interaction_report import draw_interaction, repetition_rows
 from exort.records.replay import RecordedSession, read_recorded_session
 from exort.telemetry.rerun_writer import state_name
 from exort.telemetry.ring import ACTIONS, run_state_code
@@ -116,6 +119,7 @@ class SessionReport:
     exercises: list[ExerciseStats]
     stops: list[Stop]
     footer: str
+    interaction: list[dict[str, Any]] = field(default_factory=list)  # repetition rows, interactive sessions
 
 
 def _planned(summary: dict[str, Any], index: int) -> int | None:
@@ -225,7 +229,9 @@ def build_report(rec: RecordedSession) -> SessionReport:
             stops=[s for s in stops if s.exercise == k],
         ))
     title, details = _identity(rec, float(t[-1] - t[0]), len(exercises), len(stops))
-    return SessionReport(title, details, exercises, stops, _technical_footer(rec))
+    per_rep = repetition_rows(rec)
+    interactive = per_rep if any(r["mode"] != "passive" for r in per_rep) else []
+    return SessionReport(title, details, exercises, stops, _technical_footer(rec), interactive)
 
 
 def _identity(rec: RecordedSession, duration_s: float, exercises: int, stops: int) -> tuple[str, list[str]]:
@@ -304,7 +310,8 @@ def draw(report: SessionReport) -> Any:
     fig.text(0.02, 0.975, report.title, fontsize=15, weight="bold", va="top")
     fig.text(0.02, 0.945, "   ·   ".join(report.details), fontsize=8.5, va="top", color="0.25")
     fig.text(0.02, 0.012, report.footer, fontsize=7, color="0.45")
-    gs = GridSpec(n_ex, 1, figure=fig, left=0.14, right=0.57, top=0.865, bottom=0.08, hspace=0.75)
+    bottom = 0.37 if report.interaction else 0.08  # the interaction band below the rest
+    gs = GridSpec(n_ex, 1, figure=fig, left=0.14, right=0.57, top=0.865, bottom=bottom, hspace=0.75)
     rom = [fig.add_subplot(gs[row, 0]) for row in range(len(report.exercises))]
     for rom_ax, ex in zip(rom, report.exercises, strict=True):
         _rom_axes(rom_ax, ex)
@@ -312,7 +319,7 @@ def draw(report: SessionReport) -> Any:
     if keyed:  # one key for every exercise's bars, above them
         fig.legend(*keyed[0].get_legend_handles_labels(), loc="upper left", bbox_to_anchor=(0.135, 0.92), fontsize=7,
                    frameon=False, ncols=2)
-    right = GridSpec(3, 1, figure=fig, left=0.64, right=0.97, top=0.87, bottom=0.08, hspace=0.6,
+    right = GridSpec(3, 1, figure=fig, left=0.64, right=0.97, top=0.87, bottom=bottom, hspace=0.6,
                      height_ratios=[1, 1, 0.9])
     ax = fig.add_subplot(right[0])
     _bars(ax, report.exercises, "rms_error_deg", ERROR_TITLE)
@@ -322,6 +329,12 @@ def draw(report: SessionReport) -> Any:
     ax2 = fig.add_subplot(right[1])
     _bars(ax2, report.exercises, "torque_rms", EFFORT_TITLE)
     _stops_axes(fig.add_subplot(right[2]), report.stops)
+    if report.interaction:
+        band = GridSpec(1, 3, figure=fig, left=0.07, right=0.97, top=0.22, bottom=0.07, wspace=0.3)
+        axes = [fig.add_subplot(band[0, k]) for k in range(3)]
+        draw_interaction(axes, report.interaction)
+        fig.legend(*axes[0].get_legend_handles_labels(), loc="lower left", bbox_to_anchor=(0.065, 0.245),
+                   fontsize=7, frameon=False, ncols=4)
     if not report.exercises:
         fig.text(0.3, 0.5, "no exercise was reached in this session", ha="center", fontsize=12)
         for empty in (ax, ax2):
