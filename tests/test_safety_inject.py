@@ -17,8 +17,10 @@ import pytest
 
 from exort.cli import main
 from exort.model import RobotModel
+from exort.paths import CONFIG_DIR
 from exort.records.record import read_record
 from exort.telemetry.ring import ACTIONS, RUN_STATES
+from safety.interaction import InteractionSettings
 from safety.monitors import MonitorSettings
 
 T = 2.0  # injection time [s]: the session is moving to its first posture
@@ -28,10 +30,10 @@ CONTROL, STOP, TORQUE_OFF = (float(ACTIONS.index(a)) for a in ("control", "stop"
 class Run:
     """One drill run and its record."""
 
-    def __init__(self, tmp: Path, spec: str) -> None:
+    def __init__(self, tmp: Path, spec: str, patient: str = "default") -> None:
         out = tmp / "rec"
         code = main(["run", "--fast", "--quiet", "--rerun", "off", "--session", "shoulder_flexion",
-                     "--json", str(tmp / "s.json"), "--out", str(out), "--inject", spec])
+                     "--patient", patient, "--json", str(tmp / "s.json"), "--out", str(out), "--inject", spec])
         self.code = code
         self.summary: dict[str, Any] = json.loads((tmp / "s.json").read_text())
         self.drill: dict[str, Any] = self.summary["faults_injected"][0]
@@ -58,7 +60,7 @@ class Run:
 
 @pytest.fixture
 def drill(tmp_path: Path):  # type: ignore[no-untyped-def]
-    return lambda spec: Run(tmp_path, spec)
+    return lambda spec, patient="default": Run(tmp_path, spec, patient)
 
 
 def test_inject_nan(drill) -> None:  # type: ignore[no-untyped-def]
@@ -136,8 +138,30 @@ def test_inject_estop(drill) -> None:  # type: ignore[no-untyped-def]
     assert (r.col["tau.elbow_flexion"][after] == 0).all() and (r.col["dq.elbow_flexion"][r.cycle > k] == 0).all()
 
 
-def test_inject_saturate(drill, robot: RobotModel) -> None:  # type: ignore[no-untyped-def]
+def test_inject_saturate_pauses_on_the_persons_torque(drill, robot: RobotModel) -> None:  # type: ignore[no-untyped-def]
+    """The person holds the elbow against a command driven to its peak. The default profile bounds the
+    person's torque: interaction_torque pauses (yield) in the cycle the recorded τ_int has been above the
+    bound for the window's cycles in a row, before the command has been saturated for the saturation time."""
     r = drill(f"saturate@{T}:elbow_flexion")
+    bound, window = 15.0, round(InteractionSettings().window * 1000)  # default.yaml's max_interaction_torque
+    above = np.abs(r.col["tau_int.elbow_flexion"]) > bound
+    streak = np.convolve(above, np.ones(window), "full")[: len(above)] == window  # the last `window` cycles
+    tripped = int(r.cycle[np.flatnonzero(streak)[0]])
+    assert r.drill["monitor_cause"] == "interaction_torque" and r.drill["monitor_cycle"] == tripped
+    assert RUN_STATES[int(r.at("run_state", tripped))] == "PAUSED"
+    on_disk = [e for e in r.events if e["cycle"] == tripped and e.get("cause") == "interaction_torque"]
+    assert on_disk and on_disk[0]["reaction"] == "yield"
+    saturated = r.cycle[np.abs(r.col["tau_ctrl.elbow_flexion"]) >= robot.torque_peak[3]]
+    assert np.count_nonzero(saturated <= tripped) < round(MonitorSettings().saturation_time * 1000)
+
+
+def test_inject_saturate(drill, robot: RobotModel, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """Without an interaction bound in the profile, torque saturation detects the held command."""
+    profile = tmp_path / "no_interaction_bound.yaml"
+    text = (CONFIG_DIR / "patients" / "default.yaml").read_text(encoding="utf-8")
+    profile.write_text("".join(line for line in text.splitlines(keepends=True)
+                               if not line.startswith("max_interaction_torque:")), encoding="utf-8")
+    r = drill(f"saturate@{T}:elbow_flexion", str(profile))
     assert r.drill["detected_by"] == "torque_saturation"
     sat = r.cycle[np.abs(r.col["tau_ctrl.elbow_flexion"]) >= robot.torque_peak[3]]
     n = round(MonitorSettings().saturation_time * 1000)
