@@ -33,6 +33,7 @@ class JointStatus(enum.IntFlag):
     NOT_ENABLED = 8  # the drive is not in OPERATION ENABLED
     BRAKE_ENGAGED = 16  # the holding brake is engaged
     LIMIT = 32  # the drive reports an internal limit active (torque limit reached)
+    NOT_FOLLOWING = 64  # enabled, but the drive does not follow the command (CiA-402 statusword bit 12 or 4)
 
 
 class WriteStatus(enum.Enum):

@@ -50,6 +50,8 @@ _TEMPLATES: dict[str, str] = {
     "background_exception": "a background thread failed: {detail}",
     "controller_exception": "the controller raised: {detail}",
     "drive_fault": "{joint}: the drive reports {detail}; likely cause: a drive fault or lost communication",
+    "not_following": "{joint}: the drive is enabled but does not follow the command (statusword bit 12 or 4 "
+    "lost); likely cause: a drive-internal limit or inhibit, or the power stage's voltage dropped",
     "estop": "e-stop from {source}{detail}",
     "interaction_torque": "{joint}: the person's torque {value:.3g} N·m is above the patient's bound {limit:.3g} N·m"
     "{detail}; the exercise pauses (or stops, as configured)",

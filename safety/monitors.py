@@ -6,10 +6,10 @@ Two checks per cycle, both vectorised over the joints (each cause's condition an
 - ``check_state(state, overrun)`` on the measured state: non-finite q/q̇; the mechanical limits; the
   patient's range of motion (+ soft margin: on leaving it, moving further out, or ``ROM_RATCHET`` beyond the
   furthest excursion of its last trip); over-speed; drive flags (DRIVE_FAULT, COMM_LOST; NOT_ENABLED or
-  BRAKE_ENGAGED while ``expect_powered``); a stale state or a frozen sensor for ``stale_cycles`` cycles in a
-  row; ``overrun_streak`` late cycles in a row; a stall (a late cycle whose state comes ``stall_periods``
-  periods or more after the last one's); an exception stored by a background thread
-  (``BackgroundFaults``).
+  BRAKE_ENGAGED while ``expect_powered``; NOT_FOLLOWING, a cause of its own); a stale state or a frozen
+  sensor for ``stale_cycles`` cycles in a row; ``overrun_streak`` late cycles in a row; a stall (a late
+  cycle whose state comes ``stall_periods`` periods or more after the last one's); an exception stored by
+  a background thread (``BackgroundFaults``).
 - ``check_command(cycle, tau, q, q_ref)`` on the controller's torque before it is limited: non-finite;
   |τ| ≥ peak for ``saturation_cycles`` cycles in a row; a jump above factor × ṙ × the time between the two
   samples' stamps; |q − q_d| above the tracking-error bound (only when a reference is given).
@@ -37,6 +37,7 @@ from safety.limits import Check, LimitSet
 from safety.reactions import Cause
 
 _FAULT_FLAGS = np.uint32(JointStatus.DRIVE_FAULT | JointStatus.COMM_LOST)
+_NOT_FOLLOWING = np.uint32(JointStatus.NOT_FOLLOWING)
 #: a drive out of operation: a fault only while ``Monitors.expect_powered``
 _DROPOUT_FLAGS = np.uint32(JointStatus.NOT_ENABLED | JointStatus.BRAKE_ENGAGED)
 #: a joint held outside its range trips again once it is pushed this much further out [rad]
@@ -345,6 +346,8 @@ class Monitors:
                 detail = str(flags) if flags & _FAULT_FLAGS else (
                     f"{flags}: the drive left operation while torque was being written")
                 found.append(Hit(Cause.DRIVE_FAULT, int(j), float(int(state.status[j])), detail=detail))
+            for j in np.flatnonzero(state.status & _NOT_FOLLOWING):
+                found.append(Hit(Cause.NOT_FOLLOWING, int(j), float(int(state.status[j]))))
         # joint-wise conditions: a hit on onset only (a (cause, joint) pair absent in the previous cycle)
         pairs = {(h.cause, h.joint) for h in found}
         hits = [h for h in found if (h.cause, h.joint) not in self._pairs]

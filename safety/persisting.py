@@ -11,7 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
-from hal.types import JointState
+from hal.types import JointState, JointStatus
 from safety.limiter import CommandLimiter
 from safety.limits import LimitSet
 from safety.monitors import BackgroundFaults, Monitors
@@ -81,6 +81,10 @@ def describe_present(sup: ResetContext, cause: Cause, state: JointState | None, 
         named = sup.drive_causes() if sup.drive_causes is not None else []
         return "drive_fault: a drive still reports a fault or lost communication" + (
             f" ({'; '.join(named)})" if named else "")
+    if cause is Cause.NOT_FOLLOWING:
+        bad = np.flatnonzero(state.status & np.uint32(JointStatus.NOT_FOLLOWING))
+        return "; ".join(f"not_following: {names[j]}'s drive is enabled and still does not follow the command"
+                         for j in bad) or cause.value
     if cause is Cause.NONFINITE_STATE:
         return "nonfinite_state: the measured state is still not finite"
     if cause is Cause.OVERRUN_STREAK:

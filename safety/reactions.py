@@ -8,9 +8,9 @@ A reaction is a stop category (IEC 60204-1) or a warning:
 - ``stop0``: torque off with the brakes engaged at once.
 - ``warn``: record the event (on its onset) and carry on; only where the limiter already contains it.
 
-``ALLOWED`` keeps a config from choosing an unsafe reaction: a cause that makes the measured state
-untrustworthy (non-finite, stale, a drive or communication fault) allows only ``stop0``, because a
-deceleration needs the state; an e-stop allows ``stop0`` or ``stop1``.
+``ALLOWED`` keeps a config from choosing an unsafe reaction: a cause that makes the measured state or the
+actuators untrustworthy (non-finite, stale, a drive or communication fault, a drive not following) allows
+only ``stop0``, because a deceleration needs both; an e-stop allows ``stop0`` or ``stop1``.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ class Cause(enum.StrEnum):
     BACKGROUND_EXCEPTION = "background_exception"  # a background thread stored an exception
     CONTROLLER_EXCEPTION = "controller_exception"  # the controller raised in the cycle
     DRIVE_FAULT = "drive_fault"  # a drive reports DRIVE_FAULT or COMM_LOST, or left operation while in control
+    NOT_FOLLOWING = "not_following"  # an enabled drive reports NOT_FOLLOWING: the command does not act
     THERMAL = "thermal"  # the i²t budget is exhausted (the limiter folds back)
     ESTOP = "estop"  # operator, e-stop input or drill
     STOP = "stop"  # operator stop, Ctrl-C / SIGTERM, end of session
@@ -76,6 +77,7 @@ DEFAULT_REACTIONS: dict[Cause, Reaction] = {
     Cause.BACKGROUND_EXCEPTION: Reaction.STOP2,
     Cause.CONTROLLER_EXCEPTION: Reaction.STOP2,
     Cause.DRIVE_FAULT: Reaction.STOP0,
+    Cause.NOT_FOLLOWING: Reaction.STOP0,
     Cause.THERMAL: Reaction.STOP2,
     Cause.ESTOP: Reaction.STOP0,
     Cause.STOP: Reaction.STOP2,
@@ -94,6 +96,7 @@ ALLOWED: dict[Cause, frozenset[Reaction]] = {
     Cause.NONFINITE_STATE: _UNTRUSTED_STATE,
     Cause.STALE_STATE: _UNTRUSTED_STATE,
     Cause.DRIVE_FAULT: _UNTRUSTED_STATE,
+    Cause.NOT_FOLLOWING: _UNTRUSTED_STATE,
     Cause.ESTOP: frozenset({Reaction.STOP0, Reaction.STOP1}),
     Cause.STOP: frozenset({Reaction.STOP2, Reaction.STOP1}),
     Cause.INTERACTION_TORQUE: frozenset({Reaction.YIELD, Reaction.STOP2}),

@@ -20,6 +20,7 @@ from hal.types import JointCommand, JointStatus
 
 STALE, COMM_LOST, DRIVE_FAULT = JointStatus.STALE, JointStatus.COMM_LOST, JointStatus.DRIVE_FAULT
 NOT_ENABLED, BRAKE = JointStatus.NOT_ENABLED, JointStatus.BRAKE_ENGAGED
+NOT_FOLLOWING = JointStatus.NOT_FOLLOWING
 
 
 def test_heartbeat_loss_is_comm_lost_within_the_timeout(robot: RobotModel) -> None:
@@ -379,10 +380,10 @@ def test_a_synchronous_rpdos_controlword_and_target_take_effect_together_at_the_
         assert [bool(s.status[3] & NOT_ENABLED) for s in seen] == [True, False, False]
 
 
-def test_a_drive_that_stops_following_in_cst_is_a_drive_fault(robot: RobotModel) -> None:
+def test_a_drive_that_stops_following_in_cst_is_flagged_not_following(robot: RobotModel) -> None:
     """In CST, OPERATION ENABLED, node 2's statusword loses bit 12 (drive follows the command value): that very
-    read flags DRIVE_FAULT on node 2 alone, with one "not_following" event naming the bit; the flag ends with
-    the read that shows the bit again. Bit 4 (voltage enabled) lost is the same fault."""
+    read flags NOT_FOLLOWING (not DRIVE_FAULT) on node 2 alone, with one "not_following" event naming the bit;
+    the flag ends with the read that shows the bit again. Bit 4 (voltage enabled) lost is the same."""
     with rig(robot) as r:
         r.run(5)
         drive = r.emu.by_id[2]
@@ -390,9 +391,9 @@ def test_a_drive_that_stops_following_in_cst_is_a_drive_fault(robot: RobotModel)
         for lost, name in ((1 << 12, "bit 12 (drive follows the command value)"), (1 << 4, "bit 4 (voltage enabled)")):
             drive.statusword = lambda lost=lost: statusword() & ~lost  # type: ignore[method-assign]
             flagged = [r.cycle() for _ in range(3)]
-            assert all(s.status[1] & DRIVE_FAULT and not (s.status[[0, 2, 3, 4]] & DRIVE_FAULT).any() for s in flagged)
+            assert all(s.status[1] == NOT_FOLLOWING and not s.status[[0, 2, 3, 4]].any() for s in flagged)
             events = [e for e in r.drv.events if e.kind == "not_following"]
             assert len(events) == 1 and events[0].node == 2 and name in events[0].text
             r.drv.events.clear()
             drive.statusword = statusword  # type: ignore[method-assign]
-            assert not (r.run(2).status & DRIVE_FAULT).any()
+            assert not r.run(2).status.any()

@@ -20,8 +20,10 @@ from exort.loop.stop_laws import RuckigStopLaw
 from exort.model import RobotModel
 from exort.operator_io.fault_reset import FaultResetInputs
 from hal.types import CommandMode, JointCommand, JointStatus
+from safety.events import EventLog
 from safety.state import Event, RunState
 from safety.supervisor import SafetySupervisor
+from safety.verdict import Action
 
 STALE, COMM_LOST, DRIVE_FAULT = JointStatus.STALE, JointStatus.COMM_LOST, JointStatus.DRIVE_FAULT
 NOT_ENABLED, BRAKE = JointStatus.NOT_ENABLED, JointStatus.BRAKE_ENGAGED
@@ -227,3 +229,44 @@ def test_an_operator_reset_after_a_reboot_is_refused_naming_the_drive(robot: Rob
         assert result.reason.endswith("(node 4 (elbow_flexion) rebooted: it runs its power-on defaults; re-run "
                                       "configure (restart the session))"), result.reason
 
+
+
+def test_a_drive_that_stops_following_is_a_not_following_fault_stop0_in_that_cycle(robot: RobotModel) -> None:
+    """Fault injection through the whole chain: in CST, RUNNING, node 2's statusword loses bit 12. The
+    supervisor records cause ``not_following`` (not ``drive_fault``) for shoulder_abduction in the cycle whose
+    read first shows it, reacts stop0 in that cycle (its write is the brake command), and the RPDO that write
+    sends to node 2 carries the configured brake controlword (quick stop, 0x0002)."""
+    with rig(robot) as r:
+        period = r.cfg.period_s
+        log = EventLog(robot.joint_names)
+        sup = SafetySupervisor(make_limits(robot, rom=robot.position_limits), period,
+                               RuckigStopLaw(robot, period), log=log)
+        words = record_controlwords(r, 2)
+        cycles: list[JointCommand] = []
+
+        def step() -> None:
+            state = r.drv.read()
+            verdict = sup.check(len(cycles), state)
+            cmd = sup.limit(robot.gravity(state.q) if verdict.action is Action.CONTROL else None)
+            r.drv.write(cmd)
+            cycles.append(cmd)
+
+        sup.fire(Event.ARM, "test")
+        while sup.state is not RunState.HOLD:
+            step()
+        sup.fire(Event.START, "test")
+        for _ in range(5):
+            step()
+        assert sup.state is RunState.RUNNING and not any(rec.kind == "fault" for rec in log.records)
+        injected = len(cycles)
+        drive = r.emu.by_id[2]
+        statusword = drive.statusword
+        drive.statusword = lambda: statusword() & ~(1 << 12)  # type: ignore[method-assign]
+        for _ in range(3):
+            step()
+        faults = [rec for rec in log.records if rec.kind == "fault"]
+        assert [(f.cause, f.cycle, f.reaction, f.joint) for f in faults] == [
+            ("not_following", injected, "stop0", 1)], [f.message(robot.joint_names) for f in faults]
+        assert "does not follow the command" in faults[0].message(robot.joint_names)
+        assert [c.brake for c in cycles[injected - 1:]] == [False, True, True, True]
+        assert words[2][injected - 1] != bytes([0x02, 0x00]) and words[2][injected] == bytes([0x02, 0x00])

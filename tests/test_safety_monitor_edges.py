@@ -20,7 +20,7 @@ from exort.model import RobotModel
 from hal.types import JointState, JointStatus
 from safety.monitors import MonitorSettings
 from safety.reactions import Cause, Reaction
-from safety.state import RunState
+from safety.state import Event, RunState
 
 
 def test_torque_rate_is_judged_over_the_time_between_samples(robot: RobotModel) -> None:
@@ -217,3 +217,32 @@ def test_a_drive_leaving_operation_while_a_fault_holds_the_arm_is_a_drive_fault(
     assert robot.joint_names[rec.joint] == "elbow_flexion"
     assert "left operation while torque was being written" in rec.message(robot.joint_names)
     assert all(c.brake for c in rig.history if c.cycle >= dropout)
+
+
+@pytest.mark.parametrize("reaction", ["stop2", "stop1"])
+def test_a_drive_not_following_is_its_own_cause_stop0_in_that_cycle(robot: RobotModel, reaction: str) -> None:
+    """NOT_FOLLOWING (an enabled drive whose statusword lost bit 12 or 4) is cause ``not_following``, not
+    ``drive_fault``: stop0 in the cycle whose state first shows it, a config may choose nothing else, and a
+    reset is refused naming the joint while the flag holds, accepted once it is gone."""
+    with pytest.raises(ValueError, match="not allowed for not_following"):
+        Rig(robot, reactions={Cause.NOT_FOLLOWING: Reaction(reaction)})
+    rig = Rig(robot)
+    start = rig.k + K
+    held = [True]
+
+    def not_following(s: JointState) -> None:
+        if held[0]:
+            s.status[1] |= JointStatus.NOT_FOLLOWING
+
+    edit_from(rig, start, not_following)
+    rig.run(K + 10)
+    rec = rig.first_fault(Cause.NOT_FOLLOWING)
+    check_reaction(rig, rec, start, Reaction.STOP0)
+    assert not rig.faults(Cause.DRIVE_FAULT) and len(rig.faults()) == 1
+    assert robot.joint_names[rec.joint] == "shoulder_abduction"
+    assert rec.message(robot.joint_names).startswith("shoulder_abduction: the drive is enabled but does not follow")
+    refused = rig.sup.fire(Event.RESET, "test")
+    assert not refused.accepted and "not_following: shoulder_abduction's drive" in refused.reason, refused.reason
+    held[0] = False
+    rig.run(2)
+    assert rig.sup.fire(Event.RESET, "test").accepted

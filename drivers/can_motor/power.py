@@ -35,7 +35,7 @@ _ENABLE_OPERATION = cia402.Command.ENABLE_OPERATION.word
 POWERED = (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 _STALE, _DRIVE_FAULT = int(JointStatus.STALE), int(JointStatus.DRIVE_FAULT)
 _NOT_ENABLED, _BRAKE_ENGAGED = int(JointStatus.NOT_ENABLED), int(JointStatus.BRAKE_ENGAGED)
-_LIMIT = int(JointStatus.LIMIT)
+_LIMIT, _NOT_FOLLOWING = int(JointStatus.LIMIT), int(JointStatus.NOT_FOLLOWING)
 _SW_LIMIT = cia402.SW_INTERNAL_LIMIT
 #: in CST, OPERATION ENABLED: bit 12 (the drive follows the command value) and bit 4 (voltage enabled)
 _FOLLOWING = cia402.SW_DRIVE_FOLLOWS | cia402.SW_VOLTAGE_ENABLED
@@ -84,7 +84,8 @@ class PowerControl:
     # ---- per cycle ------------------------------------------------------------------------------------------
     def observe(self, statuswords: list[int], flags: list[int], now: float) -> None:
         """Decode the statuswords into ``states`` and add each joint's state flags (NOT_ENABLED,
-        BRAKE_ENGAGED, DRIVE_FAULT, LIMIT; DRIVE_FAULT also for an enable that failed) to ``flags``."""
+        BRAKE_ENGAGED, DRIVE_FAULT, LIMIT; DRIVE_FAULT also for an enable that failed; NOT_FOLLOWING in CST) to
+        ``flags``."""
         self.statusword = statuswords
         states, watch = self.states, self.watch
         enabling, enable_cycles = self.enabling, self.enable_cycles
@@ -99,7 +100,7 @@ class PowerControl:
             if state is State.OPERATION_ENABLED and not watch[i].rebooted:  # (write() takes a rebooted one out)
                 enabled += 1
                 if self.check_following and sw & _FOLLOWING != _FOLLOWING:
-                    f |= _DRIVE_FAULT
+                    f |= _NOT_FOLLOWING
                     if not self.not_following[i]:
                         self.not_following[i] = True
                         self._not_following_event(i, sw, now)

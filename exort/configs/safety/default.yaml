@@ -50,6 +50,7 @@ reactions:
   background_exception: stop2
   controller_exception: stop2
   drive_fault: stop0          # only stop0 (drive fault, lost communication)
+  not_following: stop0        # only stop0 (an enabled drive that does not follow the command)
   thermal: stop2
   estop: stop0                # stop0 or stop1
   stop: stop2                 # operator stop, Ctrl-C / SIGTERM, end of session: stop2 or stop1
