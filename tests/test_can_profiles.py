@@ -183,7 +183,7 @@ def test_the_plan_is_what_bring_up_does() -> None:
     assert "read  0x6076:00 motor rated torque [mN·m], must be 250" in text
     assert "skip  0x6065:00 following error window [counts] (a position loop's window: not in CST)" in text
     assert "write 0x6072:00 max torque [‰] = 2400" in text
-    assert "0x6075" not in text
+    assert "skip  0x6075:00 motor rated current [mA] (absent on profile maxon_epos4)" in text
     assert "map   RPDO1 COB-ID 0x201, transmission type 255: controlword, target_torque" in text
 
 
@@ -253,3 +253,40 @@ def test_rated_torque_is_a_number_or_drive(tmp_path: Path) -> None:
                                     "node_id: 1, gear_ratio: 100, rated_torque: motor"})
     with pytest.raises(ConfigError, match=r"drives\[0\].rated_torque: expected a number \[N·m\] or 'drive'"):
         load_deploy(path)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_the_rated_current_is_read_where_the_profile_has_it(robot: RobotModel, name: str) -> None:
+    """Each drive's 0x6075 (motor rated current, mA) is uploaded once at bring-up (CiA 301 initiate upload:
+    0x40, index little-endian, sub 0), never written, kept as read and reported in the summary; the drive's
+    0x6078 (current in ‰) is in units of it. A profile without 0x6075 (EPOS4) is never asked for it; on
+    the others a drive reading 0 mA is refused naming the node."""
+    profile = load_profile(name)
+    has_it = profile.rule(ob.RATED_CURRENT) is not Rule.SKIP
+    with rig(robot, with_profile(profile), configure=False) as r:
+        for k, d in enumerate(r.emu.drives):
+            d.values[(ob.RATED_CURRENT, 0)] = 4000 + k
+        sniffer = Sniffer(r.cfg)
+        r.drv.configure()
+        sniffer.collect()
+        requests = requests_for(sniffer, ob.RATED_CURRENT)
+        sniffer.stop()
+        if not has_it:
+            assert requests == [] and r.drv.summary()["rated_current_ma"] == {}
+            assert "  skip  0x6075:00 motor rated current [mA] (absent on profile maxon_epos4)" in drive_plan(
+                r.cfg, r.cfg.drives[0])
+            return
+        assert requests == [bytes([0x40, 0x75, 0x60, 0x00, 0, 0, 0, 0])] * len(r.cfg.drives)
+        assert r.drv.summary()["rated_current_ma"] == {d.joint: 4000 + k for k, d in enumerate(r.cfg.drives)}
+        plan = [line.strip() for line in drive_plan(r.cfg, r.cfg.drives[0])]
+        assert "read  0x6075:00 motor rated current [mA] (taken and reported: the unit of 0x6078 current in ‰)" in plan
+        r.drv.activate()
+        r.run(5, JointCommand(np.full(5, 0.5)))
+        drive, scaling = r.emu.by_id[2], r.cfg.drives[1].scaling
+        amps = drive.tau / scaling.gear_ratio / scaling.torque_constant
+        assert drive.read_value(ob.CURRENT_ACTUAL, 0) == round(amps * 1e6 / 4001 * scaling.direction)
+    with rig(robot, with_profile(profile), configure=False) as r:
+        r.emu.by_id[4].values[(ob.RATED_CURRENT, 0)] = 0
+        with pytest.raises(CommunicationError, match=r"node 4 \(elbow_flexion\): .* 0x6075 \(motor rated current\) "
+                                                     r"reads 0 mA: the drive's motor data is not set"):
+            r.drv.configure()

@@ -7,9 +7,9 @@ is ``power.PowerControl.enable``):
 2. SDO configuration: device type (0x1000), identity (0x1018, as far as the config gives it), PDO
    communication and mapping, then the parameters of ``sdo_plan.parameter_settings`` by the drive
    profile's rule per object (written; read and compared where read-only; skipped where absent): heartbeat
-   producer and consumer, cycle period, rated torque 0x6076 (read and checked; written with rated current
-   only when the config says ``write_motor_data``), mode (read back from 0x6061), torque limit, quick
-   stop, abort connection option, following error window (not in CST);
+   producer and consumer, cycle period, rated torque 0x6076 (read and checked) and rated current 0x6075
+   (read and kept; both written only when the config says ``write_motor_data``), mode (read back from
+   0x6061), torque limit, quick stop, abort connection option, following error window (not in CST);
 3. NMT start, then wait for every drive's OPERATIONAL heartbeat.
 
 SDO and NMT go through the ``canopen`` library with a ``can.Notifier`` thread during bring-up only; on a
@@ -76,6 +76,7 @@ class BringUp:
         self._forward: _Forward | None = None
         self.configured: list[tuple[DriveConfig, canopen.RemoteNode]] = []  # consumer time written: disarm them
         self.rated_torque_mnm: dict[int, int] = {}  # node → 0x6076 as read, for drives with rated_torque: drive
+        self.rated_current_ma: dict[int, int] = {}  # node → 0x6075 as read, for drives whose profile has it
 
     def configure(self) -> None:
         """Open the bus if needed, then steps 1-3, with the master's heartbeat from step 2 on."""
@@ -329,6 +330,8 @@ class _SdoConfiguration:
                 self.write(x.index, x.sub, x.fmt, x.value, x.what)
             elif x.index == ob.RATED_TORQUE:
                 self._check_rated_torque()
+            elif x.index == ob.RATED_CURRENT:
+                self._take_rated_current()
             elif x.rule is Rule.CHECK:
                 self._check_read_only(x)
             if x.index == ob.MODES_OF_OPERATION:
@@ -363,6 +366,17 @@ class _SdoConfiguration:
                 f"{d.scaling.rated_torque:g} N·m ({d.scaling.rated_torque_mnm} mN·m): torques in ‰ would be wrong; "
                 f"set rated_torque: {drive_mnm / 1000:g} (or drive), or write_motor_data: true to write it into "
                 "the drive"))
+
+    def _take_rated_current(self) -> None:
+        """The drive's 0x6075, kept as read (``rated_current_ma``): the unit of its 0x6078 current in ‰ and of
+        its current limits. 0 mA is refused: the drive's motor data was never set."""
+        d = self.d
+        ma = self.read(ob.RATED_CURRENT, 0, "I", "motor rated current [mA]")
+        if ma == 0:
+            raise self.bringup.fail(d, self.STEP, (
+                "0x6075 (motor rated current) reads 0 mA: the drive's motor data is not set; set it with the "
+                "vendor's tool, or write_motor_data: true to write it from rated_torque / torque_constant"))
+        self.bringup.rated_current_ma[d.node_id] = ma
 
     def _check_mode(self) -> None:
         """0x6061 (modes of operation display) must show the mode written to 0x6060 within the SDO timeout: a

@@ -237,5 +237,7 @@ class CanMotorInterface(JointInterface):
             "max_tpdo_wait_ms": round(s.max_wait_s * 1e3, 3), "late_syncs": s.late_syncs,
             "missed_syncs": s.missed_syncs, "bus_state": self.link.monitor.state.name,
             "worst_bus_state": self.link.monitor.worst.name, "drive_states": self.drive_states(),
+            "rated_current_ma": {d.joint: self.bringup.rated_current_ma[d.node_id] for d in self.config.drives
+                                 if d.node_id in self.bringup.rated_current_ma},
             "events": [f"{e.kind}: {e.text}" for e in self.link.events],
         }

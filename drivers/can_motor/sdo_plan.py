@@ -17,6 +17,8 @@ from drivers.can_motor.profile import Rule
 
 #: the 0x1018 identity subindices by name
 IDENTITY_NAMES = {1: "vendor id", 2: "product code", 3: "revision", 4: "serial number"}
+#: the motor data that a read with value 0 takes from the drive rather than compares
+_TAKEN = (ob.RATED_TORQUE, ob.RATED_CURRENT)
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,7 +44,7 @@ class Setting:
         if self.rule is Rule.SKIP:
             return f"skip  {self.address} {self.what}{why}"
         if self.rule is Rule.CHECK:
-            must = f", must be {self.value}" if self.value or self.index != ob.RATED_TORQUE else ""
+            must = f", must be {self.value}" if self.value or self.index not in _TAKEN else ""
             return f"read  {self.address} {self.what}{must}{why}"
         value = f"0x{self.value:08X}" if self.index == ob.CONSUMER_HEARTBEAT else str(self.value)
         return f"write {self.address} {self.what} = {value}{why}"
@@ -67,6 +69,9 @@ def parameter_settings(config: DeployConfig, d: DriveConfig) -> list[Setting]:
     else:
         items.append(Setting(ob.RATED_TORQUE, 0, "I", s.rated_torque_mnm, "motor rated torque [mN·m]", Rule.CHECK,
                              "the drive's own motor data: the unit of every torque in ‰"))
+    if not d.write_motor_data:
+        items.append(Setting(ob.RATED_CURRENT, 0, "I", 0, "motor rated current [mA]", Rule.CHECK,
+                             "taken and reported: the unit of 0x6078 current in ‰"))
     items += [
         Setting(ob.MODES_OF_OPERATION, 0, "b", int(d.mode), f"modes of operation ({d.mode.name})", Rule.WRITE,
                 "then 0x6061 read back until it shows the mode"),

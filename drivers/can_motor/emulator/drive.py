@@ -363,7 +363,8 @@ class EmulatedDrive(DriveMotion):
         if index == ob.TORQUE_ACTUAL:
             return round(self.tau / s.nm_per_permille)
         if index == ob.CURRENT_ACTUAL:
-            return round(self.tau / s.gear_ratio / s.torque_constant * 1e6 / s.rated_current_ma * s.direction)
+            rated_ma = int(self.values[(ob.RATED_CURRENT, 0)])  # its own 0x6075, the unit of 0x6078 in ‰
+            return round(self.tau / s.gear_ratio / s.torque_constant * 1e6 / rated_ma * s.direction)
         if index == ob.MODES_DISPLAY:
             return int(self.values[(ob.MODES_DISPLAY, 0)])
         return 0 if key == (0, 0) else int(self.values[key])
