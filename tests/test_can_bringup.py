@@ -13,8 +13,10 @@ from can_rig import Q0, Sniffer, config_with, record_controlwords, rig, virtual_
 
 from drivers.can_motor import objects as ob
 from drivers.can_motor.cia402 import State
+from drivers.can_motor.emulator import EmulatedDrive
 from drivers.can_motor.master import CanMotorInterface
-from drivers.can_motor.objects import NmtState
+from drivers.can_motor.objects import NmtCommand, NmtState
+from drivers.can_motor.sdo_plan import drive_plan
 from exort.assembly.deploy_config import load_deploy
 from exort.model import RobotModel
 from hal.errors import CommTimeoutError, CommunicationError, ConfigError
@@ -442,3 +444,61 @@ def test_an_sdo_protocol_error_is_not_a_timeout(robot: RobotModel, obj: tuple[by
         assert type(info.value) is error and isinstance(info.value, TimeoutError) is (error is CommTimeoutError)
         assert str(info.value) == (f"{cfg.source}: node 3 (shoulder_rotation): bring-up step 2 (SDO configuration): "
                                    f"{what}: {text}")
+
+
+def operational_late(drive: EmulatedDrive, now: Callable[[], float], delay: float) -> list[float]:
+    """``drive``'s heartbeat says PRE-OPERATIONAL for ``delay`` s after NMT start (the list gets the start's
+    time), as a drive that runs its own start-up first."""
+    on_nmt = drive.on_nmt
+    started: list[float] = []
+
+    def slow_to_start(command: int, t: float) -> list[tuple[int, bytes]]:
+        if command == NmtCommand.START:
+            started.append(now())
+        return on_nmt(command, t)
+
+    def heartbeat() -> tuple[int, bytes]:
+        late = drive.nmt is NmtState.OPERATIONAL and now() < started[0] + delay
+        return ob.heartbeat_cob(drive.id), bytes((int(NmtState.PRE_OPERATIONAL if late else drive.nmt),))
+
+    drive.on_nmt = slow_to_start  # type: ignore[method-assign]
+    drive.heartbeat = heartbeat  # type: ignore[method-assign]
+    return started
+
+
+def test_a_drive_with_its_own_nmt_start_timeout_may_take_that_long(robot: RobotModel, tmp_path: Path) -> None:
+    """Node 4 (``timeouts: {nmt_start: 3}`` in its own entry) says OPERATIONAL in its heartbeat only 2 s of
+    simulated time after NMT start: step 3 waits for it, the plan says 3 s for node 4 alone; with the
+    deploy-wide 1 s the same drive fails step 3, named."""
+    own = load_deploy(config_with(tmp_path, **{"node_id: 4,": "node_id: 4, timeouts: {nmt_start: 3},"})
+                      ).replace_bus(channel="own-nmt-start")
+    assert [own.timeouts_of(d).nmt_start for d in own.drives] == [1.0, 1.0, 1.0, 3.0, 1.0]
+    assert "  NMT start; OPERATIONAL heartbeat within 3 s" in drive_plan(own, own.drives[3])
+    assert "  NMT start; OPERATIONAL heartbeat within 1 s" in drive_plan(own, own.drives[2])
+    for cfg, waits in ((own, True), (virtual_config(), False)):
+        with rig(robot, cfg, configure=False) as r:
+            started = operational_late(r.emu.by_id[4], r.time.now, 2.0)
+            if waits:
+                r.drv.configure()
+                assert r.time.now() >= started[0] + 2.0
+            else:
+                with pytest.raises(CommTimeoutError, match=r"node 4 \(elbow_flexion\): bring-up step 3 \(NMT start\)"
+                                                           r": no OPERATIONAL heartbeat within 1 s"):
+                    r.drv.configure()
+                assert r.time.now() < started[0] + 2.0
+
+
+@pytest.mark.parametrize(("edit", "key", "message"), [
+    ({"node_id: 2,": "node_id: 2, timeouts: {nmt_start: 0.01},"}, r"drives\[1\]\.timeouts\.nmt_start",
+     r"0.01 s does not exceed node 2 \(shoulder_abduction\)'s heartbeat_ms 20"),
+    ({"nmt_start: 1.0": "nmt_start: 0.015"}, r"timeouts\.nmt_start",
+     r"0.015 s does not exceed node 1 \(shoulder_flexion\)'s heartbeat_ms 20"),
+    ({"node_id: 3,": "node_id: 3, timeouts: {nmt_start: 100},"}, r"drives\[2\]\.timeouts\.nmt_start",
+     r"100 is not a time in \[0.01, 60.0\] s \(node 3 \(shoulder_rotation\)\)"),
+    ({"node_id: 3,": "node_id: 3, timeouts: {nmt_strat: 2},"}, r"drives\[2\]\.timeouts\.nmt_strat",
+     r"unknown key \(node 3 \(shoulder_rotation\): a drive's own timeouts are boot, sdo, nmt_start, enable_step\)"),
+])
+def test_a_drives_own_timeouts_are_refused_naming_the_node(tmp_path: Path, edit: dict[str, str], key: str,
+                                                           message: str) -> None:
+    with pytest.raises(ConfigError, match=rf"deploy.yaml: {key}: {message}"):
+        load_deploy(config_with(tmp_path, **edit))

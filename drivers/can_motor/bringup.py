@@ -180,12 +180,13 @@ class BringUp:
             w.nmt = -1
         for d in cfg.drives:
             self._nmt(NmtCommand.START, d.node_id)
-        deadline = self.link.time.now() + cfg.timeouts.nmt_start
-        for d, w in zip(cfg.drives, watch, strict=True):
+        started = self.link.time.now()
+        for d, w in zip(cfg.drives, watch, strict=True):  # each drive within its own timeout from the start
+            wait = cfg.timeouts_of(d).nmt_start
             if not self.wait_until(lambda w=w: w.nmt == NmtState.OPERATIONAL,  # type: ignore[misc]
-                                   max(0.0, deadline - self.link.time.now())):
-                raise self.fail(d, "3 (NMT start)", f"no OPERATIONAL heartbeat within "
-                                f"{cfg.timeouts.nmt_start:g} s (last NMT state {w.nmt:#x})", timeout=True)
+                                   max(0.0, started + wait - self.link.time.now())):
+                raise self.fail(d, "3 (NMT start)", f"no OPERATIONAL heartbeat within {wait:g} s (last NMT "
+                                f"state {w.nmt:#x})", timeout=True)
         now = self.link.time.now()
         for w in watch:
             w.last_heartbeat = now

@@ -85,7 +85,7 @@ class DriveConfig:
     rated_torque_from_drive: bool = False  # the unit of ‰ is the drive's 0x6076 as read at bring-up
     peak_torque: float | None = None  # the joint's peak torque [N·m], checked against it then
     identity: tuple[tuple[int, int], ...] = ()  # 0x1018 (subindex, value) pairs the drive must show
-    own_timeouts: tuple[tuple[str, float], ...] = ()  # this drive's boot / sdo / enable_step [s], if its own
+    own_timeouts: tuple[tuple[str, float], ...] = ()  # this drive's boot / sdo / nmt_start / enable_step [s]
     profile: DriveProfile = field(default_factory=lambda: load_profile(GENERIC))  # its family's objects and rules
 
     @property

@@ -93,6 +93,7 @@ def parse_deploy(top: Section, *, enforce_bus_load: bool = True, joint_names: Se
                    for sec in drive_secs)
     defaults.done()
     _check(top.file, drives, master)
+    _nmt_start_after_a_heartbeat(top.file, drives, timeouts)
     config = DeployConfig(name=name, bus=bus, rate_hz=rate, drives=drives, master=master, timeouts=timeouts,
                           brake_command=brake, estop=estop, source=top.file)
     if joint_names is not None and config.joint_names != list(joint_names):
@@ -185,12 +186,21 @@ def _identity(sec: Section) -> tuple[tuple[int, int], ...]:
     return tuple(pairs)
 
 
-def _drive_timeouts(sec: Section) -> tuple[tuple[str, float], ...]:
-    """A drive's own bring-up timeouts [s] (brake release and DC-bus precharge can take over a second)."""
-    limits = {"boot": (0.01, 60.0), "sdo": (0.001, 10.0), "enable_step": (0.001, 10.0)}
-    own = tuple((name, sec.number(name, lo=lo, hi=hi)) for name, (lo, hi) in limits.items() if sec.has(name))
-    sec.done()
-    return own
+def _drive_timeouts(sec: Section, who: str) -> tuple[tuple[str, float], ...]:
+    """A drive's own bring-up timeouts [s] (brake release and DC-bus precharge can take over a second, a
+    drive's start-up after NMT start as long); every error names the drive ``who``."""
+    limits = {"boot": (0.01, 60.0), "sdo": (0.001, 10.0), "nmt_start": (0.01, 60.0), "enable_step": (0.001, 10.0)}
+    own = []
+    for name, (lo, hi) in limits.items():
+        if sec.has(name):
+            v = sec.data[name]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:  # NaN too
+                raise sec.error(name, f"{v!r} is not a time in [{lo}, {hi}] s ({who})")
+            own.append((name, float(v)))
+    unknown = sorted(str(k) for k in sec.data if k not in limits)
+    if unknown:
+        raise sec.error(unknown[0], f"unknown key ({who}: a drive's own timeouts are {', '.join(limits)})")
+    return tuple(own)
 
 
 def _estop(sec: Section) -> EStopConfig:
@@ -286,7 +296,7 @@ def _drive(m: _Merged, base: Path, peaks: TorquePeaks | None = None, *, brake: s
         following_error_window=m.number("following_error_window", 0.05, lo=1e-6),
         write_motor_data=write_motor_data, profile=profile, rated_torque_from_drive=from_drive, peak_torque=peak,
         identity=_identity(sec.section("identity", {})),
-        own_timeouts=_drive_timeouts(sec.section("timeouts", {})),
+        own_timeouts=_drive_timeouts(sec.section("timeouts", {}), f"node {node_id} ({m.joint})"),
     )
     sec.done()
     return drive
@@ -388,6 +398,18 @@ def _max_torque_within_peak(m: _Merged, permille: int, scaling: JointScaling, pe
     raise m.error("max_torque_permille", f"{permille} ‰ = {max_nm:g} N·m exceeds {joint}'s peak torque {peak:g} N·m "
                                          f"({peaks.source}): {permille} ‰ of rated_torque {scaling.rated_torque:g} N·m "
                                          f"× gear_ratio {scaling.gear_ratio:g}; {fix}{inherited}")
+
+
+def _nmt_start_after_a_heartbeat(file: str, drives: tuple[DriveConfig, ...], timeouts: Timeouts) -> None:
+    """Each drive's NMT start timeout (its own, else the deploy's) must exceed its heartbeat period: step 3
+    waits for a heartbeat that says OPERATIONAL, and the first may come one period after the start."""
+    for i, d in enumerate(drives):
+        own = dict(d.own_timeouts).get("nmt_start")
+        wait = timeouts.nmt_start if own is None else own
+        if wait * 1000.0 <= d.heartbeat_ms:
+            raise ConfigError(f"{wait:g} s does not exceed {d.label}'s heartbeat_ms {d.heartbeat_ms}: its OPERATIONAL "
+                              "heartbeat may come only after it", file=file,
+                              key="timeouts.nmt_start" if own is None else f"drives[{i}].timeouts.nmt_start")
 
 
 def _check(file: str, drives: tuple[DriveConfig, ...], master: MasterConfig) -> None:

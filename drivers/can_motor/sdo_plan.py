@@ -115,7 +115,7 @@ def drive_plan(config: DeployConfig, d: DriveConfig) -> list[str]:
             lines.append(f"  map   {kind}{k + 1} COB-ID 0x{p.cob_id:03X}, transmission type {p.transmission_type}: "
                          f"{', '.join(p.names)}")
     lines += [f"  {x.describe()}" for x in parameter_settings(config, d)]
-    lines += [f"  NMT start; OPERATIONAL heartbeat within {config.timeouts.nmt_start:g} s",
+    lines += [f"  NMT start; OPERATIONAL heartbeat within {t.nmt_start:g} s",
               f"  enable up to SWITCHED ON, each CiA 402 transition within {t.enable_step:g} s (SDO timeout "
               f"{t.sdo:g} s)"]
     return lines
