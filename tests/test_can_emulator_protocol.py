@@ -6,6 +6,7 @@ pumps the emulator, which answers within the pump.
 
 from __future__ import annotations
 
+import itertools
 import struct
 
 import can
@@ -16,6 +17,7 @@ from can_rig import Rig, Sniffer, rig, virtual_config
 from drivers.can_motor import objects as ob
 from drivers.can_motor.cia402 import State
 from drivers.can_motor.config import DEFAULT_EDS
+from drivers.can_motor.emulator import EmulatedDrive
 from exort.model import RobotModel
 
 
@@ -104,8 +106,10 @@ def test_a_remote_request_for_a_tpdo_is_answered(robot: RobotModel) -> None:
         sniffer.stop()
 
 
-def configure_tpdo2(r: Rig, sniffer: Sniffer, transmission_type: int, event_timer_ms: int = 0) -> None:
-    """Node 1's TPDO2 (0x281): the statusword alone, of ``transmission_type``, by SDO as CiA 301 7.4.8 says."""
+def configure_tpdo2(r: Rig, sniffer: Sniffer, transmission_type: int, event_timer_ms: int = 0,
+                    inhibit_100us: int = 0) -> None:
+    """Node 1's TPDO2 (0x281): the statusword alone, of ``transmission_type``, by SDO as CiA 301 7.4.8 says
+    (the inhibit time written while the PDO is invalid, as 7.5.2.35 requires)."""
     def write(index: int, sub: int, fmt: str, value: int) -> None:
         size = struct.calcsize("<" + fmt)
         payload = struct.pack("<" + fmt, value).ljust(4, b"\0")
@@ -117,6 +121,7 @@ def configure_tpdo2(r: Rig, sniffer: Sniffer, transmission_type: int, event_time
     write(0x1A01, 1, "I", 0x60410010)
     write(0x1A01, 0, "B", 1)
     write(0x1801, 2, "B", transmission_type)
+    write(0x1801, 3, "H", inhibit_100us)
     write(0x1801, 5, "H", event_timer_ms)
     write(0x1801, 1, "I", 0x281)
 
@@ -145,6 +150,58 @@ def test_tpdo_transmission_types_and_the_event_timer(robot: RobotModel, tt: int,
         if tt in (252, 253):
             answers = [m for m in exchange(r, sniffer, 0x281, remote=True) if m.arbitration_id == 0x281]
             assert len(answers) == 1 and len(answers[0].data) == 2
+        sniffer.stop()
+
+
+def tpdo2_times(r: Rig) -> list[tuple[float, bytes]]:
+    """From now on, (emulator time [s], payload) of every TPDO2 node 1 sends."""
+    sent: list[tuple[float, bytes]] = []
+    send_all = r.emu.tx.send_all
+
+    def recording(drive: EmulatedDrive, frames: list[tuple[int, bytes]]) -> None:
+        sent.extend((r.time.now(), data) for cob, data in frames if cob == 0x281)
+        send_all(drive, frames)
+
+    r.emu.tx.send_all = recording  # type: ignore[method-assign]
+    return sent
+
+
+@pytest.mark.parametrize(("inhibit_100us", "gap_s"), [(0, 0.001), (50, 0.005), (75, 0.0075)])
+def test_the_inhibit_time_spaces_an_event_driven_tpdo(robot: RobotModel, inhibit_100us: int, gap_s: float) -> None:
+    """Type 254 with a 1 ms event timer: without an inhibit time it goes out every 1 ms; with 0x1801:03 = 50
+    (× 100 µs = 5 ms) or 75 (7.5 ms) never sooner than that after the last one, and at that gap exactly (the
+    timer has long run out). Each frame is the 2-byte statusword (OPERATION ENABLED)."""
+    with rig(robot) as r:
+        r.run(3)
+        sniffer = Sniffer(r.cfg)
+        configure_tpdo2(r, sniffer, 254, 1, inhibit_100us)
+        sent = tpdo2_times(r)
+        r.run(25)  # 50 ms of the 2 ms period
+        gaps = [b[0] - a[0] for a, b in itertools.pairwise(sent)]
+        assert len(sent) >= round(0.045 / gap_s) and gaps == pytest.approx([gap_s] * len(gaps), abs=1e-9), gaps
+        assert all(len(data) == 2 and struct.unpack("<H", data)[0] & 0x6F == 0x27 for _, data in sent)
+        sniffer.stop()
+
+
+def test_a_change_within_the_inhibit_time_goes_out_when_it_ends(robot: RobotModel) -> None:
+    """Type 255, no timer, inhibit time 10 ms (0x1801:03 = 100): node 1's statusword changes within 2 ms of a
+    TPDO2 going out; the next TPDO2 leaves 10 ms after that one, not before, and carries the new statusword."""
+    with rig(robot) as r:
+        r.run(3)
+        sniffer = Sniffer(r.cfg)
+        sent = tpdo2_times(r)
+        configure_tpdo2(r, sniffer, 255, 0, 100)
+        while not sent:
+            r.cycle()
+        first_at, first = sent[0]
+        drive = r.emu.by_id[1]
+        statusword = drive.statusword
+        drive.statusword = lambda: statusword() | 1 << 14  # type: ignore[method-assign]  # manufacturer bit 14
+        changed_at = r.time.now()
+        r.run(10)
+        assert changed_at - first_at < 0.002
+        assert [at - first_at for at, _ in sent[1:]] == [pytest.approx(0.010, abs=1e-9)]
+        assert sent[1][1] == struct.pack("<H", struct.unpack("<H", first)[0] | 1 << 14)
         sniffer.stop()
 
 

@@ -51,6 +51,7 @@ class Pdo:
     keys: tuple[tuple[int, int], ...]  # (index, sub) per entry; (0, 0) for a dummy entry
     rtr: bool = False  # a TPDO that answers a remote request (its COB-ID's bit 30 clear)
     event_timer: float = 0.0  # a TPDO's event timer (0x180x:05) [s]; 0: none
+    inhibit_time: float = 0.0  # a TPDO's inhibit time (0x180x:03, in 100 µs) [s]; 0: none
 
 
 class DriveDictionary:
@@ -228,7 +229,9 @@ class DriveDictionary:
                 fmt += obj.fmt
                 keys.append((obj.index, obj.subindex))
         valid = not cob & ob.PDO_INVALID and n > 0
-        timer = int(self.values.get((comm, 5), 0)) / 1000.0 if comm >= ob.TPDO_COMM else 0.0
+        tpdo = comm >= ob.TPDO_COMM
+        timer = int(self.values.get((comm, 5), 0)) / 1000.0 if tpdo else 0.0
+        inhibit = int(self.values.get((comm, 3), 0)) * 100e-6 if tpdo else 0.0
         return Pdo(cob & 0x7FF, valid, int(self.values[(comm, 2)]), struct.Struct(fmt) if n else None, tuple(keys),
-                   rtr=comm >= ob.TPDO_COMM and not cob & ob.PDO_NO_RTR, event_timer=timer)
+                   rtr=tpdo and not cob & ob.PDO_NO_RTR, event_timer=timer, inhibit_time=inhibit)
 

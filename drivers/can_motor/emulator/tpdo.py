@@ -5,7 +5,9 @@
 - 252: synchronous, remote request only: sampled at each SYNC, sent on RTR;
 - 253: asynchronous, remote request only: sampled and sent on RTR;
 - 254, 255: event-driven: sent when the data change, and when the event timer (0x180x:05, ms) runs out
-  since the last one (0: no timer).
+  since the last one (0: no timer); never again before the inhibit time (0x180x:03, in 100 µs; 0: none)
+  has passed since the last one (CiA 301 7.5.2.35): a change or a timer within it goes out when it ends,
+  with the data as sampled then.
 An RTR is answered for any valid TPDO whose COB-ID allows it (0x180x:01 bit 30 clear). Times: the
 emulator's time base [s]. Runs on the emulator's thread; not real-time.
 """
@@ -30,6 +32,7 @@ class TpdoProducer:
         self._last: list[bytes | None] = []
         self._sent_at: list[float] = []
         self._sampled: list[bytes | None] = []
+        self._held: list[bool] = []  # an event-driven TPDO due, but held back by its inhibit time
 
     def reset(self, tpdos: list[Pdo]) -> None:
         """A new PDO configuration (power on, NMT reset, an SDO write to a PDO or heartbeat object): nothing
@@ -38,6 +41,7 @@ class TpdoProducer:
         self._last = [None] * len(tpdos)
         self._sent_at = [0.0] * len(tpdos)
         self._sampled = [None] * len(tpdos)
+        self._held = [False] * len(tpdos)
 
     def _send(self, k: int, data: bytes, now: float) -> Frame:
         self._last[k] = data
@@ -70,18 +74,28 @@ class TpdoProducer:
         return []
 
     def on_time(self, now: float) -> list[Frame]:
-        """The event-driven TPDOs due at ``now``: changed data, or an event timer run out."""
+        """The event-driven TPDOs due at ``now``: changed data, or an event timer run out; one within its inhibit
+        time since the last is held until it ends."""
         out = []
         for k, p in enumerate(self.tpdos):
             if not p.valid or p.codec is None or p.transmission_type < 254:
                 continue
             data = self.pack(p)
             if data != self._last[k] or (p.event_timer and now >= self._sent_at[k] + p.event_timer):
-                out.append(self._send(k, data, now))
+                inhibited = self._last[k] is not None and now < self._sent_at[k] + p.inhibit_time
+                self._held[k] = inhibited
+                if not inhibited:
+                    out.append(self._send(k, data, now))
         return out
 
     def next_due(self) -> float | None:
-        """When the next event timer runs out, if any runs."""
-        due = [self._sent_at[k] + p.event_timer for k, p in enumerate(self.tpdos)
-               if p.valid and p.transmission_type >= 254 and p.event_timer]
+        """When the next event timer runs out or a held TPDO's inhibit time ends, if any."""
+        due = []
+        for k, p in enumerate(self.tpdos):
+            if not p.valid or p.transmission_type < 254:
+                continue
+            if self._held[k]:
+                due.append(self._sent_at[k] + p.inhibit_time)
+            elif p.event_timer:
+                due.append(self._sent_at[k] + max(p.event_timer, p.inhibit_time))
         return min(due) if due else None
