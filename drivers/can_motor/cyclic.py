@@ -106,6 +106,7 @@ class CyclicExchange:
         self.sync_task: can.broadcastmanager.CyclicSendTaskABC | None = None  # the kernel's SYNC, when it sends it
         self._deadline = 0.0  # a TPDO received later missed the latest SYNC's deadline
         self._last_tpdo_at = 0.0
+        self.sync_at = 0.0  # when the SYNC of the latest cycle came, on the time base [s] (0: none yet)
         self._last_q = np.zeros(n)
         self._last_dq = np.zeros(n)
         self._last_stamp_ns = 0
@@ -226,7 +227,7 @@ class CyclicExchange:
             self._simulated.advance(self._next_sync - self.time.now())
         if not self._drain():
             return None
-        t0 = self.time.now()
+        t0 = self.sync_at = self.time.now()
         self.beat(t0)
         self._sync_received(t0)
         self._next_sync = t0 + self.period_s
@@ -249,12 +250,14 @@ class CyclicExchange:
                     if t0 is not None:
                         self.link.stats.late_syncs += 1
                     t0, got = self._sync_received(monotonic()), 0
+                    # queued: it came a whole period after the last (the task keeps its period), not now
+                    self.sync_at = self.sync_at + self.period_s if self.sync_at else t0
                 else:
                     got |= self.on_frame(msg, monotonic())
             limit = monotonic() + 2.0 * self.period_s
             while t0 is None and (msg := bus.recv(max(0.0, limit - monotonic()))) is not None:
                 if msg.arbitration_id == ob.SYNC_COB and not msg.is_error_frame:
-                    t0 = self._sync_received(monotonic())
+                    t0 = self.sync_at = self._sync_received(monotonic())  # waited for: it came now
                 else:
                     self.on_frame(msg, monotonic())
         except can.CanError as exc:

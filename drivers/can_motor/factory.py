@@ -67,9 +67,13 @@ def plan_can_motor(request: DriverRequest) -> CanPlan:
     if request.rate_given and request.rate_hz != config.rate_hz:
         raise ConfigError(f"--rate {request.rate_hz:g} Hz differs from the CAN config's rate_hz {config.rate_hz:g}; "
                           "change the config (its bus load is checked there)", file=file)
-    if request.policy != "realtime":
+    if request.policy not in ("realtime", "sync"):
         raise ConfigError(f"{request.policy} paces a simulated plant; a CAN bus runs real drives in real time: use "
-                          "policy: realtime", file=file, key="scheduler.policy")
+                          "policy: realtime (or sync, with bus.sync: kernel)", file=file, key="scheduler.policy")
+    if (request.policy == "sync") != (config.bus.sync == "kernel"):
+        raise ConfigError("policy sync paces the loop on the kernel's SYNC, and bus.sync: kernel needs it (a loop "
+                          "that also sleeps to its own deadlines waits twice): use both or neither", file=file,
+                          key="scheduler.policy")
     if request.capture is not None and request.capture.suffix.lower() not in FORMATS:
         raise ConfigError(f"--can-log {request.capture}: the format must be one of {', '.join(FORMATS)}")
     if request.lockstep:

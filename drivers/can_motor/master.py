@@ -217,6 +217,11 @@ class CanMotorInterface(JointInterface):
         power-on defaults, COMM_LOST and never enabled until the next ``configure()``). Any thread."""
         return self.heartbeat.persisting()
 
+    def last_sync_ns(self) -> int:
+        """When the SYNC of the latest cycle came, on the time base [ns]: the scheduler's release under policy
+        ``sync`` (with ``bus.sync: kernel``). Real-time safe."""
+        return round(self.cyclic.sync_at * 1e9)
+
     @property
     def faulted(self) -> bool:
         """True while a drive is in FAULT or reports DRIVE_FAULT (e.g. an EMCY not yet reset), as last read."""

@@ -48,6 +48,9 @@ def plan_sim(request: DriverRequest) -> SimPlan:
     deploy = request.deploy
     if request.capture is not None:
         raise ConfigError("--can-log captures a CAN bus; it needs --backend can_motor")
+    if request.policy == "sync":
+        raise ConfigError("policy sync paces the loop on a CAN bus's kernel SYNC; the simulator has none: use "
+                          "realtime, paced or lockstep", file=request.deploy.file, key="scheduler.policy")
     if deploy.has("drives") or deploy.has("bus"):
         raise ConfigError("this is a CAN deploy config; run it with --backend can_motor", file=deploy.file)
     robot = request.robot

@@ -228,13 +228,14 @@ def _loop(setup: DriverSetup, safety_cfg: SafetyConfig, robot: RobotModel, patie
         check_position_quantum(safety_cfg, quantum.quanta, robot.joint_names, sched.rate_hz, file=setup.deploy_file,
                                key=quantum.key)
     joints = setup.plan.build(JointsSpec(
-        tuple(robot.joint_names), 1.0 / sched.rate_hz, "wall" if sched.policy == "realtime" else "lockstep",
+        tuple(robot.joint_names), 1.0 / sched.rate_hz, "wall" if sched.policy in ("realtime", "sync") else "lockstep",
         patient.rest, on_estop=supervisor.set_estop_input, disturbance=drill,  # paced, lockstep: loop-driven
         patient=patient.simulated))
     joints.configure()
+    release = getattr(joints, "last_sync_ns", None) if sched.policy == "sync" else None  # the CAN driver's SYNC
     try:
         return ControlLoop(joints, controller, moded_reference(reference, robot, getattr(joints, "cue", None)),
-                           supervisor, robot, Scheduler(sched), hold_s=hold_s, drill=drill,
+                           supervisor, robot, Scheduler(sched, release=release), hold_s=hold_s, drill=drill,
                            observer=MomentumObserver(robot, safety_cfg.observer_bandwidth_hz))
     except BaseException:
         joints.shutdown()

@@ -1,4 +1,4 @@
-"""The fixed-rate cycle scheduler: ``realtime``, ``paced`` and ``lockstep`` policies.
+"""The fixed-rate cycle scheduler: ``realtime``, ``sync``, ``paced`` and ``lockstep`` policies.
 
     sched = Scheduler(SchedulerConfig(rate_hz=1000.0, policy="realtime"))
     sched.start()                   # real-time settings if asked (exort.loop.realtime_os); first deadline
@@ -8,9 +8,11 @@
         sched.record(phase_ns)      # statistics (exort.loop.cycle_stats); real-time safe
 
 ``realtime``: absolute deadlines D_k = D_0 + k·P on the monotonic clock; an overrun is counted once and
-skipped ahead, and ``wait`` returns the periods elapsed. ``paced``: the same deadlines for a simulated plant
-whose time advances with the loop; ``wait`` always returns 1. ``lockstep``: simulated time, as fast as the
-CPU allows, bit-for-bit repeatable. docs/scheduler.md describes them in full.
+skipped ahead, and ``wait`` returns the periods elapsed. ``sync``: the driver's SYNC releases each cycle
+(CAN with ``bus.sync: kernel``): ``wait`` never sleeps, the read waits for the SYNC; ``release`` gives the
+time of the SYNC that began the last cycle. ``paced``: the realtime deadlines for a simulated plant whose
+time advances with the loop; ``wait`` always returns 1. ``lockstep``: simulated time, as fast as the CPU
+allows, bit-for-bit repeatable. docs/scheduler.md describes them in full.
 
 Units: ns on the monotonic clock, s in the config. ``wait`` and ``record`` are real-time safe (integer
 arithmetic, one sleep call, no allocation); ``start`` and ``stop`` are not.
@@ -38,9 +40,11 @@ from hal.config_section import Section
 #: nothing to hold it with), each a whole number of microseconds within 1 ppm (``rate_problem``)
 MIN_RATE_HZ, MAX_RATE_HZ = 1.0, 5000.0
 
-Policy = Literal["realtime", "paced", "lockstep"]
-POLICIES: tuple[Policy, ...] = ("realtime", "paced", "lockstep")
+Policy = Literal["realtime", "sync", "paced", "lockstep"]
+POLICIES: tuple[Policy, ...] = ("realtime", "sync", "paced", "lockstep")
 Clock = Callable[[], int]
+#: policy ``sync``: a SYNC due this close to now [ns] counts as already come (clock rounding, s against ns)
+SYNC_SLACK_NS = 1000
 SleepUntil = Callable[[int], None]
 
 
@@ -65,7 +69,7 @@ class SchedulerConfig:
 
     Attributes:
         rate_hz: cycle rate [Hz]; one the scheduler holds (``rate_problem``).
-        policy: ``"realtime"``, ``"paced"`` or ``"lockstep"`` (see the module docstring).
+        policy: ``"realtime"``, ``"sync"``, ``"paced"`` or ``"lockstep"`` (see the module docstring).
         busy_wait_s: spin this long before each deadline instead of sleeping [s] (realtime, paced).
         fifo_priority: SCHED_FIFO priority 1..99 to request, or None to leave the policy alone.
         lock_memory: call ``mlockall(MCL_CURRENT | MCL_FUTURE)`` so the loop never page-faults.
@@ -124,12 +128,18 @@ class Scheduler:
         config: rate, policy and real-time settings.
         clock: monotonic clock in ns (injectable for tests; default ``time.monotonic_ns``).
         sleep: absolute sleep to a clock value in ns (default ``sleep_until``).
+        release: policy ``sync``: when, on ``clock``, the SYNC that began the last cycle came [ns] (the
+            driver's, ``CanMotorInterface.last_sync_ns``).
     """
 
     def __init__(
-        self, config: SchedulerConfig, *, clock: Clock = time.monotonic_ns, sleep: SleepUntil = sleep_until
+        self, config: SchedulerConfig, *, clock: Clock = time.monotonic_ns, sleep: SleepUntil = sleep_until,
+        release: Clock | None = None,
     ) -> None:
+        if (config.policy == "sync") != (release is not None):
+            raise ValueError("policy sync, and only it, takes the driver's release (its SYNC's time)")
         self.config = config
+        self.release = release
         self.period_ns = config.period_ns
         self.busy_ns = round(config.busy_wait_s * 1e9)
         self.lockstep = config.policy == "lockstep"
@@ -185,6 +195,8 @@ class Scheduler:
             self.deadline_ns = self.wake_ns = self._prev_wake_ns = self.clock()
             self.stats.lateness.add(0)
             return 1
+        if self.release is not None:
+            return self._on_sync(self.release())
         period = self.period_ns
         deadline = self.deadline_ns + period
         now = self.clock()
@@ -208,6 +220,28 @@ class Scheduler:
             self.stats.jitter.add(jitter if jitter >= 0 else -jitter)
         self._prev_wake_ns = now
         return 1 if self.paced else periods
+
+    def _on_sync(self, last_sync: int) -> int:
+        """Policy ``sync``: no sleep. The next SYNC is due one period after ``last_sync``; the SYNCs already
+        due by now are queued, and the read skips to the newest of them (an overrun, counted once), so the
+        cycle comes that many periods after the last (at least 1). A SYNC due within ``SYNC_SLACK_NS`` counts as
+        come: the driver's clock and this one (s and ns) round apart by that much at most."""
+        period = self.period_ns
+        now = self.clock()
+        due = (now - last_sync + SYNC_SLACK_NS) // period  # SYNCs since the last cycle's, already queued
+        periods = due if due > 1 else 1
+        deadline = last_sync + periods * period
+        if due >= 1 and now > deadline:
+            self.stats.overruns += 1
+            self.stats.skipped += periods - 1
+        wake = now if now > deadline else deadline
+        self.deadline_ns = deadline
+        self.wake_ns = wake
+        self.stats.lateness.add(wake - deadline)
+        jitter = wake - self._prev_wake_ns - periods * period
+        self.stats.jitter.add(jitter if jitter >= 0 else -jitter)
+        self._prev_wake_ns = wake
+        return periods
 
     def record(self, phase_ns: NDArray[np.int64]) -> None:
         """Record one cycle: its per-phase compute times [ns] (in ``PHASES`` order) and, under realtime,
