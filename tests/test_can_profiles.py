@@ -221,6 +221,46 @@ def test_an_open_sto_is_reported_as_sto_not_as_a_timeout(robot: RobotModel, by: 
         assert r.emu.by_id[2].state is State.SWITCH_ON_DISABLED
 
 
+#: the shipped families whose profile names how they show an open STO (the others: no citable code found)
+WITH_STO = [name for name in SHIPPED if load_profile(name).sto.emcy or load_profile(name).sto.statusword_mask]
+
+
+def test_the_shipped_sto_codes_are_the_cited_ones() -> None:
+    """EPOS4: EMCY 0x8A88 "STO error" (maxon's EPOS4 Firmware Specification, 7 Error Handling, as its support
+    center quotes it), no statusword bit; Elmo Gold and the generic profile: none found, none set."""
+    assert WITH_STO == ["maxon_epos4"]
+    assert load_profile("maxon_epos4").sto == StoRule(emcy=frozenset({0x8A88}))
+
+
+@pytest.mark.parametrize("name", WITH_STO)
+def test_a_shipped_profiles_sto_code_is_reported_as_sto(robot: RobotModel, name: str) -> None:
+    """The emulator in the shipped family's shape, node 4's STO input open: it sends the family's EMCY (byte for
+    byte: code little-endian, error register 0x01 generic, 5 bytes 0) and the enable sequence stops at once
+    with an STO error naming the node, the statusword, that EMCY code and the profile."""
+    profile = load_profile(name)
+    code = min(profile.sto.emcy)
+    with rig(robot, with_profile(profile), activate=False) as r:
+        sniffer = Sniffer(r.cfg)
+        r.emu.inject(4, "sto")
+        start = r.time.now()
+        with pytest.raises(CommunicationError) as info:
+            r.drv.activate()
+        assert not isinstance(info.value, CommTimeoutError) and r.time.now() - start < r.cfg.timeouts.enable_step
+        assert sniffer.with_id(0x084) == [struct.pack("<HB5x", code, 0x01)]
+        sniffer.stop()
+        assert (f"node 4 (elbow_flexion): bring-up step 4 (enable): STO (safe torque off) is open (statusword "
+                f"0x{r.drv.power.statusword[3]:04X}, EMCY 0x{code:04X}, profile {name})") in str(info.value)
+
+
+@pytest.mark.parametrize("name", sorted(set(SHIPPED) - set(WITH_STO)))
+def test_without_an_sto_code_an_open_sto_is_an_enable_timeout(robot: RobotModel, name: str) -> None:
+    """A family whose profile names no STO sign: node 4's open STO is only an enable step that times out."""
+    with rig(robot, with_profile(load_profile(name)), activate=False) as r:
+        r.emu.inject(4, "sto")
+        with pytest.raises(CommTimeoutError, match=r"node 4 \(elbow_flexion\): bring-up step 4 \(enable\)"):
+            r.drv.activate()
+
+
 def test_rated_torque_drive_takes_the_drives_0x6076_as_the_unit(robot: RobotModel) -> None:
     """``rated_torque: drive``: bring-up reads 0x6076 and converts every torque with it (node 2: 180 mN·m, gear
     100: 1 ‰ = 0.018 N·m at the joint, so 9 N·m goes out as 500 ‰); a drive whose 0x6076 reads 0 is refused."""

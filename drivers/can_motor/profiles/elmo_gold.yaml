@@ -13,6 +13,9 @@ absent: []
 read_only: [0x6075, 0x6076]
 pdo: {rpdos: 4, tpdos: 4, max_entries: 8, mapping: configurable}
 heartbeat: true
+# an open STO input: no EMCY code or statusword bit for it was found in a citable Elmo source (the Gold
+# installation guides describe the STO inputs' hardware only; the EMCY tables found list no STO code), so
+# none is set: an open STO shows as an enable that times out. Add the code from the drive's own manual.
 sto: {emcy: [], statusword_mask: 0, statusword_value: 0}
 units:
   position: "counts of the main feedback"

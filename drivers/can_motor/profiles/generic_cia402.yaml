@@ -11,6 +11,8 @@ read_only: []
 pdo: {rpdos: 4, tpdos: 4, max_entries: 8, mapping: configurable}
 heartbeat: true
 # CiA 402 defines no STO bit and no EMCY code for it that every drive sends: name them in a family profile
+# an open STO input: none is set; how a drive shows it is the vendor's (give such a drive a profile of its
+# own, with the code from its manual)
 sto: {emcy: [], statusword_mask: 0, statusword_value: 0}
 units:
   position: "increments of the position sensor (0x6064, 0x607A), factor group at 1"

@@ -13,7 +13,12 @@ absent: [0x6075]
 read_only: [0x6076]
 pdo: {rpdos: 4, tpdos: 4, max_entries: 8, mapping: configurable}
 heartbeat: true
-sto: {emcy: [], statusword_mask: 0, statusword_value: 0}
+# an open STO input: device error 0x8A88 "STO error" (EMCY), reported when the power stage is to be enabled
+# and not clearable while the STO inputs are open. Source: maxon Support Center, "EPOS4: Causes of STO error
+# 0x8A88" (support.maxongroup.com/hc/en-us/articles/6734166345628), quoting the EPOS4 Firmware Specification,
+# chapter 7 "Error Handling"; also "EPOS4 STO Safety Card: STO signal sequence at start-up" (article
+# 25020247920412). No statusword bit for STO was found in a citable source: the statusword rule stays off.
+sto: {emcy: [0x8A88], statusword_mask: 0, statusword_value: 0}
 units:
   position: "increments (inc) of the main position sensor"
   velocity: "the unit of 0x60A9 (SI unit velocity); exort's counts/s need it set to increments per second"
