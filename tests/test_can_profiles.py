@@ -194,6 +194,7 @@ def test_exort_check_prints_what_each_drive_will_be_asked(capsys: pytest.Capture
     out = capsys.readouterr().out
     assert "bring-up asks of each drive:" in out
     assert out.count("read  0x6076:00 motor rated torque [mN·m]") == 5
+    assert out.count("read  0x6075:00 motor rated current [mA] (taken and reported") == 5
     assert "write 0x1016:01 consumer heartbeat: master node 127, 100 ms = 0x007F0064" in out
 
 
