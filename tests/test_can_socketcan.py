@@ -201,17 +201,19 @@ def test_exort_run_against_exort_emulate_with_a_drive_fault(robot: RobotModel, t
     assert run.returncode == 0, output
 
 
-@pytest.mark.xfail(reason="in the vcan VM bring-up, enable and 20 cycles pass, then shutdown's first SDO "
-                          "write (0x1016:01) gets no answer from `exort emulate`; cause not found yet", strict=True)
 def test_bring_up_on_the_kernels_sync_over_vcan(robot: RobotModel) -> None:
     """``bus.sync: kernel`` on real SocketCAN: the SYNC comes from a BCM task (the master sends none itself);
-    bring-up, the enable sequence and cyclic cycles run on it. No timing assertions (TCG)."""
+    bring-up, the enable sequence, cyclic cycles and shutdown run on it. No timing assertions (TCG).
+
+    The emulated plant runs at 500 Hz (the least ``exort emulate`` takes for this config): at 2 Hz every SYNC
+    advances it 0.5 s, which at the default 5 kHz is 2500 sub-steps, 37-59 ms on the host and over a period
+    under TCG; the BCM's SYNCs, sent on its own timer, then queue in the emulator ahead of the SDO requests
+    (diagnosed in the VM: no SDO answer within 5 s at 5 kHz, shutdown in 1.6 s at 500 Hz)."""
     import can
 
-    proc = start_emulate(CONFIG)
+    proc = start_emulate(CONFIG, "--plant-rate", "500")
     cfg = load_deploy(CONFIG).replace_bus(channel=CHANNEL, sync="kernel")
-    # 2 Hz: the BCM sends on its own timer, whether the emulator (in another process, under TCG) keeps up or
-    # not; at 20 Hz a backlog of SYNCs delayed its SDO answers at shutdown by more than the timeout
+    # 2 Hz: the master's loop under TCG keeps up with the BCM's SYNC
     cfg = replace(cfg, rate_hz=2.0, timeouts=replace(cfg.timeouts, sdo=5.0, boot=10.0, nmt_start=5.0,
                                                      enable_step=4.0),
                   master=replace(cfg.master, drive_consumer_ms=5000),
