@@ -183,7 +183,7 @@ def test_the_plan_is_what_bring_up_does() -> None:
     assert "read  0x6076:00 motor rated torque [mN·m], must be 250" in text
     assert "skip  0x6065:00 following error window [counts] (a position loop's window: not in CST)" in text
     assert "write 0x6072:00 max torque [‰] = 2400" in text
-    assert "0x6075" not in text
+    assert "skip  0x6075:00 motor rated current [mA] (absent on profile maxon_epos4)" in text
     assert "map   RPDO1 COB-ID 0x201, transmission type 255: controlword, target_torque" in text
 
 
@@ -194,6 +194,7 @@ def test_exort_check_prints_what_each_drive_will_be_asked(capsys: pytest.Capture
     out = capsys.readouterr().out
     assert "bring-up asks of each drive:" in out
     assert out.count("read  0x6076:00 motor rated torque [mN·m]") == 5
+    assert out.count("read  0x6075:00 motor rated current [mA] (taken and reported") == 5
     assert "write 0x1016:01 consumer heartbeat: master node 127, 100 ms = 0x007F0064" in out
 
 
@@ -219,6 +220,46 @@ def test_an_open_sto_is_reported_as_sto_not_as_a_timeout(robot: RobotModel, by: 
         assert (f"node 2 (shoulder_abduction): bring-up step 4 (enable): STO (safe torque off) is open (statusword "
                 f"0x{r.drv.power.statusword[1]:04X}{emcy_text}, profile sto_drive)") in str(info.value)
         assert r.emu.by_id[2].state is State.SWITCH_ON_DISABLED
+
+
+#: the shipped families whose profile names how they show an open STO (the others: no citable code found)
+WITH_STO = [name for name in SHIPPED if load_profile(name).sto.emcy or load_profile(name).sto.statusword_mask]
+
+
+def test_the_shipped_sto_codes_are_the_cited_ones() -> None:
+    """EPOS4: EMCY 0x8A88 "STO error" (maxon's EPOS4 Firmware Specification, 7 Error Handling, as its support
+    center quotes it), no statusword bit; Elmo Gold and the generic profile: none found, none set."""
+    assert WITH_STO == ["maxon_epos4"]
+    assert load_profile("maxon_epos4").sto == StoRule(emcy=frozenset({0x8A88}))
+
+
+@pytest.mark.parametrize("name", WITH_STO)
+def test_a_shipped_profiles_sto_code_is_reported_as_sto(robot: RobotModel, name: str) -> None:
+    """The emulator in the shipped family's shape, node 4's STO input open: it sends the family's EMCY (byte for
+    byte: code little-endian, error register 0x01 generic, 5 bytes 0) and the enable sequence stops at once
+    with an STO error naming the node, the statusword, that EMCY code and the profile."""
+    profile = load_profile(name)
+    code = min(profile.sto.emcy)
+    with rig(robot, with_profile(profile), activate=False) as r:
+        sniffer = Sniffer(r.cfg)
+        r.emu.inject(4, "sto")
+        start = r.time.now()
+        with pytest.raises(CommunicationError) as info:
+            r.drv.activate()
+        assert not isinstance(info.value, CommTimeoutError) and r.time.now() - start < r.cfg.timeouts.enable_step
+        assert sniffer.with_id(0x084) == [struct.pack("<HB5x", code, 0x01)]
+        sniffer.stop()
+        assert (f"node 4 (elbow_flexion): bring-up step 4 (enable): STO (safe torque off) is open (statusword "
+                f"0x{r.drv.power.statusword[3]:04X}, EMCY 0x{code:04X}, profile {name})") in str(info.value)
+
+
+@pytest.mark.parametrize("name", sorted(set(SHIPPED) - set(WITH_STO)))
+def test_without_an_sto_code_an_open_sto_is_an_enable_timeout(robot: RobotModel, name: str) -> None:
+    """A family whose profile names no STO sign: node 4's open STO is only an enable step that times out."""
+    with rig(robot, with_profile(load_profile(name)), activate=False) as r:
+        r.emu.inject(4, "sto")
+        with pytest.raises(CommTimeoutError, match=r"node 4 \(elbow_flexion\): bring-up step 4 \(enable\)"):
+            r.drv.activate()
 
 
 def test_rated_torque_drive_takes_the_drives_0x6076_as_the_unit(robot: RobotModel) -> None:
@@ -253,3 +294,40 @@ def test_rated_torque_is_a_number_or_drive(tmp_path: Path) -> None:
                                     "node_id: 1, gear_ratio: 100, rated_torque: motor"})
     with pytest.raises(ConfigError, match=r"drives\[0\].rated_torque: expected a number \[N·m\] or 'drive'"):
         load_deploy(path)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_the_rated_current_is_read_where_the_profile_has_it(robot: RobotModel, name: str) -> None:
+    """Each drive's 0x6075 (motor rated current, mA) is uploaded once at bring-up (CiA 301 initiate upload:
+    0x40, index little-endian, sub 0), never written, kept as read and reported in the summary; the drive's
+    0x6078 (current in ‰) is in units of it. A profile without 0x6075 (EPOS4) is never asked for it; on
+    the others a drive reading 0 mA is refused naming the node."""
+    profile = load_profile(name)
+    has_it = profile.rule(ob.RATED_CURRENT) is not Rule.SKIP
+    with rig(robot, with_profile(profile), configure=False) as r:
+        for k, d in enumerate(r.emu.drives):
+            d.values[(ob.RATED_CURRENT, 0)] = 4000 + k
+        sniffer = Sniffer(r.cfg)
+        r.drv.configure()
+        sniffer.collect()
+        requests = requests_for(sniffer, ob.RATED_CURRENT)
+        sniffer.stop()
+        if not has_it:
+            assert requests == [] and r.drv.summary()["rated_current_ma"] == {}
+            assert "  skip  0x6075:00 motor rated current [mA] (absent on profile maxon_epos4)" in drive_plan(
+                r.cfg, r.cfg.drives[0])
+            return
+        assert requests == [bytes([0x40, 0x75, 0x60, 0x00, 0, 0, 0, 0])] * len(r.cfg.drives)
+        assert r.drv.summary()["rated_current_ma"] == {d.joint: 4000 + k for k, d in enumerate(r.cfg.drives)}
+        plan = [line.strip() for line in drive_plan(r.cfg, r.cfg.drives[0])]
+        assert "read  0x6075:00 motor rated current [mA] (taken and reported: the unit of 0x6078 current in ‰)" in plan
+        r.drv.activate()
+        r.run(5, JointCommand(np.full(5, 0.5)))
+        drive, scaling = r.emu.by_id[2], r.cfg.drives[1].scaling
+        amps = drive.tau / scaling.gear_ratio / scaling.torque_constant
+        assert drive.read_value(ob.CURRENT_ACTUAL, 0) == round(amps * 1e6 / 4001 * scaling.direction)
+    with rig(robot, with_profile(profile), configure=False) as r:
+        r.emu.by_id[4].values[(ob.RATED_CURRENT, 0)] = 0
+        with pytest.raises(CommunicationError, match=r"node 4 \(elbow_flexion\): .* 0x6075 \(motor rated current\) "
+                                                     r"reads 0 mA: the drive's motor data is not set"):
+            r.drv.configure()

@@ -217,6 +217,11 @@ class CanMotorInterface(JointInterface):
         power-on defaults, COMM_LOST and never enabled until the next ``configure()``). Any thread."""
         return self.heartbeat.persisting()
 
+    def last_sync_ns(self) -> int:
+        """When the SYNC of the latest cycle came, on the time base [ns]: the scheduler's release under policy
+        ``sync`` (with ``bus.sync: kernel``). Real-time safe."""
+        return round(self.cyclic.sync_at * 1e9)
+
     @property
     def faulted(self) -> bool:
         """True while a drive is in FAULT or reports DRIVE_FAULT (e.g. an EMCY not yet reset), as last read."""
@@ -237,5 +242,7 @@ class CanMotorInterface(JointInterface):
             "max_tpdo_wait_ms": round(s.max_wait_s * 1e3, 3), "late_syncs": s.late_syncs,
             "missed_syncs": s.missed_syncs, "bus_state": self.link.monitor.state.name,
             "worst_bus_state": self.link.monitor.worst.name, "drive_states": self.drive_states(),
+            "rated_current_ma": {d.joint: self.bringup.rated_current_ma[d.node_id] for d in self.config.drives
+                                 if d.node_id in self.bringup.rated_current_ma},
             "events": [f"{e.kind}: {e.text}" for e in self.link.events],
         }
