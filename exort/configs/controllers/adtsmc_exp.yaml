@@ -4,13 +4,15 @@
 # Surface α₁ = 2α₂ = 20 /s (ideal-motion time constants 50 and 100 ms) and γ = 1, not tuned: of the paper's
 # γ ∈ {0.6, 1, 1.3} (bench/issue16_targets.py), γ = 1 alone brings every step load back within 0.005 rad in
 # 1 s (#5: 0.47 s; 1.77 s at the printed 1.3) and cuts S2's ISE by a third (12.6 -> 8.1). The gains are one scalar
-# times M₁₁/M_ii (exort.research.tuning.joint_profiles).
+# times M₁₁/M_ii (exort.research.tuning.joint_profiles), the shape the tuner keeps (knob_profiles).
 # Units: α 1/s, K₁ rad/s³, K₂ (rad/s³)/(rad/s²)^½, reach_pole 1/s.
 # The paper-protocol version (the printed surfaces and law) is configs/controllers/paper/adtsmc_exp.yaml.
-# Tuned by `exort tune rehab_family#0 … #4 --objective cvar --population 12 --generations 9 --seed 2`
-# (exort.research.robust): the best after generation 3 of 9 (48 of 120 evaluations; the search was
-# stopped by the time budget). Objective J 1.643 (the hand-set gains) -> 0.6206 on the training members.
-# Validated on S1, S2 and rehab_family #5-#9, #v0-#v4, which the tuner never saw (docs/reproduction.md).
+# Tuned by `exort tune` (exort.research.tuning): Optuna cmaes, seed 1, population 12, 10 generations, 121 evaluations (34 pruned); best trial 56.
+# Objective J (CVaR of target margins, exort.research.robust) on rehab_family#0, rehab_family#1, rehab_family#2, rehab_family#3, rehab_family#4, rehab_family#5, rehab_family#6, rehab_family#7, rehab_family#8, rehab_family#9: 0.71 (initial gains) -> 0.6534.
+# Held-out rehab_family#0_holdout: 0.9192 -> 0.827.
+# Knobs: k1, k2, k3, reach_pole, elm.eta, elm.max_ratio; all other params as in adtsmc_exp.yaml.
+# Seed 1 of 0-2 (J 0.6587, 0.6534, 0.6566), chosen by training J; validated on S1, S2 and rehab_family
+# #v0-#v4, which the tuner never saw (bench/issue16_targets.py, docs/reproduction.md).
 type: sliding_mode
 description: ADTSMC with exponential term
 params:
@@ -18,21 +20,21 @@ params:
   alpha1: 20.0
   alpha2: 10.0
   gamma: 1.0
-  k1: [7.903, 7.909, 258.2, 51.25, 783.6]
-  k2: [286.9, 287.1, 9374.0, 1860.0, 28440.0]
+  k1: [594.0, 594.5, 19410.0, 3852.0, 58900.0]
+  k2: [128.3, 128.4, 4192.0, 831.9, 12720.0]
   exponential: true
-  k3: 2.558
-  reach_pole: 174.4
+  k3: 1.493
+  reach_pole: 197.5
   reach_share: 0.5
   gains: elm
   elm:
     neurons: 10
     seed: 7
-    eta: 458.8
+    eta: 865.8
     dead_zone: 0.05
     leakage: 0.0
     sigma_cap: 30.0
-    k1_min: [7.903, 7.909, 258.2, 51.25, 783.6]
-    k1_max: [12.14, 12.15, 396.6, 78.71, 1204.0]
-    k2_min: [286.9, 287.1, 9374.0, 1860.0, 28440.0]
-    k2_max: [440.6, 440.9, 14400.0, 2857.0, 43680.0]
+    k1_min: [594.0, 594.5, 19410.0, 3852.0, 58900.0]
+    k1_max: [1479.0, 1480.0, 48340.0, 9592.0, 146700.0]
+    k2_min: [128.3, 128.4, 4192.0, 831.9, 12720.0]
+    k2_max: [319.5, 319.7, 10440.0, 2072.0, 31680.0]
