@@ -2,9 +2,9 @@
 # Actuator-aware reaching law (docs/controllers.md): boundary layer of slope reach_pole at σ = 0, the
 # reaching term within reach_share of each drive's torque-rate limit, the exponent's cap derived from it.
 # Surface α₁ = 2α₂ = 20 /s (ideal-motion time constants 50 and 100 ms) and γ = 1, not tuned: of the paper's
-# γ ∈ {0.6, 1, 1.3} (bench/issue16_targets.py), γ = 1 alone brings every step load back within 0.005 rad in
-# 1 s (#5: 0.47 s; 1.77 s at the printed 1.3) and cuts S2's ISE by a third (12.6 -> 8.1). The gains are one scalar
-# times M₁₁/M_ii (exort.research.tuning.joint_profiles), the shape the tuner keeps (knob_profiles).
+# γ ∈ {0.6, 1, 1.3} (bench/ablations.py, bench/issue16_targets.py), γ = 1 has the lowest ISE on S1 and S2
+# (0.372 and 8.08; 0.420 and 12.6 at 1.3) and meets every target 1.3 meets; 0.6 loses PEAK_E5 on
+# rehab_family#5 to PD + g. The gains are one scalar times M₁₁/M_ii (exort.research.tuning.joint_profiles), the shape the tuner keeps (knob_profiles).
 # Units: α 1/s, K₁ rad/s³, K₂ (rad/s³)/(rad/s²)^½, reach_pole 1/s.
 # The paper-protocol version (the printed surfaces and law) is configs/controllers/paper/adtsmc_exp.yaml.
 # Tuned by `exort tune` (exort.research.tuning): Optuna cmaes, seed 1, population 12, 10 generations, 121 evaluations (34 pruned); best trial 56.
