@@ -70,14 +70,17 @@ class Trace:
 
 
 def write_files(folder: Path, exercises: list[dict[str, Any]], simulated: dict[str, Any],
-                max_torque: float | None = None) -> tuple[Path, Path]:
-    """The session and patient files (the shipped default profile plus ``simulated``)."""
+                max_torque: float | None = None, monitors: bool = True) -> tuple[Path, Path]:
+    """The session and patient files (the shipped default profile plus ``simulated``; without its
+    interaction-torque bound, so without the interaction monitors, when not ``monitors``)."""
     session = folder / "session.yaml"
     session.write_text(yaml.safe_dump({"name": "bench", "units": "deg", "home": HOME, "exercises": exercises}))
     profile = yaml.safe_load((CONFIG_DIR / "patients" / "default.yaml").read_text())
     profile["simulated"] = simulated
     if max_torque is not None:
         profile["max_interaction_torque"] = max_torque
+    if not monitors:
+        profile.pop("max_interaction_torque", None)
     patient = folder / "patient.yaml"
     patient.write_text(yaml.safe_dump(profile))
     return session, patient
@@ -86,9 +89,9 @@ def write_files(folder: Path, exercises: list[dict[str, Any]], simulated: dict[s
 def run_session(exercises: list[dict[str, Any]], simulated: dict[str, Any], *, gravity_only: bool = False,
                 observer: bool = True, max_torque: float | None = None) -> Trace:
     """One lockstep run (see the module docstring); ``observer=False`` runs the loop without the interaction
-    observer (the loop before issue 19, for the cost baseline)."""
+    observer and its monitors (the loop before issue 19, for the cost baseline)."""
     with tempfile.TemporaryDirectory() as tmp:
-        session, patient = write_files(Path(tmp), exercises, simulated, max_torque)
+        session, patient = write_files(Path(tmp), exercises, simulated, max_torque, monitors=observer)
         run = assemble(session=str(session), patient=str(patient), fast=True)
     loop = run.loop
     if gravity_only or not observer:
