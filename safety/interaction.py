@@ -13,7 +13,8 @@ supervisor is RUNNING (a held or braked arm reads its brake or hold torque as in
   stop; the event log names the cause and the joint.
 
 Trips are onsets (a joint counts again once its condition has cleared). Units: N·m, rad/s, s.
-Real-time safe: a few vectorised comparisons on preallocated arrays; ``Hit`` records only on a trip.
+Real-time safe: one pass over the joints' floats (for n = 5 cheaper than numpy's per-call cost), no
+allocation but the state's two ``tolist`` copies; ``Hit`` records only on a trip.
 """
 
 from __future__ import annotations
@@ -47,51 +48,55 @@ class InteractionMonitor:
         self.settings = settings
         self.dt = float(period_s)
         self.window_cycles = max(1, math.ceil(settings.window / self.dt - 1e-9))
-        self.over = np.zeros(n, dtype=np.int64)  # cycles in a row above the limit, per joint
-        self._last = np.zeros(n)
+        self.over = [0] * n  # cycles in a row above the limit, per joint
+        self._limit = self.limit.tolist()
+        self._last = [0.0] * n
         self._fresh = True
-        self._caught = np.zeros(n, dtype=bool)
-        self._abs = np.zeros(n)
+        self._caught = [False] * n
         self._no_hits: list[Hit] = []
 
     def reset(self) -> None:
         """Forget the streaks (the run left RUNNING)."""
-        self.over[:] = 0
-        self._caught[:] = False
+        n = len(self._limit)
+        self.over[:] = [0] * n
+        self._caught[:] = [False] * n
         self._fresh = True
 
     def check(self, state: JointState) -> list[Hit]:
-        """This cycle's trips (onsets), for a state whose ``tau_interaction`` is set. Real-time: while no
-        joint's torque reaches ``catch_torque`` (the usual case) the catch test is skipped, since it needs it."""
+        """This cycle's trips (onsets), for a state whose ``tau_interaction`` is set: the joints above their
+        limit for the whole window first, then the catches. A NaN torque counts as above the limit and never
+        as a catch; the velocity is read only on a joint at or above ``catch_torque``."""
         tau = state.tau_interaction
         if tau is None:
             return self._no_hits
-        a = np.absolute(tau, out=self._abs)
-        self.over += 1
-        self.over *= ~(a <= self.limit)  # NaN counts as above
         s = self.settings
-        strong = a >= s.catch_torque
-        onset: FloatArray | None = None
-        if strong.any():
-            rate = (a - np.abs(self._last)) / self.dt
-            catch = ((tau * state.dq < 0.0) & (np.abs(state.dq) > s.catch_velocity) & strong
-                     & (rate > s.catch_rate) & (not self._fresh))
-            onset = catch & ~self._caught
-            self._caught |= catch
-            self._caught &= strong  # a joint's catch clears once its torque has fallen
-        else:
-            self._caught.fill(False)
-        self._last[:] = tau
+        over, last, caught, limit = self.over, self._last, self._caught, self._limit
+        window, fresh = self.window_cycles, self._fresh
+        dq: list[float] | None = None
+        full: list[int] = []
+        catches: list[tuple[int, float, float]] = []
+        for j, x in enumerate(tau.tolist()):
+            a = abs(x)
+            over[j] = 0 if a <= limit[j] else over[j] + 1
+            if a >= s.catch_torque:
+                if dq is None:
+                    dq = state.dq.tolist()
+                v = dq[j]
+                rate = (a - abs(last[j])) / self.dt
+                catch = x * v < 0.0 and abs(v) > s.catch_velocity and rate > s.catch_rate and not fresh
+                if catch and not caught[j]:
+                    catches.append((j, v, rate))
+                caught[j] = caught[j] or catch
+            else:
+                caught[j] = False
+            last[j] = x
+            if over[j] == window:
+                full.append(j)
         self._fresh = False
-        full = self.over == self.window_cycles
-        caught = onset is not None and bool(onset.any())
-        if not (caught or full.any()):
+        if not (full or catches):
             return self._no_hits
-        hits = [Hit(Cause.INTERACTION_TORQUE, int(j), float(tau[j]), float(self.limit[j]),
-                    detail=f"for {self.window_cycles} cycles")
-                for j in np.flatnonzero(full)]
-        if caught and onset is not None:
-            hits += [Hit(Cause.SPASTICITY_CATCH, int(j), float(tau[j]), s.catch_torque,
-                         detail=f"opposing {float(state.dq[j]):.3g} rad/s, rising {float(rate[j]):.3g} N·m/s")
-                     for j in np.flatnonzero(onset)]
+        values = tau.tolist()
+        hits = [Hit(Cause.INTERACTION_TORQUE, j, values[j], limit[j], detail=f"for {window} cycles") for j in full]
+        hits += [Hit(Cause.SPASTICITY_CATCH, j, values[j], s.catch_torque,
+                     detail=f"opposing {v:.3g} rad/s, rising {rate:.3g} N·m/s") for j, v, rate in catches]
         return hits
