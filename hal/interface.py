@@ -48,7 +48,10 @@ class Lifecycle(enum.Enum):
 class JointInterface(ABC):
     """n joints behind one backend. See the module docstring for the lifecycle.
 
-    Subclasses set ``supported_modes`` and pass ``joint_names`` to ``__init__``.
+    Subclasses set ``supported_modes`` and pass ``joint_names`` to ``__init__``. ``joint_torque_sensor``
+    says, per joint, whether ``JointState.tau`` is a link-side joint torque sensor's reading (the torque the
+    link gets, the joint's friction already behind it) rather than the drive's motor torque; a driver sets
+    it from its config (all False by default). The interaction observer leaves such a joint's friction out.
     """
 
     supported_modes: ClassVar[frozenset[CommandMode]] = frozenset({CommandMode.TORQUE})
@@ -57,6 +60,7 @@ class JointInterface(ABC):
         self.joint_names = list(joint_names)
         self.n = len(self.joint_names)
         self.lifecycle = Lifecycle.UNCONFIGURED
+        self.joint_torque_sensor = [False] * self.n
         self._torque_off = JointCommand.torque_off(self.n)
         self._shape = (self.n,)  # write()'s shape check, built once
         self._finite = np.zeros(self.n, dtype=bool)  # write()'s NaN check: compared as bytes with all True

@@ -204,3 +204,19 @@ def test_the_drives_consumer_time_outlasts_the_masters_heartbeat_gap(tmp_path: P
 def test_the_shipped_deploy_configs_load() -> None:
     for path in sorted(DEPLOY.glob("exo5_*.yaml")):
         assert load_deploy(path, enforce_bus_load=False).master.drive_consumer_ms > 0, path
+
+
+def test_a_joint_torque_sensor_is_a_per_drive_torque_source(tmp_path: Path) -> None:
+    """``torque_source: joint_sensor`` marks the drive's 0x6077 as a link-side joint torque sensor: the CAN
+    interface reports it per joint, so the assembly's interaction observer leaves that joint's friction out;
+    any other value is refused naming the drive."""
+    from drivers.can_motor.master import CanMotorInterface
+
+    path = edited(tmp_path, ELBOW, ELBOW + "torque_source: joint_sensor, ")
+    cfg = load_deploy(path, enforce_bus_load=False)
+    assert [d.joint_torque_sensor for d in cfg.drives] == [False, False, False, True, False]
+    assert CanMotorInterface(cfg).joint_torque_sensor == [False, False, False, True, False]
+    assert not any(d.joint_torque_sensor for d in load_deploy(DEPLOY / "exo5_vcan_500hz.yaml",
+                                                              enforce_bus_load=False).drives)
+    bad = edited(tmp_path, ELBOW, ELBOW + "torque_source: strain_gauge, ")
+    assert refusal(bad).startswith("drives[3].torque_source: 'strain_gauge' is not one of motor, joint_sensor")

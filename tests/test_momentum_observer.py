@@ -137,3 +137,36 @@ def test_the_midpoint_rnea_quadrature_matches_the_momentum_trapezoid():
     assert peak > 1.0  # the arm moved and was pushed
     # both are second-order quadratures of the same integral: an order below the 5 % the low-pass test allows
     assert np.max(np.abs(np.array(residuals) - reference)) <= 0.01 * peak
+
+
+def test_a_joint_torque_sensor_reading_needs_no_friction_model():
+    """A link-side joint torque sensor on the elbow reads τ_s = τ − f(q̇): the joint's friction is behind it.
+    Fed τ_s there, the observer without the elbow's friction model finds τ_int as well as the motor-torque
+    observer with it; keeping the friction model counts the friction twice, an error of f(q̇)."""
+    robot = load_robot()
+    elbow = 3
+    tau_ext = np.array([1.0, -1.0, 0.5, 1.5, 0.2])
+    plant = make_plant(robot, joint_torque=lambda _t: tau_ext, rate_hz=5000.0)
+    plant.reset(np.array([0.3, 0.4, 0.1, 1.0, 0.2]), np.zeros(robot.n))
+    mask = [True] * robot.n
+    mask[elbow] = False
+    motor, sensor, twice = (MomentumObserver(robot, 20.0), MomentumObserver(robot, 20.0, friction=mask),
+                            MomentumObserver(robot, 20.0))
+    for obs in (motor, sensor, twice):
+        obs.reset(plant.q, plant.dq)
+    errors: dict[str, list[float]] = {"motor": [], "sensor": [], "twice": []}
+    friction = []
+    for k in range(3000):
+        t = k * PERIOD
+        plant.step(robot.gravity(plant.q) + 3.0 * np.sin(2.0 * math.pi * 0.7 * t) * np.array([0, 0, 0, 1, 0]), PERIOD)
+        reading = plant.tau_applied.copy()
+        reading[elbow] -= robot.friction(plant.dq)[elbow]
+        for name, obs, tau in (("motor", motor, plant.tau_applied), ("sensor", sensor, reading),
+                               ("twice", twice, reading)):
+            errors[name].append(float(obs.update(plant.q, plant.dq, tau, PERIOD)[elbow] - tau_ext[elbow]))
+        friction.append(float(robot.friction(plant.dq)[elbow]))
+    rms = {k: float(np.sqrt(np.mean(np.square(v[500:])))) for k, v in errors.items()}
+    f_rms = float(np.sqrt(np.mean(np.square(friction[500:]))))
+    assert f_rms > 0.1  # the elbow moved: there is friction to count
+    assert rms["sensor"] <= 1.2 * rms["motor"] + 0.01, rms
+    assert rms["twice"] >= 0.8 * f_rms, (rms, f_rms)

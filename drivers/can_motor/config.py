@@ -86,6 +86,7 @@ class DriveConfig:
     peak_torque: float | None = None  # the joint's peak torque [N·m], checked against it then
     identity: tuple[tuple[int, int], ...] = ()  # 0x1018 (subindex, value) pairs the drive must show
     own_timeouts: tuple[tuple[str, float], ...] = ()  # this drive's boot / sdo / nmt_start / enable_step [s]
+    joint_torque_sensor: bool = False  # its 0x6077 is a link-side joint torque sensor (torque_source: joint_sensor)
     profile: DriveProfile = field(default_factory=lambda: load_profile(GENERIC))  # its family's objects and rules
 
     @property

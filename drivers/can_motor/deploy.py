@@ -44,6 +44,9 @@ from hal.types import CommandMode, FloatArray
 BITRATES = (125_000, 250_000, 500_000, 800_000, 1_000_000)
 INTERFACES = ("socketcan", "virtual", "pcan", "kvaser", "slcan", "ixxat", "vector", "gs_usb")
 BRAKE_COMMANDS = ("quick_stop", "disable_operation", "disable_voltage")
+#: what a drive's 0x6077 torque actual value measures: the motor's torque (from its current), or a link-side
+#: joint torque sensor's reading (the interaction observer then leaves the joint's friction out)
+TORQUE_SOURCES = ("motor", "joint_sensor")
 _T = Timeouts()  # the defaults
 
 
@@ -288,6 +291,9 @@ def _drive(m: _Merged, base: Path, peaks: TorquePeaks | None = None, *, brake: s
     if write_motor_data and fixed:
         raise m.bad("write_motor_data", f"profile {profile.name}: {', '.join(f'0x{i:04X}' for i in fixed)} "
                                         "cannot be written on this drive (absent or read-only)")
+    source = m.take("torque_source", str, "motor")
+    if source not in TORQUE_SOURCES:
+        raise m.bad("torque_source", f"{source!r} is not one of {', '.join(TORQUE_SOURCES)}")
     drive = DriveConfig(
         joint=m.joint, node_id=node_id, mode=mode, scaling=scaling, eds=eds, rpdos=rx, tpdos=tx,
         heartbeat_ms=hb, heartbeat_timeout_ms=hb_timeout, max_torque_permille=max_torque,
@@ -297,6 +303,7 @@ def _drive(m: _Merged, base: Path, peaks: TorquePeaks | None = None, *, brake: s
         write_motor_data=write_motor_data, profile=profile, rated_torque_from_drive=from_drive, peak_torque=peak,
         identity=_identity(sec.section("identity", {})),
         own_timeouts=_drive_timeouts(sec.section("timeouts", {}), f"node {node_id} ({m.joint})"),
+        joint_torque_sensor=source == "joint_sensor",
     )
     sec.done()
     return drive

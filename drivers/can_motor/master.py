@@ -74,6 +74,7 @@ class CanMotorInterface(JointInterface):
         if clock not in ("wall", "lockstep"):
             raise ValueError(f"clock must be 'wall' or 'lockstep', not {clock!r}")
         super().__init__(names)
+        self.joint_torque_sensor = [d.joint_torque_sensor for d in config.drives]
         self.config = config
         self.clock: Clock = clock
         self.mode: OperatingMode = config.mode

@@ -236,7 +236,8 @@ def _loop(setup: DriverSetup, safety_cfg: SafetyConfig, robot: RobotModel, patie
     try:
         return ControlLoop(joints, controller, moded_reference(reference, robot, getattr(joints, "cue", None)),
                            supervisor, robot, Scheduler(sched, release=release), hold_s=hold_s, drill=drill,
-                           observer=MomentumObserver(robot, safety_cfg.observer_bandwidth_hz))
+                           observer=MomentumObserver(robot, safety_cfg.observer_bandwidth_hz,
+                                                     friction=[not s for s in joints.joint_torque_sensor]))
     except BaseException:
         joints.shutdown()
         raise

@@ -21,6 +21,7 @@ Units: rad, rad/s, N·m, s, Hz. Real-time: ``update`` is one RNEA and two compil
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -67,17 +68,19 @@ class MomentumObserver:
     Args:
         robot: the nominal model the residual is computed on.
         bandwidth_hz: the observer's corner frequency [Hz], > 0.
-        friction: include the robot config's friction model in f̂ (False: f̂ = 0).
+        friction: include the robot config's friction model in f̂ (False: f̂ = 0), for all joints or per
+            joint (False where the torque fed to ``update`` is a link-side joint torque sensor's, which the
+            joint's friction is already behind).
     """
 
-    def __init__(self, robot: RobotModel, bandwidth_hz: float, *, friction: bool = True) -> None:
+    def __init__(self, robot: RobotModel, bandwidth_hz: float, *, friction: bool | Sequence[bool] = True) -> None:
         if not (bandwidth_hz > 0.0 and math.isfinite(bandwidth_hz)):
             raise ValueError(f"observer bandwidth_hz must be a finite number > 0, got {bandwidth_hz}")
         self.model = robot.model
         self.data = robot.model.createData()
         self.gain = 2.0 * math.pi * float(bandwidth_hz)  # K_O [1/s]
-        on = 1.0 if friction else 0.0
         n = robot.n
+        on = np.broadcast_to(np.asarray(friction, dtype=float), (n,))
         self._work = np.zeros((7, n))
         self._work[VISCOUS] = robot.viscous_friction * on
         self._work[COULOMB] = robot.coulomb_friction * on
