@@ -1,10 +1,13 @@
 # Adaptive DTSMC with the exponential term: K̂₁, K̂₂ from the ELM (10 ReLU neurons), starting at K₁, K₂.
 # Actuator-aware reaching law (docs/controllers.md): boundary layer of slope reach_pole at σ = 0, the
 # reaching term within reach_share of each drive's torque-rate limit, the exponent's cap derived from it.
-# Surface α₁ = 2α₂ = 20 /s (ideal-motion time constants 50 and 100 ms) and γ = 1, not tuned: of the paper's
-# γ ∈ {0.6, 1, 1.3} (bench/ablations.py, bench/issue16_targets.py), γ = 1 has the lowest ISE on S1 and S2
-# (0.372 and 8.08; 0.420 and 12.6 at 1.3) and meets every target 1.3 meets; 0.6 loses PEAK_E5 on
-# rehab_family#5 to PD + g. The gains are one scalar times M₁₁/M_ii (exort.research.tuning.joint_profiles), the shape the tuner keeps (knob_profiles).
+# Surface α₁ = 2α₂ = 20 /s (ideal-motion time constants 50 and 100 ms) and the printed γ = 1.3, not tuned.
+# γ = 1 has a lower ISE on S1 and S2 (0.372 and 8.08 against 0.420 and 12.6) and meets the same targets, but
+# it tolerates less delay: over real SocketCAN in the vcan VM (tests/test_can_socketcan.py) its forearm drive
+# had not finished its quick stop 2 s into the shutdown (2 of 2 runs; γ = 1.3 passes), and at 400 Hz with
+# 3 cycles of actuation delay its forearm TV is 2.7× γ = 1.3's (docs/reproduction.md, "Ablations").
+# The gains are one scalar times M₁₁/M_ii (exort.research.tuning.joint_profiles), the shape the tuner keeps
+# (knob_profiles); they were tuned at γ = 1 (below), and at γ = 1.3 score J 0.6496 on the same members.
 # Units: α 1/s, K₁ rad/s³, K₂ (rad/s³)/(rad/s²)^½, reach_pole 1/s.
 # The paper-protocol version (the printed surfaces and law) is configs/controllers/paper/adtsmc_exp.yaml.
 # Tuned by `exort tune` (exort.research.tuning): Optuna cmaes, seed 1, population 12, 10 generations, 121 evaluations (34 pruned); best trial 56.
@@ -19,7 +22,7 @@ params:
   law: dynamic
   alpha1: 20.0
   alpha2: 10.0
-  gamma: 1.0
+  gamma: 1.3
   k1: [594.0, 594.5, 19410.0, 3852.0, 58900.0]
   k2: [128.3, 128.4, 4192.0, 831.9, 12720.0]
   exponential: true
