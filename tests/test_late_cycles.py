@@ -93,7 +93,8 @@ def test_adtsmc_rides_through_the_longest_gap_below_the_stall_limit(controller: 
     np.testing.assert_array_equal(np.array(requests), np.array(written))
     # The stall leaves the arm off its surface s = ė + α₁e. Once σ is back near 0, s obeys
     # ṡ ≈ −α₂|s|^γ sign(s) and falls back to the band in which the boundary layer of the bounded reaching
-    # law holds σ (|s| ≲ |σ|/α₂, docs/controllers.md): it never exceeds its value just after the stall,
+    # law holds σ (|s| ≲ (|σ|/α₂)^(1/γ), where ṡ ≈ 0 in σ = ṡ + α₂|s|^γ sign(s), docs/controllers.md): it
+    # never exceeds its value just after the stall,
     # and (α₂ = 10 /s) it ends well inside it.
     s = np.abs(np.array(surface))
     big = s[100] > 0.02
@@ -108,8 +109,8 @@ def test_adtsmc_rides_through_the_longest_gap_below_the_stall_limit(controller: 
     if controller is None:
         assert (s[-1, big] < 0.2 * s[100, big]).all(), (s[-1, big], s[100, big])
         # the bounded law's σ is not 0 but within its boundary layer: s ends on the closed form's decay or
-        # inside the band |s| ≲ |σ|/α₂ that σ keeps it in, whichever is larger
-        band = np.abs(np.array(sigma))[-500:].max(axis=0) / a2
+        # inside the band |s| ≲ (|σ|/α₂)^(1/γ) that σ keeps it in, whichever is larger
+        band = (np.abs(np.array(sigma))[-500:].max(axis=0) / a2) ** (1.0 / g)
         assert (s[-1, big] <= np.maximum(predicted, band)[big]).all(), (s[-1, big], predicted[big], band[big])
         return
     # the printed sign law holds σ at 0: s follows ṡ = −α₂|s|^γ sign(s) itself, and |s| never grows
