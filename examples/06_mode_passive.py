@@ -22,11 +22,7 @@ def sample(loop):
         mode_tau.append(loop.reference.mode_torque[3])
 
 
-try:
-    outcome = run.loop.run(on_cycle=sample, every=1)
-finally:
-    run.loop.joints.shutdown()
-    run.loop.ring.close()
+outcome = run.run_bare(sample)
 print(f"outcome: {outcome}")
 print(f"elbow RMS tracking error {np.degrees(np.sqrt(np.mean(np.square(errors)))):.3f}°, "
       f"patient's peak torque {np.abs(tau_int).max():.2f} N·m")

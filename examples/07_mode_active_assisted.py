@@ -22,11 +22,7 @@ def sample(loop):
         peak[rep] = max(peak.get(rep, -np.inf), np.degrees(loop.state.q[3]))
 
 
-try:
-    outcome = run.loop.run(on_cycle=sample, every=1)
-finally:
-    run.loop.joints.shutdown()
-    run.loop.ring.close()
+outcome = run.run_bare(sample)
 gains = run.loop.reference.modes[0].gains
 print(f"outcome: {outcome}")
 for rep, p in sorted(peak.items()):

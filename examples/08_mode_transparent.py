@@ -25,11 +25,7 @@ def sample(loop):
         felt.append(joints.patient_torque[3])
 
 
-try:
-    outcome = run.loop.run(on_cycle=sample, every=1)
-finally:
-    run.loop.joints.shutdown()
-    run.loop.ring.close()
+outcome = run.run_bare(sample)
 print(f"outcome: {outcome}")
 for rep, p in sorted(peak.items()):
     print(f"repetition {rep}: peak {p:.1f}° (the patient's goal {GOAL:g}°)")

@@ -30,11 +30,7 @@ def sink(fraction, folder):
             start.append(start[0] if start else loop.state.q[3])
             low[0] = min(low[0], loop.state.q[3])
 
-    try:
-        outcome = run.loop.run(on_cycle=sample, every=1)
-    finally:
-        run.loop.joints.shutdown()
-        run.loop.ring.close()
+    outcome = run.run_bare(sample)
     assert outcome == "completed", outcome
     return float(np.degrees(start[0] - low[0]))
 

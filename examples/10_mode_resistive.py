@@ -29,11 +29,7 @@ def active_range(stiffness, folder):
         if loop.reference.progress[1] >= 0:
             q.append(loop.state.q[3])
 
-    try:
-        outcome = run.loop.run(on_cycle=sample, every=1)
-    finally:
-        run.loop.joints.shutdown()
-        run.loop.ring.close()
+    outcome = run.run_bare(sample)
     assert outcome == "completed", outcome
     return float(np.degrees(max(q) - min(q)))
 

@@ -11,6 +11,7 @@ state's interaction torque with the momentum observer where the driver has no se
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Final
@@ -74,6 +75,16 @@ class Assembled:
     rate_hz: float
     policy: str
     emulated: bool = False
+
+    def run_bare(self, on_cycle: Callable[[ControlLoop], None], every: int = 1) -> str:
+        """Run the loop to its end without the session runner's record, telemetry or operator inputs (the
+        examples, scripts): ``on_cycle(loop)`` every ``every`` cycles; the joints are shut down and the
+        telemetry ring closed however the run ends. Returns the loop's outcome."""
+        try:
+            return self.loop.run(on_cycle=on_cycle, every=every)
+        finally:
+            self.loop.joints.shutdown()
+            self.loop.ring.close()
 
 
 @dataclass(frozen=True)
