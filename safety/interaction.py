@@ -13,8 +13,9 @@ supervisor is RUNNING (a held or braked arm reads its brake or hold torque as in
   stop; the event log names the cause and the joint.
 
 Trips are onsets (a joint counts again once its condition has cleared). Units: N·m, rad/s, s.
-Real-time safe: one pass over the joints' floats (for n = 5 cheaper than numpy's per-call cost), no
-allocation but the state's two ``tolist`` copies; ``Hit`` records only on a trip.
+Real-time safe: one pass over the joints' floats (for n = 5 cheaper than numpy's per-call cost); the only
+allocations are the state's ``tolist`` copies and two short lists of this cycle's trips; ``Hit`` records
+only on a trip.
 """
 
 from __future__ import annotations
@@ -75,7 +76,8 @@ class InteractionMonitor:
         dq: list[float] | None = None
         full: list[int] = []
         catches: list[tuple[int, float, float]] = []
-        for j, x in enumerate(tau.tolist()):
+        values = tau.tolist()
+        for j, x in enumerate(values):
             a = abs(x)
             over[j] = 0 if a <= limit[j] else over[j] + 1
             if a >= s.catch_torque:
@@ -95,7 +97,6 @@ class InteractionMonitor:
         self._fresh = False
         if not (full or catches):
             return self._no_hits
-        values = tau.tolist()
         hits = [Hit(Cause.INTERACTION_TORQUE, j, values[j], limit[j], detail=f"for {window} cycles") for j in full]
         hits += [Hit(Cause.SPASTICITY_CATCH, j, values[j], s.catch_torque,
                      detail=f"opposing {v:.3g} rad/s, rising {rate:.3g} N·m/s") for j, v, rate in catches]
