@@ -9,6 +9,7 @@ from typing import Any
 import pytest
 import yaml
 
+from drivers.can_motor.master import CanMotorInterface
 from drivers.can_motor.objects import OperatingMode
 from exort.assembly.deploy_config import load_deploy
 from exort.cli import main
@@ -210,8 +211,6 @@ def test_a_joint_torque_sensor_is_a_per_drive_torque_source(tmp_path: Path) -> N
     """``torque_source: joint_sensor`` marks the drive's 0x6077 as a link-side joint torque sensor: the CAN
     interface reports it per joint, so the assembly's interaction observer leaves that joint's friction out;
     any other value is refused naming the drive."""
-    from drivers.can_motor.master import CanMotorInterface
-
     path = edited(tmp_path, ELBOW, ELBOW + "torque_source: joint_sensor, ")
     cfg = load_deploy(path, enforce_bus_load=False)
     assert [d.joint_torque_sensor for d in cfg.drives] == [False, False, False, True, False]

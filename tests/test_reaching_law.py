@@ -22,7 +22,7 @@ from exort.controllers.design import (
     surface_decay,
     terminal_floor,
 )
-from exort.controllers.sliding_mode import SlidingMode, sampled_sigma_cap
+from exort.controllers.sliding_mode import SlidingMode, derived_sigma_cap, sampled_sigma_cap
 from exort.model import RobotModel
 from exort.research.scenario import load_scenario
 from exort.research.simulate import simulate
@@ -151,11 +151,14 @@ def test_the_sampled_reaching_step_never_crosses_zero(sigma: float, k1: float, k
     assert 0.0 <= sigma - h * r <= sigma
 
 
-def test_the_budget_cap_alone_overshoots() -> None:
-    """The cap the torque-rate budget gives by itself (forearm: 11.4 for K₃ = 2.56) lets one step throw σ
-    far past 0, which is why the law takes the smaller cap."""
-    sigma, k3, pole, h = 11.0, 2.558, 174.4, 1e-3
-    r = kernels.reach_one(sigma, 0.0, 0.0, math.log(k3), 11.4, pole, True)
+def test_the_budget_cap_alone_overshoots(robot: RobotModel) -> None:
+    """The cap the torque-rate budget gives by itself (``derived_sigma_cap``: 11.4 on the forearm for
+    K₃ = 2.56) lets one step at 1 kHz throw σ just under it far past 0, which is why the law also takes the
+    sampled cap."""
+    k3, pole, h = 2.558, 174.4, 1e-3
+    cap = float(derived_sigma_cap(robot, 0.5 * np.asarray(robot.torque_rate_limit), np.full(robot.n, k3))[FOREARM])
+    sigma = 0.97 * cap
+    r = kernels.reach_one(sigma, 0.0, 0.0, math.log(k3), cap, pole, True)
     assert sigma - h * r < -sigma
 
 
