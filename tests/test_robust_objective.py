@@ -6,18 +6,22 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from exort.config import read_yaml
 from exort.controllers import controller_config_path
 from exort.model import RobotModel
 from exort.research.robust import (
     FAILED_PENALTY,
+    VIOLATION_CAP,
     RobustObjective,
     budget_excess,
     cvar,
     disturbed,
     margin,
     robust_score,
+    violation,
 )
 from exort.research.scenario import load_scenario
 from exort.research.tuning import knob_profiles, search_space, tune
@@ -51,9 +55,36 @@ def test_the_budgets_cost_nothing_within_and_grow_beyond() -> None:
     assert budget_excess(dict(REF, TV=float("nan")), REF) == math.inf
 
 
-def test_a_failed_run_scores_the_penalty_whatever_the_others() -> None:
-    assert robust_score([REF, dict(REF, failed=1.0)], [REF, REF], [False, False]) == FAILED_PENALTY
+def test_a_failed_run_scores_the_penalty_plus_the_mean_violation() -> None:
+    failed = dict(REF, failed=1.0, PEAK_E5=1.5)  # three times the 0.5 rad failure bound
+    assert robust_score([REF, failed], [REF, REF], [False, False]) == pytest.approx(FAILED_PENALTY + 1.5)
+    blown = dict(REF, failed=1.0, PEAK_E5=float("nan"))
+    assert robust_score([blown, failed], [REF, REF], [False, False]) == pytest.approx(
+        FAILED_PENALTY + (VIOLATION_CAP + 3.0) / 2)
     assert robust_score([REF, REF], [REF, REF], [False, False]) == pytest.approx(1.0)
+
+
+run_indices_strategy = st.fixed_dictionaries({
+    "ISE": st.floats(1e-4, 1e3), "PEAK_E5": st.floats(1e-4, 50.0), "ISE_5": st.floats(1e-5, 1e3),
+    "TV": st.floats(1.0, 1e5), "SATURATED": st.floats(0.0, 1.0)})
+
+
+@given(st.lists(run_indices_strategy, min_size=1, max_size=4), st.integers(0, 3), st.floats(0.5001, 50.0),
+       st.floats(1.0, 4.0))
+def test_a_failed_trial_scores_within_the_penalty_band_and_worse_for_a_larger_error(
+        runs: list[dict[str, float]], k: int, peak: float, factor: float) -> None:
+    """Whatever the other runs' indices: J ∈ [penalty, penalty + cap], and a failed run's larger error after
+    5 s (over the 0.5 rad that failed it) never scores better (Deb's constraint ranking)."""
+    bad = [dict(ix, failed=0.0) for ix in runs]
+    i = k % len(bad)
+    bad[i] = dict(bad[i], failed=1.0, PEAK_E5=peak)
+    refs, flags = [REF] * len(bad), [True] * len(bad)
+    j_bad = robust_score(bad, refs, flags)
+    assert FAILED_PENALTY <= j_bad <= FAILED_PENALTY + VIOLATION_CAP
+    worse = list(bad)
+    worse[i] = dict(bad[i], PEAK_E5=factor * bad[i]["PEAK_E5"])
+    assert robust_score(worse, refs, flags) >= j_bad
+    assert 0.0 <= violation(worse[i]) <= VIOLATION_CAP
 
 
 def test_disturbed_scenarios_are_s2_and_the_uncertain_members() -> None:
