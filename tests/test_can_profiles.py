@@ -255,11 +255,23 @@ def test_a_shipped_profiles_sto_code_is_reported_as_sto(robot: RobotModel, name:
 
 @pytest.mark.parametrize("name", sorted(set(SHIPPED) - set(WITH_STO)))
 def test_without_an_sto_code_an_open_sto_is_an_enable_timeout(robot: RobotModel, name: str) -> None:
-    """A family whose profile names no STO sign: node 4's open STO is only an enable step that times out."""
+    """A family whose profile names no STO sign: node 4's open STO is only an enable step that times out, and
+    the timeout says that this profile cannot tell an open STO from it."""
     with rig(robot, with_profile(load_profile(name)), activate=False) as r:
         r.emu.inject(4, "sto")
-        with pytest.raises(CommTimeoutError, match=r"node 4 \(elbow_flexion\): bring-up step 4 \(enable\)"):
+        with pytest.raises(CommTimeoutError, match=r"node 4 \(elbow_flexion\): bring-up step 4 \(enable\).*"
+                           rf"profile {name} names no STO sign, so an open STO input shows only as this timeout"):
             r.drv.activate()
+
+
+def test_a_fault_with_its_emcy_gets_no_sto_hint(robot: RobotModel) -> None:
+    """A drive that says why it will not enable (FAULT, EMCY 0x7305) is not suspected of an open STO."""
+    cfg = replace(virtual_config(), timeouts=replace(virtual_config().timeouts, enable_step=0.2))
+    with rig(robot, cfg, activate=False) as r:
+        r.emu.inject(2, "encoder")
+        with pytest.raises(CommTimeoutError, match=r"still FAULT after 0\.2 s; last EMCY 0x7305") as err:
+            r.drv.activate()
+    assert "STO" not in str(err.value)
 
 
 def test_rated_torque_drive_takes_the_drives_0x6076_as_the_unit(robot: RobotModel) -> None:

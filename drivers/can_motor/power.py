@@ -287,13 +287,15 @@ class PowerControl:
             step = (f"transition {t.number} ({t.command.name.lower().replace('_', ' ')})" if t and t.command
                     else "enable")
             text = f"{where}{d.label}: bring-up step 4 (enable), {step}: {sw} still {state.label} after {timeout:g} s"
+            if not d.profile.sto.known and state is not State.FAULT and not self.watch[i].emcy_active:
+                text += (f"; profile {d.profile.name} names no STO sign, so an open STO input shows only as this "
+                         "timeout: check the drive's STO inputs")
         if self.watch[i].emcy_active:
             text += f"; last EMCY 0x{self.watch[i].emcy_active:04X}"
             last = self.link.last_emcy_text(d.node_id)
             if last is not None:
                 text += f" ({last})"
         return text
-
 
     def sto_open(self, i: int) -> bool:
         """Whether drive i shows an open STO input, by its profile's rule (statusword bits, its last EMCY)."""

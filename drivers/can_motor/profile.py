@@ -44,6 +44,11 @@ class StoRule:
     statusword_mask: int = 0
     statusword_value: int = 0
 
+    @property
+    def known(self) -> bool:
+        """Whether the family names any sign of an open STO (else an open STO shows only as an enable timeout)."""
+        return bool(self.emcy) or bool(self.statusword_mask)
+
     def open_in(self, statusword: int, emcy_code: int) -> bool:
         """Whether the statusword or the drive's active EMCY code says STO is open."""
         if emcy_code and emcy_code in self.emcy:
