@@ -211,3 +211,25 @@ def test_weight_support_leaves_a_share_of_the_weight_on_the_moved_joints_only(tm
     g = load_robot().gravity(q)
     assert np.allclose(torque[3], -0.6 * g[3])  # the elbow, which the exercise moves: the patient carries 60 %
     assert np.array_equal(np.delete(torque, 3), np.zeros(4))  # the others: the robot carries all of it
+
+
+def test_assist_as_needed_adapts_after_every_repetition_the_last_of_each_exercise_too(tmp_path: Path) -> None:
+    """Each active_assisted exercise's gain curve has one entry per repetition plus the gain after its last: the
+    first exercise's last repetition ends when the next exercise begins, the session's last when it is done."""
+    reps = 2
+    assist = {"name": "active_assisted", "gain": 20.0, "forgetting": 0.5, "learning": 0.0}
+    session, patient = _files(tmp_path, [_exercise(assist, reps), _exercise(assist, reps)], None)
+    run = assemble(session=str(session), patient=str(patient), fast=True)
+    try:
+        moded = run.loop.reference
+        assert isinstance(moded, ModedReference)
+        moded.start(moded.base.session.home, np.zeros(5))
+        while not moded.done:
+            moded.next(moded.base.period)
+        for _ in range(3):  # cycles after the end adapt nothing more
+            moded.next(moded.base.period)
+    finally:
+        run.loop.joints.shutdown()
+        run.loop.ring.close()
+    for mode in moded.modes:  # without learning, each repetition's end halves the gain
+        assert [float(g[3]) for g in mode.gains] == [20.0 * 0.5**r for r in range(reps + 1)]

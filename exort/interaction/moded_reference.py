@@ -51,6 +51,7 @@ class ModedReference(ReferenceSource):
         self._last = Reference.hold(base.session.home)
         self._offset = np.zeros(n)
         self._blend_left = 0.0
+        self._ended = False  # the session's last repetition has been ended (``end_repetition``)
 
     @property
     def done(self) -> bool:
@@ -71,6 +72,7 @@ class ModedReference(ReferenceSource):
     def start(self, q: FloatArray, dq: FloatArray) -> Reference:
         ref = self.base.start(q, dq)
         self._active, self._key, self._segment, self._blend_left = None, (-1, -1), -1, 0.0
+        self._ended = False
         self._mode_torque = self._nan
         self._follow(ref)
         self._last = ref
@@ -102,10 +104,17 @@ class ModedReference(ReferenceSource):
             if self.cue is not None:
                 self.cue(st.target, st.repetition)
         key = (base.exercise, base.repetition)
-        if key == self._key:
-            return
+        if key != self._key:
+            self._switch(key, ref)
+        if base.done and not self._ended:  # the session's last repetition ends with it
+            self._ended = True
+            if key[1] >= 0:
+                self.modes[key[0]].end_repetition(key[1])
+
+    def _switch(self, key: tuple[int, int], ref: Reference) -> None:
+        """Leave the repetition ``self._key`` (its mode adapts, whichever exercise comes next) for ``key``."""
         (ex, rep), self._key = self._key, key
-        if ex == key[0] and rep >= 0:
+        if rep >= 0:
             self.modes[ex].end_repetition(rep)
         mode = self.modes[key[0]] if key[1] >= 0 else None
         if mode is self._active:
