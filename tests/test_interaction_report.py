@@ -50,8 +50,11 @@ def test_each_repetition_has_its_mode_and_figures_from_the_record(records: Path)
         assert 0.0 <= r["assistance_pct"] <= 100.0
         assert r["gain"] is not None
     gains = rec.summary["interaction"][1]["gains"]
-    assert len(gains) == 2  # the gain at the start of each repetition
-    assert [rows[1]["gain"]["elbow_flexion"], rows[2]["gain"]["elbow_flexion"]] == [g[3] for g in gains]
+    assert len(gains) == 3  # the gain at the start of each repetition, then the one after the last
+    assert [rows[1]["gain"]["elbow_flexion"], rows[2]["gain"]["elbow_flexion"]] == [g[3] for g in gains[:2]]
+    assert rows[1]["gain_after"] == rows[2]["gain"] and rows[2]["gain_after"]["elbow_flexion"] == gains[2][3]
+    assert gains[2] != gains[1]  # the last repetition adapted it too
+    assert rows[0]["gain_after"] is None
 
 
 def test_the_patient_trend_lists_every_record_in_start_order(records: Path) -> None:

@@ -10,8 +10,8 @@ Per repetition (``repetition`` ≥ 0, cycles under control) of each exercise:
   tracking law's work, and the share is left empty (None);
 - ``active_rom_deg``: per joint the range max − min of q the arm went through [deg];
 - ``peak_interaction_nm``: per joint the largest |τ_int| [N·m];
-- ``gain``: the assist-as-needed gain at the repetition's start [N·m/rad per joint] (``summary.json``'s
-  ``interaction``; active_assisted only).
+- ``gain``, ``gain_after``: the assist-as-needed gain at the repetition's start and the one its end adapted
+  it to [N·m/rad per joint] (``summary.json``'s ``interaction``; active_assisted only).
 
 ``write_interaction`` writes them as ``interaction.json`` and draws them (``interaction.png``).
 
@@ -70,6 +70,7 @@ def repetition_rows(rec: RecordedSession) -> list[dict[str, Any]]:
             "active_rom_deg": dict(zip(names, np.degrees(q.max(axis=0) - q.min(axis=0)).tolist(), strict=True)),
             "peak_interaction_nm": dict(zip(names, np.nanmax(np.abs(tau_int), axis=0).tolist(), strict=True)),
             "gain": dict(zip(names, curve[r], strict=True)) if r < len(curve) else None,
+            "gain_after": dict(zip(names, curve[r + 1], strict=True)) if r + 1 < len(curve) else None,
         })
     return out
 
@@ -119,7 +120,7 @@ def render_interaction(rows: list[dict[str, Any]], path: Path) -> Path:
 def draw_interaction(axes: list[Any], rows: list[dict[str, Any]]) -> None:
     """Into three matplotlib axes, per repetition (x: the session's repetitions in order, one colour per
     exercise, labelled for a legend): the assistance share [%], the peak interaction torque [N·m] and the
-    assist-as-needed gain of the moved joint."""
+    assist-as-needed gain of the moved joint at each repetition's start, then (half a step on) after its last."""
     from matplotlib.ticker import MaxNLocator
 
     x = np.arange(len(rows))
@@ -130,9 +131,11 @@ def draw_interaction(axes: list[Any], rows: list[dict[str, Any]]) -> None:
         joint = max(rom, key=rom.get)
         share = [np.nan if rows[i]["assistance_pct"] is None else rows[i]["assistance_pct"] for i in idx]
         gain = [np.nan if rows[i]["gain"] is None else rows[i]["gain"][joint] for i in idx]
+        after = rows[idx[-1]]["gain_after"]
         axes[0].plot(x[idx], share, "o-", label=label)
         axes[1].plot(x[idx], [max(rows[i]["peak_interaction_nm"].values()) for i in idx], "o-")
-        axes[2].plot(x[idx], gain, "o-")
+        axes[2].plot([*x[idx], *([x[idx[-1]] + 0.5] if after is not None else [])],
+                     [*gain, *([after[joint]] if after is not None else [])], "o-")
     for ax, title in zip(axes, ("assistance share [%]", "peak interaction torque [N·m]",
                                 "assist-as-needed gain, moved joint [N·m/rad]"), strict=True):
         ax.set_title(title, fontsize=9)
