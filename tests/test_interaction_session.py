@@ -83,7 +83,7 @@ def test_the_observer_fills_the_interaction_torque_and_tracks_the_simulated_pati
 def test_the_simulators_interaction_sensor_reads_the_patients_torque(tmp_path: Path) -> None:
     session, patient = _files(tmp_path, [_exercise()], {"strength": 0.6, "seed": 2})
     deploy = yaml.safe_load((CONFIG_DIR / "deploy" / "sim.yaml").read_text())
-    deploy["interaction_sensor"] = True
+    deploy["interaction_sensor"] = "ideal"
     (tmp_path / "d.yaml").write_text(yaml.safe_dump(deploy))
     run = assemble(session=str(session), patient=str(patient), deploy=str(tmp_path / "d.yaml"), fast=True)
     joints: Any = run.loop.joints

@@ -1,8 +1,9 @@
 """The simulated exoskeleton (Pinocchio forward dynamics) as a hal driver, registered as ``"sim"``.
 
 Modules: ``plant`` (the dynamics), ``substep`` (its compiled sub-step), ``driver`` (``SimJointInterface``),
-``build`` (the plant from a robot's data), ``factory`` (the registry's factory). Importing this package
-registers the driver and imports nothing else: ``SimJointInterface`` and ``Plant`` load on first use.
+``build`` (the plant from a robot's data), ``factory`` (the registry's factory), ``patient`` and ``ft_sensor``
+(the simulated patient and its F/T cuff sensor). Importing this package registers the driver and imports
+nothing else: ``SimJointInterface`` and ``Plant`` load on first use.
 """
 
 from __future__ import annotations

@@ -18,7 +18,8 @@ loop step then skips ahead by ``periods + 1``.
 
 Ownership: ``read()`` returns the driver's one ``state``, rewritten in place by the next read (its arrays
 too); a caller that keeps a state across reads keeps ``state.copy()``. Real-time safe: without sensor noise
-or quantisation, ``read`` and ``write`` allocate no array (the plant's step allocates its own).
+or quantisation, ``read`` and ``write`` allocate no array (the plant's step allocates its own); an F/T cuff
+sensor's reading does (``ft_sensor``).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from numba import float64, njit, void
 
+from drivers.sim_backend.ft_sensor import SimFtCuff
 from drivers.sim_backend.patient import SimulatedPatient
 from drivers.sim_backend.plant import Plant
 from hal.interface import JointInterface
@@ -66,6 +68,8 @@ class SimJointInterface(JointInterface):
             the true state (None: no patient). ``patient_torque`` keeps the last period's [N·m].
         interaction_sensor: an ideal interaction-torque sensor: ``JointState.tau_interaction`` is the
             patient's torque over the last period (False: None, and the loop estimates it).
+        ft_cuff: an F/T sensor at a cuff (``ft_sensor.SimFtCuff``): ``JointState.tau_interaction`` is Jᵀ W of
+            its reading of the patient's cuff wrench at the measured pose, tared at ``activate()``.
     """
 
     supported_modes: ClassVar[frozenset[CommandMode]] = frozenset({CommandMode.TORQUE})
@@ -81,8 +85,11 @@ class SimJointInterface(JointInterface):
         dq0: FloatArray | None = None,
         patient: SimulatedPatient | None = None,
         interaction_sensor: bool = False,
+        ft_cuff: SimFtCuff | None = None,
     ) -> None:
         super().__init__(joint_names)
+        if interaction_sensor and ft_cuff is not None:
+            raise ValueError("give the ideal interaction sensor or an F/T cuff sensor, not both")
         if plant.n != self.n:
             raise ValueError(f"plant has {plant.n} joints, {self.n} names given")
         if clock not in ("lockstep", "wall"):
@@ -101,6 +108,7 @@ class SimJointInterface(JointInterface):
         self.patient = patient
         self.patient_torque = np.zeros(self.n)
         self.interaction_sensor = interaction_sensor
+        self.ft_cuff = ft_cuff
         self.state = JointState.zeros(self.n)  # the one state ``read`` rewrites
         self._sensed = np.zeros(self.n)  # state.tau_interaction with the ideal sensor
 
@@ -113,12 +121,16 @@ class SimJointInterface(JointInterface):
         self._periods = 0
         if self.patient is not None:
             self.patient.reset(0.0, self.q0)
+        if self.ft_cuff is not None:
+            self.ft_cuff.reset()
 
     def _activate(self) -> None:
         self.plant.set_brakes(False)
         if self.plant.ticks == 0:  # not run yet: the initial velocity the brakes held back
             self.plant.dq = self.dq0.copy()
         self._status[:] = JointStatus.OK
+        if self.ft_cuff is not None:  # the bias at enable, with the patient's torque acting now
+            self.ft_cuff.tare(self.plant.q, self.patient_torque)
         self._wall_origin_ns = time.monotonic_ns() - round(self.plant.t * 1e9)
 
     def _deactivate(self) -> None:
@@ -145,6 +157,8 @@ class SimJointInterface(JointInterface):
         if self.interaction_sensor:
             self._sensed[...] = self.patient_torque
             st.tau_interaction = self._sensed
+        elif self.ft_cuff is not None:
+            st.tau_interaction = self.ft_cuff.torque(plant.q, q, self.patient_torque)
         else:
             st.tau_interaction = None
         return st

@@ -16,5 +16,17 @@ plant:
   noise_dq: 0.0          # [rad/s], at most 10
   encoder_resolution: null   # joint-side position quantum [rad]; at most 1.5e-4 at 1 kHz (docs/safety.md)
   seed: 0
-interaction_sensor: false  # true: an ideal interaction-torque sensor (the simulated patient's torque) fills
-                           #   the joint state; false: the loop's momentum observer estimates it
+# What fills the joint state's interaction torque (docs/interaction.md): none, the loop's momentum observer
+# estimates it; ideal, the simulated patient's true torque; ft_cuff, a six-axis F/T sensor at a cuff, tau = J^T W
+# (then the ft_sensor section below, every key optional; refused with any other choice).
+interaction_sensor: none
+# ft_sensor:
+#   frame: wrist_cuff     # the robot model's frame the sensor is mounted on
+#   xyz: [0.0, 0.0, 0.0]  # the sensor frame's offset from it [m]
+#   rpy: [0.0, 0.0, 0.0]  # and its roll, pitch, yaw [rad]
+#   cutoff_hz: 100        # first-order low-pass [Hz], below half the control rate; null: unfiltered
+#   tare_samples: 100     # readings averaged into the bias at enable
+#   noise_force: 0.0      # reading noise, standard deviation [N], at most 100
+#   noise_moment: 0.0     # [N·m], at most 10
+#   bias: [0, 0, 0, 0, 0, 0]  # constant offset [N, N, N, N·m, N·m, N·m]
+#   seed: 0
