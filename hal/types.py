@@ -56,8 +56,10 @@ class JointState:
         stamp_ns: sample time [ns] on the monotonic clock (simulated clock under lockstep).
         status: per-joint ``JointStatus`` flags, uint32 array of shape (n,).
         tau_interaction: interaction torque [N·m] the person applies to each joint, positive along the joint's
-            axis: a driver with an F/T or joint torque sensor fills it; None means no sensor, and the
-            loop fills it with its sensorless estimate (``exort.interaction.momentum_observer``).
+            axis: a driver with an interaction sensor fills it (an F/T cuff sensor: τ = Jᵀ W,
+            ``drivers.ft_cuff``); None means no such sensor, and the loop fills it with its estimate
+            (``exort.interaction.momentum_observer``, which takes a joint torque sensor's ``tau`` as the
+            link-side torque: ``JointInterface.joint_torque_sensor``).
 
     Ownership: a driver may rewrite the state it returned, arrays included, at its next read (the simulator
     does: no allocation per cycle); a caller that keeps a state past the next read keeps ``copy()``.
