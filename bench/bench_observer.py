@@ -23,6 +23,7 @@ from _timing import median_us, pinocchio_baseline, row
 
 from drivers.sim_backend.build import make_plant
 from drivers.sim_backend.driver import SimJointInterface
+from drivers.sim_backend.ft_sensor import SimFtCuff
 from drivers.sim_backend.patient import PatientModel, SimulatedPatient
 from exort.interaction.momentum_observer import MomentumObserver
 from exort.model import RobotModel, load_robot
@@ -40,11 +41,13 @@ def patient(n: int) -> SimulatedPatient:
     return SimulatedPatient(model, n)
 
 
-def error_share(nominal: RobotModel, plant_robot: RobotModel, bandwidth_hz: float, seconds: float = 20.0) -> float:
-    """RMS(estimate − truth) / RMS(truth), pooled over joints, after the first second."""
+def error_share(nominal: RobotModel, plant_robot: RobotModel, bandwidth_hz: float, seconds: float = 20.0,
+                ft_cuff: SimFtCuff | None = None) -> float:
+    """RMS(estimate − truth) / RMS(truth), pooled over joints, after the first second: the observer's estimate
+    at ``bandwidth_hz``, or with ``ft_cuff`` the F/T cuff sensor's torque in the joint state."""
     sim_patient = patient(nominal.n)
     sim = SimJointInterface(make_plant(plant_robot), nominal.joint_names, period_s=PERIOD, q0=POSES[0],
-                            patient=sim_patient)
+                            patient=sim_patient, ft_cuff=ft_cuff)
     sim.configure()
     sim.activate()
     observer = MomentumObserver(nominal, bandwidth_hz)
@@ -60,6 +63,8 @@ def error_share(nominal: RobotModel, plant_robot: RobotModel, bandwidth_hz: floa
         sim.write(JointCommand(nominal.gravity(state.q) + kp * (goal - state.q) - kd * state.dq))
         state = sim.read()
         estimate = observer.update(state.q, state.dq, state.tau, PERIOD)
+        if state.tau_interaction is not None:  # the F/T cuff sensor's, in place of the estimate
+            estimate = state.tau_interaction
         if k * PERIOD >= 1.0:
             errors.append(estimate - sim.patient_torque)
             truths.append(sim.patient_torque.copy())
