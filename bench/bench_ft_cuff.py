@@ -20,11 +20,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import median_us, pinocchio_baseline, row
-from bench_observer import PERIOD, POSES, error_share
+from bench_observer import PERIOD, POSES, error_share, observer_cost
 
 from drivers.ft_cuff import CuffMount, CuffSensor
 from drivers.sim_backend.ft_sensor import SimFtCuff, SimSensorSpec
-from exort.interaction.momentum_observer import MomentumObserver
 from exort.model import load_robot
 
 BIAS = np.array([4.0, -3.0, 8.0, 0.3, -0.2, 0.1])  # N, N·m
@@ -34,13 +33,10 @@ def main() -> None:
     robot = load_robot()
     aba, _ = pinocchio_baseline(robot.model)
     sensor = CuffSensor(robot.model, CuffMount(), period_s=PERIOD, cutoff_hz=50.0)
-    q, dq, tau, wrench = POSES[1], np.full(robot.n, 0.3), np.ones(robot.n), np.array([1.0, 2.0, 3.0, 0.1, 0.2, 0.3])
-    cost = median_us(lambda: sensor.update(wrench, q))
+    wrench = np.array([1.0, 2.0, 3.0, 0.1, 0.2, 0.3])
+    cost = median_us(lambda: sensor.update(wrench, POSES[1]))
     print(row("CuffSensor.update", cost, "µs", f"{cost / aba:.1f} × aba"))
-    observer = MomentumObserver(robot, 20.0)
-    observer.reset(q, dq)
-    obs_cost = median_us(lambda: observer.update(q, dq, tau, PERIOD))
-    print(row("MomentumObserver.update", obs_cost, "µs", f"{obs_cost / aba:.1f} × aba"))
+    observer_cost(robot, aba)
     print("error, RMS share of the true interaction torque (t ≥ 1 s)")
     for label, plant_robot in (("nominal plant", robot), ("masses +20 %", robot.perturbed(mass_scale=1.2)),
                                ("masses −20 %", robot.perturbed(mass_scale=0.8))):

@@ -71,14 +71,18 @@ def error_share(nominal: RobotModel, plant_robot: RobotModel, bandwidth_hz: floa
     return float(np.sqrt(np.mean(np.square(errors))) / np.sqrt(np.mean(np.square(truths))))
 
 
-def main() -> None:
-    robot = load_robot()
-    aba, _ = pinocchio_baseline(robot.model)
+def observer_cost(robot: RobotModel, aba: float) -> None:
+    """Print the median cost of one ``MomentumObserver.update`` beside ``aba`` [µs], timed in the same run."""
     observer = MomentumObserver(robot, 20.0)
     q, dq, tau = POSES[1], np.full(robot.n, 0.3), np.ones(robot.n)
     observer.reset(q, dq)
     cost = median_us(lambda: observer.update(q, dq, tau, PERIOD))
     print(row("MomentumObserver.update", cost, "µs", f"{cost / aba:.1f} × aba"))
+
+
+def main() -> None:
+    robot = load_robot()
+    observer_cost(robot, pinocchio_baseline(robot.model)[0])
     print("estimate error, RMS share of the true interaction torque (t ≥ 1 s)")
     for label, plant_robot in (("nominal plant", robot), ("masses +20 %", robot.perturbed(mass_scale=1.2)),
                                ("masses −20 %", robot.perturbed(mass_scale=0.8))):
