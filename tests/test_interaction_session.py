@@ -57,22 +57,36 @@ def _run(run: Assembled, on_cycle: Any = None) -> str:
         run.loop.ring.close()
 
 
-def test_the_observer_fills_the_interaction_torque_and_tracks_the_simulated_patient(tmp_path: Path) -> None:
-    session, patient = _files(tmp_path, [_exercise()], {"strength": 0.6, "tremor_amplitude": 0.3, "seed": 1})
-    run = assemble(session=str(session), patient=str(patient), fast=True)
+def _sensed(run: Assembled) -> tuple[np.ndarray, np.ndarray]:
+    """Run ``run`` to its end; per cycle, the state's interaction torque and the patient's torque of the period that
+    ended at that state (the ground truth)."""
     joints: Any = run.loop.joints
-    estimate, truth = [], []
+    seen, truth = [], []
     last = np.zeros(5)
 
     def sample(loop: Any) -> None:
         nonlocal last
         assert loop.state.tau_interaction is not None
-        estimate.append(loop.state.tau_interaction.copy())
-        truth.append(last)  # the torque of the period that ended at this state
+        seen.append(loop.state.tau_interaction.copy())
+        truth.append(last)
         last = joints.patient_torque.copy()
 
     assert _run(run, sample) == "completed"
-    e, t = np.array(estimate[1:]), np.array(truth[1:])
+    return np.array(seen), np.array(truth)
+
+
+def _deploy(tmp_path: Path, **keys: Any) -> str:
+    """The simulator's deploy config with ``keys`` set, as a file."""
+    deploy = yaml.safe_load((CONFIG_DIR / "deploy" / "sim.yaml").read_text())
+    deploy.update(keys)
+    (tmp_path / "d.yaml").write_text(yaml.safe_dump(deploy))
+    return str(tmp_path / "d.yaml")
+
+
+def test_the_observer_fills_the_interaction_torque_and_tracks_the_simulated_patient(tmp_path: Path) -> None:
+    session, patient = _files(tmp_path, [_exercise()], {"strength": 0.6, "tremor_amplitude": 0.3, "seed": 1})
+    estimate, truth = _sensed(assemble(session=str(session), patient=str(patient), fast=True))
+    e, t = estimate[1:], truth[1:]
     elbow = 3
     assert np.sqrt(np.mean(t[:, elbow] ** 2)) > 0.5  # the patient did push
     # the issue's observer target, in a closed-loop session: RMS error at most 10 % of the torque's RMS
@@ -82,23 +96,26 @@ def test_the_observer_fills_the_interaction_torque_and_tracks_the_simulated_pati
 
 def test_the_simulators_interaction_sensor_reads_the_patients_torque(tmp_path: Path) -> None:
     session, patient = _files(tmp_path, [_exercise()], {"strength": 0.6, "seed": 2})
-    deploy = yaml.safe_load((CONFIG_DIR / "deploy" / "sim.yaml").read_text())
-    deploy["interaction_sensor"] = "ideal"
-    (tmp_path / "d.yaml").write_text(yaml.safe_dump(deploy))
-    run = assemble(session=str(session), patient=str(patient), deploy=str(tmp_path / "d.yaml"), fast=True)
+    deploy = _deploy(tmp_path, interaction_sensor="ideal")
+    seen, truth = _sensed(assemble(session=str(session), patient=str(patient), deploy=deploy, fast=True))
+    assert np.abs(truth).max() > 0.5
+    assert np.array_equal(seen, truth)  # the sensor, not the estimate
+
+
+def test_the_tared_ft_cuff_sensor_fills_the_interaction_torque_with_the_patients(tmp_path: Path) -> None:
+    """Noiseless and unfiltered, with a large constant bias that the tare at enable removes: the joint state's
+    interaction torque is the patient's torque (the elbow moves 20° to 90°: J_S has full rank), and the
+    observer never runs."""
+    session, patient = _files(tmp_path, [_exercise()], {"strength": 0.6, "tremor_amplitude": 0.3, "seed": 5})
+    bias = [20.0, -10.0, 40.0, 2.0, -1.0, 0.5]
+    deploy = _deploy(tmp_path, interaction_sensor="ft_cuff", ft_sensor={"cutoff_hz": None, "bias": bias})
+    run = assemble(session=str(session), patient=str(patient), deploy=deploy, fast=True)
+    seen, truth = _sensed(run)
     joints: Any = run.loop.joints
-    seen, truth = [], []
-    last = np.zeros(5)
-
-    def sample(loop: Any) -> None:
-        nonlocal last
-        seen.append(loop.state.tau_interaction.copy())
-        truth.append(last)
-        last = joints.patient_torque.copy()
-
-    assert _run(run, sample) == "completed"
-    assert np.abs(np.array(truth)).max() > 0.5
-    assert np.array_equal(np.array(seen), np.array(truth))  # the sensor, not the estimate
+    assert np.array_equal(joints.ft_cuff.processing.bias, bias)
+    assert np.abs(truth).max() > 0.5
+    assert np.allclose(seen, truth, atol=1e-9)
+    assert run.loop.observer is not None and np.array_equal(run.loop.observer.residual, np.zeros(5))
 
 
 def test_a_drivers_sensed_interaction_torque_is_kept(tmp_path: Path) -> None:

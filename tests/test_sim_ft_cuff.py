@@ -1,24 +1,20 @@
 """The simulator's F/T cuff sensor (``drivers.sim_backend.ft_sensor``): what a cuff transmits of the simulated
-patient's torque, the joint state it fills in a session (tared, noiseless: the patient's torque), its noise
-deterministic for a seed, and the deploy config's refusals naming the file and the key."""
+patient's torque, its noise deterministic for a seed, and the deploy config's refusals naming the file and the
+key (in a session: tests/test_interaction_session.py)."""
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-import yaml
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from drivers.ft_cuff import CuffMount
 from drivers.sim_backend.factory import plan_sim
 from drivers.sim_backend.ft_sensor import TRANSMIT_RCOND, SimFtCuff, SimSensorSpec, SimulatedCuffSensor
-from exort.assembly.build import assemble
 from exort.model import load_robot
-from exort.paths import CONFIG_DIR
 from hal.config_section import Section
 from hal.errors import ConfigError
 from hal.factory import DriverRequest
@@ -77,51 +73,6 @@ def test_the_readings_noise_and_bias_are_deterministic_for_a_seed() -> None:
     error = a - wrench
     assert np.allclose(error.mean(axis=0), bias, atol=4 * 0.5 / np.sqrt(2000))
     assert np.allclose(error.std(axis=0), [0.5] * 3 + [0.05] * 3, rtol=0.1)
-
-
-def _session(tmp_path: Path, ft_sensor: dict[str, Any]) -> tuple[Path, Path, Path]:
-    home = {"shoulder_flexion": 10, "shoulder_abduction": 10, "shoulder_rotation": 0, "elbow_flexion": 30,
-            "forearm_pronation": 0}
-    exercise = {"name": "elbow", "kind": "point_to_point", "repetitions": 1, "rest": 0.5,
-                "start": {"elbow_flexion": 20},
-                "targets": [{"posture": {"elbow_flexion": 90}, "hold": 0.5, "duration": 2.0}]}
-    session = tmp_path / "s.yaml"
-    session.write_text(yaml.safe_dump({"name": "s", "units": "deg", "home": home, "exercises": [exercise]}))
-    profile = yaml.safe_load((CONFIG_DIR / "patients" / "default.yaml").read_text())
-    profile["simulated"] = {"strength": 0.6, "tremor_amplitude": 0.3, "seed": 5}
-    patient = tmp_path / "p.yaml"
-    patient.write_text(yaml.safe_dump(profile))
-    deploy = yaml.safe_load((CONFIG_DIR / "deploy" / "sim.yaml").read_text())
-    deploy["interaction_sensor"] = "ft_cuff"
-    deploy["ft_sensor"] = ft_sensor
-    (tmp_path / "d.yaml").write_text(yaml.safe_dump(deploy))
-    return session, patient, tmp_path / "d.yaml"
-
-
-def test_in_a_session_the_tared_sensor_fills_the_joint_state_with_the_patients_torque(tmp_path: Path) -> None:
-    """Noiseless and unfiltered, with a large constant bias that the tare at enable removes: the joint state's
-    interaction torque is the patient's torque of the period that ended (the observer does not run)."""
-    session, patient, deploy = _session(tmp_path, {"cutoff_hz": None, "bias": [20, -10, 40, 2, -1, 0.5]})
-    run = assemble(session=str(session), patient=str(patient), deploy=str(deploy), fast=True)
-    joints: Any = run.loop.joints
-    seen, truth = [], []
-    last = np.zeros(5)
-
-    def sample(loop: Any) -> None:
-        nonlocal last
-        seen.append(loop.state.tau_interaction.copy())
-        truth.append(last)
-        last = joints.patient_torque.copy()
-
-    try:
-        assert run.loop.run(max_cycles=200_000, on_cycle=sample, every=1) == "completed"
-    finally:
-        joints.shutdown()
-        run.loop.ring.close()
-    assert np.array_equal(joints.ft_cuff.processing.bias, [20, -10, 40, 2, -1, 0.5])
-    assert np.abs(np.array(truth)).max() > 0.5
-    assert np.allclose(np.array(seen), np.array(truth), atol=1e-9)
-    assert np.array_equal(run.loop.observer.residual, np.zeros(5))  # never updated
 
 
 def request(deploy: dict[str, Any]) -> DriverRequest:
