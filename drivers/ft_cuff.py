@@ -33,6 +33,10 @@ from hal.types import FloatArray
 DEFAULT_FRAME = "wrist_cuff"
 #: the name of the sensor's frame in the model copy ``sensor_model`` makes
 SENSOR_FRAME = "ft_cuff_sensor"
+#: the low-pass's corner unless the config gives one [Hz]: the observer's default bandwidth, which the interaction
+#: monitors' thresholds were set on (a wider band passes the sensor's noise into the spasticity catch's one-cycle
+#: rate: docs/interaction.md)
+DEFAULT_CUTOFF_HZ = 20.0
 
 
 @dataclass(frozen=True)
@@ -121,8 +125,8 @@ def read_mount(sec: Section, model: pin.Model) -> CuffMount:
 
 def read_cutoff(sec: Section, period_s: float) -> float | None:
     """The ``cutoff_hz`` key of an ``ft_sensor`` section: (0, Nyquist) Hz at the control period, or null (none);
-    default 100 Hz. Leaves ``sec.done()`` to the caller."""
-    cutoff = sec.take("cutoff_hz", (float, type(None)), 100.0)
+    default ``DEFAULT_CUTOFF_HZ``. Leaves ``sec.done()`` to the caller."""
+    cutoff = sec.take("cutoff_hz", (float, type(None)), DEFAULT_CUTOFF_HZ)
     nyquist = 0.5 / period_s
     if cutoff is not None and not 0.0 < cutoff < nyquist:
         raise sec.error("cutoff_hz", f"{cutoff:g} Hz must be in (0, {nyquist:g}) Hz, below the control rate's "

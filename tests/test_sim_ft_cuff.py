@@ -11,7 +11,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from drivers.ft_cuff import CuffMount
+from drivers.ft_cuff import CuffMount, lowpass_pole
 from drivers.sim_backend.factory import plan_sim
 from drivers.sim_backend.ft_sensor import TRANSMIT_RCOND, SimFtCuff, SimSensorSpec, SimulatedCuffSensor
 from exort.model import load_robot
@@ -73,6 +73,23 @@ def test_the_readings_noise_and_bias_are_deterministic_for_a_seed() -> None:
     error = a - wrench
     assert np.allclose(error.mean(axis=0), bias, atol=4 * 0.5 / np.sqrt(2000))
     assert np.allclose(error.std(axis=0), [0.5] * 3 + [0.05] * 3, rtol=0.1)
+
+
+@pytest.mark.parametrize("cutoff_hz", [20.0, 100.0, None])
+def test_the_noises_rise_over_one_cycle_follows_the_filter(cutoff_hz: float | None) -> None:
+    """White noise of σ_τ on a joint's torque rises over one cycle by σ = (1 − a)·σ_τ·√(2/(1 + a)) after the
+    low-pass (σ_τ: the unfiltered channel's): what the spasticity catch's one-cycle rate sees."""
+    q, still = np.radians([10.0, 10.0, 0.0, 55.0, 0.0]), np.zeros(5)
+
+    def channel(cutoff: float | None) -> np.ndarray:
+        cuff = SimFtCuff(ROBOT.model, SimSensorSpec(cutoff_hz=cutoff, noise_force=0.2, noise_moment=0.01), 1e-3)
+        cuff.tare(q, still)
+        return np.array([cuff.torque(q, q, still).copy() for _ in range(20_000)])[500:]
+
+    sigma = channel(None).std(axis=0)
+    a = lowpass_pole(cutoff_hz, 1e-3)
+    rise = np.diff(channel(cutoff_hz), axis=0).std(axis=0)
+    assert np.allclose(rise, (1.0 - a) * sigma * np.sqrt(2.0 / (1.0 + a)), rtol=0.03)
 
 
 def request(deploy: dict[str, Any]) -> DriverRequest:

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from drivers.ft_cuff import CuffMount, CuffSensor, read_cutoff, read_mount, sensor_model
+from drivers.ft_cuff import DEFAULT_CUTOFF_HZ, CuffMount, CuffSensor, read_cutoff, read_mount, sensor_model
 from hal.config_section import Section
 from hal.types import FloatArray
 
@@ -41,7 +41,7 @@ class SimSensorSpec:
     """The simulated sensor's mount, filter and errors, as the deploy config's ``ft_sensor`` gives them."""
 
     mount: CuffMount = field(default_factory=CuffMount)
-    cutoff_hz: float | None = 100.0
+    cutoff_hz: float | None = DEFAULT_CUTOFF_HZ
     tare_samples: int = 100
     noise_force: float = 0.0
     noise_moment: float = 0.0

@@ -24,7 +24,7 @@ interaction_sensor: none
 #   frame: wrist_cuff     # the robot model's frame the sensor is mounted on
 #   xyz: [0.0, 0.0, 0.0]  # the sensor frame's offset from it [m]
 #   rpy: [0.0, 0.0, 0.0]  # and its roll, pitch, yaw [rad]
-#   cutoff_hz: 100        # first-order low-pass [Hz], below half the control rate; null: unfiltered
+#   cutoff_hz: 20         # first-order low-pass [Hz], below half the control rate; null: unfiltered
 #   tare_samples: 100     # readings averaged into the bias at enable
 #   noise_force: 0.0      # reading noise, standard deviation [N], at most 100
 #   noise_moment: 0.0     # [N·m], at most 10
