@@ -18,9 +18,11 @@ torque-rate bound.
 A brake command (``JointCommand.brake``) is torque off: its values are zeros and the rate bound does not
 apply to the switch-off itself (that is what stop categories 0 and 1 are).
 
-Real-time safe: preallocated buffers, a fixed handful of numpy ufuncs writing in place (``out`` positional
-where numpy allows it: cheaper to parse than the keyword), no exceptions. The returned ``JointCommand``
-objects are reused: they are valid until the next call; the running command's values are ``last`` itself.
+Real-time safe: preallocated buffers, no exceptions. ``limit`` makes one pass over the joints' Python
+floats (for n = 5 half the cost of the dozen numpy calls it replaces; the same float64 operations in the
+same order, so the same bits) and writes ``last`` and the i²t accumulators back in place; the rarer paths
+(brake, a late cycle, a fold-back) use a few numpy ufuncs. The returned ``JointCommand`` objects are
+reused: they are valid until the next call; the running command's values are ``last`` itself.
 """
 
 from __future__ import annotations
@@ -30,9 +32,8 @@ import numpy as np
 from hal.types import FloatArray, JointCommand
 from safety.limits import LimitSet
 
-# the per-cycle ufuncs as module globals: one lookup where ``np.`` costs two (about 16-27 ns a call)
-_isfinite, _subtract, _add, _multiply = np.isfinite, np.subtract, np.add, np.multiply
-_minimum, _maximum = np.minimum, np.maximum
+# the brake path's ufuncs as module globals: one lookup where ``np.`` costs two (about 16-27 ns a call)
+_subtract, _add, _multiply, _maximum = np.subtract, np.add, np.multiply, np.maximum
 
 
 class CommandLimiter:
@@ -55,7 +56,6 @@ class CommandLimiter:
         self._cont_sq_dt = self._cont_sq * self.dt
         self.ceiling = self.peak.copy()
         self._neg_ceiling = -self.peak
-        self._neg_rate_step = -self.rate_step
         self._max_rise = (self.peak**2 - self.continuous**2) * self.dt
         self._check_in = 0
         self._any_folded = False
@@ -67,9 +67,11 @@ class CommandLimiter:
         self.last = np.zeros(n)  # the last torque written [N·m] (zero after a brake command)
         self._tmp = np.zeros(n)
         self._zero = np.zeros(n)  # the i²t floor
-        self._finite = np.zeros(n, dtype=bool)
-        self._all_finite = np.ones(n, dtype=bool).tobytes()  # all True, as bytes (one numpy bool is one byte)
         self._dt_vec = np.full(n, self.dt)  # dt as a vector: array-array ufuncs are cheaper, same bits
+        # the per-joint constants of ``limit``'s pass, as Python floats
+        self._joints = range(n)
+        self._rate_steps = self.rate_step.tolist()
+        self._cont_sq_dts = self._cont_sq_dt.tolist()
         self.command = JointCommand(self.last)  # the running command: its values are the last torque written
         self.brake_command = JointCommand.torque_off(n)
 
@@ -92,20 +94,38 @@ class CommandLimiter:
         return self.brake_command
 
     def limit(self, tau: FloatArray) -> JointCommand:
-        """The command to write for the requested ``tau`` [N·m]: clamped, rate-limited, NaN -> brake."""
-        _isfinite(tau, self._finite)  # all finite: its bytes, a third of count_nonzero's cost
-        if self._finite.tobytes() != self._all_finite:
-            return self.brake()
+        """The command to write for the requested ``tau`` [N·m]: clamped, rate-limited, NaN -> brake.
+
+        τ_w = clamp(τ_prev + clamp(τ − τ_prev, ±ṙ·dt), ±c) and A ← max(0, A + ((τ_w·τ_w)·dt − τ_c²·dt)) per
+        joint, into ``last`` and ``thermal`` in place; then the budget comparison when it is due.
+        """
+        requested = tau.tolist()
+        for x in requested:
+            if x - x != 0.0:  # NaN or ±inf
+                return self.brake()
         if self._ceiling_moving:
             self._move_ceiling()
-        d, last = self._tmp, self.last
-        _subtract(tau, last, d)  # τ_w = clamp(τ_prev + clamp(τ − τ_prev, ±ṙ·dt), ±c), into last in place
-        _minimum(d, self.rate_step, out=d)
-        _maximum(d, self._neg_rate_step, out=d)
-        _add(last, d, last)
-        _minimum(last, self.ceiling, out=last)
-        _maximum(last, self._neg_ceiling, out=last)
-        self._thermal_update(last)
+        last, thermal = self.last, self.thermal
+        written, heat, ceiling = last.tolist(), thermal.tolist(), self.ceiling.tolist()
+        steps, cont, dt = self._rate_steps, self._cont_sq_dts, self.dt
+        for i in self._joints:
+            prev, step, c = written[i], steps[i], ceiling[i]
+            d = requested[i] - prev
+            if d > step:
+                d = step
+            elif d < -step:
+                d = -step
+            w = prev + d
+            if w > c:
+                w = c
+            elif w < -c:
+                w = -c
+            written[i] = w
+            a = heat[i] + (w * w * dt - cont[i])
+            heat[i] = a if a > 0.0 else 0.0
+        last[:] = written
+        thermal[:] = heat
+        self._thermal_due()
         return self.command
 
     def held(self, periods: float) -> None:
@@ -126,18 +146,22 @@ class CommandLimiter:
 
     # ---- internals -------------------------------------------------------------------------------------
     def _thermal_update(self, written: FloatArray) -> None:
-        """A ← max(0, A + (τ_w² − τ_c²)·dt); the budget comparison only when a crossing is possible.
-
-        Every cycle A_i rises by at most (τ_peak,i² − τ_c,i²)·dt, so after a check with headroom H_i no
-        joint can reach its budget for ⌊min_i H_i / rise_i⌋ − 1 cycles: the comparison is skipped for
-        those (exact, not approximate).
-        """
+        """``limit``'s i²t update in numpy ufuncs (the same operations, for ``brake``), then ``_thermal_due``."""
         t, thermal = self._tmp, self.thermal
         _multiply(written, written, t)
         _multiply(t, self._dt_vec, t)
         _subtract(t, self._cont_sq_dt, t)
         _add(thermal, t, thermal)
         _maximum(thermal, self._zero, out=thermal)
+        self._thermal_due()
+
+    def _thermal_due(self) -> None:
+        """After an i²t update: the budget comparison only when a crossing is possible.
+
+        Every cycle A_i rises by at most (τ_peak,i² − τ_c,i²)·dt, so after a check with headroom H_i no
+        joint can reach its budget for ⌊min_i H_i / rise_i⌋ − 1 cycles: the comparison is skipped for
+        those (exact, not approximate).
+        """
         self.fold_onset = False
         if self._check_in > 0 and not self._any_folded:
             self._check_in -= 1
