@@ -18,10 +18,10 @@ Detection happens in the cycle whose data first shows the fault (count-based mon
 the count is reached). ``present`` holds the causes whose condition is true in the latest cycle: a latched
 cause that is still present refuses a reset. Units: rad, rad/s, N·m, s.
 
-Real-time safe: no I/O, no exceptions. The fast path, when nothing is wrong, packs the values into one
-preallocated buffer and compares it with a threshold vector (NaN and inf fail it), the outcome read from
-the comparison's bytes; only a failure takes the slow path, which works out which joint and monitor and
-allocates the small ``Hit`` records.
+Real-time safe: no I/O, no exceptions. The fast path, when nothing is wrong, is one pass over the joints'
+Python floats comparing each value with its threshold (NaN and inf fail every comparison; for n = 5 about
+half the cost of the numpy calls on 5-element arrays it replaces); only a failure takes the slow path,
+which works out which joint and monitor with numpy and allocates the small ``Hit`` records.
 """
 
 from __future__ import annotations
@@ -43,8 +43,8 @@ _DROPOUT_FLAGS = np.uint32(JointStatus.NOT_ENABLED | JointStatus.BRAKE_ENGAGED)
 #: a joint held outside its range trips again once it is pushed this much further out [rad]
 ROM_RATCHET = 0.02
 _STALE_FLAG = np.uint32(JointStatus.STALE)
-# the fast paths' ufuncs as module globals: one lookup where ``np.`` costs two (about 16-27 ns a call)
-_equal, _less, _negative, _absolute, _subtract = np.equal, np.less, np.negative, np.absolute, np.subtract
+# the slow paths' ufuncs as module globals: one lookup where ``np.`` costs two (about 16-27 ns a call)
+_absolute, _subtract, _less = np.absolute, np.subtract, np.less
 
 
 @dataclass(slots=True)
@@ -136,29 +136,27 @@ class Monitors:
         self.saturation_cycles = max(1, round(settings.saturation_time / self.dt))
         self.tracking_bound = np.broadcast_to(np.asarray(settings.tracking_error, dtype=float), (n,)).copy()
         self.rate_jump = limits.torque_rate_max * self.dt * settings.torque_rate_jump_factor
-        # state buffer [q, -q, |dq|] against [rom_hi, -rom_lo, v_max]: clear = value < thr, and every status 0. Its
-        # q block is the last sample's q until the next check has compared it (NaN: none yet; NaN equals nothing)
-        self._sbuf = np.zeros(3 * n)
-        self._sbuf[:n] = np.nan
-        self._sb_q, self._sb_negq, self._sb_dq = self._sbuf[:n], self._sbuf[n : 2 * n], self._sbuf[2 * n :]
-        self._sthr = np.concatenate([limits.rom_hi, -limits.rom_lo, limits.velocity_max])
-        self._sclear = np.zeros(3 * n, dtype=bool)
-        # "every entry True" / "some entry True" / "all zero" by the arrays' bytes (a numpy bool is one byte, 0 or
-        # 1): one bytes comparison, a third of count_nonzero's cost. A status of another dtype than JointState's
-        # uint32 never equals the all-OK bytes: it takes the slow path, which reads the flags themselves
-        self._all_state_clear = np.ones(3 * n, dtype=bool).tobytes()
-        self._none_same = np.zeros(n, dtype=bool).tobytes()
+        # the fast paths' thresholds as Python floats: clear = q < rom_hi, -q < -rom_lo, |q̇| < v_max, every status
+        # 0; and |τ| < peak, |τ − τ_prev| < jump, |q − q_d| < tracking bound
+        self._joints = range(n)
+        self._rom_hi, self._neg_rom_lo = limits.rom_hi.tolist(), (-limits.rom_lo).tolist()
+        self._v_max = limits.velocity_max.tolist()
+        self._last_q = [math.nan] * n  # the last sample's q (NaN: none yet; NaN equals nothing)
+        self._abs_dq = np.zeros(n)  # |q̇| of the latest state, filled off the fast path (frozen-sensor streaks)
+        # "all zero" by the array's bytes: one bytes comparison, a third of count_nonzero's cost. A status of another
+        # dtype than JointState's uint32 never equals the all-OK bytes: it takes the slow path, which reads the flags
         self._status_ok = np.zeros(n, dtype=np.uint32).tobytes()
-        # command buffer [tau, tau - last, q - q_ref], signed; its absolute values against [peak, jump, tracking]:
-        # clear = value < thr. Its first block is the controller's previous output at the next check (torque-rate
-        # jumps), so the request is copied once
+        self._peak, self._tracking = limits.torque_peak.tolist(), self.tracking_bound.tolist()
+        self._jump = self.rate_jump.tolist()
+        self._prev_request: list[float] = [0.0] * n  # the controller's previous output (torque-rate jumps)
+        # the slow path's command buffer [tau, tau - last, q - q_ref], signed; its absolute values against
+        # [peak, jump, tracking]: clear = value < thr
         self._csigned = np.zeros(3 * n)
         self._cs_tau, self._cs_dtau, self._cs_e = (self._csigned[:n], self._csigned[n : 2 * n],
                                                    self._csigned[2 * n :])
         self._cbuf = np.zeros(3 * n)
         self._cthr = np.concatenate([limits.torque_peak, self.rate_jump, self.tracking_bound])
         self._cclear = np.zeros(3 * n, dtype=bool)
-        self._all_command_clear = np.ones(3 * n, dtype=bool).tobytes()
         self._saturating = False
         self._prev_request_cycle = -2
         self._period_ns = self.dt * 1e9
@@ -193,7 +191,7 @@ class Monitors:
         self._frozen[:] = 0
         self.overrun_count = 0
         self._last_stamp = -1
-        self._sb_q.fill(np.nan)
+        self._last_q = [math.nan] * self.n
         self._saturating = False
         self._pairs = set()
         self.present = set()
@@ -202,15 +200,17 @@ class Monitors:
     # ---- measured state -------------------------------------------------------------------------------
     def check_state(self, state: JointState, overrun: bool = False) -> bool:
         """Check one measured state; True when a monitor tripped (``hits`` lists them)."""
-        q = state.q
-        q_same = self._q_same
-        _equal(q, self._sb_q, q_same)  # before the buffer takes this q (positional out: cheaper to parse)
-        self._sb_q[:] = q
-        _negative(q, self._sb_negq)
-        _absolute(state.dq, self._sb_dq)
-        _less(self._sbuf, self._sthr, self._sclear)
-        # False on NaN/inf, any exceedance or status flag
-        clear = self._sclear.tobytes() == self._all_state_clear and state.status.tobytes() == self._status_ok
+        qs, dqs, last_q = state.q.tolist(), state.dq.tolist(), self._last_q
+        hi, neg_lo, v_max = self._rom_hi, self._neg_rom_lo, self._v_max
+        clear, some_q_same = True, False  # clear: False on NaN/inf, any exceedance or status flag
+        for j in self._joints:
+            x, v = qs[j], dqs[j]
+            if x == last_q[j]:
+                some_q_same = True
+            if not (x < hi[j] and -x < neg_lo[j] and abs(v) < v_max[j]):
+                clear = False
+        self._last_q = qs
+        clear = clear and state.status.tobytes() == self._status_ok
         # stale: same stamp, STALE flag, or a bit-identical q while q̇ says it moves
         stamp = state.stamp_ns
         same_stamp = stamp == self._last_stamp
@@ -219,12 +219,13 @@ class Monitors:
         # the loop was away (a late cycle) and the drives held its last command for the whole gap; a gap after
         # repeated stamps on time is the sensor's (stale_state), not the loop's
         self.stalled = overrun and self._last_stamp >= 0 and gap >= self._stall_gap
-        some_q_same = q_same.tobytes() != self._none_same
         self._last_stamp = stamp
         finite, status_bad = True, False
         if same_stamp or some_q_same or not clear:
-            finite = bool(np.isfinite(self._sbuf).all())
+            finite = bool(np.isfinite(state.q).all() and np.isfinite(state.dq).all())
             status_bad = bool(state.status.any())
+            self._q_same[:] = [x == y for x, y in zip(qs, last_q, strict=True)]
+            _absolute(state.dq, self._abs_dq)
             self._count_stale(same_stamp or (status_bad and bool((state.status & _STALE_FLAG).any())),
                               some_q_same and finite)
         elif self.stale_count:
@@ -252,7 +253,7 @@ class Monitors:
         self._whole_stale = self._whole_stale + 1 if whole else 0
         frozen = self._frozen
         if some_q_same:
-            np.multiply(frozen + 1, self._q_same & (self._sb_dq > self.settings.frozen_velocity), out=frozen)
+            np.multiply(frozen + 1, self._q_same & (self._abs_dq > self.settings.frozen_velocity), out=frozen)
         else:
             frozen[:] = 0
         j = int(np.argmax(frozen))
@@ -264,6 +265,32 @@ class Monitors:
     # ---- command --------------------------------------------------------------------------------------
     def check_command(self, cycle: int, tau: FloatArray, q: FloatArray, q_ref: FloatArray | None) -> bool:
         """Check the controller's torque (and tracking error when ``q_ref`` is given); True on a trip."""
+        requested = tau.tolist()
+        if cycle == self._prev_request_cycle + 1 and self._command_clear(requested, q, q_ref):
+            self._prev_request = requested
+            self._prev_request_cycle = cycle
+            if self._saturating:
+                self.sat_count[:] = 0
+                self._saturating = False
+            self.hits = self._no_hits
+            return False
+        self._cs_tau[:] = self._prev_request
+        self._prev_request = requested
+        return self._command_slow_path(cycle, tau, q, q_ref)
+
+    def _command_clear(self, requested: list[float], q: FloatArray, q_ref: FloatArray | None) -> bool:
+        """One pass over the joints: every |τ|, |τ − τ_prev| and |q − q_d| below its bound (False on NaN/inf)."""
+        qs = q.tolist()
+        q_d = qs if q_ref is None else q_ref.tolist()  # no reference: no tracking error
+        prev, peak, jump, tracking = self._prev_request, self._peak, self._jump, self._tracking
+        for j in self._joints:
+            x = requested[j]
+            if not (abs(x) < peak[j] and abs(x - prev[j]) < jump[j] and abs(qs[j] - q_d[j]) < tracking[j]):
+                return False
+        return True
+
+    def _command_slow_path(self, cycle: int, tau: FloatArray, q: FloatArray, q_ref: FloatArray | None) -> bool:
+        """The checks of ``check_command`` with numpy, naming each trip (``_cs_tau``: the previous output)."""
         n = self.n
         c = self._cbuf
         prev = self._cs_tau  # the three blocks signed, then one absolute value of the whole buffer
@@ -280,7 +307,7 @@ class Monitors:
             _subtract(q, q_ref, self._cs_e)
         _absolute(self._csigned, c)
         _less(c, self._cthr, self._cclear)
-        if self._cclear.tobytes() == self._all_command_clear:  # False on NaN/inf or any threshold reached
+        if self._cclear.all():  # False on NaN/inf or any threshold reached
             if self._saturating:
                 self.sat_count[:] = 0
                 self._saturating = False
