@@ -45,6 +45,11 @@ class Lifecycle(enum.Enum):
     FINALIZED = "finalized"
 
 
+# the states ``read`` and ``write`` check every cycle, as module globals: on Python 3.11 an enum member by
+# attribute goes through EnumType's ``__getattr__`` hook (about 0.1 µs), a global lookup costs a tenth of that
+_ACTIVE, _INACTIVE = Lifecycle.ACTIVE, Lifecycle.INACTIVE
+
+
 class JointInterface(ABC):
     """n joints behind one backend. See the module docstring for the lifecycle.
 
@@ -109,7 +114,7 @@ class JointInterface(ABC):
     # ---- cyclic path -----------------------------------------------------------------------------
     def read(self) -> JointState:
         """The latest joint state. Real-time safe. Allowed in INACTIVE and ACTIVE."""
-        if self.lifecycle is not Lifecycle.ACTIVE and self.lifecycle is not Lifecycle.INACTIVE:
+        if self.lifecycle is not _ACTIVE and self.lifecycle is not _INACTIVE:
             raise LifecycleError(
                 f"read() needs the interface inactive or active; it is {self.lifecycle.value}"
                 + (" (call configure() first)" if self.lifecycle is Lifecycle.UNCONFIGURED else "")
@@ -118,7 +123,7 @@ class JointInterface(ABC):
 
     def write(self, command: JointCommand) -> WriteStatus:
         """Send one command. Real-time safe; returns a status instead of raising for bad values."""
-        if self.lifecycle is not Lifecycle.ACTIVE:
+        if self.lifecycle is not _ACTIVE:
             raise LifecycleError(
                 f"write() needs the interface active; it is {self.lifecycle.value}"
                 + (" (call activate() first)" if self.lifecycle is not Lifecycle.FINALIZED else "")

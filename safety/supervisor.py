@@ -56,6 +56,13 @@ class _Mode(enum.Enum):
     BRAKE = "brake"
 
 
+# the members the cycle compares with, as module globals: on Python 3.11 ``RunState.RUNNING`` goes through
+# EnumType's ``__getattr__`` hook (about 0.1 µs), a global lookup costs a tenth of that
+_CONTROL_MODE, _STOP_LAW_MODE = _Mode.CONTROL, _Mode.STOP_LAW
+_RUNNING, _ARMING, _STOPPING = RunState.RUNNING, RunState.ARMING, RunState.STOPPING
+_OK = WriteStatus.OK
+
+
 @dataclass(frozen=True)
 class SupervisorConfig:
     """Everything about the supervisor that is not a joint limit.
@@ -140,7 +147,7 @@ class SafetySupervisor:
     @property
     def settled(self) -> bool:
         """Nothing is decelerating: the brakes are on, or the stop law holds (or the controller runs)."""
-        return self._mode is not _Mode.STOP_LAW or self.stop_law.settled
+        return self._mode is not _STOP_LAW_MODE or self.stop_law.settled
 
     @property
     def torque_limit(self) -> FloatArray:
@@ -181,7 +188,7 @@ class SafetySupervisor:
         fault is logged in this cycle; its reaction is the command of the next cycle: this cycle's command
         has been written already, and a second write in one cycle would break the drives' one-command-per-
         period exchange (one RPDO per SYNC). Real-time safe (records on a fault only)."""
-        if status is WriteStatus.OK:
+        if status is _OK:
             return
         if status is WriteStatus.DRIVER_ERROR:
             self._react([Hit(Cause.DRIVE_FAULT, detail="the joint interface could not send the command")])
@@ -209,7 +216,7 @@ class SafetySupervisor:
         mon.expect_powered = self._wrote_torque and self._armed
         if mon.check_state(state, overrun):
             self._react(mon.hits)
-        if (inter := self.interaction) is not None and self.machine.state is RunState.RUNNING and (
+        if (inter := self.interaction) is not None and self.machine.state is _RUNNING and (
                 hits := inter.check(state)):
             self._react(hits)
         if overrun and mon.elapsed_periods > 1.0:  # the drive held the last command through the gap
@@ -217,9 +224,9 @@ class SafetySupervisor:
         if self.limiter.fold_onset:
             self._react([self._thermal_hit()])
         s = self.machine.state
-        if s is RunState.ARMING or s is RunState.STOPPING:
+        if s is _ARMING or s is _STOPPING:
             self._progress(state)
-        if self._changed or self.verdict.entered or self._mode is _Mode.STOP_LAW:
+        if self._changed or self.verdict.entered or self._mode is _STOP_LAW_MODE:
             return self._publish()
         return self.verdict  # nothing changed since it was last published
 
@@ -233,7 +240,7 @@ class SafetySupervisor:
         state = self._state
         if state is None:  # limit before any check: nothing is known, so nothing is powered
             return self.limiter.brake()
-        if self._mode is _Mode.CONTROL:
+        if self._mode is _CONTROL_MODE:
             if self._controller_exc is not None or tau is None:
                 exc = self._controller_exc
                 self._controller_exc = None
@@ -243,7 +250,7 @@ class SafetySupervisor:
                 self._react(self.monitors.hits, command=True)
             elif self._warning:
                 self._warning.clear()
-            if self._mode is _Mode.CONTROL and tau is not None:
+            if self._mode is _CONTROL_MODE and tau is not None:
                 return self.limiter.limit(tau)
             self._publish()
         if self._mode is _Mode.STOP_LAW:

@@ -35,6 +35,7 @@ from hal.interface import JointInterface
 from hal.types import CommandMode, FloatArray, JointCommand, JointState, JointStatus, WriteStatus
 
 Clock = Literal["lockstep", "wall"]
+_OK = WriteStatus.OK  # a module global: on Python 3.11 an enum member by attribute costs about 0.1 µs
 _V = float64[::1]
 
 
@@ -186,4 +187,4 @@ class SimJointInterface(JointInterface):
             self._tau[...] = command.values
         if self.clock == "lockstep":
             self._advance(1)
-        return WriteStatus.OK
+        return _OK

@@ -55,6 +55,11 @@ _AT_REST = (RunState.HOLD, RunState.SAFE_OFF, RunState.IDLE)
 _ACTION_ORDER = tuple(sorted(Action, key=lambda a: ACTIONS.index(a.value)))
 _WRITE_ORDER = tuple(sorted(WriteStatus, key=lambda w: WRITE_STATUSES.index(w.value)))
 _RUN_STATE_CODE = RUN_STATE_CODES.get  # ring.run_state_code without its Python call
+#: the enum members the cycle compares with, as module globals: on Python 3.11 ``Action.CONTROL`` goes through
+#: EnumType's ``__getattr__`` hook (about 0.1 µs), a global lookup costs a tenth of that
+_CONTROL = Action.CONTROL
+_PAUSED, _RUNNING, _ARMING, _HOLD, _SAFE_OFF = (RunState.PAUSED, RunState.RUNNING, RunState.ARMING, RunState.HOLD,
+                                                RunState.SAFE_OFF)
 
 
 class ControlLoop:
@@ -189,7 +194,7 @@ class ControlLoop:
         action = verdict.action
         t2 = clock()
         tau: FloatArray | None = None
-        if action is Action.CONTROL:
+        if action is _CONTROL:
             ref = self._control_reference(state, dt)
             t3 = clock()
             try:
@@ -215,7 +220,7 @@ class ControlLoop:
             self._sample(state, verdict, action, ref, tau, cmd, status, times)
         else:
             self._sampler.sample(self.cycle, self.t, state, ref, self._zeros if cmd.brake else cmd.values,
-                                 self.controller.diagnostics() if action is Action.CONTROL else None)
+                                 self.controller.diagnostics() if action is _CONTROL else None)
         self._end_cycle(times, clock() - t5, action, ref, state)
         return verdict
 
@@ -293,21 +298,21 @@ class ControlLoop:
         sup = self.supervisor
         s = sup.state
         # a pause under lockstep (simulated time: nobody to resume it) ends the run as a latched stop does
-        unattended_pause = s is RunState.PAUSED and self.scheduler.lockstep
+        unattended_pause = s is _PAUSED and self.scheduler.lockstep
         if s not in _END_STATES and not unattended_pause:
             if self._stop_cycles_left > 0:  # not at rest any more: the final hold starts over
                 self._stop_cycles_left = -1
-            if self._exit_requested and verdict.entered and (s is RunState.RUNNING or s is RunState.ARMING):
+            if self._exit_requested and verdict.entered and (s is _RUNNING or s is _ARMING):
                 sup.fire(Event.STOP, "runtime", f"the run is ending ({self.cause or 'session complete'})")
                 s = sup.state
-        if s is RunState.HOLD and not self._started and not self._exit_requested:
+        if s is _HOLD and not self._started and not self._exit_requested:
             sup.fire(Event.START, "runtime", "session start")
             s = sup.state
-        if verdict.action is Action.CONTROL and self._action is not Action.CONTROL:
+        if verdict.action is _CONTROL and self._action is not _CONTROL:
             self._enter_control(state)
         if self._stop_cycles_left < 0 and sup.settled and (
             (self._exit_requested and s in _AT_REST)
-            or ((s in LATCHED or s is RunState.SAFE_OFF) and (self._exit_requested or self._end_latched))
+            or ((s in LATCHED or s is _SAFE_OFF) and (self._exit_requested or self._end_latched))
             or unattended_pause
         ):
             self._stop_cycles_left = max(1, round(self.hold_s / self.period_s))
@@ -343,7 +348,7 @@ class ControlLoop:
         read, safety, reference, control, write = times
         sched = self.scheduler
         self._write_row(
-            block, self.controller.diagnostics() if action is Action.CONTROL else None,
+            block, self.controller.diagnostics() if action is _CONTROL else None,
             self.cycle, self.t, state.stamp_ns * 1e-9, _RUN_STATE_CODE(verdict.run_state, -1.0),
             _ACTION_ORDER.index(action), _WRITE_ORDER.index(status), *self.reference.progress,
             sched.stats.overruns, sched.lateness_s, read * 1e-9, safety * 1e-9, reference * 1e-9, control * 1e-9,
