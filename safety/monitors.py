@@ -265,29 +265,27 @@ class Monitors:
     # ---- command --------------------------------------------------------------------------------------
     def check_command(self, cycle: int, tau: FloatArray, q: FloatArray, q_ref: FloatArray | None) -> bool:
         """Check the controller's torque (and tracking error when ``q_ref`` is given); True on a trip."""
-        requested = tau.tolist()
-        if cycle == self._prev_request_cycle + 1 and self._command_clear(requested, q, q_ref):
-            self._prev_request = requested
-            self._prev_request_cycle = cycle
-            if self._saturating:
-                self.sat_count[:] = 0
-                self._saturating = False
-            self.hits = self._no_hits
-            return False
-        self._cs_tau[:] = self._prev_request
-        self._prev_request = requested
-        return self._command_slow_path(cycle, tau, q, q_ref)
-
-    def _command_clear(self, requested: list[float], q: FloatArray, q_ref: FloatArray | None) -> bool:
-        """One pass over the joints: every |τ|, |τ − τ_prev| and |q − q_d| below its bound (False on NaN/inf)."""
-        qs = q.tolist()
+        requested, prev, qs = tau.tolist(), self._prev_request, q.tolist()
         q_d = qs if q_ref is None else q_ref.tolist()  # no reference: no tracking error
-        prev, peak, jump, tracking = self._prev_request, self._peak, self._jump, self._tracking
-        for j in self._joints:
-            x = requested[j]
-            if not (abs(x) < peak[j] and abs(x - prev[j]) < jump[j] and abs(qs[j] - q_d[j]) < tracking[j]):
-                return False
-        return True
+        peak, jump, tracking = self._peak, self._jump, self._tracking
+        # one pass: every |τ|, |τ − τ_prev| and |q − q_d| below its bound (False on NaN/inf), in consecutive cycles
+        clear = cycle == self._prev_request_cycle + 1
+        if clear:
+            for j in self._joints:
+                x = requested[j]
+                if not (abs(x) < peak[j] and abs(x - prev[j]) < jump[j] and abs(qs[j] - q_d[j]) < tracking[j]):
+                    clear = False
+                    break
+        self._prev_request = requested
+        if not clear:
+            self._cs_tau[:] = prev
+            return self._command_slow_path(cycle, tau, q, q_ref)
+        self._prev_request_cycle = cycle
+        if self._saturating:
+            self.sat_count[:] = 0
+            self._saturating = False
+        self.hits = self._no_hits
+        return False
 
     def _command_slow_path(self, cycle: int, tau: FloatArray, q: FloatArray, q_ref: FloatArray | None) -> bool:
         """The checks of ``check_command`` with numpy, naming each trip (``_cs_tau``: the previous output)."""
