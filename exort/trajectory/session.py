@@ -263,8 +263,8 @@ class SessionReference(ReferenceSource):
 
     def next(self, dt: float) -> Reference:
         """Advance ``dt`` [s] (whole control periods) and return the reference. Real-time safe."""
-        ref = self._smoother.ref
-        for _ in range(max(1, round(dt / self.period))):
+        ref = self._tick()
+        for _ in range(round(dt / self.period) - 1):  # at least one tick
             ref = self._tick()
         self.elapsed += dt
         return ref
