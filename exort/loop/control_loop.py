@@ -342,9 +342,10 @@ class ControlLoop:
         written = self._zeros if cmd.brake else cmd.values
         zeros = self._zeros
         tau_int = self._nan if state.tau_interaction is None else state.tau_interaction
+        mode_torque = self.reference.mode_torque
         block = (state.q, state.dq, state.ddq, ref.q, ref.dq, ref.ddq, ref.dddq, zeros, zeros,
                  written if tau is None else tau, written, self.supervisor.torque_limit, state.tau,
-                 tau_int, self._mode_torque(), state.status)
+                 tau_int, self._nan if mode_torque is None else mode_torque, state.status)
         read, safety, reference, control, write = times
         sched = self.scheduler
         self._write_row(
@@ -355,10 +356,6 @@ class ControlLoop:
             write * 1e-9, self._telemetry_ns * 1e-9,
         )
         self._pushed()
-
-    def _mode_torque(self) -> FloatArray:
-        torque = self.reference.mode_torque
-        return self._nan if torque is None else torque
 
     @property
     def totals(self) -> RunTotals:
