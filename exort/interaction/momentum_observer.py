@@ -14,8 +14,9 @@ Model error: with a nominal M̂, n̂, f̂ the residual converges to τ_int + (M�
 error reads as an interaction torque (a payload or mass error at rest as ĝ − g). Lower the bandwidth to damp
 noise, not model error.
 
-Units: rad, rad/s, N·m, s, Hz. Real-time: ``update`` is one RNEA and two compiled calls on preallocated state;
-``reset`` is start-up work. ``update`` returns the observer's own ``residual`` array, rewritten by the next one.
+Units: rad, rad/s, N·m, s, Hz. Real-time: ``update`` is one RNEA and two compiled calls on preallocated state (the
+rows of one work array: one argument to unbox per call, not one per row); ``reset`` is start-up work. ``update``
+returns the observer's own ``residual`` array, rewritten by the next one.
 """
 
 from __future__ import annotations
@@ -34,32 +35,33 @@ _V = float64[:]
 _M = float64[:, :]
 
 
-#: the rows of the observer's work array: the friction constants, the last sample and the period's mean friction
-VISCOUS, COULOMB, INV_VC, Q_PREV, DQ_PREV, F_PREV, F_MEAN = range(7)
+#: the rows of the observer's work array: the friction constants, the last sample, the period's mean friction, the
+#: RNEA input of the period (mean q, mean q̇, Δq̇/h) and the residual
+VISCOUS, COULOMB, INV_VC, Q_PREV, DQ_PREV, F_PREV, F_MEAN, Q_MID, DQ_MID, ACC, RESIDUAL = range(11)
 
 
-@njit(void(_V, _V, float64, _M, _V, _V, _V), cache=True, nogil=True, error_model="numpy")
-def _midpoint(q: FloatArray, dq: FloatArray, inv_dt: float, work: FloatArray, q_mid: FloatArray, dq_mid: FloatArray,
-              acc: FloatArray) -> None:
-    """In place: the period's mean state (q_mid, dq_mid), Δq̇/h (acc) and mean friction (work[F_MEAN]); then the
-    last sample (work[Q_PREV], work[DQ_PREV], work[F_PREV]) ← this one. With inv_dt = 0 only the last sample."""
+@njit(void(_V, _V, float64, _M), cache=True, nogil=True, error_model="numpy")
+def _midpoint(q: FloatArray, dq: FloatArray, inv_dt: float, work: FloatArray) -> None:
+    """In place: the period's mean state (work[Q_MID], work[DQ_MID]), Δq̇/h (work[ACC]) and mean friction
+    (work[F_MEAN]); then the last sample (work[Q_PREV], work[DQ_PREV], work[F_PREV]) ← this one. With inv_dt = 0
+    only the last sample."""
     for i in range(q.shape[0]):
         f_i = work[VISCOUS, i] * dq[i] + work[COULOMB, i] * np.tanh(dq[i] * work[INV_VC, i])
         if inv_dt > 0.0:
-            q_mid[i] = 0.5 * (q[i] + work[Q_PREV, i])
-            dq_mid[i] = 0.5 * (dq[i] + work[DQ_PREV, i])
-            acc[i] = (dq[i] - work[DQ_PREV, i]) * inv_dt
+            work[Q_MID, i] = 0.5 * (q[i] + work[Q_PREV, i])
+            work[DQ_MID, i] = 0.5 * (dq[i] + work[DQ_PREV, i])
+            work[ACC, i] = (dq[i] - work[DQ_PREV, i]) * inv_dt
             work[F_MEAN, i] = 0.5 * (f_i + work[F_PREV, i])
         work[Q_PREV, i] = q[i]
         work[DQ_PREV, i] = dq[i]
         work[F_PREV, i] = f_i
 
 
-@njit(void(_V, _V, float64, _M, _V), cache=True, nogil=True, error_model="numpy")
-def _filter(inverse_dynamics: FloatArray, tau: FloatArray, a: float, work: FloatArray, residual: FloatArray) -> None:
-    """In place: residual ← a·residual + (1 − a)(RNEA + f̄ − τ)."""
+@njit(void(_V, _V, float64, _M), cache=True, nogil=True, error_model="numpy")
+def _filter(inverse_dynamics: FloatArray, tau: FloatArray, a: float, work: FloatArray) -> None:
+    """In place: work[RESIDUAL] ← a·work[RESIDUAL] + (1 − a)(RNEA + f̄ − τ)."""
     for i in range(tau.shape[0]):
-        residual[i] = a * residual[i] + (1.0 - a) * (inverse_dynamics[i] + work[F_MEAN, i] - tau[i])
+        work[RESIDUAL, i] = a * work[RESIDUAL, i] + (1.0 - a) * (inverse_dynamics[i] + work[F_MEAN, i] - tau[i])
 
 
 class MomentumObserver:
@@ -81,20 +83,19 @@ class MomentumObserver:
         self.gain = 2.0 * math.pi * float(bandwidth_hz)  # K_O [1/s]
         n = robot.n
         on = np.broadcast_to(np.asarray(friction, dtype=float), (n,))
-        self._work = np.zeros((7, n))
+        self._work = np.zeros((11, n))
         self._work[VISCOUS] = robot.viscous_friction * on
         self._work[COULOMB] = robot.coulomb_friction * on
         self._work[INV_VC] = 1.0 / robot.coulomb_velocity
-        self.residual = np.zeros(n)
-        self._q_mid, self._dq_mid, self._acc = np.zeros(n), np.zeros(n), np.zeros(n)  # the period's RNEA input
+        self.residual = self._work[RESIDUAL]  # a view: the work array's row
+        self._rnea_input = (self._work[Q_MID], self._work[DQ_MID], self._work[ACC])  # the period's, views
         self._dt = 0.0  # the period the filter's pole ``_a`` is for [s]
         self._a = 1.0
 
     def reset(self, q: FloatArray, dq: FloatArray) -> None:
         """Start at this sample with r = 0."""
         self.residual.fill(0.0)
-        _midpoint(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), 0.0, self._work, self._q_mid,
-                  self._dq_mid, self._acc)
+        _midpoint(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), 0.0, self._work)
 
     def update(self, q: FloatArray, dq: FloatArray, tau_applied: FloatArray, dt: float) -> FloatArray:
         """Take the next sample (float64 arrays), ``dt`` [s] after the last, under the torque applied in between [N·m];
@@ -104,7 +105,7 @@ class MomentumObserver:
             return self.residual
         if dt != self._dt:
             self._dt, self._a = dt, math.exp(-self.gain * dt)
-        work, q_mid, dq_mid, acc = self._work, self._q_mid, self._dq_mid, self._acc
-        _midpoint(q, dq, 1.0 / dt, work, q_mid, dq_mid, acc)
-        _filter(pin.rnea(self.model, self.data, q_mid, dq_mid, acc), tau_applied, self._a, work, self.residual)
+        work = self._work
+        _midpoint(q, dq, 1.0 / dt, work)
+        _filter(pin.rnea(self.model, self.data, *self._rnea_input), tau_applied, self._a, work)
         return self.residual
