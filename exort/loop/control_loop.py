@@ -116,6 +116,7 @@ class ControlLoop:
         self._catchup = CatchUp(self.n, *(limits if limits is not None else (
             0.3 * robot.velocity_limit, np.full(self.n, 2.0), np.full(self.n, 20.0))))
         self._zeros = np.zeros(self.n)
+        self._no_errors = np.zeros(2 * self.n)  # a row's e and de (adjacent channels), left to the ring's readers
         self._phase_ns = np.zeros(len(PHASES), dtype=np.int64)
         self._telemetry_ns = 0  # the telemetry phase of the previous cycle [ns], for this cycle's row
 
@@ -340,10 +341,9 @@ class ControlLoop:
         """This cycle's telemetry row (``RowWriter``); ``time.telemetry`` is the previous cycle's. The tracking
         errors e, de are left to the ring's readers. Real-time safe."""
         written = self._zeros if cmd.brake else cmd.values
-        zeros = self._zeros
         tau_int = self._nan if state.tau_interaction is None else state.tau_interaction
         mode_torque = self.reference.mode_torque
-        block = (state.q, state.dq, state.ddq, ref.q, ref.dq, ref.ddq, ref.dddq, zeros, zeros,
+        block = (state.q, state.dq, state.ddq, ref.q, ref.dq, ref.ddq, ref.dddq, self._no_errors,
                  written if tau is None else tau, written, self.supervisor.torque_limit, state.tau,
                  tau_int, self._nan if mode_torque is None else mode_torque, state.status)
         read, safety, reference, control, write = times

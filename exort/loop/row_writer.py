@@ -59,7 +59,8 @@ class RowWriter:
 
     def write(self, block: tuple[NDArray[Any], ...], diag: Mapping[str, FloatArray] | None, *head: float) -> None:
         """Push one row: ``head`` the scalars and phase times in layout order, ``block`` the per-joint
-        arrays in ``JOINT_CHANNELS`` order, ``diag`` the diagnostics (None: NaN, not in CONTROL)."""
+        arrays in ``JOINT_CHANNELS`` order (one array may fill adjacent channels), ``diag`` the diagnostics
+        (None: NaN, not in CONTROL)."""
         ring = self.ring
         slot = ring.begin()
         self._pack_head(self._ring_bytes, slot * self._row_nbytes, *head)
