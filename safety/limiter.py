@@ -27,6 +27,8 @@ reused: they are valid until the next call; the running command's values are ``l
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 
 from hal.types import FloatArray, JointCommand
@@ -55,7 +57,6 @@ class CommandLimiter:
         self._cont_sq = self.continuous**2
         self._cont_sq_dt = self._cont_sq * self.dt
         self.ceiling = self.peak.copy()
-        self._neg_ceiling = -self.peak
         self._max_rise = (self.peak**2 - self.continuous**2) * self.dt
         self._check_in = 0
         self._any_folded = False
@@ -72,6 +73,10 @@ class CommandLimiter:
         self._joints = range(n)
         self._rate_steps = self.rate_step.tolist()
         self._cont_sq_dts = self._cont_sq_dt.tolist()
+        # its write-back: n native float64s into the arrays' own bytes (a quarter cheaper than ``array[:] = list``)
+        self._store = struct.Struct(f"={n}d").pack_into
+        self._last_bytes = memoryview(self.last).cast("B")
+        self._thermal_bytes = memoryview(self.thermal).cast("B")
         self.command = JointCommand(self.last)  # the running command: its values are the last torque written
         self.brake_command = JointCommand.torque_off(n)
 
@@ -83,7 +88,6 @@ class CommandLimiter:
         self._any_folded = False
         self._check_in = 0
         self.ceiling[:] = self.peak
-        self._neg_ceiling[:] = -self.peak
         self._ceiling_target[:] = self.peak
         self._ceiling_moving = False
 
@@ -123,8 +127,8 @@ class CommandLimiter:
             written[i] = w
             a = heat[i] + (w * w * dt - cont[i])
             heat[i] = a if a > 0.0 else 0.0
-        last[:] = written
-        thermal[:] = heat
+        self._store(self._last_bytes, 0, *written)
+        self._store(self._thermal_bytes, 0, *heat)
         self._thermal_due()
         return self.command
 
@@ -187,5 +191,4 @@ class CommandLimiter:
         """Move the ceiling toward its target by at most ṙ·dt (keeps the clamp interval non-empty)."""
         np.clip(self._ceiling_target, self.ceiling - self.rate_step, self.ceiling + self.rate_step,
                 out=self.ceiling)
-        np.negative(self.ceiling, out=self._neg_ceiling)
         self._ceiling_moving = not np.array_equal(self.ceiling, self._ceiling_target)
