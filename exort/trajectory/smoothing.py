@@ -54,6 +54,9 @@ RESULT_MEANINGS: dict[int, str] = {
     -111: "Ruckig could not synchronise the joints' moves",
 }
 _UNNAMED_RESULT = re.compile(r"^(-?\d+) is not a valid Result")
+#: the results ``OnlineSmoother.step`` compares with every period, as module globals: a binding's enum member by
+#: attribute costs about 0.1 µs, a global a tenth of that
+_WORKING, _FINISHED = Result.Working, Result.Finished
 
 
 def ruckig_error(exc: Exception) -> str:
@@ -208,14 +211,14 @@ class OnlineSmoother:
         except (RuckigError, ValueError) as exc:  # ValueError: a result code the binding cannot name
             result = Result.Error
             self.error = ruckig_error(exc)
-        if result == Result.Working:
+        if result == _WORKING:
             self.ref = Reference(
                 np.array(out.new_position), np.array(out.new_velocity),
                 np.array(out.new_acceleration), np.array(out.new_jerk),
             )
             out.pass_to_input(self._inp)
             return self.ref
-        if result == Result.Finished:  # at rest on the target from now on
+        if result == _FINISHED:  # at rest on the target from now on
             # exactly on it: Ruckig ends within its position precision (~1e-8 rad) of the target, and the
             # next move must start from where the reference really rests
             target = list(self._inp.target_position)
