@@ -75,8 +75,8 @@ class CommandLimiter:
         self._cont_sq_dts = self._cont_sq_dt.tolist()
         # its write-back: n native float64s into the arrays' own bytes (a quarter cheaper than ``array[:] = list``)
         self._store = struct.Struct(f"={n}d").pack_into
-        self._last_bytes = memoryview(self.last).cast("B")
-        self._thermal_bytes = memoryview(self.thermal).cast("B")
+        self._last_bytes = self.last.data.cast("B")
+        self._thermal_bytes = self.thermal.data.cast("B")
         self.command = JointCommand(self.last)  # the running command: its values are the last torque written
         self.brake_command = JointCommand.torque_off(n)
 
