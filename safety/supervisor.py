@@ -56,11 +56,9 @@ class _Mode(enum.Enum):
     BRAKE = "brake"
 
 
-# the members the cycle compares with, as module globals: on Python 3.11 ``RunState.RUNNING`` goes through
-# EnumType's ``__getattr__`` hook (about 0.1 µs), a global lookup costs a tenth of that
-_CONTROL_MODE, _STOP_LAW_MODE = _Mode.CONTROL, _Mode.STOP_LAW
+# the members the cycle compares with, as globals: ``RunState.RUNNING`` costs EnumType's __getattr__ (0.1 µs)
+_CONTROL_MODE, _STOP_LAW_MODE, _OK = _Mode.CONTROL, _Mode.STOP_LAW, WriteStatus.OK
 _RUNNING, _ARMING, _STOPPING = RunState.RUNNING, RunState.ARMING, RunState.STOPPING
-_OK = WriteStatus.OK
 
 
 @dataclass(frozen=True)
