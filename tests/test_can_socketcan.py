@@ -112,9 +112,11 @@ def test_closed_loop_over_vcan(robot: RobotModel) -> None:
         _, rms_can = run_session(robot, drv, cfg.rate_hz, cycles)
         summary = drv.summary()
     finally:
-        drv.shutdown()
-        proc.terminate()
-        proc.wait(timeout=30)
+        try:
+            drv.shutdown()
+        finally:  # a failed shutdown must not leave this emulator answering the next test's SDOs
+            proc.terminate()
+            proc.wait(timeout=30)
     assert summary["missed_tpdos"] == 0 and summary["events"] == [], summary
     assert rms_can.max() <= 1.5 * rms_sim.max(), (np.degrees(rms_sim), np.degrees(rms_can))
 
@@ -236,8 +238,10 @@ def test_bring_up_on_the_kernels_sync_over_vcan(robot: RobotModel) -> None:
             drv.write(JointCommand(robot.gravity(state.q)))
         summary = drv.summary()
     finally:
-        drv.shutdown()
-        proc.terminate()
-        proc.wait(timeout=30)
+        try:
+            drv.shutdown()
+        finally:
+            proc.terminate()
+            proc.wait(timeout=30)
     assert 0x080 not in sent and sent, sent[:10]
     assert set(summary["drive_states"].values()) == {"OPERATION ENABLED"}, summary  # type: ignore[union-attr]
