@@ -97,8 +97,10 @@ def test_closed_loop_over_vcan(robot: RobotModel) -> None:
 
     cycles = 800  # 2 s of the session: TCG is slow
     cfg = load_deploy(FULL, joint_names=robot.joint_names)
+    # enable_step also bounds the shutdown's wait for the quick stops to end (on the host's clock): under TCG
+    # the emulator integrates a SYNC's period in tens of ms, so 2 s of it may hold too little of the ramp
     cfg = replace(cfg.replace_bus(channel=CHANNEL),
-                  timeouts=replace(cfg.timeouts, sdo=1.0, boot=10.0, nmt_start=5.0, enable_step=2.0),
+                  timeouts=replace(cfg.timeouts, sdo=1.0, boot=10.0, nmt_start=5.0, enable_step=10.0),
                   master=replace(cfg.master, drive_consumer_ms=5000),
                   drives=tuple(replace(d, heartbeat_timeout_ms=5000) for d in cfg.drives))
     rest = load_patient("default", robot).rest
