@@ -42,6 +42,7 @@ from safety.monitors import BackgroundFaults, Hit, Monitors, MonitorSettings
 from safety.persisting import persisting_causes
 from safety.reactions import Cause, Reaction, check_reactions
 from safety.state import LATCHED, TRANSITIONS, Event, Request, RunState, RunStateMachine, RunTransition
+from safety.supervisor_report import SupervisorReport
 from safety.verdict import Action, StopLaw, Verdict
 
 
@@ -76,8 +77,9 @@ class SupervisorConfig:
     arming_cycles: int = 20
 
 
-class SafetySupervisor:
-    """The real supervisor (``safety.verdict.Supervisor`` protocol). See the module docstring.
+class SafetySupervisor(SupervisorReport):
+    """The real supervisor (``safety.verdict.Supervisor`` protocol). See the module docstring; ``report`` and
+    ``status``: ``safety.supervisor_report``.
 
     Args:
         limits: the joints' limits.
@@ -417,7 +419,7 @@ class SafetySupervisor:
         v.category = self.category
         return v
 
-    # ---- reporting (off the cycle) ------------------------------------------------------------------
+    # ---- the run's end (off the cycle) -------------------------------------------------------------
     def finish(self, completed: bool, cause: str) -> str:
         """How a supervised run ended; from HOLD the joints are then disabled (SAFE_OFF, brakes)."""
         s = self.machine.state
@@ -430,26 +432,3 @@ class SafetySupervisor:
         if completed:
             return "completed"
         return f"stopped: {cause}" if cause else f"stopped in {s.value}"
-
-    def report(self) -> dict[str, object]:
-        """``{"safety": ...}``: the final state, latched causes and the whole event log (JSON-ready)."""
-        return {"safety": {
-            "final_state": str(self.machine.state),
-            "latched_causes": list(self.machine.causes),
-            "persisting": self.persisting(),
-            "events": self.log.dicts(),
-        }}
-
-    def status(self) -> dict[str, object]:
-        """A JSON-ready snapshot (any thread; values may be one cycle apart)."""
-        return {
-            "state": str(self.machine.state),
-            "cycle": self.cycle,
-            "action": self.verdict.action.value,
-            "category": self.category,
-            "latched_causes": list(self.machine.causes),
-            "persisting": self.persisting(),
-            "estop_input": self.estop_input,
-            "thermal_fraction": [float(x) for x in self.limiter.thermal / self.limiter.budget],
-            "events": len(self.log.records),
-        }
