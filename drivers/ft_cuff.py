@@ -105,10 +105,11 @@ class CuffSensor:
     def update(self, raw: FloatArray, q: FloatArray) -> FloatArray:
         """The joint torque [N·m] of reading ``raw`` [N, N·m] at the measured pose q [rad]: ``torque``, the
         sensor's own array, rewritten by the next update."""
-        np.subtract(raw, self.bias, out=self._tared)
-        w, a = self.wrench, self.pole
+        tared, w, a = self._tared, self.wrench, self.pole
+        np.subtract(raw, self.bias, out=tared)
+        tared *= 1.0 - a
         w *= a
-        w += (1.0 - a) * self._tared
+        w += tared
         np.dot(self.jacobian(q).T, w, out=self.torque)
         return self.torque
 
