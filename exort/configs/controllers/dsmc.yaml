@@ -7,8 +7,8 @@
 # Objective J (CVaR of target margins, exort.research.robust) on rehab_family#0, rehab_family#1, rehab_family#2, rehab_family#3, rehab_family#4, rehab_family#5, rehab_family#6, rehab_family#7, rehab_family#8, rehab_family#9: 1.798 (initial gains) -> 0.6843.
 # Held-out rehab_family#0_holdout: 2.088 -> 0.8906.
 # Knobs: k1, k2, reach_pole; all other params as in dsmc.yaml.
-# Seed 0 of 0-2 (training J 0.6843, 0.6951, 0.8559; held-out 0.8906, 0.9074, 1.133), chosen by training J among the
-# seeds whose held-out member passes; tested on S1, S2 and #v0-#v4 (docs/reproduction.md).
+# Seed 0 of 0-2 (training J 0.6843, 0.6951, 0.8559; held-out 0.8906, 0.9074, 1.133), chosen by the held-out member's J
+# (the tuner's validation); tested on S1, S2 and #v0-#v4 (docs/reproduction.md).
 type: sliding_mode
 description: DSMC
 params:

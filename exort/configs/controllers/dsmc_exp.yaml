@@ -7,8 +7,8 @@
 # Objective J (CVaR of target margins, exort.research.robust) on rehab_family#0, rehab_family#1, rehab_family#2, rehab_family#3, rehab_family#4, rehab_family#5, rehab_family#6, rehab_family#7, rehab_family#8, rehab_family#9: 1.556 (initial gains) -> 0.6504.
 # Held-out rehab_family#0_holdout: 1.718 -> 0.8205.
 # Knobs: k1, k2, k3, reach_pole; all other params as in dsmc_exp.yaml.
-# Seed 1 of 0-2 (training J 0.6966, 0.6504, 0.7; held-out 0.8989, 0.8205, 0.8992), chosen by training J among the
-# seeds whose held-out member passes; tested on S1, S2 and #v0-#v4 (docs/reproduction.md).
+# Seed 1 of 0-2 (training J 0.6966, 0.6504, 0.7; held-out 0.8989, 0.8205, 0.8992), chosen by the held-out member's J
+# (the tuner's validation); tested on S1, S2 and #v0-#v4 (docs/reproduction.md).
 type: sliding_mode
 description: DSMC with exponential term
 params:

@@ -7,8 +7,8 @@
 # Objective J (CVaR of target margins, exort.research.robust) on rehab_family#0, rehab_family#1, rehab_family#2, rehab_family#3, rehab_family#4, rehab_family#5, rehab_family#6, rehab_family#7, rehab_family#8, rehab_family#9: 1.448 (initial gains) -> 0.6502.
 # Held-out rehab_family#0_holdout: 1.533 -> 0.8018.
 # Knobs: k1, k2, k3, reach_pole; all other params as in dtsmc_exp.yaml.
-# Seed 1 of 0-2 (training J 0.6538, 0.6502, 0.6635; held-out 0.8081, 0.8018, 0.8223), chosen by training J among the
-# seeds whose held-out member passes; tested on S1, S2 and #v0-#v4 (docs/reproduction.md).
+# Seed 1 of 0-2 (training J 0.6538, 0.6502, 0.6635; held-out 0.8081, 0.8018, 0.8223), chosen by the held-out member's J
+# (the tuner's validation); tested on S1, S2 and #v0-#v4 (docs/reproduction.md).
 type: sliding_mode
 description: DTSMC with exponential term
 params:
