@@ -79,7 +79,9 @@ class AccelerationEstimator:
         """Feed the velocity measured ``dt`` [s] after the previous one and the model's q̈ now
         (before the new command); returns â (a new array). A non-positive dt leaves â unchanged."""
         m = self._zeros if model_now is None else model_now
-        return observe(dq, dt, m, self.obs, self.beta(dt))
+        out = np.empty(self.n)
+        observe(dq, dt, m, self.obs, self.beta(dt), out)
+        return out
 
     def expect(self, model_start: FloatArray) -> None:
         """The model's q̈ at the start of the coming period, with the torque just commanded."""

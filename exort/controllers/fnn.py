@@ -11,8 +11,9 @@ normalised firing strengths ξ) whose consequent weights adapt as θ̇ᵢ = Γ�
 source are in ``docs/controllers.md``.
 
 Units: k_s 1/s; k_r, θ, f̂ rad/s²; Γ (rad/s²)/(rad/s)/s; φ rad/s.
-Real-time safe: one RNEA pass between two compiled calls (``kernels.fnn_acceleration``, ``kernels.fnn_torque``);
-the only allocations are their fresh outputs.
+Real-time safe: one RNEA pass between two compiled calls (``kernels.fnn_acceleration``, ``kernels.fnn_torque``)
+that write into two preallocated output tables used in turn: ``update``'s torque and ``diagnostics()`` are
+rewritten two updates later (copy them to keep them), and the law allocates no array of its own.
 """
 
 from __future__ import annotations
@@ -74,6 +75,15 @@ class AsmcFnn(ModelBased):
         self.theta = np.zeros((n, len(kernels.FNN_CENTRES) ** 2))
         self._xi = np.zeros_like(self.theta)  # ξ of the last step (overwritten by each update)
         self._diag: dict[str, FloatArray] = {}
+        #: two output tables (kernels.FNN_OUT_ROWS, n) used in turn, each as (table, its a row, its u row, the
+        #: diagnostics: views of its s and f̂ rows), made once
+        self._tables = tuple(self._table(np.zeros((kernels.FNN_OUT_ROWS, n))) for _ in range(2))
+        self._turn = 0
+
+    @staticmethod
+    def _table(out: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, dict[str, FloatArray]]:
+        """An output table with its a and u rows and its diagnostics dict (views into it)."""
+        return out, out[kernels.FNN_A], out[kernels.FNN_U], {"s": out[kernels.FNN_S], "f_hat": out[kernels.FNN_F_HAT]}
 
     def firing(self, e: FloatArray, de: FloatArray) -> FloatArray:
         """Normalised rule firing strengths ξ, shape (n, 9) (a new array)."""
@@ -90,11 +100,14 @@ class AsmcFnn(ModelBased):
     def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
         """One control step; returns the torque command [N·m] (within ±peak torque)."""
         q, dq, xi = state.q, state.dq, self._xi
-        a, s, f_hat = kernels.fnn_acceleration(q, dq, ref.q, ref.dq, ref.ddq, self.theta, self._par, self.phi,
-                                               self._inv_e, self._inv_de, self._inv_width, xi)
+        self._turn = turn = 1 - self._turn
+        out, a, u, diag = self._tables[turn]
+        kernels.fnn_acceleration(q, dq, ref.q, ref.dq, ref.ddq, self.theta, self._par, self.phi, self._inv_e,
+                                 self._inv_de, self._inv_width, xi, out)
         tau = pin.rnea(self.model, self.data, q, dq, a)
-        self._diag = {"s": s, "f_hat": f_hat}
-        return kernels.fnn_torque(tau, dq, s, xi, self.theta, self._par, self.leakage, dt)
+        kernels.fnn_torque(tau, dq, diag["s"], xi, self.theta, self._par, self.leakage, dt, u)
+        self._diag = diag
+        return u
 
     def diagnostics(self) -> dict[str, FloatArray]:
         """``s`` [rad/s] and the FNN's uncertainty estimate ``f_hat`` [rad/s²] of the last step."""

@@ -5,13 +5,16 @@ module holds only their arithmetic on (n,) vectors, compiled by numba in nopytho
 explicit signature, so it is compiled (or loaded from numba's cache in ``__pycache__``) at import: nothing
 compiles inside the control loop. Same arithmetic as the numpy formulation, element by element and in the
 same order, IEEE double without fast-math; NaN passes through a clamp (the safety limiter refuses it).
-Real-time safe: no Python objects, no locks; the only allocation is each call's fresh output. Why compiled,
-and how ``dynamic_law``'s steps stay one compiled function: ``docs/controllers.md``.
+Real-time safe: no Python objects, no locks, no allocation: the kernels the control laws call per cycle write
+into the caller's arrays and return nothing (numba boxing a returned array into a numpy one costs an
+allocation and the unpickling of the array's type on every call); ``reach``, for analysis, returns a new array.
+Why compiled, and how ``dynamic_law``'s steps stay one compiled function: ``docs/controllers.md``.
 
 Parameter rows (``par``, shape (PARAMS, n), one row per per-joint constant of a ``SlidingMode``): the row
 indices below. Observer state rows (``obs``, shape (OBSERVER_ROWS, n)): ``LAST_DQ`` (the velocity the next
 difference starts from), ``RESIDUAL`` (r̂), ``EXPECTED`` (m⁺, the model's q̈ at the start of the coming
-period), ``VALUE`` (â, the last estimate). Units: those of the laws (rad, rad/s, rad/s², N·m, s).
+period), ``VALUE`` (â, the last estimate). ``dynamic_law``'s work rows (``work``, shape (WORK_ROWS, n)): the
+``W_*`` indices. Units: those of the laws (rad, rad/s, rad/s², N·m, s).
 """
 
 from __future__ import annotations
@@ -38,6 +41,9 @@ OBSERVER_ROWS = 4
 # ---- rows of dynamic_law's output -----------------------------------------------------------------------
 OUT_S, OUT_SIGMA, OUT_U_DOT, OUT_U, OUT_K1, OUT_K2 = range(6)
 OUT_ROWS = 6
+# ---- rows of dynamic_law's work array: â, e, ė, ë, ṡ, |s|^(γ−1), the jerk demand v -------------------------
+W_ACC, W_E, W_DE, W_DDE, W_DS, W_S_POW, W_V = range(7)
+WORK_ROWS = 7
 #: floor of |s| in |s|^(γ−1) when γ < 1
 S_FLOOR = 1e-4
 
@@ -109,53 +115,46 @@ def nominal_friction(dq: float, par: FloatArray, j: int) -> float:
     return par[VISCOUS, j] * dq + par[COULOMB, j] * np.tanh(dq * par[INV_VC, j])
 
 
-@njit(_V(_V, _V, _M), cache=True, nogil=True, error_model="numpy")
-def friction_compensated(u: FloatArray, dq: FloatArray, par: FloatArray) -> FloatArray:
-    """u − f(q̇), with the nominal friction f = b q̇ + τ_c tanh(q̇/v_c) [N·m]: the torque that reaches the
-    rigid body under command u. A new array."""
-    out = np.empty(u.shape[0])
+@njit(types.void(_V, _V, _M, _V), cache=True, nogil=True, error_model="numpy")
+def friction_compensated(u: FloatArray, dq: FloatArray, par: FloatArray, out: FloatArray) -> None:
+    """out ← u − f(q̇), with the nominal friction f = b q̇ + τ_c tanh(q̇/v_c) [N·m]: the torque that reaches the
+    rigid body under command u."""
     for j in range(u.shape[0]):
         out[j] = u[j] - nominal_friction(dq[j], par, j)
-    return out
 
 
-@njit(types.UniTuple(_V, 2)(_V, _V, _V, _V, _V, _M, boolean), cache=True, nogil=True, error_model="numpy")
+@njit(types.void(_V, _V, _V, _V, _V, _M, boolean, _V, _V), cache=True, nogil=True, error_model="numpy")
 def static_acceleration(
     q: FloatArray, dq: FloatArray, q_d: FloatArray, dq_d: FloatArray, ddq_d: FloatArray, par: FloatArray,
-    exponential: bool,
-) -> tuple[FloatArray, FloatArray]:
-    """Classical SMC: the commanded acceleration q̈_d − α₁ė − reach(s) [rad/s²] and s = ė + α₁e [rad/s]."""
+    exponential: bool, a: FloatArray, s: FloatArray,
+) -> None:
+    """Classical SMC: the commanded acceleration q̈_d − α₁ė − reach(s) [rad/s²] into ``a`` and
+    s = ė + α₁e [rad/s] into ``s``."""
     n = q.shape[0]
-    a = np.empty(n)
-    s = np.empty(n)
     for j in range(n):
         de = dq[j] - dq_d[j]
         s[j] = de + par[ALPHA1, j] * (q[j] - q_d[j])
         r = reach_one(s[j], par[K1, j], par[K2, j], par[LOG_K3, j], par[SIGMA_CAP, j], par[REACH_POLE, j],
                       exponential)
         a[j] = ddq_d[j] - par[ALPHA1, j] * de - r
-    return a, s
 
 
-@njit(_V(_V, _V, _M), cache=True, nogil=True, error_model="numpy")
-def static_torque(rnea: FloatArray, dq: FloatArray, par: FloatArray) -> FloatArray:
-    """Classical SMC: the rigid-body torque plus friction compensation, within ±peak torque [N·m]."""
-    out = np.empty(rnea.shape[0])
+@njit(types.void(_V, _V, _M, _V), cache=True, nogil=True, error_model="numpy")
+def static_torque(rnea: FloatArray, dq: FloatArray, par: FloatArray, out: FloatArray) -> None:
+    """Classical SMC: out ← the rigid-body torque plus friction compensation, within ±peak torque [N·m]."""
     for j in range(rnea.shape[0]):
         out[j] = clamp(rnea[j] + nominal_friction(dq[j], par, j), par[TORQUE, j])
-    return out
 
 
-@njit(_V(_V, float64, _V, _M, float64), cache=True, nogil=True, error_model="numpy")
-def observe(dq: FloatArray, dt: float, model_now: FloatArray, obs: FloatArray, beta: float) -> FloatArray:
+@njit(types.void(_V, float64, _V, _M, float64, _V), cache=True, nogil=True, error_model="numpy")
+def observe(dq: FloatArray, dt: float, model_now: FloatArray, obs: FloatArray, beta: float, out: FloatArray) -> None:
     """One step of the acceleration observer (``accel``): â = m + r̂, with
-    r̂ ← r̂ + β (Δq̇/Δt − ½(m⁺ + m) − r̂). Updates ``obs`` in place; returns â as a new array. A non-positive
-    ``dt`` (no new measurement) leaves the state alone and returns the last â."""
+    r̂ ← r̂ + β (Δq̇/Δt − ½(m⁺ + m) − r̂). Updates ``obs`` in place; â into ``out``. A non-positive ``dt`` (no
+    new measurement) leaves the state alone and gives the last â."""
     n = dq.shape[0]
-    out = np.empty(n)
     if not dt > 0.0:
         out[:] = obs[VALUE]
-        return out
+        return
     for j in range(n):
         raw = (dq[j] - obs[LAST_DQ, j]) / dt
         mean = 0.5 * (obs[EXPECTED, j] + model_now[j])
@@ -165,7 +164,6 @@ def observe(dq: FloatArray, dt: float, model_now: FloatArray, obs: FloatArray, b
         obs[LAST_DQ, j] = dq[j]
         out[j] = model_now[j] + r
         obs[VALUE, j] = out[j]
-    return out
 
 
 @njit(
@@ -249,17 +247,17 @@ def surfaces(
         out[OUT_SIGMA, j] = ds[j] + par[ALPHA2, j] * s * s_pow[j]  # sign(s)|s|^γ = s |s|^(γ−1)
 
 
-@njit(_V(_V, _V, _V, _M, _M, _M, _V, _V, _V, _M, _M, boolean), cache=True, nogil=True, error_model="numpy",
-      inline="always")
+@njit(types.void(_V, _V, _V, _M, _M, _M, _V, _V, _V, _M, _M, boolean, _V), cache=True, nogil=True,
+      error_model="numpy", inline="always")
 def jerk_demand(
     dq: FloatArray, acc: FloatArray, dddq_d: FloatArray, ddq_dq: FloatArray, ddq_dv: FloatArray, M: FloatArray,
     dde: FloatArray, ds: FloatArray, s_pow: FloatArray, out: FloatArray, par: FloatArray, exponential: bool,
-) -> FloatArray:
-    """The joint jerk the law asks for, q⃛_d − (Ḟ + Ġu) − α₁ë − α₂γ|s|^(γ−1) ṡ − reach(σ), as a new array;
+    v: FloatArray,
+) -> None:
+    """The joint jerk the law asks for, q⃛_d − (Ḟ + Ġu) − α₁ë − α₂γ|s|^(γ−1) ṡ − reach(σ), into ``v``;
     σ and the gains K̂₁, K̂₂ come from ``out``'s rows. reach(σ) of joint j is limited to ±REACH_BUDGET/M_jj,
     the jerk with which the joint's own inertia takes its share of the torque-rate limit."""
     n = dq.shape[0]
-    v = np.empty(n)
     for j in range(n):
         f_q = 0.0
         f_v = 0.0
@@ -270,7 +268,6 @@ def jerk_demand(
                       par[REACH_POLE, j], exponential)
         r = clamp(r, par[REACH_BUDGET, j] / M[j, j])
         v[j] = dddq_d[j] - f_q - f_v - par[ALPHA1, j] * dde[j] - (par[ALPHA2_GAMMA, j] * s_pow[j]) * ds[j] - r
-    return v
 
 
 @njit(types.void(_V, _M, _M, _V, _V, _V, float64, _M, _M, _M, _B, _V), cache=True, nogil=True,
@@ -306,7 +303,7 @@ def integrate(
 
 @njit(
     types.void(_V, _V, _V, _V, _V, _V, _V, _M, _M, _M, _M, _V, _M, float64, float64, _M, float64, float64, boolean,
-               boolean, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, float64, float64, _B, _V, _M),
+               boolean, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, float64, float64, _B, _V, _M, _M),
     cache=True, nogil=True, error_model="numpy",
 )
 def dynamic_law(
@@ -316,7 +313,7 @@ def dynamic_law(
     obs: FloatArray, dt_obs: float, beta: float, exponential: bool,
     adaptive: bool, w_in: FloatArray, b_in: FloatArray, w: FloatArray, b: FloatArray, b0: FloatArray,
     kmin: FloatArray, kmax: FloatArray, hidden: FloatArray, cap: FloatArray, dead: FloatArray, rate: float,
-    keep: float, saturated: BoolArray, friction: FloatArray, out: FloatArray,
+    keep: float, saturated: BoolArray, friction: FloatArray, out: FloatArray, work: FloatArray,
 ) -> None:
     """One step of the dynamic law (``sliding_mode``): observer, surfaces, gains, u̇ and u = ∫u̇.
 
@@ -330,10 +327,10 @@ def dynamic_law(
 
     Writes ``out`` (OUT_ROWS, n), which must not share memory with ``u``: s, σ, u̇ (after the rate clamp),
     the new u, K̂₁ and K̂₂ (the constant gains when not adaptive). Updates ``obs`` (including m⁺) in place.
+    ``work`` (WORK_ROWS, n) holds the step's intermediate vectors (the ``W_*`` rows), overwritten.
     """
-    n = q.shape[0]
-    acc = observe(dq, dt_obs, m_now, obs, beta)
-    e, de, dde, ds, s_pow = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    acc, e, de, dde, ds, s_pow = work[W_ACC], work[W_E], work[W_DE], work[W_DDE], work[W_DS], work[W_S_POW]
+    observe(dq, dt_obs, m_now, obs, beta, acc)
     surfaces(q, dq, q_d, dq_d, ddq_d, acc, par, gamma, out, e, de, dde, ds, s_pow)
     if adaptive:
         elm_step(q, dq, e, de, out[OUT_SIGMA], w_in, b_in, w, b, b0, kmin, kmax, hidden, cap, dead, rate, keep,
@@ -341,7 +338,8 @@ def dynamic_law(
     else:
         out[OUT_K1] = par[K1]
         out[OUT_K2] = par[K2]
-    v = jerk_demand(dq, acc, dddq_d, ddq_dq, ddq_dv, M, dde, ds, s_pow, out, par, exponential)
+    v = work[W_V]
+    jerk_demand(dq, acc, dddq_d, ddq_dq, ddq_dv, M, dde, ds, s_pow, out, par, exponential, v)
     integrate(v, M, Minv, dq, u, m_now, h, par, out, obs, saturated, friction)
 
 
@@ -349,6 +347,9 @@ def dynamic_law(
 # rows of the FNN controller's ``par``
 FNN_ALPHA1, FNN_K_S, FNN_K_R, FNN_GAMMA_W, FNN_THETA_MAX, FNN_VISCOUS, FNN_COULOMB, FNN_VC, FNN_TORQUE = range(9)
 FNN_PARAMS = 9
+# rows of the FNN law's output table: a, s, f̂, e, ė (``fnn_acceleration``) and the torque (``fnn_torque``)
+FNN_A, FNN_S, FNN_F_HAT, FNN_E, FNN_DE, FNN_U = range(6)
+FNN_OUT_ROWS = 6
 #: membership centres of the FNN (normalised units)
 FNN_CENTRES = (-1.0, 0.0, 1.0)
 
@@ -376,19 +377,19 @@ def fnn_firing(e: FloatArray, de: FloatArray, inv_e: float, inv_de: float, inv_w
             xi[i, r] /= total
 
 
-@njit(_M(_V, _V, _V, _V, _V, _M, _M, float64, float64, float64, float64, _M), cache=True, nogil=True,
+@njit(types.void(_V, _V, _V, _V, _V, _M, _M, float64, float64, float64, float64, _M, _M), cache=True, nogil=True,
       error_model="numpy")
 def fnn_acceleration(
     q: FloatArray, dq: FloatArray, q_d: FloatArray, dq_d: FloatArray, ddq_d: FloatArray, theta: FloatArray,
-    par: FloatArray, phi: float, inv_e: float, inv_de: float, inv_width: float, xi: FloatArray,
-) -> FloatArray:
+    par: FloatArray, phi: float, inv_e: float, inv_de: float, inv_width: float, xi: FloatArray, out: FloatArray,
+) -> None:
     """The FNN law's commanded acceleration a = q̈_d − α₁ė − f̂ − k_s s − k_r tanh(s/φ) [rad/s²].
 
-    Returns a new (3, n) array: a, s = ė + α₁e [rad/s] and f̂ = θᵀξ [rad/s²]; ``xi`` receives ξ."""
+    Into rows of ``out`` (FNN_OUT_ROWS, n): a, s = ė + α₁e [rad/s], f̂ = θᵀξ [rad/s²], e and ė; ``xi``
+    receives ξ."""
     n = q.shape[0]
-    out = np.empty((3, n))
-    e = np.empty(n)
-    de = np.empty(n)
+    e = out[FNN_E]
+    de = out[FNN_DE]
     for i in range(n):
         e[i] = q[i] - q_d[i]
         de[i] = dq[i] - dq_d[i]
@@ -398,21 +399,18 @@ def fnn_acceleration(
         f_hat = 0.0
         for r in range(9):
             f_hat += theta[i, r] * xi[i, r]
-        out[0, i] = (ddq_d[i] - par[FNN_ALPHA1, i] * de[i] - f_hat - par[FNN_K_S, i] * s
-                     - par[FNN_K_R, i] * np.tanh(s / phi))
-        out[1, i] = s
-        out[2, i] = f_hat
-    return out
+        out[FNN_A, i] = (ddq_d[i] - par[FNN_ALPHA1, i] * de[i] - f_hat - par[FNN_K_S, i] * s
+                         - par[FNN_K_R, i] * np.tanh(s / phi))
+        out[FNN_S, i] = s
+        out[FNN_F_HAT, i] = f_hat
 
 
-@njit(_V(_V, _V, _V, _M, _M, _M, float64, float64), cache=True, nogil=True, error_model="numpy")
+@njit(types.void(_V, _V, _V, _M, _M, _M, float64, float64, _V), cache=True, nogil=True, error_model="numpy")
 def fnn_torque(rnea: FloatArray, dq: FloatArray, s: FloatArray, xi: FloatArray, theta: FloatArray,
-               par: FloatArray, leakage: float, dt: float) -> FloatArray:
-    """The FNN law's torque: RNEA plus friction compensation f = b q̇ + τ_c tanh(q̇/v_c), within ±peak
-    torque [N·m] (a new array); then one adaptation step of θ in place, θ ← θ + dt (Γ s ξ − λ θ), clipped
-    to ±θ_max."""
+               par: FloatArray, leakage: float, dt: float, out: FloatArray) -> None:
+    """The FNN law's torque into ``out``: RNEA plus friction compensation f = b q̇ + τ_c tanh(q̇/v_c), within
+    ±peak torque [N·m]; then one adaptation step of θ in place, θ ← θ + dt (Γ s ξ − λ θ), clipped to ±θ_max."""
     n = rnea.shape[0]
-    out = np.empty(n)
     for i in range(n):
         f = par[FNN_VISCOUS, i] * dq[i] + par[FNN_COULOMB, i] * np.tanh(dq[i] / par[FNN_VC, i])
         out[i] = clamp(rnea[i] + f, par[FNN_TORQUE, i])
@@ -421,4 +419,3 @@ def fnn_torque(rnea: FloatArray, dq: FloatArray, s: FloatArray, xi: FloatArray, 
         for r in range(9):
             th = theta[i, r] + dt * (gs * xi[i, r] - leakage * theta[i, r])
             theta[i, r] = clamp(th, hi)
-    return out

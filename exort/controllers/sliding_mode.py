@@ -16,10 +16,9 @@ after each step, the written torque taken back by ``track``. Derivations: ``docs
 Units: rad, rad/s, rad/s², N·m; α₁, α₂, λ in 1/s; K₁, K₂ in rad/s² (static law) or rad/s³ (dynamic law).
 Real-time safe ``update``: for the dynamic law one ``computeABADerivatives`` and one ``crba`` around two
 compiled calls (``kernels.friction_compensated``, ``kernels.dynamic_law``), for the static law one RNEA
-between two. The dynamic law's outputs (u, the diagnostics, the ELM gains) are rows of two preallocated tables
+between two. Either law's outputs (u, the diagnostics, the ELM gains) are rows of two preallocated tables
 used in turn: ``update``'s torque and ``diagnostics()`` are rewritten two updates later (copy them to keep
-them), and the law allocates no array of its own (Pinocchio's bindings return copies). The static law
-returns fresh arrays.
+them), and the law allocates no array of its own (Pinocchio's bindings return copies).
 """
 
 from __future__ import annotations
@@ -121,16 +120,25 @@ class SlidingMode(ModelBased):
         self._saturated = np.zeros(n, dtype=bool)
         self._stamp = -1  # stamp_ns of the last measurement the acceleration estimator took
         self._diag: dict[str, FloatArray] = {}
+        self._make_work_arrays(n)
+
+    def _make_work_arrays(self, n: int) -> None:
+        """The arrays ``update`` writes into, so that it allocates none."""
         self._m_now_buf = np.zeros(n)  # the dynamic law's m_now, copied from data.ddq
-        #: the dynamic law's two output tables, used in turn (the one being written never holds the u it reads),
+        self._rigid_tau = np.zeros(n)  # the dynamic law's u − f(q̇), the torque on the rigid body [N·m]
+        self._work = np.zeros((kernels.WORK_ROWS, n))  # the dynamic law's intermediate vectors
+        self._accel_cmd = np.zeros(n)  # the static law's commanded q̈ [rad/s²]
+        #: the two output tables, used in turn (the dynamic law's one being written never holds the u it reads),
         #: each with its u row, its ELM gains rows and its diagnostics dict (views, made once)
         self._outs = (np.zeros((kernels.OUT_ROWS, n)), np.zeros((kernels.OUT_ROWS, n)))
         self._views = tuple(self._out_views(out) for out in self._outs)
         self._turn = 0
 
     def _out_views(self, out: FloatArray) -> tuple[FloatArray, FloatArray, dict[str, FloatArray]]:
-        """(u, the ELM gains, the diagnostics) of one output table of the dynamic law: views into it."""
-        diag = {"s": out[kernels.OUT_S], "sigma": out[kernels.OUT_SIGMA], "u_dot": out[kernels.OUT_U_DOT]}
+        """(u, the ELM gains, the diagnostics) of one output table: views into it."""
+        diag = {"s": out[kernels.OUT_S]}
+        if self.dynamic:
+            diag.update(sigma=out[kernels.OUT_SIGMA], u_dot=out[kernels.OUT_U_DOT])
         if self.elm is not None:
             diag.update(K1=out[kernels.OUT_K1], K2=out[kernels.OUT_K2])
         return out[kernels.OUT_U], out[kernels.OUT_K1: kernels.OUT_K2 + 1], diag
@@ -165,10 +173,13 @@ class SlidingMode(ModelBased):
         """Clear the integrator, filter and adaptive weights; u starts at the static equivalent torque."""
         de = state.dq - ref.dq
         a0 = ref.ddq - self.alpha1 * de
-        self.u = kernels.static_torque(pin.rnea(self.model, self.data, state.q, state.dq, a0), state.dq, self._par)
+        self.u = np.empty(self.n)
+        kernels.static_torque(pin.rnea(self.model, self.data, state.q, state.dq, a0), state.dq, self._par, self.u)
         self._saturated = np.abs(self.u) >= self.torque_limit
         self._par[kernels.SIGMA_CAP] = self.sigma_cap  # until the first step gives the period (sampled_sigma_cap)
-        self._friction = -kernels.friction_compensated(np.zeros(self.n), state.dq, self._par)
+        rigid = np.empty(self.n)
+        kernels.friction_compensated(np.zeros(self.n), state.dq, self._par, rigid)
+        self._friction = -rigid
         self._period = np.inf
         self.accel.reset(state.dq, a0)  # the model's q̈ under u0 (exact unless u0 was clipped)
         self._stamp = state.stamp_ns  # the measurement the estimator has differenced up to
@@ -187,10 +198,13 @@ class SlidingMode(ModelBased):
         dq = state.dq
         par = self._par
         if not self.dynamic:
-            a, s = kernels.static_acceleration(q, dq, ref.q, ref.dq, ref.ddq, par, self._exponential)
-            self.u = kernels.static_torque(pin.rnea(self.model, self.data, q, dq, a), dq, par)
-            self._diag = {"s": s}
-            return self.u
+            self._turn = turn = 1 - self._turn
+            u, _, diag = self._views[turn]
+            a = self._accel_cmd
+            kernels.static_acceleration(q, dq, ref.q, ref.dq, ref.ddq, par, self._exponential, a, diag["s"])
+            kernels.static_torque(pin.rnea(self.model, self.data, q, dq, a), dq, par, u)
+            self.u, self._diag = u, diag
+            return u
 
         # after a late cycle (dt longer than the shortest positive period since reset, i.e. the control
         # period) the command was held through the gap: u and the ELM advance by one period, not by the gap
@@ -201,7 +215,8 @@ class SlidingMode(ModelBased):
                 par[kernels.SIGMA_CAP] = np.minimum(self.sigma_cap, sampled_sigma_cap(self.k3, self.reach_pole, dt))
         h = self._period if dt > 0.0 else 0.0
         model, data = self.model, self.data
-        pin.computeABADerivatives(model, data, q, dq, kernels.friction_compensated(self.u, dq, par))
+        kernels.friction_compensated(self.u, dq, par, self._rigid_tau)
+        pin.computeABADerivatives(model, data, q, dq, self._rigid_tau)
         # a measurement the estimator has already seen (the one reset started from, a repeated sample) is no
         # new velocity: differencing it over dt would read Δq̇ = 0 as a deceleration
         dt_obs = dt if state.stamp_ns != self._stamp else 0.0
@@ -214,7 +229,7 @@ class SlidingMode(ModelBased):
             q, dq, ref.q, ref.dq, ref.ddq, ref.dddq, m_now, data.ddq_dq, data.ddq_dv, pin.crba(model, data, q),
             data.Minv, self.u, par, self.gamma, h, self.accel.obs, dt_obs, self.accel.beta(dt_obs), self._exponential,
             elm is not None, *(self._elm_args if elm is None else elm.kernel_args(h)), self._saturated,
-            self._friction, self._outs[turn],
+            self._friction, self._outs[turn], self._work,
         )
         self._m_now, self._u_prev = m_now, self.u
         self.u, gains, self._diag = self._views[turn]
