@@ -11,8 +11,8 @@ if k_d < 2m/h and k_p < 2k_d/h, so only if k_p < 4m/h² (Jury's test on z² − 
 1 + k_p h²/2m − k_d h/m). Gains beyond those at the fastest rate exort runs (``FASTEST_RATE_HZ``), with m
 the joint's largest inertia over its range (1 for computed torque), cannot be stable and are refused.
 ``update`` is real-time safe: one Pinocchio pass (RNEA) and a few small numpy operations into the controller's
-own arrays: the error in ``diagnostics()`` and PD + gravity's torque are rewritten by the next update (copy
-them to keep them).
+own arrays (computed torque's result is the RNEA binding's fresh array): the error in ``diagnostics()`` and
+PD + gravity's torque are rewritten by the next update (copy them to keep them).
 """
 
 from __future__ import annotations
@@ -65,6 +65,7 @@ class _JointSpacePD(ModelBased):
         self._e = np.zeros(robot.n)
         self._out = np.zeros(robot.n)  # the torque (PD + gravity) or the acceleration (computed torque)
         self._tmp = np.zeros(robot.n)
+        self._diag = {"e": self._e}
 
     def reset(self, state: JointState, ref: Reference) -> None:
         np.subtract(state.q, ref.q, out=self._e)
@@ -76,7 +77,7 @@ class _JointSpacePD(ModelBased):
         return e, kd_de
 
     def diagnostics(self) -> dict[str, FloatArray]:
-        return {"e": self._e}
+        return self._diag
 
 
 class PDGravity(_JointSpacePD):
@@ -101,14 +102,19 @@ class ComputedTorque(_JointSpacePD):
     def __init__(self, robot: RobotModel, kp: FloatArray, kd: FloatArray, name: str, friction: bool) -> None:
         super().__init__(robot, kp, kd, name)
         self.friction = friction
+        self._f = np.zeros(robot.n)  # the friction compensation [N·m]
 
     def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
         e, kd_de = self._terms(state, ref)
         a = np.subtract(ref.ddq, kd_de, out=self._out)  # q̈_d − K_d ė − K_p e
         a = np.subtract(a, np.multiply(self.kp, e, out=self._tmp), out=a)
         tau = np.asarray(pin.rnea(self.model, self.data, state.q, state.dq, a))
-        if self.friction:
-            tau = tau + self.robot.friction(state.dq)
+        if self.friction:  # + b q̇ + τ_c tanh(q̇/v_c) (``RobotModel.friction``), into rnea's own array
+            robot, f, dq = self.robot, self._f, state.dq
+            np.tanh(np.divide(dq, robot.coulomb_velocity, out=f), out=f)
+            coulomb = np.multiply(robot.coulomb_friction, f, out=f)
+            np.add(np.multiply(robot.viscous_friction, dq, out=self._tmp), coulomb, out=f)
+            np.add(tau, f, out=tau)
         return tau
 
     @classmethod
