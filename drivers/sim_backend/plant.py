@@ -26,8 +26,8 @@ Model::
 - Deterministic: the same inputs and seed give the same trajectory bit for bit. Time is an integer
   sub-step count, so it does not drift.
 - Ownership: ``q``, ``dq``, ``ddq`` and ``tau_applied`` are the plant's own arrays, rewritten in place by the
-  next ``step`` on the free path (copy them to keep a value); the braked path and a command queued behind
-  an actuation delay allocate new ones.
+  next ``step`` on the free path (copy them to keep a value), also with ``joint_torque_into``; the braked path
+  and a command queued behind an actuation delay allocate new ones.
 
 Cost per free sub-step: one ``pinocchio.aba`` and one compiled call (``substep.euler_friction``: the
 Euler update and the next sub-step's friction), or with implicit friction ``crba`` + ``nonLinearEffects`` and
@@ -66,6 +66,8 @@ class Plant:
         integrator: ``"explicit_friction"`` or ``"implicit_friction"`` (module docstring).
         coulomb_velocity: v_c of the smoothed Coulomb term [rad/s].
         joint_torque: τ_ext(t) [N·m], added to the actuator torque (None: none).
+        joint_torque_into: ``joint_torque_into(t, base, out)`` writes base + τ_ext(t) into ``out`` (n,; may be
+            ``base``): the same load without an array per sub-step (None: none; give at most one of the two).
         hand_force: F_hand(t) [N] in the world frame at the hand (None: none).
         noise_q, noise_dq: standard deviation of the measurement noise [rad], [rad/s] (0: none).
         encoder_resolution: joint-side position quantum [rad] (None: none).
@@ -85,6 +87,7 @@ class Plant:
         integrator: Integrator = DEFAULT_INTEGRATOR,
         coulomb_velocity: float = 0.01,
         joint_torque: TimeFunction | None = None,
+        joint_torque_into: Callable[[float, FloatArray, FloatArray], None] | None = None,
         hand_force: TimeFunction | None = None,
         noise_q: float = 0.0,
         noise_dq: float = 0.0,
@@ -96,6 +99,8 @@ class Plant:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, not {integrator!r}")
         if not actuation_delay >= 0.0:
             raise ValueError(f"actuation_delay must be >= 0 s, got {actuation_delay}")
+        if joint_torque is not None and joint_torque_into is not None:
+            raise ValueError("give joint_torque or joint_torque_into, not both")
         self.model = model
         self.data = model.createData()
         self.n = model.nv
@@ -110,6 +115,7 @@ class Plant:
         self.integrator: Integrator = integrator
         self.coulomb_velocity = coulomb_velocity
         self.joint_torque = joint_torque
+        self.joint_torque_into = joint_torque_into
         self.hand_force = hand_force
         self.noise_q = noise_q
         self.noise_dq = noise_dq
@@ -122,7 +128,7 @@ class Plant:
         self._tau_motor = np.zeros(self.n)  # the saturated command without actuation delay
         self._ddq = np.zeros(self.n)  # the free explicit path's q̈ of the last sub-step
         self._work = np.zeros((self.n, self.n + 1))  # implicit friction: the Cholesky factor and Δq̇
-        self._has_external = joint_torque is not None or hand_force is not None
+        self._has_external = joint_torque is not None or joint_torque_into is not None or hand_force is not None
         self.brakes = np.zeros(self.n, dtype=bool)
         self._any_brake = False
         self.reset(np.zeros(self.n), np.zeros(self.n))
@@ -161,6 +167,8 @@ class Plant:
     def external_torque(self, t: float, q: FloatArray) -> FloatArray:
         """τ_ext(t) + Jᵀ F_hand(t) [N·m] at time t and pose q."""
         tau = np.zeros(self.n) if self.joint_torque is None else np.asarray(self.joint_torque(t), dtype=float)
+        if self.joint_torque_into is not None:
+            self.joint_torque_into(t, tau, tau)
         if self.hand_force is not None:
             J = pin.computeFrameJacobian(
                 self.model, self.data, q, self.hand_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -226,14 +234,18 @@ class Plant:
             # the external load: a time function alone (the scenarios' disturbance) is called directly, without
             # external_torque's checks; with a hand force, external_torque adds Jᵀ F
             timed = self.joint_torque if self.hand_force is None else None
-            external = self.external_torque if self._has_external and timed is None else None
+            into = self.joint_torque_into if self.hand_force is None else None
+            external = self.external_torque if self.hand_force is not None else None
             t0 = self.ticks
             if implicit:
                 ddq = self.ddq  # written in place by every sub-step
             tau_ext = self._tau_ext
             friction(tau_motor, dq, viscous, coulomb, inv_vc, tau_net)
             for i in range(steps):
-                if timed is not None:
+                if into is not None:  # tau_net + τ_ext, into the plant's own array
+                    into((t0 + i) * h, tau_net, tau_ext)
+                    tau_i = tau_ext
+                elif timed is not None:
                     tau_i = np.add(tau_net, timed((t0 + i) * h), tau_ext)
                 elif external is not None:
                     tau_i = np.add(tau_net, external((t0 + i) * h, q), tau_ext)

@@ -57,8 +57,10 @@ class Sinusoid:
         self.omega = float(self.omega)
 
     def value(self, t: float) -> FloatArray:
-        """offset + A sin(ω t + φ) at t [s], a new array. Real-time safe (one compiled call)."""
-        return waves.scaled_value(t, self.omega, self.amplitude, self.phase, self.offset, 1.0)
+        """offset + A sin(ω t + φ) at t [s], a new array (one compiled call)."""
+        out = np.empty(self.amplitude.shape[0])
+        waves.scaled_value_into(t, self.omega, self.amplitude, self.phase, self.offset, 1.0, out)
+        return out
 
 
 class AnalyticReference(ReferenceSource):
@@ -163,22 +165,38 @@ class Scenario:
         return self.disturbance is not None or self.step_torque is not None
 
     def disturbance_torque(self, t: float) -> FloatArray:
-        """The plant's external joint torque at t [N·m]: −scale · f(t) after the disturbance's start, plus the
-        step loads that have started."""
-        d = self.disturbance
-        if d is None or t < self.disturbance_start:
-            tau = np.zeros(self.q0.shape[0])
-        else:
-            tau = waves.scaled_value(t, d.omega, d.amplitude, d.phase, d.offset, -self.disturbance_scale)
-        if self.step_torque is not None and self.step_start is not None:
-            tau += np.where(t >= self.step_start - TIME_TOLERANCE_S, self.step_torque, 0.0)
-        return tau
+        """The plant's external joint torque at t [N·m], a new array (``JointTorque``)."""
+        out = np.zeros(self.q0.shape[0])
+        JointTorque(self).into(t, out, out)
+        return out
 
     def hand_force_at(self, t: float) -> FloatArray:
         """The hand force at t [N] (world frame)."""
         if self.hand_force is None or t < self.hand_force_start:
             return np.zeros(3)
         return self.hand_force
+
+
+class JointTorque:
+    """A scenario's external joint torque [N·m] as the plant takes it (``Plant``'s ``joint_torque_into``):
+    −scale · f(t) after the disturbance's start, plus the step loads that have started. ``into`` is one
+    compiled call (``waves.joint_torque_into``) that writes into the caller's array: real-time safe."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        n = scenario.q0.shape[0]
+        d = scenario.disturbance
+        if d is None:
+            self._wave = (math.inf, 0.0, 0.0, np.zeros((3, n)))
+        else:
+            rows = np.ascontiguousarray([d.amplitude, d.phase, d.offset], dtype=float)
+            self._wave = (float(scenario.disturbance_start), d.omega, -scenario.disturbance_scale, rows)
+        torque, start = scenario.step_torque, scenario.step_start
+        self._steps = (np.empty((2, 0)) if torque is None or start is None  # no step loads
+                       else np.ascontiguousarray([torque, start - TIME_TOLERANCE_S], dtype=float))
+
+    def into(self, t: float, base: FloatArray, out: FloatArray) -> None:
+        """base + the torque at t [s] into ``out`` (n,; may be ``base``)."""
+        waves.joint_torque_into(t, *self._wave, self._steps, base, out)
 
 
 def build_plant(scenario: Scenario, robot: RobotModel) -> Plant:
@@ -193,7 +211,7 @@ def build_plant(scenario: Scenario, robot: RobotModel) -> Plant:
         plant_robot,
         rate_hz=scenario.plant_rate_hz,
         integrator=scenario.plant_integrator,
-        joint_torque=scenario.disturbance_torque if scenario.has_joint_torque else None,
+        joint_torque_into=JointTorque(scenario).into if scenario.has_joint_torque else None,
         hand_force=scenario.hand_force_at if scenario.hand_force is not None else None,
         noise_q=scenario.noise_q,
         noise_dq=scenario.noise_dq,
