@@ -136,6 +136,32 @@ def test_an_actuation_delay_delays_by_its_stated_cycles(robot: RobotModel, delay
         np.testing.assert_array_equal(delayed.tau_applied, plain.tau_applied)
 
 
+@settings(max_examples=15, deadline=None)
+@given(delay_steps=st.integers(1, 12),
+       commands=st.lists(st.tuples(st.floats(-5.0, 5.0), st.integers(1, 15)), min_size=4, max_size=20))
+def test_a_delayed_command_acts_its_delay_after_it_is_given_whatever_the_steps(
+        robot: RobotModel, delay_steps: int, commands: list[tuple[float, int]]) -> None:
+    """Commands held for different numbers of sub-steps (a late cycle holds one for several periods, a short
+    delay ends inside a step): each acts from exactly ``delay_steps`` sub-steps after its step began until the
+    next one does, as an undelayed plant stepped one sub-step at a time with the command acting then shows."""
+    rate = 5000.0
+    h = 1.0 / rate
+    delayed = make_plant(robot, rate_hz=rate, actuation_delay=delay_steps * h)
+    plain = make_plant(robot, rate_hz=rate)
+    given_at: list[tuple[int, np.ndarray]] = []  # (first sub-step it acts in, command)
+    tick = 0
+    for c, steps in commands:
+        u = np.full(robot.n, c) + robot.gravity(np.zeros(robot.n))
+        given_at.append((tick + delay_steps, u))
+        delayed.step(u, steps * h)
+        for _ in range(steps):
+            acting = [v for start, v in given_at if start <= tick]
+            plain.step(acting[-1] if acting else np.zeros(robot.n), h)
+            tick += 1
+        np.testing.assert_array_equal(delayed.q, plain.q)
+        np.testing.assert_array_equal(delayed.tau_applied, plain.tau_applied)
+
+
 def test_a_sensing_member_builds_its_plant_with_its_delay(robot: RobotModel) -> None:
     member = load_scenario("rehab_family#4")
     plant = build_plant(member, robot)

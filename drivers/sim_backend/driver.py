@@ -17,9 +17,9 @@ loop step then skips ahead by ``periods + 1``.
 (unfiltered, as a drive would give it).
 
 Ownership: ``read()`` returns the driver's one ``state``, rewritten in place by the next read (its arrays
-too); a caller that keeps a state across reads keeps ``state.copy()``. Real-time safe: without sensor noise
-or quantisation, ``read`` and ``write`` allocate no array (the plant's step allocates its own); an F/T cuff
-sensor's reading does (``ft_sensor``).
+too); a caller that keeps a state across reads keeps ``state.copy()``. Real-time safe: ``read`` and ``write``
+allocate no array, with sensor noise, quantisation and an actuation delay too (the plant measures into the
+state's arrays and steps in its own, off its braked path); an F/T cuff sensor's reading does (``ft_sensor``).
 """
 
 from __future__ import annotations

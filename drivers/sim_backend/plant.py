@@ -26,8 +26,8 @@ Model::
 - Deterministic: the same inputs and seed give the same trajectory bit for bit. Time is an integer
   sub-step count, so it does not drift.
 - Ownership: ``q``, ``dq``, ``ddq`` and ``tau_applied`` are the plant's own arrays, rewritten in place by the
-  next ``step`` on the free path (copy them to keep a value), also with ``joint_torque_into``; the braked path
-  and a command queued behind an actuation delay allocate new ones.
+  next ``step`` on the free path (copy them to keep a value), with or without an actuation delay (its queue is
+  a preallocated ring) and with ``joint_torque_into``; the braked path allocates new ones.
 
 Cost per free sub-step: one ``pinocchio.aba`` and one compiled call (``substep.euler_friction``: the
 Euler update and the next sub-step's friction), or with implicit friction ``crba`` + ``nonLinearEffects`` and
@@ -37,7 +37,6 @@ in numpy: it runs only while a brake is engaged.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable
 from typing import Literal
 
@@ -129,9 +128,20 @@ class Plant:
         self._ddq = np.zeros(self.n)  # the free explicit path's q̈ of the last sub-step
         self._work = np.zeros((self.n, self.n + 1))  # implicit friction: the Cholesky factor and Δq̇
         self._has_external = joint_torque is not None or joint_torque_into is not None or hand_force is not None
+        self._noise = np.zeros(self.n)  # the sensor noise of one measurement, drawn in place
         self.brakes = np.zeros(self.n, dtype=bool)
         self._any_brake = False
+        self._make_delay_queue()
         self.reset(np.zeros(self.n), np.zeros(self.n))
+
+    def _make_delay_queue(self) -> None:
+        """The commands behind the actuation delay: a ring of delay_steps + 2 rows and their first sub-steps. A
+        command acts delay_steps sub-steps after its step began and every step runs at least one, so at most
+        delay_steps are still queued when the next one comes: with it, delay_steps + 1 rows, and the row acting
+        (``tau_applied``) is never the one written."""
+        self._slots = list(np.zeros((self.delay_steps + 2, self.n)))  # the ring's rows (views, made once)
+        self._acts_at = [0] * (self.delay_steps + 2)
+        self._head = self._queued = 0
 
     # ---- state ---------------------------------------------------------------------------------------
     def reset(self, q0: FloatArray, dq0: FloatArray) -> None:
@@ -143,7 +153,7 @@ class Plant:
         self.brake_load = np.zeros(self.n)
         self.ticks = 0
         self.rng = np.random.default_rng(self.seed)
-        self._pending: deque[tuple[int, FloatArray]] = deque()  # (first sub-step it acts in, command), delayed
+        self._head = self._queued = 0  # no command queued behind the actuation delay
 
     @property
     def t(self) -> float:
@@ -205,14 +215,18 @@ class Plant:
             tau_motor = np.minimum(np.maximum(tau, self._neg_torque_limit, out=out), self.torque_limit, out=out)
             self._hold(tau_motor, steps, held)
             return
-        tau_motor = np.minimum(np.maximum(tau, self._neg_torque_limit), self.torque_limit)  # queued: its own array
-        pending = self._pending
-        pending.append((self.ticks + self.delay_steps, tau_motor))
+        slots, acts_at, size = self._slots, self._acts_at, len(self._slots)
+        slot = (self._head + self._queued) % size
+        np.minimum(np.maximum(tau, self._neg_torque_limit, out=slots[slot]), self.torque_limit, out=slots[slot])
+        acts_at[slot] = self.ticks + self.delay_steps
+        self._queued += 1
         end = self.ticks + steps
         while self.ticks < end:
-            while pending and pending[0][0] <= self.ticks:
-                self.tau_applied = pending.popleft()[1]
-            until = min(end, pending[0][0]) if pending else end
+            while self._queued and acts_at[self._head] <= self.ticks:
+                self.tau_applied = slots[self._head]  # the plant's own array, a row of the ring
+                self._head = (self._head + 1) % size
+                self._queued -= 1
+            until = min(end, acts_at[self._head]) if self._queued else end
             self._hold(self.tau_applied, until - self.ticks, held)
 
     def _hold(self, tau_motor: FloatArray, steps: int, held: FloatArray | None) -> None:
@@ -274,15 +288,19 @@ class Plant:
         return q, dq
 
     def measure_into(self, q: FloatArray, dq: FloatArray) -> None:
-        """``measure`` written into the caller's arrays (nothing allocated without noise or quantisation)."""
+        """``measure`` written into the caller's arrays; allocates nothing (the noise is drawn into the plant's own
+        array: σ · z with z from ``standard_normal``, the values ``normal(0, σ)`` gives)."""
         q[...] = self.q
         dq[...] = self.dq
+        noise = self._noise
         if self.noise_q > 0:
-            q += self.rng.normal(0.0, self.noise_q, self.n)
+            self.rng.standard_normal(out=noise)
+            q += np.multiply(noise, self.noise_q, out=noise)
         if self.noise_dq > 0:
-            dq += self.rng.normal(0.0, self.noise_dq, self.n)
-        if self.encoder_resolution:
-            q[...] = np.round(q / self.encoder_resolution) * self.encoder_resolution
+            self.rng.standard_normal(out=noise)
+            dq += np.multiply(noise, self.noise_dq, out=noise)
+        if self.encoder_resolution:  # round(q / resolution) · resolution, in place
+            np.multiply(np.round(np.divide(q, self.encoder_resolution, out=q), out=q), self.encoder_resolution, out=q)
 
     def energy(self) -> float:
         """Kinetic + potential energy [J] of the true state (armature included in the kinetic part)."""
