@@ -26,8 +26,8 @@ Model::
 - Deterministic: the same inputs and seed give the same trajectory bit for bit. Time is an integer
   sub-step count, so it does not drift.
 - Ownership: ``q``, ``dq``, ``ddq`` and ``tau_applied`` are the plant's own arrays, rewritten in place by the
-  next ``step`` on the free path (copy them to keep a value); the braked path and a command queued behind
-  an actuation delay allocate new ones.
+  next ``step`` on the free path (copy them to keep a value), with or without an actuation delay (its queue is
+  a preallocated ring) and with ``joint_torque_into``; the braked path allocates new ones.
 
 Cost per free sub-step: one ``pinocchio.aba`` and one compiled call (``substep.euler_friction``: the
 Euler update and the next sub-step's friction), or with implicit friction ``crba`` + ``nonLinearEffects`` and
@@ -37,7 +37,6 @@ in numpy: it runs only while a brake is engaged.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable
 from typing import Literal
 
@@ -66,6 +65,8 @@ class Plant:
         integrator: ``"explicit_friction"`` or ``"implicit_friction"`` (module docstring).
         coulomb_velocity: v_c of the smoothed Coulomb term [rad/s].
         joint_torque: τ_ext(t) [N·m], added to the actuator torque (None: none).
+        joint_torque_into: ``joint_torque_into(t, base, out)`` writes base + τ_ext(t) into ``out`` (n,; may be
+            ``base``): the same load without an array per sub-step (None: none; give at most one of the two).
         hand_force: F_hand(t) [N] in the world frame at the hand (None: none).
         noise_q, noise_dq: standard deviation of the measurement noise [rad], [rad/s] (0: none).
         encoder_resolution: joint-side position quantum [rad] (None: none).
@@ -85,6 +86,7 @@ class Plant:
         integrator: Integrator = DEFAULT_INTEGRATOR,
         coulomb_velocity: float = 0.01,
         joint_torque: TimeFunction | None = None,
+        joint_torque_into: Callable[[float, FloatArray, FloatArray], None] | None = None,
         hand_force: TimeFunction | None = None,
         noise_q: float = 0.0,
         noise_dq: float = 0.0,
@@ -96,6 +98,8 @@ class Plant:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, not {integrator!r}")
         if not actuation_delay >= 0.0:
             raise ValueError(f"actuation_delay must be >= 0 s, got {actuation_delay}")
+        if joint_torque is not None and joint_torque_into is not None:
+            raise ValueError("give joint_torque or joint_torque_into, not both")
         self.model = model
         self.data = model.createData()
         self.n = model.nv
@@ -110,6 +114,7 @@ class Plant:
         self.integrator: Integrator = integrator
         self.coulomb_velocity = coulomb_velocity
         self.joint_torque = joint_torque
+        self.joint_torque_into = joint_torque_into
         self.hand_force = hand_force
         self.noise_q = noise_q
         self.noise_dq = noise_dq
@@ -122,10 +127,21 @@ class Plant:
         self._tau_motor = np.zeros(self.n)  # the saturated command without actuation delay
         self._ddq = np.zeros(self.n)  # the free explicit path's q̈ of the last sub-step
         self._work = np.zeros((self.n, self.n + 1))  # implicit friction: the Cholesky factor and Δq̇
-        self._has_external = joint_torque is not None or hand_force is not None
+        self._has_external = joint_torque is not None or joint_torque_into is not None or hand_force is not None
+        self._noise = np.zeros(self.n)  # the sensor noise of one measurement, drawn in place
         self.brakes = np.zeros(self.n, dtype=bool)
         self._any_brake = False
+        self._make_delay_queue()
         self.reset(np.zeros(self.n), np.zeros(self.n))
+
+    def _make_delay_queue(self) -> None:
+        """The commands behind the actuation delay: a ring of delay_steps + 2 rows and their first sub-steps. A
+        command acts delay_steps sub-steps after its step began and every step runs at least one, so at most
+        delay_steps are still queued when the next one comes: with it, delay_steps + 1 rows, and the row acting
+        (``tau_applied``) is never the one written."""
+        self._slots = list(np.zeros((self.delay_steps + 2, self.n)))  # the ring's rows (views, made once)
+        self._acts_at = [0] * (self.delay_steps + 2)
+        self._head = self._queued = 0
 
     # ---- state ---------------------------------------------------------------------------------------
     def reset(self, q0: FloatArray, dq0: FloatArray) -> None:
@@ -137,7 +153,7 @@ class Plant:
         self.brake_load = np.zeros(self.n)
         self.ticks = 0
         self.rng = np.random.default_rng(self.seed)
-        self._pending: deque[tuple[int, FloatArray]] = deque()  # (first sub-step it acts in, command), delayed
+        self._head = self._queued = 0  # no command queued behind the actuation delay
 
     @property
     def t(self) -> float:
@@ -161,6 +177,8 @@ class Plant:
     def external_torque(self, t: float, q: FloatArray) -> FloatArray:
         """τ_ext(t) + Jᵀ F_hand(t) [N·m] at time t and pose q."""
         tau = np.zeros(self.n) if self.joint_torque is None else np.asarray(self.joint_torque(t), dtype=float)
+        if self.joint_torque_into is not None:
+            self.joint_torque_into(t, tau, tau)
         if self.hand_force is not None:
             J = pin.computeFrameJacobian(
                 self.model, self.data, q, self.hand_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -197,14 +215,18 @@ class Plant:
             tau_motor = np.minimum(np.maximum(tau, self._neg_torque_limit, out=out), self.torque_limit, out=out)
             self._hold(tau_motor, steps, held)
             return
-        tau_motor = np.minimum(np.maximum(tau, self._neg_torque_limit), self.torque_limit)  # queued: its own array
-        pending = self._pending
-        pending.append((self.ticks + self.delay_steps, tau_motor))
+        slots, acts_at, size = self._slots, self._acts_at, len(self._slots)
+        slot = (self._head + self._queued) % size
+        np.minimum(np.maximum(tau, self._neg_torque_limit, out=slots[slot]), self.torque_limit, out=slots[slot])
+        acts_at[slot] = self.ticks + self.delay_steps
+        self._queued += 1
         end = self.ticks + steps
         while self.ticks < end:
-            while pending and pending[0][0] <= self.ticks:
-                self.tau_applied = pending.popleft()[1]
-            until = min(end, pending[0][0]) if pending else end
+            while self._queued and acts_at[self._head] <= self.ticks:
+                self.tau_applied = slots[self._head]  # the plant's own array, a row of the ring
+                self._head = (self._head + 1) % size
+                self._queued -= 1
+            until = min(end, acts_at[self._head]) if self._queued else end
             self._hold(self.tau_applied, until - self.ticks, held)
 
     def _hold(self, tau_motor: FloatArray, steps: int, held: FloatArray | None) -> None:
@@ -226,14 +248,18 @@ class Plant:
             # the external load: a time function alone (the scenarios' disturbance) is called directly, without
             # external_torque's checks; with a hand force, external_torque adds Jᵀ F
             timed = self.joint_torque if self.hand_force is None else None
-            external = self.external_torque if self._has_external and timed is None else None
+            into = self.joint_torque_into if self.hand_force is None else None
+            external = self.external_torque if self.hand_force is not None else None
             t0 = self.ticks
             if implicit:
                 ddq = self.ddq  # written in place by every sub-step
             tau_ext = self._tau_ext
             friction(tau_motor, dq, viscous, coulomb, inv_vc, tau_net)
             for i in range(steps):
-                if timed is not None:
+                if into is not None:  # tau_net + τ_ext, into the plant's own array
+                    into((t0 + i) * h, tau_net, tau_ext)
+                    tau_i = tau_ext
+                elif timed is not None:
                     tau_i = np.add(tau_net, timed((t0 + i) * h), tau_ext)
                 elif external is not None:
                     tau_i = np.add(tau_net, external((t0 + i) * h, q), tau_ext)
@@ -262,15 +288,19 @@ class Plant:
         return q, dq
 
     def measure_into(self, q: FloatArray, dq: FloatArray) -> None:
-        """``measure`` written into the caller's arrays (nothing allocated without noise or quantisation)."""
+        """``measure`` written into the caller's arrays; allocates nothing (the noise is drawn into the plant's own
+        array: σ · z with z from ``standard_normal``, the values ``normal(0, σ)`` gives)."""
         q[...] = self.q
         dq[...] = self.dq
+        noise = self._noise
         if self.noise_q > 0:
-            q += self.rng.normal(0.0, self.noise_q, self.n)
+            self.rng.standard_normal(out=noise)
+            q += np.multiply(noise, self.noise_q, out=noise)
         if self.noise_dq > 0:
-            dq += self.rng.normal(0.0, self.noise_dq, self.n)
-        if self.encoder_resolution:
-            q[...] = np.round(q / self.encoder_resolution) * self.encoder_resolution
+            self.rng.standard_normal(out=noise)
+            dq += np.multiply(noise, self.noise_dq, out=noise)
+        if self.encoder_resolution:  # round(q / resolution) · resolution, in place
+            np.multiply(np.round(np.divide(q, self.encoder_resolution, out=q), out=q), self.encoder_resolution, out=q)
 
     def energy(self) -> float:
         """Kinetic + potential energy [J] of the true state (armature included in the kinetic part)."""
