@@ -211,6 +211,31 @@ def _modes(tmp_path: Path, exercises: list[dict[str, Any]]) -> list[Any]:
         run.loop.ring.close()
 
 
+@pytest.mark.parametrize("unattended", [True, False])
+def test_a_real_time_pause_ends_the_run_only_when_no_operator_can_resume_it(tmp_path: Path, unattended: bool) -> None:
+    """In real time the same catch pauses; with an operator input the run holds PAUSED (here: until the cycle
+    budget), with none (``run_unattended``: no socket, no keys) it ends as under lockstep, in the hold after
+    the pause. Bounded in cycles (8 s of them, about 3× the unattended run's length), not in wall time."""
+    fast = _exercise()
+    fast["targets"][0].pop("duration")
+    session, patient = _files(tmp_path, [fast], {"strength": 0.0, "spasticity_gain": 50.0, "catch_velocity": 0.5}, 20.0)
+    run = assemble(session=str(session), patient=str(patient), fast=False, hold_s=0.2)
+    assert not run.loop.scheduler.lockstep
+    if unattended:
+        run.loop.run_unattended()
+    budget = round(8.0 * run.rate_hz)
+    try:
+        outcome = run.loop.run(max_cycles=budget)
+    finally:
+        run.loop.joints.shutdown()
+        run.loop.ring.close()
+    pause = next(e.cycle for e in run.supervisor.log.records if e.cause == "spasticity_catch")
+    if unattended:
+        assert outcome == "paused: spasticity_catch" and run.loop.cycle < budget
+    else:
+        assert outcome == "max_cycles" and run.supervisor.state.value == "PAUSED" and pause < budget
+
+
 def test_the_default_virtual_arm_is_no_heavier_than_each_joints_own_dynamics(tmp_path: Path) -> None:
     (default,), robot = _modes(tmp_path, [_exercise("transparent")]), load_robot()
     own = np.diag(robot.mass_matrix(np.radians([10.0, 10.0, 0.0, 20.0, 0.0])))  # at the exercise's start

@@ -5,7 +5,8 @@ the ``exort ctl`` socket; a reset first fault-resets the joints: ``FaultResetInp
 SIGTERM and SIGHUP into an operator stop (a second Ctrl-C deactivates at once), runs the loop, then tears
 everything down on every exit path (the joints shut down first, so a failed shutdown is reported once
 the rest is closed) and writes and prints the summary. Real-time rules: all of this runs outside the
-control cycle; the only hook inside it is the live display, every ``rate / 50`` cycles. Times in s.
+control cycle; the only hook inside it is the live display, every ``rate / 50`` cycles. A run with no operator
+input (no socket, no keys) is ``ControlLoop.run_unattended``: a pause or a latched stop ends it. Times in s.
 """
 
 from __future__ import annotations
@@ -178,6 +179,8 @@ def _run_loop(run: Assembled, out: Path, options: SessionOptions, record: Record
                       file=sys.stderr)
             if keys is not None and keys.start():
                 print(f"exort run: {KEYS_HELP}", file=sys.stderr)
+            elif server is None:  # nobody could resume a pause or reset a fault
+                loop.run_unattended()
             with warnings.catch_warnings():
                 warnings.simplefilter("always", RealtimeWarning)
                 warnings.showwarning = _print_warning

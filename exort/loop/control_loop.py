@@ -152,13 +152,19 @@ class ControlLoop:
         self._started = False  # the controller has run
         self._fresh_ref = True  # the next CONTROL cycle tracks self.ref (the start, or a reset's reference)
         self._reported: set[int] = set()  # watched workers whose error went to the supervisor
-        # nobody to reset a latched stop: lockstep, or a fault drill
-        self._end_latched = self.scheduler.lockstep or self.drill is not None
+        # nobody to resume a pause or reset a latched stop: lockstep, a fault drill, or ``run_unattended``
+        self._unattended = self.scheduler.lockstep
+        self._end_latched = self._unattended or self.drill is not None
 
     # ---- control of the run ------------------------------------------------------------------------
     def watch(self, worker: Watched) -> None:
         """Check ``worker.error`` every cycle; a stored exception goes to the supervisor (a fault)."""
         self.watched.append(worker)
+
+    def run_unattended(self) -> None:
+        """No operator can act on this run (no control socket, no keys): a pause (a monitor's yield) or a latched
+        stop ends it, as under lockstep, instead of holding until someone resumes or resets."""
+        self._unattended = self._end_latched = True
 
     def request_stop(self, cause: str) -> None:
         """Ask for a controlled stop: the supervisor's STOP at the next cycle, then the run ends once at rest
@@ -298,8 +304,9 @@ class ControlLoop:
         """
         sup = self.supervisor
         s = sup.state
-        # a pause under lockstep (simulated time: nobody to resume it) ends the run as a latched stop does
-        unattended_pause = s is _PAUSED and self.scheduler.lockstep
+        # a pause nobody can resume (lockstep's simulated time, or no operator input) ends the run as a latched
+        # stop does
+        unattended_pause = s is _PAUSED and self._unattended
         if s not in _END_STATES and not unattended_pause:
             if self._stop_cycles_left > 0:  # not at rest any more: the final hold starts over
                 self._stop_cycles_left = -1
