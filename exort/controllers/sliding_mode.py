@@ -11,11 +11,16 @@ own pole); reach(σ_j) is clamped to ρ_j = κR_j/M_jj (κ = ``reach_share``, R 
 term adds at most Σ_k |M_jk| ρ_k to u̇_j whatever σ; the exponent's cap is the smaller of
 ln(1 + κR_j/M_jj(0))/ln K₃ and the sampled step's ln((1/h − λ)/ln K₃)/ln K₃ (``sampled_sigma_cap``). u = w + f(q̇):
 the nominal friction is added at the measured velocity, not integrated. Anti-windup: u within ±peak torque
-after each step, the written torque taken back by ``track``. Derivations: ``docs/controllers.md``.
+after each step, the written torque taken back by ``track``. Shaped approach (``approach: shaped``, the
+bounded law's default): after a reset the law tracks q_d + δ, δ a time-optimal jerk-limited offset from the
+measured error to 0 with |δ̈_j|, |δ⃛_j| within shares of τ_peak and R on M(q₀) (``approach``), so σ₀ ≈ 0
+instead of α₂|s₀|^γ (≈ α₁α₂e₀, which the budget ρ takes α₁α₂|e₀|/ρ to reach); s and σ are then those of
+q − q_r. Derivations: ``docs/controllers.md``.
 
 Units: rad, rad/s, rad/s², N·m; α₁, α₂, λ in 1/s; K₁, K₂ in rad/s² (static law) or rad/s³ (dynamic law).
 Real-time safe ``update``: for the dynamic law one ``computeABADerivatives`` and one ``crba`` around two
-compiled calls (``kernels.friction_compensated``, ``kernels.dynamic_law``), for the static law one RNEA
+compiled calls (``kernels.friction_compensated``, ``kernels.dynamic_law``; during the approach a third,
+``approach.shifted_reference``), for the static law one RNEA
 between two. The dynamic law's outputs (u, the diagnostics, the ELM gains) are rows of two preallocated tables
 used in turn: ``update``'s torque and ``diagnostics()`` are rewritten two updates later (copy them to keep
 them), and the law allocates no array of its own (Pinocchio's bindings return copies). The static law
@@ -29,12 +34,31 @@ import pinocchio as pin
 
 from exort.controllers import kernels
 from exort.controllers.accel import AccelerationEstimator
+from exort.controllers.approach import ShapedApproach
 from exort.controllers.base import ModelBased, per_joint
 from exort.controllers.elm import ElmConfig, ElmGains
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
 from hal.config_section import Section
 from hal.types import FloatArray, JointState
+
+#: the shaped approach's default torque and rate shares (``approach.ShapedApproach``), chosen by the sweep in
+#: docs/reproduction.md ("The shaped approach"): the largest torque share with no failure on S2 at 10 Hz
+APPROACH_TORQUE_SHARE = 0.4
+APPROACH_RATE_SHARE = 0.75
+
+
+def _check_law(dynamic: bool, gamma: float, k3: FloatArray | None, reach_share: float | None,
+               approach: tuple[float, float] | None) -> None:
+    """Refuse a law ``SlidingMode`` cannot run (ValueError naming the argument)."""
+    if not 0.0 < gamma < 2.0:
+        raise ValueError(f"gamma must be in (0, 2), got {gamma}")
+    if k3 is not None and not np.all(np.asarray(k3) > 1.0):
+        raise ValueError(f"k3 must be > 1, got {k3}")
+    if reach_share is not None and not 0.0 < reach_share <= 1.0:
+        raise ValueError(f"reach_share must be in (0, 1], got {reach_share}")
+    if approach is not None and (reach_share is None or not dynamic):
+        raise ValueError("a shaped approach needs the dynamic law with a reach_share")
 
 
 def _unused_elm_args(n: int) -> kernels.ElmArgs:
@@ -64,6 +88,8 @@ class SlidingMode(ModelBased):
         reach_pole: slope of the reaching term at 0 [1/s] per joint (its boundary layer), or None for the
             printed sign law.
         reach_share: share of the torque-rate limit the reaching term may take (0, 1], or None for no bound.
+        approach: the shaped approach's (torque share, rate share) (``approach.ShapedApproach``, needs
+            ``reach_share``), or None to track q_d from the start.
     """
 
     def __init__(
@@ -85,13 +111,9 @@ class SlidingMode(ModelBased):
         rate_limit: FloatArray | None = None,
         reach_pole: FloatArray | None = None,
         reach_share: float | None = None,
+        approach: tuple[float, float] | None = None,
     ) -> None:
-        if not 0.0 < gamma < 2.0:
-            raise ValueError(f"gamma must be in (0, 2), got {gamma}")
-        if k3 is not None and not np.all(np.asarray(k3) > 1.0):
-            raise ValueError(f"k3 must be > 1, got {k3}")
-        if reach_share is not None and not 0.0 < reach_share <= 1.0:
-            raise ValueError(f"reach_share must be in (0, 1], got {reach_share}")
+        _check_law(dynamic, gamma, k3, reach_share, approach)
         super().__init__(robot, name)
         n = self.n
         self.dynamic = dynamic
@@ -110,6 +132,7 @@ class SlidingMode(ModelBased):
         #: the reaching term's torque-rate budget [N·m/s] per joint (inf: unbounded, the printed law)
         self.reach_budget = self.rate_limit * (np.inf if reach_share is None else reach_share)
         self.accel = AccelerationEstimator(n, accel_cutoff_hz)
+        self.approach = None if approach is None else ShapedApproach(self.torque_limit, self.rate_limit, *approach)
         self.elm = ElmGains(elm, n, self.k1, self.k2) if elm is not None else None
         self._par = self._kernel_params()
         self._exponential = self.k3 is not None
@@ -162,12 +185,15 @@ class SlidingMode(ModelBased):
 
     # ---- protocol ---------------------------------------------------------------------------------
     def reset(self, state: JointState, ref: Reference) -> None:
-        """Clear the integrator, filter and adaptive weights; u starts at the static equivalent torque."""
+        """Clear the integrator, filter and adaptive weights; u starts at the static equivalent torque (of the
+        shaped reference, with a shaped approach: ``start_approach``)."""
+        self._par[kernels.SIGMA_CAP] = self.sigma_cap  # until the first step gives the period (sampled_sigma_cap)
+        if self.approach is not None:
+            ref = self.start_approach(state, ref)
         de = state.dq - ref.dq
         a0 = ref.ddq - self.alpha1 * de
         self.u = kernels.static_torque(pin.rnea(self.model, self.data, state.q, state.dq, a0), state.dq, self._par)
         self._saturated = np.abs(self.u) >= self.torque_limit
-        self._par[kernels.SIGMA_CAP] = self.sigma_cap  # until the first step gives the period (sampled_sigma_cap)
         self._friction = -kernels.friction_compensated(np.zeros(self.n), state.dq, self._par)
         self._period = np.inf
         self.accel.reset(state.dq, a0)  # the model's q̈ under u0 (exact unless u0 was clipped)
@@ -181,6 +207,24 @@ class SlidingMode(ModelBased):
             if self.elm is not None:
                 self._diag.update(K1=self.elm.gains[0], K2=self.elm.gains[1])
 
+    def start_approach(self, state: JointState, ref: Reference) -> Reference:
+        """Plan the shaped approach from the measured state and return the reference at its start (q_r = q).
+
+        Only the joints whose unshaped reaching term would start beyond its budget, |reach(σ₀_j)| > ρ_j with
+        ρ_j = κR_j/M_jj(q₀) and the unshaped σ₀ = α₂|s₀|^γ sign s₀ (u starts at the static equivalent torque, so
+        ṡ₀ = 0), are shaped: on the others σ falls at the boundary layer's own pole, and sensor noise at a start
+        on the reference moves nothing.
+        """
+        assert self.approach is not None
+        e0, de0 = state.q - ref.q, state.dq - ref.dq
+        s0 = de0 + self.alpha1 * e0
+        sigma0 = self.alpha2 * np.abs(s0) ** self.gamma * np.sign(s0)
+        upper = pin.crba(self.model, self.data, state.q)  # M's upper triangle
+        mass = np.triu(upper) + np.triu(upper, 1).T
+        clamped = np.abs(self.reach(sigma0, self.k1, self.k2)) > self.reach_budget / np.diag(mass)
+        self.approach.start(np.where(clamped, e0, 0.0), np.where(clamped, de0, 0.0), mass)
+        return self.approach.shift(ref, 0.0)
+
     def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
         """One control step; returns the torque command [N·m] (within ±peak torque)."""
         q = state.q
@@ -192,6 +236,8 @@ class SlidingMode(ModelBased):
             self._diag = {"s": s}
             return self.u
 
+        if self.approach is not None:
+            ref = self.approach.shift(ref, dt)
         # after a late cycle (dt longer than the shortest positive period since reset, i.e. the control
         # period) the command was held through the gap: u and the ELM advance by one period, not by the gap
         # (see track); a cycle in which no time has passed (dt <= 0) advances them by nothing
@@ -263,6 +309,7 @@ class SlidingMode(ModelBased):
         if k3 is not None:
             params.require("k3", k3, 1.0, strict=True, joints=robot.joint_names)
         pole, share, sigma_cap = _reaching_config(robot, params, dynamic, alpha1, alpha2, k3)
+        approach = _approach_config(params, share is not None)
         elm_cfg = None
         if params.choice("gains", ("constant", "elm"), "constant") == "elm":
             if not dynamic:
@@ -278,7 +325,7 @@ class SlidingMode(ModelBased):
             params.require("rate_limit", rate, 0.0, strict=True, joints=robot.joint_names)
         return cls(robot, name, dynamic=dynamic, alpha1=alpha1, alpha2=alpha2, gamma=gamma, k1=k1, k2=k2, k3=k3,
                    sigma_cap=sigma_cap, elm=elm_cfg, accel_cutoff_hz=accel, friction_compensation=friction,
-                   rate_limit=rate, reach_pole=pole, reach_share=share)
+                   rate_limit=rate, reach_pole=pole, reach_share=share, approach=approach)
 
 
 def derived_sigma_cap(robot: RobotModel, budget: FloatArray, k3: FloatArray) -> FloatArray:
@@ -321,3 +368,19 @@ def _reaching_config(robot: RobotModel, params: Section, dynamic: bool, alpha1: 
     rate = np.asarray(robot.torque_rate_limit, dtype=float) * share
     cap = params.vector("sigma_cap", robot.n, None)
     return pole, share, derived_sigma_cap(robot, rate, k3) if cap is None else cap
+
+
+def _approach_config(params: Section, bounded: bool) -> tuple[float, float] | None:
+    """The shaped approach's (torque share, rate share) from a dynamic law's params, or None.
+
+    ``approach: shaped`` (the default of the bounded law) with ``approach_torque_share`` and
+    ``approach_rate_share`` in (0, 1] (defaults ``APPROACH_TORQUE_SHARE``, ``APPROACH_RATE_SHARE``);
+    ``approach: none`` tracks q_d from the start. The unbounded (``bounded: false``) and static laws track q_d
+    and take none of these keys (``done`` refuses them).
+    """
+    if not bounded:
+        return None
+    if params.choice("approach", ("shaped", "none"), "shaped") == "none":
+        return None
+    return (params.number("approach_torque_share", APPROACH_TORQUE_SHARE, lo=1e-6, hi=1.0),
+            params.number("approach_rate_share", APPROACH_RATE_SHARE, lo=1e-6, hi=1.0))

@@ -1,0 +1,173 @@
+"""The shaped approach of the dynamic sliding-mode law: a time-optimal, jerk-limited offset onto the reference.
+
+Started off its reference, the bounded dynamic law's σ₀ ≈ α₁α₂e₀ grows as the bandwidth squared while σ may
+fall at most at ρ_j = κR_j/M_jj: the error crawls at ρ_j/(α₁α₂). ``approach: shaped`` makes the law track
+q_r = q_d + δ instead, δ per joint the time-optimal move (Ruckig, ``Synchronization.No``) from (e₀, ė₀, 0)
+to rest at 0 with |δ̈_j| ≤ a_j = s_τ·τ_peak_j/M_jj(q₀) and |δ⃛_j| ≤ j_j = s_R·R_j/M_jj(q₀) (s_τ, s_R: the
+torque and rate shares). The approach's own torque Σ_k M_jk δ̈_k is then within s_τ(τ_peak_j +
+Σ_{k≠j} |M_jk| τ_peak_k/M_kk), near s_τ·τ_peak_j on this arm's nearly diagonal M, and its torque rate within
+the same with s_R and R: 1 − s of each drive stays for gravity, the coupling and q_d's own motion. e_r = q − q_r
+starts at 0 (σ₀ ≈ 0), and from its duration on δ ≡ 0: the law is then the unshaped one, bit for bit.
+Derivation: ``docs/controllers.md``. ``offset_move`` also gives ``bench/transient_bound.py`` its bound.
+
+Units: rad, rad/s, rad/s², rad/s³, s. Real-time rules: ``ShapedApproach.start`` plans (one Ruckig calculation,
+allocating; at reset); ``shift`` is one compiled call into preallocated rows per cycle and allocates nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import float64, njit, types
+from ruckig import InputParameter, Ruckig, Synchronization, Trajectory
+
+from exort.trajectory.reference import Reference
+from hal.types import FloatArray
+
+#: Ruckig's velocity limit for a move without one [rad/s]
+NO_VELOCITY_LIMIT = 1e6
+#: phases of one joint's jerk-limited profile (Ruckig's seven; no brake phase: the move starts at δ̈ = 0 and
+#: no velocity limit binds, so Ruckig never prepends one)
+PHASES = 7
+#: columns of a move's table: the phase's start time [s], δ, δ̇, δ̈ there and its constant jerk δ⃛
+T0, P, V, A, J = range(5)
+COLUMNS = 5
+
+_V = float64[:]
+_M = float64[:, :]
+_T = float64[:, :, :]
+
+
+@njit(types.void(_T, _V, float64, _M), cache=True, nogil=True, error_model="numpy")
+def offset_at(table: FloatArray, duration: FloatArray, t: float, out: FloatArray) -> None:
+    """δ, δ̇, δ̈, δ⃛ at t [s] into rows 0-3 of ``out`` (4, n): the cubic of the phase t is in; exactly 0 from
+    the joint's duration on."""
+    for j in range(duration.shape[0]):
+        if not t < duration[j]:
+            for r in range(4):
+                out[r, j] = 0.0
+            continue
+        k = PHASES - 1
+        while k > 0 and table[j, k, T0] > t:
+            k -= 1
+        row = table[j, k]
+        x = t - row[T0]
+        jerk = row[J]
+        out[0, j] = row[P] + x * (row[V] + x * (0.5 * row[A] + x * jerk / 6.0))
+        out[1, j] = row[V] + x * (row[A] + 0.5 * x * jerk)
+        out[2, j] = row[A] + x * jerk
+        out[3, j] = jerk
+
+
+@njit(types.boolean(_T, _V, float64, _V, _V, _V, _V, _M), cache=True, nogil=True, error_model="numpy")
+def shifted_reference(table: FloatArray, duration: FloatArray, t: float, q_d: FloatArray, dq_d: FloatArray,
+                      ddq_d: FloatArray, dddq_d: FloatArray, out: FloatArray) -> bool:
+    """q_r = q_d + δ and its three derivatives at t [s] into rows 0-3 of ``out`` (4, n); True while some joint's
+    move is still running at t."""
+    offset_at(table, duration, t, out)
+    running = False
+    for j in range(q_d.shape[0]):
+        out[0, j] += q_d[j]
+        out[1, j] += dq_d[j]
+        out[2, j] += ddq_d[j]
+        out[3, j] += dddq_d[j]
+        running = running or t < duration[j]
+    return running
+
+
+@dataclass(frozen=True)
+class OffsetMove:
+    """Per joint, the time-optimal move of an offset δ to rest at 0: ``table`` (n, PHASES, COLUMNS), the phases
+    (columns ``T0``, ``P``, ``V``, ``A``, ``J``), and ``duration`` (n,) [s]."""
+
+    table: FloatArray
+    duration: FloatArray
+
+    def sample(self, times: FloatArray) -> FloatArray:
+        """δ, δ̇, δ̈, δ⃛ at each of ``times`` [s]: a new (len(times), 4, n) array."""
+        out = np.empty((len(times), 4, self.duration.shape[0]))
+        for i, t in enumerate(times):
+            offset_at(self.table, self.duration, float(t), out[i])
+        return out
+
+
+def coupled_limits(mass: FloatArray, bound: FloatArray) -> FloatArray:
+    """Per joint k the largest |x_k| = θ_k·b_k/M_kk [rad/s² or rad/s³] for which |Σ_k M_jk x_k| ≤ b_j on every
+    joint j, whatever the signs of the x_k: with c_j = Σ_l |M_jl| b_l/M_ll, θ_k = min of b_j/c_j over the joints
+    j coupled to k (M_jk ≠ 0), so Σ_k |M_jk| θ_k b_k/M_kk ≤ (b_j/c_j)·c_j = b_j. ``mass`` (n, n) symmetric
+    [kg·m²], ``bound`` (n,) [N·m or N·m/s]."""
+    mass = np.asarray(mass, dtype=float)
+    own = np.diag(mass)
+    room = bound / (np.abs(mass) @ (bound / own))  # b_j / c_j, ≤ 1
+    theta = np.min(np.where(mass != 0.0, room[:, None], np.inf), axis=0)
+    return np.asarray(theta * bound / own, dtype=float)
+
+
+def offset_move(e0: FloatArray, de0: FloatArray, acceleration: FloatArray, jerk: FloatArray) -> OffsetMove:
+    """The per-joint time-optimal move from δ = e₀, δ̇ = ė₀, δ̈ = 0 to rest at 0 with |δ̈| ≤ ``acceleration``
+    and |δ⃛| ≤ ``jerk`` (per joint, > 0), no velocity limit, each joint on its own (``Synchronization.No``).
+
+    Raises:
+        ValueError: Ruckig found no move (a limit that is not a positive finite number).
+    """
+    e0, de0 = np.asarray(e0, dtype=float), np.asarray(de0, dtype=float)
+    n = e0.shape[0]
+    inp = InputParameter(n)
+    inp.synchronization = Synchronization.No
+    inp.current_position, inp.current_velocity = e0.tolist(), de0.tolist()
+    inp.current_acceleration = inp.target_position = inp.target_velocity = inp.target_acceleration = [0.0] * n
+    inp.max_velocity = [NO_VELOCITY_LIMIT] * n
+    inp.max_acceleration = np.asarray(acceleration, dtype=float).tolist()
+    inp.max_jerk = np.asarray(jerk, dtype=float).tolist()
+    traj = Trajectory(n)
+    try:
+        Ruckig(n).calculate(inp, traj)
+    except Exception as exc:  # RuckigError, or ValueError for a result code the binding cannot name
+        raise ValueError(f"no approach move from e0 {e0.tolist()}: {str(exc).splitlines()[0]}") from None
+    table = np.zeros((n, PHASES, COLUMNS))
+    for j, prof in enumerate(traj.profiles[0]):
+        table[j, :, T0] = np.concatenate([[0.0], np.cumsum(prof.t[:-1])])
+        table[j, :, P], table[j, :, V], table[j, :, A] = prof.p[:PHASES], prof.v[:PHASES], prof.a[:PHASES]
+        table[j, :, J] = prof.j
+    return OffsetMove(table, np.array([float(np.sum(p.t)) for p in traj.profiles[0]]))
+
+
+class ShapedApproach:
+    """The offset δ a dynamic law adds to its reference after a start (module docstring).
+
+    Args:
+        torque_peak, rate_limit: the drives' peak torque [N·m] and torque-rate limit [N·m/s], (n,).
+        torque_share, rate_share: the shares s_τ, s_R of them the move may spend on each joint's own inertia.
+    """
+
+    def __init__(self, torque_peak: FloatArray, rate_limit: FloatArray, torque_share: float, rate_share: float):
+        self.torque_share, self.rate_share = torque_share, rate_share
+        self._torque = torque_share * np.asarray(torque_peak, dtype=float)
+        self._rate = rate_share * np.asarray(rate_limit, dtype=float)
+        n = self._torque.shape[0]
+        self.move = OffsetMove(np.zeros((n, PHASES, COLUMNS)), np.zeros(n))
+        self.t = 0.0  # time since the start [s], advanced by each update's dt
+        self.running = False
+        self._rows = np.zeros((4, n))
+        self._shaped = Reference(*self._rows)
+
+    def start(self, e0: FloatArray, de0: FloatArray, mass: FloatArray) -> None:
+        """Plan the move of δ from (e₀, ė₀) [rad, rad/s] within the torque and rate shares on the mass matrix
+        M(q₀) [kg·m²] (``coupled_limits``); a joint with e₀ = ė₀ = 0 does not move. Not real-time (one Ruckig
+        calculation)."""
+        self.move = offset_move(e0, de0, coupled_limits(mass, self._torque), coupled_limits(mass, self._rate))
+        self.t = 0.0
+        self.running = bool(np.any(self.move.duration > 0.0))
+
+    def shift(self, ref: Reference, dt: float) -> Reference:
+        """The reference to track now: q_d + δ at the approach's time (then advanced by dt > 0 [s]), or ``ref``
+        itself once δ ≡ 0. The shaped one is rewritten by the next call. Real-time safe."""
+        if not self.running:
+            return ref
+        move = self.move
+        self.running = shifted_reference(move.table, move.duration, self.t, ref.q, ref.dq, ref.ddq, ref.dddq,
+                                         self._rows)
+        if dt > 0.0:
+            self.t += dt
+        return self._shaped if self.running else ref
