@@ -2,8 +2,9 @@
 
 The paper scenarios start off their reference (S2 by up to 4.85 rad), so their ISE is set by the first half
 second. For each joint this script computes the ISE of the fastest possible move onto the reference that
-respects the joint's own actuator: Ruckig's time-optimal, jerk-limited trajectory of the offset
-δ = q − q_d from (e₀, ė₀, 0) to rest at 0, with |δ̈| ≤ τ_peak/M_jj(q₀) and |δ⃛| ≤ Ṙ/M_jj(q₀), i.e. 100 % of
+respects the joint's own actuator: the time-optimal, jerk-limited move (``approach.offset_move``, Ruckig, each
+joint on its own, as the dynamic law's shaped approach plans) of the offset δ = q − q_d from (e₀, ė₀, 0) to
+rest at 0, with |δ̈| ≤ τ_peak/M_jj(q₀) and |δ⃛| ≤ Ṙ/M_jj(q₀), i.e. 100 % of
 the joint's peak torque and torque-rate limit spent on its own inertia at the start pose, nothing left for
 gravity, q_d's own motion or the coupling, and no velocity limit. It is an estimate, not a proof of a floor
 (the inertia changes along the move, and the coupling can help a joint, as it helps PD + g's shoulder
@@ -19,8 +20,8 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from ruckig import InputParameter, Ruckig, Synchronization, Trajectory
 
+from exort.controllers.approach import offset_move
 from exort.model import RobotModel, load_robot
 from exort.research.robust import run_indices
 from exort.research.scenario import Scenario, load_scenario
@@ -33,21 +34,11 @@ def offset_ise(sc: Scenario, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]
     """Per joint: the ISE [rad²·s] of the time-optimal offset move (module docstring) and its duration [s]."""
     ref = sc.reference.start(sc.q0, sc.dq0)
     inertia = np.diag(robot.mass_matrix(np.asarray(sc.q0, dtype=float)))
-    n = robot.n
-    inp = InputParameter(n)
-    inp.synchronization = Synchronization.No
-    inp.current_position = (np.asarray(sc.q0) - ref.q).tolist()
-    inp.current_velocity = (np.asarray(sc.dq0) - ref.dq).tolist()
-    inp.current_acceleration = [0.0] * n
-    inp.target_position = inp.target_velocity = inp.target_acceleration = [0.0] * n
-    inp.max_velocity = [1e6] * n
-    inp.max_acceleration = (np.asarray(robot.torque_peak) / inertia).tolist()
-    inp.max_jerk = (np.asarray(robot.torque_rate_limit) / inertia).tolist()
-    traj = Trajectory(n)
-    Ruckig(n).calculate(inp, traj)
-    times = np.arange(0.0, traj.duration + STEP_S, STEP_S)
-    offset = np.array([traj.at_time(float(t))[0] for t in times])
-    return (offset**2).sum(axis=0) * STEP_S, np.asarray(traj.independent_min_durations)
+    move = offset_move(np.asarray(sc.q0) - ref.q, np.asarray(sc.dq0) - ref.dq, robot.torque_peak / inertia,
+                       robot.torque_rate_limit / inertia)
+    times = np.arange(0.0, move.duration.max() + STEP_S, STEP_S)
+    offset = move.sample(times)[:, 0]
+    return (offset**2).sum(axis=0) * STEP_S, move.duration
 
 
 def main() -> None:
