@@ -66,12 +66,17 @@ spd = st.lists(st.floats(-1.0, 1.0), min_size=25, max_size=25).map(
 
 
 @settings(max_examples=60, deadline=None)
-@given(mass=spd, bound=st.lists(st.floats(1.0, 100.0), min_size=5, max_size=5).map(np.array))
-def test_coupled_limits_keep_every_joints_torque_within_its_bound(mass: FloatArray, bound: FloatArray) -> None:
-    x = coupled_limits(mass, bound)
+@given(mass=spd, bound=st.lists(st.floats(1.0, 100.0), min_size=5, max_size=5).map(np.array),
+       moving=st.lists(st.booleans(), min_size=5, max_size=5).map(np.array))
+def test_coupled_limits_keep_every_joints_torque_within_its_bound(mass: FloatArray, bound: FloatArray,
+                                                                  moving: FloatArray) -> None:
+    """Whatever the signs of the moving joints' accelerations at their limits, every joint's torque M x stays
+    within its bound; fewer moving joints leave each of them at least as much."""
+    x, x_all = coupled_limits(mass, bound, moving), coupled_limits(mass, bound)
     assert np.all(x > 0.0) and np.all(x <= bound / np.diag(mass) * (1 + 1e-12))
+    assert np.all(x >= x_all * (1 - 1e-12))
     for signs in itertools.product((-1.0, 1.0), repeat=5):
-        assert np.all(np.abs(mass @ (np.array(signs) * x)) <= bound * (1 + 1e-9))
+        assert np.all(np.abs(mass @ (np.array(signs) * x * moving)) <= bound * (1 + 1e-9))
     assert coupled_limits(np.diag(np.diag(mass)), bound) == pytest.approx(bound / np.diag(mass))
 
 
@@ -87,9 +92,9 @@ errors = st.lists(st.floats(-3.0, 3.0), min_size=5, max_size=5).map(np.array)
 @settings(max_examples=25, deadline=None)
 @given(e0=errors, de0=errors)
 def test_sigma_starts_near_zero_on_every_shaped_joint(robot: RobotModel, e0: FloatArray, de0: FloatArray) -> None:
-    """At the first update σ_j ≈ 0 on the joints the approach moves, which are those whose unshaped reaching term
-    would start beyond its budget, |reach(σ₀)| > ρ_j; elsewhere σ is the unshaped law's, α₂(ė₀ + α₁e₀) (γ = 1,
-    u started at the static equivalent torque, so ṡ₀ = 0)."""
+    """At the first update σ_j ≈ 0 on the joints the approach moves, which are those on which the unshaped σ would
+    fall slower than at the pole λ, min(|reach(σ₀)|, ρ_j) < λ|σ₀|; elsewhere σ is the unshaped law's,
+    α₂(ė₀ + α₁e₀) (γ = 1, u started at the static equivalent torque, so ṡ₀ = 0)."""
     ref = Reference(np.full(5, 0.3), np.zeros(5), np.zeros(5), np.zeros(5))
     state = _state(ref.q + e0, de0)
     shaped, plain = make_controller("dsmc", robot), make_controller("dsmc", robot, UNSHAPED)
@@ -101,11 +106,34 @@ def test_sigma_starts_near_zero_on_every_shaped_joint(robot: RobotModel, e0: Flo
     a1, a2 = shaped.alpha1, shaped.alpha2
     assert sigma_plain == pytest.approx(a2 * (de0 + a1 * e0), rel=1e-9, abs=1e-9)
     inertia = np.diag(robot.mass_matrix(state.q))
-    over = np.abs(shaped.reach(sigma_plain, shaped.k1, shaped.k2)) > shaped.reach_budget / inertia
+    speed = np.minimum(np.abs(shaped.reach(sigma_plain, shaped.k1, shaped.k2)), shaped.reach_budget / inertia)
     moved = shaped.approach.move.duration > 0.0
-    assert np.array_equal(moved, over)
+    assert np.array_equal(moved, speed < (1 - 1e-9) * shaped.reach_pole * np.abs(sigma_plain))
     assert np.all(np.abs(sigma[moved]) <= 1e-9 * (1.0 + np.abs(sigma_plain[moved])))
     assert np.array_equal(sigma[~moved], sigma_plain[~moved])
+
+
+def test_sigma_starts_at_zero_on_scenario_1_where_the_unshaped_law_starts_at_alpha2_s0(robot: RobotModel) -> None:
+    """Scenario 1 starts 0.59-0.95 rad off: σ at the first update is 0 up to rounding on the shaped joints (the
+    shoulders and the elbow, far outside their boundary layers), against α₂|s₀|^γ sign s₀ (≈ α₁α₂e₀ + α₂ė₀ at
+    γ = 1) for the unshaped law; the forearm's σ₀ lies in its layer (φ ≈ 1.2·10³ rad/s²) and is not shaped."""
+    sc = load_scenario("paper_s1")
+    ref = sc.reference.sample(0.0)
+    state = _state(sc.q0, sc.dq0)
+    sigma = {}
+    for label, overrides in (("shaped", None), ("plain", UNSHAPED)):
+        ctl = make_controller("dsmc", robot, overrides)
+        assert isinstance(ctl, SlidingMode)
+        ctl.reset(state, ref)
+        ctl.update(0.0, state, ref, 1e-3)
+        sigma[label] = ctl.diagnostics()["sigma"].copy()
+        if ctl.approach is not None:
+            moved = ctl.approach.move.duration > 0.0
+    e0, de0 = sc.q0 - ref.q, sc.dq0 - ref.dq
+    assert sigma["plain"] == pytest.approx(ctl.alpha2 * (de0 + ctl.alpha1 * e0), rel=1e-9)
+    assert moved.tolist() == [True, True, True, True, False]
+    assert np.all(np.abs(sigma["shaped"][moved]) <= 1e-9 * np.abs(sigma["plain"][moved]))
+    assert sigma["shaped"][4] == sigma["plain"][4]
 
 
 def test_a_run_that_starts_on_its_reference_is_the_unshaped_law_bit_for_bit(robot: RobotModel) -> None:

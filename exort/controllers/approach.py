@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import float64, njit, types
+from numpy.typing import NDArray
 from ruckig import InputParameter, Ruckig, Synchronization, Trajectory
 
 from exort.trajectory.reference import Reference
@@ -34,6 +35,7 @@ PHASES = 7
 T0, P, V, A, J = range(5)
 COLUMNS = 5
 
+BoolArray = NDArray[np.bool_]
 _V = float64[:]
 _M = float64[:, :]
 _T = float64[:, :, :]
@@ -92,15 +94,18 @@ class OffsetMove:
         return out
 
 
-def coupled_limits(mass: FloatArray, bound: FloatArray) -> FloatArray:
+def coupled_limits(mass: FloatArray, bound: FloatArray, moving: BoolArray | None = None) -> FloatArray:
     """Per joint k the largest |x_k| = θ_k·b_k/M_kk [rad/s² or rad/s³] for which |Σ_k M_jk x_k| ≤ b_j on every
-    joint j, whatever the signs of the x_k: with c_j = Σ_l |M_jl| b_l/M_ll, θ_k = min of b_j/c_j over the joints
-    j coupled to k (M_jk ≠ 0), so Σ_k |M_jk| θ_k b_k/M_kk ≤ (b_j/c_j)·c_j = b_j. ``mass`` (n, n) symmetric
-    [kg·m²], ``bound`` (n,) [N·m or N·m/s]."""
+    joint j, whatever the signs of the x_k, when only the ``moving`` joints (default: all) have x_k ≠ 0: with
+    c_j = Σ_{l moving} |M_jl| b_l/M_ll, θ_k = min(1, b_j/c_j over the joints j coupled to k (M_jk ≠ 0)), so
+    Σ_{k moving} |M_jk| θ_k b_k/M_kk ≤ (b_j/c_j)·c_j = b_j. ``mass`` (n, n) symmetric [kg·m²], ``bound`` (n,)
+    [N·m or N·m/s]."""
     mass = np.asarray(mass, dtype=float)
     own = np.diag(mass)
-    room = bound / (np.abs(mass) @ (bound / own))  # b_j / c_j, ≤ 1
-    theta = np.min(np.where(mass != 0.0, room[:, None], np.inf), axis=0)
+    weight = bound / own if moving is None else np.where(moving, bound / own, 0.0)
+    share = np.abs(mass) @ weight  # c_j
+    room = np.divide(bound, share, out=np.full(own.shape, np.inf), where=share > 0.0)  # b_j / c_j
+    theta = np.minimum(np.min(np.where(mass != 0.0, room[:, None], np.inf), axis=0), 1.0)
     return np.asarray(theta * bound / own, dtype=float)
 
 
@@ -154,9 +159,11 @@ class ShapedApproach:
 
     def start(self, e0: FloatArray, de0: FloatArray, mass: FloatArray) -> None:
         """Plan the move of δ from (e₀, ė₀) [rad, rad/s] within the torque and rate shares on the mass matrix
-        M(q₀) [kg·m²] (``coupled_limits``); a joint with e₀ = ė₀ = 0 does not move. Not real-time (one Ruckig
-        calculation)."""
-        self.move = offset_move(e0, de0, coupled_limits(mass, self._torque), coupled_limits(mass, self._rate))
+        M(q₀) [kg·m²] (``coupled_limits`` of the moving joints); a joint with e₀ = ė₀ = 0 does not move. Not
+        real-time (one Ruckig calculation)."""
+        moving = (e0 != 0.0) | (de0 != 0.0)
+        self.move = offset_move(e0, de0, coupled_limits(mass, self._torque, moving),
+                                coupled_limits(mass, self._rate, moving))
         self.t = 0.0
         self.running = bool(np.any(self.move.duration > 0.0))
 

@@ -46,6 +46,9 @@ from hal.types import FloatArray, JointState
 #: docs/reproduction.md ("The shaped approach"): the largest torque share with no failure on S2 at 10 Hz
 APPROACH_TORQUE_SHARE = 0.4
 APPROACH_RATE_SHARE = 0.75
+#: relative rounding allowed in the boundary layer's slope (K₁ + K₂√φ)/φ = λ when the approach asks whether σ₀
+#: lies in the linear layer (``SlidingMode.start_approach``)
+LAYER_ROUNDING = 1e-9
 
 
 def _check_law(dynamic: bool, gamma: float, k3: FloatArray | None, reach_share: float | None,
@@ -210,10 +213,10 @@ class SlidingMode(ModelBased):
     def start_approach(self, state: JointState, ref: Reference) -> Reference:
         """Plan the shaped approach from the measured state and return the reference at its start (q_r = q).
 
-        Only the joints whose unshaped reaching term would start beyond its budget, |reach(σ₀_j)| > ρ_j with
-        ρ_j = κR_j/M_jj(q₀) and the unshaped σ₀ = α₂|s₀|^γ sign s₀ (u starts at the static equivalent torque, so
-        ṡ₀ = 0), are shaped: on the others σ falls at the boundary layer's own pole, and sensor noise at a start
-        on the reference moves nothing.
+        Only the joints on which the unshaped law would reach σ = 0 slower than at its own pole λ are shaped:
+        min(|reach(σ₀_j)|, ρ_j) < λ_j|σ₀_j| (outside the boundary layer, or on the budget ρ_j = κR_j/M_jj(q₀)),
+        with the unshaped σ₀ = α₂|s₀|^γ sign s₀ (u starts at the static equivalent torque, so ṡ₀ = 0). Inside
+        the layer and the budget σ falls at λ anyway, and sensor noise at a start on the reference moves nothing.
         """
         assert self.approach is not None
         e0, de0 = state.q - ref.q, state.dq - ref.dq
@@ -221,8 +224,9 @@ class SlidingMode(ModelBased):
         sigma0 = self.alpha2 * np.abs(s0) ** self.gamma * np.sign(s0)
         upper = pin.crba(self.model, self.data, state.q)  # M's upper triangle
         mass = np.triu(upper) + np.triu(upper, 1).T
-        clamped = np.abs(self.reach(sigma0, self.k1, self.k2)) > self.reach_budget / np.diag(mass)
-        self.approach.start(np.where(clamped, e0, 0.0), np.where(clamped, de0, 0.0), mass)
+        speed = np.minimum(np.abs(self.reach(sigma0, self.k1, self.k2)), self.reach_budget / np.diag(mass))
+        slow = speed < (1.0 - LAYER_ROUNDING) * self.reach_pole * np.abs(sigma0)
+        self.approach.start(np.where(slow, e0, 0.0), np.where(slow, de0, 0.0), mass)
         return self.approach.shift(ref, 0.0)
 
     def update(self, t: float, state: JointState, ref: Reference, dt: float) -> FloatArray:
