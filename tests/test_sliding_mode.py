@@ -51,8 +51,9 @@ def test_dynamic_law_makes_the_true_jerk_follow_the_reaching_law(robot: RobotMod
     """With ẇ from the law, the nominal plant's q⃛ (finite differences of ABA along q̇, q̈ and the command
     u = w + f(q̇), the friction compensated at each velocity) equals q⃛_d − α₁ë − α₂γ|s|^{γ−1}ṡ − reach(σ):
     so σ̇ = −reach(σ). This fails if G had the wrong sign, or if Ḟ + Ġu were wrong. (In the first step after
-    the reset q̇ has not moved, so the command's rate is ẇ alone.)"""
-    ctl = make_controller("dtsmc_exp", robot)
+    the reset q̇ has not moved, so the command's rate is ẇ alone. Without the shaped approach, so that the
+    reference the law tracks is q_d itself.)"""
+    ctl = make_controller("dtsmc_exp", robot, {"approach": "none"})
     assert isinstance(ctl, SlidingMode)
     ref = Reference(np.full(5, 0.3), np.full(5, 0.2), np.full(5, -0.1), np.full(5, 0.05))
     q = ref.q + np.array([0.02, -0.01, 0.015, -0.02, 0.01])
