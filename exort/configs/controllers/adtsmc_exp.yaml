@@ -2,7 +2,9 @@
 # Actuator-aware reaching law (docs/controllers.md): boundary layer of slope reach_pole at σ = 0, the
 # reaching term within reach_share of each drive's torque-rate limit, the exponent's cap derived from it.
 # Surface α₁ = 2α₂ = 20 /s (ideal-motion time constants 50 and 100 ms) and the printed γ = 1.3, not tuned.
-# γ = 1 has a lower ISE on S1 and S2 (0.372 and 8.08 against 0.420 and 12.6) and meets the same targets, but
+# Shaped approach (the default, approach: shaped, shares 0.4 / 0.75): after a start off the reference the law
+# tracks a time-optimal jerk-limited move onto it (S1 / S2 ISE 0.360 / 8.74; 0.420 / 12.6 with approach: none).
+# With approach: none, γ = 1 has a lower ISE on S1 and S2 (0.372 and 8.08) and meets the same targets, but
 # it tolerates less delay: over real SocketCAN in the vcan VM (tests/test_can_socketcan.py) its forearm drive
 # had not finished its quick stop 2 s into the shutdown (2 of 2 runs; γ = 1.3 passes), and at 400 Hz with
 # 3 cycles of actuation delay its forearm TV is 2.7× γ = 1.3's (docs/reproduction.md, "Ablations").
