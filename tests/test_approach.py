@@ -157,6 +157,15 @@ def test_the_shaped_reference_is_the_given_one_once_the_offset_is_zero(robot: Ro
     assert approach.shift(ref, 1e-3) is ref
 
 
+@pytest.mark.parametrize("e0", [np.inf, np.nan, 1e12])
+def test_a_state_ruckig_refuses_is_not_shaped(robot: RobotModel, e0: float) -> None:
+    approach = ShapedApproach(robot.torque_peak, robot.torque_rate_limit, 0.4, 0.75)
+    approach.start(np.array([e0, 0.2, 0.0, 0.0, 0.0]), np.zeros(5), robot.mass_matrix(np.zeros(5)))
+    ref = Reference(np.ones(5), np.zeros(5), np.zeros(5), np.zeros(5))
+    assert not approach.running and approach.error.startswith("no approach move")
+    assert approach.shift(ref, 1e-3) is ref
+
+
 def test_the_unbounded_law_takes_no_approach(robot: RobotModel) -> None:
     with pytest.raises(ConfigError, match="approach"):
         make_controller(PAPER_DIR / "dsmc.yaml", robot, {"approach": "shaped"})

@@ -21,9 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import float64, njit, types
 from numpy.typing import NDArray
-from ruckig import InputParameter, Ruckig, Synchronization, Trajectory
+from ruckig import InputParameter, Ruckig, RuckigError, Synchronization, Trajectory
 
 from exort.trajectory.reference import Reference
+from exort.trajectory.smoothing import ruckig_error
 from hal.types import FloatArray
 
 #: Ruckig's velocity limit for a move without one [rad/s]
@@ -114,7 +115,7 @@ def offset_move(e0: FloatArray, de0: FloatArray, acceleration: FloatArray, jerk:
     and |δ⃛| ≤ ``jerk`` (per joint, > 0), no velocity limit, each joint on its own (``Synchronization.No``).
 
     Raises:
-        ValueError: Ruckig found no move (a limit that is not a positive finite number).
+        ValueError: Ruckig found no move (a state or limit that is not finite, or a move over its longest).
     """
     e0, de0 = np.asarray(e0, dtype=float), np.asarray(de0, dtype=float)
     n = e0.shape[0]
@@ -128,8 +129,8 @@ def offset_move(e0: FloatArray, de0: FloatArray, acceleration: FloatArray, jerk:
     traj = Trajectory(n)
     try:
         Ruckig(n).calculate(inp, traj)
-    except Exception as exc:  # RuckigError, or ValueError for a result code the binding cannot name
-        raise ValueError(f"no approach move from e0 {e0.tolist()}: {str(exc).splitlines()[0]}") from None
+    except (RuckigError, ValueError) as exc:  # ValueError: a result code the binding cannot name
+        raise ValueError(f"no approach move from e0 {e0.tolist()}: {ruckig_error(exc)}") from None
     table = np.zeros((n, PHASES, COLUMNS))
     for j, prof in enumerate(traj.profiles[0]):
         table[j, :, T0] = np.concatenate([[0.0], np.cumsum(prof.t[:-1])])
@@ -154,16 +155,23 @@ class ShapedApproach:
         self.move = OffsetMove(np.zeros((n, PHASES, COLUMNS)), np.zeros(n))
         self.t = 0.0  # time since the start [s], advanced by each update's dt
         self.running = False
+        self.error = ""  # why the last start shaped nothing, if Ruckig refused it
         self._rows = np.zeros((4, n))
         self._shaped = Reference(*self._rows)
 
     def start(self, e0: FloatArray, de0: FloatArray, mass: FloatArray) -> None:
         """Plan the move of δ from (e₀, ė₀) [rad, rad/s] within the torque and rate shares on the mass matrix
-        M(q₀) [kg·m²] (``coupled_limits`` of the moving joints); a joint with e₀ = ė₀ = 0 does not move. Not
-        real-time (one Ruckig calculation)."""
+        M(q₀) [kg·m²] (``coupled_limits`` of the moving joints); a joint with e₀ = ė₀ = 0 does not move. A state
+        Ruckig refuses (not finite, absurdly far) is not shaped and ``error`` says why: the law then tracks q_d
+        (the supervisor judges such a state). Not real-time (one Ruckig calculation)."""
         moving = (e0 != 0.0) | (de0 != 0.0)
-        self.move = offset_move(e0, de0, coupled_limits(mass, self._torque, moving),
-                                coupled_limits(mass, self._rate, moving))
+        n = self._torque.shape[0]
+        self.error = ""
+        try:
+            self.move = offset_move(e0, de0, coupled_limits(mass, self._torque, moving),
+                                    coupled_limits(mass, self._rate, moving))
+        except ValueError as exc:
+            self.move, self.error = OffsetMove(np.zeros((n, PHASES, COLUMNS)), np.zeros(n)), str(exc)
         self.t = 0.0
         self.running = bool(np.any(self.move.duration > 0.0))
 
