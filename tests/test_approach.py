@@ -37,7 +37,14 @@ jerks = st.lists(st.floats(10.0, 1e6), min_size=3, max_size=3).map(np.array)
 @given(e0=offsets, de0=offsets, acc=limits, jerk=jerks)
 def test_the_offset_starts_at_the_error_and_rests_at_zero_within_its_limits(
         e0: FloatArray, de0: FloatArray, acc: FloatArray, jerk: FloatArray) -> None:
-    move = offset_move(e0, de0, acc, jerk)
+    """For every joint Ruckig plans (it refuses only offsets at its precision, |e₀| < 10⁻⁶ rad and
+    |ė₀| < 10⁻² rad/s here), which then stay at rest."""
+    refused: list[str] = []
+    move = offset_move(e0, de0, acc, jerk, refused)
+    planned = np.array([not any(r.startswith(f"joint {j}:") for r in refused) for j in range(3)])
+    assert np.all((np.abs(e0) < 1e-6) & (np.abs(de0) < 1e-2) | planned)
+    assert np.all(move.table[~planned] == 0.0) and np.all(move.duration[~planned] == 0.0)
+    e0, de0 = np.where(planned, e0, 0.0), np.where(planned, de0, 0.0)
     start = move.sample(np.array([0.0]))[0]
     assert start[0] == pytest.approx(e0, abs=1e-9) and start[1] == pytest.approx(de0, abs=1e-9)
     assert np.all(start[2] == 0.0)
@@ -51,6 +58,17 @@ def test_the_offset_starts_at_the_error_and_rests_at_zero_within_its_limits(
     path = move.sample(times)
     assert np.all(np.abs(path[:, 2]) <= acc * (1 + 1e-9) + 1e-9)
     assert np.all(np.abs(path[:, 3]) <= jerk * (1 + 1e-12))
+
+
+def test_an_offset_at_ruckigs_precision_is_refused_or_raises() -> None:
+    """Ruckig finds no profile for e₀ = ė₀ = 1.7·10⁻⁸ at a jerk limit of 37651 (hypothesis found it): without a
+    ``refused`` list the call raises, naming the joint."""
+    args = np.array([1.7e-8, 0.5]), np.array([1.7e-8, 0.0]), np.array([3.0, 3.0]), np.array([37651.0, 37651.0])
+    with pytest.raises(ValueError, match="joint 0"):
+        offset_move(*args)
+    refused: list[str] = []
+    move = offset_move(*args, refused)
+    assert len(refused) == 1 and move.duration[0] == 0.0 < move.duration[1]
 
 
 @pytest.mark.parametrize("distance", [0.01, 1.0, 4.9])
@@ -158,12 +176,14 @@ def test_the_shaped_reference_is_the_given_one_once_the_offset_is_zero(robot: Ro
 
 
 @pytest.mark.parametrize("e0", [np.inf, np.nan, 1e12])
-def test_a_state_ruckig_refuses_is_not_shaped(robot: RobotModel, e0: float) -> None:
+def test_a_joint_ruckig_refuses_is_not_shaped(robot: RobotModel, e0: float) -> None:
     approach = ShapedApproach(robot.torque_peak, robot.torque_rate_limit, 0.4, 0.75)
     approach.start(np.array([e0, 0.2, 0.0, 0.0, 0.0]), np.zeros(5), robot.mass_matrix(np.zeros(5)))
     ref = Reference(np.ones(5), np.zeros(5), np.zeros(5), np.zeros(5))
-    assert not approach.running and approach.error.startswith("no approach move")
-    assert approach.shift(ref, 1e-3) is ref
+    assert approach.error.startswith("joint 0: no approach move")
+    assert approach.running and approach.move.duration[0] == 0.0 < approach.move.duration[1]
+    shaped = approach.shift(ref, 1e-3)
+    assert shaped.q[0] == ref.q[0] and shaped.q[1] == pytest.approx(ref.q[1] + 0.2)
 
 
 def test_the_unbounded_law_takes_no_approach(robot: RobotModel) -> None:

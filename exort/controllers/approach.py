@@ -110,33 +110,49 @@ def coupled_limits(mass: FloatArray, bound: FloatArray, moving: BoolArray | None
     return np.asarray(theta * bound / own, dtype=float)
 
 
-def offset_move(e0: FloatArray, de0: FloatArray, acceleration: FloatArray, jerk: FloatArray) -> OffsetMove:
+def _joint_move(e0: float, de0: float, acceleration: float, jerk: float, row: FloatArray) -> float:
+    """One joint's time-optimal move of δ from (e₀, ė₀, 0) to rest at 0: its phases into ``row`` (PHASES,
+    COLUMNS), its duration returned [s]. Raises ValueError with Ruckig's reason."""
+    inp = InputParameter(1)
+    inp.synchronization = Synchronization.No
+    inp.current_position, inp.current_velocity = [e0], [de0]
+    inp.current_acceleration = inp.target_position = inp.target_velocity = inp.target_acceleration = [0.0]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [NO_VELOCITY_LIMIT], [acceleration], [jerk]
+    traj = Trajectory(1)
+    try:
+        Ruckig(1).calculate(inp, traj)
+    except (RuckigError, ValueError) as exc:  # ValueError: a result code the binding cannot name
+        raise ValueError(ruckig_error(exc)) from None
+    prof = traj.profiles[0][0]
+    row[:, T0] = np.concatenate([[0.0], np.cumsum(prof.t[:-1])])
+    row[:, P], row[:, V], row[:, A], row[:, J] = prof.p[:PHASES], prof.v[:PHASES], prof.a[:PHASES], prof.j
+    return float(np.sum(prof.t))
+
+
+def offset_move(e0: FloatArray, de0: FloatArray, acceleration: FloatArray, jerk: FloatArray,
+                refused: list[str] | None = None) -> OffsetMove:
     """The per-joint time-optimal move from δ = e₀, δ̇ = ė₀, δ̈ = 0 to rest at 0 with |δ̈| ≤ ``acceleration``
-    and |δ⃛| ≤ ``jerk`` (per joint, > 0), no velocity limit, each joint on its own (``Synchronization.No``).
+    and |δ⃛| ≤ ``jerk`` (per joint, > 0), no velocity limit, each joint on its own (one Ruckig calculation
+    each). A joint Ruckig refuses (a state that is not finite, a move over its longest, or an offset at its
+    precision: |e₀| ~ 10⁻⁸ rad with a steep jerk) stays at rest, and its reason is appended to ``refused``.
 
     Raises:
-        ValueError: Ruckig found no move (a state or limit that is not finite, or a move over its longest).
+        ValueError: a joint was refused and ``refused`` is None.
     """
     e0, de0 = np.asarray(e0, dtype=float), np.asarray(de0, dtype=float)
+    acceleration, jerk = np.asarray(acceleration, dtype=float), np.asarray(jerk, dtype=float)
     n = e0.shape[0]
-    inp = InputParameter(n)
-    inp.synchronization = Synchronization.No
-    inp.current_position, inp.current_velocity = e0.tolist(), de0.tolist()
-    inp.current_acceleration = inp.target_position = inp.target_velocity = inp.target_acceleration = [0.0] * n
-    inp.max_velocity = [NO_VELOCITY_LIMIT] * n
-    inp.max_acceleration = np.asarray(acceleration, dtype=float).tolist()
-    inp.max_jerk = np.asarray(jerk, dtype=float).tolist()
-    traj = Trajectory(n)
-    try:
-        Ruckig(n).calculate(inp, traj)
-    except (RuckigError, ValueError) as exc:  # ValueError: a result code the binding cannot name
-        raise ValueError(f"no approach move from e0 {e0.tolist()}: {ruckig_error(exc)}") from None
-    table = np.zeros((n, PHASES, COLUMNS))
-    for j, prof in enumerate(traj.profiles[0]):
-        table[j, :, T0] = np.concatenate([[0.0], np.cumsum(prof.t[:-1])])
-        table[j, :, P], table[j, :, V], table[j, :, A] = prof.p[:PHASES], prof.v[:PHASES], prof.a[:PHASES]
-        table[j, :, J] = prof.j
-    return OffsetMove(table, np.array([float(np.sum(p.t)) for p in traj.profiles[0]]))
+    table, duration = np.zeros((n, PHASES, COLUMNS)), np.zeros(n)
+    for j in range(n):
+        try:
+            duration[j] = _joint_move(float(e0[j]), float(de0[j]), float(acceleration[j]), float(jerk[j]), table[j])
+        except ValueError as exc:
+            reason = f"joint {j}: no approach move from e0 {e0[j]!r}, de0 {de0[j]!r}: {exc}"
+            if refused is None:
+                raise ValueError(reason) from None
+            table[j], duration[j] = 0.0, 0.0
+            refused.append(reason)
+    return OffsetMove(table, duration)
 
 
 class ShapedApproach:
@@ -155,23 +171,20 @@ class ShapedApproach:
         self.move = OffsetMove(np.zeros((n, PHASES, COLUMNS)), np.zeros(n))
         self.t = 0.0  # time since the start [s], advanced by each update's dt
         self.running = False
-        self.error = ""  # why the last start shaped nothing, if Ruckig refused it
+        self.error = ""  # why the last start left joints unshaped that it meant to shape (Ruckig refused them)
         self._rows = np.zeros((4, n))
         self._shaped = Reference(*self._rows)
 
     def start(self, e0: FloatArray, de0: FloatArray, mass: FloatArray) -> None:
         """Plan the move of δ from (e₀, ė₀) [rad, rad/s] within the torque and rate shares on the mass matrix
-        M(q₀) [kg·m²] (``coupled_limits`` of the moving joints); a joint with e₀ = ė₀ = 0 does not move. A state
-        Ruckig refuses (not finite, absurdly far) is not shaped and ``error`` says why: the law then tracks q_d
-        (the supervisor judges such a state). Not real-time (one Ruckig calculation)."""
+        M(q₀) [kg·m²] (``coupled_limits`` of the moving joints); a joint with e₀ = ė₀ = 0 does not move. A joint
+        Ruckig refuses (``offset_move``) is not shaped, and ``error`` says why: that joint tracks q_d (the
+        supervisor judges a non-finite state). Not real-time (one Ruckig calculation per joint)."""
         moving = (e0 != 0.0) | (de0 != 0.0)
-        n = self._torque.shape[0]
-        self.error = ""
-        try:
-            self.move = offset_move(e0, de0, coupled_limits(mass, self._torque, moving),
-                                    coupled_limits(mass, self._rate, moving))
-        except ValueError as exc:
-            self.move, self.error = OffsetMove(np.zeros((n, PHASES, COLUMNS)), np.zeros(n)), str(exc)
+        refused: list[str] = []
+        self.move = offset_move(e0, de0, coupled_limits(mass, self._torque, moving),
+                                coupled_limits(mass, self._rate, moving), refused)
+        self.error = "; ".join(refused)
         self.t = 0.0
         self.running = bool(np.any(self.move.duration > 0.0))
 
