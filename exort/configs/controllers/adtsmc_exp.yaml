@@ -4,10 +4,9 @@
 # Surface α₁ = 2α₂ = 20 /s (ideal-motion time constants 50 and 100 ms) and the printed γ = 1.3, not tuned.
 # Shaped approach (the default, approach: shaped, shares 0.4 / 0.75): after a start off the reference the law
 # tracks a time-optimal jerk-limited move onto it (S1 / S2 ISE 0.360 / 8.74; 0.420 / 12.6 with approach: none).
-# With approach: none, γ = 1 has a lower ISE on S1 and S2 (0.372 and 8.08) and meets the same targets, but
-# it tolerates less delay: over real SocketCAN in the vcan VM (tests/test_can_socketcan.py) its forearm drive
-# had not finished its quick stop 2 s into the shutdown (2 of 2 runs; γ = 1.3 passes), and at 400 Hz with
-# 3 cycles of actuation delay its forearm TV is 2.7× γ = 1.3's (docs/reproduction.md, "Ablations").
+# γ = 1 meets the same targets with smaller tails on the payload and model-error members, but with the
+# approach it is worse on S1 (0.384) and after a step load (#5 PEAK_E5 0.112 against 0.098 rad), and J is
+# within 1 % (0.6534 against 0.6496); both pass the vcan VM's closed loop (docs/reproduction.md, "Ablations").
 # The gains are one scalar times M₁₁/M_ii (exort.research.tuning.joint_profiles), the shape the tuner keeps
 # (knob_profiles); they were tuned at γ = 1 (below), and at γ = 1.3 score J 0.6496 on the same members.
 # Units: α 1/s, K₁ rad/s³, K₂ (rad/s³)/(rad/s²)^½, reach_pole 1/s.
