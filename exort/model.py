@@ -76,9 +76,15 @@ class RobotModel:
         M = np.array(pin.crba(self.model, self.data, q))
         return np.triu(M) + np.triu(M, 1).T
 
-    def friction(self, dq: FloatArray) -> FloatArray:
-        """Joint friction torque [N·m] at velocity dq: viscous plus tanh-smoothed Coulomb (as the plant)."""
-        return self.viscous_friction * dq + self.coulomb_friction * np.tanh(dq / self.coulomb_velocity)
+    def friction(self, dq: FloatArray, out: FloatArray | None = None, work: FloatArray | None = None) -> FloatArray:
+        """Joint friction torque [N·m] at velocity dq: viscous plus tanh-smoothed Coulomb (as the plant),
+        b q̇ + τ_c tanh(q̇/v_c). A new array, or, given ``out`` and ``work`` (n,; ``work`` overwritten), written
+        into ``out`` with the same operations, allocating nothing (real-time safe)."""
+        if out is None or work is None:
+            return self.viscous_friction * dq + self.coulomb_friction * np.tanh(dq / self.coulomb_velocity)
+        coulomb = np.multiply(self.coulomb_friction, np.tanh(np.divide(dq, self.coulomb_velocity, out=out), out=out),
+                              out=out)
+        return np.add(np.multiply(self.viscous_friction, dq, out=work), coulomb, out=out)
 
     def hand_position(self, q: FloatArray) -> FloatArray:
         """Position of the hand frame in the base frame [m]."""

@@ -109,12 +109,8 @@ class ComputedTorque(_JointSpacePD):
         a = np.subtract(ref.ddq, kd_de, out=self._out)  # q̈_d − K_d ė − K_p e
         a = np.subtract(a, np.multiply(self.kp, e, out=self._tmp), out=a)
         tau = np.asarray(pin.rnea(self.model, self.data, state.q, state.dq, a))
-        if self.friction:  # + b q̇ + τ_c tanh(q̇/v_c) (``RobotModel.friction``), into rnea's own array
-            robot, f, dq = self.robot, self._f, state.dq
-            np.tanh(np.divide(dq, robot.coulomb_velocity, out=f), out=f)
-            coulomb = np.multiply(robot.coulomb_friction, f, out=f)
-            np.add(np.multiply(robot.viscous_friction, dq, out=self._tmp), coulomb, out=f)
-            np.add(tau, f, out=tau)
+        if self.friction:  # + f(q̇), into rnea's own array
+            np.add(tau, self.robot.friction(state.dq, self._f, self._tmp), out=tau)
         return tau
 
     @classmethod
