@@ -164,7 +164,6 @@ class ShapedApproach:
     """
 
     def __init__(self, torque_peak: FloatArray, rate_limit: FloatArray, torque_share: float, rate_share: float):
-        self.torque_share, self.rate_share = torque_share, rate_share
         self._torque = torque_share * np.asarray(torque_peak, dtype=float)
         self._rate = rate_share * np.asarray(rate_limit, dtype=float)
         n = self._torque.shape[0]

@@ -233,8 +233,7 @@ class SlidingMode(ModelBased):
         e0, de0 = state.q - ref.q, state.dq - ref.dq
         s0 = de0 + self.alpha1 * e0
         sigma0 = self.alpha2 * np.abs(s0) ** self.gamma * np.sign(s0)
-        upper = pin.crba(self.model, self.data, state.q)  # M's upper triangle
-        mass = np.triu(upper) + np.triu(upper, 1).T
+        mass = self.robot.mass_matrix(state.q)
         speed = np.minimum(np.abs(self.reach(sigma0, self.k1, self.k2)), self.reach_budget / np.diag(mass))
         slow = speed < (1.0 - LAYER_ROUNDING) * self.reach_pole * np.abs(sigma0)
         self.approach.start(np.where(slow, e0, 0.0), np.where(slow, de0, 0.0), mass)
