@@ -11,7 +11,7 @@ normalised firing strengths ξ) whose consequent weights adapt as θ̇ᵢ = Γ�
 source are in ``docs/controllers.md``.
 
 Units: k_s 1/s; k_r, θ, f̂ rad/s²; Γ (rad/s²)/(rad/s)/s; φ rad/s.
-Real-time safe: one RNEA pass between two compiled calls (``kernels.fnn_acceleration``, ``kernels.fnn_torque``)
+Real-time safe: one RNEA pass between two compiled calls (``fnn_kernels.fnn_acceleration``, ``fnn_kernels.fnn_torque``)
 that write into two preallocated output tables used in turn: ``update``'s torque and ``diagnostics()`` are
 rewritten two updates later (copy them to keep them), and the law allocates no array of its own.
 """
@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from exort.controllers import kernels
+from exort.controllers import fnn_kernels
 from exort.controllers.base import ModelBased, per_joint
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
@@ -63,32 +63,34 @@ class AsmcFnn(ModelBased):
         self.friction_compensation = friction_compensation
         self.torque_limit = np.asarray(robot.torque_peak, dtype=float)
         on = 1.0 if friction_compensation else 0.0
-        par = np.zeros((kernels.FNN_PARAMS, n))  # the per-joint constants as the compiled law takes them
+        par = np.zeros((fnn_kernels.FNN_PARAMS, n))  # the per-joint constants as the compiled law takes them
         for row, value in (
-            (kernels.FNN_ALPHA1, self.alpha1), (kernels.FNN_K_S, self.k_s), (kernels.FNN_K_R, self.k_r),
-            (kernels.FNN_GAMMA_W, self.gamma_w), (kernels.FNN_THETA_MAX, self.theta_max),
-            (kernels.FNN_VISCOUS, on * robot.viscous_friction), (kernels.FNN_COULOMB, on * robot.coulomb_friction),
-            (kernels.FNN_VC, robot.coulomb_velocity), (kernels.FNN_TORQUE, self.torque_limit),
+            (fnn_kernels.FNN_ALPHA1, self.alpha1), (fnn_kernels.FNN_K_S, self.k_s), (fnn_kernels.FNN_K_R, self.k_r),
+            (fnn_kernels.FNN_GAMMA_W, self.gamma_w), (fnn_kernels.FNN_THETA_MAX, self.theta_max),
+            (fnn_kernels.FNN_VISCOUS, on * robot.viscous_friction),
+            (fnn_kernels.FNN_COULOMB, on * robot.coulomb_friction),
+            (fnn_kernels.FNN_VC, robot.coulomb_velocity), (fnn_kernels.FNN_TORQUE, self.torque_limit),
         ):
             par[row] = value
         self._par = par
-        self.theta = np.zeros((n, len(kernels.FNN_CENTRES) ** 2))
+        self.theta = np.zeros((n, len(fnn_kernels.FNN_CENTRES) ** 2))
         self._xi = np.zeros_like(self.theta)  # ξ of the last step (overwritten by each update)
         self._diag: dict[str, FloatArray] = {}
-        #: two output tables (kernels.FNN_OUT_ROWS, n) used in turn, each as (table, its a row, its u row, the
+        #: two output tables (fnn_kernels.FNN_OUT_ROWS, n) used in turn, each as (table, its a row, its u row, the
         #: diagnostics: views of its s and f̂ rows), made once
-        self._tables = tuple(self._table(np.zeros((kernels.FNN_OUT_ROWS, n))) for _ in range(2))
+        self._tables = tuple(self._table(np.zeros((fnn_kernels.FNN_OUT_ROWS, n))) for _ in range(2))
         self._turn = 0
 
     @staticmethod
     def _table(out: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, dict[str, FloatArray]]:
         """An output table with its a and u rows and its diagnostics dict (views into it)."""
-        return out, out[kernels.FNN_A], out[kernels.FNN_U], {"s": out[kernels.FNN_S], "f_hat": out[kernels.FNN_F_HAT]}
+        diag = {"s": out[fnn_kernels.FNN_S], "f_hat": out[fnn_kernels.FNN_F_HAT]}
+        return out, out[fnn_kernels.FNN_A], out[fnn_kernels.FNN_U], diag
 
     def firing(self, e: FloatArray, de: FloatArray) -> FloatArray:
         """Normalised rule firing strengths ξ, shape (n, 9) (a new array)."""
         xi = np.empty_like(self.theta)
-        kernels.fnn_firing(np.asarray(e, dtype=float), np.asarray(de, dtype=float), self._inv_e, self._inv_de,
+        fnn_kernels.fnn_firing(np.asarray(e, dtype=float), np.asarray(de, dtype=float), self._inv_e, self._inv_de,
                            self._inv_width, xi)
         return xi
 
@@ -102,10 +104,10 @@ class AsmcFnn(ModelBased):
         q, dq, xi = state.q, state.dq, self._xi
         self._turn = turn = 1 - self._turn
         out, a, u, diag = self._tables[turn]
-        kernels.fnn_acceleration(q, dq, ref.q, ref.dq, ref.ddq, self.theta, self._par, self.phi, self._inv_e,
+        fnn_kernels.fnn_acceleration(q, dq, ref.q, ref.dq, ref.ddq, self.theta, self._par, self.phi, self._inv_e,
                                  self._inv_de, self._inv_width, xi, out)
         tau = pin.rnea(self.model, self.data, q, dq, a)
-        kernels.fnn_torque(tau, dq, diag["s"], xi, self.theta, self._par, self.leakage, dt, u)
+        fnn_kernels.fnn_torque(tau, dq, diag["s"], xi, self.theta, self._par, self.leakage, dt, u)
         self._diag = diag
         return u
 
