@@ -18,27 +18,37 @@ from exort.controllers.design import (
     bandwidth_overrides,
     first_order_floor,
     row_floor,
+    scaled_params,
     second_order_floor,
     surface_decay,
     terminal_floor,
 )
+from exort.controllers.elm import ElmConfig
 from exort.controllers.sliding_mode import SlidingMode, derived_sigma_cap, sampled_sigma_cap
 from exort.model import RobotModel
 from exort.research.scenario import load_scenario
 from exort.research.simulate import simulate
 from exort.trajectory.reference import Reference
+from hal.config_section import Section
 from hal.types import FloatArray, JointState
 
 FOREARM = 4
 
 
-def _law(robot: RobotModel, *, gains: float, exponential: bool, bounded: bool = True) -> SlidingMode:
-    """A DTSMC at the shipped surface with reaching gains ``gains`` (0: no reaching term)."""
+def _law(robot: RobotModel, *, gains: float, exponential: bool, bounded: bool = True,
+         learned: bool = False) -> SlidingMode:
+    """A DTSMC at the shipped surface with reaching gains ``gains`` (0: no reaching term), with an ELM that
+    learns the disturbance when ``learned``."""
     k3 = np.full(robot.n, 1.9) if exponential else None
+    elm = None
+    if learned:
+        raw = {"eta": 1.0, "k1_min": gains, "k1_max": gains, "k2_min": gains, "k2_max": gains,
+               "disturbance_rate": 1e4}
+        elm = ElmConfig.from_section(Section(raw, "test.yaml", "params.elm"), robot.n)
     return SlidingMode(robot, "law", dynamic=True, alpha1=np.full(robot.n, 20.0), alpha2=np.full(robot.n, 10.0),
                        gamma=1.3, k1=np.full(robot.n, gains), k2=np.full(robot.n, gains), k3=k3, sigma_cap=30.0,
                        reach_pole=np.full(robot.n, 60.0) if bounded else None,
-                       reach_share=0.5 if bounded else None)
+                       reach_share=0.5 if bounded else None, elm=elm)
 
 
 def _state(q: FloatArray, dq: FloatArray, stamp: int) -> JointState:
@@ -47,10 +57,14 @@ def _state(q: FloatArray, dq: FloatArray, stamp: int) -> JointState:
     return s
 
 
-def _u_dot(ctl: SlidingMode, q: FloatArray, dq0: FloatArray, dq1: FloatArray, ref: Reference) -> FloatArray:
+def _u_dot(ctl: SlidingMode, q: FloatArray, dq0: FloatArray, dq1: FloatArray, ref: Reference,
+           learned: float = 0.0) -> FloatArray:
     """u̇ [N·m/s] of one step from a reset at (q, q̇₀) to the measurement (q, q̇₁) 1 ms later: the velocity
-    jump puts |ë|, and so |σ|, near |q̇₁ − q̇₀|/1 ms (up to 10⁶ rad/s²)."""
+    jump puts |ë|, and so |σ|, near |q̇₁ − q̇₀|/1 ms (up to 10⁶ rad/s²). ``learned`` [rad/s³] is put into
+    the ELM's learned disturbance Δ̂ after the reset."""
     ctl.reset(_state(q, dq0, 0), ref)
+    if ctl.elm is not None:
+        ctl.elm.b_d[:] = learned
     ctl.update(0.001, _state(q, dq1, 1), ref, 0.001)
     return ctl.diagnostics()["u_dot"]
 
@@ -59,15 +73,19 @@ vectors = st.lists(st.floats(-1.0, 1.0), min_size=5, max_size=5).map(np.array)
 
 
 @settings(max_examples=60, deadline=None)
-@given(q=vectors, dq0=vectors, jump=vectors, scale=st.sampled_from([1e-3, 1.0, 30.0, 1e3]))
+@given(q=vectors, dq0=vectors, jump=vectors, scale=st.sampled_from([1e-3, 1.0, 30.0, 1e3]),
+       learned=st.sampled_from([None, 0.0, 1e9, -1e9]))
 def test_reaching_term_takes_at_most_its_torque_rate_budget(robot: RobotModel, q: FloatArray, dq0: FloatArray,
-                                                            jump: FloatArray, scale: float) -> None:
+                                                            jump: FloatArray, scale: float,
+                                                            learned: float | None) -> None:
     """|u̇ − u̇(no reaching term)|_j ≤ Σ_k |M_jk| · share · R_k / M_kk (docs/controllers.md), whatever σ:
-    the exponential term and the switching gains never push u̇ further than their share of the rate limit."""
+    the exponential term, the switching gains and an ELM's learned disturbance Δ̂ (``learned``, up to
+    ±10⁹ rad/s³) never push u̇ further than their share of the rate limit."""
     ref = Reference(np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5))
-    law, free = _law(robot, gains=500.0, exponential=True), _law(robot, gains=0.0, exponential=False)
+    law = _law(robot, gains=500.0, exponential=True, learned=learned is not None)
+    free = _law(robot, gains=0.0, exponential=False)
     dq1 = dq0 + scale * jump
-    u_dot, u_dot_free = _u_dot(law, q, dq0, dq1, ref), _u_dot(free, q, dq0, dq1, ref)
+    u_dot, u_dot_free = _u_dot(law, q, dq0, dq1, ref, learned or 0.0), _u_dot(free, q, dq0, dq1, ref)
     m = robot.mass_matrix(q)
     budget = np.abs(m) @ (0.5 * robot.torque_rate_limit / np.diag(m))
     assert np.all(np.abs(u_dot - u_dot_free) <= budget * (1 + 1e-9) + 1e-9)
@@ -270,3 +288,18 @@ def test_bandwidth_design_puts_every_row_on_the_same_floor(robot: RobotModel, ki
     placed, target = bandwidth_overrides(kind, params, e0, de0, robot, 10.0, 20.0)
     assert target == pytest.approx(first_order_floor(e0, np.full(5, 2 * math.pi * 10.0)))
     assert row_floor(kind, placed, e0, de0, robot, 20.0) == pytest.approx(target, rel=1e-6)
+
+
+@pytest.mark.parametrize("k", [0.5, 1.0, 3.0, 30.0])
+def test_bandwidth_scaling_keeps_the_learned_disturbance_loop_damped(robot: RobotModel, k: float) -> None:
+    """The learned disturbance's loop s² + λs + Γ (docs/controllers.md) keeps its damping λ/(2√Γ) and its
+    leakage-to-pole ratio when the time axis is k times faster, also where the reaching pole is capped."""
+    elm = {"k1_min": 1.0, "k1_max": 2.0, "k2_min": 1.0, "k2_max": 2.0, "disturbance_rate": 1e4,
+           "disturbance_leakage": 2.0}
+    params = {"law": "dynamic", "alpha1": 20.0, "alpha2": 10.0, "gamma": 1.3, "k1": 1.0, "k2": 1.0,
+              "reach_pole": 150.0, "gains": "elm", "elm": elm}
+    out = scaled_params("sliding_mode", params, k, robot)
+    pole = out["reach_pole"][0]
+    assert pole <= 150.0 * k * (1 + 1e-12) and (k <= 1.0 or pole < 150.0 * k)  # capped at 30×
+    assert pole / (2 * math.sqrt(out["elm"]["disturbance_rate"])) == pytest.approx(150.0 / (2 * math.sqrt(1e4)))
+    assert out["elm"]["disturbance_leakage"] / pole == pytest.approx(2.0 / 150.0)

@@ -9,7 +9,9 @@ error (e₀, ė₀): no law with that surface can do better. Closed forms (t →
 
 ``--bandwidth HZ`` (``bandwidth_overrides``): F* is the first-order floor at ω = 2π·HZ, and every row's
 surface is scaled by one factor k (α, the reaching pole, k_p ∝ k², ...) found by bisection so that its
-floor equals F*; the reaching gains scale as the time axis does (K₁ ∝ k³, K₂ ∝ k² in the dynamic law).
+floor equals F*; the reaching gains scale as the time axis does (K₁ ∝ k³, K₂ ∝ k² in the dynamic law). An
+ELM's learned disturbance keeps the damping of its loop s² + λs + Γ: Γ ∝ r², its leakage ∝ r, with r the
+reaching pole's own (capped) scale.
 Units: rad, rad/s, 1/s, ISE rad²·s. Offline work, nothing here runs in a control loop.
 """
 
@@ -115,6 +117,10 @@ def scaled_params(kind: str, params: dict[str, Any], k: float, robot: RobotModel
             elm = dict(params["elm"])
             for key, p in (("k1_min", kpow[0]), ("k1_max", kpow[0]), ("k2_min", kpow[1]), ("k2_max", kpow[1])):
                 elm[key] = [float(x) * k**p for x in np.broadcast_to(np.asarray(elm[key], dtype=float), (robot.n,))]
+            pole = float(np.min(np.divide(out["reach_pole"], vec("reach_pole")))) if "reach_pole" in params else k
+            for key, p in (("disturbance_rate", 2), ("disturbance_leakage", 1)):
+                if key in elm:
+                    elm[key] = float(elm[key]) * pole**p
             out["elm"] = elm
     elif kind == "fnn":
         out["alpha1"], out["k_s"], out["k_r"] = scale("alpha1", 1), scale("k_s", 1), scale("k_r", 2)

@@ -1,4 +1,5 @@
-"""The Extreme Learning Machine that adapts the reaching gains K̂₁, K̂₂ of ``adtsmc_exp`` (paper §2.3-2.4).
+"""The Extreme Learning Machine of ``adtsmc_exp``: adaptive reaching gains K̂₁, K̂₂ (paper §2.3-2.4) and a
+learned lumped disturbance Δ̂.
 
 One hidden layer of ``neurons`` ReLU units with fixed random input weights (drawn once from ``seed``) over
 the normalised (q, q̇, e, ė, σ); per joint K̂ = clip(ŴᵀH + B̂, K_min, K_max). The output layer grows with
@@ -6,11 +7,14 @@ the normalised (q, q̇, e, ė, σ); per joint K̂ = clip(ŴᵀH + B̂, K_min, K_
 decision 4), with an optional exact leakage λ back to the initial weights; no growth inside the dead
 zone, at the upper bound (projection) or on a joint the caller reports saturated (``frozen``).
 Ŵ(0) = 0 and B̂(0) = (K₁, K₂) of the YAML, so the adaptive controller starts as the constant-gain one.
+With ``disturbance_rate`` Γ > 0 a third output Δ̂ = Ŵ_dᵀH + B̂_d learns the jerk the nominal model misses
+(σ̇ = −reach(σ) + Δ − Δ̂): Ŵ̇_d = ΓHσ, Ḃ_d = Γσ, the gradient law of V = ½σ² + ½|W̃_d|²/Γ, with leakage λ_d
+to 0 and no growth on a frozen joint or one whose reaching term is on its budget (``clamped``).
 The equations and the reasoning are in ``docs/controllers.md``.
 
-Units: K̂₁, K̂₂ as the reaching gains (rad/s³ in the dynamic law), σ in rad/s², λ in 1/s.
-Deterministic: the same seed gives the same W_in, b_in and therefore the same run.
-Real-time safe: one compiled call per step (``kernels.elm_step``); it allocates only the returned gains.
+Units: K̂₁, K̂₂ as the reaching gains (rad/s³ in the dynamic law), σ in rad/s², Δ̂ in rad/s³, Γ in 1/s²,
+λ and λ_d in 1/s. Deterministic: the same seed gives the same W_in, b_in and therefore the same run.
+Real-time safe: one compiled call per step (``kernels.elm_step``); it allocates only the returned outputs.
 """
 
 from __future__ import annotations
@@ -45,6 +49,8 @@ class ElmConfig:
     e_scale: float
     de_scale: float
     sigma_scale: float
+    disturbance_rate: float
+    disturbance_leakage: float
 
     @classmethod
     def from_section(cls, sec: Section, n: int) -> ElmConfig:
@@ -65,6 +71,8 @@ class ElmConfig:
             e_scale=sec.number("e_scale", 1.0, lo=1e-9),
             de_scale=sec.number("de_scale", 3.0, lo=1e-9),
             sigma_scale=sec.number("sigma_scale", 10.0, lo=1e-9),
+            disturbance_rate=sec.number("disturbance_rate", 0.0, lo=0.0),
+            disturbance_leakage=sec.number("disturbance_leakage", 0.0, lo=0.0),
         )
         sec.done()
         for name, lo, hi in (("k1", cfg.k1_min, cfg.k1_max), ("k2", cfg.k2_min, cfg.k2_max)):
@@ -77,8 +85,8 @@ class ElmConfig:
         return cfg
 
 
-class ElmGains:
-    """Online ELM estimate of the reaching gains K̂₁, K̂₂ for n joints.
+class Elm:
+    """Online ELM estimate of the reaching gains K̂₁, K̂₂ and the lumped disturbance Δ̂ for n joints.
 
     Args:
         cfg: the network and adaptation parameters.
@@ -107,27 +115,31 @@ class ElmGains:
         self._dead_vec = np.full(n, cfg.dead_zone)
         self._no_frozen = np.zeros(n, dtype=bool)  # (read only)
         self._h = -1.0
-        self._rate_keep = (0.0, 1.0)
+        self._rates = (0.0, 1.0, 0.0, 1.0)
         self.reset()
 
     def reset(self) -> None:
-        """Output weights back to Ŵ = 0, B̂ = (K₁, K₂): the gains restart at their configured values."""
+        """Output weights back to Ŵ = 0, B̂ = (K₁, K₂), Ŵ_d = 0, B̂_d = 0: the gains restart at their configured
+        values and nothing is learned."""
         self.w = np.zeros((2, self.cfg.neurons, self.n))  # Ŵ₁, Ŵ₂ stacked
         self.b = self._b0.copy()  # B̂₁, B̂₂ stacked, shape (2, n)
+        self.w_d = np.zeros((self.cfg.neurons, self.n))  # Ŵ_d
+        self.b_d = np.zeros(self.n)  # B̂_d
         self.hidden.fill(0.0)
-        self.gains = self._b0.copy()  # K̂₁, K̂₂, shape (2, n)
+        self.outputs = np.concatenate([self._b0, np.zeros((1, self.n))])  # K̂₁, K̂₂, Δ̂, shape (3, n)
 
     def kernel_args(self, dt: float) -> ElmArgs:
         """The arrays and step constants of ``kernels.elm_step`` for a step of ``dt`` [s], after its inputs
         (q, q̇, e, ė, σ) and before ``frozen``: W_in (scaled), b_in, Ŵ, B̂, B̂(0), K_min, K_max, H, the σ cap
-        and dead zone, η/2·dt and e^(−λ dt). The arrays are this object's own (updated in place by the
-        kernel). Real-time safe: the two constants are recomputed only when dt changes."""
+        and dead zone, Ŵ_d, B̂_d, η/2·dt, e^(−λ dt), Γ·dt and e^(−λ_d dt). The arrays are this object's own
+        (updated in place by the kernel). Real-time safe: the constants are recomputed only when dt changes."""
         if dt != self._h:
             self._h = dt
             cfg = self.cfg
-            self._rate_keep = (0.5 * cfg.eta * dt, math.exp(-cfg.leakage * dt) if cfg.leakage > 0.0 else 1.0)
+            self._rates = (0.5 * cfg.eta * dt, _decay(cfg.leakage, dt), cfg.disturbance_rate * dt,
+                           _decay(cfg.disturbance_leakage, dt))
         return (self._w_in_scaled, self.b_in, self.w, self.b, self._b0, self._kmin, self._kmax, self.hidden,
-                self._cap_vec, self._dead_vec, *self._rate_keep)
+                self._cap_vec, self._dead_vec, self.w_d, self.b_d, *self._rates)
 
     def update(
         self,
@@ -138,13 +150,22 @@ class ElmGains:
         sigma: FloatArray,
         dt: float,
         frozen: NDArray[np.bool_] | None = None,
+        clamped: NDArray[np.bool_] | None = None,
     ) -> FloatArray:
-        """The gains for this step, then one adaptation step of ``dt`` [s].
+        """The outputs for this step, then one adaptation step of ``dt`` [s].
 
-        Returns (2, n): K̂₁, K̂₂ (a new array each call). ``frozen`` (bool, n) stops growth on joints
-        whose actuator is saturated. Real-time safe: one compiled call (``kernels.elm_step``).
+        Returns (3, n): K̂₁, K̂₂, Δ̂ (a new array each call). ``frozen`` (bool, n) stops all growth on joints
+        whose actuator is saturated, ``clamped`` (bool, n) Δ̂'s on joints whose reaching term is on its
+        budget. Real-time safe: one compiled call (``kernels.elm_step``).
         """
-        gains = np.empty((2, self.n))
-        elm_step(q, dq, e, de, sigma, *self.kernel_args(dt), self._no_frozen if frozen is None else frozen, gains)
-        self.gains = gains
-        return gains
+        outputs = np.empty((3, self.n))
+        none = self._no_frozen
+        elm_step(q, dq, e, de, sigma, *self.kernel_args(dt), none if frozen is None else frozen,
+                 none if clamped is None else clamped, outputs)
+        self.outputs = outputs
+        return outputs
+
+
+def _decay(rate: float, dt: float) -> float:
+    """The exact leakage factor e^(−rate·dt) of one step (1 for no leakage)."""
+    return math.exp(-rate * dt) if rate > 0.0 else 1.0

@@ -26,10 +26,11 @@ from numpy.typing import NDArray
 from hal.types import FloatArray
 
 BoolArray = NDArray[np.bool_]
-#: the ELM's arguments of ``elm_step`` between its inputs and ``frozen`` (``ElmGains.kernel_args``): W_in, b_in,
-#: Ŵ, B̂, B̂(0), K_min, K_max, H, σ cap, dead zone (arrays), η/2·dt and e^(−λ dt) (scalars)
+#: the ELM's arguments of ``elm_step`` between its inputs and ``frozen`` (``Elm.kernel_args``): W_in, b_in,
+#: Ŵ, B̂, B̂(0), K_min, K_max, H, σ cap, dead zone, the disturbance's Ŵ_d, B̂_d (arrays), η/2·dt, e^(−λ dt),
+#: Γ·dt and e^(−λ_d dt) (scalars)
 ElmArgs = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
-                FloatArray, FloatArray, float, float]
+                FloatArray, FloatArray, FloatArray, FloatArray, float, float, float, float]
 
 # ---- parameter rows of par ------------------------------------------------------------------------------
 (ALPHA1, ALPHA2, ALPHA2_GAMMA, K1, K2, LOG_K3, SIGMA_CAP, VISCOUS, COULOMB, INV_VC, COULOMB_VC, RATE, TORQUE,
@@ -39,8 +40,8 @@ PARAMS = 15
 LAST_DQ, RESIDUAL, EXPECTED, VALUE = range(4)
 OBSERVER_ROWS = 4
 # ---- rows of dynamic_law's output -----------------------------------------------------------------------
-OUT_S, OUT_SIGMA, OUT_U_DOT, OUT_U, OUT_K1, OUT_K2 = range(6)
-OUT_ROWS = 6
+OUT_S, OUT_SIGMA, OUT_U_DOT, OUT_U, OUT_K1, OUT_K2, OUT_D_HAT = range(7)
+OUT_ROWS = 7
 # ---- rows of dynamic_law's work array: â, e, ė, ë, ṡ, |s|^(γ−1), the jerk demand v -------------------------
 W_ACC, W_E, W_DE, W_DDE, W_DS, W_S_POW, W_V = range(7)
 WORK_ROWS = 7
@@ -166,22 +167,47 @@ def observe(dq: FloatArray, dt: float, model_now: FloatArray, obs: FloatArray, b
         obs[VALUE, j] = out[j]
 
 
+@njit(types.void(_V, _M, _V, types.intp, float64, float64, float64, boolean, _M), cache=True, nogil=True,
+      error_model="numpy", inline="always")
+def disturbance_step(hidden: FloatArray, w_d: FloatArray, b_d: FloatArray, j: int, sigma: float, rate_d: float,
+                     keep_d: float, hold: bool, out: FloatArray) -> None:
+    """Joint j's learned disturbance Δ̂_j = Ŵ_dᵀH + B̂_d into ``out[2, j]``, then its gradient step
+    Ŵ_d += Γ·dt·H σ_j, B̂_d += Γ·dt·σ_j (σ capped; none while ``hold``) and the exact leakage × ``keep_d``."""
+    acc = b_d[j]
+    for i in range(hidden.shape[0]):
+        acc += hidden[i] * w_d[i, j]
+    out[2, j] = acc
+    if not hold:
+        step = rate_d * sigma
+        for i in range(hidden.shape[0]):
+            w_d[i, j] += hidden[i] * step
+        b_d[j] += step
+    if keep_d < 1.0:
+        for i in range(hidden.shape[0]):
+            w_d[i, j] *= keep_d
+        b_d[j] *= keep_d
+
+
 @njit(
-    types.void(_V, _V, _V, _V, _V, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, float64, float64, _B, _M),
+    types.void(_V, _V, _V, _V, _V, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, _M, _V, float64, float64, float64,
+               float64, _B, _B, _M),
     cache=True, nogil=True, error_model="numpy",
 )
 def elm_step(
     q: FloatArray, dq: FloatArray, e: FloatArray, de: FloatArray, sigma: FloatArray,
     w_in: FloatArray, b_in: FloatArray, w: FloatArray, b: FloatArray, b0: FloatArray, kmin: FloatArray,
-    kmax: FloatArray, hidden: FloatArray, cap: FloatArray, dead: FloatArray, rate: float, keep: float,
-    frozen: BoolArray, gains: FloatArray,
+    kmax: FloatArray, hidden: FloatArray, cap: FloatArray, dead: FloatArray, w_d: FloatArray, b_d: FloatArray,
+    rate: float, keep: float, rate_d: float, keep_d: float, frozen: BoolArray, clamped: BoolArray,
+    out: FloatArray,
 ) -> None:
-    """The ELM's gains for this step, then one adaptation step (``elm``).
+    """The ELM's outputs for this step, then one adaptation step (``elm``).
 
     ``w_in`` (neurons, 5n) already scaled by the inputs' normalisation; ``w`` (2, neurons, n) and ``b``
-    (2, n) are the output weights Ŵ, B̂ and are updated in place, ``hidden`` receives H; ``rate`` is
-    η/2 · dt; ``keep`` = e^(−λ dt) (1: no leakage). ``gains`` (2, n) receives K̂₁, K̂₂ (clipped into
-    [kmin, kmax]) before the step.
+    (2, n) are the gains' output weights Ŵ, B̂, ``w_d`` (neurons, n) and ``b_d`` (n,) the disturbance's Ŵ_d,
+    B̂_d, all updated in place; ``hidden`` receives H; ``rate`` is η/2 · dt, ``keep`` = e^(−λ dt) (1: no
+    leakage), ``rate_d`` = Γ·dt (0: no disturbance learned) and ``keep_d`` = e^(−λ_d dt). ``out`` (3, n)
+    receives K̂₁, K̂₂ (clipped into [kmin, kmax]) and Δ̂ = Ŵ_dᵀH + B̂_d, before the step. Δ̂ does not grow on
+    a ``frozen`` joint nor on a ``clamped`` one (its reaching term was on the budget).
     """
     n = q.shape[0]
     neurons = b_in.shape[0]
@@ -213,7 +239,7 @@ def elm_step(
                 g = kmin[k, j]
             if g > kmax[k, j]:
                 g = kmax[k, j]
-            gains[k, j] = g
+            out[k, j] = g
             # dead zone, projection and a saturated actuator stop the growth
             if a >= dead[j] and raw < kmax[k, j] and not frozen[j]:
                 step = rate * (growth_0 if k == 0 else growth_1)
@@ -224,6 +250,10 @@ def elm_step(
                 for i in range(neurons):
                     w[k, i, j] *= keep
                 b[k, j] -= (1.0 - keep) * (b[k, j] - b0[k, j])
+        out[2, j] = 0.0
+        if rate_d > 0.0:
+            disturbance_step(hidden, w_d, b_d, j, min(max(sigma[j], -cap[j]), cap[j]), rate_d, keep_d,
+                             frozen[j] or clamped[j], out)
 
 
 @njit(types.void(_V, _V, _V, _V, _V, _V, _M, float64, _M, _V, _V, _V, _V, _V), cache=True, nogil=True,
@@ -247,16 +277,17 @@ def surfaces(
         out[OUT_SIGMA, j] = ds[j] + par[ALPHA2, j] * s * s_pow[j]  # sign(s)|s|^γ = s |s|^(γ−1)
 
 
-@njit(types.void(_V, _V, _V, _M, _M, _M, _V, _V, _V, _M, _M, boolean, _V), cache=True, nogil=True,
+@njit(types.void(_V, _V, _V, _M, _M, _M, _V, _V, _V, _M, _M, boolean, _B, _V), cache=True, nogil=True,
       error_model="numpy", inline="always")
 def jerk_demand(
     dq: FloatArray, acc: FloatArray, dddq_d: FloatArray, ddq_dq: FloatArray, ddq_dv: FloatArray, M: FloatArray,
     dde: FloatArray, ds: FloatArray, s_pow: FloatArray, out: FloatArray, par: FloatArray, exponential: bool,
-    v: FloatArray,
+    clamped: BoolArray, v: FloatArray,
 ) -> None:
-    """The joint jerk the law asks for, q⃛_d − (Ḟ + Ġu) − α₁ë − α₂γ|s|^(γ−1) ṡ − reach(σ), into ``v``;
-    σ and the gains K̂₁, K̂₂ come from ``out``'s rows. reach(σ) of joint j is limited to ±REACH_BUDGET/M_jj,
-    the jerk with which the joint's own inertia takes its share of the torque-rate limit."""
+    """The joint jerk the law asks for, q⃛_d − (Ḟ + Ġu) − α₁ë − α₂γ|s|^(γ−1) ṡ − (reach(σ) + Δ̂), into ``v``;
+    σ, the gains K̂₁, K̂₂ and the learned disturbance Δ̂ come from ``out``'s rows. reach(σ) + Δ̂ of joint j is
+    limited to ±REACH_BUDGET/M_jj, the jerk with which the joint's own inertia takes its share of the
+    torque-rate limit; ``clamped`` (n,) receives which joints that limit held."""
     n = dq.shape[0]
     for j in range(n):
         f_q = 0.0
@@ -265,8 +296,10 @@ def jerk_demand(
             f_q += ddq_dq[j, k] * dq[k]
             f_v += ddq_dv[j, k] * acc[k]
         r = reach_one(out[OUT_SIGMA, j], out[OUT_K1, j], out[OUT_K2, j], par[LOG_K3, j], par[SIGMA_CAP, j],
-                      par[REACH_POLE, j], exponential)
-        r = clamp(r, par[REACH_BUDGET, j] / M[j, j])
+                      par[REACH_POLE, j], exponential) + out[OUT_D_HAT, j]
+        bound = par[REACH_BUDGET, j] / M[j, j]
+        clamped[j] = abs(r) >= bound
+        r = clamp(r, bound)
         v[j] = dddq_d[j] - f_q - f_v - par[ALPHA1, j] * dde[j] - (par[ALPHA2_GAMMA, j] * s_pow[j]) * ds[j] - r
 
 
@@ -303,7 +336,8 @@ def integrate(
 
 @njit(
     types.void(_V, _V, _V, _V, _V, _V, _V, _M, _M, _M, _M, _V, _M, float64, float64, _M, float64, float64, boolean,
-               boolean, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, float64, float64, _B, _V, _M, _M),
+               boolean, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, _M, _V, float64, float64, float64, float64, _B, _B,
+               _V, _M, _M),
     cache=True, nogil=True, error_model="numpy",
 )
 def dynamic_law(
@@ -312,8 +346,9 @@ def dynamic_law(
     u: FloatArray, par: FloatArray, gamma: float, h: float,
     obs: FloatArray, dt_obs: float, beta: float, exponential: bool,
     adaptive: bool, w_in: FloatArray, b_in: FloatArray, w: FloatArray, b: FloatArray, b0: FloatArray,
-    kmin: FloatArray, kmax: FloatArray, hidden: FloatArray, cap: FloatArray, dead: FloatArray, rate: float,
-    keep: float, saturated: BoolArray, friction: FloatArray, out: FloatArray, work: FloatArray,
+    kmin: FloatArray, kmax: FloatArray, hidden: FloatArray, cap: FloatArray, dead: FloatArray, w_d: FloatArray,
+    b_d: FloatArray, rate: float, keep: float, rate_d: float, keep_d: float, saturated: BoolArray,
+    clamped: BoolArray, friction: FloatArray, out: FloatArray, work: FloatArray,
 ) -> None:
     """One step of the dynamic law (``sliding_mode``): observer, surfaces, gains, u̇ and u = ∫u̇.
 
@@ -321,23 +356,25 @@ def dynamic_law(
     ∂q̈/∂q, ∂q̈/∂q̇, M and M⁻¹); the integrator's u [N·m]; ``par`` (PARAMS, n); γ; the integration step
     ``h`` [s] (0: u does not move); the observer's state ``obs``, its step ``dt_obs`` [s] (≤ 0: no new
     measurement) and gain β; and, when ``adaptive``, the ELM's arrays as ``elm_step`` takes them (ignored
-    otherwise). ``saturated`` (n,) says which joints were at their torque limit: it freezes the ELM's
-    growth and is then overwritten with this step's. ``friction`` (n,) is the nominal friction in the last
-    command (``integrate``), updated.
+    otherwise). ``saturated`` (n,) says which joints were at their torque limit, ``clamped`` (n,) which had
+    their reaching term on its budget: both freeze the ELM's growth (``clamped`` only the disturbance's) and
+    are then overwritten with this step's. ``friction`` (n,) is the nominal friction in the last command
+    (``integrate``), updated.
 
     Writes ``out`` (OUT_ROWS, n), which must not share memory with ``u``: s, σ, u̇ (after the rate clamp),
-    the new u, K̂₁ and K̂₂ (the constant gains when not adaptive). Updates ``obs`` (including m⁺) in place.
+    the new u, K̂₁, K̂₂ and Δ̂ (the constant gains and 0 when not adaptive). Updates ``obs`` (including m⁺) in place.
     ``work`` (WORK_ROWS, n) holds the step's intermediate vectors (the ``W_*`` rows), overwritten.
     """
     acc, e, de, dde, ds, s_pow = work[W_ACC], work[W_E], work[W_DE], work[W_DDE], work[W_DS], work[W_S_POW]
     observe(dq, dt_obs, m_now, obs, beta, acc)
     surfaces(q, dq, q_d, dq_d, ddq_d, acc, par, gamma, out, e, de, dde, ds, s_pow)
     if adaptive:
-        elm_step(q, dq, e, de, out[OUT_SIGMA], w_in, b_in, w, b, b0, kmin, kmax, hidden, cap, dead, rate, keep,
-                 saturated, out[OUT_K1: OUT_K2 + 1])
+        elm_step(q, dq, e, de, out[OUT_SIGMA], w_in, b_in, w, b, b0, kmin, kmax, hidden, cap, dead, w_d, b_d, rate,
+                 keep, rate_d, keep_d, saturated, clamped, out[OUT_K1: OUT_D_HAT + 1])
     else:
         out[OUT_K1] = par[K1]
         out[OUT_K2] = par[K2]
+        out[OUT_D_HAT] = 0.0
     v = work[W_V]
-    jerk_demand(dq, acc, dddq_d, ddq_dq, ddq_dv, M, dde, ds, s_pow, out, par, exponential, v)
+    jerk_demand(dq, acc, dddq_d, ddq_dq, ddq_dv, M, dde, ds, s_pow, out, par, exponential, clamped, v)
     integrate(v, M, Minv, dq, u, m_now, h, par, out, obs, saturated, friction)

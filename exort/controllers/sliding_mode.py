@@ -4,14 +4,15 @@
 With e = q − q_d: surfaces s = ė + α₁e and σ = ṡ + α₂|s|^γ sign(s) (eq. 6-7, 0 < γ < 2). ``law: static``
 (row ``smc``) sets u = M(q̈_d − α₁ė − reach(s)) + h + f with the printed reach(x) = K₁ sign x + K₂|x|^½ sign x
 [+ (K₃^min(|x|, cap) − 1) sign x]. ``law: dynamic`` sets u̇ so that σ̇ = −reach(σ), u = ∫u̇ (q̈ from the
-observer ``accel``, the model's analytic derivatives, ELM gains from ``elm``). Its reaching term respects
-the drive (``bounded: true``, the default): K₁, K₂ act through a boundary layer of width φ with slope
-λ = ``reach_pole`` at 0, (K₁ + K₂√φ)/φ = λ (φ follows the gains, so raising α and λ keeps the loop's
-own pole); reach(σ_j) is clamped to ρ_j = κR_j/M_jj (κ = ``reach_share``, R the torque-rate limit), so the
-term adds at most Σ_k |M_jk| ρ_k to u̇_j whatever σ; the exponent's cap is the smaller of
-ln(1 + κR_j/M_jj(0))/ln K₃ and the sampled step's ln((1/h − λ)/ln K₃)/ln K₃ (``sampled_sigma_cap``). u = w + f(q̇):
-the nominal friction is added at the measured velocity, not integrated. Anti-windup: u within ±peak torque
-after each step, the written torque taken back by ``track``. Shaped approach (``approach: shaped``, the
+observer ``accel``, the model's analytic derivatives, from ``elm`` ELM gains and a learned disturbance Δ̂
+subtracted with the reaching term). Its reaching term respects the drive (``bounded: true``, the default):
+K₁, K₂ act through a boundary layer of width φ with slope λ = ``reach_pole`` at 0, (K₁ + K₂√φ)/φ = λ (φ
+follows the gains, so raising α and λ keeps the loop's own pole); reach(σ_j) + Δ̂_j is clamped to
+ρ_j = κR_j/M_jj (κ = ``reach_share``, R the torque-rate limit), so the term adds at most Σ_k |M_jk| ρ_k to
+u̇_j whatever σ; the exponent's cap is the smaller of ln(1 + κR_j/M_jj(0))/ln K₃ and the sampled step's
+ln((1/h − λ)/ln K₃)/ln K₃ (``sampled_sigma_cap``). u = w + f(q̇): the nominal friction is added at the
+measured velocity, not integrated. Anti-windup: u within ±peak torque after each step, the written torque
+taken back by ``track``. Shaped approach (``approach: shaped``, the
 bounded law's default): after a reset the law tracks q_d + δ, δ a time-optimal jerk-limited offset from the
 measured error to 0 with |δ̈_j|, |δ⃛_j| within shares of τ_peak and R on M(q₀) (``approach``), so σ₀ ≈ 0
 instead of α₂|s₀|^γ (≈ α₁α₂e₀, which the budget ρ takes α₁α₂|e₀|/ρ to reach); s and σ are then those of
@@ -35,7 +36,7 @@ from exort.controllers import kernels
 from exort.controllers.accel import AccelerationEstimator
 from exort.controllers.approach import ShapedApproach
 from exort.controllers.base import ModelBased, per_joint
-from exort.controllers.elm import ElmConfig, ElmGains
+from exort.controllers.elm import Elm, ElmConfig
 from exort.model import RobotModel
 from exort.trajectory.reference import Reference
 from hal.config_section import Section
@@ -67,7 +68,8 @@ def _unused_elm_args(n: int) -> kernels.ElmArgs:
     """Placeholders for the ELM's arrays of the compiled step, which a constant-gain law never reads."""
     return (
         np.zeros((1, 5 * n)), np.zeros(1), np.zeros((2, 1, n)), np.zeros((2, n)), np.zeros((2, n)),
-        np.zeros((2, n)), np.zeros((2, n)), np.zeros(1), np.zeros(n), np.zeros(n), 0.0, 1.0,
+        np.zeros((2, n)), np.zeros((2, n)), np.zeros(1), np.zeros(n), np.zeros(n), np.zeros((1, n)), np.zeros(n),
+        0.0, 1.0, 0.0, 1.0,
     )
 
 
@@ -135,7 +137,7 @@ class SlidingMode(ModelBased):
         self.reach_budget = self.rate_limit * (np.inf if reach_share is None else reach_share)
         self.accel = AccelerationEstimator(n, accel_cutoff_hz)
         self.approach = None if approach is None else ShapedApproach(self.torque_limit, self.rate_limit, *approach)
-        self.elm = ElmGains(elm, n, self.k1, self.k2) if elm is not None else None
+        self.elm = Elm(elm, n, self.k1, self.k2) if elm is not None else None
         self._par = self._kernel_params()
         self._exponential = self.k3 is not None
         self._elm_args = _unused_elm_args(n)
@@ -144,6 +146,7 @@ class SlidingMode(ModelBased):
         self._period = np.inf  # the shortest positive dt since reset: the control period [s]
         self._m_now = self._u_prev = self.u  # the last update's model q̈ and the u it started from (track)
         self._saturated = np.zeros(n, dtype=bool)
+        self._clamped = np.zeros(n, dtype=bool)  # joints whose reaching term was on its budget (kernels.jerk_demand)
         self._stamp = -1  # stamp_ns of the last measurement the acceleration estimator took
         self._diag: dict[str, FloatArray] = {}
         self._make_work_arrays(n)
@@ -161,13 +164,15 @@ class SlidingMode(ModelBased):
         self._turn = 0
 
     def _out_views(self, out: FloatArray) -> tuple[FloatArray, FloatArray, dict[str, FloatArray]]:
-        """(u, the ELM gains, the diagnostics) of one output table: views into it."""
+        """(u, the ELM's outputs K̂₁, K̂₂, Δ̂, the diagnostics) of one output table: views into it."""
         diag = {"s": out[kernels.OUT_S]}
         if self.dynamic:
             diag.update(sigma=out[kernels.OUT_SIGMA], u_dot=out[kernels.OUT_U_DOT])
         if self.elm is not None:
             diag.update(K1=out[kernels.OUT_K1], K2=out[kernels.OUT_K2])
-        return out[kernels.OUT_U], out[kernels.OUT_K1: kernels.OUT_K2 + 1], diag
+            if self.elm.cfg.disturbance_rate > 0.0:
+                diag.update(d_hat=out[kernels.OUT_D_HAT])
+        return out[kernels.OUT_U], out[kernels.OUT_K1: kernels.OUT_D_HAT + 1], diag
 
     def _kernel_params(self) -> FloatArray:
         """The per-joint constants as the compiled law takes them: ``par`` (kernels.PARAMS, n)."""
@@ -206,6 +211,7 @@ class SlidingMode(ModelBased):
         self.u = np.empty(self.n)
         kernels.static_torque(pin.rnea(self.model, self.data, state.q, state.dq, a0), state.dq, self._par, self.u)
         self._saturated = np.abs(self.u) >= self.torque_limit
+        self._clamped[...] = False
         rigid = np.empty(self.n)
         kernels.friction_compensated(np.zeros(self.n), state.dq, self._par, rigid)
         self._friction = -rigid
@@ -219,7 +225,9 @@ class SlidingMode(ModelBased):
         if self.dynamic:
             self._diag.update(sigma=np.zeros(self.n), u_dot=np.zeros(self.n))
             if self.elm is not None:
-                self._diag.update(K1=self.elm.gains[0], K2=self.elm.gains[1])
+                self._diag.update(K1=self.elm.outputs[0], K2=self.elm.outputs[1])
+                if self.elm.cfg.disturbance_rate > 0.0:
+                    self._diag.update(d_hat=self.elm.outputs[2])
 
     def start_approach(self, state: JointState, ref: Reference) -> Reference:
         """Plan the shaped approach from the measured state and return the reference at its start (q_r = q).
@@ -278,12 +286,12 @@ class SlidingMode(ModelBased):
             q, dq, ref.q, ref.dq, ref.ddq, ref.dddq, m_now, data.ddq_dq, data.ddq_dv, pin.crba(model, data, q),
             data.Minv, self.u, par, self.gamma, h, self.accel.obs, dt_obs, self.accel.beta(dt_obs), self._exponential,
             elm is not None, *(self._elm_args if elm is None else elm.kernel_args(h)), self._saturated,
-            self._friction, self._outs[turn], self._work,
+            self._clamped, self._friction, self._outs[turn], self._work,
         )
         self._m_now, self._u_prev = m_now, self.u
-        self.u, gains, self._diag = self._views[turn]
+        self.u, outputs, self._diag = self._views[turn]
         if elm is not None:
-            elm.gains = gains
+            elm.outputs = outputs
         return self.u
 
     def track(self, applied: FloatArray) -> None:

@@ -5,7 +5,8 @@ One file per row, ``<DIR>/<scenario>/<controller>.parquet``, one record per cont
 - ``t`` [s]; per joint J (the robot config's joint names) ``q.J`` [rad], ``q_d.J`` [rad], ``dq.J`` [rad/s],
   ``dq_d.J`` [rad/s] and ``tau.J`` [N·m], the torque the loop wrote over [t_k, t_{k+1});
 - every controller diagnostic ``D.J`` the run has: the surfaces ``s`` [rad/s] and ``sigma`` [rad/s²], ``u_dot``
-  [N·m/s], the adaptive gains ``K1``, ``K2`` and the FNN's ``f_hat`` (units in ``DIAGNOSTIC_UNITS``).
+  [N·m/s], the adaptive gains ``K1``, ``K2``, the ELM's learned disturbance ``d_hat`` and the FNN's ``f_hat``
+  (units in ``DIAGNOSTIC_UNITS``).
 
 Each column's unit is in its field metadata (``unit``). The schema metadata (JSON strings) holds what the
 indices need beside the samples: ``scenario``, ``controller``, ``joints``, ``torque_peak`` [N·m] and
@@ -31,9 +32,10 @@ from hal.types import FloatArray
 
 #: unit of each per-joint state channel of the trace
 STATE_UNITS = {"q": "rad", "q_d": "rad", "dq": "rad/s", "dq_d": "rad/s", "tau": "N*m"}
-#: units of the controllers' diagnostics (``Controller.diagnostics``); K1, K2 are the dynamic law's [rad/s³]
+#: units of the controllers' diagnostics (``Controller.diagnostics``); K1, K2 are the dynamic law's [rad/s³],
+#: d_hat its ELM's learned disturbance
 DIAGNOSTIC_UNITS = {"s": "rad/s", "sigma": "rad/s^2", "u_dot": "N*m/s", "K1": "rad/s^3", "K2": "rad/s^3",
-                    "f_hat": "rad/s^2"}
+                    "d_hat": "rad/s^3", "f_hat": "rad/s^2"}
 
 
 def _columns(r: SimResult, joints: Sequence[str]) -> list[tuple[str, FloatArray, str]]:

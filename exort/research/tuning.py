@@ -67,6 +67,8 @@ def search_space(params: dict[str, Any], kind: str) -> list[Knob]:
             knobs.append(Knob("reach_pole", 5.0, 200.0))
         if params.get("gains") == "elm":
             knobs += [Knob("elm.eta", 1e-3, 1e3), Knob("elm.max_ratio", 1.0, 30.0)]
+            if params.get("elm", {}).get("disturbance_rate", 0.0) > 0.0:  # an ELM that learns the disturbance
+                knobs += [Knob("elm.disturbance_rate", 100.0, 20000.0), Knob("elm.disturbance_leakage", 0.1, 30.0)]
         return knobs
     if kind == "fnn":
         return [Knob("k_s", 0.1, 300.0), Knob("k_r", 0.05, 3000.0, "accel"), Knob("gamma_w", 1e-2, 1e4, "accel")]
