@@ -9,7 +9,8 @@ zone, at the upper bound (projection) or on a joint the caller reports saturated
 Ŵ(0) = 0 and B̂(0) = (K₁, K₂) of the YAML, so the adaptive controller starts as the constant-gain one.
 With ``disturbance_rate`` Γ > 0 a third output Δ̂ = Ŵ_dᵀH + B̂_d learns the jerk the nominal model misses
 (σ̇ = −reach(σ) + Δ − Δ̂): Ŵ̇_d = ΓHσ, Ḃ_d = Γσ, the gradient law of V = ½σ² + ½|W̃_d|²/Γ, with leakage λ_d
-to 0 and no growth on a frozen joint or one whose reaching term is on its budget (``clamped``).
+to 0 and no growth on a frozen joint, one whose reaching term is on its budget (``clamped``), or while the
+caller holds it (``learn``: the dynamic law's shaped approach, a one-off transient).
 The equations and the reasoning are in ``docs/controllers.md``.
 
 Units: K̂₁, K̂₂ as the reaching gains (rad/s³ in the dynamic law), σ in rad/s², Δ̂ in rad/s³, Γ in 1/s²,
@@ -128,18 +129,20 @@ class Elm:
         self.hidden.fill(0.0)
         self.outputs = np.concatenate([self._b0, np.zeros((1, self.n))])  # K̂₁, K̂₂, Δ̂, shape (3, n)
 
-    def kernel_args(self, dt: float) -> ElmArgs:
+    def kernel_args(self, dt: float, learn: bool = True) -> ElmArgs:
         """The arrays and step constants of ``kernels.elm_step`` for a step of ``dt`` [s], after its inputs
         (q, q̇, e, ė, σ) and before ``frozen``: W_in (scaled), b_in, Ŵ, B̂, B̂(0), K_min, K_max, H, the σ cap
-        and dead zone, Ŵ_d, B̂_d, η/2·dt, e^(−λ dt), Γ·dt and e^(−λ_d dt). The arrays are this object's own
-        (updated in place by the kernel). Real-time safe: the constants are recomputed only when dt changes."""
+        and dead zone, Ŵ_d, B̂_d, η/2·dt, e^(−λ dt), Γ·dt (0 unless ``learn``) and e^(−λ_d dt). The arrays are
+        this object's own (updated in place by the kernel). Real-time safe: the constants are recomputed only
+        when dt changes."""
         if dt != self._h:
             self._h = dt
             cfg = self.cfg
             self._rates = (0.5 * cfg.eta * dt, _decay(cfg.leakage, dt), cfg.disturbance_rate * dt,
                            _decay(cfg.disturbance_leakage, dt))
+        rate, keep, rate_d, keep_d = self._rates
         return (self._w_in_scaled, self.b_in, self.w, self.b, self._b0, self._kmin, self._kmax, self.hidden,
-                self._cap_vec, self._dead_vec, self.w_d, self.b_d, *self._rates)
+                self._cap_vec, self._dead_vec, self.w_d, self.b_d, rate, keep, rate_d if learn else 0.0, keep_d)
 
     def update(
         self,

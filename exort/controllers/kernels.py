@@ -205,7 +205,7 @@ def elm_step(
     ``w_in`` (neurons, 5n) already scaled by the inputs' normalisation; ``w`` (2, neurons, n) and ``b``
     (2, n) are the gains' output weights Ŵ, B̂, ``w_d`` (neurons, n) and ``b_d`` (n,) the disturbance's Ŵ_d,
     B̂_d, all updated in place; ``hidden`` receives H; ``rate`` is η/2 · dt, ``keep`` = e^(−λ dt) (1: no
-    leakage), ``rate_d`` = Γ·dt (0: no disturbance learned) and ``keep_d`` = e^(−λ_d dt). ``out`` (3, n)
+    leakage), ``rate_d`` = Γ·dt (0: Δ̂ does not grow) and ``keep_d`` = e^(−λ_d dt). ``out`` (3, n)
     receives K̂₁, K̂₂ (clipped into [kmin, kmax]) and Δ̂ = Ŵ_dᵀH + B̂_d, before the step. Δ̂ does not grow on
     a ``frozen`` joint nor on a ``clamped`` one (its reaching term was on the budget).
     """
@@ -250,10 +250,8 @@ def elm_step(
                 for i in range(neurons):
                     w[k, i, j] *= keep
                 b[k, j] -= (1.0 - keep) * (b[k, j] - b0[k, j])
-        out[2, j] = 0.0
-        if rate_d > 0.0:
-            disturbance_step(hidden, w_d, b_d, j, min(max(sigma[j], -cap[j]), cap[j]), rate_d, keep_d,
-                             frozen[j] or clamped[j], out)
+        disturbance_step(hidden, w_d, b_d, j, min(max(sigma[j], -cap[j]), cap[j]), rate_d, keep_d,
+                         rate_d == 0.0 or frozen[j] or clamped[j], out)
 
 
 @njit(types.void(_V, _V, _V, _V, _V, _V, _M, float64, _M, _V, _V, _V, _V, _V), cache=True, nogil=True,

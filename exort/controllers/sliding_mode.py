@@ -279,13 +279,15 @@ class SlidingMode(ModelBased):
         dt_obs = dt if state.stamp_ns != self._stamp else 0.0
         self._stamp = state.stamp_ns
         elm = self.elm
+        # nothing is learned during the shaped approach, a one-off transient (docs/controllers.md)
+        elm_args = self._elm_args if elm is None else elm.kernel_args(h, not (self.approach and self.approach.running))
         m_now = self._m_now_buf
         m_now[...] = data.ddq  # the nominal model's q̈ at the applied torque
         self._turn = turn = 1 - self._turn
         kernels.dynamic_law(
             q, dq, ref.q, ref.dq, ref.ddq, ref.dddq, m_now, data.ddq_dq, data.ddq_dv, pin.crba(model, data, q),
             data.Minv, self.u, par, self.gamma, h, self.accel.obs, dt_obs, self.accel.beta(dt_obs), self._exponential,
-            elm is not None, *(self._elm_args if elm is None else elm.kernel_args(h)), self._saturated,
+            elm is not None, *elm_args, self._saturated,
             self._clamped, self._friction, self._outs[turn], self._work,
         )
         self._m_now, self._u_prev = m_now, self.u
