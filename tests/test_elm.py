@@ -134,12 +134,12 @@ def test_no_disturbance_is_learned_by_default() -> None:
 
 
 def test_the_learned_disturbance_follows_the_gradient_law_of_its_lyapunov_function() -> None:
-    """σ̇ = −λσ + Δ − Δ̂ with Δ = W*ᵀH + B* in the ELM's own features. The law Ŵ̇_d = ΓHσ, Ḃ_d = Γσ makes
-    V = ½|σ|² + ½(|W̃|² + |B̃|²)/Γ fall at V̇ = −λ|σ|²; by forward Euler each step changes V by exactly
-    −λh|σ|² + ½h²|σ̇|² + ½Γh²(|H|² + 1)|σ|² (per joint). Since V ≥ 0, Σλh|σ|² stays bounded and σ → 0
-    (Barbalat), where without learning σ follows Δ/λ for ever: over the last period the learned loop's σ is
-    a fraction of the unlearned one's."""
-    rate, lam, h = 50.0, 20.0, 1e-3
+    """σ̇ = −λσ + Δ − Δ̂ with Δ = W*ᵀφ + B*φ₀ in the ELM's own unit features (φ, φ₀). The law Ŵ̇_d = Γφσ,
+    Ḃ_d = Γφ₀σ makes V = ½|σ|² + ½(|W̃|² + |B̃|²)/Γ fall at V̇ = −λ|σ|²; by forward Euler each step changes V by
+    exactly −λh|σ|² + ½h²|σ̇|² + ½Γh²|σ|² (per joint, |(φ, φ₀)| = 1). Since V ≥ 0, Σλh|σ|² stays bounded and
+    σ → 0 (Barbalat), where without learning σ follows Δ/λ for ever: over the last period the learned loop's
+    σ is a fraction of the unlearned one's."""
+    rate, lam, h = 400.0, 20.0, 1e-3
     elm = _disturbance_elm(rate)
     rng = np.random.default_rng(5)
     w_true, b_true = rng.normal(0.0, 3.0, (10, N)), rng.normal(0.0, 3.0, N)
@@ -156,10 +156,13 @@ def test_the_learned_disturbance_follows_the_gradient_law_of_its_lyapunov_functi
         dq = 0.8 * np.pi * np.cos(2 * np.pi * 0.5 * t + np.arange(N))
         v_before = lyapunov(sigma)
         d_hat = elm.update(q, dq, np.zeros(N), np.zeros(N), sigma, h)[2]
-        hidden = elm.hidden
-        ds = -lam * sigma + hidden @ w_true + b_true - d_hat
-        change = -lam * h * sigma**2 + 0.5 * h**2 * ds**2 + 0.5 * rate * h**2 * (hidden @ hidden + 1.0) * sigma**2
-        unlearned = unlearned + h * (-lam * unlearned + hidden @ w_true + b_true)
+        phi = elm.hidden_d
+        bias = math.sqrt(1.0 - phi @ phi)  # the unit vector's last entry
+        assert 0.0 < bias <= 1.0
+        delta = phi @ w_true + bias * b_true
+        ds = -lam * sigma + delta - d_hat
+        change = -lam * h * sigma**2 + 0.5 * h**2 * ds**2 + 0.5 * rate * h**2 * sigma**2
+        unlearned = unlearned + h * (-lam * unlearned + delta)
         sigma = sigma + h * ds
         np.testing.assert_allclose(lyapunov(sigma) - v_before, change, rtol=1e-6, atol=1e-12)
         rms.append(np.sqrt(np.mean(sigma**2)))

@@ -12,6 +12,7 @@ import pytest
 
 from exort.config import read_yaml
 from exort.controllers import controller_config_path, controller_names, make_controller
+from exort.controllers.sliding_mode import disturbance_limit
 from exort.model import RobotModel
 from exort.research.scenario import load_scenario
 from exort.research.sweep import draw_samples, run_sweep, summarise, write_outputs
@@ -42,6 +43,10 @@ def test_every_shipped_controller_has_a_search_space_over_real_keys(robot: Robot
             if knob.key == "elm.max_ratio":
                 assert np.allclose(np.asarray(tuned["elm"]["k1_max"]) / np.asarray(tuned["k1"]), value, rtol=1e-3)
                 continue
+            if knob.key == "elm.disturbance_share":
+                limit = disturbance_limit(tuned["reach_pole"])
+                assert tuned["elm"]["disturbance_rate"] == pytest.approx(value * limit, rel=1e-3)
+                continue
             got = tuned["elm"][knob.key[4:]] if knob.key.startswith("elm.") else tuned[knob.key]
             expect = value * (profiles[knob.key] if knob.profile else 1.0)
             assert np.allclose(got, expect, rtol=1e-3)
@@ -58,12 +63,16 @@ def test_the_first_trial_is_the_shipped_config(robot: RobotModel) -> None:
         first = apply_knobs(params, knobs, initial_point(params, knobs, knob_profiles(robot, params, knobs)),
                             knob_profiles(robot, params, knobs))
         for knob in knobs:
-            if knob.key == "elm.max_ratio":
+            if knob.key in ("elm.max_ratio", "elm.disturbance_share"):  # they set other keys, compared below
                 continue
             key = knob.key[4:] if knob.key.startswith("elm.") else knob.key
             got, shipped = (first["elm"] if knob.key.startswith("elm.") else first)[key], (
                 params["elm"] if knob.key.startswith("elm.") else params)[key]
             assert np.allclose(got, shipped, rtol=1e-3), (name, knob.key, got, shipped)
+        if "elm" in params:
+            for key in ("k1_max", "k2_max", "disturbance_rate"):
+                if key in params["elm"]:
+                    assert np.allclose(first["elm"][key], params["elm"][key], rtol=1e-3), (name, key)
 
 
 def test_holdout_differs_from_its_base() -> None:

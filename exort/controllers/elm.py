@@ -7,10 +7,11 @@ the normalised (q, q̇, e, ė, σ); per joint K̂ = clip(ŴᵀH + B̂, K_min, K_
 decision 4), with an optional exact leakage λ back to the initial weights; no growth inside the dead
 zone, at the upper bound (projection) or on a joint the caller reports saturated (``frozen``).
 Ŵ(0) = 0 and B̂(0) = (K₁, K₂) of the YAML, so the adaptive controller starts as the constant-gain one.
-With ``disturbance_rate`` Γ > 0 a third output Δ̂ = Ŵ_dᵀH + B̂_d learns the jerk the nominal model misses
-(σ̇ = −reach(σ) + Δ − Δ̂): Ŵ̇_d = ΓHσ, Ḃ_d = Γσ, the gradient law of V = ½σ² + ½|W̃_d|²/Γ, with leakage λ_d
-to 0 and no growth on a frozen joint, one whose reaching term is on its budget (``clamped``), or while the
-caller holds it (``learn``: the dynamic law's shaped approach, a one-off transient).
+With ``disturbance_rate`` Γ > 0 a third output Δ̂ = Ŵ_dᵀφ + B̂_dφ₀ learns the jerk the nominal model misses
+(σ̇ = −reach(σ) + Δ − Δ̂), on features of (q, q̇) alone scaled to |(φ, φ₀)| = 1: Ŵ̇_d = Γφσ, Ḃ_d = Γφ₀σ, the
+gradient law of V = ½σ² + ½|W̃_d|²/Γ, with leakage λ_d to 0 and no growth on a frozen joint, one whose
+reaching term or Δ̂ is on its bound (``clamped``), or while the caller holds it (``learn``: the dynamic
+law's shaped approach, a one-off transient).
 The equations and the reasoning are in ``docs/controllers.md``.
 
 Units: K̂₁, K̂₂ as the reaching gains (rad/s³ in the dynamic law), σ in rad/s², Δ̂ in rad/s³, Γ in 1/s²,
@@ -110,8 +111,10 @@ class Elm:
         self._kmin = np.stack([cfg.k1_min, cfg.k2_min])
         self._kmax = np.stack([cfg.k1_max, cfg.k2_max])
         self._w_in_scaled = self.w_in * self._scale  # W_in z with z normalised, in one product
-        # the hidden layer, and the σ cap and dead zone per joint, as the compiled step takes them
-        self.hidden = np.zeros(cfg.neurons)  # H of the last step (overwritten by each update)
+        # the hidden layers, and the σ cap and dead zone per joint, as the compiled step takes them
+        self._hidden_rows = np.zeros((2, cfg.neurons))
+        self.hidden = self._hidden_rows[0]  # H of the last step over all inputs (overwritten by each update)
+        self.hidden_d = self._hidden_rows[1]  # H_d over (q, q̇) alone, the learned disturbance's features
         self._cap_vec = np.full(n, cfg.sigma_cap)
         self._dead_vec = np.full(n, cfg.dead_zone)
         self._no_frozen = np.zeros(n, dtype=bool)  # (read only)
@@ -126,7 +129,7 @@ class Elm:
         self.b = self._b0.copy()  # B̂₁, B̂₂ stacked, shape (2, n)
         self.w_d = np.zeros((self.cfg.neurons, self.n))  # Ŵ_d
         self.b_d = np.zeros(self.n)  # B̂_d
-        self.hidden.fill(0.0)
+        self._hidden_rows.fill(0.0)
         self.outputs = np.concatenate([self._b0, np.zeros((1, self.n))])  # K̂₁, K̂₂, Δ̂, shape (3, n)
 
     def kernel_args(self, dt: float, learn: bool = True) -> ElmArgs:
@@ -141,7 +144,7 @@ class Elm:
             self._rates = (0.5 * cfg.eta * dt, _decay(cfg.leakage, dt), cfg.disturbance_rate * dt,
                            _decay(cfg.disturbance_leakage, dt))
         rate, keep, rate_d, keep_d = self._rates
-        return (self._w_in_scaled, self.b_in, self.w, self.b, self._b0, self._kmin, self._kmax, self.hidden,
+        return (self._w_in_scaled, self.b_in, self.w, self.b, self._b0, self._kmin, self._kmax, self._hidden_rows,
                 self._cap_vec, self._dead_vec, self.w_d, self.b_d, rate, keep, rate_d if learn else 0.0, keep_d)
 
     def update(

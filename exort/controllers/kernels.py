@@ -47,6 +47,9 @@ W_ACC, W_E, W_DE, W_DDE, W_DS, W_S_POW, W_V = range(7)
 WORK_ROWS = 7
 #: floor of |s| in |s|^(γ−1) when γ < 1
 S_FLOOR = 1e-4
+#: the share of the reaching budget ρ_j the ELM's learned disturbance Δ̂ may take (``jerk_demand``): the
+#: reaching term keeps at least 1 − LEARNED_SHARE of ρ_j whatever Δ̂ is (docs/controllers.md)
+LEARNED_SHARE = 0.5
 
 _V = float64[:]  # any layout: pinocchio's matrices are views, ours are C arrays
 _M = float64[:, :]
@@ -167,29 +170,30 @@ def observe(dq: FloatArray, dt: float, model_now: FloatArray, obs: FloatArray, b
         obs[VALUE, j] = out[j]
 
 
-@njit(types.void(_V, _M, _V, types.intp, float64, float64, float64, boolean, _M), cache=True, nogil=True,
+@njit(types.void(_V, float64, _M, _V, types.intp, float64, float64, float64, boolean, _M), cache=True, nogil=True,
       error_model="numpy", inline="always")
-def disturbance_step(hidden: FloatArray, w_d: FloatArray, b_d: FloatArray, j: int, sigma: float, rate_d: float,
-                     keep_d: float, hold: bool, out: FloatArray) -> None:
-    """Joint j's learned disturbance Δ̂_j = Ŵ_dᵀH + B̂_d into ``out[2, j]``, then its gradient step
-    Ŵ_d += Γ·dt·H σ_j, B̂_d += Γ·dt·σ_j (σ capped; none while ``hold``) and the exact leakage × ``keep_d``."""
-    acc = b_d[j]
-    for i in range(hidden.shape[0]):
-        acc += hidden[i] * w_d[i, j]
+def disturbance_step(features: FloatArray, bias: float, w_d: FloatArray, b_d: FloatArray, j: int, sigma: float,
+                     rate_d: float, keep_d: float, hold: bool, out: FloatArray) -> None:
+    """Joint j's learned disturbance Δ̂_j = Ŵ_dᵀφ + B̂_d φ₀ into ``out[2, j]``, with the unit feature vector
+    (φ, φ₀) = (``features``, ``bias``), then its gradient step Ŵ_d += Γ·dt·φ σ_j, B̂_d += Γ·dt·φ₀ σ_j (σ capped;
+    none while ``hold``) and the exact leakage × ``keep_d``."""
+    acc = b_d[j] * bias
+    for i in range(features.shape[0]):
+        acc += features[i] * w_d[i, j]
     out[2, j] = acc
     if not hold:
         step = rate_d * sigma
-        for i in range(hidden.shape[0]):
-            w_d[i, j] += hidden[i] * step
-        b_d[j] += step
+        for i in range(features.shape[0]):
+            w_d[i, j] += features[i] * step
+        b_d[j] += bias * step
     if keep_d < 1.0:
-        for i in range(hidden.shape[0]):
+        for i in range(features.shape[0]):
             w_d[i, j] *= keep_d
         b_d[j] *= keep_d
 
 
 @njit(
-    types.void(_V, _V, _V, _V, _V, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, _M, _V, float64, float64, float64,
+    types.void(_V, _V, _V, _V, _V, _M, _V, _T, _M, _M, _M, _M, _M, _V, _V, _M, _V, float64, float64, float64,
                float64, _B, _B, _M),
     cache=True, nogil=True, error_model="numpy",
 )
@@ -204,19 +208,25 @@ def elm_step(
 
     ``w_in`` (neurons, 5n) already scaled by the inputs' normalisation; ``w`` (2, neurons, n) and ``b``
     (2, n) are the gains' output weights Ŵ, B̂, ``w_d`` (neurons, n) and ``b_d`` (n,) the disturbance's Ŵ_d,
-    B̂_d, all updated in place; ``hidden`` receives H; ``rate`` is η/2 · dt, ``keep`` = e^(−λ dt) (1: no
-    leakage), ``rate_d`` = Γ·dt (0: Δ̂ does not grow) and ``keep_d`` = e^(−λ_d dt). ``out`` (3, n)
-    receives K̂₁, K̂₂ (clipped into [kmin, kmax]) and Δ̂ = Ŵ_dᵀH + B̂_d, before the step. Δ̂ does not grow on
-    a ``frozen`` joint nor on a ``clamped`` one (its reaching term was on the budget).
+    B̂_d, all updated in place; ``hidden`` (2, neurons) receives H over all inputs and the disturbance's
+    features φ, H_d over (q, q̇) alone with (H_d, 1) scaled to unit length (its bias feature φ₀ = 1/|(H_d, 1)|);
+    ``rate`` is η/2 · dt, ``keep`` = e^(−λ dt) (1: no leakage), ``rate_d`` = Γ·dt (0: Δ̂ does not grow) and
+    ``keep_d`` = e^(−λ_d dt). ``out`` (3, n) receives K̂₁, K̂₂ (clipped into [kmin, kmax]) and
+    Δ̂ = Ŵ_dᵀφ + B̂_dφ₀, before the step. Δ̂ does not grow on a ``frozen`` joint nor on a ``clamped`` one
+    (its reaching term or Δ̂ itself was on its bound in the last step, ``jerk_demand``).
     """
     n = q.shape[0]
     neurons = b_in.shape[0]
+    energy = 1.0  # |(H_d, 1)|²
     for i in range(neurons):
         acc = 0.0
         for j in range(n):
             acc += w_in[i, j] * q[j]
         for j in range(n):
             acc += w_in[i, n + j] * dq[j]
+        x = acc + b_in[i]
+        hidden[1, i] = x if x > 0.0 else 0.0
+        energy += hidden[1, i] * hidden[1, i]
         for j in range(n):
             acc += w_in[i, 2 * n + j] * e[j]
         for j in range(n):
@@ -224,7 +234,10 @@ def elm_step(
         for j in range(n):
             acc += w_in[i, 4 * n + j] * sigma[j]
         x = acc + b_in[i]
-        hidden[i] = x if x > 0.0 else 0.0
+        hidden[0, i] = x if x > 0.0 else 0.0
+    bias = 1.0 / np.sqrt(energy)  # the disturbance's features (H_d, 1) scaled to unit length
+    for i in range(neurons):
+        hidden[1, i] *= bias
     for j in range(n):
         a = min(abs(sigma[j]), cap[j])
         growth_0 = a
@@ -232,7 +245,7 @@ def elm_step(
         for k in range(2):
             acc = 0.0
             for i in range(neurons):
-                acc += hidden[i] * w[k, i, j]
+                acc += hidden[0, i] * w[k, i, j]
             raw = acc + b[k, j]
             g = raw
             if g < kmin[k, j]:
@@ -244,13 +257,13 @@ def elm_step(
             if a >= dead[j] and raw < kmax[k, j] and not frozen[j]:
                 step = rate * (growth_0 if k == 0 else growth_1)
                 for i in range(neurons):
-                    w[k, i, j] += hidden[i] * step
+                    w[k, i, j] += hidden[0, i] * step
                 b[k, j] += step
             if keep < 1.0:  # the exact leakage decay over dt
                 for i in range(neurons):
                     w[k, i, j] *= keep
                 b[k, j] -= (1.0 - keep) * (b[k, j] - b0[k, j])
-        disturbance_step(hidden, w_d, b_d, j, min(max(sigma[j], -cap[j]), cap[j]), rate_d, keep_d,
+        disturbance_step(hidden[1], bias, w_d, b_d, j, min(max(sigma[j], -cap[j]), cap[j]), rate_d, keep_d,
                          rate_d == 0.0 or frozen[j] or clamped[j], out)
 
 
@@ -283,9 +296,10 @@ def jerk_demand(
     clamped: BoolArray, v: FloatArray,
 ) -> None:
     """The joint jerk the law asks for, q⃛_d − (Ḟ + Ġu) − α₁ë − α₂γ|s|^(γ−1) ṡ − (reach(σ) + Δ̂), into ``v``;
-    σ, the gains K̂₁, K̂₂ and the learned disturbance Δ̂ come from ``out``'s rows. reach(σ) + Δ̂ of joint j is
-    limited to ±REACH_BUDGET/M_jj, the jerk with which the joint's own inertia takes its share of the
-    torque-rate limit; ``clamped`` (n,) receives which joints that limit held."""
+    σ, the gains K̂₁, K̂₂ and the learned disturbance Δ̂ come from ``out``'s rows. With ρ_j = REACH_BUDGET/M_jj,
+    the jerk with which the joint's own inertia takes its share of the torque-rate limit, Δ̂_j is limited to
+    ±LEARNED_SHARE·ρ_j (written back to its row) and reach(σ) + Δ̂ to ±ρ_j; ``clamped`` (n,) receives which
+    joints either limit held."""
     n = dq.shape[0]
     for j in range(n):
         f_q = 0.0
@@ -293,10 +307,12 @@ def jerk_demand(
         for k in range(n):
             f_q += ddq_dq[j, k] * dq[k]
             f_v += ddq_dv[j, k] * acc[k]
-        r = reach_one(out[OUT_SIGMA, j], out[OUT_K1, j], out[OUT_K2, j], par[LOG_K3, j], par[SIGMA_CAP, j],
-                      par[REACH_POLE, j], exponential) + out[OUT_D_HAT, j]
         bound = par[REACH_BUDGET, j] / M[j, j]
-        clamped[j] = abs(r) >= bound
+        learned = out[OUT_D_HAT, j]
+        out[OUT_D_HAT, j] = d_hat = clamp(learned, LEARNED_SHARE * bound)
+        r = reach_one(out[OUT_SIGMA, j], out[OUT_K1, j], out[OUT_K2, j], par[LOG_K3, j], par[SIGMA_CAP, j],
+                      par[REACH_POLE, j], exponential) + d_hat
+        clamped[j] = abs(r) >= bound or abs(learned) >= LEARNED_SHARE * bound
         r = clamp(r, bound)
         v[j] = dddq_d[j] - f_q - f_v - par[ALPHA1, j] * dde[j] - (par[ALPHA2_GAMMA, j] * s_pow[j]) * ds[j] - r
 
@@ -334,7 +350,7 @@ def integrate(
 
 @njit(
     types.void(_V, _V, _V, _V, _V, _V, _V, _M, _M, _M, _M, _V, _M, float64, float64, _M, float64, float64, boolean,
-               boolean, _M, _V, _T, _M, _M, _M, _M, _V, _V, _V, _M, _V, float64, float64, float64, float64, _B, _B,
+               boolean, _M, _V, _T, _M, _M, _M, _M, _M, _V, _V, _M, _V, float64, float64, float64, float64, _B, _B,
                _V, _M, _M),
     cache=True, nogil=True, error_model="numpy",
 )

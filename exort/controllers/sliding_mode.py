@@ -68,7 +68,7 @@ def _unused_elm_args(n: int) -> kernels.ElmArgs:
     """Placeholders for the ELM's arrays of the compiled step, which a constant-gain law never reads."""
     return (
         np.zeros((1, 5 * n)), np.zeros(1), np.zeros((2, 1, n)), np.zeros((2, n)), np.zeros((2, n)),
-        np.zeros((2, n)), np.zeros((2, n)), np.zeros(1), np.zeros(n), np.zeros(n), np.zeros((1, n)), np.zeros(n),
+        np.zeros((2, n)), np.zeros((2, n)), np.zeros((2, 1)), np.zeros(n), np.zeros(n), np.zeros((1, n)), np.zeros(n),
         0.0, 1.0, 0.0, 1.0,
     )
 
@@ -343,6 +343,7 @@ class SlidingMode(ModelBased):
             if not dynamic:
                 raise params.error("gains", "ELM gains need law: dynamic")
             elm_cfg = ElmConfig.from_section(params.section("elm"), n)
+            _check_disturbance(params, elm_cfg, pole)
         accel = params.number("accel_cutoff_hz", 40.0, lo=1e-3) if dynamic else 40.0
         friction = params.take("friction_compensation", bool, True)
         rate = params.vector("rate_limit", n, None)
@@ -354,6 +355,12 @@ class SlidingMode(ModelBased):
         return cls(robot, name, dynamic=dynamic, alpha1=alpha1, alpha2=alpha2, gamma=gamma, k1=k1, k2=k2, k3=k3,
                    sigma_cap=sigma_cap, elm=elm_cfg, accel_cutoff_hz=accel, friction_compensation=friction,
                    rate_limit=rate, reach_pole=pole, reach_share=share, approach=approach)
+
+
+def disturbance_limit(reach_pole: FloatArray | float) -> float:
+    """The largest rate Γ [1/s²] of the ELM's learned disturbance: λ²/4 for the smallest reaching pole λ, where
+    its loop s² + λs + Γ on unit features is critically damped (docs/controllers.md)."""
+    return float(np.min(np.asarray(reach_pole, dtype=float))) ** 2 / 4.0
 
 
 def derived_sigma_cap(robot: RobotModel, budget: FloatArray, k3: FloatArray) -> FloatArray:
@@ -396,6 +403,18 @@ def _reaching_config(robot: RobotModel, params: Section, dynamic: bool, alpha1: 
     rate = np.asarray(robot.torque_rate_limit, dtype=float) * share
     cap = params.vector("sigma_cap", robot.n, None)
     return pole, share, derived_sigma_cap(robot, rate, k3) if cap is None else cap
+
+
+def _check_disturbance(params: Section, elm: ElmConfig, pole: FloatArray | None) -> None:
+    """Refuse a learned disturbance without the bounded law, or faster than ``disturbance_limit``."""
+    if elm.disturbance_rate == 0.0:
+        return
+    if pole is None:
+        raise params.error("elm", "disturbance_rate needs the bounded law (bounded: true)")
+    limit = disturbance_limit(pole)
+    if elm.disturbance_rate > limit * (1.0 + 1e-9):
+        raise params.error("elm", f"disturbance_rate {elm.disturbance_rate:g} exceeds reach_pole²/4 = {limit:g}, "
+                                  "where the learned loop is critically damped; lower it or raise reach_pole")
 
 
 def _approach_config(params: Section, bounded: bool) -> tuple[float, float] | None:

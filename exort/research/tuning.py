@@ -33,6 +33,7 @@ import yaml
 
 from exort.config import read_yaml
 from exort.controllers import controller_config_path, make_controller
+from exort.controllers.sliding_mode import disturbance_limit
 from exort.model import RobotModel, load_robot
 from exort.research.executors import ExecutorSpec, open_executor
 from exort.research.metrics import tracking_indices
@@ -68,7 +69,7 @@ def search_space(params: dict[str, Any], kind: str) -> list[Knob]:
         if params.get("gains") == "elm":
             knobs += [Knob("elm.eta", 1e-3, 1e3), Knob("elm.max_ratio", 1.0, 30.0)]
             if params.get("elm", {}).get("disturbance_rate", 0.0) > 0.0:  # an ELM that learns the disturbance
-                knobs += [Knob("elm.disturbance_rate", 100.0, 20000.0), Knob("elm.disturbance_leakage", 0.1, 30.0)]
+                knobs += [Knob("elm.disturbance_share", 0.01, 1.0), Knob("elm.disturbance_leakage", 0.1, 30.0)]
         return knobs
     if kind == "fnn":
         return [Knob("k_s", 0.1, 300.0), Knob("k_r", 0.05, 3000.0, "accel"), Knob("gamma_w", 1e-2, 1e4, "accel")]
@@ -115,19 +116,26 @@ def apply_knobs(params: dict[str, Any], knobs: Sequence[Knob], x: Sequence[float
     """A copy of ``params`` with the knob values set (vectors rounded to 4 significant digits).
 
     ``elm.max_ratio`` is not a YAML key: it sets the ELM's bounds to [K, ratio · K] around the (tuned)
-    k1, k2, so the adaptive gains start at the constant gains and may grow by at most that ratio.
+    k1, k2, so the adaptive gains start at the constant gains and may grow by at most that ratio. Nor is
+    ``elm.disturbance_share``: it sets the learned disturbance's rate Γ to that share of its largest,
+    ``disturbance_limit`` of the (tuned) reaching pole.
     """
     out = copy.deepcopy(params)
-    ratio = None
+    ratio = share = None
     for knob, value in zip(knobs, x, strict=True):
         val: Any = _round(value) if knob.profile is None else [_round(value * w) for w in profiles[knob.key]]
         if knob.key == "elm.max_ratio":
             ratio = float(value)
             continue
+        if knob.key == "elm.disturbance_share":
+            share = float(value)
+            continue
         if knob.key.startswith("elm."):
             out.setdefault("elm", {})[knob.key[4:]] = val
         else:
             out[knob.key] = val
+    if share is not None:
+        out["elm"]["disturbance_rate"] = _round(share * disturbance_limit(out["reach_pole"]))
     if ratio is not None:
         elm = out.setdefault("elm", {})
         for k in ("k1", "k2"):
@@ -145,6 +153,8 @@ def initial_point(params: dict[str, Any], knobs: Sequence[Knob], profiles: dict[
             elm = params.get("elm", {})
             kmax = np.atleast_1d(np.asarray(elm.get("k1_max", params["k1"]), dtype=float))
             v = float(kmax[0] / np.atleast_1d(np.asarray(params["k1"], dtype=float))[0])
+        elif knob.key == "elm.disturbance_share":
+            v = float(params["elm"]["disturbance_rate"]) / disturbance_limit(params["reach_pole"])
         else:
             raw = _param(params, knob.key, None)
             v = float(np.atleast_1d(np.asarray(raw, dtype=float))[0]) if raw is not None else knob.lo
