@@ -6,7 +6,10 @@ Variants of CONTROLLER (default ``adtsmc_exp``; a name or a YAML path):
 - ``no_exp``: the exponential term off (``exponential: false``);
 - ``gamma_0.6``, ``gamma_1``, ``gamma_1.3``: the terminal exponent γ (a variant equal to ``as_is`` is skipped);
 - ``const_min``, ``const_max``: the ELM off, constant K₁, K₂ at the ELM's lower bounds (where it starts) or at
-  its upper bounds (the most it may reach), so that adaptation is compared with both ends of its range.
+  its upper bounds (the most it may reach), so that adaptation is compared with both ends of its range;
+- with an ELM that learns the disturbance (``elm.disturbance_rate`` > 0), ``gains_only`` (it adapts the gains
+  and learns nothing, ``disturbance_rate: 0``) and ``disturbance_only`` (it learns the disturbance, its gains
+  held at their lower bounds), which split the ELM's two outputs.
 
 Scenarios: S1, S2, and the family's step-load, payload and model-error members (training and held-out). Each
 cell is ``exort compare``'s ISE, ISE_5, PEAK_E5 and TV (``exort.research.robust.run_indices``), printed as a
@@ -57,6 +60,9 @@ def variants(params: dict[str, Any]) -> dict[str, dict[str, Any]]:
             const = {k: v for k, v in params.items() if k not in ("gains", "elm")}
             const.update(gains="constant", k1=elm[f"k1_{end}"], k2=elm[f"k2_{end}"])
             out[f"const_{end}"] = const
+        if elm.get("disturbance_rate", 0.0) > 0.0:
+            out["gains_only"] = dict(params, elm=dict(elm, disturbance_rate=0.0))
+            out["disturbance_only"] = dict(params, elm=dict(elm, k1_max=elm["k1_min"], k2_max=elm["k2_min"]))
     return out
 
 

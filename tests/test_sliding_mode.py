@@ -8,12 +8,15 @@ import re
 import numpy as np
 import pinocchio as pin
 import pytest
+import yaml
 
 from drivers.sim_backend.build import make_plant
 from drivers.sim_backend.driver import SimJointInterface
-from exort.controllers import make_controller
+from exort.config import read_yaml
+from exort.controllers import controller_config_path, make_controller
 from exort.controllers.sliding_mode import SlidingMode
 from exort.model import RobotModel
+from exort.research.metrics import tracking_indices
 from exort.research.scenario import load_scenario
 from exort.research.simulate import SimResult, simulate
 from exort.trajectory.reference import Reference
@@ -303,3 +306,51 @@ def test_the_measurement_reset_started_from_is_not_differenced_again(name: str, 
     later.stamp_ns = state.stamp_ns + 1_000_000
     ctl.update(1e-3, later, ref, 1e-3)
     assert np.all(ctl.accel.residual != 0.0)  # a new measurement: differenced
+
+
+@pytest.mark.parametrize("member", ["rehab_family#1", "rehab_family#2", "rehab_family#6", "rehab_family#7"])
+def test_the_learned_disturbance_lowers_the_error_a_model_error_leaves(member: str, robot: RobotModel) -> None:
+    """Without learning, a payload (#1, #6) or a mass and length error (#2, #7) leaves σ ≈ Δ/λ on the
+    moving arm for as long as it moves; the ELM's learned disturbance drives σ towards 0 (docs/controllers.md,
+    "The learned lumped disturbance"), so over the run's last quarter the shipped ADTSMC's RMS error is
+    below the same law's with ``disturbance_rate: 0``."""
+    elm = dict(read_yaml(controller_config_path("adtsmc_exp"))["params"]["elm"])
+    assert elm.get("disturbance_rate", 0.0) > 0.0, "the shipped ADTSMC learns the disturbance"
+    sc = load_scenario(member)
+    rms = {}
+    for rate in (elm["disturbance_rate"], 0.0):
+        ctl = make_controller("adtsmc_exp", robot, {"elm": dict(elm, disturbance_rate=rate)})
+        r = simulate(sc, ctl, robot)
+        rms[rate] = tracking_indices(r.t, r.q, r.q_d, r.tau, robot.torque_peak, robot.torque_rate_limit)["RMS_Q4"]
+    assert rms[elm["disturbance_rate"]] < rms[0.0]
+
+
+def test_nothing_is_learned_during_the_shaped_approach(robot: RobotModel) -> None:
+    """The shaped approach from scenario 2's errors of up to 4.9 rad is a one-off transient on a +20 % arm:
+    the features cannot tell its accelerations apart, so what Δ̂ learned there would be wind-up once the
+    move ends. Δ̂ stays exactly 0 while the approach runs, and learns once it has ended."""
+    ctl = make_controller("adtsmc_exp", robot)
+    assert isinstance(ctl, SlidingMode) and ctl.approach is not None and ctl.elm is not None
+    assert ctl.elm.cfg.disturbance_rate > 0.0, "the shipped ADTSMC learns the disturbance"
+    r = simulate(load_scenario("paper_s2").replace(duration=3.0), ctl, robot)
+    duration = float(ctl.approach.move.duration.max())
+    assert 0.1 < duration < 1.0
+    d_hat = r.diagnostics["d_hat"]
+    assert not d_hat[r.t < duration].any()
+    assert np.abs(d_hat[r.t > duration + 0.5]).max() > 0.0
+
+
+def test_a_learned_disturbance_faster_than_its_critical_damping_is_refused(robot: RobotModel, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Γ ≤ λ²/4 (``disturbance_limit``), and only with the bounded law whose clamp holds Δ̂."""
+    cfg = read_yaml(controller_config_path("adtsmc_exp"))
+    elm = dict(cfg["params"]["elm"])
+    pole = 100.0
+    make_controller("adtsmc_exp", robot, {"reach_pole": pole, "elm": dict(elm, disturbance_rate=pole**2 / 4)})
+    with pytest.raises(ConfigError, match=r"params\.elm: disturbance_rate 2501 exceeds reach_pole²/4 = 2500"):
+        make_controller("adtsmc_exp", robot, {"reach_pole": pole, "elm": dict(elm, disturbance_rate=2501.0)})
+    unbounded = {k: v for k, v in cfg["params"].items() if k not in ("reach_pole", "reach_share")}
+    unbounded.update(bounded=False, elm=dict(elm, disturbance_rate=1.0))
+    path = tmp_path / "unbounded.yaml"
+    path.write_text(yaml.safe_dump(dict(cfg, params=unbounded), allow_unicode=True))
+    with pytest.raises(ConfigError, match="disturbance_rate needs the bounded law"):
+        make_controller(path, robot)

@@ -73,7 +73,7 @@ def check_diagnostics(loop: ControlLoop, ctl: RecordingController, rows: FloatAr
     control = loop.layout.view(rows, "action")[:, 0] == ACTIONS.index("control")
     assert control.sum() == len(ctl.seen) and not control[STOP_FROM:STOP_TO].any()
     keys = list(ctl.seen[0])
-    assert len(keys) == 5  # s, sigma, u_dot, K1, K2 of the adaptive law
+    assert keys == ["s", "sigma", "u_dot", "K1", "K2", "d_hat"]  # the adaptive law with a learned disturbance
     for key in keys:
         got = loop.layout.view(rows, f"diag.{key}")
         np.testing.assert_array_equal(got[control], np.array([d[key] for d in ctl.seen]))
