@@ -192,6 +192,37 @@ def disturbance_step(features: FloatArray, bias: float, w_d: FloatArray, b_d: Fl
         b_d[j] *= keep_d
 
 
+@njit(float64(_V, _V, _V, _V, _V, _M, _V, _M), cache=True, nogil=True, error_model="numpy", inline="always")
+def hidden_layers(q: FloatArray, dq: FloatArray, e: FloatArray, de: FloatArray, sigma: FloatArray,
+                  w_in: FloatArray, b_in: FloatArray, hidden: FloatArray) -> float:
+    """The ELM's hidden layers into ``hidden`` (2, neurons): row 0 H = ReLU(W_in z + b_in) over all 5n inputs,
+    row 1 the disturbance's features φ = H_d/|(H_d, 1)|, H_d the same units over (q, q̇) alone; returns the
+    bias feature φ₀ = 1/|(H_d, 1)|, so that |(φ, φ₀)| = 1."""
+    n = q.shape[0]
+    energy = 1.0  # |(H_d, 1)|²
+    for i in range(b_in.shape[0]):
+        acc = 0.0
+        for j in range(n):
+            acc += w_in[i, j] * q[j]
+        for j in range(n):
+            acc += w_in[i, n + j] * dq[j]
+        x = acc + b_in[i]
+        hidden[1, i] = x if x > 0.0 else 0.0
+        energy += hidden[1, i] * hidden[1, i]
+        for j in range(n):
+            acc += w_in[i, 2 * n + j] * e[j]
+        for j in range(n):
+            acc += w_in[i, 3 * n + j] * de[j]
+        for j in range(n):
+            acc += w_in[i, 4 * n + j] * sigma[j]
+        x = acc + b_in[i]
+        hidden[0, i] = x if x > 0.0 else 0.0
+    bias = 1.0 / np.sqrt(energy)
+    for i in range(b_in.shape[0]):
+        hidden[1, i] *= bias
+    return bias
+
+
 @njit(
     types.void(_V, _V, _V, _V, _V, _M, _V, _T, _M, _M, _M, _M, _M, _V, _V, _M, _V, float64, float64, float64,
                float64, _B, _B, _M),
@@ -217,27 +248,7 @@ def elm_step(
     """
     n = q.shape[0]
     neurons = b_in.shape[0]
-    energy = 1.0  # |(H_d, 1)|²
-    for i in range(neurons):
-        acc = 0.0
-        for j in range(n):
-            acc += w_in[i, j] * q[j]
-        for j in range(n):
-            acc += w_in[i, n + j] * dq[j]
-        x = acc + b_in[i]
-        hidden[1, i] = x if x > 0.0 else 0.0
-        energy += hidden[1, i] * hidden[1, i]
-        for j in range(n):
-            acc += w_in[i, 2 * n + j] * e[j]
-        for j in range(n):
-            acc += w_in[i, 3 * n + j] * de[j]
-        for j in range(n):
-            acc += w_in[i, 4 * n + j] * sigma[j]
-        x = acc + b_in[i]
-        hidden[0, i] = x if x > 0.0 else 0.0
-    bias = 1.0 / np.sqrt(energy)  # the disturbance's features (H_d, 1) scaled to unit length
-    for i in range(neurons):
-        hidden[1, i] *= bias
+    bias = hidden_layers(q, dq, e, de, sigma, w_in, b_in, hidden)
     for j in range(n):
         a = min(abs(sigma[j]), cap[j])
         growth_0 = a
