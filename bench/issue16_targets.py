@@ -10,9 +10,11 @@ and PD + g's ISE, PEAK_E5, ISE_5, TV, SATURATED, RECOVERY and failure, as ``exor
 
 A dash is a target that does not apply. The last line counts the scenarios that meet each target.
 
-Run: ``.venv/bin/python bench/issue16_targets.py [CONTROLLER] [--json FILE] [--baseline FILE]`` (default
-``adtsmc_exp``; a config name or path). About two simulations a scenario, 17 scenarios; ``--baseline`` takes
-PD + g's rows from an earlier ``--json`` of this script instead of running them again.
+Run: ``.venv/bin/python bench/issue16_targets.py [CONTROLLER] [--json FILE] [--baseline FILE] [--scenarios
+LIST]`` (default ``adtsmc_exp``; a config name or path). About two simulations a scenario, 17 scenarios;
+``--baseline`` takes PD + g's rows from an earlier ``--json`` of this script instead of running them again;
+``--scenarios`` replaces the 17 by a comma-separated list of scenario names or files (``FILE#validation``:
+a family file's validation members, e.g. a copy of ``rehab_family.yaml`` with another ``seed``).
 """
 
 from __future__ import annotations
@@ -31,8 +33,10 @@ from exort.research.scenario import Scenario, load_scenario, load_scenarios
 TARGETS = ("ok", "ise", "ise5", "tv", "sat", "rec")
 
 
-def scenarios() -> list[Scenario]:
-    """S1, S2, the family's training members and its held-out members."""
+def scenarios(names: str | None = None) -> list[Scenario]:
+    """S1, S2, the family's training members and its held-out members; or the scenarios of ``names``."""
+    if names:
+        return [sc for name in names.split(",") for sc in load_scenarios(name)]
     return [load_scenario("paper_s1"), load_scenario("paper_s2"), *load_scenarios("rehab_family"),
             *load_scenarios("rehab_family#validation")]
 
@@ -65,6 +69,7 @@ def main() -> None:
     p.add_argument("controller", nargs="?", default="adtsmc_exp")
     p.add_argument("--json", type=Path, help="write every scenario's two rows here")
     p.add_argument("--baseline", type=Path, help="an earlier --json whose PD + g rows to reuse")
+    p.add_argument("--scenarios", help="comma-separated scenario names or files instead of the 17")
     args = p.parse_args()
     cached = {} if args.baseline is None else json.loads(args.baseline.read_text())
     robot = load_robot()
@@ -73,7 +78,7 @@ def main() -> None:
     applies = dict.fromkeys(TARGETS, 0)
     print(f"| scenario | ISE cand / PD | PEAK_E5 | ISE_5 | TV | SAT % | RECOVERY s | {' | '.join(TARGETS)} |")
     print("|---" * (7 + len(TARGETS)) + "|")
-    for sc in scenarios():
+    for sc in scenarios(args.scenarios):
         rows = {BASELINE: cached[sc.name]["rows"][BASELINE]} if sc.name in cached else {}
         names = [args.controller] if rows else [BASELINE, args.controller]
         rows.update(run_comparison(sc, names, robot, progress=False).to_json()["controllers"])
