@@ -65,12 +65,13 @@ class _Loader(yaml.SafeLoader):
                 raise yaml.composer.ComposerError(None, None, "an alias inside the node it names", mark)
             self._count(self._sizes[node], mark)
             return node
-        self._depth += 1
+        collection = self.check_event(yaml.MappingStartEvent, yaml.SequenceStartEvent)  # a scalar nests nothing
+        self._depth += collection
         if self._depth > MAX_DEPTH:
             raise yaml.composer.ComposerError(None, None, f"collections nested deeper than {MAX_DEPTH} levels", mark)
         before = self._nodes
         node = super().compose_node(parent, index)
-        self._depth -= 1
+        self._depth -= collection
         self._count(1, mark)
         if node is not None:
             self._sizes[node] = self._nodes - before

@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from exort.config import MAX_ALIASES, MAX_CONFIG_BYTES, MAX_DEPTH, MAX_NODES, read_yaml
@@ -169,6 +169,10 @@ def nested(depth: int, flow: bool, mapping: bool) -> bytes:
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(depth=st.integers(1, 3 * MAX_DEPTH) | st.integers(3 * MAX_DEPTH, 20_000),
        flow=st.booleans(), mapping=st.booleans())
+@example(depth=MAX_DEPTH, flow=False, mapping=False)  # the limit itself, and one past it, in every run
+@example(depth=MAX_DEPTH, flow=True, mapping=True)
+@example(depth=MAX_DEPTH + 1, flow=False, mapping=True)
+@example(depth=MAX_DEPTH + 1, flow=True, mapping=False)
 def test_nesting_is_read_up_to_the_limit_and_refused_beyond(tmp_path: Path, depth: int, flow: bool,
                                                            mapping: bool) -> None:
     depth = depth if flow else min(depth, 400)  # block indentation grows as depth**2: 400 is 160 kB
