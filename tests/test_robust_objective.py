@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from exort.config import read_yaml
 from exort.controllers import controller_config_path
 from exort.model import RobotModel
+from exort.research.knobs import knob_profiles, search_space
 from exort.research.robust import (
     FAILED_PENALTY,
     VIOLATION_CAP,
@@ -24,7 +25,7 @@ from exort.research.robust import (
     violation,
 )
 from exort.research.scenario import load_scenario
-from exort.research.tuning import knob_profiles, search_space, tune
+from exort.research.tuning import tune
 
 REF = {"ISE": 2.0, "PEAK_E5": 0.1, "ISE_5": 0.4, "TV": 50.0, "SATURATED": 0.0, "failed": 0.0}
 

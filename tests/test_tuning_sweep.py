@@ -14,18 +14,10 @@ from exort.config import read_yaml
 from exort.controllers import controller_config_path, controller_names, make_controller
 from exort.controllers.sliding_mode import disturbance_limit
 from exort.model import RobotModel
+from exort.research.knobs import apply_knobs, initial_point, joint_profiles, knob_profiles, search_space
 from exort.research.scenario import load_scenario
 from exort.research.sweep import draw_samples, run_sweep, summarise, write_outputs
-from exort.research.tuning import (
-    apply_knobs,
-    holdout_scenario,
-    initial_point,
-    joint_profiles,
-    knob_profiles,
-    search_space,
-    tune,
-    write_tuned_yaml,
-)
+from exort.research.tuning import holdout_scenario, tune, write_tuned_yaml
 
 
 def test_every_shipped_controller_has_a_search_space_over_real_keys(robot: RobotModel) -> None:

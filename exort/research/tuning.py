@@ -1,18 +1,14 @@
 """Gain tuning on Optuna (``exort tune``; the study: ``exort.research.study``). Offline work, lockstep.
 
-Every row is tuned by the same optimiser, objective and budget; only the reaching/feedback gains (and a
-bounded dynamic law's reaching pole) are searched (``search_space``): the surfaces α₁, α₂ and γ are the
-protocol's (``exort.controllers.design``: each row's ideal motion on the same floor), not the tuner's. The
-objective J (lower is better) is the mean over the training scenarios of ISE/ISE⁰ + W_TV·TV/TV⁰ +
-W_CE·CE/CE⁰, ⁰ being the shipped computed-torque baseline's indices (``YARDSTICK``); a diverged run
-scores ``DIVERGED_PENALTY``; ``objective="cvar"`` scores with ``exort.research.robust`` instead. Each
-knob is a scalar searched on a log scale, a per-joint gain that scalar times the config's own shape across
-the joints, or a profile of the nominal model at q = 0 where the config gives one value (``knob_profiles``),
-so that the first trial is the config exactly. The budget is the current config's gains, then ``generations``
-generations of ``population`` trials from a seeded sampler (CMA-ES, TPE or DE),
-scored scenario by scenario so that a hopeless trial is pruned; the tuned and the initial gains are both
-scored on a held-out scenario (``holdout_scenario``). The method in full: ``docs/reproduction.md``;
-storage, resuming and many workers: ``docs/tuning.md``.
+Every row is tuned by the same optimiser, objective and budget over its search space
+(``exort.research.knobs``: the reaching/feedback gains, not the surfaces). The objective J (lower is better)
+is the mean over the training scenarios of ISE/ISE⁰ + W_TV·TV/TV⁰ + W_CE·CE/CE⁰, ⁰ being the shipped
+computed-torque baseline's indices (``YARDSTICK``); a diverged run scores ``DIVERGED_PENALTY``;
+``objective="cvar"`` scores with ``exort.research.robust`` instead. The first trial is the config exactly.
+The budget is the current config's gains, then ``generations`` generations of ``population`` trials from a
+seeded sampler (CMA-ES, TPE or DE), scored scenario by scenario so that a hopeless trial is pruned; the tuned
+and the initial gains are both scored on a held-out scenario (``holdout_scenario``). The method in full:
+``docs/reproduction.md``; storage, resuming and many workers: ``docs/tuning.md``.
 
 Units: the gains' own (rad/s², rad/s³, N·m/rad, ...); times in s. Nothing here runs in a control loop.
 """
@@ -33,9 +29,9 @@ import yaml
 
 from exort.config import read_yaml
 from exort.controllers import controller_config_path, make_controller
-from exort.controllers.sliding_mode import disturbance_limit
 from exort.model import RobotModel, load_robot
 from exort.research.executors import ExecutorSpec, open_executor
+from exort.research.knobs import Knob, apply_knobs, initial_point, knob_profiles, search_space
 from exort.research.metrics import tracking_indices
 from exort.research.scenario import Scenario
 from exort.research.simulate import simulate
@@ -45,121 +41,6 @@ W_TV = 0.02
 W_CE = 0.02
 DIVERGED_PENALTY = 1000.0
 YARDSTICK = "computed_torque"
-
-
-@dataclass(frozen=True)
-class Knob:
-    """One searched scalar: params[key] = x (scalar) or x · profile (per joint); x in [lo, hi], log scale."""
-
-    key: str
-    lo: float
-    hi: float
-    profile: str | None = None  # None | "accel" | "torque"
-
-
-def search_space(params: dict[str, Any], kind: str) -> list[Knob]:
-    """The knobs tuned for a controller of ``kind`` with ``params`` (see the module docstring)."""
-    if kind == "sliding_mode":
-        dynamic = params.get("law") == "dynamic"
-        knobs = [Knob("k1", 0.5, 3000.0, "accel"), Knob("k2", 0.05, 300.0 if dynamic else 3000.0, "accel")]
-        if params.get("exponential", False):
-            knobs.append(Knob("k3", 1.01, 3.0))
-        if dynamic and params.get("bounded", True):  # under the observer's 2π·40 Hz (docs/controllers.md)
-            knobs.append(Knob("reach_pole", 5.0, 200.0))
-        if params.get("gains") == "elm":
-            knobs += [Knob("elm.eta", 1e-3, 1e3), Knob("elm.max_ratio", 1.0, 30.0)]
-            if params.get("elm", {}).get("disturbance_rate", 0.0) > 0.0:  # an ELM that learns the disturbance
-                knobs += [Knob("elm.disturbance_share", 0.01, 1.0), Knob("elm.disturbance_leakage", 0.1, 30.0)]
-        return knobs
-    if kind == "fnn":
-        return [Knob("k_s", 0.1, 300.0), Knob("k_r", 0.05, 3000.0, "accel"), Knob("gamma_w", 1e-2, 1e4, "accel")]
-    if kind == "pd_gravity":
-        return [Knob("kp", 5.0, 5000.0, "torque"), Knob("kd", 0.5, 500.0, "torque")]
-    if kind == "computed_torque":
-        return [Knob("kp", 1.0, 5000.0), Knob("kd", 0.5, 300.0)]
-    raise ConfigError(f"no search space for controller type {kind!r}")
-
-
-def joint_profiles(robot: RobotModel) -> dict[str, np.ndarray]:
-    """The per-joint profiles of the nominal model at q = 0 (``accel``: M₁₁/M_ii, ``torque``: M_ii/M₁₁)."""
-    d = np.diag(robot.mass_matrix(np.zeros(robot.n)))
-    return {"accel": d[0] / d, "torque": d / d[0]}
-
-
-def knob_profiles(robot: RobotModel, params: dict[str, Any], knobs: Sequence[Knob]) -> dict[str, np.ndarray]:
-    """Each per-joint knob's shape across the joints (first joint 1), by knob key: the config's own vector
-    divided by its first entry, or the model's profile (``joint_profiles``) where the config gives a scalar
-    or a vector that starts at 0."""
-    model = joint_profiles(robot)
-    out = {}
-    for knob in knobs:
-        if knob.profile is None:
-            continue
-        raw = np.atleast_1d(np.asarray(_param(params, knob.key, 0.0), dtype=float))
-        out[knob.key] = raw / raw[0] if raw.size == robot.n and raw[0] > 0.0 else model[knob.profile]
-    return out
-
-
-def _param(params: dict[str, Any], key: str, default: Any) -> Any:
-    """``params[key]``, where ``elm.x`` is ``params["elm"]["x"]``."""
-    if key.startswith("elm."):
-        return params.get("elm", {}).get(key[4:], default)
-    return params.get(key, default)
-
-
-def _round(v: float) -> float:
-    return float(f"{v:.4g}")
-
-
-def apply_knobs(params: dict[str, Any], knobs: Sequence[Knob], x: Sequence[float],
-                profiles: dict[str, np.ndarray]) -> dict[str, Any]:
-    """A copy of ``params`` with the knob values set (vectors rounded to 4 significant digits).
-
-    ``elm.max_ratio`` is not a YAML key: it sets the ELM's bounds to [K, ratio · K] around the (tuned)
-    k1, k2, so the adaptive gains start at the constant gains and may grow by at most that ratio. Nor is
-    ``elm.disturbance_share``: it sets the learned disturbance's rate Γ to that share of its largest,
-    ``disturbance_limit`` of the (tuned) reaching pole.
-    """
-    out = copy.deepcopy(params)
-    ratio = share = None
-    for knob, value in zip(knobs, x, strict=True):
-        val: Any = _round(value) if knob.profile is None else [_round(value * w) for w in profiles[knob.key]]
-        if knob.key == "elm.max_ratio":
-            ratio = float(value)
-            continue
-        if knob.key == "elm.disturbance_share":
-            share = float(value)
-            continue
-        if knob.key.startswith("elm."):
-            out.setdefault("elm", {})[knob.key[4:]] = val
-        else:
-            out[knob.key] = val
-    if share is not None:
-        out["elm"]["disturbance_rate"] = _round(share * disturbance_limit(out["reach_pole"]))
-    if ratio is not None:
-        elm = out.setdefault("elm", {})
-        for k in ("k1", "k2"):
-            base = np.atleast_1d(np.asarray(out[k], dtype=float))
-            elm[f"{k}_min"] = [_round(b) for b in base]
-            elm[f"{k}_max"] = [_round(b * ratio) for b in base]
-    return out
-
-
-def initial_point(params: dict[str, Any], knobs: Sequence[Knob], profiles: dict[str, np.ndarray]) -> list[float]:
-    """The knob values that reproduce the current config (first joint's value for per-joint gains)."""
-    x = []
-    for knob in knobs:
-        if knob.key == "elm.max_ratio":
-            elm = params.get("elm", {})
-            kmax = np.atleast_1d(np.asarray(elm.get("k1_max", params["k1"]), dtype=float))
-            v = float(kmax[0] / np.atleast_1d(np.asarray(params["k1"], dtype=float))[0])
-        elif knob.key == "elm.disturbance_share":
-            v = float(params["elm"]["disturbance_rate"]) / disturbance_limit(params["reach_pole"])
-        else:
-            raw = _param(params, knob.key, None)
-            v = float(np.atleast_1d(np.asarray(raw, dtype=float))[0]) if raw is not None else knob.lo
-        x.append(min(max(v, knob.lo), knob.hi))
-    return x
 
 
 @dataclass

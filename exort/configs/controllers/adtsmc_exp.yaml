@@ -6,7 +6,7 @@
 # Shaped approach (the default, approach: shaped, shares 0.4 / 0.75): after a start off the reference the law
 # tracks a time-optimal jerk-limited move onto it; Δ̂ is not learned during it.
 # What Δ̂ and the gains each add: docs/reproduction.md, "Ablations". The gains are one scalar times M₁₁/M_ii
-# (exort.research.tuning.joint_profiles), the shape the tuner keeps (knob_profiles).
+# (exort.research.knobs.joint_profiles), the shape the tuner keeps (knob_profiles).
 # Units: α 1/s, K₁ rad/s³, K₂ (rad/s³)/(rad/s²)^½, reach_pole 1/s, Γ 1/s², λ_d 1/s.
 # The paper-protocol version (the printed surfaces and law) is configs/controllers/paper/adtsmc_exp.yaml.
 # Tuned by `exort tune` (exort.research.tuning): Optuna cmaes, seed 0, population 12, 14 generations,
