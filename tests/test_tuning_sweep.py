@@ -46,6 +46,22 @@ def test_every_shipped_controller_has_a_search_space_over_real_keys(robot: Robot
         assert np.allclose(initial_point(tuned, knobs, profiles), x, rtol=1e-3)
 
 
+def test_every_corner_of_each_search_space_is_a_config_the_controller_accepts(robot: RobotModel) -> None:
+    """A trial may sit on any knob's bound (CMA-ES clips to them): all knobs at their lower bounds, all at their
+    upper bounds and each one alone at either, from each shipped config, build a controller."""
+    for name in controller_names():
+        cfg = read_yaml(controller_config_path(name))
+        params = dict(cfg["params"])
+        knobs = search_space(params, cfg["type"])
+        profiles = knob_profiles(robot, params, knobs)
+        start = initial_point(params, knobs, profiles)
+        corners = [[k.lo for k in knobs], [k.hi for k in knobs]]
+        for i, knob in enumerate(knobs):
+            corners += [[*start[:i], end, *start[i + 1:]] for end in (knob.lo, knob.hi)]
+        for x in corners:
+            make_controller(name, robot, apply_knobs(params, knobs, x, profiles))
+
+
 def test_the_first_trial_is_the_shipped_config(robot: RobotModel) -> None:
     """The search starts from each shipped config exactly: its per-joint shape is kept, only scaled."""
     for name in controller_names():

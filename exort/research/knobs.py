@@ -15,6 +15,7 @@ Units: the gains' own (rad/s², rad/s³, N·m/rad, ...). Nothing here runs in a 
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -90,6 +91,12 @@ def _round(v: float) -> float:
     return float(f"{v:.4g}")
 
 
+def _round_down(v: float) -> float:
+    """v > 0 to 4 significant digits, never above v: a value at its limit stays within it."""
+    unit = 10.0 ** (math.floor(math.log10(v)) - 3)
+    return _round(math.floor(v / unit) * unit)
+
+
 def apply_knobs(params: dict[str, Any], knobs: Sequence[Knob], x: Sequence[float],
                 profiles: dict[str, np.ndarray]) -> dict[str, Any]:
     """A copy of ``params`` with the knob values set (vectors rounded to 4 significant digits).
@@ -114,7 +121,7 @@ def apply_knobs(params: dict[str, Any], knobs: Sequence[Knob], x: Sequence[float
         else:
             out[knob.key] = val
     if share is not None:
-        out["elm"]["disturbance_rate"] = _round(share * disturbance_limit(out["reach_pole"]))
+        out["elm"]["disturbance_rate"] = _round_down(share * disturbance_limit(out["reach_pole"]))
     if ratio is not None:
         elm = out.setdefault("elm", {})
         for k in ("k1", "k2"):
