@@ -12,19 +12,18 @@ follows the gains, so raising α and λ keeps the loop's own pole); reach(σ_j) 
 u̇_j whatever σ; the exponent's cap is the smaller of ln(1 + κR_j/M_jj(0))/ln K₃ and the sampled step's
 ln((1/h − λ)/ln K₃)/ln K₃ (``sampled_sigma_cap``). u = w + f(q̇): the nominal friction is added at the
 measured velocity, not integrated. Anti-windup: u within ±peak torque after each step, the written torque
-taken back by ``track``. Shaped approach (``approach: shaped``, the
-bounded law's default): after a reset the law tracks q_d + δ, δ a time-optimal jerk-limited offset from the
-measured error to 0 with |δ̈_j|, |δ⃛_j| within shares of τ_peak and R on M(q₀) (``approach``), so σ₀ ≈ 0
-instead of α₂|s₀|^γ (≈ α₁α₂e₀, which the budget ρ takes α₁α₂|e₀|/ρ to reach); s and σ are then those of
-q − q_r. Derivations: ``docs/controllers.md``.
+taken back by ``track``. Shaped approach (``approach: shaped``, the bounded law's default): after a reset the
+law tracks q_d + δ, δ a time-optimal jerk-limited offset from the measured error to 0 with |δ̈_j|, |δ⃛_j|
+within shares of τ_peak and R on M(q₀) (``approach``), so σ₀ ≈ 0 instead of α₂|s₀|^γ (≈ α₁α₂e₀, which the
+budget ρ takes α₁α₂|e₀|/ρ to reach); s and σ are then those of q − q_r. Derivations: ``docs/controllers.md``.
 
 Units: rad, rad/s, rad/s², N·m; α₁, α₂, λ in 1/s; K₁, K₂ in rad/s² (static law) or rad/s³ (dynamic law).
 Real-time safe ``update``: for the dynamic law one ``computeABADerivatives`` and one ``crba`` around two
 compiled calls (``kernels.friction_compensated``, ``kernels.dynamic_law``; during the approach a third,
 ``approach.shifted_reference``), for the static law one RNEA between two. Either law's outputs (u, the
-diagnostics, the ELM gains) are rows of two preallocated tables
-used in turn: ``update``'s torque and ``diagnostics()`` are rewritten two updates later (copy them to keep
-them), and the law allocates no array of its own (Pinocchio's bindings return copies).
+diagnostics, the ELM's outputs) are rows of two preallocated tables used in turn: ``update``'s torque and
+``diagnostics()`` are rewritten two updates later (copy them to keep them), and the law allocates no array of
+its own (Pinocchio's bindings return copies).
 """
 
 from __future__ import annotations
@@ -218,16 +217,15 @@ class SlidingMode(ModelBased):
         self._period = np.inf
         self.accel.reset(state.dq, a0)  # the model's q̈ under u0 (exact unless u0 was clipped)
         self._stamp = state.stamp_ns  # the measurement the estimator has differenced up to
+        # the diagnostics at the start, in the output table the next update does not write: s, σ = u̇ = 0 and the
+        # ELM's initial outputs, under the keys ``_out_views`` gives every step
+        out = self._outs[self._turn]
+        out[kernels.OUT_S] = de + self.alpha1 * (state.q - ref.q)
+        out[kernels.OUT_SIGMA] = out[kernels.OUT_U_DOT] = 0.0
         if self.elm is not None:
             self.elm.reset()
-        s = de + self.alpha1 * (state.q - ref.q)
-        self._diag = {"s": s}
-        if self.dynamic:
-            self._diag.update(sigma=np.zeros(self.n), u_dot=np.zeros(self.n))
-            if self.elm is not None:
-                self._diag.update(K1=self.elm.outputs[0], K2=self.elm.outputs[1])
-                if self.elm.cfg.disturbance_rate > 0.0:
-                    self._diag.update(d_hat=self.elm.outputs[2])
+            out[kernels.OUT_K1: kernels.OUT_D_HAT + 1] = self.elm.outputs
+        self._diag = self._views[self._turn][2]
 
     def start_approach(self, state: JointState, ref: Reference) -> Reference:
         """Plan the shaped approach from the measured state and return the reference at its start (q_r = q).
