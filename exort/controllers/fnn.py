@@ -91,7 +91,7 @@ class AsmcFnn(ModelBased):
         """Normalised rule firing strengths ξ, shape (n, 9) (a new array)."""
         xi = np.empty_like(self.theta)
         fnn_kernels.fnn_firing(np.asarray(e, dtype=float), np.asarray(de, dtype=float), self._inv_e, self._inv_de,
-                           self._inv_width, xi)
+                               self._inv_width, xi)
         return xi
 
     def reset(self, state: JointState, ref: Reference) -> None:
@@ -105,7 +105,7 @@ class AsmcFnn(ModelBased):
         self._turn = turn = 1 - self._turn
         out, a, u, diag = self._tables[turn]
         fnn_kernels.fnn_acceleration(q, dq, ref.q, ref.dq, ref.ddq, self.theta, self._par, self.phi, self._inv_e,
-                                 self._inv_de, self._inv_width, xi, out)
+                                     self._inv_de, self._inv_width, xi, out)
         tau = pin.rnea(self.model, self.data, q, dq, a)
         fnn_kernels.fnn_torque(tau, dq, diag["s"], xi, self.theta, self._par, self.leakage, dt, u)
         self._diag = diag
